@@ -1,0 +1,1 @@
+"""Pure numpy/scipy geometry core of congviz (imports neither Qt nor VTK)."""

@@ -1,0 +1,169 @@
+"""Face curvatures and the face shape operator of a discrete congruence (Sect. 4, Eq. 13).
+
+Sign convention (MATH-NOTES, Steiner formula Eq. 12): normals point from ``A^0`` to ``A^t``
+(``t > 0``); with **outward** normals a sphere of radius R has ``H = -1/R`` and ``K = 1/R²``.
+
+Everything is vectorised over faces. Works in whatever length unit the vertices are given in:
+Eq. 13 is scale covariant (``H ~ 1/s``, ``K ~ 1/s²``) as long as the ``e_i`` are unit-ish.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, fields
+
+import numpy as np
+
+from congviz.core.normality import face_normality_residuals, projection_normals
+
+_EPS = 1e-300
+
+
+@dataclass(frozen=True)
+class FaceCurvatures:
+    """Per-face curvature quantities (all arrays have ``F`` rows).
+
+    ``H``, ``K``, ``k1 >= k2`` in 1/length of the mesh as given; ``dir1``, ``dir2`` unit 3-vectors
+    (eigenvectors of the shape operator for ``k1``, ``k2``) in the projection plane, which is the
+    face plane for version 2; ``frame`` the orthonormal basis ``(t1, t2)`` of that plane
+    (``t1 × t2 = normal``) in which ``shape_operator`` (``F×2×2``, Λ with
+    ``Λ(ā_i − ā_j) = −(ē_i − ē_j)``) is written; ``normal`` the projection direction ``n``;
+    ``asymmetry`` = |Λ₁₂ − Λ₂₁| / 2 (zero exactly when the face satisfies Eq. 6* in version 2);
+    ``complex_eigen`` marks faces where H² < K (the non-normal part makes the eigenvalues complex;
+    there k1 = k2 = H); ``beta`` the angle in degrees between ``e_i + e_j + e_k`` and the face
+    normal; ``residual`` the face's normality residual of the chosen version.
+    """
+
+    H: np.ndarray
+    K: np.ndarray
+    k1: np.ndarray
+    k2: np.ndarray
+    dir1: np.ndarray
+    dir2: np.ndarray
+    shape_operator: np.ndarray
+    frame: np.ndarray
+    normal: np.ndarray
+    asymmetry: np.ndarray
+    complex_eigen: np.ndarray
+    beta: np.ndarray
+    residual: np.ndarray
+    version: int
+
+    @property
+    def n_faces(self) -> int:
+        return int(self.H.shape[0])
+
+    def umbilic(self, tol: float = 1e-3) -> np.ndarray:
+        """Faces with ``k1 − k2 <= tol · max(|k1|, |k2|)`` (principal directions undefined)."""
+        scale = np.maximum(np.abs(self.k1), np.abs(self.k2))
+        return (self.k1 - self.k2) <= tol * scale + _EPS
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        return {f.name: getattr(self, f.name) for f in fields(self) if f.name != "version"}
+
+
+def beta_angles(vertices: np.ndarray, faces: np.ndarray, normals: np.ndarray) -> np.ndarray:
+    """Angle β (degrees) between the congruence line at the barycenter and the face normal (Fig. 5, 8)."""
+    c = vertices[faces]
+    fn = np.cross(c[:, 1] - c[:, 0], c[:, 2] - c[:, 0])
+    m = normals[faces].sum(axis=1)
+    cosb = np.einsum("ij,ij->i", fn, m) / np.maximum(
+        np.linalg.norm(fn, axis=1) * np.linalg.norm(m, axis=1), _EPS
+    )
+    return np.degrees(np.arccos(np.clip(cosb, -1.0, 1.0)))
+
+
+def _unit(x: np.ndarray) -> np.ndarray:
+    n = np.linalg.norm(x, axis=-1, keepdims=True)
+    return x / np.maximum(n, _EPS)
+
+
+def face_frames(vertices, faces, normals, version: int = 2):
+    """Projection normal ``n`` and orthonormal frame ``(t1, t2)`` of each face's projection plane.
+
+    Version 2 projects onto the face plane (``n`` = unit face normal along the winding);
+    version 1 along the line through the barycenters of ``a_i a_j a_k`` and ``b_i b_j b_k``
+    (``n`` = normalised mean of ``e_i, e_j, e_k``, Prop. 3.1).
+    """
+    n = projection_normals(vertices, faces, normals, version)
+    c = vertices[faces]
+    d = c[:, 1] - c[:, 0]
+    t1 = _unit(d - np.einsum("ij,ij->i", d, n)[:, None] * n)
+    t2 = np.cross(n, t1)
+    return n, np.stack([t1, t2], axis=1)
+
+
+def face_curvatures(vertices, faces, normals, version: int = 2) -> FaceCurvatures:
+    """H, K, principal curvatures/directions and shape operator of every face (Eq. 13, Prop. 4.1).
+
+    ``K = [n, e12, e13] / [n, a12, a13]``, ``2H = −([n, a12, e13] + [n, e12, a13]) / [n, a12, a13]``
+    (MATH-NOTES: the second bracket needs ``n``), with ``n`` the projection direction of the chosen
+    version (1 or 2; version 3 uses the version-2 projection).
+    """
+    a = np.asarray(vertices, dtype=np.float64)
+    faces = np.asarray(faces, dtype=np.int64)
+    e = np.asarray(normals, dtype=np.float64)
+    proj_version = 1 if version == 1 else 2
+    n, frame = face_frames(a, faces, e, proj_version)
+    ca, ce = a[faces], e[faces]
+    a12, a13 = ca[:, 0] - ca[:, 1], ca[:, 0] - ca[:, 2]
+    e12, e13 = ce[:, 0] - ce[:, 1], ce[:, 0] - ce[:, 2]
+    # 2D coordinates in the frame: columns are the difference vectors.
+    T = frame  # F×2×3
+    A = np.stack([np.einsum("fkj,fj->fk", T, a12), np.einsum("fkj,fj->fk", T, a13)], axis=2)
+    E = np.stack([np.einsum("fkj,fj->fk", T, e12), np.einsum("fkj,fj->fk", T, e13)], axis=2)
+    detA = A[:, 0, 0] * A[:, 1, 1] - A[:, 0, 1] * A[:, 1, 0]
+    safe = np.where(np.abs(detA) > _EPS, detA, np.nan)
+    # Λ = −E A⁻¹ (2×2 inverse written out).
+    Ainv = np.empty_like(A)
+    Ainv[:, 0, 0] = A[:, 1, 1]
+    Ainv[:, 1, 1] = A[:, 0, 0]
+    Ainv[:, 0, 1] = -A[:, 0, 1]
+    Ainv[:, 1, 0] = -A[:, 1, 0]
+    Ainv /= safe[:, None, None]
+    L = -np.einsum("fij,fjk->fik", E, Ainv)
+    detE = E[:, 0, 0] * E[:, 1, 1] - E[:, 0, 1] * E[:, 1, 0]
+    K = detE / safe
+    mixed = (A[:, 0, 0] * E[:, 1, 1] - A[:, 1, 0] * E[:, 0, 1]) + (
+        E[:, 0, 0] * A[:, 1, 1] - E[:, 1, 0] * A[:, 0, 1]
+    )
+    H = -0.5 * mixed / safe
+    disc = H * H - K
+    complex_eigen = disc < 0
+    root = np.sqrt(np.maximum(disc, 0.0))
+    k1, k2 = H + root, H - root
+    dir1 = _eigvec3(L, k1, T)
+    dir2 = _eigvec3(L, k2, T)
+    # Where the two eigenvectors coincide numerically (umbilic / complex), use the orthogonal one.
+    degenerate = np.abs(np.einsum("ij,ij->i", dir1, dir2)) > 1.0 - 1e-9
+    dir2 = np.where(degenerate[:, None], np.cross(n, dir1), dir2)
+    asym = 0.5 * np.abs(L[:, 0, 1] - L[:, 1, 0])
+    return FaceCurvatures(
+        H=H,
+        K=K,
+        k1=k1,
+        k2=k2,
+        dir1=dir1,
+        dir2=dir2,
+        shape_operator=L,
+        frame=frame,
+        normal=n,
+        asymmetry=asym,
+        complex_eigen=complex_eigen,
+        beta=beta_angles(a, faces, e),
+        residual=face_normality_residuals(a, faces, e, version),
+        version=int(version),
+    )
+
+
+def _eigvec3(L: np.ndarray, k: np.ndarray, T: np.ndarray) -> np.ndarray:
+    """Unit eigenvector (as a 3-vector ``v1 t1 + v2 t2``) of each 2×2 ``L`` for eigenvalue ``k``."""
+    p, q, r, s = L[:, 0, 0], L[:, 0, 1], L[:, 1, 0], L[:, 1, 1]
+    v_a = np.stack([q, k - p], axis=1)
+    v_b = np.stack([k - s, r], axis=1)
+    na, nb = np.linalg.norm(v_a, axis=1), np.linalg.norm(v_b, axis=1)
+    v = np.where((na >= nb)[:, None], v_a, v_b)
+    nv = np.maximum(na, nb)
+    tiny = ~(nv > 1e-12 * (np.abs(p) + np.abs(q) + np.abs(r) + np.abs(s) + _EPS))
+    v = np.where(tiny[:, None], np.array([1.0, 0.0]), v)
+    v = v / np.linalg.norm(v, axis=1, keepdims=True)
+    return np.einsum("fk,fkj->fj", v, T)

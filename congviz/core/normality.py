@@ -1,0 +1,189 @@
+"""Normality residuals of a discrete line congruence and their analytic sparse Jacobians.
+
+A congruence is given by vertices ``a_i`` and vectors ``e_i`` (``b_i = a_i + e_i``). Per face
+``(i, j, k)``:
+
+- version 2 (Eq. 7*): ``r = <a_j − a_i, e_k − e_i> − <a_k − a_i, e_j − e_i>``
+  ``= <a_k − a_j, e_i> + <a_i − a_k, e_j> + <a_j − a_i, e_k>`` — linear in ``e``;
+- version 1 (Eq. 7): the same after projecting ``a`` and ``e`` onto the plane orthogonal to
+  ``n = normalize(e_i + e_j + e_k)`` (Prop. 3.1); nonlinear in ``e``;
+- version 3 (Eq. 11): one residual per *unique edge* ``(i, j)``: ``<a_j − a_i, e_j + e_i>``.
+
+The unit-length residual is ``|e_i|² − 1`` per vertex. Jacobians are ``scipy.sparse.csr_matrix``
+with respect to ``e`` flattened row-major (column ``3 i + d``) or, in :func:`vertex_jacobian`,
+with respect to the vertices ``a``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.sparse as sp
+
+VERSIONS = (1, 2, 3)
+_EPS = 1e-300
+
+
+def _check_version(version: int) -> int:
+    if version not in VERSIONS:
+        raise ValueError(f"normality version must be 1, 2 or 3, got {version!r}")
+    return int(version)
+
+
+def unique_edges(faces: np.ndarray) -> np.ndarray:
+    """``E×2`` unique undirected edges of ``faces`` (sorted pairs, lexicographic order)."""
+    he = np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]], axis=0)
+    return np.unique(np.sort(he, axis=1), axis=0)
+
+
+def _opposite_edges(a: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """``F×3×3``: for corner c the coefficient vector of ``e_c`` in the version-2 residual."""
+    c = a[faces]
+    # coefficient of e_i is a_k − a_j, of e_j is a_i − a_k, of e_k is a_j − a_i
+    return np.stack([c[:, 2] - c[:, 1], c[:, 0] - c[:, 2], c[:, 1] - c[:, 0]], axis=1)
+
+
+def projection_normals(a, faces, e, version: int = 2) -> np.ndarray:
+    """Unit projection direction per face: face normal (v2, v3) or normalised ``e_i+e_j+e_k`` (v1)."""
+    if version == 1:
+        m = e[faces].sum(axis=1)
+    else:
+        c = a[faces]
+        m = np.cross(c[:, 1] - c[:, 0], c[:, 2] - c[:, 0])
+    return m / np.maximum(np.linalg.norm(m, axis=1, keepdims=True), _EPS)
+
+
+def residuals_v2(a, faces, e) -> np.ndarray:
+    """Eq. 7* per face."""
+    G = _opposite_edges(a, faces)
+    return np.einsum("fcd,fcd->f", G, e[faces])
+
+
+def residuals_v1(a, faces, e) -> np.ndarray:
+    """Eq. 7 per face (projection along the barycenter line)."""
+    G = _opposite_edges(a, faces)
+    E = e[faces]
+    m = E.sum(axis=1)
+    n = m / np.maximum(np.linalg.norm(m, axis=1, keepdims=True), _EPS)
+    r2 = np.einsum("fcd,fcd->f", G, E)
+    return r2 - np.einsum("fc,fc->f", np.einsum("fcd,fd->fc", G, n), np.einsum("fcd,fd->fc", E, n))
+
+
+def residuals_v3(a, edges, e) -> np.ndarray:
+    """Eq. 11 per edge."""
+    d = a[edges[:, 1]] - a[edges[:, 0]]
+    return np.einsum("ij,ij->i", d, e[edges[:, 0]] + e[edges[:, 1]])
+
+
+def normality_residuals(a, faces, e, version: int = 2, edges=None) -> np.ndarray:
+    """Normality residuals of the chosen version (per face for v1/v2, per unique edge for v3)."""
+    version = _check_version(version)
+    a = np.asarray(a, dtype=np.float64)
+    e = np.asarray(e, dtype=np.float64)
+    if version == 1:
+        return residuals_v1(a, faces, e)
+    if version == 2:
+        return residuals_v2(a, faces, e)
+    return residuals_v3(a, unique_edges(faces) if edges is None else edges, e)
+
+
+def face_normality_residuals(a, faces, e, version: int = 2) -> np.ndarray:
+    """One number per face: the signed residual (v1, v2) or the RMS of its three edge residuals (v3)."""
+    version = _check_version(version)
+    if version != 3:
+        return normality_residuals(a, faces, e, version)
+    c, E = a[faces], e[faces]
+    r = np.stack(
+        [np.einsum("fd,fd->f", c[:, (q + 1) % 3] - c[:, q], E[:, (q + 1) % 3] + E[:, q]) for q in range(3)],
+        axis=1,
+    )
+    return np.sqrt((r * r).mean(axis=1))
+
+
+def unit_residuals(e) -> np.ndarray:
+    """``|e_i|² − 1`` per vertex."""
+    return np.einsum("ij,ij->i", e, e) - 1.0
+
+
+def _face_jacobian(faces, coeff, n_vertices) -> sp.csr_matrix:
+    """Assemble ``F × 3V`` from per-face, per-corner 3-vector coefficients ``coeff`` (F×3×3)."""
+    F = faces.shape[0]
+    rows = np.repeat(np.arange(F), 9)
+    cols = (3 * faces[:, :, None] + np.arange(3)[None, None, :]).reshape(-1)
+    return sp.csr_matrix((coeff.reshape(-1), (rows, cols)), shape=(F, 3 * n_vertices))
+
+
+def jacobian_v2(a, faces, n_vertices=None) -> sp.csr_matrix:
+    """``∂r/∂e`` of Eq. 7* (constant: the residual is linear in ``e``)."""
+    V = a.shape[0] if n_vertices is None else n_vertices
+    return _face_jacobian(faces, _opposite_edges(a, faces), V)
+
+
+def jacobian_v1(a, faces, e) -> sp.csr_matrix:
+    """``∂r/∂e`` of Eq. 7.
+
+    With ``G_c`` the version-2 coefficients, ``m = Σ e_c``, ``n = m/|m|`` and
+    ``S = sym(Σ_c G_c e_cᵀ)``: ``∂r/∂e_c = G_c − <G_c, n> n − 2 (I − n nᵀ) S n / |m|``.
+    """
+    G = _opposite_edges(a, faces)
+    E = e[faces]
+    m = E.sum(axis=1)
+    mn = np.maximum(np.linalg.norm(m, axis=1), _EPS)
+    n = m / mn[:, None]
+    M = np.einsum("fci,fcj->fij", G, E)
+    Sn = 0.5 * (np.einsum("fij,fj->fi", M, n) + np.einsum("fji,fj->fi", M, n))
+    w = Sn - np.einsum("fi,fi->f", Sn, n)[:, None] * n
+    coeff = G - np.einsum("fcd,fd->fc", G, n)[:, :, None] * n[:, None, :] - (2.0 / mn)[:, None, None] * w[:, None, :]
+    return _face_jacobian(faces, coeff, a.shape[0])
+
+
+def jacobian_v3(a, edges, n_vertices=None) -> sp.csr_matrix:
+    """``∂r/∂e`` of Eq. 11 (constant)."""
+    V = a.shape[0] if n_vertices is None else n_vertices
+    d = a[edges[:, 1]] - a[edges[:, 0]]
+    Ecount = edges.shape[0]
+    rows = np.repeat(np.arange(Ecount), 6)
+    cols = np.concatenate([3 * edges[:, :1] + np.arange(3), 3 * edges[:, 1:] + np.arange(3)], axis=1).reshape(-1)
+    data = np.concatenate([d, d], axis=1).reshape(-1)
+    return sp.csr_matrix((data, (rows, cols)), shape=(Ecount, 3 * V))
+
+
+def normality_jacobian(a, faces, e, version: int = 2, edges=None) -> sp.csr_matrix:
+    """``∂r/∂e`` (rows as :func:`normality_residuals`, columns ``3 i + d``)."""
+    version = _check_version(version)
+    a = np.asarray(a, dtype=np.float64)
+    if version == 1:
+        return jacobian_v1(a, faces, np.asarray(e, dtype=np.float64))
+    if version == 2:
+        return jacobian_v2(a, faces)
+    return jacobian_v3(a, unique_edges(faces) if edges is None else edges)
+
+
+def unit_jacobian(e) -> sp.csr_matrix:
+    """``∂(|e_i|² − 1)/∂e``: ``V × 3V`` with ``2 e_iᵀ`` in row i."""
+    V = e.shape[0]
+    rows = np.repeat(np.arange(V), 3)
+    cols = np.arange(3 * V)
+    return sp.csr_matrix((2.0 * e.reshape(-1), (rows, cols)), shape=(V, 3 * V))
+
+
+def vertex_jacobian(a, faces, e, version: int = 2, edges=None) -> sp.csr_matrix:
+    """``∂r/∂a`` for versions 2 and 3 (both bilinear in ``a`` and ``e``), columns ``3 i + d``.
+
+    Version 2 is symmetric in the roles of ``a`` and ``e`` up to sign: ``r(a, e) = −r(e, a)``,
+    so ``∂r/∂a_c`` are the version-2 coefficients built from ``e`` with a minus sign. For version 3,
+    ``∂r/∂a_j = e_i + e_j = −∂r/∂a_i``. Version 1 is not needed by the solvers and is rejected.
+    """
+    version = _check_version(version)
+    a = np.asarray(a, dtype=np.float64)
+    e = np.asarray(e, dtype=np.float64)
+    if version == 2:
+        return _face_jacobian(faces, -_opposite_edges(e, faces), a.shape[0])
+    if version == 3:
+        edges = unique_edges(faces) if edges is None else edges
+        s = e[edges[:, 0]] + e[edges[:, 1]]
+        Ecount = edges.shape[0]
+        rows = np.repeat(np.arange(Ecount), 6)
+        cols = np.concatenate([3 * edges[:, :1] + np.arange(3), 3 * edges[:, 1:] + np.arange(3)], axis=1).reshape(-1)
+        data = np.concatenate([-s, s], axis=1).reshape(-1)
+        return sp.csr_matrix((data, (rows, cols)), shape=(Ecount, 3 * a.shape[0]))
+    raise ValueError("vertex_jacobian supports versions 2 and 3")
