@@ -1,0 +1,488 @@
+"""Comparison curvature estimators: 3rd-order jet fitting and normal cycles (per vertex, then to faces).
+
+These are the two methods the paper compares its face curvatures with (Fig. 9, Fig. 10):
+
+- :func:`jet_fit_curvatures` — osculating jet / "Monge via jet fitting" (Cazals & Pouget 2005, what
+  CGAL implements): per vertex a local frame (PCA of the neighbourhood, or the area-weighted vertex
+  normal), a least-squares fit of a bivariate polynomial height function ``z = f(x, y)`` of degree
+  ``degree`` (3 by default) to the neighbourhood, and the Weingarten map of the fitted surface at
+  ``(0, 0)`` with its first-order terms (``I⁻¹ II``, not just the Hessian).
+- :func:`normal_cycle_curvatures` — Cohen-Steiner & Morvan's normal-cycle curvature tensor
+  ``T(B) = 1/|B| Σ_e β(e) |e ∩ B| ê êᵀ`` over a ``rings``-ring neighbourhood ``B`` of each vertex,
+  analysed in the tangent plane with the classic swap (the eigenvector of the largest eigenvalue is
+  the direction of *minimum* curvature, so ``dir1`` is orthogonal to it).
+
+:func:`vertex_to_face` and :func:`estimate_face_curvatures` average the per-vertex results to faces
+so they compare face by face with congviz's Eq. 13 face curvatures (:mod:`congviz.core.curvature`).
+
+Sign convention (MATH-NOTES): normals are oriented along the mesh winding (area-weighted face
+normals accumulated at the vertices; outward on a consistently wound closed mesh), and curvatures
+are taken with respect to that normal in the Steiner-formula sense, so an outward-oriented sphere
+of radius R has ``H = −1/R`` and ``K = 1/R²``. libigl, VTK, MeshLab and CGAL report the opposite
+sign of ``H`` (and of ``k1``, ``k2``, with ``k1``/``k2`` swapped).
+
+Everything is vectorised (NumPy batched linear algebra, SciPy sparse matrices and ``cKDTree``);
+there is no Python loop over vertices or faces. Pure NumPy/SciPy: no Qt or VTK imports.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, fields
+
+import numpy as np
+import scipy.sparse as sp
+from scipy.spatial import cKDTree
+
+from congviz.core.curvature import FaceCurvatures
+from congviz.core.mesh import TriMesh
+
+_EPS = 1e-300
+METHODS = ("jet", "normal-cycles")
+
+
+@dataclass(frozen=True)
+class VertexCurvatures:
+    """Per-vertex curvatures of a comparison estimator (all arrays have ``V`` rows).
+
+    ``H``, ``K``, ``k1 >= k2`` in 1/length of the mesh as given, MATH-NOTES signs (outward sphere:
+    ``H = −1/R``); ``dir1``, ``dir2`` unit tangent 3-vectors of the principal directions of ``k1``,
+    ``k2`` (line fields: the sign is arbitrary); ``normal`` the unit normal the curvatures refer to,
+    oriented along the mesh winding. ``method`` names the estimator.
+    """
+
+    H: np.ndarray
+    K: np.ndarray
+    k1: np.ndarray
+    k2: np.ndarray
+    dir1: np.ndarray
+    dir2: np.ndarray
+    normal: np.ndarray
+    method: str = ""
+
+    @property
+    def n_vertices(self) -> int:
+        return int(self.H.shape[0])
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        return {f.name: getattr(self, f.name) for f in fields(self) if f.name != "method"}
+
+
+# ---------------------------------------------------------------------------------------- helpers
+def _unit(x: np.ndarray) -> np.ndarray:
+    n = np.linalg.norm(x, axis=-1, keepdims=True)
+    return x / np.maximum(n, _EPS)
+
+
+def _as_mesh(mesh) -> TriMesh:
+    if isinstance(mesh, TriMesh):
+        return mesh
+    if hasattr(mesh, "vertices") and hasattr(mesh, "faces"):
+        return TriMesh(mesh.vertices, mesh.faces)
+    v, f = mesh
+    return TriMesh(v, f)
+
+
+def area_weighted_vertex_normals(mesh: TriMesh) -> np.ndarray:
+    """Unit vertex normals: sum of the incident faces' ``(a_j − a_i) × (a_k − a_i)`` (winding side)."""
+    n = np.asarray(mesh.vertex_face_matrix @ mesh.face_cross)
+    return _unit(n)
+
+
+def _perpendicular(n: np.ndarray) -> np.ndarray:
+    """A unit vector orthogonal to each unit row of ``n`` (stable choice of helper axis)."""
+    helper = np.zeros_like(n)
+    ax = np.argmin(np.abs(n), axis=1)
+    helper[np.arange(len(n)), ax] = 1.0
+    t = helper - np.einsum("ij,ij->i", helper, n)[:, None] * n
+    return _unit(t)
+
+
+def ring_matrix(mesh: TriMesh, rings: int) -> sp.csr_matrix:
+    """Sparse ``V×V`` 0/1 matrix: entry ``(i, j)`` is 1 when ``j`` is at most ``rings`` edges from ``i``."""
+    if rings < 0:
+        raise ValueError(f"rings must be >= 0, got {rings}")
+    V = mesh.n_vertices
+    step = (mesh.vertex_adjacency + sp.identity(V, format="csr")).tocsr()
+    step.data[:] = 1.0
+    R = sp.identity(V, format="csr")
+    for _ in range(int(rings)):  # loop over ring count only (sparse products)
+        R = (R @ step).tocsr()
+        R.data[:] = 1.0
+    return R
+
+
+def _padded_rows(R: sp.csr_matrix) -> tuple[np.ndarray, np.ndarray]:
+    """CSR rows as a padded index array ``V×m`` (padding repeats the row index) and a validity mask."""
+    R = R.tocsr()
+    R.sort_indices()
+    V = R.shape[0]
+    counts = np.diff(R.indptr)
+    m = int(counts.max()) if V else 0
+    idx = np.repeat(np.arange(V), m).reshape(V, m) if m else np.zeros((V, 0), dtype=np.int64)
+    mask = np.zeros((V, m), dtype=bool)
+    rows = np.repeat(np.arange(V), counts)
+    cols = np.arange(R.nnz) - np.repeat(R.indptr[:-1], counts)
+    idx[rows, cols] = R.indices
+    mask[rows, cols] = True
+    return idx, mask
+
+
+def _monomial_exponents(degree: int) -> np.ndarray:
+    """``(a, b)`` exponents of ``x^a y^b`` for total degree ``0..degree`` (CGAL order)."""
+    return np.array([(d - j, j) for d in range(degree + 1) for j in range(d + 1)], dtype=np.int64)
+
+
+def _jet_neighbourhoods(mesh: TriMesh, k_neighbors: int | None, ring: int | None, n_min: int):
+    """Padded neighbourhoods ``(idx, mask)`` of every vertex (the vertex itself included)."""
+    V = mesh.n_vertices
+    pts = mesh.vertices
+    if ring is None:
+        k = int(k_neighbors) + 1  # the vertex itself comes first
+        k = min(max(k, n_min), V)
+        _, idx = cKDTree(pts).query(pts, k=k, workers=-1)
+        idx = np.asarray(idx, dtype=np.int64).reshape(V, k)
+        return idx, np.ones_like(idx, dtype=bool)
+    idx, mask = _padded_rows(ring_matrix(mesh, int(ring)))
+    counts = mask.sum(axis=1)
+    short = np.flatnonzero(counts < n_min)
+    if short.size:
+        # Too few ring vertices for the fit (small valence / boundary): use nearest neighbours there.
+        m = max(idx.shape[1], n_min)
+        if m > idx.shape[1]:
+            pad = m - idx.shape[1]
+            idx = np.concatenate([idx, np.repeat(idx[:, :1], pad, axis=1)], axis=1)
+            mask = np.concatenate([mask, np.zeros((V, pad), dtype=bool)], axis=1)
+        kk = min(n_min, V)
+        _, nn = cKDTree(pts).query(pts[short], k=kk, workers=-1)
+        nn = np.asarray(nn, dtype=np.int64).reshape(len(short), kk)
+        idx[short] = short[:, None]
+        mask[short] = False
+        idx[short, :kk] = nn
+        mask[short, :kk] = True
+    return idx, mask
+
+
+def _principal_from_fundamental_forms(E, F, G, L, M, N):
+    """``H, K, k1, k2`` and the parameter-space eigenvector of ``k1`` of ``I⁻¹ II`` (batched)."""
+    det_i = np.maximum(E * G - F * F, _EPS)
+    H = 0.5 * (E * N - 2.0 * F * M + G * L) / det_i
+    K = (L * N - M * M) / det_i
+    root = np.sqrt(np.maximum(H * H - K, 0.0))
+    k1, k2 = H + root, H - root
+    # (II − k1 I) v = 0: two candidate rows; take the better conditioned one.
+    va = np.stack([-(M - k1 * F), L - k1 * E], axis=1)
+    vb = np.stack([N - k1 * G, -(M - k1 * F)], axis=1)
+    na, nb = np.linalg.norm(va, axis=1), np.linalg.norm(vb, axis=1)
+    v = np.where((na >= nb)[:, None], va, vb)
+    nv = np.maximum(na, nb)
+    scale = np.abs(L) + np.abs(M) + np.abs(N) + np.abs(k1) * (E + np.abs(F) + G) + _EPS
+    umb = nv <= 1e-12 * scale
+    v = np.where(umb[:, None], np.array([1.0, 0.0]), v)
+    return H, K, k1, k2, v
+
+
+def _batched_lstsq(A: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Least-squares solutions of the stacked systems ``A[v] c = b[v]`` (``A`` is ``V×m×n``).
+
+    Normal equations (the columns are well scaled by the caller) with a tiny Tikhonov term that
+    only matters for rank-deficient neighbourhoods; if the batched solve still fails, per-system
+    ``lstsq`` (SVD) is used.
+    """
+    At = np.swapaxes(A, 1, 2)
+    M = At @ A
+    rhs = (At @ b[..., None])[..., 0]
+    n = M.shape[-1]
+    tr = np.trace(M, axis1=1, axis2=2) / n
+    M[:, np.arange(n), np.arange(n)] += (1e-12 * np.maximum(tr, _EPS))[:, None]
+    try:
+        return np.linalg.solve(M, rhs[..., None])[..., 0]
+    except np.linalg.LinAlgError:
+        return np.stack([np.linalg.lstsq(Ai, bi, rcond=None)[0] for Ai, bi in zip(A, b, strict=True)])
+
+
+# ---------------------------------------------------------------------------------------- jet fit
+def _jet_block(pts, vn_all, idx, mask, start, expo, frame):
+    """Fitted jet coefficients (real units) and local frames of the vertices ``start..start+len(idx)``."""
+    nb = len(idx)
+    centre = pts[start : start + nb]
+    vn = vn_all[start : start + nb]
+    w = mask.astype(np.float64)
+    P = pts[idx] - centre[:, None, :]  # V×m×3, centred at the vertex
+    P *= w[..., None]
+
+    if frame == "pca":
+        cnt = np.maximum(w.sum(axis=1), 1.0)
+        mean = P.sum(axis=1) / cnt[:, None]
+        Q = (P - mean[:, None, :]) * w[..., None]
+        C = np.einsum("vmi,vmj->vij", Q, Q)
+        evals, evecs = np.linalg.eigh(C)  # ascending eigenvalues
+        ez = evecs[:, :, 0]
+        ex = evecs[:, :, 2]
+        # Degenerate PCA (collinear neighbourhood: no plane): fall back to the vertex normal.
+        bad = evals[:, 1] <= 1e-12 * np.maximum(evals[:, 2], _EPS)
+        ez = np.where(bad[:, None], vn, ez)
+    else:
+        ez = vn
+        ex = _perpendicular(vn)
+    flip = np.where(np.einsum("ij,ij->i", ez, vn) < 0.0, -1.0, 1.0)
+    ez = ez * flip[:, None]
+    ex = _unit(ex - np.einsum("ij,ij->i", ex, ez)[:, None] * ez)
+    ex = np.where((np.linalg.norm(ex, axis=1) < 0.5)[:, None], _perpendicular(ez), ex)
+    ey = np.cross(ez, ex)
+
+    x = np.einsum("vmi,vi->vm", P, ex)
+    y = np.einsum("vmi,vi->vm", P, ey)
+    z = np.einsum("vmi,vi->vm", P, ez)
+    cnt = np.maximum(w.sum(axis=1) - 1.0, 1.0)  # the vertex itself is at distance 0
+    h = np.sqrt((x * x + y * y).sum(axis=1) / cnt)
+    h = np.where(h > 0, h, 1.0)
+    u, v, zz = x / h[:, None], y / h[:, None], z / h[:, None]
+
+    # Design matrix (rows of padded neighbours are zeroed through the weights).
+    deg = int(expo.sum(axis=1).max())
+    up, vp = [w], [np.ones_like(v)]
+    for _ in range(deg):
+        up.append(up[-1] * u)
+        vp.append(vp[-1] * v)
+    A = np.stack([up[a] * vp[b] for a, b in expo], axis=2)  # V×m×n_coef (loop over monomials only)
+    c = _batched_lstsq(A, zz * w)
+    # Undo the scaling: the coefficient of x^a y^b in real units is c'_ab h^(1-a-b).
+    c = c * h[:, None] ** (1.0 - expo.sum(axis=1))[None, :]
+    return c, ex, ey, ez
+
+
+def jet_fit_curvatures(
+    mesh,
+    k_neighbors: int = 24,
+    ring: int | None = None,
+    degree: int = 3,
+    frame: str = "pca",
+) -> VertexCurvatures:
+    """Per-vertex curvatures by osculating-jet fitting (Cazals-Pouget, CGAL "Monge via jet fitting").
+
+    Neighbourhood of each vertex: the vertex and its ``k_neighbors`` nearest vertices (default 24,
+    as in ANCHORS), or, when ``ring`` is given, the vertices at most ``ring`` edges away (vertices
+    whose ring holds fewer points than the polynomial has coefficients fall back to nearest
+    neighbours). ``frame="pca"`` takes the fitting direction ``z`` as the eigenvector of the
+    smallest eigenvalue of the neighbourhood covariance (CGAL); ``frame="normal"`` uses the
+    area-weighted vertex normal. Either way ``z`` is flipped to the winding side.
+
+    In the local frame centred at the vertex (coordinates pre-scaled by the RMS neighbour distance)
+    the polynomial ``z = Σ_{a+b<=degree} c_ab x^a y^b`` (constant term included, as in CGAL) is fitted
+    by unweighted least squares (batched normal equations), and the curvatures are those of the graph at
+    ``(0, 0)``: ``I = [[1+f_x², f_x f_y], [f_x f_y, 1+f_y²]]``, ``II = Hess f / √(1+f_x²+f_y²)``,
+    principal curvatures the eigenvalues of ``I⁻¹ II`` (MATH-NOTES sign: with ``z`` outward a sphere
+    gives ``−1/R``), directions the tangent images ``v₁ x_u + v₂ x_v`` of its eigenvectors, and the
+    normal that of the fitted surface.
+    """
+    mesh = _as_mesh(mesh)
+    if mesh.n_vertices == 0:
+        z1, z3 = np.zeros(0), np.zeros((0, 3))
+        return VertexCurvatures(H=z1, K=z1, k1=z1, k2=z1, dir1=z3, dir2=z3, normal=z3, method="jet")
+    if degree < 2:
+        raise ValueError("jet fitting needs degree >= 2 to estimate curvature")
+    if frame not in ("pca", "normal"):
+        raise ValueError(f"frame must be 'pca' or 'normal', got {frame!r}")
+    expo = _monomial_exponents(int(degree))
+    n_coef = len(expo)
+    pts = mesh.vertices
+    V = mesh.n_vertices
+    vn = area_weighted_vertex_normals(mesh)
+    idx, mask = _jet_neighbourhoods(mesh, k_neighbors, ring, n_coef)
+    # Blocks of vertices keep the working set in cache (the loop is over blocks, not vertices).
+    block = 8192
+    parts = [_jet_block(pts, vn, idx[s : s + block], mask[s : s + block], s, expo, frame) for s in range(0, V, block)]
+    c, ex, ey, ez = (np.concatenate(p) for p in zip(*parts, strict=True))
+    # CGAL order: 1, x, y, x², xy, y², ...
+    fx, fy = c[:, 1], c[:, 2]
+    fxx, fxy, fyy = 2.0 * c[:, 3], c[:, 4], 2.0 * c[:, 5]
+    W = np.sqrt(1.0 + fx * fx + fy * fy)
+    E, F, G = 1.0 + fx * fx, fx * fy, 1.0 + fy * fy
+    L, M, N = fxx / W, fxy / W, fyy / W
+    H, K, k1, k2, vpar = _principal_from_fundamental_forms(E, F, G, L, M, N)
+
+    # Tangent vectors x_u = (1, 0, f_x), x_v = (0, 1, f_y) and the normal, back to world coordinates.
+    t_loc = np.stack([vpar[:, 0], vpar[:, 1], vpar[:, 0] * fx + vpar[:, 1] * fy], axis=1)
+    n_loc = np.stack([-fx, -fy, np.ones(V)], axis=1) / W[:, None]
+    basis = np.stack([ex, ey, ez], axis=1)  # V×3(local axis)×3(world)
+    dir1 = _unit(np.einsum("vk,vkj->vj", t_loc, basis))
+    normal = _unit(np.einsum("vk,vkj->vj", n_loc, basis))
+    dir2 = _unit(np.cross(normal, dir1))
+    return VertexCurvatures(H=H, K=K, k1=k1, k2=k2, dir1=dir1, dir2=dir2, normal=normal, method="jet")
+
+
+# ---------------------------------------------------------------------------------------- normal cycles
+def edge_dihedral_angles(mesh: TriMesh) -> np.ndarray:
+    """Signed dihedral angle per edge in MATH-NOTES sign: negative on convex edges (outward normals).
+
+    The magnitude is the angle between the two face normals; boundary edges get 0.
+    """
+    ef = mesh.edge_faces
+    beta = np.zeros(mesh.n_edges)
+    inner = np.flatnonzero(ef[:, 1] >= 0)
+    f0, f1 = ef[inner, 0], ef[inner, 1]
+    n0, n1 = mesh.face_normals[f0], mesh.face_normals[f1]
+    cos = np.einsum("ij,ij->i", n0, n1)
+    sin = np.linalg.norm(np.cross(n0, n1), axis=1)
+    theta = np.arctan2(sin, cos)
+    bc = mesh.face_barycenters
+    convex = np.einsum("ij,ij->i", n1 - n0, bc[f1] - bc[f0]) > 0.0
+    beta[inner] = np.where(convex, -theta, theta)
+    return beta
+
+
+def normal_cycle_curvatures(mesh, rings: int = 2) -> VertexCurvatures:
+    """Per-vertex curvatures from the normal-cycle curvature tensor (Cohen-Steiner & Morvan 2003).
+
+    Per edge the tensor ``β(e) |e| ê êᵀ`` (``β`` the signed dihedral angle, MATH-NOTES sign) is split
+    half to each endpoint; the ``rings``-ring sum of these (a sparse ring matrix applied to the
+    per-vertex sums, so edges inside the ring count fully and edges leaving it by half, i.e.
+    ``|e ∩ B|``) is divided by the ring's barycentric area ``|B|``. The tensor is restricted to the
+    tangent plane of the area-weighted vertex normal; with eigenvalues ``λ_max >= λ_min`` and
+    eigenvector ``u_max`` of ``λ_max`` the classic swap gives ``k1 = λ_max`` with
+    ``dir1 = normal × u_max`` and ``k2 = λ_min`` with ``dir2 = u_max``.
+    """
+    mesh = _as_mesh(mesh)
+    if rings < 1:
+        raise ValueError("normal cycles need rings >= 1")
+    V = mesh.n_vertices
+    e = mesh.edges
+    beta = edge_dihedral_angles(mesh)
+    d = mesh.vertices[e[:, 1]] - mesh.vertices[e[:, 0]]
+    length = np.linalg.norm(d, axis=1)
+    dh = d / np.maximum(length, _EPS)[:, None]
+    wgt = beta * length
+    iu, ju = np.triu_indices(3)
+    Te = wgt[:, None] * dh[:, iu] * dh[:, ju]  # E×6 (xx, xy, xz, yy, yz, zz)
+    nE = len(e)
+    inc = sp.csr_matrix(
+        (np.full(2 * nE, 0.5), (np.r_[e[:, 0], e[:, 1]], np.r_[np.arange(nE), np.arange(nE)])),
+        shape=(V, nE),
+    )
+    Tv = inc @ Te
+    Av = np.asarray(mesh.vertex_face_matrix @ mesh.face_areas).reshape(-1) / 3.0
+    R = ring_matrix(mesh, int(rings))
+    TB = np.asarray(R @ Tv)
+    AB = np.asarray(R @ Av).reshape(-1)
+    TB /= np.maximum(AB, _EPS)[:, None]
+    T = np.empty((V, 3, 3))
+    T[:, iu, ju] = TB
+    T[:, ju, iu] = TB
+
+    n = area_weighted_vertex_normals(mesh)
+    t1 = _perpendicular(n)
+    t2 = np.cross(n, t1)
+    a = np.einsum("vi,vij,vj->v", t1, T, t1)
+    b = np.einsum("vi,vij,vj->v", t1, T, t2)
+    cc = np.einsum("vi,vij,vj->v", t2, T, t2)
+    half = 0.5 * (a + cc)
+    root = np.sqrt((0.5 * (a - cc)) ** 2 + b * b)
+    lmax, lmin = half + root, half - root
+    va = np.stack([b, lmax - a], axis=1)
+    vb = np.stack([lmax - cc, b], axis=1)
+    na, nb = np.linalg.norm(va, axis=1), np.linalg.norm(vb, axis=1)
+    v2 = np.where((na >= nb)[:, None], va, vb)
+    umb = np.maximum(na, nb) <= 1e-12 * (np.abs(a) + np.abs(b) + np.abs(cc) + _EPS)
+    v2 = np.where(umb[:, None], np.array([1.0, 0.0]), v2)
+    v2 = _unit(v2)
+    u_max = _unit(v2[:, :1] * t1 + v2[:, 1:] * t2)
+    dir1 = _unit(np.cross(n, u_max))
+    k1, k2 = lmax, lmin
+    return VertexCurvatures(
+        H=0.5 * (k1 + k2), K=k1 * k2, k1=k1, k2=k2, dir1=dir1, dir2=u_max, normal=n, method="normal-cycles"
+    )
+
+
+# ---------------------------------------------------------------------------------------- to faces
+def vertex_to_face(vc: VertexCurvatures, mesh) -> dict[str, np.ndarray]:
+    """Average per-vertex curvatures to faces (arrays named as in :class:`FaceCurvatures`).
+
+    ``H``, ``K``, ``k1``, ``k2`` are the means over the three corners (so ``k1 + k2 = 2H`` still
+    holds; ``K`` is the mean of the corners' ``K``, not ``k1 k2`` of the means). ``dir1`` is averaged
+    as a line field: the corners' directions are sign-aligned to the first corner's, summed and
+    projected into the face plane; ``dir2 = normal × dir1``. ``normal`` is the unit face normal
+    (winding side), ``frame`` the face-plane basis ``(t1, t2)`` (``t1`` along the first edge,
+    ``t1 × t2 = normal``, as in :func:`congviz.core.curvature.face_frames`), ``shape_operator`` the
+    symmetric ``2×2`` matrix ``k1 d1 d1ᵀ + k2 d2 d2ᵀ`` in that frame, ``vertex_normal`` the unit mean
+    of the corners' normals and ``beta`` its angle to the face normal in degrees.
+    """
+    mesh = _as_mesh(mesh)
+    f = mesh.faces
+    H = vc.H[f].mean(axis=1)
+    K = vc.K[f].mean(axis=1)
+    k1 = vc.k1[f].mean(axis=1)
+    k2 = vc.k2[f].mean(axis=1)
+    n = mesh.face_normals
+    d = vc.dir1[f]  # F×3×3
+    sgn = np.sign(np.einsum("fcj,fj->fc", d, d[:, 0]))
+    sgn[sgn == 0] = 1.0
+    d1 = np.einsum("fc,fcj->fj", sgn, d)
+    d1 = d1 - np.einsum("ij,ij->i", d1, n)[:, None] * n
+    c = mesh.face_corners
+    e0 = c[:, 1] - c[:, 0]
+    t1 = _unit(e0 - np.einsum("ij,ij->i", e0, n)[:, None] * n)
+    t2 = np.cross(n, t1)
+    tiny = np.linalg.norm(d1, axis=1) <= 1e-12 * np.maximum(np.linalg.norm(d, axis=2).sum(axis=1), _EPS)
+    d1 = np.where(tiny[:, None], t1, d1)
+    d1 = _unit(d1)
+    d2 = np.cross(n, d1)
+    cs = np.einsum("ij,ij->i", d1, t1)
+    sn = np.einsum("ij,ij->i", d1, t2)
+    S = np.empty((len(f), 2, 2))
+    S[:, 0, 0] = k1 * cs * cs + k2 * sn * sn
+    S[:, 1, 1] = k1 * sn * sn + k2 * cs * cs
+    S[:, 0, 1] = S[:, 1, 0] = (k1 - k2) * cs * sn
+    vn = _unit(vc.normal[f].sum(axis=1))
+    cosb = np.clip(np.einsum("ij,ij->i", vn, n), -1.0, 1.0)
+    return {
+        "H": H,
+        "K": K,
+        "k1": k1,
+        "k2": k2,
+        "dir1": d1,
+        "dir2": d2,
+        "shape_operator": S,
+        "frame": np.stack([t1, t2], axis=1),
+        "normal": np.array(n),
+        "vertex_normal": vn,
+        "beta": np.degrees(np.arccos(cosb)),
+    }
+
+
+def vertex_curvatures(mesh, method: str = "jet", **kw) -> VertexCurvatures:
+    """Dispatch to :func:`jet_fit_curvatures` (``"jet"``) or :func:`normal_cycle_curvatures`."""
+    if method == "jet":
+        return jet_fit_curvatures(mesh, **kw)
+    if method in ("normal-cycles", "normal_cycles", "nc"):
+        return normal_cycle_curvatures(mesh, **kw)
+    raise ValueError(f"unknown estimator {method!r}; expected one of {METHODS}")
+
+
+def estimate_face_curvatures(mesh, method: str = "jet", **kw) -> FaceCurvatures:
+    """Face curvatures of a comparison estimator, as a :class:`FaceCurvatures` (``version=0``).
+
+    Per-vertex estimates (``method="jet"`` or ``"normal-cycles"``, keyword arguments passed on)
+    averaged to faces by :func:`vertex_to_face`. ``asymmetry`` and ``residual`` are zeros,
+    ``complex_eigen`` is all False, ``beta`` is the angle between the averaged estimator normal
+    and the face normal.
+    """
+    mesh = _as_mesh(mesh)
+    vc = vertex_curvatures(mesh, method, **kw)
+    fa = vertex_to_face(vc, mesh)
+    nF = mesh.n_faces
+    return FaceCurvatures(
+        H=fa["H"],
+        K=fa["K"],
+        k1=fa["k1"],
+        k2=fa["k2"],
+        dir1=fa["dir1"],
+        dir2=fa["dir2"],
+        shape_operator=fa["shape_operator"],
+        frame=fa["frame"],
+        normal=fa["normal"],
+        asymmetry=np.zeros(nF),
+        complex_eigen=np.zeros(nF, dtype=bool),
+        beta=fa["beta"],
+        residual=np.zeros(nF),
+        version=0,
+    )
