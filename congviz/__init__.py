@@ -3,12 +3,27 @@
 Implements Sun, Jiang, Wallner, Pottmann, *Vertex Normals and Face Curvatures of Triangle
 Meshes*. The geometry core (:mod:`congviz.core`) is pure numpy/scipy; the scene layer
 (:mod:`congviz.scene`) builds PyVista objects; :mod:`congviz.app` is the PyQt5 viewer.
+
+The top-level names are imported lazily so that ``import congviz`` stays cheap.
 """
 
 __version__ = "0.1.0"
 
-from congviz.core.analysis import Analysis, AnalysisSettings, analyze  # noqa: E402
-from congviz.core.io import MeshError, load_mesh  # noqa: E402
-from congviz.core.mesh import TriMesh  # noqa: E402
+_LAZY = {
+    "Analysis": "congviz.core.analysis",
+    "AnalysisSettings": "congviz.core.analysis",
+    "analyze": "congviz.core.analysis",
+    "MeshError": "congviz.core.io",
+    "load_mesh": "congviz.core.io",
+    "TriMesh": "congviz.core.mesh",
+}
 
-__all__ = ["Analysis", "AnalysisSettings", "MeshError", "TriMesh", "analyze", "load_mesh", "__version__"]
+__all__ = [*_LAZY, "__version__"]
+
+
+def __getattr__(name):
+    if name in _LAZY:
+        import importlib
+
+        return getattr(importlib.import_module(_LAZY[name]), name)
+    raise AttributeError(f"module 'congviz' has no attribute {name!r}")

@@ -1,0 +1,5 @@
+import sys
+
+from congviz.cli import main
+
+sys.exit(main())

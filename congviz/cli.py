@@ -1,0 +1,213 @@
+"""The ``congviz`` command: a thin layer over :mod:`congviz.core` (and the app for ``view``).
+
+Every user error is one line on stderr naming the file and the problem, exit status 2; repairs
+are announced as ``warning:`` lines. The import path of the headless commands is free of Qt/VTK.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+
+from congviz import __version__
+
+EXIT_USAGE = 2
+
+
+class CliError(Exception):
+    """A user-facing error: printed as one line, exit status 2."""
+
+
+def _warn(lines) -> None:
+    for w in lines:
+        print(f"warning: {w}", file=sys.stderr)
+
+
+def _float_or_error(text: str) -> float:
+    try:
+        return float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+
+
+def _add_analysis_options(p: argparse.ArgumentParser, *, methods: bool = True) -> None:
+    p.add_argument("mesh", help="mesh file (OBJ, PLY, STL, OFF, GLB/GLTF)")
+    p.add_argument("--normality", type=int, choices=(1, 2, 3), default=2,
+                   help="normality version: 1 (Eq. 7), 2 (Eq. 7*, default), 3 (Eq. 11)")
+    p.add_argument("--normals", choices=("area", "angle", "uniform", "max", "file"), default="area",
+                   help="initial vertex normals (default: area-weighted)")
+    p.add_argument("--regularization", type=_float_or_error, default=None, metavar="MU",
+                   help="proximity weight to the initial normals at unit edge length (default 1e-3)")
+    p.add_argument("--free-boundary", action="store_true", help="optimise boundary normals too")
+    p.add_argument("--max-iterations", type=int, default=30, help="Gauss-Newton iterations (default 30)")
+    if methods:
+        p.add_argument("--method", choices=("congruence", "jet", "normal-cycles"), default="congruence",
+                       help="curvature estimator (default: the paper's congruence curvatures)")
+    p.add_argument("--move-vertices", action="store_true",
+                   help="optimise vertices and normals jointly (Sect. 5, Fig. 11)")
+    p.add_argument("--weights", default="", metavar="NAME=VALUE,...",
+                   help="weights of the moving-vertex functional, e.g. proximity=0.25,normal_fairing=1e-4")
+
+
+def _settings_from_args(args):
+    from congviz.core.analysis import AnalysisSettings
+    from congviz.core.optimize import DEFAULT_REGULARIZATION
+
+    weights = {}
+    if getattr(args, "weights", ""):
+        for item in args.weights.split(","):
+            if not item.strip():
+                continue
+            name, sep, value = item.partition("=")
+            try:
+                if not sep:
+                    raise ValueError
+                weights[name.strip()] = float(value)
+            except ValueError:
+                raise CliError(f"--weights: expected NAME=VALUE, got {item!r}") from None
+    return AnalysisSettings(
+        normality=args.normality,
+        normals=args.normals,
+        regularization=DEFAULT_REGULARIZATION if args.regularization is None else args.regularization,
+        free_boundary=args.free_boundary,
+        method=getattr(args, "method", "congruence"),
+        max_iterations=args.max_iterations,
+        move_vertices=getattr(args, "move_vertices", False),
+        weights=tuple(sorted(weights.items())),
+    )
+
+
+def _run_analysis(args, quiet: bool = False):
+    from congviz.core.analysis import analyze
+
+    settings = _settings_from_args(args)
+    result = analyze(args.mesh, settings)
+    _warn(result.warnings)
+    return result
+
+
+def _check_out(path: str | None, suffixes: Sequence[str]) -> Path | None:
+    if path is None:
+        return None
+    p = Path(path)
+    if p.suffix.lower() not in suffixes:
+        raise CliError(f"{p}: unknown output format (use {' or '.join(suffixes)})")
+    parent = p.parent if str(p.parent) else Path(".")
+    if not parent.is_dir():
+        raise CliError(f"{p}: folder {parent} does not exist")
+    if p.is_dir():
+        raise CliError(f"{p}: is a directory")
+    return p
+
+
+# ------------------------------------------------------------------------------- commands
+def cmd_analyze(args) -> int:
+    out = _check_out(args.out, (".npz", ".ply"))
+    result = _run_analysis(args)
+    if out is not None:
+        result.save(out)
+    s = result.summary()
+    if args.json:
+        print(json.dumps(s, indent=None))
+    else:
+        print(f"{s['mesh']}: {s['faces']} faces, {s['vertices']} vertices, d.o.f. 2χ−b = {s['dof']}")
+        if result.settings.method == "congruence":
+            print(f"normality v{s['normality']}: c = {s['residual_c']:.3e}, n = {s['residual_n']:.3e}, "
+                  f"{s['iterations']} iterations, {s['seconds']:.2f} s")
+        else:
+            print(f"method {result.settings.method}: {s['seconds']:.2f} s")
+        print(f"beta: max {s['beta_max']:.3f}°, mean {s['beta_mean']:.3f}°, median {s['beta_median']:.3f}°")
+        for q in ("H", "K"):
+            st = s[q]
+            print(f"{q}: min {st['min']:.6g}, max {st['max']:.6g}, mean {st['mean']:.6g}")
+        if out is not None:
+            print(f"wrote {out}")
+    return 0
+
+
+def cmd_view(args) -> int:
+    try:
+        from congviz.app.main import run_app
+    except ImportError as exc:  # pragma: no cover - depends on the installation
+        raise CliError(f"the desktop app is not available: {exc}") from None
+    return run_app(args)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="congviz",
+        description="Vertex normals, discrete normal congruences and face curvatures of triangle meshes "
+                    "(Sun, Jiang, Wallner, Pottmann). Without a command, opens the desktop app.",
+    )
+    parser.add_argument("--version", action="version", version=f"congviz {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+
+    p = sub.add_parser("analyze", help="optimise the normals into a normal congruence and compute face curvatures",
+                       description="Load a mesh, estimate vertex normals, optimise them into a discrete normal "
+                                   "congruence (Sect. 5) and compute face curvatures (Eq. 13).")
+    _add_analysis_options(p)
+    p.add_argument("--out", help="write results (.npz with all arrays, or .ply with per-face attributes)")
+    p.add_argument("--json", action="store_true", help="print one JSON object on stdout")
+    p.set_defaults(func=cmd_analyze)
+
+    p = sub.add_parser("view", help="open the desktop app", description="Open the congviz desktop app.")
+    p.add_argument("mesh", nargs="?", help="mesh file to open (default: a bundled sample)")
+    p.add_argument("--screenshot", metavar="FILE.png", help="save a screenshot of the window when done, then exit")
+    p.add_argument("--show", default="H", help="quantity to display: H, K, k1, k2, beta, residual")
+    p.add_argument("--lines", choices=("principal", "asymptotic"), help="overlay traced lines")
+    p.add_argument("--size", default="1400x900", metavar="WxH", help="window size for --screenshot")
+    p.add_argument("--inspect-face", type=int, metavar="N", help="select face N and zoom to it")
+    p.add_argument("--session", metavar="FILE.json", help="open a saved session")
+    p.add_argument("--normality", type=int, choices=(1, 2, 3), default=2)
+    p.set_defaults(func=cmd_view)
+
+    for register in _EXTRA_COMMANDS:
+        register(sub)
+    return parser
+
+
+#: Functions ``register(subparsers)`` adding further commands (inspect, lines, render, noise).
+_EXTRA_COMMANDS: list = []
+
+
+def _load_extra_commands() -> None:
+    import importlib
+
+    for mod in ("congviz.cli_geometry", "congviz.cli_render"):
+        try:
+            m = importlib.import_module(mod)
+        except ModuleNotFoundError as exc:
+            if exc.name != mod:
+                raise
+            continue
+        _EXTRA_COMMANDS.extend(m.COMMANDS)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    _load_extra_commands()
+    parser = build_parser()
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if not argv:
+        argv = ["view"]
+    args = parser.parse_args(argv)
+    if args.command is None:
+        parser.print_help()
+        return EXIT_USAGE
+    from congviz.core.analysis import AnalysisError
+    from congviz.core.io import MeshError
+
+    try:
+        return int(args.func(args) or 0)
+    except (MeshError, AnalysisError, CliError) as exc:
+        print(f"congviz: error: {exc}", file=sys.stderr)
+        return EXIT_USAGE
+    except KeyboardInterrupt:
+        print("congviz: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,345 @@
+"""The analysis pipeline and its result object.
+
+Data flows one way: path → :class:`~congviz.core.mesh.TriMesh` → estimated normals →
+optimised congruence (:mod:`congviz.core.optimize`) → face curvatures (Eq. 13) → :class:`Analysis`.
+Everything downstream (CLI, scene, app, scripts) consumes an :class:`Analysis`.
+
+>>> from congviz import analyze
+>>> result = analyze("assets/torus.obj", normality=2)        # doctest: +SKIP
+>>> result.H, result.K, result.summary()["residual_c"]        # doctest: +SKIP
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+import time
+from collections.abc import Callable
+from dataclasses import asdict, dataclass, field, replace
+from pathlib import Path
+
+import numpy as np
+
+from congviz.core.curvature import FaceCurvatures, face_curvatures
+from congviz.core.mesh import TriMesh
+from congviz.core.normality import normality_residuals, unit_residuals
+from congviz.core.normals import METHODS as NORMAL_METHODS
+from congviz.core.normals import vertex_normals
+from congviz.core.optimize import DEFAULT_REGULARIZATION, OptimizeReport, Progress, optimize_normals
+
+CURVATURE_METHODS = ("congruence", "jet", "normal-cycles")
+#: Keys every saved ``.npz`` has (the CLI contract), besides the extra diagnostics.
+NPZ_KEYS = ("vertices", "faces", "normals", "normals_initial", "H", "K", "k1", "k2", "dir1", "dir2", "beta",
+            "residual")
+
+
+class AnalysisError(Exception):
+    """A problem with the analysis request or a result file (one line, user-facing)."""
+
+
+@dataclass(frozen=True)
+class AnalysisSettings:
+    """Everything that determines a result (hashable: the app caches results by it)."""
+
+    normality: int = 2
+    normals: str = "area"
+    regularization: float = DEFAULT_REGULARIZATION
+    free_boundary: bool = False
+    method: str = "congruence"
+    max_iterations: int = 30
+    move_vertices: bool = False
+    weights: tuple[tuple[str, float], ...] = ()
+
+    def __post_init__(self):
+        if self.normality not in (1, 2, 3):
+            raise AnalysisError(f"normality version must be 1, 2 or 3, got {self.normality!r}")
+        if self.normals not in NORMAL_METHODS:
+            raise AnalysisError(f"unknown normals {self.normals!r} (choose {', '.join(NORMAL_METHODS)})")
+        if self.method not in CURVATURE_METHODS:
+            raise AnalysisError(f"unknown method {self.method!r} (choose {', '.join(CURVATURE_METHODS)})")
+        if not (self.regularization >= 0 and np.isfinite(self.regularization)):
+            raise AnalysisError(f"regularization must be a finite number >= 0, got {self.regularization!r}")
+
+    def to_dict(self) -> dict:
+        d = asdict(self)
+        d["weights"] = dict(self.weights)
+        return d
+
+    @classmethod
+    def from_dict(cls, d: dict) -> AnalysisSettings:
+        d = dict(d)
+        d["weights"] = tuple(sorted((str(k), float(v)) for k, v in dict(d.get("weights", {})).items()))
+        known = {f for f in cls.__dataclass_fields__}
+        return cls(**{k: v for k, v in d.items() if k in known})
+
+
+@dataclass
+class Analysis:
+    """One analysed mesh: the mesh, its congruence ``e_i`` and the face curvatures.
+
+    Curvatures are in the units of the file (MATH-NOTES: outward normals, sphere ``H = −1/R``);
+    ``residual_c`` and ``residual_n`` are Table 1's ``c`` and ``n`` at unit average edge length.
+    """
+
+    mesh: TriMesh
+    settings: AnalysisSettings
+    normals_initial: np.ndarray
+    normals: np.ndarray
+    curvatures: FaceCurvatures
+    residual_c: float
+    residual_n: float
+    iterations: int = 0
+    seconds: float = 0.0
+    converged: bool = True
+    cancelled: bool = False
+    flipped: np.ndarray | None = None
+    history: list[tuple[float, float]] = field(default_factory=list)
+    warnings: list[str] = field(default_factory=list)
+    source: str = ""
+    vertices_initial: np.ndarray | None = None
+
+    # -- shortcuts to the face quantities ------------------------------------------------
+    H = property(lambda self: self.curvatures.H)
+    K = property(lambda self: self.curvatures.K)
+    k1 = property(lambda self: self.curvatures.k1)
+    k2 = property(lambda self: self.curvatures.k2)
+    dir1 = property(lambda self: self.curvatures.dir1)
+    dir2 = property(lambda self: self.curvatures.dir2)
+    beta = property(lambda self: self.curvatures.beta)
+    residual = property(lambda self: self.curvatures.residual)
+
+    @property
+    def n_flipped(self) -> int:
+        return 0 if self.flipped is None else int(np.count_nonzero(self.flipped))
+
+    def quantity(self, name: str) -> np.ndarray:
+        """A per-face quantity by its display name: H, K, k1, k2, beta, residual, asymmetry."""
+        table = {"H": self.H, "K": self.K, "k1": self.k1, "k2": self.k2, "beta": self.beta,
+                 "residual": self.residual, "asymmetry": self.curvatures.asymmetry}
+        if name not in table:
+            raise KeyError(f"unknown quantity {name!r} (choose {', '.join(table)})")
+        return table[name]
+
+    def summary(self) -> dict:
+        """The CLI's ``--json`` object."""
+
+        def stats(x):
+            x = x[np.isfinite(x)]
+            if x.size == 0:
+                return {"min": None, "max": None, "mean": None}
+            return {"min": float(x.min()), "max": float(x.max()), "mean": float(x.mean())}
+
+        b = self.beta[np.isfinite(self.beta)]
+        return {
+            "mesh": self.mesh.name,
+            "faces": self.mesh.n_faces,
+            "vertices": self.mesh.n_vertices,
+            "dof": self.mesh.degrees_of_freedom,
+            "normality": self.settings.normality,
+            "method": self.settings.method,
+            "normals": self.settings.normals,
+            "regularization": self.settings.regularization,
+            "free_boundary": self.settings.free_boundary,
+            "residual_c": self.residual_c,
+            "residual_n": self.residual_n,
+            "iterations": self.iterations,
+            "seconds": self.seconds,
+            "converged": self.converged,
+            "flipped_normals": self.n_flipped,
+            "beta_max": float(b.max()) if b.size else None,
+            "beta_mean": float(b.mean()) if b.size else None,
+            "beta_median": float(np.median(b)) if b.size else None,
+            "H": stats(self.H),
+            "K": stats(self.K),
+            "warnings": list(self.warnings),
+        }
+
+    # -- files ------------------------------------------------------------------------------
+    def to_arrays(self) -> dict[str, np.ndarray]:
+        c = self.curvatures
+        out = {
+            "vertices": self.mesh.vertices,
+            "faces": self.mesh.faces,
+            "normals": self.normals,
+            "normals_initial": self.normals_initial,
+            "H": c.H, "K": c.K, "k1": c.k1, "k2": c.k2, "dir1": c.dir1, "dir2": c.dir2,
+            "beta": c.beta, "residual": c.residual,
+            "asymmetry": c.asymmetry, "shape_operator": c.shape_operator, "frame": c.frame,
+            "projection_normal": c.normal, "complex_eigen": c.complex_eigen,
+            "history": np.asarray(self.history, dtype=float).reshape(-1, 2),
+            "flipped": np.zeros(self.mesh.n_vertices, bool) if self.flipped is None else self.flipped,
+            "settings_json": np.array(json.dumps(self.settings.to_dict())),
+            "summary_json": np.array(json.dumps(self.summary())),
+            "source": np.array(self.source),
+        }
+        if self.vertices_initial is not None:
+            out["vertices_initial"] = self.vertices_initial
+        return out
+
+    def save(self, path) -> Path:
+        """Write ``.npz`` (all arrays) or ``.ply`` (mesh, normals, per-face attributes) atomically."""
+        path = Path(path)
+        suffix = path.suffix.lower()
+        if suffix not in (".npz", ".ply"):
+            raise AnalysisError(f"{path}: unknown output format (use .npz or .ply)")
+        if path.is_dir():
+            raise AnalysisError(f"{path}: is a directory")
+        parent = path.parent if str(path.parent) else Path(".")
+        if not parent.is_dir():
+            raise AnalysisError(f"{path}: folder {parent} does not exist")
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=suffix, dir=parent)
+        try:
+            with os.fdopen(fd, "wb") as fh:
+                if suffix == ".npz":
+                    np.savez_compressed(fh, **self.to_arrays())
+                else:
+                    fh.write(self.to_ply_bytes())
+            os.replace(tmp, path)
+        except BaseException:
+            if os.path.exists(tmp):
+                os.unlink(tmp)
+            raise
+        return path
+
+    def to_ply_bytes(self) -> bytes:
+        """Binary little-endian PLY: vertices with optimised normals, faces with H, K, k1, k2, β, residual."""
+        V, F = self.mesh.n_vertices, self.mesh.n_faces
+        vdt = np.dtype([("x", "<f8"), ("y", "<f8"), ("z", "<f8"), ("nx", "<f8"), ("ny", "<f8"), ("nz", "<f8")])
+        fnames = ["H", "K", "k1", "k2", "beta", "residual"]
+        fdt = np.dtype([("n", "u1"), ("i", "<i4", (3,))] + [(n, "<f8") for n in fnames]
+                       + [(f"dir1_{a}", "<f8") for a in "xyz"])
+        va = np.empty(V, vdt)
+        for k, name in enumerate("xyz"):
+            va[name] = self.mesh.vertices[:, k]
+            va["n" + name] = self.normals[:, k]
+        fa = np.empty(F, fdt)
+        fa["n"] = 3
+        fa["i"] = self.mesh.faces
+        for n in fnames:
+            fa[n] = getattr(self, n)
+        for k, a in enumerate("xyz"):
+            fa[f"dir1_{a}"] = self.dir1[:, k]
+        header = ["ply", "format binary_little_endian 1.0", "comment congviz " + json.dumps(self.settings.to_dict()),
+                  f"element vertex {V}"] + [f"property double {n}" for n in vdt.names]
+        header += [f"element face {F}", "property list uchar int vertex_indices"]
+        header += [f"property double {n}" for n in fdt.names[2:]]
+        header += ["end_header"]
+        return ("\n".join(header) + "\n").encode("ascii") + va.tobytes() + fa.tobytes()
+
+    @classmethod
+    def load(cls, path) -> Analysis:
+        """Read an ``.npz`` written by :meth:`save` (data only: never unpickles)."""
+        path = Path(path)
+        try:
+            with np.load(path, allow_pickle=False) as z:
+                d = {k: z[k] for k in z.files}
+        except FileNotFoundError:
+            raise AnalysisError(f"{path}: no such file") from None
+        except (OSError, ValueError) as exc:
+            raise AnalysisError(f"{path}: not a congviz result file ({exc})") from None
+        missing = [k for k in NPZ_KEYS if k not in d]
+        if missing:
+            raise AnalysisError(f"{path}: not a congviz result file (missing {', '.join(missing)})")
+        settings = AnalysisSettings.from_dict(json.loads(str(d["settings_json"]))) if "settings_json" in d else (
+            AnalysisSettings())
+        summary = json.loads(str(d["summary_json"])) if "summary_json" in d else {}
+        F = d["faces"].shape[0]
+        curv = FaceCurvatures(
+            H=d["H"], K=d["K"], k1=d["k1"], k2=d["k2"], dir1=d["dir1"], dir2=d["dir2"],
+            shape_operator=d.get("shape_operator", np.zeros((F, 2, 2))),
+            frame=d.get("frame", np.zeros((F, 2, 3))),
+            normal=d.get("projection_normal", np.zeros((F, 3))),
+            asymmetry=d.get("asymmetry", np.zeros(F)),
+            complex_eigen=d.get("complex_eigen", np.zeros(F, bool)),
+            beta=d["beta"], residual=d["residual"], version=settings.normality,
+        )
+        mesh = TriMesh(d["vertices"], d["faces"], name=summary.get("mesh", path.stem))
+        return cls(
+            mesh=mesh, settings=settings, normals_initial=d["normals_initial"], normals=d["normals"],
+            curvatures=curv, residual_c=float(summary.get("residual_c", np.nan)),
+            residual_n=float(summary.get("residual_n", np.nan)), iterations=int(summary.get("iterations", 0)),
+            seconds=float(summary.get("seconds", 0.0)), converged=bool(summary.get("converged", True)),
+            flipped=d.get("flipped"), history=[tuple(h) for h in d.get("history", np.zeros((0, 2)))],
+            warnings=list(summary.get("warnings", [])), source=str(d.get("source", "")),
+            vertices_initial=d.get("vertices_initial"),
+        )
+
+
+def table1_residuals(vertices, faces, normals, version: int) -> tuple[float, float]:
+    """Table 1's ``c`` and ``n`` for given normals, at unit average edge length."""
+    mesh = TriMesh(vertices, faces)
+    a = mesh.vertices / mesh.mean_edge_length
+    r = normality_residuals(a, mesh.faces, normals, version, edges=mesh.edges)
+    u = unit_residuals(np.asarray(normals, dtype=float))
+    return float(r @ r), float(u @ u)
+
+
+def analyze(
+    source,
+    settings: AnalysisSettings | None = None,
+    *,
+    progress: Callable[[Progress], None] | None = None,
+    cancel=None,
+    **overrides,
+) -> Analysis:
+    """Run the whole pipeline on a mesh file path or a :class:`TriMesh`.
+
+    ``settings`` (or keyword overrides such as ``normality=1``, ``normals="angle"``,
+    ``regularization=1e-3``, ``free_boundary=True``, ``method="jet"``) choose the computation.
+    ``progress``/``cancel`` are passed to the optimiser (see :func:`optimize_normals`).
+    Raises :class:`congviz.core.io.MeshError` for bad mesh files and :class:`AnalysisError` for
+    bad settings.
+    """
+    settings = settings or AnalysisSettings()
+    if overrides:
+        if "weights" in overrides and isinstance(overrides["weights"], dict):
+            overrides["weights"] = tuple(sorted(overrides["weights"].items()))
+        settings = replace(settings, **overrides)
+    t0 = time.perf_counter()
+    warnings: list[str] = []
+    if isinstance(source, TriMesh):
+        mesh, src = source, source.name
+    else:
+        from congviz.core.io import load_mesh
+
+        mesh, warnings = load_mesh(source)
+        src = str(source)
+    if settings.normals == "file" and mesh.vertex_normals_file is None:
+        raise AnalysisError(f"{mesh.name or src}: the file has no vertex normals (use --normals area)")
+    e0 = vertex_normals(mesh, settings.normals)
+
+    if settings.method != "congruence":
+        from congviz.core.estimators import estimate_face_curvatures, vertex_curvatures
+
+        vc = vertex_curvatures(mesh, settings.method)
+        curv = estimate_face_curvatures(mesh, settings.method)
+        c, n = table1_residuals(mesh.vertices, mesh.faces, vc.normal, settings.normality)
+        return Analysis(mesh=mesh, settings=settings, normals_initial=e0, normals=vc.normal, curvatures=curv,
+                        residual_c=c, residual_n=n, seconds=time.perf_counter() - t0, warnings=warnings, source=src)
+
+    vertices_initial = None
+    if settings.move_vertices:
+        from congviz.core.moving import optimize_mesh_and_normals
+
+        rep = optimize_mesh_and_normals(mesh, e0, version=settings.normality, weights=dict(settings.weights),
+                                        free_boundary=settings.free_boundary,
+                                        max_iterations=settings.max_iterations, progress=progress, cancel=cancel)
+        vertices_initial = np.array(mesh.vertices)
+        mesh = mesh.with_vertices(rep.vertices)
+    else:
+        rep: OptimizeReport = optimize_normals(
+            mesh.vertices, mesh.faces, e0, version=settings.normality, regularization=settings.regularization,
+            free_boundary=settings.free_boundary, boundary_mask=mesh.boundary_vertex_mask,
+            max_iterations=settings.max_iterations, progress=progress, cancel=cancel,
+        )
+    if rep.n_flipped:
+        warnings.append(f"{mesh.name or src}: {rep.n_flipped} optimised normals flipped (turned more than 90° "
+                        f"from the initial normals); version {settings.normality} is unreliable on this mesh")
+    curv = face_curvatures(mesh.vertices, mesh.faces, rep.normals, settings.normality)
+    return Analysis(
+        mesh=mesh, settings=settings, normals_initial=e0, normals=rep.normals, curvatures=curv,
+        residual_c=rep.c, residual_n=rep.n, iterations=rep.iterations, seconds=time.perf_counter() - t0,
+        converged=rep.converged, cancelled=rep.cancelled, flipped=rep.flipped, history=list(rep.history),
+        warnings=warnings, source=src, vertices_initial=vertices_initial,
+    )

@@ -1,0 +1,75 @@
+"""Estimated vertex normals: the initial congruence vectors ``e_i`` (Sect. 5, "Numerical examples").
+
+All estimators are weighted sums of unit face normals over the faces around a vertex, so they
+point to the side of the face winding (outward on a closed, outward-oriented mesh).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.sparse as sp
+
+from congviz.core.mesh import TriMesh
+
+METHODS = ("area", "angle", "uniform", "max", "file")
+
+
+def _corner_angles(mesh: TriMesh) -> np.ndarray:
+    c = mesh.face_corners
+    ang = np.empty((mesh.n_faces, 3))
+    for q in range(3):
+        u = c[:, (q + 1) % 3] - c[:, q]
+        v = c[:, (q + 2) % 3] - c[:, q]
+        cos = np.einsum("ij,ij->i", u, v)
+        sin = np.linalg.norm(np.cross(u, v), axis=1)
+        ang[:, q] = np.arctan2(sin, cos)
+    return ang
+
+
+def vertex_normals(mesh: TriMesh, method: str = "area") -> np.ndarray:
+    """Unit vertex normals ``V×3``.
+
+    ``area``: area-weighted face normals (the paper's example, default); ``angle``: weighted by
+    corner angles; ``uniform``: plain average; ``max``: Nelson Max's weights
+    (``sin α / (|u||v|)``, exact on meshes inscribed in a sphere); ``file``: the normals stored in
+    the mesh file (re-normalised, oriented to agree with the area-weighted ones).
+    """
+    if method not in METHODS:
+        raise ValueError(f"unknown normal estimator {method!r}; choose one of {', '.join(METHODS)}")
+    if method == "file":
+        if mesh.vertex_normals_file is None:
+            raise ValueError(f"{mesh.name or 'mesh'}: the file has no vertex normals")
+        n = np.array(mesh.vertex_normals_file, dtype=np.float64)
+        ref = vertex_normals(mesh, "area")
+        flip = np.einsum("ij,ij->i", n, ref) < 0
+        n[flip] *= -1.0
+        return _normalize(n, ref)
+    fn = mesh.face_normals
+    F = mesh.n_faces
+    if method == "area":
+        w = np.repeat(mesh.face_areas[:, None], 3, axis=1)
+    elif method == "angle":
+        w = _corner_angles(mesh)
+    elif method == "uniform":
+        w = np.ones((F, 3))
+    else:  # max
+        c = mesh.face_corners
+        w = np.empty((F, 3))
+        for q in range(3):
+            u = c[:, (q + 1) % 3] - c[:, q]
+            v = c[:, (q + 2) % 3] - c[:, q]
+            w[:, q] = 1.0 / np.maximum(
+                np.einsum("ij,ij->i", u, u) * np.einsum("ij,ij->i", v, v), 1e-300
+            ) * np.linalg.norm(np.cross(u, v), axis=1)
+    W = sp.csr_matrix((w.reshape(-1), (mesh.faces.reshape(-1), np.repeat(np.arange(F), 3))), shape=(mesh.n_vertices, F))
+    n = W @ fn
+    return _normalize(n, None)
+
+
+def _normalize(n: np.ndarray, fallback) -> np.ndarray:
+    norm = np.linalg.norm(n, axis=1, keepdims=True)
+    bad = ~(norm[:, 0] > 1e-300)
+    out = n / np.where(bad[:, None], 1.0, norm)
+    if bad.any():
+        out[bad] = fallback[bad] if fallback is not None else np.array([0.0, 0.0, 1.0])
+    return out

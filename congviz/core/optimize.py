@@ -1,0 +1,282 @@
+"""Optimisation of estimated vertex normals into a discrete normal congruence (Sect. 5).
+
+Minimises, over unit vectors ``e_i`` with the vertices fixed,
+
+    Φ(e) = Σ r(e)² + μ Σ_i |e_i − e⁰_i|²,
+
+where ``r`` are the normality residuals of version 1, 2 or 3 (Eqs. 7, 7*, 11) and the second
+term is a proximity regulariser to the initial (estimated) normals. The regulariser is needed:
+any constant field ``e_i = const`` satisfies Eqs. 7 and 7* exactly, so without it meshes with few
+degrees of freedom (d.o.f. = 2χ − b ≤ 0: tori, disks with holes) reach zero residual by rotating
+the normals far from the surface. The default ``μ`` comes from ``scripts/regularization_study.py``.
+
+Unit length is kept exactly: each Gauss-Newton step works in the tangent planes of the current
+``e_i`` (two unknowns per free vertex) and retracts by normalisation, so ``n = 0`` to machine
+precision, as in the paper's Table 1. Everything is done at unit average edge length (the mesh is
+scaled internally), so ``c`` and ``μ`` are the paper's scale. Boundary normals are fixed by
+default on open meshes ("Degrees of freedom"). The linear systems (SPD, ``2V_free`` unknowns) are
+solved by conjugate gradients with a 2×2 block-Jacobi preconditioner, warm-started.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+
+from congviz.core.normality import (
+    jacobian_v1,
+    jacobian_v2,
+    jacobian_v3,
+    residuals_v1,
+    residuals_v2,
+    residuals_v3,
+    unique_edges,
+    unit_residuals,
+)
+
+#: Default proximity weight μ at unit average edge length (see scripts/regularization_study.py).
+DEFAULT_REGULARIZATION = 1e-3
+
+
+class Cancelled(Exception):
+    """Raised internally when the caller's cancellation flag is set."""
+
+
+@dataclass(frozen=True)
+class Progress:
+    """One iteration's state, passed to the progress callback."""
+
+    iteration: int
+    max_iterations: int
+    c: float
+    n: float
+    objective: float
+    seconds: float
+
+
+@dataclass
+class OptimizeReport:
+    """Result of :func:`optimize_normals`. ``c`` and ``n`` as in MATH-NOTES (unit edge length)."""
+
+    normals: np.ndarray
+    version: int
+    c: float
+    n: float
+    c_initial: float
+    iterations: int
+    seconds: float
+    converged: bool
+    cancelled: bool
+    flipped: np.ndarray
+    regularization: float
+    free_boundary: bool
+    history: list[tuple[float, float]] = field(default_factory=list)
+
+    @property
+    def n_flipped(self) -> int:
+        return int(np.count_nonzero(self.flipped))
+
+
+def _is_cancelled(cancel) -> bool:
+    if cancel is None:
+        return False
+    if hasattr(cancel, "is_set"):
+        return bool(cancel.is_set())
+    return bool(cancel())
+
+
+def tangent_bases(e: np.ndarray) -> np.ndarray:
+    """``V×2×3`` orthonormal bases of the planes orthogonal to the (unit) ``e_i``."""
+    e = e / np.linalg.norm(e, axis=1, keepdims=True)
+    helper = np.where(np.abs(e[:, :1]) < 0.9, np.array([[1.0, 0.0, 0.0]]), np.array([[0.0, 1.0, 0.0]]))
+    t1 = np.cross(e, helper)
+    t1 /= np.linalg.norm(t1, axis=1, keepdims=True)
+    t2 = np.cross(e, t1)
+    return np.stack([t1, t2], axis=1)
+
+
+def _tangent_operator(T: np.ndarray, free: np.ndarray, V: int) -> sp.csr_matrix:
+    """Sparse ``3V × 2V_f``: maps tangent coordinates of the free vertices to 3D increments."""
+    Vf = free.shape[0]
+    rows = (3 * free[:, None, None] + np.arange(3)[None, None, :]).repeat(2, axis=1)  # Vf×2×3
+    cols = (2 * np.arange(Vf)[:, None, None] + np.arange(2)[None, :, None]).repeat(3, axis=2)
+    return sp.csr_matrix((T[free].reshape(-1), (rows.reshape(-1), cols.reshape(-1))), shape=(3 * V, 2 * Vf))
+
+
+def _block_jacobi(A: sp.csr_matrix) -> spla.LinearOperator:
+    """Inverse of the 2×2 diagonal blocks of ``A`` as a preconditioner."""
+    n = A.shape[0]
+    d = A.diagonal()
+    off = A.diagonal(1)[::2] if n > 1 else np.zeros(0)
+    a, c = d[0::2], d[1::2]
+    b = off[: a.shape[0]]
+    det = a * c - b * b
+    det = np.where(np.abs(det) > 1e-300, det, 1.0)
+    ia, ic, ib = c / det, a / det, -b / det
+
+    def apply(x):
+        x = np.asarray(x).reshape(-1)
+        x0, x1 = x[0::2], x[1::2]
+        y = np.empty_like(x)
+        y[0::2] = ia * x0 + ib * x1
+        y[1::2] = ib * x0 + ic * x1
+        return y
+
+    return spla.LinearOperator((n, n), matvec=apply, dtype=np.float64)
+
+
+def optimize_normals(
+    vertices,
+    faces,
+    initial_normals,
+    *,
+    version: int = 2,
+    regularization: float = DEFAULT_REGULARIZATION,
+    free_boundary: bool = False,
+    boundary_mask=None,
+    max_iterations: int = 30,
+    tolerance: float = 1e-10,
+    solver_rtol: float = 1e-5,
+    progress: Callable[[Progress], None] | None = None,
+    cancel=None,
+) -> OptimizeReport:
+    """Optimise ``initial_normals`` into a discrete normal congruence of the chosen version.
+
+    ``vertices`` in any unit (scaled internally to unit average edge length); ``boundary_mask``
+    marks boundary vertices (their normals stay fixed unless ``free_boundary``). ``progress`` is
+    called after every iteration with a :class:`Progress`; ``cancel`` is a ``threading.Event`` or
+    a callable returning True to stop: the report then has ``cancelled=True`` and the best normals
+    so far. Returns an :class:`OptimizeReport`.
+    """
+    if version not in (1, 2, 3):
+        raise ValueError(f"normality version must be 1, 2 or 3, got {version!r}")
+    if not regularization >= 0:
+        raise ValueError("regularization must be >= 0")
+    t0 = time.perf_counter()
+    a = np.asarray(vertices, dtype=np.float64)
+    faces = np.asarray(faces, dtype=np.int64)
+    e0 = np.asarray(initial_normals, dtype=np.float64)
+    e0 = e0 / np.linalg.norm(e0, axis=1, keepdims=True)
+    V = a.shape[0]
+    edges = unique_edges(faces)
+    scale = float(np.linalg.norm(a[edges[:, 1]] - a[edges[:, 0]], axis=1).mean())
+    a = a / scale
+    fixed = np.zeros(V, dtype=bool)
+    if boundary_mask is not None and not free_boundary:
+        fixed |= np.asarray(boundary_mask, dtype=bool)
+    referenced = np.zeros(V, dtype=bool)
+    referenced[faces.reshape(-1)] = True
+    fixed |= ~referenced
+    free = np.flatnonzero(~fixed)
+    mu = float(regularization)
+
+    if version == 1:
+        def residual(e):
+            return residuals_v1(a, faces, e)
+
+        def jacobian(e):
+            return jacobian_v1(a, faces, e)
+    elif version == 2:
+        D = jacobian_v2(a, faces)
+
+        def residual(e):
+            return residuals_v2(a, faces, e)
+
+        def jacobian(e):
+            return D
+    else:
+        D = jacobian_v3(a, edges, V)
+
+        def residual(e):
+            return residuals_v3(a, edges, e)
+
+        def jacobian(e):
+            return D
+
+    def objective(e, r):
+        d = e[free] - e0[free]
+        return float(r @ r + mu * np.einsum("ij,ij->", d, d))
+
+    e = e0.copy()
+    r = residual(e)
+    phi = objective(e, r)
+    c_initial = float(r @ r)
+    history = [(c_initial, float(np.sum(unit_residuals(e) ** 2)))]
+    damping = 0.0 if version != 1 else 1e-6
+    converged = cancelled = False
+    it = 0
+    if free.size == 0:
+        converged = True
+    try:
+        while not converged and it < max_iterations:
+            if _is_cancelled(cancel):
+                raise Cancelled
+            T = tangent_bases(e)
+            Top = _tangent_operator(T, free, V)
+            JT = (jacobian(e) @ Top).tocsr()
+            g = JT.T @ r + mu * np.einsum("vkd,vd->vk", T[free], e[free] - e0[free]).reshape(-1)
+            A = (JT.T @ JT).tocsr()
+            diag_extra = mu + damping * (A.diagonal().mean() if A.shape[0] else 0.0)
+            A = (A + sp.identity(A.shape[0], format="csr") * diag_extra).tocsr()
+            M = _block_jacobi(A)
+
+            def cb(_xk):
+                if _is_cancelled(cancel):
+                    raise Cancelled
+
+            gn = float(np.linalg.norm(g))
+            if gn == 0.0:
+                converged = True
+                break
+            if it == 0:
+                g_first = gn
+            # Inexact Newton: relative accuracy for the first step, then absolute (w.r.t. the
+            # first gradient) so the tiny polishing steps cost only a few CG iterations.
+            x, _info = spla.cg(A, -g, rtol=solver_rtol, atol=solver_rtol * 0.1 * g_first, maxiter=5000, M=M,
+                               callback=cb)
+            step = (Top @ x).reshape(V, 3)
+            # Backtracking on the retracted step (rarely needed: versions 2/3 are nearly quadratic).
+            alpha = 1.0
+            while True:
+                e_new = e + alpha * step
+                e_new /= np.linalg.norm(e_new, axis=1, keepdims=True)
+                r_new = residual(e_new)
+                phi_new = objective(e_new, r_new)
+                if phi_new <= phi or alpha < 1e-4:
+                    break
+                alpha *= 0.5
+            it += 1
+            if phi_new > phi:  # no decrease possible: at a (numerical) minimum
+                converged = True
+                break
+            rel = (phi - phi_new) / max(phi, 1e-300)
+            e, r, phi = e_new, r_new, phi_new
+            cn = (float(r @ r), float(np.sum(unit_residuals(e) ** 2)))
+            history.append(cn)
+            if progress is not None:
+                progress(Progress(it, max_iterations, cn[0], cn[1], phi, time.perf_counter() - t0))
+            if rel < tolerance or float(np.abs(step).max()) < 1e-10:
+                converged = True
+    except Cancelled:
+        cancelled = True
+    flipped = np.einsum("ij,ij->i", e, e0) < 0.0
+    return OptimizeReport(
+        normals=e,
+        version=int(version),
+        c=float(r @ r),
+        n=float(np.sum(unit_residuals(e) ** 2)),
+        c_initial=c_initial,
+        iterations=it,
+        seconds=time.perf_counter() - t0,
+        converged=converged,
+        cancelled=cancelled,
+        flipped=flipped,
+        regularization=mu,
+        free_boundary=bool(free_boundary),
+        history=history,
+    )

@@ -1,0 +1,228 @@
+"""Analytic test surfaces with exact curvature: sample meshes and ground truth.
+
+Every surface is an implicit ``F(x) = 0`` whose gradient points to the side the mesh normals
+point to (outward on closed surfaces), so :meth:`Surface.curvature` returns H and K in the
+paper's convention (MATH-NOTES: a sphere of radius R has ``H = −1/R``, ``K = 1/R²``):
+
+    H = (gᵀ ∇²F g − |g|² tr ∇²F) / (2 |g|³),   K = −det([[∇²F, g], [gᵀ, 0]]) / |g|⁴.
+
+The mesh builders produce faces wound counter-clockwise seen from the normal side.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from congviz.core.mesh import TriMesh
+
+
+@dataclass(frozen=True)
+class Surface:
+    """An implicit surface with value, gradient and Hessian (vectorised over ``N×3`` points)."""
+
+    name: str
+    kind: str
+    params: tuple
+
+    # -- implicit function ---------------------------------------------------------------
+    def value_grad_hess(self, x: np.ndarray):
+        x = np.asarray(x, dtype=np.float64)
+        N = x.shape[0]
+        H = np.zeros((N, 3, 3))
+        if self.kind in ("sphere", "ellipsoid"):
+            ax = np.asarray(self.params, dtype=float)
+            inv = 1.0 / ax**2
+            f = (x * x * inv).sum(axis=1) - 1.0
+            g = 2.0 * x * inv
+            H[:, [0, 1, 2], [0, 1, 2]] = 2.0 * inv
+        elif self.kind == "torus":
+            R, r = self.params
+            rho = np.sqrt(x[:, 0] ** 2 + x[:, 1] ** 2)
+            rho = np.maximum(rho, 1e-300)
+            q = rho - R
+            f = q * q + x[:, 2] ** 2 - r * r
+            g = np.stack([2 * q * x[:, 0] / rho, 2 * q * x[:, 1] / rho, 2 * x[:, 2]], axis=1)
+            # ∂²(q²)/∂xi∂xj = 2 ∂q/∂xi ∂q/∂xj + 2 q ∂²q/∂xi∂xj,  q = ρ − R
+            dq = np.stack([x[:, 0] / rho, x[:, 1] / rho, np.zeros(N)], axis=1)
+            d2q = np.zeros((N, 3, 3))
+            d2q[:, 0, 0] = x[:, 1] ** 2 / rho**3
+            d2q[:, 1, 1] = x[:, 0] ** 2 / rho**3
+            d2q[:, 0, 1] = d2q[:, 1, 0] = -x[:, 0] * x[:, 1] / rho**3
+            H = 2 * np.einsum("ni,nj->nij", dq, dq) + 2 * q[:, None, None] * d2q
+            H[:, 2, 2] = 2.0
+        elif self.kind == "cylinder":
+            (r,) = self.params
+            f = x[:, 0] ** 2 + x[:, 1] ** 2 - r * r
+            g = np.stack([2 * x[:, 0], 2 * x[:, 1], np.zeros(N)], axis=1)
+            H[:, 0, 0] = H[:, 1, 1] = 2.0
+        elif self.kind == "saddle":
+            (c,) = self.params  # z = c (x² − y²) / 2, normal towards +z
+            f = x[:, 2] - 0.5 * c * (x[:, 0] ** 2 - x[:, 1] ** 2)
+            g = np.stack([-c * x[:, 0], c * x[:, 1], np.ones(N)], axis=1)
+            H[:, 0, 0] = -c
+            H[:, 1, 1] = c
+        elif self.kind == "plane":
+            f = x[:, 2].copy()
+            g = np.tile([0.0, 0.0, 1.0], (N, 1))
+        else:
+            raise ValueError(self.kind)
+        return f, g, H
+
+    def project(self, x: np.ndarray, iterations: int = 8) -> np.ndarray:
+        """Closest-point-like projection onto the surface (Newton steps along the gradient)."""
+        y = np.array(x, dtype=np.float64)
+        for _ in range(iterations):
+            f, g, _ = self.value_grad_hess(y)
+            y -= (f / np.maximum(np.einsum("ij,ij->i", g, g), 1e-300))[:, None] * g
+        return y
+
+    def normal(self, x: np.ndarray) -> np.ndarray:
+        _, g, _ = self.value_grad_hess(x)
+        return g / np.linalg.norm(g, axis=1, keepdims=True)
+
+    def curvature(self, x: np.ndarray):
+        """``(H, K)`` at points on the surface, in the paper's sign convention."""
+        _, g, Hs = self.value_grad_hess(x)
+        gn = np.linalg.norm(g, axis=1)
+        gHg = np.einsum("ni,nij,nj->n", g, Hs, g)
+        tr = np.trace(Hs, axis1=1, axis2=2)
+        H = (gHg - gn**2 * tr) / (2.0 * gn**3)
+        B = np.zeros((x.shape[0], 4, 4))
+        B[:, :3, :3] = Hs
+        B[:, :3, 3] = g
+        B[:, 3, :3] = g
+        K = -np.linalg.det(B) / gn**4
+        return H, K
+
+    def principal_curvatures(self, x: np.ndarray):
+        H, K = self.curvature(x)
+        root = np.sqrt(np.maximum(H * H - K, 0.0))
+        return H + root, H - root
+
+
+def sphere(radius: float = 1.0) -> Surface:
+    return Surface("sphere", "sphere", (radius, radius, radius))
+
+
+def ellipsoid(a: float = 1.0, b: float = 0.75, c: float = 0.5) -> Surface:
+    return Surface("ellipsoid", "ellipsoid", (a, b, c))
+
+
+def torus(R: float = 1.0, r: float = 0.4) -> Surface:
+    return Surface("torus", "torus", (R, r))
+
+
+def cylinder(r: float = 1.0) -> Surface:
+    return Surface("cylinder", "cylinder", (r,))
+
+
+def saddle(c: float = 1.0) -> Surface:
+    return Surface("saddle", "saddle", (c,))
+
+
+# ---------------------------------------------------------------------------- mesh builders
+def _icosahedron():
+    t = (1.0 + 5**0.5) / 2.0
+    v = np.array(
+        [[-1, t, 0], [1, t, 0], [-1, -t, 0], [1, -t, 0], [0, -1, t], [0, 1, t],
+         [0, -1, -t], [0, 1, -t], [t, 0, -1], [t, 0, 1], [-t, 0, -1], [-t, 0, 1]], dtype=float)
+    f = np.array(
+        [[0, 11, 5], [0, 5, 1], [0, 1, 7], [0, 7, 10], [0, 10, 11], [1, 5, 9], [5, 11, 4],
+         [11, 10, 2], [10, 7, 6], [7, 1, 8], [3, 9, 4], [3, 4, 2], [3, 2, 6], [3, 6, 8],
+         [3, 8, 9], [4, 9, 5], [2, 4, 11], [6, 2, 10], [8, 6, 7], [9, 8, 1]], dtype=np.int64)
+    return v / np.linalg.norm(v, axis=1, keepdims=True), f
+
+
+def _subdivide(v, f):
+    """Loop-style 1→4 midpoint subdivision (vectorised)."""
+    he = np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]])
+    key = np.sort(he, axis=1)
+    edges, inv = np.unique(key, axis=0, return_inverse=True)
+    inv = inv.reshape(3, -1).T + v.shape[0]
+    mid = 0.5 * (v[edges[:, 0]] + v[edges[:, 1]])
+    v2 = np.vstack([v, mid])
+    a, b, c = f[:, 0], f[:, 1], f[:, 2]
+    ab, bc, ca = inv[:, 0], inv[:, 1], inv[:, 2]
+    f2 = np.concatenate([np.stack([a, ab, ca], 1), np.stack([b, bc, ab], 1),
+                         np.stack([c, ca, bc], 1), np.stack([ab, bc, ca], 1)])
+    return v2, f2
+
+
+def icosphere_mesh(subdivisions: int = 4, radius: float = 1.0) -> TriMesh:
+    """Geodesic sphere with ``20·4^s`` faces, outward winding."""
+    v, f = _icosahedron()
+    for _ in range(subdivisions):
+        v, f = _subdivide(v, f)
+        v /= np.linalg.norm(v, axis=1, keepdims=True)
+    return TriMesh(v * radius, f, name=f"icosphere{subdivisions}")
+
+
+def ellipsoid_mesh(subdivisions: int = 4, axes=(1.0, 0.75, 0.5)) -> TriMesh:
+    """Icosphere scaled to an ellipsoid and re-projected onto it."""
+    m = icosphere_mesh(subdivisions)
+    surf = ellipsoid(*axes)
+    v = surf.project(m.vertices * np.asarray(axes))
+    return TriMesh(v, m.faces, name=f"ellipsoid{subdivisions}")
+
+
+def _grid_faces(nu: int, nv: int, wrap_u: bool, wrap_v: bool) -> np.ndarray:
+    """Triangulated (u, v) grid with alternating diagonals; vertex index ``i*nv_pts + j``."""
+    nv_pts = nv if wrap_v else nv + 1
+    nu_cells, nv_cells = nu, nv
+    i, j = np.meshgrid(np.arange(nu_cells), np.arange(nv_cells), indexing="ij")
+    i, j = i.reshape(-1), j.reshape(-1)
+    nu_pts = nu if wrap_u else nu + 1
+    i1 = (i + 1) % nu_pts
+    j1 = (j + 1) % nv_pts
+    p00, p10, p01, p11 = i * nv_pts + j, i1 * nv_pts + j, i * nv_pts + j1, i1 * nv_pts + j1
+    alt = ((i + j) % 2) == 0
+    f1 = np.where(alt[:, None], np.stack([p00, p10, p11], 1), np.stack([p00, p10, p01], 1))
+    f2 = np.where(alt[:, None], np.stack([p00, p11, p01], 1), np.stack([p10, p11, p01], 1))
+    return np.concatenate([f1, f2]).astype(np.int64)
+
+
+def torus_mesh(nu: int = 96, nv: int = 48, R: float = 1.0, r: float = 0.4) -> TriMesh:
+    """Torus ``((R + r cos θ) cos φ, (R + r cos θ) sin φ, r sin θ)``, ``2·nu·nv`` faces, outward."""
+    phi = np.arange(nu) * 2 * np.pi / nu
+    th = np.arange(nv) * 2 * np.pi / nv
+    P, T = np.meshgrid(phi, th, indexing="ij")
+    v = np.stack([(R + r * np.cos(T)) * np.cos(P), (R + r * np.cos(T)) * np.sin(P), r * np.sin(T)], -1)
+    f = _grid_faces(nu, nv, True, True)
+    return _orient_like(TriMesh(v.reshape(-1, 3), f, name=f"torus{nu}x{nv}"), torus(R, r))
+
+
+def cylinder_mesh(nu: int = 64, nv: int = 32, r: float = 1.0, height: float = 2.0) -> TriMesh:
+    """Open cylinder of radius r around the z axis, outward winding."""
+    phi = np.arange(nu) * 2 * np.pi / nu
+    z = np.linspace(-height / 2, height / 2, nv + 1)
+    P, Z = np.meshgrid(phi, z, indexing="ij")
+    v = np.stack([r * np.cos(P), r * np.sin(P), Z], -1).reshape(-1, 3)
+    f = _grid_faces(nu, nv, True, False)
+    return _orient_like(TriMesh(v, f, name=f"cylinder{nu}x{nv}"), cylinder(r))
+
+
+def saddle_mesh(n: int = 40, half_width: float = 1.0, c: float = 1.0) -> TriMesh:
+    """Patch of ``z = c (x² − y²)/2`` over ``[−w, w]²``, normals towards +z."""
+    x = np.linspace(-half_width, half_width, n + 1)
+    X, Y = np.meshgrid(x, x, indexing="ij")
+    v = np.stack([X, Y, 0.5 * c * (X**2 - Y**2)], -1).reshape(-1, 3)
+    f = _grid_faces(n, n, False, False)
+    return _orient_like(TriMesh(v, f, name=f"saddle{n}"), saddle(c))
+
+
+def _orient_like(mesh: TriMesh, surf: Surface) -> TriMesh:
+    """Flip faces whose winding disagrees with the surface's normal side."""
+    n = surf.normal(mesh.face_barycenters)
+    flip = np.einsum("ij,ij->i", n, mesh.face_cross) < 0
+    f = mesh.faces.copy()
+    f[flip] = f[flip][:, ::-1]
+    return TriMesh(mesh.vertices, f, name=mesh.name)
+
+
+def relative_rms_error(estimate: np.ndarray, truth: np.ndarray, mask=None) -> float:
+    """RMS of ``estimate − truth`` over ``mask``, relative to ``max |truth|`` (ANCHORS.md)."""
+    if mask is not None:
+        estimate, truth = estimate[mask], truth[mask]
+    return float(np.sqrt(np.mean((estimate - truth) ** 2)) / np.max(np.abs(truth)))
