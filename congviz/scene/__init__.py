@@ -1,0 +1,1 @@
+"""Scene layer: PyVista objects built from the numpy core (no Qt)."""
