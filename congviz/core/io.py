@@ -25,6 +25,7 @@ import os
 import re
 import stat
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 import scipy.sparse as sp
@@ -43,6 +44,13 @@ MERGE_TOLERANCE = 1e-10
 DEGENERATE_TOLERANCE = 1e-12
 
 _EAR_BATCH_MAX = 64  # polygons with more sides are ear-clipped one at a time
+
+
+class _Flat(NamedTuple):
+    """Polygons as one flat index array and the corner count of each polygon (internal form)."""
+
+    indices: np.ndarray
+    sizes: np.ndarray
 
 
 class MeshError(Exception):
@@ -174,6 +182,7 @@ def _parse_obj(data: bytes, label: str):
     f_nv: list[int] = []  # vertices defined before the face (for negative indices)
     f_nvn: list[int] = []
     slashed = False
+    bad_vn = None
     n_comment = n_unknown = 0
     first_unknown = None
     for lineno, line in enumerate(text.split("\n"), 1):
@@ -207,9 +216,9 @@ def _parse_obj(data: bytes, label: str):
             if not slashed and "/" in line:
                 slashed = True
         elif kw == "vn":
-            if len(s) < 4:
-                raise MeshError(label, f"line {lineno}: normal has {len(s) - 1} coordinate(s), expected 3")
-            vn_rows.append(s[1:4])
+            if len(s) < 4 and bad_vn is None:
+                bad_vn = f"line {lineno}: 'vn' has {len(s) - 1} number(s), expected 3"
+            vn_rows.append((s[1:4] + ["nan", "nan", "nan"])[:3])
         elif kw in _OBJ_IGNORED:
             pass
         else:
@@ -275,6 +284,9 @@ def _parse_obj(data: bytes, label: str):
         except ValueError:
             vn = None
             warnings.append(f"{label}: ignoring the normals from the file ('vn' lines with invalid numbers)")
+        if bad_vn is not None:
+            vn = None
+            warnings.append(f"{label}: ignoring the normals from the file ({bad_vn})")
         if vn is not None:
             if vn_idx is not None:
                 nvn_at = np.asarray(f_nvn, dtype=np.int64)[face_of_corner]
@@ -291,8 +303,7 @@ def _parse_obj(data: bytes, label: str):
                 )
             elif len(vn) == nV:
                 normals = vn  # one 'vn' per 'v', faces do not reference them: the usual implicit pairing
-    polygons = (idx0, sizes)
-    return vertices, polygons, normals, warnings
+    return vertices, _Flat(idx0, sizes), normals, warnings
 
 
 def _split_slashed(tokens: list[str]) -> np.ndarray | None:
@@ -435,7 +446,7 @@ def _parse_off(data: bytes, label: str):
             f"line {f_lines[face_of_corner[c]]}: face vertex index {int(idx[c])} is out of range "
             f"(the file has {nv} vertices, indices 0..{nv - 1})",
         )
-    return vertices, (idx, sizes), normals, []
+    return vertices, _Flat(idx, sizes), normals, []
 
 
 # ====================================================================== trimesh formats
@@ -477,7 +488,7 @@ def _load_with_trimesh(data: bytes, ext: str, p: Path, label: str):
         vertices = np.concatenate([q[0] for q in parts])
         idx = np.concatenate([q[1][0] + o for q, o in zip(parts, offs[:-1], strict=True)])
         sizes = np.concatenate([q[1][1] for q in parts])
-        polygons = (idx, sizes)
+        polygons = _Flat(idx, sizes)
         normals = None
         if all(q[2] is not None for q in parts):
             normals = np.concatenate([q[2] for q in parts])
@@ -488,7 +499,7 @@ def _trimesh_part(g, T):
     """``(vertices, (indices, sizes), normals)`` of one trimesh geometry, transformed by ``T``."""
     vertices = np.asarray(g.vertices, dtype=np.float64)
     faces = np.asarray(g.faces, dtype=np.int64).reshape(-1, 3)
-    polygons = (faces.reshape(-1), np.full(len(faces), 3, dtype=np.int64))
+    polygons = _Flat(faces.reshape(-1), np.full(len(faces), 3, dtype=np.int64))
     normals = None
     raw = g.metadata.get("_ply_raw") if isinstance(g.metadata, dict) else None
     if raw is not None:
@@ -532,12 +543,12 @@ def _from_ply_raw(raw, vertices, polygons):
         if isinstance(lists, np.ndarray) and lists.dtype != object:
             arr = np.asarray(lists, dtype=np.int64)
             arr = arr.reshape(len(arr), -1)
-            polygons = (arr.reshape(-1), np.full(len(arr), arr.shape[1], dtype=np.int64))
+            polygons = _Flat(arr.reshape(-1), np.full(len(arr), arr.shape[1], dtype=np.int64))
         else:
             seqs = [np.asarray(q, dtype=np.int64).reshape(-1) for q in lists]
             sizes = np.array([len(q) for q in seqs], dtype=np.int64)
             idx = np.concatenate(seqs) if seqs else np.zeros(0, dtype=np.int64)
-            polygons = (idx, sizes)
+            polygons = _Flat(idx, sizes)
     except (KeyError, TypeError, ValueError, StopIteration, AttributeError):
         pass
     return vertices, polygons, normals
@@ -548,13 +559,13 @@ def _reverse_polygons(idx: np.ndarray, sizes: np.ndarray):
     ends = starts + sizes - 1
     face = np.repeat(np.arange(len(sizes)), sizes)
     pos = np.arange(len(idx)) - starts[face]
-    return idx[ends[face] - pos], sizes
+    return _Flat(idx[ends[face] - pos], sizes)
 
 
 # ====================================================================== repair
 def _as_flat_polygons(polygons, label):
     """``(indices, sizes)`` from a tuple ``(indices, sizes)``, an ``F×k`` array or a list of sequences."""
-    if isinstance(polygons, tuple) and len(polygons) == 2 and isinstance(polygons[1], np.ndarray):
+    if isinstance(polygons, _Flat):
         return np.asarray(polygons[0], dtype=np.int64), np.asarray(polygons[1], dtype=np.int64)
     if isinstance(polygons, np.ndarray) and polygons.dtype != object:
         arr = polygons
@@ -706,11 +717,10 @@ def _repair(vertices, polygons, *, label: str, name: str, normals, index_base: i
         warn(f"removed {n_deg} degenerate face{'s' * (n_deg != 1)} (zero area or repeated vertices)")
 
     # ------------------------------------------------------------ duplicate faces
-    key = np.sort(tri, axis=1)
-    _, first_f = np.unique(key, axis=0, return_index=True)
+    _, first_f = _unique_rows(np.sort(tri, axis=1))
     if len(first_f) < len(tri):
         n_dup = len(tri) - len(first_f)
-        tri = tri[np.sort(first_f)]
+        tri = tri[first_f]
         warn(f"removed {n_dup} duplicate face{'s' * (n_dup != 1)}")
 
     # ------------------------------------------------------------ unreferenced (2nd pass)
@@ -853,16 +863,29 @@ def _compact(V, tri, normals, orig, used):
     return V, tri, normals, orig
 
 
+def _unique_rows(A: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Group equal rows of ``A`` (``N×k``): group of each row, numbered by first occurrence, and the
+    first row of each group (ascending)."""
+    n = len(A)
+    if n == 0:
+        return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64)
+    order = np.lexsort(A.T[::-1])  # stable: equal rows stay in file order
+    S = A[order]
+    start = np.r_[True, (S[1:] != S[:-1]).any(axis=1)]
+    run = np.cumsum(start) - 1
+    first_of_run = order[start]
+    rank = np.empty(len(first_of_run), dtype=np.int64)
+    rank[np.argsort(first_of_run)] = np.arange(len(first_of_run))
+    group = np.empty(n, dtype=np.int64)
+    group[order] = rank[run]
+    return group, np.sort(first_of_run)
+
+
 def _merge_map(V: np.ndarray, tol: float) -> tuple[np.ndarray, int]:
     """Map every vertex to its group of vertices within ``tol``; groups numbered by first occurrence."""
     n = len(V)
-    Vc = V + 0.0  # -0.0 -> 0.0 so that exact duplicates compare equal bytewise
-    _, first, inv = np.unique(Vc, axis=0, return_index=True, return_inverse=True)
-    inv = inv.reshape(-1)
-    rank = np.empty(len(first), dtype=np.int64)
-    rank[np.argsort(first, kind="stable")] = np.arange(len(first))
-    remap = rank[inv]  # exact duplicates, numbered by first occurrence
-    U = V[np.sort(first)]
+    remap, first = _unique_rows(V + 0.0)  # exact duplicates (+0.0 turns -0.0 into 0.0)
+    U = V[first]
     if tol > 0 and len(U) > 1:
         pairs = cKDTree(U).query_pairs(tol, output_type="ndarray")
         if len(pairs):
@@ -912,6 +935,8 @@ def _triangulate(V: np.ndarray, idx: np.ndarray, sizes: np.ndarray) -> tuple[np.
                 ears = _ear_clip_single(x[0], y[0])
                 out_t.append(loc[i][ears])
                 out_f.append(np.full(len(ears), f))
+    if not out_f:  # only polygons with fewer than 3 corners
+        return np.zeros((0, 3), dtype=np.int64), 0
     fsrc = np.concatenate(out_f)
     tris = np.concatenate(out_t).astype(np.int64)
     return tris[np.argsort(fsrc, kind="stable")], n_poly

@@ -912,3 +912,38 @@ def test_bunny_loads_fast():
     fn = m.vertex_normals_file
     est = m.vertex_face_matrix @ m.face_cross
     assert (np.einsum("ij,ij->i", fn, est) > 0).mean() > 0.95
+
+
+def test_repair_mesh_tuple_of_two_faces():
+    V = np.array([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0]], float)
+    m, w = repair_mesh(V, (np.array([0, 1, 2]), np.array([0, 2, 3])))
+    assert m.n_faces == 2 and w == []
+
+
+def test_obj_short_vn_line_ignores_normals(tmp_path):
+    text = cube_obj_with_normals().replace("vn -0.5 -0.5 -0.5", "vn -0.5 -0.5")
+    m, w = load_mesh(write(tmp_path, "vn.obj", text))
+    assert m.vertex_normals_file is None and m.n_faces == 12
+    assert any("ignoring the normals" in x and "'vn' has 2 number(s)" in x for x in w)
+
+
+def test_gltf_with_external_buffer(tmp_path):
+    s = icosphere(1)
+    files = s.export(file_type="gltf")
+    for fname, data in files.items():
+        (tmp_path / fname).write_bytes(data if isinstance(data, bytes) else data.encode())
+    gltf = next(tmp_path / k for k in files if k.endswith(".gltf"))
+    m, w = load_mesh(gltf)
+    assert m.n_faces == len(s.faces) and m.is_closed and signed_volume(m) > 0
+
+
+def test_only_two_vertex_faces(tmp_path):
+    e = err(write(tmp_path, "lines.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2\nf 2 3\n"))
+    assert "all 2 faces are degenerate" in e.message
+
+
+def test_polygon_with_repeated_corner():
+    V = np.array([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0]], float)
+    m, w = repair_mesh(V, [[0, 1, 1, 2, 3]])
+    assert m.face_areas.sum() == pytest.approx(1.0)
+    assert any("degenerate" in x for x in w)
