@@ -698,7 +698,8 @@ def _repair(vertices, polygons, *, label: str, name: str, normals, index_base: i
         V = V[first]
         orig = orig[first]
         tri = remap[tri]
-        warn(f"merged {n_merged} duplicate vertices (tolerance {MERGE_TOLERANCE:g} × bounding-box diagonal)")
+        noun = "vertices" if n_merged != 1 else "vertex"
+        warn(f"merged {n_merged} duplicate {noun} (tolerance {MERGE_TOLERANCE:g} × bounding-box diagonal)")
 
     # ------------------------------------------------------------ degenerate faces
     rep = (tri[:, 0] == tri[:, 1]) | (tri[:, 1] == tri[:, 2]) | (tri[:, 2] == tri[:, 0])

@@ -464,7 +464,7 @@ def test_near_duplicate_vertices_merged_relative():
     F[0] = CUBE_TRIS[0]  # one face uses the original vertex 0, the others its near copy
     m, w = repair_mesh(V, F)
     assert m.n_vertices == 8 and m.is_closed
-    assert any("merged 1 duplicate vertices" in x for x in w)
+    assert any("merged 1 duplicate vertex" in x for x in w)
 
 
 def test_close_but_distinct_vertices_kept():
