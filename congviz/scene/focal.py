@@ -1,0 +1,222 @@
+"""PyVista objects for the focal geometry of one face (:mod:`congviz.core.focal`).
+
+:func:`face_geometry_scene` turns a :class:`~congviz.core.focal.FaceGeometry` into a dict
+``name -> (dataset, style)``; ``style`` holds keyword arguments for ``pyvista.Plotter.add_mesh``
+(colour, opacity, line width, ...). Everything is sized relative to the face (its mean edge
+length ``L``), so the same call serves the app's inspector and off-screen figures::
+
+    scene = face_geometry_scene(fg)
+    add_scene(plotter, scene)
+
+Objects (present only when defined for the face): ``face``, ``planes_P`` (the triangles
+``a_i + λ e_i`` spanning ``P_λ``, Fig. 2a), ``normal_line`` (Prop. 3.2), ``barycenter_line``,
+``focal_points`` (spheres), ``principal_directions``, ``torsal_planes`` (translucent squares),
+``trihedron`` (the three planes of ``P_0``'s trihedron), ``apex_line`` and ``apex_points``
+(Prop. 3.3), ``normals_conic`` and ``normal_lines`` (Eq. 9, Fig. 7a), ``monge_cone`` (Fig. 6),
+``focal_surface`` and ``regression_curve`` (Fig. 2b), ``regression_parabola`` (Fig. 2a).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pyvista as pv
+
+from congviz.core import focal as fc
+
+COLORS = {
+    "face": "white",
+    "planes_P": "lightsteelblue",
+    "normal_line": "green",
+    "barycenter_line": "royalblue",
+    "focal_points": "red",
+    "dir1": "crimson",
+    "dir2": "dodgerblue",
+    "torsal_planes": "orange",
+    "trihedron": "gold",
+    "apex_line": "blue",
+    "apex_points": "yellow",
+    "normals_conic": "red",
+    "normal_lines": "limegreen",
+    "monge_cone": "khaki",
+    "focal_surface": "salmon",
+    "regression_curve": "black",
+    "regression_parabola": "purple",
+}
+
+
+def _segment(p, d, half):
+    d = np.asarray(d, dtype=float)
+    d = d / max(float(np.linalg.norm(d)), 1e-300)
+    return pv.Line(np.asarray(p) - half * d, np.asarray(p) + half * d)
+
+
+def _polylines(segments) -> pv.PolyData:
+    segments = [np.asarray(s, dtype=float) for s in segments if len(s) >= 2]
+    if not segments:
+        return pv.PolyData()
+    pts = np.concatenate(segments)
+    cells, off = [], 0
+    for s in segments:
+        cells.append(np.r_[len(s), off + np.arange(len(s))])
+        off += len(s)
+    return pv.PolyData(pts, lines=np.concatenate(cells))
+
+
+def _square(center, normal, size) -> pv.PolyData:
+    return pv.Plane(center=center, direction=normal, i_size=size, j_size=size, i_resolution=1, j_resolution=1)
+
+
+def _triangles(tris) -> pv.PolyData:
+    tris = np.asarray(tris, dtype=float).reshape(-1, 3, 3)
+    pts = tris.reshape(-1, 3)
+    faces = np.c_[np.full(len(tris), 3), np.arange(3 * len(tris)).reshape(-1, 3)].ravel()
+    return pv.PolyData(pts, faces=faces)
+
+
+def _grid_surface(grid, keep_ball=None) -> pv.PolyData:
+    """Quad mesh from an ``(n, m, 3)`` grid; quads with a vertex outside ``(center, radius)`` dropped."""
+    grid = np.asarray(grid, dtype=float)
+    n, m, _ = grid.shape
+    pts = grid.reshape(-1, 3)
+    ok = np.all(np.isfinite(pts), axis=1)
+    if keep_ball is not None:
+        c, r = keep_ball
+        ok &= np.linalg.norm(np.nan_to_num(pts) - c, axis=1) <= r
+    ii, jj = np.meshgrid(np.arange(n - 1), np.arange(m - 1), indexing="ij")
+    q = np.stack([ii * m + jj, (ii + 1) * m + jj, (ii + 1) * m + jj + 1, ii * m + jj + 1], -1).reshape(-1, 4)
+    q = q[np.all(ok[q], axis=1)]
+    if len(q) == 0:
+        return pv.PolyData()
+    faces = np.c_[np.full(len(q), 4), q].ravel()
+    return pv.PolyData(np.nan_to_num(pts), faces=faces).clean()
+
+
+def _spheres(points, radius) -> pv.PolyData:
+    out = None
+    for p in points:
+        s = pv.Sphere(radius=radius, center=p, theta_resolution=16, phi_resolution=12)
+        out = s if out is None else out.merge(s)
+    return out if out is not None else pv.PolyData()
+
+
+def default_extent(fg: fc.FaceGeometry) -> float:
+    """Half size of the drawn objects: 1.2 × the farthest finite focal point, within ``[3L, 40L]``."""
+    L = fg.size
+    d = [float(np.linalg.norm(p - fg.corners.mean(axis=0))) for _, p in fg.focal_points if p is not None]
+    far = 1.2 * max(d) if d else 3.0 * L
+    return float(min(max(far, 3.0 * L), 40.0 * L))
+
+
+def face_geometry_scene(fg: fc.FaceGeometry, *, extent=None, lams=None, include=None) -> dict:
+    """Build the PyVista objects of one face's congruence geometry.
+
+    ``extent``: half size of lines / cones / surfaces (default :func:`default_extent`); ``lams``:
+    the λ values of the drawn planes ``P_λ`` / trihedra (default ``±0.5 S``, ``S`` = λ moving one
+    face size); ``include``: optional iterable of names to build. Returns ``{name: (dataset,
+    style)}`` with non-empty datasets only.
+    """
+    a, e = fg.corners, fg.vectors
+    L = fg.size
+    p = fc.face_parametrization(a, e)
+    S = float(p.lam_scale)
+    h = default_extent(fg) if extent is None else float(extent)
+    lams = S * np.array([-0.5, 0.5]) if lams is None else np.asarray(lams, dtype=float)
+    bary = a.mean(axis=0)
+    want = None if include is None else set(include)
+    out: dict = {}
+
+    def put(name, ds, **style):
+        if (want is None or name in want) and ds is not None and ds.n_points > 0:
+            style.setdefault("color", COLORS.get(name, "gray"))
+            out[name] = (ds, style)
+
+    def wanted(name):
+        return want is None or name in want
+
+    put("face", _triangles(a[None]), opacity=1.0, show_edges=True, line_width=2)
+    if wanted("planes_P"):
+        put("planes_P", _triangles(fc.plane_vertices(a, e, lams)), opacity=0.35, show_edges=True)
+    if fg.normal_line_valid and wanted("normal_line"):
+        put("normal_line", _segment(fg.normal_line_point, fg.normal_line_direction, h), line_width=3)
+    if wanted("barycenter_line"):
+        eb = fc.line_direction(a, e, 1 / 3, 1 / 3)
+        put("barycenter_line", _segment(bary, eb, h), line_width=2)
+    pts = [q for _, q in fg.focal_points if q is not None]
+    if pts and wanted("focal_points"):
+        put("focal_points", _spheres(pts, 0.08 * L), smooth_shading=True)
+    if wanted("principal_directions"):
+        for name, d in (("dir1", fg.dir1), ("dir2", fg.dir2)):
+            if np.all(np.isfinite(d)):
+                put(f"principal_{name}", _segment(bary, d, 0.6 * L), line_width=4, color=COLORS[name])
+    if wanted("torsal_planes") and fg.normal_line_valid:
+        td = fc.torsal_directions(a, e, *fg.normal_line_uv)
+        c = fg.normal_line_point + 0.5 * h * _u(fg.normal_line_direction)
+        sq = [_square(c, n, h) for n in td.plane_normals if np.all(np.isfinite(n))]
+        if sq:
+            put("torsal_planes", sq[0].merge(sq[1]) if len(sq) > 1 else sq[0], opacity=0.25)
+    tri = fg.trihedron
+    if tri is not None and tri.valid and wanted("trihedron"):
+        sq = [_square(tri.apex, n, 1.5 * L) for n in tri.plane_normals]
+        put("trihedron", sq[0].merge(sq[1:]), opacity=0.4, show_edges=True)
+    if fg.apex_line is not None and wanted("apex_line"):
+        put("apex_line", _segment(fg.apex_line[0], fg.apex_line[1], h), line_width=3)
+    if wanted("apex_points"):
+        c, ok = fc.apex(a, e, lams)
+        if ok.any():
+            put("apex_points", _spheres(c[ok], 0.05 * L), smooth_shading=True)
+    if wanted("normals_conic"):
+        _, _, _, segs = fc.normals_conic(a, e, radius=h)
+        put("normals_conic", _polylines(segs), line_width=3)
+    if wanted("normal_lines"):
+        nl_segs = []
+        for lam in S * np.linspace(-1.0, 1.0, 9):
+            n = fc.plane_normal(a, e, lam)
+            nl = fc.normal_line(a, e, n)
+            if bool(nl.valid):
+                foot = np.asarray(nl.foot)
+                apex = fc.congruence_point(a, e, nl.u, nl.v, lam)
+                if np.linalg.norm(foot - bary) <= h and np.linalg.norm(apex - bary) <= 2 * h:
+                    nl_segs.append(np.array([foot, apex]))
+        put("normal_lines", _polylines(nl_segs), line_width=2)
+    if wanted("monge_cone"):
+        mc = fc.monge_cone(a, e)
+        if not mc.degenerate:
+            at = tri.apex if (tri is not None and tri.valid) else bary
+            put("monge_cone", _grid_surface(mc.surface(at, h)), opacity=0.45, smooth_shading=True)
+    ball = (bary, 1.5 * h)
+    lam_span = max(h / max(float(p.e_scale), 1e-300), 2 * S)
+    if wanted("focal_surface"):
+        grid, _ = fc.focal_surface(a, e, lams=np.linspace(-lam_span, lam_span, 80), n_s=15, extent=h)
+        put("focal_surface", _grid_surface(grid, ball), opacity=0.5, smooth_shading=True)
+    if wanted("regression_curve"):
+        r, _, ok = fc.regression_curve(a, e, np.linspace(-lam_span, lam_span, 200))
+        put("regression_curve", _polylines(fc._segments(np.nan_to_num(r), ok, *ball)), line_width=3)
+    if wanted("regression_parabola"):
+        _, _, segs = fc.regression_parabola(a, e, float(lams[-1]), radius=h)
+        put("regression_parabola", _polylines(segs), line_width=3)
+    return out
+
+
+def _u(x):
+    x = np.asarray(x, dtype=float)
+    return x / max(float(np.linalg.norm(x)), 1e-300)
+
+
+def add_scene(plotter, scene: dict, prefix: str = "focal:") -> list:
+    """Add every object of ``scene`` to ``plotter`` (actor names ``prefix + name``); returns the actors."""
+    actors = []
+    for name, (ds, style) in scene.items():
+        actors.append(plotter.add_mesh(ds, name=prefix + name, **style))
+    return actors
+
+
+def orthogonal_mesh_polydata(om: fc.OrthogonalMesh, faces) -> pv.PolyData:
+    """The orthogonal mesh ``a*`` of Fig. 5 with cell data ``beta`` (degrees) and point data ``lambda``."""
+    faces = np.asarray(faces, dtype=np.int64)
+    poly = pv.PolyData(np.asarray(om.vertices, dtype=float), faces=np.c_[np.full(len(faces), 3), faces].ravel())
+    poly.cell_data["beta"] = np.asarray(om.beta, dtype=float)
+    poly.point_data["lambda"] = np.asarray(om.lam, dtype=float)
+    return poly
+
+
+__all__ = ["COLORS", "add_scene", "default_extent", "face_geometry_scene", "orthogonal_mesh_polydata"]
