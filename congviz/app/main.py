@@ -1,0 +1,148 @@
+"""Entry point of ``congviz view`` (and of ``congviz`` without arguments): :func:`run_app`.
+
+``congviz view MESH --screenshot FILE.png [--show Q] [--lines KIND] [--size WxH]`` opens the
+window, waits for the analysis (and the lines), saves a screenshot of the whole window and exits
+0; bad input is one line on stderr and exit status 2 (no traceback). Screenshot runs neither read
+nor write the user's saved settings, so scripted figures are reproducible.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+from pathlib import Path
+
+EXIT_OK, EXIT_USAGE = 0, 2
+#: How long ``--screenshot`` waits for the analysis before giving up (seconds).
+SCREENSHOT_TIMEOUT = float(os.environ.get("CONGVIZ_SCREENSHOT_TIMEOUT", "600"))
+
+
+class AppError(Exception):
+    """Bad input to ``congviz view`` (printed as one line, exit status 2)."""
+
+
+def parse_size(text: str) -> tuple[int, int]:
+    w, sep, h = str(text).lower().partition("x")
+    try:
+        if not sep:
+            raise ValueError
+        size = int(w), int(h)
+    except ValueError:
+        raise AppError(f"--size: expected WxH (e.g. 1400x900), got {text!r}") from None
+    if not (200 <= size[0] <= 8192 and 200 <= size[1] <= 8192):
+        raise AppError(f"--size: width and height must be between 200 and 8192, got {text!r}")
+    return size
+
+
+def check_args(args) -> dict:
+    """Validate the ``view`` arguments before any window opens; raises :class:`AppError`."""
+    from congviz.core.io import SUPPORTED_EXTENSIONS
+    from congviz.scene.mesh import QUANTITIES
+
+    out = {"size": parse_size(getattr(args, "size", None) or "1400x900")}
+    show = getattr(args, "show", None) or "H"
+    if show not in QUANTITIES:
+        raise AppError(f"--show: unknown quantity {show!r} (choose {', '.join(QUANTITIES)})")
+    out["show"] = show
+    mesh = getattr(args, "mesh", None)
+    if mesh:
+        p = Path(mesh)
+        if not p.exists():
+            raise AppError(f"{p}: no such file")
+        if p.is_dir():
+            raise AppError(f"{p}: is a directory")
+        if p.suffix.lower() not in SUPPORTED_EXTENSIONS:
+            raise AppError(f"{p}: unknown mesh format {p.suffix or '(no extension)'}; supported: "
+                           f"{', '.join(SUPPORTED_EXTENSIONS)}")
+    shot = getattr(args, "screenshot", None)
+    if shot:
+        sp = Path(shot)
+        if sp.suffix.lower() != ".png":
+            raise AppError(f"{sp}: screenshots are PNG files (use a .png name)")
+        parent = sp.parent if str(sp.parent) else Path(".")
+        if not parent.is_dir():
+            raise AppError(f"{sp}: folder {parent} does not exist")
+    if sys.platform.startswith("linux") and not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")
+                                                 or os.environ.get("QT_QPA_PLATFORM")):
+        raise AppError("no display (DISPLAY is not set): run under a desktop session or `xvfb-run congviz view ...`; "
+                       "for headless figures use congviz.scene.render.render_analysis")
+    return out
+
+
+def _fail(message: str) -> int:
+    print(f"congviz: error: {message}", file=sys.stderr)
+    return EXIT_USAGE
+
+
+def run_app(args) -> int:
+    """Run the desktop app for the parsed ``congviz view`` arguments; returns the exit status."""
+    try:
+        opts = check_args(args)
+    except AppError as exc:
+        return _fail(str(exc))
+    for flag, what in (("inspect_face", "--inspect-face"), ("session", "--session")):
+        if getattr(args, flag, None) is not None:
+            print(f"warning: {what} is not available yet (app part 2); ignored", file=sys.stderr)
+
+    from PyQt5.QtCore import QTimer
+    from PyQt5.QtWidgets import QApplication
+
+    app = QApplication.instance() or QApplication([sys.argv[0] if sys.argv else "congviz"])
+    app.setApplicationName("congviz")
+    app.setOrganizationName("congviz")
+
+    from congviz.app.window import MainWindow
+    from congviz.core.analysis import AnalysisSettings
+
+    screenshot = getattr(args, "screenshot", None)
+    win = MainWindow(persist=not screenshot)
+    normality = getattr(args, "normality", None)
+    if screenshot:
+        win.settings_panel.set_settings(AnalysisSettings(normality=normality or 2))
+    elif normality and normality != 2:
+        win.settings_panel.set_settings(AnalysisSettings(**{**win.current_settings().to_dict(), "weights": {},
+                                                            "normality": normality}))
+    win.set_quantity(opts["show"])
+    if getattr(args, "lines", None):
+        win.overlay_panel.set_lines_kind(args.lines)
+
+    status = {"code": EXIT_OK}
+    if screenshot:
+        win.resize(*opts["size"])
+
+        def failed(message):
+            status["code"] = _fail(message)
+            app.exit(status["code"])
+
+        def done():
+            if win.analysis is None or win.busy:
+                return
+            if args.lines and win.lines is None and not win.lines_error:
+                return
+            if win.lines_error:
+                print(f"warning: lines: {win.lines_error}", file=sys.stderr)
+            QTimer.singleShot(50, save)
+
+        def save():
+            if not win.save_window_screenshot(screenshot):
+                failed(f"{screenshot}: could not write the screenshot")
+                return
+            app.exit(EXIT_OK)
+
+        def timeout():
+            failed(f"the analysis did not finish within {SCREENSHOT_TIMEOUT:g} s")
+
+        # in screenshot mode errors are reported on stderr, not in a dialog
+        win._error = lambda message: failed(message)
+        win.idle.connect(done)
+        QTimer.singleShot(int(SCREENSHOT_TIMEOUT * 1000), timeout)
+
+    win.show()
+    if getattr(args, "mesh", None):
+        win.open_path(args.mesh)
+    else:
+        win.open_initial()
+    code = app.exec_()
+    if win.isVisible():
+        win.close()
+    return status["code"] if screenshot else int(code)

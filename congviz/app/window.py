@@ -1,0 +1,745 @@
+"""The main window: wires user actions to the core (through the worker) and to the viewport.
+
+State kept here: the current mesh :class:`~congviz.app.sources.Source`, the analysis on screen,
+the traced lines on screen, the colour ranges (automatic, user-set, locked per quantity). The
+numerics run in :class:`~congviz.app.worker.JobQueue` workers; drawing is in
+:class:`~congviz.app.viewport.Viewport`.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+import time
+from dataclasses import replace
+from pathlib import Path
+
+from PyQt5.QtCore import QSettings, Qt, QTimer, pyqtSignal
+from PyQt5.QtWidgets import (
+    QAction,
+    QActionGroup,
+    QCheckBox,
+    QDialog,
+    QDialogButtonBox,
+    QDockWidget,
+    QFileDialog,
+    QFormLayout,
+    QLabel,
+    QMainWindow,
+    QMessageBox,
+    QScrollArea,
+    QSpinBox,
+)
+
+from congviz.app.panels import DisplayPanel, OverlayPanel, SettingsPanel
+from congviz.app.sources import Source, default_sample, file_source, sample_sources
+from congviz.app.viewport import VIEWS, Viewport
+from congviz.app.worker import JobQueue
+from congviz.core.analysis import AnalysisError, AnalysisSettings, analyze
+from congviz.core.io import SUPPORTED_EXTENSIONS
+from congviz.core.optimize import Progress
+from congviz.scene.mesh import (
+    QUANTITIES,
+    SceneOptions,
+    auto_range,
+    default_cmap,
+    default_line_spacing,
+    is_signed,
+    offset_range,
+    quantity_title,
+    trace_overlay_lines,
+)
+
+MAX_RECENT = 10
+MESH_FILTER = "Meshes ({});;All files (*)".format(" ".join("*" + e for e in SUPPORTED_EXTENSIONS))
+
+
+def analysis_job(source: Source, settings: AnalysisSettings, loaded=None):
+    """The worker's callable for one analysis (numpy only); ``loaded`` = (mesh, warnings) if known."""
+
+    def run(progress, cancel):
+        mesh, warnings = loaded if loaded is not None else source.load()
+        progress(("mesh", source, mesh, list(warnings)))
+        if cancel.is_set():
+            return None
+        result = analyze(mesh, settings, progress=progress, cancel=cancel)
+        result.warnings[:0] = warnings
+        result.source = source.path or source.label
+        return result
+
+    return run
+
+
+def lines_job(analysis, kind: str, spacing: float):
+    def run(progress, cancel):
+        return trace_overlay_lines(analysis, kind, spacing, cancel=cancel)
+
+    return run
+
+
+class ExportDialog(QDialog):
+    """Screenshot export options: resolution and transparent background."""
+
+    def __init__(self, parent, size):
+        super().__init__(parent)
+        self.setWindowTitle("Export screenshot")
+        self.width_box, self.height_box = QSpinBox(), QSpinBox()
+        for b, v in ((self.width_box, size[0]), (self.height_box, size[1])):
+            b.setRange(64, 8192)
+            b.setValue(int(v))
+        self.transparent = QCheckBox("transparent background")
+        form = QFormLayout(self)
+        form.addRow("width", self.width_box)
+        form.addRow("height", self.height_box)
+        form.addRow(self.transparent)
+        bb = QDialogButtonBox(QDialogButtonBox.Ok | QDialogButtonBox.Cancel)
+        bb.accepted.connect(self.accept)
+        bb.rejected.connect(self.reject)
+        form.addRow(bb)
+
+
+class MainWindow(QMainWindow):
+    """The congviz viewer. ``persist=False`` neither reads nor writes the user's QSettings."""
+
+    analysisShown = pyqtSignal(object)
+    linesShown = pyqtSignal(object)
+    meshShown = pyqtSignal(object)
+    runFailed = pyqtSignal(str)
+    idle = pyqtSignal()
+
+    def __init__(self, qsettings: QSettings | None = None, persist: bool = True, parent=None):
+        super().__init__(parent)
+        self.setWindowTitle("congviz")
+        self.setAcceptDrops(True)
+        self.persist = persist
+        self.qsettings = qsettings if qsettings is not None else QSettings("congviz", "congviz")
+        self.source: Source | None = None
+        self.analysis = None
+        self.lines = None
+        self.lines_error = ""
+        self.first_frame_seconds: float | None = None
+        self._open_t0 = 0.0
+        self._user_clim: dict[str, tuple[float, float]] = {}
+        self._locked: dict[str, tuple[float, float]] = {}
+        self._symmetric: dict[str, bool] = {}
+        self._cmap: dict[str, str] = {}
+        self.shown_clim: tuple[float, float] | None = None
+        self.errors: list[str] = []
+        self._meshes: dict = {}  # source key -> (TriMesh, loader warnings), a few recent ones
+        self._shown_key = None  # source key of the mesh on screen
+        self._new_mesh_pending = False
+        self._last = None  # (analysis, source, source key) last shown: restored when a run fails
+
+        self.viewport = Viewport(self)
+        self.setCentralWidget(self.viewport.widget)
+        self.jobs = JobQueue(self)
+        self.line_jobs = JobQueue(self)
+
+        self.settings_panel = SettingsPanel()
+        self.display_panel = DisplayPanel()
+        self.overlay_panel = OverlayPanel()
+        self._docks = []
+        for title, panel, area in (("Analysis", self.settings_panel, Qt.LeftDockWidgetArea),
+                                   ("Display", self.display_panel, Qt.RightDockWidgetArea),
+                                   ("Overlays", self.overlay_panel, Qt.RightDockWidgetArea)):
+            dock = QDockWidget(title, self)
+            dock.setObjectName(f"dock_{title}")
+            scroll = QScrollArea()
+            scroll.setWidget(panel)
+            scroll.setWidgetResizable(True)
+            scroll.setFrameShape(QScrollArea.NoFrame)
+            dock.setWidget(scroll)
+            dock.setFeatures(QDockWidget.DockWidgetMovable | QDockWidget.DockWidgetFloatable
+                             | QDockWidget.DockWidgetClosable)
+            self.addDockWidget(area, dock)
+            self._docks.append(dock)
+
+        self._build_status_bar()
+        self._build_menus()
+        self._connect()
+        self._debounce = QTimer(self)
+        self._debounce.setSingleShot(True)
+        self._debounce.setInterval(150)
+        self._debounce.timeout.connect(self.run)
+        if self.persist:
+            self._restore()
+        self.resize(1400, 900)
+        if self.persist and self.qsettings.value("geometry") is not None:
+            self.restoreGeometry(self.qsettings.value("geometry"))
+
+    # ================================================================== construction
+    def _build_status_bar(self) -> None:
+        sb = self.statusBar()
+        self.status_mesh = QLabel("no mesh")
+        self.status_dof = QLabel("")
+        self.status_res = QLabel("")
+        self.status_time = QLabel("")
+        for w in (self.status_mesh, self.status_dof, self.status_res, self.status_time):
+            w.setTextInteractionFlags(Qt.TextSelectableByMouse)
+            sb.addPermanentWidget(w)
+
+    def _build_menus(self) -> None:
+        mb = self.menuBar()
+        m = mb.addMenu("&File")
+        self.act_open = m.addAction("&Open…", self.open_dialog, "Ctrl+O")
+        self.recent_menu = m.addMenu("Open &Recent")
+        self.samples_menu = m.addMenu("&Samples")
+        for s in sample_sources():
+            self.samples_menu.addAction(s.label, lambda s=s: self.open_source(s))
+        m.addSeparator()
+        self.act_save = m.addAction("&Save results…", self.save_dialog, "Ctrl+S")
+        self.act_export = m.addAction("&Export screenshot…", self.export_dialog, "Ctrl+E")
+        m.addSeparator()
+        m.addAction("&Quit", self.close, "Ctrl+Q")
+        self._update_recent_menu()
+
+        m = mb.addMenu("&Analysis")
+        m.addAction("&Run", self.run, "F5")
+        m.addAction("&Cancel", self.cancel, "Esc")
+
+        m = mb.addMenu("&View")
+        m.addAction("&Reset camera", self.viewport.reset_camera, "R")
+        views = m.addMenu("Standard &views")
+        for name, label in VIEWS:
+            views.addAction(label, lambda n=name: self.viewport.view(n))
+        m.addSeparator()
+        qm = m.addMenu("&Quantity")
+        group = QActionGroup(self)
+        self.quantity_actions = {}
+        for i, q in enumerate(QUANTITIES):
+            a = QAction(q, self, checkable=True)
+            a.setShortcut(f"Ctrl+{i + 1}")
+            a.triggered.connect(lambda _=False, q=q: self.set_quantity(q))
+            group.addAction(a)
+            qm.addAction(a)
+            self.quantity_actions[q] = a
+        self.quantity_actions["H"].setChecked(True)
+        m.addSeparator()
+        for dock in self._docks:
+            m.addAction(dock.toggleViewAction())
+
+        m = mb.addMenu("&Help")
+        m.addAction("Sign &conventions", self._show_conventions)
+        m.addAction("&About congviz", self._show_about)
+
+    def _connect(self) -> None:
+        sp, dp, op = self.settings_panel, self.display_panel, self.overlay_panel
+        sp.settingsChanged.connect(self._settings_changed)
+        sp.runRequested.connect(self.run)
+        sp.cancelRequested.connect(self.cancel)
+        dp.quantityChanged.connect(self.set_quantity)
+        dp.cmapChanged.connect(self._cmap_changed)
+        dp.symmetricChanged.connect(self._symmetric_changed)
+        dp.rangeEdited.connect(self.set_user_range)
+        dp.autoRangeRequested.connect(self.auto_range)
+        dp.lockChanged.connect(self.set_lock)
+        dp.histogram.rangeEdited.connect(self._range_dragged)
+        op.changed.connect(self.refresh)
+        op.linesChanged.connect(self.request_lines)
+
+        self.jobs.started.connect(self._job_started)
+        self.jobs.progress.connect(self._job_progress)
+        self.jobs.finished.connect(self._job_finished)
+        self.jobs.failed.connect(self._job_failed)
+        self.jobs.cancelled.connect(self._job_cancelled)
+        self.jobs.busyChanged.connect(self._busy_changed)
+        self.line_jobs.finished.connect(self._lines_finished)
+        self.line_jobs.failed.connect(self._lines_failed)
+        self.line_jobs.busyChanged.connect(self._lines_busy)
+
+    # ================================================================== opening
+    def open_path(self, path) -> None:
+        p = Path(path)
+        self.open_source(file_source(p))
+
+    def open_source(self, source: Source) -> None:
+        """Open a mesh: shown as soon as it is loaded, coloured when its analysis is done."""
+        self.source = source
+        self._open_t0 = time.perf_counter()
+        self.first_frame_seconds = None
+        self._new_mesh_pending = True
+        self.setWindowTitle(f"congviz — {source.label}")
+        if source.path:
+            self._add_recent(source.path)
+        self.run()
+
+    def open_dialog(self) -> None:
+        start = str(Path(self.source.path).parent) if self.source is not None and self.source.path else ""
+        path, _ = QFileDialog.getOpenFileName(self, "Open mesh", start, MESH_FILTER)
+        if path:
+            self.open_path(path)
+
+    def _add_recent(self, path: str) -> None:
+        recent = [p for p in self._recent() if p != path]
+        recent.insert(0, path)
+        self._recent_list = recent[:MAX_RECENT]
+        if self.persist:
+            self.qsettings.setValue("recent", self._recent_list)
+            self.qsettings.setValue("last_mesh", path)
+        self._update_recent_menu()
+
+    def _recent(self) -> list[str]:
+        if not hasattr(self, "_recent_list"):
+            value = self.qsettings.value("recent", []) if self.persist else []
+            if isinstance(value, str):
+                value = [value]
+            self._recent_list = [str(v) for v in (value or [])]
+        return list(self._recent_list)
+
+    def _update_recent_menu(self) -> None:
+        self.recent_menu.clear()
+        recent = self._recent()
+        for p in recent:
+            self.recent_menu.addAction(p, lambda p=p: self.open_path(p))
+        self.recent_menu.setEnabled(bool(recent))
+
+    def open_initial(self) -> None:
+        """What ``congviz`` opens without arguments: the last mesh if it still exists, else a sample."""
+        last = self.qsettings.value("last_mesh", "") if self.persist else ""
+        if last and Path(str(last)).is_file():
+            self.open_path(str(last))
+        else:
+            self.open_source(default_sample())
+
+    # drag and drop -----------------------------------------------------------
+    def dragEnterEvent(self, event):
+        urls = event.mimeData().urls() if event.mimeData().hasUrls() else []
+        if any(u.isLocalFile() for u in urls):
+            event.acceptProposedAction()
+        else:
+            event.ignore()
+
+    def dropEvent(self, event):
+        for u in event.mimeData().urls():
+            if u.isLocalFile():
+                self.open_path(u.toLocalFile())
+                event.acceptProposedAction()
+                return
+        event.ignore()
+
+    # ================================================================== running
+    def current_settings(self) -> AnalysisSettings:
+        return self.settings_panel.settings()
+
+    def _settings_changed(self) -> None:
+        if self.settings_panel.auto_run.isChecked() and self.source is not None:
+            self._debounce.start()
+
+    def run(self) -> None:
+        """Analyse the current mesh with the panel's settings (cached; cancels/queues a running job)."""
+        self._debounce.stop()
+        if self.source is None:
+            return
+        try:
+            settings = self.current_settings()
+        except AnalysisError as exc:
+            self._error(str(exc))
+            return
+        key = (self.source.key, settings)
+        if self.jobs.cached(key) is None:
+            self.settings_panel.plot.clear(settings.max_iterations)
+        self.jobs.submit(key, analysis_job(self.source, settings, self._meshes.get(self.source.key)))
+
+    def cancel(self) -> None:
+        self.jobs.cancel()
+        self.line_jobs.cancel()
+
+    @property
+    def busy(self) -> bool:
+        return self.jobs.busy or self.line_jobs.busy or self._debounce.isActive()
+
+    def _job_started(self, key) -> None:
+        self.settings_panel.status.setText("running…")
+
+    def _job_progress(self, key, payload) -> None:
+        if key != self.jobs.running_key:
+            return
+        if isinstance(payload, Progress):
+            self.settings_panel.show_progress(payload.iteration, payload.max_iterations, payload.c, payload.n)
+            self.status_res.setText(f"c = {payload.c:.3e}  n = {payload.n:.3e}")
+        elif isinstance(payload, tuple) and payload and payload[0] == "mesh":
+            _, source, mesh, warnings = payload
+            self._meshes[source.key] = (mesh, warnings)
+            while len(self._meshes) > 4:
+                self._meshes.pop(next(iter(self._meshes)))
+            if self.source is not None and source.key == self.source.key and source.key != self._shown_key:
+                self._show_bare_mesh(source.key, mesh)
+            self.settings_panel.progress.setFormat("optimising…")
+
+    def _show_bare_mesh(self, key, mesh) -> None:
+        """Show the mesh as soon as it is loaded (first frame), uncoloured until its analysis is done."""
+        self._shown_key = key
+        self.analysis = None
+        self.viewport.show_mesh(mesh)
+        self.lines = None
+        self._set_mesh_status(mesh)
+        self._first_frame()
+        self.meshShown.emit(mesh)
+
+    def _first_frame(self) -> None:
+        if self.first_frame_seconds is None:
+            self.first_frame_seconds = time.perf_counter() - self._open_t0
+
+    def _job_finished(self, key, analysis) -> None:
+        source_key = key[0]
+        reset_camera = source_key != self._shown_key
+        self._shown_key = source_key
+        self._new_mesh_pending = False
+        if self.analysis is not analysis:
+            self.lines = None
+            self._user_clim.clear()  # a user range lasts for one result; a locked one for all
+        self.analysis = analysis
+        if self.source is not None and self.source.key == source_key:
+            self._last = (analysis, self.source, source_key)
+        self.overlay_panel.set_t_max(offset_range(analysis.mesh))
+        self.settings_panel.plot.set_history(analysis.history, analysis.settings.max_iterations)
+        self.settings_panel.status.setText(self._run_text(analysis))
+        self._set_mesh_status(analysis.mesh)
+        self.status_res.setText(f"c = {analysis.residual_c:.3e}  n = {analysis.residual_n:.3e}")
+        self.status_time.setText(f"last run {analysis.seconds:.2f} s")
+        self.refresh(reset_camera=reset_camera)
+        self._first_frame()
+        for w in analysis.warnings:
+            print(f"warning: {w}", file=sys.stderr)
+        self.analysisShown.emit(analysis)
+        self.request_lines()
+        self._maybe_idle()
+
+    @staticmethod
+    def _run_text(a) -> str:
+        s = a.settings
+        if s.method != "congruence":
+            return f"{s.method}: {a.seconds:.2f} s"
+        text = (f"v{s.normality}: c = {a.residual_c:.3e}, n = {a.residual_n:.3e}, {a.iterations} iterations, "
+                f"{a.seconds:.2f} s")
+        if not a.converged:
+            text += " (not converged)"
+        if a.warnings:
+            text += "\n" + "\n".join(a.warnings)
+        return text
+
+    def _job_failed(self, key, message) -> None:
+        self._new_mesh_pending = False
+        self._restore_last()
+        self.settings_panel.status.setText(f"failed: {message}")
+        self._error(message)
+        self._maybe_idle()
+
+    def _job_cancelled(self, key) -> None:
+        if self.jobs.pending_key is None:
+            self._restore_last()
+            self.settings_panel.status.setText("cancelled; the previous result is kept")
+        self._maybe_idle()
+
+    def _restore_last(self) -> None:
+        """Back to the last result shown (after a failed or cancelled run): nothing the user had is lost."""
+        if self._last is None:
+            return
+        analysis, source, key = self._last
+        self.source = source
+        self.settings_panel.set_settings(analysis.settings)
+        self.setWindowTitle(f"congviz — {source.label}")
+        if self.analysis is None:
+            self.analysis = analysis
+            self._shown_key = key
+            self._set_mesh_status(analysis.mesh)
+            self.status_res.setText(f"c = {analysis.residual_c:.3e}  n = {analysis.residual_n:.3e}")
+            self.settings_panel.plot.set_history(analysis.history, analysis.settings.max_iterations)
+            self.refresh(reset_camera=True)
+
+    def _busy_changed(self, busy: bool) -> None:
+        self.settings_panel.set_running(busy)
+        if not busy:
+            self._maybe_idle()
+
+    def _error(self, message: str) -> None:
+        self.errors.append(message)
+        self.runFailed.emit(message)
+        QMessageBox.critical(self, "congviz", message)
+
+    def _maybe_idle(self) -> None:
+        if not self.busy:
+            QTimer.singleShot(0, self._emit_idle)
+
+    def _emit_idle(self) -> None:
+        if not self.busy:
+            self.idle.emit()
+
+    # ================================================================== lines
+    def lines_spacing(self) -> float | None:
+        if self.analysis is None:
+            return None
+        return self.analysis.mesh.bounding_box_diagonal / self.overlay_panel.density.value()
+
+    def request_lines(self) -> None:
+        kind = self.overlay_panel.lines_kind()
+        if self.analysis is None or not kind:
+            self.line_jobs.cancel()
+            if self.lines is not None:
+                self.lines = None
+                self.refresh()
+            self.overlay_panel.lines_status.setText("")
+            return
+        spacing = self.lines_spacing() or default_line_spacing(self.analysis.mesh)
+        key = (id(self.analysis), kind, round(spacing, 12))
+        self._lines_for = self.analysis
+        self.overlay_panel.lines_status.setText("tracing lines…")
+        self.line_jobs.submit(key, lines_job(self.analysis, kind, spacing))
+
+    def _lines_finished(self, key, polylines) -> None:
+        if self.analysis is None or key[0] != id(self.analysis):
+            return
+        self.lines = polylines
+        self.overlay_panel.lines_status.setText(f"{polylines.n_lines} lines")
+        self.refresh()
+        self.linesShown.emit(polylines)
+        self._maybe_idle()
+
+    def _lines_failed(self, key, message) -> None:
+        self.lines_error = message
+        self.overlay_panel.lines_status.setText(f"lines failed: {message}")
+        self._maybe_idle()
+
+    def _lines_busy(self, busy: bool) -> None:
+        if not busy:
+            self._maybe_idle()
+
+    # ================================================================== display
+    def quantity(self) -> str:
+        return self.display_panel.current_quantity()
+
+    def set_quantity(self, q: str) -> None:
+        if q not in QUANTITIES:
+            raise KeyError(q)
+        if self.display_panel.current_quantity() != q:
+            self.display_panel.set_quantity(q)  # re-enters through quantityChanged
+            return
+        self.quantity_actions[q].setChecked(True)
+        self.display_panel.set_lock(q in self._locked)
+        self.display_panel.set_symmetric(self._symmetric.get(q, is_signed(q)))
+        self.refresh()
+
+    def _cmap_changed(self, name: str) -> None:
+        q = self.quantity()
+        if name:
+            self._cmap[q] = name
+        else:
+            self._cmap.pop(q, None)
+        self.refresh()
+
+    def _symmetric_changed(self, on: bool) -> None:
+        self._symmetric[self.quantity()] = on
+        self.refresh()
+
+    def clim_for(self, q: str) -> tuple[float, float] | None:
+        """The colour range of ``q``: locked, else user-set, else automatic."""
+        if q in self._locked:
+            return self._locked[q]
+        if q in self._user_clim:
+            return self._user_clim[q]
+        if self.analysis is None:
+            return None
+        return auto_range(self.analysis.quantity(q), symmetric=self._symmetric.get(q, is_signed(q)))
+
+    def set_user_range(self, lo: float, hi: float) -> None:
+        if not hi > lo:
+            return
+        q = self.quantity()
+        self._user_clim[q] = (float(lo), float(hi))
+        if q in self._locked:
+            self._locked[q] = (float(lo), float(hi))
+        self.refresh()
+
+    def _range_dragged(self, lo: float, hi: float) -> None:
+        """Live update while a histogram handle is dragged (lookup table only)."""
+        if self.analysis is None or not hi > lo:
+            return
+        self.viewport.show_analysis(self.analysis, self.scene_options(clim=(lo, hi)), self.lines)
+        self.display_panel.show_range(lo, hi)
+
+    def auto_range(self) -> None:
+        q = self.quantity()
+        self._user_clim.pop(q, None)
+        self._locked.pop(q, None)
+        self.display_panel.set_lock(False)
+        self.refresh()
+
+    def set_lock(self, locked: bool) -> None:
+        q = self.quantity()
+        if locked:
+            clim = self.clim_for(q)
+            if clim is not None:
+                self._locked[q] = clim
+        else:
+            self._locked.pop(q, None)
+        self.display_panel.set_lock(locked)
+        self.refresh()
+
+    def scene_options(self, clim=None) -> SceneOptions:
+        q = self.quantity()
+        op = self.overlay_panel
+        return SceneOptions(
+            show=q, cmap=self._cmap.get(q) or default_cmap(q), clim=clim or self.clim_for(q),
+            symmetric=self._symmetric.get(q, is_signed(q)), edges=op.edges.isChecked(),
+            normals=op.normals.isChecked(), crosses=op.crosses.isChecked(), offset=op.offset.isChecked(),
+            t=op.t(),
+        )
+
+    def refresh(self, reset_camera: bool = False) -> None:
+        """Redraw the current analysis with the current display options."""
+        a = self.analysis
+        if a is None or self.viewport.closed:
+            return
+        opt = self.scene_options().resolved(a)
+        self.shown_clim = opt.clim
+        self.viewport.show_analysis(a, opt, self.lines, reset_camera=reset_camera)
+        dp = self.display_panel
+        dp.show_range(*opt.clim)
+        dp.histogram.set_data(a.quantity(opt.show), opt.clim, opt.cmap, bool(opt.symmetric))
+        dp.legend.setText(quantity_title(opt.show, a.settings.normality, a.settings.method))
+        self._update_cmap_combo(opt.cmap)
+
+    def _update_cmap_combo(self, cmap: str) -> None:
+        combo = self.display_panel.cmap
+        want = self._cmap.get(self.quantity(), "")
+        i = combo.findData(want)
+        if i >= 0 and combo.currentIndex() != i:
+            combo.blockSignals(True)
+            combo.setCurrentIndex(i)
+            combo.blockSignals(False)
+
+    def _set_mesh_status(self, mesh) -> None:
+        self.status_mesh.setText(f"{mesh.name or 'mesh'}: {mesh.n_faces} faces, {mesh.n_vertices} vertices")
+        try:
+            dof = mesh.degrees_of_freedom
+        except Exception:  # noqa: BLE001 - a status label must never break the window
+            dof = "?"
+        self.status_dof.setText(f"d.o.f. 2χ−b = {dof}")
+
+    # ================================================================== output
+    def save_dialog(self) -> None:
+        if self.analysis is None:
+            self._error("nothing to save: no analysis yet")
+            return
+        stem = Path(self.analysis.mesh.name or "result").stem
+        path, _ = QFileDialog.getSaveFileName(self, "Save results", f"{stem}.npz",
+                                              "congviz results (*.npz);;PLY with face attributes (*.ply)")
+        if path:
+            self.save_results(path)
+
+    def save_results(self, path) -> bool:
+        try:
+            self.analysis.save(path)
+        except (AnalysisError, OSError) as exc:
+            self._error(str(exc))
+            return False
+        self.statusBar().showMessage(f"wrote {path}", 5000)
+        return True
+
+    def export_dialog(self) -> None:
+        if self.analysis is None:
+            self._error("nothing to export: no analysis yet")
+            return
+        w = self.viewport.widget
+        dlg = ExportDialog(self, (w.width(), w.height()))
+        if dlg.exec_() != QDialog.Accepted:
+            return
+        stem = Path(self.analysis.mesh.name or "congviz").stem
+        path, _ = QFileDialog.getSaveFileName(self, "Export screenshot", f"{stem}_{self.quantity()}.png",
+                                              "PNG images (*.png)")
+        if path:
+            self.export_screenshot(path, (dlg.width_box.value(), dlg.height_box.value()),
+                                   dlg.transparent.isChecked())
+
+    def export_screenshot(self, path, size=None, transparent: bool = False) -> bool:
+        """The viewport (current camera and overlays) rendered off-screen at ``size`` to a PNG."""
+        from congviz.scene.render import render_analysis
+
+        if self.analysis is None:
+            return False
+        if size is None:
+            size = (self.viewport.widget.width(), self.viewport.widget.height())
+        path = Path(path)
+        if path.suffix.lower() != ".png":
+            path = path.with_suffix(".png")
+        opt = self.scene_options().resolved(self.analysis)
+        try:
+            render_analysis(self.analysis, opt.show, out=path, size=size, clim=opt.clim,
+                            camera=self.viewport.camera_position(), lines=self.lines, options=opt,
+                            transparent=transparent)
+        except OSError as exc:
+            self._error(f"{path}: {exc.strerror or exc}")
+            return False
+        self.statusBar().showMessage(f"wrote {path}", 5000)
+        return True
+
+    def save_window_screenshot(self, path) -> bool:
+        """The whole window (panels included) as a PNG."""
+        self.viewport.plotter.render()
+        img = self.grab()
+        return bool(img.save(str(path), "PNG"))
+
+    # ================================================================== persistence
+    def _restore(self) -> None:
+        q = self.qsettings
+        try:
+            s = AnalysisSettings.from_dict(json.loads(str(q.value("analysis_settings", "{}"))))
+            self.settings_panel.set_settings(replace(s, move_vertices=False))
+        except (AnalysisError, ValueError, TypeError):
+            pass
+        quantity = str(q.value("quantity", "H"))
+        if quantity in QUANTITIES:
+            self.display_panel.set_quantity(quantity)
+        try:
+            self._cmap = {k: str(v) for k, v in json.loads(str(q.value("cmaps", "{}"))).items()}
+        except (ValueError, AttributeError):
+            self._cmap = {}
+        op = self.overlay_panel
+        for name in ("edges", "normals", "crosses"):
+            getattr(op, name).setChecked(str(q.value(f"overlay_{name}", "false")).lower() == "true")
+        op.set_lines_kind(str(q.value("lines", "")))
+        if q.value("state") is not None:
+            self.restoreState(q.value("state"))
+
+    def _save(self) -> None:
+        q = self.qsettings
+        try:
+            q.setValue("analysis_settings", json.dumps(self.current_settings().to_dict()))
+        except AnalysisError:
+            pass
+        q.setValue("quantity", self.quantity())
+        q.setValue("cmaps", json.dumps(self._cmap))
+        op = self.overlay_panel
+        for name in ("edges", "normals", "crosses"):
+            q.setValue(f"overlay_{name}", "true" if getattr(op, name).isChecked() else "false")
+        q.setValue("lines", op.lines_kind())
+        q.setValue("geometry", self.saveGeometry())
+        q.setValue("state", self.saveState())
+        q.sync()
+
+    # ================================================================== closing
+    def closeEvent(self, event):
+        if self.persist:
+            self._save()
+        self._debounce.stop()
+        self.jobs.shutdown(15000)
+        self.line_jobs.shutdown(15000)
+        self.viewport.close()
+        super().closeEvent(event)
+
+    # ================================================================== help
+    def _show_conventions(self) -> None:
+        QMessageBox.information(
+            self, "Sign conventions",
+            "Normals point outward on closed meshes (along the face winding on open ones).\n"
+            "With the paper's Steiner formula dA^t/dA^0 = 1 − 2tH + t²K, a sphere of radius R has\n"
+            "H = −1/R and K = 1/R²; k1 ≥ k2, k1 + k2 = 2H, k1·k2 = K.\n"
+            "Residuals c and n are at unit average edge length; curvatures in the mesh's units.")
+
+    def _show_about(self) -> None:
+        from congviz import __version__
+
+        QMessageBox.about(self, "About congviz",
+                          f"congviz {__version__}\nDiscrete normal congruences and face curvatures of triangle "
+                          "meshes (Sun, Jiang, Wallner, Pottmann).")
+

@@ -1,0 +1,195 @@
+"""Background computation for the app: one worker thread at a time, latest request wins.
+
+A :class:`JobQueue` runs callables ``fn(progress, cancel) -> result`` in a :class:`QThread`.
+``progress(payload)`` may be called from the worker (it is forwarded to the GUI thread as a queued
+signal); ``cancel`` is a :class:`threading.Event` the callable polls (``analyze`` takes it).
+
+Rules (never two results racing):
+
+- at most one job runs; submitting another while one runs cancels the running one and queues the
+  new one (only the newest pending request is kept), which starts when the running one returns;
+- results are cached by key, so asking again for a finished key answers at once;
+- a result whose ``cancelled`` attribute is true is reported as cancelled, not cached;
+- the callables touch numpy only, never VTK or Qt widgets (VTK off the GUI thread aborts).
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+import traceback
+from collections import OrderedDict
+from collections.abc import Callable, Hashable
+
+from PyQt5.QtCore import QObject, Qt, QThread, pyqtSignal
+
+
+def error_message(exc: BaseException) -> str:
+    """A one-line, user-facing message for an exception raised by a job."""
+    from congviz.core.analysis import AnalysisError
+    from congviz.core.io import MeshError
+
+    if isinstance(exc, (MeshError, AnalysisError)):
+        return str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+    if isinstance(exc, ModuleNotFoundError) and exc.name and exc.name.startswith("congviz"):
+        return f"this feature is not available in this version of congviz (missing module {exc.name})"
+    if isinstance(exc, MemoryError):
+        return "out of memory"
+    text = str(exc).strip().splitlines()
+    return f"{type(exc).__name__}: {text[0]}" if text else type(exc).__name__
+
+
+class _Thread(QThread):
+    progressed = pyqtSignal(object)
+    succeeded = pyqtSignal(object)
+    errored = pyqtSignal(str, str)
+
+    def __init__(self, key, fn, parent=None):
+        super().__init__(parent)
+        self.key = key
+        self.fn = fn
+        self.cancel_event = threading.Event()
+        self.t0 = time.perf_counter()
+
+    def run(self):  # worker thread: numpy only
+        try:
+            result = self.fn(self.progressed.emit, self.cancel_event)
+        except BaseException as exc:  # noqa: BLE001 - everything is reported to the GUI
+            self.errored.emit(error_message(exc), traceback.format_exc())
+        else:
+            self.succeeded.emit(result)
+
+
+class JobQueue(QObject):
+    """Runs keyed jobs one at a time in a worker thread; see the module docstring."""
+
+    started = pyqtSignal(object)  # key
+    progress = pyqtSignal(object, object)  # key, payload
+    finished = pyqtSignal(object, object)  # key, result
+    failed = pyqtSignal(object, str)  # key, message
+    cancelled = pyqtSignal(object)  # key
+    busyChanged = pyqtSignal(bool)
+
+    def __init__(self, parent=None, cache_size: int = 16):
+        super().__init__(parent)
+        self._thread: _Thread | None = None
+        self._pending: tuple[Hashable, Callable] | None = None
+        self._cache: OrderedDict = OrderedDict()
+        self._cache_size = cache_size
+        self._closing = False
+        self.last_traceback = ""
+
+    # ------------------------------------------------------------------ state
+    @property
+    def busy(self) -> bool:
+        return self._thread is not None
+
+    @property
+    def running_key(self):
+        return None if self._thread is None else self._thread.key
+
+    @property
+    def pending_key(self):
+        return None if self._pending is None else self._pending[0]
+
+    def cached(self, key):
+        return self._cache.get(key)
+
+    def clear_cache(self) -> None:
+        self._cache.clear()
+
+    # ------------------------------------------------------------------ control
+    def submit(self, key, fn: Callable) -> bool:
+        """Ask for ``key`` (computed by ``fn`` if not cached). True when answered from the cache.
+
+        A cache hit emits :attr:`finished` at once (and drops a pending request); a request for
+        the key already running is a no-op.
+        """
+        if self._closing:
+            return False
+        if key in self._cache:
+            self._cache.move_to_end(key)
+            self._pending = None
+            if self._thread is not None:
+                self._thread.cancel_event.set()
+            self.finished.emit(key, self._cache[key])
+            return True
+        if self._thread is not None:
+            if self._thread.key == key and not self._thread.cancel_event.is_set():
+                self._pending = None
+                return False
+            self._pending = (key, fn)
+            self._thread.cancel_event.set()
+            return False
+        self._start(key, fn)
+        return False
+
+    def cancel(self) -> None:
+        """Stop the running job (its result is dropped) and forget the pending one."""
+        self._pending = None
+        if self._thread is not None:
+            self._thread.cancel_event.set()
+
+    def shutdown(self, timeout_ms: int = 10000) -> bool:
+        """Cancel everything and wait for the worker thread to return. True if it did."""
+        self._closing = True
+        self.cancel()
+        th = self._thread
+        if th is None:
+            return True
+        ok = th.wait(timeout_ms)
+        self._thread = None
+        return ok
+
+    # ------------------------------------------------------------------ internals
+    def _start(self, key, fn) -> None:
+        th = _Thread(key, fn, self)
+        # the signals are emitted in the worker thread: always queue them to the GUI thread
+        q = Qt.QueuedConnection
+        th.progressed.connect(lambda payload, k=key: self.progress.emit(k, payload), q)
+        th.succeeded.connect(lambda result, t=th: self._on_success(t, result), q)
+        th.errored.connect(lambda msg, tb, t=th: self._on_error(t, msg, tb), q)
+        th.finished.connect(lambda t=th: self._on_thread_finished(t), q)
+        was_busy = self._thread is not None
+        self._thread = th
+        self.started.emit(key)
+        if not was_busy:
+            self.busyChanged.emit(True)
+        th.start()
+
+    def _on_success(self, th: _Thread, result) -> None:
+        if self._closing or th is not self._thread:
+            return
+        if th.cancel_event.is_set() or getattr(result, "cancelled", False):
+            self.cancelled.emit(th.key)
+            return
+        self._cache[th.key] = result
+        self._cache.move_to_end(th.key)
+        while len(self._cache) > self._cache_size:
+            self._cache.popitem(last=False)
+        self.finished.emit(th.key, result)
+
+    def _on_error(self, th: _Thread, message: str, tb: str) -> None:
+        if self._closing or th is not self._thread:
+            return
+        self.last_traceback = tb
+        if th.cancel_event.is_set():
+            self.cancelled.emit(th.key)
+            return
+        self.failed.emit(th.key, message)
+
+    def _on_thread_finished(self, th: _Thread) -> None:
+        if th is not self._thread:
+            th.deleteLater()
+            return
+        self._thread = None
+        th.deleteLater()
+        if self._pending is not None and not self._closing:
+            key, fn = self._pending
+            self._pending = None
+            if key in self._cache:
+                self.finished.emit(key, self._cache[key])
+            else:
+                self._start(key, fn)
+                return
+        self.busyChanged.emit(False)

@@ -1,0 +1,386 @@
+"""PyVista scene of one :class:`~congviz.core.analysis.Analysis`: surface, overlays, colour maps.
+
+The same code draws the app's viewport and the off-screen figures (:mod:`congviz.scene.render`):
+:func:`build_scene` turns an analysis and a :class:`SceneOptions` into a dict
+``name -> (dataset, style)`` where ``style`` holds keyword arguments for
+``pyvista.Plotter.add_mesh``; :func:`add_scene` adds them to a plotter (named actors, so adding
+again replaces). Datasets are built from numpy arrays only; nothing here touches Qt.
+
+Sign convention (MATH-NOTES): outward normals and the paper's sign, so a sphere of radius ``R``
+has ``H = −1/R`` and ``K = 1/R²``; the colour bar title says so.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+import pyvista as pv
+
+from congviz.core.mesh import TriMesh
+
+#: Quantities shown on the faces, in menu order.
+QUANTITIES = ("H", "K", "k1", "k2", "beta", "residual", "asymmetry")
+#: Quantities with a meaningful sign: shown with a diverging map and a range symmetric about 0.
+SIGNED = frozenset({"H", "K", "k1", "k2", "residual"})
+DIVERGING_CMAPS = ("coolwarm", "RdBu_r", "seismic", "PuOr_r", "bwr")
+SEQUENTIAL_CMAPS = ("viridis", "plasma", "inferno", "magma", "cividis", "turbo", "jet", "Greys")
+CMAPS = DIVERGING_CMAPS + SEQUENTIAL_CMAPS
+#: Names of the comparison estimators shown in titles.
+METHOD_LABELS = {"congruence": "congruence", "jet": "jet fitting", "normal-cycles": "normal cycles"}
+
+_TITLES = {
+    "H": "H  (outward normals: sphere H = -1/R)",
+    "K": "K  (sphere K = 1/R^2)",
+    "k1": "k1 >= k2  (outward normals: sphere k1 = -1/R)",
+    "k2": "k2 <= k1  (outward normals: sphere k2 = -1/R)",
+    "beta": "beta  (deg, congruence line vs face normal)",
+    "residual": "normality residual r (v{v})",
+    "asymmetry": "shape operator asymmetry (v{v})",
+}
+
+SURFACE_NAME = "surface"
+
+
+def quantity_title(name: str, version: int = 2, method: str = "congruence") -> str:
+    """Colour bar title: the quantity and the sign convention, e.g. ``"H (outward normals: sphere H = -1/R)"``."""
+    if name not in _TITLES:
+        raise KeyError(f"unknown quantity {name!r} (choose {', '.join(QUANTITIES)})")
+    title = _TITLES[name].format(v=version)
+    if method != "congruence" and name in ("H", "K", "k1", "k2"):
+        title += f"  [{METHOD_LABELS.get(method, method)}]"
+    return title
+
+
+def is_signed(name: str) -> bool:
+    return name in SIGNED
+
+
+def default_cmap(name: str) -> str:
+    return "coolwarm" if is_signed(name) else "viridis"
+
+
+def auto_range(values, *, symmetric: bool = False, percentile: float = 1.0) -> tuple[float, float]:
+    """A robust colour range: the ``percentile``/``100 − percentile`` percentiles of the finite values.
+
+    With ``symmetric`` the range is ``±max(|lo|, |hi|)`` (diverging maps: 0 in the middle). A
+    constant field gets a small range around its value so the colour bar stays readable.
+    """
+    x = np.asarray(values, dtype=float)
+    x = x[np.isfinite(x)]
+    if x.size == 0:
+        return (-1.0, 1.0) if symmetric else (0.0, 1.0)
+    lo, hi = np.percentile(x, [percentile, 100.0 - percentile]) if x.size > 20 else (x.min(), x.max())
+    lo, hi = float(lo), float(hi)
+    if symmetric:
+        m = max(abs(lo), abs(hi))
+        if m == 0.0:
+            m = 1.0
+        return -m, m
+    if hi <= lo:
+        pad = max(abs(lo) * 0.05, 1e-12)
+        return lo - pad, hi + pad
+    return lo, hi
+
+
+@dataclass(frozen=True)
+class SceneOptions:
+    """What to draw. ``clim=None`` means :func:`auto_range`; ``t`` is the offset distance of ``A^t``."""
+
+    show: str = "H"
+    cmap: str | None = None
+    clim: tuple[float, float] | None = None
+    symmetric: bool | None = None
+    edges: bool = False
+    normals: bool = False
+    crosses: bool = False
+    offset: bool = False
+    t: float = 0.0
+    colorbar: bool = True
+    lines_color: str = "black"
+    max_glyphs: int = 20000
+    extra: dict = field(default_factory=dict)
+
+    def resolved(self, analysis) -> SceneOptions:
+        """A copy with ``cmap``, ``symmetric`` and ``clim`` filled in from the data."""
+        sym = is_signed(self.show) if self.symmetric is None else self.symmetric
+        cmap = self.cmap or default_cmap(self.show)
+        clim = self.clim
+        if clim is None:
+            clim = auto_range(analysis.quantity(self.show), symmetric=sym)
+        return replace(self, cmap=cmap, symmetric=sym, clim=(float(clim[0]), float(clim[1])))
+
+
+# ----------------------------------------------------------------------------- datasets
+def mesh_polydata(mesh: TriMesh, scalars: dict | None = None, vertices=None) -> pv.PolyData:
+    """Triangle ``PolyData`` of ``mesh`` (or of ``vertices`` with its faces), per-face ``scalars``."""
+    v = np.asarray(mesh.vertices if vertices is None else vertices, dtype=np.float64)
+    F = mesh.n_faces
+    cells = np.empty((F, 4), dtype=np.int64)
+    cells[:, 0] = 3
+    cells[:, 1:] = mesh.faces
+    poly = pv.PolyData(v, cells.ravel())
+    for name, arr in (scalars or {}).items():
+        a = np.asarray(arr, dtype=np.float64)
+        if a.shape[0] != F:
+            raise ValueError(f"scalars {name!r}: expected {F} values, got {a.shape[0]}")
+        poly.cell_data[name] = a
+    return poly
+
+
+def analysis_polydata(analysis) -> pv.PolyData:
+    """The analysed surface with every quantity of :data:`QUANTITIES` as cell data.
+
+    The estimated vertex normals are set as point normals, for smooth (Gouraud) lighting; the
+    colours stay per face.
+    """
+    poly = mesh_polydata(analysis.mesh, {q: analysis.quantity(q) for q in QUANTITIES})
+    n = np.asarray(analysis.normals_initial, dtype=np.float64)
+    if n.shape == (analysis.mesh.n_vertices, 3) and np.isfinite(n).all():
+        poly.point_data.active_normals = n
+    return poly
+
+
+def segments_polydata(starts, ends, cell_data: dict | None = None) -> pv.PolyData:
+    """Line segments ``starts[i] → ends[i]`` as one ``PolyData`` (two points, one line cell each)."""
+    starts = np.asarray(starts, dtype=np.float64).reshape(-1, 3)
+    ends = np.asarray(ends, dtype=np.float64).reshape(-1, 3)
+    n = len(starts)
+    poly = pv.PolyData()
+    if n == 0:
+        return poly
+    pts = np.empty((2 * n, 3))
+    pts[0::2], pts[1::2] = starts, ends
+    poly.points = pts
+    lines = np.empty((n, 3), dtype=np.int64)
+    lines[:, 0] = 2
+    lines[:, 1] = np.arange(0, 2 * n, 2)
+    lines[:, 2] = lines[:, 1] + 1
+    poly.lines = lines.ravel()
+    for name, arr in (cell_data or {}).items():
+        poly.cell_data[name] = np.asarray(arr)
+    return poly
+
+
+def edges_polydata(mesh: TriMesh, vertices=None) -> pv.PolyData:
+    """The unique edges of ``mesh`` as line segments."""
+    v = np.asarray(mesh.vertices if vertices is None else vertices, dtype=np.float64)
+    e = mesh.edges
+    poly = pv.PolyData(v)
+    lines = np.empty((len(e), 3), dtype=np.int64)
+    lines[:, 0] = 2
+    lines[:, 1:] = e
+    poly.lines = lines.ravel()
+    return poly
+
+
+def _subsample(n: int, max_count: int) -> np.ndarray:
+    if n <= max_count:
+        return np.arange(n)
+    return np.linspace(0, n - 1, max_count).round().astype(np.int64)
+
+
+def normal_glyphs(mesh: TriMesh, normals, *, scale: float | None = None, max_count: int = 20000) -> pv.PolyData:
+    """The congruence vectors ``e_i`` as segments ``a_i → a_i + s e_i`` (``s`` = mean edge length).
+
+    At most ``max_count`` vertices (evenly subsampled) so big meshes stay responsive.
+    """
+    s = mesh.mean_edge_length if scale is None else float(scale)
+    idx = _subsample(mesh.n_vertices, max_count)
+    a = mesh.vertices[idx]
+    return segments_polydata(a, a + s * np.asarray(normals, dtype=float)[idx], {"vertex": idx})
+
+
+def principal_crosses(mesh: TriMesh, curvatures, *, scale: float | None = None,
+                      max_count: int = 20000) -> pv.PolyData:
+    """Principal direction crosses at the face barycenters: ``dir1`` (``which`` = 1) and ``dir2`` (2).
+
+    Drawn black (``dir1``, of ``k1``) and brown (``dir2``), like the traced principal lines.
+
+    Each arm has half-length ``0.35 ×`` the mean edge length (or ``scale``); faces with non-finite
+    directions are skipped. Cell data ``"which"`` tells the two families apart (for colouring).
+    """
+    s = 0.35 * mesh.mean_edge_length if scale is None else float(scale)
+    idx = _subsample(mesh.n_faces, max_count)
+    c = mesh.face_barycenters[idx]
+    d1 = np.asarray(curvatures.dir1, dtype=float)[idx]
+    d2 = np.asarray(curvatures.dir2, dtype=float)[idx]
+    ok = np.isfinite(d1).all(axis=1) & np.isfinite(d2).all(axis=1)
+    c, d1, d2 = c[ok], d1[ok], d2[ok]
+    starts = np.concatenate([c - s * d1, c - s * d2])
+    ends = np.concatenate([c + s * d1, c + s * d2])
+    which = np.concatenate([np.ones(len(c), np.int32), np.full(len(c), 2, np.int32)])
+    return segments_polydata(starts, ends, {"which": which})
+
+
+def offset_vertices(mesh: TriMesh, normals, t: float) -> np.ndarray:
+    """Vertices of the offset mesh ``A^t``: ``a_i + t e_i`` (``t`` in the units of the mesh)."""
+    return mesh.vertices + float(t) * np.asarray(normals, dtype=float)
+
+
+def offset_polydata(mesh: TriMesh, normals, t: float) -> pv.PolyData:
+    """The offset mesh ``A^t`` (Eq. 12: ``dA^t/dA^0 = 1 − 2tH + t²K``)."""
+    return mesh_polydata(mesh, vertices=offset_vertices(mesh, normals, t))
+
+
+def offset_range(mesh: TriMesh) -> float:
+    """A sensible maximum ``|t|`` for the offset slider: a quarter of the bounding-box diagonal."""
+    return 0.25 * max(mesh.bounding_box_diagonal, 1e-12)
+
+
+# ----------------------------------------------------------------------------- lines (numpy only)
+LINE_KINDS = ("principal", "asymptotic")
+
+
+def default_line_spacing(mesh: TriMesh) -> float:
+    return mesh.bounding_box_diagonal / 30.0
+
+
+def trace_overlay_lines(analysis, kind: str, spacing: float | None = None, cancel=None):
+    """Evenly spaced principal (both families) or asymptotic lines of an analysis (numpy only).
+
+    Returns a :class:`congviz.core.lines.Polylines`. Safe to call off the GUI thread (no VTK).
+    """
+    from congviz.core import lines as L
+
+    if kind not in LINE_KINDS:
+        raise ValueError(f"unknown line kind {kind!r} (choose {', '.join(LINE_KINDS)})")
+    mesh, curv = analysis.mesh, analysis.curvatures
+    spacing = default_line_spacing(mesh) if spacing is None else float(spacing)
+    if kind == "principal":
+        fields = [L.principal_field(curv, "max", mesh=mesh), L.principal_field(curv, "min", mesh=mesh)]
+    else:
+        fields = list(L.asymptotic_fields(curv, mesh=mesh))
+    parts = []
+    for fld in fields:
+        if cancel is not None and cancel.is_set():
+            break
+        parts.append(L.trace_even(mesh, fld, spacing))
+    return L.Polylines.concatenate(parts) if parts else L.Polylines.empty()
+
+
+def lines_polydata(polylines, mesh: TriMesh | None = None, lift: float = 0.02) -> pv.PolyData:
+    """PolyData of traced lines, lifted by ``lift`` mean edge lengths along the face normals.
+
+    The lift keeps lines drawn on the surface from z-fighting with it.
+    """
+    from congviz.scene.lines import polylines_to_pyvista
+
+    poly = polylines_to_pyvista(polylines)
+    if mesh is not None and poly.n_points and "face" in poly.point_data:
+        f = np.asarray(poly.point_data["face"], dtype=np.int64)
+        ok = (f >= 0) & (f < mesh.n_faces)
+        pts = np.array(poly.points)
+        pts[ok] += lift * mesh.mean_edge_length * mesh.face_normals[f[ok]]
+        poly.points = pts
+    if poly.n_cells and "kind_id" in poly.cell_data:
+        # the two families of a kind have consecutive ids (0/1 principal, 2/3 asymptotic)
+        poly.cell_data["family"] = (np.asarray(poly.cell_data["kind_id"]) % 2).astype(np.int32)
+    return poly
+
+
+# ----------------------------------------------------------------------------- the scene
+def colorbar_args(title: str) -> dict:
+    return {
+        "title": title,
+        "vertical": False,
+        "position_x": 0.2,
+        "position_y": 0.03,
+        "width": 0.6,
+        "height": 0.07,
+        "n_labels": 5,
+        "fmt": "%.3g",
+        "title_font_size": 16,
+        "label_font_size": 14,
+        "color": "black",
+    }
+
+
+def build_scene(analysis, options: SceneOptions | None = None, lines=None, *,
+                surface: pv.PolyData | None = None, cache: dict | None = None) -> dict:
+    """``name -> (dataset, add_mesh keyword arguments)`` for an analysis.
+
+    ``lines`` is a :class:`~congviz.core.lines.Polylines` (or ready ``PolyData``) to overlay;
+    ``surface`` a prebuilt :func:`analysis_polydata` to reuse; ``cache`` a dict in which the datasets
+    are memoised between calls (keyed by the analysis object and their parameters: the app passes
+    one so toggling an overlay or switching quantity does not rebuild the others).
+    Names: ``surface``, ``edges``, ``normals``, ``crosses``, ``lines``, ``offset``.
+    """
+    opt = (options or SceneOptions()).resolved(analysis)
+    mesh = analysis.mesh
+
+    def memo(name, owner, params, build):
+        if cache is None:
+            return build()
+        hit = cache.get(name)
+        if hit is not None and hit[0] is owner and hit[1] == params:
+            return hit[2]
+        data = build()
+        cache[name] = (owner, params, data)
+        return data
+
+    surf = surface if surface is not None else memo(SURFACE_NAME, analysis, (), lambda: analysis_polydata(analysis))
+    title = quantity_title(opt.show, analysis.settings.normality, analysis.settings.method)
+    scene = {
+        SURFACE_NAME: (surf, {
+            "scalars": opt.show, "preference": "cell", "cmap": opt.cmap, "clim": list(opt.clim),
+            "nan_color": "lightgray", "show_scalar_bar": opt.colorbar, "scalar_bar_args": colorbar_args(title),
+            "smooth_shading": False, "show_edges": False, "copy_mesh": False, "reset_camera": False,
+        }),
+    }
+    if opt.edges:
+        scene["edges"] = (memo("edges", analysis, (), lambda: edges_polydata(mesh)),
+                          {"color": "black", "line_width": 1, "opacity": 0.35, "reset_camera": False})
+    if opt.normals:
+        scene["normals"] = (memo("normals", analysis, opt.max_glyphs,
+                                 lambda: normal_glyphs(mesh, analysis.normals, max_count=opt.max_glyphs)),
+                            {"color": "darkgreen", "line_width": 2, "reset_camera": False})
+    if opt.crosses:
+        scene["crosses"] = (memo("crosses", analysis, opt.max_glyphs,
+                                 lambda: principal_crosses(mesh, analysis.curvatures, max_count=opt.max_glyphs)),
+                            {"scalars": "which", "cmap": ["black", "saddlebrown"], "clim": [1, 2],
+                             "show_scalar_bar": False, "line_width": 2, "reset_camera": False})
+    if lines is not None:
+        lp = lines if isinstance(lines, pv.PolyData) else memo("lines", lines, (), lambda: lines_polydata(lines, mesh))
+        if lp.n_points:
+            style = {"line_width": 3, "reset_camera": False}
+            if "family" in lp.cell_data:
+                style.update(scalars="family", preference="cell", cmap=[opt.lines_color, "saddlebrown"],
+                             clim=[0, 1], show_scalar_bar=False)
+            else:
+                style["color"] = opt.lines_color
+            scene["lines"] = (lp, style)
+    if opt.offset:
+        scene["offset"] = (memo("offset", analysis, opt.t, lambda: offset_polydata(mesh, analysis.normals, opt.t)),
+                           {"color": "wheat", "opacity": 0.4, "reset_camera": False})
+    return scene
+
+
+OVERLAY_NAMES = ("edges", "normals", "crosses", "lines", "offset")
+
+
+def add_scene(plotter: pv.Plotter, scene: dict) -> dict:
+    """Add every object of ``scene`` to ``plotter`` (named actors, so re-adding replaces).
+
+    Returns ``name -> actor``.
+    """
+    actors = {}
+    for name, (data, style) in scene.items():
+        actors[name] = plotter.add_mesh(data, name=name, **style)
+    return actors
+
+
+def set_camera(plotter: pv.Plotter, camera=None) -> None:
+    """``camera``: None or ``"iso"``, a view name (``"xy"``, ``"xz"``, ``"yz"``, ``"-xy"``...) or a
+    pyvista camera position (three 3-vectors)."""
+    if camera is None or camera == "iso":
+        plotter.view_isometric()
+    elif isinstance(camera, str):
+        neg = camera.startswith("-")
+        getattr(plotter, f"view_{camera.lstrip('-')}")(negative=neg)
+    else:
+        plotter.camera_position = camera
+        plotter.reset_camera()
+        return
+    plotter.reset_camera()
+    plotter.camera.zoom(1.3)

@@ -1,0 +1,71 @@
+"""Headless rendering of an :class:`~congviz.core.analysis.Analysis` to PNG (no X, no Qt).
+
+Uses the app's scene code (:func:`congviz.scene.mesh.build_scene`) in an off-screen
+``pyvista.Plotter``, so a scripted figure looks like the viewport::
+
+    from congviz.scene.render import render_analysis
+    render_analysis(result, show="H", out="torus_H.png", size=(1200, 900), lines="principal")
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pyvista as pv
+
+from congviz.scene.mesh import SceneOptions, add_scene, build_scene, set_camera, trace_overlay_lines
+
+
+def make_plotter(size=(1200, 900), background: str = "white") -> pv.Plotter:
+    plotter = pv.Plotter(off_screen=True, window_size=[int(size[0]), int(size[1])])
+    plotter.set_background(background)
+    return plotter
+
+
+def render_analysis(
+    analysis,
+    show: str = "H",
+    out=None,
+    size=(1200, 900),
+    clim=None,
+    camera=None,
+    lines=None,
+    *,
+    options: SceneOptions | None = None,
+    transparent: bool = False,
+    background: str = "white",
+    axes: bool = True,
+) -> np.ndarray:
+    """Render ``analysis`` showing quantity ``show``; write ``out`` (PNG) when given.
+
+    ``clim`` fixes the colour range (default: robust, symmetric for signed quantities);
+    ``camera`` is None/"iso", a view name ("xy", "-xz", ...) or a camera position; ``lines`` is
+    None, ``"principal"``/``"asymptotic"`` (traced here) or ready :class:`Polylines`.
+    ``options`` gives the other overlays (edges, normals, crosses, offset); its ``show`` and
+    ``clim`` are overridden by the arguments. Returns the image as an ``H×W×3`` (or ``×4``) array.
+    """
+    opt = options or SceneOptions()
+    opt = SceneOptions(**{**opt.__dict__, "show": show, "clim": opt.clim if clim is None else tuple(clim)})
+    if isinstance(lines, str):
+        lines = trace_overlay_lines(analysis, lines)
+    plotter = make_plotter(size, background)
+    try:
+        add_scene(plotter, build_scene(analysis, opt, lines))
+        if axes:
+            plotter.add_axes()
+        set_camera(plotter, camera)
+        img = plotter.screenshot(None, transparent_background=transparent, return_img=True)
+    finally:
+        plotter.close()
+    if out is not None:
+        _write_png(out, img)
+    return img
+
+
+def _write_png(path, img: np.ndarray) -> Path:
+    import matplotlib.image as mpimg
+
+    path = Path(path)
+    mpimg.imsave(str(path), np.ascontiguousarray(img))
+    return path
