@@ -117,8 +117,10 @@ class TriMesh:
     @cached_property
     def _edge_map(self) -> tuple[np.ndarray, np.ndarray]:
         he = self.half_edges
-        key = np.sort(he, axis=1)
-        edges, inverse = np.unique(key, axis=0, return_inverse=True)
+        lo, hi = he.min(axis=1), he.max(axis=1)
+        n = max(self.n_vertices, 1)
+        keys, inverse = np.unique(lo * n + hi, return_inverse=True)  # 1-D keys: fast
+        edges = np.stack([keys // n, keys % n], axis=1)
         return edges, inverse.reshape(-1)
 
     @cached_property

@@ -31,8 +31,12 @@ def _check_version(version: int) -> int:
 
 def unique_edges(faces: np.ndarray) -> np.ndarray:
     """``E×2`` unique undirected edges of ``faces`` (sorted pairs, lexicographic order)."""
+    faces = np.asarray(faces, dtype=np.int64)
     he = np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]], axis=0)
-    return np.unique(np.sort(he, axis=1), axis=0)
+    lo, hi = he.min(axis=1), he.max(axis=1)
+    n = int(hi.max()) + 1 if hi.size else 1
+    key = np.unique(lo * n + hi)  # 1-D integer keys: much faster than np.unique(axis=0)
+    return np.stack([key // n, key % n], axis=1)
 
 
 def _opposite_edges(a: np.ndarray, faces: np.ndarray) -> np.ndarray:

@@ -15,7 +15,7 @@ Unit length is kept exactly: each Gauss-Newton step works in the tangent planes 
 precision, as in the paper's Table 1. Everything is done at unit average edge length (the mesh is
 scaled internally), so ``c`` and ``μ`` are the paper's scale. Boundary normals are fixed by
 default on open meshes ("Degrees of freedom"). The linear systems (SPD, ``2V_free`` unknowns) are
-solved by conjugate gradients with a 2×2 block-Jacobi preconditioner, warm-started.
+solved by (our own, BLAS-free) conjugate gradients with a 2×2 block-Jacobi preconditioner, warm-started.
 """
 
 from __future__ import annotations
@@ -26,15 +26,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import scipy.sparse as sp
-import scipy.sparse.linalg as spla
 
 from congviz.core.normality import (
     jacobian_v1,
     jacobian_v2,
     jacobian_v3,
     residuals_v1,
-    residuals_v2,
-    residuals_v3,
     unique_edges,
     unit_residuals,
 )
@@ -108,7 +105,7 @@ def _tangent_operator(T: np.ndarray, free: np.ndarray, V: int) -> sp.csr_matrix:
     return sp.csr_matrix((T[free].reshape(-1), (rows.reshape(-1), cols.reshape(-1))), shape=(3 * V, 2 * Vf))
 
 
-def _block_jacobi(A: sp.csr_matrix) -> spla.LinearOperator:
+def _block_jacobi(A: sp.csr_matrix):
     """Inverse of the 2×2 diagonal blocks of ``A`` as a preconditioner."""
     n = A.shape[0]
     d = A.diagonal()
@@ -127,7 +124,44 @@ def _block_jacobi(A: sp.csr_matrix) -> spla.LinearOperator:
         y[1::2] = ib * x0 + ic * x1
         return y
 
-    return spla.LinearOperator((n, n), matvec=apply, dtype=np.float64)
+    return apply
+
+
+def _dot(x: np.ndarray, y: np.ndarray) -> float:
+    # Not np.dot: a threaded BLAS ddot slows down by an order of magnitude when the cores are
+    # shared (e.g. with the app's render thread); an elementwise product and sum does not.
+    return float(np.add.reduce(x * y))
+
+
+def conjugate_gradients(A, b, precondition, *, rtol=1e-5, atol=0.0, maxiter=5000, callback=None):
+    """Preconditioned CG for SPD ``A`` (sparse matrix), from ``x = 0``.
+
+    Stops when ``|r| <= max(rtol |b|, atol)``. ``callback(x)`` is called every iteration (it may
+    raise :class:`Cancelled`). Returns ``(x, iterations)``.
+    """
+    x = np.zeros_like(b)
+    r = b.copy()
+    bound = max(rtol * float(np.sqrt(_dot(b, b))), atol)
+    if np.sqrt(_dot(r, r)) <= bound:
+        return x, 0
+    z = precondition(r)
+    p = z.copy()
+    rz = _dot(r, z)
+    for k in range(1, maxiter + 1):
+        Ap = A @ p
+        alpha = rz / _dot(p, Ap)
+        x += alpha * p
+        r -= alpha * Ap
+        if callback is not None:
+            callback(x)
+        if np.sqrt(_dot(r, r)) <= bound:
+            return x, k
+        z = precondition(r)
+        rz_new = _dot(r, z)
+        p *= rz_new / rz
+        p += z
+        rz = rz_new
+    return x, maxiter
 
 
 def optimize_normals(
@@ -142,6 +176,7 @@ def optimize_normals(
     max_iterations: int = 30,
     tolerance: float = 1e-10,
     solver_rtol: float = 1e-5,
+    gradient_tolerance: float = 1e-4,
     progress: Callable[[Progress], None] | None = None,
     cancel=None,
 ) -> OptimizeReport:
@@ -151,7 +186,10 @@ def optimize_normals(
     marks boundary vertices (their normals stay fixed unless ``free_boundary``). ``progress`` is
     called after every iteration with a :class:`Progress`; ``cancel`` is a ``threading.Event`` or
     a callable returning True to stop: the report then has ``cancelled=True`` and the best normals
-    so far. Returns an :class:`OptimizeReport`.
+    so far. Stops when the gradient has dropped by ``gradient_tolerance`` (relative to the first
+    iteration's), the objective stalls (relative decrease below ``tolerance``) or after
+    ``max_iterations``; the linear systems are solved to ``solver_rtol``. Returns an
+    :class:`OptimizeReport`.
     """
     if version not in (1, 2, 3):
         raise ValueError(f"normality version must be 1, 2 or 3, got {version!r}")
@@ -160,8 +198,12 @@ def optimize_normals(
     t0 = time.perf_counter()
     a = np.asarray(vertices, dtype=np.float64)
     faces = np.asarray(faces, dtype=np.int64)
-    e0 = np.asarray(initial_normals, dtype=np.float64)
-    e0 = e0 / np.linalg.norm(e0, axis=1, keepdims=True)
+    e_in = np.asarray(initial_normals, dtype=np.float64)
+    norms = np.linalg.norm(e_in, axis=1, keepdims=True)
+    if not np.all(norms > 0) or not np.all(np.isfinite(e_in)):
+        raise ValueError("initial normals must be finite and nonzero")
+    # Unit vectors are taken as they are (so fixed boundary normals stay bit-identical).
+    e0 = np.where(np.abs(norms - 1.0) < 1e-12, e_in, e_in / norms)
     V = a.shape[0]
     edges = unique_edges(faces)
     scale = float(np.linalg.norm(a[edges[:, 1]] - a[edges[:, 0]], axis=1).mean())
@@ -185,7 +227,7 @@ def optimize_normals(
         D = jacobian_v2(a, faces)
 
         def residual(e):
-            return residuals_v2(a, faces, e)
+            return D @ e.reshape(-1)  # Eq. 7* is linear: r = D e
 
         def jacobian(e):
             return D
@@ -193,7 +235,7 @@ def optimize_normals(
         D = jacobian_v3(a, edges, V)
 
         def residual(e):
-            return residuals_v3(a, edges, e)
+            return D @ e.reshape(-1)  # Eq. 11 is linear: r = D e
 
         def jacobian(e):
             return D
@@ -235,25 +277,30 @@ def optimize_normals(
                 break
             if it == 0:
                 g_first = gn
+            elif gn <= gradient_tolerance * g_first:
+                # Versions 2 and 3 are quadratic up to the retraction: one step usually lands here.
+                converged = True
+                break
             # Inexact Newton: relative accuracy for the first step, then absolute (w.r.t. the
             # first gradient) so the tiny polishing steps cost only a few CG iterations.
-            x, _info = spla.cg(A, -g, rtol=solver_rtol, atol=solver_rtol * 0.1 * g_first, maxiter=5000, M=M,
-                               callback=cb)
+            x, _cg_iterations = conjugate_gradients(A, -g, M, rtol=solver_rtol, atol=solver_rtol * 1e-3 * g_first,
+                                                    callback=cb)
             step = (Top @ x).reshape(V, 3)
             # Backtracking on the retracted step (rarely needed: versions 2/3 are nearly quadratic).
             alpha = 1.0
             while True:
-                e_new = e + alpha * step
-                e_new /= np.linalg.norm(e_new, axis=1, keepdims=True)
+                e_new = e.copy()
+                moved = e[free] + alpha * step[free]
+                e_new[free] = moved / np.linalg.norm(moved, axis=1, keepdims=True)
                 r_new = residual(e_new)
                 phi_new = objective(e_new, r_new)
-                if phi_new <= phi or alpha < 1e-4:
+                if phi_new <= phi or alpha < 0.1:
                     break
                 alpha *= 0.5
-            it += 1
             if phi_new > phi:  # no decrease possible: at a (numerical) minimum
                 converged = True
                 break
+            it += 1
             rel = (phi - phi_new) / max(phi, 1e-300)
             e, r, phi = e_new, r_new, phi_new
             cn = (float(r @ r), float(np.sum(unit_residuals(e) ** 2)))

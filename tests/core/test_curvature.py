@@ -1,0 +1,107 @@
+"""Face curvatures (Eq. 13), the shape operator (Prop. 4.1), signs and invariances."""
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from congviz.core.curvature import face_curvatures
+from congviz.core.surfaces import cylinder_mesh, icosphere_mesh
+
+
+def _random_faces(rng, F, noise=0.3):
+    """Random non-degenerate faces with normals roughly along the face normal."""
+    a = rng.standard_normal((F, 3, 3))
+    n = np.cross(a[:, 1] - a[:, 0], a[:, 2] - a[:, 0])
+    n /= np.linalg.norm(n, axis=1, keepdims=True)
+    e = n[:, None, :] + noise * rng.standard_normal((F, 3, 3))
+    e /= np.linalg.norm(e, axis=2, keepdims=True)
+    faces = np.arange(3 * F).reshape(F, 3)
+    return a.reshape(-1, 3), faces, e.reshape(-1, 3)
+
+
+@settings(max_examples=30, deadline=None)
+@given(seed=st.integers(0, 2**31 - 1), version=st.sampled_from([1, 2]))
+def test_prop_4_1_trace_det_and_eigenpairs(seed, version):
+    rng = np.random.default_rng(seed)
+    a, f, e = _random_faces(rng, 50)
+    c = face_curvatures(a, f, e, version)
+    L = c.shape_operator
+    ok = np.isfinite(c.H)
+    np.testing.assert_allclose(np.trace(L, axis1=1, axis2=2)[ok], 2 * c.H[ok], rtol=1e-9, atol=1e-9)
+    np.testing.assert_allclose(np.linalg.det(L)[ok], c.K[ok], rtol=1e-8, atol=1e-8)
+    real = ok & ~c.complex_eigen
+    np.testing.assert_allclose((c.k1 + c.k2)[real], 2 * c.H[real], rtol=1e-9, atol=1e-9)
+    np.testing.assert_allclose((c.k1 * c.k2)[real], c.K[real], rtol=1e-7, atol=1e-7)
+    assert np.all(c.k1[real] >= c.k2[real])
+    # dir_i (3D) in the frame are eigenvectors: Λ v = k v
+    for k, d in ((c.k1, c.dir1), (c.k2, c.dir2)):
+        v = np.einsum("fkj,fj->fk", c.frame, d)
+        Lv = np.einsum("fij,fj->fi", L, v)
+        sel = real & (np.abs(c.k1 - c.k2) > 1e-6 * (np.abs(c.k1) + np.abs(c.k2) + 1e-12))
+        np.testing.assert_allclose(Lv[sel], (k[:, None] * v)[sel], atol=1e-6 * (1 + np.abs(L[sel]).max()))
+        np.testing.assert_allclose(np.linalg.norm(d, axis=1), 1.0, atol=1e-12)
+
+
+def test_shape_operator_maps_edges_as_defined():
+    """Λ(ā_i − ā_j) = −(ē_i − ē_j) (MATH-NOTES fixes the printed ā_i − ā_i)."""
+    rng = np.random.default_rng(3)
+    a, f, e = _random_faces(rng, 20)
+    c = face_curvatures(a, f, e, 2)
+    ca, ce = a[f], e[f]
+    for i, j in ((0, 1), (1, 2), (2, 0)):
+        da = np.einsum("fkj,fj->fk", c.frame, ca[:, i] - ca[:, j])
+        de = np.einsum("fkj,fj->fk", c.frame, ce[:, i] - ce[:, j])
+        np.testing.assert_allclose(np.einsum("fij,fj->fi", c.shape_operator, da), -de, atol=1e-9)
+
+
+def test_version2_shape_operator_symmetric_iff_face_is_normal():
+    rng = np.random.default_rng(4)
+    a, f, e = _random_faces(rng, 200)
+    c = face_curvatures(a, f, e, 2)
+    area2 = np.linalg.norm(np.cross(a[f][:, 1] - a[f][:, 0], a[f][:, 2] - a[f][:, 0]), axis=1)
+    # |Λ12 − Λ21| · (twice the area) = |residual of Eq. 7*|
+    np.testing.assert_allclose(2 * c.asymmetry * area2, np.abs(c.residual), rtol=1e-8, atol=1e-10)
+
+
+def test_sphere_sign_convention_and_values():
+    R = 3.0
+    m = icosphere_mesh(3, radius=R)
+    c = face_curvatures(m.vertices, m.faces, m.vertices / R, 2)
+    np.testing.assert_allclose(c.H, -1 / R, rtol=1e-10)
+    np.testing.assert_allclose(c.K, 1 / R**2, rtol=1e-10)
+    assert np.abs(c.residual).max() < 1e-12
+    # reversed normals flip H but not K
+    c2 = face_curvatures(m.vertices, m.faces[:, ::-1], -m.vertices / R, 2)
+    np.testing.assert_allclose(c2.H, 1 / R, rtol=1e-10)
+    np.testing.assert_allclose(c2.K, 1 / R**2, rtol=1e-10)
+
+
+def test_cylinder_is_parabolic_with_ruling_direction():
+    r = 2.0
+    m = cylinder_mesh(48, 8, r=r)
+    e = m.vertices * np.array([1, 1, 0]) / r
+    c = face_curvatures(m.vertices, m.faces, e, 2)
+    np.testing.assert_allclose(c.H, -1 / (2 * r), rtol=1e-3)
+    assert np.abs(c.K).max() < 1e-10
+    # k1 = 0 belongs to the ruling (z axis); k2 = -1/r to the circles
+    assert np.abs(c.k1).max() < 1e-9
+    assert np.abs(np.abs(c.dir1[:, 2]) - 1).max() < 1e-6
+
+
+def _random_rotation(rng):
+    q, _ = np.linalg.qr(rng.standard_normal((3, 3)))
+    return q * np.sign(np.linalg.det(q))
+
+
+@pytest.mark.parametrize("version", [1, 2])
+def test_invariance_under_rigid_motion_and_scaling(version):
+    rng = np.random.default_rng(5)
+    a, f, e = _random_faces(rng, 100, noise=0.1)
+    c = face_curvatures(a, f, e, version)
+    R, t, s = _random_rotation(rng), rng.standard_normal(3), 3.7
+    c2 = face_curvatures(s * a @ R.T + t, f, e @ R.T, version)
+    np.testing.assert_allclose(c2.H, c.H / s, rtol=1e-8, atol=1e-10)
+    np.testing.assert_allclose(c2.K, c.K / s**2, rtol=1e-7, atol=1e-10)
+    np.testing.assert_allclose(c2.beta, c.beta, atol=1e-7)
+    np.testing.assert_allclose(c2.dir1, c.dir1 @ R.T, atol=1e-6)

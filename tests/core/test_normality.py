@@ -1,0 +1,102 @@
+"""Normality residuals (Eqs. 7, 7*, 11) and their analytic Jacobians vs finite differences."""
+
+import numpy as np
+import pytest
+
+from congviz.core import normality as N
+from congviz.core.surfaces import icosphere_mesh, torus_mesh
+
+
+def _random_congruence(seed=0, subdiv=1):
+    rng = np.random.default_rng(seed)
+    m = icosphere_mesh(subdiv)
+    a = m.vertices + 0.05 * rng.standard_normal(m.vertices.shape)
+    e = m.vertices + 0.2 * rng.standard_normal(m.vertices.shape)
+    return a, m.faces, e
+
+
+def _fd_jacobian(fun, x, h=1e-6):
+    x = np.array(x, dtype=float)
+    cols = []
+    for k in range(x.size):
+        xp, xm = x.copy().reshape(-1), x.copy().reshape(-1)
+        xp[k] += h
+        xm[k] -= h
+        cols.append((fun(xp.reshape(x.shape)) - fun(xm.reshape(x.shape))) / (2 * h))
+    return np.stack(cols, axis=1)
+
+
+@pytest.mark.parametrize("version", [1, 2, 3])
+def test_jacobian_wrt_normals_matches_finite_differences(version):
+    a, f, e = _random_congruence(1)
+    J = N.normality_jacobian(a, f, e, version).toarray()
+    Jfd = _fd_jacobian(lambda x: N.normality_residuals(a, f, x, version), e)
+    assert J.shape == Jfd.shape
+    np.testing.assert_allclose(J, Jfd, atol=1e-7, rtol=1e-6)
+
+
+@pytest.mark.parametrize("version", [2, 3])
+def test_jacobian_wrt_vertices_matches_finite_differences(version):
+    a, f, e = _random_congruence(2)
+    J = N.vertex_jacobian(a, f, e, version).toarray()
+    Jfd = _fd_jacobian(lambda x: N.normality_residuals(x, f, e, version), a)
+    np.testing.assert_allclose(J, Jfd, atol=1e-7, rtol=1e-6)
+
+
+def test_unit_jacobian_matches_finite_differences():
+    _, _, e = _random_congruence(3)
+    J = N.unit_jacobian(e).toarray()
+    np.testing.assert_allclose(J, _fd_jacobian(N.unit_residuals, e), atol=1e-7)
+
+
+def test_vertex_jacobian_rejects_version_1():
+    a, f, e = _random_congruence(4)
+    with pytest.raises(ValueError):
+        N.vertex_jacobian(a, f, e, 1)
+
+
+def test_version2_equals_the_printed_form_of_eq_7star():
+    a, f, e = _random_congruence(5)
+    i, j, k = f.T
+    printed = np.einsum("ij,ij->i", a[j] - a[i], e[k] - e[i]) - np.einsum("ij,ij->i", a[k] - a[i], e[j] - e[i])
+    np.testing.assert_allclose(N.normality_residuals(a, f, e, 2), printed, atol=1e-12)
+
+
+def test_version1_is_version2_of_the_projected_triangles():
+    a, f, e = _random_congruence(6)
+    n = N.projection_normals(a, f, e, 1)
+    r1 = N.normality_residuals(a, f, e, 1)
+    for q in range(0, len(f), 7):
+        P = np.eye(3) - np.outer(n[q], n[q])
+        ap, ep = a[f[q]] @ P, e[f[q]] @ P
+        expected = (ap[1] - ap[0]) @ (ep[2] - ep[0]) - (ap[2] - ap[0]) @ (ep[1] - ep[0])
+        assert r1[q] == pytest.approx(expected, abs=1e-12)
+
+
+def test_constant_field_is_normal_in_versions_1_and_2():
+    a, f, _ = _random_congruence(7)
+    e = np.tile([0.3, -0.2, 0.9], (a.shape[0], 1))
+    assert np.abs(N.normality_residuals(a, f, e, 2)).max() < 1e-12
+    assert np.abs(N.normality_residuals(a, f, e, 1)).max() < 1e-12
+    assert np.abs(N.normality_residuals(a, f, e, 3)).max() > 1e-3  # version 3 is not fooled
+
+
+def test_sphere_normals_satisfy_all_versions_exactly():
+    m = icosphere_mesh(2, radius=2.0)
+    e = m.vertices / 2.0
+    for v in (1, 2, 3):
+        assert np.abs(N.normality_residuals(m.vertices, m.faces, e, v)).max() < 1e-12
+
+
+def test_version3_has_one_residual_per_unique_edge():
+    m = torus_mesh(12, 6)
+    e = np.random.default_rng(0).standard_normal(m.vertices.shape)
+    r = N.normality_residuals(m.vertices, m.faces, e, 3)
+    assert r.shape == (m.n_edges,)
+    assert N.face_normality_residuals(m.vertices, m.faces, e, 3).shape == (m.n_faces,)
+
+
+def test_bad_version_is_rejected():
+    a, f, e = _random_congruence(8)
+    with pytest.raises(ValueError, match="1, 2 or 3"):
+        N.normality_residuals(a, f, e, 4)
