@@ -176,6 +176,7 @@ _EXTRA_COMMANDS: list = []
 def _load_extra_commands() -> None:
     import importlib
 
+    _EXTRA_COMMANDS.clear()
     for mod in ("congviz.cli_geometry", "congviz.cli_render"):
         try:
             m = importlib.import_module(mod)

@@ -1087,3 +1087,40 @@ def trace_torsal(
         else:
             raise ValueError("give seeds or spacing")
     return torsal_lines(mesh, normals, Polylines.concatenate(parts), scale)
+
+
+# ============================================================================ by kind
+#: The line kinds of the CLI and the app.
+LINE_KINDS = ("principal-max", "principal-min", "principal", "asymptotic", "torsal")
+
+
+def default_spacing(mesh: TriMesh) -> float:
+    """Default seed spacing: 4 average edge lengths."""
+    return 4.0 * mesh.mean_edge_length
+
+
+def trace_kind(mesh: TriMesh, curv, kind: str, spacing: float | None = None, normals=None, **kwargs):
+    """Evenly spaced lines of one kind on a mesh with face curvatures ``curv`` (Fig. 10, Fig. 3).
+
+    ``principal-max``/``principal-min``: the ``dir1``/``dir2`` field; ``principal``: both;
+    ``asymptotic``: both asymptotic families (where K < 0); ``torsal``: the torsal lines of the
+    congruence ``(mesh, normals)`` — returns :class:`TorsalLines` (with strips) instead of
+    :class:`Polylines`. ``spacing`` defaults to :func:`default_spacing`. This is what the CLI
+    (``congviz lines``) and the app call.
+    """
+    if kind not in LINE_KINDS:
+        raise ValueError(f"unknown line kind {kind!r} (choose {', '.join(LINE_KINDS)})")
+    spacing = default_spacing(mesh) if spacing is None else float(spacing)
+    if not spacing > 0:
+        raise ValueError("spacing must be > 0")
+    if kind == "torsal":
+        if normals is None:
+            raise ValueError("torsal lines need the congruence normals")
+        return trace_torsal(mesh, normals, spacing=spacing, curv=curv, **kwargs)
+    if kind == "asymptotic":
+        fields_ = asymptotic_fields(curv, mesh=mesh)
+    elif kind == "principal":
+        fields_ = [principal_field(curv, "max", mesh=mesh), principal_field(curv, "min", mesh=mesh)]
+    else:
+        fields_ = [principal_field(curv, kind.split("-")[1], mesh=mesh)]
+    return Polylines.concatenate([trace_even(mesh, f, spacing, **kwargs) for f in fields_])

@@ -1,0 +1,217 @@
+"""The ``congviz`` command line: analyze/inspect/lines, rejections (exit 2) and announced repairs."""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from congviz.cli import main
+
+ROOT = Path(__file__).resolve().parents[1]
+TORUS = str(ROOT / "assets" / "torus.obj")
+SPHERE = str(ROOT / "assets" / "icosphere.obj")
+
+TETRA = "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 1\nf 1 3 2\nf 1 2 4\nf 1 4 3\nf 2 3 4\n"
+
+
+def run(argv, capsys):
+    code = main(argv)
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def write(tmp_path, name, text):
+    p = tmp_path / name
+    p.write_text(text)
+    return str(p)
+
+
+def test_analyze_json_has_the_documented_fields(capsys):
+    code, out, err = run(["analyze", SPHERE, "--json"], capsys)
+    assert code == 0, err
+    d = json.loads(out)
+    for key in ("faces", "vertices", "normality", "residual_c", "residual_n", "iterations", "seconds",
+                "beta_max", "beta_mean", "beta_median", "H", "K"):
+        assert key in d
+    assert d["faces"] == 5120 and d["normality"] == 2
+    assert set(d["H"]) == {"min", "max", "mean"}
+    # unit sphere, outward normals: H = -1, K = 1 (paper's sign, MATH-NOTES)
+    assert d["H"]["mean"] == pytest.approx(-1.0, rel=5e-3)
+    assert d["K"]["mean"] == pytest.approx(1.0, rel=1e-2)
+
+
+def test_analyze_npz_has_the_documented_keys_and_loads_back(tmp_path, capsys):
+    out = tmp_path / "r.npz"
+    code, _, err = run(["analyze", TORUS, "--normality", "1", "--out", str(out)], capsys)
+    assert code == 0, err
+    with np.load(out, allow_pickle=False) as z:
+        for key, shape in (("vertices", (4608, 3)), ("faces", (9216, 3)), ("normals", (4608, 3)),
+                           ("normals_initial", (4608, 3)), ("H", (9216,)), ("K", (9216,)), ("k1", (9216,)),
+                           ("k2", (9216,)), ("dir1", (9216, 3)), ("dir2", (9216, 3)), ("beta", (9216,)),
+                           ("residual", (9216,))):
+            assert z[key].shape == shape, key
+        np.testing.assert_allclose(np.linalg.norm(z["normals"], axis=1), 1.0, atol=1e-12)
+    from congviz.core.analysis import Analysis
+
+    a = Analysis.load(out)
+    assert a.settings.normality == 1 and a.mesh.n_faces == 9216
+
+
+def test_ply_export_is_readable_by_trimesh(tmp_path, capsys):
+    import trimesh
+
+    out = tmp_path / "r.ply"
+    assert run(["analyze", SPHERE, "--out", str(out)], capsys)[0] == 0
+    m = trimesh.load(out, process=False)
+    assert m.faces.shape == (5120, 3)
+    raw = m.metadata["_ply_raw"]["face"]["data"]
+    assert {"H", "K", "k1", "k2", "beta", "residual"} <= set(raw.dtype.names)
+    assert np.mean(raw["H"]) == pytest.approx(-1.0, rel=5e-3)
+
+
+def test_existing_output_is_replaced_atomically(tmp_path, capsys, monkeypatch):
+    out = tmp_path / "r.npz"
+    out.write_bytes(b"old content")
+    assert run(["analyze", SPHERE, "--out", str(out)], capsys)[0] == 0
+    assert out.read_bytes()[:2] == b"PK"
+    # a failure while writing leaves the previous file as it was and no temporary file behind
+    good = out.read_bytes()
+
+    def boom(*a, **k):
+        raise OSError("disk full")
+
+    monkeypatch.setattr(np, "savez_compressed", boom)
+    with pytest.raises(OSError):
+        main(["analyze", SPHERE, "--out", str(out)])
+    assert out.read_bytes() == good
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["r.npz"]
+
+
+def test_nothing_written_without_out(tmp_path, capsys, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    assert run(["analyze", SPHERE], capsys)[0] == 0
+    assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize(
+    "name, text, fragment",
+    [
+        ("empty.obj", "", "empty"),
+        ("comments.obj", "# nothing here\n# at all\n", ""),
+        ("garbage.obj", "hello world\nthis is not a mesh\n", ""),
+        ("noface.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\n", "face"),
+        ("nan.obj", "v 0 0 0\nv nan 0 0\nv 0 1 0\nf 1 2 3\n", "nan"),
+        ("range.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 7\n", "range"),
+        ("zero.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 0 1 2\n", "0"),
+        ("twod.obj", "v 0 0 0\nv 1 0\nv 0 1 0\nf 1 2 3\n", "v"),
+        ("degenerate.obj", "v 0 0 0\nv 1 0 0\nv 2 0 0\nf 1 2 3\n", "degenerate"),
+        ("nonmanifold.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 -1 0\nv 0 0 1\nf 1 2 3\nf 2 1 4\nf 1 2 5\n",
+         "manifold"),
+        ("mesh.xyz", "1 2 3\n", "format"),
+    ],
+)
+def test_bad_files_give_one_line_and_exit_2(tmp_path, capsys, name, text, fragment):
+    path = write(tmp_path, name, text)
+    code, out, err = run(["analyze", path], capsys)
+    assert code == 2
+    lines = [ln for ln in err.strip().splitlines() if not ln.startswith("warning:")]
+    assert len(lines) == 1, err
+    assert name in lines[0]
+    assert fragment.lower() in lines[0].lower()
+    assert "Traceback" not in err
+
+
+def test_missing_directory_and_path_under_a_file(tmp_path, capsys):
+    f = write(tmp_path, "t.obj", TETRA)
+    msgs = []
+    for path in (str(tmp_path / "missing.obj"), str(tmp_path), f + "/x.obj"):
+        code, _, err = run(["analyze", path], capsys)
+        assert code == 2 and path in err
+        msgs.append(err)
+    assert len(set(msgs)) == 3  # three different explanations
+
+
+@pytest.mark.parametrize(
+    "text, fragment",
+    [
+        ("v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nv 0.5 0.5 1\nf 1 4 3 2\nf 1 2 5\nf 2 3 5\nf 3 4 5\nf 4 1 5\n",
+         "triangulated"),
+        (TETRA + "v 0 0 0\nf 5 2 4\n", "duplicate"),
+        (TETRA + "v 5 5 5\n", "unreferenced"),
+        (TETRA.replace("f 1 2 4", "f 1 4 2"), "wind"),
+        (TETRA + "f 1 1 2\n", "degenerate"),
+        (TETRA + "v 3 0 0\nv 4 0 0\nv 3 1 0\nv 3 0 1\nf 5 7 6\nf 5 6 8\nf 5 8 7\nf 6 7 8\n", "component"),
+        ("v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 1\nf 1 2 3\nf 1 4 2\nf 1 3 4\nf 2 4 3\n", "outward"),
+    ],
+)
+def test_repairs_are_announced_and_analysis_goes_on(tmp_path, capsys, text, fragment):
+    path = write(tmp_path, "m.obj", text)
+    code, out, err = run(["analyze", path, "--json"], capsys)
+    assert code == 0, err
+    warnings = [ln for ln in err.splitlines() if ln.startswith("warning:")]
+    assert any(fragment in w.lower() for w in warnings), err
+    assert json.loads(out)["faces"] >= 4
+
+
+def test_bow_tie_is_split(tmp_path, capsys):
+    # two tetrahedra sharing one vertex
+    text = TETRA + "v -1 0 0\nv 0 -1 0\nv 0 0 -1\nf 1 5 6\nf 1 6 7\nf 1 7 5\nf 5 7 6\n"
+    code, out, err = run(["analyze", write(tmp_path, "bow.obj", text), "--json"], capsys)
+    assert code == 0, err
+    assert "split" in err.lower()
+
+
+def test_bad_settings_exit_2(capsys):
+    code, _, err = run(["analyze", SPHERE, "--regularization", "-1"], capsys)
+    assert code == 2 and "regularization" in err
+    code, _, err = run(["analyze", SPHERE, "--normals", "file"], capsys)
+    assert code == 2 and "normals" in err
+    code, _, err = run(["analyze", SPHERE, "--out", "/nonexistent-dir/x.npz"], capsys)
+    assert code == 2 and "does not exist" in err
+
+
+def test_inspect_prints_the_face_geometry(capsys):
+    code, out, err = run(["inspect", SPHERE, "--face", "7", "--json"], capsys)
+    assert code == 0, err
+    d = json.loads(out)
+    for key in ("H", "K", "k1", "k2", "dir1", "dir2", "beta", "residual", "focal_points", "focal_distances",
+                "torsal_directions", "trihedron_orthogonality", "apex_line", "umbilic", "parabolic"):
+        assert key in d, key
+    assert d["H"] == pytest.approx(-1.0, rel=2e-2)
+    code, _, err = run(["inspect", SPHERE, "--face", "99999"], capsys)
+    assert code == 2 and "face 99999" in err
+
+
+def test_lines_writes_vtp_and_npz(tmp_path, capsys):
+    for kind, suffix in (("principal", ".vtp"), ("asymptotic", ".npz"), ("torsal", ".npz")):
+        out = tmp_path / f"l{suffix}"
+        mesh = str(ROOT / "assets" / ("saddle.obj" if kind == "asymptotic" else "torus.obj"))
+        code, stdout, err = run(["lines", mesh, "--kind", kind, "--out", str(out)], capsys)
+        assert code == 0, err
+        assert out.exists() and out.stat().st_size > 1000
+        assert int(stdout.split(":")[1].split()[0]) > 5  # number of lines
+    code, _, err = run(["lines", TORUS, "--spacing", "0"], capsys)
+    assert code == 2
+
+
+def test_version_help_and_no_traceback_in_a_real_process(tmp_path):
+    exe = [sys.executable, "-m", "congviz"]
+    r = subprocess.run(exe + ["--version"], capture_output=True, text=True)
+    assert r.returncode == 0 and r.stdout.startswith("congviz ")
+    for cmd in ("analyze", "inspect", "lines", "view"):
+        r = subprocess.run(exe + [cmd, "--help"], capture_output=True, text=True)
+        assert r.returncode == 0 and "usage: congviz " + cmd in r.stdout
+    r = subprocess.run(exe + ["analyze", str(tmp_path / "nope.obj")], capture_output=True, text=True)
+    assert r.returncode == 2 and "Traceback" not in r.stderr and len(r.stderr.strip().splitlines()) == 1
+
+
+def test_headless_commands_do_not_import_qt_or_vtk():
+    code = ("import sys; from congviz.cli import main; main(['analyze', %r]); "
+            "bad = [m for m in sys.modules if m.split('.')[0] in ('PyQt5', 'vtk', 'vtkmodules', 'pyvista')]; "
+            "print(bad)") % SPHERE
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.strip().splitlines()[-1] == "[]"
