@@ -1,0 +1,108 @@
+"""Accuracy of congviz's face curvatures beside other estimators (the ANCHORS.md protocol).
+
+    python scripts/accuracy.py [--noise 0,0.1,0.3] [--markdown] [--moving]
+
+Surfaces: sphere (5k faces), ellipsoid (1, .75, .5) (5k), torus (1, .4) (9.8k). Isotropic Gaussian
+vertex noise of the given multiples of the mean edge length (seed 0). Errors: relative RMS over
+faces (|est − true| / max |true|, percent) at face barycenters projected onto the surface, H and
+K. Methods: the paper's congruence curvatures after the version-2 (and version-1) optimisation,
+Eq. 13 on the unoptimised area-weighted and Max-weighted normals, jet fit and normal cycles
+averaged to faces, libigl ``principal_curvature`` (averaged to faces; sign aligned), and with
+``--moving`` the joint vertex/normal optimisation.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from congviz.core import surfaces as S  # noqa: E402
+from congviz.core.analysis import analyze  # noqa: E402
+from congviz.core.curvature import face_curvatures  # noqa: E402
+from congviz.core.mesh import TriMesh  # noqa: E402
+from congviz.core.normals import vertex_normals  # noqa: E402
+
+SURFACES = [
+    ("sphere", lambda: S.icosphere_mesh(4), S.sphere()),
+    ("ellipsoid", lambda: S.ellipsoid_mesh(4), S.ellipsoid()),
+    ("torus", lambda: S.torus_mesh(70, 70), S.torus()),
+]
+
+
+def _igl_face(mesh: TriMesh):
+    try:
+        import igl
+    except ImportError:
+        return None
+    _, _, k1, k2, *_ = igl.principal_curvature(mesh.vertices, mesh.faces)
+    H = -0.5 * (k1 + k2)  # libigl reports H > 0 on an outward sphere
+    K = k1 * k2
+    return H[mesh.faces].mean(axis=1), K[mesh.faces].mean(axis=1)
+
+
+def methods(mesh: TriMesh, moving: bool):
+    out = {}
+    for v in (2, 1):
+        r = analyze(mesh, normality=v)
+        out[f"congruence v{v}"] = (r.H, r.K)
+    for name in ("area", "max"):
+        c = face_curvatures(mesh.vertices, mesh.faces, vertex_normals(mesh, name), 2)
+        out[f"Eq. 13 on {name} normals"] = (c.H, c.K)
+    for m in ("jet", "normal-cycles"):
+        r = analyze(mesh, method=m)
+        out[m] = (r.H, r.K)
+    igl_hk = _igl_face(mesh)
+    if igl_hk is not None:
+        out["libigl"] = igl_hk
+    if moving:
+        r = analyze(mesh, move_vertices=True)
+        # the moving-vertex result lives on the moved mesh: evaluate there
+        out["moving vertices v2"] = (r.H, r.K, r.mesh)
+    return out
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--noise", default="0,0.1,0.3")
+    ap.add_argument("--markdown", action="store_true")
+    ap.add_argument("--moving", action="store_true")
+    args = ap.parse_args(argv)
+    noises = [float(x) for x in args.noise.split(",")]
+    table: dict[tuple[str, str], list[str]] = {}
+    order: list[str] = []
+    for sname, make, surf in SURFACES:
+        base = make()
+        for sigma in noises:
+            rng = np.random.default_rng(0)
+            v = base.vertices + sigma * base.mean_edge_length * rng.standard_normal(base.vertices.shape)
+            mesh = TriMesh(v, base.faces, name=sname)
+            for mname, res in methods(mesh, args.moving).items():
+                H, K = res[0], res[1]
+                m_eval = res[2] if len(res) > 2 else mesh
+                Ht, Kt = surf.curvature(surf.project(m_eval.face_barycenters))
+                cell = f"{100 * S.relative_rms_error(H, Ht):.3g} / {100 * S.relative_rms_error(K, Kt):.3g}"
+                table.setdefault((sname, mname), []).append(cell)
+                if mname not in order:
+                    order.append(mname)
+            print(f"# done {sname} noise {sigma}", file=sys.stderr, flush=True)
+    head = " / ".join(f"{s:g}" for s in noises)
+    if args.markdown:
+        print(f"H / K relative RMS error (%), vertex noise {head} mean edge lengths:\n")
+        print("| method | " + " | ".join(s for s, _, _ in SURFACES) + " |")
+        print("|---|" + "---|" * len(SURFACES))
+        for mname in order:
+            cells = [" ; ".join(table.get((s, mname), ["-"])) for s, _, _ in SURFACES]
+            print(f"| {mname} | " + " | ".join(cells) + " |")
+    else:
+        for (s, mname), cells in table.items():
+            print(f"{s:10s} {mname:24s} " + "   ".join(cells))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
