@@ -129,4 +129,18 @@ class Viewport:
         self.closed = True
         self._cache.clear()
         self._sigs.clear()
-        self.plotter.close()
+        self.plotter.close()  # finalizes the VTK render window while its GL context is alive
+        # pyvistaqt connects Python slots to the GL context's destroyed/aboutToBeDestroyed
+        # signals; when Qt later deletes the widget those slots can run on freed slot proxies
+        # (a segfault seen when several windows come and go). The render window is finalized,
+        # so nothing is left for them to do: disconnect them and drop the context wrappers now.
+        ctx = getattr(self.plotter, "_ctx", None)
+        if ctx is not None:
+            for sig in (ctx.destroyed, ctx.aboutToBeDestroyed):
+                try:
+                    sig.disconnect()
+                except (TypeError, RuntimeError):
+                    pass
+            forget = getattr(self.plotter, "_forget_context", None)
+            if forget is not None:
+                forget()

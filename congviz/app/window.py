@@ -8,6 +8,7 @@ numerics run in :class:`~congviz.app.worker.JobQueue` workers; drawing is in
 
 from __future__ import annotations
 
+import gc
 import json
 import sys
 import time
@@ -725,6 +726,7 @@ class MainWindow(QMainWindow):
         self.jobs.shutdown(15000)
         self.line_jobs.shutdown(15000)
         self.viewport.close()
+        gc.collect()  # VTK/Qt garbage is destroyed here, on the GUI thread
         super().closeEvent(event)
 
     # ================================================================== help

@@ -11,17 +11,22 @@ Rules (never two results racing):
 - results are cached by key, so asking again for a finished key answers at once;
 - a result whose ``cancelled`` attribute is true is reported as cancelled, not cached;
 - the callables touch numpy only, never VTK or Qt widgets (VTK off the GUI thread aborts).
+
+Garbage collection: Python's cyclic collector runs in whichever thread happens to allocate, so a
+worker could end up destroying VTK or Qt objects of a closed window (a crash). While any worker
+runs, automatic collection is switched off and done on the GUI thread instead (:class:`GcGuard`).
 """
 
 from __future__ import annotations
 
+import gc
 import threading
 import time
 import traceback
 from collections import OrderedDict
 from collections.abc import Callable, Hashable
 
-from PyQt5.QtCore import QObject, Qt, QThread, pyqtSignal
+from PyQt5.QtCore import QObject, Qt, QThread, QTimer, pyqtSignal
 
 
 def error_message(exc: BaseException) -> str:
@@ -37,6 +42,36 @@ def error_message(exc: BaseException) -> str:
         return "out of memory"
     text = str(exc).strip().splitlines()
     return f"{type(exc).__name__}: {text[0]}" if text else type(exc).__name__
+
+
+class GcGuard:
+    """Keeps the cyclic garbage collector on the GUI thread while worker threads run."""
+
+    _active = 0
+    _was_enabled = True
+    _timer: QTimer | None = None
+
+    @classmethod
+    def acquire(cls) -> None:
+        if cls._active == 0:
+            cls._was_enabled = gc.isenabled()
+            gc.disable()
+            if cls._timer is None:
+                cls._timer = QTimer()
+                cls._timer.setInterval(500)
+                cls._timer.timeout.connect(lambda: gc.collect(0))
+            cls._timer.start()
+        cls._active += 1
+
+    @classmethod
+    def release(cls) -> None:
+        cls._active = max(cls._active - 1, 0)
+        if cls._active == 0:
+            if cls._timer is not None:
+                cls._timer.stop()
+            if cls._was_enabled:
+                gc.enable()
+            gc.collect(1)
 
 
 class _Thread(QThread):
@@ -139,6 +174,8 @@ class JobQueue(QObject):
             return True
         ok = th.wait(timeout_ms)
         self._thread = None
+        if ok:
+            self._release(th)
         return ok
 
     # ------------------------------------------------------------------ internals
@@ -155,6 +192,8 @@ class JobQueue(QObject):
         self.started.emit(key)
         if not was_busy:
             self.busyChanged.emit(True)
+        GcGuard.acquire()
+        th.released = False
         th.start()
 
     def _on_success(self, th: _Thread, result) -> None:
@@ -178,7 +217,14 @@ class JobQueue(QObject):
             return
         self.failed.emit(th.key, message)
 
+    @staticmethod
+    def _release(th: _Thread) -> None:
+        if not getattr(th, "released", True):
+            th.released = True
+            GcGuard.release()
+
     def _on_thread_finished(self, th: _Thread) -> None:
+        self._release(th)
         if th is not self._thread:
             th.deleteLater()
             return

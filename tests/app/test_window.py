@@ -1,0 +1,245 @@
+"""The desktop app driven through a real window (pytest-qt under Xvfb)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from tests.app.conftest import wait_analysis, write_obj
+
+pytestmark = pytest.mark.gui
+
+
+def _png_colors(path) -> int:
+    from PyQt5.QtGui import QImage
+
+    img = QImage(str(path))
+    assert not img.isNull()
+    img = img.convertToFormat(QImage.Format_RGB32)
+    ptr = img.constBits()
+    ptr.setsize(img.byteCount())
+    arr = np.frombuffer(bytes(ptr), np.uint8).reshape(img.height(), img.bytesPerLine() // 4, 4)
+    return len(np.unique(arr[:, : img.width(), :3].reshape(-1, 3), axis=0))
+
+
+def test_open_run_and_status(qtbot, window, sphere_obj, dialogs):
+    window.open_path(sphere_obj)
+    a = wait_analysis(qtbot, window)
+    assert a.mesh.n_faces == 1280
+    # paper's sign: outward normals, sphere of radius 2 has H = -1/2
+    assert np.nanmedian(a.H) == pytest.approx(-0.5, rel=1e-2)
+    assert "1280 faces" in window.status_mesh.text()
+    assert "2χ−b = 4" in window.status_dof.text()  # sphere: χ = 2, b = 0
+    assert "c = " in window.status_res.text() and "last run" in window.status_time.text()
+    assert window.viewport.plotter.actors.get("surface") is not None
+    assert window.first_frame_seconds is not None and window.first_frame_seconds < 10
+    assert "sphere H = -1/R" in window.display_panel.legend.text()
+    assert not dialogs
+
+
+def test_switch_quantities_and_cache(qtbot, window, torus_obj):
+    window.open_path(torus_obj)
+    a = wait_analysis(qtbot, window)
+    for q in ("K", "k1", "k2", "beta", "residual", "H"):
+        window.set_quantity(q)
+        assert window.quantity() == q
+        mapper = window.viewport.plotter.actors["surface"].mapper
+        assert mapper.array_name == q
+        lo, hi = window.shown_clim
+        if q in ("H", "K", "k1", "k2", "residual"):
+            assert lo == pytest.approx(-hi)  # diverging, symmetric about 0
+    # a setting change runs again; switching back is answered from the cache (same object)
+    window.settings_panel.normality.setCurrentIndex(window.settings_panel.normality.findData(3))
+    qtbot.waitUntil(lambda: window.analysis is not a and not window.busy, timeout=20000)
+    assert window.analysis.settings.normality == 3
+    window.settings_panel.normality.setCurrentIndex(window.settings_panel.normality.findData(2))
+    qtbot.waitUntil(lambda: window.analysis is a, timeout=5000)
+
+
+def test_user_range_and_lock(qtbot, window, torus_obj, sphere_obj):
+    window.open_path(torus_obj)
+    wait_analysis(qtbot, window)
+    window.set_quantity("K")
+    window.set_user_range(-2.0, 3.0)
+    assert window.shown_clim == (-2.0, 3.0)
+    assert tuple(window.viewport.plotter.actors["surface"].mapper.scalar_range) == (-2.0, 3.0)
+    window.display_panel.lock.setChecked(True)
+    # another mesh keeps the locked range (one scale for several meshes, Fig. 9)
+    window.open_path(sphere_obj)
+    qtbot.waitUntil(lambda: window.analysis is not None and window.analysis.mesh.n_faces == 1280
+                    and not window.busy, timeout=20000)
+    assert window.shown_clim == (-2.0, 3.0)
+    window.set_quantity("H")
+    assert window.shown_clim != (-2.0, 3.0)
+    window.set_quantity("K")
+    assert window.display_panel.lock.isChecked()
+    window.display_panel.lock.setChecked(False)
+    lo, hi = window.shown_clim
+    assert lo == pytest.approx(-hi) and hi == pytest.approx(0.25, rel=0.05)  # sphere R = 2: K = 1/4
+
+
+def test_overlays_and_export(qtbot, window, torus_obj, tmp_path):
+    window.open_path(torus_obj)
+    wait_analysis(qtbot, window)
+    op = window.overlay_panel
+    op.edges.setChecked(True)
+    op.normals.setChecked(True)
+    op.crosses.setChecked(True)
+    op.offset.setChecked(True)
+    op.t_slider.setValue(300)
+    actors = window.viewport.plotter.actors
+    for name in ("edges", "normals", "crosses", "offset"):
+        assert name in actors
+    op.set_lines_kind("principal")
+    qtbot.waitUntil(lambda: window.lines is not None and not window.busy, timeout=20000)
+    assert window.lines.n_lines > 0 and "lines" in window.viewport.plotter.actors
+    op.edges.setChecked(False)
+    assert "edges" not in window.viewport.plotter.actors
+
+    out = tmp_path / "shot.png"
+    assert window.export_screenshot(out, size=(640, 480))
+    from PyQt5.QtGui import QImage
+
+    img = QImage(str(out))
+    assert (img.width(), img.height()) == (640, 480)
+    assert _png_colors(out) > 200
+    out2 = tmp_path / "shot_t.png"
+    assert window.export_screenshot(out2, size=(320, 240), transparent=True)
+    assert QImage(str(out2)).hasAlphaChannel()
+    whole = tmp_path / "window.png"
+    assert window.save_window_screenshot(whole)
+    assert _png_colors(whole) > 200
+
+
+def test_save_results(qtbot, window, torus_obj, tmp_path):
+    window.open_path(torus_obj)
+    wait_analysis(qtbot, window)
+    assert window.save_results(tmp_path / "r.npz")
+    from congviz.core.analysis import Analysis
+
+    back = Analysis.load(tmp_path / "r.npz")
+    assert back.mesh.n_faces == window.analysis.mesh.n_faces
+    assert window.save_results(tmp_path / "r.ply")
+
+
+def test_error_dialog_keeps_previous_result(qtbot, window, torus_obj, tmp_path, dialogs):
+    window.open_path(torus_obj)
+    a = wait_analysis(qtbot, window)
+    bad = tmp_path / "bad.obj"
+    bad.write_text("v 0 0 0\nv 1 0 0\nf 1 2 7\n")
+    window.open_path(bad)
+    qtbot.waitUntil(lambda: bool(dialogs), timeout=10000)
+    title, text = dialogs[-1]
+    assert "bad.obj" in text and "\n" not in text
+    assert window.analysis is a and window.source.label == "torus.obj"
+    assert "surface" in window.viewport.plotter.actors
+    # a setting the core rejects is reported too, the result stays
+    window.settings_panel.move_vertices.setChecked(True)
+    window.settings_panel.weights.setText("proximity=oops")
+    window.run()
+    assert "weights" in dialogs[-1][1]
+    assert window.analysis is a
+
+
+def test_cancel_long_run(qtbot, window, torus_obj, tmp_path):
+    from congviz.core.mesh import TriMesh
+    from congviz.core.surfaces import torus_mesh
+
+    window.open_path(torus_obj)
+    a = wait_analysis(qtbot, window)
+    m = torus_mesh(100, 50)
+    rng = np.random.default_rng(0)
+    noisy = write_obj(tmp_path / "noisy.obj",
+                      TriMesh(m.vertices + rng.normal(scale=0.3 * m.mean_edge_length, size=m.vertices.shape), m.faces))
+    sp = window.settings_panel
+    sp.auto_run.setChecked(False)
+    sp.normality.setCurrentIndex(sp.normality.findData(1))
+    sp.regularization.setText("0")
+    sp.max_iterations.setValue(500)
+    window.open_path(noisy)
+    qtbot.waitUntil(lambda: len(sp.plot.history) >= 1, timeout=30000)
+    assert window.busy and sp.cancel_button.isEnabled()
+    noisy_key = (window.source.key, sp.settings())
+    sp.cancel_button.click()
+    qtbot.waitUntil(lambda: not window.busy, timeout=15000)
+    assert window.analysis is a  # the previous result is back
+    assert "cancelled" in sp.status.text()
+    assert window.jobs.cached(noisy_key) is None  # a cancelled run is never cached
+    assert sp.settings() == a.settings  # the panel shows the settings of what is on screen
+
+
+def test_settings_change_during_run_never_races(qtbot, window, slow_obj):
+    sp = window.settings_panel
+    sp.normality.setCurrentIndex(sp.normality.findData(1))
+    sp.regularization.setText("0")
+    sp.regularization.editingFinished.emit()
+    window.open_path(slow_obj)
+    qtbot.waitUntil(lambda: window.jobs.busy, timeout=5000)
+    shown = []
+    window.analysisShown.connect(shown.append)
+    sp.method.setCurrentIndex(sp.method.findData("jet"))  # queued: the slow run is cancelled
+    qtbot.waitUntil(lambda: bool(shown) and not window.busy, timeout=60000)
+    assert [r.settings.method for r in shown] == ["jet"]
+
+
+def test_close_during_run(qtbot, qsettings, dialogs, slow_obj):
+    from congviz.app.window import MainWindow
+
+    win = MainWindow(qsettings=qsettings)
+    qtbot.addWidget(win)
+    win.show()
+    sp = win.settings_panel
+    sp.normality.setCurrentIndex(sp.normality.findData(1))
+    sp.regularization.setText("0")
+    win.open_path(slow_obj)
+    qtbot.waitUntil(lambda: win.jobs.busy, timeout=5000)
+    th = win.jobs._thread
+    win.close()
+    assert win.viewport.closed and not win.jobs.busy
+    assert th.isFinished()
+    assert not dialogs
+
+
+def test_settings_persist(qtbot, qsettings, dialogs, torus_obj):
+    from congviz.app.window import MainWindow
+
+    win = MainWindow(qsettings=qsettings)
+    qtbot.addWidget(win)
+    win.show()
+    win.open_path(torus_obj)
+    wait_analysis(qtbot, win)
+    win.set_quantity("K")
+    win.overlay_panel.edges.setChecked(True)
+    sp = win.settings_panel
+    sp.normals.setCurrentIndex(sp.normals.findData("angle"))
+    win.close()
+
+    win2 = MainWindow(qsettings=qsettings)
+    qtbot.addWidget(win2)
+    assert win2.quantity() == "K"
+    assert win2.overlay_panel.edges.isChecked()
+    assert win2.current_settings().normals == "angle"
+    assert win2._recent()[0].endswith("torus.obj")
+    win2.open_initial()
+    assert win2.source.label == "torus.obj"
+    win2.close()
+
+
+def test_drop_and_samples(qtbot, window, torus_obj):
+    from PyQt5.QtCore import QMimeData, QPoint, Qt, QUrl
+    from PyQt5.QtGui import QDropEvent
+
+    mime = QMimeData()
+    mime.setUrls([QUrl.fromLocalFile(torus_obj)])
+    ev = QDropEvent(QPoint(10, 10), Qt.CopyAction, mime, Qt.LeftButton, Qt.NoModifier)
+    window.dropEvent(ev)
+    wait_analysis(qtbot, window)
+    assert window.source.label == "torus.obj"
+    labels = [a.text() for a in window.samples_menu.actions()]
+    assert any("torus" in t for t in labels) and any("saddle" in t for t in labels)
+    saddle = next(a for a in window.samples_menu.actions() if "saddle" in a.text())
+    saddle.trigger()
+    qtbot.waitUntil(lambda: window.analysis is not None and "saddle" in window.analysis.mesh.name
+                    and not window.busy, timeout=20000)
+    window.set_quantity("K")
+    assert window.shown_clim[0] < 0  # saddle: K < 0
