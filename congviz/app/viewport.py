@@ -64,7 +64,7 @@ class Viewport:
         self.plotter.add_mesh(mesh_polydata(mesh), name=SURFACE_NAME, color="lightgray", reset_camera=False)
         self._sigs[SURFACE_NAME] = ("bare", id(mesh))
         if reset_camera:
-            set_camera(self.plotter, "iso")
+            set_camera(self.plotter, "iso", render=False)
         self.plotter.render()
 
     def show_analysis(self, analysis, options: SceneOptions, lines=None, *, reset_camera: bool = False) -> dict:
@@ -74,12 +74,20 @@ class Viewport:
         scene = build_scene(analysis, options, lines, cache=self._cache)
         for name in list(self._sigs):
             if name not in scene:
-                self.plotter.remove_actor(name, render=False)
-                del self._sigs[name]
+                # hide rather than remove: toggling an overlay back on is then free
+                actor = self.plotter.actors.get(name)
+                if actor is not None and name != SURFACE_NAME:
+                    actor.SetVisibility(False)
+                else:
+                    self.plotter.remove_actor(name, render=False)
+                    del self._sigs[name]
         for name, (data, style) in scene.items():
             sig = _signature(data, style)
             old = self._sigs.get(name)
             if old == sig:
+                actor = self.plotter.actors.get(name)
+                if actor is not None and not actor.GetVisibility():
+                    actor.SetVisibility(True)
                 continue
             if name == SURFACE_NAME and old is not None and self._only_clim_differs(old, sig):
                 actor = self.plotter.actors.get(SURFACE_NAME)
@@ -93,9 +101,14 @@ class Viewport:
             self._sigs[name] = sig
         self._mesh_only = None
         if reset_camera:
-            set_camera(self.plotter, "iso")
+            set_camera(self.plotter, "iso", render=False)
         self.plotter.render()
         return scene
+
+    def visible(self, name: str) -> bool:
+        """Whether the object ``name`` (surface, edges, normals, crosses, lines, offset) is drawn."""
+        actor = self.plotter.actors.get(name)
+        return actor is not None and bool(actor.GetVisibility())
 
     @staticmethod
     def _only_clim_differs(a: tuple, b: tuple) -> bool:
@@ -113,10 +126,9 @@ class Viewport:
     # ------------------------------------------------------------------ camera
     def view(self, name: str) -> None:
         set_camera(self.plotter, name)
-        self.plotter.render()
 
     def reset_camera(self) -> None:
-        self.plotter.reset_camera()
+        self.plotter.reset_camera(render=False)
         self.plotter.render()
 
     def camera_position(self):

@@ -370,17 +370,21 @@ def add_scene(plotter: pv.Plotter, scene: dict) -> dict:
     return actors
 
 
-def set_camera(plotter: pv.Plotter, camera=None) -> None:
+def set_camera(plotter: pv.Plotter, camera=None, render: bool = True) -> None:
     """``camera``: None or ``"iso"``, a view name (``"xy"``, ``"xz"``, ``"yz"``, ``"-xy"``...) or a
-    pyvista camera position (three 3-vectors)."""
+    pyvista camera position (three 3-vectors). Renders once at the end (``render=False``: not at all)."""
     if camera is None or camera == "iso":
-        plotter.view_isometric()
+        plotter.view_isometric(render=False)
     elif isinstance(camera, str):
         neg = camera.startswith("-")
-        getattr(plotter, f"view_{camera.lstrip('-')}")(negative=neg)
+        getattr(plotter, f"view_{camera.lstrip('-')}")(negative=neg, render=False)
     else:
         plotter.camera_position = camera
-        plotter.reset_camera()
+        plotter.reset_camera_clipping_range()
+        if render:
+            plotter.render()
         return
-    plotter.reset_camera()
+    plotter.reset_camera(render=False)
     plotter.camera.zoom(1.3)
+    if render:
+        plotter.render()

@@ -4,8 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
-from tests.app.conftest import wait_analysis, write_obj
+from app_helpers import wait_analysis, write_obj
 
 pytestmark = pytest.mark.gui
 
@@ -87,14 +86,16 @@ def test_overlays_and_export(qtbot, window, torus_obj, tmp_path):
     op.crosses.setChecked(True)
     op.offset.setChecked(True)
     op.t_slider.setValue(300)
-    actors = window.viewport.plotter.actors
     for name in ("edges", "normals", "crosses", "offset"):
-        assert name in actors
+        assert window.viewport.visible(name)
     op.set_lines_kind("principal")
     qtbot.waitUntil(lambda: window.lines is not None and not window.busy, timeout=20000)
-    assert window.lines.n_lines > 0 and "lines" in window.viewport.plotter.actors
+    assert window.lines.n_lines > 0 and window.viewport.visible("lines")
     op.edges.setChecked(False)
-    assert "edges" not in window.viewport.plotter.actors
+    assert not window.viewport.visible("edges")
+    edges_actor = window.viewport.plotter.actors["edges"]
+    op.edges.setChecked(True)
+    assert window.viewport.visible("edges") and window.viewport.plotter.actors["edges"] is edges_actor
 
     out = tmp_path / "shot.png"
     assert window.export_screenshot(out, size=(640, 480))
