@@ -411,8 +411,8 @@ class MainWindow(QMainWindow):
         s = a.settings
         if s.method != "congruence":
             return f"{s.method}: {a.seconds:.2f} s"
-        text = (f"v{s.normality}: c = {a.residual_c:.3e}, n = {a.residual_n:.3e}, {a.iterations} iterations, "
-                f"{a.seconds:.2f} s")
+        its = f"{a.iterations} iteration" + ("" if a.iterations == 1 else "s")
+        text = f"v{s.normality}: c = {a.residual_c:.3e}, n = {a.residual_n:.3e}, {its}, {a.seconds:.2f} s"
         if not a.converged:
             text += " (not converged)"
         if a.warnings:

@@ -385,6 +385,5 @@ def set_camera(plotter: pv.Plotter, camera=None, render: bool = True) -> None:
             plotter.render()
         return
     plotter.reset_camera(render=False)
-    plotter.camera.zoom(1.3)
     if render:
         plotter.render()
