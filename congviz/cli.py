@@ -177,7 +177,7 @@ def _load_extra_commands() -> None:
     import importlib
 
     _EXTRA_COMMANDS.clear()
-    for mod in ("congviz.cli_geometry", "congviz.cli_render"):
+    for mod in ("congviz.cli_geometry", "congviz.cli_render", "congviz.cli_noise"):
         try:
             m = importlib.import_module(mod)
         except ModuleNotFoundError as exc:

@@ -1,0 +1,79 @@
+"""CLI command ``congviz noise``: Gaussian noise on a mesh's vertices and normals (Fig. 11 experiments)."""
+
+from __future__ import annotations
+
+import argparse
+import os
+from pathlib import Path
+
+from congviz.cli import CliError, _check_out, _float_or_error, _warn
+
+
+def write_obj(path, vertices, faces, normals=None, comment: str = "") -> Path:
+    """Write an OBJ with ``v`` lines, optional ``vn`` lines (one per vertex) and ``f v//vn`` faces."""
+    import numpy as np
+
+    p = Path(path)
+    v = np.asarray(vertices, dtype=np.float64)
+    f = np.asarray(faces, dtype=np.int64) + 1
+    lines = []
+    if comment:
+        lines.extend(f"# {c}" for c in comment.splitlines())
+    lines.extend(f"v {x:.17g} {y:.17g} {z:.17g}" for x, y, z in v)
+    if normals is not None:
+        lines.extend(f"vn {x:.17g} {y:.17g} {z:.17g}" for x, y, z in np.asarray(normals, dtype=np.float64))
+        lines.extend(f"f {a}//{a} {b}//{b} {c}//{c}" for a, b, c in f)
+    else:
+        lines.extend(f"f {a} {b} {c}" for a, b, c in f)
+    tmp = p.with_name(p.name + ".tmp")
+    try:
+        tmp.write_text("\n".join(lines) + "\n", encoding="utf-8")
+        os.replace(tmp, p)
+    except OSError as exc:
+        try:
+            tmp.unlink()
+        except OSError:
+            pass
+        raise CliError(f"{p}: cannot write: {exc.strerror or exc}") from None
+    return p
+
+
+def _sigma(text: str) -> float:
+    x = _float_or_error(text)
+    if not (x >= 0 and x != float("inf")):
+        raise argparse.ArgumentTypeError(f"must be a finite number >= 0: {text!r}")
+    return x
+
+
+def cmd_noise(args) -> int:
+    from congviz.core.io import load_mesh
+    from congviz.core.noise import add_noise
+
+    out = _check_out(args.out, (".obj",))
+    mesh, warnings = load_mesh(args.mesh)
+    _warn(warnings)
+    noisy, normals = add_noise(mesh, args.vertex, args.normal, args.seed)
+    write_obj(out, noisy.vertices, noisy.faces, normals,
+              comment=f"congviz noise {Path(args.mesh).name}: vertex sigma {args.vertex} "
+                      f"(x mean edge {mesh.mean_edge_length:.6g}), normal sigma {args.normal} rad, "
+                      f"seed {args.seed}")
+    print(f"wrote {out}: {noisy.n_vertices} vertices, {noisy.n_faces} faces")
+    return 0
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser(
+        "noise", help="add Gaussian noise to vertices and normals, write an OBJ with normals",
+        description="Add Gaussian noise to the vertices (sigma in units of the average edge length, per "
+                    "coordinate) and rotate the normals (the file's, else area-weighted) by random tangent "
+                    "vectors (sigma in radians, per component); write an OBJ with vn lines.")
+    p.add_argument("mesh", help="mesh file (OBJ, PLY, STL, OFF, GLB/GLTF)")
+    p.add_argument("--vertex", type=_sigma, default=0.0, metavar="S",
+                   help="vertex noise, in units of the average edge length (default 0)")
+    p.add_argument("--normal", type=_sigma, default=0.0, metavar="S", help="normal noise in radians (default 0)")
+    p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    p.add_argument("--out", required=True, metavar="FILE.obj", help="output OBJ file")
+    p.set_defaults(func=cmd_noise)
+
+
+COMMANDS = [register]

@@ -1,0 +1,292 @@
+"""Joint optimisation of vertices and normals (congviz.core.moving): Table 1 "moving vertices", Fig. 11.
+
+Measured numbers are printed (run with ``-s``).
+"""
+
+from __future__ import annotations
+
+import threading
+
+import numpy as np
+import pytest
+
+from congviz.core import moving as M
+from congviz.core.curvature import face_curvatures
+from congviz.core.mesh import TriMesh
+from congviz.core.noise import add_noise
+from congviz.core.normals import vertex_normals
+from congviz.core.optimize import optimize_normals
+from congviz.core.surfaces import _grid_faces, cylinder_mesh, torus_mesh
+
+#: Fig. 11 reproduction weights: with the paper's literal fairing weights (1e-6, 1e-4) at unit edge
+#: length the vertices hardly move (measured below), so the denoising test also uses stronger fairing.
+DENOISE = {"mesh_fairing": 1.0, "normal_fairing": 0.1}
+
+
+def disk_with_holes(n: int = 16, bump: float = 0.3) -> TriMesh:
+    """A bumpy height field over a disk with three holes cut out by removing grid faces (χ = −2)."""
+    x = np.linspace(-1, 1, n + 1)
+    X, Y = np.meshgrid(x, x, indexing="ij")
+    v = np.stack([X.ravel(), Y.ravel(), bump * (1 - X.ravel() ** 2 - Y.ravel() ** 2)], 1)
+    f = _grid_faces(n, n, False, False)
+    b = v[f].mean(axis=1)
+    keep = b[:, 0] ** 2 + b[:, 1] ** 2 < 0.95**2
+    for cx, cy, r in [(0.4, 0.1, 0.2), (-0.35, 0.3, 0.18), (-0.1, -0.45, 0.2)]:
+        keep &= (b[:, 0] - cx) ** 2 + (b[:, 1] - cy) ** 2 > r**2
+    f = f[keep]
+    used = np.unique(f)
+    remap = -np.ones(len(v), dtype=np.int64)
+    remap[used] = np.arange(len(used))
+    f = remap[f].copy()
+    m = TriMesh(v[used], f.copy())
+    flip = m.face_cross[:, 2] < 0
+    f[flip] = f[flip][:, ::-1]
+    return TriMesh(v[used], f, name="disk-with-holes")
+
+
+# ----------------------------------------------------------------------------- Jacobians
+def _numeric_jacobian(fun, x, h=1e-6):
+    cols = []
+    for k in range(x.size):
+        xp, xm = x.copy(), x.copy()
+        xp[k] += h
+        xm[k] -= h
+        cols.append((fun(xp) - fun(xm)) / (2 * h))
+    return np.stack(cols, axis=1)
+
+
+@pytest.mark.parametrize("version", [1, 2, 3])
+def test_jacobian_finite_differences(version):
+    m = torus_mesh(8, 6)
+    rng = np.random.default_rng(0)
+    e0 = vertex_normals(m) + 0.1 * rng.normal(size=(m.n_vertices, 3))
+    w = M.resolve_weights({"normal_proximity": 0.3})
+    prob = M._Problem(m.vertices / m.mean_edge_length, m.faces, e0, version, w)
+    x = np.concatenate([prob.a0.ravel(), e0.ravel()]) + 0.01 * rng.normal(size=6 * m.n_vertices)
+    J = prob.jacobian(x).toarray()
+    Jn = _numeric_jacobian(prob.residual, x)
+    off = 0
+    for name, t in prob.terms(x).items():
+        blk = slice(off, off + t.size)
+        assert np.abs(J[blk] - Jn[blk]).max() < 1e-7 * max(1.0, np.abs(J[blk]).max()), name
+        off += t.size
+    assert off == J.shape[0]
+    # the exported building blocks agree with the assembled ones
+    a, e = prob.split(x)
+    Ja, Je = M.orthogonality_jacobians(a, m.faces, e)
+    fun_a = lambda y: M.orthogonality_residuals(y.reshape(-1, 3), m.faces, e).ravel()  # noqa: E731
+    fun_e = lambda y: M.orthogonality_residuals(a, m.faces, y.reshape(-1, 3)).ravel()  # noqa: E731
+    assert np.abs(Ja.toarray() - _numeric_jacobian(fun_a, a.ravel())).max() < 1e-8
+    assert np.abs(Je.toarray() - _numeric_jacobian(fun_e, e.ravel())).max() < 1e-8
+
+
+@pytest.mark.parametrize("version", [2, 3])
+def test_second_order_term_finite_differences(version):
+    """Newton's Hessian 2(JᵀJ + S) matches finite differences of the gradient 2Jᵀr."""
+    m = torus_mesh(8, 6)
+    rng = np.random.default_rng(1)
+    e0 = vertex_normals(m)
+    prob = M._Problem(m.vertices / m.mean_edge_length, m.faces, e0, version, M.resolve_weights(None))
+    x = np.concatenate([prob.a0.ravel(), e0.ravel()]) + 0.05 * rng.normal(size=6 * m.n_vertices)
+    J = prob.jacobian(x)
+    H = (J.T @ J + prob.second_order(x)).toarray()
+    Hn = _numeric_jacobian(lambda y: prob.jacobian(y).T @ prob.residual(y), x)
+    assert np.abs(H - Hn).max() < 1e-7 * np.abs(H).max()
+
+
+def test_laplacian_rows_sum_to_zero_and_boundary_uses_boundary_neighbours():
+    m = disk_with_holes(10)
+    L = M.umbrella_laplacian(m.faces, m.n_vertices)
+    assert np.allclose(np.asarray(L.sum(axis=1)).ravel(), 0.0)
+    b = np.flatnonzero(m.boundary_vertex_mask)
+    assert np.all(np.diff(L[b].indptr) == 3)  # itself and its two boundary neighbours
+
+
+# ----------------------------------------------------------------------------- Table 1
+def test_torus_moving_vertices_drops_c_by_orders_of_magnitude():
+    m = torus_mesh(16, 8)  # coarse, like the paper's torus (fixed-vertex c of order 1)
+    e0 = vertex_normals(m)
+    fixed = optimize_normals(m.vertices, m.faces, e0, version=2)
+    rep = M.optimize_mesh_and_normals(m, e0, version=2, max_iterations=80)
+    h = m.mean_edge_length
+    print(f"\ntorus {m.n_faces} faces v2: fixed c={fixed.c:.2e} n={fixed.n:.1e}; moving c={rep.c:.2e} "
+          f"n={rep.n:.2e} ({rep.iterations} it, {rep.seconds:.1f} s), displacement max "
+          f"{rep.displacement_max / h:.4f} rms {rep.displacement_rms / h:.4f} edge lengths")
+    assert fixed.c > 0.1
+    assert rep.c < 1e-2 * fixed.c
+    assert 0 < rep.n < 1e-3  # unit length is a penalty: small but nonzero, as in Table 1
+    assert rep.displacement_max < 0.05 * h  # the mesh stays close to the input
+    assert rep.vertices.shape == m.vertices.shape and rep.normals.shape == m.vertices.shape
+    assert rep.n_flipped == 0 and not rep.cancelled
+    assert rep.history[0][0] == pytest.approx(rep.c_initial) and len(rep.history) == rep.iterations + 1
+
+
+def test_disk_with_holes_moving_vertices():
+    m = disk_with_holes(16)
+    assert m.degrees_of_freedom < 0
+    e0 = vertex_normals(m)
+    fixed = optimize_normals(m.vertices, m.faces, e0, version=2, boundary_mask=m.boundary_vertex_mask)
+    fixed_free = optimize_normals(m.vertices, m.faces, e0, version=2, boundary_mask=m.boundary_vertex_mask,
+                                  free_boundary=True)
+    moving_fixed_bnd = M.optimize_mesh_and_normals(m, e0, version=2, max_iterations=40)
+    moving = M.optimize_mesh_and_normals(m, e0, version=2, free_boundary=True, max_iterations=40)
+    h = m.mean_edge_length
+    print(f"\ndisk with holes {m.n_faces} faces, d.o.f. {m.degrees_of_freedom}: fixed c={fixed.c:.2e} "
+          f"(free boundary {fixed_free.c:.2e}); moving, boundary normals fixed c={moving_fixed_bnd.c:.2e}; "
+          f"moving, free boundary c={moving.c:.2e} n={moving.n:.2e}, displacement max "
+          f"{moving.displacement_max / h:.4f} edge lengths")
+    # the paper's convention (boundary normals fixed) leaves the residual on the boundary faces, whose
+    # normals are all fixed; freeing them (with moving vertices) removes it
+    assert moving.c < 1e-2 * fixed.c and moving.c < fixed_free.c
+    assert moving_fixed_bnd.c < fixed.c
+    assert moving.displacement_max < 0.05 * h
+    # boundary normals stay fixed unless free_boundary
+    b = m.boundary_vertex_mask
+    assert np.allclose(moving_fixed_bnd.normals[b], e0[b])
+    assert not np.allclose(moving.normals[b], e0[b])
+
+
+@pytest.mark.parametrize("version", [1, 3])
+def test_other_versions_reduce_the_residual(version):
+    m = torus_mesh(16, 8)
+    e0 = vertex_normals(m)
+    fixed = optimize_normals(m.vertices, m.faces, e0, version=version)
+    rep = M.optimize_mesh_and_normals(m, e0, version=version, max_iterations=30)
+    print(f"\ntorus v{version}: fixed c={fixed.c:.2e}, moving c={rep.c:.2e} n={rep.n:.2e}")
+    assert rep.c < 0.1 * fixed.c
+    assert rep.version == version
+
+
+# ----------------------------------------------------------------------------- Fig. 11
+def _cylinder_errors(mesh, normals, inner):
+    c = face_curvatures(mesh.vertices, mesh.faces, normals, 2)
+    eH = float(np.sqrt(np.mean((c.H[inner] + 0.5) ** 2)) / 0.5)  # truth H = −1/(2r), r = 1
+    eK = float(np.sqrt(np.mean(c.K[inner] ** 2)) / 0.25)  # truth K = 0, relative to H²
+    return eH, eK, c
+
+
+def test_noisy_cylinder_is_restored():
+    m = cylinder_mesh(32, 16, r=1.0, height=2.0)
+    h = m.mean_edge_length
+    noisy, nn = add_noise(m, vertex_sigma=0.15, normal_sigma=0.1, seed=3)
+    inner = np.abs(m.face_barycenters[:, 2]) < 0.6
+    eH0, eK0, _ = _cylinder_errors(noisy, vertex_normals(noisy), inner)
+    eH0f, eK0f, _ = _cylinder_errors(noisy, nn, inner)
+
+    paper = M.optimize_mesh_and_normals(noisy, nn, version=2, free_boundary=True, max_iterations=30)
+    eH1, eK1, _ = _cylinder_errors(noisy.with_vertices(paper.vertices), paper.normals, inner)
+    rep = M.optimize_mesh_and_normals(noisy, nn, version=2, free_boundary=True, weights=DENOISE, max_iterations=30)
+    out = noisy.with_vertices(rep.vertices)
+    eH, eK, curv = _cylinder_errors(out, rep.normals, inner)
+    d_in = np.sqrt(np.mean(np.sum((noisy.vertices - m.vertices) ** 2, axis=1))) / h
+    d_out = np.sqrt(np.mean(np.sum((rep.vertices - m.vertices) ** 2, axis=1))) / h
+    print(f"\nnoisy cylinder {m.n_faces} faces (vertex 0.15 h, normal 0.1 rad), relative RMS errors of H, K:"
+          f"\n  noisy mesh, estimated normals  H {eH0:.3f} K {eK0:.3f}"
+          f"\n  noisy mesh, noisy normals      H {eH0f:.3f} K {eK0f:.3f}"
+          f"\n  paper weights                  H {eH1:.3f} K {eK1:.3f} (displacement max "
+          f"{paper.displacement_max / h:.3f} h)"
+          f"\n  {DENOISE}  H {eH:.3f} K {eK:.3f} (displacement max {rep.displacement_max / h:.3f} h,"
+          f" rms {rep.displacement_rms / h:.3f} h; distance to the clean mesh rms {d_in:.3f} h -> {d_out:.3f} h)")
+    assert eH1 < 0.6 * eH0 and eK1 < 0.6 * eK0
+    assert eH < 0.1 * eH0 and eK < 0.1 * eK0
+    assert d_out < 0.6 * d_in
+    assert rep.displacement_max < 1.0 * h  # bounded: at most one edge length
+    # principal directions: k1 ≈ 0 along the rulings (axis), k2 ≈ −1/r along the circles
+    far = inner & ~curv.umbilic(0.2)
+    assert np.median(np.abs(curv.dir1[far, 2])) > 0.95
+    assert np.median(np.abs(curv.dir2[far, 2])) < 0.1
+    _check_principal_lines(out, curv, h)
+
+
+def _check_principal_lines(mesh, curv, h):
+    try:
+        from congviz.core import lines as L
+    except ImportError:  # pragma: no cover - lines module not there
+        return
+    bc = mesh.face_barycenters
+    seeds_f = np.flatnonzero((np.abs(bc[:, 2]) < 0.3) & ~curv.umbilic(0.2))[::25][:8]
+    seeds = L.seeds_from(mesh, seeds_f)
+    rulings = L.trace_lines(mesh, L.principal_field(curv, "max"), seeds)
+    circles = L.trace_lines(mesh, L.principal_field(curv, "min"), seeds)
+    for line in rulings.lines():
+        if len(line) > 4:
+            phi = np.unwrap(np.arctan2(line[:, 1], line[:, 0]))
+            assert np.ptp(phi) < 0.25 * max(np.ptp(line[:, 2]), h)  # follows the axis direction
+    for line in circles.lines():
+        if len(line) > 4:
+            phi = np.unwrap(np.arctan2(line[:, 1], line[:, 0]))
+            assert np.ptp(line[:, 2]) < 0.25 * max(np.ptp(phi), 0.1)  # stays at one height
+
+
+# ----------------------------------------------------------------------------- API details
+def test_progress_cancel_and_weights():
+    m = torus_mesh(12, 6)
+    seen = []
+    rep = M.optimize_mesh_and_normals(m, progress=seen.append, max_iterations=5)
+    assert [p.iteration for p in seen] == list(range(1, rep.iterations + 1))
+    assert seen[-1].c == pytest.approx(rep.c)
+    ev = threading.Event()
+    ev.set()
+    rep2 = M.optimize_mesh_and_normals(m, cancel=ev)
+    assert rep2.cancelled and rep2.iterations == 0 and np.allclose(rep2.vertices, m.vertices)
+    calls = []
+
+    def stop_after_two(p):
+        calls.append(p)
+
+    rep3 = M.optimize_mesh_and_normals(m, progress=stop_after_two, cancel=lambda: len(calls) >= 2)
+    assert rep3.cancelled and rep3.iterations == 2
+    with pytest.raises(ValueError, match="unknown weight"):
+        M.optimize_mesh_and_normals(m, weights={"bogus": 1.0})
+    with pytest.raises(ValueError, match=">= 0"):
+        M.optimize_mesh_and_normals(m, weights={"unit": -1.0})
+    with pytest.raises(ValueError, match="version"):
+        M.optimize_mesh_and_normals(m, version=4)
+
+
+def test_scale_invariance_and_file_units():
+    m = torus_mesh(12, 6)
+    e0 = vertex_normals(m)
+    r1 = M.optimize_mesh_and_normals(m, e0, max_iterations=3)
+    r2 = M.optimize_mesh_and_normals(m.transformed(scale=7.0), e0, max_iterations=3)
+    assert r2.c == pytest.approx(r1.c, rel=1e-4)
+    assert np.allclose(r2.vertices, 7.0 * r1.vertices, atol=1e-6)
+    assert r2.displacement_max == pytest.approx(7.0 * r1.displacement_max, rel=1e-4)
+
+
+def test_normal_proximity_anchors_the_normals():
+    m = cylinder_mesh(16, 8)
+    noisy, nn = add_noise(m, 0.0, 0.1, seed=0)
+    free = M.optimize_mesh_and_normals(noisy, nn, free_boundary=True, max_iterations=15)
+    held = M.optimize_mesh_and_normals(noisy, nn, free_boundary=True, max_iterations=15,
+                                       weights={"normal_proximity": 10.0})
+    dev = lambda r: np.linalg.norm(r.normals - nn, axis=1).mean()  # noqa: E731
+    assert dev(held) < 0.5 * dev(free)
+
+
+def test_direct_and_cg_agree():
+    m = torus_mesh(10, 6)
+    e0 = vertex_normals(m)
+    a = M.optimize_mesh_and_normals(m, e0, solver="direct", hessian="gauss-newton", max_iterations=8)
+    b = M.optimize_mesh_and_normals(m, e0, solver="cg", hessian="gauss-newton", max_iterations=8,
+                                    solver_rtol=1e-12)
+    assert a.solver == "direct" and b.solver == "cg"
+    assert b.c == pytest.approx(a.c, rel=1e-3)
+
+
+def test_noise_tool():
+    m = cylinder_mesh(24, 8)
+    n0 = vertex_normals(m)
+    noisy, nn = add_noise(m, vertex_sigma=0.2, normal_sigma=0.05, seed=5)
+    d = noisy.vertices - m.vertices
+    assert np.std(d) == pytest.approx(0.2 * m.mean_edge_length, rel=0.15)
+    assert np.allclose(np.linalg.norm(nn, axis=1), 1.0)
+    ang = np.arccos(np.clip(np.einsum("ij,ij->i", nn, n0), -1, 1))
+    assert np.sqrt(np.mean(ang**2)) == pytest.approx(np.sqrt(2) * 0.05, rel=0.15)
+    assert np.allclose(noisy.vertex_normals_file, nn)
+    again, nn2 = add_noise(m, 0.2, 0.05, seed=5)
+    assert np.array_equal(again.vertices, noisy.vertices) and np.array_equal(nn2, nn)
+    same, nn3 = add_noise(m, 0.0, 0.0, seed=1)
+    assert np.array_equal(same.vertices, m.vertices) and np.allclose(nn3, n0)
+    with pytest.raises(ValueError):
+        add_noise(m, -1.0, 0.0)
