@@ -128,6 +128,26 @@ def jacobian_v1(a, faces, e) -> sp.csr_matrix:
     With ``G_c`` the version-2 coefficients, ``m = Σ e_c``, ``n = m/|m|`` and
     ``S = sym(Σ_c G_c e_cᵀ)``: ``∂r/∂e_c = G_c − <G_c, n> n − 2 (I − n nᵀ) S n / |m|``.
     """
+    return _face_jacobian(faces, _coefficients_v1(a, faces, e), a.shape[0])
+
+
+def residual_coefficients(a, faces, e, version: int = 2, edges=None):
+    """The Jacobian in compact form: ``(idx, coeff)`` with ``∂r_q/∂e_{idx[q, c]} = coeff[q, c]``.
+
+    ``idx`` is ``F×3`` (faces; versions 1, 2) or ``E×2`` (edges; version 3), ``coeff`` the matching
+    ``…×3`` vectors. Solvers build their reduced Jacobians from it without sparse products.
+    """
+    version = _check_version(version)
+    if version == 2:
+        return faces, _opposite_edges(a, faces)
+    if version == 1:
+        return faces, _coefficients_v1(a, faces, e)
+    edges = unique_edges(faces) if edges is None else edges
+    d = a[edges[:, 1]] - a[edges[:, 0]]
+    return edges, np.stack([d, d], axis=1)
+
+
+def _coefficients_v1(a, faces, e) -> np.ndarray:
     G = _opposite_edges(a, faces)
     E = e[faces]
     m = E.sum(axis=1)
@@ -136,8 +156,7 @@ def jacobian_v1(a, faces, e) -> sp.csr_matrix:
     M = np.einsum("fci,fcj->fij", G, E)
     Sn = 0.5 * (np.einsum("fij,fj->fi", M, n) + np.einsum("fji,fj->fi", M, n))
     w = Sn - np.einsum("fi,fi->f", Sn, n)[:, None] * n
-    coeff = G - np.einsum("fcd,fd->fc", G, n)[:, :, None] * n[:, None, :] - (2.0 / mn)[:, None, None] * w[:, None, :]
-    return _face_jacobian(faces, coeff, a.shape[0])
+    return G - np.einsum("fcd,fd->fc", G, n)[:, :, None] * n[:, None, :] - (2.0 / mn)[:, None, None] * w[:, None, :]
 
 
 def jacobian_v3(a, edges, n_vertices=None) -> sp.csr_matrix:

@@ -28,9 +28,9 @@ import numpy as np
 import scipy.sparse as sp
 
 from congviz.core.normality import (
-    jacobian_v1,
     jacobian_v2,
     jacobian_v3,
+    residual_coefficients,
     residuals_v1,
     unique_edges,
     unit_residuals,
@@ -97,34 +97,59 @@ def tangent_bases(e: np.ndarray) -> np.ndarray:
     return np.stack([t1, t2], axis=1)
 
 
-def _tangent_operator(T: np.ndarray, free: np.ndarray, V: int) -> sp.csr_matrix:
-    """Sparse ``3V × 2V_f``: maps tangent coordinates of the free vertices to 3D increments."""
-    Vf = free.shape[0]
-    rows = (3 * free[:, None, None] + np.arange(3)[None, None, :]).repeat(2, axis=1)  # Vf×2×3
-    cols = (2 * np.arange(Vf)[:, None, None] + np.arange(2)[None, :, None]).repeat(3, axis=2)
-    return sp.csr_matrix((T[free].reshape(-1), (rows.reshape(-1), cols.reshape(-1))), shape=(3 * V, 2 * Vf))
+def _reduced_jacobian(a, faces, e, version, edges, T, free_index) -> sp.csr_matrix:
+    """``∂r/∂x`` for the tangent coordinates ``x`` of the free vertices (``e_v + T_v x_v``).
+
+    Built directly in CSR form from :func:`residual_coefficients` (no sparse-sparse products,
+    which are slow and hold the GIL for long, stalling the app's event loop).
+    """
+    idx, coeff = residual_coefficients(a, faces, e, version, edges)
+    R, C = idx.shape
+    data = np.einsum("rcd,rckd->rck", coeff, T[idx])  # R×C×2
+    fi = free_index[idx]
+    data[fi < 0] = 0.0
+    cols = 2 * np.maximum(fi, 0)[:, :, None] + np.arange(2)
+    nf = int((free_index >= 0).sum())
+    indptr = np.arange(0, 2 * C * R + 1, 2 * C)
+    return sp.csr_matrix((data.reshape(-1), cols.reshape(-1), indptr), shape=(R, 2 * nf))
 
 
-def _block_jacobi(A: sp.csr_matrix):
-    """Inverse of the 2×2 diagonal blocks of ``A`` as a preconditioner."""
-    n = A.shape[0]
-    d = A.diagonal()
-    off = A.diagonal(1)[::2] if n > 1 else np.zeros(0)
-    a, c = d[0::2], d[1::2]
-    b = off[: a.shape[0]]
-    det = a * c - b * b
-    det = np.where(np.abs(det) > 1e-300, det, 1.0)
-    ia, ic, ib = c / det, a / det, -b / det
+class _NormalMatrix:
+    """``Jᵀ J + (μ + damping·mean diag) I`` applied without forming it (two sparse matvecs)."""
 
-    def apply(x):
-        x = np.asarray(x).reshape(-1)
-        x0, x1 = x[0::2], x[1::2]
-        y = np.empty_like(x)
-        y[0::2] = ia * x0 + ib * x1
-        y[1::2] = ib * x0 + ic * x1
-        return y
+    def __init__(self, J: sp.csr_matrix, mu: float, damping: float):
+        self.J, self.JT = J, J.T  # J.T is a CSC view: its matvec needs no conversion
+        n = J.shape[1] // 2
+        rows = J.indices.reshape(-1) // 2
+        d = J.data
+        # 2×2 diagonal blocks of JᵀJ, accumulated per free vertex
+        pair = d.reshape(-1, 2)  # entries come in (x, y) pairs per residual and vertex
+        vert = rows.reshape(-1, 2)[:, 0]
+        self.b00 = np.bincount(vert, pair[:, 0] ** 2, minlength=n)
+        self.b11 = np.bincount(vert, pair[:, 1] ** 2, minlength=n)
+        self.b01 = np.bincount(vert, pair[:, 0] * pair[:, 1], minlength=n)
+        mean_diag = float(np.mean(np.r_[self.b00, self.b11])) if n else 0.0
+        self.shift = mu + damping * mean_diag
+        self.shape = (2 * n, 2 * n)
 
-    return apply
+    def __matmul__(self, p: np.ndarray) -> np.ndarray:
+        return self.JT @ (self.J @ p) + self.shift * p
+
+    def block_jacobi(self):
+        """Inverse of the 2×2 diagonal blocks as a preconditioner."""
+        a, c, b = self.b00 + self.shift, self.b11 + self.shift, self.b01
+        det = a * c - b * b
+        det = np.where(np.abs(det) > 1e-300, det, 1.0)
+        ia, ic, ib = c / det, a / det, -b / det
+
+        def apply(x):
+            x0, x1 = x[0::2], x[1::2]
+            y = np.empty_like(x)
+            y[0::2] = ia * x0 + ib * x1
+            y[1::2] = ib * x0 + ic * x1
+            return y
+
+        return apply
 
 
 def _dot(x: np.ndarray, y: np.ndarray) -> float:
@@ -220,25 +245,14 @@ def optimize_normals(
     if version == 1:
         def residual(e):
             return residuals_v1(a, faces, e)
-
-        def jacobian(e):
-            return jacobian_v1(a, faces, e)
-    elif version == 2:
-        D = jacobian_v2(a, faces)
-
-        def residual(e):
-            return D @ e.reshape(-1)  # Eq. 7* is linear: r = D e
-
-        def jacobian(e):
-            return D
     else:
-        D = jacobian_v3(a, edges, V)
+        D = jacobian_v2(a, faces) if version == 2 else jacobian_v3(a, edges, V)
 
         def residual(e):
-            return D @ e.reshape(-1)  # Eq. 11 is linear: r = D e
+            return D @ e.reshape(-1)  # Eqs. 7* and 11 are linear: r = D e
 
-        def jacobian(e):
-            return D
+    free_index = np.full(V, -1, dtype=np.int64)
+    free_index[free] = np.arange(free.size)
 
     def objective(e, r):
         d = e[free] - e0[free]
@@ -259,13 +273,10 @@ def optimize_normals(
             if _is_cancelled(cancel):
                 raise Cancelled
             T = tangent_bases(e)
-            Top = _tangent_operator(T, free, V)
-            JT = (jacobian(e) @ Top).tocsr()
+            JT = _reduced_jacobian(a, faces, e, version, edges, T, free_index)
             g = JT.T @ r + mu * np.einsum("vkd,vd->vk", T[free], e[free] - e0[free]).reshape(-1)
-            A = (JT.T @ JT).tocsr()
-            diag_extra = mu + damping * (A.diagonal().mean() if A.shape[0] else 0.0)
-            A = (A + sp.identity(A.shape[0], format="csr") * diag_extra).tocsr()
-            M = _block_jacobi(A)
+            A = _NormalMatrix(JT, mu, damping)
+            M = A.block_jacobi()
 
             def cb(_xk):
                 if _is_cancelled(cancel):
@@ -285,7 +296,8 @@ def optimize_normals(
             # first gradient) so the tiny polishing steps cost only a few CG iterations.
             x, _cg_iterations = conjugate_gradients(A, -g, M, rtol=solver_rtol, atol=solver_rtol * 1e-3 * g_first,
                                                     callback=cb)
-            step = (Top @ x).reshape(V, 3)
+            step = np.zeros((V, 3))
+            step[free] = np.einsum("vk,vkd->vd", x.reshape(-1, 2), T[free])
             # Backtracking on the retracted step (rarely needed: versions 2/3 are nearly quadratic).
             alpha = 1.0
             while True:
