@@ -1,0 +1,131 @@
+"""``congviz render``: an off-screen PNG of an analysis, drawn by the app's scene code.
+
+    congviz render assets/torus.obj --show H --lines principal --out torus_H.png
+    congviz render result.npz --show beta --camera xy --size 800x600 --out beta.png
+
+``MESH`` is a mesh file (analysed with the same options as ``congviz analyze``) or an ``.npz``
+written by ``congviz analyze --out``. Rendering uses :func:`congviz.scene.render.render_analysis`
+(no window, no X server needed). Loaded by :func:`congviz.cli._load_extra_commands`.
+"""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+from congviz.cli import CliError, _add_analysis_options, _check_out, _float_or_error, _run_analysis
+
+SHOW = ("H", "K", "k1", "k2", "beta", "residual")
+CAMERA_PRESETS = ("iso", "xy", "xz", "yz", "-xy", "-xz", "-yz")
+DEFAULT_SIZE = (1200, 900)
+
+
+def parse_size(text: str) -> tuple[int, int]:
+    """``"WxH"`` → ``(W, H)``; both between 16 and 8192."""
+    m = re.fullmatch(r"\s*(\d+)\s*[xX×]\s*(\d+)\s*", text or "")
+    if not m:
+        raise CliError(f"--size: expected WxH (e.g. 1200x900), got {text!r}")
+    w, h = int(m.group(1)), int(m.group(2))
+    if not (16 <= w <= 8192 and 16 <= h <= 8192):
+        raise CliError(f"--size: width and height must be between 16 and 8192, got {w}x{h}")
+    return w, h
+
+
+def parse_camera(text: str | None):
+    """A preset (``iso``, ``xy``, ``xz``, ``yz``, optionally ``-xy``...) or ``"x,y,z;fx,fy,fz;ux,uy,uz"``.
+
+    The second form is a pyvista camera position: eye, focal point, view-up. Returns what
+    :func:`congviz.scene.mesh.set_camera` takes.
+    """
+    if text is None:
+        return None
+    t = text.strip()
+    if t.lower() in CAMERA_PRESETS:
+        return t.lower()
+    parts = t.split(";")
+    if len(parts) != 3:
+        raise CliError(f"--camera: expected one of {', '.join(CAMERA_PRESETS[:4])} or "
+                       f"'x,y,z;fx,fy,fz;ux,uy,uz', got {text!r}")
+    vecs = []
+    for p in parts:
+        try:
+            v = tuple(float(c) for c in p.split(","))
+        except ValueError:
+            raise CliError(f"--camera: not a number in {p.strip()!r}") from None
+        if len(v) != 3 or not all(abs(c) < float("inf") for c in v):
+            raise CliError(f"--camera: each of eye, focal point and view-up needs 3 finite numbers, got {p.strip()!r}")
+        vecs.append(v)
+    eye, focus, up = vecs
+    if eye == focus:
+        raise CliError("--camera: the eye and the focal point coincide")
+    if up == (0.0, 0.0, 0.0):
+        raise CliError("--camera: the view-up vector is zero")
+    return [eye, focus, up]
+
+
+def _load(args):
+    """An :class:`~congviz.core.analysis.Analysis` from a result ``.npz`` or by analysing a mesh."""
+    p = Path(args.mesh)
+    if p.suffix.lower() == ".npz":
+        from congviz.core.analysis import Analysis
+
+        return Analysis.load(p)
+    return _run_analysis(args)
+
+
+def cmd_render(args) -> int:
+    out = _check_out(args.out, (".png",))
+    size = parse_size(args.size)
+    camera = parse_camera(args.camera)
+    clim = None
+    if args.range is not None:
+        lo, hi = args.range
+        if not (lo < hi):
+            raise CliError(f"--range: LO must be below HI, got {lo:g} {hi:g}")
+        clim = (lo, hi)
+    result = _load(args)
+
+    import pyvista as pv
+
+    pv.OFF_SCREEN = True
+    from congviz.scene.mesh import SceneOptions
+    from congviz.scene.render import render_analysis
+
+    options = SceneOptions(show=args.show, edges=args.edges, colorbar=not args.no_colorbar)
+    try:
+        render_analysis(result, show=args.show, out=out, size=size, clim=clim, camera=camera, lines=args.lines,
+                        options=options, axes=not args.no_axes)
+    except (AttributeError, ValueError) as exc:  # e.g. an unknown camera preset reaching pyvista
+        raise CliError(f"render: {exc}") from None
+    if not args.quiet:
+        extra = f", {args.lines} lines" if args.lines else ""
+        print(f"wrote {out} ({size[0]}x{size[1]}, {args.show} by {result.settings.method}{extra})")
+    return 0
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser(
+        "render", help="render a quantity (and traced lines) to a PNG, off-screen",
+        description="Analyse a mesh (or load an analyze --out .npz) and render one face quantity with the app's "
+                    "scene code to a PNG, without opening a window.",
+    )
+    _add_analysis_options(p)
+    p.add_argument("--show", choices=SHOW, default="H", help="face quantity to colour by (default H)")
+    p.add_argument("--lines", choices=("principal", "asymptotic"), help="overlay evenly spaced traced lines")
+    p.add_argument("--range", nargs=2, type=_float_or_error, metavar=("LO", "HI"),
+                   help="colour range (default: robust, symmetric about 0 for signed quantities)")
+    p.add_argument("--camera", metavar="VIEW",
+                   help="iso (default), xy, xz, yz (prefix - for the opposite side) or 'x,y,z;fx,fy,fz;ux,uy,uz'")
+    p.add_argument("--size", default=f"{DEFAULT_SIZE[0]}x{DEFAULT_SIZE[1]}", metavar="WxH",
+                   help="image size in pixels (default 1200x900)")
+    p.add_argument("--edges", action="store_true", help="draw the mesh edges")
+    p.add_argument("--no-colorbar", action="store_true", help="no colour bar")
+    p.add_argument("--no-axes", action="store_true", help="no orientation axes")
+    p.add_argument("--quiet", action="store_true", help="print nothing on success")
+    p.add_argument("--out", required=True, metavar="FILE.png", help="output PNG")
+    p.set_defaults(func=cmd_render)
+
+
+COMMANDS = [register]
+
+__all__ = ["COMMANDS", "cmd_render", "parse_camera", "parse_size", "register"]

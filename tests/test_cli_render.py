@@ -1,0 +1,98 @@
+"""``congviz render``: off-screen PNGs of every quantity; bad input gives one line and exit status 2."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+pv = pytest.importorskip("pyvista")
+pv.OFF_SCREEN = True
+
+from congviz.cli import main  # noqa: E402
+from congviz.cli_render import SHOW, parse_camera, parse_size  # noqa: E402
+from congviz.core.surfaces import torus_mesh  # noqa: E402
+
+W, H = 320, 240
+
+
+@pytest.fixture(scope="module")
+def torus_obj(tmp_path_factory) -> Path:
+    m = torus_mesh(40, 20, R=1.0, r=0.4)
+    p = tmp_path_factory.mktemp("render") / "torus.obj"
+    with open(p, "w") as fh:
+        np.savetxt(fh, m.vertices, fmt="v %.10g %.10g %.10g")
+        np.savetxt(fh, m.faces + 1, fmt="f %d %d %d")
+    return p
+
+
+def _read_png(path: Path) -> np.ndarray:
+    import matplotlib.image as mpimg
+
+    return mpimg.imread(str(path))
+
+
+def _n_colours(img: np.ndarray) -> int:
+    rgb = (np.asarray(img)[..., :3] * 255).round().astype(np.int64)
+    return int(np.unique(rgb.reshape(-1, 3) @ np.array([65536, 256, 1])).size)
+
+
+@pytest.mark.parametrize("show", SHOW)
+def test_render_each_quantity(torus_obj, tmp_path, capsys, show):
+    out = tmp_path / f"{show}.png"
+    args = ["render", str(torus_obj), "--show", show, "--size", f"{W}x{H}", "--out", str(out)]
+    if show == "K":
+        args += ["--lines", "principal", "--camera", "xy"]
+    if show == "H":
+        args += ["--method", "jet", "--range", "-3", "0"]
+    assert main(args) == 0
+    assert "wrote" in capsys.readouterr().out
+    img = _read_png(out)
+    assert img.shape[:2] == (H, W)
+    assert _n_colours(img) > 200, "the image looks blank"
+    # not just background: a good part of the frame is neither white nor black
+    rgb = img[..., :3]
+    drawn = ~(np.all(rgb > 0.97, axis=-1) | np.all(rgb < 0.03, axis=-1))
+    assert drawn.mean() > 0.1
+
+
+def test_render_camera_position_and_normality(torus_obj, tmp_path):
+    out = tmp_path / "cam.png"
+    assert main(["render", str(torus_obj), "--show", "beta", "--normality", "1", "--size", "200x150",
+                 "--camera", "4,0,3;0,0,0;0,0,1", "--out", str(out)]) == 0
+    assert _read_png(out).shape[:2] == (150, 200)
+
+
+def test_render_npz_result(torus_obj, tmp_path):
+    npz = tmp_path / "r.npz"
+    assert main(["analyze", str(torus_obj), "--out", str(npz)]) == 0
+    out = tmp_path / "npz.png"
+    assert main(["render", str(npz), "--show", "k1", "--size", "200x150", "--out", str(out)]) == 0
+    assert _n_colours(_read_png(out)) > 100
+
+
+@pytest.mark.parametrize("case", ["missing", "garbage", "size", "camera", "range", "suffix", "folder"])
+def test_bad_input_exit_2_one_line(torus_obj, tmp_path, capsys, case):
+    bad = tmp_path / "bad.obj"
+    bad.write_text("this is not a mesh\nv 1 2\n")
+    out = str(tmp_path / "x.png")
+    args = {
+        "missing": ["render", str(tmp_path / "nope.obj"), "--out", out],
+        "garbage": ["render", str(bad), "--out", out],
+        "size": ["render", str(torus_obj), "--size", "big", "--out", out],
+        "camera": ["render", str(torus_obj), "--camera", "1,2;3", "--out", out],
+        "range": ["render", str(torus_obj), "--range", "1", "0", "--out", out],
+        "suffix": ["render", str(torus_obj), "--out", str(tmp_path / "x.jpg")],
+        "folder": ["render", str(torus_obj), "--out", str(tmp_path / "no" / "x.png")],
+    }[case]
+    assert main(args) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("congviz: error:"), err
+    assert not Path(out).exists()
+
+
+def test_parsers():
+    assert parse_size("640x480") == (640, 480)
+    assert parse_camera("iso") == "iso" and parse_camera("XZ") == "xz"
+    assert parse_camera("1,2,3;0,0,0;0,0,1") == [(1.0, 2.0, 3.0), (0.0, 0.0, 0.0), (0.0, 0.0, 1.0)]

@@ -1,0 +1,63 @@
+"""scripts/table1.py --json --small: the numbers obey the orderings of the paper's Table 1."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+SCRIPT = ROOT / "scripts" / "table1.py"
+KEYS = [f"{m}/{mode}/v{v}/{q}" for m in ("sphere", "torus", "disk") for mode in ("fixed", "moving")
+        for v in (1, 2, 3) for q in ("c", "n") if not (m == "sphere" and mode == "moving")]
+
+
+@pytest.fixture(scope="module")
+def table():
+    proc = subprocess.run([sys.executable, str(SCRIPT), "--json", "--small", "--quiet"], capture_output=True,
+                          text=True, timeout=170, cwd=ROOT)
+    assert proc.returncode == 0, proc.stderr
+    return json.loads(proc.stdout)
+
+
+def test_keys_and_fixed_vertex_values(table):
+    for k in KEYS:
+        assert k in table, k
+    for m in ("sphere", "torus", "disk"):
+        for v in (1, 2, 3):
+            c, n = table[f"{m}/fixed/v{v}/c"], table[f"{m}/fixed/v{v}/n"]
+            assert c is not None and c >= 0.0
+            assert n is not None and n < 1e-20  # unit length is exact with fixed vertices: the paper's 0
+
+
+def test_sphere_v2_below_v1(table):
+    assert table["sphere/fixed/v2/c"] < table["sphere/fixed/v1/c"]
+
+
+def test_sphere_v2_far_below_torus(table):
+    assert table["sphere/fixed/v2/c"] < 1e-3 * table["torus/fixed/v2/c"]
+
+
+@pytest.mark.parametrize("mesh", ["torus", "disk"])
+@pytest.mark.parametrize("version", [2, 3])
+def test_moving_below_fixed(table, mesh, version):
+    # Deliberately not skipped when the joint optimiser is missing: the moving columns are part of Table 1.
+    moving = table[f"{mesh}/moving/v{version}/c"]
+    why = table.get("_unavailable", {}).get(f"{mesh}/moving/v{version}", "")
+    assert moving is not None, f"moving-vertex Table 1 entry not available: {why}"
+    assert moving < table[f"{mesh}/fixed/v{version}/c"]
+
+
+def test_text_layout():
+    sys.path.insert(0, str(ROOT / "scripts"))
+    import table1
+
+    res = {k: 1.5e-3 for k in KEYS}
+    res["torus/fixed/v1/n"] = 3e-30
+    text = table1.table_text(res)
+    assert "Torus, moving vertices" in text and "v. 3" in text
+    assert "0 [0]" in text  # below 1e-20 printed as the paper's zero
+    assert table1.fmt(None) == "-" and table1.fmt(2.2e-9) == "2.2e-09"
