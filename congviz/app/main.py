@@ -4,6 +4,10 @@
 window, waits for the analysis (and the lines), saves a screenshot of the whole window and exits
 0; bad input is one line on stderr and exit status 2 (no traceback). Screenshot runs neither read
 nor write the user's saved settings, so scripted figures are reproducible.
+
+``--inspect-face N`` selects face N in the inspector and zooms to it; ``--session FILE.json``
+reopens a saved session (a changed mesh is a warning on stderr; with ``--screenshot`` the window
+is saved once the session is fully restored).
 """
 
 from __future__ import annotations
@@ -54,6 +58,20 @@ def check_args(args) -> dict:
         if p.suffix.lower() not in SUPPORTED_EXTENSIONS:
             raise AppError(f"{p}: unknown mesh format {p.suffix or '(no extension)'}; supported: "
                            f"{', '.join(SUPPORTED_EXTENSIONS)}")
+    face = getattr(args, "inspect_face", None)
+    if face is not None and face < 0:
+        raise AppError(f"--inspect-face: expected a face index >= 0, got {face}")
+    session = getattr(args, "session", None)
+    if session:
+        if mesh:
+            raise AppError("give either a mesh or --session (the session names its mesh)")
+        from congviz.app.session import SessionError, read_session, resolve_source
+
+        try:
+            out["session"] = read_session(session)
+            resolve_source(out["session"], session)  # a missing mesh is an error before any window
+        except SessionError as exc:
+            raise AppError(str(exc)) from None
     shot = getattr(args, "screenshot", None)
     if shot:
         sp = Path(shot)
@@ -80,11 +98,7 @@ def run_app(args) -> int:
         opts = check_args(args)
     except AppError as exc:
         return _fail(str(exc))
-    for flag, what in (("inspect_face", "--inspect-face"), ("session", "--session")):
-        if getattr(args, flag, None) is not None:
-            print(f"warning: {what} is not available yet (app part 2); ignored", file=sys.stderr)
-
-    from PyQt5.QtCore import QTimer
+    from PyQt5.QtCore import Qt, QTimer
     from PyQt5.QtWidgets import QApplication
 
     app = QApplication.instance() or QApplication([sys.argv[0] if sys.argv else "congviz"])
@@ -102,9 +116,22 @@ def run_app(args) -> int:
     elif normality and normality != 2:
         win.settings_panel.set_settings(AnalysisSettings(**{**win.current_settings().to_dict(), "weights": {},
                                                             "normality": normality}))
-    win.set_quantity(opts["show"])
-    if getattr(args, "lines", None):
-        win.overlay_panel.set_lines_kind(args.lines)
+    session = getattr(args, "session", None)
+    if not session:
+        win.set_quantity(opts["show"])
+        if getattr(args, "lines", None):
+            win.overlay_panel.set_lines_kind(args.lines)
+    face = getattr(args, "inspect_face", None)
+    if face is not None:
+        state = {"face": face}
+
+        def inspect(analysis):
+            if state.get("face") is None or win._pending_session is not None:
+                return
+            if win.select_face(state.pop("face"), zoom=True):
+                win._maybe_idle()
+
+        win.analysisShown.connect(inspect, Qt.QueuedConnection)  # after a session's own face
 
     status = {"code": EXIT_OK}
     if screenshot:
@@ -117,7 +144,9 @@ def run_app(args) -> int:
         def done():
             if win.analysis is None or win.busy:
                 return
-            if args.lines and win.lines is None and not win.lines_error:
+            if face is not None and win.selected_face != face:
+                return
+            if win.overlay_panel.lines_kind() and win.lines is None and not win.lines_error:
                 return
             if win.lines_error:
                 print(f"warning: lines: {win.lines_error}", file=sys.stderr)
@@ -134,11 +163,14 @@ def run_app(args) -> int:
 
         # in screenshot mode errors are reported on stderr, not in a dialog
         win._error = lambda message: failed(message)
+        win._warn = lambda message: print(f"warning: {message}", file=sys.stderr)
         win.idle.connect(done)
         QTimer.singleShot(int(SCREENSHOT_TIMEOUT * 1000), timeout)
 
     win.show()
-    if getattr(args, "mesh", None):
+    if session:
+        win.open_session(session)
+    elif getattr(args, "mesh", None):
         win.open_path(args.mesh)
     else:
         win.open_initial()

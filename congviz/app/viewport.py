@@ -41,7 +41,18 @@ class Viewport:
         self._sigs: dict[str, tuple] = {}
         self._cache: dict = {}
         self._mesh_only = None
+        self._extra: dict[str, tuple] = {}  # inspector objects: name -> signature
         self.closed = False
+        #: ``callback(face)`` for every face picked by a click (press and release without a drag)
+        self.pick_callbacks: list = []
+        #: ``callback()`` after every camera interaction (compare mode keeps the views in sync)
+        self.interaction_callbacks: list = []
+        self._press = None
+        iren = self.plotter.iren
+        iren.add_observer("LeftButtonPressEvent", self._on_press)
+        iren.add_observer("LeftButtonReleaseEvent", self._on_release)
+        for ev in ("InteractionEvent", "EndInteractionEvent"):
+            iren.add_observer(ev, self._on_interaction)
 
     # ------------------------------------------------------------------ drawing
     def clear(self) -> None:
@@ -49,6 +60,26 @@ class Viewport:
             self.plotter.remove_actor(name, render=False)
         self._remove_scalar_bars()
         self._sigs.clear()
+        self.show_extra({}, render=False)
+
+    def show_extra(self, scene: dict, render: bool = True) -> None:
+        """Objects drawn on top of the analysis (the inspector's): replaces the previous ones."""
+        if self.closed:
+            return
+        for name in list(self._extra):
+            if name not in scene:
+                self.plotter.remove_actor(name, render=False)
+                del self._extra[name]
+        for name, (data, style) in scene.items():
+            sig = _signature(data, style)
+            if self._extra.get(name) != sig:
+                self.plotter.add_mesh(data, name=name, render=False, **style)
+                self._extra[name] = sig
+        if render:
+            self.plotter.render()
+
+    def extra_names(self) -> list[str]:
+        return list(self._extra)
 
     def _remove_scalar_bars(self) -> None:
         for title in list(self.plotter.scalar_bars.keys()):
@@ -123,9 +154,97 @@ class Viewport:
         hit = self._cache.get(SURFACE_NAME)
         return None if hit is None else hit[2]
 
+    # ------------------------------------------------------------------ picking
+    def _event_position(self) -> tuple[int, int]:
+        return tuple(self.plotter.iren.interactor.GetEventPosition())
+
+    def _on_press(self, obj, event) -> None:
+        self._press = self._event_position()
+
+    def _on_release(self, obj, event) -> None:
+        start, self._press = self._press, None
+        x, y = self._event_position()
+        if start is None or abs(x - start[0]) > 3 or abs(y - start[1]) > 3:
+            return  # a drag (camera rotation), not a click
+        face = self.pick_face(x, y)
+        if face is not None:
+            for cb in list(self.pick_callbacks):
+                cb(face)
+
+    def pick_face(self, x: int, y: int) -> int | None:
+        """The face of the surface under the VTK display position ``(x, y)`` (origin bottom left)."""
+        import vtk
+
+        actor = self.plotter.actors.get(SURFACE_NAME)
+        if actor is None or self.closed or not actor.GetVisibility():
+            return None
+        picker = vtk.vtkCellPicker()
+        picker.SetTolerance(0.0005)
+        picker.PickFromListOn()
+        picker.AddPickList(actor)
+        if not picker.Pick(float(x), float(y), 0.0, self.plotter.renderer):
+            return None
+        cell = int(picker.GetCellId())
+        return cell if cell >= 0 else None
+
+    def display_position(self, point) -> tuple[float, float]:
+        """VTK display coordinates (origin bottom left, device pixels) of a world point."""
+        r = self.plotter.renderer
+        r.SetWorldPoint(float(point[0]), float(point[1]), float(point[2]), 1.0)
+        r.WorldToDisplay()
+        x, y, _ = r.GetDisplayPoint()
+        return float(x), float(y)
+
+    def _on_interaction(self, obj, event) -> None:
+        for cb in list(self.interaction_callbacks):
+            cb()
+
     # ------------------------------------------------------------------ camera
     def view(self, name: str) -> None:
         set_camera(self.plotter, name)
+
+    def camera_state(self) -> dict:
+        """The camera as plain numbers (sessions, copy/paste)."""
+        cam = self.plotter.camera
+        return {"position": [float(x) for x in cam.GetPosition()],
+                "focal_point": [float(x) for x in cam.GetFocalPoint()],
+                "view_up": [float(x) for x in cam.GetViewUp()],
+                "view_angle": float(cam.GetViewAngle()),
+                "parallel_projection": bool(cam.GetParallelProjection()),
+                "parallel_scale": float(cam.GetParallelScale())}
+
+    def set_camera_state(self, state: dict, render: bool = True) -> None:
+        cam = self.plotter.camera
+        cam.SetPosition(*state["position"])
+        cam.SetFocalPoint(*state["focal_point"])
+        cam.SetViewUp(*state["view_up"])
+        if "view_angle" in state:
+            cam.SetViewAngle(float(state["view_angle"]))
+        if "parallel_projection" in state:
+            cam.SetParallelProjection(bool(state["parallel_projection"]))
+        if "parallel_scale" in state:
+            cam.SetParallelScale(float(state["parallel_scale"]))
+        cam.OrthogonalizeViewUp()
+        self.plotter.renderer.camera_set = True
+        self.plotter.renderer.ResetCameraClippingRange()
+        if render:
+            self.plotter.render()
+
+    def zoom_to(self, view: dict, render: bool = True) -> None:
+        """Camera at ``view`` (``position``, ``focal_point``, ``view_up``; see ``inspector.face_view``)."""
+        self.set_camera_state({k: [float(x) for x in view[k]] for k in ("position", "focal_point", "view_up")},
+                              render=render)
+
+    def view_direction(self) -> np.ndarray:
+        """Unit vector from the focal point towards the camera."""
+        cam = self.plotter.camera
+        d = np.asarray(cam.GetPosition()) - np.asarray(cam.GetFocalPoint())
+        return d / max(float(np.linalg.norm(d)), 1e-300)
+
+    def screenshot(self) -> np.ndarray:
+        """The viewport as it is on screen (H×W×3 uint8)."""
+        self.plotter.render()
+        return np.asarray(self.plotter.screenshot(None, return_img=True))
 
     def reset_camera(self) -> None:
         self.plotter.reset_camera(render=False)
@@ -141,6 +260,9 @@ class Viewport:
         self.closed = True
         self._cache.clear()
         self._sigs.clear()
+        self._extra.clear()
+        self.pick_callbacks.clear()
+        self.interaction_callbacks.clear()
         self.plotter.close()  # finalizes the VTK render window while its GL context is alive
         # pyvistaqt connects Python slots to the GL context's destroyed/aboutToBeDestroyed
         # signals; when Qt later deletes the widget those slots can run on freed slot proxies

@@ -19,6 +19,7 @@ from PyQt5.QtCore import QSettings, Qt, QTimer, pyqtSignal
 from PyQt5.QtWidgets import (
     QAction,
     QActionGroup,
+    QApplication,
     QCheckBox,
     QDialog,
     QDialogButtonBox,
@@ -30,8 +31,10 @@ from PyQt5.QtWidgets import (
     QMessageBox,
     QScrollArea,
     QSpinBox,
+    QStackedWidget,
 )
 
+from congviz.app.inspector import InspectorPanel, face_report, face_view, inspector_scene
 from congviz.app.panels import DisplayPanel, OverlayPanel, SettingsPanel
 from congviz.app.sources import Source, default_sample, file_source, sample_sources
 from congviz.app.viewport import VIEWS, Viewport
@@ -105,6 +108,8 @@ class MainWindow(QMainWindow):
     analysisShown = pyqtSignal(object)
     linesShown = pyqtSignal(object)
     meshShown = pyqtSignal(object)
+    faceSelected = pyqtSignal(int)  # -1: selection cleared
+    compareShown = pyqtSignal(object)
     runFailed = pyqtSignal(str)
     idle = pyqtSignal()
 
@@ -130,19 +135,34 @@ class MainWindow(QMainWindow):
         self._shown_key = None  # source key of the mesh on screen
         self._new_mesh_pending = False
         self._last = None  # (analysis, source, source key) last shown: restored when a run fails
+        self.selected_face: int | None = None
+        self.report = None  # FaceReport of the selected face (main analysis)
+        self.compare_mode = False
+        self.compare_page = None  # created on first use (four more GL contexts)
+        self.compare_result = None
+        self.compare_reports: list = []
+        self._compare_variants = None
+        self._pending_session: dict | None = None
+        self.warnings: list[str] = []
 
         self.viewport = Viewport(self)
-        self.setCentralWidget(self.viewport.widget)
+        self.viewport.pick_callbacks.append(self.select_face)
+        self.stack = QStackedWidget(self)
+        self.stack.addWidget(self.viewport.widget)
+        self.setCentralWidget(self.stack)
         self.jobs = JobQueue(self)
         self.line_jobs = JobQueue(self)
+        self.compare_jobs = JobQueue(self, cache_size=4)
 
         self.settings_panel = SettingsPanel()
         self.display_panel = DisplayPanel()
         self.overlay_panel = OverlayPanel()
+        self.inspector_panel = InspectorPanel()
         self._docks = []
         for title, panel, area in (("Analysis", self.settings_panel, Qt.LeftDockWidgetArea),
                                    ("Display", self.display_panel, Qt.RightDockWidgetArea),
-                                   ("Overlays", self.overlay_panel, Qt.RightDockWidgetArea)):
+                                   ("Overlays", self.overlay_panel, Qt.RightDockWidgetArea),
+                                   ("Inspector", self.inspector_panel, Qt.LeftDockWidgetArea)):
             dock = QDockWidget(title, self)
             dock.setObjectName(f"dock_{title}")
             scroll = QScrollArea()
@@ -154,6 +174,9 @@ class MainWindow(QMainWindow):
                              | QDockWidget.DockWidgetClosable)
             self.addDockWidget(area, dock)
             self._docks.append(dock)
+        self.inspector_dock = self._docks[-1]
+        self.tabifyDockWidget(self._docks[0], self.inspector_dock)
+        self._docks[0].raise_()
 
         self._build_status_bar()
         self._build_menus()
@@ -190,6 +213,10 @@ class MainWindow(QMainWindow):
         m.addSeparator()
         self.act_save = m.addAction("&Save results…", self.save_dialog, "Ctrl+S")
         self.act_export = m.addAction("&Export screenshot…", self.export_dialog, "Ctrl+E")
+        self.act_export_lines = m.addAction("Export &lines (.vtp)…", self.export_lines_dialog)
+        m.addSeparator()
+        m.addAction("Open se&ssion…", self.open_session_dialog, "Ctrl+Shift+O")
+        m.addAction("Save sess&ion…", self.save_session_dialog, "Ctrl+Shift+S")
         m.addSeparator()
         m.addAction("&Quit", self.close, "Ctrl+Q")
         self._update_recent_menu()
@@ -199,10 +226,18 @@ class MainWindow(QMainWindow):
         m.addAction("&Cancel", self.cancel, "Esc")
 
         m = mb.addMenu("&View")
-        m.addAction("&Reset camera", self.viewport.reset_camera, "R")
+        m.addAction("&Reset camera", self.reset_camera, "R")
         views = m.addMenu("Standard &views")
         for name, label in VIEWS:
-            views.addAction(label, lambda n=name: self.viewport.view(n))
+            views.addAction(label, lambda n=name: self.standard_view(n))
+        m.addAction("&Zoom to the selected face", self.zoom_to_face, "Z")
+        m.addAction("&Copy camera", self.copy_camera, "Ctrl+Shift+C")
+        m.addAction("&Paste camera", self.paste_camera, "Ctrl+Shift+V")
+        m.addSeparator()
+        self.act_compare = QAction("Co&mpare mode (linked views)", self, checkable=True)
+        self.act_compare.setShortcut("Ctrl+M")
+        self.act_compare.toggled.connect(self.set_compare_mode)
+        m.addAction(self.act_compare)
         m.addSeparator()
         qm = m.addMenu("&Quantity")
         group = QActionGroup(self)
@@ -237,6 +272,12 @@ class MainWindow(QMainWindow):
         dp.histogram.rangeEdited.connect(self._range_dragged)
         op.changed.connect(self.refresh)
         op.linesChanged.connect(self.request_lines)
+        ip = self.inspector_panel
+        ip.faceRequested.connect(lambda f: self.select_face(f if f >= 0 else None))
+        ip.zoomRequested.connect(self.zoom_to_face)
+        ip.diagnosticsChanged.connect(self.update_inspector_view)
+        ip.lamChanged.connect(lambda _lam: self.update_inspector_view())
+        self.analysisShown.connect(self._session_shown)
 
         self.jobs.started.connect(self._job_started)
         self.jobs.progress.connect(self._job_progress)
@@ -247,6 +288,10 @@ class MainWindow(QMainWindow):
         self.line_jobs.finished.connect(self._lines_finished)
         self.line_jobs.failed.connect(self._lines_failed)
         self.line_jobs.busyChanged.connect(self._lines_busy)
+        self.compare_jobs.progress.connect(self._compare_progress)
+        self.compare_jobs.finished.connect(self._compare_finished)
+        self.compare_jobs.failed.connect(self._compare_failed)
+        self.compare_jobs.busyChanged.connect(self._lines_busy)
 
     # ================================================================== opening
     def open_path(self, path) -> None:
@@ -344,10 +389,12 @@ class MainWindow(QMainWindow):
     def cancel(self) -> None:
         self.jobs.cancel()
         self.line_jobs.cancel()
+        self.compare_jobs.cancel()
 
     @property
     def busy(self) -> bool:
-        return self.jobs.busy or self.line_jobs.busy or self._debounce.isActive()
+        return (self.jobs.busy or self.line_jobs.busy or self.compare_jobs.busy or self._debounce.isActive()
+                or self._pending_session is not None)
 
     def _job_started(self, key) -> None:
         self.settings_panel.status.setText("running…")
@@ -373,6 +420,7 @@ class MainWindow(QMainWindow):
         self.analysis = None
         self.viewport.show_mesh(mesh)
         self.lines = None
+        self._clear_selection()
         self._set_mesh_status(mesh)
         self._first_frame()
         self.meshShown.emit(mesh)
@@ -389,6 +437,8 @@ class MainWindow(QMainWindow):
         if self.analysis is not analysis:
             self.lines = None
             self._user_clim.clear()  # a user range lasts for one result; a locked one for all
+        if reset_camera:
+            self._clear_selection()
         self.analysis = analysis
         if self.source is not None and self.source.key == source_key:
             self._last = (analysis, self.source, source_key)
@@ -402,8 +452,11 @@ class MainWindow(QMainWindow):
         self._first_frame()
         for w in analysis.warnings:
             print(f"warning: {w}", file=sys.stderr)
+        if self.selected_face is not None:
+            self.select_face(self.selected_face)  # the same face of the new result
         self.analysisShown.emit(analysis)
         self.request_lines()
+        self.request_compare()
         self._maybe_idle()
 
     @staticmethod
@@ -421,6 +474,7 @@ class MainWindow(QMainWindow):
 
     def _job_failed(self, key, message) -> None:
         self._new_mesh_pending = False
+        self._pending_session = None
         self._restore_last()
         self.settings_panel.status.setText(f"failed: {message}")
         self._error(message)
@@ -428,6 +482,7 @@ class MainWindow(QMainWindow):
 
     def _job_cancelled(self, key) -> None:
         if self.jobs.pending_key is None:
+            self._pending_session = None
             self._restore_last()
             self.settings_panel.status.setText("cancelled; the previous result is kept")
         self._maybe_idle()
@@ -599,6 +654,8 @@ class MainWindow(QMainWindow):
         dp.histogram.set_data(a.quantity(opt.show), opt.clim, opt.cmap, bool(opt.symmetric))
         dp.legend.setText(quantity_title(opt.show, a.settings.normality, a.settings.method))
         self._update_cmap_combo(opt.cmap)
+        if self.compare_mode:
+            self.refresh_compare()
 
     def _update_cmap_combo(self, cmap: str) -> None:
         combo = self.display_panel.cmap
@@ -616,6 +673,334 @@ class MainWindow(QMainWindow):
         except Exception:  # noqa: BLE001 - a status label must never break the window
             dof = "?"
         self.status_dof.setText(f"d.o.f. 2χ−b = {dof}")
+
+    # ================================================================== face inspector
+    def select_face(self, face: int | None, zoom: bool = False) -> bool:
+        """Select ``face`` (None clears) in every view: inspector numbers, highlight, diagnostics."""
+        if face is None or self.analysis is None:
+            self._clear_selection()
+            return face is None
+        try:
+            self.report = face_report(self.analysis, int(face))
+        except IndexError as exc:
+            self._error(str(exc))
+            return False
+        self.selected_face = int(face)
+        self.inspector_panel.show_report(self.report)
+        self.inspector_dock.show()
+        self.inspector_dock.raise_()
+        self._update_compare_reports()
+        self.update_inspector_view()
+        if zoom:
+            self.zoom_to_face()
+        self.statusBar().showMessage(f"face {face}: H = {self.report.values['H']:.6g}, "
+                                     f"K = {self.report.values['K']:.6g}", 5000)
+        self.faceSelected.emit(int(face))
+        return True
+
+    def _clear_selection(self) -> None:
+        had = self.selected_face is not None
+        self.selected_face = None
+        self.report = None
+        self.compare_reports = []
+        self.inspector_panel.show_report(None)
+        self.viewport.show_extra({})
+        if self.compare_page is not None:
+            self.compare_page.view.show_extra([{} for _ in self.compare_page.view.active_views()])
+        if had:
+            self.faceSelected.emit(-1)
+
+    def inspector_objects(self, report=None) -> dict:
+        """The inspector's PyVista objects for ``report`` (default: the selected face)."""
+        rep = self.report if report is None else report
+        if rep is None:
+            return {}
+        ip = self.inspector_panel
+        return inspector_scene(rep, ip.lam(), ip.diagnostics(), ip.extent_faces())
+
+    def update_inspector_view(self) -> None:
+        """Redraw the inspector's objects (after a selection, a toggle or a move of the λ slider)."""
+        self.viewport.show_extra(self.inspector_objects())
+        if self.compare_mode and self.compare_page is not None:
+            self.compare_page.view.show_extra([self.inspector_objects(r) for r in self.compare_reports])
+
+    def zoom_to_face(self) -> None:
+        if self.report is None:
+            return
+        if self.compare_mode and self.compare_page is not None:
+            cv = self.compare_page.view
+            cv.views[0].zoom_to(face_view(self.report, cv.views[0].view_direction(),
+                                          self.inspector_panel.extent_faces()), render=False)
+            cv.render_all()
+        else:
+            self.viewport.zoom_to(face_view(self.report, self.viewport.view_direction(),
+                                            self.inspector_panel.extent_faces()))
+
+    # ================================================================== compare mode
+    def compare_variants(self) -> tuple:
+        if self.compare_page is not None:
+            return self.compare_page.chooser.variants()
+        from congviz.app.compare import DEFAULT_VARIANTS
+
+        return tuple(self._compare_variants or DEFAULT_VARIANTS)
+
+    def set_compare_variants(self, variants) -> None:
+        self._compare_variants = tuple(variants)
+        if self.compare_page is not None:
+            self.compare_page.chooser.set_variants(variants)
+
+    def _ensure_compare_page(self):
+        if self.compare_page is None:
+            from congviz.app.compare import ComparePage
+
+            self.compare_page = ComparePage(self)
+            if self._compare_variants:
+                self.compare_page.chooser.set_variants(self._compare_variants)
+            self.compare_page.view.facePicked.connect(self.select_face)
+            self.compare_page.chooser.changed.connect(self.request_compare)
+            self.stack.addWidget(self.compare_page)
+        return self.compare_page
+
+    def set_compare_mode(self, on: bool) -> None:
+        """Two to four linked views side by side (View ▸ Compare mode)."""
+        on = bool(on)
+        if self.act_compare.isChecked() != on:
+            self.act_compare.setChecked(on)  # re-enters through toggled
+            return
+        if on == self.compare_mode:
+            return
+        cam = self.camera_state()
+        self.compare_mode = on
+        if on:
+            page = self._ensure_compare_page()
+            self.stack.setCurrentWidget(page)
+            page.view.set_camera_state(cam)
+            self.request_compare()
+        else:
+            self.compare_jobs.cancel()
+            self.stack.setCurrentWidget(self.viewport.widget)
+            self.viewport.set_camera_state(cam)
+            self._maybe_idle()
+
+    def request_compare(self) -> None:
+        if not self.compare_mode or self.analysis is None or self.source is None:
+            return
+        from congviz.app.compare import compare_job, variant_settings
+
+        variants = self.compare_variants()
+        base = self.analysis.settings
+        key = (self.source.key, base, variants)
+        known = {}
+        for v in variants:
+            s = variant_settings(base, v)
+            hit = self.analysis if s == base else self.jobs.cached((self.source.key, s))
+            if hit is not None:
+                known[s] = hit
+        self.compare_page.status.setText("computing…")
+        self.compare_jobs.submit(key, compare_job(self.source, base, variants,
+                                                  self._meshes.get(self.source.key), known))
+
+    def _compare_progress(self, key, payload) -> None:
+        if self.compare_page is not None and isinstance(payload, tuple) and payload and payload[0] == "variant":
+            _, i, n, v = payload
+            self.compare_page.status.setText(f"computing {v} ({i + 1}/{n})…")
+
+    def _compare_finished(self, key, result) -> None:
+        if (self.compare_page is None or self.source is None or key[0] != self.source.key
+                or tuple(result.variants) != tuple(self.compare_variants())):
+            return
+        self.compare_result = result
+        self.compare_page.status.setText("")
+        self._update_compare_reports()
+        self.refresh_compare()
+        self.update_inspector_view()
+        self.compareShown.emit(result)
+        self._maybe_idle()
+
+    def _compare_failed(self, key, message) -> None:
+        if self.compare_page is not None:
+            self.compare_page.status.setText(f"failed: {message}")
+        self._error(message)
+        self._maybe_idle()
+
+    def _update_compare_reports(self) -> None:
+        r = self.compare_result
+        self.compare_reports = []
+        if r is None or self.selected_face is None:
+            return
+        try:
+            self.compare_reports = [face_report(a, self.selected_face) for a in r.analyses]
+        except IndexError:
+            self.compare_reports = []
+
+    def compare_clim(self) -> tuple[float, float] | None:
+        """The one colour range of every compare view: locked/user range, else over all variants."""
+        from congviz.app.compare import shared_range
+
+        q = self.quantity()
+        if q in self._locked:
+            return self._locked[q]
+        if q in self._user_clim:
+            return self._user_clim[q]
+        if self.compare_result is None:
+            return None
+        return shared_range(self.compare_result.analyses, q, self._symmetric.get(q, is_signed(q)))
+
+    def refresh_compare(self) -> None:
+        r = self.compare_result
+        if not self.compare_mode or r is None or self.compare_page is None:
+            return
+        if tuple(r.variants) != tuple(self.compare_variants()):
+            return
+        clim = self.compare_clim()
+        opts = [self.scene_options(clim=clim).resolved(a) for a in r.analyses]
+        self.compare_clim_shown = clim
+        self.compare_page.view.show_result(r, opts)
+
+    # ================================================================== camera
+    def current_viewport_widget(self):
+        if self.compare_mode and self.compare_page is not None:
+            return self.compare_page.view.views[0].widget
+        return self.viewport.widget
+
+    def camera_state(self) -> dict:
+        if self.compare_mode and self.compare_page is not None:
+            return self.compare_page.view.camera_state()
+        return self.viewport.camera_state()
+
+    def set_camera_state(self, state: dict) -> None:
+        if self.compare_mode and self.compare_page is not None:
+            self.compare_page.view.set_camera_state(state)
+        else:
+            self.viewport.set_camera_state(state)
+
+    def reset_camera(self) -> None:
+        self.standard_view("iso")
+
+    def standard_view(self, name: str) -> None:
+        if self.compare_mode and self.compare_page is not None:
+            self.compare_page.view.views[0].view(name)
+            self.compare_page.view.render_all()
+        else:
+            self.viewport.view(name)
+
+    def copy_camera(self) -> str:
+        from congviz.app.session import camera_to_text
+
+        text = camera_to_text(self.camera_state())
+        QApplication.clipboard().setText(text)
+        self.statusBar().showMessage("camera copied", 3000)
+        return text
+
+    def paste_camera(self, text: str | None = None) -> bool:
+        from congviz.app.session import SessionError, camera_from_text
+
+        if text is None:
+            text = QApplication.clipboard().text()
+        try:
+            state = camera_from_text(text)
+        except SessionError as exc:
+            self._error(str(exc))
+            return False
+        self.set_camera_state(state)
+        return True
+
+    # ================================================================== sessions
+    def save_session_dialog(self) -> None:
+        if self.source is None:
+            self._error("nothing to save: no mesh is open")
+            return
+        stem = Path(self.source.label).stem
+        path, _ = QFileDialog.getSaveFileName(self, "Save session", f"{stem}.congviz.json",
+                                              "congviz sessions (*.json)")
+        if path:
+            self.save_session(path)
+
+    def save_session(self, path) -> bool:
+        from congviz.app.session import SessionError, session_from_window, write_session
+
+        try:
+            write_session(session_from_window(self, path), path)
+        except (SessionError, OSError) as exc:
+            self._error(f"{path}: {getattr(exc, 'strerror', None) or exc}")
+            return False
+        self.statusBar().showMessage(f"wrote {path}", 5000)
+        return True
+
+    def open_session_dialog(self) -> None:
+        path, _ = QFileDialog.getOpenFileName(self, "Open session", "", "congviz sessions (*.json);;All files (*)")
+        if path:
+            self.open_session(path)
+
+    def open_session(self, path) -> bool:
+        """Reopen a session file; a changed mesh opens with a warning, a bad file is an error."""
+        from congviz.app.session import SessionError, apply_to_window, read_session
+
+        try:
+            data = read_session(path)
+            warnings = apply_to_window(self, data, path)
+        except SessionError as exc:
+            self._error(str(exc))
+            return False
+        for w in warnings:
+            self._warn(w)
+        return True
+
+    def _session_shown(self, analysis) -> None:
+        """Finish opening a session once its analysis is on screen: ranges, face, λ, camera, compare."""
+        data = self._pending_session
+        if data is None or self.source is None or self.source.key != data["source_key"]:
+            return
+        self._pending_session = None
+        q = data["quantity"]
+        self._user_clim.update({k: tuple(v) for k, v in data["user_ranges"].items()})
+        self.set_quantity(q)
+        self.display_panel.set_lock(q in self._locked)
+        self.display_panel.set_symmetric(self._symmetric.get(q, is_signed(q)))
+        ins = data["inspector"]
+        if ins["face"] is not None:
+            if self.select_face(ins["face"]):
+                self.inspector_panel.set_lam(ins["lambda"])
+        self.refresh()
+        if data["camera"] is not None:
+            self.viewport.set_camera_state(data["camera"])
+        if data["compare"]["enabled"]:
+            self.set_compare_mode(True)
+        elif self.compare_mode:
+            self.set_compare_mode(False)
+        self._maybe_idle()
+
+    def _warn(self, message: str) -> None:
+        self.warnings.append(message)
+        print(f"warning: {message}", file=sys.stderr)
+        QMessageBox.warning(self, "congviz", message)
+
+    def export_lines_dialog(self) -> None:
+        if self.lines is None or self.lines.n_lines == 0:
+            self._error("no lines to export: choose principal or asymptotic lines in the Overlays panel")
+            return
+        stem = Path(self.analysis.mesh.name or "lines").stem
+        path, _ = QFileDialog.getSaveFileName(self, "Export lines", f"{stem}_{self.overlay_panel.lines_kind()}.vtp",
+                                              "VTK poly data (*.vtp)")
+        if path:
+            self.export_lines(path)
+
+    def export_lines(self, path) -> bool:
+        from congviz.scene.lines import save_vtp
+
+        if self.lines is None:
+            self._error("no lines to export")
+            return False
+        path = Path(path)
+        if path.suffix.lower() != ".vtp":
+            path = path.with_suffix(".vtp")
+        try:
+            save_vtp(self.lines, path)
+        except OSError as exc:
+            self._error(f"{path}: {exc.strerror or exc}")
+            return False
+        self.statusBar().showMessage(f"wrote {path}", 5000)
+        return True
 
     # ================================================================== output
     def save_dialog(self) -> None:
@@ -665,9 +1050,15 @@ class MainWindow(QMainWindow):
             path = path.with_suffix(".png")
         opt = self.scene_options().resolved(self.analysis)
         try:
-            render_analysis(self.analysis, opt.show, out=path, size=size, clim=opt.clim,
-                            camera=self.viewport.camera_position(), lines=self.lines, options=opt,
-                            transparent=transparent)
+            if self.report is None:
+                render_analysis(self.analysis, opt.show, out=path, size=size, clim=opt.clim,
+                                camera=self.viewport.camera_position(), lines=self.lines, options=opt,
+                                transparent=transparent)
+            else:
+                from congviz.app.session import render_view
+
+                render_view(self.analysis, opt, self.lines, self.inspector_objects(), self.viewport.camera_state(),
+                            size, path, transparent=transparent)
         except OSError as exc:
             self._error(f"{path}: {exc.strerror or exc}")
             return False
@@ -725,7 +1116,10 @@ class MainWindow(QMainWindow):
         self._debounce.stop()
         self.jobs.shutdown(15000)
         self.line_jobs.shutdown(15000)
+        self.compare_jobs.shutdown(15000)
         self.viewport.close()
+        if self.compare_page is not None:
+            self.compare_page.view.close_views()
         gc.collect()  # VTK/Qt garbage is destroyed here, on the GUI thread
         super().closeEvent(event)
 

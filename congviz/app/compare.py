@@ -1,0 +1,239 @@
+"""Compare mode: two to four linked viewports, each one estimator on one shared colour range.
+
+Each view is its own :class:`~congviz.app.viewport.Viewport` (a separate ``QtInteractor``: picking
+does not work across PyVista subplots). The views share one ``vtkCamera``, so they always look
+from the same place; a camera interaction in one view re-renders the others. Clicking a face in
+any view emits :attr:`CompareView.facePicked` and the window selects it in all of them.
+
+The variants (:data:`VARIANTS`) are the paper's two normality versions and the two classical
+estimators of Fig. 9/10: ``v1`` (Eq. 7), ``v2`` (Eq. 7*), ``jet`` (jet fitting), ``normal-cycles``.
+:func:`compare_job` computes them in the worker thread (numpy only), one after the other.
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+from PyQt5.QtCore import Qt, pyqtSignal
+from PyQt5.QtWidgets import QCheckBox, QGridLayout, QHBoxLayout, QLabel, QVBoxLayout, QWidget
+
+from congviz.app.viewport import Viewport
+from congviz.core.analysis import AnalysisSettings, analyze
+from congviz.scene.mesh import auto_range
+
+VARIANTS = (("v1", "version 1 (Eq. 7)"), ("v2", "version 2 (Eq. 7*)"), ("jet", "jet fitting"),
+            ("normal-cycles", "normal cycles"))
+VARIANT_LABELS = dict(VARIANTS)
+DEFAULT_VARIANTS = ("v1", "v2", "jet", "normal-cycles")
+MAX_VIEWS = 4
+
+
+def variant_settings(base: AnalysisSettings, variant: str) -> AnalysisSettings:
+    """``base`` with the method / normality version of ``variant``."""
+    if variant in ("v1", "v2", "v3"):
+        return replace(base, method="congruence", normality=int(variant[1]))
+    if variant in ("jet", "normal-cycles"):
+        return replace(base, method=variant, move_vertices=False, weights=())
+    raise KeyError(f"unknown compare variant {variant!r} (choose {', '.join(VARIANT_LABELS)})")
+
+
+def compare_job(source, base: AnalysisSettings, variants, loaded=None, known=None):
+    """The worker's callable: the analyses of ``variants`` (a list, same order); numpy only.
+
+    ``loaded`` = (mesh, warnings) if the mesh is already loaded; ``known`` maps settings to
+    analyses already computed (the window's cache), which are reused.
+    """
+    known = dict(known or {})
+
+    def run(progress, cancel):
+        mesh, warnings = loaded if loaded is not None else source.load()
+        out = []
+        for i, v in enumerate(variants):
+            if cancel.is_set():
+                return None
+            s = variant_settings(base, v)
+            a = known.get(s)
+            if a is None:
+                progress(("variant", i, len(variants), v))
+                a = analyze(mesh, s, cancel=cancel)
+                if a.cancelled:
+                    return None
+                a.warnings[:0] = warnings
+                a.source = source.path or source.label
+            out.append(a)
+        return CompareResult(tuple(variants), tuple(out))
+
+    return run
+
+
+class CompareResult:
+    """The analyses of one comparison (``variants[i]`` ↔ ``analyses[i]``)."""
+
+    cancelled = False
+
+    def __init__(self, variants, analyses):
+        self.variants = tuple(variants)
+        self.analyses = tuple(analyses)
+
+
+def shared_range(analyses, q: str, symmetric: bool) -> tuple[float, float]:
+    """One colour range for ``q`` over all ``analyses`` (Fig. 9: one scale for every method)."""
+    values = np.concatenate([np.asarray(a.quantity(q), dtype=float).ravel() for a in analyses])
+    return auto_range(values, symmetric=symmetric)
+
+
+class CompareView(QWidget):
+    """Up to :data:`MAX_VIEWS` linked viewports in a grid, each titled with its variant."""
+
+    facePicked = pyqtSignal(int)
+
+    def __init__(self, parent=None):
+        super().__init__(parent)
+        self.views: list[Viewport] = []
+        self.titles: list[QLabel] = []
+        self.cells: list[QWidget] = []
+        self.variants: tuple = ()
+        self.result: CompareResult | None = None
+        self._syncing = False
+        self.grid = QGridLayout(self)
+        self.grid.setContentsMargins(0, 0, 0, 0)
+        self.grid.setSpacing(2)
+        for i in range(MAX_VIEWS):
+            cell = QWidget(self)
+            lay = QVBoxLayout(cell)
+            lay.setContentsMargins(0, 0, 0, 0)
+            lay.setSpacing(0)
+            title = QLabel("")
+            title.setAlignment(Qt.AlignCenter)
+            title.setStyleSheet("font-weight: bold; padding: 2px;")
+            vp = Viewport(cell)
+            lay.addWidget(title)
+            lay.addWidget(vp.widget, 1)
+            vp.pick_callbacks.append(self.facePicked.emit)
+            vp.interaction_callbacks.append(lambda i=i: self._interacted(i))
+            if i > 0:  # one camera for all views
+                vp.plotter.renderer.camera = self.views[0].plotter.camera
+            self.views.append(vp)
+            self.titles.append(title)
+            self.cells.append(cell)
+        self.set_variants(DEFAULT_VARIANTS)
+
+    # ------------------------------------------------------------------ layout
+    def set_variants(self, variants) -> None:
+        variants = tuple(variants)[:MAX_VIEWS]
+        self.variants = variants
+        n = len(variants)
+        cols = 2 if n == 4 else max(n, 1)
+        for i, cell in enumerate(self.cells):
+            self.grid.removeWidget(cell)
+            if i < n:
+                self.grid.addWidget(cell, i // cols, i % cols)
+                cell.show()
+                self.titles[i].setText(VARIANT_LABELS.get(variants[i], variants[i]))
+            else:
+                cell.hide()
+
+    def active_views(self) -> list[Viewport]:
+        return self.views[: len(self.variants)]
+
+    # ------------------------------------------------------------------ drawing
+    def show_result(self, result: CompareResult, options: list, reset_camera: bool = False) -> None:
+        """Draw ``result.analyses[i]`` in view ``i`` with ``options[i]`` (SceneOptions, shared clim)."""
+        self.result = result
+        for vp, a, opt in zip(self.active_views(), result.analyses, options, strict=False):
+            vp.show_analysis(a, opt, None)
+        if reset_camera:
+            self.views[0].view("iso")
+        self.render_all()
+
+    def show_extra(self, scenes: list) -> None:
+        for vp, scene in zip(self.active_views(), scenes, strict=False):
+            vp.show_extra(scene, render=False)
+        self.render_all()
+
+    def render_all(self, skip: int | None = None) -> None:
+        if self._syncing:
+            return
+        self._syncing = True
+        try:
+            for i, vp in enumerate(self.active_views()):
+                if i != skip and not vp.closed:
+                    vp.plotter.renderer.ResetCameraClippingRange()
+                    vp.plotter.render()
+        finally:
+            self._syncing = False
+
+    def _interacted(self, i: int) -> None:
+        self.render_all(skip=i)
+
+    # ------------------------------------------------------------------ camera
+    def camera_state(self) -> dict:
+        return self.views[0].camera_state()
+
+    def set_camera_state(self, state: dict) -> None:
+        self.views[0].set_camera_state(state, render=False)
+        self.render_all()
+
+    def close_views(self) -> None:
+        for vp in self.views:
+            vp.close()
+
+
+class VariantChooser(QWidget):
+    """Check boxes choosing the compared variants (two to four)."""
+
+    changed = pyqtSignal()
+
+    def __init__(self, parent=None):
+        super().__init__(parent)
+        lay = QHBoxLayout(self)
+        lay.setContentsMargins(4, 0, 4, 0)
+        lay.addWidget(QLabel("compare:"))
+        self.boxes: dict[str, QCheckBox] = {}
+        for key, label in VARIANTS:
+            b = QCheckBox(label)
+            b.setChecked(key in DEFAULT_VARIANTS)
+            b.toggled.connect(self._toggled)
+            self.boxes[key] = b
+            lay.addWidget(b)
+        lay.addStretch(1)
+
+    def variants(self) -> tuple:
+        return tuple(k for k, b in self.boxes.items() if b.isChecked())
+
+    def set_variants(self, variants) -> None:
+        want = set(variants)
+        for k, b in self.boxes.items():
+            b.blockSignals(True)
+            b.setChecked(k in want)
+            b.blockSignals(False)
+        self._update_enabled()
+        self.changed.emit()
+
+    def _toggled(self, *args) -> None:
+        self._update_enabled()
+        self.changed.emit()
+
+    def _update_enabled(self) -> None:
+        on = self.variants()
+        for b in self.boxes.values():
+            b.setEnabled(not (b.isChecked() and len(on) <= 2))  # at least two views
+
+
+class ComparePage(QWidget):
+    """The central widget of compare mode: the variant chooser above the linked views."""
+
+    def __init__(self, parent=None):
+        super().__init__(parent)
+        self.chooser = VariantChooser(self)
+        self.view = CompareView(self)
+        self.status = QLabel("")
+        lay = QVBoxLayout(self)
+        lay.setContentsMargins(0, 0, 0, 0)
+        top = QHBoxLayout()
+        top.addWidget(self.chooser, 1)
+        top.addWidget(self.status)
+        lay.addLayout(top)
+        lay.addWidget(self.view, 1)
+        self.chooser.changed.connect(lambda: self.view.set_variants(self.chooser.variants()))

@@ -1,0 +1,471 @@
+"""Session files ("figure recipes"): one JSON file that reopens or re-renders a view exactly.
+
+A session holds the mesh (its path, also relative to the session file, and the sha256 of its
+content; or the name of a generated sample), all analysis settings, the displayed quantity, colour
+maps and ranges, overlays, the inspected face with its λ and diagnostics, compare mode, the camera
+and the viewport size. ``congviz view --session FILE`` reopens it (:func:`apply_to_window`);
+:func:`render_session` re-renders it headless (``congviz render --session FILE --out FILE.png``).
+
+Session files are data only: they are read with :func:`json.loads` and every field is checked
+(type, range, known names) before use; nothing in them is evaluated, and no pickles are read
+(there are no arrays in a session; result files are read with ``np.load(..., allow_pickle=False)``
+by :meth:`congviz.core.analysis.Analysis.load`). A mesh whose content changed since the session
+was saved opens with a warning; a missing mesh is an error.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import os
+from pathlib import Path
+
+FORMAT = "congviz-session"
+VERSION = 1
+MAX_BYTES = 4 * 1024 * 1024
+CAMERA_KEYS = ("position", "focal_point", "view_up")
+
+
+class SessionError(Exception):
+    """A session file that cannot be used (one line, user-facing)."""
+
+
+# ----------------------------------------------------------------------------- small checks
+def _number(x, where: str) -> float:
+    if isinstance(x, bool) or not isinstance(x, (int, float)) or not math.isfinite(float(x)):
+        raise SessionError(f"{where}: expected a finite number, got {x!r}")
+    return float(x)
+
+
+def _int(x, where: str) -> int:
+    if isinstance(x, bool) or not isinstance(x, int):
+        raise SessionError(f"{where}: expected an integer, got {x!r}")
+    return int(x)
+
+
+def _bool(x, where: str) -> bool:
+    if not isinstance(x, bool):
+        raise SessionError(f"{where}: expected true or false, got {x!r}")
+    return x
+
+
+def _str(x, where: str) -> str:
+    if not isinstance(x, str):
+        raise SessionError(f"{where}: expected a string, got {x!r}")
+    return x
+
+
+def _dict(x, where: str) -> dict:
+    if not isinstance(x, dict):
+        raise SessionError(f"{where}: expected an object, got {type(x).__name__}")
+    return x
+
+
+def _vec3(x, where: str) -> list[float]:
+    if not isinstance(x, list) or len(x) != 3:
+        raise SessionError(f"{where}: expected 3 numbers, got {x!r}")
+    return [_number(v, where) for v in x]
+
+
+def _range(x, where: str) -> tuple[float, float]:
+    if not isinstance(x, list) or len(x) != 2:
+        raise SessionError(f"{where}: expected [low, high], got {x!r}")
+    lo, hi = _number(x[0], where), _number(x[1], where)
+    if not hi > lo:
+        raise SessionError(f"{where}: high must be above low, got {x!r}")
+    return lo, hi
+
+
+def _size(x, where: str) -> tuple[int, int] | None:
+    if x is None:
+        return None
+    if not isinstance(x, list) or len(x) != 2:
+        raise SessionError(f"{where}: expected [width, height], got {x!r}")
+    w, h = _int(x[0], where), _int(x[1], where)
+    if not (16 <= w <= 16384 and 16 <= h <= 16384):
+        raise SessionError(f"{where}: width and height must be between 16 and 16384, got {x!r}")
+    return w, h
+
+
+# ----------------------------------------------------------------------------- camera as text
+def check_camera(d, where: str = "camera") -> dict:
+    d = _dict(d, where)
+    out = {k: _vec3(d.get(k), f"{where}.{k}") for k in CAMERA_KEYS}
+    if sum(v * v for v in out["view_up"]) == 0:
+        raise SessionError(f"{where}.view_up: must not be zero")
+    if all(a == b for a, b in zip(out["position"], out["focal_point"], strict=True)):
+        raise SessionError(f"{where}: position and focal_point coincide")
+    if "view_angle" in d:
+        out["view_angle"] = _number(d["view_angle"], f"{where}.view_angle")
+        if not 0 < out["view_angle"] < 180:
+            raise SessionError(f"{where}.view_angle: expected degrees in (0, 180), got {d['view_angle']!r}")
+    if "parallel_projection" in d:
+        out["parallel_projection"] = _bool(d["parallel_projection"], f"{where}.parallel_projection")
+    if "parallel_scale" in d:
+        out["parallel_scale"] = _number(d["parallel_scale"], f"{where}.parallel_scale")
+    return out
+
+
+def camera_to_text(state: dict) -> str:
+    """The camera as one line of JSON (View ▸ Copy camera)."""
+    return json.dumps({"camera": check_camera(state)}, separators=(", ", ": "))
+
+
+def camera_from_text(text: str) -> dict:
+    """Parse a copied camera (``{"camera": {...}}`` or the bare object); raises :class:`SessionError`."""
+    text = str(text).strip()
+    if not text or len(text) > 100000:
+        raise SessionError("camera: the clipboard holds no camera (copy one with View ▸ Copy camera)")
+    try:
+        d = json.loads(text)
+    except ValueError:
+        raise SessionError("camera: not JSON (copy one with View ▸ Copy camera)") from None
+    if isinstance(d, dict) and "camera" in d:
+        d = d["camera"]
+    return check_camera(d)
+
+
+# ----------------------------------------------------------------------------- the file
+def file_sha256(path) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for block in iter(lambda: fh.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+def check_session(d) -> dict:
+    """Validate a parsed session; returns a normalised copy (raises :class:`SessionError`)."""
+    from congviz.app.compare import VARIANT_LABELS
+    from congviz.app.inspector import DIAGNOSTIC_KEYS
+    from congviz.core.analysis import AnalysisError, AnalysisSettings
+    from congviz.scene.mesh import CMAPS, LINE_KINDS, QUANTITIES
+
+    d = _dict(d, "session")
+    if d.get("format") != FORMAT:
+        raise SessionError(f"not a congviz session (format {d.get('format')!r}, expected {FORMAT!r})")
+    version = _int(d.get("version"), "version")
+    if version > VERSION:
+        raise SessionError(f"session version {version} is newer than this congviz understands ({VERSION})")
+    out: dict = {"format": FORMAT, "version": VERSION}
+
+    mesh = _dict(d.get("mesh"), "mesh")
+    m: dict = {}
+    if "sample" in mesh:
+        m["sample"] = _str(mesh["sample"], "mesh.sample")
+    else:
+        m["path"] = _str(mesh.get("path"), "mesh.path")
+        if mesh.get("relative") is not None:
+            m["relative"] = _str(mesh["relative"], "mesh.relative")
+        sha = mesh.get("sha256")
+        if sha is not None:
+            sha = _str(sha, "mesh.sha256").lower()
+            if len(sha) != 64 or any(c not in "0123456789abcdef" for c in sha):
+                raise SessionError("mesh.sha256: expected 64 hexadecimal digits")
+        m["sha256"] = sha
+    out["mesh"] = m
+
+    s = _dict(d.get("settings", {}), "settings")
+    typed = {"normality": _int, "normals": _str, "regularization": _number, "free_boundary": _bool,
+             "method": _str, "max_iterations": _int, "move_vertices": _bool}
+    clean = {k: f(s[k], f"settings.{k}") for k, f in typed.items() if k in s}
+    w = _dict(s.get("weights", {}), "settings.weights")
+    clean["weights"] = {_str(k, "settings.weights"): _number(v, f"settings.weights.{k}") for k, v in w.items()}
+    if "max_iterations" in clean and not 1 <= clean["max_iterations"] <= 100000:
+        raise SessionError("settings.max_iterations: out of range")
+    try:
+        out["settings"] = AnalysisSettings.from_dict(clean)
+    except AnalysisError as exc:
+        raise SessionError(f"settings: {exc}") from None
+
+    q = _str(d.get("quantity", "H"), "quantity")
+    if q not in QUANTITIES:
+        raise SessionError(f"quantity: unknown {q!r} (choose {', '.join(QUANTITIES)})")
+    out["quantity"] = q
+
+    def per_quantity(key, check):
+        table = _dict(d.get(key, {}), key)
+        res = {}
+        for name, v in table.items():
+            if name not in QUANTITIES:
+                raise SessionError(f"{key}: unknown quantity {name!r}")
+            res[name] = check(v, f"{key}.{name}")
+        return res
+
+    def cmap(v, where):
+        v = _str(v, where)
+        if v not in CMAPS:
+            raise SessionError(f"{where}: unknown colour map {v!r}")
+        return v
+
+    out["cmaps"] = per_quantity("cmaps", cmap)
+    out["symmetric"] = per_quantity("symmetric", _bool)
+    out["user_ranges"] = per_quantity("user_ranges", _range)
+    out["locked_ranges"] = per_quantity("locked_ranges", _range)
+
+    ov = _dict(d.get("overlays", {}), "overlays")
+    o = {k: _bool(ov.get(k, False), f"overlays.{k}") for k in ("edges", "normals", "crosses", "offset")}
+    o["t_slider"] = _int(ov.get("t_slider", 100), "overlays.t_slider")
+    lines = _str(ov.get("lines", ""), "overlays.lines")
+    if lines and lines not in LINE_KINDS:
+        raise SessionError(f"overlays.lines: unknown kind {lines!r} (choose {', '.join(LINE_KINDS)})")
+    o["lines"] = lines
+    o["density"] = _int(ov.get("density", 30), "overlays.density")
+    out["overlays"] = o
+
+    ins = _dict(d.get("inspector", {}), "inspector")
+    face = ins.get("face")
+    i: dict = {"face": None if face is None else _int(face, "inspector.face")}
+    if i["face"] is not None and i["face"] < 0:
+        raise SessionError("inspector.face: must be >= 0")
+    i["lambda"] = _number(ins.get("lambda", 0.0), "inspector.lambda")
+    diag = ins.get("diagnostics")
+    if diag is not None:
+        if not isinstance(diag, list) or any(k not in DIAGNOSTIC_KEYS for k in diag):
+            raise SessionError(f"inspector.diagnostics: expected a list of {', '.join(DIAGNOSTIC_KEYS)}")
+        diag = [str(k) for k in diag]
+    i["diagnostics"] = diag
+    i["extent"] = _number(ins.get("extent", 0.0), "inspector.extent")
+    out["inspector"] = i
+
+    cmp_ = _dict(d.get("compare", {}), "compare")
+    variants = cmp_.get("variants", ["v1", "v2", "jet", "normal-cycles"])
+    if (not isinstance(variants, list) or not 2 <= len(variants) <= 4
+            or any(v not in VARIANT_LABELS for v in variants) or len(set(variants)) != len(variants)):
+        raise SessionError(f"compare.variants: expected 2 to 4 of {', '.join(VARIANT_LABELS)}")
+    out["compare"] = {"enabled": _bool(cmp_.get("enabled", False), "compare.enabled"), "variants": list(variants)}
+
+    out["camera"] = None if d.get("camera") is None else check_camera(d["camera"])
+    out["viewport_size"] = _size(d.get("viewport_size"), "viewport_size")
+    out["window_size"] = _size(d.get("window_size"), "window_size")
+    return out
+
+
+def read_session(path) -> dict:
+    """Read and validate a session file (raises :class:`SessionError` with the file name)."""
+    p = Path(path)
+    try:
+        if p.stat().st_size > MAX_BYTES:
+            raise SessionError(f"{p}: too big for a session file")
+        text = p.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise SessionError(f"{p}: no such file") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise SessionError(f"{p}: cannot read: {getattr(exc, 'strerror', None) or exc}") from None
+    try:
+        data = json.loads(text)
+    except ValueError as exc:
+        raise SessionError(f"{p}: not a JSON file ({exc})") from None
+    try:
+        return check_session(data)
+    except SessionError as exc:
+        raise SessionError(f"{p}: {exc}") from None
+
+
+def to_json(data: dict) -> dict:
+    """A validated session as plain JSON types (for writing)."""
+    out = dict(data)
+    out["settings"] = data["settings"].to_dict()
+    for k in ("user_ranges", "locked_ranges"):
+        out[k] = {q: [float(a), float(b)] for q, (a, b) in data[k].items()}
+    for k in ("viewport_size", "window_size"):
+        out[k] = None if data[k] is None else [int(data[k][0]), int(data[k][1])]
+    return out
+
+
+def write_session(data: dict, path) -> Path:
+    path = Path(path)
+    text = json.dumps(to_json(data), indent=2)
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(text + "\n", encoding="utf-8")
+    os.replace(tmp, path)
+    return path
+
+
+def mesh_entry(source, session_path) -> dict:
+    """The ``mesh`` object for a :class:`~congviz.app.sources.Source` saved next to ``session_path``."""
+    if source.path is None:
+        return {"sample": source.label}
+    p = Path(source.path).resolve()
+    try:
+        rel = os.path.relpath(p, Path(session_path).resolve().parent)
+    except ValueError:  # another drive (Windows)
+        rel = None
+    return {"path": str(p), "relative": rel, "sha256": file_sha256(p)}
+
+
+def resolve_source(data: dict, session_path=None):
+    """The session's mesh as a :class:`~congviz.app.sources.Source` and warnings (hash mismatch)."""
+    from congviz.app.sources import file_source, sample_sources
+
+    m = data["mesh"]
+    if "sample" in m:
+        for s in sample_sources():
+            if s.path is None and s.label == m["sample"]:
+                return s, []
+        raise SessionError(f"mesh: unknown sample {m['sample']!r}")
+    candidates = [Path(m["path"])]
+    if m.get("relative") and session_path is not None:
+        candidates.insert(0, Path(session_path).resolve().parent / m["relative"])
+    for p in candidates:
+        if p.is_file():
+            break
+    else:
+        raise SessionError(f"mesh {m['path']}: no such file")
+    warnings = []
+    if m.get("sha256") and file_sha256(p) != m["sha256"]:
+        warnings.append(f"{p.name}: the mesh changed since the session was saved (its sha256 differs); "
+                        "the view may not be the same")
+    return file_source(p), warnings
+
+
+# ----------------------------------------------------------------------------- window <-> session
+def session_from_window(win, session_path) -> dict:
+    """Everything needed to reopen ``win``'s view (validated, ready for :func:`write_session`)."""
+    if win.source is None:
+        raise SessionError("nothing to save: no mesh is open")
+    op, ip = win.overlay_panel, win.inspector_panel
+    vp = win.current_viewport_widget()
+    data = {
+        "format": FORMAT, "version": VERSION,
+        "mesh": mesh_entry(win.source, session_path),
+        "settings": win.current_settings().to_dict(),
+        "quantity": win.quantity(),
+        "cmaps": dict(win._cmap),
+        "symmetric": dict(win._symmetric),
+        "user_ranges": {q: list(r) for q, r in win._user_clim.items()},
+        "locked_ranges": {q: list(r) for q, r in win._locked.items()},
+        "overlays": {"edges": op.edges.isChecked(), "normals": op.normals.isChecked(),
+                     "crosses": op.crosses.isChecked(), "offset": op.offset.isChecked(),
+                     "t_slider": int(op.t_slider.value()), "lines": op.lines_kind(),
+                     "density": int(op.density.value())},
+        "inspector": {"face": win.selected_face, "lambda": float(ip.lam()),
+                      "diagnostics": sorted(ip.diagnostics()), "extent": float(ip.extent.value())},
+        "compare": {"enabled": win.compare_mode, "variants": list(win.compare_variants())},
+        "camera": win.camera_state(),
+        "viewport_size": [int(vp.width()), int(vp.height())],
+        "window_size": [int(win.width()), int(win.height())],
+    }
+    return check_session(json.loads(json.dumps(data)))
+
+
+def apply_to_window(win, data: dict, session_path=None) -> list[str]:
+    """Reopen a validated session in ``win``; returns warnings. The face, λ, user ranges and the
+    camera are applied when the session's analysis is on screen (see ``MainWindow._session_shown``)."""
+    source, warnings = resolve_source(data, session_path)
+    win.settings_panel.set_settings(data["settings"])
+    win._cmap = dict(data["cmaps"])
+    win._symmetric = dict(data["symmetric"])
+    win._locked = {q: tuple(r) for q, r in data["locked_ranges"].items()}
+    op, ip = win.overlay_panel, win.inspector_panel
+    o = data["overlays"]
+    widgets = (op.edges, op.normals, op.crosses, op.offset, op.t_slider, op.lines, op.density)
+    for w in widgets:
+        w.blockSignals(True)
+    try:
+        for k in ("edges", "normals", "crosses", "offset"):
+            getattr(op, k).setChecked(o[k])
+        op.t_slider.setValue(o["t_slider"])
+        op.set_lines_kind(o["lines"])
+        op.density.setValue(o["density"])
+    finally:
+        for w in widgets:
+            w.blockSignals(False)
+    ins = data["inspector"]
+    ip.extent.blockSignals(True)
+    ip.extent.setValue(ins["extent"])
+    ip.extent.blockSignals(False)
+    if ins["diagnostics"] is not None:
+        ip.set_diagnostics(ins["diagnostics"])
+    win.set_compare_variants(data["compare"]["variants"])
+    if data["window_size"] is not None and not win.isMaximized():
+        win.resize(*data["window_size"])
+    win._pending_session = dict(data, source_key=source.key)
+    win.display_panel.set_quantity(data["quantity"])
+    win.open_source(source)
+    return warnings
+
+
+# ----------------------------------------------------------------------------- headless
+def scene_options(data: dict, analysis):
+    """The :class:`~congviz.scene.mesh.SceneOptions` of a session for ``analysis`` (resolved)."""
+    from congviz.scene.mesh import SceneOptions, default_cmap, is_signed, offset_range
+
+    q = data["quantity"]
+    clim = data["locked_ranges"].get(q) or data["user_ranges"].get(q)
+    o = data["overlays"]
+    from congviz.app.panels import OverlayPanel
+
+    t = o["t_slider"] / OverlayPanel.SLIDER * offset_range(analysis.mesh)
+    return SceneOptions(show=q, cmap=data["cmaps"].get(q) or default_cmap(q), clim=clim,
+                        symmetric=data["symmetric"].get(q, is_signed(q)), edges=o["edges"], normals=o["normals"],
+                        crosses=o["crosses"], offset=o["offset"], t=t).resolved(analysis)
+
+
+def render_view(analysis, options, lines, extra: dict, camera: dict | None, size, out=None, *,
+                transparent: bool = False):
+    """Off-screen render (:mod:`congviz.scene.render`) of an analysis with extra objects (the
+    inspector's) and a camera state; writes the PNG ``out`` when given; returns the image."""
+    from congviz.scene.mesh import add_scene, build_scene, set_camera
+    from congviz.scene.render import _write_png, make_plotter
+
+    plotter = make_plotter(size)
+    try:
+        add_scene(plotter, build_scene(analysis, options, lines))
+        if extra:
+            add_scene(plotter, extra)
+        plotter.add_axes()
+        if camera is None:
+            set_camera(plotter, "iso")
+        else:
+            set_camera(plotter, [camera["position"], camera["focal_point"], camera["view_up"]], render=False)
+            c = plotter.camera
+            c.SetViewAngle(camera.get("view_angle", 30.0))
+            c.SetParallelProjection(camera.get("parallel_projection", False))
+            if "parallel_scale" in camera:
+                c.SetParallelScale(camera["parallel_scale"])
+            c.OrthogonalizeViewUp()
+            plotter.renderer.ResetCameraClippingRange()
+        img = plotter.screenshot(None, transparent_background=transparent, return_img=True)
+    finally:
+        plotter.close()
+    if out is not None:
+        _write_png(out, img)
+    return img
+
+
+def render_session(path, out, size=None) -> list[str]:
+    """Re-render a session headless (no Qt, no X) to the PNG ``out``; returns warnings.
+
+    The single view is rendered (the main viewport; compare mode is not tiled here) at ``size``
+    (default: the viewport size saved in the session) with the session's analysis, colour range,
+    overlays, lines, inspected face and camera. Raises :class:`SessionError` for a bad session,
+    :class:`congviz.core.io.MeshError` / :class:`congviz.core.analysis.AnalysisError` for a bad mesh.
+    For ``congviz render --session FILE --out FILE.png``.
+    """
+    from congviz.app.inspector import DEFAULT_DIAGNOSTICS, face_report, inspector_scene
+    from congviz.core.analysis import analyze
+    from congviz.scene.mesh import trace_overlay_lines
+
+    data = read_session(path)
+    source, warnings = resolve_source(data, path)
+    mesh, load_warnings = source.load()
+    warnings = [*warnings, *load_warnings]
+    analysis = analyze(mesh, data["settings"])
+    opt = scene_options(data, analysis)
+    lines = None
+    kind = data["overlays"]["lines"]
+    if kind:
+        lines = trace_overlay_lines(analysis, kind, mesh.bounding_box_diagonal / data["overlays"]["density"])
+    extra = {}
+    ins = data["inspector"]
+    if ins["face"] is not None:
+        if ins["face"] >= mesh.n_faces:
+            raise SessionError(f"inspector.face: {ins['face']} out of range (the mesh has {mesh.n_faces} faces)")
+        rep = face_report(analysis, ins["face"])
+        diag = DEFAULT_DIAGNOSTICS if ins["diagnostics"] is None else ins["diagnostics"]
+        extra = inspector_scene(rep, ins["lambda"], diag, ins["extent"] or None)
+    size = tuple(size or data["viewport_size"] or (1200, 900))
+    render_view(analysis, opt, lines, extra, data["camera"], size, out)
+    return warnings
