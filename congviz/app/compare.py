@@ -143,6 +143,8 @@ class CompareView(QWidget):
         self.result = result
         for vp, a, opt in zip(self.active_views(), result.analyses, options, strict=False):
             vp.show_analysis(a, opt, None)
+            for bar in vp.plotter.scalar_bars.values():  # the view's label names the method
+                bar.SetTitle(f"{opt.show}  (shared range)")
         if reset_camera:
             self.views[0].view("iso")
         self.render_all()

@@ -235,12 +235,11 @@ def face_view(rep: FaceReport, direction=None, extent: float | None = None) -> d
     bary = np.asarray(fg.corners, dtype=float).mean(axis=0)
     n = np.asarray(fg.normal, dtype=float)
     h = default_extent(fg) if not extent else float(extent) * L
-    # frame the face and its focal points (those within the drawn extent)
-    pts = [bary] + [np.asarray(p, dtype=float) for _, p in fg.focal_points
-                    if p is not None and float(np.linalg.norm(np.asarray(p) - bary)) <= h]
-    lo, hi = np.min(pts, axis=0), np.max(pts, axis=0)
-    c = 0.5 * (lo + hi)
-    radius = float(np.clip(0.5 * np.linalg.norm(hi - lo) + 2.0 * L, 4.0 * L, 25.0 * L))
+    # centred on the face, out to the nearer focal point of those within the drawn extent
+    dist = [float(np.linalg.norm(np.asarray(p) - bary)) for _, p in fg.focal_points if p is not None]
+    dist = [x for x in dist if x <= h]
+    c = bary
+    radius = float(np.clip(0.8 * min(dist) + 2.0 * L if dist else 4.0 * L, 4.0 * L, 15.0 * L))
     d = None if direction is None else np.asarray(direction, dtype=float)
     if d is None or not np.all(np.isfinite(d)) or not 0.2 < float(d @ n) < 0.8:
         t = np.asarray(fg.dir1, dtype=float)
@@ -307,6 +306,8 @@ class InspectorPanel(QWidget):
         self.extent.setSpecialValueText("auto")
         self.extent.setSuffix(" face sizes")
         self.extent.setToolTip("half size of the drawn lines, planes and cones (auto: reach the focal points)")
+        self.see_through = QCheckBox("see-through surface (focal points inside the solid)")
+        self.see_through.toggled.connect(self.diagnosticsChanged)
 
         top = QHBoxLayout()
         top.addWidget(self.face, 1)
@@ -318,6 +319,7 @@ class InspectorPanel(QWidget):
         lay.addWidget(self.notes)
         lay.addWidget(self.copy_button)
         lay.addWidget(box)
+        lay.addWidget(self.see_through)
         form = QFormLayout()
         row = QHBoxLayout()
         row.addWidget(self.lam_slider, 1)

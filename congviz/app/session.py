@@ -25,6 +25,8 @@ FORMAT = "congviz-session"
 VERSION = 1
 MAX_BYTES = 4 * 1024 * 1024
 CAMERA_KEYS = ("position", "focal_point", "view_up")
+#: Opacity of the surface in the inspector's see-through mode.
+SEE_THROUGH_OPACITY = 0.45
 
 
 class SessionError(Exception):
@@ -227,6 +229,7 @@ def check_session(d) -> dict:
         diag = [str(k) for k in diag]
     i["diagnostics"] = diag
     i["extent"] = _number(ins.get("extent", 0.0), "inspector.extent")
+    i["see_through"] = _bool(ins.get("see_through", False), "inspector.see_through")
     out["inspector"] = i
 
     cmp_ = _dict(d.get("compare", {}), "compare")
@@ -341,7 +344,8 @@ def session_from_window(win, session_path) -> dict:
                      "t_slider": int(op.t_slider.value()), "lines": op.lines_kind(),
                      "density": int(op.density.value())},
         "inspector": {"face": win.selected_face, "lambda": float(ip.lam()),
-                      "diagnostics": sorted(ip.diagnostics()), "extent": float(ip.extent.value())},
+                      "diagnostics": sorted(ip.diagnostics()), "extent": float(ip.extent.value()),
+                      "see_through": ip.see_through.isChecked()},
         "compare": {"enabled": win.compare_mode, "variants": list(win.compare_variants())},
         "camera": win.camera_state(),
         "viewport_size": [int(vp.width()), int(vp.height())],
@@ -373,9 +377,11 @@ def apply_to_window(win, data: dict, session_path=None) -> list[str]:
         for w in widgets:
             w.blockSignals(False)
     ins = data["inspector"]
-    ip.extent.blockSignals(True)
-    ip.extent.setValue(ins["extent"])
-    ip.extent.blockSignals(False)
+    for w, set_ in ((ip.extent, lambda: ip.extent.setValue(ins["extent"])),
+                    (ip.see_through, lambda: ip.see_through.setChecked(ins["see_through"]))):
+        w.blockSignals(True)
+        set_()
+        w.blockSignals(False)
     if ins["diagnostics"] is not None:
         ip.set_diagnostics(ins["diagnostics"])
     win.set_compare_variants(data["compare"]["variants"])
@@ -404,15 +410,17 @@ def scene_options(data: dict, analysis):
 
 
 def render_view(analysis, options, lines, extra: dict, camera: dict | None, size, out=None, *,
-                transparent: bool = False):
+                transparent: bool = False, surface_opacity: float = 1.0):
     """Off-screen render (:mod:`congviz.scene.render`) of an analysis with extra objects (the
     inspector's) and a camera state; writes the PNG ``out`` when given; returns the image."""
-    from congviz.scene.mesh import add_scene, build_scene, set_camera
+    from congviz.scene.mesh import SURFACE_NAME, add_scene, build_scene, set_camera
     from congviz.scene.render import _write_png, make_plotter
 
     plotter = make_plotter(size)
     try:
-        add_scene(plotter, build_scene(analysis, options, lines))
+        actors = add_scene(plotter, build_scene(analysis, options, lines))
+        if surface_opacity != 1.0:
+            actors[SURFACE_NAME].GetProperty().SetOpacity(surface_opacity)
         if extra:
             add_scene(plotter, extra)
         plotter.add_axes()
@@ -459,6 +467,7 @@ def render_session(path, out, size=None) -> list[str]:
     if kind:
         lines = trace_overlay_lines(analysis, kind, mesh.bounding_box_diagonal / data["overlays"]["density"])
     extra = {}
+    opacity = 1.0
     ins = data["inspector"]
     if ins["face"] is not None:
         if ins["face"] >= mesh.n_faces:
@@ -466,6 +475,7 @@ def render_session(path, out, size=None) -> list[str]:
         rep = face_report(analysis, ins["face"])
         diag = DEFAULT_DIAGNOSTICS if ins["diagnostics"] is None else ins["diagnostics"]
         extra = inspector_scene(rep, ins["lambda"], diag, ins["extent"] or None)
+        opacity = SEE_THROUGH_OPACITY if ins["see_through"] else 1.0
     size = tuple(size or data["viewport_size"] or (1200, 900))
-    render_view(analysis, opt, lines, extra, data["camera"], size, out)
+    render_view(analysis, opt, lines, extra, data["camera"], size, out, surface_opacity=opacity)
     return warnings

@@ -42,6 +42,7 @@ class Viewport:
         self._cache: dict = {}
         self._mesh_only = None
         self._extra: dict[str, tuple] = {}  # inspector objects: name -> signature
+        self.surface_opacity = 1.0
         self.closed = False
         #: ``callback(face)`` for every face picked by a click (press and release without a drag)
         self.pick_callbacks: list = []
@@ -77,6 +78,15 @@ class Viewport:
                 self._extra[name] = sig
         if render:
             self.plotter.render()
+
+    def set_surface_opacity(self, opacity: float, render: bool = True) -> None:
+        """Opacity of the analysed surface (the inspector's see-through mode); kept across redraws."""
+        self.surface_opacity = float(opacity)
+        actor = self.plotter.actors.get(SURFACE_NAME)
+        if actor is not None and actor.GetProperty().GetOpacity() != self.surface_opacity:
+            actor.GetProperty().SetOpacity(self.surface_opacity)
+            if render:
+                self.plotter.render()
 
     def extra_names(self) -> list[str]:
         return list(self._extra)
@@ -131,6 +141,8 @@ class Viewport:
             self.plotter.add_mesh(data, name=name, render=False, **style)
             self._sigs[name] = sig
         self._mesh_only = None
+        if self.surface_opacity != 1.0:
+            self.set_surface_opacity(self.surface_opacity, render=False)
         if reset_camera:
             set_camera(self.plotter, "iso", render=False)
         self.plotter.render()

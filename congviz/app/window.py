@@ -704,6 +704,7 @@ class MainWindow(QMainWindow):
         self.report = None
         self.compare_reports = []
         self.inspector_panel.show_report(None)
+        self.viewport.set_surface_opacity(1.0, render=False)
         self.viewport.show_extra({})
         if self.compare_page is not None:
             self.compare_page.view.show_extra([{} for _ in self.compare_page.view.active_views()])
@@ -720,9 +721,17 @@ class MainWindow(QMainWindow):
 
     def update_inspector_view(self) -> None:
         """Redraw the inspector's objects (after a selection, a toggle or a move of the λ slider)."""
+        from congviz.app.session import SEE_THROUGH_OPACITY
+
+        see = self.report is not None and self.inspector_panel.see_through.isChecked()
+        opacity = SEE_THROUGH_OPACITY if see else 1.0
+        self.viewport.set_surface_opacity(opacity, render=False)
         self.viewport.show_extra(self.inspector_objects())
-        if self.compare_mode and self.compare_page is not None:
-            self.compare_page.view.show_extra([self.inspector_objects(r) for r in self.compare_reports])
+        if self.compare_page is not None:
+            for vp in self.compare_page.view.views:
+                vp.set_surface_opacity(opacity, render=False)
+            if self.compare_mode:
+                self.compare_page.view.show_extra([self.inspector_objects(r) for r in self.compare_reports])
 
     def zoom_to_face(self) -> None:
         if self.report is None:
@@ -1058,7 +1067,7 @@ class MainWindow(QMainWindow):
                 from congviz.app.session import render_view
 
                 render_view(self.analysis, opt, self.lines, self.inspector_objects(), self.viewport.camera_state(),
-                            size, path, transparent=transparent)
+                            size, path, transparent=transparent, surface_opacity=self.viewport.surface_opacity)
         except OSError as exc:
             self._error(f"{path}: {exc.strerror or exc}")
             return False

@@ -1,0 +1,93 @@
+"""Compare mode: linked views (one camera), one shared colour range, picking selects in all."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from app_helpers import wait_analysis
+
+pytestmark = pytest.mark.gui
+
+
+def _drag(qtbot, widget, start, end, steps=8):
+    """A real left-button drag (press, moves, release) on a VTK widget."""
+    from PyQt5.QtCore import QEvent, QPoint, QPointF, Qt
+    from PyQt5.QtGui import QMouseEvent
+    from PyQt5.QtWidgets import QApplication
+
+    qtbot.mousePress(widget, Qt.LeftButton, Qt.NoModifier, QPoint(*start))
+    for i in range(1, steps + 1):
+        p = QPointF(start[0] + (end[0] - start[0]) * i / steps, start[1] + (end[1] - start[1]) * i / steps)
+        QApplication.sendEvent(widget, QMouseEvent(QEvent.MouseMove, p, Qt.NoButton, Qt.LeftButton, Qt.NoModifier))
+    qtbot.mouseRelease(widget, Qt.LeftButton, Qt.NoModifier, QPoint(*end))
+
+
+def test_compare_linked_views(qtbot, window, torus_obj):
+    from test_inspector import _click, front_face
+
+    window.open_path(torus_obj)
+    wait_analysis(qtbot, window)
+    window.set_quantity("K")
+    shown = []
+    window.compareShown.connect(shown.append)
+    window.act_compare.trigger()
+    assert window.compare_mode
+    qtbot.waitUntil(lambda: bool(shown) and not window.busy, timeout=60000)
+    page = window.compare_page
+    cv = page.view
+    views = cv.active_views()
+    assert len(views) == 4 and [a.settings.method for a in shown[-1].analyses] == \
+        ["congruence", "congruence", "jet", "normal-cycles"]
+    assert [a.settings.normality for a in shown[-1].analyses[:2]] == [1, 2]
+    assert [t.text() for t in cv.titles] == ["version 1 (Eq. 7)", "version 2 (Eq. 7*)", "jet fitting",
+                                             "normal cycles"]
+    # one shared range over the four estimators (Fig. 9), symmetric for K
+    ranges = {tuple(np.round(vp.plotter.actors["surface"].mapper.scalar_range, 12)) for vp in views}
+    assert len(ranges) == 1
+    lo, hi = ranges.pop()
+    assert lo == pytest.approx(-hi)
+    allK = np.concatenate([a.K for a in shown[-1].analyses])
+    assert hi >= np.percentile(np.abs(allK), 95)
+
+    # rotate view 0 with the mouse: every other view follows (and is redrawn)
+    before_cam = views[1].camera_state()
+    before_img = views[2].screenshot()
+    renders = []
+    views[2].plotter.render_window.AddObserver("EndEvent", lambda *a: renders.append(1))
+    w = views[0].widget
+    cx, cy = w.width() // 2, w.height() // 2
+    _drag(qtbot, w, (cx, cy), (cx + 120, cy + 40))
+    assert len(renders) >= 8  # redrawn while the drag goes on, not only at its end
+    after = views[0].camera_state()
+    assert not np.allclose(after["position"], before_cam["position"])
+    for vp in views[1:]:
+        assert np.allclose(vp.camera_state()["position"], after["position"])
+        assert np.allclose(vp.camera_state()["view_up"], after["view_up"])
+    after_img = views[2].screenshot()
+    assert np.mean(np.any(after_img != before_img, axis=-1)) > 0.005
+    assert window.selected_face is None  # a drag does not pick
+
+    # a click in view 3 selects the face in all views
+    vp = views[3]
+    f = front_face(vp, shown[-1].analyses[3].mesh)
+    _click(qtbot, vp, shown[-1].analyses[3].mesh.face_barycenters[f])
+    qtbot.waitUntil(lambda: window.selected_face == f, timeout=5000)
+    for v in views:
+        assert "inspect:highlight" in v.extra_names()
+    assert len(window.compare_reports) == 4
+    # each view shows its own estimator's numbers at that face
+    assert window.compare_reports[2].method == "jet"
+    assert window.compare_reports[0].values["K"] == pytest.approx(float(shown[-1].analyses[0].K[f]))
+
+    # two views only: the others are hidden, the comparison is recomputed for two variants
+    page.chooser.boxes["jet"].setChecked(False)
+    page.chooser.boxes["normal-cycles"].setChecked(False)
+    qtbot.waitUntil(lambda: len(shown[-1].analyses) == 2 and not window.busy, timeout=30000)
+    assert len(cv.active_views()) == 2 and not cv.cells[2].isVisible()
+    assert not page.chooser.boxes["v1"].isEnabled()  # at least two views
+
+    # back to the single view, with the compare camera
+    cam = window.camera_state()
+    window.set_compare_mode(False)
+    assert not window.compare_mode
+    assert np.allclose(window.viewport.camera_state()["position"], cam["position"])
