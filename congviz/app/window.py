@@ -863,8 +863,12 @@ class MainWindow(QMainWindow):
             return
         clim = self.compare_clim()
         opts = [self.scene_options(clim=clim).resolved(a) for a in r.analyses]
-        self.compare_clim_shown = clim
+        self.compare_clim_shown = opts[0].clim
         self.compare_page.view.show_result(r, opts)
+        if self.analysis is not None:  # the panel shows the one range of the compare views
+            dp, o = self.display_panel, opts[0]
+            dp.show_range(*o.clim)
+            dp.histogram.set_data(self.analysis.quantity(o.show), o.clim, o.cmap, bool(o.symmetric))
 
     # ================================================================== camera
     def current_viewport_widget(self):
