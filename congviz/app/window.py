@@ -300,6 +300,8 @@ class MainWindow(QMainWindow):
 
     def open_source(self, source: Source) -> None:
         """Open a mesh: shown as soon as it is loaded, coloured when its analysis is done."""
+        if self._pending_session is not None and self._pending_session["source_key"] != source.key:
+            self._pending_session = None  # another mesh was opened before the session's was shown
         self.source = source
         self._open_t0 = time.perf_counter()
         self.first_frame_seconds = None
