@@ -33,8 +33,8 @@ def _float_or_error(text: str) -> float:
         raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
 
 
-def _add_analysis_options(p: argparse.ArgumentParser, *, methods: bool = True) -> None:
-    p.add_argument("mesh", help="mesh file (OBJ, PLY, STL, OFF, GLB/GLTF)")
+def _add_analysis_options(p: argparse.ArgumentParser, *, methods: bool = True, mesh_optional: bool = False) -> None:
+    p.add_argument("mesh", nargs="?" if mesh_optional else None, help="mesh file (OBJ, PLY, STL, OFF, GLB/GLTF)")
     p.add_argument("--normality", type=int, choices=(1, 2, 3), default=2,
                    help="normality version: 1 (Eq. 7), 2 (Eq. 7*, default), 3 (Eq. 11)")
     p.add_argument("--normals", choices=("area", "angle", "uniform", "max", "file"), default="area",

@@ -11,6 +11,7 @@ written by ``congviz analyze --out``. Rendering uses :func:`congviz.scene.render
 from __future__ import annotations
 
 import re
+import sys
 from pathlib import Path
 
 from congviz.cli import CliError, _add_analysis_options, _check_out, _float_or_error, _run_analysis
@@ -73,9 +74,30 @@ def _load(args):
     return _run_analysis(args)
 
 
+def _render_session(args, out) -> int:
+    from congviz.app.session import SessionError, render_session
+
+    size = parse_size(args.size) if args.size else None
+    try:
+        warnings = render_session(args.session, out, size=size)
+    except SessionError as exc:
+        raise CliError(str(exc)) from None
+    for w in warnings or []:
+        print(f"warning: {w}", file=sys.stderr)
+    if not args.quiet:
+        print(f"wrote {out} (session {args.session})")
+    return 0
+
+
 def cmd_render(args) -> int:
     out = _check_out(args.out, (".png",))
-    size = parse_size(args.size)
+    if args.session:
+        if args.mesh:
+            raise CliError("give either MESH or --session, not both")
+        return _render_session(args, out)
+    if not args.mesh:
+        raise CliError("give a MESH (or --session FILE)")
+    size = parse_size(args.size or f"{DEFAULT_SIZE[0]}x{DEFAULT_SIZE[1]}")
     camera = parse_camera(args.camera)
     clim = None
     if args.range is not None:
@@ -109,15 +131,16 @@ def register(subparsers) -> None:
         description="Analyse a mesh (or load an analyze --out .npz) and render one face quantity with the app's "
                     "scene code to a PNG, without opening a window.",
     )
-    _add_analysis_options(p)
+    _add_analysis_options(p, mesh_optional=True)
+    p.add_argument("--session", metavar="FILE.json", help="re-render a session saved by the app (instead of MESH)")
     p.add_argument("--show", choices=SHOW, default="H", help="face quantity to colour by (default H)")
     p.add_argument("--lines", choices=("principal", "asymptotic"), help="overlay evenly spaced traced lines")
     p.add_argument("--range", nargs=2, type=_float_or_error, metavar=("LO", "HI"),
                    help="colour range (default: robust, symmetric about 0 for signed quantities)")
     p.add_argument("--camera", metavar="VIEW",
                    help="iso (default), xy, xz, yz (prefix - for the opposite side) or 'x,y,z;fx,fy,fz;ux,uy,uz'")
-    p.add_argument("--size", default=f"{DEFAULT_SIZE[0]}x{DEFAULT_SIZE[1]}", metavar="WxH",
-                   help="image size in pixels (default 1200x900)")
+    p.add_argument("--size", default=None, metavar="WxH",
+                   help="image size in pixels (default 1200x900, or the session's viewport size)")
     p.add_argument("--edges", action="store_true", help="draw the mesh edges")
     p.add_argument("--no-colorbar", action="store_true", help="no colour bar")
     p.add_argument("--no-axes", action="store_true", help="no orientation axes")

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -96,3 +98,35 @@ def test_parsers():
     assert parse_size("640x480") == (640, 480)
     assert parse_camera("iso") == "iso" and parse_camera("XZ") == "xz"
     assert parse_camera("1,2,3;0,0,0;0,0,1") == [(1.0, 2.0, 3.0), (0.0, 0.0, 0.0), (0.0, 0.0, 1.0)]
+
+
+def test_render_session_rerenders_a_saved_session(tmp_path):
+    import json
+
+    from congviz.app.session import FORMAT, VERSION, file_sha256
+
+    mesh = Path(__file__).resolve().parents[1] / "assets" / "torus.obj"
+    session = tmp_path / "s.json"
+    data = {"format": FORMAT, "version": VERSION, "quantity": "K",
+            "mesh": {"path": str(mesh), "sha256": file_sha256(mesh)}}
+    session.write_text(json.dumps(data))
+    out = tmp_path / "s.png"
+    r = subprocess.run([sys.executable, "-m", "congviz", "render", "--session", str(session), "--size", "320x240",
+                        "--out", str(out)], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    from PIL import Image
+
+    img = Image.open(out)
+    assert img.size == (320, 240) and len(np.unique(np.asarray(img.convert("RGB")).reshape(-1, 3), axis=0)) > 50
+    assert "warning" not in r.stderr
+    # a changed mesh is rendered with a warning
+    data["mesh"]["sha256"] = "0" * 64
+    session.write_text(json.dumps(data))
+    r = subprocess.run([sys.executable, "-m", "congviz", "render", "--session", str(session), "--size", "320x240",
+                        "--out", str(out)], capture_output=True, text=True)
+    assert r.returncode == 0 and "sha256" in r.stderr
+    # a broken session is one line and exit 2
+    session.write_text("{not json")
+    r = subprocess.run([sys.executable, "-m", "congviz", "render", "--session", str(session), "--out", str(out)],
+                       capture_output=True, text=True)
+    assert r.returncode == 2 and "Traceback" not in r.stderr
