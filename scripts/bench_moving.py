@@ -1,12 +1,13 @@
 """Benchmark: moving-vertex optimisation (congviz.core.moving) at ~10k and ~100k faces.
 
 Usage: python scripts/bench_moving.py [--sizes 10000,100000] [--iterations 10] [--solvers cg,direct]
-       [--hessian auto|newton|gauss-newton]
+       [--hessian auto|newton|gauss-newton] [--rtol 1e-3]
 
 Meshes are regular tori (R = 1, r = 0.4) with 0.1-edge-length vertex noise and 0.05 rad normal
 noise (so that there is something to do). Prints, per size and linear solver: faces, iterations,
 linear solves, CG iterations, time, time per iteration, peak memory of the optimisation
-(tracemalloc: numpy/scipy allocations), c and n before/after and the vertex displacement.
+(the process's peak RSS: run one size per
+process for a clean number), c and n before/after and the vertex displacement.
 The direct solver (SuperLU) is skipped above ``--direct-max`` faces (its fill-in makes it
 impractical there).
 """
@@ -14,9 +15,9 @@ impractical there).
 from __future__ import annotations
 
 import argparse
+import resource
 import sys
 import time
-import tracemalloc
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
@@ -39,6 +40,7 @@ def main(argv=None) -> int:
     ap.add_argument("--solvers", default="cg,direct")
     ap.add_argument("--hessian", default="auto")
     ap.add_argument("--direct-max", type=int, default=12000)
+    ap.add_argument("--rtol", type=float, default=1e-3, help="CG relative tolerance (default 1e-3)")
     args = ap.parse_args(argv)
     for size in (int(s) for s in args.sizes.split(",")):
         mesh = torus_with_faces(size)
@@ -48,16 +50,14 @@ def main(argv=None) -> int:
             if solver == "direct" and noisy.n_faces > args.direct_max:
                 print(f"{noisy.n_faces:>7} faces  {solver:>6}: skipped (> --direct-max {args.direct_max})")
                 continue
-            tracemalloc.start()
             t0 = time.perf_counter()
             rep = optimize_mesh_and_normals(noisy, normals, version=2, solver=solver, hessian=args.hessian,
-                                            max_iterations=args.iterations)
+                                            max_iterations=args.iterations, solver_rtol=args.rtol)
             dt = time.perf_counter() - t0
-            _, peak = tracemalloc.get_traced_memory()
-            tracemalloc.stop()
+            peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024  # kB on Linux
             print(f"{noisy.n_faces:>7} faces  {solver:>6}: {rep.iterations} it, {rep.solves} solves, "
                   f"{rep.cg_iterations} CG it, {dt:.2f} s ({dt / max(rep.iterations, 1):.2f} s/it), "
-                  f"peak {peak / 2**20:.0f} MiB, c {rep.c_initial:.3e} -> {rep.c:.3e}, "
+                  f"peak RSS {peak / 2**20:.0f} MiB, c {rep.c_initial:.3e} -> {rep.c:.3e}, "
                   f"n {rep.n_initial:.1e} -> {rep.n:.1e}, displacement max {rep.displacement_max / h:.3f} "
                   f"rms {rep.displacement_rms / h:.3f} edge lengths", flush=True)
     return 0

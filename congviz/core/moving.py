@@ -44,8 +44,10 @@ Gauss-Newton step of the same λ. The linear systems (6 unknowns per vertex) are
 preconditioned conjugate gradients with 3×3 block-Jacobi (``solver="cg"``; the CG stops at
 directions of non-positive curvature) or by SuperLU (``solver="direct"``). ``"auto"`` uses CG
 except for tiny meshes: SuperLU's fill-in on these systems (2-ring stencil, 6 unknowns per vertex)
-makes it far slower (measured on a 2304-face torus: 3.3-3.9 s per factorisation against 0.15 s
-for CG to 1e-6; ``scripts/bench_moving.py`` has 10k and 100k faces).
+makes it far slower. Measured (``scripts/bench_moving.py``, noisy tori, 2 cores): 2304 faces,
+3.3-3.9 s per factorisation against 0.15 s for CG to 1e-6; 10k faces, 10 iterations: CG (rtol
+1e-3, the default: inexact steps reach the same ``c``) 25 s and 240 MiB peak RSS, SuperLU 145 s
+and 1.5 GiB; 100k faces, 5 CG iterations: 180 s, 1.4 GiB (machine shared with other jobs).
 
 Findings (tests/core/test_moving.py prints them): on a coarse torus (256 faces) ``c`` drops from
 5.2e-1 (fixed vertices) to 2e-5 with displacements below 1 % of the edge length; on a disk with
@@ -455,7 +457,7 @@ def optimize_mesh_and_normals(
     tolerance: float = 1e-9,
     solver: str = "auto",
     hessian: str = "auto",
-    solver_rtol: float = 1e-6,
+    solver_rtol: float = 1e-3,
     progress: Callable[[Progress], None] | None = None,
     cancel=None,
 ) -> MovingReport:
