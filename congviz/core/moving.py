@@ -97,6 +97,9 @@ DIRECT_SOLVER_MAX_UNKNOWNS = 3_000
 
 _ORTH_SCALE = np.sqrt(2.0 / 3.0)
 _EPS = 1e-300
+#: Size and seed of the symmetry-breaking perturbation of the initial free normals (see the docstring).
+_PERTURBATION = 1e-6
+_PERTURBATION_SEED = 0
 
 
 @dataclass
@@ -443,6 +446,237 @@ def _solve(A: sp.csr_matrix, b: np.ndarray, solver: str, rtol: float, cancel, st
     return x, not negative
 
 
+# ------------------------------------------------------------------------------ Gauss-Newton engine
+def _dot(x: np.ndarray, y: np.ndarray) -> float:
+    # Not np.dot: a threaded BLAS ddot slows down by an order of magnitude when the cores are shared.
+    return float(np.add.reduce(x * y))
+
+
+def _orthonormal_tangents(u: np.ndarray) -> np.ndarray:
+    """``V×3×2`` orthonormal bases (as columns) of the planes orthogonal to the unit ``u_i``."""
+    helper = np.where(np.abs(u[:, :1]) < 0.9, np.array([[1.0, 0.0, 0.0]]), np.array([[0.0, 1.0, 0.0]]))
+    t1 = np.cross(u, helper)
+    t1 /= np.linalg.norm(t1, axis=1, keepdims=True)
+    t2 = np.cross(u, t1)
+    return np.stack([t1, t2], axis=2)
+
+
+class _BlockPattern:
+    """Groups the nonzeros of ``J`` (columns ``[a (3V), e (3V)]``) by (row, vertex), for the 6×6 blocks of JᵀJ."""
+
+    def __init__(self, J: sp.csr_matrix, V: int):
+        self.indptr, self.indices = J.indptr.copy(), J.indices.copy()
+        rows = np.repeat(np.arange(J.shape[0], dtype=np.int64), np.diff(J.indptr))
+        cols = J.indices.astype(np.int64)
+        is_e = cols >= 3 * V
+        vert = np.where(is_e, cols - 3 * V, cols) // 3
+        self.slot = cols % 3 + 3 * is_e
+        uniq, self.inv = np.unique(rows * V + vert, return_inverse=True)
+        self.group_vertex = uniq % V
+        self.n_groups = uniq.size
+        self.V = V
+
+    def matches(self, J: sp.csr_matrix) -> bool:
+        return np.array_equal(J.indptr, self.indptr) and np.array_equal(J.indices, self.indices)
+
+    def blocks(self, data: np.ndarray, B: np.ndarray) -> np.ndarray:
+        """``V×6×6`` diagonal blocks of ``Ĵᵀ Ĵ`` with ``Ĵ = J diag(I, B_v)`` (``B``: ``V×3×3``)."""
+        G = np.zeros((self.n_groups, 6))
+        G[self.inv, self.slot] = data
+        G[:, 3:] = np.einsum("kj,kjl->kl", G[:, 3:], B[self.group_vertex])
+        out = np.empty((self.V, 6, 6))
+        for s in range(6):
+            for t in range(s, 6):
+                out[:, s, t] = out[:, t, s] = np.bincount(self.group_vertex, G[:, s] * G[:, t], minlength=self.V)
+        return out
+
+
+class _GNOperator:
+    """``Ĵᵀ Ĵ + λ I`` applied matrix-free, ``Ĵ = J diag(I, B_v) P`` (``P``: mask of the free unknowns).
+
+    ``B_v = [ρ_v t1_v, ρ_v t2_v, u_v]`` maps the local unknowns of ``e_v = ρ_v u_v`` (a tangent
+    rotation of ``u_v`` and a change of length ``ρ_v``) to ``de_v``. No sparse-sparse products.
+    """
+
+    def __init__(self, J: sp.csr_matrix, B: np.ndarray, free: np.ndarray, V: int):
+        self.J, self.JT = J, J.T  # J.T is a CSC view: its matvec needs no conversion
+        self.B, self.free, self.V = B, free, V
+        self.lam = 0.0
+
+    def expand(self, p: np.ndarray) -> np.ndarray:
+        """Local unknowns → ``dx = [da, de]``."""
+        V = self.V
+        p = p * self.free
+        de = np.einsum("vij,vj->vi", self.B, p[3 * V:].reshape(V, 3)).reshape(-1)
+        return np.concatenate([p[: 3 * V], de])
+
+    def reduce(self, g: np.ndarray) -> np.ndarray:
+        """Gradient in ``x`` → gradient in the local unknowns."""
+        V = self.V
+        ge = np.einsum("vij,vi->vj", self.B, g[3 * V:].reshape(V, 3)).reshape(-1)
+        return np.concatenate([g[: 3 * V], ge]) * self.free
+
+    def __matmul__(self, p: np.ndarray) -> np.ndarray:
+        return self.reduce(self.JT @ (self.J @ self.expand(p))) + self.lam * p
+
+    def assembled(self) -> sp.csr_matrix:
+        """``Ĵᵀ Ĵ + λ I`` as a sparse matrix (for the direct solver; small meshes only)."""
+        V = self.V
+        vi, i, j = np.arange(V)[:, None, None], np.arange(3)[None, :, None], np.arange(3)[None, None, :]
+        rows = np.r_[np.arange(3 * V), (3 * V + 3 * vi + i + 0 * j).reshape(-1)]
+        cols = np.r_[np.arange(3 * V), (3 * V + 3 * vi + j + 0 * i).reshape(-1)]
+        vals = np.r_[np.ones(3 * V), self.B.reshape(-1)]
+        E = sp.csr_matrix((vals, (rows, cols)), shape=(6 * V, 6 * V)) @ sp.diags(self.free)
+        Jh = self.J @ E
+        A = (Jh.T @ Jh).tocsr() + sp.diags(self.lam + (1.0 - self.free))
+        return A.tocsr()
+
+
+def _block_preconditioner(blocks: np.ndarray, free: np.ndarray, lam: float):
+    """Inverse of the per-vertex 6×6 blocks (unknowns ``a_v`` and ``e_v``) of the shifted normal matrix."""
+    V = blocks.shape[0]
+    fm = np.concatenate([free[: 3 * V].reshape(V, 3), free[3 * V:].reshape(V, 3)], axis=1)
+    Bk = blocks * fm[:, :, None] * fm[:, None, :]
+    Bk = Bk + np.eye(6)[None] * (lam + (1.0 - fm))[:, :, None]
+    # robust against (near-)singular blocks
+    Bk += np.eye(6)[None] * (1e-12 * np.abs(Bk).max(axis=(1, 2)) + 1e-300)[:, None, None]
+    Binv = np.linalg.inv(Bk) * fm[:, :, None] * fm[:, None, :]
+
+    def apply(x):
+        y = np.concatenate([x[: 3 * V].reshape(V, 3), x[3 * V:].reshape(V, 3)], axis=1)
+        z = np.einsum("vij,vj->vi", Binv, y)
+        return np.concatenate([z[:, :3].reshape(-1), z[:, 3:].reshape(-1)])
+
+    return apply
+
+
+def _cg(A, b, precond, rtol: float, atol: float, maxiter: int, callback):
+    """BLAS-free preconditioned CG from zero for SPD ``A``; returns ``(x, iterations)``."""
+    x = np.zeros_like(b)
+    r = b.copy()
+    bound = max(rtol * np.sqrt(_dot(b, b)), atol)
+    if np.sqrt(_dot(r, r)) <= bound:
+        return x, 0
+    z = precond(r)
+    p = z.copy()
+    rz = _dot(r, z)
+    for k in range(1, maxiter + 1):
+        Ap = A @ p
+        pAp = _dot(p, Ap)
+        if not pAp > 0.0:
+            return x, k
+        alpha = rz / pAp
+        x += alpha * p
+        r -= alpha * Ap
+        callback()
+        if np.sqrt(_dot(r, r)) <= bound:
+            return x, k
+        z = precond(r)
+        rz_new = _dot(r, z)
+        p *= rz_new / rz
+        p += z
+        rz = rz_new
+    return x, maxiter
+
+
+def _polar(e: np.ndarray):
+    rho = np.linalg.norm(e, axis=1)
+    u = e / np.where(rho > 0, rho, 1.0)[:, None]
+    u[rho == 0] = (1.0, 0.0, 0.0)
+    return rho, u
+
+
+def _gauss_newton(prob, x, free, *, use, rtol, max_iterations, tolerance, progress, cancel, t0, c_n, stats,
+                  history):
+    """Levenberg-Marquardt / Gauss-Newton on ``(a, ρ, u)`` with the unit vectors ``u_v`` retracted.
+
+    Returns ``(x, phi, iterations, converged)``; on :class:`Cancelled` the last accepted state is in
+    ``stats["x"]``, ``stats["phi"]``, ``stats["iterations"]``.
+    """
+    V = prob.V
+    r = prob.residual(x)
+    phi = float(r @ r)
+    lam = 1e-4
+    pattern = None
+    it = 0
+    converged = False
+    g_first = None
+
+    def cb():
+        stats["cg_iterations"] += 1
+        if _is_cancelled(cancel):
+            raise Cancelled
+
+    while it < max_iterations:
+        if _is_cancelled(cancel):
+            raise Cancelled
+        a, e = prob.split(x)
+        rho, u = _polar(e)
+        T = _orthonormal_tangents(u)
+        B = np.concatenate([T * rho[:, None, None], u[:, :, None]], axis=2)  # V×3×3: [ρ t1, ρ t2, u]
+        J = prob.jacobian(x)
+        if pattern is None or not pattern.matches(J):
+            pattern = _BlockPattern(J, V)
+        op = _GNOperator(J, B, free, V)
+        g = op.reduce(J.T @ r)
+        gnorm = float(np.sqrt(_dot(g, g)))
+        if g_first is None:
+            g_first = gnorm
+        if gnorm <= 1e-14 * max(1.0, g_first) or gnorm == 0.0:
+            converged = True
+            break
+        blocks = pattern.blocks(J.data, B)
+        accepted = False
+        while not accepted:
+            op.lam = lam
+            stats["solves"] += 1
+            if use == "direct":
+                step = spla.spsolve(op.assembled().tocsc(), -g) * free
+            else:
+                step, _ = _cg(op, -g, _block_preconditioner(blocks, free, lam), rtol,
+                              1e-3 * rtol * g_first, 5000, cb)
+            if np.all(np.isfinite(step)) and _dot(g, step) < 0.0:
+                x_new = _retract(x, step, T, rho, u, V, free)
+                r_new = prob.residual(x_new)
+                phi_new = float(r_new @ r_new)
+                if phi_new < phi:
+                    accepted = True
+                    break
+            lam *= 8.0
+            if lam > 1e8:
+                break
+            if _is_cancelled(cancel):
+                raise Cancelled
+        it += 1
+        if not accepted:
+            converged = True
+            it -= 1
+            break
+        lam = max(lam / 3.0, 1e-10)
+        rel = (phi - phi_new) / max(phi, _EPS)
+        x, r, phi = x_new, r_new, phi_new
+        stats["x"], stats["phi"], stats["iterations"] = x, phi, it
+        cn = c_n(x)
+        history.append(cn)
+        if progress is not None:
+            progress(Progress(it, max_iterations, cn[0], cn[1], phi, time.perf_counter() - t0))
+        if rel < tolerance or float(np.abs(step).max()) < 1e-12:
+            converged = True
+            break
+    return x, phi, it, converged
+
+
+def _retract(x, step, T, rho, u, V, free):
+    """``a + δa``; ``e = (ρ + δρ) normalise(u + T δt)`` (fixed normals stay bit-identical)."""
+    p_e = step[3 * V:].reshape(V, 3)
+    un = u + np.einsum("vij,vj->vi", T, p_e[:, :2])
+    un /= np.linalg.norm(un, axis=1, keepdims=True)
+    e_new = (rho + p_e[:, 2])[:, None] * un
+    fixed = free[3 * V::3] == 0
+    e_new[fixed] = x[3 * V:].reshape(V, 3)[fixed]
+    return np.concatenate([x[: 3 * V] + step[: 3 * V], e_new.reshape(-1)])
+
+
 # ------------------------------------------------------------------------------ API
 def optimize_mesh_and_normals(
     mesh: TriMesh,
@@ -474,7 +708,7 @@ def optimize_mesh_and_normals(
     """
     if version not in VERSIONS:
         raise ValueError(f"normality version must be 1, 2 or 3, got {version!r}")
-    if hessian not in ("auto", "newton", "gauss-newton"):
+    if hessian not in ("auto", "newton", "gauss-newton", "auto-legacy"):
         raise ValueError(f"hessian must be 'auto', 'newton' or 'gauss-newton', got {hessian!r}")
     if solver not in ("auto", "direct", "cg"):
         raise ValueError(f"solver must be 'auto', 'direct' or 'cg', got {solver!r}")
@@ -536,7 +770,19 @@ def optimize_mesh_and_normals(
     if n_unknowns == 0:
         converged = True
     try:
-        while not converged and it < max_iterations:
+        if not converged and not newton and hessian != "auto-legacy":
+            # Symmetry breaking: on perfectly regular meshes (tori of revolution) the symmetric state
+            # is a saddle whose escape directions have zero gradient; a tiny deterministic
+            # perturbation of the free normals (1e-6, fixed seed) lets the descent leave it.
+            d = np.random.default_rng(_PERTURBATION_SEED).standard_normal((V, 3)) * _PERTURBATION
+            d[e_fixed] = 0.0
+            x_start, x = x, x.copy()
+            x[3 * V:] += d.reshape(-1)
+            stats.update(x=x_start, phi=phi, iterations=0)
+            x, phi, it, converged = _gauss_newton(
+                prob, x, free, use=use, rtol=solver_rtol, max_iterations=max_iterations, tolerance=tolerance,
+                progress=progress, cancel=cancel, t0=t0, c_n=c_n, stats=stats, history=history)
+        while not converged and it < max_iterations and (newton or hessian == "auto-legacy"):
             if _is_cancelled(cancel):
                 raise Cancelled
             J = prob.jacobian(x) @ Pm
@@ -588,6 +834,8 @@ def optimize_mesh_and_normals(
                 converged = True
     except Cancelled:
         cancelled = True
+        if "x" in stats:  # cancelled inside the Gauss-Newton engine: its last accepted state
+            x, phi, it = stats["x"], stats["phi"], stats["iterations"]
 
     a, e = prob.split(x)
     c, n = c_n(x)
