@@ -35,7 +35,22 @@ values). Notes on the terms:
 - Boundary: as in the paper the normals of boundary vertices stay fixed unless ``free_boundary``;
   boundary *vertices* always move (held by the proximity term).
 
-Method: Levenberg-Marquardt on all residuals with analytic sparse Jacobians (``scipy.sparse``),
+Method (``hessian="auto"`` or ``"gauss-newton"``, the default engine): Levenberg-Marquardt /
+Gauss-Newton on the local unknowns ``(δa_v, δt_v, δρ_v)`` with ``e_v = ρ_v u_v``: the unit
+directions ``u_v`` are retracted (normalised) after each step, so large rotations of the normals
+stay cheap. ``JᵀJ`` is applied matrix-free (``J`` and its CSC transpose, no sparse-sparse
+products); CG (BLAS-free) is preconditioned by the inverse 6×6 per-vertex blocks (``a_v``,
+``e_v``) and solved inexactly (forcing ``solver_rtol·[1, 100]`` scaled by the gradient).
+Symmetry breaking: the free initial normals get a deterministic perturbation of size 1e-6
+(:data:`_PERTURBATION`, fixed seed), because on perfectly regular tori the symmetric state is a
+saddle that Gauss-Newton cannot leave. On the coarse test torus the minimum reached after it
+depends on that perturbation (the landscape has many nearby minima with the normals rotated by
+~35° on average, up to ~80-120°). ``hessian="newton"`` keeps the older LM with the exact Hessian.
+Measured (scripts/bench_moving.py, noisy tori, 2 shared cores): 10k faces 7 s to convergence
+(11 it; before: 25 s for 10 it), 100k faces 56 s (6 it; before: 180 s for 5 it).
+
+Older method (``hessian="newton"``): Levenberg-Marquardt on all residuals with analytic
+sparse Jacobians (``scipy.sparse``),
 ``(H + λI) δ = −Jᵀr``. With ``hessian="auto"`` (default) ``H = JᵀJ`` (Gauss-Newton) until the
 relative decrease per step drops below 1 %, then the exact Hessian ``JᵀJ + Σ w r ∇²r`` (exact
 for versions 2 and 3, whose residuals are bilinear; version 1 stays Gauss-Newton); a Newton step
@@ -99,6 +114,8 @@ _ORTH_SCALE = np.sqrt(2.0 / 3.0)
 _EPS = 1e-300
 #: Size and seed of the symmetry-breaking perturbation of the initial free normals (see the docstring).
 _PERTURBATION = 1e-6
+#: The Gauss-Newton engine stops when the gradient (local unknowns) has dropped by this factor.
+_GRADIENT_TOLERANCE = 1e-9
 _PERTURBATION_SEED = 0
 
 
@@ -622,7 +639,7 @@ def _gauss_newton(prob, x, free, *, use, rtol, max_iterations, tolerance, progre
         gnorm = float(np.sqrt(_dot(g, g)))
         if g_first is None:
             g_first = gnorm
-        if gnorm <= 1e-14 * max(1.0, g_first) or gnorm == 0.0:
+        if gnorm <= _GRADIENT_TOLERANCE * g_first or gnorm == 0.0:
             converged = True
             break
         blocks = pattern.blocks(J.data, B)
@@ -633,7 +650,10 @@ def _gauss_newton(prob, x, free, *, use, rtol, max_iterations, tolerance, progre
             if use == "direct":
                 step = spla.spsolve(op.assembled().tocsc(), -g) * free
             else:
-                step, _ = _cg(op, -g, _block_preconditioner(blocks, free, lam), rtol,
+                # inexact Newton (Eisenstat-Walker-like forcing): loose solves while far away
+                # (only for the default-like tolerances: a tight solver_rtol is honoured as given)
+                eta = rtol * min(100.0, max(1.0, 100.0 * gnorm / g_first)) if rtol >= 1e-6 else rtol
+                step, _ = _cg(op, -g, _block_preconditioner(blocks, free, lam), eta,
                               1e-3 * rtol * g_first, 5000, cb)
             if np.all(np.isfinite(step)) and _dot(g, step) < 0.0:
                 x_new = _retract(x, step, T, rho, u, V, free)
