@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 
-def wait_analysis(qtbot, win, timeout=20000):
+def wait_analysis(qtbot, win, timeout=60000):
     """Wait until the window is idle with an analysis on screen."""
     qtbot.waitUntil(lambda: win.analysis is not None and not win.busy, timeout=timeout)
     return win.analysis

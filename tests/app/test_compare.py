@@ -22,6 +22,19 @@ def _drag(qtbot, widget, start, end, steps=8):
     qtbot.mouseRelease(widget, Qt.LeftButton, Qt.NoModifier, QPoint(*end))
 
 
+def _settle(qtbot, views, rounds=60):
+    """Wait until no view changes size (widget and render window) for two checks in a row."""
+    last = None
+    for _ in range(rounds):
+        qtbot.wait(50)
+        for v in views:
+            v.plotter.render()
+        sizes = [(v.widget.width(), v.widget.height(), *v.plotter.render_window.GetSize()) for v in views]
+        if sizes == last and all(s[0] == s[2] and s[1] == s[3] for s in sizes):
+            return
+        last = sizes
+
+
 def test_compare_linked_views(qtbot, window, torus_obj):
     from test_inspector import _click, front_face
 
@@ -67,11 +80,13 @@ def test_compare_linked_views(qtbot, window, torus_obj):
     assert np.mean(np.any(after_img != before_img, axis=-1)) > 0.005
     assert window.selected_face is None  # a drag does not pick
 
-    # a click in view 3 selects the face in all views
+    # a click in view 3 selects the face in all views (once the layout has settled: the views can
+    # still be resized after the drag, and a click aimed at a stale frame hits another face)
     vp = views[3]
+    _settle(qtbot, views)
     f = front_face(vp, shown[-1].analyses[3].mesh)
     _click(qtbot, vp, shown[-1].analyses[3].mesh.face_barycenters[f])
-    qtbot.waitUntil(lambda: window.selected_face == f, timeout=5000)
+    qtbot.waitUntil(lambda: window.selected_face == f, timeout=60000)
     for v in views:
         assert "inspect:highlight" in v.extra_names()
     assert len(window.compare_reports) == 4

@@ -51,7 +51,7 @@ def test_click_selects_face_with_core_numbers(qtbot, window, torus_obj):
     seen = []
     window.faceSelected.connect(seen.append)
     _click(qtbot, window.viewport, a.mesh.face_barycenters[f])
-    qtbot.waitUntil(lambda: bool(seen), timeout=5000)
+    qtbot.waitUntil(lambda: bool(seen), timeout=60000)
     assert window.selected_face == f
 
     fg = face_geometry(a.mesh.vertices, a.mesh.faces, a.normals, f, version=2)

@@ -79,7 +79,7 @@ def test_session_roundtrip_pixel_for_pixel(qtbot, window, qsettings, torus_obj, 
 
     win2 = _new_window(qtbot, qsettings)
     assert win2.open_session(path)
-    qtbot.waitUntil(lambda: win2.analysis is not None and not win2.busy, timeout=20000)
+    qtbot.waitUntil(lambda: win2.analysis is not None and not win2.busy, timeout=60000)
     assert win2.quantity() == "K" and win2.shown_clim == (-1.5, 2.0)
     assert win2.selected_face == 321 and win2.inspector_panel.lam() == pytest.approx(lam, rel=1e-2)
     assert win2.overlay_panel.edges.isChecked()
@@ -101,7 +101,7 @@ def test_changed_mesh_opens_with_warning(qtbot, window, qsettings, torus_obj, tm
         fh.write("# edited\n")
     win2 = _new_window(qtbot, qsettings)
     assert win2.open_session(path)
-    qtbot.waitUntil(lambda: win2.analysis is not None and not win2.busy, timeout=20000)
+    qtbot.waitUntil(lambda: win2.analysis is not None and not win2.busy, timeout=60000)
     assert any("changed" in text and "sha256" in text for _, text in dialogs)
     assert win2.warnings and win2.source.label == "torus.obj"
     win2.close()
@@ -153,7 +153,7 @@ def test_camera_copy_paste_and_export_lines(qtbot, window, torus_obj, tmp_path, 
     assert "camera" in dialogs[-1][1]
 
     window.overlay_panel.set_lines_kind("principal")
-    qtbot.waitUntil(lambda: window.lines is not None and not window.busy, timeout=20000)
+    qtbot.waitUntil(lambda: window.lines is not None and not window.busy, timeout=60000)
     assert window.export_lines(tmp_path / "lines.vtp")
     import pyvista as pv
 

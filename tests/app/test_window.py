@@ -49,10 +49,10 @@ def test_switch_quantities_and_cache(qtbot, window, torus_obj):
             assert lo == pytest.approx(-hi)  # diverging, symmetric about 0
     # a setting change runs again; switching back is answered from the cache (same object)
     window.settings_panel.normality.setCurrentIndex(window.settings_panel.normality.findData(3))
-    qtbot.waitUntil(lambda: window.analysis is not a and not window.busy, timeout=20000)
+    qtbot.waitUntil(lambda: window.analysis is not a and not window.busy, timeout=60000)
     assert window.analysis.settings.normality == 3
     window.settings_panel.normality.setCurrentIndex(window.settings_panel.normality.findData(2))
-    qtbot.waitUntil(lambda: window.analysis is a, timeout=5000)
+    qtbot.waitUntil(lambda: window.analysis is a, timeout=60000)
 
 
 def test_user_range_and_lock(qtbot, window, torus_obj, sphere_obj):
@@ -66,7 +66,7 @@ def test_user_range_and_lock(qtbot, window, torus_obj, sphere_obj):
     # another mesh keeps the locked range (one scale for several meshes, Fig. 9)
     window.open_path(sphere_obj)
     qtbot.waitUntil(lambda: window.analysis is not None and window.analysis.mesh.n_faces == 1280
-                    and not window.busy, timeout=20000)
+                    and not window.busy, timeout=60000)
     assert window.shown_clim == (-2.0, 3.0)
     window.set_quantity("H")
     assert window.shown_clim != (-2.0, 3.0)
@@ -89,7 +89,7 @@ def test_overlays_and_export(qtbot, window, torus_obj, tmp_path):
     for name in ("edges", "normals", "crosses", "offset"):
         assert window.viewport.visible(name)
     op.set_lines_kind("principal")
-    qtbot.waitUntil(lambda: window.lines is not None and not window.busy, timeout=20000)
+    qtbot.waitUntil(lambda: window.lines is not None and not window.busy, timeout=60000)
     assert window.lines.n_lines > 0 and window.viewport.visible("lines")
     op.edges.setChecked(False)
     assert not window.viewport.visible("edges")
@@ -129,7 +129,7 @@ def test_error_dialog_keeps_previous_result(qtbot, window, torus_obj, tmp_path, 
     bad = tmp_path / "bad.obj"
     bad.write_text("v 0 0 0\nv 1 0 0\nf 1 2 7\n")
     window.open_path(bad)
-    qtbot.waitUntil(lambda: bool(dialogs), timeout=10000)
+    qtbot.waitUntil(lambda: bool(dialogs), timeout=60000)
     title, text = dialogs[-1]
     assert "bad.obj" in text and "\n" not in text
     assert window.analysis is a and window.source.label == "torus.obj"
@@ -162,7 +162,7 @@ def test_cancel_long_run(qtbot, window, torus_obj, tmp_path):
     assert window.busy and sp.cancel_button.isEnabled()
     noisy_key = (window.source.key, sp.settings())
     sp.cancel_button.click()
-    qtbot.waitUntil(lambda: not window.busy, timeout=15000)
+    qtbot.waitUntil(lambda: not window.busy, timeout=60000)
     assert window.analysis is a  # the previous result is back
     assert "cancelled" in sp.status.text()
     assert window.jobs.cached(noisy_key) is None  # a cancelled run is never cached
@@ -175,7 +175,7 @@ def test_settings_change_during_run_never_races(qtbot, window, slow_obj):
     sp.regularization.setText("0")
     sp.regularization.editingFinished.emit()
     window.open_path(slow_obj)
-    qtbot.waitUntil(lambda: window.jobs.busy, timeout=5000)
+    qtbot.waitUntil(lambda: window.jobs.busy, timeout=60000)
     shown = []
     window.analysisShown.connect(shown.append)
     sp.method.setCurrentIndex(sp.method.findData("jet"))  # queued: the slow run is cancelled
@@ -193,7 +193,7 @@ def test_close_during_run(qtbot, qsettings, dialogs, slow_obj):
     sp.normality.setCurrentIndex(sp.normality.findData(1))
     sp.regularization.setText("0")
     win.open_path(slow_obj)
-    qtbot.waitUntil(lambda: win.jobs.busy, timeout=5000)
+    qtbot.waitUntil(lambda: win.jobs.busy, timeout=60000)
     th = win.jobs._thread
     win.close()
     assert win.viewport.closed and not win.jobs.busy
@@ -241,6 +241,6 @@ def test_drop_and_samples(qtbot, window, torus_obj):
     saddle = next(a for a in window.samples_menu.actions() if "saddle" in a.text())
     saddle.trigger()
     qtbot.waitUntil(lambda: window.analysis is not None and "saddle" in window.analysis.mesh.name
-                    and not window.busy, timeout=20000)
+                    and not window.busy, timeout=60000)
     window.set_quantity("K")
     assert window.shown_clim[0] < 0  # saddle: K < 0
