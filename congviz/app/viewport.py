@@ -34,7 +34,7 @@ class Viewport:
     """Owns the ``QtInteractor`` (``self.plotter``, a Qt widget) and what is drawn in it."""
 
     def __init__(self, parent=None):
-        self.plotter = QtInteractor(parent, auto_update=False)
+        self.plotter = QtInteractor(parent, auto_update=False, off_screen=False)  # never the global pv.OFF_SCREEN
         self.widget = self.plotter
         self.plotter.set_background("white")
         self.plotter.add_axes()
