@@ -6,7 +6,10 @@ Each case runs in a fresh process (so peak memory is the case's own). The mesh i
 binary PLY first; "load" is congviz's loader on that file, "compute" is everything after it.
 ``igl.principal_curvature`` (libigl, ``pip install congviz[bench]``) is timed on the same mesh
 in memory, and the ratio compute / igl is printed. Medians over ``--repeat`` runs.
-Other benchmarks: scripts/bench_estimators.py, bench_lines.py, bench_moving.py, bench_app.py.
+``--with estimators,lines,moving,app`` also runs the other benchmark scripts in the same run
+(scripts/bench_estimators.py: jet fit and normal cycles at 100k faces beside libigl;
+bench_lines.py: a full seeding traced on a 100k-face torus; bench_moving.py: the joint
+vertex/normal optimisation at 10k and 100k faces; bench_app.py: first frame and event-loop gaps).
 """
 
 from __future__ import annotations
@@ -100,6 +103,7 @@ def main(argv=None) -> int:
     ap.add_argument("--sizes", default="10k,100k,1M")
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--json", action="store_true")
+    ap.add_argument("--with", dest="extra", default="", help="also run: estimators,lines,moving,app")
     args = ap.parse_args(argv)
     ctx = mp.get_context("spawn")
     rows = []
@@ -119,6 +123,16 @@ def main(argv=None) -> int:
                       f"igl {igl_s} s  ratio {ratio}", flush=True)
     if args.json:
         print(json.dumps(rows, indent=1))
+    import subprocess
+
+    here = Path(__file__).resolve().parent
+    for name in [x for x in args.extra.split(",") if x]:
+        script = here / f"bench_{name}.py"
+        if not script.exists():
+            print(f"no benchmark {script.name}", file=sys.stderr)
+            return 2
+        print(f"\n== {script.name}", flush=True)
+        subprocess.run([sys.executable, str(script)], check=False)
     return 0
 
 
