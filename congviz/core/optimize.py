@@ -178,8 +178,8 @@ class _NormalMatrix:
 
 def _dot(x: np.ndarray, y: np.ndarray) -> float:
     # Not np.dot: a threaded BLAS ddot slows down by an order of magnitude when the cores are
-    # shared (e.g. with the app's render thread); an elementwise product and sum does not.
-    return float(np.add.reduce(x * y))
+    # shared (e.g. with the app's render thread); einsum's own loop does not, and needs no temporary.
+    return float(np.einsum("i,i->", x, y))
 
 
 def conjugate_gradients(A, b, precondition, *, rtol=1e-5, atol=0.0, maxiter=5000, callback=None):
