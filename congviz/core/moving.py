@@ -94,7 +94,8 @@ from congviz.core.normality import (
     residuals_v3,
     unique_edges,
 )
-from congviz.core.optimize import Cancelled, Progress, _is_cancelled
+from congviz.core.optimize import Cancelled, Progress, _dot, _is_cancelled
+from congviz.core.optimize import conjugate_gradients as _cg_optimize
 
 #: Default weights at unit average edge length (the paper, Fig. 11).
 DEFAULT_WEIGHTS: dict[str, float] = {
@@ -464,11 +465,6 @@ def _solve(A: sp.csr_matrix, b: np.ndarray, solver: str, rtol: float, cancel, st
 
 
 # ------------------------------------------------------------------------------ Gauss-Newton engine
-def _dot(x: np.ndarray, y: np.ndarray) -> float:
-    # Not np.dot: a threaded BLAS ddot slows down by an order of magnitude when the cores are shared.
-    return float(np.add.reduce(x * y))
-
-
 def _orthonormal_tangents(u: np.ndarray) -> np.ndarray:
     """``V×3×2`` orthonormal bases (as columns) of the planes orthogonal to the unit ``u_i``."""
     helper = np.where(np.abs(u[:, :1]) < 0.9, np.array([[1.0, 0.0, 0.0]]), np.array([[0.0, 1.0, 0.0]]))
@@ -567,35 +563,6 @@ def _block_preconditioner(blocks: np.ndarray, free: np.ndarray, lam: float):
     return apply
 
 
-def _cg(A, b, precond, rtol: float, atol: float, maxiter: int, callback):
-    """BLAS-free preconditioned CG from zero for SPD ``A``; returns ``(x, iterations)``."""
-    x = np.zeros_like(b)
-    r = b.copy()
-    bound = max(rtol * np.sqrt(_dot(b, b)), atol)
-    if np.sqrt(_dot(r, r)) <= bound:
-        return x, 0
-    z = precond(r)
-    p = z.copy()
-    rz = _dot(r, z)
-    for k in range(1, maxiter + 1):
-        Ap = A @ p
-        pAp = _dot(p, Ap)
-        if not pAp > 0.0:
-            return x, k
-        alpha = rz / pAp
-        x += alpha * p
-        r -= alpha * Ap
-        callback()
-        if np.sqrt(_dot(r, r)) <= bound:
-            return x, k
-        z = precond(r)
-        rz_new = _dot(r, z)
-        p *= rz_new / rz
-        p += z
-        rz = rz_new
-    return x, maxiter
-
-
 def _polar(e: np.ndarray):
     rho = np.linalg.norm(e, axis=1)
     u = e / np.where(rho > 0, rho, 1.0)[:, None]
@@ -653,8 +620,8 @@ def _gauss_newton(prob, x, free, *, use, rtol, max_iterations, tolerance, progre
                 # inexact Newton (Eisenstat-Walker-like forcing): loose solves while far away
                 # (only for the default-like tolerances: a tight solver_rtol is honoured as given)
                 eta = rtol * min(100.0, max(1.0, 100.0 * gnorm / g_first)) if rtol >= 1e-6 else rtol
-                step, _ = _cg(op, -g, _block_preconditioner(blocks, free, lam), eta,
-                              1e-3 * rtol * g_first, 5000, cb)
+                step, _ = _cg_optimize(op, -g, _block_preconditioner(blocks, free, lam), rtol=eta,
+                                       atol=1e-3 * rtol * g_first, maxiter=5000, callback=lambda _x: cb())
             if np.all(np.isfinite(step)) and _dot(g, step) < 0.0:
                 x_new = _retract(x, step, T, rho, u, V, free)
                 r_new = prob.residual(x_new)

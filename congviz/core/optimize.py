@@ -183,7 +183,7 @@ def _dot(x: np.ndarray, y: np.ndarray) -> float:
 
 
 def conjugate_gradients(A, b, precondition, *, rtol=1e-5, atol=0.0, maxiter=5000, callback=None):
-    """Preconditioned CG for SPD ``A`` (sparse matrix), from ``x = 0``.
+    """Preconditioned CG for SPD ``A`` (anything with ``A @ p``), from ``x = 0``.
 
     Stops when ``|r| <= max(rtol |b|, atol)``. ``callback(x)`` is called every iteration (it may
     raise :class:`Cancelled`). Returns ``(x, iterations)``.
@@ -198,7 +198,10 @@ def conjugate_gradients(A, b, precondition, *, rtol=1e-5, atol=0.0, maxiter=5000
     rz = _dot(r, z)
     for k in range(1, maxiter + 1):
         Ap = A @ p
-        alpha = rz / _dot(p, Ap)
+        pAp = _dot(p, Ap)
+        if not pAp > 0.0:  # not SPD along p (e.g. an exact Hessian): stop with what we have
+            return x, k
+        alpha = rz / pAp
         x += alpha * p
         r -= alpha * Ap
         if callback is not None:
