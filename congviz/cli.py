@@ -53,21 +53,9 @@ def _add_analysis_options(p: argparse.ArgumentParser, *, methods: bool = True, m
 
 
 def _settings_from_args(args):
-    from congviz.core.analysis import AnalysisSettings
+    from congviz.core.analysis import AnalysisSettings, parse_weights
     from congviz.core.optimize import DEFAULT_REGULARIZATION
 
-    weights = {}
-    if getattr(args, "weights", ""):
-        for item in args.weights.split(","):
-            if not item.strip():
-                continue
-            name, sep, value = item.partition("=")
-            try:
-                if not sep:
-                    raise ValueError
-                weights[name.strip()] = float(value)
-            except ValueError:
-                raise CliError(f"--weights: expected NAME=VALUE, got {item!r}") from None
     return AnalysisSettings(
         normality=args.normality,
         normals=args.normals,
@@ -76,7 +64,7 @@ def _settings_from_args(args):
         method=getattr(args, "method", "congruence"),
         max_iterations=args.max_iterations,
         move_vertices=getattr(args, "move_vertices", False),
-        weights=tuple(sorted(weights.items())),
+        weights=parse_weights(getattr(args, "weights", "")),
     )
 
 

@@ -21,7 +21,7 @@ from PyQt5.QtWidgets import (
 )
 
 from congviz.app.histogram import HistogramWidget, ResidualPlot
-from congviz.core.analysis import AnalysisError, AnalysisSettings
+from congviz.core.analysis import AnalysisError, AnalysisSettings, parse_weights
 from congviz.scene.mesh import CMAPS, QUANTITIES
 
 NORMALS = (("area", "area-weighted"), ("angle", "angle-weighted"), ("uniform", "uniform"), ("max", "Max (1999)"),
@@ -44,21 +44,6 @@ def _select(combo: QComboBox, data) -> None:
     i = combo.findData(data)
     if i >= 0:
         combo.setCurrentIndex(i)
-
-
-def parse_weights(text: str) -> tuple[tuple[str, float], ...]:
-    weights = {}
-    for item in text.split(","):
-        if not item.strip():
-            continue
-        name, sep, value = item.partition("=")
-        try:
-            if not sep:
-                raise ValueError
-            weights[name.strip()] = float(value)
-        except ValueError:
-            raise AnalysisError(f"weights: expected NAME=VALUE, got {item.strip()!r}") from None
-    return tuple(sorted(weights.items()))
 
 
 class SettingsPanel(QWidget):

@@ -38,6 +38,22 @@ class AnalysisError(Exception):
     """A problem with the analysis request or a result file (one line, user-facing)."""
 
 
+def parse_weights(text: str) -> tuple[tuple[str, float], ...]:
+    """``"proximity=0.25,normal_fairing=1e-4"`` → sorted ``(name, value)`` pairs (CLI and app)."""
+    weights = {}
+    for item in (text or "").split(","):
+        if not item.strip():
+            continue
+        name, sep, value = item.partition("=")
+        try:
+            if not sep:
+                raise ValueError
+            weights[name.strip()] = float(value)
+        except ValueError:
+            raise AnalysisError(f"weights: expected NAME=VALUE, got {item.strip()!r}") from None
+    return tuple(sorted(weights.items()))
+
+
 @dataclass(frozen=True)
 class AnalysisSettings:
     """Everything that determines a result (hashable: the app caches results by it)."""
