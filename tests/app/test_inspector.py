@@ -106,11 +106,15 @@ def test_lambda_slider_moves_trihedron_along_apex_line(qtbot, window, torus_obj)
         lam = ip.lam()
         assert lam == pytest.approx(value / ip.SLIDER * ip.lam_max)
         assert ip.lam_label.text().startswith("λ = ")
-        ds = window.viewport.plotter.actors["inspect:trihedron_apex"].mapper.dataset
-        c = np.asarray(ds.center)
         want, ok = apex(fg.corners, fg.vectors, lam)
         assert ok
-        assert np.linalg.norm(c - want) < 1e-3 * fg.size
+
+        def drawn():
+            return np.asarray(window.viewport.plotter.actors["inspect:trihedron_apex"].mapper.dataset.center)
+
+        # the drawing follows the slider (allow queued events to be processed under load)
+        qtbot.waitUntil(lambda w=want: np.linalg.norm(drawn() - w) < 1e-3 * fg.size, timeout=10000)
+        c = drawn()
         # on the apex line (Prop. 3.3)
         r = c - p0
         assert np.linalg.norm(r - (r @ d) * d) < 1e-2 * fg.size
