@@ -18,6 +18,9 @@ VIEWS = (("iso", "Isometric"), ("xy", "+Z (top)"), ("-xy", "−Z (bottom)"), ("x
 
 
 def _signature(data, style: dict) -> tuple:
+    """Identity of what is drawn (by ``id``). The viewport keeps the objects alive next to their
+    signature (``_keepalive``): a freed object's ``id`` can be reused by a new one, and an
+    unchanged-looking signature would then skip the redraw."""
     items = []
     for k, v in sorted(style.items()):
         if isinstance(v, np.ndarray):
@@ -42,6 +45,7 @@ class Viewport:
         self._cache: dict = {}
         self._mesh_only = None
         self._extra: dict[str, tuple] = {}  # inspector objects: name -> signature
+        self._keepalive: dict[str, tuple] = {}  # name -> (data, style) behind each signature
         self.surface_opacity = 1.0
         self.closed = False
         #: ``callback(face)`` for every face picked by a click (press and release without a drag)
@@ -61,6 +65,7 @@ class Viewport:
             self.plotter.remove_actor(name, render=False)
         self._remove_scalar_bars()
         self._sigs.clear()
+        self._keepalive = {k: v for k, v in self._keepalive.items() if k[0] != "scene"}
         self.show_extra({}, render=False)
 
     def show_extra(self, scene: dict, render: bool = True) -> None:
@@ -71,11 +76,13 @@ class Viewport:
             if name not in scene:
                 self.plotter.remove_actor(name, render=False)
                 del self._extra[name]
+                self._keepalive.pop(("extra", name), None)
         for name, (data, style) in scene.items():
             sig = _signature(data, style)
             if self._extra.get(name) != sig:
                 self.plotter.add_mesh(data, name=name, render=False, **style)
                 self._extra[name] = sig
+                self._keepalive[("extra", name)] = (data, style)
         if render:
             self.plotter.render()
 
@@ -104,6 +111,7 @@ class Viewport:
         self._mesh_only = mesh
         self.plotter.add_mesh(mesh_polydata(mesh), name=SURFACE_NAME, color="lightgray", reset_camera=False)
         self._sigs[SURFACE_NAME] = ("bare", id(mesh))
+        self._keepalive[("scene", SURFACE_NAME)] = (mesh, None)
         if reset_camera:
             set_camera(self.plotter, "iso", render=False)
         self.plotter.render()
@@ -122,6 +130,7 @@ class Viewport:
                 else:
                     self.plotter.remove_actor(name, render=False)
                     del self._sigs[name]
+                    self._keepalive.pop(("scene", name), None)
         for name, (data, style) in scene.items():
             sig = _signature(data, style)
             old = self._sigs.get(name)
@@ -135,11 +144,13 @@ class Viewport:
                 if actor is not None:
                     actor.mapper.scalar_range = tuple(style["clim"])
                     self._sigs[name] = sig
+                    self._keepalive[("scene", name)] = (data, style)
                     continue
             if name == SURFACE_NAME:
                 self._remove_scalar_bars()
             self.plotter.add_mesh(data, name=name, render=False, **style)
             self._sigs[name] = sig
+            self._keepalive[("scene", name)] = (data, style)
         self._mesh_only = None
         if self.surface_opacity != 1.0:
             self.set_surface_opacity(self.surface_opacity, render=False)
@@ -273,6 +284,7 @@ class Viewport:
         self._cache.clear()
         self._sigs.clear()
         self._extra.clear()
+        self._keepalive.clear()
         self.pick_callbacks.clear()
         self.interaction_callbacks.clear()
         self.plotter.close()  # finalizes the VTK render window while its GL context is alive

@@ -150,6 +150,7 @@ class MainWindow(QMainWindow):
         self.stack = QStackedWidget(self)
         self.stack.addWidget(self.viewport.widget)
         self.setCentralWidget(self.stack)
+        self.stack.setMinimumWidth(400)  # the 3D view keeps room when the window is small
         self.jobs = JobQueue(self)
         self.line_jobs = JobQueue(self)
         self.compare_jobs = JobQueue(self, cache_size=4)
@@ -177,6 +178,7 @@ class MainWindow(QMainWindow):
         self.inspector_dock = self._docks[-1]
         self.tabifyDockWidget(self._docks[0], self.inspector_dock)
         self._docks[0].raise_()
+        self.resizeDocks([self._docks[0], self._docks[1]], [290, 440], Qt.Horizontal)
 
         self._build_status_bar()
         self._build_menus()
