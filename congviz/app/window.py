@@ -543,6 +543,10 @@ class MainWindow(QMainWindow):
         spacing = self.lines_spacing() or default_line_spacing(self.analysis.mesh)
         key = (id(self.analysis), kind, round(spacing, 12))
         self._lines_for = self.analysis
+        # the cached line results are keyed by id(analysis): keep those analyses alive so that
+        # their ids cannot be reused by a new analysis (which would get stale lines)
+        self._line_key_owners = [a for a in getattr(self, "_line_key_owners", []) if a is not self.analysis]
+        self._line_key_owners = (self._line_key_owners + [self.analysis])[-16:]  # = the line cache size
         self.overlay_panel.lines_status.setText("tracing lines…")
         self.line_jobs.submit(key, lines_job(self.analysis, kind, spacing))
 
