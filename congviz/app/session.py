@@ -411,36 +411,12 @@ def scene_options(data: dict, analysis):
 
 def render_view(analysis, options, lines, extra: dict, camera: dict | None, size, out=None, *,
                 transparent: bool = False, surface_opacity: float = 1.0):
-    """Off-screen render (:mod:`congviz.scene.render`) of an analysis with extra objects (the
-    inspector's) and a camera state; writes the PNG ``out`` when given; returns the image."""
-    from congviz.scene.mesh import SURFACE_NAME, add_scene, build_scene, set_camera
-    from congviz.scene.render import _write_png, make_plotter
+    """Off-screen render (:func:`congviz.scene.render.render_analysis`) of an analysis with extra
+    objects (the inspector's) and a camera state; writes the PNG ``out`` when given; returns the image."""
+    from congviz.scene.render import render_analysis
 
-    plotter = make_plotter(size)
-    try:
-        actors = add_scene(plotter, build_scene(analysis, options, lines))
-        if surface_opacity != 1.0:
-            actors[SURFACE_NAME].GetProperty().SetOpacity(surface_opacity)
-        if extra:
-            add_scene(plotter, extra)
-        plotter.add_axes()
-        if camera is None:
-            set_camera(plotter, "iso")
-        else:
-            set_camera(plotter, [camera["position"], camera["focal_point"], camera["view_up"]], render=False)
-            c = plotter.camera
-            c.SetViewAngle(camera.get("view_angle", 30.0))
-            c.SetParallelProjection(camera.get("parallel_projection", False))
-            if "parallel_scale" in camera:
-                c.SetParallelScale(camera["parallel_scale"])
-            c.OrthogonalizeViewUp()
-            plotter.renderer.ResetCameraClippingRange()
-        img = plotter.screenshot(None, transparent_background=transparent, return_img=True)
-    finally:
-        plotter.close()
-    if out is not None:
-        _write_png(out, img)
-    return img
+    return render_analysis(analysis, options.show, out, size, camera=camera or "iso", lines=lines, options=options,
+                           transparent=transparent, extra=extra, surface_opacity=surface_opacity)
 
 
 def render_session(path, out, size=None) -> list[str]:

@@ -371,8 +371,22 @@ def add_scene(plotter: pv.Plotter, scene: dict) -> dict:
 
 
 def set_camera(plotter: pv.Plotter, camera=None, render: bool = True) -> None:
-    """``camera``: None or ``"iso"``, a view name (``"xy"``, ``"xz"``, ``"yz"``, ``"-xy"``...) or a
-    pyvista camera position (three 3-vectors). Renders once at the end (``render=False``: not at all)."""
+    """``camera``: None or ``"iso"``, a view name (``"xy"``, ``"xz"``, ``"yz"``, ``"-xy"``...), a
+    pyvista camera position (three 3-vectors) or a camera state dict (``position``,
+    ``focal_point``, ``view_up`` and optionally ``view_angle``, ``parallel_projection``,
+    ``parallel_scale``, as the app saves it). Renders once at the end (``render=False``: not at all)."""
+    if isinstance(camera, dict):
+        set_camera(plotter, [camera["position"], camera["focal_point"], camera["view_up"]], render=False)
+        c = plotter.camera
+        c.SetViewAngle(camera.get("view_angle", 30.0))
+        c.SetParallelProjection(camera.get("parallel_projection", False))
+        if "parallel_scale" in camera:
+            c.SetParallelScale(camera["parallel_scale"])
+        c.OrthogonalizeViewUp()
+        plotter.renderer.ResetCameraClippingRange()
+        if render:
+            plotter.render()
+        return
     if camera is None or camera == "iso":
         plotter.view_isometric(render=False)
     elif isinstance(camera, str):

@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 import pyvista as pv
 
-from congviz.scene.mesh import SceneOptions, add_scene, build_scene, set_camera, trace_overlay_lines
+from congviz.scene.mesh import SURFACE_NAME, SceneOptions, add_scene, build_scene, set_camera, trace_overlay_lines
 
 
 def make_plotter(size=(1200, 900), background: str = "white") -> pv.Plotter:
@@ -36,6 +36,8 @@ def render_analysis(
     transparent: bool = False,
     background: str = "white",
     axes: bool = True,
+    extra: dict | None = None,
+    surface_opacity: float = 1.0,
 ) -> np.ndarray:
     """Render ``analysis`` showing quantity ``show``; write ``out`` (PNG) when given.
 
@@ -43,7 +45,9 @@ def render_analysis(
     ``camera`` is None/"iso", a view name ("xy", "-xz", ...) or a camera position; ``lines`` is
     None, ``"principal"``/``"asymptotic"`` (traced here) or ready :class:`Polylines`.
     ``options`` gives the other overlays (edges, normals, crosses, offset); its ``show`` and
-    ``clim`` are overridden by the arguments. Returns the image as an ``H×W×3`` (or ``×4``) array.
+    ``clim`` are overridden by the arguments. ``extra`` are further objects (name → (dataset,
+    style), e.g. the app's inspector objects) and ``surface_opacity`` the opacity of the surface.
+    Returns the image as an ``H×W×3`` (or ``×4``) array.
     """
     opt = options or SceneOptions()
     opt = SceneOptions(**{**opt.__dict__, "show": show, "clim": opt.clim if clim is None else tuple(clim)})
@@ -51,7 +55,11 @@ def render_analysis(
         lines = trace_overlay_lines(analysis, lines)
     plotter = make_plotter(size, background)
     try:
-        add_scene(plotter, build_scene(analysis, opt, lines))
+        actors = add_scene(plotter, build_scene(analysis, opt, lines))
+        if surface_opacity != 1.0:
+            actors[SURFACE_NAME].GetProperty().SetOpacity(surface_opacity)
+        if extra:
+            add_scene(plotter, extra)
         if axes:
             plotter.add_axes()
         set_camera(plotter, camera)
