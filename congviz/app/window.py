@@ -178,7 +178,7 @@ class MainWindow(QMainWindow):
         self.inspector_dock = self._docks[-1]
         self.tabifyDockWidget(self._docks[0], self.inspector_dock)
         self._docks[0].raise_()
-        self.resizeDocks([self._docks[0], self._docks[1]], [290, 440], Qt.Horizontal)
+        self.resizeDocks([self._docks[0], self._docks[1]], [360, 440], Qt.Horizontal)
 
         self._build_status_bar()
         self._build_menus()
