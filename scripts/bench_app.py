@@ -11,11 +11,18 @@ noise (``--noise`` × mean edge length) so the optimiser has work to do. Reporte
   drawn on the GUI thread), then to the coloured result;
 - *event-loop gap*: a 10 ms ``QTimer`` runs on the GUI thread during each analysis; the largest
   time between two ticks is how long the window could not react (target < 100 ms).
+- *machine stalls*: a separate sentinel process sleeps 1 ms in a loop and records every wake-up
+  later than 20 ms. On the shared 2-core VM this is written on, even that process (no Qt, no X)
+  stalls for 100–220 ms about once a minute, and a bare ``QLabel`` under Xvfb does too. A GUI
+  gap that overlaps a sentinel stall is the machine's, not the app's; the report gives the
+  largest gap overall and the largest one not overlapping a machine stall, plus an idle baseline
+  (the window with the mesh drawn, no analysis running) of the same length as the run.
 """
 
 from __future__ import annotations
 
 import argparse
+import subprocess
 import sys
 import tempfile
 import time
@@ -40,6 +47,57 @@ def make_mesh(path: Path, nu: int, nv: int, noise: float) -> int:
     return m.n_faces
 
 
+SENTINEL = """
+import sys, time
+out = open(sys.argv[1], "w", buffering=1)
+last = time.perf_counter()
+while True:
+    time.sleep(0.001)
+    now = time.perf_counter()
+    if now - last > 0.020:
+        out.write(f"{last!r} {now!r}\\n")
+    last = now
+"""
+
+
+class MachineStalls:
+    """A sentinel process (no Qt, no X) logging its own late wake-ups (> 20 ms) with CLOCK_MONOTONIC
+    times, which ``time.perf_counter`` shares across processes on Linux."""
+
+    def __init__(self, path: Path):
+        self.path = path
+        self.proc = subprocess.Popen([sys.executable, "-c", SENTINEL, str(path)])
+
+    def intervals(self) -> list[tuple[float, float]]:
+        try:
+            rows = [ln.split() for ln in self.path.read_text().splitlines()]
+        except FileNotFoundError:
+            return []
+        return [(float(a), float(b)) for a, b in (r for r in rows if len(r) == 2)]
+
+    def stop(self) -> None:
+        self.proc.terminate()
+        self.proc.wait(5)
+
+
+def split_gaps(ticks, t0, t1, stalls, over=0.05):
+    """(max gap ms, p99 ms, ticks, max gap not overlapping a machine stall ms, [(at s, ms, machine?)])."""
+    t = np.array([x for x in ticks if t0 <= x <= t1])
+    if len(t) < 2:
+        return float("nan"), float("nan"), len(t), float("nan"), []
+    d = np.diff(t)
+    machine = np.array([any(a < t[i + 1] and b > t[i] for a, b in stalls) for i in range(len(d))])
+    own = d[~machine]
+    big = [(float(t[i] - t0), float(d[i] * 1000), bool(machine[i])) for i in np.argsort(d)[::-1][:4] if d[i] > over]
+    return (float(d.max() * 1000), float(np.percentile(d, 99) * 1000), len(t),
+            float(own.max() * 1000) if len(own) else float("nan"), big)
+
+
+def _fmt_big(big) -> str:
+    parts = [f"{at:.2f} s ({g:.0f} ms{', machine stall' if m else ''})" for at, g, m in big]
+    return ", ".join(parts) or "none over 50 ms"
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--nu", type=int, default=250)
@@ -55,6 +113,7 @@ def main(argv=None) -> int:
     from congviz.app.window import MainWindow
 
     tmp = Path(tempfile.mkdtemp(prefix="congviz_bench_"))
+    sentinel = MachineStalls(tmp / "stalls.txt")
     obj = tmp / "torus_noisy.obj"
     n_faces = make_mesh(obj, args.nu, args.nv, args.noise)
     win = MainWindow(qsettings=QSettings(str(tmp / "s.ini"), QSettings.IniFormat), persist=False)
@@ -79,18 +138,14 @@ def main(argv=None) -> int:
                 raise TimeoutError
 
     def gaps(t0, t1):
-        t = np.array([x for x in ticks if t0 <= x <= t1])
-        if len(t) < 2:
-            return float("nan"), float("nan"), len(t), []
-        d = np.diff(t) * 1000
-        top = [(float(t[i] - t0), float(d[i])) for i in np.argsort(d)[::-1][:3]]
-        return float(d.max()), float(np.percentile(d, 99)), len(t), top
+        return split_gaps(ticks, t0, t1, sentinel.intervals())
 
     sp = win.settings_panel
     sp.auto_run.setChecked(False)
     runs = [r.strip() for r in args.runs.split(",") if r.strip()]
     print(f"mesh: {obj.name}, {n_faces} faces")
 
+    durations: list[float] = []
     for i, run in enumerate(runs):
         version = int(run[1:])
         sp.normality.setCurrentIndex(sp.normality.findData(version))
@@ -111,18 +166,34 @@ def main(argv=None) -> int:
         win.meshShown.disconnect(c1)
         win.analysisShown.disconnect(c2)
         a = win.analysis
-        gmax, g99, n, top = gaps(t0, t1)
+        gmax, g99, n, own, big = gaps(t0, t1)
         inside = gaps(shown.get("mesh", t0) + 0.5, shown["analysis"] - 0.05)
         if i == 0:
             print(f"first frame (open → bare mesh drawn): {shown['mesh'] - t0:.2f} s")
         print(f"{run}: coloured result after {shown['analysis'] - t0:.2f} s "
               f"(analysis {a.seconds:.2f} s, {a.iterations} iterations, c = {a.residual_c:.3e})")
-        print(f"    event loop from open to result: {n} ticks of 10 ms, max gap {gmax:.0f} ms, p99 {g99:.0f} ms; "
-              "largest at " + ", ".join(f"{at:.2f} s ({g:.0f} ms)" for at, g in top))
-        print(f"    while only the worker computes (mesh drawn → result): max gap {inside[0]:.0f} ms, "
-              f"p99 {inside[1]:.0f} ms")
+        print(f"    event loop from open to result: {n} ticks of 10 ms, max gap {gmax:.0f} ms "
+              f"(not a machine stall: {own:.0f} ms), p99 {g99:.0f} ms; gaps over 50 ms: {_fmt_big(big)}")
+        print(f"    while only the worker computes (mesh drawn → result): max gap {inside[0]:.0f} ms "
+              f"(not a machine stall: {inside[3]:.0f} ms), p99 {inside[1]:.0f} ms")
         if "mesh" in shown:
             print(f"    (mesh drawn at {shown['mesh'] - t0:.2f} s, result drawn at {shown['analysis'] - t0:.2f} s)")
+        durations.append(t1 - t0)
+
+    # idle baseline: the same window, nothing running, as long as the longest run
+    ticks.clear()
+    timer.start()
+    t0 = time.perf_counter()
+    idle_for = min(max(durations), 60.0)
+    wait(lambda: time.perf_counter() - t0 > idle_for)
+    t1 = time.perf_counter()
+    timer.stop()
+    gmax, g99, n, own, big = gaps(t0, t1)
+    print(f"idle baseline ({idle_for:.0f} s, no analysis): max gap {gmax:.0f} ms (not a machine stall: {own:.0f} ms), "
+          f"p99 {g99:.0f} ms; gaps over 50 ms: {_fmt_big(big)}")
+    st = [b - a for a, b in sentinel.intervals()]
+    print(f"machine stalls seen by the sentinel process over the whole benchmark: {len(st)} over 20 ms, "
+          f"longest {max(st) * 1000 if st else 0:.0f} ms")
 
     # interaction cost on the GUI thread (not during a run)
     for q in ("K", "H"):
@@ -139,6 +210,7 @@ def main(argv=None) -> int:
     win.overlay_panel.edges.setChecked(True)
     print(f"toggle edges overlay (cached): {(time.perf_counter() - t) * 1000:.0f} ms")
     win.close()
+    sentinel.stop()
     return 0
 
 

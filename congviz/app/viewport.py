@@ -3,9 +3,16 @@
 All VTK calls of the app are here and run on the GUI thread only. Updates are incremental: an
 object whose dataset and style did not change is left alone, and a change of the colour range
 only retunes the surface's lookup table (cheap while dragging the histogram handles).
+
+Anti-aliasing: multisampling (VTK's default, 4 samples) triples the cost of a frame on software
+OpenGL (Mesa llvmpipe: 120 ms instead of 40 ms for a 100k-face torus at 1000×800), so on a
+software renderer the viewport uses FXAA instead (50 ms). ``CONGVIZ_ANTIALIASING=msaa|fxaa|none``
+overrides the choice.
 """
 
 from __future__ import annotations
+
+import os
 
 import numpy as np
 import pyvista as pv
@@ -15,6 +22,22 @@ from congviz.scene.mesh import SURFACE_NAME, SceneOptions, build_scene, mesh_pol
 
 VIEWS = (("iso", "Isometric"), ("xy", "+Z (top)"), ("-xy", "−Z (bottom)"), ("xz", "−Y (front)"),
          ("-xz", "+Y (back)"), ("yz", "+X (right)"), ("-yz", "−X (left)"))
+
+
+#: Substrings of the OpenGL renderer string of software rasterisers.
+SOFTWARE_RENDERERS = ("llvmpipe", "softpipe", "swrast", "software rasterizer", "swiftshader")
+ANTIALIASING_MODES = ("auto", "msaa", "fxaa", "none")
+
+
+def choose_antialiasing(capabilities: str, requested: str = "auto") -> str:
+    """``"msaa"`` on a GPU, ``"fxaa"`` on a software renderer, or ``requested`` if not ``"auto"``."""
+    requested = (requested or "auto").lower()
+    if requested not in ANTIALIASING_MODES:
+        raise ValueError(f"CONGVIZ_ANTIALIASING must be one of {', '.join(ANTIALIASING_MODES)}, not {requested!r}")
+    if requested != "auto":
+        return requested
+    caps = (capabilities or "").lower()
+    return "fxaa" if any(s in caps for s in SOFTWARE_RENDERERS) else "msaa"
 
 
 def _signature(data, style: dict) -> tuple:
@@ -48,6 +71,10 @@ class Viewport:
         self._keepalive: dict[str, tuple] = {}  # name -> (data, style) behind each signature
         self.surface_opacity = 1.0
         self.closed = False
+        #: ``"msaa"``, ``"fxaa"`` or ``"none"`` once chosen (before the first frame), else ``None``
+        self.antialiasing: str | None = None
+        #: the OpenGL renderer string (e.g. ``"llvmpipe (LLVM 15.0.6, 256 bits)"``), once known
+        self.renderer_name = ""
         #: ``callback(face)`` for every face picked by a click (press and release without a drag)
         self.pick_callbacks: list = []
         #: ``callback()`` after every camera interaction (compare mode keeps the views in sync)
@@ -60,6 +87,26 @@ class Viewport:
             iren.add_observer(ev, self._on_interaction)
 
     # ------------------------------------------------------------------ drawing
+    def _choose_antialiasing(self) -> None:
+        """Pick the anti-aliasing for this OpenGL context (once, before the first frame)."""
+        if self.antialiasing is not None:
+            return
+        requested = os.environ.get("CONGVIZ_ANTIALIASING", "auto")
+        try:
+            caps = self.plotter.ren_win.ReportCapabilities() or ""
+            mode = choose_antialiasing(caps, requested)
+        except ValueError:
+            caps, mode = "", "msaa"  # a bad override: keep VTK's default rather than fail to draw
+        for line in caps.splitlines():
+            if "renderer string" in line.lower():
+                self.renderer_name = line.split(":", 1)[1].strip()
+        ren_win = self.plotter.ren_win
+        if mode in ("fxaa", "none"):
+            ren_win.SetMultiSamples(0)
+        if mode == "fxaa":
+            self.plotter.renderer.enable_anti_aliasing("fxaa")
+        self.antialiasing = mode
+
     def clear(self) -> None:
         for name in list(self._sigs):
             self.plotter.remove_actor(name, render=False)
@@ -106,6 +153,7 @@ class Viewport:
         """The bare mesh, before its analysis is ready (the first frame of a big mesh)."""
         if self.closed:
             return
+        self._choose_antialiasing()
         self.clear()
         self._cache.clear()
         self._mesh_only = mesh
@@ -120,6 +168,7 @@ class Viewport:
         """Draw ``analysis`` with ``options``; returns the scene (name → (dataset, style))."""
         if self.closed:
             return {}
+        self._choose_antialiasing()
         scene = build_scene(analysis, options, lines, cache=self._cache)
         for name in list(self._sigs):
             if name not in scene:

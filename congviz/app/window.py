@@ -11,6 +11,7 @@ from __future__ import annotations
 import gc
 import json
 import sys
+import threading
 import time
 from dataclasses import replace
 from pathlib import Path
@@ -58,12 +59,26 @@ MAX_RECENT = 10
 MESH_FILTER = "Meshes ({});;All files (*)".format(" ".join("*" + e for e in SUPPORTED_EXTENSIONS))
 
 
+#: How long a freshly loaded mesh's analysis waits for the GUI to draw the bare mesh (seconds).
+FIRST_FRAME_WAIT = 3.0
+
+
 def analysis_job(source: Source, settings: AnalysisSettings, loaded=None):
-    """The worker's callable for one analysis (numpy only); ``loaded`` = (mesh, warnings) if known."""
+    """The worker's callable for one analysis (numpy only); ``loaded`` = (mesh, warnings) if known.
+
+    After loading, the job hands the mesh to the GUI and waits (at most :data:`FIRST_FRAME_WAIT`)
+    until the bare mesh is drawn: the first frame then does not compete with the optimisation for
+    the interpreter, and the analysis does not run while the GUI thread is busy drawing.
+    """
 
     def run(progress, cancel):
         mesh, warnings = loaded if loaded is not None else source.load()
-        progress(("mesh", source, mesh, list(warnings)))
+        drawn = threading.Event()
+        progress(("mesh", source, mesh, list(warnings), drawn))
+        if loaded is None:
+            t_end = time.perf_counter() + FIRST_FRAME_WAIT
+            while not drawn.wait(0.02) and not cancel.is_set() and time.perf_counter() < t_end:
+                pass
         if cancel.is_set():
             return None
         result = analyze(mesh, settings, progress=progress, cancel=cancel)
@@ -405,18 +420,24 @@ class MainWindow(QMainWindow):
 
     def _job_progress(self, key, payload) -> None:
         if key != self.jobs.running_key:
+            if isinstance(payload, tuple) and payload and payload[0] == "mesh":
+                payload[4].set()
             return
         if isinstance(payload, Progress):
             self.settings_panel.show_progress(payload.iteration, payload.max_iterations, payload.c, payload.n)
             self.status_res.setText(f"c = {payload.c:.3e}  n = {payload.n:.3e}")
         elif isinstance(payload, tuple) and payload and payload[0] == "mesh":
-            _, source, mesh, warnings = payload
-            self._meshes[source.key] = (mesh, warnings)
-            while len(self._meshes) > 4:
-                self._meshes.pop(next(iter(self._meshes)))
-            if self.source is not None and source.key == self.source.key and source.key != self._shown_key:
-                self._show_bare_mesh(source.key, mesh)
-            self.settings_panel.progress.setFormat("optimising…")
+            _, source, mesh, warnings, drawn = payload
+            try:
+                self._meshes[source.key] = (mesh, warnings)
+                while len(self._meshes) > 4:
+                    self._meshes.pop(next(iter(self._meshes)))
+                if self.source is not None and source.key == self.source.key and source.key != self._shown_key:
+                    self._show_bare_mesh(source.key, mesh)
+                self.settings_panel.progress.setFormat("optimising…")
+            finally:
+                # release the worker once the queued paint events of the first frame are handled
+                QTimer.singleShot(0, drawn.set)
 
     def _show_bare_mesh(self, key, mesh) -> None:
         """Show the mesh as soon as it is loaded (first frame), uncoloured until its analysis is done."""
