@@ -293,6 +293,9 @@ def colorbar_args(title: str) -> dict:
         "title_font_size": 16,
         "label_font_size": 14,
         "color": "black",
+        # pyvista renders after adding a scalar bar once the plotter is shown: the caller renders
+        # once at the end instead (halves the cost of a quantity switch on a big mesh)
+        "render": False,
     }
 
 

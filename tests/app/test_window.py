@@ -244,3 +244,67 @@ def test_drop_and_samples(qtbot, window, torus_obj):
                     and not window.busy, timeout=60000)
     window.set_quantity("K")
     assert window.shown_clim[0] < 0  # saddle: K < 0
+
+
+def test_antialiasing_choice():
+    from congviz.app.viewport import choose_antialiasing
+
+    assert choose_antialiasing("OpenGL renderer string:  llvmpipe (LLVM 15.0.6, 256 bits)") == "fxaa"
+    assert choose_antialiasing("OpenGL renderer string:  NVIDIA GeForce RTX 3080/PCIe/SSE2") == "msaa"
+    assert choose_antialiasing("llvmpipe", "msaa") == "msaa"
+    assert choose_antialiasing("", "None") == "none"
+    with pytest.raises(ValueError, match="CONGVIZ_ANTIALIASING"):
+        choose_antialiasing("", "smaa")
+
+
+def test_viewport_antialiasing_follows_the_renderer(qtbot, window, sphere_obj):
+    window.open_path(sphere_obj)
+    wait_analysis(qtbot, window)
+    vp = window.viewport
+    assert vp.renderer_name  # read from the live OpenGL context
+    assert vp.antialiasing in ("msaa", "fxaa")
+    ren_win = vp.plotter.ren_win
+    if vp.antialiasing == "fxaa":
+        assert ren_win.GetMultiSamples() == 0 and vp.plotter.renderer.GetUseFXAA()
+    else:
+        assert not vp.plotter.renderer.GetUseFXAA()
+    assert (vp.antialiasing == "fxaa") == any(s in vp.renderer_name.lower() for s in ("llvmpipe", "softpipe", "swrast"))
+
+
+def test_analysis_waits_for_the_first_frame(sphere_obj):
+    """A freshly loaded mesh's analysis starts only once the GUI has drawn it (or on cancel)."""
+    import threading
+    import time
+
+    from congviz.app.sources import file_source
+    from congviz.app.window import FIRST_FRAME_WAIT, analysis_job
+    from congviz.core.analysis import AnalysisSettings
+
+    handed = []
+    job = analysis_job(file_source(sphere_obj), AnalysisSettings())
+    out = {}
+    cancel = threading.Event()
+    t = threading.Thread(target=lambda: out.setdefault("r", job(handed.append, cancel)))
+    t.start()
+    t_end = time.perf_counter() + 10
+    while not handed and time.perf_counter() < t_end:
+        time.sleep(0.005)
+    kind, _source, mesh, _warnings, drawn = handed[0]
+    assert kind == "mesh" and mesh.n_faces == 1280
+    time.sleep(0.3)
+    assert t.is_alive() and len(handed) == 1  # no optimisation progress before the frame is drawn
+    drawn.set()
+    t.join(30)
+    assert out["r"].mesh.n_faces == 1280 and len(handed) > 1
+    # cancelled while waiting: returns None at once, not after FIRST_FRAME_WAIT
+    cancel = threading.Event()
+    job = analysis_job(file_source(sphere_obj), AnalysisSettings())
+    handed.clear()
+    t = threading.Thread(target=lambda: out.__setitem__("c", job(handed.append, cancel)))
+    t.start()
+    while not handed:
+        time.sleep(0.005)
+    t0 = time.perf_counter()
+    cancel.set()
+    t.join(10)
+    assert out["c"] is None and time.perf_counter() - t0 < FIRST_FRAME_WAIT / 2
