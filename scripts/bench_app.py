@@ -104,6 +104,8 @@ def main(argv=None) -> int:
     ap.add_argument("--nv", type=int, default=200)
     ap.add_argument("--noise", type=float, default=0.3)
     ap.add_argument("--runs", default="v2,v1", help="analyses to time: v1, v2, v3 (v1 with 3 iterations)")
+    ap.add_argument("--rotate", action="store_true",
+                    help="also rotate the camera (one step every 50 ms) during an extra v2 run and time the frames")
     args = ap.parse_args(argv)
 
     from PyQt5.QtCore import QSettings, QTimer
@@ -179,6 +181,36 @@ def main(argv=None) -> int:
         if "mesh" in shown:
             print(f"    (mesh drawn at {shown['mesh'] - t0:.2f} s, result drawn at {shown['analysis'] - t0:.2f} s)")
         durations.append(t1 - t0)
+
+    if args.rotate:
+        # a user turning the view while the optimiser runs: frames rendered on the GUI thread
+        frames: list[float] = []
+
+        def turn():
+            t = time.perf_counter()
+            win.viewport.plotter.camera.azimuth += 2.0
+            win.viewport.plotter.render()
+            frames.append(time.perf_counter() - t)
+
+        spin = QTimer()
+        spin.setInterval(50)
+        spin.timeout.connect(turn)
+        sp.normality.setCurrentIndex(sp.normality.findData(2))
+        sp.regularization.setText("0.0011")  # a new setting: not a cached result
+        ticks.clear()
+        timer.start()
+        t0 = time.perf_counter()
+        win.run()
+        spin.start()
+        wait(lambda: not win.busy)
+        spin.stop()
+        t1 = time.perf_counter()
+        timer.stop()
+        gmax, g99, n, own, big = gaps(t0, t1)
+        f = np.array(frames) * 1000
+        print(f"v2 while rotating the view: {len(f)} frames in {t1 - t0:.1f} s, frame median {np.median(f):.0f} ms, "
+              f"p95 {np.percentile(f, 95):.0f} ms, max {f.max():.0f} ms; event loop max gap {gmax:.0f} ms "
+              f"(not a machine stall: {own:.0f} ms), p99 {g99:.0f} ms")
 
     # idle baseline: the same window, nothing running, as long as the longest run
     ticks.clear()
