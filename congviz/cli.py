@@ -48,8 +48,9 @@ def _add_analysis_options(p: argparse.ArgumentParser, *, methods: bool = True, m
                        help="curvature estimator (default: the paper's congruence curvatures)")
     p.add_argument("--move-vertices", action="store_true",
                    help="optimise vertices and normals jointly (Sect. 5, Fig. 11)")
-    p.add_argument("--weights", default="", metavar="NAME=VALUE,...",
-                   help="weights of the moving-vertex functional, e.g. proximity=0.25,normal_fairing=1e-4")
+    p.add_argument("--weights", default="", metavar="[PRESET,]NAME=VALUE,...",
+                   help="weights of the moving-vertex functional, e.g. proximity=0.25,normal_fairing=1e-4; "
+                        "a preset (paper, denoise) first, e.g. denoise,proximity=0.5")
 
 
 def _settings_from_args(args):

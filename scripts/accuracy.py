@@ -1,6 +1,6 @@
 """Accuracy of congviz's face curvatures beside other estimators (the ANCHORS.md protocol).
 
-    python scripts/accuracy.py [--noise 0,0.1,0.3] [--markdown] [--moving]
+    python scripts/accuracy.py [--noise 0,0.1,0.3] [--markdown] [--moving] [--moving-weights denoise]
 
 Surfaces: sphere (5k faces), ellipsoid (1, .75, .5) (5k), torus (1, .4) (9.8k). Isotropic Gaussian
 vertex noise of the given multiples of the mean edge length (seed 0). Errors: relative RMS over
@@ -8,7 +8,8 @@ faces (|est − true| / max |true|, percent) at face barycenters projected onto 
 K. Methods: the paper's congruence curvatures after the version-2 (and version-1) optimisation,
 Eq. 13 on the unoptimised area-weighted and Max-weighted normals, jet fit and normal cycles
 averaged to faces, libigl ``principal_curvature`` (averaged to faces; sign aligned), and with
-``--moving`` the joint vertex/normal optimisation.
+``--moving`` the joint vertex/normal optimisation (``--moving-weights``: its weights as for the CLI's
+``--weights``, e.g. ``denoise`` or ``denoise,proximity=0.5``; several sets separated by ``;``).
 """
 
 from __future__ import annotations
@@ -22,7 +23,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from congviz.core import surfaces as S  # noqa: E402
-from congviz.core.analysis import analyze  # noqa: E402
+from congviz.core.analysis import analyze, parse_weights  # noqa: E402
 from congviz.core.curvature import face_curvatures  # noqa: E402
 from congviz.core.mesh import TriMesh  # noqa: E402
 from congviz.core.normals import vertex_normals  # noqa: E402
@@ -45,7 +46,7 @@ def _igl_face(mesh: TriMesh):
     return H[mesh.faces].mean(axis=1), K[mesh.faces].mean(axis=1)
 
 
-def methods(mesh: TriMesh, moving: bool):
+def methods(mesh: TriMesh, moving: bool, moving_weights=("",)):
     out = {}
     for v in (2, 1):
         r = analyze(mesh, normality=v)
@@ -60,9 +61,10 @@ def methods(mesh: TriMesh, moving: bool):
     if igl_hk is not None:
         out["libigl"] = igl_hk
     if moving:
-        r = analyze(mesh, move_vertices=True)
-        # the moving-vertex result lives on the moved mesh: evaluate there
-        out["moving vertices v2"] = (r.H, r.K, r.mesh)
+        for spec in moving_weights:
+            r = analyze(mesh, move_vertices=True, weights=parse_weights(spec))
+            # the moving-vertex result lives on the moved mesh: evaluate there
+            out["moving vertices v2" + (f" ({spec})" if spec else "")] = (r.H, r.K, r.mesh)
     return out
 
 
@@ -71,8 +73,12 @@ def main(argv=None) -> int:
     ap.add_argument("--noise", default="0,0.1,0.3")
     ap.add_argument("--markdown", action="store_true")
     ap.add_argument("--moving", action="store_true")
+    ap.add_argument("--moving-weights", default="", metavar="[PRESET,]NAME=VALUE,...[;...]",
+                    help="weights of the moving-vertex runs (implies --moving); ';' separates several runs")
     args = ap.parse_args(argv)
     noises = [float(x) for x in args.noise.split(",")]
+    moving_weights = tuple(s.strip() for s in args.moving_weights.split(";")) if args.moving_weights else ("",)
+    moving = args.moving or bool(args.moving_weights)
     table: dict[tuple[str, str], list[str]] = {}
     order: list[str] = []
     for sname, make, surf in SURFACES:
@@ -81,7 +87,7 @@ def main(argv=None) -> int:
             rng = np.random.default_rng(0)
             v = base.vertices + sigma * base.mean_edge_length * rng.standard_normal(base.vertices.shape)
             mesh = TriMesh(v, base.faces, name=sname)
-            for mname, res in methods(mesh, args.moving).items():
+            for mname, res in methods(mesh, moving, moving_weights).items():
                 H, K = res[0], res[1]
                 m_eval = res[2] if len(res) > 2 else mesh
                 Ht, Kt = surf.curvature(surf.project(m_eval.face_barycenters))

@@ -39,18 +39,33 @@ class AnalysisError(Exception):
 
 
 def parse_weights(text: str) -> tuple[tuple[str, float], ...]:
-    """``"proximity=0.25,normal_fairing=1e-4"`` → sorted ``(name, value)`` pairs (CLI and app)."""
+    """``"proximity=0.25,normal_fairing=1e-4"`` → sorted ``(name, value)`` pairs (CLI and app).
+
+    A bare preset name (``congviz.core.moving.WEIGHT_PRESETS``, e.g. ``"denoise,proximity=0.5"``)
+    expands to all of its weights first; the ``NAME=VALUE`` items override them.
+    """
+    from congviz.core.moving import WEIGHT_PRESETS
+
     weights = {}
+    preset = None
     for item in (text or "").split(","):
         if not item.strip():
             continue
         name, sep, value = item.partition("=")
+        if not sep and name.strip() in WEIGHT_PRESETS:
+            if preset is not None and preset != name.strip():
+                raise AnalysisError(f"weights: more than one preset ({preset}, {name.strip()})")
+            preset = name.strip()
+            continue
         try:
             if not sep:
                 raise ValueError
             weights[name.strip()] = float(value)
         except ValueError:
-            raise AnalysisError(f"weights: expected NAME=VALUE, got {item.strip()!r}") from None
+            raise AnalysisError(f"weights: expected NAME=VALUE or a preset ({', '.join(WEIGHT_PRESETS)}), "
+                                f"got {item.strip()!r}") from None
+    if preset is not None:
+        weights = {**WEIGHT_PRESETS[preset], **weights}
     return tuple(sorted(weights.items()))
 
 

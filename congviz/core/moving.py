@@ -69,8 +69,28 @@ Findings (tests/core/test_moving.py prints them): on a coarse torus (256 faces) 
 holes the residual with fixed vertices sits on the boundary faces, whose normals are all fixed:
 freeing the boundary normals removes it. With the paper's literal fairing weights the vertices
 of a noisy mesh hardly move (the fairing terms are tiny against proximity 1/4 at unit edge
-length), so normals are smoothed but the mesh is not; much stronger fairing (e.g.
-``mesh_fairing=1, normal_fairing=0.1``) restores a noisy cylinder (Fig. 11).
+length: displacements ≤ 0.06 h), so normals are smoothed but the mesh is not; much stronger
+fairing (e.g. ``mesh_fairing=1, normal_fairing=0.1``) restores a noisy cylinder (Fig. 11).
+
+Denoising (issue 5; ``scripts/denoise_study.py``, the ANCHORS protocol: icosphere(4),
+ellipsoid(4), torus 70×70, Gaussian vertex noise 0 / 0.1 / 0.3 h, face H error in percent on the
+moved mesh). The preset ``WEIGHT_PRESETS["denoise"]`` (``mesh_fairing=3, normal_fairing=0.03``,
+the rest as in the paper) gives H errors sphere 1.2 / 1.5 / 2.9, ellipsoid 1.2 / 1.3 / 2.4,
+torus 7.0 / 7.3 / 9.5, against the paper's weights 0.13 / 11 / 53, 1.1 / 7.9 / 53,
+6.9 / 36 / 243 and libigl (face-averaged, same meshes) 2.7 / 10 / 28, 1.6 / 5.5 / 15,
+6.7 / 12 / 32. The price on clean meshes: the sphere goes from 0.13 to 1.2 % (the umbrella
+fairing redistributes the vertices tangentially by ~0.05 h and the normals lag behind); the
+torus floor of ~7 % is that of the version-2 optimisation on this anisotropic mesh (with fixed
+vertices too: 6.9 %, while Eq. 13 on the unoptimised area-weighted normals gives 0.33 %), so
+torus errors do not drop below it here. The squared umbrella energy ``|L a|²`` barely
+shrinks curved surfaces (its gradient along a uniform normal offset is O(h²/R²)), so no
+cotangent or anti-shrinkage correction was needed. What did not work: strong orthogonality
+pins the normals to the noisy faces (with the preset plus ``orthogonality=0.01`` the sphere at
+noise 0.3 has 23 % instead of 2.9 %); "normal filtering, then the vertices follow" (the paper's
+mesh fairing, ``normal_fairing`` and ``orthogonality`` 1-10) leaves the vertex noise in: sphere
+13-18 % at noise 0.1, 170-210 % at 0.3; a fairing of the normal component ``<(L a)_i, e_i>²`` lets the normals turn
+tangent to the surface (H errors > 100 % even without noise). Lower proximity (0.05) helps the
+tori slightly (7.4 / 8.0 at 0.1 / 0.3) but hurts the noisy cylinder (15 % instead of 6 %).
 """
 
 from __future__ import annotations
@@ -106,6 +126,14 @@ DEFAULT_WEIGHTS: dict[str, float] = {
     "mesh_fairing": 1e-6,
     "normal_fairing": 1e-4,
     "orthogonality": 1e-4,
+}
+
+#: Named weight sets (``resolve_weights(preset=...)``, ``--weights denoise,proximity=0.5``).
+#: ``"denoise"`` (scripts/denoise_study.py, module docstring "Findings"): strong umbrella fairing
+#: of the mesh and moderate fairing of the normals, everything else as in the paper.
+WEIGHT_PRESETS: dict[str, dict[str, float]] = {
+    "paper": dict(DEFAULT_WEIGHTS),
+    "denoise": {**DEFAULT_WEIGHTS, "mesh_fairing": 3.0, "normal_fairing": 0.03},
 }
 
 #: ``solver="auto"`` uses the direct factorisation up to this many unknowns (6 per vertex), CG above.
@@ -162,9 +190,17 @@ class MovingReport:
 
 
 # ------------------------------------------------------------------------------ helpers
-def resolve_weights(weights: Mapping[str, float] | None) -> dict[str, float]:
-    """Defaults updated by ``weights``; raises ``ValueError`` for unknown names or negative values."""
-    w = dict(DEFAULT_WEIGHTS)
+def resolve_weights(weights: Mapping[str, float] | None, preset: str | None = None) -> dict[str, float]:
+    """The weights of ``preset`` (:data:`WEIGHT_PRESETS`, default the paper's) updated by ``weights``.
+
+    Raises ``ValueError`` for unknown presets or names and for negative values.
+    """
+    if preset is None:
+        w = dict(DEFAULT_WEIGHTS)
+    elif preset in WEIGHT_PRESETS:
+        w = dict(WEIGHT_PRESETS[preset])
+    else:
+        raise ValueError(f"unknown weight preset {preset!r}; choose from {', '.join(WEIGHT_PRESETS)}")
     for k, v in dict(weights or {}).items():
         if k not in DEFAULT_WEIGHTS:
             raise ValueError(f"unknown weight {k!r}; choose from {', '.join(DEFAULT_WEIGHTS)}")
@@ -670,7 +706,7 @@ def optimize_mesh_and_normals(
     initial_normals=None,
     *,
     version: int = 2,
-    weights: Mapping[str, float] | None = None,
+    weights: Mapping[str, float] | str | None = None,
     free_boundary: bool = False,
     boundary_mask=None,
     target_normals=None,
@@ -685,7 +721,8 @@ def optimize_mesh_and_normals(
     """Optimise the vertices and the normals of ``mesh`` jointly (module docstring: the functional).
 
     ``initial_normals`` (``V×3``, default: area-weighted vertex normals) start the optimisation;
-    ``weights`` override :data:`DEFAULT_WEIGHTS` by name; ``version`` picks the normality term
+    ``weights`` override :data:`DEFAULT_WEIGHTS` by name (or name a preset of
+    :data:`WEIGHT_PRESETS`, e.g. ``"denoise"``); ``version`` picks the normality term
     (1: Eq. 7, 2: Eq. 7*, 3: Eq. 11). Boundary normals (``boundary_mask``, default the mesh's
     boundary vertices) stay fixed unless ``free_boundary``. ``target_normals`` is the anchor of the
     ``normal_proximity`` term (default: the initial normals). ``solver`` is ``"direct"``, ``"cg"``
@@ -699,7 +736,7 @@ def optimize_mesh_and_normals(
         raise ValueError(f"hessian must be 'auto', 'newton' or 'gauss-newton', got {hessian!r}")
     if solver not in ("auto", "direct", "cg"):
         raise ValueError(f"solver must be 'auto', 'direct' or 'cg', got {solver!r}")
-    w = resolve_weights(weights)
+    w = resolve_weights(None, preset=weights) if isinstance(weights, str) else resolve_weights(weights)
     t0 = time.perf_counter()
     faces = np.asarray(mesh.faces, dtype=np.int64)
     verts = np.asarray(mesh.vertices, dtype=np.float64)

@@ -16,11 +16,13 @@ from congviz.core.mesh import TriMesh
 from congviz.core.noise import add_noise
 from congviz.core.normals import vertex_normals
 from congviz.core.optimize import optimize_normals
-from congviz.core.surfaces import _grid_faces, cylinder_mesh, torus_mesh
+from congviz.core.surfaces import _grid_faces, cylinder_mesh, icosphere_mesh, relative_rms_error, sphere, torus_mesh
 
 #: Fig. 11 reproduction weights: with the paper's literal fairing weights (1e-6, 1e-4) at unit edge
 #: length the vertices hardly move (measured below), so the denoising test also uses stronger fairing.
 DENOISE = {"mesh_fairing": 1.0, "normal_fairing": 0.1}
+#: H error bounds (percent) of the "denoise" preset on icosphere(3): noise 0.1, 0.3, 0 (measured: see the test).
+DENOISE_SPHERE_BOUNDS = (5.0, 10.0, 3.0)
 
 
 def disk_with_holes(n: int = 16, bump: float = 0.3) -> TriMesh:
@@ -176,6 +178,8 @@ def test_noisy_cylinder_is_restored():
     paper = M.optimize_mesh_and_normals(noisy, nn, version=2, free_boundary=True, max_iterations=30)
     eH1, eK1, _ = _cylinder_errors(noisy.with_vertices(paper.vertices), paper.normals, inner)
     rep = M.optimize_mesh_and_normals(noisy, nn, version=2, free_boundary=True, weights=DENOISE, max_iterations=30)
+    pre = M.optimize_mesh_and_normals(noisy, nn, version=2, free_boundary=True, weights="denoise", max_iterations=30)
+    eHp, eKp, _ = _cylinder_errors(noisy.with_vertices(pre.vertices), pre.normals, inner)
     out = noisy.with_vertices(rep.vertices)
     eH, eK, curv = _cylinder_errors(out, rep.normals, inner)
     d_in = np.sqrt(np.mean(np.sum((noisy.vertices - m.vertices) ** 2, axis=1))) / h
@@ -186,7 +190,11 @@ def test_noisy_cylinder_is_restored():
           f"\n  paper weights                  H {eH1:.3f} K {eK1:.3f} (displacement max "
           f"{paper.displacement_max / h:.3f} h)"
           f"\n  {DENOISE}  H {eH:.3f} K {eK:.3f} (displacement max {rep.displacement_max / h:.3f} h,"
-          f" rms {rep.displacement_rms / h:.3f} h; distance to the clean mesh rms {d_in:.3f} h -> {d_out:.3f} h)")
+          f" rms {rep.displacement_rms / h:.3f} h; distance to the clean mesh rms {d_in:.3f} h -> {d_out:.3f} h)"
+          f"\n  preset 'denoise'               H {eHp:.3f} K {eKp:.3f} (displacement max "
+          f"{pre.displacement_max / h:.3f} h)")
+    assert eHp < 0.1 * eH0 and eKp < 0.25 * eK0
+    assert eHp < 0.25 * eH1 and eKp < 0.25 * eK1  # far better than the paper's literal weights
     assert eH1 < 0.6 * eH0 and eK1 < 0.6 * eK0
     assert eH < 0.1 * eH0 and eK < 0.1 * eK0
     assert d_out < 0.6 * d_in
@@ -216,6 +224,50 @@ def _check_principal_lines(mesh, curv, h):
         if len(line) > 4:
             phi = np.unwrap(np.arctan2(line[:, 1], line[:, 0]))
             assert np.ptp(line[:, 2]) < 0.25 * max(np.ptp(phi), 0.1)  # stays at one height
+
+
+def test_denoise_preset_on_noisy_spheres():
+    """The "denoise" preset (scripts/denoise_study.py): much better than the paper's weights on noisy meshes,
+    and still accurate without noise."""
+    base, surf = icosphere_mesh(3), sphere()
+    errs = {}
+    for sigma in (0.0, 0.1, 0.3):
+        rng = np.random.default_rng(0)
+        noise = sigma * base.mean_edge_length * rng.standard_normal(base.vertices.shape)
+        mesh = base.with_vertices(base.vertices + noise)
+        for name in ("paper", "denoise"):
+            rep = M.optimize_mesh_and_normals(mesh, weights=name, max_iterations=30)
+            moved = mesh.with_vertices(rep.vertices)
+            c = face_curvatures(moved.vertices, moved.faces, rep.normals, 2)
+            Ht, Kt = surf.curvature(surf.project(moved.face_barycenters))
+            errs[name, sigma] = (100 * relative_rms_error(c.H, Ht), 100 * relative_rms_error(c.K, Kt))
+    print("\nicosphere(3) H / K error % (noise 0 / 0.1 / 0.3 h): " + "; ".join(
+        f"{n} " + " ".join(f"{errs[n, s][0]:.2f}/{errs[n, s][1]:.2f}" for s in (0.0, 0.1, 0.3))
+        for n in ("paper", "denoise")))
+    for sigma, bound in ((0.1, DENOISE_SPHERE_BOUNDS[0]), (0.3, DENOISE_SPHERE_BOUNDS[1])):
+        assert errs["denoise", sigma][0] < bound and errs["denoise", sigma][0] < 0.5 * errs["paper", sigma][0]
+        assert errs["denoise", sigma][1] < 2 * bound and errs["denoise", sigma][1] < 0.5 * errs["paper", sigma][1]
+    assert errs["denoise", 0.0][0] < DENOISE_SPHERE_BOUNDS[2]
+
+
+def test_weight_presets():
+    from congviz.core.analysis import AnalysisError, parse_weights
+
+    assert M.resolve_weights(None, "paper") == M.DEFAULT_WEIGHTS == M.resolve_weights(None)
+    w = M.resolve_weights({"proximity": 0.5}, "denoise")
+    assert w["mesh_fairing"] == M.WEIGHT_PRESETS["denoise"]["mesh_fairing"] > 1.0 and w["proximity"] == 0.5
+    assert set(M.WEIGHT_PRESETS["denoise"]) == set(M.DEFAULT_WEIGHTS)
+    with pytest.raises(ValueError, match="preset"):
+        M.resolve_weights(None, "bogus")
+    assert dict(parse_weights("denoise,proximity=0.5")) == w == dict(parse_weights("proximity=0.5, denoise"))
+    assert dict(parse_weights("denoise")) == M.WEIGHT_PRESETS["denoise"]
+    assert dict(parse_weights("proximity=0.5")) == {"proximity": 0.5}
+    with pytest.raises(AnalysisError):
+        parse_weights("bogus")
+    with pytest.raises(AnalysisError):
+        parse_weights("paper,denoise")
+    rep = M.optimize_mesh_and_normals(torus_mesh(12, 6), weights="denoise", max_iterations=2)
+    assert rep.weights == M.WEIGHT_PRESETS["denoise"]
 
 
 # ----------------------------------------------------------------------------- API details
