@@ -51,10 +51,13 @@ SURFACES = {
 #: Built-in configurations (weights at unit mean edge length; unspecified = the paper's).
 CONFIGS: dict[str, str] = {
     "paper": "",
-    "fair-strong": "mesh_fairing=1,normal_fairing=0.1",
-    "nf1-orth1": "normal_fairing=1,orthogonality=1",
-    "nf1-orth10": "normal_fairing=1,orthogonality=10",
-    "nf10-orth10": "normal_fairing=10,orthogonality=10",
+    "denoise": "denoise",  # the preset
+    "mf1-nf0.1": "mesh_fairing=1,normal_fairing=0.1",  # the cylinder test's weights
+    "mf10-nf0.03": "mesh_fairing=10,normal_fairing=0.03",
+    "mf3-nf0.01": "mesh_fairing=3,normal_fairing=0.01",
+    "denoise-p0.05": "denoise,proximity=0.05",
+    "denoise-o0.01": "denoise,orthogonality=0.01",  # orthogonality pins the normals to the noise
+    "nf10-o10": "normal_fairing=10,orthogonality=10",  # normal filtering, vertices follow: fails
 }
 
 
