@@ -1,6 +1,6 @@
 """Reproduce Table 1 of the paper: residuals ``c`` and ``n`` after optimising normal congruences.
 
-    python scripts/table1.py [--json] [--small] [--skip-moving] [--max-iterations N]
+    python scripts/table1.py [--json] [--small] [--skip-moving] [--max-iterations N] [--moving-weights W]
 
 On the sphere, torus and disk-with-holes assets (``assets/icosphere.obj``, ``assets/torus.obj``,
 ``assets/disk_holes.obj``), scaled to unit average edge length, for normality versions 1, 2 and
@@ -109,11 +109,12 @@ def _moving_function():
 
 
 def compute(small: bool = False, moving: bool = True, max_iterations: int | None = None,
-            solver: str | None = "cg", log=None) -> dict:
+            solver: str | None = "cg", log=None, moving_weights: dict | None = None) -> dict:
     """All Table 1 numbers: ``{key: value or None}`` plus ``"_unavailable"``, ``"_info"`` entries.
 
     ``max_iterations`` and ``solver`` go to the joint optimiser (``None``: its defaults; with
-    ``small`` the iterations default to :data:`SMALL_MOVING_ITERATIONS` to keep the tests fast).
+    ``small`` the iterations default to :data:`SMALL_MOVING_ITERATIONS` to keep the tests fast);
+    ``moving_weights`` overrides its weights (``None``: the paper's Fig. 11 weights).
     """
     if small and max_iterations is None:
         max_iterations = SMALL_MOVING_ITERATIONS
@@ -145,6 +146,8 @@ def compute(small: bool = False, moving: bool = True, max_iterations: int | None
                 continue
             t0 = time.perf_counter()
             kw = {} if max_iterations is None else {"max_iterations": max_iterations}
+            if moving_weights:
+                kw["weights"] = dict(moving_weights)
             if solver is not None and "solver" in inspect.signature(opt_moving).parameters:
                 kw["solver"] = solver
             try:
@@ -206,7 +209,13 @@ def main(argv=None) -> int:
     ap.add_argument("--solver", default="cg", choices=("cg", "direct", "auto"),
                     help="linear solver of the joint optimiser (default cg: the direct one fills in badly on tori)")
     ap.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
+    ap.add_argument("--moving-weights", default="",
+                    help="weights of the joint optimiser, NAME=VALUE,... or a preset (default: the paper's); "
+                         "e.g. proximity=1e-3")
     args = ap.parse_args(argv)
+    from congviz.core.analysis import parse_weights
+
+    moving_weights = dict(parse_weights(args.moving_weights))
     t0 = time.perf_counter()
 
     def log(msg):
@@ -214,7 +223,7 @@ def main(argv=None) -> int:
             print(msg, file=sys.stderr, flush=True)
 
     res = compute(small=args.small, moving=not args.skip_moving, max_iterations=args.max_iterations,
-                  solver=args.solver, log=log)
+                  solver=args.solver, log=log, moving_weights=moving_weights)
     res["_seconds"] = round(time.perf_counter() - t0, 2)
     if args.json:
         print(json.dumps(res))
@@ -225,8 +234,8 @@ def main(argv=None) -> int:
     print("meshes: " + "; ".join(f"{k} {d['vertices']} vertices, {d['faces']} faces, d.o.f. 2χ−b = {d['dof']}"
                                  for k, d in meshes.items()))
     print(f"fixed vertices: optimize_normals, regularisation mu = {DEFAULT_REGULARIZATION:g} (default), "
-          "unit length exact, boundary normals fixed; moving vertices: optimize_mesh_and_normals, default weights "
-          "(unit length a penalty)")
+          "unit length exact, boundary normals fixed; moving vertices: optimize_mesh_and_normals, "
+          f"weights {moving_weights or 'the paper’s (Fig. 11)'} (unit length a penalty)")
     its = {k: v.get("iterations") for k, v in res["_info"].items() if "/moving/" in k}
     if its:
         print("joint optimiser iterations: " + ", ".join(f"{k} {v}" for k, v in its.items()))

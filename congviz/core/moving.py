@@ -64,13 +64,23 @@ makes it far slower. Measured (``scripts/bench_moving.py``, noisy tori, 2 cores)
 1e-3, the default: inexact steps reach the same ``c``) 25 s and 240 MiB peak RSS, SuperLU 145 s
 and 1.5 GiB; 100k faces, 5 CG iterations: 180 s, 1.4 GiB (machine shared with other jobs).
 
-Findings (tests/core/test_moving.py prints them): on a coarse torus (256 faces) ``c`` drops from
-5.2e-1 (fixed vertices) to 2e-5 with displacements below 1 % of the edge length; on a disk with
-holes the residual with fixed vertices sits on the boundary faces, whose normals are all fixed:
-freeing the boundary normals removes it. With the paper's literal fairing weights the vertices
+Findings (tests/core/test_moving.py prints them). Coarse torus (256 faces): ``c`` drops from
+5.2e-1 (fixed vertices) to ~2e-5 for every symmetry-breaking seed, with displacements below 1 % of
+the edge length, but mostly by turning the normals (~35° on average, a few flip on some seeds);
+with ``proximity=1e-3`` (preset ``"weak-proximity"``) it drops to ~1e-6 with the vertices doing
+the work (0.1 h) and the normals within 17°. Disk with holes, boundary normals fixed (the paper's
+convention; ``scripts/disk_study.py``): the fixed-vertex residual is the d.o.f. deficit −(2χ − b)
+(the left null space of ``∂r/∂e`` has exactly that dimension), spread over all faces with ~60 %
+on the faces with two boundary vertices. Moving vertices can remove it only as far as the vertex
+gain allows: ``|∂r/∂a| ~ hκ`` (σ ~ 5e-3…7e-2 at unit edge length on the deficit subspace) is far
+below ``√proximity``, so with proximity 1/4 the optimum keeps ``(w / (σ² + w))²`` ≈ 88–99 % of it
+(a converged minimum; the linearised model matches within 1 %), while proximity 1e-3 removes it
+(306-face test disk: 7.2e-3 → 6.5e-5, displacement ≤ 0.21 h; proximity 1e-4: 1e-6). The paper's
+Table 1 drop (1.9e-2 → 4.0e-5) therefore implies a weaker proximity than Fig. 11's 1/4 (its Table
+1 weights are not stated) or free boundary normals: freeing them removes the deficit with fixed
+vertices too (< 1° of turn). With the paper's literal fairing weights the vertices
 of a noisy mesh hardly move (the fairing terms are tiny against proximity 1/4 at unit edge
-length: displacements ≤ 0.06 h), so normals are smoothed but the mesh is not; much stronger
-fairing (e.g. ``mesh_fairing=1, normal_fairing=0.1``) restores a noisy cylinder (Fig. 11).
+length: displacements ≤ 0.06 h), so normals are smoothed but the mesh is not.
 
 Denoising (issue 5; ``scripts/denoise_study.py``, the ANCHORS protocol: icosphere(4),
 ellipsoid(4), torus 70×70, Gaussian vertex noise 0 / 0.1 / 0.3 h, face H error in percent on the
@@ -131,9 +141,13 @@ DEFAULT_WEIGHTS: dict[str, float] = {
 #: Named weight sets (``resolve_weights(preset=...)``, ``--weights denoise,proximity=0.5``).
 #: ``"denoise"`` (scripts/denoise_study.py, module docstring "Findings"): strong umbrella fairing
 #: of the mesh and moderate fairing of the normals, everything else as in the paper.
+#: ``"weak-proximity"``: the paper's weights with proximity 1e-3, for Table 1's goal (a normal
+#: congruence with the normals near the surface) where the d.o.f. count is ≤ 0 (tori, open meshes
+#: with boundary normals fixed): the vertices then move by up to ~0.2 edge lengths.
 WEIGHT_PRESETS: dict[str, dict[str, float]] = {
     "paper": dict(DEFAULT_WEIGHTS),
     "denoise": {**DEFAULT_WEIGHTS, "mesh_fairing": 3.0, "normal_fairing": 0.03},
+    "weak-proximity": {**DEFAULT_WEIGHTS, "proximity": 1e-3},
 }
 
 #: ``solver="auto"`` uses the direct factorisation up to this many unknowns (6 per vertex), CG above.

@@ -105,47 +105,71 @@ def test_laplacian_rows_sum_to_zero_and_boundary_uses_boundary_neighbours():
 
 
 # ----------------------------------------------------------------------------- Table 1
-def test_torus_moving_vertices_drops_c_by_orders_of_magnitude():
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_torus_moving_vertices_drops_c_by_orders_of_magnitude(seed, monkeypatch):
+    """Holds for every symmetry-breaking perturbation, not one chosen minimum. With the paper's
+    weights the drop comes mostly from turning the normals (~35° on average; some seeds flip a few);
+    with a weaker proximity (1e-3) the vertices do the work and the normals stay within ~20°."""
+    monkeypatch.setattr(M, "_PERTURBATION_SEED", seed)
     m = torus_mesh(16, 8)  # coarse, like the paper's torus (fixed-vertex c of order 1)
     e0 = vertex_normals(m)
     fixed = optimize_normals(m.vertices, m.faces, e0, version=2)
     rep = M.optimize_mesh_and_normals(m, e0, version=2, max_iterations=80)
+    weak = M.optimize_mesh_and_normals(m, e0, version=2, weights={"proximity": 1e-3}, max_iterations=80)
     h = m.mean_edge_length
-    print(f"\ntorus {m.n_faces} faces v2: fixed c={fixed.c:.2e} n={fixed.n:.1e}; moving c={rep.c:.2e} "
-          f"n={rep.n:.2e} ({rep.iterations} it, {rep.seconds:.1f} s), displacement max "
-          f"{rep.displacement_max / h:.4f} rms {rep.displacement_rms / h:.4f} edge lengths")
+
+    def turned(r):
+        u = r.normals / np.linalg.norm(r.normals, axis=1)[:, None]
+        return np.degrees(np.arccos(np.clip(np.einsum("ij,ij->i", u, e0), -1, 1)))
+
+    print(f"\ntorus {m.n_faces} faces v2 seed {seed}: fixed c={fixed.c:.2e}; moving (paper weights) c={rep.c:.2e} "
+          f"n={rep.n:.2e} ({rep.iterations} it), displacement max {rep.displacement_max / h:.4f} h, normals "
+          f"turned {turned(rep).mean():.0f}° mean, {rep.n_flipped} flipped; proximity 1e-3: c={weak.c:.2e}, "
+          f"displacement max {weak.displacement_max / h:.3f} h, turned {turned(weak).mean():.1f}° mean "
+          f"{turned(weak).max():.1f}° max")
     assert fixed.c > 0.1
-    assert rep.c < 1e-2 * fixed.c
+    assert rep.c < 1e-2 * fixed.c and weak.c < 1e-3 * fixed.c
     assert 0 < rep.n < 1e-3  # unit length is a penalty: small but nonzero, as in Table 1
     assert rep.displacement_max < 0.05 * h  # the mesh stays close to the input
+    assert weak.displacement_max < 0.2 * h and weak.n_flipped == 0 and turned(weak).max() < 25
     assert rep.vertices.shape == m.vertices.shape and rep.normals.shape == m.vertices.shape
-    assert rep.n_flipped == 0 and not rep.cancelled
+    assert not rep.cancelled
     assert rep.history[0][0] == pytest.approx(rep.c_initial) and len(rep.history) == rep.iterations + 1
 
 
 def test_disk_with_holes_moving_vertices():
+    """Paper convention (boundary normals fixed). The fixed-vertex residual is the d.o.f. deficit
+    −(2χ − b); the vertices can remove it only where proximity is weak against the vertex gain
+    ``|∂r/∂a| ~ hκ`` (scripts/disk_study.py): with the paper's proximity 1/4 the converged minimum
+    keeps most of it, with proximity 1e-3 ``c`` drops by two orders of magnitude."""
     m = disk_with_holes(16)
     assert m.degrees_of_freedom < 0
     e0 = vertex_normals(m)
-    fixed = optimize_normals(m.vertices, m.faces, e0, version=2, boundary_mask=m.boundary_vertex_mask)
-    fixed_free = optimize_normals(m.vertices, m.faces, e0, version=2, boundary_mask=m.boundary_vertex_mask,
-                                  free_boundary=True)
-    moving_fixed_bnd = M.optimize_mesh_and_normals(m, e0, version=2, max_iterations=40)
-    moving = M.optimize_mesh_and_normals(m, e0, version=2, free_boundary=True, max_iterations=40)
-    h = m.mean_edge_length
-    print(f"\ndisk with holes {m.n_faces} faces, d.o.f. {m.degrees_of_freedom}: fixed c={fixed.c:.2e} "
-          f"(free boundary {fixed_free.c:.2e}); moving, boundary normals fixed c={moving_fixed_bnd.c:.2e}; "
-          f"moving, free boundary c={moving.c:.2e} n={moving.n:.2e}, displacement max "
-          f"{moving.displacement_max / h:.4f} edge lengths")
-    # the paper's convention (boundary normals fixed) leaves the residual on the boundary faces, whose
-    # normals are all fixed; freeing them (with moving vertices) removes it
-    assert moving.c < 1e-2 * fixed.c and moving.c < fixed_free.c
-    assert moving_fixed_bnd.c < fixed.c
-    assert moving.displacement_max < 0.05 * h
-    # boundary normals stay fixed unless free_boundary
     b = m.boundary_vertex_mask
-    assert np.allclose(moving_fixed_bnd.normals[b], e0[b])
-    assert not np.allclose(moving.normals[b], e0[b])
+    h = m.mean_edge_length
+    fixed = optimize_normals(m.vertices, m.faces, e0, version=2, boundary_mask=b, regularization=0.0)
+    paper = M.optimize_mesh_and_normals(m, e0, version=2, max_iterations=100)
+    weak = M.optimize_mesh_and_normals(m, e0, version=2, weights="weak-proximity", max_iterations=100)
+    free = M.optimize_mesh_and_normals(m, e0, version=2, free_boundary=True, max_iterations=40)
+    fixed_free = optimize_normals(m.vertices, m.faces, e0, version=2, boundary_mask=b, free_boundary=True,
+                                  regularization=0.0)
+    print(f"\ndisk with holes {m.n_faces} faces, d.o.f. {m.degrees_of_freedom}, boundary normals fixed: "
+          f"fixed vertices (mu = 0) c={fixed.c:.2e}; moving, paper weights c={paper.c:.2e} "
+          f"(displacement max {paper.displacement_max / h:.3f} h); moving, proximity 1e-3 c={weak.c:.2e} "
+          f"(max {weak.displacement_max / h:.3f} h, RMS {weak.displacement_rms / h:.3f} h, {weak.iterations} it)"
+          f"\n  free boundary normals: fixed vertices c={fixed_free.c:.2e}, moving c={free.c:.2e}")
+    assert paper.converged and weak.converged
+    # paper weights: a converged minimum that keeps most of the deficit (measured 0.88 of it)
+    assert 0.5 * fixed.c < paper.c < fixed.c
+    # weak proximity: the vertices do remove it (measured 110x), moving less than a quarter edge
+    assert weak.c < 1e-2 * fixed.c
+    assert weak.displacement_max < 0.3 * h and weak.displacement_rms < 0.1 * h
+    # boundary normals stay fixed unless free_boundary
+    assert np.allclose(paper.normals[b], e0[b]) and np.allclose(weak.normals[b], e0[b])
+    assert not np.allclose(free.normals[b], e0[b])
+    # freeing the boundary normals removes the deficit without moving the vertices (the d.o.f. count)
+    assert free.c < 1e-2 * fixed.c and fixed_free.c < 1e-2 * fixed.c
+    assert free.displacement_max < 0.05 * h
 
 
 @pytest.mark.parametrize("version", [1, 3])
@@ -257,6 +281,7 @@ def test_weight_presets():
     w = M.resolve_weights({"proximity": 0.5}, "denoise")
     assert w["mesh_fairing"] == M.WEIGHT_PRESETS["denoise"]["mesh_fairing"] > 1.0 and w["proximity"] == 0.5
     assert set(M.WEIGHT_PRESETS["denoise"]) == set(M.DEFAULT_WEIGHTS)
+    assert M.WEIGHT_PRESETS["weak-proximity"] == {**M.DEFAULT_WEIGHTS, "proximity": 1e-3}
     with pytest.raises(ValueError, match="preset"):
         M.resolve_weights(None, "bogus")
     assert dict(parse_weights("denoise,proximity=0.5")) == w == dict(parse_weights("proximity=0.5, denoise"))
