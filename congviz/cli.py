@@ -41,7 +41,9 @@ def _add_analysis_options(p: argparse.ArgumentParser, *, methods: bool = True, m
                    help="initial vertex normals (default: area-weighted)")
     p.add_argument("--regularization", type=_float_or_error, default=None, metavar="MU",
                    help="proximity weight to the initial normals at unit edge length (default 1e-3)")
-    p.add_argument("--free-boundary", action="store_true", help="optimise boundary normals too")
+    p.add_argument("--free-boundary", action="store_true",
+                   help="optimise boundary normals too (default: fixed, the paper's convention; free them on "
+                        "noisy data, whose boundary normals are noisy too)")
     p.add_argument("--max-iterations", type=int, default=30, help="Gauss-Newton iterations (default 30)")
     if methods:
         p.add_argument("--method", choices=("congruence", "jet", "normal-cycles"), default="congruence",
@@ -50,7 +52,7 @@ def _add_analysis_options(p: argparse.ArgumentParser, *, methods: bool = True, m
                    help="optimise vertices and normals jointly (Sect. 5, Fig. 11)")
     p.add_argument("--weights", default="", metavar="[PRESET,]NAME=VALUE,...",
                    help="weights of the moving-vertex functional, e.g. proximity=0.25,normal_fairing=1e-4; "
-                        "a preset (paper, denoise) first, e.g. denoise,proximity=0.5")
+                        "a preset (paper, denoise, weak-proximity) first, e.g. denoise,proximity=0.5")
 
 
 def _settings_from_args(args):

@@ -13,7 +13,9 @@ figure (``figN.png``):
 - ``fig10``: principal and asymptotic lines by jet fit, normal cycles, version 1 and version 2 on
   the disk with holes;
 - ``fig11``: an open cylinder with its principal lines, the noisy data with jet-fit lines, and the
-  jointly optimised mesh + normals (:mod:`congviz.core.moving`) with their principal lines;
+  jointly optimised mesh + normals (:mod:`congviz.core.moving`) with their principal lines, with
+  the paper's weights (which barely smooth) and with the ``"denoise"`` preset; H errors (RMS
+  relative to the true H = −1/(2r)) in the captions;
 - ``fig2_6_7``: one face's congruence (Eq. 8 face, version-2 normal): planes ``P_λ``, focal
   surface and regression curve (Fig. 2), principal trihedron and Monge cone (Fig. 6), normals
   ``N_λ``, their conic and the apex line (Fig. 7).
@@ -230,35 +232,49 @@ def fig11(out: Path, size) -> list[Path]:
     clean = analyze(mesh, AnalysisSettings(normality=2))
     noisy_mesh, noisy_normals = add_noise(mesh, vertex_sigma=0.1, normal_sigma=0.1, seed=11)
     noisy_jet = analyze(noisy_mesh, AnalysisSettings(method="jet"))
-    t0 = time.perf_counter()
-    rep = optimize_mesh_and_normals(noisy_mesh, noisy_normals, version=2, max_iterations=FIG11_ITERATIONS,
-                                    **_solver_kw(optimize_mesh_and_normals))
-    _log(f"fig11: joint optimisation {rep.iterations} iterations, {time.perf_counter() - t0:.1f} s, "
-         f"c = {rep.c:.2e}, n = {rep.n:.2e}")
-    fixed_mesh = noisy_mesh.with_vertices(rep.vertices)
-    curv = face_curvatures(fixed_mesh.vertices, fixed_mesh.faces, rep.normals, 2)
-    repaired = Analysis(mesh=fixed_mesh, settings=AnalysisSettings(normality=2, move_vertices=True),
-                        normals_initial=rep.normals, normals=rep.normals, curvatures=curv, residual_c=rep.c,
-                        residual_n=rep.n, iterations=rep.iterations, vertices_initial=rep.vertices_initial)
+    def joint(weights):
+        # boundary normals free: they are noisy data too (fixed, they pin the noise: H error 150 %)
+        t0 = time.perf_counter()
+        rep = optimize_mesh_and_normals(noisy_mesh, noisy_normals, version=2, max_iterations=FIG11_ITERATIONS,
+                                        weights=weights, free_boundary=True, **_solver_kw(optimize_mesh_and_normals))
+        _log(f"fig11: joint optimisation ({weights} weights) {rep.iterations} iterations, "
+             f"{time.perf_counter() - t0:.1f} s, c = {rep.c:.2e}, n = {rep.n:.2e}")
+        fixed_mesh = noisy_mesh.with_vertices(rep.vertices)
+        curv = face_curvatures(fixed_mesh.vertices, fixed_mesh.faces, rep.normals, 2)
+        return rep, Analysis(mesh=fixed_mesh, settings=AnalysisSettings(normality=2, move_vertices=True),
+                             normals_initial=rep.normals, normals=rep.normals, curvatures=curv, residual_c=rep.c,
+                             residual_n=rep.n, iterations=rep.iterations, vertices_initial=rep.vertices_initial)
+
+    rep, repaired = joint("paper")
+    rep_d, repaired_d = joint("denoise")
+    h_true = -0.5 / float(np.median(np.hypot(mesh.vertices[:, 0], mesh.vertices[:, 1])))
+
+    def h_err(a):
+        return float(np.sqrt(np.nanmean((a.H - h_true) ** 2)) / abs(h_true))
+
     clim = auto_range(clean.K, symmetric=True)
     clim = (-max(abs(clim[0]), 0.05), max(abs(clim[1]), 0.05))
     hlim = auto_range(clean.H, percentile=1.0)
     hlim = (min(hlim[0], -1.0) * 1.5, 0.0 + 0.5 * abs(hlim[0]))
     cam = [(4.5, -3.0, 2.2), (0.0, 0.0, 0.0), (0.0, 0.0, 1.0)]
     panels, caps = [], []
-    items = [("a", clean, "clean cylinder, principal lines (v2)"),
-             ("b", noisy_jet, "noise on vertices and normals; jet-fit principal lines"),
-             ("c", repaired, f"joint optimisation of (b), paper weights, {rep.iterations} it.;\n"
-                             f"principal lines (v2); c = {rep.c:.1e}, max displacement {rep.displacement_max:.3f}")]
+    h = mesh.mean_edge_length
+    items = [("a", clean, f"clean cylinder, principal lines (v2)\nH error {h_err(clean):.1%}"),
+             ("b", noisy_jet, "noise on vertices (0.1 h) and normals (0.1 rad)\n"
+                              f"jet-fit principal lines; H error {h_err(noisy_jet):.0%}"),
+             ("c", repaired, f"(b) optimised jointly, paper weights, {rep.iterations} it.\n"
+                             f"H error {h_err(repaired):.0%}, max displacement {rep.displacement_max / h:.2f} h"),
+             ("d", repaired_d, f"(b) optimised jointly, 'denoise' weights, {rep_d.iterations} it.\n"
+                               f"H error {h_err(repaired_d):.1%}, max displacement {rep_d.displacement_max / h:.2f} h")]
     for tag, r, cap in items:
         lines = trace_overlay_lines(r, "principal")
         p = render(r, out / f"fig11{tag}.png", "H", size, clim=hlim, camera=cam, lines=lines)
         panels.append(p)
         caps.append(f"({tag}) {cap}; {lines.n_lines} lines")
-    compose(panels, out / "fig11.png", ncols=3, captions=caps, panel_inches=3.8,
-            cbars=[("coolwarm", hlim[0], hlim[1], "H")],
-            title="Fig. 11 analogue: noisy cylinder repaired by optimising mesh and normal congruence together "
-                  "(coloured by H)")
+    compose(panels, out / "fig11.png", ncols=2, captions=caps, panel_inches=3.8,
+            cbars=[("coolwarm", hlim[0], hlim[1], "H")] * 2,
+            title="Fig. 11 analogue: a noisy cylinder repaired by optimising\n"
+                  "mesh and normal congruence together (coloured by H, boundary normals free)")
     return panels
 
 
