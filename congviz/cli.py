@@ -110,6 +110,10 @@ def cmd_analyze(args) -> int:
                   f"{s['iterations']} iterations, {s['seconds']:.2f} s")
         else:
             print(f"method {result.settings.method}: {s['seconds']:.2f} s")
+        d = s["displacement"]
+        if d is not None:
+            print(f"vertices moved: max {d['max']:.4g}, RMS {d['rms']:.4g} (file units; "
+                  f"{d['max_edge']:.3f} / {d['rms_edge']:.3f} mean edge lengths)")
         print(f"beta: max {s['beta_max']:.3f}°, mean {s['beta_mean']:.3f}°, median {s['beta_median']:.3f}°")
         for q in ("H", "K"):
             st = s[q]

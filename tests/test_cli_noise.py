@@ -69,3 +69,48 @@ def test_noise_negative_sigma_is_a_usage_error(cylinder_obj, capsys, tmp_path):
         main(["noise", str(p), "--vertex", "-1", "--out", str(tmp_path / "o.obj")])
     assert exc.value.code == 2
     assert "must be a finite number >= 0" in capsys.readouterr().err
+
+
+def test_analyze_move_vertices_reports_displacement(cylinder_obj, tmp_path, capsys):
+    """``analyze --move-vertices``: c, n, displacement (file units and edge lengths), time; the npz
+    holds the moved ``vertices`` and the input ``vertices_initial``."""
+    import json
+
+    from congviz.core.analysis import Analysis
+
+    m, p = cylinder_obj
+    noisy = tmp_path / "noisy.obj"
+    assert main(["noise", str(p), "--vertex", "0.1", "--normal", "0.05", "--seed", "2", "--out", str(noisy)]) == 0
+    capsys.readouterr()
+    out = tmp_path / "r.npz"
+    argv = ["analyze", str(noisy), "--normals", "file", "--move-vertices", "--weights", "denoise",
+            "--free-boundary", "--out", str(out)]
+    assert main(argv) == 0
+    text = capsys.readouterr().out
+    assert "vertices moved: max" in text and "mean edge lengths" in text
+    assert main(argv[:-2] + ["--json"]) == 0
+    d = json.loads(capsys.readouterr().out)
+    assert d["move_vertices"] and d["weights"]["mesh_fairing"] == 3.0 and d["seconds"] > 0
+    disp = d["displacement"]
+    assert 0 < disp["rms"] <= disp["max"] and disp["max_edge"] < 1.0  # stays within an edge length
+    a = Analysis.load(out)
+    moved = np.linalg.norm(a.mesh.vertices - a.vertices_initial, axis=1)
+    assert moved.max() == pytest.approx(disp["max"], rel=1e-9)
+    noisy_mesh, _ = load_mesh(noisy)
+    assert np.allclose(a.vertices_initial, noisy_mesh.vertices)
+    # file units: a 10× larger mesh moves 10× as far, the same in edge lengths
+    big = tmp_path / "big.obj"
+    big.write_text("".join(f"v {x * 10:.17g} {y * 10:.17g} {z * 10:.17g}\n" for x, y, z in noisy_mesh.vertices)
+                   + "".join(f"f {a + 1} {b + 1} {c + 1}\n" for a, b, c in noisy_mesh.faces))
+    assert main(["analyze", str(big), "--move-vertices", "--weights", "denoise", "--free-boundary", "--json"]) == 0
+    d_big = json.loads(capsys.readouterr().out)["displacement"]
+    d_area = json.loads((main(["analyze", str(noisy), "--move-vertices", "--weights", "denoise",
+                               "--free-boundary", "--json"]), capsys.readouterr().out)[1])["displacement"]
+    assert d_big["max"] == pytest.approx(10 * d_area["max"], rel=1e-4)
+    assert d_big["max_edge"] == pytest.approx(d_area["max_edge"], rel=1e-4)
+    # fixed vertices: no displacement entry; a bad weight is a one-line error, exit 2
+    assert main(["analyze", str(noisy), "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["displacement"] is None
+    assert main(["analyze", str(noisy), "--move-vertices", "--weights", "bogus=1"]) == 2
+    err = capsys.readouterr().err
+    assert len(err.strip().splitlines()) == 1 and "bogus" in err

@@ -38,6 +38,12 @@ class AnalysisError(Exception):
     """A problem with the analysis request or a result file (one line, user-facing)."""
 
 
+def _resolved_weights(settings) -> dict[str, float]:
+    from congviz.core.moving import resolve_weights
+
+    return resolve_weights(dict(settings.weights))
+
+
 def parse_weights(text: str) -> tuple[tuple[str, float], ...]:
     """``"proximity=0.25,normal_fairing=1e-4"`` → sorted ``(name, value)`` pairs (CLI and app).
 
@@ -66,6 +72,12 @@ def parse_weights(text: str) -> tuple[tuple[str, float], ...]:
                                 f"got {item.strip()!r}") from None
     if preset is not None:
         weights = {**WEIGHT_PRESETS[preset], **weights}
+    from congviz.core.moving import resolve_weights
+
+    try:
+        resolve_weights(weights)  # unknown names, negative or non-finite values
+    except ValueError as exc:
+        raise AnalysisError(f"weights: {exc}") from None
     return tuple(sorted(weights.items()))
 
 
@@ -144,6 +156,22 @@ class Analysis:
     def n_flipped(self) -> int:
         return 0 if self.flipped is None else int(np.count_nonzero(self.flipped))
 
+    @property
+    def displacement(self) -> np.ndarray | None:
+        """Per-vertex distance moved by the joint optimisation (file units), ``None`` for fixed vertices."""
+        if self.vertices_initial is None:
+            return None
+        return np.linalg.norm(self.mesh.vertices - self.vertices_initial, axis=1)
+
+    def displacement_stats(self) -> dict | None:
+        """``{"max", "rms", "max_edge", "rms_edge"}``: file units and mean input edge lengths."""
+        d = self.displacement
+        if d is None:
+            return None
+        h = TriMesh(self.vertices_initial, self.mesh.faces).mean_edge_length
+        mx, rms = float(d.max(initial=0.0)), float(np.sqrt(np.mean(d ** 2))) if d.size else 0.0
+        return {"max": mx, "rms": rms, "max_edge": mx / h, "rms_edge": rms / h}
+
     def quantity(self, name: str) -> np.ndarray:
         """A per-face quantity by its display name: H, K, k1, k2, beta, residual, asymmetry."""
         table = {"H": self.H, "K": self.K, "k1": self.k1, "k2": self.k2, "beta": self.beta,
@@ -178,6 +206,9 @@ class Analysis:
             "seconds": self.seconds,
             "converged": self.converged,
             "flipped_normals": self.n_flipped,
+            "move_vertices": self.settings.move_vertices,
+            "weights": _resolved_weights(self.settings) if self.settings.move_vertices else None,
+            "displacement": self.displacement_stats(),
             "beta_max": float(b.max()) if b.size else None,
             "beta_mean": float(b.mean()) if b.size else None,
             "beta_median": float(np.median(b)) if b.size else None,
