@@ -12,6 +12,10 @@ Rules (never two results racing):
 - a result whose ``cancelled`` attribute is true is reported as cancelled, not cached;
 - the callables touch numpy only, never VTK or Qt widgets (VTK off the GUI thread aborts).
 
+Priority: the worker thread runs at a lower scheduling priority (Linux: ``nice`` +10 for that
+thread only; elsewhere ``QThread.LowPriority``) so that on a busy machine the GUI thread and the
+OpenGL rasteriser's threads get the cores first and the view keeps turning while a job runs.
+
 Garbage collection: Python's cyclic collector runs in whichever thread happens to allocate, so a
 worker could end up destroying VTK or Qt objects of a closed window (a crash). While any worker
 runs, automatic collection is switched off and done on the GUI thread instead (:class:`GcGuard`).
@@ -20,6 +24,7 @@ runs, automatic collection is switched off and done on the GUI thread instead (:
 from __future__ import annotations
 
 import gc
+import os
 import threading
 import time
 import traceback
@@ -74,6 +79,24 @@ class GcGuard:
             gc.collect(1)
 
 
+#: How much lower the worker thread's priority is (``nice`` increment on Linux).
+WORKER_NICENESS = 10
+
+
+def lower_current_thread_priority(increment: int = WORKER_NICENESS) -> bool:
+    """Lower the calling thread's scheduling priority (Linux threads are tasks with their own nice
+    value); ``False`` where not supported."""
+    if not hasattr(os, "setpriority") or not hasattr(threading, "get_native_id"):
+        return False
+    try:
+        tid = threading.get_native_id()
+        now = os.getpriority(os.PRIO_PROCESS, tid)
+        os.setpriority(os.PRIO_PROCESS, tid, min(now + increment, 19))
+        return True
+    except OSError:
+        return False
+
+
 class _Thread(QThread):
     progressed = pyqtSignal(object)
     succeeded = pyqtSignal(object)
@@ -87,6 +110,9 @@ class _Thread(QThread):
         self.t0 = time.perf_counter()
 
     def run(self):  # worker thread: numpy only
+        self.lowered = lower_current_thread_priority()
+        if not self.lowered:
+            self.setPriority(QThread.LowPriority)
         try:
             result = self.fn(self.progressed.emit, self.cancel_event)
         except BaseException as exc:  # noqa: BLE001 - everything is reported to the GUI

@@ -308,3 +308,26 @@ def test_analysis_waits_for_the_first_frame(sphere_obj):
     cancel.set()
     t.join(10)
     assert out["c"] is None and time.perf_counter() - t0 < FIRST_FRAME_WAIT / 2
+
+
+def test_worker_thread_runs_at_lower_priority(qtbot):
+    """The GUI thread keeps the cores first: jobs run niced (Linux) below the GUI thread."""
+    import os
+    import threading
+
+    from congviz.app.worker import WORKER_NICENESS, JobQueue
+
+    if not hasattr(os, "setpriority"):
+        pytest.skip("no per-thread priorities on this platform")
+    q = JobQueue()
+    seen = {}
+    q.finished.connect(lambda key, result: seen.setdefault(key, result))
+
+    def job(progress, cancel):
+        return os.getpriority(os.PRIO_PROCESS, threading.get_native_id())
+
+    q.submit("nice", job)
+    qtbot.waitUntil(lambda: "nice" in seen, timeout=10000)
+    gui = os.getpriority(os.PRIO_PROCESS, threading.get_native_id())
+    assert seen["nice"] == min(gui + WORKER_NICENESS, 19) > gui
+    qtbot.waitUntil(lambda: not q.busy, timeout=10000)
