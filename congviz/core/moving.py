@@ -46,8 +46,9 @@ Symmetry breaking: the free initial normals get a deterministic perturbation of 
 saddle that Gauss-Newton cannot leave. On the coarse test torus the minimum reached after it
 depends on that perturbation (the landscape has many nearby minima with the normals rotated by
 ~35° on average, up to ~80-120°). ``hessian="newton"`` keeps the older LM with the exact Hessian.
-Measured (scripts/bench_moving.py, noisy tori, 2 shared cores): 10k faces 7 s to convergence
-(11 it; before: 25 s for 10 it), 100k faces 56 s (6 it; before: 180 s for 5 it).
+Measured (scripts/bench_moving.py, noisy tori, 2 cores, idle): paper weights 10k faces 7.1 s to
+convergence (11 it; before: 25 s for 10 it), 100k faces 45 s (6 it, 1.1 GB; before: 180 s for
+5 it); the ``"denoise"`` preset 1.9 s and 24 s (4 it).
 
 Older method (``hessian="newton"``): Levenberg-Marquardt on all residuals with analytic
 sparse Jacobians (``scipy.sparse``),
