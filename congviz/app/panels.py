@@ -28,9 +28,27 @@ NORMALS = (("area", "area-weighted"), ("angle", "angle-weighted"), ("uniform", "
            ("file", "from the file"))
 NORMALITY = ((2, "2 (Eq. 7*, linear)"), (1, "1 (Eq. 7, projected)"), (3, "3 (Eq. 11, per edge)"))
 METHODS = (("congruence", "congruence (paper)"), ("jet", "jet fitting"), ("normal-cycles", "normal cycles"))
+#: Weight presets of the moving-vertex functional (congviz.core.moving.WEIGHT_PRESETS), menu order.
+WEIGHT_PRESET_ITEMS = (("paper", "paper (Fig. 11)"), ("denoise", "denoise (noisy data)"),
+                       ("weak-proximity", "weak proximity (Table 1)"))
 QUANTITY_LABELS = {"H": "H  mean curvature", "K": "K  Gaussian curvature", "k1": "k1  max principal",
                    "k2": "k2  min principal", "beta": "β  congruence angle (deg)", "residual": "normality residual",
                    "asymmetry": "shape operator asymmetry"}
+
+
+def split_weight_preset(weights: dict) -> tuple[str, dict]:
+    """``(preset, overrides)`` that reproduce ``weights``: a preset whose full expansion ``weights``
+    contains, with the fewest overrides; plain overrides (not all names given) are on the paper's."""
+    from congviz.core.moving import WEIGHT_PRESETS
+
+    best = ("paper", dict(weights))
+    for name, w in WEIGHT_PRESETS.items():
+        if set(w) - set(weights):
+            continue  # not a full expansion of this preset
+        diff = {k: v for k, v in weights.items() if w[k] != v}
+        if len(diff) < len(best[1]):
+            best = (name, diff)
+    return best
 
 
 def _combo(items) -> QComboBox:
@@ -68,8 +86,15 @@ class SettingsPanel(QWidget):
         self.max_iterations.setValue(30)
         self.free_boundary = QCheckBox("free boundary normals")
         self.move_vertices = QCheckBox("move vertices too (Sect. 5)")
+        self.weight_preset = _combo(WEIGHT_PRESET_ITEMS)
+        self.weight_preset.setToolTip("weights of the moving-vertex functional: the paper's (Fig. 11), strong "
+                                      "fairing that denoises, or weak proximity (the vertices remove the "
+                                      "residual of meshes with d.o.f. ≤ 0)")
+        self.weight_preset.setEnabled(False)
         self.weights = QLineEdit()
-        self.weights.setPlaceholderText("proximity=0.25,normal_fairing=1e-4")
+        self.weights.setPlaceholderText("overrides, e.g. proximity=0.1")
+        self.weights.setToolTip("NAME=VALUE,... on top of the preset: normality, unit, proximity, normal_proximity, "
+                                "mesh_fairing, normal_fairing, orthogonality (unit average edge length)")
         self.weights.setEnabled(False)
         self.auto_run = QCheckBox("run when a setting changes")
         self.auto_run.setChecked(True)
@@ -93,7 +118,8 @@ class SettingsPanel(QWidget):
         form.addRow("max iterations", self.max_iterations)
         form.addRow(self.free_boundary)
         form.addRow(self.move_vertices)
-        form.addRow("weights", self.weights)
+        form.addRow("weights", self.weight_preset)
+        form.addRow("", self.weights)
         buttons = QHBoxLayout()
         buttons.addWidget(self.run_button)
         buttons.addWidget(self.cancel_button)
@@ -111,8 +137,9 @@ class SettingsPanel(QWidget):
         self.max_iterations.valueChanged.connect(self._changed)
         self.regularization.editingFinished.connect(self._changed)
         self.weights.editingFinished.connect(self._changed)
+        self.weight_preset.currentIndexChanged.connect(self._changed)
         self.free_boundary.toggled.connect(self._changed)
-        self.move_vertices.toggled.connect(self.weights.setEnabled)
+        self.move_vertices.toggled.connect(self._update_enabled)
         self.move_vertices.toggled.connect(self._changed)
         self.method.currentIndexChanged.connect(self._update_enabled)
         self.run_button.clicked.connect(self.runRequested)
@@ -124,7 +151,10 @@ class SettingsPanel(QWidget):
         congruence = self.method.currentData() == "congruence"
         for w in (self.regularization, self.max_iterations, self.free_boundary, self.move_vertices):
             w.setEnabled(congruence)
-        self.weights.setEnabled(congruence and self.move_vertices.isChecked())
+        moving = congruence and self.move_vertices.isChecked()
+        self.weights.setEnabled(moving)
+        self.weight_preset.setEnabled(moving)
+        self.regularization.setEnabled(congruence and not moving)  # μ is the fixed-vertex proximity
 
     def _changed(self, *args) -> None:
         try:
@@ -150,12 +180,18 @@ class SettingsPanel(QWidget):
             method=str(self.method.currentData()),
             max_iterations=int(self.max_iterations.value()),
             move_vertices=self.move_vertices.isChecked(),
-            weights=parse_weights(self.weights.text()) if self.move_vertices.isChecked() else (),
+            weights=self._weights() if self.move_vertices.isChecked() else (),
         )
+
+    def _weights(self) -> tuple:
+        preset = str(self.weight_preset.currentData())
+        text = self.weights.text()
+        # the paper's weights are the default: no preset entry, so the settings equal the CLI's
+        return parse_weights(text if preset == "paper" else f"{preset},{text}")
 
     def set_settings(self, s: AnalysisSettings) -> None:
         widgets = (self.method, self.normals, self.normality, self.max_iterations, self.regularization,
-                   self.free_boundary, self.move_vertices, self.weights)
+                   self.free_boundary, self.move_vertices, self.weights, self.weight_preset)
         for w in widgets:
             w.blockSignals(True)
         try:
@@ -166,7 +202,9 @@ class SettingsPanel(QWidget):
             self.regularization.setText(f"{s.regularization:g}")
             self.free_boundary.setChecked(s.free_boundary)
             self.move_vertices.setChecked(s.move_vertices)
-            self.weights.setText(",".join(f"{k}={v:g}" for k, v in s.weights))
+            preset, overrides = split_weight_preset(dict(s.weights))
+            _select(self.weight_preset, preset)
+            self.weights.setText(",".join(f"{k}={v:g}" for k, v in sorted(overrides.items())))
         finally:
             for w in widgets:
                 w.blockSignals(False)

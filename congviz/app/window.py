@@ -493,6 +493,9 @@ class MainWindow(QMainWindow):
         text = f"v{s.normality}: c = {a.residual_c:.3e}, n = {a.residual_n:.3e}, {its}, {a.seconds:.2f} s"
         if not a.converged:
             text += " (not converged)"
+        d = a.displacement_stats()
+        if d is not None:
+            text += f"\nvertices moved: max {d['max_edge']:.3f}, RMS {d['rms_edge']:.3f} edge lengths"
         if a.warnings:
             text += "\n" + "\n".join(a.warnings)
         return text

@@ -331,3 +331,40 @@ def test_worker_thread_runs_at_lower_priority(qtbot):
     gui = os.getpriority(os.PRIO_PROCESS, threading.get_native_id())
     assert seen["nice"] == min(gui + WORKER_NICENESS, 19) > gui
     qtbot.waitUntil(lambda: not q.busy, timeout=10000)
+
+
+def test_moving_vertices_with_a_weight_preset(qtbot, window, tmp_path):
+    """Move vertices with the 'denoise' preset on a noisy cylinder: the run reports the displacement,
+    and the panel shows the preset again when the settings come back (sessions, QSettings)."""
+    from congviz.core.analysis import AnalysisSettings, parse_weights
+    from congviz.core.noise import add_noise
+    from congviz.core.surfaces import cylinder_mesh
+
+    noisy, _ = add_noise(cylinder_mesh(24, 8), vertex_sigma=0.1, normal_sigma=0.0, seed=1)
+    path = write_obj(tmp_path / "noisy_cylinder.obj", noisy)
+    sp = window.settings_panel
+    sp.auto_run.setChecked(False)
+    window.open_path(path)
+    first = wait_analysis(qtbot, window)
+    assert first.vertices_initial is None and not sp.weight_preset.isEnabled()
+    sp.move_vertices.setChecked(True)
+    assert sp.weight_preset.isEnabled() and sp.weights.isEnabled()
+    sp.weight_preset.setCurrentIndex(sp.weight_preset.findData("denoise"))
+    sp.free_boundary.setChecked(True)
+    sp.weights.setText("proximity=0.5")
+    s = window.current_settings()
+    assert dict(s.weights) == dict(parse_weights("denoise,proximity=0.5"))
+    window.run()
+    qtbot.waitUntil(lambda: window.analysis is not None and window.analysis is not first and not window.busy,
+                    timeout=120000)
+    a = window.analysis
+    assert a.settings.move_vertices and a.vertices_initial is not None
+    d = a.displacement_stats()
+    assert 0 < d["max_edge"] < 1.0
+    assert "vertices moved" in sp.status.text()
+    # the preset survives a round trip through the settings
+    sp.set_settings(AnalysisSettings())
+    assert sp.weight_preset.currentData() == "paper" and sp.weights.text() == ""
+    sp.set_settings(s)
+    assert sp.weight_preset.currentData() == "denoise" and sp.weights.text() == "proximity=0.5"
+    assert window.current_settings() == s
