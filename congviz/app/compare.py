@@ -16,7 +16,7 @@ from dataclasses import replace
 
 import numpy as np
 from PyQt5.QtCore import Qt, pyqtSignal
-from PyQt5.QtWidgets import QCheckBox, QGridLayout, QHBoxLayout, QLabel, QVBoxLayout, QWidget
+from PyQt5.QtWidgets import QCheckBox, QGridLayout, QHBoxLayout, QLabel, QSizePolicy, QVBoxLayout, QWidget
 
 from congviz.app.viewport import Viewport
 from congviz.core.analysis import AnalysisSettings, analyze
@@ -138,11 +138,13 @@ class CompareView(QWidget):
         return self.views[: len(self.variants)]
 
     # ------------------------------------------------------------------ drawing
-    def show_result(self, result: CompareResult, options: list, reset_camera: bool = False) -> None:
-        """Draw ``result.analyses[i]`` in view ``i`` with ``options[i]`` (SceneOptions, shared clim)."""
+    def show_result(self, result: CompareResult, options: list, lines=None, reset_camera: bool = False) -> None:
+        """Draw ``result.analyses[i]`` in view ``i`` with ``options[i]`` (SceneOptions, shared clim)
+        and ``lines[i]`` (Polylines) if given."""
         self.result = result
-        for vp, a, opt in zip(self.active_views(), result.analyses, options, strict=False):
-            vp.show_analysis(a, opt, None)
+        lines = list(lines) if lines is not None else [None] * len(result.analyses)
+        for vp, a, opt, pl in zip(self.active_views(), result.analyses, options, lines, strict=False):
+            vp.show_analysis(a, opt, pl)
             for bar in vp.plotter.scalar_bars.values():  # the view's label names the method
                 bar.SetTitle(f"{opt.show}  (shared range)")
         if reset_camera:
@@ -233,9 +235,13 @@ class ComparePage(QWidget):
         self.status = QLabel("")
         lay = QVBoxLayout(self)
         lay.setContentsMargins(0, 0, 0, 0)
+        # the chooser keeps its width; the status text gets what is left (elided by Qt if short)
+        self.chooser.setMinimumWidth(self.chooser.sizeHint().width())
+        self.status.setSizePolicy(QSizePolicy.Ignored, QSizePolicy.Preferred)
+        self.status.setAlignment(Qt.AlignRight | Qt.AlignVCenter)
         top = QHBoxLayout()
-        top.addWidget(self.chooser, 1)
-        top.addWidget(self.status)
+        top.addWidget(self.chooser)
+        top.addWidget(self.status, 1)
         lay.addLayout(top)
         lay.addWidget(self.view, 1)
         self.chooser.changed.connect(lambda: self.view.set_variants(self.chooser.variants()))

@@ -96,6 +96,20 @@ def lines_job(analysis, kind: str, spacing: float):
     return run
 
 
+def compare_lines_job(analyses, kind: str, spacing: float):
+    """Lines of every compare view's analysis (a tuple, same order); ``None`` when cancelled."""
+
+    def run(progress, cancel):
+        out = []
+        for a in analyses:
+            if cancel.is_set():
+                return None
+            out.append(trace_overlay_lines(a, kind, spacing, cancel=cancel))
+        return tuple(out)
+
+    return run
+
+
 class ExportDialog(QDialog):
     """Screenshot export options: resolution and transparent background."""
 
@@ -125,6 +139,7 @@ class MainWindow(QMainWindow):
     meshShown = pyqtSignal(object)
     faceSelected = pyqtSignal(int)  # -1: selection cleared
     compareShown = pyqtSignal(object)
+    compareLinesShown = pyqtSignal(object)
     runFailed = pyqtSignal(str)
     idle = pyqtSignal()
 
@@ -168,6 +183,8 @@ class MainWindow(QMainWindow):
         self.stack.setMinimumWidth(400)  # the 3D view keeps room when the window is small
         self.jobs = JobQueue(self)
         self.line_jobs = JobQueue(self)
+        self.compare_line_jobs = JobQueue(self, cache_size=4)
+        self.compare_lines = None  # per-view Polylines of compare_result, or None
         self.compare_jobs = JobQueue(self, cache_size=4)
 
         self.settings_panel = SettingsPanel()
@@ -289,6 +306,7 @@ class MainWindow(QMainWindow):
         dp.histogram.rangeEdited.connect(self._range_dragged)
         op.changed.connect(self.refresh)
         op.linesChanged.connect(self.request_lines)
+        op.linesChanged.connect(self.request_compare_lines)
         ip = self.inspector_panel
         ip.faceRequested.connect(lambda f: self.select_face(f if f >= 0 else None))
         ip.zoomRequested.connect(self.zoom_to_face)
@@ -305,6 +323,9 @@ class MainWindow(QMainWindow):
         self.line_jobs.finished.connect(self._lines_finished)
         self.line_jobs.failed.connect(self._lines_failed)
         self.line_jobs.busyChanged.connect(self._lines_busy)
+        self.compare_line_jobs.finished.connect(self._compare_lines_finished)
+        self.compare_line_jobs.failed.connect(self._lines_failed)
+        self.compare_line_jobs.busyChanged.connect(self._lines_busy)
         self.compare_jobs.progress.connect(self._compare_progress)
         self.compare_jobs.finished.connect(self._compare_finished)
         self.compare_jobs.failed.connect(self._compare_failed)
@@ -409,10 +430,12 @@ class MainWindow(QMainWindow):
         self.jobs.cancel()
         self.line_jobs.cancel()
         self.compare_jobs.cancel()
+        self.compare_line_jobs.cancel()
 
     @property
     def busy(self) -> bool:
-        return (self.jobs.busy or self.line_jobs.busy or self.compare_jobs.busy or self._debounce.isActive()
+        return (self.jobs.busy or self.line_jobs.busy or self.compare_jobs.busy or self.compare_line_jobs.busy
+                or self._debounce.isActive()
                 or self._pending_session is not None)
 
     def _job_started(self, key) -> None:
@@ -850,12 +873,45 @@ class MainWindow(QMainWindow):
         if (self.compare_page is None or self.source is None or key[0] != self.source.key
                 or tuple(result.variants) != tuple(self.compare_variants())):
             return
+        if self.compare_result is not result:
+            self.compare_lines = None
         self.compare_result = result
         self.compare_page.status.setText("")
         self._update_compare_reports()
         self.refresh_compare()
+        self.request_compare_lines()
         self.update_inspector_view()
         self.compareShown.emit(result)
+        self._maybe_idle()
+
+    def request_compare_lines(self) -> None:
+        """Trace the overlay lines of every compare view (one job for all views, newest wins)."""
+        r = self.compare_result
+        kind = self.overlay_panel.lines_kind()
+        if not self.compare_mode or r is None or self.analysis is None:
+            return
+        if not kind:
+            self.compare_line_jobs.cancel()
+            if self.compare_lines is not None:
+                self.compare_lines = None
+                self.refresh_compare()
+            return
+        spacing = self.lines_spacing() or default_line_spacing(self.analysis.mesh)
+        key = (id(r), kind, round(spacing, 12))
+        # keyed by id(result): keep the keyed results alive so an id is never reused (see request_lines)
+        owners = [x for x in getattr(self, "_compare_line_owners", []) if x is not r]
+        self._compare_line_owners = (owners + [r])[-4:]  # = the cache size
+        self.compare_page.status.setText("tracing lines…")
+        self.compare_line_jobs.submit(key, compare_lines_job(r.analyses, kind, spacing))
+
+    def _compare_lines_finished(self, key, lines) -> None:
+        if self.compare_result is None or key[0] != id(self.compare_result) or lines is None:
+            return
+        self.compare_lines = lines
+        if self.compare_page is not None:
+            self.compare_page.status.setText("/".join(str(pl.n_lines) for pl in lines) + " lines")
+        self.refresh_compare()
+        self.compareLinesShown.emit(lines)
         self._maybe_idle()
 
     def _compare_failed(self, key, message) -> None:
@@ -896,7 +952,9 @@ class MainWindow(QMainWindow):
         clim = self.compare_clim()
         opts = [self.scene_options(clim=clim).resolved(a) for a in r.analyses]
         self.compare_clim_shown = opts[0].clim
-        self.compare_page.view.show_result(r, opts)
+        kind = self.overlay_panel.lines_kind()
+        lines = self.compare_lines if kind else None
+        self.compare_page.view.show_result(r, opts, lines)
         if self.analysis is not None:  # the panel shows the one range of the compare views
             dp, o = self.display_panel, opts[0]
             dp.show_range(*o.clim)
@@ -1161,6 +1219,7 @@ class MainWindow(QMainWindow):
         self._debounce.stop()
         self.jobs.shutdown(15000)
         self.line_jobs.shutdown(15000)
+        self.compare_line_jobs.shutdown(15000)
         self.compare_jobs.shutdown(15000)
         self.viewport.close()
         if self.compare_page is not None:

@@ -106,3 +106,28 @@ def test_compare_linked_views(qtbot, window, torus_obj):
     window.set_compare_mode(False)
     assert not window.compare_mode
     assert np.allclose(window.viewport.camera_state()["position"], cam["position"])
+
+
+def test_compare_views_draw_lines(qtbot, window, torus_obj):
+    """Traced lines appear in every compare view (each from its own estimator's field) and go away."""
+    window.open_path(torus_obj)
+    wait_analysis(qtbot, window)
+    shown, lines_shown = [], []
+    window.compareShown.connect(shown.append)
+    window.compareLinesShown.connect(lines_shown.append)
+    window.set_compare_variants(("v2", "jet"))
+    window.act_compare.trigger()
+    qtbot.waitUntil(lambda: bool(shown) and not window.busy, timeout=60000)
+    views = window.compare_page.view.active_views()
+    assert len(views) == 2 and not any(vp.visible("lines") for vp in views)
+    window.overlay_panel.set_lines_kind("principal")
+    qtbot.waitUntil(lambda: bool(lines_shown) and not window.busy, timeout=120000)
+    per_view = lines_shown[-1]
+    assert len(per_view) == 2 and all(pl.n_lines > 5 for pl in per_view)
+    assert all(vp.visible("lines") for vp in views)
+    # each view draws its own lines (v2 and jet fields differ)
+    pts = [vp.plotter.actors["lines"].mapper.dataset.n_points for vp in views]
+    assert pts == [pl.points.shape[0] for pl in per_view] and pts[0] != pts[1]
+    window.overlay_panel.set_lines_kind("")
+    qtbot.waitUntil(lambda: not window.busy, timeout=30000)
+    assert not any(vp.visible("lines") for vp in views)
