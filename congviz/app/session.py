@@ -21,6 +21,8 @@ import math
 import os
 from pathlib import Path
 
+import numpy as np
+
 FORMAT = "congviz-session"
 VERSION = 1
 MAX_BYTES = 4 * 1024 * 1024
@@ -422,9 +424,11 @@ def render_view(analysis, options, lines, extra: dict, camera: dict | None, size
 def render_session(path, out, size=None) -> list[str]:
     """Re-render a session headless (no Qt, no X) to the PNG ``out``; returns warnings.
 
-    The single view is rendered (the main viewport; compare mode is not tiled here) at ``size``
-    (default: the viewport size saved in the session) with the session's analysis, colour range,
-    overlays, lines, inspected face and camera. Raises :class:`SessionError` for a bad session,
+    The main view is rendered at ``size`` (default: the viewport size saved in the session) with
+    the session's analysis, colour range, overlays, lines, inspected face and camera; a session in
+    compare mode gives the compare views tiled as in the app (side by side, 2×2 for four; one
+    shared colour range, each view titled with its method) in an image of that size.
+    Raises :class:`SessionError` for a bad session,
     :class:`congviz.core.io.MeshError` / :class:`congviz.core.analysis.AnalysisError` for a bad mesh.
     For ``congviz render --session FILE --out FILE.png``.
     """
@@ -437,6 +441,16 @@ def render_session(path, out, size=None) -> list[str]:
     mesh, load_warnings = source.load()
     warnings = [*warnings, *load_warnings]
     analysis = analyze(mesh, data["settings"])
+    ins = data["inspector"]
+    if ins["face"] is not None and ins["face"] >= mesh.n_faces:
+        raise SessionError(f"inspector.face: {ins['face']} out of range (the mesh has {mesh.n_faces} faces)")
+    if data["compare"]["enabled"]:
+        n = len(data["compare"]["variants"])
+        cols, rows = (2, 2) if n == 4 else (n, 1)
+        tile = data["viewport_size"] or (600, 450)  # the app saves one compare view's size
+        _render_compare(data, mesh, analysis, tuple(size or (tile[0] * cols, tile[1] * rows)), out)
+        return warnings
+    size = tuple(size or data["viewport_size"] or (1200, 900))
     opt = scene_options(data, analysis)
     lines = None
     kind = data["overlays"]["lines"]
@@ -444,14 +458,53 @@ def render_session(path, out, size=None) -> list[str]:
         lines = trace_overlay_lines(analysis, kind, mesh.bounding_box_diagonal / data["overlays"]["density"])
     extra = {}
     opacity = 1.0
-    ins = data["inspector"]
     if ins["face"] is not None:
-        if ins["face"] >= mesh.n_faces:
-            raise SessionError(f"inspector.face: {ins['face']} out of range (the mesh has {mesh.n_faces} faces)")
         rep = face_report(analysis, ins["face"])
         diag = DEFAULT_DIAGNOSTICS if ins["diagnostics"] is None else ins["diagnostics"]
         extra = inspector_scene(rep, ins["lambda"], diag, ins["extent"] or None)
         opacity = SEE_THROUGH_OPACITY if ins["see_through"] else 1.0
-    size = tuple(size or data["viewport_size"] or (1200, 900))
     render_view(analysis, opt, lines, extra, data["camera"], size, out, surface_opacity=opacity)
     return warnings
+
+
+def _render_compare(data: dict, mesh, analysis, size, out) -> np.ndarray:
+    """The compare views of a session, tiled like the app's (``cols = 2`` for four, else a row)."""
+    from dataclasses import replace as _replace
+
+    from congviz.app.compare import VARIANT_LABELS, shared_range, variant_settings
+    from congviz.app.inspector import DEFAULT_DIAGNOSTICS, face_report, inspector_scene
+    from congviz.core.analysis import analyze
+    from congviz.scene.mesh import trace_overlay_lines
+    from congviz.scene.render import _write_png, render_analysis
+
+    variants = data["compare"]["variants"]
+    base = data["settings"]
+    analyses = [analysis if variant_settings(base, v) == base else analyze(mesh, variant_settings(base, v))
+                for v in variants]
+    q = data["quantity"]
+    opts = [scene_options(data, a) for a in analyses]
+    clim = data["locked_ranges"].get(q) or data["user_ranges"].get(q) or \
+        shared_range(analyses, q, bool(opts[0].symmetric))
+    kind = data["overlays"]["lines"]
+    ins = data["inspector"]
+    n = len(variants)
+    cols = 2 if n == 4 else n
+    rows = -(-n // cols)
+    tile = (max(size[0] // cols, 64), max(size[1] // rows, 64))
+    font = max(8, min(16, tile[0] // 30))
+    images = []
+    for v, a, opt in zip(variants, analyses, opts, strict=True):
+        lines = trace_overlay_lines(a, kind, mesh.bounding_box_diagonal / data["overlays"]["density"]) if kind else None
+        extra = {}
+        if ins["face"] is not None:
+            diag = DEFAULT_DIAGNOSTICS if ins["diagnostics"] is None else ins["diagnostics"]
+            extra = inspector_scene(face_report(a, ins["face"]), ins["lambda"], diag, ins["extent"] or None)
+        images.append(render_analysis(a, q, None, tile, camera=data["camera"] or "iso", lines=lines,
+                                      options=_replace(opt, clim=tuple(clim), colorbar_title=f"{q} (shared range)"),
+                                      extra=extra, title=VARIANT_LABELS.get(v, v), title_size=font)[..., :3])
+    blank = np.full_like(images[0], 255)
+    grid = [np.hstack([images[r * cols + c] if r * cols + c < n else blank for c in range(cols)]) for r in range(rows)]
+    img = np.vstack(grid)
+    if out is not None:
+        _write_png(out, img)
+    return img

@@ -97,6 +97,8 @@ class SceneOptions:
     offset: bool = False
     t: float = 0.0
     colorbar: bool = True
+    #: colour bar title; ``None``: the quantity and its sign convention (:func:`quantity_title`)
+    colorbar_title: str | None = None
     lines_color: str = "black"
     max_glyphs: int = 20000
     extra: dict = field(default_factory=dict)
@@ -323,7 +325,7 @@ def build_scene(analysis, options: SceneOptions | None = None, lines=None, *,
         return data
 
     surf = surface if surface is not None else memo(SURFACE_NAME, analysis, (), lambda: analysis_polydata(analysis))
-    title = quantity_title(opt.show, analysis.settings.normality, analysis.settings.method)
+    title = opt.colorbar_title or quantity_title(opt.show, analysis.settings.normality, analysis.settings.method)
     scene = {
         SURFACE_NAME: (surf, {
             "scalars": opt.show, "preference": "cell", "cmap": opt.cmap, "clim": list(opt.clim),

@@ -38,6 +38,8 @@ def render_analysis(
     axes: bool = True,
     extra: dict | None = None,
     surface_opacity: float = 1.0,
+    title: str | None = None,
+    title_size: int = 12,
 ) -> np.ndarray:
     """Render ``analysis`` showing quantity ``show``; write ``out`` (PNG) when given.
 
@@ -46,8 +48,8 @@ def render_analysis(
     None, ``"principal"``/``"asymptotic"`` (traced here) or ready :class:`Polylines`.
     ``options`` gives the other overlays (edges, normals, crosses, offset); its ``show`` and
     ``clim`` are overridden by the arguments. ``extra`` are further objects (name → (dataset,
-    style), e.g. the app's inspector objects) and ``surface_opacity`` the opacity of the surface.
-    Returns the image as an ``H×W×3`` (or ``×4``) array.
+    style), e.g. the app's inspector objects) and ``surface_opacity`` the opacity of the surface;
+    ``title`` is written at the top of the image. Returns the image as an ``H×W×3`` (or ``×4``) array.
     """
     opt = options or SceneOptions()
     opt = SceneOptions(**{**opt.__dict__, "show": show, "clim": opt.clim if clim is None else tuple(clim)})
@@ -62,6 +64,8 @@ def render_analysis(
             add_scene(plotter, extra)
         if axes:
             plotter.add_axes()
+        if title:
+            plotter.add_text(title, position="upper_edge", font_size=title_size, color="black", name="title")
         set_camera(plotter, camera)
         img = plotter.screenshot(None, transparent_background=transparent, return_img=True)
     finally:

@@ -131,3 +131,30 @@ def test_compare_views_draw_lines(qtbot, window, torus_obj):
     window.overlay_panel.set_lines_kind("")
     qtbot.waitUntil(lambda: not window.busy, timeout=30000)
     assert not any(vp.visible("lines") for vp in views)
+
+
+def test_compare_session_renders_tiled(qtbot, window, torus_obj, tmp_path):
+    """A session saved in compare mode re-renders headless as the tiled compare views."""
+    import matplotlib.image as mpimg
+
+    from congviz.app.session import read_session, render_session
+
+    window.open_path(torus_obj)
+    wait_analysis(qtbot, window)
+    window.set_quantity("H")
+    shown = []
+    window.compareShown.connect(shown.append)
+    window.set_compare_variants(("v1", "v2", "jet"))
+    window.act_compare.trigger()
+    qtbot.waitUntil(lambda: bool(shown) and not window.busy, timeout=60000)
+    path = tmp_path / "cmp.congviz.json"
+    assert window.save_session(path)
+    assert read_session(path)["compare"] == {"enabled": True, "variants": ["v1", "v2", "jet"]}
+    out = tmp_path / "cmp.png"
+    assert render_session(path, out, size=(900, 300)) == []
+    img = mpimg.imread(out)[..., :3]
+    assert img.shape == (300, 900, 3)
+    tiles = [img[:, i * 300:(i + 1) * 300] for i in range(3)]
+    for t in tiles:  # each tile shows a coloured surface, not a blank view
+        assert (np.abs(t - 1.0).sum(axis=2) > 0.1).mean() > 0.05
+    assert np.abs(tiles[0] - tiles[2]).mean() > 1e-3  # v1 and jet differ
