@@ -114,3 +114,13 @@ def test_analyze_move_vertices_reports_displacement(cylinder_obj, tmp_path, caps
     assert main(["analyze", str(noisy), "--move-vertices", "--weights", "bogus=1"]) == 2
     err = capsys.readouterr().err
     assert len(err.strip().splitlines()) == 1 and "bogus" in err
+
+
+def test_analyze_accepts_a_weight_preset_name(cylinder_obj):
+    from congviz.core.analysis import AnalysisError, analyze, parse_weights
+
+    m, _ = cylinder_obj
+    a = analyze(m, move_vertices=True, free_boundary=True, weights="denoise", max_iterations=3)
+    assert dict(a.settings.weights) == dict(parse_weights("denoise"))
+    with pytest.raises(AnalysisError, match="weights"):
+        analyze(m, move_vertices=True, weights="nonsense")

@@ -348,14 +348,17 @@ def analyze(
     """Run the whole pipeline on a mesh file path or a :class:`TriMesh`.
 
     ``settings`` (or keyword overrides such as ``normality=1``, ``normals="angle"``,
-    ``regularization=1e-3``, ``free_boundary=True``, ``method="jet"``) choose the computation.
+    ``regularization=1e-3``, ``free_boundary=True``, ``method="jet"``, ``move_vertices=True,
+    weights="denoise"``) choose the computation.
     ``progress``/``cancel`` are passed to the optimiser (see :func:`optimize_normals`).
     Raises :class:`congviz.core.io.MeshError` for bad mesh files and :class:`AnalysisError` for
     bad settings.
     """
     settings = settings or AnalysisSettings()
     if overrides:
-        if "weights" in overrides and isinstance(overrides["weights"], dict):
+        if "weights" in overrides and isinstance(overrides["weights"], str):
+            overrides["weights"] = parse_weights(overrides["weights"])  # "denoise", "paper,proximity=0.5"
+        elif "weights" in overrides and isinstance(overrides["weights"], dict):
             overrides["weights"] = tuple(sorted(overrides["weights"].items()))
         settings = replace(settings, **overrides)
     t0 = time.perf_counter()
