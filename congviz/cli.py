@@ -155,6 +155,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--lines", choices=("principal", "asymptotic"), help="overlay traced lines")
     p.add_argument("--size", default="1400x900", metavar="WxH", help="window size for --screenshot")
     p.add_argument("--inspect-face", type=int, metavar="N", help="select face N and zoom to it")
+    p.add_argument("--up", choices=("z", "y", "x"), help="axis pointing up in the isometric view (scans: y)")
     p.add_argument("--session", metavar="FILE.json", help="open a saved session")
     p.add_argument("--normality", type=int, choices=(1, 2, 3), default=2)
     p.set_defaults(func=cmd_view)

@@ -116,7 +116,7 @@ def cmd_render(args) -> int:
     options = SceneOptions(show=args.show, edges=args.edges, colorbar=not args.no_colorbar)
     try:
         render_analysis(result, show=args.show, out=out, size=size, clim=clim, camera=camera, lines=args.lines,
-                        options=options, axes=not args.no_axes)
+                        options=options, axes=not args.no_axes, up=args.up)
     except (AttributeError, ValueError) as exc:  # e.g. an unknown camera preset reaching pyvista
         raise CliError(f"render: {exc}") from None
     if not args.quiet:
@@ -141,6 +141,8 @@ def register(subparsers) -> None:
                    help="iso (default), xy, xz, yz (prefix - for the opposite side) or 'x,y,z;fx,fy,fz;ux,uy,uz'")
     p.add_argument("--size", default=None, metavar="WxH",
                    help="image size in pixels (default 1200x900, or the session's viewport size)")
+    p.add_argument("--up", choices=("z", "y", "x"), default="z",
+                   help="axis pointing up in the isometric view (default z; scans such as the bunny: y)")
     p.add_argument("--edges", action="store_true", help="draw the mesh edges")
     p.add_argument("--no-colorbar", action="store_true", help="no colour bar")
     p.add_argument("--no-axes", action="store_true", help="no orientation axes")

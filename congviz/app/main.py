@@ -116,6 +116,9 @@ def run_app(args) -> int:
     elif normality and normality != 2:
         win.settings_panel.set_settings(AnalysisSettings(**{**win.current_settings().to_dict(), "weights": {},
                                                             "normality": normality}))
+    up = getattr(args, "up", None)
+    if up:
+        win.set_up_axis(up)
     session = getattr(args, "session", None)
     if not session:
         win.set_quantity(opts["show"])

@@ -71,6 +71,8 @@ class Viewport:
         self._keepalive: dict[str, tuple] = {}  # name -> (data, style) behind each signature
         self.surface_opacity = 1.0
         self.closed = False
+        #: the axis pointing up in the isometric view (``congviz.scene.mesh.UP_AXES``)
+        self.up = "z"
         #: ``"msaa"``, ``"fxaa"`` or ``"none"`` once chosen (before the first frame), else ``None``
         self.antialiasing: str | None = None
         #: the OpenGL renderer string (e.g. ``"llvmpipe (LLVM 15.0.6, 256 bits)"``), once known
@@ -161,7 +163,7 @@ class Viewport:
         self._sigs[SURFACE_NAME] = ("bare", id(mesh))
         self._keepalive[("scene", SURFACE_NAME)] = (mesh, None)
         if reset_camera:
-            set_camera(self.plotter, "iso", render=False)
+            set_camera(self.plotter, "iso", render=False, up=self.up)
         self.plotter.render()
 
     def show_analysis(self, analysis, options: SceneOptions, lines=None, *, reset_camera: bool = False) -> dict:
@@ -204,7 +206,7 @@ class Viewport:
         if self.surface_opacity != 1.0:
             self.set_surface_opacity(self.surface_opacity, render=False)
         if reset_camera:
-            set_camera(self.plotter, "iso", render=False)
+            set_camera(self.plotter, "iso", render=False, up=self.up)
         self.plotter.render()
         return scene
 
@@ -273,7 +275,7 @@ class Viewport:
 
     # ------------------------------------------------------------------ camera
     def view(self, name: str) -> None:
-        set_camera(self.plotter, name)
+        set_camera(self.plotter, name, up=self.up)
 
     def camera_state(self) -> dict:
         """The camera as plain numbers (sessions, copy/paste)."""

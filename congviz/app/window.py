@@ -264,6 +264,16 @@ class MainWindow(QMainWindow):
         views = m.addMenu("Standard &views")
         for name, label in VIEWS:
             views.addAction(label, lambda n=name: self.standard_view(n))
+        up = m.addMenu("&Up axis")
+        self._up_group = QActionGroup(self)
+        self.up_actions = {}
+        for axis, label in (("z", "+Z up (default)"), ("y", "+Y up (scans, e.g. the bunny)"), ("x", "+X up")):
+            act = QAction(label, self, checkable=True)
+            act.setChecked(axis == "z")
+            act.triggered.connect(lambda _=False, a=axis: self.set_up_axis(a))
+            self._up_group.addAction(act)
+            up.addAction(act)
+            self.up_actions[axis] = act
         m.addAction("&Zoom to the selected face", self.zoom_to_face, "Z")
         m.addAction("&Copy camera", self.copy_camera, "Ctrl+Shift+C")
         m.addAction("&Paste camera", self.paste_camera, "Ctrl+Shift+V")
@@ -818,6 +828,8 @@ class MainWindow(QMainWindow):
             from congviz.app.compare import ComparePage
 
             self.compare_page = ComparePage(self)
+            for vp in self.compare_page.view.views:
+                vp.up = self.viewport.up
             if self._compare_variants:
                 self.compare_page.chooser.set_variants(self._compare_variants)
             self.compare_page.view.facePicked.connect(self.select_face)
@@ -979,6 +991,26 @@ class MainWindow(QMainWindow):
 
     def reset_camera(self) -> None:
         self.standard_view("iso")
+
+    def up_axis(self) -> str:
+        return self.viewport.up
+
+    def set_up_axis(self, axis: str) -> None:
+        """The axis pointing up in the isometric view (View ▸ Up axis); resets the camera to it."""
+        from congviz.scene.mesh import UP_AXES
+
+        if axis not in UP_AXES:
+            return
+        self.viewport.up = axis
+        if self.compare_page is not None:
+            for vp in self.compare_page.view.views:
+                vp.up = axis
+        act = self.up_actions.get(axis)
+        if act is not None and not act.isChecked():
+            act.setChecked(True)
+        if self.persist:
+            self.qsettings.setValue("up_axis", axis)
+        self.reset_camera()
 
     def standard_view(self, name: str) -> None:
         if self.compare_mode and self.compare_page is not None:
@@ -1193,6 +1225,10 @@ class MainWindow(QMainWindow):
         for name in ("edges", "normals", "crosses"):
             getattr(op, name).setChecked(str(q.value(f"overlay_{name}", "false")).lower() == "true")
         op.set_lines_kind(str(q.value("lines", "")))
+        up = str(q.value("up_axis", "z"))
+        if up in self.up_actions and up != "z":
+            self.viewport.up = up
+            self.up_actions[up].setChecked(True)
         if q.value("state") is not None:
             self.restoreState(q.value("state"))
 

@@ -375,11 +375,18 @@ def add_scene(plotter: pv.Plotter, scene: dict) -> dict:
     return actors
 
 
-def set_camera(plotter: pv.Plotter, camera=None, render: bool = True) -> None:
+#: Up axes of the isometric view: scans usually have +Y up (the Stanford bunny), our samples +Z.
+UP_AXES = {"z": (0.0, 0.0, 1.0), "y": (0.0, 1.0, 0.0), "x": (1.0, 0.0, 0.0)}
+
+
+def set_camera(plotter: pv.Plotter, camera=None, render: bool = True, up: str = "z") -> None:
     """``camera``: None or ``"iso"``, a view name (``"xy"``, ``"xz"``, ``"yz"``, ``"-xy"``...), a
     pyvista camera position (three 3-vectors) or a camera state dict (``position``,
     ``focal_point``, ``view_up`` and optionally ``view_angle``, ``parallel_projection``,
-    ``parallel_scale``, as the app saves it). Renders once at the end (``render=False``: not at all)."""
+    ``parallel_scale``, as the app saves it). ``up`` (:data:`UP_AXES`) is the axis pointing up in
+    the isometric view. Renders once at the end (``render=False``: not at all)."""
+    if up not in UP_AXES:
+        raise ValueError(f"unknown up axis {up!r} (choose {', '.join(UP_AXES)})")
     if isinstance(camera, dict):
         set_camera(plotter, [camera["position"], camera["focal_point"], camera["view_up"]], render=False)
         c = plotter.camera
@@ -394,6 +401,9 @@ def set_camera(plotter: pv.Plotter, camera=None, render: bool = True) -> None:
         return
     if camera is None or camera == "iso":
         plotter.view_isometric(render=False)
+        if up != "z":  # the same (1, 1, 1) direction, another axis up
+            plotter.camera.up = UP_AXES[up]
+            plotter.camera.OrthogonalizeViewUp()
     elif isinstance(camera, str):
         neg = camera.startswith("-")
         getattr(plotter, f"view_{camera.lstrip('-')}")(negative=neg, render=False)

@@ -40,6 +40,7 @@ def render_analysis(
     surface_opacity: float = 1.0,
     title: str | None = None,
     title_size: int = 12,
+    up: str = "z",
 ) -> np.ndarray:
     """Render ``analysis`` showing quantity ``show``; write ``out`` (PNG) when given.
 
@@ -49,7 +50,8 @@ def render_analysis(
     ``options`` gives the other overlays (edges, normals, crosses, offset); its ``show`` and
     ``clim`` are overridden by the arguments. ``extra`` are further objects (name → (dataset,
     style), e.g. the app's inspector objects) and ``surface_opacity`` the opacity of the surface;
-    ``title`` is written at the top of the image. Returns the image as an ``H×W×3`` (or ``×4``) array.
+    ``title`` is written at the top of the image; ``up`` is the axis pointing up in the isometric
+    view. Returns the image as an ``H×W×3`` (or ``×4``) array.
     """
     opt = options or SceneOptions()
     opt = SceneOptions(**{**opt.__dict__, "show": show, "clim": opt.clim if clim is None else tuple(clim)})
@@ -66,7 +68,7 @@ def render_analysis(
             plotter.add_axes()
         if title:
             plotter.add_text(title, position="upper_edge", font_size=title_size, color="black", name="title")
-        set_camera(plotter, camera)
+        set_camera(plotter, camera, up=up)
         img = plotter.screenshot(None, transparent_background=transparent, return_img=True)
     finally:
         plotter.close()

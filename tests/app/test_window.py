@@ -368,3 +368,23 @@ def test_moving_vertices_with_a_weight_preset(qtbot, window, tmp_path):
     sp.set_settings(s)
     assert sp.weight_preset.currentData() == "denoise" and sp.weights.text() == "proximity=0.5"
     assert window.current_settings() == s
+
+
+def test_up_axis_menu(qtbot, qsettings, dialogs, sphere_obj):
+    """View ▸ Up axis: the isometric view turns the chosen axis up, and the choice is remembered."""
+    from congviz.app.window import MainWindow
+
+    win = MainWindow(qsettings=qsettings)
+    qtbot.addWidget(win)
+    win.show()
+    win.open_path(sphere_obj)
+    wait_analysis(qtbot, win)
+    assert np.array(win.viewport.camera_state()["view_up"])[2] > 0.8
+    win.up_actions["y"].trigger()
+    assert win.up_axis() == "y"
+    assert np.array(win.viewport.camera_state()["view_up"])[1] > 0.8
+    win.close()
+    win2 = MainWindow(qsettings=qsettings)
+    qtbot.addWidget(win2)
+    assert win2.up_axis() == "y" and win2.up_actions["y"].isChecked()
+    win2.close()

@@ -123,3 +123,29 @@ def test_render_uses_user_range(sphere):
     low = render_analysis(sphere, "K", size=(200, 200), clim=(0.25, 1.0), axes=False)[100, 100, :3].astype(int)
     assert low[2] > low[0] + 60  # blue end of coolwarm
     assert abs(int(mid[0]) - int(mid[2])) < 60
+
+
+@pytest.mark.parametrize("up", ["z", "y", "x"])
+def test_isometric_view_with_another_up_axis(up):
+    pl = pv.Plotter(off_screen=True, window_size=(200, 150))
+    try:
+        pl.add_mesh(pv.Sphere())
+        sm.set_camera(pl, "iso", render=False, up=up)
+        cam = pl.camera
+        view_dir = np.array(cam.focal_point) - np.array(cam.position)
+        view_dir /= np.linalg.norm(view_dir)
+        assert np.allclose(view_dir, -np.ones(3) / np.sqrt(3), atol=1e-6)  # still the (1,1,1) direction
+        axis = np.array(sm.UP_AXES[up])
+        vu = np.array(cam.up)
+        vu = vu - (vu @ view_dir) * view_dir  # the up direction on screen
+        vu /= np.linalg.norm(vu)
+        assert vu @ axis == pytest.approx(max(vu @ np.eye(3)[k] for k in range(3)))  # the chosen axis is up
+        assert vu @ axis > 0.8
+    finally:
+        pl.close()
+    pl = pv.Plotter(off_screen=True, window_size=(200, 150))
+    try:
+        with pytest.raises(ValueError, match="up axis"):
+            sm.set_camera(pl, "iso", up="w")
+    finally:
+        pl.close()
