@@ -88,8 +88,9 @@ class SettingsPanel(QWidget):
         self.move_vertices = QCheckBox("move vertices too (Sect. 5)")
         self.weight_preset = _combo(WEIGHT_PRESET_ITEMS)
         self.weight_preset.setToolTip("weights of the moving-vertex functional: the paper's (Fig. 11), strong "
-                                      "fairing that denoises, or weak proximity (the vertices remove the "
-                                      "residual of meshes with d.o.f. ≤ 0)")
+                                      "fairing that denoises (on open noisy meshes free the boundary normals "
+                                      "too: Analysis ▸ Denoise does both), or weak proximity (the vertices "
+                                      "remove the residual of meshes with d.o.f. ≤ 0)")
         self.weight_preset.setEnabled(False)
         self.weights = QLineEdit()
         self.weights.setPlaceholderText("overrides, e.g. proximity=0.1")

@@ -40,7 +40,7 @@ from congviz.app.panels import DisplayPanel, OverlayPanel, SettingsPanel
 from congviz.app.sources import Source, default_sample, file_source, sample_sources
 from congviz.app.viewport import VIEWS, Viewport
 from congviz.app.worker import JobQueue
-from congviz.core.analysis import AnalysisError, AnalysisSettings, analyze
+from congviz.core.analysis import AnalysisError, AnalysisSettings, analyze, parse_weights
 from congviz.core.io import SUPPORTED_EXTENSIONS
 from congviz.core.optimize import Progress
 from congviz.scene.mesh import (
@@ -258,6 +258,9 @@ class MainWindow(QMainWindow):
         m = mb.addMenu("&Analysis")
         m.addAction("&Run", self.run, "F5")
         m.addAction("&Cancel", self.cancel, "Esc")
+        m.addSeparator()
+        act = m.addAction("&Denoise: move vertices with the 'denoise' weights (Fig. 11)", self.denoise)
+        act.setToolTip("sets move vertices, the 'denoise' weight preset and free boundary normals, then runs")
 
         m = mb.addMenu("&View")
         m.addAction("&Reset camera", self.reset_camera, "R")
@@ -435,6 +438,16 @@ class MainWindow(QMainWindow):
         if self.jobs.cached(key) is None:
             self.settings_panel.plot.clear(settings.max_iterations)
         self.jobs.submit(key, analysis_job(self.source, settings, self._meshes.get(self.source.key)))
+
+    def denoise(self) -> None:
+        """Analysis ▸ Denoise: the Fig. 11 repair in one step. Moves the vertices with the
+        ``denoise`` weights and frees the boundary normals (they are noisy data too); the panel
+        shows these settings, so the user sees and can change what was done."""
+        sp = self.settings_panel
+        s = replace(self.current_settings(), method="congruence", move_vertices=True, free_boundary=True,
+                    weights=parse_weights("denoise"))
+        sp.set_settings(s)
+        self.run()
 
     def cancel(self) -> None:
         self.jobs.cancel()

@@ -388,3 +388,31 @@ def test_up_axis_menu(qtbot, qsettings, dialogs, sphere_obj):
     qtbot.addWidget(win2)
     assert win2.up_axis() == "y" and win2.up_actions["y"].isChecked()
     win2.close()
+
+
+def test_denoise_action_repairs_a_noisy_cylinder(qtbot, window, tmp_path):
+    """Analysis ▸ Denoise: one step from a noisy open cylinder to H close to the truth."""
+    from congviz.core.analysis import parse_weights
+    from congviz.core.noise import add_noise
+    from congviz.core.surfaces import cylinder_mesh
+
+    clean = cylinder_mesh(32, 12)
+    r = float(np.median(np.hypot(clean.vertices[:, 0], clean.vertices[:, 1])))
+    noisy, _ = add_noise(clean, vertex_sigma=0.1, normal_sigma=0.0, seed=4)
+    window.settings_panel.auto_run.setChecked(False)
+    window.open_path(write_obj(tmp_path / "noisy.obj", noisy))
+    before = wait_analysis(qtbot, window)
+    window.denoise()
+    qtbot.waitUntil(lambda: window.analysis is not before and not window.busy, timeout=120000)
+    a = window.analysis
+    s = a.settings
+    assert s.move_vertices and s.free_boundary and dict(s.weights) == dict(parse_weights("denoise"))
+    sp = window.settings_panel
+    assert sp.move_vertices.isChecked() and sp.free_boundary.isChecked()
+    assert sp.weight_preset.currentData() == "denoise"
+
+    def h_err(x):
+        return float(np.sqrt(np.nanmean((x.H + 0.5 / r) ** 2)) * 2 * r)
+
+    print(f"\nnoisy cylinder H error: fixed vertices {h_err(before):.3f}, denoised {h_err(a):.3f}")
+    assert h_err(a) < 0.3 * h_err(before) and h_err(a) < 0.15
