@@ -159,7 +159,8 @@ class Viewport:
         self.clear()
         self._cache.clear()
         self._mesh_only = mesh
-        self.plotter.add_mesh(mesh_polydata(mesh), name=SURFACE_NAME, color="lightgray", reset_camera=False)
+        self.plotter.add_mesh(mesh_polydata(mesh), name=SURFACE_NAME, color="lightgray", reset_camera=False,
+                              render=False)
         self._sigs[SURFACE_NAME] = ("bare", id(mesh))
         self._keepalive[("scene", SURFACE_NAME)] = (mesh, None)
         if reset_camera:
@@ -321,7 +322,7 @@ class Viewport:
         return np.asarray(self.plotter.screenshot(None, return_img=True))
 
     def reset_camera(self) -> None:
-        self.plotter.reset_camera(render=False)
+        self.plotter.renderer.reset_camera(render=False)  # Plotter.reset_camera would render
         self.plotter.render()
 
     def camera_position(self):

@@ -413,6 +413,6 @@ def set_camera(plotter: pv.Plotter, camera=None, render: bool = True, up: str = 
         if render:
             plotter.render()
         return
-    plotter.reset_camera(render=False)
+    plotter.renderer.reset_camera(render=False)  # Plotter.reset_camera renders whatever render= says
     if render:
         plotter.render()
