@@ -396,7 +396,7 @@ def analyze(
         rep: OptimizeReport = optimize_normals(
             mesh.vertices, mesh.faces, e0, version=settings.normality, regularization=settings.regularization,
             free_boundary=settings.free_boundary, boundary_mask=mesh.boundary_vertex_mask,
-            max_iterations=settings.max_iterations, progress=progress, cancel=cancel,
+            max_iterations=settings.max_iterations, progress=progress, cancel=cancel, edges=mesh.edges,
         )
     if rep.n_flipped:
         warnings.append(f"{mesh.name or src}: {rep.n_flipped} optimised normals flipped (turned more than 90° "

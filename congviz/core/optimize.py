@@ -167,11 +167,13 @@ class _NormalMatrix:
         ia, ic, ib = c / det, a / det, -b / det
 
         def apply(x):
-            x0, x1 = x[0::2], x[1::2]
-            y = np.empty_like(x)
-            y[0::2] = ia * x0 + ib * x1
-            y[1::2] = ib * x0 + ic * x1
-            return y
+            X = x.reshape(-1, 2)
+            y = np.empty_like(X)
+            np.multiply(ia, X[:, 0], out=y[:, 0])
+            y[:, 0] += ib * X[:, 1]
+            np.multiply(ib, X[:, 0], out=y[:, 1])
+            y[:, 1] += ic * X[:, 1]
+            return y.reshape(-1)
 
         return apply
 
@@ -231,6 +233,7 @@ def optimize_normals(
     gradient_tolerance: float = 1e-4,
     progress: Callable[[Progress], None] | None = None,
     cancel=None,
+    edges=None,
 ) -> OptimizeReport:
     """Optimise ``initial_normals`` into a discrete normal congruence of the chosen version.
 
@@ -240,8 +243,8 @@ def optimize_normals(
     a callable returning True to stop: the report then has ``cancelled=True`` and the best normals
     so far. Stops when the gradient has dropped by ``gradient_tolerance`` (relative to the first
     iteration's), the objective stalls (relative decrease below ``tolerance``) or after
-    ``max_iterations``; the linear systems are solved to ``solver_rtol``. Returns an
-    :class:`OptimizeReport`.
+    ``max_iterations``; the linear systems are solved to ``solver_rtol``. ``edges`` (the unique
+    edges, e.g. ``TriMesh.edges``) saves recomputing them. Returns an :class:`OptimizeReport`.
     """
     if version not in (1, 2, 3):
         raise ValueError(f"normality version must be 1, 2 or 3, got {version!r}")
@@ -257,7 +260,7 @@ def optimize_normals(
     # Unit vectors are taken as they are (so fixed boundary normals stay bit-identical).
     e0 = np.where(np.abs(norms - 1.0) < 1e-12, e_in, e_in / norms)
     V = a.shape[0]
-    edges = unique_edges(faces)
+    edges = unique_edges(faces) if edges is None else np.asarray(edges, dtype=np.int64)
     scale = float(np.linalg.norm(a[edges[:, 1]] - a[edges[:, 0]], axis=1).mean())
     a = a / scale
     fixed = np.zeros(V, dtype=bool)
@@ -304,10 +307,14 @@ def optimize_normals(
             if _is_cancelled(cancel):
                 raise Cancelled
             T = tangent_bases(e)
-            JT = _reduced_jacobian(a, faces, e, version, edges, T, free_index, row_order)
-            g = JT.T @ r[row_order] + mu * np.einsum("vkd,vd->vk", T[slots], e[slots] - e0[slots]).reshape(-1)
-            A = _NormalMatrix(JT, mu, damping)
-            M = A.block_jacobi()
+            if version == 1:
+                JT = _reduced_jacobian(a, faces, e, version, edges, T, free_index, row_order)
+                g = JT.T @ r[row_order]
+            else:  # linear residual r = D e: the gradient needs no new Jacobian (cheap convergence test)
+                JT = None
+                G = (D.T @ r).reshape(V, 3)
+                g = np.einsum("vkd,vd->vk", T[slots], G[slots]).reshape(-1)
+            g = g + mu * np.einsum("vkd,vd->vk", T[slots], e[slots] - e0[slots]).reshape(-1)
 
             def cb(_xk):
                 if _is_cancelled(cancel):
@@ -323,6 +330,10 @@ def optimize_normals(
                 # Versions 2 and 3 are quadratic up to the retraction: one step usually lands here.
                 converged = True
                 break
+            if JT is None:
+                JT = _reduced_jacobian(a, faces, e, version, edges, T, free_index, row_order)
+            A = _NormalMatrix(JT, mu, damping)
+            M = A.block_jacobi()
             # Inexact Newton: relative accuracy for the first step, then absolute (w.r.t. the
             # first gradient) so the tiny polishing steps cost only a few CG iterations.
             x, _cg_iterations = conjugate_gradients(A, -g, M, rtol=solver_rtol, atol=solver_rtol * 1e-3 * g_first,
