@@ -334,10 +334,11 @@ def optimize_normals(
                 JT = _reduced_jacobian(a, faces, e, version, edges, T, free_index, row_order)
             A = _NormalMatrix(JT, mu, damping)
             M = A.block_jacobi()
-            # Inexact Newton: relative accuracy for the first step, then absolute (w.r.t. the
-            # first gradient) so the tiny polishing steps cost only a few CG iterations.
-            x, _cg_iterations = conjugate_gradients(A, -g, M, rtol=solver_rtol, atol=solver_rtol * 1e-3 * g_first,
-                                                    callback=cb)
+            # Inexact Newton: relative accuracy for the first step; later steps only need to bring
+            # the (predicted) gradient well below the stopping threshold gradient_tolerance·g_first,
+            # so they stop at an absolute 1/10 of it (bunny: CG 368/409/466 → 368/289/188, same c).
+            atol = solver_rtol * 1e-3 * g_first if it == 0 else min(solver_rtol, 0.1 * gradient_tolerance) * g_first
+            x, _cg_iterations = conjugate_gradients(A, -g, M, rtol=solver_rtol, atol=atol, callback=cb)
             step = np.zeros((V, 3))
             step[slots] = np.einsum("vk,vkd->vd", x.reshape(-1, 2), T[slots])
             # Backtracking on the retracted step (rarely needed: versions 2/3 are nearly quadratic).
