@@ -103,8 +103,21 @@ def face_curvatures(vertices, faces, normals, version: int = 2) -> FaceCurvature
     faces = np.asarray(faces, dtype=np.int64)
     e = np.asarray(normals, dtype=np.float64)
     proj_version = 1 if version == 1 else 2
-    n, frame = face_frames(a, faces, e, proj_version)
     ca, ce = a[faces], e[faces]
+    # face_frames, projection_normals and beta_angles inlined on one gather (same arithmetic)
+    d1 = ca[:, 1] - ca[:, 0]
+    fn = np.cross(d1, ca[:, 2] - ca[:, 0])
+    fn_len = np.linalg.norm(fn, axis=1)
+    msum = ce.sum(axis=1)
+    m_len = np.linalg.norm(msum, axis=1)
+    if proj_version == 2:
+        n = fn / np.maximum(fn_len, _EPS)[:, None]
+    else:
+        n = msum / np.maximum(m_len, _EPS)[:, None]
+    t1 = _unit(d1 - np.einsum("ij,ij->i", d1, n)[:, None] * n)
+    frame = np.stack([t1, np.cross(n, t1)], axis=1)
+    cosb = np.einsum("ij,ij->i", fn, msum) / np.maximum(fn_len * m_len, _EPS)
+    beta = np.degrees(np.arccos(np.clip(cosb, -1.0, 1.0)))
     a12, a13 = ca[:, 0] - ca[:, 1], ca[:, 0] - ca[:, 2]
     e12, e13 = ce[:, 0] - ce[:, 1], ce[:, 0] - ce[:, 2]
     # 2D coordinates in the frame: columns are the difference vectors.
@@ -149,7 +162,7 @@ def face_curvatures(vertices, faces, normals, version: int = 2) -> FaceCurvature
         normal=n,
         asymmetry=asym,
         complex_eigen=complex_eigen,
-        beta=beta_angles(a, faces, e),
+        beta=beta,
         residual=face_normality_residuals(a, faces, e, version),
         version=int(version),
     )
