@@ -29,6 +29,12 @@ DEFAULT_VARIANTS = ("v1", "v2", "jet", "normal-cycles")
 MAX_VIEWS = 4
 
 
+def grid_shape(n: int) -> tuple[int, int]:
+    """``(columns, rows)`` of ``n`` compare views: 2×2 for four, else one row."""
+    cols = 2 if n == 4 else max(n, 1)
+    return cols, max(-(-n // cols), 1)
+
+
 def variant_settings(base: AnalysisSettings, variant: str) -> AnalysisSettings:
     """``base`` with the method / normality version of ``variant``."""
     if variant in ("v1", "v2", "v3"):
@@ -75,6 +81,12 @@ class CompareResult:
     def __init__(self, variants, analyses):
         self.variants = tuple(variants)
         self.analyses = tuple(analyses)
+
+
+def compare_options(options, clim) -> list:
+    """The views' SceneOptions with the one shared ``clim``; the colour bar says it is shared
+    (the view's label above names the method)."""
+    return [replace(o, clim=tuple(clim), colorbar_title=f"{o.show}  (shared range)") for o in options]
 
 
 def shared_range(analyses, q: str, symmetric: bool) -> tuple[float, float]:
@@ -124,7 +136,7 @@ class CompareView(QWidget):
         variants = tuple(variants)[:MAX_VIEWS]
         self.variants = variants
         n = len(variants)
-        cols = 2 if n == 4 else max(n, 1)
+        cols, _ = grid_shape(n)
         for i, cell in enumerate(self.cells):
             self.grid.removeWidget(cell)
             if i < n:
@@ -139,14 +151,12 @@ class CompareView(QWidget):
 
     # ------------------------------------------------------------------ drawing
     def show_result(self, result: CompareResult, options: list, lines=None, reset_camera: bool = False) -> None:
-        """Draw ``result.analyses[i]`` in view ``i`` with ``options[i]`` (SceneOptions, shared clim)
-        and ``lines[i]`` (Polylines) if given."""
+        """Draw ``result.analyses[i]`` in view ``i`` with ``options[i]`` (SceneOptions, shared clim;
+        see :func:`compare_options`) and ``lines[i]`` (Polylines) if given."""
         self.result = result
         lines = list(lines) if lines is not None else [None] * len(result.analyses)
         for vp, a, opt, pl in zip(self.active_views(), result.analyses, options, lines, strict=False):
             vp.show_analysis(a, opt, pl)
-            for bar in vp.plotter.scalar_bars.values():  # the view's label names the method
-                bar.SetTitle(f"{opt.show}  (shared range)")
         if reset_camera:
             self.views[0].view("iso")
         self.render_all()

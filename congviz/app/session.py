@@ -432,9 +432,7 @@ def render_session(path, out, size=None) -> list[str]:
     :class:`congviz.core.io.MeshError` / :class:`congviz.core.analysis.AnalysisError` for a bad mesh.
     For ``congviz render --session FILE --out FILE.png``.
     """
-    from congviz.app.inspector import DEFAULT_DIAGNOSTICS, face_report, inspector_scene
     from congviz.core.analysis import analyze
-    from congviz.scene.mesh import trace_overlay_lines
 
     data = read_session(path)
     source, warnings = resolve_source(data, path)
@@ -445,37 +443,42 @@ def render_session(path, out, size=None) -> list[str]:
     if ins["face"] is not None and ins["face"] >= mesh.n_faces:
         raise SessionError(f"inspector.face: {ins['face']} out of range (the mesh has {mesh.n_faces} faces)")
     if data["compare"]["enabled"]:
-        n = len(data["compare"]["variants"])
-        cols, rows = (2, 2) if n == 4 else (n, 1)
+        from congviz.app.compare import grid_shape
+
+        cols, rows = grid_shape(len(data["compare"]["variants"]))
         tile = data["viewport_size"] or (600, 450)  # the app saves one compare view's size
         _render_compare(data, mesh, analysis, tuple(size or (tile[0] * cols, tile[1] * rows)), out)
         return warnings
     size = tuple(size or data["viewport_size"] or (1200, 900))
-    opt = scene_options(data, analysis)
-    lines = None
-    kind = data["overlays"]["lines"]
-    if kind:
-        lines = trace_overlay_lines(analysis, kind, mesh.bounding_box_diagonal / data["overlays"]["density"])
-    extra = {}
-    opacity = 1.0
-    if ins["face"] is not None:
-        rep = face_report(analysis, ins["face"])
-        diag = DEFAULT_DIAGNOSTICS if ins["diagnostics"] is None else ins["diagnostics"]
-        extra = inspector_scene(rep, ins["lambda"], diag, ins["extent"] or None)
-        opacity = SEE_THROUGH_OPACITY if ins["see_through"] else 1.0
-    render_view(analysis, opt, lines, extra, data["camera"], size, out, surface_opacity=opacity)
+    lines, extra = _view_objects(data, analysis)
+    opacity = SEE_THROUGH_OPACITY if ins["face"] is not None and ins["see_through"] else 1.0
+    render_view(analysis, scene_options(data, analysis), lines, extra, data["camera"], size, out,
+                surface_opacity=opacity)
     return warnings
 
 
-def _render_compare(data: dict, mesh, analysis, size, out) -> np.ndarray:
-    """The compare views of a session, tiled like the app's (``cols = 2`` for four, else a row)."""
-    from dataclasses import replace as _replace
-
-    from congviz.app.compare import VARIANT_LABELS, shared_range, variant_settings
+def _view_objects(data: dict, analysis) -> tuple:
+    """A session view's traced lines (or None) and inspector objects (a dict) for ``analysis``."""
     from congviz.app.inspector import DEFAULT_DIAGNOSTICS, face_report, inspector_scene
-    from congviz.core.analysis import analyze
     from congviz.scene.mesh import trace_overlay_lines
-    from congviz.scene.render import _write_png, render_analysis
+
+    kind = data["overlays"]["lines"]
+    lines = None
+    if kind:
+        lines = trace_overlay_lines(analysis, kind, analysis.mesh.bounding_box_diagonal / data["overlays"]["density"])
+    ins = data["inspector"]
+    extra = {}
+    if ins["face"] is not None:
+        diag = DEFAULT_DIAGNOSTICS if ins["diagnostics"] is None else ins["diagnostics"]
+        extra = inspector_scene(face_report(analysis, ins["face"]), ins["lambda"], diag, ins["extent"] or None)
+    return lines, extra
+
+
+def _render_compare(data: dict, mesh, analysis, size, out) -> np.ndarray:
+    """The compare views of a session, tiled like the app's (:func:`congviz.app.compare.grid_shape`)."""
+    from congviz.app.compare import VARIANT_LABELS, compare_options, grid_shape, shared_range, variant_settings
+    from congviz.core.analysis import analyze
+    from congviz.scene.render import render_analysis, write_png
 
     variants = data["compare"]["variants"]
     base = data["settings"]
@@ -485,26 +488,18 @@ def _render_compare(data: dict, mesh, analysis, size, out) -> np.ndarray:
     opts = [scene_options(data, a) for a in analyses]
     clim = data["locked_ranges"].get(q) or data["user_ranges"].get(q) or \
         shared_range(analyses, q, bool(opts[0].symmetric))
-    kind = data["overlays"]["lines"]
-    ins = data["inspector"]
     n = len(variants)
-    cols = 2 if n == 4 else n
-    rows = -(-n // cols)
+    cols, rows = grid_shape(n)
     tile = (max(size[0] // cols, 64), max(size[1] // rows, 64))
     font = max(8, min(16, tile[0] // 30))
     images = []
-    for v, a, opt in zip(variants, analyses, opts, strict=True):
-        lines = trace_overlay_lines(a, kind, mesh.bounding_box_diagonal / data["overlays"]["density"]) if kind else None
-        extra = {}
-        if ins["face"] is not None:
-            diag = DEFAULT_DIAGNOSTICS if ins["diagnostics"] is None else ins["diagnostics"]
-            extra = inspector_scene(face_report(a, ins["face"]), ins["lambda"], diag, ins["extent"] or None)
-        images.append(render_analysis(a, q, None, tile, camera=data["camera"] or "iso", lines=lines,
-                                      options=_replace(opt, clim=tuple(clim), colorbar_title=f"{q} (shared range)"),
+    for v, a, opt in zip(variants, analyses, compare_options(opts, clim), strict=True):
+        lines, extra = _view_objects(data, a)
+        images.append(render_analysis(a, q, None, tile, camera=data["camera"] or "iso", lines=lines, options=opt,
                                       extra=extra, title=VARIANT_LABELS.get(v, v), title_size=font)[..., :3])
     blank = np.full_like(images[0], 255)
     grid = [np.hstack([images[r * cols + c] if r * cols + c < n else blank for c in range(cols)]) for r in range(rows)]
     img = np.vstack(grid)
     if out is not None:
-        _write_png(out, img)
+        write_png(out, img)
     return img

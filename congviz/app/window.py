@@ -465,25 +465,28 @@ class MainWindow(QMainWindow):
         self.settings_panel.status.setText("running…")
 
     def _job_progress(self, key, payload) -> None:
+        if isinstance(payload, tuple) and payload and payload[0] == "mesh":
+            _, source, mesh, warnings, drawn = payload
+            try:
+                if key == self.jobs.running_key:
+                    self._mesh_loaded(source, mesh, warnings)
+            finally:
+                # release the worker once the queued paint events of the first frame are handled
+                QTimer.singleShot(0, drawn.set)
+            return
         if key != self.jobs.running_key:
-            if isinstance(payload, tuple) and payload and payload[0] == "mesh":
-                payload[4].set()
             return
         if isinstance(payload, Progress):
             self.settings_panel.show_progress(payload.iteration, payload.max_iterations, payload.c, payload.n)
             self.status_res.setText(f"c = {payload.c:.3e}  n = {payload.n:.3e}")
-        elif isinstance(payload, tuple) and payload and payload[0] == "mesh":
-            _, source, mesh, warnings, drawn = payload
-            try:
-                self._meshes[source.key] = (mesh, warnings)
-                while len(self._meshes) > 4:
-                    self._meshes.pop(next(iter(self._meshes)))
-                if self.source is not None and source.key == self.source.key and source.key != self._shown_key:
-                    self._show_bare_mesh(source.key, mesh)
-                self.settings_panel.progress.setFormat("optimising…")
-            finally:
-                # release the worker once the queued paint events of the first frame are handled
-                QTimer.singleShot(0, drawn.set)
+
+    def _mesh_loaded(self, source, mesh, warnings) -> None:
+        self._meshes[source.key] = (mesh, warnings)
+        while len(self._meshes) > 4:
+            self._meshes.pop(next(iter(self._meshes)))
+        if self.source is not None and source.key == self.source.key and source.key != self._shown_key:
+            self._show_bare_mesh(source.key, mesh)
+        self.settings_panel.progress.setFormat("optimising…")
 
     def _show_bare_mesh(self, key, mesh) -> None:
         """Show the mesh as soon as it is loaded (first frame), uncoloured until its analysis is done."""
@@ -613,12 +616,15 @@ class MainWindow(QMainWindow):
         spacing = self.lines_spacing() or default_line_spacing(self.analysis.mesh)
         key = (id(self.analysis), kind, round(spacing, 12))
         self._lines_for = self.analysis
-        # the cached line results are keyed by id(analysis): keep those analyses alive so that
-        # their ids cannot be reused by a new analysis (which would get stale lines)
-        self._line_key_owners = [a for a in getattr(self, "_line_key_owners", []) if a is not self.analysis]
-        self._line_key_owners = (self._line_key_owners + [self.analysis])[-16:]  # = the line cache size
+        self._keep_key_owner("_line_key_owners", self.analysis, 16)  # = the line cache size
         self.overlay_panel.lines_status.setText("tracing lines…")
         self.line_jobs.submit(key, lines_job(self.analysis, kind, spacing))
+
+    def _keep_key_owner(self, attr: str, obj, n: int) -> None:
+        """Cached line results are keyed by ``id(obj)``: keep the last ``n`` keyed objects alive so
+        their ids cannot be reused by a new object (which would get stale lines)."""
+        owners = [x for x in getattr(self, attr, []) if x is not obj]
+        setattr(self, attr, (owners + [obj])[-n:])
 
     def _lines_finished(self, key, polylines) -> None:
         if self.analysis is None or key[0] != id(self.analysis):
@@ -923,9 +929,7 @@ class MainWindow(QMainWindow):
             return
         spacing = self.lines_spacing() or default_line_spacing(self.analysis.mesh)
         key = (id(r), kind, round(spacing, 12))
-        # keyed by id(result): keep the keyed results alive so an id is never reused (see request_lines)
-        owners = [x for x in getattr(self, "_compare_line_owners", []) if x is not r]
-        self._compare_line_owners = (owners + [r])[-4:]  # = the cache size
+        self._keep_key_owner("_compare_line_owners", r, 4)  # = the cache size
         self.compare_page.status.setText("tracing lines…")
         self.compare_line_jobs.submit(key, compare_lines_job(r.analyses, kind, spacing))
 
@@ -974,8 +978,11 @@ class MainWindow(QMainWindow):
             return
         if tuple(r.variants) != tuple(self.compare_variants()):
             return
+        from congviz.app.compare import compare_options
+
         clim = self.compare_clim()
         opts = [self.scene_options(clim=clim).resolved(a) for a in r.analyses]
+        opts = compare_options(opts, opts[0].clim)
         self.compare_clim_shown = opts[0].clim
         kind = self.overlay_panel.lines_kind()
         lines = self.compare_lines if kind else None

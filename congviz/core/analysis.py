@@ -50,7 +50,7 @@ def parse_weights(text: str) -> tuple[tuple[str, float], ...]:
     A bare preset name (``congviz.core.moving.WEIGHT_PRESETS``, e.g. ``"denoise,proximity=0.5"``)
     expands to all of its weights first; the ``NAME=VALUE`` items override them.
     """
-    from congviz.core.moving import WEIGHT_PRESETS
+    from congviz.core.moving import WEIGHT_PRESETS, resolve_weights
 
     weights = {}
     preset = None
@@ -72,8 +72,6 @@ def parse_weights(text: str) -> tuple[tuple[str, float], ...]:
                                 f"got {item.strip()!r}") from None
     if preset is not None:
         weights = {**WEIGHT_PRESETS[preset], **weights}
-    from congviz.core.moving import resolve_weights
-
     try:
         resolve_weights(weights)  # unknown names, negative or non-finite values
     except ValueError as exc:

@@ -73,11 +73,12 @@ def render_analysis(
     finally:
         plotter.close()
     if out is not None:
-        _write_png(out, img)
+        write_png(out, img)
     return img
 
 
-def _write_png(path, img: np.ndarray) -> Path:
+def write_png(path, img: np.ndarray) -> Path:
+    """Write an ``H×W×3|4`` image array as a PNG."""
     import matplotlib.image as mpimg
 
     path = Path(path)
