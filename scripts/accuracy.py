@@ -1,4 +1,4 @@
-"""Accuracy of congviz's face curvatures beside other estimators (the ANCHORS.md protocol).
+"""Accuracy of congviz's face curvatures beside other estimators (the docs/benchmarks.md protocol).
 
     python scripts/accuracy.py [--noise 0,0.1,0.3] [--markdown] [--moving] [--moving-weights denoise]
 

@@ -1,4 +1,4 @@
-"""Parameter study: does the moving-vertex optimisation denoise? (issue 5, ANCHORS.md protocol)
+"""Parameter study: does the moving-vertex optimisation denoise? (issue 5, docs/benchmarks.md protocol)
 
     python scripts/denoise_study.py [--noise 0,0.1,0.3] [--surfaces sphere,ellipsoid,torus,cylinder]
                                     [--config NAME:KEY=VALUE,...]... [--builtin] [--iterations 30]

@@ -3,7 +3,7 @@
     python scripts/disk_study.py
 
 Mesh ``assets/disk_holes.obj`` at unit average edge length, normality version 2 (Eq. 7*), initial
-normals the area-weighted vertex normals, ``c`` = Σ_f r_f² (MATH-NOTES). Faces are classed by their
+normals the area-weighted vertex normals, ``c`` = Σ_f r_f² (docs/conventions.md). Faces are classed by their
 number of boundary vertices (3 / 2 / 1 / 0); on a "3" face all three normals are fixed when the
 boundary normals are fixed, so with fixed vertices its residual cannot change at all.
 

@@ -13,7 +13,7 @@ On the sphere, torus and disk-with-holes assets (``assets/icosphere.obj``, ``ass
   :func:`congviz.core.moving.optimize_mesh_and_normals` with its default weights (unit length a
   penalty, so ``n`` is small but not zero).
 
-Definitions (MATH-NOTES; the paper does not state its own): ``c`` = sum over faces (over unique
+Definitions (docs/conventions.md; the paper does not state its own): ``c`` = sum over faces (over unique
 edges for version 3) of the squared normality residuals, ``n`` = sum over vertices of
 ``(|e_i|² − 1)²``, both at unit average edge length after the optimisation. As in the paper a value
 below 1e-20 is printed as 0 ("zero up to machine precision").
@@ -71,7 +71,7 @@ PAPER: dict[str, float | None] = {
 DEFINITIONS = (
     "c = sum over faces (unique edges for v3) of squared normality residuals; "
     "n = sum over vertices of (|e_i|^2 - 1)^2; both at unit average edge length after optimisation "
-    "(MATH-NOTES definition; the paper does not state its own). 0 means < 1e-20."
+    "(docs/conventions.md definition; the paper does not state its own). 0 means < 1e-20."
 )
 
 

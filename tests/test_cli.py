@@ -38,7 +38,7 @@ def test_analyze_json_has_the_documented_fields(capsys):
         assert key in d
     assert d["faces"] == 5120 and d["normality"] == 2
     assert set(d["H"]) == {"min", "max", "mean"}
-    # unit sphere, outward normals: H = -1, K = 1 (paper's sign, MATH-NOTES)
+    # unit sphere, outward normals: H = -1, K = 1 (paper's sign, docs/conventions.md)
     assert d["H"]["mean"] == pytest.approx(-1.0, rel=5e-3)
     assert d["K"]["mean"] == pytest.approx(1.0, rel=1e-2)
 

@@ -119,7 +119,7 @@ class AnalysisSettings:
 class Analysis:
     """One analysed mesh: the mesh, its congruence ``e_i`` and the face curvatures.
 
-    Curvatures are in the units of the file (MATH-NOTES: outward normals, sphere ``H = −1/R``);
+    Curvatures are in the units of the file (docs/conventions.md: outward normals, sphere ``H = −1/R``);
     ``residual_c`` and ``residual_n`` are Table 1's ``c`` and ``n`` at unit average edge length.
     """
 

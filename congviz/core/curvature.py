@@ -1,6 +1,6 @@
 """Face curvatures and the face shape operator of a discrete congruence (Sect. 4, Eq. 13).
 
-Sign convention (MATH-NOTES, Steiner formula Eq. 12): normals point from ``A^0`` to ``A^t``
+Sign convention (docs/conventions.md, Steiner formula Eq. 12): normals point from ``A^0`` to ``A^t``
 (``t > 0``); with **outward** normals a sphere of radius R has ``H = -1/R`` and ``K = 1/R²``.
 
 Everything is vectorised over faces. Works in whatever length unit the vertices are given in:
@@ -96,7 +96,7 @@ def face_curvatures(vertices, faces, normals, version: int = 2) -> FaceCurvature
     """H, K, principal curvatures/directions and shape operator of every face (Eq. 13, Prop. 4.1).
 
     ``K = [n, e12, e13] / [n, a12, a13]``, ``2H = −([n, a12, e13] + [n, e12, a13]) / [n, a12, a13]``
-    (MATH-NOTES: the second bracket needs ``n``), with ``n`` the projection direction of the chosen
+    (docs/conventions.md: the second bracket needs ``n``), with ``n`` the projection direction of the chosen
     version (1 or 2; version 3 uses the version-2 projection).
     """
     a = np.asarray(vertices, dtype=np.float64)

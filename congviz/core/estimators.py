@@ -15,7 +15,7 @@ These are the two methods the paper compares its face curvatures with (Fig. 9, F
 :func:`vertex_to_face` and :func:`estimate_face_curvatures` average the per-vertex results to faces
 so they compare face by face with congviz's Eq. 13 face curvatures (:mod:`congviz.core.curvature`).
 
-Sign convention (MATH-NOTES): normals are oriented along the mesh winding (area-weighted face
+Sign convention (docs/conventions.md): normals are oriented along the mesh winding (area-weighted face
 normals accumulated at the vertices; outward on a consistently wound closed mesh), and curvatures
 are taken with respect to that normal in the Steiner-formula sense, so an outward-oriented sphere
 of radius R has ``H = −1/R`` and ``K = 1/R²``. libigl, VTK, MeshLab and CGAL report the opposite
@@ -44,7 +44,7 @@ METHODS = ("jet", "normal-cycles")
 class VertexCurvatures:
     """Per-vertex curvatures of a comparison estimator (all arrays have ``V`` rows).
 
-    ``H``, ``K``, ``k1 >= k2`` in 1/length of the mesh as given, MATH-NOTES signs (outward sphere:
+    ``H``, ``K``, ``k1 >= k2`` in 1/length of the mesh as given, docs/conventions.md signs (outward sphere:
     ``H = −1/R``); ``dir1``, ``dir2`` unit tangent 3-vectors of the principal directions of ``k1``,
     ``k2`` (line fields: the sign is arbitrary); ``normal`` the unit normal the curvatures refer to,
     oriented along the mesh winding. ``method`` names the estimator.
@@ -261,7 +261,7 @@ def jet_fit_curvatures(
     """Per-vertex curvatures by osculating-jet fitting (Cazals-Pouget, CGAL "Monge via jet fitting").
 
     Neighbourhood of each vertex: the vertex and its ``k_neighbors`` nearest vertices (default 24,
-    as in ANCHORS), or, when ``ring`` is given, the vertices at most ``ring`` edges away (vertices
+    as in docs/benchmarks.md), or, when ``ring`` is given, the vertices at most ``ring`` edges away (vertices
     whose ring holds fewer points than the polynomial has coefficients fall back to nearest
     neighbours). ``frame="pca"`` takes the fitting direction ``z`` as the eigenvector of the
     smallest eigenvalue of the neighbourhood covariance (CGAL); ``frame="normal"`` uses the
@@ -271,7 +271,7 @@ def jet_fit_curvatures(
     the polynomial ``z = Σ_{a+b<=degree} c_ab x^a y^b`` (constant term included, as in CGAL) is fitted
     by unweighted least squares (batched normal equations), and the curvatures are those of the graph at
     ``(0, 0)``: ``I = [[1+f_x², f_x f_y], [f_x f_y, 1+f_y²]]``, ``II = Hess f / √(1+f_x²+f_y²)``,
-    principal curvatures the eigenvalues of ``I⁻¹ II`` (MATH-NOTES sign: with ``z`` outward a sphere
+    principal curvatures the eigenvalues of ``I⁻¹ II`` (docs/conventions.md sign: with ``z`` outward a sphere
     gives ``−1/R``), directions the tangent images ``v₁ x_u + v₂ x_v`` of its eigenvectors, and the
     normal that of the fitted surface.
     """
@@ -313,7 +313,7 @@ def jet_fit_curvatures(
 
 # ---------------------------------------------------------------------------------------- normal cycles
 def edge_dihedral_angles(mesh: TriMesh) -> np.ndarray:
-    """Signed dihedral angle per edge in MATH-NOTES sign: negative on convex edges (outward normals).
+    """Signed dihedral angle per edge in docs/conventions.md sign: negative on convex edges (outward normals).
 
     The magnitude is the angle between the two face normals; boundary edges get 0.
     """
@@ -334,7 +334,7 @@ def edge_dihedral_angles(mesh: TriMesh) -> np.ndarray:
 def normal_cycle_curvatures(mesh, rings: int = 2) -> VertexCurvatures:
     """Per-vertex curvatures from the normal-cycle curvature tensor (Cohen-Steiner & Morvan 2003).
 
-    Per edge the tensor ``β(e) |e| ê êᵀ`` (``β`` the signed dihedral angle, MATH-NOTES sign) is split
+    Per edge the tensor ``β(e) |e| ê êᵀ`` (``β`` the signed dihedral angle, docs/conventions.md sign) is split
     half to each endpoint; the ``rings``-ring sum of these (a sparse ring matrix applied to the
     per-vertex sums, so edges inside the ring count fully and edges leaving it by half, i.e.
     ``|e ∩ B|``) is divided by the ring's barycentric area ``|B|``. The tensor is restricted to the

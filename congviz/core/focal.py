@@ -10,7 +10,7 @@ with ``a_ji = a_j − a_i`` (so ``a_u = a_j − a_i``, ``a_v = a_k − a_i``, ``
 ``P_λ``, torsal directions (Eq. 1), focal points (Eq. 3), the normal line of Prop. 3.2, principal
 trihedra and their apex (Eqs. 8-10, Prop. 3.3), the Monge cone (footnote of Eq. 8), the focal
 surface and the regression parabolas (Fig. 2), the orthogonal mesh of Fig. 5 and the Prop. 4.2
-check. Conventions (signs, misprints) follow ``MATH-NOTES.md``.
+check. Conventions (signs, misprints) follow ``docs/conventions.md``.
 
 Array conventions: a face is given by ``a`` and ``e`` of shape ``(..., 3, 3)`` (rows = corners
 ``i, j, k``); the point functions broadcast over the leading ``...`` axes, so the same function
@@ -314,7 +314,7 @@ def barycenter_focal_points(a, e) -> FocalRoots:
 
 # ----------------------------------------------------------------------------- Eq. 1: torsal directions
 def torsal_matrix(a, e, u, v):
-    """``M = [[A, B/2], [B/2, C]]`` of Eq. 1 at ``(u, v)`` (MATH-NOTES: the printed matrix drops 1/2):
+    """``M = [[A, B/2], [B/2, C]]`` of Eq. 1 at ``(u, v)`` (docs/conventions.md: the printed matrix drops 1/2):
     ``A = [e_u, a_u, e]``, ``B = [e_u, a_v, e] + [e_v, a_u, e]``, ``C = [e_v, a_v, e]``."""
     p = face_parametrization(a, e)
     d = line_direction(a, e, u, v)

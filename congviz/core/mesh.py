@@ -2,7 +2,7 @@
 
 A :class:`TriMesh` is immutable: its arrays are read-only and every derived quantity is a
 cached property, computed once (the trimesh model). Faces are oriented counter-clockwise seen
-from the side the normals point to (MATH-NOTES); on closed meshes that side is the outside.
+from the side the normals point to (docs/conventions.md); on closed meshes that side is the outside.
 """
 
 from __future__ import annotations

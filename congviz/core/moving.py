@@ -22,7 +22,7 @@ values). Notes on the terms:
   vertices ``N(i)`` are the neighbours along the boundary (a curve Laplacian), so fairing does not
   shrink open boundaries.
 - Orthogonality: ``m_f = (e_i + e_j + e_k) / 3`` is the direction of the congruence line at the
-  face barycenter (MATH-NOTES, ``beta``); the residuals are its dot products with the three edge
+  face barycenter (docs/conventions.md, ``beta``); the residuals are its dot products with the three edge
   vectors of the face, scaled by ``sqrt(2/3)`` so that on an equilateral unit face the term is
   ``|m_f|² sin² β``. Bilinear in ``(a, e)``, like version-2 normality.
 - **Proximity to the input data.** The paper (Fig. 11) says "proximity to the input data (weight
@@ -83,7 +83,7 @@ vertices too (< 1° of turn). With the paper's literal fairing weights the verti
 of a noisy mesh hardly move (the fairing terms are tiny against proximity 1/4 at unit edge
 length: displacements ≤ 0.06 h), so normals are smoothed but the mesh is not.
 
-Denoising (issue 5; ``scripts/denoise_study.py``, the ANCHORS protocol: icosphere(4),
+Denoising (issue 5; ``scripts/denoise_study.py``, the docs/benchmarks.md protocol: icosphere(4),
 ellipsoid(4), torus 70×70, Gaussian vertex noise 0 / 0.1 / 0.3 h, face H error in percent on the
 moved mesh). The preset ``WEIGHT_PRESETS["denoise"]`` (``mesh_fairing=3, normal_fairing=0.03``,
 the rest as in the paper) gives H errors sphere 1.2 / 1.5 / 2.9, ellipsoid 1.2 / 1.3 / 2.4,

@@ -58,7 +58,7 @@ class Progress:
 
 @dataclass
 class OptimizeReport:
-    """Result of :func:`optimize_normals`. ``c`` and ``n`` as in MATH-NOTES (unit edge length)."""
+    """Result of :func:`optimize_normals`. ``c`` and ``n`` as in docs/conventions.md (unit edge length)."""
 
     normals: np.ndarray
     version: int

@@ -2,7 +2,7 @@
 
 Every surface is an implicit ``F(x) = 0`` whose gradient points to the side the mesh normals
 point to (outward on closed surfaces), so :meth:`Surface.curvature` returns H and K in the
-paper's convention (MATH-NOTES: a sphere of radius R has ``H = −1/R``, ``K = 1/R²``):
+paper's convention (docs/conventions.md: a sphere of radius R has ``H = −1/R``, ``K = 1/R²``):
 
     H = (gᵀ ∇²F g − |g|² tr ∇²F) / (2 |g|³),   K = −det([[∇²F, g], [gᵀ, 0]]) / |g|⁴.
 
@@ -222,7 +222,7 @@ def _orient_like(mesh: TriMesh, surf: Surface) -> TriMesh:
 
 
 def relative_rms_error(estimate: np.ndarray, truth: np.ndarray, mask=None) -> float:
-    """RMS of ``estimate − truth`` over ``mask``, relative to ``max |truth|`` (ANCHORS.md)."""
+    """RMS of ``estimate − truth`` over ``mask``, relative to ``max |truth|`` (docs/benchmarks.md)."""
     if mask is not None:
         estimate, truth = estimate[mask], truth[mask]
     return float(np.sqrt(np.mean((estimate - truth) ** 2)) / np.max(np.abs(truth)))

@@ -6,7 +6,7 @@ The same code draws the app's viewport and the off-screen figures (:mod:`congviz
 ``pyvista.Plotter.add_mesh``; :func:`add_scene` adds them to a plotter (named actors, so adding
 again replaces). Datasets are built from numpy arrays only; nothing here touches Qt.
 
-Sign convention (MATH-NOTES): outward normals and the paper's sign, so a sphere of radius ``R``
+Sign convention (docs/conventions.md): outward normals and the paper's sign, so a sphere of radius ``R``
 has ``H = −1/R`` and ``K = 1/R²``; the colour bar title says so.
 """
 

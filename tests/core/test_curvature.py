@@ -44,7 +44,7 @@ def test_prop_4_1_trace_det_and_eigenpairs(seed, version):
 
 
 def test_shape_operator_maps_edges_as_defined():
-    """Λ(ā_i − ā_j) = −(ē_i − ē_j) (MATH-NOTES fixes the printed ā_i − ā_i)."""
+    """Λ(ā_i − ā_j) = −(ē_i − ē_j) (docs/conventions.md fixes the printed ā_i − ā_i)."""
     rng = np.random.default_rng(3)
     a, f, e = _random_faces(rng, 20)
     c = face_curvatures(a, f, e, 2)

@@ -1,7 +1,7 @@
 """Tests of the comparison estimators (jet fitting, normal cycles) against analytic curvatures.
 
 Errors are relative RMS over vertices away from boundaries, ``rms(est − true) / max|true|``, as in
-ANCHORS.md. Signs follow MATH-NOTES (outward sphere: ``H = −1/R``, ``K = 1/R²``).
+docs/benchmarks.md. Signs follow docs/conventions.md (outward sphere: ``H = −1/R``, ``K = 1/R²``).
 """
 
 from __future__ import annotations
@@ -69,7 +69,7 @@ def torus_mesh(nu: int, nv: int, R: float = 1.0, r: float = 0.4):
 
 
 def torus_truth(v, R: float = 1.0, r: float = 0.4):
-    """MATH-NOTES signs: tube circle ``−1/r`` (along v, meridians), parallel ``−cos v/(R + r cos v)``."""
+    """docs/conventions.md signs: tube circle ``−1/r`` (along v, meridians), parallel ``−cos v/(R + r cos v)``."""
     k_par = -np.cos(v) / (R + r * np.cos(v))
     k_mer = -np.ones_like(v) / r
     return 0.5 * (k_par + k_mer), k_par * k_mer
@@ -305,7 +305,7 @@ def test_agrees_with_libigl():
     igl = pytest.importorskip("igl")
     mesh, H, K, _ = surface_case("ellipsoid", 1)
     _, _, k1, k2, *_ = igl.principal_curvature(mesh.vertices, mesh.faces)
-    H_igl = -0.5 * (k1 + k2)  # libigl's sign is opposite to MATH-NOTES
+    H_igl = -0.5 * (k1 + k2)  # libigl's sign is opposite to docs/conventions.md
     for method in ("jet", "normal-cycles"):
         vc = _estimate(method, mesh)
         assert 100 * rel_rms(vc.H, H_igl) < 5.0

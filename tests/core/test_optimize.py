@@ -1,6 +1,6 @@
 """The optimisation into a normal congruence (Sect. 5) and the accuracy of its face curvatures.
 
-Accuracy is relative RMS error over faces, relative to max |true value| (ANCHORS.md), against
+Accuracy is relative RMS error over faces, relative to max |true value| (docs/benchmarks.md), against
 the analytic surfaces at the barycenters projected onto the surface.
 """
 
