@@ -108,8 +108,8 @@ def main(argv=None) -> int:
                     help="also rotate the camera (one step every 50 ms) during an extra v2 run and time the frames")
     args = ap.parse_args(argv)
 
-    from PyQt5.QtCore import QSettings, QTimer
-    from PyQt5.QtWidgets import QApplication
+    from qtpy.QtCore import QSettings, QTimer
+    from qtpy.QtWidgets import QApplication
 
     app = QApplication.instance() or QApplication(["bench_app"])
     from congviz.app.window import MainWindow
@@ -118,7 +118,7 @@ def main(argv=None) -> int:
     sentinel = MachineStalls(tmp / "stalls.txt")
     obj = tmp / "torus_noisy.obj"
     n_faces = make_mesh(obj, args.nu, args.nv, args.noise)
-    win = MainWindow(qsettings=QSettings(str(tmp / "s.ini"), QSettings.IniFormat), persist=False)
+    win = MainWindow(qsettings=QSettings(str(tmp / "s.ini"), QSettings.Format.IniFormat), persist=False)
     win._error = lambda msg: print(f"error: {msg}")  # no modal dialog in a benchmark
     win.resize(1400, 900)
     win.show()

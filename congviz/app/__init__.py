@@ -1,1 +1,2 @@
-"""The congviz desktop app (PyQt5 + pyvistaqt). Entry point: :func:`congviz.app.main.run_app`."""
+"""The congviz desktop app (Qt through qtpy: PyQt5 by default, PySide6 with QT_API=pyside6; pyvistaqt). Entry point:
+:func:`congviz.app.main.run_app`."""

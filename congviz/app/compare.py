@@ -15,8 +15,8 @@ from __future__ import annotations
 from dataclasses import replace
 
 import numpy as np
-from PyQt5.QtCore import Qt, pyqtSignal
-from PyQt5.QtWidgets import QCheckBox, QGridLayout, QHBoxLayout, QLabel, QSizePolicy, QVBoxLayout, QWidget
+from qtpy.QtCore import Qt, Signal
+from qtpy.QtWidgets import QCheckBox, QGridLayout, QHBoxLayout, QLabel, QSizePolicy, QVBoxLayout, QWidget
 
 from congviz.app.viewport import Viewport
 from congviz.core.analysis import AnalysisSettings, analyze
@@ -98,7 +98,7 @@ def shared_range(analyses, q: str, symmetric: bool) -> tuple[float, float]:
 class CompareView(QWidget):
     """Up to :data:`MAX_VIEWS` linked viewports in a grid, each titled with its variant."""
 
-    facePicked = pyqtSignal(int)
+    facePicked = Signal(int)
 
     def __init__(self, parent=None):
         super().__init__(parent)
@@ -117,7 +117,7 @@ class CompareView(QWidget):
             lay.setContentsMargins(0, 0, 0, 0)
             lay.setSpacing(0)
             title = QLabel("")
-            title.setAlignment(Qt.AlignCenter)
+            title.setAlignment(Qt.AlignmentFlag.AlignCenter)
             title.setStyleSheet("font-weight: bold; padding: 2px;")
             vp = Viewport(cell)
             lay.addWidget(title)
@@ -197,7 +197,7 @@ class CompareView(QWidget):
 class VariantChooser(QWidget):
     """Check boxes choosing the compared variants (two to four)."""
 
-    changed = pyqtSignal()
+    changed = Signal()
 
     def __init__(self, parent=None):
         super().__init__(parent)
@@ -247,8 +247,8 @@ class ComparePage(QWidget):
         lay.setContentsMargins(0, 0, 0, 0)
         # the chooser keeps its width; the status text gets what is left (elided by Qt if short)
         self.chooser.setMinimumWidth(self.chooser.sizeHint().width())
-        self.status.setSizePolicy(QSizePolicy.Ignored, QSizePolicy.Preferred)
-        self.status.setAlignment(Qt.AlignRight | Qt.AlignVCenter)
+        self.status.setSizePolicy(QSizePolicy.Policy.Ignored, QSizePolicy.Policy.Preferred)
+        self.status.setAlignment(Qt.AlignmentFlag.AlignRight | Qt.AlignmentFlag.AlignVCenter)
         top = QHBoxLayout()
         top.addWidget(self.chooser)
         top.addWidget(self.status, 1)

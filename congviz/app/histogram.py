@@ -6,9 +6,9 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from PyQt5.QtCore import QPointF, QRectF, QSize, Qt, pyqtSignal
-from PyQt5.QtGui import QColor, QFont, QPainter, QPainterPath, QPen
-from PyQt5.QtWidgets import QSizePolicy, QWidget
+from qtpy.QtCore import QPointF, QRectF, QSize, Qt, Signal
+from qtpy.QtGui import QColor, QFont, QPainter, QPainterPath, QPen
+from qtpy.QtWidgets import QSizePolicy, QWidget
 
 
 def cmap_colors(name: str, n: int) -> list[QColor]:
@@ -32,8 +32,8 @@ class HistogramWidget(QWidget):
     about 0.
     """
 
-    rangeEdited = pyqtSignal(float, float)
-    rangeCommitted = pyqtSignal(float, float)
+    rangeEdited = Signal(float, float)
+    rangeCommitted = Signal(float, float)
 
     BINS = 64
     MARGIN = 6
@@ -41,7 +41,7 @@ class HistogramWidget(QWidget):
     def __init__(self, parent=None):
         super().__init__(parent)
         self.setMinimumHeight(90)
-        self.setSizePolicy(QSizePolicy.Expanding, QSizePolicy.Fixed)
+        self.setSizePolicy(QSizePolicy.Policy.Expanding, QSizePolicy.Policy.Fixed)
         self.setMouseTracking(True)
         self._values = np.zeros(0)
         self._counts = np.zeros(0)
@@ -107,7 +107,7 @@ class HistogramWidget(QWidget):
     # ------------------------------------------------------------------ painting
     def paintEvent(self, event):
         p = QPainter(self)
-        p.setRenderHint(QPainter.Antialiasing)
+        p.setRenderHint(QPainter.RenderHint.Antialiasing)
         p.fillRect(self.rect(), self.palette().base())
         r = self._plot_rect()
         counts = self._counts
@@ -127,7 +127,7 @@ class HistogramWidget(QWidget):
         p.drawLine(QPointF(r.left(), r.bottom()), QPointF(r.right(), r.bottom()))
         a, b = self._axis
         if a < 0 < b:
-            p.setPen(QPen(QColor(120, 120, 120), 1, Qt.DotLine))
+            p.setPen(QPen(QColor(120, 120, 120), 1, Qt.PenStyle.DotLine))
             p.drawLine(QPointF(self._x(0.0), r.top()), QPointF(self._x(0.0), r.bottom()))
         for i, v in enumerate(self.clim):
             x = self._x(v)
@@ -143,10 +143,10 @@ class HistogramWidget(QWidget):
         f.setPointSizeF(max(f.pointSizeF() - 1, 6))
         p.setFont(f)
         p.setPen(QColor(40, 40, 40))
-        p.drawText(QRectF(0, r.bottom() + 6, self.width() / 2, 14), Qt.AlignLeft | Qt.AlignVCenter,
-                   f" {self.clim[0]:.4g}")
-        p.drawText(QRectF(self.width() / 2, r.bottom() + 6, self.width() / 2, 14), Qt.AlignRight | Qt.AlignVCenter,
-                   f"{self.clim[1]:.4g} ")
+        p.drawText(QRectF(0, r.bottom() + 6, self.width() / 2, 14),
+                   Qt.AlignmentFlag.AlignLeft | Qt.AlignmentFlag.AlignVCenter, f" {self.clim[0]:.4g}")
+        p.drawText(QRectF(self.width() / 2, r.bottom() + 6, self.width() / 2, 14),
+                   Qt.AlignmentFlag.AlignRight | Qt.AlignmentFlag.AlignVCenter, f"{self.clim[1]:.4g} ")
         p.end()
 
     # ------------------------------------------------------------------ dragging
@@ -156,14 +156,15 @@ class HistogramWidget(QWidget):
         return i if d[i] <= 8 else None
 
     def mousePressEvent(self, event):
-        if event.button() == Qt.LeftButton:
+        if event.button() == Qt.MouseButton.LeftButton:
             self._drag = self._handle_at(event.pos().x())
             self.update()
 
     def mouseMoveEvent(self, event):
         x = event.pos().x()
         if self._drag is None:
-            self.setCursor(Qt.SizeHorCursor if self._handle_at(x) is not None else Qt.ArrowCursor)
+            self.setCursor(Qt.CursorShape.SizeHorCursor if self._handle_at(x) is not None
+                           else Qt.CursorShape.ArrowCursor)
             return
         v = self._value(x)
         lo, hi = self.clim
@@ -192,7 +193,7 @@ class ResidualPlot(QWidget):
     def __init__(self, parent=None):
         super().__init__(parent)
         self.setMinimumHeight(110)
-        self.setSizePolicy(QSizePolicy.Expanding, QSizePolicy.Fixed)
+        self.setSizePolicy(QSizePolicy.Policy.Expanding, QSizePolicy.Policy.Fixed)
         self.history: list[tuple[float, float]] = []
         self.max_iterations = 30
 
@@ -220,7 +221,7 @@ class ResidualPlot(QWidget):
 
     def paintEvent(self, event):
         p = QPainter(self)
-        p.setRenderHint(QPainter.Antialiasing)
+        p.setRenderHint(QPainter.RenderHint.Antialiasing)
         p.fillRect(self.rect(), self.palette().base())
         r = QRectF(34, 8, self.width() - 42, self.height() - 26)
         p.setPen(QPen(QColor(150, 150, 150), 1))
@@ -231,9 +232,9 @@ class ResidualPlot(QWidget):
         h = self.history
         n_it = max(self.max_iterations, len(h) - 1, 1)
         p.setPen(QColor(60, 60, 60))
-        p.drawText(QRectF(r.left(), r.bottom() + 2, r.width(), 14), Qt.AlignCenter, "iteration")
+        p.drawText(QRectF(r.left(), r.bottom() + 2, r.width(), 14), Qt.AlignmentFlag.AlignCenter, "iteration")
         if not h:
-            p.drawText(r, Qt.AlignCenter, "residual per iteration")
+            p.drawText(r, Qt.AlignmentFlag.AlignCenter, "residual per iteration")
             p.end()
             return
         cs = [self._log(c) for c, _ in h]
@@ -247,9 +248,11 @@ class ResidualPlot(QWidget):
         def pt(i, v):
             return QPointF(r.left() + i / n_it * r.width(), r.bottom() - (v - lo) / (hi - lo) * r.height())
 
-        p.drawText(QRectF(0, r.top() - 6, 32, 14), Qt.AlignRight | Qt.AlignVCenter, f"1e{hi}")
-        p.drawText(QRectF(0, r.bottom() - 8, 32, 14), Qt.AlignRight | Qt.AlignVCenter, f"1e{lo}")
-        for series, color, style in ((cs, QColor(30, 90, 200), Qt.SolidLine), (ns, QColor(200, 90, 30), Qt.DashLine)):
+        right = Qt.AlignmentFlag.AlignRight | Qt.AlignmentFlag.AlignVCenter
+        p.drawText(QRectF(0, r.top() - 6, 32, 14), right, f"1e{hi}")
+        p.drawText(QRectF(0, r.bottom() - 8, 32, 14), right, f"1e{lo}")
+        for series, color, style in ((cs, QColor(30, 90, 200), Qt.PenStyle.SolidLine),
+                                     (ns, QColor(200, 90, 30), Qt.PenStyle.DashLine)):
             p.setPen(QPen(color, 2, style))
             path = QPainterPath()
             started = False
@@ -264,7 +267,7 @@ class ResidualPlot(QWidget):
             p.drawPath(path)
         c, n = h[-1]
         p.setPen(QColor(30, 90, 200))
-        p.drawText(QRectF(r.left() + 4, r.top() + 2, r.width() - 8, 14), Qt.AlignRight, f"c = {c:.3e}")
+        p.drawText(QRectF(r.left() + 4, r.top() + 2, r.width() - 8, 14), Qt.AlignmentFlag.AlignRight, f"c = {c:.3e}")
         p.setPen(QColor(200, 90, 30))
-        p.drawText(QRectF(r.left() + 4, r.top() + 16, r.width() - 8, 14), Qt.AlignRight, f"n = {n:.3e}")
+        p.drawText(QRectF(r.left() + 4, r.top() + 16, r.width() - 8, 14), Qt.AlignmentFlag.AlignRight, f"n = {n:.3e}")
         p.end()

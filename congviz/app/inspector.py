@@ -20,8 +20,8 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from PyQt5.QtCore import Qt, pyqtSignal
-from PyQt5.QtWidgets import (
+from qtpy.QtCore import Qt, Signal
+from qtpy.QtWidgets import (
     QApplication,
     QCheckBox,
     QDoubleSpinBox,
@@ -258,10 +258,10 @@ def face_view(rep: FaceReport, direction=None, extent: float | None = None) -> d
 class InspectorPanel(QWidget):
     """Face index, the face's numbers, the diagnostics toggles, the λ slider and the size."""
 
-    faceRequested = pyqtSignal(int)  # -1: clear the selection
-    zoomRequested = pyqtSignal()
-    diagnosticsChanged = pyqtSignal()
-    lamChanged = pyqtSignal(float)
+    faceRequested = Signal(int)  # -1: clear the selection
+    zoomRequested = Signal()
+    diagnosticsChanged = Signal()
+    lamChanged = Signal(float)
 
     SLIDER = 1000
 
@@ -294,7 +294,7 @@ class InspectorPanel(QWidget):
             c.toggled.connect(self.diagnosticsChanged)
             self.checks[key] = c
             bl.addWidget(c)
-        self.lam_slider = QSlider(Qt.Horizontal)
+        self.lam_slider = QSlider(Qt.Orientation.Horizontal)
         self.lam_slider.setRange(-self.SLIDER, self.SLIDER)
         self.lam_slider.setValue(0)
         self.lam_label = QLabel("λ = 0")
@@ -389,7 +389,7 @@ class InspectorPanel(QWidget):
         for i, (label, text) in enumerate(self.rows):
             name = QLabel(label)
             value = QLabel(text)
-            value.setTextInteractionFlags(Qt.TextSelectableByMouse)
+            value.setTextInteractionFlags(Qt.TextInteractionFlag.TextSelectableByMouse)
             value.setObjectName(f"value_{label}")
             self.grid.addWidget(name, i, 0)
             self.grid.addWidget(value, i, 1)

@@ -98,8 +98,8 @@ def run_app(args) -> int:
         opts = check_args(args)
     except AppError as exc:
         return _fail(str(exc))
-    from PyQt5.QtCore import Qt, QTimer
-    from PyQt5.QtWidgets import QApplication
+    from qtpy.QtCore import Qt, QTimer
+    from qtpy.QtWidgets import QApplication
 
     app = QApplication.instance() or QApplication([sys.argv[0] if sys.argv else "congviz"])
     app.setApplicationName("congviz")
@@ -134,7 +134,7 @@ def run_app(args) -> int:
             if win.select_face(state.pop("face"), zoom=True):
                 win._maybe_idle()
 
-        win.analysisShown.connect(inspect, Qt.QueuedConnection)  # after a session's own face
+        win.analysisShown.connect(inspect, Qt.ConnectionType.QueuedConnection)  # after a session's own face
 
     status = {"code": EXIT_OK}
     if screenshot:
@@ -177,7 +177,7 @@ def run_app(args) -> int:
         win.open_path(args.mesh)
     else:
         win.open_initial()
-    code = app.exec_()
+    code = app.exec()
     if win.isVisible():
         win.close()
     return status["code"] if screenshot else int(code)

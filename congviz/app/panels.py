@@ -3,9 +3,9 @@
 
 from __future__ import annotations
 
-from PyQt5.QtCore import Qt, pyqtSignal
-from PyQt5.QtGui import QDoubleValidator
-from PyQt5.QtWidgets import (
+from qtpy.QtCore import Qt, Signal
+from qtpy.QtGui import QDoubleValidator
+from qtpy.QtWidgets import (
     QCheckBox,
     QComboBox,
     QFormLayout,
@@ -67,9 +67,9 @@ def _select(combo: QComboBox, data) -> None:
 class SettingsPanel(QWidget):
     """Analysis settings, Run/Cancel, progress bar and the residual plot."""
 
-    settingsChanged = pyqtSignal()
-    runRequested = pyqtSignal()
-    cancelRequested = pyqtSignal()
+    settingsChanged = Signal()
+    runRequested = Signal()
+    cancelRequested = Signal()
 
     def __init__(self, parent=None):
         super().__init__(parent)
@@ -78,7 +78,7 @@ class SettingsPanel(QWidget):
         self.normality = _combo(NORMALITY)
         self.regularization = QLineEdit("0.001")
         v = QDoubleValidator(0.0, 1e12, 12)
-        v.setNotation(QDoubleValidator.ScientificNotation)
+        v.setNotation(QDoubleValidator.Notation.ScientificNotation)
         self.regularization.setValidator(v)
         self.regularization.setToolTip("proximity weight μ to the initial normals, at unit average edge length")
         self.max_iterations = QSpinBox()
@@ -234,12 +234,12 @@ class SettingsPanel(QWidget):
 class DisplayPanel(QWidget):
     """Displayed quantity, colour map, symmetric/user/locked range and the histogram."""
 
-    quantityChanged = pyqtSignal(str)
-    cmapChanged = pyqtSignal(str)
-    symmetricChanged = pyqtSignal(bool)
-    rangeEdited = pyqtSignal(float, float)  # user range (typed or dragged)
-    autoRangeRequested = pyqtSignal()
-    lockChanged = pyqtSignal(bool)
+    quantityChanged = Signal(str)
+    cmapChanged = Signal(str)
+    symmetricChanged = Signal(bool)
+    rangeEdited = Signal(float, float)  # user range (typed or dragged)
+    autoRangeRequested = Signal()
+    lockChanged = Signal(bool)
 
     def __init__(self, parent=None):
         super().__init__(parent)
@@ -256,7 +256,7 @@ class DisplayPanel(QWidget):
         self.hi = QLineEdit()
         for e in (self.lo, self.hi):
             val = QDoubleValidator()
-            val.setNotation(QDoubleValidator.ScientificNotation)
+            val.setNotation(QDoubleValidator.Notation.ScientificNotation)
             e.setValidator(val)
             e.setMaximumWidth(110)
         self.auto_button = QPushButton("Auto")
@@ -325,8 +325,8 @@ class DisplayPanel(QWidget):
 class OverlayPanel(QWidget):
     """Mesh edges, normal glyphs, principal crosses, traced lines and the offset mesh ``A^t``."""
 
-    changed = pyqtSignal()
-    linesChanged = pyqtSignal()
+    changed = Signal()
+    linesChanged = Signal()
 
     SLIDER = 1000
 
@@ -345,7 +345,7 @@ class OverlayPanel(QWidget):
         self.density.setSuffix(" per diagonal")
         self.density.setToolTip("line spacing = bounding-box diagonal / this number")
         self.offset = QCheckBox("offset mesh A^t = a + t e")
-        self.t_slider = QSlider(Qt.Horizontal)
+        self.t_slider = QSlider(Qt.Orientation.Horizontal)
         self.t_slider.setRange(-self.SLIDER, self.SLIDER)
         self.t_slider.setValue(self.SLIDER // 10)
         self.t_label = QLabel("t = 0")

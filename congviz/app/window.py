@@ -16,8 +16,8 @@ import time
 from dataclasses import replace
 from pathlib import Path
 
-from PyQt5.QtCore import QSettings, Qt, QTimer, pyqtSignal
-from PyQt5.QtWidgets import (
+from qtpy.QtCore import QSettings, Qt, QTimer, Signal
+from qtpy.QtWidgets import (
     QAction,
     QActionGroup,
     QApplication,
@@ -125,7 +125,7 @@ class ExportDialog(QDialog):
         form.addRow("width", self.width_box)
         form.addRow("height", self.height_box)
         form.addRow(self.transparent)
-        bb = QDialogButtonBox(QDialogButtonBox.Ok | QDialogButtonBox.Cancel)
+        bb = QDialogButtonBox(QDialogButtonBox.StandardButton.Ok | QDialogButtonBox.StandardButton.Cancel)
         bb.accepted.connect(self.accept)
         bb.rejected.connect(self.reject)
         form.addRow(bb)
@@ -134,14 +134,14 @@ class ExportDialog(QDialog):
 class MainWindow(QMainWindow):
     """The congviz viewer. ``persist=False`` neither reads nor writes the user's QSettings."""
 
-    analysisShown = pyqtSignal(object)
-    linesShown = pyqtSignal(object)
-    meshShown = pyqtSignal(object)
-    faceSelected = pyqtSignal(int)  # -1: selection cleared
-    compareShown = pyqtSignal(object)
-    compareLinesShown = pyqtSignal(object)
-    runFailed = pyqtSignal(str)
-    idle = pyqtSignal()
+    analysisShown = Signal(object)
+    linesShown = Signal(object)
+    meshShown = Signal(object)
+    faceSelected = Signal(int)  # -1: selection cleared
+    compareShown = Signal(object)
+    compareLinesShown = Signal(object)
+    runFailed = Signal(str)
+    idle = Signal()
 
     def __init__(self, qsettings: QSettings | None = None, persist: bool = True, parent=None):
         super().__init__(parent)
@@ -192,25 +192,26 @@ class MainWindow(QMainWindow):
         self.overlay_panel = OverlayPanel()
         self.inspector_panel = InspectorPanel()
         self._docks = []
-        for title, panel, area in (("Analysis", self.settings_panel, Qt.LeftDockWidgetArea),
-                                   ("Display", self.display_panel, Qt.RightDockWidgetArea),
-                                   ("Overlays", self.overlay_panel, Qt.RightDockWidgetArea),
-                                   ("Inspector", self.inspector_panel, Qt.LeftDockWidgetArea)):
+        for title, panel, area in (("Analysis", self.settings_panel, Qt.DockWidgetArea.LeftDockWidgetArea),
+                                   ("Display", self.display_panel, Qt.DockWidgetArea.RightDockWidgetArea),
+                                   ("Overlays", self.overlay_panel, Qt.DockWidgetArea.RightDockWidgetArea),
+                                   ("Inspector", self.inspector_panel, Qt.DockWidgetArea.LeftDockWidgetArea)):
             dock = QDockWidget(title, self)
             dock.setObjectName(f"dock_{title}")
             scroll = QScrollArea()
             scroll.setWidget(panel)
             scroll.setWidgetResizable(True)
-            scroll.setFrameShape(QScrollArea.NoFrame)
+            scroll.setFrameShape(QScrollArea.Shape.NoFrame)
             dock.setWidget(scroll)
-            dock.setFeatures(QDockWidget.DockWidgetMovable | QDockWidget.DockWidgetFloatable
-                             | QDockWidget.DockWidgetClosable)
+            dock.setFeatures(QDockWidget.DockWidgetFeature.DockWidgetMovable
+                             | QDockWidget.DockWidgetFeature.DockWidgetFloatable
+                             | QDockWidget.DockWidgetFeature.DockWidgetClosable)
             self.addDockWidget(area, dock)
             self._docks.append(dock)
         self.inspector_dock = self._docks[-1]
         self.tabifyDockWidget(self._docks[0], self.inspector_dock)
         self._docks[0].raise_()
-        self.resizeDocks([self._docks[0], self._docks[1]], [360, 440], Qt.Horizontal)
+        self.resizeDocks([self._docks[0], self._docks[1]], [360, 440], Qt.Orientation.Horizontal)
 
         self._build_status_bar()
         self._build_menus()
@@ -233,7 +234,7 @@ class MainWindow(QMainWindow):
         self.status_res = QLabel("")
         self.status_time = QLabel("")
         for w in (self.status_mesh, self.status_dof, self.status_res, self.status_time):
-            w.setTextInteractionFlags(Qt.TextSelectableByMouse)
+            w.setTextInteractionFlags(Qt.TextInteractionFlag.TextSelectableByMouse)
             sb.addPermanentWidget(w)
 
     def _build_menus(self) -> None:
@@ -1183,7 +1184,7 @@ class MainWindow(QMainWindow):
             return
         w = self.viewport.widget
         dlg = ExportDialog(self, (w.width(), w.height()))
-        if dlg.exec_() != QDialog.Accepted:
+        if dlg.exec() != QDialog.DialogCode.Accepted:
             return
         stem = Path(self.analysis.mesh.name or "congviz").stem
         path, _ = QFileDialog.getSaveFileName(self, "Export screenshot", f"{stem}_{self.quantity()}.png",

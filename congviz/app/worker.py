@@ -13,7 +13,7 @@ Rules (never two results racing):
 - the callables touch numpy only, never VTK or Qt widgets (VTK off the GUI thread aborts).
 
 Priority: the worker thread runs at a lower scheduling priority (Linux: ``nice`` +10 for that
-thread only; elsewhere ``QThread.LowPriority``) so that on a busy machine the GUI thread and the
+thread only; elsewhere ``QThread.Priority.LowPriority``) so that on a busy machine the GUI thread and the
 OpenGL rasteriser's threads get the cores first and the view keeps turning while a job runs.
 
 Garbage collection: Python's cyclic collector runs in whichever thread happens to allocate, so a
@@ -31,7 +31,7 @@ import traceback
 from collections import OrderedDict
 from collections.abc import Callable, Hashable
 
-from PyQt5.QtCore import QObject, Qt, QThread, QTimer, pyqtSignal
+from qtpy.QtCore import QObject, Qt, QThread, QTimer, Signal
 
 
 def error_message(exc: BaseException) -> str:
@@ -98,9 +98,9 @@ def lower_current_thread_priority(increment: int = WORKER_NICENESS) -> bool:
 
 
 class _Thread(QThread):
-    progressed = pyqtSignal(object)
-    succeeded = pyqtSignal(object)
-    errored = pyqtSignal(str, str)
+    progressed = Signal(object)
+    succeeded = Signal(object)
+    errored = Signal(str, str)
 
     def __init__(self, key, fn, parent=None):
         super().__init__(parent)
@@ -112,7 +112,7 @@ class _Thread(QThread):
     def run(self):  # worker thread: numpy only
         self.lowered = lower_current_thread_priority()
         if not self.lowered:
-            self.setPriority(QThread.LowPriority)
+            self.setPriority(QThread.Priority.LowPriority)
         try:
             result = self.fn(self.progressed.emit, self.cancel_event)
         except BaseException as exc:  # noqa: BLE001 - everything is reported to the GUI
@@ -124,12 +124,12 @@ class _Thread(QThread):
 class JobQueue(QObject):
     """Runs keyed jobs one at a time in a worker thread; see the module docstring."""
 
-    started = pyqtSignal(object)  # key
-    progress = pyqtSignal(object, object)  # key, payload
-    finished = pyqtSignal(object, object)  # key, result
-    failed = pyqtSignal(object, str)  # key, message
-    cancelled = pyqtSignal(object)  # key
-    busyChanged = pyqtSignal(bool)
+    started = Signal(object)  # key
+    progress = Signal(object, object)  # key, payload
+    finished = Signal(object, object)  # key, result
+    failed = Signal(object, str)  # key, message
+    cancelled = Signal(object)  # key
+    busyChanged = Signal(bool)
 
     def __init__(self, parent=None, cache_size: int = 16):
         super().__init__(parent)
@@ -208,7 +208,7 @@ class JobQueue(QObject):
     def _start(self, key, fn) -> None:
         th = _Thread(key, fn, self)
         # the signals are emitted in the worker thread: always queue them to the GUI thread
-        q = Qt.QueuedConnection
+        q = Qt.ConnectionType.QueuedConnection
         th.progressed.connect(lambda payload, k=key: self.progress.emit(k, payload), q)
         th.succeeded.connect(lambda result, t=th: self._on_success(t, result), q)
         th.errored.connect(lambda msg, tb, t=th: self._on_error(t, msg, tb), q)

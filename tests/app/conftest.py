@@ -16,13 +16,13 @@ pytest.importorskip("pyvistaqt")
 @pytest.fixture
 def dialogs(monkeypatch):
     """Every QMessageBox.critical/warning/information call, as (title, text), without blocking."""
-    from PyQt5.QtWidgets import QMessageBox
+    from qtpy.QtWidgets import QMessageBox
 
     seen: list[tuple[str, str]] = []
 
     def capture(parent, title, text, *args, **kwargs):
         seen.append((title, text))
-        return QMessageBox.Ok
+        return QMessageBox.StandardButton.Ok
 
     for name in ("critical", "warning", "information"):
         monkeypatch.setattr(QMessageBox, name, staticmethod(capture))
@@ -31,9 +31,9 @@ def dialogs(monkeypatch):
 
 @pytest.fixture
 def qsettings(tmp_path):
-    from PyQt5.QtCore import QSettings
+    from qtpy.QtCore import QSettings
 
-    return QSettings(str(tmp_path / "congviz.ini"), QSettings.IniFormat)
+    return QSettings(str(tmp_path / "congviz.ini"), QSettings.Format.IniFormat)
 
 
 @pytest.fixture

@@ -26,7 +26,7 @@ def display():
 
 
 def test_view_screenshot(display, tmp_path):
-    from PyQt5.QtGui import QImage
+    from qtpy.QtGui import QImage
 
     from congviz.core.surfaces import torus_mesh
 
@@ -34,7 +34,7 @@ def test_view_screenshot(display, tmp_path):
     out = tmp_path / "out.png"
     r = _run(["view", mesh, "--screenshot", str(out), "--show", "K", "--size", "700x500", "--lines", "principal"])
     assert r.returncode == 0, r.stderr
-    img = QImage(str(out)).convertToFormat(QImage.Format_RGB32)
+    img = QImage(str(out)).convertToFormat(QImage.Format.Format_RGB32)
     assert (img.width(), img.height()) == (700, 500)
     ptr = img.constBits()
     ptr.setsize(img.byteCount())

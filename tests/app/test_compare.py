@@ -11,15 +11,16 @@ pytestmark = pytest.mark.gui
 
 def _drag(qtbot, widget, start, end, steps=8):
     """A real left-button drag (press, moves, release) on a VTK widget."""
-    from PyQt5.QtCore import QEvent, QPoint, QPointF, Qt
-    from PyQt5.QtGui import QMouseEvent
-    from PyQt5.QtWidgets import QApplication
+    from qtpy.QtCore import QEvent, QPoint, QPointF, Qt
+    from qtpy.QtGui import QMouseEvent
+    from qtpy.QtWidgets import QApplication
 
-    qtbot.mousePress(widget, Qt.LeftButton, Qt.NoModifier, QPoint(*start))
+    qtbot.mousePress(widget, Qt.MouseButton.LeftButton, Qt.KeyboardModifier.NoModifier, QPoint(*start))
     for i in range(1, steps + 1):
         p = QPointF(start[0] + (end[0] - start[0]) * i / steps, start[1] + (end[1] - start[1]) * i / steps)
-        QApplication.sendEvent(widget, QMouseEvent(QEvent.MouseMove, p, Qt.NoButton, Qt.LeftButton, Qt.NoModifier))
-    qtbot.mouseRelease(widget, Qt.LeftButton, Qt.NoModifier, QPoint(*end))
+        QApplication.sendEvent(widget, QMouseEvent(QEvent.Type.MouseMove, p, Qt.MouseButton.NoButton,
+                                                   Qt.MouseButton.LeftButton, Qt.KeyboardModifier.NoModifier))
+    qtbot.mouseRelease(widget, Qt.MouseButton.LeftButton, Qt.KeyboardModifier.NoModifier, QPoint(*end))
 
 
 def _settle(qtbot, views, rounds=60):

@@ -15,14 +15,14 @@ pytestmark = pytest.mark.gui
 
 def _click(qtbot, viewport, point):
     """A real left click (press + release) on the viewport at the pixel showing the world ``point``."""
-    from PyQt5.QtCore import QPoint, Qt
+    from qtpy.QtCore import QPoint, Qt
 
     w = viewport.widget
     ratio = w.devicePixelRatioF() if hasattr(w, "devicePixelRatioF") else 1.0
     x, y = viewport.display_position(point)
     height = viewport.plotter.render_window.GetSize()[1]
     pos = QPoint(int(round(x / ratio)), int(round((height - 1 - y) / ratio)))
-    qtbot.mouseClick(w, Qt.LeftButton, Qt.NoModifier, pos)
+    qtbot.mouseClick(w, Qt.MouseButton.LeftButton, Qt.KeyboardModifier.NoModifier, pos)
 
 
 def front_face(viewport, mesh):
@@ -131,7 +131,7 @@ def test_inspect_face_cli(tmp_path):
     import os
 
     from app_helpers import write_obj
-    from PyQt5.QtGui import QImage
+    from qtpy.QtGui import QImage
 
     from congviz.core.surfaces import torus_mesh
 

@@ -140,7 +140,7 @@ def test_camera_copy_paste_and_export_lines(qtbot, window, torus_obj, tmp_path, 
     window.open_path(torus_obj)
     wait_analysis(qtbot, window)
     text = window.copy_camera()
-    from PyQt5.QtWidgets import QApplication
+    from qtpy.QtWidgets import QApplication
 
     assert QApplication.clipboard().text() == text
     before = window.viewport.camera_state()

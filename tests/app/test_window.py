@@ -10,11 +10,11 @@ pytestmark = pytest.mark.gui
 
 
 def _png_colors(path) -> int:
-    from PyQt5.QtGui import QImage
+    from qtpy.QtGui import QImage
 
     img = QImage(str(path))
     assert not img.isNull()
-    img = img.convertToFormat(QImage.Format_RGB32)
+    img = img.convertToFormat(QImage.Format.Format_RGB32)
     ptr = img.constBits()
     ptr.setsize(img.byteCount())
     arr = np.frombuffer(bytes(ptr), np.uint8).reshape(img.height(), img.bytesPerLine() // 4, 4)
@@ -99,7 +99,7 @@ def test_overlays_and_export(qtbot, window, torus_obj, tmp_path):
 
     out = tmp_path / "shot.png"
     assert window.export_screenshot(out, size=(640, 480))
-    from PyQt5.QtGui import QImage
+    from qtpy.QtGui import QImage
 
     img = QImage(str(out))
     assert (img.width(), img.height()) == (640, 480)
@@ -227,12 +227,13 @@ def test_settings_persist(qtbot, qsettings, dialogs, torus_obj):
 
 
 def test_drop_and_samples(qtbot, window, torus_obj):
-    from PyQt5.QtCore import QMimeData, QPoint, Qt, QUrl
-    from PyQt5.QtGui import QDropEvent
+    from qtpy.QtCore import QMimeData, QPoint, Qt, QUrl
+    from qtpy.QtGui import QDropEvent
 
     mime = QMimeData()
     mime.setUrls([QUrl.fromLocalFile(torus_obj)])
-    ev = QDropEvent(QPoint(10, 10), Qt.CopyAction, mime, Qt.LeftButton, Qt.NoModifier)
+    ev = QDropEvent(QPoint(10, 10), Qt.DropAction.CopyAction, mime, Qt.MouseButton.LeftButton,
+                    Qt.KeyboardModifier.NoModifier)
     window.dropEvent(ev)
     wait_analysis(qtbot, window)
     assert window.source.label == "torus.obj"
