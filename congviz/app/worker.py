@@ -251,6 +251,7 @@ class JobQueue(QObject):
 
     def _on_thread_finished(self, th: _Thread) -> None:
         self._release(th)
+        th.setParent(None)  # PySide6 crashes if this queue is deleted while a child's deleteLater is pending
         if th is not self._thread:
             th.deleteLater()
             return

@@ -37,7 +37,8 @@ def test_view_screenshot(display, tmp_path):
     img = QImage(str(out)).convertToFormat(QImage.Format.Format_RGB32)
     assert (img.width(), img.height()) == (700, 500)
     ptr = img.constBits()
-    ptr.setsize(img.byteCount())
+    if hasattr(ptr, "setsize"):  # PyQt5: a sip.voidptr; PySide6: already a memoryview
+        ptr.setsize(img.sizeInBytes())
     arr = np.frombuffer(bytes(ptr), np.uint8).reshape(500, -1, 4)[:, :700, :3]
     assert len(np.unique(arr.reshape(-1, 3), axis=0)) > 200
 

@@ -16,7 +16,8 @@ def _png_colors(path) -> int:
     assert not img.isNull()
     img = img.convertToFormat(QImage.Format.Format_RGB32)
     ptr = img.constBits()
-    ptr.setsize(img.byteCount())
+    if hasattr(ptr, "setsize"):  # PyQt5: a sip.voidptr; PySide6: already a memoryview
+        ptr.setsize(img.sizeInBytes())
     arr = np.frombuffer(bytes(ptr), np.uint8).reshape(img.height(), img.bytesPerLine() // 4, 4)
     return len(np.unique(arr[:, : img.width(), :3].reshape(-1, 3), axis=0))
 
