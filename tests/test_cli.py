@@ -210,7 +210,8 @@ def test_version_help_and_no_traceback_in_a_real_process(tmp_path):
 
 def test_headless_commands_do_not_import_qt_or_vtk():
     code = (f"import sys; from congviz.cli import main; main(['analyze', {SPHERE!r}]); "
-            "bad = [m for m in sys.modules if m.split('.')[0] in ('PyQt5', 'vtk', 'vtkmodules', 'pyvista')]; "
+            "bad = [m for m in sys.modules if m.split('.')[0] in "
+            "('PyQt5', 'PySide6', 'qtpy', 'vtk', 'vtkmodules', 'pyvista')]; "
             "print(bad)")
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert r.returncode == 0, r.stderr
