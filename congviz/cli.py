@@ -194,11 +194,12 @@ def main(argv: Sequence[str] | None = None) -> int:
         parser.print_help()
         return EXIT_USAGE
     from congviz.core.analysis import AnalysisError
+    from congviz.core.atomic import OutputError
     from congviz.core.io import MeshError
 
     try:
         return int(args.func(args) or 0)
-    except (MeshError, AnalysisError, CliError) as exc:
+    except (MeshError, AnalysisError, CliError, OutputError) as exc:
         print(f"congviz: error: {exc}", file=sys.stderr)
         return EXIT_USAGE
     except KeyboardInterrupt:

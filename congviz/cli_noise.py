@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import os
 from pathlib import Path
 
 from congviz.cli import CliError, _check_out, _float_or_error, _warn
@@ -25,17 +24,12 @@ def write_obj(path, vertices, faces, normals=None, comment: str = "") -> Path:
         lines.extend(f"f {a}//{a} {b}//{b} {c}//{c}" for a, b, c in f)
     else:
         lines.extend(f"f {a} {b} {c}" for a, b, c in f)
-    tmp = p.with_name(p.name + ".tmp")
+    from congviz.core.atomic import OutputError, atomic_write_text
+
     try:
-        tmp.write_text("\n".join(lines) + "\n", encoding="utf-8")
-        os.replace(tmp, p)
-    except OSError as exc:
-        try:
-            tmp.unlink()
-        except OSError:
-            pass
-        raise CliError(f"{p}: cannot write: {exc.strerror or exc}") from None
-    return p
+        return atomic_write_text(p, "\n".join(lines) + "\n")
+    except OutputError as exc:
+        raise CliError(str(exc)) from None
 
 
 def _sigma(text: str) -> float:

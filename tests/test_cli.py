@@ -84,8 +84,8 @@ def test_existing_output_is_replaced_atomically(tmp_path, capsys, monkeypatch):
         raise OSError("disk full")
 
     monkeypatch.setattr(np, "savez_compressed", boom)
-    with pytest.raises(OSError):
-        main(["analyze", SPHERE, "--out", str(out)])
+    code, _, err = run(["analyze", SPHERE, "--out", str(out)], capsys)
+    assert code == 2 and err.strip() == f"congviz: error: {out}: cannot write: disk full"
     assert out.read_bytes() == good
     assert sorted(p.name for p in tmp_path.iterdir()) == ["r.npz"]
 

@@ -156,8 +156,12 @@ def run_app(args) -> int:
             QTimer.singleShot(50, save)
 
         def save():
-            if not win.save_window_screenshot(screenshot):
-                failed(f"{screenshot}: could not write the screenshot")
+            from congviz.core.atomic import OutputError
+
+            try:
+                win.save_window_screenshot(screenshot)
+            except OutputError as exc:
+                failed(str(exc))
                 return
             app.exit(EXIT_OK)
 

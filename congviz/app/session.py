@@ -280,12 +280,10 @@ def to_json(data: dict) -> dict:
 
 
 def write_session(data: dict, path) -> Path:
-    path = Path(path)
-    text = json.dumps(to_json(data), indent=2)
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(text + "\n", encoding="utf-8")
-    os.replace(tmp, path)
-    return path
+    """Write a validated session as JSON, atomically (raises :class:`~congviz.core.atomic.OutputError`)."""
+    from congviz.core.atomic import atomic_write_text
+
+    return atomic_write_text(path, json.dumps(to_json(data), indent=2) + "\n")
 
 
 def mesh_entry(source, session_path) -> dict:

@@ -110,6 +110,15 @@ def compare_lines_job(analyses, kind: str, spacing: float):
     return run
 
 
+def _output_message(path, exc: BaseException) -> str:
+    """One line for a failed output: :class:`~congviz.core.atomic.OutputError` already names the target."""
+    from congviz.core.atomic import OutputError, output_error
+
+    if isinstance(exc, OutputError) or not isinstance(exc, OSError):
+        return str(exc)
+    return str(output_error(path, exc))
+
+
 class ExportDialog(QDialog):
     """Screenshot export options: resolution and transparent background."""
 
@@ -1077,7 +1086,7 @@ class MainWindow(QMainWindow):
         try:
             write_session(session_from_window(self, path), path)
         except (SessionError, OSError) as exc:
-            self._error(f"{path}: {getattr(exc, 'strerror', None) or exc}")
+            self._error(_output_message(path, exc))
             return False
         self.statusBar().showMessage(f"wrote {path}", 5000)
         return True
@@ -1152,7 +1161,7 @@ class MainWindow(QMainWindow):
         try:
             save_vtp(self.lines, path)
         except OSError as exc:
-            self._error(f"{path}: {exc.strerror or exc}")
+            self._error(_output_message(path, exc))
             return False
         self.statusBar().showMessage(f"wrote {path}", 5000)
         return True
@@ -1169,10 +1178,13 @@ class MainWindow(QMainWindow):
             self.save_results(path)
 
     def save_results(self, path) -> bool:
+        if self.analysis is None:
+            self._error("nothing to save: no analysis yet")
+            return False
         try:
             self.analysis.save(path)
         except (AnalysisError, OSError) as exc:
-            self._error(str(exc))
+            self._error(_output_message(path, exc))
             return False
         self.statusBar().showMessage(f"wrote {path}", 5000)
         return True
@@ -1215,16 +1227,28 @@ class MainWindow(QMainWindow):
                 render_view(self.analysis, opt, self.lines, self.inspector_objects(), self.viewport.camera_state(),
                             size, path, transparent=transparent, surface_opacity=self.viewport.surface_opacity)
         except OSError as exc:
-            self._error(f"{path}: {exc.strerror or exc}")
+            self._error(_output_message(path, exc))
             return False
         self.statusBar().showMessage(f"wrote {path}", 5000)
         return True
 
     def save_window_screenshot(self, path) -> bool:
-        """The whole window (panels included) as a PNG."""
+        """The whole window (panels included) as a PNG, written atomically; raises
+        :class:`~congviz.core.atomic.OutputError` naming ``path`` and the reason."""
+        from qtpy.QtCore import QBuffer, QByteArray, QIODevice
+
+        from congviz.core.atomic import OutputError, atomic_write_bytes
+
         self.viewport.plotter.render()
-        img = self.grab()
-        return bool(img.save(str(path), "PNG"))
+        data = QByteArray()
+        buf = QBuffer(data)
+        buf.open(QIODevice.WriteOnly)
+        ok = self.grab().save(buf, "PNG")
+        buf.close()
+        if not ok or data.size() == 0:
+            raise OutputError(f"{path}: cannot write: Qt could not encode the window as PNG")
+        atomic_write_bytes(path, bytes(data))
+        return True
 
     # ================================================================== persistence
     def _restore(self) -> None:

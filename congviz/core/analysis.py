@@ -12,8 +12,6 @@ Everything downstream (CLI, scene, app, scripts) consumes an :class:`Analysis`.
 from __future__ import annotations
 
 import json
-import os
-import tempfile
 import time
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field, replace
@@ -21,6 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
+from congviz.core.atomic import atomic_write_bytes, npz_bytes
 from congviz.core.curvature import FaceCurvatures, face_curvatures
 from congviz.core.mesh import TriMesh
 from congviz.core.normality import normality_residuals, unit_residuals
@@ -248,19 +247,11 @@ class Analysis:
         parent = path.parent if str(path.parent) else Path(".")
         if not parent.is_dir():
             raise AnalysisError(f"{path}: folder {parent} does not exist")
-        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=suffix, dir=parent)
-        try:
-            with os.fdopen(fd, "wb") as fh:
-                if suffix == ".npz":
-                    np.savez_compressed(fh, **self.to_arrays())
-                else:
-                    fh.write(self.to_ply_bytes())
-            os.replace(tmp, path)
-        except BaseException:
-            if os.path.exists(tmp):
-                os.unlink(tmp)
-            raise
-        return path
+        return atomic_write_bytes(path, self.to_npz_bytes() if suffix == ".npz" else self.to_ply_bytes())
+
+    def to_npz_bytes(self) -> bytes:
+        """The ``.npz`` file of :meth:`save` as bytes (compressed; every array of :meth:`to_arrays`)."""
+        return npz_bytes(self.to_arrays())
 
     def to_ply_bytes(self) -> bytes:
         """Binary little-endian PLY: vertices with optimised normals, faces with H, K, k1, k2, β, residual."""

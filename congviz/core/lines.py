@@ -477,9 +477,9 @@ class Polylines:
 
     def to_npz(self, path) -> Path:
         """Save as ``.npz`` (keys ``points, faces, bary, offsets, kind, stop_start, stop_end, seed, info``)."""
-        path = Path(path)
-        np.savez_compressed(path, **self.arrays())
-        return path
+        from congviz.core.atomic import atomic_write_npz
+
+        return atomic_write_npz(path, self.arrays())
 
     @classmethod
     def from_npz(cls, path) -> Polylines:
@@ -1021,11 +1021,11 @@ class TorsalLines:
         return np.where((nn > 1e-14) & (dn > 1e-14), s, 0.0)
 
     def to_npz(self, path) -> Path:
-        path = Path(path)
-        np.savez_compressed(path, **self.on_a.arrays(), **self.on_b.arrays("b_"),
-                            strip_vertices=self.strip_vertices, strip_faces=self.strip_faces,
-                            strip_line=self.strip_line)
-        return path
+        from congviz.core.atomic import atomic_write_npz
+
+        return atomic_write_npz(path, {**self.on_a.arrays(), **self.on_b.arrays("b_"),
+                                       "strip_vertices": self.strip_vertices, "strip_faces": self.strip_faces,
+                                       "strip_line": self.strip_line})
 
     @classmethod
     def from_npz(cls, path) -> TorsalLines:

@@ -60,11 +60,39 @@ def strips_to_pyvista(torsal: TorsalLines) -> pv.PolyData:
     return poly
 
 
+def vtp_bytes(poly: pv.PolyData) -> bytes:
+    """``poly`` as a VTK XML ``.vtp`` file in memory (binary, zlib-compressed, base64 inline).
+
+    VTK writes to a string, never to the disk: a full disk is then a Python ``OSError`` in
+    :func:`congviz.core.atomic.atomic_write_bytes` rather than a crash inside the C++ writer, and
+    the writer's own result is checked.
+    """
+    from vtkmodules.vtkIOXML import vtkXMLPolyDataWriter
+
+    poly = pv.wrap(poly)
+    w = vtkXMLPolyDataWriter()
+    w.SetInputData(poly)
+    w.SetWriteToOutputString(True)
+    w.SetDataModeToBinary()
+    w.SetCompressorTypeToZLib()
+    if w.Write() != 1:
+        raise OSError("the VTK writer failed")
+    text = w.GetOutputString()
+    if not text:
+        raise OSError("the VTK writer produced no data")
+    return text.encode("utf-8") if isinstance(text, str) else bytes(text)
+
+
+def write_vtp(poly: pv.PolyData, path) -> Path:
+    """Write a ``PolyData`` as ``.vtp`` atomically (:func:`congviz.core.atomic.atomic_write_bytes`)."""
+    from congviz.core.atomic import atomic_write_bytes
+
+    return atomic_write_bytes(path, vtp_bytes(poly))
+
+
 def save_vtp(polylines: Polylines, path) -> Path:
-    """Write the polylines as a VTK XML ``.vtp`` file."""
-    path = Path(path)
-    polylines_to_pyvista(polylines).save(str(path))
-    return path
+    """Write the polylines as a VTK XML ``.vtp`` file (atomically)."""
+    return write_vtp(polylines_to_pyvista(polylines), path)
 
 
 def save_torsal_vtp(torsal: TorsalLines, path) -> list[Path]:
@@ -72,6 +100,9 @@ def save_torsal_vtp(torsal: TorsalLines, path) -> list[Path]:
     path = Path(path)
     lines = Polylines.concatenate([torsal.on_a, torsal.on_b])
     strips = path.with_name(path.stem + "_strips" + path.suffix)
-    save_vtp(lines, path)
-    strips_to_pyvista(torsal).save(str(strips))
+    data = vtp_bytes(polylines_to_pyvista(lines)), vtp_bytes(strips_to_pyvista(torsal))
+    from congviz.core.atomic import atomic_write_bytes
+
+    atomic_write_bytes(path, data[0])
+    atomic_write_bytes(strips, data[1])
     return [path, strips]

@@ -77,10 +77,19 @@ def render_analysis(
     return img
 
 
-def write_png(path, img: np.ndarray) -> Path:
-    """Write an ``H×W×3|4`` image array as a PNG."""
+def png_bytes(img: np.ndarray) -> bytes:
+    """An ``H×W×3|4`` ``uint8`` image array encoded as PNG (in memory)."""
+    import io
+
     import matplotlib.image as mpimg
 
-    path = Path(path)
-    mpimg.imsave(str(path), np.ascontiguousarray(img))
-    return path
+    buf = io.BytesIO()
+    mpimg.imsave(buf, np.ascontiguousarray(img), format="png")
+    return buf.getvalue()
+
+
+def write_png(path, img: np.ndarray) -> Path:
+    """Write an ``H×W×3|4`` image array as a PNG, atomically (the old file survives any failure)."""
+    from congviz.core.atomic import atomic_write_bytes
+
+    return atomic_write_bytes(path, png_bytes(img))
