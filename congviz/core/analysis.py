@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from congviz.core.atomic import atomic_write_bytes, npz_bytes
+from congviz.core.atomic import atomic_write_encoded, npz_bytes
 from congviz.core.curvature import FaceCurvatures, face_curvatures
 from congviz.core.mesh import TriMesh
 from congviz.core.normality import normality_residuals, unit_residuals
@@ -247,7 +247,7 @@ class Analysis:
         parent = path.parent if str(path.parent) else Path(".")
         if not parent.is_dir():
             raise AnalysisError(f"{path}: folder {parent} does not exist")
-        return atomic_write_bytes(path, self.to_npz_bytes() if suffix == ".npz" else self.to_ply_bytes())
+        return atomic_write_encoded(path, self.to_npz_bytes if suffix == ".npz" else self.to_ply_bytes)
 
     def to_npz_bytes(self) -> bytes:
         """The ``.npz`` file of :meth:`save` as bytes (compressed; every array of :meth:`to_arrays`)."""

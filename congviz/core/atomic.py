@@ -137,6 +137,12 @@ def atomic_write_bytes(path, data: bytes) -> Path:
     return atomic_write(path, lambda tmp: write_all(tmp, data))
 
 
+def atomic_write_encoded(path, encode: Callable[[], bytes]) -> Path:
+    """Write the bytes returned by ``encode()`` to ``path`` atomically; an exception in the encoder
+    (out of memory, a broken array) is an :class:`OutputError` naming ``path`` too."""
+    return atomic_write(path, lambda tmp: write_all(tmp, encode()))
+
+
 def atomic_write_text(path, text: str) -> Path:
     """Write ``text`` (UTF-8) to ``path`` atomically."""
     return atomic_write_bytes(path, text.encode("utf-8"))
@@ -155,7 +161,7 @@ def npz_bytes(arrays: dict) -> bytes:
 
 def atomic_write_npz(path, arrays: dict) -> Path:
     """Write ``arrays`` as a compressed ``.npz`` to ``path`` atomically."""
-    return atomic_write_bytes(path, npz_bytes(arrays))
+    return atomic_write_encoded(path, lambda: npz_bytes(arrays))
 
 
 def temp_files(folder, name: str) -> list[Path]:

@@ -85,9 +85,9 @@ def vtp_bytes(poly: pv.PolyData) -> bytes:
 
 def write_vtp(poly: pv.PolyData, path) -> Path:
     """Write a ``PolyData`` as ``.vtp`` atomically (:func:`congviz.core.atomic.atomic_write_bytes`)."""
-    from congviz.core.atomic import atomic_write_bytes
+    from congviz.core.atomic import atomic_write_encoded
 
-    return atomic_write_bytes(path, vtp_bytes(poly))
+    return atomic_write_encoded(path, lambda: vtp_bytes(poly))
 
 
 def save_vtp(polylines: Polylines, path) -> Path:
@@ -100,9 +100,6 @@ def save_torsal_vtp(torsal: TorsalLines, path) -> list[Path]:
     path = Path(path)
     lines = Polylines.concatenate([torsal.on_a, torsal.on_b])
     strips = path.with_name(path.stem + "_strips" + path.suffix)
-    data = vtp_bytes(polylines_to_pyvista(lines)), vtp_bytes(strips_to_pyvista(torsal))
-    from congviz.core.atomic import atomic_write_bytes
-
-    atomic_write_bytes(path, data[0])
-    atomic_write_bytes(strips, data[1])
+    write_vtp(polylines_to_pyvista(lines), path)
+    write_vtp(strips_to_pyvista(torsal), strips)
     return [path, strips]

@@ -90,6 +90,6 @@ def png_bytes(img: np.ndarray) -> bytes:
 
 def write_png(path, img: np.ndarray) -> Path:
     """Write an ``H×W×3|4`` image array as a PNG, atomically (the old file survives any failure)."""
-    from congviz.core.atomic import atomic_write_bytes
+    from congviz.core.atomic import atomic_write_encoded
 
-    return atomic_write_bytes(path, png_bytes(img))
+    return atomic_write_encoded(path, lambda: png_bytes(img))
