@@ -91,7 +91,9 @@ def compare_options(options, clim) -> list:
 
 def shared_range(analyses, q: str, symmetric: bool) -> tuple[float, float]:
     """One colour range for ``q`` over all ``analyses`` (Fig. 9: one scale for every method)."""
-    values = np.concatenate([np.asarray(a.quantity(q), dtype=float).ravel() for a in analyses])
+    from congviz.scene.mesh import display_quantity
+
+    values = np.concatenate([np.asarray(display_quantity(a, q), dtype=float).ravel() for a in analyses])
     return auto_range(values, symmetric=symmetric)
 
 

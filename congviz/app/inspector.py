@@ -103,7 +103,10 @@ def face_report(analysis, face: int) -> FaceReport:
         raise IndexError(f"face {face} out of range (the mesh has {mesh.n_faces} faces)")
     s = analysis.settings
     fg = face_geometry(mesh.vertices, mesh.faces, analysis.normals, face, version=s.normality)
-    values = {q: float(analysis.quantity(q)[face]) for q in ("H", "K", "k1", "k2", "beta", "residual", "asymmetry")}
+    from congviz.scene.mesh import display_quantity  # round-off curvatures are shown as 0
+
+    values = {q: float(display_quantity(analysis, q)[face])
+              for q in ("H", "K", "k1", "k2", "beta", "residual", "asymmetry")}
     return FaceReport(face=face, values=values, fg=fg, method=s.method, version=s.normality)
 
 

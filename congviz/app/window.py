@@ -49,6 +49,7 @@ from congviz.scene.mesh import (
     auto_range,
     default_cmap,
     default_line_spacing,
+    display_quantity,
     is_signed,
     offset_range,
     quantity_title,
@@ -688,7 +689,7 @@ class MainWindow(QMainWindow):
             return self._user_clim[q]
         if self.analysis is None:
             return None
-        return auto_range(self.analysis.quantity(q), symmetric=self._symmetric.get(q, is_signed(q)))
+        return auto_range(display_quantity(self.analysis, q), symmetric=self._symmetric.get(q, is_signed(q)))
 
     def set_user_range(self, lo: float, hi: float) -> None:
         if not hi > lo:
@@ -744,7 +745,7 @@ class MainWindow(QMainWindow):
         self.viewport.show_analysis(a, opt, self.lines, reset_camera=reset_camera)
         dp = self.display_panel
         dp.show_range(*opt.clim)
-        dp.histogram.set_data(a.quantity(opt.show), opt.clim, opt.cmap, bool(opt.symmetric))
+        dp.histogram.set_data(display_quantity(a, opt.show), opt.clim, opt.cmap, bool(opt.symmetric))
         dp.legend.setText(quantity_title(opt.show, a.settings.normality, a.settings.method))
         self._update_cmap_combo(opt.cmap)
         if self.compare_mode:
@@ -999,7 +1000,7 @@ class MainWindow(QMainWindow):
         if self.analysis is not None:  # the panel shows the one range of the compare views
             dp, o = self.display_panel, opts[0]
             dp.show_range(*o.clim)
-            dp.histogram.set_data(self.analysis.quantity(o.show), o.clim, o.cmap, bool(o.symmetric))
+            dp.histogram.set_data(display_quantity(self.analysis, o.show), o.clim, o.cmap, bool(o.symmetric))
 
     # ================================================================== camera
     def current_viewport_widget(self):

@@ -60,6 +60,59 @@ def default_cmap(name: str) -> str:
     return "coolwarm" if is_signed(name) else "viridis"
 
 
+#: Curvatures with ``|κ| · h < ROUNDOFF`` (``h`` the mean edge length) are floating-point round-off,
+#: not signal: a tilted plane gets ``|κ| h ≈ 1e-13`` (an axis-aligned one exactly 0), and a real
+#: curvature that small would be a radius of 1e9 edge lengths. They are shown as 0.
+ROUNDOFF = 1e-9
+CURVATURE_QUANTITIES = ("H", "K", "k1", "k2")
+
+
+def roundoff_threshold(mesh: TriMesh) -> float:
+    """The curvature (1/length) below which a face's curvatures are round-off: ``ROUNDOFF / h``."""
+    h = float(mesh.mean_edge_length)
+    return ROUNDOFF / h if h > 0 and np.isfinite(h) else 0.0
+
+
+def display_curvatures(analysis):
+    """The analysis' :class:`~congviz.core.curvature.FaceCurvatures` with round-off set to 0 (memoised).
+
+    A face whose principal curvatures are both below :func:`roundoff_threshold` gets H = K = k1 =
+    k2 = 0 and a zero shape operator (no principal or asymptotic lines through it); elsewhere
+    K = k1·k2 is set to 0 where the smaller |k_i| is round-off (a cylinder's K). The stored
+    analysis is not changed; this is what the scene shows, colours and traces.
+    """
+    curv = analysis.curvatures
+    memo = getattr(analysis, "_display_curvatures", None)
+    if memo is not None and memo[0] is curv:
+        return memo[1]
+    tau = roundoff_threshold(analysis.mesh)
+    k1, k2 = np.asarray(curv.k1, dtype=float), np.asarray(curv.k2, dtype=float)
+    flat = np.maximum(np.abs(k1), np.abs(k2)) < tau
+    parabolic = np.minimum(np.abs(k1), np.abs(k2)) < tau
+    if not (flat.any() or parabolic.any()):
+        out = curv
+    else:
+        def zero(x, where):
+            x = np.array(x, dtype=float, copy=True)
+            x[where] = 0.0
+            return x
+
+        out = replace(curv, H=zero(curv.H, flat), K=zero(curv.K, flat | parabolic), k1=zero(k1, flat),
+                      k2=zero(k2, flat), shape_operator=zero(curv.shape_operator, flat))
+    try:
+        object.__setattr__(analysis, "_display_curvatures", (curv, out))
+    except (AttributeError, TypeError):
+        pass
+    return out
+
+
+def display_quantity(analysis, name: str) -> np.ndarray:
+    """``analysis.quantity(name)`` as shown: curvatures with round-off set to 0 (:func:`display_curvatures`)."""
+    if name in CURVATURE_QUANTITIES:
+        return getattr(display_curvatures(analysis), name)
+    return analysis.quantity(name)
+
+
 def auto_range(values, *, symmetric: bool = False, percentile: float = 1.0) -> tuple[float, float]:
     """A robust colour range: the ``percentile``/``100 − percentile`` percentiles of the finite values.
 
@@ -109,7 +162,7 @@ class SceneOptions:
         cmap = self.cmap or default_cmap(self.show)
         clim = self.clim
         if clim is None:
-            clim = auto_range(analysis.quantity(self.show), symmetric=sym)
+            clim = auto_range(display_quantity(analysis, self.show), symmetric=sym)
         return replace(self, cmap=cmap, symmetric=sym, clim=(float(clim[0]), float(clim[1])))
 
 
@@ -136,7 +189,7 @@ def analysis_polydata(analysis) -> pv.PolyData:
     The estimated vertex normals are set as point normals, for smooth (Gouraud) lighting; the
     colours stay per face.
     """
-    poly = mesh_polydata(analysis.mesh, {q: analysis.quantity(q) for q in QUANTITIES})
+    poly = mesh_polydata(analysis.mesh, {q: display_quantity(analysis, q) for q in QUANTITIES})
     n = np.asarray(analysis.normals_initial, dtype=np.float64)
     if n.shape == (analysis.mesh.n_vertices, 3) and np.isfinite(n).all():
         poly.point_data.active_normals = n
@@ -247,7 +300,7 @@ def trace_overlay_lines(analysis, kind: str, spacing: float | None = None, cance
 
     if kind not in LINE_KINDS:
         raise ValueError(f"unknown line kind {kind!r} (choose {', '.join(LINE_KINDS)})")
-    mesh, curv = analysis.mesh, analysis.curvatures
+    mesh, curv = analysis.mesh, display_curvatures(analysis)
     spacing = default_line_spacing(mesh) if spacing is None else float(spacing)
     if kind == "principal":
         fields = [L.principal_field(curv, "max", mesh=mesh), L.principal_field(curv, "min", mesh=mesh)]
