@@ -267,6 +267,8 @@ class InspectorPanel(QWidget):
     lamChanged = pyqtSignal(float)
 
     SLIDER = 1000
+    #: Largest zoom extent (face sizes) of the extent box.
+    MAX_EXTENT = 200.0
 
     def __init__(self, parent=None):
         super().__init__(parent)
@@ -303,7 +305,7 @@ class InspectorPanel(QWidget):
         self.lam_label = QLabel("λ = 0")
         self.lam_label.setMinimumWidth(90)
         self.extent = QDoubleSpinBox()
-        self.extent.setRange(0.0, 200.0)
+        self.extent.setRange(0.0, self.MAX_EXTENT)
         self.extent.setDecimals(1)
         self.extent.setSingleStep(1.0)
         self.extent.setSpecialValueText("auto")
@@ -360,8 +362,9 @@ class InspectorPanel(QWidget):
 
     def set_lam(self, lam: float) -> None:
         """Move the slider to ``lam`` (clamped to the slider's range)."""
-        v = int(round(float(lam) / max(self.lam_max, 1e-300) * self.SLIDER))
-        self.lam_slider.setValue(int(np.clip(v, -self.SLIDER, self.SLIDER)))
+        v = float(lam) / max(self.lam_max, 1e-300) * self.SLIDER
+        v = 0.0 if math.isnan(v) else float(np.clip(v, -self.SLIDER, self.SLIDER))  # ±inf clamps too
+        self.lam_slider.setValue(int(round(v)))
 
     def _lam_moved(self, *args) -> None:
         self.lam_label.setText(f"λ = {self.lam():.3g}")

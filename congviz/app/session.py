@@ -25,7 +25,11 @@ import numpy as np
 
 FORMAT = "congviz-session"
 VERSION = 1
+#: Limits checked before a session file is parsed: its size and the nesting depth of its JSON.
 MAX_BYTES = 4 * 1024 * 1024
+MAX_DEPTH = 16
+#: Bound on any number in a session (larger ones overflow the view's arithmetic).
+MAX_ABS = 1e300
 CAMERA_KEYS = ("position", "focal_point", "view_up")
 #: Opacity of the surface in the inspector's see-through mode.
 SEE_THROUGH_OPACITY = 0.45
@@ -78,6 +82,8 @@ def _range(x, where: str) -> tuple[float, float]:
     lo, hi = _number(x[0], where), _number(x[1], where)
     if not hi > lo:
         raise SessionError(f"{where}: high must be above low, got {x!r}")
+    if not math.isfinite(hi - lo):
+        raise SessionError(f"{where}: the range is too wide, got {x!r}")
     return lo, hi
 
 
@@ -90,6 +96,171 @@ def _size(x, where: str) -> tuple[int, int] | None:
     if not (16 <= w <= 16384 and 16 <= h <= 16384):
         raise SessionError(f"{where}: width and height must be between 16 and 16384, got {x!r}")
     return w, h
+
+
+# ----------------------------------------------------------------------------- the declared schema
+def _num(lo=-MAX_ABS, hi=MAX_ABS, **kw) -> dict:
+    return {"type": "number", "minimum": lo, "maximum": hi, **kw}
+
+
+def _obj(props: dict, *, values=None, names=None, max_props: int = 64, required=()) -> dict:
+    d: dict = {"type": "object", "properties": props, "maxProperties": max_props}
+    if values is not None:
+        d["additionalProperties"] = values
+    if names is not None:
+        d["propertyNames"] = {"enum": list(names)}
+    if required:
+        d["required"] = list(required)
+    return d
+
+
+def _size_schema() -> dict:
+    side = {"type": "integer", "minimum": 16, "maximum": 16384}
+    return {"type": ["array", "null"], "items": side, "minItems": 2, "maxItems": 2}
+
+
+def session_schema() -> dict:
+    """The JSON Schema (draft 2020-12) every session file is validated against before anything is
+    applied: types, ranges (the app's widget ranges, e.g. ``t_slider`` ±1000, ``density`` 5–200),
+    known names, array lengths and object sizes. Unknown keys are ignored. Cross-field rules
+    (a range's high above its low, the camera's eye off its focal point, the face index within the
+    mesh) are checked by :func:`check_session` and when the mesh is known."""
+    from congviz.app.compare import VARIANT_LABELS
+    from congviz.app.inspector import DIAGNOSTIC_KEYS, InspectorPanel
+    from congviz.app.panels import OverlayPanel
+    from congviz.core.analysis import CURVATURE_METHODS
+    from congviz.core.moving import DEFAULT_WEIGHTS
+    from congviz.core.normals import METHODS as NORMAL_METHODS
+    from congviz.scene.mesh import CMAPS, LINE_KINDS, QUANTITIES
+
+    vec3 = {"type": "array", "items": _num(), "minItems": 3, "maxItems": 3}
+    rng = {"type": "array", "items": _num(), "minItems": 2, "maxItems": 2}
+    path = {"type": "string", "maxLength": 4096}
+    slider = OverlayPanel.SLIDER
+    return {
+        "$schema": "https://json-schema.org/draft/2020-12/schema",
+        "title": "congviz session",
+        **_obj({
+            "format": {"const": FORMAT},
+            "version": {"type": "integer", "minimum": 1, "maximum": VERSION},
+            "mesh": _obj({"sample": {"type": "string", "maxLength": 200}, "path": path,
+                          "relative": {"type": ["string", "null"], "maxLength": 4096},
+                          "sha256": {"type": ["string", "null"], "pattern": "^[0-9a-fA-F]{64}$"}},
+                         max_props=8),
+            "settings": _obj({
+                "normality": {"enum": [1, 2, 3]},
+                "normals": {"enum": list(NORMAL_METHODS)},
+                "regularization": _num(0.0, 1e12),
+                "free_boundary": {"type": "boolean"},
+                "method": {"enum": list(CURVATURE_METHODS)},
+                "max_iterations": {"type": "integer", "minimum": 1, "maximum": 1000},
+                "move_vertices": {"type": "boolean"},
+                "weights": _obj({}, values=_num(0.0, 1e12), names=DEFAULT_WEIGHTS, max_props=len(DEFAULT_WEIGHTS)),
+            }, max_props=16),
+            "quantity": {"enum": list(QUANTITIES)},
+            "cmaps": _obj({}, values={"enum": list(CMAPS)}, names=QUANTITIES),
+            "symmetric": _obj({}, values={"type": "boolean"}, names=QUANTITIES),
+            "user_ranges": _obj({}, values=rng, names=QUANTITIES),
+            "locked_ranges": _obj({}, values=rng, names=QUANTITIES),
+            "overlays": _obj({
+                **{k: {"type": "boolean"} for k in ("edges", "normals", "crosses", "offset")},
+                "t_slider": {"type": "integer", "minimum": -slider, "maximum": slider},
+                "lines": {"enum": ["", *LINE_KINDS]},
+                "density": {"type": "integer", "minimum": 5, "maximum": 200},
+            }, max_props=16),
+            "inspector": _obj({
+                "face": {"type": ["integer", "null"], "minimum": 0, "maximum": 2**31 - 1},
+                "lambda": _num(),
+                "diagnostics": {"type": ["array", "null"], "items": {"enum": list(DIAGNOSTIC_KEYS)},
+                                "uniqueItems": True, "maxItems": len(DIAGNOSTIC_KEYS)},
+                "extent": _num(0.0, InspectorPanel.MAX_EXTENT),
+                "see_through": {"type": "boolean"},
+            }, max_props=16),
+            "compare": _obj({
+                "enabled": {"type": "boolean"},
+                "variants": {"type": "array", "items": {"enum": list(VARIANT_LABELS)}, "minItems": 2,
+                             "maxItems": 4, "uniqueItems": True},
+            }, max_props=8),
+            "camera": {"anyOf": [{"type": "null"}, _obj({
+                "position": vec3, "focal_point": vec3, "view_up": vec3,
+                "view_angle": _num(0.0, 180.0, exclusiveMinimum=0.0, exclusiveMaximum=180.0),
+                "parallel_projection": {"type": "boolean"},
+                "parallel_scale": _num(0.0, MAX_ABS, exclusiveMinimum=0.0),
+            }, max_props=16, required=("position", "focal_point", "view_up"))]},
+            "viewport_size": _size_schema(),
+            "window_size": _size_schema(),
+        }, required=("format", "version", "mesh")),
+    }
+
+
+_VALIDATOR = None
+
+
+def _validator():
+    global _VALIDATOR
+    if _VALIDATOR is None:
+        from jsonschema import Draft202012Validator
+
+        schema = session_schema()
+        Draft202012Validator.check_schema(schema)
+        _VALIDATOR = Draft202012Validator(schema)
+    return _VALIDATOR
+
+
+def _short(x, n: int = 60) -> str:
+    text = repr(x)
+    return text if len(text) <= n else text[: n - 1] + "…"
+
+
+def validate_schema(d) -> None:
+    """Check ``d`` against :func:`session_schema`; raises :class:`SessionError` (the first problem, one line)."""
+    err = next(iter(_validator().iter_errors(d)), None)
+    if err is None:
+        return
+    while err.validator in ("anyOf", "oneOf") and err.context:  # the branch that got furthest
+        err = max(err.context, key=lambda e: (len(e.absolute_path), e.validator != "type"))
+    where = ".".join(str(p) for p in err.absolute_path) or "session"
+    v = err.validator
+    if v in ("minimum", "maximum", "exclusiveMinimum", "exclusiveMaximum"):
+        lo = err.schema.get("exclusiveMinimum", err.schema.get("minimum"))
+        hi = err.schema.get("exclusiveMaximum", err.schema.get("maximum"))
+        msg = f"{_short(err.instance)} is out of range [{lo:g}, {hi:g}]"
+    elif v == "enum" and "propertyNames" in err.relative_schema_path:
+        msg = f"unknown name {_short(err.instance)} (choose {', '.join(str(c) for c in err.validator_value)[:200]})"
+    elif v in ("enum", "const"):
+        choices = err.validator_value if v == "enum" else [err.validator_value]
+        msg = f"unknown value {_short(err.instance)} (choose {', '.join(str(c) for c in choices)[:200]})"
+    elif v == "propertyNames":
+        msg = f"unknown name in {_short(sorted(map(str, err.instance)))}"
+    elif v == "type":
+        want = err.validator_value if isinstance(err.validator_value, str) else " or ".join(err.validator_value)
+        msg = f"expected {want}, got {_short(err.instance)}"
+    elif v in ("minItems", "maxItems"):
+        bound = "at least" if v == "minItems" else "at most"
+        msg = f"expected {bound} {err.validator_value} items, got {len(err.instance)}"
+    elif v == "required":
+        msg = err.message
+    elif v == "maxProperties":
+        msg = f"too many entries ({len(err.instance)})"
+    else:
+        msg = err.message.splitlines()[0][:200]
+    raise SessionError(f"{where}: {msg}")
+
+
+def json_depth(text: str) -> int:
+    """The nesting depth of the arrays and objects of a JSON text, without parsing it (vectorised)."""
+    import re
+
+    stripped = re.sub(r'"(?:[^"\\]|\\.)*"', "", text)
+    b = np.frombuffer(stripped.encode("utf-8", "replace"), dtype=np.uint8)
+    if b.size == 0:
+        return 0
+    step = np.isin(b, (ord("["), ord("{"))).astype(np.int64) - np.isin(b, (ord("]"), ord("}")))
+    return int(np.cumsum(step).max(initial=0))
+
+
+def _no_constants(name: str):
+    raise ValueError(f"{name} is not a number in a session")
 
 
 # ----------------------------------------------------------------------------- camera as text
@@ -148,10 +319,11 @@ def check_session(d) -> dict:
 
     d = _dict(d, "session")
     if d.get("format") != FORMAT:
-        raise SessionError(f"not a congviz session (format {d.get('format')!r}, expected {FORMAT!r})")
+        raise SessionError(f"not a congviz session (format {_short(d.get('format'))}, expected {FORMAT!r})")
     version = _int(d.get("version"), "version")
     if version > VERSION:
         raise SessionError(f"session version {version} is newer than this congviz understands ({VERSION})")
+    validate_schema(d)
     out: dict = {"format": FORMAT, "version": VERSION}
 
     mesh = _dict(d.get("mesh"), "mesh")
@@ -176,12 +348,13 @@ def check_session(d) -> dict:
     clean = {k: f(s[k], f"settings.{k}") for k, f in typed.items() if k in s}
     w = _dict(s.get("weights", {}), "settings.weights")
     clean["weights"] = {_str(k, "settings.weights"): _number(v, f"settings.weights.{k}") for k, v in w.items()}
-    if "max_iterations" in clean and not 1 <= clean["max_iterations"] <= 100000:
-        raise SessionError("settings.max_iterations: out of range")
     try:
+        from congviz.core.moving import resolve_weights
+
+        resolve_weights(clean["weights"])
         out["settings"] = AnalysisSettings.from_dict(clean)
-    except AnalysisError as exc:
-        raise SessionError(f"settings: {exc}") from None
+    except (AnalysisError, ValueError) as exc:
+        raise SessionError(f"settings: {str(exc).splitlines()[0]}") from None
 
     q = _str(d.get("quantity", "H"), "quantity")
     if q not in QUANTITIES:
@@ -248,20 +421,40 @@ def check_session(d) -> dict:
 
 
 def read_session(path) -> dict:
-    """Read and validate a session file (raises :class:`SessionError` with the file name)."""
+    """Read and validate a session file (raises :class:`SessionError` with the file name).
+
+    Before parsing: a regular file of at most :data:`MAX_BYTES` (read at most that far, so a pipe
+    or a device cannot hang it), UTF-8, JSON nested at most :data:`MAX_DEPTH` deep. Then
+    :func:`validate_schema` and :func:`check_session`: nothing is applied before all of it passed.
+    """
+    import stat
+
     p = Path(path)
     try:
-        if p.stat().st_size > MAX_BYTES:
-            raise SessionError(f"{p}: too big for a session file")
-        text = p.read_text(encoding="utf-8")
+        st = p.stat()
+        if not stat.S_ISREG(st.st_mode):
+            raise SessionError(f"{p}: not a regular file")
+        if st.st_size > MAX_BYTES:
+            raise SessionError(f"{p}: too big for a session file ({st.st_size} bytes; at most {MAX_BYTES})")
+        with open(p, "rb") as fh:
+            raw = fh.read(MAX_BYTES + 1)
+        if len(raw) > MAX_BYTES:
+            raise SessionError(f"{p}: too big for a session file (more than {MAX_BYTES} bytes)")
+        text = raw.decode("utf-8")
     except FileNotFoundError:
         raise SessionError(f"{p}: no such file") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise SessionError(f"{p}: cannot read: {getattr(exc, 'strerror', None) or exc}") from None
+    except UnicodeDecodeError:
+        raise SessionError(f"{p}: cannot read: not UTF-8 text") from None
+    except OSError as exc:
+        raise SessionError(f"{p}: cannot read: {exc.strerror or exc}") from None
+    depth = json_depth(text)
+    if depth > MAX_DEPTH:
+        raise SessionError(f"{p}: not a session file (JSON nested {depth} deep; at most {MAX_DEPTH})")
     try:
-        data = json.loads(text)
-    except ValueError as exc:
-        raise SessionError(f"{p}: not a JSON file ({exc})") from None
+        data = json.loads(text, parse_constant=_no_constants)
+    except (ValueError, RecursionError) as exc:
+        first = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        raise SessionError(f"{p}: not a JSON file ({first[:200]})") from None
     try:
         return check_session(data)
     except SessionError as exc:
@@ -468,7 +661,9 @@ def _view_objects(data: dict, analysis) -> tuple:
     extra = {}
     if ins["face"] is not None:
         diag = DEFAULT_DIAGNOSTICS if ins["diagnostics"] is None else ins["diagnostics"]
-        extra = inspector_scene(face_report(analysis, ins["face"]), ins["lambda"], diag, ins["extent"] or None)
+        report = face_report(analysis, ins["face"])
+        lam = float(np.clip(ins["lambda"], -report.lam_max, report.lam_max))  # as the app's λ slider
+        extra = inspector_scene(report, lam, diag, ins["extent"] or None)
     return lines, extra
 
 
