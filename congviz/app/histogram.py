@@ -84,6 +84,8 @@ class HistogramWidget(QWidget):
             lo, hi = -m, m
         pad = 0.05 * (hi - lo) if hi > lo else 1.0
         self._axis = (lo - pad, hi + pad)
+        if not (np.isfinite(self._axis).all() and np.isfinite(self._axis[1] - self._axis[0])):
+            self._axis = (-1.0, 1.0)  # an unusable range never reaches np.histogram
         if v.size:
             self._counts, self._edges = np.histogram(np.clip(v, *self._axis), bins=self.BINS, range=self._axis)
         else:

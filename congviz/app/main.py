@@ -136,13 +136,23 @@ def run_app(args) -> int:
 
         win.analysisShown.connect(inspect, Qt.QueuedConnection)  # after a session's own face
 
+    from congviz.app.errors import install_exception_hook, uninstall_exception_hook
+
     status = {"code": EXIT_OK}
     if screenshot:
         win.resize(*opts["size"])
 
         def failed(message):
+            if status.get("failed"):
+                return
+            status["failed"] = True
             status["code"] = _fail(message)
-            app.exit(status["code"])
+            # queued: a failure found before app.exec_() runs (e.g. while the session is applied)
+            # must still end the loop once it starts, not be lost and leave the run hanging
+            QTimer.singleShot(0, lambda: app.exit(status["code"]))
+
+        # an unexpected error in a slot: one line on stderr and exit status 2, no dialog
+        install_exception_hook(on_error=lambda line, details: failed(f"unexpected error: {line}"))
 
         def done():
             if win.analysis is None or win.busy:
@@ -158,12 +168,14 @@ def run_app(args) -> int:
         def save():
             from congviz.core.atomic import OutputError
 
+            if status.get("failed"):
+                return
             try:
                 win.save_window_screenshot(screenshot)
             except OutputError as exc:
                 failed(str(exc))
                 return
-            app.exit(EXIT_OK)
+            QTimer.singleShot(0, lambda: app.exit(EXIT_OK))
 
         def timeout():
             failed(f"the analysis did not finish within {SCREENSHOT_TIMEOUT:g} s")
@@ -173,15 +185,23 @@ def run_app(args) -> int:
         win._warn = lambda message: print(f"warning: {message}", file=sys.stderr)
         win.idle.connect(done)
         QTimer.singleShot(int(SCREENSHOT_TIMEOUT * 1000), timeout)
+    else:
+        install_exception_hook()  # an error in a slot: a dialog, logged; the window goes on
 
     win.show()
-    if session:
-        win.open_session(session)
-    elif getattr(args, "mesh", None):
-        win.open_path(args.mesh)
-    else:
-        win.open_initial()
-    code = app.exec_()
+    try:
+        if session:
+            win.open_session(session)
+        elif getattr(args, "mesh", None):
+            win.open_path(args.mesh)
+        else:
+            win.open_initial()
+    except Exception:  # noqa: BLE001 - as in a slot: the hook reports it, the loop still runs
+        sys.excepthook(*sys.exc_info())
+    try:
+        code = app.exec_()
+    finally:
+        uninstall_exception_hook()
     if win.isVisible():
         win.close()
     return status["code"] if screenshot else int(code)

@@ -57,6 +57,19 @@ from congviz.scene.mesh import (
 )
 
 MAX_RECENT = 10
+#: Widest colour range accepted (wider ones overflow the histogram's and the colour map's arithmetic).
+MAX_RANGE = 1e300
+
+
+def valid_range(lo, hi) -> bool:
+    """A usable colour range: finite, ``lo < hi`` and ``hi − lo`` finite and at most :data:`MAX_RANGE`."""
+    import math
+
+    try:
+        lo, hi = float(lo), float(hi)
+    except (TypeError, ValueError):
+        return False
+    return math.isfinite(lo) and math.isfinite(hi) and hi > lo and (hi - lo) <= MAX_RANGE
 MESH_FILTER = "Meshes ({});;All files (*)".format(" ".join("*" + e for e in SUPPORTED_EXTENSIONS))
 
 
@@ -346,6 +359,9 @@ class MainWindow(QMainWindow):
         self.line_jobs.finished.connect(self._lines_finished)
         self.line_jobs.failed.connect(self._lines_failed)
         self.line_jobs.busyChanged.connect(self._lines_busy)
+        self.line_jobs.cancelled.connect(self._lines_cancelled)
+        self.compare_line_jobs.cancelled.connect(self._compare_lines_cancelled)
+        self.compare_jobs.cancelled.connect(self._compare_cancelled)
         self.compare_line_jobs.finished.connect(self._compare_lines_finished)
         self.compare_line_jobs.failed.connect(self._lines_failed)
         self.compare_line_jobs.busyChanged.connect(self._lines_busy)
@@ -368,9 +384,7 @@ class MainWindow(QMainWindow):
         self.first_frame_seconds = None
         self._new_mesh_pending = True
         self.setWindowTitle(f"congviz — {source.label}")
-        if source.path:
-            self._add_recent(source.path)
-        self.run()
+        self.run()  # Recent and last_mesh are recorded once the mesh has loaded (_mesh_loaded)
 
     def open_dialog(self) -> None:
         start = str(Path(self.source.path).parent) if self.source is not None and self.source.path else ""
@@ -460,6 +474,10 @@ class MainWindow(QMainWindow):
         self.run()
 
     def cancel(self) -> None:
+        pending = self._debounce.isActive()
+        self._debounce.stop()  # a setting changed < 150 ms ago: its run must not start after Cancel
+        if pending and not self.jobs.busy:
+            self.settings_panel.status.setText(self._cancelled_text())
         self.jobs.cancel()
         self.line_jobs.cancel()
         self.compare_jobs.cancel()
@@ -491,6 +509,8 @@ class MainWindow(QMainWindow):
             self.status_res.setText(f"c = {payload.c:.3e}  n = {payload.n:.3e}")
 
     def _mesh_loaded(self, source, mesh, warnings) -> None:
+        if source.path and source.key not in self._meshes:
+            self._add_recent(str(source.path))  # only meshes that opened (a failed open is not remembered)
         self._meshes[source.key] = (mesh, warnings)
         while len(self._meshes) > 4:
             self._meshes.pop(next(iter(self._meshes)))
@@ -571,8 +591,11 @@ class MainWindow(QMainWindow):
         if self.jobs.pending_key is None:
             self._pending_session = None
             self._restore_last()
-            self.settings_panel.status.setText("cancelled; the previous result is kept")
+            self.settings_panel.status.setText(self._cancelled_text())
         self._maybe_idle()
+
+    def _cancelled_text(self) -> str:
+        return "cancelled; the previous result is kept" if self._last is not None else "cancelled"
 
     def _restore_last(self) -> None:
         """Back to the last result shown (after a failed or cancelled run): nothing the user had is lost."""
@@ -650,6 +673,22 @@ class MainWindow(QMainWindow):
         self.overlay_panel.lines_status.setText(f"lines failed: {message}")
         self._maybe_idle()
 
+    def _lines_cancelled(self, key) -> None:
+        if self.line_jobs.pending_key is None:  # not replaced by a newer request
+            self.overlay_panel.lines_status.setText(
+                f"{self.lines.n_lines} lines" if self.lines is not None else "lines cancelled")
+        self._maybe_idle()
+
+    def _compare_lines_cancelled(self, key) -> None:
+        if self.compare_page is not None and self.compare_line_jobs.pending_key is None:
+            self.compare_page.status.setText("lines cancelled")
+        self._maybe_idle()
+
+    def _compare_cancelled(self, key) -> None:
+        if self.compare_page is not None and self.compare_jobs.pending_key is None:
+            self.compare_page.status.setText("cancelled")
+        self._maybe_idle()
+
     def _lines_busy(self, busy: bool) -> None:
         if not busy:
             self._maybe_idle()
@@ -692,7 +731,11 @@ class MainWindow(QMainWindow):
         return auto_range(display_quantity(self.analysis, q), symmetric=self._symmetric.get(q, is_signed(q)))
 
     def set_user_range(self, lo: float, hi: float) -> None:
-        if not hi > lo:
+        if not valid_range(lo, hi):
+            self.statusBar().showMessage(f"colour range {lo:g} … {hi:g} not used: it must be finite, "
+                                         f"low below high, and not wider than {MAX_RANGE:g}", 8000)
+            if self.shown_clim is not None:
+                self.display_panel.show_range(*self.shown_clim)
             return
         q = self.quantity()
         self._user_clim[q] = (float(lo), float(hi))
@@ -702,7 +745,7 @@ class MainWindow(QMainWindow):
 
     def _range_dragged(self, lo: float, hi: float) -> None:
         """Live update while a histogram handle is dragged (lookup table only)."""
-        if self.analysis is None or not hi > lo:
+        if self.analysis is None or not valid_range(lo, hi):
             return
         self.viewport.show_analysis(self.analysis, self.scene_options(clim=(lo, hi)), self.lines)
         self.display_panel.show_range(lo, hi)
@@ -750,6 +793,29 @@ class MainWindow(QMainWindow):
         self._update_cmap_combo(opt.cmap)
         if self.compare_mode:
             self.refresh_compare()
+        self._good_display = self._display_state()
+
+    def _display_state(self) -> tuple:
+        return (dict(self._user_clim), dict(self._locked), dict(self._symmetric), dict(self._cmap))
+
+    def recover_from_error(self) -> None:
+        """Called by the exception hook (:mod:`congviz.app.errors`) after an unexpected error in a
+        slot: back to the display state of the last successful redraw; an unfinished session is
+        dropped (so nothing waits for it). The analysis, lines and mesh on screen are kept."""
+        self._pending_session = None
+        good = getattr(self, "_good_display", None)
+        if good is not None and good != self._display_state():
+            self._user_clim, self._locked, self._symmetric, self._cmap = (dict(x) for x in good)
+            q = self.quantity()
+            self.display_panel.set_lock(q in self._locked)
+            self.display_panel.set_symmetric(self._symmetric.get(q, is_signed(q)))
+            try:
+                self.refresh()
+            except Exception:  # noqa: BLE001 - the last resort: automatic ranges
+                self._user_clim.clear()
+                self._locked.clear()
+                self.refresh()
+        self._maybe_idle()
 
     def _update_cmap_combo(self, cmap: str) -> None:
         combo = self.display_panel.cmap

@@ -97,6 +97,43 @@ def lower_current_thread_priority(increment: int = WORKER_NICENESS) -> bool:
         return False
 
 
+#: Default budget of a job queue's result cache (bytes of numpy arrays held by the cached results).
+CACHE_BYTES = 256 * 1024 * 1024
+
+
+def result_nbytes(obj, _seen=None, _depth: int = 0) -> int:
+    """Bytes of the numpy arrays reachable from ``obj`` (attributes, dataclass fields, lists,
+    tuples, dicts; each array counted once, views by their base), for bounding the cache."""
+    import numpy as np
+
+    seen = set() if _seen is None else _seen
+    if _depth > 6 or id(obj) in seen:
+        return 0
+    seen.add(id(obj))
+    if isinstance(obj, np.ndarray):
+        base = obj
+        while isinstance(base.base, np.ndarray):
+            base = base.base
+        if base is not obj:
+            if id(base) in seen:
+                return 0
+            seen.add(id(base))
+        return int(base.nbytes)
+    if isinstance(obj, (str, bytes, int, float, bool, type(None))):
+        return 0
+    if isinstance(obj, dict):
+        items = list(obj.values())
+    elif isinstance(obj, (list, tuple, set, frozenset)):
+        items = list(obj)
+    elif hasattr(obj, "__dict__"):
+        items = list(vars(obj).values())
+    elif hasattr(obj, "__slots__"):
+        items = [getattr(obj, k, None) for k in obj.__slots__]
+    else:
+        return 0
+    return sum(result_nbytes(x, seen, _depth + 1) for x in items)
+
+
 class _Thread(QThread):
     progressed = pyqtSignal(object)
     succeeded = pyqtSignal(object)
@@ -131,12 +168,14 @@ class JobQueue(QObject):
     cancelled = pyqtSignal(object)  # key
     busyChanged = pyqtSignal(bool)
 
-    def __init__(self, parent=None, cache_size: int = 16):
+    def __init__(self, parent=None, cache_size: int = 16, cache_bytes: int = CACHE_BYTES):
         super().__init__(parent)
         self._thread: _Thread | None = None
         self._pending: tuple[Hashable, Callable] | None = None
         self._cache: OrderedDict = OrderedDict()
         self._cache_size = cache_size
+        self._cache_bytes = int(cache_bytes)
+        self._sizes: dict = {}  # key -> bytes of the cached result
         self._closing = False
         self.last_traceback = ""
 
@@ -158,6 +197,12 @@ class JobQueue(QObject):
 
     def clear_cache(self) -> None:
         self._cache.clear()
+        self._sizes.clear()
+
+    @property
+    def cache_nbytes(self) -> int:
+        """Bytes held by the cached results (:func:`result_nbytes`)."""
+        return sum(self._sizes.values())
 
     # ------------------------------------------------------------------ control
     def submit(self, key, fn: Callable) -> bool:
@@ -228,11 +273,19 @@ class JobQueue(QObject):
         if th.cancel_event.is_set() or getattr(result, "cancelled", False):
             self.cancelled.emit(th.key)
             return
-        self._cache[th.key] = result
-        self._cache.move_to_end(th.key)
-        while len(self._cache) > self._cache_size:
-            self._cache.popitem(last=False)
+        self._store(th.key, result)
         self.finished.emit(th.key, result)
+
+    def _store(self, key, result) -> None:
+        """Cache ``result``; the oldest results go first when there are more than ``cache_size`` or
+        they hold more than ``cache_bytes`` (the newest result is always kept)."""
+        self._cache[key] = result
+        self._cache.move_to_end(key)
+        self._sizes[key] = result_nbytes(result)
+        while len(self._cache) > 1 and (len(self._cache) > self._cache_size
+                                        or sum(self._sizes.values()) > self._cache_bytes):
+            old, _ = self._cache.popitem(last=False)
+            self._sizes.pop(old, None)
 
     def _on_error(self, th: _Thread, message: str, tb: str) -> None:
         if self._closing or th is not self._thread:
