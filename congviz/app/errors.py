@@ -22,6 +22,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 from qtpy.QtCore import Qt
+from qtpy.QtGui import QFontDatabase
 from qtpy.QtWidgets import (
     QApplication,
     QDialog,
@@ -88,6 +89,8 @@ class ErrorDialog(QDialog):
         self.message.setMinimumWidth(420)
         self.details = QPlainTextEdit()
         self.details.setReadOnly(True)
+        self.details.setLineWrapMode(QPlainTextEdit.NoWrap)
+        self.details.setFont(QFontDatabase.systemFont(QFontDatabase.FixedFont))
         self.details.setVisible(False)
         self.details.setMinimumHeight(220)
         self.copy_button = QPushButton("Copy details")

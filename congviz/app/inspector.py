@@ -93,6 +93,10 @@ def _f(x):
     return x if math.isfinite(x) else None
 
 
+class FaceReportError(ValueError):
+    """The inspector cannot compute a face's geometry (one line, user-facing)."""
+
+
 def face_report(analysis, face: int) -> FaceReport:
     """The inspector's numbers for ``face`` of ``analysis``; raises ``IndexError`` for a bad index."""
     from congviz.core.focal import face_geometry
@@ -102,7 +106,13 @@ def face_report(analysis, face: int) -> FaceReport:
     if not 0 <= face < mesh.n_faces:
         raise IndexError(f"face {face} out of range (the mesh has {mesh.n_faces} faces)")
     s = analysis.settings
-    fg = face_geometry(mesh.vertices, mesh.faces, analysis.normals, face, version=s.normality)
+    try:
+        with np.errstate(all="ignore"):
+            fg = face_geometry(mesh.vertices, mesh.faces, analysis.normals, face, version=s.normality)
+    except (np.linalg.LinAlgError, FloatingPointError, OverflowError) as exc:  # e.g. coordinates ~1e150
+        raise FaceReportError(f"face {face}: its congruence geometry cannot be computed "
+                              f"({type(exc).__name__}: {exc}); the mesh's coordinates may be too large "
+                              f"(bounding box {mesh.bounding_box_diagonal:.3g})") from None
     from congviz.scene.mesh import display_quantity  # round-off curvatures are shown as 0
 
     values = {q: float(display_quantity(analysis, q)[face])

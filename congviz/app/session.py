@@ -661,7 +661,10 @@ def _view_objects(data: dict, analysis) -> tuple:
     extra = {}
     if ins["face"] is not None:
         diag = DEFAULT_DIAGNOSTICS if ins["diagnostics"] is None else ins["diagnostics"]
-        report = face_report(analysis, ins["face"])
+        try:
+            report = face_report(analysis, ins["face"])
+        except ValueError as exc:  # FaceReportError
+            raise SessionError(f"inspector.face: {exc}") from None
         lam = float(np.clip(ins["lambda"], -report.lam_max, report.lam_max))  # as the app's λ slider
         extra = inspector_scene(report, lam, diag, ins["extent"] or None)
     return lines, extra

@@ -842,7 +842,7 @@ class MainWindow(QMainWindow):
             return face is None
         try:
             self.report = face_report(self.analysis, int(face))
-        except IndexError as exc:
+        except (IndexError, ValueError) as exc:  # out of range, or FaceReportError
             self._error(str(exc))
             return False
         self.selected_face = int(face)
@@ -1032,7 +1032,7 @@ class MainWindow(QMainWindow):
             return
         try:
             self.compare_reports = [face_report(a, self.selected_face) for a in r.analyses]
-        except IndexError:
+        except (IndexError, ValueError):  # out of range, or FaceReportError: no inspector objects there
             self.compare_reports = []
 
     def compare_clim(self) -> tuple[float, float] | None:

@@ -236,7 +236,7 @@ def test_failed_open_is_not_remembered(qtbot, window, qsettings, torus_obj, tmp_
     bad = tmp_path / "garbage.obj"
     bad.write_text("this is not a mesh\n")
     window.open_path(bad)
-    qtbot.waitUntil(lambda: not window.busy and dialogs, timeout=30000)
+    qtbot.waitUntil(lambda: not window.busy and bool(dialogs), timeout=30000)
     assert "garbage.obj" in dialogs[-1][1]
     assert str(bad) not in window._recent() and qsettings.value("last_mesh", "") != str(bad)
     window.open_path(torus_obj)
@@ -308,3 +308,23 @@ def test_result_cache_is_bounded_in_bytes(qtbot):
     qtbot.waitUntil(lambda: not q.busy, timeout=5000)
     assert list(q._cache) == ["big"]
     q.shutdown()
+
+
+def test_huge_coordinates_in_compare_mode(qtbot, window, tmp_path, dialogs):
+    """A sphere scaled by 1e150 (LinAlgError in a compare-mode slot before): no exception escapes."""
+    from congviz.core.mesh import TriMesh
+    from congviz.core.surfaces import icosphere_mesh
+
+    m = icosphere_mesh(2)
+    window.open_path(write_obj(tmp_path / "huge.obj", TriMesh(m.vertices * 1e150, m.faces)))
+    qtbot.waitUntil(lambda: not window.busy, timeout=60000)
+    if window.analysis is None:  # refused with a message: fine too
+        assert dialogs
+        return
+    window.select_face(3)
+    window.set_compare_mode(True)
+    qtbot.waitUntil(lambda: not window.busy, timeout=120000)
+    window.select_face(4)
+    window.set_quantity("K")
+    window.set_compare_mode(False)
+    assert window.isVisible()
