@@ -1,10 +1,12 @@
-"""Suite-wide setup: pytest-qt uses the Qt binding that qtpy (and so the app) uses."""
+"""Suite-wide setup: pytest-qt uses the Qt binding that qtpy (and so the app) uses; shared fixtures."""
 
 from __future__ import annotations
 
 import os
 
 import pytest
+
+from tests.faults import WriteFault
 
 
 @pytest.hookimpl(tryfirst=True)
@@ -14,3 +16,8 @@ def pytest_configure(config):
     api = os.environ.get("QT_API", "").strip().lower()
     if api and "PYTEST_QT_API" not in os.environ:
         os.environ["PYTEST_QT_API"] = api
+
+
+@pytest.fixture
+def write_fault(monkeypatch):
+    return WriteFault(monkeypatch)

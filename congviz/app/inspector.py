@@ -93,6 +93,10 @@ def _f(x):
     return x if math.isfinite(x) else None
 
 
+class FaceReportError(ValueError):
+    """The inspector cannot compute a face's geometry (one line, user-facing)."""
+
+
 def face_report(analysis, face: int) -> FaceReport:
     """The inspector's numbers for ``face`` of ``analysis``; raises ``IndexError`` for a bad index."""
     from congviz.core.focal import face_geometry
@@ -102,8 +106,17 @@ def face_report(analysis, face: int) -> FaceReport:
     if not 0 <= face < mesh.n_faces:
         raise IndexError(f"face {face} out of range (the mesh has {mesh.n_faces} faces)")
     s = analysis.settings
-    fg = face_geometry(mesh.vertices, mesh.faces, analysis.normals, face, version=s.normality)
-    values = {q: float(analysis.quantity(q)[face]) for q in ("H", "K", "k1", "k2", "beta", "residual", "asymmetry")}
+    try:
+        with np.errstate(all="ignore"):
+            fg = face_geometry(mesh.vertices, mesh.faces, analysis.normals, face, version=s.normality)
+    except (np.linalg.LinAlgError, FloatingPointError, OverflowError) as exc:  # e.g. coordinates ~1e150
+        raise FaceReportError(f"face {face}: its congruence geometry cannot be computed "
+                              f"({type(exc).__name__}: {exc}); the mesh's coordinates may be too large "
+                              f"(bounding box {mesh.bounding_box_diagonal:.3g})") from None
+    from congviz.scene.mesh import display_quantity  # round-off curvatures are shown as 0
+
+    values = {q: float(display_quantity(analysis, q)[face])
+              for q in ("H", "K", "k1", "k2", "beta", "residual", "asymmetry")}
     return FaceReport(face=face, values=values, fg=fg, method=s.method, version=s.normality)
 
 
@@ -264,6 +277,8 @@ class InspectorPanel(QWidget):
     lamChanged = Signal(float)
 
     SLIDER = 1000
+    #: Largest zoom extent (face sizes) of the extent box.
+    MAX_EXTENT = 200.0
 
     def __init__(self, parent=None):
         super().__init__(parent)
@@ -300,7 +315,7 @@ class InspectorPanel(QWidget):
         self.lam_label = QLabel("λ = 0")
         self.lam_label.setMinimumWidth(90)
         self.extent = QDoubleSpinBox()
-        self.extent.setRange(0.0, 200.0)
+        self.extent.setRange(0.0, self.MAX_EXTENT)
         self.extent.setDecimals(1)
         self.extent.setSingleStep(1.0)
         self.extent.setSpecialValueText("auto")
@@ -357,8 +372,9 @@ class InspectorPanel(QWidget):
 
     def set_lam(self, lam: float) -> None:
         """Move the slider to ``lam`` (clamped to the slider's range)."""
-        v = int(round(float(lam) / max(self.lam_max, 1e-300) * self.SLIDER))
-        self.lam_slider.setValue(int(np.clip(v, -self.SLIDER, self.SLIDER)))
+        v = float(lam) / max(self.lam_max, 1e-300) * self.SLIDER
+        v = 0.0 if math.isnan(v) else float(np.clip(v, -self.SLIDER, self.SLIDER))  # ±inf clamps too
+        self.lam_slider.setValue(int(round(v)))
 
     def _lam_moved(self, *args) -> None:
         self.lam_label.setText(f"λ = {self.lam():.3g}")

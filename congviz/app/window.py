@@ -49,6 +49,7 @@ from congviz.scene.mesh import (
     auto_range,
     default_cmap,
     default_line_spacing,
+    display_quantity,
     is_signed,
     offset_range,
     quantity_title,
@@ -56,6 +57,19 @@ from congviz.scene.mesh import (
 )
 
 MAX_RECENT = 10
+#: Widest colour range accepted (wider ones overflow the histogram's and the colour map's arithmetic).
+MAX_RANGE = 1e300
+
+
+def valid_range(lo, hi) -> bool:
+    """A usable colour range: finite, ``lo < hi`` and ``hi − lo`` finite and at most :data:`MAX_RANGE`."""
+    import math
+
+    try:
+        lo, hi = float(lo), float(hi)
+    except (TypeError, ValueError):
+        return False
+    return math.isfinite(lo) and math.isfinite(hi) and hi > lo and (hi - lo) <= MAX_RANGE
 MESH_FILTER = "Meshes ({});;All files (*)".format(" ".join("*" + e for e in SUPPORTED_EXTENSIONS))
 
 
@@ -108,6 +122,15 @@ def compare_lines_job(analyses, kind: str, spacing: float):
         return tuple(out)
 
     return run
+
+
+def _output_message(path, exc: BaseException) -> str:
+    """One line for a failed output: :class:`~congviz.core.atomic.OutputError` already names the target."""
+    from congviz.core.atomic import OutputError, output_error
+
+    if isinstance(exc, OutputError) or not isinstance(exc, OSError):
+        return str(exc)
+    return str(output_error(path, exc))
 
 
 class ExportDialog(QDialog):
@@ -337,6 +360,9 @@ class MainWindow(QMainWindow):
         self.line_jobs.finished.connect(self._lines_finished)
         self.line_jobs.failed.connect(self._lines_failed)
         self.line_jobs.busyChanged.connect(self._lines_busy)
+        self.line_jobs.cancelled.connect(self._lines_cancelled)
+        self.compare_line_jobs.cancelled.connect(self._compare_lines_cancelled)
+        self.compare_jobs.cancelled.connect(self._compare_cancelled)
         self.compare_line_jobs.finished.connect(self._compare_lines_finished)
         self.compare_line_jobs.failed.connect(self._lines_failed)
         self.compare_line_jobs.busyChanged.connect(self._lines_busy)
@@ -359,9 +385,7 @@ class MainWindow(QMainWindow):
         self.first_frame_seconds = None
         self._new_mesh_pending = True
         self.setWindowTitle(f"congviz — {source.label}")
-        if source.path:
-            self._add_recent(source.path)
-        self.run()
+        self.run()  # Recent and last_mesh are recorded once the mesh has loaded (_mesh_loaded)
 
     def open_dialog(self) -> None:
         start = str(Path(self.source.path).parent) if self.source is not None and self.source.path else ""
@@ -451,6 +475,10 @@ class MainWindow(QMainWindow):
         self.run()
 
     def cancel(self) -> None:
+        pending = self._debounce.isActive()
+        self._debounce.stop()  # a setting changed < 150 ms ago: its run must not start after Cancel
+        if pending and not self.jobs.busy:
+            self.settings_panel.status.setText(self._cancelled_text())
         self.jobs.cancel()
         self.line_jobs.cancel()
         self.compare_jobs.cancel()
@@ -482,6 +510,8 @@ class MainWindow(QMainWindow):
             self.status_res.setText(f"c = {payload.c:.3e}  n = {payload.n:.3e}")
 
     def _mesh_loaded(self, source, mesh, warnings) -> None:
+        if source.path and source.key not in self._meshes:
+            self._add_recent(str(source.path))  # only meshes that opened (a failed open is not remembered)
         self._meshes[source.key] = (mesh, warnings)
         while len(self._meshes) > 4:
             self._meshes.pop(next(iter(self._meshes)))
@@ -562,8 +592,11 @@ class MainWindow(QMainWindow):
         if self.jobs.pending_key is None:
             self._pending_session = None
             self._restore_last()
-            self.settings_panel.status.setText("cancelled; the previous result is kept")
+            self.settings_panel.status.setText(self._cancelled_text())
         self._maybe_idle()
+
+    def _cancelled_text(self) -> str:
+        return "cancelled; the previous result is kept" if self._last is not None else "cancelled"
 
     def _restore_last(self) -> None:
         """Back to the last result shown (after a failed or cancelled run): nothing the user had is lost."""
@@ -641,6 +674,22 @@ class MainWindow(QMainWindow):
         self.overlay_panel.lines_status.setText(f"lines failed: {message}")
         self._maybe_idle()
 
+    def _lines_cancelled(self, key) -> None:
+        if self.line_jobs.pending_key is None:  # not replaced by a newer request
+            self.overlay_panel.lines_status.setText(
+                f"{self.lines.n_lines} lines" if self.lines is not None else "lines cancelled")
+        self._maybe_idle()
+
+    def _compare_lines_cancelled(self, key) -> None:
+        if self.compare_page is not None and self.compare_line_jobs.pending_key is None:
+            self.compare_page.status.setText("lines cancelled")
+        self._maybe_idle()
+
+    def _compare_cancelled(self, key) -> None:
+        if self.compare_page is not None and self.compare_jobs.pending_key is None:
+            self.compare_page.status.setText("cancelled")
+        self._maybe_idle()
+
     def _lines_busy(self, busy: bool) -> None:
         if not busy:
             self._maybe_idle()
@@ -680,10 +729,14 @@ class MainWindow(QMainWindow):
             return self._user_clim[q]
         if self.analysis is None:
             return None
-        return auto_range(self.analysis.quantity(q), symmetric=self._symmetric.get(q, is_signed(q)))
+        return auto_range(display_quantity(self.analysis, q), symmetric=self._symmetric.get(q, is_signed(q)))
 
     def set_user_range(self, lo: float, hi: float) -> None:
-        if not hi > lo:
+        if not valid_range(lo, hi):
+            self.statusBar().showMessage(f"colour range {lo:g} … {hi:g} not used: it must be finite, "
+                                         f"low below high, and not wider than {MAX_RANGE:g}", 8000)
+            if self.shown_clim is not None:
+                self.display_panel.show_range(*self.shown_clim)
             return
         q = self.quantity()
         self._user_clim[q] = (float(lo), float(hi))
@@ -693,7 +746,7 @@ class MainWindow(QMainWindow):
 
     def _range_dragged(self, lo: float, hi: float) -> None:
         """Live update while a histogram handle is dragged (lookup table only)."""
-        if self.analysis is None or not hi > lo:
+        if self.analysis is None or not valid_range(lo, hi):
             return
         self.viewport.show_analysis(self.analysis, self.scene_options(clim=(lo, hi)), self.lines)
         self.display_panel.show_range(lo, hi)
@@ -736,11 +789,34 @@ class MainWindow(QMainWindow):
         self.viewport.show_analysis(a, opt, self.lines, reset_camera=reset_camera)
         dp = self.display_panel
         dp.show_range(*opt.clim)
-        dp.histogram.set_data(a.quantity(opt.show), opt.clim, opt.cmap, bool(opt.symmetric))
+        dp.histogram.set_data(display_quantity(a, opt.show), opt.clim, opt.cmap, bool(opt.symmetric))
         dp.legend.setText(quantity_title(opt.show, a.settings.normality, a.settings.method))
         self._update_cmap_combo(opt.cmap)
         if self.compare_mode:
             self.refresh_compare()
+        self._good_display = self._display_state()
+
+    def _display_state(self) -> tuple:
+        return (dict(self._user_clim), dict(self._locked), dict(self._symmetric), dict(self._cmap))
+
+    def recover_from_error(self) -> None:
+        """Called by the exception hook (:mod:`congviz.app.errors`) after an unexpected error in a
+        slot: back to the display state of the last successful redraw; an unfinished session is
+        dropped (so nothing waits for it). The analysis, lines and mesh on screen are kept."""
+        self._pending_session = None
+        good = getattr(self, "_good_display", None)
+        if good is not None and good != self._display_state():
+            self._user_clim, self._locked, self._symmetric, self._cmap = (dict(x) for x in good)
+            q = self.quantity()
+            self.display_panel.set_lock(q in self._locked)
+            self.display_panel.set_symmetric(self._symmetric.get(q, is_signed(q)))
+            try:
+                self.refresh()
+            except Exception:  # noqa: BLE001 - the last resort: automatic ranges
+                self._user_clim.clear()
+                self._locked.clear()
+                self.refresh()
+        self._maybe_idle()
 
     def _update_cmap_combo(self, cmap: str) -> None:
         combo = self.display_panel.cmap
@@ -767,7 +843,7 @@ class MainWindow(QMainWindow):
             return face is None
         try:
             self.report = face_report(self.analysis, int(face))
-        except IndexError as exc:
+        except (IndexError, ValueError) as exc:  # out of range, or FaceReportError
             self._error(str(exc))
             return False
         self.selected_face = int(face)
@@ -957,7 +1033,7 @@ class MainWindow(QMainWindow):
             return
         try:
             self.compare_reports = [face_report(a, self.selected_face) for a in r.analyses]
-        except IndexError:
+        except (IndexError, ValueError):  # out of range, or FaceReportError: no inspector objects there
             self.compare_reports = []
 
     def compare_clim(self) -> tuple[float, float] | None:
@@ -991,7 +1067,7 @@ class MainWindow(QMainWindow):
         if self.analysis is not None:  # the panel shows the one range of the compare views
             dp, o = self.display_panel, opts[0]
             dp.show_range(*o.clim)
-            dp.histogram.set_data(self.analysis.quantity(o.show), o.clim, o.cmap, bool(o.symmetric))
+            dp.histogram.set_data(display_quantity(self.analysis, o.show), o.clim, o.cmap, bool(o.symmetric))
 
     # ================================================================== camera
     def current_viewport_widget(self):
@@ -1078,7 +1154,7 @@ class MainWindow(QMainWindow):
         try:
             write_session(session_from_window(self, path), path)
         except (SessionError, OSError) as exc:
-            self._error(f"{path}: {getattr(exc, 'strerror', None) or exc}")
+            self._error(_output_message(path, exc))
             return False
         self.statusBar().showMessage(f"wrote {path}", 5000)
         return True
@@ -1153,7 +1229,7 @@ class MainWindow(QMainWindow):
         try:
             save_vtp(self.lines, path)
         except OSError as exc:
-            self._error(f"{path}: {exc.strerror or exc}")
+            self._error(_output_message(path, exc))
             return False
         self.statusBar().showMessage(f"wrote {path}", 5000)
         return True
@@ -1170,10 +1246,13 @@ class MainWindow(QMainWindow):
             self.save_results(path)
 
     def save_results(self, path) -> bool:
+        if self.analysis is None:
+            self._error("nothing to save: no analysis yet")
+            return False
         try:
             self.analysis.save(path)
         except (AnalysisError, OSError) as exc:
-            self._error(str(exc))
+            self._error(_output_message(path, exc))
             return False
         self.statusBar().showMessage(f"wrote {path}", 5000)
         return True
@@ -1216,16 +1295,28 @@ class MainWindow(QMainWindow):
                 render_view(self.analysis, opt, self.lines, self.inspector_objects(), self.viewport.camera_state(),
                             size, path, transparent=transparent, surface_opacity=self.viewport.surface_opacity)
         except OSError as exc:
-            self._error(f"{path}: {exc.strerror or exc}")
+            self._error(_output_message(path, exc))
             return False
         self.statusBar().showMessage(f"wrote {path}", 5000)
         return True
 
     def save_window_screenshot(self, path) -> bool:
-        """The whole window (panels included) as a PNG."""
+        """The whole window (panels included) as a PNG, written atomically; raises
+        :class:`~congviz.core.atomic.OutputError` naming ``path`` and the reason."""
+        from qtpy.QtCore import QBuffer, QByteArray, QIODevice
+
+        from congviz.core.atomic import OutputError, atomic_write_bytes
+
         self.viewport.plotter.render()
-        img = self.grab()
-        return bool(img.save(str(path), "PNG"))
+        data = QByteArray()
+        buf = QBuffer(data)
+        buf.open(QIODevice.WriteOnly)
+        ok = self.grab().save(buf, "PNG")
+        buf.close()
+        if not ok or data.size() == 0:
+            raise OutputError(f"{path}: cannot write: Qt could not encode the window as PNG")
+        atomic_write_bytes(path, bytes(data))
+        return True
 
     # ================================================================== persistence
     def _restore(self) -> None:
