@@ -48,7 +48,8 @@ def cmd_inspect(args) -> int:
             print(f"  {key:10s} {d[key]}")
     fd = d.get("focal_distances") or {}
     if fd:
-        print(f"  focal distances (Prop. 4.2): 1/k = {fd.get('expected')}, measured = {fd.get('measured')}")
+        print(f"  focal points on the {fd.get('line', 'normal')} line (Prop. 4.2): lambda = {fd.get('measured')} "
+              f"vs 1/k = {fd.get('expected')}; distance from the face plane = {fd.get('distance')}")
     for fp in d.get("focal_points") or []:
         lam = fp.get("lambda")
         where = "at infinity" if fp.get("at_infinity") else fp.get("point")

@@ -142,9 +142,10 @@ def report_rows(rep: FaceReport) -> list[tuple[str, str]]:
         rows.append(("Eq. 13 of its normals", f"H {_g(fg.H, 4)}, K {_g(fg.K, 4)}"))
     rows.append(("dir1 (k1)", _vec(fg.dir1)))
     rows.append(("dir2 (k2)", _vec(fg.dir2)))
-    for i in range(2):
-        rows.append((f"focal distance {i + 1}",
-                     f"{_g(fd['measured'][i])}   vs 1/k{i + 1} = {_g(_inv(fg.k1 if i == 0 else fg.k2))}"))
+    for i in range(2):  # λ of Eq. 3 (Prop. 4.2 compares λ with 1/k); the distance is λ·<e, n>
+        rows.append((f"focal λ {i + 1}",
+                     f"{_g(fd['measured'][i])}   vs 1/k{i + 1} = {_g(_inv(fg.k1 if i == 0 else fg.k2))}"
+                     f"   (distance {_g(fd['distance'][i], 4)})"))
     flags = [name for name, on in (("umbilic", fg.umbilic), ("parabolic", fg.parabolic),
                                    ("e_i dependent", fg.e_dependent), ("complex eigenvalues", fg.complex_eigen)) if on]
     rows.append(("flags", ", ".join(flags) if flags else "none"))

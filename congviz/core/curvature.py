@@ -18,6 +18,10 @@ from congviz.core.normality import face_normality_residuals, projection_normals
 _EPS = 1e-300
 
 
+#: relative tolerance of the discriminant ``H² − K``: within ``±tol · H²`` the face is umbilic
+#: (exact sphere normals give ``K − H²`` of order 1e-16 · H²), beyond ``−tol · H²`` complex.
+UMBILIC_DISC_TOL = 1e-10
+
 @dataclass(frozen=True)
 class FaceCurvatures:
     """Per-face curvature quantities (all arrays have ``F`` rows).
@@ -28,8 +32,9 @@ class FaceCurvatures:
     (``t1 × t2 = normal``) in which ``shape_operator`` (``F×2×2``, Λ with
     ``Λ(ā_i − ā_j) = −(ē_i − ē_j)``) is written; ``normal`` the projection direction ``n``;
     ``asymmetry`` = |Λ₁₂ − Λ₂₁| / 2 (zero exactly when the face satisfies Eq. 6* in version 2);
-    ``complex_eigen`` marks faces where H² < K (the non-normal part makes the eigenvalues complex;
-    there k1 = k2 = H); ``beta`` the angle in degrees between ``e_i + e_j + e_k`` and the face
+    ``complex_eigen`` marks faces where H² < K beyond rounding (the non-normal part makes the
+    eigenvalues complex; there k1 = k2 = H); faces with ``|H² − K| ≤ UMBILIC_DISC_TOL · H²`` are
+    umbilic (k1 = k2 = H exactly), not complex; ``beta`` the angle in degrees between ``e_i + e_j + e_k`` and the face
     normal; ``residual`` the face's normality residual of the chosen version.
     """
 
@@ -141,8 +146,10 @@ def face_curvatures(vertices, faces, normals, version: int = 2) -> FaceCurvature
     )
     H = -0.5 * mixed / safe
     disc = H * H - K
-    complex_eigen = disc < 0
-    root = np.sqrt(np.maximum(disc, 0.0))
+    # |H² − K| within rounding of H² is an umbilic (k1 = k2 = H), not a complex pair
+    umb = np.abs(disc) <= UMBILIC_DISC_TOL * (H * H)
+    complex_eigen = (disc < 0) & ~umb
+    root = np.sqrt(np.where(umb, 0.0, np.maximum(disc, 0.0)))
     k1, k2 = H + root, H - root
     dir1 = _eigvec3(L, k1, T)
     dir2 = _eigvec3(L, k2, T)

@@ -47,6 +47,11 @@ PARABOLIC_TOL = 1e-6
 UMBILIC_TOL = 1e-3
 #: relative Eq. 6* residual below which a face counts as version-2 normal.
 NORMAL_TOL = 1e-6
+#: a double root of Eq. 3 whose Eq. 1 form has eigenvalues of opposite sign with |small/large| above
+#: this ratio is an umbilic line (every direction torsal), not a parabolic one.
+UMBILIC_FORM_RATIO = 1e-3
+#: max |cos| between the planes up to which a computed trihedron of a normal face counts as principal.
+TRIHEDRON_TOL = 1e-3
 
 # line / quadratic kinds (Eq. 1 and Eq. 3 give the same classification)
 DEGENERATE = -1  #: every point (Eq. 3) / every direction (Eq. 1) is focal / torsal
@@ -361,10 +366,18 @@ def torsal_directions(a, e, u, v, lam_ref=0.0, tol=1e-9) -> TorsalDirections:
     Mn = M / np.where(flat, 1.0, sigma)[..., None, None]
     w, Q = np.linalg.eigh(Mn)  # ascending
     s = np.max(np.abs(w), axis=-1)
-    deg = flat | (s <= tol)
     lo, hi = w[..., 0], w[..., 1]
-    hyper = ~deg & (lo < -tol * s) & (hi > tol * s)
-    para = ~deg & ~hyper & ((np.abs(lo) <= tol * s) | (np.abs(hi) <= tol * s))
+    # One classification for Eq. 1 and Eq. 3: the real/double/complex decision is the one of the
+    # focal quadratic (Eq. 3) on the same line (its discriminant is proportional to −det M).
+    # Where Eq. 3 has a double root, M is either of rank one (one torsal direction: parabolic) or
+    # vanishes to first order with both eigenvalues comparable (umbilic line: every direction is
+    # torsal, DEGENERATE).
+    _, _, k3 = solve_focal_quadratic(*focal_coefficients(a, e, u, v), p.lam_scale)
+    ratio = np.minimum(np.abs(lo), np.abs(hi)) / np.maximum(s, _TINY)
+    umb_like = (lo * hi < 0) & (ratio > UMBILIC_FORM_RATIO)
+    deg = flat | (s <= tol) | (((k3 == PARABOLIC) | (k3 == DEGENERATE)) & umb_like)
+    hyper = ~deg & (k3 == HYPERBOLIC)
+    para = ~deg & ((k3 == PARABOLIC) | (k3 == DEGENERATE))
     kind = np.where(deg, DEGENERATE, np.where(hyper, HYPERBOLIC, np.where(para, PARABOLIC, ELLIPTIC)))
     q0, q1 = Q[..., :, 0], Q[..., :, 1]
     sh = np.sqrt(np.maximum(hi, 0.0))[..., None]
@@ -522,24 +535,45 @@ def _match_two(expected_k, measured_lam):
     return lam, kk
 
 
-def focal_distance_check(vertices, faces, normals, curvatures=None) -> FocalDistanceCheck:
-    """Prop. 4.2 for every face (version-2 curvatures unless ``curvatures`` is given)."""
+def focal_distance_check(vertices, faces, normals, curvatures=None, version=None) -> FocalDistanceCheck:
+    """Prop. 4.2 for every face: the roots λ of Eq. 3 against ``1/k_i``.
+
+    The line is the normal line ``L(u_0, v_0)`` ⟂ face for versions 2 and 3, the barycenter line
+    ``L(1/3, 1/3)`` for version 1 (its projection direction; there λ = 1/κ holds for v1-normal
+    faces). ``version`` defaults to that of ``curvatures`` (2 when none are given). Faces whose line
+    is undefined (no congruence line ⟂ the face) get NaN everywhere, not a number.
+    """
     a = np.asarray(vertices, dtype=float)[np.asarray(faces)]
     e = np.asarray(normals, dtype=float)[np.asarray(faces)]
-    curv = curvatures if curvatures is not None else face_curvatures(vertices, faces, normals, 2)
+    if version is None:
+        version = getattr(curvatures, "version", 2) if curvatures is not None else 2
+    curv = curvatures if curvatures is not None else face_curvatures(vertices, faces, normals, version)
     k = np.stack([curv.k1, curv.k2], axis=-1)
+    p = face_parametrization(a, e)
     nl = normal_line(a, e)
-    fp = focal_points(a, e, nl.u, nl.v)
+    if version == 1:
+        third = np.full(a.shape[:-2], 1.0 / 3.0)
+        u, v = third, third
+        d = line_direction(a, e, u, v)
+        nh = _unit(d)  # the projection direction of version 1 (Prop. 3.1)
+        valid = _norm(d) > _TINY
+    else:
+        u, v, d = nl.u, nl.v, nl.direction
+        nh = _unit(np.cross(p.a_u, p.a_v))
+        valid = nl.valid
+    fp = focal_points(a, e, u, v)
     lam, mk = _match_two(k, fp.lam)
     scale = np.maximum(np.max(np.abs(k), axis=-1), _TINY)
     err = np.max(np.abs(mk - k), axis=-1) / scale
-    p = face_parametrization(a, e)
     kz = np.abs(k) * p.lam_scale[..., None] <= INFINITY_TOL
     expected = np.where(kz, np.inf, _inv(k))
-    nh = _unit(np.cross(p.a_u, p.a_v))
-    s = _dot(nl.direction, nh)[..., None]
+    s = _dot(d, nh)[..., None]
     with np.errstate(invalid="ignore"):
         dist = lam * s
+    bad = ~np.asarray(valid, dtype=bool)
+    lam = np.where(bad[..., None], np.nan, lam)
+    dist = np.where(bad[..., None], np.nan, dist)
+    err = np.where(bad, np.nan, err)
     return FocalDistanceCheck(expected=expected, measured=lam, distance=dist, curvature_error=err, normal_line=nl)
 
 
@@ -567,9 +601,12 @@ class Trihedron:
     valid: bool
 
 
-def principal_trihedron(a, e, lam) -> Trihedron:
+def principal_trihedron(a, e, lam, umbilic=False) -> Trihedron:
     """Trihedron of ``P_λ`` for one face: the plane ``P_λ`` and the focal planes of the line
-    ``N_λ = L(u_λ, v_λ) ∥ n_λ`` (found by solving ``e(u, v) ∝ n_λ``, no adapted frame needed)."""
+    ``N_λ = L(u_λ, v_λ) ∥ n_λ`` (found by solving ``e(u, v) ∝ n_λ``, no adapted frame needed).
+
+    ``umbilic`` True (an umbilic face): every plane through ``N_λ`` counts as torsal and an
+    orthogonal pair is chosen, as for a line whose Eq. 1 form vanishes (:data:`DEGENERATE`)."""
     a, e = _as_face(a, e)
     if a.ndim != 2:
         raise ValueError("principal_trihedron takes one face (3×3 arrays)")
@@ -596,6 +633,15 @@ def principal_trihedron(a, e, lam) -> Trihedron:
     td = torsal_directions(a, e, u, v, lam_ref=lam)
     nh = _unit(n)
     kind = int(td.kind)
+    if umbilic and kind != DEGENERATE and bool(nl.valid):
+        d = _unit(nl.direction)
+        t1 = np.cross(d, [1.0, 0.0, 0.0] if abs(d[0]) < 0.9 else [0.0, 1.0, 0.0])
+        t1 = _unit(t1)
+        t2 = np.cross(d, t1)
+        pn = np.vstack([nh, np.cross(d, t1), np.cross(d, t2)])
+        G = np.abs(pn @ pn.T)
+        orth = float(max(G[0, 1], G[0, 2], G[1, 2]))
+        return Trihedron(lam, apex, (u, v), nl.direction, pn, np.stack([t1, t2]), orth, DEGENERATE, True, True)
     ok = bool(nl.valid) and kind != ELLIPTIC
     if not ok:
         return Trihedron(
@@ -1160,6 +1206,7 @@ class FaceGeometry:
             "focal_points_normal": fp(self.focal_points_normal),
             "focal_points_barycenter": fp(self.focal_points_barycenter),
             "focal_distances": {
+                "line": fd.get("line", "normal"),
                 "expected": [_f(x) for x in fd["expected"]],
                 "measured": [_f(x) for x in fd["measured"]],
                 "distance": [_f(x) for x in fd["distance"]],
@@ -1235,9 +1282,12 @@ def face_geometry(
     is_normal = rel <= normal_tol
     if bool(curv.complex_eigen[0]):
         notes.append("shape operator has complex eigenvalues (face far from normal): k1 = k2 = H")
-    if umbilic:
+    if umbilic and not (kmax * S <= INFINITY_TOL):
         notes.append("umbilic face (k1 ≈ k2): principal and torsal directions are not determined")
-    if parabolic:
+    planar = kmax * S <= INFINITY_TOL
+    if planar:
+        notes.append("planar face (k1 ≈ k2 ≈ 0, e.g. constant normals): both focal points are at infinity")
+    elif parabolic:
         notes.append("parabolic face (a principal curvature ≈ 0): one focal point of the normal line is at infinity")
     if e_dep:
         notes.append("e_i are linearly dependent (det ≈ 0): Prop. 3.2 is not in its generic case")
@@ -1253,17 +1303,14 @@ def face_geometry(
         )
     fpn = focal_points(a, e, u0, v0)
     fpb = barycenter_focal_points(a, e)
-    kk = np.array([k1, k2])
-    lam_m, mk = _match_two(kk, fpn.lam)
-    kz = np.abs(kk) * S <= INFINITY_TOL
-    expected = np.where(kz, np.inf, _inv(kk))
-    with np.errstate(invalid="ignore"):
-        dist = lam_m * float(_dot(nl.direction, n0))
-    cerr = float(np.max(np.abs(mk - kk)) / max(kmax, _TINY)) if np.all(np.isfinite(mk)) else math.nan
+    # Prop. 4.2 on the line of the version: the normal line (v2, v3), the barycenter line (v1)
+    chk = focal_distance_check(vertices, f1, normals, curv, version=version)
+    cerr = float(chk.curvature_error[0])
     focal_distances = {
-        "expected": list(expected),
-        "measured": list(lam_m),
-        "distance": list(dist),
+        "line": "barycenter" if version == 1 else "normal",
+        "expected": [float(x) for x in chk.expected[0]],
+        "measured": [float(x) for x in chk.measured[0]],
+        "distance": [float(x) for x in chk.distance[0]],
         "curvature_error": cerr,
     }
 
@@ -1277,7 +1324,8 @@ def face_geometry(
     line_kind = KIND_NAMES[int(fpp.kind)]
 
     # trihedra (Prop. 3.2) and apex line (Prop. 3.3)
-    tri0 = principal_trihedron(a, e, 0.0) if bool(nl.valid) else None
+    # umbilic faces: every plane through the normal line is torsal, the trihedron is any orthogonal one
+    tri0 = principal_trihedron(a, e, 0.0, umbilic=umbilic) if bool(nl.valid) else None
     orth0 = tri0.orthogonality if (tri0 is not None and tri0.valid) else math.nan
     if trihedron_lams is None:
         trihedron_lams = S * np.array([-0.5, -0.2, 0.0, 0.3, 0.7])
@@ -1288,6 +1336,12 @@ def face_geometry(
             orths.append(t.orthogonality)
     orth_max = float(max(orths)) if orths else math.nan
     al = apex_line(a, e)
+    tri_ok = bool(is_normal and tri0 is not None and tri0.valid and orth0 <= TRIHEDRON_TOL)
+    if is_normal and tri0 is not None and tri0.valid and not tri_ok:
+        notes.append(
+            f"Eq. 6* holds (relative {rel:.3g}) but the face is nearly umbilic: its torsal directions are "
+            f"ill-conditioned and the computed trihedron has max |cos| = {orth0:.3g}; no principal trihedron reported"
+        )
     if not is_normal:
         why = (
             f"the trihedron of P_0 has max |cos| = {orth0:.3g} between its planes"
@@ -1324,7 +1378,7 @@ def face_geometry(
         focal_distances=focal_distances,
         torsal_directions=torsal,
         torsal_kind=KIND_NAMES[int(td.kind)],
-        trihedron_exists=bool(is_normal and tri0 is not None and tri0.valid),
+        trihedron_exists=tri_ok,
         trihedron=tri0,
         trihedron_orthogonality=float(orth0),
         trihedron_orthogonality_max=orth_max,

@@ -62,9 +62,9 @@ def test_click_selects_face_with_core_numbers(qtbot, window, torus_obj):
     assert ip.values["asymmetry"] == pytest.approx(float(a.curvatures.asymmetry[f]))
     assert ip.text("face") == str(f)
     assert ip.text("H") == f"{fg.H:.6g}" and ip.text("K") == f"{fg.K:.6g}"
-    # Prop. 4.2: focal distances next to 1/k_i
+    # Prop. 4.2: the focal λ next to 1/k_i (and the distance from the face plane)
     for i, k in enumerate((fg.k1, fg.k2)):
-        row = ip.text(f"focal distance {i + 1}")
+        row = ip.text(f"focal λ {i + 1}")
         assert f"{fg.focal_distances['measured'][i]:.6g}" in row and f"1/k{i + 1} = {1 / k:.6g}" in row
     assert ip.text("flags") == "none"  # a torus face is neither umbilic nor parabolic
     assert ip.text("dir1 (k1)").startswith("(")
