@@ -173,7 +173,7 @@ def _load_extra_commands() -> None:
     import importlib
 
     _EXTRA_COMMANDS.clear()
-    for mod in ("congviz.cli_geometry", "congviz.cli_render", "congviz.cli_noise"):
+    for mod in ("congviz.cli_geometry", "congviz.cli_render", "congviz.cli_noise", "congviz.cli_lab"):
         try:
             m = importlib.import_module(mod)
         except ModuleNotFoundError as exc:

@@ -64,9 +64,8 @@ _TRIANGLE = np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.4, 0.85, 0.0]])
 
 
 def _generic():
-    """Fig. 2: a face whose vectors are not normal (tilted and twisted)."""
-    e = _unit_rows([[-0.32, -0.22, 1.0], [0.38, -0.05, 1.0], [-0.02, 0.50, 1.0]] + np.array(
-        [[0.0, 0.10, 0.0], [0.0, -0.12, 0.0], [0.10, 0.0, 0.0]]))
+    """Fig. 2: a face whose vectors are tilted and twisted (not normal; a hyperbolic barycenter line)."""
+    e = _unit_rows([[-0.55, -0.18, 1.0], [0.42, -0.12, 1.0], [-0.12, 0.36, 1.0]])
     return _TRIANGLE.copy(), e
 
 
@@ -84,9 +83,12 @@ def _umbilic(R=2.0):
 
 
 def _parabolic(R=1.5):
-    """Three points of a cylinder (axis ∥ y) with their unit normals: one focal point at infinity."""
-    phi = (_TRIANGLE[:, 0] - 0.45) / R
-    a = np.c_[0.45 + R * np.sin(phi), _TRIANGLE[:, 1], R * np.cos(phi) - R]
+    """Three points of a cylinder (axis ∥ y) with their unit normals; ``a_1 a_3`` runs along the axis,
+    so ``e_1 = e_3`` and K = 0 exactly: one focal point at infinity."""
+    x = np.array([0.0, 1.0, 0.0])
+    y = np.array([0.0, 0.0, 0.85])
+    phi = (x - 0.5) / R
+    a = np.c_[0.5 + R * np.sin(phi), y, R * np.cos(phi) - R]
     return a, np.c_[np.sin(phi), np.zeros(3), np.cos(phi)]
 
 

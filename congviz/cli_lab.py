@@ -1,0 +1,66 @@
+"""CLI command ``congviz lab``: the face lab window, or an off-screen render of a lab state."""
+
+from __future__ import annotations
+
+from congviz.cli import CliError, _check_out
+
+
+def _size(text: str) -> tuple[int, int]:
+    try:
+        w, h = (int(x) for x in text.lower().split("x"))
+    except ValueError:
+        raise CliError(f"--size must be WxH (e.g. 1600x1000), got {text!r}") from None
+    if not (16 <= w <= 8192 and 16 <= h <= 8192):
+        raise CliError(f"--size {text}: width and height must be in 16..8192")
+    return w, h
+
+
+def cmd_lab(args) -> int:
+    from congviz.core.lab import LabState, LabStateError, load_state
+
+    size = _size(args.size)
+    try:
+        if args.state:
+            state = load_state(args.state)
+        else:
+            state = LabState.from_preset(args.preset, seed=args.seed)
+    except LabStateError as exc:
+        raise CliError(str(exc)) from None
+    if args.lam is not None:
+        state.lam = float(args.lam)
+    if args.out:
+        out = _check_out(args.out, (".png",))
+        from congviz.core.atomic import OutputError
+        from congviz.scene.lab import render_state
+
+        try:
+            render_state(state, out, size=size)
+        except OutputError as exc:
+            raise CliError(str(exc)) from None
+        print(f"wrote {out}")
+        return 0
+    try:
+        from congviz.app.lab import run_lab
+    except ImportError as exc:  # pragma: no cover - depends on the installation
+        raise CliError(f"the desktop app is not available: {exc}") from None
+    return run_lab(state, screenshot=args.screenshot, size=size)
+
+
+def register(sub) -> None:
+    from congviz.core.lab import PRESET_NAMES
+
+    p = sub.add_parser("lab", help="the face lab: one face's congruence geometry under your hand (Sect. 2-3)",
+                       description="Open the face lab (drag the tips b_i = a_i + e_i and watch P_λ, focal points, "
+                                   "torsal planes, the focal surface, principal trihedra and the Monge cone), or "
+                                   "render a saved lab state off-screen with --out.")
+    p.add_argument("--preset", choices=PRESET_NAMES, default="generic", help="start from this face (default generic)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the 'random' preset")
+    p.add_argument("--state", metavar="FILE.json", help="a saved lab state (File ▸ Save state)")
+    p.add_argument("--lambda", dest="lam", type=float, default=None, help="λ of the plane P_λ")
+    p.add_argument("--out", metavar="FILE.png", help="render off-screen to this PNG and exit (no window)")
+    p.add_argument("--size", default="1400x900", metavar="WxH", help="image or window size (default 1400x900)")
+    p.add_argument("--screenshot", metavar="FILE.png", help="open the window, save a screenshot of it, quit")
+    p.set_defaults(func=cmd_lab)
+
+
+COMMANDS = [register]

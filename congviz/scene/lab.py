@@ -1,0 +1,343 @@
+"""PyVista objects of the face lab (:mod:`congviz.core.lab`): one face's congruence, Sect. 2-3.
+
+Usable from a notebook::
+
+    import pyvista as pv
+    from congviz.core.lab import LabState
+    from congviz.scene.lab import LabScene
+    pl = pv.Plotter()
+    LabScene(pl).update(LabState.from_preset("v2-normal", visible=("planes_P", "trihedron", "monge_cone")))
+    pl.show()
+
+:func:`lab_objects` returns ``{name: (dataset, add_mesh style)}`` for the visible objects of a
+:class:`~congviz.core.lab.LabState`; :func:`lab_annotations` the text labels (focal points at
+infinity are labelled as such); :class:`LabScene` keeps the actors in a plotter and updates their
+datasets in place (dragging does not rebuild actors); :func:`render_state` renders a state
+off-screen to a PNG (``congviz lab --state FILE.json --out FILE.png``).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pyvista as pv
+
+from congviz.core import focal as fc
+from congviz.core.lab import LabState, line_uv
+from congviz.scene.focal import _grid_surface, _polylines, _spheres, _square, _triangles
+
+PREFIX = "lab:"
+COLORS = {
+    "face": "white",
+    "vectors": "dimgray",
+    "vector_lines": "darkgray",
+    "planes_P": "lightsteelblue",
+    "barycenter_line": "royalblue",
+    "normal_lines": "green",
+    "focal_points": "red",
+    "torsal_planes": "orange",
+    "focal_sheet_1": "tomato",
+    "focal_sheet_2": "gold",
+    "regression_curve": "black",
+    "regression_parabola": "purple",
+    "trihedron": "goldenrod",
+    "apex": "black",
+    "apex_line": "blue",
+    "trihedron_surface": "mediumseagreen",
+    "monge_cone": "khaki",
+    "normals_conic": "red",
+    "conic_lines": "limegreen",
+}
+#: every dataset name :func:`lab_objects` can return (the app creates one actor per name)
+OBJECT_NAMES = ("face", "vectors", "vector_lines", "planes_P", "barycenter_line", "normal_lines", "apex",
+                "focal_points", "torsal_planes", "focal_sheet_1", "focal_sheet_2", "regression_curve",
+                "regression_parabola", "trihedron", "apex_line", "trihedron_surface", "monge_cone",
+                "normals_conic", "conic_lines")
+
+
+def _unit(x):
+    x = np.asarray(x, dtype=float)
+    return x / max(float(np.linalg.norm(x)), 1e-300)
+
+
+def _lines(pairs) -> pv.PolyData:
+    return _polylines([np.asarray(p, dtype=float) for p in pairs])
+
+
+def face_size(state: LabState) -> float:
+    return float(fc.face_parametrization(state.a, state.e).size)
+
+
+def _chosen_line(state: LabState):
+    a, e = np.asarray(state.a, float), np.asarray(state.e, float)
+    u, v, ok = line_uv(a, e, float(state.lam), state.line)
+    return u, v, ok, fc.reference_point(a, e, u, v), fc.line_direction(a, e, u, v)
+
+
+def _trihedron_edges(tri) -> np.ndarray:
+    """The three edges of a trihedron (rows): the intersections of its planes, pairwise."""
+    n = np.asarray(tri.plane_normals, dtype=float)
+    return np.stack([_unit(np.cross(n[1], n[2])), _unit(np.cross(n[0], n[2])), _unit(np.cross(n[0], n[1]))])
+
+
+def trihedron_surfaces(a, e, lams, half):
+    """Grids ``(n_λ, 2, 3)`` of the ruled surfaces swept by the three edges of the trihedra of ``P_λ``
+    (Fig. 7b; their union is the quartic ruled surface of Prop. 3.3). Edge order and signs are kept
+    continuous in λ; returns a list of three grids (rows with no valid trihedron are NaN)."""
+    prev = None
+    rows = []
+    for lam in lams:
+        tri = fc.principal_trihedron(a, e, float(lam))
+        if not tri.valid or not np.all(np.isfinite(tri.plane_normals)):
+            rows.append(None)
+            continue
+        d = _trihedron_edges(tri)
+        if prev is not None:
+            # the two edges in P_λ may swap; keep each one close to its predecessor
+            if abs(d[1] @ prev[2]) + abs(d[2] @ prev[1]) > abs(d[1] @ prev[1]) + abs(d[2] @ prev[2]):
+                d = d[[0, 2, 1]]
+            d = d * np.where(np.einsum("ij,ij->i", d, prev) < 0, -1.0, 1.0)[:, None]
+        prev = d
+        rows.append((tri.apex, d))
+    out = []
+    for q in range(3):
+        g = np.full((len(lams), 2, 3), np.nan)
+        for i, r in enumerate(rows):
+            if r is not None:
+                g[i, 0] = r[0] - half * r[1][q]
+                g[i, 1] = r[0] + half * r[1][q]
+        out.append(g)
+    return out
+
+
+def lab_objects(state: LabState) -> dict:
+    """``{name: (dataset, style)}`` of the visible objects of ``state`` (names of :data:`OBJECT_NAMES`)."""
+    a, e = np.asarray(state.a, dtype=float), np.asarray(state.e, dtype=float)
+    lam = float(state.lam)
+    vis = set(state.visible)
+    p = fc.face_parametrization(a, e)
+    L = float(p.size)
+    S = float(p.lam_scale)
+    h = float(state.extent) * L
+    bary = a.mean(axis=0)
+    out: dict = {}
+
+    def put(name, ds, **style):
+        if ds is not None and ds.n_points > 0:
+            style.setdefault("color", COLORS.get(name, "gray"))
+            out[name] = (ds, style)
+
+    put("face", _triangles(a[None]), show_edges=True, line_width=2, opacity=1.0)
+    if "vectors" in vis:
+        put("vectors", _lines([[a[i], a[i] + e[i]] for i in range(3)]), line_width=5)
+        put("vector_lines", _lines([[a[i] - h * _unit(e[i]), a[i] + h * _unit(e[i])] for i in range(3)]),
+            line_width=1)
+    if "planes_P" in vis:
+        put("planes_P", _triangles(fc.plane_vertices(a, e, lam)[None]), opacity=0.45, show_edges=True,
+            edge_color="steelblue", line_width=2)
+    if "barycenter_line" in vis:
+        eb = fc.line_direction(a, e, 1 / 3, 1 / 3)
+        put("barycenter_line", _lines([[bary - h * _unit(eb), bary + h * _unit(eb)]]), line_width=3)
+    tri = fc.principal_trihedron(a, e, lam) if vis & {"normal_lines", "trihedron", "monge_cone"} else None
+    if "normal_lines" in vis and tri is not None and np.all(np.isfinite(tri.apex)):
+        d = _unit(tri.line_direction)
+        put("normal_lines", _lines([[tri.apex - h * d, tri.apex + h * d]]), line_width=4)
+        put("apex", _spheres([tri.apex], 0.045 * L), smooth_shading=True)
+    u, v, ok, foot, d = _chosen_line(state)
+    if "focal_points" in vis and ok:
+        fr = fc.focal_points(a, e, u, v)
+        pts = [fr.points[q] for q in range(2) if bool(fr.finite[q]) and np.linalg.norm(fr.points[q] - bary) < 50 * L]
+        if pts:
+            put("focal_points", _spheres(pts, 0.07 * L), smooth_shading=True)
+    if "torsal_planes" in vis and ok:
+        td = fc.torsal_directions(a, e, u, v)
+        fr = fc.focal_points(a, e, u, v)
+        fin = [float(x) for x in fr.lam[np.asarray(fr.finite)]] if bool(np.any(fr.real)) else []
+        mid = foot + (np.mean(fin) if fin and abs(np.mean(fin)) * np.linalg.norm(d) < h else 0.0) * d
+        sq = [_square(mid, n, 1.6 * h) for n in td.plane_normals if np.all(np.isfinite(n))]
+        if sq:
+            put("torsal_planes", sq[0].merge(sq[1:]) if len(sq) > 1 else sq[0], opacity=0.3)
+    ball = (bary, 1.5 * h)
+    lam_span = max(2.0 * h / max(float(p.e_scale), 1e-300), 2 * S)
+    if "focal_surface" in vis:
+        grid, _ = fc.focal_surface(a, e, lams=np.linspace(-lam_span, lam_span, 90), n_s=15, extent=h)
+        mid = grid.shape[1] // 2
+        put("focal_sheet_1", _grid_surface(grid[:, mid:], ball), opacity=0.55, smooth_shading=True)
+        put("focal_sheet_2", _grid_surface(grid[:, : mid + 1], ball), opacity=0.55, smooth_shading=True)
+        r, _, okr = fc.regression_curve(a, e, np.linspace(-lam_span, lam_span, 300))
+        put("regression_curve", _polylines(fc._segments(np.nan_to_num(r), okr, *ball)), line_width=4)
+    if "regression_parabola" in vis:
+        _, _, segs = fc.regression_parabola(a, e, lam, radius=h)
+        put("regression_parabola", _polylines(segs), line_width=4)
+    if "trihedron" in vis and tri is not None and tri.valid and np.all(np.isfinite(tri.plane_normals)):
+        sq = [_square(tri.apex, n, 1.2 * L) for n in tri.plane_normals]
+        put("trihedron", sq[0].merge(sq[1:]), opacity=0.45, show_edges=True)
+    if "apex_line" in vis:
+        al = fc.apex_line(a, e)
+        if al is not None:
+            put("apex_line", _lines([[al.point - h * al.direction, al.point + h * al.direction]]), line_width=3)
+    if "trihedron_surface" in vis:
+        lams = S * np.linspace(-1.5, 1.5, 41)
+        grids = trihedron_surfaces(a, e, lams, 0.5 * h)
+        surf = [_grid_surface(g, (bary, h)) for g in grids]
+        surf = [s for s in surf if s.n_points]
+        if surf:
+            put("trihedron_surface", surf[0].merge(surf[1:]) if len(surf) > 1 else surf[0], opacity=0.3,
+                smooth_shading=True)
+    if "monge_cone" in vis:
+        mc = fc.monge_cone(a, e)
+        if not mc.degenerate:
+            at = tri.apex if (tri is not None and tri.valid) else bary
+            put("monge_cone", _grid_surface(mc.surface(at, 0.8 * h)), opacity=0.45, smooth_shading=True)
+    if "normals_conic" in vis:
+        lams_c, pts_c, okc, segs = fc.normals_conic(a, e, radius=h)
+        put("normals_conic", _polylines(segs), line_width=4)
+        lines = []
+        for lam_i in S * np.linspace(-1.2, 1.2, 9):
+            n = fc.plane_normal(a, e, lam_i)
+            nl = fc.normal_line(a, e, n)
+            if bool(nl.valid):
+                foot_i = np.asarray(nl.foot)
+                top = fc.congruence_point(a, e, nl.u, nl.v, lam_i)
+                if np.linalg.norm(foot_i - bary) <= h and np.linalg.norm(top - bary) <= 2 * h:
+                    lines.append(np.array([foot_i, top]))
+        put("conic_lines", _polylines(lines), line_width=2)
+    return out
+
+
+def lab_annotations(state: LabState) -> list:
+    """``[(point, text)]``: the focal points on the chosen line, those at infinity labelled "at infinity"
+    (placed at the end of the drawn line in their direction)."""
+    if "focal_points" not in set(state.visible):
+        return []
+    a, e = np.asarray(state.a, dtype=float), np.asarray(state.e, dtype=float)
+    u, v, ok, foot, d = _chosen_line(state)
+    if not ok:
+        return []
+    L = face_size(state)
+    h = float(state.extent) * L
+    fr = fc.focal_points(a, e, u, v)
+    out = []
+    if not bool(np.any(fr.real)):
+        return [(foot + 0.5 * h * _unit(d), "no real focal points (elliptic line)")]
+    seen = []
+    for q in range(2):
+        if not bool(fr.real[q]):
+            continue
+        lq = float(fr.lam[q])
+        if math.isinf(lq):
+            out.append((foot + math.copysign(1.0, lq) * h * _unit(d), "focal point at infinity"))
+        elif not any(abs(lq - s) <= 1e-9 * max(1.0, abs(lq)) for s in seen):
+            out.append((fr.points[q], f"F{q + 1}: lambda = {lq:.3g}"))  # VTK fonts have no Greek
+        seen.append(lq)
+    return out
+
+
+def default_camera(state: LabState) -> dict:
+    """A view from the front-left side of the face, the face normal pointing up the screen."""
+    a, e = np.asarray(state.a, dtype=float), np.asarray(state.e, dtype=float)
+    L = face_size(state)
+    n = _unit(np.cross(a[1] - a[0], a[2] - a[0]))
+    eb = fc.line_direction(a, e, 1 / 3, 1 / 3)
+    if float(eb @ n) < 0:
+        n = -n
+    t = _unit(a[1] - a[0])
+    w = np.cross(n, t)
+    c = a.mean(axis=0)
+    fr = fc.barycenter_focal_points(a, e)
+    fin = [float(x) for x in fr.lam[np.asarray(fr.finite)] if abs(float(x)) * float(np.linalg.norm(eb)) < 3 * L]
+    if fin:  # centre between the face and its nearer focal points
+        c = c + 0.5 * float(np.mean(fin)) * eb
+    d = _unit(0.35 * n - 0.8 * w + 0.45 * t)
+    r = max(1.5 * L, 0.9 * (abs(float(np.mean(fin))) * float(np.linalg.norm(eb)) if fin else 1.5 * L))
+    return {"position": (c + 5.0 * r * d).tolist(), "focal_point": c.tolist(), "view_up": _unit(n - (n @ d) * d).tolist()}
+
+
+def apply_camera(plotter, cam: dict) -> None:
+    c = plotter.camera
+    c.SetPosition(*cam["position"])
+    c.SetFocalPoint(*cam["focal_point"])
+    c.SetViewUp(*cam["view_up"])
+    c.OrthogonalizeViewUp()
+    plotter.renderer.camera_set = True
+    plotter.renderer.ResetCameraClippingRange()
+
+
+def camera_of(plotter) -> dict:
+    c = plotter.camera
+    return {"position": [float(x) for x in c.GetPosition()], "focal_point": [float(x) for x in c.GetFocalPoint()],
+            "view_up": [float(x) for x in c.GetViewUp()]}
+
+
+class LabScene:
+    """The lab's actors in ``plotter`` (one per name of :data:`OBJECT_NAMES`); :meth:`update` copies
+    the new datasets into the existing actors' meshes and hides the objects that are not shown."""
+
+    def __init__(self, plotter):
+        self.plotter = plotter
+        self.data: dict[str, pv.PolyData] = {}
+        self.actors: dict = {}
+        self.styles: dict = {}
+        self.shown: set[str] = set()
+        self._labels = None
+
+    def update(self, state: LabState, render: bool = False) -> dict:
+        objs = lab_objects(state)
+        for name, (ds, style) in objs.items():
+            if name in self.data and self.styles.get(name) == style:
+                self.data[name].copy_from(ds)
+                self.actors[name].SetVisibility(True)
+            else:
+                if name in self.actors:
+                    self.plotter.remove_actor(self.actors[name], render=False)
+                mesh = ds.copy()
+                self.actors[name] = self.plotter.add_mesh(mesh, name=PREFIX + name, reset_camera=False,
+                                                          render=False, **style)
+                self.data[name] = mesh
+                self.styles[name] = style
+        for name in set(self.actors) - set(objs):
+            self.actors[name].SetVisibility(False)
+        self.shown = set(objs)
+        self._update_labels(state)
+        if render:
+            self.plotter.render()
+        return objs
+
+    def _update_labels(self, state: LabState) -> None:
+        if self._labels is not None:
+            self.plotter.remove_actor(self._labels, render=False)
+            self._labels = None
+        ann = lab_annotations(state)
+        if ann:
+            self._labels = self.plotter.add_point_labels(
+                np.array([p for p, _ in ann]), [t for _, t in ann], name=PREFIX + "labels", font_size=14,
+                point_size=1, shape_opacity=0.6, always_visible=True, render=False, reset_camera=False)
+
+    def visible_names(self) -> set[str]:
+        return set(self.shown)
+
+
+def render_state(state: LabState, out=None, size=(1200, 900), title: str | None = None) -> np.ndarray:
+    """Render ``state`` off-screen (its camera, or :func:`default_camera`); write ``out`` (PNG,
+    atomically) when given. Returns the ``H×W×3`` image."""
+    from congviz.core.atomic import atomic_write
+    from congviz.scene.render import make_plotter, write_png
+
+    pl = make_plotter(size)
+    try:
+        LabScene(pl).update(state)
+        pl.add_axes()
+        if title:
+            pl.add_text(title, position="upper_left", font_size=12, color="black", name="title")
+        apply_camera(pl, state.camera or default_camera(state))
+        img = pl.screenshot(None, return_img=True)
+    finally:
+        pl.close()
+    if out is not None:
+        atomic_write(out, lambda tmp: write_png(tmp, img))
+    return img
+
+
+__all__ = ["COLORS", "LabScene", "OBJECT_NAMES", "apply_camera", "camera_of", "default_camera", "lab_annotations",
+           "lab_objects", "render_state", "trihedron_surfaces"]
