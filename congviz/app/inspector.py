@@ -263,6 +263,7 @@ class InspectorPanel(QWidget):
     zoomRequested = pyqtSignal()
     diagnosticsChanged = pyqtSignal()
     lamChanged = pyqtSignal(float)
+    labRequested = pyqtSignal()  # "Open in lab": the face lab on this face's a_i, e_i
 
     SLIDER = 1000
 
@@ -282,6 +283,9 @@ class InspectorPanel(QWidget):
         self.clear_button = QPushButton("Clear")
         self.copy_button = QPushButton("Copy JSON")
         self.copy_button.setToolTip("copy the face's numbers (congviz.core.focal.face_geometry) as JSON")
+        self.lab_button = QPushButton("Open in lab")
+        self.lab_button.setToolTip("open the face lab on this face's a_i and e_i (drag them, make it normal)")
+        self.lab_button.clicked.connect(self.labRequested)
         self.grid = QGridLayout()
         self.grid.setColumnStretch(1, 1)
         self.notes = QLabel("")
@@ -318,7 +322,10 @@ class InspectorPanel(QWidget):
         lay.addLayout(top)
         lay.addLayout(self.grid)
         lay.addWidget(self.notes)
-        lay.addWidget(self.copy_button)
+        row_b = QHBoxLayout()
+        row_b.addWidget(self.copy_button)
+        row_b.addWidget(self.lab_button)
+        lay.addLayout(row_b)
         lay.addWidget(box)
         lay.addWidget(self.see_through)
         form = QFormLayout()
@@ -379,7 +386,7 @@ class InspectorPanel(QWidget):
         self.face.blockSignals(True)
         self.face.setValue(-1 if rep is None else rep.face)
         self.face.blockSignals(False)
-        for w in (self.zoom_button, self.clear_button, self.copy_button, self.lam_slider):
+        for w in (self.zoom_button, self.clear_button, self.copy_button, self.lab_button, self.lam_slider):
             w.setEnabled(rep is not None)
         if rep is None:
             self.values, self.rows = {}, []

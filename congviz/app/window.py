@@ -301,9 +301,25 @@ class MainWindow(QMainWindow):
         for dock in self._docks:
             m.addAction(dock.toggleViewAction())
 
+        m = mb.addMenu("&Tools")
+        self.act_lab = m.addAction("Face &lab (Sect. 2-3 by hand)…", self.open_lab, "Ctrl+L")
+
         m = mb.addMenu("&Help")
         m.addAction("Sign &conventions", self._show_conventions)
         m.addAction("&About congviz", self._show_about)
+
+    def open_lab(self):
+        """Tools ▸ Face lab / the inspector's "Open in lab": a lab window on the selected face (its
+        a_i and e_i), or on the generic preset when no face is selected."""
+        from congviz.app.lab import face_from_analysis, open_lab
+
+        face = None
+        if self.report is not None and self.analysis is not None:
+            face = face_from_analysis(self.analysis, self.report.face)
+        version = self.analysis.settings.normality if self.analysis is not None else 2
+        win = open_lab(None, face=face, version=version)
+        self.lab_windows = [w for w in getattr(self, "lab_windows", []) if not w.closed] + [win]
+        return win
 
     def _connect(self) -> None:
         sp, dp, op = self.settings_panel, self.display_panel, self.overlay_panel
@@ -323,6 +339,7 @@ class MainWindow(QMainWindow):
         ip = self.inspector_panel
         ip.faceRequested.connect(lambda f: self.select_face(f if f >= 0 else None))
         ip.zoomRequested.connect(self.zoom_to_face)
+        ip.labRequested.connect(self.open_lab)
         ip.diagnosticsChanged.connect(self.update_inspector_view)
         ip.lamChanged.connect(lambda _lam: self.update_inspector_view())
         self.analysisShown.connect(self._session_shown)
@@ -1278,6 +1295,8 @@ class MainWindow(QMainWindow):
         self.compare_line_jobs.shutdown(15000)
         self.compare_jobs.shutdown(15000)
         self.viewport.close()
+        for lab_window in getattr(self, "lab_windows", []):
+            lab_window.close()
         if self.compare_page is not None:
             self.compare_page.view.close_views()
         gc.collect()  # VTK/Qt garbage is destroyed here, on the GUI thread

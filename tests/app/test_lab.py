@@ -1,0 +1,147 @@
+"""The face lab driven for real (pytest-qt under Xvfb): handles, numbers, make-it-normal, presets,
+states, the tour, Tools ▸ Face lab and the inspector's "Open in lab"."""
+
+from __future__ import annotations
+
+import gc
+
+import numpy as np
+import pytest
+from app_helpers import wait_analysis
+
+from congviz.core import lab as core_lab
+from congviz.core.lab import LabState
+
+pytest.importorskip("pyvistaqt")
+
+
+@pytest.fixture
+def lab(qtbot, dialogs):
+    from congviz.app.lab import LabWindow
+
+    win = LabWindow(LabState.from_preset("generic"))
+    qtbot.addWidget(win)
+    win.resize(1100, 800)
+    win.show()
+    qtbot.waitExposed(win)
+    yield win
+    win.close()
+    gc.collect()
+
+
+def _mesh_points(win, name):
+    return np.asarray(win.scene.data[name].points).copy()
+
+
+def test_dragging_a_tip_updates_numbers_and_objects(lab, qtbot):
+    r0 = lab.numbers["residuals"]["v2"]
+    bary0 = _mesh_points(lab, "barycenter_line")
+    planes0 = _mesh_points(lab, "planes_P")
+    b = lab.state.a[1] + lab.state.e[1] + np.array([0.25, 0.1, -0.05])
+    lab.move_handle(1, b)
+    qtbot.waitUntil(lambda: not lab._pending, timeout=5000)
+    assert np.allclose(lab.state.a[1] + lab.state.e[1], b)
+    assert np.allclose(lab.tip_widgets[1].GetCenter(), b)
+    expect = core_lab.residuals(lab.state.a, lab.state.e)["v2"]
+    assert lab.numbers["residuals"]["v2"] == pytest.approx(expect, rel=1e-12)
+    assert abs(lab.numbers["residuals"]["v2"] - r0) > 1e-3
+    assert lab.text("Eq. 6* residual (v2)") == f"{expect:.3e}"
+    assert not np.allclose(_mesh_points(lab, "barycenter_line"), bary0)
+    assert not np.allclose(_mesh_points(lab, "planes_P"), planes0)
+    # a handle on a_i moves the corner and keeps the tip
+    lab.move_bases.setChecked(True)
+    tip = lab.state.a[0] + lab.state.e[0]
+    lab.move_handle(0, lab.state.a[0] + np.array([-0.1, 0.05, 0.0]), base=True)
+    qtbot.waitUntil(lambda: not lab._pending, timeout=5000)
+    assert np.allclose(lab.state.a[0] + lab.state.e[0], tip)
+    assert np.allclose(_mesh_points(lab, "face")[0], lab.state.a[0])
+
+
+@pytest.mark.parametrize("version", [1, 2, 3])
+def test_make_it_normal(lab, qtbot, version):
+    lab.make_normal(version)
+    assert lab.animating
+    qtbot.waitUntil(lambda: not lab.animating, timeout=10000)
+    qtbot.waitUntil(lambda: not lab._pending, timeout=5000)
+    r = lab.numbers["residuals"]
+    key = {1: "v1", 2: "v2", 3: "v3"}[version]
+    assert abs(r[key]) < 1e-12 and r["unit"] < 1e-12
+    assert np.allclose(np.linalg.norm(lab.state.e, axis=1), 1.0, atol=1e-13)
+    if version == 1:  # normal in the barycenter: its torsal planes are orthogonal (Prop. 3.1)
+        assert lab.numbers["barycenter_torsal_cos"] < 1e-9
+    else:  # v3 implies v2: principal trihedra exist for every λ (Prop. 3.2)
+        assert lab.numbers["trihedron_cos"] < 1e-9
+        for lam in (-1.0, 0.3, 2.0):
+            lab.set_lam(lam)
+            qtbot.waitUntil(lambda: not lab._pending, timeout=5000)
+            assert lab.numbers["trihedron_cos"] < 1e-9
+    assert np.allclose(lab.tip_widgets[2].GetCenter(), lab.state.a[2] + lab.state.e[2])
+
+
+def test_every_preset_renders(lab, qtbot, tmp_path):
+    lab.set_visible(core_lab.OBJECT_KEYS)
+    for name in core_lab.PRESET_NAMES:
+        lab.load_preset(name)
+        qtbot.waitUntil(lambda: not lab._pending, timeout=5000)
+        img = lab.screenshot()
+        assert img.ndim == 3 and img.shape[0] > 100
+        # something besides the white background is drawn
+        assert (np.abs(img[..., :3].astype(int) - 255).sum(axis=2) > 30).mean() > 0.02
+        assert "face" in lab.scene.shown and "planes_P" in lab.scene.shown
+    lab.load_preset("parabolic")
+    lab.line.setCurrentIndex(1)  # the normal line N_λ
+    lab.set_lam(0.0)
+    qtbot.waitUntil(lambda: not lab._pending, timeout=5000)
+    assert any(fp["at_infinity"] for fp in lab.numbers["focal_points"])
+    assert any("at infinity" in t for k, t in lab.rows if k.startswith("focal point"))
+
+
+def test_saved_state_rerenders_identically(lab, qtbot, tmp_path):
+    from congviz.scene.lab import render_state
+
+    lab.load_preset("v2-normal")
+    lab.set_visible(("vectors", "planes_P", "trihedron", "apex_line", "monge_cone", "focal_points"))
+    lab.set_lam(0.8)
+    qtbot.waitUntil(lambda: not lab._pending, timeout=5000)
+    path = tmp_path / "state.json"
+    lab.save_state(path)
+    st = core_lab.load_state(path)
+    assert st.camera is not None and st.lam == pytest.approx(0.8, abs=0.01)
+    img1 = render_state(st, tmp_path / "a.png", size=(400, 300))
+    img2 = render_state(core_lab.load_state(path), tmp_path / "b.png", size=(400, 300))
+    assert np.array_equal(img1, img2)
+    # the window re-opens the state to the same numbers
+    lab.set_state(st)
+    qtbot.waitUntil(lambda: not lab._pending, timeout=5000)
+    assert lab.numbers["residuals"]["v2"] == pytest.approx(core_lab.residuals(st.a, st.e)["v2"], abs=1e-15)
+
+
+def test_tour_sets_objects(lab, qtbot):
+    for step in range(len(core_lab.TOUR)):
+        lab.tour_go(step)
+        qtbot.waitUntil(lambda: not lab._pending, timeout=5000)
+        assert set(lab.state.visible) == set(core_lab.TOUR[step][2])
+        assert core_lab.TOUR[step][0] in lab.tour_text.toHtml()
+    assert not lab.tour_next.isEnabled()
+
+
+def test_tools_menu_and_open_in_lab(window, qtbot, sphere_obj):
+    window.open_path(sphere_obj)
+    an = wait_analysis(qtbot, window)
+    win = window.open_lab()  # no face selected: the generic preset
+    qtbot.addWidget(win)
+    assert win.state.preset == "generic"
+    win.close()
+    window.select_face(5)
+    assert window.inspector_panel.lab_button.isEnabled()
+    window.inspector_panel.lab_button.click()
+    lab = window.lab_windows[-1]
+    qtbot.addWidget(lab)
+    f = an.mesh.faces[5]
+    a = an.mesh.vertices[f]
+    L = np.mean(np.linalg.norm(a - np.roll(a, 1, axis=0), axis=1))
+    assert np.allclose(lab.state.e, an.normals[f])
+    assert np.allclose(lab.state.a * L + a.mean(axis=0), a)
+    # the lab's curvatures are the face's, in units of its edge length
+    assert lab.numbers["H"] == pytest.approx(float(an.curvatures.H[5]) * L, rel=1e-9)
+    lab.close()
