@@ -155,9 +155,10 @@ def report_rows(rep: FaceReport) -> list[tuple[str, str]]:
         rows.append(("Eq. 13 of its normals", f"H {_g(fg.H, 4)}, K {_g(fg.K, 4)}"))
     rows.append(("dir1 (k1)", _vec(fg.dir1)))
     rows.append(("dir2 (k2)", _vec(fg.dir2)))
-    for i in range(2):
-        rows.append((f"focal distance {i + 1}",
-                     f"{_g(fd['measured'][i])}   vs 1/k{i + 1} = {_g(_inv(fg.k1 if i == 0 else fg.k2))}"))
+    for i in range(2):  # λ of Eq. 3 (Prop. 4.2 compares λ with 1/k); the distance is λ·<e, n>
+        rows.append((f"focal λ {i + 1}",
+                     f"{_g(fd['measured'][i])}   vs 1/k{i + 1} = {_g(_inv(fg.k1 if i == 0 else fg.k2))}"
+                     f"   (distance {_g(fd['distance'][i], 4)})"))
     flags = [name for name, on in (("umbilic", fg.umbilic), ("parabolic", fg.parabolic),
                                    ("e_i dependent", fg.e_dependent), ("complex eigenvalues", fg.complex_eigen)) if on]
     rows.append(("flags", ", ".join(flags) if flags else "none"))
@@ -275,6 +276,7 @@ class InspectorPanel(QWidget):
     zoomRequested = Signal()
     diagnosticsChanged = Signal()
     lamChanged = Signal(float)
+    labRequested = Signal()  # "Open in lab": the face lab on this face's a_i, e_i
 
     SLIDER = 1000
     #: Largest zoom extent (face sizes) of the extent box.
@@ -296,6 +298,9 @@ class InspectorPanel(QWidget):
         self.clear_button = QPushButton("Clear")
         self.copy_button = QPushButton("Copy JSON")
         self.copy_button.setToolTip("copy the face's numbers (congviz.core.focal.face_geometry) as JSON")
+        self.lab_button = QPushButton("Open in lab")
+        self.lab_button.setToolTip("open the face lab on this face's a_i and e_i (drag them, make it normal)")
+        self.lab_button.clicked.connect(self.labRequested)
         self.grid = QGridLayout()
         self.grid.setColumnStretch(1, 1)
         self.notes = QLabel("")
@@ -332,7 +337,10 @@ class InspectorPanel(QWidget):
         lay.addLayout(top)
         lay.addLayout(self.grid)
         lay.addWidget(self.notes)
-        lay.addWidget(self.copy_button)
+        row_b = QHBoxLayout()
+        row_b.addWidget(self.copy_button)
+        row_b.addWidget(self.lab_button)
+        lay.addLayout(row_b)
         lay.addWidget(box)
         lay.addWidget(self.see_through)
         form = QFormLayout()
@@ -394,7 +402,7 @@ class InspectorPanel(QWidget):
         self.face.blockSignals(True)
         self.face.setValue(-1 if rep is None else rep.face)
         self.face.blockSignals(False)
-        for w in (self.zoom_button, self.clear_button, self.copy_button, self.lam_slider):
+        for w in (self.zoom_button, self.clear_button, self.copy_button, self.lab_button, self.lam_slider):
             w.setEnabled(rep is not None)
         if rep is None:
             self.values, self.rows = {}, []
