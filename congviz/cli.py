@@ -33,8 +33,10 @@ def _float_or_error(text: str) -> float:
         raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
 
 
-def _add_analysis_options(p: argparse.ArgumentParser, *, methods: bool = True, mesh_optional: bool = False) -> None:
-    p.add_argument("mesh", nargs="?" if mesh_optional else None, help="mesh file (OBJ, PLY, STL, OFF, GLB/GLTF)")
+def _add_analysis_options(p: argparse.ArgumentParser, *, methods: bool = True, mesh_optional: bool = False,
+                          mesh: bool = True) -> None:
+    if mesh:
+        p.add_argument("mesh", nargs="?" if mesh_optional else None, help="mesh file (OBJ, PLY, STL, OFF, GLB/GLTF)")
     p.add_argument("--normality", type=int, choices=(1, 2, 3), default=2,
                    help="normality version: 1 (Eq. 7), 2 (Eq. 7*, default), 3 (Eq. 11)")
     p.add_argument("--normals", choices=("area", "angle", "uniform", "max", "file"), default="area",
@@ -72,10 +74,14 @@ def _settings_from_args(args):
 
 
 def _run_analysis(args, quiet: bool = False):
+    """Analyse ``args.mesh``; optimiser progress on stderr when it is a terminal (not with ``--quiet``)."""
+    from congviz import progress
     from congviz.core.analysis import analyze
 
     settings = _settings_from_args(args)
-    result = analyze(args.mesh, settings)
+    with progress.for_args(args, label=Path(args.mesh).name) as rep:
+        rep.status("loading and estimating normals")
+        result = analyze(args.mesh, settings, progress=rep.optimiser)
     _warn(result.warnings)
     return result
 
@@ -96,14 +102,16 @@ def _check_out(path: str | None, suffixes: Sequence[str]) -> Path | None:
 
 # ------------------------------------------------------------------------------- commands
 def cmd_analyze(args) -> int:
-    out = _check_out(args.out, (".npz", ".ply"))
+    from congviz.core.export import OUTPUT_SUFFIXES, write_result
+
+    out = _check_out(args.out, OUTPUT_SUFFIXES)
     result = _run_analysis(args)
     if out is not None:
-        result.save(out)
+        write_result(result, out)
     s = result.summary()
     if args.json:
         print(json.dumps(s, indent=None))
-    else:
+    elif not args.quiet:
         print(f"{s['mesh']}: {s['faces']} faces, {s['vertices']} vertices, d.o.f. 2χ−b = {s['dof']}")
         if result.settings.method == "congruence":
             print(f"normality v{s['normality']}: c = {s['residual_c']:.3e}, n = {s['residual_n']:.3e}, "
@@ -144,8 +152,10 @@ def build_parser() -> argparse.ArgumentParser:
                        description="Load a mesh, estimate vertex normals, optimise them into a discrete normal "
                                    "congruence (Sect. 5) and compute face curvatures (Eq. 13).")
     _add_analysis_options(p)
-    p.add_argument("--out", help="write results (.npz with all arrays, or .ply with per-face attributes)")
+    p.add_argument("--out", help="write results: .npz (all arrays), .ply (per-face attributes), .vtp (ParaView: "
+                                 "cell data and point normals) or .csv (one row per face)")
     p.add_argument("--json", action="store_true", help="print one JSON object on stdout")
+    p.add_argument("--quiet", action="store_true", help="no progress on stderr, no report on stdout")
     p.set_defaults(func=cmd_analyze)
 
     p = sub.add_parser("view", help="open the desktop app", description="Open the congviz desktop app.")
@@ -173,7 +183,7 @@ def _load_extra_commands() -> None:
     import importlib
 
     _EXTRA_COMMANDS.clear()
-    for mod in ("congviz.cli_geometry", "congviz.cli_render", "congviz.cli_noise"):
+    for mod in ("congviz.cli_geometry", "congviz.cli_render", "congviz.cli_noise", "congviz.cli_batch"):
         try:
             m = importlib.import_module(mod)
         except ModuleNotFoundError as exc:
@@ -184,6 +194,17 @@ def _load_extra_commands() -> None:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    try:
+        return _main(argv)
+    except KeyboardInterrupt:  # Ctrl-C: no traceback; outputs are atomic, so nothing partial is left
+        from congviz import progress
+
+        progress.clear_active()
+        print("congviz: interrupted", file=sys.stderr)
+        return 130
+
+
+def _main(argv: Sequence[str] | None) -> int:
     _load_extra_commands()
     parser = build_parser()
     argv = list(sys.argv[1:] if argv is None else argv)
@@ -194,16 +215,17 @@ def main(argv: Sequence[str] | None = None) -> int:
         parser.print_help()
         return EXIT_USAGE
     from congviz.core.analysis import AnalysisError
+    from congviz.core.atomic import OutputError
     from congviz.core.io import MeshError
 
     try:
         return int(args.func(args) or 0)
-    except (MeshError, AnalysisError, CliError) as exc:
+    except (MeshError, AnalysisError, CliError, OutputError) as exc:
+        from congviz import progress
+
+        progress.clear_active()
         print(f"congviz: error: {exc}", file=sys.stderr)
         return EXIT_USAGE
-    except KeyboardInterrupt:
-        print("congviz: interrupted", file=sys.stderr)
-        return 130
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -70,7 +70,11 @@ def cmd_lines(args) -> int:
         raise CliError(f"--spacing must be > 0, got {args.spacing}")
     result = _run_analysis(args)
     spacing = None if args.spacing is None else args.spacing
-    lines = trace_kind(result.mesh, result.curvatures, args.kind, spacing=spacing, normals=result.normals)
+    from congviz import progress
+
+    with progress.for_args(args, label=Path(args.mesh).name) as rep:
+        rep.status(f"tracing {args.kind} lines")
+        lines = trace_kind(result.mesh, result.curvatures, args.kind, spacing=spacing, normals=result.normals)
     pl = lines.on_a if args.kind == "torsal" else lines
     n_lines = len(pl.offsets) - 1
     counts = pl.stop_counts() if hasattr(pl, "stop_counts") else {}
@@ -106,6 +110,7 @@ def register(sub) -> None:
     p.add_argument("--kind", choices=LINE_KINDS, default="principal", help="which lines (default: principal)")
     p.add_argument("--spacing", type=float, default=None, help="line spacing in file units (default 4 edges)")
     p.add_argument("--out", help="write the lines (.vtp or .npz)")
+    p.add_argument("--quiet", action="store_true", help="no progress on stderr")
     p.set_defaults(func=cmd_lines)
 
 

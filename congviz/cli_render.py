@@ -110,13 +110,16 @@ def cmd_render(args) -> int:
     import pyvista as pv
 
     pv.OFF_SCREEN = True
+    from congviz import progress
     from congviz.scene.mesh import SceneOptions
     from congviz.scene.render import render_analysis
 
     options = SceneOptions(show=args.show, edges=args.edges, colorbar=not args.no_colorbar)
     try:
-        render_analysis(result, show=args.show, out=out, size=size, clim=clim, camera=camera, lines=args.lines,
-                        options=options, axes=not args.no_axes, up=args.up)
+        with progress.for_args(args, label=Path(args.mesh).name) as rep:
+            rep.status(f"tracing {args.lines} lines and rendering" if args.lines else "rendering")
+            render_analysis(result, show=args.show, out=out, size=size, clim=clim, camera=camera, lines=args.lines,
+                            options=options, axes=not args.no_axes, up=args.up)
     except (AttributeError, ValueError) as exc:  # e.g. an unknown camera preset reaching pyvista
         raise CliError(f"render: {exc}") from None
     if not args.quiet:
@@ -146,7 +149,7 @@ def register(subparsers) -> None:
     p.add_argument("--edges", action="store_true", help="draw the mesh edges")
     p.add_argument("--no-colorbar", action="store_true", help="no colour bar")
     p.add_argument("--no-axes", action="store_true", help="no orientation axes")
-    p.add_argument("--quiet", action="store_true", help="print nothing on success")
+    p.add_argument("--quiet", action="store_true", help="print nothing on success, no progress on stderr")
     p.add_argument("--out", required=True, metavar="FILE.png", help="output PNG")
     p.set_defaults(func=cmd_render)
 

@@ -287,6 +287,22 @@ class Analysis:
         header += ["end_header"]
         return ("\n".join(header) + "\n").encode("ascii") + va.tobytes() + fa.tobytes()
 
+    def to_pyvista(self):
+        """A ``pyvista.PolyData``: cell data H, K, k1, k2, beta, residual, dir1, dir2; point normals ``e_i``.
+
+        Delegates to :func:`congviz.scene.export.analysis_to_pyvista` (PyVista is imported only here,
+        the core stays VTK-free).
+        """
+        from congviz.scene.export import analysis_to_pyvista
+
+        return analysis_to_pyvista(self)
+
+    def export(self, path) -> Path:
+        """Write ``.npz``, ``.ply``, ``.vtp`` or ``.csv`` by suffix (:func:`congviz.core.export.write_result`)."""
+        from congviz.core.export import write_result
+
+        return write_result(self, path)
+
     @classmethod
     def load(cls, path) -> Analysis:
         """Read an ``.npz`` written by :meth:`save` (data only: never unpickles)."""

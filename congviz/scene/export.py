@@ -1,0 +1,42 @@
+"""An :class:`~congviz.core.analysis.Analysis` as a ``pyvista.PolyData`` and as a ParaView ``.vtp``.
+
+:func:`analysis_to_pyvista` is what :meth:`Analysis.to_pyvista` returns: the triangles with the
+face quantities as cell data (``H, K, k1, k2, beta, residual`` scalars; ``dir1, dir2`` principal
+directions, unit 3-vectors, ``k1 ≥ k2``) and the optimised congruence vectors ``e_i`` as point data
+``normals`` (the active normals), besides the estimated ones as ``normals_initial``. Signs are the
+paper's (outward normals: a sphere has ``H = −1/R``).
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pyvista as pv
+
+from congviz.core.atomic import atomic_write
+from congviz.core.export import FACE_SCALARS
+from congviz.scene.mesh import mesh_polydata
+
+#: Cell arrays of :func:`analysis_to_pyvista`.
+CELL_ARRAYS = (*FACE_SCALARS, "dir1", "dir2")
+
+
+def analysis_to_pyvista(analysis) -> pv.PolyData:
+    """The analysed surface: cell data :data:`CELL_ARRAYS`, point normals ``e_i`` (see module doc)."""
+    poly = mesh_polydata(analysis.mesh, {q: getattr(analysis, q) for q in FACE_SCALARS})
+    for d in ("dir1", "dir2"):
+        poly.cell_data[d] = np.asarray(getattr(analysis, d), dtype=np.float64)
+    e = np.asarray(analysis.normals, dtype=np.float64)
+    poly.point_data["normals_initial"] = np.asarray(analysis.normals_initial, dtype=np.float64)
+    poly.point_data["normals"] = e
+    poly.point_data.active_normals_name = "normals"
+    poly.field_data["congviz_settings"] = [json.dumps(analysis.settings.to_dict())]
+    return poly
+
+
+def write_vtp(analysis, path) -> Path:
+    """Write :func:`analysis_to_pyvista` as VTK XML poly data (binary), atomically."""
+    poly = analysis_to_pyvista(analysis)
+    return atomic_write(path, lambda tmp: poly.save(tmp, binary=True))
