@@ -327,7 +327,7 @@ def _run_dask(tasks: list[Task], address: str, on_row: Callable[[int, dict], Non
                                                                 for t in tasks])
         index = {f.key: i for i, f in enumerate(futures)}
         try:
-            for fut in as_completed(futures):
+            for fut in as_completed(futures, loop=client.loop):
                 i = index[fut.key]
                 try:
                     row = fut.result()
