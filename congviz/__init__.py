@@ -16,6 +16,7 @@ _LAZY = {
     "MeshError": "congviz.core.io",
     "load_mesh": "congviz.core.io",
     "TriMesh": "congviz.core.mesh",
+    "plot": "congviz.scene.plot",
 }
 
 __all__ = [*_LAZY, "__version__"]

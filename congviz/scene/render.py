@@ -55,26 +55,36 @@ def render_analysis(
     """
     opt = options or SceneOptions()
     opt = SceneOptions(**{**opt.__dict__, "show": show, "clim": opt.clim if clim is None else tuple(clim)})
-    if isinstance(lines, str):
-        lines = trace_overlay_lines(analysis, lines)
     plotter = make_plotter(size, background)
     try:
-        actors = add_scene(plotter, build_scene(analysis, opt, lines))
-        if surface_opacity != 1.0:
-            actors[SURFACE_NAME].GetProperty().SetOpacity(surface_opacity)
-        if extra:
-            add_scene(plotter, extra)
-        if axes:
-            plotter.add_axes()
-        if title:
-            plotter.add_text(title, position="upper_edge", font_size=title_size, color="black", name="title")
-        set_camera(plotter, camera, up=up)
+        draw_analysis(plotter, analysis, opt, lines, extra=extra, surface_opacity=surface_opacity, axes=axes,
+                      title=title, title_size=title_size, camera=camera, up=up)
         img = plotter.screenshot(None, transparent_background=transparent, return_img=True)
     finally:
         plotter.close()
     if out is not None:
         write_png(out, img)
     return img
+
+
+def draw_analysis(plotter: pv.Plotter, analysis, options: SceneOptions, lines=None, *, extra: dict | None = None,
+                  surface_opacity: float = 1.0, axes: bool = True, title: str | None = None, title_size: int = 12,
+                  camera=None, up: str = "z", render: bool = True) -> dict:
+    """Draw ``analysis`` into ``plotter`` (its active subplot): the scene of :func:`build_scene`, then
+    ``extra`` objects, axes, a title and the camera (see :func:`render_analysis`). Returns the actors."""
+    if isinstance(lines, str):
+        lines = trace_overlay_lines(analysis, lines)
+    actors = add_scene(plotter, build_scene(analysis, options, lines))
+    if surface_opacity != 1.0:
+        actors[SURFACE_NAME].GetProperty().SetOpacity(surface_opacity)
+    if extra:
+        actors.update(add_scene(plotter, extra))
+    if axes:
+        plotter.add_axes()
+    if title:
+        plotter.add_text(title, position="upper_edge", font_size=title_size, color="black", name="title")
+    set_camera(plotter, camera, up=up, render=render)
+    return actors
 
 
 def write_png(path, img: np.ndarray) -> Path:

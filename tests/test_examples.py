@@ -1,0 +1,76 @@
+"""The gallery in examples/: each script runs headlessly, writes its image and prints what it claims."""
+
+import os
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+EXAMPLES = sorted((ROOT / "examples").glob("[0-9]*.py"))
+IMAGES = {
+    "01_curvature_of_a_mesh.py": "curvature_of_a_mesh.png",
+    "02_normality_versions.py": "normality_versions.png",
+    "03_noisy_data_repaired.py": "noisy_data_repaired.png",
+    "04_one_face_congruence.py": "one_face_congruence.png",
+    "05_batch_over_a_folder.py": "batch_over_a_folder.png",
+}
+
+
+def test_every_example_is_listed_and_its_image_is_in_docs_and_the_readme():
+    assert [p.name for p in EXAMPLES] == sorted(IMAGES)
+    readme = (ROOT / "README.md").read_text()
+    for script, image in IMAGES.items():
+        assert (ROOT / "docs" / "examples" / image).is_file()
+        assert f"docs/examples/{image}" in readme and f"examples/{script}" in readme
+
+
+@pytest.mark.parametrize("script", EXAMPLES, ids=lambda p: p.name)
+def test_example_runs_headlessly(script, tmp_path):
+    env = {**os.environ, "PYTHONPATH": str(ROOT), "PYVISTA_OFF_SCREEN": "true", "CONGVIZ_EXAMPLES_OUT": str(tmp_path),
+           "MPLBACKEND": "Agg"}
+    env.pop("DISPLAY", None)
+    p = subprocess.run([sys.executable, str(script)], cwd=tmp_path, env=env, capture_output=True, text=True,
+                       timeout=600)
+    assert p.returncode == 0, p.stderr[-3000:]
+    assert "Traceback" not in p.stderr
+    import matplotlib.image as mpimg
+
+    img = mpimg.imread(tmp_path / IMAGES[script.name])
+    assert img.shape[0] >= 300 and img.shape[1] >= 600
+    assert len(np.unique(img[..., :3].reshape(-1, 3), axis=0)) > 100  # a picture, not a blank canvas
+    check = CHECKS.get(script.name)
+    if check:
+        check(p.stdout)
+
+
+def _numbers(pattern, text):
+    return [float(x) for x in re.findall(pattern, text)]
+
+
+def check_versions(out):
+    err = dict(zip((1, 2, 3), _numbers(r"H error ([\d.]+) %", out), strict=True))
+    assert all(0 < e < 2 for e in err.values())  # ellipsoid 5k faces: below 2 % RMS for every version
+
+
+def check_noise(out):
+    noisy, optimised, repaired = _numbers(r"H RMS error\s+([\d.]+) %", out)
+    assert repaired < 10 < optimised < noisy  # the repair is what makes it usable (Fig. 11)
+
+
+def check_face(out):
+    m = re.search(r"1/k = \[([-\d. ]+)\], measured \[([-\d. ]+)\]", out)
+    expected, measured = (np.array(g.split(), float) for g in m.groups())
+    np.testing.assert_allclose(measured, expected, atol=1e-3)  # Prop. 4.2
+    np.testing.assert_allclose(sorted(abs(expected)), [0.4, 1.4], rtol=0.02)  # torus r = 0.4, R + r = 1.4
+
+
+def check_batch(out):
+    assert "'failed': 0" in out and re.search(r"second run: (\d+) up to date", out).group(1) == "7"
+
+
+CHECKS = {"02_normality_versions.py": check_versions, "03_noisy_data_repaired.py": check_noise,
+          "04_one_face_congruence.py": check_face, "05_batch_over_a_folder.py": check_batch}
