@@ -37,10 +37,20 @@ def _add_analysis_options(p: argparse.ArgumentParser, *, methods: bool = True, m
     p.add_argument("mesh", nargs="?" if mesh_optional else None, help="mesh file (OBJ, PLY, STL, OFF, GLB/GLTF)")
     p.add_argument("--normality", type=int, choices=(1, 2, 3), default=2,
                    help="normality version: 1 (Eq. 7), 2 (Eq. 7*, default), 3 (Eq. 11)")
-    p.add_argument("--normals", choices=("area", "angle", "uniform", "max", "file"), default="area",
-                   help="initial vertex normals (default: area-weighted)")
+    p.add_argument("--normals", choices=("jet", "area", "angle", "uniform", "max", "file"), default="jet",
+                   help="initial vertex normals (default: jet-fit normals; area = the paper's area-weighted)")
     p.add_argument("--regularization", type=_float_or_error, default=None, metavar="MU",
-                   help="proximity weight to the initial normals at unit edge length (default 1e-3)")
+                   help="proximity weight to the initial normals at unit edge length (default: 100 on clean "
+                        "meshes, 1e-3 on meshes that look noisy; 1e-4 with --exact-normality)")
+    p.add_argument("--exact-normality", action="store_true",
+                   help="the paper's normal congruence: weak proximity (mu 1e-4) and per-face curvatures "
+                        "(Eq. 13 on each face; less accurate on irregular meshes)")
+    p.add_argument("--patch", choices=("auto", "face", "edges", "star"), default="auto",
+                   help="face curvatures over a Steiner patch: the face, with its edge neighbours, or its vertex "
+                        "star (default auto: edges, star on noisy meshes, face with --exact-normality)")
+    p.add_argument("--denoise", action="store_true",
+                   help="noisy data: move the vertices with the 'denoise' weights and free the boundary normals "
+                        "(the same as Analysis > Denoise in the app)")
     p.add_argument("--free-boundary", action="store_true",
                    help="optimise boundary normals too (default: fixed, the paper's convention; free them on "
                         "noisy data, whose boundary normals are noisy too)")
@@ -56,19 +66,23 @@ def _add_analysis_options(p: argparse.ArgumentParser, *, methods: bool = True, m
 
 
 def _settings_from_args(args):
-    from congviz.core.analysis import AnalysisSettings, parse_weights
-    from congviz.core.optimize import DEFAULT_REGULARIZATION
+    from congviz.core.analysis import AnalysisSettings, denoise_settings, parse_weights
 
-    return AnalysisSettings(
+    settings = AnalysisSettings(
         normality=args.normality,
         normals=args.normals,
-        regularization=DEFAULT_REGULARIZATION if args.regularization is None else args.regularization,
+        regularization=args.regularization,
         free_boundary=args.free_boundary,
         method=getattr(args, "method", "congruence"),
         max_iterations=args.max_iterations,
         move_vertices=getattr(args, "move_vertices", False),
         weights=parse_weights(getattr(args, "weights", "")),
+        patch=getattr(args, "patch", "auto"),
+        exact_normality=getattr(args, "exact_normality", False),
     )
+    if getattr(args, "denoise", False):
+        settings = denoise_settings(settings, weights=getattr(args, "weights", ""))
+    return settings
 
 
 def _run_analysis(args, quiet: bool = False):
@@ -96,6 +110,8 @@ def _check_out(path: str | None, suffixes: Sequence[str]) -> Path | None:
 
 # ------------------------------------------------------------------------------- commands
 def cmd_analyze(args) -> int:
+    from congviz.core.analysis import tradeoff_text
+
     out = _check_out(args.out, (".npz", ".ply"))
     result = _run_analysis(args)
     if out is not None:
@@ -108,6 +124,7 @@ def cmd_analyze(args) -> int:
         if result.settings.method == "congruence":
             print(f"normality v{s['normality']}: c = {s['residual_c']:.3e}, n = {s['residual_n']:.3e}, "
                   f"{s['iterations']} iterations, {s['seconds']:.2f} s")
+            print(tradeoff_text(s))
         else:
             print(f"method {result.settings.method}: {s['seconds']:.2f} s")
         d = s["displacement"]

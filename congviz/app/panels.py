@@ -24,7 +24,8 @@ from congviz.app.histogram import HistogramWidget, ResidualPlot
 from congviz.core.analysis import AnalysisError, AnalysisSettings, parse_weights
 from congviz.scene.mesh import CMAPS, QUANTITIES
 
-NORMALS = (("area", "area-weighted"), ("angle", "angle-weighted"), ("uniform", "uniform"), ("max", "Max (1999)"),
+NORMALS = (("jet", "jet fit (default)"),
+           ("area", "area-weighted"), ("angle", "angle-weighted"), ("uniform", "uniform"), ("max", "Max (1999)"),
            ("file", "from the file"))
 NORMALITY = ((2, "2 (Eq. 7*, linear)"), (1, "1 (Eq. 7, projected)"), (3, "3 (Eq. 11, per edge)"))
 METHODS = (("congruence", "congruence (paper)"), ("jet", "jet fitting"), ("normal-cycles", "normal cycles"))
@@ -76,11 +77,17 @@ class SettingsPanel(QWidget):
         self.method = _combo(METHODS)
         self.normals = _combo(NORMALS)
         self.normality = _combo(NORMALITY)
-        self.regularization = QLineEdit("0.001")
+        self.regularization = QLineEdit("")
+        self.regularization.setPlaceholderText("auto")
         v = QDoubleValidator(0.0, 1e12, 12)
         v.setNotation(QDoubleValidator.ScientificNotation)
         self.regularization.setValidator(v)
-        self.regularization.setToolTip("proximity weight μ to the initial normals, at unit average edge length")
+        self.regularization.setToolTip("proximity weight μ to the initial normals, at unit average edge length; "
+                                       "empty = auto (100 on clean meshes, 1e-3 on noisy ones)")
+        self.exact_normality = QCheckBox("exact normality (the paper's normal congruence)")
+        self.exact_normality.setToolTip("weak proximity μ = 1e-4 and per-face curvatures (Eq. 13 on each face): "
+                                        "the normals form a near-exact discrete normal congruence, for the "
+                                        "inspector's trihedra; less accurate curvatures on irregular meshes")
         self.max_iterations = QSpinBox()
         self.max_iterations.setRange(1, 1000)
         self.max_iterations.setValue(30)
@@ -116,6 +123,7 @@ class SettingsPanel(QWidget):
         form.addRow("initial normals", self.normals)
         form.addRow("normality", self.normality)
         form.addRow("regularisation μ", self.regularization)
+        form.addRow(self.exact_normality)
         form.addRow("max iterations", self.max_iterations)
         form.addRow(self.free_boundary)
         form.addRow(self.move_vertices)
@@ -140,6 +148,7 @@ class SettingsPanel(QWidget):
         self.weights.editingFinished.connect(self._changed)
         self.weight_preset.currentIndexChanged.connect(self._changed)
         self.free_boundary.toggled.connect(self._changed)
+        self.exact_normality.toggled.connect(self._changed)
         self.move_vertices.toggled.connect(self._update_enabled)
         self.move_vertices.toggled.connect(self._changed)
         self.method.currentIndexChanged.connect(self._update_enabled)
@@ -150,7 +159,8 @@ class SettingsPanel(QWidget):
 
     def _update_enabled(self) -> None:
         congruence = self.method.currentData() == "congruence"
-        for w in (self.regularization, self.max_iterations, self.free_boundary, self.move_vertices):
+        for w in (self.regularization, self.max_iterations, self.free_boundary, self.move_vertices,
+                  self.exact_normality):
             w.setEnabled(congruence)
         moving = congruence and self.move_vertices.isChecked()
         self.weights.setEnabled(moving)
@@ -168,9 +178,9 @@ class SettingsPanel(QWidget):
 
     def settings(self) -> AnalysisSettings:
         """The settings shown (raises :class:`AnalysisError` on an invalid entry)."""
-        text = self.regularization.text().strip() or "0.001"
+        text = self.regularization.text().strip()
         try:
-            mu = float(text)
+            mu = float(text) if text and text.lower() != "auto" else None
         except ValueError:
             raise AnalysisError(f"regularisation: not a number: {text!r}") from None
         return AnalysisSettings(
@@ -182,6 +192,7 @@ class SettingsPanel(QWidget):
             max_iterations=int(self.max_iterations.value()),
             move_vertices=self.move_vertices.isChecked(),
             weights=self._weights() if self.move_vertices.isChecked() else (),
+            exact_normality=self.exact_normality.isChecked(),
         )
 
     def _weights(self) -> tuple:
@@ -192,7 +203,7 @@ class SettingsPanel(QWidget):
 
     def set_settings(self, s: AnalysisSettings) -> None:
         widgets = (self.method, self.normals, self.normality, self.max_iterations, self.regularization,
-                   self.free_boundary, self.move_vertices, self.weights, self.weight_preset)
+                   self.free_boundary, self.move_vertices, self.weights, self.weight_preset, self.exact_normality)
         for w in widgets:
             w.blockSignals(True)
         try:
@@ -200,7 +211,8 @@ class SettingsPanel(QWidget):
             _select(self.normals, s.normals)
             _select(self.normality, s.normality)
             self.max_iterations.setValue(s.max_iterations)
-            self.regularization.setText(f"{s.regularization:g}")
+            self.regularization.setText("" if s.regularization is None else f"{s.regularization:g}")
+            self.exact_normality.setChecked(s.exact_normality)
             self.free_boundary.setChecked(s.free_boundary)
             self.move_vertices.setChecked(s.move_vertices)
             preset, overrides = split_weight_preset(dict(s.weights))

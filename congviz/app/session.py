@@ -171,9 +171,11 @@ def check_session(d) -> dict:
     out["mesh"] = m
 
     s = _dict(d.get("settings", {}), "settings")
-    typed = {"normality": _int, "normals": _str, "regularization": _number, "free_boundary": _bool,
-             "method": _str, "max_iterations": _int, "move_vertices": _bool}
+    typed = {"normality": _int, "normals": _str, "free_boundary": _bool,
+             "method": _str, "max_iterations": _int, "move_vertices": _bool, "patch": _str, "exact_normality": _bool}
     clean = {k: f(s[k], f"settings.{k}") for k, f in typed.items() if k in s}
+    if s.get("regularization") is not None:  # None (or absent): the automatic rule
+        clean["regularization"] = _number(s["regularization"], "settings.regularization")
     w = _dict(s.get("weights", {}), "settings.weights")
     clean["weights"] = {_str(k, "settings.weights"): _number(v, f"settings.weights.{k}") for k, v in w.items()}
     if "max_iterations" in clean and not 1 <= clean["max_iterations"] <= 100000:

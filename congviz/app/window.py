@@ -40,7 +40,7 @@ from congviz.app.panels import DisplayPanel, OverlayPanel, SettingsPanel
 from congviz.app.sources import Source, default_sample, file_source, sample_sources
 from congviz.app.viewport import VIEWS, Viewport
 from congviz.app.worker import JobQueue
-from congviz.core.analysis import AnalysisError, AnalysisSettings, analyze, parse_weights
+from congviz.core.analysis import AnalysisError, AnalysisSettings, analyze, denoise_settings, tradeoff_text
 from congviz.core.io import SUPPORTED_EXTENSIONS
 from congviz.core.optimize import Progress
 from congviz.scene.mesh import (
@@ -444,8 +444,7 @@ class MainWindow(QMainWindow):
         ``denoise`` weights and frees the boundary normals (they are noisy data too); the panel
         shows these settings, so the user sees and can change what was done."""
         sp = self.settings_panel
-        s = replace(self.current_settings(), method="congruence", move_vertices=True, free_boundary=True,
-                    weights=parse_weights("denoise"))
+        s = denoise_settings(replace(self.current_settings(), method="congruence"))
         sp.set_settings(s)
         self.run()
 
@@ -542,6 +541,7 @@ class MainWindow(QMainWindow):
         text = f"v{s.normality}: c = {a.residual_c:.3e}, n = {a.residual_n:.3e}, {its}, {a.seconds:.2f} s"
         if not a.converged:
             text += " (not converged)"
+        text += "\n" + tradeoff_text(a.summary())
         d = a.displacement_stats()
         if d is not None:
             text += f"\nvertices moved: max {d['max_edge']:.3f}, RMS {d['rms_edge']:.3f} edge lengths"

@@ -21,17 +21,38 @@ from pathlib import Path
 
 import numpy as np
 
-from congviz.core.curvature import FaceCurvatures, face_curvatures
+from congviz.core.curvature import PATCHES, FaceCurvatures, beta_angles, face_curvatures, patch_curvatures
 from congviz.core.mesh import TriMesh
 from congviz.core.normality import normality_residuals, unit_residuals
 from congviz.core.normals import METHODS as NORMAL_METHODS
 from congviz.core.normals import vertex_normals
-from congviz.core.optimize import DEFAULT_REGULARIZATION, OptimizeReport, Progress, optimize_normals
+from congviz.core.optimize import OptimizeReport, Progress, optimize_normals
 
 CURVATURE_METHODS = ("congruence", "jet", "normal-cycles")
+#: The proximity rule of the default run (``regularization=None``; docs/accuracy.md): on clean meshes
+#: the jet-fit normals are far more accurate than anything normality can add, so μ is large and the
+#: optimisation only nudges them; on meshes that look noisy the normals are noisy too and the old
+#: weak proximity lets normality smooth them.
+CLEAN_REGULARIZATION = 100.0
+NOISY_REGULARIZATION = 1e-3
+#: μ of ``exact_normality`` (``--exact-normality``): the paper's normal congruence. Smallest μ that
+#: keeps the torus from drifting to the constant-field solutions (README regularisation table).
+EXACT_REGULARIZATION = 1e-4
+#: A mesh counts as noisy when the median RMS height residual of the degree-3 jet fits (24 nearest
+#: neighbours) exceeds this many mean edge lengths (clean meshes: < 0.002; 0.1-edge noise: ≈ 0.07).
+NOISE_THRESHOLD = 0.02
+PATCH_CHOICES = ("auto",) + PATCHES
 #: Keys every saved ``.npz`` has (the CLI contract), besides the extra diagnostics.
 NPZ_KEYS = ("vertices", "faces", "normals", "normals_initial", "H", "K", "k1", "k2", "dir1", "dir2", "beta",
             "residual")
+
+
+def _finite_or_none(x) -> float | None:
+    return float(x) if x is not None and np.isfinite(x) else None
+
+
+def _float_or_nan(x) -> float:
+    return float(x) if x is not None else float("nan")
 
 
 class AnalysisError(Exception):
@@ -84,13 +105,19 @@ class AnalysisSettings:
     """Everything that determines a result (hashable: the app caches results by it)."""
 
     normality: int = 2
-    normals: str = "area"
-    regularization: float = DEFAULT_REGULARIZATION
+    normals: str = "jet"
+    #: proximity μ at unit mean edge length; ``None``: the rule (CLEAN_/NOISY_REGULARIZATION)
+    regularization: float | None = None
     free_boundary: bool = False
     method: str = "congruence"
     max_iterations: int = 30
     move_vertices: bool = False
     weights: tuple[tuple[str, float], ...] = ()
+    #: Steiner patch of the face curvatures: "face" (Eq. 13 per face), "edges", "star", or "auto"
+    #: ("edges" on clean meshes, "star" on noisy ones, "face" with exact_normality)
+    patch: str = "auto"
+    #: the paper's normal congruence: μ = EXACT_REGULARIZATION (unless regularization is given), patch "face"
+    exact_normality: bool = False
 
     def __post_init__(self):
         if self.normality not in (1, 2, 3):
@@ -99,7 +126,9 @@ class AnalysisSettings:
             raise AnalysisError(f"unknown normals {self.normals!r} (choose {', '.join(NORMAL_METHODS)})")
         if self.method not in CURVATURE_METHODS:
             raise AnalysisError(f"unknown method {self.method!r} (choose {', '.join(CURVATURE_METHODS)})")
-        if not (self.regularization >= 0 and np.isfinite(self.regularization)):
+        if self.patch not in PATCH_CHOICES:
+            raise AnalysisError(f"unknown patch {self.patch!r} (choose {', '.join(PATCH_CHOICES)})")
+        if self.regularization is not None and not (self.regularization >= 0 and np.isfinite(self.regularization)):
             raise AnalysisError(f"regularization must be a finite number >= 0, got {self.regularization!r}")
 
     def to_dict(self) -> dict:
@@ -139,6 +168,14 @@ class Analysis:
     warnings: list[str] = field(default_factory=list)
     source: str = ""
     vertices_initial: np.ndarray | None = None
+    residual_c_initial: float = float("nan")
+    #: μ actually used, the patch actually used, and the noise estimate (median jet-fit residual in
+    #: mean edge lengths) that chose them
+    regularization: float = float("nan")
+    patch: str = "face"
+    noise_level: float = float("nan")
+    #: per-face β (degrees) of the initial normals on the initial mesh
+    beta_initial: np.ndarray | None = None
 
     # -- shortcuts to the face quantities ------------------------------------------------
     H = property(lambda self: self.curvatures.H)
@@ -170,6 +207,30 @@ class Analysis:
         mx, rms = float(d.max(initial=0.0)), float(np.sqrt(np.mean(d ** 2))) if d.size else 0.0
         return {"max": mx, "rms": rms, "max_edge": mx / h, "rms_edge": rms / h}
 
+    @property
+    def normal_turn(self) -> np.ndarray:
+        """Per-vertex angle (degrees) between the initial and the optimised normals."""
+        d = np.einsum("ij,ij->i", self.normals_initial, self.normals) / np.maximum(
+            np.linalg.norm(self.normals_initial, axis=1) * np.linalg.norm(self.normals, axis=1), 1e-300)
+        return np.degrees(np.arccos(np.clip(d, -1.0, 1.0)))
+
+    def tradeoff(self) -> dict:
+        """What the optimisation did: c, mean/max β and mean/max normal turn, before and after."""
+        def finite(x):
+            x = np.asarray(x, dtype=float) if x is not None else np.zeros(0)
+            return x[np.isfinite(x)]
+
+        b0, b1, t = finite(self.beta_initial), finite(self.beta), finite(self.normal_turn)
+        return {
+            "residual_c_initial": _finite_or_none(self.residual_c_initial), "residual_c": self.residual_c,
+            "beta_mean_initial": float(b0.mean()) if b0.size else None,
+            "beta_max_initial": float(b0.max()) if b0.size else None,
+            "beta_mean": float(b1.mean()) if b1.size else None,
+            "beta_max": float(b1.max()) if b1.size else None,
+            "normal_turn_mean": float(t.mean()) if t.size else None,
+            "normal_turn_max": float(t.max()) if t.size else None,
+        }
+
     def quantity(self, name: str) -> np.ndarray:
         """A per-face quantity by its display name: H, K, k1, k2, beta, residual, asymmetry."""
         table = {"H": self.H, "K": self.K, "k1": self.k1, "k2": self.k2, "beta": self.beta,
@@ -188,6 +249,7 @@ class Analysis:
             return {"min": float(x.min()), "max": float(x.max()), "mean": float(x.mean())}
 
         b = self.beta[np.isfinite(self.beta)]
+        tr = self.tradeoff()
         return {
             "mesh": self.mesh.name,
             "faces": self.mesh.n_faces,
@@ -196,8 +258,15 @@ class Analysis:
             "normality": self.settings.normality,
             "method": self.settings.method,
             "normals": self.settings.normals,
-            "regularization": self.settings.regularization,
+            "regularization": _finite_or_none(self.regularization),
+            "regularization_rule": "given" if self.settings.regularization is not None else (
+                "exact" if self.settings.exact_normality else "auto"),
+            "exact_normality": self.settings.exact_normality,
+            "patch": self.patch,
+            "noise_level": None if not np.isfinite(self.noise_level) else float(self.noise_level),
+            "noisy": bool(np.isfinite(self.noise_level) and self.noise_level > NOISE_THRESHOLD),
             "free_boundary": self.settings.free_boundary,
+            "residual_c_initial": _finite_or_none(self.residual_c_initial),
             "residual_c": self.residual_c,
             "residual_n": self.residual_n,
             "iterations": self.iterations,
@@ -210,6 +279,10 @@ class Analysis:
             "beta_max": float(b.max()) if b.size else None,
             "beta_mean": float(b.mean()) if b.size else None,
             "beta_median": float(np.median(b)) if b.size else None,
+            "beta_mean_initial": tr["beta_mean_initial"],
+            "beta_max_initial": tr["beta_max_initial"],
+            "normal_turn_mean": tr["normal_turn_mean"],
+            "normal_turn_max": tr["normal_turn_max"],
             "H": stats(self.H),
             "K": stats(self.K),
             "warnings": list(self.warnings),
@@ -225,6 +298,8 @@ class Analysis:
             "normals_initial": self.normals_initial,
             "H": c.H, "K": c.K, "k1": c.k1, "k2": c.k2, "dir1": c.dir1, "dir2": c.dir2,
             "beta": c.beta, "residual": c.residual,
+            "beta_initial": np.full(self.mesh.n_faces, np.nan) if self.beta_initial is None else self.beta_initial,
+            "normal_turn": self.normal_turn,
             "asymmetry": c.asymmetry, "shape_operator": c.shape_operator, "frame": c.frame,
             "projection_normal": c.normal, "complex_eigen": c.complex_eigen,
             "history": np.asarray(self.history, dtype=float).reshape(-1, 2),
@@ -323,7 +398,56 @@ class Analysis:
             flipped=d.get("flipped"), history=[tuple(h) for h in d.get("history", np.zeros((0, 2)))],
             warnings=list(summary.get("warnings", [])), source=str(d.get("source", "")),
             vertices_initial=d.get("vertices_initial"),
+            residual_c_initial=_float_or_nan(summary.get("residual_c_initial")),
+            regularization=_float_or_nan(summary.get("regularization")),
+            patch=str(summary.get("patch", "face")),
+            noise_level=_float_or_nan(summary.get("noise_level")),
+            beta_initial=d.get("beta_initial"),
         )
+
+
+def tradeoff_text(s: dict) -> str:
+    """What the optimisation did, in one line, from a :meth:`Analysis.summary` (CLI and app)."""
+    def g(x, f=".3g"):
+        return "–" if x is None else format(x, f)
+
+    rule = s.get("regularization_rule")
+    mu = "moving vertices" if s.get("move_vertices") else f"μ {g(s.get('regularization'))} ({rule})"
+    return (f"trade-off: {mu}, patch {s.get('patch')}: c {g(s.get('residual_c_initial'))} → {g(s.get('residual_c'))}, "
+            f"mean β {g(s.get('beta_mean_initial'), '.3f')}° → {g(s.get('beta_mean'), '.3f')}°, "
+            f"mean normal turn {g(s.get('normal_turn_mean'), '.3f')}°")
+
+
+def denoise_settings(settings: AnalysisSettings | None = None, weights: str = "") -> AnalysisSettings:
+    """``--denoise`` / Analysis ▸ Denoise: move the vertices with the ``denoise`` weights (items of
+    ``weights`` override them) and free the boundary normals (they are noisy data too)."""
+    settings = settings or AnalysisSettings()
+    spec = "denoise" + ("," + weights if weights else "")
+    if weights and any(w.strip() in ("paper", "weak-proximity") for w in weights.split(",")):
+        spec = weights
+    return replace(settings, move_vertices=True, free_boundary=True, weights=parse_weights(spec))
+
+
+def noise_level(mesh: TriMesh, fit_residual=None) -> float:
+    """Median RMS height residual of the jet fits, in mean edge lengths (the noise detector).
+
+    Degree-3 jets through 24 nearest neighbours fit a smooth surface to O(h⁴): the residual of a
+    clean mesh is below ~0.002 edge lengths, vertex noise σ shows as ≈ 0.7 σ. The median keeps
+    sharp creases (a minority of vertices) from counting as noise.
+    """
+    if mesh.n_vertices == 0 or mesh.n_faces == 0:
+        return 0.0
+    if fit_residual is None:
+        from congviz.core.estimators import jet_fit_curvatures
+
+        _, fit_residual = jet_fit_curvatures(mesh, with_residual=True)
+    return float(np.median(fit_residual) / mesh.mean_edge_length)
+
+
+def noise_warning(name: str, level: float) -> str:
+    return (f"{name}: the vertices look noisy (jet-fit residual {level:.3f} mean edge lengths, median); "
+            f"curvatures are averaged over vertex stars and the proximity is weak, but they stay rough: "
+            f"use --denoise (Analysis ▸ Denoise) to move the vertices")
 
 
 def table1_residuals(vertices, faces, normals, version: int) -> tuple[float, float]:
@@ -369,8 +493,32 @@ def analyze(
         mesh, warnings = load_mesh(source)
         src = str(source)
     if settings.normals == "file" and mesh.vertex_normals_file is None:
-        raise AnalysisError(f"{mesh.name or src}: the file has no vertex normals (use --normals area)")
-    e0 = vertex_normals(mesh, settings.normals)
+        raise AnalysisError(f"{mesh.name or src}: the file has no vertex normals (use --normals jet)")
+    needs_noise = settings.method == "congruence" and not settings.exact_normality and (
+        settings.regularization is None or settings.patch == "auto")
+    fit_residual = None
+    if settings.normals == "jet" or needs_noise:
+        from congviz.core.estimators import jet_fit_curvatures
+
+        jet, fit_residual = jet_fit_curvatures(mesh, with_residual=True)
+    if settings.normals == "jet":
+        from congviz.core.normals import _normalize
+
+        e0 = _normalize(np.array(jet.normal), vertex_normals(mesh, "area"))
+    else:
+        e0 = vertex_normals(mesh, settings.normals)
+    level = noise_level(mesh, fit_residual) if fit_residual is not None else float("nan")
+    noisy = bool(level > NOISE_THRESHOLD)
+    if settings.regularization is not None:
+        mu = float(settings.regularization)
+    else:
+        mu = EXACT_REGULARIZATION if settings.exact_normality else (
+            NOISY_REGULARIZATION if noisy else CLEAN_REGULARIZATION)
+    patch = settings.patch
+    if patch == "auto":
+        patch = "face" if settings.exact_normality else ("star" if noisy or settings.move_vertices else "edges")
+    if noisy and settings.method == "congruence" and not settings.move_vertices:
+        warnings.append(noise_warning(mesh.name or src, level))
 
     if settings.method != "congruence":
         from congviz.core.estimators import estimate_face_curvatures, vertex_curvatures
@@ -379,7 +527,9 @@ def analyze(
         curv = estimate_face_curvatures(mesh, settings.method)
         c, n = table1_residuals(mesh.vertices, mesh.faces, vc.normal, settings.normality)
         return Analysis(mesh=mesh, settings=settings, normals_initial=e0, normals=vc.normal, curvatures=curv,
-                        residual_c=c, residual_n=n, seconds=time.perf_counter() - t0, warnings=warnings, source=src)
+                        residual_c=c, residual_n=n, seconds=time.perf_counter() - t0, warnings=warnings, source=src,
+                        residual_c_initial=c, regularization=float("nan"), patch="face", noise_level=level,
+                        beta_initial=beta_angles(mesh.vertices, mesh.faces, e0))
 
     vertices_initial = None
     if settings.move_vertices:
@@ -392,17 +542,25 @@ def analyze(
         mesh = mesh.with_vertices(rep.vertices)
     else:
         rep: OptimizeReport = optimize_normals(
-            mesh.vertices, mesh.faces, e0, version=settings.normality, regularization=settings.regularization,
+            mesh.vertices, mesh.faces, e0, version=settings.normality, regularization=mu,
             free_boundary=settings.free_boundary, boundary_mask=mesh.boundary_vertex_mask,
             max_iterations=settings.max_iterations, progress=progress, cancel=cancel, edges=mesh.edges,
         )
     if rep.n_flipped:
         warnings.append(f"{mesh.name or src}: {rep.n_flipped} optimised normals flipped (turned more than 90° "
                         f"from the initial normals); version {settings.normality} is unreliable on this mesh")
+    beta0 = beta_angles(mesh.vertices if vertices_initial is None else vertices_initial, mesh.faces, e0)
     curv = face_curvatures(mesh.vertices, mesh.faces, rep.normals, settings.normality)
+    curv = patch_curvatures(mesh.vertices, mesh.faces, curv, patch)
+    c_initial = getattr(rep, "c_initial", None)
+    if c_initial is None:
+        c_initial = table1_residuals(mesh.vertices if vertices_initial is None else vertices_initial, mesh.faces, e0,
+                                     settings.normality)[0]
     return Analysis(
         mesh=mesh, settings=settings, normals_initial=e0, normals=rep.normals, curvatures=curv,
         residual_c=rep.c, residual_n=rep.n, iterations=rep.iterations, seconds=time.perf_counter() - t0,
         converged=rep.converged, cancelled=rep.cancelled, flipped=rep.flipped, history=list(rep.history),
-        warnings=warnings, source=src, vertices_initial=vertices_initial,
+        warnings=warnings, source=src, vertices_initial=vertices_initial, residual_c_initial=float(c_initial),
+        regularization=mu if not settings.move_vertices else float("nan"), patch=patch, noise_level=level,
+        beta_initial=beta0,
     )

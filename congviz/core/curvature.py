@@ -180,3 +180,72 @@ def _eigvec3(L: np.ndarray, k: np.ndarray, T: np.ndarray) -> np.ndarray:
     v = np.where(tiny[:, None], np.array([1.0, 0.0]), v)
     v = v / np.linalg.norm(v, axis=1, keepdims=True)
     return np.einsum("fk,fkj->fj", v, T)
+
+
+#: Patches for :func:`patch_curvatures`: the face alone (Eq. 13 as in the paper), the face and its
+#: (up to) three edge neighbours, or all faces sharing a vertex with it.
+PATCHES = ("face", "edges", "star")
+
+
+def face_patch_matrix(faces: np.ndarray, n_vertices: int, patch: str):
+    """Sparse ``F×F`` 0/1 matrix: row ``f`` marks the faces of ``f``'s patch (``f`` included)."""
+    import scipy.sparse as sp
+
+    faces = np.asarray(faces, dtype=np.int64)
+    F = faces.shape[0]
+    if patch == "face":
+        return sp.identity(F, format="csr")
+    if patch not in PATCHES:
+        raise ValueError(f"unknown patch {patch!r}; choose one of {', '.join(PATCHES)}")
+    VF = sp.csr_matrix((np.ones(3 * F), (faces.reshape(-1), np.repeat(np.arange(F), 3))), shape=(n_vertices, F))
+    M = (VF.T @ VF).tocsr()  # number of shared vertices
+    M.data = (M.data >= (2 if patch == "edges" else 1)).astype(np.float64)
+    M.eliminate_zeros()
+    return M
+
+
+def patch_curvatures(vertices, faces, curv: FaceCurvatures, patch: str = "edges") -> FaceCurvatures:
+    """Face curvatures of the congruence over a small patch around each face (Steiner formula).
+
+    By the Steiner formula (Eq. 12) the parallel-surface area of a union of faces is the sum of
+    the faces' ones, so the patch's mean and Gauss curvature are the **area-weighted means** of the
+    faces' Eq. 13 values: ``H_P = Σ_f |f| H_f / Σ_f |f|``, likewise ``K_P``. ``k1, k2 = H ± √(H² − K)``;
+    the principal directions are those of the area-weighted mean of the faces' shape operators
+    (as 3×3 tensors ``Tᵀ Λ T``) projected back into the face's frame (``shape_operator`` is that
+    mean). Per-face data (``beta``, ``residual``, ``asymmetry``, ``frame``, ``normal``) are kept.
+    ``patch="face"`` returns ``curv`` unchanged. Averaging cancels most of the O(h) error of
+    Eq. 13 on irregular triangles (first-order consistent per face; docs/accuracy.md).
+    """
+    if patch == "face":
+        return curv
+    a = np.asarray(vertices, dtype=np.float64)
+    faces = np.asarray(faces, dtype=np.int64)
+    c = a[faces]
+    area = 0.5 * np.linalg.norm(np.cross(c[:, 1] - c[:, 0], c[:, 2] - c[:, 0]), axis=1)
+    ok = np.isfinite(curv.H) & np.isfinite(curv.K) & np.all(np.isfinite(curv.shape_operator), axis=(1, 2))
+    w = np.where(ok, area, 0.0)
+    M = face_patch_matrix(faces, a.shape[0], patch)
+    wsum = M @ w
+    safe = np.where(wsum > 0, wsum, np.nan)
+
+    def mean(x):
+        return (M @ (w * np.where(ok, x, 0.0))) / safe
+
+    H, K = mean(curv.H), mean(curv.K)
+    T = curv.frame
+    S3 = np.einsum("fai,fab,fbj->fij", T, np.where(ok[:, None, None], curv.shape_operator, 0.0), T)
+    S3 = (M @ (w[:, None] * S3.reshape(-1, 9))).reshape(-1, 3, 3) / safe[:, None, None]
+    L = np.einsum("fai,fij,fbj->fab", T, S3, T)
+    disc = H * H - K
+    root = np.sqrt(np.maximum(disc, 0.0))
+    k1, k2 = H + root, H - root
+    hl = 0.5 * (L[:, 0, 0] + L[:, 1, 1])
+    kl = L[:, 0, 0] * L[:, 1, 1] - L[:, 0, 1] * L[:, 1, 0]
+    rl = np.sqrt(np.maximum(hl * hl - kl, 0.0))
+    dir1 = _eigvec3(np.nan_to_num(L), np.nan_to_num(hl + rl), T)
+    dir2 = np.cross(curv.normal, dir1)
+    return FaceCurvatures(
+        H=H, K=K, k1=k1, k2=k2, dir1=dir1, dir2=dir2, shape_operator=L, frame=curv.frame, normal=curv.normal,
+        asymmetry=curv.asymmetry, complex_eigen=disc < 0, beta=curv.beta, residual=curv.residual,
+        version=curv.version,
+    )

@@ -246,9 +246,13 @@ def _jet_block(pts, vn_all, idx, mask, start, expo, frame):
         vp.append(vp[-1] * v)
     A = np.stack([up[a] * vp[b] for a, b in expo], axis=2)  # V×m×n_coef (loop over monomials only)
     c = _batched_lstsq(A, zz * w)
+    # RMS height residual of the fit (real units): O(h⁴ |∇³f|) on smooth data, ~σ with vertex noise σ.
+    res = zz * w - np.einsum("vmk,vk->vm", A, c)
+    dof = np.maximum(w.sum(axis=1) - A.shape[2], 1.0)
+    rms = np.sqrt((res * res).sum(axis=1) / dof) * h
     # Undo the scaling: the coefficient of x^a y^b in real units is c'_ab h^(1-a-b).
     c = c * h[:, None] ** (1.0 - expo.sum(axis=1))[None, :]
-    return c, ex, ey, ez
+    return c, ex, ey, ez, rms
 
 
 def jet_fit_curvatures(
@@ -257,6 +261,7 @@ def jet_fit_curvatures(
     ring: int | None = None,
     degree: int = 3,
     frame: str = "pca",
+    with_residual: bool = False,
 ) -> VertexCurvatures:
     """Per-vertex curvatures by osculating-jet fitting (Cazals-Pouget, CGAL "Monge via jet fitting").
 
@@ -273,12 +278,15 @@ def jet_fit_curvatures(
     ``(0, 0)``: ``I = [[1+f_x², f_x f_y], [f_x f_y, 1+f_y²]]``, ``II = Hess f / √(1+f_x²+f_y²)``,
     principal curvatures the eigenvalues of ``I⁻¹ II`` (MATH-NOTES sign: with ``z`` outward a sphere
     gives ``−1/R``), directions the tangent images ``v₁ x_u + v₂ x_v`` of its eigenvectors, and the
-    normal that of the fitted surface.
+    normal that of the fitted surface. With ``with_residual`` returns ``(curvatures, residual)``,
+    ``residual`` the per-vertex RMS height residual of the fit (length units; the noise detector of
+    :mod:`congviz.core.analysis`).
     """
     mesh = _as_mesh(mesh)
     if mesh.n_vertices == 0:
         z1, z3 = np.zeros(0), np.zeros((0, 3))
-        return VertexCurvatures(H=z1, K=z1, k1=z1, k2=z1, dir1=z3, dir2=z3, normal=z3, method="jet")
+        vc = VertexCurvatures(H=z1, K=z1, k1=z1, k2=z1, dir1=z3, dir2=z3, normal=z3, method="jet")
+        return (vc, z1) if with_residual else vc
     if degree < 2:
         raise ValueError("jet fitting needs degree >= 2 to estimate curvature")
     if frame not in ("pca", "normal"):
@@ -292,7 +300,7 @@ def jet_fit_curvatures(
     # Blocks of vertices keep the working set in cache (the loop is over blocks, not vertices).
     block = 8192
     parts = [_jet_block(pts, vn, idx[s : s + block], mask[s : s + block], s, expo, frame) for s in range(0, V, block)]
-    c, ex, ey, ez = (np.concatenate(p) for p in zip(*parts, strict=True))
+    c, ex, ey, ez, fit_rms = (np.concatenate(p) for p in zip(*parts, strict=True))
     # CGAL order: 1, x, y, x², xy, y², ...
     fx, fy = c[:, 1], c[:, 2]
     fxx, fxy, fyy = 2.0 * c[:, 3], c[:, 4], 2.0 * c[:, 5]
@@ -308,7 +316,8 @@ def jet_fit_curvatures(
     dir1 = _unit(np.einsum("vk,vkj->vj", t_loc, basis))
     normal = _unit(np.einsum("vk,vkj->vj", n_loc, basis))
     dir2 = _unit(np.cross(normal, dir1))
-    return VertexCurvatures(H=H, K=K, k1=k1, k2=k2, dir1=dir1, dir2=dir2, normal=normal, method="jet")
+    vc = VertexCurvatures(H=H, K=K, k1=k1, k2=k2, dir1=dir1, dir2=dir2, normal=normal, method="jet")
+    return (vc, fit_rms) if with_residual else vc
 
 
 # ---------------------------------------------------------------------------------------- normal cycles

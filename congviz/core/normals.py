@@ -11,7 +11,7 @@ import scipy.sparse as sp
 
 from congviz.core.mesh import TriMesh
 
-METHODS = ("area", "angle", "uniform", "max", "file")
+METHODS = ("jet", "area", "angle", "uniform", "max", "file")
 
 
 def _corner_angles(mesh: TriMesh) -> np.ndarray:
@@ -29,13 +29,20 @@ def _corner_angles(mesh: TriMesh) -> np.ndarray:
 def vertex_normals(mesh: TriMesh, method: str = "area") -> np.ndarray:
     """Unit vertex normals ``V×3``.
 
-    ``area``: area-weighted face normals (the paper's example, default); ``angle``: weighted by
+    ``jet``: the normals of the osculating jets of :func:`congviz.core.estimators.jet_fit_curvatures`
+    (24 nearest neighbours, degree 3; the default of the analysis, see docs/accuracy.md: on irregular
+    triangulations they are ~50× closer to the exact normals than the face-normal averages);
+    ``area``: area-weighted face normals (the paper's example); ``angle``: weighted by
     corner angles; ``uniform``: plain average; ``max``: Nelson Max's weights
     (``sin α / (|u||v|)``, exact on meshes inscribed in a sphere); ``file``: the normals stored in
     the mesh file (re-normalised, oriented to agree with the area-weighted ones).
     """
     if method not in METHODS:
         raise ValueError(f"unknown normal estimator {method!r}; choose one of {', '.join(METHODS)}")
+    if method == "jet":
+        from congviz.core.estimators import jet_fit_curvatures
+
+        return _normalize(np.array(jet_fit_curvatures(mesh).normal), vertex_normals(mesh, "area"))
     if method == "file":
         if mesh.vertex_normals_file is None:
             raise ValueError(f"{mesh.name or 'mesh'}: the file has no vertex normals")

@@ -226,3 +226,55 @@ def relative_rms_error(estimate: np.ndarray, truth: np.ndarray, mask=None) -> fl
     if mask is not None:
         estimate, truth = estimate[mask], truth[mask]
     return float(np.sqrt(np.mean((estimate - truth) ** 2)) / np.max(np.abs(truth)))
+
+
+# ------------------------------------------------------------------ irregular triangulations
+def face_quality(mesh: TriMesh) -> np.ndarray:
+    """Triangle quality ``4√3 · area / Σ edge²`` (1 for equilateral, → 0 for slivers)."""
+    c = mesh.face_corners
+    e2 = sum(np.einsum("ij,ij->i", c[:, (q + 1) % 3] - c[:, q], c[:, (q + 1) % 3] - c[:, q]) for q in range(3))
+    return 4.0 * np.sqrt(3.0) * mesh.face_areas / np.maximum(e2, 1e-300)
+
+
+def irregular_ellipsoid_mesh(n_points: int = 2500, axes=(1.0, 0.75, 0.5), seed: int = 0) -> TriMesh:
+    """Random points on an ellipsoid, triangulated by their convex hull (``≈ 2 n_points`` faces).
+
+    The points are uniform on the unit sphere, scaled to the axes and projected onto the
+    ellipsoid, so triangle sizes vary with the stretch and a Poisson point set gives slivers
+    (about 10 % of faces with :func:`face_quality` below 0.3). Outward winding.
+    """
+    from scipy.spatial import ConvexHull
+
+    rng = np.random.default_rng(seed)
+    p = rng.standard_normal((int(n_points), 3))
+    p /= np.linalg.norm(p, axis=1, keepdims=True)
+    surf = ellipsoid(*axes)
+    v = surf.project(p * np.asarray(axes))
+    hull = ConvexHull(v)
+    return _orient_like(TriMesh(v, hull.simplices, name=f"irregular-ellipsoid{len(hull.simplices)}"), surf)
+
+
+def irregular_torus_mesh(n_points: int = 3000, R: float = 1.0, r: float = 0.4, seed: int = 0) -> TriMesh:
+    """Random points on a torus, triangulated by a periodic Delaunay triangulation in ``(u, v)``.
+
+    ``u`` (around the axis) and ``v`` (around the tube) are uniform, the Delaunay triangulation is
+    taken in ``(R u, r v)`` (the metric at the tube's centre line) over a 3×3 tiling of the
+    periodic domain, and each periodic triangle is kept once (the copy whose barycenter lies in
+    the central tile). ``2 n_points`` faces, outward winding, slivers as for a Poisson point set.
+    """
+    from scipy.spatial import Delaunay
+
+    rng = np.random.default_rng(seed)
+    n = int(n_points)
+    uv = rng.random((n, 2)) * 2 * np.pi
+    L = np.array([2 * np.pi * R, 2 * np.pi * r])
+    xy = uv * np.array([R, r])
+    tiles = np.array([(i, j) for i in (-1, 0, 1) for j in (-1, 0, 1)], dtype=float)
+    pts = (xy[None, :, :] + tiles[:, None, :] * L).reshape(-1, 2)
+    tri = Delaunay(pts).simplices
+    bc = pts[tri].mean(axis=1)
+    keep = np.all((bc >= 0) & (bc < L), axis=1)
+    f = tri[keep] % n
+    u, v = uv[:, 0], uv[:, 1]
+    verts = np.stack([(R + r * np.cos(v)) * np.cos(u), (R + r * np.cos(v)) * np.sin(u), r * np.sin(v)], axis=1)
+    return _orient_like(TriMesh(verts, f, name=f"irregular-torus{len(f)}"), torus(R, r))

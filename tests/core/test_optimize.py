@@ -127,13 +127,16 @@ def test_free_boundary_moves_boundary_normals():
     assert np.abs(rep.normals[m.boundary_vertex_mask] - e0[m.boundary_vertex_mask]).max() > 1e-6
 
 
-def test_analysis_invariant_under_rigid_motion_and_scaling():
-    m = S.ellipsoid_mesh(3)
+@pytest.mark.parametrize("normals", ["jet", "area"])
+def test_analysis_invariant_under_rigid_motion_and_scaling(normals):
+    # Irregular points: the default jet-fit normals take the 24 nearest neighbours, and on a
+    # symmetric icosphere ties in the distances are broken differently in a rotated frame.
+    m = S.irregular_ellipsoid_mesh(700, seed=3) if normals == "jet" else S.ellipsoid_mesh(3)
     q, _ = np.linalg.qr(np.random.default_rng(1).standard_normal((3, 3)))
     q *= np.sign(np.linalg.det(q))
     s = 250.0
-    r1 = analyze(m)
-    r2 = analyze(m.transformed(scale=s, rotation=q, translation=[10.0, -3.0, 7.0]))
+    r1 = analyze(m, normals=normals)
+    r2 = analyze(m.transformed(scale=s, rotation=q, translation=[10.0, -3.0, 7.0]), normals=normals)
     # equal up to the inexact solves (CG rtol 1e-5, gradient tolerance 1e-4), whose iterates
     # depend on the frame
     tol = 1e-4
