@@ -18,7 +18,8 @@ def _drag(qtbot, widget, start, end, steps=8):
     qtbot.mousePress(widget, Qt.MouseButton.LeftButton, Qt.KeyboardModifier.NoModifier, QPoint(*start))
     for i in range(1, steps + 1):
         p = QPointF(start[0] + (end[0] - start[0]) * i / steps, start[1] + (end[1] - start[1]) * i / steps)
-        QApplication.sendEvent(widget, QMouseEvent(QEvent.Type.MouseMove, p, Qt.MouseButton.NoButton,
+        g = QPointF(widget.mapToGlobal(p.toPoint()))  # with the global position: Qt 6 deprecates the form without
+        QApplication.sendEvent(widget, QMouseEvent(QEvent.Type.MouseMove, p, g, Qt.MouseButton.NoButton,
                                                    Qt.MouseButton.LeftButton, Qt.KeyboardModifier.NoModifier))
     qtbot.mouseRelease(widget, Qt.MouseButton.LeftButton, Qt.KeyboardModifier.NoModifier, QPoint(*end))
 
