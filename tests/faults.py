@@ -1,11 +1,9 @@
 """Injected write failures for the atomic writers (:mod:`congviz.core.atomic`), shared by the tests."""
 
-
 from __future__ import annotations
 
 import errno
 import os
-
 
 
 class WriteFault:

@@ -82,8 +82,10 @@ def _range(x, where: str) -> tuple[float, float]:
     lo, hi = _number(x[0], where), _number(x[1], where)
     if not hi > lo:
         raise SessionError(f"{where}: high must be above low, got {x!r}")
-    if not math.isfinite(hi - lo):
-        raise SessionError(f"{where}: the range is too wide, got {x!r}")
+    from congviz.scene.mesh import MAX_RANGE
+
+    if not hi - lo <= MAX_RANGE:
+        raise SessionError(f"{where}: the range is wider than {MAX_RANGE:g}, got {x!r}")
     return lo, hi
 
 

@@ -44,6 +44,7 @@ from congviz.core.analysis import AnalysisError, AnalysisSettings, analyze, pars
 from congviz.core.io import SUPPORTED_EXTENSIONS
 from congviz.core.optimize import Progress
 from congviz.scene.mesh import (
+    MAX_RANGE,
     QUANTITIES,
     SceneOptions,
     auto_range,
@@ -54,22 +55,10 @@ from congviz.scene.mesh import (
     offset_range,
     quantity_title,
     trace_overlay_lines,
+    valid_range,
 )
 
 MAX_RECENT = 10
-#: Widest colour range accepted (wider ones overflow the histogram's and the colour map's arithmetic).
-MAX_RANGE = 1e300
-
-
-def valid_range(lo, hi) -> bool:
-    """A usable colour range: finite, ``lo < hi`` and ``hi − lo`` finite and at most :data:`MAX_RANGE`."""
-    import math
-
-    try:
-        lo, hi = float(lo), float(hi)
-    except (TypeError, ValueError):
-        return False
-    return math.isfinite(lo) and math.isfinite(hi) and hi > lo and (hi - lo) <= MAX_RANGE
 MESH_FILTER = "Meshes ({});;All files (*)".format(" ".join("*" + e for e in SUPPORTED_EXTENSIONS))
 
 

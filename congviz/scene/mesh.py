@@ -113,6 +113,19 @@ def display_quantity(analysis, name: str) -> np.ndarray:
     return analysis.quantity(name)
 
 
+#: Widest colour range accepted (wider ones overflow the histogram's and the colour map's arithmetic).
+MAX_RANGE = 1e300
+
+
+def valid_range(lo, hi) -> bool:
+    """A usable colour range: finite, ``lo < hi`` and ``hi − lo`` at most :data:`MAX_RANGE`."""
+    try:
+        lo, hi = float(lo), float(hi)
+    except (TypeError, ValueError):
+        return False
+    return bool(np.isfinite(lo) and np.isfinite(hi) and hi > lo and (hi - lo) <= MAX_RANGE)
+
+
 def auto_range(values, *, symmetric: bool = False, percentile: float = 1.0) -> tuple[float, float]:
     """A robust colour range: the ``percentile``/``100 − percentile`` percentiles of the finite values.
 

@@ -224,8 +224,9 @@ def test_screenshot_error_before_the_event_loop_does_not_hang(tmp_path, monkeypa
         "from congviz.cli import main; sys.exit(main(sys.argv[1:]))\n"
     )
     mesh = Path(__file__).resolve().parents[2] / "assets" / "icosphere.obj"
+    env = dict(os.environ, CONGVIZ_SCREENSHOT_TIMEOUT="50")
     r = subprocess.run([sys.executable, "-c", script, "view", str(mesh), "--screenshot", str(tmp_path / "x.png")],
-                       capture_output=True, text=True, timeout=60, env=dict(os.environ, CONGVIZ_SCREENSHOT_TIMEOUT="50"))
+                       capture_output=True, text=True, timeout=60, env=env)
     assert r.returncode == 2, r.stderr
     err = [ln for ln in r.stderr.strip().splitlines() if ln.startswith("congviz: error")]
     assert err == ["congviz: error: unexpected error: RuntimeError: broken while opening"], r.stderr
