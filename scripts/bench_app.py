@@ -98,6 +98,55 @@ def _fmt_big(big) -> str:
     return ", ".join(parts) or "none over 50 ms"
 
 
+def bench_lab(steps: int = 40, size=(1400, 900)) -> int:
+    """Face lab (``congviz lab``): the time of one update while a tip is dragged (objects, numbers and
+    the render, :meth:`LabWindow.refresh`), per preset, with the default objects and with all of them,
+    and the longest gap of a 10 ms ``QTimer`` on the GUI thread during the drag. Target <= 50 ms."""
+    from qtpy.QtCore import QTimer
+    from qtpy.QtWidgets import QApplication
+
+    from congviz.app.lab import LabWindow
+    from congviz.core.lab import DEFAULT_VISIBLE, OBJECT_KEYS, PRESET_NAMES, LabState
+
+    app = QApplication.instance() or QApplication(["bench_app"])
+    win = LabWindow(LabState.from_preset("generic"))
+    win.resize(*size)
+    win.show()
+    for _ in range(30):
+        app.processEvents()
+        time.sleep(0.01)
+    print(f"face lab, window {size[0]}x{size[1]}, {steps} drag steps per row "
+          f"(update = objects + numbers + render; ms)")
+    print(f"{'preset':12s} {'objects':8s} {'median':>7s} {'p90':>7s} {'max':>7s} {'gap max':>8s}")
+    worst = 0.0
+    for objects, vis in (("default", DEFAULT_VISIBLE), ("all", OBJECT_KEYS)):
+        for name in PRESET_NAMES:
+            win.load_preset(name)
+            win.set_visible(vis)
+            app.processEvents()
+            b0 = win.state.a[0] + win.state.e[0]
+            ticks: list[float] = []
+            timer = QTimer()
+            timer.setInterval(10)
+            timer.timeout.connect(lambda ticks=ticks: ticks.append(time.perf_counter()))
+            win.update_times.clear()
+            timer.start()
+            for k in range(steps):
+                t = 2 * np.pi * k / steps
+                win.move_handle(0, b0 + 0.3 * np.array([np.cos(t) - 1, np.sin(t), 0.2 * np.sin(2 * t)]))
+                while win._pending:
+                    app.processEvents()
+                app.processEvents()
+            timer.stop()
+            u = 1e3 * np.array(win.update_times)
+            gap = 1e3 * float(np.max(np.diff(ticks))) if len(ticks) > 1 else float("nan")
+            worst = max(worst, float(np.median(u)))
+            print(f"{name:12s} {objects:8s} {np.median(u):7.1f} {np.percentile(u, 90):7.1f} {u.max():7.1f} {gap:8.1f}")
+    win.close()
+    print(f"worst median update: {worst:.1f} ms (target <= 50 ms)")
+    return 0
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--nu", type=int, default=250)
@@ -106,7 +155,12 @@ def main(argv=None) -> int:
     ap.add_argument("--runs", default="v2,v1", help="analyses to time: v1, v2, v3 (v1 with 3 iterations)")
     ap.add_argument("--rotate", action="store_true",
                     help="also rotate the camera (one step every 50 ms) during an extra v2 run and time the frames")
+    ap.add_argument("--lab", action="store_true",
+                    help="only the face lab: time one update while dragging a tip (target <= 50 ms)")
+    ap.add_argument("--lab-steps", type=int, default=40, help="drag steps per preset for --lab")
     args = ap.parse_args(argv)
+    if args.lab:
+        return bench_lab(args.lab_steps)
 
     from PyQt5.QtCore import QSettings, QTimer
     from PyQt5.QtWidgets import QApplication

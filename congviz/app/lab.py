@@ -101,6 +101,8 @@ class LabWindow(QMainWindow):
         self.plotter = QtInteractor(self, auto_update=False, off_screen=False)
         self.plotter.set_background("white")
         self.plotter.add_axes()
+        # no multisampling: on software OpenGL (llvmpipe) it multiplies the cost of every drag frame
+        self.plotter.ren_win.SetMultiSamples(0)
         self.setCentralWidget(self.plotter)
         from congviz.scene.lab import LabScene
 

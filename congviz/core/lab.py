@@ -173,8 +173,9 @@ class LabState:
             "normality": int(self.version),
             "line": self.line,
             "visible": [k for k in OBJECT_KEYS if k in set(self.visible)],
-            "camera": None if self.camera is None else {k: [float(x) for x in v] if isinstance(v, (list, tuple, np.ndarray)) else v
-                                                      for k, v in self.camera.items()},
+            "camera": None if self.camera is None else {
+                k: [float(x) for x in v] if isinstance(v, (list, tuple, np.ndarray)) else v
+                for k, v in self.camera.items()},
             "extent": float(self.extent),
         }
 
@@ -418,9 +419,9 @@ def make_normal(a, e, version: int = 2, tol: float = 1e-15, max_iter: int = 100)
     x = _unit_rows(e0).ravel()
     mu = np.zeros(3 + (1 if version != 3 else 3))
     hist = []
-    it = 0
+    iterations = 0
     converged = False
-    for it in range(1, max_iter + 1):
+    for iterations in range(1, max_iter + 1):  # noqa: B007 (reported after the loop)
         g, J, nn = _constraints(a, x, version)
         H = np.eye(9)
         for i in range(3):  # Hessian of μ_i (|e_i|² − 1)
@@ -444,9 +445,9 @@ def make_normal(a, e, version: int = 2, tol: float = 1e-15, max_iter: int = 100)
         x = x - np.linalg.lstsq(J, g, rcond=None)[0]
     g, _, nn = _constraints(a, x, version)
     en = x.reshape(3, 3)
-    return MakeNormalResult(e=en, change=float(np.linalg.norm(en - e0)), iterations=it,
-                            residual=float(np.max(np.abs(g[:nn]))), converged=converged or bool(np.max(np.abs(g)) < 1e-13),
-                            history=hist)
+    converged = converged or bool(np.max(np.abs(g)) < 1e-13)
+    return MakeNormalResult(e=en, change=float(np.linalg.norm(en - e0)), iterations=iterations,
+                            residual=float(np.max(np.abs(g[:nn]))), converged=converged, history=hist)
 
 
 def interpolate_vectors(e_old, e_new, t: float) -> np.ndarray:

@@ -25,7 +25,7 @@ import pyvista as pv
 
 from congviz.core import focal as fc
 from congviz.core.lab import LabState, line_uv
-from congviz.scene.focal import _grid_surface, _polylines, _spheres, _square, _triangles
+from congviz.scene.focal import _grid_surface, _polylines, _triangles
 
 PREFIX = "lab:"
 COLORS = {
@@ -61,6 +61,38 @@ def _unit(x):
     return x / max(float(np.linalg.norm(x)), 1e-300)
 
 
+_SPHERE = pv.Sphere(radius=1.0, theta_resolution=14, phi_resolution=10)
+_SPHERE_PTS = np.asarray(_SPHERE.points, dtype=float)
+_SPHERE_FACES = np.asarray(_SPHERE.faces).reshape(-1, 4)
+
+
+def _spheres(points, radius) -> pv.PolyData:
+    """Small spheres at ``points`` from one template (numpy only: dragging rebuilds them often)."""
+    points = np.asarray(points, dtype=float).reshape(-1, 3)
+    if len(points) == 0:
+        return pv.PolyData()
+    n = len(_SPHERE_PTS)
+    pts = (points[:, None, :] + radius * _SPHERE_PTS[None]).reshape(-1, 3)
+    f = _SPHERE_FACES.copy()[None].repeat(len(points), 0)
+    f[:, :, 1:] += (n * np.arange(len(points)))[:, None, None]
+    return pv.PolyData(pts, faces=f.ravel())
+
+
+def _squares(centers, normals, size) -> pv.PolyData:
+    """Squares of side ``size`` centred at ``centers`` and orthogonal to ``normals`` (numpy only)."""
+    c = np.asarray(centers, dtype=float).reshape(-1, 3)
+    n = np.asarray(normals, dtype=float).reshape(-1, 3)
+    n = n / np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-300)
+    ref = np.where((np.abs(n[:, 0]) < 0.9)[:, None], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0])
+    t1 = np.cross(n, ref)
+    t1 /= np.linalg.norm(t1, axis=1, keepdims=True)
+    t2 = np.cross(n, t1)
+    h = 0.5 * size
+    corners = np.stack([c - h * t1 - h * t2, c + h * t1 - h * t2, c + h * t1 + h * t2, c - h * t1 + h * t2], axis=1)
+    faces = np.c_[np.full(len(c), 4), np.arange(4 * len(c)).reshape(-1, 4)].ravel()
+    return pv.PolyData(corners.reshape(-1, 3), faces=faces)
+
+
 def _lines(pairs) -> pv.PolyData:
     return _polylines([np.asarray(p, dtype=float) for p in pairs])
 
@@ -83,31 +115,32 @@ def _trihedron_edges(tri) -> np.ndarray:
 
 def trihedron_surfaces(a, e, lams, half):
     """Grids ``(n_λ, 2, 3)`` of the ruled surfaces swept by the three edges of the trihedra of ``P_λ``
-    (Fig. 7b; their union is the quartic ruled surface of Prop. 3.3). Edge order and signs are kept
-    continuous in λ; returns a list of three grids (rows with no valid trihedron are NaN)."""
+    (Fig. 7b; their union is the quartic ruled surface of Prop. 3.3), vectorised over λ. Edge order
+    and signs are kept continuous in λ; returns a list of three grids (NaN rows: no trihedron)."""
+    a, e = np.asarray(a, dtype=float), np.asarray(e, dtype=float)
+    lams = np.asarray(lams, dtype=float)
+    n = fc.plane_normal(a, e, lams)
+    nl = fc.normal_line(a, e, n)
+    td = fc.torsal_directions(a, e, nl.u, nl.v, lam_ref=lams)
+    apex = fc.congruence_point(a, e, nl.u, nl.v, lams)
+    pn = np.concatenate([(n / np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-300))[:, None],
+                         td.plane_normals], axis=1)  # (n_λ, 3 planes, 3)
+    ok = np.asarray(nl.valid) & np.all(np.isfinite(pn), axis=(1, 2))
+    d = np.stack([np.cross(pn[:, 1], pn[:, 2]), np.cross(pn[:, 0], pn[:, 2]), np.cross(pn[:, 0], pn[:, 1])], axis=1)
+    d = d / np.maximum(np.linalg.norm(d, axis=2, keepdims=True), 1e-300)
     prev = None
-    rows = []
-    for lam in lams:
-        tri = fc.principal_trihedron(a, e, float(lam))
-        if not tri.valid or not np.all(np.isfinite(tri.plane_normals)):
-            rows.append(None)
-            continue
-        d = _trihedron_edges(tri)
+    for i in np.flatnonzero(ok):
+        di = d[i]
         if prev is not None:
             # the two edges in P_λ may swap; keep each one close to its predecessor
-            if abs(d[1] @ prev[2]) + abs(d[2] @ prev[1]) > abs(d[1] @ prev[1]) + abs(d[2] @ prev[2]):
-                d = d[[0, 2, 1]]
-            d = d * np.where(np.einsum("ij,ij->i", d, prev) < 0, -1.0, 1.0)[:, None]
-        prev = d
-        rows.append((tri.apex, d))
+            if abs(di[1] @ prev[2]) + abs(di[2] @ prev[1]) > abs(di[1] @ prev[1]) + abs(di[2] @ prev[2]):
+                di = di[[0, 2, 1]]
+            di = di * np.where(np.einsum("ij,ij->i", di, prev) < 0, -1.0, 1.0)[:, None]
+        d[i] = prev = di
     out = []
     for q in range(3):
-        g = np.full((len(lams), 2, 3), np.nan)
-        for i, r in enumerate(rows):
-            if r is not None:
-                g[i, 0] = r[0] - half * r[1][q]
-                g[i, 1] = r[0] + half * r[1][q]
-        out.append(g)
+        g = np.stack([apex - half * d[:, q], apex + half * d[:, q]], axis=1)
+        out.append(np.where(ok[:, None, None], g, np.nan))
     return out
 
 
@@ -155,9 +188,9 @@ def lab_objects(state: LabState) -> dict:
         fr = fc.focal_points(a, e, u, v)
         fin = [float(x) for x in fr.lam[np.asarray(fr.finite)]] if bool(np.any(fr.real)) else []
         mid = foot + (np.mean(fin) if fin and abs(np.mean(fin)) * np.linalg.norm(d) < h else 0.0) * d
-        sq = [_square(mid, n, 1.6 * h) for n in td.plane_normals if np.all(np.isfinite(n))]
-        if sq:
-            put("torsal_planes", sq[0].merge(sq[1:]) if len(sq) > 1 else sq[0], opacity=0.3)
+        ns = [n for n in td.plane_normals if np.all(np.isfinite(n))]
+        if ns:
+            put("torsal_planes", _squares([mid] * len(ns), ns, 1.6 * h), opacity=0.3)
     ball = (bary, 1.5 * h)
     lam_span = max(2.0 * h / max(float(p.e_scale), 1e-300), 2 * S)
     if "focal_surface" in vis:
@@ -171,8 +204,7 @@ def lab_objects(state: LabState) -> dict:
         _, _, segs = fc.regression_parabola(a, e, lam, radius=h)
         put("regression_parabola", _polylines(segs), line_width=4)
     if "trihedron" in vis and tri is not None and tri.valid and np.all(np.isfinite(tri.plane_normals)):
-        sq = [_square(tri.apex, n, 1.2 * L) for n in tri.plane_normals]
-        put("trihedron", sq[0].merge(sq[1:]), opacity=0.45, show_edges=True)
+        put("trihedron", _squares([tri.apex] * 3, tri.plane_normals, 1.2 * L), opacity=0.45, show_edges=True)
     if "apex_line" in vis:
         al = fc.apex_line(a, e)
         if al is not None:
@@ -251,7 +283,8 @@ def default_camera(state: LabState) -> dict:
         c = c + 0.5 * float(np.mean(fin)) * eb
     d = _unit(0.35 * n - 0.8 * w + 0.45 * t)
     r = max(1.5 * L, 0.9 * (abs(float(np.mean(fin))) * float(np.linalg.norm(eb)) if fin else 1.5 * L))
-    return {"position": (c + 5.0 * r * d).tolist(), "focal_point": c.tolist(), "view_up": _unit(n - (n @ d) * d).tolist()}
+    return {"position": (c + 5.0 * r * d).tolist(), "focal_point": c.tolist(),
+            "view_up": _unit(n - (n @ d) * d).tolist()}
 
 
 def apply_camera(plotter, cam: dict) -> None:
