@@ -248,6 +248,7 @@ class MainWindow(QMainWindow):
         self.act_save = m.addAction("&Save results…", self.save_dialog, "Ctrl+S")
         self.act_export = m.addAction("&Export screenshot…", self.export_dialog, "Ctrl+E")
         self.act_export_lines = m.addAction("Export &lines (.vtp)…", self.export_lines_dialog)
+        self.act_export_data = m.addAction("Export &data for ParaView / tables (.vtp, .csv)…", self.export_data_dialog)
         m.addSeparator()
         m.addAction("Open se&ssion…", self.open_session_dialog, "Ctrl+Shift+O")
         m.addAction("Save sess&ion…", self.save_session_dialog, "Ctrl+Shift+S")
@@ -1171,6 +1172,36 @@ class MainWindow(QMainWindow):
     def save_results(self, path) -> bool:
         try:
             self.analysis.save(path)
+        except (AnalysisError, OSError) as exc:
+            self._error(str(exc))
+            return False
+        self.statusBar().showMessage(f"wrote {path}", 5000)
+        return True
+
+    #: File ▸ Export data: file dialog filters and their suffixes (the formats of ``analyze --out``).
+    DATA_FILTERS = {"VTK poly data, cell data and point normals, for ParaView (*.vtp)": ".vtp",
+                    "CSV, one row per face (*.csv)": ".csv"}
+
+    def export_data_dialog(self) -> None:
+        if self.analysis is None:
+            self._error("nothing to export: no analysis yet")
+            return
+        stem = Path(self.analysis.mesh.name or "result").stem
+        path, chosen = QFileDialog.getSaveFileName(self, "Export data", f"{stem}.vtp", ";;".join(self.DATA_FILTERS))
+        if path:
+            if Path(path).suffix.lower() not in self.DATA_FILTERS.values():
+                path = str(Path(path).with_suffix(self.DATA_FILTERS.get(chosen, ".vtp")))
+            self.export_data(path)
+
+    def export_data(self, path) -> bool:
+        """Write the analysis on screen as ``.vtp`` or ``.csv`` (:func:`congviz.core.export.write_result`)."""
+        from congviz.core.export import write_result
+
+        if self.analysis is None:
+            self._error("nothing to export: no analysis yet")
+            return False
+        try:
+            write_result(self.analysis, path)
         except (AnalysisError, OSError) as exc:
             self._error(str(exc))
             return False
