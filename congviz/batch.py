@@ -240,10 +240,17 @@ def _finite(row: dict) -> dict:
     return {k: (None if isinstance(v, float) and not math.isfinite(v) else v) for k, v in row.items()}
 
 
+#: Thread pools limited to one thread per worker process (N workers share N cores), unless set.
+THREAD_VARIABLES = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
+
+
 def _init_worker(cancel_event) -> None:
-    """Pool worker start-up: Ctrl-C is the parent's business; share its cancellation flag."""
+    """Pool worker start-up: Ctrl-C is the parent's business; share its cancellation flag; one
+    BLAS/OpenMP thread (set before numpy is imported: this module imports no numpy at the top)."""
     global _CANCEL
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    for name in THREAD_VARIABLES:
+        os.environ.setdefault(name, "1")
     _CANCEL = cancel_event
 
 

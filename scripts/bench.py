@@ -103,7 +103,7 @@ def main(argv=None) -> int:
     ap.add_argument("--sizes", default="10k,100k,1M")
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--json", action="store_true")
-    ap.add_argument("--with", dest="extra", default="", help="also run: estimators,lines,moving,app")
+    ap.add_argument("--with", dest="extra", default="", help="also run: estimators,lines,moving,app,batch")
     args = ap.parse_args(argv)
     ctx = mp.get_context("spawn")
     rows = []
