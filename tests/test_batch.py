@@ -173,3 +173,26 @@ def test_unreachable_scheduler_is_a_usage_error(tmp_path, capsys):
                  "--scheduler", f"tcp://127.0.0.1:{port}"])
     err = capsys.readouterr().err
     assert code == 2 and "cannot reach the Dask scheduler" in err and "Traceback" not in err
+
+
+def test_components_and_warnings_are_in_the_summary(tmp_path):
+    from congviz.core.surfaces import icosphere_mesh
+
+    m = icosphere_mesh(2)
+    lines = [f"v {x:.17g} {y:.17g} {z:.17g}" for x, y, z in m.vertices]
+    lines += [f"v {x + 3:.17g} {y:.17g} {z:.17g}" for x, y, z in m.vertices]  # a second sphere beside it
+    n = m.n_vertices
+    lines += [f"f {a + 1} {b + 1} {c + 1}" for a, b, c in m.faces]
+    lines += [f"f {a + n + 1} {b + n + 1} {c + n + 1}" for a, b, c in m.faces]
+    src = tmp_path / "two.obj"
+    src.write_text("\n".join(lines) + "\n")
+    rep = run_batch([str(src)], tmp_path / "out", workers=1)
+    row = rep.rows[0]
+    assert row["status"] == "ok" and row["components"] == 2 and row["faces"] == 2 * m.n_faces
+    assert "2 connected components" in row["warnings"]
+
+
+def test_workers_and_scheduler_are_exclusive(capsys):
+    assert main(["batch", str(ASSETS / "saddle.obj"), "--out", "o", "--workers", "2",
+                 "--scheduler", "tcp://127.0.0.1:1"]) == 2
+    assert "not both" in capsys.readouterr().err

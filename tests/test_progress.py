@@ -107,6 +107,16 @@ def test_lines_and_render_report_their_phases(tmp_path):
     assert proc.returncode == 0 and "rendering" in err and "iteration 1/30" in err
 
 
+def test_batch_reports_meshes_done_on_a_terminal(tmp_path):
+    saddle = str(ROOT / "assets" / "saddle.obj")
+    proc, master = spawn_with_tty_stderr(["batch", TORUS, saddle, "--out", "o", "--workers", "1"], tmp_path)
+    out, _ = proc.communicate(timeout=300)
+    err = drain(master)
+    assert proc.returncode == 0, err
+    assert "batch: 1/2 meshes done" in err and "batch: 2/2 meshes done" in err
+    assert "2 meshes: 2 analysed" in out.decode()
+
+
 def assert_clean_interrupt(proc, master, folder: Path, allowed=()):
     proc.send_signal(signal.SIGINT)
     try:
