@@ -38,9 +38,11 @@ NOISY_REGULARIZATION = 1e-3
 #: μ of ``exact_normality`` (``--exact-normality``): the paper's normal congruence. Smallest μ that
 #: keeps the torus from drifting to the constant-field solutions (README regularisation table).
 EXACT_REGULARIZATION = 1e-4
-#: A mesh counts as noisy when the median RMS height residual of the degree-3 jet fits (24 nearest
-#: neighbours) exceeds this many mean edge lengths (clean meshes: < 0.002; 0.1-edge noise: ≈ 0.07).
-NOISE_THRESHOLD = 0.02
+#: A mesh counts as noisy when, in the median over vertices, the RMS height residual of the degree-3
+#: jet fit (24 nearest neighbours) exceeds this fraction of the RMS spread of the neighbours' heights
+#: (docs/accuracy.md: clean analytic meshes ≤ 0.1, the six real models 0.1-0.36, Gaussian vertex
+#: noise of 0.1 mean edge lengths 0.58-0.83, of 0.03 edge lengths 0.2-0.36, i.e. not detected).
+NOISE_THRESHOLD = 0.45
 PATCH_CHOICES = ("auto",) + PATCHES
 #: Keys every saved ``.npz`` has (the CLI contract), besides the extra diagnostics.
 NPZ_KEYS = ("vertices", "faces", "normals", "normals_initial", "H", "K", "k1", "k2", "dir1", "dir2", "beta",
@@ -174,6 +176,7 @@ class Analysis:
     regularization: float = float("nan")
     patch: str = "face"
     noise_level: float = float("nan")
+    noise_ratio: float = float("nan")
     #: per-face β (degrees) of the initial normals on the initial mesh
     beta_initial: np.ndarray | None = None
 
@@ -264,7 +267,8 @@ class Analysis:
             "exact_normality": self.settings.exact_normality,
             "patch": self.patch,
             "noise_level": None if not np.isfinite(self.noise_level) else float(self.noise_level),
-            "noisy": bool(np.isfinite(self.noise_level) and self.noise_level > NOISE_THRESHOLD),
+            "noise_ratio": _finite_or_none(self.noise_ratio),
+            "noisy": bool(np.isfinite(self.noise_ratio) and self.noise_ratio > NOISE_THRESHOLD),
             "free_boundary": self.settings.free_boundary,
             "residual_c_initial": _finite_or_none(self.residual_c_initial),
             "residual_c": self.residual_c,
@@ -402,6 +406,7 @@ class Analysis:
             regularization=_float_or_nan(summary.get("regularization")),
             patch=str(summary.get("patch", "face")),
             noise_level=_float_or_nan(summary.get("noise_level")),
+            noise_ratio=_float_or_nan(summary.get("noise_ratio")),
             beta_initial=d.get("beta_initial"),
         )
 
@@ -428,24 +433,29 @@ def denoise_settings(settings: AnalysisSettings | None = None, weights: str = ""
     return replace(settings, move_vertices=True, free_boundary=True, weights=parse_weights(spec))
 
 
-def noise_level(mesh: TriMesh, fit_residual=None) -> float:
-    """Median RMS height residual of the jet fits, in mean edge lengths (the noise detector).
+def noise_estimate(mesh: TriMesh, fit_residual=None) -> tuple[float, float]:
+    """``(level, ratio)``: the median RMS height residual of the jet fits in mean edge lengths, and
+    the median ratio of that residual to the RMS spread of the neighbours' heights (the detector).
 
-    Degree-3 jets through 24 nearest neighbours fit a smooth surface to O(h⁴): the residual of a
-    clean mesh is below ~0.002 edge lengths, vertex noise σ shows as ≈ 0.7 σ. The median keeps
-    sharp creases (a minority of vertices) from counting as noise.
+    Degree-3 jets through 24 nearest neighbours fit a smooth surface to O(h⁴), so on clean meshes
+    the residual is a small part of the heights' spread even where the mesh is coarse; vertex noise
+    σ adds ≈ 0.7 σ to the residual and little to the spread. Medians keep sharp creases (a minority
+    of vertices) from counting as noise.
     """
     if mesh.n_vertices == 0 or mesh.n_faces == 0:
-        return 0.0
+        return 0.0, 0.0
     if fit_residual is None:
         from congviz.core.estimators import jet_fit_curvatures
 
         _, fit_residual = jet_fit_curvatures(mesh, with_residual=True)
-    return float(np.median(fit_residual) / mesh.mean_edge_length)
+    res, spread = fit_residual[:, 0], fit_residual[:, 1]
+    ratio = np.median(res / np.maximum(spread, 1e-300 + 1e-12 * mesh.mean_edge_length))
+    return float(np.median(res) / mesh.mean_edge_length), float(ratio)
 
 
-def noise_warning(name: str, level: float) -> str:
-    return (f"{name}: the vertices look noisy (jet-fit residual {level:.3f} mean edge lengths, median); "
+def noise_warning(name: str, level: float, ratio: float) -> str:
+    return (f"{name}: the vertices look noisy (jet-fit residual {level:.3f} mean edge lengths, {100 * ratio:.0f} % "
+            f"of the local height spread, medians); "
             f"curvatures are averaged over vertex stars and the proximity is weak, but they stay rough: "
             f"use --denoise (Analysis ▸ Denoise) to move the vertices")
 
@@ -507,8 +517,8 @@ def analyze(
         e0 = _normalize(np.array(jet.normal), vertex_normals(mesh, "area"))
     else:
         e0 = vertex_normals(mesh, settings.normals)
-    level = noise_level(mesh, fit_residual) if fit_residual is not None else float("nan")
-    noisy = bool(level > NOISE_THRESHOLD)
+    level, ratio = noise_estimate(mesh, fit_residual) if fit_residual is not None else (float("nan"), float("nan"))
+    noisy = bool(ratio > NOISE_THRESHOLD)
     if settings.regularization is not None:
         mu = float(settings.regularization)
     else:
@@ -518,7 +528,7 @@ def analyze(
     if patch == "auto":
         patch = "face" if settings.exact_normality else ("star" if noisy or settings.move_vertices else "edges")
     if noisy and settings.method == "congruence" and not settings.move_vertices:
-        warnings.append(noise_warning(mesh.name or src, level))
+        warnings.append(noise_warning(mesh.name or src, level, ratio))
 
     if settings.method != "congruence":
         from congviz.core.estimators import estimate_face_curvatures, vertex_curvatures
@@ -529,6 +539,7 @@ def analyze(
         return Analysis(mesh=mesh, settings=settings, normals_initial=e0, normals=vc.normal, curvatures=curv,
                         residual_c=c, residual_n=n, seconds=time.perf_counter() - t0, warnings=warnings, source=src,
                         residual_c_initial=c, regularization=float("nan"), patch="face", noise_level=level,
+                        noise_ratio=ratio,
                         beta_initial=beta_angles(mesh.vertices, mesh.faces, e0))
 
     vertices_initial = None
@@ -562,5 +573,6 @@ def analyze(
         converged=rep.converged, cancelled=rep.cancelled, flipped=rep.flipped, history=list(rep.history),
         warnings=warnings, source=src, vertices_initial=vertices_initial, residual_c_initial=float(c_initial),
         regularization=mu if not settings.move_vertices else float("nan"), patch=patch, noise_level=level,
+        noise_ratio=ratio,
         beta_initial=beta0,
     )
