@@ -71,6 +71,7 @@ class FaceReport:
     fg: object  # congviz.core.focal.FaceGeometry
     method: str
     version: int
+    patch: str = "face"  # the Steiner patch of ``values`` (the geometry ``fg`` is always the face's own)
 
     @property
     def lam_max(self) -> float:
@@ -104,7 +105,8 @@ def face_report(analysis, face: int) -> FaceReport:
     s = analysis.settings
     fg = face_geometry(mesh.vertices, mesh.faces, analysis.normals, face, version=s.normality)
     values = {q: float(analysis.quantity(q)[face]) for q in ("H", "K", "k1", "k2", "beta", "residual", "asymmetry")}
-    return FaceReport(face=face, values=values, fg=fg, method=s.method, version=s.normality)
+    return FaceReport(face=face, values=values, fg=fg, method=s.method, version=s.normality,
+                      patch=getattr(analysis, "patch", "face"))
 
 
 def _inv(k: float) -> float:
@@ -140,6 +142,8 @@ def report_rows(rep: FaceReport) -> list[tuple[str, str]]:
         rows.append((label, _g(v[q])))
     if rep.method != "congruence":
         rows.append(("Eq. 13 of its normals", f"H {_g(fg.H, 4)}, K {_g(fg.K, 4)}"))
+    elif rep.patch != "face":  # values above are patch means; focal points etc. are the face's own
+        rows.append(("this face alone (Eq. 13)", f"H {_g(fg.H, 4)}, K {_g(fg.K, 4)} (above: {rep.patch} patch)"))
     rows.append(("dir1 (k1)", _vec(fg.dir1)))
     rows.append(("dir2 (k2)", _vec(fg.dir2)))
     for i in range(2):

@@ -41,6 +41,7 @@ def front_face(viewport, mesh):
 
 
 def test_click_selects_face_with_core_numbers(qtbot, window, torus_obj):
+    from congviz.core.curvature import face_curvatures
     from congviz.core.focal import face_geometry
 
     window.open_path(torus_obj)
@@ -55,13 +56,16 @@ def test_click_selects_face_with_core_numbers(qtbot, window, torus_obj):
     assert window.selected_face == f
 
     fg = face_geometry(a.mesh.vertices, a.mesh.faces, a.normals, f, version=2)
+    own = face_curvatures(a.mesh.vertices, a.mesh.faces, a.normals, 2)  # the face alone (Eq. 13)
     ip = window.inspector_panel
+    assert a.patch == "edges"  # the default: the panel's numbers are Steiner-patch means
     for q in ("H", "K", "k1", "k2", "beta", "residual"):
-        assert ip.values[q] == pytest.approx(getattr(fg, q), rel=1e-12, abs=1e-15)
+        assert getattr(fg, q) == pytest.approx(float(getattr(own, q)[f]), rel=1e-12, abs=1e-15)
         assert ip.values[q] == pytest.approx(float(a.quantity(q)[f]), rel=1e-12, abs=1e-15)
+    assert ip.text("this face alone (Eq. 13)").startswith(f"H {fg.H:.4g}, K {fg.K:.4g}")
     assert ip.values["asymmetry"] == pytest.approx(float(a.curvatures.asymmetry[f]))
     assert ip.text("face") == str(f)
-    assert ip.text("H") == f"{fg.H:.6g}" and ip.text("K") == f"{fg.K:.6g}"
+    assert ip.text("H") == f"{a.H[f]:.6g}" and ip.text("K") == f"{a.K[f]:.6g}"
     # Prop. 4.2: focal distances next to 1/k_i
     for i, k in enumerate((fg.k1, fg.k2)):
         row = ip.text(f"focal distance {i + 1}")

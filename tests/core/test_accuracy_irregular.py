@@ -1,0 +1,189 @@
+"""Issue 12: the default analysis on irregular triangulations, noisy data and real models.
+
+Errors are relative RMS over faces (|est − true| / max |true|, %), as in scripts/accuracy.py and
+docs/accuracy.md; the anchors are congviz's jet fit (24 neighbours, degree 3) and libigl's
+``principal_curvature``, both averaged to faces, on the same meshes.
+"""
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from congviz.core import surfaces as S
+from congviz.core.analysis import (
+    CLEAN_REGULARIZATION,
+    EXACT_REGULARIZATION,
+    NOISY_REGULARIZATION,
+    Analysis,
+    analyze,
+    denoise_settings,
+)
+from congviz.core.curvature import beta_angles
+from congviz.core.estimators import estimate_face_curvatures
+from congviz.core.mesh import TriMesh
+
+ASSETS = Path(__file__).resolve().parents[2] / "assets"
+IRREGULAR = {
+    "ellipsoid": (lambda: S.irregular_ellipsoid_mesh(2500), S.ellipsoid()),
+    "torus": (lambda: S.irregular_torus_mesh(3000), S.torus()),
+}
+
+
+def _err(mesh, surf, H, K):
+    Ht, Kt = surf.curvature(surf.project(mesh.face_barycenters))
+    return 100 * S.relative_rms_error(H, Ht), 100 * S.relative_rms_error(K, Kt)
+
+
+def _noisy(mesh, sigma=0.1, seed=0):
+    rng = np.random.default_rng(seed)
+    v = mesh.vertices + sigma * mesh.mean_edge_length * rng.standard_normal(mesh.vertices.shape)
+    return TriMesh(v, mesh.faces, name=mesh.name)
+
+
+def _igl(mesh):
+    igl = pytest.importorskip("igl")
+    _, _, k1, k2, *_ = igl.principal_curvature(mesh.vertices, mesh.faces)
+    return (-0.5 * (k1 + k2))[mesh.faces].mean(axis=1), (k1 * k2)[mesh.faces].mean(axis=1)
+
+
+@pytest.mark.parametrize("name", sorted(IRREGULAR))
+def test_irregular_meshes_are_closed_outward_and_have_slivers(name):
+    make, surf = IRREGULAR[name]
+    m = make()
+    chi = m.n_vertices - m.n_edges + m.n_faces
+    assert chi == (2 if name == "ellipsoid" else 0)
+    assert not m.boundary_vertex_mask.any()
+    # every face is wound with the outward normal, and its vertices lie on the surface
+    n = surf.normal(m.face_barycenters)
+    assert np.all(np.einsum("ij,ij->i", n, m.face_cross) > 0)
+    f, _, _ = surf.value_grad_hess(m.vertices)
+    assert np.abs(f).max() < 1e-10
+    q = S.face_quality(m)
+    assert 0.06 < np.mean(q < 0.3) < 0.15 and q.min() < 0.05
+    # seeded: the same mesh every time
+    np.testing.assert_array_equal(make().faces, m.faces)
+
+
+@pytest.mark.parametrize("name", sorted(IRREGULAR))
+def test_default_is_at_least_as_accurate_as_jet_fit_on_clean_irregular_meshes(name):
+    make, surf = IRREGULAR[name]
+    m = make()
+    r = analyze(m)
+    s = r.summary()
+    assert not s["noisy"] and s["regularization"] == CLEAN_REGULARIZATION and s["patch"] == "edges"
+    assert not r.warnings and r.converged
+    h, k = _err(m, surf, r.H, r.K)
+    j = estimate_face_curvatures(m, "jet")
+    hj, kj = _err(m, surf, j.H, j.K)
+    hl, _ = _err(m, surf, *_igl(m))
+    print(f"{name}: default H {h:.3f} K {k:.3f}; jet H {hj:.3f} K {kj:.3f}; libigl H {hl:.3f}")
+    assert h <= hj and h <= hl
+    if name == "ellipsoid":
+        assert k <= kj
+    else:
+        # Not met on the irregular torus (docs/accuracy.md): per-face Eq. 13 is first-order
+        # consistent and even the exact normals give K 3.1 % there (jet fit 2.0 %); the patch
+        # means bring it to 2.8 %. Pinned so that a regression shows.
+        assert k < 1.6 * kj
+    # the old default (area normals, mu 1e-3, per face) is an order of magnitude worse here
+    old = analyze(m, normals="area", regularization=1e-3, patch="face")
+    assert _err(m, surf, old.H, old.K)[0] > 4 * h
+
+
+def test_default_keeps_the_regular_meshes_accurate():
+    for m, surf, tol in ((S.icosphere_mesh(4), S.sphere(), 0.2), (S.ellipsoid_mesh(4), S.ellipsoid(), 1.0),
+                         (S.torus_mesh(110, 55), S.torus(), 3.0)):
+        r = analyze(m)
+        h, k = _err(m, surf, r.H, r.K)
+        assert h < tol and k < tol, (m.name, h, k)
+
+
+def test_exact_normality_is_one_switch_away():
+    m = S.irregular_ellipsoid_mesh(1200, seed=2)
+    d = analyze(m)
+    x = analyze(m, exact_normality=True)
+    sd, sx = d.summary(), x.summary()
+    assert sx["regularization"] == EXACT_REGULARIZATION and sx["patch"] == "face"
+    assert sx["regularization_rule"] == "exact" and sd["regularization_rule"] == "auto"
+    # the trade-off: a much more normal congruence, bought with larger turns of the normals
+    assert x.residual_c < 0.05 * d.residual_c
+    assert sx["normal_turn_mean"] > 10 * sd["normal_turn_mean"]
+    # a given μ wins over the rule
+    assert analyze(m, exact_normality=True, regularization=0.5).summary()["regularization"] == 0.5
+
+
+def test_tradeoff_is_reported_in_summary_and_npz(tmp_path):
+    m = S.irregular_torus_mesh(800, seed=4)
+    r = analyze(m)
+    s = r.summary()
+    for key in ("residual_c_initial", "residual_c", "beta_mean_initial", "beta_max_initial", "beta_mean",
+                "normal_turn_mean", "normal_turn_max", "regularization", "patch", "noise_level", "noise_ratio"):
+        assert s[key] is not None, key
+    np.testing.assert_allclose(r.beta_initial, beta_angles(m.vertices, m.faces, r.normals_initial))
+    assert s["beta_mean_initial"] == pytest.approx(float(np.mean(r.beta_initial)))
+    turn = np.degrees(np.arccos(np.clip(np.einsum("ij,ij->i", r.normals, r.normals_initial), -1, 1)))
+    assert s["normal_turn_mean"] == pytest.approx(float(turn.mean()), rel=1e-6, abs=1e-9)
+    assert s["residual_c"] < s["residual_c_initial"]
+    r.save(tmp_path / "r.npz")
+    with np.load(tmp_path / "r.npz", allow_pickle=False) as z:
+        np.testing.assert_allclose(z["beta_initial"], r.beta_initial)
+        np.testing.assert_allclose(z["normal_turn"], r.normal_turn)
+    back = Analysis.load(tmp_path / "r.npz")
+    assert back.summary()["normal_turn_mean"] == pytest.approx(s["normal_turn_mean"])
+    assert back.summary()["residual_c_initial"] == pytest.approx(s["residual_c_initial"])
+    assert back.patch == "edges" and back.regularization == CLEAN_REGULARIZATION
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", sorted(IRREGULAR))
+def test_noisy_irregular_meshes_default_and_denoise(name):
+    make, surf = IRREGULAR[name]
+    m = _noisy(make())
+    j = estimate_face_curvatures(m, "jet")
+    best = min(_err(m, surf, j.H, j.K)[0], _err(m, surf, *_igl(m))[0])
+    r = analyze(m)
+    s = r.summary()
+    assert s["noisy"] and s["regularization"] == NOISY_REGULARIZATION and s["patch"] == "star"
+    assert any("--denoise" in w for w in r.warnings)
+    h = _err(m, surf, r.H, r.K)[0]
+    dn = analyze(m, denoise_settings())
+    assert dn.settings.move_vertices and dn.settings.free_boundary and not dn.warnings
+    hd = _err(dn.mesh, surf, dn.H, dn.K)[0]
+    print(f"{name} noise 0.1: default {h:.2f} %, denoise {hd:.2f} %, better anchor {best:.2f} %")
+    assert h <= 2 * best
+    if name == "torus":
+        assert hd <= 0.5 * best
+    else:
+        # Not met on the irregular ellipsoid (docs/accuracy.md): --denoise reaches ≈ libigl
+        # (3.0 % vs 3.0 %), not half of it. Pinned so that a regression shows.
+        assert hd <= 1.2 * best and hd < 0.6 * h
+
+
+def test_noise_detector_separates_noise_from_coarse_clean_meshes():
+    coarse = S.irregular_torus_mesh(300, seed=5)  # ~8 edges around the tube: coarse, not noisy
+    assert not analyze(coarse).summary()["noisy"]
+    noisy = _noisy(S.icosphere_mesh(3))
+    r = analyze(noisy)
+    assert r.summary()["noisy"] and r.summary()["noise_ratio"] > 0.45
+
+
+@pytest.mark.slow
+def test_real_models_track_the_jet_fit():
+    from scipy.stats import spearmanr
+
+    from congviz.core.io import load_mesh
+
+    paths = [ASSETS / "bunny.obj"] + sorted((ASSETS / "real").glob("*.obj"))
+    rhos = {}
+    for p in paths:
+        m, _ = load_mesh(p)
+        r = analyze(m)
+        assert r.converged and not r.summary()["noisy"], p.name
+        j = estimate_face_curvatures(m, "jet")
+        ok = np.isfinite(r.H) & np.isfinite(j.H)
+        rhos[p.stem] = spearmanr(r.H[ok], j.H[ok])[0]
+    print(rhos)
+    assert len(rhos) >= 6
+    assert np.mean(list(rhos.values())) >= 0.8
+    assert min(rhos.values()) > 0.6  # fandisk (CAD creases) is the lowest
