@@ -114,6 +114,7 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
+from congviz.core.linalg import Cancelled, block_jacobi, conjugate_gradients, dot, is_cancelled
 from congviz.core.mesh import TriMesh
 from congviz.core.normality import (
     VERSIONS,
@@ -125,8 +126,9 @@ from congviz.core.normality import (
     residuals_v3,
     unique_edges,
 )
-from congviz.core.optimize import Cancelled, Progress, _dot, _is_cancelled
-from congviz.core.optimize import conjugate_gradients as _cg_optimize
+from congviz.core.optimize import Progress
+
+_dot, _is_cancelled = dot, is_cancelled
 
 #: Default weights at unit average edge length (the paper, Fig. 11).
 DEFAULT_WEIGHTS: dict[str, float] = {
@@ -322,7 +324,7 @@ def orthogonality_jacobians(a, faces, e) -> tuple[sp.csr_matrix, sp.csr_matrix]:
     return (_face_coeff_matrix(rf, ca.reshape(-1, 3, 3), V), _face_coeff_matrix(rf, ce.reshape(-1, 3, 3), V))
 
 
-def _block_jacobi3(A: sp.csr_matrix) -> spla.LinearOperator:
+def _block_jacobi3(A: sp.csr_matrix):
     """Inverse of the 3×3 diagonal blocks of ``A`` (size a multiple of 3) as a preconditioner."""
     n = A.shape[0]
     d0, d1, d2 = A.diagonal(0), A.diagonal(1), A.diagonal(2)
@@ -331,12 +333,7 @@ def _block_jacobi3(A: sp.csr_matrix) -> spla.LinearOperator:
     B[:, 0, 1] = B[:, 1, 0] = d1[0::3]
     B[:, 1, 2] = B[:, 2, 1] = d1[1::3]
     B[:, 0, 2] = B[:, 2, 0] = d2[0::3]
-    Binv = np.linalg.inv(B)
-
-    def apply(x):
-        return np.einsum("bij,bj->bi", Binv, np.asarray(x).reshape(-1, 3)).reshape(-1)
-
-    return spla.LinearOperator((n, n), matvec=apply, dtype=np.float64)
+    return block_jacobi(B)
 
 
 class _Problem:
@@ -465,32 +462,6 @@ class _Problem:
         return float(r @ r)
 
 
-def _pcg(A, b, precond, rtol: float, maxiter: int, callback):
-    """Preconditioned CG from zero; stops with ``negative=True`` at a direction of non-positive curvature."""
-    x = np.zeros_like(b)
-    r = b.copy()
-    z = precond(r)
-    p = z.copy()
-    rz = float(r @ z)
-    stop = rtol * float(np.linalg.norm(b))
-    for _ in range(maxiter):
-        Ap = A @ p
-        pAp = float(p @ Ap)
-        if not pAp > 0.0:
-            return x, True
-        alpha = rz / pAp
-        x += alpha * p
-        r -= alpha * Ap
-        callback()
-        if float(np.linalg.norm(r)) <= stop:
-            break
-        z = precond(r)
-        rz_new = float(r @ z)
-        p = z + (rz_new / rz) * p
-        rz = rz_new
-    return x, False
-
-
 def _solve(A: sp.csr_matrix, b: np.ndarray, solver: str, rtol: float, cancel, stats: dict, P=None):
     """Solve ``A x = b``; returns ``(x, ok)`` with ``ok = False`` when ``A`` is not positive definite.
 
@@ -511,8 +482,9 @@ def _solve(A: sp.csr_matrix, b: np.ndarray, solver: str, rtol: float, cancel, st
         if _is_cancelled(cancel):
             raise Cancelled
 
-    x, negative = _pcg(A, b, _block_jacobi3(A if P is None else P).matvec, rtol, 5000, cb)
-    return x, not negative
+    res = conjugate_gradients(A, b, _block_jacobi3(A if P is None else P), rtol=rtol, maxiter=5000,
+                              callback=lambda _x: cb())
+    return res.x, not res.indefinite
 
 
 # ------------------------------------------------------------------------------ Gauss-Newton engine
@@ -671,8 +643,8 @@ def _gauss_newton(prob, x, free, *, use, rtol, max_iterations, tolerance, progre
                 # inexact Newton (Eisenstat-Walker-like forcing): loose solves while far away
                 # (only for the default-like tolerances: a tight solver_rtol is honoured as given)
                 eta = rtol * min(100.0, max(1.0, 100.0 * gnorm / g_first)) if rtol >= 1e-6 else rtol
-                step, _ = _cg_optimize(op, -g, _block_preconditioner(blocks, free, lam), rtol=eta,
-                                       atol=1e-3 * rtol * g_first, maxiter=5000, callback=lambda _x: cb())
+                step = conjugate_gradients(op, -g, _block_preconditioner(blocks, free, lam), rtol=eta,
+                                           atol=1e-3 * rtol * g_first, maxiter=5000, callback=lambda _x: cb()).x
             if np.all(np.isfinite(step)) and _dot(g, step) < 0.0:
                 x_new = _retract(x, step, T, rho, u, V, free)
                 r_new = prob.residual(x_new)

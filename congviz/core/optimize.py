@@ -15,7 +15,9 @@ Unit length is kept exactly: each Gauss-Newton step works in the tangent planes 
 precision, as in the paper's Table 1. Everything is done at unit average edge length (the mesh is
 scaled internally), so ``c`` and ``μ`` are the paper's scale. Boundary normals are fixed by
 default on open meshes ("Degrees of freedom"). The linear systems (SPD, ``2V_free`` unknowns) are
-solved by (our own, BLAS-free) conjugate gradients with a 2×2 block-Jacobi preconditioner, warm-started.
+solved inexactly by conjugate gradients (:mod:`congviz.core.linalg`) with a 2×2 block-Jacobi
+preconditioner (``preconditioner="cholesky"``: an exact sparse Cholesky factor instead, for
+reference solves; it blocks the interpreter while it factorises, see the README's Speed section).
 """
 
 from __future__ import annotations
@@ -27,6 +29,16 @@ from dataclasses import dataclass, field
 import numpy as np
 import scipy.sparse as sp
 
+from congviz.core.linalg import (
+    Cancelled,
+    SparseCholesky,
+    block_jacobi,
+    conjugate_gradients,
+    dot,
+    is_cancelled,
+    normal_matrix_lower,
+    tangent_bases,
+)
 from congviz.core.normality import (
     jacobian_v2,
     jacobian_v3,
@@ -38,10 +50,9 @@ from congviz.core.normality import (
 
 #: Default proximity weight μ at unit average edge length (see scripts/regularization_study.py).
 DEFAULT_REGULARIZATION = 1e-3
-
-
-class Cancelled(Exception):
-    """Raised internally when the caller's cancellation flag is set."""
+#: Gauss-Newton matrix and inexact-Newton forcing of the later steps (README, Speed; scripts/bench.py)
+DEFAULT_HESSIAN = "gauss-newton"
+DEFAULT_FORCING: float | None = None
 
 
 @dataclass(frozen=True)
@@ -73,28 +84,18 @@ class OptimizeReport:
     regularization: float
     free_boundary: bool
     history: list[tuple[float, float]] = field(default_factory=list)
+    #: conjugate-gradient iterations over all Gauss-Newton steps
+    cg_iterations: int = 0
 
     @property
     def n_flipped(self) -> int:
         return int(np.count_nonzero(self.flipped))
 
 
-def _is_cancelled(cancel) -> bool:
-    if cancel is None:
-        return False
-    if hasattr(cancel, "is_set"):
-        return bool(cancel.is_set())
-    return bool(cancel())
-
-
-def tangent_bases(e: np.ndarray) -> np.ndarray:
-    """``V×2×3`` orthonormal bases of the planes orthogonal to the (unit) ``e_i``."""
-    e = e / np.linalg.norm(e, axis=1, keepdims=True)
-    helper = np.where(np.abs(e[:, :1]) < 0.9, np.array([[1.0, 0.0, 0.0]]), np.array([[0.0, 1.0, 0.0]]))
-    t1 = np.cross(e, helper)
-    t1 /= np.linalg.norm(t1, axis=1, keepdims=True)
-    t2 = np.cross(e, t1)
-    return np.stack([t1, t2], axis=1)
+#: re-exported for the optimisers and scripts that import them from here
+__all__ = ["Cancelled", "OptimizeReport", "Progress", "conjugate_gradients", "optimize_normals", "tangent_bases"]
+_is_cancelled = is_cancelled
+_dot = dot
 
 
 def _bandwidth_order(faces, free, V) -> np.ndarray:
@@ -139,83 +140,41 @@ def _reduced_jacobian(a, faces, e, version, edges, T, free_index, row_order=None
 
 
 class _NormalMatrix:
-    """``Jᵀ J + (μ + damping·mean diag) I`` applied without forming it (two sparse matvecs)."""
+    """``Jᵀ J + diag(shift)`` applied without forming it (two sparse matvecs).
 
-    def __init__(self, J: sp.csr_matrix, mu: float, damping: float):
+    ``shift`` is ``μ`` (plus LM damping) per unknown, minus the clipped curvature term of the
+    sphere constraint (see :func:`optimize_normals`).
+    """
+
+    def __init__(self, J: sp.csr_matrix, shift):
         self.J, self.JT = J, J.T  # J.T is a CSC view: its matvec needs no conversion
         n = J.shape[1] // 2
         rows = J.indices.reshape(-1) // 2
-        d = J.data
-        # 2×2 diagonal blocks of JᵀJ, accumulated per free vertex
-        pair = d.reshape(-1, 2)  # entries come in (x, y) pairs per residual and vertex
+        pair = J.data.reshape(-1, 2)  # entries come in (x, y) pairs per residual and vertex
         vert = rows.reshape(-1, 2)[:, 0]
+        # 2×2 diagonal blocks of JᵀJ, accumulated per free vertex
         self.b00 = np.bincount(vert, pair[:, 0] ** 2, minlength=n)
         self.b11 = np.bincount(vert, pair[:, 1] ** 2, minlength=n)
         self.b01 = np.bincount(vert, pair[:, 0] * pair[:, 1], minlength=n)
-        mean_diag = float(np.mean(np.r_[self.b00, self.b11])) if n else 0.0
-        self.shift = mu + damping * mean_diag
+        self.shift = np.broadcast_to(np.asarray(shift, dtype=float), (2 * n,)).copy()
         self.shape = (2 * n, 2 * n)
+
+    def mean_diagonal(self) -> float:
+        return float(np.mean(np.r_[self.b00, self.b11])) if self.b00.size else 0.0
 
     def __matmul__(self, p: np.ndarray) -> np.ndarray:
         return self.JT @ (self.J @ p) + self.shift * p
 
-    def block_jacobi(self):
-        """Inverse of the 2×2 diagonal blocks as a preconditioner."""
-        a, c, b = self.b00 + self.shift, self.b11 + self.shift, self.b01
-        det = a * c - b * b
-        det = np.where(np.abs(det) > 1e-300, det, 1.0)
-        ia, ic, ib = c / det, a / det, -b / det
+    def blocks(self) -> np.ndarray:
+        """``n×2×2`` diagonal blocks of the matrix."""
+        s = self.shift.reshape(-1, 2)
+        return np.stack([np.stack([self.b00 + s[:, 0], self.b01], -1),
+                         np.stack([self.b01, self.b11 + s[:, 1]], -1)], -2)
 
-        def apply(x):
-            X = x.reshape(-1, 2)
-            y = np.empty_like(X)
-            np.multiply(ia, X[:, 0], out=y[:, 0])
-            y[:, 0] += ib * X[:, 1]
-            np.multiply(ib, X[:, 0], out=y[:, 1])
-            y[:, 1] += ic * X[:, 1]
-            return y.reshape(-1)
-
-        return apply
-
-
-def _dot(x: np.ndarray, y: np.ndarray) -> float:
-    # Not np.dot: a threaded BLAS ddot slows down by an order of magnitude when the cores are
-    # shared (e.g. with the app's render thread); einsum's own loop does not, and needs no temporary.
-    return float(np.einsum("i,i->", x, y))
-
-
-def conjugate_gradients(A, b, precondition, *, rtol=1e-5, atol=0.0, maxiter=5000, callback=None):
-    """Preconditioned CG for SPD ``A`` (anything with ``A @ p``), from ``x = 0``.
-
-    Stops when ``|r| <= max(rtol |b|, atol)``. ``callback(x)`` is called every iteration (it may
-    raise :class:`Cancelled`). Returns ``(x, iterations)``.
-    """
-    x = np.zeros_like(b)
-    r = b.copy()
-    bound = max(rtol * float(np.sqrt(_dot(b, b))), atol)
-    if np.sqrt(_dot(r, r)) <= bound:
-        return x, 0
-    z = precondition(r)
-    p = z.copy()
-    rz = _dot(r, z)
-    for k in range(1, maxiter + 1):
-        Ap = A @ p
-        pAp = _dot(p, Ap)
-        if not pAp > 0.0:  # not SPD along p (e.g. an exact Hessian): stop with what we have
-            return x, k
-        alpha = rz / pAp
-        x += alpha * p
-        r -= alpha * Ap
-        if callback is not None:
-            callback(x)
-        if np.sqrt(_dot(r, r)) <= bound:
-            return x, k
-        z = precondition(r)
-        rz_new = _dot(r, z)
-        p *= rz_new / rz
-        p += z
-        rz = rz_new
-    return x, maxiter
+    def preconditioner(self, kind: str, cancel=None):
+        if kind == "cholesky":
+            return SparseCholesky(normal_matrix_lower(self.J, self.shift), cancel=cancel)
+        return block_jacobi(self.blocks())
 
 
 def optimize_normals(
@@ -234,6 +193,9 @@ def optimize_normals(
     progress: Callable[[Progress], None] | None = None,
     cancel=None,
     edges=None,
+    hessian: str = DEFAULT_HESSIAN,
+    forcing: float | None = DEFAULT_FORCING,
+    preconditioner: str = "block-jacobi",
 ) -> OptimizeReport:
     """Optimise ``initial_normals`` into a discrete normal congruence of the chosen version.
 
@@ -243,13 +205,26 @@ def optimize_normals(
     a callable returning True to stop: the report then has ``cancelled=True`` and the best normals
     so far. Stops when the gradient has dropped by ``gradient_tolerance`` (relative to the first
     iteration's), the objective stalls (relative decrease below ``tolerance``) or after
-    ``max_iterations``; the linear systems are solved to ``solver_rtol``. ``edges`` (the unique
-    edges, e.g. ``TriMesh.edges``) saves recomputing them. Returns an :class:`OptimizeReport`.
+    ``max_iterations``. ``edges`` (the unique edges, e.g. ``TriMesh.edges``) saves recomputing them.
+
+    Linear solves: the first Gauss-Newton system is solved to ``solver_rtol``; later ones to
+    ``forcing`` relative to their own gradient (inexact Newton), but never looser than a tenth of the
+    stopping threshold (``forcing=None``: an absolute ``min(solver_rtol, gradient_tolerance/10)·|g₀|``,
+    the rule before issue 12). ``hessian="riemannian"`` (versions 2, 3) adds the curvature term of
+    the unit-sphere constraint to the Gauss-Newton matrix, ``−(e_i·∇_i Φ/2) I`` in the tangent
+    plane of ``e_i``, clipped to ``μ/2`` so the matrix stays positive definite (``≥ μ/2 I``); it
+    cuts the Gauss-Newton steps when ``μ`` is large. ``preconditioner``: ``"block-jacobi"`` or
+    ``"cholesky"`` (exact factor, for reference solves; holds the interpreter while it factorises).
+    Returns an :class:`OptimizeReport`.
     """
     if version not in (1, 2, 3):
         raise ValueError(f"normality version must be 1, 2 or 3, got {version!r}")
     if not regularization >= 0:
         raise ValueError("regularization must be >= 0")
+    if hessian not in ("gauss-newton", "riemannian"):
+        raise ValueError(f"hessian must be 'gauss-newton' or 'riemannian', got {hessian!r}")
+    if preconditioner not in ("block-jacobi", "cholesky"):
+        raise ValueError(f"preconditioner must be 'block-jacobi' or 'cholesky', got {preconditioner!r}")
     t0 = time.perf_counter()
     a = np.asarray(vertices, dtype=np.float64)
     faces = np.asarray(faces, dtype=np.int64)
@@ -298,6 +273,7 @@ def optimize_normals(
     c_initial = float(r @ r)
     history = [(c_initial, float(np.sum(unit_residuals(e) ** 2)))]
     damping = 0.0 if version != 1 else 1e-6
+    cg_total = 0
     converged = cancelled = False
     it = 0
     if free.size == 0:
@@ -317,10 +293,12 @@ def optimize_normals(
             g = g + mu * np.einsum("vkd,vd->vk", T[slots], e[slots] - e0[slots]).reshape(-1)
 
             def cb(_xk):
+                nonlocal cg_total
+                cg_total += 1
                 if _is_cancelled(cancel):
                     raise Cancelled
 
-            gn = float(np.linalg.norm(g))
+            gn = float(np.sqrt(dot(g, g)))
             if gn == 0.0:
                 converged = True
                 break
@@ -332,13 +310,22 @@ def optimize_normals(
                 break
             if JT is None:
                 JT = _reduced_jacobian(a, faces, e, version, edges, T, free_index, row_order)
-            A = _NormalMatrix(JT, mu, damping)
-            M = A.block_jacobi()
-            # Inexact Newton: relative accuracy for the first step; later steps only need to bring
-            # the (predicted) gradient well below the stopping threshold gradient_tolerance·g_first,
-            # so they stop at an absolute 1/10 of it (bunny: CG 368/409/466 → 368/289/188, same c).
-            atol = solver_rtol * 1e-3 * g_first if it == 0 else min(solver_rtol, 0.1 * gradient_tolerance) * g_first
-            x, _cg_iterations = conjugate_gradients(A, -g, M, rtol=solver_rtol, atol=atol, callback=cb)
+            A = _NormalMatrix(JT, mu)
+            if damping:
+                A.shift += damping * A.mean_diagonal()
+            if hessian == "riemannian" and version != 1:
+                # Weingarten term of the sphere constraint: λ_i = e_i · (Dᵀ r + μ (e − e0))_i
+                lam = np.einsum("vd,vd->v", e[slots], G[slots] + mu * (e[slots] - e0[slots]))
+                A.shift -= np.repeat(np.minimum(lam, 0.5 * mu), 2)
+            M = A.preconditioner(preconditioner, cancel)
+            if it == 0:
+                rtol, atol = solver_rtol, solver_rtol * 1e-3 * g_first
+            elif forcing is None:
+                # the rule before issue 12: an absolute 1/10 of the stopping threshold
+                rtol, atol = solver_rtol, min(solver_rtol, 0.1 * gradient_tolerance) * g_first
+            else:
+                rtol, atol = forcing, 0.1 * gradient_tolerance * g_first
+            x = conjugate_gradients(A, -g, M, rtol=rtol, atol=atol, callback=cb).x
             step = np.zeros((V, 3))
             step[slots] = np.einsum("vk,vkd->vd", x.reshape(-1, 2), T[slots])
             # Backtracking on the retracted step (rarely needed: versions 2/3 are nearly quadratic).
@@ -381,4 +368,5 @@ def optimize_normals(
         regularization=mu,
         free_boundary=bool(free_boundary),
         history=history,
+        cg_iterations=cg_total,
     )

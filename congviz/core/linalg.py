@@ -1,0 +1,201 @@
+"""Linear algebra of the Gauss-Newton steps: conjugate gradients and their preconditioners.
+
+The optimisers (:mod:`congviz.core.optimize`, :mod:`congviz.core.moving`) solve SPD systems
+``(Jᵀ J + μ I) x = −g`` in tangent coordinates (two unknowns per free normal, Sect. 5). This
+module holds what they share:
+
+- :func:`conjugate_gradients`: preconditioned CG (BLAS-free dot products, warm start, a callback
+  per iteration so the caller can report progress or cancel, a stop at non-positive curvature);
+- :func:`block_jacobi`: the inverse of the ``k×k`` diagonal blocks of the matrix (one block per
+  vertex) as a preconditioner;
+- :class:`SparseCholesky`: an exact factorisation (``cholespy``, CHOLMOD) of the assembled normal
+  matrix, as a CG preconditioner for reference solves (it holds the interpreter lock while it
+  factorises, so the app cannot cancel it: not the default);
+- :func:`normal_matrix_lower`: ``Jᵀ J + shift`` assembled (lower triangle) straight from the
+  compact row form of ``J`` (a fixed number of nonzeros per row), with no sparse-sparse product;
+- :func:`tangent_bases`: orthonormal bases of the tangent planes of unit vectors.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import NamedTuple
+
+import numpy as np
+import scipy.sparse as sp
+
+
+class Cancelled(Exception):
+    """Raised when the caller's cancellation flag is set."""
+
+
+def is_cancelled(cancel) -> bool:
+    """``cancel`` is ``None``, a ``threading.Event`` or a callable returning True to stop."""
+    if cancel is None:
+        return False
+    if hasattr(cancel, "is_set"):
+        return bool(cancel.is_set())
+    return bool(cancel())
+
+
+def dot(x: np.ndarray, y: np.ndarray) -> float:
+    """``x · y`` without BLAS.
+
+    Not ``np.dot``: a threaded BLAS ``ddot`` slows down by an order of magnitude when the cores are
+    shared (e.g. with the app's render thread); einsum's own loop does not, and needs no temporary.
+    """
+    return float(np.einsum("i,i->", x, y))
+
+
+def tangent_bases(e: np.ndarray) -> np.ndarray:
+    """``V×2×3`` orthonormal bases ``(t1, t2)`` of the planes orthogonal to the ``e_i`` (normalised first)."""
+    e = e / np.linalg.norm(e, axis=1, keepdims=True)
+    helper = np.where(np.abs(e[:, :1]) < 0.9, np.array([[1.0, 0.0, 0.0]]), np.array([[0.0, 1.0, 0.0]]))
+    t1 = np.cross(e, helper)
+    t1 /= np.linalg.norm(t1, axis=1, keepdims=True)
+    t2 = np.cross(e, t1)
+    return np.stack([t1, t2], axis=1)
+
+
+class CGResult(NamedTuple):
+    x: np.ndarray
+    iterations: int
+    converged: bool
+    #: stopped at a direction ``p`` with ``pᵀ A p <= 0`` (``A`` not positive definite)
+    indefinite: bool = False
+
+
+def conjugate_gradients(A, b, precondition: Callable[[np.ndarray], np.ndarray] | None = None, *, rtol=1e-5,
+                        atol=0.0, maxiter=5000, callback=None, x0=None) -> CGResult:
+    """Preconditioned CG for SPD ``A`` (anything with ``A @ p``), from ``x0`` (default 0).
+
+    Stops when ``|b − A x| <= max(rtol |b|, atol)`` or after ``maxiter`` iterations
+    (``converged=False``). ``precondition(r)`` applies an SPD approximation of ``A⁻¹`` (identity
+    if None). ``callback(x)`` is called every iteration (it may raise, e.g. :class:`Cancelled`).
+    At a direction of non-positive curvature it stops with the iterate so far and
+    ``indefinite=True``.
+    """
+    if x0 is None:
+        x = np.zeros_like(b)
+        r = b.copy()
+    else:
+        x = np.array(x0, dtype=float)
+        r = b - A @ x
+    bound = max(rtol * float(np.sqrt(dot(b, b))), atol)
+    if np.sqrt(dot(r, r)) <= bound:
+        return CGResult(x, 0, True)
+    z = r.copy() if precondition is None else precondition(r)
+    p = z.copy()
+    rz = dot(r, z)
+    for k in range(1, maxiter + 1):
+        Ap = A @ p
+        pAp = dot(p, Ap)
+        if not pAp > 0.0:  # not SPD along p (e.g. an exact Hessian): stop with what we have
+            return CGResult(x, k, False, True)
+        alpha = rz / pAp
+        x += alpha * p
+        r -= alpha * Ap
+        if callback is not None:
+            callback(x)
+        if np.sqrt(dot(r, r)) <= bound:
+            return CGResult(x, k, True)
+        z = r.copy() if precondition is None else precondition(r)
+        rz_new = dot(r, z)
+        p *= rz_new / rz
+        p += z
+        rz = rz_new
+    return CGResult(x, maxiter, False)
+
+
+def block_jacobi(blocks: np.ndarray) -> Callable[[np.ndarray], np.ndarray]:
+    """Preconditioner ``x ↦ blockdiag(B_v)⁻¹ x`` from the ``V×k×k`` SPD diagonal blocks ``B_v``.
+
+    The unknowns are ordered vertex by vertex (``k`` consecutive entries per block). Blocks that
+    are (near-)singular are regularised by ``1e-12`` of their largest entry.
+    """
+    blocks = np.asarray(blocks, dtype=float)
+    V, k, _ = blocks.shape
+    if k == 2:  # closed form, the hot case (tangent coordinates of the normals)
+        a, b, c = blocks[:, 0, 0], 0.5 * (blocks[:, 0, 1] + blocks[:, 1, 0]), blocks[:, 1, 1]
+        det = a * c - b * b
+        tiny = 1e-12 * np.maximum(np.abs(a), np.abs(c))
+        det = np.where(np.abs(det) > tiny * tiny + 1e-300, det, 1.0)
+        ia, ic, ib = c / det, a / det, -b / det
+
+        def apply2(x):
+            X = x.reshape(-1, 2)
+            y = np.empty_like(X)
+            np.multiply(ia, X[:, 0], out=y[:, 0])
+            y[:, 0] += ib * X[:, 1]
+            np.multiply(ib, X[:, 0], out=y[:, 1])
+            y[:, 1] += ic * X[:, 1]
+            return y.reshape(-1)
+
+        return apply2
+    reg = blocks + np.eye(k)[None] * (1e-12 * np.abs(blocks).max(axis=(1, 2)) + 1e-300)[:, None, None]
+    inv = np.linalg.inv(reg)
+
+    def apply(x):
+        return np.einsum("vij,vj->vi", inv, x.reshape(V, k)).reshape(-1)
+
+    return apply
+
+
+def normal_matrix_lower(J: sp.csr_matrix, shift) -> sp.coo_matrix:
+    """Lower triangle of ``Jᵀ J + diag(shift)`` (COO, duplicates not summed) for :class:`SparseCholesky`.
+
+    ``J`` must have the same number of stored entries in every row (the compact form the
+    optimisers build: ``2C`` entries per residual). Assembled from the per-row outer products,
+    with no sparse-sparse product (those hold the GIL for long).
+    """
+    R, n = J.shape
+    w = int(J.indptr[1] - J.indptr[0]) if R else 0
+    if R and not np.all(np.diff(J.indptr) == w):
+        raise ValueError("normal_matrix_lower needs the same number of entries in every row of J")
+    cols = J.indices.reshape(R, w).astype(np.int32)
+    data = J.data.reshape(R, w)
+    ii, jj = np.tril_indices(w)
+    ci, cj = cols[:, ii], cols[:, jj]
+    vals = data[:, ii] * data[:, jj]
+    # put every product in the lower triangle of the matrix
+    lo, hi = np.minimum(ci, cj), np.maximum(ci, cj)
+    # a product with ii != jj but equal columns appears once in the triangle and once mirrored
+    vals = np.where((ii != jj)[None, :] & (lo == hi), 2.0 * vals, vals)
+    diag = np.arange(n, dtype=np.int32)
+    rows = np.concatenate([hi.reshape(-1), diag])
+    colsl = np.concatenate([lo.reshape(-1), diag])
+    vals = np.concatenate([vals.reshape(-1), np.broadcast_to(np.asarray(shift, dtype=float), (n,))])
+    return sp.coo_matrix((vals, (rows, colsl)), shape=(n, n))
+
+
+def cholesky_available() -> bool:
+    try:
+        import cholespy  # noqa: F401
+    except ImportError:  # pragma: no cover - cholespy is a dependency
+        return False
+    return True
+
+
+class SparseCholesky:
+    """``A = L Lᵀ`` of a sparse SPD matrix (``cholespy``, CHOLMOD), given its lower triangle (COO).
+
+    Calling it applies ``A⁻¹`` (a preconditioner, or an exact solve). ``cancel`` is checked before
+    and after the factorisation; the factorisation itself holds the interpreter lock (measured:
+    0.85 s at 56k faces, 70 s at 0.9M faces on this machine), so it is not the default solver.
+    """
+
+    def __init__(self, lower: sp.coo_matrix, *, cancel=None):
+        from cholespy import CholeskySolverD, MatrixType
+
+        if is_cancelled(cancel):
+            raise Cancelled
+        self.n = lower.shape[0]
+        self._solver = CholeskySolverD(self.n, lower.row.astype(np.int32), lower.col.astype(np.int32),
+                                       np.ascontiguousarray(lower.data, dtype=float), MatrixType.COO)
+        if is_cancelled(cancel):
+            raise Cancelled
+
+    def __call__(self, b: np.ndarray) -> np.ndarray:
+        x = np.empty_like(b, dtype=float)
+        self._solver.solve(np.ascontiguousarray(b, dtype=float), x)
+        return x

@@ -1,0 +1,198 @@
+"""Conjugate gradients, preconditioners and the Gauss-Newton solves of the optimiser (core/linalg.py)."""
+
+import numpy as np
+import pytest
+import scipy.sparse as sp
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from congviz.core import linalg as L
+from congviz.core import surfaces as S
+from congviz.core.curvature import face_curvatures
+from congviz.core.mesh import TriMesh
+from congviz.core.normals import vertex_normals
+from congviz.core.optimize import _NormalMatrix, _reduced_jacobian, optimize_normals
+
+
+def _spd(n, seed, cond=1e3, sparse=False):
+    rng = np.random.default_rng(seed)
+    if sparse:
+        B = sp.random(n, n, density=4.0 / n, random_state=seed, format="csr")
+        return (B @ B.T + sp.eye(n) / cond).tocsr()
+    Q, _ = np.linalg.qr(rng.standard_normal((n, n)))
+    return (Q * np.geomspace(1.0, 1.0 / cond, n)) @ Q.T
+
+
+@given(st.integers(0, 10_000), st.integers(2, 60))
+@settings(max_examples=30, deadline=None)
+def test_cg_solves_spd_systems(seed, n):
+    A = _spd(n, seed)
+    b = np.random.default_rng(seed + 1).standard_normal(n)
+    res = L.conjugate_gradients(A, b, rtol=1e-10, maxiter=10 * n)
+    assert res.converged and not res.indefinite
+    assert np.linalg.norm(A @ res.x - b) <= 1e-10 * np.linalg.norm(b) * 1.0001
+    np.testing.assert_allclose(res.x, np.linalg.solve(A, b), rtol=0, atol=1e-6 * np.abs(np.linalg.solve(A, b)).max())
+
+
+def test_cg_warm_start_preconditioner_and_flags():
+    A = _spd(300, 3, cond=1e4, sparse=True)
+    b = np.random.default_rng(0).standard_normal(300)
+    x_ref = np.linalg.solve(A.toarray(), b)
+    plain = L.conjugate_gradients(A, b, rtol=1e-9, maxiter=5000)
+    jac = L.conjugate_gradients(A, b, lambda r: r / A.diagonal(), rtol=1e-9, maxiter=5000)
+    for res in (plain, jac):
+        assert res.converged
+        np.testing.assert_allclose(res.x, x_ref, atol=1e-6 * np.abs(x_ref).max())
+    # the exact solution as a start needs no iteration; a near one needs fewer
+    assert L.conjugate_gradients(A, b, x0=x_ref, rtol=1e-6).iterations == 0
+    near = L.conjugate_gradients(A, b, x0=x_ref + 1e-6, rtol=1e-9, maxiter=5000)
+    assert near.converged and near.iterations < plain.iterations
+    # an iteration cap is reported, not hidden
+    capped = L.conjugate_gradients(A, b, rtol=1e-12, maxiter=3)
+    assert not capped.converged and capped.iterations == 3
+    # atol wins over rtol when larger
+    loose = L.conjugate_gradients(A, b, rtol=1e-12, atol=0.5 * np.linalg.norm(b), maxiter=5000)
+    assert loose.converged and np.linalg.norm(A @ loose.x - b) <= 0.5 * np.linalg.norm(b)
+
+
+def test_cg_stops_at_negative_curvature_and_callbacks_can_cancel():
+    A = np.diag([1.0, 2.0, -3.0])
+    res = L.conjugate_gradients(A, np.ones(3), rtol=1e-12)
+    assert res.indefinite and not res.converged
+    calls = []
+
+    def cb(_x):
+        calls.append(1)
+        if len(calls) == 2:
+            raise L.Cancelled
+
+    with pytest.raises(L.Cancelled):
+        L.conjugate_gradients(_spd(50, 1), np.ones(50), rtol=1e-12, callback=cb)
+    assert len(calls) == 2
+
+
+@pytest.mark.parametrize("k", [2, 3, 6])
+@given(seed=st.integers(0, 10_000))
+@settings(max_examples=15, deadline=None)
+def test_block_jacobi_inverts_block_diagonal_matrices(k, seed):
+    rng = np.random.default_rng(seed)
+    V = 7
+    G = rng.standard_normal((V, k, k))
+    blocks = np.einsum("vij,vkj->vik", G, G) + 0.1 * np.eye(k)
+    apply = L.block_jacobi(blocks)
+    x = rng.standard_normal(V * k)
+    Bx = np.einsum("vij,vj->vi", blocks, x.reshape(V, k)).reshape(-1)
+    np.testing.assert_allclose(apply(Bx), x, rtol=1e-7, atol=1e-9)
+    # symmetric positive definite as a preconditioner must be
+    y = rng.standard_normal(V * k)
+    assert x @ apply(x) > 0
+    np.testing.assert_allclose(y @ apply(x), x @ apply(y), rtol=1e-9, atol=1e-12)
+
+
+def test_tangent_bases_are_orthonormal_and_right_handed():
+    rng = np.random.default_rng(5)
+    e = rng.standard_normal((500, 3))
+    e[:5] = [[1, 0, 0], [0, 1, 0], [0, 0, 1], [-1, 0, 0], [0.95, 0.1, 0]]  # near the helper switch too
+    T = L.tangent_bases(e)
+    u = e / np.linalg.norm(e, axis=1, keepdims=True)
+    np.testing.assert_allclose(np.einsum("vkd,vld->vkl", T, T), np.broadcast_to(np.eye(2), (500, 2, 2)), atol=1e-14)
+    np.testing.assert_allclose(np.einsum("vkd,vd->vk", T, u), 0.0, atol=1e-14)
+    np.testing.assert_allclose(np.cross(T[:, 0], T[:, 1]), u, atol=1e-14)
+
+
+def _irregular_ellipsoid(n=900, seed=2):
+    """Random points on an ellipsoid, convex hull (irregular, with slivers)."""
+    from scipy.spatial import ConvexHull
+
+    rng = np.random.default_rng(seed)
+    p = rng.standard_normal((n, 3))
+    p /= np.linalg.norm(p, axis=1, keepdims=True)
+    hull = ConvexHull(p)
+    faces = hull.simplices.copy()
+    # orient outwards
+    c = p[faces].mean(axis=1)
+    nrm = np.cross(p[faces[:, 1]] - p[faces[:, 0]], p[faces[:, 2]] - p[faces[:, 0]])
+    flip = np.einsum("ij,ij->i", nrm, c) < 0
+    faces[flip] = faces[flip][:, [0, 2, 1]]
+    return TriMesh(p * [1.0, 0.8, 0.6], faces)
+
+
+def _system(mesh, mu, version=2):
+    a = mesh.vertices / mesh.mean_edge_length
+    e = vertex_normals(mesh, "area")
+    V = len(a)
+    free_index = np.arange(V)
+    J = _reduced_jacobian(a, mesh.faces, e, version, mesh.edges, L.tangent_bases(e), free_index)
+    return J, _NormalMatrix(J, mu)
+
+
+@pytest.mark.parametrize("mu", [1e-3, 1.0, 100.0])
+def test_normal_matrix_assembly_blocks_and_cholesky_agree(mu):
+    mesh = _irregular_ellipsoid(300)
+    J, A = _system(mesh, mu)
+    n = J.shape[1]
+    dense = (J.T @ J).toarray() + mu * np.eye(n)
+    # matrix-free product, diagonal blocks and the assembled lower triangle are the same matrix
+    x = np.random.default_rng(0).standard_normal(n)
+    np.testing.assert_allclose(A @ x, dense @ x, rtol=1e-12, atol=1e-12)
+    d = np.array([dense[2 * v:2 * v + 2, 2 * v:2 * v + 2] for v in range(n // 2)])
+    np.testing.assert_allclose(A.blocks(), d, rtol=1e-12, atol=1e-14)
+    low = L.normal_matrix_lower(J, mu).tocsr()
+    low.sum_duplicates()
+    np.testing.assert_allclose(low.toarray(), np.tril(dense), rtol=1e-12, atol=1e-13)
+    # the factor solves the system; as a preconditioner CG then needs one or two iterations
+    C = A.preconditioner("cholesky")
+    np.testing.assert_allclose(dense @ C(x), x, rtol=0, atol=1e-8 * np.abs(x).max() * max(1.0, mu))
+    res = L.conjugate_gradients(A, x, C, rtol=1e-10)
+    assert res.converged and res.iterations <= 2
+    bj = L.conjugate_gradients(A, x, A.preconditioner("block-jacobi"), rtol=1e-10, maxiter=10_000)
+    assert bj.converged
+    np.testing.assert_allclose(bj.x, res.x, rtol=0, atol=1e-7 * np.abs(res.x).max())
+
+
+def test_normal_matrix_lower_with_repeated_columns_in_a_row():
+    # two entries of a row in the same column (a fixed vertex mapped onto column 0 with zero data,
+    # or a genuine repeat) must add up like J's own sum
+    indptr = np.array([0, 4, 8])
+    indices = np.array([0, 1, 0, 2, 3, 3, 1, 2])
+    data = np.array([1.0, 2.0, 3.0, -1.0, 0.5, 0.25, 2.0, 1.5])
+    J = sp.csr_matrix((data, indices, indptr), shape=(2, 4))
+    low = L.normal_matrix_lower(J, 0.1).tocsr()
+    low.sum_duplicates()
+    np.testing.assert_allclose(low.toarray(), np.tril((J.T @ J).toarray() + 0.1 * np.eye(4)), atol=1e-14)
+
+
+def test_cholesky_honours_a_cancel_request():
+    J, A = _system(_irregular_ellipsoid(200), 1e-3)
+    with pytest.raises(L.Cancelled):
+        L.SparseCholesky(L.normal_matrix_lower(J, A.shift), cancel=lambda: True)
+
+
+def _reference(mesh, e0, mu, version=2):
+    """The minimiser to a far tighter tolerance, with exact (Cholesky) Gauss-Newton solves."""
+    return optimize_normals(mesh.vertices, mesh.faces, e0, version=version, regularization=mu,
+                            boundary_mask=mesh.boundary_vertex_mask, gradient_tolerance=1e-10, tolerance=0.0,
+                            max_iterations=300, solver_rtol=1e-12, preconditioner="cholesky")
+
+
+@pytest.mark.parametrize("mu", [1e-3, 1e-1, 10.0])
+@pytest.mark.parametrize("make", ["irregular-ellipsoid", "torus", "saddle"])
+def test_default_solve_reaches_the_reference_minimiser(make, mu):
+    mesh = {"irregular-ellipsoid": lambda: _irregular_ellipsoid(700), "torus": lambda: S.torus_mesh(30, 15),
+            "saddle": lambda: S.saddle_mesh(14)}[make]()
+    e0 = vertex_normals(mesh, "area")
+    ref = _reference(mesh, e0, mu)
+    assert ref.converged and ref.iterations < 300
+    rep = optimize_normals(mesh.vertices, mesh.faces, e0, regularization=mu, boundary_mask=mesh.boundary_vertex_mask)
+    assert rep.converged and rep.iterations < 30 and rep.cg_iterations > 0
+    ang = np.degrees(np.arccos(np.clip(np.einsum("ij,ij->i", rep.normals, ref.normals), -1, 1)))
+    H = face_curvatures(mesh.vertices, mesh.faces, rep.normals, 2).H
+    Hr = face_curvatures(mesh.vertices, mesh.faces, ref.normals, 2).H
+    dH = np.sqrt(np.mean((H - Hr) ** 2) / np.mean(Hr ** 2))
+    phi = rep.c + mu * np.sum((rep.normals - e0) ** 2)
+    phi_ref = ref.c + mu * np.sum((ref.normals - e0) ** 2)
+    print(f"{make} mu={mu}: {rep.iterations} GN steps, {rep.cg_iterations} CG; angle to reference max "
+          f"{ang.max():.1e} deg, H {dH:.1e}, objective +{(phi - phi_ref) / phi_ref:.1e}")
+    assert phi >= phi_ref * (1 - 1e-12)  # the reference is the minimum
+    assert (phi - phi_ref) <= 1e-4 * phi_ref
+    assert dH < 5e-3 and ang.max() < 0.5
