@@ -130,7 +130,7 @@ def session_schema() -> dict:
     from congviz.app.compare import VARIANT_LABELS
     from congviz.app.inspector import DIAGNOSTIC_KEYS, InspectorPanel
     from congviz.app.panels import OverlayPanel
-    from congviz.core.analysis import CURVATURE_METHODS
+    from congviz.core.analysis import CURVATURE_METHODS, PATCH_CHOICES
     from congviz.core.moving import DEFAULT_WEIGHTS
     from congviz.core.normals import METHODS as NORMAL_METHODS
     from congviz.scene.mesh import CMAPS, LINE_KINDS, QUANTITIES
@@ -152,8 +152,10 @@ def session_schema() -> dict:
             "settings": _obj({
                 "normality": {"enum": [1, 2, 3]},
                 "normals": {"enum": list(NORMAL_METHODS)},
-                "regularization": _num(0.0, 1e12),
+                "regularization": {"anyOf": [_num(0.0, 1e12), {"type": "null"}]},  # null: the automatic rule
                 "free_boundary": {"type": "boolean"},
+                "patch": {"enum": list(PATCH_CHOICES)},
+                "exact_normality": {"type": "boolean"},
                 "method": {"enum": list(CURVATURE_METHODS)},
                 "max_iterations": {"type": "integer", "minimum": 1, "maximum": 1000},
                 "move_vertices": {"type": "boolean"},
