@@ -142,6 +142,10 @@ def test_tools_menu_and_open_in_lab(window, qtbot, sphere_obj):
     L = np.mean(np.linalg.norm(a - np.roll(a, 1, axis=0), axis=1))
     assert np.allclose(lab.state.e, an.normals[f])
     assert np.allclose(lab.state.a * L + a.mean(axis=0), a)
-    # the lab's curvatures are the face's, in units of its edge length
-    assert lab.numbers["H"] == pytest.approx(float(an.curvatures.H[5]) * L, rel=1e-9)
+    # the lab's curvatures are the face's own (Eq. 13 on this face alone, not the analysis' Steiner-patch
+    # mean), in units of its edge length
+    from congviz.core.curvature import face_curvatures
+
+    own = face_curvatures(an.mesh.vertices, an.mesh.faces, an.normals, 2)
+    assert lab.numbers["H"] == pytest.approx(float(own.H[5]) * L, rel=1e-9)
     lab.close()
