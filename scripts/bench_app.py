@@ -3,6 +3,7 @@
 Usage (needs a display; headless: ``xvfb-run -a -s "-screen 0 1920x1200x24" python scripts/bench_app.py``):
 
     python scripts/bench_app.py [--nu 250] [--nv 200] [--noise 0.3] [--runs v2,v1]
+    python scripts/bench_app.py --mesh SCAN.obj [--subdivide 1] [--repeat 3]   # blocks of opening a scan
 
 The mesh is a torus with ``2·nu·nv`` faces (100k by default) written to an OBJ file, with vertex
 noise (``--noise`` × mean edge length) so the optimiser has work to do. Reported:
@@ -80,6 +81,131 @@ class MachineStalls:
         self.proc.wait(5)
 
 
+def subdivided_copy(src: Path, dst: Path, times: int) -> int:
+    """``src`` midpoint-subdivided ``times`` times (each face into four, the surface unchanged),
+    written as a binary PLY; returns the face count."""
+    import trimesh
+
+    from congviz.core.io import load_mesh
+
+    mesh, _ = load_mesh(src)
+    v, f = mesh.vertices, mesh.faces
+    for _ in range(times):
+        v, f = trimesh.remesh.subdivide(v, f)
+    trimesh.Trimesh(v, f, process=False).export(dst)
+    return len(f)
+
+
+def _timed(obj, name: str, log: list) -> None:
+    """Record (name, start, seconds) of every call of the bound method ``obj.name``."""
+    fn = getattr(obj, name)
+
+    def wrapper(*a, **k):
+        t = time.perf_counter()
+        try:
+            return fn(*a, **k)
+        finally:
+            log.append((name, t, time.perf_counter() - t))
+
+    setattr(obj, name, wrapper)
+
+
+def _gap_at(t, d, machine, at) -> tuple[float, bool]:
+    """Largest gap between ticks ``t`` (gaps ``d``) starting from 0.5 s before ``at`` to 1 s after it."""
+    sel = (t[:-1] >= at - 0.5) & (t[:-1] <= at + 1.0)
+    if not sel.any():
+        return float("nan"), False
+    i = np.flatnonzero(sel)[np.argmax(d[sel])]
+    return float(d[i] * 1000), bool(machine[i])
+
+
+def _open_once(app, path: Path, tmp: Path, sentinel) -> dict:
+    """One open of ``path`` in a fresh window: ticks of a 10 ms timer, the GUI calls' durations."""
+    from PyQt5.QtCore import QSettings, QTimer
+
+    from congviz.app.window import MainWindow
+
+    win = MainWindow(qsettings=QSettings(str(tmp / "s.ini"), QSettings.IniFormat), persist=False)
+    win._error = lambda msg: print(f"error: {msg}")
+    win._warn = lambda msg: None
+    win.resize(1400, 900)
+    win.show()
+    t_end = time.perf_counter() + 1.0
+    while time.perf_counter() < t_end:
+        app.processEvents()
+        time.sleep(0.005)
+    log: list = []
+    for name in ("_show_bare_mesh", "_job_finished", "refresh", "_finish_colouring"):
+        if hasattr(win, name):
+            _timed(win, name, log)
+    rw = win.viewport.plotter.render_window
+    st = {}
+    rw.AddObserver("StartEvent", lambda o, e: st.__setitem__("t", time.perf_counter()))
+    rw.AddObserver("EndEvent", lambda o, e: log.append(("render", st.get("t", 0.0), time.perf_counter() - st["t"])))
+    ticks: list[float] = []
+    timer = QTimer()
+    timer.setInterval(10)
+    timer.timeout.connect(lambda: ticks.append(time.perf_counter()))
+    shown = {}
+    win.meshShown.connect(lambda m: shown.setdefault("mesh", time.perf_counter()))
+    win.analysisShown.connect(lambda a: shown.setdefault("analysis", time.perf_counter()))
+    timer.start()
+    t0 = time.perf_counter()
+    win.open_path(path)
+    t_end = time.perf_counter() + 600
+    while not ("analysis" in shown and not win.busy) and time.perf_counter() < t_end:
+        app.processEvents()
+        time.sleep(0.001)
+    t_done = time.perf_counter() + 1.0  # one more second: deferred work after the result
+    while time.perf_counter() < t_done:
+        app.processEvents()
+        time.sleep(0.001)
+    timer.stop()
+    seconds = win.analysis.seconds
+    win.close()
+    app.processEvents()
+    stalls = sentinel.intervals()
+    t = np.array(ticks)
+    d = np.diff(t)
+    machine = np.array([any(a < t[i + 1] and b > t[i] for a, b in stalls) for i in range(len(d))])
+    first, first_m = _gap_at(t, d, machine, shown["mesh"])
+    colour, colour_m = _gap_at(t, d, machine, shown["analysis"])
+    return {"mesh_s": shown["mesh"] - t0, "analysis_s": shown["analysis"] - t0, "seconds": seconds,
+            "first": first, "first_machine": first_m, "colour": colour, "colour_machine": colour_m,
+            "own": float(d[~machine].max() * 1000) if (~machine).any() else float("nan"),
+            "slow": sorted(((n, dt * 1000) for n, _, dt in log), key=lambda x: -x[1])[:6]}
+
+
+def bench_open(path: Path, repeat: int = 3) -> int:
+    """Open a (real) mesh ``repeat`` times in a fresh window each; report the longest event-loop
+    blocks around the first draw (bare mesh) and the colouring (result shown), with the GUI
+    handlers that caused them. Target: every block under 100 ms."""
+    from PyQt5.QtWidgets import QApplication
+
+    app = QApplication.instance() or QApplication(["bench_app"])
+    tmp = Path(tempfile.mkdtemp(prefix="congviz_bench_"))
+    sentinel = MachineStalls(tmp / "stalls.txt")
+    rows = []
+    for k in range(repeat):
+        r = _open_once(app, path, tmp, sentinel)
+        rows.append((r["first"], r["colour"], r["own"]))
+        print(f"run {k + 1}: first frame after {r['mesh_s']:.2f} s, coloured after {r['analysis_s']:.2f} s "
+              f"(analysis {r['seconds']:.2f} s)")
+        print(f"    longest event-loop block at the first draw {r['first']:.0f} ms"
+              f"{' (machine stall)' if r['first_machine'] else ''}, when colouring {r['colour']:.0f} ms"
+              f"{' (machine stall)' if r['colour_machine'] else ''}; whole open, not a machine stall: "
+              f"{r['own']:.0f} ms")
+        print("    slowest GUI calls: " + ", ".join(f"{n} {ms:.0f} ms" for n, ms in r["slow"]))
+    a = np.array(rows)
+    print(f"median over {repeat} runs: first draw {np.median(a[:, 0]):.0f} ms, colouring {np.median(a[:, 1]):.0f} ms, "
+          f"largest block not a machine stall {np.median(a[:, 2]):.0f} ms (max {a[:, 2].max():.0f} ms)")
+    st = [b - a for a, b in sentinel.intervals()]
+    print(f"machine stalls seen by the sentinel process: {len(st)} over 20 ms, "
+          f"longest {max(st) * 1000 if st else 0:.0f} ms")
+    sentinel.stop()
+    return 0
+
+
 def split_gaps(ticks, t0, t1, stalls, over=0.05):
     """(max gap ms, p99 ms, ticks, max gap not overlapping a machine stall ms, [(at s, ms, machine?)])."""
     t = np.array([x for x in ticks if t0 <= x <= t1])
@@ -106,7 +232,17 @@ def main(argv=None) -> int:
     ap.add_argument("--runs", default="v2,v1", help="analyses to time: v1, v2, v3 (v1 with 3 iterations)")
     ap.add_argument("--rotate", action="store_true",
                     help="also rotate the camera (one step every 50 ms) during an extra v2 run and time the frames")
+    ap.add_argument("--mesh", type=Path, help="open this mesh instead (report the blocks of opening it)")
+    ap.add_argument("--subdivide", type=int, default=0, help="midpoint-subdivide --mesh this many times first")
+    ap.add_argument("--repeat", type=int, default=3, help="--mesh: how many times to open it")
     args = ap.parse_args(argv)
+    if args.mesh is not None:
+        path = args.mesh
+        if args.subdivide:
+            path = Path(tempfile.mkdtemp(prefix="congviz_bench_")) / f"{args.mesh.stem}_sub{args.subdivide}.ply"
+            n = subdivided_copy(args.mesh, path, args.subdivide)
+            print(f"mesh: {args.mesh.name} midpoint-subdivided {args.subdivide}× → {n} faces")
+        return bench_open(path, args.repeat)
 
     from PyQt5.QtCore import QSettings, QTimer
     from PyQt5.QtWidgets import QApplication

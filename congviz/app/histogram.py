@@ -86,9 +86,17 @@ class HistogramWidget(QWidget):
         self._axis = (lo - pad, hi + pad)
         if not (np.isfinite(self._axis).all() and np.isfinite(self._axis[1] - self._axis[0])):
             self._axis = (-1.0, 1.0)  # an unusable range never reaches np.histogram
-        if v.size:
+        a, b = self._axis
+        min_span = 1e-9 * max(abs(a), abs(b))  # BINS finite-sized bins must fit between a and b
+        if not b - a > min_span:
+            mid = 0.5 * (a + b)
+            half = max(min_span, 1e-300)
+            self._axis = (mid - half, mid + half)
+        try:
+            if not v.size:
+                raise ValueError("no values")
             self._counts, self._edges = np.histogram(np.clip(v, *self._axis), bins=self.BINS, range=self._axis)
-        else:
+        except ValueError:  # no data, or a range numpy cannot split into BINS bins: an empty plot
             self._counts, self._edges = np.zeros(self.BINS), np.linspace(*self._axis, self.BINS + 1)
 
     # ------------------------------------------------------------------ geometry

@@ -466,6 +466,7 @@ class MainWindow(QMainWindow):
         pending = self._debounce.isActive()
         self._debounce.stop()  # a setting changed < 150 ms ago: its run must not start after Cancel
         if pending and not self.jobs.busy:
+            self._restore_last()  # the panel goes back to the settings of the result on screen
             self.settings_panel.status.setText(self._cancelled_text())
         self.jobs.cancel()
         self.line_jobs.cancel()

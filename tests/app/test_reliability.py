@@ -329,3 +329,22 @@ def test_huge_coordinates_in_compare_mode(qtbot, window, tmp_path, dialogs):
     window.set_quantity("K")
     window.set_compare_mode(False)
     assert window.isVisible()
+
+
+@pytest.mark.parametrize("values, clim", [
+    (np.full(100, 1e3), (1e3 - 1e-12, 1e3 + 1e-12)),  # numpy cannot make 64 bins in this range (found by the monkey)
+    (np.full(100, 0.0), (-1e-300, 1e-300)),
+    (np.array([]), (0.0, 1.0)),
+    (np.full(100, 1e300), (1e300, 1e300)),
+    (np.array([0.0, 1.0]), (-1e308, 1e308)),
+])
+def test_histogram_never_raises(qtbot, values, clim):
+    from congviz.app.histogram import HistogramWidget
+
+    h = HistogramWidget()
+    qtbot.addWidget(h)
+    h.set_data(values, clim, "coolwarm", symmetric=False)
+    a, b = h._axis
+    assert np.isfinite([a, b]).all() and b > a and h._counts.sum() in (0, values.size)
+    h.resize(260, 100)
+    h.repaint()
