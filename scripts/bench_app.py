@@ -23,6 +23,7 @@ noise (``--noise`` × mean edge length) so the optimiser has work to do. Reporte
 from __future__ import annotations
 
 import argparse
+import os
 import subprocess
 import sys
 import tempfile
@@ -101,18 +102,19 @@ def _timed(obj, name: str, log: list) -> None:
     fn = getattr(obj, name)
 
     def wrapper(*a, **k):
-        t = time.perf_counter()
+        t, c = time.perf_counter(), time.process_time()
         try:
             return fn(*a, **k)
         finally:
-            log.append((name, t, time.perf_counter() - t))
+            log.append((name, t, time.perf_counter() - t, time.process_time() - c))
 
     setattr(obj, name, wrapper)
 
 
 def _gap_at(t, d, machine, at) -> tuple[float, bool]:
-    """Largest gap between ticks ``t`` (gaps ``d``) starting from 0.5 s before ``at`` to 1 s after it."""
-    sel = (t[:-1] >= at - 0.5) & (t[:-1] <= at + 1.0)
+    """Largest gap between ticks ``t`` (gaps ``d``) that ends after ``at`` − 50 ms and starts before ``at`` + 1 s
+    (the slot emitting at ``at`` blocks the loop from before ``at`` until it returns)."""
+    sel = (t[1:] >= at - 0.05) & (t[:-1] <= at + 1.0)  # gaps ending after (or containing) the emit
     if not sel.any():
         return float("nan"), False
     i = np.flatnonzero(sel)[np.argmax(d[sel])]
@@ -140,8 +142,9 @@ def _open_once(app, path: Path, tmp: Path, sentinel) -> dict:
             _timed(win, name, log)
     rw = win.viewport.plotter.render_window
     st = {}
-    rw.AddObserver("StartEvent", lambda o, e: st.__setitem__("t", time.perf_counter()))
-    rw.AddObserver("EndEvent", lambda o, e: log.append(("render", st.get("t", 0.0), time.perf_counter() - st["t"])))
+    rw.AddObserver("StartEvent", lambda o, e: st.update(t=time.perf_counter(), c=time.process_time()))
+    rw.AddObserver("EndEvent", lambda o, e: log.append(("render", st["t"], time.perf_counter() - st["t"],
+                                                        time.process_time() - st["c"])))
     ticks: list[float] = []
     timer = QTimer()
     timer.setInterval(10)
@@ -170,10 +173,18 @@ def _open_once(app, path: Path, tmp: Path, sentinel) -> dict:
     machine = np.array([any(a < t[i + 1] and b > t[i] for a, b in stalls) for i in range(len(d))])
     first, first_m = _gap_at(t, d, machine, shown["mesh"])
     colour, colour_m = _gap_at(t, d, machine, shown["analysis"])
-    return {"mesh_s": shown["mesh"] - t0, "analysis_s": shown["analysis"] - t0, "seconds": seconds,
+    def renders_in(slot):
+        """(renders, their wall ms, their CPU ms, the slot's wall ms, the slot's CPU ms) of one GUI call."""
+        spans = [(t, t + dt, c) for n, t, dt, c in log if n == slot]
+        inside = [(dt, c) for n, t, dt, c in log if n == "render" and any(a <= t <= b for a, b, _ in spans)]
+        return (len(inside), 1000 * sum(x[0] for x in inside), 1000 * sum(x[1] for x in inside),
+                1000 * sum(b - a for a, b, _ in spans), 1000 * sum(c for _, _, c in spans))
+
+    return {"renders_first": renders_in("_show_bare_mesh"), "renders_colour": renders_in("refresh"),
+            "mesh_s": shown["mesh"] - t0, "analysis_s": shown["analysis"] - t0, "seconds": seconds,
             "first": first, "first_machine": first_m, "colour": colour, "colour_machine": colour_m,
             "own": float(d[~machine].max() * 1000) if (~machine).any() else float("nan"),
-            "slow": sorted(((n, dt * 1000) for n, _, dt in log), key=lambda x: -x[1])[:6]}
+            "slow": sorted(((n, dt * 1000) for n, _, dt, _ in log), key=lambda x: -x[1])[:6]}
 
 
 def bench_open(path: Path, repeat: int = 3) -> int:
@@ -185,7 +196,7 @@ def bench_open(path: Path, repeat: int = 3) -> int:
     app = QApplication.instance() or QApplication(["bench_app"])
     tmp = Path(tempfile.mkdtemp(prefix="congviz_bench_"))
     sentinel = MachineStalls(tmp / "stalls.txt")
-    rows = []
+    rows, rows_cpu = [], []
     for k in range(repeat):
         r = _open_once(app, path, tmp, sentinel)
         rows.append((r["first"], r["colour"], r["own"]))
@@ -196,12 +207,21 @@ def bench_open(path: Path, repeat: int = 3) -> int:
               f"{' (machine stall)' if r['colour_machine'] else ''}; whole open, not a machine stall: "
               f"{r['own']:.0f} ms")
         print("    slowest GUI calls: " + ", ".join(f"{n} {ms:.0f} ms" for n, ms in r["slow"]))
+        for label, (n, ms, cpu, total, total_cpu) in (("first draw", r["renders_first"]),
+                                                      ("colouring", r["renders_colour"])):
+            print(f"    {label} slot: {total:.0f} ms wall / {total_cpu:.0f} ms CPU (all threads), of which "
+                  f"{n} render(s) {ms:.0f} ms wall / {cpu:.0f} ms CPU")
+        rows_cpu.append((r["renders_first"][4], r["renders_colour"][4]))
     a = np.array(rows)
     print(f"median over {repeat} runs: first draw {np.median(a[:, 0]):.0f} ms, colouring {np.median(a[:, 1]):.0f} ms, "
           f"largest block not a machine stall {np.median(a[:, 2]):.0f} ms (max {a[:, 2].max():.0f} ms)")
+    c = np.array(rows_cpu)
+    print(f"median CPU time (all threads, incl. the software rasteriser's) of the GUI calls: first draw "
+          f"{np.median(c[:, 0]):.0f} ms, colouring {np.median(c[:, 1]):.0f} ms")
     st = [b - a for a, b in sentinel.intervals()]
     print(f"machine stalls seen by the sentinel process: {len(st)} over 20 ms, "
           f"longest {max(st) * 1000 if st else 0:.0f} ms")
+    print(f"load average at the end: {' '.join(f'{x:.1f}' for x in os.getloadavg())} (on {os.cpu_count()} cores)")
     sentinel.stop()
     return 0
 

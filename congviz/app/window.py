@@ -76,6 +76,7 @@ def analysis_job(source: Source, settings: AnalysisSettings, loaded=None):
 
     def run(progress, cancel):
         mesh, warnings = loaded if loaded is not None else source.load()
+        _precompute_mesh(mesh)
         drawn = threading.Event()
         progress(("mesh", source, mesh, list(warnings), drawn))
         if loaded is None:
@@ -87,9 +88,32 @@ def analysis_job(source: Source, settings: AnalysisSettings, loaded=None):
         result = analyze(mesh, settings, progress=progress, cancel=cancel)
         result.warnings[:0] = warnings
         result.source = source.path or source.label
+        if not result.cancelled:
+            _precompute_display(result)
         return result
 
     return run
+
+
+def _precompute_mesh(mesh) -> None:
+    """Compute (in the worker; numpy only, cached on the mesh) what the GUI thread asks of a new
+    mesh: the status bar's d.o.f. (an edge map: ~0.2 s at 225k faces) and the mean edge length."""
+    try:
+        mesh.degrees_of_freedom
+        mesh.mean_edge_length
+    except Exception:  # noqa: BLE001 - the GUI computes (and reports) it again if it must
+        pass
+
+
+def _precompute_display(result) -> None:
+    """The displayed curvatures (round-off set to 0, memoised on the result), in the worker."""
+    from congviz.scene.mesh import display_curvatures
+
+    try:
+        _precompute_mesh(result.mesh)
+        display_curvatures(result)
+    except Exception:  # noqa: BLE001 - computed on the GUI thread when first drawn instead
+        pass
 
 
 def lines_job(analysis, kind: str, spacing: float):
@@ -512,9 +536,9 @@ class MainWindow(QMainWindow):
         """Show the mesh as soon as it is loaded (first frame), uncoloured until its analysis is done."""
         self._shown_key = key
         self.analysis = None
-        self.viewport.show_mesh(mesh)
         self.lines = None
-        self._clear_selection()
+        self._clear_selection(render=False)  # show_mesh renders once; a second full frame would double the block
+        self.viewport.show_mesh(mesh)
         self._set_mesh_status(mesh)
         self._first_frame()
         self.meshShown.emit(mesh)
@@ -532,7 +556,7 @@ class MainWindow(QMainWindow):
             self.lines = None
             self._user_clim.clear()  # a user range lasts for one result; a locked one for all
         if reset_camera:
-            self._clear_selection()
+            self._clear_selection(render=False)  # refresh() below renders the frame
         self.analysis = analysis
         if self.source is not None and self.source.key == source_key:
             self._last = (analysis, self.source, source_key)
@@ -848,14 +872,14 @@ class MainWindow(QMainWindow):
         self.faceSelected.emit(int(face))
         return True
 
-    def _clear_selection(self) -> None:
+    def _clear_selection(self, render: bool = True) -> None:
         had = self.selected_face is not None
         self.selected_face = None
         self.report = None
         self.compare_reports = []
         self.inspector_panel.show_report(None)
         self.viewport.set_surface_opacity(1.0, render=False)
-        self.viewport.show_extra({})
+        self.viewport.show_extra({}, render=render)
         if self.compare_page is not None:
             self.compare_page.view.show_extra([{} for _ in self.compare_page.view.active_views()])
         if had:
@@ -1348,6 +1372,11 @@ class MainWindow(QMainWindow):
         q.setValue("geometry", self.saveGeometry())
         q.setValue("state", self.saveState())
         q.sync()
+
+    def showEvent(self, event):
+        super().showEvent(event)
+        # query the OpenGL capabilities (~60 ms) while the window is idle, not inside the first frame
+        QTimer.singleShot(0, lambda: None if self.viewport.closed else self.viewport._choose_antialiasing())
 
     # ================================================================== closing
     def closeEvent(self, event):
