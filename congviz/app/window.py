@@ -99,8 +99,7 @@ def _precompute_mesh(mesh) -> None:
     """Compute (in the worker; numpy only, cached on the mesh) what the GUI thread asks of a new
     mesh: the status bar's d.o.f. (an edge map: ~0.2 s at 225k faces) and the mean edge length."""
     try:
-        mesh.degrees_of_freedom
-        mesh.mean_edge_length
+        _ = mesh.degrees_of_freedom, mesh.mean_edge_length  # cached properties: computed here, once
     except Exception:  # noqa: BLE001 - the GUI computes (and reports) it again if it must
         pass
 
@@ -481,8 +480,12 @@ class MainWindow(QMainWindow):
         ``denoise`` weights and frees the boundary normals (they are noisy data too); the panel
         shows these settings, so the user sees and can change what was done."""
         sp = self.settings_panel
-        s = replace(self.current_settings(), method="congruence", move_vertices=True, free_boundary=True,
-                    weights=parse_weights("denoise"))
+        try:
+            s = replace(self.current_settings(), method="congruence", move_vertices=True, free_boundary=True,
+                        weights=parse_weights("denoise"))
+        except AnalysisError as exc:  # e.g. a regularisation that is not a number
+            self._error(str(exc))
+            return
         sp.set_settings(s)
         self.run()
 
@@ -1166,6 +1169,9 @@ class MainWindow(QMainWindow):
 
         try:
             write_session(session_from_window(self, path), path)
+        except AnalysisError as exc:  # the panel holds an invalid setting: nothing is written
+            self._error(f"{path}: not saved: {exc}")
+            return False
         except (SessionError, OSError) as exc:
             self._error(_output_message(path, exc))
             return False

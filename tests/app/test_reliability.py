@@ -348,3 +348,15 @@ def test_histogram_never_raises(qtbot, values, clim):
     assert np.isfinite([a, b]).all() and b > a and h._counts.sum() in (0, values.size)
     h.resize(260, 100)
     h.repaint()
+
+
+def test_invalid_panel_settings_do_not_escape(qtbot, window, torus_obj, tmp_path, dialogs):
+    """Found by the monkey: Save session and Denoise with a regularisation that is not a number."""
+    window.open_path(torus_obj)
+    wait_analysis(qtbot, window)
+    window.settings_panel.regularization.setText("abc")
+    target = tmp_path / "s.json"
+    assert window.save_session(target) is False and not target.exists()
+    assert "not saved" in dialogs[-1][1] and "not a number" in dialogs[-1][1]
+    window.denoise()
+    assert "not a number" in dialogs[-1][1]
