@@ -3,6 +3,7 @@
 Usage (needs a display; headless: ``xvfb-run -a -s "-screen 0 1920x1200x24" python scripts/bench_app.py``):
 
     python scripts/bench_app.py [--nu 250] [--nv 200] [--noise 0.3] [--runs v2,v1]
+    python scripts/bench_app.py --mesh SCAN.obj [--subdivide 1] [--repeat 3]   # blocks of opening a scan
 
 The mesh is a torus with ``2·nu·nv`` faces (100k by default) written to an OBJ file, with vertex
 noise (``--noise`` × mean edge length) so the optimiser has work to do. Reported:
@@ -22,6 +23,7 @@ noise (``--noise`` × mean edge length) so the optimiser has work to do. Reporte
 from __future__ import annotations
 
 import argparse
+import os
 import subprocess
 import sys
 import tempfile
@@ -78,6 +80,150 @@ class MachineStalls:
     def stop(self) -> None:
         self.proc.terminate()
         self.proc.wait(5)
+
+
+def subdivided_copy(src: Path, dst: Path, times: int) -> int:
+    """``src`` midpoint-subdivided ``times`` times (each face into four, the surface unchanged),
+    written as a binary PLY; returns the face count."""
+    import trimesh
+
+    from congviz.core.io import load_mesh
+
+    mesh, _ = load_mesh(src)
+    v, f = mesh.vertices, mesh.faces
+    for _ in range(times):
+        v, f = trimesh.remesh.subdivide(v, f)
+    trimesh.Trimesh(v, f, process=False).export(dst)
+    return len(f)
+
+
+def _timed(obj, name: str, log: list) -> None:
+    """Record (name, start, seconds) of every call of the bound method ``obj.name``."""
+    fn = getattr(obj, name)
+
+    def wrapper(*a, **k):
+        t, c = time.perf_counter(), time.process_time()
+        try:
+            return fn(*a, **k)
+        finally:
+            log.append((name, t, time.perf_counter() - t, time.process_time() - c))
+
+    setattr(obj, name, wrapper)
+
+
+def _gap_at(t, d, machine, at) -> tuple[float, bool]:
+    """Largest gap between ticks ``t`` (gaps ``d``) that ends after ``at`` − 50 ms and starts before ``at`` + 1 s
+    (the slot emitting at ``at`` blocks the loop from before ``at`` until it returns)."""
+    sel = (t[1:] >= at - 0.05) & (t[:-1] <= at + 1.0)  # gaps ending after (or containing) the emit
+    if not sel.any():
+        return float("nan"), False
+    i = np.flatnonzero(sel)[np.argmax(d[sel])]
+    return float(d[i] * 1000), bool(machine[i])
+
+
+def _open_once(app, path: Path, tmp: Path, sentinel) -> dict:
+    """One open of ``path`` in a fresh window: ticks of a 10 ms timer, the GUI calls' durations."""
+    from PyQt5.QtCore import QSettings, QTimer
+
+    from congviz.app.window import MainWindow
+
+    win = MainWindow(qsettings=QSettings(str(tmp / "s.ini"), QSettings.IniFormat), persist=False)
+    win._error = lambda msg: print(f"error: {msg}")
+    win._warn = lambda msg: None
+    win.resize(1400, 900)
+    win.show()
+    t_end = time.perf_counter() + 1.0
+    while time.perf_counter() < t_end:
+        app.processEvents()
+        time.sleep(0.005)
+    log: list = []
+    for name in ("_show_bare_mesh", "_job_finished", "refresh", "_finish_colouring"):
+        if hasattr(win, name):
+            _timed(win, name, log)
+    rw = win.viewport.plotter.render_window
+    st = {}
+    rw.AddObserver("StartEvent", lambda o, e: st.update(t=time.perf_counter(), c=time.process_time()))
+    rw.AddObserver("EndEvent", lambda o, e: log.append(("render", st["t"], time.perf_counter() - st["t"],
+                                                        time.process_time() - st["c"])))
+    ticks: list[float] = []
+    timer = QTimer()
+    timer.setInterval(10)
+    timer.timeout.connect(lambda: ticks.append(time.perf_counter()))
+    shown = {}
+    win.meshShown.connect(lambda m: shown.setdefault("mesh", time.perf_counter()))
+    win.analysisShown.connect(lambda a: shown.setdefault("analysis", time.perf_counter()))
+    timer.start()
+    t0 = time.perf_counter()
+    win.open_path(path)
+    t_end = time.perf_counter() + 600
+    while not ("analysis" in shown and not win.busy) and time.perf_counter() < t_end:
+        app.processEvents()
+        time.sleep(0.001)
+    t_done = time.perf_counter() + 1.0  # one more second: deferred work after the result
+    while time.perf_counter() < t_done:
+        app.processEvents()
+        time.sleep(0.001)
+    timer.stop()
+    seconds = win.analysis.seconds
+    win.close()
+    app.processEvents()
+    stalls = sentinel.intervals()
+    t = np.array(ticks)
+    d = np.diff(t)
+    machine = np.array([any(a < t[i + 1] and b > t[i] for a, b in stalls) for i in range(len(d))])
+    first, first_m = _gap_at(t, d, machine, shown["mesh"])
+    colour, colour_m = _gap_at(t, d, machine, shown["analysis"])
+    def renders_in(slot):
+        """(renders, their wall ms, their CPU ms, the slot's wall ms, the slot's CPU ms) of one GUI call."""
+        spans = [(t, t + dt, c) for n, t, dt, c in log if n == slot]
+        inside = [(dt, c) for n, t, dt, c in log if n == "render" and any(a <= t <= b for a, b, _ in spans)]
+        return (len(inside), 1000 * sum(x[0] for x in inside), 1000 * sum(x[1] for x in inside),
+                1000 * sum(b - a for a, b, _ in spans), 1000 * sum(c for _, _, c in spans))
+
+    return {"renders_first": renders_in("_show_bare_mesh"), "renders_colour": renders_in("refresh"),
+            "mesh_s": shown["mesh"] - t0, "analysis_s": shown["analysis"] - t0, "seconds": seconds,
+            "first": first, "first_machine": first_m, "colour": colour, "colour_machine": colour_m,
+            "own": float(d[~machine].max() * 1000) if (~machine).any() else float("nan"),
+            "slow": sorted(((n, dt * 1000) for n, _, dt, _ in log), key=lambda x: -x[1])[:6]}
+
+
+def bench_open(path: Path, repeat: int = 3) -> int:
+    """Open a (real) mesh ``repeat`` times in a fresh window each; report the longest event-loop
+    blocks around the first draw (bare mesh) and the colouring (result shown), with the GUI
+    handlers that caused them. Target: every block under 100 ms."""
+    from PyQt5.QtWidgets import QApplication
+
+    app = QApplication.instance() or QApplication(["bench_app"])
+    tmp = Path(tempfile.mkdtemp(prefix="congviz_bench_"))
+    sentinel = MachineStalls(tmp / "stalls.txt")
+    rows, rows_cpu = [], []
+    for k in range(repeat):
+        r = _open_once(app, path, tmp, sentinel)
+        rows.append((r["first"], r["colour"], r["own"]))
+        print(f"run {k + 1}: first frame after {r['mesh_s']:.2f} s, coloured after {r['analysis_s']:.2f} s "
+              f"(analysis {r['seconds']:.2f} s)")
+        print(f"    longest event-loop block at the first draw {r['first']:.0f} ms"
+              f"{' (machine stall)' if r['first_machine'] else ''}, when colouring {r['colour']:.0f} ms"
+              f"{' (machine stall)' if r['colour_machine'] else ''}; whole open, not a machine stall: "
+              f"{r['own']:.0f} ms")
+        print("    slowest GUI calls: " + ", ".join(f"{n} {ms:.0f} ms" for n, ms in r["slow"]))
+        for label, (n, ms, cpu, total, total_cpu) in (("first draw", r["renders_first"]),
+                                                      ("colouring", r["renders_colour"])):
+            print(f"    {label} slot: {total:.0f} ms wall / {total_cpu:.0f} ms CPU (all threads), of which "
+                  f"{n} render(s) {ms:.0f} ms wall / {cpu:.0f} ms CPU")
+        rows_cpu.append((r["renders_first"][4], r["renders_colour"][4]))
+    a = np.array(rows)
+    print(f"median over {repeat} runs: first draw {np.median(a[:, 0]):.0f} ms, colouring {np.median(a[:, 1]):.0f} ms, "
+          f"largest block not a machine stall {np.median(a[:, 2]):.0f} ms (max {a[:, 2].max():.0f} ms)")
+    c = np.array(rows_cpu)
+    print(f"median CPU time (all threads, incl. the software rasteriser's) of the GUI calls: first draw "
+          f"{np.median(c[:, 0]):.0f} ms, colouring {np.median(c[:, 1]):.0f} ms")
+    st = [b - a for a, b in sentinel.intervals()]
+    print(f"machine stalls seen by the sentinel process: {len(st)} over 20 ms, "
+          f"longest {max(st) * 1000 if st else 0:.0f} ms")
+    print(f"load average at the end: {' '.join(f'{x:.1f}' for x in os.getloadavg())} (on {os.cpu_count()} cores)")
+    sentinel.stop()
+    return 0
 
 
 def split_gaps(ticks, t0, t1, stalls, over=0.05):
@@ -158,9 +304,19 @@ def main(argv=None) -> int:
     ap.add_argument("--lab", action="store_true",
                     help="only the face lab: time one update while dragging a tip (target <= 50 ms)")
     ap.add_argument("--lab-steps", type=int, default=40, help="drag steps per preset for --lab")
+    ap.add_argument("--mesh", type=Path, help="open this mesh instead (report the blocks of opening it)")
+    ap.add_argument("--subdivide", type=int, default=0, help="midpoint-subdivide --mesh this many times first")
+    ap.add_argument("--repeat", type=int, default=3, help="--mesh: how many times to open it")
     args = ap.parse_args(argv)
     if args.lab:
         return bench_lab(args.lab_steps)
+    if args.mesh is not None:
+        path = args.mesh
+        if args.subdivide:
+            path = Path(tempfile.mkdtemp(prefix="congviz_bench_")) / f"{args.mesh.stem}_sub{args.subdivide}.ply"
+            n = subdivided_copy(args.mesh, path, args.subdivide)
+            print(f"mesh: {args.mesh.name} midpoint-subdivided {args.subdivide}× → {n} faces")
+        return bench_open(path, args.repeat)
 
     from qtpy.QtCore import QSettings, QTimer
     from qtpy.QtWidgets import QApplication
