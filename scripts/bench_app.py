@@ -117,9 +117,11 @@ def bench_lab(steps: int = 40, size=(1400, 900)) -> int:
         time.sleep(0.01)
     print(f"face lab, window {size[0]}x{size[1]}, {steps} drag steps per row "
           f"(update = objects + numbers + render; ms)")
-    print(f"{'preset':12s} {'objects':8s} {'median':>7s} {'p90':>7s} {'max':>7s} {'gap max':>8s}")
+    print(f"{'preset':12s} {'objects':13s} {'median':>7s} {'p90':>7s} {'max':>7s} {'gap max':>8s}")
+    print("(drag: the level of detail of a drag, coarse sampling and wireframe heavy surfaces; static: full detail)")
     worst = 0.0
-    for objects, vis in (("default", DEFAULT_VISIBLE), ("all", OBJECT_KEYS)):
+    rows = [("default", DEFAULT_VISIBLE, True), ("all", OBJECT_KEYS, True), ("all", OBJECT_KEYS, False)]
+    for objects, vis, drag in rows:
         for name in PRESET_NAMES:
             win.load_preset(name)
             win.set_visible(vis)
@@ -131,6 +133,7 @@ def bench_lab(steps: int = 40, size=(1400, 900)) -> int:
             timer.timeout.connect(lambda ticks=ticks: ticks.append(time.perf_counter()))
             win.update_times.clear()
             timer.start()
+            win.set_dragging(drag)
             for k in range(steps):
                 t = 2 * np.pi * k / steps
                 win.move_handle(0, b0 + 0.3 * np.array([np.cos(t) - 1, np.sin(t), 0.2 * np.sin(2 * t)]))
@@ -139,11 +142,17 @@ def bench_lab(steps: int = 40, size=(1400, 900)) -> int:
                 app.processEvents()
             timer.stop()
             u = 1e3 * np.array(win.update_times)
+            win.set_dragging(False)
+            while win._pending:
+                app.processEvents()
             gap = 1e3 * float(np.max(np.diff(ticks))) if len(ticks) > 1 else float("nan")
-            worst = max(worst, float(np.median(u)))
-            print(f"{name:12s} {objects:8s} {np.median(u):7.1f} {np.percentile(u, 90):7.1f} {u.max():7.1f} {gap:8.1f}")
+            if drag:
+                worst = max(worst, float(np.median(u)))
+            mode = "drag" if drag else "static"
+            print(f"{name:12s} {objects + ' ' + mode:13s} {np.median(u):7.1f} {np.percentile(u, 90):7.1f} "
+                  f"{u.max():7.1f} {gap:8.1f}")
     win.close()
-    print(f"worst median update: {worst:.1f} ms (target <= 50 ms)")
+    print(f"worst median update while dragging: {worst:.1f} ms (target <= 50 ms)")
     return 0
 
 

@@ -166,6 +166,8 @@ class LabWindow(QMainWindow):
         top.addRow("λ of P_λ", row)
         self._set_slider(self.state.lam)
         self.lam_slider.valueChanged.connect(self._lam_moved)
+        self.lam_slider.sliderPressed.connect(lambda: self.set_dragging(True))
+        self.lam_slider.sliderReleased.connect(lambda: self.set_dragging(False))
         lay.addLayout(top)
 
         self.normal_button = QPushButton("Make it normal")
@@ -246,7 +248,24 @@ class LabWindow(QMainWindow):
         self.tip_widgets = [self.plotter.add_sphere_widget(
             self._tip_moved, center=a[i] + e[i], radius=r, color="crimson", selected_color="yellow",
             indices=[i], pass_widget=False, test_callback=False, interaction_event="always") for i in range(3)]
+        for w in self.tip_widgets:
+            self._observe_drag(w)
         self.base_widgets = []
+
+    def _observe_drag(self, w) -> None:
+        w.AddObserver("StartInteractionEvent", lambda *_: self.set_dragging(True))
+        w.AddObserver("EndInteractionEvent", lambda *_: self.set_dragging(False))
+
+    def set_dragging(self, on: bool) -> None:
+        """A drag starts (coarse, wireframe heavy surfaces) or ends (full detail, redrawn)."""
+        if bool(on) == self.dragging:
+            return
+        self.dragging = bool(on)
+        self.scene.set_interactive(self.dragging)
+        if not self.dragging:
+            self.request_update()
+
+    dragging = False
 
     def _toggle_bases(self, on: bool) -> None:
         if on and not self.base_widgets:
@@ -255,6 +274,8 @@ class LabWindow(QMainWindow):
                 self._base_moved, center=self.state.a[i], radius=0.05 * L, color="steelblue",
                 selected_color="yellow", indices=[i], test_callback=False, interaction_event="always")
                 for i in range(3)]
+            for w in self.base_widgets:
+                self._observe_drag(w)
         for w in self.base_widgets:
             w.On() if on else w.Off()
         self.plotter.render()

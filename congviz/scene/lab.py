@@ -144,8 +144,41 @@ def trihedron_surfaces(a, e, lams, half):
     return out
 
 
-def lab_objects(state: LabState) -> dict:
-    """``{name: (dataset, style)}`` of the visible objects of ``state`` (names of :data:`OBJECT_NAMES`)."""
+def _strips(grids, center, radius, max_turn_deg=12.0) -> pv.PolyData:
+    """One quad mesh of ruled strips from ``(n, 2, 3)`` grids: a quad joins consecutive rulings when
+    both lie in the ball and the ruling turns by less than ``max_turn_deg`` (no fans across gaps)."""
+    quads, pts, which = [], [], []
+    off = 0
+    cmax = math.cos(math.radians(max_turn_deg))
+    for g in grids:
+        g = np.asarray(g, dtype=float)
+        ok = np.all(np.isfinite(g), axis=(1, 2))
+        gz = np.nan_to_num(g)
+        ok &= np.all(np.linalg.norm(gz - center, axis=2) <= radius, axis=1)
+        d = gz[:, 1] - gz[:, 0]
+        d = d / np.maximum(np.linalg.norm(d, axis=1, keepdims=True), 1e-300)
+        turn = np.abs(np.einsum("ij,ij->i", d[:-1], d[1:]))
+        mid = 0.5 * (gz[:, 0] + gz[:, 1])
+        step = np.linalg.norm(mid[1:] - mid[:-1], axis=1)
+        keep = ok[:-1] & ok[1:] & (turn >= cmax) & (step <= 0.25 * radius)
+        i = np.flatnonzero(keep)
+        if len(i):
+            pts.append(gz.reshape(-1, 3))
+            quads.append(np.stack([2 * i, 2 * i + 1, 2 * i + 3, 2 * i + 2], axis=1) + off)
+            which.append(np.full(len(i), len(which)))
+        off += 2 * len(g) if len(i) else 0
+    if not quads:
+        return pv.PolyData()
+    q = np.concatenate(quads)
+    poly = pv.PolyData(np.concatenate(pts), faces=np.c_[np.full(len(q), 4), q].ravel())
+    poly.cell_data["edge"] = np.concatenate(which).astype(float)  # which strip (trihedron edge) a quad is on
+    return poly
+
+
+def lab_objects(state: LabState, coarse: bool = False) -> dict:
+    """``{name: (dataset, style)}`` of the visible objects of ``state`` (names of :data:`OBJECT_NAMES`);
+    ``coarse``: fewer samples on the sampled curves and surfaces (while dragging)."""
+    q = 2 if coarse else 1  # sampling divisor
     a, e = np.asarray(state.a, dtype=float), np.asarray(state.e, dtype=float)
     lam = float(state.lam)
     vis = set(state.visible)
@@ -194,11 +227,12 @@ def lab_objects(state: LabState) -> dict:
     ball = (bary, 1.5 * h)
     lam_span = max(2.0 * h / max(float(p.e_scale), 1e-300), 2 * S)
     if "focal_surface" in vis:
-        grid, _ = fc.focal_surface(a, e, lams=np.linspace(-lam_span, lam_span, 90), n_s=15, extent=h)
+        grid, _ = fc.focal_surface(a, e, lams=np.linspace(-lam_span, lam_span, 90 // q), n_s=15 if q == 1 else 9,
+                                  extent=h)
         mid = grid.shape[1] // 2
         put("focal_sheet_1", _grid_surface(grid[:, mid:], ball), opacity=0.55, smooth_shading=True)
         put("focal_sheet_2", _grid_surface(grid[:, : mid + 1], ball), opacity=0.55, smooth_shading=True)
-        r, _, okr = fc.regression_curve(a, e, np.linspace(-lam_span, lam_span, 300))
+        r, _, okr = fc.regression_curve(a, e, np.linspace(-lam_span, lam_span, 300 // q))
         put("regression_curve", _polylines(fc._segments(np.nan_to_num(r), okr, *ball)), line_width=4)
     if "regression_parabola" in vis:
         _, _, segs = fc.regression_parabola(a, e, lam, radius=h)
@@ -210,20 +244,18 @@ def lab_objects(state: LabState) -> dict:
         if al is not None:
             put("apex_line", _lines([[al.point - h * al.direction, al.point + h * al.direction]]), line_width=3)
     if "trihedron_surface" in vis:
-        lams = S * np.linspace(-1.5, 1.5, 41)
-        grids = trihedron_surfaces(a, e, lams, 0.5 * h)
-        surf = [_grid_surface(g, (bary, h)) for g in grids]
-        surf = [s for s in surf if s.n_points]
-        if surf:
-            put("trihedron_surface", surf[0].merge(surf[1:]) if len(surf) > 1 else surf[0], opacity=0.3,
-                smooth_shading=True)
+        lams = S * np.tan(np.linspace(-1.35, 1.35, 160 // q + 1))
+        grids = trihedron_surfaces(a, e, lams, 0.4 * h)
+        surf = _strips(grids, bary, h)
+        put("trihedron_surface", surf, opacity=0.3, scalars="edge" if surf.n_cells else None,
+            cmap=["mediumseagreen", "orchid", "darkorange"], clim=[0, 2], show_scalar_bar=False)
     if "monge_cone" in vis:
-        mc = fc.monge_cone(a, e)
+        mc = fc.monge_cone(a, e, n_rulings=96 // q)
         if not mc.degenerate:
             at = tri.apex if (tri is not None and tri.valid) else bary
             put("monge_cone", _grid_surface(mc.surface(at, 0.8 * h)), opacity=0.45, smooth_shading=True)
     if "normals_conic" in vis:
-        lams_c, pts_c, okc, segs = fc.normals_conic(a, e, radius=h)
+        lams_c, pts_c, okc, segs = fc.normals_conic(a, e, n_samples=400 // q, radius=h)
         put("normals_conic", _polylines(segs), line_width=4)
         lines = []
         for lam_i in S * np.linspace(-1.2, 1.2, 9):
@@ -315,8 +347,22 @@ class LabScene:
         self.shown: set[str] = set()
         self._labels = None
 
+    #: translucent surfaces drawn as wireframes while dragging (software OpenGL pays per covered pixel)
+    HEAVY = ("torsal_planes", "focal_sheet_1", "focal_sheet_2", "trihedron_surface", "monge_cone")
+
+    def set_interactive(self, on: bool) -> None:
+        """While dragging: coarser sampling and the heavy surfaces as wireframes (the level of detail of
+        a drag); off: full resolution, surfaces (call :meth:`update` afterwards)."""
+        self.interactive = bool(on)
+        for name in self.HEAVY:
+            if name in self.actors:
+                prop = self.actors[name].GetProperty()
+                prop.SetRepresentationToWireframe() if on else prop.SetRepresentationToSurface()
+
+    interactive = False
+
     def update(self, state: LabState, render: bool = False) -> dict:
-        objs = lab_objects(state)
+        objs = lab_objects(state, coarse=self.interactive)
         for name, (ds, style) in objs.items():
             if name in self.data and self.styles.get(name) == style:
                 self.data[name].copy_from(ds)
@@ -327,6 +373,8 @@ class LabScene:
                 mesh = ds.copy()
                 self.actors[name] = self.plotter.add_mesh(mesh, name=PREFIX + name, reset_camera=False,
                                                           render=False, **style)
+                if self.interactive and name in self.HEAVY:
+                    self.actors[name].GetProperty().SetRepresentationToWireframe()
                 self.data[name] = mesh
                 self.styles[name] = style
         for name in set(self.actors) - set(objs):

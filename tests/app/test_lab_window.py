@@ -145,3 +145,21 @@ def test_tools_menu_and_open_in_lab(window, qtbot, sphere_obj):
     # the lab's curvatures are the face's, in units of its edge length
     assert lab.numbers["H"] == pytest.approx(float(an.curvatures.H[5]) * L, rel=1e-9)
     lab.close()
+
+
+def test_drag_level_of_detail(lab, qtbot):
+    lab.set_visible(("vectors", "planes_P", "focal_surface", "torsal_planes", "monge_cone"))
+    qtbot.waitUntil(lambda: not lab._pending, timeout=5000)
+    full = lab.scene.data["focal_sheet_1"].n_points
+    lab.set_dragging(True)
+    b = lab.state.a[2] + lab.state.e[2] + np.array([0.1, -0.2, 0.0])
+    lab.move_handle(2, b)
+    qtbot.waitUntil(lambda: not lab._pending, timeout=5000)
+    # still updated while dragging, coarser, heavy surfaces as wireframes
+    assert lab.numbers["residuals"]["v2"] == pytest.approx(core_lab.residuals(lab.state.a, lab.state.e)["v2"])
+    assert lab.scene.data["focal_sheet_1"].n_points < full
+    assert lab.scene.actors["torsal_planes"].GetProperty().GetRepresentation() == 1  # VTK_WIREFRAME
+    lab.set_dragging(False)
+    qtbot.waitUntil(lambda: not lab._pending, timeout=5000)
+    assert lab.scene.actors["torsal_planes"].GetProperty().GetRepresentation() == 2  # VTK_SURFACE
+    assert lab.scene.data["focal_sheet_1"].n_points > 0
