@@ -98,7 +98,7 @@ def _fmt_big(big) -> str:
     return ", ".join(parts) or "none over 50 ms"
 
 
-def bench_lab(steps: int = 40, size=(1400, 900)) -> int:
+def bench_lab(steps: int = 40, size=(1400, 900), presets=None) -> int:
     """Face lab (``congviz lab``): the time of one update while a tip is dragged (objects, numbers and
     the render, :meth:`LabWindow.refresh`), per preset, with the default objects and with all of them,
     and the longest gap of a 10 ms ``QTimer`` on the GUI thread during the drag. Target <= 50 ms."""
@@ -117,12 +117,15 @@ def bench_lab(steps: int = 40, size=(1400, 900)) -> int:
         time.sleep(0.01)
     print(f"face lab, window {size[0]}x{size[1]}, {steps} drag steps per row "
           f"(update = objects + numbers + render; ms)")
-    print(f"{'preset':12s} {'objects':13s} {'median':>7s} {'p90':>7s} {'max':>7s} {'gap max':>8s}")
+    print(f"{'preset':12s} {'objects':13s} {'median':>7s} {'p90':>7s} {'max':>7s} {'gap max':>8s} "
+          f"{'compute':>8s} {'render':>7s}")
     print("(drag: the level of detail of a drag, coarse sampling and wireframe heavy surfaces; static: full detail)")
     worst = 0.0
-    rows = [("default", DEFAULT_VISIBLE, True), ("all", OBJECT_KEYS, True), ("all", OBJECT_KEYS, False)]
+    # "vectors": a near-empty scene, the machine's cost of one frame of this window (the reference)
+    rows = [("vectors", ("vectors",), True), ("default", DEFAULT_VISIBLE, True), ("all", OBJECT_KEYS, True),
+            ("all", OBJECT_KEYS, False)]
     for objects, vis, drag in rows:
-        for name in PRESET_NAMES:
+        for name in presets or PRESET_NAMES:
             win.load_preset(name)
             win.set_visible(vis)
             app.processEvents()
@@ -132,6 +135,7 @@ def bench_lab(steps: int = 40, size=(1400, 900)) -> int:
             timer.setInterval(10)
             timer.timeout.connect(lambda ticks=ticks: ticks.append(time.perf_counter()))
             win.update_times.clear()
+            win.update_split.clear()
             timer.start()
             win.set_dragging(drag)
             for k in range(steps):
@@ -142,6 +146,7 @@ def bench_lab(steps: int = 40, size=(1400, 900)) -> int:
                 app.processEvents()
             timer.stop()
             u = 1e3 * np.array(win.update_times)
+            comp, rend = (1e3 * np.median(np.array(win.update_split), axis=0)).tolist()
             win.set_dragging(False)
             while win._pending:
                 app.processEvents()
@@ -150,7 +155,7 @@ def bench_lab(steps: int = 40, size=(1400, 900)) -> int:
                 worst = max(worst, float(np.median(u)))
             mode = "drag" if drag else "static"
             print(f"{name:12s} {objects + ' ' + mode:13s} {np.median(u):7.1f} {np.percentile(u, 90):7.1f} "
-                  f"{u.max():7.1f} {gap:8.1f}")
+                  f"{u.max():7.1f} {gap:8.1f} {comp:8.1f} {rend:7.1f}")
     win.close()
     print(f"worst median update while dragging: {worst:.1f} ms (target <= 50 ms)")
     return 0
@@ -167,9 +172,10 @@ def main(argv=None) -> int:
     ap.add_argument("--lab", action="store_true",
                     help="only the face lab: time one update while dragging a tip (target <= 50 ms)")
     ap.add_argument("--lab-steps", type=int, default=40, help="drag steps per preset for --lab")
+    ap.add_argument("--lab-presets", default="", help="comma-separated presets for --lab (default: all)")
     args = ap.parse_args(argv)
     if args.lab:
-        return bench_lab(args.lab_steps)
+        return bench_lab(args.lab_steps, presets=args.lab_presets.split(",") if args.lab_presets else None)
 
     from PyQt5.QtCore import QSettings, QTimer
     from PyQt5.QtWidgets import QApplication

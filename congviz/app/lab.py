@@ -110,6 +110,7 @@ class LabWindow(QMainWindow):
         self.numbers: dict = {}
         self.rows: list = []
         self.update_times: list[float] = []
+        self.update_split: list[tuple[float, float]] = []
         self.closed = False
         self._pending = False
         self._anim = None
@@ -340,8 +341,11 @@ class LabWindow(QMainWindow):
         self.rows = numbers_rows(self.numbers, self.state.version)
         self.numbers_label.setText("<table>" + "".join(
             f"<tr><td>{k}</td><td>&nbsp;<b>{v}</b></td></tr>" for k, v in self.rows) + "</table>")
+        t1 = time.perf_counter()
         self.plotter.render()
-        self.update_times.append(time.perf_counter() - t0)
+        t2 = time.perf_counter()
+        self.update_times.append(t2 - t0)
+        self.update_split.append((t1 - t0, t2 - t1))  # (objects + numbers, render)
         self.stateChanged.emit()
 
     def text(self, label: str) -> str:

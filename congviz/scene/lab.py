@@ -350,14 +350,27 @@ class LabScene:
     #: translucent surfaces drawn as wireframes while dragging (software OpenGL pays per covered pixel)
     HEAVY = ("torsal_planes", "focal_sheet_1", "focal_sheet_2", "trihedron_surface", "monge_cone")
 
+    def _lod(self, name) -> bool:
+        """Drawn as a wireframe while dragging: the heavy surfaces and every translucent object (on
+        software OpenGL each translucent surface costs a full-screen compositing pass, ~20 ms)."""
+        return name in self.HEAVY or float(self.styles.get(name, {}).get("opacity", 1.0)) < 1.0
+
     def set_interactive(self, on: bool) -> None:
-        """While dragging: coarser sampling and the heavy surfaces as wireframes (the level of detail of
-        a drag); off: full resolution, surfaces (call :meth:`update` afterwards)."""
+        """While dragging: coarser sampling and the heavy or translucent surfaces as wireframes (the
+        level of detail of a drag); off: full resolution, surfaces (call :meth:`update` afterwards)."""
         self.interactive = bool(on)
-        for name in self.HEAVY:
-            if name in self.actors:
-                prop = self.actors[name].GetProperty()
-                prop.SetRepresentationToWireframe() if on else prop.SetRepresentationToSurface()
+        for name, actor in self.actors.items():
+            if self._lod(name):
+                self._set_lod(name, actor, on)
+
+    def _set_lod(self, name, actor, on: bool) -> None:
+        prop = actor.GetProperty()
+        if on:  # opaque wireframe: no translucent pass at all
+            prop.SetRepresentationToWireframe()
+            prop.SetOpacity(1.0)
+        else:
+            prop.SetRepresentationToSurface()
+            prop.SetOpacity(float(self.styles.get(name, {}).get("opacity", 1.0)))
 
     interactive = False
 
@@ -373,8 +386,8 @@ class LabScene:
                 mesh = ds.copy()
                 self.actors[name] = self.plotter.add_mesh(mesh, name=PREFIX + name, reset_camera=False,
                                                           render=False, **style)
-                if self.interactive and name in self.HEAVY:
-                    self.actors[name].GetProperty().SetRepresentationToWireframe()
+                if self.interactive and self._lod(name):
+                    self._set_lod(name, self.actors[name], True)
                 self.data[name] = mesh
                 self.styles[name] = style
         for name in set(self.actors) - set(objs):
