@@ -103,6 +103,7 @@ class LabWindow(QMainWindow):
         self.plotter.add_axes()
         # no multisampling: on software OpenGL (llvmpipe) it multiplies the cost of every drag frame
         self.plotter.ren_win.SetMultiSamples(0)
+        self.plotter.setMinimumWidth(480)  # the picture first: the docks give way in small windows
         self.setCentralWidget(self.plotter)
         from congviz.scene.lab import LabScene
 
@@ -200,6 +201,7 @@ class LabWindow(QMainWindow):
         QVBoxLayout(nb).addWidget(self.numbers_label)
         lay.addWidget(nb)
         lay.addStretch(1)
+        side.setMaximumWidth(460)
         dock = QDockWidget("Lab", self)
         dock.setObjectName("lab_controls")
         dock.setWidget(side)
@@ -221,6 +223,7 @@ class LabWindow(QMainWindow):
         tl.addLayout(row)
         self.tour_prev.clicked.connect(lambda: self.tour_go(self.tour_step - 1))
         self.tour_next.clicked.connect(lambda: self.tour_go(self.tour_step + 1))
+        tour.setMaximumWidth(340)
         self.tour_dock = QDockWidget("Guided tour", self)
         self.tour_dock.setObjectName("lab_tour")
         self.tour_dock.setWidget(tour)
