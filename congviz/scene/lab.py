@@ -220,10 +220,13 @@ def lab_objects(state: LabState, coarse: bool = False) -> dict:
         td = fc.torsal_directions(a, e, u, v)
         fr = fc.focal_points(a, e, u, v)
         fin = [float(x) for x in fr.lam[np.asarray(fr.finite)]] if bool(np.any(fr.real)) else []
-        mid = foot + (np.mean(fin) if fin and abs(np.mean(fin)) * np.linalg.norm(d) < h else 0.0) * d
+        # squares of 3 face sizes through the line, centred between the face and its nearer focal point
+        near = min(fin, key=abs) if fin else 0.0
+        mid = foot + (0.5 * near if abs(near) * np.linalg.norm(d) < h else 0.0) * d
         ns = [n for n in td.plane_normals if np.all(np.isfinite(n))]
         if ns:
-            put("torsal_planes", _squares([mid] * len(ns), ns, 1.6 * h), opacity=0.3)
+            put("torsal_planes", _squares([mid] * len(ns), ns, 3.0 * L), opacity=0.3, show_edges=True,
+                edge_color="darkorange")
     ball = (bary, 1.5 * h)
     lam_span = max(2.0 * h / max(float(p.e_scale), 1e-300), 2 * S)
     if "focal_surface" in vis:
@@ -290,11 +293,13 @@ def lab_annotations(state: LabState) -> list:
         if not bool(fr.real[q]):
             continue
         lq = float(fr.lam[q])
-        if math.isinf(lq):
-            out.append((foot + math.copysign(1.0, lq) * h * _unit(d), "focal point at infinity"))
+        if math.isinf(lq):  # at the end of the drawn part of the line, in the view
+            out.append((foot + math.copysign(1.0, lq) * min(h, 1.2 * L) * _unit(d),
+                        "focal point at infinity, this way"))
         elif not any(abs(lq - s) <= 1e-9 * max(1.0, abs(lq)) for s in seen):
-            out.append((fr.points[q], f"F{q + 1}: lambda = {lq:.3g}"))  # VTK fonts have no Greek
-        seen.append(lq)
+            double = int(fr.kind) == fc.PARABOLIC
+            out.append((fr.points[q], f"F{q + 1}: lambda = {lq:.3g}" + (" (double)" if double else "")))
+        seen.append(lq)  # VTK fonts have no Greek: "lambda"
     return out
 
 
