@@ -484,6 +484,7 @@ class LabWindow(QMainWindow):
         if not res.converged:
             QMessageBox.warning(self, "Make it normal", f"the solver did not converge (residual {res.residual:.2e})")
         e_old = self.state.e.copy()
+        self.state.preset = None  # no longer the preset's face
         if animate:
             self._anim = (e_old, res.e, 0)
             self._anim_timer.start(ANIMATION_MS // ANIMATION_STEPS)
