@@ -532,14 +532,14 @@ class LabWindow(QMainWindow):
     def tour_go(self, step: int) -> None:
         """Show tour step ``step``: its text, its objects, its λ, and a fresh view."""
         self.tour_step = int(np.clip(step, 0, len(TOUR) - 1))
-        _, _, visible, lam, _ = TOUR[self.tour_step]
+        _, _, visible, lam, view = TOUR[self.tour_step]
         self._show_tour_text()
         if lam is not None:
             self.state.lam = float(lam)
             self._set_slider(self.state.lam)
         self.set_visible(visible)
         self.refresh()
-        self.reset_view()
+        self.reset_view(tour_camera(self.state, view))
 
     # ------------------------------------------------------------------ closing
     def closeEvent(self, event) -> None:
@@ -551,6 +551,18 @@ class LabWindow(QMainWindow):
                 w.Off()
             self.plotter.close()
         super().closeEvent(event)
+
+
+def tour_camera(state: LabState, view: str) -> dict:
+    """The tour's views: ``"side"`` the default view, ``"far"`` the same direction from 1.7× as far
+    (for the steps whose objects reach the focal points and beyond)."""
+    from congviz.scene.lab import default_camera
+
+    cam = default_camera(state)
+    if view == "far":
+        f, p = np.asarray(cam["focal_point"]), np.asarray(cam["position"])
+        cam = {**cam, "position": (f + 1.7 * (p - f)).tolist()}
+    return cam
 
 
 def face_from_analysis(analysis, face: int):

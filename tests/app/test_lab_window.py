@@ -122,6 +122,12 @@ def test_tour_sets_objects(lab, qtbot):
         qtbot.waitUntil(lambda: not lab._pending, timeout=5000)
         assert set(lab.state.visible) == set(core_lab.TOUR[step][2])
         assert core_lab.TOUR[step][0] in lab.tour_text.toHtml()
+        # each step sets the view: its camera, at the distance the step asks for
+        from congviz.app.lab import tour_camera
+        from congviz.scene.lab import camera_of
+
+        want = tour_camera(lab.state, core_lab.TOUR[step][4])
+        assert np.allclose(camera_of(lab.plotter)["position"], want["position"], atol=1e-9)
     assert not lab.tour_next.isEnabled()
 
 
