@@ -361,8 +361,8 @@ class LabScene:
         return name in self.HEAVY or float(self.styles.get(name, {}).get("opacity", 1.0)) < 1.0
 
     def set_interactive(self, on: bool) -> None:
-        """While dragging: coarser sampling and the heavy or translucent surfaces as wireframes (the
-        level of detail of a drag); off: full resolution, surfaces (call :meth:`update` afterwards)."""
+        """While dragging: coarser sampling, the heavy or translucent surfaces as wireframes and no text
+        labels (the level of detail of a drag); off: full detail (call :meth:`update` afterwards)."""
         self.interactive = bool(on)
         for name, actor in self.actors.items():
             if self._lod(name):
@@ -407,6 +407,8 @@ class LabScene:
         if self._labels is not None:
             self.plotter.remove_actor(self._labels, render=False)
             self._labels = None
+        if self.interactive:
+            return  # text labels are rebuilt when the drag ends (each rebuild rasterises the text)
         ann = lab_annotations(state)
         if ann:
             self._labels = self.plotter.add_point_labels(

@@ -165,7 +165,9 @@ def test_drag_level_of_detail(lab, qtbot):
     assert lab.numbers["residuals"]["v2"] == pytest.approx(core_lab.residuals(lab.state.a, lab.state.e)["v2"])
     assert lab.scene.data["focal_sheet_1"].n_points < full
     assert lab.scene.actors["torsal_planes"].GetProperty().GetRepresentation() == 1  # VTK_WIREFRAME
+    assert lab.scene.actors["planes_P"].GetProperty().GetOpacity() == 1.0  # opaque wireframe
     lab.set_dragging(False)
     qtbot.waitUntil(lambda: not lab._pending, timeout=5000)
     assert lab.scene.actors["torsal_planes"].GetProperty().GetRepresentation() == 2  # VTK_SURFACE
+    assert lab.scene.actors["planes_P"].GetProperty().GetOpacity() == pytest.approx(0.45)
     assert lab.scene.data["focal_sheet_1"].n_points > 0
