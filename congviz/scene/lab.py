@@ -382,6 +382,10 @@ class LabScene:
     def update(self, state: LabState, render: bool = False) -> dict:
         objs = lab_objects(state, coarse=self.interactive)
         for name, (ds, style) in objs.items():
+            smooth = bool(style.get("smooth_shading"))
+            if smooth:  # our own point normals: add_mesh's smooth shading would draw a copy of the mesh
+                ds = ds.compute_normals(cell_normals=False, point_normals=True, split_vertices=False,
+                                        consistent_normals=False, auto_orient_normals=False)
             if name in self.data and self.styles.get(name) == style:
                 self.data[name].copy_from(ds)
                 self.actors[name].SetVisibility(True)
@@ -389,8 +393,11 @@ class LabScene:
                 if name in self.actors:
                     self.plotter.remove_actor(self.actors[name], render=False)
                 mesh = ds.copy()
+                kw = {k: v for k, v in style.items() if k != "smooth_shading"}
                 self.actors[name] = self.plotter.add_mesh(mesh, name=PREFIX + name, reset_camera=False,
-                                                          render=False, **style)
+                                                          render=False, **kw)
+                if smooth:
+                    self.actors[name].GetProperty().SetInterpolationToGouraud()
                 if self.interactive and self._lod(name):
                     self._set_lod(name, self.actors[name], True)
                 self.data[name] = mesh

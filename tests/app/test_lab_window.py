@@ -171,3 +171,29 @@ def test_drag_level_of_detail(lab, qtbot):
     assert lab.scene.actors["torsal_planes"].GetProperty().GetRepresentation() == 2  # VTK_SURFACE
     assert lab.scene.actors["planes_P"].GetProperty().GetOpacity() == pytest.approx(0.45)
     assert lab.scene.data["focal_sheet_1"].n_points > 0
+
+
+def test_every_drawn_object_follows_a_drag(lab, qtbot):
+    """What VTK draws is the current geometry for every object (no actor keeps a stale copy)."""
+    from congviz.scene.lab import lab_objects
+
+    lab.set_visible(core_lab.OBJECT_KEYS)
+    qtbot.waitUntil(lambda: not lab._pending, timeout=5000)
+    for drag in (True, False):
+        lab.set_dragging(drag)
+        lab.move_handle(0, lab.state.a[0] + lab.state.e[0] + np.array([0.05, 0.12, 0.0]))
+        qtbot.waitUntil(lambda: not lab._pending, timeout=5000)
+        want = lab_objects(lab.state, coarse=lab.scene.interactive)
+        assert set(want) <= set(lab.scene.shown)
+        for name, (ds, _) in want.items():
+            drawn = lab.scene.actors[name].GetMapper().GetInput()
+            assert drawn.GetNumberOfPoints() == ds.n_points, name
+            pts = np.asarray(pv_points(drawn))
+            assert np.allclose(pts, np.asarray(ds.points)), name
+    lab.set_dragging(False)
+
+
+def pv_points(vtk_poly):
+    import pyvista as pv
+
+    return pv.wrap(vtk_poly).points
