@@ -103,6 +103,7 @@ class LabWindow(QMainWindow):
         self.plotter.add_axes()
         # no multisampling: on software OpenGL (llvmpipe) it multiplies the cost of every drag frame
         self.plotter.ren_win.SetMultiSamples(0)
+        self.plotter.setMinimumWidth(480)  # the picture first: the docks give way in small windows
         self.setCentralWidget(self.plotter)
         from congviz.scene.lab import LabScene
 
@@ -110,6 +111,7 @@ class LabWindow(QMainWindow):
         self.numbers: dict = {}
         self.rows: list = []
         self.update_times: list[float] = []
+        self.update_split: list[tuple[float, float]] = []
         self.closed = False
         self._pending = False
         self._anim = None
@@ -166,6 +168,8 @@ class LabWindow(QMainWindow):
         top.addRow("λ of P_λ", row)
         self._set_slider(self.state.lam)
         self.lam_slider.valueChanged.connect(self._lam_moved)
+        self.lam_slider.sliderPressed.connect(lambda: self.set_dragging(True))
+        self.lam_slider.sliderReleased.connect(lambda: self.set_dragging(False))
         lay.addLayout(top)
 
         self.normal_button = QPushButton("Make it normal")
@@ -197,6 +201,7 @@ class LabWindow(QMainWindow):
         QVBoxLayout(nb).addWidget(self.numbers_label)
         lay.addWidget(nb)
         lay.addStretch(1)
+        side.setMaximumWidth(460)
         dock = QDockWidget("Lab", self)
         dock.setObjectName("lab_controls")
         dock.setWidget(side)
@@ -218,6 +223,7 @@ class LabWindow(QMainWindow):
         tl.addLayout(row)
         self.tour_prev.clicked.connect(lambda: self.tour_go(self.tour_step - 1))
         self.tour_next.clicked.connect(lambda: self.tour_go(self.tour_step + 1))
+        tour.setMaximumWidth(340)
         self.tour_dock = QDockWidget("Guided tour", self)
         self.tour_dock.setObjectName("lab_tour")
         self.tour_dock.setWidget(tour)
@@ -246,7 +252,24 @@ class LabWindow(QMainWindow):
         self.tip_widgets = [self.plotter.add_sphere_widget(
             self._tip_moved, center=a[i] + e[i], radius=r, color="crimson", selected_color="yellow",
             indices=[i], pass_widget=False, test_callback=False, interaction_event="always") for i in range(3)]
+        for w in self.tip_widgets:
+            self._observe_drag(w)
         self.base_widgets = []
+
+    def _observe_drag(self, w) -> None:
+        w.AddObserver("StartInteractionEvent", lambda *_: self.set_dragging(True))
+        w.AddObserver("EndInteractionEvent", lambda *_: self.set_dragging(False))
+
+    def set_dragging(self, on: bool) -> None:
+        """A drag starts (coarse, wireframe heavy surfaces) or ends (full detail, redrawn)."""
+        if bool(on) == self.dragging:
+            return
+        self.dragging = bool(on)
+        self.scene.set_interactive(self.dragging)
+        if not self.dragging:
+            self.request_update()
+
+    dragging = False
 
     def _toggle_bases(self, on: bool) -> None:
         if on and not self.base_widgets:
@@ -255,6 +278,8 @@ class LabWindow(QMainWindow):
                 self._base_moved, center=self.state.a[i], radius=0.05 * L, color="steelblue",
                 selected_color="yellow", indices=[i], test_callback=False, interaction_event="always")
                 for i in range(3)]
+            for w in self.base_widgets:
+                self._observe_drag(w)
         for w in self.base_widgets:
             w.On() if on else w.Off()
         self.plotter.render()
@@ -319,8 +344,11 @@ class LabWindow(QMainWindow):
         self.rows = numbers_rows(self.numbers, self.state.version)
         self.numbers_label.setText("<table>" + "".join(
             f"<tr><td>{k}</td><td>&nbsp;<b>{v}</b></td></tr>" for k, v in self.rows) + "</table>")
+        t1 = time.perf_counter()
         self.plotter.render()
-        self.update_times.append(time.perf_counter() - t0)
+        t2 = time.perf_counter()
+        self.update_times.append(t2 - t0)
+        self.update_split.append((t1 - t0, t2 - t1))  # (objects + numbers, render)
         self.stateChanged.emit()
 
     def text(self, label: str) -> str:
@@ -456,6 +484,7 @@ class LabWindow(QMainWindow):
         if not res.converged:
             QMessageBox.warning(self, "Make it normal", f"the solver did not converge (residual {res.residual:.2e})")
         e_old = self.state.e.copy()
+        self.state.preset = None  # no longer the preset's face
         if animate:
             self._anim = (e_old, res.e, 0)
             self._anim_timer.start(ANIMATION_MS // ANIMATION_STEPS)
@@ -503,14 +532,14 @@ class LabWindow(QMainWindow):
     def tour_go(self, step: int) -> None:
         """Show tour step ``step``: its text, its objects, its λ, and a fresh view."""
         self.tour_step = int(np.clip(step, 0, len(TOUR) - 1))
-        _, _, visible, lam, _ = TOUR[self.tour_step]
+        _, _, visible, lam, view = TOUR[self.tour_step]
         self._show_tour_text()
         if lam is not None:
             self.state.lam = float(lam)
             self._set_slider(self.state.lam)
         self.set_visible(visible)
         self.refresh()
-        self.reset_view()
+        self.reset_view(tour_camera(self.state, view))
 
     # ------------------------------------------------------------------ closing
     def closeEvent(self, event) -> None:
@@ -522,6 +551,18 @@ class LabWindow(QMainWindow):
                 w.Off()
             self.plotter.close()
         super().closeEvent(event)
+
+
+def tour_camera(state: LabState, view: str) -> dict:
+    """The tour's views: ``"side"`` the default view, ``"far"`` the same direction from 1.7× as far
+    (for the steps whose objects reach the focal points and beyond)."""
+    from congviz.scene.lab import default_camera
+
+    cam = default_camera(state)
+    if view == "far":
+        f, p = np.asarray(cam["focal_point"]), np.asarray(cam["position"])
+        cam = {**cam, "position": (f + 1.7 * (p - f)).tolist()}
+    return cam
 
 
 def face_from_analysis(analysis, face: int):

@@ -122,6 +122,12 @@ def test_tour_sets_objects(lab, qtbot):
         qtbot.waitUntil(lambda: not lab._pending, timeout=5000)
         assert set(lab.state.visible) == set(core_lab.TOUR[step][2])
         assert core_lab.TOUR[step][0] in lab.tour_text.toHtml()
+        # each step sets the view: its camera, at the distance the step asks for
+        from congviz.app.lab import tour_camera
+        from congviz.scene.lab import camera_of
+
+        want = tour_camera(lab.state, core_lab.TOUR[step][4])
+        assert np.allclose(camera_of(lab.plotter)["position"], want["position"], atol=1e-9)
     assert not lab.tour_next.isEnabled()
 
 
@@ -149,3 +155,49 @@ def test_tools_menu_and_open_in_lab(window, qtbot, sphere_obj):
     own = face_curvatures(an.mesh.vertices, an.mesh.faces, an.normals, 2)
     assert lab.numbers["H"] == pytest.approx(float(own.H[5]) * L, rel=1e-9)
     lab.close()
+
+
+def test_drag_level_of_detail(lab, qtbot):
+    lab.set_visible(("vectors", "planes_P", "focal_surface", "torsal_planes", "monge_cone"))
+    qtbot.waitUntil(lambda: not lab._pending, timeout=5000)
+    full = lab.scene.data["focal_sheet_1"].n_points
+    lab.set_dragging(True)
+    b = lab.state.a[2] + lab.state.e[2] + np.array([0.1, -0.2, 0.0])
+    lab.move_handle(2, b)
+    qtbot.waitUntil(lambda: not lab._pending, timeout=5000)
+    # still updated while dragging, coarser, heavy surfaces as wireframes
+    assert lab.numbers["residuals"]["v2"] == pytest.approx(core_lab.residuals(lab.state.a, lab.state.e)["v2"])
+    assert lab.scene.data["focal_sheet_1"].n_points < full
+    assert lab.scene.actors["torsal_planes"].GetProperty().GetRepresentation() == 1  # VTK_WIREFRAME
+    assert lab.scene.actors["planes_P"].GetProperty().GetOpacity() == 1.0  # opaque wireframe
+    lab.set_dragging(False)
+    qtbot.waitUntil(lambda: not lab._pending, timeout=5000)
+    assert lab.scene.actors["torsal_planes"].GetProperty().GetRepresentation() == 2  # VTK_SURFACE
+    assert lab.scene.actors["planes_P"].GetProperty().GetOpacity() == pytest.approx(0.45)
+    assert lab.scene.data["focal_sheet_1"].n_points > 0
+
+
+def test_every_drawn_object_follows_a_drag(lab, qtbot):
+    """What VTK draws is the current geometry for every object (no actor keeps a stale copy)."""
+    from congviz.scene.lab import lab_objects
+
+    lab.set_visible(core_lab.OBJECT_KEYS)
+    qtbot.waitUntil(lambda: not lab._pending, timeout=5000)
+    for drag in (True, False):
+        lab.set_dragging(drag)
+        lab.move_handle(0, lab.state.a[0] + lab.state.e[0] + np.array([0.05, 0.12, 0.0]))
+        qtbot.waitUntil(lambda: not lab._pending, timeout=5000)
+        want = lab_objects(lab.state, coarse=lab.scene.interactive)
+        assert set(want) <= set(lab.scene.shown)
+        for name, (ds, _) in want.items():
+            drawn = lab.scene.actors[name].GetMapper().GetInput()
+            assert drawn.GetNumberOfPoints() == ds.n_points, name
+            pts = np.asarray(pv_points(drawn))
+            assert np.allclose(pts, np.asarray(ds.points)), name
+    lab.set_dragging(False)
+
+
+def pv_points(vtk_poly):
+    import pyvista as pv
+
+    return pv.wrap(vtk_poly).points
