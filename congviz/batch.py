@@ -319,6 +319,40 @@ def _remove_temporaries(tasks: list[Task]) -> None:
                     pass
 
 
+class ClusterCancel:
+    """A batch's cancellation flag on a Dask cluster: a ``distributed.Event`` polled at most every
+    ``interval`` seconds (the optimiser asks after every CG iteration; each poll is a round trip
+    to the scheduler). Picklable: it is sent to the workers with the tasks."""
+
+    def __init__(self, name: str, interval: float = 0.5):
+        self.name, self.interval = name, float(interval)
+        self._event = None
+        self._next = 0.0
+        self._set = False
+
+    def __getstate__(self):
+        return {"name": self.name, "interval": self.interval}
+
+    def __setstate__(self, state):
+        self.__init__(state["name"], state["interval"])
+
+    def is_set(self) -> bool:
+        if self._set:
+            return True
+        now = time.monotonic()
+        if now >= self._next:
+            self._next = now + self.interval
+            try:
+                if self._event is None:
+                    from distributed import Event
+
+                    self._event = Event(self.name)
+                self._set = bool(self._event.is_set())
+            except Exception:  # no scheduler to ask (e.g. run outside a worker): never cancelled
+                self._set = False
+        return self._set
+
+
 def _run_dask(tasks: list[Task], address: str, on_row: Callable[[int, dict], None]) -> None:
     """Run ``tasks`` on the Dask distributed cluster whose scheduler is at ``address``."""
     try:
@@ -330,8 +364,12 @@ def _run_dask(tasks: list[Task], address: str, on_row: Callable[[int, dict], Non
     except (OSError, TimeoutError, ValueError) as exc:
         raise BatchError(f"cannot reach the Dask scheduler at {address}: {exc}") from None
     try:
-        futures = client.map(run_task, tasks, pure=False, key=[f"congviz-{t.name}-{os.getpid()}-{time.time_ns()}"
-                                                                for t in tasks])
+        from distributed import Event
+
+        tag = f"{os.getpid()}-{time.time_ns()}"
+        cancel = Event(f"congviz-cancel-{tag}", client=client)
+        futures = client.map(run_task, tasks, pure=False, key=[f"congviz-{t.name}-{tag}" for t in tasks],
+                             cancel=ClusterCancel(cancel.name))
         index = {f.key: i for i, f in enumerate(futures)}
         try:
             for fut in as_completed(futures, loop=client.loop):
@@ -341,7 +379,8 @@ def _run_dask(tasks: list[Task], address: str, on_row: Callable[[int, dict], Non
                 except Exception as exc:  # the task could not run (worker lost, unpicklable, ...)
                     row = failed_row(tasks[i], f"dask: {type(exc).__name__}: {exc}")
                 on_row(i, row)
-        except KeyboardInterrupt:
+        except KeyboardInterrupt:  # running meshes stop at their next poll and write nothing
+            cancel.set()
             client.cancel(futures)
             raise
     finally:

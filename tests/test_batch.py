@@ -196,3 +196,22 @@ def test_workers_and_scheduler_are_exclusive(capsys):
     assert main(["batch", str(ASSETS / "saddle.obj"), "--out", "o", "--workers", "2",
                  "--scheduler", "tcp://127.0.0.1:1"]) == 2
     assert "not both" in capsys.readouterr().err
+
+
+def test_cluster_cancel_flag_stops_a_running_mesh_and_writes_nothing(tmp_path):
+    distributed = pytest.importorskip("distributed")
+    import pickle
+
+    from congviz.batch import ClusterCancel, plan, run_task
+
+    with distributed.LocalCluster(processes=False, n_workers=1, threads_per_worker=1,
+                                  dashboard_address=None) as cluster, distributed.Client(cluster) as client:
+        event = distributed.Event("congviz-test-cancel", client=client)
+        flag = pickle.loads(pickle.dumps(ClusterCancel(event.name, interval=0.0)))  # as sent to a worker
+        task = plan([str(ASSETS / "torus.obj")], tmp_path, AnalysisSettings(move_vertices=True))[0]
+        assert not flag.is_set()
+        event.set()
+        row = client.submit(run_task, task, cancel=flag, pure=False).result()
+    assert row["status"] == "cancelled" and row["error"] == "cancelled"
+    assert list(tmp_path.iterdir()) == []
+    assert not ClusterCancel("no-scheduler").is_set()  # outside a cluster: never cancelled
