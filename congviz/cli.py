@@ -155,7 +155,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", help="write results: .npz (all arrays), .ply (per-face attributes), .vtp (ParaView: "
                                  "cell data and point normals) or .csv (one row per face)")
     p.add_argument("--json", action="store_true", help="print one JSON object on stdout")
-    p.add_argument("--quiet", action="store_true", help="no progress on stderr, no report on stdout")
+    p.add_argument("--quiet", action="store_true",
+                   help="no progress on stderr, no text report on stdout (--json still prints its object)")
     p.set_defaults(func=cmd_analyze)
 
     p = sub.add_parser("view", help="open the desktop app", description="Open the congviz desktop app.")
