@@ -255,8 +255,11 @@ def _init_worker(cancel_event) -> None:
 
 
 # ------------------------------------------------------------------------------ executors
-def _run_local(tasks: list[Task], workers: int, on_row: Callable[[int, dict], None]) -> None:
-    """Run ``tasks`` on a local process pool (spawned workers, one mesh at a time each)."""
+def _run_local(tasks: list[Task], workers: int, on_row: Callable[[int, dict], None], fn=None) -> None:
+    """Run ``tasks`` on a local process pool (spawned workers, one mesh at a time each).
+
+    ``fn`` (default :func:`run_task`) is the picklable function run per task."""
+    fn = run_task if fn is None else fn
     import multiprocessing as mp
     from concurrent.futures import ProcessPoolExecutor, as_completed
     from concurrent.futures.process import BrokenProcessPool
@@ -267,7 +270,7 @@ def _run_local(tasks: list[Task], workers: int, on_row: Callable[[int, dict], No
     pool = ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_init_worker, initargs=(cancel,))
     futures = {}
     try:
-        futures = {pool.submit(run_task, t): i for i, t in enumerate(tasks)}
+        futures = {pool.submit(fn, t): i for i, t in enumerate(tasks)}
         for fut in as_completed(futures):
             i = futures[fut]
             try:
@@ -288,7 +291,7 @@ def _run_local(tasks: list[Task], workers: int, on_row: Callable[[int, dict], No
         with ProcessPoolExecutor(max_workers=1, mp_context=ctx, initializer=_init_worker,
                                  initargs=(cancel,)) as solo:
             try:
-                row = solo.submit(run_task, tasks[i]).result()
+                row = solo.submit(fn, tasks[i]).result()
             except BrokenProcessPool:
                 row = failed_row(tasks[i], "the worker process died while analysing this mesh")
         on_row(i, row)

@@ -215,3 +215,24 @@ def test_cluster_cancel_flag_stops_a_running_mesh_and_writes_nothing(tmp_path):
     assert row["status"] == "cancelled" and row["error"] == "cancelled"
     assert list(tmp_path.iterdir()) == []
     assert not ClusterCancel("no-scheduler").is_set()  # outside a cluster: never cancelled
+
+
+def crash_on_saddle(task):
+    """A task function whose worker process dies on one mesh (as a segfault in a native library would)."""
+    if task.name == "saddle":
+        os._exit(1)
+    from congviz.batch import run_task
+
+    return run_task(task)
+
+
+def test_a_mesh_that_kills_its_worker_is_recorded_and_the_others_finish(tmp_path):
+    from congviz.batch import _run_local, plan
+
+    tasks = plan([str(ASSETS / n) for n in SMALL], tmp_path, AnalysisSettings())
+    rows = {}
+    _run_local(tasks, 2, lambda i, row: rows.__setitem__(tasks[i].name, row), fn=crash_on_saddle)
+    assert set(rows) == {"icosphere", "saddle", "cylinder"}
+    assert rows["saddle"]["status"] == "failed" and "worker process died" in rows["saddle"]["error"]
+    assert rows["icosphere"]["status"] == "ok" and rows["cylinder"]["status"] == "ok"
+    assert (tmp_path / "icosphere.npz").exists() and not (tmp_path / "saddle.npz").exists()
