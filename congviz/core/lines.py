@@ -477,14 +477,20 @@ class Polylines:
 
     def to_npz(self, path) -> Path:
         """Save as ``.npz`` (keys ``points, faces, bary, offsets, kind, stop_start, stop_end, seed, info``)."""
-        path = Path(path)
-        np.savez_compressed(path, **self.arrays())
-        return path
+        from congviz.core.atomic import atomic_write
+
+        arrays = self.arrays()
+        return atomic_write(path, lambda tmp: _savez(tmp, arrays))
 
     @classmethod
     def from_npz(cls, path) -> Polylines:
         with np.load(path, allow_pickle=False) as d:
             return cls.from_arrays(d)
+
+
+def _savez(tmp: str, arrays: dict) -> None:
+    with open(tmp, "wb") as fh:  # a file object: numpy appends no ".npz" to the name
+        np.savez_compressed(fh, **arrays)
 
 
 # ============================================================================ tracer
@@ -1021,11 +1027,11 @@ class TorsalLines:
         return np.where((nn > 1e-14) & (dn > 1e-14), s, 0.0)
 
     def to_npz(self, path) -> Path:
-        path = Path(path)
-        np.savez_compressed(path, **self.on_a.arrays(), **self.on_b.arrays("b_"),
-                            strip_vertices=self.strip_vertices, strip_faces=self.strip_faces,
-                            strip_line=self.strip_line)
-        return path
+        from congviz.core.atomic import atomic_write
+
+        arrays = {**self.on_a.arrays(), **self.on_b.arrays("b_"), "strip_vertices": self.strip_vertices,
+                  "strip_faces": self.strip_faces, "strip_line": self.strip_line}
+        return atomic_write(path, lambda tmp: _savez(tmp, arrays))
 
     @classmethod
     def from_npz(cls, path) -> TorsalLines:

@@ -61,10 +61,11 @@ def strips_to_pyvista(torsal: TorsalLines) -> pv.PolyData:
 
 
 def save_vtp(polylines: Polylines, path) -> Path:
-    """Write the polylines as a VTK XML ``.vtp`` file."""
-    path = Path(path)
-    polylines_to_pyvista(polylines).save(str(path))
-    return path
+    """Write the polylines as a VTK XML ``.vtp`` file (atomically)."""
+    from congviz.core.atomic import atomic_write
+
+    poly = polylines_to_pyvista(polylines)
+    return atomic_write(path, lambda tmp: poly.save(tmp))
 
 
 def save_torsal_vtp(torsal: TorsalLines, path) -> list[Path]:
@@ -72,6 +73,9 @@ def save_torsal_vtp(torsal: TorsalLines, path) -> list[Path]:
     path = Path(path)
     lines = Polylines.concatenate([torsal.on_a, torsal.on_b])
     strips = path.with_name(path.stem + "_strips" + path.suffix)
+    from congviz.core.atomic import atomic_write
+
     save_vtp(lines, path)
-    strips_to_pyvista(torsal).save(str(strips))
+    strips_poly = strips_to_pyvista(torsal)
+    atomic_write(strips, lambda tmp: strips_poly.save(tmp))
     return [path, strips]

@@ -88,9 +88,9 @@ def draw_analysis(plotter: pv.Plotter, analysis, options: SceneOptions, lines=No
 
 
 def write_png(path, img: np.ndarray) -> Path:
-    """Write an ``H×W×3|4`` image array as a PNG."""
+    """Write an ``H×W×3|4`` image array as a PNG (atomically: complete or not at all)."""
     import matplotlib.image as mpimg
 
-    path = Path(path)
-    mpimg.imsave(str(path), np.ascontiguousarray(img))
-    return path
+    from congviz.core.atomic import atomic_write
+
+    return atomic_write(path, lambda tmp: mpimg.imsave(tmp, np.ascontiguousarray(img), format="png"))
