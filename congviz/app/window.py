@@ -1153,7 +1153,7 @@ class MainWindow(QMainWindow):
         try:
             save_vtp(self.lines, path)
         except OSError as exc:
-            self._error(f"{path}: {exc.strerror or exc}")
+            self._error(_write_error(path, exc))
             return False
         self.statusBar().showMessage(f"wrote {path}", 5000)
         return True
@@ -1246,7 +1246,7 @@ class MainWindow(QMainWindow):
                 render_view(self.analysis, opt, self.lines, self.inspector_objects(), self.viewport.camera_state(),
                             size, path, transparent=transparent, surface_opacity=self.viewport.surface_opacity)
         except OSError as exc:
-            self._error(f"{path}: {exc.strerror or exc}")
+            self._error(_write_error(path, exc))
             return False
         self.statusBar().showMessage(f"wrote {path}", 5000)
         return True
@@ -1330,3 +1330,10 @@ class MainWindow(QMainWindow):
                           f"congviz {__version__}\nDiscrete normal congruences and face curvatures of triangle "
                           "meshes (Sun, Jiang, Wallner, Pottmann).")
 
+
+
+def _write_error(path, exc: OSError) -> str:
+    """One line for a failed write: :class:`~congviz.core.atomic.OutputError` already names the file."""
+    from congviz.core.atomic import OutputError
+
+    return str(exc) if isinstance(exc, OutputError) else f"{path}: {exc.strerror or exc}"

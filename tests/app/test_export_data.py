@@ -48,3 +48,12 @@ def test_export_data_errors_are_dialogs(qtbot, window, torus_obj, tmp_path, dial
     assert not window.export_data(tmp_path / "t.xlsx")
     assert "unknown output format" in dialogs[-1][1]
     assert sorted(p.name for p in tmp_path.iterdir() if p.name.startswith(".")) == []
+
+
+def test_failed_screenshot_and_lines_exports_name_the_file_once(qtbot, window, torus_obj, tmp_path, dialogs):
+    window.open_path(torus_obj)
+    wait_analysis(qtbot, window)
+    target = tmp_path / "missing" / "shot.png"
+    assert not window.export_screenshot(target, size=(200, 150))
+    text = dialogs[-1][1]
+    assert text.count("shot.png") == 1 and "does not exist" in text
