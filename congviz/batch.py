@@ -140,6 +140,11 @@ def plan(inputs: Iterable[str], out_dir, settings=None, fmt: str = "npz") -> lis
     settings = settings or AnalysisSettings()
     out_dir = Path(out_dir)
     paths = expand_inputs(inputs)
+    # results written as meshes (.ply) inside an input folder are not inputs of the next run
+    out_real = os.path.realpath(out_dir)
+    paths = [q for q in paths if os.path.dirname(os.path.realpath(q)) != out_real]
+    if not paths:
+        raise BatchError(f"no input meshes outside the output folder {out_dir}")
     sd = settings.to_dict()
     return [Task(source=str(p), output=str(out_dir / f"{n}.{fmt}"), row_path=str(out_dir / f"{n}{ROW_SUFFIX}"),
                  settings=sd, name=n) for p, n in zip(paths, result_names(paths), strict=True)]

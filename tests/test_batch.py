@@ -236,3 +236,12 @@ def test_a_mesh_that_kills_its_worker_is_recorded_and_the_others_finish(tmp_path
     assert rows["saddle"]["status"] == "failed" and "worker process died" in rows["saddle"]["error"]
     assert rows["icosphere"]["status"] == "ok" and rows["cylinder"]["status"] == "ok"
     assert (tmp_path / "icosphere.npz").exists() and not (tmp_path / "saddle.npz").exists()
+
+
+def test_ply_results_inside_an_input_folder_are_not_inputs_next_time(tmp_path):
+    shutil.copy(ASSETS / "saddle.obj", tmp_path / "saddle.obj")
+    out = tmp_path / "results"
+    first = run_batch([str(tmp_path)], out, fmt="ply", workers=1)
+    assert [r["mesh"] for r in first.rows] == ["saddle"] and (out / "saddle.ply").exists()
+    second = run_batch([str(tmp_path)], out, fmt="ply", workers=1)
+    assert [(r["mesh"], r["status"]) for r in second.rows] == [("saddle", "skipped")]
