@@ -140,6 +140,11 @@ def plan(inputs: Iterable[str], out_dir, settings=None, fmt: str = "npz") -> lis
     settings = settings or AnalysisSettings()
     out_dir = Path(out_dir)
     paths = expand_inputs(inputs)
+    # results written as meshes (.ply) inside an input folder are not inputs of the next run
+    out_real = os.path.realpath(out_dir)
+    paths = [q for q in paths if os.path.dirname(os.path.realpath(q)) != out_real]
+    if not paths:
+        raise BatchError(f"no input meshes outside the output folder {out_dir}")
     sd = settings.to_dict()
     return [Task(source=str(p), output=str(out_dir / f"{n}.{fmt}"), row_path=str(out_dir / f"{n}{ROW_SUFFIX}"),
                  settings=sd, name=n) for p, n in zip(paths, result_names(paths), strict=True)]
@@ -255,8 +260,11 @@ def _init_worker(cancel_event) -> None:
 
 
 # ------------------------------------------------------------------------------ executors
-def _run_local(tasks: list[Task], workers: int, on_row: Callable[[int, dict], None]) -> None:
-    """Run ``tasks`` on a local process pool (spawned workers, one mesh at a time each)."""
+def _run_local(tasks: list[Task], workers: int, on_row: Callable[[int, dict], None], fn=None) -> None:
+    """Run ``tasks`` on a local process pool (spawned workers, one mesh at a time each).
+
+    ``fn`` (default :func:`run_task`) is the picklable function run per task."""
+    fn = run_task if fn is None else fn
     import multiprocessing as mp
     from concurrent.futures import ProcessPoolExecutor, as_completed
     from concurrent.futures.process import BrokenProcessPool
@@ -267,7 +275,7 @@ def _run_local(tasks: list[Task], workers: int, on_row: Callable[[int, dict], No
     pool = ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_init_worker, initargs=(cancel,))
     futures = {}
     try:
-        futures = {pool.submit(run_task, t): i for i, t in enumerate(tasks)}
+        futures = {pool.submit(fn, t): i for i, t in enumerate(tasks)}
         for fut in as_completed(futures):
             i = futures[fut]
             try:
@@ -288,7 +296,7 @@ def _run_local(tasks: list[Task], workers: int, on_row: Callable[[int, dict], No
         with ProcessPoolExecutor(max_workers=1, mp_context=ctx, initializer=_init_worker,
                                  initargs=(cancel,)) as solo:
             try:
-                row = solo.submit(run_task, tasks[i]).result()
+                row = solo.submit(fn, tasks[i]).result()
             except BrokenProcessPool:
                 row = failed_row(tasks[i], "the worker process died while analysing this mesh")
         on_row(i, row)
@@ -319,6 +327,40 @@ def _remove_temporaries(tasks: list[Task]) -> None:
                     pass
 
 
+class ClusterCancel:
+    """A batch's cancellation flag on a Dask cluster: a ``distributed.Event`` polled at most every
+    ``interval`` seconds (the optimiser asks after every CG iteration; each poll is a round trip
+    to the scheduler). Picklable: it is sent to the workers with the tasks."""
+
+    def __init__(self, name: str, interval: float = 0.5):
+        self.name, self.interval = name, float(interval)
+        self._event = None
+        self._next = 0.0
+        self._set = False
+
+    def __getstate__(self):
+        return {"name": self.name, "interval": self.interval}
+
+    def __setstate__(self, state):
+        self.__init__(state["name"], state["interval"])
+
+    def is_set(self) -> bool:
+        if self._set:
+            return True
+        now = time.monotonic()
+        if now >= self._next:
+            self._next = now + self.interval
+            try:
+                if self._event is None:
+                    from distributed import Event
+
+                    self._event = Event(self.name)
+                self._set = bool(self._event.is_set())
+            except Exception:  # no scheduler to ask (e.g. run outside a worker): never cancelled
+                self._set = False
+        return self._set
+
+
 def _run_dask(tasks: list[Task], address: str, on_row: Callable[[int, dict], None]) -> None:
     """Run ``tasks`` on the Dask distributed cluster whose scheduler is at ``address``."""
     try:
@@ -330,8 +372,12 @@ def _run_dask(tasks: list[Task], address: str, on_row: Callable[[int, dict], Non
     except (OSError, TimeoutError, ValueError) as exc:
         raise BatchError(f"cannot reach the Dask scheduler at {address}: {exc}") from None
     try:
-        futures = client.map(run_task, tasks, pure=False, key=[f"congviz-{t.name}-{os.getpid()}-{time.time_ns()}"
-                                                                for t in tasks])
+        from distributed import Event
+
+        tag = f"{os.getpid()}-{time.time_ns()}"
+        cancel = Event(f"congviz-cancel-{tag}", client=client)
+        futures = client.map(run_task, tasks, pure=False, key=[f"congviz-{t.name}-{tag}" for t in tasks],
+                             cancel=ClusterCancel(cancel.name))
         index = {f.key: i for i, f in enumerate(futures)}
         try:
             for fut in as_completed(futures, loop=client.loop):
@@ -341,7 +387,8 @@ def _run_dask(tasks: list[Task], address: str, on_row: Callable[[int, dict], Non
                 except Exception as exc:  # the task could not run (worker lost, unpicklable, ...)
                     row = failed_row(tasks[i], f"dask: {type(exc).__name__}: {exc}")
                 on_row(i, row)
-        except KeyboardInterrupt:
+        except KeyboardInterrupt:  # running meshes stop at their next poll and write nothing
+            cancel.set()
             client.cancel(futures)
             raise
     finally:

@@ -196,3 +196,52 @@ def test_workers_and_scheduler_are_exclusive(capsys):
     assert main(["batch", str(ASSETS / "saddle.obj"), "--out", "o", "--workers", "2",
                  "--scheduler", "tcp://127.0.0.1:1"]) == 2
     assert "not both" in capsys.readouterr().err
+
+
+def test_cluster_cancel_flag_stops_a_running_mesh_and_writes_nothing(tmp_path):
+    distributed = pytest.importorskip("distributed")
+    import pickle
+
+    from congviz.batch import ClusterCancel, plan, run_task
+
+    with distributed.LocalCluster(processes=False, n_workers=1, threads_per_worker=1,
+                                  dashboard_address=None) as cluster, distributed.Client(cluster) as client:
+        event = distributed.Event("congviz-test-cancel", client=client)
+        flag = pickle.loads(pickle.dumps(ClusterCancel(event.name, interval=0.0)))  # as sent to a worker
+        task = plan([str(ASSETS / "torus.obj")], tmp_path, AnalysisSettings(move_vertices=True))[0]
+        assert not flag.is_set()
+        event.set()
+        row = client.submit(run_task, task, cancel=flag, pure=False).result()
+    assert row["status"] == "cancelled" and row["error"] == "cancelled"
+    assert list(tmp_path.iterdir()) == []
+    assert not ClusterCancel("no-scheduler").is_set()  # outside a cluster: never cancelled
+
+
+def crash_on_saddle(task):
+    """A task function whose worker process dies on one mesh (as a segfault in a native library would)."""
+    if task.name == "saddle":
+        os._exit(1)
+    from congviz.batch import run_task
+
+    return run_task(task)
+
+
+def test_a_mesh_that_kills_its_worker_is_recorded_and_the_others_finish(tmp_path):
+    from congviz.batch import _run_local, plan
+
+    tasks = plan([str(ASSETS / n) for n in SMALL], tmp_path, AnalysisSettings())
+    rows = {}
+    _run_local(tasks, 2, lambda i, row: rows.__setitem__(tasks[i].name, row), fn=crash_on_saddle)
+    assert set(rows) == {"icosphere", "saddle", "cylinder"}
+    assert rows["saddle"]["status"] == "failed" and "worker process died" in rows["saddle"]["error"]
+    assert rows["icosphere"]["status"] == "ok" and rows["cylinder"]["status"] == "ok"
+    assert (tmp_path / "icosphere.npz").exists() and not (tmp_path / "saddle.npz").exists()
+
+
+def test_ply_results_inside_an_input_folder_are_not_inputs_next_time(tmp_path):
+    shutil.copy(ASSETS / "saddle.obj", tmp_path / "saddle.obj")
+    out = tmp_path / "results"
+    first = run_batch([str(tmp_path)], out, fmt="ply", workers=1)
+    assert [r["mesh"] for r in first.rows] == ["saddle"] and (out / "saddle.ply").exists()
+    second = run_batch([str(tmp_path)], out, fmt="ply", workers=1)
+    assert [(r["mesh"], r["status"]) for r in second.rows] == [("saddle", "skipped")]

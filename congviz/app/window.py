@@ -1465,4 +1465,3 @@ class MainWindow(QMainWindow):
         QMessageBox.about(self, "About congviz",
                           f"congviz {__version__}\nDiscrete normal congruences and face curvatures of triangle "
                           "meshes (Sun, Jiang, Wallner, Pottmann).")
-

@@ -487,6 +487,8 @@ class Polylines:
             return cls.from_arrays(d)
 
 
+
+
 # ============================================================================ tracer
 class _Geometry:
     """Per-face arrays the tracer needs (computed once per mesh)."""

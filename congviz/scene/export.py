@@ -15,7 +15,6 @@ from pathlib import Path
 import numpy as np
 import pyvista as pv
 
-from congviz.core.atomic import atomic_write
 from congviz.core.export import FACE_SCALARS
 from congviz.scene.mesh import mesh_polydata
 
@@ -38,5 +37,6 @@ def analysis_to_pyvista(analysis) -> pv.PolyData:
 
 def write_vtp(analysis, path) -> Path:
     """Write :func:`analysis_to_pyvista` as VTK XML poly data (binary), atomically."""
-    poly = analysis_to_pyvista(analysis)
-    return atomic_write(path, lambda tmp: poly.save(tmp, binary=True))
+    from congviz.scene.lines import write_vtp as write_polydata  # VTK writes to memory, then an atomic write
+
+    return write_polydata(analysis_to_pyvista(analysis), path)
