@@ -1,15 +1,19 @@
-"""Accuracy of congviz's face curvatures beside other estimators (the ANCHORS.md protocol).
+"""Accuracy of congviz's face curvatures beside other estimators (the protocol of docs/accuracy.md).
 
-    python scripts/accuracy.py [--noise 0,0.1,0.3] [--markdown] [--moving] [--moving-weights denoise]
+    python scripts/accuracy.py [--noise 0,0.1,0.3] [--surfaces sphere,...] [--markdown] [--moving]
+                               [--moving-weights denoise]
 
-Surfaces: sphere (5k faces), ellipsoid (1, .75, .5) (5k), torus (1, .4) (9.8k). Isotropic Gaussian
-vertex noise of the given multiples of the mean edge length (seed 0). Errors: relative RMS over
-faces (|est − true| / max |true|, percent) at face barycenters projected onto the surface, H and
-K. Methods: the paper's congruence curvatures after the version-2 (and version-1) optimisation,
-Eq. 13 on the unoptimised area-weighted and Max-weighted normals, jet fit and normal cycles
-averaged to faces, libigl ``principal_curvature`` (averaged to faces; sign aligned), and with
-``--moving`` the joint vertex/normal optimisation (``--moving-weights``: its weights as for the CLI's
-``--weights``, e.g. ``denoise`` or ``denoise,proximity=0.5``; several sets separated by ``;``).
+Surfaces: sphere (5k faces), ellipsoid (1, .75, .5) (5k), torus (1, .4) (9.8k, a 70×70 grid), and
+the irregular triangulations of :mod:`congviz.core.surfaces` (random points: ellipsoid 2500 points
+→ 5k faces by convex hull, torus 3000 points → 6k faces by periodic Delaunay; ~8 % slivers).
+Isotropic Gaussian vertex noise of the given multiples of the mean edge length (seed 0). Errors:
+relative RMS over faces (|est − true| / max |true|, percent) at face barycenters projected onto the
+surface, H and K. Methods: the default ``analyze`` (jet-fit normals, the μ rule, Steiner patch),
+``--exact-normality``, the old default (area normals, μ = 1e-3, per face), ``--denoise``, Eq. 13 on
+unoptimised area-weighted and jet-fit normals, jet fit and normal cycles averaged to faces, libigl
+``principal_curvature`` (averaged to faces; sign aligned), and with ``--moving`` the joint
+vertex/normal optimisation (``--moving-weights``: its weights as for the CLI's ``--weights``, e.g.
+``paper`` or ``denoise,proximity=0.5``; several sets separated by ``;``).
 """
 
 from __future__ import annotations
@@ -23,7 +27,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from congviz.core import surfaces as S  # noqa: E402
-from congviz.core.analysis import analyze, parse_weights  # noqa: E402
+from congviz.core.analysis import analyze, denoise_settings, parse_weights  # noqa: E402
 from congviz.core.curvature import face_curvatures  # noqa: E402
 from congviz.core.mesh import TriMesh  # noqa: E402
 from congviz.core.normals import vertex_normals  # noqa: E402
@@ -32,6 +36,8 @@ SURFACES = [
     ("sphere", lambda: S.icosphere_mesh(4), S.sphere()),
     ("ellipsoid", lambda: S.ellipsoid_mesh(4), S.ellipsoid()),
     ("torus", lambda: S.torus_mesh(70, 70), S.torus()),
+    ("irregular ellipsoid", lambda: S.irregular_ellipsoid_mesh(2500), S.ellipsoid()),
+    ("irregular torus", lambda: S.irregular_torus_mesh(3000), S.torus()),
 ]
 
 
@@ -48,10 +54,15 @@ def _igl_face(mesh: TriMesh):
 
 def methods(mesh: TriMesh, moving: bool, moving_weights=("",)):
     out = {}
-    for v in (2, 1):
-        r = analyze(mesh, normality=v)
-        out[f"congruence v{v}"] = (r.H, r.K)
-    for name in ("area", "max"):
+    r = analyze(mesh)
+    out["default"] = (r.H, r.K)
+    r = analyze(mesh, exact_normality=True)
+    out["--exact-normality"] = (r.H, r.K)
+    r = analyze(mesh, normals="area", regularization=1e-3, patch="face")
+    out["old default (area normals, μ 1e-3, per face)"] = (r.H, r.K)
+    r = analyze(mesh, denoise_settings())
+    out["--denoise"] = (r.H, r.K, r.mesh)  # lives on the moved mesh: evaluate there
+    for name in ("area", "jet"):
         c = face_curvatures(mesh.vertices, mesh.faces, vertex_normals(mesh, name), 2)
         out[f"Eq. 13 on {name} normals"] = (c.H, c.K)
     for m in ("jet", "normal-cycles"):
@@ -63,7 +74,6 @@ def methods(mesh: TriMesh, moving: bool, moving_weights=("",)):
     if moving:
         for spec in moving_weights:
             r = analyze(mesh, move_vertices=True, weights=parse_weights(spec))
-            # the moving-vertex result lives on the moved mesh: evaluate there
             out["moving vertices v2" + (f" ({spec})" if spec else "")] = (r.H, r.K, r.mesh)
     return out
 
@@ -72,6 +82,8 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--noise", default="0,0.1,0.3")
     ap.add_argument("--markdown", action="store_true")
+    ap.add_argument("--surfaces", default=",".join(n for n, _, _ in SURFACES),
+                    help="comma-separated subset of: " + ", ".join(n for n, _, _ in SURFACES))
     ap.add_argument("--moving", action="store_true")
     ap.add_argument("--moving-weights", default="", metavar="[PRESET,]NAME=VALUE,...[;...]",
                     help="weights of the moving-vertex runs (implies --moving); ';' separates several runs")
@@ -81,7 +93,9 @@ def main(argv=None) -> int:
     moving = args.moving or bool(args.moving_weights)
     table: dict[tuple[str, str], list[str]] = {}
     order: list[str] = []
-    for sname, make, surf in SURFACES:
+    chosen = [x.strip() for x in args.surfaces.split(",")]
+    surfaces = [t for t in SURFACES if t[0] in chosen]
+    for sname, make, surf in surfaces:
         base = make()
         for sigma in noises:
             rng = np.random.default_rng(0)
@@ -99,14 +113,14 @@ def main(argv=None) -> int:
     head = " / ".join(f"{s:g}" for s in noises)
     if args.markdown:
         print(f"H / K relative RMS error (%), vertex noise {head} mean edge lengths:\n")
-        print("| method | " + " | ".join(s for s, _, _ in SURFACES) + " |")
-        print("|---|" + "---|" * len(SURFACES))
+        print("| method | " + " | ".join(s for s, _, _ in surfaces) + " |")
+        print("|---|" + "---|" * len(surfaces))
         for mname in order:
-            cells = [" ; ".join(table.get((s, mname), ["-"])) for s, _, _ in SURFACES]
+            cells = [" ; ".join(table.get((s, mname), ["-"])) for s, _, _ in surfaces]
             print(f"| {mname} | " + " | ".join(cells) + " |")
     else:
         for (s, mname), cells in table.items():
-            print(f"{s:10s} {mname:24s} " + "   ".join(cells))
+            print(f"{s:20s} {mname:46s} " + "   ".join(cells))
     return 0
 
 

@@ -8,8 +8,9 @@ figure (``figN.png``):
 - ``fig8`` (Figs. 5 and 8): faces coloured by the angle beta between the congruence line at the
   barycenter and the face normal, normality versions 1, 2, 3, plus the orthogonal mesh ``a*`` of
   Fig. 5 for version 1; beta max / mean / median in the captions;
-- ``fig9``: H and K by version 1, version 2 and a 3rd-order jet fit, one colour scale per row, for
-  two meshes;
+- ``fig9``: H and K by version 1 and version 2 (the default run), version 2 with exact normality
+  and a 3rd-order jet fit, one colour scale per row, for the ellipsoid, the bunny and five real
+  models (``assets/real``), with each map's rank correlation to the jet fit in the captions;
 - ``fig10``: principal and asymptotic lines by jet fit, normal cycles, version 1 and version 2 on
   the disk with holes;
 - ``fig11``: an open cylinder with its principal lines, the noisy data with jet-fit lines, and the
@@ -103,7 +104,8 @@ def compose(panels, out: Path, *, ncols: int, title: str, captions=None, row_lab
         if row_labels is not None and c == 0:
             ax.set_ylabel(row_labels[r], fontsize=10)
     fig.suptitle(title, fontsize=11)
-    fig.tight_layout()
+    # keep the (two-line) title clear of the column labels, however many rows there are
+    fig.tight_layout(rect=(0, 0, 1, 1 - 0.75 / fig.get_figheight()))
     if cbars is not None:
         from matplotlib.cm import ScalarMappable
         from matplotlib.colors import Normalize
@@ -167,27 +169,50 @@ def _with_beta(curv, beta):
 
 
 # ------------------------------------------------------------------------------- Fig. 9
-def fig9(out: Path, size) -> list[Path]:
-    """H and K by v1, v2, jet fit; the same colour scale across the three methods."""
-    meshes = {"ellipsoid": (ASSETS / "ellipsoid.obj", "iso"), "bunny": (ASSETS / "bunny.obj", "xy")}
+#: Fig. 9 rows: (name, file, camera, up axis, quantities). The real models are in assets/real/.
+FIG9_MESHES = (
+    ("ellipsoid", ASSETS / "ellipsoid.obj", "iso", "z", ("H", "K")),
+    ("bunny", ASSETS / "bunny.obj", "xy", "y", ("H", "K")),
+    ("spot", ASSETS / "real" / "spot.obj", "xy", "y", ("H",)),
+    ("rocker-arm", ASSETS / "real" / "rocker-arm.obj", "iso", "z", ("H",)),
+    ("fandisk", ASSETS / "real" / "fandisk.obj", "iso", "y", ("H",)),
+    ("homer", ASSETS / "real" / "homer.obj", "xy", "y", ("H",)),
+    ("cheburashka", ASSETS / "real" / "cheburashka.obj", "xy", "y", ("H",)),
+)
+
+
+def fig9(out: Path, size, meshes=FIG9_MESHES) -> list[Path]:
+    """H (and K) by the default v1 and v2, by exact normality and by the jet fit; one colour scale per row.
+
+    Captions give the Spearman rank correlation of each congruence map with the jet fit's.
+    """
+    from scipy.stats import spearmanr
+
     panels, row_labels, caps, cbars = [], [], [], []
     methods = [("v1", AnalysisSettings(normality=1)), ("v2", AnalysisSettings(normality=2)),
-               ("jet", AnalysisSettings(method="jet"))]
-    for name, (path, cam) in meshes.items():
+               ("exact", AnalysisSettings(normality=2, exact_normality=True)), ("jet", AnalysisSettings(method="jet"))]
+    for name, path, cam, up, quantities in meshes:
         mesh, _ = load_mesh(path)
         res = {m: analyze(mesh, s) for m, s in methods}
-        for q in ("H", "K"):
+        for q in quantities:
             # one scale per mesh and quantity, from the jet fit (the reference)
-            clim = auto_range(res["jet"].quantity(q), symmetric=(q == "K"), percentile=2.0)
+            ref = res["jet"].quantity(q)
+            clim = auto_range(ref, symmetric=(q == "K"), percentile=2.0)
             for m in res:
-                p = render(res[m], out / f"fig9_{name}_{q}_{m}.png", q, size, clim=clim, camera=cam)
+                p = render(res[m], out / f"fig9_{name}_{q}_{m}.png", q, size, clim=clim, camera=cam, up=up)
                 panels.append(p)
                 vals = res[m].quantity(q)
-                caps.append(f"{q} by {m}: median {np.nanmedian(vals):.3g}")
+                ok = np.isfinite(vals) & np.isfinite(ref)
+                rho = spearmanr(vals[ok], ref[ok])[0] if m != "jet" else 1.0
+                caps.append(f"{q} by {m}: median {np.nanmedian(vals):.3g}" + (f", rank corr. {rho:.2f}" if m != "jet"
+                                                                                 else ""))
+                if m != "jet":
+                    _log(f"fig9 {name} {q} {m}: rank correlation with jet fit {rho:.3f}")
             row_labels.append(f"{name}: {q}")
             cbars.append(("coolwarm", clim[0], clim[1], q))
-    compose(panels, out / "fig9.png", ncols=3, captions=caps, row_labels=row_labels,
-            col_labels=["version 1", "version 2", "jet fit (3rd order)"], panel_inches=3.4, cbars=cbars,
+    compose(panels, out / "fig9.png", ncols=4, captions=caps, row_labels=row_labels,
+            col_labels=["version 1 (default)", "version 2 (default)", "v2 exact normality", "jet fit (3rd order)"],
+            panel_inches=3.0, cbars=cbars,
             title="Fig. 9 analogue: H and K by normal congruences vs. jet fit\n"
                   "(one colour scale per row; paper signs: outward normals, sphere H = -1/R)")
     return panels
