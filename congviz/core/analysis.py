@@ -177,6 +177,8 @@ class Analysis:
     patch: str = "face"
     noise_level: float = float("nan")
     noise_ratio: float = float("nan")
+    #: whether the boundary normals were optimised (the setting, or freed by the noise rule)
+    free_boundary: bool = False
     #: per-face β (degrees) of the initial normals on the initial mesh
     beta_initial: np.ndarray | None = None
 
@@ -269,7 +271,7 @@ class Analysis:
             "noise_level": None if not np.isfinite(self.noise_level) else float(self.noise_level),
             "noise_ratio": _finite_or_none(self.noise_ratio),
             "noisy": bool(np.isfinite(self.noise_ratio) and self.noise_ratio > NOISE_THRESHOLD),
-            "free_boundary": self.settings.free_boundary,
+            "free_boundary": self.free_boundary,
             "residual_c_initial": _finite_or_none(self.residual_c_initial),
             "residual_c": self.residual_c,
             "residual_n": self.residual_n,
@@ -407,6 +409,7 @@ class Analysis:
             patch=str(summary.get("patch", "face")),
             noise_level=_float_or_nan(summary.get("noise_level")),
             noise_ratio=_float_or_nan(summary.get("noise_ratio")),
+            free_boundary=bool(summary.get("free_boundary", settings.free_boundary)),
             beta_initial=d.get("beta_initial"),
         )
 
@@ -456,7 +459,8 @@ def noise_estimate(mesh: TriMesh, fit_residual=None) -> tuple[float, float]:
 def noise_warning(name: str, level: float, ratio: float) -> str:
     return (f"{name}: the vertices look noisy (jet-fit residual {level:.3f} mean edge lengths, {100 * ratio:.0f} % "
             f"of the local height spread, medians); "
-            f"curvatures are averaged over vertex stars and the proximity is weak, but they stay rough: "
+            f"curvatures are averaged over vertex stars, the proximity is weak and boundary normals are free, "
+            f"but they stay rough: "
             f"use --denoise (Analysis ▸ Denoise) to move the vertices")
 
 
@@ -527,14 +531,23 @@ def analyze(
     patch = settings.patch
     if patch == "auto":
         patch = "face" if settings.exact_normality else ("star" if noisy or settings.move_vertices else "edges")
+    # noisy data: the boundary normals are noisy too, and fixed they pin the noise (Fig. 11)
+    free_boundary = settings.free_boundary or (noisy and settings.regularization is None
+                                               and not settings.exact_normality)
     if noisy and settings.method == "congruence" and not settings.move_vertices:
         warnings.append(noise_warning(mesh.name or src, level, ratio))
 
     if settings.method != "congruence":
         from congviz.core.estimators import estimate_face_curvatures, vertex_curvatures
 
-        vc = vertex_curvatures(mesh, settings.method)
-        curv = estimate_face_curvatures(mesh, settings.method)
+        if settings.method == "jet" and fit_residual is not None:
+            from congviz.core.estimators import face_curvatures_of
+
+            vc = jet  # the same fit as the initial normals' (default parameters)
+            curv = face_curvatures_of(vc, mesh)
+        else:
+            vc = vertex_curvatures(mesh, settings.method)
+            curv = estimate_face_curvatures(mesh, settings.method)
         c, n = table1_residuals(mesh.vertices, mesh.faces, vc.normal, settings.normality)
         return Analysis(mesh=mesh, settings=settings, normals_initial=e0, normals=vc.normal, curvatures=curv,
                         residual_c=c, residual_n=n, seconds=time.perf_counter() - t0, warnings=warnings, source=src,
@@ -554,7 +567,7 @@ def analyze(
     else:
         rep: OptimizeReport = optimize_normals(
             mesh.vertices, mesh.faces, e0, version=settings.normality, regularization=mu,
-            free_boundary=settings.free_boundary, boundary_mask=mesh.boundary_vertex_mask,
+            free_boundary=free_boundary, boundary_mask=mesh.boundary_vertex_mask,
             max_iterations=settings.max_iterations, progress=progress, cancel=cancel, edges=mesh.edges,
         )
     if rep.n_flipped:
@@ -573,6 +586,6 @@ def analyze(
         converged=rep.converged, cancelled=rep.cancelled, flipped=rep.flipped, history=list(rep.history),
         warnings=warnings, source=src, vertices_initial=vertices_initial, residual_c_initial=float(c_initial),
         regularization=mu if not settings.move_vertices else float("nan"), patch=patch, noise_level=level,
-        noise_ratio=ratio,
+        noise_ratio=ratio, free_boundary=bool(settings.free_boundary if settings.move_vertices else free_boundary),
         beta_initial=beta0,
     )

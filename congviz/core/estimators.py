@@ -480,7 +480,12 @@ def estimate_face_curvatures(mesh, method: str = "jet", **kw) -> FaceCurvatures:
     and the face normal.
     """
     mesh = _as_mesh(mesh)
-    vc = vertex_curvatures(mesh, method, **kw)
+    return face_curvatures_of(vertex_curvatures(mesh, method, **kw), mesh)
+
+
+def face_curvatures_of(vc: VertexCurvatures, mesh) -> FaceCurvatures:
+    """:func:`vertex_to_face` of ``vc`` as a :class:`FaceCurvatures` (see :func:`estimate_face_curvatures`)."""
+    mesh = _as_mesh(mesh)
     fa = vertex_to_face(vc, mesh)
     nF = mesh.n_faces
     return FaceCurvatures(

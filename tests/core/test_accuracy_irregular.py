@@ -187,3 +187,22 @@ def test_real_models_track_the_jet_fit():
     assert len(rhos) >= 6
     assert np.mean(list(rhos.values())) >= 0.8
     assert min(rhos.values()) > 0.6  # fandisk (CAD creases) is the lowest
+
+
+def test_noisy_open_mesh_frees_the_boundary_normals():
+    from congviz.core.noise import add_noise
+
+    clean = S.cylinder_mesh(48, 24)
+    noisy, _ = add_noise(clean, vertex_sigma=0.1, normal_sigma=0.0, seed=3)
+    h_true = -0.5  # radius 1
+    r = analyze(noisy)
+    s = r.summary()
+    assert s["noisy"] and s["free_boundary"] and not r.settings.free_boundary
+    fixed = analyze(noisy, regularization=NOISY_REGULARIZATION)  # μ given: the noise rule is off
+    assert not fixed.summary()["free_boundary"]
+
+    def err(a):
+        return float(np.sqrt(np.nanmean((a.H - h_true) ** 2)) / abs(h_true))
+
+    assert err(r) < 0.6 * err(fixed)
+    assert not analyze(clean).summary()["free_boundary"]  # clean: the paper's convention
