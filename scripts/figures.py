@@ -138,7 +138,9 @@ def fig8(out: Path, size) -> list[Path]:
     from congviz.core.focal import orthogonal_mesh
 
     mesh, _ = load_mesh(ASSETS / "bunny.obj")
-    results = {v: analyze(mesh, AnalysisSettings(normality=v)) for v in (1, 2, 3)}
+    # the paper's normal congruences (exact normality): the default run keeps the jet-fit normals
+    # almost unchanged (docs/accuracy.md), which would show the initial normals' β, not Fig. 8's
+    results = {v: analyze(mesh, AnalysisSettings(normality=v, exact_normality=True)) for v in (1, 2, 3)}
     allb = np.concatenate([r.beta[np.isfinite(r.beta)] for r in results.values()])
     clim = (0.0, float(np.percentile(allb, 99)))
     panels, caps = [], []
@@ -146,7 +148,7 @@ def fig8(out: Path, size) -> list[Path]:
     for v, r in results.items():
         p = render(r, out / f"fig8_beta_v{v}.png", "beta", size, clim=clim, camera="xy", options=opt)
         panels.append(p)
-        caps.append(f"version {v}, c = {r.residual_c:.2e}\nbeta {_stats(r.beta)}")
+        caps.append(f"version {v} (exact normality), c = {r.residual_c:.2e}\nbeta {_stats(r.beta)}")
     om = orthogonal_mesh(mesh.vertices, mesh.faces, results[1].normals)
     moved = Analysis(mesh=mesh.with_vertices(om.vertices), settings=results[1].settings,
                      normals_initial=results[1].normals_initial, normals=results[1].normals,

@@ -84,7 +84,7 @@ class SettingsPanel(QWidget):
         self.regularization.setValidator(v)
         self.regularization.setToolTip("proximity weight μ to the initial normals, at unit average edge length; "
                                        "empty = auto (100 on clean meshes, 1e-3 on noisy ones)")
-        self.exact_normality = QCheckBox("exact normality (the paper's normal congruence)")
+        self.exact_normality = QCheckBox("exact normality (paper)")
         self.exact_normality.setToolTip("weak proximity μ = 1e-4 and per-face curvatures (Eq. 13 on each face): "
                                         "the normals form a near-exact discrete normal congruence, for the "
                                         "inspector's trihedra; less accurate curvatures on irregular meshes")

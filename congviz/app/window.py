@@ -228,6 +228,11 @@ class MainWindow(QMainWindow):
     # ================================================================== construction
     def _build_status_bar(self) -> None:
         sb = self.statusBar()
+        # shown only when the run found the vertices noisy (issue 12): points at Analysis ▸ Denoise
+        self.status_noise = QLabel("")
+        self.status_noise.setStyleSheet("color: #b00000; font-weight: bold")
+        self.status_noise.setVisible(False)
+        sb.addPermanentWidget(self.status_noise)
         self.status_mesh = QLabel("no mesh")
         self.status_dof = QLabel("")
         self.status_res = QLabel("")
@@ -520,6 +525,7 @@ class MainWindow(QMainWindow):
         self.settings_panel.status.setText(self._run_text(analysis))
         self._set_mesh_status(analysis.mesh)
         self.status_res.setText(f"c = {analysis.residual_c:.3e}  n = {analysis.residual_n:.3e}")
+        self._set_noise_status(analysis)
         self.status_time.setText(f"last run {analysis.seconds:.2f} s")
         self.refresh(reset_camera=reset_camera)
         self._first_frame()
@@ -531,6 +537,13 @@ class MainWindow(QMainWindow):
         self.request_lines()
         self.request_compare()
         self._maybe_idle()
+
+    def _set_noise_status(self, analysis) -> None:
+        """The red status-bar hint when the run found the vertices noisy (the warning as tooltip)."""
+        noisy = bool(analysis.summary()["noisy"]) and not analysis.settings.move_vertices
+        self.status_noise.setText("noisy vertices: try Analysis ▸ Denoise" if noisy else "")
+        self.status_noise.setToolTip(next((w for w in analysis.warnings if "--denoise" in w), ""))
+        self.status_noise.setVisible(noisy)
 
     @staticmethod
     def _run_text(a) -> str:
@@ -577,6 +590,7 @@ class MainWindow(QMainWindow):
             self._shown_key = key
             self._set_mesh_status(analysis.mesh)
             self.status_res.setText(f"c = {analysis.residual_c:.3e}  n = {analysis.residual_n:.3e}")
+            self._set_noise_status(analysis)
             self.settings_panel.plot.set_history(analysis.history, analysis.settings.max_iterations)
             self.refresh(reset_camera=True)
 

@@ -416,3 +416,43 @@ def test_denoise_action_repairs_a_noisy_cylinder(qtbot, window, tmp_path):
 
     print(f"\nnoisy cylinder H error: fixed vertices {h_err(before):.3f}, denoised {h_err(a):.3f}")
     assert h_err(a) < 0.3 * h_err(before) and h_err(a) < 0.15
+
+
+def test_tradeoff_noise_warning_and_exact_normality(qtbot, window, tmp_path):
+    """Issue 12: the status shows what the optimisation did, warns about noise naming --denoise,
+    and exact normality (the paper's normal congruence) is one check box away."""
+    from congviz.core.analysis import EXACT_REGULARIZATION
+    from congviz.core.noise import add_noise
+    from congviz.core.surfaces import irregular_ellipsoid_mesh
+
+    clean = irregular_ellipsoid_mesh(600, seed=1)
+    sp = window.settings_panel
+    assert sp.regularization.text() == "" and sp.regularization.placeholderText() == "auto"
+    assert sp.normals.currentData() == "jet"
+    window.open_path(write_obj(tmp_path / "clean.obj", clean))
+    a = wait_analysis(qtbot, window)
+    text = sp.status.text()
+    assert "trade-off: μ 100 (auto), patch edges" in text and "mean normal turn" in text
+    assert "--denoise" not in text and not window.status_noise.isVisible()
+
+    sp.exact_normality.setChecked(True)  # auto-run: a new analysis
+    qtbot.waitUntil(lambda: window.analysis is not a and not window.busy, timeout=60000)
+    x = window.analysis
+    assert x.settings.exact_normality and x.regularization == EXACT_REGULARIZATION and x.patch == "face"
+    assert f"μ {EXACT_REGULARIZATION:g} (exact), patch face" in sp.status.text()
+    assert x.residual_c < 0.1 * a.residual_c
+    sp.exact_normality.setChecked(False)
+    qtbot.waitUntil(lambda: not window.busy, timeout=60000)
+
+    noisy, _ = add_noise(clean, vertex_sigma=0.1, normal_sigma=0.0, seed=2)
+    window.open_path(write_obj(tmp_path / "noisy.obj", noisy))
+    qtbot.waitUntil(lambda: window.analysis is not None and window.analysis.mesh.name == "noisy.obj"
+                    and not window.busy, timeout=60000)
+    text = sp.status.text()
+    assert "look noisy" in text and "--denoise" in text and "μ 0.001 (auto), patch star" in text
+    assert window.status_noise.isVisible() and "Denoise" in window.status_noise.text()
+    assert "--denoise" in window.status_noise.toolTip()
+    window.grab().save(str(tmp_path / "noisy_status.png"))  # looked at: the red status-bar hint
+    window.denoise()
+    qtbot.waitUntil(lambda: window.analysis.settings.move_vertices and not window.busy, timeout=120000)
+    assert not window.status_noise.isVisible()
