@@ -215,3 +215,46 @@ def test_headless_commands_do_not_import_qt_or_vtk():
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert r.returncode == 0, r.stderr
     assert r.stdout.strip().splitlines()[-1] == "[]"
+
+
+def test_analyze_reports_the_tradeoff_and_the_switches(tmp_path, capsys):
+    code, out, err = run(["analyze", SPHERE, "--json"], capsys)
+    d = json.loads(out)
+    assert code == 0 and d["normals"] == "jet" and d["regularization_rule"] == "auto"
+    assert d["regularization"] == 100.0 and d["patch"] == "edges" and not d["noisy"]
+    for key in ("residual_c_initial", "beta_mean_initial", "normal_turn_mean", "normal_turn_max", "noise_ratio"):
+        assert isinstance(d[key], float), key
+    code, out, err = run(["analyze", SPHERE], capsys)
+    assert code == 0 and "trade-off: μ 100 (auto), patch edges: c " in out and "mean normal turn" in out
+    code, out, err = run(["analyze", SPHERE, "--exact-normality", "--json"], capsys)
+    x = json.loads(out)
+    assert x["exact_normality"] and x["regularization"] == 1e-4 and x["patch"] == "face"
+    assert x["residual_c"] < d["residual_c"]
+    code, out, err = run(["analyze", SPHERE, "--patch", "star", "--regularization", "0.5", "--json"], capsys)
+    assert json.loads(out)["patch"] == "star" and json.loads(out)["regularization"] == 0.5
+
+
+def test_analyze_denoise_flag_and_noise_warning(tmp_path, capsys):
+    from congviz.core.mesh import TriMesh
+    from congviz.core.surfaces import icosphere_mesh
+
+    m = icosphere_mesh(3)
+    rng = np.random.default_rng(0)
+    noisy = TriMesh(m.vertices + 0.1 * m.mean_edge_length * rng.standard_normal(m.vertices.shape), m.faces)
+    path = tmp_path / "noisy.obj"
+    path.write_text("".join(f"v {x:.17g} {y:.17g} {z:.17g}\n" for x, y, z in noisy.vertices)
+                    + "".join(f"f {a} {b} {c}\n" for a, b, c in noisy.faces + 1))
+    code, out, err = run(["analyze", str(path), "--json", "--out", str(tmp_path / "plain.npz")], capsys)
+    d = json.loads(out)
+    assert code == 0 and d["noisy"] and d["free_boundary"] and d["regularization"] == 1e-3
+    assert any(line.startswith("warning: ") and "--denoise" in line for line in err.splitlines())
+    code, out, err = run(["analyze", str(path), "--denoise", "--json", "--out", str(tmp_path / "dn.npz")], capsys)
+    s = json.loads(out)
+    assert code == 0 and s["move_vertices"] and s["free_boundary"] and s["displacement"]["max"] > 0
+    assert s["weights"]["mesh_fairing"] == 3.0 and "--denoise" not in err
+
+    def h_err(name):  # unit icosphere: H = -1
+        with np.load(tmp_path / name) as z:
+            return float(np.sqrt(np.mean((z["H"] + 1.0) ** 2)))
+
+    assert h_err("dn.npz") < 0.5 * h_err("plain.npz")
