@@ -104,8 +104,8 @@ def compose(panels, out: Path, *, ncols: int, title: str, captions=None, row_lab
         if row_labels is not None and c == 0:
             ax.set_ylabel(row_labels[r], fontsize=10)
     fig.suptitle(title, fontsize=11)
-    # keep the (two-line) title clear of the column labels, however many rows there are
-    fig.tight_layout(rect=(0, 0, 1, 1 - 0.75 / fig.get_figheight()))
+    # tall grids: keep the (two-line) title clear of the column labels
+    fig.tight_layout(rect=(0, 0, 1, 1 - 0.75 / fig.get_figheight()) if nrows > 2 else None)
     if cbars is not None:
         from matplotlib.cm import ScalarMappable
         from matplotlib.colors import Normalize
