@@ -415,7 +415,10 @@ def test_denoise_action_repairs_a_noisy_cylinder(qtbot, window, tmp_path):
         return float(np.sqrt(np.nanmean((x.H + 0.5 / r) ** 2)) * 2 * r)
 
     print(f"\nnoisy cylinder H error: fixed vertices {h_err(before):.3f}, denoised {h_err(a):.3f}")
-    assert h_err(a) < 0.3 * h_err(before) and h_err(a) < 0.15
+    # the default run already notices the noise (weak proximity, star patch, free boundary: 0.21
+    # here, where fixed boundary normals gave > 1); Denoise still removes two thirds of the error
+    assert before.summary()["noisy"] and any("--denoise" in w for w in before.warnings)
+    assert h_err(a) < 0.4 * h_err(before) and h_err(a) < 0.15
 
 
 def test_tradeoff_noise_warning_and_exact_normality(qtbot, window, tmp_path):
