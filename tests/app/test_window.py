@@ -415,8 +415,8 @@ def test_denoise_action_repairs_a_noisy_cylinder(qtbot, window, tmp_path):
         return float(np.sqrt(np.nanmean((x.H + 0.5 / r) ** 2)) * 2 * r)
 
     print(f"\nnoisy cylinder H error: fixed vertices {h_err(before):.3f}, denoised {h_err(a):.3f}")
-    # the default run already notices the noise (weak proximity, star patch, free boundary: 0.21
-    # here, where fixed boundary normals gave > 1); Denoise still removes two thirds of the error
+    # the default run already notices the noise (weak proximity, star patch, free boundary normals);
+    # Denoise still removes well over half of the remaining error
     assert before.summary()["noisy"] and any("--denoise" in w for w in before.warnings)
     assert h_err(a) < 0.4 * h_err(before) and h_err(a) < 0.15
 
