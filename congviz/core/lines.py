@@ -487,8 +487,6 @@ class Polylines:
             return cls.from_arrays(d)
 
 
-
-
 # ============================================================================ tracer
 class _Geometry:
     """Per-face arrays the tracer needs (computed once per mesh)."""
