@@ -1,15 +1,30 @@
-"""Benchmark ``analyze`` (load, normals, version-2 optimisation, curvatures) against libigl.
+"""Benchmark the whole ``congviz analyze`` against load + libigl's ``principal_curvature``.
 
-    python scripts/bench.py [--sizes 10k,100k,1M] [--repeat 3] [--json]
+    python scripts/bench.py [--rows real,standin,10k,100k,1M] [--repeat 3] [--set key=value ...] [--json]
 
-Each case runs in a fresh process (so peak memory is the case's own). The mesh is written to a
-binary PLY first; "load" is congviz's loader on that file, "compute" is everything after it.
-``igl.principal_curvature`` (libigl, ``pip install congviz[bench]``) is timed on the same mesh
-in memory, and the ratio compute / igl is printed. Medians over ``--repeat`` runs.
-``--with estimators,lines,moving,app`` also runs the other benchmark scripts in the same run
-(scripts/bench_estimators.py: jet fit and normal cycles at 100k faces beside libigl;
-bench_lines.py: a full seeding traced on a 100k-face torus; bench_moving.py: the joint
-vertex/normal optimisation at 10k and 100k faces; bench_app.py: first frame and event-loop gaps).
+Rows:
+
+- ``real``: the real models in the repository (``assets/bunny.obj``, ``assets/real/*.obj``; see
+  ``assets/real/README.md``), each read from its own file (``--meshes DIR``: OBJ files of the same
+  names from elsewhere);
+- ``standin``: real models Loop-subdivided (trimesh) up to the 100k-1M-face sizes that none of
+  the real files has: spot ×16 (94k faces), homer ×16 (192k), bunny ×4 (225k); with ``1M`` also
+  bunny ×16 (0.9M). They are labelled ``name×k``: smoother and more regular than a real scan;
+- ``10k``, ``100k``, ``1M``: the regular icospheres and tori of the README's speed table.
+
+Each mesh runs in a fresh process (so the peak memory is the case's own). Meshes that are not files
+are written to a binary PLY first. Per repeat, congviz and the anchor run back to back in the same
+process (interleaved, because the machine is shared: the ratio is taken per repeat and the median
+reported). congviz = ``load_mesh`` + ``analyze`` with its defaults (``--set`` overrides settings,
+e.g. ``--set regularization=100``); anchor = ``igl.read_triangle_mesh`` + ``igl.principal_curvature``
+on the same file. Reported per row: faces, load, compute, libigl (its load + curvature), ratio
+(whole congviz / whole anchor), Gauss-Newton steps, CG iterations, converged, peak memory (RSS), and
+the longest stretch without a cancel check (the app's worker cancels and reports progress there).
+
+``--with estimators,lines,moving,app`` also runs the other benchmark scripts (bench_estimators.py:
+jet fit and normal cycles at 100k faces beside libigl; bench_lines.py: a full seeding traced on a
+100k-face torus; bench_moving.py: the joint vertex/normal optimisation; bench_app.py: first frame
+and event-loop gaps).
 """
 
 from __future__ import annotations
@@ -27,11 +42,24 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-SIZES = {
+REGULAR = {
     "10k": [("icosphere", 5), ("torus", (70, 70))],
     "100k": [("icosphere", 6), ("torus", (316, 158))],
     "1M": [("icosphere", 8), ("torus", (1000, 500))],
 }
+REAL = ["bunny", "spot", "fandisk", "cheburashka", "rocker-arm", "homer"]
+#: (model, Loop subdivisions): 100k-250k faces; the 1M stand-in only with the 1M rows
+STANDIN = [("spot", 2), ("homer", 2), ("bunny", 1)]
+STANDIN_1M = [("bunny", 2)]
+
+
+ASSETS = Path(__file__).resolve().parents[1] / "assets"
+
+
+def _model(meshes, name) -> Path:
+    if meshes:
+        return Path(meshes) / f"{name}.obj"
+    return ASSETS / f"{name}.obj" if name == "bunny" else ASSETS / "real" / f"{name}.obj"
 
 
 def _make(kind, param):
@@ -42,85 +70,162 @@ def _make(kind, param):
     return S.torus_mesh(*param)
 
 
-def _write_ply(mesh, path):
+def _write_ply(vertices, faces, path):
     import numpy as np
 
-    V, F = mesh.n_vertices, mesh.n_faces
+    V, F = len(vertices), len(faces)
     fdt = np.dtype([("n", "u1"), ("i", "<i4", (3,))])
     fa = np.empty(F, fdt)
     fa["n"] = 3
-    fa["i"] = mesh.faces
+    fa["i"] = faces
     header = (f"ply\nformat binary_little_endian 1.0\nelement vertex {V}\nproperty double x\nproperty double y\n"
               f"property double z\nelement face {F}\nproperty list uchar int vertex_indices\nend_header\n")
     with open(path, "wb") as fh:
         fh.write(header.encode())
-        fh.write(np.ascontiguousarray(mesh.vertices, "<f8").tobytes())
+        fh.write(np.ascontiguousarray(vertices, "<f8").tobytes())
         fh.write(fa.tobytes())
 
 
-def _case(kind, param, repeat, queue):
-    from congviz.core.analysis import analyze
+def _prepare(spec, meshes, tmp) -> tuple[str, str]:
+    """``(label, path)`` of the mesh file for a row spec."""
+    kind, param = spec
+    if kind == "real":
+        return param, str(_model(meshes, param))
+    path = os.path.join(tmp, "mesh.ply")
+    if kind == "standin":
+        import trimesh
+
+        name, k = param
+        m = trimesh.load(str(_model(meshes, name)), process=False, force="mesh")
+        v, f = trimesh.remesh.subdivide_loop(m.vertices, m.faces, iterations=k)
+        _write_ply(v, f, path)
+        return f"{name}×{4 ** k}", path
+    mesh = _make(kind, param)
+    _write_ply(mesh.vertices, mesh.faces, path)
+    return kind, path
+
+
+class _CancelProbe:
+    """A cancel callable that never cancels and records the longest time between two checks."""
+
+    def __init__(self):
+        self.last = None
+        self.longest = 0.0
+
+    def start(self):
+        self.last = time.perf_counter()
+
+    def __call__(self) -> bool:
+        now = time.perf_counter()
+        self.longest = max(self.longest, now - self.last)
+        self.last = now
+        return False
+
+
+def _case(spec, meshes, repeat, overrides, queue):
+    import igl
+
+    import congviz.core.analysis as analysis
     from congviz.core.io import load_mesh
 
-    mesh = _make(kind, param)
+    reports = []
+    inner = analysis.optimize_normals
+
+    def recording(*a, **k):  # the report carries the CG count that Analysis does not
+        rep = inner(*a, **k)
+        reports.append(rep)
+        return rep
+
+    analysis.optimize_normals = recording
     with tempfile.TemporaryDirectory() as tmp:
-        path = os.path.join(tmp, "mesh.ply")
-        _write_ply(mesh, path)
-        loads, computes, its = [], [], []
+        label, path = _prepare(spec, meshes, tmp)
+        rows = []
         for _ in range(repeat):
+            probe = _CancelProbe()
             t0 = time.perf_counter()
             m, _ = load_mesh(path)
             t1 = time.perf_counter()
-            res = analyze(m)
+            probe.start()
+            res = analysis.analyze(m, cancel=probe, **overrides)
             t2 = time.perf_counter()
-            loads.append(t1 - t0)
-            computes.append(t2 - t1)
-            its.append(res.iterations)
-    rss_gb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024**2
-    igl_t = None
-    try:
-        import igl
-
-        if mesh.n_faces <= 2_000_000:
-            ts = []
-            for _ in range(repeat):
-                t = time.perf_counter()
-                igl.principal_curvature(mesh.vertices, mesh.faces)
-                ts.append(time.perf_counter() - t)
-            igl_t = statistics.median(ts)
-    except ImportError:
-        pass
+            probe()
+            v, f = igl.read_triangle_mesh(path)
+            igl.principal_curvature(v, f)
+            t3 = time.perf_counter()
+            rep = reports[-1] if reports else None
+            rows.append({"load": t1 - t0, "compute": t2 - t1, "igl": t3 - t2, "ratio": (t2 - t0) / (t3 - t2),
+                         "steps": res.iterations, "cg": None if rep is None else rep.cg_iterations,
+                         "converged": bool(res.converged), "cancel_gap": probe.longest})
+    med = {k: statistics.median(r[k] for r in rows) for k in ("load", "compute", "igl", "ratio", "cancel_gap")}
     queue.put({
-        "mesh": f"{kind}", "faces": mesh.n_faces, "load_s": statistics.median(loads),
-        "compute_s": statistics.median(computes), "iterations": max(its), "peak_rss_gb": rss_gb,
-        "igl_s": igl_t, "ratio": None if igl_t is None else statistics.median(computes) / igl_t,
-        "ratio_with_load": None if igl_t is None else (statistics.median(loads) + statistics.median(computes)) / igl_t,
+        "mesh": label, "faces": int(m.n_faces), "load_s": med["load"], "compute_s": med["compute"],
+        "igl_s": med["igl"], "ratio": med["ratio"], "ratios": [r["ratio"] for r in rows],
+        "gauss_newton_steps": max(r["steps"] for r in rows), "cg_iterations": max((r["cg"] or 0) for r in rows),
+        "converged": all(r["converged"] for r in rows), "max_iterations_reached": any(
+            r["steps"] >= res.settings.max_iterations for r in rows),
+        "peak_rss_gb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024**2,
+        "longest_without_cancel_check_s": med["cancel_gap"], "repeats": repeat, "settings": overrides,
     })
+
+
+def _parse_set(items):
+    out = {}
+    for item in items:
+        key, _, value = item.partition("=")
+        try:
+            out[key] = json.loads(value)
+        except json.JSONDecodeError:
+            out[key] = value
+    return out
+
+
+def _specs(rows: list[str]):
+    for row in rows:
+        if row == "real":
+            yield from (("real", name) for name in REAL)
+        elif row == "standin":
+            yield from (("standin", s) for s in STANDIN)
+        elif row in REGULAR:
+            yield from REGULAR[row]
+            if row == "1M":
+                yield from (("standin", s) for s in STANDIN_1M)
+        else:
+            raise SystemExit(f"bench.py: unknown row group {row!r} (real, standin, 10k, 100k, 1M)")
 
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--sizes", default="10k,100k,1M")
+    ap.add_argument("--rows", default="real,standin,10k,100k,1M")
+    ap.add_argument("--sizes", help="old name of --rows")
     ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--meshes", default=None, help="folder with the real .obj models (default: assets/)")
+    ap.add_argument("--set", dest="overrides", action="append", default=[], help="analysis setting key=value")
     ap.add_argument("--json", action="store_true")
     ap.add_argument("--with", dest="extra", default="", help="also run: estimators,lines,moving,app")
     args = ap.parse_args(argv)
+    overrides = _parse_set(args.overrides)
     ctx = mp.get_context("spawn")
     rows = []
-    for size in args.sizes.split(","):
-        for kind, param in SIZES[size]:
-            q = ctx.Queue()
-            p = ctx.Process(target=_case, args=(kind, param, 1 if size == "1M" else args.repeat, q))
-            p.start()
-            row = q.get()
-            p.join()
-            rows.append(row)
-            if not args.json:
-                igl_s = "-" if row["igl_s"] is None else f"{row['igl_s']:.2f}"
-                ratio = "-" if row["ratio"] is None else f"{row['ratio']:.2f}"
-                print(f"{row['mesh']:10s} {row['faces']:>8d} faces  load {row['load_s']:6.2f} s  "
-                      f"compute {row['compute_s']:6.2f} s ({row['iterations']} it)  peak {row['peak_rss_gb']:.2f} GB  "
-                      f"igl {igl_s} s  ratio {ratio}", flush=True)
+    if not args.json:
+        print("(congviz and libigl interleaved per repeat in one process; ratio = median over repeats of "
+              "(load + analyze) / (igl read + principal_curvature))", flush=True)
+    for spec in _specs((args.sizes or args.rows).split(",")):
+        if spec[0] == "real" and not _model(args.meshes, spec[1]).exists():
+            print(f"bench.py: {_model(args.meshes, spec[1])} not found, skipped", file=sys.stderr)
+            continue
+        big = spec[0] in ("icosphere", "torus") and spec[1] in (8, (1000, 500)) or spec == ("standin", ("bunny", 2))
+        q = ctx.Queue()
+        p = ctx.Process(target=_case, args=(spec, args.meshes, 1 if big else args.repeat, overrides, q))
+        p.start()
+        row = q.get()
+        p.join()
+        rows.append(row)
+        if not args.json:
+            print(f"{row['mesh']:12s} {row['faces']:>8d} faces  load {row['load_s']:6.2f} s  compute "
+                  f"{row['compute_s']:6.2f} s  libigl {row['igl_s']:6.2f} s  ratio {row['ratio']:5.2f}  "
+                  f"GN {row['gauss_newton_steps']:2d}  CG {row['cg_iterations']:5d}  "
+                  f"{'converged' if row['converged'] else 'NOT converged'}  peak {row['peak_rss_gb']:.2f} GB  "
+                  f"cancel gap {1e3 * row['longest_without_cancel_check_s']:.0f} ms", flush=True)
     if args.json:
         print(json.dumps(rows, indent=1))
     import subprocess

@@ -50,8 +50,15 @@ from congviz.core.normality import (
 
 #: Default proximity weight μ at unit average edge length (see scripts/regularization_study.py).
 DEFAULT_REGULARIZATION = 1e-3
-#: Gauss-Newton matrix and inexact-Newton forcing of the later steps (README, Speed; scripts/bench.py)
-DEFAULT_HESSIAN = "gauss-newton"
+#: Gauss-Newton matrix and inexact-Newton forcing of the later steps (README, Speed; scripts/bench.py).
+#: A relative forcing (e.g. 1e-2) saves 25-70 % of the CG iterations at μ = 1e-3 but then the
+#: gradient test stops farther from the minimiser (irregular ellipsoid: objective +5.7e-4 instead
+#: of +1.3e-5 above a tight reference), so the default keeps the absolute rule.
+DEFAULT_HESSIAN = "auto"
+#: ``hessian="auto"`` adds the sphere-curvature term from this μ on (measured: half the Gauss-Newton
+#: steps at μ = 10 and 100 on the real models, closer to the minimiser; at μ = 1e-3 it stops
+#: farther from it, so plain Gauss-Newton there)
+RIEMANNIAN_FROM_MU = 1.0
 DEFAULT_FORCING: float | None = None
 
 
@@ -213,7 +220,8 @@ def optimize_normals(
     the rule before issue 12). ``hessian="riemannian"`` (versions 2, 3) adds the curvature term of
     the unit-sphere constraint to the Gauss-Newton matrix, ``−(e_i·∇_i Φ/2) I`` in the tangent
     plane of ``e_i``, clipped to ``μ/2`` so the matrix stays positive definite (``≥ μ/2 I``); it
-    cuts the Gauss-Newton steps when ``μ`` is large. ``preconditioner``: ``"block-jacobi"`` or
+    cuts the Gauss-Newton steps when ``μ`` is large (``"auto"``: from ``μ ≥ RIEMANNIAN_FROM_MU``,
+    else ``"gauss-newton"``). ``preconditioner``: ``"block-jacobi"`` or
     ``"cholesky"`` (exact factor, for reference solves; holds the interpreter while it factorises).
     Returns an :class:`OptimizeReport`.
     """
@@ -221,8 +229,10 @@ def optimize_normals(
         raise ValueError(f"normality version must be 1, 2 or 3, got {version!r}")
     if not regularization >= 0:
         raise ValueError("regularization must be >= 0")
-    if hessian not in ("gauss-newton", "riemannian"):
-        raise ValueError(f"hessian must be 'gauss-newton' or 'riemannian', got {hessian!r}")
+    if hessian not in ("auto", "gauss-newton", "riemannian"):
+        raise ValueError(f"hessian must be 'auto', 'gauss-newton' or 'riemannian', got {hessian!r}")
+    if hessian == "auto":
+        hessian = "riemannian" if regularization >= RIEMANNIAN_FROM_MU else "gauss-newton"
     if preconditioner not in ("block-jacobi", "cholesky"):
         raise ValueError(f"preconditioner must be 'block-jacobi' or 'cholesky', got {preconditioner!r}")
     t0 = time.perf_counter()

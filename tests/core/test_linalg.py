@@ -175,7 +175,7 @@ def _reference(mesh, e0, mu, version=2):
                             max_iterations=300, solver_rtol=1e-12, preconditioner="cholesky")
 
 
-@pytest.mark.parametrize("mu", [1e-3, 1e-1, 10.0])
+@pytest.mark.parametrize("mu", [1e-3, 1e-1, 10.0, 100.0])
 @pytest.mark.parametrize("make", ["irregular-ellipsoid", "torus", "saddle"])
 def test_default_solve_reaches_the_reference_minimiser(make, mu):
     mesh = {"irregular-ellipsoid": lambda: _irregular_ellipsoid(700), "torus": lambda: S.torus_mesh(30, 15),
@@ -196,3 +196,22 @@ def test_default_solve_reaches_the_reference_minimiser(make, mu):
     assert phi >= phi_ref * (1 - 1e-12)  # the reference is the minimum
     assert (phi - phi_ref) <= 1e-4 * phi_ref
     assert dH < 5e-3 and ang.max() < 0.5
+
+
+def test_riemannian_hessian_at_large_mu_needs_no_more_steps_and_reaches_the_minimiser():
+    # the sphere-curvature term matters when μ dominates: plain Gauss-Newton then converges linearly
+    mesh = _irregular_ellipsoid(1500, seed=7)
+    e0 = vertex_normals(mesh, "area")
+    ref = _reference(mesh, e0, 100.0)
+    out = {}
+    for hessian in ("gauss-newton", "riemannian"):
+        rep = optimize_normals(mesh.vertices, mesh.faces, e0, regularization=100.0, hessian=hessian)
+        assert rep.converged
+        out[hessian] = (rep.iterations, np.abs(rep.normals - ref.normals).max())
+    print(out)
+    assert out["riemannian"][0] <= out["gauss-newton"][0]
+    assert out["riemannian"][1] < 1e-5 and out["gauss-newton"][1] < 1e-5  # both at the minimiser
+    with pytest.raises(ValueError, match="hessian"):
+        optimize_normals(mesh.vertices, mesh.faces, e0, hessian="newton")
+    with pytest.raises(ValueError, match="preconditioner"):
+        optimize_normals(mesh.vertices, mesh.faces, e0, preconditioner="amg")
