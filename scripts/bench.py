@@ -19,7 +19,8 @@ reported). congviz = ``load_mesh`` + ``analyze`` with its defaults (``--set`` ov
 e.g. ``--set regularization=100``); anchor = ``igl.read_triangle_mesh`` + ``igl.principal_curvature``
 on the same file. Reported per row: faces, load, compute, libigl (its load + curvature), ratio
 (whole congviz / whole anchor), Gauss-Newton steps, CG iterations, converged, peak memory (RSS), and
-the longest stretch without a cancel check (the app's worker cancels and reports progress there).
+the longest stretch between two cancel checks in the optimiser (the app's worker cancels and
+reports progress there) and the time before the first / after the last check.
 
 ``--with estimators,lines,moving,app`` also runs the other benchmark scripts (bench_estimators.py:
 jet fit and normal cycles at 100k faces beside libigl; bench_lines.py: a full seeding traced on a
@@ -106,20 +107,26 @@ def _prepare(spec, meshes, tmp) -> tuple[str, str]:
 
 
 class _CancelProbe:
-    """A cancel callable that never cancels and records the longest time between two checks."""
+    """A cancel callable that never cancels and records when it was asked.
+
+    ``longest`` is the longest time between two checks inside the optimiser; ``before``/``after``
+    the time from the start of ``analyze`` to the first check and from the last check to its end
+    (normals, set-up, face curvatures: the app's worker cannot cancel there either).
+    """
 
     def __init__(self):
-        self.last = None
-        self.longest = 0.0
-
-    def start(self):
-        self.last = time.perf_counter()
+        self.times = []
 
     def __call__(self) -> bool:
-        now = time.perf_counter()
-        self.longest = max(self.longest, now - self.last)
-        self.last = now
+        self.times.append(time.perf_counter())
         return False
+
+    def gaps(self, start, end):
+        import numpy as np
+
+        t = self.times
+        inner = float(np.max(np.diff(t))) if len(t) > 1 else 0.0
+        return inner, (t[0] - start if t else end - start), (end - t[-1] if t else 0.0)
 
 
 def _case(spec, meshes, repeat, overrides, queue):
@@ -139,24 +146,31 @@ def _case(spec, meshes, repeat, overrides, queue):
     analysis.optimize_normals = recording
     with tempfile.TemporaryDirectory() as tmp:
         label, path = _prepare(spec, meshes, tmp)
+        # warm-up on a tiny mesh: imports and first-call costs stay out of the timings
+        tiny = os.path.join(tmp, "tiny.ply")
+        warm = _make("icosphere", 1)
+        _write_ply(warm.vertices, warm.faces, tiny)
+        analysis.analyze(load_mesh(tiny)[0], **overrides)
+        igl.principal_curvature(*igl.read_triangle_mesh(tiny))
+        reports.clear()
         rows = []
         for _ in range(repeat):
             probe = _CancelProbe()
             t0 = time.perf_counter()
             m, _ = load_mesh(path)
             t1 = time.perf_counter()
-            probe.start()
             res = analysis.analyze(m, cancel=probe, **overrides)
             t2 = time.perf_counter()
-            probe()
+            gap, before, after = probe.gaps(t1, t2)
             v, f = igl.read_triangle_mesh(path)
             igl.principal_curvature(v, f)
             t3 = time.perf_counter()
             rep = reports[-1] if reports else None
             rows.append({"load": t1 - t0, "compute": t2 - t1, "igl": t3 - t2, "ratio": (t2 - t0) / (t3 - t2),
                          "steps": res.iterations, "cg": None if rep is None else rep.cg_iterations,
-                         "converged": bool(res.converged), "cancel_gap": probe.longest})
-    med = {k: statistics.median(r[k] for r in rows) for k in ("load", "compute", "igl", "ratio", "cancel_gap")}
+                         "converged": bool(res.converged), "cancel_gap": gap, "before": before, "after": after})
+    med = {k: statistics.median(r[k] for r in rows)
+           for k in ("load", "compute", "igl", "ratio", "cancel_gap", "before", "after")}
     queue.put({
         "mesh": label, "faces": int(m.n_faces), "load_s": med["load"], "compute_s": med["compute"],
         "igl_s": med["igl"], "ratio": med["ratio"], "ratios": [r["ratio"] for r in rows],
@@ -164,7 +178,8 @@ def _case(spec, meshes, repeat, overrides, queue):
         "converged": all(r["converged"] for r in rows), "max_iterations_reached": any(
             r["steps"] >= res.settings.max_iterations for r in rows),
         "peak_rss_gb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024**2,
-        "longest_without_cancel_check_s": med["cancel_gap"], "repeats": repeat, "settings": overrides,
+        "longest_without_cancel_check_s": med["cancel_gap"], "before_first_check_s": med["before"],
+        "after_last_check_s": med["after"], "repeats": repeat, "settings": overrides,
     })
 
 
@@ -225,7 +240,8 @@ def main(argv=None) -> int:
                   f"{row['compute_s']:6.2f} s  libigl {row['igl_s']:6.2f} s  ratio {row['ratio']:5.2f}  "
                   f"GN {row['gauss_newton_steps']:2d}  CG {row['cg_iterations']:5d}  "
                   f"{'converged' if row['converged'] else 'NOT converged'}  peak {row['peak_rss_gb']:.2f} GB  "
-                  f"cancel gap {1e3 * row['longest_without_cancel_check_s']:.0f} ms", flush=True)
+                  f"cancel gap {1e3 * row['longest_without_cancel_check_s']:.0f} ms (set-up "
+                  f"{row['before_first_check_s']:.2f} s, after {row['after_last_check_s']:.2f} s)", flush=True)
     if args.json:
         print(json.dumps(rows, indent=1))
     import subprocess

@@ -126,24 +126,31 @@ def _residual_order(idx, free_index) -> np.ndarray:
     return np.argsort(key, kind="stable")
 
 
-def _reduced_jacobian(a, faces, e, version, edges, T, free_index, row_order=None) -> sp.csr_matrix:
+def _reduced_jacobian(a, faces, e, version, edges, T, free_index, row_order=None, cache=None) -> sp.csr_matrix:
     """``∂r/∂x`` for the tangent coordinates ``x`` of the free vertices (``e_v + T_v x_v``).
 
     Built directly in CSR form from :func:`residual_coefficients` (no sparse-sparse products,
     which are slow and hold the GIL for long, stalling the app's event loop); rows in
-    ``row_order`` when given.
+    ``row_order`` when given. ``cache`` (a dict kept by the caller over the Gauss-Newton steps)
+    keeps the sparsity pattern, and for versions 2 and 3 (linear in ``e``) the coefficients.
     """
-    idx, coeff = residual_coefficients(a, faces, e, version, edges)
-    if row_order is not None:
-        idx, coeff = idx[row_order], coeff[row_order]
+    cache = {} if cache is None else cache
+    if "idx" not in cache or version == 1:
+        idx, coeff = residual_coefficients(a, faces, e, version, edges)
+        if row_order is not None:
+            idx, coeff = idx[row_order], coeff[row_order]
+        cache["idx"], cache["coeff"] = idx, coeff
+    idx, coeff = cache["idx"], cache["coeff"]
     R, C = idx.shape
+    if "cols" not in cache:
+        fi = free_index[idx]
+        cache["fixed"] = fi < 0
+        cache["cols"] = (2 * np.maximum(fi, 0)[:, :, None] + np.arange(2)).reshape(-1)
+        cache["indptr"] = np.arange(0, 2 * C * R + 1, 2 * C)
+        cache["nf"] = int((free_index >= 0).sum())
     data = np.einsum("rcd,rckd->rck", coeff, T[idx])  # R×C×2
-    fi = free_index[idx]
-    data[fi < 0] = 0.0
-    cols = 2 * np.maximum(fi, 0)[:, :, None] + np.arange(2)
-    nf = int((free_index >= 0).sum())
-    indptr = np.arange(0, 2 * C * R + 1, 2 * C)
-    return sp.csr_matrix((data.reshape(-1), cols.reshape(-1), indptr), shape=(R, 2 * nf))
+    data[cache["fixed"]] = 0.0
+    return sp.csr_matrix((data.reshape(-1), cache["cols"], cache["indptr"]), shape=(R, 2 * cache["nf"]))
 
 
 class _NormalMatrix:
@@ -284,6 +291,7 @@ def optimize_normals(
     history = [(c_initial, float(np.sum(unit_residuals(e) ** 2)))]
     damping = 0.0 if version != 1 else 1e-6
     cg_total = 0
+    jac_cache: dict = {}
     converged = cancelled = False
     it = 0
     if free.size == 0:
@@ -294,7 +302,7 @@ def optimize_normals(
                 raise Cancelled
             T = tangent_bases(e)
             if version == 1:
-                JT = _reduced_jacobian(a, faces, e, version, edges, T, free_index, row_order)
+                JT = _reduced_jacobian(a, faces, e, version, edges, T, free_index, row_order, jac_cache)
                 g = JT.T @ r[row_order]
             else:  # linear residual r = D e: the gradient needs no new Jacobian (cheap convergence test)
                 JT = None
@@ -319,7 +327,7 @@ def optimize_normals(
                 converged = True
                 break
             if JT is None:
-                JT = _reduced_jacobian(a, faces, e, version, edges, T, free_index, row_order)
+                JT = _reduced_jacobian(a, faces, e, version, edges, T, free_index, row_order, jac_cache)
             A = _NormalMatrix(JT, mu)
             if damping:
                 A.shift += damping * A.mean_diagonal()
