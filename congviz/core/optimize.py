@@ -328,6 +328,8 @@ def optimize_normals(
                 break
             if JT is None:
                 JT = _reduced_jacobian(a, faces, e, version, edges, T, free_index, row_order, jac_cache)
+                if _is_cancelled(cancel):  # building J is the longest stretch between CG iterations
+                    raise Cancelled
             A = _NormalMatrix(JT, mu)
             if damping:
                 A.shift += damping * A.mean_diagonal()
