@@ -40,8 +40,6 @@ from congviz.core.linalg import (
     tangent_bases,
 )
 from congviz.core.normality import (
-    jacobian_v2,
-    jacobian_v3,
     residual_coefficients,
     residuals_v1,
     unique_edges,
@@ -124,6 +122,18 @@ def _residual_order(idx, free_index) -> np.ndarray:
     fi = free_index[idx]
     key = np.where(fi >= 0, fi, np.iinfo(np.int64).max).min(axis=1)
     return np.argsort(key, kind="stable")
+
+
+def _linear_jacobian(idx, coeff, V) -> sp.csr_matrix:
+    """``∂r/∂e`` (``R × 3V``, CSR built directly) from the compact form of :func:`residual_coefficients`.
+
+    Equals :func:`jacobian_v2` / :func:`jacobian_v3` (tests/core/test_linalg.py) without their
+    COO → CSR conversion, which is the slowest part of the set-up at 1M faces.
+    """
+    R, C = idx.shape
+    cols = (3 * idx[:, :, None] + np.arange(3)).reshape(-1)
+    indptr = np.arange(0, 3 * C * R + 1, 3 * C)
+    return sp.csr_matrix((np.ascontiguousarray(coeff, dtype=float).reshape(-1), cols, indptr), shape=(R, 3 * V))
 
 
 def _reduced_jacobian(a, faces, e, version, edges, T, free_index, row_order=None, cache=None) -> sp.csr_matrix:
@@ -268,7 +278,9 @@ def optimize_normals(
         def residual(e):
             return residuals_v1(a, faces, e)
     else:
-        D = jacobian_v2(a, faces) if version == 2 else jacobian_v3(a, edges, V)
+        # Eqs. 7* and 11 are linear in e: one set of coefficients gives D and the reduced Jacobians
+        idx0, coeff0 = residual_coefficients(a, faces, e0, version, edges)
+        D = _linear_jacobian(idx0, coeff0, V)
 
         def residual(e):
             return D @ e.reshape(-1)  # Eqs. 7* and 11 are linear: r = D e
@@ -279,6 +291,9 @@ def optimize_normals(
     free_index = np.full(V, -1, dtype=np.int64)
     free_index[slots] = np.arange(slots.size)
     row_order = _residual_order(faces if version != 3 else edges, free_index)
+    jac_cache: dict = {}
+    if version != 1:
+        jac_cache["idx"], jac_cache["coeff"] = idx0[row_order], coeff0[row_order]
 
     def objective(e, r):
         d = e[free] - e0[free]
@@ -291,7 +306,6 @@ def optimize_normals(
     history = [(c_initial, float(np.sum(unit_residuals(e) ** 2)))]
     damping = 0.0 if version != 1 else 1e-6
     cg_total = 0
-    jac_cache: dict = {}
     converged = cancelled = False
     it = 0
     if free.size == 0:

@@ -215,3 +215,17 @@ def test_riemannian_hessian_at_large_mu_needs_no_more_steps_and_reaches_the_mini
         optimize_normals(mesh.vertices, mesh.faces, e0, hessian="newton")
     with pytest.raises(ValueError, match="preconditioner"):
         optimize_normals(mesh.vertices, mesh.faces, e0, preconditioner="amg")
+
+
+@pytest.mark.parametrize("version", [2, 3])
+def test_linear_jacobian_equals_the_normality_jacobians(version):
+    from congviz.core.normality import jacobian_v2, jacobian_v3, residual_coefficients
+    from congviz.core.optimize import _linear_jacobian
+
+    mesh = _irregular_ellipsoid(200)
+    a, e = mesh.vertices, vertex_normals(mesh, "area")
+    idx, coeff = residual_coefficients(a, mesh.faces, e, version, mesh.edges)
+    D = _linear_jacobian(idx, coeff, mesh.n_vertices)
+    ref = jacobian_v2(a, mesh.faces) if version == 2 else jacobian_v3(a, mesh.edges, mesh.n_vertices)
+    assert D.shape == ref.shape
+    np.testing.assert_allclose(D.toarray(), ref.toarray(), rtol=0, atol=1e-15)
