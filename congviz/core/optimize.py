@@ -40,8 +40,6 @@ from congviz.core.linalg import (
     tangent_bases,
 )
 from congviz.core.normality import (
-    jacobian_v2,
-    jacobian_v3,
     residual_coefficients,
     residuals_v1,
     unique_edges,
@@ -50,8 +48,15 @@ from congviz.core.normality import (
 
 #: Default proximity weight μ at unit average edge length (see scripts/regularization_study.py).
 DEFAULT_REGULARIZATION = 1e-3
-#: Gauss-Newton matrix and inexact-Newton forcing of the later steps (README, Speed; scripts/bench.py)
-DEFAULT_HESSIAN = "gauss-newton"
+#: Gauss-Newton matrix and inexact-Newton forcing of the later steps (README, Speed; scripts/bench.py).
+#: A relative forcing (e.g. 1e-2) saves 25-70 % of the CG iterations at μ = 1e-3 but then the
+#: gradient test stops farther from the minimiser (irregular ellipsoid: objective +5.7e-4 instead
+#: of +1.3e-5 above a tight reference), so the default keeps the absolute rule.
+DEFAULT_HESSIAN = "auto"
+#: ``hessian="auto"`` adds the sphere-curvature term from this μ on (measured: half the Gauss-Newton
+#: steps at μ = 10 and 100 on the real models, closer to the minimiser; at μ = 1e-3 it stops
+#: farther from it, so plain Gauss-Newton there)
+RIEMANNIAN_FROM_MU = 1.0
 DEFAULT_FORCING: float | None = None
 
 
@@ -119,24 +124,43 @@ def _residual_order(idx, free_index) -> np.ndarray:
     return np.argsort(key, kind="stable")
 
 
-def _reduced_jacobian(a, faces, e, version, edges, T, free_index, row_order=None) -> sp.csr_matrix:
+def _linear_jacobian(idx, coeff, V) -> sp.csr_matrix:
+    """``∂r/∂e`` (``R × 3V``, CSR built directly) from the compact form of :func:`residual_coefficients`.
+
+    Equals :func:`jacobian_v2` / :func:`jacobian_v3` (tests/core/test_linalg.py) without their
+    COO → CSR conversion, which is the slowest part of the set-up at 1M faces.
+    """
+    R, C = idx.shape
+    cols = (3 * idx[:, :, None] + np.arange(3)).reshape(-1)
+    indptr = np.arange(0, 3 * C * R + 1, 3 * C)
+    return sp.csr_matrix((np.ascontiguousarray(coeff, dtype=float).reshape(-1), cols, indptr), shape=(R, 3 * V))
+
+
+def _reduced_jacobian(a, faces, e, version, edges, T, free_index, row_order=None, cache=None) -> sp.csr_matrix:
     """``∂r/∂x`` for the tangent coordinates ``x`` of the free vertices (``e_v + T_v x_v``).
 
     Built directly in CSR form from :func:`residual_coefficients` (no sparse-sparse products,
     which are slow and hold the GIL for long, stalling the app's event loop); rows in
-    ``row_order`` when given.
+    ``row_order`` when given. ``cache`` (a dict kept by the caller over the Gauss-Newton steps)
+    keeps the sparsity pattern, and for versions 2 and 3 (linear in ``e``) the coefficients.
     """
-    idx, coeff = residual_coefficients(a, faces, e, version, edges)
-    if row_order is not None:
-        idx, coeff = idx[row_order], coeff[row_order]
+    cache = {} if cache is None else cache
+    if "idx" not in cache or version == 1:
+        idx, coeff = residual_coefficients(a, faces, e, version, edges)
+        if row_order is not None:
+            idx, coeff = idx[row_order], coeff[row_order]
+        cache["idx"], cache["coeff"] = idx, coeff
+    idx, coeff = cache["idx"], cache["coeff"]
     R, C = idx.shape
+    if "cols" not in cache:
+        fi = free_index[idx]
+        cache["fixed"] = fi < 0
+        cache["cols"] = (2 * np.maximum(fi, 0)[:, :, None] + np.arange(2)).reshape(-1)
+        cache["indptr"] = np.arange(0, 2 * C * R + 1, 2 * C)
+        cache["nf"] = int((free_index >= 0).sum())
     data = np.einsum("rcd,rckd->rck", coeff, T[idx])  # R×C×2
-    fi = free_index[idx]
-    data[fi < 0] = 0.0
-    cols = 2 * np.maximum(fi, 0)[:, :, None] + np.arange(2)
-    nf = int((free_index >= 0).sum())
-    indptr = np.arange(0, 2 * C * R + 1, 2 * C)
-    return sp.csr_matrix((data.reshape(-1), cols.reshape(-1), indptr), shape=(R, 2 * nf))
+    data[cache["fixed"]] = 0.0
+    return sp.csr_matrix((data.reshape(-1), cache["cols"], cache["indptr"]), shape=(R, 2 * cache["nf"]))
 
 
 class _NormalMatrix:
@@ -213,7 +237,8 @@ def optimize_normals(
     the rule before issue 12). ``hessian="riemannian"`` (versions 2, 3) adds the curvature term of
     the unit-sphere constraint to the Gauss-Newton matrix, ``−(e_i·∇_i Φ/2) I`` in the tangent
     plane of ``e_i``, clipped to ``μ/2`` so the matrix stays positive definite (``≥ μ/2 I``); it
-    cuts the Gauss-Newton steps when ``μ`` is large. ``preconditioner``: ``"block-jacobi"`` or
+    cuts the Gauss-Newton steps when ``μ`` is large (``"auto"``: from ``μ ≥ RIEMANNIAN_FROM_MU``,
+    else ``"gauss-newton"``). ``preconditioner``: ``"block-jacobi"`` or
     ``"cholesky"`` (exact factor, for reference solves; holds the interpreter while it factorises).
     Returns an :class:`OptimizeReport`.
     """
@@ -221,8 +246,10 @@ def optimize_normals(
         raise ValueError(f"normality version must be 1, 2 or 3, got {version!r}")
     if not regularization >= 0:
         raise ValueError("regularization must be >= 0")
-    if hessian not in ("gauss-newton", "riemannian"):
-        raise ValueError(f"hessian must be 'gauss-newton' or 'riemannian', got {hessian!r}")
+    if hessian not in ("auto", "gauss-newton", "riemannian"):
+        raise ValueError(f"hessian must be 'auto', 'gauss-newton' or 'riemannian', got {hessian!r}")
+    if hessian == "auto":
+        hessian = "riemannian" if regularization >= RIEMANNIAN_FROM_MU else "gauss-newton"
     if preconditioner not in ("block-jacobi", "cholesky"):
         raise ValueError(f"preconditioner must be 'block-jacobi' or 'cholesky', got {preconditioner!r}")
     t0 = time.perf_counter()
@@ -251,7 +278,9 @@ def optimize_normals(
         def residual(e):
             return residuals_v1(a, faces, e)
     else:
-        D = jacobian_v2(a, faces) if version == 2 else jacobian_v3(a, edges, V)
+        # Eqs. 7* and 11 are linear in e: one set of coefficients gives D and the reduced Jacobians
+        idx0, coeff0 = residual_coefficients(a, faces, e0, version, edges)
+        D = _linear_jacobian(idx0, coeff0, V)
 
         def residual(e):
             return D @ e.reshape(-1)  # Eqs. 7* and 11 are linear: r = D e
@@ -262,6 +291,9 @@ def optimize_normals(
     free_index = np.full(V, -1, dtype=np.int64)
     free_index[slots] = np.arange(slots.size)
     row_order = _residual_order(faces if version != 3 else edges, free_index)
+    jac_cache: dict = {}
+    if version != 1:
+        jac_cache["idx"], jac_cache["coeff"] = idx0[row_order], coeff0[row_order]
 
     def objective(e, r):
         d = e[free] - e0[free]
@@ -284,7 +316,7 @@ def optimize_normals(
                 raise Cancelled
             T = tangent_bases(e)
             if version == 1:
-                JT = _reduced_jacobian(a, faces, e, version, edges, T, free_index, row_order)
+                JT = _reduced_jacobian(a, faces, e, version, edges, T, free_index, row_order, jac_cache)
                 g = JT.T @ r[row_order]
             else:  # linear residual r = D e: the gradient needs no new Jacobian (cheap convergence test)
                 JT = None
@@ -309,7 +341,9 @@ def optimize_normals(
                 converged = True
                 break
             if JT is None:
-                JT = _reduced_jacobian(a, faces, e, version, edges, T, free_index, row_order)
+                JT = _reduced_jacobian(a, faces, e, version, edges, T, free_index, row_order, jac_cache)
+                if _is_cancelled(cancel):  # building J is the longest stretch between CG iterations
+                    raise Cancelled
             A = _NormalMatrix(JT, mu)
             if damping:
                 A.shift += damping * A.mean_diagonal()
