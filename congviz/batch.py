@@ -217,6 +217,7 @@ def run_task(task: Task, cancel=None) -> dict:
     """
     from congviz.core.analysis import AnalysisSettings, analyze
     from congviz.core.export import write_result
+    from congviz.core.linalg import Cancelled
 
     cancel = _CANCEL if cancel is None else cancel
     t0 = time.perf_counter()
@@ -231,6 +232,8 @@ def run_task(task: Task, cancel=None) -> dict:
         return row
     except KeyboardInterrupt:
         raise
+    except Cancelled:  # stopped before the optimiser started (e.g. in the jet fit)
+        return failed_row(task, "cancelled", time.perf_counter() - t0, status="cancelled")
     except Exception as exc:  # a failure is recorded, never fatal
         msg = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
         if not isinstance(exc, (OSError, ValueError)) and type(exc).__name__ not in ("MeshError", "AnalysisError"):

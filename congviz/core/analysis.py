@@ -493,9 +493,10 @@ def analyze(
     ``settings`` (or keyword overrides such as ``normality=1``, ``normals="angle"``,
     ``regularization=1e-3``, ``free_boundary=True``, ``method="jet"``, ``move_vertices=True,
     weights="denoise"``) choose the computation.
-    ``progress``/``cancel`` are passed to the optimiser (see :func:`optimize_normals`).
-    Raises :class:`congviz.core.io.MeshError` for bad mesh files and :class:`AnalysisError` for
-    bad settings.
+    ``progress``/``cancel`` are passed to the optimiser (see :func:`optimize_normals`); a cancel
+    during the jet fit of the initial normals, before there is any result, raises
+    :class:`congviz.core.linalg.Cancelled`. Raises :class:`congviz.core.io.MeshError` for bad mesh
+    files and :class:`AnalysisError` for bad settings.
     """
     settings = settings or AnalysisSettings()
     if overrides:
@@ -521,7 +522,7 @@ def analyze(
     if settings.normals == "jet" or needs_noise:
         from congviz.core.estimators import jet_fit_curvatures
 
-        jet, fit_residual = jet_fit_curvatures(mesh, with_residual=True)
+        jet, fit_residual = jet_fit_curvatures(mesh, with_residual=True, cancel=cancel)
     if settings.normals == "jet":
         from congviz.core.normals import _normalize
 

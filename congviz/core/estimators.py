@@ -34,6 +34,7 @@ import scipy.sparse as sp
 from scipy.spatial import cKDTree
 
 from congviz.core.curvature import FaceCurvatures
+from congviz.core.linalg import Cancelled, is_cancelled
 from congviz.core.mesh import TriMesh
 
 _EPS = 1e-300
@@ -265,6 +266,7 @@ def jet_fit_curvatures(
     degree: int = 3,
     frame: str = "pca",
     with_residual: bool = False,
+    cancel=None,
 ) -> VertexCurvatures:
     """Per-vertex curvatures by osculating-jet fitting (Cazals-Pouget, CGAL "Monge via jet fitting").
 
@@ -284,7 +286,8 @@ def jet_fit_curvatures(
     normal that of the fitted surface. With ``with_residual`` returns ``(curvatures, residual)``,
     ``residual`` a ``V×2`` array: per vertex the RMS height residual of the fit and the RMS spread
     of the neighbours' heights about their mean (length units; the noise detector of
-    :mod:`congviz.core.analysis`).
+    :mod:`congviz.core.analysis`). ``cancel`` (a ``threading.Event`` or a callable) is polled between
+    blocks of vertices; when it is set :class:`congviz.core.linalg.Cancelled` is raised.
     """
     mesh = _as_mesh(mesh)
     if mesh.n_vertices == 0:
@@ -303,7 +306,11 @@ def jet_fit_curvatures(
     idx, mask = _jet_neighbourhoods(mesh, k_neighbors, ring, n_coef)
     # Blocks of vertices keep the working set in cache (the loop is over blocks, not vertices).
     block = 8192
-    parts = [_jet_block(pts, vn, idx[s : s + block], mask[s : s + block], s, expo, frame) for s in range(0, V, block)]
+    parts = []
+    for s in range(0, V, block):
+        if is_cancelled(cancel):  # the app's worker and batches can stop a long fit (~1 s per 100k vertices)
+            raise Cancelled("jet fit cancelled")
+        parts.append(_jet_block(pts, vn, idx[s : s + block], mask[s : s + block], s, expo, frame))
     c, ex, ey, ez, fit_rms = (np.concatenate(p) for p in zip(*parts, strict=True))
     # CGAL order: 1, x, y, x², xy, y², ...
     fx, fy = c[:, 1], c[:, 2]

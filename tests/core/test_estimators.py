@@ -360,3 +360,24 @@ def test_vertex_to_face_line_field_averaging():
 def test_unknown_method():
     with pytest.raises(ValueError):
         estimate_face_curvatures(sphere_mesh(1), method="quadric")
+
+
+def test_jet_fit_and_analyze_can_be_cancelled_before_the_optimiser():
+    """A cancel during the jet fit (the longest stretch before the optimiser on big meshes) stops it."""
+    import threading
+
+    from congviz.core.analysis import analyze
+    from congviz.core.linalg import Cancelled
+
+    mesh = sphere_mesh(3)
+    ev = threading.Event()
+    assert np.all(np.isfinite(jet_fit_curvatures(mesh, cancel=ev).H))  # not set: a full fit
+    ev.set()
+    with pytest.raises(Cancelled):
+        jet_fit_curvatures(mesh, cancel=ev)
+    with pytest.raises(Cancelled):
+        analyze(mesh, cancel=ev)  # jet-fit initial normals: nothing to return yet
+    # area normals skip the fit only if nothing needs it; with an explicit mu and patch the optimiser
+    # itself sees the flag and returns its (initial) normals as a cancelled result
+    res = analyze(mesh, normals="area", regularization=1e-3, patch="face", cancel=ev)
+    assert res.cancelled
