@@ -18,7 +18,7 @@ import congviz
 from congviz.core.surfaces import ellipsoid, relative_rms_error
 
 mesh = Path(__file__).resolve().parents[1] / "assets" / "ellipsoid.obj"
-results = {v: congviz.analyze(mesh, normality=v) for v in (1, 2, 3)}
+results = {v: congviz.analyze(mesh, normality=v, exact_normality=True) for v in (1, 2, 3)}  # the paper's set-up
 surface = ellipsoid(1.0, 0.75, 0.5)
 H_true, _ = surface.curvature(surface.project(results[2].mesh.face_barycenters))
 

@@ -22,7 +22,7 @@ clean, _ = load_mesh(Path(__file__).resolve().parents[1] / "assets" / "cylinder.
 noisy, _ = add_noise(clean, vertex_sigma=0.1, normal_sigma=0.1, seed=11)  # normals kept as "file" normals
 
 runs = {
-    "noisy normals, Eq. 13": congviz.analyze(noisy, normals="file", max_iterations=0),
+    "noisy normals, Eq. 13": congviz.analyze(noisy, normals="file", max_iterations=0, patch="face"),
     "normals optimised": congviz.analyze(noisy, normals="file", free_boundary=True),
     "vertices and normals (denoise)": congviz.analyze(noisy, normals="file", move_vertices=True,
                                                       weights="denoise", free_boundary=True),
