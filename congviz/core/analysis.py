@@ -14,7 +14,7 @@ from __future__ import annotations
 import json
 import time
 from collections.abc import Callable
-from dataclasses import asdict, dataclass, field, replace
+from dataclasses import asdict, dataclass, field, fields, replace
 from pathlib import Path
 
 import numpy as np
@@ -121,6 +121,23 @@ class AnalysisSettings:
     exact_normality: bool = False
 
     def __post_init__(self):
+        """Check every field's type and range (one-line :class:`AnalysisError`) and normalise
+        ``weights`` (a preset string, a mapping or ``(name, value)`` pairs) to sorted pairs."""
+        for name in ("free_boundary", "move_vertices", "exact_normality"):
+            if not isinstance(getattr(self, name), (bool, np.bool_)):
+                raise AnalysisError(f"{name} must be True or False, got {getattr(self, name)!r}")
+        for name in ("normals", "method", "patch"):
+            if not isinstance(getattr(self, name), str):
+                raise AnalysisError(f"{name} must be a string, got {getattr(self, name)!r}")
+        if isinstance(self.normality, bool) or not isinstance(self.normality, (int, np.integer)):
+            raise AnalysisError(f"normality version must be 1, 2 or 3, got {self.normality!r}")
+        if (isinstance(self.max_iterations, bool) or not isinstance(self.max_iterations, (int, np.integer))
+                or self.max_iterations < 0):
+            raise AnalysisError(f"max_iterations must be an integer >= 0, got {self.max_iterations!r}")
+        if self.regularization is not None and (isinstance(self.regularization, bool)
+                                                or not isinstance(self.regularization, (int, float, np.number))):
+            raise AnalysisError(f"regularization must be a number (or None for the rule), got {self.regularization!r}")
+        object.__setattr__(self, "weights", _weight_pairs(self.weights))
         if self.normality not in (1, 2, 3):
             raise AnalysisError(f"normality version must be 1, 2 or 3, got {self.normality!r}")
         if self.normals not in NORMAL_METHODS:
@@ -140,9 +157,43 @@ class AnalysisSettings:
     @classmethod
     def from_dict(cls, d: dict) -> AnalysisSettings:
         d = dict(d)
-        d["weights"] = tuple(sorted((str(k), float(v)) for k, v in dict(d.get("weights", {})).items()))
+        d["weights"] = d.get("weights") or ()
         known = {f for f in cls.__dataclass_fields__}
         return cls(**{k: v for k, v in d.items() if k in known})
+
+
+def _weight_pairs(weights) -> tuple[tuple[str, float], ...]:
+    """``weights`` as sorted ``(name, value)`` pairs, names and values checked (:class:`AnalysisError`)."""
+    if isinstance(weights, str):
+        return parse_weights(weights)
+    try:
+        items = dict(weights or {})
+        pairs = tuple(sorted((str(k), float(v)) for k, v in items.items()))
+    except (TypeError, ValueError):
+        raise AnalysisError(f"weights must be a preset name, a mapping or (name, value) pairs, "
+                            f"got {weights!r}") from None
+    from congviz.core.moving import resolve_weights
+
+    try:
+        resolve_weights(dict(pairs))  # unknown names, negative or non-finite values
+    except ValueError as exc:
+        raise AnalysisError(f"weights: {exc}") from None
+    return pairs
+
+
+def settings_with(settings: AnalysisSettings | None = None, **overrides) -> AnalysisSettings:
+    """``settings`` (default :class:`AnalysisSettings`) with keyword overrides; an unknown keyword is an
+    :class:`AnalysisError` that names the closest setting (``normalty`` → ``normality``)."""
+    import difflib
+
+    settings = settings or AnalysisSettings()
+    known = list(AnalysisSettings.__dataclass_fields__)
+    for k in overrides:
+        if k not in known:
+            close = difflib.get_close_matches(k, known, n=1)
+            hint = f" (did you mean {close[0]!r}?)" if close else f" (settings: {', '.join(known)})"
+            raise AnalysisError(f"unknown setting {k!r}{hint}")
+    return replace(settings, **overrides) if overrides else settings
 
 
 @dataclass
@@ -181,6 +232,14 @@ class Analysis:
     #: per-face β (degrees) of the initial normals on the initial mesh
     beta_initial: np.ndarray | None = None
 
+    def __post_init__(self):
+        # a result is data, like the mesh it belongs to: its arrays are read-only
+        arrays = [self.normals_initial, self.normals, self.flipped, self.vertices_initial, self.beta_initial]
+        arrays += [getattr(self.curvatures, f.name) for f in fields(self.curvatures)]
+        for a in arrays:
+            if isinstance(a, np.ndarray):
+                a.flags.writeable = False
+
     # -- shortcuts to the face quantities ------------------------------------------------
     H = property(lambda self: self.curvatures.H)
     K = property(lambda self: self.curvatures.K)
@@ -190,6 +249,7 @@ class Analysis:
     dir2 = property(lambda self: self.curvatures.dir2)
     beta = property(lambda self: self.curvatures.beta)
     residual = property(lambda self: self.curvatures.residual)
+    asymmetry = property(lambda self: self.curvatures.asymmetry)
 
     @property
     def n_flipped(self) -> int:
@@ -392,14 +452,19 @@ class Analysis:
         settings = AnalysisSettings.from_dict(json.loads(str(d["settings_json"]))) if "settings_json" in d else (
             AnalysisSettings())
         summary = json.loads(str(d["summary_json"])) if "summary_json" in d else {}
-        F = d["faces"].shape[0]
+        diag = {"shape_operator": "shape_operator", "frame": "frame", "projection_normal": "normal",
+                "asymmetry": "asymmetry", "complex_eigen": "complex_eigen"}
+        if any(k not in d for k in diag):  # an older or trimmed file: recompute them (Eq. 13), never zeros
+            try:
+                own = face_curvatures(d["vertices"], d["faces"], d["normals"], settings.normality)
+            except (ValueError, IndexError) as exc:
+                raise AnalysisError(f"{path}: not a congviz result file ({exc})") from None
+            for k, attr in diag.items():
+                d.setdefault(k, getattr(own, attr))
         curv = FaceCurvatures(
             H=d["H"], K=d["K"], k1=d["k1"], k2=d["k2"], dir1=d["dir1"], dir2=d["dir2"],
-            shape_operator=d.get("shape_operator", np.zeros((F, 2, 2))),
-            frame=d.get("frame", np.zeros((F, 2, 3))),
-            normal=d.get("projection_normal", np.zeros((F, 3))),
-            asymmetry=d.get("asymmetry", np.zeros(F)),
-            complex_eigen=d.get("complex_eigen", np.zeros(F, bool)),
+            shape_operator=d["shape_operator"], frame=d["frame"], normal=d["projection_normal"],
+            asymmetry=d["asymmetry"], complex_eigen=d["complex_eigen"],
             beta=d["beta"], residual=d["residual"], version=settings.normality,
         )
         mesh = TriMesh(d["vertices"], d["faces"], name=summary.get("mesh", path.stem))
@@ -498,13 +563,7 @@ def analyze(
     :class:`congviz.core.linalg.Cancelled`. Raises :class:`congviz.core.io.MeshError` for bad mesh
     files and :class:`AnalysisError` for bad settings.
     """
-    settings = settings or AnalysisSettings()
-    if overrides:
-        if "weights" in overrides and isinstance(overrides["weights"], str):
-            overrides["weights"] = parse_weights(overrides["weights"])  # "denoise", "paper,proximity=0.5"
-        elif "weights" in overrides and isinstance(overrides["weights"], dict):
-            overrides["weights"] = tuple(sorted(overrides["weights"].items()))
-        settings = replace(settings, **overrides)
+    settings = settings_with(settings, **overrides)  # weights: "denoise", "paper,proximity=0.5", a dict, pairs
     t0 = time.perf_counter()
     warnings: list[str] = []
     if isinstance(source, TriMesh):
