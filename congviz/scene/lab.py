@@ -44,7 +44,9 @@ COLORS = {
     "trihedron": "goldenrod",
     "apex": "black",
     "apex_line": "blue",
-    "trihedron_surface": "mediumseagreen",
+    "trihedron_surface_1": "mediumseagreen",
+    "trihedron_surface_2": "orchid",
+    "trihedron_surface_3": "darkorange",
     "monge_cone": "khaki",
     "normals_conic": "red",
     "conic_lines": "limegreen",
@@ -52,7 +54,8 @@ COLORS = {
 #: every dataset name :func:`lab_objects` can return (the app creates one actor per name)
 OBJECT_NAMES = ("face", "vectors", "vector_lines", "planes_P", "barycenter_line", "normal_lines", "apex",
                 "focal_points", "torsal_planes", "focal_sheet_1", "focal_sheet_2", "regression_curve",
-                "regression_parabola", "trihedron", "apex_line", "trihedron_surface", "monge_cone",
+                "regression_parabola", "trihedron", "apex_line", "trihedron_surface_1", "trihedron_surface_2",
+                "trihedron_surface_3", "monge_cone",
                 "normals_conic", "conic_lines")
 
 
@@ -147,7 +150,7 @@ def trihedron_surfaces(a, e, lams, half):
 def _strips(grids, center, radius, max_turn_deg=12.0) -> pv.PolyData:
     """One quad mesh of ruled strips from ``(n, 2, 3)`` grids: a quad joins consecutive rulings when
     both lie in the ball and the ruling turns by less than ``max_turn_deg`` (no fans across gaps)."""
-    quads, pts, which = [], [], []
+    quads, pts = [], []
     off = 0
     cmax = math.cos(math.radians(max_turn_deg))
     for g in grids:
@@ -165,14 +168,11 @@ def _strips(grids, center, radius, max_turn_deg=12.0) -> pv.PolyData:
         if len(i):
             pts.append(gz.reshape(-1, 3))
             quads.append(np.stack([2 * i, 2 * i + 1, 2 * i + 3, 2 * i + 2], axis=1) + off)
-            which.append(np.full(len(i), len(which)))
         off += 2 * len(g) if len(i) else 0
     if not quads:
         return pv.PolyData()
     q = np.concatenate(quads)
-    poly = pv.PolyData(np.concatenate(pts), faces=np.c_[np.full(len(q), 4), q].ravel())
-    poly.cell_data["edge"] = np.concatenate(which).astype(float)  # which strip (trihedron edge) a quad is on
-    return poly
+    return pv.PolyData(np.concatenate(pts), faces=np.c_[np.full(len(q), 4), q].ravel())
 
 
 def lab_objects(state: LabState, coarse: bool = False) -> dict:
@@ -247,11 +247,10 @@ def lab_objects(state: LabState, coarse: bool = False) -> dict:
         if al is not None:
             put("apex_line", _lines([[al.point - h * al.direction, al.point + h * al.direction]]), line_width=3)
     if "trihedron_surface" in vis:
-        lams = S * np.tan(np.linspace(-1.35, 1.35, 160 // q + 1))
+        lams = S * np.tan(np.linspace(-1.35, 1.35, 160 // q**2 + 1))  # 41 rulings while dragging
         grids = trihedron_surfaces(a, e, lams, 0.4 * h)
-        surf = _strips(grids, bary, h)
-        put("trihedron_surface", surf, opacity=0.3, scalars="edge" if surf.n_cells else None,
-            cmap=["mediumseagreen", "orchid", "darkorange"], clim=[0, 2], show_scalar_bar=False)
+        for q, g in enumerate(grids):  # one solid colour per edge (per-cell colour maps cost a frame)
+            put(f"trihedron_surface_{q + 1}", _strips([g], bary, h), opacity=0.3)
     if "monge_cone" in vis:
         mc = fc.monge_cone(a, e, n_rulings=96 // q)
         if not mc.degenerate:
@@ -353,7 +352,8 @@ class LabScene:
         self._labels = None
 
     #: translucent surfaces drawn as wireframes while dragging (software OpenGL pays per covered pixel)
-    HEAVY = ("torsal_planes", "focal_sheet_1", "focal_sheet_2", "trihedron_surface", "monge_cone")
+    HEAVY = ("torsal_planes", "focal_sheet_1", "focal_sheet_2", "trihedron_surface_1", "trihedron_surface_2",
+             "trihedron_surface_3", "monge_cone")
 
     def _lod(self, name) -> bool:
         """Drawn as a wireframe while dragging: the heavy surfaces and every translucent object (on
