@@ -36,6 +36,10 @@ from qtpy.QtWidgets import (
 from congviz.core import lab as core_lab
 from congviz.core.lab import LAB_OBJECTS, PRESET_NAMES, PRESETS, TOUR, LabState, lab_numbers, make_normal
 
+TOUR_INTRO = ("Guided tour",
+              f"<p>{len(TOUR)} short steps through Sections 2-3 of the paper, one object at a time. Each step "
+              "shows its objects and sets the view; you can drag the handles and move λ at any point. "
+              "Press <b>Next</b> to begin.</p>")
 LAM_RANGE = 3.0  #: the λ slider spans ±LAM_RANGE (in units where |e| = 1)
 SLIDER = 600
 ANIMATION_MS = 600
@@ -228,7 +232,7 @@ class LabWindow(QMainWindow):
         self.tour_dock.setObjectName("lab_tour")
         self.tour_dock.setWidget(tour)
         self.addDockWidget(Qt.RightDockWidgetArea, self.tour_dock)
-        self.tour_step = 0
+        self.tour_step = -1  # the introduction; the steps are 0 .. len(TOUR) - 1
         self._show_tour_text()
 
     def _build_menus(self) -> None:
@@ -523,9 +527,12 @@ class LabWindow(QMainWindow):
 
     # ------------------------------------------------------------------ tour
     def _show_tour_text(self) -> None:
-        title, text, *_ = TOUR[self.tour_step]
+        if self.tour_step < 0:
+            title, text = TOUR_INTRO
+        else:
+            title, text, *_ = TOUR[self.tour_step]
         self.tour_text.setHtml(f"<h3>{title}</h3>{text}")
-        self.tour_step_label.setText(f"{self.tour_step + 1} / {len(TOUR)}")
+        self.tour_step_label.setText("start" if self.tour_step < 0 else f"{self.tour_step + 1} / {len(TOUR)}")
         self.tour_prev.setEnabled(self.tour_step > 0)
         self.tour_next.setEnabled(self.tour_step < len(TOUR) - 1)
 

@@ -117,6 +117,9 @@ def test_saved_state_rerenders_identically(lab, qtbot, tmp_path):
 
 
 def test_tour_sets_objects(lab, qtbot):
+    assert lab.tour_step == -1 and not lab.tour_prev.isEnabled()  # the introduction
+    lab.tour_next.click()
+    assert lab.tour_step == 0
     for step in range(len(core_lab.TOUR)):
         lab.tour_go(step)
         qtbot.waitUntil(lambda: not lab._pending, timeout=5000)
