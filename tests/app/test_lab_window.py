@@ -200,3 +200,65 @@ def pv_points(vtk_poly):
     import pyvista as pv
 
     return pv.wrap(vtk_poly).points
+
+
+STEPS = 5
+
+
+def test_mouse_drag_through_vtk_events(lab, qtbot):
+    """A drag as the interactor sees it: press on a tip's sphere widget, move, release (VTK picks and
+    moves the widget itself; the lab follows, in the drag level of detail until the release)."""
+    pl = lab.plotter
+    pl.render()
+    iren = pl.iren.interactor
+    ren = pl.renderer
+    tips0 = lab.state.a + lab.state.e
+
+    def display(p):
+        ren.SetWorldPoint(*p, 1.0)
+        ren.WorldToDisplay()
+        return np.array(ren.GetDisplayPoint()[:2])
+
+    xy = np.array([display(p) for p in tips0])
+    # the tip farthest (on screen) from the other two, so that the press picks its widget only
+    sep = [min(np.linalg.norm(xy[i] - xy[j]) for j in range(3) if j != i) for i in range(3)]
+    i = int(np.argmax(sep))
+    x, y = (int(round(c)) for c in xy[i])
+    seen = []
+    lab.stateChanged.connect(lambda: seen.append(lab.dragging))
+    iren.SetEventInformation(x, y, 0, 0, "\0", 0, None)
+    iren.InvokeEvent("LeftButtonPressEvent")
+    assert lab.dragging
+    for k in range(1, STEPS + 1):
+        iren.SetEventInformation(x + 40 * k // STEPS, y + 25 * k // STEPS, 0, 0, "\0", 0, None)
+        iren.InvokeEvent("MouseMoveEvent")
+        # run the coalesced update here rather than spinning the event loop: under Xvfb the real
+        # pointer would send its own mouse moves into the drag
+        assert lab._pending
+        lab._timer.stop()
+        lab._do_update()
+    iren.InvokeEvent("LeftButtonReleaseEvent")
+    qtbot.waitUntil(lambda: not lab._pending, timeout=5000)
+    assert not lab.dragging
+    tips = lab.state.a + lab.state.e
+    moved = np.linalg.norm(tips - tips0, axis=1)
+    assert moved[i] > 1e-3 and np.all(np.delete(moved, i) == 0)  # that tip followed the mouse, only it
+    assert np.allclose(lab.tip_widgets[i].GetCenter(), tips[i])
+    # by the mouse's (40, 25) pixels at the depth of the camera's focal point (vtkSphereWidget's rule)
+    fp = np.array(pl.camera.GetFocalPoint())
+    ren.SetWorldPoint(*fp, 1.0)
+    ren.WorldToDisplay()
+    z = ren.GetDisplayPoint()[2]
+
+    def world(px, py):
+        ren.SetDisplayPoint(px, py, z)
+        ren.DisplayToWorld()
+        w = np.array(ren.GetWorldPoint())
+        return w[:3] / w[3]
+
+    d, want = tips[i] - tips0[i], world(x + 40, y + 25) - world(x, y)
+    # same direction; the length agrees up to VTK's own event-to-world scale (1.2 under Xvfb here)
+    assert d @ want / (np.linalg.norm(d) * np.linalg.norm(want)) > 1 - 1e-9
+    assert 0.5 < np.linalg.norm(d) / np.linalg.norm(want) < 2.0
+    assert True in seen and seen[-1] is False  # updates while dragging, then the full-detail one
+    assert lab.numbers["residuals"]["v2"] == pytest.approx(core_lab.residuals(lab.state.a, lab.state.e)["v2"])
