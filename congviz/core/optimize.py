@@ -48,15 +48,16 @@ from congviz.core.normality import (
 
 #: Default proximity weight μ at unit average edge length (see scripts/regularization_study.py).
 DEFAULT_REGULARIZATION = 1e-3
-#: Gauss-Newton matrix and inexact-Newton forcing of the later steps (README, Speed; scripts/bench.py).
-#: A relative forcing (e.g. 1e-2) saves 25-70 % of the CG iterations at μ = 1e-3 but then the
-#: gradient test stops farther from the minimiser (irregular ellipsoid: objective +5.7e-4 instead
-#: of +1.3e-5 above a tight reference), so the default keeps the absolute rule.
+#: Gauss-Newton matrix of the steps (README, Speed; scripts/bench.py).
 DEFAULT_HESSIAN = "auto"
 #: ``hessian="auto"`` adds the sphere-curvature term from this μ on (measured: half the Gauss-Newton
 #: steps at μ = 10 and 100 on the real models, closer to the minimiser; at μ = 1e-3 it stops
 #: farther from it, so plain Gauss-Newton there)
 RIEMANNIAN_FROM_MU = 1.0
+#: Inexact-Newton forcing of the later steps. A relative forcing (e.g. 1e-2) saves 25-70 % of the
+#: CG iterations at μ = 1e-3 but then the gradient test stops farther from the minimiser (irregular
+#: ellipsoid: objective +5.7e-4 instead of +1.3e-5 above a tight reference): None keeps the
+#: absolute rule.
 DEFAULT_FORCING: float | None = None
 
 
@@ -97,8 +98,7 @@ class OptimizeReport:
         return int(np.count_nonzero(self.flipped))
 
 
-#: re-exported for the optimisers and scripts that import them from here
-__all__ = ["Cancelled", "OptimizeReport", "Progress", "conjugate_gradients", "optimize_normals", "tangent_bases"]
+# (Cancelled, conjugate_gradients and tangent_bases are imported from here by older code and scripts.)
 _is_cancelled = is_cancelled
 _dot = dot
 
