@@ -34,6 +34,7 @@ import argparse
 import json
 import multiprocessing as mp
 import os
+import queue
 import resource
 import statistics
 import sys
@@ -232,7 +233,14 @@ def main(argv=None) -> int:
         q = ctx.Queue()
         p = ctx.Process(target=_case, args=(spec, args.meshes, 1 if big else args.repeat, overrides, q))
         p.start()
-        row = q.get()
+        row = None
+        while row is None:
+            try:
+                row = q.get(timeout=1.0)
+            except queue.Empty:
+                if not p.is_alive():  # the case failed (its traceback is on stderr)
+                    print(f"bench.py: case {spec} failed (exit code {p.exitcode})", file=sys.stderr)
+                    return 1
         p.join()
         rows.append(row)
         if not args.json:
