@@ -93,6 +93,7 @@ class ErrorDialog(QDialog):
         self.details.setFont(QFontDatabase.systemFont(QFontDatabase.FixedFont))
         self.details.setVisible(False)
         self.details.setMinimumHeight(220)
+        self.details.setMinimumWidth(600)
         self.copy_button = QPushButton("Copy details")
         self.copy_button.clicked.connect(self.copy_details)
         self.toggle_button = QPushButton("Show details")

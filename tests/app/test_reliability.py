@@ -63,10 +63,14 @@ def test_exception_in_a_slot_shows_a_dialog_and_the_window_survives(qtbot, windo
     assert QApplication.clipboard().text() == details
     log = (tmp_path / "congviz.log").read_text()
     assert "supplied range" in log and "Traceback" in log
+    SHOTS.mkdir(parents=True, exist_ok=True)
+    qtbot.wait(100)
+    hook.dialog.grab().save(str(SHOTS / "error_dialog.png"))
+    assert not hook.dialog.details.isVisible()
     hook.dialog._toggle()
     qtbot.wait(100)
-    SHOTS.mkdir(parents=True, exist_ok=True)
-    hook.dialog.grab().save(str(SHOTS / "error_dialog.png"))
+    assert hook.dialog.details.isVisible()
+    hook.dialog.grab().save(str(SHOTS / "error_dialog_details.png"))
     # the app goes on: more changes work, a timer-driven error is caught as well
     window.set_user_range(-0.25, 0.25)
     assert window.shown_clim == (-0.25, 0.25)
