@@ -176,7 +176,8 @@ def _open_once(app, path: Path, tmp: Path, sentinel) -> dict:
     def renders_in(slot):
         """(renders, their wall ms, their CPU ms, the slot's wall ms, the slot's CPU ms) of one GUI call."""
         spans = [(t, t + dt, c) for n, t, dt, c in log if n == slot]
-        inside = [(dt, c) for n, t, dt, c in log if n == "render" and any(a <= t <= b for a, b, _ in spans)]
+        # renders inside the call, or the deferred one right after it (Viewport.render_soon)
+        inside = [(dt, c) for n, t, dt, c in log if n == "render" and any(a <= t <= b + 0.3 for a, b, _ in spans)]
         return (len(inside), 1000 * sum(x[0] for x in inside), 1000 * sum(x[1] for x in inside),
                 1000 * sum(b - a for a, b, _ in spans), 1000 * sum(c for _, _, c in spans))
 
@@ -209,15 +210,17 @@ def bench_open(path: Path, repeat: int = 3) -> int:
         print("    slowest GUI calls: " + ", ".join(f"{n} {ms:.0f} ms" for n, ms in r["slow"]))
         for label, (n, ms, cpu, total, total_cpu) in (("first draw", r["renders_first"]),
                                                       ("colouring", r["renders_colour"])):
-            print(f"    {label} slot: {total:.0f} ms wall / {total_cpu:.0f} ms CPU (all threads), of which "
-                  f"{n} render(s) {ms:.0f} ms wall / {cpu:.0f} ms CPU")
-        rows_cpu.append((r["renders_first"][4], r["renders_colour"][4]))
+            print(f"    {label}: the slot {total:.0f} ms wall / {total_cpu:.0f} ms CPU (all threads), "
+                  f"{n} render(s) in or right after it {ms:.0f} ms wall / {cpu:.0f} ms CPU")
+        rows_cpu.append((r["renders_first"][4], r["renders_colour"][4], r["renders_first"][2],
+                         r["renders_colour"][2]))
     a = np.array(rows)
     print(f"median over {repeat} runs: first draw {np.median(a[:, 0]):.0f} ms, colouring {np.median(a[:, 1]):.0f} ms, "
           f"largest block not a machine stall {np.median(a[:, 2]):.0f} ms (max {a[:, 2].max():.0f} ms)")
     c = np.array(rows_cpu)
-    print(f"median CPU time (all threads, incl. the software rasteriser's) of the GUI calls: first draw "
-          f"{np.median(c[:, 0]):.0f} ms, colouring {np.median(c[:, 1]):.0f} ms")
+    print(f"median CPU time (all threads, incl. the software rasteriser's): first-draw slot "
+          f"{np.median(c[:, 0]):.0f} ms + its render {np.median(c[:, 2]):.0f} ms; colouring slot "
+          f"{np.median(c[:, 1]):.0f} ms + its render {np.median(c[:, 3]):.0f} ms")
     st = [b - a for a, b in sentinel.intervals()]
     print(f"machine stalls seen by the sentinel process: {len(st)} over 20 ms, "
           f"longest {max(st) * 1000 if st else 0:.0f} ms")

@@ -151,8 +151,9 @@ class Viewport:
         for title in list(self.plotter.scalar_bars.keys()):
             self.plotter.remove_scalar_bar(title, render=False)
 
-    def show_mesh(self, mesh, reset_camera: bool = True) -> None:
-        """The bare mesh, before its analysis is ready (the first frame of a big mesh)."""
+    def show_mesh(self, mesh, reset_camera: bool = True, render: bool = True) -> None:
+        """The bare mesh, before its analysis is ready (the first frame of a big mesh).
+        ``render=False``: the caller renders later (:meth:`render_soon`)."""
         if self.closed:
             return
         self._choose_antialiasing()
@@ -165,10 +166,28 @@ class Viewport:
         self._keepalive[("scene", SURFACE_NAME)] = (mesh, None)
         if reset_camera:
             set_camera(self.plotter, "iso", render=False, up=self.up)
-        self.plotter.render()
+        if render:
+            self.plotter.render()
 
-    def show_analysis(self, analysis, options: SceneOptions, lines=None, *, reset_camera: bool = False) -> dict:
-        """Draw ``analysis`` with ``options``; returns the scene (name → (dataset, style))."""
+    def render_soon(self) -> None:
+        """Render in the next turn of the event loop (once, however often it is asked): a big mesh's
+        frame is then not added to the block of the slot that built the scene."""
+        if getattr(self, "_render_pending", False):
+            return
+        self._render_pending = True
+        from qtpy.QtCore import QTimer
+
+        QTimer.singleShot(0, self._render_now)
+
+    def _render_now(self) -> None:
+        self._render_pending = False
+        if not self.closed:
+            self.plotter.render()
+
+    def show_analysis(self, analysis, options: SceneOptions, lines=None, *, reset_camera: bool = False,
+                      render: bool = True) -> dict:
+        """Draw ``analysis`` with ``options``; returns the scene (name → (dataset, style)).
+        ``render=False``: the caller renders later (:meth:`render_soon`)."""
         if self.closed:
             return {}
         self._choose_antialiasing()
@@ -208,7 +227,8 @@ class Viewport:
             self.set_surface_opacity(self.surface_opacity, render=False)
         if reset_camera:
             set_camera(self.plotter, "iso", render=False, up=self.up)
-        self.plotter.render()
+        if render:
+            self.plotter.render()
         return scene
 
     def visible(self, name: str) -> bool:

@@ -540,8 +540,9 @@ class MainWindow(QMainWindow):
         self._shown_key = key
         self.analysis = None
         self.lines = None
-        self._clear_selection(render=False)  # show_mesh renders once; a second full frame would double the block
-        self.viewport.show_mesh(mesh)
+        self._clear_selection(render=False)  # one frame only, rendered in the next turn of the loop
+        self.viewport.show_mesh(mesh, render=False)
+        self.viewport.render_soon()
         self._set_mesh_status(mesh)
         self._first_frame()
         self.meshShown.emit(mesh)
@@ -569,7 +570,7 @@ class MainWindow(QMainWindow):
         self._set_mesh_status(analysis.mesh)
         self.status_res.setText(f"c = {analysis.residual_c:.3e}  n = {analysis.residual_n:.3e}")
         self.status_time.setText(f"last run {analysis.seconds:.2f} s")
-        self.refresh(reset_camera=reset_camera)
+        self.refresh(reset_camera=reset_camera, render_soon=True)  # the new colours: their own event
         self._first_frame()
         for w in analysis.warnings:
             print(f"warning: {w}", file=sys.stderr)
@@ -795,14 +796,17 @@ class MainWindow(QMainWindow):
             t=op.t(),
         )
 
-    def refresh(self, reset_camera: bool = False) -> None:
-        """Redraw the current analysis with the current display options."""
+    def refresh(self, reset_camera: bool = False, render_soon: bool = False) -> None:
+        """Redraw the current analysis with the current display options (``render_soon``: the
+        frame is rendered in the next turn of the event loop, not inside this call)."""
         a = self.analysis
         if a is None or self.viewport.closed:
             return
         opt = self.scene_options().resolved(a)
         self.shown_clim = opt.clim
-        self.viewport.show_analysis(a, opt, self.lines, reset_camera=reset_camera)
+        self.viewport.show_analysis(a, opt, self.lines, reset_camera=reset_camera, render=not render_soon)
+        if render_soon:
+            self.viewport.render_soon()
         dp = self.display_panel
         dp.show_range(*opt.clim)
         dp.histogram.set_data(display_quantity(a, opt.show), opt.clim, opt.cmap, bool(opt.symmetric))
