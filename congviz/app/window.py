@@ -396,7 +396,9 @@ class MainWindow(QMainWindow):
         self.first_frame_seconds = None
         self._new_mesh_pending = True
         self.setWindowTitle(f"congviz — {source.label}")
-        self.run()  # Recent and last_mesh are recorded once the mesh has loaded (_mesh_loaded)
+        if source.path and source.key in self._meshes:
+            self._add_recent(str(source.path))  # it opened before (unchanged file): to the top of Recent
+        self.run()  # otherwise Recent and last_mesh are recorded once the mesh has loaded (_mesh_loaded)
 
     def open_dialog(self) -> None:
         start = str(Path(self.source.path).parent) if self.source is not None and self.source.path else ""

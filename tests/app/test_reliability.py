@@ -251,6 +251,14 @@ def test_failed_open_is_not_remembered(qtbot, window, qsettings, torus_obj, tmp_
     qtbot.waitUntil(lambda: not window.busy and len(dialogs) == 2, timeout=30000)
     assert qsettings.value("last_mesh") == torus_obj and str(bad) not in window._recent()
     assert window.source.path is not None and Path(window.source.path).name == "torus.obj"  # the last good one
+    from congviz.core.surfaces import icosphere_mesh
+
+    other = write_obj(tmp_path / "other.obj", icosphere_mesh(1))
+    window.open_path(other)
+    wait_analysis(qtbot, window)
+    assert window._recent()[:2] == [other, torus_obj]
+    window.open_path(torus_obj)  # loaded before: back to the top at once
+    assert window._recent()[:2] == [torus_obj, other]
 
 
 # ------------------------------------------------------------------------------------ small items
