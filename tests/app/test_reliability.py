@@ -63,10 +63,14 @@ def test_exception_in_a_slot_shows_a_dialog_and_the_window_survives(qtbot, windo
     assert QApplication.clipboard().text() == details
     log = (tmp_path / "congviz.log").read_text()
     assert "supplied range" in log and "Traceback" in log
+    SHOTS.mkdir(parents=True, exist_ok=True)
+    qtbot.wait(100)
+    hook.dialog.grab().save(str(SHOTS / "error_dialog.png"))
+    assert not hook.dialog.details.isVisible()
     hook.dialog._toggle()
     qtbot.wait(100)
-    SHOTS.mkdir(parents=True, exist_ok=True)
-    hook.dialog.grab().save(str(SHOTS / "error_dialog.png"))
+    assert hook.dialog.details.isVisible()
+    hook.dialog.grab().save(str(SHOTS / "error_dialog_details.png"))
     # the app goes on: more changes work, a timer-driven error is caught as well
     window.set_user_range(-0.25, 0.25)
     assert window.shown_clim == (-0.25, 0.25)
@@ -247,6 +251,14 @@ def test_failed_open_is_not_remembered(qtbot, window, qsettings, torus_obj, tmp_
     qtbot.waitUntil(lambda: not window.busy and len(dialogs) == 2, timeout=30000)
     assert qsettings.value("last_mesh") == torus_obj and str(bad) not in window._recent()
     assert window.source.path is not None and Path(window.source.path).name == "torus.obj"  # the last good one
+    from congviz.core.surfaces import icosphere_mesh
+
+    other = write_obj(tmp_path / "other.obj", icosphere_mesh(1))
+    window.open_path(other)
+    wait_analysis(qtbot, window)
+    assert window._recent()[:2] == [other, torus_obj]
+    window.open_path(torus_obj)  # loaded before: back to the top at once
+    assert window._recent()[:2] == [torus_obj, other]
 
 
 # ------------------------------------------------------------------------------------ small items
