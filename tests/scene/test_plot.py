@@ -80,3 +80,27 @@ def test_plot_into_subplots_and_return_plotter(result):
     pl2 = congviz.plot(result, show="k1", return_plotter=True, off_screen=True)
     assert isinstance(pl2, pv.Plotter) and "surface" in pl2.renderer.actors
     pl2.close()
+
+
+def test_notebook_default_is_an_interactive_trame_widget(tmp_path):
+    """With ``congviz[jupyter]`` (the test extra installs it) a notebook gets PyVista's trame widget.
+
+    In a subprocess without an X display, as a notebook kernel runs: the widget keeps its render
+    window open for interaction, which must not outlive the test's Xvfb."""
+    import os
+    import subprocess
+    import sys
+
+    code = (
+        "import ipywidgets, congviz\n"
+        "from congviz.scene import plot as P\n"
+        "assert P.trame_available() and P.notebook_backend() == 'trame'\n"
+        f"w = congviz.plot(congviz.analyze({str(TORUS)!r}), show='H', size=(400, 300), notebook=True)\n"
+        "assert isinstance(w, ipywidgets.DOMWidget), type(w)\n"
+        "print(type(w).__module__)\n"
+    )
+    env = {k: v for k, v in os.environ.items() if k != "DISPLAY"}
+    p = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, env={**env, "PYTHONPATH": str(ROOT)},
+                       capture_output=True, text=True, timeout=300)
+    assert p.returncode == 0, p.stderr[-2000:]
+    assert p.stdout.strip().startswith("trame")
