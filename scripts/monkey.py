@@ -214,7 +214,7 @@ class Monkey:
     def a_compare(self):
         win = self.win
         if self.rng.random() < 0.3 and win.compare_page is not None:
-            boxes = list(getattr(win.compare_page.chooser, "boxes", {}).values())
+            boxes = [b for b in getattr(win.compare_page.chooser, "boxes", {}).values() if b.isEnabled()]  # as a user
             if boxes:
                 b = self.rng.choice(boxes)
                 b.setChecked(not b.isChecked())

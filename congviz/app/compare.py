@@ -93,7 +93,8 @@ def shared_range(analyses, q: str, symmetric: bool) -> tuple[float, float]:
     """One colour range for ``q`` over all ``analyses`` (Fig. 9: one scale for every method)."""
     from congviz.scene.mesh import display_quantity
 
-    values = np.concatenate([np.asarray(display_quantity(a, q), dtype=float).ravel() for a in analyses])
+    values = [np.asarray(display_quantity(a, q), dtype=float).ravel() for a in analyses]
+    values = np.concatenate(values) if values else np.zeros(0)
     return auto_range(values, symmetric=symmetric)
 
 

@@ -1073,7 +1073,7 @@ class MainWindow(QMainWindow):
 
     def refresh_compare(self) -> None:
         r = self.compare_result
-        if not self.compare_mode or r is None or self.compare_page is None:
+        if not self.compare_mode or r is None or self.compare_page is None or not r.analyses:
             return
         if tuple(r.variants) != tuple(self.compare_variants()):
             return
