@@ -126,7 +126,8 @@ def _inv(k: float) -> float:
     return math.inf if k == 0 else 1.0 / k
 
 
-def _g(x, digits: int = 6) -> str:
+def format_number(x, digits: int = 6) -> str:
+    """``x`` with ``digits`` significant digits; ``—`` for None/NaN, ``∞`` for infinities."""
     if x is None:
         return "—"
     x = float(x)
@@ -135,6 +136,9 @@ def _g(x, digits: int = 6) -> str:
     if math.isnan(x):
         return "—"
     return f"{x:.{digits}g}"
+
+
+_g = format_number
 
 
 def _vec(v) -> str:

@@ -10,7 +10,6 @@ a side panel; "Make it normal" animates :func:`congviz.core.lab.make_normal`; th
 
 from __future__ import annotations
 
-import math
 import time
 
 import numpy as np
@@ -33,6 +32,7 @@ from qtpy.QtWidgets import (
     QWidget,
 )
 
+from congviz.app.inspector import format_number
 from congviz.core import lab as core_lab
 from congviz.core.lab import LAB_OBJECTS, PRESET_NAMES, PRESETS, TOUR, LabState, lab_numbers, make_normal
 
@@ -47,14 +47,7 @@ ANIMATION_STEPS = 12
 
 
 def _g(x, digits=4) -> str:
-    if x is None:
-        return "—"
-    x = float(x)
-    if math.isinf(x):
-        return "∞" if x > 0 else "−∞"
-    if math.isnan(x):
-        return "—"
-    return f"{x:.{digits}g}"
+    return format_number(x, digits)
 
 
 def numbers_rows(n: dict, version: int) -> list[tuple[str, str]]:

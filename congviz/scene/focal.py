@@ -50,6 +50,20 @@ def _segment(p, d, half):
     return pv.Line(np.asarray(p) - half * d, np.asarray(p) + half * d)
 
 
+def normal_line_segments(a, e, lams, bary, h) -> list[np.ndarray]:
+    """Segments from the foot on the face to the point at ``λ`` of the normal lines ``N_λ`` (Prop. 3.2)
+    for the given ``lams``, kept where they stay within ``h`` (foot) and ``2h`` (tip) of ``bary``."""
+    segs = []
+    for lam in lams:
+        nl = fc.normal_line(a, e, fc.plane_normal(a, e, lam))
+        if bool(nl.valid):
+            foot = np.asarray(nl.foot)
+            tip = fc.congruence_point(a, e, nl.u, nl.v, lam)
+            if np.linalg.norm(foot - bary) <= h and np.linalg.norm(tip - bary) <= 2 * h:
+                segs.append(np.array([foot, tip]))
+    return segs
+
+
 def _polylines(segments) -> pv.PolyData:
     segments = [np.asarray(s, dtype=float) for s in segments if len(s) >= 2]
     if not segments:
@@ -168,16 +182,8 @@ def face_geometry_scene(fg: fc.FaceGeometry, *, extent=None, lams=None, include=
         _, _, _, segs = fc.normals_conic(a, e, radius=h)
         put("normals_conic", _polylines(segs), line_width=3)
     if wanted("normal_lines"):
-        nl_segs = []
-        for lam in S * np.linspace(-1.0, 1.0, 9):
-            n = fc.plane_normal(a, e, lam)
-            nl = fc.normal_line(a, e, n)
-            if bool(nl.valid):
-                foot = np.asarray(nl.foot)
-                apex = fc.congruence_point(a, e, nl.u, nl.v, lam)
-                if np.linalg.norm(foot - bary) <= h and np.linalg.norm(apex - bary) <= 2 * h:
-                    nl_segs.append(np.array([foot, apex]))
-        put("normal_lines", _polylines(nl_segs), line_width=2)
+        put("normal_lines", _polylines(normal_line_segments(a, e, S * np.linspace(-1.0, 1.0, 9), bary, h)),
+            line_width=2)
     if wanted("monge_cone"):
         mc = fc.monge_cone(a, e)
         if not mc.degenerate:

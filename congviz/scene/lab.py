@@ -25,7 +25,7 @@ import pyvista as pv
 
 from congviz.core import focal as fc
 from congviz.core.lab import LabState, line_uv
-from congviz.scene.focal import _grid_surface, _polylines, _triangles
+from congviz.scene.focal import _grid_surface, _polylines, _triangles, normal_line_segments
 
 PREFIX = "lab:"
 COLORS = {
@@ -259,16 +259,8 @@ def lab_objects(state: LabState, coarse: bool = False) -> dict:
     if "normals_conic" in vis:
         lams_c, pts_c, okc, segs = fc.normals_conic(a, e, n_samples=400 // q, radius=h)
         put("normals_conic", _polylines(segs), line_width=4)
-        lines = []
-        for lam_i in S * np.linspace(-1.2, 1.2, 9):
-            n = fc.plane_normal(a, e, lam_i)
-            nl = fc.normal_line(a, e, n)
-            if bool(nl.valid):
-                foot_i = np.asarray(nl.foot)
-                top = fc.congruence_point(a, e, nl.u, nl.v, lam_i)
-                if np.linalg.norm(foot_i - bary) <= h and np.linalg.norm(top - bary) <= 2 * h:
-                    lines.append(np.array([foot_i, top]))
-        put("conic_lines", _polylines(lines), line_width=2)
+        put("conic_lines", _polylines(normal_line_segments(a, e, S * np.linspace(-1.2, 1.2, 9), bary, h)),
+            line_width=2)
     return out
 
 
