@@ -143,17 +143,17 @@ def test_ctrl_c_during_analyze_exits_130_without_a_partial_file(tmp_path):
 def test_ctrl_c_during_batch_cancels_the_workers_and_writes_no_summary(tmp_path):
     src, out = tmp_path / "in", tmp_path / "out"
     src.mkdir()
-    for i in range(3):
+    n = 12  # enough work that the batch is still running when the first mesh is done, even on a fast machine
+    for i in range(n):
         shutil.copy(TORUS, src / f"t{i}.obj")
     proc, master = spawn_with_tty_stderr(["batch", str(src), "--out", str(out), "--workers", "2",
                                           "--move-vertices", "--max-iterations", "200"], tmp_path)
-    seen = read_until(master, "batch: starting", timeout=60)
-    assert "batch: starting" in seen, seen
-    time.sleep(4.0)  # the workers are up and optimising
+    seen = read_until(master, f"/{n} meshes done", timeout=120)  # the workers are up and optimising
+    assert f"/{n} meshes done" in seen, seen
     assert proc.poll() is None
     t0 = time.monotonic()
     # finished meshes (complete result + row file) may stay; no summary, no temporary file
-    done = {f"t{i}{s}" for i in range(3) for s in (".npz", ".summary.json")}
+    done = {f"t{i}{s}" for i in range(n) for s in (".npz", ".summary.json")}
     assert_clean_interrupt(proc, master, out, allowed=done)
     assert time.monotonic() - t0 < 30
     assert not (out / "summary.csv").exists()
