@@ -67,12 +67,6 @@ class HistogramWidget(QWidget):
         self._rebin()
         self.update()
 
-    def set_range(self, lo: float, hi: float) -> None:
-        self.clim = (float(lo), float(hi))
-        if self._drag is None:
-            self._rebin()
-        self.update()
-
     def _rebin(self) -> None:
         lo, hi = self.clim
         v = self._values

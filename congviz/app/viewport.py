@@ -15,7 +15,6 @@ from __future__ import annotations
 import os
 
 import numpy as np
-import pyvista as pv
 from pyvistaqt import QtInteractor
 
 from congviz.scene.mesh import SURFACE_NAME, SceneOptions, build_scene, mesh_polydata, set_camera
@@ -244,10 +243,6 @@ class Viewport:
         if da.keys() != db.keys():
             return False
         return all(da[k] == db[k] for k in da if k != "clim")
-
-    def surface_dataset(self) -> pv.PolyData | None:
-        hit = self._cache.get(SURFACE_NAME)
-        return None if hit is None else hit[2]
 
     # ------------------------------------------------------------------ picking
     def _event_position(self) -> tuple[int, int]:

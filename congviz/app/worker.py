@@ -195,10 +195,6 @@ class JobQueue(QObject):
     def cached(self, key):
         return self._cache.get(key)
 
-    def clear_cache(self) -> None:
-        self._cache.clear()
-        self._sizes.clear()
-
     @property
     def cache_nbytes(self) -> int:
         """Bytes held by the cached results (:func:`result_nbytes`)."""

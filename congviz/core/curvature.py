@@ -13,7 +13,7 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
-from congviz.core.normality import face_normality_residuals, projection_normals
+from congviz.core.normality import face_normality_residuals
 
 _EPS = 1e-300
 
@@ -82,21 +82,6 @@ def _unit(x: np.ndarray) -> np.ndarray:
     return x / np.maximum(n, _EPS)
 
 
-def face_frames(vertices, faces, normals, version: int = 2):
-    """Projection normal ``n`` and orthonormal frame ``(t1, t2)`` of each face's projection plane.
-
-    Version 2 projects onto the face plane (``n`` = unit face normal along the winding);
-    version 1 along the line through the barycenters of ``a_i a_j a_k`` and ``b_i b_j b_k``
-    (``n`` = normalised mean of ``e_i, e_j, e_k``, Prop. 3.1).
-    """
-    n = projection_normals(vertices, faces, normals, version)
-    c = vertices[faces]
-    d = c[:, 1] - c[:, 0]
-    t1 = _unit(d - np.einsum("ij,ij->i", d, n)[:, None] * n)
-    t2 = np.cross(n, t1)
-    return n, np.stack([t1, t2], axis=1)
-
-
 def face_curvatures(vertices, faces, normals, version: int = 2) -> FaceCurvatures:
     """H, K, principal curvatures/directions and shape operator of every face (Eq. 13, Prop. 4.1).
 
@@ -109,7 +94,7 @@ def face_curvatures(vertices, faces, normals, version: int = 2) -> FaceCurvature
     e = np.asarray(normals, dtype=np.float64)
     proj_version = 1 if version == 1 else 2
     ca, ce = a[faces], e[faces]
-    # face_frames, projection_normals and beta_angles inlined on one gather (same arithmetic)
+    # projection normals, frames and beta angles on one gather
     d1 = ca[:, 1] - ca[:, 0]
     fn = np.cross(d1, ca[:, 2] - ca[:, 0])
     fn_len = np.linalg.norm(fn, axis=1)

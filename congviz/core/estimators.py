@@ -422,7 +422,7 @@ def vertex_to_face(vc: VertexCurvatures, mesh) -> dict[str, np.ndarray]:
     as a line field: the corners' directions are sign-aligned to the first corner's, summed and
     projected into the face plane; ``dir2 = normal × dir1``. ``normal`` is the unit face normal
     (winding side), ``frame`` the face-plane basis ``(t1, t2)`` (``t1`` along the first edge,
-    ``t1 × t2 = normal``, as in :func:`congviz.core.curvature.face_frames`), ``shape_operator`` the
+    ``t1 × t2 = normal``, as in :func:`congviz.core.curvature.face_curvatures`), ``shape_operator`` the
     symmetric ``2×2`` matrix ``k1 d1 d1ᵀ + k2 d2 d2ᵀ`` in that frame, ``vertex_normal`` the unit mean
     of the corners' normals and ``beta`` its angle to the face normal in degrees.
     """

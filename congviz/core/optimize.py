@@ -224,7 +224,8 @@ def optimize_normals(
     """Optimise ``initial_normals`` into a discrete normal congruence of the chosen version.
 
     ``vertices`` in any unit (scaled internally to unit average edge length); ``boundary_mask``
-    marks boundary vertices (their normals stay fixed unless ``free_boundary``). ``progress`` is
+    marks boundary vertices (their normals stay fixed unless ``free_boundary``; ``None``: the
+    boundary of ``faces``). ``progress`` is
     called after every iteration with a :class:`Progress`; ``cancel`` is a ``threading.Event`` or
     a callable returning True to stop: the report then has ``cancelled=True`` and the best normals
     so far. Stops when the gradient has dropped by ``gradient_tolerance`` (relative to the first
@@ -266,7 +267,11 @@ def optimize_normals(
     scale = float(np.linalg.norm(a[edges[:, 1]] - a[edges[:, 0]], axis=1).mean())
     a = a / scale
     fixed = np.zeros(V, dtype=bool)
-    if boundary_mask is not None and not free_boundary:
+    if not free_boundary:
+        if boundary_mask is None:  # the boundary of ``faces`` (never silently free)
+            from congviz.core.mesh import TriMesh
+
+            boundary_mask = TriMesh(vertices, faces).boundary_vertex_mask
         fixed |= np.asarray(boundary_mask, dtype=bool)
     referenced = np.zeros(V, dtype=bool)
     referenced[faces.reshape(-1)] = True

@@ -96,12 +96,6 @@ class Surface:
         K = -np.linalg.det(B) / gn**4
         return H, K
 
-    def principal_curvatures(self, x: np.ndarray):
-        H, K = self.curvature(x)
-        root = np.sqrt(np.maximum(H * H - K, 0.0))
-        return H + root, H - root
-
-
 def sphere(radius: float = 1.0) -> Surface:
     return Surface("sphere", "sphere", (radius, radius, radius))
 

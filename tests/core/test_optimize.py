@@ -5,6 +5,7 @@ the analytic surfaces at the barycenters projected onto the surface.
 """
 
 import threading
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -161,3 +162,19 @@ def test_flipped_normals_are_reported(monkeypatch):
     res = analyze(S.icosphere_mesh(2), normality=3)
     assert res.n_flipped == 5
     assert any("flipped" in w for w in res.warnings)
+
+
+def test_boundary_mask_none_keeps_the_boundary_of_the_faces_fixed():
+    """``boundary_mask=None`` means the faces' own boundary, not a free boundary (issue 16, item 7)."""
+    from congviz.core.io import load_mesh
+    from congviz.core.normals import vertex_normals
+
+    m, _ = load_mesh(Path(__file__).resolve().parents[2] / "assets" / "saddle.obj")
+    e0 = vertex_normals(m, "area")
+    b = m.boundary_vertex_mask
+    implicit = optimize_normals(m.vertices, m.faces, e0)
+    explicit = optimize_normals(m.vertices, m.faces, e0, boundary_mask=b)
+    free = optimize_normals(m.vertices, m.faces, e0, free_boundary=True)
+    np.testing.assert_array_equal(implicit.normals, explicit.normals)
+    np.testing.assert_array_equal(implicit.normals[b], e0[b])
+    assert np.abs(free.normals[b] - e0[b]).max() > 1e-6  # freed, they do move
