@@ -75,7 +75,7 @@ def _load(args):
 
 
 def _render_session(args, out) -> int:
-    from congviz.app.session import SessionError, render_session
+    from congviz.scene.session import SessionError, render_session
 
     size = parse_size(args.size) if args.size else None
     try:

@@ -103,7 +103,7 @@ def test_parsers():
 def test_render_session_rerenders_a_saved_session(tmp_path):
     import json
 
-    from congviz.app.session import FORMAT, VERSION, file_sha256
+    from congviz.scene.session import FORMAT, VERSION, file_sha256
 
     mesh = Path(__file__).resolve().parents[1] / "assets" / "torus.obj"
     session = tmp_path / "s.json"
@@ -130,3 +130,42 @@ def test_render_session_rerenders_a_saved_session(tmp_path):
     r = subprocess.run([sys.executable, "-m", "congviz", "render", "--session", str(session), "--out", str(out)],
                        capture_output=True, text=True)
     assert r.returncode == 2 and "Traceback" not in r.stderr
+
+
+BLOCK_QT = """
+import importlib.abc, sys
+class Block(importlib.abc.MetaPathFinder):
+    def find_spec(self, name, path=None, target=None):
+        if name.split(".")[0] in ("PyQt5", "PySide6", "qtpy", "pyvistaqt"):
+            raise ImportError("blocked for the test: " + name)
+sys.meta_path.insert(0, Block())
+from congviz.cli import main
+sys.exit(main(sys.argv[1:]))
+"""
+
+
+@pytest.mark.parametrize("compare", [False, True], ids=["single", "compare"])
+def test_render_session_runs_where_no_qt_binding_is_importable(tmp_path, compare):
+    """``congviz render --session`` is headless: the session, inspector and compare code it uses is in
+    ``congviz.scene`` (issue 16, item 1); PyQt5, PySide6, qtpy and pyvistaqt are blocked here."""
+    import json
+
+    from congviz.scene.session import FORMAT, VERSION, file_sha256
+
+    mesh = Path(__file__).resolve().parents[1] / "assets" / "torus.obj"
+    data = {"format": FORMAT, "version": VERSION, "quantity": "H",
+            "mesh": {"path": str(mesh), "sha256": file_sha256(mesh)},
+            "inspector": {"face": 7, "lambda": 0.1, "diagnostics": ["lines", "focal_points", "principal"],
+                          "extent": 0.0, "see_through": False},
+            "compare": {"enabled": compare, "variants": ["v1", "v2"]}}
+    (tmp_path / "s.json").write_text(json.dumps(data))
+    r = subprocess.run([sys.executable, "-c", BLOCK_QT, "render", "--session", str(tmp_path / "s.json"),
+                        "--size", "480x320", "--out", str(tmp_path / "s.png")], capture_output=True, text=True,
+                       cwd=tmp_path, timeout=300, env={**__import__("os").environ,
+                                                       "PYTHONPATH": str(Path(__file__).resolve().parents[1])})
+    assert r.returncode == 0, r.stderr[-2000:]
+    assert "blocked" not in r.stderr
+    from PIL import Image
+
+    img = np.asarray(Image.open(tmp_path / "s.png").convert("RGB"))
+    assert img.shape[:2] == (320, 480) and len(np.unique(img.reshape(-1, 3), axis=0)) > 50

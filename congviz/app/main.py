@@ -65,7 +65,7 @@ def check_args(args) -> dict:
     if session:
         if mesh:
             raise AppError("give either a mesh or --session (the session names its mesh)")
-        from congviz.app.session import SessionError, read_session, resolve_source
+        from congviz.scene.session import SessionError, read_session, resolve_source
 
         try:
             out["session"] = read_session(session)

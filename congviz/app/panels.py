@@ -23,6 +23,7 @@ from qtpy.QtWidgets import (
 from congviz.app.histogram import HistogramWidget, ResidualPlot
 from congviz.core.analysis import AnalysisError, AnalysisSettings, parse_weights
 from congviz.scene.mesh import CMAPS, QUANTITIES
+from congviz.scene.session import OFFSET_STEPS
 
 NORMALS = (("jet", "jet fit (default)"),
            ("area", "area-weighted"), ("angle", "angle-weighted"), ("uniform", "uniform"), ("max", "Max (1999)"),
@@ -340,7 +341,7 @@ class OverlayPanel(QWidget):
     changed = Signal()
     linesChanged = Signal()
 
-    SLIDER = 1000
+    SLIDER = OFFSET_STEPS
 
     def __init__(self, parent=None):
         super().__init__(parent)

@@ -937,7 +937,7 @@ class MainWindow(QMainWindow):
 
     def update_inspector_view(self) -> None:
         """Redraw the inspector's objects (after a selection, a toggle or a move of the λ slider)."""
-        from congviz.app.session import SEE_THROUGH_OPACITY
+        from congviz.scene.session import SEE_THROUGH_OPACITY
 
         see = self.report is not None and self.inspector_panel.see_through.isChecked()
         opacity = SEE_THROUGH_OPACITY if see else 1.0
@@ -1172,7 +1172,7 @@ class MainWindow(QMainWindow):
             self.viewport.view(name)
 
     def copy_camera(self) -> str:
-        from congviz.app.session import camera_to_text
+        from congviz.scene.session import camera_to_text
 
         text = camera_to_text(self.camera_state())
         QApplication.clipboard().setText(text)
@@ -1180,7 +1180,7 @@ class MainWindow(QMainWindow):
         return text
 
     def paste_camera(self, text: str | None = None) -> bool:
-        from congviz.app.session import SessionError, camera_from_text
+        from congviz.scene.session import SessionError, camera_from_text
 
         if text is None:
             text = QApplication.clipboard().text()
@@ -1204,7 +1204,8 @@ class MainWindow(QMainWindow):
             self.save_session(path)
 
     def save_session(self, path) -> bool:
-        from congviz.app.session import SessionError, session_from_window, write_session
+        from congviz.app.session import session_from_window
+        from congviz.scene.session import SessionError, write_session
 
         try:
             write_session(session_from_window(self, path), path)
@@ -1224,7 +1225,8 @@ class MainWindow(QMainWindow):
 
     def open_session(self, path) -> bool:
         """Reopen a session file; a changed mesh opens with a warning, a bad file is an error."""
-        from congviz.app.session import SessionError, apply_to_window, read_session
+        from congviz.app.session import apply_to_window
+        from congviz.scene.session import SessionError, read_session
 
         try:
             data = read_session(path)
@@ -1378,7 +1380,7 @@ class MainWindow(QMainWindow):
                                 camera=self.viewport.camera_position(), lines=self.lines, options=opt,
                                 transparent=transparent)
             else:
-                from congviz.app.session import render_view
+                from congviz.scene.session import render_view
 
                 render_view(self.analysis, opt, self.lines, self.inspector_objects(), self.viewport.camera_state(),
                             size, path, transparent=transparent, surface_opacity=self.viewport.surface_opacity)

@@ -139,7 +139,7 @@ def test_compare_session_renders_tiled(qtbot, window, torus_obj, tmp_path):
     """A session saved in compare mode re-renders headless as the tiled compare views."""
     import matplotlib.image as mpimg
 
-    from congviz.app.session import read_session, render_session
+    from congviz.scene.session import read_session, render_session
 
     window.open_path(torus_obj)
     wait_analysis(qtbot, window)

@@ -181,7 +181,7 @@ def test_bad_session_values_are_one_line_errors(qtbot, window, torus_obj, tmp_pa
 
 
 def test_huge_numbers_and_deep_nesting(tmp_path):
-    from congviz.app.session import SessionError, read_session
+    from congviz.scene.session import SessionError, read_session
 
     p = tmp_path / "s.json"
     for text, words in (

@@ -49,7 +49,7 @@ def _diff(a, b) -> float:
 
 
 def test_session_roundtrip_pixel_for_pixel(qtbot, window, qsettings, torus_obj, tmp_path):
-    from congviz.app.session import read_session, render_session
+    from congviz.scene.session import read_session, render_session
 
     cam = _prepare(qtbot, window, torus_obj)
     path = tmp_path / "fig.congviz.json"
@@ -125,7 +125,7 @@ def test_changed_mesh_opens_with_warning(qtbot, window, qsettings, torus_obj, tm
      '"user_ranges": {"K": [2, 1]}}', "high must be above low"),
 ])
 def test_bad_session_files(tmp_path, text, words):
-    from congviz.app.session import SessionError, read_session
+    from congviz.scene.session import SessionError, read_session
 
     p = tmp_path / "bad.json"
     p.write_text(text)
@@ -135,7 +135,7 @@ def test_bad_session_files(tmp_path, text, words):
 
 
 def test_camera_copy_paste_and_export_lines(qtbot, window, torus_obj, tmp_path, dialogs):
-    from congviz.app.session import camera_from_text
+    from congviz.scene.session import camera_from_text
 
     window.open_path(torus_obj)
     wait_analysis(qtbot, window)

@@ -1,0 +1,637 @@
+"""Session files ("figure recipes"): one JSON file that reopens or re-renders a view exactly.
+
+A session holds the mesh (its path, also relative to the session file, and the sha256 of its
+content; or the name of a generated sample), all analysis settings, the displayed quantity, colour
+maps and ranges, overlays, the inspected face with its λ and diagnostics, compare mode, the camera
+and the viewport size. ``congviz view --session FILE`` reopens it (:func:`congviz.app.session.apply_to_window`);
+:func:`render_session` re-renders it headless, without Qt (``congviz render --session FILE --out FILE.png``).
+
+Session files are data only: they are read with :func:`json.loads` and every field is checked
+(type, range, known names) before use; nothing in them is evaluated, and no pickles are read
+(there are no arrays in a session; result files are read with ``np.load(..., allow_pickle=False)``
+by :meth:`congviz.core.analysis.Analysis.load`). A mesh whose content changed since the session
+was saved opens with a warning; a missing mesh is an error.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import os
+from pathlib import Path
+
+import numpy as np
+
+FORMAT = "congviz-session"
+VERSION = 1
+#: Limits checked before a session file is parsed: its size and the nesting depth of its JSON.
+MAX_BYTES = 4 * 1024 * 1024
+MAX_DEPTH = 16
+#: Bound on any number in a session (larger ones overflow the view's arithmetic).
+MAX_ABS = 1e300
+CAMERA_KEYS = ("position", "focal_point", "view_up")
+#: Opacity of the surface in the inspector's see-through mode.
+SEE_THROUGH_OPACITY = 0.45
+#: Steps of the offset-mesh slider on each side of 0 (``overlays.t_slider``; the app's Overlays panel).
+OFFSET_STEPS = 1000
+
+
+class SessionError(Exception):
+    """A session file that cannot be used (one line, user-facing)."""
+
+
+# ----------------------------------------------------------------------------- small checks
+def _number(x, where: str) -> float:
+    if isinstance(x, bool) or not isinstance(x, (int, float)) or not math.isfinite(float(x)):
+        raise SessionError(f"{where}: expected a finite number, got {x!r}")
+    return float(x)
+
+
+def _int(x, where: str) -> int:
+    if isinstance(x, bool) or not isinstance(x, int):
+        raise SessionError(f"{where}: expected an integer, got {x!r}")
+    return int(x)
+
+
+def _bool(x, where: str) -> bool:
+    if not isinstance(x, bool):
+        raise SessionError(f"{where}: expected true or false, got {x!r}")
+    return x
+
+
+def _str(x, where: str) -> str:
+    if not isinstance(x, str):
+        raise SessionError(f"{where}: expected a string, got {x!r}")
+    return x
+
+
+def _dict(x, where: str) -> dict:
+    if not isinstance(x, dict):
+        raise SessionError(f"{where}: expected an object, got {type(x).__name__}")
+    return x
+
+
+def _vec3(x, where: str) -> list[float]:
+    if not isinstance(x, list) or len(x) != 3:
+        raise SessionError(f"{where}: expected 3 numbers, got {x!r}")
+    return [_number(v, where) for v in x]
+
+
+def _range(x, where: str) -> tuple[float, float]:
+    if not isinstance(x, list) or len(x) != 2:
+        raise SessionError(f"{where}: expected [low, high], got {x!r}")
+    lo, hi = _number(x[0], where), _number(x[1], where)
+    if not hi > lo:
+        raise SessionError(f"{where}: high must be above low, got {x!r}")
+    from congviz.scene.mesh import MAX_RANGE
+
+    if not hi - lo <= MAX_RANGE:
+        raise SessionError(f"{where}: the range is wider than {MAX_RANGE:g}, got {x!r}")
+    return lo, hi
+
+
+def _size(x, where: str) -> tuple[int, int] | None:
+    if x is None:
+        return None
+    if not isinstance(x, list) or len(x) != 2:
+        raise SessionError(f"{where}: expected [width, height], got {x!r}")
+    w, h = _int(x[0], where), _int(x[1], where)
+    if not (16 <= w <= 16384 and 16 <= h <= 16384):
+        raise SessionError(f"{where}: width and height must be between 16 and 16384, got {x!r}")
+    return w, h
+
+
+# ----------------------------------------------------------------------------- the declared schema
+def _num(lo=-MAX_ABS, hi=MAX_ABS, **kw) -> dict:
+    return {"type": "number", "minimum": lo, "maximum": hi, **kw}
+
+
+def _obj(props: dict, *, values=None, names=None, max_props: int = 64, required=()) -> dict:
+    d: dict = {"type": "object", "properties": props, "maxProperties": max_props}
+    if values is not None:
+        d["additionalProperties"] = values
+    if names is not None:
+        d["propertyNames"] = {"enum": list(names)}
+    if required:
+        d["required"] = list(required)
+    return d
+
+
+def _size_schema() -> dict:
+    side = {"type": "integer", "minimum": 16, "maximum": 16384}
+    return {"type": ["array", "null"], "items": side, "minItems": 2, "maxItems": 2}
+
+
+def session_schema() -> dict:
+    """The JSON Schema (draft 2020-12) every session file is validated against before anything is
+    applied: types, ranges (the app's widget ranges, e.g. ``t_slider`` ±1000, ``density`` 5–200),
+    known names, array lengths and object sizes. Unknown keys are ignored. Cross-field rules
+    (a range's high above its low, the camera's eye off its focal point, the face index within the
+    mesh) are checked by :func:`check_session` and when the mesh is known."""
+    from congviz.core.analysis import CURVATURE_METHODS, PATCH_CHOICES
+    from congviz.core.moving import DEFAULT_WEIGHTS
+    from congviz.core.normals import METHODS as NORMAL_METHODS
+    from congviz.scene.compare import VARIANT_LABELS
+    from congviz.scene.inspector import DIAGNOSTIC_KEYS, MAX_EXTENT
+    from congviz.scene.mesh import CMAPS, LINE_KINDS, QUANTITIES
+
+    vec3 = {"type": "array", "items": _num(), "minItems": 3, "maxItems": 3}
+    rng = {"type": "array", "items": _num(), "minItems": 2, "maxItems": 2}
+    path = {"type": "string", "maxLength": 4096}
+    slider = OFFSET_STEPS
+    return {
+        "$schema": "https://json-schema.org/draft/2020-12/schema",
+        "title": "congviz session",
+        **_obj({
+            "format": {"const": FORMAT},
+            "version": {"type": "integer", "minimum": 1, "maximum": VERSION},
+            "mesh": _obj({"sample": {"type": "string", "maxLength": 200}, "path": path,
+                          "relative": {"type": ["string", "null"], "maxLength": 4096},
+                          "sha256": {"type": ["string", "null"], "pattern": "^[0-9a-fA-F]{64}$"}},
+                         max_props=8),
+            "settings": _obj({
+                "normality": {"enum": [1, 2, 3]},
+                "normals": {"enum": list(NORMAL_METHODS)},
+                "regularization": {"anyOf": [_num(0.0, 1e12), {"type": "null"}]},  # null: the automatic rule
+                "free_boundary": {"type": "boolean"},
+                "patch": {"enum": list(PATCH_CHOICES)},
+                "exact_normality": {"type": "boolean"},
+                "method": {"enum": list(CURVATURE_METHODS)},
+                "max_iterations": {"type": "integer", "minimum": 1, "maximum": 1000},
+                "move_vertices": {"type": "boolean"},
+                "weights": _obj({}, values=_num(0.0, 1e12), names=DEFAULT_WEIGHTS, max_props=len(DEFAULT_WEIGHTS)),
+            }, max_props=16),
+            "quantity": {"enum": list(QUANTITIES)},
+            "cmaps": _obj({}, values={"enum": list(CMAPS)}, names=QUANTITIES),
+            "symmetric": _obj({}, values={"type": "boolean"}, names=QUANTITIES),
+            "user_ranges": _obj({}, values=rng, names=QUANTITIES),
+            "locked_ranges": _obj({}, values=rng, names=QUANTITIES),
+            "overlays": _obj({
+                **{k: {"type": "boolean"} for k in ("edges", "normals", "crosses", "offset")},
+                "t_slider": {"type": "integer", "minimum": -slider, "maximum": slider},
+                "lines": {"enum": ["", *LINE_KINDS]},
+                "density": {"type": "integer", "minimum": 5, "maximum": 200},
+            }, max_props=16),
+            "inspector": _obj({
+                "face": {"type": ["integer", "null"], "minimum": 0, "maximum": 2**31 - 1},
+                "lambda": _num(),
+                "diagnostics": {"type": ["array", "null"], "items": {"enum": list(DIAGNOSTIC_KEYS)},
+                                "uniqueItems": True, "maxItems": len(DIAGNOSTIC_KEYS)},
+                "extent": _num(0.0, MAX_EXTENT),
+                "see_through": {"type": "boolean"},
+            }, max_props=16),
+            "compare": _obj({
+                "enabled": {"type": "boolean"},
+                "variants": {"type": "array", "items": {"enum": list(VARIANT_LABELS)}, "minItems": 2,
+                             "maxItems": 4, "uniqueItems": True},
+            }, max_props=8),
+            "camera": {"anyOf": [{"type": "null"}, _obj({
+                "position": vec3, "focal_point": vec3, "view_up": vec3,
+                "view_angle": _num(0.0, 180.0, exclusiveMinimum=0.0, exclusiveMaximum=180.0),
+                "parallel_projection": {"type": "boolean"},
+                "parallel_scale": _num(0.0, MAX_ABS, exclusiveMinimum=0.0),
+            }, max_props=16, required=("position", "focal_point", "view_up"))]},
+            "viewport_size": _size_schema(),
+            "window_size": _size_schema(),
+        }, required=("format", "version", "mesh")),
+    }
+
+
+_VALIDATOR = None
+
+
+def _validator():
+    global _VALIDATOR
+    if _VALIDATOR is None:
+        from jsonschema import Draft202012Validator
+
+        schema = session_schema()
+        Draft202012Validator.check_schema(schema)
+        _VALIDATOR = Draft202012Validator(schema)
+    return _VALIDATOR
+
+
+def _short(x, n: int = 60) -> str:
+    text = repr(x)
+    return text if len(text) <= n else text[: n - 1] + "…"
+
+
+def validate_schema(d) -> None:
+    """Check ``d`` against :func:`session_schema`; raises :class:`SessionError` (the first problem, one line)."""
+    err = next(iter(_validator().iter_errors(d)), None)
+    if err is None:
+        return
+    while err.validator in ("anyOf", "oneOf") and err.context:  # the branch that got furthest
+        err = max(err.context, key=lambda e: (len(e.absolute_path), e.validator != "type"))
+    where = ".".join(str(p) for p in err.absolute_path) or "session"
+    v = err.validator
+    if v in ("minimum", "maximum", "exclusiveMinimum", "exclusiveMaximum"):
+        lo = err.schema.get("exclusiveMinimum", err.schema.get("minimum"))
+        hi = err.schema.get("exclusiveMaximum", err.schema.get("maximum"))
+        msg = f"{_short(err.instance)} is out of range [{lo:g}, {hi:g}]"
+    elif v == "enum" and "propertyNames" in err.relative_schema_path:
+        msg = f"unknown name {_short(err.instance)} (choose {', '.join(str(c) for c in err.validator_value)[:200]})"
+    elif v in ("enum", "const"):
+        choices = err.validator_value if v == "enum" else [err.validator_value]
+        msg = f"unknown value {_short(err.instance)} (choose {', '.join(str(c) for c in choices)[:200]})"
+    elif v == "propertyNames":
+        msg = f"unknown name in {_short(sorted(map(str, err.instance)))}"
+    elif v == "type":
+        want = err.validator_value if isinstance(err.validator_value, str) else " or ".join(err.validator_value)
+        msg = f"expected {want}, got {_short(err.instance)}"
+    elif v in ("minItems", "maxItems"):
+        bound = "at least" if v == "minItems" else "at most"
+        msg = f"expected {bound} {err.validator_value} items, got {len(err.instance)}"
+    elif v == "required":
+        msg = err.message
+    elif v == "maxProperties":
+        msg = f"too many entries ({len(err.instance)})"
+    else:
+        msg = err.message.splitlines()[0][:200]
+    raise SessionError(f"{where}: {msg}")
+
+
+def json_depth(text: str) -> int:
+    """The nesting depth of the arrays and objects of a JSON text, without parsing it (vectorised)."""
+    import re
+
+    stripped = re.sub(r'"(?:[^"\\]|\\.)*"', "", text)
+    b = np.frombuffer(stripped.encode("utf-8", "replace"), dtype=np.uint8)
+    if b.size == 0:
+        return 0
+    step = np.isin(b, (ord("["), ord("{"))).astype(np.int64) - np.isin(b, (ord("]"), ord("}")))
+    return int(np.cumsum(step).max(initial=0))
+
+
+def _no_constants(name: str):
+    raise ValueError(f"{name} is not a number in a session")
+
+
+# ----------------------------------------------------------------------------- camera as text
+def check_camera(d, where: str = "camera") -> dict:
+    d = _dict(d, where)
+    out = {k: _vec3(d.get(k), f"{where}.{k}") for k in CAMERA_KEYS}
+    if sum(v * v for v in out["view_up"]) == 0:
+        raise SessionError(f"{where}.view_up: must not be zero")
+    if all(a == b for a, b in zip(out["position"], out["focal_point"], strict=True)):
+        raise SessionError(f"{where}: position and focal_point coincide")
+    if "view_angle" in d:
+        out["view_angle"] = _number(d["view_angle"], f"{where}.view_angle")
+        if not 0 < out["view_angle"] < 180:
+            raise SessionError(f"{where}.view_angle: expected degrees in (0, 180), got {d['view_angle']!r}")
+    if "parallel_projection" in d:
+        out["parallel_projection"] = _bool(d["parallel_projection"], f"{where}.parallel_projection")
+    if "parallel_scale" in d:
+        out["parallel_scale"] = _number(d["parallel_scale"], f"{where}.parallel_scale")
+    return out
+
+
+def camera_to_text(state: dict) -> str:
+    """The camera as one line of JSON (View ▸ Copy camera)."""
+    return json.dumps({"camera": check_camera(state)}, separators=(", ", ": "))
+
+
+def camera_from_text(text: str) -> dict:
+    """Parse a copied camera (``{"camera": {...}}`` or the bare object); raises :class:`SessionError`."""
+    text = str(text).strip()
+    if not text or len(text) > 100000:
+        raise SessionError("camera: the clipboard holds no camera (copy one with View ▸ Copy camera)")
+    try:
+        d = json.loads(text)
+    except ValueError:
+        raise SessionError("camera: not JSON (copy one with View ▸ Copy camera)") from None
+    if isinstance(d, dict) and "camera" in d:
+        d = d["camera"]
+    return check_camera(d)
+
+
+# ----------------------------------------------------------------------------- the file
+def file_sha256(path) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for block in iter(lambda: fh.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+def check_session(d) -> dict:
+    """Validate a parsed session; returns a normalised copy (raises :class:`SessionError`)."""
+    from congviz.core.analysis import AnalysisError, AnalysisSettings
+    from congviz.scene.compare import VARIANT_LABELS
+    from congviz.scene.inspector import DIAGNOSTIC_KEYS
+    from congviz.scene.mesh import CMAPS, LINE_KINDS, QUANTITIES
+
+    d = _dict(d, "session")
+    if d.get("format") != FORMAT:
+        raise SessionError(f"not a congviz session (format {_short(d.get('format'))}, expected {FORMAT!r})")
+    version = _int(d.get("version"), "version")
+    if version > VERSION:
+        raise SessionError(f"session version {version} is newer than this congviz understands ({VERSION})")
+    validate_schema(d)
+    out: dict = {"format": FORMAT, "version": VERSION}
+
+    mesh = _dict(d.get("mesh"), "mesh")
+    m: dict = {}
+    if "sample" in mesh:
+        m["sample"] = _str(mesh["sample"], "mesh.sample")
+    else:
+        m["path"] = _str(mesh.get("path"), "mesh.path")
+        if mesh.get("relative") is not None:
+            m["relative"] = _str(mesh["relative"], "mesh.relative")
+        sha = mesh.get("sha256")
+        if sha is not None:
+            sha = _str(sha, "mesh.sha256").lower()
+            if len(sha) != 64 or any(c not in "0123456789abcdef" for c in sha):
+                raise SessionError("mesh.sha256: expected 64 hexadecimal digits")
+        m["sha256"] = sha
+    out["mesh"] = m
+
+    s = _dict(d.get("settings", {}), "settings")
+    typed = {"normality": _int, "normals": _str, "free_boundary": _bool,
+             "method": _str, "max_iterations": _int, "move_vertices": _bool, "patch": _str, "exact_normality": _bool}
+    clean = {k: f(s[k], f"settings.{k}") for k, f in typed.items() if k in s}
+    if s.get("regularization") is not None:  # None (or absent): the automatic rule
+        clean["regularization"] = _number(s["regularization"], "settings.regularization")
+    w = _dict(s.get("weights", {}), "settings.weights")
+    clean["weights"] = {_str(k, "settings.weights"): _number(v, f"settings.weights.{k}") for k, v in w.items()}
+    try:
+        from congviz.core.moving import resolve_weights
+
+        resolve_weights(clean["weights"])
+        out["settings"] = AnalysisSettings.from_dict(clean)
+    except (AnalysisError, ValueError) as exc:
+        raise SessionError(f"settings: {str(exc).splitlines()[0]}") from None
+
+    q = _str(d.get("quantity", "H"), "quantity")
+    if q not in QUANTITIES:
+        raise SessionError(f"quantity: unknown {q!r} (choose {', '.join(QUANTITIES)})")
+    out["quantity"] = q
+
+    def per_quantity(key, check):
+        table = _dict(d.get(key, {}), key)
+        res = {}
+        for name, v in table.items():
+            if name not in QUANTITIES:
+                raise SessionError(f"{key}: unknown quantity {name!r}")
+            res[name] = check(v, f"{key}.{name}")
+        return res
+
+    def cmap(v, where):
+        v = _str(v, where)
+        if v not in CMAPS:
+            raise SessionError(f"{where}: unknown colour map {v!r}")
+        return v
+
+    out["cmaps"] = per_quantity("cmaps", cmap)
+    out["symmetric"] = per_quantity("symmetric", _bool)
+    out["user_ranges"] = per_quantity("user_ranges", _range)
+    out["locked_ranges"] = per_quantity("locked_ranges", _range)
+
+    ov = _dict(d.get("overlays", {}), "overlays")
+    o = {k: _bool(ov.get(k, False), f"overlays.{k}") for k in ("edges", "normals", "crosses", "offset")}
+    o["t_slider"] = _int(ov.get("t_slider", 100), "overlays.t_slider")
+    lines = _str(ov.get("lines", ""), "overlays.lines")
+    if lines and lines not in LINE_KINDS:
+        raise SessionError(f"overlays.lines: unknown kind {lines!r} (choose {', '.join(LINE_KINDS)})")
+    o["lines"] = lines
+    o["density"] = _int(ov.get("density", 30), "overlays.density")
+    out["overlays"] = o
+
+    ins = _dict(d.get("inspector", {}), "inspector")
+    face = ins.get("face")
+    i: dict = {"face": None if face is None else _int(face, "inspector.face")}
+    if i["face"] is not None and i["face"] < 0:
+        raise SessionError("inspector.face: must be >= 0")
+    i["lambda"] = _number(ins.get("lambda", 0.0), "inspector.lambda")
+    diag = ins.get("diagnostics")
+    if diag is not None:
+        if not isinstance(diag, list) or any(k not in DIAGNOSTIC_KEYS for k in diag):
+            raise SessionError(f"inspector.diagnostics: expected a list of {', '.join(DIAGNOSTIC_KEYS)}")
+        diag = [str(k) for k in diag]
+    i["diagnostics"] = diag
+    i["extent"] = _number(ins.get("extent", 0.0), "inspector.extent")
+    i["see_through"] = _bool(ins.get("see_through", False), "inspector.see_through")
+    out["inspector"] = i
+
+    cmp_ = _dict(d.get("compare", {}), "compare")
+    variants = cmp_.get("variants", ["v1", "v2", "jet", "normal-cycles"])
+    if (not isinstance(variants, list) or not 2 <= len(variants) <= 4
+            or any(v not in VARIANT_LABELS for v in variants) or len(set(variants)) != len(variants)):
+        raise SessionError(f"compare.variants: expected 2 to 4 of {', '.join(VARIANT_LABELS)}")
+    out["compare"] = {"enabled": _bool(cmp_.get("enabled", False), "compare.enabled"), "variants": list(variants)}
+
+    out["camera"] = None if d.get("camera") is None else check_camera(d["camera"])
+    out["viewport_size"] = _size(d.get("viewport_size"), "viewport_size")
+    out["window_size"] = _size(d.get("window_size"), "window_size")
+    return out
+
+
+def read_session(path) -> dict:
+    """Read and validate a session file (raises :class:`SessionError` with the file name).
+
+    Before parsing: a regular file of at most :data:`MAX_BYTES` (read at most that far, so a pipe
+    or a device cannot hang it), UTF-8, JSON nested at most :data:`MAX_DEPTH` deep. Then
+    :func:`validate_schema` and :func:`check_session`: nothing is applied before all of it passed.
+    """
+    import stat
+
+    p = Path(path)
+    try:
+        st = p.stat()
+        if not stat.S_ISREG(st.st_mode):
+            raise SessionError(f"{p}: not a regular file")
+        if st.st_size > MAX_BYTES:
+            raise SessionError(f"{p}: too big for a session file ({st.st_size} bytes; at most {MAX_BYTES})")
+        with open(p, "rb") as fh:
+            raw = fh.read(MAX_BYTES + 1)
+        if len(raw) > MAX_BYTES:
+            raise SessionError(f"{p}: too big for a session file (more than {MAX_BYTES} bytes)")
+        text = raw.decode("utf-8")
+    except FileNotFoundError:
+        raise SessionError(f"{p}: no such file") from None
+    except UnicodeDecodeError:
+        raise SessionError(f"{p}: cannot read: not UTF-8 text") from None
+    except OSError as exc:
+        raise SessionError(f"{p}: cannot read: {exc.strerror or exc}") from None
+    depth = json_depth(text)
+    if depth > MAX_DEPTH:
+        raise SessionError(f"{p}: not a session file (JSON nested {depth} deep; at most {MAX_DEPTH})")
+    try:
+        data = json.loads(text, parse_constant=_no_constants)
+    except (ValueError, RecursionError) as exc:
+        first = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        raise SessionError(f"{p}: not a JSON file ({first[:200]})") from None
+    try:
+        return check_session(data)
+    except SessionError as exc:
+        raise SessionError(f"{p}: {exc}") from None
+
+
+def to_json(data: dict) -> dict:
+    """A validated session as plain JSON types (for writing)."""
+    out = dict(data)
+    out["settings"] = data["settings"].to_dict()
+    for k in ("user_ranges", "locked_ranges"):
+        out[k] = {q: [float(a), float(b)] for q, (a, b) in data[k].items()}
+    for k in ("viewport_size", "window_size"):
+        out[k] = None if data[k] is None else [int(data[k][0]), int(data[k][1])]
+    return out
+
+
+def write_session(data: dict, path) -> Path:
+    """Write a validated session as JSON, atomically (raises :class:`~congviz.core.atomic.OutputError`)."""
+    from congviz.core.atomic import atomic_write_text
+
+    return atomic_write_text(path, json.dumps(to_json(data), indent=2) + "\n")
+
+
+def mesh_entry(source, session_path) -> dict:
+    """The ``mesh`` object for a :class:`~congviz.app.sources.Source` saved next to ``session_path``."""
+    if source.path is None:
+        return {"sample": source.label}
+    p = Path(source.path).resolve()
+    try:
+        rel = os.path.relpath(p, Path(session_path).resolve().parent)
+    except ValueError:  # another drive (Windows)
+        rel = None
+    return {"path": str(p), "relative": rel, "sha256": file_sha256(p)}
+
+
+def resolve_source(data: dict, session_path=None):
+    """The session's mesh as a :class:`~congviz.app.sources.Source` and warnings (hash mismatch)."""
+    from congviz.app.sources import file_source, sample_sources
+
+    m = data["mesh"]
+    if "sample" in m:
+        for s in sample_sources():
+            if s.path is None and s.label == m["sample"]:
+                return s, []
+        raise SessionError(f"mesh: unknown sample {m['sample']!r}")
+    candidates = [Path(m["path"])]
+    if m.get("relative") and session_path is not None:
+        candidates.insert(0, Path(session_path).resolve().parent / m["relative"])
+    for p in candidates:
+        if p.is_file():
+            break
+    else:
+        raise SessionError(f"mesh {m['path']}: no such file")
+    warnings = []
+    if m.get("sha256") and file_sha256(p) != m["sha256"]:
+        warnings.append(f"{p.name}: the mesh changed since the session was saved (its sha256 differs); "
+                        "the view may not be the same")
+    return file_source(p), warnings
+
+
+# ----------------------------------------------------------------------------- headless
+def scene_options(data: dict, analysis):
+    """The :class:`~congviz.scene.mesh.SceneOptions` of a session for ``analysis`` (resolved)."""
+    from congviz.scene.mesh import SceneOptions, default_cmap, is_signed, offset_range
+
+    q = data["quantity"]
+    clim = data["locked_ranges"].get(q) or data["user_ranges"].get(q)
+    o = data["overlays"]
+
+    t = o["t_slider"] / OFFSET_STEPS * offset_range(analysis.mesh)
+    return SceneOptions(show=q, cmap=data["cmaps"].get(q) or default_cmap(q), clim=clim,
+                        symmetric=data["symmetric"].get(q, is_signed(q)), edges=o["edges"], normals=o["normals"],
+                        crosses=o["crosses"], offset=o["offset"], t=t).resolved(analysis)
+
+
+def render_view(analysis, options, lines, extra: dict, camera: dict | None, size, out=None, *,
+                transparent: bool = False, surface_opacity: float = 1.0):
+    """Off-screen render (:func:`congviz.scene.render.render_analysis`) of an analysis with extra
+    objects (the inspector's) and a camera state; writes the PNG ``out`` when given; returns the image."""
+    from congviz.scene.render import render_analysis
+
+    return render_analysis(analysis, options.show, out, size, camera=camera or "iso", lines=lines, options=options,
+                           transparent=transparent, extra=extra, surface_opacity=surface_opacity)
+
+
+def render_session(path, out, size=None) -> list[str]:
+    """Re-render a session headless (no Qt, no X) to the PNG ``out``; returns warnings.
+
+    The main view is rendered at ``size`` (default: the viewport size saved in the session) with
+    the session's analysis, colour range, overlays, lines, inspected face and camera; a session in
+    compare mode gives the compare views tiled as in the app (side by side, 2×2 for four; one
+    shared colour range, each view titled with its method) in an image of that size.
+    Raises :class:`SessionError` for a bad session,
+    :class:`congviz.core.io.MeshError` / :class:`congviz.core.analysis.AnalysisError` for a bad mesh.
+    For ``congviz render --session FILE --out FILE.png``.
+    """
+    from congviz.core.analysis import analyze
+
+    data = read_session(path)
+    source, warnings = resolve_source(data, path)
+    mesh, load_warnings = source.load()
+    warnings = [*warnings, *load_warnings]
+    analysis = analyze(mesh, data["settings"])
+    ins = data["inspector"]
+    if ins["face"] is not None and ins["face"] >= mesh.n_faces:
+        raise SessionError(f"inspector.face: {ins['face']} out of range (the mesh has {mesh.n_faces} faces)")
+    if data["compare"]["enabled"]:
+        from congviz.scene.compare import grid_shape
+
+        cols, rows = grid_shape(len(data["compare"]["variants"]))
+        tile = data["viewport_size"] or (600, 450)  # the app saves one compare view's size
+        _render_compare(data, mesh, analysis, tuple(size or (tile[0] * cols, tile[1] * rows)), out)
+        return warnings
+    size = tuple(size or data["viewport_size"] or (1200, 900))
+    lines, extra = _view_objects(data, analysis)
+    opacity = SEE_THROUGH_OPACITY if ins["face"] is not None and ins["see_through"] else 1.0
+    render_view(analysis, scene_options(data, analysis), lines, extra, data["camera"], size, out,
+                surface_opacity=opacity)
+    return warnings
+
+
+def _view_objects(data: dict, analysis) -> tuple:
+    """A session view's traced lines (or None) and inspector objects (a dict) for ``analysis``."""
+    from congviz.scene.inspector import DEFAULT_DIAGNOSTICS, face_report, inspector_scene
+    from congviz.scene.mesh import trace_overlay_lines
+
+    kind = data["overlays"]["lines"]
+    lines = None
+    if kind:
+        lines = trace_overlay_lines(analysis, kind, analysis.mesh.bounding_box_diagonal / data["overlays"]["density"])
+    ins = data["inspector"]
+    extra = {}
+    if ins["face"] is not None:
+        diag = DEFAULT_DIAGNOSTICS if ins["diagnostics"] is None else ins["diagnostics"]
+        try:
+            report = face_report(analysis, ins["face"])
+        except ValueError as exc:  # FaceReportError
+            raise SessionError(f"inspector.face: {exc}") from None
+        lam = float(np.clip(ins["lambda"], -report.lam_max, report.lam_max))  # as the app's λ slider
+        extra = inspector_scene(report, lam, diag, ins["extent"] or None)
+    return lines, extra
+
+
+def _render_compare(data: dict, mesh, analysis, size, out) -> np.ndarray:
+    """The compare views of a session, tiled like the app's (:func:`congviz.app.compare.grid_shape`)."""
+    from congviz.core.analysis import analyze
+    from congviz.scene.compare import VARIANT_LABELS, compare_options, grid_shape, shared_range, variant_settings
+    from congviz.scene.render import render_analysis, write_png
+
+    variants = data["compare"]["variants"]
+    base = data["settings"]
+    analyses = [analysis if variant_settings(base, v) == base else analyze(mesh, variant_settings(base, v))
+                for v in variants]
+    q = data["quantity"]
+    opts = [scene_options(data, a) for a in analyses]
+    clim = data["locked_ranges"].get(q) or data["user_ranges"].get(q) or \
+        shared_range(analyses, q, bool(opts[0].symmetric))
+    n = len(variants)
+    cols, rows = grid_shape(n)
+    tile = (max(size[0] // cols, 64), max(size[1] // rows, 64))
+    font = max(8, min(16, tile[0] // 30))
+    images = []
+    for v, a, opt in zip(variants, analyses, compare_options(opts, clim), strict=True):
+        lines, extra = _view_objects(data, a)
+        images.append(render_analysis(a, q, None, tile, camera=data["camera"] or "iso", lines=lines, options=opt,
+                                      extra=extra, title=VARIANT_LABELS.get(v, v), title_size=font)[..., :3])
+    blank = np.full_like(images[0], 255)
+    grid = [np.hstack([images[r * cols + c] if r * cols + c < n else blank for c in range(cols)]) for r in range(rows)]
+    img = np.vstack(grid)
+    if out is not None:
+        write_png(out, img)
+    return img
