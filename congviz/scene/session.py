@@ -108,9 +108,10 @@ def _num(lo=-MAX_ABS, hi=MAX_ABS, **kw) -> dict:
 
 
 def _obj(props: dict, *, values=None, names=None, max_props: int = 64, required=()) -> dict:
+    """An object with the declared ``props``; any other key is refused (``additionalProperties:
+    false``), except in a table (``values``: the schema of every entry, ``names``: the keys allowed)."""
     d: dict = {"type": "object", "properties": props, "maxProperties": max_props}
-    if values is not None:
-        d["additionalProperties"] = values
+    d["additionalProperties"] = values if values is not None else False
     if names is not None:
         d["propertyNames"] = {"enum": list(names)}
     if required:
@@ -126,10 +127,12 @@ def _size_schema() -> dict:
 def session_schema() -> dict:
     """The JSON Schema (draft 2020-12) every session file is validated against before anything is
     applied: types, ranges (the app's widget ranges, e.g. ``t_slider`` ±1000, ``density`` 5–200),
-    known names, array lengths and object sizes. Unknown keys are ignored. Cross-field rules
+    known names, array lengths and object sizes. An unknown key is an error naming it (a misspelt
+    key would otherwise be silently dropped); every field of ``AnalysisSettings`` is a known key of
+    ``settings`` (its values are checked by ``AnalysisSettings`` itself). Cross-field rules
     (a range's high above its low, the camera's eye off its focal point, the face index within the
     mesh) are checked by :func:`check_session` and when the mesh is known."""
-    from congviz.core.analysis import CURVATURE_METHODS, PATCH_CHOICES
+    from congviz.core.analysis import CURVATURE_METHODS, PATCH_CHOICES, AnalysisSettings
     from congviz.core.moving import DEFAULT_WEIGHTS
     from congviz.core.normals import METHODS as NORMAL_METHODS
     from congviz.scene.compare import VARIANT_LABELS
@@ -140,6 +143,20 @@ def session_schema() -> dict:
     rng = {"type": "array", "items": _num(), "minItems": 2, "maxItems": 2}
     path = {"type": "string", "maxLength": 4096}
     slider = OFFSET_STEPS
+    settings = {
+        "normality": {"enum": [1, 2, 3]},
+        "normals": {"enum": list(NORMAL_METHODS)},
+        "regularization": {"anyOf": [_num(0.0, 1e12), {"type": "null"}]},  # null: the automatic rule
+        "free_boundary": {"type": "boolean"},
+        "patch": {"enum": list(PATCH_CHOICES)},
+        "exact_normality": {"type": "boolean"},
+        "method": {"enum": list(CURVATURE_METHODS)},
+        "max_iterations": {"type": "integer", "minimum": 1, "maximum": 1000},
+        "move_vertices": {"type": "boolean"},
+        "weights": _obj({}, values=_num(0.0, 1e12), names=DEFAULT_WEIGHTS, max_props=len(DEFAULT_WEIGHTS)),
+    }
+    for name in AnalysisSettings.__dataclass_fields__:  # a field added later is known (checked by AnalysisSettings)
+        settings.setdefault(name, {"type": ["boolean", "number", "string", "null"]})
     return {
         "$schema": "https://json-schema.org/draft/2020-12/schema",
         "title": "congviz session",
@@ -150,18 +167,7 @@ def session_schema() -> dict:
                           "relative": {"type": ["string", "null"], "maxLength": 4096},
                           "sha256": {"type": ["string", "null"], "pattern": "^[0-9a-fA-F]{64}$"}},
                          max_props=8),
-            "settings": _obj({
-                "normality": {"enum": [1, 2, 3]},
-                "normals": {"enum": list(NORMAL_METHODS)},
-                "regularization": {"anyOf": [_num(0.0, 1e12), {"type": "null"}]},  # null: the automatic rule
-                "free_boundary": {"type": "boolean"},
-                "patch": {"enum": list(PATCH_CHOICES)},
-                "exact_normality": {"type": "boolean"},
-                "method": {"enum": list(CURVATURE_METHODS)},
-                "max_iterations": {"type": "integer", "minimum": 1, "maximum": 1000},
-                "move_vertices": {"type": "boolean"},
-                "weights": _obj({}, values=_num(0.0, 1e12), names=DEFAULT_WEIGHTS, max_props=len(DEFAULT_WEIGHTS)),
-            }, max_props=16),
+            "settings": _obj(settings, max_props=32),
             "quantity": {"enum": list(QUANTITIES)},
             "cmaps": _obj({}, values={"enum": list(CMAPS)}, names=QUANTITIES),
             "symmetric": _obj({}, values={"type": "boolean"}, names=QUANTITIES),
@@ -243,6 +249,10 @@ def validate_schema(d) -> None:
     elif v in ("minItems", "maxItems"):
         bound = "at least" if v == "minItems" else "at most"
         msg = f"expected {bound} {err.validator_value} items, got {len(err.instance)}"
+    elif v == "additionalProperties" and err.validator_value is False:
+        extra = sorted(str(k) for k in err.instance if k not in err.schema.get("properties", {}))
+        known = ", ".join(err.schema.get("properties", {}))
+        msg = f"unknown key {_short(extra[0]) if extra else '?'} (known: {known})"[:240]
     elif v == "required":
         msg = err.message
     elif v == "maxProperties":
@@ -351,6 +361,7 @@ def check_session(d) -> dict:
     typed = {"normality": _int, "normals": _str, "free_boundary": _bool,
              "method": _str, "max_iterations": _int, "move_vertices": _bool, "patch": _str, "exact_normality": _bool}
     clean = {k: f(s[k], f"settings.{k}") for k, f in typed.items() if k in s}
+    clean.update({k: v for k, v in s.items() if k not in typed and k not in ("regularization", "weights")})
     if s.get("regularization") is not None:  # None (or absent): the automatic rule
         clean["regularization"] = _number(s["regularization"], "settings.regularization")
     w = _dict(s.get("weights", {}), "settings.weights")

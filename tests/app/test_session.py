@@ -134,6 +134,53 @@ def test_bad_session_files(tmp_path, text, words):
     assert words in str(err.value)
 
 
+@pytest.mark.parametrize("where, patch, key", [
+    ("session", {"colour_map": {}}, "colour_map"),
+    ("mesh", {"mesh": {"path": "x.obj", "pth": "y.obj"}}, "pth"),
+    ("settings", {"settings": {"normalty": 2}}, "normalty"),
+    ("overlays", {"overlays": {"edgs": True}}, "edgs"),
+    ("inspector", {"inspector": {"lamda": 0.5}}, "lamda"),
+    ("compare", {"compare": {"enable": True}}, "enable"),
+    ("camera", {"camera": {"position": [1, 0, 0], "focal_point": [0, 0, 0], "view_up": [0, 0, 1], "zoom": 2}},
+     "zoom"),
+])
+def test_unknown_session_keys_are_rejected(tmp_path, where, patch, key):
+    """A misspelt key is an error naming it (one line), not silently dropped (issue 13)."""
+    from congviz.scene.session import SessionError, read_session
+
+    p = tmp_path / "typo.json"
+    p.write_text(json.dumps({"format": "congviz-session", "version": 1, "mesh": {"path": "x.obj"}, **patch}))
+    with pytest.raises(SessionError) as err:
+        read_session(p)
+    msg = str(err.value)
+    assert msg.startswith(f"{p}: {where}: unknown key {key!r}") and "\n" not in msg
+
+
+def test_old_valid_sessions_still_load(tmp_path):
+    """Sessions written before the strict schema (a version-1 file with only some sections, the
+    settings of session 2 without patch/exact_normality) still load, with the defaults filled in."""
+    from congviz.core.analysis import AnalysisSettings
+    from congviz.scene.session import read_session
+
+    old = {"format": "congviz-session", "version": 1, "mesh": {"path": "x.obj", "relative": "x.obj", "sha256": None},
+           "settings": {"normality": 1, "normals": "area", "regularization": 0.001, "free_boundary": False,
+                        "method": "congruence", "max_iterations": 30, "move_vertices": False, "weights": {}},
+           "quantity": "K", "cmaps": {"K": "viridis"}, "symmetric": {}, "user_ranges": {"K": [-1, 1]},
+           "locked_ranges": {}, "overlays": {"edges": True, "normals": False, "crosses": False, "offset": False,
+                                             "t_slider": 100, "lines": "principal", "density": 30},
+           "inspector": {"face": 3, "lambda": 0.1, "diagnostics": None, "extent": 4.0, "see_through": False},
+           "compare": {"enabled": False, "variants": ["v1", "v2"]}, "camera": None,
+           "viewport_size": [800, 600], "window_size": None}
+    p = tmp_path / "old.json"
+    p.write_text(json.dumps(old))
+    d = read_session(p)
+    assert d["settings"] == AnalysisSettings(normality=1, normals="area", regularization=0.001)
+    assert d["quantity"] == "K" and d["user_ranges"] == {"K": (-1.0, 1.0)} and d["inspector"]["face"] == 3
+    minimal = tmp_path / "minimal.json"
+    minimal.write_text(json.dumps({"format": "congviz-session", "version": 1, "mesh": {"sample": "torus"}}))
+    assert read_session(minimal)["settings"] == AnalysisSettings()
+
+
 def test_camera_copy_paste_and_export_lines(qtbot, window, torus_obj, tmp_path, dialogs):
     from congviz.scene.session import camera_from_text
 
