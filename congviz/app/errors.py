@@ -15,6 +15,7 @@ prints one line on stderr and exits with status 2 instead).
 from __future__ import annotations
 
 import logging
+import logging.handlers
 import os
 import sys
 import traceback
@@ -49,6 +50,58 @@ def log_path() -> Path:
     return Path(base) / "congviz" / "congviz.log"
 
 
+#: The log is rotated when it would grow past this size: ``congviz.log`` → ``congviz.log.1`` … ``.3``.
+LOG_MAX_BYTES = 1 << 20
+LOG_BACKUPS = 3
+
+
+class AppendLogHandler(logging.handlers.RotatingFileHandler):
+    """A rotating log whose every record is one ``write`` on an ``O_APPEND`` descriptor: two apps
+    logging at once, or a crash in the middle, never interleave or tear records (a record is in
+    the file whole or not at all, up to the OS's atomic append size). A torn last line of an old
+    log (a power cut) does not run into the next record: it starts on a new line."""
+
+    def __init__(self, path, max_bytes: int = LOG_MAX_BYTES, backups: int = LOG_BACKUPS):
+        super().__init__(path, maxBytes=max_bytes, backupCount=backups, encoding="utf-8", delay=True)
+
+    def emit(self, record) -> None:
+        try:
+            data = (self.format(record) + "\n").encode("utf-8", "replace")
+            if self.shouldRollover(record):
+                self.doRollover()
+            fd = os.open(self.baseFilename, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o644)
+            try:
+                size = os.fstat(fd).st_size
+                if size:
+                    with open(self.baseFilename, "rb") as fh:
+                        fh.seek(size - 1)
+                        if fh.read(1) != b"\n":
+                            data = b"\n" + data
+                os.write(fd, data)
+            finally:
+                os.close(fd)
+        except Exception:  # noqa: BLE001 - logging must never raise into the app
+            self.handleError(record)
+
+    def shouldRollover(self, record) -> bool:  # noqa: N802 - logging's name
+        try:
+            size = os.path.getsize(self.baseFilename)
+        except OSError:
+            return False
+        return self.maxBytes > 0 and size + len(self.format(record)) + 1 > self.maxBytes
+
+    def doRollover(self) -> None:  # noqa: N802 - logging's name
+        if self.stream:
+            self.stream.close()
+            self.stream = None
+        for i in range(self.backupCount - 1, 0, -1):
+            src, dst = f"{self.baseFilename}.{i}", f"{self.baseFilename}.{i + 1}"
+            if os.path.exists(src):
+                os.replace(src, dst)
+        if os.path.exists(self.baseFilename):
+            os.replace(self.baseFilename, f"{self.baseFilename}.1")
+
+
 def _ensure_log_handler() -> Path | None:
     path = log_path()
     for h in LOGGER.handlers:
@@ -56,7 +109,7 @@ def _ensure_log_handler() -> Path | None:
             return path
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
-        handler = logging.FileHandler(path, encoding="utf-8", delay=True)
+        handler = AppendLogHandler(path)
     except OSError:
         return None
     handler.setFormatter(logging.Formatter("%(asctime)s %(levelname)s %(message)s"))

@@ -37,6 +37,7 @@ from qtpy.QtWidgets import (
 
 from congviz.app.inspector import InspectorPanel, face_report, face_view, inspector_scene
 from congviz.app.panels import DisplayPanel, OverlayPanel, SettingsPanel
+from congviz.app.settings import SettingsStore, default_settings_path
 from congviz.app.sources import Source, default_sample, file_source, sample_sources
 from congviz.app.viewport import VIEWS, Viewport
 from congviz.app.worker import JobQueue
@@ -178,12 +179,15 @@ class MainWindow(QMainWindow):
     runFailed = Signal(str)
     idle = Signal()
 
-    def __init__(self, qsettings: QSettings | None = None, persist: bool = True, parent=None):
+    def __init__(self, qsettings: QSettings | SettingsStore | None = None, persist: bool = True, parent=None):
         super().__init__(parent)
         self.setWindowTitle("congviz")
         self.setAcceptDrops(True)
         self.persist = persist
-        self.qsettings = qsettings if qsettings is not None else QSettings("congviz", "congviz")
+        #: the saved settings, written atomically when the window closes (:mod:`congviz.app.settings`)
+        if isinstance(qsettings, QSettings):
+            qsettings = SettingsStore.from_qsettings(qsettings)
+        self.qsettings = qsettings if qsettings is not None else SettingsStore(default_settings_path())
         self.source: Source | None = None
         self.analysis = None
         self.lines = None
@@ -437,7 +441,15 @@ class MainWindow(QMainWindow):
         if self.persist:
             self.qsettings.setValue("recent", self._recent_list)
             self.qsettings.setValue("last_mesh", path)
+            self._sync_settings()  # Recent survives a crash of the app
         self._update_recent_menu()
+
+    def _sync_settings(self) -> None:
+        """Write the saved settings now (atomically); a failure is a status-bar message, not an error."""
+        try:
+            self.qsettings.sync()
+        except OSError as exc:
+            self.statusBar().showMessage(f"settings not saved: {exc}", 8000)
 
     def _recent(self) -> list[str]:
         if not hasattr(self, "_recent_list"):
@@ -1162,6 +1174,7 @@ class MainWindow(QMainWindow):
             act.setChecked(True)
         if self.persist:
             self.qsettings.setValue("up_axis", axis)
+            self._sync_settings()
         self.reset_camera()
 
     def standard_view(self, name: str) -> None:
@@ -1448,7 +1461,13 @@ class MainWindow(QMainWindow):
         q.setValue("lines", op.lines_kind())
         q.setValue("geometry", self.saveGeometry())
         q.setValue("state", self.saveState())
-        q.sync()
+        try:
+            q.sync()
+        except OSError as exc:  # closing: no dialog; the old settings file is intact
+            from congviz.app.errors import LOGGER
+
+            print(f"warning: settings not saved: {exc}", file=sys.stderr)
+            LOGGER.warning("settings not saved: %s", exc)
 
     def showEvent(self, event):
         super().showEvent(event)

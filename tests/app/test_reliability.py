@@ -243,13 +243,16 @@ def test_failed_open_is_not_remembered(qtbot, window, qsettings, torus_obj, tmp_
     window.open_path(bad)
     qtbot.waitUntil(lambda: not window.busy and bool(dialogs), timeout=30000)
     assert "garbage.obj" in dialogs[-1][1]
-    assert str(bad) not in window._recent() and qsettings.value("last_mesh", "") != str(bad)
+    assert str(bad) not in window._recent() and window.qsettings.value("last_mesh", "") != str(bad)
     window.open_path(torus_obj)
     wait_analysis(qtbot, window)
-    assert window._recent()[0] == torus_obj and qsettings.value("last_mesh") == torus_obj
+    assert window._recent()[0] == torus_obj and window.qsettings.value("last_mesh") == torus_obj
+    from congviz.app.settings import SettingsStore
+
+    assert SettingsStore(qsettings.fileName()).value("last_mesh") == torus_obj  # on disk already (a crash keeps it)
     window.open_path(bad)
     qtbot.waitUntil(lambda: not window.busy and len(dialogs) == 2, timeout=30000)
-    assert qsettings.value("last_mesh") == torus_obj and str(bad) not in window._recent()
+    assert window.qsettings.value("last_mesh") == torus_obj and str(bad) not in window._recent()
     assert window.source.path is not None and Path(window.source.path).name == "torus.obj"  # the last good one
     from congviz.core.surfaces import icosphere_mesh
 
