@@ -95,11 +95,41 @@ def save_vtp(polylines: Polylines, path) -> Path:
     return write_vtp(polylines_to_pyvista(polylines), path)
 
 
+#: Cell data ``"part"`` of a torsal ``.vtp``: the torsal lines on A and B, and the strips' triangles.
+TORSAL_PARTS = {"line": 0, "strip": 1}
+
+
+def torsal_to_pyvista(torsal: TorsalLines) -> pv.PolyData:
+    """The torsal lines on A and B (poly-line cells) and their developable strips (triangles) in
+    one ``PolyData``: cell data ``"part"`` (:data:`TORSAL_PARTS`) tells them apart, ``"line_id"``
+    links a strip to its line; the strips' other line arrays are −1 / NaN (``"kind"`` = ``"strip"``)."""
+    from vtkmodules.vtkFiltersCore import vtkAppendPolyData
+
+    lines = polylines_to_pyvista(Polylines.concatenate([torsal.on_a, torsal.on_b]))
+    strips = strips_to_pyvista(torsal)
+    parts = []
+    if lines.n_cells:
+        lines.cell_data["part"] = np.full(lines.n_cells, TORSAL_PARTS["line"], dtype=np.int32)
+        parts.append(lines)
+    if strips.n_cells:
+        n = strips.n_cells
+        strips.cell_data["kind"] = np.full(n, "strip")
+        for name in ("kind_id", "stop_start", "stop_end"):
+            strips.cell_data[name] = np.full(n, -1, dtype=np.int32)
+        strips.cell_data["length"] = np.full(n, np.nan)
+        strips.cell_data["part"] = np.full(n, TORSAL_PARTS["strip"], dtype=np.int32)
+        strips.point_data["face"] = np.full(strips.n_points, -1, dtype=np.int64)
+        parts.append(strips)
+    if len(parts) < 2:
+        return parts[0] if parts else pv.PolyData()
+    app = vtkAppendPolyData()
+    for part in parts:
+        app.AddInputData(part)
+    app.Update()
+    return pv.wrap(app.GetOutput())
+
+
 def save_torsal_vtp(torsal: TorsalLines, path) -> list[Path]:
-    """Write ``stem.vtp`` (lines on A and B) and ``stem_strips.vtp`` (developable strips)."""
-    path = Path(path)
-    lines = Polylines.concatenate([torsal.on_a, torsal.on_b])
-    strips = path.with_name(path.stem + "_strips" + path.suffix)
-    write_vtp(polylines_to_pyvista(lines), path)
-    write_vtp(strips_to_pyvista(torsal), strips)
-    return [path, strips]
+    """Write the torsal lines and their strips as one ``.vtp`` (:func:`torsal_to_pyvista`), in one
+    atomic write: the file is replaced whole or not at all. Returns ``[path]``."""
+    return [write_vtp(torsal_to_pyvista(torsal), Path(path))]
