@@ -11,9 +11,8 @@ from faults import assert_untouched
 @pytest.fixture(scope="module")
 def torsal():
     from congviz.core import lines as L
-    from congviz.core.surfaces import torus_mesh
-
     from congviz.core.normals import vertex_normals
+    from congviz.core.surfaces import torus_mesh
 
     mesh = torus_mesh(60, 24)
     e = vertex_normals(mesh, "area") + 0.05 * np.sin(3 * mesh.vertices[:, [1, 2, 0]])
