@@ -8,6 +8,10 @@ Anti-aliasing: multisampling (VTK's default, 4 samples) triples the cost of a fr
 OpenGL (Mesa llvmpipe: 120 ms instead of 40 ms for a 100k-face torus at 1000×800), so on a
 software renderer the viewport uses FXAA instead (50 ms). ``CONGVIZ_ANTIALIASING=msaa|fxaa|none``
 overrides the choice.
+
+Big meshes (more than :data:`BIG_MESH_FACES` faces) are drawn without FXAA on a software renderer:
+their triangles are about a pixel wide, so FXAA's pass (15-20 ms of a ~100 ms llvmpipe frame at
+225k faces) smooths little, and every event-loop block stays shorter (issue 13, point 7).
 """
 
 from __future__ import annotations
@@ -26,6 +30,11 @@ VIEWS = (("iso", "Isometric"), ("xy", "+Z (top)"), ("-xy", "−Z (bottom)"), ("x
 #: Substrings of the OpenGL renderer string of software rasterisers.
 SOFTWARE_RENDERERS = ("llvmpipe", "softpipe", "swrast", "software rasterizer", "swiftshader")
 ANTIALIASING_MODES = ("auto", "msaa", "fxaa", "none")
+#: Above this many faces the automatic FXAA is switched off (see the module docstring).
+BIG_MESH_FACES = 100_000
+#: :meth:`Viewport.render_soon` renders after this delay (ms): a timer, not a posted event, so the
+#: widget repaints queued by the slot that asked for the frame are handled (and input can be) first.
+RENDER_DELAY_MS = 1
 
 
 def choose_antialiasing(capabilities: str, requested: str = "auto") -> str:
@@ -74,6 +83,9 @@ class Viewport:
         self.up = "z"
         #: ``"msaa"``, ``"fxaa"`` or ``"none"`` once chosen (before the first frame), else ``None``
         self.antialiasing: str | None = None
+        #: whether FXAA is on now (off for big meshes when it was chosen automatically)
+        self.fxaa_on = False
+        self._aa_auto = True
         #: the OpenGL renderer string (e.g. ``"llvmpipe (LLVM 15.0.6, 256 bits)"``), once known
         self.renderer_name = ""
         #: ``callback(face)`` for every face picked by a click (press and release without a drag)
@@ -106,7 +118,21 @@ class Viewport:
             ren_win.SetMultiSamples(0)
         if mode == "fxaa":
             self.plotter.renderer.enable_anti_aliasing("fxaa")
+            self.fxaa_on = True
         self.antialiasing = mode
+        self._aa_auto = (requested or "auto").lower() == "auto"
+
+    def _fit_antialiasing(self, n_faces: int) -> None:
+        """Automatic FXAA off above :data:`BIG_MESH_FACES` faces, back on below."""
+        if self.antialiasing != "fxaa" or not self._aa_auto:
+            return
+        want = n_faces <= BIG_MESH_FACES
+        if want != self.fxaa_on:
+            if want:
+                self.plotter.renderer.enable_anti_aliasing("fxaa")
+            else:
+                self.plotter.renderer.disable_anti_aliasing()
+            self.fxaa_on = want
 
     def clear(self) -> None:
         for name in list(self._sigs):
@@ -156,6 +182,7 @@ class Viewport:
         if self.closed:
             return
         self._choose_antialiasing()
+        self._fit_antialiasing(mesh.n_faces)
         self.clear()
         self._cache.clear()
         self._mesh_only = mesh
@@ -176,7 +203,7 @@ class Viewport:
         self._render_pending = True
         from qtpy.QtCore import QTimer
 
-        QTimer.singleShot(0, self._render_now)
+        QTimer.singleShot(RENDER_DELAY_MS, self._render_now)
 
     def _render_now(self) -> None:
         self._render_pending = False
@@ -190,6 +217,7 @@ class Viewport:
         if self.closed:
             return {}
         self._choose_antialiasing()
+        self._fit_antialiasing(analysis.mesh.n_faces)
         scene = build_scene(analysis, options, lines, cache=self._cache)
         for name in list(self._sigs):
             if name not in scene:

@@ -461,3 +461,22 @@ def test_tradeoff_noise_warning_and_exact_normality(qtbot, window, tmp_path):
     window.denoise()
     qtbot.waitUntil(lambda: window.analysis.settings.move_vertices and not window.busy, timeout=120000)
     assert not window.status_noise.isVisible()
+
+
+def test_big_meshes_are_drawn_without_fxaa(qtbot, window, sphere_obj, monkeypatch):
+    """Above BIG_MESH_FACES faces the automatic FXAA is off (a cheaper frame on llvmpipe), and back
+    on for a small mesh (issue 13, point 7)."""
+    import congviz.app.viewport as vpmod
+
+    window.open_path(sphere_obj)
+    wait_analysis(qtbot, window)
+    vp = window.viewport
+    if vp.antialiasing != "fxaa":
+        pytest.skip("FXAA is chosen on software renderers only (this one is a GPU)")
+    assert vp.plotter.renderer.GetUseFXAA() and vp.fxaa_on
+    monkeypatch.setattr(vpmod, "BIG_MESH_FACES", window.analysis.mesh.n_faces - 1)
+    window.refresh()
+    assert not vp.plotter.renderer.GetUseFXAA() and not vp.fxaa_on
+    monkeypatch.setattr(vpmod, "BIG_MESH_FACES", window.analysis.mesh.n_faces)
+    window.refresh()
+    assert vp.plotter.renderer.GetUseFXAA() and vp.fxaa_on
