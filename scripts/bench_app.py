@@ -127,9 +127,8 @@ def _open_once(app, path: Path, tmp: Path, sentinel) -> dict:
 
     from congviz.app.window import MainWindow
 
-    win = MainWindow(qsettings=QSettings(str(tmp / "s.ini"), QSettings.IniFormat), persist=False)
-    win._error = lambda msg: print(f"error: {msg}")
-    win._warn = lambda msg: None
+    win = MainWindow(qsettings=QSettings(str(tmp / "s.ini"), QSettings.IniFormat), persist=False,
+                     error_handler=lambda msg: print(f"error: {msg}"), warning_handler=lambda msg: None)
     win.resize(1400, 900)
     win.show()
     t_end = time.perf_counter() + 1.0
@@ -347,7 +346,7 @@ def main(argv=None) -> int:
     obj = tmp / "torus_noisy.obj"
     n_faces = make_mesh(obj, args.nu, args.nv, args.noise)
     win = MainWindow(qsettings=QSettings(str(tmp / "s.ini"), QSettings.Format.IniFormat), persist=False)
-    win._error = lambda msg: print(f"error: {msg}")  # no modal dialog in a benchmark
+    win.set_error_handler(lambda msg: print(f"error: {msg}"))  # no modal dialog in a benchmark
     win.resize(1400, 900)
     win.show()
     for _ in range(20):

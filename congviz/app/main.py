@@ -109,7 +109,22 @@ def run_app(args) -> int:
     from congviz.core.analysis import AnalysisSettings
 
     screenshot = getattr(args, "screenshot", None)
-    win = MainWindow(persist=not screenshot)
+    status = {"code": EXIT_OK}
+
+    def failed(message):
+        if status.get("failed"):
+            return
+        status["failed"] = True
+        status["code"] = _fail(message)
+        # queued: a failure found before app.exec_() runs (e.g. while the session is applied)
+        # must still end the loop once it starts, not be lost and leave the run hanging
+        QTimer.singleShot(0, lambda: app.exit(status["code"]))
+
+    if screenshot:  # errors are reported on stderr (exit 2), not in a dialog
+        win = MainWindow(persist=False, error_handler=failed,
+                         warning_handler=lambda message: None)  # report_warning already prints it
+    else:
+        win = MainWindow(persist=True)
     normality = getattr(args, "normality", None)
     if screenshot:
         win.settings_panel.set_settings(AnalysisSettings(normality=normality or 2))
@@ -129,27 +144,17 @@ def run_app(args) -> int:
         state = {"face": face}
 
         def inspect(analysis):
-            if state.get("face") is None or win._pending_session is not None:
+            if state.get("face") is None or win.pending_session is not None:
                 return
             if win.select_face(state.pop("face"), zoom=True):
-                win._maybe_idle()
+                win.maybe_idle()
 
         win.analysisShown.connect(inspect, Qt.ConnectionType.QueuedConnection)  # after a session's own face
 
     from congviz.app.errors import install_exception_hook, uninstall_exception_hook
 
-    status = {"code": EXIT_OK}
     if screenshot:
         win.resize(*opts["size"])
-
-        def failed(message):
-            if status.get("failed"):
-                return
-            status["failed"] = True
-            status["code"] = _fail(message)
-            # queued: a failure found before app.exec_() runs (e.g. while the session is applied)
-            # must still end the loop once it starts, not be lost and leave the run hanging
-            QTimer.singleShot(0, lambda: app.exit(status["code"]))
 
         # an unexpected error in a slot: one line on stderr and exit status 2, no dialog
         install_exception_hook(on_error=lambda line, details: failed(f"unexpected error: {line}"))
@@ -180,9 +185,6 @@ def run_app(args) -> int:
         def timeout():
             failed(f"the analysis did not finish within {SCREENSHOT_TIMEOUT:g} s")
 
-        # in screenshot mode errors are reported on stderr, not in a dialog
-        win._error = lambda message: failed(message)
-        win._warn = lambda message: print(f"warning: {message}", file=sys.stderr)
         win.idle.connect(done)
         QTimer.singleShot(int(SCREENSHOT_TIMEOUT * 1000), timeout)
     else:

@@ -23,10 +23,7 @@ def session_from_window(win, session_path) -> dict:
         "mesh": mesh_entry(win.source, session_path),
         "settings": win.current_settings().to_dict(),
         "quantity": win.quantity(),
-        "cmaps": dict(win._cmap),
-        "symmetric": dict(win._symmetric),
-        "user_ranges": {q: list(r) for q, r in win._user_clim.items()},
-        "locked_ranges": {q: list(r) for q, r in win._locked.items()},
+        **win.colours.to_session(),
         "overlays": {"edges": op.edges.isChecked(), "normals": op.normals.isChecked(),
                      "crosses": op.crosses.isChecked(), "offset": op.offset.isChecked(),
                      "t_slider": int(op.t_slider.value()), "lines": op.lines_kind(),
@@ -44,12 +41,11 @@ def session_from_window(win, session_path) -> dict:
 
 def apply_to_window(win, data: dict, session_path=None) -> list[str]:
     """Reopen a validated session in ``win``; returns warnings. The face, λ, user ranges and the
-    camera are applied when the session's analysis is on screen (see ``MainWindow._session_shown``)."""
+    camera are applied when the session's analysis is on screen (``MainWindow.defer_session``).
+    Only the window's public state is used (``colours``, the panels, ``defer_session``)."""
     source, warnings = resolve_source(data, session_path)
     win.settings_panel.set_settings(data["settings"])
-    win._cmap = dict(data["cmaps"])
-    win._symmetric = dict(data["symmetric"])
-    win._locked = {q: tuple(r) for q, r in data["locked_ranges"].items()}
+    win.colours.apply_session(data)
     op, ip = win.overlay_panel, win.inspector_panel
     o = data["overlays"]
     widgets = (op.edges, op.normals, op.crosses, op.offset, op.t_slider, op.lines, op.density)
@@ -75,7 +71,7 @@ def apply_to_window(win, data: dict, session_path=None) -> list[str]:
     win.set_compare_variants(data["compare"]["variants"])
     if data["window_size"] is not None and not win.isMaximized():
         win.resize(*data["window_size"])
-    win._pending_session = dict(data, source_key=source.key)
+    win.defer_session(data, source.key)
     win.display_panel.set_quantity(data["quantity"])
     win.open_source(source)
     return warnings

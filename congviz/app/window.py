@@ -1,9 +1,15 @@
 """The main window: wires user actions to the core (through the worker) and to the viewport.
 
 State kept here: the current mesh :class:`~congviz.app.sources.Source`, the analysis on screen,
-the traced lines on screen, the colour ranges (automatic, user-set, locked per quantity). The
-numerics run in :class:`~congviz.app.worker.JobQueue` workers; drawing is in
-:class:`~congviz.app.viewport.Viewport`.
+the traced lines on screen and the selected face. The numerics run in
+:class:`~congviz.app.worker.JobQueue` workers; drawing is in :class:`~congviz.app.viewport.Viewport`.
+The rest lives in its own module: the colour ranges and maps (:mod:`congviz.app.colours`, public
+as :attr:`MainWindow.colours`), compare mode (:class:`congviz.app.compare.CompareController`),
+the File-menu actions (:mod:`congviz.app.file_actions`), the menus (:mod:`congviz.app.menus`) and
+the saved settings (:mod:`congviz.app.settings`).
+
+Errors and warnings go to ``error_handler`` / ``warning_handler`` (constructor arguments, or
+:meth:`MainWindow.set_error_handler`); by default a message box.
 """
 
 from __future__ import annotations
@@ -11,37 +17,34 @@ from __future__ import annotations
 import gc
 import json
 import sys
-import threading
 import time
 from dataclasses import replace
 from pathlib import Path
 
 from qtpy.QtCore import QSettings, Qt, QTimer, Signal
 from qtpy.QtWidgets import (
-    QAction,
-    QActionGroup,
     QApplication,
-    QCheckBox,
-    QDialog,
-    QDialogButtonBox,
     QDockWidget,
     QFileDialog,
-    QFormLayout,
     QLabel,
     QMainWindow,
     QMessageBox,
     QScrollArea,
-    QSpinBox,
     QStackedWidget,
 )
 
+from congviz.app.colours import ColourState
+from congviz.app.compare import CompareController
+from congviz.app.file_actions import FileActions
 from congviz.app.inspector import InspectorPanel, face_report, face_view, inspector_scene
+from congviz.app.jobs import analysis_job, lines_job
+from congviz.app.menus import build_menus
 from congviz.app.panels import DisplayPanel, OverlayPanel, SettingsPanel
 from congviz.app.settings import SettingsStore, default_settings_path
-from congviz.app.sources import Source, default_sample, file_source, sample_sources
-from congviz.app.viewport import VIEWS, Viewport
+from congviz.app.sources import Source, default_sample, file_source
+from congviz.app.viewport import Viewport
 from congviz.app.worker import JobQueue
-from congviz.core.analysis import AnalysisError, AnalysisSettings, analyze, denoise_settings, tradeoff_text
+from congviz.core.analysis import AnalysisError, AnalysisSettings, denoise_settings, tradeoff_text
 from congviz.core.io import SUPPORTED_EXTENSIONS
 from congviz.core.optimize import Progress
 from congviz.scene.mesh import (
@@ -49,13 +52,10 @@ from congviz.scene.mesh import (
     QUANTITIES,
     SceneOptions,
     auto_range,
-    default_cmap,
     default_line_spacing,
     display_quantity,
-    is_signed,
     offset_range,
     quantity_title,
-    trace_overlay_lines,
     valid_range,
 )
 
@@ -63,112 +63,12 @@ MAX_RECENT = 10
 MESH_FILTER = "Meshes ({});;All files (*)".format(" ".join("*" + e for e in SUPPORTED_EXTENSIONS))
 
 
-#: How long a freshly loaded mesh's analysis waits for the GUI to draw the bare mesh (seconds).
-FIRST_FRAME_WAIT = 3.0
+class MainWindow(FileActions, QMainWindow):
+    """The congviz viewer. ``persist=False`` neither reads nor writes the user's saved settings.
 
-
-def analysis_job(source: Source, settings: AnalysisSettings, loaded=None):
-    """The worker's callable for one analysis (numpy only); ``loaded`` = (mesh, warnings) if known.
-
-    After loading, the job hands the mesh to the GUI and waits (at most :data:`FIRST_FRAME_WAIT`)
-    until the bare mesh is drawn: the first frame then does not compete with the optimisation for
-    the interpreter, and the analysis does not run while the GUI thread is busy drawing.
+    ``error_handler(message)`` / ``warning_handler(message)`` receive every error and warning
+    (default: a message box; ``congviz view --screenshot`` prints them instead).
     """
-
-    def run(progress, cancel):
-        mesh, warnings = loaded if loaded is not None else source.load()
-        _precompute_mesh(mesh)
-        drawn = threading.Event()
-        progress(("mesh", source, mesh, list(warnings), drawn))
-        if loaded is None:
-            t_end = time.perf_counter() + FIRST_FRAME_WAIT
-            while not drawn.wait(0.02) and not cancel.is_set() and time.perf_counter() < t_end:
-                pass
-        if cancel.is_set():
-            return None
-        result = analyze(mesh, settings, progress=progress, cancel=cancel)
-        result.warnings[:0] = warnings
-        result.source = source.path or source.label
-        if not result.cancelled:
-            _precompute_display(result)
-        return result
-
-    return run
-
-
-def _precompute_mesh(mesh) -> None:
-    """Compute (in the worker; numpy only, cached on the mesh) what the GUI thread asks of a new
-    mesh: the status bar's d.o.f. (an edge map: ~0.2 s at 225k faces) and the mean edge length."""
-    try:
-        _ = mesh.degrees_of_freedom, mesh.mean_edge_length  # cached properties: computed here, once
-    except Exception:  # noqa: BLE001 - the GUI computes (and reports) it again if it must
-        pass
-
-
-def _precompute_display(result) -> None:
-    """The displayed curvatures (round-off set to 0, memoised on the result), in the worker."""
-    from congviz.scene.mesh import display_curvatures
-
-    try:
-        _precompute_mesh(result.mesh)
-        display_curvatures(result)
-    except Exception:  # noqa: BLE001 - computed on the GUI thread when first drawn instead
-        pass
-
-
-def lines_job(analysis, kind: str, spacing: float):
-    def run(progress, cancel):
-        return trace_overlay_lines(analysis, kind, spacing, cancel=cancel)
-
-    return run
-
-
-def compare_lines_job(analyses, kind: str, spacing: float):
-    """Lines of every compare view's analysis (a tuple, same order); ``None`` when cancelled."""
-
-    def run(progress, cancel):
-        out = []
-        for a in analyses:
-            if cancel.is_set():
-                return None
-            out.append(trace_overlay_lines(a, kind, spacing, cancel=cancel))
-        return tuple(out)
-
-    return run
-
-
-def _output_message(path, exc: BaseException) -> str:
-    """One line for a failed output: :class:`~congviz.core.atomic.OutputError` already names the target."""
-    from congviz.core.atomic import OutputError, output_error
-
-    if isinstance(exc, OutputError) or not isinstance(exc, OSError):
-        return str(exc)
-    return str(output_error(path, exc))
-
-
-class ExportDialog(QDialog):
-    """Screenshot export options: resolution and transparent background."""
-
-    def __init__(self, parent, size):
-        super().__init__(parent)
-        self.setWindowTitle("Export screenshot")
-        self.width_box, self.height_box = QSpinBox(), QSpinBox()
-        for b, v in ((self.width_box, size[0]), (self.height_box, size[1])):
-            b.setRange(64, 8192)
-            b.setValue(int(v))
-        self.transparent = QCheckBox("transparent background")
-        form = QFormLayout(self)
-        form.addRow("width", self.width_box)
-        form.addRow("height", self.height_box)
-        form.addRow(self.transparent)
-        bb = QDialogButtonBox(QDialogButtonBox.StandardButton.Ok | QDialogButtonBox.StandardButton.Cancel)
-        bb.accepted.connect(self.accept)
-        bb.rejected.connect(self.reject)
-        form.addRow(bb)
-
-
-class MainWindow(QMainWindow):
-    """The congviz viewer. ``persist=False`` neither reads nor writes the user's QSettings."""
 
     analysisShown = Signal(object)
     linesShown = Signal(object)
@@ -179,8 +79,11 @@ class MainWindow(QMainWindow):
     runFailed = Signal(str)
     idle = Signal()
 
-    def __init__(self, qsettings: QSettings | SettingsStore | None = None, persist: bool = True, parent=None):
+    def __init__(self, qsettings: QSettings | SettingsStore | None = None, persist: bool = True, parent=None,
+                 *, error_handler=None, warning_handler=None):
         super().__init__(parent)
+        self._error_handler = error_handler
+        self._warning_handler = warning_handler
         self.setWindowTitle("congviz")
         self.setAcceptDrops(True)
         self.persist = persist
@@ -194,10 +97,8 @@ class MainWindow(QMainWindow):
         self.lines_error = ""
         self.first_frame_seconds: float | None = None
         self._open_t0 = 0.0
-        self._user_clim: dict[str, tuple[float, float]] = {}
-        self._locked: dict[str, tuple[float, float]] = {}
-        self._symmetric: dict[str, bool] = {}
-        self._cmap: dict[str, str] = {}
+        #: the colour maps and ranges of every quantity (the public view state; :mod:`congviz.app.colours`)
+        self.colours = ColourState()
         self.shown_clim: tuple[float, float] | None = None
         self.errors: list[str] = []
         self._meshes: dict = {}  # source key -> (TriMesh, loader warnings), a few recent ones
@@ -206,11 +107,6 @@ class MainWindow(QMainWindow):
         self._last = None  # (analysis, source, source key) last shown: restored when a run fails
         self.selected_face: int | None = None
         self.report = None  # FaceReport of the selected face (main analysis)
-        self.compare_mode = False
-        self.compare_page = None  # created on first use (four more GL contexts)
-        self.compare_result = None
-        self.compare_reports: list = []
-        self._compare_variants = None
         self._pending_session: dict | None = None
         self.warnings: list[str] = []
 
@@ -222,15 +118,14 @@ class MainWindow(QMainWindow):
         self.stack.setMinimumWidth(400)  # the 3D view keeps room when the window is small
         self.jobs = JobQueue(self)
         self.line_jobs = JobQueue(self)
-        self.compare_line_jobs = JobQueue(self, cache_size=4)
-        self.compare_lines = None  # per-view Polylines of compare_result, or None
-        self.compare_jobs = JobQueue(self, cache_size=4)
+        #: compare mode: its page, variants, jobs and result (:class:`~congviz.app.compare.CompareController`)
+        self.compare = CompareController(self)
 
         self.settings_panel = SettingsPanel()
         self.display_panel = DisplayPanel()
         self.overlay_panel = OverlayPanel()
         self.inspector_panel = InspectorPanel()
-        self._docks = []
+        self.docks = []
         for title, panel, area in (("Analysis", self.settings_panel, Qt.DockWidgetArea.LeftDockWidgetArea),
                                    ("Display", self.display_panel, Qt.DockWidgetArea.RightDockWidgetArea),
                                    ("Overlays", self.overlay_panel, Qt.DockWidgetArea.RightDockWidgetArea),
@@ -246,14 +141,14 @@ class MainWindow(QMainWindow):
                              | QDockWidget.DockWidgetFeature.DockWidgetFloatable
                              | QDockWidget.DockWidgetFeature.DockWidgetClosable)
             self.addDockWidget(area, dock)
-            self._docks.append(dock)
-        self.inspector_dock = self._docks[-1]
-        self.tabifyDockWidget(self._docks[0], self.inspector_dock)
-        self._docks[0].raise_()
-        self.resizeDocks([self._docks[0], self._docks[1]], [360, 440], Qt.Orientation.Horizontal)
+            self.docks.append(dock)
+        self.inspector_dock = self.docks[-1]
+        self.tabifyDockWidget(self.docks[0], self.inspector_dock)
+        self.docks[0].raise_()
+        self.resizeDocks([self.docks[0], self.docks[1]], [360, 440], Qt.Orientation.Horizontal)
 
         self._build_status_bar()
-        self._build_menus()
+        build_menus(self)
         self._connect()
         self._debounce = QTimer(self)
         self._debounce.setSingleShot(True)
@@ -280,79 +175,6 @@ class MainWindow(QMainWindow):
         for w in (self.status_mesh, self.status_dof, self.status_res, self.status_time):
             w.setTextInteractionFlags(Qt.TextInteractionFlag.TextSelectableByMouse)
             sb.addPermanentWidget(w)
-
-    def _build_menus(self) -> None:
-        mb = self.menuBar()
-        m = mb.addMenu("&File")
-        self.act_open = m.addAction("&Open…", self.open_dialog, "Ctrl+O")
-        self.recent_menu = m.addMenu("Open &Recent")
-        self.samples_menu = m.addMenu("&Samples")
-        for s in sample_sources():
-            self.samples_menu.addAction(s.label, lambda s=s: self.open_source(s))
-        m.addSeparator()
-        self.act_save = m.addAction("&Save results…", self.save_dialog, "Ctrl+S")
-        self.act_export = m.addAction("&Export screenshot…", self.export_dialog, "Ctrl+E")
-        self.act_export_lines = m.addAction("Export &lines (.vtp)…", self.export_lines_dialog)
-        self.act_export_data = m.addAction("Export &data for ParaView / tables (.vtp, .csv)…", self.export_data_dialog)
-        m.addSeparator()
-        m.addAction("Open se&ssion…", self.open_session_dialog, "Ctrl+Shift+O")
-        m.addAction("Save sess&ion…", self.save_session_dialog, "Ctrl+Shift+S")
-        m.addSeparator()
-        m.addAction("&Quit", self.close, "Ctrl+Q")
-        self._update_recent_menu()
-
-        m = mb.addMenu("&Analysis")
-        m.addAction("&Run", self.run, "F5")
-        m.addAction("&Cancel", self.cancel, "Esc")
-        m.addSeparator()
-        act = m.addAction("&Denoise: move vertices with the 'denoise' weights (Fig. 11)", self.denoise)
-        act.setToolTip("sets move vertices, the 'denoise' weight preset and free boundary normals, then runs")
-
-        m = mb.addMenu("&View")
-        m.addAction("&Reset camera", self.reset_camera, "R")
-        views = m.addMenu("Standard &views")
-        for name, label in VIEWS:
-            views.addAction(label, lambda n=name: self.standard_view(n))
-        up = m.addMenu("&Up axis")
-        self._up_group = QActionGroup(self)
-        self.up_actions = {}
-        for axis, label in (("z", "+Z up (default)"), ("y", "+Y up (scans, e.g. the bunny)"), ("x", "+X up")):
-            act = QAction(label, self, checkable=True)
-            act.setChecked(axis == "z")
-            act.triggered.connect(lambda _=False, a=axis: self.set_up_axis(a))
-            self._up_group.addAction(act)
-            up.addAction(act)
-            self.up_actions[axis] = act
-        m.addAction("&Zoom to the selected face", self.zoom_to_face, "Z")
-        m.addAction("&Copy camera", self.copy_camera, "Ctrl+Shift+C")
-        m.addAction("&Paste camera", self.paste_camera, "Ctrl+Shift+V")
-        m.addSeparator()
-        self.act_compare = QAction("Co&mpare mode (linked views)", self, checkable=True)
-        self.act_compare.setShortcut("Ctrl+M")
-        self.act_compare.toggled.connect(self.set_compare_mode)
-        m.addAction(self.act_compare)
-        m.addSeparator()
-        qm = m.addMenu("&Quantity")
-        group = QActionGroup(self)
-        self.quantity_actions = {}
-        for i, q in enumerate(QUANTITIES):
-            a = QAction(q, self, checkable=True)
-            a.setShortcut(f"Ctrl+{i + 1}")
-            a.triggered.connect(lambda _=False, q=q: self.set_quantity(q))
-            group.addAction(a)
-            qm.addAction(a)
-            self.quantity_actions[q] = a
-        self.quantity_actions["H"].setChecked(True)
-        m.addSeparator()
-        for dock in self._docks:
-            m.addAction(dock.toggleViewAction())
-
-        m = mb.addMenu("&Tools")
-        self.act_lab = m.addAction("Face &lab (Sect. 2-3 by hand)…", self.open_lab, "Ctrl+L")
-
-        m = mb.addMenu("&Help")
-        m.addAction("Sign &conventions", self._show_conventions)
-        m.addAction("&About congviz", self._show_about)
 
     def open_lab(self):
         """Tools ▸ Face lab / the inspector's "Open in lab": a lab window on the selected face (its
@@ -381,7 +203,6 @@ class MainWindow(QMainWindow):
         dp.histogram.rangeEdited.connect(self._range_dragged)
         op.changed.connect(self.refresh)
         op.linesChanged.connect(self.request_lines)
-        op.linesChanged.connect(self.request_compare_lines)
         ip = self.inspector_panel
         ip.faceRequested.connect(lambda f: self.select_face(f if f >= 0 else None))
         ip.zoomRequested.connect(self.zoom_to_face)
@@ -389,6 +210,7 @@ class MainWindow(QMainWindow):
         ip.diagnosticsChanged.connect(self.update_inspector_view)
         ip.lamChanged.connect(lambda _lam: self.update_inspector_view())
         self.analysisShown.connect(self._session_shown)
+        op.linesChanged.connect(self.compare.request_lines)
 
         self.jobs.started.connect(self._job_started)
         self.jobs.progress.connect(self._job_progress)
@@ -400,15 +222,6 @@ class MainWindow(QMainWindow):
         self.line_jobs.failed.connect(self._lines_failed)
         self.line_jobs.busyChanged.connect(self._lines_busy)
         self.line_jobs.cancelled.connect(self._lines_cancelled)
-        self.compare_line_jobs.cancelled.connect(self._compare_lines_cancelled)
-        self.compare_jobs.cancelled.connect(self._compare_cancelled)
-        self.compare_line_jobs.finished.connect(self._compare_lines_finished)
-        self.compare_line_jobs.failed.connect(self._lines_failed)
-        self.compare_line_jobs.busyChanged.connect(self._lines_busy)
-        self.compare_jobs.progress.connect(self._compare_progress)
-        self.compare_jobs.finished.connect(self._compare_finished)
-        self.compare_jobs.failed.connect(self._compare_failed)
-        self.compare_jobs.busyChanged.connect(self._lines_busy)
 
     # ================================================================== opening
     def open_path(self, path) -> None:
@@ -442,7 +255,7 @@ class MainWindow(QMainWindow):
             self.qsettings.setValue("recent", self._recent_list)
             self.qsettings.setValue("last_mesh", path)
             self._sync_settings()  # Recent survives a crash of the app
-        self._update_recent_menu()
+        self.update_recent_menu()
 
     def _sync_settings(self) -> None:
         """Write the saved settings now (atomically); a failure is a status-bar message, not an error."""
@@ -459,7 +272,7 @@ class MainWindow(QMainWindow):
             self._recent_list = [str(v) for v in (value or [])]
         return list(self._recent_list)
 
-    def _update_recent_menu(self) -> None:
+    def update_recent_menu(self) -> None:
         self.recent_menu.clear()
         recent = self._recent()
         for p in recent:
@@ -506,7 +319,7 @@ class MainWindow(QMainWindow):
         try:
             settings = self.current_settings()
         except AnalysisError as exc:
-            self._error(str(exc))
+            self.report_error(str(exc))
             return
         key = (self.source.key, settings)
         if self.jobs.cached(key) is None:
@@ -521,7 +334,7 @@ class MainWindow(QMainWindow):
         try:
             s = denoise_settings(replace(self.current_settings(), method="congruence"))
         except AnalysisError as exc:  # e.g. a regularisation that is not a number
-            self._error(str(exc))
+            self.report_error(str(exc))
             return
         sp.set_settings(s)
         self.run()
@@ -534,12 +347,11 @@ class MainWindow(QMainWindow):
             self.settings_panel.status.setText(self._cancelled_text())
         self.jobs.cancel()
         self.line_jobs.cancel()
-        self.compare_jobs.cancel()
-        self.compare_line_jobs.cancel()
+        self.compare.cancel()
 
     @property
     def busy(self) -> bool:
-        return (self.jobs.busy or self.line_jobs.busy or self.compare_jobs.busy or self.compare_line_jobs.busy
+        return (self.jobs.busy or self.line_jobs.busy or self.compare.busy
                 or self._debounce.isActive()
                 or self._pending_session is not None)
 
@@ -595,7 +407,7 @@ class MainWindow(QMainWindow):
         self._new_mesh_pending = False
         if self.analysis is not analysis:
             self.lines = None
-            self._user_clim.clear()  # a user range lasts for one result; a locked one for all
+            self.colours.new_result()  # a user range lasts for one result; a locked one for all
         if reset_camera:
             self._clear_selection(render=False)  # refresh() below renders the frame
         self.analysis = analysis
@@ -616,8 +428,8 @@ class MainWindow(QMainWindow):
             self.select_face(self.selected_face)  # the same face of the new result
         self.analysisShown.emit(analysis)
         self.request_lines()
-        self.request_compare()
-        self._maybe_idle()
+        self.compare.request()
+        self.maybe_idle()
 
     def _set_noise_status(self, analysis) -> None:
         """The red status-bar hint when the run found the vertices noisy (the warning as tooltip)."""
@@ -648,15 +460,15 @@ class MainWindow(QMainWindow):
         self._pending_session = None
         self._restore_last()
         self.settings_panel.status.setText(f"failed: {message}")
-        self._error(message)
-        self._maybe_idle()
+        self.report_error(message)
+        self.maybe_idle()
 
     def _job_cancelled(self, key) -> None:
         if self.jobs.pending_key is None:
             self._pending_session = None
             self._restore_last()
             self.settings_panel.status.setText(self._cancelled_text())
-        self._maybe_idle()
+        self.maybe_idle()
 
     def _cancelled_text(self) -> str:
         return "cancelled; the previous result is kept" if self._last is not None else "cancelled"
@@ -681,14 +493,34 @@ class MainWindow(QMainWindow):
     def _busy_changed(self, busy: bool) -> None:
         self.settings_panel.set_running(busy)
         if not busy:
-            self._maybe_idle()
+            self.maybe_idle()
 
-    def _error(self, message: str) -> None:
+    # ================================================================== errors and warnings
+    def set_error_handler(self, error_handler=None, warning_handler=None) -> None:
+        """Where errors and warnings go (``handler(message)``); ``None``: a message box."""
+        self._error_handler = error_handler
+        self._warning_handler = warning_handler
+
+    def report_error(self, message: str) -> None:
+        """An error for the user (one line): recorded in :attr:`errors`, then the error handler."""
         self.errors.append(message)
         self.runFailed.emit(message)
-        QMessageBox.critical(self, "congviz", message)
+        if self._error_handler is not None:
+            self._error_handler(message)
+        else:
+            QMessageBox.critical(self, "congviz", message)
 
-    def _maybe_idle(self) -> None:
+    def report_warning(self, message: str) -> None:
+        """A warning (e.g. a session's mesh changed): recorded in :attr:`warnings`, on stderr, then the handler."""
+        self.warnings.append(message)
+        print(f"warning: {message}", file=sys.stderr)
+        if self._warning_handler is not None:
+            self._warning_handler(message)
+        else:
+            QMessageBox.warning(self, "congviz", message)
+
+    def maybe_idle(self) -> None:
+        """Emit :attr:`idle` in the next turn of the event loop if nothing is running or pending."""
         if not self.busy:
             QTimer.singleShot(0, self._emit_idle)
 
@@ -712,51 +544,40 @@ class MainWindow(QMainWindow):
             self.overlay_panel.lines_status.setText("")
             return
         spacing = self.lines_spacing() or default_line_spacing(self.analysis.mesh)
-        key = (id(self.analysis), kind, round(spacing, 12))
-        self._lines_for = self.analysis
-        self._keep_key_owner("_line_key_owners", self.analysis, 16)  # = the line cache size
+        key = (*self.result_key(), kind, round(spacing, 12))
         self.overlay_panel.lines_status.setText("tracing lines…")
         self.line_jobs.submit(key, lines_job(self.analysis, kind, spacing))
 
-    def _keep_key_owner(self, attr: str, obj, n: int) -> None:
-        """Cached line results are keyed by ``id(obj)``: keep the last ``n`` keyed objects alive so
-        their ids cannot be reused by a new object (which would get stale lines)."""
-        owners = [x for x in getattr(self, attr, []) if x is not obj]
-        setattr(self, attr, (owners + [obj])[-n:])
+    def result_key(self) -> tuple | None:
+        """``(source key, settings)`` of the analysis on screen: what its results (and their lines,
+        with ``(kind, spacing)``) are cached by; ``None`` with no analysis."""
+        if self.analysis is None:
+            return None
+        return (self._shown_key, self.analysis.settings)
 
     def _lines_finished(self, key, polylines) -> None:
-        if self.analysis is None or key[0] != id(self.analysis):
+        if self.analysis is None or tuple(key[:2]) != self.result_key():
             return
         self.lines = polylines
         self.overlay_panel.lines_status.setText(f"{polylines.n_lines} lines")
         self.refresh()
         self.linesShown.emit(polylines)
-        self._maybe_idle()
+        self.maybe_idle()
 
     def _lines_failed(self, key, message) -> None:
         self.lines_error = message
         self.overlay_panel.lines_status.setText(f"lines failed: {message}")
-        self._maybe_idle()
+        self.maybe_idle()
 
     def _lines_cancelled(self, key) -> None:
         if self.line_jobs.pending_key is None:  # not replaced by a newer request
             self.overlay_panel.lines_status.setText(
                 f"{self.lines.n_lines} lines" if self.lines is not None else "lines cancelled")
-        self._maybe_idle()
-
-    def _compare_lines_cancelled(self, key) -> None:
-        if self.compare_page is not None and self.compare_line_jobs.pending_key is None:
-            self.compare_page.status.setText("lines cancelled")
-        self._maybe_idle()
-
-    def _compare_cancelled(self, key) -> None:
-        if self.compare_page is not None and self.compare_jobs.pending_key is None:
-            self.compare_page.status.setText("cancelled")
-        self._maybe_idle()
+        self.maybe_idle()
 
     def _lines_busy(self, busy: bool) -> None:
         if not busy:
-            self._maybe_idle()
+            self.maybe_idle()
 
     # ================================================================== display
     def quantity(self) -> str:
@@ -769,31 +590,35 @@ class MainWindow(QMainWindow):
             self.display_panel.set_quantity(q)  # re-enters through quantityChanged
             return
         self.quantity_actions[q].setChecked(True)
-        self.display_panel.set_lock(q in self._locked)
-        self.display_panel.set_symmetric(self._symmetric.get(q, is_signed(q)))
+        self.show_colour_flags(q)
         self.refresh()
 
+    def show_colour_flags(self, q: str) -> None:
+        """The Display panel's lock and symmetric boxes for ``q``, from :attr:`colours`."""
+        self.display_panel.set_lock(q in self.colours.locked)
+        self.display_panel.set_symmetric(self.colours.is_symmetric(q))
+
     def _cmap_changed(self, name: str) -> None:
-        q = self.quantity()
-        if name:
-            self._cmap[q] = name
-        else:
-            self._cmap.pop(q, None)
+        self.colours.set_cmap(self.quantity(), name)
         self.refresh()
 
     def _symmetric_changed(self, on: bool) -> None:
-        self._symmetric[self.quantity()] = on
+        self.colours.set_symmetric(self.quantity(), on)
         self.refresh()
 
     def clim_for(self, q: str) -> tuple[float, float] | None:
-        """The colour range of ``q``: locked, else user-set, else automatic."""
-        if q in self._locked:
-            return self._locked[q]
-        if q in self._user_clim:
-            return self._user_clim[q]
-        if self.analysis is None:
-            return None
-        return auto_range(display_quantity(self.analysis, q), symmetric=self._symmetric.get(q, is_signed(q)))
+        """The colour range of ``q`` in the single view (:meth:`ColourState.clim
+        <congviz.app.colours.ColourState.clim>`: locked, else user-set, else automatic)."""
+        a = self.analysis
+
+        def automatic(symmetric: bool):
+            return None if a is None else auto_range(display_quantity(a, q), symmetric=symmetric)
+
+        return self.colours.clim(q, automatic)
+
+    def compare_clim(self) -> tuple[float, float] | None:
+        """The one colour range of the compare views (the same rule, automatic over all variants)."""
+        return self.compare.clim(self.quantity())
 
     def set_user_range(self, lo: float, hi: float) -> None:
         if not valid_range(lo, hi):
@@ -802,10 +627,7 @@ class MainWindow(QMainWindow):
             if self.shown_clim is not None:
                 self.display_panel.show_range(*self.shown_clim)
             return
-        q = self.quantity()
-        self._user_clim[q] = (float(lo), float(hi))
-        if q in self._locked:
-            self._locked[q] = (float(lo), float(hi))
+        self.colours.set_user(self.quantity(), lo, hi)
         self.refresh()
 
     def _range_dragged(self, lo: float, hi: float) -> None:
@@ -816,20 +638,16 @@ class MainWindow(QMainWindow):
         self.display_panel.show_range(lo, hi)
 
     def auto_range(self) -> None:
-        q = self.quantity()
-        self._user_clim.pop(q, None)
-        self._locked.pop(q, None)
+        self.colours.set_automatic(self.quantity())
         self.display_panel.set_lock(False)
         self.refresh()
 
     def set_lock(self, locked: bool) -> None:
         q = self.quantity()
         if locked:
-            clim = self.clim_for(q)
-            if clim is not None:
-                self._locked[q] = clim
+            self.colours.lock(q, self.clim_for(q))
         else:
-            self._locked.pop(q, None)
+            self.colours.unlock(q)
         self.display_panel.set_lock(locked)
         self.refresh()
 
@@ -837,8 +655,8 @@ class MainWindow(QMainWindow):
         q = self.quantity()
         op = self.overlay_panel
         return SceneOptions(
-            show=q, cmap=self._cmap.get(q) or default_cmap(q), clim=clim or self.clim_for(q),
-            symmetric=self._symmetric.get(q, is_signed(q)), edges=op.edges.isChecked(),
+            show=q, cmap=self.colours.cmap(q), clim=clim or self.clim_for(q),
+            symmetric=self.colours.is_symmetric(q), edges=op.edges.isChecked(),
             normals=op.normals.isChecked(), crosses=op.crosses.isChecked(), offset=op.offset.isChecked(),
             t=op.t(),
         )
@@ -858,13 +676,10 @@ class MainWindow(QMainWindow):
         dp.show_range(*opt.clim)
         dp.histogram.set_data(display_quantity(a, opt.show), opt.clim, opt.cmap, bool(opt.symmetric))
         dp.legend.setText(quantity_title(opt.show, a.settings.normality, a.settings.method))
-        self._update_cmap_combo(opt.cmap)
+        self._update_cmap_combo()
         if self.compare_mode:
-            self.refresh_compare()
-        self._good_display = self._display_state()
-
-    def _display_state(self) -> tuple:
-        return (dict(self._user_clim), dict(self._locked), dict(self._symmetric), dict(self._cmap))
+            self.compare.refresh()
+        self._good_display = self.colours.snapshot()
 
     def recover_from_error(self) -> None:
         """Called by the exception hook (:mod:`congviz.app.errors`) after an unexpected error in a
@@ -872,23 +687,20 @@ class MainWindow(QMainWindow):
         dropped (so nothing waits for it). The analysis, lines and mesh on screen are kept."""
         self._pending_session = None
         good = getattr(self, "_good_display", None)
-        if good is not None and good != self._display_state():
-            self._user_clim, self._locked, self._symmetric, self._cmap = (dict(x) for x in good)
-            q = self.quantity()
-            self.display_panel.set_lock(q in self._locked)
-            self.display_panel.set_symmetric(self._symmetric.get(q, is_signed(q)))
+        if good is not None and good != self.colours.snapshot():
+            self.colours.restore(good)
+            self.show_colour_flags(self.quantity())
             try:
                 self.refresh()
             except Exception:  # noqa: BLE001 - the last resort: automatic ranges
-                self._user_clim.clear()
-                self._locked.clear()
+                self.colours.user.clear()
+                self.colours.locked.clear()
                 self.refresh()
-        self._maybe_idle()
+        self.maybe_idle()
 
-    def _update_cmap_combo(self, cmap: str) -> None:
+    def _update_cmap_combo(self) -> None:
         combo = self.display_panel.cmap
-        want = self._cmap.get(self.quantity(), "")
-        i = combo.findData(want)
+        i = combo.findData(self.colours.cmaps.get(self.quantity(), ""))
         if i >= 0 and combo.currentIndex() != i:
             combo.blockSignals(True)
             combo.setCurrentIndex(i)
@@ -911,13 +723,13 @@ class MainWindow(QMainWindow):
         try:
             self.report = face_report(self.analysis, int(face))
         except (IndexError, ValueError) as exc:  # out of range, or FaceReportError
-            self._error(str(exc))
+            self.report_error(str(exc))
             return False
         self.selected_face = int(face)
         self.inspector_panel.show_report(self.report)
         self.inspector_dock.show()
         self.inspector_dock.raise_()
-        self._update_compare_reports()
+        self.compare.update_reports(self.selected_face)
         self.update_inspector_view()
         if zoom:
             self.zoom_to_face()
@@ -930,12 +742,10 @@ class MainWindow(QMainWindow):
         had = self.selected_face is not None
         self.selected_face = None
         self.report = None
-        self.compare_reports = []
         self.inspector_panel.show_report(None)
         self.viewport.set_surface_opacity(1.0, render=False)
         self.viewport.show_extra({}, render=render)
-        if self.compare_page is not None:
-            self.compare_page.view.show_extra([{} for _ in self.compare_page.view.active_views()])
+        self.compare.clear_extra()
         if had:
             self.faceSelected.emit(-1)
 
@@ -955,17 +765,13 @@ class MainWindow(QMainWindow):
         opacity = SEE_THROUGH_OPACITY if see else 1.0
         self.viewport.set_surface_opacity(opacity, render=False)
         self.viewport.show_extra(self.inspector_objects())
-        if self.compare_page is not None:
-            for vp in self.compare_page.view.views:
-                vp.set_surface_opacity(opacity, render=False)
-            if self.compare_mode:
-                self.compare_page.view.show_extra([self.inspector_objects(r) for r in self.compare_reports])
+        self.compare.show_inspector(opacity)
 
     def zoom_to_face(self) -> None:
         if self.report is None:
             return
-        if self.compare_mode and self.compare_page is not None:
-            cv = self.compare_page.view
+        if self.compare.showing:
+            cv = self.compare.page.view
             cv.views[0].zoom_to(face_view(self.report, cv.views[0].view_direction(),
                                           self.inspector_panel.extent_faces()), render=False)
             cv.render_all()
@@ -974,31 +780,18 @@ class MainWindow(QMainWindow):
                                             self.inspector_panel.extent_faces()))
 
     # ================================================================== compare mode
-    def compare_variants(self) -> tuple:
-        if self.compare_page is not None:
-            return self.compare_page.chooser.variants()
-        from congviz.app.compare import DEFAULT_VARIANTS
+    # (the controller is :attr:`compare`; these are the window's names for its state)
+    compare_mode = property(lambda self: self.compare.enabled, doc="whether compare mode is on")
+    compare_page = property(lambda self: self.compare.page, doc="the compare page (None before first use)")
+    compare_result = property(lambda self: self.compare.result, doc="the compare result on screen")
+    compare_reports = property(lambda self: self.compare.reports, doc="the selected face in every compare view")
+    compare_lines = property(lambda self: self.compare.lines, doc="the compare views' lines on screen")
 
-        return tuple(self._compare_variants or DEFAULT_VARIANTS)
+    def compare_variants(self) -> tuple:
+        return self.compare.variants()
 
     def set_compare_variants(self, variants) -> None:
-        self._compare_variants = tuple(variants)
-        if self.compare_page is not None:
-            self.compare_page.chooser.set_variants(variants)
-
-    def _ensure_compare_page(self):
-        if self.compare_page is None:
-            from congviz.app.compare import ComparePage
-
-            self.compare_page = ComparePage(self)
-            for vp in self.compare_page.view.views:
-                vp.up = self.viewport.up
-            if self._compare_variants:
-                self.compare_page.chooser.set_variants(self._compare_variants)
-            self.compare_page.view.facePicked.connect(self.select_face)
-            self.compare_page.chooser.changed.connect(self.request_compare)
-            self.stack.addWidget(self.compare_page)
-        return self.compare_page
+        self.compare.set_variants(variants)
 
     def set_compare_mode(self, on: bool) -> None:
         """Two to four linked views side by side (View ▸ Compare mode)."""
@@ -1006,149 +799,26 @@ class MainWindow(QMainWindow):
         if self.act_compare.isChecked() != on:
             self.act_compare.setChecked(on)  # re-enters through toggled
             return
-        if on == self.compare_mode:
-            return
-        cam = self.camera_state()
-        self.compare_mode = on
-        if on:
-            page = self._ensure_compare_page()
-            self.stack.setCurrentWidget(page)
-            page.view.set_camera_state(cam)
-            self.request_compare()
-        else:
-            self.compare_jobs.cancel()
-            self.stack.setCurrentWidget(self.viewport.widget)
-            self.viewport.set_camera_state(cam)
-            self._maybe_idle()
+        if on != self.compare.enabled:
+            self.compare.set_enabled(on, self.camera_state())
 
-    def request_compare(self) -> None:
-        if not self.compare_mode or self.analysis is None or self.source is None:
-            return
-        from congviz.app.compare import compare_job, variant_settings
-
-        variants = self.compare_variants()
-        base = self.analysis.settings
-        key = (self.source.key, base, variants)
-        known = {}
-        for v in variants:
-            s = variant_settings(base, v)
-            hit = self.analysis if s == base else self.jobs.cached((self.source.key, s))
-            if hit is not None:
-                known[s] = hit
-        self.compare_page.status.setText("computing…")
-        self.compare_jobs.submit(key, compare_job(self.source, base, variants,
-                                                  self._meshes.get(self.source.key), known))
-
-    def _compare_progress(self, key, payload) -> None:
-        if self.compare_page is not None and isinstance(payload, tuple) and payload and payload[0] == "variant":
-            _, i, n, v = payload
-            self.compare_page.status.setText(f"computing {v} ({i + 1}/{n})…")
-
-    def _compare_finished(self, key, result) -> None:
-        if (self.compare_page is None or self.source is None or key[0] != self.source.key
-                or tuple(result.variants) != tuple(self.compare_variants())):
-            return
-        if self.compare_result is not result:
-            self.compare_lines = None
-        self.compare_result = result
-        self.compare_page.status.setText("")
-        self._update_compare_reports()
-        self.refresh_compare()
-        self.request_compare_lines()
-        self.update_inspector_view()
-        self.compareShown.emit(result)
-        self._maybe_idle()
-
-    def request_compare_lines(self) -> None:
-        """Trace the overlay lines of every compare view (one job for all views, newest wins)."""
-        r = self.compare_result
-        kind = self.overlay_panel.lines_kind()
-        if not self.compare_mode or r is None or self.analysis is None:
-            return
-        if not kind:
-            self.compare_line_jobs.cancel()
-            if self.compare_lines is not None:
-                self.compare_lines = None
-                self.refresh_compare()
-            return
-        spacing = self.lines_spacing() or default_line_spacing(self.analysis.mesh)
-        key = (id(r), kind, round(spacing, 12))
-        self._keep_key_owner("_compare_line_owners", r, 4)  # = the cache size
-        self.compare_page.status.setText("tracing lines…")
-        self.compare_line_jobs.submit(key, compare_lines_job(r.analyses, kind, spacing))
-
-    def _compare_lines_finished(self, key, lines) -> None:
-        if self.compare_result is None or key[0] != id(self.compare_result) or lines is None:
-            return
-        self.compare_lines = lines
-        if self.compare_page is not None:
-            self.compare_page.status.setText("/".join(str(pl.n_lines) for pl in lines) + " lines")
-        self.refresh_compare()
-        self.compareLinesShown.emit(lines)
-        self._maybe_idle()
-
-    def _compare_failed(self, key, message) -> None:
-        if self.compare_page is not None:
-            self.compare_page.status.setText(f"failed: {message}")
-        self._error(message)
-        self._maybe_idle()
-
-    def _update_compare_reports(self) -> None:
-        r = self.compare_result
-        self.compare_reports = []
-        if r is None or self.selected_face is None:
-            return
-        try:
-            self.compare_reports = [face_report(a, self.selected_face) for a in r.analyses]
-        except (IndexError, ValueError):  # out of range, or FaceReportError: no inspector objects there
-            self.compare_reports = []
-
-    def compare_clim(self) -> tuple[float, float] | None:
-        """The one colour range of every compare view: locked/user range, else over all variants."""
-        from congviz.app.compare import shared_range
-
-        q = self.quantity()
-        if q in self._locked:
-            return self._locked[q]
-        if q in self._user_clim:
-            return self._user_clim[q]
-        if self.compare_result is None:
-            return None
-        return shared_range(self.compare_result.analyses, q, self._symmetric.get(q, is_signed(q)))
-
-    def refresh_compare(self) -> None:
-        r = self.compare_result
-        if not self.compare_mode or r is None or self.compare_page is None or not r.analyses:
-            return
-        if tuple(r.variants) != tuple(self.compare_variants()):
-            return
-        from congviz.app.compare import compare_options
-
-        clim = self.compare_clim()
-        opts = [self.scene_options(clim=clim).resolved(a) for a in r.analyses]
-        opts = compare_options(opts, opts[0].clim)
-        self.compare_clim_shown = opts[0].clim
-        kind = self.overlay_panel.lines_kind()
-        lines = self.compare_lines if kind else None
-        self.compare_page.view.show_result(r, opts, lines)
-        if self.analysis is not None:  # the panel shows the one range of the compare views
-            dp, o = self.display_panel, opts[0]
-            dp.show_range(*o.clim)
-            dp.histogram.set_data(display_quantity(self.analysis, o.show), o.clim, o.cmap, bool(o.symmetric))
+    def cached_mesh(self, key):
+        """``(TriMesh, loader warnings)`` of a recently loaded mesh source key, or ``None``."""
+        return self._meshes.get(key)
 
     # ================================================================== camera
     def current_viewport_widget(self):
-        if self.compare_mode and self.compare_page is not None:
+        if self.compare.showing:
             return self.compare_page.view.views[0].widget
         return self.viewport.widget
 
     def camera_state(self) -> dict:
-        if self.compare_mode and self.compare_page is not None:
+        if self.compare.showing:
             return self.compare_page.view.camera_state()
         return self.viewport.camera_state()
 
     def set_camera_state(self, state: dict) -> None:
-        if self.compare_mode and self.compare_page is not None:
+        if self.compare.showing:
             self.compare_page.view.set_camera_state(state)
         else:
             self.viewport.set_camera_state(state)
@@ -1166,9 +836,8 @@ class MainWindow(QMainWindow):
         if axis not in UP_AXES:
             return
         self.viewport.up = axis
-        if self.compare_page is not None:
-            for vp in self.compare_page.view.views:
-                vp.up = axis
+        for vp in self.compare.views():
+            vp.up = axis
         act = self.up_actions.get(axis)
         if act is not None and not act.isChecked():
             act.setChecked(True)
@@ -1178,7 +847,7 @@ class MainWindow(QMainWindow):
         self.reset_camera()
 
     def standard_view(self, name: str) -> None:
-        if self.compare_mode and self.compare_page is not None:
+        if self.compare.showing:
             self.compare_page.view.views[0].view(name)
             self.compare_page.view.render_all()
         else:
@@ -1200,226 +869,21 @@ class MainWindow(QMainWindow):
         try:
             state = camera_from_text(text)
         except SessionError as exc:
-            self._error(str(exc))
+            self.report_error(str(exc))
             return False
         self.set_camera_state(state)
         return True
 
-    # ================================================================== sessions
-    def save_session_dialog(self) -> None:
-        if self.source is None:
-            self._error("nothing to save: no mesh is open")
-            return
-        stem = Path(self.source.label).stem
-        path, _ = QFileDialog.getSaveFileName(self, "Save session", f"{stem}.congviz.json",
-                                              "congviz sessions (*.json)")
-        if path:
-            self.save_session(path)
+    # ================================================================== sessions (File ▸ sessions: file_actions)
+    @property
+    def pending_session(self) -> dict | None:
+        """A session being opened, finished once its analysis is on screen (else ``None``)."""
+        return self._pending_session
 
-    def save_session(self, path) -> bool:
-        from congviz.app.session import session_from_window
-        from congviz.scene.session import SessionError, write_session
-
-        try:
-            write_session(session_from_window(self, path), path)
-        except AnalysisError as exc:  # the panel holds an invalid setting: nothing is written
-            self._error(f"{path}: not saved: {exc}")
-            return False
-        except (SessionError, OSError) as exc:
-            self._error(_output_message(path, exc))
-            return False
-        self.statusBar().showMessage(f"wrote {path}", 5000)
-        return True
-
-    def open_session_dialog(self) -> None:
-        path, _ = QFileDialog.getOpenFileName(self, "Open session", "", "congviz sessions (*.json);;All files (*)")
-        if path:
-            self.open_session(path)
-
-    def open_session(self, path) -> bool:
-        """Reopen a session file; a changed mesh opens with a warning, a bad file is an error."""
-        from congviz.app.session import apply_to_window
-        from congviz.scene.session import SessionError, read_session
-
-        try:
-            data = read_session(path)
-            warnings = apply_to_window(self, data, path)
-        except SessionError as exc:
-            self._error(str(exc))
-            return False
-        for w in warnings:
-            self._warn(w)
-        return True
-
-    def _session_shown(self, analysis) -> None:
-        """Finish opening a session once its analysis is on screen: ranges, face, λ, camera, compare."""
-        data = self._pending_session
-        if data is None or self.source is None or self.source.key != data["source_key"]:
-            return
-        self._pending_session = None
-        q = data["quantity"]
-        self._user_clim.update({k: tuple(v) for k, v in data["user_ranges"].items()})
-        self.set_quantity(q)
-        self.display_panel.set_lock(q in self._locked)
-        self.display_panel.set_symmetric(self._symmetric.get(q, is_signed(q)))
-        ins = data["inspector"]
-        if ins["face"] is not None:
-            if self.select_face(ins["face"]):
-                self.inspector_panel.set_lam(ins["lambda"])
-        self.refresh()
-        if data["camera"] is not None:
-            self.viewport.set_camera_state(data["camera"])
-        if data["compare"]["enabled"]:
-            self.set_compare_mode(True)
-        elif self.compare_mode:
-            self.set_compare_mode(False)
-        self._maybe_idle()
-
-    def _warn(self, message: str) -> None:
-        self.warnings.append(message)
-        print(f"warning: {message}", file=sys.stderr)
-        QMessageBox.warning(self, "congviz", message)
-
-    def export_lines_dialog(self) -> None:
-        if self.lines is None or self.lines.n_lines == 0:
-            self._error("no lines to export: choose principal or asymptotic lines in the Overlays panel")
-            return
-        stem = Path(self.analysis.mesh.name or "lines").stem
-        path, _ = QFileDialog.getSaveFileName(self, "Export lines", f"{stem}_{self.overlay_panel.lines_kind()}.vtp",
-                                              "VTK poly data (*.vtp)")
-        if path:
-            self.export_lines(path)
-
-    def export_lines(self, path) -> bool:
-        from congviz.scene.lines import save_vtp
-
-        if self.lines is None:
-            self._error("no lines to export")
-            return False
-        path = Path(path)
-        if path.suffix.lower() != ".vtp":
-            path = path.with_suffix(".vtp")
-        try:
-            save_vtp(self.lines, path)
-        except OSError as exc:
-            self._error(_output_message(path, exc))
-            return False
-        self.statusBar().showMessage(f"wrote {path}", 5000)
-        return True
-
-    # ================================================================== output
-    def save_dialog(self) -> None:
-        if self.analysis is None:
-            self._error("nothing to save: no analysis yet")
-            return
-        stem = Path(self.analysis.mesh.name or "result").stem
-        path, _ = QFileDialog.getSaveFileName(self, "Save results", f"{stem}.npz",
-                                              "congviz results (*.npz);;PLY with face attributes (*.ply)")
-        if path:
-            self.save_results(path)
-
-    def save_results(self, path) -> bool:
-        if self.analysis is None:
-            self._error("nothing to save: no analysis yet")
-            return False
-        try:
-            self.analysis.save(path)
-        except (AnalysisError, OSError) as exc:
-            self._error(_output_message(path, exc))
-            return False
-        self.statusBar().showMessage(f"wrote {path}", 5000)
-        return True
-
-    #: File ▸ Export data: file dialog filters and their suffixes (the formats of ``analyze --out``).
-    DATA_FILTERS = {"VTK poly data, cell data and point normals, for ParaView (*.vtp)": ".vtp",
-                    "CSV, one row per face (*.csv)": ".csv"}
-
-    def export_data_dialog(self) -> None:
-        if self.analysis is None:
-            self._error("nothing to export: no analysis yet")
-            return
-        stem = Path(self.analysis.mesh.name or "result").stem
-        path, chosen = QFileDialog.getSaveFileName(self, "Export data", f"{stem}.vtp", ";;".join(self.DATA_FILTERS))
-        if path:
-            if Path(path).suffix.lower() not in self.DATA_FILTERS.values():
-                path = str(Path(path).with_suffix(self.DATA_FILTERS.get(chosen, ".vtp")))
-            self.export_data(path)
-
-    def export_data(self, path) -> bool:
-        """Write the analysis on screen as ``.vtp`` or ``.csv`` (:func:`congviz.core.export.write_result`)."""
-        from congviz.core.export import write_result
-
-        if self.analysis is None:
-            self._error("nothing to export: no analysis yet")
-            return False
-        try:
-            write_result(self.analysis, path)
-        except (AnalysisError, OSError) as exc:
-            self._error(str(exc))
-            return False
-        self.statusBar().showMessage(f"wrote {path}", 5000)
-        return True
-
-    def export_dialog(self) -> None:
-        if self.analysis is None:
-            self._error("nothing to export: no analysis yet")
-            return
-        w = self.viewport.widget
-        dlg = ExportDialog(self, (w.width(), w.height()))
-        if dlg.exec() != QDialog.DialogCode.Accepted:
-            return
-        stem = Path(self.analysis.mesh.name or "congviz").stem
-        path, _ = QFileDialog.getSaveFileName(self, "Export screenshot", f"{stem}_{self.quantity()}.png",
-                                              "PNG images (*.png)")
-        if path:
-            self.export_screenshot(path, (dlg.width_box.value(), dlg.height_box.value()),
-                                   dlg.transparent.isChecked())
-
-    def export_screenshot(self, path, size=None, transparent: bool = False) -> bool:
-        """The viewport (current camera and overlays) rendered off-screen at ``size`` to a PNG."""
-        from congviz.scene.render import render_analysis
-
-        if self.analysis is None:
-            return False
-        if size is None:
-            size = (self.viewport.widget.width(), self.viewport.widget.height())
-        path = Path(path)
-        if path.suffix.lower() != ".png":
-            path = path.with_suffix(".png")
-        opt = self.scene_options().resolved(self.analysis)
-        try:
-            if self.report is None:
-                render_analysis(self.analysis, opt.show, out=path, size=size, clim=opt.clim,
-                                camera=self.viewport.camera_position(), lines=self.lines, options=opt,
-                                transparent=transparent)
-            else:
-                from congviz.scene.session import render_view
-
-                render_view(self.analysis, opt, self.lines, self.inspector_objects(), self.viewport.camera_state(),
-                            size, path, transparent=transparent, surface_opacity=self.viewport.surface_opacity)
-        except OSError as exc:
-            self._error(_output_message(path, exc))
-            return False
-        self.statusBar().showMessage(f"wrote {path}", 5000)
-        return True
-
-    def save_window_screenshot(self, path) -> bool:
-        """The whole window (panels included) as a PNG, written atomically; raises
-        :class:`~congviz.core.atomic.OutputError` naming ``path`` and the reason."""
-        from qtpy.QtCore import QBuffer, QByteArray, QIODevice
-
-        from congviz.core.atomic import OutputError, atomic_write_bytes
-
-        self.viewport.plotter.render()
-        data = QByteArray()
-        buf = QBuffer(data)
-        buf.open(QIODevice.WriteOnly)
-        ok = self.grab().save(buf, "PNG")
-        buf.close()
-        if not ok or data.size() == 0:
-            raise OutputError(f"{path}: cannot write: Qt could not encode the window as PNG")
-        atomic_write_bytes(path, bytes(data))
-        return True
+    def defer_session(self, data: dict | None, source_key=None) -> None:
+        """Finish applying the validated session ``data`` (ranges, face, λ, camera, compare) once
+        the analysis of ``source_key`` is shown; ``None`` drops an unfinished one."""
+        self._pending_session = None if data is None else dict(data, source_key=source_key)
 
     # ================================================================== persistence
     def _restore(self) -> None:
@@ -1433,9 +897,9 @@ class MainWindow(QMainWindow):
         if quantity in QUANTITIES:
             self.display_panel.set_quantity(quantity)
         try:
-            self._cmap = {k: str(v) for k, v in json.loads(str(q.value("cmaps", "{}"))).items()}
+            self.colours.cmaps = {k: str(v) for k, v in json.loads(str(q.value("cmaps", "{}"))).items()}
         except (ValueError, AttributeError):
-            self._cmap = {}
+            self.colours.cmaps = {}
         op = self.overlay_panel
         for name in ("edges", "normals", "crosses"):
             getattr(op, name).setChecked(str(q.value(f"overlay_{name}", "false")).lower() == "true")
@@ -1454,7 +918,7 @@ class MainWindow(QMainWindow):
         except AnalysisError:
             pass
         q.setValue("quantity", self.quantity())
-        q.setValue("cmaps", json.dumps(self._cmap))
+        q.setValue("cmaps", json.dumps(self.colours.cmaps))
         op = self.overlay_panel
         for name in ("edges", "normals", "crosses"):
             q.setValue(f"overlay_{name}", "true" if getattr(op, name).isChecked() else "false")
@@ -1481,28 +945,9 @@ class MainWindow(QMainWindow):
         self._debounce.stop()
         self.jobs.shutdown(15000)
         self.line_jobs.shutdown(15000)
-        self.compare_line_jobs.shutdown(15000)
-        self.compare_jobs.shutdown(15000)
+        self.compare.shutdown(15000)
         self.viewport.close()
         for lab_window in getattr(self, "lab_windows", []):
             lab_window.close()
-        if self.compare_page is not None:
-            self.compare_page.view.close_views()
         gc.collect()  # VTK/Qt garbage is destroyed here, on the GUI thread
         super().closeEvent(event)
-
-    # ================================================================== help
-    def _show_conventions(self) -> None:
-        QMessageBox.information(
-            self, "Sign conventions",
-            "Normals point outward on closed meshes (along the face winding on open ones).\n"
-            "With the paper's Steiner formula dA^t/dA^0 = 1 − 2tH + t²K, a sphere of radius R has\n"
-            "H = −1/R and K = 1/R²; k1 ≥ k2, k1 + k2 = 2H, k1·k2 = K.\n"
-            "Residuals c and n are at unit average edge length; curvatures in the mesh's units.")
-
-    def _show_about(self) -> None:
-        from congviz import __version__
-
-        QMessageBox.about(self, "About congviz",
-                          f"congviz {__version__}\nDiscrete normal congruences and face curvatures of triangle "
-                          "meshes (Sun, Jiang, Wallner, Pottmann).")

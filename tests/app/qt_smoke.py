@@ -25,8 +25,7 @@ def main(mesh: str, face: int, out: str) -> int:
     errors: list[str] = []
     with tempfile.TemporaryDirectory() as tmp:
         win = MainWindow(qsettings=QSettings(str(Path(tmp) / "smoke.ini"), QSettings.Format.IniFormat),
-                         persist=False)
-        win._error = errors.append  # a dialog would block; the test asserts there were none
+                         persist=False, error_handler=errors.append)  # a dialog would block; none expected
         win.resize(1200, 800)
         win.show()
         win.open_path(mesh)

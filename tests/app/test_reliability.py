@@ -57,7 +57,7 @@ def test_exception_in_a_slot_shows_a_dialog_and_the_window_survives(qtbot, windo
     assert window.isVisible() and not window.viewport.closed
     assert hook.errors == ["ValueError: supplied range of [-inf, inf] is not finite"]
     # back to the last good state: the range before the failed change, redrawn
-    assert window.shown_clim == before and "H" not in window._user_clim
+    assert window.shown_clim == before and "H" not in window.colours.user
     details = hook.dialog.copy_details()
     assert "Traceback" in details and "set_user_range" in details
     assert QApplication.clipboard().text() == details

@@ -278,8 +278,8 @@ def test_analysis_waits_for_the_first_frame(sphere_obj):
     import threading
     import time
 
+    from congviz.app.jobs import FIRST_FRAME_WAIT, analysis_job
     from congviz.app.sources import file_source
-    from congviz.app.window import FIRST_FRAME_WAIT, analysis_job
     from congviz.core.analysis import AnalysisSettings
 
     handed = []
