@@ -192,6 +192,7 @@ class Viewport:
         self._keepalive[("scene", SURFACE_NAME)] = (mesh, None)
         if reset_camera:
             set_camera(self.plotter, "iso", render=False, up=self.up)
+            self._camera_is_set()
         if render:
             self.plotter.render()
 
@@ -254,6 +255,7 @@ class Viewport:
             self.set_surface_opacity(self.surface_opacity, render=False)
         if reset_camera:
             set_camera(self.plotter, "iso", render=False, up=self.up)
+            self._camera_is_set()
         if render:
             self.plotter.render()
         return scene
@@ -320,10 +322,20 @@ class Viewport:
     # ------------------------------------------------------------------ camera
     def view(self, name: str) -> None:
         set_camera(self.plotter, name, up=self.up)
+        self._camera_is_set()
+
+    def _camera(self):
+        """The renderer's camera, as it is. (``Plotter.camera`` resets a camera pyvista has not
+        marked as set to the bounds of everything drawn, the inspector's long lines included: just
+        reading the camera for Copy camera, a session or compare mode then moved the view.)"""
+        return self.plotter.renderer.GetActiveCamera()
+
+    def _camera_is_set(self) -> None:
+        self.plotter.renderer.camera_set = True
 
     def camera_state(self) -> dict:
         """The camera as plain numbers (sessions, copy/paste)."""
-        cam = self.plotter.camera
+        cam = self._camera()
         return {"position": [float(x) for x in cam.GetPosition()],
                 "focal_point": [float(x) for x in cam.GetFocalPoint()],
                 "view_up": [float(x) for x in cam.GetViewUp()],
@@ -332,7 +344,7 @@ class Viewport:
                 "parallel_scale": float(cam.GetParallelScale())}
 
     def set_camera_state(self, state: dict, render: bool = True) -> None:
-        cam = self.plotter.camera
+        cam = self._camera()
         cam.SetPosition(*state["position"])
         cam.SetFocalPoint(*state["focal_point"])
         cam.SetViewUp(*state["view_up"])
@@ -355,7 +367,7 @@ class Viewport:
 
     def view_direction(self) -> np.ndarray:
         """Unit vector from the focal point towards the camera."""
-        cam = self.plotter.camera
+        cam = self._camera()
         d = np.asarray(cam.GetPosition()) - np.asarray(cam.GetFocalPoint())
         return d / max(float(np.linalg.norm(d)), 1e-300)
 
@@ -366,6 +378,7 @@ class Viewport:
 
     def reset_camera(self) -> None:
         self.plotter.renderer.reset_camera(render=False)  # Plotter.reset_camera would render
+        self._camera_is_set()
         self.plotter.render()
 
     def camera_position(self):

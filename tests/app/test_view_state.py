@@ -121,3 +121,21 @@ def test_session_mapping_and_main_use_public_window_state_only():
     (issue 16: no ``win._cmap/_locked/_pending_session``, no monkeypatched ``win._error``)."""
     assert _private_uses(APP / "session.py") == []
     assert _private_uses(APP / "main.py") == []
+
+
+def test_reading_the_camera_does_not_move_it(qtbot, window, torus_obj):
+    """Copy camera, Save session and compare mode read the camera; that used to reset an unmarked
+    pyvista camera to the bounds of everything drawn (the inspector's long lines: a zoomed-out view)."""
+    window.open_path(torus_obj)
+    wait_analysis(qtbot, window)
+    assert window.select_face(10)
+    cam = window.viewport.plotter.renderer.GetActiveCamera()
+    before = cam.GetPosition()
+    state = window.camera_state()
+    assert cam.GetPosition() == before and np.allclose(state["position"], before)
+    window.set_compare_variants(("v2", "jet"))
+    window.set_compare_mode(True)
+    qtbot.waitUntil(lambda: window.compare_result is not None and not window.busy, timeout=120000)
+    assert np.allclose(window.camera_state()["position"], before)  # the compare views look from the same place
+    window.set_compare_mode(False)
+    assert np.allclose(window.viewport.camera_state()["position"], before)
