@@ -27,7 +27,7 @@ def analysis_job(source: Source, settings: AnalysisSettings, loaded=None):
         mesh, warnings = loaded if loaded is not None else source.load()
         _precompute_mesh(mesh)
         drawn = threading.Event()
-        progress(("mesh", source, mesh, list(warnings), drawn))
+        progress(("mesh", source, mesh, list(warnings), drawn, _preview(mesh)))
         if loaded is None:
             t_end = time.perf_counter() + FIRST_FRAME_WAIT
             while not drawn.wait(0.02) and not cancel.is_set() and time.perf_counter() < t_end:
@@ -51,6 +51,18 @@ def _precompute_mesh(mesh) -> None:
         _ = mesh.degrees_of_freedom, mesh.mean_edge_length  # cached properties: computed here, once
     except Exception:  # noqa: BLE001 - the GUI computes (and reports) it again if it must
         pass
+
+
+def _preview(mesh):
+    """The coarser first frame of a big mesh (:func:`congviz.scene.mesh.preview_polydata`), or ``None``."""
+    from congviz.scene.mesh import PREVIEW_FACES, preview_polydata
+
+    if mesh.n_faces <= PREVIEW_FACES:
+        return None
+    try:
+        return preview_polydata(mesh)
+    except Exception:  # noqa: BLE001 - the full mesh is drawn instead
+        return None
 
 
 def _precompute_display(result) -> None:

@@ -176,8 +176,9 @@ class Viewport:
         for title in list(self.plotter.scalar_bars.keys()):
             self.plotter.remove_scalar_bar(title, render=False)
 
-    def show_mesh(self, mesh, reset_camera: bool = True, render: bool = True) -> None:
-        """The bare mesh, before its analysis is ready (the first frame of a big mesh).
+    def show_mesh(self, mesh, reset_camera: bool = True, render: bool = True, preview=None) -> None:
+        """The bare mesh, before its analysis is ready (the first frame of a big mesh), or its
+        coarser ``preview`` (``PolyData``, :func:`~congviz.scene.mesh.preview_polydata`).
         ``render=False``: the caller renders later (:meth:`render_soon`)."""
         if self.closed:
             return
@@ -186,8 +187,8 @@ class Viewport:
         self.clear()
         self._cache.clear()
         self._mesh_only = mesh
-        self.plotter.add_mesh(mesh_polydata(mesh), name=SURFACE_NAME, color="lightgray", reset_camera=False,
-                              render=False)
+        data = preview if preview is not None else mesh_polydata(mesh)
+        self.plotter.add_mesh(data, name=SURFACE_NAME, color="lightgray", reset_camera=False, render=False)
         self._sigs[SURFACE_NAME] = ("bare", id(mesh))
         self._keepalive[("scene", SURFACE_NAME)] = (mesh, None)
         if reset_camera:

@@ -360,10 +360,10 @@ class MainWindow(FileActions, QMainWindow):
 
     def _job_progress(self, key, payload) -> None:
         if isinstance(payload, tuple) and payload and payload[0] == "mesh":
-            _, source, mesh, warnings, drawn = payload
+            _, source, mesh, warnings, drawn, preview = payload
             try:
                 if key == self.jobs.running_key:
-                    self._mesh_loaded(source, mesh, warnings)
+                    self._mesh_loaded(source, mesh, warnings, preview)
             finally:
                 # release the worker once the queued paint events of the first frame are handled
                 QTimer.singleShot(0, drawn.set)
@@ -374,23 +374,24 @@ class MainWindow(FileActions, QMainWindow):
             self.settings_panel.show_progress(payload.iteration, payload.max_iterations, payload.c, payload.n)
             self.status_res.setText(f"c = {payload.c:.3e}  n = {payload.n:.3e}")
 
-    def _mesh_loaded(self, source, mesh, warnings) -> None:
+    def _mesh_loaded(self, source, mesh, warnings, preview=None) -> None:
         if source.path and source.key not in self._meshes:
             self._add_recent(str(source.path))  # only meshes that opened (a failed open is not remembered)
         self._meshes[source.key] = (mesh, warnings)
         while len(self._meshes) > 4:
             self._meshes.pop(next(iter(self._meshes)))
         if self.source is not None and source.key == self.source.key and source.key != self._shown_key:
-            self._show_bare_mesh(source.key, mesh)
+            self._show_bare_mesh(source.key, mesh, preview)
         self.settings_panel.progress.setFormat("optimising…")
 
-    def _show_bare_mesh(self, key, mesh) -> None:
-        """Show the mesh as soon as it is loaded (first frame), uncoloured until its analysis is done."""
+    def _show_bare_mesh(self, key, mesh, preview=None) -> None:
+        """Show the mesh as soon as it is loaded (first frame), uncoloured until its analysis is
+        done; a big mesh as its coarser ``preview`` (built in the worker)."""
         self._shown_key = key
         self.analysis = None
         self.lines = None
         self._clear_selection(render=False)  # one frame only, rendered in the next turn of the loop
-        self.viewport.show_mesh(mesh, render=False)
+        self.viewport.show_mesh(mesh, render=False, preview=preview)
         self.viewport.render_soon()
         self._set_mesh_status(mesh)
         self._first_frame()

@@ -196,6 +196,36 @@ def mesh_polydata(mesh: TriMesh, scalars: dict | None = None, vertices=None) -> 
     return poly
 
 
+#: A bare mesh with more faces than this is first drawn as a coarser preview (:func:`preview_polydata`).
+PREVIEW_FACES = 60_000
+
+
+def preview_polydata(mesh: TriMesh, max_faces: int = PREVIEW_FACES) -> pv.PolyData:
+    """A coarser copy of ``mesh`` for its first, uncoloured frame (vertex clustering on a grid,
+    vectorised): about ``max_faces`` faces, the same shape to a grid cell (~ √(2·area/max_faces)).
+    A big scan's first frame then costs a fraction of a full one on a software renderer; the
+    analysed surface is drawn in full. The whole ``mesh`` when it is small already."""
+    if mesh.n_faces <= max_faces:
+        return mesh_polydata(mesh)
+    v = np.asarray(mesh.vertices, dtype=np.float64)
+    h = float(np.sqrt(2.4 * float(mesh.face_areas.sum()) / max_faces))  # 2.4: measured on scans
+    if not (np.isfinite(h) and h > 0):
+        return mesh_polydata(mesh)
+    cell = np.floor((v - v.min(axis=0)) / h).astype(np.int64)
+    n = cell.max(axis=0) + 1
+    key = (cell[:, 0] * n[1] + cell[:, 1]) * n[2] + cell[:, 2]  # < 2**63: n ~ sqrt(max_faces) per axis
+    _, cluster, counts = np.unique(key, return_inverse=True, return_counts=True)
+    cluster = cluster.ravel()
+    pts = np.stack([np.bincount(cluster, weights=v[:, k], minlength=len(counts)) for k in range(3)], axis=1)
+    pts /= counts[:, None]
+    f = cluster[mesh.faces]
+    f = f[(f[:, 0] != f[:, 1]) & (f[:, 1] != f[:, 2]) & (f[:, 0] != f[:, 2])]
+    cells = np.empty((len(f), 4), dtype=np.int64)
+    cells[:, 0] = 3
+    cells[:, 1:] = f
+    return pv.PolyData(pts, cells.ravel())
+
+
 def analysis_polydata(analysis) -> pv.PolyData:
     """The analysed surface with every quantity of :data:`QUANTITIES` as cell data.
 

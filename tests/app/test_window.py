@@ -291,8 +291,8 @@ def test_analysis_waits_for_the_first_frame(sphere_obj):
     t_end = time.perf_counter() + 10
     while not handed and time.perf_counter() < t_end:
         time.sleep(0.005)
-    kind, _source, mesh, _warnings, drawn = handed[0]
-    assert kind == "mesh" and mesh.n_faces == 1280
+    kind, _source, mesh, _warnings, drawn, preview = handed[0]
+    assert kind == "mesh" and mesh.n_faces == 1280 and preview is None  # small: drawn in full
     time.sleep(0.3)
     assert t.is_alive() and len(handed) == 1  # no optimisation progress before the frame is drawn
     drawn.set()

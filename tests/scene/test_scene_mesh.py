@@ -149,3 +149,24 @@ def test_isometric_view_with_another_up_axis(up):
             sm.set_camera(pl, "iso", up="w")
     finally:
         pl.close()
+
+
+def test_preview_of_a_big_mesh_is_coarser_and_the_same_shape():
+    """The first frame of a big mesh is a vertex-clustered copy (congviz.scene.mesh.preview_polydata):
+    about max_faces faces, every point within a grid cell of the surface, the bounds kept."""
+    from scipy.spatial import cKDTree
+
+    from congviz.core.surfaces import torus_mesh
+    from congviz.scene.mesh import preview_polydata
+
+    mesh = torus_mesh(200, 100)  # 40 000 faces
+    small = preview_polydata(mesh, max_faces=mesh.n_faces)
+    assert small.n_cells == mesh.n_faces
+    prev = preview_polydata(mesh, max_faces=8000)
+    assert 4000 < prev.n_cells < 12000
+    h = np.sqrt(2.4 * mesh.face_areas.sum() / 8000)
+    d, _ = cKDTree(mesh.vertices).query(np.asarray(prev.points))
+    assert d.max() < h  # a cluster's mean lies within its grid cell's reach of the surface
+    assert np.allclose(prev.bounds, small.bounds, atol=h)
+    faces = np.asarray(prev.faces).reshape(-1, 4)[:, 1:]
+    assert (faces[:, 0] != faces[:, 1]).all() and (faces[:, 1] != faces[:, 2]).all()
