@@ -22,6 +22,7 @@ import numpy as np
 import pyvista as pv
 
 from congviz.core import focal as fc
+from congviz.scene import focal_samplers as fs
 
 COLORS = {
     "face": "white",
@@ -173,32 +174,32 @@ def face_geometry_scene(fg: fc.FaceGeometry, *, extent=None, lams=None, include=
         sq = [_square(tri.apex, n, 1.5 * L) for n in tri.plane_normals]
         put("trihedron", sq[0].merge(sq[1:]), opacity=0.4, show_edges=True)
     if fg.apex_line is not None and wanted("apex_line"):
-        put("apex_line", _segment(fg.apex_line[0], fg.apex_line[1], h), line_width=3)
+        put("apex_line", _segment(fg.apex_line.point, fg.apex_line.direction, h), line_width=3)
     if wanted("apex_points"):
         c, ok = fc.apex(a, e, lams)
         if ok.any():
             put("apex_points", _spheres(c[ok], 0.05 * L), smooth_shading=True)
     if wanted("normals_conic"):
-        _, _, _, segs = fc.normals_conic(a, e, radius=h)
+        _, _, _, segs = fs.normals_conic(a, e, radius=h)
         put("normals_conic", _polylines(segs), line_width=3)
     if wanted("normal_lines"):
         put("normal_lines", _polylines(normal_line_segments(a, e, S * np.linspace(-1.0, 1.0, 9), bary, h)),
             line_width=2)
     if wanted("monge_cone"):
-        mc = fc.monge_cone(a, e)
+        mc = fs.monge_cone(a, e)
         if not mc.degenerate:
             at = tri.apex if (tri is not None and tri.valid) else bary
             put("monge_cone", _grid_surface(mc.surface(at, h)), opacity=0.45, smooth_shading=True)
     ball = (bary, 1.5 * h)
     lam_span = max(h / max(float(p.e_scale), 1e-300), 2 * S)
     if wanted("focal_surface"):
-        grid, _ = fc.focal_surface(a, e, lams=np.linspace(-lam_span, lam_span, 80), n_s=15, extent=h)
+        grid, _ = fs.focal_surface(a, e, lams=np.linspace(-lam_span, lam_span, 80), n_s=15, extent=h)
         put("focal_surface", _grid_surface(grid, ball), opacity=0.5, smooth_shading=True)
     if wanted("regression_curve"):
-        r, _, ok = fc.regression_curve(a, e, np.linspace(-lam_span, lam_span, 200))
-        put("regression_curve", _polylines(fc._segments(np.nan_to_num(r), ok, *ball)), line_width=3)
+        r, _, ok = fs.regression_curve(a, e, np.linspace(-lam_span, lam_span, 200))
+        put("regression_curve", _polylines(fs.segments(np.nan_to_num(r), ok, *ball)), line_width=3)
     if wanted("regression_parabola"):
-        _, _, segs = fc.regression_parabola(a, e, float(lams[-1]), radius=h)
+        _, _, segs = fs.regression_parabola(a, e, float(lams[-1]), radius=h)
         put("regression_parabola", _polylines(segs), line_width=3)
     return out
 

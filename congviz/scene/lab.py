@@ -25,6 +25,7 @@ import pyvista as pv
 
 from congviz.core import focal as fc
 from congviz.core.lab import LabState, line_uv
+from congviz.scene import focal_samplers as fs
 from congviz.scene.focal import _grid_surface, _polylines, _triangles, normal_line_segments
 
 PREFIX = "lab:"
@@ -230,15 +231,15 @@ def lab_objects(state: LabState, coarse: bool = False) -> dict:
     ball = (bary, 1.5 * h)
     lam_span = max(2.0 * h / max(float(p.e_scale), 1e-300), 2 * S)
     if "focal_surface" in vis:
-        grid, _ = fc.focal_surface(a, e, lams=np.linspace(-lam_span, lam_span, 90 // q), n_s=15 if q == 1 else 9,
+        grid, _ = fs.focal_surface(a, e, lams=np.linspace(-lam_span, lam_span, 90 // q), n_s=15 if q == 1 else 9,
                                   extent=h)
         mid = grid.shape[1] // 2
         put("focal_sheet_1", _grid_surface(grid[:, mid:], ball), opacity=0.55, smooth_shading=True)
         put("focal_sheet_2", _grid_surface(grid[:, : mid + 1], ball), opacity=0.55, smooth_shading=True)
-        r, _, okr = fc.regression_curve(a, e, np.linspace(-lam_span, lam_span, 300 // q))
-        put("regression_curve", _polylines(fc._segments(np.nan_to_num(r), okr, *ball)), line_width=4)
+        r, _, okr = fs.regression_curve(a, e, np.linspace(-lam_span, lam_span, 300 // q))
+        put("regression_curve", _polylines(fs.segments(np.nan_to_num(r), okr, *ball)), line_width=4)
     if "regression_parabola" in vis:
-        _, _, segs = fc.regression_parabola(a, e, lam, radius=h)
+        _, _, segs = fs.regression_parabola(a, e, lam, radius=h)
         put("regression_parabola", _polylines(segs), line_width=4)
     if "trihedron" in vis and tri is not None and tri.valid and np.all(np.isfinite(tri.plane_normals)):
         put("trihedron", _squares([tri.apex] * 3, tri.plane_normals, 1.2 * L), opacity=0.45, show_edges=True)
@@ -252,12 +253,12 @@ def lab_objects(state: LabState, coarse: bool = False) -> dict:
         for q, g in enumerate(grids):  # one solid colour per edge (per-cell colour maps cost a frame)
             put(f"trihedron_surface_{q + 1}", _strips([g], bary, h), opacity=0.3)
     if "monge_cone" in vis:
-        mc = fc.monge_cone(a, e, n_rulings=96 // q)
+        mc = fs.monge_cone(a, e, n_rulings=96 // q)
         if not mc.degenerate:
             at = tri.apex if (tri is not None and tri.valid) else bary
             put("monge_cone", _grid_surface(mc.surface(at, 0.8 * h)), opacity=0.45, smooth_shading=True)
     if "normals_conic" in vis:
-        lams_c, pts_c, okc, segs = fc.normals_conic(a, e, n_samples=400 // q, radius=h)
+        lams_c, pts_c, okc, segs = fs.normals_conic(a, e, n_samples=400 // q, radius=h)
         put("normals_conic", _polylines(segs), line_width=4)
         put("conic_lines", _polylines(normal_line_segments(a, e, S * np.linspace(-1.2, 1.2, 9), bary, h)),
             line_width=2)

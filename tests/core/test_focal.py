@@ -9,7 +9,10 @@ import pytest
 
 from congviz.core import focal as fc
 from congviz.core.curvature import face_curvatures
+from congviz.core.focal.eq5 import _plane_basis
+from congviz.core.focal.orthogonal import _beta_stats
 from congviz.core.normality import face_normality_residuals
+from congviz.scene import focal_samplers as fs
 
 ONE = np.array([[0, 1, 2]])
 
@@ -203,7 +206,7 @@ def test_eq9_eq10_in_the_adapted_frame():
             assert np.allclose(fr.to_local(c), fr.apex(lt), atol=1e-9)
             nl = fc.normal_line(a, e, fc.plane_normal(a, e, lam))
             assert np.allclose(fr.to_local(nl.foot)[:2], fr.conic_uv(lt), atol=1e-9)
-        lams, pts, ok, segs = fc.normals_conic(a, e, n_samples=60)
+        lams, pts, ok, segs = fs.normals_conic(a, e, n_samples=60)
         y = fr.to_local(pts[ok])
         assert np.abs(y[:, 2]).max() < 1e-9  # in P_0
         assert segs  # something to draw
@@ -295,7 +298,7 @@ def test_sphere_congruence_focal_points_at_center():
     assert fg.torsal_kind == "degenerate"
     assert np.allclose(fg.H, -1 / R) and np.allclose(fg.K, 1 / R**2)
     assert all(np.linalg.norm(p) < 1e-9 for _, p in fg.focal_points)
-    assert fc.monge_cone(a[17], e[17]).degenerate
+    assert fs.monge_cone(a[17], e[17]).degenerate
     json.dumps(fg.to_dict())
 
 
@@ -323,7 +326,7 @@ def test_monge_cone_equation_and_footnote():
     for _ in range(4):
         a, e, _ = adapted_face(rng)
         fr = fc.adapted_frame(a, e)
-        mc = fc.monge_cone(a, e, n_rulings=50)
+        mc = fs.monge_cone(a, e, n_rulings=50)
         assert not mc.degenerate
         assert np.abs(mc.equation(mc.rulings)).max() < 1e-10
         grid = mc.surface(np.zeros(3), 1.0, n_s=5).reshape(-1, 3)
@@ -345,25 +348,25 @@ def test_focal_surface_regression_curve_and_parabola():
     rng = np.random.default_rng(13)
     a, e = projected_face(rng)
     lams = np.linspace(-1, 1, 9)
-    r, t, ok = fc.regression_curve(a, e, lams)
+    r, t, ok = fs.regression_curve(a, e, lams)
     assert ok.all()
     n = fc.plane_normal(a, e, lams)
     base = fc.plane_vertices(a, e, lams)[:, 0]
     assert np.abs(np.einsum("ij,ij->i", n, r - base)).max() < 1e-9  # T_λ ∈ P_λ
     assert np.abs(np.diff(r, 4, axis=0)).max() < 1e-8  # a cubic polynomial curve
     h = 1e-5
-    dr = (fc.regression_curve(a, e, lams + h)[0] - fc.regression_curve(a, e, lams - h)[0]) / (2 * h)
+    dr = (fs.regression_curve(a, e, lams + h)[0] - fs.regression_curve(a, e, lams - h)[0]) / (2 * h)
     assert max(_parallel(x, y) for x, y in zip(dr, t, strict=True)) < 1e-5
-    grid, okg = fc.focal_surface(a, e, lams=lams, n_s=5)
+    grid, okg = fs.focal_surface(a, e, lams=lams, n_s=5)
     assert grid.shape == (9, 5, 3) and okg.all()
     # the regression parabola of P_λ lies in P_λ and is a parabola
     lam = 0.3
-    x, okp, segs = fc.regression_parabola(a, e, lam, n_samples=80)
+    x, okp, segs = fs.regression_parabola(a, e, lam, n_samples=80)
     nn = fc.plane_normal(a, e, lam)
     p0 = fc.plane_vertices(a, e, lam)[0]
     X = x[okp] - p0
     assert np.abs(X @ nn).max() / np.linalg.norm(nn) < 1e-8
-    t1, t2 = fc._plane_basis(nn)
+    t1, t2 = _plane_basis(nn)
     X = X[np.linalg.norm(X, axis=1) < 20]
     u, v = X @ t1, X @ t2
     M = np.c_[u * u, u * v, v * v, u, v, np.ones_like(u)]
@@ -381,12 +384,12 @@ def test_orthogonal_mesh_recovers_perturbed_sphere():
     om0 = fc.orthogonal_mesh(V, F, E)
     # e = a/R is not orthogonal to the faces at their barycenters (non-equilateral faces), the
     # offsets reduce beta a bit
-    assert om0.stats["mean"] <= fc._beta_stats(om0.beta_before)["mean"]
+    assert om0.stats["mean"] <= _beta_stats(om0.beta_before)["mean"]
     assert np.abs(om0.lam).max() < 0.05 and abs(om0.lam.sum()) < 1e-9
     rng = np.random.default_rng(14)
     d = 0.03 * rng.normal(size=len(V))
     om = fc.orthogonal_mesh(V + d[:, None] * E, F, E)
-    assert fc._beta_stats(om.beta_before)["max"] > 10
+    assert _beta_stats(om.beta_before)["max"] > 10
     assert om.stats["max"] < om0.stats["max"] + 1e-3
     assert abs(om.stats["median"] - om0.stats["median"]) < 1e-3
     shift = om.lam + d - om0.lam
@@ -422,3 +425,21 @@ def test_planes_and_offsets():
     assert np.allclose(fc.offset_vertices(a, e, 0.5), P[1])
     A0, A1, A2 = fc.plane_normal_coefficients(a, e)
     assert np.allclose(fc.plane_normal(a, e, 0.7), A0 + 0.7 * A1 + 0.49 * A2)
+
+
+def test_face_geometry_to_dict_is_generated_from_the_fields():
+    """to_dict = asdict + one cleaning rule: every field is there (two renamed), nothing needs cleaning again."""
+    import dataclasses
+
+    a, e = projected_face(np.random.default_rng(21))
+    fg = fc.face_geometry(a, ONE, e, 0)
+    d = fg.to_dict()
+    names = {f.name for f in dataclasses.fields(fg)}
+    assert set(d) == (names - {"face_index"}) | {"face"}
+    assert fc.jsonable(d) == d  # already clean: the CLI can print it as it is
+    assert json.loads(json.dumps(d, allow_nan=False)) == d
+    assert d["trihedron"]["lambda"] == fg.trihedron.lam and d["apex_line"]["direction"] == list(fg.apex_line.direction)
+    lam, point = fg.focal_points[0]  # focal points and the apex line still unpack as tuples
+    assert d["focal_points"][0] == {"lambda": lam, "point": list(point), "at_infinity": False}
+    assert fc.jsonable(np.array([1.0, np.nan])) is None and fc.jsonable(np.inf) is None
+    assert fc.jsonable(fc.LineKind.PARABOLIC) == 1 and type(fc.jsonable(np.int64(3))) is int
