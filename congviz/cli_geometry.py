@@ -109,7 +109,8 @@ def register(sub) -> None:
                                    "torsal lines of the congruence (Fig. 3).")
     _add_analysis_options(p)
     p.add_argument("--kind", choices=LINE_KINDS, default="principal", help="which lines (default: principal)")
-    p.add_argument("--spacing", type=float, default=None, help="line spacing in file units (default 4 edges)")
+    p.add_argument("--spacing", type=float, default=None,
+                   help="line spacing in file units (default: bounding-box diagonal / 30)")
     p.add_argument("--out", help="write the lines (.vtp or .npz)")
     p.add_argument("--quiet", action="store_true", help="no progress on stderr")
     p.set_defaults(func=cmd_lines)

@@ -241,3 +241,41 @@ def patch_curvatures(vertices, faces, curv: FaceCurvatures, patch: str = "edges"
         asymmetry=curv.asymmetry, complex_eigen=disc < 0, beta=curv.beta, residual=curv.residual,
         version=curv.version,
     )
+
+
+#: Curvatures with ``|κ| · h < ROUNDOFF`` (``h`` the mean edge length) are floating-point round-off,
+#: not signal: a tilted plane gets ``|κ| h ≈ 1e-13`` (an axis-aligned one exactly 0), and a real
+#: curvature that small would be a radius of 1e9 edge lengths. They count as 0 (in the scene's
+#: colours and in the traced lines).
+ROUNDOFF = 1e-9
+
+
+def roundoff_threshold(mesh) -> float:
+    """The curvature (1/length) below which a face's curvatures are round-off: ``ROUNDOFF / h``."""
+    h = float(mesh.mean_edge_length)
+    return ROUNDOFF / h if h > 0 and np.isfinite(h) else 0.0
+
+
+def without_roundoff(curv: FaceCurvatures, mesh) -> FaceCurvatures:
+    """``curv`` with round-off set to 0 (``curv`` itself when there is none).
+
+    A face whose principal curvatures are both below :func:`roundoff_threshold` gets H = K = k1 =
+    k2 = 0 and a zero shape operator (no principal or asymptotic lines through it); elsewhere
+    K = k1·k2 is set to 0 where the smaller |k_i| is round-off (a cylinder's K).
+    """
+    from dataclasses import replace
+
+    tau = roundoff_threshold(mesh)
+    k1, k2 = np.asarray(curv.k1, dtype=float), np.asarray(curv.k2, dtype=float)
+    flat = np.maximum(np.abs(k1), np.abs(k2)) < tau
+    parabolic = np.minimum(np.abs(k1), np.abs(k2)) < tau
+    if not (flat.any() or parabolic.any()):
+        return curv
+
+    def zero(x, where):
+        x = np.array(x, dtype=float, copy=True)
+        x[where] = 0.0
+        return x
+
+    return replace(curv, H=zero(curv.H, flat), K=zero(curv.K, flat | parabolic), k1=zero(k1, flat),
+                   k2=zero(k2, flat), shape_operator=zero(curv.shape_operator, flat))

@@ -35,34 +35,49 @@ from __future__ import annotations
 
 import json
 from dataclasses import dataclass, field
+from enum import IntEnum
 from pathlib import Path
 
 import numpy as np
 from scipy.spatial import cKDTree
 
+from congviz.core.linalg import is_cancelled
 from congviz.core.mesh import TriMesh
 
 _EPS = 1e-300
 
-#: Stop codes of faces (index 0 = the field is defined there) and of line ends.
-STOP_REASONS = (
-    "ok",
-    "boundary",
-    "umbilic",
-    "parabolic",
-    "elliptic",
-    "no-torsal",
-    "invalid",
-    "singularity",
-    "loop",
-    "length",
-    "steps",
-    "separation",
-    "seed",
-)
-_CODE = {name: i for i, name in enumerate(STOP_REASONS)}
-OK, BOUNDARY, UMBILIC, PARABOLIC, ELLIPTIC, NO_TORSAL, INVALID = range(7)
-SINGULARITY, LOOP, LENGTH, STEPS, SEPARATION, SEED = range(7, 13)
+class Stop(IntEnum):
+    """Stop codes of faces (``OK``: the field is defined there) and of line ends; their names
+    (:data:`STOP_REASONS`, lower case with ``-``) are what the traced polylines record.
+
+    ``PARABOLIC``/``ELLIPTIC`` are where the asymptotic fields end (K ≈ 0 / K > 0): stop reasons,
+    not line kinds; the kinds of congruence lines are :class:`congviz.core.focal.LineKind`.
+    """
+
+    OK = 0
+    BOUNDARY = 1
+    UMBILIC = 2
+    PARABOLIC = 3
+    ELLIPTIC = 4
+    NO_TORSAL = 5
+    INVALID = 6
+    SINGULARITY = 7
+    LOOP = 8
+    LENGTH = 9
+    STEPS = 10
+    SEPARATION = 11
+    SEED = 12
+
+    @property
+    def reason(self) -> str:
+        return self.name.lower().replace("_", "-")
+
+
+#: Names of the stop codes (index = :class:`Stop` value).
+STOP_REASONS = tuple(c.reason for c in Stop)
+_CODE = {c.reason: int(c) for c in Stop}
+OK, BOUNDARY, UMBILIC, NO_TORSAL, INVALID = Stop.OK, Stop.BOUNDARY, Stop.UMBILIC, Stop.NO_TORSAL, Stop.INVALID
+SINGULARITY, LOOP, LENGTH, STEPS, SEPARATION = Stop.SINGULARITY, Stop.LOOP, Stop.LENGTH, Stop.STEPS, Stop.SEPARATION
 
 
 # ============================================================================ line fields
@@ -176,9 +191,9 @@ def asymptotic_fields(
     K = np.asarray(curv.K, dtype=np.float64)
     kmax2 = np.maximum(np.asarray(curv.k1) ** 2, np.asarray(curv.k2) ** 2)
     stop = np.zeros(len(K), dtype=np.int8)
-    stop[K > 0] = ELLIPTIC
-    stop[np.abs(K) <= parabolic_tol * kmax2 + _EPS] = PARABOLIC
-    stop[(s1 * s2 >= 0) & (stop == OK)] = PARABOLIC
+    stop[K > 0] = Stop.ELLIPTIC
+    stop[np.abs(K) <= parabolic_tol * kmax2 + _EPS] = Stop.PARABOLIC
+    stop[(s1 * s2 >= 0) & (stop == OK)] = Stop.PARABOLIC
     stop[~np.isfinite(K) | ~np.isfinite(theta) & (stop == OK)] = INVALID
     out = []
     for sign, label in ((1.0, "asymptotic-1"), (-1.0, "asymptotic-2")):
@@ -197,53 +212,35 @@ def torsal_fields(
 ) -> tuple[LineField, LineField]:
     """The two torsal directions of the face congruence through the barycenter line (Eq. 1).
 
-    With ``a_u = a_j − a_i``, ``a_v = a_k − a_i``, ``e_u``, ``e_v`` likewise and ``e`` the mean of
-    ``e_i, e_j, e_k``: ``(u_t, v_t) M (u_t, v_t)ᵀ = 0``, ``M = [[A, B/2], [B/2, C]]``,
-    ``A = [e_u, a_u, e]``, ``B = [e_u, a_v, e] + [e_v, a_u, e]``, ``C = [e_v, a_v, e]``; the face
-    direction is ``u_t a_u + v_t a_v``. For a normal congruence these are the principal directions
-    (and the eigenvectors of α / Λ at the line orthogonal to the face); family 1 is the one closer
-    to ``dir1`` of ``curv`` (version-2 face curvatures, computed if not given). Faces with
-    ``B² < 4AC`` have no real torsal directions (``"no-torsal"``); faces where the two directions
-    nearly coincide, ``sqrt(B² − 4AC) / |a_u × a_v| <= umbilic_tol · max|k|``, are ``"umbilic"``.
+    The directions and their classification are :func:`congviz.core.focal.torsal_directions` at
+    ``(u, v) = (1/3, 1/3)`` (the coefficients ``A, B, C`` of Eq. 1 live there, once): the face
+    direction of a root ``(u_t, v_t)`` is ``u_t a_u + v_t a_v``. For a normal congruence these are
+    the principal directions; family 1 is the one closer to ``dir1`` of ``curv`` (version-2 face
+    curvatures, computed if not given). Stops follow the one rule of
+    :func:`congviz.core.focal.quadratic_kind` with the double-root tolerance ``umbilic_tol²``:
+    :data:`~congviz.core.focal.ELLIPTIC` faces (no real torsal directions) are ``"no-torsal"``;
+    :data:`~congviz.core.focal.PARABOLIC` and :data:`~congviz.core.focal.DEGENERATE` ones (the two
+    directions coincide within ``umbilic_tol``, or every direction is torsal) are ``"umbilic"``.
     """
     from congviz.core.curvature import face_curvatures
+    from congviz.core.focal import ELLIPTIC, HYPERBOLIC, torsal_directions
 
-    a = mesh.vertices
     e = np.asarray(normals, dtype=np.float64)
-    f = mesh.faces
     if curv is None:
-        curv = face_curvatures(a, f, e, version=2)
-    ca, ce = a[f], e[f]
-    au, av = ca[:, 1] - ca[:, 0], ca[:, 2] - ca[:, 0]
-    eu, ev = ce[:, 1] - ce[:, 0], ce[:, 2] - ce[:, 0]
-    em = _unit(ce.mean(axis=1))
-
-    def det3(x, y, z):
-        return np.einsum("ij,ij->i", np.cross(x, y), z)
-
-    A = det3(eu, au, em)
-    B = det3(eu, av, em) + det3(ev, au, em)
-    C = det3(ev, av, em)
-    disc = B * B - 4.0 * A * C
-    sq = np.sqrt(np.maximum(disc, 0.0))
-    # Roots as (u, v) directions, using whichever formula is better conditioned.
-    use_a = np.abs(A) >= np.abs(C)
-    Asafe = np.where(use_a, A, 1.0)
-    Csafe = np.where(use_a, 1.0, C)
-    # A u² + B u v + C v² = 0: (u, v) = (−B ± sq, 2A) or (2C, −B ∓ sq)
-    r1 = np.where(use_a[:, None], np.stack([-B + sq, 2 * Asafe], 1), np.stack([2 * Csafe, -B - sq], 1))
-    r2 = np.where(use_a[:, None], np.stack([-B - sq, 2 * Asafe], 1), np.stack([2 * Csafe, -B + sq], 1))
-    d1 = _unit(r1[:, :1] * au + r1[:, 1:] * av)
-    d2 = _unit(r2[:, :1] * au + r2[:, 1:] * av)
+        curv = face_curvatures(mesh.vertices, mesh.faces, e, version=2)
+    third = np.full(mesh.n_faces, 1.0 / 3.0)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        td = torsal_directions(mesh.face_corners, e[mesh.faces], third, third, double_tol=umbilic_tol**2)
+    d1, d2 = td.tangents[:, 0], td.tangents[:, 1]
     ref = np.asarray(curv.dir1, dtype=np.float64)
     swap = np.abs(np.einsum("ij,ij->i", d2, ref)) > np.abs(np.einsum("ij,ij->i", d1, ref))
     d1, d2 = np.where(swap[:, None], d2, d1), np.where(swap[:, None], d1, d2)
-    area2 = np.linalg.norm(mesh.face_cross, axis=1)
-    kscale = np.maximum(np.abs(curv.k1), np.abs(curv.k2))
-    stop = np.zeros(mesh.n_faces, dtype=np.int8)
-    stop[sq / np.maximum(area2, _EPS) <= umbilic_tol * kscale + _EPS] = UMBILIC
-    stop[disc < 0] = NO_TORSAL
-    stop[~np.isfinite(disc) | (area2 <= 0)] = INVALID
+    kind = np.asarray(td.kind)
+    stop = np.full(mesh.n_faces, UMBILIC, dtype=np.int8)
+    stop[kind == HYPERBOLIC] = OK
+    stop[kind == ELLIPTIC] = NO_TORSAL
+    stop[~np.isfinite(e[mesh.faces]).all(axis=(1, 2)) | (mesh.face_areas <= 0)] = INVALID
+    stop[(stop == OK) & ~(np.isfinite(d1).all(axis=1) & np.isfinite(d2).all(axis=1))] = INVALID
     out = []
     for d, label in ((d1, "torsal-1"), (d2, "torsal-2")):
         d = d.copy()
@@ -798,6 +795,7 @@ def trace_lines(
     seed_separation: float | None = None,
     batch_size: int = 32,
     kind: str | None = None,
+    cancel=None,
 ) -> Polylines:
     """Trace the line field ``fld`` both ways from every seed; see the module docstring.
 
@@ -811,7 +809,8 @@ def trace_lines(
     closer than ``seed_separation`` (default ``2 × separation``) to an accepted line, or in a face
     without field, is skipped (counted in ``info["skipped_seeds"]``); lines stop (``"separation"``)
     closer than ``separation`` to lines of earlier batches and are trimmed against earlier lines of
-    their own batch in seed order.
+    their own batch in seed order. ``cancel`` is checked before every batch; when it is set the
+    lines of the batches traced so far are returned (``info["cancelled"]`` True).
     """
     import time
 
@@ -842,6 +841,9 @@ def trace_lines(
     pos = 0
     n_close = 0
     while pos < len(cand):
+        if is_cancelled(cancel):
+            info["cancelled"] = True
+            break
         batch: list[int] = []
         while pos < len(cand) and len(batch) < batch_size:
             chunk = cand[pos : pos + 4 * batch_size]
@@ -1079,6 +1081,8 @@ def trace_torsal(
     fields_ = torsal_fields(mesh, normals, curv, umbilic_tol=umbilic_tol)
     parts = []
     for fam in families:
+        if is_cancelled(kwargs.get("cancel")):
+            break
         fld = fields_[int(fam) - 1]
         if spacing is not None:
             parts.append(trace_even(mesh, fld, spacing, **kwargs))
@@ -1092,35 +1096,50 @@ def trace_torsal(
 # ============================================================================ by kind
 #: The line kinds of the CLI and the app.
 LINE_KINDS = ("principal-max", "principal-min", "principal", "asymptotic", "torsal")
+#: The default line spacing is the bounding-box diagonal over this (the app's density slider starts here).
+DEFAULT_LINE_DENSITY = 30.0
 
 
 def default_spacing(mesh: TriMesh) -> float:
-    """Default seed spacing: 4 average edge lengths."""
-    return 4.0 * mesh.mean_edge_length
+    """The one default line spacing (CLI, app, ``render --lines``, sessions): bounding-box diagonal / 30."""
+    return mesh.bounding_box_diagonal / DEFAULT_LINE_DENSITY
 
 
-def trace_kind(mesh: TriMesh, curv, kind: str, spacing: float | None = None, normals=None, **kwargs):
+def trace_kind(mesh: TriMesh, curv, kind: str, spacing: float | None = None, normals=None, *, cancel=None,
+               **kwargs):
     """Evenly spaced lines of one kind on a mesh with face curvatures ``curv`` (Fig. 10, Fig. 3).
 
-    ``principal-max``/``principal-min``: the ``dir1``/``dir2`` field; ``principal``: both;
-    ``asymptotic``: both asymptotic families (where K < 0); ``torsal``: the torsal lines of the
+    The one line-tracing entry point: the CLI (``congviz lines``), the app and ``render --lines``
+    (through :func:`congviz.scene.mesh.trace_overlay_lines`) all call it, so the same settings give
+    the same lines. ``principal-max``/``principal-min``: the ``dir1``/``dir2`` field; ``principal``:
+    both; ``asymptotic``: both asymptotic families (where K < 0); ``torsal``: the torsal lines of the
     congruence ``(mesh, normals)`` — returns :class:`TorsalLines` (with strips) instead of
-    :class:`Polylines`. ``spacing`` defaults to :func:`default_spacing`. This is what the CLI
-    (``congviz lines``) and the app call.
+    :class:`Polylines`. Curvatures below round-off count as 0
+    (:func:`congviz.core.curvature.without_roundoff`). ``spacing`` defaults to
+    :func:`default_spacing`. ``cancel`` (a ``threading.Event``-like object) is checked between
+    families and between seed batches; when it is set the lines traced so far are returned.
     """
+    from congviz.core.curvature import without_roundoff
+
     if kind not in LINE_KINDS:
         raise ValueError(f"unknown line kind {kind!r} (choose {', '.join(LINE_KINDS)})")
     spacing = default_spacing(mesh) if spacing is None else float(spacing)
     if not spacing > 0:
         raise ValueError("spacing must be > 0")
+    curv = without_roundoff(curv, mesh)
     if kind == "torsal":
         if normals is None:
             raise ValueError("torsal lines need the congruence normals")
-        return trace_torsal(mesh, normals, spacing=spacing, curv=curv, **kwargs)
+        return trace_torsal(mesh, normals, spacing=spacing, curv=curv, cancel=cancel, **kwargs)
     if kind == "asymptotic":
         fields_ = asymptotic_fields(curv, mesh=mesh)
     elif kind == "principal":
         fields_ = [principal_field(curv, "max", mesh=mesh), principal_field(curv, "min", mesh=mesh)]
     else:
         fields_ = [principal_field(curv, kind.split("-")[1], mesh=mesh)]
-    return Polylines.concatenate([trace_even(mesh, f, spacing, **kwargs) for f in fields_])
+    parts = []
+    for f in fields_:
+        if is_cancelled(cancel):
+            break
+        parts.append(trace_even(mesh, f, spacing, cancel=cancel, **kwargs))
+    return Polylines.concatenate(parts)

@@ -17,6 +17,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 import pyvista as pv
 
+from congviz.core.curvature import ROUNDOFF, roundoff_threshold, without_roundoff  # noqa: F401 (re-exported)
 from congviz.core.mesh import TriMesh
 
 #: Quantities shown on the faces, in menu order.
@@ -60,45 +61,20 @@ def default_cmap(name: str) -> str:
     return "coolwarm" if is_signed(name) else "viridis"
 
 
-#: Curvatures with ``|κ| · h < ROUNDOFF`` (``h`` the mean edge length) are floating-point round-off,
-#: not signal: a tilted plane gets ``|κ| h ≈ 1e-13`` (an axis-aligned one exactly 0), and a real
-#: curvature that small would be a radius of 1e9 edge lengths. They are shown as 0.
-ROUNDOFF = 1e-9
 CURVATURE_QUANTITIES = ("H", "K", "k1", "k2")
-
-
-def roundoff_threshold(mesh: TriMesh) -> float:
-    """The curvature (1/length) below which a face's curvatures are round-off: ``ROUNDOFF / h``."""
-    h = float(mesh.mean_edge_length)
-    return ROUNDOFF / h if h > 0 and np.isfinite(h) else 0.0
 
 
 def display_curvatures(analysis):
     """The analysis' :class:`~congviz.core.curvature.FaceCurvatures` with round-off set to 0 (memoised).
 
-    A face whose principal curvatures are both below :func:`roundoff_threshold` gets H = K = k1 =
-    k2 = 0 and a zero shape operator (no principal or asymptotic lines through it); elsewhere
-    K = k1·k2 is set to 0 where the smaller |k_i| is round-off (a cylinder's K). The stored
-    analysis is not changed; this is what the scene shows, colours and traces.
+    :func:`congviz.core.curvature.without_roundoff` (the rule the line tracer applies too). The
+    stored analysis is not changed; this is what the scene shows, colours and traces.
     """
     curv = analysis.curvatures
     memo = getattr(analysis, "_display_curvatures", None)
     if memo is not None and memo[0] is curv:
         return memo[1]
-    tau = roundoff_threshold(analysis.mesh)
-    k1, k2 = np.asarray(curv.k1, dtype=float), np.asarray(curv.k2, dtype=float)
-    flat = np.maximum(np.abs(k1), np.abs(k2)) < tau
-    parabolic = np.minimum(np.abs(k1), np.abs(k2)) < tau
-    if not (flat.any() or parabolic.any()):
-        out = curv
-    else:
-        def zero(x, where):
-            x = np.array(x, dtype=float, copy=True)
-            x[where] = 0.0
-            return x
-
-        out = replace(curv, H=zero(curv.H, flat), K=zero(curv.K, flat | parabolic), k1=zero(k1, flat),
-                      k2=zero(k2, flat), shape_operator=zero(curv.shape_operator, flat))
+    out = without_roundoff(curv, analysis.mesh)
     try:
         object.__setattr__(analysis, "_display_curvatures", (curv, out))
     except (AttributeError, TypeError):
@@ -297,34 +273,29 @@ def offset_range(mesh: TriMesh) -> float:
 
 
 # ----------------------------------------------------------------------------- lines (numpy only)
+#: The line kinds the app's overlay and session files offer (a subset of congviz.core.lines.LINE_KINDS).
 LINE_KINDS = ("principal", "asymptotic")
 
 
 def default_line_spacing(mesh: TriMesh) -> float:
-    return mesh.bounding_box_diagonal / 30.0
+    """:func:`congviz.core.lines.default_spacing` (bounding-box diagonal / 30)."""
+    from congviz.core.lines import default_spacing
+
+    return default_spacing(mesh)
 
 
 def trace_overlay_lines(analysis, kind: str, spacing: float | None = None, cancel=None):
-    """Evenly spaced principal (both families) or asymptotic lines of an analysis (numpy only).
+    """:func:`congviz.core.lines.trace_kind` on an analysis: principal (both families) or asymptotic lines.
 
-    Returns a :class:`congviz.core.lines.Polylines`. Safe to call off the GUI thread (no VTK).
+    A thin wrapper (the app, ``render --lines`` and sessions call it): the lines are those of
+    ``congviz lines`` for the same settings. Returns a :class:`congviz.core.lines.Polylines`. Safe
+    to call off the GUI thread (no VTK).
     """
-    from congviz.core import lines as L
+    from congviz.core.lines import trace_kind
 
     if kind not in LINE_KINDS:
         raise ValueError(f"unknown line kind {kind!r} (choose {', '.join(LINE_KINDS)})")
-    mesh, curv = analysis.mesh, display_curvatures(analysis)
-    spacing = default_line_spacing(mesh) if spacing is None else float(spacing)
-    if kind == "principal":
-        fields = [L.principal_field(curv, "max", mesh=mesh), L.principal_field(curv, "min", mesh=mesh)]
-    else:
-        fields = list(L.asymptotic_fields(curv, mesh=mesh))
-    parts = []
-    for fld in fields:
-        if cancel is not None and cancel.is_set():
-            break
-        parts.append(L.trace_even(mesh, fld, spacing))
-    return L.Polylines.concatenate(parts) if parts else L.Polylines.empty()
+    return trace_kind(analysis.mesh, display_curvatures(analysis), kind, spacing, cancel=cancel)
 
 
 def lines_polydata(polylines, mesh: TriMesh | None = None, lift: float = 0.02) -> pv.PolyData:

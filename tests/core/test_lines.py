@@ -376,3 +376,31 @@ def test_npz_roundtrip_and_pyvista(tmp_path, saddle_mesh):
     assert set(poly.cell_data["kind"]) == {"asymptotic-1", "asymptotic-2"}
     out = save_vtp(pl, tmp_path / "lines.vtp")
     assert out.exists() and out.stat().st_size > 0
+
+
+def test_torsal_stops_follow_the_one_classification_rule(torus_mid):
+    """lines.torsal_fields classifies faces with focal.torsal_directions / quadratic_kind (one rule)."""
+    from congviz.core import focal as fc
+
+    mesh, n = torus_mid
+    rng = np.random.default_rng(4)
+    e = n + 0.6 * rng.normal(size=n.shape)  # far from normal: every kind of line occurs
+    t1, _ = L.torsal_fields(mesh, e, umbilic_tol=0.05)
+    third = np.full(mesh.n_faces, 1 / 3)
+    td = fc.torsal_directions(mesh.face_corners, e[mesh.faces], third, third, double_tol=0.05**2)
+    expect = np.select([td.kind == fc.HYPERBOLIC, td.kind == fc.ELLIPTIC], [L.Stop.OK, L.Stop.NO_TORSAL],
+                       L.Stop.UMBILIC)
+    np.testing.assert_array_equal(t1.stop, expect)
+    assert {int(L.Stop.OK), int(L.Stop.NO_TORSAL), int(L.Stop.UMBILIC)} <= set(np.unique(t1.stop).tolist())
+    # the classification is the sign of the discriminant of Eq. 3 (∝ −det M of Eq. 1)
+    c2, c1, c0 = fc.focal_coefficients(mesh.face_corners, e[mesh.faces], third, third)
+    D = c1 * c1 - 4 * c2 * c0
+    far = np.abs(D) > 0.01 * (c1 * c1 + 4 * np.abs(c2 * c0))
+    assert np.all((t1.stop[far] == L.Stop.NO_TORSAL) == (D[far] < 0))
+    # where defined, both directions solve Eq. 1: (u_t, v_t) M (u_t, v_t)ᵀ = 0
+    M = fc.torsal_matrix(mesh.face_corners, e[mesh.faces], third, third)
+    ok = t1.stop == L.Stop.OK
+    uv = td.uv[ok]
+    q = np.einsum("fki,fij,fkj->fk", uv, M[ok], uv) / np.abs(M[ok]).max(axis=(1, 2))[:, None]
+    assert np.abs(q).max() < 1e-9
+    assert L.STOP_REASONS[L.Stop.NO_TORSAL] == "no-torsal" and "PARABOLIC" not in vars(L)
