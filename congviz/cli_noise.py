@@ -5,31 +5,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from congviz.cli import CliError, _check_out, _float_or_error, _warn
-
-
-def write_obj(path, vertices, faces, normals=None, comment: str = "") -> Path:
-    """Write an OBJ with ``v`` lines, optional ``vn`` lines (one per vertex) and ``f v//vn`` faces."""
-    import numpy as np
-
-    p = Path(path)
-    v = np.asarray(vertices, dtype=np.float64)
-    f = np.asarray(faces, dtype=np.int64) + 1
-    lines = []
-    if comment:
-        lines.extend(f"# {c}" for c in comment.splitlines())
-    lines.extend(f"v {x:.17g} {y:.17g} {z:.17g}" for x, y, z in v)
-    if normals is not None:
-        lines.extend(f"vn {x:.17g} {y:.17g} {z:.17g}" for x, y, z in np.asarray(normals, dtype=np.float64))
-        lines.extend(f"f {a}//{a} {b}//{b} {c}//{c}" for a, b, c in f)
-    else:
-        lines.extend(f"f {a} {b} {c}" for a, b, c in f)
-    from congviz.core.atomic import OutputError, atomic_write_text
-
-    try:
-        return atomic_write_text(p, "\n".join(lines) + "\n")
-    except OutputError as exc:
-        raise CliError(str(exc)) from None
+from congviz.cli import _check_out, _float_or_error, _warn
+from congviz.core.io import write_obj
 
 
 def _sigma(text: str) -> float:

@@ -13,6 +13,17 @@ import numpy as np
 import scipy.sparse as sp
 
 
+def half_edges_of(faces) -> np.ndarray:
+    """``3F×2`` directed edges ``(f[:,0],f[:,1]), (f[:,1],f[:,2]), (f[:,2],f[:,0])`` of an ``F×3`` array.
+
+    Half-edge ``h = c*F + f`` is the edge of face ``f`` from corner ``c`` to ``c+1``, opposite to
+    corner ``c+2``. :attr:`TriMesh.half_edges` caches it; this form serves raw face arrays (the
+    repair of a mesh file, before there is a :class:`TriMesh`).
+    """
+    f = np.asarray(faces)
+    return np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]], axis=0)
+
+
 def _readonly(x: np.ndarray) -> np.ndarray:
     x = np.ascontiguousarray(x)
     x.setflags(write=False)
@@ -105,14 +116,9 @@ class TriMesh:
     # ------------------------------------------------------------------ combinatorics
     @cached_property
     def half_edges(self) -> np.ndarray:
-        """``3F×2`` directed edges ``(f[:,0],f[:,1]), (f[:,1],f[:,2]), (f[:,2],f[:,0])``.
-
-        Half-edge ``h = c*F + f`` is the edge of face ``f`` from corner ``c`` to ``c+1``; it is
-        opposite to corner ``c+2``.
-        """
-        f = self.faces
-        he = np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]], axis=0)
-        return _readonly(he)
+        """``3F×2`` directed edges (:func:`half_edges_of`): half-edge ``h = c*F + f`` runs from
+        corner ``c`` to ``c+1`` of face ``f``, opposite to corner ``c+2``."""
+        return _readonly(half_edges_of(self.faces))
 
     @cached_property
     def _edge_map(self) -> tuple[np.ndarray, np.ndarray]:

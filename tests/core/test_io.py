@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 import trimesh
 
-from congviz.core import io as cio
 from congviz.core.io import MeshError, load_mesh, repair_mesh
+from congviz.core.io import readers as cio
 from congviz.core.mesh import TriMesh
 
 BUNNY = Path(__file__).resolve().parents[2] / "assets" / "bunny.obj"  # copy of ../shared/meshes/bunny.obj

@@ -1,0 +1,522 @@
+"""Mesh files read into vertices, polygons and per-vertex normals (then :mod:`~congviz.core.io.repair`).
+
+OBJ and OFF are parsed here, because trimesh silently mangles awkward files (BOM, CR-only line
+ends, tabs, OBJ index 0, two-number ``v`` lines, OFF faces with more than four vertices); trimesh
+parses PLY, STL and GLB/GLTF (``process=False``, through its public loaders only).
+"""
+
+from __future__ import annotations
+
+import io as _io
+import os
+import re
+import stat
+from pathlib import Path
+
+import numpy as np
+
+from congviz.core.io.common import SUPPORTED_EXTENSIONS, Flat, MeshError
+from congviz.core.io.repair import repair
+from congviz.core.mesh import TriMesh
+
+
+def load_mesh(path) -> tuple[TriMesh, list[str]]:
+    """Read, validate and repair the mesh file ``path``.
+
+    Returns the repaired :class:`TriMesh` (``name`` = file name, ``vertex_normals_file`` set when
+    the file has per-vertex normals) and the list of repair announcements (one line each,
+    ``"<path>: <repair>"``). Raises :class:`MeshError` when the file cannot be used.
+    """
+    label = os.fspath(path)
+    p = Path(label)
+    _check_path(p, label)
+    data = _read_bytes(p, label)
+    if not data.strip():
+        raise MeshError(label, "file is empty" if not data else "file is empty (only whitespace)")
+    ext = p.suffix.lower()
+    index_base = 0
+    if ext == ".obj":
+        vertices, polygons, normals, warnings = _parse_obj(data, label)
+        index_base = 1
+    elif ext == ".off":
+        vertices, polygons, normals, warnings = _parse_off(data, label)
+    elif ext in (".ply", ".stl", ".glb", ".gltf"):
+        vertices, polygons, normals, warnings = _load_with_trimesh(data, ext, p, label)
+    else:
+        what = f"'{p.suffix}'" if p.suffix else "(the file name has no extension)"
+        raise MeshError(label, f"unknown mesh format {what}; supported: {', '.join(SUPPORTED_EXTENSIONS)}")
+    mesh, more = repair(vertices, polygons, label=label, name=p.name, normals=normals, index_base=index_base)
+    return mesh, warnings + more
+
+
+# ====================================================================== paths and bytes
+def _check_path(p: Path, label: str) -> None:
+    try:
+        st = os.stat(p)
+    except (FileNotFoundError, NotADirectoryError):
+        blocker = _file_ancestor(p)
+        if blocker is not None:
+            raise MeshError(label, f"no such file: '{blocker}' is a file, not a directory") from None
+        parent = p.parent
+        if str(parent) not in ("", ".") and not parent.exists():
+            raise MeshError(label, f"no such file (directory '{parent}' does not exist)") from None
+        raise MeshError(label, "no such file") from None
+    except PermissionError:
+        raise MeshError(label, "permission denied (cannot access the file)") from None
+    except OSError as e:
+        raise MeshError(label, f"cannot access the file ({e.strerror or e})") from None
+    if stat.S_ISDIR(st.st_mode):
+        raise MeshError(label, "is a directory, not a mesh file")
+    if not stat.S_ISREG(st.st_mode):
+        raise MeshError(label, "not a regular file")
+
+
+def _file_ancestor(p: Path) -> Path | None:
+    """The first proper ancestor of ``p`` that exists and is not a directory, if any."""
+    for anc in reversed(p.parents):
+        if str(anc) in ("", "."):
+            continue
+        try:
+            st = os.stat(anc)
+        except OSError:
+            return None
+        if not stat.S_ISDIR(st.st_mode):
+            return anc
+    return None
+
+
+def _read_bytes(p: Path, label: str) -> bytes:
+    try:
+        with open(p, "rb") as fh:
+            return fh.read()
+    except PermissionError:
+        raise MeshError(label, "permission denied (cannot read the file)") from None
+    except IsADirectoryError:
+        raise MeshError(label, "is a directory, not a mesh file") from None
+    except OSError as e:
+        raise MeshError(label, f"cannot read the file ({e.strerror or e})") from None
+
+
+def _decode_text(data: bytes, label: str, fmt: str) -> str:
+    if b"\x00" in data:
+        raise MeshError(label, f"contains binary data; not a text {fmt} file")
+    text = data.decode("utf-8-sig", errors="replace")
+    if "\r" in text:
+        text = text.replace("\r\n", "\n").replace("\r", "\n")
+    return text
+
+
+# ====================================================================== OBJ
+_OBJ_IGNORED = frozenset(
+    "vt vp g o s usemtl mtllib l p cstype deg bmat step curv curv2 surf parm trim hole scrv sp end "
+    "con mg bevel c_interp d_interp lod maplib usemap shadow_obj trace_obj ctech stech".split()
+)
+
+
+def _parse_obj(data: bytes, label: str):
+    text = _decode_text(data, label, "OBJ")
+    if "\\\n" in text:  # line continuation
+        text = text.replace("\\\n", " ")
+    v_rows: list[tuple[float, float, float]] = []
+    vn_rows: list[list[str]] = []
+    f_tokens: list[str] = []
+    f_sizes: list[int] = []
+    f_lines: list[int] = []
+    f_nv: list[int] = []  # vertices defined before the face (for negative indices)
+    f_nvn: list[int] = []
+    slashed = False
+    bad_vn = None
+    n_comment = n_unknown = 0
+    first_unknown = None
+    for lineno, line in enumerate(text.split("\n"), 1):
+        s = line.split()
+        if not s:
+            continue
+        kw = s[0]
+        if kw[0] == "#":
+            n_comment += 1
+            continue
+        if "#" in line:
+            s = line.split("#", 1)[0].split()
+            if not s:
+                continue
+            kw = s[0]
+        if kw == "v":
+            if len(s) < 4:
+                raise MeshError(label, f"line {lineno}: vertex has {len(s) - 1} coordinate(s), expected 3 (x y z)")
+            try:
+                v_rows.append((float(s[1]), float(s[2]), float(s[3])))
+            except ValueError:
+                _check_floats(s[1:4], lineno, label, "vertex")
+                raise
+        elif kw == "f" or kw == "fo":
+            toks = s[1:]
+            f_tokens.extend(toks)
+            f_sizes.append(len(toks))
+            f_lines.append(lineno)
+            f_nv.append(len(v_rows))
+            f_nvn.append(len(vn_rows))
+            if not slashed and "/" in line:
+                slashed = True
+        elif kw == "vn":
+            if len(s) < 4 and bad_vn is None:
+                bad_vn = f"line {lineno}: 'vn' has {len(s) - 1} number(s), expected 3"
+            vn_rows.append((s[1:4] + ["nan", "nan", "nan"])[:3])
+        elif kw in _OBJ_IGNORED:
+            pass
+        else:
+            n_unknown += 1
+            if first_unknown is None:
+                first_unknown = (lineno, kw)
+    if not v_rows and not f_sizes:
+        if n_unknown:
+            ln, kw = first_unknown
+            kw = kw if len(kw) <= 20 else kw[:20] + "..."
+            raise MeshError(label, f"not an OBJ mesh: no 'v' or 'f' lines (line {ln} starts with {kw!r})")
+        if n_comment:
+            raise MeshError(label, "no mesh data: the file contains only comments")
+        raise MeshError(label, "no vertices and no faces")
+    vertices = np.array(v_rows, dtype=np.float64).reshape(-1, 3)
+    nV = len(vertices)
+    if not f_sizes:
+        raise MeshError(label, f"no faces (the file has {nV} vertices but no 'f' lines)")
+
+    sizes = np.asarray(f_sizes, dtype=np.int64)
+    face_of_corner = np.repeat(np.arange(len(sizes)), sizes)
+    vn_idx = None
+    if slashed:
+        fields = _split_slashed(f_tokens)
+        if fields is not None:  # fast path: every corner has the same v/vt/vn form
+            idx = fields[:, 0]
+            if fields.shape[1] == 3 and vn_rows:
+                vn_idx = fields[:, 2]
+        else:
+            parts = [t.split("/") for t in f_tokens]
+            v_str = [q[0] for q in parts]
+            vn_str = [q[2] if len(q) > 2 and q[2] else "" for q in parts]
+            idx = _parse_ints(v_str, face_of_corner, f_lines, label, "face vertex index")
+            if vn_rows and all(vn_str):
+                vn_idx = _parse_ints(vn_str, face_of_corner, f_lines, label, "face normal index")
+    else:
+        idx = _parse_ints(f_tokens, face_of_corner, f_lines, label, "face vertex index")
+
+    # OBJ indices: 1-based; negative ones count back from the last vertex defined so far; 0 is invalid
+    nv_at = np.asarray(f_nv, dtype=np.int64)[face_of_corner]
+    if (idx == 0).any():
+        c = int(np.flatnonzero(idx == 0)[0])
+        raise MeshError(
+            label,
+            f"line {f_lines[face_of_corner[c]]}: face vertex index 0 is invalid "
+            "(OBJ indices start at 1; negative indices count back from the last vertex)",
+        )
+    idx0 = np.where(idx > 0, idx - 1, nv_at + idx)
+    bad = (idx0 < 0) | (idx0 >= nV)
+    if bad.any():
+        c = int(np.flatnonzero(bad)[0])
+        raise MeshError(
+            label,
+            f"line {f_lines[face_of_corner[c]]}: face vertex index {int(idx[c])} is out of range "
+            f"(the file has {nV} vertices)",
+        )
+
+    warnings: list[str] = []
+    normals = None
+    if vn_rows:
+        try:
+            vn = np.array(vn_rows, dtype=np.float64).reshape(-1, 3)
+        except ValueError:
+            vn = None
+            warnings.append(f"{label}: ignoring the normals from the file ('vn' lines with invalid numbers)")
+        if bad_vn is not None:
+            vn = None
+            warnings.append(f"{label}: ignoring the normals from the file ({bad_vn})")
+        if vn is not None:
+            if vn_idx is not None:
+                nvn_at = np.asarray(f_nvn, dtype=np.int64)[face_of_corner]
+                j = np.where(vn_idx > 0, vn_idx - 1, nvn_at + vn_idx)
+                if (vn_idx == 0).any() or (j < 0).any() or (j >= len(vn)).any():
+                    warnings.append(f"{label}: ignoring the normals from the file (normal index out of range)")
+                else:
+                    normals, msg = _corner_normals_to_vertex(vn[j], idx0, nV)
+                    if msg:
+                        warnings.append(f"{label}: ignoring the normals from the file ({msg})")
+            elif slashed and any(len(t.split("/")) > 2 for t in f_tokens):
+                warnings.append(
+                    f"{label}: ignoring the normals from the file (only some face corners reference a normal)"
+                )
+            elif len(vn) == nV:
+                normals = vn  # one 'vn' per 'v', faces do not reference them: the usual implicit pairing
+    return vertices, Flat(idx0, sizes), normals, warnings
+
+
+def _split_slashed(tokens: list[str]) -> np.ndarray | None:
+    """``N×2`` (``v/vt``) or ``N×3`` (``v/vt/vn``, ``v//vn``) integers when all corners share one form."""
+    joined = " ".join(tokens)
+    n_slash = joined.count("/")
+    n = len(tokens)
+    if n_slash == 2 * n:
+        k = 3
+        joined = joined.replace("//", "/0/")
+    elif n_slash == n:
+        k = 2
+    else:
+        return None
+    items = joined.replace("/", " ").split()
+    if len(items) != k * n:
+        return None
+    try:
+        return np.array(items, dtype=np.int64).reshape(n, k)
+    except (ValueError, OverflowError):
+        return None
+
+
+def _check_floats(tokens, lineno, label, what):
+    for t in tokens:
+        try:
+            float(t)
+        except ValueError:
+            raise MeshError(label, f"line {lineno}: invalid number {t[:20]!r} in {what}") from None
+
+
+def _parse_ints(tokens, face_of_corner, f_lines, label, what) -> np.ndarray:
+    try:
+        return np.array(tokens, dtype=np.int64) if tokens else np.zeros(0, dtype=np.int64)
+    except (ValueError, OverflowError):
+        for c, t in enumerate(tokens):
+            try:
+                int(t)
+            except ValueError:
+                raise MeshError(label, f"line {f_lines[face_of_corner[c]]}: invalid {what} {t[:20]!r}") from None
+        raise MeshError(label, f"invalid {what}") from None
+
+
+def _corner_normals_to_vertex(corner_n: np.ndarray, corner_v: np.ndarray, nV: int):
+    """Per-vertex normals from per-corner ones, or ``(None, reason)`` when they disagree."""
+    normals = np.zeros((nV, 3))
+    normals[corner_v] = corner_n  # the last corner wins; checked below
+    dev = np.abs(normals[corner_v] - corner_n).max(axis=1)
+    scale = np.abs(corner_n).max(axis=1)
+    bad = dev > 1e-6 * np.maximum(scale, 1e-300)
+    if bad.any():
+        n_bad = np.unique(corner_v[bad]).size
+        return None, f"{n_bad} vertices have different normals in different faces"
+    return normals, None
+
+
+# ====================================================================== OFF
+_OFF_HEADER = re.compile(r"^(ST)?(C)?(N)?(4)?(n)?OFF$")
+
+
+def _parse_off(data: bytes, label: str):
+    text = _decode_text(data, label, "OFF")
+    lines = []
+    for lineno, line in enumerate(text.split("\n"), 1):
+        if "#" in line:
+            line = line.split("#", 1)[0]
+        s = line.split()
+        if s:
+            lines.append((lineno, s))
+    if not lines:
+        raise MeshError(label, "no mesh data: the file contains only comments")
+    k = 0
+    lineno, s = lines[0]
+    m = _OFF_HEADER.match(s[0])
+    has_normals = False
+    if m:
+        if m.group(4) or m.group(5):
+            raise MeshError(label, f"unsupported OFF variant '{s[0]}' (only 3-D OFF is read)")
+        if len(s) > 1 and s[1].upper() == "BINARY":
+            raise MeshError(label, "binary OFF is not supported")
+        has_normals = bool(m.group(3))
+        counts = s[1:]
+        k = 1
+        if not counts:
+            if len(lines) < 2:
+                raise MeshError(label, "no vertex/face counts after the OFF header")
+            lineno, counts = lines[1]
+            k = 2
+    else:
+        counts = s  # header-less OFF: the first line holds the counts
+        k = 1
+    try:
+        nv, nf = int(counts[0]), int(counts[1])
+    except (ValueError, IndexError):
+        if not m:
+            raise MeshError(label, "not an OFF file (no 'OFF' header)") from None
+        got = " ".join(counts)[:40]
+        raise MeshError(label, f"line {lineno}: expected vertex and face counts, got {got!r}") from None
+    if nv < 0 or nf < 0:
+        raise MeshError(label, f"line {lineno}: negative vertex or face count")
+    if len(lines) < k + nv:
+        raise MeshError(label, f"the header announces {nv} vertices but the file has only {len(lines) - k} lines")
+    vrows = lines[k : k + nv]
+    ncol = 6 if has_normals else 3
+    for ln, row in vrows:
+        if len(row) < ncol:
+            raise MeshError(label, f"line {ln}: vertex has {len(row)} number(s), expected {ncol}")
+    try:
+        vals = np.array([row[:ncol] for _, row in vrows], dtype=np.float64).reshape(-1, ncol)
+    except ValueError:
+        for ln, row in vrows:
+            _check_floats(row[:ncol], ln, label, "vertex")
+        raise
+    vertices = vals[:, :3]
+    normals = vals[:, 3:6] if has_normals else None
+    frows = lines[k + nv : k + nv + nf]
+    if len(frows) < nf:
+        raise MeshError(label, f"the header announces {nf} faces but the file has only {len(frows)}")
+    if nf == 0:
+        raise MeshError(label, f"no faces (the file has {nv} vertices and 0 faces)")
+    sizes = np.empty(nf, dtype=np.int64)
+    toks: list[str] = []
+    for i, (ln, row) in enumerate(frows):
+        try:
+            n = int(row[0])
+        except ValueError:
+            raise MeshError(label, f"line {ln}: invalid face size {row[0][:20]!r}") from None
+        if n < 0 or len(row) < n + 1:
+            raise MeshError(label, f"line {ln}: face announces {n} vertices but lists {len(row) - 1}")
+        sizes[i] = n
+        toks.extend(row[1 : n + 1])
+    face_of_corner = np.repeat(np.arange(nf), sizes)
+    f_lines = [ln for ln, _ in frows]
+    idx = _parse_ints(toks, face_of_corner, f_lines, label, "face vertex index")
+    bad = (idx < 0) | (idx >= nv)
+    if bad.any():
+        c = int(np.flatnonzero(bad)[0])
+        raise MeshError(
+            label,
+            f"line {f_lines[face_of_corner[c]]}: face vertex index {int(idx[c])} is out of range "
+            f"(the file has {nv} vertices, indices 0..{nv - 1})",
+        )
+    return vertices, Flat(idx, sizes), normals, []
+
+
+# ====================================================================== trimesh formats
+def _load_with_trimesh(data: bytes, ext: str, p: Path, label: str):
+    import trimesh
+
+    ftype = ext[1:]
+    fmt = ftype.upper()
+    try:
+        if ftype in ("glb", "gltf"):
+            loaded = _load_gltf_scene(trimesh, data, ftype, p)
+        else:
+            loaded = trimesh.load(_io.BytesIO(data), file_type=ftype, process=False)
+    except Exception as e:  # trimesh raises many kinds of errors on bad input
+        msg = " ".join(str(e).split())[:200] or type(e).__name__
+        raise MeshError(label, f"cannot read the {fmt} file ({msg})") from None
+
+    parts = []  # (vertices, polygons, normals)
+    if isinstance(loaded, trimesh.Scene):
+        for node in loaded.graph.nodes_geometry:
+            T, geom_name = loaded.graph[node]
+            g = loaded.geometry.get(geom_name)
+            if isinstance(g, trimesh.Trimesh):
+                parts.append(_trimesh_part(g, np.asarray(T, dtype=np.float64)))
+    elif isinstance(loaded, trimesh.Trimesh):
+        parts.append(_trimesh_part(loaded, None))
+    elif isinstance(loaded, (list, tuple)):
+        for g in loaded:
+            if isinstance(g, trimesh.Trimesh):
+                parts.append(_trimesh_part(g, None))
+    if not parts:
+        raise MeshError(label, f"no faces: no triangle mesh found (not a valid {fmt} mesh file?)")
+    warnings: list[str] = []
+    if len(parts) == 1:
+        vertices, polygons, normals = parts[0]
+    else:
+        warnings.append(f"{label}: flattened {len(parts)} meshes of the scene into one mesh")
+        offs = np.cumsum([0] + [len(q[0]) for q in parts])
+        vertices = np.concatenate([q[0] for q in parts])
+        idx = np.concatenate([q[1][0] + o for q, o in zip(parts, offs[:-1], strict=True)])
+        sizes = np.concatenate([q[1][1] for q in parts])
+        polygons = Flat(idx, sizes)
+        normals = None
+        if all(q[2] is not None for q in parts):
+            normals = np.concatenate([q[2] for q in parts])
+    return vertices, polygons, normals, warnings
+
+
+#: metadata key under which :func:`_load_gltf_scene` keeps each geometry's normals from the file.
+_FILE_NORMALS = "congviz_vertex_normals"
+
+
+def _load_gltf_scene(trimesh, data: bytes, ftype: str, p: Path):
+    """A GLB/GLTF file as a ``trimesh.Scene`` through trimesh's public loaders, each geometry's
+    ``NORMAL`` attribute (if any) kept in its ``metadata[_FILE_NORMALS]``."""
+    from trimesh.exchange import gltf
+
+    if ftype == "gltf":
+        kw = gltf.load_gltf(_io.BytesIO(data), resolver=trimesh.resolvers.FilePathResolver(str(p)), process=False)
+    else:
+        kw = gltf.load_glb(_io.BytesIO(data), process=False)
+    for g in (kw.get("geometry") or {}).values():
+        if isinstance(g, dict) and g.get("vertex_normals") is not None:
+            g.setdefault("metadata", {})[_FILE_NORMALS] = np.asarray(g["vertex_normals"], dtype=np.float64)
+    return trimesh.load_scene(kw)
+
+
+def _trimesh_part(g, T):
+    """``(vertices, (indices, sizes), normals)`` of one trimesh geometry, transformed by ``T``."""
+    vertices = np.asarray(g.vertices, dtype=np.float64)
+    faces = np.asarray(g.faces, dtype=np.int64).reshape(-1, 3)
+    polygons = Flat(faces.reshape(-1), np.full(len(faces), 3, dtype=np.int64))
+    normals = None
+    raw = g.metadata.get("_ply_raw") if isinstance(g.metadata, dict) else None
+    if raw is not None:
+        vertices, polygons, normals = _from_ply_raw(raw, vertices, polygons)
+    else:
+        given = g.metadata.get(_FILE_NORMALS) if isinstance(g.metadata, dict) else None
+        if given is not None and np.shape(given) == vertices.shape:
+            normals = np.asarray(given, dtype=np.float64)
+    if T is not None and not np.allclose(T, np.eye(4)):
+        A = T[:3, :3]
+        vertices = vertices @ A.T + T[:3, 3]
+        if normals is not None:
+            normals = normals @ np.linalg.inv(A)  # inverse transpose, applied to rows
+        if np.linalg.det(A) < 0:  # a mirror: keep the winding meaning "outside"
+            polygons = _reverse_polygons(*polygons)
+    return vertices, polygons, normals
+
+
+def _from_ply_raw(raw, vertices, polygons):
+    """Vertices, polygons (untriangulated) and ``nx ny nz`` from trimesh's raw PLY elements."""
+    normals = None
+    try:
+        vd = raw["vertex"]["data"]
+        cols = [np.asarray(vd[c], dtype=np.float64).reshape(-1) for c in ("x", "y", "z")]
+        vertices = np.stack(cols, axis=1)
+        names = vd.dtype.names if hasattr(vd, "dtype") and vd.dtype.names else list(vd.keys())
+        if all(c in names for c in ("nx", "ny", "nz")):
+            normals = np.stack([np.asarray(vd[c], dtype=np.float64).reshape(-1) for c in ("nx", "ny", "nz")], 1)
+    except (KeyError, TypeError, ValueError, AttributeError):
+        return vertices, polygons, None
+    try:
+        fd = raw["face"]["data"]
+        names = fd.dtype.names if hasattr(fd, "dtype") and fd.dtype.names else list(fd.keys())
+        key = next(k for k in ("vertex_indices", "vertex_index") if k in names)
+        lists = fd[key]
+        if isinstance(lists, np.ndarray) and lists.dtype.names:  # binary PLY: (count, indices) records
+            lists = lists[lists.dtype.names[-1]]
+        if isinstance(lists, np.ndarray) and lists.dtype != object:
+            arr = np.asarray(lists, dtype=np.int64)
+            arr = arr.reshape(len(arr), -1)
+            polygons = Flat(arr.reshape(-1), np.full(len(arr), arr.shape[1], dtype=np.int64))
+        else:
+            seqs = [np.asarray(q, dtype=np.int64).reshape(-1) for q in lists]
+            sizes = np.array([len(q) for q in seqs], dtype=np.int64)
+            idx = np.concatenate(seqs) if seqs else np.zeros(0, dtype=np.int64)
+            polygons = Flat(idx, sizes)
+    except (KeyError, TypeError, ValueError, StopIteration, AttributeError):
+        pass
+    return vertices, polygons, normals
+
+
+def _reverse_polygons(idx: np.ndarray, sizes: np.ndarray):
+    starts = np.r_[0, np.cumsum(sizes)[:-1]]
+    ends = starts + sizes - 1
+    face = np.repeat(np.arange(len(sizes)), sizes)
+    pos = np.arange(len(idx)) - starts[face]
+    return Flat(idx[ends[face] - pos], sizes)
+
