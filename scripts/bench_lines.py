@@ -13,30 +13,18 @@ import sys
 import time
 from pathlib import Path
 
-import numpy as np
-
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from congviz.core import lines as L  # noqa: E402
 from congviz.core.curvature import face_curvatures  # noqa: E402
-from congviz.core.mesh import TriMesh  # noqa: E402
+from congviz.core.surfaces import torus as torus_surface  # noqa: E402
+from congviz.core.surfaces import torus_mesh  # noqa: E402
 
 
 def torus(nu: int, nv: int, R: float = 1.0, r: float = 0.4):
-    u = np.arange(nu) * 2 * np.pi / nu
-    v = np.arange(nv) * 2 * np.pi / nv
-    U, V = np.meshgrid(u, v, indexing="ij")
-    rho = R + r * np.cos(V)
-    x = np.stack([rho * np.cos(U), rho * np.sin(U), r * np.sin(V)], -1).reshape(-1, 3)
-    n = np.stack([np.cos(V) * np.cos(U), np.cos(V) * np.sin(U), np.sin(V)], -1).reshape(-1, 3)
-    I, J = np.meshgrid(np.arange(nu), np.arange(nv), indexing="ij")
-
-    def idx(i, j):
-        return (i % nu) * nv + (j % nv)
-
-    a, b, c, d = idx(I, J), idx(I + 1, J), idx(I + 1, J + 1), idx(I, J + 1)
-    f = np.concatenate([np.stack([a, b, c], -1).reshape(-1, 3), np.stack([a, c, d], -1).reshape(-1, 3)])
-    return TriMesh(x, f), n
+    """Regular (u, v) grid torus and its exact unit normals."""
+    mesh = torus_mesh(nu, nv, R, r)
+    return mesh, torus_surface(R, r).normal(mesh.vertices)
 
 
 def main(argv=None) -> int:

@@ -24,6 +24,17 @@ def half_edges_of(faces) -> np.ndarray:
     return np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]], axis=0)
 
 
+def edges_of(faces, n_vertices: int | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """``(edges, half_edge_to_edge)`` of an ``F×3`` array: the ``E×2`` unique undirected edges
+    (``edges[:,0] < edges[:,1]``, lexicographic order) and the edge of every half-edge
+    (:func:`half_edges_of` order). :attr:`TriMesh.edges` caches it."""
+    he = half_edges_of(np.asarray(faces, dtype=np.int64))
+    lo, hi = he.min(axis=1), he.max(axis=1)
+    n = max(int(n_vertices) if n_vertices is not None else (int(hi.max()) + 1 if hi.size else 1), 1)
+    keys, inverse = np.unique(lo * n + hi, return_inverse=True)  # 1-D keys: fast
+    return np.stack([keys // n, keys % n], axis=1), inverse.reshape(-1)
+
+
 def _readonly(x: np.ndarray) -> np.ndarray:
     x = np.ascontiguousarray(x)
     x.setflags(write=False)
@@ -94,6 +105,20 @@ class TriMesh:
         return _readonly(n / np.where(norm > 0, norm, 1.0))
 
     @cached_property
+    def area_weighted_normals(self) -> np.ndarray:
+        """Unit vertex normals ``Σ area_f n_f`` over the incident faces (the paper's example; winding side).
+
+        The one implementation (``normals.vertex_normals(mesh, "area")`` returns it); a vertex whose
+        sum vanishes gets ``(0, 0, 1)``.
+        """
+        n = np.asarray(self.vertex_face_matrix @ (self.face_areas[:, None] * self.face_normals))
+        norm = np.linalg.norm(n, axis=1, keepdims=True)
+        bad = ~(norm[:, 0] > 1e-300)
+        n = n / np.where(bad[:, None], 1.0, norm)
+        n[bad] = (0.0, 0.0, 1.0)
+        return _readonly(n)
+
+    @cached_property
     def face_barycenters(self) -> np.ndarray:
         return _readonly(self.face_corners.mean(axis=1))
 
@@ -122,12 +147,7 @@ class TriMesh:
 
     @cached_property
     def _edge_map(self) -> tuple[np.ndarray, np.ndarray]:
-        he = self.half_edges
-        lo, hi = he.min(axis=1), he.max(axis=1)
-        n = max(self.n_vertices, 1)
-        keys, inverse = np.unique(lo * n + hi, return_inverse=True)  # 1-D keys: fast
-        edges = np.stack([keys // n, keys % n], axis=1)
-        return edges, inverse.reshape(-1)
+        return edges_of(self.faces, self.n_vertices)
 
     @cached_property
     def edges(self) -> np.ndarray:

@@ -19,6 +19,8 @@ from __future__ import annotations
 import numpy as np
 import scipy.sparse as sp
 
+from congviz.core.mesh import edges_of
+
 VERSIONS = (1, 2, 3)
 _EPS = 1e-300
 
@@ -30,13 +32,9 @@ def _check_version(version: int) -> int:
 
 
 def unique_edges(faces: np.ndarray) -> np.ndarray:
-    """``E×2`` unique undirected edges of ``faces`` (sorted pairs, lexicographic order)."""
-    faces = np.asarray(faces, dtype=np.int64)
-    he = np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]], axis=0)
-    lo, hi = he.min(axis=1), he.max(axis=1)
-    n = int(hi.max()) + 1 if hi.size else 1
-    key = np.unique(lo * n + hi)  # 1-D integer keys: much faster than np.unique(axis=0)
-    return np.stack([key // n, key % n], axis=1)
+    """``E×2`` unique undirected edges of ``faces`` (sorted pairs, lexicographic order):
+    :func:`congviz.core.mesh.edges_of`, the kernel :attr:`TriMesh.edges` caches."""
+    return edges_of(faces)[0]
 
 
 def _opposite_edges(a: np.ndarray, faces: np.ndarray) -> np.ndarray:

@@ -51,11 +51,11 @@ def vertex_normals(mesh: TriMesh, method: str = "area") -> np.ndarray:
         flip = np.einsum("ij,ij->i", n, ref) < 0
         n[flip] *= -1.0
         return _normalize(n, ref)
+    if method == "area":
+        return np.array(mesh.area_weighted_normals)  # the one implementation, cached on the mesh
     fn = mesh.face_normals
     F = mesh.n_faces
-    if method == "area":
-        w = np.repeat(mesh.face_areas[:, None], 3, axis=1)
-    elif method == "angle":
+    if method == "angle":
         w = _corner_angles(mesh)
     elif method == "uniform":
         w = np.ones((F, 3))

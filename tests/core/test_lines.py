@@ -14,27 +14,17 @@ from scipy.spatial import Delaunay, cKDTree
 from congviz.core import lines as L
 from congviz.core.curvature import face_curvatures
 from congviz.core.mesh import TriMesh
+from congviz.core.surfaces import torus as torus_surface
+from congviz.core.surfaces import torus_mesh
 
 R_T, r_T = 1.0, 0.4
 
 
 # ----------------------------------------------------------------------------- meshes
 def torus(nu: int, nv: int, R: float = R_T, r: float = r_T):
-    """Regular (u, v) grid torus, outward winding; returns mesh and exact unit normals."""
-    u = np.arange(nu) * 2 * np.pi / nu
-    v = np.arange(nv) * 2 * np.pi / nv
-    U, V = np.meshgrid(u, v, indexing="ij")
-    rho = R + r * np.cos(V)
-    x = np.stack([rho * np.cos(U), rho * np.sin(U), r * np.sin(V)], -1).reshape(-1, 3)
-    n = np.stack([np.cos(V) * np.cos(U), np.cos(V) * np.sin(U), np.sin(V)], -1).reshape(-1, 3)
-    I, J = np.meshgrid(np.arange(nu), np.arange(nv), indexing="ij")
-
-    def idx(i, j):
-        return (i % nu) * nv + (j % nv)
-
-    a, b, c, d = idx(I, J), idx(I + 1, J), idx(I + 1, J + 1), idx(I, J + 1)
-    f = np.concatenate([np.stack([a, b, c], -1).reshape(-1, 3), np.stack([a, c, d], -1).reshape(-1, 3)])
-    return TriMesh(x, f), n
+    """Regular (u, v) grid torus (:func:`congviz.core.surfaces.torus_mesh`) and its exact unit normals."""
+    mesh = torus_mesh(nu, nv, R, r)
+    return mesh, torus_surface(R, r).normal(mesh.vertices)
 
 
 def torus_dirs(p, R: float = R_T):
