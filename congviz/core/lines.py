@@ -75,7 +75,8 @@ class Stop(IntEnum):
 
 #: Names of the stop codes (index = :class:`Stop` value).
 STOP_REASONS = tuple(c.reason for c in Stop)
-_CODE = {c.reason: int(c) for c in Stop}
+#: Stop reason name → code (what ``.vtp`` files store as ``stop_start`` / ``stop_end``).
+STOP_CODES = {c.reason: int(c) for c in Stop}
 OK, BOUNDARY, UMBILIC, NO_TORSAL, INVALID = Stop.OK, Stop.BOUNDARY, Stop.UMBILIC, Stop.NO_TORSAL, Stop.INVALID
 SINGULARITY, LOOP, LENGTH, STEPS, SEPARATION = Stop.SINGULARITY, Stop.LOOP, Stop.LENGTH, Stop.STEPS, Stop.SEPARATION
 
@@ -117,7 +118,7 @@ class LineField:
     def with_stop(self, mask, reason: str) -> LineField:
         """A copy where faces in ``mask`` (and still valid) get stop ``reason``."""
         stop = self.stop.copy()
-        stop[np.asarray(mask, dtype=bool) & (stop == OK)] = _CODE[reason]
+        stop[np.asarray(mask, dtype=bool) & (stop == OK)] = STOP_CODES[reason]
         return LineField(self.directions, stop, self.kind)
 
 
@@ -268,8 +269,11 @@ class Seeds:
 def barycentric(mesh: TriMesh, faces, points) -> np.ndarray:
     """Barycentric coordinates of ``points`` projected onto the planes of ``faces``."""
     faces = np.asarray(faces, dtype=np.int64)
-    c = mesh.face_corners[faces]
-    p = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    return _bary_coords(mesh.face_corners[faces], np.asarray(points, dtype=np.float64).reshape(-1, 3))
+
+
+def _bary_coords(c: np.ndarray, p: np.ndarray) -> np.ndarray:
+    """Barycentric coordinates of points ``p`` (``n×3``) projected onto the triangles ``c`` (``n×3×3``)."""
     v0, v1, v2 = c[:, 1] - c[:, 0], c[:, 2] - c[:, 0], p - c[:, 0]
     d00 = np.einsum("ij,ij->i", v0, v0)
     d01 = np.einsum("ij,ij->i", v0, v1)
@@ -699,14 +703,7 @@ def _default_opts(mesh: TriMesh, method, max_length, max_steps, singularity_angl
 
 def _bary_in(corners: np.ndarray, points: np.ndarray) -> np.ndarray:
     """Barycentric coordinates of points lying on the triangles ``corners`` (``n×3×3``), clipped."""
-    v0, v1, v2 = corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0], points - corners[:, 0]
-    d00, d01, d11 = (np.einsum("ij,ij->i", x, y) for x, y in ((v0, v0), (v0, v1), (v1, v1)))
-    d20, d21 = np.einsum("ij,ij->i", v2, v0), np.einsum("ij,ij->i", v2, v1)
-    den = d00 * d11 - d01 * d01
-    den = np.where(np.abs(den) > _EPS, den, 1.0)
-    l1 = (d11 * d20 - d01 * d21) / den
-    l2 = (d00 * d21 - d01 * d20) / den
-    b = np.clip(np.stack([1.0 - l1 - l2, l1, l2], axis=1), 0.0, None)
+    b = np.clip(_bary_coords(corners, points), 0.0, None)
     return b / np.maximum(b.sum(axis=1, keepdims=True), _EPS)
 
 

@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 import pyvista as pv
 
-from congviz.core.lines import STOP_REASONS, Polylines, TorsalLines
+from congviz.core.lines import STOP_CODES, Polylines, TorsalLines
 
 #: Integer codes of the line kinds written as cell data ``"kind_id"`` (for colouring).
 KIND_IDS = {
@@ -26,7 +26,7 @@ def polylines_to_pyvista(polylines: Polylines, *, min_points: int = 2) -> pv.Pol
     """A ``PolyData`` with one VTK poly-line cell per line of at least ``min_points`` points.
 
     Cell data: ``"kind"`` (string), ``"kind_id"`` (int, :data:`KIND_IDS`, −1 if unknown),
-    ``"stop_start"``, ``"stop_end"`` (int codes into :data:`congviz.core.lines.STOP_REASONS`),
+    ``"stop_start"``, ``"stop_end"`` (int codes, :data:`congviz.core.lines.STOP_CODES`),
     ``"line_id"`` (index in ``polylines``), ``"length"``. Point data: ``"face"``.
     """
     sel = np.flatnonzero(polylines.counts >= min_points)
@@ -39,11 +39,10 @@ def polylines_to_pyvista(polylines: Polylines, *, min_points: int = 2) -> pv.Pol
     conn = np.arange(pl.n_points, dtype=np.int64)
     cells = np.insert(conn, pl.offsets[:-1], cnt)
     poly.lines = cells
-    code = {name: i for i, name in enumerate(STOP_REASONS)}
     poly.cell_data["kind"] = np.asarray(pl.kind, dtype=str)
     poly.cell_data["kind_id"] = np.asarray([KIND_IDS.get(str(k), -1) for k in pl.kind], dtype=np.int32)
-    poly.cell_data["stop_start"] = np.asarray([code.get(str(s), -1) for s in pl.stop_start], dtype=np.int32)
-    poly.cell_data["stop_end"] = np.asarray([code.get(str(s), -1) for s in pl.stop_end], dtype=np.int32)
+    poly.cell_data["stop_start"] = np.asarray([STOP_CODES.get(str(s), -1) for s in pl.stop_start], dtype=np.int32)
+    poly.cell_data["stop_end"] = np.asarray([STOP_CODES.get(str(s), -1) for s in pl.stop_end], dtype=np.int32)
     poly.cell_data["line_id"] = sel.astype(np.int64)
     poly.cell_data["length"] = pl.lengths()
     poly.point_data["face"] = pl.faces.astype(np.int64)

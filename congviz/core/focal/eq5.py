@@ -24,6 +24,7 @@ from enum import IntEnum
 import numpy as np
 
 from congviz.core.curvature import face_curvatures
+from congviz.core.linalg import tangent_bases
 
 _TINY = 1e-300
 #: |μ| ≥ 1/INFINITY_TOL (μ = λ in units of the face size) counts as a focal point at infinity.
@@ -100,12 +101,15 @@ def _unit(x):
 
 
 def _plane_basis(n):
-    """Orthonormal ``t1, t2`` with ``t1 × t2 = n̂`` for (batched) nonzero ``n``."""
-    n = _unit(np.asarray(n, dtype=float))
-    ref = np.where((np.abs(n[..., 0]) < 0.9)[..., None], np.array([1.0, 0.0, 0.0]), np.array([0.0, 1.0, 0.0]))
-    t1 = _unit(ref - _dot(ref, n)[..., None] * n)
-    t2 = np.cross(n, t1)
-    return t1, t2
+    """Orthonormal ``t1, t2`` with ``t1 × t2 = n̂`` for (batched) nonzero ``n``:
+    :func:`congviz.core.linalg.tangent_bases` over any leading axes."""
+    n = np.asarray(n, dtype=float)
+    flat = n.reshape(-1, 3)
+    zero = ~(np.linalg.norm(flat, axis=1) > _TINY)
+    if zero.any():  # a degenerate plane: any basis (not NaN)
+        flat = np.where(zero[:, None], np.array([0.0, 0.0, 1.0]), flat)
+    T = tangent_bases(flat).reshape(n.shape[:-1] + (2, 3))
+    return T[..., 0, :], T[..., 1, :]
 
 
 def _as_face(a, e):

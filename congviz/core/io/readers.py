@@ -210,14 +210,7 @@ def _parse_obj(data: bytes, label: str):
             "(OBJ indices start at 1; negative indices count back from the last vertex)",
         )
     idx0 = np.where(idx > 0, idx - 1, nv_at + idx)
-    bad = (idx0 < 0) | (idx0 >= nV)
-    if bad.any():
-        c = int(np.flatnonzero(bad)[0])
-        raise MeshError(
-            label,
-            f"line {f_lines[face_of_corner[c]]}: face vertex index {int(idx[c])} is out of range "
-            f"(the file has {nV} vertices)",
-        )
+    _check_index_range(idx, (idx0 < 0) | (idx0 >= nV), face_of_corner, f_lines, label, f"the file has {nV} vertices")
 
     warnings: list[str] = []
     normals = None
@@ -247,6 +240,14 @@ def _parse_obj(data: bytes, label: str):
             elif len(vn) == nV:
                 normals = vn  # one 'vn' per 'v', faces do not reference them: the usual implicit pairing
     return vertices, Flat(idx0, sizes), normals, warnings
+
+
+def _check_index_range(idx, bad, face_of_corner, f_lines, label, detail: str) -> None:
+    """Reject the first face vertex index flagged ``bad``, naming its line and ``detail``."""
+    if bad.any():
+        c = int(np.flatnonzero(bad)[0])
+        raise MeshError(label, f"line {f_lines[face_of_corner[c]]}: face vertex index {int(idx[c])} is out of "
+                               f"range ({detail})")
 
 
 def _split_slashed(tokens: list[str]) -> np.ndarray | None:
@@ -381,14 +382,8 @@ def _parse_off(data: bytes, label: str):
     face_of_corner = np.repeat(np.arange(nf), sizes)
     f_lines = [ln for ln, _ in frows]
     idx = _parse_ints(toks, face_of_corner, f_lines, label, "face vertex index")
-    bad = (idx < 0) | (idx >= nv)
-    if bad.any():
-        c = int(np.flatnonzero(bad)[0])
-        raise MeshError(
-            label,
-            f"line {f_lines[face_of_corner[c]]}: face vertex index {int(idx[c])} is out of range "
-            f"(the file has {nv} vertices, indices 0..{nv - 1})",
-        )
+    _check_index_range(idx, (idx < 0) | (idx >= nv), face_of_corner, f_lines, label,
+                       f"the file has {nv} vertices, indices 0..{nv - 1}")
     return vertices, Flat(idx, sizes), normals, []
 
 
