@@ -14,8 +14,8 @@ from scipy.spatial import Delaunay, cKDTree
 from congviz.core import lines as L
 from congviz.core.curvature import face_curvatures
 from congviz.core.mesh import TriMesh
+from congviz.core.surfaces import icosphere_mesh, torus_mesh
 from congviz.core.surfaces import torus as torus_surface
-from congviz.core.surfaces import torus_mesh
 
 R_T, r_T = 1.0, 0.4
 
@@ -56,24 +56,9 @@ def saddle(n: int = 30, jitter: float = 0.3, seed: int = 1):
 
 
 def icosphere(sub: int = 3, R: float = 1.0):
-    t = (1 + 5**0.5) / 2
-    v = np.array([[-1, t, 0], [1, t, 0], [-1, -t, 0], [1, -t, 0], [0, -1, t], [0, 1, t], [0, -1, -t], [0, 1, -t],
-                  [t, 0, -1], [t, 0, 1], [-t, 0, -1], [-t, 0, 1]], float)
-    f = np.array([[0, 11, 5], [0, 5, 1], [0, 1, 7], [0, 7, 10], [0, 10, 11], [1, 5, 9], [5, 11, 4], [11, 10, 2],
-                  [10, 7, 6], [7, 1, 8], [3, 9, 4], [3, 4, 2], [3, 2, 6], [3, 6, 8], [3, 8, 9], [4, 9, 5],
-                  [2, 4, 11], [6, 2, 10], [8, 6, 7], [9, 8, 1]])
-    v /= np.linalg.norm(v, axis=1, keepdims=True)
-    for _ in range(sub):
-        e = np.sort(np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]]), axis=1)
-        uniq, inv = np.unique(e, axis=0, return_inverse=True)
-        mid = v[uniq].mean(axis=1)
-        mid /= np.linalg.norm(mid, axis=1, keepdims=True)
-        m = inv.reshape(3, -1).T + len(v)
-        v = np.concatenate([v, mid])
-        a, b, c = f.T
-        ab, bc, ca = m.T
-        f = np.concatenate([np.stack(x, 1) for x in ((a, ab, ca), (b, bc, ab), (c, ca, bc), (ab, bc, ca))])
-    return TriMesh(R * v, f), v.copy()
+    """Geodesic sphere (:func:`congviz.core.surfaces.icosphere_mesh`) and its exact unit normals."""
+    mesh = icosphere_mesh(sub, radius=R)
+    return mesh, mesh.vertices / np.linalg.norm(mesh.vertices, axis=1, keepdims=True)
 
 
 def project_field(mesh: TriMesh, d, kind="analytic"):
