@@ -229,8 +229,10 @@ def focal_coefficients(a, e, u, v):
 
     ``[x_u, x_v, x_λ] = [e_u, e_v, e] λ² + ([a_u, e_v, e] + [e_u, a_v, e]) λ + [a_u, a_v, e]``.
     """
-    p = face_parametrization(a, e)
-    d = line_direction(a, e, u, v)
+    return _focal_coefficients(face_parametrization(a, e), line_direction(a, e, u, v))
+
+
+def _focal_coefficients(p: FaceParametrization, d):
     c2 = _det3(p.e_u, p.e_v, d)
     c1 = _det3(p.a_u, p.e_v, d) + _det3(p.e_u, p.a_v, d)
     c0 = _det3(p.a_u, p.a_v, d)
@@ -329,8 +331,10 @@ def barycenter_focal_points(a, e) -> FocalRoots:
 def torsal_matrix(a, e, u, v):
     """``M = [[A, B/2], [B/2, C]]`` of Eq. 1 at ``(u, v)`` (docs/conventions.md: the printed matrix drops 1/2):
     ``A = [e_u, a_u, e]``, ``B = [e_u, a_v, e] + [e_v, a_u, e]``, ``C = [e_v, a_v, e]``."""
-    p = face_parametrization(a, e)
-    d = line_direction(a, e, u, v)
+    return _torsal_matrix(face_parametrization(a, e), line_direction(a, e, u, v))
+
+
+def _torsal_matrix(p: FaceParametrization, d):
     A = _det3(p.e_u, p.a_u, d)
     B = _det3(p.e_u, p.a_v, d) + _det3(p.e_v, p.a_u, d)
     C = _det3(p.e_v, p.a_v, d)
@@ -368,8 +372,8 @@ def torsal_directions(a, e, u, v, lam_ref=0.0, tol=1e-9, double_tol=DOUBLE_ROOT_
     u = np.asarray(u, dtype=float)
     v = np.asarray(v, dtype=float)
     lam_ref = np.asarray(lam_ref, dtype=float)
-    d = line_direction(a, e, u, v)
-    M = torsal_matrix(a, e, u, v)
+    d = p.e0 + u[..., None] * p.e_u + v[..., None] * p.e_v  # e(u, v)
+    M = _torsal_matrix(p, d)
     sigma = _norm(d) * (_norm(p.a_u) + _norm(p.a_v)) * (_norm(p.e_u) + _norm(p.e_v))
     flat = sigma <= 1e-14 * _norm(d) ** 2 * p.size
     Mn = M / np.where(flat, 1.0, sigma)[..., None, None]
@@ -381,7 +385,7 @@ def torsal_directions(a, e, u, v, lam_ref=0.0, tol=1e-9, double_tol=DOUBLE_ROOT_
     # Where Eq. 3 has a double root, M is either of rank one (one torsal direction: parabolic) or
     # vanishes to first order with both eigenvalues comparable (umbilic line: every direction is
     # torsal, DEGENERATE).
-    _, _, k3 = solve_focal_quadratic(*focal_coefficients(a, e, u, v), p.lam_scale, double_tol)
+    _, _, k3 = solve_focal_quadratic(*_focal_coefficients(p, d), p.lam_scale, double_tol)
     ratio = np.minimum(np.abs(lo), np.abs(hi)) / np.maximum(s, _TINY)
     umb_like = (lo * hi < 0) & (ratio > UMBILIC_FORM_RATIO)
     deg = flat | (s <= tol) | (((k3 == PARABOLIC) | (k3 == DEGENERATE)) & umb_like)
