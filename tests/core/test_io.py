@@ -928,3 +928,25 @@ def test_polygon_with_repeated_corner():
     m, w = repair_mesh(V, [[0, 1, 1, 2, 3]])
     assert m.face_areas.sum() == pytest.approx(1.0)
     assert any("degenerate" in x for x in w)
+
+
+# ---------------------------------------------------------------------- writers
+def test_write_obj_round_trips_bit_for_bit(tmp_path):
+    from congviz.core.io import write_obj
+    from congviz.core.surfaces import irregular_torus_mesh
+
+    m = irregular_torus_mesh(500, seed=5)
+    n = m.area_weighted_normals
+    p = write_obj(tmp_path / "t.obj", m.vertices, m.faces, n, comment="two\nlines")
+    back, w = load_mesh(p)
+    assert w == []
+    np.testing.assert_array_equal(back.vertices, m.vertices)
+    np.testing.assert_array_equal(back.faces, m.faces)
+    np.testing.assert_allclose(back.vertex_normals_file, n, rtol=0, atol=1e-15)
+    assert p.read_text().startswith("# two\n# lines\nv ")
+    plain, _ = load_mesh(write_obj(tmp_path / "p.obj", m.vertices, m.faces))
+    assert plain.vertex_normals_file is None and np.array_equal(plain.faces, m.faces)
+    from congviz.core.atomic import OutputError
+
+    with pytest.raises(OutputError, match="nope"):
+        write_obj(tmp_path / "nope" / "x.obj", m.vertices, m.faces)
