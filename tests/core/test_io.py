@@ -139,9 +139,36 @@ def test_empty_file(tmp_path, ext):
     assert "empty" in e.message
 
 
-def test_whitespace_only_file(tmp_path):
-    e = err(write(tmp_path, "blank.obj", " \n\t\r\n  \n"))
-    assert "empty" in e.message
+#: One-file rejections: (case, file name, content, phrases the one-line message must contain).
+REJECTIONS = [
+    ("whitespace_only_file", "blank.obj", " \n\t\r\n  \n", ("empty",)),
+    ("comment_only_off", "c.off", "# nothing here\n# at all\n", ("only comments",)),
+    ("garbage_text_obj", "g.obj", "hello world\nthis is not a mesh\n", ("not an OBJ mesh",)),
+    ("garbage_off", "g.off", "hello world\nnot an off file\n", ("OFF",)),
+    ("no_faces", "pts.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\n", ("no faces", "3 vertices")),
+    ("negative_index_out_of_range_obj", "neg.obj", "v 0 0 0\nv 1 0 0\nf -1 -2 -3\nv 0 1 0\n",
+     ("line 3", "-3", "out of range")),
+    ("obj_index_zero_is_invalid", "zero.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 0 1 2\n",
+     ("index 0", "invalid", "start at 1")),
+    ("index_out_of_range_off", "oor.off", "OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 3\n", ("index 3", "out of range")),
+    ("negative_index_off", "neg.off", "OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 -1\n", ("out of range",)),
+    ("obj_vertex_with_two_numbers", "v2.obj", "v 0 0 0\nv 1 0\nv 0 1 0\nf 1 2 3\n",
+     ("line 2", "2 coordinate", "expected 3")),
+    ("obj_invalid_number", "bad.obj", "v 0 0 0\nv 1 x 0\nv 0 1 0\nf 1 2 3\n", ("line 2", "invalid number")),
+    ("obj_invalid_face_index", "bad.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 z\n",
+     ("line 4", "invalid face vertex index")),
+    ("off_truncated", "t.off", "OFF\n4 4 0\n0 0 0\n1 0 0\n", ("4 vertices",)),
+    ("off_no_faces", "t.off", "OFF\n3 0 0\n0 0 0\n1 0 0\n0 1 0\n", ("no faces",)),
+    ("only_two_vertex_faces", "lines.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2\nf 2 3\n",
+     ("all 2 faces are degenerate",)),
+]
+
+
+@pytest.mark.parametrize(("case", "name", "content", "phrases"), REJECTIONS, ids=[r[0] for r in REJECTIONS])
+def test_rejected_file_names_the_problem(tmp_path, case, name, content, phrases):
+    e = err(write(tmp_path, name, content))
+    for phrase in phrases:
+        assert phrase in e.message, (case, e.message)
 
 
 @pytest.mark.parametrize("name", ["mesh.xyz", "mesh.txt", "mesh"])
@@ -156,25 +183,10 @@ def test_comment_only_obj(tmp_path):
     assert "only comments" in e.message
 
 
-def test_comment_only_off(tmp_path):
-    e = err(write(tmp_path, "c.off", "# nothing here\n# at all\n"))
-    assert "only comments" in e.message
-
-
-def test_garbage_text_obj(tmp_path):
-    e = err(write(tmp_path, "g.obj", "hello world\nthis is not a mesh\n"))
-    assert "not an OBJ mesh" in e.message
-
-
 def test_garbage_binary_obj(tmp_path):
     rng = np.random.default_rng(0)
     e = err(write(tmp_path, "g.obj", rng.integers(0, 256, 4000, dtype=np.uint8).tobytes() + b"\x00"))
     assert "binary" in e.message
-
-
-def test_garbage_off(tmp_path):
-    e = err(write(tmp_path, "g.off", "hello world\nnot an off file\n"))
-    assert "OFF" in e.message
 
 
 @pytest.mark.parametrize("ext", [".ply", ".stl", ".glb"])
@@ -182,11 +194,6 @@ def test_garbage_trimesh_formats(tmp_path, ext):
     e = err(write(tmp_path, "g" + ext, b"garbage garbage garbage\n" * 50))
     assert e.path.endswith("g" + ext)
     assert ext[1:].upper() in e.message
-
-
-def test_no_faces(tmp_path):
-    e = err(write(tmp_path, "pts.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\n"))
-    assert "no faces" in e.message and "3 vertices" in e.message
 
 
 def test_no_faces_repair_mesh():
@@ -225,26 +232,6 @@ def test_index_out_of_range_obj(tmp_path):
     assert "line 4" in e.message and "index 4" in e.message and "out of range" in e.message
 
 
-def test_negative_index_out_of_range_obj(tmp_path):
-    e = err(write(tmp_path, "neg.obj", "v 0 0 0\nv 1 0 0\nf -1 -2 -3\nv 0 1 0\n"))
-    assert "line 3" in e.message and "-3" in e.message and "out of range" in e.message
-
-
-def test_obj_index_zero_is_invalid(tmp_path):
-    e = err(write(tmp_path, "zero.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 0 1 2\n"))
-    assert "index 0" in e.message and "invalid" in e.message and "start at 1" in e.message
-
-
-def test_index_out_of_range_off(tmp_path):
-    e = err(write(tmp_path, "oor.off", "OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 3\n"))
-    assert "index 3" in e.message and "out of range" in e.message
-
-
-def test_negative_index_off(tmp_path):
-    e = err(write(tmp_path, "neg.off", "OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 -1\n"))
-    assert "out of range" in e.message
-
-
 def test_index_out_of_range_ply(tmp_path):
     text = (
         "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\nproperty float z\n"
@@ -257,21 +244,6 @@ def test_index_out_of_range_ply(tmp_path):
 def test_index_out_of_range_repair_mesh():
     e = err(lambda: repair_mesh(TETRA_V, [[0, 1, 2], [0, 1, 9]], name="m"))
     assert "face 1" in e.message and "9" in e.message and "out of range" in e.message
-
-
-def test_obj_vertex_with_two_numbers(tmp_path):
-    e = err(write(tmp_path, "v2.obj", "v 0 0 0\nv 1 0\nv 0 1 0\nf 1 2 3\n"))
-    assert "line 2" in e.message and "2 coordinate" in e.message and "expected 3" in e.message
-
-
-def test_obj_invalid_number(tmp_path):
-    e = err(write(tmp_path, "bad.obj", "v 0 0 0\nv 1 x 0\nv 0 1 0\nf 1 2 3\n"))
-    assert "line 2" in e.message and "invalid number" in e.message
-
-
-def test_obj_invalid_face_index(tmp_path):
-    e = err(write(tmp_path, "bad.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 z\n"))
-    assert "line 4" in e.message and "invalid face vertex index" in e.message
 
 
 def test_repair_mesh_2d_vertices():
@@ -757,16 +729,6 @@ def test_off_variants(tmp_path):
     np.testing.assert_allclose(np.linalg.norm(m.vertex_normals_file, axis=1), 1.0)
 
 
-def test_off_truncated(tmp_path):
-    e = err(write(tmp_path, "t.off", "OFF\n4 4 0\n0 0 0\n1 0 0\n"))
-    assert "4 vertices" in e.message
-
-
-def test_off_no_faces(tmp_path):
-    e = err(write(tmp_path, "t.off", "OFF\n3 0 0\n0 0 0\n1 0 0\n0 1 0\n"))
-    assert "no faces" in e.message
-
-
 # ---------------------------------------------------------------------- round trips via trimesh export
 @pytest.mark.parametrize("ftype", ["ply", "stl", "off", "glb", "obj"])
 def test_round_trip_trimesh_export(tmp_path, ftype):
@@ -916,11 +878,6 @@ def test_gltf_with_external_buffer(tmp_path):
     gltf = next(tmp_path / k for k in files if k.endswith(".gltf"))
     m, w = load_mesh(gltf)
     assert m.n_faces == len(s.faces) and m.is_closed and signed_volume(m) > 0
-
-
-def test_only_two_vertex_faces(tmp_path):
-    e = err(write(tmp_path, "lines.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2\nf 2 3\n"))
-    assert "all 2 faces are degenerate" in e.message
 
 
 def test_polygon_with_repeated_corner():
