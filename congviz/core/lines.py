@@ -213,7 +213,7 @@ def torsal_fields(
 ) -> tuple[LineField, LineField]:
     """The two torsal directions of the face congruence through the barycenter line (Eq. 1).
 
-    The directions and their classification are :func:`congviz.core.focal.torsal_directions` at
+    The directions and their classification are :func:`congviz.core.focal.torsal_parameters` at
     ``(u, v) = (1/3, 1/3)`` (the coefficients ``A, B, C`` of Eq. 1 live there, once): the face
     direction of a root ``(u_t, v_t)`` is ``u_t a_u + v_t a_v``. For a normal congruence these are
     the principal directions; family 1 is the one closer to ``dir1`` of ``curv`` (version-2 face
@@ -224,19 +224,22 @@ def torsal_fields(
     directions coincide within ``umbilic_tol``, or every direction is torsal) are ``"umbilic"``.
     """
     from congviz.core.curvature import face_curvatures
-    from congviz.core.focal import ELLIPTIC, HYPERBOLIC, torsal_directions
+    from congviz.core.focal import ELLIPTIC, HYPERBOLIC, torsal_parameters
 
     e = np.asarray(normals, dtype=np.float64)
     if curv is None:
         curv = face_curvatures(mesh.vertices, mesh.faces, e, version=2)
     third = np.full(mesh.n_faces, 1.0 / 3.0)
     with np.errstate(invalid="ignore", divide="ignore"):
-        td = torsal_directions(mesh.face_corners, e[mesh.faces], third, third, double_tol=umbilic_tol**2)
-    d1, d2 = td.tangents[:, 0], td.tangents[:, 1]
+        kind, uv = torsal_parameters(mesh.face_corners, e[mesh.faces], third, third, double_tol=umbilic_tol**2)
+    c = mesh.face_corners
+    au, av = c[:, 1] - c[:, 0], c[:, 2] - c[:, 0]
+    d1 = _unit(uv[:, 0, :1] * au + uv[:, 0, 1:] * av)
+    d2 = _unit(uv[:, 1, :1] * au + uv[:, 1, 1:] * av)
     ref = np.asarray(curv.dir1, dtype=np.float64)
     swap = np.abs(np.einsum("ij,ij->i", d2, ref)) > np.abs(np.einsum("ij,ij->i", d1, ref))
     d1, d2 = np.where(swap[:, None], d2, d1), np.where(swap[:, None], d1, d2)
-    kind = np.asarray(td.kind)
+    kind = np.asarray(kind)
     stop = np.full(mesh.n_faces, UMBILIC, dtype=np.int8)
     stop[kind == HYPERBOLIC] = OK
     stop[kind == ELLIPTIC] = NO_TORSAL

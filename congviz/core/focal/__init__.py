@@ -50,6 +50,7 @@ from congviz.core.focal.eq5 import (
     solve_focal_quadratic,
     torsal_directions,
     torsal_matrix,
+    torsal_parameters,
 )
 from congviz.core.focal.face import FaceGeometry, FocalPoint, Ray, face_geometry, jsonable
 from congviz.core.focal.orthogonal import OrthogonalMesh, orthogonal_mesh
@@ -72,5 +73,5 @@ __all__ = [
     "focal_distance_check", "focal_points", "jsonable", "line_direction", "normal_line", "offset_vertices",
     "orthogonal_mesh", "plane", "plane_normal", "plane_normal_coefficients", "plane_vertices",
     "principal_trihedron", "quadratic_kind", "reference_point", "solve_focal_quadratic", "torsal_directions",
-    "torsal_matrix",
+    "torsal_matrix", "torsal_parameters",
 ]

@@ -363,16 +363,26 @@ class TorsalDirections:
     real: np.ndarray
 
 
-def torsal_directions(a, e, u, v, lam_ref=0.0, tol=1e-9, double_tol=DOUBLE_ROOT_TOL) -> TorsalDirections:
-    """Torsal directions and torsal (focal) planes of ``L(u, v)`` from Eq. 1, classified as
-    hyperbolic / parabolic / elliptic (``kind``; the classification of the roots of Eq. 3,
-    :func:`quadratic_kind`, with the relative double-root tolerance ``double_tol``)."""
+def torsal_parameters(a, e, u, v, tol=1e-9, double_tol=DOUBLE_ROOT_TOL):
+    """The roots ``(u_t, v_t)`` of Eq. 1 on ``L(u, v)`` and their :class:`LineKind`, unordered.
+
+    Returns ``(kind (...), uv (..., 2, 2))``: the two unit parameter directions (the single one twice
+    for :data:`PARABOLIC`, an eigenbasis for :data:`DEGENERATE`, meaningless for :data:`ELLIPTIC`).
+    The classification is the one of the roots of Eq. 3 on the same line (:func:`quadratic_kind`
+    with the relative double-root tolerance ``double_tol``); :func:`torsal_directions` adds the
+    3D tangents, the torsal planes and the ordering.
+    """
     a, e = _as_face(a, e)
     p = face_parametrization(a, e)
     u = np.asarray(u, dtype=float)
     v = np.asarray(v, dtype=float)
-    lam_ref = np.asarray(lam_ref, dtype=float)
     d = p.e0 + u[..., None] * p.e_u + v[..., None] * p.e_v  # e(u, v)
+    kind, uv, _ = _torsal_roots(p, d, tol, double_tol)
+    return kind, uv
+
+
+def _torsal_roots(p: FaceParametrization, d, tol, double_tol):
+    """``(kind, uv, degenerate)`` of Eq. 1 for the parametrisation ``p`` and line directions ``d``."""
     M = _torsal_matrix(p, d)
     sigma = _norm(d) * (_norm(p.a_u) + _norm(p.a_v)) * (_norm(p.e_u) + _norm(p.e_v))
     flat = sigma <= 1e-14 * _norm(d) ** 2 * p.size
@@ -401,7 +411,20 @@ def torsal_directions(a, e, u, v, lam_ref=0.0, tol=1e-9, double_tol=DOUBLE_ROOT_
     null = np.where((np.abs(lo) <= np.abs(hi))[..., None], q0, q1)
     t_plus = np.where(para[..., None], null, np.where(deg[..., None], q0, t_plus))
     t_minus = np.where(para[..., None], null, np.where(deg[..., None], q1, t_minus))
-    uv = _unit(np.stack([t_plus, t_minus], axis=-2))
+    return kind, _unit(np.stack([t_plus, t_minus], axis=-2)), deg
+
+
+def torsal_directions(a, e, u, v, lam_ref=0.0, tol=1e-9, double_tol=DOUBLE_ROOT_TOL) -> TorsalDirections:
+    """Torsal directions and torsal (focal) planes of ``L(u, v)`` from Eq. 1, classified as
+    hyperbolic / parabolic / elliptic (``kind``; the classification of the roots of Eq. 3,
+    :func:`quadratic_kind`, with the relative double-root tolerance ``double_tol``)."""
+    a, e = _as_face(a, e)
+    p = face_parametrization(a, e)
+    u = np.asarray(u, dtype=float)
+    v = np.asarray(v, dtype=float)
+    lam_ref = np.asarray(lam_ref, dtype=float)
+    d = p.e0 + u[..., None] * p.e_u + v[..., None] * p.e_v  # e(u, v)
+    kind, uv, deg = _torsal_roots(p, d, tol, double_tol)
     real = np.stack([kind != ELLIPTIC] * 2, axis=-1)
     xu = p.a_u + lam_ref[..., None] * p.e_u
     xv = p.a_v + lam_ref[..., None] * p.e_v
