@@ -64,3 +64,17 @@ def test_cancel_stops_between_batches():
     assert 0 < part.n_lines < full.n_lines and part.info.get("cancelled") is True
     # what was traced before the cancel is the start of the full result
     np.testing.assert_array_equal(part.points, full.points[: part.n_points])
+
+
+def test_torsal_kind_through_the_entry_point_honours_cancel():
+    a = analyze(irregular_torus_mesh(2000, seed=3))
+    full = L.trace_kind(a.mesh, a.curvatures, "torsal", normals=a.normals)
+    assert isinstance(full, L.TorsalLines) and full.on_a.n_lines > 0
+    assert full.on_a.info["spacing"] == pytest.approx(L.default_spacing(a.mesh))
+    ev = threading.Event()
+    ev.set()
+    assert L.trace_kind(a.mesh, a.curvatures, "torsal", normals=a.normals, cancel=ev).on_a.n_lines == 0
+    with pytest.raises(ValueError, match="normals"):
+        L.trace_kind(a.mesh, a.curvatures, "torsal")
+    with pytest.raises(ValueError, match="unknown line kind"):
+        L.trace_kind(a.mesh, a.curvatures, "geodesic")
