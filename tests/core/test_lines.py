@@ -14,27 +14,17 @@ from scipy.spatial import Delaunay, cKDTree
 from congviz.core import lines as L
 from congviz.core.curvature import face_curvatures
 from congviz.core.mesh import TriMesh
+from congviz.core.surfaces import icosphere_mesh, torus_mesh
+from congviz.core.surfaces import torus as torus_surface
 
 R_T, r_T = 1.0, 0.4
 
 
 # ----------------------------------------------------------------------------- meshes
 def torus(nu: int, nv: int, R: float = R_T, r: float = r_T):
-    """Regular (u, v) grid torus, outward winding; returns mesh and exact unit normals."""
-    u = np.arange(nu) * 2 * np.pi / nu
-    v = np.arange(nv) * 2 * np.pi / nv
-    U, V = np.meshgrid(u, v, indexing="ij")
-    rho = R + r * np.cos(V)
-    x = np.stack([rho * np.cos(U), rho * np.sin(U), r * np.sin(V)], -1).reshape(-1, 3)
-    n = np.stack([np.cos(V) * np.cos(U), np.cos(V) * np.sin(U), np.sin(V)], -1).reshape(-1, 3)
-    I, J = np.meshgrid(np.arange(nu), np.arange(nv), indexing="ij")
-
-    def idx(i, j):
-        return (i % nu) * nv + (j % nv)
-
-    a, b, c, d = idx(I, J), idx(I + 1, J), idx(I + 1, J + 1), idx(I, J + 1)
-    f = np.concatenate([np.stack([a, b, c], -1).reshape(-1, 3), np.stack([a, c, d], -1).reshape(-1, 3)])
-    return TriMesh(x, f), n
+    """Regular (u, v) grid torus (:func:`congviz.core.surfaces.torus_mesh`) and its exact unit normals."""
+    mesh = torus_mesh(nu, nv, R, r)
+    return mesh, torus_surface(R, r).normal(mesh.vertices)
 
 
 def torus_dirs(p, R: float = R_T):
@@ -66,24 +56,9 @@ def saddle(n: int = 30, jitter: float = 0.3, seed: int = 1):
 
 
 def icosphere(sub: int = 3, R: float = 1.0):
-    t = (1 + 5**0.5) / 2
-    v = np.array([[-1, t, 0], [1, t, 0], [-1, -t, 0], [1, -t, 0], [0, -1, t], [0, 1, t], [0, -1, -t], [0, 1, -t],
-                  [t, 0, -1], [t, 0, 1], [-t, 0, -1], [-t, 0, 1]], float)
-    f = np.array([[0, 11, 5], [0, 5, 1], [0, 1, 7], [0, 7, 10], [0, 10, 11], [1, 5, 9], [5, 11, 4], [11, 10, 2],
-                  [10, 7, 6], [7, 1, 8], [3, 9, 4], [3, 4, 2], [3, 2, 6], [3, 6, 8], [3, 8, 9], [4, 9, 5],
-                  [2, 4, 11], [6, 2, 10], [8, 6, 7], [9, 8, 1]])
-    v /= np.linalg.norm(v, axis=1, keepdims=True)
-    for _ in range(sub):
-        e = np.sort(np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]]), axis=1)
-        uniq, inv = np.unique(e, axis=0, return_inverse=True)
-        mid = v[uniq].mean(axis=1)
-        mid /= np.linalg.norm(mid, axis=1, keepdims=True)
-        m = inv.reshape(3, -1).T + len(v)
-        v = np.concatenate([v, mid])
-        a, b, c = f.T
-        ab, bc, ca = m.T
-        f = np.concatenate([np.stack(x, 1) for x in ((a, ab, ca), (b, bc, ab), (c, ca, bc), (ab, bc, ca))])
-    return TriMesh(R * v, f), v.copy()
+    """Geodesic sphere (:func:`congviz.core.surfaces.icosphere_mesh`) and its exact unit normals."""
+    mesh = icosphere_mesh(sub, radius=R)
+    return mesh, mesh.vertices / np.linalg.norm(mesh.vertices, axis=1, keepdims=True)
 
 
 def project_field(mesh: TriMesh, d, kind="analytic"):
@@ -376,3 +351,31 @@ def test_npz_roundtrip_and_pyvista(tmp_path, saddle_mesh):
     assert set(poly.cell_data["kind"]) == {"asymptotic-1", "asymptotic-2"}
     out = save_vtp(pl, tmp_path / "lines.vtp")
     assert out.exists() and out.stat().st_size > 0
+
+
+def test_torsal_stops_follow_the_one_classification_rule(torus_mid):
+    """lines.torsal_fields classifies faces with focal.torsal_directions / quadratic_kind (one rule)."""
+    from congviz.core import focal as fc
+
+    mesh, n = torus_mid
+    rng = np.random.default_rng(4)
+    e = n + 0.6 * rng.normal(size=n.shape)  # far from normal: every kind of line occurs
+    t1, _ = L.torsal_fields(mesh, e, umbilic_tol=0.05)
+    third = np.full(mesh.n_faces, 1 / 3)
+    td = fc.torsal_directions(mesh.face_corners, e[mesh.faces], third, third, double_tol=0.05**2)
+    expect = np.select([td.kind == fc.HYPERBOLIC, td.kind == fc.ELLIPTIC], [L.Stop.OK, L.Stop.NO_TORSAL],
+                       L.Stop.UMBILIC)
+    np.testing.assert_array_equal(t1.stop, expect)
+    assert {int(L.Stop.OK), int(L.Stop.NO_TORSAL), int(L.Stop.UMBILIC)} <= set(np.unique(t1.stop).tolist())
+    # the classification is the sign of the discriminant of Eq. 3 (∝ −det M of Eq. 1)
+    c2, c1, c0 = fc.focal_coefficients(mesh.face_corners, e[mesh.faces], third, third)
+    D = c1 * c1 - 4 * c2 * c0
+    far = np.abs(D) > 0.01 * (c1 * c1 + 4 * np.abs(c2 * c0))
+    assert np.all((t1.stop[far] == L.Stop.NO_TORSAL) == (D[far] < 0))
+    # where defined, both directions solve Eq. 1: (u_t, v_t) M (u_t, v_t)ᵀ = 0
+    M = fc.torsal_matrix(mesh.face_corners, e[mesh.faces], third, third)
+    ok = t1.stop == L.Stop.OK
+    uv = td.uv[ok]
+    q = np.einsum("fki,fij,fkj->fk", uv, M[ok], uv) / np.abs(M[ok]).max(axis=(1, 2))[:, None]
+    assert np.abs(q).max() < 1e-9
+    assert L.STOP_REASONS[L.Stop.NO_TORSAL] == "no-torsal" and "PARABOLIC" not in vars(L)
