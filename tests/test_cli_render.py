@@ -13,7 +13,7 @@ pv = pytest.importorskip("pyvista")
 pv.OFF_SCREEN = True
 
 from congviz.cli import main  # noqa: E402
-from congviz.cli_render import SHOW, parse_camera, parse_size  # noqa: E402
+from congviz.cli.render import SHOW, parse_camera, parse_size  # noqa: E402
 from congviz.core.surfaces import torus_mesh  # noqa: E402
 
 W, H = 320, 240

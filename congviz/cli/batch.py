@@ -6,14 +6,14 @@
 Runs :func:`congviz.batch.run_batch` (local process pool, or a Dask distributed cluster with
 ``--scheduler``). Exit status 0 when every mesh was analysed (or was up to date), 1 when some
 failed (each failure is a row of the summary, the others are still written), 2 for a bad request,
-130 on Ctrl-C. Loaded by :func:`congviz.cli._load_extra_commands`.
+130 on Ctrl-C.
 """
 
 from __future__ import annotations
 
 import sys
 
-from congviz.cli import CliError, _add_analysis_options, _settings_from_args
+from congviz.cli._common import CliError, add_analysis_options, settings_from_args
 
 
 def cmd_batch(args) -> int:
@@ -26,7 +26,7 @@ def cmd_batch(args) -> int:
         raise CliError("give either --workers (a local pool) or --scheduler (a Dask cluster), not both")
     if args.format not in FORMATS:  # pragma: no cover - argparse checks the choices
         raise CliError(f"--format: choose {', '.join(FORMATS)}")
-    settings = _settings_from_args(args)
+    settings = settings_from_args(args)
     with progress.for_args(args, label="batch") as rep:
 
         def on_progress(done, total, row):
@@ -71,10 +71,8 @@ def register(subparsers) -> None:
                         "needs congviz[dask], and the workers must see the same files")
     p.add_argument("--force", action="store_true", help="recompute meshes whose result is up to date")
     p.add_argument("--quiet", action="store_true", help="no progress on stderr, no report on stdout")
-    _add_analysis_options(p, mesh=False)
+    add_analysis_options(p, mesh=False)
     p.set_defaults(func=cmd_batch)
 
 
-COMMANDS = [register]
-
-__all__ = ["COMMANDS", "cmd_batch", "register"]
+__all__ = ["cmd_batch", "register"]

@@ -2,23 +2,13 @@
 
 from __future__ import annotations
 
-from congviz.cli import CliError, _check_out
-
-
-def _size(text: str) -> tuple[int, int]:
-    try:
-        w, h = (int(x) for x in text.lower().split("x"))
-    except ValueError:
-        raise CliError(f"--size must be WxH (e.g. 1600x1000), got {text!r}") from None
-    if not (16 <= w <= 8192 and 16 <= h <= 8192):
-        raise CliError(f"--size {text}: width and height must be in 16..8192")
-    return w, h
+from congviz.cli._common import CliError, check_out, parse_size
 
 
 def cmd_lab(args) -> int:
     from congviz.core.lab import LabState, LabStateError, load_state
 
-    size = _size(args.size)
+    size = parse_size(args.size)
     try:
         if args.state:
             state = load_state(args.state)
@@ -29,7 +19,7 @@ def cmd_lab(args) -> int:
     if args.lam is not None:
         state.lam = float(args.lam)
     if args.out:
-        out = _check_out(args.out, (".png",))
+        out = check_out(args.out, (".png",))
         from congviz.core.atomic import OutputError
         from congviz.scene.lab import render_state
 
@@ -62,5 +52,3 @@ def register(sub) -> None:
     p.add_argument("--screenshot", metavar="FILE.png", help="open the window, save a screenshot of it, quit")
     p.set_defaults(func=cmd_lab)
 
-
-COMMANDS = [register]

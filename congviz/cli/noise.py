@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from congviz.cli import CliError, _check_out, _float_or_error, _warn
+from congviz.cli._common import CliError, check_out, float_or_error, warn
 
 
 def write_obj(path, vertices, faces, normals=None, comment: str = "") -> Path:
@@ -33,7 +33,7 @@ def write_obj(path, vertices, faces, normals=None, comment: str = "") -> Path:
 
 
 def _sigma(text: str) -> float:
-    x = _float_or_error(text)
+    x = float_or_error(text)
     if not (x >= 0 and x != float("inf")):
         raise argparse.ArgumentTypeError(f"must be a finite number >= 0: {text!r}")
     return x
@@ -43,9 +43,9 @@ def cmd_noise(args) -> int:
     from congviz.core.io import load_mesh
     from congviz.core.noise import add_noise
 
-    out = _check_out(args.out, (".obj",))
+    out = check_out(args.out, (".obj",))
     mesh, warnings = load_mesh(args.mesh)
-    _warn(warnings)
+    warn(warnings)
     noisy, normals = add_noise(mesh, args.vertex, args.normal, args.seed)
     write_obj(out, noisy.vertices, noisy.faces, normals,
               comment=f"congviz noise {Path(args.mesh).name}: vertex sigma {args.vertex} "
@@ -69,5 +69,3 @@ def register(subparsers) -> None:
     p.add_argument("--out", required=True, metavar="FILE.obj", help="output OBJ file")
     p.set_defaults(func=cmd_noise)
 
-
-COMMANDS = [register]

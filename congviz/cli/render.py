@@ -5,31 +5,29 @@
 
 ``MESH`` is a mesh file (analysed with the same options as ``congviz analyze``) or an ``.npz``
 written by ``congviz analyze --out``. Rendering uses :func:`congviz.scene.render.render_analysis`
-(no window, no X server needed). Loaded by :func:`congviz.cli._load_extra_commands`.
+(no window, no X server needed).
 """
 
 from __future__ import annotations
 
-import re
-import sys
 from pathlib import Path
 
-from congviz.cli import CliError, _add_analysis_options, _check_out, _float_or_error, _run_analysis
+from congviz.cli._common import (
+    OVERLAY_LINE_KINDS,
+    UP_AXES,
+    CliError,
+    add_analysis_options,
+    check_out,
+    float_or_error,
+    parse_size,
+    run_analysis,
+    warn,
+)
+from congviz.core.export import FACE_SCALARS as SHOW
 
-SHOW = ("H", "K", "k1", "k2", "beta", "residual")
+#: ``--camera`` presets (:func:`congviz.scene.mesh.set_camera` takes these names)
 CAMERA_PRESETS = ("iso", "xy", "xz", "yz", "-xy", "-xz", "-yz")
 DEFAULT_SIZE = (1200, 900)
-
-
-def parse_size(text: str) -> tuple[int, int]:
-    """``"WxH"`` → ``(W, H)``; both between 16 and 8192."""
-    m = re.fullmatch(r"\s*(\d+)\s*[xX×]\s*(\d+)\s*", text or "")
-    if not m:
-        raise CliError(f"--size: expected WxH (e.g. 1200x900), got {text!r}")
-    w, h = int(m.group(1)), int(m.group(2))
-    if not (16 <= w <= 8192 and 16 <= h <= 8192):
-        raise CliError(f"--size: width and height must be between 16 and 8192, got {w}x{h}")
-    return w, h
 
 
 def parse_camera(text: str | None):
@@ -71,7 +69,7 @@ def _load(args):
         from congviz.core.analysis import Analysis
 
         return Analysis.load(p)
-    return _run_analysis(args)
+    return run_analysis(args)
 
 
 def _render_session(args, out) -> int:
@@ -82,15 +80,14 @@ def _render_session(args, out) -> int:
         warnings = render_session(args.session, out, size=size)
     except SessionError as exc:
         raise CliError(str(exc)) from None
-    for w in warnings or []:
-        print(f"warning: {w}", file=sys.stderr)
+    warn(warnings or [])
     if not args.quiet:
         print(f"wrote {out} (session {args.session})")
     return 0
 
 
 def cmd_render(args) -> int:
-    out = _check_out(args.out, (".png",))
+    out = check_out(args.out, (".png",))
     if args.session:
         if args.mesh:
             raise CliError("give either MESH or --session, not both")
@@ -134,17 +131,17 @@ def register(subparsers) -> None:
         description="Analyse a mesh (or load an analyze --out .npz) and render one face quantity with the app's "
                     "scene code to a PNG, without opening a window.",
     )
-    _add_analysis_options(p, mesh_optional=True)
+    add_analysis_options(p, mesh_optional=True)
     p.add_argument("--session", metavar="FILE.json", help="re-render a session saved by the app (instead of MESH)")
     p.add_argument("--show", choices=SHOW, default="H", help="face quantity to colour by (default H)")
-    p.add_argument("--lines", choices=("principal", "asymptotic"), help="overlay evenly spaced traced lines")
-    p.add_argument("--range", nargs=2, type=_float_or_error, metavar=("LO", "HI"),
+    p.add_argument("--lines", choices=OVERLAY_LINE_KINDS, help="overlay evenly spaced traced lines")
+    p.add_argument("--range", nargs=2, type=float_or_error, metavar=("LO", "HI"),
                    help="colour range (default: robust, symmetric about 0 for signed quantities)")
     p.add_argument("--camera", metavar="VIEW",
                    help="iso (default), xy, xz, yz (prefix - for the opposite side) or 'x,y,z;fx,fy,fz;ux,uy,uz'")
     p.add_argument("--size", default=None, metavar="WxH",
                    help="image size in pixels (default 1200x900, or the session's viewport size)")
-    p.add_argument("--up", choices=("z", "y", "x"), default="z",
+    p.add_argument("--up", choices=UP_AXES, default="z",
                    help="axis pointing up in the isometric view (default z; scans such as the bunny: y)")
     p.add_argument("--edges", action="store_true", help="draw the mesh edges")
     p.add_argument("--no-colorbar", action="store_true", help="no colour bar")
@@ -154,6 +151,4 @@ def register(subparsers) -> None:
     p.set_defaults(func=cmd_render)
 
 
-COMMANDS = [register]
-
-__all__ = ["COMMANDS", "cmd_render", "parse_camera", "parse_size", "register"]
+__all__ = ["SHOW", "cmd_render", "parse_camera", "parse_size", "register"]

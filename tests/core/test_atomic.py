@@ -43,7 +43,7 @@ def lines(analysis):
 
 
 def _writers(analysis, lines):
-    from congviz.cli_noise import write_obj
+    from congviz.cli.noise import write_obj
     from congviz.scene.lines import save_vtp
     from congviz.scene.render import write_png
 

@@ -1,0 +1,96 @@
+"""The CLI is a package with one module per command, its choices taken from the core (issue 16, item 6)."""
+
+from __future__ import annotations
+
+import argparse
+import ast
+import importlib
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from congviz import cli
+from congviz.cli import _common
+
+ROOT = Path(__file__).resolve().parents[1]
+CLI = ROOT / "congviz" / "cli"
+
+
+def _subparsers(parser):
+    (action,) = [a for a in parser._actions if isinstance(a, argparse._SubParsersAction)]
+    return action.choices
+
+
+def _option(parser, flag):
+    (action,) = [a for a in parser._actions if flag in a.option_strings]
+    return action
+
+
+def test_one_module_per_command_and_every_command_registered():
+    commands = _subparsers(cli.build_parser())
+    assert list(commands) == ["analyze", "view", "inspect", "lines", "render", "noise", "lab", "batch"]
+    for name in commands:  # a module of the same name holds the command's function
+        mod = importlib.import_module(f"congviz.cli.{name}")
+        assert callable(getattr(mod, f"cmd_{name}")) and callable(mod.register)
+    assert not list((ROOT / "congviz").glob("cli_*.py")) and not (ROOT / "congviz" / "cli.py").exists()
+
+
+def test_command_modules_import_only_public_helpers_and_no_plugin_loader():
+    for path in CLI.glob("*.py"):
+        tree = ast.parse(path.read_text(encoding="utf-8"))
+        for node in ast.walk(tree):
+            if isinstance(node, ast.ImportFrom) and (node.module or "").startswith("congviz"):
+                private = [a.name for a in node.names if a.name.startswith("_") and a.name != "__version__"]
+                assert not private, f"{path.name} imports private {private} from {node.module}"
+            if isinstance(node, ast.Call) and getattr(node.func, "attr", "") == "import_module":
+                pytest.fail(f"{path.name} loads modules by name")
+        text = path.read_text(encoding="utf-8")
+        assert "ModuleNotFoundError" not in text, path.name
+
+
+def test_choices_are_the_cores_constants():
+    from congviz.core.analysis import CURVATURE_METHODS, PATCH_CHOICES
+    from congviz.core.export import FACE_SCALARS
+    from congviz.core.lab import PRESET_NAMES
+    from congviz.core.lines import LINE_KINDS
+    from congviz.core.normality import VERSIONS
+    from congviz.core.normals import METHODS
+
+    commands = _subparsers(cli.build_parser())
+    for name in ("analyze", "inspect", "lines", "render", "batch"):
+        p = commands[name]
+        assert tuple(_option(p, "--normals").choices) == METHODS
+        assert tuple(_option(p, "--normality").choices) == VERSIONS
+        assert tuple(_option(p, "--patch").choices) == PATCH_CHOICES
+    for name in ("analyze", "lines", "render", "batch"):
+        assert tuple(_option(commands[name], "--method").choices) == CURVATURE_METHODS
+    assert tuple(_option(commands["lines"], "--kind").choices) == LINE_KINDS
+    assert tuple(_option(commands["render"], "--show").choices) == FACE_SCALARS
+    assert tuple(_option(commands["lab"], "--preset").choices) == tuple(PRESET_NAMES)
+
+
+def test_overlay_and_up_choices_match_the_scene():
+    pytest.importorskip("pyvista")
+    from congviz.scene.mesh import LINE_KINDS, UP_AXES
+
+    assert _common.OVERLAY_LINE_KINDS == LINE_KINDS and _common.UP_AXES == tuple(UP_AXES)
+    commands = _subparsers(cli.build_parser())
+    for name in ("view", "render"):
+        assert tuple(_option(commands[name], "--lines").choices) == LINE_KINDS
+        assert tuple(_option(commands[name], "--up").choices) == tuple(UP_AXES)
+
+
+def test_entry_point_is_congviz_cli_main():
+    text = (ROOT / "pyproject.toml").read_text(encoding="utf-8")
+    assert 'congviz = "congviz.cli:main"' in text
+    r = subprocess.run([sys.executable, "-m", "congviz", "noise", "--help"], capture_output=True, text=True, cwd=ROOT)
+    assert r.returncode == 0 and "usage: congviz noise" in r.stdout
+
+
+@pytest.mark.parametrize("text", ["big", "640", "x480", "0x0", "9000x10"])
+def test_one_size_parser_for_render_and_lab(text):
+    with pytest.raises(_common.CliError, match="--size"):
+        _common.parse_size(text)
+    assert _common.parse_size(" 640 x 480 ") == (640, 480) == _common.parse_size("640×480")
