@@ -86,8 +86,7 @@ def analysis_job(source: Source, settings: AnalysisSettings, loaded=None):
         if cancel.is_set():
             return None
         result = analyze(mesh, settings, progress=progress, cancel=cancel)
-        result.warnings[:0] = warnings
-        result.source = source.path or source.label
+        result = result.with_source(source.path or source.label, warnings)
         if not result.cancelled:
             _precompute_display(result)
         return result

@@ -32,8 +32,7 @@ def cmd_inspect(args) -> int:
     F = result.mesh.n_faces
     if not 0 <= args.face < F:
         raise CliError(f"{args.mesh}: face {args.face} does not exist (the mesh has faces 0..{F - 1})")
-    fg = face_geometry(result.mesh.vertices, result.mesh.faces, result.normals, args.face,
-                       version=result.settings.normality)
+    fg = face_geometry(result.mesh, result.normals, args.face, version=result.settings.normality)
     d = _jsonable(fg.to_dict())
     if args.json:
         print(json.dumps(d))

@@ -14,7 +14,7 @@ from __future__ import annotations
 import json
 import time
 from collections.abc import Callable
-from dataclasses import asdict, dataclass, field, fields, replace
+from dataclasses import asdict, dataclass, fields, replace
 from pathlib import Path
 
 import numpy as np
@@ -26,6 +26,7 @@ from congviz.core.normality import normality_residuals, unit_residuals
 from congviz.core.normals import METHODS as NORMAL_METHODS
 from congviz.core.normals import vertex_normals
 from congviz.core.optimize import OptimizeReport, Progress, optimize_normals
+from congviz.core.signatures import mesh_first
 
 CURVATURE_METHODS = ("congruence", "jet", "normal-cycles")
 #: The proximity rule of the default run (``regularization=None``; docs/accuracy.md): on clean meshes
@@ -196,9 +197,22 @@ def settings_with(settings: AnalysisSettings | None = None, **overrides) -> Anal
     return replace(settings, **overrides) if overrides else settings
 
 
-@dataclass
+#: The per-face quantities of a result by name (:meth:`Analysis.quantity`; the app's and the
+#: inspector's choices): each is also the attribute of that name, ``result.H``.
+QUANTITIES = ("H", "K", "k1", "k2", "beta", "residual", "asymmetry")
+
+
+@dataclass(frozen=True, eq=False)
 class Analysis:
-    """One analysed mesh: the mesh, its congruence ``e_i`` and the face curvatures.
+    """One analysed mesh: the mesh, its congruence ``e_i`` and the face curvatures. Frozen: a
+    result is data, like the :class:`TriMesh` it belongs to (fields cannot be set, arrays are
+    read-only, ``warnings`` and ``history`` are tuples); :meth:`with_source` and
+    :func:`dataclasses.replace` make changed copies.
+
+    Read a face quantity as an attribute, ``result.H`` (``K``, ``k1``, ``k2``, ``dir1``, ``dir2``,
+    ``beta``, ``residual``, ``asymmetry``), or by name with :meth:`quantity` (UIs). ``curvatures``
+    is the :class:`~congviz.core.curvature.FaceCurvatures` record the core's functions take
+    (line tracing, Steiner patches), not a second way to read the quantities.
 
     Curvatures are in the units of the file (docs/conventions.md: outward normals, sphere ``H = −1/R``);
     ``residual_c`` and ``residual_n`` are Table 1's ``c`` and ``n`` at unit average edge length.
@@ -216,8 +230,9 @@ class Analysis:
     converged: bool = True
     cancelled: bool = False
     flipped: np.ndarray | None = None
-    history: list[tuple[float, float]] = field(default_factory=list)
-    warnings: list[str] = field(default_factory=list)
+    #: ``(c, n)`` after each iteration
+    history: tuple[tuple[float, float], ...] = ()
+    warnings: tuple[str, ...] = ()
     source: str = ""
     vertices_initial: np.ndarray | None = None
     residual_c_initial: float = float("nan")
@@ -233,23 +248,66 @@ class Analysis:
     beta_initial: np.ndarray | None = None
 
     def __post_init__(self):
-        # a result is data, like the mesh it belongs to: its arrays are read-only
+        # a result is data, like the mesh it belongs to: its arrays are read-only, its lists tuples
+        object.__setattr__(self, "history", tuple(tuple(float(x) for x in h) for h in self.history))
+        object.__setattr__(self, "warnings", tuple(str(w) for w in self.warnings))
         arrays = [self.normals_initial, self.normals, self.flipped, self.vertices_initial, self.beta_initial]
         arrays += [getattr(self.curvatures, f.name) for f in fields(self.curvatures)]
         for a in arrays:
             if isinstance(a, np.ndarray):
                 a.flags.writeable = False
 
-    # -- shortcuts to the face quantities ------------------------------------------------
-    H = property(lambda self: self.curvatures.H)
-    K = property(lambda self: self.curvatures.K)
-    k1 = property(lambda self: self.curvatures.k1)
-    k2 = property(lambda self: self.curvatures.k2)
-    dir1 = property(lambda self: self.curvatures.dir1)
-    dir2 = property(lambda self: self.curvatures.dir2)
-    beta = property(lambda self: self.curvatures.beta)
-    residual = property(lambda self: self.curvatures.residual)
-    asymmetry = property(lambda self: self.curvatures.asymmetry)
+    def with_source(self, source: str, warnings=()) -> Analysis:
+        """The same result attributed to ``source`` (a path or a label), with ``warnings`` (e.g. the
+        loader's repairs) before its own: how the app and batches label a result computed from a
+        mesh they loaded themselves."""
+        return replace(self, source=str(source), warnings=(*warnings, *self.warnings))
+
+    # -- the face quantities: one attribute each (F rows; dir1/dir2 F×3) --------------------
+    @property
+    def H(self) -> np.ndarray:
+        """Mean curvature per face (Eq. 13; sphere of radius R: −1/R)."""
+        return self.curvatures.H
+
+    @property
+    def K(self) -> np.ndarray:
+        """Gaussian curvature per face (Eq. 13)."""
+        return self.curvatures.K
+
+    @property
+    def k1(self) -> np.ndarray:
+        """Larger principal curvature per face (eigenvalue of the shape operator, Prop. 4.1)."""
+        return self.curvatures.k1
+
+    @property
+    def k2(self) -> np.ndarray:
+        """Smaller principal curvature per face."""
+        return self.curvatures.k2
+
+    @property
+    def dir1(self) -> np.ndarray:
+        """Unit principal direction of ``k1`` per face (F×3)."""
+        return self.curvatures.dir1
+
+    @property
+    def dir2(self) -> np.ndarray:
+        """Unit principal direction of ``k2`` per face (F×3)."""
+        return self.curvatures.dir2
+
+    @property
+    def beta(self) -> np.ndarray:
+        """Angle (degrees) between ``e_i + e_j + e_k`` and the face normal."""
+        return self.curvatures.beta
+
+    @property
+    def residual(self) -> np.ndarray:
+        """The face's normality residual of the chosen version (Eq. 7, 7* or 11)."""
+        return self.curvatures.residual
+
+    @property
+    def asymmetry(self) -> np.ndarray:
+        """``|Λ₁₂ − Λ₂₁| / 2`` of the shape operator (zero where the face satisfies Eq. 6*)."""
+        return self.curvatures.asymmetry
 
     @property
     def n_flipped(self) -> int:
@@ -296,12 +354,10 @@ class Analysis:
         }
 
     def quantity(self, name: str) -> np.ndarray:
-        """A per-face quantity by its display name: H, K, k1, k2, beta, residual, asymmetry."""
-        table = {"H": self.H, "K": self.K, "k1": self.k1, "k2": self.k2, "beta": self.beta,
-                 "residual": self.residual, "asymmetry": self.curvatures.asymmetry}
-        if name not in table:
-            raise KeyError(f"unknown quantity {name!r} (choose {', '.join(table)})")
-        return table[name]
+        """A per-face quantity by name (:data:`QUANTITIES`): ``result.quantity("H") is result.H``."""
+        if name not in QUANTITIES:
+            raise KeyError(f"unknown quantity {name!r} (choose {', '.join(QUANTITIES)})")
+        return getattr(self, name)
 
     def summary(self) -> dict:
         """The CLI's ``--json`` object."""
@@ -536,6 +592,7 @@ def noise_warning(name: str, level: float, ratio: float) -> str:
             f"use --denoise (Analysis ▸ Denoise) to move the vertices")
 
 
+@mesh_first
 def table1_residuals(vertices, faces, normals, version: int) -> tuple[float, float]:
     """Table 1's ``c`` and ``n`` for given normals, at unit average edge length."""
     mesh = TriMesh(vertices, faces)
@@ -605,16 +662,13 @@ def analyze(
         warnings.append(noise_warning(mesh.name or src, level, ratio))
 
     if settings.method != "congruence":
-        from congviz.core.estimators import estimate_face_curvatures, vertex_curvatures
+        from congviz.core.estimators import face_curvatures_of, vertex_curvatures
 
         if settings.method == "jet" and fit_residual is not None:
-            from congviz.core.estimators import face_curvatures_of
-
             vc = jet  # the same fit as the initial normals' (default parameters)
-            curv = face_curvatures_of(vc, mesh)
-        else:
-            vc = vertex_curvatures(mesh, settings.method)
-            curv = estimate_face_curvatures(mesh, settings.method)
+        else:  # one fit: its normals are the result's, its face means the curvatures
+            vc = vertex_curvatures(mesh, settings.method, **({"cancel": cancel} if settings.method == "jet" else {}))
+        curv = face_curvatures_of(vc, mesh)
         c, n = table1_residuals(mesh.vertices, mesh.faces, vc.normal, settings.normality)
         return Analysis(mesh=mesh, settings=settings, normals_initial=e0, normals=vc.normal, curvatures=curv,
                         residual_c=c, residual_n=n, seconds=time.perf_counter() - t0, warnings=warnings, source=src,

@@ -14,6 +14,7 @@ from dataclasses import dataclass, fields
 import numpy as np
 
 from congviz.core.normality import face_normality_residuals
+from congviz.core.signatures import mesh_first
 
 _EPS = 1e-300
 
@@ -66,6 +67,7 @@ class FaceCurvatures:
         return {f.name: getattr(self, f.name) for f in fields(self) if f.name != "version"}
 
 
+@mesh_first
 def beta_angles(vertices: np.ndarray, faces: np.ndarray, normals: np.ndarray) -> np.ndarray:
     """Angle β (degrees) between the congruence line at the barycenter and the face normal (Fig. 5, 8)."""
     c = vertices[faces]
@@ -82,6 +84,7 @@ def _unit(x: np.ndarray) -> np.ndarray:
     return x / np.maximum(n, _EPS)
 
 
+@mesh_first
 def face_curvatures(vertices, faces, normals, version: int = 2) -> FaceCurvatures:
     """H, K, principal curvatures/directions and shape operator of every face (Eq. 13, Prop. 4.1).
 
@@ -196,6 +199,7 @@ def face_patch_matrix(faces: np.ndarray, n_vertices: int, patch: str):
     return M
 
 
+@mesh_first
 def patch_curvatures(vertices, faces, curv: FaceCurvatures, patch: str = "edges") -> FaceCurvatures:
     """Face curvatures of the congruence over a small patch around each face (Steiner formula).
 

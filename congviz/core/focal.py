@@ -37,6 +37,7 @@ import scipy.sparse.linalg as spla
 
 from congviz.core.curvature import beta_angles, face_curvatures
 from congviz.core.normality import face_normality_residuals
+from congviz.core.signatures import mesh_first
 
 _TINY = 1e-300
 #: |μ| ≥ 1/INFINITY_TOL (μ = λ in units of the face size) counts as a focal point at infinity.
@@ -535,6 +536,7 @@ def _match_two(expected_k, measured_lam):
     return lam, kk
 
 
+@mesh_first
 def focal_distance_check(vertices, faces, normals, curvatures=None, version=None) -> FocalDistanceCheck:
     """Prop. 4.2 for every face: the roots λ of Eq. 3 against ``1/k_i``.
 
@@ -1048,6 +1050,7 @@ def _beta_stats(b):
     return {"max": float(np.max(b)), "mean": float(np.mean(b)), "median": float(np.median(b))}
 
 
+@mesh_first
 def orthogonal_mesh(vertices, faces, normals, regularization=1e-3, fixed=None) -> OrthogonalMesh:
     """Solve for ``λ_i`` (Fig. 5) by sparse least squares.
 
@@ -1240,6 +1243,7 @@ def _fp_list(fr: FocalRoots):
     return out
 
 
+@mesh_first
 def face_geometry(
     vertices, faces, normals, face_index, version=2, trihedron_lams=None, normal_tol=NORMAL_TOL
 ) -> FaceGeometry:

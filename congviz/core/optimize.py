@@ -45,6 +45,7 @@ from congviz.core.normality import (
     unique_edges,
     unit_residuals,
 )
+from congviz.core.signatures import mesh_first
 
 #: Default proximity weight μ at unit average edge length (see scripts/regularization_study.py).
 DEFAULT_REGULARIZATION = 1e-3
@@ -201,6 +202,7 @@ class _NormalMatrix:
         return block_jacobi(self.blocks())
 
 
+@mesh_first(fill={'edges': 'edges', 'boundary_mask': 'boundary_vertex_mask'})
 def optimize_normals(
     vertices,
     faces,

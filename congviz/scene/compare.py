@@ -58,8 +58,7 @@ def compare_job(source, base: AnalysisSettings, variants, loaded=None, known=Non
                 a = analyze(mesh, s, cancel=cancel)
                 if a.cancelled:
                     return None
-                a.warnings[:0] = warnings
-                a.source = source.path or source.label
+                a = a.with_source(source.path or source.label, warnings)
             out.append(a)
         return CompareResult(tuple(variants), tuple(out))
 

@@ -60,3 +60,96 @@ def test_load_recomputes_missing_diagnostics_instead_of_zeros(tmp_path):
     np.testing.assert_allclose(back.curvatures.shape_operator, r.curvatures.shape_operator, atol=1e-12)
     np.testing.assert_allclose(back.asymmetry, r.asymmetry, atol=1e-12)
     assert np.abs(back.curvatures.shape_operator).max() > 0.5  # a unit sphere's Λ ≈ I, not zeros
+
+
+def test_a_result_is_frozen_and_with_source_makes_a_labelled_copy():
+    import dataclasses
+
+    r = congviz.analyze(ICOSPHERE)
+    for name, value in (("source", "x"), ("warnings", ["w"]), ("residual_c", 0.0), ("curvatures", None)):
+        with pytest.raises(dataclasses.FrozenInstanceError):
+            setattr(r, name, value)
+    assert isinstance(r.warnings, tuple) and isinstance(r.history, tuple)
+    assert all(isinstance(h, tuple) and len(h) == 2 for h in r.history)
+    s = r.with_source("scan.ply", ["scan.ply: 2 duplicate faces removed"])
+    assert s.source == "scan.ply" and s.warnings[0] == "scan.ply: 2 duplicate faces removed"
+    assert s.warnings[1:] == r.warnings and r.source == str(ICOSPHERE)  # the original is unchanged
+    assert s.H is r.H and s.mesh is r.mesh  # a copy of the record, not of the arrays
+    with pytest.raises(AttributeError):
+        s.warnings.append("more")  # a tuple
+
+
+def test_one_attribute_per_quantity_and_a_by_name_lookup():
+    from congviz.core.analysis import QUANTITIES
+
+    r = congviz.analyze(ICOSPHERE)
+    for q in QUANTITIES:
+        assert r.quantity(q) is getattr(r, q) is getattr(r.curvatures, q)
+        assert getattr(r, q).shape == (r.mesh.n_faces,)
+    with pytest.raises(KeyError, match="unknown quantity 'mean'"):
+        r.quantity("mean")
+    assert Analysis.H.__doc__ and "Eq. 13" in Analysis.H.__doc__
+
+
+@pytest.mark.parametrize(("method", "normals", "fits"),
+                         [("jet", "jet", 1), ("jet", "area", 1),
+                          ("normal-cycles", "area", 0), ("normal-cycles", "jet", 1)])
+def test_comparison_methods_fit_once(monkeypatch, method, normals, fits):
+    """``method="jet"`` runs the jet fit once (it ran twice with other initial normals), the normal
+    cycles once, and the result is the estimator's own face means."""
+    from congviz.core import estimators
+
+    counts = {"jet": 0, "nc": 0}
+    jet, nc = estimators.jet_fit_curvatures, estimators.normal_cycle_curvatures
+
+    def counted_jet(*a, **k):
+        counts["jet"] += 1
+        return jet(*a, **k)
+
+    def counted_nc(*a, **k):
+        counts["nc"] += 1
+        return nc(*a, **k)
+
+    monkeypatch.setattr(estimators, "jet_fit_curvatures", counted_jet)
+    monkeypatch.setattr(estimators, "normal_cycle_curvatures", counted_nc)
+    r = congviz.analyze(ICOSPHERE, method=method, normals=normals)
+    assert counts["jet"] == fits and counts["nc"] == (method == "normal-cycles")
+    monkeypatch.undo()
+    ref = estimators.estimate_face_curvatures(r.mesh, method)
+    np.testing.assert_allclose(r.H, ref.H, rtol=1e-12, atol=1e-12)
+    assert abs(np.median(r.H) + 1.0) < 0.05  # unit sphere, outward normals: H = -1
+
+
+def test_load_rejects_a_file_missing_the_result_arrays(tmp_path):
+    r = congviz.analyze(ICOSPHERE)
+    path = r.save(tmp_path / "r.npz")
+    with np.load(path, allow_pickle=False) as z:
+        trimmed = {k: z[k] for k in z.files if k not in ("H", "normals")}
+    np.savez(tmp_path / "trimmed.npz", **trimmed)
+    with pytest.raises(AnalysisError, match=r"trimmed.npz: not a congviz result file \(missing normals, H\)"):
+        Analysis.load(tmp_path / "trimmed.npz")
+    back = Analysis.load(path)
+    np.testing.assert_array_equal(back.H, r.H)
+    assert back.warnings == r.warnings and back.history == r.history
+
+
+def test_core_functions_take_the_mesh_first_like_trimesh():
+    import trimesh
+
+    from congviz.core.curvature import beta_angles, face_curvatures, patch_curvatures
+    from congviz.core.focal import face_geometry
+    from congviz.core.optimize import optimize_normals
+
+    r = congviz.analyze(ICOSPHERE)
+    m, e = r.mesh, r.normals
+    old, new = face_curvatures(m.vertices, m.faces, e, 2), face_curvatures(m, e, 2)
+    np.testing.assert_array_equal(old.H, new.H)
+    np.testing.assert_array_equal(face_curvatures(trimesh.Trimesh(m.vertices, m.faces, process=False), e).K, old.K)
+    np.testing.assert_array_equal(beta_angles(m, e), beta_angles(m.vertices, m.faces, e))
+    star = patch_curvatures(m.vertices, m.faces, old, "star")
+    np.testing.assert_array_equal(patch_curvatures(m, old, "star").H, star.H)
+    a = optimize_normals(m, r.normals_initial, regularization=1e-3, max_iterations=3)
+    b = optimize_normals(m.vertices, m.faces, r.normals_initial, regularization=1e-3, max_iterations=3,
+                         edges=m.edges, boundary_mask=m.boundary_vertex_mask)
+    np.testing.assert_array_equal(a.normals, b.normals)
+    assert face_geometry(m, e, 7).to_dict()["H"] == face_geometry(m.vertices, m.faces, e, 7).to_dict()["H"]
