@@ -13,8 +13,9 @@ from __future__ import annotations
 
 import json
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import asdict, dataclass, fields, replace
+from os import PathLike
 from pathlib import Path
 
 import numpy as np
@@ -157,6 +158,10 @@ class AnalysisSettings:
 
     @classmethod
     def from_dict(cls, d: dict) -> AnalysisSettings:
+        """Settings from :meth:`to_dict` (a session or result file): unknown keys are ignored
+        (files written by other versions), known ones validated as in the constructor."""
+        if not isinstance(d, Mapping):
+            raise AnalysisError(f"settings must be a mapping of setting names to values, got {d!r}")
         d = dict(d)
         d["weights"] = d.get("weights") or ()
         known = {f for f in cls.__dataclass_fields__}
@@ -183,12 +188,18 @@ def _weight_pairs(weights) -> tuple[tuple[str, float], ...]:
 
 
 def settings_with(settings: AnalysisSettings | None = None, **overrides) -> AnalysisSettings:
-    """``settings`` (default :class:`AnalysisSettings`) with keyword overrides; an unknown keyword is an
-    :class:`AnalysisError` that names the closest setting (``normalty`` → ``normality``)."""
+    """``settings`` (:class:`AnalysisSettings`, a mapping of setting names, or ``None`` for the
+    defaults) with keyword overrides: the one place ``analyze``'s arguments are checked. An unknown
+    name is an :class:`AnalysisError` that names the closest setting (``normalty`` → ``normality``);
+    values are checked by :class:`AnalysisSettings` itself."""
     import difflib
 
-    settings = settings or AnalysisSettings()
     known = list(AnalysisSettings.__dataclass_fields__)
+    if isinstance(settings, Mapping):  # {"normality": 1, ...}: checked like keyword overrides
+        settings, overrides = None, {**settings, **overrides}
+    if settings is not None and not isinstance(settings, AnalysisSettings):
+        raise AnalysisError(f"settings must be AnalysisSettings, a mapping or None, got {settings!r}")
+    settings = settings or AnalysisSettings()
     for k in overrides:
         if k not in known:
             close = difflib.get_close_matches(k, known, n=1)
@@ -625,6 +636,8 @@ def analyze(
     warnings: list[str] = []
     if isinstance(source, TriMesh):
         mesh, src = source, source.name
+    elif not isinstance(source, (str, PathLike)):
+        raise AnalysisError(f"source must be a mesh file path or a TriMesh, got {type(source).__name__}")
     else:
         from congviz.core.io import load_mesh
 

@@ -25,12 +25,29 @@ ICOSPHERE = Path(__file__).resolve().parents[2] / "assets" / "icosphere.obj"
         ({"normality": True}, "normality version must be 1, 2 or 3"),
         ({"max_iterations": 2.5}, "max_iterations must be an integer"),
         ({"free_boundary": "yes"}, "free_boundary must be True or False"),
+        ({"weights": {"proximity": "x"}}, "weights must be a preset name"),
+        ({"settings": "v2"}, "settings must be AnalysisSettings, a mapping or None"),
+        ({"settings": {"normalty": 1}}, "did you mean 'normality'"),
+        ({"settings": {"normality": 4}}, "normality version must be 1, 2 or 3"),
     ],
 )
 def test_bad_settings_are_one_line_analysis_errors(overrides, message):
     with pytest.raises(AnalysisError, match=message) as info:
         congviz.analyze(ICOSPHERE, **overrides)
     assert "\n" not in str(info.value)
+
+
+@pytest.mark.parametrize("source", [None, 3, ["v 0 0 0"]])
+def test_a_source_that_is_neither_a_path_nor_a_mesh_is_an_analysis_error(source):
+    with pytest.raises(AnalysisError, match="source must be a mesh file path or a TriMesh"):
+        congviz.analyze(source)
+
+
+def test_settings_as_a_mapping_are_the_same_settings():
+    a = congviz.analyze(ICOSPHERE, {"normality": 1, "patch": "face"}, max_iterations=2)
+    assert a.settings == AnalysisSettings(normality=1, patch="face", max_iterations=2)
+    with pytest.raises(AnalysisError, match="settings must be a mapping"):
+        AnalysisSettings.from_dict([("normality", 1)])
 
 
 def test_weights_in_any_form_give_the_same_hashable_settings():
