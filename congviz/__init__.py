@@ -11,6 +11,7 @@ __version__ = "0.1.0"
 
 _LAZY = {
     "Analysis": "congviz.core.analysis",
+    "AnalysisError": "congviz.core.analysis",
     "AnalysisSettings": "congviz.core.analysis",
     "analyze": "congviz.core.analysis",
     "MeshError": "congviz.core.io",

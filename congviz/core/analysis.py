@@ -213,6 +213,16 @@ def settings_with(settings: AnalysisSettings | None = None, **overrides) -> Anal
 QUANTITIES = ("H", "K", "k1", "k2", "beta", "residual", "asymmetry")
 
 
+def _face_quantity(name: str, doc: str) -> property:
+    """A read-only attribute of :class:`Analysis`: the face quantity ``name`` of its record."""
+
+    def get(self) -> np.ndarray:
+        return getattr(self.curvatures, name)
+
+    get.__name__, get.__doc__ = name, doc
+    return property(get, doc=doc)
+
+
 @dataclass(frozen=True, eq=False)
 class Analysis:
     """One analysed mesh: the mesh, its congruence ``e_i`` and the face curvatures. Frozen: a
@@ -275,50 +285,15 @@ class Analysis:
         return replace(self, source=str(source), warnings=(*warnings, *self.warnings))
 
     # -- the face quantities: one attribute each (F rows; dir1/dir2 F×3) --------------------
-    @property
-    def H(self) -> np.ndarray:
-        """Mean curvature per face (Eq. 13; sphere of radius R: −1/R)."""
-        return self.curvatures.H
-
-    @property
-    def K(self) -> np.ndarray:
-        """Gaussian curvature per face (Eq. 13)."""
-        return self.curvatures.K
-
-    @property
-    def k1(self) -> np.ndarray:
-        """Larger principal curvature per face (eigenvalue of the shape operator, Prop. 4.1)."""
-        return self.curvatures.k1
-
-    @property
-    def k2(self) -> np.ndarray:
-        """Smaller principal curvature per face."""
-        return self.curvatures.k2
-
-    @property
-    def dir1(self) -> np.ndarray:
-        """Unit principal direction of ``k1`` per face (F×3)."""
-        return self.curvatures.dir1
-
-    @property
-    def dir2(self) -> np.ndarray:
-        """Unit principal direction of ``k2`` per face (F×3)."""
-        return self.curvatures.dir2
-
-    @property
-    def beta(self) -> np.ndarray:
-        """Angle (degrees) between ``e_i + e_j + e_k`` and the face normal."""
-        return self.curvatures.beta
-
-    @property
-    def residual(self) -> np.ndarray:
-        """The face's normality residual of the chosen version (Eq. 7, 7* or 11)."""
-        return self.curvatures.residual
-
-    @property
-    def asymmetry(self) -> np.ndarray:
-        """``|Λ₁₂ − Λ₂₁| / 2`` of the shape operator (zero where the face satisfies Eq. 6*)."""
-        return self.curvatures.asymmetry
+    H = _face_quantity("H", "Mean curvature per face (Eq. 13; sphere of radius R: −1/R).")
+    K = _face_quantity("K", "Gaussian curvature per face (Eq. 13).")
+    k1 = _face_quantity("k1", "Larger principal curvature per face (eigenvalue of the shape operator, Prop. 4.1).")
+    k2 = _face_quantity("k2", "Smaller principal curvature per face.")
+    dir1 = _face_quantity("dir1", "Unit principal direction of ``k1`` per face (F×3).")
+    dir2 = _face_quantity("dir2", "Unit principal direction of ``k2`` per face (F×3).")
+    beta = _face_quantity("beta", "Angle (degrees) between ``e_i + e_j + e_k`` and the face normal.")
+    residual = _face_quantity("residual", "The face's normality residual of the chosen version (Eq. 7, 7* or 11).")
+    asymmetry = _face_quantity("asymmetry", "``|Λ₁₂ − Λ₂₁| / 2`` of the shape operator (zero where Eq. 6* holds).")
 
     @property
     def n_flipped(self) -> int:
