@@ -170,3 +170,32 @@ def test_core_functions_take_the_mesh_first_like_trimesh():
                          edges=m.edges, boundary_mask=m.boundary_vertex_mask)
     np.testing.assert_array_equal(a.normals, b.normals)
     assert face_geometry(m, e, 7).to_dict()["H"] == face_geometry(m.vertices, m.faces, e, 7).to_dict()["H"]
+
+
+def test_any_settings_are_valid_or_one_analysis_error():
+    """Whatever is passed, settings are either built (and hashable, and round-trip through
+    to_dict/from_dict) or refused with one AnalysisError line: never a TypeError or ValueError."""
+    from hypothesis import given, settings
+    from hypothesis import strategies as st
+
+    from congviz.core.analysis import settings_with
+
+    values = st.one_of(st.none(), st.booleans(), st.integers(-3, 40), st.floats(allow_nan=True),
+                       st.text(max_size=8), st.sampled_from(["jet", "area", "face", "star", "auto", "denoise",
+                                                             "congruence", "normal-cycles", "1e-3"]),
+                       st.lists(st.tuples(st.sampled_from(["proximity", "bogus"]), st.floats()), max_size=2),
+                       st.dictionaries(st.sampled_from(["proximity", "mesh_fairing", "x"]), st.floats(), max_size=2))
+    names = st.sampled_from([*AnalysisSettings.__dataclass_fields__, "normalty", "weight"])
+
+    @settings(max_examples=300, deadline=None)
+    @given(st.dictionaries(names, values, max_size=4))
+    def check(overrides):
+        try:
+            s = settings_with(None, **overrides)
+        except AnalysisError as exc:
+            assert "\n" not in str(exc) and str(exc)
+            return
+        assert hash(s) == hash(AnalysisSettings.from_dict(s.to_dict()))
+        assert AnalysisSettings.from_dict(s.to_dict()) == s
+
+    check()
