@@ -223,7 +223,7 @@ def _face_quantity(name: str, doc: str) -> property:
     return property(get, doc=doc)
 
 
-@dataclass(frozen=True, eq=False)
+@dataclass(frozen=True, eq=False, repr=False)
 class Analysis:
     """One analysed mesh: the mesh, its congruence ``e_i`` and the face curvatures. Frozen: a
     result is data, like the :class:`TriMesh` it belongs to (fields cannot be set, arrays are
@@ -277,6 +277,11 @@ class Analysis:
         for a in arrays:
             if isinstance(a, np.ndarray):
                 a.flags.writeable = False
+
+    def __repr__(self) -> str:
+        m = self.mesh
+        return (f"<Analysis {m.name or self.source or 'mesh'!s}: {m.n_faces} faces, {self.settings.method}, "
+                f"normality v{self.settings.normality}, c = {self.residual_c:.3g}, {self.iterations} iterations>")
 
     def with_source(self, source: str, warnings=()) -> Analysis:
         """The same result attributed to ``source`` (a path or a label), with ``warnings`` (e.g. the

@@ -94,6 +94,8 @@ def test_a_result_is_frozen_and_with_source_makes_a_labelled_copy():
     assert s.H is r.H and s.mesh is r.mesh  # a copy of the record, not of the arrays
     with pytest.raises(AttributeError):
         s.warnings.append("more")  # a tuple
+    assert repr(r).startswith("<Analysis icosphere.obj: 5120 faces, congruence, normality v2, c = ")
+    assert len(repr(r)) < 200  # a line, not the arrays
 
 
 def test_one_attribute_per_quantity_and_a_by_name_lookup():
