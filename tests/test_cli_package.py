@@ -85,8 +85,9 @@ def test_overlay_and_up_choices_match_the_scene():
 def test_entry_point_is_congviz_cli_main():
     text = (ROOT / "pyproject.toml").read_text(encoding="utf-8")
     assert 'congviz = "congviz.cli:main"' in text
-    r = subprocess.run([sys.executable, "-m", "congviz", "noise", "--help"], capture_output=True, text=True, cwd=ROOT)
-    assert r.returncode == 0 and "usage: congviz noise" in r.stdout
+    for module in ("congviz", "congviz.cli"):
+        r = subprocess.run([sys.executable, "-m", module, "noise", "--help"], capture_output=True, text=True, cwd=ROOT)
+        assert r.returncode == 0 and "usage: congviz noise" in r.stdout
 
 
 @pytest.mark.parametrize("text", ["big", "640", "x480", "0x0", "9000x10"])

@@ -71,7 +71,3 @@ def _main(argv: Sequence[str] | None) -> int:
         progress.clear_active()
         print(f"congviz: error: {exc}", file=sys.stderr)
         return EXIT_USAGE
-
-
-if __name__ == "__main__":  # pragma: no cover
-    sys.exit(main())
