@@ -132,12 +132,14 @@ def result_names(paths: list[Path]) -> list[str]:
 
 
 def plan(inputs: Iterable[str], out_dir, settings=None, fmt: str = "npz") -> list[Task]:
-    """The tasks of a batch (one per mesh), in input order."""
-    from congviz.core.analysis import AnalysisSettings
+    """The tasks of a batch (one per mesh), in input order. ``settings``: as for
+    :func:`~congviz.core.analysis.analyze` (``AnalysisSettings``, a mapping of setting names, or
+    ``None``), checked before any work (:class:`~congviz.core.analysis.AnalysisError`)."""
+    from congviz.core.analysis import settings_with
 
     if fmt not in FORMATS:
         raise BatchError(f"unknown result format {fmt!r} (choose {', '.join(FORMATS)})")
-    settings = settings or AnalysisSettings()
+    settings = settings_with(settings)
     out_dir = Path(out_dir)
     paths = expand_inputs(inputs)
     # results written as meshes (.ply) inside an input folder are not inputs of the next run

@@ -245,3 +245,18 @@ def test_ply_results_inside_an_input_folder_are_not_inputs_next_time(tmp_path):
     assert [r["mesh"] for r in first.rows] == ["saddle"] and (out / "saddle.ply").exists()
     second = run_batch([str(tmp_path)], out, fmt="ply", workers=1)
     assert [(r["mesh"], r["status"]) for r in second.rows] == [("saddle", "skipped")]
+
+
+def test_plan_takes_settings_as_analyze_does(tmp_path):
+    """``run_batch``/``plan`` settings: AnalysisSettings, a mapping, or None, checked before any work."""
+    from congviz.batch import plan
+    from congviz.core.analysis import AnalysisError
+
+    src = [str(ASSETS / SMALL[0])]
+    as_dict = plan(src, tmp_path, {"normality": 1, "weights": "denoise"})[0].settings
+    assert as_dict == plan(src, tmp_path, AnalysisSettings(normality=1, weights="denoise"))[0].settings
+    assert plan(src, tmp_path)[0].settings == AnalysisSettings().to_dict()
+    for bad in ({"normalty": 1}, "v2"):
+        with pytest.raises(AnalysisError):
+            run_batch(src, tmp_path / "out", bad)
+    assert not (tmp_path / "out").exists()  # refused before the folder is made
