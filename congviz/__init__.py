@@ -29,3 +29,7 @@ def __getattr__(name):
 
         return getattr(importlib.import_module(_LAZY[name]), name)
     raise AttributeError(f"module 'congviz' has no attribute {name!r}")
+
+
+def __dir__():
+    return sorted({*globals(), *__all__})
