@@ -11,6 +11,7 @@ __version__ = "0.1.0"
 
 _LAZY = {
     "Analysis": "congviz.core.analysis",
+    "AnalysisError": "congviz.core.analysis",
     "AnalysisSettings": "congviz.core.analysis",
     "analyze": "congviz.core.analysis",
     "MeshError": "congviz.core.io",
@@ -28,3 +29,7 @@ def __getattr__(name):
 
         return getattr(importlib.import_module(_LAZY[name]), name)
     raise AttributeError(f"module 'congviz' has no attribute {name!r}")
+
+
+def __dir__():
+    return sorted({*globals(), *__all__})

@@ -25,6 +25,7 @@ import numpy as np
 
 from congviz.core.curvature import face_curvatures
 from congviz.core.linalg import tangent_bases
+from congviz.core.signatures import mesh_first
 
 _TINY = 1e-300
 #: |μ| ≥ 1/INFINITY_TOL (μ = λ in units of the face size) counts as a focal point at infinity.
@@ -571,6 +572,7 @@ def _match_two(expected_k, measured_lam):
     return lam, kk
 
 
+@mesh_first
 def focal_distance_check(vertices, faces, normals, curvatures=None, version=None) -> FocalDistanceCheck:
     """Prop. 4.2 for every face: the roots λ of Eq. 3 against ``1/k_i``.
 

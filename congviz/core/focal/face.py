@@ -32,6 +32,7 @@ from congviz.core.focal.eq5 import (
 )
 from congviz.core.focal.trihedra import Trihedron, apex_line, principal_trihedron
 from congviz.core.normality import face_normality_residuals
+from congviz.core.signatures import mesh_first
 
 
 @dataclass
@@ -170,6 +171,7 @@ def _fp_list(fr: FocalRoots) -> list[FocalPoint]:
     return out
 
 
+@mesh_first
 def face_geometry(
     vertices, faces, normals, face_index, version=2, trihedron_lams=None, normal_tol=NORMAL_TOL
 ) -> FaceGeometry:

@@ -11,6 +11,7 @@ import scipy.sparse.linalg as spla
 
 from congviz.core.curvature import beta_angles
 from congviz.core.focal.eq5 import _dot, _unit
+from congviz.core.signatures import mesh_first
 
 
 # ------------------------------------------------------------------------- Fig. 5: the orthogonal mesh
@@ -31,6 +32,7 @@ def _beta_stats(b):
     return {"max": float(np.max(b)), "mean": float(np.mean(b)), "median": float(np.median(b))}
 
 
+@mesh_first
 def orthogonal_mesh(vertices, faces, normals, regularization=1e-3, fixed=None) -> OrthogonalMesh:
     """Solve for ``λ_i`` (Fig. 5) by sparse least squares.
 

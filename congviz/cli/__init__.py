@@ -1,0 +1,73 @@
+"""The ``congviz`` command: a thin layer over :mod:`congviz.core` (and the app for ``view``).
+
+One module per command (:mod:`~congviz.cli.analyze`, :mod:`~congviz.cli.view`,
+:mod:`~congviz.cli.inspect`, :mod:`~congviz.cli.lines`, :mod:`~congviz.cli.render`,
+:mod:`~congviz.cli.noise`, :mod:`~congviz.cli.lab`, :mod:`~congviz.cli.batch`), each with a
+``register(subparsers)``; what they share is in :mod:`congviz.cli._common`. Every user error is one
+line on stderr naming the file and the problem, exit status 2; repairs are announced as
+``warning:`` lines. The import path of the headless commands is free of Qt/VTK (modules import
+what they draw with only inside their command function).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Sequence
+
+from congviz import __version__
+from congviz.cli import analyze, batch, inspect, lab, lines, noise, render, view
+from congviz.cli._common import EXIT_USAGE, CliError
+
+#: The command modules in the order ``congviz --help`` lists them.
+COMMANDS = (analyze, view, inspect, lines, render, noise, lab, batch)
+
+__all__ = ["COMMANDS", "EXIT_USAGE", "CliError", "build_parser", "main"]
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="congviz",
+        description="Vertex normals, discrete normal congruences and face curvatures of triangle meshes "
+                    "(Sun, Jiang, Wallner, Pottmann). Without a command, opens the desktop app.",
+    )
+    parser.add_argument("--version", action="version", version=f"congviz {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    for command in COMMANDS:
+        command.register(sub)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """The entry point (``congviz = "congviz.cli:main"``): the exit status."""
+    try:
+        return _main(argv)
+    except KeyboardInterrupt:  # Ctrl-C: no traceback; outputs are atomic, so nothing partial is left
+        from congviz import progress
+
+        progress.clear_active()
+        print("congviz: interrupted", file=sys.stderr)
+        return 130
+
+
+def _main(argv: Sequence[str] | None) -> int:
+    parser = build_parser()
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if not argv:
+        argv = ["view"]
+    args = parser.parse_args(argv)
+    if args.command is None:
+        parser.print_help()
+        return EXIT_USAGE
+    from congviz.core.analysis import AnalysisError
+    from congviz.core.atomic import OutputError
+    from congviz.core.io import MeshError
+
+    try:
+        return int(args.func(args) or 0)
+    except (MeshError, AnalysisError, CliError, OutputError) as exc:
+        from congviz import progress
+
+        progress.clear_active()
+        print(f"congviz: error: {exc}", file=sys.stderr)
+        return EXIT_USAGE
