@@ -223,6 +223,12 @@ def _short(x, n: int = 60) -> str:
     return text if len(text) <= n else text[: n - 1] + "…"
 
 
+def _path_part(p) -> str:
+    """A key of the error's path as printed: plain names as they are, anything else quoted (one line)."""
+    text = str(p)
+    return text if (text.isidentifier() or text.isdigit()) and len(text) <= 40 else _short(text, 30)
+
+
 def validate_schema(d) -> None:
     """Check ``d`` against :func:`session_schema`; raises :class:`SessionError` (the first problem, one line)."""
     err = next(iter(_validator().iter_errors(d)), None)
@@ -230,7 +236,7 @@ def validate_schema(d) -> None:
         return
     while err.validator in ("anyOf", "oneOf") and err.context:  # the branch that got furthest
         err = max(err.context, key=lambda e: (len(e.absolute_path), e.validator != "type"))
-    where = ".".join(str(p) for p in err.absolute_path) or "session"
+    where = ".".join(_path_part(p) for p in err.absolute_path) or "session"
     v = err.validator
     if v in ("minimum", "maximum", "exclusiveMinimum", "exclusiveMaximum"):
         lo = err.schema.get("exclusiveMinimum", err.schema.get("minimum"))
