@@ -58,6 +58,8 @@ class FaceReport:
     method: str
     version: int
     patch: str = "face"  # the Steiner patch of ``values`` (the geometry ``fg`` is always the face's own)
+    mu: float = math.nan  # the proximity μ of the optimisation
+    exact: bool = False  # optimised with exact normality (the paper's normal congruence)
 
     @property
     def lam_max(self) -> float:
@@ -104,8 +106,50 @@ def face_report(analysis, face: int) -> FaceReport:
 
     values = {q: float(display_quantity(analysis, q)[face])
               for q in ("H", "K", "k1", "k2", "beta", "residual", "asymmetry")}
+    mu = float(getattr(analysis, "regularization", math.nan))
+    exact = bool(getattr(s, "exact_normality", False))
+    if s.method == "congruence":
+        fg.notes = [trihedron_note(fg, mu, exact) if n.startswith("no principal trihedron: Eq. 6* fails") else n
+                    for n in fg.notes]
     return FaceReport(face=face, values=values, fg=fg, method=s.method, version=s.normality,
-                      patch=getattr(analysis, "patch", "face"))
+                      patch=getattr(analysis, "patch", "face"), mu=mu, exact=exact)
+
+
+def _approximate_trihedron(fg) -> bool:
+    """Eq. 6* misses :data:`~congviz.core.focal.NORMAL_TOL` but the trihedron of ``P_0`` is orthogonal
+    (max |cos| ≤ :data:`~congviz.core.focal.TRIHEDRON_TOL`): an approximately normal face."""
+    from congviz.core.focal import NORMAL_TOL, TRIHEDRON_TOL
+
+    o = float(fg.trihedron_orthogonality)
+    return (not fg.trihedron_exists and float(fg.eq6_relative) > NORMAL_TOL and math.isfinite(o)
+            and o <= TRIHEDRON_TOL)
+
+
+def trihedron_note(fg, mu: float, exact: bool) -> str:
+    """Why a face of an optimised congruence has no principal trihedron, with the trade-off behind it:
+    Prop. 3.2 needs Eq. 6* exactly (relative residual ≤ ``NORMAL_TOL``); the default proximity
+    μ keeps the vectors near the input normals, so the congruence is only approximately normal."""
+    from congviz.core.focal import NORMAL_TOL
+
+    rel, o = float(fg.eq6_relative), float(fg.trihedron_orthogonality)
+    how = (f"the optimisation with exact normality (μ = {_g(mu, 3)}) stopped at relative {rel:.3g}" if exact else
+           f"the congruence was optimised with proximity μ = {_g(mu, 3)}, which keeps the vectors close to the "
+           f"input normals (better curvatures on real meshes) and so is only approximately normal")
+    head = (f"Eq. 6* holds only approximately on this face (relative residual {rel:.3g}, Prop. 3.2 needs "
+            f"≤ {NORMAL_TOL:.0e}): {how}.")
+    if _approximate_trihedron(fg):
+        why = ("on an umbilic face every plane through the normal line is torsal" if fg.umbilic else
+               "the error is of the order of the residual")
+        body = (f" The trihedron drawn at P_0 is nevertheless orthogonal to max |cos| = {o:.3g} ({why}), but "
+                "it is not a principal trihedron for every λ.")
+    elif math.isfinite(o):
+        body = f" The trihedron of P_0 is not orthogonal (max |cos| = {o:.3g} between its planes)."
+    else:
+        body = " The line orthogonal to P_0 has no real focal planes (elliptic)."
+    fix = ("" if exact else " For a congruence optimised towards exact normality tick “exact normality (paper)” in "
+           "the analysis panel (CLI: --exact-normality, μ = 1e-4); how close Eq. 6* then comes depends on the mesh "
+           "(this note gives the relative residual again).")
+    return head + body + fix
 
 
 def _inv(k: float) -> float:
@@ -157,8 +201,14 @@ def report_rows(rep: FaceReport) -> list[tuple[str, str]]:
                                    ("e_i dependent", fg.e_dependent), ("complex eigenvalues", fg.complex_eigen)) if on]
     rows.append(("flags", ", ".join(flags) if flags else "none"))
     rows.append(("focal line kind", f"{fg.line_kind} (torsal {fg.torsal_kind})"))
-    rows.append(("principal trihedron", "exists (Eq. 6* holds)" if fg.trihedron_exists
-                 else f"no (max |cos| {_g(fg.trihedron_orthogonality, 3)})"))
+    if fg.trihedron_exists:
+        tri = "exists (Eq. 6* holds)"
+    elif _approximate_trihedron(fg):
+        tri = (f"approximate only: Eq. 6* to relative {fg.eq6_relative:.2g} (see the note), "
+               f"max |cos| {_g(fg.trihedron_orthogonality, 2)}")
+    else:
+        tri = f"no (Eq. 6* relative {fg.eq6_relative:.2g}, max |cos| {_g(fg.trihedron_orthogonality, 3)})"
+    rows.append(("principal trihedron", tri))
     if fg.apex_line_straightness is not None:
         rows.append(("apex line", f"straightness {_g(fg.apex_line_straightness, 3)} face sizes"))
     return rows
