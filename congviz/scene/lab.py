@@ -18,7 +18,9 @@ off-screen to a PNG (``congviz lab --state FILE.json --out FILE.png``).
 
 from __future__ import annotations
 
+import functools
 import math
+from pathlib import Path
 
 import numpy as np
 import pyvista as pv
@@ -47,6 +49,9 @@ COLORS = {
     "trihedron_surface_1": "mediumseagreen",
     "trihedron_surface_2": "orchid",
     "trihedron_surface_3": "darkorange",
+    "trihedron_rulings_1": "seagreen",
+    "trihedron_rulings_2": "darkorchid",
+    "trihedron_rulings_3": "chocolate",
     "monge_cone": "khaki",
     "normals_conic": "red",
     "conic_lines": "limegreen",
@@ -55,8 +60,19 @@ COLORS = {
 OBJECT_NAMES = ("face", "vectors", "vector_lines", "planes_P", "barycenter_line", "normal_lines", "apex",
                 "focal_points", "torsal_planes", "focal_sheet_1", "focal_sheet_2", "regression_curve",
                 "regression_parabola", "trihedron", "apex_line", "trihedron_surface_1", "trihedron_surface_2",
-                "trihedron_surface_3", "monge_cone",
+                "trihedron_surface_3", "trihedron_rulings_1", "trihedron_rulings_2", "trihedron_rulings_3",
+                "monge_cone",
                 "normals_conic", "conic_lines")
+
+
+#: the ruled surfaces of the trihedron edges (Fig. 7b): rulings of ±RULED_HALF face sizes about the
+#: apex, apexes within RULED_RADIUS face sizes of the barycenter, RULED_SAMPLES rulings per edge
+#: family (half while dragging), every RULING_EVERY-th drawn as a line
+RULED_HALF = 0.8
+RULED_ANGLE = 1.1  #: λ = S·tan(t), |t| ≤ RULED_ANGLE (S: the face's λ scale)
+RULED_RADIUS = 2.0
+RULED_SAMPLES = 64
+RULING_EVERY = 8
 
 
 def _unit(x):
@@ -147,32 +163,41 @@ def trihedron_surfaces(a, e, lams, half):
     return out
 
 
-def _strips(grids, center, radius, max_turn_deg=12.0) -> pv.PolyData:
-    """One quad mesh of ruled strips from ``(n, 2, 3)`` grids: a quad joins consecutive rulings when
-    both lie in the ball and the ruling turns by less than ``max_turn_deg`` (no fans across gaps)."""
-    quads, pts = [], []
-    off = 0
-    cmax = math.cos(math.radians(max_turn_deg))
-    for g in grids:
-        g = np.asarray(g, dtype=float)
-        ok = np.all(np.isfinite(g), axis=(1, 2))
-        gz = np.nan_to_num(g)
-        ok &= np.all(np.linalg.norm(gz - center, axis=2) <= radius, axis=1)
-        d = gz[:, 1] - gz[:, 0]
-        d = d / np.maximum(np.linalg.norm(d, axis=1, keepdims=True), 1e-300)
-        turn = np.abs(np.einsum("ij,ij->i", d[:-1], d[1:]))
-        mid = 0.5 * (gz[:, 0] + gz[:, 1])
-        step = np.linalg.norm(mid[1:] - mid[:-1], axis=1)
-        keep = ok[:-1] & ok[1:] & (turn >= cmax) & (step <= 0.25 * radius)
-        i = np.flatnonzero(keep)
-        if len(i):
-            pts.append(gz.reshape(-1, 3))
-            quads.append(np.stack([2 * i, 2 * i + 1, 2 * i + 3, 2 * i + 2], axis=1) + off)
-        off += 2 * len(g) if len(i) else 0
-    if not quads:
+def resample_rulings(grid, center, radius, n, scale, max_turn_deg=20.0):
+    """Pick ``n`` rulings of an ``(m, 2, 3)`` grid (a dense sampling in λ) evenly spaced along the
+    surface: by the apex's arc length (in ``scale`` units) plus a quarter of the turning angle, over the
+    rulings whose midpoint lies in the ball ``(center, radius)``. Returns the chosen rulings
+    ``(k, 2, 3)`` and ``joined`` (k−1 booleans: consecutive rulings belong to one strip)."""
+    g = np.asarray(grid, dtype=float)
+    ok = np.all(np.isfinite(g), axis=(1, 2))
+    gz = np.nan_to_num(g)
+    mid = 0.5 * (gz[:, 0] + gz[:, 1])
+    ok &= np.linalg.norm(mid - center, axis=1) <= radius
+    d = gz[:, 1] - gz[:, 0]
+    d = d / np.maximum(np.linalg.norm(d, axis=1, keepdims=True), 1e-300)
+    turn = np.arccos(np.clip(np.abs(np.einsum("ij,ij->i", d[:-1], d[1:])), 0.0, 1.0))
+    step = np.linalg.norm(mid[1:] - mid[:-1], axis=1) / scale + 0.25 * turn  # fast turns: not crowded
+    link = ok[:-1] & ok[1:] & (turn <= math.radians(max_turn_deg)) & (step <= 1.0)  # no jumps across gaps
+    s = np.concatenate([[0.0], np.cumsum(np.where(link, step, 0.0))])
+    idx = np.flatnonzero(ok)
+    if len(idx) < 2 or s[idx[-1]] <= 0:
+        return np.zeros((0, 2, 3)), np.zeros(0, dtype=bool)
+    targets = np.linspace(s[idx[0]], s[idx[-1]], n)
+    pick = idx[np.clip(np.searchsorted(s[idx], targets), 0, len(idx) - 1)]
+    pick = np.unique(pick)
+    # two picks are joined when every dense step between them is a link
+    bad = np.concatenate([[0], np.cumsum(~link)])
+    joined = bad[pick[1:]] == bad[pick[:-1]]
+    return gz[pick], joined
+
+
+def _ruled_strip(rulings, joined) -> pv.PolyData:
+    """Quads between consecutive joined rulings ``(k, 2, 3)``."""
+    i = np.flatnonzero(joined)
+    if len(i) == 0:
         return pv.PolyData()
-    q = np.concatenate(quads)
-    return pv.PolyData(np.concatenate(pts), faces=np.c_[np.full(len(q), 4), q].ravel())
+    q = np.stack([2 * i, 2 * i + 1, 2 * i + 3, 2 * i + 2], axis=1)
+    return pv.PolyData(rulings.reshape(-1, 3), faces=np.c_[np.full(len(q), 4), q].ravel())
 
 
 def lab_objects(state: LabState, coarse: bool = False) -> dict:
@@ -247,10 +272,17 @@ def lab_objects(state: LabState, coarse: bool = False) -> dict:
         if al is not None:
             put("apex_line", _lines([[al.point - h * al.direction, al.point + h * al.direction]]), line_width=3)
     if "trihedron_surface" in vis:
-        lams = S * np.tan(np.linspace(-1.35, 1.35, 160 // q**2 + 1))  # 41 rulings while dragging
-        grids = trihedron_surfaces(a, e, lams, 0.4 * h)
-        for q, g in enumerate(grids):  # one solid colour per edge (per-cell colour maps cost a frame)
-            put(f"trihedron_surface_{q + 1}", _strips([g], bary, h), opacity=0.3)
+        # dense in λ (the apex moves cubically along the apex line), then resampled evenly along each
+        # edge's surface and clipped to a ball of RULED_RADIUS face sizes: a translucent strip per edge
+        # family in one colour, every RULING_EVERY-th ruling drawn as a line over it
+        lams = S * np.tan(np.linspace(-RULED_ANGLE, RULED_ANGLE, 801 // q))
+        grids = trihedron_surfaces(a, e, lams, RULED_HALF * L)
+        for k, g in enumerate(grids):
+            rul, joined = resample_rulings(g, bary, RULED_RADIUS * L, RULED_SAMPLES // q, L)
+            name = f"trihedron_surface_{k + 1}"
+            put(name, _ruled_strip(rul, joined), opacity=0.22)
+            put(f"trihedron_rulings_{k + 1}", _lines(rul[::RULING_EVERY // q]), line_width=2,
+                color=COLORS[f"trihedron_rulings_{k + 1}"])
     if "monge_cone" in vis:
         mc = fc.monge_cone(a, e, n_rulings=96 // q)
         if not mc.degenerate:
@@ -289,9 +321,30 @@ def lab_annotations(state: LabState) -> list:
                         "focal point at infinity, this way"))
         elif not any(abs(lq - s) <= 1e-9 * max(1.0, abs(lq)) for s in seen):
             double = int(fr.kind) == fc.PARABOLIC
-            out.append((fr.points[q], f"F{q + 1}: lambda = {lq:.3g}" + (" (double)" if double else "")))
-        seen.append(lq)  # VTK fonts have no Greek: "lambda"
+            out.append((fr.points[q], f"F{q + 1}: λ = {lq:.3g}" + (" (double)" if double else "")))
+        seen.append(lq)
     return out
+
+
+@functools.lru_cache(maxsize=1)
+def greek_font() -> str | None:
+    """A TrueType font with Greek letters for the 3D labels (VTK's own Arial/Courier/Times have none and
+    draw "λ" as a box): matplotlib's DejaVu Sans; None if it cannot be found."""
+    try:
+        import matplotlib
+    except ImportError:  # pragma: no cover - matplotlib is a dependency
+        return None
+    path = Path(matplotlib.get_data_path()) / "fonts" / "ttf" / "DejaVuSans.ttf"
+    return str(path) if path.is_file() else None
+
+
+def label_text(text: str) -> str:
+    """``text`` as the 3D labels can draw it: Greek spelled out only when no font has it."""
+    if greek_font() is not None:
+        return text
+    for g, name in (("λ", "lambda"), ("κ", "kappa"), ("μ", "mu")):
+        text = text.replace(g, name)
+    return text
 
 
 def default_camera(state: LabState) -> dict:
@@ -411,8 +464,9 @@ class LabScene:
         ann = lab_annotations(state)
         if ann:
             self._labels = self.plotter.add_point_labels(
-                np.array([p for p, _ in ann]), [t for _, t in ann], name=PREFIX + "labels", font_size=14,
-                point_size=1, shape_opacity=0.6, always_visible=True, render=False, reset_camera=False)
+                np.array([p for p, _ in ann]), [label_text(t) for _, t in ann], name=PREFIX + "labels",
+                font_size=14, font_file=greek_font(), point_size=1, shape_opacity=0.6, always_visible=True,
+                render=False, reset_camera=False)
 
     def visible_names(self) -> set[str]:
         return set(self.shown)
@@ -429,7 +483,8 @@ def render_state(state: LabState, out=None, size=(1200, 900), title: str | None 
         LabScene(pl).update(state)
         pl.add_axes()
         if title:
-            pl.add_text(title, position="upper_left", font_size=12, color="black", name="title")
+            pl.add_text(label_text(title), position="upper_left", font_size=12, color="black", name="title",
+                        font_file=greek_font())
         apply_camera(pl, state.camera or default_camera(state))
         img = pl.screenshot(None, return_img=True)
     finally:
@@ -440,4 +495,4 @@ def render_state(state: LabState, out=None, size=(1200, 900), title: str | None 
 
 
 __all__ = ["COLORS", "LabScene", "OBJECT_NAMES", "apply_camera", "camera_of", "default_camera", "lab_annotations",
-           "lab_objects", "render_state", "trihedron_surfaces"]
+           "lab_objects", "greek_font", "label_text", "render_state", "trihedron_surfaces"]

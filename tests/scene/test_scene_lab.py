@@ -1,0 +1,72 @@
+"""The lab's scene objects (issue 14): the ruled surfaces of the trihedron edges stay readable
+(clipped, a few rulings, one colour per family) and the 3D labels get a font with Greek."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from congviz.core.lab import PRESET_NAMES, LabState
+from congviz.scene import lab as sl
+
+
+@pytest.mark.parametrize("preset", PRESET_NAMES)
+def test_ruled_surfaces_clipped_and_sparse(preset):
+    st = LabState.from_preset(preset, visible=("trihedron_surface",))
+    objs = sl.lab_objects(st)
+    L = sl.face_size(st)
+    bary = np.asarray(st.a).mean(axis=0)
+    colors = set()
+    for k in (1, 2, 3):
+        if f"trihedron_surface_{k}" not in objs:
+            continue
+        strip, style = objs[f"trihedron_surface_{k}"]
+        rul, rstyle = objs[f"trihedron_rulings_{k}"]
+        colors.add(style["color"])
+        pts = np.asarray(strip.points).reshape(-1, 2, 3)  # rulings, end points in pairs
+        assert len(pts) <= sl.RULED_SAMPLES
+        mid = pts.mean(axis=1)
+        assert np.all(np.linalg.norm(mid - bary, axis=1) <= sl.RULED_RADIUS * L * (1 + 1e-12))
+        assert np.allclose(np.linalg.norm(pts[:, 1] - pts[:, 0], axis=1), 2 * sl.RULED_HALF * L)
+        assert rul.n_lines <= sl.RULED_SAMPLES // sl.RULING_EVERY + 1
+        assert 0 < style["opacity"] < 0.5
+    assert len(colors) >= 2  # one colour per edge family
+
+
+def test_drawn_rulings_are_edges_of_trihedra():
+    """Each drawn ruling of the first family is a normal line N_λ of some P_λ through its apex."""
+    from congviz.core import focal as fc
+
+    st = LabState.from_preset("v2-normal", visible=("trihedron_surface",))
+    a, e = np.asarray(st.a), np.asarray(st.e)
+    lams = float(fc.face_parametrization(a, e).lam_scale) * np.tan(np.linspace(-sl.RULED_ANGLE, sl.RULED_ANGLE, 801))
+    n = fc.plane_normal(a, e, lams)
+    n /= np.linalg.norm(n, axis=1, keepdims=True)
+    rul = np.asarray(sl.lab_objects(st)["trihedron_rulings_1"][0].points).reshape(-1, 2, 3)
+    for p, q in rul:
+        d = (q - p) / np.linalg.norm(q - p)
+        assert np.max(np.abs(n @ d)) > 1 - 1e-9  # parallel to the normal of one of the sampled P_λ
+
+
+def test_labels_read_lambda():
+    font = sl.greek_font()
+    assert font is not None and font.endswith(".ttf")
+    st = LabState.from_preset("generic", visible=("focal_points",))
+    texts = [t for _, t in sl.lab_annotations(st)]
+    assert texts and all("λ =" in t for t in texts) and not any("lambda" in t for t in texts)
+    assert sl.label_text("λ, κ") == "λ, κ"
+
+
+def test_label_actor_uses_the_font_file():
+    import pyvista as pv
+    import vtk
+
+    pl = pv.Plotter(off_screen=True, window_size=(300, 200))
+    try:
+        scene = sl.LabScene(pl)
+        scene.update(LabState.from_preset("generic", visible=("focal_points",)))
+        prop = scene._labels.GetMapper().GetInputAlgorithm().GetTextProperty()  # the label hierarchy
+        assert prop.GetFontFamily() == vtk.VTK_FONT_FILE
+        assert prop.GetFontFile() == sl.greek_font()
+    finally:
+        pl.close()
