@@ -247,10 +247,48 @@ def _fmt_big(big) -> str:
     return ", ".join(parts) or "none over 50 ms"
 
 
-def bench_lab(steps: int = 40, size=(1400, 900), presets=None) -> int:
-    """Face lab (``congviz lab``): the time of one update while a tip is dragged (objects, numbers and
-    the render, :meth:`LabWindow.refresh`), per preset, with the default objects and with all of them,
-    and the longest gap of a 10 ms ``QTimer`` on the GUI thread during the drag. Target <= 50 ms."""
+def _qt_floor(app, size, steps):
+    """The harness baseline: a bare window of the lab's size (a QOpenGLWidget that draws nothing and a
+    dock with one label) repainted once per step. What one visible change costs Qt alone on this
+    display: the compose of the whole window and its swap (software OpenGL: a copy of every pixel)."""
+    from qtpy.QtCore import Qt
+    from qtpy.QtWidgets import QDockWidget, QLabel, QMainWindow, QOpenGLWidget
+
+    class Blank(QOpenGLWidget):
+        def paintGL(self):
+            pass
+
+    w = QMainWindow()
+    g = Blank()
+    w.setCentralWidget(g)
+    lab = QLabel("0")
+    dock = QDockWidget("numbers")
+    dock.setWidget(lab)
+    w.addDockWidget(Qt.LeftDockWidgetArea, dock)
+    w.resize(*size)
+    w.show()
+    for _ in range(20):
+        app.processEvents()
+        time.sleep(0.01)
+    loop = []
+    for k in range(steps):
+        g.update()
+        lab.setText(str(k))
+        t0 = time.perf_counter()
+        app.processEvents()
+        loop.append(time.perf_counter() - t0)
+    w.close()
+    return 1e3 * np.array(loop)
+
+
+def bench_lab(steps: int = 40, size=(1400, 900), presets=None, rounds: int = 2) -> int:
+    """Face lab (``congviz lab``): one drag step = the handle's callback, :meth:`LabWindow.refresh`
+    (objects + numbers = *compute*, then the VTK *render*) and the event-loop turn that puts the frame
+    on screen (Qt's paint and compose, *loop*). Per preset and object set: median / p90 / max of
+    *update* (= compute + render, target <= 50 ms), the medians of its parts, the median and max of
+    *loop*, and the longest gap of a 10 ms ``QTimer`` on the GUI thread during the drag (*gap*, the
+    longest the window could not react; gaps overlapping a machine stall of the sentinel process are
+    reported apart). The rows are run ``rounds`` times interleaved (the machine is shared)."""
     from qtpy.QtCore import QTimer
     from qtpy.QtWidgets import QApplication
 
@@ -258,55 +296,88 @@ def bench_lab(steps: int = 40, size=(1400, 900), presets=None) -> int:
     from congviz.core.lab import DEFAULT_VISIBLE, OBJECT_KEYS, PRESET_NAMES, LabState
 
     app = QApplication.instance() or QApplication(["bench_app"])
+    tmp = Path(tempfile.mkdtemp(prefix="congviz_bench_lab_"))
+    sentinel = MachineStalls(tmp / "stalls.txt")
     win = LabWindow(LabState.from_preset("generic"))
     win.resize(*size)
     win.show()
     for _ in range(30):
         app.processEvents()
         time.sleep(0.01)
-    print(f"face lab, window {size[0]}x{size[1]}, {steps} drag steps per row "
-          f"(update = objects + numbers + render; ms)")
-    print(f"{'preset':12s} {'objects':13s} {'median':>7s} {'p90':>7s} {'max':>7s} {'gap max':>8s} "
-          f"{'compute':>8s} {'render':>7s}")
-    print("(drag: the level of detail of a drag, coarse sampling and wireframe heavy surfaces; static: full detail)")
-    worst = 0.0
-    # "vectors": a near-empty scene, the machine's cost of one frame of this window (the reference)
+    print(f"face lab, window {size[0]}x{size[1]}, {steps} drag steps per row, {rounds} interleaved rounds (ms); "
+          f"load average {' '.join(f'{x:.1f}' for x in os.getloadavg())} on {os.cpu_count()} cores")
+    print("update = compute (objects + numbers) + render (VTK); loop = Qt paint + compose of that frame; "
+          "gap = longest 10 ms-timer gap (own / with machine stalls)")
+    print(f"{'preset':12s} {'objects':14s} {'median':>7s} {'p90':>7s} {'max':>7s} {'compute':>8s} {'render':>7s} "
+          f"{'loop':>6s} {'loop max':>8s} {'gap':>12s}")
     rows = [("vectors", ("vectors",), True), ("default", DEFAULT_VISIBLE, True), ("all", OBJECT_KEYS, True),
             ("all", OBJECT_KEYS, False)]
-    for objects, vis, drag in rows:
-        for name in presets or PRESET_NAMES:
-            win.load_preset(name)
-            win.set_visible(vis)
-            app.processEvents()
-            b0 = win.state.a[0] + win.state.e[0]
-            ticks: list[float] = []
-            timer = QTimer()
-            timer.setInterval(10)
-            timer.timeout.connect(lambda ticks=ticks: ticks.append(time.perf_counter()))
-            win.update_times.clear()
-            win.update_split.clear()
-            timer.start()
-            win.set_dragging(drag)
-            for k in range(steps):
-                t = 2 * np.pi * k / steps
-                win.move_handle(0, b0 + 0.3 * np.array([np.cos(t) - 1, np.sin(t), 0.2 * np.sin(2 * t)]))
+    summary: dict = {}
+    for _round in range(rounds):
+        floor = _qt_floor(app, size, steps)
+        print(f"{'(Qt floor)':12s} {'bare window':14s} {'':7s} {'':7s} {'':7s} {'':8s} {'':7s} "
+              f"{np.median(floor):6.1f} {floor.max():8.1f}")
+        summary.setdefault(("Qt floor", True), []).append((np.full(1, np.nan), np.nan, np.nan, floor, np.nan, np.nan))
+        for objects, vis, drag in rows:
+            for name in presets or PRESET_NAMES:
+                win.load_preset(name)
+                win.set_visible(vis)
+                app.processEvents()
+                b0 = win.state.a[0] + win.state.e[0]
+                ticks: list[float] = []
+                timer = QTimer()
+                timer.setInterval(10)
+                timer.timeout.connect(lambda ticks=ticks: ticks.append(time.perf_counter()))
+                win.update_times.clear()
+                win.update_split.clear()
+                loop = []
+                win.set_dragging(drag)
+                timer.start()
+                for k in range(steps):
+                    t = 2 * np.pi * k / steps
+                    win.move_handle(0, b0 + 0.3 * np.array([np.cos(t) - 1, np.sin(t), 0.2 * np.sin(2 * t)]))
+                    while win._pending:
+                        app.processEvents()
+                    t0 = time.perf_counter()
+                    app.processEvents()
+                    loop.append(time.perf_counter() - t0)
+                timer.stop()
+                u = 1e3 * np.array(win.update_times)
+                comp, rend = (1e3 * np.median(np.array(win.update_split), axis=0)).tolist()
+                loop = 1e3 * np.array(loop)
+                win.set_dragging(False)
                 while win._pending:
                     app.processEvents()
-                app.processEvents()
-            timer.stop()
-            u = 1e3 * np.array(win.update_times)
-            comp, rend = (1e3 * np.median(np.array(win.update_split), axis=0)).tolist()
-            win.set_dragging(False)
-            while win._pending:
-                app.processEvents()
-            gap = 1e3 * float(np.max(np.diff(ticks))) if len(ticks) > 1 else float("nan")
-            if drag:
-                worst = max(worst, float(np.median(u)))
-            mode = "drag" if drag else "static"
-            print(f"{name:12s} {objects + ' ' + mode:13s} {np.median(u):7.1f} {np.percentile(u, 90):7.1f} "
-                  f"{u.max():7.1f} {gap:8.1f} {comp:8.1f} {rend:7.1f}")
+                gmax, _, _, gown, _ = split_gaps(ticks, ticks[0] if ticks else 0, ticks[-1] if ticks else 0,
+                                                 sentinel.intervals())
+                mode = "drag" if drag else "static"
+                summary.setdefault((objects, drag), []).append((u, comp, rend, loop, gown, gmax))
+                print(f"{name:12s} {objects + ' ' + mode:14s} {np.median(u):7.1f} {np.percentile(u, 90):7.1f} "
+                      f"{u.max():7.1f} {comp:8.1f} {rend:7.1f} {np.median(loop):6.1f} {loop.max():8.1f} "
+                      f"{gown:5.0f} / {gmax:4.0f}")
     win.close()
-    print(f"worst median update while dragging: {worst:.1f} ms (target <= 50 ms)")
+    sentinel.stop()
+    print("\nper object set, all presets and rounds: update median / p90 / max; compute, render, loop medians; "
+          "gap max (own)")
+    worst = 0.0
+    for (objects, drag), res in summary.items():
+        if objects == "Qt floor":
+            lp = np.concatenate([r[3] for r in res])
+            print(f"  {'Qt floor':18s} loop {np.median(lp):5.1f} median, {lp.max():5.1f} max")
+            continue
+        u = np.concatenate([r[0] for r in res])
+        lp = np.concatenate([r[3] for r in res])
+        comp = np.median([r[1] for r in res])
+        rend = np.median([r[2] for r in res])
+        gown = np.nanmax([r[4] for r in res])
+        label = f"{objects} {'drag' if drag else 'static'}"
+        print(f"  {label:18s} update {np.median(u):5.1f} / {np.percentile(u, 90):5.1f} / {u.max():5.1f}; "
+              f"compute {comp:5.1f}, render {rend:5.1f}, loop {np.median(lp):5.1f} (max {lp.max():5.1f}); "
+              f"gap {gown:5.0f}")
+        if drag:
+            worst = max(worst, float(np.median(u)))
+    print(f"worst median update while dragging: {worst:.1f} ms (target <= 50 ms); load average at the end "
+          f"{' '.join(f'{x:.1f}' for x in os.getloadavg())}")
     return 0
 
 
@@ -322,12 +393,14 @@ def main(argv=None) -> int:
                     help="only the face lab: time one update while dragging a tip (target <= 50 ms)")
     ap.add_argument("--lab-steps", type=int, default=40, help="drag steps per preset for --lab")
     ap.add_argument("--lab-presets", default="", help="comma-separated presets for --lab (default: all)")
+    ap.add_argument("--lab-rounds", type=int, default=2, help="interleaved rounds of the --lab rows")
     ap.add_argument("--mesh", type=Path, help="open this mesh instead (report the blocks of opening it)")
     ap.add_argument("--subdivide", type=int, default=0, help="midpoint-subdivide --mesh this many times first")
     ap.add_argument("--repeat", type=int, default=3, help="--mesh: how many times to open it")
     args = ap.parse_args(argv)
     if args.lab:
-        return bench_lab(args.lab_steps, presets=args.lab_presets.split(",") if args.lab_presets else None)
+        return bench_lab(args.lab_steps, presets=args.lab_presets.split(",") if args.lab_presets else None,
+                         rounds=args.lab_rounds)
     if args.mesh is not None:
         path = args.mesh
         if args.subdivide:

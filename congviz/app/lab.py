@@ -13,8 +13,11 @@ from __future__ import annotations
 import time
 
 import numpy as np
-from qtpy.QtCore import Qt, QTimer, Signal
+from qtpy.QtCore import QRect, QSize, Qt, QTimer, Signal
+from qtpy.QtGui import QFont, QFontMetrics, QKeySequence, QPainter
 from qtpy.QtWidgets import (
+    QAction,
+    QApplication,
     QCheckBox,
     QComboBox,
     QDockWidget,
@@ -26,6 +29,7 @@ from qtpy.QtWidgets import (
     QMainWindow,
     QMessageBox,
     QPushButton,
+    QSizePolicy,
     QSlider,
     QTextBrowser,
     QVBoxLayout,
@@ -79,6 +83,103 @@ def numbers_rows(n: dict, version: int) -> list[tuple[str, str]]:
     rows.append(("torsal planes of barycenter line, |cos|", _g(n["barycenter_torsal_cos"], 3)))
     rows.append(("|e_i|", ", ".join(f"{x:.4f}" for x in n["e_lengths"])))
     return rows
+
+
+class NumbersPanel(QWidget):
+    """The numbers beside the picture, painted directly (two columns: label, bold value).
+
+    Setting a QLabel's text re-lays out its dock and costs 25-70 ms of event-loop time per drag frame
+    on software OpenGL (measured: one ``QLabel.setText`` 47 ms, a plain repaint 16 ms, nothing 0 ms);
+    here new rows only repaint this widget, and the layout is asked again only when the number of
+    rows changes. Ctrl+C (or the context menu) copies the rows as text."""
+
+    def __init__(self, parent=None):
+        super().__init__(parent)
+        self.rows: list[tuple[str, str]] = []
+        self.setSizePolicy(QSizePolicy.Preferred, QSizePolicy.Fixed)
+        self.setContextMenuPolicy(Qt.ActionsContextMenu)
+        self.setFocusPolicy(Qt.ClickFocus)
+        copy = QAction("Copy the numbers", self)
+        copy.setShortcut(QKeySequence.Copy)
+        copy.setShortcutContext(Qt.WidgetShortcut)
+        copy.triggered.connect(lambda: QApplication.clipboard().setText(self.text()))
+        self.addAction(copy)
+        self._bold = QFont(self.font())
+        self._bold.setBold(True)
+
+    def _row_height(self) -> int:
+        return QFontMetrics(self._bold).height() + 2
+
+    def key_width(self) -> int:
+        """The label column: as wide as the widest label, at most 58 % of the panel."""
+        fm = QFontMetrics(self.font())
+        widest = max((fm.horizontalAdvance(k) for k, _ in self.rows), default=0) + 10
+        return int(min(widest, 0.58 * max(self.width(), 200)))
+
+    def _value_x(self) -> list[int | None]:
+        """Per row, where its value starts: in the value column, else right after its own label, else
+        (``None``) on a line of its own under the label."""
+        kw, w = self.key_width(), max(self.width(), 200) - 8  # a margin on the right
+        fm, fmb = QFontMetrics(self.font()), QFontMetrics(self._bold)
+        out = []
+        for k, v in self.rows:
+            vw = fmb.horizontalAdvance(v)
+            if vw <= w - kw and fm.horizontalAdvance(k) <= kw - 6:
+                out.append(kw)
+            elif fm.horizontalAdvance(k) + 12 + vw <= w:
+                out.append(w - vw)
+            else:
+                out.append(None)
+        return out
+
+    def _n_lines(self) -> int:
+        return len(self.rows) + sum(x is None for x in self._value_x())
+
+    def sizeHint(self) -> QSize:
+        return QSize(360, max(1, self._n_lines()) * self._row_height() + 4)
+
+    def minimumSizeHint(self) -> QSize:
+        return self.sizeHint()
+
+    def set_rows(self, rows) -> None:
+        rows = [(str(k), str(v)) for k, v in rows]
+        if rows == self.rows:
+            return
+        before = self._n_lines()
+        self.rows = rows
+        if self._n_lines() != before:  # only then is the layout asked again
+            self.updateGeometry()
+        self.update()
+
+    def resizeEvent(self, event) -> None:
+        super().resizeEvent(event)
+        self.updateGeometry()
+
+    def paintEvent(self, event) -> None:
+        p = QPainter(self)
+        h = self._row_height()
+        w = self.width()
+        fm = QFontMetrics(self.font())
+        fmb = QFontMetrics(self._bold)
+        y = 2
+        for (k, v), vx in zip(self.rows, self._value_x(), strict=True):
+            own_line = vx is None
+            kspace = (w if own_line else vx) - 6
+            p.setFont(self.font())
+            p.drawText(QRect(0, y, kspace, h), int(Qt.AlignLeft | Qt.AlignVCenter),
+                       fm.elidedText(k, Qt.ElideRight, kspace))
+            if own_line:
+                y += h
+            x = 16 if own_line else vx
+            p.setFont(self._bold)
+            p.drawText(QRect(x, y, w - x, h), int(Qt.AlignLeft | Qt.AlignVCenter),
+                       fmb.elidedText(v, Qt.ElideRight, w - x - 2))
+            y += h
+        p.end()
+
+    def text(self) -> str:
+        """The rows as plain text, one ``label: value`` line each."""
+        return "\n".join(f"{k}: {v}" for k, v in self.rows)
 
 
 class LabWindow(QMainWindow):
@@ -190,12 +291,9 @@ class LabWindow(QMainWindow):
             self.checks[key] = c
             bl.addWidget(c)
         lay.addWidget(box)
-        self.numbers_label = QLabel()
-        self.numbers_label.setTextFormat(Qt.RichText)
-        self.numbers_label.setTextInteractionFlags(Qt.TextSelectableByMouse)
-        self.numbers_label.setWordWrap(True)
+        self.numbers_panel = NumbersPanel()
         nb = QGroupBox("numbers")
-        QVBoxLayout(nb).addWidget(self.numbers_label)
+        QVBoxLayout(nb).addWidget(self.numbers_panel)
         lay.addWidget(nb)
         lay.addStretch(1)
         side.setMaximumWidth(460)
@@ -339,8 +437,7 @@ class LabWindow(QMainWindow):
         self.scene.update(self.state)
         self.numbers = lab_numbers(self.state)
         self.rows = numbers_rows(self.numbers, self.state.version)
-        self.numbers_label.setText("<table>" + "".join(
-            f"<tr><td>{k}</td><td>&nbsp;<b>{v}</b></td></tr>" for k, v in self.rows) + "</table>")
+        self.numbers_panel.set_rows(self.rows)
         t1 = time.perf_counter()
         self.plotter.render()
         t2 = time.perf_counter()

@@ -27,7 +27,7 @@ import pyvista as pv
 
 from congviz.core import focal as fc
 from congviz.core.lab import LabState, line_uv
-from congviz.scene.focal import _grid_surface, _polylines, _triangles, normal_line_segments
+from congviz.scene.focal import _polylines, _triangles, normal_line_segments
 
 PREFIX = "lab:"
 COLORS = {
@@ -112,6 +112,27 @@ def _squares(centers, normals, size) -> pv.PolyData:
     return pv.PolyData(corners.reshape(-1, 3), faces=faces)
 
 
+def _grid_surface(grid, keep_ball=None) -> pv.PolyData:
+    """Quad mesh of an ``(n, m, 3)`` grid, quads with a vertex outside ``keep_ball = (center, radius)``
+    (or not finite) dropped; unused points are kept (no VTK clean filter: this runs on every drag frame)."""
+    grid = np.asarray(grid, dtype=float)
+    n, m, _ = grid.shape
+    pts = grid.reshape(-1, 3)
+    ok = np.all(np.isfinite(pts), axis=1)
+    if keep_ball is not None:
+        c, r = keep_ball
+        ok &= np.linalg.norm(np.nan_to_num(pts) - c, axis=1) <= r
+    ii, jj = np.meshgrid(np.arange(n - 1), np.arange(m - 1), indexing="ij")
+    q = np.stack([ii * m + jj, (ii + 1) * m + jj, (ii + 1) * m + jj + 1, ii * m + jj + 1], -1).reshape(-1, 4)
+    q = q[np.all(ok[q], axis=1)]
+    if len(q) == 0:
+        return pv.PolyData()
+    used = np.unique(q)
+    remap = np.zeros(len(pts), dtype=np.int64)
+    remap[used] = np.arange(len(used))
+    return pv.PolyData(np.nan_to_num(pts[used]), faces=np.c_[np.full(len(q), 4), remap[q]].ravel())
+
+
 def _lines(pairs) -> pv.PolyData:
     return _polylines([np.asarray(p, dtype=float) for p in pairs])
 
@@ -147,15 +168,19 @@ def trihedron_surfaces(a, e, lams, half):
     ok = np.asarray(nl.valid) & np.all(np.isfinite(pn), axis=(1, 2))
     d = np.stack([np.cross(pn[:, 1], pn[:, 2]), np.cross(pn[:, 0], pn[:, 2]), np.cross(pn[:, 0], pn[:, 1])], axis=1)
     d = d / np.maximum(np.linalg.norm(d, axis=2, keepdims=True), 1e-300)
-    prev = None
-    for i in np.flatnonzero(ok):
-        di = d[i]
-        if prev is not None:
-            # the two edges in P_λ may swap; keep each one close to its predecessor
-            if abs(di[1] @ prev[2]) + abs(di[2] @ prev[1]) > abs(di[1] @ prev[1]) + abs(di[2] @ prev[2]):
-                di = di[[0, 2, 1]]
-            di = di * np.where(np.einsum("ij,ij->i", di, prev) < 0, -1.0, 1.0)[:, None]
-        d[i] = prev = di
+    idx = np.flatnonzero(ok)
+    if len(idx) > 1:
+        # the two edges in P_λ may swap from one λ to the next: swap back where that keeps each edge
+        # closer to its predecessor (a running parity), then flip signs to agree with it (a running product)
+        D = d[idx]
+        p, c = D[:-1], D[1:]
+        dot = lambda x, y: np.abs(np.einsum("ij,ij->i", x, y))  # noqa: E731
+        swap = dot(c[:, 1], p[:, 2]) + dot(c[:, 2], p[:, 1]) > dot(c[:, 1], p[:, 1]) + dot(c[:, 2], p[:, 2])
+        par = np.concatenate([[False], np.logical_xor.accumulate(swap)])
+        D[par] = D[par][:, [0, 2, 1]]
+        sign = np.where(np.einsum("kij,kij->ki", D[1:], D[:-1]) < 0, -1.0, 1.0)
+        D *= np.concatenate([np.ones((1, 3)), np.cumprod(sign, axis=0)])[:, :, None]
+        d[idx] = D
     out = []
     for q in range(3):
         g = np.stack([apex - half * d[:, q], apex + half * d[:, q]], axis=1)
@@ -275,7 +300,7 @@ def lab_objects(state: LabState, coarse: bool = False) -> dict:
         # dense in λ (the apex moves cubically along the apex line), then resampled evenly along each
         # edge's surface and clipped to a ball of RULED_RADIUS face sizes: a translucent strip per edge
         # family in one colour, every RULING_EVERY-th ruling drawn as a line over it
-        lams = S * np.tan(np.linspace(-RULED_ANGLE, RULED_ANGLE, 801 // q))
+        lams = S * np.tan(np.linspace(-RULED_ANGLE, RULED_ANGLE, 801 if q == 1 else 241))
         grids = trihedron_surfaces(a, e, lams, RULED_HALF * L)
         for k, g in enumerate(grids):
             rul, joined = resample_rulings(g, bary, RULED_RADIUS * L, RULED_SAMPLES // q, L)
@@ -428,7 +453,8 @@ class LabScene:
         objs = lab_objects(state, coarse=self.interactive)
         for name, (ds, style) in objs.items():
             smooth = bool(style.get("smooth_shading"))
-            if smooth:  # our own point normals: add_mesh's smooth shading would draw a copy of the mesh
+            if smooth and not (self.interactive and self._lod(name)):  # (no normals for drag wireframes)
+                # our own point normals: add_mesh's smooth shading would draw a copy of the mesh
                 ds = ds.compute_normals(cell_normals=False, point_normals=True, split_vertices=False,
                                         consistent_normals=False, auto_orient_normals=False)
             if name in self.data and self.styles.get(name) == style:

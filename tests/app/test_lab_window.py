@@ -266,3 +266,23 @@ def test_mouse_drag_through_vtk_events(lab, qtbot):
     assert 0.5 < np.linalg.norm(d) / np.linalg.norm(want) < 2.0
     assert True in seen and seen[-1] is False  # updates while dragging, then the full-detail one
     assert lab.numbers["residuals"]["v2"] == pytest.approx(core_lab.residuals(lab.state.a, lab.state.e)["v2"])
+
+
+def test_numbers_panel_follows_without_relayout(lab, qtbot):
+    """The numbers are painted by one widget: a drag changes its rows, not its size (no dock relayout)."""
+    from qtpy.QtWidgets import QApplication
+
+    panel = lab.numbers_panel
+    assert panel.rows == lab.rows and "Eq. 6* residual (v2)" in panel.text()
+    size = panel.size()
+    for k in range(3):
+        lab.move_handle(0, lab.state.a[0] + lab.state.e[0] + np.array([0.03, 0.02 * k, 0.0]))
+        qtbot.waitUntil(lambda: not lab._pending, timeout=5000)
+        assert panel.rows == lab.rows
+        assert f"Eq. 6* residual (v2): {lab.text('Eq. 6* residual (v2)')}" in panel.text()
+    QApplication.processEvents()
+    assert panel.size() == size
+    panel.actions()[0].trigger()  # Copy the numbers
+    assert QApplication.clipboard().text() == panel.text()
+    img = panel.grab().toImage()
+    assert img.width() > 100 and img.height() >= len(lab.rows) * 10
