@@ -211,8 +211,24 @@ STEPS = 5
 
 def test_mouse_drag_through_vtk_events(lab, qtbot):
     """A drag as the interactor sees it: press on a tip's sphere widget, move, release (VTK picks and
-    moves the widget itself; the lab follows, in the drag level of detail until the release)."""
+    moves the widget itself; the lab follows, in the drag level of detail until the release).
+
+    vtkSphereWidget::OnMouseMove maps the previous and the current mouse position to world points at
+    the display depth of the camera's focal point and translates the sphere by their difference: a
+    plane parallel to the view plane through the focal point, on which display → world is affine, so
+    the whole drag moves the tip by exactly ``world(x + 40, y + 25) − world(x, y)``. (An earlier
+    version of this test found 1.2× that: it computed the prediction after the drag, when the
+    window had grown to its docks' minimum height, 778 → 938 viewport pixels = 1.206; the prediction
+    is now taken on the viewport and camera of the drag, which the test checks stay fixed.)"""
     pl = lab.plotter
+    lab.resize(1400, 900)  # a viewport wide enough for the default view's tips
+    sizes = []
+
+    def settled():  # the window has reached its final size (the docks' minimum height) and VTK knows it
+        sizes.append((lab.size().width(), lab.size().height(), *pl.ren_win.GetSize()))
+        return len(sizes) > 3 and len(set(sizes[-3:])) == 1 and sizes[-1][2:] == (pl.width(), pl.height())
+
+    qtbot.waitUntil(settled, timeout=5000)
     pl.render()
     iren = pl.iren.interactor
     ren = pl.renderer
@@ -221,13 +237,26 @@ def test_mouse_drag_through_vtk_events(lab, qtbot):
     def display(p):
         ren.SetWorldPoint(*p, 1.0)
         ren.WorldToDisplay()
-        return np.array(ren.GetDisplayPoint()[:2])
+        return np.array(ren.GetDisplayPoint())
 
-    xy = np.array([display(p) for p in tips0])
-    # the tip farthest (on screen) from the other two, so that the press picks its widget only
-    sep = [min(np.linalg.norm(xy[i] - xy[j]) for j in range(3) if j != i) for i in range(3)]
+    W, H = ren.GetSize()
+    xy = np.array([display(p)[:2] for p in tips0])
+    # the tip farthest (on screen) from the other two, inside the viewport with room for the drag
+    inside = [30 < xy[i][0] < W - 60 and 30 < xy[i][1] < H - 40 for i in range(3)]
+    assert any(inside)
+    sep = [min(np.linalg.norm(xy[i] - xy[j]) for j in range(3) if j != i) if inside[i] else -1 for i in range(3)]
     i = int(np.argmax(sep))
     x, y = (int(round(c)) for c in xy[i])
+    z = display(np.array(pl.camera.GetFocalPoint()))[2]
+
+    def world(px, py):
+        ren.SetDisplayPoint(px, py, z)
+        ren.DisplayToWorld()
+        w = np.array(ren.GetWorldPoint())
+        return w[:3] / w[3]
+
+    want = world(x + 40, y + 25) - world(x, y)  # on the viewport and camera of the drag
+    view = (ren.GetSize(), pl.camera.GetPosition(), pl.camera.GetFocalPoint(), pl.camera.GetViewUp())
     seen = []
     lab.stateChanged.connect(lambda: seen.append(lab.dragging))
     iren.SetEventInformation(x, y, 0, 0, "\0", 0, None)
@@ -241,6 +270,7 @@ def test_mouse_drag_through_vtk_events(lab, qtbot):
         assert lab._pending
         lab._timer.stop()
         lab._do_update()
+        assert (ren.GetSize(), pl.camera.GetPosition(), pl.camera.GetFocalPoint(), pl.camera.GetViewUp()) == view
     iren.InvokeEvent("LeftButtonReleaseEvent")
     qtbot.waitUntil(lambda: not lab._pending, timeout=5000)
     assert not lab.dragging
@@ -248,22 +278,8 @@ def test_mouse_drag_through_vtk_events(lab, qtbot):
     moved = np.linalg.norm(tips - tips0, axis=1)
     assert moved[i] > 1e-3 and np.all(np.delete(moved, i) == 0)  # that tip followed the mouse, only it
     assert np.allclose(lab.tip_widgets[i].GetCenter(), tips[i])
-    # by the mouse's (40, 25) pixels at the depth of the camera's focal point (vtkSphereWidget's rule)
-    fp = np.array(pl.camera.GetFocalPoint())
-    ren.SetWorldPoint(*fp, 1.0)
-    ren.WorldToDisplay()
-    z = ren.GetDisplayPoint()[2]
-
-    def world(px, py):
-        ren.SetDisplayPoint(px, py, z)
-        ren.DisplayToWorld()
-        w = np.array(ren.GetWorldPoint())
-        return w[:3] / w[3]
-
-    d, want = tips[i] - tips0[i], world(x + 40, y + 25) - world(x, y)
-    # same direction; the length agrees up to VTK's own event-to-world scale (1.2 under Xvfb here)
-    assert d @ want / (np.linalg.norm(d) * np.linalg.norm(want)) > 1 - 1e-9
-    assert 0.5 < np.linalg.norm(d) / np.linalg.norm(want) < 2.0
+    # exactly the mouse's (40, 25) pixels on the focal plane (vtkSphereWidget's rule), to round-off
+    assert np.linalg.norm(tips[i] - tips0[i] - want) <= 1e-9 * np.linalg.norm(want)
     assert True in seen and seen[-1] is False  # updates while dragging, then the full-detail one
     assert lab.numbers["residuals"]["v2"] == pytest.approx(core_lab.residuals(lab.state.a, lab.state.e)["v2"])
 
