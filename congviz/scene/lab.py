@@ -225,47 +225,29 @@ def _ruled_strip(rulings, joined) -> pv.PolyData:
     return pv.PolyData(rulings.reshape(-1, 3), faces=np.c_[np.full(len(q), 4), q].ravel())
 
 
-def lab_objects(state: LabState, coarse: bool = False) -> dict:
-    """``{name: (dataset, style)}`` of the visible objects of ``state`` (names of :data:`OBJECT_NAMES`);
-    ``coarse``: fewer samples on the sampled curves and surfaces (while dragging)."""
-    q = 2 if coarse else 1  # sampling divisor
-    a, e = np.asarray(state.a, dtype=float), np.asarray(state.e, dtype=float)
-    lam = float(state.lam)
-    vis = set(state.visible)
-    p = fc.face_parametrization(a, e)
-    L = float(p.size)
-    S = float(p.lam_scale)
-    h = float(state.extent) * L
-    bary = a.mean(axis=0)
-    out: dict = {}
+#: objects that depend on the face (a_i, e_i) only, not on λ: cached, so that moving the λ slider
+#: recomputes only P_λ, N_λ, the trihedron, r_λ and the Monge cone's position
+STATIC_KEYS = frozenset({"vectors", "barycenter_line", "focal_surface", "apex_line", "trihedron_surface",
+                         "normals_conic"})
 
-    def put(name, ds, **style):
+
+class _Put(dict):
+    """``{name: (dataset, style)}``, with :meth:`put` skipping empty datasets and filling in the colour."""
+
+    def put(self, name, ds, **style):
         if ds is not None and ds.n_points > 0:
             style.setdefault("color", COLORS.get(name, "gray"))
-            out[name] = (ds, style)
+            self[name] = (ds, style)
 
-    put("face", _triangles(a[None]), show_edges=True, line_width=2, opacity=1.0)
-    if "vectors" in vis:
-        put("vectors", _lines([[a[i], a[i] + e[i]] for i in range(3)]), line_width=5)
-        put("vector_lines", _lines([[a[i] - h * _unit(e[i]), a[i] + h * _unit(e[i])] for i in range(3)]),
-            line_width=1)
-    if "planes_P" in vis:
-        put("planes_P", _triangles(fc.plane_vertices(a, e, lam)[None]), opacity=0.45, show_edges=True,
-            edge_color="steelblue", line_width=2)
-    if "barycenter_line" in vis:
-        eb = fc.line_direction(a, e, 1 / 3, 1 / 3)
-        put("barycenter_line", _lines([[bary - h * _unit(eb), bary + h * _unit(eb)]]), line_width=3)
-    tri = fc.principal_trihedron(a, e, lam) if vis & {"normal_lines", "trihedron", "monge_cone"} else None
-    if "normal_lines" in vis and tri is not None and np.all(np.isfinite(tri.apex)):
-        d = _unit(tri.line_direction)
-        put("normal_lines", _lines([[tri.apex - h * d, tri.apex + h * d]]), line_width=4)
-        put("apex", _spheres([tri.apex], 0.045 * L), smooth_shading=True)
-    u, v, ok, foot, d = _chosen_line(state)
+
+def _line_objects(out: _Put, a, e, u, v, ok, foot, d, vis, L, h) -> None:
+    """Focal points and torsal planes of the chosen line ``L(u, v)`` (foot ``foot``, direction ``d``)."""
+    bary = a.mean(axis=0)
     if "focal_points" in vis and ok:
         fr = fc.focal_points(a, e, u, v)
         pts = [fr.points[q] for q in range(2) if bool(fr.finite[q]) and np.linalg.norm(fr.points[q] - bary) < 50 * L]
         if pts:
-            put("focal_points", _spheres(pts, 0.07 * L), smooth_shading=True)
+            out.put("focal_points", _spheres(pts, 0.07 * L), smooth_shading=True)
     if "torsal_planes" in vis and ok:
         td = fc.torsal_directions(a, e, u, v)
         fr = fc.focal_points(a, e, u, v)
@@ -275,27 +257,45 @@ def lab_objects(state: LabState, coarse: bool = False) -> dict:
         mid = foot + (0.5 * near if abs(near) * np.linalg.norm(d) < h else 0.0) * d
         ns = [n for n in td.plane_normals if np.all(np.isfinite(n))]
         if ns:
-            put("torsal_planes", _squares([mid] * len(ns), ns, 3.0 * L), opacity=0.3, show_edges=True,
-                edge_color="darkorange")
+            out.put("torsal_planes", _squares([mid] * len(ns), ns, 3.0 * L), opacity=0.3, show_edges=True,
+                    edge_color="darkorange")
+
+
+@functools.lru_cache(maxsize=4)
+def _static_objects(a_bytes: bytes, e_bytes: bytes, extent: float, q: int, vis: frozenset) -> _Put:
+    """The λ-independent objects (:data:`STATIC_KEYS`, and the barycenter line's focal points and
+    torsal planes) of the face; cached on the face's bytes (callers must not modify the datasets)."""
+    a = np.frombuffer(a_bytes, dtype=float).reshape(3, 3)
+    e = np.frombuffer(e_bytes, dtype=float).reshape(3, 3)
+    p = fc.face_parametrization(a, e)
+    L, S = float(p.size), float(p.lam_scale)
+    h = extent * L
+    bary = a.mean(axis=0)
+    out = _Put()
+    out.put("face", _triangles(a[None]), show_edges=True, line_width=2, opacity=1.0)
+    if "vectors" in vis:
+        out.put("vectors", _lines([[a[i], a[i] + e[i]] for i in range(3)]), line_width=5)
+        out.put("vector_lines", _lines([[a[i] - h * _unit(e[i]), a[i] + h * _unit(e[i])] for i in range(3)]),
+                line_width=1)
+    eb = fc.line_direction(a, e, 1 / 3, 1 / 3)
+    if "barycenter_line" in vis:
+        out.put("barycenter_line", _lines([[bary - h * _unit(eb), bary + h * _unit(eb)]]), line_width=3)
+    if "barycenter" in vis:  # the chosen line is the barycenter line
+        _line_objects(out, a, e, 1 / 3, 1 / 3, True, bary, eb, vis, L, h)
     ball = (bary, 1.5 * h)
     lam_span = max(2.0 * h / max(float(p.e_scale), 1e-300), 2 * S)
     if "focal_surface" in vis:
         grid, _ = fc.focal_surface(a, e, lams=np.linspace(-lam_span, lam_span, 90 // q), n_s=15 if q == 1 else 9,
                                   extent=h)
         mid = grid.shape[1] // 2
-        put("focal_sheet_1", _grid_surface(grid[:, mid:], ball), opacity=0.55, smooth_shading=True)
-        put("focal_sheet_2", _grid_surface(grid[:, : mid + 1], ball), opacity=0.55, smooth_shading=True)
+        out.put("focal_sheet_1", _grid_surface(grid[:, mid:], ball), opacity=0.55, smooth_shading=True)
+        out.put("focal_sheet_2", _grid_surface(grid[:, : mid + 1], ball), opacity=0.55, smooth_shading=True)
         r, _, okr = fc.regression_curve(a, e, np.linspace(-lam_span, lam_span, 300 // q))
-        put("regression_curve", _polylines(fc._segments(np.nan_to_num(r), okr, *ball)), line_width=4)
-    if "regression_parabola" in vis:
-        _, _, segs = fc.regression_parabola(a, e, lam, radius=h)
-        put("regression_parabola", _polylines(segs), line_width=4)
-    if "trihedron" in vis and tri is not None and tri.valid and np.all(np.isfinite(tri.plane_normals)):
-        put("trihedron", _squares([tri.apex] * 3, tri.plane_normals, 1.2 * L), opacity=0.45, show_edges=True)
+        out.put("regression_curve", _polylines(fc._segments(np.nan_to_num(r), okr, *ball)), line_width=4)
     if "apex_line" in vis:
         al = fc.apex_line(a, e)
         if al is not None:
-            put("apex_line", _lines([[al.point - h * al.direction, al.point + h * al.direction]]), line_width=3)
+            out.put("apex_line", _lines([[al.point - h * al.direction, al.point + h * al.direction]]), line_width=3)
     if "trihedron_surface" in vis:
         # dense in λ (the apex moves cubically along the apex line), then resampled evenly along each
         # edge's surface and clipped to a ball of RULED_RADIUS face sizes: a translucent strip per edge
@@ -304,21 +304,54 @@ def lab_objects(state: LabState, coarse: bool = False) -> dict:
         grids = trihedron_surfaces(a, e, lams, RULED_HALF * L)
         for k, g in enumerate(grids):
             rul, joined = resample_rulings(g, bary, RULED_RADIUS * L, RULED_SAMPLES // q, L)
-            name = f"trihedron_surface_{k + 1}"
-            put(name, _ruled_strip(rul, joined), opacity=0.22)
-            put(f"trihedron_rulings_{k + 1}", _lines(rul[::RULING_EVERY // q]), line_width=2,
-                color=COLORS[f"trihedron_rulings_{k + 1}"])
+            out.put(f"trihedron_surface_{k + 1}", _ruled_strip(rul, joined), opacity=0.22)
+            out.put(f"trihedron_rulings_{k + 1}", _lines(rul[::RULING_EVERY // q]), line_width=2)
+    if "normals_conic" in vis:
+        _, _, _, segs = fc.normals_conic(a, e, n_samples=400 // q, radius=h)
+        out.put("normals_conic", _polylines(segs), line_width=4)
+        out.put("conic_lines", _polylines(normal_line_segments(a, e, S * np.linspace(-1.2, 1.2, 9), bary, h)),
+                line_width=2)
+    return out
+
+
+def lab_objects(state: LabState, coarse: bool = False) -> dict:
+    """``{name: (dataset, style)}`` of the visible objects of ``state`` (names of :data:`OBJECT_NAMES`);
+    ``coarse``: fewer samples on the sampled curves and surfaces (while dragging). The λ-independent
+    datasets are shared between calls with the same face (do not modify them)."""
+    q = 2 if coarse else 1  # sampling divisor
+    a = np.ascontiguousarray(state.a, dtype=float)
+    e = np.ascontiguousarray(state.e, dtype=float)
+    lam = float(state.lam)
+    vis = set(state.visible)
+    static = (vis & STATIC_KEYS) | ({"barycenter", *(vis & {"focal_points", "torsal_planes"})}
+                                    if state.line == "barycenter" else set())
+    out = _Put(_static_objects(a.tobytes(), e.tobytes(), float(state.extent), q, frozenset(static)))
+    p = fc.face_parametrization(a, e)
+    L = float(p.size)
+    h = float(state.extent) * L
+    bary = a.mean(axis=0)
+    if "planes_P" in vis:
+        out.put("planes_P", _triangles(fc.plane_vertices(a, e, lam)[None]), opacity=0.45, show_edges=True,
+                edge_color="steelblue", line_width=2)
+    tri = fc.principal_trihedron(a, e, lam) if vis & {"normal_lines", "trihedron", "monge_cone"} else None
+    if "normal_lines" in vis and tri is not None and np.all(np.isfinite(tri.apex)):
+        d = _unit(tri.line_direction)
+        out.put("normal_lines", _lines([[tri.apex - h * d, tri.apex + h * d]]), line_width=4)
+        out.put("apex", _spheres([tri.apex], 0.045 * L), smooth_shading=True)
+    if state.line != "barycenter":
+        u, v, ok, foot, d = _chosen_line(state)
+        _line_objects(out, a, e, u, v, ok, foot, d, vis, L, h)
+    if "regression_parabola" in vis:
+        _, _, segs = fc.regression_parabola(a, e, lam, radius=h)
+        out.put("regression_parabola", _polylines(segs), line_width=4)
+    if "trihedron" in vis and tri is not None and tri.valid and np.all(np.isfinite(tri.plane_normals)):
+        out.put("trihedron", _squares([tri.apex] * 3, tri.plane_normals, 1.2 * L), opacity=0.45, show_edges=True)
     if "monge_cone" in vis:
         mc = fc.monge_cone(a, e, n_rulings=96 // q)
         if not mc.degenerate:
             at = tri.apex if (tri is not None and tri.valid) else bary
-            put("monge_cone", _grid_surface(mc.surface(at, 0.8 * h)), opacity=0.45, smooth_shading=True)
-    if "normals_conic" in vis:
-        lams_c, pts_c, okc, segs = fc.normals_conic(a, e, n_samples=400 // q, radius=h)
-        put("normals_conic", _polylines(segs), line_width=4)
-        put("conic_lines", _polylines(normal_line_segments(a, e, S * np.linspace(-1.2, 1.2, 9), bary, h)),
-            line_width=2)
-    return out
+            out.put("monge_cone", _grid_surface(mc.surface(at, 0.8 * h)), opacity=0.45, smooth_shading=True)
+    return dict(out)
 
 
 def lab_annotations(state: LabState) -> list:
@@ -420,6 +453,7 @@ class LabScene:
         self.styles: dict = {}
         self.shown: set[str] = set()
         self._labels = None
+        self._src: dict = {}  # the dataset each actor's mesh was last copied from
 
     #: translucent surfaces drawn as wireframes while dragging (software OpenGL pays per covered pixel)
     HEAVY = ("torsal_planes", "focal_sheet_1", "focal_sheet_2", "trihedron_surface_1", "trihedron_surface_2",
@@ -452,6 +486,10 @@ class LabScene:
     def update(self, state: LabState, render: bool = False) -> dict:
         objs = lab_objects(state, coarse=self.interactive)
         for name, (ds, style) in objs.items():
+            if self._src.get(name) is ds and self.styles.get(name) is style and name in self.actors:
+                self.actors[name].SetVisibility(True)  # a cached λ-independent object: already drawn
+                continue
+            self._src[name] = ds
             smooth = bool(style.get("smooth_shading"))
             if smooth and not (self.interactive and self._lod(name)):  # (no normals for drag wireframes)
                 # our own point normals: add_mesh's smooth shading would draw a copy of the mesh
