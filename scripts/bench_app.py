@@ -336,7 +336,7 @@ def bench_lab(steps: int = 40, size=(1400, 900), presets=None, rounds: int = 2) 
                 for k in range(steps):
                     t = 2 * np.pi * k / steps
                     win.move_handle(0, b0 + 0.3 * np.array([np.cos(t) - 1, np.sin(t), 0.2 * np.sin(2 * t)]))
-                    while win._pending:
+                    while win.busy:  # the update, then (while dragging) its render in the next turn
                         app.processEvents()
                     t0 = time.perf_counter()
                     app.processEvents()
@@ -346,7 +346,7 @@ def bench_lab(steps: int = 40, size=(1400, 900), presets=None, rounds: int = 2) 
                 comp, rend = (1e3 * np.median(np.array(win.update_split), axis=0)).tolist()
                 loop = 1e3 * np.array(loop)
                 win.set_dragging(False)
-                while win._pending:
+                while win.busy:
                     app.processEvents()
                 gmax, _, _, gown, _ = split_gaps(ticks, ticks[0] if ticks else 0, ticks[-1] if ticks else 0,
                                                  sentinel.intervals())

@@ -217,6 +217,12 @@ class LabWindow(QMainWindow):
         self._timer.setSingleShot(True)
         self._timer.setInterval(0)
         self._timer.timeout.connect(self._do_update)
+        self._render_pending = False
+        self._t_compute = 0.0
+        self._render_timer = QTimer(self)
+        self._render_timer.setSingleShot(True)
+        self._render_timer.setInterval(0)
+        self._render_timer.timeout.connect(self._do_render)
         self._anim_timer = QTimer(self)
         self._anim_timer.timeout.connect(self._anim_step)
         self._build_panels()
@@ -427,10 +433,18 @@ class LabWindow(QMainWindow):
 
     def _do_update(self) -> None:
         self._pending = False
-        self.refresh()
+        # while dragging, the render runs in the next event-loop turn: the loop is never blocked by
+        # compute + render in one piece, and mouse moves that arrive in between are taken in
+        self.refresh(render=not self.dragging)
 
-    def refresh(self) -> None:
-        """Recompute the objects and numbers of :attr:`state` and render (the update timed by the bench)."""
+    @property
+    def busy(self) -> bool:
+        """An update or its render is still queued."""
+        return self._pending or self._render_pending
+
+    def refresh(self, render: bool = True) -> None:
+        """Recompute the objects and numbers of :attr:`state` and render (the update timed by the bench);
+        ``render=False``: render in the next event-loop turn instead."""
         if self.closed:
             return
         t0 = time.perf_counter()
@@ -438,12 +452,24 @@ class LabWindow(QMainWindow):
         self.numbers = lab_numbers(self.state)
         self.rows = numbers_rows(self.numbers, self.state.version)
         self.numbers_panel.set_rows(self.rows)
+        self._t_compute = time.perf_counter() - t0
+        if render:
+            self._render_timer.stop()
+            self._do_render()
+        elif not self._render_pending:
+            self._render_pending = True
+            self._render_timer.start()
+        self.stateChanged.emit()
+
+    def _do_render(self) -> None:
+        self._render_pending = False
+        if self.closed:
+            return
         t1 = time.perf_counter()
         self.plotter.render()
         t2 = time.perf_counter()
-        self.update_times.append(t2 - t0)
-        self.update_split.append((t1 - t0, t2 - t1))  # (objects + numbers, render)
-        self.stateChanged.emit()
+        self.update_times.append(self._t_compute + t2 - t1)
+        self.update_split.append((self._t_compute, t2 - t1))  # (objects + numbers, render)
 
     def text(self, label: str) -> str:
         return dict(self.rows).get(label, "")
@@ -642,6 +668,7 @@ class LabWindow(QMainWindow):
     def closeEvent(self, event) -> None:
         self._stop_animation()
         self._timer.stop()
+        self._render_timer.stop()
         if not self.closed:
             self.closed = True
             for w in self.tip_widgets + self.base_widgets:

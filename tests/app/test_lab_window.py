@@ -302,3 +302,21 @@ def test_numbers_panel_follows_without_relayout(lab, qtbot):
     assert QApplication.clipboard().text() == panel.text()
     img = panel.grab().toImage()
     assert img.width() > 100 and img.height() >= len(lab.rows) * 10
+
+
+def test_drag_renders_in_the_next_event_loop_turn(lab, qtbot):
+    """While dragging, an update computes the objects and numbers, and its render runs in the next
+    turn of the event loop (input in between is taken in); outside a drag it renders at once."""
+    lab.set_dragging(True)
+    n = len(lab.update_split)
+    lab.move_handle(1, lab.state.a[1] + lab.state.e[1] + np.array([0.02, 0.01, 0.0]))
+    assert lab._pending
+    lab._timer.stop()
+    lab._do_update()
+    assert lab._render_pending and lab.busy and len(lab.update_split) == n  # computed, not yet drawn
+    assert lab.numbers["residuals"]["v2"] == pytest.approx(core_lab.residuals(lab.state.a, lab.state.e)["v2"])
+    qtbot.waitUntil(lambda: not lab.busy, timeout=5000)
+    assert len(lab.update_split) == n + 1
+    lab.set_dragging(False)
+    qtbot.waitUntil(lambda: not lab.busy, timeout=5000)
+    assert len(lab.update_split) == n + 2 and not lab._render_pending
