@@ -69,8 +69,8 @@ OBJECT_NAMES = ("face", "vectors", "vector_lines", "planes_P", "barycenter_line"
 #: apex, apexes within RULED_RADIUS face sizes of the barycenter, RULED_SAMPLES rulings per edge
 #: family (half while dragging), every RULING_EVERY-th drawn as a line
 RULED_HALF = 0.8
-RULED_ANGLE = 1.1  #: λ = S·tan(t), |t| ≤ RULED_ANGLE (S: the face's λ scale)
-RULED_RADIUS = 2.0
+RULED_ANGLE = 0.8  #: λ = S·tan(t), |t| ≤ RULED_ANGLE (S: the face's λ scale)
+RULED_RADIUS = 1.5
 RULED_SAMPLES = 64
 RULING_EVERY = 8
 
