@@ -27,7 +27,7 @@ import pyvista as pv
 
 from congviz.core import focal as fc
 from congviz.core.lab import LabState, line_uv
-from congviz.scene.focal import _polylines, _triangles, normal_line_segments
+from congviz.scene.focal import _polylines, _triangles
 
 PREFIX = "lab:"
 COLORS = {
@@ -131,6 +131,19 @@ def _grid_surface(grid, keep_ball=None) -> pv.PolyData:
     remap = np.zeros(len(pts), dtype=np.int64)
     remap[used] = np.arange(len(used))
     return pv.PolyData(np.nan_to_num(pts[used]), faces=np.c_[np.full(len(q), 4), remap[q]].ravel())
+
+
+def normal_segments(a, e, lams, bary, h) -> list[np.ndarray]:
+    """Segments from the foot on the face to the point at ``λ`` of the normal lines ``N_λ`` (Prop. 3.2),
+    kept where the foot is within ``h`` and the tip within ``2h`` of ``bary``; vectorised over λ
+    (:func:`congviz.scene.focal.normal_line_segments` one λ at a time)."""
+    lams = np.asarray(lams, dtype=float)
+    nl = fc.normal_line(a, e, fc.plane_normal(a, e, lams))
+    foot = np.asarray(nl.foot, dtype=float).reshape(-1, 3)
+    tip = fc.congruence_point(a, e, nl.u, nl.v, lams)
+    keep = (np.asarray(nl.valid) & (np.linalg.norm(foot - bary, axis=1) <= h)
+            & (np.linalg.norm(tip - bary, axis=1) <= 2 * h))
+    return [np.array([foot[k], tip[k]]) for k in np.flatnonzero(keep)]
 
 
 def _lines(pairs) -> pv.PolyData:
@@ -309,7 +322,7 @@ def _static_objects(a_bytes: bytes, e_bytes: bytes, extent: float, q: int, vis: 
     if "normals_conic" in vis:
         _, _, _, segs = fc.normals_conic(a, e, n_samples=400 // q, radius=h)
         out.put("normals_conic", _polylines(segs), line_width=4)
-        out.put("conic_lines", _polylines(normal_line_segments(a, e, S * np.linspace(-1.2, 1.2, 9), bary, h)),
+        out.put("conic_lines", _polylines(normal_segments(a, e, S * np.linspace(-1.2, 1.2, 9), bary, h)),
                 line_width=2)
     return out
 

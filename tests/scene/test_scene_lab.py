@@ -70,3 +70,21 @@ def test_label_actor_uses_the_font_file():
         assert prop.GetFontFile() == sl.greek_font()
     finally:
         pl.close()
+
+
+@pytest.mark.parametrize("preset", PRESET_NAMES)
+def test_vectorised_pieces_match_the_one_at_a_time_ones(preset):
+    """The lab's vectorised normal lines N_λ agree with scene.focal's loop over λ."""
+    from congviz.core import focal as fc
+    from congviz.scene.focal import normal_line_segments
+
+    st = LabState.from_preset(preset)
+    a, e = np.asarray(st.a), np.asarray(st.e)
+    p = fc.face_parametrization(a, e)
+    lams = float(p.lam_scale) * np.linspace(-1.5, 1.5, 13)
+    b = a.mean(axis=0)
+    want = normal_line_segments(a, e, lams, b, 3 * float(p.size))
+    got = sl.normal_segments(a, e, lams, b, 3 * float(p.size))
+    assert len(got) == len(want) > 0
+    for x, y in zip(got, want, strict=True):
+        assert np.allclose(x, y, atol=1e-12)
