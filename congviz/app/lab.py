@@ -96,6 +96,7 @@ class NumbersPanel(QWidget):
     def __init__(self, parent=None):
         super().__init__(parent)
         self.rows: list[tuple[str, str]] = []
+        self._xs: list[int | None] = []  # where each row's value starts (None: on a line of its own)
         self.setSizePolicy(QSizePolicy.Preferred, QSizePolicy.Fixed)
         self.setContextMenuPolicy(Qt.ActionsContextMenu)
         self.setFocusPolicy(Qt.ClickFocus)
@@ -133,7 +134,7 @@ class NumbersPanel(QWidget):
         return out
 
     def _n_lines(self) -> int:
-        return len(self.rows) + sum(x is None for x in self._value_x())
+        return len(self.rows) + sum(x is None for x in self._xs)
 
     def sizeHint(self) -> QSize:
         return QSize(360, max(1, self._n_lines()) * self._row_height() + 4)
@@ -147,12 +148,14 @@ class NumbersPanel(QWidget):
             return
         before = self._n_lines()
         self.rows = rows
+        self._xs = self._value_x()
         if self._n_lines() != before:  # only then is the layout asked again
             self.updateGeometry()
         self.update()
 
     def resizeEvent(self, event) -> None:
         super().resizeEvent(event)
+        self._xs = self._value_x()
         self.updateGeometry()
 
     def paintEvent(self, event) -> None:
@@ -162,7 +165,7 @@ class NumbersPanel(QWidget):
         fm = QFontMetrics(self.font())
         fmb = QFontMetrics(self._bold)
         y = 2
-        for (k, v), vx in zip(self.rows, self._value_x(), strict=True):
+        for (k, v), vx in zip(self.rows, self._xs, strict=True):
             own_line = vx is None
             kspace = (w if own_line else vx) - 6
             p.setFont(self.font())
