@@ -91,7 +91,7 @@ class NumbersPanel(QWidget):
     Setting a QLabel's text re-lays out its dock and costs 25-70 ms of event-loop time per drag frame
     on software OpenGL (measured: one ``QLabel.setText`` 47 ms, a plain repaint 16 ms, nothing 0 ms);
     here new rows only repaint this widget, and the layout is asked again only when the number of
-    rows changes. Ctrl+C (or the context menu) copies the rows as text."""
+    lines changes. Ctrl+C (or the context menu) copies the rows as text."""
 
     def __init__(self, parent=None):
         super().__init__(parent)
