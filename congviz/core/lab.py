@@ -14,6 +14,8 @@ The geometry itself comes from :mod:`congviz.core.focal`.
 
 from __future__ import annotations
 
+import copy
+import functools
 import json
 import math
 from dataclasses import dataclass, field, replace
@@ -322,16 +324,33 @@ def barycenter_torsal_orthogonality(a, e) -> float:
     return float(abs(td.plane_normals[0] @ td.plane_normals[1]))
 
 
-def lab_numbers(state: LabState) -> dict:
-    """The numbers beside the picture (plain floats; ``inf`` for points at infinity, NaN undefined)."""
-    a = np.asarray(state.a, dtype=float)
-    e = np.asarray(state.e, dtype=float)
-    lam = float(state.lam)
+@functools.lru_cache(maxsize=8)
+def _face_numbers(a_bytes: bytes, e_bytes: bytes, version: int) -> dict:
+    """The λ-independent numbers of a face (residuals, Eq. 13, Prop. 4.2, barycenter torsal planes),
+    cached on the face's bytes: a λ-slider drag does not recompute them."""
+    a = np.frombuffer(a_bytes, dtype=float).reshape(3, 3)
+    e = np.frombuffer(e_bytes, dtype=float).reshape(3, 3)
     out: dict = {"residuals": residuals(a, e)}
-    curv = face_curvatures(a, ONE, e, state.version)
+    curv = face_curvatures(a, ONE, e, version)
     k1, k2 = float(curv.k1[0]), float(curv.k2[0])
     out.update(H=float(curv.H[0]), K=float(curv.K[0]), k1=k1, k2=k2, complex_eigen=bool(curv.complex_eigen[0]),
                umbilic=bool(curv.umbilic(fc.UMBILIC_TOL)[0]))
+    # Prop. 4.2: λ on the normal line (v2, v3) or the barycenter line (v1) against 1/k_i
+    chk = fc.focal_distance_check(a, ONE, e, curv, version=version)
+    out["prop42"] = {"expected": [float(x) for x in chk.expected[0]], "measured": [float(x) for x in chk.measured[0]],
+                     "distance": [float(x) for x in chk.distance[0]],
+                     "curvature_error": float(chk.curvature_error[0])}
+    out["barycenter_torsal_cos"] = barycenter_torsal_orthogonality(a, e)
+    out["e_lengths"] = [float(x) for x in np.linalg.norm(e, axis=1)]
+    return out
+
+
+def lab_numbers(state: LabState) -> dict:
+    """The numbers beside the picture (plain floats; ``inf`` for points at infinity, NaN undefined)."""
+    a = np.ascontiguousarray(state.a, dtype=float)
+    e = np.ascontiguousarray(state.e, dtype=float)
+    lam = float(state.lam)
+    out = copy.deepcopy(_face_numbers(a.tobytes(), e.tobytes(), int(state.version)))
     # focal points on the chosen line (Eq. 3); distance = λ |e(u, v)| along the line from a(u, v)
     u, v, ok = line_uv(a, e, lam, state.line)
     fr = fc.focal_points(a, e, u, v)
@@ -347,16 +366,9 @@ def lab_numbers(state: LabState) -> dict:
     out["line_uv"] = (u, v)
     out["line_kind"] = fc.KIND_NAMES[int(fr.kind)]
     out["focal_points"] = pts
-    # Prop. 4.2: λ on the normal line (v2, v3) or the barycenter line (v1) against 1/k_i
-    chk = fc.focal_distance_check(a, ONE, e, curv, version=state.version)
-    out["prop42"] = {"expected": [float(x) for x in chk.expected[0]], "measured": [float(x) for x in chk.measured[0]],
-                     "distance": [float(x) for x in chk.distance[0]],
-                     "curvature_error": float(chk.curvature_error[0])}
     tri = fc.principal_trihedron(a, e, lam)
     out["trihedron_cos"] = float(tri.orthogonality) if tri.valid else math.nan
     out["trihedron_kind"] = fc.KIND_NAMES[int(tri.kind)]
-    out["barycenter_torsal_cos"] = barycenter_torsal_orthogonality(a, e)
-    out["e_lengths"] = [float(x) for x in np.linalg.norm(e, axis=1)]
     return out
 
 
