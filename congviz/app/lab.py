@@ -454,7 +454,6 @@ class LabWindow(QMainWindow):
         self.scene.update(self.state)
         self.numbers = lab_numbers(self.state)
         self.rows = numbers_rows(self.numbers, self.state.version)
-        self.numbers_panel.set_rows(self.rows)
         self._t_compute = time.perf_counter() - t0
         if render:
             self._render_timer.stop()
@@ -469,6 +468,8 @@ class LabWindow(QMainWindow):
         if self.closed:
             return
         t1 = time.perf_counter()
+        # the panel's repaint and the GL frame in the same turn: one compose of the window, not two
+        self.numbers_panel.set_rows(self.rows)
         self.plotter.render()
         t2 = time.perf_counter()
         self.update_times.append(self._t_compute + t2 - t1)
