@@ -2,9 +2,11 @@
 
 One face ``a_1 a_2 a_3`` with vectors ``e_i`` in a pyvistaqt viewport: sphere widgets on the tips
 ``b_i = a_i + e_i`` (and, optionally, on the ``a_i``) drag the congruence; the objects of
-:mod:`congviz.scene.lab` follow live (updates coalesced on a zero-delay timer, so the event loop
-never waits for more than one update); the numbers of :func:`congviz.core.lab.lab_numbers` sit in
-a side panel; "Make it normal" animates :func:`congviz.core.lab.make_normal`; the guided tour
+:mod:`congviz.scene.lab` follow live (updates coalesced on a zero-delay timer, the latest position
+wins; while dragging the render and the numbers' repaint run in the next event-loop turn, so the
+loop is never blocked by a whole update in one piece); the numbers of
+:func:`congviz.core.lab.lab_numbers` sit in a side panel that paints them itself (no relayout);
+"Make it normal" animates :func:`congviz.core.lab.make_normal`; the guided tour
 (:data:`congviz.core.lab.TOUR`) steps through Sect. 2-3. Qt imports go through ``qtpy``.
 """
 

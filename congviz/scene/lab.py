@@ -12,7 +12,8 @@ Usable from a notebook::
 :func:`lab_objects` returns ``{name: (dataset, add_mesh style)}`` for the visible objects of a
 :class:`~congviz.core.lab.LabState`; :func:`lab_annotations` the text labels (focal points at
 infinity are labelled as such); :class:`LabScene` keeps the actors in a plotter and updates their
-datasets in place (dragging does not rebuild actors); :func:`render_state` renders a state
+datasets in place (dragging does not rebuild actors; the λ-independent objects are cached per face,
+so the λ slider recomputes only what depends on λ); :func:`render_state` renders a state
 off-screen to a PNG (``congviz lab --state FILE.json --out FILE.png``).
 """
 
