@@ -2,9 +2,11 @@
 
 One face ``a_1 a_2 a_3`` with vectors ``e_i`` in a pyvistaqt viewport: sphere widgets on the tips
 ``b_i = a_i + e_i`` (and, optionally, on the ``a_i``) drag the congruence; the objects of
-:mod:`congviz.scene.lab` follow live (updates coalesced on a zero-delay timer, so the event loop
-never waits for more than one update); the numbers of :func:`congviz.core.lab.lab_numbers` sit in
-a side panel; "Make it normal" animates :func:`congviz.core.lab.make_normal`; the guided tour
+:mod:`congviz.scene.lab` follow live (updates coalesced on a zero-delay timer, the latest position
+wins; while dragging the render and the numbers' repaint run in the next event-loop turn, so the
+loop is never blocked by a whole update in one piece); the numbers of
+:func:`congviz.core.lab.lab_numbers` sit in a side panel that paints them itself (no relayout);
+"Make it normal" animates :func:`congviz.core.lab.make_normal`; the guided tour
 (:data:`congviz.core.lab.TOUR`) steps through Sect. 2-3. Qt imports go through ``qtpy``.
 """
 
@@ -13,8 +15,11 @@ from __future__ import annotations
 import time
 
 import numpy as np
-from qtpy.QtCore import Qt, QTimer, Signal
+from qtpy.QtCore import QRect, QSize, Qt, QTimer, Signal
+from qtpy.QtGui import QFont, QFontMetrics, QKeySequence, QPainter
 from qtpy.QtWidgets import (
+    QAction,
+    QApplication,
     QCheckBox,
     QComboBox,
     QDockWidget,
@@ -26,6 +31,7 @@ from qtpy.QtWidgets import (
     QMainWindow,
     QMessageBox,
     QPushButton,
+    QSizePolicy,
     QSlider,
     QTextBrowser,
     QVBoxLayout,
@@ -81,6 +87,106 @@ def numbers_rows(n: dict, version: int) -> list[tuple[str, str]]:
     return rows
 
 
+class NumbersPanel(QWidget):
+    """The numbers beside the picture, painted directly (two columns: label, bold value).
+
+    Setting a QLabel's text re-lays out its dock and costs 25-70 ms of event-loop time per drag frame
+    on software OpenGL (measured: one ``QLabel.setText`` 47 ms, a plain repaint 16 ms, nothing 0 ms);
+    here new rows only repaint this widget, and the layout is asked again only when the number of
+    lines changes. Ctrl+C (or the context menu) copies the rows as text."""
+
+    def __init__(self, parent=None):
+        super().__init__(parent)
+        self.rows: list[tuple[str, str]] = []
+        self._xs: list[int | None] = []  # where each row's value starts (None: on a line of its own)
+        self.setSizePolicy(QSizePolicy.Preferred, QSizePolicy.Fixed)
+        self.setContextMenuPolicy(Qt.ActionsContextMenu)
+        self.setFocusPolicy(Qt.ClickFocus)
+        copy = QAction("Copy the numbers", self)
+        copy.setShortcut(QKeySequence.Copy)
+        copy.setShortcutContext(Qt.WidgetShortcut)
+        copy.triggered.connect(lambda: QApplication.clipboard().setText(self.text()))
+        self.addAction(copy)
+        self._bold = QFont(self.font())
+        self._bold.setBold(True)
+
+    def _row_height(self) -> int:
+        return QFontMetrics(self._bold).height() + 2
+
+    def key_width(self) -> int:
+        """The label column: as wide as the widest label, at most 58 % of the panel."""
+        fm = QFontMetrics(self.font())
+        widest = max((fm.horizontalAdvance(k) for k, _ in self.rows), default=0) + 10
+        return int(min(widest, 0.58 * max(self.width(), 200)))
+
+    def _value_x(self) -> list[int | None]:
+        """Per row, where its value starts: in the value column, else right after its own label, else
+        (``None``) on a line of its own under the label."""
+        kw, w = self.key_width(), max(self.width(), 200) - 8  # a margin on the right
+        fm, fmb = QFontMetrics(self.font()), QFontMetrics(self._bold)
+        out = []
+        for k, v in self.rows:
+            vw = fmb.horizontalAdvance(v)
+            if vw <= w - kw and fm.horizontalAdvance(k) <= kw - 6:
+                out.append(kw)
+            elif fm.horizontalAdvance(k) + 12 + vw <= w:
+                out.append(w - vw)
+            else:
+                out.append(None)
+        return out
+
+    def _n_lines(self) -> int:
+        return len(self.rows) + sum(x is None for x in self._xs)
+
+    def sizeHint(self) -> QSize:
+        return QSize(360, max(1, self._n_lines()) * self._row_height() + 4)
+
+    def minimumSizeHint(self) -> QSize:
+        return self.sizeHint()
+
+    def set_rows(self, rows) -> None:
+        rows = [(str(k), str(v)) for k, v in rows]
+        if rows == self.rows:
+            return
+        before = self._n_lines()
+        self.rows = rows
+        self._xs = self._value_x()
+        if self._n_lines() != before:  # only then is the layout asked again
+            self.updateGeometry()
+        self.update()
+
+    def resizeEvent(self, event) -> None:
+        super().resizeEvent(event)
+        self._xs = self._value_x()
+        self.updateGeometry()
+
+    def paintEvent(self, event) -> None:
+        p = QPainter(self)
+        h = self._row_height()
+        w = self.width()
+        fm = QFontMetrics(self.font())
+        fmb = QFontMetrics(self._bold)
+        y = 2
+        for (k, v), vx in zip(self.rows, self._xs, strict=True):
+            own_line = vx is None
+            kspace = (w if own_line else vx) - 6
+            p.setFont(self.font())
+            p.drawText(QRect(0, y, kspace, h), int(Qt.AlignLeft | Qt.AlignVCenter),
+                       fm.elidedText(k, Qt.ElideRight, kspace))
+            if own_line:
+                y += h
+            x = 16 if own_line else vx
+            p.setFont(self._bold)
+            p.drawText(QRect(x, y, w - x, h), int(Qt.AlignLeft | Qt.AlignVCenter),
+                       fmb.elidedText(v, Qt.ElideRight, w - x - 2))
+            y += h
+        p.end()
+
+    def text(self) -> str:
+        """The rows as plain text, one ``label: value`` line each."""
+        return "\n".join(f"{k}: {v}" for k, v in self.rows)
+
+
 class LabWindow(QMainWindow):
     """The face lab. ``state`` is the current :class:`~congviz.core.lab.LabState`."""
 
@@ -116,6 +222,12 @@ class LabWindow(QMainWindow):
         self._timer.setSingleShot(True)
         self._timer.setInterval(0)
         self._timer.timeout.connect(self._do_update)
+        self._render_pending = False
+        self._t_compute = 0.0
+        self._render_timer = QTimer(self)
+        self._render_timer.setSingleShot(True)
+        self._render_timer.setInterval(0)
+        self._render_timer.timeout.connect(self._do_render)
         self._anim_timer = QTimer(self)
         self._anim_timer.timeout.connect(self._anim_step)
         self._build_panels()
@@ -190,12 +302,9 @@ class LabWindow(QMainWindow):
             self.checks[key] = c
             bl.addWidget(c)
         lay.addWidget(box)
-        self.numbers_label = QLabel()
-        self.numbers_label.setTextFormat(Qt.RichText)
-        self.numbers_label.setTextInteractionFlags(Qt.TextSelectableByMouse)
-        self.numbers_label.setWordWrap(True)
+        self.numbers_panel = NumbersPanel()
         nb = QGroupBox("numbers")
-        QVBoxLayout(nb).addWidget(self.numbers_label)
+        QVBoxLayout(nb).addWidget(self.numbers_panel)
         lay.addWidget(nb)
         lay.addStretch(1)
         side.setMaximumWidth(460)
@@ -329,24 +438,44 @@ class LabWindow(QMainWindow):
 
     def _do_update(self) -> None:
         self._pending = False
-        self.refresh()
+        # while dragging, the render runs in the next event-loop turn: the loop is never blocked by
+        # compute + render in one piece, and mouse moves that arrive in between are taken in
+        self.refresh(render=not self.dragging)
 
-    def refresh(self) -> None:
-        """Recompute the objects and numbers of :attr:`state` and render (the update timed by the bench)."""
+    @property
+    def busy(self) -> bool:
+        """An update or its render is still queued."""
+        return self._pending or self._render_pending
+
+    def refresh(self, render: bool = True) -> None:
+        """Recompute the objects and numbers of :attr:`state` and render (the update timed by the bench);
+        ``render=False``: render in the next event-loop turn instead."""
         if self.closed:
             return
         t0 = time.perf_counter()
         self.scene.update(self.state)
         self.numbers = lab_numbers(self.state)
         self.rows = numbers_rows(self.numbers, self.state.version)
-        self.numbers_label.setText("<table>" + "".join(
-            f"<tr><td>{k}</td><td>&nbsp;<b>{v}</b></td></tr>" for k, v in self.rows) + "</table>")
+        self._t_compute = time.perf_counter() - t0
+        if render:
+            self._render_timer.stop()
+            self._do_render()
+        elif not self._render_pending:
+            self._render_pending = True
+            self._render_timer.start()
+        self.stateChanged.emit()
+
+    def _do_render(self) -> None:
+        self._render_pending = False
+        if self.closed:
+            return
         t1 = time.perf_counter()
+        # the panel's repaint and the GL frame in the same turn: one compose of the window, not two
+        self.numbers_panel.set_rows(self.rows)
         self.plotter.render()
         t2 = time.perf_counter()
-        self.update_times.append(t2 - t0)
-        self.update_split.append((t1 - t0, t2 - t1))  # (objects + numbers, render)
-        self.stateChanged.emit()
+        self.update_times.append(self._t_compute + t2 - t1)
+        self.update_split.append((self._t_compute, t2 - t1))  # (objects + numbers, render)
 
     def text(self, label: str) -> str:
         return dict(self.rows).get(label, "")
@@ -545,6 +674,7 @@ class LabWindow(QMainWindow):
     def closeEvent(self, event) -> None:
         self._stop_animation()
         self._timer.stop()
+        self._render_timer.stop()
         if not self.closed:
             self.closed = True
             for w in self.tip_widgets + self.base_widgets:

@@ -53,16 +53,15 @@ def _segment(p, d, half):
 
 def normal_line_segments(a, e, lams, bary, h) -> list[np.ndarray]:
     """Segments from the foot on the face to the point at ``λ`` of the normal lines ``N_λ`` (Prop. 3.2)
-    for the given ``lams``, kept where they stay within ``h`` (foot) and ``2h`` (tip) of ``bary``."""
-    segs = []
-    for lam in lams:
-        nl = fc.normal_line(a, e, fc.plane_normal(a, e, lam))
-        if bool(nl.valid):
-            foot = np.asarray(nl.foot)
-            tip = fc.congruence_point(a, e, nl.u, nl.v, lam)
-            if np.linalg.norm(foot - bary) <= h and np.linalg.norm(tip - bary) <= 2 * h:
-                segs.append(np.array([foot, tip]))
-    return segs
+    for the given ``lams``, kept where the foot is within ``h`` and the tip within ``2h`` of ``bary``
+    (vectorised over λ)."""
+    lams = np.asarray(lams, dtype=float)
+    nl = fc.normal_line(a, e, fc.plane_normal(a, e, lams))
+    foot = np.asarray(nl.foot, dtype=float).reshape(-1, 3)
+    tip = fc.congruence_point(a, e, nl.u, nl.v, lams)
+    keep = (np.asarray(nl.valid) & (np.linalg.norm(foot - bary, axis=1) <= h)
+            & (np.linalg.norm(tip - bary, axis=1) <= 2 * h))
+    return [np.array([foot[k], tip[k]]) for k in np.flatnonzero(keep)]
 
 
 def _polylines(segments) -> pv.PolyData:
@@ -89,7 +88,8 @@ def _triangles(tris) -> pv.PolyData:
 
 
 def _grid_surface(grid, keep_ball=None) -> pv.PolyData:
-    """Quad mesh from an ``(n, m, 3)`` grid; quads with a vertex outside ``(center, radius)`` dropped."""
+    """Quad mesh of an ``(n, m, 3)`` grid, quads with a vertex outside ``keep_ball = (center, radius)``
+    (or not finite) dropped; unused points are kept (no VTK clean filter: this runs on every drag frame)."""
     grid = np.asarray(grid, dtype=float)
     n, m, _ = grid.shape
     pts = grid.reshape(-1, 3)
@@ -102,8 +102,10 @@ def _grid_surface(grid, keep_ball=None) -> pv.PolyData:
     q = q[np.all(ok[q], axis=1)]
     if len(q) == 0:
         return pv.PolyData()
-    faces = np.c_[np.full(len(q), 4), q].ravel()
-    return pv.PolyData(np.nan_to_num(pts), faces=faces).clean()
+    used = np.unique(q)
+    remap = np.zeros(len(pts), dtype=np.int64)
+    remap[used] = np.arange(len(used))
+    return pv.PolyData(np.nan_to_num(pts[used]), faces=np.c_[np.full(len(q), 4), remap[q]].ravel())
 
 
 def _spheres(points, radius) -> pv.PolyData:

@@ -12,13 +12,16 @@ Usable from a notebook::
 :func:`lab_objects` returns ``{name: (dataset, add_mesh style)}`` for the visible objects of a
 :class:`~congviz.core.lab.LabState`; :func:`lab_annotations` the text labels (focal points at
 infinity are labelled as such); :class:`LabScene` keeps the actors in a plotter and updates their
-datasets in place (dragging does not rebuild actors); :func:`render_state` renders a state
+datasets in place (dragging does not rebuild actors; the λ-independent objects are cached per face,
+so the λ slider recomputes only what depends on λ); :func:`render_state` renders a state
 off-screen to a PNG (``congviz lab --state FILE.json --out FILE.png``).
 """
 
 from __future__ import annotations
 
+import functools
 import math
+from pathlib import Path
 
 import numpy as np
 import pyvista as pv
@@ -26,7 +29,8 @@ import pyvista as pv
 from congviz.core import focal as fc
 from congviz.core.lab import LabState, line_uv
 from congviz.scene import focal_samplers as fs
-from congviz.scene.focal import _grid_surface, _polylines, _triangles, normal_line_segments
+from congviz.scene.focal import _grid_surface, _polylines, _triangles
+from congviz.scene.focal import normal_line_segments as normal_segments
 
 PREFIX = "lab:"
 COLORS = {
@@ -48,6 +52,9 @@ COLORS = {
     "trihedron_surface_1": "mediumseagreen",
     "trihedron_surface_2": "orchid",
     "trihedron_surface_3": "darkorange",
+    "trihedron_rulings_1": "seagreen",
+    "trihedron_rulings_2": "darkorchid",
+    "trihedron_rulings_3": "chocolate",
     "monge_cone": "khaki",
     "normals_conic": "red",
     "conic_lines": "limegreen",
@@ -56,8 +63,19 @@ COLORS = {
 OBJECT_NAMES = ("face", "vectors", "vector_lines", "planes_P", "barycenter_line", "normal_lines", "apex",
                 "focal_points", "torsal_planes", "focal_sheet_1", "focal_sheet_2", "regression_curve",
                 "regression_parabola", "trihedron", "apex_line", "trihedron_surface_1", "trihedron_surface_2",
-                "trihedron_surface_3", "monge_cone",
+                "trihedron_surface_3", "trihedron_rulings_1", "trihedron_rulings_2", "trihedron_rulings_3",
+                "monge_cone",
                 "normals_conic", "conic_lines")
+
+
+#: the ruled surfaces of the trihedron edges (Fig. 7b): rulings of ±RULED_HALF face sizes about the
+#: apex, apexes within RULED_RADIUS face sizes of the barycenter, RULED_SAMPLES rulings per edge
+#: family (half while dragging), every RULING_EVERY-th drawn as a line
+RULED_HALF = 0.8
+RULED_ANGLE = 0.8  #: λ = S·tan(t), |t| ≤ RULED_ANGLE (S: the face's λ scale)
+RULED_RADIUS = 1.5
+RULED_SAMPLES = 64
+RULING_EVERY = 8
 
 
 def _unit(x):
@@ -132,15 +150,19 @@ def trihedron_surfaces(a, e, lams, half):
     ok = np.asarray(nl.valid) & np.all(np.isfinite(pn), axis=(1, 2))
     d = np.stack([np.cross(pn[:, 1], pn[:, 2]), np.cross(pn[:, 0], pn[:, 2]), np.cross(pn[:, 0], pn[:, 1])], axis=1)
     d = d / np.maximum(np.linalg.norm(d, axis=2, keepdims=True), 1e-300)
-    prev = None
-    for i in np.flatnonzero(ok):
-        di = d[i]
-        if prev is not None:
-            # the two edges in P_λ may swap; keep each one close to its predecessor
-            if abs(di[1] @ prev[2]) + abs(di[2] @ prev[1]) > abs(di[1] @ prev[1]) + abs(di[2] @ prev[2]):
-                di = di[[0, 2, 1]]
-            di = di * np.where(np.einsum("ij,ij->i", di, prev) < 0, -1.0, 1.0)[:, None]
-        d[i] = prev = di
+    idx = np.flatnonzero(ok)
+    if len(idx) > 1:
+        # the two edges in P_λ may swap from one λ to the next: swap back where that keeps each edge
+        # closer to its predecessor (a running parity), then flip signs to agree with it (a running product)
+        D = d[idx]
+        p, c = D[:-1], D[1:]
+        dot = lambda x, y: np.abs(np.einsum("ij,ij->i", x, y))  # noqa: E731
+        swap = dot(c[:, 1], p[:, 2]) + dot(c[:, 2], p[:, 1]) > dot(c[:, 1], p[:, 1]) + dot(c[:, 2], p[:, 2])
+        par = np.concatenate([[False], np.logical_xor.accumulate(swap)])
+        D[par] = D[par][:, [0, 2, 1]]
+        sign = np.where(np.einsum("kij,kij->ki", D[1:], D[:-1]) < 0, -1.0, 1.0)
+        D *= np.concatenate([np.ones((1, 3)), np.cumprod(sign, axis=0)])[:, :, None]
+        d[idx] = D
     out = []
     for q in range(3):
         g = np.stack([apex - half * d[:, q], apex + half * d[:, q]], axis=1)
@@ -148,75 +170,66 @@ def trihedron_surfaces(a, e, lams, half):
     return out
 
 
-def _strips(grids, center, radius, max_turn_deg=12.0) -> pv.PolyData:
-    """One quad mesh of ruled strips from ``(n, 2, 3)`` grids: a quad joins consecutive rulings when
-    both lie in the ball and the ruling turns by less than ``max_turn_deg`` (no fans across gaps)."""
-    quads, pts = [], []
-    off = 0
-    cmax = math.cos(math.radians(max_turn_deg))
-    for g in grids:
-        g = np.asarray(g, dtype=float)
-        ok = np.all(np.isfinite(g), axis=(1, 2))
-        gz = np.nan_to_num(g)
-        ok &= np.all(np.linalg.norm(gz - center, axis=2) <= radius, axis=1)
-        d = gz[:, 1] - gz[:, 0]
-        d = d / np.maximum(np.linalg.norm(d, axis=1, keepdims=True), 1e-300)
-        turn = np.abs(np.einsum("ij,ij->i", d[:-1], d[1:]))
-        mid = 0.5 * (gz[:, 0] + gz[:, 1])
-        step = np.linalg.norm(mid[1:] - mid[:-1], axis=1)
-        keep = ok[:-1] & ok[1:] & (turn >= cmax) & (step <= 0.25 * radius)
-        i = np.flatnonzero(keep)
-        if len(i):
-            pts.append(gz.reshape(-1, 3))
-            quads.append(np.stack([2 * i, 2 * i + 1, 2 * i + 3, 2 * i + 2], axis=1) + off)
-        off += 2 * len(g) if len(i) else 0
-    if not quads:
+def resample_rulings(grid, center, radius, n, scale, max_turn_deg=20.0):
+    """Pick ``n`` rulings of an ``(m, 2, 3)`` grid (a dense sampling in λ) evenly spaced along the
+    surface: by the apex's arc length (in ``scale`` units) plus a quarter of the turning angle, over the
+    rulings whose midpoint lies in the ball ``(center, radius)``. Returns the chosen rulings
+    ``(k, 2, 3)`` and ``joined`` (k−1 booleans: consecutive rulings belong to one strip)."""
+    g = np.asarray(grid, dtype=float)
+    ok = np.all(np.isfinite(g), axis=(1, 2))
+    gz = np.nan_to_num(g)
+    mid = 0.5 * (gz[:, 0] + gz[:, 1])
+    ok &= np.linalg.norm(mid - center, axis=1) <= radius
+    d = gz[:, 1] - gz[:, 0]
+    d = d / np.maximum(np.linalg.norm(d, axis=1, keepdims=True), 1e-300)
+    turn = np.arccos(np.clip(np.abs(np.einsum("ij,ij->i", d[:-1], d[1:])), 0.0, 1.0))
+    step = np.linalg.norm(mid[1:] - mid[:-1], axis=1) / scale + 0.25 * turn  # fast turns: not crowded
+    link = ok[:-1] & ok[1:] & (turn <= math.radians(max_turn_deg)) & (step <= 1.0)  # no jumps across gaps
+    s = np.concatenate([[0.0], np.cumsum(np.where(link, step, 0.0))])
+    idx = np.flatnonzero(ok)
+    if len(idx) < 2 or s[idx[-1]] <= 0:
+        return np.zeros((0, 2, 3)), np.zeros(0, dtype=bool)
+    targets = np.linspace(s[idx[0]], s[idx[-1]], n)
+    pick = idx[np.clip(np.searchsorted(s[idx], targets), 0, len(idx) - 1)]
+    pick = np.unique(pick)
+    # two picks are joined when every dense step between them is a link
+    bad = np.concatenate([[0], np.cumsum(~link)])
+    joined = bad[pick[1:]] == bad[pick[:-1]]
+    return gz[pick], joined
+
+
+def _ruled_strip(rulings, joined) -> pv.PolyData:
+    """Quads between consecutive joined rulings ``(k, 2, 3)``."""
+    i = np.flatnonzero(joined)
+    if len(i) == 0:
         return pv.PolyData()
-    q = np.concatenate(quads)
-    return pv.PolyData(np.concatenate(pts), faces=np.c_[np.full(len(q), 4), q].ravel())
+    q = np.stack([2 * i, 2 * i + 1, 2 * i + 3, 2 * i + 2], axis=1)
+    return pv.PolyData(rulings.reshape(-1, 3), faces=np.c_[np.full(len(q), 4), q].ravel())
 
 
-def lab_objects(state: LabState, coarse: bool = False) -> dict:
-    """``{name: (dataset, style)}`` of the visible objects of ``state`` (names of :data:`OBJECT_NAMES`);
-    ``coarse``: fewer samples on the sampled curves and surfaces (while dragging)."""
-    q = 2 if coarse else 1  # sampling divisor
-    a, e = np.asarray(state.a, dtype=float), np.asarray(state.e, dtype=float)
-    lam = float(state.lam)
-    vis = set(state.visible)
-    p = fc.face_parametrization(a, e)
-    L = float(p.size)
-    S = float(p.lam_scale)
-    h = float(state.extent) * L
-    bary = a.mean(axis=0)
-    out: dict = {}
+#: objects that depend on the face (a_i, e_i) only, not on λ: cached, so that moving the λ slider
+#: recomputes only P_λ, N_λ, the trihedron, r_λ and the Monge cone's position
+STATIC_KEYS = frozenset({"vectors", "barycenter_line", "focal_surface", "apex_line", "trihedron_surface",
+                         "normals_conic"})
 
-    def put(name, ds, **style):
+
+class _Put(dict):
+    """``{name: (dataset, style)}``, with :meth:`put` skipping empty datasets and filling in the colour."""
+
+    def put(self, name, ds, **style):
         if ds is not None and ds.n_points > 0:
             style.setdefault("color", COLORS.get(name, "gray"))
-            out[name] = (ds, style)
+            self[name] = (ds, style)
 
-    put("face", _triangles(a[None]), show_edges=True, line_width=2, opacity=1.0)
-    if "vectors" in vis:
-        put("vectors", _lines([[a[i], a[i] + e[i]] for i in range(3)]), line_width=5)
-        put("vector_lines", _lines([[a[i] - h * _unit(e[i]), a[i] + h * _unit(e[i])] for i in range(3)]),
-            line_width=1)
-    if "planes_P" in vis:
-        put("planes_P", _triangles(fc.plane_vertices(a, e, lam)[None]), opacity=0.45, show_edges=True,
-            edge_color="steelblue", line_width=2)
-    if "barycenter_line" in vis:
-        eb = fc.line_direction(a, e, 1 / 3, 1 / 3)
-        put("barycenter_line", _lines([[bary - h * _unit(eb), bary + h * _unit(eb)]]), line_width=3)
-    tri = fc.principal_trihedron(a, e, lam) if vis & {"normal_lines", "trihedron", "monge_cone"} else None
-    if "normal_lines" in vis and tri is not None and np.all(np.isfinite(tri.apex)):
-        d = _unit(tri.line_direction)
-        put("normal_lines", _lines([[tri.apex - h * d, tri.apex + h * d]]), line_width=4)
-        put("apex", _spheres([tri.apex], 0.045 * L), smooth_shading=True)
-    u, v, ok, foot, d = _chosen_line(state)
+
+def _line_objects(out: _Put, a, e, u, v, ok, foot, d, vis, L, h) -> None:
+    """Focal points and torsal planes of the chosen line ``L(u, v)`` (foot ``foot``, direction ``d``)."""
+    bary = a.mean(axis=0)
     if "focal_points" in vis and ok:
         fr = fc.focal_points(a, e, u, v)
         pts = [fr.points[q] for q in range(2) if bool(fr.finite[q]) and np.linalg.norm(fr.points[q] - bary) < 50 * L]
         if pts:
-            put("focal_points", _spheres(pts, 0.07 * L), smooth_shading=True)
+            out.put("focal_points", _spheres(pts, 0.07 * L), smooth_shading=True)
     if "torsal_planes" in vis and ok:
         td = fc.torsal_directions(a, e, u, v)
         fr = fc.focal_points(a, e, u, v)
@@ -226,43 +239,101 @@ def lab_objects(state: LabState, coarse: bool = False) -> dict:
         mid = foot + (0.5 * near if abs(near) * np.linalg.norm(d) < h else 0.0) * d
         ns = [n for n in td.plane_normals if np.all(np.isfinite(n))]
         if ns:
-            put("torsal_planes", _squares([mid] * len(ns), ns, 3.0 * L), opacity=0.3, show_edges=True,
-                edge_color="darkorange")
+            out.put("torsal_planes", _squares([mid] * len(ns), ns, 3.0 * L), opacity=0.3, show_edges=True,
+                    edge_color="darkorange")
+
+
+@functools.lru_cache(maxsize=4)
+def _static_objects(a_bytes: bytes, e_bytes: bytes, extent: float, q: int, vis: frozenset) -> _Put:
+    """The λ-independent objects (:data:`STATIC_KEYS`, and the barycenter line's focal points and
+    torsal planes) of the face; cached on the face's bytes (callers must not modify the datasets)."""
+    a = np.frombuffer(a_bytes, dtype=float).reshape(3, 3)
+    e = np.frombuffer(e_bytes, dtype=float).reshape(3, 3)
+    p = fc.face_parametrization(a, e)
+    L, S = float(p.size), float(p.lam_scale)
+    h = extent * L
+    bary = a.mean(axis=0)
+    out = _Put()
+    out.put("face", _triangles(a[None]), show_edges=True, line_width=2, opacity=1.0)
+    if "vectors" in vis:
+        out.put("vectors", _lines([[a[i], a[i] + e[i]] for i in range(3)]), line_width=5)
+        out.put("vector_lines", _lines([[a[i] - h * _unit(e[i]), a[i] + h * _unit(e[i])] for i in range(3)]),
+                line_width=1)
+    eb = fc.line_direction(a, e, 1 / 3, 1 / 3)
+    if "barycenter_line" in vis:
+        out.put("barycenter_line", _lines([[bary - h * _unit(eb), bary + h * _unit(eb)]]), line_width=3)
+    if "barycenter" in vis:  # the chosen line is the barycenter line
+        _line_objects(out, a, e, 1 / 3, 1 / 3, True, bary, eb, vis, L, h)
     ball = (bary, 1.5 * h)
     lam_span = max(2.0 * h / max(float(p.e_scale), 1e-300), 2 * S)
     if "focal_surface" in vis:
         grid, _ = fs.focal_surface(a, e, lams=np.linspace(-lam_span, lam_span, 90 // q), n_s=15 if q == 1 else 9,
                                   extent=h)
         mid = grid.shape[1] // 2
-        put("focal_sheet_1", _grid_surface(grid[:, mid:], ball), opacity=0.55, smooth_shading=True)
-        put("focal_sheet_2", _grid_surface(grid[:, : mid + 1], ball), opacity=0.55, smooth_shading=True)
+        out.put("focal_sheet_1", _grid_surface(grid[:, mid:], ball), opacity=0.55, smooth_shading=True)
+        out.put("focal_sheet_2", _grid_surface(grid[:, : mid + 1], ball), opacity=0.55, smooth_shading=True)
         r, _, okr = fs.regression_curve(a, e, np.linspace(-lam_span, lam_span, 300 // q))
-        put("regression_curve", _polylines(fs.segments(np.nan_to_num(r), okr, *ball)), line_width=4)
-    if "regression_parabola" in vis:
-        _, _, segs = fs.regression_parabola(a, e, lam, radius=h)
-        put("regression_parabola", _polylines(segs), line_width=4)
-    if "trihedron" in vis and tri is not None and tri.valid and np.all(np.isfinite(tri.plane_normals)):
-        put("trihedron", _squares([tri.apex] * 3, tri.plane_normals, 1.2 * L), opacity=0.45, show_edges=True)
+        out.put("regression_curve", _polylines(fs.segments(np.nan_to_num(r), okr, *ball)), line_width=4)
     if "apex_line" in vis:
         al = fc.apex_line(a, e)
         if al is not None:
-            put("apex_line", _lines([[al.point - h * al.direction, al.point + h * al.direction]]), line_width=3)
+            out.put("apex_line", _lines([[al.point - h * al.direction, al.point + h * al.direction]]), line_width=3)
     if "trihedron_surface" in vis:
-        lams = S * np.tan(np.linspace(-1.35, 1.35, 160 // q**2 + 1))  # 41 rulings while dragging
-        grids = trihedron_surfaces(a, e, lams, 0.4 * h)
-        for q, g in enumerate(grids):  # one solid colour per edge (per-cell colour maps cost a frame)
-            put(f"trihedron_surface_{q + 1}", _strips([g], bary, h), opacity=0.3)
+        # dense in λ (the apex moves cubically along the apex line), then resampled evenly along each
+        # edge's surface and clipped to a ball of RULED_RADIUS face sizes: a translucent strip per edge
+        # family in one colour, every RULING_EVERY-th ruling drawn as a line over it
+        lams = S * np.tan(np.linspace(-RULED_ANGLE, RULED_ANGLE, 801 if q == 1 else 241))
+        grids = trihedron_surfaces(a, e, lams, RULED_HALF * L)
+        for k, g in enumerate(grids):
+            rul, joined = resample_rulings(g, bary, RULED_RADIUS * L, RULED_SAMPLES // q, L)
+            out.put(f"trihedron_surface_{k + 1}", _ruled_strip(rul, joined), opacity=0.22)
+            out.put(f"trihedron_rulings_{k + 1}", _lines(rul[::RULING_EVERY // q]), line_width=2)
+    if "normals_conic" in vis:
+        _, _, _, segs = fs.normals_conic(a, e, n_samples=400 // q, radius=h)
+        out.put("normals_conic", _polylines(segs), line_width=4)
+        out.put("conic_lines", _polylines(normal_segments(a, e, S * np.linspace(-1.2, 1.2, 9), bary, h)),
+                line_width=2)
+    return out
+
+
+def lab_objects(state: LabState, coarse: bool = False) -> dict:
+    """``{name: (dataset, style)}`` of the visible objects of ``state`` (names of :data:`OBJECT_NAMES`);
+    ``coarse``: fewer samples on the sampled curves and surfaces (while dragging). The λ-independent
+    datasets are shared between calls with the same face (do not modify them)."""
+    q = 2 if coarse else 1  # sampling divisor
+    a = np.ascontiguousarray(state.a, dtype=float)
+    e = np.ascontiguousarray(state.e, dtype=float)
+    lam = float(state.lam)
+    vis = set(state.visible)
+    static = (vis & STATIC_KEYS) | ({"barycenter", *(vis & {"focal_points", "torsal_planes"})}
+                                    if state.line == "barycenter" else set())
+    out = _Put(_static_objects(a.tobytes(), e.tobytes(), float(state.extent), q, frozenset(static)))
+    p = fc.face_parametrization(a, e)
+    L = float(p.size)
+    h = float(state.extent) * L
+    bary = a.mean(axis=0)
+    if "planes_P" in vis:
+        out.put("planes_P", _triangles(fc.plane_vertices(a, e, lam)[None]), opacity=0.45, show_edges=True,
+                edge_color="steelblue", line_width=2)
+    tri = fc.principal_trihedron(a, e, lam) if vis & {"normal_lines", "trihedron", "monge_cone"} else None
+    if "normal_lines" in vis and tri is not None and np.all(np.isfinite(tri.apex)):
+        d = _unit(tri.line_direction)
+        out.put("normal_lines", _lines([[tri.apex - h * d, tri.apex + h * d]]), line_width=4)
+        out.put("apex", _spheres([tri.apex], 0.045 * L), smooth_shading=True)
+    if state.line != "barycenter":
+        u, v, ok, foot, d = _chosen_line(state)
+        _line_objects(out, a, e, u, v, ok, foot, d, vis, L, h)
+    if "regression_parabola" in vis:
+        _, _, segs = fs.regression_parabola(a, e, lam, radius=h)
+        out.put("regression_parabola", _polylines(segs), line_width=4)
+    if "trihedron" in vis and tri is not None and tri.valid and np.all(np.isfinite(tri.plane_normals)):
+        out.put("trihedron", _squares([tri.apex] * 3, tri.plane_normals, 1.2 * L), opacity=0.45, show_edges=True)
     if "monge_cone" in vis:
         mc = fs.monge_cone(a, e, n_rulings=96 // q)
         if not mc.degenerate:
             at = tri.apex if (tri is not None and tri.valid) else bary
-            put("monge_cone", _grid_surface(mc.surface(at, 0.8 * h)), opacity=0.45, smooth_shading=True)
-    if "normals_conic" in vis:
-        lams_c, pts_c, okc, segs = fs.normals_conic(a, e, n_samples=400 // q, radius=h)
-        put("normals_conic", _polylines(segs), line_width=4)
-        put("conic_lines", _polylines(normal_line_segments(a, e, S * np.linspace(-1.2, 1.2, 9), bary, h)),
-            line_width=2)
-    return out
+            out.put("monge_cone", _grid_surface(mc.surface(at, 0.8 * h)), opacity=0.45, smooth_shading=True)
+    return dict(out)
 
 
 def lab_annotations(state: LabState) -> list:
@@ -290,9 +361,30 @@ def lab_annotations(state: LabState) -> list:
                         "focal point at infinity, this way"))
         elif not any(abs(lq - s) <= 1e-9 * max(1.0, abs(lq)) for s in seen):
             double = int(fr.kind) == fc.PARABOLIC
-            out.append((fr.points[q], f"F{q + 1}: lambda = {lq:.3g}" + (" (double)" if double else "")))
-        seen.append(lq)  # VTK fonts have no Greek: "lambda"
+            out.append((fr.points[q], f"F{q + 1}: λ = {lq:.3g}" + (" (double)" if double else "")))
+        seen.append(lq)
     return out
+
+
+@functools.lru_cache(maxsize=1)
+def greek_font() -> str | None:
+    """A TrueType font with Greek letters for the 3D labels (VTK's own Arial/Courier/Times have none and
+    draw "λ" as a box): matplotlib's DejaVu Sans; None if it cannot be found."""
+    try:
+        import matplotlib
+    except ImportError:  # pragma: no cover - matplotlib is a dependency
+        return None
+    path = Path(matplotlib.get_data_path()) / "fonts" / "ttf" / "DejaVuSans.ttf"
+    return str(path) if path.is_file() else None
+
+
+def label_text(text: str) -> str:
+    """``text`` as the 3D labels can draw it: Greek spelled out only when no font has it."""
+    if greek_font() is not None:
+        return text
+    for g, name in (("λ", "lambda"), ("κ", "kappa"), ("μ", "mu")):
+        text = text.replace(g, name)
+    return text
 
 
 def default_camera(state: LabState) -> dict:
@@ -343,6 +435,7 @@ class LabScene:
         self.styles: dict = {}
         self.shown: set[str] = set()
         self._labels = None
+        self._src: dict = {}  # the dataset each actor's mesh was last copied from
 
     #: translucent surfaces drawn as wireframes while dragging (software OpenGL pays per covered pixel)
     HEAVY = ("torsal_planes", "focal_sheet_1", "focal_sheet_2", "trihedron_surface_1", "trihedron_surface_2",
@@ -375,8 +468,13 @@ class LabScene:
     def update(self, state: LabState, render: bool = False) -> dict:
         objs = lab_objects(state, coarse=self.interactive)
         for name, (ds, style) in objs.items():
+            if self._src.get(name) is ds and self.styles.get(name) is style and name in self.actors:
+                self.actors[name].SetVisibility(True)  # a cached λ-independent object: already drawn
+                continue
+            self._src[name] = ds
             smooth = bool(style.get("smooth_shading"))
-            if smooth:  # our own point normals: add_mesh's smooth shading would draw a copy of the mesh
+            if smooth and not (self.interactive and self._lod(name)):  # (no normals for drag wireframes)
+                # our own point normals: add_mesh's smooth shading would draw a copy of the mesh
                 ds = ds.compute_normals(cell_normals=False, point_normals=True, split_vertices=False,
                                         consistent_normals=False, auto_orient_normals=False)
             if name in self.data and self.styles.get(name) == style:
@@ -412,8 +510,9 @@ class LabScene:
         ann = lab_annotations(state)
         if ann:
             self._labels = self.plotter.add_point_labels(
-                np.array([p for p, _ in ann]), [t for _, t in ann], name=PREFIX + "labels", font_size=14,
-                point_size=1, shape_opacity=0.6, always_visible=True, render=False, reset_camera=False)
+                np.array([p for p, _ in ann]), [label_text(t) for _, t in ann], name=PREFIX + "labels",
+                font_size=14, font_file=greek_font(), point_size=1, shape_opacity=0.6, always_visible=True,
+                render=False, reset_camera=False)
 
     def visible_names(self) -> set[str]:
         return set(self.shown)
@@ -430,7 +529,8 @@ def render_state(state: LabState, out=None, size=(1200, 900), title: str | None 
         LabScene(pl).update(state)
         pl.add_axes()
         if title:
-            pl.add_text(title, position="upper_left", font_size=12, color="black", name="title")
+            pl.add_text(label_text(title), position="upper_left", font_size=12, color="black", name="title",
+                        font_file=greek_font())
         apply_camera(pl, state.camera or default_camera(state))
         img = pl.screenshot(None, return_img=True)
     finally:
@@ -441,4 +541,4 @@ def render_state(state: LabState, out=None, size=(1200, 900), title: str | None 
 
 
 __all__ = ["COLORS", "LabScene", "OBJECT_NAMES", "apply_camera", "camera_of", "default_camera", "lab_annotations",
-           "lab_objects", "render_state", "trihedron_surfaces"]
+           "lab_objects", "greek_font", "label_text", "render_state", "trihedron_surfaces"]
