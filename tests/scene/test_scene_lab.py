@@ -73,8 +73,8 @@ def test_label_actor_uses_the_font_file():
 
 
 @pytest.mark.parametrize("preset", PRESET_NAMES)
-def test_vectorised_pieces_match_the_one_at_a_time_ones(preset):
-    """The lab's vectorised normal lines N_λ agree with scene.focal's loop over λ."""
+def test_vectorised_normal_lines_match_one_lambda_at_a_time(preset):
+    """The vectorised normal lines N_λ (Prop. 3.2) agree with a plain loop over λ."""
     from congviz.core import focal as fc
     from congviz.scene.focal import normal_line_segments
 
@@ -82,9 +82,16 @@ def test_vectorised_pieces_match_the_one_at_a_time_ones(preset):
     a, e = np.asarray(st.a), np.asarray(st.e)
     p = fc.face_parametrization(a, e)
     lams = float(p.lam_scale) * np.linspace(-1.5, 1.5, 13)
-    b = a.mean(axis=0)
-    want = normal_line_segments(a, e, lams, b, 3 * float(p.size))
-    got = sl.normal_segments(a, e, lams, b, 3 * float(p.size))
+    b, h = a.mean(axis=0), 3 * float(p.size)
+    want = []
+    for lam in lams:
+        nl = fc.normal_line(a, e, fc.plane_normal(a, e, lam))
+        if bool(nl.valid):
+            foot = np.asarray(nl.foot, dtype=float).reshape(3)
+            tip = np.asarray(fc.congruence_point(a, e, nl.u, nl.v, lam), dtype=float).reshape(3)
+            if np.linalg.norm(foot - b) <= h and np.linalg.norm(tip - b) <= 2 * h:
+                want.append(np.array([foot, tip]))
+    got = normal_line_segments(a, e, lams, b, h)
     assert len(got) == len(want) > 0
     for x, y in zip(got, want, strict=True):
         assert np.allclose(x, y, atol=1e-12)
