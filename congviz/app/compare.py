@@ -14,6 +14,7 @@ from __future__ import annotations
 from qtpy.QtCore import Qt, Signal
 from qtpy.QtWidgets import QCheckBox, QGridLayout, QHBoxLayout, QLabel, QSizePolicy, QVBoxLayout, QWidget
 
+from congviz.app.qtutil import check_only
 from congviz.app.viewport import Viewport
 from congviz.scene.compare import (  # noqa: F401 - re-exported for the app's modules
     DEFAULT_VARIANTS,
@@ -151,11 +152,7 @@ class VariantChooser(QWidget):
         return tuple(k for k, b in self.boxes.items() if b.isChecked())
 
     def set_variants(self, variants) -> None:
-        want = set(variants)
-        for k, b in self.boxes.items():
-            b.blockSignals(True)
-            b.setChecked(k in want)
-            b.blockSignals(False)
+        check_only(self.boxes, variants)
         self._update_enabled()
         self.changed.emit()
 

@@ -27,6 +27,7 @@ from qtpy.QtWidgets import (
     QWidget,
 )
 
+from congviz.app.qtutil import check_only
 from congviz.scene.inspector import (  # noqa: F401 - re-exported for the app's modules
     DEFAULT_DIAGNOSTICS,
     DIAGNOSTIC_KEYS,
@@ -148,11 +149,7 @@ class InspectorPanel(QWidget):
         return frozenset(k for k, c in self.checks.items() if c.isChecked())
 
     def set_diagnostics(self, keys) -> None:
-        keys = set(keys)
-        for k, c in self.checks.items():
-            c.blockSignals(True)
-            c.setChecked(k in keys)
-            c.blockSignals(False)
+        check_only(self.checks, keys)
         self.diagnosticsChanged.emit()
 
     def extent_faces(self) -> float | None:

@@ -38,6 +38,7 @@ from qtpy.QtWidgets import (
     QWidget,
 )
 
+from congviz.app.qtutil import check_only
 from congviz.app.inspector import format_number
 from congviz.core import lab as core_lab
 from congviz.core.lab import LAB_OBJECTS, PRESET_NAMES, PRESETS, TOUR, LabState, lab_numbers, make_normal
@@ -501,11 +502,7 @@ class LabWindow(QMainWindow):
         self.request_update()
 
     def set_visible(self, keys) -> None:
-        keys = set(keys)
-        for k, c in self.checks.items():
-            c.blockSignals(True)
-            c.setChecked(k in keys)
-            c.blockSignals(False)
+        check_only(self.checks, keys)
         self._visible_changed()
 
     def _version_changed(self, i: int) -> None:
@@ -526,10 +523,7 @@ class LabWindow(QMainWindow):
             w.blockSignals(True)
             w.setCurrentIndex(val)
             w.blockSignals(False)
-        for k, c in self.checks.items():
-            c.blockSignals(True)
-            c.setChecked(k in set(self.state.visible))
-            c.blockSignals(False)
+        check_only(self.checks, self.state.visible)
         if self.state.preset in PRESET_NAMES:
             self.preset.setCurrentIndex(self.preset.findData(self.state.preset))
         self._sync_widgets()
