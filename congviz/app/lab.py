@@ -38,8 +38,8 @@ from qtpy.QtWidgets import (
     QWidget,
 )
 
-from congviz.app.qtutil import check_only
 from congviz.app.inspector import format_number
+from congviz.app.qtutil import check_only
 from congviz.core import lab as core_lab
 from congviz.core.lab import LAB_OBJECTS, PRESET_NAMES, PRESETS, TOUR, LabState, lab_numbers, make_normal
 
