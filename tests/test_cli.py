@@ -185,6 +185,16 @@ def test_inspect_prints_the_face_geometry(capsys):
     assert code == 2 and "face 99999" in err
 
 
+def test_inspect_explains_an_approximately_normal_face_like_the_app(capsys):
+    """Under the default μ the congruence is only approximately normal: `inspect` says so in the app
+    inspector's words (the trade-off and the switch), not a bare "Eq. 6* fails"."""
+    code, out, err = run(["inspect", SPHERE, "--face", "7", "--json"], capsys)
+    assert code == 0, err
+    notes = " ".join(json.loads(out)["notes"])
+    assert "Eq. 6* fails" not in notes
+    assert "only approximately" in notes and "--exact-normality" in notes
+
+
 def test_lines_writes_vtp_and_npz(tmp_path, capsys):
     for kind, suffix in (("principal", ".vtp"), ("asymptotic", ".npz"), ("torsal", ".npz")):
         out = tmp_path / f"l{suffix}"

@@ -27,12 +27,14 @@ def _jsonable(x):
 
 def cmd_inspect(args) -> int:
     from congviz.core.focal import face_geometry
+    from congviz.scene.inspector import explain_notes
 
     result = run_analysis(args)
     F = result.mesh.n_faces
     if not 0 <= args.face < F:
         raise CliError(f"{args.mesh}: face {args.face} does not exist (the mesh has faces 0..{F - 1})")
     fg = face_geometry(result.mesh, result.normals, args.face, version=result.settings.normality)
+    explain_notes(fg, result)  # the same words as the app's inspector (scene.inspector is numpy only)
     d = _jsonable(fg.to_dict())
     if args.json:
         print(json.dumps(d))

@@ -106,13 +106,22 @@ def face_report(analysis, face: int) -> FaceReport:
 
     values = {q: float(display_quantity(analysis, q)[face])
               for q in ("H", "K", "k1", "k2", "beta", "residual", "asymmetry")}
+    mu, exact = explain_notes(fg, analysis)
+    return FaceReport(face=face, values=values, fg=fg, method=s.method, version=s.normality,
+                      patch=getattr(analysis, "patch", "face"), mu=mu, exact=exact)
+
+
+def explain_notes(fg, analysis) -> tuple[float, bool]:
+    """Replace the core's terse "no principal trihedron" note of ``fg`` by :func:`trihedron_note`
+    (the trade-off of the analysis' μ); returns ``(μ, exact_normality)``. Numpy only: the CLI's
+    ``inspect`` uses it too."""
+    s = analysis.settings
     mu = float(getattr(analysis, "regularization", math.nan))
     exact = bool(getattr(s, "exact_normality", False))
     if s.method == "congruence":
         fg.notes = [trihedron_note(fg, mu, exact) if n.startswith("no principal trihedron: Eq. 6* fails") else n
                     for n in fg.notes]
-    return FaceReport(face=face, values=values, fg=fg, method=s.method, version=s.normality,
-                      patch=getattr(analysis, "patch", "face"), mu=mu, exact=exact)
+    return mu, exact
 
 
 def _approximate_trihedron(fg) -> bool:
