@@ -114,8 +114,8 @@ class AnalysisSettings:
     max_iterations: int = 30
     move_vertices: bool = False
     weights: tuple[tuple[str, float], ...] = ()
-    #: Steiner patch of the face curvatures: "face" (Eq. 13 per face), "edges", "star", or "auto"
-    #: ("edges" on clean meshes, "star" on noisy ones, "face" with exact_normality)
+    #: Steiner patch of the face curvatures: "face" (Eq. 13 per face), "edges", "star", "vertex", or
+    #: "auto" ("vertex" on clean meshes, "star" on noisy ones, "face" with exact_normality)
     patch: str = "auto"
     #: the paper's normal congruence: μ = EXACT_REGULARIZATION (unless regularization is given), patch "face"
     exact_normality: bool = False
@@ -597,7 +597,7 @@ def analyze(
             NOISY_REGULARIZATION if noisy else CLEAN_REGULARIZATION)
     patch = settings.patch
     if patch == "auto":
-        patch = "face" if settings.exact_normality else ("star" if noisy or settings.move_vertices else "edges")
+        patch = "face" if settings.exact_normality else ("star" if noisy or settings.move_vertices else "vertex")
     # noisy data: the boundary normals are noisy too, and fixed they pin the noise (Fig. 11)
     free_boundary = settings.free_boundary or (noisy and settings.regularization is None
                                                and not settings.exact_normality)
@@ -642,7 +642,7 @@ def analyze(
                         f"from the initial normals); version {settings.normality} is unreliable on this mesh")
     beta0 = beta_angles(mesh.vertices if vertices_initial is None else vertices_initial, mesh.faces, e0)
     curv = face_curvatures(mesh.vertices, mesh.faces, rep.normals, settings.normality)
-    curv = patch_curvatures(mesh.vertices, mesh.faces, curv, patch)
+    curv = patch_curvatures(mesh.vertices, mesh.faces, curv, patch, normals=rep.normals)
     c_initial = getattr(rep, "c_initial", None)
     if c_initial is None:
         c_initial = table1_residuals(mesh.vertices if vertices_initial is None else vertices_initial, mesh.faces, e0,

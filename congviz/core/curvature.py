@@ -175,8 +175,9 @@ def _eigvec3(L: np.ndarray, k: np.ndarray, T: np.ndarray) -> np.ndarray:
 
 
 #: Patches for :func:`patch_curvatures`: the face alone (Eq. 13 as in the paper), the face and its
-#: (up to) three edge neighbours, or all faces sharing a vertex with it.
-PATCHES = ("face", "edges", "star")
+#: (up to) three edge neighbours, all faces sharing a vertex with it, or the Steiner ratios of its
+#: three vertex stars interpolated to the face (:func:`vertex_star_curvatures`).
+PATCHES = ("face", "edges", "star", "vertex")
 
 
 def face_patch_matrix(faces: np.ndarray, n_vertices: int, patch: str):
@@ -187,7 +188,7 @@ def face_patch_matrix(faces: np.ndarray, n_vertices: int, patch: str):
     F = faces.shape[0]
     if patch == "face":
         return sp.identity(F, format="csr")
-    if patch not in PATCHES:
+    if patch not in ("edges", "star"):
         raise ValueError(f"unknown patch {patch!r}; choose one of {', '.join(PATCHES)}")
     VF = sp.csr_matrix((np.ones(3 * F), (faces.reshape(-1), np.repeat(np.arange(F), 3))), shape=(n_vertices, F))
     M = (VF.T @ VF).tocsr()  # number of shared vertices
@@ -196,38 +197,125 @@ def face_patch_matrix(faces: np.ndarray, n_vertices: int, patch: str):
     return M
 
 
-def patch_curvatures(vertices, faces, curv: FaceCurvatures, patch: str = "edges") -> FaceCurvatures:
+def _vertex_face_matrix(faces: np.ndarray, n_vertices: int):
+    import scipy.sparse as sp
+
+    F = faces.shape[0]
+    return sp.csr_matrix((np.ones(3 * F), (faces.reshape(-1), np.repeat(np.arange(F), 3))), shape=(n_vertices, F))
+
+
+def _barycentric(P: np.ndarray, q: np.ndarray) -> np.ndarray:
+    """Barycentric coordinates (``F×3``) of the points ``q`` w.r.t. the triangles ``P`` (``F×3×3``),
+    in each triangle's plane (least squares); NaN where the triangle is degenerate."""
+    d1, d2, dq = P[:, 1] - P[:, 0], P[:, 2] - P[:, 0], q - P[:, 0]
+    a, b, c = (np.einsum("ij,ij->i", x, y) for x, y in ((d1, d1), (d1, d2), (d2, d2)))
+    p1, p2 = np.einsum("ij,ij->i", d1, dq), np.einsum("ij,ij->i", d2, dq)
+    det = a * c - b * b
+    det = np.where(det > 1e-12 * (a * c + _EPS), det, np.nan)
+    l1, l2 = (c * p1 - b * p2) / det, (a * p2 - b * p1) / det
+    return np.stack([1.0 - l1 - l2, l1, l2], axis=1)
+
+
+def vertex_star_curvatures(vertices, faces, normals) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """``(H_v, K_v, centroid_v, ok_v)``: the congruence's curvatures over every vertex star (Eq. 12/13).
+
+    The Steiner formula on the star of vertex ``v`` with *one* projection direction, the unit
+    normal ``n = e_v``: ``K_v = Σ_f [n, e12, e13] / Σ_f [n, a12, a13]`` and
+    ``2 H_v = −Σ_f ([n, a12, e13] + [n, e12, a13]) / Σ_f [n, a12, a13]`` over the faces ``f`` of the
+    star. With one plane the sums telescope to the star's boundary: ``K_v`` is the area of the link's
+    normal polygon over the area of the link polygon (both projected), so the per-face O(h) errors of
+    Eq. 13 cancel. The ratio estimates the curvature at the star's area centroid (returned), not at
+    ``v`` (on an irregular star the two differ by O(h)). ``ok_v`` is False where the star has no area.
+    """
+    a = np.asarray(vertices, dtype=np.float64)
+    faces = np.asarray(faces, dtype=np.int64)
+    e = np.asarray(normals, dtype=np.float64)
+    n = _unit(e)
+    ca, ce = a[faces], e[faces]
+    a12, a13 = ca[:, 0] - ca[:, 1], ca[:, 0] - ca[:, 2]
+    e12, e13 = ce[:, 0] - ce[:, 1], ce[:, 0] - ce[:, 2]
+    crosses = (np.cross(a12, a13), np.cross(e12, e13), np.cross(a12, e13) + np.cross(e12, a13))
+    V = a.shape[0]
+    rows = faces.reshape(-1)  # vertex of each (vertex, face) pair
+    cols = np.repeat(np.arange(faces.shape[0]), 3)
+    area, gauss, mixed = (np.bincount(rows, np.einsum("ij,ij->i", n[rows], x[cols]), minlength=V) for x in crosses)
+    ok = area > 1e-300
+    safe = np.where(ok, area, np.nan)
+    face_area = 0.5 * np.linalg.norm(crosses[0], axis=1)
+    VF = _vertex_face_matrix(faces, V)
+    centroid = (VF @ (face_area[:, None] * ca.mean(axis=1))) / np.maximum(VF @ face_area, _EPS)[:, None]
+    return -0.5 * mixed / safe, gauss / safe, centroid, ok
+
+
+def _vertex_patch_weights(a: np.ndarray, faces: np.ndarray, centroid: np.ndarray, ok: np.ndarray) -> np.ndarray:
+    """``F×3`` weights of the three vertex-star values at the face's barycenter: linear interpolation
+    between the stars' centroids (coordinates clipped to [−0.5, 1.5] so that a thin triangle of
+    centroids cannot extrapolate far), the plain mean where that is degenerate."""
+    lam = _barycentric(centroid[faces], a[faces].mean(axis=1))
+    lam = np.clip(lam, -0.5, 1.5)
+    lam = lam / lam.sum(axis=1, keepdims=True)
+    bad = ~np.all(np.isfinite(lam), axis=1)
+    lam[bad] = 1.0 / 3.0
+    lam = np.where(ok[faces], lam, 0.0)
+    s = lam.sum(axis=1, keepdims=True)
+    return np.where(np.abs(s) > 1e-12, lam / np.where(np.abs(s) > 1e-12, s, 1.0), np.nan)
+
+
+def patch_curvatures(vertices, faces, curv: FaceCurvatures, patch: str = "edges", normals=None) -> FaceCurvatures:
     """Face curvatures of the congruence over a small patch around each face (Steiner formula).
 
     By the Steiner formula (Eq. 12) the parallel-surface area of a union of faces is the sum of
-    the faces' ones, so the patch's mean and Gauss curvature are the **area-weighted means** of the
-    faces' Eq. 13 values: ``H_P = Σ_f |f| H_f / Σ_f |f|``, likewise ``K_P``. ``k1, k2 = H ± √(H² − K)``;
-    the principal directions are those of the area-weighted mean of the faces' shape operators
-    (as 3×3 tensors ``Tᵀ Λ T``) projected back into the face's frame (``shape_operator`` is that
-    mean). Per-face data (``beta``, ``residual``, ``asymmetry``, ``frame``, ``normal``) are kept.
-    ``patch="face"`` returns ``curv`` unchanged. Averaging cancels most of the O(h) error of
-    Eq. 13 on irregular triangles (first-order consistent per face; docs/accuracy.md).
+    the faces' ones, so for ``patch="edges"`` (the face and its edge neighbours) and ``"star"``
+    (every face sharing a vertex with it) the patch's mean and Gauss curvature are the
+    **area-weighted means** of the faces' Eq. 13 values: ``H_P = Σ_f |f| H_f / Σ_f |f|``, likewise
+    ``K_P``. ``patch="vertex"`` (needs the congruence ``normals``) takes the Steiner ratios of the
+    three vertex stars in one projection plane each (:func:`vertex_star_curvatures`) and
+    interpolates them linearly from the stars' centroids to the face's barycenter: one plane per
+    star makes the sums telescope to the star's boundary, which cancels the per-face O(h) errors
+    on irregular triangles that the area-weighted means keep (docs/accuracy.md).
+    ``k1, k2 = H ± √(H² − K)``; the principal directions are those of the patch mean of the faces'
+    shape operators (as 3×3 tensors ``Tᵀ Λ T``, area-weighted, for "vertex" over each star and
+    interpolated alike) projected back into the face's frame (``shape_operator`` is that mean).
+    Per-face data (``beta``, ``residual``, ``asymmetry``, ``frame``, ``normal``) are kept.
+    ``patch="face"`` returns ``curv`` unchanged.
     """
     if patch == "face":
         return curv
+    if patch not in PATCHES:
+        raise ValueError(f"unknown patch {patch!r}; choose one of {', '.join(PATCHES)}")
     a = np.asarray(vertices, dtype=np.float64)
     faces = np.asarray(faces, dtype=np.int64)
     c = a[faces]
     area = 0.5 * np.linalg.norm(np.cross(c[:, 1] - c[:, 0], c[:, 2] - c[:, 0]), axis=1)
     ok = np.isfinite(curv.H) & np.isfinite(curv.K) & np.all(np.isfinite(curv.shape_operator), axis=(1, 2))
     w = np.where(ok, area, 0.0)
-    M = face_patch_matrix(faces, a.shape[0], patch)
-    wsum = M @ w
-    safe = np.where(wsum > 0, wsum, np.nan)
-
-    def mean(x):
-        return (M @ (w * np.where(ok, x, 0.0))) / safe
-
-    H, K = mean(curv.H), mean(curv.K)
     T = curv.frame
-    S3 = np.einsum("fai,fab,fbj->fij", T, np.where(ok[:, None, None], curv.shape_operator, 0.0), T)
-    S3 = (M @ (w[:, None] * S3.reshape(-1, 9))).reshape(-1, 3, 3) / safe[:, None, None]
-    L = np.einsum("fai,fij,fbj->fab", T, S3, T)
+    S3 = np.einsum("fai,fab,fbj->fij", T, np.where(ok[:, None, None], curv.shape_operator, 0.0), T).reshape(-1, 9)
+    if patch == "vertex":
+        if normals is None:
+            raise ValueError('patch "vertex" needs the congruence normals')
+        Hv, Kv, centroid, vok = vertex_star_curvatures(a, faces, normals)
+        lam = _vertex_patch_weights(a, faces, centroid, vok)
+        VF = _vertex_face_matrix(faces, a.shape[0])
+        wsum = VF @ w
+        Sv = (VF @ (w[:, None] * S3)) / np.where(wsum > 0, wsum, np.nan)[:, None]
+
+        def interp(x):
+            return np.einsum("fk,fk...->f...", lam, np.nan_to_num(x[faces]))
+
+        H, K = interp(Hv), interp(Kv)
+        S3 = interp(Sv)
+    else:
+        M = face_patch_matrix(faces, a.shape[0], patch)
+        wsum = M @ w
+        safe = np.where(wsum > 0, wsum, np.nan)
+
+        def mean(x):
+            return (M @ (w * np.where(ok, x, 0.0))) / safe
+
+        H, K = mean(curv.H), mean(curv.K)
+        S3 = (M @ (w[:, None] * S3)) / safe[:, None]
+    L = np.einsum("fai,fij,fbj->fab", T, S3.reshape(-1, 3, 3), T)
     disc = H * H - K
     root = np.sqrt(np.maximum(disc, 0.0))
     k1, k2 = H + root, H - root

@@ -71,7 +71,7 @@ def test_default_is_at_least_as_accurate_as_jet_fit_on_clean_irregular_meshes(na
     m = make()
     r = analyze(m)
     s = r.summary()
-    assert not s["noisy"] and s["regularization"] == CLEAN_REGULARIZATION and s["patch"] == "edges"
+    assert not s["noisy"] and s["regularization"] == CLEAN_REGULARIZATION and s["patch"] == "vertex"
     assert not r.warnings and r.converged
     h, k = _err(m, surf, r.H, r.K)
     j = estimate_face_curvatures(m, "jet")
@@ -79,16 +79,26 @@ def test_default_is_at_least_as_accurate_as_jet_fit_on_clean_irregular_meshes(na
     hl, _ = _err(m, surf, *_igl(m))
     print(f"{name}: default H {h:.3f} K {k:.3f}; jet H {hj:.3f} K {kj:.3f}; libigl H {hl:.3f}")
     assert h <= hj and h <= hl
-    if name == "ellipsoid":
-        assert k <= kj
-    else:
-        # Not met on the irregular torus (docs/accuracy.md): per-face Eq. 13 is first-order
-        # consistent and even the exact normals give K 3.1 % there (jet fit 2.0 %); the patch
-        # means bring it to 2.8 %. Pinned so that a regression shows.
-        assert k < 1.6 * kj
+    assert k <= kj
+    # the vertex-star Steiner ratios beat the area-weighted means over edge neighbours, which keep
+    # the per-face O(h) error of Eq. 13 on irregular triangles (the old default patch)
+    e = analyze(m, patch="edges")
+    he, ke = _err(m, surf, e.H, e.K)
+    assert h < 0.85 * he and k < 0.85 * ke
     # the old default (area normals, mu 1e-3, per face) is an order of magnitude worse here
     old = analyze(m, normals="area", regularization=1e-3, patch="face")
     assert _err(m, surf, old.H, old.K)[0] > 4 * h
+
+
+@pytest.mark.parametrize("n_points, seed", [(3000, 5), (6000, 1)])
+def test_default_beats_jet_fit_on_other_irregular_tori(n_points, seed):
+    # another sample and a finer one: the jet fit's K converges fast here (O(h²)), the Steiner
+    # ratios interpolated from the star centroids keep up
+    m, surf = S.irregular_torus_mesh(n_points, seed=seed), S.torus()
+    r = analyze(m)
+    j = estimate_face_curvatures(m, "jet")
+    (h, k), (hj, kj) = _err(m, surf, r.H, r.K), _err(m, surf, j.H, j.K)
+    assert h <= hj and k <= kj, (h, k, hj, kj)
 
 
 def test_default_keeps_the_regular_meshes_accurate():
@@ -132,7 +142,7 @@ def test_tradeoff_is_reported_in_summary_and_npz(tmp_path):
     back = Analysis.load(tmp_path / "r.npz")
     assert back.summary()["normal_turn_mean"] == pytest.approx(s["normal_turn_mean"])
     assert back.summary()["residual_c_initial"] == pytest.approx(s["residual_c_initial"])
-    assert back.patch == "edges" and back.regularization == CLEAN_REGULARIZATION
+    assert back.patch == "vertex" and back.regularization == CLEAN_REGULARIZATION
 
 
 @pytest.mark.slow

@@ -105,3 +105,50 @@ def test_invariance_under_rigid_motion_and_scaling(version):
     np.testing.assert_allclose(c2.K, c.K / s**2, rtol=1e-7, atol=1e-10)
     np.testing.assert_allclose(c2.beta, c.beta, atol=1e-7)
     np.testing.assert_allclose(c2.dir1, c.dir1 @ R.T, atol=1e-6)
+
+
+def test_vertex_star_ratios_are_exact_for_the_sphere_on_any_triangulation():
+    # e_i = a_i / R: every (projected) normal polygon is the position polygon scaled by 1/R, so the
+    # Steiner ratios of every star are K = 1/R², H = -1/R exactly, however irregular the mesh
+    from congviz.core.curvature import patch_curvatures, vertex_star_curvatures
+    from congviz.core.surfaces import irregular_ellipsoid_mesh
+
+    R = 2.5
+    m = irregular_ellipsoid_mesh(600, axes=(R, R, R), seed=3)
+    e = m.vertices / R
+    Hv, Kv, centroid, ok = vertex_star_curvatures(m.vertices, m.faces, e)
+    assert ok.all()
+    np.testing.assert_allclose(Hv, -1 / R, rtol=1e-12)
+    np.testing.assert_allclose(Kv, 1 / R**2, rtol=1e-12)
+    # the centroid of a star is the area-weighted mean of its faces' barycenters
+    star = np.flatnonzero((m.faces == 7).any(axis=1))
+    c3 = m.vertices[m.faces[star]]
+    w = np.linalg.norm(np.cross(c3[:, 1] - c3[:, 0], c3[:, 2] - c3[:, 0]), axis=1)
+    np.testing.assert_allclose(centroid[7], (w[:, None] * c3.mean(axis=1)).sum(axis=0) / w.sum())
+    c = patch_curvatures(m.vertices, m.faces, face_curvatures(m.vertices, m.faces, e, 2), "vertex", normals=e)
+    np.testing.assert_allclose(c.H, -1 / R, rtol=1e-10)
+    np.testing.assert_allclose(c.K, 1 / R**2, rtol=1e-10)
+    with pytest.raises(ValueError, match="normals"):
+        patch_curvatures(m.vertices, m.faces, face_curvatures(m.vertices, m.faces, e, 2), "vertex")
+
+
+def test_vertex_patch_is_rigid_invariant_and_scale_covariant():
+    from congviz.core.curvature import patch_curvatures
+    from congviz.core.surfaces import irregular_torus_mesh
+
+    m = irregular_torus_mesh(500, seed=2)
+    rng = np.random.default_rng(0)
+    e = m.vertices - np.c_[m.vertices[:, :2] / np.linalg.norm(m.vertices[:, :2], axis=1, keepdims=True), np.zeros(
+        m.n_vertices)]
+    e = e / np.linalg.norm(e, axis=1, keepdims=True) + 0.02 * rng.standard_normal(e.shape)
+    Q, _ = np.linalg.qr(rng.standard_normal((3, 3)))
+    s = 3.0
+
+    def run(a, n):
+        return patch_curvatures(a, m.faces, face_curvatures(a, m.faces, n, 2), "vertex", normals=n)
+
+    c0 = run(m.vertices, e)
+    c1 = run(s * m.vertices @ Q.T + 1.0, e @ Q.T)
+    np.testing.assert_allclose(c1.H, c0.H / s, rtol=1e-8, atol=1e-10)
+    np.testing.assert_allclose(c1.K, c0.K / s**2, rtol=1e-8, atol=1e-10)
+    np.testing.assert_allclose(np.abs(np.einsum("ij,ij->i", c1.dir1, c0.dir1 @ Q.T)), 1.0, atol=1e-6)
