@@ -47,10 +47,12 @@ def _add_analysis_options(p: argparse.ArgumentParser, *, methods: bool = True, m
     p.add_argument("--exact-normality", action="store_true",
                    help="the paper's normal congruence: weak proximity (mu 1e-4) and per-face curvatures "
                         "(Eq. 13 on each face; less accurate on irregular meshes)")
-    p.add_argument("--patch", choices=("auto", "face", "edges", "star", "vertex"), default="auto",
+    p.add_argument("--patch", choices=("auto", "face", "edges", "star", "vertex", "ring2", "ring3", "ring4"),
+                   default="auto",
                    help="face curvatures over a Steiner patch: the face, with its edge neighbours, with every face "
-                        "sharing a vertex, or its three vertex stars' Steiner ratios interpolated to the face "
-                        "(default auto: vertex, star on noisy meshes, face with --exact-normality)")
+                        "sharing a vertex, or the Steiner ratios of its vertex stars (vertex) or of their 2-4-ring "
+                        "neighbourhoods, interpolated to the face (default auto: vertex; ring3/ring4 on noisy "
+                        "meshes; face with --exact-normality)")
     p.add_argument("--denoise", action="store_true",
                    help="noisy data: move the vertices with the 'denoise' weights and free the boundary normals "
                         "(the same as Analysis > Denoise in the app)")

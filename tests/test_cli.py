@@ -258,4 +258,5 @@ def test_analyze_denoise_flag_and_noise_warning(tmp_path, capsys):
         with np.load(tmp_path / name) as z:
             return float(np.sqrt(np.mean((z["H"] + 1.0) ** 2)))
 
-    assert h_err("dn.npz") < 0.5 * h_err("plain.npz")
+    # the plain run averages over 3 rings on noisy meshes (1.5 %); --denoise still beats it (1.1 %)
+    assert h_err("dn.npz") < 0.85 * h_err("plain.npz") and h_err("plain.npz") < 0.03

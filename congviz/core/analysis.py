@@ -42,6 +42,9 @@ EXACT_REGULARIZATION = 1e-4
 #: (docs/accuracy.md: clean analytic meshes ≤ 0.1, the six real models 0.1-0.36, Gaussian vertex
 #: noise of 0.1 mean edge lengths 0.58-0.83, of 0.03 edge lengths 0.2-0.36, i.e. not detected).
 NOISE_THRESHOLD = 0.45
+#: Above this noise ratio (Gaussian vertex noise of ~0.3 mean edge lengths scores ~1.0, of 0.1 scores
+#: 0.6-0.85) the noisy default averages over 4 rings instead of 3.
+VERY_NOISY_RATIO = 0.9
 PATCH_CHOICES = ("auto",) + PATCHES
 #: Keys every saved ``.npz`` has (the CLI contract), besides the extra diagnostics.
 NPZ_KEYS = ("vertices", "faces", "normals", "normals_initial", "H", "K", "k1", "k2", "dir1", "dir2", "beta",
@@ -115,7 +118,8 @@ class AnalysisSettings:
     move_vertices: bool = False
     weights: tuple[tuple[str, float], ...] = ()
     #: Steiner patch of the face curvatures: "face" (Eq. 13 per face), "edges", "star", "vertex", or
-    #: "auto" ("vertex" on clean meshes, "star" on noisy ones, "face" with exact_normality)
+    #: "ring2"-"ring4", or "auto" (:func:`auto_patch`: "vertex" on clean meshes, "ring3"/"ring4" on
+    #: noisy ones, "ring2" with moving vertices, "face" with exact_normality)
     patch: str = "auto"
     #: the paper's normal congruence: μ = EXACT_REGULARIZATION (unless regularization is given), patch "face"
     exact_normality: bool = False
@@ -528,10 +532,24 @@ def noise_estimate(mesh: TriMesh, fit_residual=None) -> tuple[float, float]:
     return float(np.median(res) / mesh.mean_edge_length), float(ratio)
 
 
+def auto_patch(ratio: float, noisy: bool, exact_normality: bool = False, move_vertices: bool = False) -> str:
+    """The Steiner patch of ``patch="auto"`` (docs/accuracy.md): the face alone for the paper's set-up,
+    the vertex stars on clean meshes, and on noisy ones the 3-ring (ratio < VERY_NOISY_RATIO) or
+    4-ring neighbourhoods, whose Steiner ratios average the noise out (telescoping to the boundary);
+    2-ring neighbourhoods on the meshes moved by ``move_vertices`` (``--denoise``)."""
+    if exact_normality:
+        return "face"
+    if move_vertices:
+        return "ring2"  # the moved mesh is smooth at the scale of a few edges, not at one
+    if not noisy:
+        return "vertex"
+    return "ring3" if ratio < VERY_NOISY_RATIO else "ring4"
+
+
 def noise_warning(name: str, level: float, ratio: float) -> str:
     return (f"{name}: the vertices look noisy (jet-fit residual {level:.3f} mean edge lengths, {100 * ratio:.0f} % "
             f"of the local height spread, medians); "
-            f"curvatures are averaged over vertex stars, the proximity is weak and boundary normals are free, "
+            f"curvatures are averaged over 3-4 rings, the proximity is weak and boundary normals are free, "
             f"but they stay rough: "
             f"use --denoise (Analysis ▸ Denoise) to move the vertices")
 
@@ -597,7 +615,7 @@ def analyze(
             NOISY_REGULARIZATION if noisy else CLEAN_REGULARIZATION)
     patch = settings.patch
     if patch == "auto":
-        patch = "face" if settings.exact_normality else ("star" if noisy or settings.move_vertices else "vertex")
+        patch = auto_patch(ratio, noisy, settings.exact_normality, settings.move_vertices)
     # noisy data: the boundary normals are noisy too, and fixed they pin the noise (Fig. 11)
     free_boundary = settings.free_boundary or (noisy and settings.regularization is None
                                                and not settings.exact_normality)

@@ -176,8 +176,9 @@ def _eigvec3(L: np.ndarray, k: np.ndarray, T: np.ndarray) -> np.ndarray:
 
 #: Patches for :func:`patch_curvatures`: the face alone (Eq. 13 as in the paper), the face and its
 #: (up to) three edge neighbours, all faces sharing a vertex with it, or the Steiner ratios of its
-#: three vertex stars interpolated to the face (:func:`vertex_star_curvatures`).
-PATCHES = ("face", "edges", "star", "vertex")
+#: three vertex stars ("vertex") or of their 2-4-ring neighbourhoods ("ringN", for noisy meshes)
+#: interpolated to the face (:func:`vertex_star_curvatures`).
+PATCHES = ("face", "edges", "star", "vertex", "ring2", "ring3", "ring4")
 
 
 def face_patch_matrix(faces: np.ndarray, n_vertices: int, patch: str):
@@ -216,34 +217,43 @@ def _barycentric(P: np.ndarray, q: np.ndarray) -> np.ndarray:
     return np.stack([1.0 - l1 - l2, l1, l2], axis=1)
 
 
-def vertex_star_curvatures(vertices, faces, normals) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """``(H_v, K_v, centroid_v, ok_v)``: the congruence's curvatures over every vertex star (Eq. 12/13).
+def vertex_star_curvatures(vertices, faces, normals, rings: int = 1
+                           ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """``(H_v, K_v, centroid_v, ok_v)``: the congruence's curvatures over every vertex's patch (Eq. 12/13).
 
-    The Steiner formula on the star of vertex ``v`` with *one* projection direction, the unit
-    normal ``n = e_v``: ``K_v = Σ_f [n, e12, e13] / Σ_f [n, a12, a13]`` and
-    ``2 H_v = −Σ_f ([n, a12, e13] + [n, e12, a13]) / Σ_f [n, a12, a13]`` over the faces ``f`` of the
-    star. With one plane the sums telescope to the star's boundary: ``K_v`` is the area of the link's
-    normal polygon over the area of the link polygon (both projected), so the per-face O(h) errors of
-    Eq. 13 cancel. The ratio estimates the curvature at the star's area centroid (returned), not at
-    ``v`` (on an irregular star the two differ by O(h)). ``ok_v`` is False where the star has no area.
+    The patch of ``v`` is its star (``rings=1``) or the faces within ``rings`` rings. The Steiner
+    formula over the patch with *one* projection direction ``n`` (the unit area vector of the
+    patch, ``Σ_f a12 × a13``): ``K_v = Σ_f [n, e12, e13] / Σ_f [n, a12, a13]`` and
+    ``2 H_v = −Σ_f ([n, a12, e13] + [n, e12, a13]) / Σ_f [n, a12, a13]`` over its faces ``f``. With
+    one plane the sums telescope to the patch's boundary: ``K_v`` is the area of the boundary's
+    normal polygon over the area of the boundary polygon (both projected), so the per-face O(h)
+    errors of Eq. 13 (and, over more rings, the noise of interior vertices) cancel. The ratio
+    estimates the curvature at the patch's area centroid (returned), not at ``v`` (on irregular
+    meshes the two differ by O(h)). ``ok_v`` is False where the patch has no area.
     """
     a = np.asarray(vertices, dtype=np.float64)
     faces = np.asarray(faces, dtype=np.int64)
     e = np.asarray(normals, dtype=np.float64)
-    n = _unit(e)
     ca, ce = a[faces], e[faces]
     a12, a13 = ca[:, 0] - ca[:, 1], ca[:, 0] - ca[:, 2]
     e12, e13 = ce[:, 0] - ce[:, 1], ce[:, 0] - ce[:, 2]
     crosses = (np.cross(a12, a13), np.cross(e12, e13), np.cross(a12, e13) + np.cross(e12, a13))
     V = a.shape[0]
-    rows = faces.reshape(-1)  # vertex of each (vertex, face) pair
-    cols = np.repeat(np.arange(faces.shape[0]), 3)
+    P = _vertex_face_matrix(faces, V)
+    if rings > 1:
+        VV = (P @ P.T).tocsr()
+        for _ in range(rings - 1):
+            P = (VV @ P).tocsr()
+            P.data[:] = 1.0
+    P = P.tocsr()
+    face_area = 0.5 * np.linalg.norm(crosses[0], axis=1)
+    n = _unit(P @ crosses[0])
+    rows = np.repeat(np.arange(V), np.diff(P.indptr))  # vertex of each (vertex, face) pair
+    cols = P.indices
     area, gauss, mixed = (np.bincount(rows, np.einsum("ij,ij->i", n[rows], x[cols]), minlength=V) for x in crosses)
     ok = area > 1e-300
     safe = np.where(ok, area, np.nan)
-    face_area = 0.5 * np.linalg.norm(crosses[0], axis=1)
-    VF = _vertex_face_matrix(faces, V)
-    centroid = (VF @ (face_area[:, None] * ca.mean(axis=1))) / np.maximum(VF @ face_area, _EPS)[:, None]
+    centroid = (P @ (face_area[:, None] * ca.mean(axis=1))) / np.maximum(P @ face_area, _EPS)[:, None]
     return -0.5 * mixed / safe, gauss / safe, centroid, ok
 
 
@@ -269,7 +279,8 @@ def patch_curvatures(vertices, faces, curv: FaceCurvatures, patch: str = "edges"
     (every face sharing a vertex with it) the patch's mean and Gauss curvature are the
     **area-weighted means** of the faces' Eq. 13 values: ``H_P = Σ_f |f| H_f / Σ_f |f|``, likewise
     ``K_P``. ``patch="vertex"`` (needs the congruence ``normals``) takes the Steiner ratios of the
-    three vertex stars in one projection plane each (:func:`vertex_star_curvatures`) and
+    three vertex stars in one projection plane each (:func:`vertex_star_curvatures`; ``"ring2"`` -
+    ``"ring4"``: of their 2-4-ring neighbourhoods, which average out vertex noise) and
     interpolates them linearly from the stars' centroids to the face's barycenter: one plane per
     star makes the sums telescope to the star's boundary, which cancels the per-face O(h) errors
     on irregular triangles that the area-weighted means keep (docs/accuracy.md).
@@ -291,10 +302,11 @@ def patch_curvatures(vertices, faces, curv: FaceCurvatures, patch: str = "edges"
     w = np.where(ok, area, 0.0)
     T = curv.frame
     S3 = np.einsum("fai,fab,fbj->fij", T, np.where(ok[:, None, None], curv.shape_operator, 0.0), T).reshape(-1, 9)
-    if patch == "vertex":
+    if patch == "vertex" or patch.startswith("ring"):
         if normals is None:
-            raise ValueError('patch "vertex" needs the congruence normals')
-        Hv, Kv, centroid, vok = vertex_star_curvatures(a, faces, normals)
+            raise ValueError(f"patch {patch!r} needs the congruence normals")
+        rings = 1 if patch == "vertex" else int(patch[4:])
+        Hv, Kv, centroid, vok = vertex_star_curvatures(a, faces, normals, rings)
         lam = _vertex_patch_weights(a, faces, centroid, vok)
         VF = _vertex_face_matrix(faces, a.shape[0])
         wsum = VF @ w

@@ -417,10 +417,10 @@ def test_denoise_action_repairs_a_noisy_cylinder(qtbot, window, tmp_path):
         return float(np.sqrt(np.nanmean((x.H + 0.5 / r) ** 2)) * 2 * r)
 
     print(f"\nnoisy cylinder H error: fixed vertices {h_err(before):.3f}, denoised {h_err(a):.3f}")
-    # the default run already notices the noise (weak proximity, star patch, free boundary normals);
-    # Denoise still removes well over half of the remaining error
+    # the default run already notices the noise (weak proximity, 3-ring patch, free boundary normals:
+    # 0.146); Denoise still removes over half of the remaining error (0.065)
     assert before.summary()["noisy"] and any("--denoise" in w for w in before.warnings)
-    assert h_err(a) < 0.4 * h_err(before) and h_err(a) < 0.15
+    assert h_err(a) < 0.5 * h_err(before) and h_err(a) < 0.15
 
 
 def test_tradeoff_noise_warning_and_exact_normality(qtbot, window, tmp_path):
@@ -437,7 +437,7 @@ def test_tradeoff_noise_warning_and_exact_normality(qtbot, window, tmp_path):
     window.open_path(write_obj(tmp_path / "clean.obj", clean))
     a = wait_analysis(qtbot, window)
     text = sp.status.text()
-    assert "trade-off: μ 100 (auto), patch edges" in text and "mean normal turn" in text
+    assert "trade-off: μ 100 (auto), patch vertex" in text and "mean normal turn" in text
     assert "--denoise" not in text and not window.status_noise.isVisible()
 
     sp.exact_normality.setChecked(True)  # auto-run: a new analysis
@@ -454,7 +454,7 @@ def test_tradeoff_noise_warning_and_exact_normality(qtbot, window, tmp_path):
     qtbot.waitUntil(lambda: window.analysis is not None and window.analysis.mesh.name == "noisy.obj"
                     and not window.busy, timeout=60000)
     text = sp.status.text()
-    assert "look noisy" in text and "--denoise" in text and "μ 0.001 (auto), patch star" in text
+    assert "look noisy" in text and "--denoise" in text and "μ 0.001 (auto), patch ring" in text
     assert window.status_noise.isVisible() and "Denoise" in window.status_noise.text()
     assert "--denoise" in window.status_noise.toolTip()
     window.grab().save(str(tmp_path / "noisy_status.png"))  # looked at: the red status-bar hint

@@ -154,7 +154,7 @@ def test_noisy_irregular_meshes_default_and_denoise(name):
     best = min(_err(m, surf, j.H, j.K)[0], _err(m, surf, *_igl(m))[0])
     r = analyze(m)
     s = r.summary()
-    assert s["noisy"] and s["regularization"] == NOISY_REGULARIZATION and s["patch"] == "star"
+    assert s["noisy"] and s["regularization"] == NOISY_REGULARIZATION and s["patch"] == "ring3"
     assert any("--denoise" in w for w in r.warnings)
     h = _err(m, surf, r.H, r.K)[0]
     dn = analyze(m, denoise_settings())
@@ -166,8 +166,31 @@ def test_noisy_irregular_meshes_default_and_denoise(name):
         assert hd <= 0.5 * best
     else:
         # Not met on the irregular ellipsoid (docs/accuracy.md): --denoise reaches ≈ libigl
-        # (3.0 % vs 3.0 %), not half of it. Pinned so that a regression shows.
-        assert hd <= 1.2 * best and hd < 0.6 * h
+        # (2.9 % vs 3.0 %), not half of it, and no more than the default's 3-ring patch (2.9 %).
+        # Pinned so that a regression shows.
+        assert hd <= 1.2 * best and hd <= 1.1 * h
+
+
+@pytest.mark.parametrize("case", ["irregular torus 0.3", "irregular ellipsoid 0.3", "open cylinder 0.1"])
+def test_noisy_default_is_within_twice_the_better_anchor(case):
+    # the default on noisy data: flagged (a warning naming --denoise), averaged over 3-4 rings
+    # (Steiner ratios, telescoping to the ring's boundary), within 2x the better of jet fit and libigl
+    if case.startswith("open"):
+        clean, surf = S.cylinder_mesh(64, 32), S.cylinder()
+    else:
+        clean, surf = IRREGULAR[case.split()[1]][0](), IRREGULAR[case.split()[1]][1]
+    m = _noisy(clean, float(case.split()[-1]))
+    r = analyze(m)
+    assert r.summary()["noisy"] and any("--denoise" in w for w in r.warnings)
+    assert r.patch == ("ring4" if case.endswith("0.3") else "ring3")
+    j = estimate_face_curvatures(m, "jet")
+    h, hj, hl = (_err(m, surf, *x)[0] for x in ((r.H, r.K), (j.H, j.K), _igl(m)))
+    print(f"{case}: default H {h:.2f} %, jet {hj:.2f} %, libigl {hl:.2f} %")
+    assert h <= 2 * min(hj, hl)
+    # the old noisy patch (area-weighted means over the vertex star) was far worse at 0.3
+    if case == "irregular torus 0.3":
+        old = analyze(m, patch="star")
+        assert h < 0.5 * _err(m, surf, old.H, old.K)[0]
 
 
 def test_noise_detector_separates_noise_from_coarse_clean_meshes():
