@@ -42,6 +42,14 @@ EXACT_REGULARIZATION = 1e-4
 #: (docs/accuracy.md: clean analytic meshes ≤ 0.1, the six real models 0.1-0.36, Gaussian vertex
 #: noise of 0.1 mean edge lengths 0.58-0.83, of 0.03 edge lengths 0.2-0.36, i.e. not detected).
 NOISE_THRESHOLD = 0.45
+#: ... or when the signed offsets of the vertices from their jets are anti-correlated between
+#: neighbours (white noise: −0.4 … −0.7 already at σ = 0.01 edge lengths, where the ratio is
+#: 0.07-0.13) rather than correlated (smooth under-resolved detail: clean analytic meshes +0.4 … +1,
+#: the six real models +0.14 … +0.78; docs/accuracy.md).
+NOISE_CORRELATION = -0.2
+#: ... the correlation counts only above this ratio: rounding in the file (a clean mesh written with
+#: few digits) is white too, but orders of magnitude below the noise of σ = 0.01 edge lengths.
+NOISE_CORRELATION_MIN_RATIO = 0.04
 #: Above this noise ratio (Gaussian vertex noise of ~0.3 mean edge lengths scores ~1.0, of 0.1 scores
 #: 0.6-0.85) the noisy default averages over 4 rings instead of 3.
 VERY_NOISY_RATIO = 0.9
@@ -231,6 +239,7 @@ class Analysis:
     patch: str = "face"
     noise_level: float = float("nan")
     noise_ratio: float = float("nan")
+    noise_correlation: float = float("nan")
     #: whether the boundary normals were optimised (the setting, or freed by the noise rule)
     free_boundary: bool = False
     #: per-face β (degrees) of the initial normals on the initial mesh
@@ -333,7 +342,8 @@ class Analysis:
             "patch": self.patch,
             "noise_level": None if not np.isfinite(self.noise_level) else float(self.noise_level),
             "noise_ratio": _finite_or_none(self.noise_ratio),
-            "noisy": bool(np.isfinite(self.noise_ratio) and self.noise_ratio > NOISE_THRESHOLD),
+            "noise_correlation": _finite_or_none(self.noise_correlation),
+            "noisy": is_noisy(self.noise_ratio, self.noise_correlation),
             "free_boundary": self.free_boundary,
             "residual_c_initial": _finite_or_none(self.residual_c_initial),
             "residual_c": self.residual_c,
@@ -485,6 +495,7 @@ class Analysis:
             patch=str(summary.get("patch", "face")),
             noise_level=_float_or_nan(summary.get("noise_level")),
             noise_ratio=_float_or_nan(summary.get("noise_ratio")),
+            noise_correlation=_float_or_nan(summary.get("noise_correlation")),
             free_boundary=bool(summary.get("free_boundary", settings.free_boundary)),
             beta_initial=d.get("beta_initial"),
         )
@@ -512,9 +523,19 @@ def denoise_settings(settings: AnalysisSettings | None = None, weights: str = ""
     return replace(settings, move_vertices=True, free_boundary=True, weights=parse_weights(spec))
 
 
-def noise_estimate(mesh: TriMesh, fit_residual=None) -> tuple[float, float]:
-    """``(level, ratio)``: the median RMS height residual of the jet fits in mean edge lengths, and
-    the median ratio of that residual to the RMS spread of the neighbours' heights (the detector).
+def is_noisy(ratio: float, correlation: float = float("nan")) -> bool:
+    """The noise rule: the jet residual is a large part of the height spread, or the vertices'
+    offsets from their jets are anti-correlated between neighbours (white noise)."""
+    return bool((np.isfinite(ratio) and ratio > NOISE_THRESHOLD)
+                or (np.isfinite(correlation) and correlation < NOISE_CORRELATION
+                    and ratio > NOISE_CORRELATION_MIN_RATIO))
+
+
+def noise_estimate(mesh: TriMesh, fit_residual=None) -> tuple[float, float, float]:
+    """``(level, ratio, correlation)``: the median RMS height residual of the jet fits in mean edge
+    lengths, the median ratio of that residual to the RMS spread of the neighbours' heights, and the
+    correlation over vertices of a vertex's signed offset from its jet with the mean offset of its
+    edge neighbours (the detector, :func:`is_noisy`).
 
     Degree-3 jets through 24 nearest neighbours fit a smooth surface to O(h⁴), so on clean meshes
     the residual is a small part of the heights' spread even where the mesh is coarse; vertex noise
@@ -522,14 +543,26 @@ def noise_estimate(mesh: TriMesh, fit_residual=None) -> tuple[float, float]:
     of vertices) from counting as noise.
     """
     if mesh.n_vertices == 0 or mesh.n_faces == 0:
-        return 0.0, 0.0
+        return 0.0, 0.0, float("nan")
     if fit_residual is None:
         from congviz.core.estimators import jet_fit_curvatures
 
         _, fit_residual = jet_fit_curvatures(mesh, with_residual=True)
     res, spread = fit_residual[:, 0], fit_residual[:, 1]
     ratio = np.median(res / np.maximum(spread, 1e-300 + 1e-12 * mesh.mean_edge_length))
-    return float(np.median(res) / mesh.mean_edge_length), float(ratio)
+    corr = float("nan")
+    if fit_residual.shape[1] > 2:
+        import scipy.sparse as sp
+
+        d = fit_residual[:, 2]
+        E = mesh.edges
+        A = sp.coo_matrix((np.ones(2 * len(E)), (np.r_[E[:, 0], E[:, 1]], np.r_[E[:, 1], E[:, 0]])),
+                          shape=(mesh.n_vertices, mesh.n_vertices)).tocsr()
+        deg = np.asarray(A.sum(axis=1)).ravel()
+        nb = (A @ d) / np.maximum(deg, 1.0)
+        if np.std(d) > 1e-12 * mesh.mean_edge_length and np.std(nb) > 0:
+            corr = float(np.corrcoef(d, nb)[0, 1])
+    return float(np.median(res) / mesh.mean_edge_length), float(ratio), corr
 
 
 def auto_patch(ratio: float, noisy: bool, exact_normality: bool = False, move_vertices: bool = False) -> str:
@@ -546,9 +579,10 @@ def auto_patch(ratio: float, noisy: bool, exact_normality: bool = False, move_ve
     return "ring3" if ratio < VERY_NOISY_RATIO else "ring4"
 
 
-def noise_warning(name: str, level: float, ratio: float) -> str:
+def noise_warning(name: str, level: float, ratio: float, correlation: float = float("nan")) -> str:
+    corr = f", neighbour correlation of the offsets {correlation:+.2f}" if np.isfinite(correlation) else ""
     return (f"{name}: the vertices look noisy (jet-fit residual {level:.3f} mean edge lengths, {100 * ratio:.0f} % "
-            f"of the local height spread, medians); "
+            f"of the local height spread, medians{corr}); "
             f"curvatures are averaged over 3-4 rings, the proximity is weak and boundary normals are free, "
             f"but they stay rough: "
             f"use --denoise (Analysis ▸ Denoise) to move the vertices")
@@ -606,8 +640,8 @@ def analyze(
         e0 = _normalize(np.array(jet.normal), vertex_normals(mesh, "area"))
     else:
         e0 = vertex_normals(mesh, settings.normals)
-    level, ratio = noise_estimate(mesh, fit_residual) if fit_residual is not None else (float("nan"), float("nan"))
-    noisy = bool(ratio > NOISE_THRESHOLD)
+    level, ratio, corr = noise_estimate(mesh, fit_residual) if fit_residual is not None else (float("nan"),) * 3
+    noisy = is_noisy(ratio, corr)
     if settings.regularization is not None:
         mu = float(settings.regularization)
     else:
@@ -620,7 +654,7 @@ def analyze(
     free_boundary = settings.free_boundary or (noisy and settings.regularization is None
                                                and not settings.exact_normality)
     if noisy and settings.method == "congruence" and not settings.move_vertices:
-        warnings.append(noise_warning(mesh.name or src, level, ratio))
+        warnings.append(noise_warning(mesh.name or src, level, ratio, corr))
 
     if settings.method != "congruence":
         from congviz.core.estimators import estimate_face_curvatures, vertex_curvatures
@@ -637,7 +671,7 @@ def analyze(
         return Analysis(mesh=mesh, settings=settings, normals_initial=e0, normals=vc.normal, curvatures=curv,
                         residual_c=c, residual_n=n, seconds=time.perf_counter() - t0, warnings=warnings, source=src,
                         residual_c_initial=c, regularization=float("nan"), patch="face", noise_level=level,
-                        noise_ratio=ratio,
+                        noise_ratio=ratio, noise_correlation=corr,
                         beta_initial=beta_angles(mesh.vertices, mesh.faces, e0))
 
     vertices_initial = None
@@ -671,6 +705,7 @@ def analyze(
         converged=rep.converged, cancelled=rep.cancelled, flipped=rep.flipped, history=list(rep.history),
         warnings=warnings, source=src, vertices_initial=vertices_initial, residual_c_initial=float(c_initial),
         regularization=mu if not settings.move_vertices else float("nan"), patch=patch, noise_level=level,
-        noise_ratio=ratio, free_boundary=bool(settings.free_boundary if settings.move_vertices else free_boundary),
+        noise_ratio=ratio, noise_correlation=corr,
+        free_boundary=bool(settings.free_boundary if settings.move_vertices else free_boundary),
         beta_initial=beta0,
     )

@@ -253,7 +253,7 @@ def _jet_block(pts, vn_all, idx, mask, start, expo, frame):
     rms = np.sqrt((res * res).sum(axis=1) / dof) * h
     zc = (zz - (zz * w).sum(axis=1, keepdims=True) / np.maximum(w.sum(axis=1, keepdims=True), 1.0)) * w
     spread = np.sqrt((zc * zc).sum(axis=1) / np.maximum(w.sum(axis=1), 1.0)) * h
-    rms = np.stack([rms, spread], axis=1)
+    rms = np.stack([rms, spread, c[:, 0] * h], axis=1)  # + the vertex's signed offset from its jet
     # Undo the scaling: the coefficient of x^a y^b in real units is c'_ab h^(1-a-b).
     c = c * h[:, None] ** (1.0 - expo.sum(axis=1))[None, :]
     return c, ex, ey, ez, rms
@@ -284,8 +284,9 @@ def jet_fit_curvatures(
     principal curvatures the eigenvalues of ``I⁻¹ II`` (docs/conventions.md sign: with ``z`` outward a sphere
     gives ``−1/R``), directions the tangent images ``v₁ x_u + v₂ x_v`` of its eigenvectors, and the
     normal that of the fitted surface. With ``with_residual`` returns ``(curvatures, residual)``,
-    ``residual`` a ``V×2`` array: per vertex the RMS height residual of the fit and the RMS spread
-    of the neighbours' heights about their mean (length units; the noise detector of
+    ``residual`` a ``V×3`` array: per vertex the RMS height residual of the fit, the RMS spread
+    of the neighbours' heights about their mean and the signed height of the fitted jet at the
+    vertex (its offset from the vertex along the fitting direction; length units; the noise detector of
     :mod:`congviz.core.analysis`). ``cancel`` (a ``threading.Event`` or a callable) is polled between
     blocks of vertices; when it is set :class:`congviz.core.linalg.Cancelled` is raised.
     """
@@ -293,7 +294,7 @@ def jet_fit_curvatures(
     if mesh.n_vertices == 0:
         z1, z3 = np.zeros(0), np.zeros((0, 3))
         vc = VertexCurvatures(H=z1, K=z1, k1=z1, k2=z1, dir1=z3, dir2=z3, normal=z3, method="jet")
-        return (vc, np.zeros((0, 2))) if with_residual else vc
+        return (vc, np.zeros((0, 3))) if with_residual else vc
     if degree < 2:
         raise ValueError("jet fitting needs degree >= 2 to estimate curvature")
     if frame not in ("pca", "normal"):

@@ -193,6 +193,35 @@ def test_noisy_default_is_within_twice_the_better_anchor(case):
         assert h < 0.5 * _err(m, surf, old.H, old.K)[0]
 
 
+@pytest.mark.parametrize("sigma", [0.01, 0.03])
+def test_mild_noise_is_flagged_by_the_offset_correlation(sigma):
+    # σ 0.01-0.03 edge lengths: the residual ratio stays below the threshold (like a real scan's),
+    # but the vertices' offsets from their jets are anti-correlated between neighbours
+    m = _noisy(S.irregular_ellipsoid_mesh(1500, seed=1), sigma)
+    r = analyze(m)
+    s = r.summary()
+    assert s["noise_ratio"] < 0.45 and s["noise_correlation"] < -0.3
+    assert s["noisy"] and r.patch == "ring3" and any("--denoise" in w for w in r.warnings)
+    assert "neighbour correlation of the offsets" in r.warnings[-1]
+    clean = analyze(S.irregular_ellipsoid_mesh(1500, seed=1)).summary()
+    assert not clean["noisy"] and clean["noise_correlation"] > 0.3
+    # a clean mesh written with 4 decimals (1e-3 edge lengths of rounding) is not noise, and white
+    # offsets far below σ 0.01 (ratio < 0.04) do not count
+    q = TriMesh(np.round(S.irregular_ellipsoid_mesh(1500, seed=1).vertices, 4), m.faces)
+    assert not analyze(q).summary()["noisy"]
+    from congviz.core.analysis import is_noisy
+
+    assert is_noisy(0.1, -0.5) and not is_noisy(0.02, -0.5) and not is_noisy(0.3, 0.2) and is_noisy(0.5, 0.5)
+
+
+def test_a_real_model_is_not_flagged():
+    from congviz.core.io import load_mesh
+
+    m, _ = load_mesh(ASSETS / "real" / "spot.obj")
+    s = analyze(m).summary()
+    assert not s["noisy"] and s["noise_correlation"] > 0.3 and s["patch"] == "vertex"
+
+
 def test_noise_detector_separates_noise_from_coarse_clean_meshes():
     coarse = S.irregular_torus_mesh(300, seed=5)  # ~8 edges around the tube: coarse, not noisy
     assert not analyze(coarse).summary()["noisy"]
