@@ -1,7 +1,7 @@
 """Benchmark: moving-vertex optimisation (congviz.core.moving) at ~10k and ~100k faces.
 
 Usage: python scripts/bench_moving.py [--sizes 10000,100000] [--iterations 10] [--solvers cg,direct]
-       [--hessian auto|newton|gauss-newton] [--rtol 1e-3] [--weights paper|denoise|NAME=VALUE,...]
+       [--rtol 1e-3] [--weights paper|denoise|NAME=VALUE,...]
 
 Meshes are regular tori (R = 1, r = 0.4) with 0.1-edge-length vertex noise and 0.05 rad normal
 noise (so that there is something to do). Prints, per size and linear solver: faces, iterations,
@@ -38,7 +38,6 @@ def main(argv=None) -> int:
     ap.add_argument("--sizes", default="10000,100000")
     ap.add_argument("--iterations", type=int, default=10)
     ap.add_argument("--solvers", default="cg,direct")
-    ap.add_argument("--hessian", default="auto")
     ap.add_argument("--direct-max", type=int, default=12000)
     ap.add_argument("--rtol", type=float, default=1e-3, help="CG relative tolerance (default 1e-3)")
     ap.add_argument("--weights", default="", help="weights or a preset, as analyze --weights (default: paper)")
@@ -55,7 +54,7 @@ def main(argv=None) -> int:
                 print(f"{noisy.n_faces:>7} faces  {solver:>6}: skipped (> --direct-max {args.direct_max})")
                 continue
             t0 = time.perf_counter()
-            rep = optimize_mesh_and_normals(noisy, normals, version=2, solver=solver, hessian=args.hessian,
+            rep = optimize_mesh_and_normals(noisy, normals, version=2, solver=solver,
                                             max_iterations=args.iterations, solver_rtol=args.rtol,
                                             weights=weights)
             dt = time.perf_counter() - t0

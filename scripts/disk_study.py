@@ -13,7 +13,7 @@ What it prints:
    optimisation (``optimize_normals``, default μ and μ = 0), the joint optimisation
    (``optimize_mesh_and_normals``, paper weights) with boundary normals fixed, and with
    ``free_boundary=True``;
-2. the row norms of ``∂r_f/∂a`` (``vertex_jacobian_v2``) and of ``∂r_f/∂e`` restricted to the free
+2. the row norms of ``∂r_f/∂a`` (``normality.vertex_jacobian``) and of ``∂r_f/∂e`` restricted to the free
    normals, per class, with ``h κ`` ~ mean ``|e_j − e_i|`` over the face edges;
 3. a sweep of the proximity weight with boundary normals fixed: ``c``, ``c`` on the "3" faces
    against the linearised model ``min |r0 + G δ|² + w |δ|²`` (``G`` = ``∂r/∂a`` of the "3" faces,
@@ -58,7 +58,7 @@ if str(ROOT) not in sys.path:
 
 from congviz.core import moving as M  # noqa: E402
 from congviz.core.io import load_mesh  # noqa: E402
-from congviz.core.normality import jacobian_v2, residuals_v2  # noqa: E402
+from congviz.core.normality import jacobian_v2, residuals_v2, vertex_jacobian  # noqa: E402
 from congviz.core.normals import vertex_normals  # noqa: E402
 from congviz.core.optimize import DEFAULT_REGULARIZATION, optimize_normals, tangent_bases  # noqa: E402
 
@@ -124,7 +124,7 @@ def main() -> None:
     dE = np.linalg.norm(E - np.roll(E, 1, axis=1), axis=2).mean(axis=1)
     free_cols = np.repeat(~bnd, 3).astype(float)
     for label, e in (("initial normals", e0), ("after moving (bnd fixed)", mv.normals)):
-        Ga = row_norms(M.vertex_jacobian_v2(a0, faces, e))
+        Ga = row_norms(vertex_jacobian(a0, faces, e, 2))
         Ge = row_norms(jacobian_v2(a0, faces, V) @ sp.diags(free_cols))
         print(f"  {label}:")
         for k in CLASSES:
@@ -152,7 +152,7 @@ def main() -> None:
     N = vecs[:, null]
     r_s = residuals_v2(a0, faces, e_s)
     beta_all = N.T @ r_s
-    G = (M.vertex_jacobian_v2(a0, faces, e_s).T @ N).T  # k × 3V
+    G = (vertex_jacobian(a0, faces, e_s, 2).T @ N).T  # k × 3V
     U, sig, _ = np.linalg.svd(G, full_matrices=False)
     beta = U.T @ beta_all
     rest = float(r_s @ r_s - beta @ beta)
@@ -165,7 +165,7 @@ def main() -> None:
           + f"; |Nᵀr|² = {beta_all @ beta_all:.3e} of c = {r_s @ r_s:.3e}")
     print(f"  σ(NᵀG) = singular values of the vertex Jacobian on it: min {sig.min():.2e} median {np.median(sig):.2e}"
           f" max {sig.max():.2e}; β-weighted RMS σ = {np.sqrt((sig ** 2 * beta ** 2).sum() / (beta @ beta)):.2e}")
-    g1 = float(np.sqrt(np.mean(row_norms(M.vertex_jacobian_v2(a0, faces, e_s))[nb == 2] ** 2)))
+    g1 = float(np.sqrt(np.mean(row_norms(vertex_jacobian(a0, faces, e_s, 2))[nb == 2] ** 2)))
     c_s = float(r_s @ r_s)
 
     def model(w):
@@ -205,9 +205,6 @@ def main() -> None:
     tight = moving(max_iterations=300, tolerance=0.0, solver_rtol=1e-10)
     print(f"  to the gradient tolerance (tolerance=0, solver_rtol=1e-10): c = {tight.c:.6e} "
           f"({tight.iterations} it, converged {tight.converged}); default run c = {mv.c:.6e}")
-    newton = moving(hessian="newton", max_iterations=100, solver="cg", solver_rtol=1e-8)
-    print(f"  exact-Hessian LM engine (hessian='newton'): c = {newton.c:.6e} ({newton.iterations} it, "
-          f"converged {newton.converged}, {newton.wall:.1f} s)")
     tot = M._Problem(a0, faces, e0, 2, M.resolve_weights(None))
     phi = {k: float(v @ v) * tot.w[k] for k, v in tot.terms(np.r_[mv.a.ravel(), mv.normals.ravel()]).items()}
     print("  weighted terms at the w = 0.25 optimum: " + ", ".join(f"{k} {v:.3e}" for k, v in phi.items()))

@@ -39,11 +39,15 @@ def unique_edges(faces: np.ndarray) -> np.ndarray:
     return np.stack([key // n, key % n], axis=1)
 
 
-def _opposite_edges(a: np.ndarray, faces: np.ndarray) -> np.ndarray:
-    """``F×3×3``: for corner c the coefficient vector of ``e_c`` in the version-2 residual."""
-    c = a[faces]
-    # coefficient of e_i is a_k − a_j, of e_j is a_i − a_k, of e_k is a_j − a_i
+def _opposite(c: np.ndarray) -> np.ndarray:
+    """``[c_k − c_j, c_i − c_k, c_j − c_i]`` per face from ``F×3×3`` corner values."""
     return np.stack([c[:, 2] - c[:, 1], c[:, 0] - c[:, 2], c[:, 1] - c[:, 0]], axis=1)
+
+
+def _opposite_edges(a: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """``F×3×3``: for corner c the coefficient vector of ``e_c`` in the version-2 residual
+    (of ``e_i`` it is ``a_k − a_j``, of ``e_j`` ``a_i − a_k``, of ``e_k`` ``a_j − a_i``)."""
+    return _opposite(a[faces])
 
 
 def projection_normals(a, faces, e, version: int = 2) -> np.ndarray:
@@ -190,23 +194,31 @@ def unit_jacobian(e) -> sp.csr_matrix:
 
 
 def vertex_jacobian(a, faces, e, version: int = 2, edges=None) -> sp.csr_matrix:
-    """``∂r/∂a`` for versions 2 and 3 (both bilinear in ``a`` and ``e``), columns ``3 i + d``.
+    """``∂r/∂a`` of every version, columns ``3 i + d`` (the joint optimisation of
+    :mod:`congviz.core.moving` uses it).
 
     Version 2 is symmetric in the roles of ``a`` and ``e`` up to sign: ``r(a, e) = −r(e, a)``,
-    so ``∂r/∂a_c`` are the version-2 coefficients built from ``e`` with a minus sign. For version 3,
-    ``∂r/∂a_j = e_i + e_j = −∂r/∂a_i``. Version 1 is not needed by the solvers and is rejected.
+    so ``∂r/∂a_c`` are the version-2 coefficients built from ``e`` with a minus sign. Version 1 is
+    linear in ``a``: with ``Ē_c = (I − n nᵀ) e_c`` (``n`` the normalised ``e_i + e_j + e_k``) the
+    residual is the version-2 expression in ``(a, Ē)``, so ``∂r/∂a_c = −[Ē_k − Ē_j, Ē_i − Ē_k,
+    Ē_j − Ē_i]_c``. For version 3 (per unique edge), ``∂r/∂a_j = e_i + e_j = −∂r/∂a_i``.
     """
     version = _check_version(version)
     a = np.asarray(a, dtype=np.float64)
     e = np.asarray(e, dtype=np.float64)
+    faces = np.asarray(faces, dtype=np.int64)
+    if version == 1:
+        E = e[faces]
+        m = E.sum(axis=1)
+        n = m / np.maximum(np.linalg.norm(m, axis=1, keepdims=True), _EPS)
+        Ep = E - np.einsum("fcd,fd->fc", E, n)[:, :, None] * n[:, None, :]
+        return _face_jacobian(faces, -_opposite(Ep), a.shape[0])
     if version == 2:
         return _face_jacobian(faces, -_opposite_edges(e, faces), a.shape[0])
-    if version == 3:
-        edges = unique_edges(faces) if edges is None else edges
-        s = e[edges[:, 0]] + e[edges[:, 1]]
-        Ecount = edges.shape[0]
-        rows = np.repeat(np.arange(Ecount), 6)
-        cols = np.concatenate([3 * edges[:, :1] + np.arange(3), 3 * edges[:, 1:] + np.arange(3)], axis=1).reshape(-1)
-        data = np.concatenate([-s, s], axis=1).reshape(-1)
-        return sp.csr_matrix((data, (rows, cols)), shape=(Ecount, 3 * a.shape[0]))
-    raise ValueError("vertex_jacobian supports versions 2 and 3")
+    edges = unique_edges(faces) if edges is None else edges  # version 3
+    s = e[edges[:, 0]] + e[edges[:, 1]]
+    Ecount = edges.shape[0]
+    rows = np.repeat(np.arange(Ecount), 6)
+    cols = np.concatenate([3 * edges[:, :1] + np.arange(3), 3 * edges[:, 1:] + np.arange(3)], axis=1).reshape(-1)
+    data = np.concatenate([-s, s], axis=1).reshape(-1)
+    return sp.csr_matrix((data, (rows, cols)), shape=(Ecount, 3 * a.shape[0]))

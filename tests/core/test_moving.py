@@ -82,18 +82,11 @@ def test_jacobian_finite_differences(version):
     assert np.abs(Je.toarray() - _numeric_jacobian(fun_e, e.ravel())).max() < 1e-8
 
 
-@pytest.mark.parametrize("version", [2, 3])
-def test_second_order_term_finite_differences(version):
-    """Newton's Hessian 2(JᵀJ + S) matches finite differences of the gradient 2Jᵀr."""
+def test_only_one_engine_remains():
     m = torus_mesh(8, 6)
-    rng = np.random.default_rng(1)
-    e0 = vertex_normals(m)
-    prob = M._Problem(m.vertices / m.mean_edge_length, m.faces, e0, version, M.resolve_weights(None))
-    x = np.concatenate([prob.a0.ravel(), e0.ravel()]) + 0.05 * rng.normal(size=6 * m.n_vertices)
-    J = prob.jacobian(x)
-    H = (J.T @ J + prob.second_order(x)).toarray()
-    Hn = _numeric_jacobian(lambda y: prob.jacobian(y).T @ prob.residual(y), x)
-    assert np.abs(H - Hn).max() < 1e-7 * np.abs(H).max()
+    with pytest.raises(ValueError, match="hessian"):
+        M.optimize_mesh_and_normals(m, hessian="newton")
+    assert not hasattr(M._Problem, "second_order") and not hasattr(M, "vertex_jacobian_v2")
 
 
 def test_laplacian_rows_sum_to_zero_and_boundary_uses_boundary_neighbours():

@@ -35,7 +35,7 @@ def test_jacobian_wrt_normals_matches_finite_differences(version):
     np.testing.assert_allclose(J, Jfd, atol=1e-7, rtol=1e-6)
 
 
-@pytest.mark.parametrize("version", [2, 3])
+@pytest.mark.parametrize("version", [1, 2, 3])
 def test_jacobian_wrt_vertices_matches_finite_differences(version):
     a, f, e = _random_congruence(2)
     J = N.vertex_jacobian(a, f, e, version).toarray()
@@ -49,10 +49,10 @@ def test_unit_jacobian_matches_finite_differences():
     np.testing.assert_allclose(J, _fd_jacobian(N.unit_residuals, e), atol=1e-7)
 
 
-def test_vertex_jacobian_rejects_version_1():
+def test_vertex_jacobian_rejects_unknown_versions():
     a, f, e = _random_congruence(4)
     with pytest.raises(ValueError):
-        N.vertex_jacobian(a, f, e, 1)
+        N.vertex_jacobian(a, f, e, 4)
 
 
 def test_version2_equals_the_printed_form_of_eq_7star():
