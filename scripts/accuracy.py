@@ -8,7 +8,8 @@ the irregular triangulations of :mod:`congviz.core.surfaces` (random points: ell
 → 5k faces by convex hull, torus 3000 points → 6k faces by periodic Delaunay; ~8 % slivers).
 Isotropic Gaussian vertex noise of the given multiples of the mean edge length (seed 0). Errors:
 relative RMS over faces (|est − true| / max |true|, percent) at face barycenters projected onto the
-surface, H and K. Methods: the default ``analyze`` (jet-fit normals, the μ rule, Steiner patch),
+surface, H and K. Methods: the default ``analyze`` (jet-fit normals, the μ rule, Steiner patch:
+vertex stars, 3-4 rings on noisy meshes), the same with the area-weighted patch means used before,
 ``--exact-normality``, the old default (area normals, μ = 1e-3, per face), ``--denoise``, Eq. 13 on
 unoptimised area-weighted and jet-fit normals, jet fit and normal cycles averaged to faces, libigl
 ``principal_curvature`` (averaged to faces; sign aligned), and with ``--moving`` the joint
@@ -56,6 +57,8 @@ def methods(mesh: TriMesh, moving: bool, moving_weights=("",)):
     out = {}
     r = analyze(mesh)
     out["default"] = (r.H, r.K)
+    r = analyze(mesh, patch="edges" if not r.summary()["noisy"] else "star")
+    out["default before session 4 (patch edges / star if noisy)"] = (r.H, r.K)
     r = analyze(mesh, exact_normality=True)
     out["--exact-normality"] = (r.H, r.K)
     r = analyze(mesh, normals="area", regularization=1e-3, patch="face")
