@@ -239,7 +239,7 @@ def vertex_star_curvatures(vertices, faces, normals, rings: int = 1
     e12, e13 = ce[:, 0] - ce[:, 1], ce[:, 0] - ce[:, 2]
     crosses = (np.cross(a12, a13), np.cross(e12, e13), np.cross(a12, e13) + np.cross(e12, a13))
     V = a.shape[0]
-    P = _vertex_face_matrix(faces, V)
+    P = _vertex_face_matrix(faces, V).astype(np.float32)  # 0/1: float32 halves the k-ring matrices
     if rings > 1:
         VV = (P @ P.T).tocsr()
         for _ in range(rings - 1):
@@ -247,13 +247,13 @@ def vertex_star_curvatures(vertices, faces, normals, rings: int = 1
             P.data[:] = 1.0
     P = P.tocsr()
     face_area = 0.5 * np.linalg.norm(crosses[0], axis=1)
-    n = _unit(P @ crosses[0])
-    rows = np.repeat(np.arange(V), np.diff(P.indptr))  # vertex of each (vertex, face) pair
-    cols = P.indices
-    area, gauss, mixed = (np.bincount(rows, np.einsum("ij,ij->i", n[rows], x[cols]), minlength=V) for x in crosses)
-    ok = area > 1e-300
+    # every bracket [n, x, y] = n · (x × y) with one n per patch: the patch sums are P @ (x × y)
+    S_a, S_g, S_m = (np.asarray(P @ x) for x in crosses)
+    n = _unit(S_a)
+    area, gauss, mixed = (np.einsum("ij,ij->i", n, x) for x in (S_a, S_g, S_m))
+    ok = (area > 1e-300) & np.isfinite(gauss) & np.isfinite(mixed)  # no area, or non-finite normals
     safe = np.where(ok, area, np.nan)
-    centroid = (P @ (face_area[:, None] * ca.mean(axis=1))) / np.maximum(P @ face_area, _EPS)[:, None]
+    centroid = np.asarray(P @ (face_area[:, None] * ca.mean(axis=1))) / np.maximum(P @ face_area, _EPS)[:, None]
     return -0.5 * mixed / safe, gauss / safe, centroid, ok
 
 
@@ -312,8 +312,17 @@ def patch_curvatures(vertices, faces, curv: FaceCurvatures, patch: str = "edges"
         wsum = VF @ w
         Sv = (VF @ (w[:, None] * S3)) / np.where(wsum > 0, wsum, np.nan)[:, None]
 
+        import scipy.sparse as sp
+
+        W = sp.csr_matrix((np.nan_to_num(lam).reshape(-1), faces.reshape(-1), np.arange(0, 3 * len(faces) + 1, 3)),
+                          shape=(len(faces), a.shape[0]))  # face ← its three vertices
+
+        no_star = ~np.all(np.isfinite(lam), axis=1)  # none of the three vertices has a patch: NaN, not 0
+
         def interp(x):
-            return np.einsum("fk,fk...->f...", lam, np.nan_to_num(x[faces]))
+            y = W @ np.nan_to_num(x)
+            y[no_star] = np.nan
+            return y
 
         H, K = interp(Hv), interp(Kv)
         S3 = interp(Sv)

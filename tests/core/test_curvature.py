@@ -152,3 +152,27 @@ def test_vertex_patch_is_rigid_invariant_and_scale_covariant():
     np.testing.assert_allclose(c1.H, c0.H / s, rtol=1e-8, atol=1e-10)
     np.testing.assert_allclose(c1.K, c0.K / s**2, rtol=1e-8, atol=1e-10)
     np.testing.assert_allclose(np.abs(np.einsum("ij,ij->i", c1.dir1, c0.dir1 @ Q.T)), 1.0, atol=1e-6)
+
+
+def test_vertex_patch_survives_degenerate_faces_and_bad_normals():
+    # a zero-area face and a vertex with a NaN normal: the faces around them get values from the
+    # other vertices' stars or NaN, never a silent 0 or an exception
+    from congviz.core.curvature import patch_curvatures
+    from congviz.core.surfaces import icosphere_mesh
+
+    m = icosphere_mesh(2)
+    a = m.vertices.copy()
+    e = a / np.linalg.norm(a, axis=1, keepdims=True)
+    f = m.faces.copy()
+    f[0] = [f[0, 0], f[0, 1], f[0, 1]]  # zero area
+    e[5] = np.nan
+    with np.errstate(all="ignore"):
+        c = patch_curvatures(a, f, face_curvatures(a, f, e, 2), "vertex", normals=e)
+    fine = ~(f == 5).any(axis=1)
+    good = np.isfinite(c.H)
+    assert good[fine].mean() > 0.9
+    np.testing.assert_allclose(c.H[good & fine], -1.0, rtol=1e-9)
+    np.testing.assert_allclose(c.K[good & fine], 1.0, rtol=1e-9)
+    # a face at the bad vertex is either NaN or interpolated from its two good vertices (exact here)
+    at5 = (f == 5).any(axis=1) & good
+    np.testing.assert_allclose(c.H[at5], -1.0, rtol=1e-9)
