@@ -184,13 +184,14 @@ def test_noisy_default_is_within_twice_the_better_anchor(case):
     assert r.summary()["noisy"] and any("--denoise" in w for w in r.warnings)
     assert r.patch == ("ring4" if case.endswith("0.3") else "ring3")
     j = estimate_face_curvatures(m, "jet")
-    h, hj, hl = (_err(m, surf, *x)[0] for x in ((r.H, r.K), (j.H, j.K), _igl(m)))
+    Ht, _ = surf.curvature(surf.project(m.face_barycenters))  # H only: the cylinder's K is 0
+    h, hj, hl = (100 * S.relative_rms_error(x[0], Ht) for x in ((r.H, r.K), (j.H, j.K), _igl(m)))
     print(f"{case}: default H {h:.2f} %, jet {hj:.2f} %, libigl {hl:.2f} %")
     assert h <= 2 * min(hj, hl)
     # the old noisy patch (area-weighted means over the vertex star) was far worse at 0.3
     if case == "irregular torus 0.3":
         old = analyze(m, patch="star")
-        assert h < 0.5 * _err(m, surf, old.H, old.K)[0]
+        assert h < 0.5 * 100 * S.relative_rms_error(old.H, Ht)
 
 
 @pytest.mark.parametrize("sigma", [0.01, 0.03])
