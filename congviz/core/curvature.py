@@ -306,11 +306,12 @@ def patch_curvatures(vertices, faces, curv: FaceCurvatures, patch: str = "edges"
         if normals is None:
             raise ValueError(f"patch {patch!r} needs the congruence normals")
         rings = 1 if patch == "vertex" else int(patch[4:])
-        Hv, Kv, centroid, vok = vertex_star_curvatures(a, faces, normals, rings)
-        lam = _vertex_patch_weights(a, faces, centroid, vok)
-        VF = _vertex_face_matrix(faces, a.shape[0])
-        wsum = VF @ w
-        Sv = (VF @ (w[:, None] * S3)) / np.where(wsum > 0, wsum, np.nan)[:, None]
+        with np.errstate(invalid="ignore", over="ignore", divide="ignore"):  # overflow / no area: NaN
+            Hv, Kv, centroid, vok = vertex_star_curvatures(a, faces, normals, rings)
+            lam = _vertex_patch_weights(a, faces, centroid, vok)
+            VF = _vertex_face_matrix(faces, a.shape[0])
+            wsum = VF @ w
+            Sv = (VF @ (w[:, None] * S3)) / np.where(wsum > 0, wsum, np.nan)[:, None]
 
         import scipy.sparse as sp
 
