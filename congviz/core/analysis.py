@@ -40,7 +40,7 @@ EXACT_REGULARIZATION = 1e-4
 #: A mesh counts as noisy when, in the median over vertices, the RMS height residual of the degree-3
 #: jet fit (24 nearest neighbours) exceeds this fraction of the RMS spread of the neighbours' heights
 #: (docs/accuracy.md: clean analytic meshes ≤ 0.1, the six real models 0.1-0.36, Gaussian vertex
-#: noise of 0.1 mean edge lengths 0.58-0.83, of 0.03 edge lengths 0.2-0.36, i.e. not detected).
+#: noise of 0.1 mean edge lengths 0.58-0.83, of 0.03 edge lengths 0.2-0.36: not detected by the ratio)
 NOISE_THRESHOLD = 0.45
 #: ... or when the signed offsets of the vertices from their jets are anti-correlated between
 #: neighbours (white noise: −0.4 … −0.7 already at σ = 0.01 edge lengths, where the ratio is

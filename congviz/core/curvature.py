@@ -190,8 +190,8 @@ def face_patch_matrix(faces: np.ndarray, n_vertices: int, patch: str):
     if patch == "face":
         return sp.identity(F, format="csr")
     if patch not in ("edges", "star"):
-        raise ValueError(f"unknown patch {patch!r}; choose one of {', '.join(PATCHES)}")
-    VF = sp.csr_matrix((np.ones(3 * F), (faces.reshape(-1), np.repeat(np.arange(F), 3))), shape=(n_vertices, F))
+        raise ValueError(f"face_patch_matrix: patch must be face, edges or star, got {patch!r}")
+    VF = _vertex_face_matrix(faces, n_vertices)
     M = (VF.T @ VF).tocsr()  # number of shared vertices
     M.data = (M.data >= (2 if patch == "edges" else 1)).astype(np.float64)
     M.eliminate_zeros()
@@ -199,6 +199,7 @@ def face_patch_matrix(faces: np.ndarray, n_vertices: int, patch: str):
 
 
 def _vertex_face_matrix(faces: np.ndarray, n_vertices: int):
+    """Sparse ``V×F`` 0/1 matrix: row ``v`` marks the faces of ``v``'s star."""
     import scipy.sparse as sp
 
     F = faces.shape[0]
