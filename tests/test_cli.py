@@ -232,11 +232,11 @@ def test_analyze_reports_the_tradeoff_and_the_switches(tmp_path, capsys):
     code, out, err = run(["analyze", SPHERE, "--json"], capsys)
     d = json.loads(out)
     assert code == 0 and d["normals"] == "jet" and d["regularization_rule"] == "auto"
-    assert d["regularization"] == 100.0 and d["patch"] == "edges" and not d["noisy"]
+    assert d["regularization"] == 100.0 and d["patch"] == "vertex" and not d["noisy"]
     for key in ("residual_c_initial", "beta_mean_initial", "normal_turn_mean", "normal_turn_max", "noise_ratio"):
         assert isinstance(d[key], float), key
     code, out, err = run(["analyze", SPHERE], capsys)
-    assert code == 0 and "trade-off: μ 100 (auto), patch edges: c " in out and "mean normal turn" in out
+    assert code == 0 and "trade-off: μ 100 (auto), patch vertex: c " in out and "mean normal turn" in out
     code, out, err = run(["analyze", SPHERE, "--exact-normality", "--json"], capsys)
     x = json.loads(out)
     assert x["exact_normality"] and x["regularization"] == 1e-4 and x["patch"] == "face"
@@ -268,4 +268,5 @@ def test_analyze_denoise_flag_and_noise_warning(tmp_path, capsys):
         with np.load(tmp_path / name) as z:
             return float(np.sqrt(np.mean((z["H"] + 1.0) ** 2)))
 
-    assert h_err("dn.npz") < 0.5 * h_err("plain.npz")
+    # the plain run averages over 3 rings on noisy meshes (1.5 %); --denoise still beats it (1.1 %)
+    assert h_err("dn.npz") < 0.85 * h_err("plain.npz") and h_err("plain.npz") < 0.03

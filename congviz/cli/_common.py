@@ -72,8 +72,10 @@ def add_analysis_options(p: argparse.ArgumentParser, *, methods: bool = True, me
                    help="the paper's normal congruence: weak proximity (mu 1e-4) and per-face curvatures "
                         "(Eq. 13 on each face; less accurate on irregular meshes)")
     p.add_argument("--patch", choices=PATCH_CHOICES, default="auto",
-                   help="face curvatures over a Steiner patch: the face, with its edge neighbours, or its vertex "
-                        "star (default auto: edges, star on noisy meshes, face with --exact-normality)")
+                   help="face curvatures over a Steiner patch: the face, with its edge neighbours, with every face "
+                        "sharing a vertex, or the Steiner ratios of its vertex stars (vertex) or of their 2-4-ring "
+                        "neighbourhoods, interpolated to the face (default auto: vertex; ring3/ring4 on noisy "
+                        "meshes; face with --exact-normality)")
     p.add_argument("--denoise", action="store_true",
                    help="noisy data: move the vertices with the 'denoise' weights and free the boundary normals "
                         "(the same as Analysis > Denoise in the app)")

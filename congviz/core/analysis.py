@@ -42,8 +42,19 @@ EXACT_REGULARIZATION = 1e-4
 #: A mesh counts as noisy when, in the median over vertices, the RMS height residual of the degree-3
 #: jet fit (24 nearest neighbours) exceeds this fraction of the RMS spread of the neighbours' heights
 #: (docs/accuracy.md: clean analytic meshes ≤ 0.1, the six real models 0.1-0.36, Gaussian vertex
-#: noise of 0.1 mean edge lengths 0.58-0.83, of 0.03 edge lengths 0.2-0.36, i.e. not detected).
+#: noise of 0.1 mean edge lengths 0.58-0.83, of 0.03 edge lengths 0.2-0.36: not detected by the ratio)
 NOISE_THRESHOLD = 0.45
+#: ... or when the signed offsets of the vertices from their jets are anti-correlated between
+#: neighbours (white noise: −0.4 … −0.7 already at σ = 0.01 edge lengths, where the ratio is
+#: 0.07-0.13) rather than correlated (smooth under-resolved detail: clean analytic meshes +0.4 … +1,
+#: the six real models +0.14 … +0.78; docs/accuracy.md).
+NOISE_CORRELATION = -0.2
+#: ... the correlation counts only above this ratio: rounding in the file (a clean mesh written with
+#: few digits) is white too, but orders of magnitude below the noise of σ = 0.01 edge lengths.
+NOISE_CORRELATION_MIN_RATIO = 0.04
+#: Above this noise ratio (Gaussian vertex noise of ~0.3 mean edge lengths scores ~1.0, of 0.1 scores
+#: 0.6-0.85) the noisy default averages over 4 rings instead of 3.
+VERY_NOISY_RATIO = 0.9
 PATCH_CHOICES = ("auto",) + PATCHES
 #: Keys every saved ``.npz`` has (the CLI contract), besides the extra diagnostics.
 NPZ_KEYS = ("vertices", "faces", "normals", "normals_initial", "H", "K", "k1", "k2", "dir1", "dir2", "beta",
@@ -116,8 +127,9 @@ class AnalysisSettings:
     max_iterations: int = 30
     move_vertices: bool = False
     weights: tuple[tuple[str, float], ...] = ()
-    #: Steiner patch of the face curvatures: "face" (Eq. 13 per face), "edges", "star", or "auto"
-    #: ("edges" on clean meshes, "star" on noisy ones, "face" with exact_normality)
+    #: Steiner patch of the face curvatures: "face" (Eq. 13 per face), "edges", "star", "vertex", or
+    #: "ring2"-"ring4", or "auto" (:func:`auto_patch`: "vertex" on clean meshes, "ring3"/"ring4" on
+    #: noisy ones, "ring2" with moving vertices, "face" with exact_normality)
     patch: str = "auto"
     #: the paper's normal congruence: μ = EXACT_REGULARIZATION (unless regularization is given), patch "face"
     exact_normality: bool = False
@@ -263,6 +275,7 @@ class Analysis:
     patch: str = "face"
     noise_level: float = float("nan")
     noise_ratio: float = float("nan")
+    noise_correlation: float = float("nan")
     #: whether the boundary normals were optimised (the setting, or freed by the noise rule)
     free_boundary: bool = False
     #: per-face β (degrees) of the initial normals on the initial mesh
@@ -376,7 +389,8 @@ class Analysis:
             "patch": self.patch,
             "noise_level": None if not np.isfinite(self.noise_level) else float(self.noise_level),
             "noise_ratio": _finite_or_none(self.noise_ratio),
-            "noisy": bool(np.isfinite(self.noise_ratio) and self.noise_ratio > NOISE_THRESHOLD),
+            "noise_correlation": _finite_or_none(self.noise_correlation),
+            "noisy": is_noisy(self.noise_ratio, self.noise_correlation),
             "free_boundary": self.free_boundary,
             "residual_c_initial": _finite_or_none(self.residual_c_initial),
             "residual_c": self.residual_c,
@@ -528,6 +542,7 @@ class Analysis:
             patch=str(summary.get("patch", "face")),
             noise_level=_float_or_nan(summary.get("noise_level")),
             noise_ratio=_float_or_nan(summary.get("noise_ratio")),
+            noise_correlation=_float_or_nan(summary.get("noise_correlation")),
             free_boundary=bool(summary.get("free_boundary", settings.free_boundary)),
             beta_initial=d.get("beta_initial"),
         )
@@ -555,9 +570,19 @@ def denoise_settings(settings: AnalysisSettings | None = None, weights: str = ""
     return replace(settings, move_vertices=True, free_boundary=True, weights=parse_weights(spec))
 
 
-def noise_estimate(mesh: TriMesh, fit_residual=None) -> tuple[float, float]:
-    """``(level, ratio)``: the median RMS height residual of the jet fits in mean edge lengths, and
-    the median ratio of that residual to the RMS spread of the neighbours' heights (the detector).
+def is_noisy(ratio: float, correlation: float = float("nan")) -> bool:
+    """The noise rule: the jet residual is a large part of the height spread, or the vertices'
+    offsets from their jets are anti-correlated between neighbours (white noise)."""
+    return bool((np.isfinite(ratio) and ratio > NOISE_THRESHOLD)
+                or (np.isfinite(correlation) and correlation < NOISE_CORRELATION
+                    and ratio > NOISE_CORRELATION_MIN_RATIO))
+
+
+def noise_estimate(mesh: TriMesh, fit_residual=None) -> tuple[float, float, float]:
+    """``(level, ratio, correlation)``: the median RMS height residual of the jet fits in mean edge
+    lengths, the median ratio of that residual to the RMS spread of the neighbours' heights, and the
+    correlation over vertices of a vertex's signed offset from its jet with the mean offset of its
+    edge neighbours (the detector, :func:`is_noisy`).
 
     Degree-3 jets through 24 nearest neighbours fit a smooth surface to O(h⁴), so on clean meshes
     the residual is a small part of the heights' spread even where the mesh is coarse; vertex noise
@@ -565,20 +590,47 @@ def noise_estimate(mesh: TriMesh, fit_residual=None) -> tuple[float, float]:
     of vertices) from counting as noise.
     """
     if mesh.n_vertices == 0 or mesh.n_faces == 0:
-        return 0.0, 0.0
+        return 0.0, 0.0, float("nan")
     if fit_residual is None:
         from congviz.core.estimators import jet_fit_curvatures
 
         _, fit_residual = jet_fit_curvatures(mesh, with_residual=True)
     res, spread = fit_residual[:, 0], fit_residual[:, 1]
     ratio = np.median(res / np.maximum(spread, 1e-300 + 1e-12 * mesh.mean_edge_length))
-    return float(np.median(res) / mesh.mean_edge_length), float(ratio)
+    corr = float("nan")
+    if fit_residual.shape[1] > 2:
+        import scipy.sparse as sp
+
+        d = fit_residual[:, 2]
+        E = mesh.edges
+        A = sp.coo_matrix((np.ones(2 * len(E)), (np.r_[E[:, 0], E[:, 1]], np.r_[E[:, 1], E[:, 0]])),
+                          shape=(mesh.n_vertices, mesh.n_vertices)).tocsr()
+        deg = np.asarray(A.sum(axis=1)).ravel()
+        nb = (A @ d) / np.maximum(deg, 1.0)
+        if np.std(d) > 1e-12 * mesh.mean_edge_length and np.std(nb) > 0:
+            corr = float(np.corrcoef(d, nb)[0, 1])
+    return float(np.median(res) / mesh.mean_edge_length), float(ratio), corr
 
 
-def noise_warning(name: str, level: float, ratio: float) -> str:
+def auto_patch(ratio: float, noisy: bool, exact_normality: bool = False, move_vertices: bool = False) -> str:
+    """The Steiner patch of ``patch="auto"`` (docs/accuracy.md): the face alone for the paper's set-up,
+    the vertex stars on clean meshes, and on noisy ones the 3-ring (ratio < VERY_NOISY_RATIO) or
+    4-ring neighbourhoods, whose Steiner ratios average the noise out (telescoping to the boundary);
+    2-ring neighbourhoods on the meshes moved by ``move_vertices`` (``--denoise``)."""
+    if exact_normality:
+        return "face"
+    if move_vertices:
+        return "ring2"  # the moved mesh is smooth at the scale of a few edges, not at one
+    if not noisy:
+        return "vertex"
+    return "ring3" if ratio < VERY_NOISY_RATIO else "ring4"
+
+
+def noise_warning(name: str, level: float, ratio: float, correlation: float = float("nan")) -> str:
+    corr = f", neighbour correlation of the offsets {correlation:+.2f}" if np.isfinite(correlation) else ""
     return (f"{name}: the vertices look noisy (jet-fit residual {level:.3f} mean edge lengths, {100 * ratio:.0f} % "
-            f"of the local height spread, medians); "
-            f"curvatures are averaged over vertex stars, the proximity is weak and boundary normals are free, "
+            f"of the local height spread, medians{corr}); "
+            f"curvatures are averaged over 3-4 rings, the proximity is weak and boundary normals are free, "
             f"but they stay rough: "
             f"use --denoise (Analysis ▸ Denoise) to move the vertices")
 
@@ -638,8 +690,8 @@ def analyze(
         e0 = _normalize(np.array(jet.normal), vertex_normals(mesh, "area"))
     else:
         e0 = vertex_normals(mesh, settings.normals)
-    level, ratio = noise_estimate(mesh, fit_residual) if fit_residual is not None else (float("nan"), float("nan"))
-    noisy = bool(ratio > NOISE_THRESHOLD)
+    level, ratio, corr = noise_estimate(mesh, fit_residual) if fit_residual is not None else (float("nan"),) * 3
+    noisy = is_noisy(ratio, corr)
     if settings.regularization is not None:
         mu = float(settings.regularization)
     else:
@@ -647,12 +699,12 @@ def analyze(
             NOISY_REGULARIZATION if noisy else CLEAN_REGULARIZATION)
     patch = settings.patch
     if patch == "auto":
-        patch = "face" if settings.exact_normality else ("star" if noisy or settings.move_vertices else "edges")
+        patch = auto_patch(ratio, noisy, settings.exact_normality, settings.move_vertices)
     # noisy data: the boundary normals are noisy too, and fixed they pin the noise (Fig. 11)
     free_boundary = settings.free_boundary or (noisy and settings.regularization is None
                                                and not settings.exact_normality)
     if noisy and settings.method == "congruence" and not settings.move_vertices:
-        warnings.append(noise_warning(mesh.name or src, level, ratio))
+        warnings.append(noise_warning(mesh.name or src, level, ratio, corr))
 
     if settings.method != "congruence":
         from congviz.core.estimators import face_curvatures_of, vertex_curvatures
@@ -666,7 +718,7 @@ def analyze(
         return Analysis(mesh=mesh, settings=settings, normals_initial=e0, normals=vc.normal, curvatures=curv,
                         residual_c=c, residual_n=n, seconds=time.perf_counter() - t0, warnings=warnings, source=src,
                         residual_c_initial=c, regularization=float("nan"), patch="face", noise_level=level,
-                        noise_ratio=ratio,
+                        noise_ratio=ratio, noise_correlation=corr,
                         beta_initial=beta_angles(mesh.vertices, mesh.faces, e0))
 
     vertices_initial = None
@@ -689,7 +741,7 @@ def analyze(
                         f"from the initial normals); version {settings.normality} is unreliable on this mesh")
     beta0 = beta_angles(mesh.vertices if vertices_initial is None else vertices_initial, mesh.faces, e0)
     curv = face_curvatures(mesh.vertices, mesh.faces, rep.normals, settings.normality)
-    curv = patch_curvatures(mesh.vertices, mesh.faces, curv, patch)
+    curv = patch_curvatures(mesh.vertices, mesh.faces, curv, patch, normals=rep.normals)
     c_initial = getattr(rep, "c_initial", None)
     if c_initial is None:
         c_initial = table1_residuals(mesh.vertices if vertices_initial is None else vertices_initial, mesh.faces, e0,
@@ -700,6 +752,7 @@ def analyze(
         converged=rep.converged, cancelled=rep.cancelled, flipped=rep.flipped, history=list(rep.history),
         warnings=warnings, source=src, vertices_initial=vertices_initial, residual_c_initial=float(c_initial),
         regularization=mu if not settings.move_vertices else float("nan"), patch=patch, noise_level=level,
-        noise_ratio=ratio, free_boundary=bool(settings.free_boundary if settings.move_vertices else free_boundary),
+        noise_ratio=ratio, noise_correlation=corr,
+        free_boundary=bool(settings.free_boundary if settings.move_vertices else free_boundary),
         beta_initial=beta0,
     )

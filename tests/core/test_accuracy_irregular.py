@@ -71,7 +71,7 @@ def test_default_is_at_least_as_accurate_as_jet_fit_on_clean_irregular_meshes(na
     m = make()
     r = analyze(m)
     s = r.summary()
-    assert not s["noisy"] and s["regularization"] == CLEAN_REGULARIZATION and s["patch"] == "edges"
+    assert not s["noisy"] and s["regularization"] == CLEAN_REGULARIZATION and s["patch"] == "vertex"
     assert not r.warnings and r.converged
     h, k = _err(m, surf, r.H, r.K)
     j = estimate_face_curvatures(m, "jet")
@@ -79,16 +79,26 @@ def test_default_is_at_least_as_accurate_as_jet_fit_on_clean_irregular_meshes(na
     hl, _ = _err(m, surf, *_igl(m))
     print(f"{name}: default H {h:.3f} K {k:.3f}; jet H {hj:.3f} K {kj:.3f}; libigl H {hl:.3f}")
     assert h <= hj and h <= hl
-    if name == "ellipsoid":
-        assert k <= kj
-    else:
-        # Not met on the irregular torus (docs/accuracy.md): per-face Eq. 13 is first-order
-        # consistent and even the exact normals give K 3.1 % there (jet fit 2.0 %); the patch
-        # means bring it to 2.8 %. Pinned so that a regression shows.
-        assert k < 1.6 * kj
+    assert k <= kj
+    # the vertex-star Steiner ratios beat the area-weighted means over edge neighbours, which keep
+    # the per-face O(h) error of Eq. 13 on irregular triangles (the old default patch)
+    e = analyze(m, patch="edges")
+    he, ke = _err(m, surf, e.H, e.K)
+    assert h < 0.85 * he and k < 0.85 * ke
     # the old default (area normals, mu 1e-3, per face) is an order of magnitude worse here
     old = analyze(m, normals="area", regularization=1e-3, patch="face")
     assert _err(m, surf, old.H, old.K)[0] > 4 * h
+
+
+@pytest.mark.parametrize("n_points, seed", [(3000, 5), (6000, 1)])
+def test_default_beats_jet_fit_on_other_irregular_tori(n_points, seed):
+    # another sample and a finer one: the jet fit's K converges fast here (O(h²)), the Steiner
+    # ratios interpolated from the star centroids keep up
+    m, surf = S.irregular_torus_mesh(n_points, seed=seed), S.torus()
+    r = analyze(m)
+    j = estimate_face_curvatures(m, "jet")
+    (h, k), (hj, kj) = _err(m, surf, r.H, r.K), _err(m, surf, j.H, j.K)
+    assert h <= hj and k <= kj, (h, k, hj, kj)
 
 
 def test_default_keeps_the_regular_meshes_accurate():
@@ -132,7 +142,7 @@ def test_tradeoff_is_reported_in_summary_and_npz(tmp_path):
     back = Analysis.load(tmp_path / "r.npz")
     assert back.summary()["normal_turn_mean"] == pytest.approx(s["normal_turn_mean"])
     assert back.summary()["residual_c_initial"] == pytest.approx(s["residual_c_initial"])
-    assert back.patch == "edges" and back.regularization == CLEAN_REGULARIZATION
+    assert back.patch == "vertex" and back.regularization == CLEAN_REGULARIZATION
 
 
 @pytest.mark.slow
@@ -144,7 +154,7 @@ def test_noisy_irregular_meshes_default_and_denoise(name):
     best = min(_err(m, surf, j.H, j.K)[0], _err(m, surf, *_igl(m))[0])
     r = analyze(m)
     s = r.summary()
-    assert s["noisy"] and s["regularization"] == NOISY_REGULARIZATION and s["patch"] == "star"
+    assert s["noisy"] and s["regularization"] == NOISY_REGULARIZATION and s["patch"] == "ring3"
     assert any("--denoise" in w for w in r.warnings)
     h = _err(m, surf, r.H, r.K)[0]
     dn = analyze(m, denoise_settings())
@@ -156,8 +166,61 @@ def test_noisy_irregular_meshes_default_and_denoise(name):
         assert hd <= 0.5 * best
     else:
         # Not met on the irregular ellipsoid (docs/accuracy.md): --denoise reaches ≈ libigl
-        # (3.0 % vs 3.0 %), not half of it. Pinned so that a regression shows.
-        assert hd <= 1.2 * best and hd < 0.6 * h
+        # (2.9 % vs 3.0 %), not half of it, and no more than the default's 3-ring patch (2.9 %).
+        # Pinned so that a regression shows.
+        assert hd <= 1.2 * best and hd <= 1.1 * h
+
+
+@pytest.mark.parametrize("case", ["irregular torus 0.3", "irregular ellipsoid 0.3", "open cylinder 0.1"])
+def test_noisy_default_is_within_twice_the_better_anchor(case):
+    # the default on noisy data: flagged (a warning naming --denoise), averaged over 3-4 rings
+    # (Steiner ratios, telescoping to the ring's boundary), within 2x the better of jet fit and libigl
+    if case.startswith("open"):
+        clean, surf = S.cylinder_mesh(64, 32), S.cylinder()
+    else:
+        clean, surf = IRREGULAR[case.split()[1]][0](), IRREGULAR[case.split()[1]][1]
+    m = _noisy(clean, float(case.split()[-1]))
+    r = analyze(m)
+    assert r.summary()["noisy"] and any("--denoise" in w for w in r.warnings)
+    assert r.patch == ("ring4" if case.endswith("0.3") else "ring3")
+    j = estimate_face_curvatures(m, "jet")
+    Ht, _ = surf.curvature(surf.project(m.face_barycenters))  # H only: the cylinder's K is 0
+    h, hj, hl = (100 * S.relative_rms_error(x[0], Ht) for x in ((r.H, r.K), (j.H, j.K), _igl(m)))
+    print(f"{case}: default H {h:.2f} %, jet {hj:.2f} %, libigl {hl:.2f} %")
+    assert h <= 2 * min(hj, hl)
+    # the old noisy patch (area-weighted means over the vertex star) was far worse at 0.3
+    if case == "irregular torus 0.3":
+        old = analyze(m, patch="star")
+        assert h < 0.5 * 100 * S.relative_rms_error(old.H, Ht)
+
+
+@pytest.mark.parametrize("sigma", [0.01, 0.03])
+def test_mild_noise_is_flagged_by_the_offset_correlation(sigma):
+    # σ 0.01-0.03 edge lengths: the residual ratio stays below the threshold (like a real scan's),
+    # but the vertices' offsets from their jets are anti-correlated between neighbours
+    m = _noisy(S.irregular_ellipsoid_mesh(1500, seed=1), sigma)
+    r = analyze(m)
+    s = r.summary()
+    assert s["noise_ratio"] < 0.45 and s["noise_correlation"] < -0.3
+    assert s["noisy"] and r.patch == "ring3" and any("--denoise" in w for w in r.warnings)
+    assert "neighbour correlation of the offsets" in r.warnings[-1]
+    clean = analyze(S.irregular_ellipsoid_mesh(1500, seed=1)).summary()
+    assert not clean["noisy"] and clean["noise_correlation"] > 0.3
+    # a clean mesh written with 4 decimals (1e-3 edge lengths of rounding) is not noise, and white
+    # offsets far below σ 0.01 (ratio < 0.04) do not count
+    q = TriMesh(np.round(S.irregular_ellipsoid_mesh(1500, seed=1).vertices, 4), m.faces)
+    assert not analyze(q).summary()["noisy"]
+    from congviz.core.analysis import is_noisy
+
+    assert is_noisy(0.1, -0.5) and not is_noisy(0.02, -0.5) and not is_noisy(0.3, 0.2) and is_noisy(0.5, 0.5)
+
+
+def test_a_real_model_is_not_flagged():
+    from congviz.core.io import load_mesh
+
+    m, _ = load_mesh(ASSETS / "real" / "spot.obj")
+    s = analyze(m).summary()
+    assert not s["noisy"] and s["noise_correlation"] > 0.3 and s["patch"] == "vertex"
 
 
 def test_noise_detector_separates_noise_from_coarse_clean_meshes():
