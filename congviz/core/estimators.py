@@ -133,16 +133,11 @@ def _monomial_exponents(degree: int) -> np.ndarray:
     return np.array([(d - j, j) for d in range(degree + 1) for j in range(d + 1)], dtype=np.int64)
 
 
-def _jet_neighbourhoods(mesh: TriMesh, k_neighbors: int | None, ring: int | None, n_min: int):
-    """Padded neighbourhoods ``(idx, mask)`` of every vertex (the vertex itself included)."""
+def _jet_neighbourhoods(mesh: TriMesh, k_neighbors: int | None, ring: int, n_min: int):
+    """Padded ``ring``-ring neighbourhoods ``(idx, mask)`` of every vertex (the vertex itself
+    included); vertices with fewer than ``n_min`` take their ``n_min`` nearest neighbours instead."""
     V = mesh.n_vertices
     pts = mesh.vertices
-    if ring is None:
-        k = int(k_neighbors) + 1  # the vertex itself comes first
-        k = min(max(k, n_min), V)
-        _, idx = cKDTree(pts).query(pts, k=k, workers=-1)
-        idx = np.asarray(idx, dtype=np.int64).reshape(V, k)
-        return idx, np.ones_like(idx, dtype=bool)
     idx, mask = _padded_rows(ring_matrix(mesh, int(ring)))
     counts = mask.sum(axis=1)
     short = np.flatnonzero(counts < n_min)
@@ -182,40 +177,64 @@ def _principal_from_fundamental_forms(E, F, G, L, M, N):
     return H, K, k1, k2, v
 
 
-def _batched_lstsq(A: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Least-squares solutions of the stacked systems ``A[v] c = b[v]`` (``A`` is ``V×m×n``).
+def _batched_lstsq(At: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Least-squares solutions of the stacked systems ``At[v]ᵀ c = b[v]`` (``At`` is ``V×n×m``: the
+    transposed design matrices, one row per monomial).
 
-    Normal equations (the columns are well scaled by the caller) with a tiny Tikhonov term that
-    only matters for rank-deficient neighbourhoods; if the batched solve still fails, per-system
-    ``lstsq`` (SVD) is used.
+    Normal equations ``(At Atᵀ) c = At b`` (batched matrix products; the columns are well scaled by
+    the caller) with a tiny Tikhonov term that only matters for rank-deficient neighbourhoods; if the
+    batched solve still fails, per-system ``lstsq`` (SVD) is used.
     """
-    At = np.swapaxes(A, 1, 2)
-    M = At @ A
-    rhs = (At @ b[..., None])[..., 0]
+    M = At @ np.swapaxes(At, 1, 2)
+    rhs = At @ b[..., None]
     n = M.shape[-1]
     tr = np.trace(M, axis1=1, axis2=2) / n
     M[:, np.arange(n), np.arange(n)] += (1e-12 * np.maximum(tr, _EPS))[:, None]
     try:
-        return np.linalg.solve(M, rhs[..., None])[..., 0]
+        return np.linalg.solve(M, rhs)[..., 0]
     except np.linalg.LinAlgError:
-        return np.stack([np.linalg.lstsq(Ai, bi, rcond=None)[0] for Ai, bi in zip(A, b, strict=True)])
+        return np.stack([np.linalg.lstsq(Ai.T, bi, rcond=None)[0] for Ai, bi in zip(At, b, strict=True)])
+
+
+def _design_transposed(u: np.ndarray, v: np.ndarray, w: np.ndarray, expo: np.ndarray) -> np.ndarray:
+    """``V×n×m`` array of the monomials ``w u^a v^b`` (row ``k`` for ``expo[k] = (a, b)``), each built
+    from a lower one by one product (no powers, no stacking)."""
+    At = np.empty((u.shape[0], len(expo), u.shape[1]))
+    row = {}
+    for k, (a, b) in enumerate(expo.tolist()):
+        if a == 0 and b == 0:
+            At[:, k] = w
+        elif b > 0:
+            np.multiply(At[:, row[(a, b - 1)]], v, out=At[:, k])
+        else:
+            np.multiply(At[:, row[(a - 1, b)]], u, out=At[:, k])
+        row[(a, b)] = k
+    return At
 
 
 # ---------------------------------------------------------------------------------------- jet fit
 def _jet_block(pts, vn_all, idx, mask, start, expo, frame):
-    """Fitted jet coefficients (real units) and local frames of the vertices ``start..start+len(idx)``."""
+    """Fitted jet coefficients (real units) and local frames of the vertices ``start..start+len(idx)``.
+
+    Batched matrix products throughout (the neighbourhoods' covariances, the projections onto the
+    local frames, the normal equations and the residuals), so each step is one BLAS-backed call.
+    """
     nb = len(idx)
     centre = pts[start : start + nb]
     vn = vn_all[start : start + nb]
     w = mask.astype(np.float64)
+    full = bool(mask.all())  # k nearest neighbours: no padding, the weights are all 1
     P = pts[idx] - centre[:, None, :]  # V×m×3, centred at the vertex
-    P *= w[..., None]
+    if not full:
+        P *= w[..., None]
+    wsum = w.sum(axis=1)
 
     if frame == "pca":
-        cnt = np.maximum(w.sum(axis=1), 1.0)
-        mean = P.sum(axis=1) / cnt[:, None]
-        Q = (P - mean[:, None, :]) * w[..., None]
-        C = np.einsum("vmi,vmj->vij", Q, Q)
+        # covariance Σ (p − p̄)(p − p̄)ᵀ = Σ p pᵀ − (Σ p)(Σ p)ᵀ / n (p centred at the vertex, so no
+        # cancellation worth the name; the eigenvectors' error is rounding / spectral gap either way)
+        cnt = np.maximum(wsum, 1.0)
+        ps = P.sum(axis=1)
+        C = np.swapaxes(P, 1, 2) @ P - ps[:, :, None] * (ps / cnt[:, None])[:, None, :]
         evals, evecs = np.linalg.eigh(C)  # ascending eigenvalues
         ez = evecs[:, :, 0]
         ex = evecs[:, :, 2]
@@ -231,32 +250,55 @@ def _jet_block(pts, vn_all, idx, mask, start, expo, frame):
     ex = np.where((np.linalg.norm(ex, axis=1) < 0.5)[:, None], _perpendicular(ez), ex)
     ey = np.cross(ez, ex)
 
-    x = np.einsum("vmi,vi->vm", P, ex)
-    y = np.einsum("vmi,vi->vm", P, ey)
-    z = np.einsum("vmi,vi->vm", P, ez)
-    cnt = np.maximum(w.sum(axis=1) - 1.0, 1.0)  # the vertex itself is at distance 0
+    X = P @ np.stack([ex, ey, ez], axis=2)  # V×m×3: local coordinates (x, y, z)
+    x, y, z = X[..., 0], X[..., 1], X[..., 2]
+    cnt = np.maximum(wsum - 1.0, 1.0)  # the vertex itself is at distance 0
     h = np.sqrt((x * x + y * y).sum(axis=1) / cnt)
     h = np.where(h > 0, h, 1.0)
-    u, v, zz = x / h[:, None], y / h[:, None], z / h[:, None]
+    hinv = (1.0 / h)[:, None]
+    u, v, zz = x * hinv, y * hinv, z * hinv
 
-    # Design matrix (rows of padded neighbours are zeroed through the weights).
-    deg = int(expo.sum(axis=1).max())
-    up, vp = [w], [np.ones_like(v)]
-    for _ in range(deg):
-        up.append(up[-1] * u)
-        vp.append(vp[-1] * v)
-    A = np.stack([up[a] * vp[b] for a, b in expo], axis=2)  # V×m×n_coef (loop over monomials only)
-    c = _batched_lstsq(A, zz * w)
+    # Transposed design matrix (rows of padded neighbours are zeroed through the weights).
+    At = _design_transposed(u, v, w, expo)
+    zw = zz if full else zz * w
+    c = _batched_lstsq(At, zw)
     # RMS height residual of the fit (real units): O(h⁴ |∇³f|) on smooth data, ~σ with vertex noise σ.
-    res = zz * w - np.einsum("vmk,vk->vm", A, c)
-    dof = np.maximum(w.sum(axis=1) - A.shape[2], 1.0)
+    res = zw - (c[:, None, :] @ At)[:, 0, :]
+    dof = np.maximum(wsum - At.shape[1], 1.0)
     rms = np.sqrt((res * res).sum(axis=1) / dof) * h
-    zc = (zz - (zz * w).sum(axis=1, keepdims=True) / np.maximum(w.sum(axis=1, keepdims=True), 1.0)) * w
-    spread = np.sqrt((zc * zc).sum(axis=1) / np.maximum(w.sum(axis=1), 1.0)) * h
+    zc = zz - zw.sum(axis=1, keepdims=True) / np.maximum(wsum, 1.0)[:, None]
+    if not full:
+        zc *= w
+    spread = np.sqrt((zc * zc).sum(axis=1) / np.maximum(wsum, 1.0)) * h
     rms = np.stack([rms, spread], axis=1)
     # Undo the scaling: the coefficient of x^a y^b in real units is c'_ab h^(1-a-b).
     c = c * h[:, None] ** (1.0 - expo.sum(axis=1))[None, :]
     return c, ex, ey, ez, rms
+
+
+def _jet_curvatures(c, ex, ey, ez, rms):
+    """Curvatures, principal directions and normal of the fitted jets (coefficients in CGAL order:
+    1, x, y, x², xy, y², ...) in world coordinates, and the fit residuals passed through."""
+    fx, fy = c[:, 1], c[:, 2]
+    fxx, fxy, fyy = 2.0 * c[:, 3], c[:, 4], 2.0 * c[:, 5]
+    W = np.sqrt(1.0 + fx * fx + fy * fy)
+    E, F, G = 1.0 + fx * fx, fx * fy, 1.0 + fy * fy
+    L, M, N = fxx / W, fxy / W, fyy / W
+    H, K, k1, k2, vpar = _principal_from_fundamental_forms(E, F, G, L, M, N)
+    # Tangent vectors x_u = (1, 0, f_x), x_v = (0, 1, f_y) and the normal, back to world coordinates.
+    t_loc = np.stack([vpar[:, 0], vpar[:, 1], vpar[:, 0] * fx + vpar[:, 1] * fy], axis=1)
+    n_loc = np.stack([-fx, -fy, np.ones(len(c))], axis=1) / W[:, None]
+    basis = np.stack([ex, ey, ez], axis=1)  # V×3(local axis)×3(world)
+    dir1 = _unit(np.einsum("vk,vkj->vj", t_loc, basis))
+    normal = _unit(np.einsum("vk,vkj->vj", n_loc, basis))
+    dir2 = _unit(np.cross(normal, dir1))
+    return H, K, k1, k2, dir1, dir2, normal, rms
+
+
+#: Vertices per nearest-neighbour query and per jet-fit block (cancel points between them: ~10 ms
+#: per block, ~0.1 s per query chunk at any mesh size).
+_QUERY_CHUNK = 16384
+_JET_BLOCK = 2048
 
 
 def jet_fit_curvatures(
@@ -303,30 +345,28 @@ def jet_fit_curvatures(
     pts = mesh.vertices
     V = mesh.n_vertices
     vn = area_weighted_vertex_normals(mesh)
-    idx, mask = _jet_neighbourhoods(mesh, k_neighbors, ring, n_coef)
-    # Blocks of vertices keep the working set in cache (the loop is over blocks, not vertices).
-    block = 8192
+    if ring is None:  # k nearest neighbours, queried chunk by chunk below (a cancel point per chunk)
+        tree, k = cKDTree(pts), min(max(int(k_neighbors) + 1, n_coef), V)
+    else:
+        idx_all, mask_all = _jet_neighbourhoods(mesh, k_neighbors, ring, n_coef)
+    # Blocks of vertices keep the working set in cache (the loop is over blocks, not vertices); the
+    # app's worker and batches can stop the fit between any two blocks (linalg.Cancelled).
     parts = []
-    for s in range(0, V, block):
-        if is_cancelled(cancel):  # the app's worker and batches can stop a long fit (~1 s per 100k vertices)
+    for s0 in range(0, V, _QUERY_CHUNK):
+        if is_cancelled(cancel):
             raise Cancelled("jet fit cancelled")
-        parts.append(_jet_block(pts, vn, idx[s : s + block], mask[s : s + block], s, expo, frame))
-    c, ex, ey, ez, fit_rms = (np.concatenate(p) for p in zip(*parts, strict=True))
-    # CGAL order: 1, x, y, x², xy, y², ...
-    fx, fy = c[:, 1], c[:, 2]
-    fxx, fxy, fyy = 2.0 * c[:, 3], c[:, 4], 2.0 * c[:, 5]
-    W = np.sqrt(1.0 + fx * fx + fy * fy)
-    E, F, G = 1.0 + fx * fx, fx * fy, 1.0 + fy * fy
-    L, M, N = fxx / W, fxy / W, fyy / W
-    H, K, k1, k2, vpar = _principal_from_fundamental_forms(E, F, G, L, M, N)
-
-    # Tangent vectors x_u = (1, 0, f_x), x_v = (0, 1, f_y) and the normal, back to world coordinates.
-    t_loc = np.stack([vpar[:, 0], vpar[:, 1], vpar[:, 0] * fx + vpar[:, 1] * fy], axis=1)
-    n_loc = np.stack([-fx, -fy, np.ones(V)], axis=1) / W[:, None]
-    basis = np.stack([ex, ey, ez], axis=1)  # V×3(local axis)×3(world)
-    dir1 = _unit(np.einsum("vk,vkj->vj", t_loc, basis))
-    normal = _unit(np.einsum("vk,vkj->vj", n_loc, basis))
-    dir2 = _unit(np.cross(normal, dir1))
+        s1 = min(s0 + _QUERY_CHUNK, V)
+        if ring is None:
+            idx_c = np.asarray(tree.query(pts[s0:s1], k=k, workers=-1)[1], dtype=np.int64).reshape(s1 - s0, k)
+            mask_c = np.ones_like(idx_c, dtype=bool)
+        else:
+            idx_c, mask_c = idx_all[s0:s1], mask_all[s0:s1]
+        for s in range(s0, s1, _JET_BLOCK):
+            if is_cancelled(cancel):
+                raise Cancelled("jet fit cancelled")
+            b = slice(s - s0, min(s + _JET_BLOCK, s1) - s0)
+            parts.append(_jet_curvatures(*_jet_block(pts, vn, idx_c[b], mask_c[b], s, expo, frame)))
+    H, K, k1, k2, dir1, dir2, normal, fit_rms = (np.concatenate(p) for p in zip(*parts, strict=True))
     vc = VertexCurvatures(H=H, K=K, k1=k1, k2=k2, dir1=dir1, dir2=dir2, normal=normal, method="jet")
     return (vc, fit_rms) if with_residual else vc
 
