@@ -20,7 +20,9 @@ from pathlib import Path
 import numpy as np
 
 from congviz.core.atomic import atomic_write_encoded, npz_bytes
-from congviz.core.curvature import PATCHES, FaceCurvatures, beta_angles, face_curvatures, patch_curvatures
+from congviz.core.curvature import PATCHES, FaceCurvatures, beta_angles, face_curvatures
+from congviz.core.facewise import blockwise_beta_angles, blockwise_face_curvatures
+from congviz.core.linalg import Cancelled
 from congviz.core.mesh import TriMesh
 from congviz.core.normality import normality_residuals, unit_residuals
 from congviz.core.normals import METHODS as NORMAL_METHODS
@@ -558,10 +560,10 @@ def analyze(
     ``settings`` (or keyword overrides such as ``normality=1``, ``normals="angle"``,
     ``regularization=1e-3``, ``free_boundary=True``, ``method="jet"``, ``move_vertices=True,
     weights="denoise"``) choose the computation.
-    ``progress``/``cancel`` are passed to the optimiser (see :func:`optimize_normals`); a cancel
-    during the jet fit of the initial normals, before there is any result, raises
-    :class:`congviz.core.linalg.Cancelled`. Raises :class:`congviz.core.io.MeshError` for bad mesh
-    files and :class:`AnalysisError` for bad settings.
+    ``progress``/``cancel`` are passed to the optimiser (see :func:`optimize_normals`); ``cancel`` is
+    also polled in the jet fit and between blocks of faces of the curvatures, and a cancel anywhere
+    raises :class:`congviz.core.linalg.Cancelled` (nothing is returned). Raises
+    :class:`congviz.core.io.MeshError` for bad mesh files and :class:`AnalysisError` for bad settings.
     """
     settings = settings_with(settings, **overrides)  # weights: "denoise", "paper,proximity=0.5", a dict, pairs
     t0 = time.perf_counter()
@@ -585,7 +587,7 @@ def analyze(
     if settings.normals == "jet":
         from congviz.core.normals import _normalize
 
-        e0 = _normalize(np.array(jet.normal), vertex_normals(mesh, "area"))
+        e0 = _normalize(np.array(jet.normal), lambda: vertex_normals(mesh, "area"))
     else:
         e0 = vertex_normals(mesh, settings.normals)
     level, ratio = noise_estimate(mesh, fit_residual) if fit_residual is not None else (float("nan"), float("nan"))
@@ -640,9 +642,12 @@ def analyze(
     if rep.n_flipped:
         warnings.append(f"{mesh.name or src}: {rep.n_flipped} optimised normals flipped (turned more than 90° "
                         f"from the initial normals); version {settings.normality} is unreliable on this mesh")
-    beta0 = beta_angles(mesh.vertices if vertices_initial is None else vertices_initial, mesh.faces, e0)
-    curv = face_curvatures(mesh.vertices, mesh.faces, rep.normals, settings.normality)
-    curv = patch_curvatures(mesh.vertices, mesh.faces, curv, patch)
+    if rep.cancelled:  # the caller asked to stop: no curvatures are computed (seconds at 1M faces)
+        raise Cancelled("analysis cancelled")
+    # in blocks of faces with cancel polls between them (congviz.core.facewise)
+    beta0 = blockwise_beta_angles(mesh.vertices if vertices_initial is None else vertices_initial, mesh.faces, e0,
+                                  cancel=cancel)
+    curv = blockwise_face_curvatures(mesh.vertices, mesh.faces, rep.normals, settings.normality, patch, cancel=cancel)
     c_initial = getattr(rep, "c_initial", None)
     if c_initial is None:
         c_initial = table1_residuals(mesh.vertices if vertices_initial is None else vertices_initial, mesh.faces, e0,

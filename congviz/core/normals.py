@@ -42,7 +42,7 @@ def vertex_normals(mesh: TriMesh, method: str = "area") -> np.ndarray:
     if method == "jet":
         from congviz.core.estimators import jet_fit_curvatures
 
-        return _normalize(np.array(jet_fit_curvatures(mesh).normal), vertex_normals(mesh, "area"))
+        return _normalize(np.array(jet_fit_curvatures(mesh).normal), lambda: vertex_normals(mesh, "area"))
     if method == "file":
         if mesh.vertex_normals_file is None:
             raise ValueError(f"{mesh.name or 'mesh'}: the file has no vertex normals")
@@ -74,9 +74,13 @@ def vertex_normals(mesh: TriMesh, method: str = "area") -> np.ndarray:
 
 
 def _normalize(n: np.ndarray, fallback) -> np.ndarray:
+    """Unit rows of ``n``; zero rows from ``fallback`` (an array, or a callable returning one, called
+    only when there are zero rows; ``None``: +z)."""
     norm = np.linalg.norm(n, axis=1, keepdims=True)
     bad = ~(norm[:, 0] > 1e-300)
     out = n / np.where(bad[:, None], 1.0, norm)
     if bad.any():
+        if callable(fallback):
+            fallback = fallback()
         out[bad] = fallback[bad] if fallback is not None else np.array([0.0, 0.0, 1.0])
     return out

@@ -103,6 +103,11 @@ _is_cancelled = is_cancelled
 _dot = dot
 
 
+def _setup_poll(cancel) -> None:
+    if is_cancelled(cancel):
+        raise Cancelled
+
+
 def _bandwidth_order(faces, free, V) -> np.ndarray:
     """The free vertices in reverse Cuthill-McKee order of the mesh graph."""
     from scipy.sparse.csgraph import reverse_cuthill_mckee
@@ -124,6 +129,27 @@ def _residual_order(idx, free_index) -> np.ndarray:
     return np.argsort(key, kind="stable")
 
 
+#: Residual rows per block of the Jacobian set-up (a cancel point per block: ~50 ms at 1M faces).
+_ROW_BLOCK = 131072
+
+
+def _coefficients(a, faces, e, version, edges, cancel=None):
+    """:func:`residual_coefficients` in blocks of faces (versions 1, 2) or edges (version 3),
+    polling ``cancel`` between them."""
+    rows = edges if version == 3 else faces
+    if len(rows) <= _ROW_BLOCK:
+        return residual_coefficients(a, faces, e, version, edges)
+    idx, coeff = [], []
+    for s in range(0, len(rows), _ROW_BLOCK):
+        if is_cancelled(cancel):
+            raise Cancelled
+        b = rows[s : s + _ROW_BLOCK]
+        i, c = residual_coefficients(a, b, e, version, b) if version == 3 else residual_coefficients(a, b, e, version)
+        idx.append(i)
+        coeff.append(c)
+    return np.concatenate(idx), np.concatenate(coeff)
+
+
 def _linear_jacobian(idx, coeff, V) -> sp.csr_matrix:
     """``∂r/∂e`` (``R × 3V``, CSR built directly) from the compact form of :func:`residual_coefficients`.
 
@@ -136,17 +162,19 @@ def _linear_jacobian(idx, coeff, V) -> sp.csr_matrix:
     return sp.csr_matrix((np.ascontiguousarray(coeff, dtype=float).reshape(-1), cols, indptr), shape=(R, 3 * V))
 
 
-def _reduced_jacobian(a, faces, e, version, edges, T, free_index, row_order=None, cache=None) -> sp.csr_matrix:
+def _reduced_jacobian(a, faces, e, version, edges, T, free_index, row_order=None, cache=None,
+                      cancel=None) -> sp.csr_matrix:
     """``∂r/∂x`` for the tangent coordinates ``x`` of the free vertices (``e_v + T_v x_v``).
 
     Built directly in CSR form from :func:`residual_coefficients` (no sparse-sparse products,
     which are slow and hold the GIL for long, stalling the app's event loop); rows in
     ``row_order`` when given. ``cache`` (a dict kept by the caller over the Gauss-Newton steps)
     keeps the sparsity pattern, and for versions 2 and 3 (linear in ``e``) the coefficients.
+    ``cancel`` is polled between blocks of rows (:class:`Cancelled`).
     """
     cache = {} if cache is None else cache
     if "idx" not in cache or version == 1:
-        idx, coeff = residual_coefficients(a, faces, e, version, edges)
+        idx, coeff = _coefficients(a, faces, e, version, edges, cancel)
         if row_order is not None:
             idx, coeff = idx[row_order], coeff[row_order]
         cache["idx"], cache["coeff"] = idx, coeff
@@ -158,7 +186,12 @@ def _reduced_jacobian(a, faces, e, version, edges, T, free_index, row_order=None
         cache["cols"] = (2 * np.maximum(fi, 0)[:, :, None] + np.arange(2)).reshape(-1)
         cache["indptr"] = np.arange(0, 2 * C * R + 1, 2 * C)
         cache["nf"] = int((free_index >= 0).sum())
-    data = np.einsum("rcd,rckd->rck", coeff, T[idx])  # R×C×2
+    data = np.empty((R, C, 2))
+    for s in range(0, R, _ROW_BLOCK):  # in blocks: a cancel point each, and T[idx] stays small
+        if is_cancelled(cancel):
+            raise Cancelled
+        b = slice(s, s + _ROW_BLOCK)
+        np.einsum("rcd,rckd->rck", coeff[b], T[idx[b]], out=data[b])  # R×C×2
     data[cache["fixed"]] = 0.0
     return sp.csr_matrix((data.reshape(-1), cache["cols"], cache["indptr"]), shape=(R, 2 * cache["nf"]))
 
@@ -279,30 +312,43 @@ def optimize_normals(
     free = np.flatnonzero(~fixed)
     mu = float(regularization)
 
-    if version == 1:
-        def residual(e):
-            return residuals_v1(a, faces, e)
-    else:
-        # Eqs. 7* and 11 are linear in e: one set of coefficients gives D and the reduced Jacobians
-        idx0, coeff0 = residual_coefficients(a, faces, e0, version, edges)
-        D = _linear_jacobian(idx0, coeff0, V)
+    # The set-up polls ``cancel`` too (it takes seconds at 1M faces): a cancel there returns the
+    # initial normals unchanged.
+    try:
+        if version == 1:
+            def residual(e):
+                return residuals_v1(a, faces, e)
+        else:
+            # Eqs. 7* and 11 are linear in e: one set of coefficients gives D and the reduced Jacobians
+            idx0, coeff0 = _coefficients(a, faces, e0, version, edges, cancel)
+            _setup_poll(cancel)
+            D = _linear_jacobian(idx0, coeff0, V)
 
-        def residual(e):
-            return D @ e.reshape(-1)  # Eqs. 7* and 11 are linear: r = D e
+            def residual(e):
+                return D @ e.reshape(-1)  # Eqs. 7* and 11 are linear: r = D e
 
-    # Unknowns in reverse Cuthill-McKee order and residuals sorted by their first unknown: the
-    # sparse products then touch memory nearly in order (~1.5x faster CG on scrambled meshes).
-    slots = _bandwidth_order(faces, free, V)
-    free_index = np.full(V, -1, dtype=np.int64)
-    free_index[slots] = np.arange(slots.size)
-    row_order = _residual_order(faces if version != 3 else edges, free_index)
-    jac_cache: dict = {}
-    if version != 1:
-        jac_cache["idx"], jac_cache["coeff"] = idx0[row_order], coeff0[row_order]
+        # Unknowns in reverse Cuthill-McKee order and residuals sorted by their first unknown: the
+        # sparse products then touch memory nearly in order (~1.5x faster CG on scrambled meshes).
+        _setup_poll(cancel)
+        slots = _bandwidth_order(faces, free, V)
+        _setup_poll(cancel)
+        free_index = np.full(V, -1, dtype=np.int64)
+        free_index[slots] = np.arange(slots.size)
+        row_order = _residual_order(faces if version != 3 else edges, free_index)
+        jac_cache: dict = {}
+        if version != 1:
+            _setup_poll(cancel)
+            jac_cache["idx"], jac_cache["coeff"] = idx0[row_order], coeff0[row_order]
+        _setup_poll(cancel)
 
-    def objective(e, r):
-        d = e[free] - e0[free]
-        return float(r @ r + mu * np.einsum("ij,ij->", d, d))
+        def objective(e, r):
+            d = e[free] - e0[free]
+            return float(r @ r + mu * np.einsum("ij,ij->", d, d))
+    except Cancelled:
+        return OptimizeReport(normals=e0.copy(), version=int(version), c=float("nan"), n=float("nan"),
+                              c_initial=float("nan"), iterations=0, seconds=time.perf_counter() - t0,
+                              converged=False, cancelled=True, flipped=np.zeros(V, dtype=bool),
+                              regularization=mu, free_boundary=bool(free_boundary), history=[])
 
     e = e0.copy()
     r = residual(e)
@@ -320,8 +366,10 @@ def optimize_normals(
             if _is_cancelled(cancel):
                 raise Cancelled
             T = tangent_bases(e)
+            if _is_cancelled(cancel):
+                raise Cancelled
             if version == 1:
-                JT = _reduced_jacobian(a, faces, e, version, edges, T, free_index, row_order, jac_cache)
+                JT = _reduced_jacobian(a, faces, e, version, edges, T, free_index, row_order, jac_cache, cancel)
                 g = JT.T @ r[row_order]
             else:  # linear residual r = D e: the gradient needs no new Jacobian (cheap convergence test)
                 JT = None
@@ -346,7 +394,7 @@ def optimize_normals(
                 converged = True
                 break
             if JT is None:
-                JT = _reduced_jacobian(a, faces, e, version, edges, T, free_index, row_order, jac_cache)
+                JT = _reduced_jacobian(a, faces, e, version, edges, T, free_index, row_order, jac_cache, cancel)
                 if _is_cancelled(cancel):  # building J is the longest stretch between CG iterations
                     raise Cancelled
             A = _NormalMatrix(JT, mu)

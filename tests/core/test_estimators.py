@@ -378,6 +378,6 @@ def test_jet_fit_and_analyze_can_be_cancelled_before_the_optimiser():
     with pytest.raises(Cancelled):
         analyze(mesh, cancel=ev)  # jet-fit initial normals: nothing to return yet
     # area normals skip the fit only if nothing needs it; with an explicit mu and patch the optimiser
-    # itself sees the flag and returns its (initial) normals as a cancelled result
-    res = analyze(mesh, normals="area", regularization=1e-3, patch="face", cancel=ev)
-    assert res.cancelled
+    # itself sees the flag and stops, and analyze computes no curvatures for a cancelled run
+    with pytest.raises(Cancelled):
+        analyze(mesh, normals="area", regularization=1e-3, patch="face", cancel=ev)

@@ -1,0 +1,120 @@
+"""Face curvatures of big meshes in blocks of faces, with cancel points between the blocks.
+
+Eq. 13 (:func:`congviz.core.curvature.face_curvatures`) and β are per face, and the Steiner patch
+means (:func:`congviz.core.curvature.patch_curvatures`) need only the faces around a face. So
+:func:`blockwise_face_curvatures` computes them on blocks of faces (the patch means on a block
+plus the faces sharing a vertex with it, blocks taken in Morton order of the face barycentres so
+that this halo stays small on any face order). Between two blocks it polls ``cancel`` and raises
+:class:`congviz.core.linalg.Cancelled`: the app's worker can stop a run after the optimiser within
+a fraction of a second at a million faces, where the one-piece computation takes seconds. The
+results are those of the one-piece functions (the same formulas per face; sums in the same order
+up to rounding).
+"""
+
+from __future__ import annotations
+
+from dataclasses import fields, replace
+
+import numpy as np
+import scipy.sparse as sp
+
+from congviz.core.curvature import FaceCurvatures, beta_angles, face_curvatures, patch_curvatures
+from congviz.core.linalg import Cancelled, is_cancelled
+
+#: Faces per block (Eq. 13: ~0.1 s per block at 1M faces on the 2-core test machine).
+FACE_BLOCK = 65536
+#: Faces per block of the patch means (each block also touches its halo of neighbouring faces).
+PATCH_BLOCK = 32768
+
+
+def _poll(cancel, what: str) -> None:
+    if is_cancelled(cancel):
+        raise Cancelled(f"{what} cancelled")
+
+
+def take(curv: FaceCurvatures, rows) -> FaceCurvatures:
+    """The faces ``rows`` of ``curv`` (every per-face array indexed)."""
+    return replace(curv, **{f.name: getattr(curv, f.name)[rows] for f in fields(curv) if f.name != "version"})
+
+
+def _spread_bits(x: np.ndarray) -> np.ndarray:
+    """10-bit integers → the same bits at every third position (for Morton codes)."""
+    x = x.astype(np.uint64)
+    x = (x | (x << np.uint64(16))) & np.uint64(0x030000FF)
+    x = (x | (x << np.uint64(8))) & np.uint64(0x0300F00F)
+    x = (x | (x << np.uint64(4))) & np.uint64(0x030C30C3)
+    return (x | (x << np.uint64(2))) & np.uint64(0x09249249)
+
+
+_SPREAD = _spread_bits(np.arange(1024))
+
+
+def morton_order(points: np.ndarray) -> np.ndarray:
+    """Indices of ``points`` (``N×3``) sorted along a Morton (Z-order) curve, 10 bits per axis."""
+    p = np.asarray(points, dtype=np.float64)
+    if len(p) == 0:
+        return np.zeros(0, dtype=np.int64)
+    lo, hi = p.min(axis=0), p.max(axis=0)
+    q = (p - lo) * (1023.0 / np.maximum(hi - lo, 1e-300))
+    q = np.clip(np.nan_to_num(q), 0, 1023).astype(np.intp)
+    key = _SPREAD[q[:, 0]] | (_SPREAD[q[:, 1]] << np.uint64(1)) | (_SPREAD[q[:, 2]] << np.uint64(2))
+    return np.argsort(key, kind="stable")
+
+
+def blockwise_beta_angles(vertices, faces, normals, cancel=None, block: int = FACE_BLOCK) -> np.ndarray:
+    """:func:`congviz.core.curvature.beta_angles` in blocks of faces, polling ``cancel`` between them."""
+    faces = np.asarray(faces, dtype=np.int64)
+    out = []
+    for s in range(0, max(len(faces), 1), block):
+        _poll(cancel, "β angles")
+        out.append(beta_angles(vertices, faces[s : s + block], normals))
+    return np.concatenate(out)
+
+
+def _scatter(out: dict | None, rows, part: FaceCurvatures, F: int) -> dict:
+    """Write the faces of ``part`` to the rows ``rows`` of the per-face arrays ``out`` (allocated
+    on the first call)."""
+    names = [f.name for f in fields(part) if f.name != "version"]
+    if out is None:
+        out = {n: np.empty((F,) + getattr(part, n).shape[1:], dtype=getattr(part, n).dtype) for n in names}
+    for n in names:
+        out[n][rows] = getattr(part, n)
+    return out
+
+
+def blockwise_face_curvatures(vertices, faces, normals, version: int = 2, patch: str = "face", *,
+                              cancel=None, block: int = FACE_BLOCK, patch_block: int = PATCH_BLOCK
+                              ) -> FaceCurvatures:
+    """``patch_curvatures(face_curvatures(...), patch)`` (Eq. 13, then the Steiner patch mean) in
+    blocks of faces, polling ``cancel`` (a ``threading.Event`` or a callable) before every block;
+    raises :class:`congviz.core.linalg.Cancelled` when it is set."""
+    a = np.asarray(vertices, dtype=np.float64)
+    faces = np.asarray(faces, dtype=np.int64)
+    F = len(faces)
+    if F <= block:
+        _poll(cancel, "face curvatures")
+        curv = face_curvatures(a, faces, normals, version)
+    else:
+        out = None
+        for s in range(0, F, block):
+            _poll(cancel, "face curvatures")
+            out = _scatter(out, slice(s, s + block), face_curvatures(a, faces[s : s + block], normals, version), F)
+        curv = FaceCurvatures(**out, version=int(version))
+    if patch == "face" or F == 0:
+        return curv
+    _poll(cancel, "patch curvatures")
+    if F <= patch_block:
+        return patch_curvatures(a, faces, curv, patch)
+    # vertex → incident faces (CSR rows), for the halo of each block
+    VF = sp.csr_matrix((np.ones(3 * F, dtype=np.int8), (faces.reshape(-1), np.repeat(np.arange(F), 3))),
+                       shape=(a.shape[0], F))
+    _poll(cancel, "patch curvatures")
+    order = morton_order(a[faces[:, 0]])  # blocks of nearby faces: small halos on any face order
+    out = None
+    for s in range(0, F, patch_block):
+        _poll(cancel, "patch curvatures")
+        rows = np.sort(order[s : s + patch_block])
+        halo = np.unique(VF[np.unique(faces[rows])].indices)  # the block and every face touching it
+        sub = patch_curvatures(a, faces[halo], take(curv, halo), patch)
+        out = _scatter(out, rows, take(sub, np.searchsorted(halo, rows)), F)
+    return FaceCurvatures(**out, version=curv.version)
