@@ -22,7 +22,7 @@ import numpy as np
 from congviz.core.atomic import atomic_write_encoded, npz_bytes
 from congviz.core.curvature import PATCHES, FaceCurvatures, beta_angles, face_curvatures
 from congviz.core.facewise import blockwise_beta_angles, blockwise_face_curvatures
-from congviz.core.linalg import Cancelled
+from congviz.core.linalg import Cancelled, is_cancelled
 from congviz.core.mesh import TriMesh
 from congviz.core.normality import normality_residuals, unit_residuals
 from congviz.core.normals import METHODS as NORMAL_METHODS
@@ -590,6 +590,11 @@ def analyze(
         e0 = _normalize(np.array(jet.normal), lambda: vertex_normals(mesh, "area"))
     else:
         e0 = vertex_normals(mesh, settings.normals)
+    for step in ("edges", "noise"):  # cancel points around the mesh's edge list (one sort: ~0.3 s at 1M faces)
+        if is_cancelled(cancel):
+            raise Cancelled("analysis cancelled")
+        if step == "edges":
+            _ = mesh.edges
     level, ratio = noise_estimate(mesh, fit_residual) if fit_residual is not None else (float("nan"), float("nan"))
     noisy = bool(ratio > NOISE_THRESHOLD)
     if settings.regularization is not None:

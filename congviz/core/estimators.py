@@ -345,6 +345,8 @@ def jet_fit_curvatures(
     pts = mesh.vertices
     V = mesh.n_vertices
     vn = area_weighted_vertex_normals(mesh)
+    if is_cancelled(cancel):
+        raise Cancelled("jet fit cancelled")
     if ring is None:  # k nearest neighbours, queried chunk by chunk below (a cancel point per chunk)
         tree, k = cKDTree(pts), min(max(int(k_neighbors) + 1, n_coef), V)
     else:

@@ -61,9 +61,11 @@ def morton_order(points: np.ndarray) -> np.ndarray:
     return np.argsort(key, kind="stable")
 
 
-def blockwise_beta_angles(vertices, faces, normals, cancel=None, block: int = FACE_BLOCK) -> np.ndarray:
-    """:func:`congviz.core.curvature.beta_angles` in blocks of faces, polling ``cancel`` between them."""
+def blockwise_beta_angles(vertices, faces, normals, cancel=None, block: int | None = None) -> np.ndarray:
+    """:func:`congviz.core.curvature.beta_angles` in blocks of faces (``block``, default
+    :data:`FACE_BLOCK`), polling ``cancel`` between them."""
     faces = np.asarray(faces, dtype=np.int64)
+    block = block or FACE_BLOCK
     out = []
     for s in range(0, max(len(faces), 1), block):
         _poll(cancel, "β angles")
@@ -83,11 +85,13 @@ def _scatter(out: dict | None, rows, part: FaceCurvatures, F: int) -> dict:
 
 
 def blockwise_face_curvatures(vertices, faces, normals, version: int = 2, patch: str = "face", *,
-                              cancel=None, block: int = FACE_BLOCK, patch_block: int = PATCH_BLOCK
+                              cancel=None, block: int | None = None, patch_block: int | None = None
                               ) -> FaceCurvatures:
     """``patch_curvatures(face_curvatures(...), patch)`` (Eq. 13, then the Steiner patch mean) in
-    blocks of faces, polling ``cancel`` (a ``threading.Event`` or a callable) before every block;
-    raises :class:`congviz.core.linalg.Cancelled` when it is set."""
+    blocks of faces (``block``, ``patch_block``; defaults :data:`FACE_BLOCK`, :data:`PATCH_BLOCK`),
+    polling ``cancel`` (a ``threading.Event`` or a callable) before every block; raises
+    :class:`congviz.core.linalg.Cancelled` when it is set."""
+    block, patch_block = block or FACE_BLOCK, patch_block or PATCH_BLOCK
     a = np.asarray(vertices, dtype=np.float64)
     faces = np.asarray(faces, dtype=np.int64)
     F = len(faces)

@@ -394,10 +394,14 @@ def optimize_normals(
                 converged = True
                 break
             if JT is None:
+                if _is_cancelled(cancel):
+                    raise Cancelled
                 JT = _reduced_jacobian(a, faces, e, version, edges, T, free_index, row_order, jac_cache, cancel)
                 if _is_cancelled(cancel):  # building J is the longest stretch between CG iterations
                     raise Cancelled
             A = _NormalMatrix(JT, mu)
+            if _is_cancelled(cancel):
+                raise Cancelled
             if damping:
                 A.shift += damping * A.mean_diagonal()
             if hessian == "riemannian" and version != 1:
@@ -405,6 +409,8 @@ def optimize_normals(
                 lam = np.einsum("vd,vd->v", e[slots], G[slots] + mu * (e[slots] - e0[slots]))
                 A.shift -= np.repeat(np.minimum(lam, 0.5 * mu), 2)
             M = A.preconditioner(preconditioner, cancel)
+            if _is_cancelled(cancel):
+                raise Cancelled
             if it == 0:
                 rtol, atol = solver_rtol, solver_rtol * 1e-3 * g_first
             elif forcing is None:
