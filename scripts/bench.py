@@ -19,8 +19,9 @@ reported). congviz = ``load_mesh`` + ``analyze`` with its defaults (``--set`` ov
 e.g. ``--set regularization=100``); anchor = ``igl.read_triangle_mesh`` + ``igl.principal_curvature``
 on the same file. Reported per row: faces, load, compute, libigl (its load + curvature), ratio
 (whole congviz / whole anchor), Gauss-Newton steps, CG iterations, converged, peak memory (RSS), and
-the longest stretch between two cancel checks in the optimiser (the app's worker cancels and
-reports progress there) and the time before the first / after the last check.
+the longest stretch of ``analyze`` without a cancel check (the app's worker can stop a run only at
+those checks): its CPU time (this thread's: what the wall time is on an idle machine), its wall
+time, and the two checks it lies between; plus the 1-minute load average when the row finished.
 
 ``--with estimators,lines,moving,app`` also runs the other benchmark scripts (bench_estimators.py:
 jet fit and normal cycles at 100k faces beside libigl; bench_lines.py: a full seeding traced on a
@@ -108,26 +109,41 @@ def _prepare(spec, meshes, tmp) -> tuple[str, str]:
 
 
 class _CancelProbe:
-    """A cancel callable that never cancels and records when it was asked.
+    """A cancel callable that never cancels and records when (wall clock and this thread's CPU
+    time) and from where it was asked.
 
-    ``longest`` is the longest time between two checks inside the optimiser; ``before``/``after``
-    the time from the start of ``analyze`` to the first check and from the last check to its end
-    (normals, set-up, face curvatures: the app's worker cannot cancel there either).
+    ``gaps`` gives the longest time between two checks inside the optimiser, the time from the start
+    of ``analyze`` to the first check and from the last check to its end, and the longest stretch
+    without a check over the whole run (start and end included) with the places it lies between.
+    The CPU time of the stretch is what the wall time would be on an idle machine (the machine is
+    shared: under load the wall time of a stretch grows with the other jobs).
     """
 
     def __init__(self):
-        self.times = []
+        self.times, self.cpu, self.where = [], [], []
 
     def __call__(self) -> bool:
+        import traceback
+
         self.times.append(time.perf_counter())
+        self.cpu.append(time.thread_time())
+        f = traceback.extract_stack(limit=3)[0]  # the caller of linalg.is_cancelled
+        self.where.append(f"{Path(f.filename).stem}.{f.name}")
         return False
 
-    def gaps(self, start, end):
+    def gaps(self, start, end, cpu_start, cpu_end):
         import numpy as np
 
         t = self.times
-        inner = float(np.max(np.diff(t))) if len(t) > 1 else 0.0
-        return inner, (t[0] - start if t else end - start), (end - t[-1] if t else 0.0)
+        opt = [x for x, w in zip(t, self.where, strict=True) if w.startswith(("optimize.", "linalg."))]
+        inner = float(np.max(np.diff(opt))) if len(opt) > 1 else 0.0
+        wall = np.diff([start] + t + [end])
+        cpu = np.diff([cpu_start] + self.cpu + [cpu_end])
+        places = ["start"] + self.where + ["end"]
+        k = int(np.argmax(cpu))
+        return {"inner": inner, "before": (t[0] - start if t else end - start), "after": (end - t[-1] if t else 0.0),
+                "longest_cpu": float(cpu[k]), "longest_wall": float(wall[k]), "longest_wall_any": float(wall.max()),
+                "longest_between": f"{places[k]} → {places[k + 1]}", "polls": len(t)}
 
 
 def _case(spec, meshes, repeat, overrides, queue):
@@ -159,19 +175,24 @@ def _case(spec, meshes, repeat, overrides, queue):
             probe = _CancelProbe()
             t0 = time.perf_counter()
             m, _ = load_mesh(path)
-            t1 = time.perf_counter()
+            t1, c1 = time.perf_counter(), time.thread_time()
             res = analysis.analyze(m, cancel=probe, **overrides)
-            t2 = time.perf_counter()
-            gap, before, after = probe.gaps(t1, t2)
+            t2, c2 = time.perf_counter(), time.thread_time()
+            gaps = probe.gaps(t1, t2, c1, c2)
             v, f = igl.read_triangle_mesh(path)
             igl.principal_curvature(v, f)
             t3 = time.perf_counter()
             rep = reports[-1] if reports else None
             rows.append({"load": t1 - t0, "compute": t2 - t1, "igl": t3 - t2, "ratio": (t2 - t0) / (t3 - t2),
                          "steps": res.iterations, "cg": None if rep is None else rep.cg_iterations,
-                         "converged": bool(res.converged), "cancel_gap": gap, "before": before, "after": after})
+                         "converged": bool(res.converged), "cancel_gap": gaps["inner"], "before": gaps["before"],
+                         "after": gaps["after"], "longest_cpu": gaps["longest_cpu"],
+                         "longest_wall": gaps["longest_wall"], "longest_wall_any": gaps["longest_wall_any"],
+                         "longest_between": gaps["longest_between"], "polls": gaps["polls"]})
     med = {k: statistics.median(r[k] for r in rows)
-           for k in ("load", "compute", "igl", "ratio", "cancel_gap", "before", "after")}
+           for k in ("load", "compute", "igl", "ratio", "cancel_gap", "before", "after", "longest_cpu",
+                     "longest_wall", "longest_wall_any")}
+    worst = max(rows, key=lambda r: r["longest_cpu"])
     queue.put({
         "mesh": label, "faces": int(m.n_faces), "load_s": med["load"], "compute_s": med["compute"],
         "igl_s": med["igl"], "ratio": med["ratio"], "ratios": [r["ratio"] for r in rows],
@@ -180,7 +201,10 @@ def _case(spec, meshes, repeat, overrides, queue):
             r["steps"] >= res.settings.max_iterations for r in rows),
         "peak_rss_gb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024**2,
         "longest_without_cancel_check_s": med["cancel_gap"], "before_first_check_s": med["before"],
-        "after_last_check_s": med["after"], "repeats": repeat, "settings": overrides,
+        "after_last_check_s": med["after"], "longest_stretch_cpu_s": med["longest_cpu"],
+        "longest_stretch_wall_s": med["longest_wall"], "longest_wall_stretch_any_s": med["longest_wall_any"],
+        "longest_stretch_between": worst["longest_between"], "cancel_polls": worst["polls"],
+        "load_average": os.getloadavg()[0], "repeats": repeat, "settings": overrides,
     })
 
 
@@ -248,8 +272,9 @@ def main(argv=None) -> int:
                   f"{row['compute_s']:6.2f} s  libigl {row['igl_s']:6.2f} s  ratio {row['ratio']:5.2f}  "
                   f"GN {row['gauss_newton_steps']:2d}  CG {row['cg_iterations']:5d}  "
                   f"{'converged' if row['converged'] else 'NOT converged'}  peak {row['peak_rss_gb']:.2f} GB  "
-                  f"cancel gap {1e3 * row['longest_without_cancel_check_s']:.0f} ms (set-up "
-                  f"{row['before_first_check_s']:.2f} s, after {row['after_last_check_s']:.2f} s)", flush=True)
+                  f"longest stretch without a cancel check {1e3 * row['longest_stretch_cpu_s']:.0f} ms CPU "
+                  f"({1e3 * row['longest_stretch_wall_s']:.0f} ms wall; {row['longest_stretch_between']}), "
+                  f"{row['cancel_polls']} checks  load {row['load_average']:.1f}", flush=True)
     if args.json:
         print(json.dumps(rows, indent=1))
     import subprocess

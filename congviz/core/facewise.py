@@ -23,8 +23,10 @@ from congviz.core.linalg import Cancelled, is_cancelled
 
 #: Faces per block (Eq. 13: ~0.1 s per block at 1M faces on the 2-core test machine).
 FACE_BLOCK = 65536
-#: Faces per block of the patch means (each block also touches its halo of neighbouring faces).
+#: Faces per block of the patch means (each block also touches its halo of neighbouring faces, so
+#: blocks cost ~30 % more than one piece: meshes up to PATCH_ONE_PIECE faces take one piece, ~0.2 s).
 PATCH_BLOCK = 32768
+PATCH_ONE_PIECE = 131072
 
 
 def _poll(cancel, what: str) -> None:
@@ -88,9 +90,11 @@ def blockwise_face_curvatures(vertices, faces, normals, version: int = 2, patch:
                               cancel=None, block: int | None = None, patch_block: int | None = None
                               ) -> FaceCurvatures:
     """``patch_curvatures(face_curvatures(...), patch)`` (Eq. 13, then the Steiner patch mean) in
-    blocks of faces (``block``, ``patch_block``; defaults :data:`FACE_BLOCK`, :data:`PATCH_BLOCK`),
+    blocks of faces (``block``, ``patch_block``; defaults :data:`FACE_BLOCK`, :data:`PATCH_BLOCK`, and
+    the patch means in one piece up to :data:`PATCH_ONE_PIECE` faces),
     polling ``cancel`` (a ``threading.Event`` or a callable) before every block; raises
     :class:`congviz.core.linalg.Cancelled` when it is set."""
+    one_piece = max(patch_block or PATCH_ONE_PIECE, patch_block or PATCH_BLOCK)  # faces for one-piece patch means
     block, patch_block = block or FACE_BLOCK, patch_block or PATCH_BLOCK
     a = np.asarray(vertices, dtype=np.float64)
     faces = np.asarray(faces, dtype=np.int64)
@@ -107,7 +111,7 @@ def blockwise_face_curvatures(vertices, faces, normals, version: int = 2, patch:
     if patch == "face" or F == 0:
         return curv
     _poll(cancel, "patch curvatures")
-    if F <= patch_block:
+    if F <= one_piece:
         return patch_curvatures(a, faces, curv, patch)
     # vertex → incident faces (CSR rows), for the halo of each block
     VF = sp.csr_matrix((np.ones(3 * F, dtype=np.int8), (faces.reshape(-1), np.repeat(np.arange(F), 3))),

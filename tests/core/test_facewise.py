@@ -86,6 +86,7 @@ def tiny_blocks(monkeypatch):
     monkeypatch.setattr(optimize, "_ROW_BLOCK", 256)
     monkeypatch.setattr(facewise, "FACE_BLOCK", 256)
     monkeypatch.setattr(facewise, "PATCH_BLOCK", 128)
+    monkeypatch.setattr(facewise, "PATCH_ONE_PIECE", 0)
 
 
 def test_every_stage_of_analyze_polls_cancel_per_block(tiny_blocks):
