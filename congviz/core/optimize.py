@@ -108,7 +108,7 @@ def _setup_poll(cancel) -> None:
         raise Cancelled
 
 
-def _bandwidth_order(faces, free, V) -> np.ndarray:
+def _bandwidth_order(faces, free, V, cancel=None) -> np.ndarray:
     """The free vertices in reverse Cuthill-McKee order of the mesh graph."""
     from scipy.sparse.csgraph import reverse_cuthill_mckee
 
@@ -116,7 +116,10 @@ def _bandwidth_order(faces, free, V) -> np.ndarray:
         return free
     he = np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]])
     G = sp.csr_matrix((np.ones(len(he)), (he[:, 0], he[:, 1])), shape=(V, V))
-    perm = reverse_cuthill_mckee((G + G.T).tocsr(), symmetric_mode=True)
+    _setup_poll(cancel)
+    G = (G + G.T).tocsr()
+    _setup_poll(cancel)
+    perm = reverse_cuthill_mckee(G, symmetric_mode=True)
     is_free = np.zeros(V, dtype=bool)
     is_free[free] = True
     return perm[is_free[perm]].astype(np.int64)
@@ -150,15 +153,32 @@ def _coefficients(a, faces, e, version, edges, cancel=None):
     return np.concatenate(idx), np.concatenate(coeff)
 
 
-def _linear_jacobian(idx, coeff, V) -> sp.csr_matrix:
+def _block_columns(idx, k, cancel=None, index_map=None):
+    """CSR column indices ``k·m(idx[q, c]) + d`` (``d < k``) of rows whose entries come ``k`` per
+    index, and the matching ``indptr`` (``m`` = ``index_map``, default the identity), computed in
+    row blocks with a cancel poll each; int32 where they fit (no conversion in ``csr_matrix``)."""
+    R, C = idx.shape
+    top = k * (int(idx.max(initial=0)) + 1) if index_map is None else k * (int(index_map.max(initial=0)) + 1)
+    dt = np.int32 if max(top, C * k * R) < 2**31 - 1 else np.int64
+    cols = np.empty((R, C, k), dtype=dt)
+    step = np.arange(k, dtype=dt)
+    for s in range(0, R, _ROW_BLOCK):
+        if is_cancelled(cancel):
+            raise Cancelled
+        i = idx[s : s + _ROW_BLOCK]
+        i = i if index_map is None else index_map[i]
+        np.add((k * i).astype(dt)[:, :, None], step, out=cols[s : s + _ROW_BLOCK])
+    return cols.reshape(-1), np.arange(0, C * k * R + 1, C * k, dtype=dt)
+
+
+def _linear_jacobian(idx, coeff, V, cancel=None) -> sp.csr_matrix:
     """``∂r/∂e`` (``R × 3V``, CSR built directly) from the compact form of :func:`residual_coefficients`.
 
     Equals :func:`jacobian_v2` / :func:`jacobian_v3` (tests/core/test_linalg.py) without their
     COO → CSR conversion, which is the slowest part of the set-up at 1M faces.
     """
     R, C = idx.shape
-    cols = (3 * idx[:, :, None] + np.arange(3)).reshape(-1)
-    indptr = np.arange(0, 3 * C * R + 1, 3 * C)
+    cols, indptr = _block_columns(idx, 3, cancel)
     return sp.csr_matrix((np.ascontiguousarray(coeff, dtype=float).reshape(-1), cols, indptr), shape=(R, 3 * V))
 
 
@@ -181,10 +201,8 @@ def _reduced_jacobian(a, faces, e, version, edges, T, free_index, row_order=None
     idx, coeff = cache["idx"], cache["coeff"]
     R, C = idx.shape
     if "cols" not in cache:
-        fi = free_index[idx]
-        cache["fixed"] = fi < 0
-        cache["cols"] = (2 * np.maximum(fi, 0)[:, :, None] + np.arange(2)).reshape(-1)
-        cache["indptr"] = np.arange(0, 2 * C * R + 1, 2 * C)
+        cache["fixed"] = free_index[idx] < 0
+        cache["cols"], cache["indptr"] = _block_columns(idx, 2, cancel, np.maximum(free_index, 0))
         cache["nf"] = int((free_index >= 0).sum())
     data = np.empty((R, C, 2))
     for s in range(0, R, _ROW_BLOCK):  # in blocks: a cancel point each, and T[idx] stays small
@@ -321,8 +339,7 @@ def optimize_normals(
         else:
             # Eqs. 7* and 11 are linear in e: one set of coefficients gives D and the reduced Jacobians
             idx0, coeff0 = _coefficients(a, faces, e0, version, edges, cancel)
-            _setup_poll(cancel)
-            D = _linear_jacobian(idx0, coeff0, V)
+            D = _linear_jacobian(idx0, coeff0, V, cancel)
 
             def residual(e):
                 return D @ e.reshape(-1)  # Eqs. 7* and 11 are linear: r = D e
@@ -330,7 +347,7 @@ def optimize_normals(
         # Unknowns in reverse Cuthill-McKee order and residuals sorted by their first unknown: the
         # sparse products then touch memory nearly in order (~1.5x faster CG on scrambled meshes).
         _setup_poll(cancel)
-        slots = _bandwidth_order(faces, free, V)
+        slots = _bandwidth_order(faces, free, V, cancel)
         _setup_poll(cancel)
         free_index = np.full(V, -1, dtype=np.int64)
         free_index[slots] = np.arange(slots.size)
