@@ -255,8 +255,7 @@ def _jet_block(pts, vn_all, idx, mask, start, expo, frame):
     cnt = np.maximum(wsum - 1.0, 1.0)  # the vertex itself is at distance 0
     h = np.sqrt((x * x + y * y).sum(axis=1) / cnt)
     h = np.where(h > 0, h, 1.0)
-    hinv = (1.0 / h)[:, None]
-    u, v, zz = x * hinv, y * hinv, z * hinv
+    u, v, zz = x / h[:, None], y / h[:, None], z / h[:, None]
 
     # Transposed design matrix (rows of padded neighbours are zeroed through the weights).
     At = _design_transposed(u, v, w, expo)

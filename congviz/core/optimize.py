@@ -385,14 +385,15 @@ def optimize_normals(
             T = tangent_bases(e)
             if _is_cancelled(cancel):
                 raise Cancelled
+            Ts, ds = T[slots], e[slots] - e0[slots]  # the free vertices in slot order, gathered once
             if version == 1:
                 JT = _reduced_jacobian(a, faces, e, version, edges, T, free_index, row_order, jac_cache, cancel)
                 g = JT.T @ r[row_order]
             else:  # linear residual r = D e: the gradient needs no new Jacobian (cheap convergence test)
                 JT = None
-                G = (D.T @ r).reshape(V, 3)
-                g = np.einsum("vkd,vd->vk", T[slots], G[slots]).reshape(-1)
-            g = g + mu * np.einsum("vkd,vd->vk", T[slots], e[slots] - e0[slots]).reshape(-1)
+                Gs = (D.T @ r).reshape(V, 3)[slots]
+                g = np.einsum("vkd,vd->vk", Ts, Gs).reshape(-1)
+            g = g + mu * np.einsum("vkd,vd->vk", Ts, ds).reshape(-1)
 
             def cb(_xk):
                 nonlocal cg_total
@@ -423,7 +424,7 @@ def optimize_normals(
                 A.shift += damping * A.mean_diagonal()
             if hessian == "riemannian" and version != 1:
                 # Weingarten term of the sphere constraint: λ_i = e_i · (Dᵀ r + μ (e − e0))_i
-                lam = np.einsum("vd,vd->v", e[slots], G[slots] + mu * (e[slots] - e0[slots]))
+                lam = np.einsum("vd,vd->v", e[slots], Gs + mu * ds)
                 A.shift -= np.repeat(np.minimum(lam, 0.5 * mu), 2)
             M = A.preconditioner(preconditioner, cancel)
             if _is_cancelled(cancel):
@@ -437,7 +438,7 @@ def optimize_normals(
                 rtol, atol = forcing, 0.1 * gradient_tolerance * g_first
             x = conjugate_gradients(A, -g, M, rtol=rtol, atol=atol, callback=cb).x
             step = np.zeros((V, 3))
-            step[slots] = np.einsum("vk,vkd->vd", x.reshape(-1, 2), T[slots])
+            step[slots] = np.einsum("vk,vkd->vd", x.reshape(-1, 2), Ts)
             # Backtracking on the retracted step (rarely needed: versions 2/3 are nearly quadratic).
             alpha = 1.0
             while True:
