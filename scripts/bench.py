@@ -18,7 +18,8 @@ process (interleaved, because the machine is shared: the ratio is taken per repe
 reported). congviz = ``load_mesh`` + ``analyze`` with its defaults (``--set`` overrides settings,
 e.g. ``--set regularization=100``); anchor = ``igl.read_triangle_mesh`` + ``igl.principal_curvature``
 on the same file. Reported per row: faces, load, compute, libigl (its load + curvature), ratio
-(whole congviz / whole anchor), Gauss-Newton steps, CG iterations, converged, peak memory (RSS), and
+(whole congviz / whole anchor; also as a ratio of the process CPU times, which moves less under load),
+Gauss-Newton steps, CG iterations, converged, peak memory (RSS), and
 the longest stretch of ``analyze`` without a cancel check (the app's worker can stop a run only at
 those checks): its CPU time (this thread's: what the wall time is on an idle machine), its wall
 time, and the two checks it lies between; plus the 1-minute load average when the row finished.
@@ -173,29 +174,31 @@ def _case(spec, meshes, repeat, overrides, queue):
         rows = []
         for _ in range(repeat):
             probe = _CancelProbe()
-            t0 = time.perf_counter()
+            t0, p0 = time.perf_counter(), time.process_time()
             m, _ = load_mesh(path)
             t1, c1 = time.perf_counter(), time.thread_time()
             res = analysis.analyze(m, cancel=probe, **overrides)
-            t2, c2 = time.perf_counter(), time.thread_time()
+            t2, c2, p2 = time.perf_counter(), time.thread_time(), time.process_time()
             gaps = probe.gaps(t1, t2, c1, c2)
             v, f = igl.read_triangle_mesh(path)
             igl.principal_curvature(v, f)
-            t3 = time.perf_counter()
+            t3, p3 = time.perf_counter(), time.process_time()
             rep = reports[-1] if reports else None
             rows.append({"load": t1 - t0, "compute": t2 - t1, "igl": t3 - t2, "ratio": (t2 - t0) / (t3 - t2),
+                         "cpu_ratio": (p2 - p0) / max(p3 - p2, 1e-9),
                          "steps": res.iterations, "cg": None if rep is None else rep.cg_iterations,
                          "converged": bool(res.converged), "cancel_gap": gaps["inner"], "before": gaps["before"],
                          "after": gaps["after"], "longest_cpu": gaps["longest_cpu"],
                          "longest_wall": gaps["longest_wall"], "longest_wall_any": gaps["longest_wall_any"],
                          "longest_between": gaps["longest_between"], "polls": gaps["polls"]})
     med = {k: statistics.median(r[k] for r in rows)
-           for k in ("load", "compute", "igl", "ratio", "cancel_gap", "before", "after", "longest_cpu",
+           for k in ("load", "compute", "igl", "ratio", "cpu_ratio", "cancel_gap", "before", "after", "longest_cpu",
                      "longest_wall", "longest_wall_any")}
     worst = max(rows, key=lambda r: r["longest_cpu"])
     queue.put({
         "mesh": label, "faces": int(m.n_faces), "load_s": med["load"], "compute_s": med["compute"],
         "igl_s": med["igl"], "ratio": med["ratio"], "ratios": [r["ratio"] for r in rows],
+        "cpu_ratio": med["cpu_ratio"],
         "gauss_newton_steps": max(r["steps"] for r in rows), "cg_iterations": max((r["cg"] or 0) for r in rows),
         "converged": all(r["converged"] for r in rows), "max_iterations_reached": any(
             r["steps"] >= res.settings.max_iterations for r in rows),
@@ -269,7 +272,8 @@ def main(argv=None) -> int:
         rows.append(row)
         if not args.json:
             print(f"{row['mesh']:12s} {row['faces']:>8d} faces  load {row['load_s']:6.2f} s  compute "
-                  f"{row['compute_s']:6.2f} s  libigl {row['igl_s']:6.2f} s  ratio {row['ratio']:5.2f}  "
+                  f"{row['compute_s']:6.2f} s  libigl {row['igl_s']:6.2f} s  ratio {row['ratio']:5.2f} "
+                  f"(CPU {row['cpu_ratio']:4.2f})  "
                   f"GN {row['gauss_newton_steps']:2d}  CG {row['cg_iterations']:5d}  "
                   f"{'converged' if row['converged'] else 'NOT converged'}  peak {row['peak_rss_gb']:.2f} GB  "
                   f"longest stretch without a cancel check {1e3 * row['longest_stretch_cpu_s']:.0f} ms CPU "
