@@ -279,9 +279,10 @@ def optimize_normals(
     boundary of ``faces``). ``progress`` is
     called after every iteration with a :class:`Progress`; ``cancel`` is a ``threading.Event`` or
     a callable returning True to stop: the report then has ``cancelled=True`` and the best normals
-    so far. Stops when the gradient has dropped by ``gradient_tolerance`` (relative to the first
-    iteration's), the objective stalls (relative decrease below ``tolerance``) or after
-    ``max_iterations``. ``edges`` (the unique edges, e.g. ``TriMesh.edges``) saves recomputing them.
+    so far (the initial ones, with ``c`` and ``n`` NaN, when the set-up is cancelled; it polls too).
+    Stops when the gradient has dropped by ``gradient_tolerance`` (relative to the first iteration's),
+    the objective stalls (relative decrease below ``tolerance``) or after ``max_iterations``.
+    ``edges`` (the unique edges, e.g. ``TriMesh.edges``) saves recomputing them.
 
     Linear solves: the first Gauss-Newton system is solved to ``solver_rtol``; later ones to
     ``forcing`` relative to their own gradient (inexact Newton), but never looser than a tenth of the
