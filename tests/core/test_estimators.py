@@ -381,3 +381,50 @@ def test_jet_fit_and_analyze_can_be_cancelled_before_the_optimiser():
     # itself sees the flag and stops, and analyze computes no curvatures for a cancelled run
     with pytest.raises(Cancelled):
         analyze(mesh, normals="area", regularization=1e-3, patch="face", cancel=ev)
+
+
+def test_batched_jet_fit_equals_a_plain_per_vertex_fit(monkeypatch):
+    """The batched algebra (covariance as PᵀP − ssᵀ/n, matmul normal equations, blocks and query
+    chunks) against the textbook fit written out for single vertices: PCA of the centred
+    neighbourhood, ``np.linalg.lstsq`` of the height function, curvatures of the graph at 0."""
+    from scipy.spatial import cKDTree
+
+    from congviz.core import estimators as est
+    from congviz.core.surfaces import irregular_torus_mesh
+
+    mesh = irregular_torus_mesh(1500)
+    rng = np.random.default_rng(3)
+    mesh = TriMesh(mesh.vertices + 0.05 * mesh.mean_edge_length * rng.standard_normal(mesh.vertices.shape),
+                   mesh.faces)
+    monkeypatch.setattr(est, "_JET_BLOCK", 100)  # many blocks and query chunks, partial last ones
+    monkeypatch.setattr(est, "_QUERY_CHUNK", 300)
+    vc, res = jet_fit_curvatures(mesh, with_residual=True)
+    pts, vn = mesh.vertices, est.area_weighted_vertex_normals(mesh)
+    tree = cKDTree(pts)
+    expo = [(d - j, j) for d in range(4) for j in range(d + 1)]
+    for i in rng.choice(mesh.n_vertices, 40, replace=False):
+        _, nb = tree.query(pts[i], k=25)
+        P = pts[nb] - pts[i]
+        Q = P - P.mean(axis=0)
+        _, vecs = np.linalg.eigh(Q.T @ Q)
+        ez = vecs[:, 0] * np.sign(vecs[:, 0] @ vn[i])
+        ex = vecs[:, 2] - (vecs[:, 2] @ ez) * ez
+        ex /= np.linalg.norm(ex)
+        ey = np.cross(ez, ex)
+        x, y, z = P @ ex, P @ ey, P @ ez
+        h = np.sqrt((x * x + y * y).sum() / 24)
+        A = np.stack([(x / h) ** a * (y / h) ** b for a, b in expo], axis=1)
+        c, *_ = np.linalg.lstsq(A, z / h, rcond=None)
+        rms = np.sqrt(((z / h - A @ c) ** 2).sum() / (25 - 10)) * h
+        spread = np.sqrt(((z - z.mean()) ** 2).mean())
+        c = c * h ** (1.0 - np.array([a + b for a, b in expo]))
+        fx, fy, fxx, fxy, fyy = c[1], c[2], 2 * c[3], c[4], 2 * c[5]
+        W = np.sqrt(1 + fx * fx + fy * fy)
+        E, F, G, L, M, N = 1 + fx * fx, fx * fy, 1 + fy * fy, fxx / W, fxy / W, fyy / W
+        H = 0.5 * (E * N - 2 * F * M + G * L) / (E * G - F * F)
+        K = (L * N - M * M) / (E * G - F * F)
+        normal = (-fx * ex - fy * ey + ez) / W
+        assert vc.H[i] == pytest.approx(H, rel=1e-7, abs=1e-9)
+        assert vc.K[i] == pytest.approx(K, rel=1e-7, abs=1e-9)
+        np.testing.assert_allclose(vc.normal[i], normal, atol=1e-9)
+        np.testing.assert_allclose(res[i], [rms, spread], rtol=1e-7)
