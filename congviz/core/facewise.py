@@ -3,12 +3,12 @@
 Eq. 13 (:func:`congviz.core.curvature.face_curvatures`) and β are per face, and the Steiner patch
 means (:func:`congviz.core.curvature.patch_curvatures`) need only the faces around a face. So
 :func:`blockwise_face_curvatures` computes them on blocks of faces (the patch means on a block
-plus the faces sharing a vertex with it, blocks taken in Morton order of the face barycentres so
-that this halo stays small on any face order). Between two blocks it polls ``cancel`` and raises
+plus the faces sharing a vertex with it, blocks taken in Morton order of the faces' first vertices
+so that this halo stays small on any face order). Between two blocks it polls ``cancel`` and raises
 :class:`congviz.core.linalg.Cancelled`: the app's worker can stop a run after the optimiser within
 a fraction of a second at a million faces, where the one-piece computation takes seconds. The
-results are those of the one-piece functions (the same formulas per face; sums in the same order
-up to rounding).
+results are those of the one-piece functions (the same formulas per face and the same sums:
+bit-identical in tests/core/test_facewise.py).
 """
 
 from __future__ import annotations
