@@ -104,7 +104,12 @@ _is_cancelled = is_cancelled
 _dot = dot
 
 
-def _bandwidth_order(faces, free, V) -> np.ndarray:
+def _setup_poll(cancel) -> None:
+    if is_cancelled(cancel):
+        raise Cancelled
+
+
+def _bandwidth_order(faces, free, V, cancel=None) -> np.ndarray:
     """The free vertices in reverse Cuthill-McKee order of the mesh graph."""
     from scipy.sparse.csgraph import reverse_cuthill_mckee
 
@@ -112,7 +117,10 @@ def _bandwidth_order(faces, free, V) -> np.ndarray:
         return free
     he = np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]])
     G = sp.csr_matrix((np.ones(len(he)), (he[:, 0], he[:, 1])), shape=(V, V))
-    perm = reverse_cuthill_mckee((G + G.T).tocsr(), symmetric_mode=True)
+    _setup_poll(cancel)
+    G = (G + G.T).tocsr()
+    _setup_poll(cancel)
+    perm = reverse_cuthill_mckee(G, symmetric_mode=True)
     is_free = np.zeros(V, dtype=bool)
     is_free[free] = True
     return perm[is_free[perm]].astype(np.int64)
@@ -125,41 +133,84 @@ def _residual_order(idx, free_index) -> np.ndarray:
     return np.argsort(key, kind="stable")
 
 
-def _linear_jacobian(idx, coeff, V) -> sp.csr_matrix:
+#: Residual rows per block of the Jacobian set-up (a cancel point per block: ~50 ms at 1M faces).
+_ROW_BLOCK = 131072
+
+
+def _coefficients(a, faces, e, version, edges, cancel=None):
+    """:func:`residual_coefficients` in blocks of faces (versions 1, 2) or edges (version 3),
+    polling ``cancel`` between them."""
+    rows = edges if version == 3 else faces
+    if len(rows) <= _ROW_BLOCK:
+        return residual_coefficients(a, faces, e, version, edges)
+    idx, coeff = [], []
+    for s in range(0, len(rows), _ROW_BLOCK):
+        if is_cancelled(cancel):
+            raise Cancelled
+        b = rows[s : s + _ROW_BLOCK]
+        i, c = residual_coefficients(a, b, e, version, b) if version == 3 else residual_coefficients(a, b, e, version)
+        idx.append(i)
+        coeff.append(c)
+    return np.concatenate(idx), np.concatenate(coeff)
+
+
+def _block_columns(idx, k, cancel=None, index_map=None):
+    """CSR column indices ``k·m(idx[q, c]) + d`` (``d < k``) of rows whose entries come ``k`` per
+    index, and the matching ``indptr`` (``m`` = ``index_map``, default the identity), computed in
+    row blocks with a cancel poll each; int32 where they fit (no conversion in ``csr_matrix``)."""
+    R, C = idx.shape
+    top = k * (int(idx.max(initial=0)) + 1) if index_map is None else k * (int(index_map.max(initial=0)) + 1)
+    dt = np.int32 if max(top, C * k * R) < 2**31 - 1 else np.int64
+    cols = np.empty((R, C, k), dtype=dt)
+    step = np.arange(k, dtype=dt)
+    for s in range(0, R, _ROW_BLOCK):
+        if is_cancelled(cancel):
+            raise Cancelled
+        i = idx[s : s + _ROW_BLOCK]
+        i = i if index_map is None else index_map[i]
+        np.add((k * i).astype(dt)[:, :, None], step, out=cols[s : s + _ROW_BLOCK])
+    return cols.reshape(-1), np.arange(0, C * k * R + 1, C * k, dtype=dt)
+
+
+def _linear_jacobian(idx, coeff, V, cancel=None) -> sp.csr_matrix:
     """``∂r/∂e`` (``R × 3V``, CSR built directly) from the compact form of :func:`residual_coefficients`.
 
     Equals :func:`jacobian_v2` / :func:`jacobian_v3` (tests/core/test_linalg.py) without their
     COO → CSR conversion, which is the slowest part of the set-up at 1M faces.
     """
     R, C = idx.shape
-    cols = (3 * idx[:, :, None] + np.arange(3)).reshape(-1)
-    indptr = np.arange(0, 3 * C * R + 1, 3 * C)
+    cols, indptr = _block_columns(idx, 3, cancel)
     return sp.csr_matrix((np.ascontiguousarray(coeff, dtype=float).reshape(-1), cols, indptr), shape=(R, 3 * V))
 
 
-def _reduced_jacobian(a, faces, e, version, edges, T, free_index, row_order=None, cache=None) -> sp.csr_matrix:
+def _reduced_jacobian(a, faces, e, version, edges, T, free_index, row_order=None, cache=None,
+                      cancel=None) -> sp.csr_matrix:
     """``∂r/∂x`` for the tangent coordinates ``x`` of the free vertices (``e_v + T_v x_v``).
 
     Built directly in CSR form from :func:`residual_coefficients` (no sparse-sparse products,
     which are slow and hold the GIL for long, stalling the app's event loop); rows in
     ``row_order`` when given. ``cache`` (a dict kept by the caller over the Gauss-Newton steps)
     keeps the sparsity pattern, and for versions 2 and 3 (linear in ``e``) the coefficients.
+    ``cancel`` is polled between blocks of rows (:class:`Cancelled`).
     """
     cache = {} if cache is None else cache
     if "idx" not in cache or version == 1:
-        idx, coeff = residual_coefficients(a, faces, e, version, edges)
+        idx, coeff = _coefficients(a, faces, e, version, edges, cancel)
         if row_order is not None:
             idx, coeff = idx[row_order], coeff[row_order]
         cache["idx"], cache["coeff"] = idx, coeff
     idx, coeff = cache["idx"], cache["coeff"]
     R, C = idx.shape
     if "cols" not in cache:
-        fi = free_index[idx]
-        cache["fixed"] = fi < 0
-        cache["cols"] = (2 * np.maximum(fi, 0)[:, :, None] + np.arange(2)).reshape(-1)
-        cache["indptr"] = np.arange(0, 2 * C * R + 1, 2 * C)
+        cache["fixed"] = free_index[idx] < 0
+        cache["cols"], cache["indptr"] = _block_columns(idx, 2, cancel, np.maximum(free_index, 0))
         cache["nf"] = int((free_index >= 0).sum())
-    data = np.einsum("rcd,rckd->rck", coeff, T[idx])  # R×C×2
+    data = np.empty((R, C, 2))
+    for s in range(0, R, _ROW_BLOCK):  # in blocks: a cancel point each, and T[idx] stays small
+        if is_cancelled(cancel):
+            raise Cancelled
+        b = slice(s, s + _ROW_BLOCK)
+        np.einsum("rcd,rckd->rck", coeff[b], T[idx[b]], out=data[b])  # R×C×2
     data[cache["fixed"]] = 0.0
     return sp.csr_matrix((data.reshape(-1), cache["cols"], cache["indptr"]), shape=(R, 2 * cache["nf"]))
 
@@ -230,9 +281,10 @@ def optimize_normals(
     boundary of ``faces``). ``progress`` is
     called after every iteration with a :class:`Progress`; ``cancel`` is a ``threading.Event`` or
     a callable returning True to stop: the report then has ``cancelled=True`` and the best normals
-    so far. Stops when the gradient has dropped by ``gradient_tolerance`` (relative to the first
-    iteration's), the objective stalls (relative decrease below ``tolerance``) or after
-    ``max_iterations``. ``edges`` (the unique edges, e.g. ``TriMesh.edges``) saves recomputing them.
+    so far (the initial ones, with ``c`` and ``n`` NaN, when the set-up is cancelled; it polls too).
+    Stops when the gradient has dropped by ``gradient_tolerance`` (relative to the first iteration's),
+    the objective stalls (relative decrease below ``tolerance``) or after ``max_iterations``.
+    ``edges`` (the unique edges, e.g. ``TriMesh.edges``) saves recomputing them.
 
     Linear solves: the first Gauss-Newton system is solved to ``solver_rtol``; later ones to
     ``forcing`` relative to their own gradient (inexact Newton), but never looser than a tenth of the
@@ -281,30 +333,42 @@ def optimize_normals(
     free = np.flatnonzero(~fixed)
     mu = float(regularization)
 
-    if version == 1:
-        def residual(e):
-            return residuals_v1(a, faces, e)
-    else:
-        # Eqs. 7* and 11 are linear in e: one set of coefficients gives D and the reduced Jacobians
-        idx0, coeff0 = residual_coefficients(a, faces, e0, version, edges)
-        D = _linear_jacobian(idx0, coeff0, V)
+    # The set-up polls ``cancel`` too (it takes seconds at 1M faces): a cancel there returns the
+    # initial normals unchanged.
+    try:
+        if version == 1:
+            def residual(e):
+                return residuals_v1(a, faces, e)
+        else:
+            # Eqs. 7* and 11 are linear in e: one set of coefficients gives D and the reduced Jacobians
+            idx0, coeff0 = _coefficients(a, faces, e0, version, edges, cancel)
+            D = _linear_jacobian(idx0, coeff0, V, cancel)
 
-        def residual(e):
-            return D @ e.reshape(-1)  # Eqs. 7* and 11 are linear: r = D e
+            def residual(e):
+                return D @ e.reshape(-1)  # Eqs. 7* and 11 are linear: r = D e
 
-    # Unknowns in reverse Cuthill-McKee order and residuals sorted by their first unknown: the
-    # sparse products then touch memory nearly in order (~1.5x faster CG on scrambled meshes).
-    slots = _bandwidth_order(faces, free, V)
-    free_index = np.full(V, -1, dtype=np.int64)
-    free_index[slots] = np.arange(slots.size)
-    row_order = _residual_order(faces if version != 3 else edges, free_index)
-    jac_cache: dict = {}
-    if version != 1:
-        jac_cache["idx"], jac_cache["coeff"] = idx0[row_order], coeff0[row_order]
+        # Unknowns in reverse Cuthill-McKee order and residuals sorted by their first unknown: the
+        # sparse products then touch memory nearly in order (~1.5x faster CG on scrambled meshes).
+        _setup_poll(cancel)
+        slots = _bandwidth_order(faces, free, V, cancel)
+        _setup_poll(cancel)
+        free_index = np.full(V, -1, dtype=np.int64)
+        free_index[slots] = np.arange(slots.size)
+        row_order = _residual_order(faces if version != 3 else edges, free_index)
+        jac_cache: dict = {}
+        if version != 1:
+            _setup_poll(cancel)
+            jac_cache["idx"], jac_cache["coeff"] = idx0[row_order], coeff0[row_order]
+        _setup_poll(cancel)
 
-    def objective(e, r):
-        d = e[free] - e0[free]
-        return float(r @ r + mu * np.einsum("ij,ij->", d, d))
+        def objective(e, r):
+            d = e[free] - e0[free]
+            return float(r @ r + mu * np.einsum("ij,ij->", d, d))
+    except Cancelled:
+        return OptimizeReport(normals=e0.copy(), version=int(version), c=float("nan"), n=float("nan"),
+                              c_initial=float("nan"), iterations=0, seconds=time.perf_counter() - t0,
+                              converged=False, cancelled=True, flipped=np.zeros(V, dtype=bool),
+                              regularization=mu, free_boundary=bool(free_boundary), history=[])
 
     e = e0.copy()
     r = residual(e)
@@ -322,14 +386,17 @@ def optimize_normals(
             if _is_cancelled(cancel):
                 raise Cancelled
             T = tangent_bases(e)
+            if _is_cancelled(cancel):
+                raise Cancelled
+            Ts, ds = T[slots], e[slots] - e0[slots]  # the free vertices in slot order, gathered once
             if version == 1:
-                JT = _reduced_jacobian(a, faces, e, version, edges, T, free_index, row_order, jac_cache)
+                JT = _reduced_jacobian(a, faces, e, version, edges, T, free_index, row_order, jac_cache, cancel)
                 g = JT.T @ r[row_order]
             else:  # linear residual r = D e: the gradient needs no new Jacobian (cheap convergence test)
                 JT = None
-                G = (D.T @ r).reshape(V, 3)
-                g = np.einsum("vkd,vd->vk", T[slots], G[slots]).reshape(-1)
-            g = g + mu * np.einsum("vkd,vd->vk", T[slots], e[slots] - e0[slots]).reshape(-1)
+                Gs = (D.T @ r).reshape(V, 3)[slots]
+                g = np.einsum("vkd,vd->vk", Ts, Gs).reshape(-1)
+            g = g + mu * np.einsum("vkd,vd->vk", Ts, ds).reshape(-1)
 
             def cb(_xk):
                 nonlocal cg_total
@@ -348,17 +415,23 @@ def optimize_normals(
                 converged = True
                 break
             if JT is None:
-                JT = _reduced_jacobian(a, faces, e, version, edges, T, free_index, row_order, jac_cache)
+                if _is_cancelled(cancel):
+                    raise Cancelled
+                JT = _reduced_jacobian(a, faces, e, version, edges, T, free_index, row_order, jac_cache, cancel)
                 if _is_cancelled(cancel):  # building J is the longest stretch between CG iterations
                     raise Cancelled
             A = _NormalMatrix(JT, mu)
+            if _is_cancelled(cancel):
+                raise Cancelled
             if damping:
                 A.shift += damping * A.mean_diagonal()
             if hessian == "riemannian" and version != 1:
                 # Weingarten term of the sphere constraint: λ_i = e_i · (Dᵀ r + μ (e − e0))_i
-                lam = np.einsum("vd,vd->v", e[slots], G[slots] + mu * (e[slots] - e0[slots]))
+                lam = np.einsum("vd,vd->v", e[slots], Gs + mu * ds)
                 A.shift -= np.repeat(np.minimum(lam, 0.5 * mu), 2)
             M = A.preconditioner(preconditioner, cancel)
+            if _is_cancelled(cancel):
+                raise Cancelled
             if it == 0:
                 rtol, atol = solver_rtol, solver_rtol * 1e-3 * g_first
             elif forcing is None:
@@ -368,7 +441,7 @@ def optimize_normals(
                 rtol, atol = forcing, 0.1 * gradient_tolerance * g_first
             x = conjugate_gradients(A, -g, M, rtol=rtol, atol=atol, callback=cb).x
             step = np.zeros((V, 3))
-            step[slots] = np.einsum("vk,vkd->vd", x.reshape(-1, 2), T[slots])
+            step[slots] = np.einsum("vk,vkd->vd", x.reshape(-1, 2), Ts)
             # Backtracking on the retracted step (rarely needed: versions 2/3 are nearly quadratic).
             alpha = 1.0
             while True:
