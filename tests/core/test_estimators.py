@@ -427,4 +427,5 @@ def test_batched_jet_fit_equals_a_plain_per_vertex_fit(monkeypatch):
         assert vc.H[i] == pytest.approx(H, rel=1e-7, abs=1e-9)
         assert vc.K[i] == pytest.approx(K, rel=1e-7, abs=1e-9)
         np.testing.assert_allclose(vc.normal[i], normal, atol=1e-9)
-        np.testing.assert_allclose(res[i], [rms, spread], rtol=1e-7)
+        offset = c[0]  # the vertex's signed offset from its jet (the constant term, real units)
+        np.testing.assert_allclose(res[i], [rms, spread, offset], rtol=1e-7, atol=1e-12)
