@@ -692,11 +692,11 @@ def analyze(
         e0 = _normalize(np.array(jet.normal), lambda: vertex_normals(mesh, "area"))
     else:
         e0 = vertex_normals(mesh, settings.normals)
-    for step in ("edges", "noise"):  # cancel points around the mesh's edge list (one sort: ~0.3 s at 1M faces)
-        if is_cancelled(cancel):
-            raise Cancelled("analysis cancelled")
-        if step == "edges":
-            _ = mesh.edges
+    if is_cancelled(cancel):
+        raise Cancelled("analysis cancelled")
+    mesh.compute_edges(cancel)  # the edge list: a sort in buckets, polling cancel between them
+    if is_cancelled(cancel):
+        raise Cancelled("analysis cancelled")
     level, ratio, corr = noise_estimate(mesh, fit_residual) if fit_residual is not None else (float("nan"),) * 3
     noisy = is_noisy(ratio, corr)
     if settings.regularization is not None:

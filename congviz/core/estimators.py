@@ -84,9 +84,8 @@ def _as_mesh(mesh) -> TriMesh:
 
 
 def area_weighted_vertex_normals(mesh: TriMesh) -> np.ndarray:
-    """Unit vertex normals: sum of the incident faces' ``(a_j − a_i) × (a_k − a_i)`` (winding side)."""
-    n = np.asarray(mesh.vertex_face_matrix @ mesh.face_cross)
-    return _unit(n)
+    """Unit area-weighted vertex normals (winding side): :attr:`TriMesh.area_weighted_normals`, writable copy."""
+    return np.array(mesh.area_weighted_normals)
 
 
 def _perpendicular(n: np.ndarray) -> np.ndarray:

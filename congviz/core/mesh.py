@@ -24,14 +24,43 @@ def half_edges_of(faces) -> np.ndarray:
     return np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]], axis=0)
 
 
-def edges_of(faces, n_vertices: int | None = None) -> tuple[np.ndarray, np.ndarray]:
+#: Half-edges per bucket of :func:`edges_of` (one ``np.unique`` each, with a cancel poll between).
+EDGE_BUCKET = 1 << 19
+
+
+def edges_of(faces, n_vertices: int | None = None, *, cancel=None) -> tuple[np.ndarray, np.ndarray]:
     """``(edges, half_edge_to_edge)`` of an ``F×3`` array: the ``E×2`` unique undirected edges
     (``edges[:,0] < edges[:,1]``, lexicographic order) and the edge of every half-edge
-    (:func:`half_edges_of` order). :attr:`TriMesh.edges` caches it."""
+    (:func:`half_edges_of` order). :attr:`TriMesh.edges` caches it.
+
+    Big meshes are sorted in buckets of the lower vertex (a stable radix sort of small bucket ids,
+    then one ``np.unique`` per bucket: the same result as one ``np.unique``), polling ``cancel``
+    (a ``threading.Event`` or a callable) between buckets; raises :class:`~congviz.core.linalg.Cancelled`.
+    """
+    from congviz.core.linalg import Cancelled, is_cancelled
+
     he = half_edges_of(np.asarray(faces, dtype=np.int64))
     lo, hi = he.min(axis=1), he.max(axis=1)
     n = max(int(n_vertices) if n_vertices is not None else (int(hi.max()) + 1 if hi.size else 1), 1)
-    keys, inverse = np.unique(lo * n + hi, return_inverse=True)  # 1-D keys: fast
+    key = lo * n + hi  # 1-D keys, ordered by the lower vertex first
+    n_buckets = min(-(-len(key) // EDGE_BUCKET), 1 << 15)
+    if n_buckets <= 1:
+        keys, inverse = np.unique(key, return_inverse=True)
+    else:
+        bucket = (lo * n_buckets // n).astype(np.int16)  # monotone in lo: buckets are key ranges
+        order = np.argsort(bucket, kind="stable")  # radix sort of 16-bit ids
+        ends = np.searchsorted(bucket[order], np.arange(1, n_buckets + 1), side="left")
+        parts, inverse, start, offset = [], np.empty(len(key), dtype=np.int64), 0, 0
+        for end in ends:
+            if is_cancelled(cancel):
+                raise Cancelled("edge list cancelled")
+            rows = order[start:end]
+            u, inv = np.unique(key[rows], return_inverse=True)
+            inverse[rows] = inv.reshape(-1) + offset
+            parts.append(u)
+            offset += len(u)
+            start = end
+        keys = np.concatenate(parts)
     return np.stack([keys // n, keys % n], axis=1), inverse.reshape(-1)
 
 
@@ -148,6 +177,12 @@ class TriMesh:
     @cached_property
     def _edge_map(self) -> tuple[np.ndarray, np.ndarray]:
         return edges_of(self.faces, self.n_vertices)
+
+    def compute_edges(self, cancel=None) -> None:
+        """Build (and cache) :attr:`edges` now, polling ``cancel`` between buckets of the sort
+        (:func:`edges_of`): the one step of a big mesh's set-up that is a single long sort."""
+        if "_edge_map" not in self.__dict__:
+            self.__dict__["_edge_map"] = edges_of(self.faces, self.n_vertices, cancel=cancel)
 
     @cached_property
     def edges(self) -> np.ndarray:

@@ -21,7 +21,7 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 from congviz.core.linalg import Cancelled, conjugate_gradients, dot, is_cancelled, tangent_bases
-from congviz.core.mesh import TriMesh
+from congviz.core.mesh import TriMesh, edges_of
 from congviz.core.normality import (
     VERSIONS,
     jacobian_v1,
@@ -141,9 +141,8 @@ def umbrella_laplacian(faces: np.ndarray, n_vertices: int) -> sp.csr_matrix:
     Vertices without neighbours get an empty row.
     """
     faces = np.asarray(faces, dtype=np.int64)
-    he = np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]], axis=0)
-    key = np.sort(he, axis=1)
-    edges, count = np.unique(key, axis=0, return_counts=True)
+    edges, he_edge = edges_of(faces, n_vertices)
+    count = np.bincount(he_edge, minlength=len(edges))
     bnd_edges = edges[count == 1]
     on_bnd = np.zeros(n_vertices, dtype=bool)
     on_bnd[bnd_edges.reshape(-1)] = True

@@ -39,6 +39,7 @@ from congviz.core.linalg import (
     normal_matrix_lower,
     tangent_bases,
 )
+from congviz.core.mesh import half_edges_of
 from congviz.core.normality import (
     residual_coefficients,
     residuals_v1,
@@ -115,7 +116,7 @@ def _bandwidth_order(faces, free, V, cancel=None) -> np.ndarray:
 
     if free.size < 3:
         return free
-    he = np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]])
+    he = half_edges_of(faces)
     G = sp.csr_matrix((np.ones(len(he)), (he[:, 0], he[:, 1])), shape=(V, V))
     _setup_poll(cancel)
     G = (G + G.T).tocsr()

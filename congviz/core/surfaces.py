@@ -15,7 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from congviz.core.mesh import TriMesh
+from congviz.core.mesh import TriMesh, edges_of
 
 
 @dataclass(frozen=True)
@@ -131,9 +131,7 @@ def _icosahedron():
 
 def _subdivide(v, f):
     """Loop-style 1→4 midpoint subdivision (vectorised)."""
-    he = np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]])
-    key = np.sort(he, axis=1)
-    edges, inv = np.unique(key, axis=0, return_inverse=True)
+    edges, inv = edges_of(f, v.shape[0])
     inv = inv.reshape(3, -1).T + v.shape[0]
     mid = 0.5 * (v[edges[:, 0]] + v[edges[:, 1]])
     v2 = np.vstack([v, mid])

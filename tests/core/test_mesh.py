@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from congviz.core.mesh import TriMesh, edges_of, half_edges_of
 from congviz.core.normality import unique_edges
@@ -44,3 +45,30 @@ def test_area_weighted_normals_are_the_normals_of_the_area_estimator():
     # a vertex whose incident normals cancel gets a unit fallback, not NaN
     flat = TriMesh([[0, 0, 0], [1, 0, 0], [0, 1, 0]], [[0, 1, 2], [0, 2, 1]])
     assert np.isfinite(flat.area_weighted_normals).all()
+
+
+def test_edges_in_buckets_equal_one_sort_and_poll_cancel(monkeypatch):
+    """edges_of sorts big meshes in buckets of the lower vertex with cancel polls between them;
+    the edges and the half-edge → edge map are those of one np.unique."""
+    from congviz.core import mesh as M
+    from congviz.core import surfaces as S
+    from congviz.core.linalg import Cancelled
+
+    m = S.torus_mesh(40, 20)
+    rng = np.random.default_rng(3)
+    faces = m.faces[rng.permutation(m.n_faces)]
+    he = M.half_edges_of(faces)
+    lo, hi = he.min(axis=1), he.max(axis=1)
+    keys, inv = np.unique(lo * m.n_vertices + hi, return_inverse=True)
+    monkeypatch.setattr(M, "EDGE_BUCKET", 97)
+    polls = []
+    edges, h2e = M.edges_of(faces, m.n_vertices, cancel=lambda: polls.append(1) and False)
+    assert len(polls) > 10
+    np.testing.assert_array_equal(edges, np.stack([keys // m.n_vertices, keys % m.n_vertices], axis=1))
+    np.testing.assert_array_equal(h2e, inv.reshape(-1))
+    np.testing.assert_array_equal(edges[h2e].min(axis=1), lo)
+    with pytest.raises(Cancelled):
+        M.edges_of(faces, m.n_vertices, cancel=lambda: len(polls) > 12 or bool(polls.append(1)))
+    t = TriMesh(m.vertices, faces)
+    t.compute_edges()
+    np.testing.assert_array_equal(t.edges, edges)
