@@ -135,6 +135,10 @@ def blockwise_face_curvatures(vertices, faces, normals, version: int = 2, patch:
         _poll(cancel, "patch curvatures")
         rows = np.sort(order[s : s + patch_block])
         halo = _halo(VF, faces, rows, rings)  # the block and every face its patches reach
-        sub = patch_curvatures(a, faces[halo], take(curv, halo), patch, normals=normals)
+        # the halo's own vertices only (numbered in the same order): the work per block is then
+        # O(block), not O(V) for the sparse vertex matrices of the whole mesh
+        vids, local = np.unique(faces[halo], return_inverse=True)
+        sub = patch_curvatures(a[vids], local.reshape(-1, 3), take(curv, halo), patch,
+                               normals=None if normals is None else np.asarray(normals)[vids])
         out = _scatter(out, rows, take(sub, np.searchsorted(halo, rows)), F)
     return FaceCurvatures(**out, version=curv.version)
