@@ -13,6 +13,7 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
+from congviz.core.mesh import vertex_face_matrix_of
 from congviz.core.normality import face_normality_residuals
 from congviz.core.signatures import mesh_first
 
@@ -194,19 +195,11 @@ def face_patch_matrix(faces: np.ndarray, n_vertices: int, patch: str):
         return sp.identity(F, format="csr")
     if patch not in ("edges", "star"):
         raise ValueError(f"face_patch_matrix: patch must be face, edges or star, got {patch!r}")
-    VF = _vertex_face_matrix(faces, n_vertices)
+    VF = vertex_face_matrix_of(faces, n_vertices)
     M = (VF.T @ VF).tocsr()  # number of shared vertices
     M.data = (M.data >= (2 if patch == "edges" else 1)).astype(np.float64)
     M.eliminate_zeros()
     return M
-
-
-def _vertex_face_matrix(faces: np.ndarray, n_vertices: int):
-    """Sparse ``V×F`` 0/1 matrix: row ``v`` marks the faces of ``v``'s star."""
-    import scipy.sparse as sp
-
-    F = faces.shape[0]
-    return sp.csr_matrix((np.ones(3 * F), (faces.reshape(-1), np.repeat(np.arange(F), 3))), shape=(n_vertices, F))
 
 
 def _barycentric(P: np.ndarray, q: np.ndarray) -> np.ndarray:
@@ -243,7 +236,7 @@ def vertex_star_curvatures(vertices, faces, normals, rings: int = 1
     e12, e13 = ce[:, 0] - ce[:, 1], ce[:, 0] - ce[:, 2]
     crosses = (np.cross(a12, a13), np.cross(e12, e13), np.cross(a12, e13) + np.cross(e12, a13))
     V = a.shape[0]
-    P = _vertex_face_matrix(faces, V).astype(np.float32)  # 0/1: float32 halves the k-ring matrices
+    P = vertex_face_matrix_of(faces, V).astype(np.float32)  # 0/1: float32 halves the k-ring matrices
     if rings > 1:
         VV = (P @ P.T).tocsr()
         for _ in range(rings - 1):
@@ -314,7 +307,7 @@ def patch_curvatures(vertices, faces, curv: FaceCurvatures, patch: str = "edges"
         with np.errstate(invalid="ignore", over="ignore", divide="ignore"):  # overflow / no area: NaN
             Hv, Kv, centroid, vok = vertex_star_curvatures(a, faces, normals, rings)
             lam = _vertex_patch_weights(a, faces, centroid, vok)
-            VF = _vertex_face_matrix(faces, a.shape[0])
+            VF = vertex_face_matrix_of(faces, a.shape[0])
             wsum = VF @ w
             Sv = (VF @ (w[:, None] * S3)) / np.where(wsum > 0, wsum, np.nan)[:, None]
 

@@ -16,10 +16,10 @@ from __future__ import annotations
 from dataclasses import fields, replace
 
 import numpy as np
-import scipy.sparse as sp
 
 from congviz.core.curvature import FaceCurvatures, beta_angles, face_curvatures, patch_curvatures
 from congviz.core.linalg import Cancelled, is_cancelled
+from congviz.core.mesh import vertex_face_matrix_of
 
 #: Faces per block (Eq. 13: ~0.1 s per block at 1M faces on the 2-core test machine).
 FACE_BLOCK = 65536
@@ -103,7 +103,7 @@ def blockwise_face_curvatures(vertices, faces, normals, version: int = 2, patch:
     the patch means in one piece up to :data:`PATCH_ONE_PIECE` faces),
     polling ``cancel`` (a ``threading.Event`` or a callable) before every block; raises
     :class:`congviz.core.linalg.Cancelled` when it is set."""
-    one_piece = max(patch_block or PATCH_ONE_PIECE, patch_block or PATCH_BLOCK)  # faces for one-piece patch means
+    one_piece = patch_block or PATCH_ONE_PIECE  # faces for one-piece patch means
     block, patch_block = block or FACE_BLOCK, patch_block or PATCH_BLOCK
     a = np.asarray(vertices, dtype=np.float64)
     faces = np.asarray(faces, dtype=np.int64)
@@ -123,8 +123,7 @@ def blockwise_face_curvatures(vertices, faces, normals, version: int = 2, patch:
     if F <= one_piece:
         return patch_curvatures(a, faces, curv, patch, normals=normals)
     # vertex → incident faces (CSR rows), for the halo of each block
-    VF = sp.csr_matrix((np.ones(3 * F, dtype=np.int8), (faces.reshape(-1), np.repeat(np.arange(F), 3))),
-                       shape=(a.shape[0], F))
+    VF = vertex_face_matrix_of(faces, a.shape[0], dtype=np.int8)
     _poll(cancel, "patch curvatures")
     # how far a face's patch reaches: its edge/vertex neighbours (1), or the k-ring neighbourhoods of
     # its vertices' stars ("vertex" = 1 ring, "ringk" = k rings)

@@ -24,6 +24,15 @@ def half_edges_of(faces) -> np.ndarray:
     return np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]], axis=0)
 
 
+def vertex_face_matrix_of(faces, n_vertices: int, dtype=np.float64) -> sp.csr_matrix:
+    """Sparse ``V×F`` 0/1 incidence of an ``F×3`` array: row ``v`` marks the faces of ``v``'s star.
+    :attr:`TriMesh.vertex_face_matrix` caches it (float64)."""
+    f = np.asarray(faces, dtype=np.int64)
+    F = f.shape[0]
+    return sp.csr_matrix((np.ones(3 * F, dtype=dtype), (f.reshape(-1), np.repeat(np.arange(F), 3))),
+                         shape=(int(n_vertices), F))
+
+
 #: Half-edges per bucket of :func:`edges_of` (one ``np.unique`` each, with a cancel poll between).
 EDGE_BUCKET = 1 << 19
 
@@ -262,11 +271,7 @@ class TriMesh:
     @cached_property
     def vertex_face_matrix(self) -> sp.csr_matrix:
         """Sparse ``V×F`` incidence (1 where vertex is a corner of the face)."""
-        F = self.n_faces
-        rows = self.faces.reshape(-1)
-        cols = np.repeat(np.arange(F), 3)
-        m = sp.csr_matrix((np.ones(3 * F), (rows, cols)), shape=(self.n_vertices, F))
-        return m
+        return vertex_face_matrix_of(self.faces, self.n_vertices)
 
     @cached_property
     def vertex_adjacency(self) -> sp.csr_matrix:
