@@ -176,23 +176,112 @@ def _principal_from_fundamental_forms(E, F, G, L, M, N):
     return H, K, k1, k2, v
 
 
+def _null_vector(C: np.ndarray, lam: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Unit vectors spanning the null space of ``C − λ I`` (``V×3×3`` symmetric, ``λ`` an
+    eigenvalue of each): the largest of the three cross products of its rows, and that product's
+    squared norm (0 where the eigenvalue is not simple)."""
+    a, b, c = C[:, 0, 0] - lam, C[:, 1, 1] - lam, C[:, 2, 2] - lam
+    d, e, f = C[:, 0, 1], C[:, 0, 2], C[:, 1, 2]
+    # rows (a, d, e), (d, b, f), (e, f, c): their pairwise cross products
+    cand = np.empty((len(C), 3, 3))
+    cand[:, 0] = np.stack([d * f - e * b, e * d - a * f, a * b - d * d], axis=1)  # r0 × r1
+    cand[:, 1] = np.stack([d * c - e * f, e * e - a * c, a * f - d * e], axis=1)  # r0 × r2
+    cand[:, 2] = np.stack([b * c - f * f, f * e - d * c, d * f - b * e], axis=1)  # r1 × r2
+    nrm = np.einsum("vkj,vkj->vk", cand, cand)
+    best = np.argmax(nrm, axis=1)
+    rows = np.arange(len(C))
+    n2 = nrm[rows, best]
+    return cand[rows, best] / np.sqrt(np.maximum(n2, _EPS))[:, None], n2
+
+
+def _pca_axes(C: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(e_min, e_max, degenerate)``: unit eigenvectors of the smallest and the largest eigenvalue
+    of the symmetric positive semi-definite ``3×3`` matrices ``C`` (``V×3×3``) in closed form, and a
+    mask of the degenerate ones (middle eigenvalue ≲ 1e-12 × the largest: a collinear or
+    single-point neighbourhood, no plane; or all three equal).
+
+    The eigenvalues by the trigonometric formula (Smith 1961: ``λ = q + 2p cos(φ + 2πk/3)`` with
+    ``q = tr C / 3``, ``p² = ‖C − qI‖²_F / 6``, ``cos 3φ = det((C − qI)/p) / 2``), each eigenvector as
+    the largest cross product of two rows of ``C − λ I`` (:func:`_null_vector`). The error of
+    ``e_min`` is rounding × ``λ_max / (λ_mid − λ_min)``, as LAPACK's; ``e_max`` is ill-defined where
+    ``λ_max ≈ λ_mid`` (it is only the frame's x axis). One batched ``eigh`` per 3×3 matrix costs
+    several times more.
+    """
+    a, b, c = C[:, 0, 0], C[:, 1, 1], C[:, 2, 2]
+    d, e, f = C[:, 0, 1], C[:, 0, 2], C[:, 1, 2]
+    q = (a + b + c) / 3.0
+    aq, bq, cq = a - q, b - q, c - q
+    p = np.sqrt((aq * aq + bq * bq + cq * cq + 2.0 * (d * d + e * e + f * f)) / 6.0)
+    det = aq * (bq * cq - f * f) - d * (d * cq - f * e) + e * (d * f - bq * e)
+    with np.errstate(invalid="ignore", divide="ignore"):  # C = q I (p = 0): flagged below
+        phi = np.arccos(np.clip(0.5 * det / (p * p * p), -1.0, 1.0)) / 3.0
+        lmax = q + 2.0 * p * np.cos(phi)
+        lmin = q + 2.0 * p * np.cos(phi + 2.0 * np.pi / 3.0)
+        vmin, n2 = _null_vector(C, lmin)
+        vmax, _ = _null_vector(C, lmax)
+    # λ_mid from the sum of the 2×2 principal minors (λ_max λ_mid + λ_min (λ_max + λ_mid)): exact to
+    # rounding where the trigonometric λ_mid loses half the digits (a double eigenvalue near 0)
+    minors = (a * b - d * d) + (a * c - e * e) + (b * c - f * f)
+    bad = ~(minors > 1e-12 * lmax * lmax) | ~(n2 > 0.0) | ~(p > 0.0)
+    return vmin, vmax, bad
+
+
+def _batched_cholesky_solve(M: np.ndarray, rhs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Solutions ``x`` of the stacked symmetric positive definite systems ``M[v] x = rhs[v]``
+    (``M`` is ``V×n×n``, ``rhs`` ``V×n``) by Cholesky factorisation ``M = L Lᵀ`` and two
+    triangular solves, vectorised over the systems (the loops run over the ``n`` columns, each
+    step one array operation on all ``V`` systems), and a mask of the systems whose factorisation
+    broke down (a pivot that is not positive and finite; their ``x`` is garbage).
+
+    ``np.linalg.solve`` runs LAPACK once per system, which for 10×10 systems costs ~3× more than
+    the arithmetic.
+    """
+    n = M.shape[-1]
+    A = np.ascontiguousarray(np.moveaxis(M, 0, -1))  # n×n×V: every entry a contiguous row over the systems
+    L = np.zeros_like(A)
+    with np.errstate(invalid="ignore", divide="ignore"):  # a broken-down factorisation: flagged below
+        for j in range(n):
+            d = A[j, j] - np.einsum("kv,kv->v", L[j, :j], L[j, :j]) if j else A[j, j].copy()
+            np.sqrt(d, out=d)
+            L[j, j] = d
+            if j + 1 < n:
+                t = A[j + 1 :, j] - np.einsum("ikv,kv->iv", L[j + 1 :, :j], L[j, :j]) if j else A[j + 1 :, j]
+                L[j + 1 :, j] = t / d
+        diag = L[np.arange(n), np.arange(n)]
+        bad = ~np.all(np.isfinite(diag) & (diag > 0.0), axis=0)
+        b = np.ascontiguousarray(rhs.T)
+        y = np.empty_like(b)
+        for i in range(n):
+            y[i] = (b[i] - np.einsum("kv,kv->v", L[i, :i], y[:i])) / L[i, i]
+        x = np.empty_like(b)
+        for i in range(n - 1, -1, -1):
+            x[i] = (y[i] - np.einsum("kv,kv->v", L[i + 1 :, i], x[i + 1 :])) / L[i, i]
+    return x.T, bad
+
+
 def _batched_lstsq(At: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Least-squares solutions of the stacked systems ``At[v]ᵀ c = b[v]`` (``At`` is ``V×n×m``: the
     transposed design matrices, one row per monomial).
 
     Normal equations ``(At Atᵀ) c = At b`` (batched matrix products; the columns are well scaled by
-    the caller) with a tiny Tikhonov term that only matters for rank-deficient neighbourhoods; if the
-    batched solve still fails, per-system ``lstsq`` (SVD) is used.
+    the caller) with a tiny Tikhonov term that only matters for rank-deficient neighbourhoods,
+    solved by a batched Cholesky factorisation (:func:`_batched_cholesky_solve`); systems where it
+    breaks down (numerically singular) are solved by LU (``np.linalg.solve``), and if that fails
+    too, by per-system ``lstsq`` (SVD).
     """
     M = At @ np.swapaxes(At, 1, 2)
-    rhs = At @ b[..., None]
+    rhs = (At @ b[..., None])[..., 0]
     n = M.shape[-1]
     tr = np.trace(M, axis1=1, axis2=2) / n
     M[:, np.arange(n), np.arange(n)] += (1e-12 * np.maximum(tr, _EPS))[:, None]
-    try:
-        return np.linalg.solve(M, rhs)[..., 0]
-    except np.linalg.LinAlgError:
-        return np.stack([np.linalg.lstsq(Ai.T, bi, rcond=None)[0] for Ai, bi in zip(At, b, strict=True)])
+    c, bad = _batched_cholesky_solve(M, rhs)
+    if bad.any():
+        rows = np.flatnonzero(bad)
+        try:
+            c[rows] = np.linalg.solve(M[rows], rhs[rows][..., None])[..., 0]
+        except np.linalg.LinAlgError:
+            c[rows] = np.stack([np.linalg.lstsq(At[i].T, b[i], rcond=None)[0] for i in rows])
+    return c
 
 
 def _design_transposed(u: np.ndarray, v: np.ndarray, w: np.ndarray, expo: np.ndarray) -> np.ndarray:
@@ -234,11 +323,8 @@ def _jet_block(pts, vn_all, idx, mask, start, expo, frame):
         cnt = np.maximum(wsum, 1.0)
         ps = P.sum(axis=1)
         C = np.swapaxes(P, 1, 2) @ P - ps[:, :, None] * (ps / cnt[:, None])[:, None, :]
-        evals, evecs = np.linalg.eigh(C)  # ascending eigenvalues
-        ez = evecs[:, :, 0]
-        ex = evecs[:, :, 2]
+        ez, ex, bad = _pca_axes(C)
         # Degenerate PCA (collinear neighbourhood: no plane): fall back to the vertex normal.
-        bad = evals[:, 1] <= 1e-12 * np.maximum(evals[:, 2], _EPS)
         ez = np.where(bad[:, None], vn, ez)
     else:
         ez = vn
@@ -246,7 +332,7 @@ def _jet_block(pts, vn_all, idx, mask, start, expo, frame):
     flip = np.where(np.einsum("ij,ij->i", ez, vn) < 0.0, -1.0, 1.0)
     ez = ez * flip[:, None]
     ex = _unit(ex - np.einsum("ij,ij->i", ex, ez)[:, None] * ez)
-    ex = np.where((np.linalg.norm(ex, axis=1) < 0.5)[:, None], _perpendicular(ez), ex)
+    ex = np.where(~(np.linalg.norm(ex, axis=1) >= 0.5)[:, None], _perpendicular(ez), ex)  # NaN too
     ey = np.cross(ez, ex)
 
     X = P @ np.stack([ex, ey, ez], axis=2)  # V×m×3: local coordinates (x, y, z)

@@ -429,3 +429,53 @@ def test_batched_jet_fit_equals_a_plain_per_vertex_fit(monkeypatch):
         np.testing.assert_allclose(vc.normal[i], normal, atol=1e-9)
         offset = c[0]  # the vertex's signed offset from its jet (the constant term, real units)
         np.testing.assert_allclose(res[i], [rms, spread, offset], rtol=1e-7, atol=1e-12)
+
+
+# ------------------------------------------------------------------------------------ batched kernels
+
+
+def test_batched_cholesky_solve_matches_lapack_and_flags_breakdowns():
+    from congviz.core.estimators import _batched_cholesky_solve, _batched_lstsq
+
+    rng = np.random.default_rng(3)
+    B = rng.normal(size=(500, 10, 25))
+    M = B @ np.swapaxes(B, 1, 2)
+    rhs = rng.normal(size=(500, 10))
+    x, bad = _batched_cholesky_solve(M.copy(), rhs)
+    ref = np.linalg.solve(M, rhs[..., None])[..., 0]
+    assert not bad.any()
+    assert np.max(np.abs(x - ref)) < 1e-10 * np.max(np.abs(ref))
+    # an indefinite system breaks the factorisation: flagged, and _batched_lstsq solves it by LU
+    M2 = M.copy()
+    M2[7] = -M2[7]
+    _, bad2 = _batched_cholesky_solve(M2, rhs)
+    assert bad2[7] and bad2.sum() == 1
+    At = rng.normal(size=(40, 10, 25))
+    b = rng.normal(size=(40, 25))
+    c = _batched_lstsq(At, b)
+    ref = np.stack([np.linalg.lstsq(At[i].T, b[i], rcond=None)[0] for i in range(40)])
+    assert np.max(np.abs(c - ref)) < 1e-9 * np.max(np.abs(ref))
+
+
+def test_pca_axes_match_eigh_and_flag_degenerate_neighbourhoods():
+    from congviz.core.estimators import _pca_axes
+
+    rng = np.random.default_rng(5)
+    # flat-ish point clouds (the jet fit's neighbourhoods) and generic ones
+    P = rng.normal(size=(300, 25, 3)) * np.array([1.0, 0.6, 0.05])
+    P[150:] = rng.normal(size=(150, 25, 3))
+    R, _ = np.linalg.qr(rng.normal(size=(300, 3, 3)))
+    P = P @ R
+    C = np.swapaxes(P, 1, 2) @ P
+    emin, emax, bad = _pca_axes(C)
+    w, vecs = np.linalg.eigh(C)
+    assert not bad.any()
+    assert np.all(1.0 - np.abs(np.einsum("vj,vj->v", emin, vecs[:, :, 0])) < 1e-12)
+    gap = (w[:, 2] - w[:, 1]) / w[:, 2]
+    well = gap > 1e-3
+    assert np.all(1.0 - np.abs(np.einsum("vj,vj->v", emax, vecs[:, :, 2]))[well] < 1e-10)
+    assert np.allclose(np.linalg.norm(emin, axis=1), 1.0) and np.allclose(np.linalg.norm(emax, axis=1), 1.0)
+    # collinear and single-point neighbourhoods: no plane
+    line = np.linspace(0, 1, 25)[:, None] * np.array([1.0, 2.0, 3.0])
+    deg = np.stack([line.T @ line, np.zeros((3, 3))])
+    assert np.all(_pca_axes(deg)[2])
