@@ -68,21 +68,47 @@ class FaceCurvatures:
         return {f.name: getattr(self, f.name) for f in fields(self) if f.name != "version"}
 
 
-@mesh_first
-def beta_angles(vertices: np.ndarray, faces: np.ndarray, normals: np.ndarray) -> np.ndarray:
-    """Angle β (degrees) between the congruence line at the barycenter and the face normal (Fig. 5, 8)."""
-    c = vertices[faces]
-    fn = np.cross(c[:, 1] - c[:, 0], c[:, 2] - c[:, 0])
-    m = normals[faces].sum(axis=1)
-    cosb = np.einsum("ij,ij->i", fn, m) / np.maximum(
-        np.linalg.norm(fn, axis=1) * np.linalg.norm(m, axis=1), _EPS
-    )
-    return np.degrees(np.arccos(np.clip(cosb, -1.0, 1.0)))
+def _cross(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """Row-wise cross products of two ``N×3`` arrays, component by component (``np.cross`` moves
+    axes and copies: ~2× slower on the face arrays)."""
+    out = np.empty(np.broadcast_shapes(x.shape, y.shape))
+    x0, x1, x2 = x[..., 0], x[..., 1], x[..., 2]
+    y0, y1, y2 = y[..., 0], y[..., 1], y[..., 2]
+    np.subtract(x1 * y2, x2 * y1, out=out[..., 0])
+    np.subtract(x2 * y0, x0 * y2, out=out[..., 1])
+    np.subtract(x0 * y1, x1 * y0, out=out[..., 2])
+    return out
+
+
+def _dot(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    return np.einsum("ij,ij->i", x, y)
 
 
 def _unit(x: np.ndarray) -> np.ndarray:
-    n = np.linalg.norm(x, axis=-1, keepdims=True)
+    n = np.sqrt(np.einsum("...j,...j->...", x, x))[..., None]
     return x / np.maximum(n, _EPS)
+
+
+def _corner_sum(x: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """``x[faces].sum(axis=1)`` without the ``F×3×3`` gather."""
+    return x[faces[:, 0]] + x[faces[:, 1]] + x[faces[:, 2]]
+
+
+def _beta_degrees(fn: np.ndarray, msum: np.ndarray, fn_len=None, m_len=None) -> np.ndarray:
+    """β in degrees from the face normals ``fn`` and the sums ``msum`` of the corner normals."""
+    fn_len = np.sqrt(_dot(fn, fn)) if fn_len is None else fn_len
+    m_len = np.sqrt(_dot(msum, msum)) if m_len is None else m_len
+    cosb = _dot(fn, msum) / np.maximum(fn_len * m_len, _EPS)
+    return np.degrees(np.arccos(np.clip(cosb, -1.0, 1.0)))
+
+
+@mesh_first
+def beta_angles(vertices: np.ndarray, faces: np.ndarray, normals: np.ndarray) -> np.ndarray:
+    """Angle β (degrees) between the congruence line at the barycenter and the face normal (Fig. 5, 8)."""
+    vertices, faces = np.asarray(vertices, dtype=np.float64), np.asarray(faces, dtype=np.int64)
+    a0 = vertices[faces[:, 0]]
+    fn = _cross(vertices[faces[:, 1]] - a0, vertices[faces[:, 2]] - a0)
+    return _beta_degrees(fn, _corner_sum(np.asarray(normals, dtype=np.float64), faces))
 
 
 @mesh_first
@@ -97,42 +123,37 @@ def face_curvatures(vertices, faces, normals, version: int = 2) -> FaceCurvature
     faces = np.asarray(faces, dtype=np.int64)
     e = np.asarray(normals, dtype=np.float64)
     proj_version = 1 if version == 1 else 2
-    ca, ce = a[faces], e[faces]
-    # projection normals, frames and beta angles on one gather
-    d1 = ca[:, 1] - ca[:, 0]
-    fn = np.cross(d1, ca[:, 2] - ca[:, 0])
-    fn_len = np.linalg.norm(fn, axis=1)
-    msum = ce.sum(axis=1)
-    m_len = np.linalg.norm(msum, axis=1)
+    # the corners' differences (a12 = a1 − a2 = −d1, a13 = −d2), face normals and frames; every
+    # quantity is a dot product of two of them, written out per component (no 2×2 batched algebra)
+    i0, i1, i2 = faces[:, 0], faces[:, 1], faces[:, 2]
+    a0, e0 = a[i0], e[i0]
+    d1, d2 = a[i1] - a0, a[i2] - a0
+    g1, g2 = e[i1] - e0, e[i2] - e0
+    fn = _cross(d1, d2)
+    fn_len = np.sqrt(_dot(fn, fn))
+    msum = e0 + e[i1] + e[i2]
+    m_len = np.sqrt(_dot(msum, msum))
     if proj_version == 2:
         n = fn / np.maximum(fn_len, _EPS)[:, None]
     else:
         n = msum / np.maximum(m_len, _EPS)[:, None]
-    t1 = _unit(d1 - np.einsum("ij,ij->i", d1, n)[:, None] * n)
-    frame = np.stack([t1, np.cross(n, t1)], axis=1)
-    cosb = np.einsum("ij,ij->i", fn, msum) / np.maximum(fn_len * m_len, _EPS)
-    beta = np.degrees(np.arccos(np.clip(cosb, -1.0, 1.0)))
-    a12, a13 = ca[:, 0] - ca[:, 1], ca[:, 0] - ca[:, 2]
-    e12, e13 = ce[:, 0] - ce[:, 1], ce[:, 0] - ce[:, 2]
-    # 2D coordinates in the frame: columns are the difference vectors.
-    T = frame  # F×2×3
-    A = np.stack([np.einsum("fkj,fj->fk", T, a12), np.einsum("fkj,fj->fk", T, a13)], axis=2)
-    E = np.stack([np.einsum("fkj,fj->fk", T, e12), np.einsum("fkj,fj->fk", T, e13)], axis=2)
-    detA = A[:, 0, 0] * A[:, 1, 1] - A[:, 0, 1] * A[:, 1, 0]
+    t1 = _unit(d1 - _dot(d1, n)[:, None] * n)
+    t2 = _cross(n, t1)
+    frame = np.stack([t1, t2], axis=1)
+    beta = _beta_degrees(fn, msum, fn_len, m_len)
+    # 2D coordinates in the frame of a12, a13 (columns of A) and of e12, e13 (columns of E)
+    A00, A01, A10, A11 = -_dot(t1, d1), -_dot(t1, d2), -_dot(t2, d1), -_dot(t2, d2)
+    E00, E01, E10, E11 = -_dot(t1, g1), -_dot(t1, g2), -_dot(t2, g1), -_dot(t2, g2)
+    detA = A00 * A11 - A01 * A10
     safe = np.where(np.abs(detA) > _EPS, detA, np.nan)
-    # Λ = −E A⁻¹ (2×2 inverse written out).
-    Ainv = np.empty_like(A)
-    Ainv[:, 0, 0] = A[:, 1, 1]
-    Ainv[:, 1, 1] = A[:, 0, 0]
-    Ainv[:, 0, 1] = -A[:, 0, 1]
-    Ainv[:, 1, 0] = -A[:, 1, 0]
-    Ainv /= safe[:, None, None]
-    L = -np.einsum("fij,fjk->fik", E, Ainv)
-    detE = E[:, 0, 0] * E[:, 1, 1] - E[:, 0, 1] * E[:, 1, 0]
-    K = detE / safe
-    mixed = (A[:, 0, 0] * E[:, 1, 1] - A[:, 1, 0] * E[:, 0, 1]) + (
-        E[:, 0, 0] * A[:, 1, 1] - E[:, 1, 0] * A[:, 0, 1]
-    )
+    # Λ = −E A⁻¹ (2×2 inverse written out: A⁻¹ = [[A11, −A01], [−A10, A00]] / det A)
+    L = np.empty((len(faces), 2, 2))
+    L[:, 0, 0] = -(E00 * A11 - E01 * A10) / safe
+    L[:, 0, 1] = -(E01 * A00 - E00 * A01) / safe
+    L[:, 1, 0] = -(E10 * A11 - E11 * A10) / safe
+    L[:, 1, 1] = -(E11 * A00 - E10 * A01) / safe
+    K = (E00 * E11 - E01 * E10) / safe
+    mixed = (A00 * E11 - A10 * E01) + (E00 * A11 - E10 * A01)
     H = -0.5 * mixed / safe
     disc = H * H - K
     # |H² − K| within rounding of H² is an umbilic (k1 = k2 = H), not a complex pair
@@ -140,11 +161,11 @@ def face_curvatures(vertices, faces, normals, version: int = 2) -> FaceCurvature
     complex_eigen = (disc < 0) & ~umb
     root = np.sqrt(np.where(umb, 0.0, np.maximum(disc, 0.0)))
     k1, k2 = H + root, H - root
-    dir1 = _eigvec3(L, k1, T)
-    dir2 = _eigvec3(L, k2, T)
+    dir1 = _eigvec3(L, k1, T=(t1, t2))
+    dir2 = _eigvec3(L, k2, T=(t1, t2))
     # Where the two eigenvectors coincide numerically (umbilic / complex), use the orthogonal one.
-    degenerate = np.abs(np.einsum("ij,ij->i", dir1, dir2)) > 1.0 - 1e-9
-    dir2 = np.where(degenerate[:, None], np.cross(n, dir1), dir2)
+    degenerate = np.abs(_dot(dir1, dir2)) > 1.0 - 1e-9
+    dir2 = np.where(degenerate[:, None], _cross(n, dir1), dir2)
     asym = 0.5 * np.abs(L[:, 0, 1] - L[:, 1, 0])
     return FaceCurvatures(
         H=H,
@@ -164,18 +185,22 @@ def face_curvatures(vertices, faces, normals, version: int = 2) -> FaceCurvature
     )
 
 
-def _eigvec3(L: np.ndarray, k: np.ndarray, T: np.ndarray) -> np.ndarray:
-    """Unit eigenvector (as a 3-vector ``v1 t1 + v2 t2``) of each 2×2 ``L`` for eigenvalue ``k``."""
+def _eigvec3(L: np.ndarray, k: np.ndarray, T) -> np.ndarray:
+    """Unit eigenvector (as a 3-vector ``v1 t1 + v2 t2``) of each 2×2 ``L`` for eigenvalue ``k``
+    (``T``: the ``F×2×3`` frames, or the pair ``(t1, t2)``)."""
+    t1, t2 = (T[:, 0], T[:, 1]) if isinstance(T, np.ndarray) else T
     p, q, r, s = L[:, 0, 0], L[:, 0, 1], L[:, 1, 0], L[:, 1, 1]
-    v_a = np.stack([q, k - p], axis=1)
-    v_b = np.stack([k - s, r], axis=1)
-    na, nb = np.linalg.norm(v_a, axis=1), np.linalg.norm(v_b, axis=1)
-    v = np.where((na >= nb)[:, None], v_a, v_b)
+    # candidates (q, k − p) and (k − s, r): the better conditioned one
+    ap, bs = k - p, k - s
+    na, nb = np.sqrt(q * q + ap * ap), np.sqrt(bs * bs + r * r)
+    use_a = na >= nb
+    v0, v1 = np.where(use_a, q, bs), np.where(use_a, ap, r)
     nv = np.maximum(na, nb)
     tiny = ~(nv > 1e-12 * (np.abs(p) + np.abs(q) + np.abs(r) + np.abs(s) + _EPS))
-    v = np.where(tiny[:, None], np.array([1.0, 0.0]), v)
-    v = v / np.linalg.norm(v, axis=1, keepdims=True)
-    return np.einsum("fk,fkj->fj", v, T)
+    v0, v1 = np.where(tiny, 1.0, v0), np.where(tiny, 0.0, v1)
+    nrm = np.sqrt(v0 * v0 + v1 * v1)
+    v0, v1 = v0 / nrm, v1 / nrm
+    return v0[:, None] * t1 + v1[:, None] * t2
 
 
 #: Patches for :func:`patch_curvatures`: the face alone (Eq. 13 as in the paper), the face and its
@@ -206,15 +231,32 @@ def _barycentric(P: np.ndarray, q: np.ndarray) -> np.ndarray:
     """Barycentric coordinates (``F×3``) of the points ``q`` w.r.t. the triangles ``P`` (``F×3×3``),
     in each triangle's plane (least squares); NaN where the triangle is degenerate."""
     d1, d2, dq = P[:, 1] - P[:, 0], P[:, 2] - P[:, 0], q - P[:, 0]
-    a, b, c = (np.einsum("ij,ij->i", x, y) for x, y in ((d1, d1), (d1, d2), (d2, d2)))
-    p1, p2 = np.einsum("ij,ij->i", d1, dq), np.einsum("ij,ij->i", d2, dq)
+    a, b, c = _dot(d1, d1), _dot(d1, d2), _dot(d2, d2)
+    p1, p2 = _dot(d1, dq), _dot(d2, dq)
     det = a * c - b * b
     det = np.where(det > 1e-12 * (a * c + _EPS), det, np.nan)
     l1, l2 = (c * p1 - b * p2) / det, (a * p2 - b * p1) / det
     return np.stack([1.0 - l1 - l2, l1, l2], axis=1)
 
 
-def vertex_star_curvatures(vertices, faces, normals, rings: int = 1
+class _FaceDiffs:
+    """The per-face vectors the patch formulas share, gathered once: ``d1 = a1 − a0``, ``d2 = a2 −
+    a0`` (so ``a12 = −d1``, ``a13 = −d2``), the normals' ``g1 = e1 − e0``, ``g2 = e2 − e0``, the
+    face area vectors ``fn = d1 × d2 = a12 × a13`` and the barycenters."""
+
+    def __init__(self, a: np.ndarray, faces: np.ndarray, e: np.ndarray | None = None):
+        i0, i1, i2 = faces[:, 0], faces[:, 1], faces[:, 2]
+        a0, a1, a2 = a[i0], a[i1], a[i2]
+        self.d1, self.d2 = a1 - a0, a2 - a0
+        self.fn = _cross(self.d1, self.d2)
+        self.area = 0.5 * np.sqrt(_dot(self.fn, self.fn))
+        self.barycenter = (a0 + a1 + a2) / 3.0
+        if e is not None:
+            e0 = e[i0]
+            self.g1, self.g2 = e[i1] - e0, e[i2] - e0
+
+
+def vertex_star_curvatures(vertices, faces, normals, rings: int = 1, *, incidence=None, _diffs=None
                            ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """``(H_v, K_v, centroid_v, ok_v)``: the congruence's curvatures over every vertex's patch (Eq. 12/13).
 
@@ -226,39 +268,44 @@ def vertex_star_curvatures(vertices, faces, normals, rings: int = 1
     normal polygon over the area of the boundary polygon (both projected), so the per-face O(h)
     errors of Eq. 13 (and, over more rings, the noise of interior vertices) cancel. The ratio
     estimates the curvature at the patch's area centroid (returned), not at ``v`` (on irregular
-    meshes the two differ by O(h)). ``ok_v`` is False where the patch has no area.
+    meshes the two differ by O(h)). ``ok_v`` is False where the patch has no area. ``incidence``:
+    the mesh's ``V×F`` vertex-face matrix (:func:`congviz.core.mesh.vertex_face_matrix_of`), if the
+    caller has it.
     """
     a = np.asarray(vertices, dtype=np.float64)
     faces = np.asarray(faces, dtype=np.int64)
     e = np.asarray(normals, dtype=np.float64)
-    ca, ce = a[faces], e[faces]
-    a12, a13 = ca[:, 0] - ca[:, 1], ca[:, 0] - ca[:, 2]
-    e12, e13 = ce[:, 0] - ce[:, 1], ce[:, 0] - ce[:, 2]
-    crosses = (np.cross(a12, a13), np.cross(e12, e13), np.cross(a12, e13) + np.cross(e12, a13))
+    fd = _diffs if _diffs is not None else _FaceDiffs(a, faces, e)
+    # a12 × a13 = d1 × d2, e12 × e13 = g1 × g2, a12 × e13 + e12 × a13 = d1 × g2 + g1 × d2
+    crosses = (fd.fn, _cross(fd.g1, fd.g2), _cross(fd.d1, fd.g2) + _cross(fd.g1, fd.d2))
     V = a.shape[0]
-    P = vertex_face_matrix_of(faces, V).astype(np.float32)  # 0/1: float32 halves the k-ring matrices
     if rings > 1:
+        P = vertex_face_matrix_of(faces, V).astype(np.float32)  # 0/1: float32 halves the k-ring matrices
         VV = (P @ P.T).tocsr()
         for _ in range(rings - 1):
             P = (VV @ P).tocsr()
             P.data[:] = 1.0
-    P = P.tocsr()
-    face_area = 0.5 * np.linalg.norm(crosses[0], axis=1)
+        P = P.tocsr()
+    else:
+        P = incidence if incidence is not None else vertex_face_matrix_of(faces, V)
     # every bracket [n, x, y] = n · (x × y) with one n per patch: the patch sums are P @ (x × y)
     S_a, S_g, S_m = (np.asarray(P @ x) for x in crosses)
     n = _unit(S_a)
-    area, gauss, mixed = (np.einsum("ij,ij->i", n, x) for x in (S_a, S_g, S_m))
+    area, gauss, mixed = (_dot(n, x) for x in (S_a, S_g, S_m))
     ok = (area > 1e-300) & np.isfinite(gauss) & np.isfinite(mixed)  # no area, or non-finite normals
     safe = np.where(ok, area, np.nan)
-    centroid = np.asarray(P @ (face_area[:, None] * ca.mean(axis=1))) / np.maximum(P @ face_area, _EPS)[:, None]
+    centroid = np.asarray(P @ (fd.area[:, None] * fd.barycenter)) / np.maximum(P @ fd.area, _EPS)[:, None]
     return -0.5 * mixed / safe, gauss / safe, centroid, ok
 
 
-def _vertex_patch_weights(a: np.ndarray, faces: np.ndarray, centroid: np.ndarray, ok: np.ndarray) -> np.ndarray:
+def _vertex_patch_weights(a: np.ndarray, faces: np.ndarray, centroid: np.ndarray, ok: np.ndarray,
+                          barycenter: np.ndarray | None = None) -> np.ndarray:
     """``F×3`` weights of the three vertex-star values at the face's barycenter: linear interpolation
     between the stars' centroids (coordinates clipped to [−0.5, 1.5] so that a thin triangle of
     centroids cannot extrapolate far), the plain mean where that is degenerate."""
-    lam = _barycentric(centroid[faces], a[faces].mean(axis=1))
+    if barycenter is None:
+        barycenter = a[faces].mean(axis=1)
+    lam = _barycentric(centroid[faces], barycenter)
     lam = np.clip(lam, -0.5, 1.5)
     lam = lam / lam.sum(axis=1, keepdims=True)
     bad = ~np.all(np.isfinite(lam), axis=1)
@@ -266,6 +313,23 @@ def _vertex_patch_weights(a: np.ndarray, faces: np.ndarray, centroid: np.ndarray
     lam = np.where(ok[faces], lam, 0.0)
     s = lam.sum(axis=1, keepdims=True)
     return np.where(np.abs(s) > 1e-12, lam / np.where(np.abs(s) > 1e-12, s, 1.0), np.nan)
+
+
+def _frame_to_3d(L: np.ndarray, t1: np.ndarray, t2: np.ndarray) -> np.ndarray:
+    """``Tᵀ Λ T`` (``F×9``, row-major 3×3) of the ``F×2×2`` operators ``L`` in the frames ``(t1, t2)``."""
+    r1 = L[:, 0, 0, None] * t1 + L[:, 0, 1, None] * t2  # row t1 of Λ T
+    r2 = L[:, 1, 0, None] * t1 + L[:, 1, 1, None] * t2
+    return (t1[:, :, None] * r1[:, None, :] + t2[:, :, None] * r2[:, None, :]).reshape(-1, 9)
+
+
+def _frame_from_3d(S3: np.ndarray, t1: np.ndarray, t2: np.ndarray) -> np.ndarray:
+    """``T S T ᵀ`` (``F×2×2``) of the ``F×9`` tensors ``S3`` in the frames ``(t1, t2)``."""
+    S = S3.reshape(-1, 3, 3)
+    q1, q2 = np.einsum("fij,fj->fi", S, t1), np.einsum("fij,fj->fi", S, t2)
+    L = np.empty((len(S3), 2, 2))
+    L[:, 0, 0], L[:, 0, 1] = _dot(t1, q1), _dot(t1, q2)
+    L[:, 1, 0], L[:, 1, 1] = _dot(t2, q1), _dot(t2, q2)
+    return L
 
 
 @mesh_first
@@ -294,20 +358,21 @@ def patch_curvatures(vertices, faces, curv: FaceCurvatures, patch: str = "edges"
         raise ValueError(f"unknown patch {patch!r}; choose one of {', '.join(PATCHES)}")
     a = np.asarray(vertices, dtype=np.float64)
     faces = np.asarray(faces, dtype=np.int64)
-    c = a[faces]
-    area = 0.5 * np.linalg.norm(np.cross(c[:, 1] - c[:, 0], c[:, 2] - c[:, 0]), axis=1)
+    star = patch == "vertex" or patch.startswith("ring")
+    if star and normals is None:
+        raise ValueError(f"patch {patch!r} needs the congruence normals")
+    fd = _FaceDiffs(a, faces, np.asarray(normals, dtype=np.float64) if star else None)
+    area = fd.area
     ok = np.isfinite(curv.H) & np.isfinite(curv.K) & np.all(np.isfinite(curv.shape_operator), axis=(1, 2))
     w = np.where(ok, area, 0.0)
-    T = curv.frame
-    S3 = np.einsum("fai,fab,fbj->fij", T, np.where(ok[:, None, None], curv.shape_operator, 0.0), T).reshape(-1, 9)
-    if patch == "vertex" or patch.startswith("ring"):
-        if normals is None:
-            raise ValueError(f"patch {patch!r} needs the congruence normals")
+    t1, t2 = curv.frame[:, 0], curv.frame[:, 1]
+    S3 = _frame_to_3d(np.where(ok[:, None, None], curv.shape_operator, 0.0), t1, t2)
+    if star:
         rings = 1 if patch == "vertex" else int(patch[4:])
+        VF = vertex_face_matrix_of(faces, a.shape[0])  # one incidence for the stars and the tensor means
         with np.errstate(invalid="ignore", over="ignore", divide="ignore"):  # overflow / no area: NaN
-            Hv, Kv, centroid, vok = vertex_star_curvatures(a, faces, normals, rings)
-            lam = _vertex_patch_weights(a, faces, centroid, vok)
-            VF = vertex_face_matrix_of(faces, a.shape[0])
+            Hv, Kv, centroid, vok = vertex_star_curvatures(a, faces, normals, rings, incidence=VF, _diffs=fd)
+            lam = _vertex_patch_weights(a, faces, centroid, vok, fd.barycenter)
             wsum = VF @ w
             Sv = (VF @ (w[:, None] * S3)) / np.where(wsum > 0, wsum, np.nan)[:, None]
 
@@ -335,15 +400,15 @@ def patch_curvatures(vertices, faces, curv: FaceCurvatures, patch: str = "edges"
 
         H, K = mean(curv.H), mean(curv.K)
         S3 = (M @ (w[:, None] * S3)) / safe[:, None]
-    L = np.einsum("fai,fij,fbj->fab", T, S3.reshape(-1, 3, 3), T)
+    L = _frame_from_3d(S3, t1, t2)
     disc = H * H - K
     root = np.sqrt(np.maximum(disc, 0.0))
     k1, k2 = H + root, H - root
     hl = 0.5 * (L[:, 0, 0] + L[:, 1, 1])
     kl = L[:, 0, 0] * L[:, 1, 1] - L[:, 0, 1] * L[:, 1, 0]
     rl = np.sqrt(np.maximum(hl * hl - kl, 0.0))
-    dir1 = _eigvec3(np.nan_to_num(L), np.nan_to_num(hl + rl), T)
-    dir2 = np.cross(curv.normal, dir1)
+    dir1 = _eigvec3(np.nan_to_num(L), np.nan_to_num(hl + rl), T=(t1, t2))
+    dir2 = _cross(curv.normal, dir1)
     return FaceCurvatures(
         H=H, K=K, k1=k1, k2=k2, dir1=dir1, dir2=dir2, shape_operator=L, frame=curv.frame, normal=curv.normal,
         asymmetry=curv.asymmetry, complex_eigen=disc < 0, beta=curv.beta, residual=curv.residual,
