@@ -113,10 +113,77 @@ _OBJ_IGNORED = frozenset(
 )
 
 
+def _numbers(text: str, count: int, dtype) -> np.ndarray | None:
+    """The ``count`` whitespace-separated numbers of ``text`` parsed in C (``np.fromstring``), or
+    ``None`` when the text holds anything else (then the count does not match)."""
+    import warnings as _w
+
+    with _w.catch_warnings():
+        _w.simplefilter("ignore")  # "string ... could not be read to its end": a mismatch, handled
+        try:
+            out = np.fromstring(text, dtype=dtype, sep=" ")
+        except (ValueError, OverflowError):
+            return None
+    return out if out.size == count else None
+
+
+_OBJ_PLAIN_LINE = re.compile(
+    r"^(?!$|#|(?:v|vn|f) \S+ \S+ \S+$|(?:" + "|".join(sorted(_OBJ_IGNORED, key=len, reverse=True)) + r")(?: |$))",
+    re.M)
+
+
+def _obj_tables_fast(text: str):
+    """The tables of :func:`_parse_obj`'s line loop for plain files, or ``None`` (then the loop
+    runs): every line empty, a comment (``#`` first), an ignored keyword line, or ``v``, ``vn`` or
+    a triangle ``f`` with three single-space separated fields of one corner form, and every face
+    index positive. The lines are sorted by regular expressions and each table's numbers parsed
+    in C in one call (the loop costs ~3 µs per line, ~0.3 s for a 56k-face scan); the numbers are
+    those of the loop (``float``/``int`` of each token; anything else falls back to the loop, which
+    also names the line of an error)."""
+    if _OBJ_PLAIN_LINE.search(text):
+        return None
+    v_txt = "\n".join(re.findall(r"^v (.*)$", text, re.M))
+    vn_txt = "\n".join(re.findall(r"^vn (.*)$", text, re.M))
+    f_rows = re.findall(r"^f (.*)$", text, re.M)
+    if not v_txt or not f_rows or any(c in t for t in (v_txt, vn_txt) for c in "#/"):
+        return None
+    n_v, n_vn = v_txt.count("\n") + 1, (vn_txt.count("\n") + 1 if vn_txt else 0)
+    vertices = _numbers(v_txt, 3 * n_v, np.float64)
+    vn = _numbers(vn_txt, 3 * n_vn, np.float64) if n_vn else np.zeros(0)
+    if vertices is None or vn is None:
+        return None
+    f_txt = "\n".join(f_rows)
+    if "#" in f_txt:
+        return None
+    n = 3 * len(f_rows)
+    n_slash = f_txt.count("/")
+    slashed = n_slash > 0
+    if not slashed:
+        k = 1
+    elif n_slash == 2 * n:
+        k, f_txt = 3, f_txt.replace("//", "/0/")
+    elif n_slash == n:
+        k = 2
+    else:
+        return None
+    fields = _numbers(f_txt.replace("/", " "), k * n, np.int64)
+    if fields is None or not ((fields.reshape(n, k)[:, 0] > 0) & (fields.reshape(n, k)[:, 0] <= n_v)).all():
+        return None  # negative or bad indices: the loop knows the lines (to count back, to name them)
+    fields = fields.reshape(n, k) if slashed else fields
+    nf = len(f_rows)
+    # f_lines/f_nv/f_nvn only serve error messages and negative indices: not needed here
+    zeros = np.zeros(nf, dtype=np.int64)
+    return vertices.reshape(-1, 3), vn.reshape(-1, 3), fields, np.full(nf, 3), zeros, zeros, zeros, slashed
+
+
 def _parse_obj(data: bytes, label: str):
     text = _decode_text(data, label, "OBJ")
     if "\\\n" in text:  # line continuation
         text = text.replace("\\\n", " ")
+    fast = _obj_tables_fast(text)
+    if fast is not None:
+        vertices, vn, fields, f_sizes, f_lines, f_nv, f_nvn, slashed = fast
+        return _obj_from_tables(vertices, vn, None, f_sizes, f_lines, f_nv, f_nvn, slashed, None, label, fields)
     v_rows: list[tuple[float, float, float]] = []
     vn_rows: list[list[str]] = []
     f_tokens: list[str] = []
@@ -177,18 +244,27 @@ def _parse_obj(data: bytes, label: str):
             raise MeshError(label, "no mesh data: the file contains only comments")
         raise MeshError(label, "no vertices and no faces")
     vertices = np.array(v_rows, dtype=np.float64).reshape(-1, 3)
+    return _obj_from_tables(vertices, vn_rows, f_tokens, f_sizes, f_lines, f_nv, f_nvn, slashed, bad_vn, label)
+
+
+def _obj_from_tables(vertices, vn_rows, f_tokens, f_sizes, f_lines, f_nv, f_nvn, slashed, bad_vn, label,
+                     fields=None):
+    """Faces, indices and normals of an OBJ file from the tables of its lines (:func:`_parse_obj`);
+    ``fields``: the face tokens already parsed (:func:`_obj_tables_fast`: one corner form)."""
     nV = len(vertices)
-    if not f_sizes:
+    if not len(f_sizes):
         raise MeshError(label, f"no faces (the file has {nV} vertices but no 'f' lines)")
 
     sizes = np.asarray(f_sizes, dtype=np.int64)
     face_of_corner = np.repeat(np.arange(len(sizes)), sizes)
     vn_idx = None
-    if slashed:
-        fields = _split_slashed(f_tokens)
+    if fields is not None and not slashed:
+        idx = fields
+    elif slashed:
+        fields = _split_slashed(f_tokens) if fields is None else fields
         if fields is not None:  # fast path: every corner has the same v/vt/vn form
             idx = fields[:, 0]
-            if fields.shape[1] == 3 and vn_rows:
+            if fields.shape[1] == 3 and len(vn_rows):
                 vn_idx = fields[:, 2]
         else:
             parts = [t.split("/") for t in f_tokens]
@@ -214,7 +290,7 @@ def _parse_obj(data: bytes, label: str):
 
     warnings: list[str] = []
     normals = None
-    if vn_rows:
+    if len(vn_rows):
         try:
             vn = np.array(vn_rows, dtype=np.float64).reshape(-1, 3)
         except ValueError:
@@ -233,7 +309,7 @@ def _parse_obj(data: bytes, label: str):
                     normals, msg = _corner_normals_to_vertex(vn[j], idx0, nV)
                     if msg:
                         warnings.append(f"{label}: ignoring the normals from the file ({msg})")
-            elif slashed and any(len(t.split("/")) > 2 for t in f_tokens):
+            elif slashed and f_tokens is not None and any(len(t.split("/")) > 2 for t in f_tokens):
                 warnings.append(
                     f"{label}: ignoring the normals from the file (only some face corners reference a normal)"
                 )
