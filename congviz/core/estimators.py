@@ -27,6 +27,9 @@ there is no Python loop over vertices or faces. Pure NumPy/SciPy: no Qt or VTK i
 
 from __future__ import annotations
 
+import os
+import threading
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, fields
 
 import numpy as np
@@ -379,10 +382,58 @@ def _jet_curvatures(c, ex, ey, ez, rms):
     return H, K, k1, k2, dir1, dir2, normal, rms
 
 
-#: Vertices per nearest-neighbour query and per jet-fit block (cancel points between them: ~10 ms
-#: per block, ~0.1 s per query chunk at any mesh size).
-_QUERY_CHUNK = 16384
+#: Vertices per jet-fit block (its nearest-neighbour query and its fit: ~20 ms; a cancel point
+#: before each block the calling thread takes).
 _JET_BLOCK = 2048
+#: Threads of the jet fit (the calling thread and helpers): NumPy and the k-d tree release the GIL
+#: in their loops, so two blocks run at once on two cores; 1 runs everything in the calling thread.
+JET_THREADS = min(2, os.cpu_count() or 1)
+
+
+def _run_blocks(fn, items, cancel, threads: int, what: str) -> list:
+    """``[fn(x) for x in items]`` on ``threads`` threads (the calling thread and helpers taking the
+    next item in turn), polling ``cancel`` in the calling thread before every item it takes (so a
+    poll comes every ~one item's time, and the polls are the caller's: the app's worker and
+    :mod:`scripts.bench` see them); a cancel stops the helpers after their current item and raises
+    :class:`~congviz.core.linalg.Cancelled`. The results do not depend on ``threads``."""
+    out = [None] * len(items)
+    if threads <= 1 or len(items) < 2:
+        for i, x in enumerate(items):
+            if is_cancelled(cancel):
+                raise Cancelled(f"{what} cancelled")
+            out[i] = fn(x)
+        return out
+    lock, stop, nxt = threading.Lock(), threading.Event(), [0]
+
+    def take() -> int:
+        with lock:
+            i = nxt[0]
+            nxt[0] += 1
+        return i
+
+    def helper() -> None:
+        while not stop.is_set():
+            i = take()
+            if i >= len(items):
+                return
+            out[i] = fn(items[i])
+
+    with ThreadPoolExecutor(max_workers=threads - 1, thread_name_prefix="congviz-jet") as pool:
+        helpers = [pool.submit(helper) for _ in range(threads - 1)]
+        try:
+            while True:
+                if is_cancelled(cancel):
+                    raise Cancelled(f"{what} cancelled")
+                i = take()
+                if i >= len(items):
+                    break
+                out[i] = fn(items[i])
+        except BaseException:
+            stop.set()  # the helpers finish their current item; the with-block waits for them
+            raise
+        for h in helpers:
+            h.result()  # a helper's exception
+    return out
 
 
 def jet_fit_curvatures(
@@ -432,27 +483,24 @@ def jet_fit_curvatures(
     vn = area_weighted_vertex_normals(mesh)
     if is_cancelled(cancel):
         raise Cancelled("jet fit cancelled")
-    if ring is None:  # k nearest neighbours, queried chunk by chunk below (a cancel point per chunk)
+    if ring is None:  # k nearest neighbours, queried block by block below
         tree, k = cKDTree(pts), min(max(int(k_neighbors) + 1, n_coef), V)
     else:
         idx_all, mask_all = _jet_neighbourhoods(mesh, k_neighbors, ring, n_coef)
-    # Blocks of vertices keep the working set in cache (the loop is over blocks, not vertices); the
-    # app's worker and batches can stop the fit between any two blocks (linalg.Cancelled).
-    parts = []
-    for s0 in range(0, V, _QUERY_CHUNK):
-        if is_cancelled(cancel):
-            raise Cancelled("jet fit cancelled")
-        s1 = min(s0 + _QUERY_CHUNK, V)
+
+    def fit(s: int):
+        e = min(s + _JET_BLOCK, V)
         if ring is None:
-            idx_c = np.asarray(tree.query(pts[s0:s1], k=k, workers=-1)[1], dtype=np.int64).reshape(s1 - s0, k)
-            mask_c = np.ones_like(idx_c, dtype=bool)
+            idx = np.asarray(tree.query(pts[s:e], k=k, workers=1)[1], dtype=np.int64).reshape(e - s, k)
+            mask = np.ones_like(idx, dtype=bool)
         else:
-            idx_c, mask_c = idx_all[s0:s1], mask_all[s0:s1]
-        for s in range(s0, s1, _JET_BLOCK):
-            if is_cancelled(cancel):
-                raise Cancelled("jet fit cancelled")
-            b = slice(s - s0, min(s + _JET_BLOCK, s1) - s0)
-            parts.append(_jet_curvatures(*_jet_block(pts, vn, idx_c[b], mask_c[b], s, expo, frame)))
+            idx, mask = idx_all[s:e], mask_all[s:e]
+        return _jet_curvatures(*_jet_block(pts, vn, idx, mask, s, expo, frame))
+
+    # Blocks of vertices keep the working set in cache (the loop is over blocks, not vertices) and
+    # run on JET_THREADS threads; the app's worker and batches can stop the fit between any two
+    # blocks (linalg.Cancelled).
+    parts = _run_blocks(fit, list(range(0, V, _JET_BLOCK)), cancel, JET_THREADS, "jet fit")
     H, K, k1, k2, dir1, dir2, normal, fit_rms = (np.concatenate(p) for p in zip(*parts, strict=True))
     vc = VertexCurvatures(H=H, K=K, k1=k1, k2=k2, dir1=dir1, dir2=dir2, normal=normal, method="jet")
     return (vc, fit_rms) if with_residual else vc

@@ -396,8 +396,7 @@ def test_batched_jet_fit_equals_a_plain_per_vertex_fit(monkeypatch):
     rng = np.random.default_rng(3)
     mesh = TriMesh(mesh.vertices + 0.05 * mesh.mean_edge_length * rng.standard_normal(mesh.vertices.shape),
                    mesh.faces)
-    monkeypatch.setattr(est, "_JET_BLOCK", 100)  # many blocks and query chunks, partial last ones
-    monkeypatch.setattr(est, "_QUERY_CHUNK", 300)
+    monkeypatch.setattr(est, "_JET_BLOCK", 100)  # many blocks (each its own query), a partial last one
     vc, res = jet_fit_curvatures(mesh, with_residual=True)
     pts, vn = mesh.vertices, est.area_weighted_vertex_normals(mesh)
     tree = cKDTree(pts)
@@ -479,3 +478,57 @@ def test_pca_axes_match_eigh_and_flag_degenerate_neighbourhoods():
     line = np.linspace(0, 1, 25)[:, None] * np.array([1.0, 2.0, 3.0])
     deg = np.stack([line.T @ line, np.zeros((3, 3))])
     assert np.all(_pca_axes(deg)[2])
+
+
+def test_threaded_jet_fit_equals_one_thread_and_stops_on_cancel(monkeypatch):
+    """The blocks on two threads give the one-thread result bit for bit; a cancel in the calling
+    thread stops both (the helper after its current block) and raises Cancelled."""
+    from congviz.core import estimators as est
+    from congviz.core.linalg import Cancelled
+    from congviz.core.surfaces import irregular_torus_mesh
+
+    mesh = irregular_torus_mesh(3000)
+    monkeypatch.setattr(est, "_JET_BLOCK", 64)
+    monkeypatch.setattr(est, "JET_THREADS", 1)
+    one, r1 = jet_fit_curvatures(mesh, with_residual=True)
+    monkeypatch.setattr(est, "JET_THREADS", 2)
+    helpers = []
+    fit = est._jet_block
+
+    def spy(*a, **k):  # which threads ran blocks
+        import threading
+
+        helpers.append(threading.current_thread().name)
+        return fit(*a, **k)
+
+    monkeypatch.setattr(est, "_jet_block", spy)
+    two, r2 = jet_fit_curvatures(mesh, with_residual=True)
+    for name in ("H", "K", "k1", "k2", "dir1", "normal"):
+        np.testing.assert_array_equal(getattr(one, name), getattr(two, name))
+    np.testing.assert_array_equal(r1, r2)
+    assert len(helpers) == -(-mesh.n_vertices // 64)  # every block once
+
+    calls = []
+
+    def cancel_at_5():
+        calls.append(1)
+        return len(calls) >= 5
+
+    with pytest.raises(Cancelled):
+        jet_fit_curvatures(mesh, cancel=cancel_at_5)
+    assert len(calls) == 5  # polled in the calling thread only, and not after it said stop
+
+    import threading
+
+    started = threading.Event()
+
+    def boom(*a, **k):  # an error in a helper's block reaches the caller
+        if threading.current_thread().name.startswith("congviz-jet"):
+            started.set()
+            raise RuntimeError("helper failed")
+        started.wait(10.0)  # the calling thread leaves blocks to the helper
+        return fit(*a, **k)
+
+    monkeypatch.setattr(est, "_jet_block", boom)
+    with pytest.raises(RuntimeError, match="helper failed"):
+        jet_fit_curvatures(mesh)

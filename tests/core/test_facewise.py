@@ -81,8 +81,8 @@ class _Poll:
 @pytest.fixture
 def tiny_blocks(monkeypatch):
     """Blocks small enough that a 4k-face mesh has dozens of them in every stage."""
-    monkeypatch.setattr(estimators, "_QUERY_CHUNK", 512)
     monkeypatch.setattr(estimators, "_JET_BLOCK", 128)
+    monkeypatch.setattr(estimators, "JET_THREADS", 1)  # the polls in a fixed order (threads: see below)
     monkeypatch.setattr(optimize, "_ROW_BLOCK", 256)
     monkeypatch.setattr(facewise, "FACE_BLOCK", 256)
     monkeypatch.setattr(facewise, "PATCH_BLOCK", 128)
