@@ -1,0 +1,93 @@
+"""Time ``analyze`` of two (or more) checkouts of congviz on the same meshes, alternately.
+
+    python scripts/bench_versions.py OLD_CHECKOUT NEW_CHECKOUT [...] [--meshes torus100k,icosphere82k]
+                                     [--rounds 3] [--runs 3]
+
+For the regression question "are the regular meshes slower than at commit X?": check X out in a
+second worktree (``git worktree add --detach ../old X``) and pass both folders. Per round, every
+checkout runs in a fresh process (its own ``congviz`` first on ``sys.path``, this interpreter's
+packages): the mesh is built by that checkout's ``congviz.core.surfaces`` (or read by its
+``load_mesh`` when the name is a file), ``analyze`` runs once to warm up and then ``--runs``
+times; the process reports the median wall and CPU time (``time.process_time``: all threads).
+The checkouts alternate round by round, so a shared machine's load hits them alike; the median
+over rounds is printed with the 1-minute load average. CPU time moves far less than wall time
+under load and is the number to compare there.
+
+Meshes: ``torus10k`` (70×70), ``icosphere20k`` (subdivision 5), ``torus100k`` (316×158),
+``icosphere82k`` (6), ``torus1M`` (1000×500), ``icosphere1M`` (8), or a mesh file path.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import statistics
+import subprocess
+import sys
+
+MESHES = {
+    "torus10k": ("torus", (70, 70)), "icosphere20k": ("icosphere", 5),
+    "torus100k": ("torus", (316, 158)), "icosphere82k": ("icosphere", 6),
+    "torus1M": ("torus", (1000, 500)), "icosphere1M": ("icosphere", 8),
+}
+
+_CHILD = r"""
+import json, os, sys, time
+sys.path.insert(0, sys.argv[1])
+from congviz.core import surfaces as S
+from congviz.core.analysis import analyze
+kind, param, runs = sys.argv[2], json.loads(sys.argv[3]), int(sys.argv[4])
+def mesh():
+    if kind == "torus":
+        return S.torus_mesh(*param)
+    if kind == "icosphere":
+        return S.icosphere_mesh(param)
+    from congviz.core.io import load_mesh
+    return load_mesh(param)[0]
+analyze(mesh())
+wall, cpu = [], []
+for _ in range(runs):
+    m = mesh()
+    t, c = time.perf_counter(), time.process_time()
+    analyze(m)
+    wall.append(time.perf_counter() - t)
+    cpu.append(time.process_time() - c)
+wall.sort(); cpu.sort()
+print(json.dumps({"wall": wall[len(wall) // 2], "cpu": cpu[len(cpu) // 2], "load": os.getloadavg()[0]}))
+"""
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("checkouts", nargs="+", help="folders holding a congviz/ package")
+    ap.add_argument("--meshes", default="torus100k,icosphere82k,torus10k,icosphere20k")
+    ap.add_argument("--rounds", type=int, default=3)
+    ap.add_argument("--runs", type=int, default=3)
+    args = ap.parse_args(argv)
+    for d in args.checkouts:
+        if not os.path.isdir(os.path.join(d, "congviz")):
+            print(f"bench_versions.py: {d} has no congviz/ package", file=sys.stderr)
+            return 2
+    for name in args.meshes.split(","):
+        kind, param = MESHES.get(name, ("file", os.path.abspath(name)))
+        res: dict[str, list[dict]] = {d: [] for d in args.checkouts}
+        for _ in range(args.rounds):
+            for d in args.checkouts:
+                out = subprocess.run([sys.executable, "-c", _CHILD, os.path.abspath(d), kind, json.dumps(param),
+                                      str(args.runs)], capture_output=True, text=True)
+                if out.returncode:
+                    print(f"bench_versions.py: {d} failed on {name}:\n{out.stderr.strip()}", file=sys.stderr)
+                    return 1
+                res[d].append(json.loads(out.stdout.strip().splitlines()[-1]))
+        for d, rows in res.items():
+            med = {k: statistics.median(r[k] for r in rows) for k in ("wall", "cpu")}
+            loads = [r["load"] for r in rows]
+            per_round = ", ".join(f"{r['cpu']:.2f}" for r in rows)
+            print(f"{name:14s} {d:40s} wall {med['wall']:6.2f} s  CPU {med['cpu']:6.2f} s  "
+                  f"(CPU per round {per_round})  load {min(loads):.1f}-{max(loads):.1f}", flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
