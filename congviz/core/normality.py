@@ -105,6 +105,29 @@ def face_normality_residuals(a, faces, e, version: int = 2) -> np.ndarray:
     return np.sqrt((r * r).mean(axis=1))
 
 
+def relative_residuals(a, faces, e, version: int = 2) -> np.ndarray:
+    """Scale-free normality residual per face: :func:`face_normality_residuals` of the version
+    divided by ``|a_u| |e_v| + |a_v| |e_u|`` (``a_u = a_j − a_i``, ``e_u = e_j − e_i``, ...).
+
+    For version 2 this is the relative Eq. 6* residual of the inspector
+    (:func:`congviz.core.focal.face_geometry`'s ``eq6_relative``): a face counts as normal, and its
+    principal trihedron (Prop. 3.2) as orthogonal, when it is at most
+    :data:`congviz.core.focal.NORMAL_TOL`. The denominator bounds each term of Eq. 7*, so the ratio
+    does not depend on the size of the face or on the curvature. Faces with constant ``e``
+    (``|e_u| + |e_v| ≤ 1e-12 |e_i|``) are normal trivially and get 0.
+    """
+    version = _check_version(version)
+    a = np.asarray(a, dtype=np.float64)
+    e = np.asarray(e, dtype=np.float64)
+    faces = np.asarray(faces, dtype=np.int64)
+    c, E = a[faces], e[faces]
+    nu, nv = np.linalg.norm(c[:, 1] - c[:, 0], axis=1), np.linalg.norm(c[:, 2] - c[:, 0], axis=1)
+    eu, ev = np.linalg.norm(E[:, 1] - E[:, 0], axis=1), np.linalg.norm(E[:, 2] - E[:, 0], axis=1)
+    r = np.abs(face_normality_residuals(a, faces, e, version))
+    rel = r / np.maximum(nu * ev + nv * eu, _EPS)
+    return np.where(eu + ev <= 1e-12 * np.linalg.norm(E[:, 0], axis=1), 0.0, rel)
+
+
 def unit_residuals(e) -> np.ndarray:
     """``|e_i|² − 1`` per vertex."""
     return np.einsum("ij,ij->i", e, e) - 1.0

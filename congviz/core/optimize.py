@@ -485,3 +485,342 @@ def optimize_normals(
         history=history,
         cg_iterations=cg_total,
     )
+
+
+#: Target of :func:`project_to_normality` (``exact_normality``): the largest relative normality residual
+#: per face (:func:`congviz.core.normality.relative_residuals`) it aims for, a tenth of the inspector's
+#: ``NORMAL_TOL`` = 1e-6, so that every face's principal trihedron (Prop. 3.2) counts as orthogonal.
+EXACT_TOLERANCE = 1e-7
+#: Weight of the vertex displacements against the normals' turn (radians) in the least-change metric of
+#: :func:`project_to_normality` with ``move_vertices=True``, at unit mean edge length: moving a vertex by
+#: one mean edge length costs as much as turning its normal by ``VERTEX_WEIGHT`` radians.
+VERTEX_WEIGHT = 10.0
+
+
+@dataclass
+class ProjectionReport:
+    """Result of :func:`project_to_normality`.
+
+    ``relative_*`` are the per-face relative residuals (:func:`~congviz.core.normality.relative_residuals`)
+    before and after; ``turn_*`` the angles (degrees) between the final normals and the reference normals;
+    ``vertex_shift_*`` the vertex displacements in mean edge lengths (0 unless ``move_vertices``).
+    ``reached``: every face at most ``tolerance``. ``reason`` says why it stopped.
+    """
+
+    normals: np.ndarray
+    vertices: np.ndarray | None
+    version: int
+    reached: bool
+    tolerance: float
+    relative_max: float
+    relative_median: float
+    relative_max_initial: float
+    relative_median_initial: float
+    c: float
+    c_initial: float
+    turn_mean: float
+    turn_max: float
+    vertex_shift_max: float
+    vertex_shift_mean: float
+    iterations: int
+    seconds: float
+    cancelled: bool
+    moved_vertices: bool
+    reason: str
+    history: list[tuple[float, float]] = field(default_factory=list)
+
+
+def _projection_jacobian(a, faces, e, version, edges, free, free_index, move, weight, cache):
+    """``∂r/∂(x, z)`` at ``(a, e)``: ``x`` the tangent coordinates of the free normals
+    (``e_v → normalize(e_v + T_v x_v)``, columns ``2 s + k``), ``z = weight · δa`` of the free vertices
+    (columns ``2 n + 3 s + d``, only when ``move``); ``s`` the vertex's slot in ``free``.
+
+    The normal part is :func:`residual_coefficients` (Eqs. 7, 7*, 11) times the tangent bases; the
+    vertex part :func:`~congviz.core.normality.vertex_jacobian` divided by ``weight``. Both are
+    finite-difference checked in tests/core/test_optimize.py.
+    """
+    from congviz.core.normality import vertex_jacobian
+
+    T = tangent_bases(e)
+    idx, coeff = residual_coefficients(a, faces, e, version, edges)
+    R, C = idx.shape
+    fi = free_index[idx]
+    ok = fi >= 0
+    data = np.einsum("rcd,rckd->rck", coeff, T[idx])
+    rows = np.broadcast_to(np.arange(R)[:, None, None], (R, C, 2))
+    cols = 2 * fi[:, :, None] + np.arange(2)
+    m = np.broadcast_to(ok[:, :, None], (R, C, 2))
+    n = free.size
+    Je = sp.csr_matrix((data[m], (rows[m], cols[m])), shape=(R, 2 * n))
+    if not move:
+        return Je, T
+    if "acols" not in cache:
+        cache["acols"] = (3 * free[:, None] + np.arange(3)).reshape(-1)
+    Ja = vertex_jacobian(a, faces, e, version, edges)[:, cache["acols"]] / weight
+    return sp.hstack([Je, Ja], format="csr"), T
+
+
+def _solve_dual(J, rhs, lam):
+    """``(J Jᵀ + lam I)⁻¹ rhs`` by a sparse Cholesky factor (``cholespy``); ``None`` if it fails."""
+    A = (J @ J.T).tocoo()
+    keep = A.row >= A.col
+    R = J.shape[0]
+    d = np.arange(R)
+    lower = sp.coo_matrix((np.r_[A.data[keep], np.full(R, lam)], (np.r_[A.row[keep], d], np.r_[A.col[keep], d])),
+                          shape=(R, R))
+    try:
+        y = SparseCholesky(lower)(rhs)
+    except Exception:  # noqa: BLE001 - CHOLMOD reports a non-positive pivot as a generic error
+        return None
+    return y if np.all(np.isfinite(y)) else None
+
+
+@mesh_first(fill={'edges': 'edges', 'boundary_mask': 'boundary_vertex_mask'})
+def project_to_normality(
+    vertices,
+    faces,
+    normals,
+    *,
+    reference_normals=None,
+    version: int = 2,
+    move_vertices: bool = False,
+    vertex_weight: float = VERTEX_WEIGHT,
+    free_boundary: bool = False,
+    boundary_mask=None,
+    tolerance: float = EXACT_TOLERANCE,
+    max_iterations: int = 30,
+    cancel=None,
+    edges=None,
+    least_change: bool = False,
+    max_turn: float | None = None,
+) -> ProjectionReport:
+    """Make ``normals`` an exact discrete normal congruence by minimum-norm Gauss-Newton on ``r = 0``.
+
+    The residuals ``r`` are the version's normality conditions at unit mean edge length (Eq. 7 for
+    version 1, Eq. 7* for version 2, Eq. 11 for version 3), the unknowns the tangent coordinates ``x``
+    of the free normals (``e_v → normalize(e_v + T_v x_v)``: ``|e_i| = 1`` exactly) and, with
+    ``move_vertices``, ``z = w δa`` of the free vertices. With ``J = ∂r/∂(x, z)`` each step is the
+    smallest correction that zeroes the linearised residual,
+
+        step = −Jᵀ (J Jᵀ + λ I)⁻¹ r,
+
+    solved with a sparse Cholesky factor of ``J Jᵀ + λ I`` (``R × R``, ``R`` the number of residuals).
+    ``λ`` (relative to the mean diagonal of ``J Jᵀ``) starts at 1e-12: on closed meshes ``Σ_f r_f ≡ 0``
+    for Eq. 7* (the opposite edges around a vertex close up), so ``J Jᵀ`` is singular. The step is
+    halved (down to 1/16) until ``|r|`` decreases; when no length does, ``λ`` grows (Levenberg-Marquardt).
+    Started from the proximity solution of :func:`optimize_normals` (``μ`` small, so ``r`` small),
+    the corrections are small and the convergence quadratic. ``least_change=True`` adds the offset
+    ``d`` from ``reference_normals`` (and the input vertices): ``step = −d + Jᵀ (J Jᵀ + λ I)⁻¹ (J d − r)``,
+    the closest point of the linearised constraint set to the reference; it converges only linearly
+    (the curvature of the constraints is left out) and is not the default.
+
+    Degrees of freedom (Sect. 5, "Degrees of freedom and topology"): ``2χ − b`` with the boundary
+    normals fixed. On sphere-like closed meshes (``2V`` unknowns, ``2V − 4`` faces) exact solutions exist
+    next to good normals; on a torus (``F = 2V``) the Jacobian is singular or nearly so
+    (docs/tradeoff.md: the regular 48×24 torus has three null directions beside ``Σ r ≡ 0``, and the
+    residual has components along them) and on open meshes with fixed boundary normals there are more
+    equations than unknowns, so the normals alone cannot reach ``r = 0`` near the surface normals
+    (the iteration stalls, or reaches it only after turning the normals by tens of degrees). With
+    ``move_vertices`` the vertices move too (``vertex_weight``: moving a vertex by one mean edge length
+    costs as much as turning its normal by that many radians), as the paper does to reach zero residual
+    (Table 1, "moving vertices"). Boundary vertices and their normals stay fixed unless ``free_boundary``.
+
+    Stops when the largest relative residual (:func:`congviz.core.normality.relative_residuals`) is at
+    most ``tolerance`` (``reached``), when ``|r|`` stalls (less than 1 % decrease over three steps, or
+    ``λ`` above 1e-2 of the mean diagonal), when the mean turn of the free normals from
+    ``reference_normals`` (default: the input normals) exceeds ``max_turn`` degrees, or after
+    ``max_iterations`` steps; ``reason`` says which. ``cancel`` is polled between steps. Returns a
+    :class:`ProjectionReport`.
+    """
+    from congviz.core.normality import normality_residuals, relative_residuals
+
+    if version not in (1, 2, 3):
+        raise ValueError(f"normality version must be 1, 2 or 3, got {version!r}")
+    if not vertex_weight > 0:
+        raise ValueError("vertex_weight must be > 0")
+    t0 = time.perf_counter()
+    a_in = np.asarray(vertices, dtype=np.float64)
+    faces = np.asarray(faces, dtype=np.int64)
+    e_in = np.asarray(normals, dtype=np.float64)
+    if not np.all(np.isfinite(e_in)) or not np.all(np.linalg.norm(e_in, axis=1) > 0):
+        raise ValueError("normals must be finite and nonzero")
+    e = e_in / np.linalg.norm(e_in, axis=1, keepdims=True)
+    ref = e.copy() if reference_normals is None else np.asarray(reference_normals, dtype=np.float64)
+    ref = ref / np.linalg.norm(ref, axis=1, keepdims=True)
+    V = a_in.shape[0]
+    edges = unique_edges(faces) if edges is None else np.asarray(edges, dtype=np.int64)
+    scale = float(np.linalg.norm(a_in[edges[:, 1]] - a_in[edges[:, 0]], axis=1).mean())
+    a0 = a_in / scale
+    a = a0.copy()
+    fixed = np.zeros(V, dtype=bool)
+    if not free_boundary:
+        if boundary_mask is None:
+            from congviz.core.mesh import TriMesh
+
+            boundary_mask = TriMesh(vertices, faces).boundary_vertex_mask
+        fixed |= np.asarray(boundary_mask, dtype=bool)
+    referenced = np.zeros(V, dtype=bool)
+    referenced[faces.reshape(-1)] = True
+    fixed |= ~referenced
+    free = np.flatnonzero(~fixed)
+    free_index = np.full(V, -1, dtype=np.int64)
+    free_index[free] = np.arange(free.size)
+    w = float(vertex_weight)
+    move = bool(move_vertices)
+    n = free.size
+
+    def measure(a, e):
+        r = normality_residuals(a, faces, e, version, edges)
+        rel = relative_residuals(a, faces, e, version)
+        return r, rel
+
+    r, rel = measure(a, e)
+    c_initial, rel0 = float(r @ r), rel.copy()
+    history = [(c_initial, float(rel.max(initial=0.0)))]
+    cache: dict = {}
+    it, lam_rel, reason, cancelled = 0, 1e-12, "", False
+    recent = [float(np.sqrt(c_initial))]
+    while True:
+        if float(rel.max(initial=0.0)) <= tolerance:
+            reason = f"every face's relative residual ≤ {tolerance:.0e}"
+            break
+        if it >= max_iterations:
+            reason = f"stopped after {max_iterations} steps"
+            break
+        if n == 0:
+            reason = "no free normals"
+            break
+        if is_cancelled(cancel):
+            cancelled, reason = True, "cancelled"
+            break
+        J, T = _projection_jacobian(a, faces, e, version, edges, free, free_index, move, w, cache)
+        de = np.einsum("vkd,vd->vk", T[free], e[free] - ref[free]).reshape(-1)
+        d = np.r_[de, w * (a[free] - a0[free]).reshape(-1)] if move else de
+        diag = float(np.asarray(J.multiply(J).sum(axis=1)).mean()) or 1.0
+        accepted = False
+        while not accepted and lam_rel <= 1e-2:
+            y = _solve_dual(J, (J @ d if least_change else 0.0) - r, lam_rel * diag)
+            if y is None:
+                lam_rel *= 100.0
+                continue
+            x = J.T @ y - (d if least_change else 0.0)
+            alpha = 1.0
+            while alpha >= 1.0 / 16:  # backtracking on |r|: the retraction and the a-e cross term are quadratic
+                e_new, a_new = e.copy(), a
+                moved = e[free] + alpha * np.einsum("vk,vkd->vd", x[: 2 * n].reshape(-1, 2), T[free])
+                e_new[free] = moved / np.linalg.norm(moved, axis=1, keepdims=True)
+                if move:
+                    a_new = a.copy()
+                    a_new[free] += alpha * x[2 * n:].reshape(-1, 3) / w
+                r_new, rel_new = measure(a_new, e_new)
+                if np.all(np.isfinite(r_new)) and float(r_new @ r_new) < float(r @ r):
+                    accepted = True
+                    break
+                alpha *= 0.5
+            if accepted:
+                lam_rel = max(lam_rel * 0.1, 1e-12) if alpha == 1.0 else lam_rel
+            else:
+                lam_rel *= 100.0
+        if not accepted:
+            reason = "no step reduces the residual (λ at its cap): a local minimum of |r| with r ≠ 0"
+            break
+        it += 1
+        a, e, r, rel = a_new, e_new, r_new, rel_new
+        if max_turn is not None and free.size:
+            cosines = np.clip(np.einsum("ij,ij->i", e[free], ref[free]), -1.0, 1.0)
+            if float(np.degrees(np.arccos(cosines)).mean()) > max_turn:
+                reason = (f"the normals would turn more than {max_turn:g}° on average from the reference: "
+                          f"the exact congruence near them needs other normals")
+                break
+        history.append((float(r @ r), float(rel.max(initial=0.0))))
+        recent.append(float(np.sqrt(r @ r)))
+        if len(recent) > 3 and recent[-1] > 0.99 * recent[-4] and float(rel.max()) > tolerance:
+            reason = "the residual stalls (less than 1 % decrease over three steps)"
+            break
+    turn = np.degrees(np.arccos(np.clip(np.einsum("ij,ij->i", e, ref), -1.0, 1.0)))[referenced]
+    shift = np.linalg.norm(a - a0, axis=1)[referenced]
+    return ProjectionReport(
+        normals=e, vertices=a * scale if move else None, version=int(version),
+        reached=bool(float(rel.max(initial=0.0)) <= tolerance), tolerance=float(tolerance),
+        relative_max=float(rel.max(initial=0.0)), relative_median=float(np.median(rel)) if rel.size else 0.0,
+        relative_max_initial=float(rel0.max(initial=0.0)),
+        relative_median_initial=float(np.median(rel0)) if rel0.size else 0.0,
+        c=float(r @ r), c_initial=c_initial, turn_mean=float(turn.mean()) if turn.size else 0.0,
+        turn_max=float(turn.max(initial=0.0)), vertex_shift_max=float(shift.max(initial=0.0)),
+        vertex_shift_mean=float(shift.mean()) if shift.size else 0.0, iterations=it,
+        seconds=time.perf_counter() - t0, cancelled=cancelled, moved_vertices=move, reason=reason, history=history,
+    )
+
+
+#: Mean turn (degrees) beyond the proximity solution that the normals-only projection of
+#: :func:`exact_normal_congruence` may take; past it the vertices move too (docs/tradeoff.md: on the torus
+#: and on irregular meshes the normals-only exact congruences are 10-40° away).
+EXACT_MAX_TURN = 1.0
+_EQUATION = {1: "Eq. 7", 2: "Eq. 7*", 3: "Eq. 11"}
+
+
+@dataclass
+class ExactReport:
+    """Result of :func:`exact_normal_congruence`: the chosen attempt's normals (and moved vertices, in
+    the input's units, or ``None``), whether every face reached the tolerance, and ``message``: the
+    user-facing note (``None`` when the normals alone reached it)."""
+
+    normals: np.ndarray
+    vertices: np.ndarray | None
+    reached: bool
+    cancelled: bool
+    chosen: ProjectionReport
+    attempts: list[ProjectionReport]
+    message: str | None
+    seconds: float
+
+
+@mesh_first(fill={'edges': 'edges', 'boundary_mask': 'boundary_vertex_mask'})
+def exact_normal_congruence(
+    vertices,
+    faces,
+    normals,
+    *,
+    version: int = 2,
+    free_boundary: bool = False,
+    boundary_mask=None,
+    allow_moving: bool = True,
+    tolerance: float = EXACT_TOLERANCE,
+    max_turn: float = EXACT_MAX_TURN,
+    cancel=None,
+    edges=None,
+) -> ExactReport:
+    """The paper's normal congruence (``exact_normality``): every face's relative residual ≤ ``tolerance``.
+
+    ``normals`` should be the proximity solution of :func:`optimize_normals` (small ``μ``). First the
+    normals alone are projected onto ``r = 0`` (:func:`project_to_normality`, at most ``max_turn``
+    degrees of mean turn); where that fails (tori, open meshes with fixed boundary normals, irregular
+    meshes whose nearby exact congruences are far: Sect. 5, "Degrees of freedom and topology") and
+    ``allow_moving``, the vertices move too, as in the paper's Table 1. The attempt with the smaller
+    largest residual is kept; ``message`` names what happened (the residual reached, the vertex shift).
+    """
+    t0 = time.perf_counter()
+    kw = dict(version=version, free_boundary=free_boundary, boundary_mask=boundary_mask, tolerance=tolerance,
+              cancel=cancel, edges=edges)
+    eq = _EQUATION[int(version)]
+    p1 = project_to_normality(vertices, faces, normals, max_turn=max_turn, **kw)
+    attempts, best = [p1], p1
+    if not p1.reached and not p1.cancelled and allow_moving:
+        p2 = project_to_normality(vertices, faces, normals, move_vertices=True, **kw)
+        attempts.append(p2)
+        if p2.cancelled or p2.reached or p2.relative_max < p1.relative_max:
+            best = p2
+    cancelled = any(p.cancelled for p in attempts)
+    message = None
+    if best.reached and best.moved_vertices:
+        message = (f"exact normality: the normals alone cannot satisfy {eq} on every face here ({p1.reason}; "
+                   f"largest relative residual {p1.relative_max:.1e}); the vertices moved by up to "
+                   f"{best.vertex_shift_max:.2g} mean edge lengths (mean {best.vertex_shift_mean:.2g}) to bring "
+                   f"every face to ≤ {tolerance:.0e}")
+    elif not best.reached and not cancelled:
+        message = (f"exact normality not reached: the relative {eq} residual is {best.relative_max:.2g} at most "
+                   f"(median {best.relative_median:.2g}; target {tolerance:.0e}) "
+                   f"{'with moving vertices' if best.moved_vertices else 'with the normals alone'}: "
+                   f"{best.reason}; the principal trihedra are approximate on the faces above NORMAL_TOL = 1e-6")
+    return ExactReport(normals=best.normals, vertices=best.vertices, reached=best.reached, cancelled=cancelled,
+                       chosen=best, attempts=attempts, message=message, seconds=time.perf_counter() - t0)
