@@ -1,6 +1,8 @@
 """The trade-off of the default run: normality against accuracy (issue 12, docs/accuracy.md).
 
     python scripts/tradeoff_study.py [--markdown] [--real DIR]
+    python scripts/tradeoff_study.py --exact [--markdown]
+
 
 For analytic meshes (regular and irregular, clean, and one noisy) and the real models in ``--real``
 (default ``assets/real`` plus the bunny): each run's normality residual ``c`` before → after, the
@@ -9,6 +11,13 @@ the mean turn of the normals, and the accuracy (relative RMS error of H and K ov
 max |true|; on the real models the Spearman rank correlation of H with the jet fit's).
 Runs: the old default (area normals, μ = 1e-3, per-face Eq. 13), jet-fit normals with μ = 1e-3,
 1, 100 per face, ``--exact-normality`` and the new default (jet normals, μ rule, Steiner patch).
+
+``--exact``: what ``--exact-normality`` reaches per mesh and normality version: the relative residual per
+face (:func:`congviz.core.normality.relative_residuals`, max / median, and the fraction of faces at most
+``NORMAL_TOL``) of the proximity solution (μ = 1e-4, the switch before session 5) and of the switch
+(that solution projected onto r = 0 by minimum-norm Gauss-Newton, moving the vertices where the normals
+alone cannot), the mean / max normal turn, the vertex shift (mean edge lengths), H / K errors and the
+time of both runs, alternated in the same conditions.
 """
 
 from __future__ import annotations
@@ -88,11 +97,71 @@ def study(real_paths):
     return rows
 
 
+EXACT_MESHES = [
+    ("torus 48×24", lambda: S.torus_mesh(48, 24), S.torus(), (1, 2, 3)),
+    ("icosphere (5k)", lambda: S.icosphere_mesh(4), S.sphere(), (1, 2, 3)),
+    ("irregular ellipsoid (5k)", lambda: S.irregular_ellipsoid_mesh(2500), S.ellipsoid(), (1, 2, 3)),
+    ("irregular torus (6k)", lambda: S.irregular_torus_mesh(3000), S.torus(), (2,)),
+    ("saddle grid 24×24 (open)", lambda: S.saddle_mesh(24), S.saddle(), (1, 2, 3)),
+    ("bunny (56k)", lambda: load_mesh(ROOT / "assets" / "bunny.obj")[0], None, (2,)),
+    ("spot (5k)", lambda: load_mesh(ROOT / "assets" / "real" / "spot.obj")[0], None, (2,)),
+]
+
+
+def exact_study():
+    rows = []
+    for name, make, surf, versions in EXACT_MESHES:
+        m = make()
+        for v in versions:
+            out = {"mesh": name, "version": v}
+            for tag, kw in (("before", dict(regularization=1e-4, patch="face")), ("after", dict(exact_normality=True))):
+                t = time.perf_counter()
+                r = analyze(m, normality=v, **kw)
+                dt = time.perf_counter() - t
+                s = r.summary()
+                acc = "–"
+                if surf is not None:
+                    Ht, Kt = surf.curvature(surf.project(r.mesh.face_barycenters))
+                    acc = f"{100 * S.relative_rms_error(r.H, Ht):.3g} / {100 * S.relative_rms_error(r.K, Kt):.3g}"
+                d = s["displacement"]
+                out[tag] = dict(rmax=s["relative_residual_max"], rmed=s["relative_residual_median"],
+                                frac=s["faces_normal"], turn=s["normal_turn_mean"], turn_max=s["normal_turn_max"],
+                                shift=d["max_edge"] if d else 0.0, shift_mean=d["rms_edge"] if d else 0.0,
+                                acc=acc, seconds=dt, moved=r.vertices_initial is not None)
+            rows.append(out)
+            print(f"# {name} v{v}", file=sys.stderr, flush=True)
+    return rows
+
+
+def print_exact(rows, markdown):
+    if markdown:
+        print("| mesh | version | before: rel. residual max / median, faces ≤ 1e-6 | after: max / median, faces ≤ 1e-6 "
+              "| vertices moved (max / rms, edge lengths) | mean / max turn before → after (°) | H / K error % "
+              "before → after | time before → after (s) |")
+        print("|---|---|---|---|---|---|---|---|")
+    for r in rows:
+        b, a = r["before"], r["after"]
+        moved = f"{a['shift']:.3g} / {a['shift_mean']:.2g}" if a["moved"] else "no"
+        cells = [r["mesh"], str(r["version"]), f"{b['rmax']:.1e} / {b['rmed']:.1e}, {100 * b['frac']:.0f} %",
+                 f"{a['rmax']:.1e} / {a['rmed']:.1e}, {100 * a['frac']:.0f} %", moved,
+                 f"{b['turn']:.2f} / {b['turn_max']:.1f} → {a['turn']:.2f} / {a['turn_max']:.1f}",
+                 f"{b['acc']} → {a['acc']}", f"{b['seconds']:.2f} → {a['seconds']:.2f}"]
+        print("| " + " | ".join(cells) + " |" if markdown else "  ".join(cells))
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--markdown", action="store_true")
     ap.add_argument("--real", default=str(ROOT / "assets" / "real"), help="folder of real models (OBJ); '' for none")
+    ap.add_argument("--exact", action="store_true", help="the --exact-normality table (before/after, per version)")
     args = ap.parse_args(argv)
+    if args.exact:
+        import os
+
+        print(f"# load average {os.getloadavg()[0]:.1f}", file=sys.stderr)
+        print_exact(exact_study(), args.markdown)
+        print(f"# load average {os.getloadavg()[0]:.1f}", file=sys.stderr)
+        return 0
     real = []
     if args.real:
         real = [ROOT / "assets" / "bunny.obj"] + sorted(Path(args.real).glob("*.obj"))

@@ -359,6 +359,20 @@ class Analysis:
             "normal_turn_max": float(t.max()) if t.size else None,
         }
 
+    def normality_stats(self) -> dict:
+        """Max and median relative normality residual per face (:func:`congviz.core.normality.relative_residuals`
+        of the version) and the fraction of faces at most ``NORMAL_TOL`` (the inspector's normal faces)."""
+        from congviz.core.focal import NORMAL_TOL
+        from congviz.core.normality import relative_residuals
+
+        rel = relative_residuals(self.mesh.vertices / self.mesh.mean_edge_length, self.mesh.faces, self.normals,
+                                 self.settings.normality)
+        rel = rel[np.isfinite(rel)]
+        if rel.size == 0:
+            return {"relative_residual_max": None, "relative_residual_median": None, "faces_normal": None}
+        return {"relative_residual_max": float(rel.max()), "relative_residual_median": float(np.median(rel)),
+                "faces_normal": float(np.mean(rel <= NORMAL_TOL))}
+
     def quantity(self, name: str) -> np.ndarray:
         """A per-face quantity by name (:data:`QUANTITIES`): ``result.quantity("H") is result.H``."""
         if name not in QUANTITIES:
@@ -401,6 +415,7 @@ class Analysis:
             "seconds": self.seconds,
             "converged": self.converged,
             "flipped_normals": self.n_flipped,
+            **self.normality_stats(),
             "move_vertices": self.settings.move_vertices,
             "weights": _resolved_weights(self.settings) if self.settings.move_vertices else None,
             "displacement": self.displacement_stats(),
@@ -743,6 +758,22 @@ def analyze(
             free_boundary=free_boundary, boundary_mask=mesh.boundary_vertex_mask,
             max_iterations=settings.max_iterations, progress=progress, cancel=cancel, edges=mesh.edges,
         )
+    if settings.exact_normality and not settings.move_vertices and not rep.cancelled:
+        # μ → 0: project the proximity solution onto r = 0 (moving the vertices where the normals can't)
+        from congviz.core.optimize import exact_normal_congruence
+
+        ex = exact_normal_congruence(mesh.vertices, mesh.faces, rep.normals, version=settings.normality,
+                                     free_boundary=free_boundary, boundary_mask=mesh.boundary_vertex_mask,
+                                     cancel=cancel, edges=mesh.edges)
+        if ex.cancelled:
+            raise Cancelled("analysis cancelled")
+        if ex.message:
+            warnings.append(f"{mesh.name or src}: {ex.message}")
+        rep.normals, rep.flipped = ex.normals, np.einsum("ij,ij->i", ex.normals, e0) < 0.0
+        if ex.vertices is not None:
+            vertices_initial = np.array(mesh.vertices)
+            mesh = mesh.with_vertices(ex.vertices)
+        rep.c, rep.n = table1_residuals(mesh.vertices, mesh.faces, rep.normals, settings.normality)
     if rep.n_flipped:
         warnings.append(f"{mesh.name or src}: {rep.n_flipped} optimised normals flipped (turned more than 90° "
                         f"from the initial normals); version {settings.normality} is unreliable on this mesh")

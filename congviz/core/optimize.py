@@ -491,10 +491,10 @@ def optimize_normals(
 #: per face (:func:`congviz.core.normality.relative_residuals`) it aims for, a tenth of the inspector's
 #: ``NORMAL_TOL`` = 1e-6, so that every face's principal trihedron (Prop. 3.2) counts as orthogonal.
 EXACT_TOLERANCE = 1e-7
-#: Weight of the vertex displacements against the normals' turn (radians) in the least-change metric of
+#: Weight of the vertex displacements against the normals' turn (radians) in the step norm of
 #: :func:`project_to_normality` with ``move_vertices=True``, at unit mean edge length: moving a vertex by
 #: one mean edge length costs as much as turning its normal by ``VERTEX_WEIGHT`` radians.
-VERTEX_WEIGHT = 10.0
+VERTEX_WEIGHT = 1.0
 
 
 @dataclass

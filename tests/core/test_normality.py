@@ -100,3 +100,37 @@ def test_bad_version_is_rejected():
     a, f, e = _random_congruence(8)
     with pytest.raises(ValueError, match="1, 2 or 3"):
         N.normality_residuals(a, f, e, 4)
+
+
+def test_eq7star_residuals_sum_to_zero_on_closed_meshes():
+    """Σ_f r_f ≡ 0 for Eq. 7* on a closed mesh, for any e: the coefficient of e_c summed over the faces
+    around c is the closed link polygon's edge sum. So J Jᵀ is singular there (optimize.project_to_normality)."""
+    a, f, e = _random_congruence(3, subdiv=2)
+    r = N.normality_residuals(a, f, e, 2)
+    assert abs(r.sum()) < 1e-12 * np.abs(r).sum()
+    m = torus_mesh(12, 6)
+    rng = np.random.default_rng(4)
+    r = N.normality_residuals(m.vertices, m.faces, rng.standard_normal(m.vertices.shape), 2)
+    assert abs(r.sum()) < 1e-12 * np.abs(r).sum()
+    # not on an open mesh: the boundary links do not close
+    keep = m.faces[: len(m.faces) // 2]
+    r = N.normality_residuals(m.vertices, keep, rng.standard_normal(m.vertices.shape), 2)
+    assert abs(r.sum()) > 1e-3 * np.abs(r).sum()
+
+
+def test_relative_residuals_are_the_inspectors_eq6_relative_and_scale_free():
+    from congviz.core.focal import face_geometry
+
+    a, f, e = _random_congruence(5, subdiv=1)
+    rel = N.relative_residuals(a, f, e, 2)
+    for fi in (0, 7, 33, 61):
+        assert rel[fi] == pytest.approx(face_geometry(a, f, e, fi).eq6_relative, rel=1e-12)
+    for v in (1, 2, 3):
+        rv = N.relative_residuals(a, f, e, v)
+        np.testing.assert_allclose(N.relative_residuals(7.5 * a, f, 0.2 * e, v), rv, rtol=1e-10)
+        assert np.all(rv > 0)
+    m = icosphere_mesh(2)
+    for v in (1, 2, 3):  # the sphere's normals are exactly normal in every version
+        assert N.relative_residuals(m.vertices, m.faces, m.vertices, v).max() < 1e-13
+    const = np.tile([0.0, 0.0, 1.0], (m.n_vertices, 1))
+    assert np.all(N.relative_residuals(m.vertices, m.faces, const, 2) == 0.0)

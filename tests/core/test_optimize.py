@@ -178,3 +178,145 @@ def test_boundary_mask_none_keeps_the_boundary_of_the_faces_fixed():
     np.testing.assert_array_equal(implicit.normals, explicit.normals)
     np.testing.assert_array_equal(implicit.normals[b], e0[b])
     assert np.abs(free.normals[b] - e0[b]).max() > 1e-6  # freed, they do move
+
+
+# -- exact normality (issue 12 point 5): minimum-norm Gauss-Newton onto r = 0 ------------------------------
+
+@pytest.mark.parametrize("version", [1, 2, 3])
+@pytest.mark.parametrize("move", [False, True])
+def test_projection_jacobian_matches_finite_differences(version, move):
+    from congviz.core.linalg import tangent_bases
+    from congviz.core.normality import unique_edges
+    from congviz.core.optimize import _projection_jacobian
+
+    rng = np.random.default_rng(7)
+    m = S.icosphere_mesh(1)
+    a = m.vertices + 0.05 * rng.standard_normal(m.vertices.shape)
+    e = m.vertices + 0.2 * rng.standard_normal(m.vertices.shape)
+    e /= np.linalg.norm(e, axis=1, keepdims=True)
+    f, edges, V = m.faces, unique_edges(m.faces), m.n_vertices
+    free = np.setdiff1d(np.arange(V), [0, 5])  # two fixed vertices: their columns are absent
+    free_index = np.full(V, -1)
+    free_index[free] = np.arange(free.size)
+    w = 2.5
+    J, T = _projection_jacobian(a, f, e, version, edges, free, free_index, move, w, {})
+    np.testing.assert_allclose(T, tangent_bases(e))
+    n = free.size
+
+    def res(q):
+        ee, aa = e.copy(), a.copy()
+        moved = e[free] + np.einsum("vk,vkd->vd", q[: 2 * n].reshape(-1, 2), T[free])
+        ee[free] = moved / np.linalg.norm(moved, axis=1, keepdims=True)
+        if move:
+            aa[free] += q[2 * n:].reshape(-1, 3) / w
+        return normality_residuals(aa, f, ee, version, edges)
+
+    q0 = np.zeros(J.shape[1])
+    assert J.shape == (len(res(q0)), (5 if move else 2) * n)
+    h = 1e-6
+    fd = np.stack([(res(q0 + h * np.eye(q0.size)[k]) - res(q0 - h * np.eye(q0.size)[k])) / (2 * h)
+                   for k in range(q0.size)], axis=1)
+    np.testing.assert_allclose(J.toarray(), fd, atol=1e-7, rtol=1e-6)
+
+
+def test_regular_torus_jacobian_has_null_directions_that_carry_the_residual():
+    """Why the normals alone cannot be exact on a torus: F = 2V equations for 2V tangent unknowns, and at
+    the exact surface normals J has four null directions (Σ r ≡ 0 and three more on the even grid) in
+    which r has 5-30 % of its norm: no first-order correction removes it."""
+    from congviz.core.linalg import tangent_bases
+    from congviz.core.normality import unique_edges
+    from congviz.core.optimize import _projection_jacobian
+
+    m = S.torus_mesh(20, 10)
+    a = m.vertices / m.mean_edge_length
+    e = S.torus().normal(m.vertices)
+    e *= np.sign(np.sum(e * vertex_normals(m, "area")))
+    V = m.n_vertices
+    J, _ = _projection_jacobian(a, m.faces, e, 2, unique_edges(m.faces), np.arange(V), np.arange(V), False, 1.0, {})
+    assert J.shape == (2 * V, 2 * V)
+    U, s, _ = np.linalg.svd(J.toarray())
+    assert np.all(s[-4:] < 1e-12 * s[0]) and s[-5] > 1e-6 * s[0]
+    r = normality_residuals(a, m.faces, e, 2)
+    share = np.linalg.norm(U[:, -4:].T @ r) / np.linalg.norm(r)
+    assert share > 0.05
+    assert tangent_bases(e).shape == (V, 2, 3)
+
+
+def _relative(an):
+    from congviz.core.normality import relative_residuals
+
+    return relative_residuals(an.mesh.vertices / an.mesh.mean_edge_length, an.mesh.faces, an.normals,
+                              an.settings.normality)
+
+
+def test_exact_normality_on_the_icosphere_needs_the_normals_alone():
+    from congviz.core.focal import NORMAL_TOL
+
+    m = S.icosphere_mesh(3)
+    before = analyze(m, regularization=1e-4, patch="face")  # the switch before session 5
+    assert _relative(before).max() > NORMAL_TOL
+    an = analyze(m, exact_normality=True)
+    rel = _relative(an)
+    assert rel.max() <= 1e-7 and an.summary()["faces_normal"] == 1.0
+    assert an.vertices_initial is None and not any("exact normality" in w for w in an.warnings)
+    assert an.normal_turn.max() < 1.0
+    Ht, Kt = S.sphere().curvature(S.sphere().project(m.face_barycenters))
+    for q, truth in (("H", Ht), ("K", Kt)):  # exactness costs no accuracy here
+        err, err0 = (S.relative_rms_error(getattr(x, q), truth) for x in (an, before))
+        assert err < 1.05 * err0 and err < 0.01
+
+
+def test_exact_normality_gives_orthogonal_principal_trihedra_on_the_ellipsoid():
+    from congviz.core.focal import NORMAL_TOL, TRIHEDRON_TOL, face_geometry
+
+    m = S.ellipsoid_mesh(3)
+    an = analyze(m, exact_normality=True)
+    assert an.summary()["faces_normal"] == 1.0
+    fgs = [face_geometry(an.mesh.vertices, an.mesh.faces, an.normals, f) for f in range(0, m.n_faces, 9)]
+    assert all(fg.eq6_relative <= NORMAL_TOL for fg in fgs)
+    ok = [fg.trihedron_exists for fg in fgs if not fg.umbilic]
+    assert len(ok) > 100 and all(ok)
+    assert all(fg.trihedron_orthogonality <= TRIHEDRON_TOL for fg in fgs if fg.trihedron_exists)
+
+
+@pytest.mark.parametrize("version", [1, 2, 3])
+def test_exact_normality_on_the_torus_moves_the_vertices_and_says_so(version):
+    m = S.torus_mesh(48, 24)
+    an = analyze(m, exact_normality=True, normality=version)
+    rel = _relative(an)
+    assert rel.max() <= 1e-7
+    assert an.vertices_initial is not None
+    d = an.displacement_stats()
+    assert 0 < d["max_edge"] < (0.25 if version == 3 else 0.1)  # Eq. 11: E = 3V rows, more to move
+    notes = [w for w in an.warnings if "exact normality" in w]
+    assert len(notes) == 1 and "normals alone cannot" in notes[0] and "vertices moved" in notes[0]
+    assert np.all(np.isfinite(an.H)) and np.all(np.isfinite(an.K))
+
+
+def test_exact_normality_that_cannot_be_reached_says_how_far_it_got():
+    from congviz.core.optimize import exact_normal_congruence
+
+    m = S.torus_mesh(48, 24)
+    mu = analyze(m, regularization=1e-4, patch="face")
+    ex = exact_normal_congruence(m, mu.normals, allow_moving=False)
+    assert not ex.reached and ex.vertices is None and len(ex.attempts) == 1
+    p = ex.chosen
+    assert p.relative_max > 1e-4 and p.reason
+    assert "not reached" in ex.message and f"{p.relative_max:.2g}" in ex.message and "normals alone" in ex.message
+
+
+def test_projection_polls_cancel_and_keeps_unit_normals():
+    from congviz.core.optimize import project_to_normality
+
+    m = S.icosphere_mesh(2)
+    e0 = vertex_normals(m, "area")
+    ev = threading.Event()
+    ev.set()
+    p = project_to_normality(m, e0, cancel=ev)
+    assert p.cancelled and p.iterations == 0
+    np.testing.assert_allclose(p.normals, e0 / np.linalg.norm(e0, axis=1, keepdims=True))
+    p = project_to_normality(m, e0, tolerance=1e-9)
+    assert p.reached and p.relative_max <= 1e-9 and p.c < 1e-20 * max(p.c_initial, 1.0)
+    np.testing.assert_allclose(np.linalg.norm(p.normals, axis=1), 1.0, atol=1e-14)
+    with pytest.raises(ValueError):
+        project_to_normality(m, e0, version=4)
