@@ -528,6 +528,11 @@ class ProjectionReport:
     moved_vertices: bool
     reason: str
     history: list[tuple[float, float]] = field(default_factory=list)
+    #: faces whose residual involves fixed (boundary) unknowns only and misses the tolerance: no free
+    #: normal or vertex can change it (Eq. 11 on a boundary edge, both normals fixed)
+    pinned_faces: int = 0
+    #: fraction of the faces at most ``tolerance``
+    faces_reached: float = 0.0
 
 
 def _projection_jacobian(a, faces, e, version, edges, free, free_index, move, weight, cache):
@@ -669,6 +674,12 @@ def project_to_normality(
     move = bool(move_vertices)
     n = free.size
 
+    fx = free_index[faces] < 0
+    if version == 3:  # a face with an edge between two fixed vertices
+        pinned = (fx[:, 0] & fx[:, 1]) | (fx[:, 1] & fx[:, 2]) | (fx[:, 2] & fx[:, 0])
+    else:
+        pinned = fx.all(axis=1)
+
     def measure(a, e):
         r = normality_residuals(a, faces, e, version, edges)
         rel = relative_residuals(a, faces, e, version)
@@ -676,13 +687,18 @@ def project_to_normality(
 
     r, rel = measure(a, e)
     c_initial, rel0 = float(r @ r), rel.copy()
+    stuck = pinned & (rel0 > tolerance)
+    n_stuck = int(stuck.sum())
     history = [(c_initial, float(rel.max(initial=0.0)))]
     cache: dict = {}
     it, lam_rel, reason, cancelled = 0, 1e-12, "", False
     recent = [float(np.sqrt(c_initial))]
     while True:
-        if float(rel.max(initial=0.0)) <= tolerance:
+        if float(rel[~stuck].max(initial=0.0)) <= tolerance:
             reason = f"every face's relative residual ≤ {tolerance:.0e}"
+            if n_stuck:
+                reason = (f"every face's relative residual ≤ {tolerance:.0e} except on {n_stuck} faces whose "
+                          f"residual involves fixed boundary normals only (free them: --free-boundary)")
             break
         if it >= max_iterations:
             reason = f"stopped after {max_iterations} steps"
@@ -734,7 +750,7 @@ def project_to_normality(
                 break
         history.append((float(r @ r), float(rel.max(initial=0.0))))
         recent.append(float(np.sqrt(r @ r)))
-        if len(recent) > 3 and recent[-1] > 0.99 * recent[-4] and float(rel.max()) > tolerance:
+        if len(recent) > 3 and recent[-1] > 0.99 * recent[-4] and float(rel[~stuck].max(initial=0.0)) > tolerance:
             reason = "the residual stalls (less than 1 % decrease over three steps)"
             break
     turn = np.degrees(np.arccos(np.clip(np.einsum("ij,ij->i", e, ref), -1.0, 1.0)))[referenced]
@@ -749,6 +765,7 @@ def project_to_normality(
         turn_max=float(turn.max(initial=0.0)), vertex_shift_max=float(shift.max(initial=0.0)),
         vertex_shift_mean=float(shift.mean()) if shift.size else 0.0, iterations=it,
         seconds=time.perf_counter() - t0, cancelled=cancelled, moved_vertices=move, reason=reason, history=history,
+        pinned_faces=n_stuck, faces_reached=float(np.mean(rel <= tolerance)) if rel.size else 1.0,
     )
 
 
@@ -796,8 +813,9 @@ def exact_normal_congruence(
     normals alone are projected onto ``r = 0`` (:func:`project_to_normality`, at most ``max_turn``
     degrees of mean turn); where that fails (tori, open meshes with fixed boundary normals, irregular
     meshes whose nearby exact congruences are far: Sect. 5, "Degrees of freedom and topology") and
-    ``allow_moving``, the vertices move too, as in the paper's Table 1. The attempt with the smaller
-    largest residual is kept; ``message`` names what happened (the residual reached, the vertex shift).
+    ``allow_moving``, the vertices move too, as in the paper's Table 1. The attempt with more faces at
+    most ``tolerance`` (then the smaller largest residual) is kept; ``message`` names what happened
+    (the residual reached, the vertex shift).
     """
     t0 = time.perf_counter()
     kw = dict(version=version, free_boundary=free_boundary, boundary_mask=boundary_mask, tolerance=tolerance,
@@ -808,7 +826,7 @@ def exact_normal_congruence(
     if not p1.reached and not p1.cancelled and allow_moving:
         p2 = project_to_normality(vertices, faces, normals, move_vertices=True, **kw)
         attempts.append(p2)
-        if p2.cancelled or p2.reached or p2.relative_max < p1.relative_max:
+        if p2.cancelled or (p2.faces_reached, -p2.relative_max) > (p1.faces_reached, -p1.relative_max):
             best = p2
     cancelled = any(p.cancelled for p in attempts)
     message = None
@@ -819,8 +837,12 @@ def exact_normal_congruence(
                    f"every face to ≤ {tolerance:.0e}")
     elif not best.reached and not cancelled:
         message = (f"exact normality not reached: the relative {eq} residual is {best.relative_max:.2g} at most "
-                   f"(median {best.relative_median:.2g}; target {tolerance:.0e}) "
+                   f"(median {best.relative_median:.2g}; target {tolerance:.0e}; {100 * best.faces_reached:.0f} % "
+                   f"of the faces reach it) "
                    f"{'with moving vertices' if best.moved_vertices else 'with the normals alone'}: "
                    f"{best.reason}; the principal trihedra are approximate on the faces above NORMAL_TOL = 1e-6")
+        if best.pinned_faces and "--free-boundary" not in best.reason:
+            message += (f" ({best.pinned_faces} faces have residuals among fixed boundary normals only: "
+                        f"--free-boundary frees them)")
     return ExactReport(normals=best.normals, vertices=best.vertices, reached=best.reached, cancelled=cancelled,
                        chosen=best, attempts=attempts, message=message, seconds=time.perf_counter() - t0)

@@ -320,3 +320,20 @@ def test_projection_polls_cancel_and_keeps_unit_normals():
     np.testing.assert_allclose(np.linalg.norm(p.normals, axis=1), 1.0, atol=1e-14)
     with pytest.raises(ValueError):
         project_to_normality(m, e0, version=4)
+
+
+def test_eq11_on_fixed_boundary_edges_is_out_of_reach_and_said_so():
+    """Version 3 with fixed boundary normals: the residual of an edge between two boundary vertices
+    depends on fixed data only. The rest reaches the tolerance (moving vertices); the message names the
+    faces and the way out (--free-boundary), which then reaches every face."""
+    from congviz.core.optimize import exact_normal_congruence
+
+    m = S.saddle_mesh(12)
+    mu = analyze(m, regularization=1e-4, patch="face", normality=3)
+    ex = exact_normal_congruence(m, mu.normals, version=3)
+    nb = int(m.boundary_vertex_mask.sum())
+    assert not ex.reached and ex.chosen.moved_vertices and ex.chosen.pinned_faces == nb
+    assert ex.chosen.faces_reached >= 1 - nb / m.n_faces - 1e-12
+    assert "--free-boundary" in ex.message and "not reached" in ex.message
+    free = exact_normal_congruence(m, mu.normals, version=3, free_boundary=True)
+    assert free.reached and free.chosen.pinned_faces == 0
