@@ -725,6 +725,9 @@ def analyze(
     # noisy data: the boundary normals are noisy too, and fixed they pin the noise (Fig. 11)
     free_boundary = settings.free_boundary or (noisy and settings.regularization is None
                                                and not settings.exact_normality)
+    # exact normality: fixed boundary normals leave 2χ − b < 0 d.o.f. (Sect. 5), so the vertices would
+    # have to move ~0.25 edge lengths; freed, they reach r = 0 with far less (docs/tradeoff.md)
+    free_boundary = free_boundary or (settings.exact_normality and settings.method == "congruence")
     if noisy and settings.method == "congruence" and not settings.move_vertices:
         warnings.append(noise_warning(mesh.name or src, level, ratio, corr))
 
