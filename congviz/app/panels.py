@@ -86,9 +86,11 @@ class SettingsPanel(QWidget):
         self.regularization.setToolTip("proximity weight μ to the initial normals, at unit average edge length; "
                                        "empty = auto (100 on clean meshes, 1e-3 on noisy ones)")
         self.exact_normality = QCheckBox("exact normality (paper)")
-        self.exact_normality.setToolTip("weak proximity μ = 1e-4 and per-face curvatures (Eq. 13 on each face): "
-                                        "the normals form a near-exact discrete normal congruence, for the "
-                                        "inspector's trihedra; less accurate curvatures on irregular meshes")
+        self.exact_normality.setToolTip("μ = 1e-4, then a projection onto exact normality (every face's relative "
+                                        "residual ≤ 1e-7, so the inspector's trihedra are orthogonal; boundary "
+                                        "normals free, vertices moved slightly where the normals alone cannot, "
+                                        "with a warning) and per-face curvatures (Eq. 13 on each face); less "
+                                        "accurate curvatures on irregular meshes")
         self.max_iterations = QSpinBox()
         self.max_iterations.setRange(1, 1000)
         self.max_iterations.setValue(30)

@@ -69,8 +69,11 @@ def add_analysis_options(p: argparse.ArgumentParser, *, methods: bool = True, me
                    help="proximity weight to the initial normals at unit edge length (default: 100 on clean "
                         "meshes, 1e-3 on meshes that look noisy; 1e-4 with --exact-normality)")
     p.add_argument("--exact-normality", action="store_true",
-                   help="the paper's normal congruence: weak proximity (mu 1e-4) and per-face curvatures "
-                        "(Eq. 13 on each face; less accurate on irregular meshes)")
+                   help="the paper's normal congruence: every face's normality residual below 1e-7 (relative), "
+                        "so the inspector's principal trihedra are orthogonal: mu 1e-4, then a projection onto "
+                        "r = 0 that frees the boundary normals and moves the vertices slightly where the normals "
+                        "alone cannot (tori, open meshes; a warning says so); per-face curvatures (Eq. 13; less "
+                        "accurate on irregular meshes)")
     p.add_argument("--patch", choices=PATCH_CHOICES, default="auto",
                    help="face curvatures over a Steiner patch: the face, with its edge neighbours, with every face "
                         "sharing a vertex, or the Steiner ratios of its vertex stars (vertex) or of their 2-4-ring "
