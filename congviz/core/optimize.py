@@ -18,6 +18,10 @@ default on open meshes ("Degrees of freedom"). The linear systems (SPD, ``2V_fre
 solved inexactly by conjugate gradients (:mod:`congviz.core.linalg`) with a 2×2 block-Jacobi
 preconditioner (``preconditioner="cholesky"``: an exact sparse Cholesky factor instead, for
 reference solves; it blocks the interpreter while it factorises, see the README's Speed section).
+
+:func:`project_to_normality` and :func:`exact_normal_congruence` (``exact_normality``) take the result to
+``r = 0`` (μ → 0): minimum-norm Gauss-Newton on the constraint, moving the vertices too where the normals
+alone cannot (tori, open meshes; Sect. 5 "Degrees of freedom and topology", Table 1; docs/tradeoff.md).
 """
 
 from __future__ import annotations
