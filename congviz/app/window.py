@@ -110,7 +110,7 @@ class MainWindow(FileActions, QMainWindow):
         self._pending_session: dict | None = None
         self.warnings: list[str] = []
 
-        self.viewport = Viewport(self)
+        self.viewport = Viewport(self, progressive=True)
         self.viewport.pick_callbacks.append(self.select_face)
         self.stack = QStackedWidget(self)
         self.stack.addWidget(self.viewport.widget)
