@@ -65,12 +65,14 @@ def _preview(mesh):
 
 
 def _precompute_display(result) -> None:
-    """The displayed curvatures (round-off set to 0, memoised on the result), in the worker."""
-    from congviz.scene.mesh import display_curvatures
+    """What the GUI thread derives from a result to show it, memoised on the result, in the worker:
+    the displayed curvatures (round-off set to 0), every quantity's automatic colour range and the
+    summary (:func:`congviz.scene.mesh.precompute_display`)."""
+    from congviz.scene.mesh import precompute_display
 
     try:
         _precompute_mesh(result.mesh)
-        display_curvatures(result)
+        precompute_display(result)
     except Exception:  # noqa: BLE001 - computed on the GUI thread when first drawn instead
         pass
 

@@ -16,17 +16,18 @@ their triangles are about a pixel wide, so FXAA's pass (15-20 ms of a ~100 ms ll
 Progressive frames (issue 13, point 7): on a software renderer one frame of a big surface costs
 ~0.7 ms of CPU per 1000 faces (150-200 ms at 225k faces on llvmpipe), longer than the 100 ms the
 window may stop reacting. A viewport made with ``progressive=True`` (the main window's) therefore
-draws the frames it is asked for with :meth:`Viewport.render_soon` (a new result, another quantity,
-colour map or range) in passes of at most :data:`PASS_FACES` faces, one per turn of the event
-loop: the first pass clears the frame, each later one adds its piece of the surface to the same
-colour and depth buffers (no erase), and a final pass draws the rest (overlays, colour bar, axes)
-and shows the frame (VTK's ``SwapBuffers`` is off before it, so the screen keeps the last complete
-frame meanwhile). Each pass ends with ``glFinish`` (``WaitForCompletion``): llvmpipe rasterises
-lazily, and without it all the pieces would be rasterised in the final pass. The pieces are contiguous ranges of the faces (the mesh's own order,
-which keeps the rasteriser's vertex cache warm) sharing the surface's points, normals, property and
-lookup table, so the finished frame is the one a single render draws (tested pixel for pixel).
-Any other render while the passes run (the user turning the view, a screenshot) draws the whole
-scene at once, and the remaining passes are dropped; a camera moved between passes starts them over.
+draws the frames it is asked for with :meth:`Viewport.render_soon` or ``show_analysis`` (a new
+result, another quantity, colour map or range) in passes of at most :data:`PASS_FACES` faces, one
+per turn of the event loop. The first pass clears the frame; each later one adds its piece of the
+surface to the same colour and depth buffers (no erase); a final pass draws the rest (overlays,
+colour bar, axes) and shows the frame. VTK's ``SwapBuffers`` is off before it, so the screen keeps
+the last complete frame meanwhile. Each pass ends with ``glFinish`` (``WaitForCompletion``):
+llvmpipe rasterises lazily, and without it every piece would be rasterised in the final pass.
+The pieces are contiguous ranges of the faces (the mesh's own order, which keeps the rasteriser's
+vertex cache warm) sharing the surface's points, normals, property and lookup table, so the
+finished frame is the one a single render draws (tested pixel for pixel). Any other render while
+the passes run (the user turning the view, a screenshot) draws the whole scene at once, and the
+remaining passes are dropped; a camera moved between passes starts them over.
 """
 
 from __future__ import annotations
@@ -301,7 +302,7 @@ class Viewport:
             return None
         k = -(-n // PASS_FACES)
         bounds = np.linspace(0, n, k + 1).round().astype(np.int64)
-        self._pieces = {"data": data, "bounds": bounds, "actors": [None] * k}
+        self._pieces = {"data": data, "bounds": bounds, "actors": [None] * k, "renderers": [None] * k}
         return self._pieces
 
     def _piece(self, plan: dict, k: int):
@@ -341,10 +342,9 @@ class Viewport:
             mapper.SetInputData(piece)
             actor = vtkActor()
             actor.SetMapper(mapper)
-            actor.SetVisibility(False)
             actor.SetPickable(False)
-            self.plotter.renderer.AddActor(actor)
             plan["actors"][k] = actor
+            plan["renderers"][k] = self._piece_renderer(actor)
         surf = self.plotter.actors[SURFACE_NAME]
         sm, m = surf.GetMapper(), actor.GetMapper()
         active = data.GetCellData().GetScalars()
@@ -367,11 +367,40 @@ class Viewport:
             m.SelectColorArray(name)
         return actor
 
+    def _piece_renderer(self, actor):
+        """A renderer of its own for one piece: drawn only in that piece's pass (``Draw`` off
+        otherwise), with the main renderer's camera, lights and viewport. Nothing in the scene is
+        hidden or shown for a pass: a prop's visibility is part of its modification time, and a
+        changed actor re-uploads its buffers (and a colour bar lays its labels out again)."""
+        from vtkmodules.vtkRenderingCore import vtkRenderer
+
+        main = self.plotter.renderer
+        ren = vtkRenderer()
+        ren.SetLayer(main.GetLayer())
+        ren.SetViewport(main.GetViewport())
+        ren.SetActiveCamera(main.GetActiveCamera())
+        ren.SetAutomaticLightCreation(False)
+        ren.SetLightFollowCamera(main.GetLightFollowCamera())
+        ren.SetTwoSidedLighting(main.GetTwoSidedLighting())
+        lights = main.GetLights()
+        for i in range(lights.GetNumberOfItems()):
+            ren.AddLight(lights.GetItemAsObject(i))
+        ren.SetBackground(main.GetBackground())
+        ren.SetBackground2(main.GetBackground2())
+        ren.SetGradientBackground(main.GetGradientBackground())
+        ren.SetInteractive(False)  # the interactor's style keeps working on the main renderer
+        ren.SetDraw(False)
+        ren.AddActor(actor)
+        self.plotter.ren_win.AddRenderer(ren)
+        return ren
+
     def _drop_pieces(self) -> None:
         if self._pieces is not None:
-            for actor in self._pieces["actors"]:
-                if actor is not None:
-                    self.plotter.renderer.RemoveActor(actor)
+            rw = self.plotter.ren_win
+            for ren in self._pieces["renderers"]:
+                if ren is not None and rw is not None:
+                    ren.RemoveAllViewProps()
+                    rw.RemoveRenderer(ren)
             self._pieces = None
 
     def _start_passes(self) -> None:
@@ -407,7 +436,9 @@ class Viewport:
         k = st["next"]
         n = len(plan["actors"])
         self.last_passes = (n + 1, int(plan["bounds"][1] - plan["bounds"][0]))
-        self._render_pass(self._piece(plan, k) if k < n else None, first=k == 0)
+        if k < n:
+            self._piece(plan, k)
+        self._render_pass(plan, k)
         st["renders"], st["camera"] = self._renders, cam
         if k >= n:
             self._passes = None
@@ -415,37 +446,40 @@ class Viewport:
         st["next"] = k + 1
         QTimer.singleShot(RENDER_DELAY_MS, lambda: self._next_pass(gen))
 
-    def _render_pass(self, piece, first: bool) -> None:
-        """Render ``piece`` alone into the kept colour and depth buffers (``first``: cleared
-        before), not shown; ``piece=None``: the final pass, everything visible but the surface and
-        its pieces (overlays, colour bar, the axes' renderer), and the frame shown."""
+    def _render_pass(self, plan: dict, k: int) -> None:
+        """Pass ``k``: piece ``k``'s renderer alone, into the kept colour and depth buffers (cleared
+        by the first pass), not shown; ``k`` = the number of pieces: the final pass, the main
+        renderer (everything but the surface) and the other renderers (the axes), and the frame shown."""
         ren = self.plotter.renderer
         rw = self.plotter.ren_win
-        last = piece is None
-        surf = self.plotter.actors.get(SURFACE_NAME)
-        pieces = {id(a) for a in (self._pieces or {}).get("actors", ()) if a is not None}
-        props = ren.GetViewProps()
-        saved = [(p, p.GetVisibility()) for p in (props.GetItemAsObject(i) for i in range(props.GetNumberOfItems()))]
+        n = len(plan["actors"])
+        last = k >= n
+        mine = set(map(id, (r for r in plan["renderers"] if r is not None)))
         rens = rw.GetRenderers()
-        draws = [(r, r.GetDraw()) for r in (rens.GetItemAsObject(i) for i in range(rens.GetNumberOfItems()))
-                 if r is not ren]
+        others = [(r, r.GetDraw()) for r in (rens.GetItemAsObject(i) for i in range(rens.GetNumberOfItems()))
+                  if id(r) not in mine]
+        surf = self.plotter.actors.get(SURFACE_NAME)
+        piece_ren = None if last else plan["renderers"][k]
         try:
-            for prop, _vis in saved:
-                if prop is piece:
-                    prop.SetVisibility(True)
-                elif prop is surf or id(prop) in pieces or not last:
-                    prop.SetVisibility(False)
-            for r, d in draws:
-                r.SetDraw(bool(last and d))
-            ren.SetErase(first)
+            if last:
+                ren.SetErase(False)
+                if surf is not None:
+                    surf.SetVisibility(False)  # drawn by the pieces (re-uploaded by its next full render)
+            else:
+                for r, _d in others:
+                    r.SetDraw(False)
+                piece_ren.SetErase(k == 0)
+                piece_ren.SetDraw(True)
             rw.SetSwapBuffers(last)
             self.plotter.render()
             if not last:
                 rw.WaitForCompletion()  # rasterise this piece now, not all of them in the last pass
         finally:
-            for prop, vis in saved:
-                prop.SetVisibility(vis)
-            for r, d in draws:
+            if piece_ren is not None:
+                piece_ren.SetDraw(False)
+            if last and surf is not None:
+                surf.SetVisibility(True)
+            for r, d in others:
                 r.SetDraw(d)
             ren.SetErase(True)
             rw.SetSwapBuffers(True)

@@ -51,7 +51,8 @@ from congviz.scene.mesh import (
     MAX_RANGE,
     QUANTITIES,
     SceneOptions,
-    auto_range,
+    analysis_auto_range,
+    analysis_summary,
     default_line_spacing,
     display_quantity,
     offset_range,
@@ -434,7 +435,7 @@ class MainWindow(FileActions, QMainWindow):
 
     def _set_noise_status(self, analysis) -> None:
         """The red status-bar hint when the run found the vertices noisy (the warning as tooltip)."""
-        noisy = bool(analysis.summary()["noisy"]) and not analysis.settings.move_vertices
+        noisy = bool(analysis_summary(analysis)["noisy"]) and not analysis.settings.move_vertices
         self.status_noise.setText("noisy vertices: try Analysis ▸ Denoise" if noisy else "")
         self.status_noise.setToolTip(next((w for w in analysis.warnings if "--denoise" in w), ""))
         self.status_noise.setVisible(noisy)
@@ -448,7 +449,7 @@ class MainWindow(FileActions, QMainWindow):
         text = f"v{s.normality}: c = {a.residual_c:.3e}, n = {a.residual_n:.3e}, {its}, {a.seconds:.2f} s"
         if not a.converged:
             text += " (not converged)"
-        text += "\n" + tradeoff_text(a.summary())
+        text += "\n" + tradeoff_text(analysis_summary(a))
         d = a.displacement_stats()
         if d is not None:
             text += f"\nvertices moved: max {d['max_edge']:.3f}, RMS {d['rms_edge']:.3f} edge lengths"
@@ -613,7 +614,7 @@ class MainWindow(FileActions, QMainWindow):
         a = self.analysis
 
         def automatic(symmetric: bool):
-            return None if a is None else auto_range(display_quantity(a, q), symmetric=symmetric)
+            return None if a is None else analysis_auto_range(a, q, symmetric)
 
         return self.colours.clim(q, automatic)
 

@@ -108,12 +108,24 @@ def auto_range(values, *, symmetric: bool = False, percentile: float = 1.0) -> t
     With ``symmetric`` the range is ``±max(|lo|, |hi|)`` (diverging maps: 0 in the middle). A
     constant field gets a small range around its value so the colour bar stays readable.
     """
+    return _range_from(_percentile_range(values, percentile), symmetric)
+
+
+def _percentile_range(values, percentile: float = 1.0) -> tuple[float, float] | None:
+    """The ``percentile``/``100 − percentile`` percentiles of the finite values (min/max of at most
+    20), or ``None`` when there are none: the costly half of :func:`auto_range`."""
     x = np.asarray(values, dtype=float)
     x = x[np.isfinite(x)]
     if x.size == 0:
-        return (-1.0, 1.0) if symmetric else (0.0, 1.0)
+        return None
     lo, hi = np.percentile(x, [percentile, 100.0 - percentile]) if x.size > 20 else (x.min(), x.max())
-    lo, hi = float(lo), float(hi)
+    return float(lo), float(hi)
+
+
+def _range_from(p: tuple[float, float] | None, symmetric: bool) -> tuple[float, float]:
+    if p is None:
+        return (-1.0, 1.0) if symmetric else (0.0, 1.0)
+    lo, hi = p
     if symmetric:
         m = max(abs(lo), abs(hi))
         if m == 0.0:
@@ -123,6 +135,44 @@ def auto_range(values, *, symmetric: bool = False, percentile: float = 1.0) -> t
         pad = max(abs(lo) * 0.05, 1e-12)
         return lo - pad, hi + pad
     return lo, hi
+
+
+def _memo(analysis, attr: str, key, build):
+    """``build()`` memoised in the dict ``analysis.<attr>`` under ``key`` (results are frozen data:
+    what is derived from them is computed once, in the worker when it can be)."""
+    memo = getattr(analysis, attr, None)
+    if not isinstance(memo, dict):
+        memo = {}
+        try:
+            object.__setattr__(analysis, attr, memo)
+        except (AttributeError, TypeError):
+            return build()
+    if key not in memo:
+        memo[key] = build()
+    return memo[key]
+
+
+def analysis_auto_range(analysis, name: str, symmetric: bool) -> tuple[float, float]:
+    """:func:`auto_range` of the displayed quantity ``name`` (:func:`display_quantity`), memoised
+    on the analysis (the worker computes them all: :func:`precompute_display`)."""
+    p = _memo(analysis, "_auto_ranges", name, lambda: _percentile_range(display_quantity(analysis, name)))
+    return _range_from(p, symmetric)
+
+
+def analysis_summary(analysis) -> dict:
+    """``analysis.summary()`` memoised on the analysis (25-35 ms at 225k faces; the worker computes
+    it: :func:`precompute_display`)."""
+    return _memo(analysis, "_summary_memo", None, analysis.summary)
+
+
+def precompute_display(analysis) -> None:
+    """Everything the GUI thread derives from a new result to show it, computed in advance (numpy
+    only: safe in a worker thread): the displayed curvatures, the automatic colour range of every
+    quantity and the summary."""
+    display_curvatures(analysis)
+    for q in QUANTITIES:
+        analysis_auto_range(analysis, q, False)
+    analysis_summary(analysis)
 
 
 @dataclass(frozen=True)
@@ -151,7 +201,7 @@ class SceneOptions:
         cmap = self.cmap or default_cmap(self.show)
         clim = self.clim
         if clim is None:
-            clim = auto_range(display_quantity(analysis, self.show), symmetric=sym)
+            clim = analysis_auto_range(analysis, self.show, sym)
         return replace(self, cmap=cmap, symmetric=sym, clim=(float(clim[0]), float(clim[1])))
 
 
@@ -160,10 +210,9 @@ def mesh_polydata(mesh: TriMesh, scalars: dict | None = None, vertices=None) -> 
     """Triangle ``PolyData`` of ``mesh`` (or of ``vertices`` with its faces), per-face ``scalars``."""
     v = np.asarray(mesh.vertices if vertices is None else vertices, dtype=np.float64)
     F = mesh.n_faces
-    cells = np.empty((F, 4), dtype=np.int64)
-    cells[:, 0] = 3
-    cells[:, 1:] = mesh.faces
-    poly = pv.PolyData(v, cells.ravel())
+    # offsets + connectivity straight from the F×3 array (0.2 ms at 225k faces; the legacy
+    # "3 i j k" cell array took 16 ms on the GUI thread)
+    poly = pv.PolyData.from_regular_faces(v, np.ascontiguousarray(mesh.faces, dtype=np.int64).reshape(F, 3))
     for name, arr in (scalars or {}).items():
         a = np.asarray(arr, dtype=np.float64)
         if a.shape[0] != F:

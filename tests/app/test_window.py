@@ -480,3 +480,125 @@ def test_big_meshes_are_drawn_without_fxaa(qtbot, window, sphere_obj, monkeypatc
     monkeypatch.setattr(vpmod, "BIG_MESH_FACES", window.analysis.mesh.n_faces)
     window.refresh()
     assert vp.plotter.renderer.GetUseFXAA() and vp.fxaa_on
+
+
+def _front_pixels(vp) -> np.ndarray:
+    """The frame on screen (VTK's display framebuffer), H×W×3."""
+    from vtkmodules.util.numpy_support import vtk_to_numpy
+    from vtkmodules.vtkCommonCore import vtkUnsignedCharArray
+
+    rw = vp.plotter.ren_win
+    w, h = rw.GetSize()
+    arr = vtkUnsignedCharArray()
+    rw.GetPixelData(0, 0, w - 1, h - 1, 1, arr, 0)
+    return vtk_to_numpy(arr).reshape(h, w, 3).copy()
+
+
+def _progressive_window(qtbot, window, torus_obj, monkeypatch, pass_faces=500):
+    import congviz.app.viewport as vpmod
+
+    vp = window.viewport
+    monkeypatch.setenv("CONGVIZ_ANTIALIASING", "none")  # passes need a frame without MSAA/FXAA
+    if vp.fxaa_on:  # chosen when the window was shown: choose again
+        vp.plotter.renderer.disable_anti_aliasing()
+        vp.fxaa_on = False
+    vp.antialiasing = None
+    vp._choose_antialiasing()
+    assert vp.antialiasing == "none"
+    monkeypatch.setattr(vpmod, "PASS_FACES", pass_faces)
+    monkeypatch.setattr(vpmod, "PROGRESSIVE_FACES", 2 * pass_faces)
+    window.open_path(torus_obj)
+    wait_analysis(qtbot, window)
+    qtbot.waitUntil(lambda: not vp.drawing, timeout=20000)
+    return vp
+
+
+def test_big_surface_is_drawn_in_passes_and_looks_the_same(qtbot, window, torus_obj, monkeypatch):
+    """Issue 13, point 7: the frame of a big surface is drawn in passes of at most PASS_FACES faces,
+    one per event-loop turn; the screen keeps the previous frame until the final pass, and the
+    finished frame is pixel for pixel the one the single render of the same change draws (quantity,
+    colour map, range; with an overlay)."""
+    vp = _progressive_window(qtbot, window, torus_obj, monkeypatch)
+    n = window.analysis.mesh.n_faces  # 2304: 5 pieces of <= 500 faces, then the final pass
+    assert vp.last_passes[0] == 6 and 5 * 500 >= n and vp.last_passes[1] <= 500
+    window.overlay_panel.edges.setChecked(True)  # an overlay, drawn in the final pass
+    qtbot.waitUntil(lambda: not vp.drawing, timeout=20000)
+    dp = window.display_panel
+    steps = (  # (change, the change undone, done again: how the single-render frame is drawn)
+        (lambda: window.set_quantity("K"), lambda: window.set_quantity("H")),
+        (lambda: dp.cmap.setCurrentIndex(dp.cmap.findData("RdBu_r")),
+         lambda: dp.cmap.setCurrentIndex(dp.cmap.findData("coolwarm"))),
+        (lambda: window.set_user_range(-0.3, 0.5), lambda: window.set_user_range(-0.2, 0.4)),
+    )
+    before = _front_pixels(vp)
+    for change, undo in steps:
+        renders = vp._renders
+        change()
+        assert vp.drawing  # nothing rendered inside the slot: the passes come in the next turns
+        assert vp._renders == renders
+        while vp.drawing:
+            qtbot.wait(1)
+            if vp.drawing and vp._renders > renders:
+                # a pass was drawn and it is not the last: the screen still shows the previous frame
+                assert np.array_equal(_front_pixels(vp), before)
+        assert vp._renders - renders == 6  # five pieces and the final pass, one render each
+        progressive = _front_pixels(vp)
+        assert not np.array_equal(progressive, before)  # the new colours are shown
+        vp.progressive = False  # the same change drawn by one render (as before the passes)
+        undo()
+        change()
+        vp.progressive = True
+        assert not vp.drawing
+        single = _front_pixels(vp)
+        assert np.array_equal(progressive, single)
+        before = single
+    assert vp.visible("edges") and vp.visible("surface")
+    # the pieces' renderers draw only in their passes; the one surface actor stays (picking, opacity)
+    assert all(r is not None and not r.GetDraw() for r in vp._pieces["renderers"])
+    assert vp.plotter.actors["surface"].GetVisibility()
+
+
+def test_a_render_during_the_passes_ends_them(qtbot, window, torus_obj, monkeypatch):
+    """A render that is not a pass (the user turning the view, a screenshot) draws the whole scene,
+    so the remaining passes are dropped; a camera moved between passes (without a render) starts
+    them over, so no piece is drawn from another viewpoint."""
+    vp = _progressive_window(qtbot, window, torus_obj, monkeypatch)
+    window.set_quantity("K")
+    qtbot.waitUntil(lambda: vp._passes is not None and vp._passes["next"] >= 2, timeout=20000)
+    vp.plotter.render()  # e.g. a rotation: the whole scene at once
+    full = _front_pixels(vp)
+    renders = vp._renders
+    qtbot.waitUntil(lambda: not vp.drawing, timeout=20000)
+    assert vp._renders == renders  # no pass after it
+    assert np.array_equal(_front_pixels(vp), full)
+
+    window.set_quantity("H")
+    qtbot.waitUntil(lambda: vp._passes is not None and vp._passes["next"] >= 2, timeout=20000)
+    cam = vp._camera()
+    cam.Azimuth(30.0)  # moved, not rendered
+    renders = vp._renders
+    qtbot.waitUntil(lambda: not vp.drawing, timeout=20000)
+    assert vp._renders - renders == 6  # started over: all five pieces again, then the final pass
+    progressive = _front_pixels(vp)
+    vp.plotter.render()
+    assert np.array_equal(progressive, _front_pixels(vp))
+
+
+def test_progressive_passes_are_off_for_small_or_see_through_surfaces(qtbot, window, torus_obj, monkeypatch):
+    """One render (inside the call, as before) for a surface of at most PROGRESSIVE_FACES faces, a
+    see-through surface, or CONGVIZ_PROGRESSIVE=0."""
+    vp = _progressive_window(qtbot, window, torus_obj, monkeypatch, pass_faces=2304)  # the torus' faces
+    renders = vp._renders
+    window.set_quantity("K")
+    assert not vp.drawing and vp._renders == renders + 1
+    import congviz.app.viewport as vpmod
+
+    monkeypatch.setattr(vpmod, "PASS_FACES", 500)
+    monkeypatch.setattr(vpmod, "PROGRESSIVE_FACES", 1000)
+    vp.set_surface_opacity(0.5, render=False)
+    window.set_quantity("H")
+    assert not vp.drawing and vp._renders == renders + 2
+    vp.set_surface_opacity(1.0, render=False)
+    vp.progressive = False
+    window.set_quantity("K")
+    assert not vp.drawing and vp._renders == renders + 3
