@@ -162,6 +162,24 @@ def _open_once(app, path: Path, tmp: Path, sentinel) -> dict:
     while time.perf_counter() < t_done:
         app.processEvents()
         time.sleep(0.001)
+    switches = []  # the colouring changes after the open: quantity, colour map, range
+    dp = win.display_panel
+    for label, action in (("K", lambda: win.set_quantity("K")), ("k1", lambda: win.set_quantity("k1")),
+                          ("H", lambda: win.set_quantity("H")),
+                          ("cmap", lambda: dp.cmap.setCurrentIndex((dp.cmap.currentIndex() + 1) % dp.cmap.count())),
+                          ("range", lambda: win.set_user_range(-0.5 * abs(win.shown_clim[1]),
+                                                               0.7 * abs(win.shown_clim[1])))):
+        ta = time.perf_counter()
+        action()
+        t_end = time.perf_counter() + 30
+        while getattr(win.viewport, "drawing", False) and time.perf_counter() < t_end:  # progressive passes
+            app.processEvents()
+            time.sleep(0.001)
+        t_done = time.perf_counter() + 0.5
+        while time.perf_counter() < t_done:
+            app.processEvents()
+            time.sleep(0.001)
+        switches.append((label, ta, time.perf_counter()))
     timer.stop()
     seconds = win.analysis.seconds
     win.close()
@@ -180,7 +198,14 @@ def _open_once(app, path: Path, tmp: Path, sentinel) -> dict:
         return (len(inside), 1000 * sum(x[0] for x in inside), 1000 * sum(x[1] for x in inside),
                 1000 * sum(b - a for a, b, _ in spans), 1000 * sum(c for _, _, c in spans))
 
-    return {"renders_first": renders_in("_show_bare_mesh"), "renders_colour": renders_in("refresh"),
+    def block_in(a, b):
+        sel = (t[1:] >= a) & (t[:-1] <= b)
+        if not sel.any():
+            return float("nan"), False
+        return float(d[sel].max() * 1000), bool(machine[sel][np.argmax(d[sel])])
+
+    return {"switch": [(label, *block_in(a, b)) for label, a, b in switches],
+            "renders_first": renders_in("_show_bare_mesh"), "renders_colour": renders_in("refresh"),
             "mesh_s": shown["mesh"] - t0, "analysis_s": shown["analysis"] - t0, "seconds": seconds,
             "first": first, "first_machine": first_m, "colour": colour, "colour_machine": colour_m,
             "own": float(d[~machine].max() * 1000) if (~machine).any() else float("nan"),
@@ -190,13 +215,15 @@ def _open_once(app, path: Path, tmp: Path, sentinel) -> dict:
 def bench_open(path: Path, repeat: int = 3) -> int:
     """Open a (real) mesh ``repeat`` times in a fresh window each; report the longest event-loop
     blocks around the first draw (bare mesh) and the colouring (result shown), with the GUI
-    handlers that caused them. Target: every block under 100 ms."""
+    handlers that caused them, then the longest block of each colouring change after it (quantity
+    K, k1, H, the next colour map, a user range; a progressive viewport's passes included).
+    Target: every block under 100 ms."""
     from PyQt5.QtWidgets import QApplication
 
     app = QApplication.instance() or QApplication(["bench_app"])
     tmp = Path(tempfile.mkdtemp(prefix="congviz_bench_"))
     sentinel = MachineStalls(tmp / "stalls.txt")
-    rows, rows_cpu = [], []
+    rows, rows_cpu, switch_rows = [], [], []
     for k in range(repeat):
         r = _open_once(app, path, tmp, sentinel)
         rows.append((r["first"], r["colour"], r["own"]))
@@ -207,6 +234,9 @@ def bench_open(path: Path, repeat: int = 3) -> int:
               f"{' (machine stall)' if r['colour_machine'] else ''}; whole open, not a machine stall: "
               f"{r['own']:.0f} ms")
         print("    slowest GUI calls: " + ", ".join(f"{n} {ms:.0f} ms" for n, ms in r["slow"]))
+        print("    longest block when switching colours: " + ", ".join(
+            f"{label} {ms:.0f} ms{' (machine stall)' if m else ''}" for label, ms, m in r["switch"]))
+        switch_rows.append([ms for _, ms, _ in r["switch"]])
         for label, (n, ms, cpu, total, total_cpu) in (("first draw", r["renders_first"]),
                                                       ("colouring", r["renders_colour"])):
             print(f"    {label}: the slot {total:.0f} ms wall / {total_cpu:.0f} ms CPU (all threads), "
@@ -216,6 +246,9 @@ def bench_open(path: Path, repeat: int = 3) -> int:
     a = np.array(rows)
     print(f"median over {repeat} runs: first draw {np.median(a[:, 0]):.0f} ms, colouring {np.median(a[:, 1]):.0f} ms, "
           f"largest block not a machine stall {np.median(a[:, 2]):.0f} ms (max {a[:, 2].max():.0f} ms)")
+    sw = np.array(switch_rows)
+    print(f"switching colours (quantity K, k1, H, colour map, range; {sw.size} blocks): median {np.median(sw):.0f} ms, "
+          f"max {sw.max():.0f} ms")
     c = np.array(rows_cpu)
     print(f"median CPU time (all threads, incl. the software rasteriser's): first-draw slot "
           f"{np.median(c[:, 0]):.0f} ms + its render {np.median(c[:, 2]):.0f} ms; colouring slot "
