@@ -109,6 +109,7 @@ class MainWindow(FileActions, QMainWindow):
         self.selected_face: int | None = None
         self.report = None  # FaceReport of the selected face (main analysis)
         self._pending_session: dict | None = None
+        self._histogram_pending = None  # histogram data waiting for its own event-loop turn (refresh)
         self.warnings: list[str] = []
 
         self.viewport = Viewport(self, progressive=True)
@@ -676,12 +677,27 @@ class MainWindow(FileActions, QMainWindow):
             self.viewport.render_soon()
         dp = self.display_panel
         dp.show_range(*opt.clim)
-        dp.histogram.set_data(display_quantity(a, opt.show), opt.clim, opt.cmap, bool(opt.symmetric))
+        hist = (display_quantity(a, opt.show), opt.clim, opt.cmap, bool(opt.symmetric))
+        if self.viewport.drawing:
+            # a big surface, drawn in passes from the next turn on: the histogram (~25 ms at 225k
+            # faces) gets a turn of its own too, not this slot's (issue 13, point 7)
+            if self._histogram_pending is None:
+                QTimer.singleShot(0, self._update_histogram)
+            self._histogram_pending = hist
+        else:
+            self._histogram_pending = None
+            dp.histogram.set_data(*hist)
         dp.legend.setText(quantity_title(opt.show, a.settings.normality, a.settings.method))
         self._update_cmap_combo()
         if self.compare_mode:
             self.compare.refresh()
         self._good_display = self.colours.snapshot()
+
+    def _update_histogram(self) -> None:
+        """The deferred histogram update of :meth:`refresh` (the newest one)."""
+        hist, self._histogram_pending = self._histogram_pending, None
+        if hist is not None and not self.viewport.closed:
+            self.display_panel.histogram.set_data(*hist)
 
     def recover_from_error(self) -> None:
         """Called by the exception hook (:mod:`congviz.app.errors`) after an unexpected error in a

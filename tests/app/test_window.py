@@ -542,6 +542,10 @@ def test_big_surface_is_drawn_in_passes_and_looks_the_same(qtbot, window, torus_
                 # a pass was drawn and it is not the last: the screen still shows the previous frame
                 assert np.array_equal(_front_pixels(vp), before)
         assert vp._renders - renders == 6  # five pieces and the final pass, one render each
+        # the histogram was updated in a turn of its own, with the range and map on the mesh
+        hist = dp.histogram
+        assert hist.clim == window.shown_clim and hist.cmap == window.colours.cmap(window.quantity())
+        assert window._histogram_pending is None
         progressive = _front_pixels(vp)
         assert not np.array_equal(progressive, before)  # the new colours are shown
         vp.progressive = False  # the same change drawn by one render (as before the passes)
