@@ -145,9 +145,10 @@ def _open_once(app, path: Path, tmp: Path, sentinel) -> dict:
     rw.AddObserver("EndEvent", lambda o, e: log.append(("render", st["t"], time.perf_counter() - st["t"],
                                                         time.process_time() - st["c"])))
     ticks: list[float] = []
+    cpu_ticks: list[float] = []  # the process' CPU time (all threads) at each tick
     timer = QTimer()
     timer.setInterval(10)
-    timer.timeout.connect(lambda: ticks.append(time.perf_counter()))
+    timer.timeout.connect(lambda: (ticks.append(time.perf_counter()), cpu_ticks.append(time.process_time())))
     shown = {}
     win.meshShown.connect(lambda m: shown.setdefault("mesh", time.perf_counter()))
     win.analysisShown.connect(lambda a: shown.setdefault("analysis", time.perf_counter()))
@@ -198,11 +199,14 @@ def _open_once(app, path: Path, tmp: Path, sentinel) -> dict:
         return (len(inside), 1000 * sum(x[0] for x in inside), 1000 * sum(x[1] for x in inside),
                 1000 * sum(b - a for a, b, _ in spans), 1000 * sum(c for _, _, c in spans))
 
+    dc = np.diff(np.array(cpu_ticks))
+
     def block_in(a, b):
+        """(longest gap ms, whether it overlaps a machine stall, the most CPU one gap took, ms) in [a, b]."""
         sel = (t[1:] >= a) & (t[:-1] <= b)
         if not sel.any():
-            return float("nan"), False
-        return float(d[sel].max() * 1000), bool(machine[sel][np.argmax(d[sel])])
+            return float("nan"), False, float("nan")
+        return float(d[sel].max() * 1000), bool(machine[sel][np.argmax(d[sel])]), float(dc[sel].max() * 1000)
 
     return {"switch": [(label, *block_in(a, b)) for label, a, b in switches],
             "renders_first": renders_in("_show_bare_mesh"), "renders_colour": renders_in("refresh"),
@@ -223,7 +227,7 @@ def bench_open(path: Path, repeat: int = 3) -> int:
     app = QApplication.instance() or QApplication(["bench_app"])
     tmp = Path(tempfile.mkdtemp(prefix="congviz_bench_"))
     sentinel = MachineStalls(tmp / "stalls.txt")
-    rows, rows_cpu, switch_rows = [], [], []
+    rows, rows_cpu, switch_rows, switch_cpu = [], [], [], []
     for k in range(repeat):
         r = _open_once(app, path, tmp, sentinel)
         rows.append((r["first"], r["colour"], r["own"]))
@@ -235,8 +239,11 @@ def bench_open(path: Path, repeat: int = 3) -> int:
               f"{r['own']:.0f} ms")
         print("    slowest GUI calls: " + ", ".join(f"{n} {ms:.0f} ms" for n, ms in r["slow"]))
         print("    longest block when switching colours: " + ", ".join(
-            f"{label} {ms:.0f} ms{' (machine stall)' if m else ''}" for label, ms, m in r["switch"]))
-        switch_rows.append([ms for _, ms, _ in r["switch"]])
+            f"{label} {ms:.0f} ms{' (machine stall)' if m else ''}" for label, ms, m, _ in r["switch"]))
+        print("    the most CPU (all threads) one event-loop turn took when switching: " + ", ".join(
+            f"{label} {cpu:.0f} ms" for label, _, _, cpu in r["switch"]))
+        switch_rows.append([ms for _, ms, _, _ in r["switch"]])
+        switch_cpu.append([cpu for _, _, _, cpu in r["switch"]])
         for label, (n, ms, cpu, total, total_cpu) in (("first draw", r["renders_first"]),
                                                       ("colouring", r["renders_colour"])):
             print(f"    {label}: the slot {total:.0f} ms wall / {total_cpu:.0f} ms CPU (all threads), "
@@ -248,7 +255,8 @@ def bench_open(path: Path, repeat: int = 3) -> int:
           f"largest block not a machine stall {np.median(a[:, 2]):.0f} ms (max {a[:, 2].max():.0f} ms)")
     sw = np.array(switch_rows)
     print(f"switching colours (quantity K, k1, H, colour map, range; {sw.size} blocks): median {np.median(sw):.0f} ms, "
-          f"max {sw.max():.0f} ms")
+          f"max {sw.max():.0f} ms; CPU of the costliest turn median {np.median(switch_cpu):.0f} ms, "
+          f"max {np.max(switch_cpu):.0f} ms")
     c = np.array(rows_cpu)
     print(f"median CPU time (all threads, incl. the software rasteriser's): first-draw slot "
           f"{np.median(c[:, 0]):.0f} ms + its render {np.median(c[:, 2]):.0f} ms; colouring slot "
