@@ -271,9 +271,10 @@ class Viewport:
         return 0 if data is None else int(data.GetNumberOfCells())
 
     def _progressive_ok(self) -> bool:
-        """Passes only help a software renderer (no MSAA, no FXAA: FXAA filters the finished frame)
-        with a big, opaque, visible surface in a shown widget."""
-        if not self.progressive or self.closed or self.antialiasing in (None, "msaa") or self.fxaa_on:
+        """Passes only help a software renderer (no MSAA; FXAA is fine: the main renderer filters
+        the whole finished frame in the final pass, the pieces included) with a big, opaque, visible
+        surface in a shown widget."""
+        if not self.progressive or self.closed or self.antialiasing in (None, "msaa"):
             return False
         actor = self.plotter.actors.get(SURFACE_NAME)
         if actor is None or not actor.GetVisibility() or self.surface_opacity != 1.0:

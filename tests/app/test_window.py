@@ -494,17 +494,17 @@ def _front_pixels(vp) -> np.ndarray:
     return vtk_to_numpy(arr).reshape(h, w, 3).copy()
 
 
-def _progressive_window(qtbot, window, torus_obj, monkeypatch, pass_faces=500):
+def _progressive_window(qtbot, window, torus_obj, monkeypatch, pass_faces=500, antialiasing="none"):
     import congviz.app.viewport as vpmod
 
     vp = window.viewport
-    monkeypatch.setenv("CONGVIZ_ANTIALIASING", "none")  # passes need a frame without MSAA/FXAA
+    monkeypatch.setenv("CONGVIZ_ANTIALIASING", antialiasing)  # passes need a frame without MSAA
     if vp.fxaa_on:  # chosen when the window was shown: choose again
         vp.plotter.renderer.disable_anti_aliasing()
         vp.fxaa_on = False
     vp.antialiasing = None
     vp._choose_antialiasing()
-    assert vp.antialiasing == "none"
+    assert vp.antialiasing == antialiasing
     monkeypatch.setattr(vpmod, "PASS_FACES", pass_faces)
     monkeypatch.setattr(vpmod, "PROGRESSIVE_FACES", 2 * pass_faces)
     window.open_path(torus_obj)
@@ -513,12 +513,14 @@ def _progressive_window(qtbot, window, torus_obj, monkeypatch, pass_faces=500):
     return vp
 
 
-def test_big_surface_is_drawn_in_passes_and_looks_the_same(qtbot, window, torus_obj, monkeypatch):
+@pytest.mark.parametrize("antialiasing", ["none", "fxaa"])
+def test_big_surface_is_drawn_in_passes_and_looks_the_same(qtbot, window, torus_obj, monkeypatch, antialiasing):
     """Issue 13, point 7: the frame of a big surface is drawn in passes of at most PASS_FACES faces,
     one per event-loop turn; the screen keeps the previous frame until the final pass, and the
     finished frame is pixel for pixel the one the single render of the same change draws (quantity,
-    colour map, range; with an overlay)."""
-    vp = _progressive_window(qtbot, window, torus_obj, monkeypatch)
+    colour map, range; with an overlay; with FXAA, which filters the whole frame in the final pass)."""
+    vp = _progressive_window(qtbot, window, torus_obj, monkeypatch, antialiasing=antialiasing)
+    assert vp.fxaa_on == (antialiasing == "fxaa")
     n = window.analysis.mesh.n_faces  # 2304: 5 pieces of <= 500 faces, then the final pass
     assert vp.last_passes[0] == 6 and 5 * 500 >= n and vp.last_passes[1] <= 500
     window.overlay_panel.edges.setChecked(True)  # an overlay, drawn in the final pass
