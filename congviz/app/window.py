@@ -51,7 +51,8 @@ from congviz.scene.mesh import (
     MAX_RANGE,
     QUANTITIES,
     SceneOptions,
-    auto_range,
+    analysis_auto_range,
+    analysis_summary,
     default_line_spacing,
     display_quantity,
     offset_range,
@@ -108,9 +109,10 @@ class MainWindow(FileActions, QMainWindow):
         self.selected_face: int | None = None
         self.report = None  # FaceReport of the selected face (main analysis)
         self._pending_session: dict | None = None
+        self._histogram_pending = None  # histogram data waiting for its own event-loop turn (refresh)
         self.warnings: list[str] = []
 
-        self.viewport = Viewport(self)
+        self.viewport = Viewport(self, progressive=True)
         self.viewport.pick_callbacks.append(self.select_face)
         self.stack = QStackedWidget(self)
         self.stack.addWidget(self.viewport.widget)
@@ -434,7 +436,7 @@ class MainWindow(FileActions, QMainWindow):
 
     def _set_noise_status(self, analysis) -> None:
         """The red status-bar hint when the run found the vertices noisy (the warning as tooltip)."""
-        noisy = bool(analysis.summary()["noisy"]) and not analysis.settings.move_vertices
+        noisy = bool(analysis_summary(analysis)["noisy"]) and not analysis.settings.move_vertices
         self.status_noise.setText("noisy vertices: try Analysis ▸ Denoise" if noisy else "")
         self.status_noise.setToolTip(next((w for w in analysis.warnings if "--denoise" in w), ""))
         self.status_noise.setVisible(noisy)
@@ -448,7 +450,7 @@ class MainWindow(FileActions, QMainWindow):
         text = f"v{s.normality}: c = {a.residual_c:.3e}, n = {a.residual_n:.3e}, {its}, {a.seconds:.2f} s"
         if not a.converged:
             text += " (not converged)"
-        text += "\n" + tradeoff_text(a.summary())
+        text += "\n" + tradeoff_text(analysis_summary(a))
         d = a.displacement_stats()
         if d is not None:
             text += f"\nvertices moved: max {d['max_edge']:.3f}, RMS {d['rms_edge']:.3f} edge lengths"
@@ -613,7 +615,7 @@ class MainWindow(FileActions, QMainWindow):
         a = self.analysis
 
         def automatic(symmetric: bool):
-            return None if a is None else auto_range(display_quantity(a, q), symmetric=symmetric)
+            return None if a is None else analysis_auto_range(a, q, symmetric)
 
         return self.colours.clim(q, automatic)
 
@@ -675,12 +677,27 @@ class MainWindow(FileActions, QMainWindow):
             self.viewport.render_soon()
         dp = self.display_panel
         dp.show_range(*opt.clim)
-        dp.histogram.set_data(display_quantity(a, opt.show), opt.clim, opt.cmap, bool(opt.symmetric))
+        hist = (display_quantity(a, opt.show), opt.clim, opt.cmap, bool(opt.symmetric))
+        if self.viewport.drawing:
+            # a big surface, drawn in passes from the next turn on: the histogram (~25 ms at 225k
+            # faces) gets a turn of its own too, not this slot's (issue 13, point 7)
+            if self._histogram_pending is None:
+                QTimer.singleShot(0, self._update_histogram)
+            self._histogram_pending = hist
+        else:
+            self._histogram_pending = None
+            dp.histogram.set_data(*hist)
         dp.legend.setText(quantity_title(opt.show, a.settings.normality, a.settings.method))
         self._update_cmap_combo()
         if self.compare_mode:
             self.compare.refresh()
         self._good_display = self.colours.snapshot()
+
+    def _update_histogram(self) -> None:
+        """The deferred histogram update of :meth:`refresh` (the newest one)."""
+        hist, self._histogram_pending = self._histogram_pending, None
+        if hist is not None and not self.viewport.closed:
+            self.display_panel.histogram.set_data(*hist)
 
     def recover_from_error(self) -> None:
         """Called by the exception hook (:mod:`congviz.app.errors`) after an unexpected error in a
