@@ -280,103 +280,128 @@ def _qt_floor(app, size, steps):
     return 1e3 * np.array(loop)
 
 
-def bench_lab(steps: int = 40, size=(1400, 900), presets=None, rounds: int = 2) -> int:
-    """Face lab (``congviz lab``): one drag step = the handle's callback, :meth:`LabWindow.refresh`
-    (objects + numbers = *compute*, then the VTK *render*) and the event-loop turn that puts the frame
-    on screen (Qt's paint and compose, *loop*). Per preset and object set: median / p90 / max of
-    *update* (= compute + render, target <= 50 ms), the medians of its parts, the median and max of
-    *loop*, and the longest gap of a 10 ms ``QTimer`` on the GUI thread during the drag (*gap*, the
-    longest the window could not react; gaps overlapping a machine stall of the sentinel process are
-    reported apart). The rows are run ``rounds`` times interleaved (the machine is shared)."""
+def _lab_rows(app, win, rows, presets, steps, sentinel, summary, viewport) -> None:
+    """One pass of the ``bench_lab`` rows in ``win`` (see there)."""
     from qtpy.QtCore import QTimer
+
+    from congviz.core.lab import PRESET_NAMES
+
+    for objects, vis, drag in rows:
+        for name in presets or PRESET_NAMES:
+            win.load_preset(name)
+            win.set_visible(vis)
+            while win.busy:
+                app.processEvents()
+            app.processEvents()
+            b0 = win.state.a[0] + win.state.e[0]
+            ticks: list[float] = []
+            timer = QTimer()
+            timer.setInterval(10)
+            timer.timeout.connect(lambda ticks=ticks: ticks.append(time.perf_counter()))
+            win.update_times.clear()
+            win.update_split.clear()
+            getattr(win, "numbers_times", []).clear()
+            loop, frame = [], []
+            win.set_dragging(drag)
+            timer.start()
+            for k in range(steps):
+                t = 2 * np.pi * k / steps
+                ts = time.perf_counter()
+                win.move_handle(0, b0 + 0.3 * np.array([np.cos(t) - 1, np.sin(t), 0.2 * np.sin(2 * t)]))
+                while win.busy:  # the update, then (while dragging) its render and numbers in later turns
+                    app.processEvents()
+                t0 = time.perf_counter()
+                app.processEvents()
+                t1 = time.perf_counter()
+                loop.append(t1 - t0)
+                frame.append(t1 - ts)
+            timer.stop()
+            u = 1e3 * np.array(win.update_times)
+            comp, rend = (1e3 * np.median(np.array(win.update_split), axis=0)).tolist()
+            nt = getattr(win, "numbers_times", [])  # (older code: the numbers are in compute)
+            nums = 1e3 * float(np.median(nt)) if nt else float("nan")
+            loop, frame = 1e3 * np.array(loop), 1e3 * np.array(frame)
+            win.set_dragging(False)
+            while win.busy:
+                app.processEvents()
+            gmax, _, _, gown, _ = split_gaps(ticks, ticks[0] if ticks else 0, ticks[-1] if ticks else 0,
+                                             sentinel.intervals())
+            mode = "drag" if drag else "static"
+            summary.setdefault((viewport, objects, drag), []).append((u, comp, rend, loop, gown, gmax, nums, frame))
+            print(f"{viewport:6s} {name:11s} {objects + ' ' + mode:14s} {np.median(u):7.1f} "
+                  f"{np.percentile(u, 90):7.1f} {u.max():7.1f} {comp:8.1f} {rend:7.1f} {nums:7.1f} "
+                  f"{np.median(loop):6.1f} {loop.max():8.1f} "
+                  f"{np.median(frame):6.1f} {frame.max():6.1f} {gown:5.0f} / {gmax:4.0f}", flush=True)
+
+
+def bench_lab(steps: int = 40, size=(1400, 900), presets=None, rounds: int = 2, viewports=("native", "qt")) -> int:
+    """Face lab (``congviz lab``): one drag step = the handle's callback, :meth:`LabWindow.refresh`
+    (the objects = *compute*, then the VTK *render*; while dragging the render runs in the next
+    event-loop turn and the *numbers* in the turn after it) and the event-loop turn that puts the
+    frame on screen (Qt's paint and compose, *loop*). Per viewport (``native``: VTK's own X11 child
+    window; ``qt``: pyvistaqt's QOpenGLWidget), preset and object set: median / p90 / max of
+    *update* (= compute + render, target <= 50 ms), the medians of its parts, the median and max of
+    *loop*, of *frame* (the whole step: callback to the frame on screen, numbers included) and the
+    longest gap of a 10 ms ``QTimer`` on the GUI thread during the drag (*gap*, the longest the
+    window could not react; gaps overlapping a machine stall of the sentinel process are reported
+    apart). The rows are run ``rounds`` times, the viewports interleaved (the machine is shared)."""
     from qtpy.QtWidgets import QApplication
 
     from congviz.app.lab import LabWindow
-    from congviz.core.lab import DEFAULT_VISIBLE, OBJECT_KEYS, PRESET_NAMES, LabState
+    from congviz.core.lab import DEFAULT_VISIBLE, OBJECT_KEYS, LabState
 
     app = QApplication.instance() or QApplication(["bench_app"])
     tmp = Path(tempfile.mkdtemp(prefix="congviz_bench_lab_"))
     sentinel = MachineStalls(tmp / "stalls.txt")
-    win = LabWindow(LabState.from_preset("generic"))
-    win.resize(*size)
-    win.show()
-    for _ in range(30):
-        app.processEvents()
-        time.sleep(0.01)
     print(f"face lab, window {size[0]}x{size[1]}, {steps} drag steps per row, {rounds} interleaved rounds (ms); "
           f"load average {' '.join(f'{x:.1f}' for x in os.getloadavg())} on {os.cpu_count()} cores")
-    print("update = compute (objects + numbers) + render (VTK); loop = Qt paint + compose of that frame; "
-          "gap = longest 10 ms-timer gap (own / with machine stalls)")
-    print(f"{'preset':12s} {'objects':14s} {'median':>7s} {'p90':>7s} {'max':>7s} {'compute':>8s} {'render':>7s} "
-          f"{'loop':>6s} {'loop max':>8s} {'gap':>12s}")
+    print("update = compute (objects) + render (VTK); numbers: their own turn while dragging; loop = Qt paint + "
+          "compose after the step; frame = the whole step; gap = longest 10 ms-timer gap (own / with machine stalls)")
+    print(f"{'view':6s} {'preset':11s} {'objects':14s} {'median':>7s} {'p90':>7s} {'max':>7s} {'compute':>8s} "
+          f"{'render':>7s} {'numbers':>7s} {'loop':>6s} {'loop max':>8s} {'frame':>6s} {'f max':>6s} {'gap':>12s}")
     rows = [("vectors", ("vectors",), True), ("default", DEFAULT_VISIBLE, True), ("all", OBJECT_KEYS, True),
             ("all", OBJECT_KEYS, False)]
     summary: dict = {}
     for _round in range(rounds):
         floor = _qt_floor(app, size, steps)
-        print(f"{'(Qt floor)':12s} {'bare window':14s} {'':7s} {'':7s} {'':7s} {'':8s} {'':7s} "
-              f"{np.median(floor):6.1f} {floor.max():8.1f}")
-        summary.setdefault(("Qt floor", True), []).append((np.full(1, np.nan), np.nan, np.nan, floor, np.nan, np.nan))
-        for objects, vis, drag in rows:
-            for name in presets or PRESET_NAMES:
-                win.load_preset(name)
-                win.set_visible(vis)
+        print(f"{'':6s} {'(Qt floor)':11s} {'bare window':14s} loop {np.median(floor):6.1f} max {floor.max():6.1f}")
+        summary.setdefault(("", "Qt floor", True), []).append((np.full(1, np.nan), np.nan, np.nan, floor))
+        for viewport in viewports:
+            try:
+                win = LabWindow(LabState.from_preset("generic"), native=viewport == "native")
+            except TypeError:  # the code before the native viewport: measure it as it is
+                win, viewport = LabWindow(LabState.from_preset("generic")), "before"
+            win.resize(*size)
+            win.show()
+            for _ in range(30):
                 app.processEvents()
-                b0 = win.state.a[0] + win.state.e[0]
-                ticks: list[float] = []
-                timer = QTimer()
-                timer.setInterval(10)
-                timer.timeout.connect(lambda ticks=ticks: ticks.append(time.perf_counter()))
-                win.update_times.clear()
-                win.update_split.clear()
-                loop = []
-                win.set_dragging(drag)
-                timer.start()
-                for k in range(steps):
-                    t = 2 * np.pi * k / steps
-                    win.move_handle(0, b0 + 0.3 * np.array([np.cos(t) - 1, np.sin(t), 0.2 * np.sin(2 * t)]))
-                    while win.busy:  # the update, then (while dragging) its render in the next turn
-                        app.processEvents()
-                    t0 = time.perf_counter()
-                    app.processEvents()
-                    loop.append(time.perf_counter() - t0)
-                timer.stop()
-                u = 1e3 * np.array(win.update_times)
-                comp, rend = (1e3 * np.median(np.array(win.update_split), axis=0)).tolist()
-                loop = 1e3 * np.array(loop)
-                win.set_dragging(False)
-                while win.busy:
-                    app.processEvents()
-                gmax, _, _, gown, _ = split_gaps(ticks, ticks[0] if ticks else 0, ticks[-1] if ticks else 0,
-                                                 sentinel.intervals())
-                mode = "drag" if drag else "static"
-                summary.setdefault((objects, drag), []).append((u, comp, rend, loop, gown, gmax))
-                print(f"{name:12s} {objects + ' ' + mode:14s} {np.median(u):7.1f} {np.percentile(u, 90):7.1f} "
-                      f"{u.max():7.1f} {comp:8.1f} {rend:7.1f} {np.median(loop):6.1f} {loop.max():8.1f} "
-                      f"{gown:5.0f} / {gmax:4.0f}")
-    win.close()
+                time.sleep(0.01)
+            _lab_rows(app, win, rows, presets, steps, sentinel, summary, viewport)
+            win.close()
+            app.processEvents()
     sentinel.stop()
-    print("\nper object set, all presets and rounds: update median / p90 / max; compute, render, loop medians; "
-          "gap max (own)")
-    worst = 0.0
-    for (objects, drag), res in summary.items():
+    print("\nper viewport and object set, all presets and rounds: update median / p90 / max; compute, render, "
+          "numbers, loop medians; frame median / max; gap max (own)")
+    worst: dict = {}
+    for (viewport, objects, drag), res in summary.items():
         if objects == "Qt floor":
             lp = np.concatenate([r[3] for r in res])
-            print(f"  {'Qt floor':18s} loop {np.median(lp):5.1f} median, {lp.max():5.1f} max")
+            print(f"  {'Qt floor':25s} loop {np.median(lp):5.1f} median, {lp.max():5.1f} max")
             continue
         u = np.concatenate([r[0] for r in res])
         lp = np.concatenate([r[3] for r in res])
-        comp = np.median([r[1] for r in res])
-        rend = np.median([r[2] for r in res])
+        fr = np.concatenate([r[7] for r in res])
+        comp, rend, nums = (np.nanmedian([r[i] for r in res]) for i in (1, 2, 6))
         gown = np.nanmax([r[4] for r in res])
-        label = f"{objects} {'drag' if drag else 'static'}"
-        print(f"  {label:18s} update {np.median(u):5.1f} / {np.percentile(u, 90):5.1f} / {u.max():5.1f}; "
-              f"compute {comp:5.1f}, render {rend:5.1f}, loop {np.median(lp):5.1f} (max {lp.max():5.1f}); "
-              f"gap {gown:5.0f}")
+        label = f"{viewport} {objects} {'drag' if drag else 'static'}"
+        print(f"  {label:25s} update {np.median(u):5.1f} / {np.percentile(u, 90):5.1f} / {u.max():5.1f}; "
+              f"compute {comp:5.1f}, render {rend:5.1f}, numbers {nums:5.1f}, loop {np.median(lp):5.1f} "
+              f"(max {lp.max():5.1f}); frame {np.median(fr):5.1f} / {fr.max():5.1f}; gap {gown:5.0f}")
         if drag:
-            worst = max(worst, float(np.median(u)))
-    print(f"worst median update while dragging: {worst:.1f} ms (target <= 50 ms); load average at the end "
-          f"{' '.join(f'{x:.1f}' for x in os.getloadavg())}")
+            worst[viewport] = max(worst.get(viewport, 0.0), float(np.median(u)))
+    for viewport, w in worst.items():
+        print(f"{viewport}: worst median update while dragging {w:.1f} ms (target <= 50 ms)")
+    print(f"load average at the end {' '.join(f'{x:.1f}' for x in os.getloadavg())}")
     return 0
 
 
@@ -393,13 +418,15 @@ def main(argv=None) -> int:
     ap.add_argument("--lab-steps", type=int, default=40, help="drag steps per preset for --lab")
     ap.add_argument("--lab-presets", default="", help="comma-separated presets for --lab (default: all)")
     ap.add_argument("--lab-rounds", type=int, default=2, help="interleaved rounds of the --lab rows")
+    ap.add_argument("--lab-viewports", default="native,qt",
+                    help="comma-separated lab viewports for --lab: native (VTK's X11 window), qt (pyvistaqt)")
     ap.add_argument("--mesh", type=Path, help="open this mesh instead (report the blocks of opening it)")
     ap.add_argument("--subdivide", type=int, default=0, help="midpoint-subdivide --mesh this many times first")
     ap.add_argument("--repeat", type=int, default=3, help="--mesh: how many times to open it")
     args = ap.parse_args(argv)
     if args.lab:
         return bench_lab(args.lab_steps, presets=args.lab_presets.split(",") if args.lab_presets else None,
-                         rounds=args.lab_rounds)
+                         rounds=args.lab_rounds, viewports=tuple(args.lab_viewports.split(",")))
     if args.mesh is not None:
         path = args.mesh
         if args.subdivide:

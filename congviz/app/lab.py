@@ -3,8 +3,10 @@
 One face ``a_1 a_2 a_3`` with vectors ``e_i`` in a pyvistaqt viewport: sphere widgets on the tips
 ``b_i = a_i + e_i`` (and, optionally, on the ``a_i``) drag the congruence; the objects of
 :mod:`congviz.scene.lab` follow live (updates coalesced on a zero-delay timer, the latest position
-wins; while dragging the render and the numbers' repaint run in the next event-loop turn, so the
-loop is never blocked by a whole update in one piece); the numbers of
+wins; while dragging the render runs in the next event-loop turn and the numbers in the turn after
+it, so the loop is never blocked by a whole update in one piece); the viewport is a native VTK
+window where Qt runs on X11 (:mod:`congviz.app.native_view`: no compose of the whole window per
+frame); the numbers of
 :func:`congviz.core.lab.lab_numbers` sit in a side panel that paints them itself (no relayout);
 "Make it normal" animates :func:`congviz.core.lab.make_normal`; the guided tour
 (:data:`congviz.core.lab.TOUR`) steps through Sect. 2-3. Qt imports go through ``qtpy``.
@@ -193,20 +195,20 @@ class LabWindow(QMainWindow):
 
     stateChanged = Signal()
 
-    def __init__(self, state: LabState | None = None, parent=None, mesh_face=None):
+    def __init__(self, state: LabState | None = None, parent=None, mesh_face=None, native: bool | None = None):
         super().__init__(parent)
-        from pyvistaqt import QtInteractor
+        from congviz.app.native_view import make_viewport
 
         self.setWindowTitle("congviz — face lab")
         self.state = state if state is not None else LabState.from_preset("generic")
         core_lab.check_face(self.state.a, self.state.e, "lab")
         #: (a, e) of a face of the loaded mesh (the "mesh face" preset), if any
         self.mesh_face = mesh_face
-        self.plotter = QtInteractor(self, auto_update=False, off_screen=False)
+        # a native VTK child window where Qt runs on X11 (no compose of the whole window per frame),
+        # else pyvistaqt's QtInteractor; no multisampling either way (llvmpipe pays per sample)
+        self.plotter = make_viewport(self, native)
         self.plotter.set_background("white")
         self.plotter.add_axes()
-        # no multisampling: on software OpenGL (llvmpipe) it multiplies the cost of every drag frame
-        self.plotter.ren_win.SetMultiSamples(0)
         self.plotter.setMinimumWidth(480)  # the picture first: the docks give way in small windows
         self.setCentralWidget(self.plotter)
         from congviz.scene.lab import LabScene
@@ -229,6 +231,12 @@ class LabWindow(QMainWindow):
         self._render_timer.setSingleShot(True)
         self._render_timer.setInterval(0)
         self._render_timer.timeout.connect(self._do_render)
+        self._numbers_pending = False
+        self.numbers_times: list[float] = []
+        self._numbers_timer = QTimer(self)
+        self._numbers_timer.setSingleShot(True)
+        self._numbers_timer.setInterval(0)
+        self._numbers_timer.timeout.connect(self._do_numbers)
         self._anim_timer = QTimer(self)
         self._anim_timer.timeout.connect(self._anim_step)
         self._build_panels()
@@ -439,26 +447,28 @@ class LabWindow(QMainWindow):
 
     def _do_update(self) -> None:
         self._pending = False
-        # while dragging, the render runs in the next event-loop turn: the loop is never blocked by
-        # compute + render in one piece, and mouse moves that arrive in between are taken in
+        # while dragging, the render and then the numbers run in the next event-loop turns: the loop
+        # is never blocked by a whole update in one piece, and mouse moves in between are taken in
         self.refresh(render=not self.dragging)
 
     @property
     def busy(self) -> bool:
-        """An update or its render is still queued."""
-        return self._pending or self._render_pending
+        """An update, its render or its numbers are still queued."""
+        return self._pending or self._render_pending or self._numbers_pending
 
     def refresh(self, render: bool = True) -> None:
         """Recompute the objects and numbers of :attr:`state` and render (the update timed by the bench);
-        ``render=False``: render in the next event-loop turn instead."""
+        ``render=False`` (a drag frame): only the objects now, the render in the next event-loop turn
+        and the numbers in the turn after it (the picture first; the numbers follow within a turn)."""
         if self.closed:
             return
         t0 = time.perf_counter()
         self.scene.update(self.state)
-        self.numbers = lab_numbers(self.state)
-        self.rows = numbers_rows(self.numbers, self.state.version)
         self._t_compute = time.perf_counter() - t0
         if render:
+            self._numbers_timer.stop()
+            self._numbers_pending = False
+            self._update_numbers()
             self._render_timer.stop()
             self._do_render()
         elif not self._render_pending:
@@ -466,17 +476,31 @@ class LabWindow(QMainWindow):
             self._render_timer.start()
         self.stateChanged.emit()
 
+    def _update_numbers(self) -> None:
+        """The numbers of :attr:`state` into :attr:`numbers`, :attr:`rows` and the panel."""
+        t0 = time.perf_counter()
+        self.numbers = lab_numbers(self.state)
+        self.rows = numbers_rows(self.numbers, self.state.version)
+        self.numbers_panel.set_rows(self.rows)
+        self.numbers_times.append(time.perf_counter() - t0)
+
+    def _do_numbers(self) -> None:
+        self._numbers_pending = False
+        if not self.closed:
+            self._update_numbers()
+
     def _do_render(self) -> None:
         self._render_pending = False
         if self.closed:
             return
         t1 = time.perf_counter()
-        # the panel's repaint and the GL frame in the same turn: one compose of the window, not two
-        self.numbers_panel.set_rows(self.rows)
         self.plotter.render()
         t2 = time.perf_counter()
         self.update_times.append(self._t_compute + t2 - t1)
-        self.update_split.append((self._t_compute, t2 - t1))  # (objects + numbers, render)
+        self.update_split.append((self._t_compute, t2 - t1))  # (objects, render)
+        if self.dragging and not self._numbers_pending:  # the numbers of this frame, next turn
+            self._numbers_pending = True
+            self._numbers_timer.start()
 
     def text(self, label: str) -> str:
         return dict(self.rows).get(label, "")
@@ -669,6 +693,7 @@ class LabWindow(QMainWindow):
         self._stop_animation()
         self._timer.stop()
         self._render_timer.stop()
+        self._numbers_timer.stop()
         if not self.closed:
             self.closed = True
             for w in self.tip_widgets + self.base_widgets:

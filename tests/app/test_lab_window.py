@@ -305,18 +305,27 @@ def test_numbers_panel_follows_without_relayout(lab, qtbot):
 
 
 def test_drag_renders_in_the_next_event_loop_turn(lab, qtbot):
-    """While dragging, an update computes the objects and numbers, and its render runs in the next
-    turn of the event loop (input in between is taken in); outside a drag it renders at once."""
+    """While dragging, an update computes the objects, its render runs in the next turn of the event
+    loop and the numbers in the turn after that (input in between is taken in); outside a drag it
+    all happens at once."""
     lab.set_dragging(True)
     n = len(lab.update_split)
+    before = lab.numbers["residuals"]["v2"]
     lab.move_handle(1, lab.state.a[1] + lab.state.e[1] + np.array([0.02, 0.01, 0.0]))
+    expect = core_lab.residuals(lab.state.a, lab.state.e)["v2"]
+    assert abs(expect - before) > 1e-6
     assert lab._pending
     lab._timer.stop()
     lab._do_update()
     assert lab._render_pending and lab.busy and len(lab.update_split) == n  # computed, not yet drawn
-    assert lab.numbers["residuals"]["v2"] == pytest.approx(core_lab.residuals(lab.state.a, lab.state.e)["v2"])
+    assert lab.numbers["residuals"]["v2"] == before  # the numbers come after the picture
+    lab._render_timer.stop()
+    lab._do_render()
+    assert len(lab.update_split) == n + 1 and lab._numbers_pending and lab.busy
+    assert lab.numbers["residuals"]["v2"] == before
     qtbot.waitUntil(lambda: not lab.busy, timeout=5000)
-    assert len(lab.update_split) == n + 1
+    assert lab.numbers["residuals"]["v2"] == pytest.approx(expect)
+    assert lab.numbers_panel.rows == lab.rows
     lab.set_dragging(False)
     qtbot.waitUntil(lambda: not lab.busy, timeout=5000)
     assert len(lab.update_split) == n + 2 and not lab._render_pending
