@@ -47,7 +47,7 @@ def main(argv=None) -> int:
 
     def grab(path: Path):
         settle()
-        img = win.grab().toImage()
+        img = win.grab_window()
         atomic_write(path, lambda tmp: img.save(str(tmp), "PNG") or None)
         print(f"wrote {path}")
 

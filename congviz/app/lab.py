@@ -616,6 +616,23 @@ class LabWindow(QMainWindow):
         self.plotter.render()
         return np.asarray(self.plotter.screenshot(None, return_img=True))
 
+    def grab_window(self):
+        """The whole window as a ``QImage``, the 3D view included (``QWidget.grab`` cannot read a
+        native GL child window: its area is painted from :meth:`screenshot`)."""
+        from qtpy.QtCore import QPoint
+        from qtpy.QtGui import QImage
+
+        img = self.grab().toImage()
+        shot = np.ascontiguousarray(self.screenshot()[:, :, :3], dtype=np.uint8)
+        h, w = shot.shape[:2]
+        view = QImage(shot.data, w, h, 3 * w, QImage.Format_RGB888)
+        ratio = img.devicePixelRatio() if hasattr(img, "devicePixelRatio") else 1.0
+        at = self.plotter.mapTo(self, QPoint(0, 0))
+        p = QPainter(img)
+        p.drawImage(QRect(at.x(), at.y(), int(round(w / ratio)), int(round(h / ratio))), view)
+        p.end()
+        return img
+
     # ------------------------------------------------------------------ make it normal
     def make_normal(self, version: int | None = None, animate: bool = True) -> core_lab.MakeNormalResult:
         """Solve :func:`~congviz.core.lab.make_normal` for ``version`` (default: the chosen one) and move
@@ -681,6 +698,11 @@ class LabWindow(QMainWindow):
         self.tour_step = int(np.clip(step, 0, len(TOUR) - 1))
         _, _, visible, lam, view = TOUR[self.tour_step]
         self._show_tour_text()
+        if lam == "parabola":  # where r_λ's vertex is near P_λ's triangle (else the old fixed λ)
+            from congviz.scene.lab import parabola_lambda
+
+            lam = parabola_lambda(self.state.a, self.state.e, LAM_RANGE)
+            lam = 0.6 if lam is None else lam
         if lam is not None:
             self.state.lam = float(lam)
             self._set_slider(self.state.lam)
@@ -704,9 +726,12 @@ class LabWindow(QMainWindow):
 
 def tour_camera(state: LabState, view: str) -> dict:
     """The tour's views: ``"side"`` the default view, ``"far"`` the same direction from 1.7× as far
-    (for the steps whose objects reach the focal points and beyond)."""
-    from congviz.scene.lab import default_camera
+    (for the steps whose objects reach the focal points and beyond), ``"parabola"`` the same
+    direction framing the face, ``P_λ`` and the vertex region of ``r_λ``."""
+    from congviz.scene.lab import default_camera, parabola_camera
 
+    if view == "parabola":
+        return parabola_camera(state)
     cam = default_camera(state)
     if view == "far":
         f, p = np.asarray(cam["focal_point"]), np.asarray(cam["position"])

@@ -483,7 +483,8 @@ def interpolate_vectors(e_old, e_new, t: float) -> np.ndarray:
 
 
 # ---------------------------------------------------------------------------------------- tour
-#: The guided tour: (title, text (HTML), visible objects, λ or None, camera hint).
+#: The guided tour: (title, text (HTML), visible objects, λ or None, camera hint). λ ``"parabola"``: the λ
+#: whose regression parabola r_λ has its vertex nearest to P_λ's triangle (the app computes it).
 TOUR = (
     ("1. A congruence of lines",
      "<p>Take a triangle a<sub>1</sub>a<sub>2</sub>a<sub>3</sub> and at each corner a vector e<sub>i</sub> "
@@ -499,8 +500,10 @@ TOUR = (
      "x(u, v, α) ↦ x(u, v, β) between two such planes is affine, and every line P<sub>α</sub> ∩ "
      "P<sub>β</sub> belongs to the congruence (Sect. 2, property (i)). Surprisingly, each P<sub>λ</sub> "
      "contains a whole planar developable of congruence lines tangent to a parabola r<sub>λ</sub> "
-     "(purple, Fig. 2a).</p>",
-     ("vectors", "planes_P", "barycenter_line", "regression_parabola"), 0.6, "side"),
+     "(purple, Fig. 2a). This step sets λ where the vertex of r<sub>λ</sub> is near the triangle (for a "
+     "generic face, close to the focal points of step 3, where the triangle of P<sub>λ</sub> is small); "
+     "far from there r<sub>λ</sub> looks almost straight near the face.</p>",
+     ("vectors", "planes_P", "barycenter_line", "regression_parabola"), "parabola", "parabola"),
     ("3. Focal points and torsal planes",
      "<p>A <b>focal point</b> is where a line meets its infinitely close neighbours: the roots λ of the "
      "quadratic Eq. 3, [x<sub>u</sub>, x<sub>v</sub>, x<sub>λ</sub>] = 0 (red spheres on the chosen line). "

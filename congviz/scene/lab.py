@@ -172,9 +172,11 @@ def trihedron_surfaces(a, e, lams, half):
 
 def resample_rulings(grid, center, radius, n, scale, max_turn_deg=20.0):
     """Pick ``n`` rulings of an ``(m, 2, 3)`` grid (a dense sampling in λ) evenly spaced along the
-    surface: by the apex's arc length (in ``scale`` units) plus a quarter of the turning angle, over the
-    rulings whose midpoint lies in the ball ``(center, radius)``. Returns the chosen rulings
-    ``(k, 2, 3)`` and ``joined`` (k−1 booleans: consecutive rulings belong to one strip)."""
+    surface, over the rulings whose midpoint lies in the ball ``(center, radius)``: by the arc length
+    of the ruling's farther-moving end point (in ``scale`` units), so that a fan (the apex nearly still,
+    the ruling turning: near the focal points) gets as few rulings per length of its rim as a strip
+    that translates. Returns the chosen rulings ``(k, 2, 3)`` and ``joined`` (k−1 booleans:
+    consecutive rulings belong to one strip)."""
     g = np.asarray(grid, dtype=float)
     ok = np.all(np.isfinite(g), axis=(1, 2))
     gz = np.nan_to_num(g)
@@ -183,7 +185,8 @@ def resample_rulings(grid, center, radius, n, scale, max_turn_deg=20.0):
     d = gz[:, 1] - gz[:, 0]
     d = d / np.maximum(np.linalg.norm(d, axis=1, keepdims=True), 1e-300)
     turn = np.arccos(np.clip(np.abs(np.einsum("ij,ij->i", d[:-1], d[1:])), 0.0, 1.0))
-    step = np.linalg.norm(mid[1:] - mid[:-1], axis=1) / scale + 0.25 * turn  # fast turns: not crowded
+    # the displacement of the end point that moves most (the two ends: apex ± half d)
+    step = np.max(np.linalg.norm(gz[1:] - gz[:-1], axis=2), axis=1) / scale
     link = ok[:-1] & ok[1:] & (turn <= math.radians(max_turn_deg)) & (step <= 1.0)  # no jumps across gaps
     s = np.concatenate([[0.0], np.cumsum(np.where(link, step, 0.0))])
     idx = np.flatnonzero(ok)
@@ -199,12 +202,31 @@ def resample_rulings(grid, center, radius, n, scale, max_turn_deg=20.0):
 
 
 def _ruled_strip(rulings, joined) -> pv.PolyData:
-    """Quads between consecutive joined rulings ``(k, 2, 3)``."""
+    """The strip between consecutive joined rulings ``(k, 2, 3)``. Where the family fans out (near the
+    focal points) two consecutive rulings cross: one quad per pair would be a self-overlapping "bow
+    tie" whose two triangles cover each other (drawn as a dark seam at every ruling of a translucent
+    strip), so such a pair is cut at its closest points into two quads that are nearly triangles."""
     i = np.flatnonzero(joined)
     if len(i) == 0:
         return pv.PolyData()
-    q = np.stack([2 * i, 2 * i + 1, 2 * i + 3, 2 * i + 2], axis=1)
-    return pv.PolyData(rulings.reshape(-1, 3), faces=np.c_[np.full(len(q), 4), q].ravel())
+    p0, p1 = rulings[i, 0], rulings[i, 1]
+    q0, q1 = rulings[i + 1, 0], rulings[i + 1, 1]
+    d, f, r = p1 - p0, q1 - q0, p0 - q0
+    # closest points p0 + t d, q0 + s f of the two lines (t, s in [0, 1] on the drawn rulings)
+    a, b, c = np.einsum("ij,ij->i", d, d), np.einsum("ij,ij->i", d, f), np.einsum("ij,ij->i", f, f)
+    g, h = np.einsum("ij,ij->i", d, r), np.einsum("ij,ij->i", f, r)
+    den = a * c - b * b
+    ok = den > 1e-12 * a * c
+    den = np.where(ok, den, 1.0)
+    t, u = (b * h - c * g) / den, (a * h - b * g) / den
+    cut = ok & (t > 1e-9) & (t < 1 - 1e-9) & (u > 1e-9) & (u < 1 - 1e-9)
+    pc, qc = p0 + t[:, None] * d, q0 + u[:, None] * f
+    whole = np.stack([p0, p1, q1, q0], axis=1)[~cut]  # (n, 4, 3)
+    halves = np.concatenate([np.stack([p0, pc, qc, q0], axis=1)[cut], np.stack([pc, p1, q1, qc], axis=1)[cut]])
+    quads = np.concatenate([whole, halves])
+    n = len(quads)
+    faces = np.c_[np.full(n, 4), np.arange(4 * n).reshape(n, 4)].ravel()
+    return pv.PolyData(quads.reshape(-1, 3), faces=faces)
 
 
 #: objects that depend on the face (a_i, e_i) only, not on λ: cached, so that moving the λ slider
@@ -408,6 +430,59 @@ def default_camera(state: LabState) -> dict:
             "view_up": _unit(n - (n @ d) * d).tolist()}
 
 
+def parabola_lambda(a, e, lam_range: float = 3.0, n: int = 601, spread: float = 3.0) -> float | None:
+    """A λ in ``[−lam_range, lam_range]`` whose regression parabola ``r_λ`` (Fig. 2a) shows its vertex
+    region near the triangle of ``P_λ``. ``T_λ = r(λ)`` (where ``r_λ`` touches the cubic ``r``) is
+    nearest to the barycenter ``x(1/3, 1/3, λ)`` at some λ*, between the focal points, where ``r_λ`` is
+    a narrow hairpin and ``P_λ``'s triangle nearly degenerate; from λ* towards λ = 0 the first λ with
+    ``|T_λ − x(1/3, 1/3, λ)| ≥ spread`` face sizes (λ* itself if it is already that far; far from
+    there ``r_λ`` is almost straight near the face). None when the face has no regression curve
+    (umbilic, cylinder)."""
+    a, e = np.asarray(a, dtype=float), np.asarray(e, dtype=float)
+    lams = np.linspace(-lam_range, lam_range, n)
+    T, _, ok = fs.regression_curve(a, e, lams)
+    if not np.any(ok):
+        return None
+    L = float(fc.face_parametrization(a, e).size)
+    d = np.linalg.norm(np.nan_to_num(T) - fc.congruence_point(a, e, 1 / 3, 1 / 3, lams), axis=1) / L
+    d = np.where(ok, d, np.inf)
+    i = int(np.argmin(d))
+    step = 1 if lams[i] < 0 else -1
+    j = i
+    while 0 <= j + step < n and d[j] < spread and (lams[j + step] <= 0 if step > 0 else lams[j + step] >= 0):
+        j += step
+    return float(lams[j])
+
+
+def fit_camera(cam: dict, points, view_angle: float = 30.0, margin: float = 1.1, aspect: float = 0.75) -> dict:
+    """``cam``'s direction and view-up, moved so that the ball around ``points`` (centre: their
+    bounding box's centre) fits the view: ``view_angle`` degrees vertically (VTK's default) in a
+    viewport of width/height ``aspect`` or wider (the lab's viewport is a little taller than wide)."""
+    pts = np.asarray(points, dtype=float).reshape(-1, 3)
+    pts = pts[np.all(np.isfinite(pts), axis=1)]
+    c = 0.5 * (pts.min(axis=0) + pts.max(axis=0))
+    r = max(float(np.max(np.linalg.norm(pts - c, axis=1))), 1e-12) * margin
+    d = _unit(np.asarray(cam["position"], dtype=float) - np.asarray(cam["focal_point"], dtype=float))
+    half = math.atan(math.tan(math.radians(0.5 * view_angle)) * min(1.0, float(aspect)))
+    dist = r / math.sin(half)
+    return {"position": (c + dist * d).tolist(), "focal_point": c.tolist(), "view_up": list(cam["view_up"])}
+
+
+def parabola_camera(state: LabState, near: float = 2.5) -> dict:
+    """The default view's direction, framing the face, ``P_λ``'s triangle and the piece of ``r_λ``
+    within ``near`` face sizes of its vertex region ``T_λ`` (what tour step 2 is about)."""
+    a, e = np.asarray(state.a, dtype=float), np.asarray(state.e, dtype=float)
+    lam = float(state.lam)
+    L = face_size(state)
+    pts = [a, a + e, fc.plane_vertices(a, e, lam)]
+    _, _, segs = fs.regression_parabola(a, e, lam, radius=float(state.extent) * L)
+    T, _, okT = fs.regression_curve(a, e, [lam])
+    drawn = np.concatenate(segs) if segs else np.zeros((0, 3))
+    piece = drawn[np.linalg.norm(drawn - T[0], axis=1) <= near * L] if bool(okT[0]) else drawn[:0]
+    pts.append(piece if len(piece) else drawn)  # the vertex region, else whatever is drawn
+    return fit_camera(default_camera(state), np.concatenate(pts))
+
+
 def apply_camera(plotter, cam: dict) -> None:
     c = plotter.camera
     c.SetPosition(*cam["position"])
@@ -540,5 +615,6 @@ def render_state(state: LabState, out=None, size=(1200, 900), title: str | None 
     return img
 
 
-__all__ = ["COLORS", "LabScene", "OBJECT_NAMES", "apply_camera", "camera_of", "default_camera", "lab_annotations",
-           "lab_objects", "greek_font", "label_text", "render_state", "trihedron_surfaces"]
+__all__ = ["COLORS", "LabScene", "OBJECT_NAMES", "apply_camera", "camera_of", "default_camera", "fit_camera",
+           "lab_annotations", "lab_objects", "greek_font", "label_text", "parabola_camera", "parabola_lambda",
+           "render_state", "trihedron_surfaces"]

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+import pyvista as pv
 
 from congviz.core.lab import PRESET_NAMES, LabState
 from congviz.scene import lab as sl
@@ -23,14 +24,50 @@ def test_ruled_surfaces_clipped_and_sparse(preset):
         strip, style = objs[f"trihedron_surface_{k}"]
         rul, rstyle = objs[f"trihedron_rulings_{k}"]
         colors.add(style["color"])
-        pts = np.asarray(strip.points).reshape(-1, 2, 3)  # rulings, end points in pairs
-        assert len(pts) <= sl.RULED_SAMPLES
+        pts = np.asarray(rul.points).reshape(-1, 2, 3)  # the drawn rulings, end points in pairs
         mid = pts.mean(axis=1)
         assert np.all(np.linalg.norm(mid - bary, axis=1) <= sl.RULED_RADIUS * L * (1 + 1e-12))
         assert np.allclose(np.linalg.norm(pts[:, 1] - pts[:, 0], axis=1), 2 * sl.RULED_HALF * L)
+        assert strip.n_cells <= 2 * (sl.RULED_SAMPLES - 1)  # a quad per pair of rulings, two if cut
+        sp = np.asarray(strip.points)
+        assert np.all(np.linalg.norm(sp - bary, axis=1) <= (sl.RULED_RADIUS + sl.RULED_HALF) * L * (1 + 1e-12))
         assert rul.n_lines <= sl.RULED_SAMPLES // sl.RULING_EVERY + 1
         assert 0 < style["opacity"] < 0.5
     assert len(colors) >= 2  # one colour per edge family
+
+
+def _quad_folds(strip) -> np.ndarray:
+    """Per quad of a strip: True where its two triangles face opposite ways (a self-overlapping
+    "bow tie", drawn as a dark seam on a translucent surface)."""
+    p = np.asarray(strip.points)
+    q = np.asarray(strip.faces).reshape(-1, 5)[:, 1:]
+    n1 = np.cross(p[q[:, 1]] - p[q[:, 0]], p[q[:, 2]] - p[q[:, 0]])
+    n2 = np.cross(p[q[:, 2]] - p[q[:, 0]], p[q[:, 3]] - p[q[:, 0]])
+    return np.einsum("ij,ij->i", n1, n2) < 0
+
+
+@pytest.mark.parametrize("preset", ["generic", "v2-normal"])
+def test_ruled_strips_do_not_fold_where_the_family_fans_out(preset):
+    """Near the focal points consecutive rulings cross near their apexes: one quad per pair of
+    rulings folds over itself there (the dense hatching of the translucent strips); cut at the apex,
+    no quad does. The rulings are spaced evenly by the displacement of their end points."""
+    st = LabState.from_preset(preset, visible=("trihedron_surface",))
+    a, e = np.asarray(st.a), np.asarray(st.e)
+    L = sl.face_size(st)
+    S = float(sl.fc.face_parametrization(a, e).lam_scale)
+    lams = S * np.tan(np.linspace(-sl.RULED_ANGLE, sl.RULED_ANGLE, 801))
+    folded_whole = 0
+    for k, g in enumerate(sl.trihedron_surfaces(a, e, lams, sl.RULED_HALF * L)):
+        rul, joined = sl.resample_rulings(g, a.mean(axis=0), sl.RULED_RADIUS * L, sl.RULED_SAMPLES, L)
+        i = np.flatnonzero(joined)  # one quad per pair, uncut
+        whole = pv.PolyData(rul.reshape(-1, 3), faces=np.c_[np.full(len(i), 4), 2 * i, 2 * i + 1, 2 * i + 3,
+                                                                2 * i + 2].ravel())
+        folded_whole += int(_quad_folds(whole).sum())
+        strip = sl.lab_objects(st)[f"trihedron_surface_{k + 1}"][0]
+        assert not np.any(_quad_folds(strip))
+        step = np.max(np.linalg.norm(rul[i + 1] - rul[i], axis=2), axis=1)
+        assert step.max() <= 1.8 * np.median(step)
+    assert folded_whole > 0  # the fans are there: uncut quads would fold
 
 
 def test_drawn_rulings_are_edges_of_trihedra():
