@@ -39,7 +39,7 @@ def test_dragging_a_tip_updates_numbers_and_objects(lab, qtbot):
     planes0 = _mesh_points(lab, "planes_P")
     b = lab.state.a[1] + lab.state.e[1] + np.array([0.25, 0.1, -0.05])
     lab.move_handle(1, b)
-    qtbot.waitUntil(lambda: not lab._pending, timeout=5000)
+    qtbot.waitUntil(lambda: not lab.busy, timeout=5000)
     assert np.allclose(lab.state.a[1] + lab.state.e[1], b)
     assert np.allclose(lab.tip_widgets[1].GetCenter(), b)
     expect = core_lab.residuals(lab.state.a, lab.state.e)["v2"]
@@ -52,7 +52,7 @@ def test_dragging_a_tip_updates_numbers_and_objects(lab, qtbot):
     lab.move_bases.setChecked(True)
     tip = lab.state.a[0] + lab.state.e[0]
     lab.move_handle(0, lab.state.a[0] + np.array([-0.1, 0.05, 0.0]), base=True)
-    qtbot.waitUntil(lambda: not lab._pending, timeout=5000)
+    qtbot.waitUntil(lambda: not lab.busy, timeout=5000)
     assert np.allclose(lab.state.a[0] + lab.state.e[0], tip)
     assert np.allclose(_mesh_points(lab, "face")[0], lab.state.a[0])
 
@@ -62,7 +62,7 @@ def test_make_it_normal(lab, qtbot, version):
     lab.make_normal(version)
     assert lab.animating
     qtbot.waitUntil(lambda: not lab.animating, timeout=10000)
-    qtbot.waitUntil(lambda: not lab._pending, timeout=5000)
+    qtbot.waitUntil(lambda: not lab.busy, timeout=5000)
     r = lab.numbers["residuals"]
     key = {1: "v1", 2: "v2", 3: "v3"}[version]
     assert abs(r[key]) < 1e-12 and r["unit"] < 1e-12
@@ -73,7 +73,7 @@ def test_make_it_normal(lab, qtbot, version):
         assert lab.numbers["trihedron_cos"] < 1e-9
         for lam in (-1.0, 0.3, 2.0):
             lab.set_lam(lam)
-            qtbot.waitUntil(lambda: not lab._pending, timeout=5000)
+            qtbot.waitUntil(lambda: not lab.busy, timeout=5000)
             assert lab.numbers["trihedron_cos"] < 1e-9
     assert np.allclose(lab.tip_widgets[2].GetCenter(), lab.state.a[2] + lab.state.e[2])
 
@@ -82,7 +82,7 @@ def test_every_preset_renders(lab, qtbot, tmp_path):
     lab.set_visible(core_lab.OBJECT_KEYS)
     for name in core_lab.PRESET_NAMES:
         lab.load_preset(name)
-        qtbot.waitUntil(lambda: not lab._pending, timeout=5000)
+        qtbot.waitUntil(lambda: not lab.busy, timeout=5000)
         img = lab.screenshot()
         assert img.ndim == 3 and img.shape[0] > 100
         # something besides the white background is drawn
@@ -91,7 +91,7 @@ def test_every_preset_renders(lab, qtbot, tmp_path):
     lab.load_preset("parabolic")
     lab.line.setCurrentIndex(1)  # the normal line N_λ
     lab.set_lam(0.0)
-    qtbot.waitUntil(lambda: not lab._pending, timeout=5000)
+    qtbot.waitUntil(lambda: not lab.busy, timeout=5000)
     assert any(fp["at_infinity"] for fp in lab.numbers["focal_points"])
     assert any("at infinity" in t for k, t in lab.rows if k.startswith("focal point"))
 
@@ -102,7 +102,7 @@ def test_saved_state_rerenders_identically(lab, qtbot, tmp_path):
     lab.load_preset("v2-normal")
     lab.set_visible(("vectors", "planes_P", "trihedron", "apex_line", "monge_cone", "focal_points"))
     lab.set_lam(0.8)
-    qtbot.waitUntil(lambda: not lab._pending, timeout=5000)
+    qtbot.waitUntil(lambda: not lab.busy, timeout=5000)
     path = tmp_path / "state.json"
     lab.save_state(path)
     st = core_lab.load_state(path)
@@ -112,7 +112,7 @@ def test_saved_state_rerenders_identically(lab, qtbot, tmp_path):
     assert np.array_equal(img1, img2)
     # the window re-opens the state to the same numbers
     lab.set_state(st)
-    qtbot.waitUntil(lambda: not lab._pending, timeout=5000)
+    qtbot.waitUntil(lambda: not lab.busy, timeout=5000)
     assert lab.numbers["residuals"]["v2"] == pytest.approx(core_lab.residuals(st.a, st.e)["v2"], abs=1e-15)
 
 
@@ -122,7 +122,7 @@ def test_tour_sets_objects(lab, qtbot):
     assert lab.tour_step == 0
     for step in range(len(core_lab.TOUR)):
         lab.tour_go(step)
-        qtbot.waitUntil(lambda: not lab._pending, timeout=5000)
+        qtbot.waitUntil(lambda: not lab.busy, timeout=5000)
         assert set(lab.state.visible) == set(core_lab.TOUR[step][2])
         assert core_lab.TOUR[step][0] in lab.tour_text.toHtml()
         # each step sets the view: its camera, at the distance the step asks for
@@ -162,19 +162,19 @@ def test_tools_menu_and_open_in_lab(window, qtbot, sphere_obj):
 
 def test_drag_level_of_detail(lab, qtbot):
     lab.set_visible(("vectors", "planes_P", "focal_surface", "torsal_planes", "monge_cone"))
-    qtbot.waitUntil(lambda: not lab._pending, timeout=5000)
+    qtbot.waitUntil(lambda: not lab.busy, timeout=5000)
     full = lab.scene.data["focal_sheet_1"].n_points
     lab.set_dragging(True)
     b = lab.state.a[2] + lab.state.e[2] + np.array([0.1, -0.2, 0.0])
     lab.move_handle(2, b)
-    qtbot.waitUntil(lambda: not lab._pending, timeout=5000)
+    qtbot.waitUntil(lambda: not lab.busy, timeout=5000)
     # still updated while dragging, coarser, heavy surfaces as wireframes
     assert lab.numbers["residuals"]["v2"] == pytest.approx(core_lab.residuals(lab.state.a, lab.state.e)["v2"])
     assert lab.scene.data["focal_sheet_1"].n_points < full
     assert lab.scene.actors["torsal_planes"].GetProperty().GetRepresentation() == 1  # VTK_WIREFRAME
     assert lab.scene.actors["planes_P"].GetProperty().GetOpacity() == 1.0  # opaque wireframe
     lab.set_dragging(False)
-    qtbot.waitUntil(lambda: not lab._pending, timeout=5000)
+    qtbot.waitUntil(lambda: not lab.busy, timeout=5000)
     assert lab.scene.actors["torsal_planes"].GetProperty().GetRepresentation() == 2  # VTK_SURFACE
     assert lab.scene.actors["planes_P"].GetProperty().GetOpacity() == pytest.approx(0.45)
     assert lab.scene.data["focal_sheet_1"].n_points > 0
@@ -185,11 +185,11 @@ def test_every_drawn_object_follows_a_drag(lab, qtbot):
     from congviz.scene.lab import lab_objects
 
     lab.set_visible(core_lab.OBJECT_KEYS)
-    qtbot.waitUntil(lambda: not lab._pending, timeout=5000)
+    qtbot.waitUntil(lambda: not lab.busy, timeout=5000)
     for drag in (True, False):
         lab.set_dragging(drag)
         lab.move_handle(0, lab.state.a[0] + lab.state.e[0] + np.array([0.05, 0.12, 0.0]))
-        qtbot.waitUntil(lambda: not lab._pending, timeout=5000)
+        qtbot.waitUntil(lambda: not lab.busy, timeout=5000)
         want = lab_objects(lab.state, coarse=lab.scene.interactive)
         assert set(want) <= set(lab.scene.shown)
         for name, (ds, _) in want.items():
@@ -272,7 +272,7 @@ def test_mouse_drag_through_vtk_events(lab, qtbot):
         lab._do_update()
         assert (ren.GetSize(), pl.camera.GetPosition(), pl.camera.GetFocalPoint(), pl.camera.GetViewUp()) == view
     iren.InvokeEvent("LeftButtonReleaseEvent")
-    qtbot.waitUntil(lambda: not lab._pending, timeout=5000)
+    qtbot.waitUntil(lambda: not lab.busy, timeout=5000)
     assert not lab.dragging
     tips = lab.state.a + lab.state.e
     moved = np.linalg.norm(tips - tips0, axis=1)
@@ -293,7 +293,7 @@ def test_numbers_panel_follows_without_relayout(lab, qtbot):
     size = panel.size()
     for k in range(3):
         lab.move_handle(0, lab.state.a[0] + lab.state.e[0] + np.array([0.03, 0.02 * k, 0.0]))
-        qtbot.waitUntil(lambda: not lab._pending, timeout=5000)
+        qtbot.waitUntil(lambda: not lab.busy, timeout=5000)
         assert panel.rows == lab.rows
         assert f"Eq. 6* residual (v2): {lab.text('Eq. 6* residual (v2)')}" in panel.text()
     QApplication.processEvents()
@@ -329,3 +329,54 @@ def test_drag_renders_in_the_next_event_loop_turn(lab, qtbot):
     lab.set_dragging(False)
     qtbot.waitUntil(lambda: not lab.busy, timeout=5000)
     assert len(lab.update_split) == n + 2 and not lab._render_pending
+
+
+def test_native_viewport_on_x11_and_the_pyvistaqt_fallback(lab, qtbot, monkeypatch):
+    """Under Xvfb (Qt's xcb platform) the lab draws into a native VTK child window; with
+    ``native=False`` (or CONGVIZ_LAB_VIEWPORT=qt) into pyvistaqt's QOpenGLWidget. Both show the same
+    picture, and a drag works in both."""
+    from pyvistaqt import QtInteractor
+    from qtpy.QtCore import Qt
+
+    from congviz.app.lab import LabWindow
+    from congviz.app.native_view import native_supported
+
+    assert native_supported() and type(lab.plotter).__name__ == "NativeViewport"
+    assert not isinstance(lab.plotter, QtInteractor) and lab.plotter.testAttribute(Qt.WA_PaintOnScreen)
+    monkeypatch.setenv("CONGVIZ_LAB_VIEWPORT", "qt")
+    assert not native_supported()
+    monkeypatch.delenv("CONGVIZ_LAB_VIEWPORT")
+    other = LabWindow(LabState.from_preset("generic"), native=False)
+    qtbot.addWidget(other)
+    try:
+        assert isinstance(other.plotter, QtInteractor)
+        other.resize(lab.size())
+        other.show()
+        qtbot.waitExposed(other)
+        for win in (lab, other):
+            win.set_dragging(True)
+            win.move_handle(0, win.state.a[0] + win.state.e[0] + np.array([0.1, 0.05, 0.0]))
+            qtbot.waitUntil(lambda win=win: not win.busy, timeout=5000)
+            win.set_dragging(False)
+            qtbot.waitUntil(lambda win=win: not win.busy, timeout=5000)
+        assert np.allclose(lab.state.e, other.state.e)
+        a, b = lab.screenshot().astype(float), other.screenshot().astype(float)
+        assert a.shape == b.shape and (a < 250).mean() > 0.01
+        assert np.mean(np.abs(a - b)) < 2.0  # the same scene, the same camera
+    finally:
+        other.close()
+
+
+def test_grab_window_includes_the_3d_view(lab, qtbot):
+    """A native child window is not in ``QWidget.grab()``; :meth:`grab_window` paints it in."""
+    from qtpy.QtCore import QPoint
+
+    qtbot.waitUntil(lambda: not lab.busy, timeout=5000)
+    img = lab.grab_window()
+    shot = lab.screenshot()
+    at = lab.plotter.mapTo(lab, QPoint(0, 0))
+    h, w = shot.shape[:2]
+    got = np.array([[img.pixelColor(at.x() + x, at.y() + y).getRgb()[:3] for x in range(0, w, 37)]
+                    for y in range(0, h, 41)], dtype=float)
+    assert np.mean(np.abs(got - shot[::41, ::37, :3]) > 8) < 0.01  # the same picture (a re-render)
+    assert (got < 250).mean() > 0.005  # not blank: something of the scene is in there
