@@ -531,12 +531,16 @@ class LabScene:
 
     def _set_lod(self, name, actor, on: bool) -> None:
         prop = actor.GetProperty()
-        if on:  # opaque wireframe: no translucent pass at all
+        if on:  # opaque unlit wireframe: no translucent pass at all, and no lighting of its lines
+            # (llvmpipe lights the edges of a surface without normals per fragment: the Monge cone's
+            # wireframe alone cost ~20 ms of CPU per frame lit, ~2 ms unlit)
             prop.SetRepresentationToWireframe()
             prop.SetOpacity(1.0)
+            prop.SetLighting(False)
         else:
             prop.SetRepresentationToSurface()
             prop.SetOpacity(float(self.styles.get(name, {}).get("opacity", 1.0)))
+            prop.SetLighting(bool(self.styles.get(name, {}).get("lighting", True)))
 
     interactive = False
 

@@ -173,10 +173,12 @@ def test_drag_level_of_detail(lab, qtbot):
     assert lab.scene.data["focal_sheet_1"].n_points < full
     assert lab.scene.actors["torsal_planes"].GetProperty().GetRepresentation() == 1  # VTK_WIREFRAME
     assert lab.scene.actors["planes_P"].GetProperty().GetOpacity() == 1.0  # opaque wireframe
+    assert not lab.scene.actors["monge_cone"].GetProperty().GetLighting()  # unlit while dragging
     lab.set_dragging(False)
     qtbot.waitUntil(lambda: not lab.busy, timeout=5000)
     assert lab.scene.actors["torsal_planes"].GetProperty().GetRepresentation() == 2  # VTK_SURFACE
     assert lab.scene.actors["planes_P"].GetProperty().GetOpacity() == pytest.approx(0.45)
+    assert lab.scene.actors["monge_cone"].GetProperty().GetLighting()
     assert lab.scene.data["focal_sheet_1"].n_points > 0
 
 
