@@ -132,3 +132,58 @@ def test_vectorised_normal_lines_match_one_lambda_at_a_time(preset):
     assert len(got) == len(want) > 0
     for x, y in zip(got, want, strict=True):
         assert np.allclose(x, y, atol=1e-12)
+
+
+def _in_view(cam, pts, view_angle=30.0, aspect=0.75):
+    """Every point inside the view pyramid of ``cam`` (vertical angle ``view_angle``, width/height
+    ``aspect``)."""
+    pos, fp, up = (np.asarray(cam[k], dtype=float) for k in ("position", "focal_point", "view_up"))
+    d = (fp - pos) / np.linalg.norm(fp - pos)
+    up = up - (up @ d) * d
+    up /= np.linalg.norm(up)
+    right = np.cross(d, up)
+    rel = np.asarray(pts, dtype=float) - pos
+    z = rel @ d
+    t = np.tan(np.radians(view_angle / 2))
+    return bool(np.all(z > 0) and np.all(np.abs(rel @ up) <= t * z * (1 + 1e-9))
+                and np.all(np.abs(rel @ right) <= aspect * t * z * (1 + 1e-9)))
+
+
+def test_fit_camera_puts_every_point_in_view():
+    rng = np.random.default_rng(3)
+    pts = rng.normal(size=(50, 3)) * [0.5, 3.0, 1.0] + [2.0, -1.0, 4.0]  # spread across the view
+    cam = {"position": [10.0, 0.0, 0.0], "focal_point": [0.0, 0.0, 0.0], "view_up": [0.0, 0.0, 1.0]}
+    fit = sl.fit_camera(cam, pts)
+    assert _in_view(fit, pts)
+    d0 = np.subtract(cam["position"], cam["focal_point"])
+    d1 = np.subtract(fit["position"], fit["focal_point"])
+    assert np.allclose(d1 / np.linalg.norm(d1), d0 / np.linalg.norm(d0))  # the direction is kept
+    assert not _in_view(sl.fit_camera(cam, pts, margin=0.5), pts)  # the fit is not loose by far
+
+
+def test_tour_parabola_step_shows_the_vertex_region_of_r_lambda():
+    """Tour step 2: λ where r_λ's vertex T_λ = r(λ) is drawn near P_λ (not the nearly straight piece
+    of a far vertex), and a view with T_λ, the face and P_λ's triangle in it."""
+    from congviz.core import focal as fc
+    from congviz.scene import focal_samplers as fs
+
+    st = LabState.from_preset("generic", visible=("vectors", "planes_P", "regression_parabola"))
+    a, e = np.asarray(st.a), np.asarray(st.e)
+    L = sl.face_size(st)
+    lam = sl.parabola_lambda(a, e)
+    lams = np.linspace(-3, 3, 601)
+    T, _, ok = fs.regression_curve(a, e, lams)
+    dist = np.linalg.norm(T - fc.congruence_point(a, e, 1 / 3, 1 / 3, lams), axis=1) / L
+    lam_star = lams[np.argmin(dist)]
+    assert lam_star < lam <= 0  # from the closest approach towards the face
+    Tl = fs.regression_curve(a, e, [lam])[0][0]
+    d = np.linalg.norm(Tl - fc.congruence_point(a, e, 1 / 3, 1 / 3, lam)) / L
+    assert 3.0 <= d <= 3.3 and d < st.extent  # just past the spread (λ steps of 0.01), inside the ball
+    _, _, segs = fs.regression_parabola(a, e, lam, radius=st.extent * L)
+    assert min(np.linalg.norm(np.concatenate(segs) - Tl, axis=1)) < 0.1 * L  # the vertex is drawn
+    st.lam = lam
+    cam = sl.parabola_camera(st)
+    assert _in_view(cam, np.concatenate([a, a + e, fc.plane_vertices(a, e, lam), Tl[None]]))
+    assert not _in_view(sl.default_camera(st), Tl[None])  # the default view missed it
+    assert sl.parabola_lambda(*[np.asarray(x) for x in (LabState.from_preset("parabolic").a,
+                                                        LabState.from_preset("parabolic").e)]) is None
