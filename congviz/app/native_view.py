@@ -50,8 +50,25 @@ def _no_base_init():
         BasePlotter.__init__ = orig
 
 
+def _qvtk_module():
+    """VTK's ``QVTKRenderWindowInteractor`` module on qtpy's Qt binding. VTK picks its binding once,
+    at import: the first of PySide6, PyQt6, PyQt5, ... already in ``sys.modules``. In a process
+    where PySide6 has merely been imported (a test's ``importorskip``) while qtpy runs PyQt5, its
+    widget would be a PySide6 ``QWidget`` with a PyQt5 parent: a ``TypeError``."""
+    import importlib
+
+    import qtpy
+    import vtkmodules.qt
+
+    vtkmodules.qt.PyQtImpl = qtpy.API_NAME
+    mod = importlib.import_module("vtkmodules.qt.QVTKRenderWindowInteractor")
+    if mod.PyQtImpl != qtpy.API_NAME:  # imported earlier on another binding
+        mod = importlib.reload(mod)
+    return mod
+
+
 def _native_class():
-    from vtkmodules.qt import QVTKRenderWindowInteractor as qvtk_module
+    qvtk_module = _qvtk_module()
 
     if qvtk_module.QVTKRWIBase != "QWidget":  # pragma: no cover - someone changed VTK's default
         raise ImportError("VTK's QVTKRenderWindowInteractor is not a native QWidget here")

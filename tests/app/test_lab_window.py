@@ -382,3 +382,32 @@ def test_grab_window_includes_the_3d_view(lab, qtbot):
                     for y in range(0, h, 41)], dtype=float)
     assert np.mean(np.abs(got - shot[::41, ::37, :3]) > 8) < 0.01  # the same picture (a re-render)
     assert (got < 250).mean() > 0.005  # not blank: something of the scene is in there
+
+
+def test_native_viewport_uses_qtpys_binding_when_another_is_loaded(qtbot):
+    """VTK's Qt widget picks its binding from ``sys.modules`` when first imported (PySide6 first):
+    with PySide6 merely imported into a PyQt5 process, the lab must still get a widget of qtpy's
+    binding (this failed in the full suite, after a test's ``importorskip("PySide6...")``)."""
+    import importlib
+
+    import qtpy
+    import vtkmodules.qt
+
+    if qtpy.API_NAME == "PySide6":
+        pytest.skip("the process already runs PySide6")
+    pytest.importorskip("PySide6.QtCore")
+    vtkmodules.qt.PyQtImpl = "PySide6"  # as if VTK's module had been imported with PySide6 loaded
+    mod = importlib.reload(importlib.import_module("vtkmodules.qt.QVTKRenderWindowInteractor"))
+    assert mod.PyQtImpl == "PySide6"
+    from congviz.app.lab import LabWindow
+
+    win = LabWindow(LabState.from_preset("generic"))
+    qtbot.addWidget(win)
+    try:
+        assert type(win.plotter).__name__ == "NativeViewport"
+        win.show()
+        qtbot.waitExposed(win)
+        assert (win.screenshot() < 250).mean() > 0.005
+    finally:
+        win.close()
+    assert importlib.import_module("vtkmodules.qt.QVTKRenderWindowInteractor").PyQtImpl == qtpy.API_NAME
