@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+import pyvista as pv
 
 from congviz.core.lab import PRESET_NAMES, LabState
 from congviz.scene import lab as sl
@@ -23,14 +24,50 @@ def test_ruled_surfaces_clipped_and_sparse(preset):
         strip, style = objs[f"trihedron_surface_{k}"]
         rul, rstyle = objs[f"trihedron_rulings_{k}"]
         colors.add(style["color"])
-        pts = np.asarray(strip.points).reshape(-1, 2, 3)  # rulings, end points in pairs
-        assert len(pts) <= sl.RULED_SAMPLES
+        pts = np.asarray(rul.points).reshape(-1, 2, 3)  # the drawn rulings, end points in pairs
         mid = pts.mean(axis=1)
         assert np.all(np.linalg.norm(mid - bary, axis=1) <= sl.RULED_RADIUS * L * (1 + 1e-12))
         assert np.allclose(np.linalg.norm(pts[:, 1] - pts[:, 0], axis=1), 2 * sl.RULED_HALF * L)
+        assert strip.n_cells <= 2 * (sl.RULED_SAMPLES - 1)  # a quad per pair of rulings, two if cut
+        sp = np.asarray(strip.points)
+        assert np.all(np.linalg.norm(sp - bary, axis=1) <= (sl.RULED_RADIUS + sl.RULED_HALF) * L * (1 + 1e-12))
         assert rul.n_lines <= sl.RULED_SAMPLES // sl.RULING_EVERY + 1
         assert 0 < style["opacity"] < 0.5
     assert len(colors) >= 2  # one colour per edge family
+
+
+def _quad_folds(strip) -> np.ndarray:
+    """Per quad of a strip: True where its two triangles face opposite ways (a self-overlapping
+    "bow tie", drawn as a dark seam on a translucent surface)."""
+    p = np.asarray(strip.points)
+    q = np.asarray(strip.faces).reshape(-1, 5)[:, 1:]
+    n1 = np.cross(p[q[:, 1]] - p[q[:, 0]], p[q[:, 2]] - p[q[:, 0]])
+    n2 = np.cross(p[q[:, 2]] - p[q[:, 0]], p[q[:, 3]] - p[q[:, 0]])
+    return np.einsum("ij,ij->i", n1, n2) < 0
+
+
+@pytest.mark.parametrize("preset", ["generic", "v2-normal"])
+def test_ruled_strips_do_not_fold_where_the_family_fans_out(preset):
+    """Near the focal points consecutive rulings cross near their apexes: one quad per pair of
+    rulings folds over itself there (the dense hatching of the translucent strips); cut at the apex,
+    no quad does. The rulings are spaced evenly by the displacement of their end points."""
+    st = LabState.from_preset(preset, visible=("trihedron_surface",))
+    a, e = np.asarray(st.a), np.asarray(st.e)
+    L = sl.face_size(st)
+    S = float(sl.fc.face_parametrization(a, e).lam_scale)
+    lams = S * np.tan(np.linspace(-sl.RULED_ANGLE, sl.RULED_ANGLE, 801))
+    folded_whole = 0
+    for k, g in enumerate(sl.trihedron_surfaces(a, e, lams, sl.RULED_HALF * L)):
+        rul, joined = sl.resample_rulings(g, a.mean(axis=0), sl.RULED_RADIUS * L, sl.RULED_SAMPLES, L)
+        i = np.flatnonzero(joined)  # one quad per pair, uncut
+        whole = pv.PolyData(rul.reshape(-1, 3), faces=np.c_[np.full(len(i), 4), 2 * i, 2 * i + 1, 2 * i + 3,
+                                                                2 * i + 2].ravel())
+        folded_whole += int(_quad_folds(whole).sum())
+        strip = sl.lab_objects(st)[f"trihedron_surface_{k + 1}"][0]
+        assert not np.any(_quad_folds(strip))
+        step = np.max(np.linalg.norm(rul[i + 1] - rul[i], axis=2), axis=1)
+        assert step.max() <= 1.8 * np.median(step)
+    assert folded_whole > 0  # the fans are there: uncut quads would fold
 
 
 def test_drawn_rulings_are_edges_of_trihedra():
@@ -95,3 +132,58 @@ def test_vectorised_normal_lines_match_one_lambda_at_a_time(preset):
     assert len(got) == len(want) > 0
     for x, y in zip(got, want, strict=True):
         assert np.allclose(x, y, atol=1e-12)
+
+
+def _in_view(cam, pts, view_angle=30.0, aspect=0.75):
+    """Every point inside the view pyramid of ``cam`` (vertical angle ``view_angle``, width/height
+    ``aspect``)."""
+    pos, fp, up = (np.asarray(cam[k], dtype=float) for k in ("position", "focal_point", "view_up"))
+    d = (fp - pos) / np.linalg.norm(fp - pos)
+    up = up - (up @ d) * d
+    up /= np.linalg.norm(up)
+    right = np.cross(d, up)
+    rel = np.asarray(pts, dtype=float) - pos
+    z = rel @ d
+    t = np.tan(np.radians(view_angle / 2))
+    return bool(np.all(z > 0) and np.all(np.abs(rel @ up) <= t * z * (1 + 1e-9))
+                and np.all(np.abs(rel @ right) <= aspect * t * z * (1 + 1e-9)))
+
+
+def test_fit_camera_puts_every_point_in_view():
+    rng = np.random.default_rng(3)
+    pts = rng.normal(size=(50, 3)) * [0.5, 3.0, 1.0] + [2.0, -1.0, 4.0]  # spread across the view
+    cam = {"position": [10.0, 0.0, 0.0], "focal_point": [0.0, 0.0, 0.0], "view_up": [0.0, 0.0, 1.0]}
+    fit = sl.fit_camera(cam, pts)
+    assert _in_view(fit, pts)
+    d0 = np.subtract(cam["position"], cam["focal_point"])
+    d1 = np.subtract(fit["position"], fit["focal_point"])
+    assert np.allclose(d1 / np.linalg.norm(d1), d0 / np.linalg.norm(d0))  # the direction is kept
+    assert not _in_view(sl.fit_camera(cam, pts, margin=0.5), pts)  # the fit is not loose by far
+
+
+def test_tour_parabola_step_shows_the_vertex_region_of_r_lambda():
+    """Tour step 2: λ where r_λ's vertex T_λ = r(λ) is drawn near P_λ (not the nearly straight piece
+    of a far vertex), and a view with T_λ, the face and P_λ's triangle in it."""
+    from congviz.core import focal as fc
+    from congviz.scene import focal_samplers as fs
+
+    st = LabState.from_preset("generic", visible=("vectors", "planes_P", "regression_parabola"))
+    a, e = np.asarray(st.a), np.asarray(st.e)
+    L = sl.face_size(st)
+    lam = sl.parabola_lambda(a, e)
+    lams = np.linspace(-3, 3, 601)
+    T, _, ok = fs.regression_curve(a, e, lams)
+    dist = np.linalg.norm(T - fc.congruence_point(a, e, 1 / 3, 1 / 3, lams), axis=1) / L
+    lam_star = lams[np.argmin(dist)]
+    assert lam_star < lam <= 0  # from the closest approach towards the face
+    Tl = fs.regression_curve(a, e, [lam])[0][0]
+    d = np.linalg.norm(Tl - fc.congruence_point(a, e, 1 / 3, 1 / 3, lam)) / L
+    assert 3.0 <= d <= 3.3 and d < st.extent  # just past the spread (λ steps of 0.01), inside the ball
+    _, _, segs = fs.regression_parabola(a, e, lam, radius=st.extent * L)
+    assert min(np.linalg.norm(np.concatenate(segs) - Tl, axis=1)) < 0.1 * L  # the vertex is drawn
+    st.lam = lam
+    cam = sl.parabola_camera(st)
+    assert _in_view(cam, np.concatenate([a, a + e, fc.plane_vertices(a, e, lam), Tl[None]]))
+    assert not _in_view(sl.default_camera(st), Tl[None])  # the default view missed it
+    assert sl.parabola_lambda(*[np.asarray(x) for x in (LabState.from_preset("parabolic").a,
+                                                        LabState.from_preset("parabolic").e)]) is None
