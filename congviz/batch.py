@@ -251,12 +251,13 @@ def _finite(row: dict) -> dict:
 
 
 #: Thread pools limited to one thread per worker process (N workers share N cores), unless set.
-THREAD_VARIABLES = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
+THREAD_VARIABLES = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "CONGVIZ_JET_THREADS")
 
 
 def _init_worker(cancel_event) -> None:
     """Pool worker start-up: Ctrl-C is the parent's business; share its cancellation flag; one
-    BLAS/OpenMP thread (set before numpy is imported: this module imports no numpy at the top)."""
+    BLAS/OpenMP thread and one jet-fit thread (set before numpy and congviz.core are imported: this
+    module imports neither at the top)."""
     global _CANCEL
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     for name in THREAD_VARIABLES:

@@ -260,3 +260,19 @@ def test_plan_takes_settings_as_analyze_does(tmp_path):
         with pytest.raises(AnalysisError):
             run_batch(src, tmp_path / "out", bad)
     assert not (tmp_path / "out").exists()  # refused before the folder is made
+
+
+def test_batch_workers_run_one_jet_fit_thread():
+    """A batch's worker processes already run one per core: each runs the jet fit on one thread
+    (``CONGVIZ_JET_THREADS``, set by the pool's start-up), not two."""
+    import subprocess
+    import sys
+
+    from congviz import batch
+
+    assert "CONGVIZ_JET_THREADS" in batch.THREAD_VARIABLES
+    code = ("import os; from congviz.batch import _init_worker; _init_worker(None); "
+            "from congviz.core import estimators; print(estimators.JET_THREADS)")
+    env = {k: v for k, v in os.environ.items() if k != "CONGVIZ_JET_THREADS"}
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, check=True)
+    assert out.stdout.strip() == "1"

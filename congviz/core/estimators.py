@@ -387,7 +387,8 @@ def _jet_curvatures(c, ex, ey, ez, rms):
 _JET_BLOCK = 2048
 #: Threads of the jet fit (the calling thread and helpers): NumPy and the k-d tree release the GIL
 #: in their loops, so two blocks run at once on two cores; 1 runs everything in the calling thread.
-JET_THREADS = min(2, os.cpu_count() or 1)
+#: ``CONGVIZ_JET_THREADS`` overrides it (a batch's worker processes set it to 1).
+JET_THREADS = max(1, int(os.environ.get("CONGVIZ_JET_THREADS") or min(2, os.cpu_count() or 1)))
 
 
 def _run_blocks(fn, items, cancel, threads: int, what: str) -> list:
