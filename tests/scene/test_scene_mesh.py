@@ -170,3 +170,31 @@ def test_preview_of_a_big_mesh_is_coarser_and_the_same_shape():
     assert np.allclose(prev.bounds, small.bounds, atol=h)
     faces = np.asarray(prev.faces).reshape(-1, 4)[:, 1:]
     assert (faces[:, 0] != faces[:, 1]).all() and (faces[:, 1] != faces[:, 2]).all()
+
+
+def test_precomputed_display_matches_the_gui_thread_computation(torus):
+    """A result's automatic ranges and summary, computed once in the worker (precompute_display) and
+    memoised on the result, are the ones auto_range / summary() give; the polydata's cells are the
+    mesh's faces in order (built from the F×3 array)."""
+    from dataclasses import replace
+
+    a = replace(torus)  # a fresh result object: no memo yet
+    for attr in ("_auto_ranges", "_summary_memo"):
+        assert attr not in vars(a)
+    sm.precompute_display(a)
+    assert set(vars(a)["_auto_ranges"]) == set(sm.QUANTITIES)
+    for q in sm.QUANTITIES:
+        for symmetric in (False, True):
+            assert sm.analysis_auto_range(a, q, symmetric) == sm.auto_range(sm.display_quantity(a, q),
+                                                                            symmetric=symmetric)
+    assert sm.analysis_summary(a) is sm.analysis_summary(a)  # memoised
+    assert sm.analysis_summary(a) == a.summary()
+    # the edge cases of the split auto_range: no finite value, a constant field, few values
+    assert sm.auto_range([np.nan, np.inf]) == (0.0, 1.0)
+    assert sm.auto_range([np.nan], symmetric=True) == (-1.0, 1.0)
+    assert sm.auto_range([2.0, 2.0, 2.0]) == pytest.approx((1.9, 2.1))
+    assert sm.auto_range([0.0, 0.0], symmetric=True) == (-1.0, 1.0)
+    assert sm.auto_range([-1.0, 3.0], symmetric=True) == (-3.0, 3.0)
+    poly = sm.analysis_polydata(a)
+    assert np.array_equal(poly.regular_faces, a.mesh.faces)
+    assert np.array_equal(poly.cell_data["K"], sm.display_quantity(a, "K"))
