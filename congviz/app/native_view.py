@@ -50,6 +50,24 @@ def _no_base_init():
         BasePlotter.__init__ = orig
 
 
+def _ignore(*_args, **_kwargs) -> None:
+    return None
+
+
+class _ClosedInteractor:
+    """What a closed :class:`NativeViewport` forwards Qt's events to: the methods VTK's
+    ``QVTKRenderWindowInteractor`` calls on its interactor, all doing nothing."""
+
+    AddObserver = CharEvent = ConfigureEvent = EnterEvent = KeyPressEvent = KeyReleaseEvent = _ignore
+    LeaveEvent = LeftButtonPressEvent = LeftButtonReleaseEvent = MiddleButtonPressEvent = _ignore
+    MiddleButtonReleaseEvent = MouseMoveEvent = MouseWheelBackwardEvent = MouseWheelForwardEvent = _ignore
+    Render = RightButtonPressEvent = RightButtonReleaseEvent = SetEventInformation = _ignore
+    SetRenderWindow = SetSize = TimerEvent = _ignore
+
+    def GetRenderWindow(self):  # noqa: N802 - VTK's name
+        return None
+
+
 def _qvtk_module():
     """VTK's ``QVTKRenderWindowInteractor`` module on qtpy's Qt binding. VTK picks its binding once,
     at import: the first of PySide6, PyQt6, PyQt5, ... already in ``sys.modules``. In a process
@@ -119,15 +137,25 @@ def _native_class():
                 super().resizeEvent(ev)
 
         def close(self) -> None:
-            """Finalize the plotter and the render window, then close the widget."""
+            """Finalize the plotter and the render window, then close the widget. Qt may still send
+            the widget events (enter/leave, a last paint, a timer) until it is deleted: from here on
+            they reach a stand-in that does nothing, never the finalized VTK objects."""
             if getattr(self, "_closed", True):
                 return
-            BasePlotter.close(self)
             self._closed = True
-            rw = self.GetRenderWindow() if hasattr(self, "_RenderWindow") else None
+            self._Timer.stop()
+            rw = self._RenderWindow
+            BasePlotter.close(self)
             if rw is not None:
                 rw.Finalize()
-            Base.close(self)
+            self._Iren = _ClosedInteractor()
+            Base.close(self)  # (its closeEvent finalizes the render window again: harmless)
+            self._RenderWindow = None
+            self.deleteLater()
+
+        def closeEvent(self, ev) -> None:  # noqa: N802 - Qt API
+            if self._RenderWindow is not None:
+                super().closeEvent(ev)
 
     return NativeViewport
 

@@ -333,14 +333,46 @@ def test_drag_renders_in_the_next_event_loop_turn(lab, qtbot):
     assert len(lab.update_split) == n + 2 and not lab._render_pending
 
 
-def test_native_viewport_on_x11_and_the_pyvistaqt_fallback(lab, qtbot, monkeypatch):
+BOTH_VIEWPORTS = r"""
+import time, numpy as np
+from qtpy.QtWidgets import QApplication
+app = QApplication.instance() or QApplication(["t"])
+from pyvistaqt import QtInteractor
+from congviz.app.lab import LabWindow
+from congviz.core.lab import LabState
+wins = [LabWindow(LabState.from_preset("generic"), native=n) for n in (True, False)]
+assert type(wins[0].plotter).__name__ == "NativeViewport" and isinstance(wins[1].plotter, QtInteractor)
+for w in wins:
+    w.resize(1100, 800); w.show()
+for _ in range(30): app.processEvents(); time.sleep(0.01)
+for w in wins:
+    w.set_dragging(True)
+    w.move_handle(0, w.state.a[0] + w.state.e[0] + np.array([0.1, 0.05, 0.0]))
+    while w.busy: app.processEvents()
+    w.set_dragging(False)
+    while w.busy: app.processEvents()
+assert np.allclose(wins[0].state.e, wins[1].state.e)
+a, b = (w.screenshot().astype(float) for w in wins)
+assert a.shape == b.shape and (a < 250).mean() > 0.01, (a.shape, b.shape)
+assert np.mean(np.abs(a - b)) < 2.0, np.mean(np.abs(a - b))
+for w in wins: w.close()
+print("ok")
+"""
+
+
+def test_native_viewport_on_x11_and_the_pyvistaqt_fallback(lab, monkeypatch):
     """Under Xvfb (Qt's xcb platform) the lab draws into a native VTK child window; with
     ``native=False`` (or CONGVIZ_LAB_VIEWPORT=qt) into pyvistaqt's QOpenGLWidget. Both show the same
-    picture, and a drag works in both."""
+    picture after the same drag (in a subprocess: the two kinds of lab window side by side in one
+    process left the later app tests' GL state broken, which no user session does)."""
+    import os
+    import subprocess
+    import sys
+    from pathlib import Path
+
     from pyvistaqt import QtInteractor
     from qtpy.QtCore import Qt
 
-    from congviz.app.lab import LabWindow
     from congviz.app.native_view import native_supported
 
     assert native_supported() and type(lab.plotter).__name__ == "NativeViewport"
@@ -348,25 +380,10 @@ def test_native_viewport_on_x11_and_the_pyvistaqt_fallback(lab, qtbot, monkeypat
     monkeypatch.setenv("CONGVIZ_LAB_VIEWPORT", "qt")
     assert not native_supported()
     monkeypatch.delenv("CONGVIZ_LAB_VIEWPORT")
-    other = LabWindow(LabState.from_preset("generic"), native=False)
-    qtbot.addWidget(other)
-    try:
-        assert isinstance(other.plotter, QtInteractor)
-        other.resize(lab.size())
-        other.show()
-        qtbot.waitExposed(other)
-        for win in (lab, other):
-            win.set_dragging(True)
-            win.move_handle(0, win.state.a[0] + win.state.e[0] + np.array([0.1, 0.05, 0.0]))
-            qtbot.waitUntil(lambda win=win: not win.busy, timeout=5000)
-            win.set_dragging(False)
-            qtbot.waitUntil(lambda win=win: not win.busy, timeout=5000)
-        assert np.allclose(lab.state.e, other.state.e)
-        a, b = lab.screenshot().astype(float), other.screenshot().astype(float)
-        assert a.shape == b.shape and (a < 250).mean() > 0.01
-        assert np.mean(np.abs(a - b)) < 2.0  # the same scene, the same camera
-    finally:
-        other.close()
+    root = Path(__file__).resolve().parents[2]
+    p = subprocess.run([sys.executable, "-c", BOTH_VIEWPORTS], env={**os.environ, "PYTHONPATH": str(root)},
+                       capture_output=True, text=True, timeout=300)
+    assert p.returncode == 0 and "ok" in p.stdout, p.stderr[-2000:]
 
 
 def test_grab_window_includes_the_3d_view(lab, qtbot):
