@@ -155,9 +155,9 @@ def trihedron_note(fg, mu: float, exact: bool) -> str:
         body = f" The trihedron of P_0 is not orthogonal (max |cos| = {o:.3g} between its planes)."
     else:
         body = " The line orthogonal to P_0 has no real focal planes (elliptic)."
-    fix = ("" if exact else " For a congruence optimised towards exact normality tick “exact normality (paper)” in "
-           "the analysis panel (CLI: --exact-normality, μ = 1e-4); how close Eq. 6* then comes depends on the mesh "
-           "(this note gives the relative residual again).")
+    fix = ("" if exact else " For the paper's normal congruence tick “exact normality (paper)” in the analysis "
+           "panel (CLI: --exact-normality): the normals are projected onto zero residual (on tori and open meshes "
+           "the vertices move a little too, and a warning says so), and this note then gives the residual reached.")
     return head + body + fix
 
 
