@@ -1,6 +1,6 @@
 """The face lab window (``congviz lab``, Tools ▸ Face lab, the inspector's "Open in lab").
 
-One face ``a_1 a_2 a_3`` with vectors ``e_i`` in a pyvistaqt viewport: sphere widgets on the tips
+One face ``a_1 a_2 a_3`` with vectors ``e_i`` in a VTK viewport: sphere widgets on the tips
 ``b_i = a_i + e_i`` (and, optionally, on the ``a_i``) drag the congruence; the objects of
 :mod:`congviz.scene.lab` follow live (updates coalesced on a zero-delay timer, the latest position
 wins; while dragging the render runs in the next event-loop turn and the numbers in the turn after
