@@ -131,7 +131,7 @@ class AnalysisSettings:
     weights: tuple[tuple[str, float], ...] = ()
     #: Steiner patch of the face curvatures: "face" (Eq. 13 per face), "edges", "star", "vertex", or
     #: "ring2"-"ring4", or "auto" (:func:`auto_patch`: "vertex" on clean meshes, "ring3"/"ring4" on
-    #: noisy ones, "ring2" with moving vertices, "face" with exact_normality)
+    #: noisy ones, "ring3" with moving vertices, "face" with exact_normality)
     patch: str = "auto"
     #: the paper's normal congruence: μ = EXACT_REGULARIZATION (unless regularization is given), patch "face"
     exact_normality: bool = False
@@ -618,11 +618,11 @@ def auto_patch(ratio: float, noisy: bool, exact_normality: bool = False, move_ve
     """The Steiner patch of ``patch="auto"`` (docs/accuracy.md): the face alone for the paper's set-up,
     the vertex stars on clean meshes, and on noisy ones the 3-ring (ratio < VERY_NOISY_RATIO) or
     4-ring neighbourhoods, whose Steiner ratios average the noise out (telescoping to the boundary);
-    2-ring neighbourhoods on the meshes moved by ``move_vertices`` (``--denoise``)."""
+    3-ring neighbourhoods on the meshes moved by ``move_vertices`` (``--denoise``; docs/accuracy.md)."""
     if exact_normality:
         return "face"
     if move_vertices:
-        return "ring2"  # the moved mesh is smooth at the scale of a few edges, not at one
+        return "ring3"  # the moved mesh is smooth at the scale of a few edges, not at one
     if not noisy:
         return "vertex"
     return "ring3" if ratio < VERY_NOISY_RATIO else "ring4"

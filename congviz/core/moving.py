@@ -46,17 +46,22 @@ DEFAULT_WEIGHTS: dict[str, float] = {
     "mesh_fairing": 1e-6,
     "normal_fairing": 1e-4,
     "orthogonality": 1e-4,
+    "bregman_steps": 0,
 }
+
+#: Entries of the weights that are not terms of Φ: the number of Bregman steps of the normal fairing.
+STEP_COUNTS = ("bregman_steps",)
 
 #: Named weight sets (``resolve_weights(preset=...)``, ``--weights denoise,proximity=0.5``).
 #: ``"denoise"`` (scripts/denoise_study.py, docs/moving-vertices.md "Denoising"): strong umbrella fairing
-#: of the mesh and moderate fairing of the normals, everything else as in the paper.
+#: of the mesh and moderate fairing of the normals, everything else as in the paper, and one Bregman
+#: step of the normal fairing (session 5: the fairing's bias towards constant H is given back).
 #: ``"weak-proximity"``: the paper's weights with proximity 1e-3, for Table 1's goal (a normal
 #: congruence with the normals near the surface) where the d.o.f. count is ≤ 0 (tori, open meshes
 #: with boundary normals fixed): the vertices then move by up to ~0.2 edge lengths.
 WEIGHT_PRESETS: dict[str, dict[str, float]] = {
     "paper": dict(DEFAULT_WEIGHTS),
-    "denoise": {**DEFAULT_WEIGHTS, "mesh_fairing": 3.0, "normal_fairing": 0.03},
+    "denoise": {**DEFAULT_WEIGHTS, "mesh_fairing": 3.0, "normal_fairing": 0.03, "bregman_steps": 1},
     "weak-proximity": {**DEFAULT_WEIGHTS, "proximity": 1e-3},
 }
 
@@ -131,6 +136,8 @@ def resolve_weights(weights: Mapping[str, float] | None, preset: str | None = No
         v = float(v)
         if not np.isfinite(v) or v < 0:
             raise ValueError(f"weight {k} must be a finite number >= 0, got {v!r}")
+        if k in STEP_COUNTS and (v != int(v) or v > 10):
+            raise ValueError(f"{k} must be a whole number from 0 to 10, got {v!r}")
         w[k] = v
     return w
 
@@ -202,6 +209,8 @@ class _Problem:
 
     def __init__(self, a0, faces, e_target, version, weights):
         self.a0 = a0
+        #: ``b`` of the normal fairing ``|L e − b|²`` (0; ``L e_k`` in a Bregman step)
+        self.normal_fairing_target = 0.0
         self.faces = faces
         self.V = a0.shape[0]
         self.version = version
@@ -240,7 +249,7 @@ class _Problem:
             elif k == "mesh_fairing":
                 out[k] = (self.L @ a).reshape(-1)
             elif k == "normal_fairing":
-                out[k] = (self.L @ e).reshape(-1)
+                out[k] = (self.L @ e - self.normal_fairing_target).reshape(-1)
             elif k == "orthogonality":
                 out[k] = orthogonality_residuals(a, self.faces, e).reshape(-1)
         return out
@@ -383,7 +392,7 @@ def _polar(e: np.ndarray):
 
 
 def _gauss_newton(prob, x, free, *, use, rtol, max_iterations, tolerance, progress, cancel, t0, c_n, stats,
-                  history):
+                  history, it_offset=0, it_total=None):
     """Levenberg-Marquardt / Gauss-Newton on ``(a, ρ, u)`` with the unit vectors ``u_v`` retracted.
 
     Returns ``(x, phi, iterations, converged)``; on :class:`Cancelled` the last accepted state is in
@@ -454,11 +463,11 @@ def _gauss_newton(prob, x, free, *, use, rtol, max_iterations, tolerance, progre
         lam = max(lam / 3.0, 1e-10)
         rel = (phi - phi_new) / max(phi, _EPS)
         x, r, phi = x_new, r_new, phi_new
-        stats["x"], stats["phi"], stats["iterations"] = x, phi, it
+        stats["x"], stats["phi"], stats["iterations"] = x, phi, it_offset + it
         cn = c_n(x)
         history.append(cn)
         if progress is not None:
-            progress(Progress(it, max_iterations, cn[0], cn[1], phi, time.perf_counter() - t0))
+            progress(Progress(it_offset + it, it_total or max_iterations, cn[0], cn[1], phi, time.perf_counter() - t0))
         if rel < tolerance or float(np.abs(step).max()) < 1e-12:
             converged = True
             break
@@ -576,9 +585,22 @@ def optimize_mesh_and_normals(
             x_start, x = x, x.copy()
             x[3 * V:] += d.reshape(-1)
             stats.update(x=x_start, phi=phi, iterations=0)
+            steps = int(w["bregman_steps"]) if w["normal_fairing"] > 0 else 0
+            total = max_iterations * (1 + steps)
             x, phi, it, converged = _gauss_newton(
                 prob, x, free, use=use, rtol=solver_rtol, max_iterations=max_iterations, tolerance=tolerance,
-                progress=progress, cancel=cancel, t0=t0, c_n=c_n, stats=stats, history=history)
+                progress=progress, cancel=cancel, t0=t0, c_n=c_n, stats=stats, history=history, it_total=total)
+            for _ in range(steps):
+                # Bregman step (iterated Tikhonov, docs/moving-vertices.md "Bregman step"): the fairing
+                # penalises only the change of L e from the last solution, |L (e − e_k)|², so the
+                # curvature variation it flattened (L e ∝ ∇H tangentially) is given back
+                prob.normal_fairing_target = prob.L @ prob.split(x)[1]
+                x, phi, it_k, conv_k = _gauss_newton(
+                    prob, x, free, use=use, rtol=solver_rtol, max_iterations=max_iterations, tolerance=tolerance,
+                    progress=progress, cancel=cancel, t0=t0, c_n=c_n, stats=stats, history=history,
+                    it_offset=it, it_total=total)
+                it += it_k
+                converged = converged and conv_k
     except Cancelled:
         cancelled = True
         if "x" in stats:  # cancelled inside the Gauss-Newton engine: its last accepted state
