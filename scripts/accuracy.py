@@ -6,7 +6,9 @@
 Surfaces: sphere (5k faces), ellipsoid (1, .75, .5) (5k), torus (1, .4) (9.8k, a 70×70 grid), and
 the irregular triangulations of :mod:`congviz.core.surfaces` (random points: ellipsoid 2500 points
 → 5k faces by convex hull, torus 3000 points → 6k faces by periodic Delaunay; ~8 % slivers).
-Isotropic Gaussian vertex noise of the given multiples of the mean edge length (seed 0). Errors:
+Isotropic Gaussian vertex noise of the given multiples of the mean edge length (``--noise-seed``,
+default 1: seed 0 drew the irregular ellipsoid's own points, so seed-0 noise was each point's own
+Gaussian vector, i.e. radial and outward on that mesh, not isotropic; docs/accuracy.md). Errors:
 relative RMS over faces (|est − true| / max |true|, percent) at face barycenters projected onto the
 surface, H and K. Methods: the default ``analyze`` (jet-fit normals, the μ rule, Steiner patch:
 vertex stars, 3-4 rings on noisy meshes), the same with the area-weighted patch means used before,
@@ -32,6 +34,9 @@ from congviz.core.analysis import analyze, denoise_settings, parse_weights  # no
 from congviz.core.curvature import face_curvatures  # noqa: E402
 from congviz.core.mesh import TriMesh  # noqa: E402
 from congviz.core.normals import vertex_normals  # noqa: E402
+
+#: Seed of the vertex noise: not 0, the seed of the irregular meshes' points (docs/accuracy.md).
+NOISE_SEED = 1
 
 SURFACES = [
     ("sphere", lambda: S.icosphere_mesh(4), S.sphere()),
@@ -65,6 +70,8 @@ def methods(mesh: TriMesh, moving: bool, moving_weights=("",)):
     out["old default (area normals, μ 1e-3, per face)"] = (r.H, r.K)
     r = analyze(mesh, denoise_settings())
     out["--denoise"] = (r.H, r.K, r.mesh)  # lives on the moved mesh: evaluate there
+    r = analyze(mesh, denoise_settings(weights="bregman_steps=0"), patch="ring2")
+    out["--denoise before session 5 (no Bregman step, ring2)"] = (r.H, r.K, r.mesh)
     for name in ("area", "jet"):
         c = face_curvatures(mesh.vertices, mesh.faces, vertex_normals(mesh, name), 2)
         out[f"Eq. 13 on {name} normals"] = (c.H, c.K)
@@ -85,6 +92,7 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--noise", default="0,0.1,0.3")
     ap.add_argument("--markdown", action="store_true")
+    ap.add_argument("--noise-seed", type=int, default=NOISE_SEED)
     ap.add_argument("--surfaces", default=",".join(n for n, _, _ in SURFACES),
                     help="comma-separated subset of: " + ", ".join(n for n, _, _ in SURFACES))
     ap.add_argument("--moving", action="store_true")
@@ -101,7 +109,7 @@ def main(argv=None) -> int:
     for sname, make, surf in surfaces:
         base = make()
         for sigma in noises:
-            rng = np.random.default_rng(0)
+            rng = np.random.default_rng(args.noise_seed)
             v = base.vertices + sigma * base.mean_edge_length * rng.standard_normal(base.vertices.shape)
             mesh = TriMesh(v, base.faces, name=sname)
             for mname, res in methods(mesh, moving, moving_weights).items():
