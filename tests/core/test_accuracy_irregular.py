@@ -35,7 +35,12 @@ def _err(mesh, surf, H, K):
     return 100 * S.relative_rms_error(H, Ht), 100 * S.relative_rms_error(K, Kt)
 
 
-def _noisy(mesh, sigma=0.1, seed=0):
+#: Seed of the vertex noise on the IRREGULAR meshes: not their points' seed 0. With seed 0 the noise
+#: was the irregular ellipsoid's own Gaussian point vectors, radial and outward (docs/accuracy.md).
+NOISE_SEED = 1
+
+
+def _noisy(mesh, sigma=0.1, seed=NOISE_SEED):
     rng = np.random.default_rng(seed)
     v = mesh.vertices + sigma * mesh.mean_edge_length * rng.standard_normal(mesh.vertices.shape)
     return TriMesh(v, mesh.faces, name=mesh.name)
@@ -160,15 +165,15 @@ def test_noisy_irregular_meshes_default_and_denoise(name):
     dn = analyze(m, denoise_settings())
     assert dn.settings.move_vertices and dn.settings.free_boundary and not dn.warnings
     hd = _err(dn.mesh, surf, dn.H, dn.K)[0]
+    assert dn.patch == "ring3" and dn.summary()["weights"]["bregman_steps"] == 1
     print(f"{name} noise 0.1: default {h:.2f} %, denoise {hd:.2f} %, better anchor {best:.2f} %")
     assert h <= 2 * best
-    if name == "torus":
-        assert hd <= 0.5 * best
-    else:
-        # Not met on the irregular ellipsoid (docs/accuracy.md): --denoise reaches ≈ libigl
-        # (2.9 % vs 3.0 %), not half of it, and no more than the default's 3-ring patch (2.9 %).
-        # Pinned so that a regression shows.
-        assert hd <= 1.2 * best and hd <= 1.1 * h
+    # issue 12: --denoise at most half of the better of jet fit and libigl (measured: ellipsoid 2.20 vs
+    # libigl 4.78 %, torus 4.01 vs 19.6 %), and better than the default's 3-ring average
+    assert hd <= 0.5 * best and hd < h
+    # the Bregman step is what gets there on the ellipsoid (without it: 2.57 %, ring2 patch)
+    old = analyze(m, denoise_settings(weights="bregman_steps=0"), patch="ring2")
+    assert hd < _err(old.mesh, surf, old.H, old.K)[0]
 
 
 @pytest.mark.parametrize("case", ["irregular torus 0.3", "irregular ellipsoid 0.3", "open cylinder 0.1"])
@@ -198,7 +203,7 @@ def test_noisy_default_is_within_twice_the_better_anchor(case):
 def test_mild_noise_is_flagged_by_the_offset_correlation(sigma):
     # σ 0.01-0.03 edge lengths: the residual ratio stays below the threshold (like a real scan's),
     # but the vertices' offsets from their jets are anti-correlated between neighbours
-    m = _noisy(S.irregular_ellipsoid_mesh(1500, seed=1), sigma)
+    m = _noisy(S.irregular_ellipsoid_mesh(1500, seed=1), sigma, seed=0)
     r = analyze(m)
     s = r.summary()
     assert s["noise_ratio"] < 0.45 and s["noise_correlation"] < -0.3

@@ -16,7 +16,16 @@ from congviz.core.mesh import TriMesh
 from congviz.core.noise import add_noise
 from congviz.core.normals import vertex_normals
 from congviz.core.optimize import optimize_normals
-from congviz.core.surfaces import _grid_faces, cylinder_mesh, icosphere_mesh, relative_rms_error, sphere, torus_mesh
+from congviz.core.surfaces import (
+    _grid_faces,
+    cylinder_mesh,
+    ellipsoid,
+    ellipsoid_mesh,
+    icosphere_mesh,
+    relative_rms_error,
+    sphere,
+    torus_mesh,
+)
 
 #: Fig. 11 reproduction weights: with the paper's literal fairing weights (1e-6, 1e-4) at unit edge
 #: length the vertices hardly move (measured below), so the denoising test also uses stronger fairing.
@@ -286,6 +295,52 @@ def test_weight_presets():
         parse_weights("paper,denoise")
     rep = M.optimize_mesh_and_normals(torus_mesh(12, 6), weights="denoise", max_iterations=2)
     assert rep.weights == M.WEIGHT_PRESETS["denoise"]
+
+
+def test_bregman_step_gives_back_the_fairing_bias():
+    """One Bregman step of the normal fairing (``bregman_steps=1``, the ``denoise`` preset): the second
+    solve penalises ``|L (e − e_1)|²``, so |H| is no longer pulled towards a constant. On a noisy
+    ellipsoid (regular mesh, axes 1 : 0.75 : 0.5, H varies by 3×) the H error drops by a third."""
+    from congviz.core.facewise import blockwise_face_curvatures
+
+    base, surf = ellipsoid_mesh(3), ellipsoid()
+    rng = np.random.default_rng(0)
+    mesh = base.with_vertices(base.vertices + 0.1 * base.mean_edge_length * rng.standard_normal(base.vertices.shape))
+    e0 = vertex_normals(mesh, "area")
+    out = {}
+    for steps in (0, 1):
+        seen = []
+        rep = M.optimize_mesh_and_normals(mesh, e0, weights={**M.WEIGHT_PRESETS["denoise"], "bregman_steps": steps},
+                                          free_boundary=True, progress=seen.append)
+        moved = mesh.with_vertices(rep.vertices)
+        c = blockwise_face_curvatures(moved.vertices, moved.faces, rep.normals, 2, "ring3")
+        Ht, _ = surf.curvature(surf.project(moved.face_barycenters))
+        # the bias: |H| too small where it is largest (regression slope of the estimate on the truth < 1)
+        slope = np.polyfit(Ht, c.H, 1)[0]
+        out[steps] = (100 * relative_rms_error(c.H, Ht), slope, rep)
+        # progress counts on through the Bregman solve, and the report sums both solves
+        assert [p.iteration for p in seen] == list(range(1, rep.iterations + 1))
+        assert rep.converged and rep.weights["bregman_steps"] == steps
+    (e0_, s0, r0), (e1, s1, r1) = out[0], out[1]
+    print(f"\nellipsoid_mesh(3), noise 0.1: H error {e0_:.2f} % -> {e1:.2f} % with one Bregman step, "
+          f"slope of H on the truth {s0:.3f} -> {s1:.3f}, iterations {r0.iterations} -> {r1.iterations}")
+    assert e1 < 0.8 * e0_
+    assert s0 < s1 <= 1.05 and abs(1 - s1) < 0.75 * abs(1 - s0)
+    assert r1.iterations > r0.iterations and r1.c_initial == pytest.approx(r0.c_initial)
+    # with the same data the first solve is the same: the Bregman step starts where bregman_steps=0 ends
+    np.testing.assert_allclose(r1.history[: len(r0.history)], r0.history, rtol=1e-9, atol=1e-30)
+
+
+def test_bregman_steps_are_whole_numbers():
+    assert M.resolve_weights({"bregman_steps": 2})["bregman_steps"] == 2
+    for bad in (0.5, 11, -1):
+        with pytest.raises(ValueError, match="bregman_steps"):
+            M.resolve_weights({"bregman_steps": bad})
+    # without normal fairing there is nothing to give back: the step is skipped
+    m = torus_mesh(12, 6)
+    a = M.optimize_mesh_and_normals(m, weights={"normal_fairing": 0.0, "bregman_steps": 1}, max_iterations=4)
+    b = M.optimize_mesh_and_normals(m, weights={"normal_fairing": 0.0}, max_iterations=4)
+    assert a.iterations == b.iterations and np.array_equal(a.vertices, b.vertices)
 
 
 # ----------------------------------------------------------------------------- API details
