@@ -6,9 +6,10 @@
 Surfaces: sphere (5k faces), ellipsoid (1, .75, .5) (5k), torus (1, .4) (9.8k, a 70×70 grid), and
 the irregular triangulations of :mod:`congviz.core.surfaces` (random points: ellipsoid 2500 points
 → 5k faces by convex hull, torus 3000 points → 6k faces by periodic Delaunay; ~8 % slivers).
-Isotropic Gaussian vertex noise of the given multiples of the mean edge length (``--noise-seed``,
-default 1: seed 0 drew the irregular ellipsoid's own points, so seed-0 noise was each point's own
-Gaussian vector, i.e. radial and outward on that mesh, not isotropic; docs/accuracy.md). Errors:
+Isotropic Gaussian vertex noise of the given multiples of the mean edge length (seed 0; seed 1 on
+the irregular meshes (:data:`NOISE_SEEDS`, session 5): their points are drawn with seed 0, and on the
+irregular ellipsoid seed-0 noise was each point's own Gaussian vector, radial and outward, not
+isotropic; docs/accuracy.md). ``--methods`` picks rows. Errors:
 relative RMS over faces (|est − true| / max |true|, percent) at face barycenters projected onto the
 surface, H and K. Methods: the default ``analyze`` (jet-fit normals, the μ rule, Steiner patch:
 vertex stars, 3-4 rings on noisy meshes), the same with the area-weighted patch means used before,
@@ -35,8 +36,9 @@ from congviz.core.curvature import face_curvatures  # noqa: E402
 from congviz.core.mesh import TriMesh  # noqa: E402
 from congviz.core.normals import vertex_normals  # noqa: E402
 
-#: Seed of the vertex noise: not 0, the seed of the irregular meshes' points (docs/accuracy.md).
-NOISE_SEED = 1
+#: Seed of the vertex noise (0 elsewhere): not 0 on the irregular meshes, whose points are drawn with
+#: seed 0 (the irregular ellipsoid's noise was then its points' own Gaussian vectors; docs/accuracy.md).
+NOISE_SEEDS = {"irregular ellipsoid": 1, "irregular torus": 1}
 
 SURFACES = [
     ("sphere", lambda: S.icosphere_mesh(4), S.sphere()),
@@ -58,29 +60,48 @@ def _igl_face(mesh: TriMesh):
     return H[mesh.faces].mean(axis=1), K[mesh.faces].mean(axis=1)
 
 
-def methods(mesh: TriMesh, moving: bool, moving_weights=("",)):
+def _analysis(mesh, *args, **kw):
+    r = analyze(mesh, *args, **kw)
+    return r.H, r.K
+
+
+def _moved(mesh, *args, **kw):
+    r = analyze(mesh, *args, **kw)
+    return r.H, r.K, r.mesh  # lives on the moved mesh: evaluate there
+
+
+def _eq13(mesh, name):
+    c = face_curvatures(mesh.vertices, mesh.faces, vertex_normals(mesh, name), 2)
+    return c.H, c.K
+
+
+#: The rows of the table: name → function of the mesh returning (H, K) or (H, K, moved mesh).
+METHODS = {
+    "default": lambda m: _analysis(m),
+    "default before session 4 (patch edges / star if noisy)": lambda m: _analysis(
+        m, patch="edges" if not analyze(m, max_iterations=0).summary()["noisy"] else "star"),
+    "--exact-normality": lambda m: _analysis(m, exact_normality=True),
+    "old default (area normals, μ 1e-3, per face)": lambda m: _analysis(m, normals="area", regularization=1e-3,
+                                                                         patch="face"),
+    "--denoise": lambda m: _moved(m, denoise_settings()),
+    "--denoise before session 5 (no Bregman step, ring2)": lambda m: _moved(
+        m, denoise_settings(weights="bregman_steps=0"), patch="ring2"),
+    "Eq. 13 on area normals": lambda m: _eq13(m, "area"),
+    "Eq. 13 on jet normals": lambda m: _eq13(m, "jet"),
+    "jet": lambda m: _analysis(m, method="jet"),
+    "normal-cycles": lambda m: _analysis(m, method="normal-cycles"),
+    "libigl": _igl_face,
+}
+
+
+def methods(mesh: TriMesh, moving: bool, moving_weights=("",), only=None):
     out = {}
-    r = analyze(mesh)
-    out["default"] = (r.H, r.K)
-    r = analyze(mesh, patch="edges" if not r.summary()["noisy"] else "star")
-    out["default before session 4 (patch edges / star if noisy)"] = (r.H, r.K)
-    r = analyze(mesh, exact_normality=True)
-    out["--exact-normality"] = (r.H, r.K)
-    r = analyze(mesh, normals="area", regularization=1e-3, patch="face")
-    out["old default (area normals, μ 1e-3, per face)"] = (r.H, r.K)
-    r = analyze(mesh, denoise_settings())
-    out["--denoise"] = (r.H, r.K, r.mesh)  # lives on the moved mesh: evaluate there
-    r = analyze(mesh, denoise_settings(weights="bregman_steps=0"), patch="ring2")
-    out["--denoise before session 5 (no Bregman step, ring2)"] = (r.H, r.K, r.mesh)
-    for name in ("area", "jet"):
-        c = face_curvatures(mesh.vertices, mesh.faces, vertex_normals(mesh, name), 2)
-        out[f"Eq. 13 on {name} normals"] = (c.H, c.K)
-    for m in ("jet", "normal-cycles"):
-        r = analyze(mesh, method=m)
-        out[m] = (r.H, r.K)
-    igl_hk = _igl_face(mesh)
-    if igl_hk is not None:
-        out["libigl"] = igl_hk
+    for name, fun in METHODS.items():
+        if only and name not in only:
+            continue
+        res = fun(mesh)
+        if res is not None:  # libigl missing
+            out[name] = res
     if moving:
         for spec in moving_weights:
             r = analyze(mesh, move_vertices=True, weights=parse_weights(spec))
@@ -92,7 +113,8 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--noise", default="0,0.1,0.3")
     ap.add_argument("--markdown", action="store_true")
-    ap.add_argument("--noise-seed", type=int, default=NOISE_SEED)
+    ap.add_argument("--methods", default="", help="comma-separated subset of the rows (default all): "
+                    + ", ".join(METHODS))
     ap.add_argument("--surfaces", default=",".join(n for n, _, _ in SURFACES),
                     help="comma-separated subset of: " + ", ".join(n for n, _, _ in SURFACES))
     ap.add_argument("--moving", action="store_true")
@@ -109,10 +131,11 @@ def main(argv=None) -> int:
     for sname, make, surf in surfaces:
         base = make()
         for sigma in noises:
-            rng = np.random.default_rng(args.noise_seed)
+            rng = np.random.default_rng(NOISE_SEEDS.get(sname, 0))
             v = base.vertices + sigma * base.mean_edge_length * rng.standard_normal(base.vertices.shape)
             mesh = TriMesh(v, base.faces, name=sname)
-            for mname, res in methods(mesh, moving, moving_weights).items():
+            only = [x.strip() for x in args.methods.split(",") if x.strip()]
+            for mname, res in methods(mesh, moving, moving_weights, only).items():
                 H, K = res[0], res[1]
                 m_eval = res[2] if len(res) > 2 else mesh
                 Ht, Kt = surf.curvature(surf.project(m_eval.face_barycenters))

@@ -3,6 +3,8 @@
     python scripts/denoise_study.py [--noise 0,0.1,0.3] [--surfaces sphere,ellipsoid,torus,cylinder]
                                     [--config NAME:KEY=VALUE,...]... [--builtin] [--iterations 30]
                                     [--libigl] [--markdown]
+    python scripts/denoise_study.py --real [--noise 0.05,0.1] [--models bunny,spot,...]
+    python scripts/denoise_study.py --time 100000 [--noise 0.1]
 
 Every configuration is a set of weights for :func:`congviz.core.moving.optimize_mesh_and_normals`
 (``NAME:KEY=VALUE,...``; ``NAME:preset`` or ``NAME:preset,KEY=VALUE`` starts from a preset of
@@ -22,6 +24,13 @@ Printed, one line per (configuration, surface, noise): H and K errors (relative 
 the surface, as scripts/accuracy.py does), ``c`` (Table 1, unit edge length), the displacement max /
 RMS in mean edge lengths, iterations and seconds. ``--libigl`` adds libigl ``principal_curvature``
 (averaged to faces, on the noisy mesh) as the reference; ``--markdown`` ends with a summary table.
+
+``--real`` (session 5): the real models (assets/bunny.obj, assets/real/*.obj) with Gaussian vertex
+noise of the given multiples of the mean edge length (seed 1); printed per model and noise: the
+Spearman rank correlation over faces of the face H of ``analyze --denoise`` (and of the session-4
+``--denoise``: no Bregman step, 2-ring patch; and of the default run) with the jet-fit face H of the
+*clean* model, and the seconds. ``--time FACES``: ``analyze --denoise`` before/after on a noisy
+torus grid of about FACES faces (seconds, iterations, CG iterations).
 """
 
 from __future__ import annotations
@@ -131,6 +140,56 @@ def run_cylinder(weights, iterations):
                 it=rep.iterations, s=sec)
 
 
+ASSETS = Path(__file__).resolve().parents[1] / "assets"
+#: ``analyze --denoise`` now and in session 4 (no Bregman step, the 2-ring patch).
+DENOISE_RUNS = (("--denoise", {}), ("--denoise s4", {"weights": "bregman_steps=0", "patch": "ring2"}))
+
+
+def _denoise(mesh, spec):
+    from congviz.core.analysis import analyze, denoise_settings
+
+    spec = dict(spec)
+    settings = denoise_settings(weights=spec.pop("weights", ""))
+    t0 = time.perf_counter()
+    r = analyze(mesh, settings, **spec)
+    return r, time.perf_counter() - t0
+
+
+def run_real(models, noises) -> None:
+    from scipy.stats import spearmanr
+
+    from congviz.core.analysis import analyze
+    from congviz.core.io import load_mesh
+
+    paths = {"bunny": ASSETS / "bunny.obj", **{p.stem: p for p in sorted((ASSETS / "real").glob("*.obj"))}}
+    for name in models or list(paths):
+        clean, _ = load_mesh(paths[name])
+        ref = analyze(clean, method="jet").H
+        for sigma in noises:
+            rng = np.random.default_rng(1)
+            v = clean.vertices + sigma * clean.mean_edge_length * rng.standard_normal(clean.vertices.shape)
+            mesh = TriMesh(v, clean.faces, name=name)
+            cells = [f"default {spearmanr(analyze(mesh).H, ref)[0]:.3f}"]
+            for label, spec in DENOISE_RUNS:
+                r, sec = _denoise(mesh, spec)
+                cells.append(f"{label} {spearmanr(r.H, ref)[0]:.3f} ({sec:.1f} s, {r.iterations} it)")
+            print(f"{name:12s} {clean.n_faces:6d} faces noise {sigma:<4g} rank correlation with the clean jet H: "
+                  + ", ".join(cells), flush=True)
+
+
+def run_time(faces, sigma) -> None:
+    n = int(round(np.sqrt(faces / 2.0)))
+    base = S.torus_mesh(n, n)
+    rng = np.random.default_rng(1)
+    mesh = TriMesh(base.vertices + sigma * base.mean_edge_length * rng.standard_normal(base.vertices.shape),
+                   base.faces, name=f"torus{n}")
+    for label, spec in DENOISE_RUNS[::-1]:
+        r, sec = _denoise(mesh, spec)
+        Ht, _ = S.torus().curvature(S.torus().project(r.mesh.face_barycenters))
+        print(f"{label:12s} torus {n}x{n} ({mesh.n_faces} faces) noise {sigma:g}: {sec:.1f} s, {r.iterations} it, "
+              f"H {100 * S.relative_rms_error(r.H, Ht):.2f} %", flush=True)
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--noise", default="0,0.1,0.3")
@@ -140,7 +199,16 @@ def main(argv=None) -> int:
     ap.add_argument("--iterations", type=int, default=30)
     ap.add_argument("--libigl", action="store_true")
     ap.add_argument("--markdown", action="store_true")
+    ap.add_argument("--real", action="store_true", help="the real models with added noise (rank correlations)")
+    ap.add_argument("--models", default="", help="with --real: comma-separated model names (default all)")
+    ap.add_argument("--time", type=int, default=0, metavar="FACES", help="time --denoise on a noisy torus")
     args = ap.parse_args(argv)
+    if args.real:
+        run_real([m for m in args.models.split(",") if m], [float(x) for x in args.noise.split(",")])
+        return 0
+    if args.time:
+        run_time(args.time, float(args.noise.split(",")[0]))
+        return 0
     noises = [float(x) for x in args.noise.split(",")]
     snames = [s for s in args.surfaces.split(",") if s]
     specs = list(args.config)

@@ -6,8 +6,10 @@ normals), umbrella fairing of the mesh and of the normals, and orthogonality of 
 line to the face (weights :data:`DEFAULT_WEIGHTS`, the paper's Fig. 11 values; presets
 :data:`WEIGHT_PRESETS`), by Levenberg-Marquardt / Gauss-Newton on local unknowns
 ``(δa_v, δt_v, δρ_v)`` with ``e_v = ρ_v u_v`` (unit directions retracted), ``JᵀJ`` matrix-free and
-CG with 6×6 block-Jacobi. The functional, the method, the measurements (Table 1, the disk with
-holes, denoising) and what did not work are in docs/moving-vertices.md.
+CG with 6×6 block-Jacobi; ``bregman_steps`` (weights) more solves with the normal fairing taken
+relative to the last solution, ``|L (e − e_k)|²`` (Bregman iteration; the ``denoise`` preset has one).
+The functional, the method, the measurements (Table 1, the disk with holes, denoising, the Bregman
+step) and what did not work are in docs/moving-vertices.md.
 """
 
 from __future__ import annotations

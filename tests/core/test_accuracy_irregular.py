@@ -163,7 +163,16 @@ def test_noisy_irregular_meshes_default_and_denoise(name):
     assert any("--denoise" in w for w in r.warnings)
     h = _err(m, surf, r.H, r.K)[0]
     dn = analyze(m, denoise_settings())
-    assert dn.settings.move_vertices and dn.settings.free_boundary and not dn.warnings
+    assert dn.settings.move_vertices and dn.settings.free_boundary
+    # the only warning allowed: "normals flipped", where the flip *repairs* a jet normal that started
+    # inverted (noise folds a few tiny triangles, so the area-weighted normal that orients the jet
+    # points inward there: 1-2 vertices of this mesh with seeds 1 and 2)
+    assert all("flipped" in w for w in dn.warnings)
+    f = np.flatnonzero(dn.flipped)
+    assert len(f) <= 3
+    out = surf.normal(surf.project(m.vertices[f]))
+    assert np.all(np.einsum("ij,ij->i", dn.normals_initial[f], out) < 0)
+    assert np.all(np.einsum("ij,ij->i", dn.normals[f], out) > 0)
     hd = _err(dn.mesh, surf, dn.H, dn.K)[0]
     assert dn.patch == "ring3" and dn.summary()["weights"]["bregman_steps"] == 1
     print(f"{name} noise 0.1: default {h:.2f} %, denoise {hd:.2f} %, better anchor {best:.2f} %")
