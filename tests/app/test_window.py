@@ -418,9 +418,10 @@ def test_denoise_action_repairs_a_noisy_cylinder(qtbot, window, tmp_path):
 
     print(f"\nnoisy cylinder H error: fixed vertices {h_err(before):.3f}, denoised {h_err(a):.3f}")
     # the default run already notices the noise (weak proximity, 3-ring patch, free boundary normals:
-    # 0.146); Denoise still removes over half of the remaining error (0.065)
+    # 0.146); Denoise removes over a third of the remaining error (0.092; 0.063 before session 5's
+    # Bregman step, which costs accuracy where H is constant: docs/accuracy.md)
     assert before.summary()["noisy"] and any("--denoise" in w for w in before.warnings)
-    assert h_err(a) < 0.5 * h_err(before) and h_err(a) < 0.15
+    assert h_err(a) < 0.7 * h_err(before) and h_err(a) < 0.12
 
 
 def test_tradeoff_noise_warning_and_exact_normality(qtbot, window, tmp_path):
