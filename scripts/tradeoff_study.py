@@ -40,7 +40,9 @@ from congviz.core.mesh import TriMesh  # noqa: E402
 
 
 def _noisy(m: TriMesh, sigma: float) -> TriMesh:
-    rng = np.random.default_rng(0)
+    # seed 1, not 0: the irregular meshes draw their points with seed 0, and seed-0 noise on the irregular
+    # ellipsoid is each point's own Gaussian vector, radial and outward (docs/accuracy.md)
+    rng = np.random.default_rng(1)
     return TriMesh(m.vertices + sigma * m.mean_edge_length * rng.standard_normal(m.vertices.shape), m.faces,
                    name=m.name)
 
