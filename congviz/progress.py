@@ -51,8 +51,10 @@ class Reporter:
         return time.perf_counter() - self.t0
 
     def optimiser(self, p) -> None:
-        """The ``progress`` callback of ``analyze``/``optimize_normals``: iteration, c, elapsed."""
-        self._write(f"iteration {p.iteration}/{p.max_iterations}  c = {p.c:.3e}  {p.seconds:.1f} s")
+        """The ``progress`` callback of ``analyze``/``optimize_normals``: iteration, c, elapsed. The first
+        iteration is always shown (it marks the start of the optimisation, however soon it follows a phase)."""
+        self._write(f"iteration {p.iteration}/{p.max_iterations}  c = {p.c:.3e}  {p.seconds:.1f} s",
+                    force=p.iteration <= 1)
 
     def status(self, text: str) -> None:
         """A phase of the work (e.g. ``tracing principal lines``), with the elapsed time."""
