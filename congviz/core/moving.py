@@ -589,18 +589,19 @@ def optimize_mesh_and_normals(
             stats.update(x=x_start, phi=phi, iterations=0)
             steps = int(w["bregman_steps"]) if w["normal_fairing"] > 0 else 0
             total = max_iterations * (1 + steps)
-            x, phi, it, converged = _gauss_newton(
-                prob, x, free, use=use, rtol=solver_rtol, max_iterations=max_iterations, tolerance=tolerance,
-                progress=progress, cancel=cancel, t0=t0, c_n=c_n, stats=stats, history=history, it_total=total)
+            def solve(x, it_offset=0):
+                return _gauss_newton(
+                    prob, x, free, use=use, rtol=solver_rtol, max_iterations=max_iterations, tolerance=tolerance,
+                    progress=progress, cancel=cancel, t0=t0, c_n=c_n, stats=stats, history=history,
+                    it_offset=it_offset, it_total=total)
+
+            x, phi, it, converged = solve(x)
             for _ in range(steps):
                 # Bregman step (iterated Tikhonov, docs/moving-vertices.md "Bregman step"): the fairing
                 # penalises only the change of L e from the last solution, |L (e − e_k)|², so the
                 # curvature variation it flattened (L e ∝ ∇H tangentially) is given back
                 prob.normal_fairing_target = prob.L @ prob.split(x)[1]
-                x, phi, it_k, conv_k = _gauss_newton(
-                    prob, x, free, use=use, rtol=solver_rtol, max_iterations=max_iterations, tolerance=tolerance,
-                    progress=progress, cancel=cancel, t0=t0, c_n=c_n, stats=stats, history=history,
-                    it_offset=it, it_total=total)
+                x, phi, it_k, conv_k = solve(x, it_offset=it)
                 it += it_k
                 converged = converged and conv_k
     except Cancelled:

@@ -64,22 +64,28 @@ def default_cmap(name: str) -> str:
 CURVATURE_QUANTITIES = ("H", "K", "k1", "k2")
 
 
+def _memo(analysis, attr: str, key, build):
+    """``build()`` memoised in the dict ``analysis.<attr>`` under ``key`` (results are frozen data:
+    what is derived from them is computed once, in the worker when it can be)."""
+    memo = getattr(analysis, attr, None)
+    if not isinstance(memo, dict):
+        memo = {}
+        try:
+            object.__setattr__(analysis, attr, memo)
+        except (AttributeError, TypeError):
+            return build()
+    if key not in memo:
+        memo[key] = build()
+    return memo[key]
+
+
 def display_curvatures(analysis):
     """The analysis' :class:`~congviz.core.curvature.FaceCurvatures` with round-off set to 0 (memoised).
 
     :func:`congviz.core.curvature.without_roundoff` (the rule the line tracer applies too). The
     stored analysis is not changed; this is what the scene shows, colours and traces.
     """
-    curv = analysis.curvatures
-    memo = getattr(analysis, "_display_curvatures", None)
-    if memo is not None and memo[0] is curv:
-        return memo[1]
-    out = without_roundoff(curv, analysis.mesh)
-    try:
-        object.__setattr__(analysis, "_display_curvatures", (curv, out))
-    except (AttributeError, TypeError):
-        pass
-    return out
+    return _memo(analysis, "_display_memo", "curvatures", lambda: without_roundoff(analysis.curvatures, analysis.mesh))
 
 
 def display_quantity(analysis, name: str) -> np.ndarray:
@@ -135,21 +141,6 @@ def _range_from(p: tuple[float, float] | None, symmetric: bool) -> tuple[float, 
         pad = max(abs(lo) * 0.05, 1e-12)
         return lo - pad, hi + pad
     return lo, hi
-
-
-def _memo(analysis, attr: str, key, build):
-    """``build()`` memoised in the dict ``analysis.<attr>`` under ``key`` (results are frozen data:
-    what is derived from them is computed once, in the worker when it can be)."""
-    memo = getattr(analysis, attr, None)
-    if not isinstance(memo, dict):
-        memo = {}
-        try:
-            object.__setattr__(analysis, attr, memo)
-        except (AttributeError, TypeError):
-            return build()
-    if key not in memo:
-        memo[key] = build()
-    return memo[key]
 
 
 def analysis_auto_range(analysis, name: str, symmetric: bool) -> tuple[float, float]:
