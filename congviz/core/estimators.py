@@ -229,19 +229,18 @@ def _pca_axes(C: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return vmin, vmax, bad
 
 
-def _batched_cholesky_solve(M: np.ndarray, rhs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Solutions ``x`` of the stacked symmetric positive definite systems ``M[v] x = rhs[v]``
-    (``M`` is ``V×n×n``, ``rhs`` ``V×n``) by Cholesky factorisation ``M = L Lᵀ`` and two
-    triangular solves, vectorised over the systems (the loops run over the ``n`` columns, each
-    step one array operation on all ``V`` systems), and a mask of the systems whose factorisation
-    broke down (a pivot that is not positive and finite; their ``x`` is garbage).
+def _cholesky_solve_soa(A: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Solutions ``x`` (``n×V``) of the symmetric positive definite systems ``A[:, :, v] x = b[:, v]``
+    stored entry-major (``A`` is ``n×n×V``, every entry a contiguous row over the systems; only its
+    lower triangle is read) by Cholesky factorisation ``A = L Lᵀ`` and two triangular solves, each
+    step one array operation on all ``V`` systems, and a mask of the systems whose factorisation broke
+    down (a pivot that is not positive and finite; their ``x`` is garbage).
 
     ``np.linalg.solve`` runs LAPACK once per system, which for 10×10 systems costs ~3× more than
     the arithmetic.
     """
-    n = M.shape[-1]
-    A = np.ascontiguousarray(np.moveaxis(M, 0, -1))  # n×n×V: every entry a contiguous row over the systems
-    L = np.zeros_like(A)
+    n = A.shape[0]
+    L = np.empty_like(A)
     with np.errstate(invalid="ignore", divide="ignore"):  # a broken-down factorisation: flagged below
         for j in range(n):
             d = A[j, j] - np.einsum("kv,kv->v", L[j, :j], L[j, :j]) if j else A[j, j].copy()
@@ -252,80 +251,94 @@ def _batched_cholesky_solve(M: np.ndarray, rhs: np.ndarray) -> tuple[np.ndarray,
                 L[j + 1 :, j] = t / d
         diag = L[np.arange(n), np.arange(n)]
         bad = ~np.all(np.isfinite(diag) & (diag > 0.0), axis=0)
-        b = np.ascontiguousarray(rhs.T)
         y = np.empty_like(b)
         for i in range(n):
             y[i] = (b[i] - np.einsum("kv,kv->v", L[i, :i], y[:i])) / L[i, i]
         x = np.empty_like(b)
         for i in range(n - 1, -1, -1):
             x[i] = (y[i] - np.einsum("kv,kv->v", L[i + 1 :, i], x[i + 1 :])) / L[i, i]
-    return x.T, bad
+    return x, bad
 
 
-def _batched_lstsq(At: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Least-squares solutions of the stacked systems ``At[v]ᵀ c = b[v]`` (``At`` is ``V×n×m``: the
-    transposed design matrices, one row per monomial).
+def _jet_least_squares(u, v, w, zw, expo):
+    """Coefficients ``c`` (``V×n``) of the least-squares jets ``zw ≈ Σ_k c_k w u^a_k v^b_k`` and the
+    residuals (``V×m``).
 
-    Normal equations ``(At Atᵀ) c = At b`` (batched matrix products; the columns are well scaled by
-    the caller) with a tiny Tikhonov term that only matters for rank-deficient neighbourhoods,
-    solved by a batched Cholesky factorisation (:func:`_batched_cholesky_solve`); systems where it
-    breaks down (numerically singular) are solved by LU (``np.linalg.solve``), and if that fails
-    too, by per-system ``lstsq`` (SVD).
+    The design rows ``w u^a v^b`` (``n×V×m``, one contiguous ``V×m`` array per monomial, each one
+    product of a lower one) give the normal equations entry-major: as ``w`` is 0/1 the entry of a
+    pair of rows is the sum of the monomial of the summed exponents, so each of the ``2·degree``
+    -degree monomial sums is one dot product of two rows (28 for degree 3, not 55 entries). A tiny
+    Tikhonov term only matters for rank-deficient neighbourhoods; the systems are solved by
+    :func:`_cholesky_solve_soa`, those where it breaks down (numerically singular) by LU
+    (``np.linalg.solve``), and if that fails too, by per-system ``lstsq`` (SVD).
     """
-    M = At @ np.swapaxes(At, 1, 2)
-    rhs = (At @ b[..., None])[..., 0]
-    n = M.shape[-1]
-    tr = np.trace(M, axis1=1, axis2=2) / n
-    M[:, np.arange(n), np.arange(n)] += (1e-12 * np.maximum(tr, _EPS))[:, None]
-    c, bad = _batched_cholesky_solve(M, rhs)
-    if bad.any():
-        rows = np.flatnonzero(bad)
-        try:
-            c[rows] = np.linalg.solve(M[rows], rhs[rows][..., None])[..., 0]
-        except np.linalg.LinAlgError:
-            c[rows] = np.stack([np.linalg.lstsq(At[i].T, b[i], rcond=None)[0] for i in rows])
-    return c
-
-
-def _design_transposed(u: np.ndarray, v: np.ndarray, w: np.ndarray, expo: np.ndarray) -> np.ndarray:
-    """``V×n×m`` array of the monomials ``w u^a v^b`` (row ``k`` for ``expo[k] = (a, b)``), each built
-    from a lower one by one product (no powers, no stacking)."""
-    At = np.empty((u.shape[0], len(expo), u.shape[1]))
-    row = {}
-    for k, (a, b) in enumerate(expo.tolist()):
+    ab = [tuple(x) for x in expo.tolist()]
+    n, nb, m = len(ab), u.shape[0], u.shape[1]
+    pos = {x: k for k, x in enumerate(ab)}
+    rows = np.empty((n, nb, m))
+    for k, (a, b) in enumerate(ab):
         if a == 0 and b == 0:
-            At[:, k] = w
+            rows[k] = w
         elif b > 0:
-            np.multiply(At[:, row[(a, b - 1)]], v, out=At[:, k])
+            np.multiply(rows[pos[(a, b - 1)]], v, out=rows[k])
         else:
-            np.multiply(At[:, row[(a - 1, b)]], u, out=At[:, k])
-        row[(a, b)] = k
-    return At
+            np.multiply(rows[pos[(a - 1, b)]], u, out=rows[k])
+    sums = {}
+    for p, (ap, bp) in enumerate(ab):
+        for q in range(p + 1):
+            key = (ap + ab[q][0], bp + ab[q][1])
+            if key not in sums:
+                sums[key] = np.einsum("vm,vm->v", rows[p], rows[q])
+    A = np.empty((n, n, nb))
+    for p, (ap, bp) in enumerate(ab):
+        for q in range(p + 1):
+            A[p, q] = sums[(ap + ab[q][0], bp + ab[q][1])]
+            A[q, p] = A[p, q]
+    rhs = np.einsum("kvm,vm->kv", rows, zw)
+    tr = np.einsum("iiv->v", A) / n
+    A[np.arange(n), np.arange(n)] += 1e-12 * np.maximum(tr, _EPS)
+    c, bad = _cholesky_solve_soa(A, rhs)
+    if bad.any():
+        idx = np.flatnonzero(bad)
+        M = np.moveaxis(A[:, :, idx], -1, 0)
+        try:
+            c[:, idx] = np.linalg.solve(M, rhs[:, idx].T[..., None])[..., 0].T
+        except np.linalg.LinAlgError:
+            for i in idx:
+                c[:, i] = np.linalg.lstsq(rows[:, i].T, zw[i], rcond=None)[0]
+    res = zw - np.einsum("kv,kvm->vm", c, rows)
+    return np.ascontiguousarray(c.T), res
 
 
-# ---------------------------------------------------------------------------------------- jet fit
-def _jet_block(pts, vn_all, idx, mask, start, expo, frame):
-    """Fitted jet coefficients (real units) and local frames of the vertices ``start..start+len(idx)``.
+def _jet_block(pts_t, vn_all, idx, mask, start, expo, frame):
+    """Fitted jet coefficients (real units) and local frames of the vertices ``start..start+len(idx)``
+    (``pts_t`` the ``3×N`` coordinates).
 
-    Batched matrix products throughout (the neighbourhoods' covariances, the projections onto the
-    local frames, the normal equations and the residuals), so each step is one BLAS-backed call.
+    Coordinates stored component-major (three ``V×m`` arrays: neighbours' x, y, z), so each step
+    (the neighbourhoods' covariances, the projections onto the local frames, the monomials, the
+    normal equations and the residuals) is a few contiguous array operations.
     """
     nb = len(idx)
-    centre = pts[start : start + nb]
-    vn = vn_all[start : start + nb]
     w = mask.astype(np.float64)
     full = bool(mask.all())  # k nearest neighbours: no padding, the weights are all 1
-    P = pts[idx] - centre[:, None, :]  # V×m×3, centred at the vertex
+    vn = vn_all[start : start + nb]
+    # the neighbours centred at the vertex, one V×m array per coordinate
+    P = [c[idx] - c[start : start + nb, None] for c in pts_t]
     if not full:
-        P *= w[..., None]
+        for c in P:
+            c *= w
     wsum = w.sum(axis=1)
 
     if frame == "pca":
         # covariance Σ (p − p̄)(p − p̄)ᵀ = Σ p pᵀ − (Σ p)(Σ p)ᵀ / n (p centred at the vertex, so no
         # cancellation worth the name; the eigenvectors' error is rounding / spectral gap either way)
         cnt = np.maximum(wsum, 1.0)
-        ps = P.sum(axis=1)
-        C = np.swapaxes(P, 1, 2) @ P - ps[:, :, None] * (ps / cnt[:, None])[:, None, :]
+        ps = [c.sum(axis=1) for c in P]
+        C = np.empty((nb, 3, 3))
+        for i in range(3):
+            for j in range(i + 1):
+                C[:, i, j] = np.einsum("vm,vm->v", P[i], P[j]) - ps[i] * (ps[j] / cnt)
+                C[:, j, i] = C[:, i, j]
         ez, ex, bad = _pca_axes(C)
         # Degenerate PCA (collinear neighbourhood: no plane): fall back to the vertex normal.
         ez = np.where(bad[:, None], vn, ez)
@@ -338,20 +351,18 @@ def _jet_block(pts, vn_all, idx, mask, start, expo, frame):
     ex = np.where(~(np.linalg.norm(ex, axis=1) >= 0.5)[:, None], _perpendicular(ez), ex)  # NaN too
     ey = np.cross(ez, ex)
 
-    X = P @ np.stack([ex, ey, ez], axis=2)  # V×m×3: local coordinates (x, y, z)
-    x, y, z = X[..., 0], X[..., 1], X[..., 2]
+    # local coordinates (x, y, z) of the neighbours: projections onto the frame
+    x, y, z = (P[0] * t[:, 0:1] + P[1] * t[:, 1:2] + P[2] * t[:, 2:3] for t in (ex, ey, ez))
     cnt = np.maximum(wsum - 1.0, 1.0)  # the vertex itself is at distance 0
     h = np.sqrt((x * x + y * y).sum(axis=1) / cnt)
     h = np.where(h > 0, h, 1.0)
-    u, v, zz = x / h[:, None], y / h[:, None], z / h[:, None]
+    hinv = (1.0 / h)[:, None]
+    u, v, zz = x * hinv, y * hinv, z * hinv
 
-    # Transposed design matrix (rows of padded neighbours are zeroed through the weights).
-    At = _design_transposed(u, v, w, expo)
-    zw = zz if full else zz * w
-    c = _batched_lstsq(At, zw)
+    zw = zz if full else zz * w  # padded neighbours are zeroed through the weights
+    c, res = _jet_least_squares(u, v, w, zw, expo)
     # RMS height residual of the fit (real units): O(h⁴ |∇³f|) on smooth data, ~σ with vertex noise σ.
-    res = zw - (c[:, None, :] @ At)[:, 0, :]
-    dof = np.maximum(wsum - At.shape[1], 1.0)
+    dof = np.maximum(wsum - len(expo), 1.0)
     rms = np.sqrt((res * res).sum(axis=1) / dof) * h
     zc = zz - zw.sum(axis=1, keepdims=True) / np.maximum(wsum, 1.0)[:, None]
     if not full:
@@ -480,6 +491,7 @@ def jet_fit_curvatures(
     expo = _monomial_exponents(int(degree))
     n_coef = len(expo)
     pts = mesh.vertices
+    pts_t = np.ascontiguousarray(np.asarray(pts, dtype=np.float64).T)  # 3×V: one contiguous row per coordinate
     V = mesh.n_vertices
     vn = area_weighted_vertex_normals(mesh)
     if is_cancelled(cancel):
@@ -496,7 +508,7 @@ def jet_fit_curvatures(
             mask = np.ones_like(idx, dtype=bool)
         else:
             idx, mask = idx_all[s:e], mask_all[s:e]
-        return _jet_curvatures(*_jet_block(pts, vn, idx, mask, s, expo, frame))
+        return _jet_curvatures(*_jet_block(pts_t, vn, idx, mask, s, expo, frame))
 
     # Blocks of vertices keep the working set in cache (the loop is over blocks, not vertices) and
     # run on JET_THREADS threads; the app's worker and batches can stop the fit between any two

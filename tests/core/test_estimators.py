@@ -434,26 +434,51 @@ def test_batched_jet_fit_equals_a_plain_per_vertex_fit(monkeypatch):
 
 
 def test_batched_cholesky_solve_matches_lapack_and_flags_breakdowns():
-    from congviz.core.estimators import _batched_cholesky_solve, _batched_lstsq
+    from congviz.core.estimators import _cholesky_solve_soa
 
     rng = np.random.default_rng(3)
     B = rng.normal(size=(500, 10, 25))
     M = B @ np.swapaxes(B, 1, 2)
     rhs = rng.normal(size=(500, 10))
-    x, bad = _batched_cholesky_solve(M.copy(), rhs)
+    soa = np.ascontiguousarray(np.moveaxis(M, 0, -1))  # entry-major, as the jet fit builds it
+    x, bad = _cholesky_solve_soa(soa.copy(), np.ascontiguousarray(rhs.T))
     ref = np.linalg.solve(M, rhs[..., None])[..., 0]
     assert not bad.any()
-    assert np.max(np.abs(x - ref)) < 1e-10 * np.max(np.abs(ref))
-    # an indefinite system breaks the factorisation: flagged, and _batched_lstsq solves it by LU
-    M2 = M.copy()
-    M2[7] = -M2[7]
-    _, bad2 = _batched_cholesky_solve(M2, rhs)
+    assert np.max(np.abs(x.T - ref)) < 1e-10 * np.max(np.abs(ref))
+    # an indefinite system breaks the factorisation: flagged (the jet fit then solves it by LU)
+    soa2 = soa.copy()
+    soa2[:, :, 7] = -soa2[:, :, 7]
+    _, bad2 = _cholesky_solve_soa(soa2, np.ascontiguousarray(rhs.T))
     assert bad2[7] and bad2.sum() == 1
-    At = rng.normal(size=(40, 10, 25))
-    b = rng.normal(size=(40, 25))
-    c = _batched_lstsq(At, b)
-    ref = np.stack([np.linalg.lstsq(At[i].T, b[i], rcond=None)[0] for i in range(40)])
-    assert np.max(np.abs(c - ref)) < 1e-9 * np.max(np.abs(ref))
+
+
+def test_jet_least_squares_matches_lstsq_with_padding_and_singular_systems():
+    """The normal equations from the monomial sums (one dot product per summed exponent) solve the
+    same least-squares problems as LAPACK's lstsq on the design matrices, padded rows (w = 0) left
+    out, and their residuals are those of the fit; a singular system (all points on a line) takes
+    the fallback and still returns a least-squares solution."""
+    from congviz.core.estimators import _jet_least_squares, _monomial_exponents
+
+    rng = np.random.default_rng(5)
+    V, m = 60, 25
+    expo = _monomial_exponents(3)
+    u, v = rng.normal(size=(V, m)), rng.normal(size=(V, m))
+    w = np.ones((V, m))
+    w[::3, 18:] = 0.0  # padded neighbourhoods
+    v[5] = 0.7 * u[5]  # collinear points: the cubic in (u, v) is not determined
+    z = rng.normal(size=(V, m)) * w
+    c, res = _jet_least_squares(u, v, w, z, expo)
+    for i in range(V):
+        keep = w[i] > 0
+        D = np.stack([u[i, keep] ** a * v[i, keep] ** b for a, b in expo], axis=1)
+        ref, *_ = np.linalg.lstsq(D, z[i, keep], rcond=None)
+        fit = D @ c[i]
+        if i == 5:  # many solutions: the same fitted values (least squares), not the same coefficients
+            assert np.max(np.abs(fit - D @ ref)) < 1e-6
+        else:
+            assert np.max(np.abs(c[i] - ref)) < 1e-8 * max(1.0, np.max(np.abs(ref)))
+        np.testing.assert_allclose(res[i, keep], z[i, keep] - fit, atol=1e-9)
+        assert np.all(res[i, ~keep] == 0.0)
 
 
 def test_pca_axes_match_eigh_and_flag_degenerate_neighbourhoods():
