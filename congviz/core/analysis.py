@@ -662,6 +662,18 @@ def table1_residuals(vertices, faces, normals, version: int) -> tuple[float, flo
     return float(r @ r), float(u @ u)
 
 
+def _unexplained_flips(faces, initial, final, flipped) -> int:
+    """How many of the ``flipped`` normals (turned > 90° by the optimiser) are not an inverted initial
+    estimate turned back: a normal that pointed against its 1-ring's initial normals and after the
+    optimisation agrees with its ring's final ones was righted, not broken (a folded sliver of a
+    noisy scan inverts a jet normal now and then; docs/accuracy.md)."""
+    from congviz.core.normals import neighbour_agreement
+
+    fl = np.flatnonzero(flipped)
+    righted = (neighbour_agreement(faces, initial)[fl] < 0.0) & (neighbour_agreement(faces, final)[fl] > 0.0)
+    return int(len(fl) - np.count_nonzero(righted))
+
+
 def analyze(
     source,
     settings: AnalysisSettings | None = None,
@@ -777,8 +789,9 @@ def analyze(
             vertices_initial = np.array(mesh.vertices)
             mesh = mesh.with_vertices(ex.vertices)
         rep.c, rep.n = table1_residuals(mesh.vertices, mesh.faces, rep.normals, settings.normality)
-    if rep.n_flipped:
-        warnings.append(f"{mesh.name or src}: {rep.n_flipped} optimised normals flipped (turned more than 90° "
+    n_wrong = _unexplained_flips(mesh.faces, e0, rep.normals, rep.flipped) if rep.n_flipped else 0
+    if n_wrong:
+        warnings.append(f"{mesh.name or src}: {n_wrong} optimised normals flipped (turned more than 90° "
                         f"from the initial normals); version {settings.normality} is unreliable on this mesh")
     if rep.cancelled:  # the caller asked to stop: no curvatures are computed (seconds at 1M faces)
         raise Cancelled("analysis cancelled")

@@ -84,3 +84,20 @@ def _normalize(n: np.ndarray, fallback) -> np.ndarray:
             fallback = fallback()
         out[bad] = fallback[bad] if fallback is not None else np.array([0.0, 0.0, 1.0])
     return out
+
+
+def neighbour_agreement(faces: np.ndarray, normals: np.ndarray) -> np.ndarray:
+    """Per vertex the cosine between its normal and the sum of its 1-ring neighbours' normals (each
+    neighbour counted once per shared face; NaN where that sum vanishes). Below 0 the vertex's
+    normal points against its ring: an inverted estimate (a folded sliver of a noisy scan) or a
+    fold of the surface itself."""
+    f = np.asarray(faces, dtype=np.int64)
+    n = np.asarray(normals, dtype=np.float64)
+    V = len(n)
+    s = n[f[:, 0]] + n[f[:, 1]] + n[f[:, 2]]  # F×3: the face's three normals
+    count = np.bincount(f.reshape(-1), minlength=V)
+    ring = np.stack([np.bincount(f.reshape(-1), weights=np.repeat(s[:, d], 3), minlength=V) for d in range(3)],
+                    axis=1) - count[:, None] * n  # the vertex's own normal out, once per incident face
+    nr = np.linalg.norm(ring, axis=1)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.where(nr > 0, np.einsum("ij,ij->i", n, ring) / nr, np.nan)

@@ -164,10 +164,11 @@ def test_noisy_irregular_meshes_default_and_denoise(name):
     h = _err(m, surf, r.H, r.K)[0]
     dn = analyze(m, denoise_settings())
     assert dn.settings.move_vertices and dn.settings.free_boundary
-    # the only warning allowed: "normals flipped", where the flip *repairs* a jet normal that started
-    # inverted (noise folds a few tiny triangles, so the area-weighted normal that orients the jet
-    # points inward there: 1-2 vertices of this mesh with seeds 1 and 2)
-    assert all("flipped" in w for w in dn.warnings)
+    # no warning: the only flips *repair* a jet normal that started inverted (noise folds a few tiny
+    # triangles, so the area-weighted normal that orients the jet points inward there: 1-2 vertices of
+    # this mesh with seeds 1 and 2), and a repair is not reported as "unreliable"
+    assert not dn.warnings
+    assert not any("flipped" in w for w in r.warnings)
     f = np.flatnonzero(dn.flipped)
     assert len(f) <= 3
     out = surf.normal(surf.project(m.vertices[f]))

@@ -201,3 +201,34 @@ def test_any_settings_are_valid_or_one_analysis_error():
         assert AnalysisSettings.from_dict(s.to_dict()) == s
 
     check()
+
+
+def test_righted_initial_normals_are_not_reported_as_unreliable(monkeypatch):
+    """An inverted initial normal (against its 1-ring) that the optimiser turns back into line with its
+    ring is flipped but not a failure of the version: no "unreliable" warning; a flip that leaves a
+    normal against its ring still warns (above)."""
+    import congviz.core.analysis as A
+    from congviz.core import surfaces as S
+    from congviz.core.normals import neighbour_agreement
+
+    m = S.icosphere_mesh(2)
+    true = m.vertices / np.linalg.norm(m.vertices, axis=1, keepdims=True)
+    agree = neighbour_agreement(m.faces, true)
+    assert np.all(agree > 0.9)
+    bad = true.copy()
+    bad[[3, 40, 77]] *= -1
+    agree = neighbour_agreement(m.faces, bad)
+    assert np.all(agree[[3, 40, 77]] < -0.9) and np.count_nonzero(agree < 0) == 3
+    real = A.optimize_normals
+
+    def righting(*args, **kw):  # started from the inverted normals, ended at the true ones
+        rep = real(*args, **kw)
+        rep.normals = true.copy()
+        rep.flipped = np.einsum("ij,ij->i", rep.normals, args[2]) < 0
+        return rep
+
+    monkeypatch.setattr(A, "optimize_normals", righting)
+    monkeypatch.setattr(A, "vertex_normals", lambda mesh, method: bad.copy())
+    res = A.analyze(m, normals="area")
+    assert res.n_flipped == 3 and np.array_equal(np.flatnonzero(res.flipped), [3, 40, 77])
+    assert not any("flipped" in w for w in res.warnings)
