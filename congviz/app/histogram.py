@@ -44,6 +44,9 @@ class HistogramWidget(QWidget):
         self.setSizePolicy(QSizePolicy.Policy.Expanding, QSizePolicy.Policy.Fixed)
         self.setMouseTracking(True)
         self._values = np.zeros(0)
+        self._source = None  # the array given to set_data (its finite values and spread are cached)
+        self._spread: tuple[float, float] | None = None
+        self._binned: tuple[float, float] | None = None  # the axis the counts belong to
         self._counts = np.zeros(0)
         self._edges = np.zeros(0)
         self._axis = (0.0, 1.0)
@@ -58,8 +61,11 @@ class HistogramWidget(QWidget):
 
     # ------------------------------------------------------------------ data
     def set_data(self, values, clim, cmap: str, symmetric: bool = False) -> None:
-        v = np.asarray(values, dtype=float)
-        self._values = v[np.isfinite(v)]
+        if values is not getattr(self, "_source", None):  # a new quantity: its finite values and spread
+            v = np.asarray(values, dtype=float)
+            self._source, self._values = values, v[np.isfinite(v)]
+            self._spread = self._percentiles(self._values)
+            self._binned = None
         if cmap != self.cmap:
             self._colors = cmap_colors(cmap, 256)
         self.cmap, self.symmetric = cmap, symmetric
@@ -67,12 +73,21 @@ class HistogramWidget(QWidget):
         self._rebin()
         self.update()
 
+    @staticmethod
+    def _percentiles(v: np.ndarray):
+        if not v.size:
+            return None
+        p0, p1 = np.percentile(v, [0.5, 99.5]) if v.size > 50 else (v.min(), v.max())
+        return float(p0), float(p1)
+
     def _rebin(self) -> None:
+        """The histogram's axis (the colour range widened to the 0.5-99.5 % spread of the values) and
+        counts; a colour-map change or a range that gives the same axis re-uses the counts (a
+        percentile and a histogram of 225k faces cost ~25 ms per change)."""
         lo, hi = self.clim
         v = self._values
-        if v.size:
-            p0, p1 = np.percentile(v, [0.5, 99.5]) if v.size > 50 else (v.min(), v.max())
-            lo, hi = min(lo, float(p0)), max(hi, float(p1))
+        if self._spread is not None:
+            lo, hi = min(lo, self._spread[0]), max(hi, self._spread[1])
         if self.symmetric:
             m = max(abs(lo), abs(hi))
             lo, hi = -m, m
@@ -86,12 +101,15 @@ class HistogramWidget(QWidget):
             mid = 0.5 * (a + b)
             half = max(min_span, 1e-300)
             self._axis = (mid - half, mid + half)
+        if self._binned == self._axis:
+            return
         try:
             if not v.size:
                 raise ValueError("no values")
             self._counts, self._edges = np.histogram(np.clip(v, *self._axis), bins=self.BINS, range=self._axis)
         except ValueError:  # no data, or a range numpy cannot split into BINS bins: an empty plot
             self._counts, self._edges = np.zeros(self.BINS), np.linspace(*self._axis, self.BINS + 1)
+        self._binned = self._axis
 
     # ------------------------------------------------------------------ geometry
     def _plot_rect(self) -> QRectF:

@@ -375,3 +375,37 @@ def test_invalid_panel_settings_do_not_escape(qtbot, window, torus_obj, tmp_path
     assert "not saved" in dialogs[-1][1] and "not a number" in dialogs[-1][1]
     window.denoise()
     assert "not a number" in dialogs[-1][1]
+
+
+def test_histogram_reuses_its_spread_and_counts_for_the_same_values(qtbot, monkeypatch):
+    """A colour-map change or a range inside the values' spread re-uses the percentiles and the counts
+    (~25 ms at 225k faces each); new values, or a range that widens the axis, recompute them."""
+    from congviz.app import histogram as hmod
+
+    calls = {"percentile": 0, "histogram": 0}
+    real_p, real_h = np.percentile, np.histogram
+
+    def counting(name, real):
+        def f(*a, **k):
+            calls[name] += 1
+            return real(*a, **k)
+        return f
+
+    monkeypatch.setattr(hmod.np, "percentile", counting("percentile", real_p))
+    monkeypatch.setattr(hmod.np, "histogram", counting("histogram", real_h))
+    h = hmod.HistogramWidget()
+    qtbot.addWidget(h)
+    v = np.random.default_rng(0).normal(size=5000)
+    h.set_data(v, (-1.0, 1.0), "coolwarm")
+    counts = h._counts.copy()
+    assert calls == {"percentile": 1, "histogram": 1}
+    h.set_data(v, (-1.0, 1.0), "viridis")  # another colour map
+    h.set_data(v, (-1.5, 1.5), "viridis")  # a range inside the 0.5-99.5 % spread: the same axis
+    assert calls == {"percentile": 1, "histogram": 1} and np.array_equal(h._counts, counts)
+    h.set_data(v, (-10.0, 10.0), "viridis")  # a wider range: a wider axis, new counts
+    assert calls == {"percentile": 1, "histogram": 2} and h._counts.sum() == v.size
+    w = v * 2.0
+    h.set_data(w, (-10.0, 10.0), "viridis")  # new values
+    assert calls == {"percentile": 2, "histogram": 3}
+    lo, hi = real_p(w, [0.5, 99.5])
+    assert h._axis[0] < lo and h._axis[1] > hi and h._counts.sum() == w.size
