@@ -41,6 +41,11 @@ NOISY_REGULARIZATION = 1e-3
 #: μ of ``exact_normality`` (``--exact-normality``): the paper's normal congruence. Smallest μ that
 #: keeps the torus from drifting to the constant-field solutions (README regularisation table).
 EXACT_REGULARIZATION = 1e-4
+#: ``--denoise`` keeps its faired normals when they stay within this median angle (degrees) of the
+#: moved surface's area-weighted normals; beyond it they were faired across features a few edges wide
+#: (real models: 10.6-17.1°; the smooth noisy test surfaces ≤ 4.5° up to noise 0.3; docs/accuracy.md)
+#: and the congruence is re-estimated from the moved vertices (:func:`_congruence_of_moved_mesh`).
+FAIRED_NORMALS_MAX_DEVIATION = 7.0
 #: A mesh counts as noisy when, in the median over vertices, the RMS height residual of the degree-3
 #: jet fit (24 nearest neighbours) exceeds this fraction of the RMS spread of the neighbours' heights
 #: (docs/accuracy.md: clean analytic meshes ≤ 0.1, the six real models 0.1-0.36, Gaussian vertex
@@ -674,6 +679,33 @@ def _unexplained_flips(faces, initial, final, flipped) -> int:
     return int(len(fl) - np.count_nonzero(righted))
 
 
+def faired_normals_deviation(mesh: TriMesh, normals) -> float:
+    """Median angle (degrees) between ``normals`` and the area-weighted vertex normals of ``mesh``."""
+    n = np.asarray(normals, dtype=np.float64)
+    length = np.linalg.norm(n, axis=1)
+    cos = np.einsum("ij,ij->i", n, mesh.area_weighted_normals) / np.where(length > 0, length, np.nan)
+    return float(np.nanmedian(np.degrees(np.arccos(np.clip(cos, -1.0, 1.0))))) if len(n) else 0.0
+
+
+def _congruence_of_moved_mesh(mesh: TriMesh, settings: AnalysisSettings, progress, cancel):
+    """The default congruence of a mesh moved by ``--denoise``: jet-fit normals of the moved vertices,
+    the μ rule and the Steiner patch of its own noise estimate (:func:`analyze`'s default run on it).
+    Returns ``(report, initial normals, μ, patch)``."""
+    from congviz.core.estimators import jet_fit_curvatures
+    from congviz.core.normals import _normalize
+
+    jet, fit = jet_fit_curvatures(mesh, with_residual=True, cancel=cancel)
+    e = _normalize(np.array(jet.normal), lambda: vertex_normals(mesh, "area"))
+    _, ratio, corr = noise_estimate(mesh, fit)
+    noisy = is_noisy(ratio, corr)
+    mu = NOISY_REGULARIZATION if noisy else CLEAN_REGULARIZATION
+    rep = optimize_normals(mesh.vertices, mesh.faces, e, version=settings.normality, regularization=mu,
+                           free_boundary=settings.free_boundary or noisy, boundary_mask=mesh.boundary_vertex_mask,
+                           max_iterations=settings.max_iterations, progress=progress, cancel=cancel, edges=mesh.edges)
+    patch = settings.patch if settings.patch != "auto" else auto_patch(ratio, noisy)
+    return rep, e, mu, patch
+
+
 def analyze(
     source,
     settings: AnalysisSettings | None = None,
@@ -759,6 +791,8 @@ def analyze(
                         beta_initial=beta_angles(mesh.vertices, mesh.faces, e0))
 
     vertices_initial = None
+    refit_mu = float("nan")  # μ of the congruence re-estimated on a moved mesh (--denoise on real models)
+    flip_reference = e0  # the normals the optimiser started from
     if settings.move_vertices:
         from congviz.core.moving import optimize_mesh_and_normals
 
@@ -767,6 +801,22 @@ def analyze(
                                         max_iterations=settings.max_iterations, progress=progress, cancel=cancel)
         vertices_initial = np.array(mesh.vertices)
         mesh = mesh.with_vertices(rep.vertices)
+        faired = dict(settings.weights).get("normal_fairing", 0.0) > 0.0  # the --denoise recipe
+        deviation = faired_normals_deviation(mesh, rep.normals) if faired and not rep.cancelled else 0.0
+        if deviation > FAIRED_NORMALS_MAX_DEVIATION:
+            # the fairing smoothed the normals across features a few edges wide (real models): the
+            # moved vertices are good, their normals are not; the congruence comes from the moved mesh
+            rep2, flip_reference, mu, patch = _congruence_of_moved_mesh(mesh, settings, progress, cancel)
+            warnings.append(
+                f"{mesh.name or src}: the denoised normals left the surface (median {deviation:.0f}° from its "
+                f"normals: the fairing smoothed features a few edges wide); the congruence is re-estimated from "
+                f"the denoised vertices (jet-fit normals, μ {mu:g}, patch {patch})")
+            rep.normals, rep.c, rep.n, rep.cancelled = rep2.normals, rep2.c, rep2.n, rep2.cancelled
+            rep.flipped = rep2.flipped  # turned > 90° from the re-estimate's own starting normals
+            rep.iterations += rep2.iterations
+            rep.converged = rep.converged and rep2.converged
+            rep.history = list(rep.history) + list(rep2.history)
+            refit_mu = mu
     else:
         rep: OptimizeReport = optimize_normals(
             mesh.vertices, mesh.faces, e0, version=settings.normality, regularization=mu,
@@ -789,7 +839,7 @@ def analyze(
             vertices_initial = np.array(mesh.vertices)
             mesh = mesh.with_vertices(ex.vertices)
         rep.c, rep.n = table1_residuals(mesh.vertices, mesh.faces, rep.normals, settings.normality)
-    n_wrong = _unexplained_flips(mesh.faces, e0, rep.normals, rep.flipped) if rep.n_flipped else 0
+    n_wrong = _unexplained_flips(mesh.faces, flip_reference, rep.normals, rep.flipped) if rep.n_flipped else 0
     if n_wrong:
         warnings.append(f"{mesh.name or src}: {n_wrong} optimised normals flipped (turned more than 90° "
                         f"from the initial normals); version {settings.normality} is unreliable on this mesh")
@@ -809,7 +859,7 @@ def analyze(
         residual_c=rep.c, residual_n=rep.n, iterations=rep.iterations, seconds=time.perf_counter() - t0,
         converged=rep.converged, cancelled=rep.cancelled, flipped=rep.flipped, history=list(rep.history),
         warnings=warnings, source=src, vertices_initial=vertices_initial, residual_c_initial=float(c_initial),
-        regularization=mu if not settings.move_vertices else float("nan"), patch=patch, noise_level=level,
+        regularization=mu if not settings.move_vertices else refit_mu, patch=patch, noise_level=level,
         noise_ratio=ratio, noise_correlation=corr,
         free_boundary=bool(settings.free_boundary if settings.move_vertices else free_boundary),
         beta_initial=beta0,
