@@ -48,13 +48,31 @@ def dot(x: np.ndarray, y: np.ndarray) -> float:
 
 
 def tangent_bases(e: np.ndarray) -> np.ndarray:
-    """``V×2×3`` orthonormal bases ``(t1, t2)`` of the planes orthogonal to the ``e_i`` (normalised first)."""
-    e = e / np.linalg.norm(e, axis=1, keepdims=True)
-    helper = np.where(np.abs(e[:, :1]) < 0.9, np.array([[1.0, 0.0, 0.0]]), np.array([[0.0, 1.0, 0.0]]))
-    t1 = np.cross(e, helper)
-    t1 /= np.linalg.norm(t1, axis=1, keepdims=True)
-    t2 = np.cross(e, t1)
-    return np.stack([t1, t2], axis=1)
+    """``V×2×3`` orthonormal bases ``(t1, t2)`` of the planes orthogonal to the ``e_i`` (normalised first).
+
+    ``t1 = normalize(e × h)`` with the helper ``h = x̂`` (``|e_x| < 0.9``) or ``ŷ``, ``t2 = e × t1``
+    (so ``t1 × t2 = e``). Computed per coordinate (1-D loops over the vertices; ``np.cross`` on
+    ``V×3`` arrays runs 3-element inner loops).
+    """
+    e = np.asarray(e, dtype=np.float64)
+    x, y, z = e[:, 0], e[:, 1], e[:, 2]
+    inv = 1.0 / np.sqrt(x * x + y * y + z * z)
+    x, y, z = x * inv, y * inv, z * inv
+    use_x = np.abs(x) < 0.9
+    # e × x̂ = (0, z, −y); e × ŷ = (−z, 0, x)
+    t1x = np.where(use_x, 0.0, -z)
+    t1y = np.where(use_x, z, 0.0)
+    t1z = np.where(use_x, -y, x)
+    s = 1.0 / np.sqrt(t1x * t1x + t1y * t1y + t1z * t1z)
+    t1x *= s
+    t1y *= s
+    t1z *= s
+    T = np.empty((e.shape[0], 2, 3))
+    T[:, 0, 0], T[:, 0, 1], T[:, 0, 2] = t1x, t1y, t1z
+    T[:, 1, 0] = y * t1z - z * t1y
+    T[:, 1, 1] = z * t1x - x * t1z
+    T[:, 1, 2] = x * t1y - y * t1x
+    return T
 
 
 class CGResult(NamedTuple):

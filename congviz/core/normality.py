@@ -44,8 +44,14 @@ def _opposite(c: np.ndarray) -> np.ndarray:
 
 def _opposite_edges(a: np.ndarray, faces: np.ndarray) -> np.ndarray:
     """``F×3×3``: for corner c the coefficient vector of ``e_c`` in the version-2 residual
-    (of ``e_i`` it is ``a_k − a_j``, of ``e_j`` ``a_i − a_k``, of ``e_k`` ``a_j − a_i``)."""
-    return _opposite(a[faces])
+    (of ``e_i`` it is ``a_k − a_j``, of ``e_j`` ``a_i − a_k``, of ``e_k`` ``a_j − a_i``).
+
+    Two gathers of the rolled corners and one subtraction in place: the same numbers as
+    :func:`_opposite` of ``a[faces]``, without its strided copies (3-element inner loops)."""
+    faces = np.asarray(faces)
+    G = np.take(a, faces[:, [2, 0, 1]], axis=0)
+    G -= np.take(a, faces[:, [1, 2, 0]], axis=0)
+    return G
 
 
 def projection_normals(a, faces, e, version: int = 2) -> np.ndarray:

@@ -109,6 +109,62 @@ _is_cancelled = is_cancelled
 _dot = dot
 
 
+#: Predicted CG iterations per Gauss-Newton step (:func:`_predicted_cg_iterations`) above which the
+#: unknowns are put in bandwidth order first (it costs about as much as 10-15 CG iterations and
+#: saves a third of each on a scrambled mesh; at μ = 100 CG needs 2-8 iterations and it never pays)
+ORDER_FROM_CG = 30
+
+
+def _mean_edge_length(a, edges) -> float:
+    """Mean length of the unique ``edges`` (the internal unit of length; computed per coordinate)."""
+    d = np.take(a, edges[:, 1], axis=0)
+    d -= np.take(a, edges[:, 0], axis=0)
+    return float(np.sqrt(np.einsum("ij,ij->i", d, d)).mean()) if len(d) else float("nan")
+
+
+def _predicted_cg_iterations(idx, coeff, fixed, mu_low, rtol) -> float:
+    """An upper estimate of the CG iterations of a Gauss-Newton system ``Jᵀ J + S`` (``S ≥ mu_low``).
+
+    ``|∂r_q/∂x_v| ≤ |coeff[q, c]|`` for unit tangent bases, so ``λ_max(Jᵀ J) ≤ ‖J‖₁ ‖J‖_∞`` is bounded
+    by the largest column sum of ``|coeff|`` over a free vertex's rows times ``√2`` the largest row
+    sum; with ``κ ≤ 1 + λ_max/mu_low`` CG reduces the error by ``2((√κ − 1)/(√κ + 1))^k``. Only the
+    order of the unknowns depends on it (a round-off difference), never the solution.
+    """
+    if not mu_low > 0:
+        return float("inf")
+    size = np.sqrt(np.einsum("rcd,rcd->rc", coeff, coeff))
+    row = np.sqrt(2.0) * float(size.sum(axis=1).max(initial=0.0))
+    col = np.bincount(idx.reshape(-1), size.reshape(-1), minlength=len(fixed))
+    col = float(col[~fixed].max(initial=0.0))
+    q = np.sqrt(1.0 + row * col / mu_low)
+    if q <= 1.0 + 1e-12:
+        return 1.0
+    return float(np.log(2.0 / rtol) / np.log((q + 1.0) / (q - 1.0)))
+
+
+def _tangent_coordinates(T, X) -> np.ndarray:
+    """``(T_v X_v)`` flattened (``2n``): the tangent coordinates of the ``n×3`` vectors ``X`` in the
+    bases ``T`` (``n×2×3``)."""
+    out = np.empty((len(X), 2))
+    for k in range(2):
+        o = out[:, k]
+        np.multiply(T[:, k, 0], X[:, 0], out=o)
+        o += T[:, k, 1] * X[:, 1]
+        o += T[:, k, 2] * X[:, 2]
+    return out.reshape(-1)
+
+
+def _from_tangent_coordinates(T, x) -> np.ndarray:
+    """``n×3`` vectors ``T_vᵀ x_v`` from the flattened tangent coordinates ``x`` (``2n``)."""
+    X = x.reshape(-1, 2)
+    out = np.empty((len(X), 3))
+    for d in range(3):
+        o = out[:, d]
+        np.multiply(T[:, 0, d], X[:, 0], out=o)
+        o += T[:, 1, d] * X[:, 1]
+    return out
+
+
 def _setup_poll(cancel) -> None:
     if is_cancelled(cancel):
         raise Cancelled
@@ -189,17 +245,20 @@ def _linear_jacobian(idx, coeff, V, cancel=None) -> sp.csr_matrix:
 
 
 def _reduced_jacobian(a, faces, e, version, edges, T, free_index, row_order=None, cache=None,
-                      cancel=None) -> sp.csr_matrix:
+                      cancel=None, coefficients=None) -> sp.csr_matrix:
     """``∂r/∂x`` for the tangent coordinates ``x`` of the free vertices (``e_v + T_v x_v``).
 
     Built directly in CSR form from :func:`residual_coefficients` (no sparse-sparse products,
     which are slow and hold the GIL for long, stalling the app's event loop); rows in
     ``row_order`` when given. ``cache`` (a dict kept by the caller over the Gauss-Newton steps)
     keeps the sparsity pattern, and for versions 2 and 3 (linear in ``e``) the coefficients.
-    ``cancel`` is polled between blocks of rows (:class:`Cancelled`).
+    ``cancel`` is polled between blocks of rows (:class:`Cancelled`). ``coefficients``: the
+    ``(idx, coeff)`` of :func:`residual_coefficients` at ``e`` already in ``row_order`` (version 1).
     """
     cache = {} if cache is None else cache
-    if "idx" not in cache or version == 1:
+    if coefficients is not None:
+        cache["idx"], cache["coeff"] = coefficients
+    elif "idx" not in cache or version == 1:
         idx, coeff = _coefficients(a, faces, e, version, edges, cancel)
         if row_order is not None:
             idx, coeff = idx[row_order], coeff[row_order]
@@ -316,15 +375,14 @@ def optimize_normals(
     a = np.asarray(vertices, dtype=np.float64)
     faces = np.asarray(faces, dtype=np.int64)
     e_in = np.asarray(initial_normals, dtype=np.float64)
-    norms = np.linalg.norm(e_in, axis=1, keepdims=True)
+    norms = np.sqrt(np.einsum("ij,ij->i", e_in, e_in))[:, None]
     if not np.all(norms > 0) or not np.all(np.isfinite(e_in)):
         raise ValueError("initial normals must be finite and nonzero")
     # Unit vectors are taken as they are (so fixed boundary normals stay bit-identical).
     e0 = np.where(np.abs(norms - 1.0) < 1e-12, e_in, e_in / norms)
     V = a.shape[0]
     edges = unique_edges(faces) if edges is None else np.asarray(edges, dtype=np.int64)
-    scale = float(np.linalg.norm(a[edges[:, 1]] - a[edges[:, 0]], axis=1).mean())
-    a = a / scale
+    a = a / _mean_edge_length(a, edges)
     fixed = np.zeros(V, dtype=bool)
     if not free_boundary:
         if boundary_mask is None:  # the boundary of ``faces`` (never silently free)
@@ -341,45 +399,56 @@ def optimize_normals(
     # The set-up polls ``cancel`` too (it takes seconds at 1M faces): a cancel there returns the
     # initial normals unchanged.
     try:
+        # the first residual coefficients: all of D for Eqs. 7* and 11 (linear in e), the first step's for Eq. 7
+        idx0, coeff0 = _coefficients(a, faces, e0, version, edges, cancel)
         if version == 1:
             def residual(e):
                 return residuals_v1(a, faces, e)
         else:
-            # Eqs. 7* and 11 are linear in e: one set of coefficients gives D and the reduced Jacobians
-            idx0, coeff0 = _coefficients(a, faces, e0, version, edges, cancel)
             D = _linear_jacobian(idx0, coeff0, V, cancel)
 
             def residual(e):
                 return D @ e.reshape(-1)  # Eqs. 7* and 11 are linear: r = D e
 
-        # Unknowns in reverse Cuthill-McKee order and residuals sorted by their first unknown: the
-        # sparse products then touch memory nearly in order (~1.5x faster CG on scrambled meshes).
+        # Unknowns in reverse Cuthill-McKee order and residuals sorted by their first unknown when CG
+        # will iterate long enough for it to pay (the sparse products then touch memory nearly in
+        # order: ~1.5x faster CG on scrambled meshes); else the mesh's own order.
         _setup_poll(cancel)
-        slots = _bandwidth_order(faces, free, V, cancel)
-        _setup_poll(cancel)
-        free_index = np.full(V, -1, dtype=np.int64)
-        free_index[slots] = np.arange(slots.size)
-        row_order = _residual_order(faces if version != 3 else edges, free_index)
-        jac_cache: dict = {}
-        if version != 1:
+        mu_low = (0.5 * mu if hessian == "riemannian" and version != 1 else mu)
+        if free.size >= 3 and _predicted_cg_iterations(idx0, coeff0, fixed, mu_low, solver_rtol) > ORDER_FROM_CG:
+            slots = _bandwidth_order(faces, free, V, cancel)
             _setup_poll(cancel)
-            jac_cache["idx"], jac_cache["coeff"] = idx0[row_order], coeff0[row_order]
+            free_index = np.full(V, -1, dtype=np.int64)
+            free_index[slots] = np.arange(slots.size)
+            row_order = _residual_order(idx0, free_index)
+            _setup_poll(cancel)
+            idx0, coeff0 = idx0[row_order], coeff0[row_order]
+        else:
+            slots, row_order = free, None
+            free_index = np.full(V, -1, dtype=np.int64)
+            free_index[slots] = np.arange(slots.size)
+        # ``sel``: the free vertices in slot order, or None when that is every vertex in order (no gathers)
+        sel = None if slots.size == V and row_order is None else slots
+        jac_cache: dict = {"idx": idx0, "coeff": coeff0}
         _setup_poll(cancel)
-
-        def objective(e, r):
-            d = e[free] - e0[free]
-            return float(r @ r + mu * np.einsum("ij,ij->", d, d))
     except Cancelled:
         return OptimizeReport(normals=e0.copy(), version=int(version), c=float("nan"), n=float("nan"),
                               c_initial=float("nan"), iterations=0, seconds=time.perf_counter() - t0,
                               converged=False, cancelled=True, flipped=np.zeros(V, dtype=bool),
                               regularization=mu, free_boundary=bool(free_boundary), history=[])
 
+    def at_slots(X):
+        return X if sel is None else X[sel]
+
+    def unit_error(e):
+        u = unit_residuals(e)
+        return dot(u, u)
+
     e = e0.copy()
     r = residual(e)
-    phi = objective(e, r)
-    c_initial = float(r @ r)
-    history = [(c_initial, float(np.sum(unit_residuals(e) ** 2)))]
+    c_now = c_initial = dot(r, r)
+    phi = c_initial  # e = e0: no proximity term
+    history = [(c_initial, unit_error(e))]
     damping = 0.0 if version != 1 else 1e-6
     cg_total = 0
     converged = cancelled = False
@@ -390,18 +459,28 @@ def optimize_normals(
         while not converged and it < max_iterations:
             if _is_cancelled(cancel):
                 raise Cancelled
-            T = tangent_bases(e)
-            if _is_cancelled(cancel):
-                raise Cancelled
-            Ts, ds = T[slots], e[slots] - e0[slots]  # the free vertices in slot order, gathered once
+            es = at_slots(e)
+            ds = es - at_slots(e0)
+            T = Ts = JT = None
             if version == 1:
-                JT = _reduced_jacobian(a, faces, e, version, edges, T, free_index, row_order, jac_cache, cancel)
-                g = JT.T @ r[row_order]
-            else:  # linear residual r = D e: the gradient needs no new Jacobian (cheap convergence test)
-                JT = None
-                Gs = (D.T @ r).reshape(V, 3)[slots]
-                g = np.einsum("vkd,vd->vk", Ts, Gs).reshape(-1)
-            g = g + mu * np.einsum("vkd,vd->vk", Ts, ds).reshape(-1)
+                T = tangent_bases(e)
+                if _is_cancelled(cancel):
+                    raise Cancelled
+                Ts = at_slots(T)
+                JT = _reduced_jacobian(a, faces, e, version, edges, T, free_index, row_order, jac_cache, cancel,
+                                       coefficients=(idx0, coeff0) if it == 0 else None)
+                g = JT.T @ (r if row_order is None else r[row_order])
+                g += mu * _tangent_coordinates(Ts, ds)
+                gn = float(np.sqrt(dot(g, g)))
+            else:
+                # linear residual r = D e: the gradient Hs = (Dᵀ r + μ (e − e0)) at the free vertices; its
+                # tangent part P = Hs − (e·Hs) e gives the convergence test without tangent bases
+                Hs = at_slots((D.T @ r).reshape(V, 3))
+                if mu:
+                    Hs += mu * ds
+                lam = np.einsum("vd,vd->v", es, Hs)
+                P = Hs - lam[:, None] * es
+                gn = float(np.sqrt(dot(P.reshape(-1), P.reshape(-1))))
 
             def cb(_xk):
                 nonlocal cg_total
@@ -409,7 +488,6 @@ def optimize_normals(
                 if _is_cancelled(cancel):
                     raise Cancelled
 
-            gn = float(np.sqrt(dot(g, g)))
             if gn == 0.0:
                 converged = True
                 break
@@ -422,6 +500,9 @@ def optimize_normals(
             if JT is None:
                 if _is_cancelled(cancel):
                     raise Cancelled
+                T = tangent_bases(e)
+                Ts = at_slots(T)
+                g = _tangent_coordinates(Ts, Hs)
                 JT = _reduced_jacobian(a, faces, e, version, edges, T, free_index, row_order, jac_cache, cancel)
                 if _is_cancelled(cancel):  # building J is the longest stretch between CG iterations
                     raise Cancelled
@@ -432,7 +513,6 @@ def optimize_normals(
                 A.shift += damping * A.mean_diagonal()
             if hessian == "riemannian" and version != 1:
                 # Weingarten term of the sphere constraint: λ_i = e_i · (Dᵀ r + μ (e − e0))_i
-                lam = np.einsum("vd,vd->v", e[slots], Gs + mu * ds)
                 A.shift -= np.repeat(np.minimum(lam, 0.5 * mu), 2)
             M = A.preconditioner(preconditioner, cancel)
             if _is_cancelled(cancel):
@@ -445,16 +525,21 @@ def optimize_normals(
             else:
                 rtol, atol = forcing, 0.1 * gradient_tolerance * g_first
             x = conjugate_gradients(A, -g, M, rtol=rtol, atol=atol, callback=cb).x
-            step = np.zeros((V, 3))
-            step[slots] = np.einsum("vk,vkd->vd", x.reshape(-1, 2), Ts)
+            step_s = _from_tangent_coordinates(Ts, x)
             # Backtracking on the retracted step (rarely needed: versions 2/3 are nearly quadratic).
             alpha = 1.0
             while True:
-                e_new = e.copy()
-                moved = e[free] + alpha * step[free]
-                e_new[free] = moved / np.linalg.norm(moved, axis=1, keepdims=True)
+                moved = es + alpha * step_s if alpha != 1.0 else es + step_s
+                moved /= np.sqrt(np.einsum("ij,ij->i", moved, moved))[:, None]
+                if sel is None:
+                    e_new = moved
+                else:
+                    e_new = e.copy()
+                    e_new[sel] = moved
                 r_new = residual(e_new)
-                phi_new = objective(e_new, r_new)
+                c_new = dot(r_new, r_new)
+                d_new = moved - at_slots(e0)
+                phi_new = c_new + mu * dot(d_new.reshape(-1), d_new.reshape(-1))
                 if phi_new <= phi or alpha < 0.1:
                     break
                 alpha *= 0.5
@@ -463,12 +548,12 @@ def optimize_normals(
                 break
             it += 1
             rel = (phi - phi_new) / max(phi, 1e-300)
-            e, r, phi = e_new, r_new, phi_new
-            cn = (float(r @ r), float(np.sum(unit_residuals(e) ** 2)))
+            e, r, phi, c_now = e_new, r_new, phi_new, c_new
+            cn = (c_now, unit_error(e))
             history.append(cn)
             if progress is not None:
                 progress(Progress(it, max_iterations, cn[0], cn[1], phi, time.perf_counter() - t0))
-            if rel < tolerance or float(np.abs(step).max()) < 1e-10:
+            if rel < tolerance or float(np.abs(step_s).max(initial=0.0)) < 1e-10:
                 converged = True
     except Cancelled:
         cancelled = True
@@ -476,8 +561,8 @@ def optimize_normals(
     return OptimizeReport(
         normals=e,
         version=int(version),
-        c=float(r @ r),
-        n=float(np.sum(unit_residuals(e) ** 2)),
+        c=c_now,
+        n=unit_error(e),
         c_initial=c_initial,
         iterations=it,
         seconds=time.perf_counter() - t0,
