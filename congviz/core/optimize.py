@@ -132,9 +132,18 @@ def _predicted_cg_iterations(idx, coeff, fixed, mu_low, rtol) -> float:
     """
     if not mu_low > 0:
         return float("inf")
-    size = np.sqrt(np.einsum("rcd,rcd->rc", coeff, coeff))
-    row = np.sqrt(2.0) * float(size.sum(axis=1).max(initial=0.0))
-    col = np.bincount(idx.reshape(-1), size.reshape(-1), minlength=len(fixed))
+    R, C = idx.shape
+    g = coeff.reshape(-1, 3)
+    size = g[:, 0] * g[:, 0]
+    size += g[:, 1] * g[:, 1]
+    size += g[:, 2] * g[:, 2]
+    np.sqrt(size, out=size)
+    per_row = size.reshape(R, C)
+    rows = per_row[:, 0].copy()
+    for c in range(1, C):
+        rows += per_row[:, c]
+    row = np.sqrt(2.0) * float(rows.max(initial=0.0))
+    col = np.bincount(idx.reshape(-1), size, minlength=len(fixed))
     col = float(col[~fixed].max(initial=0.0))
     q = np.sqrt(1.0 + row * col / mu_low)
     if q <= 1.0 + 1e-12:
@@ -223,24 +232,32 @@ def _block_columns(idx, k, cancel=None, index_map=None):
     top = k * (int(idx.max(initial=0)) + 1) if index_map is None else k * (int(index_map.max(initial=0)) + 1)
     dt = np.int32 if max(top, C * k * R) < 2**31 - 1 else np.int64
     cols = np.empty((R, C, k), dtype=dt)
-    step = np.arange(k, dtype=dt)
     for s in range(0, R, _ROW_BLOCK):
         if is_cancelled(cancel):
             raise Cancelled
-        i = idx[s : s + _ROW_BLOCK]
-        i = i if index_map is None else index_map[i]
-        np.add((k * i).astype(dt)[:, :, None], step, out=cols[s : s + _ROW_BLOCK])
+        i = idx[s : s + _ROW_BLOCK].reshape(-1)
+        i = (i if index_map is None else np.take(index_map, i)).astype(dt)
+        i *= k
+        out = cols[s : s + _ROW_BLOCK].reshape(-1, k)
+        for d in range(k):  # one long (strided) loop per d, not k-element inner loops
+            np.add(i, d, out=out[:, d])
     return cols.reshape(-1), np.arange(0, C * k * R + 1, C * k, dtype=dt)
 
 
-def _linear_jacobian(idx, coeff, V, cancel=None) -> sp.csr_matrix:
+def _linear_jacobian(idx, coeff, V, cancel=None, cache=None) -> sp.csr_matrix:
     """``∂r/∂e`` (``R × 3V``, CSR built directly) from the compact form of :func:`residual_coefficients`.
 
     Equals :func:`jacobian_v2` / :func:`jacobian_v3` (tests/core/test_linalg.py) without their
-    COO → CSR conversion, which is the slowest part of the set-up at 1M faces.
+    COO → CSR conversion, which is the slowest part of the set-up at 1M faces. ``cache`` (a dict)
+    keeps the column pattern for later calls with the same ``idx`` (version 1, every step).
     """
     R, C = idx.shape
-    cols, indptr = _block_columns(idx, 3, cancel)
+    if cache is not None and "dcols" in cache:
+        cols, indptr = cache["dcols"]
+    else:
+        cols, indptr = _block_columns(idx, 3, cancel)
+        if cache is not None:
+            cache["dcols"] = cols, indptr
     return sp.csr_matrix((np.ascontiguousarray(coeff, dtype=float).reshape(-1), cols, indptr), shape=(R, 3 * V))
 
 
@@ -267,15 +284,24 @@ def _reduced_jacobian(a, faces, e, version, edges, T, free_index, row_order=None
     R, C = idx.shape
     if "cols" not in cache:
         cache["fixed"] = free_index[idx] < 0
+        cache["any_fixed"] = bool(cache["fixed"].any())
         cache["cols"], cache["indptr"] = _block_columns(idx, 2, cancel, np.maximum(free_index, 0))
         cache["nf"] = int((free_index >= 0).sum())
     data = np.empty((R, C, 2))
-    for s in range(0, R, _ROW_BLOCK):  # in blocks: a cancel point each, and T[idx] stays small
+    Tk = T.reshape(-1, 6)
+    for s in range(0, R, _ROW_BLOCK):  # in blocks: a cancel point each
         if is_cancelled(cancel):
             raise Cancelled
-        b = slice(s, s + _ROW_BLOCK)
-        np.einsum("rcd,rckd->rck", coeff[b], T[idx[b]], out=data[b])  # R×C×2
-    data[cache["fixed"]] = 0.0
+        i = idx[s : s + _ROW_BLOCK].reshape(-1)
+        g = coeff[s : s + _ROW_BLOCK].reshape(-1, 3)
+        out = data[s : s + _ROW_BLOCK].reshape(-1, 2)
+        for k in range(2):  # data[q, c, k] = coeff[q, c] · T[idx[q, c], k], per coordinate
+            o = out[:, k]
+            np.multiply(g[:, 0], np.take(Tk[:, 3 * k], i), out=o)
+            o += g[:, 1] * np.take(Tk[:, 3 * k + 1], i)
+            o += g[:, 2] * np.take(Tk[:, 3 * k + 2], i)
+    if cache["any_fixed"]:
+        data[cache["fixed"]] = 0.0
     return sp.csr_matrix((data.reshape(-1), cache["cols"], cache["indptr"]), shape=(R, 2 * cache["nf"]))
 
 
@@ -308,12 +334,74 @@ class _NormalMatrix:
     def blocks(self) -> np.ndarray:
         """``n×2×2`` diagonal blocks of the matrix."""
         s = self.shift.reshape(-1, 2)
-        return np.stack([np.stack([self.b00 + s[:, 0], self.b01], -1),
-                         np.stack([self.b01, self.b11 + s[:, 1]], -1)], -2)
+        B = np.empty((len(self.b00), 2, 2))
+        np.add(self.b00, s[:, 0], out=B[:, 0, 0])
+        np.add(self.b11, s[:, 1], out=B[:, 1, 1])
+        B[:, 0, 1] = self.b01
+        B[:, 1, 0] = self.b01
+        return B
 
     def preconditioner(self, kind: str, cancel=None):
         if kind == "cholesky":
             return SparseCholesky(normal_matrix_lower(self.J, self.shift), cancel=cancel)
+        return block_jacobi(self.blocks())
+
+
+def _vertex_moments(idx, coeff, V) -> tuple[np.ndarray, ...]:
+    """``S_v = Σ coeff[q, c] coeff[q, c]ᵀ`` over the entries with ``idx[q, c] = v``: its six
+    components ``(xx, yy, zz, xy, xz, yz)``, each of length ``V``. With the tangent basis ``T_v``,
+    ``T_v S_v T_vᵀ`` is the 2×2 diagonal block of ``Jᵀ J`` (``J = ∂r/∂x``, :class:`_TangentNormalMatrix`)."""
+    i = idx.reshape(-1)
+    g = coeff.reshape(-1, 3)
+    return tuple(np.bincount(i, g[:, p] * g[:, q], minlength=V)
+                 for p, q in ((0, 0), (1, 1), (2, 2), (0, 1), (0, 2), (1, 2)))
+
+
+class _TangentNormalMatrix(_NormalMatrix):
+    """``Jᵀ J + diag(shift)`` with ``J = ∂r/∂x = D · blockdiag(T_vᵀ)`` never built: ``D = ∂r/∂e``
+    (``R × 3V``, CSR) and the tangent bases ``T`` (``n×2×3``) of the free vertices (``sel``: their
+    vertex indices in slot order, ``None`` for all vertices in order). ``moments``
+    (:func:`_vertex_moments` at the free vertices) give the 2×2 diagonal blocks ``T_v S_v T_vᵀ``.
+
+    Each product costs two matvecs with ``D`` (3 entries per coefficient instead of ``J``'s 2) but
+    nothing is assembled per Gauss-Newton step: the cheaper choice when CG needs few iterations.
+    Same matrix as :class:`_NormalMatrix` of :func:`_reduced_jacobian` (tests/core/test_linalg.py).
+    """
+
+    def __init__(self, D: sp.csr_matrix, T: np.ndarray, sel, moments, shift):
+        self.D, self.DT, self.T, self.sel = D, D.T, T, sel
+        self.V = D.shape[1] // 3
+        n = len(T)
+        xx, yy, zz, xy, xz, yz = moments
+
+        def form(u, w):  # uᵀ S w per vertex
+            out = u[:, 0] * w[:, 0] * xx
+            out += u[:, 1] * w[:, 1] * yy
+            out += u[:, 2] * w[:, 2] * zz
+            out += (u[:, 0] * w[:, 1] + u[:, 1] * w[:, 0]) * xy
+            out += (u[:, 0] * w[:, 2] + u[:, 2] * w[:, 0]) * xz
+            out += (u[:, 1] * w[:, 2] + u[:, 2] * w[:, 1]) * yz
+            return out
+
+        t1, t2 = T[:, 0], T[:, 1]
+        self.b00, self.b11, self.b01 = form(t1, t1), form(t2, t2), form(t1, t2)
+        self.shift = np.broadcast_to(np.asarray(shift, dtype=float), (2 * n,)).copy()
+        self.shape = (2 * n, 2 * n)
+
+    def __matmul__(self, p: np.ndarray) -> np.ndarray:
+        X = _from_tangent_coordinates(self.T, p)
+        if self.sel is not None:
+            full = np.zeros((self.V, 3))
+            full[self.sel] = X
+            X = full
+        G = (self.DT @ (self.D @ X.reshape(-1))).reshape(-1, 3)
+        out = _tangent_coordinates(self.T, G if self.sel is None else G[self.sel])
+        out += self.shift * p
+        return out
+
+    def preconditioner(self, kind: str, cancel=None):
+        if kind != "block-jacobi":
+            raise ValueError("the matrix-free normal matrix has the block-Jacobi preconditioner only")
         return block_jacobi(self.blocks())
 
 
@@ -399,37 +487,47 @@ def optimize_normals(
     # The set-up polls ``cancel`` too (it takes seconds at 1M faces): a cancel there returns the
     # initial normals unchanged.
     try:
-        # the first residual coefficients: all of D for Eqs. 7* and 11 (linear in e), the first step's for Eq. 7
+        # the residual coefficients at e0: all of D = ∂r/∂e for Eqs. 7* and 11 (linear in e), the first
+        # step's for Eq. 7 (then recomputed at every step)
         idx0, coeff0 = _coefficients(a, faces, e0, version, edges, cancel)
+        jac_cache: dict = {}
+        D = _linear_jacobian(idx0, coeff0, V, cancel, jac_cache)
         if version == 1:
             def residual(e):
                 return residuals_v1(a, faces, e)
         else:
-            D = _linear_jacobian(idx0, coeff0, V, cancel)
-
             def residual(e):
                 return D @ e.reshape(-1)  # Eqs. 7* and 11 are linear: r = D e
 
-        # Unknowns in reverse Cuthill-McKee order and residuals sorted by their first unknown when CG
-        # will iterate long enough for it to pay (the sparse products then touch memory nearly in
-        # order: ~1.5x faster CG on scrambled meshes); else the mesh's own order.
+        # Few CG iterations expected (μ large against JᵀJ): the normal matrix is applied through D and
+        # the tangent bases (nothing assembled per step) in the mesh's order. Many: the reduced Jacobian
+        # is assembled, with the unknowns in reverse Cuthill-McKee order and the residuals sorted by
+        # their first unknown (the sparse products then touch memory nearly in order: ~1.5x faster CG
+        # on scrambled meshes).
         _setup_poll(cancel)
-        mu_low = (0.5 * mu if hessian == "riemannian" and version != 1 else mu)
-        if free.size >= 3 and _predicted_cg_iterations(idx0, coeff0, fixed, mu_low, solver_rtol) > ORDER_FROM_CG:
+        mu_low = 0.5 * mu if hessian == "riemannian" and version != 1 else mu
+        long_cg = free.size >= 3 and _predicted_cg_iterations(idx0, coeff0, fixed, mu_low,
+                                                              solver_rtol) > ORDER_FROM_CG
+        matrix_free = not long_cg and preconditioner == "block-jacobi"
+        if long_cg:
             slots = _bandwidth_order(faces, free, V, cancel)
             _setup_poll(cancel)
             free_index = np.full(V, -1, dtype=np.int64)
             free_index[slots] = np.arange(slots.size)
             row_order = _residual_order(idx0, free_index)
             _setup_poll(cancel)
-            idx0, coeff0 = idx0[row_order], coeff0[row_order]
+            jac_cache["idx"], jac_cache["coeff"] = idx0[row_order], coeff0[row_order]
         else:
             slots, row_order = free, None
             free_index = np.full(V, -1, dtype=np.int64)
             free_index[slots] = np.arange(slots.size)
+            jac_cache["idx"], jac_cache["coeff"] = idx0, coeff0
         # ``sel``: the free vertices in slot order, or None when that is every vertex in order (no gathers)
         sel = None if slots.size == V and row_order is None else slots
-        jac_cache: dict = {"idx": idx0, "coeff": coeff0}
+        moments = None
+        if matrix_free and version != 1:  # constant for the linear residuals
+            _setup_poll(cancel)
+            moments = _vertex_moments(idx0, coeff0, V)
         _setup_poll(cancel)
     except Cancelled:
         return OptimizeReport(normals=e0.copy(), version=int(version), c=float("nan"), n=float("nan"),
@@ -459,28 +557,23 @@ def optimize_normals(
         while not converged and it < max_iterations:
             if _is_cancelled(cancel):
                 raise Cancelled
-            es = at_slots(e)
-            ds = es - at_slots(e0)
-            T = Ts = JT = None
-            if version == 1:
-                T = tangent_bases(e)
+            if version == 1 and it > 0:  # Eq. 7 is not linear: D at the current normals
+                idx, coeff = _coefficients(a, faces, e, version, edges, cancel)
+                D = _linear_jacobian(idx, coeff, V, cancel, jac_cache)
+                jac_cache["idx"], jac_cache["coeff"] = (idx, coeff) if row_order is None else (
+                    idx[row_order], coeff[row_order])
                 if _is_cancelled(cancel):
                     raise Cancelled
-                Ts = at_slots(T)
-                JT = _reduced_jacobian(a, faces, e, version, edges, T, free_index, row_order, jac_cache, cancel,
-                                       coefficients=(idx0, coeff0) if it == 0 else None)
-                g = JT.T @ (r if row_order is None else r[row_order])
-                g += mu * _tangent_coordinates(Ts, ds)
-                gn = float(np.sqrt(dot(g, g)))
-            else:
-                # linear residual r = D e: the gradient Hs = (Dᵀ r + μ (e − e0)) at the free vertices; its
-                # tangent part P = Hs − (e·Hs) e gives the convergence test without tangent bases
-                Hs = at_slots((D.T @ r).reshape(V, 3))
-                if mu:
-                    Hs += mu * ds
-                lam = np.einsum("vd,vd->v", es, Hs)
-                P = Hs - lam[:, None] * es
-                gn = float(np.sqrt(dot(P.reshape(-1), P.reshape(-1))))
+            # the gradient (halved) of Φ at the free vertices, Hs = (Dᵀ r + μ (e − e0))_s; its tangent part
+            # P = Hs − (e·Hs) e gives the convergence test without tangent bases
+            es = at_slots(e)
+            ds = es - at_slots(e0)
+            Hs = at_slots((D.T @ r).reshape(V, 3))  # D's rows in the mesh's order, as r
+            if mu:
+                Hs += mu * ds
+            lam = np.einsum("vd,vd->v", es, Hs)
+            P = Hs - lam[:, None] * es
+            gn = float(np.sqrt(dot(P.reshape(-1), P.reshape(-1))))
 
             def cb(_xk):
                 nonlocal cg_total
@@ -497,16 +590,21 @@ def optimize_normals(
                 # Versions 2 and 3 are quadratic up to the retraction: one step usually lands here.
                 converged = True
                 break
-            if JT is None:
-                if _is_cancelled(cancel):
-                    raise Cancelled
-                T = tangent_bases(e)
-                Ts = at_slots(T)
-                g = _tangent_coordinates(Ts, Hs)
-                JT = _reduced_jacobian(a, faces, e, version, edges, T, free_index, row_order, jac_cache, cancel)
+            if _is_cancelled(cancel):
+                raise Cancelled
+            T = tangent_bases(e)
+            Ts = at_slots(T)
+            g = _tangent_coordinates(Ts, Hs)
+            if matrix_free:
+                if version == 1:
+                    moments = _vertex_moments(jac_cache["idx"], jac_cache["coeff"], V)
+                A = _TangentNormalMatrix(D, Ts, sel, tuple(at_slots(m) for m in moments), mu)
+            else:
+                JT = _reduced_jacobian(a, faces, e, version, edges, T, free_index, row_order, jac_cache, cancel,
+                                       coefficients=(jac_cache["idx"], jac_cache["coeff"]))
                 if _is_cancelled(cancel):  # building J is the longest stretch between CG iterations
                     raise Cancelled
-            A = _NormalMatrix(JT, mu)
+                A = _NormalMatrix(JT, mu)
             if _is_cancelled(cancel):
                 raise Cancelled
             if damping:
