@@ -122,30 +122,20 @@ def _mean_edge_length(a, edges) -> float:
     return float(np.sqrt(np.einsum("ij,ij->i", d, d)).mean()) if len(d) else float("nan")
 
 
-def _predicted_cg_iterations(idx, coeff, fixed, mu_low, rtol) -> float:
+def _predicted_cg_iterations(moments, per_row, fixed, mu_low, rtol) -> float:
     """An upper estimate of the CG iterations of a Gauss-Newton system ``Jᵀ J + S`` (``S ≥ mu_low``).
 
-    ``|∂r_q/∂x_v| ≤ |coeff[q, c]|`` for unit tangent bases, so ``λ_max(Jᵀ J) ≤ ‖J‖₁ ‖J‖_∞`` is bounded
-    by the largest column sum of ``|coeff|`` over a free vertex's rows times ``√2`` the largest row
-    sum; with ``κ ≤ 1 + λ_max/mu_low`` CG reduces the error by ``2((√κ − 1)/(√κ + 1))^k``. Only the
-    order of the unknowns depends on it (a round-off difference), never the solution.
+    With ``per_row`` coefficients per residual, ``(Σ_c y_c)² ≤ per_row Σ_c y_c²`` gives
+    ``|J x|² ≤ per_row Σ_v x_vᵀ T_v S_v T_vᵀ x_v``, so ``λ_max(Jᵀ J) ≤ per_row · max_v tr S_v``
+    (``S_v``: :func:`_vertex_moments`, over the free vertices); with ``κ ≤ 1 + λ_max/mu_low`` CG
+    reduces the error by ``2((√κ − 1)/(√κ + 1))^k``. It only chooses how the systems are applied
+    (:class:`_TangentNormalMatrix` or an assembled reduced Jacobian in bandwidth order): a
+    round-off difference, never another solution.
     """
     if not mu_low > 0:
         return float("inf")
-    R, C = idx.shape
-    g = coeff.reshape(-1, 3)
-    size = g[:, 0] * g[:, 0]
-    size += g[:, 1] * g[:, 1]
-    size += g[:, 2] * g[:, 2]
-    np.sqrt(size, out=size)
-    per_row = size.reshape(R, C)
-    rows = per_row[:, 0].copy()
-    for c in range(1, C):
-        rows += per_row[:, c]
-    row = np.sqrt(2.0) * float(rows.max(initial=0.0))
-    col = np.bincount(idx.reshape(-1), size, minlength=len(fixed))
-    col = float(col[~fixed].max(initial=0.0))
-    q = np.sqrt(1.0 + row * col / mu_low)
+    trace = moments[0] + moments[1] + moments[2]
+    q = np.sqrt(1.0 + per_row * float(trace[~fixed].max(initial=0.0)) / mu_low)
     if q <= 1.0 + 1e-12:
         return 1.0
     return float(np.log(2.0 / rtol) / np.log((q + 1.0) / (q - 1.0)))
@@ -213,15 +203,14 @@ def _coefficients(a, faces, e, version, edges, cancel=None):
     rows = edges if version == 3 else faces
     if len(rows) <= _ROW_BLOCK:
         return residual_coefficients(a, faces, e, version, edges)
-    idx, coeff = [], []
+    coeff = np.empty(rows.shape + (3,))  # idx is ``rows`` itself
     for s in range(0, len(rows), _ROW_BLOCK):
         if is_cancelled(cancel):
             raise Cancelled
         b = rows[s : s + _ROW_BLOCK]
-        i, c = residual_coefficients(a, b, e, version, b) if version == 3 else residual_coefficients(a, b, e, version)
-        idx.append(i)
-        coeff.append(c)
-    return np.concatenate(idx), np.concatenate(coeff)
+        coeff[s : s + _ROW_BLOCK] = (residual_coefficients(a, b, e, version, b) if version == 3
+                                     else residual_coefficients(a, b, e, version))[1]
+    return rows, coeff
 
 
 def _block_columns(idx, k, cancel=None, index_map=None):
@@ -506,7 +495,9 @@ def optimize_normals(
         # on scrambled meshes).
         _setup_poll(cancel)
         mu_low = 0.5 * mu if hessian == "riemannian" and version != 1 else mu
-        long_cg = free.size >= 3 and _predicted_cg_iterations(idx0, coeff0, fixed, mu_low,
+        moments = _vertex_moments(idx0, coeff0, V)  # constant for the linear residuals
+        _setup_poll(cancel)
+        long_cg = free.size >= 3 and _predicted_cg_iterations(moments, idx0.shape[1], fixed, mu_low,
                                                               solver_rtol) > ORDER_FROM_CG
         matrix_free = not long_cg and preconditioner == "block-jacobi"
         if long_cg:
@@ -524,10 +515,6 @@ def optimize_normals(
             jac_cache["idx"], jac_cache["coeff"] = idx0, coeff0
         # ``sel``: the free vertices in slot order, or None when that is every vertex in order (no gathers)
         sel = None if slots.size == V and row_order is None else slots
-        moments = None
-        if matrix_free and version != 1:  # constant for the linear residuals
-            _setup_poll(cancel)
-            moments = _vertex_moments(idx0, coeff0, V)
         _setup_poll(cancel)
     except Cancelled:
         return OptimizeReport(normals=e0.copy(), version=int(version), c=float("nan"), n=float("nan"),
@@ -596,7 +583,7 @@ def optimize_normals(
             Ts = at_slots(T)
             g = _tangent_coordinates(Ts, Hs)
             if matrix_free:
-                if version == 1:
+                if version == 1 and it > 0:
                     moments = _vertex_moments(jac_cache["idx"], jac_cache["coeff"], V)
                 A = _TangentNormalMatrix(D, Ts, sel, tuple(at_slots(m) for m in moments), mu)
             else:
