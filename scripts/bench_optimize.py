@@ -10,9 +10,9 @@ detached worktree at ``main``) each run the case in a fresh process, alternately
 the median of their CPU times (``time.process_time``: what the wall time is on a quiet machine; the
 machine is shared) reported, and the results of the last call saved. The table gives per case the median
 over the rounds of both trees' medians, their ratio, and the largest differences of the results: final
-normals (max |Δe|), relative ``c`` and ``c_initial`` (against the larger), the larger ``n`` (Σ(|e|² − 1)²: round-off, ~1e-30),
-Gauss-Newton steps, CG iterations and ``converged``. ``--profile`` prints a line profile of one call
-(line_profiler) instead.
+normals (max |Δe|), relative ``c`` and ``c_initial`` (against the larger), the larger ``n``
+(Σ(|e|² − 1)²: round-off, ~1e-30), Gauss-Newton steps, CG iterations and ``converged``.
+``--profile`` prints a line profile of one call (line_profiler) instead.
 """
 
 from __future__ import annotations

@@ -336,14 +336,18 @@ class _NormalMatrix:
         return block_jacobi(self.blocks())
 
 
-def _vertex_moments(idx, coeff, V) -> tuple[np.ndarray, ...]:
+def _vertex_moments(idx, coeff, V, cancel=None) -> tuple[np.ndarray, ...]:
     """``S_v = Σ coeff[q, c] coeff[q, c]ᵀ`` over the entries with ``idx[q, c] = v``: its six
     components ``(xx, yy, zz, xy, xz, yz)``, each of length ``V``. With the tangent basis ``T_v``,
     ``T_v S_v T_vᵀ`` is the 2×2 diagonal block of ``Jᵀ J`` (``J = ∂r/∂x``, :class:`_TangentNormalMatrix`)."""
     i = idx.reshape(-1)
     g = coeff.reshape(-1, 3)
-    return tuple(np.bincount(i, g[:, p] * g[:, q], minlength=V)
-                 for p, q in ((0, 0), (1, 1), (2, 2), (0, 1), (0, 2), (1, 2)))
+    out = []
+    for p, q in ((0, 0), (1, 1), (2, 2), (0, 1), (0, 2), (1, 2)):
+        if is_cancelled(cancel):  # a poll between the sums (~30 ms each at 1M faces)
+            raise Cancelled
+        out.append(np.bincount(i, g[:, p] * g[:, q], minlength=V))
+    return tuple(out)
 
 
 class _TangentNormalMatrix(_NormalMatrix):
@@ -495,7 +499,7 @@ def optimize_normals(
         # on scrambled meshes).
         _setup_poll(cancel)
         mu_low = 0.5 * mu if hessian == "riemannian" and version != 1 else mu
-        moments = _vertex_moments(idx0, coeff0, V)  # constant for the linear residuals
+        moments = _vertex_moments(idx0, coeff0, V, cancel)  # constant for the linear residuals
         _setup_poll(cancel)
         long_cg = free.size >= 3 and _predicted_cg_iterations(moments, idx0.shape[1], fixed, mu_low,
                                                               solver_rtol) > ORDER_FROM_CG
@@ -584,7 +588,7 @@ def optimize_normals(
             g = _tangent_coordinates(Ts, Hs)
             if matrix_free:
                 if version == 1 and it > 0:
-                    moments = _vertex_moments(jac_cache["idx"], jac_cache["coeff"], V)
+                    moments = _vertex_moments(jac_cache["idx"], jac_cache["coeff"], V, cancel)
                 A = _TangentNormalMatrix(D, Ts, sel, tuple(at_slots(m) for m in moments), mu)
             else:
                 JT = _reduced_jacobian(a, faces, e, version, edges, T, free_index, row_order, jac_cache, cancel,

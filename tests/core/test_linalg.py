@@ -229,3 +229,106 @@ def test_linear_jacobian_equals_the_normality_jacobians(version):
     ref = jacobian_v2(a, mesh.faces) if version == 2 else jacobian_v3(a, mesh.edges, mesh.n_vertices)
     assert D.shape == ref.shape
     np.testing.assert_allclose(D.toarray(), ref.toarray(), rtol=0, atol=1e-15)
+
+
+def _frame_setup(mesh, version, scrambled_slots=False):
+    """Scaled vertices, area normals, tangent bases, the free vertices in slot order and their index."""
+    a = mesh.vertices / mesh.mean_edge_length
+    e = vertex_normals(mesh, "area")
+    V = len(a)
+    free = np.flatnonzero(~mesh.boundary_vertex_mask)
+    slots = np.random.default_rng(version).permutation(free) if scrambled_slots else free
+    free_index = np.full(V, -1, dtype=np.int64)
+    free_index[slots] = np.arange(slots.size)
+    return a, e, L.tangent_bases(e), slots, free_index
+
+
+@pytest.mark.parametrize("version", [1, 2, 3])
+@pytest.mark.parametrize("open_mesh", [False, True])
+def test_matrix_free_normal_matrix_equals_the_assembled_one(version, open_mesh):
+    from congviz.core.normality import residual_coefficients
+    from congviz.core.optimize import _linear_jacobian, _TangentNormalMatrix, _vertex_moments
+
+    # closed: every vertex free in the mesh's order (no gathers); open: fixed boundary, scrambled slots
+    mesh = S.saddle_mesh(12) if open_mesh else _irregular_ellipsoid(300)
+    a, e, T, slots, free_index = _frame_setup(mesh, version, scrambled_slots=open_mesh)
+    V = len(a)
+    J = _reduced_jacobian(a, mesh.faces, e, version, mesh.edges, T, free_index)
+    idx, coeff = residual_coefficients(a, mesh.faces, e, version, mesh.edges)
+    D = _linear_jacobian(idx, coeff, V)
+    # J = D · blockdiag(T_vᵀ) on the free columns
+    B = sp.lil_matrix((3 * V, 2 * slots.size))
+    for s, v in enumerate(slots):
+        B[3 * v:3 * v + 3, 2 * s:2 * s + 2] = T[v].T
+    np.testing.assert_allclose(J.toarray(), (D @ B.tocsr()).toarray(), rtol=0, atol=1e-14)
+    shift = np.random.default_rng(1).uniform(0.5, 2.0, 2 * slots.size)
+    sel = None if not open_mesh else slots
+    A = _NormalMatrix(J, shift)
+    F = _TangentNormalMatrix(D, T[slots], sel, tuple(m[slots] for m in _vertex_moments(idx, coeff, V)), shift)
+    x = np.random.default_rng(2).standard_normal(2 * slots.size)
+    ref = A @ x
+    np.testing.assert_allclose(F @ x, ref, rtol=0, atol=1e-12 * np.abs(ref).max())
+    np.testing.assert_allclose(F.blocks(), A.blocks(), rtol=0, atol=1e-12 * np.abs(A.blocks()).max())
+    assert F.mean_diagonal() == pytest.approx(A.mean_diagonal(), rel=1e-12)
+    with pytest.raises(ValueError, match="block-Jacobi"):
+        F.preconditioner("cholesky")
+
+
+@pytest.mark.parametrize("version", [1, 2, 3])
+@pytest.mark.parametrize("make", ["irregular-ellipsoid", "torus"])
+def test_cg_prediction_bounds_the_spectrum_and_the_plain_cg_iterations(version, make):
+    from congviz.core.normality import residual_coefficients
+    from congviz.core.optimize import _predicted_cg_iterations, _vertex_moments
+
+    mesh = _irregular_ellipsoid(300) if make == "irregular-ellipsoid" else S.torus_mesh(20, 10)
+    a, e, T, slots, free_index = _frame_setup(mesh, version)
+    J = _reduced_jacobian(a, mesh.faces, e, version, mesh.edges, T, free_index)
+    idx, coeff = residual_coefficients(a, mesh.faces, e, version, mesh.edges)
+    moments = _vertex_moments(idx, coeff, len(a))
+    JJ = (J.T @ J).toarray()
+    lam = np.linalg.eigvalsh(JJ).max()
+    bound = idx.shape[1] * float((moments[0] + moments[1] + moments[2]).max())
+    assert lam <= bound * (1 + 1e-12)  # λ_max(JᵀJ) ≤ C · max tr S_v
+    assert bound < 3.0 * lam  # and not a vacuous bound (measured: 1.8-2.3x)
+    fixed = np.zeros(len(a), dtype=bool)
+    previous = 0.0
+    for mu in (100.0, 10.0, 1.0, 0.1):
+        predicted = _predicted_cg_iterations(moments, idx.shape[1], fixed, mu, 1e-5)
+        for seed in range(3):
+            b = np.random.default_rng(seed).standard_normal(len(JJ))
+            res = L.conjugate_gradients(JJ + mu * np.eye(len(JJ)), b, rtol=1e-5)
+            assert res.converged and res.iterations <= predicted, (mu, res.iterations, predicted)
+        assert predicted > previous  # more iterations as μ drops
+        previous = predicted
+    assert _predicted_cg_iterations(moments, idx.shape[1], fixed, 0.0, 1e-5) == float("inf")
+
+
+def test_tangent_coordinates_round_trip_and_equal_the_bases_products():
+    from congviz.core.optimize import _from_tangent_coordinates, _tangent_coordinates
+
+    rng = np.random.default_rng(4)
+    T = L.tangent_bases(rng.standard_normal((200, 3)))
+    X = rng.standard_normal((200, 3))
+    x = _tangent_coordinates(T, X)
+    np.testing.assert_allclose(x, np.einsum("vkd,vd->vk", T, X).reshape(-1), rtol=0, atol=1e-15)
+    np.testing.assert_allclose(_from_tangent_coordinates(T, x), np.einsum("vk,vkd->vd", x.reshape(-1, 2), T),
+                               rtol=0, atol=1e-15)
+    # back and forth is the projection onto the tangent planes
+    u = np.cross(T[:, 0], T[:, 1])
+    np.testing.assert_allclose(_from_tangent_coordinates(T, x), X - np.einsum("vd,vd->v", X, u)[:, None] * u,
+                               rtol=0, atol=1e-14)
+
+
+def test_tangent_bases_keep_their_helper_axis_and_scale_free_input():
+    rng = np.random.default_rng(8)
+    e = rng.standard_normal((400, 3)) * rng.uniform(0.1, 10.0, (400, 1))
+    T = L.tangent_bases(e)
+    u = e / np.linalg.norm(e, axis=1, keepdims=True)
+    near_x = np.abs(u[:, 0]) >= 0.9
+    # t1 = normalize(e × helper): orthogonal to x̂ unless e is near x̂, then to ŷ
+    np.testing.assert_allclose(T[~near_x, 0, 0], 0.0, atol=1e-15)
+    np.testing.assert_allclose(T[near_x, 0, 1], 0.0, atol=1e-15)
+    ref = np.cross(u, np.where(near_x[:, None], [0.0, 1.0, 0.0], [1.0, 0.0, 0.0]))
+    ref /= np.linalg.norm(ref, axis=1, keepdims=True)
+    np.testing.assert_allclose(T[:, 0], ref, rtol=0, atol=1e-15)
+    np.testing.assert_allclose(T[:, 1], np.cross(u, ref), rtol=0, atol=1e-15)

@@ -134,3 +134,20 @@ def test_relative_residuals_are_the_inspectors_eq6_relative_and_scale_free():
         assert N.relative_residuals(m.vertices, m.faces, m.vertices, v).max() < 1e-13
     const = np.tile([0.0, 0.0, 1.0], (m.n_vertices, 1))
     assert np.all(N.relative_residuals(m.vertices, m.faces, const, 2) == 0.0)
+
+
+def test_opposite_edge_coefficients_equal_the_corner_differences():
+    from congviz.core.normality import _opposite, _opposite_edges
+    from congviz.core.optimize import _mean_edge_length
+    from congviz.core.surfaces import irregular_ellipsoid_mesh
+
+    m = irregular_ellipsoid_mesh(400)
+    a, f = np.asarray(m.vertices), np.asarray(m.faces)
+    G = _opposite_edges(a, f)
+    np.testing.assert_array_equal(G, _opposite(a[f]))  # the same subtractions, bit for bit
+    # of e_i it is a_k − a_j, and the three close up around the face
+    np.testing.assert_array_equal(G[:, 0], a[f[:, 2]] - a[f[:, 1]])
+    np.testing.assert_allclose(G.sum(axis=1), 0.0, atol=1e-15)
+    assert _opposite_edges(a, f[:0]).shape == (0, 3, 3)
+    assert _mean_edge_length(a, m.edges) == pytest.approx(
+        float(np.linalg.norm(a[m.edges[:, 1]] - a[m.edges[:, 0]], axis=1).mean()), rel=1e-15)

@@ -337,3 +337,44 @@ def test_eq11_on_fixed_boundary_edges_is_out_of_reach_and_said_so():
     assert "--free-boundary" in ex.message and "not reached" in ex.message
     free = exact_normal_congruence(m, mu.normals, version=3, free_boundary=True)
     assert free.reached and free.chosen.pinned_faces == 0
+
+
+@pytest.mark.parametrize("version", [1, 2, 3])
+@pytest.mark.parametrize("case", ["irregular-ellipsoid", "saddle-fixed", "saddle-free"])
+def test_matrix_free_and_assembled_solves_reach_the_same_normals(monkeypatch, version, case):
+    """The CG prediction only chooses how the Gauss-Newton systems are applied: at μ = 100 through
+    D and the tangent bases in the mesh's order, at μ = 1e-3 assembled in bandwidth order; forcing
+    the other way gives the same normals: to round-off at μ = 100; at μ = 1e-3 to the tolerance of the
+    inexact CG solves (other unknown order, other round-off over hundreds of CG iterations)."""
+    from congviz.core import optimize
+
+    mesh = S.irregular_ellipsoid_mesh(900) if case == "irregular-ellipsoid" else S.saddle_mesh(16)
+    e0 = vertex_normals(mesh, "area")
+    calls = {"free": 0, "order": 0}
+    for name, key in (("_TangentNormalMatrix", "free"), ("_bandwidth_order", "order")):
+        inner = getattr(optimize, name)
+
+        def spy(*a, _inner=inner, _key=key, **k):
+            calls[_key] += 1
+            return _inner(*a, **k)
+
+        monkeypatch.setattr(optimize, name, spy)
+
+    def run(mu):
+        return optimize.optimize_normals(mesh.vertices, mesh.faces, e0, version=version, regularization=mu,
+                                         free_boundary=case == "saddle-free", boundary_mask=mesh.boundary_vertex_mask)
+
+    for mu, forced, tol in ((100.0, -1.0, 1e-13), (1e-3, float("inf"), 1e-3)):
+        calls.update(free=0, order=0)
+        ref = run(mu)
+        assert (calls["free"] > 0) == (mu == 100.0) and (calls["order"] > 0) == (mu == 1e-3), calls
+        monkeypatch.setattr(optimize, "ORDER_FROM_CG", forced)
+        calls.update(free=0, order=0)
+        other = run(mu)
+        assert (calls["free"] > 0) == (mu != 100.0) and (calls["order"] > 0) == (mu != 1e-3), calls
+        monkeypatch.setattr(optimize, "ORDER_FROM_CG", 30)
+        assert ref.converged and other.converged and ref.iterations == other.iterations
+        np.testing.assert_allclose(other.normals, ref.normals, rtol=0, atol=tol)
+        phi = [r.c + mu * np.sum((r.normals - e0) ** 2) for r in (ref, other)]
+        assert phi[1] == pytest.approx(phi[0], rel=1e-12 if mu == 100.0 else 1e-5)
+        assert ref.c < ref.c_initial and ref.n < 1e-20
