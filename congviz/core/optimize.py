@@ -18,6 +18,11 @@ default on open meshes ("Degrees of freedom"). The linear systems (SPD, ``2V_fre
 solved inexactly by conjugate gradients (:mod:`congviz.core.linalg`) with a 2×2 block-Jacobi
 preconditioner (``preconditioner="cholesky"``: an exact sparse Cholesky factor instead, for
 reference solves; it blocks the interpreter while it factorises, see the README's Speed section).
+How the systems are applied is chosen from a bound on their condition (:func:`_predicted_cg_iterations`):
+when ``μ`` dominates ``JᵀJ`` (the clean-mesh default μ = 100: 2-8 CG iterations) through ``D = ∂r/∂e``
+and the tangent bases, with nothing assembled per step (:class:`_TangentNormalMatrix`); otherwise the
+reduced Jacobian is assembled with the unknowns in bandwidth order (:func:`_reduced_jacobian`). Both
+give the same steps up to round-off (tests/core/test_linalg.py, tests/core/test_optimize.py).
 
 :func:`project_to_normality` and :func:`exact_normal_congruence` (``exact_normality``) take the result to
 ``r = 0`` (μ → 0): minimum-norm Gauss-Newton on the constraint, moving the vertices too where the normals
