@@ -47,15 +47,8 @@ def dot(x: np.ndarray, y: np.ndarray) -> float:
     return float(np.einsum("i,i->", x, y))
 
 
-def tangent_bases(e: np.ndarray) -> np.ndarray:
-    """``V×2×3`` orthonormal bases ``(t1, t2)`` of the planes orthogonal to the ``e_i`` (normalised first).
-
-    ``t1 = normalize(e × h)`` with the helper ``h = x̂`` (``|e_x| < 0.9``) or ``ŷ``, ``t2 = e × t1``
-    (so ``t1 × t2 = e``). Computed per coordinate (1-D loops over the vertices; ``np.cross`` on
-    ``V×3`` arrays runs 3-element inner loops).
-    """
-    e = np.asarray(e, dtype=np.float64)
-    x, y, z = e[:, 0], e[:, 1], e[:, 2]
+def _tangent_components(x, y, z):
+    """``(t1x, t1y, t1z, t2x, t2y, t2z)`` of :func:`tangent_bases` for the vectors ``(x, y, z)``."""
     inv = 1.0 / np.sqrt(x * x + y * y + z * z)
     x, y, z = x * inv, y * inv, z * inv
     use_x = np.abs(x) < 0.9
@@ -67,12 +60,31 @@ def tangent_bases(e: np.ndarray) -> np.ndarray:
     t1x *= s
     t1y *= s
     t1z *= s
+    return t1x, t1y, t1z, y * t1z - z * t1y, z * t1x - x * t1z, x * t1y - y * t1x
+
+
+def tangent_bases(e: np.ndarray) -> np.ndarray:
+    """``V×2×3`` orthonormal bases ``(t1, t2)`` of the planes orthogonal to the ``e_i`` (normalised first).
+
+    ``t1 = normalize(e × h)`` with the helper ``h = x̂`` (``|e_x| < 0.9``) or ``ŷ``, ``t2 = e × t1``
+    (so ``t1 × t2 = e``). Computed per coordinate (1-D loops over the vertices; ``np.cross`` on
+    ``V×3`` arrays runs 3-element inner loops).
+    """
+    e = np.asarray(e, dtype=np.float64)
     T = np.empty((e.shape[0], 2, 3))
-    T[:, 0, 0], T[:, 0, 1], T[:, 0, 2] = t1x, t1y, t1z
-    T[:, 1, 0] = y * t1z - z * t1y
-    T[:, 1, 1] = z * t1x - x * t1z
-    T[:, 1, 2] = x * t1y - y * t1x
+    for q, t in enumerate(_tangent_components(e[:, 0], e[:, 1], e[:, 2])):
+        T[:, q // 3, q % 3] = t
     return T
+
+
+def tangent_frames(e_planar: np.ndarray) -> np.ndarray:
+    """:func:`tangent_bases` in planar form: ``2×3×V`` (``frames[k, d] = T[:, k, d]``, each a
+    contiguous row) for the vectors given as the rows of a ``3×V`` array."""
+    x, y, z = (np.asarray(c, dtype=np.float64) for c in e_planar)
+    F = np.empty((2, 3, x.shape[0]))
+    for q, t in enumerate(_tangent_components(x, y, z)):
+        F[q // 3, q % 3] = t
+    return F
 
 
 class CGResult(NamedTuple):
@@ -134,11 +146,7 @@ def block_jacobi(blocks: np.ndarray) -> Callable[[np.ndarray], np.ndarray]:
     blocks = np.asarray(blocks, dtype=float)
     V, k, _ = blocks.shape
     if k == 2:  # closed form, the hot case (tangent coordinates of the normals)
-        a, b, c = blocks[:, 0, 0], 0.5 * (blocks[:, 0, 1] + blocks[:, 1, 0]), blocks[:, 1, 1]
-        det = a * c - b * b
-        tiny = 1e-12 * np.maximum(np.abs(a), np.abs(c))
-        det = np.where(np.abs(det) > tiny * tiny + 1e-300, det, 1.0)
-        ia, ic, ib = c / det, a / det, -b / det
+        ia, ib, ic = _inverse_2x2(blocks[:, 0, 0], 0.5 * (blocks[:, 0, 1] + blocks[:, 1, 0]), blocks[:, 1, 1])
 
         def apply2(x):
             X = x.reshape(-1, 2)
@@ -155,6 +163,33 @@ def block_jacobi(blocks: np.ndarray) -> Callable[[np.ndarray], np.ndarray]:
 
     def apply(x):
         return np.einsum("vij,vj->vi", inv, x.reshape(V, k)).reshape(-1)
+
+    return apply
+
+
+def _inverse_2x2(a, b, c):
+    """``(ia, ib, ic)``: the inverse of the symmetric blocks ``[[a, b], [b, c]]`` (near-singular ones:
+    determinant 1, see :func:`block_jacobi`)."""
+    det = a * c - b * b
+    tiny = 1e-12 * np.maximum(np.abs(a), np.abs(c))
+    det = np.where(np.abs(det) > tiny * tiny + 1e-300, det, 1.0)
+    return c / det, -b / det, a / det
+
+
+def block_jacobi_planar(b00, b01, b11) -> Callable[[np.ndarray], np.ndarray]:
+    """:func:`block_jacobi` of the 2×2 blocks ``[[b00, b01], [b01, b11]]`` for unknowns stored planar,
+    ``x = [x_0 | x_1]`` (all first coordinates, then all second ones), the same numbers."""
+    ia, ib, ic = _inverse_2x2(np.asarray(b00, dtype=float), np.asarray(b01, dtype=float),
+                              np.asarray(b11, dtype=float))
+
+    def apply(x):
+        X = x.reshape(2, -1)
+        y = np.empty_like(X)
+        np.multiply(ia, X[0], out=y[0])
+        y[0] += ib * X[1]
+        np.multiply(ib, X[0], out=y[1])
+        y[1] += ic * X[1]
+        return y.reshape(-1)
 
     return apply
 

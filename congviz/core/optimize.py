@@ -42,18 +42,19 @@ from congviz.core.linalg import (
     Cancelled,
     SparseCholesky,
     block_jacobi,
+    block_jacobi_planar,
     conjugate_gradients,
     dot,
     is_cancelled,
     normal_matrix_lower,
     tangent_bases,
+    tangent_frames,
 )
 from congviz.core.mesh import half_edges_of
 from congviz.core.normality import (
     residual_coefficients,
     residuals_v1,
     unique_edges,
-    unit_residuals,
 )
 from congviz.core.signatures import mesh_first
 
@@ -146,26 +147,27 @@ def _predicted_cg_iterations(moments, per_row, fixed, mu_low, rtol) -> float:
     return float(np.log(2.0 / rtol) / np.log((q + 1.0) / (q - 1.0)))
 
 
-def _tangent_coordinates(T, X) -> np.ndarray:
-    """``(T_v X_v)`` flattened (``2n``): the tangent coordinates of the ``n×3`` vectors ``X`` in the
-    bases ``T`` (``n×2×3``)."""
-    out = np.empty((len(X), 2))
+def _planar_tangent(F, H) -> np.ndarray:
+    """``[H·t1 | H·t2]`` (``2n``): the tangent coordinates of the vectors ``H`` (``3×n``, planar) in the
+    frames ``F`` (``2×3×n``, :func:`~congviz.core.linalg.tangent_frames`)."""
+    n = H.shape[1]
+    out = np.empty(2 * n)
     for k in range(2):
-        o = out[:, k]
-        np.multiply(T[:, k, 0], X[:, 0], out=o)
-        o += T[:, k, 1] * X[:, 1]
-        o += T[:, k, 2] * X[:, 2]
-    return out.reshape(-1)
+        o = out[k * n:(k + 1) * n]
+        np.multiply(F[k, 0], H[0], out=o)
+        o += F[k, 1] * H[1]
+        o += F[k, 2] * H[2]
+    return out
 
 
-def _from_tangent_coordinates(T, x) -> np.ndarray:
-    """``n×3`` vectors ``T_vᵀ x_v`` from the flattened tangent coordinates ``x`` (``2n``)."""
-    X = x.reshape(-1, 2)
-    out = np.empty((len(X), 3))
+def _planar_from_tangent(F, x) -> np.ndarray:
+    """``3×n`` vectors ``x_1 t1 + x_2 t2`` from the planar tangent coordinates ``x = [x_1 | x_2]``."""
+    n = F.shape[2]
+    x1, x2 = x[:n], x[n:]
+    out = np.empty((3, n))
     for d in range(3):
-        o = out[:, d]
-        np.multiply(T[:, 0, d], X[:, 0], out=o)
-        o += T[:, 1, d] * X[:, 1]
+        np.multiply(F[0, d], x1, out=out[d])
+        out[d] += F[1, d] * x2
     return out
 
 
@@ -218,12 +220,15 @@ def _coefficients(a, faces, e, version, edges, cancel=None):
     return rows, coeff
 
 
-def _block_columns(idx, k, cancel=None, index_map=None):
+def _block_columns(idx, k, cancel=None, index_map=None, planar=None):
     """CSR column indices ``k·m(idx[q, c]) + d`` (``d < k``) of rows whose entries come ``k`` per
     index, and the matching ``indptr`` (``m`` = ``index_map``, default the identity), computed in
-    row blocks with a cancel poll each; int32 where they fit (no conversion in ``csr_matrix``)."""
+    row blocks with a cancel poll each; int32 where they fit (no conversion in ``csr_matrix``).
+    ``planar=n``: the columns ``m(idx[q, c]) + d·n`` instead (coordinate-major unknowns)."""
     R, C = idx.shape
     top = k * (int(idx.max(initial=0)) + 1) if index_map is None else k * (int(index_map.max(initial=0)) + 1)
+    if planar is not None:
+        top = max(top, k * int(planar))
     dt = np.int32 if max(top, C * k * R) < 2**31 - 1 else np.int64
     cols = np.empty((R, C, k), dtype=dt)
     for s in range(0, R, _ROW_BLOCK):
@@ -231,32 +236,34 @@ def _block_columns(idx, k, cancel=None, index_map=None):
             raise Cancelled
         i = idx[s : s + _ROW_BLOCK].reshape(-1)
         i = (i if index_map is None else np.take(index_map, i)).astype(dt)
-        i *= k
+        if planar is None:
+            i *= k
         out = cols[s : s + _ROW_BLOCK].reshape(-1, k)
         for d in range(k):  # one long (strided) loop per d, not k-element inner loops
-            np.add(i, d, out=out[:, d])
+            np.add(i, d if planar is None else d * planar, out=out[:, d])
     return cols.reshape(-1), np.arange(0, C * k * R + 1, C * k, dtype=dt)
 
 
-def _linear_jacobian(idx, coeff, V, cancel=None, cache=None) -> sp.csr_matrix:
+def _linear_jacobian(idx, coeff, V, cancel=None, cache=None, planar=False) -> sp.csr_matrix:
     """``∂r/∂e`` (``R × 3V``, CSR built directly) from the compact form of :func:`residual_coefficients`.
 
     Equals :func:`jacobian_v2` / :func:`jacobian_v3` (tests/core/test_linalg.py) without their
     COO → CSR conversion, which is the slowest part of the set-up at 1M faces. ``cache`` (a dict)
     keeps the column pattern for later calls with the same ``idx`` (version 1, every step).
+    ``planar``: columns ``i + d·V`` (``e`` as the rows of a ``3×V`` array) instead of ``3 i + d``.
     """
     R, C = idx.shape
     if cache is not None and "dcols" in cache:
         cols, indptr = cache["dcols"]
     else:
-        cols, indptr = _block_columns(idx, 3, cancel)
+        cols, indptr = _block_columns(idx, 3, cancel, planar=V if planar else None)
         if cache is not None:
             cache["dcols"] = cols, indptr
     return sp.csr_matrix((np.ascontiguousarray(coeff, dtype=float).reshape(-1), cols, indptr), shape=(R, 3 * V))
 
 
 def _reduced_jacobian(a, faces, e, version, edges, T, free_index, row_order=None, cache=None,
-                      cancel=None, coefficients=None) -> sp.csr_matrix:
+                      cancel=None, coefficients=None, frames=None) -> sp.csr_matrix:
     """``∂r/∂x`` for the tangent coordinates ``x`` of the free vertices (``e_v + T_v x_v``).
 
     Built directly in CSR form from :func:`residual_coefficients` (no sparse-sparse products,
@@ -265,6 +272,7 @@ def _reduced_jacobian(a, faces, e, version, edges, T, free_index, row_order=None
     keeps the sparsity pattern, and for versions 2 and 3 (linear in ``e``) the coefficients.
     ``cancel`` is polled between blocks of rows (:class:`Cancelled`). ``coefficients``: the
     ``(idx, coeff)`` of :func:`residual_coefficients` at ``e`` already in ``row_order`` (version 1).
+    ``frames``: the bases in planar form (:func:`~congviz.core.linalg.tangent_frames`) instead of ``T``.
     """
     cache = {} if cache is None else cache
     if coefficients is not None:
@@ -282,7 +290,7 @@ def _reduced_jacobian(a, faces, e, version, edges, T, free_index, row_order=None
         cache["cols"], cache["indptr"] = _block_columns(idx, 2, cancel, np.maximum(free_index, 0))
         cache["nf"] = int((free_index >= 0).sum())
     data = np.empty((R, C, 2))
-    Tk = T.reshape(-1, 6)
+    Tk = T.reshape(-1, 6).T if frames is None else frames.reshape(6, -1)  # Tk[j]: component j of every basis
     for s in range(0, R, _ROW_BLOCK):  # in blocks: a cancel point each
         if is_cancelled(cancel):
             raise Cancelled
@@ -291,9 +299,9 @@ def _reduced_jacobian(a, faces, e, version, edges, T, free_index, row_order=None
         out = data[s : s + _ROW_BLOCK].reshape(-1, 2)
         for k in range(2):  # data[q, c, k] = coeff[q, c] · T[idx[q, c], k], per coordinate
             o = out[:, k]
-            np.multiply(g[:, 0], np.take(Tk[:, 3 * k], i), out=o)
-            o += g[:, 1] * np.take(Tk[:, 3 * k + 1], i)
-            o += g[:, 2] * np.take(Tk[:, 3 * k + 2], i)
+            np.multiply(g[:, 0], np.take(Tk[3 * k], i), out=o)
+            o += g[:, 1] * np.take(Tk[3 * k + 1], i)
+            o += g[:, 2] * np.take(Tk[3 * k + 2], i)
     if cache["any_fixed"]:
         data[cache["fixed"]] = 0.0
     return sp.csr_matrix((data.reshape(-1), cache["cols"], cache["indptr"]), shape=(R, 2 * cache["nf"]))
@@ -321,6 +329,10 @@ class _NormalMatrix:
 
     def mean_diagonal(self) -> float:
         return float(np.mean(np.r_[self.b00, self.b11])) if self.b00.size else 0.0
+
+    def vertex_shift(self, w) -> np.ndarray:
+        """The per-vertex ``w`` (slot order) on both unknowns of each vertex, in this matrix's layout."""
+        return np.repeat(w, 2)
 
     def __matmul__(self, p: np.ndarray) -> np.ndarray:
         return self.JT @ (self.J @ p) + self.shift * p
@@ -357,50 +369,77 @@ def _vertex_moments(idx, coeff, V, cancel=None) -> tuple[np.ndarray, ...]:
 
 class _TangentNormalMatrix(_NormalMatrix):
     """``Jᵀ J + diag(shift)`` with ``J = ∂r/∂x = D · blockdiag(T_vᵀ)`` never built: ``D = ∂r/∂e``
-    (``R × 3V``, CSR) and the tangent bases ``T`` (``n×2×3``) of the free vertices (``sel``: their
-    vertex indices in slot order, ``None`` for all vertices in order). ``moments``
-    (:func:`_vertex_moments` at the free vertices) give the 2×2 diagonal blocks ``T_v S_v T_vᵀ``.
+    (``R × 3V``, CSR, planar columns ``i + d·V``: :func:`_linear_jacobian`) and the tangent frames
+    ``F`` (``2×3×n``, planar: :func:`~congviz.core.linalg.tangent_frames`) of the free vertices
+    (``sel``: their vertex indices in slot order, ``None`` for all vertices in order). The unknowns
+    are planar too, ``x = [x_1 | x_2]``. ``moments`` (:func:`_vertex_moments` at the free vertices)
+    give the 2×2 diagonal blocks ``T_v S_v T_vᵀ``.
 
     Each product costs two matvecs with ``D`` (3 entries per coefficient instead of ``J``'s 2) but
     nothing is assembled per Gauss-Newton step: the cheaper choice when CG needs few iterations.
-    Same matrix as :class:`_NormalMatrix` of :func:`_reduced_jacobian` (tests/core/test_linalg.py).
+    Same matrix as :class:`_NormalMatrix` of :func:`_reduced_jacobian` up to the order of the
+    unknowns (tests/core/test_linalg.py).
     """
 
-    def __init__(self, D: sp.csr_matrix, T: np.ndarray, sel, moments, shift):
-        self.D, self.DT, self.T, self.sel = D, D.T, T, sel
+    def __init__(self, D: sp.csr_matrix, F: np.ndarray, sel, moments, shift):
+        self.D, self.DT, self.F, self.sel = D, D.T, F, sel
         self.V = D.shape[1] // 3
-        n = len(T)
+        n = F.shape[2]
         xx, yy, zz, xy, xz, yz = moments
 
-        def form(u, w):  # uᵀ S w per vertex
-            out = u[:, 0] * w[:, 0] * xx
-            out += u[:, 1] * w[:, 1] * yy
-            out += u[:, 2] * w[:, 2] * zz
-            out += (u[:, 0] * w[:, 1] + u[:, 1] * w[:, 0]) * xy
-            out += (u[:, 0] * w[:, 2] + u[:, 2] * w[:, 0]) * xz
-            out += (u[:, 1] * w[:, 2] + u[:, 2] * w[:, 1]) * yz
+        def apply_S(u):  # S_v u_v per vertex, planar
+            sx = xx * u[0]
+            sx += xy * u[1]
+            sx += xz * u[2]
+            sy = xy * u[0]
+            sy += yy * u[1]
+            sy += yz * u[2]
+            sz = xz * u[0]
+            sz += yz * u[1]
+            sz += zz * u[2]
+            return sx, sy, sz
+
+        def inner(u, w):
+            out = u[0] * w[0]
+            out += u[1] * w[1]
+            out += u[2] * w[2]
             return out
 
-        t1, t2 = T[:, 0], T[:, 1]
-        self.b00, self.b11, self.b01 = form(t1, t1), form(t2, t2), form(t1, t2)
+        S1 = apply_S(F[0])
+        self.b00, self.b01 = inner(F[0], S1), inner(F[1], S1)
+        self.b11 = inner(F[1], apply_S(F[1]))
         self.shift = np.broadcast_to(np.asarray(shift, dtype=float), (2 * n,)).copy()
         self.shape = (2 * n, 2 * n)
 
+    def vertex_shift(self, w) -> np.ndarray:
+        return np.concatenate([w, w])
+
+    def blocks(self) -> np.ndarray:
+        """``n×2×2`` diagonal blocks of the matrix (per vertex, whatever the layout of the unknowns)."""
+        n = len(self.b00)
+        B = np.empty((n, 2, 2))
+        np.add(self.b00, self.shift[:n], out=B[:, 0, 0])
+        np.add(self.b11, self.shift[n:], out=B[:, 1, 1])
+        B[:, 0, 1] = self.b01
+        B[:, 1, 0] = self.b01
+        return B
+
     def __matmul__(self, p: np.ndarray) -> np.ndarray:
-        X = _from_tangent_coordinates(self.T, p)
+        X = _planar_from_tangent(self.F, p)
         if self.sel is not None:
-            full = np.zeros((self.V, 3))
-            full[self.sel] = X
+            full = np.zeros((3, self.V))
+            full[:, self.sel] = X
             X = full
-        G = (self.DT @ (self.D @ X.reshape(-1))).reshape(-1, 3)
-        out = _tangent_coordinates(self.T, G if self.sel is None else G[self.sel])
+        G = (self.DT @ (self.D @ X.reshape(-1))).reshape(3, -1)
+        out = _planar_tangent(self.F, G if self.sel is None else G[:, self.sel])
         out += self.shift * p
         return out
 
     def preconditioner(self, kind: str, cancel=None):
         if kind != "block-jacobi":
             raise ValueError("the matrix-free normal matrix has the block-Jacobi preconditioner only")
-        return block_jacobi(self.blocks())
+        n = len(self.b00)
+        return block_jacobi_planar(self.b00 + self.shift[:n], self.b01, self.b11 + self.shift[n:])
 
 
 @mesh_first(fill={'edges': 'edges', 'boundary_mask': 'boundary_vertex_mask'})
@@ -486,19 +525,21 @@ def optimize_normals(
     # initial normals unchanged.
     try:
         # the residual coefficients at e0: all of D = ∂r/∂e for Eqs. 7* and 11 (linear in e), the first
-        # step's for Eq. 7 (then recomputed at every step)
+        # step's for Eq. 7 (then recomputed at every step). The normals are kept planar (3×V: one
+        # contiguous row per coordinate), and D's columns match (i + d·V).
+        e0T = np.ascontiguousarray(e0.T)
         idx0, coeff0 = _coefficients(a, faces, e0, version, edges, cancel)
         jac_cache: dict = {}
-        D = _linear_jacobian(idx0, coeff0, V, cancel, jac_cache)
+        D = _linear_jacobian(idx0, coeff0, V, cancel, jac_cache, planar=True)
         if version == 1:
-            def residual(e):
-                return residuals_v1(a, faces, e)
+            def residual(eT):
+                return residuals_v1(a, faces, eT.T)
         else:
-            def residual(e):
-                return D @ e.reshape(-1)  # Eqs. 7* and 11 are linear: r = D e
+            def residual(eT):
+                return D @ eT.reshape(-1)  # Eqs. 7* and 11 are linear: r = D e
 
         # Few CG iterations expected (μ large against JᵀJ): the normal matrix is applied through D and
-        # the tangent bases (nothing assembled per step) in the mesh's order. Many: the reduced Jacobian
+        # the tangent frames (nothing assembled per step) in the mesh's order. Many: the reduced Jacobian
         # is assembled, with the unknowns in reverse Cuthill-McKee order and the residuals sorted by
         # their first unknown (the sparse products then touch memory nearly in order: ~1.5x faster CG
         # on scrambled meshes).
@@ -531,18 +572,28 @@ def optimize_normals(
                               converged=False, cancelled=True, flipped=np.zeros(V, dtype=bool),
                               regularization=mu, free_boundary=bool(free_boundary), history=[])
 
-    def at_slots(X):
-        return X if sel is None else X[sel]
+    def at_slots(X):  # planar 3×V (or a per-vertex array) → the free vertices in slot order
+        return X if sel is None else X[..., sel]
 
-    def unit_error(e):
-        u = unit_residuals(e)
+    def unit_error(eT):
+        u = eT[0] * eT[0]
+        u += eT[1] * eT[1]
+        u += eT[2] * eT[2]
+        u -= 1.0
         return dot(u, u)
 
-    e = e0.copy()
-    r = residual(e)
+    def planar_dot(X, Y):
+        out = X[0] * Y[0]
+        out += X[1] * Y[1]
+        out += X[2] * Y[2]
+        return out
+
+    eT = e0T.copy()
+    e0s = at_slots(e0T)
+    r = residual(eT)
     c_now = c_initial = dot(r, r)
     phi = c_initial  # e = e0: no proximity term
-    history = [(c_initial, unit_error(e))]
+    history = [(c_initial, unit_error(eT))]
     damping = 0.0 if version != 1 else 1e-6
     cg_total = 0
     converged = cancelled = False
@@ -554,21 +605,21 @@ def optimize_normals(
             if _is_cancelled(cancel):
                 raise Cancelled
             if version == 1 and it > 0:  # Eq. 7 is not linear: D at the current normals
-                idx, coeff = _coefficients(a, faces, e, version, edges, cancel)
-                D = _linear_jacobian(idx, coeff, V, cancel, jac_cache)
+                idx, coeff = _coefficients(a, faces, eT.T, version, edges, cancel)
+                D = _linear_jacobian(idx, coeff, V, cancel, jac_cache, planar=True)
                 jac_cache["idx"], jac_cache["coeff"] = (idx, coeff) if row_order is None else (
                     idx[row_order], coeff[row_order])
                 if _is_cancelled(cancel):
                     raise Cancelled
             # the gradient (halved) of Φ at the free vertices, Hs = (Dᵀ r + μ (e − e0))_s; its tangent part
-            # P = Hs − (e·Hs) e gives the convergence test without tangent bases
-            es = at_slots(e)
-            ds = es - at_slots(e0)
-            Hs = at_slots((D.T @ r).reshape(V, 3))  # D's rows in the mesh's order, as r
+            # P = Hs − (e·Hs) e gives the convergence test without tangent frames
+            es = at_slots(eT)
+            ds = es - e0s
+            Hs = at_slots((D.T @ r).reshape(3, V))  # D's rows in the mesh's order, as r
             if mu:
                 Hs += mu * ds
-            lam = np.einsum("vd,vd->v", es, Hs)
-            P = Hs - lam[:, None] * es
+            lam = planar_dot(es, Hs)
+            P = Hs - lam * es
             gn = float(np.sqrt(dot(P.reshape(-1), P.reshape(-1))))
 
             def cb(_xk):
@@ -588,16 +639,18 @@ def optimize_normals(
                 break
             if _is_cancelled(cancel):
                 raise Cancelled
-            T = tangent_bases(e)
-            Ts = at_slots(T)
-            g = _tangent_coordinates(Ts, Hs)
+            F = tangent_frames(eT)
+            Fs = at_slots(F)
+            g = _planar_tangent(Fs, Hs)  # [x_1 | x_2] per free vertex
+            n_free = Fs.shape[2]
             if matrix_free:
                 if version == 1 and it > 0:
                     moments = _vertex_moments(jac_cache["idx"], jac_cache["coeff"], V, cancel)
-                A = _TangentNormalMatrix(D, Ts, sel, tuple(at_slots(m) for m in moments), mu)
-            else:
-                JT = _reduced_jacobian(a, faces, e, version, edges, T, free_index, row_order, jac_cache, cancel,
-                                       coefficients=(jac_cache["idx"], jac_cache["coeff"]))
+                A = _TangentNormalMatrix(D, Fs, sel, tuple(at_slots(m) for m in moments), mu)
+            else:  # assembled: the unknowns interleaved (x_1, x_2 of a vertex side by side)
+                g = g.reshape(2, n_free).T.reshape(-1)
+                JT = _reduced_jacobian(a, faces, eT.T, version, edges, None, free_index, row_order, jac_cache,
+                                       cancel, coefficients=(jac_cache["idx"], jac_cache["coeff"]), frames=F)
                 if _is_cancelled(cancel):  # building J is the longest stretch between CG iterations
                     raise Cancelled
                 A = _NormalMatrix(JT, mu)
@@ -607,7 +660,7 @@ def optimize_normals(
                 A.shift += damping * A.mean_diagonal()
             if hessian == "riemannian" and version != 1:
                 # Weingarten term of the sphere constraint: λ_i = e_i · (Dᵀ r + μ (e − e0))_i
-                A.shift -= np.repeat(np.minimum(lam, 0.5 * mu), 2)
+                A.shift -= A.vertex_shift(np.minimum(lam, 0.5 * mu))
             M = A.preconditioner(preconditioner, cancel)
             if _is_cancelled(cancel):
                 raise Cancelled
@@ -619,20 +672,22 @@ def optimize_normals(
             else:
                 rtol, atol = forcing, 0.1 * gradient_tolerance * g_first
             x = conjugate_gradients(A, -g, M, rtol=rtol, atol=atol, callback=cb).x
-            step_s = _from_tangent_coordinates(Ts, x)
+            if not matrix_free:
+                x = x.reshape(n_free, 2).T.reshape(-1)
+            step_s = _planar_from_tangent(Fs, x)
             # Backtracking on the retracted step (rarely needed: versions 2/3 are nearly quadratic).
             alpha = 1.0
             while True:
                 moved = es + alpha * step_s if alpha != 1.0 else es + step_s
-                moved /= np.sqrt(np.einsum("ij,ij->i", moved, moved))[:, None]
+                moved /= np.sqrt(planar_dot(moved, moved))
                 if sel is None:
                     e_new = moved
                 else:
-                    e_new = e.copy()
-                    e_new[sel] = moved
+                    e_new = eT.copy()
+                    e_new[:, sel] = moved
                 r_new = residual(e_new)
                 c_new = dot(r_new, r_new)
-                d_new = moved - at_slots(e0)
+                d_new = moved - e0s
                 phi_new = c_new + mu * dot(d_new.reshape(-1), d_new.reshape(-1))
                 if phi_new <= phi or alpha < 0.1:
                     break
@@ -642,8 +697,8 @@ def optimize_normals(
                 break
             it += 1
             rel = (phi - phi_new) / max(phi, 1e-300)
-            e, r, phi, c_now = e_new, r_new, phi_new, c_new
-            cn = (c_now, unit_error(e))
+            eT, r, phi, c_now = e_new, r_new, phi_new, c_new
+            cn = (c_now, unit_error(eT))
             history.append(cn)
             if progress is not None:
                 progress(Progress(it, max_iterations, cn[0], cn[1], phi, time.perf_counter() - t0))
@@ -651,12 +706,13 @@ def optimize_normals(
                 converged = True
     except Cancelled:
         cancelled = True
-    flipped = np.einsum("ij,ij->i", e, e0) < 0.0
+    e = np.ascontiguousarray(eT.T)
+    flipped = planar_dot(eT, e0T) < 0.0
     return OptimizeReport(
         normals=e,
         version=int(version),
         c=c_now,
-        n=unit_error(e),
+        n=unit_error(eT),
         c_initial=c_initial,
         iterations=it,
         seconds=time.perf_counter() - t0,

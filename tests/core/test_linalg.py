@@ -252,26 +252,45 @@ def test_matrix_free_normal_matrix_equals_the_assembled_one(version, open_mesh):
     # closed: every vertex free in the mesh's order (no gathers); open: fixed boundary, scrambled slots
     mesh = S.saddle_mesh(12) if open_mesh else _irregular_ellipsoid(300)
     a, e, T, slots, free_index = _frame_setup(mesh, version, scrambled_slots=open_mesh)
-    V = len(a)
+    V, n = len(a), slots.size
     J = _reduced_jacobian(a, mesh.faces, e, version, mesh.edges, T, free_index)
     idx, coeff = residual_coefficients(a, mesh.faces, e, version, mesh.edges)
     D = _linear_jacobian(idx, coeff, V)
+    Dp = _linear_jacobian(idx, coeff, V, planar=True)
+    # the planar D is D with its columns 3i + d moved to i + d·V
+    perm = (3 * np.arange(V)[None, :] + np.arange(3)[:, None]).reshape(-1)
+    np.testing.assert_array_equal(Dp.toarray(), D.toarray()[:, perm])
     # J = D · blockdiag(T_vᵀ) on the free columns
-    B = sp.lil_matrix((3 * V, 2 * slots.size))
+    B = sp.lil_matrix((3 * V, 2 * n))
     for s, v in enumerate(slots):
         B[3 * v:3 * v + 3, 2 * s:2 * s + 2] = T[v].T
     np.testing.assert_allclose(J.toarray(), (D @ B.tocsr()).toarray(), rtol=0, atol=1e-14)
-    shift = np.random.default_rng(1).uniform(0.5, 2.0, 2 * slots.size)
-    sel = None if not open_mesh else slots
+    # the same frames planar give the same J
+    F = L.tangent_frames(e.T)
+    np.testing.assert_array_equal(F, T.transpose(1, 2, 0))
+    Jf = _reduced_jacobian(a, mesh.faces, e, version, mesh.edges, None, free_index, frames=F)
+    np.testing.assert_array_equal(Jf.toarray(), J.toarray())
+    shift = np.random.default_rng(1).uniform(0.5, 2.0, 2 * n)  # interleaved (x_1, x_2 per vertex)
+    planar = np.concatenate([shift[0::2], shift[1::2]])
     A = _NormalMatrix(J, shift)
-    F = _TangentNormalMatrix(D, T[slots], sel, tuple(m[slots] for m in _vertex_moments(idx, coeff, V)), shift)
-    x = np.random.default_rng(2).standard_normal(2 * slots.size)
+    Fm = _TangentNormalMatrix(Dp, F[:, :, slots], None if not open_mesh else slots,
+                              tuple(m[slots] for m in _vertex_moments(idx, coeff, V)), planar)
+    x = np.random.default_rng(2).standard_normal(2 * n)
     ref = A @ x
-    np.testing.assert_allclose(F @ x, ref, rtol=0, atol=1e-12 * np.abs(ref).max())
-    np.testing.assert_allclose(F.blocks(), A.blocks(), rtol=0, atol=1e-12 * np.abs(A.blocks()).max())
-    assert F.mean_diagonal() == pytest.approx(A.mean_diagonal(), rel=1e-12)
+    got = Fm @ np.concatenate([x[0::2], x[1::2]])
+    np.testing.assert_allclose(np.stack([got[:n], got[n:]], 1).reshape(-1), ref, rtol=0,
+                               atol=1e-12 * np.abs(ref).max())
+    np.testing.assert_allclose(Fm.blocks(), A.blocks(), rtol=0, atol=1e-12 * np.abs(A.blocks()).max())
+    assert Fm.mean_diagonal() == pytest.approx(A.mean_diagonal(), rel=1e-12)
+    w = np.arange(n, dtype=float)
+    np.testing.assert_array_equal(A.vertex_shift(w)[0::2], w)
+    np.testing.assert_array_equal(Fm.vertex_shift(w)[n:], w)
+    # the planar block-Jacobi preconditioner is the interleaved one, reordered
+    y = A.preconditioner("block-jacobi")(x)
+    yp = Fm.preconditioner("block-jacobi")(np.concatenate([x[0::2], x[1::2]]))
+    np.testing.assert_allclose(np.stack([yp[:n], yp[n:]], 1).reshape(-1), y, rtol=0, atol=1e-12 * np.abs(y).max())
     with pytest.raises(ValueError, match="block-Jacobi"):
-        F.preconditioner("cholesky")
+        Fm.preconditioner("cholesky")
 
 
 @pytest.mark.parametrize("version", [1, 2, 3])
@@ -303,20 +322,20 @@ def test_cg_prediction_bounds_the_spectrum_and_the_plain_cg_iterations(version, 
     assert _predicted_cg_iterations(moments, idx.shape[1], fixed, 0.0, 1e-5) == float("inf")
 
 
-def test_tangent_coordinates_round_trip_and_equal_the_bases_products():
-    from congviz.core.optimize import _from_tangent_coordinates, _tangent_coordinates
+def test_planar_tangent_coordinates_round_trip_and_equal_the_bases_products():
+    from congviz.core.optimize import _planar_from_tangent, _planar_tangent
 
     rng = np.random.default_rng(4)
     T = L.tangent_bases(rng.standard_normal((200, 3)))
+    F = T.transpose(1, 2, 0).copy()
     X = rng.standard_normal((200, 3))
-    x = _tangent_coordinates(T, X)
-    np.testing.assert_allclose(x, np.einsum("vkd,vd->vk", T, X).reshape(-1), rtol=0, atol=1e-15)
-    np.testing.assert_allclose(_from_tangent_coordinates(T, x), np.einsum("vk,vkd->vd", x.reshape(-1, 2), T),
-                               rtol=0, atol=1e-15)
+    x = _planar_tangent(F, X.T.copy())
+    np.testing.assert_allclose(x, np.einsum("vkd,vd->kv", T, X).reshape(-1), rtol=0, atol=1e-15)
+    back = _planar_from_tangent(F, x).T
+    np.testing.assert_allclose(back, np.einsum("kv,vkd->vd", x.reshape(2, -1), T), rtol=0, atol=1e-15)
     # back and forth is the projection onto the tangent planes
     u = np.cross(T[:, 0], T[:, 1])
-    np.testing.assert_allclose(_from_tangent_coordinates(T, x), X - np.einsum("vd,vd->v", X, u)[:, None] * u,
-                               rtol=0, atol=1e-14)
+    np.testing.assert_allclose(back, X - np.einsum("vd,vd->v", X, u)[:, None] * u, rtol=0, atol=1e-14)
 
 
 def test_tangent_bases_keep_their_helper_axis_and_scale_free_input():
