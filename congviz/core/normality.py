@@ -70,14 +70,54 @@ def residuals_v2(a, faces, e) -> np.ndarray:
     return np.einsum("fcd,fcd->f", G, e[faces])
 
 
+def _v1_terms(G, E, coefficients=False):
+    """Eq. 7 from the version-2 coefficients ``G`` and the corner normals ``E`` (both ``F×3×3``):
+    the residual per face and, with ``coefficients``, ``∂r/∂e_c`` (:func:`jacobian_v1`).
+
+    Per coordinate (1-D loops over the faces): ``m = Σ_c E_c``, ``n = m/|m|``,
+    ``r = Σ_c <G_c, E_c> − Σ_c <G_c, n><E_c, n>``; ``∂r/∂e_c = G_c − <G_c, n> n − 2 (I − n nᵀ) S n / |m|``
+    with ``S = sym(Σ_c G_c E_cᵀ)``.
+    """
+    Gp, Ep = np.ascontiguousarray(G.transpose(1, 2, 0)), np.ascontiguousarray(E.transpose(1, 2, 0))
+    g = [[Gp[c, d] for d in range(3)] for c in range(3)]  # contiguous rows: one pass of the memory each
+    q = [[Ep[c, d] for d in range(3)] for c in range(3)]
+    m = [q[0][d] + q[1][d] + q[2][d] for d in range(3)]
+    mn = np.maximum(np.sqrt(m[0] * m[0] + m[1] * m[1] + m[2] * m[2]), _EPS)
+    inv = 1.0 / mn
+    n = [m[d] * inv for d in range(3)]
+
+    def proj(x):  # <x, n>
+        out = x[0] * n[0]
+        out += x[1] * n[1]
+        out += x[2] * n[2]
+        return out
+
+    gn = [proj(g[c]) for c in range(3)]
+    r = np.zeros(G.shape[0])
+    for c in range(3):
+        for d in range(3):
+            r += g[c][d] * q[c][d]
+        r -= gn[c] * proj(q[c])
+    if not coefficients:
+        return r
+    # M = Σ_c G_c E_cᵀ, Sn = sym(M) n
+    M = [[g[0][i] * q[0][j] + g[1][i] * q[1][j] + g[2][i] * q[2][j] for j in range(3)] for i in range(3)]
+    Sn = [0.5 * ((M[i][0] + M[0][i]) * n[0] + (M[i][1] + M[1][i]) * n[1] + (M[i][2] + M[2][i]) * n[2])
+          for i in range(3)]
+    sn = proj(Sn)
+    w = [(Sn[d] - sn * n[d]) * (2.0 * inv) for d in range(3)]
+    out = np.empty_like(Gp)
+    for c in range(3):
+        for d in range(3):
+            o = out[c, d]
+            np.subtract(g[c][d], gn[c] * n[d], out=o)
+            o -= w[d]
+    return r, np.ascontiguousarray(out.transpose(2, 0, 1))
+
+
 def residuals_v1(a, faces, e) -> np.ndarray:
     """Eq. 7 per face (projection along the barycenter line)."""
-    G = _opposite_edges(a, faces)
-    E = e[faces]
-    m = E.sum(axis=1)
-    n = m / np.maximum(np.linalg.norm(m, axis=1, keepdims=True), _EPS)
-    r2 = np.einsum("fcd,fcd->f", G, E)
-    return r2 - np.einsum("fc,fc->f", np.einsum("fcd,fd->fc", G, n), np.einsum("fcd,fd->fc", E, n))
+    return _v1_terms(_opposite_edges(a, faces), np.take(np.asarray(e, dtype=np.float64), faces, axis=0))
 
 
 def residuals_v3(a, edges, e) -> np.ndarray:
@@ -179,15 +219,8 @@ def residual_coefficients(a, faces, e, version: int = 2, edges=None):
 
 
 def _coefficients_v1(a, faces, e) -> np.ndarray:
-    G = _opposite_edges(a, faces)
-    E = e[faces]
-    m = E.sum(axis=1)
-    mn = np.maximum(np.linalg.norm(m, axis=1), _EPS)
-    n = m / mn[:, None]
-    M = np.einsum("fci,fcj->fij", G, E)
-    Sn = 0.5 * (np.einsum("fij,fj->fi", M, n) + np.einsum("fji,fj->fi", M, n))
-    w = Sn - np.einsum("fi,fi->f", Sn, n)[:, None] * n
-    return G - np.einsum("fcd,fd->fc", G, n)[:, :, None] * n[:, None, :] - (2.0 / mn)[:, None, None] * w[:, None, :]
+    return _v1_terms(_opposite_edges(a, faces), np.take(np.asarray(e, dtype=np.float64), faces, axis=0),
+                     coefficients=True)[1]
 
 
 def jacobian_v3(a, edges, n_vertices=None) -> sp.csr_matrix:

@@ -533,7 +533,7 @@ def optimize_normals(
         D = _linear_jacobian(idx0, coeff0, V, cancel, jac_cache, planar=True)
         if version == 1:
             def residual(eT):
-                return residuals_v1(a, faces, eT.T)
+                return residuals_v1(a, faces, np.ascontiguousarray(eT.T))  # (gathers of rows: AoS)
         else:
             def residual(eT):
                 return D @ eT.reshape(-1)  # Eqs. 7* and 11 are linear: r = D e
@@ -605,7 +605,7 @@ def optimize_normals(
             if _is_cancelled(cancel):
                 raise Cancelled
             if version == 1 and it > 0:  # Eq. 7 is not linear: D at the current normals
-                idx, coeff = _coefficients(a, faces, eT.T, version, edges, cancel)
+                idx, coeff = _coefficients(a, faces, np.ascontiguousarray(eT.T), version, edges, cancel)
                 D = _linear_jacobian(idx, coeff, V, cancel, jac_cache, planar=True)
                 jac_cache["idx"], jac_cache["coeff"] = (idx, coeff) if row_order is None else (
                     idx[row_order], coeff[row_order])
