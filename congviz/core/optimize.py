@@ -427,11 +427,13 @@ class _TangentNormalMatrix(_NormalMatrix):
     def __matmul__(self, p: np.ndarray) -> np.ndarray:
         X = _planar_from_tangent(self.F, p)
         if self.sel is not None:
-            full = np.zeros((3, self.V))
-            full[:, self.sel] = X
-            X = full
+            if not hasattr(self, "_full"):
+                self._full = np.zeros((3, self.V))  # the fixed vertices' entries stay 0
+            for d in range(3):
+                self._full[d][self.sel] = X[d]
+            X = self._full
         G = (self.DT @ (self.D @ X.reshape(-1))).reshape(3, -1)
-        out = _planar_tangent(self.F, G if self.sel is None else G[:, self.sel])
+        out = _planar_tangent(self.F, G if self.sel is None else np.take(G, self.sel, axis=1))
         out += self.shift * p
         return out
 
@@ -573,7 +575,7 @@ def optimize_normals(
                               regularization=mu, free_boundary=bool(free_boundary), history=[])
 
     def at_slots(X):  # planar 3×V (or a per-vertex array) → the free vertices in slot order
-        return X if sel is None else X[..., sel]
+        return X if sel is None else np.take(X, sel, axis=-1)
 
     def unit_error(eT):
         u = eT[0] * eT[0]
@@ -684,7 +686,8 @@ def optimize_normals(
                     e_new = moved
                 else:
                     e_new = eT.copy()
-                    e_new[:, sel] = moved
+                    for d in range(3):
+                        e_new[d][sel] = moved[d]
                 r_new = residual(e_new)
                 c_new = dot(r_new, r_new)
                 d_new = moved - e0s
