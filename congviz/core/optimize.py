@@ -195,8 +195,12 @@ def _bandwidth_order(faces, free, V, cancel=None) -> np.ndarray:
 
 def _residual_order(idx, free_index) -> np.ndarray:
     """Residual rows sorted by the smallest unknown they involve."""
-    fi = free_index[idx]
-    key = np.where(fi >= 0, fi, np.iinfo(np.int64).max).min(axis=1)
+    big = np.iinfo(np.int64).max
+    key = None
+    for c in range(idx.shape[1]):  # per column: 1-D loops over the rows
+        fi = np.take(free_index, idx[:, c])
+        fi = np.where(fi >= 0, fi, big)
+        key = fi if key is None else np.minimum(key, fi)
     return np.argsort(key, kind="stable")
 
 
@@ -559,7 +563,7 @@ def optimize_normals(
             free_index[slots] = np.arange(slots.size)
             row_order = _residual_order(idx0, free_index)
             _setup_poll(cancel)
-            jac_cache["idx"], jac_cache["coeff"] = idx0[row_order], coeff0[row_order]
+            jac_cache["idx"], jac_cache["coeff"] = np.take(idx0, row_order, axis=0), np.take(coeff0, row_order, axis=0)
         else:
             slots, row_order = free, None
             free_index = np.full(V, -1, dtype=np.int64)
@@ -610,7 +614,7 @@ def optimize_normals(
                 idx, coeff = _coefficients(a, faces, np.ascontiguousarray(eT.T), version, edges, cancel)
                 D = _linear_jacobian(idx, coeff, V, cancel, jac_cache, planar=True)
                 jac_cache["idx"], jac_cache["coeff"] = (idx, coeff) if row_order is None else (
-                    idx[row_order], coeff[row_order])
+                    np.take(idx, row_order, axis=0), np.take(coeff, row_order, axis=0))
                 if _is_cancelled(cancel):
                     raise Cancelled
             # the gradient (halved) of Φ at the free vertices, Hs = (Dᵀ r + μ (e − e0))_s; its tangent part
