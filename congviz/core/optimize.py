@@ -18,6 +18,11 @@ default on open meshes ("Degrees of freedom"). The linear systems (SPD, ``2V_fre
 solved inexactly by conjugate gradients (:mod:`congviz.core.linalg`) with a 2×2 block-Jacobi
 preconditioner (``preconditioner="cholesky"``: an exact sparse Cholesky factor instead, for
 reference solves; it blocks the interpreter while it factorises, see the README's Speed section).
+How the systems are applied is chosen from a bound on their condition (:func:`_predicted_cg_iterations`):
+when ``μ`` dominates ``JᵀJ`` (the clean-mesh default μ = 100: 2-8 CG iterations) through ``D = ∂r/∂e``
+and the tangent bases, with nothing assembled per step (:class:`_TangentNormalMatrix`); otherwise the
+reduced Jacobian is assembled with the unknowns in bandwidth order (:func:`_reduced_jacobian`). Both
+give the same steps up to round-off (tests/core/test_linalg.py, tests/core/test_optimize.py).
 
 :func:`project_to_normality` and :func:`exact_normal_congruence` (``exact_normality``) take the result to
 ``r = 0`` (μ → 0): minimum-norm Gauss-Newton on the constraint, moving the vertices too where the normals
@@ -37,18 +42,19 @@ from congviz.core.linalg import (
     Cancelled,
     SparseCholesky,
     block_jacobi,
+    block_jacobi_planar,
     conjugate_gradients,
     dot,
     is_cancelled,
     normal_matrix_lower,
     tangent_bases,
+    tangent_frames,
 )
 from congviz.core.mesh import half_edges_of
 from congviz.core.normality import (
     residual_coefficients,
     residuals_v1,
     unique_edges,
-    unit_residuals,
 )
 from congviz.core.signatures import mesh_first
 
@@ -109,6 +115,62 @@ _is_cancelled = is_cancelled
 _dot = dot
 
 
+#: Predicted CG iterations per Gauss-Newton step (:func:`_predicted_cg_iterations`) above which the
+#: unknowns are put in bandwidth order first (it costs about as much as 10-15 CG iterations and
+#: saves a third of each on a scrambled mesh; at μ = 100 CG needs 2-8 iterations and it never pays)
+ORDER_FROM_CG = 30
+
+
+def _mean_edge_length(a, edges) -> float:
+    """Mean length of the unique ``edges`` (the internal unit of length; computed per coordinate)."""
+    d = np.take(a, edges[:, 1], axis=0)
+    d -= np.take(a, edges[:, 0], axis=0)
+    return float(np.sqrt(np.einsum("ij,ij->i", d, d)).mean()) if len(d) else float("nan")
+
+
+def _predicted_cg_iterations(moments, per_row, fixed, mu_low, rtol) -> float:
+    """An upper estimate of the CG iterations of a Gauss-Newton system ``Jᵀ J + S`` (``S ≥ mu_low``).
+
+    With ``per_row`` coefficients per residual, ``(Σ_c y_c)² ≤ per_row Σ_c y_c²`` gives
+    ``|J x|² ≤ per_row Σ_v x_vᵀ T_v S_v T_vᵀ x_v``, so ``λ_max(Jᵀ J) ≤ per_row · max_v tr S_v``
+    (``S_v``: :func:`_vertex_moments`, over the free vertices); with ``κ ≤ 1 + λ_max/mu_low`` CG
+    reduces the error by ``2((√κ − 1)/(√κ + 1))^k``. It only chooses how the systems are applied
+    (:class:`_TangentNormalMatrix` or an assembled reduced Jacobian in bandwidth order): a
+    round-off difference, never another solution.
+    """
+    if not mu_low > 0:
+        return float("inf")
+    trace = moments[0] + moments[1] + moments[2]
+    q = np.sqrt(1.0 + per_row * float(trace[~fixed].max(initial=0.0)) / mu_low)
+    if q <= 1.0 + 1e-12:
+        return 1.0
+    return float(np.log(2.0 / rtol) / np.log((q + 1.0) / (q - 1.0)))
+
+
+def _planar_tangent(F, H) -> np.ndarray:
+    """``[H·t1 | H·t2]`` (``2n``): the tangent coordinates of the vectors ``H`` (``3×n``, planar) in the
+    frames ``F`` (``2×3×n``, :func:`~congviz.core.linalg.tangent_frames`)."""
+    n = H.shape[1]
+    out = np.empty(2 * n)
+    for k in range(2):
+        o = out[k * n:(k + 1) * n]
+        np.multiply(F[k, 0], H[0], out=o)
+        o += F[k, 1] * H[1]
+        o += F[k, 2] * H[2]
+    return out
+
+
+def _planar_from_tangent(F, x) -> np.ndarray:
+    """``3×n`` vectors ``x_1 t1 + x_2 t2`` from the planar tangent coordinates ``x = [x_1 | x_2]``."""
+    n = F.shape[2]
+    x1, x2 = x[:n], x[n:]
+    out = np.empty((3, n))
+    for d in range(3):
+        np.multiply(F[0, d], x1, out=out[d])
+        out[d] += F[1, d] * x2
+    return out
+
+
 def _setup_poll(cancel) -> None:
     if is_cancelled(cancel):
         raise Cancelled
@@ -133,8 +195,12 @@ def _bandwidth_order(faces, free, V, cancel=None) -> np.ndarray:
 
 def _residual_order(idx, free_index) -> np.ndarray:
     """Residual rows sorted by the smallest unknown they involve."""
-    fi = free_index[idx]
-    key = np.where(fi >= 0, fi, np.iinfo(np.int64).max).min(axis=1)
+    big = np.iinfo(np.int64).max
+    key = None
+    for c in range(idx.shape[1]):  # per column: 1-D loops over the rows
+        fi = np.take(free_index, idx[:, c])
+        fi = np.where(fi >= 0, fi, big)
+        key = fi if key is None else np.minimum(key, fi)
     return np.argsort(key, kind="stable")
 
 
@@ -148,58 +214,74 @@ def _coefficients(a, faces, e, version, edges, cancel=None):
     rows = edges if version == 3 else faces
     if len(rows) <= _ROW_BLOCK:
         return residual_coefficients(a, faces, e, version, edges)
-    idx, coeff = [], []
+    coeff = np.empty(rows.shape + (3,))  # idx is ``rows`` itself
     for s in range(0, len(rows), _ROW_BLOCK):
         if is_cancelled(cancel):
             raise Cancelled
         b = rows[s : s + _ROW_BLOCK]
-        i, c = residual_coefficients(a, b, e, version, b) if version == 3 else residual_coefficients(a, b, e, version)
-        idx.append(i)
-        coeff.append(c)
-    return np.concatenate(idx), np.concatenate(coeff)
+        coeff[s : s + _ROW_BLOCK] = (residual_coefficients(a, b, e, version, b) if version == 3
+                                     else residual_coefficients(a, b, e, version))[1]
+    return rows, coeff
 
 
-def _block_columns(idx, k, cancel=None, index_map=None):
+def _block_columns(idx, k, cancel=None, index_map=None, planar=None):
     """CSR column indices ``k·m(idx[q, c]) + d`` (``d < k``) of rows whose entries come ``k`` per
     index, and the matching ``indptr`` (``m`` = ``index_map``, default the identity), computed in
-    row blocks with a cancel poll each; int32 where they fit (no conversion in ``csr_matrix``)."""
+    row blocks with a cancel poll each; int32 where they fit (no conversion in ``csr_matrix``).
+    ``planar=n``: the columns ``m(idx[q, c]) + d·n`` instead (coordinate-major unknowns)."""
     R, C = idx.shape
     top = k * (int(idx.max(initial=0)) + 1) if index_map is None else k * (int(index_map.max(initial=0)) + 1)
+    if planar is not None:
+        top = max(top, k * int(planar))
     dt = np.int32 if max(top, C * k * R) < 2**31 - 1 else np.int64
     cols = np.empty((R, C, k), dtype=dt)
-    step = np.arange(k, dtype=dt)
     for s in range(0, R, _ROW_BLOCK):
         if is_cancelled(cancel):
             raise Cancelled
-        i = idx[s : s + _ROW_BLOCK]
-        i = i if index_map is None else index_map[i]
-        np.add((k * i).astype(dt)[:, :, None], step, out=cols[s : s + _ROW_BLOCK])
+        i = idx[s : s + _ROW_BLOCK].reshape(-1)
+        i = (i if index_map is None else np.take(index_map, i)).astype(dt)
+        if planar is None:
+            i *= k
+        out = cols[s : s + _ROW_BLOCK].reshape(-1, k)
+        for d in range(k):  # one long (strided) loop per d, not k-element inner loops
+            np.add(i, d if planar is None else d * planar, out=out[:, d])
     return cols.reshape(-1), np.arange(0, C * k * R + 1, C * k, dtype=dt)
 
 
-def _linear_jacobian(idx, coeff, V, cancel=None) -> sp.csr_matrix:
+def _linear_jacobian(idx, coeff, V, cancel=None, cache=None, planar=False) -> sp.csr_matrix:
     """``∂r/∂e`` (``R × 3V``, CSR built directly) from the compact form of :func:`residual_coefficients`.
 
     Equals :func:`jacobian_v2` / :func:`jacobian_v3` (tests/core/test_linalg.py) without their
-    COO → CSR conversion, which is the slowest part of the set-up at 1M faces.
+    COO → CSR conversion, which is the slowest part of the set-up at 1M faces. ``cache`` (a dict)
+    keeps the column pattern for later calls with the same ``idx`` (version 1, every step).
+    ``planar``: columns ``i + d·V`` (``e`` as the rows of a ``3×V`` array) instead of ``3 i + d``.
     """
     R, C = idx.shape
-    cols, indptr = _block_columns(idx, 3, cancel)
+    if cache is not None and "dcols" in cache:
+        cols, indptr = cache["dcols"]
+    else:
+        cols, indptr = _block_columns(idx, 3, cancel, planar=V if planar else None)
+        if cache is not None:
+            cache["dcols"] = cols, indptr
     return sp.csr_matrix((np.ascontiguousarray(coeff, dtype=float).reshape(-1), cols, indptr), shape=(R, 3 * V))
 
 
 def _reduced_jacobian(a, faces, e, version, edges, T, free_index, row_order=None, cache=None,
-                      cancel=None) -> sp.csr_matrix:
+                      cancel=None, coefficients=None, frames=None) -> sp.csr_matrix:
     """``∂r/∂x`` for the tangent coordinates ``x`` of the free vertices (``e_v + T_v x_v``).
 
     Built directly in CSR form from :func:`residual_coefficients` (no sparse-sparse products,
     which are slow and hold the GIL for long, stalling the app's event loop); rows in
     ``row_order`` when given. ``cache`` (a dict kept by the caller over the Gauss-Newton steps)
     keeps the sparsity pattern, and for versions 2 and 3 (linear in ``e``) the coefficients.
-    ``cancel`` is polled between blocks of rows (:class:`Cancelled`).
+    ``cancel`` is polled between blocks of rows (:class:`Cancelled`). ``coefficients``: the
+    ``(idx, coeff)`` of :func:`residual_coefficients` at ``e`` already in ``row_order`` (version 1).
+    ``frames``: the bases in planar form (:func:`~congviz.core.linalg.tangent_frames`) instead of ``T``.
     """
     cache = {} if cache is None else cache
-    if "idx" not in cache or version == 1:
+    if coefficients is not None:
+        cache["idx"], cache["coeff"] = coefficients
+    elif "idx" not in cache or version == 1:
         idx, coeff = _coefficients(a, faces, e, version, edges, cancel)
         if row_order is not None:
             idx, coeff = idx[row_order], coeff[row_order]
@@ -208,15 +290,24 @@ def _reduced_jacobian(a, faces, e, version, edges, T, free_index, row_order=None
     R, C = idx.shape
     if "cols" not in cache:
         cache["fixed"] = free_index[idx] < 0
+        cache["any_fixed"] = bool(cache["fixed"].any())
         cache["cols"], cache["indptr"] = _block_columns(idx, 2, cancel, np.maximum(free_index, 0))
         cache["nf"] = int((free_index >= 0).sum())
     data = np.empty((R, C, 2))
-    for s in range(0, R, _ROW_BLOCK):  # in blocks: a cancel point each, and T[idx] stays small
+    Tk = T.reshape(-1, 6).T if frames is None else frames.reshape(6, -1)  # Tk[j]: component j of every basis
+    for s in range(0, R, _ROW_BLOCK):  # in blocks: a cancel point each
         if is_cancelled(cancel):
             raise Cancelled
-        b = slice(s, s + _ROW_BLOCK)
-        np.einsum("rcd,rckd->rck", coeff[b], T[idx[b]], out=data[b])  # R×C×2
-    data[cache["fixed"]] = 0.0
+        i = idx[s : s + _ROW_BLOCK].reshape(-1)
+        g = coeff[s : s + _ROW_BLOCK].reshape(-1, 3)
+        out = data[s : s + _ROW_BLOCK].reshape(-1, 2)
+        for k in range(2):  # data[q, c, k] = coeff[q, c] · T[idx[q, c], k], per coordinate
+            o = out[:, k]
+            np.multiply(g[:, 0], np.take(Tk[3 * k], i), out=o)
+            o += g[:, 1] * np.take(Tk[3 * k + 1], i)
+            o += g[:, 2] * np.take(Tk[3 * k + 2], i)
+    if cache["any_fixed"]:
+        data[cache["fixed"]] = 0.0
     return sp.csr_matrix((data.reshape(-1), cache["cols"], cache["indptr"]), shape=(R, 2 * cache["nf"]))
 
 
@@ -243,19 +334,118 @@ class _NormalMatrix:
     def mean_diagonal(self) -> float:
         return float(np.mean(np.r_[self.b00, self.b11])) if self.b00.size else 0.0
 
+    def vertex_shift(self, w) -> np.ndarray:
+        """The per-vertex ``w`` (slot order) on both unknowns of each vertex, in this matrix's layout."""
+        return np.repeat(w, 2)
+
     def __matmul__(self, p: np.ndarray) -> np.ndarray:
         return self.JT @ (self.J @ p) + self.shift * p
 
     def blocks(self) -> np.ndarray:
         """``n×2×2`` diagonal blocks of the matrix."""
         s = self.shift.reshape(-1, 2)
-        return np.stack([np.stack([self.b00 + s[:, 0], self.b01], -1),
-                         np.stack([self.b01, self.b11 + s[:, 1]], -1)], -2)
+        B = np.empty((len(self.b00), 2, 2))
+        np.add(self.b00, s[:, 0], out=B[:, 0, 0])
+        np.add(self.b11, s[:, 1], out=B[:, 1, 1])
+        B[:, 0, 1] = self.b01
+        B[:, 1, 0] = self.b01
+        return B
 
     def preconditioner(self, kind: str, cancel=None):
         if kind == "cholesky":
             return SparseCholesky(normal_matrix_lower(self.J, self.shift), cancel=cancel)
         return block_jacobi(self.blocks())
+
+
+def _vertex_moments(idx, coeff, V, cancel=None) -> tuple[np.ndarray, ...]:
+    """``S_v = Σ coeff[q, c] coeff[q, c]ᵀ`` over the entries with ``idx[q, c] = v``: its six
+    components ``(xx, yy, zz, xy, xz, yz)``, each of length ``V``. With the tangent basis ``T_v``,
+    ``T_v S_v T_vᵀ`` is the 2×2 diagonal block of ``Jᵀ J`` (``J = ∂r/∂x``, :class:`_TangentNormalMatrix`)."""
+    i = idx.reshape(-1)
+    g = coeff.reshape(-1, 3)
+    out = []
+    for p, q in ((0, 0), (1, 1), (2, 2), (0, 1), (0, 2), (1, 2)):
+        if is_cancelled(cancel):  # a poll between the sums (~30 ms each at 1M faces)
+            raise Cancelled
+        out.append(np.bincount(i, g[:, p] * g[:, q], minlength=V))
+    return tuple(out)
+
+
+class _TangentNormalMatrix(_NormalMatrix):
+    """``Jᵀ J + diag(shift)`` with ``J = ∂r/∂x = D · blockdiag(T_vᵀ)`` never built: ``D = ∂r/∂e``
+    (``R × 3V``, CSR, planar columns ``i + d·V``: :func:`_linear_jacobian`) and the tangent frames
+    ``F`` (``2×3×n``, planar: :func:`~congviz.core.linalg.tangent_frames`) of the free vertices
+    (``sel``: their vertex indices in slot order, ``None`` for all vertices in order). The unknowns
+    are planar too, ``x = [x_1 | x_2]``. ``moments`` (:func:`_vertex_moments` at the free vertices)
+    give the 2×2 diagonal blocks ``T_v S_v T_vᵀ``.
+
+    Each product costs two matvecs with ``D`` (3 entries per coefficient instead of ``J``'s 2) but
+    nothing is assembled per Gauss-Newton step: the cheaper choice when CG needs few iterations.
+    Same matrix as :class:`_NormalMatrix` of :func:`_reduced_jacobian` up to the order of the
+    unknowns (tests/core/test_linalg.py).
+    """
+
+    def __init__(self, D: sp.csr_matrix, F: np.ndarray, sel, moments, shift):
+        self.D, self.DT, self.F, self.sel = D, D.T, F, sel
+        self.V = D.shape[1] // 3
+        n = F.shape[2]
+        xx, yy, zz, xy, xz, yz = moments
+
+        def apply_S(u):  # S_v u_v per vertex, planar
+            sx = xx * u[0]
+            sx += xy * u[1]
+            sx += xz * u[2]
+            sy = xy * u[0]
+            sy += yy * u[1]
+            sy += yz * u[2]
+            sz = xz * u[0]
+            sz += yz * u[1]
+            sz += zz * u[2]
+            return sx, sy, sz
+
+        def inner(u, w):
+            out = u[0] * w[0]
+            out += u[1] * w[1]
+            out += u[2] * w[2]
+            return out
+
+        S1 = apply_S(F[0])
+        self.b00, self.b01 = inner(F[0], S1), inner(F[1], S1)
+        self.b11 = inner(F[1], apply_S(F[1]))
+        self.shift = np.broadcast_to(np.asarray(shift, dtype=float), (2 * n,)).copy()
+        self.shape = (2 * n, 2 * n)
+
+    def vertex_shift(self, w) -> np.ndarray:
+        return np.concatenate([w, w])
+
+    def blocks(self) -> np.ndarray:
+        """``n×2×2`` diagonal blocks of the matrix (per vertex, whatever the layout of the unknowns)."""
+        n = len(self.b00)
+        B = np.empty((n, 2, 2))
+        np.add(self.b00, self.shift[:n], out=B[:, 0, 0])
+        np.add(self.b11, self.shift[n:], out=B[:, 1, 1])
+        B[:, 0, 1] = self.b01
+        B[:, 1, 0] = self.b01
+        return B
+
+    def __matmul__(self, p: np.ndarray) -> np.ndarray:
+        X = _planar_from_tangent(self.F, p)
+        if self.sel is not None:
+            if not hasattr(self, "_full"):
+                self._full = np.zeros((3, self.V))  # the fixed vertices' entries stay 0
+            for d in range(3):
+                self._full[d][self.sel] = X[d]
+            X = self._full
+        G = (self.DT @ (self.D @ X.reshape(-1))).reshape(3, -1)
+        out = _planar_tangent(self.F, G if self.sel is None else np.take(G, self.sel, axis=1))
+        out += self.shift * p
+        return out
+
+    def preconditioner(self, kind: str, cancel=None):
+        if kind != "block-jacobi":
+            raise ValueError("the matrix-free normal matrix has the block-Jacobi preconditioner only")
+        n = len(self.b00)
+        return block_jacobi_planar(self.b00 + self.shift[:n], self.b01, self.b11 + self.shift[n:])
 
 
 @mesh_first(fill={'edges': 'edges', 'boundary_mask': 'boundary_vertex_mask'})
@@ -316,15 +506,14 @@ def optimize_normals(
     a = np.asarray(vertices, dtype=np.float64)
     faces = np.asarray(faces, dtype=np.int64)
     e_in = np.asarray(initial_normals, dtype=np.float64)
-    norms = np.linalg.norm(e_in, axis=1, keepdims=True)
+    norms = np.sqrt(np.einsum("ij,ij->i", e_in, e_in))[:, None]
     if not np.all(norms > 0) or not np.all(np.isfinite(e_in)):
         raise ValueError("initial normals must be finite and nonzero")
     # Unit vectors are taken as they are (so fixed boundary normals stay bit-identical).
     e0 = np.where(np.abs(norms - 1.0) < 1e-12, e_in, e_in / norms)
     V = a.shape[0]
     edges = unique_edges(faces) if edges is None else np.asarray(edges, dtype=np.int64)
-    scale = float(np.linalg.norm(a[edges[:, 1]] - a[edges[:, 0]], axis=1).mean())
-    a = a / scale
+    a = a / _mean_edge_length(a, edges)
     fixed = np.zeros(V, dtype=bool)
     if not free_boundary:
         if boundary_mask is None:  # the boundary of ``faces`` (never silently free)
@@ -341,45 +530,76 @@ def optimize_normals(
     # The set-up polls ``cancel`` too (it takes seconds at 1M faces): a cancel there returns the
     # initial normals unchanged.
     try:
-        if version == 1:
-            def residual(e):
-                return residuals_v1(a, faces, e)
-        else:
-            # Eqs. 7* and 11 are linear in e: one set of coefficients gives D and the reduced Jacobians
-            idx0, coeff0 = _coefficients(a, faces, e0, version, edges, cancel)
-            D = _linear_jacobian(idx0, coeff0, V, cancel)
-
-            def residual(e):
-                return D @ e.reshape(-1)  # Eqs. 7* and 11 are linear: r = D e
-
-        # Unknowns in reverse Cuthill-McKee order and residuals sorted by their first unknown: the
-        # sparse products then touch memory nearly in order (~1.5x faster CG on scrambled meshes).
-        _setup_poll(cancel)
-        slots = _bandwidth_order(faces, free, V, cancel)
-        _setup_poll(cancel)
-        free_index = np.full(V, -1, dtype=np.int64)
-        free_index[slots] = np.arange(slots.size)
-        row_order = _residual_order(faces if version != 3 else edges, free_index)
+        # the residual coefficients at e0: all of D = ∂r/∂e for Eqs. 7* and 11 (linear in e), the first
+        # step's for Eq. 7 (then recomputed at every step). The normals are kept planar (3×V: one
+        # contiguous row per coordinate), and D's columns match (i + d·V).
+        e0T = np.ascontiguousarray(e0.T)
+        idx0, coeff0 = _coefficients(a, faces, e0, version, edges, cancel)
         jac_cache: dict = {}
-        if version != 1:
-            _setup_poll(cancel)
-            jac_cache["idx"], jac_cache["coeff"] = idx0[row_order], coeff0[row_order]
-        _setup_poll(cancel)
+        D = _linear_jacobian(idx0, coeff0, V, cancel, jac_cache, planar=True)
+        if version == 1:
+            def residual(eT):
+                return residuals_v1(a, faces, np.ascontiguousarray(eT.T))  # (gathers of rows: AoS)
+        else:
+            def residual(eT):
+                return D @ eT.reshape(-1)  # Eqs. 7* and 11 are linear: r = D e
 
-        def objective(e, r):
-            d = e[free] - e0[free]
-            return float(r @ r + mu * np.einsum("ij,ij->", d, d))
+        # Few CG iterations expected (μ large against JᵀJ): the normal matrix is applied through D and
+        # the tangent frames (nothing assembled per step) in the mesh's order. Many: the reduced Jacobian
+        # is assembled, with the unknowns in reverse Cuthill-McKee order and the residuals sorted by
+        # their first unknown (the sparse products then touch memory nearly in order: ~1.5x faster CG
+        # on scrambled meshes).
+        _setup_poll(cancel)
+        mu_low = 0.5 * mu if hessian == "riemannian" and version != 1 else mu
+        moments = _vertex_moments(idx0, coeff0, V, cancel)  # constant for the linear residuals
+        _setup_poll(cancel)
+        long_cg = free.size >= 3 and _predicted_cg_iterations(moments, idx0.shape[1], fixed, mu_low,
+                                                              solver_rtol) > ORDER_FROM_CG
+        matrix_free = not long_cg and preconditioner == "block-jacobi"
+        if long_cg:
+            slots = _bandwidth_order(faces, free, V, cancel)
+            _setup_poll(cancel)
+            free_index = np.full(V, -1, dtype=np.int64)
+            free_index[slots] = np.arange(slots.size)
+            row_order = _residual_order(idx0, free_index)
+            _setup_poll(cancel)
+            jac_cache["idx"], jac_cache["coeff"] = np.take(idx0, row_order, axis=0), np.take(coeff0, row_order, axis=0)
+        else:
+            slots, row_order = free, None
+            free_index = np.full(V, -1, dtype=np.int64)
+            free_index[slots] = np.arange(slots.size)
+            jac_cache["idx"], jac_cache["coeff"] = idx0, coeff0
+        # ``sel``: the free vertices in slot order, or None when that is every vertex in order (no gathers)
+        sel = None if slots.size == V and row_order is None else slots
+        _setup_poll(cancel)
     except Cancelled:
         return OptimizeReport(normals=e0.copy(), version=int(version), c=float("nan"), n=float("nan"),
                               c_initial=float("nan"), iterations=0, seconds=time.perf_counter() - t0,
                               converged=False, cancelled=True, flipped=np.zeros(V, dtype=bool),
                               regularization=mu, free_boundary=bool(free_boundary), history=[])
 
-    e = e0.copy()
-    r = residual(e)
-    phi = objective(e, r)
-    c_initial = float(r @ r)
-    history = [(c_initial, float(np.sum(unit_residuals(e) ** 2)))]
+    def at_slots(X):  # planar 3×V (or a per-vertex array) → the free vertices in slot order
+        return X if sel is None else np.take(X, sel, axis=-1)
+
+    def unit_error(eT):
+        u = eT[0] * eT[0]
+        u += eT[1] * eT[1]
+        u += eT[2] * eT[2]
+        u -= 1.0
+        return dot(u, u)
+
+    def planar_dot(X, Y):
+        out = X[0] * Y[0]
+        out += X[1] * Y[1]
+        out += X[2] * Y[2]
+        return out
+
+    eT = e0T.copy()
+    e0s = at_slots(e0T)
+    r = residual(eT)
+    c_now = c_initial = dot(r, r)
+    phi = c_initial  # e = e0: no proximity term
+    history = [(c_initial, unit_error(eT))]
     damping = 0.0 if version != 1 else 1e-6
     cg_total = 0
     converged = cancelled = False
@@ -390,18 +610,23 @@ def optimize_normals(
         while not converged and it < max_iterations:
             if _is_cancelled(cancel):
                 raise Cancelled
-            T = tangent_bases(e)
-            if _is_cancelled(cancel):
-                raise Cancelled
-            Ts, ds = T[slots], e[slots] - e0[slots]  # the free vertices in slot order, gathered once
-            if version == 1:
-                JT = _reduced_jacobian(a, faces, e, version, edges, T, free_index, row_order, jac_cache, cancel)
-                g = JT.T @ r[row_order]
-            else:  # linear residual r = D e: the gradient needs no new Jacobian (cheap convergence test)
-                JT = None
-                Gs = (D.T @ r).reshape(V, 3)[slots]
-                g = np.einsum("vkd,vd->vk", Ts, Gs).reshape(-1)
-            g = g + mu * np.einsum("vkd,vd->vk", Ts, ds).reshape(-1)
+            if version == 1 and it > 0:  # Eq. 7 is not linear: D at the current normals
+                idx, coeff = _coefficients(a, faces, np.ascontiguousarray(eT.T), version, edges, cancel)
+                D = _linear_jacobian(idx, coeff, V, cancel, jac_cache, planar=True)
+                jac_cache["idx"], jac_cache["coeff"] = (idx, coeff) if row_order is None else (
+                    np.take(idx, row_order, axis=0), np.take(coeff, row_order, axis=0))
+                if _is_cancelled(cancel):
+                    raise Cancelled
+            # the gradient (halved) of Φ at the free vertices, Hs = (Dᵀ r + μ (e − e0))_s; its tangent part
+            # P = Hs − (e·Hs) e gives the convergence test without tangent frames
+            es = at_slots(eT)
+            ds = es - e0s
+            Hs = at_slots((D.T @ r).reshape(3, V))  # D's rows in the mesh's order, as r
+            if mu:
+                Hs += mu * ds
+            lam = planar_dot(es, Hs)
+            P = Hs - lam * es
+            gn = float(np.sqrt(dot(P.reshape(-1), P.reshape(-1))))
 
             def cb(_xk):
                 nonlocal cg_total
@@ -409,7 +634,6 @@ def optimize_normals(
                 if _is_cancelled(cancel):
                     raise Cancelled
 
-            gn = float(np.sqrt(dot(g, g)))
             if gn == 0.0:
                 converged = True
                 break
@@ -419,21 +643,30 @@ def optimize_normals(
                 # Versions 2 and 3 are quadratic up to the retraction: one step usually lands here.
                 converged = True
                 break
-            if JT is None:
-                if _is_cancelled(cancel):
-                    raise Cancelled
-                JT = _reduced_jacobian(a, faces, e, version, edges, T, free_index, row_order, jac_cache, cancel)
+            if _is_cancelled(cancel):
+                raise Cancelled
+            F = tangent_frames(eT)
+            Fs = at_slots(F)
+            g = _planar_tangent(Fs, Hs)  # [x_1 | x_2] per free vertex
+            n_free = Fs.shape[2]
+            if matrix_free:
+                if version == 1 and it > 0:
+                    moments = _vertex_moments(jac_cache["idx"], jac_cache["coeff"], V, cancel)
+                A = _TangentNormalMatrix(D, Fs, sel, tuple(at_slots(m) for m in moments), mu)
+            else:  # assembled: the unknowns interleaved (x_1, x_2 of a vertex side by side)
+                g = g.reshape(2, n_free).T.reshape(-1)
+                JT = _reduced_jacobian(a, faces, eT.T, version, edges, None, free_index, row_order, jac_cache,
+                                       cancel, coefficients=(jac_cache["idx"], jac_cache["coeff"]), frames=F)
                 if _is_cancelled(cancel):  # building J is the longest stretch between CG iterations
                     raise Cancelled
-            A = _NormalMatrix(JT, mu)
+                A = _NormalMatrix(JT, mu)
             if _is_cancelled(cancel):
                 raise Cancelled
             if damping:
                 A.shift += damping * A.mean_diagonal()
             if hessian == "riemannian" and version != 1:
                 # Weingarten term of the sphere constraint: λ_i = e_i · (Dᵀ r + μ (e − e0))_i
-                lam = np.einsum("vd,vd->v", e[slots], Gs + mu * ds)
-                A.shift -= np.repeat(np.minimum(lam, 0.5 * mu), 2)
+                A.shift -= A.vertex_shift(np.minimum(lam, 0.5 * mu))
             M = A.preconditioner(preconditioner, cancel)
             if _is_cancelled(cancel):
                 raise Cancelled
@@ -445,16 +678,24 @@ def optimize_normals(
             else:
                 rtol, atol = forcing, 0.1 * gradient_tolerance * g_first
             x = conjugate_gradients(A, -g, M, rtol=rtol, atol=atol, callback=cb).x
-            step = np.zeros((V, 3))
-            step[slots] = np.einsum("vk,vkd->vd", x.reshape(-1, 2), Ts)
+            if not matrix_free:
+                x = x.reshape(n_free, 2).T.reshape(-1)
+            step_s = _planar_from_tangent(Fs, x)
             # Backtracking on the retracted step (rarely needed: versions 2/3 are nearly quadratic).
             alpha = 1.0
             while True:
-                e_new = e.copy()
-                moved = e[free] + alpha * step[free]
-                e_new[free] = moved / np.linalg.norm(moved, axis=1, keepdims=True)
+                moved = es + alpha * step_s if alpha != 1.0 else es + step_s
+                moved /= np.sqrt(planar_dot(moved, moved))
+                if sel is None:
+                    e_new = moved
+                else:
+                    e_new = eT.copy()
+                    for d in range(3):
+                        e_new[d][sel] = moved[d]
                 r_new = residual(e_new)
-                phi_new = objective(e_new, r_new)
+                c_new = dot(r_new, r_new)
+                d_new = moved - e0s
+                phi_new = c_new + mu * dot(d_new.reshape(-1), d_new.reshape(-1))
                 if phi_new <= phi or alpha < 0.1:
                     break
                 alpha *= 0.5
@@ -463,21 +704,22 @@ def optimize_normals(
                 break
             it += 1
             rel = (phi - phi_new) / max(phi, 1e-300)
-            e, r, phi = e_new, r_new, phi_new
-            cn = (float(r @ r), float(np.sum(unit_residuals(e) ** 2)))
+            eT, r, phi, c_now = e_new, r_new, phi_new, c_new
+            cn = (c_now, unit_error(eT))
             history.append(cn)
             if progress is not None:
                 progress(Progress(it, max_iterations, cn[0], cn[1], phi, time.perf_counter() - t0))
-            if rel < tolerance or float(np.abs(step).max()) < 1e-10:
+            if rel < tolerance or float(np.abs(step_s).max(initial=0.0)) < 1e-10:
                 converged = True
     except Cancelled:
         cancelled = True
-    flipped = np.einsum("ij,ij->i", e, e0) < 0.0
+    e = np.ascontiguousarray(eT.T)
+    flipped = planar_dot(eT, e0T) < 0.0
     return OptimizeReport(
         normals=e,
         version=int(version),
-        c=float(r @ r),
-        n=float(np.sum(unit_residuals(e) ** 2)),
+        c=c_now,
+        n=unit_error(eT),
         c_initial=c_initial,
         iterations=it,
         seconds=time.perf_counter() - t0,
