@@ -111,6 +111,36 @@ def beta_angles(vertices: np.ndarray, faces: np.ndarray, normals: np.ndarray) ->
     return _beta_degrees(fn, _corner_sum(np.asarray(normals, dtype=np.float64), faces))
 
 
+def _rows_cross(x, y):
+    """Cross products of 3-vectors stored component-major (``x``, ``y``: three length-``F`` rows)."""
+    return (x[1] * y[2] - x[2] * y[1], x[2] * y[0] - x[0] * y[2], x[0] * y[1] - x[1] * y[0])
+
+
+def _rows_dot(x, y):
+    """Dot products of 3-vectors stored component-major."""
+    return x[0] * y[0] + x[1] * y[1] + x[2] * y[2]
+
+
+def _rows_eigvec(p, q, r, s, k, t1, t2):
+    """:func:`_eigvec3` with the 2×2 operators as their four entries and the frames component-major:
+    the unit eigenvector ``v1 t1 + v2 t2`` for the eigenvalue ``k``, as three rows."""
+    ap, bs = k - p, k - s
+    na, nb = np.sqrt(q * q + ap * ap), np.sqrt(bs * bs + r * r)
+    use_a = na >= nb
+    v0, v1 = np.where(use_a, q, bs), np.where(use_a, ap, r)
+    nv = np.maximum(na, nb)
+    tiny = ~(nv > 1e-12 * (np.abs(p) + np.abs(q) + np.abs(r) + np.abs(s) + _EPS))
+    v0, v1 = np.where(tiny, 1.0, v0), np.where(tiny, 0.0, v1)
+    nrm = np.sqrt(v0 * v0 + v1 * v1)
+    v0, v1 = v0 / nrm, v1 / nrm
+    return tuple(v0 * t1[c] + v1 * t2[c] for c in range(3))
+
+
+def _as_rows(x) -> np.ndarray:
+    """Three component rows (``3×F``) → the ``F×3`` array of the results."""
+    return np.ascontiguousarray(np.stack(x, axis=1))
+
+
 @mesh_first
 def face_curvatures(vertices, faces, normals, version: int = 2) -> FaceCurvatures:
     """H, K, principal curvatures/directions and shape operator of every face (Eq. 13, Prop. 4.1).
@@ -123,35 +153,39 @@ def face_curvatures(vertices, faces, normals, version: int = 2) -> FaceCurvature
     faces = np.asarray(faces, dtype=np.int64)
     e = np.asarray(normals, dtype=np.float64)
     proj_version = 1 if version == 1 else 2
-    # the corners' differences (a12 = a1 − a2 = −d1, a13 = −d2), face normals and frames; every
-    # quantity is a dot product of two of them, written out per component (no 2×2 batched algebra)
+    # the corners' differences (a12 = a1 − a2 = −d1, a13 = −d2), face normals and frames, stored
+    # component-major (three contiguous rows over the faces); every quantity is a dot product of two
+    # of them, written out per component (no 2×2 batched algebra)
+    at, et = np.ascontiguousarray(a.T), np.ascontiguousarray(e.T)
     i0, i1, i2 = faces[:, 0], faces[:, 1], faces[:, 2]
-    a0, e0 = a[i0], e[i0]
-    d1, d2 = a[i1] - a0, a[i2] - a0
-    g1, g2 = e[i1] - e0, e[i2] - e0
-    fn = _cross(d1, d2)
-    fn_len = np.sqrt(_dot(fn, fn))
-    msum = e0 + e[i1] + e[i2]
-    m_len = np.sqrt(_dot(msum, msum))
+    a0, e0, e1, e2 = (np.take(x, i, axis=1) for x, i in ((at, i0), (et, i0), (et, i1), (et, i2)))
+    d1, d2 = np.take(at, i1, axis=1) - a0, np.take(at, i2, axis=1) - a0
+    g1, g2 = e1 - e0, e2 - e0
+    fn = _rows_cross(d1, d2)
+    fn_len = np.sqrt(_rows_dot(fn, fn))
+    msum = e0 + e1 + e2
+    m_len = np.sqrt(_rows_dot(msum, msum))
     if proj_version == 2:
-        n = fn / np.maximum(fn_len, _EPS)[:, None]
+        n = tuple(c / np.maximum(fn_len, _EPS) for c in fn)
     else:
-        n = msum / np.maximum(m_len, _EPS)[:, None]
-    t1 = _unit(d1 - _dot(d1, n)[:, None] * n)
-    t2 = _cross(n, t1)
-    frame = np.stack([t1, t2], axis=1)
-    beta = _beta_degrees(fn, msum, fn_len, m_len)
+        n = tuple(c / np.maximum(m_len, _EPS) for c in msum)
+    dn = _rows_dot(d1, n)
+    t1 = tuple(d1[c] - dn * n[c] for c in range(3))
+    t1_len = np.maximum(np.sqrt(_rows_dot(t1, t1)), _EPS)
+    t1 = tuple(c / t1_len for c in t1)
+    t2 = _rows_cross(n, t1)
+    cosb = _rows_dot(fn, msum) / np.maximum(fn_len * m_len, _EPS)
+    beta = np.degrees(np.arccos(np.clip(cosb, -1.0, 1.0)))
     # 2D coordinates in the frame of a12, a13 (columns of A) and of e12, e13 (columns of E)
-    A00, A01, A10, A11 = -_dot(t1, d1), -_dot(t1, d2), -_dot(t2, d1), -_dot(t2, d2)
-    E00, E01, E10, E11 = -_dot(t1, g1), -_dot(t1, g2), -_dot(t2, g1), -_dot(t2, g2)
+    A00, A01, A10, A11 = -_rows_dot(t1, d1), -_rows_dot(t1, d2), -_rows_dot(t2, d1), -_rows_dot(t2, d2)
+    E00, E01, E10, E11 = -_rows_dot(t1, g1), -_rows_dot(t1, g2), -_rows_dot(t2, g1), -_rows_dot(t2, g2)
     detA = A00 * A11 - A01 * A10
     safe = np.where(np.abs(detA) > _EPS, detA, np.nan)
     # Λ = −E A⁻¹ (2×2 inverse written out: A⁻¹ = [[A11, −A01], [−A10, A00]] / det A)
-    L = np.empty((len(faces), 2, 2))
-    L[:, 0, 0] = -(E00 * A11 - E01 * A10) / safe
-    L[:, 0, 1] = -(E01 * A00 - E00 * A01) / safe
-    L[:, 1, 0] = -(E10 * A11 - E11 * A10) / safe
-    L[:, 1, 1] = -(E11 * A00 - E10 * A01) / safe
+    L00 = -(E00 * A11 - E01 * A10) / safe
+    L01 = -(E01 * A00 - E00 * A01) / safe
+    L10 = -(E10 * A11 - E11 * A10) / safe
+    L11 = -(E11 * A00 - E10 * A01) / safe
     K = (E00 * E11 - E01 * E10) / safe
     mixed = (A00 * E11 - A10 * E01) + (E00 * A11 - E10 * A01)
     H = -0.5 * mixed / safe
@@ -161,23 +195,28 @@ def face_curvatures(vertices, faces, normals, version: int = 2) -> FaceCurvature
     complex_eigen = (disc < 0) & ~umb
     root = np.sqrt(np.where(umb, 0.0, np.maximum(disc, 0.0)))
     k1, k2 = H + root, H - root
-    dir1 = _eigvec3(L, k1, T=(t1, t2))
-    dir2 = _eigvec3(L, k2, T=(t1, t2))
+    dir1 = _rows_eigvec(L00, L01, L10, L11, k1, t1, t2)
+    dir2 = _rows_eigvec(L00, L01, L10, L11, k2, t1, t2)
     # Where the two eigenvectors coincide numerically (umbilic / complex), use the orthogonal one.
-    degenerate = np.abs(_dot(dir1, dir2)) > 1.0 - 1e-9
-    dir2 = np.where(degenerate[:, None], _cross(n, dir1), dir2)
-    asym = 0.5 * np.abs(L[:, 0, 1] - L[:, 1, 0])
+    degenerate = np.abs(_rows_dot(dir1, dir2)) > 1.0 - 1e-9
+    ortho = _rows_cross(n, dir1)
+    dir2 = tuple(np.where(degenerate, o, d) for o, d in zip(ortho, dir2, strict=True))
+    L = np.empty((len(faces), 2, 2))
+    L[:, 0, 0], L[:, 0, 1], L[:, 1, 0], L[:, 1, 1] = L00, L01, L10, L11
+    frame = np.empty((len(faces), 2, 3))
+    for c in range(3):
+        frame[:, 0, c], frame[:, 1, c] = t1[c], t2[c]
     return FaceCurvatures(
         H=H,
         K=K,
         k1=k1,
         k2=k2,
-        dir1=dir1,
-        dir2=dir2,
+        dir1=_as_rows(dir1),
+        dir2=_as_rows(dir2),
         shape_operator=L,
         frame=frame,
-        normal=n,
-        asymmetry=asym,
+        normal=_as_rows(n),
+        asymmetry=0.5 * np.abs(L01 - L10),
         complex_eigen=complex_eigen,
         beta=beta,
         residual=face_normality_residuals(a, faces, e, version),
