@@ -23,7 +23,7 @@ import numpy as np
 from congviz.core.atomic import atomic_write_encoded, npz_bytes
 from congviz.core.curvature import PATCHES, FaceCurvatures, beta_angles, face_curvatures
 from congviz.core.facewise import blockwise_beta_angles, blockwise_face_curvatures
-from congviz.core.linalg import Cancelled, is_cancelled
+from congviz.core.linalg import Cancelled, dot, is_cancelled
 from congviz.core.mesh import TriMesh
 from congviz.core.normality import normality_residuals, unit_residuals
 from congviz.core.normals import METHODS as NORMAL_METHODS
@@ -664,7 +664,7 @@ def table1_residuals(vertices, faces, normals, version: int) -> tuple[float, flo
     a = mesh.vertices / mesh.mean_edge_length
     r = normality_residuals(a, mesh.faces, normals, version, edges=mesh.edges)
     u = unit_residuals(np.asarray(normals, dtype=float))
-    return float(r @ r), float(u @ u)
+    return dot(r, r), dot(u, u)
 
 
 def _unexplained_flips(faces, initial, final, flipped) -> int:

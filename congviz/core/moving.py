@@ -293,7 +293,7 @@ class _Problem:
 
     def objective(self, x) -> float:
         r = self.residual(x)
-        return float(r @ r)
+        return dot(r, r)
 
 
 # ------------------------------------------------------------------------------ Gauss-Newton engine
@@ -402,7 +402,7 @@ def _gauss_newton(prob, x, free, *, use, rtol, max_iterations, tolerance, progre
     """
     V = prob.V
     r = prob.residual(x)
-    phi = float(r @ r)
+    phi = dot(r, r)
     lam = 1e-4
     pattern = None
     it = 0
@@ -448,7 +448,7 @@ def _gauss_newton(prob, x, free, *, use, rtol, max_iterations, tolerance, progre
             if np.all(np.isfinite(step)) and _dot(g, step) < 0.0:
                 x_new = _retract(x, step, T, rho, u, V, free)
                 r_new = prob.residual(x_new)
-                phi_new = float(r_new @ r_new)
+                phi_new = dot(r_new, r_new)
                 if phi_new < phi:
                     accepted = True
                     break
@@ -562,7 +562,7 @@ def optimize_mesh_and_normals(
 
     x = np.concatenate([a0.reshape(-1), e_init.reshape(-1)])
     r = prob.residual(x)
-    phi = float(r @ r)
+    phi = dot(r, r)
 
     def c_n(xv):
         a, e = prob.split(xv)
