@@ -689,7 +689,8 @@ def faired_normals_deviation(mesh: TriMesh, normals) -> float:
 
 def _congruence_of_moved_mesh(mesh: TriMesh, settings: AnalysisSettings, progress, cancel):
     """The default congruence of a mesh moved by ``--denoise``: jet-fit normals of the moved vertices,
-    the μ rule and the Steiner patch of its own noise estimate (:func:`analyze`'s default run on it).
+    the μ rule (or the user's μ) and the Steiner patch of its own noise estimate (:func:`analyze`'s default
+    run on it).
     Returns ``(report, initial normals, μ, patch)``."""
     from congviz.core.estimators import jet_fit_curvatures
     from congviz.core.normals import _normalize
@@ -698,7 +699,10 @@ def _congruence_of_moved_mesh(mesh: TriMesh, settings: AnalysisSettings, progres
     e = _normalize(np.array(jet.normal), lambda: vertex_normals(mesh, "area"))
     _, ratio, corr = noise_estimate(mesh, fit)
     noisy = is_noisy(ratio, corr)
-    mu = NOISY_REGULARIZATION if noisy else CLEAN_REGULARIZATION
+    if settings.regularization is not None:  # the user's μ
+        mu = float(settings.regularization)
+    else:
+        mu = NOISY_REGULARIZATION if noisy else CLEAN_REGULARIZATION
     rep = optimize_normals(mesh.vertices, mesh.faces, e, version=settings.normality, regularization=mu,
                            free_boundary=settings.free_boundary or noisy, boundary_mask=mesh.boundary_vertex_mask,
                            max_iterations=settings.max_iterations, progress=progress, cancel=cancel, edges=mesh.edges)
