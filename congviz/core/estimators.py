@@ -266,8 +266,8 @@ def _jet_least_squares(u, v, w, zw, expo):
 
     The design rows ``w u^a v^b`` (``n×V×m``, one contiguous ``V×m`` array per monomial, each one
     product of a lower one) give the normal equations entry-major: as ``w`` is 0/1 the entry of a
-    pair of rows is the sum of the monomial of the summed exponents, so each of the ``2·degree``
-    -degree monomial sums is one dot product of two rows (28 for degree 3, not 55 entries). A tiny
+    pair of rows is the sum of the monomial of the summed exponents, so each monomial sum up to degree
+    ``2·degree`` is one dot product of two rows (28 for degree 3, not 55 entries). A tiny
     Tikhonov term only matters for rank-deficient neighbourhoods; the systems are solved by
     :func:`_cholesky_solve_soa`, those where it breaks down (numerically singular) by LU
     (``np.linalg.solve``), and if that fails too, by per-system ``lstsq`` (SVD).
