@@ -557,7 +557,8 @@ class LabScene:
                 ds = ds.compute_normals(cell_normals=False, point_normals=True, split_vertices=False,
                                         consistent_normals=False, auto_orient_normals=False)
             if name in self.data and self.styles.get(name) == style:
-                self.data[name].copy_from(ds)
+                # share the new arrays (the datasets are built afresh or cached read-only: no deep copy)
+                self.data[name].ShallowCopy(ds)
                 self.actors[name].SetVisibility(True)
             else:
                 if name in self.actors:

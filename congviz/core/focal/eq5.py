@@ -87,9 +87,28 @@ def _dot(x, y):
     return np.einsum("...i,...i->...", x, y)
 
 
+def _cross(x, y):
+    """``x × y`` over the last axis (3-vectors, broadcast): the same products and differences as
+    ``np.cross`` (so bit-identical results), without its per-call axis handling, which dominates for
+    the few-vector calls of the lab's drag frames (~15 µs against ~3 µs)."""
+    x = np.asarray(x, dtype=float)
+    y = np.asarray(y, dtype=float)
+    if x.ndim == 1 and y.ndim == 1:
+        x0, x1, x2 = x.tolist()
+        y0, y1, y2 = y.tolist()
+        return np.array([x1 * y2 - x2 * y1, x2 * y0 - x0 * y2, x0 * y1 - x1 * y0])
+    x0, x1, x2 = x[..., 0], x[..., 1], x[..., 2]
+    y0, y1, y2 = y[..., 0], y[..., 1], y[..., 2]
+    out = np.empty(np.broadcast_shapes(x.shape, y.shape))
+    np.subtract(x1 * y2, x2 * y1, out=out[..., 0])
+    np.subtract(x2 * y0, x0 * y2, out=out[..., 1])
+    np.subtract(x0 * y1, x1 * y0, out=out[..., 2])
+    return out
+
+
 def _det3(x, y, z):
     """``[x, y, z]`` (triple product), broadcast."""
-    return _dot(x, np.cross(y, z))
+    return _dot(x, _cross(y, z))
 
 
 def _norm(x):
@@ -200,7 +219,7 @@ def plane_normal(a, e, lam):
     """
     p = face_parametrization(a, e)
     lam = np.asarray(lam, dtype=float)[..., None]
-    return np.cross(p.a_u + lam * p.e_u, p.a_v + lam * p.e_v)
+    return _cross(p.a_u + lam * p.e_u, p.a_v + lam * p.e_v)
 
 
 def plane_normal_coefficients(a, e):
@@ -208,9 +227,9 @@ def plane_normal_coefficients(a, e):
     ``A1 = a_u×e_v + e_u×a_v``, ``A2 = e_u×e_v`` (Eq. 8 in general coordinates)."""
     p = face_parametrization(a, e)
     return (
-        np.cross(p.a_u, p.a_v),
-        np.cross(p.a_u, p.e_v) + np.cross(p.e_u, p.a_v),
-        np.cross(p.e_u, p.e_v),
+        _cross(p.a_u, p.a_v),
+        _cross(p.a_u, p.e_v) + _cross(p.e_u, p.a_v),
+        _cross(p.e_u, p.e_v),
     )
 
 
@@ -434,7 +453,7 @@ def torsal_directions(a, e, u, v, lam_ref=0.0, tol=1e-9, double_tol=DOUBLE_ROOT_
     e_t = uv[..., 0:1] * p.e_u[..., None, :] + uv[..., 1:2] * p.e_v[..., None, :]
     dd = d[..., None, :]
     # focal curvature ρ of each direction: e × (ρ a_t + e_t) = 0
-    ea, ee = np.cross(dd, a_t), np.cross(dd, e_t)
+    ea, ee = _cross(dd, a_t), _cross(dd, e_t)
     ea2 = _dot(ea, ea)
     rho = np.where(ea2 > _TINY, -_dot(ea, ee) / np.where(ea2 > _TINY, ea2, 1.0), np.inf)
     rho = np.where(np.abs(rho) * p.lam_scale[..., None] <= INFINITY_TOL, 0.0, rho)
@@ -446,19 +465,19 @@ def torsal_directions(a, e, u, v, lam_ref=0.0, tol=1e-9, double_tol=DOUBLE_ROOT_
     rho = np.take_along_axis(rho, order, axis=-1)
     tang_u = _unit(tang)
     # torsal plane normal e × tangent; if the tangent is ∥ e (focal point at λ_ref) use e_t instead
-    pn = np.cross(dd, tang_u)
+    pn = _cross(dd, tang_u)
     e_t = np.take_along_axis(e_t, order[..., None], axis=-2)
     small = _norm(pn) <= 1e-9 * _norm(dd)
-    pn = np.where(small[..., None], np.cross(dd, _unit(e_t)), pn)
+    pn = np.where(small[..., None], _cross(dd, _unit(e_t)), pn)
     if deg.any():
         # degenerate: every plane through the line is torsal; return an orthogonal pair
         t1 = tang_u[..., 0, :]
         n_line = _unit(d)
         t1p = _unit(t1 - _dot(t1, n_line)[..., None] * n_line)
-        t2p = np.cross(n_line, t1p)
+        t2p = _cross(n_line, t1p)
         alt = np.stack([t1p, t2p], axis=-2)
         tang_u = np.where(deg[..., None, None], alt, tang_u)
-        pn = np.where(deg[..., None, None], np.cross(dd, alt), pn)
+        pn = np.where(deg[..., None, None], _cross(dd, alt), pn)
     pn = _unit(pn)
     nanm = ~real[..., None]
     return TorsalDirections(
@@ -504,7 +523,7 @@ def normal_line(a, e, n=None, tol=1e-9) -> NormalLine:
     a, e = _as_face(a, e)
     p = face_parametrization(a, e)
     if n is None:
-        n = np.cross(p.a_u, p.a_v)
+        n = _cross(p.a_u, p.a_v)
     n = np.broadcast_to(np.asarray(n, dtype=float), np.broadcast_shapes(np.shape(n), p.a0.shape))
     nh = _unit(n)
     t1, t2 = _plane_basis(nh)
@@ -530,7 +549,7 @@ def normal_line(a, e, n=None, tol=1e-9) -> NormalLine:
     d = np.broadcast_to(p.e0, shape + (3,)) + u[..., None] * eu + v[..., None] * ev
     dn = _norm(d)
     s = _dot(d, nh)
-    res = _norm(np.cross(d, nh)) / np.maximum(dn, _TINY)
+    res = _norm(_cross(d, nh)) / np.maximum(dn, _TINY)
     unique = keep.all(axis=-1)
     valid = (res <= 1e-6) & (np.abs(s) > 1e-9 * np.maximum(_norm(eb), _TINY))
     return NormalLine(u=u, v=v, foot=foot, direction=d, s=s, residual=res, unique=unique, valid=valid)
@@ -597,7 +616,7 @@ def focal_distance_check(vertices, faces, normals, curvatures=None, version=None
         valid = _norm(d) > _TINY
     else:
         u, v, d = nl.u, nl.v, nl.direction
-        nh = _unit(np.cross(p.a_u, p.a_v))
+        nh = _unit(_cross(p.a_u, p.a_v))
         valid = nl.valid
     fp = focal_points(a, e, u, v)
     lam, mk = _match_two(k, fp.lam)

@@ -14,6 +14,7 @@ from congviz.core.focal.eq5 import (
     DEGENERATE,
     ELLIPTIC,
     _as_face,
+    _cross,
     _dot,
     _norm,
     _plane_basis,
@@ -64,7 +65,7 @@ def principal_trihedron(a, e, lam, umbilic=False) -> Trihedron:
     n = plane_normal(a, e, lam)
     p = face_parametrization(a, e)
     nan3 = np.full(3, np.nan)
-    if _norm(n) <= 1e-12 * float(_norm(np.cross(p.a_u, p.a_v))) + _TINY:
+    if _norm(n) <= 1e-12 * float(_norm(_cross(p.a_u, p.a_v))) + _TINY:
         return Trihedron(
             lam,
             nan3,
@@ -85,10 +86,10 @@ def principal_trihedron(a, e, lam, umbilic=False) -> Trihedron:
     kind = int(td.kind)
     if umbilic and kind != DEGENERATE and bool(nl.valid):
         d = _unit(nl.direction)
-        t1 = np.cross(d, [1.0, 0.0, 0.0] if abs(d[0]) < 0.9 else [0.0, 1.0, 0.0])
+        t1 = _cross(d, [1.0, 0.0, 0.0] if abs(d[0]) < 0.9 else [0.0, 1.0, 0.0])
         t1 = _unit(t1)
-        t2 = np.cross(d, t1)
-        pn = np.vstack([nh, np.cross(d, t1), np.cross(d, t2)])
+        t2 = _cross(d, t1)
+        pn = np.vstack([nh, _cross(d, t1), _cross(d, t2)])
         G = np.abs(pn @ pn.T)
         orth = float(max(G[0, 1], G[0, 2], G[1, 2]))
         return Trihedron(lam, apex, (u, v), nl.direction, pn, np.stack([t1, t2]), orth, DEGENERATE, True, True)
@@ -124,7 +125,7 @@ def apex(a, e, lam):
     nl = normal_line(a, e, n)
     pts = congruence_point(a, e, nl.u, nl.v, lam)
     p = face_parametrization(a, e)
-    ok = nl.valid & (_norm(n) > 1e-12 * _norm(np.cross(p.a_u, p.a_v)))
+    ok = nl.valid & (_norm(n) > 1e-12 * _norm(_cross(p.a_u, p.a_v)))
     return np.where(ok[..., None], pts, np.nan), ok
 
 
@@ -166,7 +167,7 @@ def apex_line(a, e, lams=None) -> ApexLine | None:
     if sv[0] <= 1e-12 * L:
         return None
     d = Vt[0]
-    n0 = np.cross(p.a_u, p.a_v)
+    n0 = _cross(p.a_u, p.a_v)
     if _dot(d, n0) < 0:
         d = -d
     point = m + _dot(ref - m, d) * d if bool(ok0) else m
@@ -254,7 +255,7 @@ def adapted_frame(a, e) -> AdaptedFrame | None:
     if not bool(nl.valid):
         return None
     s = float(nl.s)
-    n = _unit(np.cross(p.a_u, p.a_v))
+    n = _unit(_cross(p.a_u, p.a_v))
     f1, f2 = _plane_basis(n)
     F = np.stack([f1, f2])
     Abar = np.stack([F @ p.a_u, F @ p.a_v], axis=1)  # 2×2 columns
@@ -267,7 +268,7 @@ def adapted_frame(a, e) -> AdaptedFrame | None:
     k1, k2 = float(w[1]), float(w[0])
     v1 = V[:, 1]
     t1 = v1[0] * f1 + v1[1] * f2
-    t2 = np.cross(n, t1)
+    t2 = _cross(n, t1)
     R2 = np.stack([F @ t1, F @ t2], axis=1)  # f-coords of t1, t2
     grad = Gt[2] @ R2
     return AdaptedFrame(
