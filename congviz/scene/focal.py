@@ -64,16 +64,37 @@ def normal_line_segments(a, e, lams, bary, h) -> list[np.ndarray]:
     return [np.array([foot[k], tip[k]]) for k in np.flatnonzero(keep)]
 
 
+def polydata(points, lines=None, faces=None) -> pv.PolyData:
+    """``pv.PolyData(points, lines=..., faces=...)`` (cells in VTK's legacy ``[n, i_1 .. i_n, ...]``
+    layout) built straight through VTK: a third cheaper than pyvista's checking constructor, which
+    matters for the lab's ~25 datasets per drag frame."""
+    from vtkmodules.util.numpy_support import numpy_to_vtk, numpy_to_vtkIdTypeArray
+    from vtkmodules.vtkCommonCore import vtkPoints
+    from vtkmodules.vtkCommonDataModel import vtkCellArray
+
+    out = pv.PolyData()
+    pts = vtkPoints()
+    pts.SetData(numpy_to_vtk(np.ascontiguousarray(points, dtype=float).reshape(-1, 3)))
+    out.SetPoints(pts)
+    for cells, setter in ((lines, out.SetLines), (faces, out.SetPolys)):
+        if cells is not None:
+            ca = vtkCellArray()
+            ca.ImportLegacyFormat(numpy_to_vtkIdTypeArray(np.ascontiguousarray(cells, dtype=np.int64)))
+            setter(ca)
+    return out
+
+
 def _polylines(segments) -> pv.PolyData:
     segments = [np.asarray(s, dtype=float) for s in segments if len(s) >= 2]
     if not segments:
         return pv.PolyData()
     pts = np.concatenate(segments)
-    cells, off = [], 0
-    for s in segments:
-        cells.append(np.r_[len(s), off + np.arange(len(s))])
-        off += len(s)
-    return pv.PolyData(pts, lines=np.concatenate(cells))
+    n = np.array([len(s) for s in segments])
+    # [n_1, 0 .. n_1 − 1, n_2, n_1 .. n_1 + n_2 − 1, ...]: each count, then its points' indices
+    cells = np.arange(len(pts) + len(n)) - np.repeat(np.arange(1, len(n) + 1), n + 1)
+    start = np.cumsum(n + 1) - (n + 1)
+    cells[start] = n
+    return polydata(pts, lines=cells)
 
 
 def _square(center, normal, size) -> pv.PolyData:
@@ -84,7 +105,7 @@ def _triangles(tris) -> pv.PolyData:
     tris = np.asarray(tris, dtype=float).reshape(-1, 3, 3)
     pts = tris.reshape(-1, 3)
     faces = np.c_[np.full(len(tris), 3), np.arange(3 * len(tris)).reshape(-1, 3)].ravel()
-    return pv.PolyData(pts, faces=faces)
+    return polydata(pts, faces=faces)
 
 
 def _grid_surface(grid, keep_ball=None) -> pv.PolyData:
@@ -105,7 +126,7 @@ def _grid_surface(grid, keep_ball=None) -> pv.PolyData:
     used = np.unique(q)
     remap = np.zeros(len(pts), dtype=np.int64)
     remap[used] = np.arange(len(used))
-    return pv.PolyData(np.nan_to_num(pts[used]), faces=np.c_[np.full(len(q), 4), remap[q]].ravel())
+    return polydata(np.nan_to_num(pts[used]), faces=np.c_[np.full(len(q), 4), remap[q]].ravel())
 
 
 def _spheres(points, radius) -> pv.PolyData:

@@ -14,6 +14,7 @@ import numpy as np
 from congviz.core.focal.eq5 import (
     _TINY,
     _as_face,
+    _cross,
     _dot,
     _norm,
     _unit,
@@ -122,7 +123,7 @@ def monge_cone(a, e, n_rulings=96) -> MongeCone:
     th = np.linspace(-0.5 * np.pi, 0.5 * np.pi, n_rulings)
     c, s = np.cos(th)[:, None], np.sin(th)[:, None]
     A0, A1, A2 = A
-    r = c * c * np.cross(A0, A1) + 2 * s * c * np.cross(A0, A2) + s * s * np.cross(A1, A2)
+    r = c * c * _cross(A0, A1) + 2 * s * c * _cross(A0, A2) + s * s * _cross(A1, A2)
     nrm = c * c * A0 + s * c * A1 + s * s * A2
     sv = np.linalg.svd(A, compute_uv=False)
     degenerate = bool(sv[-1] <= 1e-9 * sv[0]) or bool(np.min(_norm(r)) <= 1e-12)
@@ -170,7 +171,7 @@ def regression_curve(a, e, lams):
     d2 = 2 * D[2] + 6 * D[3] * lam0
     M = np.stack([n, n1, n2], axis=-2)
     x, ok = _solve3(M, np.stack([d, d1, d2], axis=-1))
-    return x, _unit(np.cross(n, n1)), ok
+    return x, _unit(_cross(n, n1)), ok
 
 
 def focal_surface(a, e, lams=None, n_lam=60, n_s=13, extent=None):

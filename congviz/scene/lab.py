@@ -27,9 +27,10 @@ import numpy as np
 import pyvista as pv
 
 from congviz.core import focal as fc
+from congviz.core.focal.eq5 import _cross
 from congviz.core.lab import LabState, line_uv
 from congviz.scene import focal_samplers as fs
-from congviz.scene.focal import _grid_surface, _polylines, _triangles
+from congviz.scene.focal import _grid_surface, _polylines, _triangles, polydata
 from congviz.scene.focal import normal_line_segments as normal_segments
 
 PREFIX = "lab:"
@@ -83,21 +84,26 @@ def _unit(x):
     return x / max(float(np.linalg.norm(x)), 1e-300)
 
 
-_SPHERE = pv.Sphere(radius=1.0, theta_resolution=14, phi_resolution=10)
-_SPHERE_PTS = np.asarray(_SPHERE.points, dtype=float)
-_SPHERE_FACES = np.asarray(_SPHERE.faces).reshape(-1, 4)
+def _sphere_template(theta: int, phi: int):
+    s = pv.Sphere(radius=1.0, theta_resolution=theta, phi_resolution=phi)
+    return np.asarray(s.points, dtype=float), np.asarray(s.faces).reshape(-1, 4)
 
 
-def _spheres(points, radius) -> pv.PolyData:
+#: the unit sphere of the small spheres: full detail, and while dragging (q = 2) a coarser one
+_SPHERES = {1: _sphere_template(14, 10), 2: _sphere_template(9, 7)}
+
+
+def _spheres(points, radius, q: int = 1) -> pv.PolyData:
     """Small spheres at ``points`` from one template (numpy only: dragging rebuilds them often)."""
     points = np.asarray(points, dtype=float).reshape(-1, 3)
     if len(points) == 0:
         return pv.PolyData()
-    n = len(_SPHERE_PTS)
-    pts = (points[:, None, :] + radius * _SPHERE_PTS[None]).reshape(-1, 3)
-    f = _SPHERE_FACES.copy()[None].repeat(len(points), 0)
+    tpts, tfaces = _SPHERES[q]
+    n = len(tpts)
+    pts = (points[:, None, :] + radius * tpts[None]).reshape(-1, 3)
+    f = tfaces.copy()[None].repeat(len(points), 0)
     f[:, :, 1:] += (n * np.arange(len(points)))[:, None, None]
-    return pv.PolyData(pts, faces=f.ravel())
+    return polydata(pts, faces=f.ravel())
 
 
 def _squares(centers, normals, size) -> pv.PolyData:
@@ -106,13 +112,13 @@ def _squares(centers, normals, size) -> pv.PolyData:
     n = np.asarray(normals, dtype=float).reshape(-1, 3)
     n = n / np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-300)
     ref = np.where((np.abs(n[:, 0]) < 0.9)[:, None], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0])
-    t1 = np.cross(n, ref)
+    t1 = _cross(n, ref)
     t1 /= np.linalg.norm(t1, axis=1, keepdims=True)
-    t2 = np.cross(n, t1)
+    t2 = _cross(n, t1)
     h = 0.5 * size
     corners = np.stack([c - h * t1 - h * t2, c + h * t1 - h * t2, c + h * t1 + h * t2, c - h * t1 + h * t2], axis=1)
     faces = np.c_[np.full(len(c), 4), np.arange(4 * len(c)).reshape(-1, 4)].ravel()
-    return pv.PolyData(corners.reshape(-1, 3), faces=faces)
+    return polydata(corners.reshape(-1, 3), faces=faces)
 
 
 def _lines(pairs) -> pv.PolyData:
@@ -132,7 +138,7 @@ def _chosen_line(state: LabState):
 def _trihedron_edges(tri) -> np.ndarray:
     """The three edges of a trihedron (rows): the intersections of its planes, pairwise."""
     n = np.asarray(tri.plane_normals, dtype=float)
-    return np.stack([_unit(np.cross(n[1], n[2])), _unit(np.cross(n[0], n[2])), _unit(np.cross(n[0], n[1]))])
+    return np.stack([_unit(_cross(n[1], n[2])), _unit(_cross(n[0], n[2])), _unit(_cross(n[0], n[1]))])
 
 
 def trihedron_surfaces(a, e, lams, half):
@@ -148,7 +154,7 @@ def trihedron_surfaces(a, e, lams, half):
     pn = np.concatenate([(n / np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-300))[:, None],
                          td.plane_normals], axis=1)  # (n_λ, 3 planes, 3)
     ok = np.asarray(nl.valid) & np.all(np.isfinite(pn), axis=(1, 2))
-    d = np.stack([np.cross(pn[:, 1], pn[:, 2]), np.cross(pn[:, 0], pn[:, 2]), np.cross(pn[:, 0], pn[:, 1])], axis=1)
+    d = np.stack([_cross(pn[:, 1], pn[:, 2]), _cross(pn[:, 0], pn[:, 2]), _cross(pn[:, 0], pn[:, 1])], axis=1)
     d = d / np.maximum(np.linalg.norm(d, axis=2, keepdims=True), 1e-300)
     idx = np.flatnonzero(ok)
     if len(idx) > 1:
@@ -226,7 +232,7 @@ def _ruled_strip(rulings, joined) -> pv.PolyData:
     quads = np.concatenate([whole, halves])
     n = len(quads)
     faces = np.c_[np.full(n, 4), np.arange(4 * n).reshape(n, 4)].ravel()
-    return pv.PolyData(quads.reshape(-1, 3), faces=faces)
+    return polydata(quads.reshape(-1, 3), faces=faces)
 
 
 #: objects that depend on the face (a_i, e_i) only, not on λ: cached, so that moving the λ slider
@@ -244,17 +250,16 @@ class _Put(dict):
             self[name] = (ds, style)
 
 
-def _line_objects(out: _Put, a, e, u, v, ok, foot, d, vis, L, h) -> None:
+def _line_objects(out: _Put, a, e, u, v, ok, foot, d, vis, L, h, q: int = 1) -> None:
     """Focal points and torsal planes of the chosen line ``L(u, v)`` (foot ``foot``, direction ``d``)."""
     bary = a.mean(axis=0)
+    fr = fc.focal_points(a, e, u, v) if ok and vis & {"focal_points", "torsal_planes"} else None
     if "focal_points" in vis and ok:
-        fr = fc.focal_points(a, e, u, v)
         pts = [fr.points[q] for q in range(2) if bool(fr.finite[q]) and np.linalg.norm(fr.points[q] - bary) < 50 * L]
         if pts:
-            out.put("focal_points", _spheres(pts, 0.07 * L), smooth_shading=True)
+            out.put("focal_points", _spheres(pts, 0.07 * L, q), smooth_shading=True)
     if "torsal_planes" in vis and ok:
         td = fc.torsal_directions(a, e, u, v)
-        fr = fc.focal_points(a, e, u, v)
         fin = [float(x) for x in fr.lam[np.asarray(fr.finite)]] if bool(np.any(fr.real)) else []
         # squares of 3 face sizes through the line, centred between the face and its nearer focal point
         near = min(fin, key=abs) if fin else 0.0
@@ -285,7 +290,7 @@ def _static_objects(a_bytes: bytes, e_bytes: bytes, extent: float, q: int, vis: 
     if "barycenter_line" in vis:
         out.put("barycenter_line", _lines([[bary - h * _unit(eb), bary + h * _unit(eb)]]), line_width=3)
     if "barycenter" in vis:  # the chosen line is the barycenter line
-        _line_objects(out, a, e, 1 / 3, 1 / 3, True, bary, eb, vis, L, h)
+        _line_objects(out, a, e, 1 / 3, 1 / 3, True, bary, eb, vis, L, h, q)
     ball = (bary, 1.5 * h)
     lam_span = max(2.0 * h / max(float(p.e_scale), 1e-300), 2 * S)
     if "focal_surface" in vis:
@@ -341,20 +346,23 @@ def lab_objects(state: LabState, coarse: bool = False) -> dict:
     if "normal_lines" in vis and tri is not None and np.all(np.isfinite(tri.apex)):
         d = _unit(tri.line_direction)
         out.put("normal_lines", _lines([[tri.apex - h * d, tri.apex + h * d]]), line_width=4)
-        out.put("apex", _spheres([tri.apex], 0.045 * L), smooth_shading=True)
+        out.put("apex", _spheres([tri.apex], 0.045 * L, q), smooth_shading=True)
     if state.line != "barycenter":
         u, v, ok, foot, d = _chosen_line(state)
-        _line_objects(out, a, e, u, v, ok, foot, d, vis, L, h)
+        _line_objects(out, a, e, u, v, ok, foot, d, vis, L, h, q)
     if "regression_parabola" in vis:
         _, _, segs = fs.regression_parabola(a, e, lam, radius=h)
         out.put("regression_parabola", _polylines(segs), line_width=4)
     if "trihedron" in vis and tri is not None and tri.valid and np.all(np.isfinite(tri.plane_normals)):
         out.put("trihedron", _squares([tri.apex] * 3, tri.plane_normals, 1.2 * L), opacity=0.45, show_edges=True)
     if "monge_cone" in vis:
-        mc = fs.monge_cone(a, e, n_rulings=96 // q)
+        # while dragging a third of the rulings and five rings: its wireframe is the costliest drag object
+        # to draw on software OpenGL (~4 ms of ~20 at 48 × 9)
+        mc = fs.monge_cone(a, e, n_rulings=96 if q == 1 else 32)
         if not mc.degenerate:
             at = tri.apex if (tri is not None and tri.valid) else bary
-            out.put("monge_cone", _grid_surface(mc.surface(at, 0.8 * h)), opacity=0.45, smooth_shading=True)
+            out.put("monge_cone", _grid_surface(mc.surface(at, 0.8 * h, n_s=9 if q == 1 else 5)), opacity=0.45,
+                    smooth_shading=True)
     return dict(out)
 
 
@@ -413,12 +421,12 @@ def default_camera(state: LabState) -> dict:
     """A view from the front-left side of the face, the face normal pointing up the screen."""
     a, e = np.asarray(state.a, dtype=float), np.asarray(state.e, dtype=float)
     L = face_size(state)
-    n = _unit(np.cross(a[1] - a[0], a[2] - a[0]))
+    n = _unit(_cross(a[1] - a[0], a[2] - a[0]))
     eb = fc.line_direction(a, e, 1 / 3, 1 / 3)
     if float(eb @ n) < 0:
         n = -n
     t = _unit(a[1] - a[0])
-    w = np.cross(n, t)
+    w = _cross(n, t)
     c = a.mean(axis=0)
     fr = fc.barycenter_focal_points(a, e)
     fin = [float(x) for x in fr.lam[np.asarray(fr.finite)] if abs(float(x)) * float(np.linalg.norm(eb)) < 3 * L]
