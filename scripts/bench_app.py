@@ -375,7 +375,8 @@ def _lab_rows(app, win, rows, presets, steps, sentinel, summary, viewport) -> No
                   f"{np.median(frame):6.1f} {frame.max():6.1f} {gown:5.0f} / {gmax:4.0f}", flush=True)
 
 
-def bench_lab(steps: int = 40, size=(1400, 900), presets=None, rounds: int = 2, viewports=("native", "qt")) -> int:
+def bench_lab(steps: int = 40, size=(1400, 900), presets=None, rounds: int = 2, viewports=("native", "qt"),
+              objects=None) -> int:
     """Face lab (``congviz lab``): one drag step = the handle's callback, :meth:`LabWindow.refresh`
     (the objects = *compute*, then the VTK *render*; while dragging the render runs in the next
     event-loop turn and the *numbers* in the turn after it) and the event-loop turn that puts the
@@ -402,6 +403,8 @@ def bench_lab(steps: int = 40, size=(1400, 900), presets=None, rounds: int = 2, 
           f"{'render':>7s} {'numbers':>7s} {'loop':>6s} {'loop max':>8s} {'frame':>6s} {'f max':>6s} {'gap':>12s}")
     rows = [("vectors", ("vectors",), True), ("default", DEFAULT_VISIBLE, True), ("all", OBJECT_KEYS, True),
             ("all", OBJECT_KEYS, False)]
+    if objects:  # e.g. "all-drag": only those rows
+        rows = [r for r in rows if r[0] in objects or f"{r[0]}-{'drag' if r[2] else 'static'}" in objects]
     summary: dict = {}
     for _round in range(rounds):
         floor = _qt_floor(app, size, steps)
@@ -461,13 +464,16 @@ def main(argv=None) -> int:
     ap.add_argument("--lab-rounds", type=int, default=2, help="interleaved rounds of the --lab rows")
     ap.add_argument("--lab-viewports", default="native,qt",
                     help="comma-separated lab viewports for --lab: native (VTK's X11 window), qt (pyvistaqt)")
+    ap.add_argument("--lab-objects", default="",
+                    help="comma-separated rows for --lab: vectors, default, all, all-drag, all-static (default: all)")
     ap.add_argument("--mesh", type=Path, help="open this mesh instead (report the blocks of opening it)")
     ap.add_argument("--subdivide", type=int, default=0, help="midpoint-subdivide --mesh this many times first")
     ap.add_argument("--repeat", type=int, default=3, help="--mesh: how many times to open it")
     args = ap.parse_args(argv)
     if args.lab:
         return bench_lab(args.lab_steps, presets=args.lab_presets.split(",") if args.lab_presets else None,
-                         rounds=args.lab_rounds, viewports=tuple(args.lab_viewports.split(",")))
+                         rounds=args.lab_rounds, viewports=tuple(args.lab_viewports.split(",")),
+                         objects=tuple(args.lab_objects.split(",")) if args.lab_objects else None)
     if args.mesh is not None:
         path = args.mesh
         if args.subdivide:

@@ -53,6 +53,8 @@ LAM_RANGE = 3.0  #: the λ slider spans ±LAM_RANGE (in units where |e| = 1)
 SLIDER = 600
 ANIMATION_MS = 600
 ANIMATION_STEPS = 12
+HANDLE_RESOLUTION = 30  #: the handle spheres' theta and phi resolution (pyvista's default) ...
+HANDLE_DRAG_RESOLUTION = 12  #: ... and while dragging
 
 
 def _g(x, digits=4) -> str:
@@ -381,6 +383,11 @@ class LabWindow(QMainWindow):
             return
         self.dragging = bool(on)
         self.scene.set_interactive(self.dragging)
+        # coarser handle spheres while dragging (3 lit 30×30 spheres cost ~2 ms per llvmpipe frame)
+        res = HANDLE_DRAG_RESOLUTION if self.dragging else HANDLE_RESOLUTION
+        for w in self.tip_widgets + self.base_widgets:
+            w.SetThetaResolution(res)
+            w.SetPhiResolution(res)
         if not self.dragging:
             self.request_update()
 

@@ -294,12 +294,17 @@ def _static_objects(a_bytes: bytes, e_bytes: bytes, extent: float, q: int, vis: 
     ball = (bary, 1.5 * h)
     lam_span = max(2.0 * h / max(float(p.e_scale), 1e-300), 2 * S)
     if "focal_surface" in vis:
-        grid, _ = fs.focal_surface(a, e, lams=np.linspace(-lam_span, lam_span, 90 // q), n_s=15 if q == 1 else 9,
-                                  extent=h)
+        # F = the tangent surface of r (fs.focal_surface's grid) and r itself, from one batched
+        # fs.regression_curve call (row by row the same numbers as two)
+        n_f = 90 // q
+        r_all, t_all, ok_all = fs.regression_curve(a, e, np.r_[np.linspace(-lam_span, lam_span, n_f),
+                                                             np.linspace(-lam_span, lam_span, 300 // q)])
+        s_ = np.linspace(-h, h, 15 if q == 1 else 9)
+        grid = r_all[:n_f, None, :] + s_[None, :, None] * t_all[:n_f, None, :]
         mid = grid.shape[1] // 2
         out.put("focal_sheet_1", _grid_surface(grid[:, mid:], ball), opacity=0.55, smooth_shading=True)
         out.put("focal_sheet_2", _grid_surface(grid[:, : mid + 1], ball), opacity=0.55, smooth_shading=True)
-        r, _, okr = fs.regression_curve(a, e, np.linspace(-lam_span, lam_span, 300 // q))
+        r, okr = r_all[n_f:], ok_all[n_f:]
         out.put("regression_curve", _polylines(fs.segments(np.nan_to_num(r), okr, *ball)), line_width=4)
     if "apex_line" in vis:
         al = fc.apex_line(a, e)

@@ -155,8 +155,10 @@ def apex_line(a, e, lams=None) -> ApexLine | None:
     if lams is None:
         lams = S * np.linspace(-1.0, 1.0, 11)
     lams = np.asarray(lams, dtype=float)
-    pts, ok = apex(a, e, lams)
-    c0, ok0 = apex(a, e, 0.0)
+    # the samples and c_0 in one batched call (row by row the same numbers as two calls)
+    allpts, allok = apex(a, e, np.append(lams.ravel(), 0.0))
+    pts, ok = allpts[:-1].reshape(lams.shape + (3,)), allok[:-1].reshape(lams.shape)
+    c0, ok0 = allpts[-1], allok[-1]
     ref = c0 if bool(ok0) else reference_point(a, e, 1 / 3, 1 / 3)
     keep = ok & (_norm(pts - ref) <= 1e3 * L)
     P = pts[keep]
