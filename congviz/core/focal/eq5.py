@@ -24,7 +24,6 @@ from enum import IntEnum
 import numpy as np
 
 from congviz.core.curvature import face_curvatures
-from congviz.core.linalg import tangent_bases
 from congviz.core.signatures import mesh_first
 
 _TINY = 1e-300
@@ -112,7 +111,10 @@ def _det3(x, y, z):
 
 
 def _norm(x):
-    return np.linalg.norm(x, axis=-1)
+    """``|x|`` over the last axis: what ``np.linalg.norm(x, axis=-1)`` computes for real ``x`` (the
+    same sum of squares, so the same numbers), without its per-call checks."""
+    x = np.asarray(x, dtype=float)
+    return np.sqrt(np.add.reduce(x * x, axis=-1))
 
 
 def _unit(x):
@@ -125,11 +127,20 @@ def _plane_basis(n):
     :func:`congviz.core.linalg.tangent_bases` over any leading axes."""
     n = np.asarray(n, dtype=float)
     flat = n.reshape(-1, 3)
-    zero = ~(np.linalg.norm(flat, axis=1) > _TINY)
+    nrm = _norm(flat)
+    zero = ~(nrm > _TINY)
     if zero.any():  # a degenerate plane: any basis (not NaN)
         flat = np.where(zero[:, None], np.array([0.0, 0.0, 1.0]), flat)
-    T = tangent_bases(flat).reshape(n.shape[:-1] + (2, 3))
-    return T[..., 0, :], T[..., 1, :]
+        nrm = _norm(flat)
+    # tangent_bases' construction step by step (the same operations: the same numbers), with the
+    # cheaper cross product and norm of this module (normal_line runs several times per lab drag frame)
+    u = flat / nrm[:, None]
+    helper = np.where(np.abs(u[:, :1]) < 0.9, np.array([[1.0, 0.0, 0.0]]), np.array([[0.0, 1.0, 0.0]]))
+    t1 = _cross(u, helper)
+    t1 /= _norm(t1)[:, None]
+    t2 = _cross(u, t1)
+    shape = n.shape[:-1] + (3,)
+    return t1.reshape(shape), t2.reshape(shape)
 
 
 def _as_face(a, e):
