@@ -65,6 +65,9 @@ class LineKind(IntEnum):
 DEGENERATE, ELLIPTIC, PARABOLIC, HYPERBOLIC = (LineKind.DEGENERATE, LineKind.ELLIPTIC, LineKind.PARABOLIC,
                                               LineKind.HYPERBOLIC)
 KIND_NAMES = {k: k.label for k in LineKind}
+# the same values as plain ints, for numpy expressions: numpy probes an IntEnum member for its array
+# protocols through Enum's slow attribute lookup on every use (~20 times per torsal_directions call)
+_DEG, _ELL, _PAR, _HYP = (int(k) for k in (DEGENERATE, ELLIPTIC, PARABOLIC, HYPERBOLIC))
 
 
 def quadratic_kind(D, Dscale, degenerate, double_tol=DOUBLE_ROOT_TOL):
@@ -78,7 +81,7 @@ def quadratic_kind(D, Dscale, degenerate, double_tol=DOUBLE_ROOT_TOL):
     """
     D = np.asarray(D, dtype=float)
     double = np.abs(D) <= double_tol * np.asarray(Dscale, dtype=float)
-    return np.where(degenerate, DEGENERATE, np.where(double, PARABOLIC, np.where(D < 0, ELLIPTIC, HYPERBOLIC)))
+    return np.where(degenerate, _DEG, np.where(double, _PAR, np.where(D < 0, _ELL, _HYP)))
 
 
 # ---------------------------------------------------------------------------------------- helpers
@@ -429,10 +432,10 @@ def _torsal_roots(p: FaceParametrization, d, tol, double_tol):
     _, _, k3 = solve_focal_quadratic(*_focal_coefficients(p, d), p.lam_scale, double_tol)
     ratio = np.minimum(np.abs(lo), np.abs(hi)) / np.maximum(s, _TINY)
     umb_like = (lo * hi < 0) & (ratio > UMBILIC_FORM_RATIO)
-    deg = flat | (s <= tol) | (((k3 == PARABOLIC) | (k3 == DEGENERATE)) & umb_like)
-    hyper = ~deg & (k3 == HYPERBOLIC)
-    para = ~deg & ((k3 == PARABOLIC) | (k3 == DEGENERATE))
-    kind = np.where(deg, DEGENERATE, np.where(hyper, HYPERBOLIC, np.where(para, PARABOLIC, ELLIPTIC)))
+    deg = flat | (s <= tol) | (((k3 == _PAR) | (k3 == _DEG)) & umb_like)
+    hyper = ~deg & (k3 == _HYP)
+    para = ~deg & ((k3 == _PAR) | (k3 == _DEG))
+    kind = np.where(deg, _DEG, np.where(hyper, _HYP, np.where(para, _PAR, _ELL)))
     q0, q1 = Q[..., :, 0], Q[..., :, 1]
     sh = np.sqrt(np.maximum(hi, 0.0))[..., None]
     sl = np.sqrt(np.maximum(-lo, 0.0))[..., None]
@@ -456,7 +459,7 @@ def torsal_directions(a, e, u, v, lam_ref=0.0, tol=1e-9, double_tol=DOUBLE_ROOT_
     lam_ref = np.asarray(lam_ref, dtype=float)
     d = p.e0 + u[..., None] * p.e_u + v[..., None] * p.e_v  # e(u, v)
     kind, uv, deg = _torsal_roots(p, d, tol, double_tol)
-    real = np.stack([kind != ELLIPTIC] * 2, axis=-1)
+    real = np.stack([kind != _ELL] * 2, axis=-1)
     xu = p.a_u + lam_ref[..., None] * p.e_u
     xv = p.a_v + lam_ref[..., None] * p.e_v
     tang = uv[..., 0:1] * xu[..., None, :] + uv[..., 1:2] * xv[..., None, :]
@@ -469,7 +472,7 @@ def torsal_directions(a, e, u, v, lam_ref=0.0, tol=1e-9, double_tol=DOUBLE_ROOT_
     rho = np.where(ea2 > _TINY, -_dot(ea, ee) / np.where(ea2 > _TINY, ea2, 1.0), np.inf)
     rho = np.where(np.abs(rho) * p.lam_scale[..., None] <= INFINITY_TOL, 0.0, rho)
     # order by decreasing ρ (for real, distinct directions)
-    swap = (rho[..., 1] > rho[..., 0]) & (kind == HYPERBOLIC)
+    swap = (rho[..., 1] > rho[..., 0]) & (kind == _HYP)
     order = np.where(swap[..., None], np.array([1, 0]), np.array([0, 1]))
     uv = np.take_along_axis(uv, order[..., None], axis=-2)
     tang = np.take_along_axis(tang, order[..., None], axis=-2)
