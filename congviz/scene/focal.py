@@ -64,10 +64,10 @@ def normal_line_segments(a, e, lams, bary, h) -> list[np.ndarray]:
     return [np.array([foot[k], tip[k]]) for k in np.flatnonzero(keep)]
 
 
-def polydata(points, lines=None, faces=None) -> pv.PolyData:
+def polydata(points, lines=None, faces=None, normals=None) -> pv.PolyData:
     """``pv.PolyData(points, lines=..., faces=...)`` (cells in VTK's legacy ``[n, i_1 .. i_n, ...]``
     layout) built straight through VTK: a third cheaper than pyvista's checking constructor, which
-    matters for the lab's ~25 datasets per drag frame."""
+    matters for the lab's ~25 datasets per drag frame; ``normals``: point normals (``Normals``)."""
     from vtkmodules.util.numpy_support import numpy_to_vtk, numpy_to_vtkIdTypeArray
     from vtkmodules.vtkCommonCore import vtkPoints
     from vtkmodules.vtkCommonDataModel import vtkCellArray
@@ -81,6 +81,10 @@ def polydata(points, lines=None, faces=None) -> pv.PolyData:
             ca = vtkCellArray()
             ca.ImportLegacyFormat(numpy_to_vtkIdTypeArray(np.ascontiguousarray(cells, dtype=np.int64)))
             setter(ca)
+    if normals is not None:
+        arr = numpy_to_vtk(np.ascontiguousarray(normals, dtype=float).reshape(-1, 3))
+        arr.SetName("Normals")
+        out.GetPointData().SetNormals(arr)
     return out
 
 

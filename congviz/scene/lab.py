@@ -103,7 +103,10 @@ def _spheres(points, radius, q: int = 1) -> pv.PolyData:
     pts = (points[:, None, :] + radius * tpts[None]).reshape(-1, 3)
     f = tfaces.copy()[None].repeat(len(points), 0)
     f[:, :, 1:] += (n * np.arange(len(points)))[:, None, None]
-    return polydata(pts, faces=f.ravel())
+    # while dragging the exact point normals come along (the unit template's points: no normals
+    # filter, ~0.6 ms a sphere set, in the drag frame); in full detail the scene computes them as before
+    normals = np.tile(tpts / np.linalg.norm(tpts, axis=1, keepdims=True), (len(points), 1)) if q != 1 else None
+    return polydata(pts, faces=f.ravel(), normals=normals)
 
 
 def _squares(centers, normals, size) -> pv.PolyData:
@@ -565,7 +568,8 @@ class LabScene:
                 continue
             self._src[name] = ds
             smooth = bool(style.get("smooth_shading"))
-            if smooth and not (self.interactive and self._lod(name)):  # (no normals for drag wireframes)
+            if (smooth and not (self.interactive and self._lod(name))  # (no normals for drag wireframes)
+                    and ds.GetPointData().GetNormals() is None):
                 # our own point normals: add_mesh's smooth shading would draw a copy of the mesh
                 ds = ds.compute_normals(cell_normals=False, point_normals=True, split_vertices=False,
                                         consistent_normals=False, auto_orient_normals=False)
