@@ -396,7 +396,8 @@ def bench_lab(steps: int = 40, size=(1400, 900), presets=None, rounds: int = 2, 
     tmp = Path(tempfile.mkdtemp(prefix="congviz_bench_lab_"))
     sentinel = MachineStalls(tmp / "stalls.txt")
     print(f"face lab, window {size[0]}x{size[1]}, {steps} drag steps per row, {rounds} interleaved rounds (ms); "
-          f"load average {' '.join(f'{x:.1f}' for x in os.getloadavg())} on {os.cpu_count()} cores")
+          f"load average {' '.join(f'{x:.1f}' for x in os.getloadavg())} on {os.cpu_count()} cores; "
+          f"LP_NUM_THREADS={os.environ.get('LP_NUM_THREADS', '(default)')}")
     print("update = compute (objects) + render (VTK); numbers: their own turn while dragging; loop = Qt paint + "
           "compose after the step; frame = the whole step; gap = longest 10 ms-timer gap (own / with machine stalls)")
     print(f"{'view':6s} {'preset':11s} {'objects':14s} {'median':>7s} {'p90':>7s} {'max':>7s} {'compute':>8s} "
@@ -471,6 +472,12 @@ def main(argv=None) -> int:
     ap.add_argument("--repeat", type=int, default=3, help="--mesh: how many times to open it")
     args = ap.parse_args(argv)
     if args.lab:
+        try:  # as `congviz lab` does (before the first OpenGL context)
+            from congviz.app.native_view import single_threaded_software_gl
+        except ImportError:  # the code before it: llvmpipe's default threads
+            pass
+        else:
+            single_threaded_software_gl()
         return bench_lab(args.lab_steps, presets=args.lab_presets.split(",") if args.lab_presets else None,
                          rounds=args.lab_rounds, viewports=tuple(args.lab_viewports.split(",")),
                          objects=tuple(args.lab_objects.split(",")) if args.lab_objects else None)
