@@ -4,6 +4,7 @@ states, the tour, Tools ▸ Face lab and the inspector's "Open in lab"."""
 from __future__ import annotations
 
 import gc
+import os
 
 import numpy as np
 import pytest
@@ -174,8 +175,13 @@ def test_drag_level_of_detail(lab, qtbot):
     assert lab.scene.actors["torsal_planes"].GetProperty().GetRepresentation() == 1  # VTK_WIREFRAME
     assert lab.scene.actors["planes_P"].GetProperty().GetOpacity() == 1.0  # opaque wireframe
     assert not lab.scene.actors["monge_cone"].GetProperty().GetLighting()  # unlit while dragging
+    from congviz.app.lab import HANDLE_DRAG_RESOLUTION, HANDLE_RESOLUTION
+
+    assert HANDLE_DRAG_RESOLUTION < HANDLE_RESOLUTION
+    assert all(w.GetThetaResolution() == HANDLE_DRAG_RESOLUTION for w in lab.tip_widgets)  # coarser handles
     lab.set_dragging(False)
     qtbot.waitUntil(lambda: not lab.busy, timeout=5000)
+    assert all(w.GetThetaResolution() == w.GetPhiResolution() == HANDLE_RESOLUTION for w in lab.tip_widgets)
     assert lab.scene.actors["torsal_planes"].GetProperty().GetRepresentation() == 2  # VTK_SURFACE
     assert lab.scene.actors["planes_P"].GetProperty().GetOpacity() == pytest.approx(0.45)
     assert lab.scene.actors["monge_cone"].GetProperty().GetLighting()
@@ -428,3 +434,13 @@ def test_native_viewport_uses_qtpys_binding_when_another_is_loaded(qtbot):
     finally:
         win.close()
     assert importlib.import_module("vtkmodules.qt.QVTKRenderWindowInteractor").PyQtImpl == qtpy.API_NAME
+
+
+def test_standalone_lab_asks_llvmpipe_for_no_rasterizer_threads(monkeypatch):
+    from congviz.app.native_view import LAB_LP_THREADS, single_threaded_software_gl
+
+    monkeypatch.delenv("LP_NUM_THREADS", raising=False)
+    assert single_threaded_software_gl() == LAB_LP_THREADS == "0"
+    assert os.environ["LP_NUM_THREADS"] == "0"
+    monkeypatch.setenv("LP_NUM_THREADS", "3")  # the user's choice wins
+    assert single_threaded_software_gl() == "3"

@@ -443,3 +443,38 @@ def test_face_geometry_to_dict_is_generated_from_the_fields():
     assert d["focal_points"][0] == {"lambda": lam, "point": list(point), "at_infinity": False}
     assert fc.jsonable(np.array([1.0, np.nan])) is None and fc.jsonable(np.inf) is None
     assert fc.jsonable(fc.LineKind.PARABOLIC) == 1 and type(fc.jsonable(np.int64(3))) is int
+
+
+def test_fast_cross_norm_and_plane_basis_are_numpys_to_the_bit():
+    """The lab's drag frames call these few-vector helpers hundreds of times: their cheaper forms
+    must give exactly numpy's numbers (np.cross, np.linalg.norm, linalg.tangent_bases)."""
+    from congviz.core.focal.eq5 import _cross, _norm
+    from congviz.core.linalg import tangent_bases
+
+    rng = np.random.default_rng(3)
+    x, y = rng.normal(size=(7, 5, 3)), rng.normal(size=(5, 3))
+    assert np.array_equal(_cross(x, y), np.cross(x, y))  # broadcast
+    assert np.array_equal(_cross(x[0, 0], y[1]), np.cross(x[0, 0], y[1]))  # one pair
+    assert np.array_equal(_cross(x[0, 0], y), np.cross(x[0, 0], y))
+    assert np.array_equal(_cross([1.0, 0.0, 0.0], [0.0, 1.0, 0.0]), [0.0, 0.0, 1.0])
+    assert np.array_equal(_norm(x), np.linalg.norm(x, axis=-1))
+    assert _norm(x[0, 0]) == np.linalg.norm(x[0, 0])
+    n = rng.normal(size=(40, 3))
+    n[3] = [0.95, 0.1, 0.0]  # |n̂_x| > 0.9: the other helper axis
+    t1, t2 = _plane_basis(n)
+    T = tangent_bases(n)
+    assert np.array_equal(t1, T[:, 0]) and np.array_equal(t2, T[:, 1])
+    t1b, t2b = _plane_basis(n.reshape(4, 10, 3))  # leading axes kept
+    assert np.array_equal(t1b.reshape(-1, 3), t1) and np.array_equal(t2b.reshape(-1, 3), t2)
+
+
+def test_apex_line_point_is_the_apex_of_the_face_plane():
+    """apex_line batches its samples and c_0 into one apex call: the point is still c_0 and the
+    samples are the apices at their λ."""
+    a, e = normal_faces(11)[0]  # a normal face: c_0 lies on the fitted line
+    al = fc.apex_line(a, e)
+    c0, ok0 = fc.apex(a, e, 0.0)
+    assert bool(ok0)
+    assert np.linalg.norm(al.point - c0) < 1e-9
+    pts, ok = fc.apex(a, e, al.lams)
+    assert np.all(ok) and np.array_equal(pts, al.samples)

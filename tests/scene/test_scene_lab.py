@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 import pyvista as pv
 
+from congviz.core import focal as fc
 from congviz.core.lab import PRESET_NAMES, LabState
 from congviz.scene import lab as sl
 
@@ -187,3 +188,39 @@ def test_tour_parabola_step_shows_the_vertex_region_of_r_lambda():
     assert not _in_view(sl.default_camera(st), Tl[None])  # the default view missed it
     assert sl.parabola_lambda(*[np.asarray(x) for x in (LabState.from_preset("parabolic").a,
                                                         LabState.from_preset("parabolic").e)]) is None
+
+
+def test_polydata_is_pyvistas_polydata():
+    """The lab's datasets are built straight through VTK: the same points and cells as pyvista's
+    constructor (lines and polygons, mixed sizes)."""
+    from congviz.scene.focal import _polylines, polydata
+
+    rng = np.random.default_rng(2)
+    pts = rng.normal(size=(7, 3))
+    cells = np.array([3, 0, 1, 2, 4, 3, 4, 5, 6])
+    for kw in ({"lines": cells}, {"faces": cells}):
+        mine, theirs = polydata(pts, **kw), pv.PolyData(pts, **kw)
+        assert np.array_equal(mine.points, theirs.points)
+        assert np.array_equal(mine.lines, theirs.lines) and np.array_equal(mine.faces, theirs.faces)
+        assert mine.n_cells == theirs.n_cells == 2
+    pl = _polylines([pts[:2], pts[2:2], pts[2:5]])  # the empty piece is dropped
+    assert np.array_equal(pl.lines, [2, 0, 1, 3, 2, 3, 4])
+    assert np.array_equal(pl.points, np.r_[pts[:2], pts[2:5]])
+
+
+def test_drag_spheres_carry_their_exact_normals():
+    """While dragging, the small spheres (focal points, apex) come with their point normals (no
+    normals filter per frame): the unit radial directions. In full detail the scene computes them."""
+    st = LabState.from_preset("generic", visible=("normal_lines", "focal_points"))
+    coarse = sl.lab_objects(st, coarse=True)
+    ds = coarse["apex"][0]
+    nrm = np.asarray(ds.point_data["Normals"])
+    pts = np.asarray(ds.points)
+    c = fc.principal_trihedron(st.a, st.e, st.lam).apex  # the sphere's centre
+    radial = (pts - c) / np.linalg.norm(pts - c, axis=1, keepdims=True)
+    assert np.allclose(nrm, radial, atol=1e-6)  # (pyvista's template sphere is single precision)
+    assert np.allclose(np.linalg.norm(nrm, axis=1), 1.0)
+    assert coarse["focal_points"][0].point_data["Normals"].shape == (coarse["focal_points"][0].n_points, 3)
+    full = sl.lab_objects(st)
+    assert "Normals" not in full["apex"][0].point_data
+    assert full["apex"][0].n_points > ds.n_points
