@@ -34,17 +34,13 @@ def _theta_lams(S, n):
 
 def segments(points, ok, center, radius):
     """Split a sampled curve into polylines where it is invalid or leaves the ball."""
-    keep = ok & (_norm(points - center) <= radius)
-    segs, cur = [], []
-    for x, k in zip(points, keep, strict=True):
-        if k:
-            cur.append(x)
-        elif cur:
-            segs.append(np.array(cur))
-            cur = []
-    if cur:
-        segs.append(np.array(cur))
-    return [s for s in segs if len(s) >= 2]
+    points = np.asarray(points, dtype=float)
+    keep = np.asarray(ok & (_norm(points - center) <= radius), dtype=bool)
+    idx = np.flatnonzero(keep)
+    if len(idx) == 0:
+        return []
+    runs = np.split(idx, np.flatnonzero(np.diff(idx) > 1) + 1)  # the runs of consecutive kept samples
+    return [points[r] for r in runs if len(r) >= 2]
 
 
 def normals_conic(a, e, alpha=0.0, n_samples=400, radius=None):
