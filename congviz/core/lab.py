@@ -324,6 +324,22 @@ def barycenter_torsal_orthogonality(a, e) -> float:
     return float(abs(td.plane_normals[0] @ td.plane_normals[1]))
 
 
+@functools.lru_cache(maxsize=4)
+def _trihedron(a_bytes: bytes, e_bytes: bytes, lam: float) -> fc.Trihedron:
+    a = np.frombuffer(a_bytes, dtype=float).reshape(3, 3)
+    e = np.frombuffer(e_bytes, dtype=float).reshape(3, 3)
+    return fc.principal_trihedron(a, e, lam)
+
+
+def principal_trihedron(a, e, lam: float) -> fc.Trihedron:
+    """:func:`congviz.core.focal.principal_trihedron` of ``P_λ`` (Prop. 3.2), cached on the face and
+    ``λ``: a drag frame asks for it twice (the picture, then the numbers one event-loop turn later).
+    The result is shared between callers: do not modify its arrays."""
+    a = np.ascontiguousarray(a, dtype=float)
+    e = np.ascontiguousarray(e, dtype=float)
+    return _trihedron(a.tobytes(), e.tobytes(), float(lam))
+
+
 @functools.lru_cache(maxsize=8)
 def _face_numbers(a_bytes: bytes, e_bytes: bytes, version: int) -> dict:
     """The λ-independent numbers of a face (residuals, Eq. 13, Prop. 4.2, barycenter torsal planes),
@@ -366,7 +382,7 @@ def lab_numbers(state: LabState) -> dict:
     out["line_uv"] = (u, v)
     out["line_kind"] = fc.KIND_NAMES[int(fr.kind)]
     out["focal_points"] = pts
-    tri = fc.principal_trihedron(a, e, lam)
+    tri = principal_trihedron(a, e, lam)
     out["trihedron_cos"] = float(tri.orthogonality) if tri.valid else math.nan
     out["trihedron_kind"] = fc.KIND_NAMES[int(tri.kind)]
     return out

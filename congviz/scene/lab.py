@@ -28,7 +28,7 @@ import pyvista as pv
 
 from congviz.core import focal as fc
 from congviz.core.focal.eq5 import _cross
-from congviz.core.lab import LabState, line_uv
+from congviz.core.lab import LabState, line_uv, principal_trihedron
 from congviz.scene import focal_samplers as fs
 from congviz.scene.focal import _grid_surface, _polylines, _triangles, polydata
 from congviz.scene.focal import normal_line_segments as normal_segments
@@ -350,7 +350,7 @@ def lab_objects(state: LabState, coarse: bool = False) -> dict:
     if "planes_P" in vis:
         out.put("planes_P", _triangles(fc.plane_vertices(a, e, lam)[None]), opacity=0.45, show_edges=True,
                 edge_color="steelblue", line_width=2)
-    tri = fc.principal_trihedron(a, e, lam) if vis & {"normal_lines", "trihedron", "monge_cone"} else None
+    tri = principal_trihedron(a, e, lam) if vis & {"normal_lines", "trihedron", "monge_cone"} else None
     if "normal_lines" in vis and tri is not None and np.all(np.isfinite(tri.apex)):
         d = _unit(tri.line_direction)
         out.put("normal_lines", _lines([[tri.apex - h * d, tri.apex + h * d]]), line_width=4)
