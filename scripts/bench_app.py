@@ -472,12 +472,6 @@ def main(argv=None) -> int:
     ap.add_argument("--repeat", type=int, default=3, help="--mesh: how many times to open it")
     args = ap.parse_args(argv)
     if args.lab:
-        try:  # as `congviz lab` does (before the first OpenGL context)
-            from congviz.app.native_view import single_threaded_software_gl
-        except ImportError:  # the code before it: llvmpipe's default threads
-            pass
-        else:
-            single_threaded_software_gl()
         return bench_lab(args.lab_steps, presets=args.lab_presets.split(",") if args.lab_presets else None,
                          rounds=args.lab_rounds, viewports=tuple(args.lab_viewports.split(",")),
                          objects=tuple(args.lab_objects.split(",")) if args.lab_objects else None)

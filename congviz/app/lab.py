@@ -780,10 +780,6 @@ def run_lab(state: LabState, screenshot=None, size=(1400, 900)) -> int:
     """Run the lab as an application (``congviz lab``); ``screenshot``: save one and quit."""
     from qtpy.QtWidgets import QApplication
 
-    from congviz.app.native_view import single_threaded_software_gl
-
-    if QApplication.instance() is None:  # (a process of its own: no OpenGL context yet)
-        single_threaded_software_gl()
     app = QApplication.instance() or QApplication(["congviz-lab"])
     win = LabWindow(state)
     win.resize(*size)

@@ -26,23 +26,6 @@ from pyvista.plotting.plotter import BasePlotter
 from pyvista.plotting.render_window_interactor import RenderWindowInteractor
 from qtpy.QtWidgets import QApplication
 
-#: llvmpipe's rasterizer threads for the standalone lab (``LP_NUM_THREADS``; 0 = rasterize on the
-#: rendering thread itself)
-LAB_LP_THREADS = "0"
-
-
-def single_threaded_software_gl() -> str:
-    """Ask Mesa's llvmpipe (software OpenGL) to rasterize on the thread that renders, unless the
-    user set ``LP_NUM_THREADS``; returns the value in effect. Call before the first OpenGL context of
-    the process (before the ``QApplication``): llvmpipe reads it once. Only ``congviz lab`` (and the
-    lab benchmark) do: the lab's frames are small, and llvmpipe's per-frame hand-off to its
-    rasterizer threads (one per core by default) made a drag frame wait for a core whenever the
-    machine was shared: on the 2-core test VM with another process busy, render median 20-42 ms
-    against 40-54 ms with the default threads, max 55-75 against 79-83 ms (4 runs each, alternated,
-    load 3.2-3.7).
-    Ignored by hardware OpenGL drivers."""
-    return os.environ.setdefault("LP_NUM_THREADS", LAB_LP_THREADS)
-
 
 def native_supported() -> bool:
     """True where the lab can use a native VTK child window: Qt on the xcb platform (X11) on Linux,
@@ -192,4 +175,4 @@ def make_viewport(parent=None, native: bool | None = None):
     return view
 
 
-__all__ = ["LAB_LP_THREADS", "make_viewport", "native_supported", "single_threaded_software_gl"]
+__all__ = ["make_viewport", "native_supported"]

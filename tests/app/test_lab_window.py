@@ -4,7 +4,6 @@ states, the tour, Tools ▸ Face lab and the inspector's "Open in lab"."""
 from __future__ import annotations
 
 import gc
-import os
 
 import numpy as np
 import pytest
@@ -435,12 +434,3 @@ def test_native_viewport_uses_qtpys_binding_when_another_is_loaded(qtbot):
         win.close()
     assert importlib.import_module("vtkmodules.qt.QVTKRenderWindowInteractor").PyQtImpl == qtpy.API_NAME
 
-
-def test_standalone_lab_asks_llvmpipe_for_no_rasterizer_threads(monkeypatch):
-    from congviz.app.native_view import LAB_LP_THREADS, single_threaded_software_gl
-
-    monkeypatch.delenv("LP_NUM_THREADS", raising=False)
-    assert single_threaded_software_gl() == LAB_LP_THREADS == "0"
-    assert os.environ["LP_NUM_THREADS"] == "0"
-    monkeypatch.setenv("LP_NUM_THREADS", "3")  # the user's choice wins
-    assert single_threaded_software_gl() == "3"
