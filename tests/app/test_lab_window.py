@@ -174,8 +174,13 @@ def test_drag_level_of_detail(lab, qtbot):
     assert lab.scene.actors["torsal_planes"].GetProperty().GetRepresentation() == 1  # VTK_WIREFRAME
     assert lab.scene.actors["planes_P"].GetProperty().GetOpacity() == 1.0  # opaque wireframe
     assert not lab.scene.actors["monge_cone"].GetProperty().GetLighting()  # unlit while dragging
+    from congviz.app.lab import HANDLE_DRAG_RESOLUTION, HANDLE_RESOLUTION
+
+    assert HANDLE_DRAG_RESOLUTION < HANDLE_RESOLUTION
+    assert all(w.GetThetaResolution() == HANDLE_DRAG_RESOLUTION for w in lab.tip_widgets)  # coarser handles
     lab.set_dragging(False)
     qtbot.waitUntil(lambda: not lab.busy, timeout=5000)
+    assert all(w.GetThetaResolution() == w.GetPhiResolution() == HANDLE_RESOLUTION for w in lab.tip_widgets)
     assert lab.scene.actors["torsal_planes"].GetProperty().GetRepresentation() == 2  # VTK_SURFACE
     assert lab.scene.actors["planes_P"].GetProperty().GetOpacity() == pytest.approx(0.45)
     assert lab.scene.actors["monge_cone"].GetProperty().GetLighting()
@@ -428,3 +433,4 @@ def test_native_viewport_uses_qtpys_binding_when_another_is_loaded(qtbot):
     finally:
         win.close()
     assert importlib.import_module("vtkmodules.qt.QVTKRenderWindowInteractor").PyQtImpl == qtpy.API_NAME
+

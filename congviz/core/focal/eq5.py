@@ -24,7 +24,6 @@ from enum import IntEnum
 import numpy as np
 
 from congviz.core.curvature import face_curvatures
-from congviz.core.linalg import tangent_bases
 from congviz.core.signatures import mesh_first
 
 _TINY = 1e-300
@@ -66,6 +65,9 @@ class LineKind(IntEnum):
 DEGENERATE, ELLIPTIC, PARABOLIC, HYPERBOLIC = (LineKind.DEGENERATE, LineKind.ELLIPTIC, LineKind.PARABOLIC,
                                               LineKind.HYPERBOLIC)
 KIND_NAMES = {k: k.label for k in LineKind}
+# the same values as plain ints, for numpy expressions: numpy probes an IntEnum member for its array
+# protocols through Enum's slow attribute lookup on every use (~20 times per torsal_directions call)
+_DEG, _ELL, _PAR, _HYP = (int(k) for k in (DEGENERATE, ELLIPTIC, PARABOLIC, HYPERBOLIC))
 
 
 def quadratic_kind(D, Dscale, degenerate, double_tol=DOUBLE_ROOT_TOL):
@@ -79,7 +81,7 @@ def quadratic_kind(D, Dscale, degenerate, double_tol=DOUBLE_ROOT_TOL):
     """
     D = np.asarray(D, dtype=float)
     double = np.abs(D) <= double_tol * np.asarray(Dscale, dtype=float)
-    return np.where(degenerate, DEGENERATE, np.where(double, PARABOLIC, np.where(D < 0, ELLIPTIC, HYPERBOLIC)))
+    return np.where(degenerate, _DEG, np.where(double, _PAR, np.where(D < 0, _ELL, _HYP)))
 
 
 # ---------------------------------------------------------------------------------------- helpers
@@ -87,13 +89,35 @@ def _dot(x, y):
     return np.einsum("...i,...i->...", x, y)
 
 
+def _cross(x, y):
+    """``x × y`` over the last axis (3-vectors, broadcast): the same products and differences as
+    ``np.cross`` (so bit-identical results), without its per-call axis handling, which dominates for
+    the few-vector calls of the lab's drag frames (~15 µs against ~3 µs)."""
+    x = np.asarray(x, dtype=float)
+    y = np.asarray(y, dtype=float)
+    if x.ndim == 1 and y.ndim == 1:
+        x0, x1, x2 = x.tolist()
+        y0, y1, y2 = y.tolist()
+        return np.array([x1 * y2 - x2 * y1, x2 * y0 - x0 * y2, x0 * y1 - x1 * y0])
+    x0, x1, x2 = x[..., 0], x[..., 1], x[..., 2]
+    y0, y1, y2 = y[..., 0], y[..., 1], y[..., 2]
+    out = np.empty(np.broadcast_shapes(x.shape, y.shape))
+    np.subtract(x1 * y2, x2 * y1, out=out[..., 0])
+    np.subtract(x2 * y0, x0 * y2, out=out[..., 1])
+    np.subtract(x0 * y1, x1 * y0, out=out[..., 2])
+    return out
+
+
 def _det3(x, y, z):
     """``[x, y, z]`` (triple product), broadcast."""
-    return _dot(x, np.cross(y, z))
+    return _dot(x, _cross(y, z))
 
 
 def _norm(x):
-    return np.linalg.norm(x, axis=-1)
+    """``|x|`` over the last axis: what ``np.linalg.norm(x, axis=-1)`` computes for real ``x`` (the
+    same sum of squares, so the same numbers), without its per-call checks."""
+    x = np.asarray(x, dtype=float)
+    return np.sqrt(np.add.reduce(x * x, axis=-1))
 
 
 def _unit(x):
@@ -106,11 +130,20 @@ def _plane_basis(n):
     :func:`congviz.core.linalg.tangent_bases` over any leading axes."""
     n = np.asarray(n, dtype=float)
     flat = n.reshape(-1, 3)
-    zero = ~(np.linalg.norm(flat, axis=1) > _TINY)
+    nrm = _norm(flat)
+    zero = ~(nrm > _TINY)
     if zero.any():  # a degenerate plane: any basis (not NaN)
         flat = np.where(zero[:, None], np.array([0.0, 0.0, 1.0]), flat)
-    T = tangent_bases(flat).reshape(n.shape[:-1] + (2, 3))
-    return T[..., 0, :], T[..., 1, :]
+        nrm = _norm(flat)
+    # tangent_bases' construction step by step (the same operations: the same numbers), with the
+    # cheaper cross product and norm of this module (normal_line runs several times per lab drag frame)
+    u = flat / nrm[:, None]
+    helper = np.where(np.abs(u[:, :1]) < 0.9, np.array([[1.0, 0.0, 0.0]]), np.array([[0.0, 1.0, 0.0]]))
+    t1 = _cross(u, helper)
+    t1 /= _norm(t1)[:, None]
+    t2 = _cross(u, t1)
+    shape = n.shape[:-1] + (3,)
+    return t1.reshape(shape), t2.reshape(shape)
 
 
 def _as_face(a, e):
@@ -200,7 +233,7 @@ def plane_normal(a, e, lam):
     """
     p = face_parametrization(a, e)
     lam = np.asarray(lam, dtype=float)[..., None]
-    return np.cross(p.a_u + lam * p.e_u, p.a_v + lam * p.e_v)
+    return _cross(p.a_u + lam * p.e_u, p.a_v + lam * p.e_v)
 
 
 def plane_normal_coefficients(a, e):
@@ -208,9 +241,9 @@ def plane_normal_coefficients(a, e):
     ``A1 = a_u×e_v + e_u×a_v``, ``A2 = e_u×e_v`` (Eq. 8 in general coordinates)."""
     p = face_parametrization(a, e)
     return (
-        np.cross(p.a_u, p.a_v),
-        np.cross(p.a_u, p.e_v) + np.cross(p.e_u, p.a_v),
-        np.cross(p.e_u, p.e_v),
+        _cross(p.a_u, p.a_v),
+        _cross(p.a_u, p.e_v) + _cross(p.e_u, p.a_v),
+        _cross(p.e_u, p.e_v),
     )
 
 
@@ -399,10 +432,10 @@ def _torsal_roots(p: FaceParametrization, d, tol, double_tol):
     _, _, k3 = solve_focal_quadratic(*_focal_coefficients(p, d), p.lam_scale, double_tol)
     ratio = np.minimum(np.abs(lo), np.abs(hi)) / np.maximum(s, _TINY)
     umb_like = (lo * hi < 0) & (ratio > UMBILIC_FORM_RATIO)
-    deg = flat | (s <= tol) | (((k3 == PARABOLIC) | (k3 == DEGENERATE)) & umb_like)
-    hyper = ~deg & (k3 == HYPERBOLIC)
-    para = ~deg & ((k3 == PARABOLIC) | (k3 == DEGENERATE))
-    kind = np.where(deg, DEGENERATE, np.where(hyper, HYPERBOLIC, np.where(para, PARABOLIC, ELLIPTIC)))
+    deg = flat | (s <= tol) | (((k3 == _PAR) | (k3 == _DEG)) & umb_like)
+    hyper = ~deg & (k3 == _HYP)
+    para = ~deg & ((k3 == _PAR) | (k3 == _DEG))
+    kind = np.where(deg, _DEG, np.where(hyper, _HYP, np.where(para, _PAR, _ELL)))
     q0, q1 = Q[..., :, 0], Q[..., :, 1]
     sh = np.sqrt(np.maximum(hi, 0.0))[..., None]
     sl = np.sqrt(np.maximum(-lo, 0.0))[..., None]
@@ -426,7 +459,7 @@ def torsal_directions(a, e, u, v, lam_ref=0.0, tol=1e-9, double_tol=DOUBLE_ROOT_
     lam_ref = np.asarray(lam_ref, dtype=float)
     d = p.e0 + u[..., None] * p.e_u + v[..., None] * p.e_v  # e(u, v)
     kind, uv, deg = _torsal_roots(p, d, tol, double_tol)
-    real = np.stack([kind != ELLIPTIC] * 2, axis=-1)
+    real = np.stack([kind != _ELL] * 2, axis=-1)
     xu = p.a_u + lam_ref[..., None] * p.e_u
     xv = p.a_v + lam_ref[..., None] * p.e_v
     tang = uv[..., 0:1] * xu[..., None, :] + uv[..., 1:2] * xv[..., None, :]
@@ -434,31 +467,31 @@ def torsal_directions(a, e, u, v, lam_ref=0.0, tol=1e-9, double_tol=DOUBLE_ROOT_
     e_t = uv[..., 0:1] * p.e_u[..., None, :] + uv[..., 1:2] * p.e_v[..., None, :]
     dd = d[..., None, :]
     # focal curvature ρ of each direction: e × (ρ a_t + e_t) = 0
-    ea, ee = np.cross(dd, a_t), np.cross(dd, e_t)
+    ea, ee = _cross(dd, a_t), _cross(dd, e_t)
     ea2 = _dot(ea, ea)
     rho = np.where(ea2 > _TINY, -_dot(ea, ee) / np.where(ea2 > _TINY, ea2, 1.0), np.inf)
     rho = np.where(np.abs(rho) * p.lam_scale[..., None] <= INFINITY_TOL, 0.0, rho)
     # order by decreasing ρ (for real, distinct directions)
-    swap = (rho[..., 1] > rho[..., 0]) & (kind == HYPERBOLIC)
+    swap = (rho[..., 1] > rho[..., 0]) & (kind == _HYP)
     order = np.where(swap[..., None], np.array([1, 0]), np.array([0, 1]))
     uv = np.take_along_axis(uv, order[..., None], axis=-2)
     tang = np.take_along_axis(tang, order[..., None], axis=-2)
     rho = np.take_along_axis(rho, order, axis=-1)
     tang_u = _unit(tang)
     # torsal plane normal e × tangent; if the tangent is ∥ e (focal point at λ_ref) use e_t instead
-    pn = np.cross(dd, tang_u)
+    pn = _cross(dd, tang_u)
     e_t = np.take_along_axis(e_t, order[..., None], axis=-2)
     small = _norm(pn) <= 1e-9 * _norm(dd)
-    pn = np.where(small[..., None], np.cross(dd, _unit(e_t)), pn)
+    pn = np.where(small[..., None], _cross(dd, _unit(e_t)), pn)
     if deg.any():
         # degenerate: every plane through the line is torsal; return an orthogonal pair
         t1 = tang_u[..., 0, :]
         n_line = _unit(d)
         t1p = _unit(t1 - _dot(t1, n_line)[..., None] * n_line)
-        t2p = np.cross(n_line, t1p)
+        t2p = _cross(n_line, t1p)
         alt = np.stack([t1p, t2p], axis=-2)
         tang_u = np.where(deg[..., None, None], alt, tang_u)
-        pn = np.where(deg[..., None, None], np.cross(dd, alt), pn)
+        pn = np.where(deg[..., None, None], _cross(dd, alt), pn)
     pn = _unit(pn)
     nanm = ~real[..., None]
     return TorsalDirections(
@@ -504,7 +537,7 @@ def normal_line(a, e, n=None, tol=1e-9) -> NormalLine:
     a, e = _as_face(a, e)
     p = face_parametrization(a, e)
     if n is None:
-        n = np.cross(p.a_u, p.a_v)
+        n = _cross(p.a_u, p.a_v)
     n = np.broadcast_to(np.asarray(n, dtype=float), np.broadcast_shapes(np.shape(n), p.a0.shape))
     nh = _unit(n)
     t1, t2 = _plane_basis(nh)
@@ -530,7 +563,7 @@ def normal_line(a, e, n=None, tol=1e-9) -> NormalLine:
     d = np.broadcast_to(p.e0, shape + (3,)) + u[..., None] * eu + v[..., None] * ev
     dn = _norm(d)
     s = _dot(d, nh)
-    res = _norm(np.cross(d, nh)) / np.maximum(dn, _TINY)
+    res = _norm(_cross(d, nh)) / np.maximum(dn, _TINY)
     unique = keep.all(axis=-1)
     valid = (res <= 1e-6) & (np.abs(s) > 1e-9 * np.maximum(_norm(eb), _TINY))
     return NormalLine(u=u, v=v, foot=foot, direction=d, s=s, residual=res, unique=unique, valid=valid)
@@ -597,7 +630,7 @@ def focal_distance_check(vertices, faces, normals, curvatures=None, version=None
         valid = _norm(d) > _TINY
     else:
         u, v, d = nl.u, nl.v, nl.direction
-        nh = _unit(np.cross(p.a_u, p.a_v))
+        nh = _unit(_cross(p.a_u, p.a_v))
         valid = nl.valid
     fp = focal_points(a, e, u, v)
     lam, mk = _match_two(k, fp.lam)
