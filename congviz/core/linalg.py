@@ -47,7 +47,7 @@ def dot(x: np.ndarray, y: np.ndarray) -> float:
     return float(np.einsum("i,i->", x, y))
 
 
-def _tangent_components(x, y, z):
+def tangent_components(x, y, z):
     """``(t1x, t1y, t1z, t2x, t2y, t2z)`` of :func:`tangent_bases` for the vectors ``(x, y, z)``."""
     inv = 1.0 / np.sqrt(x * x + y * y + z * z)
     x, y, z = x * inv, y * inv, z * inv
@@ -72,7 +72,7 @@ def tangent_bases(e: np.ndarray) -> np.ndarray:
     """
     e = np.asarray(e, dtype=np.float64)
     T = np.empty((e.shape[0], 2, 3))
-    for q, t in enumerate(_tangent_components(e[:, 0], e[:, 1], e[:, 2])):
+    for q, t in enumerate(tangent_components(e[:, 0], e[:, 1], e[:, 2])):
         T[:, q // 3, q % 3] = t
     return T
 
@@ -82,7 +82,7 @@ def tangent_frames(e_planar: np.ndarray) -> np.ndarray:
     contiguous row) for the vectors given as the rows of a ``3×V`` array."""
     x, y, z = (np.asarray(c, dtype=np.float64) for c in e_planar)
     F = np.empty((2, 3, x.shape[0]))
-    for q, t in enumerate(_tangent_components(x, y, z)):
+    for q, t in enumerate(tangent_components(x, y, z)):
         F[q // 3, q % 3] = t
     return F
 

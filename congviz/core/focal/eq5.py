@@ -24,6 +24,7 @@ from enum import IntEnum
 import numpy as np
 
 from congviz.core.curvature import face_curvatures
+from congviz.core.linalg import tangent_components
 from congviz.core.signatures import mesh_first
 
 _TINY = 1e-300
@@ -134,16 +135,11 @@ def _plane_basis(n):
     zero = ~(nrm > _TINY)
     if zero.any():  # a degenerate plane: any basis (not NaN)
         flat = np.where(zero[:, None], np.array([0.0, 0.0, 1.0]), flat)
-        nrm = _norm(flat)
-    # tangent_bases' construction step by step (the same operations: the same numbers), with the
-    # cheaper cross product and norm of this module (normal_line runs several times per lab drag frame)
-    u = flat / nrm[:, None]
-    helper = np.where(np.abs(u[:, :1]) < 0.9, np.array([[1.0, 0.0, 0.0]]), np.array([[0.0, 1.0, 0.0]]))
-    t1 = _cross(u, helper)
-    t1 /= _norm(t1)[:, None]
-    t2 = _cross(u, t1)
+    # tangent_bases' own per-coordinate construction (the same numbers), without its V×2×3 array
+    # (normal_line runs several times per lab drag frame)
+    t = tangent_components(flat[:, 0], flat[:, 1], flat[:, 2])
     shape = n.shape[:-1] + (3,)
-    return t1.reshape(shape), t2.reshape(shape)
+    return np.stack(t[:3], axis=-1).reshape(shape), np.stack(t[3:], axis=-1).reshape(shape)
 
 
 def _as_face(a, e):
