@@ -121,9 +121,9 @@ def _rows_dot(x, y):
     return x[0] * y[0] + x[1] * y[1] + x[2] * y[2]
 
 
-def _rows_eigvec(p, q, r, s, k, t1, t2):
-    """:func:`_eigvec3` with the 2×2 operators as their four entries and the frames component-major:
-    the unit eigenvector ``v1 t1 + v2 t2`` for the eigenvalue ``k``, as three rows."""
+def _eigvec2(p, q, r, s, k):
+    """Unit eigenvector ``(v1, v2)`` of each 2×2 ``[[p, q], [r, s]]`` for the eigenvalue ``k``: the
+    better conditioned of the candidates ``(q, k − p)`` and ``(k − s, r)``, ``(1, 0)`` where both vanish."""
     ap, bs = k - p, k - s
     na, nb = np.sqrt(q * q + ap * ap), np.sqrt(bs * bs + r * r)
     use_a = na >= nb
@@ -133,6 +133,13 @@ def _rows_eigvec(p, q, r, s, k, t1, t2):
     v0, v1 = np.where(tiny, 1.0, v0), np.where(tiny, 0.0, v1)
     nrm = np.sqrt(v0 * v0 + v1 * v1)
     v0, v1 = v0 / nrm, v1 / nrm
+    return v0, v1
+
+
+def _rows_eigvec(p, q, r, s, k, t1, t2):
+    """:func:`_eigvec3` with the 2×2 operators as their four entries and the frames component-major:
+    the unit eigenvector ``v1 t1 + v2 t2`` for the eigenvalue ``k``, as three rows."""
+    v0, v1 = _eigvec2(p, q, r, s, k)
     return tuple(v0 * t1[c] + v1 * t2[c] for c in range(3))
 
 
@@ -228,17 +235,7 @@ def _eigvec3(L: np.ndarray, k: np.ndarray, T) -> np.ndarray:
     """Unit eigenvector (as a 3-vector ``v1 t1 + v2 t2``) of each 2×2 ``L`` for eigenvalue ``k``
     (``T``: the ``F×2×3`` frames, or the pair ``(t1, t2)``)."""
     t1, t2 = (T[:, 0], T[:, 1]) if isinstance(T, np.ndarray) else T
-    p, q, r, s = L[:, 0, 0], L[:, 0, 1], L[:, 1, 0], L[:, 1, 1]
-    # candidates (q, k − p) and (k − s, r): the better conditioned one
-    ap, bs = k - p, k - s
-    na, nb = np.sqrt(q * q + ap * ap), np.sqrt(bs * bs + r * r)
-    use_a = na >= nb
-    v0, v1 = np.where(use_a, q, bs), np.where(use_a, ap, r)
-    nv = np.maximum(na, nb)
-    tiny = ~(nv > 1e-12 * (np.abs(p) + np.abs(q) + np.abs(r) + np.abs(s) + _EPS))
-    v0, v1 = np.where(tiny, 1.0, v0), np.where(tiny, 0.0, v1)
-    nrm = np.sqrt(v0 * v0 + v1 * v1)
-    v0, v1 = v0 / nrm, v1 / nrm
+    v0, v1 = _eigvec2(L[:, 0, 0], L[:, 0, 1], L[:, 1, 0], L[:, 1, 1], k)
     return v0[:, None] * t1 + v1[:, None] * t2
 
 
