@@ -393,9 +393,22 @@ def _jet_curvatures(c, ex, ey, ez, rms):
     return H, K, k1, k2, dir1, dir2, normal, rms
 
 
-#: Vertices per jet-fit block (its nearest-neighbour query and its fit: ~20 ms; a cancel point
-#: before each block the calling thread takes).
+#: Vertices per jet-fit block at most (its nearest-neighbour query and its fit: ~20 ms; a cancel
+#: point before each block the calling thread takes). The blocks are of equal size, as many as a
+#: multiple of the threads, so that on small meshes the threads share the work evenly.
 _JET_BLOCK = 2048
+
+
+def _block_starts(n: int, threads: int, block: int | None = None) -> list[int]:
+    """Starts of ``ceil(n / block)`` blocks (default :data:`_JET_BLOCK`; rounded up to a multiple of
+    ``threads``) of equal size (only the last one shorter)."""
+    if n <= 0:
+        return []
+    block = _JET_BLOCK if block is None else int(block)
+    t = max(1, int(threads))
+    count = -(-max(-(-n // block), 1) // t) * t
+    size = -(-n // min(count, n))
+    return list(range(0, n, size))
 #: Threads of the jet fit (the calling thread and helpers): NumPy and the k-d tree release the GIL
 #: in their loops, so two blocks run at once on two cores; 1 runs everything in the calling thread.
 #: ``CONGVIZ_JET_THREADS`` overrides it (a batch's worker processes set it to 1).
@@ -501,8 +514,11 @@ def jet_fit_curvatures(
     else:
         idx_all, mask_all = _jet_neighbourhoods(mesh, k_neighbors, ring, n_coef)
 
+    starts = _block_starts(V, JET_THREADS)
+    size = starts[1] if len(starts) > 1 else V
+
     def fit(s: int):
-        e = min(s + _JET_BLOCK, V)
+        e = min(s + size, V)
         if ring is None:
             idx = np.asarray(tree.query(pts[s:e], k=k, workers=1)[1], dtype=np.int64).reshape(e - s, k)
             mask = np.ones_like(idx, dtype=bool)
@@ -513,7 +529,7 @@ def jet_fit_curvatures(
     # Blocks of vertices keep the working set in cache (the loop is over blocks, not vertices) and
     # run on JET_THREADS threads; the app's worker and batches can stop the fit between any two
     # blocks (linalg.Cancelled).
-    parts = _run_blocks(fit, list(range(0, V, _JET_BLOCK)), cancel, JET_THREADS, "jet fit")
+    parts = _run_blocks(fit, starts, cancel, JET_THREADS, "jet fit")
     H, K, k1, k2, dir1, dir2, normal, fit_rms = (np.concatenate(p) for p in zip(*parts, strict=True))
     vc = VertexCurvatures(H=H, K=K, k1=k1, k2=k2, dir1=dir1, dir2=dir2, normal=normal, method="jet")
     return (vc, fit_rms) if with_residual else vc

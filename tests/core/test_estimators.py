@@ -506,7 +506,8 @@ def test_pca_axes_match_eigh_and_flag_degenerate_neighbourhoods():
 
 
 def test_threaded_jet_fit_equals_one_thread_and_stops_on_cancel(monkeypatch):
-    """The blocks on two threads give the one-thread result bit for bit; a cancel in the calling
+    """The blocks on two threads (48 blocks of 63 vertices; one thread: 47 of 64) give the one-thread
+    result bit for bit; a cancel in the calling
     thread stops both (the helper after its current block) and raises Cancelled."""
     from congviz.core import estimators as est
     from congviz.core.linalg import Cancelled
@@ -531,7 +532,7 @@ def test_threaded_jet_fit_equals_one_thread_and_stops_on_cancel(monkeypatch):
     for name in ("H", "K", "k1", "k2", "dir1", "normal"):
         np.testing.assert_array_equal(getattr(one, name), getattr(two, name))
     np.testing.assert_array_equal(r1, r2)
-    assert len(helpers) == -(-mesh.n_vertices // 64)  # every block once
+    assert len(helpers) == len(est._block_starts(mesh.n_vertices, 2))  # every block once
 
     calls = []
 
@@ -557,3 +558,24 @@ def test_threaded_jet_fit_equals_one_thread_and_stops_on_cancel(monkeypatch):
     monkeypatch.setattr(est, "_jet_block", boom)
     with pytest.raises(RuntimeError, match="helper failed"):
         jet_fit_curvatures(mesh)
+
+
+def test_jet_blocks_are_even_and_cover_the_vertices():
+    """The jet fit's blocks: at most _JET_BLOCK vertices, as many as a multiple of the threads, of
+    equal size (only the last one shorter), covering 0..n exactly once."""
+    from congviz.core.estimators import _JET_BLOCK, _block_starts
+
+    for n in (1, 2, 5, 882, 2930, 4097, 49928, 100_003):
+        for threads in (1, 2, 3):
+            starts = _block_starts(n, threads)
+            ends = starts[1:] + [n]
+            sizes = [e - s for s, e in zip(starts, ends, strict=True)]
+            assert starts[0] == 0 and all(x > 0 for x in sizes) and sum(sizes) == n
+            assert max(sizes) <= max(_JET_BLOCK, 1)
+            assert max(sizes) - min(sizes) < len(starts)  # ceil(n / count): only the last one shorter
+            assert sizes[:-1] == [sizes[0]] * (len(sizes) - 1)
+            if n >= threads:
+                assert len(starts) % threads == 0 or len(starts) == n
+    assert _block_starts(0, 2) == []
+    assert _block_starts(4096, 2) == [0, 2048]
+    assert _block_starts(4097, 2, block=2048) == [0, 1025, 2050, 3075]
