@@ -137,8 +137,8 @@ def _eigvec2(p, q, r, s, k):
 
 
 def _rows_eigvec(p, q, r, s, k, t1, t2):
-    """:func:`_eigvec3` with the 2×2 operators as their four entries and the frames component-major:
-    the unit eigenvector ``v1 t1 + v2 t2`` for the eigenvalue ``k``, as three rows."""
+    """The unit eigenvector ``v1 t1 + v2 t2`` (three rows) of each 2×2 operator (given by its four
+    entries) for the eigenvalue ``k``, the frames ``t1, t2`` component-major."""
     v0, v1 = _eigvec2(p, q, r, s, k)
     return tuple(v0 * t1[c] + v1 * t2[c] for c in range(3))
 
@@ -231,14 +231,6 @@ def face_curvatures(vertices, faces, normals, version: int = 2) -> FaceCurvature
     )
 
 
-def _eigvec3(L: np.ndarray, k: np.ndarray, T) -> np.ndarray:
-    """Unit eigenvector (as a 3-vector ``v1 t1 + v2 t2``) of each 2×2 ``L`` for eigenvalue ``k``
-    (``T``: the ``F×2×3`` frames, or the pair ``(t1, t2)``)."""
-    t1, t2 = (T[:, 0], T[:, 1]) if isinstance(T, np.ndarray) else T
-    v0, v1 = _eigvec2(L[:, 0, 0], L[:, 0, 1], L[:, 1, 0], L[:, 1, 1], k)
-    return v0[:, None] * t1 + v1[:, None] * t2
-
-
 #: Patches for :func:`patch_curvatures`: the face alone (Eq. 13 as in the paper), the face and its
 #: (up to) three edge neighbours, all faces sharing a vertex with it, or the Steiner ratios of its
 #: three vertex stars ("vertex") or of their 2-4-ring neighbourhoods ("ringN", for noisy meshes)
@@ -263,33 +255,76 @@ def face_patch_matrix(faces: np.ndarray, n_vertices: int, patch: str):
     return M
 
 
-def _barycentric(P: np.ndarray, q: np.ndarray) -> np.ndarray:
-    """Barycentric coordinates (``F×3``) of the points ``q`` w.r.t. the triangles ``P`` (``F×3×3``),
-    in each triangle's plane (least squares); NaN where the triangle is degenerate."""
-    d1, d2, dq = P[:, 1] - P[:, 0], P[:, 2] - P[:, 0], q - P[:, 0]
-    a, b, c = _dot(d1, d1), _dot(d1, d2), _dot(d2, d2)
-    p1, p2 = _dot(d1, dq), _dot(d2, dq)
+def _barycentric_rows(c0, c1, c2, q):
+    """Barycentric coordinates (three rows) of the points ``q`` w.r.t. the triangles ``c0 c1 c2``
+    (all component-major: three rows each), in each triangle's plane (least squares); NaN where the
+    triangle is degenerate: its height below 1e-6 of its longest side (``det`` = 4 area² below
+    1e-12 × the longest side⁴; two corners that coincide to rounding make a tiny side, and a test
+    relative to ``a c`` would then pass on rounding noise)."""
+    d1 = tuple(c1[k] - c0[k] for k in range(3))
+    d2 = tuple(c2[k] - c0[k] for k in range(3))
+    dq = tuple(q[k] - c0[k] for k in range(3))
+    a, b, c = _rows_dot(d1, d1), _rows_dot(d1, d2), _rows_dot(d2, d2)
+    p1, p2 = _rows_dot(d1, dq), _rows_dot(d2, dq)
     det = a * c - b * b
-    det = np.where(det > 1e-12 * (a * c + _EPS), det, np.nan)
+    longest = np.maximum(np.maximum(a, c), a + c - 2.0 * b)  # the third side² is |d2 − d1|²
+    det = np.where(det > 1e-12 * (longest * longest + _EPS), det, np.nan)
     l1, l2 = (c * p1 - b * p2) / det, (a * p2 - b * p1) / det
-    return np.stack([1.0 - l1 - l2, l1, l2], axis=1)
+    return 1.0 - l1 - l2, l1, l2
 
 
 class _FaceDiffs:
-    """The per-face vectors the patch formulas share, gathered once: ``d1 = a1 − a0``, ``d2 = a2 −
-    a0`` (so ``a12 = −d1``, ``a13 = −d2``), the normals' ``g1 = e1 − e0``, ``g2 = e2 − e0``, the
-    face area vectors ``fn = d1 × d2 = a12 × a13`` and the barycenters."""
+    """The per-face vectors the patch formulas share, gathered once and stored component-major
+    (three contiguous rows over the faces): ``d1 = a1 − a0``, ``d2 = a2 − a0`` (so ``a12 = −d1``,
+    ``a13 = −d2``), the normals' ``g1 = e1 − e0``, ``g2 = e2 − e0``, the face area vectors
+    ``fn = d1 × d2 = a12 × a13``, the areas and the barycenters."""
 
     def __init__(self, a: np.ndarray, faces: np.ndarray, e: np.ndarray | None = None):
-        i0, i1, i2 = faces[:, 0], faces[:, 1], faces[:, 2]
-        a0, a1, a2 = a[i0], a[i1], a[i2]
+        at = np.ascontiguousarray(np.asarray(a, dtype=np.float64).T)
+        i0, i1, i2 = (np.ascontiguousarray(faces[:, k]) for k in range(3))
+        a0, a1, a2 = (np.take(at, i, axis=1) for i in (i0, i1, i2))
         self.d1, self.d2 = a1 - a0, a2 - a0
-        self.fn = _cross(self.d1, self.d2)
-        self.area = 0.5 * np.sqrt(_dot(self.fn, self.fn))
+        self.fn = np.array(_rows_cross(self.d1, self.d2))
+        self.area = 0.5 * np.sqrt(_rows_dot(self.fn, self.fn))
         self.barycenter = (a0 + a1 + a2) / 3.0
         if e is not None:
-            e0 = e[i0]
-            self.g1, self.g2 = e[i1] - e0, e[i2] - e0
+            et = np.ascontiguousarray(np.asarray(e, dtype=np.float64).T)
+            e0 = np.take(et, i0, axis=1)
+            self.g1, self.g2 = np.take(et, i1, axis=1) - e0, np.take(et, i2, axis=1) - e0
+
+
+def _star_sums(P, fd: _FaceDiffs, extra=None):
+    """``P @ [a12 × a13, e12 × e13, a12 × e13 + e12 × a13, |f| · barycenter, |f|, extra]`` in one
+    sparse product (``P``: vertex × face; ``extra``: further ``F×k`` columns)."""
+    mixed = np.add(_rows_cross(fd.d1, fd.g2), _rows_cross(fd.g1, fd.d2))
+    cols = [fd.fn, np.array(_rows_cross(fd.g1, fd.g2)), mixed, fd.area * fd.barycenter, fd.area[None]]
+    X = np.concatenate(cols, axis=0).T  # F×13 (Fortran order: one contiguous column per entry)
+    if extra is not None:
+        X = np.concatenate([X, extra], axis=1)
+    return np.asarray(P @ np.ascontiguousarray(X))
+
+
+def _star_ratios(S):
+    """``(H_v, K_v, centroid_v, ok_v)`` from the patch sums of :func:`_star_sums` (its first 13 columns)."""
+    S_a, S_g, S_m = S[:, 0:3], S[:, 3:6], S[:, 6:9]
+    n = _unit(S_a)
+    area, gauss, mixed = (_dot(n, x) for x in (S_a, S_g, S_m))
+    ok = (area > 1e-300) & np.isfinite(gauss) & np.isfinite(mixed)  # no area, or non-finite normals
+    safe = np.where(ok, area, np.nan)
+    centroid = S[:, 9:12] / np.maximum(S[:, 12], _EPS)[:, None]
+    return -0.5 * mixed / safe, gauss / safe, centroid, ok
+
+
+def _ring_matrix(faces: np.ndarray, V: int, rings: int, incidence=None):
+    """Vertex × face 0/1 matrix of the faces within ``rings`` rings of every vertex (1: its star)."""
+    if rings <= 1:
+        return incidence if incidence is not None else vertex_face_matrix_of(faces, V)
+    P = vertex_face_matrix_of(faces, V).astype(np.float32)  # 0/1: float32 halves the k-ring matrices
+    VV = (P @ P.T).tocsr()
+    for _ in range(rings - 1):
+        P = (VV @ P).tocsr()
+        P.data[:] = 1.0
+    return P.tocsr()
 
 
 def vertex_star_curvatures(vertices, faces, normals, rings: int = 1, *, incidence=None, _diffs=None
@@ -310,62 +345,51 @@ def vertex_star_curvatures(vertices, faces, normals, rings: int = 1, *, incidenc
     """
     a = np.asarray(vertices, dtype=np.float64)
     faces = np.asarray(faces, dtype=np.int64)
-    e = np.asarray(normals, dtype=np.float64)
-    fd = _diffs if _diffs is not None else _FaceDiffs(a, faces, e)
-    # a12 × a13 = d1 × d2, e12 × e13 = g1 × g2, a12 × e13 + e12 × a13 = d1 × g2 + g1 × d2
-    crosses = (fd.fn, _cross(fd.g1, fd.g2), _cross(fd.d1, fd.g2) + _cross(fd.g1, fd.d2))
-    V = a.shape[0]
-    if rings > 1:
-        P = vertex_face_matrix_of(faces, V).astype(np.float32)  # 0/1: float32 halves the k-ring matrices
-        VV = (P @ P.T).tocsr()
-        for _ in range(rings - 1):
-            P = (VV @ P).tocsr()
-            P.data[:] = 1.0
-        P = P.tocsr()
-    else:
-        P = incidence if incidence is not None else vertex_face_matrix_of(faces, V)
+    fd = _diffs if _diffs is not None else _FaceDiffs(a, faces, np.asarray(normals, dtype=np.float64))
     # every bracket [n, x, y] = n · (x × y) with one n per patch: the patch sums are P @ (x × y)
-    S_a, S_g, S_m = (np.asarray(P @ x) for x in crosses)
-    n = _unit(S_a)
-    area, gauss, mixed = (_dot(n, x) for x in (S_a, S_g, S_m))
-    ok = (area > 1e-300) & np.isfinite(gauss) & np.isfinite(mixed)  # no area, or non-finite normals
-    safe = np.where(ok, area, np.nan)
-    centroid = np.asarray(P @ (fd.area[:, None] * fd.barycenter)) / np.maximum(P @ fd.area, _EPS)[:, None]
-    return -0.5 * mixed / safe, gauss / safe, centroid, ok
+    return _star_ratios(_star_sums(_ring_matrix(faces, a.shape[0], rings, incidence), fd))
 
 
 def _vertex_patch_weights(a: np.ndarray, faces: np.ndarray, centroid: np.ndarray, ok: np.ndarray,
                           barycenter: np.ndarray | None = None) -> np.ndarray:
     """``F×3`` weights of the three vertex-star values at the face's barycenter: linear interpolation
     between the stars' centroids (coordinates clipped to [−0.5, 1.5] so that a thin triangle of
-    centroids cannot extrapolate far), the plain mean where that is degenerate."""
+    centroids cannot extrapolate far), the plain mean where that is degenerate. ``barycenter``: the
+    faces' barycenters component-major (``3×F``; computed if not given)."""
     if barycenter is None:
-        barycenter = a[faces].mean(axis=1)
-    lam = _barycentric(centroid[faces], barycenter)
-    lam = np.clip(lam, -0.5, 1.5)
-    lam = lam / lam.sum(axis=1, keepdims=True)
-    bad = ~np.all(np.isfinite(lam), axis=1)
-    lam[bad] = 1.0 / 3.0
-    lam = np.where(ok[faces], lam, 0.0)
-    s = lam.sum(axis=1, keepdims=True)
-    return np.where(np.abs(s) > 1e-12, lam / np.where(np.abs(s) > 1e-12, s, 1.0), np.nan)
+        barycenter = np.ascontiguousarray(np.asarray(a, dtype=np.float64)[faces].mean(axis=1).T)
+    ct = np.ascontiguousarray(centroid.T)
+    corners = [np.take(ct, np.ascontiguousarray(faces[:, i]), axis=1) for i in range(3)]
+    lam = [np.clip(x, -0.5, 1.5) for x in _barycentric_rows(*corners, barycenter)]
+    tot = lam[0] + lam[1] + lam[2]
+    lam = [x / tot for x in lam]
+    bad = ~(np.isfinite(lam[0]) & np.isfinite(lam[1]) & np.isfinite(lam[2]))
+    oks = [np.take(ok, faces[:, i]) for i in range(3)]
+    lam = [np.where(o, np.where(bad, 1.0 / 3.0, x), 0.0) for x, o in zip(lam, oks, strict=True)]
+    s = lam[0] + lam[1] + lam[2]
+    big = np.abs(s) > 1e-12
+    den = np.where(big, s, 1.0)
+    return np.stack([np.where(big, x / den, np.nan) for x in lam], axis=1)
 
 
-def _frame_to_3d(L: np.ndarray, t1: np.ndarray, t2: np.ndarray) -> np.ndarray:
-    """``Tᵀ Λ T`` (``F×9``, row-major 3×3) of the ``F×2×2`` operators ``L`` in the frames ``(t1, t2)``."""
-    r1 = L[:, 0, 0, None] * t1 + L[:, 0, 1, None] * t2  # row t1 of Λ T
-    r2 = L[:, 1, 0, None] * t1 + L[:, 1, 1, None] * t2
-    return (t1[:, :, None] * r1[:, None, :] + t2[:, :, None] * r2[:, None, :]).reshape(-1, 9)
+def _frame_to_3d_rows(L00, L01, L10, L11, t1, t2) -> np.ndarray:
+    """``Tᵀ Λ T`` as nine rows (``9×F``, entry ``3i + j``), ``Λ`` given by its entries and the
+    frames component-major."""
+    r1 = [L00 * t1[k] + L01 * t2[k] for k in range(3)]  # row t1 of Λ T
+    r2 = [L10 * t1[k] + L11 * t2[k] for k in range(3)]
+    out = np.empty((9, len(L00)))
+    for i in range(3):
+        for j in range(3):
+            np.add(t1[i] * r1[j], t2[i] * r2[j], out=out[3 * i + j])
+    return out
 
 
-def _frame_from_3d(S3: np.ndarray, t1: np.ndarray, t2: np.ndarray) -> np.ndarray:
-    """``T S T ᵀ`` (``F×2×2``) of the ``F×9`` tensors ``S3`` in the frames ``(t1, t2)``."""
-    S = S3.reshape(-1, 3, 3)
-    q1, q2 = np.einsum("fij,fj->fi", S, t1), np.einsum("fij,fj->fi", S, t2)
-    L = np.empty((len(S3), 2, 2))
-    L[:, 0, 0], L[:, 0, 1] = _dot(t1, q1), _dot(t1, q2)
-    L[:, 1, 0], L[:, 1, 1] = _dot(t2, q1), _dot(t2, q2)
-    return L
+def _frame_from_3d_rows(S, t1, t2):
+    """``T S Tᵀ`` as its four entries, ``S`` given as nine rows (entry ``3i + j``) and the frames
+    component-major."""
+    q1 = [S[3 * i] * t1[0] + S[3 * i + 1] * t1[1] + S[3 * i + 2] * t1[2] for i in range(3)]
+    q2 = [S[3 * i] * t2[0] + S[3 * i + 1] * t2[1] + S[3 * i + 2] * t2[2] for i in range(3)]
+    return _rows_dot(t1, q1), _rows_dot(t1, q2), _rows_dot(t2, q1), _rows_dot(t2, q2)
 
 
 @mesh_first
@@ -392,64 +416,80 @@ def patch_curvatures(vertices, faces, curv: FaceCurvatures, patch: str = "edges"
         return curv
     if patch not in PATCHES:
         raise ValueError(f"unknown patch {patch!r}; choose one of {', '.join(PATCHES)}")
+    import scipy.sparse as sp
+
     a = np.asarray(vertices, dtype=np.float64)
     faces = np.asarray(faces, dtype=np.int64)
+    F, V = len(faces), a.shape[0]
     star = patch == "vertex" or patch.startswith("ring")
     if star and normals is None:
         raise ValueError(f"patch {patch!r} needs the congruence normals")
-    fd = _FaceDiffs(a, faces, np.asarray(normals, dtype=np.float64) if star else None)
-    area = fd.area
+    # the faces' frames and shape operators component-major; the operators as 3×3 tensors Tᵀ Λ T
+    t1 = [np.ascontiguousarray(curv.frame[:, 0, k]) for k in range(3)]
+    t2 = [np.ascontiguousarray(curv.frame[:, 1, k]) for k in range(3)]
     ok = np.isfinite(curv.H) & np.isfinite(curv.K) & np.all(np.isfinite(curv.shape_operator), axis=(1, 2))
-    w = np.where(ok, area, 0.0)
-    t1, t2 = curv.frame[:, 0], curv.frame[:, 1]
-    S3 = _frame_to_3d(np.where(ok[:, None, None], curv.shape_operator, 0.0), t1, t2)
+    Lm = [np.where(ok, curv.shape_operator[:, i, j], 0.0) for i in (0, 1) for j in (0, 1)]
+    S3 = _frame_to_3d_rows(*Lm, t1, t2)  # 9×F
     if star:
+        fd = _FaceDiffs(a, faces, np.asarray(normals, dtype=np.float64))
+        w = np.where(ok, fd.area, 0.0)
         rings = 1 if patch == "vertex" else int(patch[4:])
-        VF = vertex_face_matrix_of(faces, a.shape[0])  # one incidence for the stars and the tensor means
+        VF = vertex_face_matrix_of(faces, V)  # one incidence for the stars and the tensor means
+        tensors = np.concatenate([w[None] * S3, w[None]], axis=0).T  # F×10: |f| Tᵀ Λ T and |f|
         with np.errstate(invalid="ignore", over="ignore", divide="ignore"):  # overflow / no area: NaN
-            Hv, Kv, centroid, vok = vertex_star_curvatures(a, faces, normals, rings, incidence=VF, _diffs=fd)
+            if rings == 1:  # the stars' Steiner sums and the tensor means in one product
+                sums = _star_sums(VF, fd, extra=tensors)
+                means = sums[:, 13:]
+            else:
+                sums = _star_sums(_ring_matrix(faces, V, rings), fd)
+                means = np.asarray(VF @ np.ascontiguousarray(tensors))
+            Hv, Kv, centroid, vok = _star_ratios(sums)
             lam = _vertex_patch_weights(a, faces, centroid, vok, fd.barycenter)
-            wsum = VF @ w
-            Sv = (VF @ (w[:, None] * S3)) / np.where(wsum > 0, wsum, np.nan)[:, None]
-
-        import scipy.sparse as sp
-
-        W = sp.csr_matrix((np.nan_to_num(lam).reshape(-1), faces.reshape(-1), np.arange(0, 3 * len(faces) + 1, 3)),
-                          shape=(len(faces), a.shape[0]))  # face ← its three vertices
-
+            wsum = means[:, 9]
+            Sv = means[:, :9] / np.where(wsum > 0, wsum, np.nan)[:, None]
+        W = sp.csr_matrix((np.nan_to_num(lam).reshape(-1), faces.reshape(-1), np.arange(0, 3 * F + 1, 3)),
+                          shape=(F, V))  # face ← its three vertices
         no_star = ~np.all(np.isfinite(lam), axis=1)  # none of the three vertices has a patch: NaN, not 0
-
-        def interp(x):
-            y = W @ np.nan_to_num(x)
-            y[no_star] = np.nan
-            return y
-
-        H, K = interp(Hv), interp(Kv)
-        S3 = interp(Sv)
+        vals = np.concatenate([Hv[:, None], Kv[:, None], Sv], axis=1)
+        y = np.asarray(W @ np.nan_to_num(vals))
+        y[no_star] = np.nan
+        H, K = np.ascontiguousarray(y[:, 0]), np.ascontiguousarray(y[:, 1])
+        S = np.ascontiguousarray(y[:, 2:].T)
     else:
-        M = face_patch_matrix(faces, a.shape[0], patch)
-        wsum = M @ w
-        safe = np.where(wsum > 0, wsum, np.nan)
-
-        def mean(x):
-            return (M @ (w * np.where(ok, x, 0.0))) / safe
-
-        H, K = mean(curv.H), mean(curv.K)
-        S3 = (M @ (w[:, None] * S3)) / safe[:, None]
-    L = _frame_from_3d(S3, t1, t2)
+        area = 0.5 * np.sqrt(_rows_dot(*[_rows_cross(*_face_edges(a, faces))] * 2))
+        w = np.where(ok, area, 0.0)
+        M = face_patch_matrix(faces, V, patch)
+        cols = np.concatenate([(w * np.where(ok, curv.H, 0.0))[None], (w * np.where(ok, curv.K, 0.0))[None],
+                               w[None] * S3, w[None]], axis=0).T
+        y = np.asarray(M @ np.ascontiguousarray(cols))
+        safe = np.where(y[:, 11] > 0, y[:, 11], np.nan)
+        H, K = y[:, 0] / safe, y[:, 1] / safe
+        S = np.ascontiguousarray((y[:, 2:11] / safe[:, None]).T)
+    L00, L01, L10, L11 = _frame_from_3d_rows(S, t1, t2)
     disc = H * H - K
     root = np.sqrt(np.maximum(disc, 0.0))
     k1, k2 = H + root, H - root
-    hl = 0.5 * (L[:, 0, 0] + L[:, 1, 1])
-    kl = L[:, 0, 0] * L[:, 1, 1] - L[:, 0, 1] * L[:, 1, 0]
+    hl = 0.5 * (L00 + L11)
+    kl = L00 * L11 - L01 * L10
     rl = np.sqrt(np.maximum(hl * hl - kl, 0.0))
-    dir1 = _eigvec3(np.nan_to_num(L), np.nan_to_num(hl + rl), T=(t1, t2))
-    dir2 = _cross(curv.normal, dir1)
+    n0, n1, n2, n3 = (np.nan_to_num(x) for x in (L00, L01, L10, L11))
+    dir1 = _rows_eigvec(n0, n1, n2, n3, np.nan_to_num(hl + rl), t1, t2)
+    nrm = [np.ascontiguousarray(curv.normal[:, k]) for k in range(3)]
+    dir2 = _rows_cross(nrm, dir1)
+    L = np.empty((F, 2, 2))
+    L[:, 0, 0], L[:, 0, 1], L[:, 1, 0], L[:, 1, 1] = L00, L01, L10, L11
     return FaceCurvatures(
-        H=H, K=K, k1=k1, k2=k2, dir1=dir1, dir2=dir2, shape_operator=L, frame=curv.frame, normal=curv.normal,
-        asymmetry=curv.asymmetry, complex_eigen=disc < 0, beta=curv.beta, residual=curv.residual,
-        version=curv.version,
+        H=H, K=K, k1=k1, k2=k2, dir1=_as_rows(dir1), dir2=_as_rows(dir2), shape_operator=L, frame=curv.frame,
+        normal=curv.normal, asymmetry=curv.asymmetry, complex_eigen=disc < 0, beta=curv.beta,
+        residual=curv.residual, version=curv.version,
     )
+
+
+def _face_edges(a: np.ndarray, faces: np.ndarray):
+    """``(d1, d2)`` = ``(a1 − a0, a2 − a0)`` component-major."""
+    at = np.ascontiguousarray(a.T)
+    a0, a1, a2 = (np.take(at, np.ascontiguousarray(faces[:, k]), axis=1) for k in range(3))
+    return a1 - a0, a2 - a0
 
 
 #: Curvatures with ``|κ| · h < ROUNDOFF`` (``h`` the mean edge length) are floating-point round-off,

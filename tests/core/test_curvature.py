@@ -132,6 +132,30 @@ def test_vertex_star_ratios_are_exact_for_the_sphere_on_any_triangulation():
         patch_curvatures(m.vertices, m.faces, face_curvatures(m.vertices, m.faces, e, 2), "vertex")
 
 
+def test_patch_weights_call_a_centroid_triangle_with_coinciding_corners_degenerate():
+    """The stars' centroids of two vertices whose ring patches hold the same faces coincide to
+    rounding: the triangle of centroids has a side of ~1e-16 and its barycentric coordinates are
+    rounding noise (1e14 and more), so it is degenerate (height below 1e-6 of its longest side) and
+    the face takes the plain mean; a thin triangle just above that, and a fine one, interpolate."""
+    from congviz.core.curvature import _barycentric_rows, _vertex_patch_weights
+
+    rows = lambda *p: tuple(np.array([x[k] for x in p]) for k in range(3))  # noqa: E731
+    c0, c1 = np.array([0.0, 0.0, 0.0]), np.array([1.0, 0.0, 0.0])
+    q = np.array([0.3, 0.2, 0.0])
+    for h, finite in ((1e-16, False), (3e-7, False), (1e-5, True), (0.5, True)):
+        c2 = np.array([0.0, h, 0.0]) if h > 1e-12 else c0 + np.array([1e-16, 2e-16, -1e-16])
+        lam = np.array(_barycentric_rows(rows(c0), rows(c1), rows(c2), rows(q)))[:, 0]
+        assert np.all(np.isfinite(lam)) == finite, h
+        if finite:  # the coordinates reproduce the point's projection into the plane
+            np.testing.assert_allclose(lam[0] * c0 + lam[1] * c1 + lam[2] * c2, [0.3, 0.2, 0.0], atol=1e-9)
+    # through _vertex_patch_weights: a face whose first and third star centroids coincide
+    a = np.array([[0.0, 0, 0], [1, 0, 0], [0, 1, 0]])
+    faces = np.array([[0, 1, 2]])
+    centroid = np.array([[0.1, 0.1, 0.0], [0.6, 0.1, 0.0], [0.1, 0.1, 1e-17]])
+    w = _vertex_patch_weights(a, faces, centroid, np.ones(3, dtype=bool))
+    np.testing.assert_allclose(w, [[1 / 3, 1 / 3, 1 / 3]])
+
+
 def test_vertex_patch_is_rigid_invariant_and_scale_covariant():
     from congviz.core.curvature import patch_curvatures
     from congviz.core.surfaces import irregular_torus_mesh
