@@ -932,7 +932,7 @@ def project_to_normality(
         return r, rel
 
     r, rel = measure(a, e)
-    c_initial, rel0 = float(r @ r), rel.copy()
+    c_initial, rel0 = dot(r, r), rel.copy()
     stuck = pinned & (rel0 > tolerance)
     n_stuck = int(stuck.sum())
     history = [(c_initial, float(rel.max(initial=0.0)))]
@@ -975,7 +975,7 @@ def project_to_normality(
                     a_new = a.copy()
                     a_new[free] += alpha * x[2 * n:].reshape(-1, 3) / w
                 r_new, rel_new = measure(a_new, e_new)
-                if np.all(np.isfinite(r_new)) and float(r_new @ r_new) < float(r @ r):
+                if np.all(np.isfinite(r_new)) and dot(r_new, r_new) < dot(r, r):
                     accepted = True
                     break
                 alpha *= 0.5
@@ -994,8 +994,8 @@ def project_to_normality(
                 reason = (f"the normals would turn more than {max_turn:g}° on average from the reference: "
                           f"the exact congruence near them needs other normals")
                 break
-        history.append((float(r @ r), float(rel.max(initial=0.0))))
-        recent.append(float(np.sqrt(r @ r)))
+        history.append((dot(r, r), float(rel.max(initial=0.0))))
+        recent.append(float(np.sqrt(dot(r, r))))
         if len(recent) > 3 and recent[-1] > 0.99 * recent[-4] and float(rel[~stuck].max(initial=0.0)) > tolerance:
             reason = "the residual stalls (less than 1 % decrease over three steps)"
             break
@@ -1007,7 +1007,7 @@ def project_to_normality(
         relative_max=float(rel.max(initial=0.0)), relative_median=float(np.median(rel)) if rel.size else 0.0,
         relative_max_initial=float(rel0.max(initial=0.0)),
         relative_median_initial=float(np.median(rel0)) if rel0.size else 0.0,
-        c=float(r @ r), c_initial=c_initial, turn_mean=float(turn.mean()) if turn.size else 0.0,
+        c=dot(r, r), c_initial=c_initial, turn_mean=float(turn.mean()) if turn.size else 0.0,
         turn_max=float(turn.max(initial=0.0)), vertex_shift_max=float(shift.max(initial=0.0)),
         vertex_shift_mean=float(shift.mean()) if shift.size else 0.0, iterations=it,
         seconds=time.perf_counter() - t0, cancelled=cancelled, moved_vertices=move, reason=reason, history=history,
