@@ -621,14 +621,9 @@ def noise_estimate(mesh: TriMesh, fit_residual=None) -> tuple[float, float, floa
     ratio = np.median(res / np.maximum(spread, 1e-300 + 1e-12 * mesh.mean_edge_length))
     corr = float("nan")
     if fit_residual.shape[1] > 2:
-        import scipy.sparse as sp
-
         d = fit_residual[:, 2]
-        E = mesh.edges
-        A = sp.coo_matrix((np.ones(2 * len(E)), (np.r_[E[:, 0], E[:, 1]], np.r_[E[:, 1], E[:, 0]])),
-                          shape=(mesh.n_vertices, mesh.n_vertices)).tocsr()
-        deg = np.asarray(A.sum(axis=1)).ravel()
-        nb = (A @ d) / np.maximum(deg, 1.0)
+        A = mesh.vertex_adjacency  # the edge graph (cached on the mesh)
+        nb = (A @ d) / np.maximum(np.asarray(mesh.vertex_valence, dtype=float), 1.0)
         if np.std(d) > 1e-12 * mesh.mean_edge_length and np.std(nb) > 0:
             corr = float(np.corrcoef(d, nb)[0, 1])
     return float(np.median(res) / mesh.mean_edge_length), float(ratio), corr
