@@ -232,3 +232,20 @@ def test_righted_initial_normals_are_not_reported_as_unreliable(monkeypatch):
     res = A.analyze(m, normals="area")
     assert res.n_flipped == 3 and np.array_equal(np.flatnonzero(res.flipped), [3, 40, 77])
     assert not any("flipped" in w for w in res.warnings)
+
+
+def test_a_run_stopped_by_the_iteration_cap_says_so():
+    """A run that hits max_iterations before converging warns (the CLI prints it, the app shows it),
+    naming the cap and the option; a converged run does not."""
+    from congviz.core import surfaces as S
+
+    m = S.irregular_ellipsoid_mesh(800)
+    from congviz.core.analysis import analyze
+
+    capped = analyze(m, regularization=1e-3, max_iterations=1)
+    assert not capped.converged
+    msg = [w for w in capped.warnings if "did not converge" in w]
+    assert len(msg) == 1 and "1 Gauss-Newton step per solve" in msg[0] and "--max-iterations" in msg[0]
+    assert capped.summary()["warnings"] == list(capped.warnings)
+    done = analyze(m)
+    assert done.converged and not any("did not converge" in w for w in done.warnings)
