@@ -22,7 +22,8 @@ def cmd_analyze(args) -> int:
         print(f"{s['mesh']}: {s['faces']} faces, {s['vertices']} vertices, d.o.f. 2χ−b = {s['dof']}")
         if result.settings.method == "congruence":
             print(f"normality v{s['normality']}: c = {s['residual_c']:.3e}, n = {s['residual_n']:.3e}, "
-                  f"{s['iterations']} iterations, {s['seconds']:.2f} s")
+                  f"{s['iterations']} iteration{'' if s['iterations'] == 1 else 's'}, {s['seconds']:.2f} s"
+                  + ("" if s["converged"] else " (not converged)"))
             print(tradeoff_text(s))
         else:
             print(f"method {result.settings.method}: {s['seconds']:.2f} s")
