@@ -846,9 +846,9 @@ def analyze(
         raise Cancelled("analysis cancelled")
     if not rep.converged and settings.max_iterations > 0:
         n_it = settings.max_iterations
-        warnings.append(f"{mesh.name or src}: the optimisation did not converge within {n_it} Gauss-Newton "
-                        f"step{'s' if n_it != 1 else ''} per solve; the result is its last accepted step "
-                        f"(--max-iterations, Analysis ▸ max iterations)")
+        warnings.append(f"{mesh.name or src}: the optimisation stopped at the iteration cap ({n_it} Gauss-Newton "
+                        f"step{'s' if n_it != 1 else ''} per solve) before its convergence test passed; the result is "
+                        f"its last accepted step (raise the cap: --max-iterations, Analysis ▸ max iterations)")
     # in blocks of faces with cancel polls between them (congviz.core.facewise)
     beta0 = blockwise_beta_angles(mesh.vertices if vertices_initial is None else vertices_initial, mesh.faces, e0,
                                   cancel=cancel)

@@ -244,8 +244,8 @@ def test_a_run_stopped_by_the_iteration_cap_says_so():
 
     capped = analyze(m, regularization=1e-3, max_iterations=1)
     assert not capped.converged
-    msg = [w for w in capped.warnings if "did not converge" in w]
-    assert len(msg) == 1 and "1 Gauss-Newton step per solve" in msg[0] and "--max-iterations" in msg[0]
+    msg = [w for w in capped.warnings if "iteration cap" in w]
+    assert len(msg) == 1 and "(1 Gauss-Newton step per solve)" in msg[0] and "--max-iterations" in msg[0]
     assert capped.summary()["warnings"] == list(capped.warnings)
     done = analyze(m)
-    assert done.converged and not any("did not converge" in w for w in done.warnings)
+    assert done.converged and not any("iteration cap" in w for w in done.warnings)
