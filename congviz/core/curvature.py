@@ -298,7 +298,7 @@ def _star_sums(P, fd: _FaceDiffs, extra=None):
     sparse product (``P``: vertex × face; ``extra``: further ``F×k`` columns)."""
     mixed = np.add(_rows_cross(fd.d1, fd.g2), _rows_cross(fd.g1, fd.d2))
     cols = [fd.fn, np.array(_rows_cross(fd.g1, fd.g2)), mixed, fd.area * fd.barycenter, fd.area[None]]
-    X = np.concatenate(cols, axis=0).T  # F×13 (Fortran order: one contiguous column per entry)
+    X = np.concatenate(cols, axis=0).T  # F×13
     if extra is not None:
         X = np.concatenate([X, extra], axis=1)
     return np.asarray(P @ np.ascontiguousarray(X))
@@ -456,7 +456,8 @@ def patch_curvatures(vertices, faces, curv: FaceCurvatures, patch: str = "edges"
         H, K = np.ascontiguousarray(y[:, 0]), np.ascontiguousarray(y[:, 1])
         S = np.ascontiguousarray(y[:, 2:].T)
     else:
-        area = 0.5 * np.sqrt(_rows_dot(*[_rows_cross(*_face_edges(a, faces))] * 2))
+        fn = _rows_cross(*_face_edges(a, faces))
+        area = 0.5 * np.sqrt(_rows_dot(fn, fn))
         w = np.where(ok, area, 0.0)
         M = face_patch_matrix(faces, V, patch)
         cols = np.concatenate([(w * np.where(ok, curv.H, 0.0))[None], (w * np.where(ok, curv.K, 0.0))[None],
