@@ -83,8 +83,8 @@ def main(argv=None) -> int:
         for d, rows in res.items():
             med = {k: statistics.median(r[k] for r in rows) for k in ("wall", "cpu")}
             loads = [r["load"] for r in rows]
-            per_round = ", ".join(f"{r['cpu']:.2f}" for r in rows)
-            print(f"{name:14s} {d:40s} wall {med['wall']:6.2f} s  CPU {med['cpu']:6.2f} s  "
+            per_round = ", ".join(f"{r['cpu']:.3f}" for r in rows)
+            print(f"{name:14s} {d:40s} wall {med['wall']:7.3f} s  CPU {med['cpu']:7.3f} s  "
                   f"(CPU per round {per_round})  load {min(loads):.1f}-{max(loads):.1f}", flush=True)
     return 0
 
