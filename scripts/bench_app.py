@@ -23,6 +23,7 @@ noise (``--noise`` × mean edge length) so the optimiser has work to do. Reporte
 from __future__ import annotations
 
 import argparse
+import contextlib
 import os
 import subprocess
 import sys
@@ -321,8 +322,96 @@ def _qt_floor(app, size, steps):
     return 1e3 * np.array(loop)
 
 
-def _lab_rows(app, win, rows, presets, steps, sentinel, summary, viewport) -> None:
-    """One pass of the ``bench_lab`` rows in ``win`` (see there)."""
+class _FrameTrace:
+    """Per-frame parts of a drag row (``--lab-trace``): wall and thread-CPU time of each ``scene.update``
+    (compute) and ``plotter.render`` (render) call, the process CPU of the render (llvmpipe's threads
+    included), and Python's garbage collections (``gc.callbacks``: generation, start, duration)."""
+
+    def __init__(self, win):
+        import gc
+
+        self.win, self.calls, self.gcs, self._gc0 = win, {"update": [], "render": []}, [], None
+        for obj, name in ((win.scene, "update"), (win.plotter, "render")):
+            fn = getattr(obj, name)
+
+            def wrapper(*a, _fn=fn, _log=self.calls[name], **k):
+                t, c, p = time.perf_counter(), time.thread_time(), time.process_time()
+                try:
+                    return _fn(*a, **k)
+                finally:
+                    _log.append((t, time.perf_counter() - t, time.thread_time() - c, time.process_time() - p))
+
+            setattr(obj, name, wrapper)
+        self._cb = self._on_gc
+        gc.callbacks.append(self._cb)
+
+    def _on_gc(self, phase, info):
+        if phase == "start":
+            self._gc0 = time.perf_counter()
+        elif self._gc0 is not None:
+            self.gcs.append((info["generation"], self._gc0, time.perf_counter() - self._gc0, info["collected"]))
+            self._gc0 = None
+
+    def close(self):
+        import gc
+
+        gc.callbacks.remove(self._cb)
+        for obj, name in ((self.win.scene, "update"), (self.win.plotter, "render")):
+            with contextlib.suppress(AttributeError):
+                delattr(obj, name)
+
+    def gc_in(self, t0, dt):
+        """(ms, highest generation) of the collections inside [t0, t0 + dt]."""
+        hit = [(g, d) for g, s, d, _ in self.gcs if s >= t0 and s < t0 + dt]
+        return 1e3 * sum(d for _, d in hit), max((g for g, _ in hit), default=-1)
+
+    def report(self, label, steps_t, over, stalls):
+        """Print the frames whose update (compute + render) exceeds ``over`` ms."""
+        up, re_ = self.calls["update"], self.calls["render"]
+        n = min(len(up), len(re_))
+        rows = []
+        for k in range(n):
+            (tu, wu, cu, _), (tr, wr, cr, pr) = up[k], re_[k]
+            g_u, gen_u = self.gc_in(tu, wu)
+            g_r, gen_r = self.gc_in(tr, wr)
+            mach = any(a < tr + wr and b > tu for a, b in stalls)
+            rows.append((k, 1e3 * (wu + wr), 1e3 * wu, 1e3 * cu, 1e3 * wr, 1e3 * cr, 1e3 * pr, g_u + g_r,
+                         max(gen_u, gen_r), mach))
+        slow = [r for r in rows if r[1] > over]
+        ngc = {g: sum(1 for x in self.gcs if x[0] == g) for g in (0, 1, 2)}
+        gcms = {g: 1e3 * max((x[2] for x in self.gcs if x[0] == g), default=0.0) for g in (0, 1, 2)}
+        print(f"    trace {label}: {len(slow)} of {n} frames over {over:.0f} ms; collections gen0/1/2 "
+              f"{ngc[0]}/{ngc[1]}/{ngc[2]} (longest {gcms[0]:.1f}/{gcms[1]:.1f}/{gcms[2]:.1f} ms)")
+        for k, tot, wu, cu, wr, cr, pr, g, gen, mach in slow:
+            print(f"      step {k:2d}: update {tot:5.1f} = compute {wu:5.1f} (thread CPU {cu:5.1f}) + render "
+                  f"{wr:5.1f} (thread CPU {cr:5.1f}, process CPU {pr:5.1f}); gc {g:4.1f} ms"
+                  f"{f' (gen {gen})' if gen >= 0 else ''}{'; machine stall' if mach else ''}")
+        return rows
+
+
+def _trace_summary(label, rows, over) -> None:
+    """Over all traced drag frames of a viewport and object set: what the slow ones (> ``over`` ms) have
+    against the others (medians of compute, render and their CPU; collections; machine stalls)."""
+    if not rows:
+        return
+    a = np.array([r[:8] for r in rows], dtype=float)
+    gen = np.array([r[8] for r in rows])
+    mach = np.array([r[9] for r in rows])
+    slow = a[:, 1] > over
+    first = a[:, 0] == 0
+    for name, sel in (("slow", slow), ("others", ~slow)):
+        if not sel.any():
+            continue
+        m = np.median(a[sel], axis=0)
+        print(f"  trace {label} {name:6s} ({sel.sum():3d} frames): update {m[1]:5.1f}, compute {m[2]:5.1f} "
+              f"(CPU {m[3]:5.1f}), render {m[4]:5.1f} (thread CPU {m[5]:5.1f}, process {m[6]:5.1f}); with a "
+              f"collection {np.sum(gen[sel] >= 0)} (gen 2: {np.sum(gen[sel] == 2)}), first step "
+              f"{np.sum(first & sel)}, machine stall {np.sum(mach[sel])}")
+
+
+def _lab_rows(app, win, rows, presets, steps, sentinel, summary, viewport, trace=None) -> None:
+    """One pass of the ``bench_lab`` rows in ``win`` (see there); ``trace`` (ms): print the drag
+    frames slower than that with their parts (:class:`_FrameTrace`)."""
     from qtpy.QtCore import QTimer
 
     from congviz.core.lab import PRESET_NAMES
@@ -344,6 +433,7 @@ def _lab_rows(app, win, rows, presets, steps, sentinel, summary, viewport) -> No
             getattr(win, "numbers_times", []).clear()
             loop, frame = [], []
             win.set_dragging(drag)
+            tr = _FrameTrace(win) if trace is not None and drag else None
             timer.start()
             for k in range(steps):
                 t = 2 * np.pi * k / steps
@@ -357,6 +447,8 @@ def _lab_rows(app, win, rows, presets, steps, sentinel, summary, viewport) -> No
                 loop.append(t1 - t0)
                 frame.append(t1 - ts)
             timer.stop()
+            if tr is not None:
+                tr.close()
             u = 1e3 * np.array(win.update_times)
             comp, rend = (1e3 * np.median(np.array(win.update_split), axis=0)).tolist()
             nt = getattr(win, "numbers_times", [])  # (older code: the numbers are in compute)
@@ -373,10 +465,13 @@ def _lab_rows(app, win, rows, presets, steps, sentinel, summary, viewport) -> No
                   f"{np.percentile(u, 90):7.1f} {u.max():7.1f} {comp:8.1f} {rend:7.1f} {nums:7.1f} "
                   f"{np.median(loop):6.1f} {loop.max():8.1f} "
                   f"{np.median(frame):6.1f} {frame.max():6.1f} {gown:5.0f} / {gmax:4.0f}", flush=True)
+            if tr is not None:
+                summary.setdefault(("trace", viewport, objects), []).extend(
+                    tr.report(f"{viewport} {name} {objects}", None, trace, sentinel.intervals()))
 
 
 def bench_lab(steps: int = 40, size=(1400, 900), presets=None, rounds: int = 2, viewports=("native", "qt"),
-              objects=None) -> int:
+              objects=None, trace=None) -> int:
     """Face lab (``congviz lab``): one drag step = the handle's callback, :meth:`LabWindow.refresh`
     (the objects = *compute*, then the VTK *render*; while dragging the render runs in the next
     event-loop turn and the *numbers* in the turn after it) and the event-loop turn that puts the
@@ -421,7 +516,7 @@ def bench_lab(steps: int = 40, size=(1400, 900), presets=None, rounds: int = 2, 
             for _ in range(30):
                 app.processEvents()
                 time.sleep(0.01)
-            _lab_rows(app, win, rows, presets, steps, sentinel, summary, viewport)
+            _lab_rows(app, win, rows, presets, steps, sentinel, summary, viewport, trace)
             win.close()
             app.processEvents()
     sentinel.stop()
@@ -429,6 +524,9 @@ def bench_lab(steps: int = 40, size=(1400, 900), presets=None, rounds: int = 2, 
           "numbers, loop medians; frame median / max; gap max (own)")
     worst: dict = {}
     for (viewport, objects, drag), res in summary.items():
+        if viewport == "trace":
+            _trace_summary(f"{objects} {drag}", res, trace)
+            continue
         if objects == "Qt floor":
             lp = np.concatenate([r[3] for r in res])
             print(f"  {'Qt floor':25s} loop {np.median(lp):5.1f} median, {lp.max():5.1f} max")
@@ -465,6 +563,9 @@ def main(argv=None) -> int:
     ap.add_argument("--lab-rounds", type=int, default=2, help="interleaved rounds of the --lab rows")
     ap.add_argument("--lab-viewports", default="native,qt",
                     help="comma-separated lab viewports for --lab: native (VTK's X11 window), qt (pyvistaqt)")
+    ap.add_argument("--lab-trace", type=float, default=None, metavar="MS",
+                    help="for --lab: print the drag frames slower than MS ms with their parts (compute, render, "
+                         "their CPU, garbage collections, machine stalls)")
     ap.add_argument("--lab-objects", default="",
                     help="comma-separated rows for --lab: vectors, default, all, all-drag, all-static (default: all)")
     ap.add_argument("--mesh", type=Path, help="open this mesh instead (report the blocks of opening it)")
@@ -474,7 +575,8 @@ def main(argv=None) -> int:
     if args.lab:
         return bench_lab(args.lab_steps, presets=args.lab_presets.split(",") if args.lab_presets else None,
                          rounds=args.lab_rounds, viewports=tuple(args.lab_viewports.split(",")),
-                         objects=tuple(args.lab_objects.split(",")) if args.lab_objects else None)
+                         objects=tuple(args.lab_objects.split(",")) if args.lab_objects else None,
+                         trace=args.lab_trace)
     if args.mesh is not None:
         path = args.mesh
         if args.subdivide:
