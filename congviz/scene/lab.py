@@ -27,7 +27,7 @@ import numpy as np
 import pyvista as pv
 
 from congviz.core import focal as fc
-from congviz.core.focal.eq5 import _cross
+from congviz.core.focal.eq5 import _cross, _norm
 from congviz.core.lab import LabState, line_uv, principal_trihedron
 from congviz.scene import focal_samplers as fs
 from congviz.scene.focal import _grid_surface, _polylines, _triangles, polydata
@@ -186,28 +186,40 @@ def resample_rulings(grid, center, radius, n, scale, max_turn_deg=20.0):
     the ruling turning: near the focal points) gets as few rulings per length of its rim as a strip
     that translates. Returns the chosen rulings ``(k, 2, 3)`` and ``joined`` (k−1 booleans:
     consecutive rulings belong to one strip)."""
-    g = np.asarray(grid, dtype=float)
-    ok = np.all(np.isfinite(g), axis=(1, 2))
+    return resample_rulings_families([grid], center, radius, n, scale, max_turn_deg)[0]
+
+
+def resample_rulings_families(grids, center, radius, n, scale, max_turn_deg=20.0):
+    """:func:`resample_rulings` of several ``(m, 2, 3)`` grids of one length at once (the three edge
+    families of :func:`trihedron_surfaces`): the dense per-ruling arithmetic runs once over the stacked
+    grids, element by element as for each grid alone (the same numbers); only the picks are per grid.
+    Returns a list of ``(rulings, joined)``."""
+    g = np.asarray(grids, dtype=float)  # (families, m, 2, 3)
+    ok = np.all(np.isfinite(g), axis=(2, 3))
     gz = np.nan_to_num(g)
-    mid = 0.5 * (gz[:, 0] + gz[:, 1])
-    ok &= np.linalg.norm(mid - center, axis=1) <= radius
-    d = gz[:, 1] - gz[:, 0]
-    d = d / np.maximum(np.linalg.norm(d, axis=1, keepdims=True), 1e-300)
-    turn = np.arccos(np.clip(np.abs(np.einsum("ij,ij->i", d[:-1], d[1:])), 0.0, 1.0))
+    mid = 0.5 * (gz[:, :, 0] + gz[:, :, 1])
+    ok &= _norm(mid - center) <= radius
+    d = gz[:, :, 1] - gz[:, :, 0]
+    d = d / np.maximum(_norm(d)[..., None], 1e-300)
+    turn = np.arccos(np.clip(np.abs(np.einsum("fij,fij->fi", d[:, :-1], d[:, 1:])), 0.0, 1.0))
     # the displacement of the end point that moves most (the two ends: apex ± half d)
-    step = np.max(np.linalg.norm(gz[1:] - gz[:-1], axis=2), axis=1) / scale
-    link = ok[:-1] & ok[1:] & (turn <= math.radians(max_turn_deg)) & (step <= 1.0)  # no jumps across gaps
-    s = np.concatenate([[0.0], np.cumsum(np.where(link, step, 0.0))])
-    idx = np.flatnonzero(ok)
-    if len(idx) < 2 or s[idx[-1]] <= 0:
-        return np.zeros((0, 2, 3)), np.zeros(0, dtype=bool)
-    targets = np.linspace(s[idx[0]], s[idx[-1]], n)
-    pick = idx[np.clip(np.searchsorted(s[idx], targets), 0, len(idx) - 1)]
-    pick = np.unique(pick)
-    # two picks are joined when every dense step between them is a link
-    bad = np.concatenate([[0], np.cumsum(~link)])
-    joined = bad[pick[1:]] == bad[pick[:-1]]
-    return gz[pick], joined
+    step = np.max(_norm(gz[:, 1:] - gz[:, :-1]), axis=2) / scale
+    link = ok[:, :-1] & ok[:, 1:] & (turn <= math.radians(max_turn_deg)) & (step <= 1.0)  # no jumps across gaps
+    s = np.concatenate([np.zeros((len(g), 1)), np.cumsum(np.where(link, step, 0.0), axis=1)], axis=1)
+    bad = np.concatenate([np.zeros((len(g), 1), dtype=np.intp), np.cumsum(~link, axis=1)], axis=1)
+    out = []
+    for f in range(len(g)):
+        idx = np.flatnonzero(ok[f])
+        sf = s[f]
+        if len(idx) < 2 or sf[idx[-1]] <= 0:
+            out.append((np.zeros((0, 2, 3)), np.zeros(0, dtype=bool)))
+            continue
+        targets = np.linspace(sf[idx[0]], sf[idx[-1]], n)
+        pick = idx[np.clip(np.searchsorted(sf[idx], targets), 0, len(idx) - 1)]
+        pick = np.unique(pick)
+        # two picks are joined when every dense step between them is a link
+        out.append((gz[f][pick], bad[f][pick[1:]] == bad[f][pick[:-1]]))
+    return out
 
 
 def _ruled_strip(rulings, joined) -> pv.PolyData:
@@ -215,11 +227,19 @@ def _ruled_strip(rulings, joined) -> pv.PolyData:
     focal points) two consecutive rulings cross: one quad per pair would be a self-overlapping "bow
     tie" whose two triangles cover each other (drawn as a dark seam at every ruling of a translucent
     strip), so such a pair is cut at its closest points into two quads that are nearly triangles."""
-    i = np.flatnonzero(joined)
-    if len(i) == 0:
-        return pv.PolyData()
-    p0, p1 = rulings[i, 0], rulings[i, 1]
-    q0, q1 = rulings[i + 1, 0], rulings[i + 1, 1]
+    return _ruled_strips([(rulings, joined)])[0]
+
+
+def _ruled_strips(families) -> list:
+    """:func:`_ruled_strip` of several ``(rulings, joined)`` at once: the closest-point arithmetic runs
+    once over all families' consecutive pairs (element by element: the same numbers)."""
+    pairs = [np.flatnonzero(joined) for _, joined in families]
+    counts = [len(i) for i in pairs]
+    if sum(counts) == 0:
+        return [pv.PolyData() for _ in families]
+    r0 = np.concatenate([r[i] for (r, _), i in zip(families, pairs, strict=True) if len(i)])
+    r1 = np.concatenate([r[i + 1] for (r, _), i in zip(families, pairs, strict=True) if len(i)])
+    p0, p1, q0, q1 = r0[:, 0], r0[:, 1], r1[:, 0], r1[:, 1]
     d, f, r = p1 - p0, q1 - q0, p0 - q0
     # closest points p0 + t d, q0 + s f of the two lines (t, s in [0, 1] on the drawn rulings)
     a, b, c = np.einsum("ij,ij->i", d, d), np.einsum("ij,ij->i", d, f), np.einsum("ij,ij->i", f, f)
@@ -230,12 +250,21 @@ def _ruled_strip(rulings, joined) -> pv.PolyData:
     t, u = (b * h - c * g) / den, (a * h - b * g) / den
     cut = ok & (t > 1e-9) & (t < 1 - 1e-9) & (u > 1e-9) & (u < 1 - 1e-9)
     pc, qc = p0 + t[:, None] * d, q0 + u[:, None] * f
-    whole = np.stack([p0, p1, q1, q0], axis=1)[~cut]  # (n, 4, 3)
-    halves = np.concatenate([np.stack([p0, pc, qc, q0], axis=1)[cut], np.stack([pc, p1, q1, qc], axis=1)[cut]])
-    quads = np.concatenate([whole, halves])
-    n = len(quads)
-    faces = np.c_[np.full(n, 4), np.arange(4 * n).reshape(n, 4)].ravel()
-    return polydata(quads.reshape(-1, 3), faces=faces)
+    whole = np.stack([p0, p1, q1, q0], axis=1)
+    first = np.stack([p0, pc, qc, q0], axis=1)
+    second = np.stack([pc, p1, q1, qc], axis=1)
+    out, at = [], 0
+    for k in counts:
+        if k == 0:
+            out.append(pv.PolyData())
+            continue
+        sl_, cf = slice(at, at + k), cut[at:at + k]
+        at += k
+        quads = np.concatenate([whole[sl_][~cf], first[sl_][cf], second[sl_][cf]])  # (n, 4, 3)
+        n = len(quads)
+        faces = np.c_[np.full(n, 4), np.arange(4 * n).reshape(n, 4)].ravel()
+        out.append(polydata(quads.reshape(-1, 3), faces=faces))
+    return out
 
 
 #: objects that depend on the face (a_i, e_i) only, not on λ: cached, so that moving the λ slider
@@ -318,10 +347,10 @@ def _static_objects(a_bytes: bytes, e_bytes: bytes, extent: float, q: int, vis: 
         # edge's surface and clipped to a ball of RULED_RADIUS face sizes: a translucent strip per edge
         # family in one colour, every RULING_EVERY-th ruling drawn as a line over it
         lams = S * np.tan(np.linspace(-RULED_ANGLE, RULED_ANGLE, 801 if q == 1 else 241))
-        grids = trihedron_surfaces(a, e, lams, RULED_HALF * L)
-        for k, g in enumerate(grids):
-            rul, joined = resample_rulings(g, bary, RULED_RADIUS * L, RULED_SAMPLES // q, L)
-            out.put(f"trihedron_surface_{k + 1}", _ruled_strip(rul, joined), opacity=0.22)
+        fam = resample_rulings_families(trihedron_surfaces(a, e, lams, RULED_HALF * L), bary, RULED_RADIUS * L,
+                                        RULED_SAMPLES // q, L)
+        for k, ((rul, _), strip) in enumerate(zip(fam, _ruled_strips(fam), strict=True)):
+            out.put(f"trihedron_surface_{k + 1}", strip, opacity=0.22)
             out.put(f"trihedron_rulings_{k + 1}", _lines(rul[::RULING_EVERY // q]), line_width=2)
     if "normals_conic" in vis:
         _, _, _, segs = fs.normals_conic(a, e, n_samples=400 // q, radius=h)
