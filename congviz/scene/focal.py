@@ -18,6 +18,8 @@ Objects (present only when defined for the face): ``face``, ``planes_P`` (the tr
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pyvista as pv
 
@@ -51,12 +53,30 @@ def _segment(p, d, half):
     return pv.Line(np.asarray(p) - half * d, np.asarray(p) + half * d)
 
 
-def normal_line_segments(a, e, lams, bary, h) -> list[np.ndarray]:
+def plane_normal_lines(a, e, lam_sets) -> list:
+    """``[(n_λ, N_λ)]`` (:func:`~congviz.core.focal.plane_normal`, :func:`~congviz.core.focal.normal_line`,
+    Prop. 3.2) for each array of ``lam_sets`` (flattened), from one batched call over all of them:
+    row by row the same numbers as a call per array, without the per-call overhead that dominates a
+    lab drag frame (several samplers each need the lines ``N_λ`` at their own λ)."""
+    sizes = [int(np.size(x)) for x in lam_sets]
+    lams = np.concatenate([np.ravel(np.asarray(x, dtype=float)) for x in lam_sets])
+    n = fc.plane_normal(a, e, lams)
+    nl = fc.normal_line(a, e, n)
+    fields = [f.name for f in dataclasses.fields(nl)]
+    out, at = [], 0
+    for k in sizes:
+        sl = slice(at, at + k)
+        at += k
+        out.append((n[sl], type(nl)(**{f: getattr(nl, f)[sl] for f in fields})))
+    return out
+
+
+def normal_line_segments(a, e, lams, bary, h, normal=None) -> list[np.ndarray]:
     """Segments from the foot on the face to the point at ``λ`` of the normal lines ``N_λ`` (Prop. 3.2)
     for the given ``lams``, kept where the foot is within ``h`` and the tip within ``2h`` of ``bary``
-    (vectorised over λ)."""
+    (vectorised over λ); ``normal``: ``(n_λ, N_λ)`` at ``lams`` when the caller has them already."""
     lams = np.asarray(lams, dtype=float)
-    nl = fc.normal_line(a, e, fc.plane_normal(a, e, lams))
+    nl = fc.normal_line(a, e, fc.plane_normal(a, e, lams)) if normal is None else normal[1]
     foot = np.asarray(nl.foot, dtype=float).reshape(-1, 3)
     tip = fc.congruence_point(a, e, nl.u, nl.v, lams)
     keep = (np.asarray(nl.valid) & (np.linalg.norm(foot - bary, axis=1) <= h)

@@ -43,17 +43,26 @@ def segments(points, ok, center, radius):
     return [points[r] for r in runs if len(r) >= 2]
 
 
-def normals_conic(a, e, alpha=0.0, n_samples=400, radius=None):
+def normals_conic_lams(a, e, n_samples=400) -> np.ndarray:
+    """The λ of :func:`normals_conic`'s samples (``λ = S tan θ``, θ evenly spaced, mid-cells)."""
+    return _theta_lams(float(face_parametrization(*_as_face(a, e)).lam_scale), n_samples)
+
+
+def normals_conic(a, e, alpha=0.0, n_samples=400, radius=None, normal=None):
     """The conic ``{N_λ ∩ P_α}`` (Eq. 9, Fig. 7a), sampled over all λ (``λ = S tan θ``).
 
     Returns ``(lams, points, valid)`` (points NaN where invalid) and ``segments``: polylines
     clipped to a ball of ``radius`` (default ``3 L``) around the barycenter, ready to draw.
+    ``normal``: ``(n_λ, N_λ)`` at :func:`normals_conic_lams` when the caller has them already.
     """
     a, e = _as_face(a, e)
     p = face_parametrization(a, e)
     lams = _theta_lams(float(p.lam_scale), n_samples)
-    n = plane_normal(a, e, lams)
-    nl = normal_line(a, e, n)
+    if normal is None:
+        n = plane_normal(a, e, lams)
+        nl = normal_line(a, e, n)
+    else:
+        nl = normal[1]
     ok = nl.valid
     pts = congruence_point(a, e, nl.u, nl.v, np.full_like(lams, float(alpha)))
     pts = np.where(ok[:, None], pts, np.nan)

@@ -30,7 +30,7 @@ from congviz.core import focal as fc
 from congviz.core.focal.eq5 import _cross, _norm
 from congviz.core.lab import LabState, line_uv, principal_trihedron
 from congviz.scene import focal_samplers as fs
-from congviz.scene.focal import _grid_surface, _polylines, _triangles, polydata
+from congviz.scene.focal import _grid_surface, _polylines, _triangles, plane_normal_lines, polydata
 from congviz.scene.focal import normal_line_segments as normal_segments
 
 PREFIX = "lab:"
@@ -144,14 +144,19 @@ def _trihedron_edges(tri) -> np.ndarray:
     return np.stack([_unit(_cross(n[1], n[2])), _unit(_cross(n[0], n[2])), _unit(_cross(n[0], n[1]))])
 
 
-def trihedron_surfaces(a, e, lams, half):
+def trihedron_surfaces(a, e, lams, half, normal=None):
     """Grids ``(n_λ, 2, 3)`` of the ruled surfaces swept by the three edges of the trihedra of ``P_λ``
     (Fig. 7b; their union is the quartic ruled surface of Prop. 3.3), vectorised over λ. Edge order
-    and signs are kept continuous in λ; returns a list of three grids (NaN rows: no trihedron)."""
+    and signs are kept continuous in λ; returns a list of three grids (NaN rows: no trihedron).
+    ``normal``: ``(n_λ, N_λ)`` at ``lams`` (:func:`~congviz.scene.focal.plane_normal_lines`) when the
+    caller has them already."""
     a, e = np.asarray(a, dtype=float), np.asarray(e, dtype=float)
     lams = np.asarray(lams, dtype=float)
-    n = fc.plane_normal(a, e, lams)
-    nl = fc.normal_line(a, e, n)
+    if normal is None:
+        n = fc.plane_normal(a, e, lams)
+        nl = fc.normal_line(a, e, n)
+    else:
+        n, nl = normal
     td = fc.torsal_directions(a, e, nl.u, nl.v, lam_ref=lams)
     apex = fc.congruence_point(a, e, nl.u, nl.v, lams)
     pn = np.concatenate([(n / np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-300))[:, None],
@@ -324,6 +329,17 @@ def _static_objects(a_bytes: bytes, e_bytes: bytes, extent: float, q: int, vis: 
     if "barycenter" in vis:  # the chosen line is the barycenter line
         _line_objects(out, a, e, 1 / 3, 1 / 3, True, bary, eb, vis, L, h, q)
     ball = (bary, 1.5 * h)
+    # the lines N_λ of the apex line, the ruled surfaces, the conic and its lines N_λ at their own λ,
+    # from one batched call (row by row the same numbers as a call each)
+    lam_sets = {}
+    if "apex_line" in vis:
+        lam_sets["apex_line"] = fc.apex_line_lams(a, e)
+    if "trihedron_surface" in vis:
+        lam_sets["trihedron_surface"] = S * np.tan(np.linspace(-RULED_ANGLE, RULED_ANGLE, 801 if q == 1 else 241))
+    if "normals_conic" in vis:
+        lam_sets["normals_conic"] = fs.normals_conic_lams(a, e, 400 // q)
+        lam_sets["conic_lines"] = S * np.linspace(-1.2, 1.2, 9)
+    nls = dict(zip(lam_sets, plane_normal_lines(a, e, list(lam_sets.values())), strict=True)) if lam_sets else {}
     lam_span = max(2.0 * h / max(float(p.e_scale), 1e-300), 2 * S)
     if "focal_surface" in vis:
         # F = the tangent surface of r (fs.focal_surface's grid) and r itself, from one batched
@@ -339,24 +355,23 @@ def _static_objects(a_bytes: bytes, e_bytes: bytes, extent: float, q: int, vis: 
         r, okr = r_all[n_f:], ok_all[n_f:]
         out.put("regression_curve", _polylines(fs.segments(np.nan_to_num(r), okr, *ball)), line_width=4)
     if "apex_line" in vis:
-        al = fc.apex_line(a, e)
+        al = fc.apex_line(a, e, normal=nls["apex_line"])
         if al is not None:
             out.put("apex_line", _lines([[al.point - h * al.direction, al.point + h * al.direction]]), line_width=3)
     if "trihedron_surface" in vis:
         # dense in λ (the apex moves cubically along the apex line), then resampled evenly along each
         # edge's surface and clipped to a ball of RULED_RADIUS face sizes: a translucent strip per edge
         # family in one colour, every RULING_EVERY-th ruling drawn as a line over it
-        lams = S * np.tan(np.linspace(-RULED_ANGLE, RULED_ANGLE, 801 if q == 1 else 241))
-        fam = resample_rulings_families(trihedron_surfaces(a, e, lams, RULED_HALF * L), bary, RULED_RADIUS * L,
-                                        RULED_SAMPLES // q, L)
+        grids = trihedron_surfaces(a, e, lam_sets["trihedron_surface"], RULED_HALF * L, nls["trihedron_surface"])
+        fam = resample_rulings_families(grids, bary, RULED_RADIUS * L, RULED_SAMPLES // q, L)
         for k, ((rul, _), strip) in enumerate(zip(fam, _ruled_strips(fam), strict=True)):
             out.put(f"trihedron_surface_{k + 1}", strip, opacity=0.22)
             out.put(f"trihedron_rulings_{k + 1}", _lines(rul[::RULING_EVERY // q]), line_width=2)
     if "normals_conic" in vis:
-        _, _, _, segs = fs.normals_conic(a, e, n_samples=400 // q, radius=h)
+        _, _, _, segs = fs.normals_conic(a, e, n_samples=400 // q, radius=h, normal=nls["normals_conic"])
         out.put("normals_conic", _polylines(segs), line_width=4)
-        out.put("conic_lines", _polylines(normal_segments(a, e, S * np.linspace(-1.2, 1.2, 9), bary, h)),
-                line_width=2)
+        out.put("conic_lines", _polylines(normal_segments(a, e, lam_sets["conic_lines"], bary, h,
+                                                          nls["conic_lines"])), line_width=2)
     return out
 
 

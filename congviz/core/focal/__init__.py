@@ -61,6 +61,7 @@ from congviz.core.focal.trihedra import (
     adapted_frame,
     apex,
     apex_line,
+    apex_line_lams,
     principal_trihedron,
 )
 
@@ -69,6 +70,7 @@ __all__ = [
     "FocalDistanceCheck", "FocalPoint", "FocalRoots", "HYPERBOLIC", "INFINITY_TOL", "KIND_NAMES", "LineKind",
     "NORMAL_TOL", "NormalLine", "OrthogonalMesh", "PARABOLIC", "PARABOLIC_TOL", "Ray", "TRIHEDRON_TOL",
     "TorsalDirections", "Trihedron", "UMBILIC_FORM_RATIO", "UMBILIC_TOL", "adapted_frame", "apex", "apex_line",
+    "apex_line_lams",
     "barycenter_focal_points", "congruence_point", "face_geometry", "face_parametrization", "focal_coefficients",
     "focal_distance_check", "focal_points", "jsonable", "line_direction", "normal_line", "offset_vertices",
     "orthogonal_mesh", "plane", "plane_normal", "plane_normal_coefficients", "plane_vertices",

@@ -113,16 +113,19 @@ def principal_trihedron(a, e, lam, umbilic=False) -> Trihedron:
     return Trihedron(lam, apex, (u, v), nl.direction, pn, td.tangents, orth, kind, kind == DEGENERATE, True)
 
 
-def apex(a, e, lam):
+def apex(a, e, lam, normal=None):
     """Apex ``c_λ = x(u_λ, v_λ, λ)`` of the trihedron of ``P_λ`` (Eq. 10), broadcast over λ.
 
     Returns ``(points (..., 3), valid (...))``; ``valid`` is False where ``ν_λ = 0`` (no line is
-    parallel to ``n_λ``: the apex is at infinity) or ``P_λ`` degenerates.
+    parallel to ``n_λ``: the apex is at infinity) or ``P_λ`` degenerates. ``normal``: ``(n_λ, N_λ)``
+    (:func:`plane_normal`, :func:`normal_line`) when the caller has them already.
     """
     a, e = _as_face(a, e)
     lam = np.asarray(lam, dtype=float)
-    n = plane_normal(a, e, lam)
-    nl = normal_line(a, e, n)
+    n, nl = normal if normal is not None else (None, None)
+    if n is None:
+        n = plane_normal(a, e, lam)
+        nl = normal_line(a, e, n)
     pts = congruence_point(a, e, nl.u, nl.v, lam)
     p = face_parametrization(a, e)
     ok = nl.valid & (_norm(n) > 1e-12 * _norm(_cross(p.a_u, p.a_v)))
@@ -141,12 +144,21 @@ class ApexLine:
     lams: np.ndarray
 
 
-def apex_line(a, e, lams=None) -> ApexLine | None:
+def apex_line_lams(a, e, lams=None) -> np.ndarray:
+    """The λ at which :func:`apex_line` samples the apices: ``lams`` (default 11 values in
+    ``[−S, S]``, ``S`` = λ moving one face size), flattened, then 0 (for ``c_0``)."""
+    if lams is None:
+        lams = float(face_parametrization(*_as_face(a, e)).lam_scale) * np.linspace(-1.0, 1.0, 11)
+    return np.append(np.asarray(lams, dtype=float).ravel(), 0.0)
+
+
+def apex_line(a, e, lams=None, normal=None) -> ApexLine | None:
     """Fit the line of the apices ``c_λ`` (Prop. 3.3) for one face; ``None`` if undetermined.
 
     ``lams`` default: 11 values in ``[−S, S]`` (``S`` = λ moving one face size). ``point`` is the
     apex ``c_0`` of the face plane (the foot of the normal line), ``direction`` unit with
-    ``<direction, n_0> ≥ 0``.
+    ``<direction, n_0> ≥ 0``. ``normal``: ``(n_λ, N_λ)`` at :func:`apex_line_lams` when the caller
+    has them already (batched with other λ: row by row the same numbers).
     """
     a, e = _as_face(a, e)
     p = face_parametrization(a, e)
@@ -156,7 +168,7 @@ def apex_line(a, e, lams=None) -> ApexLine | None:
         lams = S * np.linspace(-1.0, 1.0, 11)
     lams = np.asarray(lams, dtype=float)
     # the samples and c_0 in one batched call (row by row the same numbers as two calls)
-    allpts, allok = apex(a, e, np.append(lams.ravel(), 0.0))
+    allpts, allok = apex(a, e, np.append(lams.ravel(), 0.0), normal)
     pts, ok = allpts[:-1].reshape(lams.shape + (3,)), allok[:-1].reshape(lams.shape)
     c0, ok0 = allpts[-1], allok[-1]
     ref = c0 if bool(ok0) else reference_point(a, e, 1 / 3, 1 / 3)
