@@ -77,6 +77,14 @@ RULED_ANGLE = 0.8  #: λ = S·tan(t), |t| ≤ RULED_ANGLE (S: the face's λ scal
 RULED_RADIUS = 1.5
 RULED_SAMPLES = 64
 RULING_EVERY = 8
+#: while dragging: rulings per edge family (a quarter: the strip wireframes are ~2 ms of a drag frame's
+#: render), every RULING_EVERY · DRAG_RULED_SAMPLES / RULED_SAMPLES-th drawn as a line (as many
+#: drawn rulings as in full detail)
+DRAG_RULED_SAMPLES = 16
+#: the Monge cone's rulings and rings, in full detail and while dragging (its wireframe is the
+#: costliest drag object to draw on software OpenGL)
+MONGE_RULINGS, MONGE_RINGS = 96, 9
+DRAG_MONGE_RULINGS, DRAG_MONGE_RINGS = 24, 4
 
 
 def _unit(x):
@@ -363,10 +371,12 @@ def _static_objects(a_bytes: bytes, e_bytes: bytes, extent: float, q: int, vis: 
         # edge's surface and clipped to a ball of RULED_RADIUS face sizes: a translucent strip per edge
         # family in one colour, every RULING_EVERY-th ruling drawn as a line over it
         grids = trihedron_surfaces(a, e, lam_sets["trihedron_surface"], RULED_HALF * L, nls["trihedron_surface"])
-        fam = resample_rulings_families(grids, bary, RULED_RADIUS * L, RULED_SAMPLES // q, L)
+        n_rul = RULED_SAMPLES if q == 1 else DRAG_RULED_SAMPLES
+        every = max(1, RULING_EVERY * n_rul // RULED_SAMPLES)
+        fam = resample_rulings_families(grids, bary, RULED_RADIUS * L, n_rul, L)
         for k, ((rul, _), strip) in enumerate(zip(fam, _ruled_strips(fam), strict=True)):
             out.put(f"trihedron_surface_{k + 1}", strip, opacity=0.22)
-            out.put(f"trihedron_rulings_{k + 1}", _lines(rul[::RULING_EVERY // q]), line_width=2)
+            out.put(f"trihedron_rulings_{k + 1}", _lines(rul[::every]), line_width=2)
     if "normals_conic" in vis:
         _, _, _, segs = fs.normals_conic(a, e, n_samples=400 // q, radius=h, normal=nls["normals_conic"])
         out.put("normals_conic", _polylines(segs), line_width=4)
@@ -408,13 +418,13 @@ def lab_objects(state: LabState, coarse: bool = False) -> dict:
     if "trihedron" in vis and tri is not None and tri.valid and np.all(np.isfinite(tri.plane_normals)):
         out.put("trihedron", _squares([tri.apex] * 3, tri.plane_normals, 1.2 * L), opacity=0.45, show_edges=True)
     if "monge_cone" in vis:
-        # while dragging a third of the rulings and five rings: its wireframe is the costliest drag object
-        # to draw on software OpenGL (~4 ms of ~20 at 48 × 9)
-        mc = fs.monge_cone(a, e, n_rulings=96 if q == 1 else 32)
+        # while dragging a quarter of the rulings and four rings: its wireframe is the costliest drag
+        # object to draw on software OpenGL (~4 ms of ~20 at 48 × 9, ~1.5 ms at 32 × 5)
+        mc = fs.monge_cone(a, e, n_rulings=MONGE_RULINGS if q == 1 else DRAG_MONGE_RULINGS)
         if not mc.degenerate:
             at = tri.apex if (tri is not None and tri.valid) else bary
-            out.put("monge_cone", _grid_surface(mc.surface(at, 0.8 * h, n_s=9 if q == 1 else 5)), opacity=0.45,
-                    smooth_shading=True)
+            grid = mc.surface(at, 0.8 * h, n_s=MONGE_RINGS if q == 1 else DRAG_MONGE_RINGS)
+            out.put("monge_cone", _grid_surface(grid), opacity=0.45, smooth_shading=True)
     return dict(out)
 
 
