@@ -19,6 +19,7 @@ off-screen to a PNG (``congviz lab --state FILE.json --out FILE.png``).
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import math
 from pathlib import Path
@@ -152,12 +153,12 @@ def _trihedron_edges(tri) -> np.ndarray:
     return np.stack([_unit(_cross(n[1], n[2])), _unit(_cross(n[0], n[2])), _unit(_cross(n[0], n[1]))])
 
 
-def trihedron_surfaces(a, e, lams, half, normal=None):
+def trihedron_surfaces(a, e, lams, half, normal=None, torsal=None):
     """Grids ``(n_λ, 2, 3)`` of the ruled surfaces swept by the three edges of the trihedra of ``P_λ``
     (Fig. 7b; their union is the quartic ruled surface of Prop. 3.3), vectorised over λ. Edge order
     and signs are kept continuous in λ; returns a list of three grids (NaN rows: no trihedron).
-    ``normal``: ``(n_λ, N_λ)`` at ``lams`` (:func:`~congviz.scene.focal.plane_normal_lines`) when the
-    caller has them already."""
+    ``normal``: ``(n_λ, N_λ)`` at ``lams`` (:func:`~congviz.scene.focal.plane_normal_lines`) and
+    ``torsal``: the torsal directions of the ``N_λ`` at ``λ`` when the caller has them already."""
     a, e = np.asarray(a, dtype=float), np.asarray(e, dtype=float)
     lams = np.asarray(lams, dtype=float)
     if normal is None:
@@ -165,7 +166,7 @@ def trihedron_surfaces(a, e, lams, half, normal=None):
         nl = fc.normal_line(a, e, n)
     else:
         n, nl = normal
-    td = fc.torsal_directions(a, e, nl.u, nl.v, lam_ref=lams)
+    td = fc.torsal_directions(a, e, nl.u, nl.v, lam_ref=lams) if torsal is None else torsal
     apex = fc.congruence_point(a, e, nl.u, nl.v, lams)
     pn = np.concatenate([(n / np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-300))[:, None],
                          td.plane_normals], axis=1)  # (n_λ, 3 planes, 3)
@@ -295,8 +296,9 @@ class _Put(dict):
             self[name] = (ds, style)
 
 
-def _line_objects(out: _Put, a, e, u, v, ok, foot, d, vis, L, h, q: int = 1) -> None:
-    """Focal points and torsal planes of the chosen line ``L(u, v)`` (foot ``foot``, direction ``d``)."""
+def _line_objects(out: _Put, a, e, u, v, ok, foot, d, vis, L, h, q: int = 1, torsal=None) -> None:
+    """Focal points and torsal planes of the chosen line ``L(u, v)`` (foot ``foot``, direction ``d``);
+    ``torsal``: its :func:`~congviz.core.focal.torsal_directions` when the caller has them already."""
     bary = a.mean(axis=0)
     fr = fc.focal_points(a, e, u, v) if ok and vis & {"focal_points", "torsal_planes"} else None
     if "focal_points" in vis and ok:
@@ -304,7 +306,7 @@ def _line_objects(out: _Put, a, e, u, v, ok, foot, d, vis, L, h, q: int = 1) -> 
         if pts:
             out.put("focal_points", _spheres(pts, 0.07 * L, q), smooth_shading=True)
     if "torsal_planes" in vis and ok:
-        td = fc.torsal_directions(a, e, u, v)
+        td = fc.torsal_directions(a, e, u, v) if torsal is None else torsal
         fin = [float(x) for x in fr.lam[np.asarray(fr.finite)]] if bool(np.any(fr.real)) else []
         # squares of 3 face sizes through the line, centred between the face and its nearer focal point
         near = min(fin, key=abs) if fin else 0.0
@@ -313,6 +315,13 @@ def _line_objects(out: _Put, a, e, u, v, ok, foot, d, vis, L, h, q: int = 1) -> 
         if ns:
             out.put("torsal_planes", _squares([mid] * len(ns), ns, 3.0 * L), opacity=0.3, show_edges=True,
                     edge_color="darkorange")
+
+
+def _split_rows(td, k):
+    """A batched :class:`~congviz.core.focal.TorsalDirections` of ``k + 1`` lines as the first ``k`` and
+    the last one (shaped as a call for that one line)."""
+    fields = [f.name for f in dataclasses.fields(td)]
+    return (type(td)(**{f: getattr(td, f)[:k] for f in fields}), type(td)(**{f: getattr(td, f)[k] for f in fields}))
 
 
 @functools.lru_cache(maxsize=4)
@@ -334,8 +343,6 @@ def _static_objects(a_bytes: bytes, e_bytes: bytes, extent: float, q: int, vis: 
     eb = fc.line_direction(a, e, 1 / 3, 1 / 3)
     if "barycenter_line" in vis:
         out.put("barycenter_line", _lines([[bary - h * _unit(eb), bary + h * _unit(eb)]]), line_width=3)
-    if "barycenter" in vis:  # the chosen line is the barycenter line
-        _line_objects(out, a, e, 1 / 3, 1 / 3, True, bary, eb, vis, L, h, q)
     ball = (bary, 1.5 * h)
     # the lines N_λ of the apex line, the ruled surfaces, the conic and its lines N_λ at their own λ,
     # from one batched call (row by row the same numbers as a call each)
@@ -348,6 +355,15 @@ def _static_objects(a_bytes: bytes, e_bytes: bytes, extent: float, q: int, vis: 
         lam_sets["normals_conic"] = fs.normals_conic_lams(a, e, 400 // q)
         lam_sets["conic_lines"] = S * np.linspace(-1.2, 1.2, 9)
     nls = dict(zip(lam_sets, plane_normal_lines(a, e, list(lam_sets.values())), strict=True)) if lam_sets else {}
+    # the barycenter line's torsal directions and those of the ruled surfaces' N_λ in one batched call too
+    torsal = {}
+    if "barycenter" in vis and "torsal_planes" in vis and "trihedron_surface" in vis:
+        nl_t = nls["trihedron_surface"][1]
+        td = fc.torsal_directions(a, e, np.append(nl_t.u, 1 / 3), np.append(nl_t.v, 1 / 3),
+                                  lam_ref=np.append(lam_sets["trihedron_surface"], 0.0))
+        torsal = dict(zip(("trihedron_surface", "barycenter"), _split_rows(td, len(nl_t.u)), strict=True))
+    if "barycenter" in vis:  # the chosen line is the barycenter line
+        _line_objects(out, a, e, 1 / 3, 1 / 3, True, bary, eb, vis, L, h, q, torsal.get("barycenter"))
     lam_span = max(2.0 * h / max(float(p.e_scale), 1e-300), 2 * S)
     if "focal_surface" in vis:
         # F = the tangent surface of r (fs.focal_surface's grid) and r itself, from one batched
@@ -370,7 +386,8 @@ def _static_objects(a_bytes: bytes, e_bytes: bytes, extent: float, q: int, vis: 
         # dense in λ (the apex moves cubically along the apex line), then resampled evenly along each
         # edge's surface and clipped to a ball of RULED_RADIUS face sizes: a translucent strip per edge
         # family in one colour, every RULING_EVERY-th ruling drawn as a line over it
-        grids = trihedron_surfaces(a, e, lam_sets["trihedron_surface"], RULED_HALF * L, nls["trihedron_surface"])
+        grids = trihedron_surfaces(a, e, lam_sets["trihedron_surface"], RULED_HALF * L, nls["trihedron_surface"],
+                                   torsal.get("trihedron_surface"))
         n_rul = RULED_SAMPLES if q == 1 else DRAG_RULED_SAMPLES
         every = max(1, RULING_EVERY * n_rul // RULED_SAMPLES)
         fam = resample_rulings_families(grids, bary, RULED_RADIUS * L, n_rul, L)
