@@ -224,3 +224,98 @@ def test_drag_spheres_carry_their_exact_normals():
     full = sl.lab_objects(st)
     assert "Normals" not in full["apex"][0].point_data
     assert full["apex"][0].n_points > ds.n_points
+
+
+def _faces(n=12, seed=3):
+    """The presets' faces and random ones (unit and non-unit vectors)."""
+    out = [(np.asarray(LabState.from_preset(p).a), np.asarray(LabState.from_preset(p).e)) for p in PRESET_NAMES]
+    rng = np.random.default_rng(seed)
+    for k in range(n):
+        a = rng.normal(size=(3, 3))
+        e = np.array([0.0, 0.0, 1.0]) + 0.4 * rng.normal(size=(3, 3))
+        out.append((a, e if k % 2 else e / np.linalg.norm(e, axis=1, keepdims=True)))
+    return out
+
+
+def _same(x, y) -> bool:
+    """Bit-identical arrays (NaN where NaN), field by field for dataclasses."""
+    import dataclasses
+
+    if dataclasses.is_dataclass(x):
+        return all(_same(getattr(x, f.name), getattr(y, f.name)) for f in dataclasses.fields(x))
+    x, y = np.asarray(x), np.asarray(y)
+    return x.shape == y.shape and x.dtype == y.dtype and np.array_equal(x, y, equal_nan=x.dtype.kind == "f")
+
+
+def test_batched_normal_lines_are_the_separate_calls_to_the_bit():
+    """plane_normal_lines (one normal_line call over several λ sets) gives each set exactly what
+    plane_normal + normal_line give it alone, and the samplers fed with them return exactly what they
+    compute themselves: the drag frame's batching changes no number."""
+    from congviz.scene import focal_samplers as fs
+    from congviz.scene.focal import normal_line_segments, plane_normal_lines
+
+    for a, e in _faces():
+        p = fc.face_parametrization(a, e)
+        S, L = float(p.lam_scale), float(p.size)
+        sets = [fc.apex_line_lams(a, e), S * np.tan(np.linspace(-0.8, 0.8, 241)), fs.normals_conic_lams(a, e, 200),
+                S * np.linspace(-1.2, 1.2, 9)]
+        got = plane_normal_lines(a, e, sets)
+        for lams, (n, nl) in zip(sets, got, strict=True):
+            n0 = fc.plane_normal(a, e, lams)
+            assert _same(n, n0) and _same(nl, fc.normal_line(a, e, n0))
+        assert _same(fc.apex_line(a, e, normal=got[0]), fc.apex_line(a, e))
+        assert _same(sl.trihedron_surfaces(a, e, sets[1], L, got[1]), sl.trihedron_surfaces(a, e, sets[1], L))
+        c1, c0 = fs.normals_conic(a, e, n_samples=200, normal=got[2]), fs.normals_conic(a, e, n_samples=200)
+        assert all(_same(x, y) for x, y in zip(c1[:3], c0[:3], strict=True))
+        assert len(c1[3]) == len(c0[3]) and all(_same(x, y) for x, y in zip(c1[3], c0[3], strict=True))
+        bary = a.mean(axis=0)
+        s1 = normal_line_segments(a, e, sets[3], bary, 3 * L, got[3])
+        s0 = normal_line_segments(a, e, sets[3], bary, 3 * L)
+        assert len(s1) == len(s0) and all(_same(x, y) for x, y in zip(s1, s0, strict=True))
+
+
+def test_batched_torsal_directions_split_into_the_separate_calls():
+    """The barycenter line's torsal directions batched with the ruled surfaces' N_λ (_split_rows) are,
+    row by row and shaped as a one-line call, what torsal_directions gives each alone."""
+    for a, e in _faces():
+        S = float(fc.face_parametrization(a, e).lam_scale)
+        lams = S * np.tan(np.linspace(-0.8, 0.8, 241))
+        nl = fc.normal_line(a, e, fc.plane_normal(a, e, lams))
+        td = fc.torsal_directions(a, e, np.append(nl.u, 1 / 3), np.append(nl.v, 1 / 3), lam_ref=np.append(lams, 0.0))
+        many, one = sl._split_rows(td, len(lams))
+        assert _same(many, fc.torsal_directions(a, e, nl.u, nl.v, lam_ref=lams))
+        assert _same(one, fc.torsal_directions(a, e, 1 / 3, 1 / 3))
+
+
+def test_ruled_families_in_one_pass_are_the_per_family_results():
+    """resample_rulings_families and _ruled_strips (the three edge families at once) give each family
+    exactly the rulings, joins and strip of resample_rulings / _ruled_strip alone."""
+    n_strips = 0
+    for a, e in _faces():
+        p = fc.face_parametrization(a, e)
+        S, L = float(p.lam_scale), float(p.size)
+        grids = sl.trihedron_surfaces(a, e, S * np.tan(np.linspace(-0.8, 0.8, 241)), sl.RULED_HALF * L)
+        bary = a.mean(axis=0)
+        fam = sl.resample_rulings_families(grids, bary, sl.RULED_RADIUS * L, 32, L)
+        strips = sl._ruled_strips(fam)
+        for g, (rul, joined), strip in zip(grids, fam, strips, strict=True):
+            rul0, joined0 = sl.resample_rulings(g, bary, sl.RULED_RADIUS * L, 32, L)
+            assert _same(rul, rul0) and _same(joined, joined0)
+            strip0 = sl._ruled_strip(rul0, joined0)
+            assert _same(strip.points, strip0.points) and _same(strip.faces, strip0.faces)
+            n_strips += strip.n_cells > 0
+    assert n_strips > 10  # most families have a strip
+
+
+def test_drag_level_of_detail_draws_fewer_rulings_and_as_many_ruling_lines():
+    """While dragging the ruled strips have DRAG_RULED_SAMPLES rulings and the Monge cone
+    DRAG_MONGE_RULINGS × DRAG_MONGE_RINGS points; the drawn ruling lines are as many as in full detail."""
+    st = LabState.from_preset("generic", visible=("trihedron_surface", "monge_cone"))
+    full, drag = sl.lab_objects(st), sl.lab_objects(st, coarse=True)
+    for k in (1, 2, 3):
+        if f"trihedron_surface_{k}" in full:
+            assert drag[f"trihedron_surface_{k}"][0].n_cells <= 2 * (sl.DRAG_RULED_SAMPLES - 1)
+            assert drag[f"trihedron_surface_{k}"][0].n_cells < full[f"trihedron_surface_{k}"][0].n_cells
+            assert abs(drag[f"trihedron_rulings_{k}"][0].n_lines - full[f"trihedron_rulings_{k}"][0].n_lines) <= 1
+    assert full["monge_cone"][0].n_points == sl.MONGE_RULINGS * sl.MONGE_RINGS
+    assert drag["monge_cone"][0].n_points == sl.DRAG_MONGE_RULINGS * sl.DRAG_MONGE_RINGS
