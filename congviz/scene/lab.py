@@ -82,6 +82,8 @@ RULING_EVERY = 8
 #: render), every RULING_EVERY · DRAG_RULED_SAMPLES / RULED_SAMPLES-th drawn as a line (as many
 #: drawn rulings as in full detail)
 DRAG_RULED_SAMPLES = 16
+#: the dense λ samples of the ruled surfaces (resampled to the rulings drawn), in full detail and dragging
+RULED_LAMBDAS, DRAG_RULED_LAMBDAS = 801, 121
 #: the Monge cone's rulings and rings, in full detail and while dragging (its wireframe is the
 #: costliest drag object to draw on software OpenGL)
 MONGE_RULINGS, MONGE_RINGS = 96, 9
@@ -350,7 +352,8 @@ def _static_objects(a_bytes: bytes, e_bytes: bytes, extent: float, q: int, vis: 
     if "apex_line" in vis:
         lam_sets["apex_line"] = fc.apex_line_lams(a, e)
     if "trihedron_surface" in vis:
-        lam_sets["trihedron_surface"] = S * np.tan(np.linspace(-RULED_ANGLE, RULED_ANGLE, 801 if q == 1 else 241))
+        n_lam = RULED_LAMBDAS if q == 1 else DRAG_RULED_LAMBDAS
+        lam_sets["trihedron_surface"] = S * np.tan(np.linspace(-RULED_ANGLE, RULED_ANGLE, n_lam))
     if "normals_conic" in vis:
         lam_sets["normals_conic"] = fs.normals_conic_lams(a, e, 400 // q)
         lam_sets["conic_lines"] = S * np.linspace(-1.2, 1.2, 9)
