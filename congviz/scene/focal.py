@@ -84,25 +84,52 @@ def normal_line_segments(a, e, lams, bary, h, normal=None) -> list[np.ndarray]:
     return [np.array([foot[k], tip[k]]) for k in np.flatnonzero(keep)]
 
 
+def _vtk_doubles(x):
+    """A ``vtkDoubleArray`` sharing the rows of ``x`` (``n × k``, made contiguous float64), kept alive
+    with it: what ``numpy_support.numpy_to_vtk`` does, without its general-purpose checks."""
+    from vtkmodules.vtkCommonCore import vtkDoubleArray
+
+    x = np.ascontiguousarray(x, dtype=float)
+    arr = vtkDoubleArray()
+    arr.SetNumberOfComponents(x.shape[1])
+    arr.SetVoidArray(x, x.size, 1)
+    arr._numpy_reference = x  # (numpy_to_vtk's name; VTK keeps it with the array)
+    return arr
+
+
+def _vtk_ids(cells):
+    """A ``vtkIdTypeArray`` over ``cells`` (for ``vtkCellArray.ImportLegacyFormat``, which copies them)."""
+    from vtkmodules.vtkCommonCore import vtkIdTypeArray
+
+    ids = vtkIdTypeArray()
+    if ids.GetDataTypeSize() != 8:  # pragma: no cover - 32-bit vtkIdType builds
+        from vtkmodules.util.numpy_support import numpy_to_vtkIdTypeArray
+
+        return numpy_to_vtkIdTypeArray(np.ascontiguousarray(cells, dtype=np.int32), deep=True)
+    c = np.ascontiguousarray(cells, dtype=np.int64)
+    ids.SetVoidArray(c, c.size, 1)
+    ids._numpy_reference = c
+    return ids
+
+
 def polydata(points, lines=None, faces=None, normals=None) -> pv.PolyData:
     """``pv.PolyData(points, lines=..., faces=...)`` (cells in VTK's legacy ``[n, i_1 .. i_n, ...]``
     layout) built straight through VTK: a third cheaper than pyvista's checking constructor, which
     matters for the lab's ~25 datasets per drag frame; ``normals``: point normals (``Normals``)."""
-    from vtkmodules.util.numpy_support import numpy_to_vtk, numpy_to_vtkIdTypeArray
     from vtkmodules.vtkCommonCore import vtkPoints
     from vtkmodules.vtkCommonDataModel import vtkCellArray
 
     out = pv.PolyData()
     pts = vtkPoints()
-    pts.SetData(numpy_to_vtk(np.ascontiguousarray(points, dtype=float).reshape(-1, 3)))
+    pts.SetData(_vtk_doubles(np.asarray(points, dtype=float).reshape(-1, 3)))
     out.SetPoints(pts)
     for cells, setter in ((lines, out.SetLines), (faces, out.SetPolys)):
         if cells is not None:
             ca = vtkCellArray()
-            ca.ImportLegacyFormat(numpy_to_vtkIdTypeArray(np.ascontiguousarray(cells, dtype=np.int64)))
+            ca.ImportLegacyFormat(_vtk_ids(cells))
             setter(ca)
     if normals is not None:
-        arr = numpy_to_vtk(np.ascontiguousarray(normals, dtype=float).reshape(-1, 3))
+        arr = _vtk_doubles(np.asarray(normals, dtype=float).reshape(-1, 3))
         arr.SetName("Normals")
         out.GetPointData().SetNormals(arr)
     return out

@@ -319,3 +319,28 @@ def test_drag_level_of_detail_draws_fewer_rulings_and_as_many_ruling_lines():
             assert abs(drag[f"trihedron_rulings_{k}"][0].n_lines - full[f"trihedron_rulings_{k}"][0].n_lines) <= 1
     assert full["monge_cone"][0].n_points == sl.MONGE_RULINGS * sl.MONGE_RINGS
     assert drag["monge_cone"][0].n_points == sl.DRAG_MONGE_RULINGS * sl.DRAG_MONGE_RINGS
+
+
+def test_polydata_keeps_its_arrays_alive():
+    """polydata shares the points and normals with numpy (no copy): the dataset (and a shallow copy
+    of it, as an actor's mesh) keeps them alive after every other reference is gone, and the cells
+    are copied (changing the input afterwards changes nothing). Non-contiguous and int32 inputs work."""
+    import gc
+
+    from congviz.scene.focal import polydata
+
+    rng = np.random.default_rng(5)
+    pts = rng.normal(size=(6, 3))
+    nrm = rng.normal(size=(6, 3))
+    cells = np.array([3, 0, 1, 2, 3, 3, 4, 5], dtype=np.int32)
+    ds = polydata(np.asfortranarray(pts), faces=cells, normals=nrm[:, :][::1] * 1.0)
+    mesh = pv.PolyData()
+    mesh.ShallowCopy(ds)
+    expected_n = np.array(nrm)
+    cells[:] = 0
+    del ds
+    gc.collect()
+    _junk = [rng.normal(size=(6, 3)) for _ in range(50)]  # reuse freed memory, if any were freed
+    assert np.array_equal(mesh.points, pts)
+    assert np.array_equal(mesh.point_data["Normals"], expected_n)
+    assert np.array_equal(mesh.faces, [3, 0, 1, 2, 3, 3, 4, 5])
