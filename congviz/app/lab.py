@@ -54,7 +54,7 @@ SLIDER = 600
 ANIMATION_MS = 600
 ANIMATION_STEPS = 12
 HANDLE_RESOLUTION = 30  #: the handle spheres' theta and phi resolution (pyvista's default) ...
-HANDLE_DRAG_RESOLUTION = 12  #: ... and while dragging
+HANDLE_DRAG_RESOLUTION = 8  #: ... and while dragging (llvmpipe pays per triangle: 12 cost ~1 ms more a frame)
 
 
 def _g(x, digits=4) -> str:
@@ -383,7 +383,7 @@ class LabWindow(QMainWindow):
             return
         self.dragging = bool(on)
         self.scene.set_interactive(self.dragging)
-        # coarser handle spheres while dragging (3 lit 30×30 spheres cost ~2 ms per llvmpipe frame)
+        # coarser handle spheres while dragging (3 lit 30×30 spheres cost ~2 ms per llvmpipe frame, 12×12 ~1 ms)
         res = HANDLE_DRAG_RESOLUTION if self.dragging else HANDLE_RESOLUTION
         for w in self.tip_widgets + self.base_widgets:
             w.SetThetaResolution(res)
