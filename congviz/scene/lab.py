@@ -19,6 +19,7 @@ off-screen to a PNG (``congviz lab --state FILE.json --out FILE.png``).
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import math
 from pathlib import Path
@@ -27,10 +28,10 @@ import numpy as np
 import pyvista as pv
 
 from congviz.core import focal as fc
-from congviz.core.focal.eq5 import _cross
+from congviz.core.focal.eq5 import _cross, _norm
 from congviz.core.lab import LabState, line_uv, principal_trihedron
 from congviz.scene import focal_samplers as fs
-from congviz.scene.focal import _grid_surface, _polylines, _triangles, polydata
+from congviz.scene.focal import _grid_surface, _polylines, _triangles, plane_normal_lines, polydata
 from congviz.scene.focal import normal_line_segments as normal_segments
 
 PREFIX = "lab:"
@@ -77,6 +78,16 @@ RULED_ANGLE = 0.8  #: λ = S·tan(t), |t| ≤ RULED_ANGLE (S: the face's λ scal
 RULED_RADIUS = 1.5
 RULED_SAMPLES = 64
 RULING_EVERY = 8
+#: while dragging: rulings per edge family (a quarter: the strip wireframes are ~2 ms of a drag frame's
+#: render), every RULING_EVERY · DRAG_RULED_SAMPLES / RULED_SAMPLES-th drawn as a line (as many
+#: drawn rulings as in full detail)
+DRAG_RULED_SAMPLES = 16
+#: the dense λ samples of the ruled surfaces (resampled to the rulings drawn), in full detail and dragging
+RULED_LAMBDAS, DRAG_RULED_LAMBDAS = 801, 121
+#: the Monge cone's rulings and rings, in full detail and while dragging (its wireframe is the
+#: costliest drag object to draw on software OpenGL)
+MONGE_RULINGS, MONGE_RINGS = 96, 9
+DRAG_MONGE_RULINGS, DRAG_MONGE_RINGS = 24, 4
 
 
 def _unit(x):
@@ -144,15 +155,20 @@ def _trihedron_edges(tri) -> np.ndarray:
     return np.stack([_unit(_cross(n[1], n[2])), _unit(_cross(n[0], n[2])), _unit(_cross(n[0], n[1]))])
 
 
-def trihedron_surfaces(a, e, lams, half):
+def trihedron_surfaces(a, e, lams, half, normal=None, torsal=None):
     """Grids ``(n_λ, 2, 3)`` of the ruled surfaces swept by the three edges of the trihedra of ``P_λ``
     (Fig. 7b; their union is the quartic ruled surface of Prop. 3.3), vectorised over λ. Edge order
-    and signs are kept continuous in λ; returns a list of three grids (NaN rows: no trihedron)."""
+    and signs are kept continuous in λ; returns a list of three grids (NaN rows: no trihedron).
+    ``normal``: ``(n_λ, N_λ)`` at ``lams`` (:func:`~congviz.scene.focal.plane_normal_lines`) and
+    ``torsal``: the torsal directions of the ``N_λ`` at ``λ`` when the caller has them already."""
     a, e = np.asarray(a, dtype=float), np.asarray(e, dtype=float)
     lams = np.asarray(lams, dtype=float)
-    n = fc.plane_normal(a, e, lams)
-    nl = fc.normal_line(a, e, n)
-    td = fc.torsal_directions(a, e, nl.u, nl.v, lam_ref=lams)
+    if normal is None:
+        n = fc.plane_normal(a, e, lams)
+        nl = fc.normal_line(a, e, n)
+    else:
+        n, nl = normal
+    td = fc.torsal_directions(a, e, nl.u, nl.v, lam_ref=lams) if torsal is None else torsal
     apex = fc.congruence_point(a, e, nl.u, nl.v, lams)
     pn = np.concatenate([(n / np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-300))[:, None],
                          td.plane_normals], axis=1)  # (n_λ, 3 planes, 3)
@@ -186,28 +202,40 @@ def resample_rulings(grid, center, radius, n, scale, max_turn_deg=20.0):
     the ruling turning: near the focal points) gets as few rulings per length of its rim as a strip
     that translates. Returns the chosen rulings ``(k, 2, 3)`` and ``joined`` (k−1 booleans:
     consecutive rulings belong to one strip)."""
-    g = np.asarray(grid, dtype=float)
-    ok = np.all(np.isfinite(g), axis=(1, 2))
+    return resample_rulings_families([grid], center, radius, n, scale, max_turn_deg)[0]
+
+
+def resample_rulings_families(grids, center, radius, n, scale, max_turn_deg=20.0):
+    """:func:`resample_rulings` of several ``(m, 2, 3)`` grids of one length at once (the three edge
+    families of :func:`trihedron_surfaces`): the dense per-ruling arithmetic runs once over the stacked
+    grids, element by element as for each grid alone (the same numbers); only the picks are per grid.
+    Returns a list of ``(rulings, joined)``."""
+    g = np.asarray(grids, dtype=float)  # (families, m, 2, 3)
+    ok = np.all(np.isfinite(g), axis=(2, 3))
     gz = np.nan_to_num(g)
-    mid = 0.5 * (gz[:, 0] + gz[:, 1])
-    ok &= np.linalg.norm(mid - center, axis=1) <= radius
-    d = gz[:, 1] - gz[:, 0]
-    d = d / np.maximum(np.linalg.norm(d, axis=1, keepdims=True), 1e-300)
-    turn = np.arccos(np.clip(np.abs(np.einsum("ij,ij->i", d[:-1], d[1:])), 0.0, 1.0))
+    mid = 0.5 * (gz[:, :, 0] + gz[:, :, 1])
+    ok &= _norm(mid - center) <= radius
+    d = gz[:, :, 1] - gz[:, :, 0]
+    d = d / np.maximum(_norm(d)[..., None], 1e-300)
+    turn = np.arccos(np.clip(np.abs(np.einsum("fij,fij->fi", d[:, :-1], d[:, 1:])), 0.0, 1.0))
     # the displacement of the end point that moves most (the two ends: apex ± half d)
-    step = np.max(np.linalg.norm(gz[1:] - gz[:-1], axis=2), axis=1) / scale
-    link = ok[:-1] & ok[1:] & (turn <= math.radians(max_turn_deg)) & (step <= 1.0)  # no jumps across gaps
-    s = np.concatenate([[0.0], np.cumsum(np.where(link, step, 0.0))])
-    idx = np.flatnonzero(ok)
-    if len(idx) < 2 or s[idx[-1]] <= 0:
-        return np.zeros((0, 2, 3)), np.zeros(0, dtype=bool)
-    targets = np.linspace(s[idx[0]], s[idx[-1]], n)
-    pick = idx[np.clip(np.searchsorted(s[idx], targets), 0, len(idx) - 1)]
-    pick = np.unique(pick)
-    # two picks are joined when every dense step between them is a link
-    bad = np.concatenate([[0], np.cumsum(~link)])
-    joined = bad[pick[1:]] == bad[pick[:-1]]
-    return gz[pick], joined
+    step = np.max(_norm(gz[:, 1:] - gz[:, :-1]), axis=2) / scale
+    link = ok[:, :-1] & ok[:, 1:] & (turn <= math.radians(max_turn_deg)) & (step <= 1.0)  # no jumps across gaps
+    s = np.concatenate([np.zeros((len(g), 1)), np.cumsum(np.where(link, step, 0.0), axis=1)], axis=1)
+    bad = np.concatenate([np.zeros((len(g), 1), dtype=np.intp), np.cumsum(~link, axis=1)], axis=1)
+    out = []
+    for f in range(len(g)):
+        idx = np.flatnonzero(ok[f])
+        sf = s[f]
+        if len(idx) < 2 or sf[idx[-1]] <= 0:
+            out.append((np.zeros((0, 2, 3)), np.zeros(0, dtype=bool)))
+            continue
+        targets = np.linspace(sf[idx[0]], sf[idx[-1]], n)
+        pick = idx[np.clip(np.searchsorted(sf[idx], targets), 0, len(idx) - 1)]
+        pick = np.unique(pick)
+        # two picks are joined when every dense step between them is a link
+        out.append((gz[f][pick], bad[f][pick[1:]] == bad[f][pick[:-1]]))
+    return out
 
 
 def _ruled_strip(rulings, joined) -> pv.PolyData:
@@ -215,11 +243,19 @@ def _ruled_strip(rulings, joined) -> pv.PolyData:
     focal points) two consecutive rulings cross: one quad per pair would be a self-overlapping "bow
     tie" whose two triangles cover each other (drawn as a dark seam at every ruling of a translucent
     strip), so such a pair is cut at its closest points into two quads that are nearly triangles."""
-    i = np.flatnonzero(joined)
-    if len(i) == 0:
-        return pv.PolyData()
-    p0, p1 = rulings[i, 0], rulings[i, 1]
-    q0, q1 = rulings[i + 1, 0], rulings[i + 1, 1]
+    return _ruled_strips([(rulings, joined)])[0]
+
+
+def _ruled_strips(families) -> list:
+    """:func:`_ruled_strip` of several ``(rulings, joined)`` at once: the closest-point arithmetic runs
+    once over all families' consecutive pairs (element by element: the same numbers)."""
+    pairs = [np.flatnonzero(joined) for _, joined in families]
+    counts = [len(i) for i in pairs]
+    if sum(counts) == 0:
+        return [pv.PolyData() for _ in families]
+    r0 = np.concatenate([r[i] for (r, _), i in zip(families, pairs, strict=True) if len(i)])
+    r1 = np.concatenate([r[i + 1] for (r, _), i in zip(families, pairs, strict=True) if len(i)])
+    p0, p1, q0, q1 = r0[:, 0], r0[:, 1], r1[:, 0], r1[:, 1]
     d, f, r = p1 - p0, q1 - q0, p0 - q0
     # closest points p0 + t d, q0 + s f of the two lines (t, s in [0, 1] on the drawn rulings)
     a, b, c = np.einsum("ij,ij->i", d, d), np.einsum("ij,ij->i", d, f), np.einsum("ij,ij->i", f, f)
@@ -230,12 +266,21 @@ def _ruled_strip(rulings, joined) -> pv.PolyData:
     t, u = (b * h - c * g) / den, (a * h - b * g) / den
     cut = ok & (t > 1e-9) & (t < 1 - 1e-9) & (u > 1e-9) & (u < 1 - 1e-9)
     pc, qc = p0 + t[:, None] * d, q0 + u[:, None] * f
-    whole = np.stack([p0, p1, q1, q0], axis=1)[~cut]  # (n, 4, 3)
-    halves = np.concatenate([np.stack([p0, pc, qc, q0], axis=1)[cut], np.stack([pc, p1, q1, qc], axis=1)[cut]])
-    quads = np.concatenate([whole, halves])
-    n = len(quads)
-    faces = np.c_[np.full(n, 4), np.arange(4 * n).reshape(n, 4)].ravel()
-    return polydata(quads.reshape(-1, 3), faces=faces)
+    whole = np.stack([p0, p1, q1, q0], axis=1)
+    first = np.stack([p0, pc, qc, q0], axis=1)
+    second = np.stack([pc, p1, q1, qc], axis=1)
+    out, at = [], 0
+    for k in counts:
+        if k == 0:
+            out.append(pv.PolyData())
+            continue
+        sl_, cf = slice(at, at + k), cut[at:at + k]
+        at += k
+        quads = np.concatenate([whole[sl_][~cf], first[sl_][cf], second[sl_][cf]])  # (n, 4, 3)
+        n = len(quads)
+        faces = np.c_[np.full(n, 4), np.arange(4 * n).reshape(n, 4)].ravel()
+        out.append(polydata(quads.reshape(-1, 3), faces=faces))
+    return out
 
 
 #: objects that depend on the face (a_i, e_i) only, not on λ: cached, so that moving the λ slider
@@ -253,8 +298,9 @@ class _Put(dict):
             self[name] = (ds, style)
 
 
-def _line_objects(out: _Put, a, e, u, v, ok, foot, d, vis, L, h, q: int = 1) -> None:
-    """Focal points and torsal planes of the chosen line ``L(u, v)`` (foot ``foot``, direction ``d``)."""
+def _line_objects(out: _Put, a, e, u, v, ok, foot, d, vis, L, h, q: int = 1, torsal=None) -> None:
+    """Focal points and torsal planes of the chosen line ``L(u, v)`` (foot ``foot``, direction ``d``);
+    ``torsal``: its :func:`~congviz.core.focal.torsal_directions` when the caller has them already."""
     bary = a.mean(axis=0)
     fr = fc.focal_points(a, e, u, v) if ok and vis & {"focal_points", "torsal_planes"} else None
     if "focal_points" in vis and ok:
@@ -262,7 +308,7 @@ def _line_objects(out: _Put, a, e, u, v, ok, foot, d, vis, L, h, q: int = 1) -> 
         if pts:
             out.put("focal_points", _spheres(pts, 0.07 * L, q), smooth_shading=True)
     if "torsal_planes" in vis and ok:
-        td = fc.torsal_directions(a, e, u, v)
+        td = fc.torsal_directions(a, e, u, v) if torsal is None else torsal
         fin = [float(x) for x in fr.lam[np.asarray(fr.finite)]] if bool(np.any(fr.real)) else []
         # squares of 3 face sizes through the line, centred between the face and its nearer focal point
         near = min(fin, key=abs) if fin else 0.0
@@ -271,6 +317,13 @@ def _line_objects(out: _Put, a, e, u, v, ok, foot, d, vis, L, h, q: int = 1) -> 
         if ns:
             out.put("torsal_planes", _squares([mid] * len(ns), ns, 3.0 * L), opacity=0.3, show_edges=True,
                     edge_color="darkorange")
+
+
+def _split_rows(td, k):
+    """A batched :class:`~congviz.core.focal.TorsalDirections` of ``k + 1`` lines as the first ``k`` and
+    the last one (shaped as a call for that one line)."""
+    fields = [f.name for f in dataclasses.fields(td)]
+    return (type(td)(**{f: getattr(td, f)[:k] for f in fields}), type(td)(**{f: getattr(td, f)[k] for f in fields}))
 
 
 @functools.lru_cache(maxsize=4)
@@ -292,9 +345,28 @@ def _static_objects(a_bytes: bytes, e_bytes: bytes, extent: float, q: int, vis: 
     eb = fc.line_direction(a, e, 1 / 3, 1 / 3)
     if "barycenter_line" in vis:
         out.put("barycenter_line", _lines([[bary - h * _unit(eb), bary + h * _unit(eb)]]), line_width=3)
-    if "barycenter" in vis:  # the chosen line is the barycenter line
-        _line_objects(out, a, e, 1 / 3, 1 / 3, True, bary, eb, vis, L, h, q)
     ball = (bary, 1.5 * h)
+    # the lines N_λ of the apex line, the ruled surfaces, the conic and its lines N_λ at their own λ,
+    # from one batched call (row by row the same numbers as a call each)
+    lam_sets = {}
+    if "apex_line" in vis:
+        lam_sets["apex_line"] = fc.apex_line_lams(a, e)
+    if "trihedron_surface" in vis:
+        n_lam = RULED_LAMBDAS if q == 1 else DRAG_RULED_LAMBDAS
+        lam_sets["trihedron_surface"] = S * np.tan(np.linspace(-RULED_ANGLE, RULED_ANGLE, n_lam))
+    if "normals_conic" in vis:
+        lam_sets["normals_conic"] = fs.normals_conic_lams(a, e, 400 // q)
+        lam_sets["conic_lines"] = S * np.linspace(-1.2, 1.2, 9)
+    nls = dict(zip(lam_sets, plane_normal_lines(a, e, list(lam_sets.values())), strict=True)) if lam_sets else {}
+    # the barycenter line's torsal directions and those of the ruled surfaces' N_λ in one batched call too
+    torsal = {}
+    if "barycenter" in vis and "torsal_planes" in vis and "trihedron_surface" in vis:
+        nl_t = nls["trihedron_surface"][1]
+        td = fc.torsal_directions(a, e, np.append(nl_t.u, 1 / 3), np.append(nl_t.v, 1 / 3),
+                                  lam_ref=np.append(lam_sets["trihedron_surface"], 0.0))
+        torsal = dict(zip(("trihedron_surface", "barycenter"), _split_rows(td, len(nl_t.u)), strict=True))
+    if "barycenter" in vis:  # the chosen line is the barycenter line
+        _line_objects(out, a, e, 1 / 3, 1 / 3, True, bary, eb, vis, L, h, q, torsal.get("barycenter"))
     lam_span = max(2.0 * h / max(float(p.e_scale), 1e-300), 2 * S)
     if "focal_surface" in vis:
         # F = the tangent surface of r (fs.focal_surface's grid) and r itself, from one batched
@@ -310,24 +382,26 @@ def _static_objects(a_bytes: bytes, e_bytes: bytes, extent: float, q: int, vis: 
         r, okr = r_all[n_f:], ok_all[n_f:]
         out.put("regression_curve", _polylines(fs.segments(np.nan_to_num(r), okr, *ball)), line_width=4)
     if "apex_line" in vis:
-        al = fc.apex_line(a, e)
+        al = fc.apex_line(a, e, normal=nls["apex_line"])
         if al is not None:
             out.put("apex_line", _lines([[al.point - h * al.direction, al.point + h * al.direction]]), line_width=3)
     if "trihedron_surface" in vis:
         # dense in λ (the apex moves cubically along the apex line), then resampled evenly along each
         # edge's surface and clipped to a ball of RULED_RADIUS face sizes: a translucent strip per edge
         # family in one colour, every RULING_EVERY-th ruling drawn as a line over it
-        lams = S * np.tan(np.linspace(-RULED_ANGLE, RULED_ANGLE, 801 if q == 1 else 241))
-        grids = trihedron_surfaces(a, e, lams, RULED_HALF * L)
-        for k, g in enumerate(grids):
-            rul, joined = resample_rulings(g, bary, RULED_RADIUS * L, RULED_SAMPLES // q, L)
-            out.put(f"trihedron_surface_{k + 1}", _ruled_strip(rul, joined), opacity=0.22)
-            out.put(f"trihedron_rulings_{k + 1}", _lines(rul[::RULING_EVERY // q]), line_width=2)
+        grids = trihedron_surfaces(a, e, lam_sets["trihedron_surface"], RULED_HALF * L, nls["trihedron_surface"],
+                                   torsal.get("trihedron_surface"))
+        n_rul = RULED_SAMPLES if q == 1 else DRAG_RULED_SAMPLES
+        every = max(1, RULING_EVERY * n_rul // RULED_SAMPLES)
+        fam = resample_rulings_families(grids, bary, RULED_RADIUS * L, n_rul, L)
+        for k, ((rul, _), strip) in enumerate(zip(fam, _ruled_strips(fam), strict=True)):
+            out.put(f"trihedron_surface_{k + 1}", strip, opacity=0.22)
+            out.put(f"trihedron_rulings_{k + 1}", _lines(rul[::every]), line_width=2)
     if "normals_conic" in vis:
-        _, _, _, segs = fs.normals_conic(a, e, n_samples=400 // q, radius=h)
+        _, _, _, segs = fs.normals_conic(a, e, n_samples=400 // q, radius=h, normal=nls["normals_conic"])
         out.put("normals_conic", _polylines(segs), line_width=4)
-        out.put("conic_lines", _polylines(normal_segments(a, e, S * np.linspace(-1.2, 1.2, 9), bary, h)),
-                line_width=2)
+        out.put("conic_lines", _polylines(normal_segments(a, e, lam_sets["conic_lines"], bary, h,
+                                                          nls["conic_lines"])), line_width=2)
     return out
 
 
@@ -364,13 +438,13 @@ def lab_objects(state: LabState, coarse: bool = False) -> dict:
     if "trihedron" in vis and tri is not None and tri.valid and np.all(np.isfinite(tri.plane_normals)):
         out.put("trihedron", _squares([tri.apex] * 3, tri.plane_normals, 1.2 * L), opacity=0.45, show_edges=True)
     if "monge_cone" in vis:
-        # while dragging a third of the rulings and five rings: its wireframe is the costliest drag object
-        # to draw on software OpenGL (~4 ms of ~20 at 48 × 9)
-        mc = fs.monge_cone(a, e, n_rulings=96 if q == 1 else 32)
+        # while dragging a quarter of the rulings and four rings: its wireframe is the costliest drag
+        # object to draw on software OpenGL (~4 ms of ~20 at 48 × 9, ~1.5 ms at 32 × 5)
+        mc = fs.monge_cone(a, e, n_rulings=MONGE_RULINGS if q == 1 else DRAG_MONGE_RULINGS)
         if not mc.degenerate:
             at = tri.apex if (tri is not None and tri.valid) else bary
-            out.put("monge_cone", _grid_surface(mc.surface(at, 0.8 * h, n_s=9 if q == 1 else 5)), opacity=0.45,
-                    smooth_shading=True)
+            grid = mc.surface(at, 0.8 * h, n_s=MONGE_RINGS if q == 1 else DRAG_MONGE_RINGS)
+            out.put("monge_cone", _grid_surface(grid), opacity=0.45, smooth_shading=True)
     return dict(out)
 
 
