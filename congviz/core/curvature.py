@@ -456,9 +456,7 @@ def patch_curvatures(vertices, faces, curv: FaceCurvatures, patch: str = "edges"
         H, K = np.ascontiguousarray(y[:, 0]), np.ascontiguousarray(y[:, 1])
         S = np.ascontiguousarray(y[:, 2:].T)
     else:
-        fn = _rows_cross(*_face_edges(a, faces))
-        area = 0.5 * np.sqrt(_rows_dot(fn, fn))
-        w = np.where(ok, area, 0.0)
+        w = np.where(ok, _FaceDiffs(a, faces).area, 0.0)
         M = face_patch_matrix(faces, V, patch)
         cols = np.concatenate([(w * np.where(ok, curv.H, 0.0))[None], (w * np.where(ok, curv.K, 0.0))[None],
                                w[None] * S3, w[None]], axis=0).T
@@ -484,13 +482,6 @@ def patch_curvatures(vertices, faces, curv: FaceCurvatures, patch: str = "edges"
         normal=curv.normal, asymmetry=curv.asymmetry, complex_eigen=disc < 0, beta=curv.beta,
         residual=curv.residual, version=curv.version,
     )
-
-
-def _face_edges(a: np.ndarray, faces: np.ndarray):
-    """``(d1, d2)`` = ``(a1 − a0, a2 − a0)`` component-major."""
-    at = np.ascontiguousarray(a.T)
-    a0, a1, a2 = (np.take(at, np.ascontiguousarray(faces[:, k]), axis=1) for k in range(3))
-    return a1 - a0, a2 - a0
 
 
 #: Curvatures with ``|κ| · h < ROUNDOFF`` (``h`` the mean edge length) are floating-point round-off,

@@ -27,6 +27,7 @@ there is no Python loop over vertices or faces. Pure NumPy/SciPy: no Qt or VTK i
 
 from __future__ import annotations
 
+import math
 import os
 import threading
 from concurrent.futures import ThreadPoolExecutor
@@ -399,16 +400,15 @@ def _jet_curvatures(c, ex, ey, ez, rms):
 _JET_BLOCK = 2048
 
 
-def _block_starts(n: int, threads: int, block: int | None = None) -> list[int]:
-    """Starts of ``ceil(n / block)`` blocks (default :data:`_JET_BLOCK`; rounded up to a multiple of
-    ``threads``) of equal size (only the last one shorter)."""
-    if n <= 0:
-        return []
+def _block_size(n: int, threads: int, block: int | None = None) -> int:
+    """Vertices per block: ``n`` split into ``ceil(n / block)`` blocks (default :data:`_JET_BLOCK`),
+    that count rounded up to a multiple of ``threads``, of equal size (only the last one shorter)."""
     block = _JET_BLOCK if block is None else int(block)
     t = max(1, int(threads))
-    count = -(-max(-(-n // block), 1) // t) * t
-    size = -(-n // min(count, n))
-    return list(range(0, n, size))
+    count = math.ceil(max(math.ceil(n / block), 1) / t) * t
+    return max(math.ceil(n / min(count, max(n, 1))), 1)
+
+
 #: Threads of the jet fit (the calling thread and helpers): NumPy and the k-d tree release the GIL
 #: in their loops, so two blocks run at once on two cores; 1 runs everything in the calling thread.
 #: ``CONGVIZ_JET_THREADS`` overrides it (a batch's worker processes set it to 1).
@@ -514,8 +514,7 @@ def jet_fit_curvatures(
     else:
         idx_all, mask_all = _jet_neighbourhoods(mesh, k_neighbors, ring, n_coef)
 
-    starts = _block_starts(V, JET_THREADS)
-    size = starts[1] if len(starts) > 1 else V
+    size = _block_size(V, JET_THREADS)
 
     def fit(s: int):
         e = min(s + size, V)
@@ -529,7 +528,7 @@ def jet_fit_curvatures(
     # Blocks of vertices keep the working set in cache (the loop is over blocks, not vertices) and
     # run on JET_THREADS threads; the app's worker and batches can stop the fit between any two
     # blocks (linalg.Cancelled).
-    parts = _run_blocks(fit, starts, cancel, JET_THREADS, "jet fit")
+    parts = _run_blocks(fit, list(range(0, V, size)), cancel, JET_THREADS, "jet fit")
     H, K, k1, k2, dir1, dir2, normal, fit_rms = (np.concatenate(p) for p in zip(*parts, strict=True))
     vc = VertexCurvatures(H=H, K=K, k1=k1, k2=k2, dir1=dir1, dir2=dir2, normal=normal, method="jet")
     return (vc, fit_rms) if with_residual else vc

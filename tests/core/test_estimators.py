@@ -532,7 +532,7 @@ def test_threaded_jet_fit_equals_one_thread_and_stops_on_cancel(monkeypatch):
     for name in ("H", "K", "k1", "k2", "dir1", "normal"):
         np.testing.assert_array_equal(getattr(one, name), getattr(two, name))
     np.testing.assert_array_equal(r1, r2)
-    assert len(helpers) == len(est._block_starts(mesh.n_vertices, 2))  # every block once
+    assert len(helpers) == len(range(0, mesh.n_vertices, est._block_size(mesh.n_vertices, 2)))  # every block once
 
     calls = []
 
@@ -563,7 +563,10 @@ def test_threaded_jet_fit_equals_one_thread_and_stops_on_cancel(monkeypatch):
 def test_jet_blocks_are_even_and_cover_the_vertices():
     """The jet fit's blocks: at most _JET_BLOCK vertices, as many as a multiple of the threads, of
     equal size (only the last one shorter), covering 0..n exactly once."""
-    from congviz.core.estimators import _JET_BLOCK, _block_starts
+    from congviz.core.estimators import _JET_BLOCK, _block_size
+
+    def _block_starts(n, threads, block=None):
+        return list(range(0, n, _block_size(n, threads, block))) if n > 0 else []
 
     for n in (1, 2, 5, 882, 2930, 4097, 49928, 100_003):
         for threads in (1, 2, 3):
