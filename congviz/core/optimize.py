@@ -455,7 +455,7 @@ def optimize_normals(
     initial_normals,
     *,
     version: int = 2,
-    regularization: float = DEFAULT_REGULARIZATION,
+    regularization=DEFAULT_REGULARIZATION,
     free_boundary: bool = False,
     boundary_mask=None,
     max_iterations: int = 30,
@@ -471,6 +471,8 @@ def optimize_normals(
 ) -> OptimizeReport:
     """Optimise ``initial_normals`` into a discrete normal congruence of the chosen version.
 
+    ``regularization`` is μ, one number or one per vertex (a stronger pull to ``e⁰`` where the
+    initial normals are trusted more).
     ``vertices`` in any unit (scaled internally to unit average edge length); ``boundary_mask``
     marks boundary vertices (their normals stay fixed unless ``free_boundary``; ``None``: the
     boundary of ``faces``). ``progress`` is
@@ -494,12 +496,14 @@ def optimize_normals(
     """
     if version not in (1, 2, 3):
         raise ValueError(f"normality version must be 1, 2 or 3, got {version!r}")
-    if not regularization >= 0:
-        raise ValueError("regularization must be >= 0")
+    mu_v = np.asarray(regularization, dtype=np.float64)
+    if mu_v.ndim > 1 or not np.all(mu_v >= 0):
+        raise ValueError("regularization must be >= 0 (a number, or one per vertex)")
+    mu_base = (float(mu_v.min()) if mu_v.size else 0.0) if mu_v.ndim else float(mu_v)
     if hessian not in ("auto", "gauss-newton", "riemannian"):
         raise ValueError(f"hessian must be 'auto', 'gauss-newton' or 'riemannian', got {hessian!r}")
     if hessian == "auto":
-        hessian = "riemannian" if regularization >= RIEMANNIAN_FROM_MU else "gauss-newton"
+        hessian = "riemannian" if mu_base >= RIEMANNIAN_FROM_MU else "gauss-newton"
     if preconditioner not in ("block-jacobi", "cholesky"):
         raise ValueError(f"preconditioner must be 'block-jacobi' or 'cholesky', got {preconditioner!r}")
     t0 = time.perf_counter()
@@ -525,7 +529,9 @@ def optimize_normals(
     referenced[faces.reshape(-1)] = True
     fixed |= ~referenced
     free = np.flatnonzero(~fixed)
-    mu = float(regularization)
+    if mu_v.ndim and mu_v.shape != (V,):
+        raise ValueError(f"regularization per vertex needs {V} values, got {mu_v.shape[0]}")
+    mu = mu_base  # the smallest weight: the CG prediction's bound and the report's μ
 
     # The set-up polls ``cancel`` too (it takes seconds at 1M faces): a cancel there returns the
     # initial normals unchanged.
@@ -596,6 +602,9 @@ def optimize_normals(
 
     eT = e0T.copy()
     e0s = at_slots(e0T)
+    # μ per free vertex in slot order (a scalar when uniform: the common case stays scalar arithmetic)
+    mus = mu if not mu_v.ndim else np.ascontiguousarray(at_slots(mu_v))
+    uniform = not mu_v.ndim
     r = residual(eT)
     c_now = c_initial = dot(r, r)
     phi = c_initial  # e = e0: no proximity term
@@ -622,8 +631,10 @@ def optimize_normals(
             es = at_slots(eT)
             ds = es - e0s
             Hs = at_slots((D.T @ r).reshape(3, V))  # D's rows in the mesh's order, as r
-            if mu:
+            if uniform and mu:
                 Hs += mu * ds
+            elif not uniform:
+                Hs += mus * ds
             lam = planar_dot(es, Hs)
             P = Hs - lam * es
             gn = float(np.sqrt(dot(P.reshape(-1), P.reshape(-1))))
@@ -653,6 +664,8 @@ def optimize_normals(
                 if version == 1 and it > 0:
                     moments = _vertex_moments(jac_cache["idx"], jac_cache["coeff"], V, cancel)
                 A = _TangentNormalMatrix(D, Fs, sel, tuple(at_slots(m) for m in moments), mu)
+                if not uniform:
+                    A.shift = A.vertex_shift(mus)
             else:  # assembled: the unknowns interleaved (x_1, x_2 of a vertex side by side)
                 g = g.reshape(2, n_free).T.reshape(-1)
                 JT = _reduced_jacobian(a, faces, eT.T, version, edges, None, free_index, row_order, jac_cache,
@@ -660,13 +673,15 @@ def optimize_normals(
                 if _is_cancelled(cancel):  # building J is the longest stretch between CG iterations
                     raise Cancelled
                 A = _NormalMatrix(JT, mu)
+                if not uniform:
+                    A.shift = A.vertex_shift(mus)
             if _is_cancelled(cancel):
                 raise Cancelled
             if damping:
                 A.shift += damping * A.mean_diagonal()
             if hessian == "riemannian" and version != 1:
                 # Weingarten term of the sphere constraint: λ_i = e_i · (Dᵀ r + μ (e − e0))_i
-                A.shift -= A.vertex_shift(np.minimum(lam, 0.5 * mu))
+                A.shift -= A.vertex_shift(np.minimum(lam, 0.5 * mus))
             M = A.preconditioner(preconditioner, cancel)
             if _is_cancelled(cancel):
                 raise Cancelled
@@ -695,7 +710,10 @@ def optimize_normals(
                 r_new = residual(e_new)
                 c_new = dot(r_new, r_new)
                 d_new = moved - e0s
-                phi_new = c_new + mu * dot(d_new.reshape(-1), d_new.reshape(-1))
+                if uniform:
+                    phi_new = c_new + mu * dot(d_new.reshape(-1), d_new.reshape(-1))
+                else:
+                    phi_new = c_new + dot(mus, planar_dot(d_new, d_new))
                 if phi_new <= phi or alpha < 0.1:
                     break
                 alpha *= 0.5
