@@ -28,40 +28,28 @@ from congviz.core.mesh import TriMesh
 from congviz.core.normality import normality_residuals, unit_residuals
 from congviz.core.normals import METHODS as NORMAL_METHODS
 from congviz.core.normals import vertex_normals
-from congviz.core.optimize import OptimizeReport, Progress, optimize_normals
+from congviz.core.optimize import Progress, optimize_normals
+from congviz.core.policy import (  # noqa: F401  (re-exported: the rule's constants)
+    CLEAN_REGULARIZATION,
+    EXACT_REGULARIZATION,
+    NOISY_REGULARIZATION,
+    NoiseEstimate,
+    Treatment,
+    default_treatment,
+    is_noisy,
+    turn_angles,
+    turn_guard,
+)
 from congviz.core.signatures import mesh_first
 
 CURVATURE_METHODS = ("congruence", "jet", "normal-cycles")
-#: The proximity rule of the default run (``regularization=None``; docs/accuracy.md): on clean meshes
-#: the jet-fit normals are far more accurate than anything normality can add, so μ is large and the
-#: optimisation only nudges them; on meshes that look noisy the normals are noisy too and the old
-#: weak proximity lets normality smooth them.
-CLEAN_REGULARIZATION = 100.0
-NOISY_REGULARIZATION = 1e-3
-#: μ of ``exact_normality`` (``--exact-normality``): the paper's normal congruence. Smallest μ that
-#: keeps the torus from drifting to the constant-field solutions (README regularisation table).
-EXACT_REGULARIZATION = 1e-4
 #: ``--denoise`` keeps its faired normals when they stay within this median angle (degrees) of the
 #: moved surface's area-weighted normals; beyond it they were faired across features a few edges wide
 #: (real models: 10.6-17.1°; the smooth noisy test surfaces ≤ 4.5° up to noise 0.3; docs/accuracy.md)
 #: and the congruence is re-estimated from the moved vertices (:func:`_congruence_of_moved_mesh`).
 FAIRED_NORMALS_MAX_DEVIATION = 7.0
-#: A mesh counts as noisy when, in the median over vertices, the RMS height residual of the degree-3
-#: jet fit (24 nearest neighbours) exceeds this fraction of the RMS spread of the neighbours' heights
-#: (docs/accuracy.md: clean analytic meshes ≤ 0.1, the six real models 0.1-0.36, Gaussian vertex
-#: noise of 0.1 mean edge lengths 0.58-0.83, of 0.03 edge lengths 0.2-0.36: not detected by the ratio)
-NOISE_THRESHOLD = 0.45
-#: ... or when the signed offsets of the vertices from their jets are anti-correlated between
-#: neighbours (white noise: −0.4 … −0.7 already at σ = 0.01 edge lengths, where the ratio is
-#: 0.07-0.13) rather than correlated (smooth under-resolved detail: clean analytic meshes +0.4 … +1,
-#: the six real models +0.14 … +0.78; docs/accuracy.md).
-NOISE_CORRELATION = -0.2
-#: ... the correlation counts only above this ratio: rounding in the file (a clean mesh written with
-#: few digits) is white too, but orders of magnitude below the noise of σ = 0.01 edge lengths.
-NOISE_CORRELATION_MIN_RATIO = 0.04
-#: Above this noise ratio (Gaussian vertex noise of ~0.3 mean edge lengths scores ~1.0, of 0.1 scores
-#: 0.6-0.85) the noisy default averages over 4 rings instead of 3.
-VERY_NOISY_RATIO = 0.9
+#: A jet-fit normal more than 60° from the area-weighted vertex normal is replaced by the latter.
+JET_NORMAL_MIN_COS = 0.5
 PATCH_CHOICES = ("auto",) + PATCHES
 #: Keys every saved ``.npz`` has (the CLI contract), besides the extra diagnostics.
 NPZ_KEYS = ("vertices", "faces", "normals", "normals_initial", "H", "K", "k1", "k2", "dir1", "dir2", "beta",
@@ -285,6 +273,12 @@ class Analysis:
     noise_correlation: float = float("nan")
     #: whether the boundary normals were optimised (the setting, or freed by the noise rule)
     free_boundary: bool = False
+    #: vertices whose pull to the initial normals the turn guard raised (:func:`congviz.core.policy.turn_guard`)
+    guarded_vertices: int = 0
+    #: initial normals that pointed against their 1-ring and were turned over before the optimisation
+    righted_normals: int = 0
+    #: faces of non-zero area whose curvatures are not finite
+    nonfinite_faces: int = 0
     #: per-face β (degrees) of the initial normals on the initial mesh
     beta_initial: np.ndarray | None = None
 
@@ -297,6 +291,11 @@ class Analysis:
         for a in arrays:
             if isinstance(a, np.ndarray):
                 a.flags.writeable = False
+
+    @property
+    def noise(self) -> NoiseEstimate:
+        """The noise estimate that chose μ and the patch (:mod:`congviz.core.policy`)."""
+        return NoiseEstimate(self.noise_level, self.noise_ratio, self.noise_correlation)
 
     def __repr__(self) -> str:
         m = self.mesh
@@ -411,8 +410,12 @@ class Analysis:
             "noise_level": None if not np.isfinite(self.noise_level) else float(self.noise_level),
             "noise_ratio": _finite_or_none(self.noise_ratio),
             "noise_correlation": _finite_or_none(self.noise_correlation),
-            "noisy": is_noisy(self.noise_ratio, self.noise_correlation),
+            "noise_white_level": self.noise.white_level if np.isfinite(self.noise_level) else None,
+            "noisy": is_noisy(self.noise),
             "free_boundary": self.free_boundary,
+            "guarded_vertices": self.guarded_vertices,
+            "righted_normals": self.righted_normals,
+            "nonfinite_faces": self.nonfinite_faces,
             "residual_c_initial": _finite_or_none(self.residual_c_initial),
             "residual_c": self.residual_c,
             "residual_n": self.residual_n,
@@ -566,6 +569,9 @@ class Analysis:
             noise_ratio=_float_or_nan(summary.get("noise_ratio")),
             noise_correlation=_float_or_nan(summary.get("noise_correlation")),
             free_boundary=bool(summary.get("free_boundary", settings.free_boundary)),
+            guarded_vertices=int(summary.get("guarded_vertices", 0)),
+            righted_normals=int(summary.get("righted_normals", 0)),
+            nonfinite_faces=int(summary.get("nonfinite_faces", 0)),
             beta_initial=d.get("beta_initial"),
         )
 
@@ -592,19 +598,12 @@ def denoise_settings(settings: AnalysisSettings | None = None, weights: str = ""
     return replace(settings, move_vertices=True, free_boundary=True, weights=parse_weights(spec))
 
 
-def is_noisy(ratio: float, correlation: float = float("nan")) -> bool:
-    """The noise rule: the jet residual is a large part of the height spread, or the vertices'
-    offsets from their jets are anti-correlated between neighbours (white noise)."""
-    return bool((np.isfinite(ratio) and ratio > NOISE_THRESHOLD)
-                or (np.isfinite(correlation) and correlation < NOISE_CORRELATION
-                    and ratio > NOISE_CORRELATION_MIN_RATIO))
-
-
-def noise_estimate(mesh: TriMesh, fit_residual=None) -> tuple[float, float, float]:
-    """``(level, ratio, correlation)``: the median RMS height residual of the jet fits in mean edge
-    lengths, the median ratio of that residual to the RMS spread of the neighbours' heights, and the
+def noise_estimate(mesh: TriMesh, fit_residual=None) -> NoiseEstimate:
+    """The :class:`~congviz.core.policy.NoiseEstimate` of a mesh: the median RMS height residual of the
+    jet fits in mean edge lengths, the median ratio of that residual to the RMS spread of the
+    neighbours' heights, and the
     correlation over vertices of a vertex's signed offset from its jet with the mean offset of its
-    edge neighbours (the detector, :func:`is_noisy`).
+    edge neighbours (the noise rule of :mod:`congviz.core.policy`).
 
     Degree-3 jets through 24 nearest neighbours fit a smooth surface to O(h⁴), so on clean meshes
     the residual is a small part of the heights' spread even where the mesh is coarse; vertex noise
@@ -612,7 +611,7 @@ def noise_estimate(mesh: TriMesh, fit_residual=None) -> tuple[float, float, floa
     of vertices) from counting as noise.
     """
     if mesh.n_vertices == 0 or mesh.n_faces == 0:
-        return 0.0, 0.0, float("nan")
+        return NoiseEstimate(0.0, 0.0, float("nan"))
     if fit_residual is None:
         from congviz.core.estimators import jet_fit_curvatures
 
@@ -626,30 +625,15 @@ def noise_estimate(mesh: TriMesh, fit_residual=None) -> tuple[float, float, floa
         nb = (A @ d) / np.maximum(np.asarray(mesh.vertex_valence, dtype=float), 1.0)
         if np.std(d) > 1e-12 * mesh.mean_edge_length and np.std(nb) > 0:
             corr = float(np.corrcoef(d, nb)[0, 1])
-    return float(np.median(res) / mesh.mean_edge_length), float(ratio), corr
+    return NoiseEstimate(float(np.median(res) / mesh.mean_edge_length), float(ratio), corr)
 
 
-def auto_patch(ratio: float, noisy: bool, exact_normality: bool = False, move_vertices: bool = False) -> str:
-    """The Steiner patch of ``patch="auto"`` (docs/accuracy.md): the face alone for the paper's set-up,
-    the vertex stars on clean meshes, and on noisy ones the 3-ring (ratio < VERY_NOISY_RATIO) or
-    4-ring neighbourhoods, whose Steiner ratios average the noise out (telescoping to the boundary);
-    3-ring neighbourhoods on the meshes moved by ``move_vertices`` (``--denoise``; docs/accuracy.md)."""
-    if exact_normality:
-        return "face"
-    if move_vertices:
-        return "ring3"  # the moved mesh is smooth at the scale of a few edges, not at one
-    if not noisy:
-        return "vertex"
-    return "ring3" if ratio < VERY_NOISY_RATIO else "ring4"
-
-
-def noise_warning(name: str, level: float, ratio: float, correlation: float = float("nan")) -> str:
-    corr = f", neighbour correlation of the offsets {correlation:+.2f}" if np.isfinite(correlation) else ""
-    return (f"{name}: the vertices look noisy (jet-fit residual {level:.3f} mean edge lengths, {100 * ratio:.0f} % "
-            f"of the local height spread, medians{corr}); "
-            f"curvatures are averaged over 3-4 rings, the proximity is weak and boundary normals are free, "
-            f"but they stay rough: "
-            f"use --denoise (Analysis ▸ Denoise) to move the vertices")
+def noise_warning(name: str, noise: NoiseEstimate, treatment: Treatment) -> str:
+    return (f"{name}: the vertices look noisy (white noise ≈ {noise.white_level:.3f} mean edge lengths: jet-fit "
+            f"residual {noise.level:.3f}, neighbour correlation of the offsets {noise.correlation:+.2f}); "
+            f"curvatures are averaged over the {treatment.patch} patch with proximity "
+            f"μ {treatment.regularization:.3g}, "
+            f"but they stay rough: use --denoise (Analysis ▸ Denoise) to move the vertices")
 
 
 @mesh_first
@@ -682,27 +666,71 @@ def faired_normals_deviation(mesh: TriMesh, normals) -> float:
     return float(np.nanmedian(np.degrees(np.arccos(np.clip(cos, -1.0, 1.0))))) if len(n) else 0.0
 
 
-def _congruence_of_moved_mesh(mesh: TriMesh, settings: AnalysisSettings, progress, cancel):
-    """The default congruence of a mesh moved by ``--denoise``: jet-fit normals of the moved vertices,
-    the μ rule (or the user's μ) and the Steiner patch of its own noise estimate (:func:`analyze`'s default
-    run on it).
-    Returns ``(report, initial normals, μ, patch)``."""
+def right_inverted_normals(faces, normals) -> tuple[np.ndarray, int]:
+    """``normals`` with every one that points against its 1-ring (an inverted estimate: noise folds
+    a sliver, and the area-weighted normal that orients its jet points inward) turned over, and how
+    many were. Done before the optimisation, so that no optimised normal has to turn by 180°."""
+    from congviz.core.normals import neighbour_agreement
+
+    bad = neighbour_agreement(faces, normals) < 0.0
+    n = int(np.count_nonzero(bad))
+    if not n:
+        return normals, 0
+    out = np.array(normals)
+    out[bad] *= -1.0
+    return out, n
+
+
+def _optimise_default(mesh: TriMesh, e0, settings: AnalysisSettings, treatment: Treatment, progress, cancel):
+    """The fixed-vertex optimisation of a default run, under the turn guard
+    (:func:`congviz.core.policy.turn_guard`). Returns ``(report, vertices the guard held)``."""
+
+    def optimise(mu):
+        return optimize_normals(mesh.vertices, mesh.faces, e0, version=settings.normality, regularization=mu,
+                                free_boundary=treatment.free_boundary, boundary_mask=mesh.boundary_vertex_mask,
+                                max_iterations=settings.max_iterations, progress=progress, cancel=cancel,
+                                edges=mesh.edges)
+
+    if settings.regularization is not None or settings.exact_normality:  # the user's μ, or the paper's r = 0
+        return optimise(treatment.regularization), 0
+    rep, mu, rounds = turn_guard(optimise, e0, treatment.regularization, mesh.vertex_adjacency)
+    held = int(np.count_nonzero(np.asarray(mu) > treatment.regularization)) if rounds else 0
+    return rep, held
+
+
+def _initial_jet_normals(mesh: TriMesh, cancel):
+    """The default's initial normals and noise estimate: jet-fit normals (area-weighted where the fit
+    has none), inverted ones righted. Returns ``(jet curvatures, normals, noise, righted)``."""
     from congviz.core.estimators import jet_fit_curvatures
     from congviz.core.normals import _normalize
 
     jet, fit = jet_fit_curvatures(mesh, with_residual=True, cancel=cancel)
-    e = _normalize(np.array(jet.normal), lambda: vertex_normals(mesh, "area"))
-    _, ratio, corr = noise_estimate(mesh, fit)
-    noisy = is_noisy(ratio, corr)
-    if settings.regularization is not None:  # the user's μ
-        mu = float(settings.regularization)
-    else:
-        mu = NOISY_REGULARIZATION if noisy else CLEAN_REGULARIZATION
-    rep = optimize_normals(mesh.vertices, mesh.faces, e, version=settings.normality, regularization=mu,
-                           free_boundary=settings.free_boundary or noisy, boundary_mask=mesh.boundary_vertex_mask,
-                           max_iterations=settings.max_iterations, progress=progress, cancel=cancel, edges=mesh.edges)
-    patch = settings.patch if settings.patch != "auto" else auto_patch(ratio, noisy)
-    return rep, e, mu, patch
+    area = vertex_normals(mesh, "area")
+    e0 = _normalize(np.array(jet.normal), area)
+    # where the 24 nearest neighbours are no graph over any plane near the surface (both sides of a thin
+    # part, a strip along a coarse crease), the fitted jet is steep and its normal lies far from the
+    # surface's: the area-weighted normal is the better estimate there
+    tilted = np.einsum("ij,ij->i", e0, area) < JET_NORMAL_MIN_COS
+    e0[tilted] = area[tilted]
+    e0, righted = right_inverted_normals(mesh.faces, e0)
+    return jet, e0, noise_estimate(mesh, fit), righted + int(np.count_nonzero(tilted))
+
+
+def _congruence_of_moved_mesh(mesh: TriMesh, settings: AnalysisSettings, progress, cancel):
+    """The default congruence of a mesh moved by ``--denoise``: the default run's treatment of the moved
+    vertices (jet-fit normals, the noise rule or the user's μ, the Steiner patch of its own noise estimate).
+    Returns ``(report, initial normals, μ, patch)``."""
+    _, e, noise, _ = _initial_jet_normals(mesh, cancel)
+    t = default_treatment(noise, regularization=settings.regularization, patch=settings.patch,
+                          free_boundary=settings.free_boundary)
+    rep, _ = _optimise_default(mesh, e, replace(settings, exact_normality=False), t, progress, cancel)
+    return rep, e, t.regularization, t.patch
+
+
+def _nonfinite_faces(mesh: TriMesh, curv) -> int:
+    """Faces of non-zero area whose H, K, k1 or k2 is not finite."""
+    bad = ~(np.isfinite(curv.H) & np.isfinite(curv.K) & np.isfinite(curv.k1) & np.isfinite(curv.k2))
+    return int(np.count_nonzero(bad & (mesh.face_areas > 0)))
 
 
 def analyze(
@@ -717,7 +745,8 @@ def analyze(
 
     ``settings`` (or keyword overrides such as ``normality=1``, ``normals="angle"``,
     ``regularization=1e-3``, ``free_boundary=True``, ``method="jet"``, ``move_vertices=True,
-    weights="denoise"``) choose the computation.
+    weights="denoise"``) choose the computation; what the default run does with the mesh (μ, the
+    Steiner patch, free boundary normals) is :func:`congviz.core.policy.default_treatment`.
     ``progress``/``cancel`` are passed to the optimiser (see :func:`optimize_normals`); ``cancel`` is
     also polled in the jet fit and between blocks of faces of the curvatures, and a cancel anywhere
     raises :class:`congviz.core.linalg.Cancelled` (nothing is returned). Raises
@@ -735,19 +764,16 @@ def analyze(
 
         mesh, warnings = load_mesh(source)
         src = str(source)
+    name = mesh.name or src
     if settings.normals == "file" and mesh.vertex_normals_file is None:
-        raise AnalysisError(f"{mesh.name or src}: the file has no vertex normals (use --normals jet)")
+        raise AnalysisError(f"{name}: the file has no vertex normals (use --normals jet)")
     needs_noise = settings.method == "congruence" and not settings.exact_normality and (
         settings.regularization is None or settings.patch == "auto")
-    fit_residual = None
+    noise, righted = NoiseEstimate(), 0
     if settings.normals == "jet" or needs_noise:
-        from congviz.core.estimators import jet_fit_curvatures
-
-        jet, fit_residual = jet_fit_curvatures(mesh, with_residual=True, cancel=cancel)
+        jet, e_jet, noise, righted_jet = _initial_jet_normals(mesh, cancel)
     if settings.normals == "jet":
-        from congviz.core.normals import _normalize
-
-        e0 = _normalize(np.array(jet.normal), lambda: vertex_normals(mesh, "area"))
+        e0, righted = e_jet, righted_jet
     else:
         e0 = vertex_normals(mesh, settings.normals)
     if is_cancelled(cancel):
@@ -755,43 +781,34 @@ def analyze(
     mesh.compute_edges(cancel)  # the edge list: a sort in buckets, polling cancel between them
     if is_cancelled(cancel):
         raise Cancelled("analysis cancelled")
-    level, ratio, corr = noise_estimate(mesh, fit_residual) if fit_residual is not None else (float("nan"),) * 3
-    noisy = is_noisy(ratio, corr)
-    if settings.regularization is not None:
-        mu = float(settings.regularization)
-    else:
-        mu = EXACT_REGULARIZATION if settings.exact_normality else (
-            NOISY_REGULARIZATION if noisy else CLEAN_REGULARIZATION)
-    patch = settings.patch
-    if patch == "auto":
-        patch = auto_patch(ratio, noisy, settings.exact_normality, settings.move_vertices)
-    # noisy data: the boundary normals are noisy too, and fixed they pin the noise (Fig. 11)
-    free_boundary = settings.free_boundary or (noisy and settings.regularization is None
-                                               and not settings.exact_normality)
-    # exact normality: fixed boundary normals leave 2χ − b < 0 d.o.f. (Sect. 5), so the vertices would
-    # have to move ~0.25 edge lengths; freed, they reach r = 0 with far less (docs/tradeoff.md)
-    free_boundary = free_boundary or (settings.exact_normality and settings.method == "congruence")
-    if noisy and settings.method == "congruence" and not settings.move_vertices:
-        warnings.append(noise_warning(mesh.name or src, level, ratio, corr))
+    treatment = default_treatment(noise, regularization=settings.regularization, patch=settings.patch,
+                                  free_boundary=settings.free_boundary, exact_normality=settings.exact_normality,
+                                  move_vertices=settings.move_vertices, method=settings.method)
+    mu, patch, free_boundary = treatment.regularization, treatment.patch, treatment.free_boundary
+    if treatment.noisy and not settings.move_vertices:
+        warnings.append(noise_warning(name, noise, treatment))
+    common = dict(source=src, noise_level=noise.level, noise_ratio=noise.ratio, noise_correlation=noise.correlation,
+                  righted_normals=righted)
 
     if settings.method != "congruence":
         from congviz.core.estimators import face_curvatures_of, vertex_curvatures
 
-        if settings.method == "jet" and fit_residual is not None:
+        if settings.method == "jet" and needs_noise:
             vc = jet  # the same fit as the initial normals' (default parameters)
         else:  # one fit: its normals are the result's, its face means the curvatures
             vc = vertex_curvatures(mesh, settings.method, **({"cancel": cancel} if settings.method == "jet" else {}))
         curv = face_curvatures_of(vc, mesh)
         c, n = table1_residuals(mesh.vertices, mesh.faces, vc.normal, settings.normality)
         return Analysis(mesh=mesh, settings=settings, normals_initial=e0, normals=vc.normal, curvatures=curv,
-                        residual_c=c, residual_n=n, seconds=time.perf_counter() - t0, warnings=warnings, source=src,
-                        residual_c_initial=c, regularization=float("nan"), patch="face", noise_level=level,
-                        noise_ratio=ratio, noise_correlation=corr,
-                        beta_initial=beta_angles(mesh.vertices, mesh.faces, e0))
+                        residual_c=c, residual_n=n, seconds=time.perf_counter() - t0, warnings=warnings,
+                        residual_c_initial=c, regularization=float("nan"), patch="face",
+                        beta_initial=beta_angles(mesh.vertices, mesh.faces, e0),
+                        nonfinite_faces=_nonfinite_faces(mesh, curv), **common)
 
     vertices_initial = None
     refit_mu = float("nan")  # μ of the congruence re-estimated on a moved mesh (--denoise on real models)
     flip_reference = e0  # the normals the optimiser started from
+    held = 0
     if settings.move_vertices:
         from congviz.core.moving import optimize_mesh_and_normals
 
@@ -807,7 +824,7 @@ def analyze(
             # moved vertices are good, their normals are not; the congruence comes from the moved mesh
             rep2, flip_reference, mu, patch = _congruence_of_moved_mesh(mesh, settings, progress, cancel)
             warnings.append(
-                f"{mesh.name or src}: the denoised normals left the surface (median {deviation:.0f}° from its "
+                f"{name}: the denoised normals left the surface (median {deviation:.0f}° from its "
                 f"normals: the fairing smoothed features a few edges wide); the congruence is re-estimated from "
                 f"the denoised vertices (jet-fit normals, μ {mu:g}, patch {patch})")
             rep.normals, rep.c, rep.n, rep.cancelled = rep2.normals, rep2.c, rep2.n, rep2.cancelled
@@ -817,11 +834,7 @@ def analyze(
             rep.history = list(rep.history) + list(rep2.history)
             refit_mu = mu
     else:
-        rep: OptimizeReport = optimize_normals(
-            mesh.vertices, mesh.faces, e0, version=settings.normality, regularization=mu,
-            free_boundary=free_boundary, boundary_mask=mesh.boundary_vertex_mask,
-            max_iterations=settings.max_iterations, progress=progress, cancel=cancel, edges=mesh.edges,
-        )
+        rep, held = _optimise_default(mesh, e0, settings, treatment, progress, cancel)
     if settings.exact_normality and not settings.move_vertices and not rep.cancelled:
         # μ → 0: project the proximity solution onto r = 0 (moving the vertices where the normals can't)
         from congviz.core.optimize import exact_normal_congruence
@@ -832,7 +845,7 @@ def analyze(
         if ex.cancelled:
             raise Cancelled("analysis cancelled")
         if ex.message:
-            warnings.append(f"{mesh.name or src}: {ex.message}")
+            warnings.append(f"{name}: {ex.message}")
         rep.normals, rep.flipped = ex.normals, np.einsum("ij,ij->i", ex.normals, e0) < 0.0
         if ex.vertices is not None:
             vertices_initial = np.array(mesh.vertices)
@@ -840,13 +853,13 @@ def analyze(
         rep.c, rep.n = table1_residuals(mesh.vertices, mesh.faces, rep.normals, settings.normality)
     n_wrong = _unexplained_flips(mesh.faces, flip_reference, rep.normals, rep.flipped) if rep.n_flipped else 0
     if n_wrong:
-        warnings.append(f"{mesh.name or src}: {n_wrong} optimised normals flipped (turned more than 90° "
+        warnings.append(f"{name}: {n_wrong} optimised normals flipped (turned more than 90° "
                         f"from the initial normals); version {settings.normality} is unreliable on this mesh")
     if rep.cancelled:  # the caller asked to stop: no curvatures are computed (seconds at 1M faces)
         raise Cancelled("analysis cancelled")
     if not rep.converged and settings.max_iterations > 0:
         n_it = settings.max_iterations
-        warnings.append(f"{mesh.name or src}: the optimisation stopped at the iteration cap ({n_it} Gauss-Newton "
+        warnings.append(f"{name}: the optimisation stopped at the iteration cap ({n_it} Gauss-Newton "
                         f"step{'s' if n_it != 1 else ''} per solve) before its convergence test passed; the result is "
                         f"its last accepted step (raise the cap: --max-iterations, Analysis ▸ max iterations)")
     # in blocks of faces with cancel polls between them (congviz.core.facewise)
@@ -854,17 +867,19 @@ def analyze(
                                   cancel=cancel)
     curv = blockwise_face_curvatures(mesh.vertices, mesh.faces, rep.normals, settings.normality, patch,
                                      cancel=cancel)
-    c_initial = getattr(rep, "c_initial", None)
-    if c_initial is None:
-        c_initial = table1_residuals(mesh.vertices if vertices_initial is None else vertices_initial, mesh.faces, e0,
-                                     settings.normality)[0]
+    nonfinite = _nonfinite_faces(mesh, curv)
+    if nonfinite:
+        warnings.append(f"{name}: {nonfinite} face{'s' if nonfinite != 1 else ''} of non-zero area "
+                        f"{'have' if nonfinite != 1 else 'has'} no finite curvature (the Steiner patch "
+                        f"{patch!r} is degenerate there)")
+    c_initial = rep.c_initial if np.isfinite(rep.c_initial) else table1_residuals(
+        mesh.vertices if vertices_initial is None else vertices_initial, mesh.faces, e0, settings.normality)[0]
     return Analysis(
         mesh=mesh, settings=settings, normals_initial=e0, normals=rep.normals, curvatures=curv,
         residual_c=rep.c, residual_n=rep.n, iterations=rep.iterations, seconds=time.perf_counter() - t0,
         converged=rep.converged, cancelled=rep.cancelled, flipped=rep.flipped, history=list(rep.history),
-        warnings=warnings, source=src, vertices_initial=vertices_initial, residual_c_initial=float(c_initial),
-        regularization=mu if not settings.move_vertices else refit_mu, patch=patch, noise_level=level,
-        noise_ratio=ratio, noise_correlation=corr,
+        warnings=warnings, vertices_initial=vertices_initial, residual_c_initial=float(c_initial),
+        regularization=mu if not settings.move_vertices else refit_mu, patch=patch,
         free_boundary=bool(settings.free_boundary if settings.move_vertices else free_boundary),
-        beta_initial=beta0,
+        beta_initial=beta0, guarded_vertices=held, nonfinite_faces=nonfinite, **common,
     )

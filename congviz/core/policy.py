@@ -1,0 +1,171 @@
+"""The default run's policy: one place that decides, from the mesh and the settings, how strongly the
+optimised normals are pulled to the initial ones (μ of Φ = Σ r² + μ Σ |e − e⁰|²), which Steiner patch
+averages the face curvatures (Eq. 13) and whether the boundary normals are free.
+
+The decision rests on a noise model, not on a yes/no switch (docs/method.md, "The default run"):
+
+* The degree-3 jet fit through each vertex and its 24 nearest neighbours leaves a height residual.
+  Smooth detail the mesh under-resolves, creases and coarse triangles leave residuals that are
+  **correlated** between neighbouring vertices (the fit misses the same bump at all of them).
+  White vertex noise leaves residuals that are **anti-correlated** (a vertex pushed up lifts its
+  neighbours' fits, so their offsets point down): for this fit operator the neighbour correlation of
+  pure white noise is −0.55 ± 0.02 on regular, irregular and marching-cubes triangulations alike.
+* The part of the residual that is white is estimated from that correlation:
+  ``σ_w = level · √clip(−corr / 0.55, 0, 1)`` (``level``: the median residual in mean edge lengths).
+  A clean mesh, however coarse or creased, has σ_w = 0; white noise of σ edge lengths gives σ_w ≈ σ.
+* The jet-fit normals' error grows like σ_w, so they are weighted by their inverse variance:
+  ``μ = 1e-5 / σ_w²``, clipped to ``[1e-3, 100]`` (μ = 100 on clean meshes, μ = 1e-3 at σ_w ≥ 0.1).
+* The Steiner patch grows with σ_w, where the measured error curves of the patches cross
+  (vertex stars below 0.004 edge lengths, 2-rings to 0.015, 3-rings to 0.12, 4-rings above).
+
+A misjudged mesh costs little: nothing switches at once, and :func:`turn_guard` keeps every optimised
+normal within :data:`TURN_GUARD_DEGREES` of its initial estimate whatever μ is.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+#: μ where the initial normals are trusted (clean meshes): the optimisation only nudges them.
+CLEAN_REGULARIZATION = 100.0
+#: The smallest μ of the noise rule (white noise of 0.1 mean edge lengths and more).
+NOISY_REGULARIZATION = 1e-3
+#: μ of ``exact_normality``: the paper's normal congruence (the smallest μ that keeps a torus from
+#: drifting to the constant-field solutions; docs/method.md).
+EXACT_REGULARIZATION = 1e-4
+#: Neighbour correlation of the jet-fit offsets of pure white vertex noise (the fit operator's own
+#: signature: −0.53 … −0.57 on every triangulation type measured).
+WHITE_NOISE_CORRELATION = -0.55
+#: ``μ = NOISE_MU_SCALE / σ_w²``: inverse-variance weighting of the initial normals; μ = 1e-3 at
+#: σ_w = 0.1 mean edge lengths.
+NOISE_MU_SCALE = 1e-5
+#: ``(σ_w upper bound, patch)``: the Steiner patch of ``patch="auto"`` by the white-noise level.
+PATCH_BY_NOISE = ((0.004, "vertex"), (0.015, "ring2"), (0.12, "ring3"), (float("inf"), "ring4"))
+#: From this white-noise level on the run warns that the vertices look noisy (3-ring patches and
+#: weaker proximity: the curvatures stay rough, ``--denoise`` moves the vertices).
+NOISY_LEVEL = 0.015
+#: Below this μ the boundary normals are optimised too: noisy, and fixed they pin the noise (Fig. 11).
+FREE_BOUNDARY_BELOW = 1.0
+#: No optimised normal turns farther than this from its initial estimate in the default run.
+TURN_GUARD_DEGREES = 60.0
+#: Rounds of :func:`turn_guard` (each one re-solves with a stronger pull where normals turned too far).
+TURN_GUARD_ROUNDS = 4
+
+
+@dataclass(frozen=True)
+class NoiseEstimate:
+    """The jet fit's residual statistics (:func:`congviz.core.analysis.noise_estimate`).
+
+    ``level``: median RMS height residual in mean edge lengths; ``ratio``: median ratio of that
+    residual to the RMS spread of the neighbours' heights; ``correlation``: correlation over vertices
+    of a vertex's signed offset from its jet with its edge neighbours' mean offset.
+    """
+
+    level: float = float("nan")
+    ratio: float = float("nan")
+    correlation: float = float("nan")
+
+    @property
+    def white_level(self) -> float:
+        """σ_w: the white (anti-correlated) part of the residual, in mean edge lengths (0 when clean)."""
+        if not (np.isfinite(self.level) and np.isfinite(self.correlation)):
+            return 0.0
+        return float(self.level * np.sqrt(np.clip(self.correlation / WHITE_NOISE_CORRELATION, 0.0, 1.0)))
+
+
+@dataclass(frozen=True)
+class Treatment:
+    """What the default run does with a mesh: μ, the Steiner patch, free boundary normals, and
+    whether it warns that the vertices look noisy."""
+
+    regularization: float
+    patch: str
+    free_boundary: bool
+    noisy: bool
+
+
+def noise_regularization(white_level: float) -> float:
+    """μ of the noise rule: the inverse variance of the initial normals' noise, clipped."""
+    if not white_level > 0:
+        return CLEAN_REGULARIZATION
+    return float(np.clip(NOISE_MU_SCALE / white_level**2, NOISY_REGULARIZATION, CLEAN_REGULARIZATION))
+
+
+def noise_patch(white_level: float) -> str:
+    """The Steiner patch for a white-noise level (:data:`PATCH_BY_NOISE`)."""
+    w = white_level if np.isfinite(white_level) else 0.0
+    return next(p for bound, p in PATCH_BY_NOISE if w < bound)
+
+
+def is_noisy(noise: NoiseEstimate) -> bool:
+    """Whether the run warns that the vertices look noisy (σ_w ≥ :data:`NOISY_LEVEL`)."""
+    return noise.white_level >= NOISY_LEVEL
+
+
+def default_treatment(noise: NoiseEstimate, *, regularization=None, patch: str = "auto",
+                      free_boundary: bool = False, exact_normality: bool = False,
+                      move_vertices: bool = False, method: str = "congruence") -> Treatment:
+    """The treatment of a mesh with ``noise`` under the given settings (the user's μ, patch and
+    free boundary win over the rule)."""
+    noisy = is_noisy(noise) and method == "congruence" and not exact_normality
+    if regularization is not None:
+        mu = float(regularization)
+    elif exact_normality:
+        mu = EXACT_REGULARIZATION
+    else:
+        mu = noise_regularization(noise.white_level)
+    if patch == "auto":
+        if exact_normality:
+            patch = "face"  # the paper's set-up
+        elif move_vertices:
+            patch = "ring3"  # the moved mesh is smooth at the scale of a few edges, not at one
+        else:
+            patch = noise_patch(noise.white_level)
+    free = bool(free_boundary)
+    if regularization is None and not exact_normality and not move_vertices:
+        free = free or mu < FREE_BOUNDARY_BELOW
+    # exact normality: fixed boundary normals leave 2χ − b < 0 d.o.f. (Sect. 5), so the vertices would
+    # have to move ~0.25 edge lengths; freed, they reach r = 0 with far less (docs/method.md)
+    free = free or (exact_normality and method == "congruence" and not move_vertices)
+    return Treatment(regularization=mu, patch=patch, free_boundary=free, noisy=noisy)
+
+
+def turn_angles(initial: np.ndarray, final: np.ndarray) -> np.ndarray:
+    """Per vertex the angle in degrees between the initial and the optimised normal."""
+    e0 = np.asarray(initial, dtype=np.float64)
+    e = np.asarray(final, dtype=np.float64)
+    cos = np.einsum("ij,ij->i", e0, e) / np.maximum(np.linalg.norm(e0, axis=1) * np.linalg.norm(e, axis=1), 1e-300)
+    return np.degrees(np.arccos(np.clip(cos, -1.0, 1.0)))
+
+
+def guard_weights(mu, too_far: np.ndarray, adjacency) -> np.ndarray:
+    """μ per vertex for the next :func:`turn_guard` round: :data:`CLEAN_REGULARIZATION` at the
+    vertices that turned too far and their edge neighbours (``adjacency``: the V×V edge graph)."""
+    V = too_far.shape[0]
+    w = np.broadcast_to(np.asarray(mu, dtype=np.float64), (V,)).copy()
+    near = too_far | (adjacency @ too_far.astype(np.float64) > 0)
+    w[near] = np.maximum(w[near], CLEAN_REGULARIZATION)
+    return w
+
+
+def turn_guard(optimise, initial: np.ndarray, mu, adjacency):
+    """``optimise(μ)`` (a callable returning an :class:`~congviz.core.optimize.OptimizeReport`), run
+    again with the pull raised (:func:`guard_weights`) while some optimised normal turns farther than
+    :data:`TURN_GUARD_DEGREES` from ``initial``: a normal the proximity lets go (a coarse or noisy
+    neighbourhood where normality alone decides) is held, its neighbourhood with it, and nothing flips.
+
+    Returns ``(report, μ used: a number or one per vertex, number of re-solves)``.
+    """
+    rep = optimise(mu)
+    w = mu
+    rounds = 0
+    while rounds < TURN_GUARD_ROUNDS and not rep.cancelled:
+        far = turn_angles(initial, rep.normals) > TURN_GUARD_DEGREES
+        if not far.any():
+            break
+        w = guard_weights(w, far, adjacency)
+        rep = optimise(w)
+        rounds += 1
+    return rep, w, rounds
