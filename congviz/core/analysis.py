@@ -275,8 +275,9 @@ class Analysis:
     free_boundary: bool = False
     #: vertices whose pull to the initial normals the turn guard raised (:func:`congviz.core.policy.turn_guard`)
     guarded_vertices: int = 0
-    #: initial normals that pointed against their 1-ring and were turned over before the optimisation
-    righted_normals: int = 0
+    #: initial jet normals repaired before the optimisation: replaced where they lie more than 60° from the
+    #: area-weighted normal (the fit crossed a gap), turned over where they point against their 1-ring
+    repaired_normals: int = 0
     #: faces of non-zero area whose curvatures are not finite
     nonfinite_faces: int = 0
     #: per-face β (degrees) of the initial normals on the initial mesh
@@ -414,7 +415,7 @@ class Analysis:
             "noisy": is_noisy(self.noise),
             "free_boundary": self.free_boundary,
             "guarded_vertices": self.guarded_vertices,
-            "righted_normals": self.righted_normals,
+            "repaired_normals": self.repaired_normals,
             "nonfinite_faces": self.nonfinite_faces,
             "residual_c_initial": _finite_or_none(self.residual_c_initial),
             "residual_c": self.residual_c,
@@ -570,7 +571,7 @@ class Analysis:
             noise_correlation=_float_or_nan(summary.get("noise_correlation")),
             free_boundary=bool(summary.get("free_boundary", settings.free_boundary)),
             guarded_vertices=int(summary.get("guarded_vertices", 0)),
-            righted_normals=int(summary.get("righted_normals", 0)),
+            repaired_normals=int(summary.get("repaired_normals", 0)),
             nonfinite_faces=int(summary.get("nonfinite_faces", 0)),
             beta_initial=d.get("beta_initial"),
         )
@@ -685,16 +686,15 @@ def _optimise_default(mesh: TriMesh, e0, settings: AnalysisSettings, treatment: 
     """The fixed-vertex optimisation of a default run, under the turn guard
     (:func:`congviz.core.policy.turn_guard`). Returns ``(report, vertices the guard held)``."""
 
-    def optimise(mu):
+    def optimise(mu, start):
         return optimize_normals(mesh.vertices, mesh.faces, e0, version=settings.normality, regularization=mu,
                                 free_boundary=treatment.free_boundary, boundary_mask=mesh.boundary_vertex_mask,
                                 max_iterations=settings.max_iterations, progress=progress, cancel=cancel,
-                                edges=mesh.edges)
+                                edges=mesh.edges, start=start)
 
     if settings.regularization is not None or settings.exact_normality:  # the user's μ, or the paper's r = 0
-        return optimise(treatment.regularization), 0
-    rep, mu, rounds = turn_guard(optimise, e0, treatment.regularization, mesh.vertex_adjacency)
-    held = int(np.count_nonzero(np.asarray(mu) > treatment.regularization)) if rounds else 0
+        return optimise(treatment.regularization, None), 0
+    rep, _, held = turn_guard(optimise, e0, treatment.regularization, mesh.vertex_adjacency)
     return rep, held
 
 
@@ -769,13 +769,15 @@ def analyze(
         raise AnalysisError(f"{name}: the file has no vertex normals (use --normals jet)")
     needs_noise = settings.method == "congruence" and not settings.exact_normality and (
         settings.regularization is None or settings.patch == "auto")
-    noise, righted = NoiseEstimate(), 0
+    noise, righted, jet = NoiseEstimate(), 0, None
     if settings.normals == "jet" or needs_noise:
         jet, e_jet, noise, righted_jet = _initial_jet_normals(mesh, cancel)
     if settings.normals == "jet":
         e0, righted = e_jet, righted_jet
     else:
         e0 = vertex_normals(mesh, settings.normals)
+        if settings.regularization is None and not settings.exact_normality:
+            e0, righted = right_inverted_normals(mesh.faces, e0)
     if is_cancelled(cancel):
         raise Cancelled("analysis cancelled")
     mesh.compute_edges(cancel)  # the edge list: a sort in buckets, polling cancel between them
@@ -788,12 +790,12 @@ def analyze(
     if treatment.noisy and not settings.move_vertices:
         warnings.append(noise_warning(name, noise, treatment))
     common = dict(source=src, noise_level=noise.level, noise_ratio=noise.ratio, noise_correlation=noise.correlation,
-                  righted_normals=righted)
+                  repaired_normals=righted)
 
     if settings.method != "congruence":
         from congviz.core.estimators import face_curvatures_of, vertex_curvatures
 
-        if settings.method == "jet" and needs_noise:
+        if settings.method == "jet" and jet is not None:
             vc = jet  # the same fit as the initial normals' (default parameters)
         else:  # one fit: its normals are the result's, its face means the curvatures
             vc = vertex_curvatures(mesh, settings.method, **({"cancel": cancel} if settings.method == "jet" else {}))

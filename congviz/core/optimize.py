@@ -468,11 +468,13 @@ def optimize_normals(
     hessian: str = DEFAULT_HESSIAN,
     forcing: float | None = DEFAULT_FORCING,
     preconditioner: str = "block-jacobi",
+    start=None,
 ) -> OptimizeReport:
     """Optimise ``initial_normals`` into a discrete normal congruence of the chosen version.
 
     ``regularization`` is μ, one number or one per vertex (a stronger pull to ``e⁰`` where the
-    initial normals are trusted more).
+    initial normals are trusted more). ``start``: unit normals to start the iteration from (a warm
+    start, e.g. the solution for another μ; fixed normals stay ``e⁰``); ``None``: ``e⁰``.
     ``vertices`` in any unit (scaled internally to unit average edge length); ``boundary_mask``
     marks boundary vertices (their normals stay fixed unless ``free_boundary``; ``None``: the
     boundary of ``faces``). ``progress`` is
@@ -601,6 +603,11 @@ def optimize_normals(
         return out
 
     eT = e0T.copy()
+    if start is not None:
+        st = np.asarray(start, dtype=np.float64)
+        st = st / np.linalg.norm(st, axis=1, keepdims=True)
+        for d in range(3):
+            eT[d][free] = st[free, d]
     e0s = at_slots(e0T)
     # μ per free vertex in slot order (a scalar when uniform: the common case stays scalar arithmetic)
     mus = mu if not mu_v.ndim else np.ascontiguousarray(at_slots(mu_v))
@@ -608,6 +615,11 @@ def optimize_normals(
     r = residual(eT)
     c_now = c_initial = dot(r, r)
     phi = c_initial  # e = e0: no proximity term
+    if start is not None:
+        c_initial = dot(residual(e0T), residual(e0T))
+        d_start = at_slots(eT) - e0s
+        phi = c_now + (mu * dot(d_start.reshape(-1), d_start.reshape(-1)) if uniform
+                       else dot(mus, planar_dot(d_start, d_start)))
     history = [(c_initial, unit_error(eT))]
     damping = 0.0 if version != 1 else 1e-6
     cg_total = 0

@@ -14,7 +14,7 @@ The decision rests on a noise model, not on a yes/no switch (docs/method.md, "Th
   ``σ_w = level · √clip(−corr / 0.55, 0, 1)`` (``level``: the median residual in mean edge lengths).
   A clean mesh, however coarse or creased, has σ_w = 0; white noise of σ edge lengths gives σ_w ≈ σ.
 * The jet-fit normals' error grows like σ_w, so they are weighted by their inverse variance:
-  ``μ = 1e-5 / σ_w²``, clipped to ``[1e-3, 100]`` (μ = 100 on clean meshes, μ = 1e-3 at σ_w ≥ 0.1).
+  ``μ = 1e-4 / σ_w²``, clipped to ``[1e-2, 100]`` (μ = 100 on clean meshes, μ = 1e-2 at σ_w ≥ 0.1).
 * The Steiner patch grows with σ_w, where the measured error curves of the patches cross
   (vertex stars below 0.004 edge lengths, 2-rings to 0.015, 3-rings to 0.12, 4-rings above).
 
@@ -31,16 +31,17 @@ import numpy as np
 #: μ where the initial normals are trusted (clean meshes): the optimisation only nudges them.
 CLEAN_REGULARIZATION = 100.0
 #: The smallest μ of the noise rule (white noise of 0.1 mean edge lengths and more).
-NOISY_REGULARIZATION = 1e-3
+NOISY_REGULARIZATION = 1e-2
 #: μ of ``exact_normality``: the paper's normal congruence (the smallest μ that keeps a torus from
 #: drifting to the constant-field solutions; docs/method.md).
 EXACT_REGULARIZATION = 1e-4
 #: Neighbour correlation of the jet-fit offsets of pure white vertex noise (the fit operator's own
 #: signature: −0.53 … −0.57 on every triangulation type measured).
 WHITE_NOISE_CORRELATION = -0.55
-#: ``μ = NOISE_MU_SCALE / σ_w²``: inverse-variance weighting of the initial normals; μ = 1e-3 at
-#: σ_w = 0.1 mean edge lengths.
-NOISE_MU_SCALE = 1e-5
+#: ``μ = NOISE_MU_SCALE / σ_w²``: inverse-variance weighting of the initial normals; μ = 1e-2 at
+#: σ_w = 0.1 mean edge lengths (weaker pulls smooth a little more, 5-10 % lower H error on analytic
+#: surfaces at μ = 1e-3, but let the normals of real scans wander: 3-10x the time, flips, iteration caps).
+NOISE_MU_SCALE = 1e-4
 #: ``(σ_w upper bound, patch)``: the Steiner patch of ``patch="auto"`` by the white-noise level.
 PATCH_BY_NOISE = ((0.004, "vertex"), (0.015, "ring2"), (0.12, "ring3"), (float("inf"), "ring4"))
 #: From this white-noise level on the run warns that the vertices look noisy (3-ring patches and
@@ -151,14 +152,16 @@ def guard_weights(mu, too_far: np.ndarray, adjacency) -> np.ndarray:
 
 
 def turn_guard(optimise, initial: np.ndarray, mu, adjacency):
-    """``optimise(μ)`` (a callable returning an :class:`~congviz.core.optimize.OptimizeReport`), run
-    again with the pull raised (:func:`guard_weights`) while some optimised normal turns farther than
-    :data:`TURN_GUARD_DEGREES` from ``initial``: a normal the proximity lets go (a coarse or noisy
-    neighbourhood where normality alone decides) is held, its neighbourhood with it, and nothing flips.
+    """``optimise(μ, start)`` (a callable returning an :class:`~congviz.core.optimize.OptimizeReport`),
+    run again, warm-started, with the pull raised (:func:`guard_weights`) while some optimised normal
+    turns farther than :data:`TURN_GUARD_DEGREES` from ``initial``: a normal the proximity lets go (a
+    noisy neighbourhood where normality alone decides) is held, its neighbourhood with it. A normal
+    still turned by more than 90° after :data:`TURN_GUARD_ROUNDS` rounds is set back to its initial
+    estimate, so that no normal flips.
 
-    Returns ``(report, μ used: a number or one per vertex, number of re-solves)``.
+    Returns ``(report, μ used: a number or one per vertex, vertices held)``.
     """
-    rep = optimise(mu)
+    rep = optimise(mu, None)
     w = mu
     rounds = 0
     while rounds < TURN_GUARD_ROUNDS and not rep.cancelled:
@@ -166,6 +169,17 @@ def turn_guard(optimise, initial: np.ndarray, mu, adjacency):
         if not far.any():
             break
         w = guard_weights(w, far, adjacency)
-        rep = optimise(w)
+        before = rep
+        rep = optimise(w, rep.normals)
+        rep.iterations += before.iterations  # the run's Gauss-Newton steps over all solves
+        rep.history = list(before.history) + list(rep.history)[1:]
         rounds += 1
-    return rep, w, rounds
+    held = np.asarray(w) > mu if rounds else np.zeros(len(initial), dtype=bool)
+    flipped = turn_angles(initial, rep.normals) > 90.0
+    if flipped.any() and not rep.cancelled:
+        normals = np.array(rep.normals)
+        normals[flipped] = initial[flipped] / np.linalg.norm(initial[flipped], axis=1, keepdims=True)
+        rep.normals = normals
+        rep.flipped = np.zeros(len(normals), dtype=bool)
+        held = held | flipped
+    return rep, w, int(np.count_nonzero(held))

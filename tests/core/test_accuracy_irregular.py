@@ -159,7 +159,8 @@ def test_noisy_irregular_meshes_default_and_denoise(name):
     best = min(_err(m, surf, j.H, j.K)[0], _err(m, surf, *_igl(m))[0])
     r = analyze(m)
     s = r.summary()
-    assert s["noisy"] and s["regularization"] == NOISY_REGULARIZATION and s["patch"] == "ring3"
+    # white noise of 0.1 edge lengths: μ near the rule's floor (inverse-variance weighting), 3-ring patches
+    assert s["noisy"] and NOISY_REGULARIZATION <= s["regularization"] < 0.05 and s["patch"] == "ring3"
     assert any("--denoise" in w for w in r.warnings)
     h = _err(m, surf, r.H, r.K)[0]
     dn = analyze(m, denoise_settings())
@@ -209,25 +210,45 @@ def test_noisy_default_is_within_twice_the_better_anchor(case):
         assert h < 0.5 * 100 * S.relative_rms_error(old.H, Ht)
 
 
-@pytest.mark.parametrize("sigma", [0.01, 0.03])
-def test_mild_noise_is_flagged_by_the_offset_correlation(sigma):
-    # σ 0.01-0.03 edge lengths: the residual ratio stays below the threshold (like a real scan's),
-    # but the vertices' offsets from their jets are anti-correlated between neighbours
+@pytest.mark.parametrize("sigma, patch, flagged", [(0.01, "ring2", False), (0.03, "ring3", True)])
+def test_mild_noise_is_seen_by_the_offset_correlation(sigma, patch, flagged):
+    # σ 0.01-0.03 edge lengths: the residual ratio stays below a real scan's, but the vertices' offsets
+    # from their jets are anti-correlated between neighbours: the white part of the residual is σ
     m = _noisy(S.irregular_ellipsoid_mesh(1500, seed=1), sigma, seed=0)
     r = analyze(m)
     s = r.summary()
     assert s["noise_ratio"] < 0.45 and s["noise_correlation"] < -0.3
-    assert s["noisy"] and r.patch == "ring3" and any("--denoise" in w for w in r.warnings)
-    assert "neighbour correlation of the offsets" in r.warnings[-1]
+    assert 0.5 * sigma < s["noise_white_level"] < 1.5 * sigma
+    assert r.patch == patch and s["noisy"] == flagged
+    assert any("--denoise" in w for w in r.warnings) == flagged
+    assert s["regularization"] == pytest.approx(min(100.0, max(1e-2, 1e-4 / s["noise_white_level"] ** 2)))
     clean = analyze(S.irregular_ellipsoid_mesh(1500, seed=1)).summary()
-    assert not clean["noisy"] and clean["noise_correlation"] > 0.3
-    # a clean mesh written with 4 decimals (1e-3 edge lengths of rounding) is not noise, and white
-    # offsets far below σ 0.01 (ratio < 0.04) do not count
+    assert not clean["noisy"] and clean["noise_correlation"] > 0.3 and clean["noise_white_level"] == 0.0
+    # a clean mesh written with 4 decimals (1e-3 edge lengths of rounding) is white but far below any
+    # noise that matters: μ stays at the clean value
     q = TriMesh(np.round(S.irregular_ellipsoid_mesh(1500, seed=1).vertices, 4), m.faces)
-    assert not analyze(q).summary()["noisy"]
-    from congviz.core.analysis import is_noisy
+    sq = analyze(q).summary()
+    assert not sq["noisy"] and sq["patch"] == "vertex" and sq["regularization"] == CLEAN_REGULARIZATION
 
-    assert is_noisy(0.1, -0.5) and not is_noisy(0.02, -0.5) and not is_noisy(0.3, 0.2) and is_noisy(0.5, 0.5)
+
+def test_the_noise_rule_is_continuous_in_the_white_noise_level():
+    from congviz.core.policy import NoiseEstimate, default_treatment, noise_patch, noise_regularization
+
+    levels = np.geomspace(1e-4, 1.0, 200)
+    mu = np.array([noise_regularization(w) for w in levels])
+    assert np.all(np.diff(mu) <= 0) and mu[0] == CLEAN_REGULARIZATION and mu[-1] == NOISY_REGULARIZATION
+    # no jump: neighbouring levels (1.05x apart) give μ within 1.1² of each other
+    assert np.all(mu[:-1] / mu[1:] <= 1.05**2 * 1.0001)
+    order = ["vertex", "ring2", "ring3", "ring4"]
+    ranks = [order.index(noise_patch(w)) for w in levels]
+    assert ranks == sorted(ranks) and ranks[0] == 0 and ranks[-1] == 3
+    # correlated residuals (detail, creases, coarse triangles) are no noise, however large
+    assert NoiseEstimate(level=0.3, ratio=1.0, correlation=0.5).white_level == 0.0
+    t = default_treatment(NoiseEstimate(level=0.3, ratio=1.0, correlation=0.5))
+    assert t.regularization == CLEAN_REGULARIZATION and t.patch == "vertex" and not t.noisy
+    # anti-correlated ones are, in proportion to their share of the correlation
+    assert NoiseEstimate(0.1, 0.6, -0.55).white_level == pytest.approx(0.1)
+    assert NoiseEstimate(0.1, 0.6, -0.1375).white_level == pytest.approx(0.05)
 
 
 def test_a_real_model_is_not_flagged():
@@ -282,5 +303,5 @@ def test_noisy_open_mesh_frees_the_boundary_normals():
     def err(a):
         return float(np.sqrt(np.nanmean((a.H - h_true) ** 2)) / abs(h_true))
 
-    assert err(r) < 0.6 * err(fixed)
+    assert err(r) < 0.9 * err(fixed)
     assert not analyze(clean).summary()["free_boundary"]  # clean: the paper's convention

@@ -229,9 +229,14 @@ def test_righted_initial_normals_are_not_reported_as_unreliable(monkeypatch):
 
     monkeypatch.setattr(A, "optimize_normals", righting)
     monkeypatch.setattr(A, "vertex_normals", lambda mesh, method: bad.copy())
-    res = A.analyze(m, normals="area")
+    # a given μ: the optimiser rights them itself, a flip that is no failure of the version
+    res = A.analyze(m, normals="area", regularization=1.0)
     assert res.n_flipped == 3 and np.array_equal(np.flatnonzero(res.flipped), [3, 40, 77])
     assert not any("flipped" in w for w in res.warnings)
+    # the default run rights them before the optimisation: nothing has to turn by 180°
+    res = A.analyze(m, normals="area")
+    assert res.repaired_normals == 3 and res.n_flipped == 0
+    np.testing.assert_allclose(res.normals_initial, true, atol=1e-12)
 
 
 def test_a_run_stopped_by_the_iteration_cap_says_so():

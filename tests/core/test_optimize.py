@@ -159,9 +159,14 @@ def test_flipped_normals_are_reported(monkeypatch):
         return rep
 
     monkeypatch.setattr(A, "optimize_normals", flipping)
-    res = analyze(S.icosphere_mesh(2), normality=3)
+    # a given μ: the optimiser's result as it is, its flips reported
+    res = analyze(S.icosphere_mesh(2), normality=3, regularization=100.0)
     assert res.n_flipped == 5
     assert any("flipped" in w for w in res.warnings)
+    # the default run's turn guard holds them: no normal ends turned by more than 90°
+    res = analyze(S.icosphere_mesh(2), normality=3)
+    assert res.n_flipped == 0 and res.guarded_vertices >= 5 and not any("flipped" in w for w in res.warnings)
+    assert np.all(np.einsum("ij,ij->i", res.normals, res.normals_initial) > 0)
 
 
 def test_boundary_mask_none_keeps_the_boundary_of_the_faces_fixed():
