@@ -1,8 +1,10 @@
-"""The analysis pipeline and its result object.
-
-Data flows one way: path → :class:`~congviz.core.mesh.TriMesh` → estimated normals →
-optimised congruence (:mod:`congviz.core.optimize`) → face curvatures (Eq. 13) → :class:`Analysis`.
+"""The analysis pipeline: path → :class:`~congviz.core.mesh.TriMesh` → initial normals → the default
+run's treatment (:mod:`congviz.core.policy`) → optimised congruence (:mod:`congviz.core.optimize`,
+:mod:`congviz.core.moving`) → face curvatures (Eq. 13, Steiner patches) → :class:`Analysis`.
 Everything downstream (CLI, scene, app, scripts) consumes an :class:`Analysis`.
+
+The settings live in :mod:`congviz.core.settings`, the result and its files in
+:mod:`congviz.core.result`; their names are importable from here too (the pipeline's vocabulary).
 
 >>> from congviz import analyze
 >>> result = analyze("assets/torus.obj", normality=2)        # doctest: +SKIP
@@ -11,622 +13,54 @@ Everything downstream (CLI, scene, app, scripts) consumes an :class:`Analysis`.
 
 from __future__ import annotations
 
-import json
 import time
-from collections.abc import Callable, Mapping
-from dataclasses import asdict, dataclass, fields, replace
+from collections.abc import Callable
+from dataclasses import dataclass, replace
 from os import PathLike
-from pathlib import Path
 
 import numpy as np
 
-from congviz.core.atomic import atomic_write_encoded, npz_bytes
-from congviz.core.curvature import PATCHES, FaceCurvatures, beta_angles, face_curvatures
+from congviz.core import estimators
+from congviz.core.curvature import beta_angles
 from congviz.core.facewise import blockwise_beta_angles, blockwise_face_curvatures
 from congviz.core.linalg import Cancelled, dot, is_cancelled
 from congviz.core.mesh import TriMesh
 from congviz.core.normality import normality_residuals, unit_residuals
-from congviz.core.normals import METHODS as NORMAL_METHODS
-from congviz.core.normals import vertex_normals
+from congviz.core.normals import _normalize, neighbour_agreement, right_inverted_normals, vertex_normals
 from congviz.core.optimize import Progress, optimize_normals
-from congviz.core.policy import (  # noqa: F401  (re-exported: the rule's constants)
+from congviz.core.policy import (  # noqa: F401  (CLEAN_/NOISY_/EXACT_REGULARIZATION: the rule's constants)
     CLEAN_REGULARIZATION,
     EXACT_REGULARIZATION,
     NOISY_REGULARIZATION,
     NoiseEstimate,
     Treatment,
     default_treatment,
-    is_noisy,
-    turn_angles,
+    noise_estimate,
     turn_guard,
+)
+from congviz.core.report import tradeoff_text  # noqa: F401
+from congviz.core.result import NPZ_KEYS, QUANTITIES, Analysis  # noqa: F401
+from congviz.core.settings import (  # noqa: F401
+    CURVATURE_METHODS,
+    PATCH_CHOICES,
+    SETTINGS,
+    AnalysisError,
+    AnalysisSettings,
+    denoise_settings,
+    parse_weights,
+    settings_with,
 )
 from congviz.core.signatures import mesh_first
 
-CURVATURE_METHODS = ("congruence", "jet", "normal-cycles")
 #: ``--denoise`` keeps its faired normals when they stay within this median angle (degrees) of the
 #: moved surface's area-weighted normals; beyond it they were faired across features a few edges wide
 #: (real models: 10.6-17.1°; the smooth noisy test surfaces ≤ 4.5° up to noise 0.3; docs/accuracy.md)
 #: and the congruence is re-estimated from the moved vertices (:func:`_congruence_of_moved_mesh`).
 FAIRED_NORMALS_MAX_DEVIATION = 7.0
-#: A jet-fit normal more than 60° from the area-weighted vertex normal is replaced by the latter.
+#: A jet-fit normal more than 60° from the area-weighted vertex normal is replaced by the latter: the
+#: 24 nearest neighbours were no graph over any plane near the surface (both sides of a thin part, a
+#: strip along a coarse crease), so the fitted jet is steep and its normal meaningless.
 JET_NORMAL_MIN_COS = 0.5
-PATCH_CHOICES = ("auto",) + PATCHES
-#: Keys every saved ``.npz`` has (the CLI contract), besides the extra diagnostics.
-NPZ_KEYS = ("vertices", "faces", "normals", "normals_initial", "H", "K", "k1", "k2", "dir1", "dir2", "beta",
-            "residual")
-
-
-def _finite_or_none(x) -> float | None:
-    return float(x) if x is not None and np.isfinite(x) else None
-
-
-def _float_or_nan(x) -> float:
-    return float(x) if x is not None else float("nan")
-
-
-class AnalysisError(Exception):
-    """A problem with the analysis request or a result file (one line, user-facing)."""
-
-
-def _resolved_weights(settings) -> dict[str, float]:
-    from congviz.core.moving import resolve_weights
-
-    return resolve_weights(dict(settings.weights))
-
-
-def parse_weights(text: str) -> tuple[tuple[str, float], ...]:
-    """``"proximity=0.25,normal_fairing=1e-4"`` → sorted ``(name, value)`` pairs (CLI and app).
-
-    A bare preset name (``congviz.core.moving.WEIGHT_PRESETS``, e.g. ``"denoise,proximity=0.5"``)
-    expands to all of its weights first; the ``NAME=VALUE`` items override them.
-    """
-    from congviz.core.moving import WEIGHT_PRESETS, resolve_weights
-
-    weights = {}
-    preset = None
-    for item in (text or "").split(","):
-        if not item.strip():
-            continue
-        name, sep, value = item.partition("=")
-        if not sep and name.strip() in WEIGHT_PRESETS:
-            if preset is not None and preset != name.strip():
-                raise AnalysisError(f"weights: more than one preset ({preset}, {name.strip()})")
-            preset = name.strip()
-            continue
-        try:
-            if not sep:
-                raise ValueError
-            weights[name.strip()] = float(value)
-        except ValueError:
-            raise AnalysisError(f"weights: expected NAME=VALUE or a preset ({', '.join(WEIGHT_PRESETS)}), "
-                                f"got {item.strip()!r}") from None
-    if preset is not None:
-        weights = {**WEIGHT_PRESETS[preset], **weights}
-    try:
-        resolve_weights(weights)  # unknown names, negative or non-finite values
-    except ValueError as exc:
-        raise AnalysisError(f"weights: {exc}") from None
-    return tuple(sorted(weights.items()))
-
-
-@dataclass(frozen=True)
-class AnalysisSettings:
-    """Everything that determines a result (hashable: the app caches results by it)."""
-
-    normality: int = 2
-    normals: str = "jet"
-    #: proximity μ at unit mean edge length; ``None``: the rule (CLEAN_/NOISY_REGULARIZATION)
-    regularization: float | None = None
-    free_boundary: bool = False
-    method: str = "congruence"
-    max_iterations: int = 30
-    move_vertices: bool = False
-    weights: tuple[tuple[str, float], ...] = ()
-    #: Steiner patch of the face curvatures: "face" (Eq. 13 per face), "edges", "star", "vertex", or
-    #: "ring2"-"ring4", or "auto" (:func:`auto_patch`: "vertex" on clean meshes, "ring3"/"ring4" on
-    #: noisy ones, "ring3" with moving vertices, "face" with exact_normality)
-    patch: str = "auto"
-    #: the paper's normal congruence: μ = EXACT_REGULARIZATION (unless regularization is given), patch "face"
-    exact_normality: bool = False
-
-    def __post_init__(self):
-        """Check every field's type and range (one-line :class:`AnalysisError`) and normalise
-        ``weights`` (a preset string, a mapping or ``(name, value)`` pairs) to sorted pairs."""
-        for name in ("free_boundary", "move_vertices", "exact_normality"):
-            if not isinstance(getattr(self, name), (bool, np.bool_)):
-                raise AnalysisError(f"{name} must be True or False, got {getattr(self, name)!r}")
-        for name in ("normals", "method", "patch"):
-            if not isinstance(getattr(self, name), str):
-                raise AnalysisError(f"{name} must be a string, got {getattr(self, name)!r}")
-        if isinstance(self.normality, bool) or not isinstance(self.normality, (int, np.integer)):
-            raise AnalysisError(f"normality version must be 1, 2 or 3, got {self.normality!r}")
-        if (isinstance(self.max_iterations, bool) or not isinstance(self.max_iterations, (int, np.integer))
-                or self.max_iterations < 0):
-            raise AnalysisError(f"max_iterations must be an integer >= 0, got {self.max_iterations!r}")
-        if self.regularization is not None and (isinstance(self.regularization, bool)
-                                                or not isinstance(self.regularization, (int, float, np.number))):
-            raise AnalysisError(f"regularization must be a number (or None for the rule), got {self.regularization!r}")
-        object.__setattr__(self, "weights", _weight_pairs(self.weights))
-        if self.normality not in (1, 2, 3):
-            raise AnalysisError(f"normality version must be 1, 2 or 3, got {self.normality!r}")
-        if self.normals not in NORMAL_METHODS:
-            raise AnalysisError(f"unknown normals {self.normals!r} (choose {', '.join(NORMAL_METHODS)})")
-        if self.method not in CURVATURE_METHODS:
-            raise AnalysisError(f"unknown method {self.method!r} (choose {', '.join(CURVATURE_METHODS)})")
-        if self.patch not in PATCH_CHOICES:
-            raise AnalysisError(f"unknown patch {self.patch!r} (choose {', '.join(PATCH_CHOICES)})")
-        if self.regularization is not None and not (self.regularization >= 0 and np.isfinite(self.regularization)):
-            raise AnalysisError(f"regularization must be a finite number >= 0, got {self.regularization!r}")
-
-    def to_dict(self) -> dict:
-        d = asdict(self)
-        d["weights"] = dict(self.weights)
-        return d
-
-    @classmethod
-    def from_dict(cls, d: dict) -> AnalysisSettings:
-        """Settings from :meth:`to_dict` (a session or result file): unknown keys are ignored
-        (files written by other versions), known ones validated as in the constructor."""
-        if not isinstance(d, Mapping):
-            raise AnalysisError(f"settings must be a mapping of setting names to values, got {d!r}")
-        d = dict(d)
-        d["weights"] = d.get("weights") or ()
-        known = {f for f in cls.__dataclass_fields__}
-        return cls(**{k: v for k, v in d.items() if k in known})
-
-
-def _weight_pairs(weights) -> tuple[tuple[str, float], ...]:
-    """``weights`` as sorted ``(name, value)`` pairs, names and values checked (:class:`AnalysisError`)."""
-    if isinstance(weights, str):
-        return parse_weights(weights)
-    try:
-        items = dict(weights or {})
-        pairs = tuple(sorted((str(k), float(v)) for k, v in items.items()))
-    except (TypeError, ValueError):
-        raise AnalysisError(f"weights must be a preset name, a mapping or (name, value) pairs, "
-                            f"got {weights!r}") from None
-    from congviz.core.moving import resolve_weights
-
-    try:
-        resolve_weights(dict(pairs))  # unknown names, negative or non-finite values
-    except ValueError as exc:
-        raise AnalysisError(f"weights: {exc}") from None
-    return pairs
-
-
-def settings_with(settings: AnalysisSettings | None = None, **overrides) -> AnalysisSettings:
-    """``settings`` (:class:`AnalysisSettings`, a mapping of setting names, or ``None`` for the
-    defaults) with keyword overrides: the one place ``analyze``'s arguments are checked. An unknown
-    name is an :class:`AnalysisError` that names the closest setting (``normalty`` → ``normality``);
-    values are checked by :class:`AnalysisSettings` itself."""
-    import difflib
-
-    known = list(AnalysisSettings.__dataclass_fields__)
-    if isinstance(settings, Mapping):  # {"normality": 1, ...}: checked like keyword overrides
-        settings, overrides = None, {**settings, **overrides}
-    if settings is not None and not isinstance(settings, AnalysisSettings):
-        raise AnalysisError(f"settings must be AnalysisSettings, a mapping or None, got {settings!r}")
-    settings = settings or AnalysisSettings()
-    for k in overrides:
-        if k not in known:
-            close = difflib.get_close_matches(k, known, n=1)
-            hint = f" (did you mean {close[0]!r}?)" if close else f" (settings: {', '.join(known)})"
-            raise AnalysisError(f"unknown setting {k!r}{hint}")
-    return replace(settings, **overrides) if overrides else settings
-
-
-#: The per-face quantities of a result by name (:meth:`Analysis.quantity`; the app's and the
-#: inspector's choices): each is also the attribute of that name, ``result.H``.
-QUANTITIES = ("H", "K", "k1", "k2", "beta", "residual", "asymmetry")
-
-
-def _face_quantity(name: str, doc: str) -> property:
-    """A read-only attribute of :class:`Analysis`: the face quantity ``name`` of its record."""
-
-    def get(self) -> np.ndarray:
-        return getattr(self.curvatures, name)
-
-    get.__name__, get.__doc__ = name, doc
-    return property(get, doc=doc)
-
-
-@dataclass(frozen=True, eq=False, repr=False)
-class Analysis:
-    """One analysed mesh: the mesh, its congruence ``e_i`` and the face curvatures. Frozen: a
-    result is data, like the :class:`TriMesh` it belongs to (fields cannot be set, arrays are
-    read-only, ``warnings`` and ``history`` are tuples); :meth:`with_source` and
-    :func:`dataclasses.replace` make changed copies.
-
-    Read a face quantity as an attribute, ``result.H`` (``K``, ``k1``, ``k2``, ``dir1``, ``dir2``,
-    ``beta``, ``residual``, ``asymmetry``), or by name with :meth:`quantity` (UIs). ``curvatures``
-    is the :class:`~congviz.core.curvature.FaceCurvatures` record the core's functions take
-    (line tracing, Steiner patches), not a second way to read the quantities.
-
-    Curvatures are in the units of the file (docs/conventions.md: outward normals, sphere ``H = −1/R``);
-    ``residual_c`` and ``residual_n`` are Table 1's ``c`` and ``n`` at unit average edge length.
-    """
-
-    mesh: TriMesh
-    settings: AnalysisSettings
-    normals_initial: np.ndarray
-    normals: np.ndarray
-    curvatures: FaceCurvatures
-    residual_c: float
-    residual_n: float
-    iterations: int = 0
-    seconds: float = 0.0
-    converged: bool = True
-    cancelled: bool = False
-    flipped: np.ndarray | None = None
-    #: ``(c, n)`` after each iteration
-    history: tuple[tuple[float, float], ...] = ()
-    warnings: tuple[str, ...] = ()
-    source: str = ""
-    vertices_initial: np.ndarray | None = None
-    residual_c_initial: float = float("nan")
-    #: μ actually used, the patch actually used, and the noise estimate (median jet-fit residual in
-    #: mean edge lengths) that chose them
-    regularization: float = float("nan")
-    patch: str = "face"
-    noise_level: float = float("nan")
-    noise_ratio: float = float("nan")
-    noise_correlation: float = float("nan")
-    #: whether the boundary normals were optimised (the setting, or freed by the noise rule)
-    free_boundary: bool = False
-    #: vertices whose pull to the initial normals the turn guard raised (:func:`congviz.core.policy.turn_guard`)
-    guarded_vertices: int = 0
-    #: initial jet normals repaired before the optimisation: replaced where they lie more than 60° from the
-    #: area-weighted normal (the fit crossed a gap), turned over where they point against their 1-ring
-    repaired_normals: int = 0
-    #: faces of non-zero area whose curvatures are not finite
-    nonfinite_faces: int = 0
-    #: per-face β (degrees) of the initial normals on the initial mesh
-    beta_initial: np.ndarray | None = None
-
-    def __post_init__(self):
-        # a result is data, like the mesh it belongs to: its arrays are read-only, its lists tuples
-        object.__setattr__(self, "history", tuple(tuple(float(x) for x in h) for h in self.history))
-        object.__setattr__(self, "warnings", tuple(str(w) for w in self.warnings))
-        arrays = [self.normals_initial, self.normals, self.flipped, self.vertices_initial, self.beta_initial]
-        arrays += [getattr(self.curvatures, f.name) for f in fields(self.curvatures)]
-        for a in arrays:
-            if isinstance(a, np.ndarray):
-                a.flags.writeable = False
-
-    @property
-    def noise(self) -> NoiseEstimate:
-        """The noise estimate that chose μ and the patch (:mod:`congviz.core.policy`)."""
-        return NoiseEstimate(self.noise_level, self.noise_ratio, self.noise_correlation)
-
-    def __repr__(self) -> str:
-        m = self.mesh
-        return (f"<Analysis {m.name or self.source or 'mesh'!s}: {m.n_faces} faces, {self.settings.method}, "
-                f"normality v{self.settings.normality}, c = {self.residual_c:.3g}, {self.iterations} iterations>")
-
-    def with_source(self, source: str, warnings=()) -> Analysis:
-        """The same result attributed to ``source`` (a path or a label), with ``warnings`` (e.g. the
-        loader's repairs) before its own: how the app and batches label a result computed from a
-        mesh they loaded themselves."""
-        return replace(self, source=str(source), warnings=(*warnings, *self.warnings))
-
-    # -- the face quantities: one attribute each (F rows; dir1/dir2 F×3) --------------------
-    H = _face_quantity("H", "Mean curvature per face (Eq. 13; sphere of radius R: −1/R).")
-    K = _face_quantity("K", "Gaussian curvature per face (Eq. 13).")
-    k1 = _face_quantity("k1", "Larger principal curvature per face (eigenvalue of the shape operator, Prop. 4.1).")
-    k2 = _face_quantity("k2", "Smaller principal curvature per face.")
-    dir1 = _face_quantity("dir1", "Unit principal direction of ``k1`` per face (F×3).")
-    dir2 = _face_quantity("dir2", "Unit principal direction of ``k2`` per face (F×3).")
-    beta = _face_quantity("beta", "Angle (degrees) between ``e_i + e_j + e_k`` and the face normal.")
-    residual = _face_quantity("residual", "The face's normality residual of the chosen version (Eq. 7, 7* or 11).")
-    asymmetry = _face_quantity("asymmetry", "``|Λ₁₂ − Λ₂₁| / 2`` of the shape operator (zero where Eq. 6* holds).")
-
-    @property
-    def n_flipped(self) -> int:
-        return 0 if self.flipped is None else int(np.count_nonzero(self.flipped))
-
-    @property
-    def displacement(self) -> np.ndarray | None:
-        """Per-vertex distance moved by the joint optimisation (file units), ``None`` for fixed vertices."""
-        if self.vertices_initial is None:
-            return None
-        return np.linalg.norm(self.mesh.vertices - self.vertices_initial, axis=1)
-
-    def displacement_stats(self) -> dict | None:
-        """``{"max", "rms", "max_edge", "rms_edge"}``: file units and mean input edge lengths."""
-        d = self.displacement
-        if d is None:
-            return None
-        h = TriMesh(self.vertices_initial, self.mesh.faces).mean_edge_length
-        mx, rms = float(d.max(initial=0.0)), float(np.sqrt(np.mean(d ** 2))) if d.size else 0.0
-        return {"max": mx, "rms": rms, "max_edge": mx / h, "rms_edge": rms / h}
-
-    @property
-    def normal_turn(self) -> np.ndarray:
-        """Per-vertex angle (degrees) between the initial and the optimised normals."""
-        d = np.einsum("ij,ij->i", self.normals_initial, self.normals) / np.maximum(
-            np.linalg.norm(self.normals_initial, axis=1) * np.linalg.norm(self.normals, axis=1), 1e-300)
-        return np.degrees(np.arccos(np.clip(d, -1.0, 1.0)))
-
-    def tradeoff(self) -> dict:
-        """What the optimisation did: c, mean/max β and mean/max normal turn, before and after."""
-        def finite(x):
-            x = np.asarray(x, dtype=float) if x is not None else np.zeros(0)
-            return x[np.isfinite(x)]
-
-        b0, b1, t = finite(self.beta_initial), finite(self.beta), finite(self.normal_turn)
-        return {
-            "residual_c_initial": _finite_or_none(self.residual_c_initial), "residual_c": self.residual_c,
-            "beta_mean_initial": float(b0.mean()) if b0.size else None,
-            "beta_max_initial": float(b0.max()) if b0.size else None,
-            "beta_mean": float(b1.mean()) if b1.size else None,
-            "beta_max": float(b1.max()) if b1.size else None,
-            "normal_turn_mean": float(t.mean()) if t.size else None,
-            "normal_turn_max": float(t.max()) if t.size else None,
-        }
-
-    def normality_stats(self) -> dict:
-        """Max and median relative normality residual per face (:func:`congviz.core.normality.relative_residuals`
-        of the version) and the fraction of faces at most ``NORMAL_TOL`` (the inspector's normal faces)."""
-        from congviz.core.focal import NORMAL_TOL
-        from congviz.core.normality import relative_residuals
-
-        rel = relative_residuals(self.mesh.vertices / self.mesh.mean_edge_length, self.mesh.faces, self.normals,
-                                 self.settings.normality)
-        rel = rel[np.isfinite(rel)]
-        if rel.size == 0:
-            return {"relative_residual_max": None, "relative_residual_median": None, "faces_normal": None}
-        return {"relative_residual_max": float(rel.max()), "relative_residual_median": float(np.median(rel)),
-                "faces_normal": float(np.mean(rel <= NORMAL_TOL))}
-
-    def quantity(self, name: str) -> np.ndarray:
-        """A per-face quantity by name (:data:`QUANTITIES`): ``result.quantity("H") is result.H``."""
-        if name not in QUANTITIES:
-            raise KeyError(f"unknown quantity {name!r} (choose {', '.join(QUANTITIES)})")
-        return getattr(self, name)
-
-    def summary(self) -> dict:
-        """The CLI's ``--json`` object."""
-
-        def stats(x):
-            x = x[np.isfinite(x)]
-            if x.size == 0:
-                return {"min": None, "max": None, "mean": None}
-            return {"min": float(x.min()), "max": float(x.max()), "mean": float(x.mean())}
-
-        b = self.beta[np.isfinite(self.beta)]
-        tr = self.tradeoff()
-        return {
-            "mesh": self.mesh.name,
-            "faces": self.mesh.n_faces,
-            "vertices": self.mesh.n_vertices,
-            "dof": self.mesh.degrees_of_freedom,
-            "normality": self.settings.normality,
-            "method": self.settings.method,
-            "normals": self.settings.normals,
-            "regularization": _finite_or_none(self.regularization),
-            "regularization_rule": "given" if self.settings.regularization is not None else (
-                "exact" if self.settings.exact_normality else "auto"),
-            "exact_normality": self.settings.exact_normality,
-            "patch": self.patch,
-            "noise_level": None if not np.isfinite(self.noise_level) else float(self.noise_level),
-            "noise_ratio": _finite_or_none(self.noise_ratio),
-            "noise_correlation": _finite_or_none(self.noise_correlation),
-            "noise_white_level": self.noise.white_level if np.isfinite(self.noise_level) else None,
-            "noisy": is_noisy(self.noise),
-            "free_boundary": self.free_boundary,
-            "guarded_vertices": self.guarded_vertices,
-            "repaired_normals": self.repaired_normals,
-            "nonfinite_faces": self.nonfinite_faces,
-            "residual_c_initial": _finite_or_none(self.residual_c_initial),
-            "residual_c": self.residual_c,
-            "residual_n": self.residual_n,
-            "iterations": self.iterations,
-            "seconds": self.seconds,
-            "converged": self.converged,
-            "flipped_normals": self.n_flipped,
-            **self.normality_stats(),
-            "move_vertices": self.settings.move_vertices,
-            "weights": _resolved_weights(self.settings) if self.settings.move_vertices else None,
-            "displacement": self.displacement_stats(),
-            "beta_max": float(b.max()) if b.size else None,
-            "beta_mean": float(b.mean()) if b.size else None,
-            "beta_median": float(np.median(b)) if b.size else None,
-            "beta_mean_initial": tr["beta_mean_initial"],
-            "beta_max_initial": tr["beta_max_initial"],
-            "normal_turn_mean": tr["normal_turn_mean"],
-            "normal_turn_max": tr["normal_turn_max"],
-            "H": stats(self.H),
-            "K": stats(self.K),
-            "warnings": list(self.warnings),
-        }
-
-    # -- files ------------------------------------------------------------------------------
-    def to_arrays(self) -> dict[str, np.ndarray]:
-        c = self.curvatures
-        out = {
-            "vertices": self.mesh.vertices,
-            "faces": self.mesh.faces,
-            "normals": self.normals,
-            "normals_initial": self.normals_initial,
-            "H": c.H, "K": c.K, "k1": c.k1, "k2": c.k2, "dir1": c.dir1, "dir2": c.dir2,
-            "beta": c.beta, "residual": c.residual,
-            "beta_initial": np.full(self.mesh.n_faces, np.nan) if self.beta_initial is None else self.beta_initial,
-            "normal_turn": self.normal_turn,
-            "asymmetry": c.asymmetry, "shape_operator": c.shape_operator, "frame": c.frame,
-            "projection_normal": c.normal, "complex_eigen": c.complex_eigen,
-            "history": np.asarray(self.history, dtype=float).reshape(-1, 2),
-            "flipped": np.zeros(self.mesh.n_vertices, bool) if self.flipped is None else self.flipped,
-            "settings_json": np.array(json.dumps(self.settings.to_dict())),
-            "summary_json": np.array(json.dumps(self.summary())),
-            "source": np.array(self.source),
-        }
-        if self.vertices_initial is not None:
-            out["vertices_initial"] = self.vertices_initial
-        return out
-
-    def save(self, path) -> Path:
-        """Write ``.npz`` (all arrays) or ``.ply`` (mesh, normals, per-face attributes) atomically."""
-        path = Path(path)
-        suffix = path.suffix.lower()
-        if suffix not in (".npz", ".ply"):
-            raise AnalysisError(f"{path}: unknown output format (use .npz or .ply)")
-        if path.is_dir():
-            raise AnalysisError(f"{path}: is a directory")
-        parent = path.parent if str(path.parent) else Path(".")
-        if not parent.is_dir():
-            raise AnalysisError(f"{path}: folder {parent} does not exist")
-        return atomic_write_encoded(path, self.to_npz_bytes if suffix == ".npz" else self.to_ply_bytes)
-
-    def to_npz_bytes(self) -> bytes:
-        """The ``.npz`` file of :meth:`save` as bytes (compressed; every array of :meth:`to_arrays`)."""
-        return npz_bytes(self.to_arrays())
-
-    def to_ply_bytes(self) -> bytes:
-        """Binary little-endian PLY: vertices with optimised normals, faces with H, K, k1, k2, β, residual."""
-        V, F = self.mesh.n_vertices, self.mesh.n_faces
-        vdt = np.dtype([("x", "<f8"), ("y", "<f8"), ("z", "<f8"), ("nx", "<f8"), ("ny", "<f8"), ("nz", "<f8")])
-        fnames = ["H", "K", "k1", "k2", "beta", "residual"]
-        fdt = np.dtype([("n", "u1"), ("i", "<i4", (3,))] + [(n, "<f8") for n in fnames]
-                       + [(f"dir1_{a}", "<f8") for a in "xyz"])
-        va = np.empty(V, vdt)
-        for k, name in enumerate("xyz"):
-            va[name] = self.mesh.vertices[:, k]
-            va["n" + name] = self.normals[:, k]
-        fa = np.empty(F, fdt)
-        fa["n"] = 3
-        fa["i"] = self.mesh.faces
-        for n in fnames:
-            fa[n] = getattr(self, n)
-        for k, a in enumerate("xyz"):
-            fa[f"dir1_{a}"] = self.dir1[:, k]
-        header = ["ply", "format binary_little_endian 1.0", "comment congviz " + json.dumps(self.settings.to_dict()),
-                  f"element vertex {V}"] + [f"property double {n}" for n in vdt.names]
-        header += [f"element face {F}", "property list uchar int vertex_indices"]
-        header += [f"property double {n}" for n in fdt.names[2:]]
-        header += ["end_header"]
-        return ("\n".join(header) + "\n").encode("ascii") + va.tobytes() + fa.tobytes()
-
-    def to_pyvista(self):
-        """A ``pyvista.PolyData``: cell data H, K, k1, k2, beta, residual, dir1, dir2; point normals ``e_i``.
-
-        Delegates to :func:`congviz.scene.export.analysis_to_pyvista` (PyVista is imported only here,
-        the core stays VTK-free).
-        """
-        from congviz.scene.export import analysis_to_pyvista
-
-        return analysis_to_pyvista(self)
-
-    def export(self, path) -> Path:
-        """Write ``.npz``, ``.ply``, ``.vtp`` or ``.csv`` by suffix (:func:`congviz.core.export.write_result`)."""
-        from congviz.core.export import write_result
-
-        return write_result(self, path)
-
-    @classmethod
-    def load(cls, path) -> Analysis:
-        """Read an ``.npz`` written by :meth:`save` (data only: never unpickles)."""
-        path = Path(path)
-        try:
-            with np.load(path, allow_pickle=False) as z:
-                d = {k: z[k] for k in z.files}
-        except FileNotFoundError:
-            raise AnalysisError(f"{path}: no such file") from None
-        except (OSError, ValueError) as exc:
-            raise AnalysisError(f"{path}: not a congviz result file ({exc})") from None
-        missing = [k for k in NPZ_KEYS if k not in d]
-        if missing:
-            raise AnalysisError(f"{path}: not a congviz result file (missing {', '.join(missing)})")
-        settings = AnalysisSettings.from_dict(json.loads(str(d["settings_json"]))) if "settings_json" in d else (
-            AnalysisSettings())
-        summary = json.loads(str(d["summary_json"])) if "summary_json" in d else {}
-        diag = {"shape_operator": "shape_operator", "frame": "frame", "projection_normal": "normal",
-                "asymmetry": "asymmetry", "complex_eigen": "complex_eigen"}
-        if any(k not in d for k in diag):  # an older or trimmed file: recompute them (Eq. 13), never zeros
-            try:
-                own = face_curvatures(d["vertices"], d["faces"], d["normals"], settings.normality)
-            except (ValueError, IndexError) as exc:
-                raise AnalysisError(f"{path}: not a congviz result file ({exc})") from None
-            for k, attr in diag.items():
-                d.setdefault(k, getattr(own, attr))
-        curv = FaceCurvatures(
-            H=d["H"], K=d["K"], k1=d["k1"], k2=d["k2"], dir1=d["dir1"], dir2=d["dir2"],
-            shape_operator=d["shape_operator"], frame=d["frame"], normal=d["projection_normal"],
-            asymmetry=d["asymmetry"], complex_eigen=d["complex_eigen"],
-            beta=d["beta"], residual=d["residual"], version=settings.normality,
-        )
-        mesh = TriMesh(d["vertices"], d["faces"], name=summary.get("mesh", path.stem))
-        return cls(
-            mesh=mesh, settings=settings, normals_initial=d["normals_initial"], normals=d["normals"],
-            curvatures=curv, residual_c=float(summary.get("residual_c", np.nan)),
-            residual_n=float(summary.get("residual_n", np.nan)), iterations=int(summary.get("iterations", 0)),
-            seconds=float(summary.get("seconds", 0.0)), converged=bool(summary.get("converged", True)),
-            flipped=d.get("flipped"), history=[tuple(h) for h in d.get("history", np.zeros((0, 2)))],
-            warnings=list(summary.get("warnings", [])), source=str(d.get("source", "")),
-            vertices_initial=d.get("vertices_initial"),
-            residual_c_initial=_float_or_nan(summary.get("residual_c_initial")),
-            regularization=_float_or_nan(summary.get("regularization")),
-            patch=str(summary.get("patch", "face")),
-            noise_level=_float_or_nan(summary.get("noise_level")),
-            noise_ratio=_float_or_nan(summary.get("noise_ratio")),
-            noise_correlation=_float_or_nan(summary.get("noise_correlation")),
-            free_boundary=bool(summary.get("free_boundary", settings.free_boundary)),
-            guarded_vertices=int(summary.get("guarded_vertices", 0)),
-            repaired_normals=int(summary.get("repaired_normals", 0)),
-            nonfinite_faces=int(summary.get("nonfinite_faces", 0)),
-            beta_initial=d.get("beta_initial"),
-        )
-
-
-def tradeoff_text(s: dict) -> str:
-    """What the optimisation did, in one line, from a :meth:`Analysis.summary` (CLI and app)."""
-    def g(x, f=".3g"):
-        return "–" if x is None else format(x, f)
-
-    rule = s.get("regularization_rule")
-    mu = "moving vertices" if s.get("move_vertices") else f"μ {g(s.get('regularization'))} ({rule})"
-    return (f"trade-off: {mu}, patch {s.get('patch')}: c {g(s.get('residual_c_initial'))} → {g(s.get('residual_c'))}, "
-            f"mean β {g(s.get('beta_mean_initial'), '.3f')}° → {g(s.get('beta_mean'), '.3f')}°, "
-            f"mean normal turn {g(s.get('normal_turn_mean'), '.3f')}°")
-
-
-def denoise_settings(settings: AnalysisSettings | None = None, weights: str = "") -> AnalysisSettings:
-    """``--denoise`` / Analysis ▸ Denoise: move the vertices with the ``denoise`` weights (items of
-    ``weights`` override them) and free the boundary normals (they are noisy data too)."""
-    settings = settings or AnalysisSettings()
-    spec = "denoise" + ("," + weights if weights else "")
-    if weights and any(w.strip() in ("paper", "weak-proximity") for w in weights.split(",")):
-        spec = weights
-    return replace(settings, move_vertices=True, free_boundary=True, weights=parse_weights(spec))
-
-
-def noise_estimate(mesh: TriMesh, fit_residual=None) -> NoiseEstimate:
-    """The :class:`~congviz.core.policy.NoiseEstimate` of a mesh: the median RMS height residual of the
-    jet fits in mean edge lengths, the median ratio of that residual to the RMS spread of the
-    neighbours' heights, and the
-    correlation over vertices of a vertex's signed offset from its jet with the mean offset of its
-    edge neighbours (the noise rule of :mod:`congviz.core.policy`).
-
-    Degree-3 jets through 24 nearest neighbours fit a smooth surface to O(h⁴), so on clean meshes
-    the residual is a small part of the heights' spread even where the mesh is coarse; vertex noise
-    σ adds ≈ 0.7 σ to the residual and little to the spread. Medians keep sharp creases (a minority
-    of vertices) from counting as noise.
-    """
-    if mesh.n_vertices == 0 or mesh.n_faces == 0:
-        return NoiseEstimate(0.0, 0.0, float("nan"))
-    if fit_residual is None:
-        from congviz.core.estimators import jet_fit_curvatures
-
-        _, fit_residual = jet_fit_curvatures(mesh, with_residual=True)
-    res, spread = fit_residual[:, 0], fit_residual[:, 1]
-    ratio = np.median(res / np.maximum(spread, 1e-300 + 1e-12 * mesh.mean_edge_length))
-    corr = float("nan")
-    if fit_residual.shape[1] > 2:
-        d = fit_residual[:, 2]
-        A = mesh.vertex_adjacency  # the edge graph (cached on the mesh)
-        nb = (A @ d) / np.maximum(np.asarray(mesh.vertex_valence, dtype=float), 1.0)
-        if np.std(d) > 1e-12 * mesh.mean_edge_length and np.std(nb) > 0:
-            corr = float(np.corrcoef(d, nb)[0, 1])
-    return NoiseEstimate(float(np.median(res) / mesh.mean_edge_length), float(ratio), corr)
 
 
 def noise_warning(name: str, noise: NoiseEstimate, treatment: Treatment) -> str:
@@ -652,8 +86,6 @@ def _unexplained_flips(faces, initial, final, flipped) -> int:
     estimate turned back: a normal that pointed against its 1-ring's initial normals and after the
     optimisation agrees with its ring's final ones was righted, not broken (a folded sliver of a
     noisy scan inverts a jet normal now and then; docs/accuracy.md)."""
-    from congviz.core.normals import neighbour_agreement
-
     fl = np.flatnonzero(flipped)
     righted = (neighbour_agreement(faces, initial)[fl] < 0.0) & (neighbour_agreement(faces, final)[fl] > 0.0)
     return int(len(fl) - np.count_nonzero(righted))
@@ -667,30 +99,57 @@ def faired_normals_deviation(mesh: TriMesh, normals) -> float:
     return float(np.nanmedian(np.degrees(np.arccos(np.clip(cos, -1.0, 1.0))))) if len(n) else 0.0
 
 
-def right_inverted_normals(faces, normals) -> tuple[np.ndarray, int]:
-    """``normals`` with every one that points against its 1-ring (an inverted estimate: noise folds
-    a sliver, and the area-weighted normal that orients its jet points inward) turned over, and how
-    many were. Done before the optimisation, so that no optimised normal has to turn by 180°."""
-    from congviz.core.normals import neighbour_agreement
+@dataclass
+class _Start:
+    """The initial congruence of a run: normals ``e0``, the jet fit (when it ran), the noise estimate
+    and how many initial normals were repaired."""
 
-    bad = neighbour_agreement(faces, normals) < 0.0
-    n = int(np.count_nonzero(bad))
-    if not n:
-        return normals, 0
-    out = np.array(normals)
-    out[bad] *= -1.0
-    return out, n
+    normals: np.ndarray
+    jet: object = None
+    noise: NoiseEstimate = NoiseEstimate()
+    repaired: int = 0
+
+
+def _initial_jet_normals(mesh: TriMesh, cancel) -> _Start:
+    """The default's initial normals: jet-fit normals, replaced by the area-weighted ones where they lie
+    more than 60° from them (:data:`JET_NORMAL_MIN_COS`), inverted ones righted; and the noise estimate
+    of the same fit."""
+    jet, fit = estimators.jet_fit_curvatures(mesh, with_residual=True, cancel=cancel)
+    area = vertex_normals(mesh, "area")
+    e0 = _normalize(np.array(jet.normal), area)
+    tilted = np.einsum("ij,ij->i", e0, area) < JET_NORMAL_MIN_COS
+    e0[tilted] = area[tilted]
+    e0, righted = right_inverted_normals(mesh.faces, e0)
+    return _Start(e0, jet, noise_estimate(mesh, fit), righted + int(np.count_nonzero(tilted)))
+
+
+def _initial_congruence(mesh: TriMesh, settings: AnalysisSettings, cancel) -> _Start:
+    """The initial normals of ``settings`` and, where the rule needs it, the noise estimate."""
+    needs_noise = settings.method == "congruence" and not settings.exact_normality and (
+        settings.regularization is None or settings.patch == "auto")
+    jet_start = _initial_jet_normals(mesh, cancel) if settings.normals == "jet" or needs_noise else None
+    if settings.normals == "jet":
+        start = jet_start
+    else:
+        e0, righted = vertex_normals(mesh, settings.normals), 0
+        if settings.regularization is None and not settings.exact_normality:
+            e0, righted = right_inverted_normals(mesh.faces, e0)
+        start = _Start(e0, None if jet_start is None else jet_start.jet,
+                       NoiseEstimate() if jet_start is None else jet_start.noise, righted)
+    if is_cancelled(cancel):
+        raise Cancelled("analysis cancelled")
+    return start
 
 
 def _optimise_default(mesh: TriMesh, e0, settings: AnalysisSettings, treatment: Treatment, progress, cancel):
-    """The fixed-vertex optimisation of a default run, under the turn guard
-    (:func:`congviz.core.policy.turn_guard`). Returns ``(report, vertices the guard held)``."""
+    """The fixed-vertex optimisation (Eqs. 7, 7*, 11 with the proximity term), under the turn guard
+    (:func:`congviz.core.policy.turn_guard`) unless the user gave μ. Returns ``(report, vertices held)``."""
 
     def optimise(mu, start):
         return optimize_normals(mesh.vertices, mesh.faces, e0, version=settings.normality, regularization=mu,
                                 free_boundary=treatment.free_boundary, boundary_mask=mesh.boundary_vertex_mask,
                                 max_iterations=settings.max_iterations, progress=progress, cancel=cancel,
-                                edges=mesh.edges, start=start)
+                                edges=mesh.edges, start=start, solver_rtol=treatment.solver_rtol)
 
     if settings.regularization is not None or settings.exact_normality:  # the user's μ, or the paper's r = 0
         return optimise(treatment.regularization, None), 0
@@ -698,39 +157,137 @@ def _optimise_default(mesh: TriMesh, e0, settings: AnalysisSettings, treatment: 
     return rep, held
 
 
-def _initial_jet_normals(mesh: TriMesh, cancel):
-    """The default's initial normals and noise estimate: jet-fit normals (area-weighted where the fit
-    has none), inverted ones righted. Returns ``(jet curvatures, normals, noise, righted)``."""
-    from congviz.core.estimators import jet_fit_curvatures
-    from congviz.core.normals import _normalize
-
-    jet, fit = jet_fit_curvatures(mesh, with_residual=True, cancel=cancel)
-    area = vertex_normals(mesh, "area")
-    e0 = _normalize(np.array(jet.normal), area)
-    # where the 24 nearest neighbours are no graph over any plane near the surface (both sides of a thin
-    # part, a strip along a coarse crease), the fitted jet is steep and its normal lies far from the
-    # surface's: the area-weighted normal is the better estimate there
-    tilted = np.einsum("ij,ij->i", e0, area) < JET_NORMAL_MIN_COS
-    e0[tilted] = area[tilted]
-    e0, righted = right_inverted_normals(mesh.faces, e0)
-    return jet, e0, noise_estimate(mesh, fit), righted + int(np.count_nonzero(tilted))
-
-
 def _congruence_of_moved_mesh(mesh: TriMesh, settings: AnalysisSettings, progress, cancel):
     """The default congruence of a mesh moved by ``--denoise``: the default run's treatment of the moved
     vertices (jet-fit normals, the noise rule or the user's μ, the Steiner patch of its own noise estimate).
     Returns ``(report, initial normals, μ, patch)``."""
-    _, e, noise, _ = _initial_jet_normals(mesh, cancel)
-    t = default_treatment(noise, regularization=settings.regularization, patch=settings.patch,
+    start = _initial_jet_normals(mesh, cancel)
+    t = default_treatment(start.noise, regularization=settings.regularization, patch=settings.patch,
                           free_boundary=settings.free_boundary)
-    rep, _ = _optimise_default(mesh, e, replace(settings, exact_normality=False), t, progress, cancel)
-    return rep, e, t.regularization, t.patch
+    rep, _ = _optimise_default(mesh, start.normals, replace(settings, exact_normality=False), t, progress, cancel)
+    return rep, start.normals, t.regularization, t.patch
+
+
+@dataclass
+class _Run:
+    """What the optimisation stage hands on: the report, the mesh it ends on, the vertices it started
+    from (moved meshes), the normals flips are counted from, μ of the result, the patch, the
+    vertices the turn guard held."""
+
+    report: object
+    mesh: TriMesh
+    vertices_initial: np.ndarray | None
+    flip_reference: np.ndarray
+    regularization: float
+    patch: str
+    held: int = 0
+
+
+def _moving_vertices(mesh, e0, settings, treatment, name, warnings, progress, cancel) -> _Run:
+    """``move_vertices``: the joint optimisation of Sect. 5 (:mod:`congviz.core.moving`); where the faired
+    normals left the moved surface, the congruence re-estimated from the moved vertices."""
+    from congviz.core.moving import optimize_mesh_and_normals
+
+    rep = optimize_mesh_and_normals(mesh, e0, version=settings.normality, weights=dict(settings.weights),
+                                    free_boundary=settings.free_boundary,
+                                    max_iterations=settings.max_iterations, progress=progress, cancel=cancel)
+    moved = mesh.with_vertices(rep.vertices)
+    run = _Run(rep, moved, np.array(mesh.vertices), e0, float("nan"), treatment.patch)
+    faired = dict(settings.weights).get("normal_fairing", 0.0) > 0.0  # the --denoise recipe
+    deviation = faired_normals_deviation(moved, rep.normals) if faired and not rep.cancelled else 0.0
+    if deviation > FAIRED_NORMALS_MAX_DEVIATION:
+        # the fairing smoothed the normals across features a few edges wide (real models): the
+        # moved vertices are good, their normals are not; the congruence comes from the moved mesh
+        rep2, run.flip_reference, run.regularization, run.patch = _congruence_of_moved_mesh(
+            moved, settings, progress, cancel)
+        warnings.append(
+            f"{name}: the denoised normals left the surface (median {deviation:.0f}° from its "
+            f"normals: the fairing smoothed features a few edges wide); the congruence is re-estimated from "
+            f"the denoised vertices (jet-fit normals, μ {run.regularization:g}, patch {run.patch})")
+        rep.normals, rep.c, rep.n, rep.cancelled = rep2.normals, rep2.c, rep2.n, rep2.cancelled
+        rep.flipped = rep2.flipped  # turned > 90° from the re-estimate's own starting normals
+        rep.iterations += rep2.iterations
+        rep.converged = rep.converged and rep2.converged
+        rep.history = list(rep.history) + list(rep2.history)
+    return run
+
+
+def _exact_normality(run: _Run, e0, settings, treatment, name, warnings, cancel) -> None:
+    """μ → 0: project the proximity solution onto r = 0 (moving the vertices where the normals can't)."""
+    from congviz.core.optimize import exact_normal_congruence
+
+    rep, mesh = run.report, run.mesh
+    ex = exact_normal_congruence(mesh.vertices, mesh.faces, rep.normals, version=settings.normality,
+                                 free_boundary=treatment.free_boundary, boundary_mask=mesh.boundary_vertex_mask,
+                                 cancel=cancel, edges=mesh.edges)
+    if ex.cancelled:
+        raise Cancelled("analysis cancelled")
+    if ex.message:
+        warnings.append(f"{name}: {ex.message}")
+    rep.normals, rep.flipped = ex.normals, np.einsum("ij,ij->i", ex.normals, e0) < 0.0
+    if ex.vertices is not None:
+        run.vertices_initial = np.array(mesh.vertices)
+        run.mesh = mesh.with_vertices(ex.vertices)
+    rep.c, rep.n = table1_residuals(run.mesh.vertices, run.mesh.faces, rep.normals, settings.normality)
+
+
+def _optimised_congruence(mesh, start: _Start, settings, treatment, name, warnings, progress, cancel) -> _Run:
+    """The optimisation stage of the pipeline: fixed or moving vertices, exact normality; its warnings
+    (flips that are failures of the version, the iteration cap)."""
+    if settings.move_vertices:
+        run = _moving_vertices(mesh, start.normals, settings, treatment, name, warnings, progress, cancel)
+    else:
+        rep, held = _optimise_default(mesh, start.normals, settings, treatment, progress, cancel)
+        run = _Run(rep, mesh, None, start.normals, treatment.regularization, treatment.patch, held)
+    rep = run.report
+    if settings.exact_normality and not settings.move_vertices and not rep.cancelled:
+        _exact_normality(run, start.normals, settings, treatment, name, warnings, cancel)
+    n_wrong = _unexplained_flips(run.mesh.faces, run.flip_reference, rep.normals, rep.flipped) if rep.n_flipped else 0
+    if n_wrong:
+        warnings.append(f"{name}: {n_wrong} optimised normals flipped (turned more than 90° "
+                        f"from the initial normals); version {settings.normality} is unreliable on this mesh")
+    if rep.cancelled:  # the caller asked to stop: no curvatures are computed (seconds at 1M faces)
+        raise Cancelled("analysis cancelled")
+    if not rep.converged and settings.max_iterations > 0:
+        n_it = settings.max_iterations
+        warnings.append(f"{name}: the optimisation stopped at the iteration cap ({n_it} Gauss-Newton "
+                        f"step{'s' if n_it != 1 else ''} per solve) before its convergence test passed; the result is "
+                        f"its last accepted step (raise the cap: --max-iterations, Analysis ▸ max iterations)")
+    return run
 
 
 def _nonfinite_faces(mesh: TriMesh, curv) -> int:
     """Faces of non-zero area whose H, K, k1 or k2 is not finite."""
     bad = ~(np.isfinite(curv.H) & np.isfinite(curv.K) & np.isfinite(curv.k1) & np.isfinite(curv.k2))
     return int(np.count_nonzero(bad & (mesh.face_areas > 0)))
+
+
+def _source_mesh(source):
+    """``(mesh, source label, loader warnings)`` of a path or a :class:`TriMesh`."""
+    if isinstance(source, TriMesh):
+        return source, source.name, []
+    if not isinstance(source, (str, PathLike)):
+        raise AnalysisError(f"source must be a mesh file path or a TriMesh, got {type(source).__name__}")
+    from congviz.core.io import load_mesh
+
+    mesh, warnings = load_mesh(source)
+    return mesh, str(source), list(warnings)
+
+
+def _estimator_result(mesh, start: _Start, settings, warnings, t0, common, cancel) -> Analysis:
+    """``method="jet"`` / ``"normal-cycles"``: the estimator's own normals and face means of its curvatures."""
+    if settings.method == "jet" and start.jet is not None:
+        vc = start.jet  # the same fit as the initial normals' (default parameters)
+    else:  # one fit: its normals are the result's, its face means the curvatures
+        extra = {"cancel": cancel} if settings.method == "jet" else {}
+        vc = estimators.vertex_curvatures(mesh, settings.method, **extra)
+    curv = estimators.face_curvatures_of(vc, mesh)
+    c, n = table1_residuals(mesh.vertices, mesh.faces, vc.normal, settings.normality)
+    return Analysis(mesh=mesh, settings=settings, normals_initial=start.normals, normals=vc.normal, curvatures=curv,
+                    residual_c=c, residual_n=n, seconds=time.perf_counter() - t0, warnings=warnings,
+                    residual_c_initial=c, regularization=float("nan"), patch="face",
+                    beta_initial=beta_angles(mesh.vertices, mesh.faces, start.normals),
+                    nonfinite_faces=_nonfinite_faces(mesh, curv), **common)
 
 
 def analyze(
@@ -754,134 +311,44 @@ def analyze(
     """
     settings = settings_with(settings, **overrides)  # weights: "denoise", "paper,proximity=0.5", a dict, pairs
     t0 = time.perf_counter()
-    warnings: list[str] = []
-    if isinstance(source, TriMesh):
-        mesh, src = source, source.name
-    elif not isinstance(source, (str, PathLike)):
-        raise AnalysisError(f"source must be a mesh file path or a TriMesh, got {type(source).__name__}")
-    else:
-        from congviz.core.io import load_mesh
-
-        mesh, warnings = load_mesh(source)
-        src = str(source)
+    mesh, src, warnings = _source_mesh(source)
     name = mesh.name or src
     if settings.normals == "file" and mesh.vertex_normals_file is None:
         raise AnalysisError(f"{name}: the file has no vertex normals (use --normals jet)")
-    needs_noise = settings.method == "congruence" and not settings.exact_normality and (
-        settings.regularization is None or settings.patch == "auto")
-    noise, righted, jet = NoiseEstimate(), 0, None
-    if settings.normals == "jet" or needs_noise:
-        jet, e_jet, noise, righted_jet = _initial_jet_normals(mesh, cancel)
-    if settings.normals == "jet":
-        e0, righted = e_jet, righted_jet
-    else:
-        e0 = vertex_normals(mesh, settings.normals)
-        if settings.regularization is None and not settings.exact_normality:
-            e0, righted = right_inverted_normals(mesh.faces, e0)
-    if is_cancelled(cancel):
-        raise Cancelled("analysis cancelled")
+    start = _initial_congruence(mesh, settings, cancel)
     mesh.compute_edges(cancel)  # the edge list: a sort in buckets, polling cancel between them
     if is_cancelled(cancel):
         raise Cancelled("analysis cancelled")
-    treatment = default_treatment(noise, regularization=settings.regularization, patch=settings.patch,
+    treatment = default_treatment(start.noise, regularization=settings.regularization, patch=settings.patch,
                                   free_boundary=settings.free_boundary, exact_normality=settings.exact_normality,
                                   move_vertices=settings.move_vertices, method=settings.method)
-    mu, patch, free_boundary = treatment.regularization, treatment.patch, treatment.free_boundary
     if treatment.noisy and not settings.move_vertices:
-        warnings.append(noise_warning(name, noise, treatment))
-    common = dict(source=src, noise_level=noise.level, noise_ratio=noise.ratio, noise_correlation=noise.correlation,
-                  repaired_normals=righted)
-
+        warnings.append(noise_warning(name, start.noise, treatment))
+    common = dict(source=src, noise_level=start.noise.level, noise_ratio=start.noise.ratio,
+                  noise_correlation=start.noise.correlation, repaired_normals=start.repaired)
     if settings.method != "congruence":
-        from congviz.core.estimators import face_curvatures_of, vertex_curvatures
+        return _estimator_result(mesh, start, settings, warnings, t0, common, cancel)
 
-        if settings.method == "jet" and jet is not None:
-            vc = jet  # the same fit as the initial normals' (default parameters)
-        else:  # one fit: its normals are the result's, its face means the curvatures
-            vc = vertex_curvatures(mesh, settings.method, **({"cancel": cancel} if settings.method == "jet" else {}))
-        curv = face_curvatures_of(vc, mesh)
-        c, n = table1_residuals(mesh.vertices, mesh.faces, vc.normal, settings.normality)
-        return Analysis(mesh=mesh, settings=settings, normals_initial=e0, normals=vc.normal, curvatures=curv,
-                        residual_c=c, residual_n=n, seconds=time.perf_counter() - t0, warnings=warnings,
-                        residual_c_initial=c, regularization=float("nan"), patch="face",
-                        beta_initial=beta_angles(mesh.vertices, mesh.faces, e0),
-                        nonfinite_faces=_nonfinite_faces(mesh, curv), **common)
-
-    vertices_initial = None
-    refit_mu = float("nan")  # μ of the congruence re-estimated on a moved mesh (--denoise on real models)
-    flip_reference = e0  # the normals the optimiser started from
-    held = 0
-    if settings.move_vertices:
-        from congviz.core.moving import optimize_mesh_and_normals
-
-        rep = optimize_mesh_and_normals(mesh, e0, version=settings.normality, weights=dict(settings.weights),
-                                        free_boundary=settings.free_boundary,
-                                        max_iterations=settings.max_iterations, progress=progress, cancel=cancel)
-        vertices_initial = np.array(mesh.vertices)
-        mesh = mesh.with_vertices(rep.vertices)
-        faired = dict(settings.weights).get("normal_fairing", 0.0) > 0.0  # the --denoise recipe
-        deviation = faired_normals_deviation(mesh, rep.normals) if faired and not rep.cancelled else 0.0
-        if deviation > FAIRED_NORMALS_MAX_DEVIATION:
-            # the fairing smoothed the normals across features a few edges wide (real models): the
-            # moved vertices are good, their normals are not; the congruence comes from the moved mesh
-            rep2, flip_reference, mu, patch = _congruence_of_moved_mesh(mesh, settings, progress, cancel)
-            warnings.append(
-                f"{name}: the denoised normals left the surface (median {deviation:.0f}° from its "
-                f"normals: the fairing smoothed features a few edges wide); the congruence is re-estimated from "
-                f"the denoised vertices (jet-fit normals, μ {mu:g}, patch {patch})")
-            rep.normals, rep.c, rep.n, rep.cancelled = rep2.normals, rep2.c, rep2.n, rep2.cancelled
-            rep.flipped = rep2.flipped  # turned > 90° from the re-estimate's own starting normals
-            rep.iterations += rep2.iterations
-            rep.converged = rep.converged and rep2.converged
-            rep.history = list(rep.history) + list(rep2.history)
-            refit_mu = mu
-    else:
-        rep, held = _optimise_default(mesh, e0, settings, treatment, progress, cancel)
-    if settings.exact_normality and not settings.move_vertices and not rep.cancelled:
-        # μ → 0: project the proximity solution onto r = 0 (moving the vertices where the normals can't)
-        from congviz.core.optimize import exact_normal_congruence
-
-        ex = exact_normal_congruence(mesh.vertices, mesh.faces, rep.normals, version=settings.normality,
-                                     free_boundary=free_boundary, boundary_mask=mesh.boundary_vertex_mask,
-                                     cancel=cancel, edges=mesh.edges)
-        if ex.cancelled:
-            raise Cancelled("analysis cancelled")
-        if ex.message:
-            warnings.append(f"{name}: {ex.message}")
-        rep.normals, rep.flipped = ex.normals, np.einsum("ij,ij->i", ex.normals, e0) < 0.0
-        if ex.vertices is not None:
-            vertices_initial = np.array(mesh.vertices)
-            mesh = mesh.with_vertices(ex.vertices)
-        rep.c, rep.n = table1_residuals(mesh.vertices, mesh.faces, rep.normals, settings.normality)
-    n_wrong = _unexplained_flips(mesh.faces, flip_reference, rep.normals, rep.flipped) if rep.n_flipped else 0
-    if n_wrong:
-        warnings.append(f"{name}: {n_wrong} optimised normals flipped (turned more than 90° "
-                        f"from the initial normals); version {settings.normality} is unreliable on this mesh")
-    if rep.cancelled:  # the caller asked to stop: no curvatures are computed (seconds at 1M faces)
-        raise Cancelled("analysis cancelled")
-    if not rep.converged and settings.max_iterations > 0:
-        n_it = settings.max_iterations
-        warnings.append(f"{name}: the optimisation stopped at the iteration cap ({n_it} Gauss-Newton "
-                        f"step{'s' if n_it != 1 else ''} per solve) before its convergence test passed; the result is "
-                        f"its last accepted step (raise the cap: --max-iterations, Analysis ▸ max iterations)")
+    run = _optimised_congruence(mesh, start, settings, treatment, name, warnings, progress, cancel)
+    rep, e0 = run.report, start.normals
+    before = mesh.vertices if run.vertices_initial is None else run.vertices_initial
     # in blocks of faces with cancel polls between them (congviz.core.facewise)
-    beta0 = blockwise_beta_angles(mesh.vertices if vertices_initial is None else vertices_initial, mesh.faces, e0,
-                                  cancel=cancel)
-    curv = blockwise_face_curvatures(mesh.vertices, mesh.faces, rep.normals, settings.normality, patch,
+    beta0 = blockwise_beta_angles(before, mesh.faces, e0, cancel=cancel)
+    curv = blockwise_face_curvatures(run.mesh.vertices, run.mesh.faces, rep.normals, settings.normality, run.patch,
                                      cancel=cancel)
-    nonfinite = _nonfinite_faces(mesh, curv)
+    nonfinite = _nonfinite_faces(run.mesh, curv)
     if nonfinite:
         warnings.append(f"{name}: {nonfinite} face{'s' if nonfinite != 1 else ''} of non-zero area "
                         f"{'have' if nonfinite != 1 else 'has'} no finite curvature (the Steiner patch "
-                        f"{patch!r} is degenerate there)")
+                        f"{run.patch!r} is degenerate there)")
     c_initial = rep.c_initial if np.isfinite(rep.c_initial) else table1_residuals(
-        mesh.vertices if vertices_initial is None else vertices_initial, mesh.faces, e0, settings.normality)[0]
+        before, mesh.faces, e0, settings.normality)[0]
     return Analysis(
-        mesh=mesh, settings=settings, normals_initial=e0, normals=rep.normals, curvatures=curv,
+        mesh=run.mesh, settings=settings, normals_initial=e0, normals=rep.normals, curvatures=curv,
         residual_c=rep.c, residual_n=rep.n, iterations=rep.iterations, seconds=time.perf_counter() - t0,
         converged=rep.converged, cancelled=rep.cancelled, flipped=rep.flipped, history=list(rep.history),
-        warnings=warnings, vertices_initial=vertices_initial, residual_c_initial=float(c_initial),
-        regularization=mu if not settings.move_vertices else refit_mu, patch=patch,
-        free_boundary=bool(settings.free_boundary if settings.move_vertices else free_boundary),
-        beta_initial=beta0, guarded_vertices=held, nonfinite_faces=nonfinite, **common,
+        warnings=warnings, vertices_initial=run.vertices_initial, residual_c_initial=float(c_initial),
+        regularization=run.regularization, patch=run.patch,
+        free_boundary=bool(settings.free_boundary if settings.move_vertices else treatment.free_boundary),
+        beta_initial=beta0, guarded_vertices=run.held, nonfinite_faces=nonfinite, **common,
     )

@@ -101,3 +101,16 @@ def neighbour_agreement(faces: np.ndarray, normals: np.ndarray) -> np.ndarray:
     nr = np.linalg.norm(ring, axis=1)
     with np.errstate(invalid="ignore", divide="ignore"):
         return np.where(nr > 0, np.einsum("ij,ij->i", n, ring) / nr, np.nan)
+
+
+def right_inverted_normals(faces, normals) -> tuple[np.ndarray, int]:
+    """``normals`` with every one that points against its 1-ring (an inverted estimate: noise folds
+    a sliver, and the area-weighted normal that orients its jet points inward) turned over, and how
+    many were. Done before the optimisation, so that no optimised normal has to turn by 180°."""
+    bad = neighbour_agreement(faces, normals) < 0.0
+    n = int(np.count_nonzero(bad))
+    if not n:
+        return normals, 0
+    out = np.array(normals)
+    out[bad] *= -1.0
+    return out, n

@@ -2,7 +2,7 @@
 optimised normals are pulled to the initial ones (μ of Φ = Σ r² + μ Σ |e − e⁰|²), which Steiner patch
 averages the face curvatures (Eq. 13) and whether the boundary normals are free.
 
-The decision rests on a noise model, not on a yes/no switch (docs/method.md, "The default run"):
+The decision rests on a noise model, not on a yes/no switch (docs/noise-rule.md):
 
 * The degree-3 jet fit through each vertex and its 24 nearest neighbours leaves a height residual.
   Smooth detail the mesh under-resolves, creases and coarse triangles leave residuals that are
@@ -33,7 +33,7 @@ CLEAN_REGULARIZATION = 100.0
 #: The smallest μ of the noise rule (white noise of 0.1 mean edge lengths and more).
 NOISY_REGULARIZATION = 1e-2
 #: μ of ``exact_normality``: the paper's normal congruence (the smallest μ that keeps a torus from
-#: drifting to the constant-field solutions; docs/method.md).
+#: drifting to the constant-field solutions; docs/tradeoff.md).
 EXACT_REGULARIZATION = 1e-4
 #: Neighbour correlation of the jet-fit offsets of pure white vertex noise (the fit operator's own
 #: signature: −0.53 … −0.57 on every triangulation type measured).
@@ -49,6 +49,10 @@ PATCH_BY_NOISE = ((0.004, "vertex"), (0.015, "ring2"), (0.12, "ring3"), (float("
 NOISY_LEVEL = 0.015
 #: Below this μ the boundary normals are optimised too: noisy, and fixed they pin the noise (Fig. 11).
 FREE_BOUNDARY_BELOW = 1.0
+#: Relative accuracy of the first Gauss-Newton system's CG solve where μ < 1 (noisy normals): the
+#: normals then carry noise of degrees, and solving to 1e-3 instead of 1e-5 changes them by ~0.001°
+#: on average (a noisy 56k-face scan) for ~25 % less CG work.
+NOISY_SOLVER_RTOL = 1e-3
 #: No optimised normal turns farther than this from its initial estimate in the default run.
 TURN_GUARD_DEGREES = 60.0
 #: Rounds of :func:`turn_guard` (each one re-solves with a stronger pull where normals turned too far).
@@ -57,7 +61,7 @@ TURN_GUARD_ROUNDS = 4
 
 @dataclass(frozen=True)
 class NoiseEstimate:
-    """The jet fit's residual statistics (:func:`congviz.core.analysis.noise_estimate`).
+    """The jet fit's residual statistics (:func:`noise_estimate`).
 
     ``level``: median RMS height residual in mean edge lengths; ``ratio``: median ratio of that
     residual to the RMS spread of the neighbours' heights; ``correlation``: correlation over vertices
@@ -76,6 +80,36 @@ class NoiseEstimate:
         return float(self.level * np.sqrt(np.clip(self.correlation / WHITE_NOISE_CORRELATION, 0.0, 1.0)))
 
 
+def noise_estimate(mesh, fit_residual=None) -> NoiseEstimate:
+    """The :class:`NoiseEstimate` of a :class:`~congviz.core.mesh.TriMesh` from its jet fit's residuals
+    (``fit_residual``: the ``V×3`` residuals of :func:`~congviz.core.estimators.jet_fit_curvatures`;
+    ``None``: fitted here): the median RMS height residual in mean edge lengths, the median ratio of
+    that residual to the RMS spread of the neighbours' heights, and the correlation over vertices of a
+    vertex's signed offset from its jet with the mean offset of its edge neighbours.
+
+    Degree-3 jets through 24 nearest neighbours fit a smooth surface to O(h⁴), so on clean meshes
+    the residual is a small part of the heights' spread even where the mesh is coarse; vertex noise
+    σ adds ≈ 0.7 σ to the residual and little to the spread. Medians keep sharp creases (a minority
+    of vertices) from counting as noise.
+    """
+    if mesh.n_vertices == 0 or mesh.n_faces == 0:
+        return NoiseEstimate(0.0, 0.0, float("nan"))
+    if fit_residual is None:
+        from congviz.core.estimators import jet_fit_curvatures
+
+        _, fit_residual = jet_fit_curvatures(mesh, with_residual=True)
+    res, spread = fit_residual[:, 0], fit_residual[:, 1]
+    ratio = np.median(res / np.maximum(spread, 1e-300 + 1e-12 * mesh.mean_edge_length))
+    corr = float("nan")
+    if fit_residual.shape[1] > 2:
+        d = fit_residual[:, 2]
+        A = mesh.vertex_adjacency  # the edge graph (cached on the mesh)
+        nb = (A @ d) / np.maximum(np.asarray(mesh.vertex_valence, dtype=float), 1.0)
+        if np.std(d) > 1e-12 * mesh.mean_edge_length and np.std(nb) > 0:
+            corr = float(np.corrcoef(d, nb)[0, 1])
+    return NoiseEstimate(float(np.median(res) / mesh.mean_edge_length), float(ratio), corr)
+
+
 @dataclass(frozen=True)
 class Treatment:
     """What the default run does with a mesh: μ, the Steiner patch, free boundary normals, and
@@ -85,6 +119,8 @@ class Treatment:
     patch: str
     free_boundary: bool
     noisy: bool
+    #: the first CG solve's relative tolerance (:func:`~congviz.core.optimize.optimize_normals`)
+    solver_rtol: float = 1e-5
 
 
 def noise_regularization(white_level: float) -> float:
@@ -128,9 +164,10 @@ def default_treatment(noise: NoiseEstimate, *, regularization=None, patch: str =
     if regularization is None and not exact_normality and not move_vertices:
         free = free or mu < FREE_BOUNDARY_BELOW
     # exact normality: fixed boundary normals leave 2χ − b < 0 d.o.f. (Sect. 5), so the vertices would
-    # have to move ~0.25 edge lengths; freed, they reach r = 0 with far less (docs/method.md)
+    # have to move ~0.25 edge lengths; freed, they reach r = 0 with far less (docs/tradeoff.md)
     free = free or (exact_normality and method == "congruence" and not move_vertices)
-    return Treatment(regularization=mu, patch=patch, free_boundary=free, noisy=noisy)
+    rtol = NOISY_SOLVER_RTOL if regularization is None and not exact_normality and mu < 1.0 else 1e-5
+    return Treatment(regularization=mu, patch=patch, free_boundary=free, noisy=noisy, solver_rtol=rtol)
 
 
 def turn_angles(initial: np.ndarray, final: np.ndarray) -> np.ndarray:
