@@ -16,7 +16,8 @@ The decision rests on a noise model, not on a yes/no switch (docs/noise-rule.md)
 * The jet-fit normals' error grows like σ_w, so they are weighted by their inverse variance:
   ``μ = 1e-4 / σ_w²``, clipped to ``[1e-2, 100]`` (μ = 100 on clean meshes, μ = 1e-2 at σ_w ≥ 0.1).
 * The Steiner patch grows with σ_w, where the measured error curves of the patches cross
-  (vertex stars below 0.004 edge lengths, 2-rings to 0.015, 3-rings to 0.12, 4-rings above).
+  (vertex stars below 0.001 edge lengths, 2-rings to 0.015, 3-rings to 0.12, 4-rings above; measured
+  on irregular, regular and marching-cubes triangulations, docs/noise-rule.md).
 
 A misjudged mesh costs little: nothing switches at once, and :func:`turn_guard` keeps every optimised
 normal within :data:`TURN_GUARD_DEGREES` of its initial estimate whatever μ is.
@@ -33,7 +34,7 @@ CLEAN_REGULARIZATION = 100.0
 #: The smallest μ of the noise rule (white noise of 0.1 mean edge lengths and more).
 NOISY_REGULARIZATION = 1e-2
 #: μ of ``exact_normality``: the paper's normal congruence (the smallest μ that keeps a torus from
-#: drifting to the constant-field solutions; docs/tradeoff.md).
+#: drifting to the constant-field solutions; docs/method.md).
 EXACT_REGULARIZATION = 1e-4
 #: Neighbour correlation of the jet-fit offsets of pure white vertex noise (the fit operator's own
 #: signature: −0.53 … −0.57 on every triangulation type measured).
@@ -43,7 +44,7 @@ WHITE_NOISE_CORRELATION = -0.55
 #: surfaces at μ = 1e-3, but let the normals of real scans wander: 3-10x the time, flips, iteration caps).
 NOISE_MU_SCALE = 1e-4
 #: ``(σ_w upper bound, patch)``: the Steiner patch of ``patch="auto"`` by the white-noise level.
-PATCH_BY_NOISE = ((0.004, "vertex"), (0.015, "ring2"), (0.12, "ring3"), (float("inf"), "ring4"))
+PATCH_BY_NOISE = ((0.001, "vertex"), (0.015, "ring2"), (0.12, "ring3"), (float("inf"), "ring4"))
 #: From this white-noise level on the run warns that the vertices look noisy (3-ring patches and
 #: weaker proximity: the curvatures stay rough, ``--denoise`` moves the vertices).
 NOISY_LEVEL = 0.015
@@ -164,7 +165,7 @@ def default_treatment(noise: NoiseEstimate, *, regularization=None, patch: str =
     if regularization is None and not exact_normality and not move_vertices:
         free = free or mu < FREE_BOUNDARY_BELOW
     # exact normality: fixed boundary normals leave 2χ − b < 0 d.o.f. (Sect. 5), so the vertices would
-    # have to move ~0.25 edge lengths; freed, they reach r = 0 with far less (docs/tradeoff.md)
+    # have to move ~0.25 edge lengths; freed, they reach r = 0 with far less (docs/method.md)
     free = free or (exact_normality and method == "congruence" and not move_vertices)
     rtol = NOISY_SOLVER_RTOL if regularization is None and not exact_normality and mu < 1.0 else 1e-5
     return Treatment(regularization=mu, patch=patch, free_boundary=free, noisy=noisy, solver_rtol=rtol)

@@ -1,0 +1,95 @@
+"""Measure what the default run's noise rule rests on (docs/noise-rule.md).
+
+    python benchmarks/noise_rule.py [--markdown] [--quick]
+
+1. **The white-noise signature**: the neighbour correlation of the jet-fit offsets, and the white level
+   σ_w the rule derives from it, for clean and noisy meshes of three triangulation types (irregular,
+   regular, marching cubes, the latter also with its raw grid-edge vertices) and the real models in
+   ``assets/`` (Gaussian vertex noise of σ mean edge lengths).
+2. **The patch curves**: relative RMS error of face H (percent, against the exact surface) of the
+   default run with each Steiner patch forced, beside the jet fit, by σ: where the curves cross is
+   where :data:`congviz.core.policy.PATCH_BY_NOISE` switches.
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+import numpy as np
+
+from congviz.core import surfaces as S
+from congviz.core.analysis import analyze
+from congviz.core.estimators import face_curvatures_of, jet_fit_curvatures
+from congviz.core.io import load_mesh
+from congviz.core.noise import add_noise
+from congviz.core.policy import noise_estimate, noise_patch, noise_regularization
+
+ASSETS = Path(__file__).resolve().parents[1] / "assets"
+SIGMAS = (0.0, 0.002, 0.005, 0.01, 0.03, 0.1, 0.3)
+PATCHES = ("vertex", "ring2", "ring3", "ring4")
+
+
+def analytic_meshes(quick: bool):
+    """``(name, mesh, surface)``: one mesh per triangulation type and surface."""
+    yield "irregular ellipsoid", S.irregular_ellipsoid_mesh(), S.ellipsoid()
+    yield "irregular torus", S.irregular_torus_mesh(), S.torus()
+    yield "regular torus", S.torus_mesh(96, 48), S.torus()
+    n = 5000 if quick else 20000
+    for surf in (S.ellipsoid(), S.torus()):
+        mesh, _ = S.marching_cubes_mesh(surf, S.marching_cubes_resolution(surf, n))
+        yield f"marching-cubes {surf.name}", mesh, surf
+    mesh, _ = S.marching_cubes_mesh(S.torus(), S.marching_cubes_resolution(S.torus(), n), project=False)
+    yield "marching-cubes torus, raw vertices", mesh, S.torus()
+
+
+def h_error(mesh, surf, H) -> float:
+    Ht, _ = surf.curvature(surf.project(mesh.face_barycenters))
+    ok = np.isfinite(H)
+    return 100.0 * float(np.sqrt(np.mean((H[ok] - Ht[ok]) ** 2)) / np.abs(Ht).max())
+
+
+def table(rows, header, markdown: bool) -> str:
+    if markdown:
+        out = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+        out += ["| " + " | ".join(r) + " |" for r in rows]
+    else:
+        widths = [max(len(h), *(len(r[i]) for r in rows)) for i, h in enumerate(header)]
+        out = ["  ".join(h.ljust(w) for h, w in zip(header, widths, strict=True))]
+        out += ["  ".join(c.ljust(w) for c, w in zip(r, widths, strict=True)) for r in rows]
+    return "\n".join(out)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--markdown", action="store_true")
+    ap.add_argument("--quick", action="store_true", help="smaller marching-cubes meshes, fewer noise levels")
+    args = ap.parse_args(argv)
+    sigmas = SIGMAS[::2] if args.quick else SIGMAS
+    sig_rows, patch_rows = [], []
+    meshes = list(analytic_meshes(args.quick))
+    reals = [(p.stem, load_mesh(p)[0], None) for p in [ASSETS / "bunny.obj", *sorted((ASSETS / "real").glob("*.obj"))]]
+    for name, clean, surf in meshes + reals:
+        for sigma in sigmas if surf is not None else (0.0, 0.03, 0.1):
+            mesh = add_noise(clean, vertex_sigma=sigma, seed=1)[0] if sigma else clean
+            jet, fit = jet_fit_curvatures(mesh, with_residual=True)
+            ne = noise_estimate(mesh, fit)
+            w = ne.white_level
+            sig_rows.append([name, f"{sigma:g}", f"{ne.level:.4f}", f"{ne.correlation:+.2f}", f"{w:.4f}",
+                             f"{noise_regularization(w):.3g}", noise_patch(w)])
+            if surf is None:
+                continue
+            errs = [h_error(mesh, surf, analyze(mesh, patch=p).H) for p in PATCHES]
+            best = PATCHES[int(np.argmin(errs))]
+            patch_rows.append([name, f"{sigma:g}", f"{w:.4f}", *(f"{e:.3g}" for e in errs),
+                               f"{h_error(mesh, surf, face_curvatures_of(jet, mesh).H):.3g}", best, noise_patch(w)])
+        print(f"# {name}", flush=True) if not args.markdown else None
+    print(table(sig_rows, ["mesh", "σ", "residual level", "neighbour correlation", "σ_w", "μ", "patch"],
+                args.markdown))
+    print()
+    print(table(patch_rows, ["mesh", "σ", "σ_w", *PATCHES, "jet fit", "best patch", "rule's patch"], args.markdown))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
