@@ -27,31 +27,24 @@ Everything runs without a display (``pyvista.OFF_SCREEN``).
 from __future__ import annotations
 
 import argparse
-import sys
 import time
 from pathlib import Path
 
+import matplotlib.image as mpimg
+import matplotlib.pyplot as plt
 import numpy as np
+import pyvista as pv
 
-ROOT = Path(__file__).resolve().parents[1]
-if str(ROOT) not in sys.path:
-    sys.path.insert(0, str(ROOT))
+from congviz.core.analysis import Analysis, AnalysisSettings, analyze
+from congviz.core.curvature import face_curvatures
+from congviz.core.io import load_mesh
+from congviz.scene.mesh import SceneOptions, auto_range, trace_overlay_lines
+from congviz.scene.render import render_analysis
 
-import matplotlib  # noqa: E402
-
-matplotlib.use("Agg")
-import matplotlib.image as mpimg  # noqa: E402
-import matplotlib.pyplot as plt  # noqa: E402
-import pyvista as pv  # noqa: E402
-
+plt.switch_backend("Agg")  # headless: no window is ever opened
 pv.OFF_SCREEN = True
 
-from congviz.core.analysis import Analysis, AnalysisSettings, analyze  # noqa: E402
-from congviz.core.curvature import face_curvatures  # noqa: E402
-from congviz.core.io import load_mesh  # noqa: E402
-from congviz.scene.mesh import SceneOptions, auto_range, trace_overlay_lines  # noqa: E402
-from congviz.scene.render import render_analysis  # noqa: E402
-
+ROOT = Path(__file__).resolve().parents[1]
 ASSETS = ROOT / "assets"
 FIGURES = ("fig8", "fig9", "fig10", "fig11", "fig2_6_7")
 #: Iterations of the joint optimiser for Fig. 11 (the time budget of the whole run).

@@ -3,59 +3,21 @@
     python scripts/make_assets.py [--out assets]
 
 Generated: icosphere, torus, ellipsoid, open cylinder, saddle patch and a curved disk with three
-holes (as in the paper's Fig. 10). The scanned bunny is copied from ``../shared/meshes`` when
-that folder is there (see the README for its source).
+holes (as in the paper's Fig. 10). The scanned Stanford Bunny (``assets/bunny.obj``) and the real
+models in ``assets/real/`` are data, not generated, and are left as they are.
 """
 
 from __future__ import annotations
 
 import argparse
-import shutil
 from pathlib import Path
 
 import numpy as np
-from scipy.spatial import Delaunay
 
 from congviz.core import surfaces as S
 from congviz.core.mesh import TriMesh
 
 ROOT = Path(__file__).resolve().parents[1]
-
-
-def disk_with_holes(n_boundary: int = 160, spacing: float = 0.035, seed: int = 7) -> TriMesh:
-    """A curved disk ``z = 0.25 (x² − y²) + 0.15 x y`` of radius 1 with three circular holes."""
-    rng = np.random.default_rng(seed)
-    holes = [((0.45, 0.1), 0.18), ((-0.35, 0.35), 0.15), ((-0.2, -0.45), 0.16)]
-    pts = [np.stack([np.cos(t), np.sin(t)], 1) for t in [np.linspace(0, 2 * np.pi, n_boundary, endpoint=False)]]
-    for (cx, cy), r in holes:
-        k = max(24, int(2 * np.pi * r / spacing))
-        t = np.linspace(0, 2 * np.pi, k, endpoint=False)
-        pts.append(np.stack([cx + r * np.cos(t), cy + r * np.sin(t)], 1))
-    # jittered grid inside, away from all boundaries
-    g = np.arange(-1, 1 + spacing, spacing)
-    X, Y = np.meshgrid(g, g, indexing="ij")
-    inner = np.stack([X.ravel(), Y.ravel()], 1) + 0.25 * spacing * rng.standard_normal((X.size, 2))
-    keep = np.linalg.norm(inner, axis=1) < 1 - 0.6 * spacing
-    for (cx, cy), r in holes:
-        keep &= np.linalg.norm(inner - [cx, cy], axis=1) > r + 0.6 * spacing
-    pts.append(inner[keep])
-    P = np.concatenate(pts)
-    tri = Delaunay(P).simplices
-    c = P[tri].mean(axis=1)
-    ok = np.linalg.norm(c, axis=1) < 1.0
-    for (cx, cy), r in holes:
-        ok &= np.linalg.norm(c - [cx, cy], axis=1) > r
-    tri = tri[ok]
-    # counter-clockwise in the plane -> normals towards +z
-    u, v = P[tri[:, 1]] - P[tri[:, 0]], P[tri[:, 2]] - P[tri[:, 0]]
-    d = u[:, 0] * v[:, 1] - u[:, 1] * v[:, 0]
-    tri[d < 0] = tri[d < 0][:, ::-1]
-    used = np.unique(tri)
-    remap = -np.ones(len(P), dtype=np.int64)
-    remap[used] = np.arange(len(used))
-    P = P[used]
-    z = 0.25 * (P[:, 0] ** 2 - P[:, 1] ** 2) + 0.15 * P[:, 0] * P[:, 1]
-    return TriMesh(np.column_stack([P, z]), remap[tri], name="disk_holes")
 
 
 def sample_meshes() -> dict[str, TriMesh]:
@@ -65,7 +27,7 @@ def sample_meshes() -> dict[str, TriMesh]:
         "ellipsoid": S.ellipsoid_mesh(4, (1.0, 0.75, 0.5)),
         "cylinder": S.cylinder_mesh(64, 24, r=0.5, height=2.0),
         "saddle": S.saddle_mesh(40, 1.0, 1.0),
-        "disk_holes": disk_with_holes(),
+        "disk_holes": S.disk_with_holes_mesh(),
     }
 
 
@@ -85,10 +47,6 @@ def main(argv=None) -> int:
     for name, mesh in sample_meshes().items():
         write_obj(mesh, out / f"{name}.obj")
         print(f"{name}: {mesh.n_faces} faces, {mesh.n_vertices} vertices, d.o.f. {mesh.degrees_of_freedom}")
-    bunny = ROOT.parent / "shared" / "meshes" / "bunny.obj"
-    if bunny.exists():
-        shutil.copyfile(bunny, out / "bunny.obj")
-        print("bunny: copied from", bunny)
     return 0
 
 

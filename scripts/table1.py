@@ -34,14 +34,12 @@ from pathlib import Path
 
 import numpy as np
 
-ROOT = Path(__file__).resolve().parents[1]
-if str(ROOT) not in sys.path:  # run as a script from anywhere
-    sys.path.insert(0, str(ROOT))
+from congviz.core.analysis import table1_residuals
+from congviz.core.mesh import TriMesh
+from congviz.core.normals import vertex_normals
+from congviz.core.optimize import DEFAULT_REGULARIZATION, optimize_normals
 
-from congviz.core.analysis import table1_residuals  # noqa: E402
-from congviz.core.mesh import TriMesh  # noqa: E402
-from congviz.core.normals import vertex_normals  # noqa: E402
-from congviz.core.optimize import DEFAULT_REGULARIZATION, optimize_normals  # noqa: E402
+ROOT = Path(__file__).resolve().parents[1]
 
 MESHES = ("sphere", "torus", "disk")
 VERSIONS = (1, 2, 3)
@@ -80,13 +78,10 @@ def load_meshes(small: bool) -> dict[str, TriMesh]:
     if small:
         from congviz.core import surfaces as S
 
-        sys.path.insert(0, str(ROOT / "scripts"))
-        from make_assets import disk_with_holes
-
         return {
             "sphere": S.icosphere_mesh(2),
             "torus": S.torus_mesh(20, 10, R=1.0, r=0.4),
-            "disk": disk_with_holes(n_boundary=48, spacing=0.12),
+            "disk": S.disk_with_holes_mesh(n_boundary=48, spacing=0.12),
         }
     from congviz.core.io import load_mesh
 

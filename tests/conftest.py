@@ -5,8 +5,7 @@ from __future__ import annotations
 import os
 
 import pytest
-
-from tests.faults import WriteFault
+from faults import WriteFault
 
 
 @pytest.hookimpl(tryfirst=True)

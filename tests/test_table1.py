@@ -1,8 +1,9 @@
-"""scripts/table1.py --json --small: the numbers obey the orderings of the paper's Table 1."""
+"""scripts/table1.py --small: the numbers obey the orderings of the paper's Table 1; the text has its layout."""
 
 from __future__ import annotations
 
 import json
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -51,13 +52,21 @@ def test_moving_below_fixed(table, mesh, version):
     assert moving < table[f"{mesh}/fixed/v{version}/c"]
 
 
-def test_text_layout():
-    sys.path.insert(0, str(ROOT / "scripts"))
-    import table1
-
-    res = {k: 1.5e-3 for k in KEYS}
-    res["torus/fixed/v1/n"] = 3e-30
-    text = table1.table_text(res)
-    assert "Torus, moving vertices" in text and "v. 3" in text
-    assert "0 [0]" in text  # below 1e-20 printed as the paper's zero
-    assert table1.fmt(None) == "-" and table1.fmt(2.2e-9) == "2.2e-09"
+def test_text_layout(table):
+    """The text form: the paper's layout, each cell ``ours [paper]``, the same numbers as ``--json``."""
+    proc = subprocess.run([sys.executable, str(SCRIPT), "--small", "--quiet", "--skip-moving"], capture_output=True,
+                          text=True, timeout=120, cwd=ROOT)
+    assert proc.returncode == 0, proc.stderr
+    text = proc.stdout
+    assert "Torus, moving vertices" in text and "Disk w/holes, fixed vertices" in text
+    rows = {ln[:5].strip(): ln[5:].split() for ln in text.splitlines() if re.match(r"v\. [123] ", ln)}
+    assert sorted(rows) == ["v. 1", "v. 2", "v. 3"]
+    for v, cells in rows.items():
+        assert len(cells) == 20, cells  # 5 column groups x (c, n) x (ours, [paper])
+        ours, paper = cells[0::2], cells[1::2]
+        assert all(p.startswith("[") and p.endswith("]") for p in paper)
+        assert ours[1] == "0" and ours[3] == "0"  # fixed vertices: n below 1e-20 printed as the paper's zero
+        assert ours[4] == "-" and ours[5] == "-"  # torus, moving: skipped
+        # the sphere's fixed-vertex c, printed to two digits, is the --json value
+        assert float(ours[0]) == pytest.approx(table[f"sphere/fixed/v{v[-1]}/c"], rel=0.06)
+    assert "not available: torus/moving/v1: skipped (--skip-moving)" in text

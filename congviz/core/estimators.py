@@ -419,7 +419,7 @@ def _run_blocks(fn, items, cancel, threads: int, what: str) -> list:
     """``[fn(x) for x in items]`` on ``threads`` threads (the calling thread and helpers taking the
     next item in turn), polling ``cancel`` in the calling thread before every item it takes (so a
     poll comes every ~one item's time, and the polls are the caller's: the app's worker and
-    :mod:`scripts.bench` see them); a cancel stops the helpers after their current item and raises
+    ``benchmarks/bench.py`` see them); a cancel stops the helpers after their current item and raises
     :class:`~congviz.core.linalg.Cancelled`. The results do not depend on ``threads``."""
     out = [None] * len(items)
     if threads <= 1 or len(items) < 2:

@@ -55,9 +55,9 @@ DEFAULT_WEIGHTS: dict[str, float] = {
 STEP_COUNTS = ("bregman_steps",)
 
 #: Named weight sets (``resolve_weights(preset=...)``, ``--weights denoise,proximity=0.5``).
-#: ``"denoise"`` (scripts/denoise_study.py, docs/moving-vertices.md "Denoising"): strong umbrella fairing
+#: ``"denoise"`` (docs/moving-vertices.md "Denoising"): strong umbrella fairing
 #: of the mesh and moderate fairing of the normals, everything else as in the paper, and one Bregman
-#: step of the normal fairing (session 5: the fairing's bias towards constant H is given back).
+#: step of the normal fairing (which gives back the fairing's bias towards constant H).
 #: ``"weak-proximity"``: the paper's weights with proximity 1e-3, for Table 1's goal (a normal
 #: congruence with the normals near the surface) where the d.o.f. count is ≤ 0 (tori, open meshes
 #: with boundary normals fixed): the vertices then move by up to ~0.2 edge lengths.

@@ -8,7 +8,7 @@ where ``r`` are the normality residuals of version 1, 2 or 3 (Eqs. 7, 7*, 11) an
 term is a proximity regulariser to the initial (estimated) normals. The regulariser is needed:
 any constant field ``e_i = const`` satisfies Eqs. 7 and 7* exactly, so without it meshes with few
 degrees of freedom (d.o.f. = 2χ − b ≤ 0: tori, disks with holes) reach zero residual by rotating
-the normals far from the surface. The default ``μ`` comes from ``scripts/regularization_study.py``.
+the normals far from the surface. How ``μ`` trades normality for accuracy: docs/method.md.
 
 Unit length is kept exactly: each Gauss-Newton step works in the tangent planes of the current
 ``e_i`` (two unknowns per free vertex) and retracts by normalisation, so ``n = 0`` to machine
@@ -58,9 +58,9 @@ from congviz.core.normality import (
 )
 from congviz.core.signatures import mesh_first
 
-#: Default proximity weight μ at unit average edge length (see scripts/regularization_study.py).
+#: Default proximity weight μ at unit average edge length (docs/method.md, "The proximity weight").
 DEFAULT_REGULARIZATION = 1e-3
-#: Gauss-Newton matrix of the steps (README, Speed; scripts/bench.py).
+#: Gauss-Newton matrix of the steps (docs/performance.md; benchmarks/bench.py).
 DEFAULT_HESSIAN = "auto"
 #: ``hessian="auto"`` adds the sphere-curvature term from this μ on (measured: half the Gauss-Newton
 #: steps at μ = 10 and 100 on the real models, closer to the minimiser; at μ = 1e-3 it stops

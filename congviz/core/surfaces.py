@@ -270,3 +270,45 @@ def irregular_torus_mesh(n_points: int = 3000, R: float = 1.0, r: float = 0.4, s
     u, v = uv[:, 0], uv[:, 1]
     verts = np.stack([(R + r * np.cos(v)) * np.cos(u), (R + r * np.cos(v)) * np.sin(u), r * np.sin(v)], axis=1)
     return _orient_like(TriMesh(verts, f, name=f"irregular-torus{len(f)}"), torus(R, r))
+
+
+def disk_with_holes_mesh(n_boundary: int = 160, spacing: float = 0.035, seed: int = 7) -> TriMesh:
+    """A curved disk ``z = 0.25 (x² − y²) + 0.15 x y`` of radius 1 with three circular holes.
+
+    The open mesh with holes of the paper's Fig. 10 and Table 1 (``assets/disk_holes.obj`` is the
+    default size); normals towards +z.
+    """
+    from scipy.spatial import Delaunay
+
+    rng = np.random.default_rng(seed)
+    holes = [((0.45, 0.1), 0.18), ((-0.35, 0.35), 0.15), ((-0.2, -0.45), 0.16)]
+    pts = [np.stack([np.cos(t), np.sin(t)], 1) for t in [np.linspace(0, 2 * np.pi, n_boundary, endpoint=False)]]
+    for (cx, cy), r in holes:
+        k = max(24, int(2 * np.pi * r / spacing))
+        t = np.linspace(0, 2 * np.pi, k, endpoint=False)
+        pts.append(np.stack([cx + r * np.cos(t), cy + r * np.sin(t)], 1))
+    # jittered grid inside, away from all boundaries
+    g = np.arange(-1, 1 + spacing, spacing)
+    X, Y = np.meshgrid(g, g, indexing="ij")
+    inner = np.stack([X.ravel(), Y.ravel()], 1) + 0.25 * spacing * rng.standard_normal((X.size, 2))
+    keep = np.linalg.norm(inner, axis=1) < 1 - 0.6 * spacing
+    for (cx, cy), r in holes:
+        keep &= np.linalg.norm(inner - [cx, cy], axis=1) > r + 0.6 * spacing
+    pts.append(inner[keep])
+    P = np.concatenate(pts)
+    tri = Delaunay(P).simplices
+    c = P[tri].mean(axis=1)
+    ok = np.linalg.norm(c, axis=1) < 1.0
+    for (cx, cy), r in holes:
+        ok &= np.linalg.norm(c - [cx, cy], axis=1) > r
+    tri = tri[ok]
+    # counter-clockwise in the plane -> normals towards +z
+    u, v = P[tri[:, 1]] - P[tri[:, 0]], P[tri[:, 2]] - P[tri[:, 0]]
+    d = u[:, 0] * v[:, 1] - u[:, 1] * v[:, 0]
+    tri[d < 0] = tri[d < 0][:, ::-1]
+    used = np.unique(tri)
+    remap = -np.ones(len(P), dtype=np.int64)
+    remap[used] = np.arange(len(used))
+    P = P[used]
+    z = 0.25 * (P[:, 0] ** 2 - P[:, 1] ** 2) + 0.15 * P[:, 0] * P[:, 1]
+    return TriMesh(np.column_stack([P, z]), remap[tri], name="disk_holes")

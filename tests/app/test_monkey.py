@@ -1,23 +1,14 @@
-"""A short monkey test (``scripts/monkey.py``): random UI actions for 40 s with fixed seeds, the
+"""A short monkey test (``tests/monkey.py``): random UI actions for 40 s with fixed seeds, the
 invariants checked after every action (no exception, no half-written file, display = settings)."""
 
 from __future__ import annotations
 
-import importlib.util
 import time
-from pathlib import Path
 
 import pytest
+from monkey import Monkey  # tests/monkey.py (pytest puts tests/ on sys.path for tests/conftest.py)
 
 pytestmark = pytest.mark.gui
-ROOT = Path(__file__).resolve().parents[2]
-
-
-def _monkey_module():
-    spec = importlib.util.spec_from_file_location("congviz_monkey", ROOT / "scripts" / "monkey.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
 
 
 @pytest.mark.qt_no_exception_capture  # the monkey's own hook records every exception and fails the run
@@ -25,12 +16,10 @@ def _monkey_module():
 def test_monkey(qtbot, window, tmp_path, monkeypatch, seed):
     from congviz.app.errors import uninstall_exception_hook
 
-    mod = _monkey_module()
-
     def wait(ms):
         qtbot.wait(int(ms)) if ms > 0 else qtbot.wait(1)
 
-    m = mod.Monkey(window, tmp_path, seed, wait, idle_timeout=90.0)
+    m = Monkey(window, tmp_path, seed, wait, idle_timeout=90.0)
     m.install(monkeypatch.setattr)
     try:
         t0 = time.perf_counter()

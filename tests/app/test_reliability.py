@@ -13,8 +13,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from app_helpers import wait_analysis, write_obj
-
-from tests.faults import assert_untouched
+from faults import assert_untouched
 
 pytestmark = pytest.mark.gui
 OLD = b"an old file the user cares about\n"

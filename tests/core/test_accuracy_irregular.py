@@ -1,6 +1,6 @@
 """Issue 12: the default analysis on irregular triangulations, noisy data and real models.
 
-Errors are relative RMS over faces (|est − true| / max |true|, %), as in scripts/accuracy.py and
+Errors are relative RMS over faces (|est − true| / max |true|, %), as in benchmarks/accuracy.py and
 docs/accuracy.md; the anchors are congviz's jet fit (24 neighbours, degree 3) and libigl's
 ``principal_curvature``, both averaged to faces, on the same meshes.
 """

@@ -17,9 +17,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from faults import assert_untouched
 
 from congviz.core.atomic import OutputError, atomic_write, atomic_write_bytes, atomic_write_text
-from tests.faults import assert_untouched
 
 ROOT = Path(__file__).resolve().parents[2]
 TORUS = str(ROOT / "assets" / "torus.obj")

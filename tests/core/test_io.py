@@ -835,7 +835,7 @@ def test_repair_is_vectorised_on_a_big_soup():
     V = s.vertices[s.faces.reshape(-1)]
     F = np.arange(len(V)).reshape(-1, 3)
     F[::3] = F[::3, ::-1]
-    m, w = repair_mesh(V, F)  # timing: scripts/bench.py, not a timed assertion
+    m, w = repair_mesh(V, F)  # timing: benchmarks/bench.py, not a timed assertion
     assert m.n_vertices == len(s.vertices) and m.is_closed and signed_volume(m) > 0
 
 

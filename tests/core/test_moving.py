@@ -142,7 +142,7 @@ def test_torus_moving_vertices_drops_c_by_orders_of_magnitude(seed, monkeypatch)
 def test_disk_with_holes_moving_vertices():
     """Paper convention (boundary normals fixed). The fixed-vertex residual is the d.o.f. deficit
     −(2χ − b); the vertices can remove it only where proximity is weak against the vertex gain
-    ``|∂r/∂a| ~ hκ`` (scripts/disk_study.py): with the paper's proximity 1/4 the converged minimum
+    ``|∂r/∂a| ~ hκ`` (docs/moving-vertices.md, "Why moving vertices hardly lower c"): with the paper's proximity 1/4 the converged minimum
     keeps most of it, with proximity 1e-3 ``c`` drops by two orders of magnitude."""
     m = disk_with_holes(16)
     assert m.degrees_of_freedom < 0
@@ -253,7 +253,7 @@ def _check_principal_lines(mesh, curv, h):
 
 
 def test_denoise_preset_on_noisy_spheres():
-    """The "denoise" preset (scripts/denoise_study.py): much better than the paper's weights on noisy meshes,
+    """The "denoise" preset (docs/moving-vertices.md, "Denoising"): much better than the paper's weights on noisy meshes,
     and still accurate without noise."""
     base, surf = icosphere_mesh(3), sphere()
     errs = {}

@@ -1,6 +1,6 @@
 """Benchmark the whole ``congviz analyze`` against load + libigl's ``principal_curvature``.
 
-    python scripts/bench.py [--rows real,standin,10k,100k,1M] [--repeat 3] [--set key=value ...] [--json]
+    python benchmarks/bench.py [--rows real,standin,10k,100k,1M] [--repeat 3] [--set key=value ...] [--json]
 
 Rows:
 
@@ -43,8 +43,6 @@ import sys
 import tempfile
 import time
 from pathlib import Path
-
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 REGULAR = {
     "10k": [("icosphere", 5), ("torus", (70, 70))],

@@ -1,6 +1,6 @@
 """Monkey test of the desktop app: random UI actions for a set time, invariants checked after each.
 
-    xvfb-run -a -s "-screen 0 1920x1200x24" python scripts/monkey.py --minutes 5 [--seed N]
+    xvfb-run -a -s "-screen 0 1920x1200x24" python tests/monkey.py --minutes 5 [--seed N]
 
 Actions (weighted at random from ``--seed``): open a mesh (good ones, a garbage file, a missing
 file), change analysis settings (normality, normals, method, iterations, μ, free boundary),
@@ -36,9 +36,6 @@ import tempfile
 import time
 import traceback
 from pathlib import Path
-
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
 
 
 class MonkeyFailure(AssertionError):
@@ -430,7 +427,7 @@ def main(argv=None) -> int:
               + ", ".join(f"{k} {v}" for k, v in rep["counts"].items()))
         if rep["failure"]:
             failures += 1
-            print(f"FAILURE (replay: python scripts/monkey.py --seed {rep['seed']} --minutes {args.minutes}):\n"
+            print(f"FAILURE (replay: python tests/monkey.py --seed {rep['seed']} --minutes {args.minutes}):\n"
                   f"{rep['failure']}\nlast actions: {' '.join(rep['last_actions'])}")
     print("monkey: " + ("no failures" if failures == 0 else f"{failures} failing run(s)"))
     del app

@@ -1,6 +1,6 @@
 """Benchmark: trace a full even seeding of principal / asymptotic / torsal lines on a ~100k-face torus.
 
-Usage: python scripts/bench_lines.py [--nu 400] [--nv 125] [--spacing 0.05] [--method face|vertex]
+Usage: python benchmarks/bench_lines.py [--nu 400] [--nv 125] [--spacing 0.05] [--method face|vertex]
 
 The torus (R = 1, r = 0.4) is a regular (u, v) grid with exact unit normals; the fields come from
 the version-2 face curvatures. Prints the time of every stage.
@@ -9,16 +9,12 @@ the version-2 face curvatures. Prints the time of every stage.
 from __future__ import annotations
 
 import argparse
-import sys
 import time
-from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-
-from congviz.core import lines as L  # noqa: E402
-from congviz.core.curvature import face_curvatures  # noqa: E402
-from congviz.core.surfaces import torus as torus_surface  # noqa: E402
-from congviz.core.surfaces import torus_mesh  # noqa: E402
+from congviz.core import lines as L
+from congviz.core.curvature import face_curvatures
+from congviz.core.surfaces import torus as torus_surface
+from congviz.core.surfaces import torus_mesh
 
 
 def torus(nu: int, nv: int, R: float = 1.0, r: float = 0.4):

@@ -1,6 +1,6 @@
 """Micro-benchmark of :func:`congviz.core.optimize.optimize_normals` alone, against another checkout.
 
-    python scripts/bench_optimize.py [--cases torus100k,ico82k,...] [--base /path/to/other/tree]
+    python benchmarks/bench_optimize.py [--cases torus100k,ico82k,...] [--base /path/to/other/tree]
                                      [--repeat 5] [--rounds 3] [--json]
 
 Each case is the exact call that ``analyze`` makes (its initial normals, μ, boundary mask and edges are
@@ -163,10 +163,10 @@ def profile(name):
 def _child(tree, name, repeat, out):
     py = Path(tree) / ".venv" / "bin" / "python"
     py = py if py.exists() else Path(sys.executable)
-    cmd = [str(py), "-c", (f"import sys; sys.path.insert(0, {str(tree)!r}); "
-                           f"sys.path.insert(0, {str(HERE / 'scripts')!r}); "
-                           f"import bench_optimize as b; b.run({name!r}, {repeat}, {str(out)!r})")]
-    res = subprocess.run(cmd, capture_output=True, text=True, cwd=tree, check=False)
+    # PYTHONPATH puts the tree's own ``congviz`` ahead of the installed one (checked by the caller)
+    cmd = [str(py), str(Path(__file__).resolve()), "--child", name, str(repeat), str(out)]
+    env = {**os.environ, "PYTHONPATH": str(tree)}
+    res = subprocess.run(cmd, capture_output=True, text=True, cwd=tree, check=False, env=env)
     if res.returncode:
         raise SystemExit(f"{tree} {name}: {res.stderr.strip().splitlines()[-1] if res.stderr else res.returncode}")
     return json.loads(res.stdout.strip().splitlines()[-1])
@@ -191,12 +191,16 @@ def main(argv=None):
     ap.add_argument("--rounds", type=int, default=3, help="processes per tree, alternating")
     ap.add_argument("--profile", action="store_true", help="line profile of one call per case (line_profiler)")
     ap.add_argument("--json", action="store_true")
+    ap.add_argument("--child", nargs=3, metavar=("CASE", "REPEAT", "OUT"), help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
+    if args.child:
+        name, repeat, out = args.child
+        run(name, int(repeat), out)
+        return
     names = list(CASES) if args.cases == "all" else args.cases.split(",")
     for n in names:
         if n not in CASES:
             raise SystemExit(f"unknown case {n!r} (choose from {', '.join(CASES)})")
-    sys.path.insert(0, str(HERE))
     rows = []
     for n in names:
         capture(n)

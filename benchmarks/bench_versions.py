@@ -1,12 +1,12 @@
 """Time ``analyze`` of two (or more) checkouts of congviz on the same meshes, alternately.
 
-    python scripts/bench_versions.py OLD_CHECKOUT NEW_CHECKOUT [...] [--meshes torus100k,icosphere82k]
+    python benchmarks/bench_versions.py OLD_CHECKOUT NEW_CHECKOUT [...] [--meshes torus100k,icosphere82k]
                                      [--rounds 3] [--runs 3]
 
 For the regression question "are the regular meshes slower than at commit X?": check X out in a
 second worktree (``git worktree add --detach ../old X``) and pass both folders. Per round, every
-checkout runs in a fresh process (its own ``congviz`` first on ``sys.path``, this interpreter's
-packages): the mesh is built by that checkout's ``congviz.core.surfaces`` (or read by its
+checkout runs in a fresh process (its own ``congviz`` first through ``PYTHONPATH``, this
+interpreter's packages): the mesh is built by that checkout's ``congviz.core.surfaces`` (or read by its
 ``load_mesh`` when the name is a file), ``analyze`` runs once to warm up and then ``--runs``
 times; the process reports the median wall and CPU time (``time.process_time``: all threads).
 The checkouts alternate round by round, so a shared machine's load hits them alike; the median
@@ -34,7 +34,6 @@ MESHES = {
 
 _CHILD = r"""
 import json, os, sys, time
-sys.path.insert(0, sys.argv[1])
 from congviz.core import surfaces as S
 from congviz.core.analysis import analyze
 kind, param, runs = sys.argv[2], json.loads(sys.argv[3]), int(sys.argv[4])
@@ -74,8 +73,11 @@ def main(argv=None) -> int:
         res: dict[str, list[dict]] = {d: [] for d in args.checkouts}
         for _ in range(args.rounds):
             for d in args.checkouts:
-                out = subprocess.run([sys.executable, "-c", _CHILD, os.path.abspath(d), kind, json.dumps(param),
-                                      str(args.runs)], capture_output=True, text=True)
+                # run in the checkout with it on PYTHONPATH: its own ``congviz`` comes before the installed one
+                tree = os.path.abspath(d)
+                out = subprocess.run([sys.executable, "-c", _CHILD, tree, kind, json.dumps(param), str(args.runs)],
+                                     capture_output=True, text=True, cwd=tree,
+                                     env={**os.environ, "PYTHONPATH": tree})
                 if out.returncode:
                     print(f"bench_versions.py: {d} failed on {name}:\n{out.stderr.strip()}", file=sys.stderr)
                     return 1

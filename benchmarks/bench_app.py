@@ -1,9 +1,9 @@
 """Benchmark of the desktop app: first frame of a ~100k-face mesh and event-loop gaps during a run.
 
-Usage (needs a display; headless: ``xvfb-run -a -s "-screen 0 1920x1200x24" python scripts/bench_app.py``):
+Usage (needs a display; headless: ``xvfb-run -a -s "-screen 0 1920x1200x24" python benchmarks/bench_app.py``):
 
-    python scripts/bench_app.py [--nu 250] [--nv 200] [--noise 0.3] [--runs v2,v1]
-    python scripts/bench_app.py --mesh SCAN.obj [--subdivide 1] [--repeat 3]   # blocks of opening a scan
+    python benchmarks/bench_app.py [--nu 250] [--nv 200] [--noise 0.3] [--runs v2,v1]
+    python benchmarks/bench_app.py --mesh SCAN.obj [--subdivide 1] [--repeat 3]   # blocks of opening a scan
 
 The mesh is a torus with ``2·nu·nv`` faces (100k by default) written to an OBJ file, with vertex
 noise (``--noise`` × mean edge length) so the optimiser has work to do. Reported:
@@ -32,8 +32,6 @@ import time
 from pathlib import Path
 
 import numpy as np
-
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 
 def make_mesh(path: Path, nu: int, nv: int, noise: float) -> int:

@@ -1,6 +1,6 @@
 """Accuracy of congviz's face curvatures beside other estimators (the protocol of docs/accuracy.md).
 
-    python scripts/accuracy.py [--noise 0,0.1,0.3] [--surfaces sphere,...] [--markdown] [--moving]
+    python benchmarks/accuracy.py [--noise 0,0.1,0.3] [--surfaces sphere,...] [--markdown] [--moving]
                                [--moving-weights denoise]
 
 Surfaces: sphere (5k faces), ellipsoid (1, .75, .5) (5k), torus (1, .4) (9.8k, a 70×70 grid), and
@@ -24,17 +24,14 @@ from __future__ import annotations
 
 import argparse
 import sys
-from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-
-from congviz.core import surfaces as S  # noqa: E402
-from congviz.core.analysis import analyze, denoise_settings, parse_weights  # noqa: E402
-from congviz.core.curvature import face_curvatures  # noqa: E402
-from congviz.core.mesh import TriMesh  # noqa: E402
-from congviz.core.normals import vertex_normals  # noqa: E402
+from congviz.core import surfaces as S
+from congviz.core.analysis import analyze, denoise_settings, parse_weights
+from congviz.core.curvature import face_curvatures
+from congviz.core.mesh import TriMesh
+from congviz.core.normals import vertex_normals
 
 #: Seed of the vertex noise (0 elsewhere): not 0 on the irregular meshes, whose points are drawn with
 #: seed 0 (the irregular ellipsoid's noise was then its points' own Gaussian vectors; docs/accuracy.md).

@@ -1,7 +1,7 @@
 #!/usr/bin/env python
 """Benchmark of the comparison estimators (jet fit, normal cycles) against ``igl.principal_curvature``.
 
-Standalone: ``python scripts/bench_estimators.py [--faces 100000] [--repeat 3]``. Times the whole
+Standalone: ``python benchmarks/bench_estimators.py [--faces 100000] [--repeat 3]``. Times the whole
 computation from vertex/face arrays already in memory (a fresh :class:`TriMesh` each run, so the
 mesh combinatorics are included, as libigl builds its own), the median over ``--repeat`` runs,
 on a torus (R = 1, r = 0.4, regular grid) and an icosphere, both with about ``--faces`` faces.
@@ -13,20 +13,16 @@ from __future__ import annotations
 
 import argparse
 import statistics
-import sys
 import time
-from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-
-from congviz.core.estimators import (  # noqa: E402
+from congviz.core.estimators import (
     estimate_face_curvatures,
     jet_fit_curvatures,
     normal_cycle_curvatures,
 )
-from congviz.core.mesh import TriMesh  # noqa: E402
+from congviz.core.mesh import TriMesh
 
 
 # ------------------------------------------------------------------------------------ meshes

@@ -1,8 +1,8 @@
 """Throughput of ``congviz batch``: meshes per minute with 1 and 2 local workers (and on Dask).
 
-    python scripts/bench_batch.py                    # the real meshes: assets/bunny.obj, assets/real/*.obj
-    python scripts/bench_batch.py --workers 1,2,4 --repeat 3 --dask
-    python scripts/bench.py --with batch             # the same, after the main table
+    python benchmarks/bench_batch.py                    # the real meshes: assets/bunny.obj, assets/real/*.obj
+    python benchmarks/bench_batch.py --workers 1,2,4 --repeat 3 --dask
+    python benchmarks/bench.py --with batch             # the same, after the main table
 
 Each configuration runs in a fresh process (``spawn``) so that the peak memory of its worker
 processes can be read from ``getrusage(RUSAGE_CHILDREN)``; the configurations are interleaved
@@ -17,14 +17,11 @@ import argparse
 import json
 import multiprocessing as mp
 import statistics
-import sys
 import tempfile
 import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
-
 
 def default_meshes() -> list[str]:
     return [str(ROOT / "assets" / "bunny.obj"), *sorted(str(p) for p in (ROOT / "assets" / "real").glob("*.obj"))]
