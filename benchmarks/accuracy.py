@@ -7,13 +7,13 @@ Surfaces: sphere (5k faces), ellipsoid (1, .75, .5) (5k), torus (1, .4) (9.8k, a
 the irregular triangulations of :mod:`congviz.core.surfaces` (random points: ellipsoid 2500 points
 → 5k faces by convex hull, torus 3000 points → 6k faces by periodic Delaunay; ~8 % slivers).
 Isotropic Gaussian vertex noise of the given multiples of the mean edge length (seed 0; seed 1 on
-the irregular meshes (:data:`NOISE_SEEDS`, session 5): their points are drawn with seed 0, and on the
-irregular ellipsoid seed-0 noise was each point's own Gaussian vector, radial and outward, not
+the irregular meshes (:data:`NOISE_SEEDS`): their points are drawn with seed 0, and on the
+irregular ellipsoid seed-0 noise would be each point's own Gaussian vector, radial and outward, not
 isotropic; docs/accuracy.md). ``--methods`` picks rows. Errors:
 relative RMS over faces (|est − true| / max |true|, percent) at face barycenters projected onto the
 surface, H and K. Methods: the default ``analyze`` (jet-fit normals, the μ rule, Steiner patch:
-vertex stars, 3-4 rings on noisy meshes), the same with the area-weighted patch means used before,
-``--exact-normality``, the old default (area normals, μ = 1e-3, per face), ``--denoise``, Eq. 13 on
+vertex stars, 3-4 rings on noisy meshes), ``--exact-normality``, the paper's set-up (area normals,
+μ = 1e-3, per face), ``--denoise``, Eq. 13 on
 unoptimised area-weighted and jet-fit normals, jet fit and normal cycles averaged to faces, libigl
 ``principal_curvature`` (averaged to faces; sign aligned), and with ``--moving`` the joint
 vertex/normal optimisation (``--moving-weights``: its weights as for the CLI's ``--weights``, e.g.
@@ -34,7 +34,7 @@ from congviz.core.mesh import TriMesh
 from congviz.core.normals import vertex_normals
 
 #: Seed of the vertex noise (0 elsewhere): not 0 on the irregular meshes, whose points are drawn with
-#: seed 0 (the irregular ellipsoid's noise was then its points' own Gaussian vectors; docs/accuracy.md).
+#: seed 0 (seed-0 noise would be the irregular ellipsoid's own point vectors, radial; docs/accuracy.md).
 NOISE_SEEDS = {"irregular ellipsoid": 1, "irregular torus": 1}
 
 SURFACES = [
@@ -75,14 +75,10 @@ def _eq13(mesh, name):
 #: The rows of the table: name → function of the mesh returning (H, K) or (H, K, moved mesh).
 METHODS = {
     "default": lambda m: _analysis(m),
-    "default before session 4 (patch edges / star if noisy)": lambda m: _analysis(
-        m, patch="edges" if not analyze(m, max_iterations=0).summary()["noisy"] else "star"),
     "--exact-normality": lambda m: _analysis(m, exact_normality=True),
-    "old default (area normals, μ 1e-3, per face)": lambda m: _analysis(m, normals="area", regularization=1e-3,
-                                                                         patch="face"),
+    "paper's set-up (area normals, μ 1e-3, per face)": lambda m: _analysis(m, normals="area", regularization=1e-3,
+                                                                            patch="face"),
     "--denoise": lambda m: _moved(m, denoise_settings()),
-    "--denoise before session 5 (no Bregman step, ring2)": lambda m: _moved(
-        m, denoise_settings(weights="bregman_steps=0"), patch="ring2"),
     "Eq. 13 on area normals": lambda m: _eq13(m, "area"),
     "Eq. 13 on jet normals": lambda m: _eq13(m, "jet"),
     "jet": lambda m: _analysis(m, method="jet"),

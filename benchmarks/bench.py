@@ -10,12 +10,12 @@ Rows:
 - ``standin``: real models Loop-subdivided (trimesh) up to the 100k-1M-face sizes that none of
   the real files has: spot ×16 (94k faces), homer ×16 (192k), bunny ×4 (225k); with ``1M`` also
   bunny ×16 (0.9M). They are labelled ``name×k``: smoother and more regular than a real scan;
-- ``10k``, ``100k``, ``1M``: the regular icospheres and tori of the README's speed table.
+- ``10k``, ``100k``, ``1M``: the regular icospheres and tori of docs/performance.md.
 
 Each mesh runs in a fresh process (so the peak memory is the case's own). Meshes that are not files
 are written to a binary PLY first. Per repeat, congviz and the anchor run back to back in the same
-process (interleaved, because the machine is shared: the ratio is taken per repeat and the median
-reported). congviz = ``load_mesh`` + ``analyze`` with its defaults (``--set`` overrides settings,
+process (interleaved, so that other load on the machine slows both alike: the ratio is taken per
+repeat and the median reported). congviz = ``load_mesh`` + ``analyze`` with its defaults (``--set`` overrides settings,
 e.g. ``--set regularization=100``); anchor = ``igl.read_triangle_mesh`` + ``igl.principal_curvature``
 on the same file. Reported per row: faces, load, compute, libigl (its load + curvature), ratio
 (whole congviz / whole anchor; also as a ratio of the process CPU times, which moves less under load),
@@ -114,8 +114,8 @@ class _CancelProbe:
     ``gaps`` gives the longest time between two checks inside the optimiser, the time from the start
     of ``analyze`` to the first check and from the last check to its end, and the longest stretch
     without a check over the whole run (start and end included) with the places it lies between.
-    The CPU time of the stretch is what the wall time would be on an idle machine (the machine is
-    shared: under load the wall time of a stretch grows with the other jobs).
+    The CPU time of the stretch is what the wall time would be on an idle machine (under load the
+    wall time of a stretch grows with the other jobs).
     """
 
     def __init__(self):
@@ -234,6 +234,22 @@ def _specs(rows: list[str]):
             raise SystemExit(f"bench.py: unknown row group {row!r} (real, standin, 10k, 100k, 1M)")
 
 
+MARKDOWN_HEAD = ("| mesh | faces | load | compute | libigl (read + curvature) | ratio | CPU ratio | GN steps "
+                 "| CG iterations | converged | peak memory | longest stretch without a cancel check (CPU / wall) |")
+
+
+def markdown_table(rows: list[dict]) -> str:
+    """The rows as the Markdown table of docs/performance.md (times in s, memory in GB)."""
+    out = [MARKDOWN_HEAD, "|" + "---|" * MARKDOWN_HEAD.count(" | ") + "---|"]
+    for r in rows:
+        faces = f"{r['faces']:,}".replace(",", " ")
+        out.append(f"| {r['mesh']} | {faces} | {r['load_s']:.2f} s | {r['compute_s']:.2f} s | {r['igl_s']:.2f} s "
+                   f"| {r['ratio']:.2f} | {r['cpu_ratio']:.2f} | {r['gauss_newton_steps']} | {r['cg_iterations']} "
+                   f"| {'yes' if r['converged'] else 'NO'} | {r['peak_rss_gb']:.2f} GB "
+                   f"| {1e3 * r['longest_stretch_cpu_s']:.0f} / {1e3 * r['longest_stretch_wall_s']:.0f} ms |")
+    return "\n".join(out)
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--rows", default="real,standin,10k,100k,1M")
@@ -242,6 +258,7 @@ def main(argv=None) -> int:
     ap.add_argument("--meshes", default=None, help="folder with the real .obj models (default: assets/)")
     ap.add_argument("--set", dest="overrides", action="append", default=[], help="analysis setting key=value")
     ap.add_argument("--json", action="store_true")
+    ap.add_argument("--markdown", action="store_true", help="end with a Markdown table")
     ap.add_argument("--with", dest="extra", default="", help="also run: estimators,lines,moving,app,batch")
     args = ap.parse_args(argv)
     overrides = _parse_set(args.overrides)
@@ -279,6 +296,9 @@ def main(argv=None) -> int:
                   f"{row['cancel_polls']} checks  load {row['load_average']:.1f}", flush=True)
     if args.json:
         print(json.dumps(rows, indent=1))
+    elif args.markdown:
+        print()
+        print(markdown_table(rows))
     import subprocess
 
     here = Path(__file__).resolve().parent

@@ -449,7 +449,7 @@ def _lab_rows(app, win, rows, presets, steps, sentinel, summary, viewport, trace
                 tr.close()
             u = 1e3 * np.array(win.update_times)
             comp, rend = (1e3 * np.median(np.array(win.update_split), axis=0)).tolist()
-            nt = getattr(win, "numbers_times", [])  # (older code: the numbers are in compute)
+            nt = getattr(win, "numbers_times", [])  # (empty: the numbers are timed within compute)
             nums = 1e3 * float(np.median(nt)) if nt else float("nan")
             loop, frame = 1e3 * np.array(loop), 1e3 * np.array(frame)
             win.set_dragging(False)
@@ -479,7 +479,7 @@ def bench_lab(steps: int = 40, size=(1400, 900), presets=None, rounds: int = 2, 
     *loop*, of *frame* (the whole step: callback to the frame on screen, numbers included) and the
     longest gap of a 10 ms ``QTimer`` on the GUI thread during the drag (*gap*, the longest the
     window could not react; gaps overlapping a machine stall of the sentinel process are reported
-    apart). The rows are run ``rounds`` times, the viewports interleaved (the machine is shared)."""
+    apart). The rows are run ``rounds`` times, the viewports interleaved (other load hits both alike)."""
     from qtpy.QtWidgets import QApplication
 
     from congviz.app.lab import LabWindow

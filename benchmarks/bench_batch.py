@@ -61,6 +61,7 @@ def main(argv=None) -> int:
     ap.add_argument("--repeat", type=int, default=1)
     ap.add_argument("--dask", action="store_true", help="also on a Dask LocalCluster with as many workers")
     ap.add_argument("--json", action="store_true")
+    ap.add_argument("--markdown", action="store_true", help="end with a Markdown table")
     args = ap.parse_args(argv)
     meshes = args.meshes or default_meshes()
     configs = [(int(n), False) for n in args.workers.split(",")]
@@ -89,6 +90,13 @@ def main(argv=None) -> int:
                   + (f", cluster start {row['cluster_start_s']:.1f} s" if c[1] else ""), flush=True)
     if args.json:
         print(json.dumps(rows, indent=1))
+    elif args.markdown:
+        print(f"\n| executor | workers | wall (median of {args.repeat}) | meshes/min | sum of per-mesh seconds "
+              "| worker peak RSS |\n|---|---|---|---|---|---|")
+        for r in rows:
+            name = "Dask `LocalCluster` (processes)" if r["executor"] == "dask" else "process pool"
+            print(f"| {name} | {r['workers']} | {r['wall_s']:.1f} s | {r['meshes_per_min']:.1f} "
+                  f"| {r['compute_s']:.1f} s | {r['worker_peak_rss_gb']:.2f} GB |")
     return 0
 
 

@@ -5,7 +5,7 @@ Standalone: ``python benchmarks/bench_estimators.py [--faces 100000] [--repeat 3
 computation from vertex/face arrays already in memory (a fresh :class:`TriMesh` each run, so the
 mesh combinatorics are included, as libigl builds its own), the median over ``--repeat`` runs,
 on a torus (R = 1, r = 0.4, regular grid) and an icosphere, both with about ``--faces`` faces.
-Also prints the accuracy (relative RMS of H and K against the analytic values, percent, docs/benchmarks.md
+Also prints the accuracy (relative RMS of H and K against the analytic values, percent, docs/accuracy.md
 definition) so speed and accuracy come from the same run.
 """
 

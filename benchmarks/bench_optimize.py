@@ -7,8 +7,8 @@ Each case is the exact call that ``analyze`` makes (its initial normals, μ, bou
 captured once from ``analyze`` with a recording wrapper and cached under ``$TMPDIR/congviz_bench_opt``),
 or a variant of it (another version, μ, free boundary). Per round, this tree and ``--base`` (e.g. a
 detached worktree at ``main``) each run the case in a fresh process, alternately: ``--repeat`` calls,
-the median of their CPU times (``time.process_time``: what the wall time is on a quiet machine; the
-machine is shared) reported, and the results of the last call saved. The table gives per case the median
+the median of their CPU times (``time.process_time``: what the wall time is on a quiet machine, and
+far steadier under load) reported, and the results of the last call saved. The table gives per case the median
 over the rounds of both trees' medians, their ratio, and the largest differences of the results: final
 normals (max |Δe|), relative ``c`` and ``c_initial`` (against the larger), the larger ``n``
 (Σ(|e|² − 1)²: round-off, ~1e-30), Gauss-Newton steps, CG iterations and ``converged``.
@@ -42,7 +42,7 @@ CASES = {
     # an open mesh (boundary), fixed and free boundary normals
     "saddle100k": (("saddle", 224), {}, {}),
     "saddle100k-free": (("saddle", 224), {"free_boundary": True}, {}),
-    # versions 1 and 3, small μ (the old default), the noisy default
+    # versions 1 and 3, small μ (the paper's set-up), the noisy default
     "torus100k-v1": (("torus", (316, 158)), {"normality": 1}, {}),
     "torus100k-v3": (("torus", (316, 158)), {"normality": 3}, {}),
     "bunny-v1": (("file", "assets/bunny.obj"), {"normality": 1}, {}),

@@ -9,7 +9,7 @@ checkout runs in a fresh process (its own ``congviz`` first through ``PYTHONPATH
 interpreter's packages): the mesh is built by that checkout's ``congviz.core.surfaces`` (or read by its
 ``load_mesh`` when the name is a file), ``analyze`` runs once to warm up and then ``--runs``
 times; the process reports the median wall and CPU time (``time.process_time``: all threads).
-The checkouts alternate round by round, so a shared machine's load hits them alike; the median
+The checkouts alternate round by round, so other load on the machine hits them alike; the median
 over rounds is printed with the 1-minute load average. CPU time moves far less than wall time
 under load and is the number to compare there.
 

@@ -2,8 +2,8 @@
 Curvature of a mesh in a few lines
 ==================================
 
-Optimise the vertex normals of a scan into a discrete normal congruence and colour it by the
-mean curvature H of each face (Eq. 13). Signs are the paper's: with outward normals a sphere has
+Analyse a scan with the defaults (jet-fit vertex normals, optimised towards a discrete normal
+congruence) and colour it by the mean curvature H of each face (Eq. 13). Signs are the paper's: with outward normals a sphere has
 H = -1/R, so convex parts of the bunny are blue, saddle-shaped and concave parts red.
 """
 
@@ -13,7 +13,7 @@ from pathlib import Path
 import congviz
 
 mesh = Path(__file__).resolve().parents[1] / "assets" / "bunny.obj"
-result = congviz.analyze(mesh)  # version 2 normality (Eq. 7*), area-weighted initial normals
+result = congviz.analyze(mesh)  # version 2 normality (Eq. 7*), jet-fit initial normals
 print(f"{result.mesh.n_faces} faces: c = {result.residual_c:.3g}, {result.iterations} iterations, "
       f"median beta {result.summary()['beta_median']:.2f} deg")
 

@@ -20,12 +20,12 @@ IMAGES = {
 }
 
 
-def test_every_example_is_listed_and_its_image_is_in_docs_and_the_readme():
+def test_every_example_is_listed_and_its_image_is_in_the_gallery():
     assert [p.name for p in EXAMPLES] == sorted(IMAGES)
-    readme = (ROOT / "README.md").read_text()
+    gallery = (ROOT / "docs" / "python-api.md").read_text()
     for script, image in IMAGES.items():
         assert (ROOT / "docs" / "examples" / image).is_file()
-        assert f"docs/examples/{image}" in readme and f"examples/{script}" in readme
+        assert f"](examples/{image})" in gallery and f"](../examples/{script})" in gallery
 
 
 @pytest.mark.parametrize("script", EXAMPLES, ids=lambda p: p.name)

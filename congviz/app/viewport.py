@@ -11,9 +11,9 @@ overrides the choice.
 
 Big meshes (more than :data:`BIG_MESH_FACES` faces) are drawn without FXAA on a software renderer:
 their triangles are about a pixel wide, so FXAA's pass (15-20 ms of a ~100 ms llvmpipe frame at
-225k faces) smooths little, and every event-loop block stays shorter (issue 13, point 7).
+225k faces) smooths little, and every event-loop block stays shorter.
 
-Progressive frames (issue 13, point 7): on a software renderer one frame of a big surface costs
+Progressive frames: on a software renderer one frame of a big surface costs
 ~0.7 ms of CPU per 1000 faces (150-200 ms at 225k faces on llvmpipe), longer than the 100 ms the
 window may stop reacting. A viewport made with ``progressive=True`` (the main window's) therefore
 draws the frames it is asked for with :meth:`Viewport.render_soon` or ``show_analysis`` (a new

@@ -165,7 +165,7 @@ class MainWindow(FileActions, QMainWindow):
     # ================================================================== construction
     def _build_status_bar(self) -> None:
         sb = self.statusBar()
-        # shown only when the run found the vertices noisy (issue 12): points at Analysis ▸ Denoise
+        # shown only when the run found the vertices noisy: points at Analysis ▸ Denoise
         self.status_noise = QLabel("")
         self.status_noise.setStyleSheet("color: #b00000; font-weight: bold")
         self.status_noise.setVisible(False)
@@ -680,7 +680,7 @@ class MainWindow(FileActions, QMainWindow):
         hist = (display_quantity(a, opt.show), opt.clim, opt.cmap, bool(opt.symmetric))
         if self.viewport.drawing:
             # a big surface, drawn in passes from the next turn on: the histogram (~25 ms at 225k
-            # faces) gets a turn of its own too, not this slot's (issue 13, point 7)
+            # faces) gets a turn of its own too, not this slot's
             if self._histogram_pending is None:
                 QTimer.singleShot(0, self._update_histogram)
             self._histogram_pending = hist

@@ -16,7 +16,7 @@ from pathlib import Path
 
 EXIT_USAGE = 2
 #: The overlay line kinds of ``view --lines`` and ``render --lines`` (``congviz.scene.mesh.LINE_KINDS``,
-#: which imports PyVista; tests/test_cli.py checks the two agree).
+#: which imports PyVista; tests/cli/test_cli.py checks the two agree).
 OVERLAY_LINE_KINDS = ("principal", "asymptotic")
 #: The axes ``--up`` takes (``congviz.scene.mesh.UP_AXES``, same check).
 UP_AXES = ("z", "y", "x")

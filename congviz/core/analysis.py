@@ -39,7 +39,7 @@ CURVATURE_METHODS = ("congruence", "jet", "normal-cycles")
 CLEAN_REGULARIZATION = 100.0
 NOISY_REGULARIZATION = 1e-3
 #: μ of ``exact_normality`` (``--exact-normality``): the paper's normal congruence. Smallest μ that
-#: keeps the torus from drifting to the constant-field solutions (README regularisation table).
+#: keeps the torus from drifting to the constant-field solutions (docs/method.md).
 EXACT_REGULARIZATION = 1e-4
 #: ``--denoise`` keeps its faired normals when they stay within this median angle (degrees) of the
 #: moved surface's area-weighted normals; beyond it they were faired across features a few edges wide
@@ -769,7 +769,7 @@ def analyze(
     free_boundary = settings.free_boundary or (noisy and settings.regularization is None
                                                and not settings.exact_normality)
     # exact normality: fixed boundary normals leave 2χ − b < 0 d.o.f. (Sect. 5), so the vertices would
-    # have to move ~0.25 edge lengths; freed, they reach r = 0 with far less (docs/tradeoff.md)
+    # have to move ~0.25 edge lengths; freed, they reach r = 0 with far less (docs/method.md, "Exact normality")
     free_boundary = free_boundary or (settings.exact_normality and settings.method == "congruence")
     if noisy and settings.method == "congruence" and not settings.move_vertices:
         warnings.append(noise_warning(mesh.name or src, level, ratio, corr))

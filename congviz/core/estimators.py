@@ -473,7 +473,7 @@ def jet_fit_curvatures(
     """Per-vertex curvatures by osculating-jet fitting (Cazals-Pouget, CGAL "Monge via jet fitting").
 
     Neighbourhood of each vertex: the vertex and its ``k_neighbors`` nearest vertices (default 24,
-    as in docs/benchmarks.md), or, when ``ring`` is given, the vertices at most ``ring`` edges away (vertices
+    as in docs/accuracy.md), or, when ``ring`` is given, the vertices at most ``ring`` edges away (vertices
     whose ring holds fewer points than the polynomial has coefficients fall back to nearest
     neighbours). ``frame="pca"`` takes the fitting direction ``z`` as the eigenvector of the
     smallest eigenvalue of the neighbourhood covariance (CGAL); ``frame="normal"`` uses the

@@ -234,7 +234,7 @@ class SparseCholesky:
 
     Calling it applies ``A⁻¹`` (a preconditioner, or an exact solve). ``cancel`` is checked before
     and after the factorisation; the factorisation itself holds the interpreter lock (measured:
-    0.85 s at 56k faces, 70 s at 0.9M faces on this machine), so it is not the default solver.
+    0.85 s at 56k faces, 70 s at 0.9M faces on 2 cores), so it is not the default solver.
     """
 
     def __init__(self, lower: sp.coo_matrix, *, cancel=None):

@@ -17,7 +17,7 @@ scaled internally), so ``c`` and ``μ`` are the paper's scale. Boundary normals 
 default on open meshes ("Degrees of freedom"). The linear systems (SPD, ``2V_free`` unknowns) are
 solved inexactly by conjugate gradients (:mod:`congviz.core.linalg`) with a 2×2 block-Jacobi
 preconditioner (``preconditioner="cholesky"``: an exact sparse Cholesky factor instead, for
-reference solves; it blocks the interpreter while it factorises, see the README's Speed section).
+reference solves; it blocks the interpreter while it factorises, see docs/performance.md).
 How the systems are applied is chosen from a bound on their condition (:func:`_predicted_cg_iterations`):
 when ``μ`` dominates ``JᵀJ`` (the clean-mesh default μ = 100: 2-8 CG iterations) through ``D = ∂r/∂e``
 and the tangent bases, with nothing assembled per step (:class:`_TangentNormalMatrix`); otherwise the
@@ -26,7 +26,7 @@ give the same steps up to round-off (tests/core/test_linalg.py, tests/core/test_
 
 :func:`project_to_normality` and :func:`exact_normal_congruence` (``exact_normality``) take the result to
 ``r = 0`` (μ → 0): minimum-norm Gauss-Newton on the constraint, moving the vertices too where the normals
-alone cannot (tori, open meshes; Sect. 5 "Degrees of freedom and topology", Table 1; docs/tradeoff.md).
+alone cannot (tori, open meshes; Sect. 5 "Degrees of freedom and topology", Table 1; docs/method.md).
 """
 
 from __future__ import annotations
@@ -110,7 +110,7 @@ class OptimizeReport:
         return int(np.count_nonzero(self.flipped))
 
 
-# (Cancelled, conjugate_gradients and tangent_bases are imported from here by older code and scripts.)
+# (Cancelled, conjugate_gradients and tangent_bases are re-exported: callers import them from here.)
 _is_cancelled = is_cancelled
 _dot = dot
 
@@ -484,7 +484,7 @@ def optimize_normals(
     Linear solves: the first Gauss-Newton system is solved to ``solver_rtol``; later ones to
     ``forcing`` relative to their own gradient (inexact Newton), but never looser than a tenth of the
     stopping threshold (``forcing=None``: an absolute ``min(solver_rtol, gradient_tolerance/10)·|g₀|``,
-    the rule before issue 12). ``hessian="riemannian"`` (versions 2, 3) adds the curvature term of
+    tighter and slower). ``hessian="riemannian"`` (versions 2, 3) adds the curvature term of
     the unit-sphere constraint to the Gauss-Newton matrix, ``−(e_i·∇_i Φ/2) I`` in the tangent
     plane of ``e_i``, clipped to ``μ/2`` so the matrix stays positive definite (``≥ μ/2 I``); it
     cuts the Gauss-Newton steps when ``μ`` is large (``"auto"``: from ``μ ≥ RIEMANNIAN_FROM_MU``,
@@ -673,7 +673,7 @@ def optimize_normals(
             if it == 0:
                 rtol, atol = solver_rtol, solver_rtol * 1e-3 * g_first
             elif forcing is None:
-                # the rule before issue 12: an absolute 1/10 of the stopping threshold
+                # an absolute 1/10 of the stopping threshold
                 rtol, atol = solver_rtol, min(solver_rtol, 0.1 * gradient_tolerance) * g_first
             else:
                 rtol, atol = forcing, 0.1 * gradient_tolerance * g_first
@@ -868,7 +868,7 @@ def project_to_normality(
     Degrees of freedom (Sect. 5, "Degrees of freedom and topology"): ``2χ − b`` with the boundary
     normals fixed. On sphere-like closed meshes (``2V`` unknowns, ``2V − 4`` faces) exact solutions exist
     next to good normals; on a torus (``F = 2V``) the Jacobian is singular or nearly so
-    (docs/tradeoff.md: the regular 48×24 torus has three null directions beside ``Σ r ≡ 0``, and the
+    (docs/method.md: the regular 48×24 torus has three null directions beside ``Σ r ≡ 0``, and the
     residual has components along them) and on open meshes with fixed boundary normals there are more
     equations than unknowns, so the normals alone cannot reach ``r = 0`` near the surface normals
     (the iteration stalls, or reaches it only after turning the normals by tens of degrees). With
@@ -1016,7 +1016,7 @@ def project_to_normality(
 
 
 #: Mean turn (degrees) beyond the proximity solution that the normals-only projection of
-#: :func:`exact_normal_congruence` may take; past it the vertices move too (docs/tradeoff.md: on the torus
+#: :func:`exact_normal_congruence` may take; past it the vertices move too (docs/method.md: on the torus
 #: and on irregular meshes the normals-only exact congruences are 10-40° away).
 EXACT_MAX_TURN = 1.0
 _EQUATION = {1: "Eq. 7", 2: "Eq. 7*", 3: "Eq. 11"}

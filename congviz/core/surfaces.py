@@ -214,7 +214,7 @@ def _orient_like(mesh: TriMesh, surf: Surface) -> TriMesh:
 
 
 def relative_rms_error(estimate: np.ndarray, truth: np.ndarray, mask=None) -> float:
-    """RMS of ``estimate − truth`` over ``mask``, relative to ``max |truth|`` (docs/benchmarks.md)."""
+    """RMS of ``estimate − truth`` over ``mask``, relative to ``max |truth|`` (docs/accuracy.md)."""
     if mask is not None:
         estimate, truth = estimate[mask], truth[mask]
     return float(np.sqrt(np.mean((estimate - truth) ** 2)) / np.max(np.abs(truth)))

@@ -145,7 +145,7 @@ def test_bad_session_files(tmp_path, text, words):
      "zoom"),
 ])
 def test_unknown_session_keys_are_rejected(tmp_path, where, patch, key):
-    """A misspelt key is an error naming it (one line), not silently dropped (issue 13)."""
+    """A misspelt key is an error naming it (one line), not silently dropped."""
     from congviz.scene.session import SessionError, read_session
 
     p = tmp_path / "typo.json"
@@ -157,8 +157,8 @@ def test_unknown_session_keys_are_rejected(tmp_path, where, patch, key):
 
 
 def test_old_valid_sessions_still_load(tmp_path):
-    """Sessions written before the strict schema (a version-1 file with only some sections, the
-    settings of session 2 without patch/exact_normality) still load, with the defaults filled in."""
+    """Older valid session files (a version-1 file with only some sections, settings without
+    patch/exact_normality) still load, with the defaults filled in."""
     from congviz.core.analysis import AnalysisSettings
     from congviz.scene.session import read_session
 

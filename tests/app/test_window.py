@@ -418,14 +418,14 @@ def test_denoise_action_repairs_a_noisy_cylinder(qtbot, window, tmp_path):
 
     print(f"\nnoisy cylinder H error: fixed vertices {h_err(before):.3f}, denoised {h_err(a):.3f}")
     # the default run already notices the noise (weak proximity, 3-ring patch, free boundary normals:
-    # 0.146); Denoise removes over a third of the remaining error (0.092; 0.063 before session 5's
-    # Bregman step, which costs accuracy where H is constant: docs/accuracy.md)
+    # 0.146); Denoise removes over a third of the remaining error (0.092: its Bregman step costs a
+    # little accuracy where H is constant, docs/accuracy.md)
     assert before.summary()["noisy"] and any("--denoise" in w for w in before.warnings)
     assert h_err(a) < 0.7 * h_err(before) and h_err(a) < 0.12
 
 
 def test_tradeoff_noise_warning_and_exact_normality(qtbot, window, tmp_path):
-    """Issue 12: the status shows what the optimisation did, warns about noise naming --denoise,
+    """The status shows what the optimisation did, warns about noise naming --denoise,
     and exact normality (the paper's normal congruence) is one check box away."""
     from congviz.core.analysis import EXACT_REGULARIZATION
     from congviz.core.noise import add_noise
@@ -466,7 +466,7 @@ def test_tradeoff_noise_warning_and_exact_normality(qtbot, window, tmp_path):
 
 def test_big_meshes_are_drawn_without_fxaa(qtbot, window, sphere_obj, monkeypatch):
     """Above BIG_MESH_FACES faces the automatic FXAA is off (a cheaper frame on llvmpipe), and back
-    on for a small mesh (issue 13, point 7)."""
+    on for a small mesh."""
     import congviz.app.viewport as vpmod
 
     window.open_path(sphere_obj)
@@ -516,7 +516,7 @@ def _progressive_window(qtbot, window, torus_obj, monkeypatch, pass_faces=500, a
 
 @pytest.mark.parametrize("antialiasing", ["none", "fxaa"])
 def test_big_surface_is_drawn_in_passes_and_looks_the_same(qtbot, window, torus_obj, monkeypatch, antialiasing):
-    """Issue 13, point 7: the frame of a big surface is drawn in passes of at most PASS_FACES faces,
+    """The frame of a big surface is drawn in passes of at most PASS_FACES faces,
     one per event-loop turn; the screen keeps the previous frame until the final pass, and the
     finished frame is pixel for pixel the one the single render of the same change draws (quantity,
     colour map, range; with an overlay; with FXAA, which filters the whole frame in the final pass)."""

@@ -1,4 +1,4 @@
-"""The Python API validates its settings in one place and returns read-only results (issue 16, item 7)."""
+"""The Python API validates its settings in one place and returns read-only results."""
 
 from __future__ import annotations
 

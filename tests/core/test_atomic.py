@@ -2,7 +2,7 @@
 old file intact, no temporary file behind, and a one-line message naming the target and the reason.
 
 The app's writers (File ▸ Save results / Export / Save session, ``view --screenshot``) are tested in
-``tests/app/test_reliability.py``; here the core and scene writers and the CLI commands.
+``tests/app/test_errors.py``; here the core and scene writers and the CLI commands.
 """
 
 from __future__ import annotations

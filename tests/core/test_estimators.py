@@ -1,7 +1,7 @@
 """Tests of the comparison estimators (jet fitting, normal cycles) against analytic curvatures.
 
 Errors are relative RMS over vertices away from boundaries, ``rms(est − true) / max|true|``, as in
-docs/benchmarks.md. Signs follow docs/conventions.md (outward sphere: ``H = −1/R``, ``K = 1/R²``).
+docs/accuracy.md. Signs follow docs/conventions.md (outward sphere: ``H = −1/R``, ``K = 1/R²``).
 """
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""Blockwise face curvatures and the cancel points of the whole analysis (issue 12: cancel latency).
+"""Blockwise face curvatures and the cancel points of the whole analysis (cancel latency).
 
 The blocks are made tiny here so that a small mesh has many of them; no timing is asserted: the
 tests check that the blockwise results equal the one-piece ones and that a cancel request at any

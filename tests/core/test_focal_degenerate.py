@@ -1,4 +1,4 @@
-"""Degenerate cases of :mod:`congviz.core.focal` reported right (issue 14): umbilic tolerance,
+"""Degenerate cases of :mod:`congviz.core.focal` reported right: umbilic tolerance,
 version-1 Prop. 4.2 on the barycenter line, one Eq. 1 / Eq. 3 classification, trihedra of
 near-umbilic faces, invalid normal lines, planar faces."""
 

@@ -1,4 +1,4 @@
-"""TriMesh owns the combinatorial kernels: half-edges, edges and area-weighted normals (issue 16 item 3)."""
+"""TriMesh owns the combinatorial kernels: half-edges, edges and area-weighted normals."""
 
 from __future__ import annotations
 

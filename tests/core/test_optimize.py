@@ -1,6 +1,6 @@
 """The optimisation into a normal congruence (Sect. 5) and the accuracy of its face curvatures.
 
-Accuracy is relative RMS error over faces, relative to max |true value| (docs/benchmarks.md), against
+Accuracy is relative RMS error over faces, relative to max |true value| (docs/accuracy.md), against
 the analytic surfaces at the barycenters projected onto the surface.
 """
 
@@ -80,7 +80,7 @@ def test_unit_length_is_exact_and_residual_drops():
 
 
 def test_no_regularisation_drifts_on_a_torus_and_regularisation_prevents_it():
-    """Constant fields satisfy Eq. 7*: with μ = 0 the normals leave the surface (the core issue)."""
+    """Constant fields satisfy Eq. 7*: with μ = 0 the normals leave the surface (why the proximity term is there)."""
     m = S.torus_mesh(40, 20)
     free = _optimised(m, regularization=0.0, max_iterations=60)
     reg = _optimised(m)
@@ -165,7 +165,7 @@ def test_flipped_normals_are_reported(monkeypatch):
 
 
 def test_boundary_mask_none_keeps_the_boundary_of_the_faces_fixed():
-    """``boundary_mask=None`` means the faces' own boundary, not a free boundary (issue 16, item 7)."""
+    """``boundary_mask=None`` means the faces' own boundary, not a free boundary."""
     from congviz.core.io import load_mesh
     from congviz.core.normals import vertex_normals
 
@@ -180,7 +180,7 @@ def test_boundary_mask_none_keeps_the_boundary_of_the_faces_fixed():
     assert np.abs(free.normals[b] - e0[b]).max() > 1e-6  # freed, they do move
 
 
-# -- exact normality (issue 12 point 5): minimum-norm Gauss-Newton onto r = 0 ------------------------------
+# -- exact normality: minimum-norm Gauss-Newton onto r = 0 ------------------------------
 
 @pytest.mark.parametrize("version", [1, 2, 3])
 @pytest.mark.parametrize("move", [False, True])
@@ -253,7 +253,7 @@ def test_exact_normality_on_the_icosphere_needs_the_normals_alone():
     from congviz.core.focal import NORMAL_TOL
 
     m = S.icosphere_mesh(3)
-    before = analyze(m, regularization=1e-4, patch="face")  # the switch before session 5
+    before = analyze(m, regularization=1e-4, patch="face")  # the proximity solution alone, without the projection
     assert _relative(before).max() > NORMAL_TOL
     an = analyze(m, exact_normality=True)
     rel = _relative(an)

@@ -1,4 +1,4 @@
-"""The lab's scene objects (issue 14): the ruled surfaces of the trihedron edges stay readable
+"""The lab's scene objects: the ruled surfaces of the trihedron edges stay readable
 (clipped, a few rulings, one colour per family) and the 3D labels get a font with Greek."""
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""The window's public view state and error handler (issue 16 items 1-2): one colour-range rule
+"""The window's public view state and error handler one colour-range rule
 for the single and compare views, line caches keyed by (source, settings, kind, spacing), errors to
 a handler given to the constructor, and the session mapping using public state only."""
 
@@ -118,7 +118,7 @@ def _private_uses(path: Path, names=("win",)) -> list[str]:
 
 def test_session_mapping_and_main_use_public_window_state_only():
     """app/session.py and app/main.py neither read nor write the window's private attributes
-    (issue 16: no ``win._cmap/_locked/_pending_session``, no monkeypatched ``win._error``)."""
+    (no ``win._cmap/_locked/_pending_session``, no monkeypatched ``win._error``)."""
     assert _private_uses(APP / "session.py") == []
     assert _private_uses(APP / "main.py") == []
 

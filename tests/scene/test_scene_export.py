@@ -11,7 +11,7 @@ from congviz.cli import main
 from congviz.core.export import CSV_COLUMNS, read_csv, write_result
 from congviz.scene.export import CELL_ARRAYS
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 TORUS = str(ROOT / "assets" / "torus.obj")
 
 ELLIPSOID = str(ROOT / "assets" / "ellipsoid.obj")

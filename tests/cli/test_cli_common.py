@@ -1,4 +1,4 @@
-"""The CLI is a package with one module per command, its choices taken from the core (issue 16, item 6)."""
+"""The CLI is a package with one module per command, its choices taken from the core."""
 
 from __future__ import annotations
 
@@ -14,7 +14,7 @@ import pytest
 from congviz import cli
 from congviz.cli import _common
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 CLI = ROOT / "congviz" / "cli"
 
 

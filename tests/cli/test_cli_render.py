@@ -105,7 +105,7 @@ def test_render_session_rerenders_a_saved_session(tmp_path):
 
     from congviz.scene.session import FORMAT, VERSION, file_sha256
 
-    mesh = Path(__file__).resolve().parents[1] / "assets" / "torus.obj"
+    mesh = Path(__file__).resolve().parents[2] / "assets" / "torus.obj"
     session = tmp_path / "s.json"
     data = {"format": FORMAT, "version": VERSION, "quantity": "K",
             "mesh": {"path": str(mesh), "sha256": file_sha256(mesh)}}
@@ -147,12 +147,12 @@ sys.exit(main(sys.argv[1:]))
 @pytest.mark.parametrize("compare", [False, True], ids=["single", "compare"])
 def test_render_session_runs_where_no_qt_binding_is_importable(tmp_path, compare):
     """``congviz render --session`` is headless: the session, inspector and compare code it uses is in
-    ``congviz.scene`` (issue 16, item 1); PyQt5, PySide6, qtpy and pyvistaqt are blocked here."""
+    ``congviz.scene``; PyQt5, PySide6, qtpy and pyvistaqt are blocked here."""
     import json
 
     from congviz.scene.session import FORMAT, VERSION, file_sha256
 
-    mesh = Path(__file__).resolve().parents[1] / "assets" / "torus.obj"
+    mesh = Path(__file__).resolve().parents[2] / "assets" / "torus.obj"
     data = {"format": FORMAT, "version": VERSION, "quantity": "H",
             "mesh": {"path": str(mesh), "sha256": file_sha256(mesh)},
             "inspector": {"face": 7, "lambda": 0.1, "diagnostics": ["lines", "focal_points", "principal"],
@@ -162,7 +162,7 @@ def test_render_session_runs_where_no_qt_binding_is_importable(tmp_path, compare
     r = subprocess.run([sys.executable, "-c", BLOCK_QT, "render", "--session", str(tmp_path / "s.json"),
                         "--size", "480x320", "--out", str(tmp_path / "s.png")], capture_output=True, text=True,
                        cwd=tmp_path, timeout=300, env={**__import__("os").environ,
-                                                       "PYTHONPATH": str(Path(__file__).resolve().parents[1])})
+                                                       "PYTHONPATH": str(Path(__file__).resolve().parents[2])})
     assert r.returncode == 0, r.stderr[-2000:]
     assert "blocked" not in r.stderr
     from PIL import Image

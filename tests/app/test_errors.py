@@ -1,4 +1,4 @@
-"""The app never dies and never loses a file (issue 13): the global exception hook, the app's
+"""The app never dies and never loses a file: the global exception hook, the app's
 writers under injected disk-full / permission failures, bad sessions, failed opens not remembered,
 cancel right after a change, line-tracing status after a cancel, the byte-bounded result cache."""
 
@@ -81,7 +81,7 @@ def test_exception_in_a_slot_shows_a_dialog_and_the_window_survives(qtbot, windo
 
 
 def test_reported_crashes_are_handled(qtbot, window, tmp_path, dialogs):
-    """The issue's reproducers: a range 0 … 1e308 typed in the Display panel, λ = 1e308."""
+    """Inputs that once crashed the app: a range 0 … 1e308 typed in the Display panel, λ = 1e308."""
     from congviz.core.surfaces import icosphere_mesh
 
     window.open_path(write_obj(tmp_path / "ico.obj", icosphere_mesh(2)))

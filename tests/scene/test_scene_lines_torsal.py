@@ -1,5 +1,5 @@
 """The torsal ``.vtp`` export is one file (lines on A and B plus their strips), written in one
-atomic step: replaced whole or not at all (issue 13)."""
+atomic step: replaced whole or not at all."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""The inspector's trihedron row and note on approximately normal faces (issue 14): the default
+"""The inspector's trihedron row and note on approximately normal faces: the default
 proximity μ leaves Eq. 6* a little off, the message says so and does not contradict the numbers."""
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""One line-tracing entry point (issue 16 item 4): the CLI (`congviz lines`), the app's overlay and
+"""One line-tracing entry point: the CLI (`congviz lines`), the app's overlay and
 `render --lines` draw the same lines for the same settings, with one default spacing."""
 
 from __future__ import annotations

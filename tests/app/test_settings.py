@@ -1,4 +1,4 @@
-"""The saved settings and the error log survive failures (issue 13): the settings ini is replaced
+"""The saved settings and the error log survive failures: the settings ini is replaced
 atomically (a full disk or a crash leaves the old file), the log is append-only and rotated."""
 
 from __future__ import annotations

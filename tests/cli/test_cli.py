@@ -10,7 +10,7 @@ import pytest
 
 from congviz.cli import main
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 TORUS = str(ROOT / "assets" / "torus.obj")
 SPHERE = str(ROOT / "assets" / "icosphere.obj")
 

@@ -1,4 +1,4 @@
-"""Issue 12: the default analysis on irregular triangulations, noisy data and real models.
+"""The default analysis on irregular triangulations, noisy data and real models.
 
 Errors are relative RMS over faces (|est − true| / max |true|, %), as in benchmarks/accuracy.py and
 docs/accuracy.md; the anchors are congviz's jet fit (24 neighbours, degree 3) and libigl's
@@ -86,11 +86,11 @@ def test_default_is_at_least_as_accurate_as_jet_fit_on_clean_irregular_meshes(na
     assert h <= hj and h <= hl
     assert k <= kj
     # the vertex-star Steiner ratios beat the area-weighted means over edge neighbours, which keep
-    # the per-face O(h) error of Eq. 13 on irregular triangles (the old default patch)
+    # the per-face O(h) error of Eq. 13 on irregular triangles (the ``edges`` patch)
     e = analyze(m, patch="edges")
     he, ke = _err(m, surf, e.H, e.K)
     assert h < 0.85 * he and k < 0.85 * ke
-    # the old default (area normals, mu 1e-3, per face) is an order of magnitude worse here
+    # the paper's set-up (area normals, mu 1e-3, per face) is an order of magnitude worse here
     old = analyze(m, normals="area", regularization=1e-3, patch="face")
     assert _err(m, surf, old.H, old.K)[0] > 4 * h
 
@@ -178,7 +178,7 @@ def test_noisy_irregular_meshes_default_and_denoise(name):
     assert dn.patch == "ring3" and dn.summary()["weights"]["bregman_steps"] == 1
     print(f"{name} noise 0.1: default {h:.2f} %, denoise {hd:.2f} %, better anchor {best:.2f} %")
     assert h <= 2 * best
-    # issue 12: --denoise at most half of the better of jet fit and libigl (measured: ellipsoid 2.20 vs
+    # --denoise at most half of the better of jet fit and libigl (measured: ellipsoid 2.20 vs
     # libigl 4.78 %, torus 4.01 vs 19.6 %), and better than the default's 3-ring average
     assert hd <= 0.5 * best and hd < h
     # the Bregman step is what gets there on the ellipsoid (without it: 2.57 %, ring2 patch)
