@@ -3,8 +3,9 @@ Curvature of a mesh in a few lines
 ==================================
 
 Analyse a scan with the defaults (jet-fit vertex normals, optimised towards a discrete normal
-congruence) and colour it by the mean curvature H of each face (Eq. 13). Signs are the paper's: with outward normals a sphere has
-H = -1/R, so convex parts of the bunny are blue, saddle-shaped and concave parts red.
+congruence) and colour it by the mean curvature H of each face (Eq. 13). Signs are the paper's:
+with outward normals a sphere has H = -1/R, so convex parts of the bunny are blue, saddle-shaped
+and concave parts red.
 """
 
 import os

@@ -1,4 +1,4 @@
-"""Screenshots of the face lab (docs/screenshots/lab_*.png, shown in the README and docs/app.md) and a set to review by eye.
+"""Screenshots of the face lab (docs/screenshots/lab_*.png: README, docs/app.md) and a set to review.
 
 Usage (needs a display; headless: ``xvfb-run -a -s "-screen 0 1920x1200x24" python scripts/lab_screenshots.py``):
 

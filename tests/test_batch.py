@@ -35,6 +35,7 @@ def read_summary(path):
         return list(csv.DictReader(fh))
 
 
+@pytest.mark.slow
 def test_folder_batch_writes_one_result_per_mesh_and_records_the_failure(folder, tmp_path, capsys):
     out = tmp_path / "out"
     code = main(["batch", str(folder), "--out", str(out), "--workers", "1"])
@@ -65,6 +66,7 @@ def test_folder_batch_writes_one_result_per_mesh_and_records_the_failure(folder,
     assert not [p for p in out.iterdir() if p.name.startswith(".")]  # no temporary files
 
 
+@pytest.mark.slow
 def test_parquet_summary_matches_the_csv(folder, tmp_path):
     pq = pytest.importorskip("pyarrow.parquet")
     out = tmp_path / "out"
@@ -82,6 +84,7 @@ def test_parquet_summary_matches_the_csv(folder, tmp_path):
             assert t["faces"] is None and t["error"] == r["error"]
 
 
+@pytest.mark.slow
 def test_resume_skips_up_to_date_meshes_and_redoes_changed_ones(tmp_path):
     src = tmp_path / "in"
     src.mkdir()
@@ -106,6 +109,7 @@ def test_resume_skips_up_to_date_meshes_and_redoes_changed_ones(tmp_path):
     assert fourth.counts["ok"] == 2
 
 
+@pytest.mark.slow
 def test_globs_formats_and_name_collisions(tmp_path):
     a, b = tmp_path / "a", tmp_path / "b"
     a.mkdir()
@@ -137,6 +141,7 @@ def test_bad_requests_are_one_line_errors(tmp_path, capsys):
         run_batch([str(ASSETS / "torus.obj")], tmp_path / "file")
 
 
+@pytest.mark.slow
 def test_dask_scheduler_runs_the_same_tasks(folder, tmp_path, capsys):
     distributed = pytest.importorskip("distributed")
     out_local, out_dask = tmp_path / "local", tmp_path / "dask"
@@ -162,6 +167,7 @@ def test_dask_scheduler_runs_the_same_tasks(folder, tmp_path, capsys):
     np.testing.assert_allclose(ico.cell_data["H"], Analysis.load(out_local / "icosphere.npz").H, rtol=1e-9)
 
 
+@pytest.mark.slow
 def test_unreachable_scheduler_is_a_usage_error(tmp_path, capsys):
     pytest.importorskip("distributed")
     import socket
@@ -175,6 +181,7 @@ def test_unreachable_scheduler_is_a_usage_error(tmp_path, capsys):
     assert code == 2 and "cannot reach the Dask scheduler" in err and "Traceback" not in err
 
 
+@pytest.mark.slow
 def test_components_and_warnings_are_in_the_summary(tmp_path):
     from congviz.core.surfaces import icosphere_mesh
 
@@ -226,6 +233,7 @@ def crash_on_saddle(task):
     return run_task(task)
 
 
+@pytest.mark.slow
 def test_a_mesh_that_kills_its_worker_is_recorded_and_the_others_finish(tmp_path):
     from congviz.batch import _run_local, plan
 
@@ -238,6 +246,7 @@ def test_a_mesh_that_kills_its_worker_is_recorded_and_the_others_finish(tmp_path
     assert (tmp_path / "icosphere.npz").exists() and not (tmp_path / "saddle.npz").exists()
 
 
+@pytest.mark.slow
 def test_ply_results_inside_an_input_folder_are_not_inputs_next_time(tmp_path):
     shutil.copy(ASSETS / "saddle.obj", tmp_path / "saddle.obj")
     out = tmp_path / "results"
@@ -262,6 +271,7 @@ def test_plan_takes_settings_as_analyze_does(tmp_path):
     assert not (tmp_path / "out").exists()  # refused before the folder is made
 
 
+@pytest.mark.slow
 def test_batch_workers_run_one_jet_fit_thread():
     """A batch's worker processes already run one per core: each runs the jet fit on one thread
     (``CONGVIZ_JET_THREADS``, set by the pool's start-up), not two."""

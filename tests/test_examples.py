@@ -28,6 +28,7 @@ def test_every_example_is_listed_and_its_image_is_in_the_gallery():
         assert f"](examples/{image})" in gallery and f"](../examples/{script})" in gallery
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("script", EXAMPLES, ids=lambda p: p.name)
 def test_example_runs_headlessly(script, tmp_path):
     env = {**os.environ, "PYTHONPATH": str(ROOT), "PYVISTA_OFF_SCREEN": "true", "CONGVIZ_EXAMPLES_OUT": str(tmp_path),

@@ -9,10 +9,12 @@ import sys
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 
 
+@pytest.mark.slow
 def test_fig11_denoise_reaches_a_normal_congruence(tmp_path):
     proc = subprocess.run([sys.executable, str(ROOT / "scripts" / "figures.py"), "--out", str(tmp_path),
                            "--only", "fig11", "--size", "320x240"], capture_output=True, text=True, timeout=600)

@@ -80,6 +80,7 @@ def test_reporter_writes_only_when_enabled_and_erases_its_line():
     assert quiet.getvalue() == ""
 
 
+@pytest.mark.slow
 def test_progress_on_a_terminal_nothing_on_a_pipe_and_quiet(tmp_path):
     proc, master = spawn_with_tty_stderr(["analyze", TORUS, "--out", "t.vtp"], tmp_path)
     out, _ = proc.communicate(timeout=300)
@@ -97,6 +98,7 @@ def test_progress_on_a_terminal_nothing_on_a_pipe_and_quiet(tmp_path):
     assert proc.returncode == 0 and drain(master) == ""
 
 
+@pytest.mark.slow
 def test_lines_and_render_report_their_phases(tmp_path):
     proc, master = spawn_with_tty_stderr(["lines", TORUS], tmp_path)
     proc.communicate(timeout=300)
@@ -107,6 +109,7 @@ def test_lines_and_render_report_their_phases(tmp_path):
     assert proc.returncode == 0 and "rendering" in err and "iteration 1/30" in err
 
 
+@pytest.mark.slow
 def test_batch_reports_meshes_done_on_a_terminal(tmp_path):
     saddle = str(ROOT / "assets" / "saddle.obj")
     proc, master = spawn_with_tty_stderr(["batch", TORUS, saddle, "--out", "o", "--workers", "1"], tmp_path)
@@ -131,6 +134,7 @@ def assert_clean_interrupt(proc, master, folder: Path, allowed=()):
     assert all(name in allowed for name in left), left
 
 
+@pytest.mark.slow
 def test_ctrl_c_during_analyze_exits_130_without_a_partial_file(tmp_path):
     # moving vertices with the paper's weights: several seconds of iterations on the torus
     proc, master = spawn_with_tty_stderr(["analyze", TORUS, "--move-vertices", "--max-iterations", "200",
@@ -140,6 +144,7 @@ def test_ctrl_c_during_analyze_exits_130_without_a_partial_file(tmp_path):
     assert_clean_interrupt(proc, master, tmp_path)
 
 
+@pytest.mark.slow
 def test_ctrl_c_during_batch_cancels_the_workers_and_writes_no_summary(tmp_path):
     src, out = tmp_path / "in", tmp_path / "out"
     src.mkdir()
@@ -163,6 +168,7 @@ def test_ctrl_c_during_batch_cancels_the_workers_and_writes_no_summary(tmp_path)
     assert str(proc.pid) not in ps[1::2]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("argv", [["analyze", TORUS], ["batch", TORUS, "--out", "o"]])
 def test_no_progress_when_stderr_is_not_a_terminal(tmp_path, argv):
     p = subprocess.run([sys.executable, "-m", "congviz", *argv], cwd=tmp_path, env=ENV, capture_output=True,

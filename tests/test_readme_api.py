@@ -8,6 +8,8 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 
 
+
+
 def test_the_python_api_example_runs(tmp_path, monkeypatch):
     from congviz.cli import main
 

@@ -10,6 +10,8 @@ from pathlib import Path
 
 import pytest
 
+pytestmark = pytest.mark.slow  # the module's table runs the Table 1 script on three meshes
+
 ROOT = Path(__file__).resolve().parents[1]
 SCRIPT = ROOT / "scripts" / "table1.py"
 KEYS = [f"{m}/{mode}/v{v}/{q}" for m in ("sphere", "torus", "disk") for mode in ("fixed", "moving")

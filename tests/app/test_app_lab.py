@@ -365,6 +365,7 @@ print("ok")
 """
 
 
+@pytest.mark.slow
 def test_native_viewport_on_x11_and_the_pyvistaqt_fallback(lab, monkeypatch):
     """Under Xvfb (Qt's xcb platform) the lab draws into a native VTK child window; with
     ``native=False`` (or CONGVIZ_LAB_VIEWPORT=qt) into pyvistaqt's QOpenGLWidget. Both show the same

@@ -41,6 +41,7 @@ print("ok")
 """
 
 
+@pytest.mark.slow
 def test_lab_on_pyside6():
     pytest.importorskip("PySide6.QtWidgets")
     if not os.environ.get("DISPLAY"):

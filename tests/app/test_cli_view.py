@@ -25,6 +25,7 @@ def display():
     return os.environ["DISPLAY"]
 
 
+@pytest.mark.slow
 def test_view_screenshot(display, tmp_path):
     from qtpy.QtGui import QImage
 
@@ -58,6 +59,7 @@ def test_view_bad_input_exit_2(display, tmp_path, args, words):
     assert len(lines) == 1 and words in lines[0] and "Traceback" not in r.stderr
 
 
+@pytest.mark.slow
 def test_view_unreadable_mesh_exit_2(display, tmp_path):
     bad = tmp_path / "bad.obj"
     bad.write_text("v 0 0 0\nf 1 2 3\n")

@@ -8,6 +8,7 @@ import ast
 from pathlib import Path
 
 import numpy as np
+import pytest
 from app_helpers import wait_analysis
 
 APP = Path(__file__).resolve().parents[2] / "congviz" / "app"
@@ -53,6 +54,7 @@ def test_one_rule_locked_else_user_else_automatic():
     assert d.snapshot() == c.snapshot()
 
 
+@pytest.mark.slow
 def test_single_and_compare_views_share_the_rule(qtbot, window, torus_obj):
     window.open_path(torus_obj)
     wait_analysis(qtbot, window)

@@ -37,6 +37,7 @@ def _settle(qtbot, views, rounds=60):
         last = sizes
 
 
+@pytest.mark.slow
 def test_compare_linked_views(qtbot, window, torus_obj):
     from test_inspector import _click, front_face
 
@@ -135,6 +136,7 @@ def test_compare_views_draw_lines(qtbot, window, torus_obj):
     assert not any(vp.visible("lines") for vp in views)
 
 
+@pytest.mark.slow
 def test_compare_session_renders_tiled(qtbot, window, torus_obj, tmp_path):
     """A session saved in compare mode re-renders headless as the tiled compare views."""
     import matplotlib.image as mpimg

@@ -202,6 +202,7 @@ def test_huge_numbers_and_deep_nesting(tmp_path):
         read_session(tmp_path / "fifo.json")
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("extra", [e for e, _ in BAD_SESSIONS[:1]] + [BAD_SESSIONS[-1][0]])
 def test_view_and_render_bad_session_exit_2_no_hang(tmp_path, torus_obj, extra):
     if not os.environ.get("DISPLAY"):
@@ -216,6 +217,7 @@ def test_view_and_render_bad_session_exit_2_no_hang(tmp_path, torus_obj, extra):
         assert "Traceback" not in r.stderr
 
 
+@pytest.mark.slow
 def test_screenshot_error_before_the_event_loop_does_not_hang(tmp_path, monkeypatch):
     """A failure while the session is applied (before ``app.exec_()``) still ends the run, exit 2."""
     if not os.environ.get("DISPLAY"):
@@ -289,6 +291,7 @@ def test_cancel_without_an_earlier_result_says_so(qtbot, window, slow_obj):
     assert window.settings_panel.status.text() == "cancelled"
 
 
+@pytest.mark.slow
 def test_lines_status_after_cancelling_tracing(qtbot, window, slow_obj):
     window.open_path(slow_obj)
     wait_analysis(qtbot, window, timeout=120000)
@@ -325,6 +328,7 @@ def test_result_cache_is_bounded_in_bytes(qtbot):
     q.shutdown()
 
 
+@pytest.mark.slow
 def test_huge_coordinates_in_compare_mode(qtbot, window, tmp_path, dialogs):
     """A sphere scaled by 1e150 (LinAlgError in a compare-mode slot before): no exception escapes."""
     from congviz.core.mesh import TriMesh

@@ -131,6 +131,7 @@ def test_lambda_slider_moves_trihedron_along_apex_line(qtbot, window, torus_obj)
     assert np.linalg.norm(np.asarray(cam["focal_point"]) - a.mesh.face_barycenters[123]) < 40 * fg.size
 
 
+@pytest.mark.slow
 def test_inspect_face_cli(tmp_path):
     import os
 

@@ -11,6 +11,7 @@ from monkey import Monkey  # tests/monkey.py (pytest puts tests/ on sys.path for
 pytestmark = pytest.mark.gui
 
 
+@pytest.mark.slow
 @pytest.mark.qt_no_exception_capture  # the monkey's own hook records every exception and fails the run
 @pytest.mark.parametrize("seed", [7, 2024])
 def test_monkey(qtbot, window, tmp_path, monkeypatch, seed):

@@ -51,6 +51,7 @@ def expected():
     return analyze(str(MESH))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("api", ["pyqt5", "pyside6"])
 def test_smoke_open_analyse_inspect_screenshot(api, tmp_path, expected):
     out = tmp_path / f"smoke-{api}.png"
@@ -74,6 +75,7 @@ def test_smoke_open_analyse_inspect_screenshot(api, tmp_path, expected):
     assert _colours(img) > 200  # a coloured surface, panels and text, not a blank or black window
 
 
+@pytest.mark.slow
 def test_view_command_on_pyside6(tmp_path):
     """``congviz view MESH --inspect-face N --screenshot`` (the CLI entry point, app.exec) on PySide6."""
     out = tmp_path / "view.png"

@@ -48,6 +48,7 @@ def _diff(a, b) -> float:
     return float(np.mean(np.any(np.abs(a.astype(int) - b.astype(int)) > 24, axis=-1)))
 
 
+@pytest.mark.slow
 def test_session_roundtrip_pixel_for_pixel(qtbot, window, qsettings, torus_obj, tmp_path):
     from congviz.scene.session import read_session, render_session
 
@@ -91,6 +92,7 @@ def test_session_roundtrip_pixel_for_pixel(qtbot, window, qsettings, torus_obj, 
     win2.close()
 
 
+@pytest.mark.slow
 def test_changed_mesh_opens_with_warning(qtbot, window, qsettings, torus_obj, tmp_path, dialogs):
     window.open_path(torus_obj)
     wait_analysis(qtbot, window)
@@ -208,6 +210,7 @@ def test_camera_copy_paste_and_export_lines(qtbot, window, torus_obj, tmp_path, 
     assert back.n_lines == window.lines.n_lines or back.n_cells > 0
 
 
+@pytest.mark.slow
 def test_view_session_cli(tmp_path, qtbot, window, torus_obj):
     if not os.environ.get("DISPLAY"):
         pytest.skip("no DISPLAY (pytest-xvfb not active)")

@@ -128,6 +128,7 @@ def test_the_base_session_renders(mesh_file, tmp_path, capsys):
 
 @settings(max_examples=100, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture,
                                                                    HealthCheck.too_slow])
+@pytest.mark.slow
 @given(steps=st.lists(_mutation, min_size=1, max_size=4))
 def test_mutated_session_exit_0_or_one_line_exit_2(mesh_file, tmp_path, capsys, steps):
     data = mutate(base_session(mesh_file), steps)
@@ -149,6 +150,7 @@ def test_mutated_session_exit_0_or_one_line_exit_2(mesh_file, tmp_path, capsys, 
 @pytest.mark.gui
 @settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture,
                                                                   HealthCheck.too_slow])
+@pytest.mark.slow
 @given(steps=st.lists(_mutation, min_size=1, max_size=3))
 def test_mutated_session_in_the_app(qtbot, window, dialogs, mesh_file, tmp_path, steps):
     """The same mutations opened in the window (File ▸ Open session): a one-line error dialog or

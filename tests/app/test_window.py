@@ -78,6 +78,7 @@ def test_user_range_and_lock(qtbot, window, torus_obj, sphere_obj):
     assert lo == pytest.approx(-hi) and hi == pytest.approx(0.25, rel=0.05)  # sphere R = 2: K = 1/4
 
 
+@pytest.mark.slow
 def test_overlays_and_export(qtbot, window, torus_obj, tmp_path):
     window.open_path(torus_obj)
     wait_analysis(qtbot, window)
@@ -143,6 +144,7 @@ def test_error_dialog_keeps_previous_result(qtbot, window, torus_obj, tmp_path, 
     assert window.analysis is a
 
 
+@pytest.mark.slow
 def test_cancel_long_run(qtbot, window, torus_obj, tmp_path):
     from congviz.core.mesh import TriMesh
     from congviz.core.surfaces import torus_mesh
@@ -170,6 +172,7 @@ def test_cancel_long_run(qtbot, window, torus_obj, tmp_path):
     assert sp.settings() == a.settings  # the panel shows the settings of what is on screen
 
 
+@pytest.mark.slow
 def test_settings_change_during_run_never_races(qtbot, window, slow_obj):
     sp = window.settings_panel
     sp.normality.setCurrentIndex(sp.normality.findData(1))
@@ -202,6 +205,7 @@ def test_close_during_run(qtbot, qsettings, dialogs, slow_obj):
     assert not dialogs
 
 
+@pytest.mark.slow
 def test_settings_persist(qtbot, qsettings, dialogs, torus_obj):
     from congviz.app.window import MainWindow
 
@@ -335,6 +339,7 @@ def test_worker_thread_runs_at_lower_priority(qtbot):
     qtbot.waitUntil(lambda: not q.busy, timeout=10000)
 
 
+@pytest.mark.slow
 def test_moving_vertices_with_a_weight_preset(qtbot, window, tmp_path):
     """Move vertices with the 'denoise' preset on a noisy cylinder: the run reports the displacement,
     and the panel shows the preset again when the settings come back (sessions, QSettings)."""
@@ -372,6 +377,7 @@ def test_moving_vertices_with_a_weight_preset(qtbot, window, tmp_path):
     assert window.current_settings() == s
 
 
+@pytest.mark.slow
 def test_up_axis_menu(qtbot, qsettings, dialogs, sphere_obj):
     """View ▸ Up axis: the isometric view turns the chosen axis up, and the choice is remembered."""
     from congviz.app.window import MainWindow
@@ -392,6 +398,7 @@ def test_up_axis_menu(qtbot, qsettings, dialogs, sphere_obj):
     win2.close()
 
 
+@pytest.mark.slow
 def test_denoise_action_repairs_a_noisy_cylinder(qtbot, window, tmp_path):
     """Analysis ▸ Denoise: one step from a noisy open cylinder to H close to the truth."""
     from congviz.core.analysis import parse_weights
@@ -424,6 +431,7 @@ def test_denoise_action_repairs_a_noisy_cylinder(qtbot, window, tmp_path):
     assert h_err(a) < 0.7 * h_err(before) and h_err(a) < 0.12
 
 
+@pytest.mark.slow
 def test_tradeoff_noise_warning_and_exact_normality(qtbot, window, tmp_path):
     """The status shows what the optimisation did, warns about noise naming --denoise,
     and exact normality (the paper's normal congruence) is one check box away."""

@@ -207,6 +207,7 @@ def test_lines_writes_vtp_and_npz(tmp_path, capsys):
     assert code == 2
 
 
+@pytest.mark.slow
 def test_version_help_and_no_traceback_in_a_real_process(tmp_path):
     exe = [sys.executable, "-m", "congviz"]
     r = subprocess.run(exe + ["--version"], capture_output=True, text=True)
@@ -218,6 +219,7 @@ def test_version_help_and_no_traceback_in_a_real_process(tmp_path):
     assert r.returncode == 2 and "Traceback" not in r.stderr and len(r.stderr.strip().splitlines()) == 1
 
 
+@pytest.mark.slow
 def test_headless_commands_do_not_import_qt_or_vtk():
     code = (f"import sys; from congviz.cli import main; main(['analyze', {SPHERE!r}]); "
             "bad = [m for m in sys.modules if m.split('.')[0] in "
@@ -245,6 +247,7 @@ def test_analyze_reports_the_tradeoff_and_the_switches(tmp_path, capsys):
     assert json.loads(out)["patch"] == "star" and json.loads(out)["regularization"] == 0.5
 
 
+@pytest.mark.slow
 def test_analyze_denoise_flag_and_noise_warning(tmp_path, capsys):
     from congviz.core.mesh import TriMesh
     from congviz.core.surfaces import icosphere_mesh

@@ -82,6 +82,7 @@ def test_overlay_and_up_choices_match_the_scene():
         assert tuple(_option(commands[name], "--up").choices) == tuple(UP_AXES)
 
 
+@pytest.mark.slow
 def test_entry_point_is_congviz_cli_main():
     text = (ROOT / "pyproject.toml").read_text(encoding="utf-8")
     assert 'congviz = "congviz.cli:main"' in text

@@ -71,6 +71,7 @@ def test_noise_negative_sigma_is_a_usage_error(cylinder_obj, capsys, tmp_path):
     assert "must be a finite number >= 0" in capsys.readouterr().err
 
 
+@pytest.mark.slow
 def test_analyze_move_vertices_reports_displacement(cylinder_obj, tmp_path, capsys):
     """``analyze --move-vertices``: c, n, displacement (file units and edge lengths), time; the npz
     holds the moved ``vertices`` and the input ``vertices_initial``."""

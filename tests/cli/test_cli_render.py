@@ -100,6 +100,7 @@ def test_parsers():
     assert parse_camera("1,2,3;0,0,0;0,0,1") == [(1.0, 2.0, 3.0), (0.0, 0.0, 0.0), (0.0, 0.0, 1.0)]
 
 
+@pytest.mark.slow
 def test_render_session_rerenders_a_saved_session(tmp_path):
     import json
 
@@ -144,6 +145,7 @@ sys.exit(main(sys.argv[1:]))
 """
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("compare", [False, True], ids=["single", "compare"])
 def test_render_session_runs_where_no_qt_binding_is_importable(tmp_path, compare):
     """``congviz render --session`` is headless: the session, inspector and compare code it uses is in

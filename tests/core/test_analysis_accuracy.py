@@ -186,6 +186,7 @@ def test_noisy_irregular_meshes_default_and_denoise(name):
     assert hd < _err(old.mesh, surf, old.H, old.K)[0]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("case", ["irregular torus 0.3", "irregular ellipsoid 0.3", "open cylinder 0.1"])
 def test_noisy_default_is_within_twice_the_better_anchor(case):
     # the default on noisy data: flagged (a warning naming --denoise), averaged over 3-4 rings

@@ -147,6 +147,7 @@ def test_writer_exception_and_empty_output(tmp_path):
     (["render", TORUS, "--size", "64x48", "--out"], "r.png"),
     (["noise", TORUS, "--vertex", "0.1", "--out"], "n.obj"),
 ])
+@pytest.mark.slow
 def test_cli_output_failure_is_one_line_exit_2(tmp_path, capsys, write_fault, fault, argv, name):
     from congviz.cli import main
 
@@ -170,6 +171,7 @@ def _limit_file_size():  # child process: a real OS write failure, no injection
     (["lines", TORUS, "--kind", "principal", "--out"], "l.vtp"),
     (["analyze", TORUS, "--out"], "r.npz"),
 ])
+@pytest.mark.slow
 def test_real_write_failure_in_a_subprocess(tmp_path, args, name):
     """Under ``RLIMIT_FSIZE`` the kernel refuses to grow any file past 2 kB (``EFBIG``), as a full
     disk refuses (``ENOSPC``): the VTK writer path must not crash, the old file must survive."""

@@ -107,6 +107,7 @@ def test_laplacian_rows_sum_to_zero_and_boundary_uses_boundary_neighbours():
 
 
 # ----------------------------------------------------------------------------- Table 1
+@pytest.mark.slow
 @pytest.mark.parametrize("seed", [0, 1, 2])
 def test_torus_moving_vertices_drops_c_by_orders_of_magnitude(seed, monkeypatch):
     """Holds for every symmetry-breaking perturbation, not one chosen minimum. With the paper's
@@ -139,11 +140,13 @@ def test_torus_moving_vertices_drops_c_by_orders_of_magnitude(seed, monkeypatch)
     assert rep.history[0][0] == pytest.approx(rep.c_initial) and len(rep.history) == rep.iterations + 1
 
 
+@pytest.mark.slow
 def test_disk_with_holes_moving_vertices():
     """Paper convention (boundary normals fixed). The fixed-vertex residual is the d.o.f. deficit
     −(2χ − b); the vertices can remove it only where proximity is weak against the vertex gain
-    ``|∂r/∂a| ~ hκ`` (docs/moving-vertices.md, "Why moving vertices hardly lower c"): with the paper's proximity 1/4 the converged minimum
-    keeps most of it, with proximity 1e-3 ``c`` drops by two orders of magnitude."""
+    ``|∂r/∂a| ~ hκ`` (docs/moving-vertices.md, "Why moving vertices hardly lower c"): with the
+    paper's proximity 1/4 the converged minimum keeps most of it, with proximity 1e-3 ``c`` drops
+    by two orders of magnitude."""
     m = disk_with_holes(16)
     assert m.degrees_of_freedom < 0
     e0 = vertex_normals(m)
@@ -193,6 +196,7 @@ def _cylinder_errors(mesh, normals, inner):
     return eH, eK, c
 
 
+@pytest.mark.slow
 def test_noisy_cylinder_is_restored():
     m = cylinder_mesh(32, 16, r=1.0, height=2.0)
     h = m.mean_edge_length
@@ -252,9 +256,10 @@ def _check_principal_lines(mesh, curv, h):
             assert np.ptp(line[:, 2]) < 0.25 * max(np.ptp(phi), 0.1)  # stays at one height
 
 
+@pytest.mark.slow
 def test_denoise_preset_on_noisy_spheres():
-    """The "denoise" preset (docs/moving-vertices.md, "Denoising"): much better than the paper's weights on noisy meshes,
-    and still accurate without noise."""
+    """The "denoise" preset (docs/moving-vertices.md, "Denoising"): much better than the paper's
+    weights on noisy meshes, and still accurate without noise."""
     base, surf = icosphere_mesh(3), sphere()
     errs = {}
     for sigma in (0.0, 0.1, 0.3):
@@ -297,6 +302,7 @@ def test_weight_presets():
     assert rep.weights == M.WEIGHT_PRESETS["denoise"]
 
 
+@pytest.mark.slow
 def test_bregman_step_gives_back_the_fairing_bias():
     """One Bregman step of the normal fairing (``bregman_steps=1``, the ``denoise`` preset): the second
     solve penalises ``|L (e − e_1)|²``, so |H| is no longer pulled towards a constant. On a noisy

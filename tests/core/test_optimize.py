@@ -219,6 +219,7 @@ def test_projection_jacobian_matches_finite_differences(version, move):
     np.testing.assert_allclose(J.toarray(), fd, atol=1e-7, rtol=1e-6)
 
 
+@pytest.mark.slow
 def test_regular_torus_jacobian_has_null_directions_that_carry_the_residual():
     """Why the normals alone cannot be exact on a torus: F = 2V equations for 2V tangent unknowns, and at
     the exact surface normals J has four null directions (Σ r ≡ 0 and three more on the even grid) in
@@ -266,6 +267,7 @@ def test_exact_normality_on_the_icosphere_needs_the_normals_alone():
         assert err < 1.05 * err0 and err < 0.01
 
 
+@pytest.mark.slow
 def test_exact_normality_gives_orthogonal_principal_trihedra_on_the_ellipsoid():
     from congviz.core.focal import NORMAL_TOL, TRIHEDRON_TOL, face_geometry
 

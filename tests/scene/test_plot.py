@@ -82,6 +82,7 @@ def test_plot_into_subplots_and_return_plotter(result):
     pl2.close()
 
 
+@pytest.mark.slow
 def test_notebook_default_is_an_interactive_trame_widget(tmp_path):
     """With ``congviz[jupyter]`` (the test extra installs it) a notebook gets PyVista's trame widget.
 

@@ -12,6 +12,8 @@ from congviz.core.focal import NORMAL_TOL, TRIHEDRON_TOL
 from congviz.core.surfaces import icosphere_mesh
 from congviz.scene.inspector import face_report, report_rows
 
+pytestmark = pytest.mark.slow  # the module's reports analyse a sphere with and without exact normality
+
 
 @pytest.fixture(scope="module")
 def sphere_reports():
