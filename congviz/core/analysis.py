@@ -34,7 +34,7 @@ from congviz.core.signatures import mesh_first
 CURVATURE_METHODS = ("congruence", "jet", "normal-cycles")
 #: The proximity rule of the default run (``regularization=None``; docs/accuracy.md): on clean meshes
 #: the jet-fit normals are far more accurate than anything normality can add, so μ is large and the
-#: optimisation only nudges them; on meshes that look noisy the normals are noisy too and the old
+#: optimisation only nudges them; on meshes that look noisy the normals are noisy too and the
 #: weak proximity lets normality smooth them.
 CLEAN_REGULARIZATION = 100.0
 NOISY_REGULARIZATION = 1e-3
