@@ -469,7 +469,7 @@ def _lab_rows(app, win, rows, presets, steps, sentinel, summary, viewport, trace
 
 
 def bench_lab(steps: int = 40, size=(1400, 900), presets=None, rounds: int = 2, viewports=("native", "qt"),
-              objects=None, trace=None) -> int:
+              objects=None, trace=None, markdown: bool = False) -> int:
     """Face lab (``congviz lab``): one drag step = the handle's callback, :meth:`LabWindow.refresh`
     (the objects = *compute*, then the VTK *render*; while dragging the render runs in the next
     event-loop turn and the *numbers* in the turn after it) and the event-loop turn that puts the
@@ -507,7 +507,7 @@ def bench_lab(steps: int = 40, size=(1400, 900), presets=None, rounds: int = 2, 
         for viewport in viewports:
             try:
                 win = LabWindow(LabState.from_preset("generic"), native=viewport == "native")
-            except TypeError:  # the code before the native viewport: measure it as it is
+            except TypeError:  # a LabWindow without the native viewport (another checkout): as it is
                 win, viewport = LabWindow(LabState.from_preset("generic")), "before"
             win.resize(*size)
             win.show()
@@ -521,6 +521,8 @@ def bench_lab(steps: int = 40, size=(1400, 900), presets=None, rounds: int = 2, 
     print("\nper viewport and object set, all presets and rounds: update median / p90 / max; compute, render, "
           "numbers, loop medians; frame median / max; gap max (own)")
     worst: dict = {}
+    md = ["| viewport, objects (drag) | update | compute, render, numbers, loop | frame median / max | longest gap |",
+          "|---|---|---|---|---|"]
     for (viewport, objects, drag), res in summary.items():
         if viewport == "trace":
             _trace_summary(f"{objects} {drag}", res, trace)
@@ -538,10 +540,18 @@ def bench_lab(steps: int = 40, size=(1400, 900), presets=None, rounds: int = 2, 
         print(f"  {label:25s} update {np.median(u):5.1f} / {np.percentile(u, 90):5.1f} / {u.max():5.1f}; "
               f"compute {comp:5.1f}, render {rend:5.1f}, numbers {nums:5.1f}, loop {np.median(lp):5.1f} "
               f"(max {lp.max():5.1f}); frame {np.median(fr):5.1f} / {fr.max():5.1f}; gap {gown:5.0f}")
+        names = {"vectors": "vectors only", "default": "default objects", "all": "all 13 objects"}
+        row = f"{'pyvistaqt' if viewport == 'qt' else viewport}, {names.get(objects, objects)}"
+        row += "" if drag else ", full detail (not dragging)"
+        md.append(f"| {row} | {np.median(u):.1f} / {np.percentile(u, 90):.1f} / {u.max():.1f} "
+                  f"| {comp:.1f}, {rend:.1f}, {nums:.1f}, {np.median(lp):.1f} "
+                  f"| {np.median(fr):.1f} / {fr.max():.1f} | {gown:.0f} |")
         if drag:
             worst[viewport] = max(worst.get(viewport, 0.0), float(np.median(u)))
     for viewport, w in worst.items():
         print(f"{viewport}: worst median update while dragging {w:.1f} ms (target <= 50 ms)")
+    if markdown:
+        print("\n" + "\n".join(md))
     print(f"load average at the end {' '.join(f'{x:.1f}' for x in os.getloadavg())}")
     return 0
 
@@ -566,6 +576,7 @@ def main(argv=None) -> int:
                          "their CPU, garbage collections, machine stalls)")
     ap.add_argument("--lab-objects", default="",
                     help="comma-separated rows for --lab: vectors, default, all, all-drag, all-static (default: all)")
+    ap.add_argument("--markdown", action="store_true", help="for --lab: end with a Markdown table")
     ap.add_argument("--mesh", type=Path, help="open this mesh instead (report the blocks of opening it)")
     ap.add_argument("--subdivide", type=int, default=0, help="midpoint-subdivide --mesh this many times first")
     ap.add_argument("--repeat", type=int, default=3, help="--mesh: how many times to open it")
@@ -574,7 +585,7 @@ def main(argv=None) -> int:
         return bench_lab(args.lab_steps, presets=args.lab_presets.split(",") if args.lab_presets else None,
                          rounds=args.lab_rounds, viewports=tuple(args.lab_viewports.split(",")),
                          objects=tuple(args.lab_objects.split(",")) if args.lab_objects else None,
-                         trace=args.lab_trace)
+                         trace=args.lab_trace, markdown=args.markdown)
     if args.mesh is not None:
         path = args.mesh
         if args.subdivide:

@@ -78,6 +78,7 @@ def test_make_it_normal(lab, qtbot, version):
     assert np.allclose(lab.tip_widgets[2].GetCenter(), lab.state.a[2] + lab.state.e[2])
 
 
+@pytest.mark.slow
 def test_every_preset_renders(lab, qtbot, tmp_path):
     lab.set_visible(core_lab.OBJECT_KEYS)
     for name in core_lab.PRESET_NAMES:

@@ -44,6 +44,7 @@ def test_view_screenshot(display, tmp_path):
     assert len(np.unique(arr.reshape(-1, 3), axis=0)) > 200
 
 
+@pytest.mark.slow  # one app process per case
 @pytest.mark.parametrize("args, words", [
     (["view", "missing.obj", "--screenshot", "x.png"], "missing.obj: no such file"),
     (["view", "BAD", "--screenshot", "x.png"], "no such file"),
