@@ -1,4 +1,4 @@
-"""Screenshots of the face lab (README, docs/screenshots/lab_*.png) and a set to review by eye.
+"""Screenshots of the face lab (docs/screenshots/lab_*.png: README, docs/app.md) and a set to review.
 
 Usage (needs a display; headless: ``xvfb-run -a -s "-screen 0 1920x1200x24" python scripts/lab_screenshots.py``):
 
@@ -13,11 +13,8 @@ tour step, to DIR.
 from __future__ import annotations
 
 import argparse
-import sys
 import time
 from pathlib import Path
-
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 
 def main(argv=None) -> int:

@@ -25,6 +25,7 @@ def display():
     return os.environ["DISPLAY"]
 
 
+@pytest.mark.slow
 def test_view_screenshot(display, tmp_path):
     from qtpy.QtGui import QImage
 
@@ -43,6 +44,7 @@ def test_view_screenshot(display, tmp_path):
     assert len(np.unique(arr.reshape(-1, 3), axis=0)) > 200
 
 
+@pytest.mark.slow  # one app process per case
 @pytest.mark.parametrize("args, words", [
     (["view", "missing.obj", "--screenshot", "x.png"], "missing.obj: no such file"),
     (["view", "BAD", "--screenshot", "x.png"], "no such file"),
@@ -58,6 +60,7 @@ def test_view_bad_input_exit_2(display, tmp_path, args, words):
     assert len(lines) == 1 and words in lines[0] and "Traceback" not in r.stderr
 
 
+@pytest.mark.slow
 def test_view_unreadable_mesh_exit_2(display, tmp_path):
     bad = tmp_path / "bad.obj"
     bad.write_text("v 0 0 0\nf 1 2 3\n")

@@ -48,6 +48,7 @@ def _diff(a, b) -> float:
     return float(np.mean(np.any(np.abs(a.astype(int) - b.astype(int)) > 24, axis=-1)))
 
 
+@pytest.mark.slow
 def test_session_roundtrip_pixel_for_pixel(qtbot, window, qsettings, torus_obj, tmp_path):
     from congviz.scene.session import read_session, render_session
 
@@ -91,6 +92,7 @@ def test_session_roundtrip_pixel_for_pixel(qtbot, window, qsettings, torus_obj, 
     win2.close()
 
 
+@pytest.mark.slow
 def test_changed_mesh_opens_with_warning(qtbot, window, qsettings, torus_obj, tmp_path, dialogs):
     window.open_path(torus_obj)
     wait_analysis(qtbot, window)
@@ -145,7 +147,7 @@ def test_bad_session_files(tmp_path, text, words):
      "zoom"),
 ])
 def test_unknown_session_keys_are_rejected(tmp_path, where, patch, key):
-    """A misspelt key is an error naming it (one line), not silently dropped (issue 13)."""
+    """A misspelt key is an error naming it (one line), not silently dropped."""
     from congviz.scene.session import SessionError, read_session
 
     p = tmp_path / "typo.json"
@@ -157,8 +159,8 @@ def test_unknown_session_keys_are_rejected(tmp_path, where, patch, key):
 
 
 def test_old_valid_sessions_still_load(tmp_path):
-    """Sessions written before the strict schema (a version-1 file with only some sections, the
-    settings of session 2 without patch/exact_normality) still load, with the defaults filled in."""
+    """Older valid session files (a version-1 file with only some sections, settings without
+    patch/exact_normality) still load, with the defaults filled in."""
     from congviz.core.analysis import AnalysisSettings
     from congviz.scene.session import read_session
 
@@ -208,6 +210,7 @@ def test_camera_copy_paste_and_export_lines(qtbot, window, torus_obj, tmp_path, 
     assert back.n_lines == window.lines.n_lines or back.n_cells > 0
 
 
+@pytest.mark.slow
 def test_view_session_cli(tmp_path, qtbot, window, torus_obj):
     if not os.environ.get("DISPLAY"):
         pytest.skip("no DISPLAY (pytest-xvfb not active)")

@@ -2,7 +2,7 @@
 old file intact, no temporary file behind, and a one-line message naming the target and the reason.
 
 The app's writers (File ▸ Save results / Export / Save session, ``view --screenshot``) are tested in
-``tests/app/test_reliability.py``; here the core and scene writers and the CLI commands.
+``tests/app/test_errors.py``; here the core and scene writers and the CLI commands.
 """
 
 from __future__ import annotations
@@ -17,9 +17,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from faults import assert_untouched
 
 from congviz.core.atomic import OutputError, atomic_write, atomic_write_bytes, atomic_write_text
-from tests.faults import assert_untouched
 
 ROOT = Path(__file__).resolve().parents[2]
 TORUS = str(ROOT / "assets" / "torus.obj")
@@ -147,6 +147,7 @@ def test_writer_exception_and_empty_output(tmp_path):
     (["render", TORUS, "--size", "64x48", "--out"], "r.png"),
     (["noise", TORUS, "--vertex", "0.1", "--out"], "n.obj"),
 ])
+@pytest.mark.slow
 def test_cli_output_failure_is_one_line_exit_2(tmp_path, capsys, write_fault, fault, argv, name):
     from congviz.cli import main
 
@@ -170,6 +171,7 @@ def _limit_file_size():  # child process: a real OS write failure, no injection
     (["lines", TORUS, "--kind", "principal", "--out"], "l.vtp"),
     (["analyze", TORUS, "--out"], "r.npz"),
 ])
+@pytest.mark.slow
 def test_real_write_failure_in_a_subprocess(tmp_path, args, name):
     """Under ``RLIMIT_FSIZE`` the kernel refuses to grow any file past 2 kB (``EFBIG``), as a full
     disk refuses (``ENOSPC``): the VTK writer path must not crash, the old file must survive."""
