@@ -44,9 +44,10 @@ from congviz.app.settings import SettingsStore, default_settings_path
 from congviz.app.sources import Source, default_sample, file_source
 from congviz.app.viewport import Viewport
 from congviz.app.worker import JobQueue
-from congviz.core.analysis import AnalysisError, AnalysisSettings, denoise_settings, tradeoff_text
+from congviz.core.analysis import AnalysisError, AnalysisSettings, denoise_settings
 from congviz.core.io import SUPPORTED_EXTENSIONS
 from congviz.core.optimize import Progress
+from congviz.core.report import report_lines
 from congviz.scene.mesh import (
     MAX_RANGE,
     QUANTITIES,
@@ -443,17 +444,7 @@ class MainWindow(FileActions, QMainWindow):
 
     @staticmethod
     def _run_text(a) -> str:
-        s = a.settings
-        if s.method != "congruence":
-            return f"{s.method}: {a.seconds:.2f} s"
-        its = f"{a.iterations} iteration" + ("" if a.iterations == 1 else "s")
-        text = f"v{s.normality}: c = {a.residual_c:.3e}, n = {a.residual_n:.3e}, {its}, {a.seconds:.2f} s"
-        if not a.converged:
-            text += " (not converged)"
-        text += "\n" + tradeoff_text(analysis_summary(a))
-        d = a.displacement_stats()
-        if d is not None:
-            text += f"\nvertices moved: max {d['max_edge']:.3f}, RMS {d['rms_edge']:.3f} edge lengths"
+        text = "\n".join(report_lines(analysis_summary(a)))
         if a.warnings:
             text += "\n" + "\n".join(a.warnings)
         return text

@@ -8,8 +8,8 @@ from congviz.cli._common import add_analysis_options, check_out, run_analysis
 
 
 def cmd_analyze(args) -> int:
-    from congviz.core.analysis import tradeoff_text
     from congviz.core.export import OUTPUT_SUFFIXES, write_result
+    from congviz.core.report import report_lines
 
     out = check_out(args.out, OUTPUT_SUFFIXES)
     result = run_analysis(args)
@@ -20,21 +20,17 @@ def cmd_analyze(args) -> int:
         print(json.dumps(s, indent=None))
     elif not args.quiet:
         print(f"{s['mesh']}: {s['faces']} faces, {s['vertices']} vertices, d.o.f. 2χ−b = {s['dof']}")
-        if result.settings.method == "congruence":
-            print(f"normality v{s['normality']}: c = {s['residual_c']:.3e}, n = {s['residual_n']:.3e}, "
-                  f"{s['iterations']} iteration{'' if s['iterations'] == 1 else 's'}, {s['seconds']:.2f} s"
-                  + ("" if s["converged"] else " (not converged)"))
-            print(tradeoff_text(s))
-        else:
-            print(f"method {result.settings.method}: {s['seconds']:.2f} s")
-        d = s["displacement"]
-        if d is not None:
-            print(f"vertices moved: max {d['max']:.4g}, RMS {d['rms']:.4g} (file units; "
-                  f"{d['max_edge']:.3f} / {d['rms_edge']:.3f} mean edge lengths)")
-        print(f"beta: max {s['beta_max']:.3f}°, mean {s['beta_mean']:.3f}°, median {s['beta_median']:.3f}°")
+        for line in report_lines(s):
+            print(line)
+
+        def g(x, f):
+            return "–" if x is None else format(x, f)
+
+        print(f"beta: max {g(s['beta_max'], '.3f')}°, mean {g(s['beta_mean'], '.3f')}°, "
+              f"median {g(s['beta_median'], '.3f')}°")
         for q in ("H", "K"):
             st = s[q]
-            print(f"{q}: min {st['min']:.6g}, max {st['max']:.6g}, mean {st['mean']:.6g}")
+            print(f"{q}: min {g(st['min'], '.6g')}, max {g(st['max'], '.6g')}, mean {g(st['mean'], '.6g')}")
         if out is not None:
             print(f"wrote {out}")
     return 0

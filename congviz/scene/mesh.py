@@ -19,9 +19,8 @@ import pyvista as pv
 
 from congviz.core.curvature import ROUNDOFF, roundoff_threshold, without_roundoff  # noqa: F401 (re-exported)
 from congviz.core.mesh import TriMesh
+from congviz.core.result import QUANTITIES  # noqa: F401  (the face quantities, in menu order)
 
-#: Quantities shown on the faces, in menu order.
-QUANTITIES = ("H", "K", "k1", "k2", "beta", "residual", "asymmetry")
 #: Quantities with a meaningful sign: shown with a diverging map and a range symmetric about 0.
 SIGNED = frozenset({"H", "K", "k1", "k2", "residual"})
 DIVERGING_CMAPS = ("coolwarm", "RdBu_r", "seismic", "PuOr_r", "bwr")
