@@ -63,6 +63,18 @@ class Surface:
             g = np.stack([-c * x[:, 0], c * x[:, 1], np.ones(N)], axis=1)
             H[:, 0, 0] = -c
             H[:, 1, 1] = c
+        elif self.kind == "blobby":
+            # F = T − Σ exp(−|x − c_i|² / s²): a union of Gaussian blobs, F < 0 inside
+            T, s = self.params[0], self.params[1]
+            centers = np.asarray(self.params[2:], dtype=float).reshape(-1, 3)
+            f = np.full(N, float(T))
+            g = np.zeros((N, 3))
+            for c in centers:  # a handful of blobs: the loop is over blobs, vectorised over points
+                d = x - c
+                w = np.exp(-np.einsum("ij,ij->i", d, d) / s**2)
+                f -= w
+                g += (2.0 / s**2) * w[:, None] * d
+                H += w[:, None, None] * ((2.0 / s**2) * np.eye(3) - (4.0 / s**4) * np.einsum("ni,nj->nij", d, d))
         elif self.kind == "plane":
             f = x[:, 2].copy()
             g = np.tile([0.0, 0.0, 1.0], (N, 1))
@@ -96,6 +108,35 @@ class Surface:
         K = -np.linalg.det(B) / gn**4
         return H, K
 
+    def principal_curvatures(self, x: np.ndarray):
+        """``(k1, k2)``, ``k1 ≥ k2``, with ``k1 + k2 = 2H`` and ``k1 k2 = K`` (paper's signs)."""
+        H, K = self.curvature(x)
+        d = np.sqrt(np.maximum(H * H - K, 0.0))
+        return H + d, H - d
+
+    def values(self, x: np.ndarray, chunk: int = 1 << 16) -> np.ndarray:
+        """``F(x)`` alone, in chunks of points (for sampling a grid without the N×3×3 Hessians at once)."""
+        x = np.asarray(x, dtype=np.float64).reshape(-1, 3)
+        return np.concatenate([self.value_grad_hess(x[i:i + chunk])[0] for i in range(0, len(x), chunk)] or
+                              [np.zeros(0)])
+
+    def bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """An axis-aligned box ``(lo, hi)`` that contains the closed surface (sphere, ellipsoid, torus, blobby)."""
+        if self.kind in ("sphere", "ellipsoid"):
+            hi = np.asarray(self.params, dtype=float)
+        elif self.kind == "torus":
+            R, r = self.params
+            hi = np.array([R + r, R + r, r], dtype=float)
+        elif self.kind == "blobby":
+            T, s = self.params[0], self.params[1]
+            centers = np.asarray(self.params[2:], dtype=float).reshape(-1, 3)
+            # outside radius √(ln(n/T)) s of every centre, Σ w < T: F > 0
+            reach = s * np.sqrt(np.log(len(centers) / T))
+            return centers.min(axis=0) - reach, centers.max(axis=0) + reach
+        else:
+            raise ValueError(f"{self.kind} is not a closed surface")
+        return -hi, hi
+
 def sphere(radius: float = 1.0) -> Surface:
     return Surface("sphere", "sphere", (radius, radius, radius))
 
@@ -106,6 +147,16 @@ def ellipsoid(a: float = 1.0, b: float = 0.75, c: float = 0.5) -> Surface:
 
 def torus(R: float = 1.0, r: float = 0.4) -> Surface:
     return Surface("torus", "torus", (R, r))
+
+
+def blobby() -> Surface:
+    """Four Gaussian blobs in a bent chain: a non-convex closed surface with K < 0 at its waists.
+
+    ``F = T − Σ exp(−|x − c_i|² / s²)`` with ``s = 0.5``, ``T = 0.4``; the gradient does not vanish on
+    ``F = 0`` (the waists stay open), and it points outward.
+    """
+    centers = ((-1.0, 0.0, 0.0), (0.0, 0.0, 0.0), (0.7, 0.7, 0.0), (0.7, 0.7, 1.0))
+    return Surface("blobby", "blobby", (0.4, 0.5) + tuple(c for p in centers for c in p))
 
 
 def cylinder(r: float = 1.0) -> Surface:
@@ -211,6 +262,63 @@ def _orient_like(mesh: TriMesh, surf: Surface) -> TriMesh:
     f = mesh.faces.copy()
     f[flip] = f[flip][:, ::-1]
     return TriMesh(mesh.vertices, f, name=mesh.name)
+
+
+def marching_cubes_mesh(surf: Surface, resolution: int = 48, *, project: bool = True,
+                        offset: float = 0.37) -> tuple[TriMesh, list[str]]:
+    """Mesh a closed implicit surface with ``skimage.measure.marching_cubes``; outward winding.
+
+    Parameters
+    ----------
+    surf : Surface
+        A closed surface (:meth:`Surface.bounds`).
+    resolution : int
+        Grid cells along the longest side of the bounding box (the face count grows as its square).
+    project : bool
+        Move the vertices onto ``F = 0`` (:meth:`Surface.project`); marching cubes puts them on the
+        grid edges by linear interpolation of ``F``, off the surface by ``O(h²)``.
+    offset : float
+        Shift of the grid against the box, in cells, so that the grid is not symmetric about the
+        surface's centre (a level set of scanned or modelled data has no reason to be).
+
+    Returns
+    -------
+    mesh : TriMesh
+        Through :func:`congviz.core.io.repair.repair_mesh`, as the loader would treat the same mesh in
+        a file: the zero-area triangles that marching cubes emits where the surface passes through a
+        grid vertex are removed and the vertices they leave unused dropped.
+    repairs : list of str
+        The loader's announcements of those repairs.
+    """
+    from skimage.measure import marching_cubes
+
+    from congviz.core.io.repair import repair_mesh
+
+    lo, hi = surf.bounds()
+    h = float(np.max(hi - lo)) / int(resolution)
+    start = lo - (1.0 + offset) * h  # one cell of margin outside the box, so the level set is closed
+    n = np.ceil((hi - start) / h).astype(int) + 2
+    axes = [start[i] + h * np.arange(n[i]) for i in range(3)]
+    X = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)
+    values = surf.values(X).reshape(tuple(n))
+    v, f, _, _ = marching_cubes(values, level=0.0, spacing=(h, h, h))
+    v = v + start
+    if project:
+        v = surf.project(v)
+    c = v[f]
+    cross = np.cross(c[:, 1] - c[:, 0], c[:, 2] - c[:, 0])
+    if np.einsum("ij,ij->", surf.normal(c.mean(axis=1)), cross) < 0:  # one consistent winding: flip it whole
+        f = f[:, ::-1]
+    name = f"mc-{surf.name}{int(resolution)}"
+    mesh, repairs = repair_mesh(v, f, name=name)
+    return mesh, repairs
+
+
+def marching_cubes_resolution(surf: Surface, n_faces: int) -> int:
+    """The grid resolution whose :func:`marching_cubes_mesh` has about ``n_faces`` faces (faces ∝ resolution²)."""
+    probe = 24
+    m, _ = marching_cubes_mesh(surf, probe, project=False)
+    return max(4, int(round(probe * np.sqrt(n_faces / m.n_faces))))
 
 
 def relative_rms_error(estimate: np.ndarray, truth: np.ndarray, mask=None) -> float:
