@@ -342,22 +342,8 @@ def text(rows: list[dict], s: dict) -> str:
     return "\n".join(out + [""] + _summary_lines(s))
 
 
-def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("paths", nargs="+", metavar="DIR_OR_FILE")
-    fmt = ap.add_mutually_exclusive_group()
-    fmt.add_argument("--markdown", action="store_true", help="a Markdown table (and summary) on stdout")
-    fmt.add_argument("--json", action="store_true", help="one JSON object {rows, summary, load} on stdout")
-    ap.add_argument("--repeat", type=int, default=1, help="timed runs per mesh, congviz and libigl alternating")
-    ap.add_argument("--timeout", type=float, default=900.0, help="seconds per process")
-    ap.add_argument("--single-run", action="store_true",
-                    help="time the run that writes the arrays (one default process per mesh instead of two)")
-    ap.add_argument("--no-libigl", action="store_true")
-    args = ap.parse_args(argv)
-    files = mesh_files(args.paths)
-    if not files:
-        print(f"corpus.py: no mesh files ({', '.join(MESH_SUFFIXES)}) in {' '.join(args.paths)}", file=sys.stderr)
-        return 2
+def run(files: list[Path], args) -> tuple[list[dict], dict]:
+    """Measure every file (progress on stderr); the rows and the load average before and after."""
     load_before = os.getloadavg()[0]
     print(f"# {len(files)} meshes, load average {load_before:.2f}", file=sys.stderr, flush=True)
     rows = []
@@ -367,8 +353,38 @@ def main(argv=None) -> int:
         rows.append(r)
         note = r["error"] if "error" in r else f"{r['seconds']:.2f} s, ratio {_g(r.get('ratio'), '.2f')}"
         print(f"# [{k}/{len(files)}] {p.name}: {note} (load {os.getloadavg()[0]:.2f})", file=sys.stderr, flush=True)
+    return rows, {"before": load_before, "after": os.getloadavg()[0]}
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("paths", nargs="*", metavar="DIR_OR_FILE")
+    ap.add_argument("--load", type=Path, metavar="RUN.json",
+                    help="print the table of an earlier run's --json output instead of measuring")
+    fmt = ap.add_mutually_exclusive_group()
+    fmt.add_argument("--markdown", action="store_true", help="a Markdown table (and summary) on stdout")
+    fmt.add_argument("--json", action="store_true", help="one JSON object {rows, summary, load} on stdout")
+    ap.add_argument("--repeat", type=int, default=1, help="timed runs per mesh, congviz and libigl alternating")
+    ap.add_argument("--timeout", type=float, default=900.0, help="seconds per process")
+    ap.add_argument("--single-run", action="store_true",
+                    help="time the run that writes the arrays (one default process per mesh instead of two)")
+    ap.add_argument("--no-libigl", action="store_true")
+    args = ap.parse_args(argv)
+    if args.load is not None:
+        try:
+            saved = json.loads(args.load.read_text())
+            rows, load = saved["rows"], saved["load_average_1min"]
+        except (OSError, ValueError, KeyError) as e:
+            print(f"corpus.py: {args.load}: not the --json output of a corpus run ({e})", file=sys.stderr)
+            return 2
+    else:
+        files = mesh_files(args.paths)
+        if not files:
+            print(f"corpus.py: no mesh files ({', '.join(MESH_SUFFIXES)}) in {' '.join(args.paths) or '(none given)'}",
+                  file=sys.stderr)
+            return 2
+        rows, load = run(files, args)
     s = summarize(rows)
-    load = {"before": load_before, "after": os.getloadavg()[0]}
     if args.json:
         print(json.dumps({"rows": rows, "summary": s, "load_average_1min": load}, indent=1))
     elif args.markdown:

@@ -2,6 +2,7 @@
 
     python scripts/accuracy.py [--noise 0,0.1,0.3] [--surfaces sphere,...] [--markdown] [--moving]
                                [--moving-weights denoise]
+    python scripts/accuracy.py --family marching-cubes [--sizes 5000,20000,80000] [--markdown]
 
 Surfaces: sphere (5k faces), ellipsoid (1, .75, .5) (5k), torus (1, .4) (9.8k, a 70×70 grid), and
 the irregular triangulations of :mod:`congviz.core.surfaces` (random points: ellipsoid 2500 points
@@ -18,6 +19,14 @@ unoptimised area-weighted and jet-fit normals, jet fit and normal cycles average
 ``principal_curvature`` (averaged to faces; sign aligned), and with ``--moving`` the joint
 vertex/normal optimisation (``--moving-weights``: its weights as for the CLI's ``--weights``, e.g.
 ``paper`` or ``denoise,proximity=0.5``; several sets separated by ``;``).
+
+``--family marching-cubes``: instead, the marching-cubes meshes of
+:func:`congviz.core.surfaces.marching_cubes_mesh` (a regular grid cut into slivers and near-degenerate
+triangles, valence 3-9, vertices projected onto the surface) of the sphere, the ellipsoid, the torus
+and the non-convex blobby surface, each at about ``--sizes`` faces (default 5k, 20k, 80k), noise 0 and
+0.1 mean edge lengths, methods default, jet and libigl (``--methods`` picks others). One row per
+mesh, the H / K errors per method and noise, and the default's H error over the jet fit's and over
+the better of the jet fit and libigl (what the default should stay at or below: 1 and 2).
 """
 
 from __future__ import annotations
@@ -47,6 +56,11 @@ SURFACES = [
     ("irregular ellipsoid", lambda: S.irregular_ellipsoid_mesh(2500), S.ellipsoid()),
     ("irregular torus", lambda: S.irregular_torus_mesh(3000), S.torus()),
 ]
+
+
+#: The marching-cubes family: the closed analytic surfaces, meshed at about each of ``--sizes`` faces.
+MC_SURFACES = [("sphere", S.sphere()), ("ellipsoid", S.ellipsoid()), ("torus", S.torus()), ("blobby", S.blobby())]
+MC_METHODS = ("default", "jet", "libigl")
 
 
 def _igl_face(mesh: TriMesh):
@@ -109,37 +123,98 @@ def methods(mesh: TriMesh, moving: bool, moving_weights=("",), only=None):
     return out
 
 
+def _noisy(base: TriMesh, sigma: float, seed: int, name: str) -> TriMesh:
+    rng = np.random.default_rng(seed)
+    v = base.vertices + sigma * base.mean_edge_length * rng.standard_normal(base.vertices.shape)
+    return TriMesh(v, base.faces, name=name)
+
+
+def _errors(res, mesh, surf) -> tuple[float, float]:
+    H, K = res[0], res[1]
+    m_eval = res[2] if len(res) > 2 else mesh
+    Ht, Kt = surf.curvature(surf.project(m_eval.face_barycenters))
+    return 100 * S.relative_rms_error(H, Ht), 100 * S.relative_rms_error(K, Kt)
+
+
+def marching_cubes_main(args) -> int:
+    """The marching-cubes family (see the module docstring): one row per mesh, columns per method and noise."""
+    noises = [float(x) for x in (args.noise or "0,0.1").split(",")]
+    sizes = [int(float(x)) for x in args.sizes.split(",")]
+    only = [x.strip() for x in args.methods.split(",") if x.strip()] or list(MC_METHODS)
+    chosen = [x.strip() for x in args.surfaces.split(",")] if args.surfaces else [n for n, _ in MC_SURFACES]
+    rows = []
+    for sname, surf in [t for t in MC_SURFACES if t[0] in chosen]:
+        for size in sizes:
+            base, _ = S.marching_cubes_mesh(surf, S.marching_cubes_resolution(surf, size))
+            row = {"surface": sname, "faces": base.n_faces, "cells": {}}
+            for sigma in noises:
+                mesh = _noisy(base, sigma, 0, f"mc {sname}")
+                for mname, res in methods(mesh, False, only=only).items():
+                    row["cells"][(mname, sigma)] = _errors(res, mesh, surf)
+                print(f"# done mc {sname} {base.n_faces} faces noise {sigma}", file=sys.stderr, flush=True)
+            rows.append(row)
+    names = [m for m in only if any((m, noises[0]) in r["cells"] for r in rows)]
+
+    def ratio(r, sigma, against):
+        d = r["cells"].get(("default", sigma))
+        others = [r["cells"][(m, sigma)][0] for m in against if (m, sigma) in r["cells"]]
+        return "-" if d is None or not others else f"{d[0] / min(others):.2f}"
+
+    head = ["surface", "faces"] + [f"{m} ({s:g})" for s in noises for m in names]
+    head += [f"H default/jet ({s:g})" for s in noises] + [f"H default/best ({s:g})" for s in noises]
+    table = []
+    for r in rows:
+        cells = [r["surface"], str(r["faces"])]
+        cells += [("{:.3g} / {:.3g}".format(*r["cells"][(m, s)]) if (m, s) in r["cells"] else "-")
+                  for s in noises for m in names]
+        cells += [ratio(r, s, ["jet"]) for s in noises] + [ratio(r, s, ["jet", "libigl"]) for s in noises]
+        table.append(cells)
+    if args.markdown:
+        print("Marching-cubes meshes (vertices on the surface): H / K relative RMS error (%), vertex noise in mean "
+              "edge lengths in brackets; best = the better of jet and libigl.\n")
+        print("| " + " | ".join(head) + " |")
+        print("|" + "---|" * len(head))
+        for cells in table:
+            print("| " + " | ".join(cells) + " |")
+    else:
+        width = [max(len(c[i]) for c in [head] + table) for i in range(len(head))]
+        for cells in [head] + table:
+            print("  ".join(c.ljust(w) for c, w in zip(cells, width, strict=True)))
+    return 0
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--noise", default="0,0.1,0.3")
+    ap.add_argument("--family", choices=("standard", "marching-cubes"), default="standard",
+                    help="the standard surfaces (default) or the marching-cubes meshes")
+    ap.add_argument("--sizes", default="5000,20000,80000", help="marching cubes: approximate face counts")
+    ap.add_argument("--noise", default=None, help="noise levels (default 0,0.1,0.3; marching cubes 0,0.1)")
     ap.add_argument("--markdown", action="store_true")
     ap.add_argument("--methods", default="", help="comma-separated subset of the rows (default all): "
                     + ", ".join(METHODS))
-    ap.add_argument("--surfaces", default=",".join(n for n, _, _ in SURFACES),
-                    help="comma-separated subset of: " + ", ".join(n for n, _, _ in SURFACES))
+    ap.add_argument("--surfaces", default="",
+                    help="comma-separated subset of: " + ", ".join(n for n, _, _ in SURFACES)
+                    + "; with --family marching-cubes: " + ", ".join(n for n, _ in MC_SURFACES))
     ap.add_argument("--moving", action="store_true")
     ap.add_argument("--moving-weights", default="", metavar="[PRESET,]NAME=VALUE,...[;...]",
                     help="weights of the moving-vertex runs (implies --moving); ';' separates several runs")
     args = ap.parse_args(argv)
-    noises = [float(x) for x in args.noise.split(",")]
+    if args.family == "marching-cubes":
+        return marching_cubes_main(args)
+    noises = [float(x) for x in (args.noise or "0,0.1,0.3").split(",")]
     moving_weights = tuple(s.strip() for s in args.moving_weights.split(";")) if args.moving_weights else ("",)
     moving = args.moving or bool(args.moving_weights)
     table: dict[tuple[str, str], list[str]] = {}
     order: list[str] = []
-    chosen = [x.strip() for x in args.surfaces.split(",")]
+    chosen = [x.strip() for x in args.surfaces.split(",")] if args.surfaces else [n for n, _, _ in SURFACES]
     surfaces = [t for t in SURFACES if t[0] in chosen]
     for sname, make, surf in surfaces:
         base = make()
         for sigma in noises:
-            rng = np.random.default_rng(NOISE_SEEDS.get(sname, 0))
-            v = base.vertices + sigma * base.mean_edge_length * rng.standard_normal(base.vertices.shape)
-            mesh = TriMesh(v, base.faces, name=sname)
+            mesh = _noisy(base, sigma, NOISE_SEEDS.get(sname, 0), sname)
             only = [x.strip() for x in args.methods.split(",") if x.strip()]
             for mname, res in methods(mesh, moving, moving_weights, only).items():
-                H, K = res[0], res[1]
-                m_eval = res[2] if len(res) > 2 else mesh
-                Ht, Kt = surf.curvature(surf.project(m_eval.face_barycenters))
-                cell = f"{100 * S.relative_rms_error(H, Ht):.3g} / {100 * S.relative_rms_error(K, Kt):.3g}"
+                cell = "{:.3g} / {:.3g}".format(*_errors(res, mesh, surf))
                 table.setdefault((sname, mname), []).append(cell)
                 if mname not in order:
                     order.append(mname)

@@ -1,0 +1,70 @@
+"""The default run's safety on meshes it was not tuned on: every real model in the repository and a
+clean marching-cubes mesh of an analytic surface.
+
+On every mesh, default settings: no optimised normal turns by more than 90° from its initial normal
+(a flip is a wrong normal, not a trade-off), the Gauss-Newton run converges before the iteration cap,
+and every face of non-zero area has finite H, K, k1 and k2, or the run's warnings say how many do not.
+"""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from congviz.core import surfaces as S
+from congviz.core.analysis import analyze
+
+ASSETS = Path(__file__).resolve().parents[2] / "assets"
+REAL = [ASSETS / "bunny.obj"] + sorted((ASSETS / "real").glob("*.obj")) + sorted((ASSETS / "corpus").glob("*.obj"))
+GENERATED = ["marching-cubes blobby"]
+CASES = [p.name for p in REAL] + GENERATED
+
+_RESULTS: dict[str, object] = {}
+
+
+def _default_run(case: str):
+    """The default analysis of a case, computed once for the three tests."""
+    if case not in _RESULTS:
+        if case == "marching-cubes blobby":
+            surf = S.blobby()
+            mesh, _ = S.marching_cubes_mesh(surf, S.marching_cubes_resolution(surf, 8000))
+            _RESULTS[case] = analyze(mesh)
+        else:
+            _RESULTS[case] = analyze(next(p for p in REAL if p.name == case))
+    return _RESULTS[case]
+
+
+def test_the_cases_cover_the_real_models():
+    names = {p.name for p in REAL}
+    assert {"bunny.obj", "spot.obj", "fandisk.obj", "teapot.obj", "suzanne.obj", "beetle-alt.obj"} <= names
+    assert len(names) >= 9
+
+
+@pytest.mark.parametrize("case", CASES)
+def test_no_optimised_normal_turns_more_than_90_degrees(case):
+    r = _default_run(case)
+    turn = r.normal_turn
+    assert np.isfinite(turn).all(), f"{case}: {int((~np.isfinite(turn)).sum())} normals not finite"
+    over = int((turn > 90.0).sum())
+    assert over == 0, f"{case}: {over} of {turn.size} normals turned > 90° (max {turn.max():.1f}°)"
+
+
+@pytest.mark.parametrize("case", CASES)
+def test_the_default_run_converges_before_the_cap(case):
+    r = _default_run(case)
+    assert r.converged, f"{case}: not converged after {r.iterations} iterations (cap {r.settings.max_iterations})"
+    assert r.iterations < r.settings.max_iterations, f"{case}: {r.iterations} iterations, at the cap"
+
+
+@pytest.mark.parametrize("case", CASES)
+def test_every_face_of_nonzero_area_has_finite_curvatures_or_a_warning_counts_them(case):
+    r = _default_run(case)
+    finite = np.isfinite(r.H) & np.isfinite(r.K) & np.isfinite(r.k1) & np.isfinite(r.k2)
+    bad = int((~finite & (r.mesh.face_areas > 0)).sum())
+    if bad:
+        said = [w for w in r.warnings if re.search(rf"(?<![\d.]){bad}(?![\d.])", w)
+                and re.search(r"finite|NaN|undefined", w, re.IGNORECASE)]
+        assert said, f"{case}: {bad} faces of non-zero area without finite H, K, k1, k2, and no warning counts them"
