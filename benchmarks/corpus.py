@@ -8,8 +8,8 @@ named is one row. Each row comes from whole processes, as a user would run them:
 
 - ``congviz analyze MESH --json`` with the default settings, timed as a whole process (start-up,
   imports, load, analysis); its JSON summary gives the faces, the iterations and convergence, and
-  the noise decision: every summary field named ``noise*``, ``noisy``, ``treatment*``, the patch,
-  the regularisation μ and whether the boundary normals were free, whatever fields the rule has;
+  the noise decision: every summary field whose name has ``noise``, ``noisy`` or ``treatment`` in it,
+  the patch, the regularisation μ and whether the boundary normals were free, whatever the rule's fields;
 - the same with ``--out default.npz`` (untimed unless ``--single-run``: compressing the arrays costs
   up to a second on 50k faces) for the arrays: normal turn (degrees, initial to optimised normal,
   per vertex) mean / max and how many exceed 90°, the faces of non-zero area without finite H, K,
@@ -48,6 +48,9 @@ from pathlib import Path
 import numpy as np
 
 MESH_SUFFIXES = (".obj", ".ply", ".off", ".stl")
+#: Below this many faces the process start-up dominates the ratio to libigl: the summary's worst ratio
+#: is also given over the meshes at least this large (the speed target's range).
+LARGE_FACES = 10_000
 
 #: The libigl anchor: load + principal curvature, timed inside its own process (not its start-up).
 _IGL_SNIPPET = r"""
@@ -111,7 +114,7 @@ def noise_fields(summary: dict) -> dict:
     """The noise decision and its treatment, read generically from the summary's field names."""
     keep = ("patch", "regularization", "regularization_rule", "free_boundary")
     return {k: v for k, v in summary.items()
-            if k.startswith(("noise", "noisy", "treatment")) or "treatment" in k or k in keep}
+            if "noise" in k or "noisy" in k or "treatment" in k or k in keep}
 
 
 def components(faces: np.ndarray, n_vertices: int) -> int:
@@ -245,6 +248,8 @@ def summarize(rows: list[dict]) -> dict:
     rhos = [r["rho_jet"] for r in ok if r.get("rho_jet") is not None]
     ratios = [(r["ratio"], r["mesh"]) for r in ok if r.get("ratio") is not None]
     flagged = [r["mesh"] for r in ok if r["noise"].get("noisy")]
+    large = [(x, m) for (x, m), r in zip(ratios, [r for r in ok if r.get("ratio") is not None], strict=True)
+             if r["faces"] >= LARGE_FACES]
     return {
         "meshes": len(rows),
         "failed": [r["mesh"] for r in rows if "error" in r],
@@ -258,6 +263,8 @@ def summarize(rows: list[dict]) -> dict:
         "ratio_worst": max(ratios)[0] if ratios else None,
         "ratio_worst_mesh": max(ratios)[1] if ratios else None,
         "ratio_median": statistics.median(x for x, _ in ratios) if ratios else None,
+        "ratio_worst_large": max(large)[0] if large else None,
+        "ratio_worst_large_mesh": max(large)[1] if large else None,
     }
 
 
@@ -314,7 +321,9 @@ def _summary_lines(s: dict) -> list[str]:
         f"with non-finite faces: {names(s['with_nonfinite_faces'])}",
         f"ρ(H, jet H): min {_g(s['rho_min'], '.3f')}, mean {_g(s['rho_mean'], '.3f')}",
         f"ratio to load + libigl: median {_g(s['ratio_median'], '.2f')}, worst {_g(s['ratio_worst'], '.2f')}"
-        + (f" ({s['ratio_worst_mesh']})" if s["ratio_worst_mesh"] else ""),
+        + (f" ({s['ratio_worst_mesh']})" if s["ratio_worst_mesh"] else "")
+        + f"; worst at ≥ {LARGE_FACES // 1000}k faces {_g(s['ratio_worst_large'], '.2f')}"
+        + (f" ({s['ratio_worst_large_mesh']})" if s["ratio_worst_large_mesh"] else ""),
     ]
 
 

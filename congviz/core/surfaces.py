@@ -6,7 +6,10 @@ paper's convention (docs/conventions.md: a sphere of radius R has ``H = −1/R``
 
     H = (gᵀ ∇²F g − |g|² tr ∇²F) / (2 |g|³),   K = −det([[∇²F, g], [gᵀ, 0]]) / |g|⁴.
 
-The mesh builders produce faces wound counter-clockwise seen from the normal side.
+The mesh builders produce faces wound counter-clockwise seen from the normal side: parameter
+grids, random points (irregular triangulations), marching cubes of the closed surfaces
+(:func:`marching_cubes_mesh`, scikit-image), and CAD-like shapes without a smooth truth (rounded
+box, capped cylinder, unions of boxes, many small parts) of the kinds users open.
 """
 
 from __future__ import annotations
@@ -378,3 +381,118 @@ def irregular_torus_mesh(n_points: int = 3000, R: float = 1.0, r: float = 0.4, s
     u, v = uv[:, 0], uv[:, 1]
     verts = np.stack([(R + r * np.cos(v)) * np.cos(u), (R + r * np.cos(v)) * np.sin(u), r * np.sin(v)], axis=1)
     return _orient_like(TriMesh(verts, f, name=f"irregular-torus{len(f)}"), torus(R, r))
+
+
+# ------------------------------------------------------------- CAD-like shapes (no smooth truth)
+#: An L-bracket with a step and a post, as unit cells of :func:`voxel_union`: flat faces and convex
+#: and concave 90° creases.
+BRACKET_CELLS = ((0, 0, 0), (1, 0, 0), (2, 0, 0), (3, 0, 0), (0, 0, 1), (0, 0, 2), (3, 0, 1), (0, 1, 0), (1, 1, 0))
+
+
+def _grid_cube(n: int) -> tuple[np.ndarray, np.ndarray]:
+    """The surface of ``[−1, 1]³`` as an ``n × n`` grid per side, two triangles per cell, outward, shared vertices."""
+    t = np.linspace(-1.0, 1.0, n + 1)
+    A, B = np.meshgrid(t, t, indexing="ij")
+    verts, faces = [], []
+    for axis in range(3):
+        for sign in (-1.0, 1.0):
+            p = np.zeros((n + 1, n + 1, 3))
+            u, w = (axis + 1) % 3, (axis + 2) % 3
+            p[..., axis], p[..., u], p[..., w] = sign, A, B
+            idx = np.arange((n + 1) ** 2).reshape(n + 1, n + 1) + sum(len(x) for x in verts)
+            a, b, c, d = idx[:-1, :-1], idx[1:, :-1], idx[1:, 1:], idx[:-1, 1:]
+            q = np.stack([a, b, c, a, c, d], -1).reshape(-1, 3)
+            faces.append(q if sign > 0 else q[:, ::-1])
+            verts.append(p.reshape(-1, 3))
+    v, f = np.concatenate(verts), np.concatenate(faces)
+    key = np.round(v * n).astype(np.int64)  # the sides share their border vertices: merge them
+    _, first, inv = np.unique(key, axis=0, return_index=True, return_inverse=True)
+    return v[first], inv.reshape(-1)[f]
+
+
+def rounded_box(half=(1.0, 0.7, 0.5), radius: float = 0.2, n: int = 12) -> TriMesh:
+    """A box with rounded edges and corners (the box ``half − radius`` swept by a ball), coarse grid."""
+    v, f = _grid_cube(n)
+    inner = np.asarray(half) - radius
+    x = v * np.asarray(half)
+    c = np.clip(x, -inner, inner)
+    d = x - c
+    norm = np.linalg.norm(d, axis=1, keepdims=True)
+    d = np.where(norm > 0, d / np.maximum(norm, 1e-300), 0.0)
+    return TriMesh(c + radius * d, f, name="cad-rounded-box")
+
+
+def capped_cylinder(sections: int = 24, radius: float = 0.5, height: float = 1.6) -> TriMesh:
+    """trimesh's cylinder: fan-triangulated caps, one strip of long thin triangles, 90° creases."""
+    import trimesh
+
+    m = trimesh.creation.cylinder(radius=radius, height=height, sections=sections)
+    return TriMesh(m.vertices, m.faces, name="cad-capped-cylinder")
+
+
+def voxel_union(cells, n: int = 2) -> TriMesh:
+    """The boundary of a union of unit cubes (a set of integer cells), each cube side an ``n × n`` grid."""
+    cells = {tuple(c) for c in cells}
+    v0, f0 = _grid_cube(n)
+    verts, faces = [], []
+    for c in cells:
+        for axis in range(3):
+            for sign in (-1, 1):
+                nb = list(c)
+                nb[axis] += sign
+                if tuple(nb) in cells:
+                    continue
+                keep = np.all(np.isclose(v0[f0][:, :, axis], sign), axis=1)
+                verts.append(0.5 * v0 + np.asarray(c, float) + 0.5)
+                faces.append(f0[keep] + sum(len(x) for x in verts[:-1]))
+    v, f = np.concatenate(verts), np.concatenate(faces)
+    key = np.round(v * 2 * n).astype(np.int64)
+    _, first, inv = np.unique(key, axis=0, return_index=True, return_inverse=True)
+    f = inv.reshape(-1)[f]
+    used, f = np.unique(f, return_inverse=True)  # the grid vertices of hidden sides are unused
+    return TriMesh(v[first][used], f.reshape(-1, 3), name="cad-voxel-union")
+
+
+def box_cylinder_level_set(resolution: int = 40) -> TriMesh:
+    """Marching cubes of ``min(box, cylinder)`` distances: a union with sharp creases, vertices where the grid cuts."""
+    from skimage.measure import marching_cubes
+
+    from congviz.core.io.repair import repair_mesh
+
+    h = 2.4 / resolution
+    axes = [np.arange(-1.2 - 0.37 * h, 1.2 + h, h)] * 3
+    X = np.stack(np.meshgrid(*axes, indexing="ij"), -1)
+    q = np.abs(X) - np.array([0.9, 0.5, 0.3])
+    box = np.linalg.norm(np.maximum(q, 0), axis=-1) + np.minimum(q.max(axis=-1), 0)
+    rho = np.hypot(X[..., 0] - 0.4, X[..., 2])
+    cyl = np.maximum(rho - 0.45, np.abs(X[..., 1]) - 0.9)
+    v, f, _, _ = marching_cubes(np.minimum(box, cyl), 0.0, spacing=(h, h, h))
+    v += axes[0][0]
+    mesh, _ = repair_mesh(v, f[:, ::-1] if _inward(v, f) else f, name="cad-box-cylinder-mc")
+    return mesh
+
+
+def _inward(v, f) -> bool:
+    """Negative signed volume: the winding of a closed mesh points inward."""
+    c = v[f]
+    return float(np.einsum("ij,ij->", c[:, 0], np.cross(c[:, 1], c[:, 2]))) < 0
+
+
+def small_parts(count: int = 15) -> TriMesh:
+    """``count`` small separate parts (icospheres, cylinders, capsules) in a row: ~60 faces each."""
+    import trimesh
+
+    parts = []
+    for k in range(count):
+        kind = k % 3
+        if kind == 0:
+            m = trimesh.creation.icosphere(subdivisions=1, radius=0.3)
+        elif kind == 1:
+            m = trimesh.creation.cylinder(radius=0.25, height=0.6, sections=10)
+        else:
+            m = trimesh.creation.capsule(height=0.4, radius=0.2, count=[6, 6])
+        parts.append((m.vertices + [k % 5, k // 5, 0.0], m.faces))
+    offs = np.cumsum([0] + [len(v) for v, _ in parts[:-1]])
+    v = np.concatenate([p[0] for p in parts])
+    f = np.concatenate([p[1] + o for p, o in zip(parts, offs, strict=True)])
+    return TriMesh(v, f, name="cad-small-parts")

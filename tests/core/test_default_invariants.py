@@ -1,5 +1,6 @@
-"""The default run's safety on meshes it was not tuned on: every real model in the repository and a
-clean marching-cubes mesh of an analytic surface.
+"""The default run's safety on meshes it was not tuned on: every real model in the repository, a
+clean marching-cubes mesh of an analytic surface, and generated meshes of the kinds users open
+(coarse grids and random points, CAD-like shapes, many small parts).
 
 On every mesh, default settings: no optimised normal turns by more than 90° from its initial normal
 (a flip is a wrong normal, not a trade-off), the Gauss-Newton run converges before the iteration cap,
@@ -19,8 +20,23 @@ from congviz.core.analysis import analyze
 
 ASSETS = Path(__file__).resolve().parents[2] / "assets"
 REAL = [ASSETS / "bunny.obj"] + sorted((ASSETS / "real").glob("*.obj")) + sorted((ASSETS / "corpus").glob("*.obj"))
-GENERATED = ["marching-cubes blobby"]
-CASES = [p.name for p in REAL] + GENERATED
+
+def _marching_cubes(surf, faces):
+    return S.marching_cubes_mesh(surf, S.marching_cubes_resolution(surf, faces))[0]
+
+
+#: Generated meshes: name → builder (as in benchmarks/make_corpus.py).
+GENERATED = {
+    "marching-cubes blobby 8k": lambda: _marching_cubes(S.blobby(), 8000),
+    "marching-cubes torus 5k": lambda: _marching_cubes(S.torus(), 5000),
+    "coarse torus grid 16x8": lambda: S.torus_mesh(16, 8),
+    "coarse random torus 150 points": lambda: S.irregular_torus_mesh(150, seed=150),
+    "coarse random ellipsoid 150 points": lambda: S.irregular_ellipsoid_mesh(150, seed=150),
+    "CAD-like voxel union": lambda: S.voxel_union(S.BRACKET_CELLS),
+    "CAD-like capped cylinder": S.capped_cylinder,
+    "15 small parts": S.small_parts,
+}
+CASES = [p.name for p in REAL] + list(GENERATED)
 
 _RESULTS: dict[str, object] = {}
 
@@ -28,12 +44,8 @@ _RESULTS: dict[str, object] = {}
 def _default_run(case: str):
     """The default analysis of a case, computed once for the three tests."""
     if case not in _RESULTS:
-        if case == "marching-cubes blobby":
-            surf = S.blobby()
-            mesh, _ = S.marching_cubes_mesh(surf, S.marching_cubes_resolution(surf, 8000))
-            _RESULTS[case] = analyze(mesh)
-        else:
-            _RESULTS[case] = analyze(next(p for p in REAL if p.name == case))
+        source = GENERATED[case]() if case in GENERATED else next(p for p in REAL if p.name == case)
+        _RESULTS[case] = analyze(source)
     return _RESULTS[case]
 
 

@@ -115,3 +115,26 @@ def test_degenerate_marching_cubes_triangles_are_repaired_as_the_loader_would():
     assert any("degenerate" in r for r in repairs), repairs
     assert mesh.face_areas.min() > 0
     assert mesh.n_vertices - mesh.edges.shape[0] + mesh.n_faces == 2
+
+
+def test_rounded_box_lies_on_the_rounded_box():
+    m = S.rounded_box(half=(1.0, 0.7, 0.5), radius=0.2)
+    d = np.linalg.norm(np.maximum(np.abs(m.vertices) - np.array([0.8, 0.5, 0.3]), 0.0), axis=1)
+    np.testing.assert_allclose(d, 0.2, atol=1e-12)
+
+
+@pytest.mark.parametrize("make,components", [
+    (S.rounded_box, 1), (S.capped_cylinder, 1), (lambda: S.voxel_union(S.BRACKET_CELLS), 1),
+    (S.box_cylinder_level_set, 1), (S.small_parts, 15)], ids=["rounded-box", "capped-cylinder", "voxel-union",
+                                                           "box-cylinder-mc", "small-parts"])
+def test_cad_like_shapes_are_closed_outward_manifolds(make, components):
+    from congviz.core.io.repair import repair_mesh
+
+    m = make()
+    repaired, repairs = repair_mesh(m.vertices, m.faces)
+    assert repaired.n_faces == m.n_faces and repaired.n_vertices == m.n_vertices
+    assert all("connected components" in r for r in repairs), repairs
+    assert m.n_vertices - m.edges.shape[0] + m.n_faces == 2 * components  # closed, genus-0 parts
+    c = m.face_corners
+    assert np.einsum("ij,ij->", c[:, 0], np.cross(c[:, 1], c[:, 2])) > 0  # outward
+    np.testing.assert_array_equal(repaired.faces, m.faces)  # the winding needed no fixing

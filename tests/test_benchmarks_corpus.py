@@ -1,0 +1,73 @@
+"""benchmarks/corpus.py and benchmarks/make_corpus.py: the corpus is generated and measured, a bad file is a row."""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _module(name: str):
+    spec = importlib.util.spec_from_file_location(name, ROOT / "benchmarks" / f"{name}.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+@pytest.fixture(scope="module")
+def corpus():
+    return _module("corpus")
+
+
+@pytest.fixture(scope="module")
+def make_corpus():
+    return _module("make_corpus")
+
+
+def test_generated_cad_shapes_load_as_closed_manifolds(make_corpus, tmp_path):
+    from congviz.core.io import load_mesh
+
+    paths = make_corpus.write(tmp_path, ["cad"])
+    assert {p.stem for p in paths} >= {"cad-rounded-box", "cad-capped-cylinder", "cad-small-parts"}
+    for p in paths:
+        m, warnings = load_mesh(p)
+        comps = 15 if p.stem == "cad-small-parts" else 1
+        assert m.n_vertices - m.edges.shape[0] + m.n_faces == 2 * comps, p.name  # closed, genus 0 parts
+        assert all("connected components" in w for w in warnings), (p.name, warnings)
+        assert not (tmp_path / f"{p.stem}.truth.json").exists()
+
+
+def test_corpus_rows_with_truth_and_a_failed_file(corpus, make_corpus, tmp_path):
+    from congviz.core import surfaces as S
+    from congviz.core.io.writers import write_obj
+
+    m = S.torus_mesh(16, 8)
+    write_obj(tmp_path / "t.obj", m.vertices, m.faces)
+    (tmp_path / "t.truth.json").write_text(json.dumps({"surface": {"name": "torus", "kind": "torus",
+                                                                   "params": [1.0, 0.4]}}))
+    (tmp_path / "broken.off").write_text("OFF\n3 1 0\n0 0 0\n1 0 0\n")  # truncated
+    rows, _ = corpus.run(corpus.mesh_files([str(tmp_path)]),
+                         type("A", (), {"repeat": 1, "timeout": 300, "single_run": True, "no_libigl": False}))
+    by = {r["mesh"]: r for r in rows}
+    assert set(by) == {"t.obj", "broken.off"}
+    assert "broken.off" in by["broken.off"]["error"] and "exit 2" in by["broken.off"]["error"]
+    t = by["t.obj"]
+    assert "error" not in t, t.get("error")
+    assert t["faces"] == 256 and t["components"] == 1 and t["nonfinite_faces"] == 0
+    assert "noisy" in t["noise"] and 0 <= t["turn_mean"] <= t["turn_max"]
+    assert -1 <= t["rho_jet"] <= 1 and t["seconds"] > 0 and t["ratio"] > 0
+    for key in ("error_default", "error_jet", "error_libigl"):
+        assert 0 < t[key]["H"] < 100 and 0 < t[key]["K"] < 100, (key, t[key])
+    s = corpus.summarize(rows)
+    assert s["failed"] == ["broken.off"] and s["meshes"] == 2
+    text = corpus.markdown(rows, s)
+    assert "| t.obj |" in text and "**failed**" in text and "| t.obj | torus |" in text
+
+
+def test_noise_fields_are_read_by_name(corpus):
+    s = {"noise_level": 0.1, "noisy": True, "noise_treatment": "rings", "patch": "ring3", "faces": 10, "H": {}}
+    assert set(corpus.noise_fields(s)) == {"noise_level", "noisy", "noise_treatment", "patch"}
