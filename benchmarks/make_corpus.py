@@ -7,8 +7,10 @@ Three families, each mesh an OBJ file; a mesh with an analytic truth also gets `
 
 - ``mc``: marching-cubes meshes (:func:`congviz.core.surfaces.marching_cubes_mesh`, vertices projected
   onto the surface) of the sphere, the ellipsoid (1, .75, .5), the torus (1, .4) and the non-convex
-  blobby surface at about 5k and 20k faces (``--large``: also 80k), and two with Gaussian vertex
-  noise of 0.1 mean edge lengths (the noise a noise rule should see);
+  blobby surface at about 5k and 20k faces (``--large``: also 80k), two with Gaussian vertex
+  noise of 0.1 mean edge lengths (the noise a noise rule should see), and ``-raw`` ones as level-set
+  and CT data come: the vertices where marching cubes puts them, by linear interpolation on the grid
+  edges, off the surface by O(h²) (smooth, correlated offsets: not noise);
 - ``coarse``: random points on the ellipsoid and the torus, 150, 400 and 1,600 points, triangulated
   (convex hull, periodic Delaunay), a coarse 16 × 8 torus grid, and the 1,600-point ellipsoid with
   0.1-edge noise;
@@ -51,6 +53,9 @@ def mc_family(large: bool = False):
             yield f"mc-{surf.name}-{n // 1000}k", mesh, surf
             if n == 20000 and surf.name in ("ellipsoid", "blobby"):
                 yield f"mc-{surf.name}-{n // 1000}k-noise0.1", _noisy(mesh, 0.1), surf
+            if n == 20000 or (n == 5000 and surf.name == "torus"):
+                raw, _ = S.marching_cubes_mesh(surf, S.marching_cubes_resolution(surf, n), project=False)
+                yield f"mc-{surf.name}-{n // 1000}k-raw", raw, surf
 
 
 def coarse_family():

@@ -2,7 +2,7 @@
 
     python scripts/accuracy.py [--noise 0,0.1,0.3] [--surfaces sphere,...] [--markdown] [--moving]
                                [--moving-weights denoise]
-    python scripts/accuracy.py --family marching-cubes [--sizes 5000,20000,80000] [--markdown]
+    python scripts/accuracy.py --family marching-cubes [--sizes 5000,20000,80000] [--raw] [--markdown]
 
 Surfaces: sphere (5k faces), ellipsoid (1, .75, .5) (5k), torus (1, .4) (9.8k, a 70×70 grid), and
 the irregular triangulations of :mod:`congviz.core.surfaces` (random points: ellipsoid 2500 points
@@ -26,7 +26,9 @@ triangles, valence 3-9, vertices projected onto the surface) of the sphere, the 
 and the non-convex blobby surface, each at about ``--sizes`` faces (default 5k, 20k, 80k), noise 0 and
 0.1 mean edge lengths, methods default, jet and libigl (``--methods`` picks others). One row per
 mesh, the H / K errors per method and noise, and the default's H error over the jet fit's and over
-the better of the jet fit and libigl (what the default should stay at or below: 1 and 2).
+the better of the jet fit and libigl (what the default should stay at or below: 1 and 2). ``--raw``
+adds the meshes with the vertices where marching cubes puts them (linear interpolation on the grid
+edges, off the surface by O(h²), as level-set and CT data come), rows ``NAME raw``.
 """
 
 from __future__ import annotations
@@ -143,16 +145,17 @@ def marching_cubes_main(args) -> int:
     only = [x.strip() for x in args.methods.split(",") if x.strip()] or list(MC_METHODS)
     chosen = [x.strip() for x in args.surfaces.split(",")] if args.surfaces else [n for n, _ in MC_SURFACES]
     rows = []
-    for sname, surf in [t for t in MC_SURFACES if t[0] in chosen]:
-        for size in sizes:
-            base, _ = S.marching_cubes_mesh(surf, S.marching_cubes_resolution(surf, size))
-            row = {"surface": sname, "faces": base.n_faces, "cells": {}}
-            for sigma in noises:
-                mesh = _noisy(base, sigma, 0, f"mc {sname}")
-                for mname, res in methods(mesh, False, only=only).items():
-                    row["cells"][(mname, sigma)] = _errors(res, mesh, surf)
-                print(f"# done mc {sname} {base.n_faces} faces noise {sigma}", file=sys.stderr, flush=True)
-            rows.append(row)
+    variants = [("", True)] + ([(" raw", False)] if args.raw else [])
+    cases = [(t, v, n) for t in MC_SURFACES if t[0] in chosen for v in variants for n in sizes]
+    for (sname, surf), (label, project), size in cases:
+        base, _ = S.marching_cubes_mesh(surf, S.marching_cubes_resolution(surf, size), project=project)
+        row = {"surface": sname + label, "faces": base.n_faces, "cells": {}}
+        for sigma in noises:
+            mesh = _noisy(base, sigma, 0, f"mc {sname}")
+            for mname, res in methods(mesh, False, only=only).items():
+                row["cells"][(mname, sigma)] = _errors(res, mesh, surf)
+            print(f"# done mc {sname}{label} {base.n_faces} faces noise {sigma}", file=sys.stderr, flush=True)
+        rows.append(row)
     names = [m for m in only if any((m, noises[0]) in r["cells"] for r in rows)]
 
     def ratio(r, sigma, against):
@@ -188,6 +191,7 @@ def main(argv=None) -> int:
     ap.add_argument("--family", choices=("standard", "marching-cubes"), default="standard",
                     help="the standard surfaces (default) or the marching-cubes meshes")
     ap.add_argument("--sizes", default="5000,20000,80000", help="marching cubes: approximate face counts")
+    ap.add_argument("--raw", action="store_true", help="marching cubes: also the unprojected meshes")
     ap.add_argument("--noise", default=None, help="noise levels (default 0,0.1,0.3; marching cubes 0,0.1)")
     ap.add_argument("--markdown", action="store_true")
     ap.add_argument("--methods", default="", help="comma-separated subset of the rows (default all): "

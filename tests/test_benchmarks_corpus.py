@@ -45,7 +45,7 @@ def test_corpus_rows_with_truth_and_a_failed_file(corpus, make_corpus, tmp_path)
     from congviz.core import surfaces as S
     from congviz.core.io.writers import write_obj
 
-    m = S.torus_mesh(16, 8)
+    m = S.torus_mesh(24, 12)
     write_obj(tmp_path / "t.obj", m.vertices, m.faces)
     (tmp_path / "t.truth.json").write_text(json.dumps({"surface": {"name": "torus", "kind": "torus",
                                                                    "params": [1.0, 0.4]}}))
@@ -57,11 +57,25 @@ def test_corpus_rows_with_truth_and_a_failed_file(corpus, make_corpus, tmp_path)
     assert "broken.off" in by["broken.off"]["error"] and "exit 2" in by["broken.off"]["error"]
     t = by["t.obj"]
     assert "error" not in t, t.get("error")
-    assert t["faces"] == 256 and t["components"] == 1 and t["nonfinite_faces"] == 0
+    assert t["faces"] == 576 and t["components"] == 1 and t["nonfinite_faces"] == 0
     assert "noisy" in t["noise"] and 0 <= t["turn_mean"] <= t["turn_max"]
     assert -1 <= t["rho_jet"] <= 1 and t["seconds"] > 0 and t["ratio"] > 0
-    for key in ("error_default", "error_jet", "error_libigl"):
-        assert 0 < t[key]["H"] < 100 and 0 < t[key]["K"] < 100, (key, t[key])
+    # the errors of the whole processes are those of the same runs in this process
+    import igl
+
+    from congviz.core.analysis import analyze
+    from congviz.core.io import load_mesh
+
+    mesh, _ = load_mesh(tmp_path / "t.obj")
+    surf = S.torus()
+    Ht, Kt = surf.curvature(surf.project(mesh.face_barycenters))
+    _, _, k1, k2, *_ = igl.principal_curvature(mesh.vertices, mesh.faces)
+    expected = {"error_default": analyze(mesh), "error_jet": analyze(mesh, method="jet"),
+                "error_libigl": type("R", (), {"H": (-0.5 * (k1 + k2))[mesh.faces].mean(axis=1),
+                                               "K": (k1 * k2)[mesh.faces].mean(axis=1)})}
+    for key, r in expected.items():
+        assert t[key]["H"] == pytest.approx(100 * S.relative_rms_error(r.H, Ht), rel=1e-6), key
+        assert t[key]["K"] == pytest.approx(100 * S.relative_rms_error(r.K, Kt), rel=1e-6), key
     s = corpus.summarize(rows)
     assert s["failed"] == ["broken.off"] and s["meshes"] == 2
     text = corpus.markdown(rows, s)

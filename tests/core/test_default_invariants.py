@@ -29,6 +29,8 @@ def _marching_cubes(surf, faces):
 GENERATED = {
     "marching-cubes blobby 8k": lambda: _marching_cubes(S.blobby(), 8000),
     "marching-cubes torus 5k": lambda: _marching_cubes(S.torus(), 5000),
+    "marching-cubes torus 5k, vertices unprojected": lambda: S.marching_cubes_mesh(
+        S.torus(), S.marching_cubes_resolution(S.torus(), 5000), project=False)[0],
     "coarse torus grid 16x8": lambda: S.torus_mesh(16, 8),
     "coarse random torus 150 points": lambda: S.irregular_torus_mesh(150, seed=150),
     "coarse random ellipsoid 150 points": lambda: S.irregular_ellipsoid_mesh(150, seed=150),
