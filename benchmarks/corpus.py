@@ -24,7 +24,9 @@ named is one row. Each row comes from whole processes, as a user would run them:
 A mesh with an analytic truth has a sidecar ``NAME.truth.json`` (``{"surface": {"name", "kind",
 "params"}}``, written by ``benchmarks/make_corpus.py``): its rows add the relative RMS error (%) of
 face H and K (:func:`congviz.core.surfaces.relative_rms_error` at face barycenters projected onto the
-surface) of the default, the jet fit and libigl (vertex values averaged to faces, H sign aligned).
+surface) of the default, the jet fit and libigl (vertex values averaged to faces, H sign aligned), and
+the rank correlation of the default's and the jet fit's H with the true H (none where H is constant:
+on a sphere ρ with the jet fit only ranks round-off, and is no measure there).
 
 A mesh that fails (exit status, timeout, unreadable arrays) is a row with its error; the run goes on.
 The summary counts the meshes with normals turned more than 90°, the runs that did not converge, the
@@ -136,6 +138,12 @@ def _face_areas(V: np.ndarray, F: np.ndarray) -> np.ndarray:
     return 0.5 * np.linalg.norm(np.cross(c[:, 1] - c[:, 0], c[:, 2] - c[:, 0]), axis=1)
 
 
+def _turn(n0: np.ndarray, n1: np.ndarray) -> np.ndarray:
+    """Angle (degrees) between two normal fields, per vertex."""
+    d = np.einsum("ij,ij->i", n0, n1) / np.maximum(np.linalg.norm(n0, axis=1) * np.linalg.norm(n1, axis=1), 1e-300)
+    return np.degrees(np.arccos(np.clip(d, -1.0, 1.0)))
+
+
 def spearman(a: np.ndarray, b: np.ndarray) -> float | None:
     from scipy.stats import spearmanr
 
@@ -161,9 +169,10 @@ def _errors(surf, V, F, H, K) -> dict:
 
     Ht, Kt = surf.curvature(surf.project(V[F].mean(axis=1)))
     ok = np.isfinite(H) & np.isfinite(K)
+    rho = spearman(H, Ht) if np.ptp(Ht) > 1e-9 * np.max(np.abs(Ht)) else None  # no ranks on a sphere
     if not ok.all():  # a non-finite face is an infinite error: say so rather than drop it
-        return {"H": float("inf"), "K": float("inf")}
-    return {"H": 100 * relative_rms_error(H, Ht), "K": 100 * relative_rms_error(K, Kt)}
+        return {"H": float("inf"), "K": float("inf"), "rho": rho}
+    return {"H": 100 * relative_rms_error(H, Ht), "K": 100 * relative_rms_error(K, Kt), "rho": rho}
 
 
 def measure(path: Path, *, repeat: int = 1, timeout: float = 900.0, single_run: bool = False,
@@ -206,7 +215,8 @@ def measure(path: Path, *, repeat: int = 1, timeout: float = 900.0, single_run: 
             _run(default_cmd + ["--out", str(arrays_npz)], timeout)
         with np.load(arrays_npz) as z:
             V, F = z["vertices"], z["faces"]
-            H, K, k1, k2, turn = z["H"], z["K"], z["k1"], z["k2"], z["normal_turn"]
+            H, K, k1, k2 = z["H"], z["K"], z["k1"], z["k2"]
+            turn = z["normal_turn"] if "normal_turn" in z else _turn(z["normals_initial"], z["normals"])
         row["components"] = components(F, len(V))
         t = turn[np.isfinite(turn)]
         row["turn_mean"] = float(t.mean()) if t.size else None
@@ -215,15 +225,19 @@ def measure(path: Path, *, repeat: int = 1, timeout: float = 900.0, single_run: 
         row["turn_nonfinite"] = int((~np.isfinite(turn)).sum())
         bad = ~(np.isfinite(H) & np.isfinite(K) & np.isfinite(k1) & np.isfinite(k2))
         row["nonfinite_faces"] = int((bad & (_face_areas(V, F) > 0)).sum())
-        _run(cz + ["analyze", str(path), "--method", "jet", "--json", "--quiet", "--out", str(jet_npz)], timeout)
-        with np.load(jet_npz) as z:
-            Hj, Kj, Vj, Fj = z["H"], z["K"], z["vertices"], z["faces"]
-        row["rho_jet"] = spearman(H, Hj) if Hj.shape == H.shape else None
+        try:
+            _run(cz + ["analyze", str(path), "--method", "jet", "--json", "--quiet", "--out", str(jet_npz)], timeout)
+            with np.load(jet_npz) as z:
+                jet = z["H"], z["K"], z["vertices"], z["faces"]
+            row["rho_jet"] = spearman(H, jet[0]) if jet[0].shape == H.shape else None
+        except _Failed as e:
+            row["jet_error"], row["rho_jet"], jet = str(e), None, None
         surf = _truth_of(path)
         if surf is not None:
             row["truth"] = surf.name
             row["error_default"] = _errors(surf, V, F, H, K)
-            row["error_jet"] = _errors(surf, Vj, Fj, Hj, Kj)
+            if jet is not None:
+                row["error_jet"] = _errors(surf, jet[2], jet[3], jet[0], jet[1])
             if libigl:
                 try:
                     _run([sys.executable, "-c", _IGL_SNIPPET, str(path), str(igl_npz)], timeout)
@@ -248,14 +262,14 @@ def summarize(rows: list[dict]) -> dict:
     rhos = [r["rho_jet"] for r in ok if r.get("rho_jet") is not None]
     ratios = [(r["ratio"], r["mesh"]) for r in ok if r.get("ratio") is not None]
     flagged = [r["mesh"] for r in ok if r["noise"].get("noisy")]
-    large = [(x, m) for (x, m), r in zip(ratios, [r for r in ok if r.get("ratio") is not None], strict=True)
-             if r["faces"] >= LARGE_FACES]
+    large = [(r["ratio"], r["mesh"]) for r in ok
+             if r.get("ratio") is not None and (r.get("faces") or 0) >= LARGE_FACES]
     return {
         "meshes": len(rows),
         "failed": [r["mesh"] for r in rows if "error" in r],
         "with_normals_turned_over_90": [r["mesh"] for r in ok if r["turned_over_90"] > 0],
         "normals_turned_over_90_total": sum(r["turned_over_90"] for r in ok),
-        "not_converged": [r["mesh"] for r in ok if not r["converged"]],
+        "not_converged": [r["mesh"] for r in ok if not r.get("converged")],
         "with_nonfinite_faces": [r["mesh"] for r in ok if r["nonfinite_faces"] > 0],
         "flagged_noisy": flagged,
         "rho_min": min(rhos) if rhos else None,
@@ -288,6 +302,10 @@ def _noise_text(n: dict) -> str:
     return " ".join(parts)
 
 
+def _rho_truth(r: dict) -> str:
+    return " / ".join(_g((r.get(k) or {}).get("rho"), ".3f") for k in ("error_default", "error_jet"))
+
+
 def _err_text(r: dict, key: str) -> str:
     e = r.get(key)
     return "-" if e is None else f"{e['H']:.3g} / {e['K']:.3g}"
@@ -295,7 +313,7 @@ def _err_text(r: dict, key: str) -> str:
 
 COLUMNS = ["mesh", "faces", "comp", "noise decision", "turn mean/max °", ">90°", "conv/it", "ρ(H, jet)",
            "non-finite", "time s", "libigl s", "ratio"]
-TRUTH_COLUMNS = ["mesh", "truth", "H / K % default", "H / K % jet", "H / K % libigl"]
+TRUTH_COLUMNS = ["mesh", "truth", "H / K % default", "H / K % jet", "H / K % libigl", "ρ(H, true H) default / jet"]
 
 
 def _cells(r: dict) -> list[str]:
@@ -334,7 +352,7 @@ def markdown(rows: list[dict], s: dict) -> str:
     if truth:
         out += ["", "| " + " | ".join(TRUTH_COLUMNS) + " |", "|" + "---|" * len(TRUTH_COLUMNS)]
         out += [f"| {r['mesh']} | {r['truth']} | {_err_text(r, 'error_default')} | {_err_text(r, 'error_jet')} | "
-                f"{_err_text(r, 'error_libigl')} |" for r in truth]
+                f"{_err_text(r, 'error_libigl')} | {_rho_truth(r)} |" for r in truth]
     out += [""] + [f"- {line}" for line in _summary_lines(s)]
     return "\n".join(out)
 
@@ -347,7 +365,8 @@ def text(rows: list[dict], s: dict) -> str:
     if truth:
         out += ["", "relative RMS error of face H / K (%):"]
         out += [f"  {r['mesh']:32s} {r['truth']:12s} default {_err_text(r, 'error_default'):18s} "
-                f"jet {_err_text(r, 'error_jet'):18s} libigl {_err_text(r, 'error_libigl')}" for r in truth]
+                f"jet {_err_text(r, 'error_jet'):18s} libigl {_err_text(r, 'error_libigl'):18s} "
+                f"ρ(H, true H) default / jet {_rho_truth(r)}" for r in truth]
     return "\n".join(out + [""] + _summary_lines(s))
 
 

@@ -140,6 +140,7 @@ class Surface:
             raise ValueError(f"{self.kind} is not a closed surface")
         return -hi, hi
 
+
 def sphere(radius: float = 1.0) -> Surface:
     return Surface("sphere", "sphere", (radius, radius, radius))
 
