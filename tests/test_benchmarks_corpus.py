@@ -85,3 +85,19 @@ def test_corpus_rows_with_truth_and_a_failed_file(corpus, make_corpus, tmp_path)
 def test_noise_fields_are_read_by_name(corpus):
     s = {"noise_level": 0.1, "noisy": True, "noise_treatment": "rings", "patch": "ring3", "faces": 10, "H": {}}
     assert set(corpus.noise_fields(s)) == {"noise_level", "noisy", "noise_treatment", "patch"}
+
+
+def test_accuracy_marching_cubes_family(capsys):
+    """The marching-cubes rows of the accuracy script: one row per mesh, errors per method, the default's ratios."""
+    path = next(p for p in (ROOT / "benchmarks" / "accuracy.py", ROOT / "scripts" / "accuracy.py") if p.exists())
+    spec = importlib.util.spec_from_file_location("accuracy", path)
+    acc = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(acc)
+    assert acc.main(["--family", "marching-cubes", "--sizes", "1500", "--surfaces", "torus", "--noise", "0",
+                     "--methods", "default,jet", "--raw", "--markdown"]) == 0
+    lines = [x for x in capsys.readouterr().out.splitlines() if x.startswith("| torus")]
+    assert len(lines) == 2 and lines[1].startswith("| torus raw |")
+    for line in lines:
+        cells = [c.strip() for c in line.strip("|").split("|")]
+        d_h, j_h = float(cells[2].split("/")[0]), float(cells[3].split("/")[0])
+        assert float(cells[4]) == pytest.approx(d_h / j_h, abs=0.01)
