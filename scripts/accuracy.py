@@ -173,8 +173,9 @@ def marching_cubes_main(args) -> int:
         cells += [ratio(r, s, ["jet"]) for s in noises] + [ratio(r, s, ["jet", "libigl"]) for s in noises]
         table.append(cells)
     if args.markdown:
-        print("Marching-cubes meshes (vertices on the surface): H / K relative RMS error (%), vertex noise in mean "
-              "edge lengths in brackets; best = the better of jet and libigl.\n")
+        print("Marching-cubes meshes (vertices projected onto the surface; `raw`: where marching cubes puts them): "
+              "H / K relative RMS error (%), vertex noise in mean edge lengths in brackets; best = the better of jet "
+              "and libigl.\n")
         print("| " + " | ".join(head) + " |")
         print("|" + "---|" * len(head))
         for cells in table:
