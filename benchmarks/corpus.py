@@ -18,8 +18,9 @@ named is one row. Each row comes from whole processes, as a user would run them:
   ρ, the Spearman rank correlation of the default's face H with it;
 - libigl in a separate process on the same file: ``igl.read_triangle_mesh`` + ``igl.principal_curvature``
   timed inside the process (the anchor of the speed targets), and ``ratio`` = whole congviz process /
-  that time. ``--repeat N`` runs the timed congviz process and the libigl process alternately N times
-  and reports the medians (the ratio: the median of the N ratios).
+  that time; ``CPU ratio`` the same with CPU time (user + system; it moves less on a busy machine,
+  and counts the CPU of all the threads). ``--repeat N`` runs the timed congviz process and the libigl
+  process alternately N times and reports the medians (the ratios: the medians of the N ratios).
 
 A mesh with an analytic truth has a sidecar ``NAME.truth.json`` (``{"surface": {"name", "kind",
 "params"}}``, written by ``benchmarks/make_corpus.py``): its rows add the relative RMS error (%) of
@@ -39,6 +40,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import resource
 import shutil
 import statistics
 import subprocess
@@ -60,13 +62,13 @@ import json, sys, time
 import numpy as np
 import igl
 path, out = sys.argv[1], sys.argv[2]
-t0 = time.perf_counter()
+t0, c0 = time.perf_counter(), time.process_time()
 v, f = igl.read_triangle_mesh(path)
 _, _, k1, k2, *_ = igl.principal_curvature(v, f)
-t1 = time.perf_counter()
+t1, c1 = time.perf_counter(), time.process_time()
 if out:
     np.savez(out, vertices=v, faces=f, k1=k1, k2=k2)
-print(json.dumps({"seconds": t1 - t0, "faces": int(len(f))}))
+print(json.dumps({"seconds": t1 - t0, "cpu_seconds": c1 - c0, "faces": int(len(f))}))
 """
 
 
@@ -91,14 +93,25 @@ class _Failed(Exception):
     """One run of a row failed: the row keeps this message."""
 
 
-def _run(cmd: list[str], timeout: float) -> tuple[float, str]:
-    """Run a command; return (wall seconds, stdout); a non-zero exit or a timeout raises :class:`_Failed`."""
+def _children_cpu() -> float:
+    ru = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return ru.ru_utime + ru.ru_stime
+
+
+def _run(cmd: list[str], timeout: float, cpu: list | None = None) -> tuple[float, str]:
+    """Run a command; return (wall seconds, stdout); a non-zero exit or a timeout raises :class:`_Failed`.
+
+    ``cpu``: a list that gets the CPU seconds (user + system) of the finished process appended.
+    """
+    c0 = _children_cpu()
     t0 = time.perf_counter()
     try:
         p = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout)
     except subprocess.TimeoutExpired as e:
         raise _Failed(f"timeout after {timeout:g} s: {' '.join(cmd[-4:])}") from e
     wall = time.perf_counter() - t0
+    if cpu is not None:
+        cpu.append(_children_cpu() - c0)
     if p.returncode != 0:
         last = (p.stderr.strip().splitlines() or ["(no message)"])[-1]
         raise _Failed(f"exit {p.returncode}: {last}")
@@ -185,25 +198,30 @@ def measure(path: Path, *, repeat: int = 1, timeout: float = 900.0, single_run: 
         arrays_npz, jet_npz, igl_npz = tmp / "default.npz", tmp / "jet.npz", tmp / "igl.npz"
         default_cmd = cz + ["analyze", str(path), "--json", "--quiet"]
         igl_cmd = [sys.executable, "-c", _IGL_SNIPPET, str(path), ""]
-        times, igl_times, ratios = [], [], []
+        times, cpus, igl_times, ratios, cpu_ratios = [], [], [], [], []
         summary = None
         for _ in range(max(1, repeat)):
-            wall, out = _run(default_cmd + (["--out", str(arrays_npz)] if single_run else []), timeout)
+            wall, out = _run(default_cmd + (["--out", str(arrays_npz)] if single_run else []), timeout, cpus)
             summary = _json_line(out)
             times.append(wall)
             if libigl:
                 try:
                     _, iout = _run(igl_cmd, timeout)
-                    igl_times.append(_json_line(iout)["seconds"])
-                    ratios.append(wall / igl_times[-1])
-                except _Failed as e:
+                    anchor = _json_line(iout)
+                    igl_times.append(anchor["seconds"])
+                    ratios.append(wall / max(anchor["seconds"], 1e-9))
+                    cpu_ratios.append(cpus[-1] / max(anchor["cpu_seconds"], 1e-9))
+                except (_Failed, KeyError) as e:
                     row["libigl_error"] = str(e)
                     libigl = False
         row["seconds"] = statistics.median(times)
         row["seconds_all"] = times
+        row["cpu_seconds"] = statistics.median(cpus)
+        row["analysis_seconds"] = summary.get("seconds")
         if igl_times:
             row["libigl_seconds"] = statistics.median(igl_times)
             row["ratio"] = statistics.median(ratios)
+            row["cpu_ratio"] = statistics.median(cpu_ratios)
         row["faces"] = summary.get("faces")
         row["vertices"] = summary.get("vertices")
         row["noise"] = noise_fields(summary)
@@ -312,7 +330,7 @@ def _err_text(r: dict, key: str) -> str:
 
 
 COLUMNS = ["mesh", "faces", "comp", "noise decision", "turn mean/max °", ">90°", "conv/it", "ρ(H, jet)",
-           "non-finite", "time s", "libigl s", "ratio"]
+           "non-finite", "time s", "libigl s", "ratio", "CPU ratio"]
 TRUTH_COLUMNS = ["mesh", "truth", "H / K % default", "H / K % jet", "H / K % libigl", "ρ(H, true H) default / jet"]
 
 
@@ -323,7 +341,7 @@ def _cells(r: dict) -> list[str]:
             f"{_g(r['turn_mean'], '.2f')} / {_g(r['turn_max'], '.1f')}", str(r["turned_over_90"]),
             f"{'yes' if r['converged'] else 'NO'} / {r['iterations']}", _g(r.get("rho_jet"), ".3f"),
             str(r["nonfinite_faces"]), _g(r["seconds"], ".2f"), _g(r.get("libigl_seconds"), ".2f"),
-            _g(r.get("ratio"), ".2f")]
+            _g(r.get("ratio"), ".2f"), _g(r.get("cpu_ratio"), ".2f")]
 
 
 def _summary_lines(s: dict) -> list[str]:
