@@ -6,7 +6,10 @@ paper's convention (docs/conventions.md: a sphere of radius R has ``H = −1/R``
 
     H = (gᵀ ∇²F g − |g|² tr ∇²F) / (2 |g|³),   K = −det([[∇²F, g], [gᵀ, 0]]) / |g|⁴.
 
-The mesh builders produce faces wound counter-clockwise seen from the normal side.
+The mesh builders produce faces wound counter-clockwise seen from the normal side: parameter
+grids, random points (irregular triangulations), marching cubes of the closed surfaces
+(:func:`marching_cubes_mesh`, scikit-image), and CAD-like shapes without a smooth truth (rounded
+box, capped cylinder, unions of boxes, many small parts) of the kinds users open.
 """
 
 from __future__ import annotations
@@ -63,6 +66,18 @@ class Surface:
             g = np.stack([-c * x[:, 0], c * x[:, 1], np.ones(N)], axis=1)
             H[:, 0, 0] = -c
             H[:, 1, 1] = c
+        elif self.kind == "blobby":
+            # F = T − Σ exp(−|x − c_i|² / s²): a union of Gaussian blobs, F < 0 inside
+            T, s = self.params[0], self.params[1]
+            centers = np.asarray(self.params[2:], dtype=float).reshape(-1, 3)
+            f = np.full(N, float(T))
+            g = np.zeros((N, 3))
+            for c in centers:  # a handful of blobs: the loop is over blobs, vectorised over points
+                d = x - c
+                w = np.exp(-np.einsum("ij,ij->i", d, d) / s**2)
+                f -= w
+                g += (2.0 / s**2) * w[:, None] * d
+                H += w[:, None, None] * ((2.0 / s**2) * np.eye(3) - (4.0 / s**4) * np.einsum("ni,nj->nij", d, d))
         elif self.kind == "plane":
             f = x[:, 2].copy()
             g = np.tile([0.0, 0.0, 1.0], (N, 1))
@@ -96,6 +111,36 @@ class Surface:
         K = -np.linalg.det(B) / gn**4
         return H, K
 
+    def principal_curvatures(self, x: np.ndarray):
+        """``(k1, k2)``, ``k1 ≥ k2``, with ``k1 + k2 = 2H`` and ``k1 k2 = K`` (paper's signs)."""
+        H, K = self.curvature(x)
+        d = np.sqrt(np.maximum(H * H - K, 0.0))
+        return H + d, H - d
+
+    def values(self, x: np.ndarray, chunk: int = 1 << 16) -> np.ndarray:
+        """``F(x)`` alone, in chunks of points (for sampling a grid without the N×3×3 Hessians at once)."""
+        x = np.asarray(x, dtype=np.float64).reshape(-1, 3)
+        return np.concatenate([self.value_grad_hess(x[i:i + chunk])[0] for i in range(0, len(x), chunk)] or
+                              [np.zeros(0)])
+
+    def bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """An axis-aligned box ``(lo, hi)`` that contains the closed surface (sphere, ellipsoid, torus, blobby)."""
+        if self.kind in ("sphere", "ellipsoid"):
+            hi = np.asarray(self.params, dtype=float)
+        elif self.kind == "torus":
+            R, r = self.params
+            hi = np.array([R + r, R + r, r], dtype=float)
+        elif self.kind == "blobby":
+            T, s = self.params[0], self.params[1]
+            centers = np.asarray(self.params[2:], dtype=float).reshape(-1, 3)
+            # outside radius √(ln(n/T)) s of every centre, Σ w < T: F > 0
+            reach = s * np.sqrt(np.log(len(centers) / T))
+            return centers.min(axis=0) - reach, centers.max(axis=0) + reach
+        else:
+            raise ValueError(f"{self.kind} is not a closed surface")
+        return -hi, hi
+
+
 def sphere(radius: float = 1.0) -> Surface:
     return Surface("sphere", "sphere", (radius, radius, radius))
 
@@ -106,6 +151,16 @@ def ellipsoid(a: float = 1.0, b: float = 0.75, c: float = 0.5) -> Surface:
 
 def torus(R: float = 1.0, r: float = 0.4) -> Surface:
     return Surface("torus", "torus", (R, r))
+
+
+def blobby() -> Surface:
+    """Four Gaussian blobs in a bent chain: a non-convex closed surface with K < 0 at its waists.
+
+    ``F = T − Σ exp(−|x − c_i|² / s²)`` with ``s = 0.5``, ``T = 0.4``; the gradient does not vanish on
+    ``F = 0`` (the waists stay open), and it points outward.
+    """
+    centers = ((-1.0, 0.0, 0.0), (0.0, 0.0, 0.0), (0.7, 0.7, 0.0), (0.7, 0.7, 1.0))
+    return Surface("blobby", "blobby", (0.4, 0.5) + tuple(c for p in centers for c in p))
 
 
 def cylinder(r: float = 1.0) -> Surface:
@@ -213,6 +268,63 @@ def _orient_like(mesh: TriMesh, surf: Surface) -> TriMesh:
     return TriMesh(mesh.vertices, f, name=mesh.name)
 
 
+def marching_cubes_mesh(surf: Surface, resolution: int = 48, *, project: bool = True,
+                        offset: float = 0.37) -> tuple[TriMesh, list[str]]:
+    """Mesh a closed implicit surface with ``skimage.measure.marching_cubes``; outward winding.
+
+    Parameters
+    ----------
+    surf : Surface
+        A closed surface (:meth:`Surface.bounds`).
+    resolution : int
+        Grid cells along the longest side of the bounding box (the face count grows as its square).
+    project : bool
+        Move the vertices onto ``F = 0`` (:meth:`Surface.project`); marching cubes puts them on the
+        grid edges by linear interpolation of ``F``, off the surface by ``O(h²)``.
+    offset : float
+        Shift of the grid against the box, in cells, so that the grid is not symmetric about the
+        surface's centre (a level set of scanned or modelled data has no reason to be).
+
+    Returns
+    -------
+    mesh : TriMesh
+        Through :func:`congviz.core.io.repair.repair_mesh`, as the loader would treat the same mesh in
+        a file: the zero-area triangles that marching cubes emits where the surface passes through a
+        grid vertex are removed and the vertices they leave unused dropped.
+    repairs : list of str
+        The loader's announcements of those repairs.
+    """
+    from skimage.measure import marching_cubes
+
+    from congviz.core.io.repair import repair_mesh
+
+    lo, hi = surf.bounds()
+    h = float(np.max(hi - lo)) / int(resolution)
+    start = lo - (1.0 + offset) * h  # one cell of margin outside the box, so the level set is closed
+    n = np.ceil((hi - start) / h).astype(int) + 2
+    axes = [start[i] + h * np.arange(n[i]) for i in range(3)]
+    X = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)
+    values = surf.values(X).reshape(tuple(n))
+    v, f, _, _ = marching_cubes(values, level=0.0, spacing=(h, h, h))
+    v = v + start
+    if project:
+        v = surf.project(v)
+    c = v[f]
+    cross = np.cross(c[:, 1] - c[:, 0], c[:, 2] - c[:, 0])
+    if np.einsum("ij,ij->", surf.normal(c.mean(axis=1)), cross) < 0:  # one consistent winding: flip it whole
+        f = f[:, ::-1]
+    name = f"mc-{surf.name}{int(resolution)}"
+    mesh, repairs = repair_mesh(v, f, name=name)
+    return mesh, repairs
+
+
+def marching_cubes_resolution(surf: Surface, n_faces: int) -> int:
+    """The grid resolution whose :func:`marching_cubes_mesh` has about ``n_faces`` faces (faces ∝ resolution²)."""
+    probe = 24
+    m, _ = marching_cubes_mesh(surf, probe, project=False)
+    return max(4, int(round(probe * np.sqrt(n_faces / m.n_faces))))
+
+
 def relative_rms_error(estimate: np.ndarray, truth: np.ndarray, mask=None) -> float:
     """RMS of ``estimate − truth`` over ``mask``, relative to ``max |truth|`` (docs/accuracy.md)."""
     if mask is not None:
@@ -312,3 +424,116 @@ def disk_with_holes_mesh(n_boundary: int = 160, spacing: float = 0.035, seed: in
     P = P[used]
     z = 0.25 * (P[:, 0] ** 2 - P[:, 1] ** 2) + 0.15 * P[:, 0] * P[:, 1]
     return TriMesh(np.column_stack([P, z]), remap[tri], name="disk_holes")
+# ------------------------------------------------------------- CAD-like shapes (no smooth truth)
+#: An L-bracket with a step and a post, as unit cells of :func:`voxel_union`: flat faces and convex
+#: and concave 90° creases.
+BRACKET_CELLS = ((0, 0, 0), (1, 0, 0), (2, 0, 0), (3, 0, 0), (0, 0, 1), (0, 0, 2), (3, 0, 1), (0, 1, 0), (1, 1, 0))
+
+
+def _grid_cube(n: int) -> tuple[np.ndarray, np.ndarray]:
+    """The surface of ``[−1, 1]³`` as an ``n × n`` grid per side, two triangles per cell, outward, shared vertices."""
+    t = np.linspace(-1.0, 1.0, n + 1)
+    A, B = np.meshgrid(t, t, indexing="ij")
+    verts, faces = [], []
+    for axis in range(3):
+        for sign in (-1.0, 1.0):
+            p = np.zeros((n + 1, n + 1, 3))
+            u, w = (axis + 1) % 3, (axis + 2) % 3
+            p[..., axis], p[..., u], p[..., w] = sign, A, B
+            idx = np.arange((n + 1) ** 2).reshape(n + 1, n + 1) + sum(len(x) for x in verts)
+            a, b, c, d = idx[:-1, :-1], idx[1:, :-1], idx[1:, 1:], idx[:-1, 1:]
+            q = np.stack([a, b, c, a, c, d], -1).reshape(-1, 3)
+            faces.append(q if sign > 0 else q[:, ::-1])
+            verts.append(p.reshape(-1, 3))
+    v, f = np.concatenate(verts), np.concatenate(faces)
+    key = np.round(v * n).astype(np.int64)  # the sides share their border vertices: merge them
+    _, first, inv = np.unique(key, axis=0, return_index=True, return_inverse=True)
+    return v[first], inv.reshape(-1)[f]
+
+
+def rounded_box(half=(1.0, 0.7, 0.5), radius: float = 0.2, n: int = 12) -> TriMesh:
+    """A box with rounded edges and corners (the box ``half − radius`` swept by a ball), coarse grid."""
+    v, f = _grid_cube(n)
+    inner = np.asarray(half) - radius
+    x = v * np.asarray(half)
+    c = np.clip(x, -inner, inner)
+    d = x - c
+    norm = np.linalg.norm(d, axis=1, keepdims=True)
+    d = np.where(norm > 0, d / np.maximum(norm, 1e-300), 0.0)
+    return TriMesh(c + radius * d, f, name="cad-rounded-box")
+
+
+def capped_cylinder(sections: int = 24, radius: float = 0.5, height: float = 1.6) -> TriMesh:
+    """trimesh's cylinder: fan-triangulated caps, one strip of long thin triangles, 90° creases."""
+    import trimesh
+
+    m = trimesh.creation.cylinder(radius=radius, height=height, sections=sections)
+    return TriMesh(m.vertices, m.faces, name="cad-capped-cylinder")
+
+
+def voxel_union(cells, n: int = 2) -> TriMesh:
+    """The boundary of a union of unit cubes (a set of integer cells), each cube side an ``n × n`` grid."""
+    cells = {tuple(c) for c in cells}
+    v0, f0 = _grid_cube(n)
+    verts, faces = [], []
+    for c in cells:
+        for axis in range(3):
+            for sign in (-1, 1):
+                nb = list(c)
+                nb[axis] += sign
+                if tuple(nb) in cells:
+                    continue
+                keep = np.all(np.isclose(v0[f0][:, :, axis], sign), axis=1)
+                verts.append(0.5 * v0 + np.asarray(c, float) + 0.5)
+                faces.append(f0[keep] + sum(len(x) for x in verts[:-1]))
+    v, f = np.concatenate(verts), np.concatenate(faces)
+    key = np.round(v * 2 * n).astype(np.int64)
+    _, first, inv = np.unique(key, axis=0, return_index=True, return_inverse=True)
+    f = inv.reshape(-1)[f]
+    used, f = np.unique(f, return_inverse=True)  # the grid vertices of hidden sides are unused
+    return TriMesh(v[first][used], f.reshape(-1, 3), name="cad-voxel-union")
+
+
+def box_cylinder_level_set(resolution: int = 40) -> TriMesh:
+    """Marching cubes of ``min(box, cylinder)`` distances: a union with sharp creases, vertices where the grid cuts."""
+    from skimage.measure import marching_cubes
+
+    from congviz.core.io.repair import repair_mesh
+
+    h = 2.4 / resolution
+    axes = [np.arange(-1.2 - 0.37 * h, 1.2 + h, h)] * 3
+    X = np.stack(np.meshgrid(*axes, indexing="ij"), -1)
+    q = np.abs(X) - np.array([0.9, 0.5, 0.3])
+    box = np.linalg.norm(np.maximum(q, 0), axis=-1) + np.minimum(q.max(axis=-1), 0)
+    rho = np.hypot(X[..., 0] - 0.4, X[..., 2])
+    cyl = np.maximum(rho - 0.45, np.abs(X[..., 1]) - 0.9)
+    v, f, _, _ = marching_cubes(np.minimum(box, cyl), 0.0, spacing=(h, h, h))
+    v += axes[0][0]
+    mesh, _ = repair_mesh(v, f[:, ::-1] if _inward(v, f) else f, name="cad-box-cylinder-mc")
+    return mesh
+
+
+def _inward(v, f) -> bool:
+    """Negative signed volume: the winding of a closed mesh points inward."""
+    c = v[f]
+    return float(np.einsum("ij,ij->", c[:, 0], np.cross(c[:, 1], c[:, 2]))) < 0
+
+
+def small_parts(count: int = 15) -> TriMesh:
+    """``count`` small separate parts (icospheres, cylinders, capsules) in a row: ~60 faces each."""
+    import trimesh
+
+    parts = []
+    for k in range(count):
+        kind = k % 3
+        if kind == 0:
+            m = trimesh.creation.icosphere(subdivisions=1, radius=0.3)
+        elif kind == 1:
+            m = trimesh.creation.cylinder(radius=0.25, height=0.6, sections=10)
+        else:
+            m = trimesh.creation.capsule(height=0.4, radius=0.2, count=[6, 6])
+        parts.append((m.vertices + [k % 5, k // 5, 0.0], m.faces))
+    offs = np.cumsum([0] + [len(v) for v, _ in parts[:-1]])
+    v = np.concatenate([p[0] for p in parts])
+    f = np.concatenate([p[1] + o for p, o in zip(parts, offs, strict=True)])
+    return TriMesh(v, f, name="cad-small-parts")
