@@ -16,7 +16,7 @@ The decision rests on a noise model, not on a yes/no switch (docs/noise-rule.md)
 * The jet-fit normals' error grows like σ_w, so they are weighted by their inverse variance:
   ``μ = 1e-4 / σ_w²``, clipped to ``[1e-2, 100]`` (μ = 100 on clean meshes, μ = 1e-2 at σ_w ≥ 0.1).
 * The Steiner patch grows with σ_w, where the measured error curves of the patches cross
-  (vertex stars below 0.001 edge lengths, 2-rings to 0.015, 3-rings to 0.12, 4-rings above; measured
+  (vertex stars below 0.001 edge lengths, 2-rings to 0.008, 3-rings to 0.07, 4-rings above; measured
   on irregular, regular and marching-cubes triangulations, docs/noise-rule.md).
 
 A misjudged mesh costs little: nothing switches at once, and :func:`turn_guard` keeps every optimised
@@ -44,7 +44,7 @@ WHITE_NOISE_CORRELATION = -0.55
 #: surfaces at μ = 1e-3, but let the normals of real scans wander: 3-10x the time, flips, iteration caps).
 NOISE_MU_SCALE = 1e-4
 #: ``(σ_w upper bound, patch)``: the Steiner patch of ``patch="auto"`` by the white-noise level.
-PATCH_BY_NOISE = ((0.001, "vertex"), (0.015, "ring2"), (0.12, "ring3"), (float("inf"), "ring4"))
+PATCH_BY_NOISE = ((0.001, "vertex"), (0.008, "ring2"), (0.07, "ring3"), (float("inf"), "ring4"))
 #: From this white-noise level on the run warns that the vertices look noisy (3-ring patches and
 #: weaker proximity: the curvatures stay rough, ``--denoise`` moves the vertices).
 NOISY_LEVEL = 0.015
