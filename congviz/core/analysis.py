@@ -32,6 +32,7 @@ from congviz.core.policy import (  # noqa: F401  (CLEAN_/NOISY_/EXACT_REGULARIZA
     CLEAN_REGULARIZATION,
     EXACT_REGULARIZATION,
     NOISY_REGULARIZATION,
+    TURN_GUARD_DEGREES,
     NoiseEstimate,
     Treatment,
     default_treatment,
@@ -149,10 +150,13 @@ def _optimise_default(mesh: TriMesh, e0, settings: AnalysisSettings, treatment: 
         return optimize_normals(mesh.vertices, mesh.faces, e0, version=settings.normality, regularization=mu,
                                 free_boundary=treatment.free_boundary, boundary_mask=mesh.boundary_vertex_mask,
                                 max_iterations=settings.max_iterations, progress=progress, cancel=cancel,
-                                edges=mesh.edges, start=start, solver_rtol=treatment.solver_rtol)
+                                edges=mesh.edges, start=start, solver_rtol=treatment.solver_rtol, **guard)
 
     if settings.regularization is not None or settings.exact_normality:  # the user's μ, or the paper's r = 0
+        guard = {}
         return optimise(treatment.regularization, None), 0
+    guard = dict(max_turn=TURN_GUARD_DEGREES, held_regularization=CLEAN_REGULARIZATION,
+                 adjacency=mesh.vertex_adjacency)
     rep, _, held = turn_guard(optimise, e0, treatment.regularization, mesh.vertex_adjacency)
     return rep, held
 

@@ -104,6 +104,8 @@ class OptimizeReport:
     history: list[tuple[float, float]] = field(default_factory=list)
     #: conjugate-gradient iterations over all Gauss-Newton steps
     cg_iterations: int = 0
+    #: the vertices whose pull the turn limit raised (``max_turn``), or None
+    held: np.ndarray | None = None
 
     @property
     def n_flipped(self) -> int:
@@ -119,6 +121,15 @@ _dot = dot
 #: unknowns are put in bandwidth order first (it costs about as much as 10-15 CG iterations and
 #: saves a third of each on a scrambled mesh; at μ = 100 CG needs 2-8 iterations and it never pays)
 ORDER_FROM_CG = 30
+
+
+def _from_slots(x: np.ndarray, sel, V: int) -> np.ndarray:
+    """A per-slot array as a per-vertex one (fixed vertices False)."""
+    if sel is None:
+        return x
+    out = np.zeros(V, dtype=x.dtype)
+    out[sel] = x
+    return out
 
 
 def _mean_edge_length(a, edges) -> float:
@@ -469,12 +480,19 @@ def optimize_normals(
     forcing: float | None = DEFAULT_FORCING,
     preconditioner: str = "block-jacobi",
     start=None,
+    max_turn: float | None = None,
+    held_regularization: float = 100.0,
+    adjacency=None,
 ) -> OptimizeReport:
     """Optimise ``initial_normals`` into a discrete normal congruence of the chosen version.
 
     ``regularization`` is μ, one number or one per vertex (a stronger pull to ``e⁰`` where the
     initial normals are trusted more). ``start``: unit normals to start the iteration from (a warm
     start, e.g. the solution for another μ; fixed normals stay ``e⁰``); ``None``: ``e⁰``.
+    ``max_turn`` (degrees): after every step, the vertices whose normal turned farther than this
+    from ``e⁰``, and their neighbours in ``adjacency`` (the V×V edge graph; ``None``: from the
+    faces), get μ = ``held_regularization`` from then on (a trust region per vertex: the proximity
+    holds a normal that normality alone would turn over); the report's ``held`` marks them.
     ``vertices`` in any unit (scaled internally to unit average edge length); ``boundary_mask``
     marks boundary vertices (their normals stay fixed unless ``free_boundary``; ``None``: the
     boundary of ``faces``). ``progress`` is
@@ -612,11 +630,24 @@ def optimize_normals(
     # μ per free vertex in slot order (a scalar when uniform: the common case stays scalar arithmetic)
     mus = mu if not mu_v.ndim else np.ascontiguousarray(at_slots(mu_v))
     uniform = not mu_v.ndim
+    held_s = np.zeros(free.size if sel is not None else V, dtype=bool)  # slot order
+    if max_turn is not None:
+        cos_max = float(np.cos(np.radians(max_turn)))
+        if adjacency is None:
+            from congviz.core.mesh import TriMesh
+
+            adjacency = TriMesh(vertices, faces).vertex_adjacency
+        adj_s = adjacency if sel is None else adjacency[sel][:, sel]
     r = residual(eT)
     c_now = c_initial = dot(r, r)
     phi = c_initial  # e = e0: no proximity term
+    g_reference = None  # the convergence test's reference gradient: the first step's, or e0's when warm-started
     if start is not None:
-        c_initial = dot(residual(e0T), residual(e0T))
+        r0 = residual(e0T)
+        c_initial = dot(r0, r0)
+        H0 = at_slots((D.T @ r0).reshape(3, V))
+        P0 = H0 - planar_dot(e0s, H0) * e0s
+        g_reference = float(np.sqrt(dot(P0.reshape(-1), P0.reshape(-1))))
         d_start = at_slots(eT) - e0s
         phi = c_now + (mu * dot(d_start.reshape(-1), d_start.reshape(-1)) if uniform
                        else dot(mus, planar_dot(d_start, d_start)))
@@ -661,7 +692,10 @@ def optimize_normals(
                 converged = True
                 break
             if it == 0:
-                g_first = gn
+                g_first = gn if g_reference is None else max(gn, g_reference)
+                if gn <= gradient_tolerance * g_first:  # a warm start already at the minimiser
+                    converged = True
+                    break
             elif gn <= gradient_tolerance * g_first:
                 # Versions 2 and 3 are quadratic up to the retraction: one step usually lands here.
                 converged = True
@@ -741,6 +775,18 @@ def optimize_normals(
                 progress(Progress(it, max_iterations, cn[0], cn[1], phi, time.perf_counter() - t0))
             if rel < tolerance or float(np.abs(step_s).max(initial=0.0)) < 1e-10:
                 converged = True
+            if max_turn is not None:
+                far = planar_dot(at_slots(eT), e0s) < cos_max
+                near = far | (adj_s @ far.astype(np.float64) > 0) if far.any() else far
+                if (near & ~held_s).any():  # newly held vertices: the weights change, the iteration goes on
+                    if uniform:
+                        mus, uniform = np.full(near.size, mu), False
+                    mus = mus.copy()
+                    mus[near] = np.maximum(mus[near], held_regularization)
+                    held_s |= near
+                    d_now = at_slots(eT) - e0s
+                    phi = c_now + dot(mus, planar_dot(d_now, d_now))  # the objective with the new weights
+                    converged = False
     except Cancelled:
         cancelled = True
     e = np.ascontiguousarray(eT.T)
@@ -760,6 +806,7 @@ def optimize_normals(
         free_boundary=bool(free_boundary),
         history=history,
         cg_iterations=cg_total,
+        held=None if max_turn is None else _from_slots(held_s, sel, V),
     )
 
 

@@ -201,18 +201,21 @@ def turn_guard(optimise, initial: np.ndarray, mu, adjacency):
     """
     rep = optimise(mu, None)
     w = mu
+    if rep.held is not None and rep.held.any():  # held inside the solve (optimize_normals' max_turn)
+        w = np.where(rep.held, np.maximum(np.broadcast_to(mu, rep.held.shape), CLEAN_REGULARIZATION), mu)
     rounds = 0
     while rounds < TURN_GUARD_ROUNDS and not rep.cancelled:
         far = turn_angles(initial, rep.normals) > TURN_GUARD_DEGREES
-        if not far.any():
+        if not far.any() and (rep.converged or not np.ndim(w)):
             break
-        w = guard_weights(w, far, adjacency)
+        # (a solve whose weights changed on the way may stop at the cap: it goes on from where it is)
+        w = guard_weights(w, far, adjacency) if far.any() else w
         before = rep
         rep = optimise(w, rep.normals)
         rep.iterations += before.iterations  # the run's Gauss-Newton steps over all solves
         rep.history = list(before.history) + list(rep.history)[1:]
         rounds += 1
-    held = np.asarray(w) > mu if rounds else np.zeros(len(initial), dtype=bool)
+    held = np.asarray(w) > mu if np.ndim(w) else np.zeros(len(initial), dtype=bool)
     flipped = turn_angles(initial, rep.normals) > 90.0
     if flipped.any() and not rep.cancelled:
         normals = np.array(rep.normals)

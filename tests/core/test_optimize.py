@@ -385,3 +385,54 @@ def test_matrix_free_and_assembled_solves_reach_the_same_normals(monkeypatch, ve
         phi = [r.c + mu * np.sum((r.normals - e0) ** 2) for r in (ref, other)]
         assert phi[1] == pytest.approx(phi[0], rel=1e-12 if mu == 100.0 else 1e-5)
         assert ref.c < ref.c_initial and ref.n < 1e-20
+
+
+def test_regularization_per_vertex_generalises_the_scalar():
+    m = S.irregular_torus_mesh(800)
+    rng = np.random.default_rng(1)
+    e0 = m.area_weighted_normals + 0.1 * rng.normal(size=(m.n_vertices, 3))
+    for mu in (1e-3, 1.0):
+        a = optimize_normals(m.vertices, m.faces, e0, regularization=mu)
+        b = optimize_normals(m.vertices, m.faces, e0, regularization=np.full(m.n_vertices, mu))
+        assert a.iterations == b.iterations
+        np.testing.assert_allclose(b.normals, a.normals, atol=1e-12)
+    # a strong pull on every other vertex holds those normals near e0, the weak one lets the rest turn
+    w = np.where(np.arange(m.n_vertices) % 2 == 0, 1e-3, 100.0)
+    c = optimize_normals(m.vertices, m.faces, e0, regularization=w)
+    e0n = e0 / np.linalg.norm(e0, axis=1, keepdims=True)
+    turn = np.degrees(np.arccos(np.clip(np.einsum("ij,ij->i", c.normals, e0n), -1, 1)))
+    assert c.converged and turn[1::2].mean() < 0.1 * turn[::2].mean()
+    with pytest.raises(ValueError, match="per vertex"):
+        optimize_normals(m.vertices, m.faces, e0, regularization=np.ones(3))
+    with pytest.raises(ValueError, match=">= 0"):
+        optimize_normals(m.vertices, m.faces, e0, regularization=-w)
+
+
+def test_a_warm_start_at_the_minimiser_stops_at_once():
+    m = S.irregular_ellipsoid_mesh(600, seed=3)
+    rng = np.random.default_rng(2)
+    e0 = m.area_weighted_normals + 0.05 * rng.normal(size=(m.n_vertices, 3))
+    a = optimize_normals(m.vertices, m.faces, e0, regularization=1e-2)
+    b = optimize_normals(m.vertices, m.faces, e0, regularization=1e-2, start=a.normals)
+    assert a.converged and b.converged and b.iterations <= 1
+    np.testing.assert_allclose(b.normals, a.normals, atol=1e-4)
+    assert b.c_initial == pytest.approx(a.c_initial)  # c of e0, not of the start
+
+
+def test_max_turn_holds_the_normals_that_would_turn_over():
+    from congviz.core.noise import add_noise
+    from congviz.core.normals import vertex_normals
+
+    m = add_noise(S.irregular_torus_mesh(1500, seed=2), vertex_sigma=0.3, seed=4)[0]
+    e0 = vertex_normals(m, "jet")
+    free = optimize_normals(m.vertices, m.faces, e0, regularization=1e-2)
+    held = optimize_normals(m.vertices, m.faces, e0, regularization=1e-2, max_turn=60.0)
+
+    def turn(r):
+        return np.degrees(np.arccos(np.clip(np.einsum("ij,ij->i", r.normals, e0), -1, 1)))
+
+    assert turn(free).max() > 90.0  # weak proximity: normality alone turns some normals over
+    assert turn(held).max() < 90.0 and held.held.any() and not held.flipped.any()
+    assert free.held is None
+    # the held vertices are the ones (and their neighbours) that turned: most normals move as before
+    assert np.count_nonzero(held.held) < 0.5 * m.n_vertices
