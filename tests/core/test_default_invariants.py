@@ -17,9 +17,16 @@ import pytest
 
 from congviz.core import surfaces as S
 from congviz.core.analysis import analyze
+from congviz.core.io import load_mesh
+from congviz.core.noise import add_noise
 
 ASSETS = Path(__file__).resolve().parents[2] / "assets"
 REAL = [ASSETS / "bunny.obj"] + sorted((ASSETS / "real").glob("*.obj")) + sorted((ASSETS / "corpus").glob("*.obj"))
+
+def _noisy_asset(name: str, sigma: float):
+    path = next(p for p in REAL if p.name == name)
+    return add_noise(load_mesh(path)[0], vertex_sigma=sigma, seed=1)[0]
+
 
 def _marching_cubes(surf, faces):
     return S.marching_cubes_mesh(surf, S.marching_cubes_resolution(surf, faces))[0]
@@ -37,6 +44,9 @@ GENERATED = {
     "CAD-like voxel union": lambda: S.voxel_union(S.BRACKET_CELLS),
     "CAD-like capped cylinder": S.capped_cylinder,
     "15 small parts": S.small_parts,
+    # white vertex noise, where the weak proximity lets normality turn normals (the turn guard's work)
+    "noisy spot 0.3": lambda: _noisy_asset("spot.obj", 0.3),
+    "noisy irregular torus 0.3": lambda: add_noise(S.irregular_torus_mesh(1500, seed=2), vertex_sigma=0.3, seed=4)[0],
 }
 CASES = [p.name for p in REAL] + list(GENERATED)
 
@@ -70,7 +80,10 @@ def test_no_optimised_normal_turns_more_than_90_degrees(case):
 def test_the_default_run_converges_before_the_cap(case):
     r = _default_run(case)
     assert r.converged, f"{case}: not converged after {r.iterations} iterations (cap {r.settings.max_iterations})"
-    assert r.iterations < r.settings.max_iterations, f"{case}: {r.iterations} iterations, at the cap"
+    assert not any("iteration cap" in w for w in r.warnings), f"{case}: {r.warnings}"
+    # one solve, or (where the turn guard held normals on the way) one more from where it stopped
+    cap = r.settings.max_iterations * (2 if r.guarded_vertices else 1)
+    assert r.iterations < cap, f"{case}: {r.iterations} iterations, at the cap"
 
 
 @pytest.mark.parametrize("case", CASES)
