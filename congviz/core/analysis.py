@@ -15,6 +15,7 @@ import json
 import time
 from collections.abc import Callable, Mapping
 from dataclasses import asdict, dataclass, fields, replace
+from functools import cached_property
 from os import PathLike
 from pathlib import Path
 
@@ -319,6 +320,16 @@ class Analysis:
     beta = _face_quantity("beta", "Angle (degrees) between ``e_i + e_j + e_k`` and the face normal.")
     residual = _face_quantity("residual", "The face's normality residual of the chosen version (Eq. 7, 7* or 11).")
     asymmetry = _face_quantity("asymmetry", "``|Λ₁₂ − Λ₂₁| / 2`` of the shape operator (zero where Eq. 6* holds).")
+
+    # -- curvatures at the vertices (Remark 4.3; congviz.core.vertex_curvature) -------------
+    @cached_property
+    def vertex(self):
+        """The congruence's H, K, k1, k2, principal directions and shape operator at the vertices
+        (:class:`~congviz.core.vertex_curvature.VertexQuantities`, V rows, read-only): Steiner ratios
+        over each vertex's star, or its k-ring neighbourhood when the faces used ``ringN``."""
+        from congviz.core.vertex_curvature import rings_of_patch, vertex_curvatures
+
+        return vertex_curvatures(self.mesh, self.normals, rings=rings_of_patch(self.patch))
 
     @property
     def n_flipped(self) -> int:

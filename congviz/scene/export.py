@@ -3,8 +3,10 @@
 :func:`analysis_to_pyvista` is what :meth:`Analysis.to_pyvista` returns: the triangles with the
 face quantities as cell data (``H, K, k1, k2, beta, residual`` scalars; ``dir1, dir2`` principal
 directions, unit 3-vectors, ``k1 ≥ k2``) and the optimised congruence vectors ``e_i`` as point data
-``normals`` (the active normals), besides the estimated ones as ``normals_initial``. Signs are the
-paper's (outward normals: a sphere has ``H = −1/R``).
+``normals`` (the active normals), besides the estimated ones as ``normals_initial``; the curvatures
+at the vertices (:attr:`Analysis.vertex`, Remark 4.3) are point data of the same names
+(:data:`POINT_ARRAYS`: ``H, K, k1, k2, dir1, dir2``), for smooth shading and point-based filters.
+Signs are the paper's (outward normals: a sphere has ``H = −1/R``).
 """
 
 from __future__ import annotations
@@ -20,6 +22,8 @@ from congviz.scene.mesh import mesh_polydata
 
 #: Cell arrays of :func:`analysis_to_pyvista`.
 CELL_ARRAYS = (*FACE_SCALARS, "dir1", "dir2")
+#: Point arrays of :func:`analysis_to_pyvista` from :attr:`Analysis.vertex` (besides the normals).
+POINT_ARRAYS = ("H", "K", "k1", "k2", "dir1", "dir2")
 
 
 def analysis_to_pyvista(analysis) -> pv.PolyData:
@@ -30,6 +34,9 @@ def analysis_to_pyvista(analysis) -> pv.PolyData:
     e = np.asarray(analysis.normals, dtype=np.float64)
     poly.point_data["normals_initial"] = np.asarray(analysis.normals_initial, dtype=np.float64)
     poly.point_data["normals"] = e
+    vq = analysis.vertex
+    for name in POINT_ARRAYS:
+        poly.point_data[name] = np.asarray(getattr(vq, name), dtype=np.float64)
     poly.point_data.active_normals_name = "normals"
     poly.field_data["congviz_settings"] = [json.dumps(analysis.settings.to_dict())]
     return poly
