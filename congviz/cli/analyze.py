@@ -4,7 +4,25 @@ from __future__ import annotations
 
 import json
 
+import numpy as np
+
 from congviz.cli._common import add_analysis_options, check_out, run_analysis
+from congviz.core.export import AT_CHOICES
+
+
+def _stats(x) -> dict:
+    x = np.asarray(x, dtype=float)
+    x = x[np.isfinite(x)]
+    if x.size == 0:
+        return {"min": None, "max": None, "mean": None}
+    return {"min": float(x.min()), "max": float(x.max()), "mean": float(x.mean())}
+
+
+def vertex_summary(result) -> dict:
+    """``--at vertices``: the range of the vertex curvatures (Remark 4.3) for the report and ``--json``."""
+    vq = result.vertex
+    return {"rings": vq.rings, "undefined": int(np.count_nonzero(~vq.ok)),
+            **{q: _stats(getattr(vq, q)) for q in ("H", "K", "k1", "k2")}}
 
 
 def cmd_analyze(args) -> int:
@@ -12,10 +30,17 @@ def cmd_analyze(args) -> int:
     from congviz.core.export import OUTPUT_SUFFIXES, write_result
 
     out = check_out(args.out, OUTPUT_SUFFIXES)
+    if getattr(args, "minimal", False):
+        from congviz.cli.minimal import run_minimal
+
+        return run_minimal(args, out)
     result = run_analysis(args)
     if out is not None:
-        write_result(result, out)
+        write_result(result, out, at=args.at)
     s = result.summary()
+    if args.at == "vertices":
+        s["at"] = "vertices"
+        s["vertex"] = vertex_summary(result)
     if args.json:
         print(json.dumps(s, indent=None))
     elif not args.quiet:
@@ -35,6 +60,16 @@ def cmd_analyze(args) -> int:
         for q in ("H", "K"):
             st = s[q]
             print(f"{q}: min {st['min']:.6g}, max {st['max']:.6g}, mean {st['mean']:.6g}")
+        if args.at == "vertices":
+            v = s["vertex"]
+            patch = "stars" if v["rings"] == 1 else f"{v['rings']}-ring neighbourhoods"
+            for q in ("H", "K"):
+                st = v[q]
+                if st["min"] is not None:
+                    print(f"{q} at vertices ({patch}): min {st['min']:.6g}, max {st['max']:.6g}, "
+                          f"mean {st['mean']:.6g}")
+            if v["undefined"]:
+                print(f"{v['undefined']} vertices without a star of positive area (no vertex curvature)")
         if out is not None:
             print(f"wrote {out}")
     return 0
@@ -45,8 +80,15 @@ def register(sub) -> None:
                        description="Load a mesh, estimate vertex normals, optimise them into a discrete normal "
                                    "congruence (Sect. 5) and compute face curvatures (Eq. 13).")
     add_analysis_options(p)
-    p.add_argument("--out", help="write results: .npz (all arrays), .ply (per-face attributes), .vtp (ParaView: "
-                                 "cell data and point normals) or .csv (one row per face)")
+    p.add_argument("--out", help="write results: .npz (all arrays), .ply (per-face and per-vertex attributes), "
+                                 ".vtp (ParaView: cell data, point data and point normals) or .csv (one row per "
+                                 "face, or per vertex with --at vertices)")
+    p.add_argument("--at", choices=AT_CHOICES, default="faces",
+                   help="where curvatures are reported: faces (Eq. 13, default) or vertices (Steiner ratios over "
+                        "each vertex's star, Remark 4.3): the .csv rows and the text/--json report")
+    p.add_argument("--minimal", action="store_true",
+                   help="look for a normal congruence with H = 0 on every face (the paper's open question on "
+                        "minimal surfaces) instead of the default analysis; the same as 'congviz minimal'")
     p.add_argument("--json", action="store_true", help="print one JSON object on stdout")
     p.add_argument("--quiet", action="store_true",
                    help="no progress on stderr, no text report on stdout (--json still prints its object)")

@@ -23,7 +23,11 @@ from congviz.cli._common import (
     run_analysis,
     warn,
 )
+from congviz.core.export import AT_CHOICES
 from congviz.core.export import FACE_SCALARS as SHOW
+
+#: ``--show`` quantities with vertex values (``--at vertices``; ``congviz.scene.mesh.VERTEX_QUANTITIES``)
+VERTEX_SHOW = ("H", "K", "k1", "k2")
 
 #: ``--camera`` presets (:func:`congviz.scene.mesh.set_camera` takes these names)
 CAMERA_PRESETS = ("iso", "xy", "xz", "yz", "-xy", "-xz", "-yz")
@@ -96,6 +100,8 @@ def cmd_render(args) -> int:
         raise CliError("give a MESH (or --session FILE)")
     size = parse_size(args.size or f"{DEFAULT_SIZE[0]}x{DEFAULT_SIZE[1]}")
     camera = parse_camera(args.camera)
+    if args.at == "vertices" and args.show not in VERTEX_SHOW:
+        raise CliError(f"--show {args.show} has no vertex values (at vertices: {', '.join(VERTEX_SHOW)})")
     clim = None
     if args.range is not None:
         lo, hi = args.range
@@ -111,7 +117,7 @@ def cmd_render(args) -> int:
     from congviz.scene.mesh import SceneOptions
     from congviz.scene.render import render_analysis
 
-    options = SceneOptions(show=args.show, edges=args.edges, colorbar=not args.no_colorbar)
+    options = SceneOptions(show=args.show, edges=args.edges, colorbar=not args.no_colorbar, at=args.at)
     try:
         with progress.for_args(args, label=Path(args.mesh).name) as rep:
             rep.status(f"tracing {args.lines} lines and rendering" if args.lines else "rendering")
@@ -121,7 +127,8 @@ def cmd_render(args) -> int:
         raise CliError(f"render: {exc}") from None
     if not args.quiet:
         extra = f", {args.lines} lines" if args.lines else ""
-        print(f"wrote {out} ({size[0]}x{size[1]}, {args.show} by {result.settings.method}{extra})")
+        at = " at vertices" if args.at == "vertices" else ""
+        print(f"wrote {out} ({size[0]}x{size[1]}, {args.show}{at} by {result.settings.method}{extra})")
     return 0
 
 
@@ -134,6 +141,9 @@ def register(subparsers) -> None:
     add_analysis_options(p, mesh_optional=True)
     p.add_argument("--session", metavar="FILE.json", help="re-render a session saved by the app (instead of MESH)")
     p.add_argument("--show", choices=SHOW, default="H", help="face quantity to colour by (default H)")
+    p.add_argument("--at", choices=AT_CHOICES, default="faces",
+                   help="colour per face (default) or per vertex, interpolated across the faces (smooth; the "
+                        "curvatures at the vertices, Remark 4.3)")
     p.add_argument("--lines", choices=OVERLAY_LINE_KINDS, help="overlay evenly spaced traced lines")
     p.add_argument("--range", nargs=2, type=float_or_error, metavar=("LO", "HI"),
                    help="colour range (default: robust, symmetric about 0 for signed quantities)")

@@ -62,6 +62,21 @@ def default_cmap(name: str) -> str:
 
 
 CURVATURE_QUANTITIES = ("H", "K", "k1", "k2")
+#: Where the colours are: one per face (flat, the paper's Eq. 13) or one per vertex (the curvatures at
+#: the vertices, Remark 4.3; interpolated across the faces: smooth colouring).
+AT_CHOICES = ("faces", "vertices")
+#: Quantities that have vertex values (:attr:`Analysis.vertex`); the others stay per face at vertices.
+VERTEX_QUANTITIES = ("H", "K", "k1", "k2", "asymmetry")
+
+
+def shown_at(name: str, at: str) -> str:
+    """Where ``name`` is drawn for the choice ``at``: ``"vertices"`` only for :data:`VERTEX_QUANTITIES`."""
+    return "vertices" if at == "vertices" and name in VERTEX_QUANTITIES else "faces"
+
+
+def display_vertex_quantity(analysis, name: str) -> np.ndarray:
+    """The vertex values of ``name`` (:attr:`Analysis.vertex`; round-off already 0 there)."""
+    return np.asarray(analysis.vertex.quantity(name), dtype=np.float64)
 
 
 def _memo(analysis, attr: str, key, build):
@@ -143,10 +158,15 @@ def _range_from(p: tuple[float, float] | None, symmetric: bool) -> tuple[float, 
     return lo, hi
 
 
-def analysis_auto_range(analysis, name: str, symmetric: bool) -> tuple[float, float]:
-    """:func:`auto_range` of the displayed quantity ``name`` (:func:`display_quantity`), memoised
-    on the analysis (the worker computes them all: :func:`precompute_display`)."""
-    p = _memo(analysis, "_auto_ranges", name, lambda: _percentile_range(display_quantity(analysis, name)))
+def analysis_auto_range(analysis, name: str, symmetric: bool, at: str = "faces") -> tuple[float, float]:
+    """:func:`auto_range` of the displayed quantity ``name`` (:func:`display_quantity`, or the vertex
+    values with ``at="vertices"``), memoised on the analysis (the worker computes the face ones:
+    :func:`precompute_display`)."""
+    if shown_at(name, at) == "vertices":
+        p = _memo(analysis, "_auto_ranges", (name, "vertices"),
+                  lambda: _percentile_range(display_vertex_quantity(analysis, name)))
+    else:
+        p = _memo(analysis, "_auto_ranges", name, lambda: _percentile_range(display_quantity(analysis, name)))
     return _range_from(p, symmetric)
 
 
@@ -185,6 +205,8 @@ class SceneOptions:
     lines_color: str = "black"
     max_glyphs: int = 20000
     extra: dict = field(default_factory=dict)
+    #: colour per face or per vertex, interpolated (:data:`AT_CHOICES`, :func:`shown_at`)
+    at: str = "faces"
 
     def resolved(self, analysis) -> SceneOptions:
         """A copy with ``cmap``, ``symmetric`` and ``clim`` filled in from the data."""
@@ -192,7 +214,7 @@ class SceneOptions:
         cmap = self.cmap or default_cmap(self.show)
         clim = self.clim
         if clim is None:
-            clim = analysis_auto_range(analysis, self.show, sym)
+            clim = analysis_auto_range(analysis, self.show, sym, self.at)
         return replace(self, cmap=cmap, symmetric=sym, clim=(float(clim[0]), float(clim[1])))
 
 
@@ -433,9 +455,16 @@ def build_scene(analysis, options: SceneOptions | None = None, lines=None, *,
 
     surf = surface if surface is not None else memo(SURFACE_NAME, analysis, (), lambda: analysis_polydata(analysis))
     title = opt.colorbar_title or quantity_title(opt.show, analysis.settings.normality, analysis.settings.method)
+    where = shown_at(opt.show, opt.at)
+    if where == "vertices":
+        if opt.show not in surf.point_data:  # the vertex values as point data of the same name
+            surf.point_data[opt.show] = display_vertex_quantity(analysis, opt.show)
+        if not opt.colorbar_title:
+            title += "  at vertices"
     scene = {
         SURFACE_NAME: (surf, {
-            "scalars": opt.show, "preference": "cell", "cmap": opt.cmap, "clim": list(opt.clim),
+            "scalars": opt.show, "preference": "point" if where == "vertices" else "cell",
+            "interpolate_before_map": True, "cmap": opt.cmap, "clim": list(opt.clim),
             "nan_color": "lightgray", "show_scalar_bar": opt.colorbar, "scalar_bar_args": colorbar_args(title),
             "smooth_shading": False, "show_edges": False, "copy_mesh": False, "reset_camera": False,
         }),
