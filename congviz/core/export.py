@@ -95,7 +95,8 @@ def ply_bytes(analysis) -> bytes:
     vq = analysis.vertex
     new = np.column_stack([old] + [np.asarray(getattr(vq, q), dtype="<f8") for q in PLY_VERTEX_SCALARS])
     lines[last:last] = [f"property double {q}" for q in PLY_VERTEX_SCALARS]
-    return "\n".join(lines).encode("ascii") + np.ascontiguousarray(new, dtype="<f8").tobytes() + raw[end + 8 * n_old * V:]
+    body = np.ascontiguousarray(new, dtype="<f8").tobytes()
+    return "\n".join(lines).encode("ascii") + body + raw[end + 8 * n_old * V:]
 
 
 def read_csv(path) -> dict[str, np.ndarray]:

@@ -65,10 +65,11 @@ class VertexQuantities:
     ``shape_operator``; line fields, the sign is arbitrary); ``normal`` the unit normal ``n_v`` of
     the star's plane; ``frame`` (``V×2×3``) an orthonormal basis ``(t1, t2)`` of that plane with
     ``t1 × t2 = n_v``, in which ``shape_operator`` (``V×2×2``, Λ_v) is written; ``asymmetry``
-    ``|Λ₁₂ − Λ₂₁| / 2``; ``gauss_defect`` ``det Λ_v − K_v`` (both at the patch centroid); ``complex_eigen`` where ``H² < K``
-    beyond rounding; ``centroid`` the area centroid of the patch the Steiner ratios refer to;
-    ``ok`` False where the patch has no projected area (isolated vertices, degenerate stars: NaN
-    there); ``rings`` the patch size (1: the star); ``location`` ``"vertex"`` or ``"centroid"``.
+    ``|Λ₁₂ − Λ₂₁| / 2``; ``gauss_defect`` ``det Λ_v − K_v`` (both at the patch centroid);
+    ``complex_eigen`` where ``H² < K`` beyond rounding; ``centroid`` the area centroid of the patch
+    the Steiner ratios refer to; ``ok`` False where the patch has no projected area (isolated
+    vertices, degenerate stars: NaN there); ``rings`` the patch size (1: the star); ``location``
+    ``"vertex"`` or ``"centroid"``.
     """
 
     H: np.ndarray
