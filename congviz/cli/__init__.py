@@ -2,11 +2,11 @@
 
 One module per command (:mod:`~congviz.cli.analyze`, :mod:`~congviz.cli.view`,
 :mod:`~congviz.cli.inspect`, :mod:`~congviz.cli.lines`, :mod:`~congviz.cli.render`,
-:mod:`~congviz.cli.noise`, :mod:`~congviz.cli.lab`, :mod:`~congviz.cli.batch`), each with a
-``register(subparsers)``; what they share is in :mod:`congviz.cli._common`. Every user error is one
-line on stderr naming the file and the problem, exit status 2; repairs are announced as
-``warning:`` lines. The import path of the headless commands is free of Qt/VTK (modules import
-what they draw with only inside their command function).
+:mod:`~congviz.cli.noise`, :mod:`~congviz.cli.lab`, :mod:`~congviz.cli.batch`,
+:mod:`~congviz.cli.minimal`), each with a ``register(subparsers)``; what they share is in
+:mod:`congviz.cli._common`. Every user error is one line on stderr naming the file and the problem,
+exit status 2; repairs are announced as ``warning:`` lines. The import path of the headless
+commands is free of Qt/VTK (modules import what they draw with only inside their command function).
 """
 
 from __future__ import annotations
@@ -16,11 +16,11 @@ import sys
 from collections.abc import Sequence
 
 from congviz import __version__
-from congviz.cli import analyze, batch, inspect, lab, lines, noise, render, view
+from congviz.cli import analyze, batch, inspect, lab, lines, minimal, noise, render, view
 from congviz.cli._common import EXIT_USAGE, CliError
 
 #: The command modules in the order ``congviz --help`` lists them.
-COMMANDS = (analyze, view, inspect, lines, render, noise, lab, batch)
+COMMANDS = (analyze, view, inspect, lines, render, noise, lab, batch, minimal)
 
 __all__ = ["COMMANDS", "EXIT_USAGE", "CliError", "build_parser", "main"]
 

@@ -133,3 +133,28 @@ def write_result(analysis, path, at: str = "faces") -> Path:
 
         return write_vtp(analysis, path)
     raise AnalysisError(f"{path}: unknown output format (use {', '.join(OUTPUT_SUFFIXES)})")
+
+
+#: Columns of the ``.csv`` of ``congviz minimal`` (one row per face).
+MINIMAL_CSV_COLUMNS = ("face", "bx", "by", "bz", "H", "h_H", "relative_residual", "failing")
+#: Suffixes :func:`write_minimal` understands.
+MINIMAL_SUFFIXES = (".npz", ".csv", ".vtp")
+
+
+def write_minimal(result, path) -> Path:
+    """Write a :class:`congviz.core.minimal.MinimalAnalysis`: ``.npz`` (every array), ``.csv`` (one
+    row per face, :data:`MINIMAL_CSV_COLUMNS`) or ``.vtp`` (cell and point data for ParaView)."""
+    from congviz.core.analysis import AnalysisError
+    from congviz.core.atomic import atomic_write_encoded, npz_bytes
+
+    path = Path(path)
+    suffix = path.suffix.lower()
+    if suffix == ".npz":
+        return atomic_write_encoded(path, lambda: npz_bytes(result.to_arrays()))
+    if suffix == ".csv":
+        return _write_table(path, MINIMAL_CSV_COLUMNS, result.face_table())
+    if suffix == ".vtp":
+        from congviz.scene.export import write_minimal_vtp
+
+        return write_minimal_vtp(result, path)
+    raise AnalysisError(f"{path}: unknown output format (use {', '.join(MINIMAL_SUFFIXES)})")

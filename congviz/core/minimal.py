@@ -443,6 +443,25 @@ class MinimalAnalysis:
         return {"mesh": self.mesh.name, "faces": self.mesh.n_faces, "vertices": self.mesh.n_vertices,
                 "normals": self.normals_source, **self.report.summary(self.mesh), "warnings": list(self.warnings)}
 
+    def face_table(self) -> dict[str, np.ndarray]:
+        """Per-face columns (the ``.csv``): face, barycenter, H, |H|·h, relative residual, failing."""
+        b = self.mesh.face_barycenters
+        rep = self.report
+        return {"face": np.arange(self.mesh.n_faces), "bx": b[:, 0], "by": b[:, 1], "bz": b[:, 2], "H": rep.H,
+                "h_H": rep.h_H, "relative_residual": rep.relative_residual,
+                "failing": rep.faces_failing.astype(np.float64)}
+
+    def to_arrays(self) -> dict[str, np.ndarray]:
+        """Everything for an ``.npz``: the mesh, both congruences, the per-face and per-vertex results."""
+        import json
+
+        rep = self.report
+        return {"vertices": self.mesh.vertices, "faces": self.mesh.faces, "normals": rep.normals,
+                "normals_initial": rep.normals_initial, "H": rep.H, "h_H": rep.h_H,
+                "relative_residual": rep.relative_residual, "failing": rep.faces_failing,
+                "normal_turn": rep.normal_turn, "length": rep.length,
+                "summary_json": np.array(json.dumps(self.summary()))}
+
 
 def analyze_minimal(source, *, normals: str = "auto", mu: float = DEFAULT_MU, weight_h: float = DEFAULT_WEIGHT_H,
                     free_boundary: bool = True, max_iterations: int = 30, progress=None, cancel=None
@@ -470,7 +489,14 @@ def analyze_minimal(source, *, normals: str = "auto", mu: float = DEFAULT_MU, we
         raise AnalysisError(f"{mesh.name or src}: the file has no vertex normals (use --normals jet)")
     if mesh.n_faces == 0:
         raise AnalysisError(f"{mesh.name or src}: the mesh has no faces")
-    e0 = vertex_normals(mesh, normals, **({"cancel": cancel} if normals == "jet" else {}))
+    if normals == "jet":  # the default analysis' estimate, with its cancel polls
+        from congviz.core.estimators import jet_fit_curvatures
+
+        e0 = np.array(jet_fit_curvatures(mesh, cancel=cancel).normal)
+        bad = ~np.isfinite(e0).all(axis=1)
+        e0[bad] = vertex_normals(mesh, "area")[bad]
+    else:
+        e0 = vertex_normals(mesh, normals)
     try:
         rep = minimal_congruence(mesh, e0, mu=mu, weight_h=weight_h, free_boundary=free_boundary,
                                  max_iterations=max_iterations, progress=progress, cancel=cancel)
@@ -487,6 +513,7 @@ def minimal_text(s: dict) -> str:
         where = (f"; failing faces: {s['faces_failing']} of {s['faces']} ({s['faces_failing_at_boundary']} touching "
                  f"the boundary, {s['faces_failing_inside']} inside)")
     return (f"H = 0 normal congruence: {verdict} (μ {s['mu']:g}, w_H {s['weight_h']:g}, {s['iterations']} iterations)"
-            f"\nresidual c {s['residual_c_initial']:.3e} → {s['residual_c']:.3e}, max |H|·h {s['h_H_max_initial']:.3e} → "
-            f"{s['h_H_max']:.3e}, max relative residual {s['relative_residual_max']:.2e}"
+            f"\nresidual c {s['residual_c_initial']:.3e} → {s['residual_c']:.3e}, "
+            f"max |H|·h {s['h_H_max_initial']:.3e} → {s['h_H_max']:.3e}, "
+            f"max relative residual {s['relative_residual_max']:.2e}"
             f"\nnormal turn: mean {s['normal_turn_mean']:.3f}°, max {s['normal_turn_max']:.3f}°{where}")

@@ -47,3 +47,24 @@ def write_vtp(analysis, path) -> Path:
     from congviz.scene.lines import write_vtp as write_polydata  # VTK writes to memory, then an atomic write
 
     return write_polydata(analysis_to_pyvista(analysis), path)
+
+
+def minimal_to_pyvista(result) -> pv.PolyData:
+    """A :class:`congviz.core.minimal.MinimalAnalysis` as ``PolyData``: cell data ``H``, ``h_H``,
+    ``relative_residual``, ``failing``; point data ``normals`` (the congruence found, active),
+    ``normals_initial``, ``normal_turn``."""
+    rep = result.report
+    poly = mesh_polydata(result.mesh, {"H": rep.H, "h_H": rep.h_H, "relative_residual": rep.relative_residual,
+                                       "failing": rep.faces_failing.astype(np.float64)})
+    poly.point_data["normals_initial"] = np.asarray(rep.normals_initial, dtype=np.float64)
+    poly.point_data["normal_turn"] = np.asarray(rep.normal_turn, dtype=np.float64)
+    poly.point_data["normals"] = np.asarray(rep.normals, dtype=np.float64)
+    poly.point_data.active_normals_name = "normals"
+    return poly
+
+
+def write_minimal_vtp(result, path) -> Path:
+    """Write :func:`minimal_to_pyvista` as VTK XML poly data, atomically."""
+    from congviz.scene.lines import write_vtp as write_polydata
+
+    return write_polydata(minimal_to_pyvista(result), path)
