@@ -163,12 +163,25 @@ def mean_curvature_normal(mesh: TriMesh) -> np.ndarray:
     return (cotangent_laplacian(mesh) @ mesh.vertices) / np.maximum(star, _EPS)[:, None]
 
 
-def pinkall_polthier(mesh: TriMesh, iterations: int = 200, tol: float = 1e-10, cancel=None) -> tuple[TriMesh, int]:
+def discrete_mean_curvature(mesh: TriMesh) -> float:
+    """``max |(L a)_i| / A_i · h`` over the interior vertices: the largest discrete mean curvature
+    normal at unit mean edge length (0 on a discrete minimal surface)."""
+    inner = ~mesh.boundary_vertex_mask
+    if not inner.any():
+        return 0.0
+    return float(np.max(np.linalg.norm(mean_curvature_normal(mesh), axis=1)[inner]) * mesh.mean_edge_length)
+
+
+def pinkall_polthier(mesh: TriMesh, iterations: int = 200, tol: float = 1e-9, patience: int = 20,
+                     cancel=None) -> tuple[TriMesh, int]:
     """Area minimisation with the boundary fixed (Pinkall & Polthier 1993): ``A_{k+1}`` solves the
     cotangent Laplace system of ``A_k`` (``L_k a = 0`` at interior vertices, the boundary kept).
 
-    Returns the discrete minimal surface and the number of steps; it stops when no vertex moves
-    more than ``tol`` mean edge lengths. Needs boundary vertices (a closed mesh has none to hold it).
+    Returns the iterate with the smallest :func:`discrete_mean_curvature` and the number of steps
+    taken. It stops when that is below ``tol``, or when ``patience`` steps in a row did not lower
+    it: past the discrete minimal surface the iteration keeps lowering the area by sliding vertices
+    tangentially (triangles degenerate), which raises the mean curvature normal again. Needs
+    boundary vertices (a closed mesh has none to hold it).
     """
     from scipy.sparse.linalg import spsolve
 
@@ -178,22 +191,27 @@ def pinkall_polthier(mesh: TriMesh, iterations: int = 200, tol: float = 1e-10, c
     inner = np.flatnonzero(~boundary)
     fixed = np.flatnonzero(boundary)
     a = np.array(mesh.vertices, dtype=np.float64)
-    h = mesh.mean_edge_length
+    best, best_hn, since = mesh, discrete_mean_curvature(mesh), 0
     cur = mesh
-    for k in range(1, int(iterations) + 1):
+    k = 0
+    while k < int(iterations):
+        k += 1
         if is_cancelled(cancel):
             raise Cancelled("area minimisation cancelled")
         L = cotangent_laplacian(cur)
         Lii = L[inner][:, inner].tocsc()
         rhs = -(L[inner][:, fixed] @ a[fixed])
-        new = a.copy()
-        new[inner] = spsolve(Lii, rhs)
-        step = float(np.max(np.linalg.norm(new - a, axis=1))) / h
-        a = new
+        a = a.copy()
+        a[inner] = spsolve(Lii, rhs)
         cur = mesh.with_vertices(a)
-        if step < tol:
-            return cur, k
-    return cur, int(iterations)
+        hn = discrete_mean_curvature(cur)
+        if hn < best_hn:
+            best, best_hn, since = cur, hn, 0
+        else:
+            since += 1
+        if best_hn < tol or since >= patience:
+            break
+    return best, k
 
 
 # ------------------------------------------------------------------------------ the H = 0 search
