@@ -3,13 +3,14 @@
 :func:`build_menus` only creates menus and actions and connects them to the window's methods; it
 sets the attributes the window and the tests use (``act_open``, ``recent_menu``, ``samples_menu``,
 ``act_save``, ``act_export``, ``act_export_lines``, ``act_export_data``, ``act_compare``,
-``quantity_actions``, ``up_actions``, ``act_lab``).
+``quantity_actions``, ``up_actions``, ``act_lab``, ``act_minimal``).
 """
 
 from __future__ import annotations
 
 from qtpy.QtWidgets import QAction, QActionGroup, QMessageBox
 
+from congviz.app.minimal import minimal_search_for
 from congviz.app.sources import sample_sources
 from congviz.app.viewport import VIEWS
 from congviz.scene.mesh import QUANTITIES
@@ -42,6 +43,11 @@ def build_menus(win) -> None:
     m.addSeparator()
     act = m.addAction("&Denoise: move vertices with the 'denoise' weights (Fig. 11)", win.denoise)
     act.setToolTip("sets move vertices, the 'denoise' weight preset and free boundary normals, then runs")
+    m.addSeparator()
+    win.act_minimal = m.addAction("Look for an H = 0 normal congruence (minimal surfaces)…",
+                                  lambda: minimal_search_for(win).run())
+    win.act_minimal.setToolTip("the paper's open question: normality + Σ H² + proximity on the fixed mesh "
+                               "(congviz minimal)")
 
     m = mb.addMenu("&View")
     m.addAction("&Reset camera", win.reset_camera, "R")

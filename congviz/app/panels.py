@@ -255,6 +255,7 @@ class DisplayPanel(QWidget):
     rangeEdited = Signal(float, float)  # user range (typed or dragged)
     autoRangeRequested = Signal()
     lockChanged = Signal(bool)
+    atChanged = Signal(str)  # "faces" or "vertices"
 
     def __init__(self, parent=None):
         super().__init__(parent)
@@ -277,6 +278,9 @@ class DisplayPanel(QWidget):
         self.auto_button = QPushButton("Auto")
         self.auto_button.setToolTip("robust range from the data (1st–99th percentile)")
         self.lock = QCheckBox("lock range (share one scale between meshes and methods)")
+        self.at_vertices = QCheckBox("colour at vertices (smooth: curvatures at the vertices)")
+        self.at_vertices.setToolTip("H, K, k1, k2 from the Steiner ratios over each vertex's star (Remark 4.3), "
+                                    "interpolated across the faces; the other quantities stay per face")
         self.histogram = HistogramWidget()
         self.legend = QLabel("")
         self.legend.setWordWrap(True)
@@ -294,6 +298,7 @@ class DisplayPanel(QWidget):
         lay.addLayout(form)
         lay.addWidget(self.symmetric)
         lay.addWidget(self.lock)
+        lay.addWidget(self.at_vertices)
         lay.addWidget(self.histogram)
         lay.addWidget(self.legend)
         lay.addStretch(1)
@@ -302,6 +307,7 @@ class DisplayPanel(QWidget):
         self.cmap.currentIndexChanged.connect(lambda _: self.cmapChanged.emit(self.cmap.currentData() or ""))
         self.symmetric.toggled.connect(self.symmetricChanged)
         self.lock.toggled.connect(self.lockChanged)
+        self.at_vertices.toggled.connect(lambda _: self.atChanged.emit(self.colour_at()))
         self.auto_button.clicked.connect(self.autoRangeRequested)
         self.lo.editingFinished.connect(self._typed)
         self.hi.editingFinished.connect(self._typed)
@@ -312,6 +318,10 @@ class DisplayPanel(QWidget):
 
     def set_quantity(self, q: str) -> None:
         _select(self.quantity, q)
+
+    def colour_at(self) -> str:
+        """``"vertices"`` when the smooth vertex colouring is on, else ``"faces"`` (SceneOptions.at)."""
+        return "vertices" if self.at_vertices.isChecked() else "faces"
 
     def _typed(self) -> None:
         try:

@@ -54,9 +54,9 @@ from congviz.scene.mesh import (
     analysis_auto_range,
     analysis_summary,
     default_line_spacing,
-    display_quantity,
     offset_range,
     quantity_title,
+    shown_values,
     valid_range,
 )
 
@@ -202,6 +202,7 @@ class MainWindow(FileActions, QMainWindow):
         dp.rangeEdited.connect(self.set_user_range)
         dp.autoRangeRequested.connect(self.auto_range)
         dp.lockChanged.connect(self.set_lock)
+        dp.atChanged.connect(lambda _at: self.refresh())
         dp.histogram.rangeEdited.connect(self._range_dragged)
         op.changed.connect(self.refresh)
         op.linesChanged.connect(self.request_lines)
@@ -615,7 +616,7 @@ class MainWindow(FileActions, QMainWindow):
         a = self.analysis
 
         def automatic(symmetric: bool):
-            return None if a is None else analysis_auto_range(a, q, symmetric)
+            return None if a is None else analysis_auto_range(a, q, symmetric, self.display_panel.colour_at())
 
         return self.colours.clim(q, automatic)
 
@@ -661,7 +662,7 @@ class MainWindow(FileActions, QMainWindow):
             show=q, cmap=self.colours.cmap(q), clim=clim or self.clim_for(q),
             symmetric=self.colours.is_symmetric(q), edges=op.edges.isChecked(),
             normals=op.normals.isChecked(), crosses=op.crosses.isChecked(), offset=op.offset.isChecked(),
-            t=op.t(),
+            t=op.t(), at=self.display_panel.colour_at(),
         )
 
     def refresh(self, reset_camera: bool = False, render_soon: bool = False) -> None:
@@ -677,7 +678,7 @@ class MainWindow(FileActions, QMainWindow):
             self.viewport.render_soon()
         dp = self.display_panel
         dp.show_range(*opt.clim)
-        hist = (display_quantity(a, opt.show), opt.clim, opt.cmap, bool(opt.symmetric))
+        hist = (shown_values(a, opt.show, opt.at), opt.clim, opt.cmap, bool(opt.symmetric))
         if self.viewport.drawing:
             # a big surface, drawn in passes from the next turn on: the histogram (~25 ms at 225k
             # faces) gets a turn of its own too, not this slot's (issue 13, point 7)
@@ -964,6 +965,8 @@ class MainWindow(FileActions, QMainWindow):
         self.jobs.shutdown(15000)
         self.line_jobs.shutdown(15000)
         self.compare.shutdown(15000)
+        if getattr(self, "minimal_search", None) is not None:  # Analysis ▸ H = 0 congruence (app/minimal.py)
+            self.minimal_search.shutdown()
         self.viewport.close()
         for lab_window in getattr(self, "lab_windows", []):
             lab_window.close()

@@ -74,6 +74,14 @@ def shown_at(name: str, at: str) -> str:
     return "vertices" if at == "vertices" and name in VERTEX_QUANTITIES else "faces"
 
 
+def shown_values(analysis, name: str, at: str = "faces") -> np.ndarray:
+    """The values the colours of ``name`` come from: the vertex values where :func:`shown_at` says
+    vertices, else the displayed face values (:func:`display_quantity`; the app's histogram)."""
+    if shown_at(name, at) == "vertices":
+        return display_vertex_quantity(analysis, name)
+    return display_quantity(analysis, name)
+
+
 def display_vertex_quantity(analysis, name: str) -> np.ndarray:
     """The vertex values of ``name`` (:attr:`Analysis.vertex`; round-off already 0 there)."""
     return np.asarray(analysis.vertex.quantity(name), dtype=np.float64)
