@@ -17,6 +17,7 @@ IMAGES = {
     "03_noisy_data_repaired.py": "noisy_data_repaired.png",
     "04_one_face_congruence.py": "one_face_congruence.png",
     "05_batch_over_a_folder.py": "batch_over_a_folder.png",
+    "06_vertices_and_minimal_surfaces.py": "vertices_and_minimal_surfaces.png",
 }
 
 
@@ -74,5 +75,13 @@ def check_batch(out):
     assert "'failed': 0" in out and re.search(r"second run: (\d+) up to date", out).group(1) == "7"
 
 
+def check_vertices_and_minimal(out):
+    (max_h,), (k_err,) = _numbers(r"max \|H\| at vertices ([\d.]+)", out), _numbers(r"K error ([\d.]+) %", out)
+    assert max_h < 0.05 and k_err < 2  # the catenoid: H = 0, K = −1/cosh⁴ v
+    assert "catenoid: H = 0 normal congruence: found" in out
+    assert "helicoid: H = 0 normal congruence: not found" in out
+
+
 CHECKS = {"02_normality_versions.py": check_versions, "03_noisy_data_repaired.py": check_noise,
-          "04_one_face_congruence.py": check_face, "05_batch_over_a_folder.py": check_batch}
+          "04_one_face_congruence.py": check_face, "05_batch_over_a_folder.py": check_batch,
+          "06_vertices_and_minimal_surfaces.py": check_vertices_and_minimal}
