@@ -30,7 +30,7 @@ def _option(parser, flag):
 
 def test_one_module_per_command_and_every_command_registered():
     commands = _subparsers(cli.build_parser())
-    assert list(commands) == ["analyze", "view", "inspect", "lines", "render", "noise", "lab", "batch"]
+    assert list(commands) == ["analyze", "view", "inspect", "lines", "render", "noise", "lab", "batch", "minimal"]
     for name in commands:  # a module of the same name holds the command's function
         mod = importlib.import_module(f"congviz.cli.{name}")
         assert callable(getattr(mod, f"cmd_{name}")) and callable(mod.register)

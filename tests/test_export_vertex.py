@@ -89,3 +89,12 @@ def test_render_at_vertices_and_its_errors(tmp_path, capsys):
     err = capsys.readouterr().err
     assert "beta has no vertex values" in err and "Traceback" not in err
     assert not (tmp_path / "b.png").exists()
+
+
+def test_the_cli_vertex_choices_are_the_scenes():
+    from congviz.cli.render import VERTEX_SHOW
+    from congviz.core.export import AT_CHOICES, FACE_SCALARS
+    from congviz.scene import mesh as scene_mesh
+
+    assert scene_mesh.AT_CHOICES == AT_CHOICES
+    assert VERTEX_SHOW == tuple(q for q in scene_mesh.VERTEX_QUANTITIES if q in FACE_SCALARS)

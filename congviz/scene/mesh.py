@@ -18,6 +18,7 @@ import numpy as np
 import pyvista as pv
 
 from congviz.core.curvature import ROUNDOFF, roundoff_threshold, without_roundoff  # noqa: F401 (re-exported)
+from congviz.core.export import AT_CHOICES as _AT_CHOICES
 from congviz.core.mesh import TriMesh
 
 #: Quantities shown on the faces, in menu order.
@@ -62,9 +63,10 @@ def default_cmap(name: str) -> str:
 
 
 CURVATURE_QUANTITIES = ("H", "K", "k1", "k2")
-#: Where the colours are: one per face (flat, the paper's Eq. 13) or one per vertex (the curvatures at
-#: the vertices, Remark 4.3; interpolated across the faces: smooth colouring).
-AT_CHOICES = ("faces", "vertices")
+#: Where the colours are (:data:`congviz.core.export.AT_CHOICES`): one per face (flat, the paper's
+#: Eq. 13) or one per vertex (the curvatures at the vertices, Remark 4.3; interpolated across the
+#: faces: smooth colouring).
+AT_CHOICES = _AT_CHOICES
 #: Quantities that have vertex values (:attr:`Analysis.vertex`); the others stay per face at vertices.
 VERTEX_QUANTITIES = ("H", "K", "k1", "k2", "asymmetry")
 
