@@ -44,8 +44,11 @@ def marching_cubes_mesh(surf: S.Surface, bounds, n: int = 48, name: str = "") ->
     spacing = tuple((hi - lo) / (n - 1))
     v, faces, _, _ = marching_cubes(f.reshape(n, n, n), 0.0, spacing=spacing)
     v = surf.project(v + lo)
-    mesh = TriMesh(v, faces.astype(np.int64), name=name)
-    return S._orient_like(mesh, surf)
+    mesh = TriMesh(v, np.asarray(faces, dtype=np.int64), name=name)
+    flip = np.einsum("ij,ij->i", surf.normal(mesh.face_barycenters), mesh.face_cross) < 0  # wind outward
+    f = np.array(mesh.faces)
+    f[flip] = f[flip][:, ::-1]
+    return TriMesh(v, f, name=name)
 
 
 SURFACES = [
