@@ -43,14 +43,8 @@ def run_minimal(args, out) -> int:
     free = not getattr(args, "fixed_boundary", False)
     with progress.for_args(args, label=Path(args.mesh).name) as rep:
         rep.status("looking for an H = 0 normal congruence")
-        result = analyze_minimal(args.mesh, normals=normals, mu=mu, weight_h=weight_h, free_boundary=free,
-                                 max_iterations=args.max_iterations if hasattr(args, "max_iterations") else 30)
-        if weight_unit > 0:
-            from dataclasses import replace
-
-            result = replace(result, report=minimal_congruence(
-                result.mesh, result.report.normals_initial, mu=mu, weight_h=weight_h, weight_unit=weight_unit,
-                free_boundary=free))
+        result = analyze_minimal(args.mesh, normals=normals, mu=mu, weight_h=weight_h, weight_unit=weight_unit,
+                                 free_boundary=free, max_iterations=getattr(args, "max_iterations", 30))
         path = []
         if getattr(args, "path", False):
             for m in MU_PATH:

@@ -482,8 +482,8 @@ class MinimalAnalysis:
 
 
 def analyze_minimal(source, *, normals: str = "auto", mu: float = DEFAULT_MU, weight_h: float = DEFAULT_WEIGHT_H,
-                    free_boundary: bool = True, max_iterations: int = 30, progress=None, cancel=None
-                    ) -> MinimalAnalysis:
+                    weight_unit: float = 0.0, free_boundary: bool = True, max_iterations: int = 30, progress=None,
+                    cancel=None) -> MinimalAnalysis:
     """Load ``source`` (a path or a :class:`TriMesh`) and run :func:`minimal_congruence` from its
     normals: ``normals="auto"`` takes the file's vertex normals when it has them (the samples of
     ``assets/minimal`` carry their exact normals), else the jet fit; ``"file"``, ``"jet"``,
@@ -516,8 +516,9 @@ def analyze_minimal(source, *, normals: str = "auto", mu: float = DEFAULT_MU, we
     else:
         e0 = vertex_normals(mesh, normals)
     try:
-        rep = minimal_congruence(mesh, e0, mu=mu, weight_h=weight_h, free_boundary=free_boundary,
-                                 max_iterations=max_iterations, progress=progress, cancel=cancel)
+        rep = minimal_congruence(mesh, e0, mu=mu, weight_h=weight_h, weight_unit=weight_unit,
+                                 free_boundary=free_boundary, max_iterations=max_iterations, progress=progress,
+                                 cancel=cancel)
     except ValueError as exc:
         raise AnalysisError(f"{mesh.name or src}: {exc}") from None
     return MinimalAnalysis(mesh=mesh, report=rep, normals_source=normals, source=src, warnings=tuple(warnings))
