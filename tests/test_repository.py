@@ -59,6 +59,8 @@ def test_the_patterns_find_what_they_are_for():
 
 
 def test_scripts_hold_the_reproductions_and_benchmarks_measure():
+    # the paper's table and figures, the docs' figures, and the generated assets
     assert sorted(p.name for p in (ROOT / "scripts").glob("*.py")) == [
-        "figures.py", "lab_screenshots.py", "make_assets.py", "table1.py"]
+        "figures.py", "lab_screenshots.py", "make_assets.py", "make_minimal_assets.py", "table1.py",
+        "vertex_minimal_figures.py"]
     assert (ROOT / "benchmarks" / "bench.py").is_file() and (ROOT / "benchmarks" / "accuracy.py").is_file()

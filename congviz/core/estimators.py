@@ -534,6 +534,29 @@ def jet_fit_curvatures(
     return (vc, fit_rms) if with_residual else vc
 
 
+def jet_residuals_at(mesh, vertices, k_neighbors: int = 48, degree: int = 3) -> np.ndarray:
+    """The jet fit's residuals (the ``V×3`` array of :func:`jet_fit_curvatures` with ``with_residual``)
+    at the given ``vertices`` only, each fitted through its ``k_neighbors`` nearest neighbours: a fit
+    at another scale on a sample of the mesh (the noise rule's scale test, :mod:`congviz.core.policy`)."""
+    sub = np.asarray(vertices, dtype=np.int64).reshape(-1)
+    expo = _monomial_exponents(int(degree))
+    V = mesh.n_vertices
+    k = min(int(k_neighbors) + 1, V)
+    if sub.size == 0 or k < len(expo):
+        return np.full((sub.size, 3), np.nan)
+    pts = np.asarray(mesh.vertices, dtype=np.float64)
+    idx = np.asarray(cKDTree(pts).query(pts[sub], k=k, workers=1)[1], dtype=np.int64).reshape(sub.size, k)
+    # the sample first, so that the fit's block of centres is 0..n-1 (the kernel takes a contiguous block)
+    rest = np.ones(V, dtype=bool)
+    rest[sub] = False
+    perm = np.concatenate([sub, np.flatnonzero(rest)])
+    inv = np.empty(V, dtype=np.int64)
+    inv[perm] = np.arange(V)
+    pts_t = np.ascontiguousarray(pts[perm].T)
+    vn = area_weighted_vertex_normals(mesh)[perm]
+    return _jet_block(pts_t, vn, inv[idx], np.ones_like(idx, dtype=bool), 0, expo, "pca")[4]
+
+
 # ---------------------------------------------------------------------------------------- normal cycles
 def edge_dihedral_angles(mesh: TriMesh) -> np.ndarray:
     """Signed dihedral angle per edge in docs/conventions.md sign: negative on convex edges (outward normals).

@@ -39,6 +39,14 @@ EXACT_REGULARIZATION = 1e-4
 #: Neighbour correlation of the jet-fit offsets of pure white vertex noise (the fit operator's own
 #: signature: −0.53 … −0.57 on every triangulation type measured).
 WHITE_NOISE_CORRELATION = -0.55
+#: The residual of a fit through 48 neighbours over one through 24 (median): white noise leaves the
+#: residual as it is (1.01-1.08 measured: the fit's degrees of freedom), a smooth surface's grows with
+#: the fit's radius (O(r⁴): 4 in theory, 3.4-7.5 on clean meshes; coarse lattices whose residuals
+#: alternate like noise, e.g. a 320-face icosphere, 3.4). In between, the share of white noise.
+WHITE_SCALE_RATIO = 1.05
+SMOOTH_SCALE_RATIO = 3.0
+#: Vertices of the scale test's sample (seeded: the same mesh gives the same decision).
+SCALE_TEST_SAMPLE = 4000
 #: ``μ = NOISE_MU_SCALE / σ_w²``: inverse-variance weighting of the initial normals; μ = 1e-2 at
 #: σ_w = 0.1 mean edge lengths (weaker pulls smooth a little more, 5-10 % lower H error on analytic
 #: surfaces at μ = 1e-3, but let the normals of real scans wander: 3-10x the time, flips, iteration caps).
@@ -72,13 +80,26 @@ class NoiseEstimate:
     level: float = float("nan")
     ratio: float = float("nan")
     correlation: float = float("nan")
+    #: median residual of fits through 48 neighbours over that of fits through 24, on a sample of the
+    #: vertices (NaN where the correlation already says "no noise", so the second fit never ran)
+    scale_ratio: float = float("nan")
+
+    @property
+    def white_fraction(self) -> float:
+        """The share (0-1) of the residual's variance that is white: both signatures must agree, the
+        anti-correlation of neighbours' offsets and a residual that does not grow with the fit's scale."""
+        if not (np.isfinite(self.level) and np.isfinite(self.correlation)):
+            return 0.0
+        w = float(np.clip(self.correlation / WHITE_NOISE_CORRELATION, 0.0, 1.0))
+        if w > 0 and np.isfinite(self.scale_ratio):
+            w *= float(np.clip((SMOOTH_SCALE_RATIO - self.scale_ratio) / (SMOOTH_SCALE_RATIO - WHITE_SCALE_RATIO),
+                               0.0, 1.0))
+        return w
 
     @property
     def white_level(self) -> float:
-        """σ_w: the white (anti-correlated) part of the residual, in mean edge lengths (0 when clean)."""
-        if not (np.isfinite(self.level) and np.isfinite(self.correlation)):
-            return 0.0
-        return float(self.level * np.sqrt(np.clip(self.correlation / WHITE_NOISE_CORRELATION, 0.0, 1.0)))
+        """σ_w: the white part of the residual, in mean edge lengths (0 when clean)."""
+        return float(self.level * np.sqrt(self.white_fraction)) if np.isfinite(self.level) else 0.0
 
 
 def noise_estimate(mesh, fit_residual=None) -> NoiseEstimate:
@@ -108,7 +129,18 @@ def noise_estimate(mesh, fit_residual=None) -> NoiseEstimate:
         nb = (A @ d) / np.maximum(np.asarray(mesh.vertex_valence, dtype=float), 1.0)
         if np.std(d) > 1e-12 * mesh.mean_edge_length and np.std(nb) > 0:
             corr = float(np.corrcoef(d, nb)[0, 1])
-    return NoiseEstimate(float(np.median(res) / mesh.mean_edge_length), float(ratio), corr)
+    q = float("nan")
+    if np.isfinite(corr) and corr < 0:  # it may be noise: the scale test (a second fit, on a sample)
+        from congviz.core.estimators import jet_residuals_at
+
+        V = mesh.n_vertices
+        sample = np.sort(np.random.default_rng(0).choice(V, size=min(V, SCALE_TEST_SAMPLE), replace=False))
+        r48 = jet_residuals_at(mesh, sample, k_neighbors=48)[:, 0]
+        r24 = res[sample]
+        ok = np.isfinite(r48) & np.isfinite(r24)
+        if ok.any() and np.median(r24[ok]) > 0:
+            q = float(np.median(r48[ok]) / np.median(r24[ok]))
+    return NoiseEstimate(float(np.median(res) / mesh.mean_edge_length), float(ratio), corr, q)
 
 
 @dataclass(frozen=True)

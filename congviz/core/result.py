@@ -83,6 +83,7 @@ class Analysis:
     noise_level: float = float("nan")
     noise_ratio: float = float("nan")
     noise_correlation: float = float("nan")
+    noise_scale_ratio: float = float("nan")
     #: whether the boundary normals were optimised (the setting, or freed by the noise rule)
     free_boundary: bool = False
     #: vertices whose pull to the initial normals the turn guard raised (:func:`congviz.core.policy.turn_guard`)
@@ -108,7 +109,7 @@ class Analysis:
     @property
     def noise(self) -> NoiseEstimate:
         """The noise estimate that chose μ and the patch (:mod:`congviz.core.policy`)."""
-        return NoiseEstimate(self.noise_level, self.noise_ratio, self.noise_correlation)
+        return NoiseEstimate(self.noise_level, self.noise_ratio, self.noise_correlation, self.noise_scale_ratio)
 
     def __repr__(self) -> str:
         m = self.mesh
@@ -233,6 +234,7 @@ class Analysis:
             "noise_level": None if not np.isfinite(self.noise_level) else float(self.noise_level),
             "noise_ratio": _finite_or_none(self.noise_ratio),
             "noise_correlation": _finite_or_none(self.noise_correlation),
+            "noise_scale_ratio": _finite_or_none(self.noise_scale_ratio),
             "noise_white_level": self.noise.white_level if np.isfinite(self.noise_level) else None,
             "noisy": is_noisy(self.noise),
             "free_boundary": self.free_boundary,
@@ -391,6 +393,7 @@ class Analysis:
             noise_level=_float_or_nan(summary.get("noise_level")),
             noise_ratio=_float_or_nan(summary.get("noise_ratio")),
             noise_correlation=_float_or_nan(summary.get("noise_correlation")),
+            noise_scale_ratio=_float_or_nan(summary.get("noise_scale_ratio")),
             free_boundary=bool(summary.get("free_boundary", settings.free_boundary)),
             guarded_vertices=int(summary.get("guarded_vertices", 0)),
             repaired_normals=int(summary.get("repaired_normals", 0)),

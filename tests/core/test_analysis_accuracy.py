@@ -312,3 +312,20 @@ def test_noisy_open_mesh_frees_the_boundary_normals():
     assert not fixed_same_mu.summary()["free_boundary"]
     assert err(r) < 0.95 * err(fixed_same_mu) and err(r) < 0.95 * err(fixed)
     assert not analyze(clean).summary()["free_boundary"]  # clean: the paper's convention
+
+
+def test_a_coarse_lattice_whose_residuals_alternate_is_not_noise():
+    # a 320-face icosphere: the jet residuals alternate between neighbouring vertices like white noise
+    # (negative correlation), but they grow with the fit's scale like a smooth surface's
+    r = analyze(S.icosphere_mesh(2))
+    s = r.summary()
+    assert s["noise_correlation"] < -0.1 and s["noise_scale_ratio"] > 3.0
+    assert s["noise_white_level"] == 0.0 and s["patch"] == "vertex" and s["regularization"] == CLEAN_REGULARIZATION
+    # white noise keeps its residual at both scales
+    noisy = analyze(_noisy(S.icosphere_mesh(4), 0.05, seed=2)).summary()
+    assert noisy["noise_scale_ratio"] < 1.3 and noisy["noise_white_level"] > 0.03
+    # a clean real model never runs the second fit (its offsets are correlated)
+    from congviz.core.io import load_mesh
+
+    spot = analyze(load_mesh(ASSETS / "real" / "spot.obj")[0]).summary()
+    assert spot["noise_scale_ratio"] is None and spot["noise_white_level"] == 0.0

@@ -582,3 +582,15 @@ def test_jet_blocks_are_even_and_cover_the_vertices():
     assert _block_starts(0, 2) == []
     assert _block_starts(4096, 2) == [0, 2048]
     assert _block_starts(4097, 2, block=2048) == [0, 1025, 2050, 3075]
+
+
+def test_jet_residuals_at_a_sample_are_the_full_fits_residuals():
+    from congviz.core import surfaces as S
+    from congviz.core.estimators import jet_fit_curvatures, jet_residuals_at
+
+    m = S.irregular_torus_mesh(900, seed=3)
+    sample = np.array([0, 5, 17, 200, 451, m.n_vertices - 1])
+    for k in (24, 48):
+        _, full = jet_fit_curvatures(m, k_neighbors=k, with_residual=True)
+        np.testing.assert_allclose(jet_residuals_at(m, sample, k_neighbors=k), full[sample], rtol=1e-9, atol=1e-15)
+    assert jet_residuals_at(m, np.array([], dtype=int)).shape == (0, 3)
