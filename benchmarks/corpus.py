@@ -310,14 +310,16 @@ _SHORT = {"regularization": "μ", "regularization_rule": "rule", "free_boundary"
 
 
 def _noise_text(n: dict) -> str:
-    parts = []
-    for k, v in n.items():
-        if isinstance(v, float):
-            v = format(v, ".3g")
-        elif isinstance(v, dict):
-            v = json.dumps(v, separators=(",", ":"))
-        parts.append(f"{_SHORT.get(k, k.removeprefix('noise_'))}={v}")
-    return " ".join(parts)
+    """The decision in a few words: the white-noise level and what the rule made of it (``--json`` has
+    every field)."""
+    if "noise_white_level" not in n:  # a summary without the noise rule's fields: all of them
+        return " ".join(f"{_SHORT.get(k, k.removeprefix('noise_'))}={format(v, '.3g') if isinstance(v, float) else v}"
+                        for k, v in n.items())
+    parts = [f"σ_w {_g(n.get('noise_white_level'), '.2g')}", f"μ {_g(n.get('regularization'), '.3g')}",
+             str(n.get("patch"))]
+    if n.get("noisy"):
+        parts.append("noisy")
+    return ", ".join(parts)
 
 
 def _rho_truth(r: dict) -> str:
