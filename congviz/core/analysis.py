@@ -20,7 +20,7 @@ from os import PathLike
 
 import numpy as np
 
-from congviz.core import estimators
+from congviz.core import estimators, policy
 from congviz.core.curvature import beta_angles
 from congviz.core.facewise import blockwise_beta_angles, blockwise_face_curvatures
 from congviz.core.linalg import Cancelled, dot, is_cancelled
@@ -32,7 +32,6 @@ from congviz.core.policy import (  # noqa: F401  (CLEAN_/NOISY_/EXACT_REGULARIZA
     CLEAN_REGULARIZATION,
     EXACT_REGULARIZATION,
     NOISY_REGULARIZATION,
-    TURN_GUARD_DEGREES,
     NoiseEstimate,
     Treatment,
     default_treatment,
@@ -155,7 +154,7 @@ def _optimise_default(mesh: TriMesh, e0, settings: AnalysisSettings, treatment: 
     if settings.regularization is not None or settings.exact_normality:  # the user's μ, or the paper's r = 0
         guard = {}
         return optimise(treatment.regularization, None), 0
-    guard = dict(max_turn=TURN_GUARD_DEGREES, held_regularization=CLEAN_REGULARIZATION,
+    guard = dict(max_turn=policy.TURN_GUARD_DEGREES, held_regularization=policy.HELD_REGULARIZATION,
                  adjacency=mesh.vertex_adjacency)
     rep, _, held = turn_guard(optimise, e0, treatment.regularization, mesh.vertex_adjacency)
     return rep, held

@@ -14,7 +14,7 @@ The decision rests on a noise model, not on a yes/no switch (docs/noise-rule.md)
   ``σ_w = level · √clip(−corr / 0.55, 0, 1)`` (``level``: the median residual in mean edge lengths).
   A clean mesh, however coarse or creased, has σ_w = 0; white noise of σ edge lengths gives σ_w ≈ σ.
 * The jet-fit normals' error grows like σ_w, so they are weighted by their inverse variance:
-  ``μ = 1e-4 / σ_w²``, clipped to ``[1e-2, 100]`` (μ = 100 on clean meshes, μ = 1e-2 at σ_w ≥ 0.1).
+  ``μ = 1e-5 / σ_w²``, clipped to ``[1e-3, 100]`` (μ = 100 on clean meshes, μ = 1e-3 at σ_w ≥ 0.1).
 * The Steiner patch grows with σ_w, where the measured error curves of the patches cross
   (vertex stars below 0.001 edge lengths, 2-rings to 0.008, 3-rings to 0.07, 4-rings above; measured
   on irregular, regular and marching-cubes triangulations, docs/noise-rule.md).
@@ -32,7 +32,7 @@ import numpy as np
 #: μ where the initial normals are trusted (clean meshes): the optimisation only nudges them.
 CLEAN_REGULARIZATION = 100.0
 #: The smallest μ of the noise rule (white noise of 0.1 mean edge lengths and more).
-NOISY_REGULARIZATION = 1e-2
+NOISY_REGULARIZATION = 1e-3
 #: μ of ``exact_normality``: the paper's normal congruence (the smallest μ that keeps a torus from
 #: drifting to the constant-field solutions; docs/method.md).
 EXACT_REGULARIZATION = 1e-4
@@ -47,10 +47,9 @@ WHITE_SCALE_RATIO = 1.05
 SMOOTH_SCALE_RATIO = 3.0
 #: Vertices of the scale test's sample (seeded: the same mesh gives the same decision).
 SCALE_TEST_SAMPLE = 4000
-#: ``μ = NOISE_MU_SCALE / σ_w²``: inverse-variance weighting of the initial normals; μ = 1e-2 at
-#: σ_w = 0.1 mean edge lengths (weaker pulls smooth a little more, 5-10 % lower H error on analytic
-#: surfaces at μ = 1e-3, but let the normals of real scans wander: 3-10x the time, flips, iteration caps).
-NOISE_MU_SCALE = 1e-4
+#: ``μ = NOISE_MU_SCALE / σ_w²``: inverse-variance weighting of the initial normals; μ = 1e-3 at
+#: σ_w = 0.1 mean edge lengths (a stronger floor, 1e-2, costs 10-30 % more H error at noise 0.3).
+NOISE_MU_SCALE = 1e-5
 #: ``(σ_w upper bound, patch)``: the Steiner patch of ``patch="auto"`` by the white-noise level.
 PATCH_BY_NOISE = ((0.001, "vertex"), (0.008, "ring2"), (0.07, "ring3"), (float("inf"), "ring4"))
 #: From this white-noise level on the run warns that the vertices look noisy (3-ring patches and
@@ -62,8 +61,12 @@ FREE_BOUNDARY_BELOW = 1.0
 #: normals then carry noise of degrees, and solving to 1e-3 instead of 1e-5 changes them by ~0.001°
 #: on average (a noisy 56k-face scan) for ~25 % less CG work.
 NOISY_SOLVER_RTOL = 1e-3
-#: No optimised normal turns farther than this from its initial estimate in the default run.
-TURN_GUARD_DEGREES = 60.0
+#: No optimised normal turns farther than this from its initial estimate in the default run (just below
+#: a flip: under heavy noise a turn of 60-85° is often the correction of a bad estimate, and holding
+#: those costs up to 35 % more H error at noise 0.3).
+TURN_GUARD_DEGREES = 89.0
+#: μ of the vertices the turn guard holds (and their neighbours).
+HELD_REGULARIZATION = 100.0
 #: Rounds of :func:`turn_guard` (each one re-solves with a stronger pull where normals turned too far).
 TURN_GUARD_ROUNDS = 4
 
@@ -217,7 +220,7 @@ def guard_weights(mu, too_far: np.ndarray, adjacency) -> np.ndarray:
     V = too_far.shape[0]
     w = np.broadcast_to(np.asarray(mu, dtype=np.float64), (V,)).copy()
     near = too_far | (adjacency @ too_far.astype(np.float64) > 0)
-    w[near] = np.maximum(w[near], CLEAN_REGULARIZATION)
+    w[near] = np.maximum(w[near], HELD_REGULARIZATION)
     return w
 
 
@@ -234,7 +237,7 @@ def turn_guard(optimise, initial: np.ndarray, mu, adjacency):
     rep = optimise(mu, None)
     w = mu
     if rep.held is not None and rep.held.any():  # held inside the solve (optimize_normals' max_turn)
-        w = np.where(rep.held, np.maximum(np.broadcast_to(mu, rep.held.shape), CLEAN_REGULARIZATION), mu)
+        w = np.where(rep.held, np.maximum(np.broadcast_to(mu, rep.held.shape), HELD_REGULARIZATION), mu)
     rounds = 0
     while rounds < TURN_GUARD_ROUNDS and not rep.cancelled:
         far = turn_angles(initial, rep.normals) > TURN_GUARD_DEGREES

@@ -464,7 +464,7 @@ def test_tradeoff_noise_warning_and_exact_normality(qtbot, window, tmp_path):
                     and not window.busy, timeout=60000)
     text = sp.status.text()
     assert "look noisy" in text and "--denoise" in text and "(auto), patch ring" in text
-    assert a.regularization == 100.0 and window.analysis.regularization < 0.05  # the inverse-variance μ
+    assert a.regularization == 100.0 and window.analysis.regularization < 0.005  # the inverse-variance μ
     assert window.status_noise.isVisible() and "Denoise" in window.status_noise.text()
     assert "--denoise" in window.status_noise.toolTip()
     window.grab().save(str(tmp_path / "noisy_status.png"))  # looked at: the red status-bar hint

@@ -260,7 +260,7 @@ def test_analyze_denoise_flag_and_noise_warning(tmp_path, capsys):
                     + "".join(f"f {a} {b} {c}\n" for a, b, c in noisy.faces + 1))
     code, out, err = run(["analyze", str(path), "--json", "--out", str(tmp_path / "plain.npz")], capsys)
     d = json.loads(out)
-    assert code == 0 and d["noisy"] and d["free_boundary"] and d["regularization"] < 3e-2
+    assert code == 0 and d["noisy"] and d["free_boundary"] and d["regularization"] < 3e-3
     assert any(line.startswith("warning: ") and "--denoise" in line for line in err.splitlines())
     code, out, err = run(["analyze", str(path), "--denoise", "--json", "--out", str(tmp_path / "dn.npz")], capsys)
     s = json.loads(out)

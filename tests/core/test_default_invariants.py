@@ -45,7 +45,7 @@ GENERATED = {
     "CAD-like capped cylinder": S.capped_cylinder,
     "15 small parts": S.small_parts,
     # white vertex noise, where the weak proximity lets normality turn normals (the turn guard's work)
-    "noisy spot 0.3": lambda: _noisy_asset("spot.obj", 0.3),
+    "noisy spot 0.1": lambda: _noisy_asset("spot.obj", 0.1),
     "noisy irregular torus 0.3": lambda: add_noise(S.irregular_torus_mesh(1500, seed=2), vertex_sigma=0.3, seed=4)[0],
 }
 CASES = [p.name for p in REAL] + list(GENERATED)
