@@ -182,8 +182,8 @@ def test_noisy_irregular_meshes_default_and_denoise(name):
     print(f"{name} noise 0.1: default {h:.2f} %, denoise {hd:.2f} %, better anchor {best:.2f} %")
     assert h <= 2 * best
     # --denoise at most half of the better of jet fit and libigl (measured: ellipsoid 2.20 vs
-    # libigl 4.78 %, torus 4.01 vs 19.6 %); the default's 4-ring average comes close to it (torus 3.71 %,
-    # ellipsoid 3.42 %: --denoise's gain is in K and on the real models)
+    # libigl 4.78 %, torus 4.01 vs 19.6 %); on the torus the default's 4-ring average is as good in H
+    # (3.71 against 4.01 %, K 6.53 against 6.26 %), on the ellipsoid --denoise is far better (2.2 vs 3.42 %)
     assert hd <= 0.5 * best and hd < 1.1 * h
     # the Bregman step is what gets there on the ellipsoid (without it: 2.57 %, ring2 patch)
     old = analyze(m, denoise_settings(weights="bregman_steps=0"), patch="ring2")
