@@ -108,6 +108,23 @@ class _Start:
     jet: object = None
     noise: NoiseEstimate = NoiseEstimate()
     repaired: int = 0
+    #: of those, replaced by area-weighted normals (the rest turned over)
+    replaced: int = 0
+
+    def repair_warning(self, name: str) -> str | None:
+        """The repair of the initial normals, announced (``None`` when there was none)."""
+        if not self.repaired:
+            return None
+        parts = []
+        if self.replaced:
+            parts.append(f"{self.replaced} jet-fit normal{'s' if self.replaced != 1 else ''} more than 60° off the "
+                         f"surface (their nearest neighbours span a gap, a thin part or a fold) replaced by "
+                         f"area-weighted normals")
+        if self.repaired - self.replaced:
+            n = self.repaired - self.replaced
+            parts.append(f"{n} initial normal{'s' if n != 1 else ''} pointing against {'their' if n != 1 else 'its'} "
+                         f"1-ring turned over")
+        return f"{name}: " + "; ".join(parts)
 
 
 def _initial_jet_normals(mesh: TriMesh, cancel) -> _Start:
@@ -120,7 +137,8 @@ def _initial_jet_normals(mesh: TriMesh, cancel) -> _Start:
     tilted = np.einsum("ij,ij->i", e0, area) < JET_NORMAL_MIN_COS
     e0[tilted] = area[tilted]
     e0, righted = right_inverted_normals(mesh.faces, e0)
-    return _Start(e0, jet, noise_estimate(mesh, fit), righted + int(np.count_nonzero(tilted)))
+    n_tilted = int(np.count_nonzero(tilted))
+    return _Start(e0, jet, noise_estimate(mesh, fit), righted + n_tilted, n_tilted)
 
 
 def _initial_congruence(mesh: TriMesh, settings: AnalysisSettings, cancel) -> _Start:
@@ -135,7 +153,7 @@ def _initial_congruence(mesh: TriMesh, settings: AnalysisSettings, cancel) -> _S
         if settings.regularization is None and not settings.exact_normality:
             e0, righted = right_inverted_normals(mesh.faces, e0)
         start = _Start(e0, None if jet_start is None else jet_start.jet,
-                       NoiseEstimate() if jet_start is None else jet_start.noise, righted)
+                       NoiseEstimate() if jet_start is None else jet_start.noise, righted, 0)
     if is_cancelled(cancel):
         raise Cancelled("analysis cancelled")
     return start
@@ -319,6 +337,8 @@ def analyze(
     if settings.normals == "file" and mesh.vertex_normals_file is None:
         raise AnalysisError(f"{name}: the file has no vertex normals (use --normals jet)")
     start = _initial_congruence(mesh, settings, cancel)
+    if start.repair_warning(name):
+        warnings.append(start.repair_warning(name))
     mesh.compute_edges(cancel)  # the edge list: a sort in buckets, polling cancel between them
     if is_cancelled(cancel):
         raise Cancelled("analysis cancelled")

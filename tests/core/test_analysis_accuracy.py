@@ -167,16 +167,14 @@ def test_noisy_irregular_meshes_default_and_denoise(name):
     h = _err(m, surf, r.H, r.K)[0]
     dn = analyze(m, denoise_settings())
     assert dn.settings.move_vertices and dn.settings.free_boundary
-    # no warning: the only flips *repair* a jet normal that started inverted (noise folds a few tiny
-    # triangles, so the area-weighted normal that orients the jet points inward there: 1-2 vertices of
-    # this mesh with seeds 1 and 2), and a repair is not reported as "unreliable"
-    assert not dn.warnings
-    assert not any("flipped" in w for w in r.warnings)
-    f = np.flatnonzero(dn.flipped)
-    assert len(f) <= 3
-    out = surf.normal(surf.project(m.vertices[f]))
-    assert np.all(np.einsum("ij,ij->i", dn.normals_initial[f], out) < 0)
-    assert np.all(np.einsum("ij,ij->i", dn.normals[f], out) > 0)
+    # the only warning is the repair of a few initial normals (noise folds a few tiny triangles, so the
+    # area-weighted normal that orients the jet points inward there): turned over before the
+    # optimisation, they point outward, and no optimised normal flips
+    assert all(w.startswith(f"{m.name}: ") and "initial normal" in w or "jet-fit normal" in w for w in dn.warnings)
+    assert not any("flipped" in w for w in r.warnings + dn.warnings)
+    assert dn.repaired_normals <= 10 and not dn.flipped.any()
+    out = surf.normal(surf.project(m.vertices))
+    assert np.all(np.einsum("ij,ij->i", dn.normals_initial, out) > 0)
     hd = _err(dn.mesh, surf, dn.H, dn.K)[0]
     assert dn.patch == "ring3" and dn.summary()["weights"]["bregman_steps"] == 1
     print(f"{name} noise 0.1: default {h:.2f} %, denoise {hd:.2f} %, better anchor {best:.2f} %")
