@@ -24,6 +24,7 @@ import numpy as np
 import pyvista as pv
 
 from congviz.core import focal as fc
+from congviz.scene import builders
 from congviz.scene import focal_samplers as fs
 
 COLORS = {
@@ -84,110 +85,6 @@ def normal_line_segments(a, e, lams, bary, h, normal=None) -> list[np.ndarray]:
     return [np.array([foot[k], tip[k]]) for k in np.flatnonzero(keep)]
 
 
-def _vtk_doubles(x):
-    """A ``vtkDoubleArray`` sharing the rows of ``x`` (``n × k``, made contiguous float64), kept alive
-    with it: what ``numpy_support.numpy_to_vtk`` does, without its general-purpose checks."""
-    from vtkmodules.vtkCommonCore import vtkDoubleArray
-
-    x = np.ascontiguousarray(x, dtype=float)
-    arr = vtkDoubleArray()
-    arr.SetNumberOfComponents(x.shape[1])
-    arr.SetVoidArray(x, x.size, 1)
-    arr._numpy_reference = x  # (numpy_to_vtk's name; VTK keeps it with the array)
-    return arr
-
-
-def _vtk_ids(cells):
-    """A ``vtkIdTypeArray`` over ``cells`` (for ``vtkCellArray.ImportLegacyFormat``, which copies them)."""
-    from vtkmodules.vtkCommonCore import vtkIdTypeArray
-
-    ids = vtkIdTypeArray()
-    if ids.GetDataTypeSize() != 8:  # pragma: no cover - 32-bit vtkIdType builds
-        from vtkmodules.util.numpy_support import numpy_to_vtkIdTypeArray
-
-        return numpy_to_vtkIdTypeArray(np.ascontiguousarray(cells, dtype=np.int32), deep=True)
-    c = np.ascontiguousarray(cells, dtype=np.int64)
-    ids.SetVoidArray(c, c.size, 1)
-    ids._numpy_reference = c
-    return ids
-
-
-def polydata(points, lines=None, faces=None, normals=None) -> pv.PolyData:
-    """``pv.PolyData(points, lines=..., faces=...)`` (cells in VTK's legacy ``[n, i_1 .. i_n, ...]``
-    layout) built straight through VTK: a third cheaper than pyvista's checking constructor, which
-    matters for the lab's ~25 datasets per drag frame; ``normals``: point normals (``Normals``)."""
-    from vtkmodules.vtkCommonCore import vtkPoints
-    from vtkmodules.vtkCommonDataModel import vtkCellArray
-
-    out = pv.PolyData()
-    pts = vtkPoints()
-    pts.SetData(_vtk_doubles(np.asarray(points, dtype=float).reshape(-1, 3)))
-    out.SetPoints(pts)
-    for cells, setter in ((lines, out.SetLines), (faces, out.SetPolys)):
-        if cells is not None:
-            ca = vtkCellArray()
-            ca.ImportLegacyFormat(_vtk_ids(cells))
-            setter(ca)
-    if normals is not None:
-        arr = _vtk_doubles(np.asarray(normals, dtype=float).reshape(-1, 3))
-        arr.SetName("Normals")
-        out.GetPointData().SetNormals(arr)
-    return out
-
-
-def _polylines(segments) -> pv.PolyData:
-    segments = [np.asarray(s, dtype=float) for s in segments if len(s) >= 2]
-    if not segments:
-        return pv.PolyData()
-    pts = np.concatenate(segments)
-    n = np.array([len(s) for s in segments])
-    # [n_1, 0 .. n_1 − 1, n_2, n_1 .. n_1 + n_2 − 1, ...]: each count, then its points' indices
-    cells = np.arange(len(pts) + len(n)) - np.repeat(np.arange(1, len(n) + 1), n + 1)
-    start = np.cumsum(n + 1) - (n + 1)
-    cells[start] = n
-    return polydata(pts, lines=cells)
-
-
-def _square(center, normal, size) -> pv.PolyData:
-    return pv.Plane(center=center, direction=normal, i_size=size, j_size=size, i_resolution=1, j_resolution=1)
-
-
-def _triangles(tris) -> pv.PolyData:
-    tris = np.asarray(tris, dtype=float).reshape(-1, 3, 3)
-    pts = tris.reshape(-1, 3)
-    faces = np.c_[np.full(len(tris), 3), np.arange(3 * len(tris)).reshape(-1, 3)].ravel()
-    return polydata(pts, faces=faces)
-
-
-def _grid_surface(grid, keep_ball=None) -> pv.PolyData:
-    """Quad mesh of an ``(n, m, 3)`` grid, quads with a vertex outside ``keep_ball = (center, radius)``
-    (or not finite) dropped; unused points are kept (no VTK clean filter: this runs on every drag frame)."""
-    grid = np.asarray(grid, dtype=float)
-    n, m, _ = grid.shape
-    pts = grid.reshape(-1, 3)
-    ok = np.all(np.isfinite(pts), axis=1)
-    if keep_ball is not None:
-        c, r = keep_ball
-        ok &= np.linalg.norm(np.nan_to_num(pts) - c, axis=1) <= r
-    ii, jj = np.meshgrid(np.arange(n - 1), np.arange(m - 1), indexing="ij")
-    q = np.stack([ii * m + jj, (ii + 1) * m + jj, (ii + 1) * m + jj + 1, ii * m + jj + 1], -1).reshape(-1, 4)
-    q = q[np.all(ok[q], axis=1)]
-    if len(q) == 0:
-        return pv.PolyData()
-    used = np.unique(q)
-    remap = np.zeros(len(pts), dtype=np.int64)
-    remap[used] = np.arange(len(used))
-    return polydata(np.nan_to_num(pts[used]), faces=np.c_[np.full(len(q), 4), remap[q]].ravel())
-
-
-def _spheres(points, radius) -> pv.PolyData:
-    out = None
-    for p in points:
-        s = pv.Sphere(radius=radius, center=p, theta_resolution=16, phi_resolution=12)
-        out = s if out is None else out.merge(s)
-    return out if out is not None else pv.PolyData()
-
-
 def default_extent(fg: fc.FaceGeometry) -> float:
     """Half size of the drawn objects: 1.2 × the farthest finite focal point, within ``[3L, 40L]``."""
     L = fg.size
@@ -222,9 +119,9 @@ def face_geometry_scene(fg: fc.FaceGeometry, *, extent=None, lams=None, include=
     def wanted(name):
         return want is None or name in want
 
-    put("face", _triangles(a[None]), opacity=1.0, show_edges=True, line_width=2)
+    put("face", builders.triangles(a[None]), opacity=1.0, show_edges=True, line_width=2)
     if wanted("planes_P"):
-        put("planes_P", _triangles(fc.plane_vertices(a, e, lams)), opacity=0.35, show_edges=True)
+        put("planes_P", builders.triangles(fc.plane_vertices(a, e, lams)), opacity=0.35, show_edges=True)
     if fg.normal_line_valid and wanted("normal_line"):
         put("normal_line", _segment(fg.normal_line_point, fg.normal_line_direction, h), line_width=3)
     if wanted("barycenter_line"):
@@ -232,7 +129,7 @@ def face_geometry_scene(fg: fc.FaceGeometry, *, extent=None, lams=None, include=
         put("barycenter_line", _segment(bary, eb, h), line_width=2)
     pts = [q for _, q in fg.focal_points if q is not None]
     if pts and wanted("focal_points"):
-        put("focal_points", _spheres(pts, 0.08 * L), smooth_shading=True)
+        put("focal_points", builders.spheres(pts, 0.08 * L), smooth_shading=True)
     if wanted("principal_directions"):
         for name, d in (("dir1", fg.dir1), ("dir2", fg.dir2)):
             if np.all(np.isfinite(d)):
@@ -240,41 +137,41 @@ def face_geometry_scene(fg: fc.FaceGeometry, *, extent=None, lams=None, include=
     if wanted("torsal_planes") and fg.normal_line_valid:
         td = fc.torsal_directions(a, e, *fg.normal_line_uv)
         c = fg.normal_line_point + 0.5 * h * _u(fg.normal_line_direction)
-        sq = [_square(c, n, h) for n in td.plane_normals if np.all(np.isfinite(n))]
+        sq = [builders.square(c, n, h) for n in td.plane_normals if np.all(np.isfinite(n))]
         if sq:
             put("torsal_planes", sq[0].merge(sq[1]) if len(sq) > 1 else sq[0], opacity=0.25)
     tri = fg.trihedron
     if tri is not None and tri.valid and wanted("trihedron"):
-        sq = [_square(tri.apex, n, 1.5 * L) for n in tri.plane_normals]
+        sq = [builders.square(tri.apex, n, 1.5 * L) for n in tri.plane_normals]
         put("trihedron", sq[0].merge(sq[1:]), opacity=0.4, show_edges=True)
     if fg.apex_line is not None and wanted("apex_line"):
         put("apex_line", _segment(fg.apex_line.point, fg.apex_line.direction, h), line_width=3)
     if wanted("apex_points"):
         c, ok = fc.apex(a, e, lams)
         if ok.any():
-            put("apex_points", _spheres(c[ok], 0.05 * L), smooth_shading=True)
+            put("apex_points", builders.spheres(c[ok], 0.05 * L), smooth_shading=True)
     if wanted("normals_conic"):
         _, _, _, segs = fs.normals_conic(a, e, radius=h)
-        put("normals_conic", _polylines(segs), line_width=3)
+        put("normals_conic", builders.polylines(segs), line_width=3)
     if wanted("normal_lines"):
-        put("normal_lines", _polylines(normal_line_segments(a, e, S * np.linspace(-1.0, 1.0, 9), bary, h)),
+        put("normal_lines", builders.polylines(normal_line_segments(a, e, S * np.linspace(-1.0, 1.0, 9), bary, h)),
             line_width=2)
     if wanted("monge_cone"):
         mc = fs.monge_cone(a, e)
         if not mc.degenerate:
             at = tri.apex if (tri is not None and tri.valid) else bary
-            put("monge_cone", _grid_surface(mc.surface(at, h)), opacity=0.45, smooth_shading=True)
+            put("monge_cone", builders.grid_surface(mc.surface(at, h)), opacity=0.45, smooth_shading=True)
     ball = (bary, 1.5 * h)
     lam_span = max(h / max(float(p.e_scale), 1e-300), 2 * S)
     if wanted("focal_surface"):
         grid, _ = fs.focal_surface(a, e, lams=np.linspace(-lam_span, lam_span, 80), n_s=15, extent=h)
-        put("focal_surface", _grid_surface(grid, ball), opacity=0.5, smooth_shading=True)
+        put("focal_surface", builders.grid_surface(grid, ball), opacity=0.5, smooth_shading=True)
     if wanted("regression_curve"):
         r, _, ok = fs.regression_curve(a, e, np.linspace(-lam_span, lam_span, 200))
-        put("regression_curve", _polylines(fs.segments(np.nan_to_num(r), ok, *ball)), line_width=3)
+        put("regression_curve", builders.polylines(fs.segments(np.nan_to_num(r), ok, *ball)), line_width=3)
     if wanted("regression_parabola"):
         _, _, segs = fs.regression_parabola(a, e, float(lams[-1]), radius=h)
-        put("regression_parabola", _polylines(segs), line_width=3)
+        put("regression_parabola", builders.polylines(segs), line_width=3)
     return out
 
 

@@ -12,18 +12,14 @@ from dataclasses import dataclass
 import numpy as np
 
 from congviz.core.focal.eq5 import (
-    _TINY,
-    _as_face,
-    _cross,
-    _dot,
-    _norm,
-    _unit,
+    as_face,
     congruence_point,
     face_parametrization,
     normal_line,
     plane_normal,
     plane_normal_coefficients,
 )
+from congviz.core.vec import TINY, cross, dot, norm, unit
 
 
 # ------------------------------------------------------------------------ Eq. 9: the conic N_λ ∩ P_α
@@ -35,7 +31,7 @@ def _theta_lams(S, n):
 def segments(points, ok, center, radius):
     """Split a sampled curve into polylines where it is invalid or leaves the ball."""
     points = np.asarray(points, dtype=float)
-    keep = np.asarray(ok & (_norm(points - center) <= radius), dtype=bool)
+    keep = np.asarray(ok & (norm(points - center) <= radius), dtype=bool)
     idx = np.flatnonzero(keep)
     if len(idx) == 0:
         return []
@@ -45,7 +41,7 @@ def segments(points, ok, center, radius):
 
 def normals_conic_lams(a, e, n_samples=400) -> np.ndarray:
     """The λ of :func:`normals_conic`'s samples (``λ = S tan θ``, θ evenly spaced, mid-cells)."""
-    return _theta_lams(float(face_parametrization(*_as_face(a, e)).lam_scale), n_samples)
+    return _theta_lams(float(face_parametrization(*as_face(a, e)).lam_scale), n_samples)
 
 
 def normals_conic(a, e, alpha=0.0, n_samples=400, radius=None, normal=None):
@@ -55,7 +51,7 @@ def normals_conic(a, e, alpha=0.0, n_samples=400, radius=None, normal=None):
     clipped to a ball of ``radius`` (default ``3 L``) around the barycenter, ready to draw.
     ``normal``: ``(n_λ, N_λ)`` at :func:`normals_conic_lams` when the caller has them already.
     """
-    a, e = _as_face(a, e)
+    a, e = as_face(a, e)
     p = face_parametrization(a, e)
     lams = _theta_lams(float(p.lam_scale), n_samples)
     if normal is None:
@@ -96,15 +92,15 @@ class MongeCone:
         x = np.asarray(x, dtype=float)
         A0, A1, A2 = self.A
         y0, y1, y2 = x @ A0, x @ A1, x @ A2
-        den = _dot(x, x) * (A1 @ A1 + 4 * np.linalg.norm(A0) * np.linalg.norm(A2))
-        return (y1 * y1 - 4 * y0 * y2) / np.maximum(den, _TINY)
+        den = dot(x, x) * (A1 @ A1 + 4 * np.linalg.norm(A0) * np.linalg.norm(A2))
+        return (y1 * y1 - 4 * y0 * y2) / np.maximum(den, TINY)
 
     def polar_equation(self, n):
         """Normalised ``nᵀ B⁻ᵀ J B⁻¹ n`` (zero on the normals ``n_λ``; ``B = [A0 A1 A2]``)."""
-        n = _unit(np.asarray(n, dtype=float))
+        n = unit(np.asarray(n, dtype=float))
         B = np.stack(list(self.A), axis=1)
         c = np.linalg.solve(B, n.T).T if n.ndim > 1 else np.linalg.solve(B, n)
-        return (c[..., 1] ** 2 - c[..., 0] * c[..., 2]) / np.maximum(_dot(c, c), _TINY)
+        return (c[..., 1] ** 2 - c[..., 0] * c[..., 2]) / np.maximum(dot(c, c), TINY)
 
     def surface(self, apex_point, height, n_s=9):
         """Grid ``(n_rulings, n_s, 3)`` of the double cone ``apex + s r`` for ``s ∈ [−h, h]``."""
@@ -118,23 +114,23 @@ def monge_cone(a, e, n_rulings=96) -> MongeCone:
     ``λ = S tan θ`` with ``θ ∈ [−π/2, π/2]`` (homogeneously, so ``λ = ∞`` is included and the
     first and last rulings coincide: the sampled surface closes up).
     """
-    a, e = _as_face(a, e)
+    a, e = as_face(a, e)
     p = face_parametrization(a, e)
     S = float(p.lam_scale)
     A0, A1, A2 = plane_normal_coefficients(a, e)
     A1, A2 = A1 * S, A2 * S * S
-    sc = max(np.linalg.norm(A0), np.linalg.norm(A1), np.linalg.norm(A2), _TINY)
+    sc = max(np.linalg.norm(A0), np.linalg.norm(A1), np.linalg.norm(A2), TINY)
     A = np.stack([A0, A1, A2]) / sc
     th = np.linspace(-0.5 * np.pi, 0.5 * np.pi, n_rulings)
     c, s = np.cos(th)[:, None], np.sin(th)[:, None]
     A0, A1, A2 = A
-    r = c * c * _cross(A0, A1) + 2 * s * c * _cross(A0, A2) + s * s * _cross(A1, A2)
+    r = c * c * cross(A0, A1) + 2 * s * c * cross(A0, A2) + s * s * cross(A1, A2)
     nrm = c * c * A0 + s * c * A1 + s * s * A2
     sv = np.linalg.svd(A, compute_uv=False)
-    degenerate = bool(sv[-1] <= 1e-9 * sv[0]) or bool(np.min(_norm(r)) <= 1e-12)
+    degenerate = bool(sv[-1] <= 1e-9 * sv[0]) or bool(np.min(norm(r)) <= 1e-12)
     with np.errstate(divide="ignore"):
         lams = np.where(np.abs(c[:, 0]) > 1e-15, S * s[:, 0] / np.where(np.abs(c[:, 0]) > 1e-15, c[:, 0], 1), np.inf)
-    return MongeCone(A=A, lams=lams, rulings=_unit(r), plane_normals=_unit(nrm), degenerate=degenerate)
+    return MongeCone(A=A, lams=lams, rulings=unit(r), plane_normals=unit(nrm), degenerate=degenerate)
 
 
 # ---------------------------------------------------------------- focal surface and parabolas (Fig. 2)
@@ -152,7 +148,7 @@ def _solve3(M, r):
     M = np.asarray(M, dtype=float)
     det = np.linalg.det(M)
     scale = np.prod(np.linalg.norm(M, axis=-1), axis=-1)
-    ok = np.abs(det) > 1e-12 * np.maximum(scale, _TINY)
+    ok = np.abs(det) > 1e-12 * np.maximum(scale, TINY)
     Msafe = np.where(ok[..., None, None], M, np.eye(3))
     x = np.linalg.solve(Msafe, r[..., None])[..., 0]
     return np.where(ok[..., None], x, np.nan), ok
@@ -164,7 +160,7 @@ def regression_curve(a, e, lams):
 
     Returns ``(points (n,3), tangents (n,3), ok (n))``.
     """
-    a, e = _as_face(a, e)
+    a, e = as_face(a, e)
     (A0, A1, A2), D = _plane_polys(a, e)
     lam = np.asarray(lams, dtype=float)[..., None]
     n = A0 + lam * A1 + lam * lam * A2
@@ -176,7 +172,7 @@ def regression_curve(a, e, lams):
     d2 = 2 * D[2] + 6 * D[3] * lam0
     M = np.stack([n, n1, n2], axis=-2)
     x, ok = _solve3(M, np.stack([d, d1, d2], axis=-1))
-    return x, _unit(_cross(n, n1)), ok
+    return x, unit(cross(n, n1)), ok
 
 
 def focal_surface(a, e, lams=None, n_lam=60, n_s=13, extent=None):
@@ -186,7 +182,7 @@ def focal_surface(a, e, lams=None, n_lam=60, n_s=13, extent=None):
 
     Returns ``(grid, ok)``, ``ok`` per λ.
     """
-    a, e = _as_face(a, e)
+    a, e = as_face(a, e)
     p = face_parametrization(a, e)
     if lams is None:
         lams = float(p.lam_scale) * np.linspace(-2.0, 2.0, n_lam)
@@ -204,7 +200,7 @@ def regression_parabola(a, e, lam, n_samples=200, radius=None):
     Returns ``(points (n,3) NaN where invalid, ok, segments)``; segments are clipped to ``radius``
     (default ``3 L``) around the barycenter of ``P_λ``.
     """
-    a, e = _as_face(a, e)
+    a, e = as_face(a, e)
     p = face_parametrization(a, e)
     S = float(p.lam_scale)
     lam = float(lam)

@@ -20,6 +20,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from congviz.core.focal import NORMAL_TOL, TRIHEDRON_TOL, face_geometry, principal_trihedron
+
+# The PyVista side (scene.focal, scene.mesh, scene.builders) is imported inside the functions that
+# draw: face_report and the notes serve the headless ``congviz inspect`` without VTK.
+
 #: Steps of the λ slider on each side of 0, and the largest zoom extent (face sizes) of the extent box.
 LAMBDA_STEPS = 1000
 MAX_EXTENT = 200.0
@@ -88,8 +93,6 @@ class FaceReportError(ValueError):
 
 def face_report(analysis, face: int) -> FaceReport:
     """The inspector's numbers for ``face`` of ``analysis``; raises ``IndexError`` for a bad index."""
-    from congviz.core.focal import face_geometry
-
     mesh = analysis.mesh
     face = int(face)
     if not 0 <= face < mesh.n_faces:
@@ -127,8 +130,6 @@ def explain_notes(fg, analysis) -> tuple[float, bool]:
 def _approximate_trihedron(fg) -> bool:
     """Eq. 6* misses :data:`~congviz.core.focal.NORMAL_TOL` but the trihedron of ``P_0`` is orthogonal
     (max |cos| ≤ :data:`~congviz.core.focal.TRIHEDRON_TOL`): an approximately normal face."""
-    from congviz.core.focal import NORMAL_TOL, TRIHEDRON_TOL
-
     o = float(fg.trihedron_orthogonality)
     return (not fg.trihedron_exists and float(fg.eq6_relative) > NORMAL_TOL and math.isfinite(o)
             and o <= TRIHEDRON_TOL)
@@ -138,8 +139,6 @@ def trihedron_note(fg, mu: float, exact: bool) -> str:
     """Why a face of an optimised congruence has no principal trihedron, with the trade-off behind it:
     Prop. 3.2 needs Eq. 6* exactly (relative residual ≤ ``NORMAL_TOL``); the default proximity
     μ keeps the vectors near the input normals, so the congruence is only approximately normal."""
-    from congviz.core.focal import NORMAL_TOL
-
     rel, o = float(fg.eq6_relative), float(fg.trihedron_orthogonality)
     how = (f"the optimisation with exact normality (μ = {_g(mu, 3)}) stopped at relative {rel:.3g}" if exact else
            f"the congruence was optimised with proximity μ = {_g(mu, 3)}, which keeps the vectors close to the "
@@ -231,8 +230,6 @@ def _lift(fg) -> np.ndarray:
 
 def trihedron_at(fg, lam: float):
     """The trihedron of ``P_λ`` of the face (:func:`congviz.core.focal.principal_trihedron`)."""
-    from congviz.core.focal import principal_trihedron
-
     return principal_trihedron(fg.corners, fg.vectors, float(lam))
 
 
@@ -244,7 +241,8 @@ def inspector_scene(rep: FaceReport, lam: float = 0.0, show=DEFAULT_DIAGNOSTICS,
     """
     import pyvista as pv
 
-    from congviz.scene.focal import _spheres, _square, default_extent, face_geometry_scene
+    from congviz.scene.builders import spheres, square
+    from congviz.scene.focal import default_extent, face_geometry_scene
     from congviz.scene.mesh import segments_polydata
 
     fg = rep.fg
@@ -273,17 +271,17 @@ def inspector_scene(rep: FaceReport, lam: float = 0.0, show=DEFAULT_DIAGNOSTICS,
                                {"color": "dimgray", "line_width": 2, "reset_camera": False})
     if "focal_points" in out:
         pts = [p for _, p in fg.focal_points if p is not None]
-        out["focal_points"] = (_spheres(pts, 0.15 * L), {**out["focal_points"][1]})
+        out["focal_points"] = (spheres(pts, 0.15 * L), {**out["focal_points"][1]})
     if "trihedron" in show:
         tri = trihedron_at(fg, lam)
         if np.all(np.isfinite(tri.apex)):
-            out["trihedron_apex"] = (_spheres([tri.apex], 0.07 * L),
+            out["trihedron_apex"] = (spheres([tri.apex], 0.07 * L),
                                      {"color": "black", "smooth_shading": True, "reset_camera": False})
             normals = [n for n in np.asarray(tri.plane_normals) if np.all(np.isfinite(n))]
             if normals:
-                sq = _square(tri.apex, normals[0], 1.5 * L)
+                sq = square(tri.apex, normals[0], 1.5 * L)
                 for n in normals[1:]:
-                    sq = sq.merge(_square(tri.apex, n, 1.5 * L))
+                    sq = sq.merge(square(tri.apex, n, 1.5 * L))
                 out["trihedron"] = (sq, {"color": "gold", "opacity": 0.45, "show_edges": True,
                                          "reset_camera": False})
     return {PREFIX + k: v for k, v in out.items()}

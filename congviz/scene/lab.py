@@ -28,11 +28,12 @@ import numpy as np
 import pyvista as pv
 
 from congviz.core import focal as fc
-from congviz.core.focal.eq5 import _cross, _norm
+from congviz.core import vec
 from congviz.core.lab import LabState, line_uv, principal_trihedron
 from congviz.scene import focal_samplers as fs
-from congviz.scene.focal import _grid_surface, _polylines, _triangles, plane_normal_lines, polydata
+from congviz.scene.builders import grid_surface, polydata, polylines, triangles
 from congviz.scene.focal import normal_line_segments as normal_segments
+from congviz.scene.focal import plane_normal_lines
 
 PREFIX = "lab:"
 COLORS = {
@@ -126,9 +127,9 @@ def _squares(centers, normals, size) -> pv.PolyData:
     n = np.asarray(normals, dtype=float).reshape(-1, 3)
     n = n / np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-300)
     ref = np.where((np.abs(n[:, 0]) < 0.9)[:, None], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0])
-    t1 = _cross(n, ref)
+    t1 = vec.cross(n, ref)
     t1 /= np.linalg.norm(t1, axis=1, keepdims=True)
-    t2 = _cross(n, t1)
+    t2 = vec.cross(n, t1)
     h = 0.5 * size
     corners = np.stack([c - h * t1 - h * t2, c + h * t1 - h * t2, c + h * t1 + h * t2, c - h * t1 + h * t2], axis=1)
     faces = np.c_[np.full(len(c), 4), np.arange(4 * len(c)).reshape(-1, 4)].ravel()
@@ -136,7 +137,7 @@ def _squares(centers, normals, size) -> pv.PolyData:
 
 
 def _lines(pairs) -> pv.PolyData:
-    return _polylines([np.asarray(p, dtype=float) for p in pairs])
+    return polylines([np.asarray(p, dtype=float) for p in pairs])
 
 
 def face_size(state: LabState) -> float:
@@ -152,7 +153,7 @@ def _chosen_line(state: LabState):
 def _trihedron_edges(tri) -> np.ndarray:
     """The three edges of a trihedron (rows): the intersections of its planes, pairwise."""
     n = np.asarray(tri.plane_normals, dtype=float)
-    return np.stack([_unit(_cross(n[1], n[2])), _unit(_cross(n[0], n[2])), _unit(_cross(n[0], n[1]))])
+    return np.stack([_unit(vec.cross(n[1], n[2])), _unit(vec.cross(n[0], n[2])), _unit(vec.cross(n[0], n[1]))])
 
 
 def trihedron_surfaces(a, e, lams, half, normal=None, torsal=None):
@@ -173,7 +174,7 @@ def trihedron_surfaces(a, e, lams, half, normal=None, torsal=None):
     pn = np.concatenate([(n / np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-300))[:, None],
                          td.plane_normals], axis=1)  # (n_λ, 3 planes, 3)
     ok = np.asarray(nl.valid) & np.all(np.isfinite(pn), axis=(1, 2))
-    d = np.stack([_cross(pn[:, 1], pn[:, 2]), _cross(pn[:, 0], pn[:, 2]), _cross(pn[:, 0], pn[:, 1])], axis=1)
+    d = np.stack([vec.cross(pn[:, 1], pn[:, 2]), vec.cross(pn[:, 0], pn[:, 2]), vec.cross(pn[:, 0], pn[:, 1])], axis=1)
     d = d / np.maximum(np.linalg.norm(d, axis=2, keepdims=True), 1e-300)
     idx = np.flatnonzero(ok)
     if len(idx) > 1:
@@ -214,12 +215,12 @@ def resample_rulings_families(grids, center, radius, n, scale, max_turn_deg=20.0
     ok = np.all(np.isfinite(g), axis=(2, 3))
     gz = np.nan_to_num(g)
     mid = 0.5 * (gz[:, :, 0] + gz[:, :, 1])
-    ok &= _norm(mid - center) <= radius
+    ok &= vec.norm(mid - center) <= radius
     d = gz[:, :, 1] - gz[:, :, 0]
-    d = d / np.maximum(_norm(d)[..., None], 1e-300)
+    d = d / np.maximum(vec.norm(d)[..., None], 1e-300)
     turn = np.arccos(np.clip(np.abs(np.einsum("fij,fij->fi", d[:, :-1], d[:, 1:])), 0.0, 1.0))
     # the displacement of the end point that moves most (the two ends: apex ± half d)
-    step = np.max(_norm(gz[:, 1:] - gz[:, :-1]), axis=2) / scale
+    step = np.max(vec.norm(gz[:, 1:] - gz[:, :-1]), axis=2) / scale
     link = ok[:, :-1] & ok[:, 1:] & (turn <= math.radians(max_turn_deg)) & (step <= 1.0)  # no jumps across gaps
     s = np.concatenate([np.zeros((len(g), 1)), np.cumsum(np.where(link, step, 0.0), axis=1)], axis=1)
     bad = np.concatenate([np.zeros((len(g), 1), dtype=np.intp), np.cumsum(~link, axis=1)], axis=1)
@@ -337,7 +338,7 @@ def _static_objects(a_bytes: bytes, e_bytes: bytes, extent: float, q: int, vis: 
     h = extent * L
     bary = a.mean(axis=0)
     out = _Put()
-    out.put("face", _triangles(a[None]), show_edges=True, line_width=2, opacity=1.0)
+    out.put("face", triangles(a[None]), show_edges=True, line_width=2, opacity=1.0)
     if "vectors" in vis:
         out.put("vectors", _lines([[a[i], a[i] + e[i]] for i in range(3)]), line_width=5)
         out.put("vector_lines", _lines([[a[i] - h * _unit(e[i]), a[i] + h * _unit(e[i])] for i in range(3)]),
@@ -377,10 +378,10 @@ def _static_objects(a_bytes: bytes, e_bytes: bytes, extent: float, q: int, vis: 
         s_ = np.linspace(-h, h, 15 if q == 1 else 9)
         grid = r_all[:n_f, None, :] + s_[None, :, None] * t_all[:n_f, None, :]
         mid = grid.shape[1] // 2
-        out.put("focal_sheet_1", _grid_surface(grid[:, mid:], ball), opacity=0.55, smooth_shading=True)
-        out.put("focal_sheet_2", _grid_surface(grid[:, : mid + 1], ball), opacity=0.55, smooth_shading=True)
+        out.put("focal_sheet_1", grid_surface(grid[:, mid:], ball), opacity=0.55, smooth_shading=True)
+        out.put("focal_sheet_2", grid_surface(grid[:, : mid + 1], ball), opacity=0.55, smooth_shading=True)
         r, okr = r_all[n_f:], ok_all[n_f:]
-        out.put("regression_curve", _polylines(fs.segments(np.nan_to_num(r), okr, *ball)), line_width=4)
+        out.put("regression_curve", polylines(fs.segments(np.nan_to_num(r), okr, *ball)), line_width=4)
     if "apex_line" in vis:
         al = fc.apex_line(a, e, normal=nls["apex_line"])
         if al is not None:
@@ -399,8 +400,8 @@ def _static_objects(a_bytes: bytes, e_bytes: bytes, extent: float, q: int, vis: 
             out.put(f"trihedron_rulings_{k + 1}", _lines(rul[::every]), line_width=2)
     if "normals_conic" in vis:
         _, _, _, segs = fs.normals_conic(a, e, n_samples=400 // q, radius=h, normal=nls["normals_conic"])
-        out.put("normals_conic", _polylines(segs), line_width=4)
-        out.put("conic_lines", _polylines(normal_segments(a, e, lam_sets["conic_lines"], bary, h,
+        out.put("normals_conic", polylines(segs), line_width=4)
+        out.put("conic_lines", polylines(normal_segments(a, e, lam_sets["conic_lines"], bary, h,
                                                           nls["conic_lines"])), line_width=2)
     return out
 
@@ -422,7 +423,7 @@ def lab_objects(state: LabState, coarse: bool = False) -> dict:
     h = float(state.extent) * L
     bary = a.mean(axis=0)
     if "planes_P" in vis:
-        out.put("planes_P", _triangles(fc.plane_vertices(a, e, lam)[None]), opacity=0.45, show_edges=True,
+        out.put("planes_P", triangles(fc.plane_vertices(a, e, lam)[None]), opacity=0.45, show_edges=True,
                 edge_color="steelblue", line_width=2)
     tri = principal_trihedron(a, e, lam) if vis & {"normal_lines", "trihedron", "monge_cone"} else None
     if "normal_lines" in vis and tri is not None and np.all(np.isfinite(tri.apex)):
@@ -434,7 +435,7 @@ def lab_objects(state: LabState, coarse: bool = False) -> dict:
         _line_objects(out, a, e, u, v, ok, foot, d, vis, L, h, q)
     if "regression_parabola" in vis:
         _, _, segs = fs.regression_parabola(a, e, lam, radius=h)
-        out.put("regression_parabola", _polylines(segs), line_width=4)
+        out.put("regression_parabola", polylines(segs), line_width=4)
     if "trihedron" in vis and tri is not None and tri.valid and np.all(np.isfinite(tri.plane_normals)):
         out.put("trihedron", _squares([tri.apex] * 3, tri.plane_normals, 1.2 * L), opacity=0.45, show_edges=True)
     if "monge_cone" in vis:
@@ -444,7 +445,7 @@ def lab_objects(state: LabState, coarse: bool = False) -> dict:
         if not mc.degenerate:
             at = tri.apex if (tri is not None and tri.valid) else bary
             grid = mc.surface(at, 0.8 * h, n_s=MONGE_RINGS if q == 1 else DRAG_MONGE_RINGS)
-            out.put("monge_cone", _grid_surface(grid), opacity=0.45, smooth_shading=True)
+            out.put("monge_cone", grid_surface(grid), opacity=0.45, smooth_shading=True)
     return dict(out)
 
 
@@ -503,12 +504,12 @@ def default_camera(state: LabState) -> dict:
     """A view from the front-left side of the face, the face normal pointing up the screen."""
     a, e = np.asarray(state.a, dtype=float), np.asarray(state.e, dtype=float)
     L = face_size(state)
-    n = _unit(_cross(a[1] - a[0], a[2] - a[0]))
+    n = _unit(vec.cross(a[1] - a[0], a[2] - a[0]))
     eb = fc.line_direction(a, e, 1 / 3, 1 / 3)
     if float(eb @ n) < 0:
         n = -n
     t = _unit(a[1] - a[0])
-    w = _cross(n, t)
+    w = vec.cross(n, t)
     c = a.mean(axis=0)
     fr = fc.barycenter_focal_points(a, e)
     fin = [float(x) for x in fr.lam[np.asarray(fr.finite)] if abs(float(x)) * float(np.linalg.norm(eb)) < 3 * L]

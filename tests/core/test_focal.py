@@ -9,9 +9,9 @@ import pytest
 
 from congviz.core import focal as fc
 from congviz.core.curvature import face_curvatures
-from congviz.core.focal.eq5 import _plane_basis
 from congviz.core.focal.orthogonal import _beta_stats
 from congviz.core.normality import face_normality_residuals
+from congviz.core.vec import plane_basis as _plane_basis
 from congviz.scene import focal_samplers as fs
 
 ONE = np.array([[0, 1, 2]])
@@ -448,8 +448,9 @@ def test_face_geometry_to_dict_is_generated_from_the_fields():
 def test_fast_cross_norm_and_plane_basis_are_numpys_to_the_bit():
     """The lab's drag frames call these few-vector helpers hundreds of times: their cheaper forms
     must give exactly numpy's numbers (np.cross, np.linalg.norm, linalg.tangent_bases)."""
-    from congviz.core.focal.eq5 import _cross, _norm
     from congviz.core.linalg import tangent_bases
+    from congviz.core.vec import cross as _cross
+    from congviz.core.vec import norm as _norm
 
     rng = np.random.default_rng(3)
     x, y = rng.normal(size=(7, 5, 3)), rng.normal(size=(5, 3))

@@ -193,7 +193,8 @@ def test_tour_parabola_step_shows_the_vertex_region_of_r_lambda():
 def test_polydata_is_pyvistas_polydata():
     """The lab's datasets are built straight through VTK: the same points and cells as pyvista's
     constructor (lines and polygons, mixed sizes)."""
-    from congviz.scene.focal import _polylines, polydata
+    from congviz.scene.builders import polydata
+    from congviz.scene.builders import polylines as _polylines
 
     rng = np.random.default_rng(2)
     pts = rng.normal(size=(7, 3))
@@ -327,7 +328,7 @@ def test_polydata_keeps_its_arrays_alive():
     are copied (changing the input afterwards changes nothing). Non-contiguous and int32 inputs work."""
     import gc
 
-    from congviz.scene.focal import polydata
+    from congviz.scene.builders import polydata
 
     rng = np.random.default_rng(5)
     pts = rng.normal(size=(6, 3))

@@ -24,10 +24,9 @@ from enum import IntEnum
 import numpy as np
 
 from congviz.core.curvature import face_curvatures
-from congviz.core.linalg import tangent_components
 from congviz.core.signatures import mesh_first
+from congviz.core.vec import TINY, cross, det3, dot, norm, plane_basis, unit
 
-_TINY = 1e-300
 #: |μ| ≥ 1/INFINITY_TOL (μ = λ in units of the face size) counts as a focal point at infinity.
 INFINITY_TOL = 1e-9
 #: relative tolerance for "parabolic" (min|k| ≤ tol·max|k|) and linearly dependent e_i.
@@ -86,63 +85,8 @@ def quadratic_kind(D, Dscale, degenerate, double_tol=DOUBLE_ROOT_TOL):
 
 
 # ---------------------------------------------------------------------------------------- helpers
-def _dot(x, y):
-    return np.einsum("...i,...i->...", x, y)
-
-
-def _cross(x, y):
-    """``x × y`` over the last axis (3-vectors, broadcast): the same products and differences as
-    ``np.cross`` (so bit-identical results), without its per-call axis handling, which dominates for
-    the few-vector calls of the lab's drag frames (~15 µs against ~3 µs)."""
-    x = np.asarray(x, dtype=float)
-    y = np.asarray(y, dtype=float)
-    if x.ndim == 1 and y.ndim == 1:
-        x0, x1, x2 = x.tolist()
-        y0, y1, y2 = y.tolist()
-        return np.array([x1 * y2 - x2 * y1, x2 * y0 - x0 * y2, x0 * y1 - x1 * y0])
-    x0, x1, x2 = x[..., 0], x[..., 1], x[..., 2]
-    y0, y1, y2 = y[..., 0], y[..., 1], y[..., 2]
-    out = np.empty(np.broadcast_shapes(x.shape, y.shape))
-    np.subtract(x1 * y2, x2 * y1, out=out[..., 0])
-    np.subtract(x2 * y0, x0 * y2, out=out[..., 1])
-    np.subtract(x0 * y1, x1 * y0, out=out[..., 2])
-    return out
-
-
-def _det3(x, y, z):
-    """``[x, y, z]`` (triple product), broadcast."""
-    return _dot(x, _cross(y, z))
-
-
-def _norm(x):
-    """``|x|`` over the last axis: what ``np.linalg.norm(x, axis=-1)`` computes for real ``x`` (the
-    same sum of squares, so the same numbers), without its per-call checks."""
-    x = np.asarray(x, dtype=float)
-    return np.sqrt(np.add.reduce(x * x, axis=-1))
-
-
-def _unit(x):
-    n = _norm(x)[..., None]
-    return x / np.maximum(n, _TINY)
-
-
-def _plane_basis(n):
-    """Orthonormal ``t1, t2`` with ``t1 × t2 = n̂`` for (batched) nonzero ``n``:
-    :func:`congviz.core.linalg.tangent_bases` over any leading axes."""
-    n = np.asarray(n, dtype=float)
-    flat = n.reshape(-1, 3)
-    nrm = _norm(flat)
-    zero = ~(nrm > _TINY)
-    if zero.any():  # a degenerate plane: any basis (not NaN)
-        flat = np.where(zero[:, None], np.array([0.0, 0.0, 1.0]), flat)
-    # tangent_bases' own per-coordinate construction (the same numbers), without its V×2×3 array
-    # (normal_line runs several times per lab drag frame)
-    t = tangent_components(flat[:, 0], flat[:, 1], flat[:, 2])
-    shape = n.shape[:-1] + (3,)
-    return np.stack(t[:3], axis=-1).reshape(shape), np.stack(t[3:], axis=-1).reshape(shape)
-
-
-def _as_face(a, e):
+def as_face(a, e):
+    """``a`` and ``e`` as float arrays of shape ``(..., 3, 3)`` (rows = corners); a clear error otherwise."""
     a = np.asarray(a, dtype=np.float64)
     e = np.asarray(e, dtype=np.float64)
     if a.shape[-2:] != (3, 3) or e.shape[-2:] != (3, 3):
@@ -167,22 +111,22 @@ class FaceParametrization:
     def size(self) -> np.ndarray:
         """Face size ``L`` (mean edge length), the length unit used for tolerances and sampling."""
         a_w = self.a_v - self.a_u
-        return (_norm(self.a_u) + _norm(self.a_v) + _norm(a_w)) / 3.0
+        return (norm(self.a_u) + norm(self.a_v) + norm(a_w)) / 3.0
 
     @property
     def e_scale(self) -> np.ndarray:
         """``|e(1/3, 1/3)|`` (≈ 1 for unit vertex vectors)."""
-        return _norm(self.e0 + (self.e_u + self.e_v) / 3.0)
+        return norm(self.e0 + (self.e_u + self.e_v) / 3.0)
 
     @property
     def lam_scale(self) -> np.ndarray:
         """``S = L / |e|``: the λ that moves a point by about one face size."""
-        return self.size / np.maximum(self.e_scale, _TINY)
+        return self.size / np.maximum(self.e_scale, TINY)
 
 
 def face_parametrization(a, e) -> FaceParametrization:
     """Eq. 5 for faces ``a`` (corner rows ``a_i, a_j, a_k``) and congruence vectors ``e``."""
-    a, e = _as_face(a, e)
+    a, e = as_face(a, e)
     return FaceParametrization(
         a0=a[..., 0, :],
         a_u=a[..., 1, :] - a[..., 0, :],
@@ -217,7 +161,7 @@ def congruence_point(a, e, u, v, lam):
 
 def plane_vertices(a, e, lam):
     """Vertices ``(1 − λ) a_i + λ b_i = a_i + λ e_i`` spanning the plane ``P_λ`` (``(..., 3, 3)``)."""
-    a, e = _as_face(a, e)
+    a, e = as_face(a, e)
     lam = np.asarray(lam, dtype=float)[..., None, None]
     return a + lam * e
 
@@ -229,7 +173,7 @@ def plane_normal(a, e, lam):
     """
     p = face_parametrization(a, e)
     lam = np.asarray(lam, dtype=float)[..., None]
-    return _cross(p.a_u + lam * p.e_u, p.a_v + lam * p.e_v)
+    return cross(p.a_u + lam * p.e_u, p.a_v + lam * p.e_v)
 
 
 def plane_normal_coefficients(a, e):
@@ -237,15 +181,15 @@ def plane_normal_coefficients(a, e):
     ``A1 = a_u×e_v + e_u×a_v``, ``A2 = e_u×e_v`` (Eq. 8 in general coordinates)."""
     p = face_parametrization(a, e)
     return (
-        _cross(p.a_u, p.a_v),
-        _cross(p.a_u, p.e_v) + _cross(p.e_u, p.a_v),
-        _cross(p.e_u, p.e_v),
+        cross(p.a_u, p.a_v),
+        cross(p.a_u, p.e_v) + cross(p.e_u, p.a_v),
+        cross(p.e_u, p.e_v),
     )
 
 
 def plane(a, e, lam):
     """``(point, unit normal)`` of ``P_λ``: the point is the barycenter ``x(1/3, 1/3, λ)``."""
-    return congruence_point(a, e, 1.0 / 3.0, 1.0 / 3.0, lam), _unit(plane_normal(a, e, lam))
+    return congruence_point(a, e, 1.0 / 3.0, 1.0 / 3.0, lam), unit(plane_normal(a, e, lam))
 
 
 def offset_vertices(vertices, normals, t):
@@ -263,9 +207,9 @@ def focal_coefficients(a, e, u, v):
 
 
 def _focal_coefficients(p: FaceParametrization, d):
-    c2 = _det3(p.e_u, p.e_v, d)
-    c1 = _det3(p.a_u, p.e_v, d) + _det3(p.e_u, p.a_v, d)
-    c0 = _det3(p.a_u, p.a_v, d)
+    c2 = det3(p.e_u, p.e_v, d)
+    c1 = det3(p.a_u, p.e_v, d) + det3(p.e_u, p.a_v, d)
+    c0 = det3(p.a_u, p.a_v, d)
     return c2, c1, c0
 
 
@@ -301,7 +245,7 @@ def solve_focal_quadratic(c2, c1, c0, lam_scale=1.0, double_tol=DOUBLE_ROOT_TOL)
     c0 = np.asarray(c0, dtype=float)
     c2, c1, c0 = np.broadcast_arrays(c2, c1, c0)
     m = np.maximum(np.maximum(np.abs(c2), np.abs(c1)), np.abs(c0))
-    deg = m <= _TINY * 1e10
+    deg = m <= TINY * 1e10
     ms = np.where(deg, 1.0, m)
     c2, c1, c0 = c2 / ms, c1 / ms, c0 / ms
     D = c1 * c1 - 4.0 * c2 * c0
@@ -352,7 +296,7 @@ def focal_points(a, e, u, v) -> FocalRoots:
 
 def barycenter_focal_points(a, e) -> FocalRoots:
     """Focal points of the line ``L(1/3, 1/3)`` through the barycenters (the blue line of Fig. 2a)."""
-    a, _ = _as_face(a, e)
+    a, _ = as_face(a, e)
     third = np.full(a.shape[:-2], 1.0 / 3.0)
     return focal_points(a, e, third, third)
 
@@ -365,9 +309,9 @@ def torsal_matrix(a, e, u, v):
 
 
 def _torsal_matrix(p: FaceParametrization, d):
-    A = _det3(p.e_u, p.a_u, d)
-    B = _det3(p.e_u, p.a_v, d) + _det3(p.e_v, p.a_u, d)
-    C = _det3(p.e_v, p.a_v, d)
+    A = det3(p.e_u, p.a_u, d)
+    B = det3(p.e_u, p.a_v, d) + det3(p.e_v, p.a_u, d)
+    C = det3(p.e_v, p.a_v, d)
     return np.stack([np.stack([A, 0.5 * B], -1), np.stack([0.5 * B, C], -1)], -2)
 
 
@@ -402,7 +346,7 @@ def torsal_parameters(a, e, u, v, tol=1e-9, double_tol=DOUBLE_ROOT_TOL):
     with the relative double-root tolerance ``double_tol``); :func:`torsal_directions` adds the
     3D tangents, the torsal planes and the ordering.
     """
-    a, e = _as_face(a, e)
+    a, e = as_face(a, e)
     p = face_parametrization(a, e)
     u = np.asarray(u, dtype=float)
     v = np.asarray(v, dtype=float)
@@ -414,8 +358,8 @@ def torsal_parameters(a, e, u, v, tol=1e-9, double_tol=DOUBLE_ROOT_TOL):
 def _torsal_roots(p: FaceParametrization, d, tol, double_tol):
     """``(kind, uv, degenerate)`` of Eq. 1 for the parametrisation ``p`` and line directions ``d``."""
     M = _torsal_matrix(p, d)
-    sigma = _norm(d) * (_norm(p.a_u) + _norm(p.a_v)) * (_norm(p.e_u) + _norm(p.e_v))
-    flat = sigma <= 1e-14 * _norm(d) ** 2 * p.size
+    sigma = norm(d) * (norm(p.a_u) + norm(p.a_v)) * (norm(p.e_u) + norm(p.e_v))
+    flat = sigma <= 1e-14 * norm(d) ** 2 * p.size
     Mn = M / np.where(flat, 1.0, sigma)[..., None, None]
     w, Q = np.linalg.eigh(Mn)  # ascending
     s = np.max(np.abs(w), axis=-1)
@@ -426,7 +370,7 @@ def _torsal_roots(p: FaceParametrization, d, tol, double_tol):
     # vanishes to first order with both eigenvalues comparable (umbilic line: every direction is
     # torsal, DEGENERATE).
     _, _, k3 = solve_focal_quadratic(*_focal_coefficients(p, d), p.lam_scale, double_tol)
-    ratio = np.minimum(np.abs(lo), np.abs(hi)) / np.maximum(s, _TINY)
+    ratio = np.minimum(np.abs(lo), np.abs(hi)) / np.maximum(s, TINY)
     umb_like = (lo * hi < 0) & (ratio > UMBILIC_FORM_RATIO)
     deg = flat | (s <= tol) | (((k3 == _PAR) | (k3 == _DEG)) & umb_like)
     hyper = ~deg & (k3 == _HYP)
@@ -441,14 +385,14 @@ def _torsal_roots(p: FaceParametrization, d, tol, double_tol):
     null = np.where((np.abs(lo) <= np.abs(hi))[..., None], q0, q1)
     t_plus = np.where(para[..., None], null, np.where(deg[..., None], q0, t_plus))
     t_minus = np.where(para[..., None], null, np.where(deg[..., None], q1, t_minus))
-    return kind, _unit(np.stack([t_plus, t_minus], axis=-2)), deg
+    return kind, unit(np.stack([t_plus, t_minus], axis=-2)), deg
 
 
 def torsal_directions(a, e, u, v, lam_ref=0.0, tol=1e-9, double_tol=DOUBLE_ROOT_TOL) -> TorsalDirections:
     """Torsal directions and torsal (focal) planes of ``L(u, v)`` from Eq. 1, classified as
     hyperbolic / parabolic / elliptic (``kind``; the classification of the roots of Eq. 3,
     :func:`quadratic_kind`, with the relative double-root tolerance ``double_tol``)."""
-    a, e = _as_face(a, e)
+    a, e = as_face(a, e)
     p = face_parametrization(a, e)
     u = np.asarray(u, dtype=float)
     v = np.asarray(v, dtype=float)
@@ -463,9 +407,9 @@ def torsal_directions(a, e, u, v, lam_ref=0.0, tol=1e-9, double_tol=DOUBLE_ROOT_
     e_t = uv[..., 0:1] * p.e_u[..., None, :] + uv[..., 1:2] * p.e_v[..., None, :]
     dd = d[..., None, :]
     # focal curvature ρ of each direction: e × (ρ a_t + e_t) = 0
-    ea, ee = _cross(dd, a_t), _cross(dd, e_t)
-    ea2 = _dot(ea, ea)
-    rho = np.where(ea2 > _TINY, -_dot(ea, ee) / np.where(ea2 > _TINY, ea2, 1.0), np.inf)
+    ea, ee = cross(dd, a_t), cross(dd, e_t)
+    ea2 = dot(ea, ea)
+    rho = np.where(ea2 > TINY, -dot(ea, ee) / np.where(ea2 > TINY, ea2, 1.0), np.inf)
     rho = np.where(np.abs(rho) * p.lam_scale[..., None] <= INFINITY_TOL, 0.0, rho)
     # order by decreasing ρ (for real, distinct directions)
     swap = (rho[..., 1] > rho[..., 0]) & (kind == _HYP)
@@ -473,22 +417,22 @@ def torsal_directions(a, e, u, v, lam_ref=0.0, tol=1e-9, double_tol=DOUBLE_ROOT_
     uv = np.take_along_axis(uv, order[..., None], axis=-2)
     tang = np.take_along_axis(tang, order[..., None], axis=-2)
     rho = np.take_along_axis(rho, order, axis=-1)
-    tang_u = _unit(tang)
+    tang_u = unit(tang)
     # torsal plane normal e × tangent; if the tangent is ∥ e (focal point at λ_ref) use e_t instead
-    pn = _cross(dd, tang_u)
+    pn = cross(dd, tang_u)
     e_t = np.take_along_axis(e_t, order[..., None], axis=-2)
-    small = _norm(pn) <= 1e-9 * _norm(dd)
-    pn = np.where(small[..., None], _cross(dd, _unit(e_t)), pn)
+    small = norm(pn) <= 1e-9 * norm(dd)
+    pn = np.where(small[..., None], cross(dd, unit(e_t)), pn)
     if deg.any():
         # degenerate: every plane through the line is torsal; return an orthogonal pair
         t1 = tang_u[..., 0, :]
-        n_line = _unit(d)
-        t1p = _unit(t1 - _dot(t1, n_line)[..., None] * n_line)
-        t2p = _cross(n_line, t1p)
+        n_line = unit(d)
+        t1p = unit(t1 - dot(t1, n_line)[..., None] * n_line)
+        t2p = cross(n_line, t1p)
         alt = np.stack([t1p, t2p], axis=-2)
         tang_u = np.where(deg[..., None, None], alt, tang_u)
-        pn = np.where(deg[..., None, None], _cross(dd, alt), pn)
-    pn = _unit(pn)
+        pn = np.where(deg[..., None, None], cross(dd, alt), pn)
+    pn = unit(pn)
     nanm = ~real[..., None]
     return TorsalDirections(
         kind=kind,
@@ -530,22 +474,22 @@ def normal_line(a, e, n=None, tol=1e-9) -> NormalLine:
     system ``ē_u du + ē_v dv = −ē(1/3, 1/3)`` around the barycenter, solved by a pseudo-inverse
     (``det [ē_u, ē_v] ∝ K``), so parabolic faces give the solution nearest the barycenter.
     """
-    a, e = _as_face(a, e)
+    a, e = as_face(a, e)
     p = face_parametrization(a, e)
     if n is None:
-        n = _cross(p.a_u, p.a_v)
+        n = cross(p.a_u, p.a_v)
     n = np.broadcast_to(np.asarray(n, dtype=float), np.broadcast_shapes(np.shape(n), p.a0.shape))
-    nh = _unit(n)
-    t1, t2 = _plane_basis(nh)
+    nh = unit(n)
+    t1, t2 = plane_basis(nh)
     eb = p.e0 + (p.e_u + p.e_v) / 3.0
     shape = nh.shape[:-1]
     eb = np.broadcast_to(eb, shape + (3,))
     eu = np.broadcast_to(p.e_u, shape + (3,))
     ev = np.broadcast_to(p.e_v, shape + (3,))
-    E = np.stack([np.stack([_dot(t1, eu), _dot(t1, ev)], -1), np.stack([_dot(t2, eu), _dot(t2, ev)], -1)], -2)
-    rhs = -np.stack([_dot(t1, eb), _dot(t2, eb)], -1)
+    E = np.stack([np.stack([dot(t1, eu), dot(t1, ev)], -1), np.stack([dot(t2, eu), dot(t2, ev)], -1)], -2)
+    rhs = -np.stack([dot(t1, eb), dot(t2, eb)], -1)
     U, sv, Vt = np.linalg.svd(E)
-    cut = tol * np.maximum(_norm(eb), _TINY)
+    cut = tol * np.maximum(norm(eb), TINY)
     keep = sv > cut[..., None]
     inv = np.where(keep, 1.0 / np.where(keep, sv, 1.0), 0.0)
     y = np.einsum("...ji,...j->...i", U, rhs) * inv
@@ -557,11 +501,11 @@ def normal_line(a, e, n=None, tol=1e-9) -> NormalLine:
         a0 + u[..., None] * np.broadcast_to(p.a_u, shape + (3,)) + v[..., None] * np.broadcast_to(p.a_v, shape + (3,))
     )
     d = np.broadcast_to(p.e0, shape + (3,)) + u[..., None] * eu + v[..., None] * ev
-    dn = _norm(d)
-    s = _dot(d, nh)
-    res = _norm(_cross(d, nh)) / np.maximum(dn, _TINY)
+    dn = norm(d)
+    s = dot(d, nh)
+    res = norm(cross(d, nh)) / np.maximum(dn, TINY)
     unique = keep.all(axis=-1)
-    valid = (res <= 1e-6) & (np.abs(s) > 1e-9 * np.maximum(_norm(eb), _TINY))
+    valid = (res <= 1e-6) & (np.abs(s) > 1e-9 * np.maximum(norm(eb), TINY))
     return NormalLine(u=u, v=v, foot=foot, direction=d, s=s, residual=res, unique=unique, valid=valid)
 
 
@@ -622,19 +566,19 @@ def focal_distance_check(vertices, faces, normals, curvatures=None, version=None
         third = np.full(a.shape[:-2], 1.0 / 3.0)
         u, v = third, third
         d = line_direction(a, e, u, v)
-        nh = _unit(d)  # the projection direction of version 1 (Prop. 3.1)
-        valid = _norm(d) > _TINY
+        nh = unit(d)  # the projection direction of version 1 (Prop. 3.1)
+        valid = norm(d) > TINY
     else:
         u, v, d = nl.u, nl.v, nl.direction
-        nh = _unit(_cross(p.a_u, p.a_v))
+        nh = unit(cross(p.a_u, p.a_v))
         valid = nl.valid
     fp = focal_points(a, e, u, v)
     lam, mk = _match_two(k, fp.lam)
-    scale = np.maximum(np.max(np.abs(k), axis=-1), _TINY)
+    scale = np.maximum(np.max(np.abs(k), axis=-1), TINY)
     err = np.max(np.abs(mk - k), axis=-1) / scale
     kz = np.abs(k) * p.lam_scale[..., None] <= INFINITY_TOL
     expected = np.where(kz, np.inf, _inv(k))
-    s = _dot(d, nh)[..., None]
+    s = dot(d, nh)[..., None]
     with np.errstate(invalid="ignore"):
         dist = lam * s
     bad = ~np.asarray(valid, dtype=bool)

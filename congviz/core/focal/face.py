@@ -12,7 +12,6 @@ import numpy as np
 
 from congviz.core.curvature import face_curvatures
 from congviz.core.focal.eq5 import (
-    _TINY,
     INFINITY_TOL,
     KIND_NAMES,
     NORMAL_TOL,
@@ -21,8 +20,6 @@ from congviz.core.focal.eq5 import (
     TRIHEDRON_TOL,
     UMBILIC_TOL,
     FocalRoots,
-    _norm,
-    _unit,
     barycenter_focal_points,
     face_parametrization,
     focal_distance_check,
@@ -33,6 +30,7 @@ from congviz.core.focal.eq5 import (
 from congviz.core.focal.trihedra import Trihedron, apex_line, principal_trihedron
 from congviz.core.normality import face_normality_residuals
 from congviz.core.signatures import mesh_first
+from congviz.core.vec import TINY, norm, unit
 
 
 @dataclass
@@ -200,16 +198,16 @@ def face_geometry(
     L = float(p.size)
     S = float(p.lam_scale)
     notes: list[str] = []
-    n0 = _unit(np.cross(p.a_u, p.a_v))
+    n0 = unit(np.cross(p.a_u, p.a_v))
     k1, k2 = float(curv.k1[0]), float(curv.k2[0])
     kmax = max(abs(k1), abs(k2))
     umbilic = bool(curv.umbilic(UMBILIC_TOL)[0]) and not bool(curv.complex_eigen[0])
     parabolic = bool(min(abs(k1), abs(k2)) <= PARABOLIC_TOL * kmax) or kmax * S <= INFINITY_TOL
     dete = abs(float(np.linalg.det(e)))
-    e_dep = dete <= PARABOLIC_TOL * float(_norm(p.e0) * _norm(p.e_u) * _norm(p.e_v)) + _TINY
+    e_dep = dete <= PARABOLIC_TOL * float(norm(p.e0) * norm(p.e_u) * norm(p.e_v)) + TINY
     r2 = float(face_normality_residuals(vertices, f1, normals, 2)[0])
-    rel = abs(r2) / max(float(_norm(p.a_u) * _norm(p.e_v) + _norm(p.a_v) * _norm(p.e_u)), _TINY)
-    if float(_norm(p.e_u) + _norm(p.e_v)) <= 1e-12 * float(_norm(p.e0)):
+    rel = abs(r2) / max(float(norm(p.a_u) * norm(p.e_v) + norm(p.a_v) * norm(p.e_u)), TINY)
+    if float(norm(p.e_u) + norm(p.e_v)) <= 1e-12 * float(norm(p.e0)):
         rel = 0.0  # constant e: Eq. 6* holds trivially
     is_normal = rel <= normal_tol
     if bool(curv.complex_eigen[0]):

@@ -10,8 +10,8 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 from congviz.core.curvature import beta_angles
-from congviz.core.focal.eq5 import _dot, _unit
 from congviz.core.signatures import mesh_first
+from congviz.core.vec import dot, unit
 
 
 # ------------------------------------------------------------------------- Fig. 5: the orthogonal mesh
@@ -48,15 +48,15 @@ def orthogonal_mesh(vertices, faces, normals, regularization=1e-3, fixed=None) -
     f = np.asarray(faces, dtype=np.int64)
     e = np.asarray(normals, dtype=float)
     V, F = a.shape[0], f.shape[0]
-    d = _unit(e[f].sum(axis=1))
+    d = unit(e[f].sum(axis=1))
     rows, cols, vals, rhs = [], [], [], []
     for c in range(3):
         i, j = f[:, c], f[:, (c + 1) % 3]
         r = np.arange(F) + c * F
         rows += [r, r]
         cols += [j, i]
-        vals += [_dot(e[j], d), -_dot(e[i], d)]
-        rhs.append(-_dot(a[j] - a[i], d))
+        vals += [dot(e[j], d), -dot(e[i], d)]
+        rhs.append(-dot(a[j] - a[i], d))
     Amat = sp.csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(3 * F, V))
     b = np.concatenate(rhs)
     w = float(regularization)

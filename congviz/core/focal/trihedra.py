@@ -10,15 +10,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from congviz.core.focal.eq5 import (
-    _TINY,
     DEGENERATE,
     ELLIPTIC,
-    _as_face,
-    _cross,
-    _dot,
-    _norm,
-    _plane_basis,
-    _unit,
+    as_face,
     congruence_point,
     face_parametrization,
     normal_line,
@@ -26,6 +20,7 @@ from congviz.core.focal.eq5 import (
     reference_point,
     torsal_directions,
 )
+from congviz.core.vec import TINY, cross, dot, norm, plane_basis, unit
 
 
 # ------------------------------------------------------------------- principal trihedra (Prop. 3.2, 3.3)
@@ -58,14 +53,14 @@ def principal_trihedron(a, e, lam, umbilic=False) -> Trihedron:
 
     ``umbilic`` True (an umbilic face): every plane through ``N_λ`` counts as torsal and an
     orthogonal pair is chosen, as for a line whose Eq. 1 form vanishes (:data:`DEGENERATE`)."""
-    a, e = _as_face(a, e)
+    a, e = as_face(a, e)
     if a.ndim != 2:
         raise ValueError("principal_trihedron takes one face (3×3 arrays)")
     lam = float(lam)
     n = plane_normal(a, e, lam)
     p = face_parametrization(a, e)
     nan3 = np.full(3, np.nan)
-    if _norm(n) <= 1e-12 * float(_norm(_cross(p.a_u, p.a_v))) + _TINY:
+    if norm(n) <= 1e-12 * float(norm(cross(p.a_u, p.a_v))) + TINY:
         return Trihedron(
             lam,
             nan3,
@@ -82,14 +77,14 @@ def principal_trihedron(a, e, lam, umbilic=False) -> Trihedron:
     u, v = float(nl.u), float(nl.v)
     apex = congruence_point(a, e, u, v, lam)
     td = torsal_directions(a, e, u, v, lam_ref=lam)
-    nh = _unit(n)
+    nh = unit(n)
     kind = int(td.kind)
     if umbilic and kind != DEGENERATE and bool(nl.valid):
-        d = _unit(nl.direction)
-        t1 = _cross(d, [1.0, 0.0, 0.0] if abs(d[0]) < 0.9 else [0.0, 1.0, 0.0])
-        t1 = _unit(t1)
-        t2 = _cross(d, t1)
-        pn = np.vstack([nh, _cross(d, t1), _cross(d, t2)])
+        d = unit(nl.direction)
+        t1 = cross(d, [1.0, 0.0, 0.0] if abs(d[0]) < 0.9 else [0.0, 1.0, 0.0])
+        t1 = unit(t1)
+        t2 = cross(d, t1)
+        pn = np.vstack([nh, cross(d, t1), cross(d, t2)])
         G = np.abs(pn @ pn.T)
         orth = float(max(G[0, 1], G[0, 2], G[1, 2]))
         return Trihedron(lam, apex, (u, v), nl.direction, pn, np.stack([t1, t2]), orth, DEGENERATE, True, True)
@@ -120,7 +115,7 @@ def apex(a, e, lam, normal=None):
     parallel to ``n_λ``: the apex is at infinity) or ``P_λ`` degenerates. ``normal``: ``(n_λ, N_λ)``
     (:func:`plane_normal`, :func:`normal_line`) when the caller has them already.
     """
-    a, e = _as_face(a, e)
+    a, e = as_face(a, e)
     lam = np.asarray(lam, dtype=float)
     n, nl = normal if normal is not None else (None, None)
     if n is None:
@@ -128,7 +123,7 @@ def apex(a, e, lam, normal=None):
         nl = normal_line(a, e, n)
     pts = congruence_point(a, e, nl.u, nl.v, lam)
     p = face_parametrization(a, e)
-    ok = nl.valid & (_norm(n) > 1e-12 * _norm(_cross(p.a_u, p.a_v)))
+    ok = nl.valid & (norm(n) > 1e-12 * norm(cross(p.a_u, p.a_v)))
     return np.where(ok[..., None], pts, np.nan), ok
 
 
@@ -148,7 +143,7 @@ def apex_line_lams(a, e, lams=None) -> np.ndarray:
     """The λ at which :func:`apex_line` samples the apices: ``lams`` (default 11 values in
     ``[−S, S]``, ``S`` = λ moving one face size), flattened, then 0 (for ``c_0``)."""
     if lams is None:
-        lams = float(face_parametrization(*_as_face(a, e)).lam_scale) * np.linspace(-1.0, 1.0, 11)
+        lams = float(face_parametrization(*as_face(a, e)).lam_scale) * np.linspace(-1.0, 1.0, 11)
     return np.append(np.asarray(lams, dtype=float).ravel(), 0.0)
 
 
@@ -160,7 +155,7 @@ def apex_line(a, e, lams=None, normal=None) -> ApexLine | None:
     ``<direction, n_0> ≥ 0``. ``normal``: ``(n_λ, N_λ)`` at :func:`apex_line_lams` when the caller
     has them already (batched with other λ: row by row the same numbers).
     """
-    a, e = _as_face(a, e)
+    a, e = as_face(a, e)
     p = face_parametrization(a, e)
     S = float(p.lam_scale)
     L = float(p.size)
@@ -172,7 +167,7 @@ def apex_line(a, e, lams=None, normal=None) -> ApexLine | None:
     pts, ok = allpts[:-1].reshape(lams.shape + (3,)), allok[:-1].reshape(lams.shape)
     c0, ok0 = allpts[-1], allok[-1]
     ref = c0 if bool(ok0) else reference_point(a, e, 1 / 3, 1 / 3)
-    keep = ok & (_norm(pts - ref) <= 1e3 * L)
+    keep = ok & (norm(pts - ref) <= 1e3 * L)
     P = pts[keep]
     if len(P) < 2:
         return None
@@ -181,12 +176,12 @@ def apex_line(a, e, lams=None, normal=None) -> ApexLine | None:
     if sv[0] <= 1e-12 * L:
         return None
     d = Vt[0]
-    n0 = _cross(p.a_u, p.a_v)
-    if _dot(d, n0) < 0:
+    n0 = cross(p.a_u, p.a_v)
+    if dot(d, n0) < 0:
         d = -d
-    point = m + _dot(ref - m, d) * d if bool(ok0) else m
+    point = m + dot(ref - m, d) * d if bool(ok0) else m
     rel = P - point
-    dist = _norm(rel - np.outer(rel @ d, d))
+    dist = norm(rel - np.outer(rel @ d, d))
     return ApexLine(point=point, direction=d, straightness=float(dist.max() / L), samples=P, lams=lams[keep])
 
 
@@ -263,14 +258,14 @@ class AdaptedFrame:
 
 def adapted_frame(a, e) -> AdaptedFrame | None:
     """The adapted frame of Eq. 8 for one face (``None`` if the normal line is undetermined)."""
-    a, e = _as_face(a, e)
+    a, e = as_face(a, e)
     p = face_parametrization(a, e)
     nl = normal_line(a, e)
     if not bool(nl.valid):
         return None
     s = float(nl.s)
-    n = _unit(_cross(p.a_u, p.a_v))
-    f1, f2 = _plane_basis(n)
+    n = unit(cross(p.a_u, p.a_v))
+    f1, f2 = plane_basis(n)
     F = np.stack([f1, f2])
     Abar = np.stack([F @ p.a_u, F @ p.a_v], axis=1)  # 2×2 columns
     Etil = np.stack([p.e_u, p.e_v], axis=1) / s  # 3×2
@@ -282,7 +277,7 @@ def adapted_frame(a, e) -> AdaptedFrame | None:
     k1, k2 = float(w[1]), float(w[0])
     v1 = V[:, 1]
     t1 = v1[0] * f1 + v1[1] * f2
-    t2 = _cross(n, t1)
+    t2 = cross(n, t1)
     R2 = np.stack([F @ t1, F @ t2], axis=1)  # f-coords of t1, t2
     grad = Gt[2] @ R2
     return AdaptedFrame(
