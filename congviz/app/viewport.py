@@ -11,23 +11,11 @@ overrides the choice.
 
 Big meshes (more than :data:`BIG_MESH_FACES` faces) are drawn without FXAA on a software renderer:
 their triangles are about a pixel wide, so FXAA's pass (15-20 ms of a ~100 ms llvmpipe frame at
-225k faces) smooths little, and every event-loop block stays shorter (issue 13, point 7).
+225k faces) smooths little, and every event-loop block stays shorter.
 
-Progressive frames (issue 13, point 7): on a software renderer one frame of a big surface costs
-~0.7 ms of CPU per 1000 faces (150-200 ms at 225k faces on llvmpipe), longer than the 100 ms the
-window may stop reacting. A viewport made with ``progressive=True`` (the main window's) therefore
-draws the frames it is asked for with :meth:`Viewport.render_soon` or ``show_analysis`` (a new
-result, another quantity, colour map or range) in passes of at most :data:`PASS_FACES` faces, one
-per turn of the event loop. The first pass clears the frame; each later one adds its piece of the
-surface to the same colour and depth buffers (no erase); a final pass draws the rest (overlays,
-colour bar, axes) and shows the frame. VTK's ``SwapBuffers`` is off before it, so the screen keeps
-the last complete frame meanwhile. Each pass ends with ``glFinish`` (``WaitForCompletion``):
-llvmpipe rasterises lazily, and without it every piece would be rasterised in the final pass.
-The pieces are contiguous ranges of the faces (the mesh's own order, which keeps the rasteriser's
-vertex cache warm) sharing the surface's points, normals, property and lookup table, so the
-finished frame is the one a single render draws (tested pixel for pixel). Any other render while
-the passes run (the user turning the view, a screenshot) draws the whole scene at once, and the
-remaining passes are dropped; a camera moved between passes starts them over.
+A viewport made with ``progressive=True`` (the main window's) draws the frames it is asked for with
+:meth:`Viewport.render_soon` or ``show_analysis`` in passes on a software renderer: see
+:mod:`congviz.app.progressive`.
 """
 
 from __future__ import annotations
@@ -36,7 +24,10 @@ import os
 
 import numpy as np
 from pyvistaqt import QtInteractor
+from qtpy.QtCore import QTimer
+from vtkmodules.vtkRenderingCore import vtkCellPicker
 
+from congviz.app.progressive import RENDER_DELAY_MS, ProgressiveFrames
 from congviz.scene.mesh import SURFACE_NAME, SceneOptions, build_scene, mesh_polydata, set_camera
 
 VIEWS = (("iso", "Isometric"), ("xy", "+Z (top)"), ("-xy", "−Z (bottom)"), ("xz", "−Y (front)"),
@@ -48,13 +39,6 @@ SOFTWARE_RENDERERS = ("llvmpipe", "softpipe", "swrast", "software rasterizer", "
 ANTIALIASING_MODES = ("auto", "msaa", "fxaa", "none")
 #: Above this many faces the automatic FXAA is switched off (see the module docstring).
 BIG_MESH_FACES = 100_000
-#: :meth:`Viewport.render_soon` renders after this delay (ms): a timer, not a posted event, so the
-#: widget repaints queued by the slot that asked for the frame are handled (and input can be) first.
-RENDER_DELAY_MS = 1
-#: A progressive frame (see the module docstring) draws at most this many faces per pass ...
-PASS_FACES = 20_000
-#: ... when the surface has more than this many faces (fewer: one render).
-PROGRESSIVE_FACES = 2 * PASS_FACES
 
 
 def choose_antialiasing(capabilities: str, requested: str = "auto") -> str:
@@ -89,14 +73,8 @@ class Viewport:
 
     def __init__(self, parent=None, progressive: bool = False):
         self.plotter = QtInteractor(parent, auto_update=False, off_screen=False)  # never the global pv.OFF_SCREEN
-        #: draw the frames of :meth:`render_soon` in passes on a software renderer (module docstring);
-        #: ``CONGVIZ_PROGRESSIVE=0`` switches it off
-        self.progressive = bool(progressive) and os.environ.get("CONGVIZ_PROGRESSIVE", "1") != "0"
-        self._pieces = None  # (surface dataset, [piece actors]) of the progressive passes
-        self._passes = None  # the progressive frame being drawn (a dict), or None
-        self._renders = 0  # renders of the render window (started), to see a render not ours
-        #: (pass count, faces per pass) of the last progressive frame started (for tests and benchmarks)
-        self.last_passes: tuple[int, int] | None = None
+        #: the passes of big frames on a software renderer (:mod:`congviz.app.progressive`)
+        self.frames = ProgressiveFrames(self.plotter, progressive, self._frames_allowed)
         self.widget = self.plotter
         self.plotter.set_background("white")
         self.plotter.add_axes()
@@ -126,10 +104,9 @@ class Viewport:
         iren.add_observer("LeftButtonReleaseEvent", self._on_release)
         for ev in ("InteractionEvent", "EndInteractionEvent"):
             iren.add_observer(ev, self._on_interaction)
-        self.plotter.ren_win.AddObserver("StartEvent", self._on_render_start)
 
     # ------------------------------------------------------------------ drawing
-    def _choose_antialiasing(self) -> None:
+    def init_antialiasing(self) -> None:
         """Pick the anti-aliasing for this OpenGL context (once, before the first frame)."""
         if self.antialiasing is not None:
             return
@@ -164,7 +141,7 @@ class Viewport:
             self.fxaa_on = want
 
     def clear(self) -> None:
-        self._drop_pieces()
+        self.frames.drop()
         for name in list(self._sigs):
             self.plotter.remove_actor(name, render=False)
         self._remove_scalar_bars()
@@ -212,7 +189,7 @@ class Viewport:
         ``render=False``: the caller renders later (:meth:`render_soon`)."""
         if self.closed:
             return
-        self._choose_antialiasing()
+        self.init_antialiasing()
         self._fit_antialiasing(mesh.n_faces)
         self.clear()
         self._cache.clear()
@@ -231,14 +208,12 @@ class Viewport:
         """Render in the next turn of the event loop (once, however often it is asked): a big mesh's
         frame is then not added to the block of the slot that built the scene. A big surface on a
         software renderer is drawn in passes, one per turn (progressive, see the module docstring)."""
-        if self._progressive_ok():
-            self._start_passes()
+        if self.frames.applies():
+            self.frames.start()
             return
         if getattr(self, "_render_pending", False):
             return
         self._render_pending = True
-        from qtpy.QtCore import QTimer
-
         QTimer.singleShot(RENDER_DELAY_MS, self._render_now)
 
     def _render_now(self) -> None:
@@ -247,243 +222,29 @@ class Viewport:
             self.plotter.render()
 
     # ------------------------------------------------------------------ progressive frames
+    def _frames_allowed(self) -> bool:
+        """Whether this viewport's state lets :attr:`frames` draw in passes: open, anti-aliasing
+        chosen and not MSAA, an opaque surface."""
+        return not self.closed and self.antialiasing not in (None, "msaa") and self.surface_opacity == 1.0
+
+    @property
+    def progressive(self) -> bool:
+        """Whether big frames are drawn in passes (``CONGVIZ_PROGRESSIVE=0``: never)."""
+        return self.frames.enabled
+
+    @progressive.setter
+    def progressive(self, on: bool) -> None:
+        self.frames.enabled = bool(on)
+
     @property
     def drawing(self) -> bool:
         """Whether a progressive frame is being drawn (its last pass not yet rendered)."""
-        return self._passes is not None
+        return self.frames.drawing
 
-    def _on_render_start(self, obj=None, event=None) -> None:
-        self._renders += 1
-
-    def _surface_data(self):
-        """The surface actor's dataset (pyvista feeds it through a producer algorithm), or ``None``."""
-        actor = self.plotter.actors.get(SURFACE_NAME)
-        mapper = actor.GetMapper() if actor is not None else None
-        if mapper is None:
-            return None
-        data = getattr(mapper, "dataset", None)
-        if data is None and mapper.GetNumberOfInputConnections(0):
-            data = mapper.GetInputDataObject(0, 0)
-        return data if data is not None and data.IsA("vtkPolyData") else None
-
-    def _surface_faces(self) -> int:
-        data = self._surface_data()
-        return 0 if data is None else int(data.GetNumberOfCells())
-
-    def _progressive_ok(self) -> bool:
-        """Passes only help a software renderer (no MSAA; FXAA is fine: the main renderer filters
-        the whole finished frame in the final pass, the pieces included) with a big, opaque, visible
-        surface in a shown widget."""
-        if not self.progressive or self.closed or self.antialiasing in (None, "msaa"):
-            return False
-        actor = self.plotter.actors.get(SURFACE_NAME)
-        if actor is None or not actor.GetVisibility() or self.surface_opacity != 1.0:
-            return False
-        if not self.plotter.isVisible() or self.plotter.ren_win.GetMultiSamples() > 0:
-            return False
-        return self._surface_faces() > PROGRESSIVE_FACES
-
-    def _piece_plan(self):
-        """The pieces of the current surface (contiguous face ranges; ``None`` if it is not a plain
-        triangle mesh). Their actors are built lazily, one in each pass (:meth:`_piece`)."""
-        from vtkmodules.util.numpy_support import vtk_to_numpy
-
-        data = self._surface_data()
-        if data is None:
-            return None
-        if self._pieces is not None and self._pieces["data"] is data:
-            return self._pieces
-        self._drop_pieces()
-        n = int(data.GetNumberOfCells())
-        polys = data.GetPolys()
-        if polys is None or polys.GetNumberOfCells() != n or n == 0:
-            return None
-        offs = vtk_to_numpy(polys.GetOffsetsArray())
-        if not np.all(np.diff(offs) == 3):
-            return None
-        k = -(-n // PASS_FACES)
-        bounds = np.linspace(0, n, k + 1).round().astype(np.int64)
-        self._pieces = {"data": data, "bounds": bounds, "actors": [None] * k, "renderers": [None] * k}
-        return self._pieces
-
-    def _piece(self, plan: dict, k: int):
-        """Piece ``k``'s actor, set up to look exactly like the surface actor as it is now (its
-        property, lookup table, scalar range and colour array); built on first use."""
-        from vtkmodules.util.numpy_support import numpy_to_vtk, numpy_to_vtkIdTypeArray, vtk_to_numpy
-        from vtkmodules.vtkCommonDataModel import vtkCellArray, vtkPolyData
-        from vtkmodules.vtkRenderingCore import (
-            VTK_SCALAR_MODE_USE_CELL_DATA,
-            VTK_SCALAR_MODE_USE_CELL_FIELD_DATA,
-            vtkActor,
-            vtkPolyDataMapper,
-        )
-
-        data = plan["data"]
-        actor = plan["actors"][k]
-        if actor is None:
-            a, b = int(plan["bounds"][k]), int(plan["bounds"][k + 1])
-            n = int(data.GetNumberOfCells())
-            tri = vtk_to_numpy(data.GetPolys().GetConnectivityArray()).reshape(-1, 3)
-            piece = vtkPolyData()
-            piece.SetPoints(data.GetPoints())  # shared, not copied
-            piece.GetPointData().ShallowCopy(data.GetPointData())
-            cells = vtkCellArray()
-            cells.SetData(numpy_to_vtkIdTypeArray(np.arange(0, 3 * (b - a) + 1, 3, dtype=np.int64), deep=True),
-                          numpy_to_vtkIdTypeArray(np.ascontiguousarray(tri[a:b], dtype=np.int64).ravel(), deep=True))
-            piece.SetPolys(cells)
-            cd = data.GetCellData()
-            for i in range(cd.GetNumberOfArrays()):
-                arr = cd.GetArray(i)
-                if arr is None or arr.GetNumberOfTuples() != n:
-                    continue
-                sub = numpy_to_vtk(np.ascontiguousarray(vtk_to_numpy(arr)[a:b]), deep=True)
-                sub.SetName(arr.GetName())
-                piece.GetCellData().AddArray(sub)
-            mapper = vtkPolyDataMapper()
-            mapper.SetInputData(piece)
-            actor = vtkActor()
-            actor.SetMapper(mapper)
-            actor.SetPickable(False)
-            plan["actors"][k] = actor
-            plan["renderers"][k] = self._piece_renderer(actor)
-        surf = self.plotter.actors[SURFACE_NAME]
-        sm, m = surf.GetMapper(), actor.GetMapper()
-        active = data.GetCellData().GetScalars()
-        name = sm.GetArrayName() or (active.GetName() if active is not None else "") or ""
-        if actor.GetProperty() is not surf.GetProperty():
-            actor.SetProperty(surf.GetProperty())
-        if sm.GetLookupTable() is not m.GetLookupTable():
-            m.SetLookupTable(sm.GetLookupTable())
-        m.SetScalarVisibility(sm.GetScalarVisibility())
-        m.SetScalarRange(sm.GetScalarRange())
-        m.SetUseLookupTableScalarRange(sm.GetUseLookupTableScalarRange())
-        m.SetColorMode(sm.GetColorMode())
-        m.SetInterpolateScalarsBeforeMapping(sm.GetInterpolateScalarsBeforeMapping())
-        m.SetResolveCoincidentTopology(sm.GetResolveCoincidentTopology())
-        if sm.GetScalarMode() in (VTK_SCALAR_MODE_USE_CELL_DATA, VTK_SCALAR_MODE_USE_CELL_FIELD_DATA) and name:
-            m.SetScalarModeToUseCellFieldData()
-        else:
-            m.SetScalarMode(sm.GetScalarMode())
-        if name and m.GetArrayName() != name:
-            m.SelectColorArray(name)
-        return actor
-
-    def _piece_renderer(self, actor):
-        """A renderer of its own for one piece: drawn only in that piece's pass (``Draw`` off
-        otherwise), with the main renderer's camera, lights and viewport. Nothing in the scene is
-        hidden or shown for a pass: a prop's visibility is part of its modification time, and a
-        changed actor re-uploads its buffers (and a colour bar lays its labels out again)."""
-        from vtkmodules.vtkRenderingCore import vtkRenderer
-
-        main = self.plotter.renderer
-        ren = vtkRenderer()
-        ren.SetLayer(main.GetLayer())
-        ren.SetViewport(main.GetViewport())
-        ren.SetActiveCamera(main.GetActiveCamera())
-        ren.SetAutomaticLightCreation(False)
-        ren.SetLightFollowCamera(main.GetLightFollowCamera())
-        ren.SetTwoSidedLighting(main.GetTwoSidedLighting())
-        lights = main.GetLights()
-        for i in range(lights.GetNumberOfItems()):
-            ren.AddLight(lights.GetItemAsObject(i))
-        ren.SetBackground(main.GetBackground())
-        ren.SetBackground2(main.GetBackground2())
-        ren.SetGradientBackground(main.GetGradientBackground())
-        ren.SetInteractive(False)  # the interactor's style keeps working on the main renderer
-        ren.SetDraw(False)
-        ren.AddActor(actor)
-        self.plotter.ren_win.AddRenderer(ren)
-        return ren
-
-    def _drop_pieces(self) -> None:
-        if self._pieces is not None:
-            rw = self.plotter.ren_win
-            for ren in self._pieces["renderers"]:
-                if ren is not None and rw is not None:
-                    ren.RemoveAllViewProps()
-                    rw.RemoveRenderer(ren)
-            self._pieces = None
-
-    def _start_passes(self) -> None:
-        """Draw the scene as it is now progressively, from the first pass (in the next turn)."""
-        from qtpy.QtCore import QTimer
-
-        gen = (self._passes or {}).get("gen", 0) + 1
-        self._passes = {"gen": gen, "next": 0, "renders": self._renders, "camera": None}
-        QTimer.singleShot(RENDER_DELAY_MS, lambda: self._next_pass(gen))
-
-    def _next_pass(self, gen: int) -> None:
-        """One pass of the progressive frame ``gen``: piece ``k`` of the surface, or (after the
-        last piece) the rest of the scene and the frame shown; then the next one is scheduled."""
-        from qtpy.QtCore import QTimer
-
-        st = self._passes
-        if st is None or st["gen"] != gen:
-            return  # superseded by a newer frame, or dropped
-        if self.closed:
-            self._passes = None
-            return
-        if self._renders != st["renders"]:
-            self._passes = None  # another render drew the whole scene meanwhile
-            return
-        plan = self._piece_plan() if self._progressive_ok() else None
-        if plan is None:
-            self._passes = None
-            self.plotter.render()
-            return
-        cam = self._camera().GetMTime()
-        if st["next"] > 0 and cam != st["camera"]:
-            st["next"] = 0  # the camera moved between passes: the earlier pieces are stale
-        k = st["next"]
-        n = len(plan["actors"])
-        self.last_passes = (n + 1, int(plan["bounds"][1] - plan["bounds"][0]))
-        if k < n:
-            self._piece(plan, k)
-        self._render_pass(plan, k)
-        st["renders"], st["camera"] = self._renders, cam
-        if k >= n:
-            self._passes = None
-            return
-        st["next"] = k + 1
-        QTimer.singleShot(RENDER_DELAY_MS, lambda: self._next_pass(gen))
-
-    def _render_pass(self, plan: dict, k: int) -> None:
-        """Pass ``k``: piece ``k``'s renderer alone, into the kept colour and depth buffers (cleared
-        by the first pass), not shown; ``k`` = the number of pieces: the final pass, the main
-        renderer (everything but the surface) and the other renderers (the axes), and the frame shown."""
-        ren = self.plotter.renderer
-        rw = self.plotter.ren_win
-        n = len(plan["actors"])
-        last = k >= n
-        mine = set(map(id, (r for r in plan["renderers"] if r is not None)))
-        rens = rw.GetRenderers()
-        others = [(r, r.GetDraw()) for r in (rens.GetItemAsObject(i) for i in range(rens.GetNumberOfItems()))
-                  if id(r) not in mine]
-        surf = self.plotter.actors.get(SURFACE_NAME)
-        piece_ren = None if last else plan["renderers"][k]
-        try:
-            if last:
-                ren.SetErase(False)
-                if surf is not None:
-                    surf.SetVisibility(False)  # drawn by the pieces (re-uploaded by its next full render)
-            else:
-                for r, _d in others:
-                    r.SetDraw(False)
-                piece_ren.SetErase(k == 0)
-                piece_ren.SetDraw(True)
-            rw.SetSwapBuffers(last)
-            self.plotter.render()
-            if not last:
-                rw.WaitForCompletion()  # rasterise this piece now, not all of them in the last pass
-        finally:
-            if piece_ren is not None:
-                piece_ren.SetDraw(False)
-            if last and surf is not None:
-                surf.SetVisibility(True)
-            for r, d in others:
-                r.SetDraw(d)
-            ren.SetErase(True)
-            rw.SetSwapBuffers(True)
+    @property
+    def last_passes(self) -> tuple[int, int] | None:
+        """(pass count, faces per pass) of the last progressive frame started."""
+        return self.frames.last_passes
 
     def show_analysis(self, analysis, options: SceneOptions, lines=None, *, reset_camera: bool = False,
                       render: bool = True) -> dict:
@@ -492,7 +253,7 @@ class Viewport:
         progressive viewport is drawn in passes from the next turn of the event loop on."""
         if self.closed:
             return {}
-        self._choose_antialiasing()
+        self.init_antialiasing()
         self._fit_antialiasing(analysis.mesh.n_faces)
         scene = build_scene(analysis, options, lines, cache=self._cache)
         for name in list(self._sigs):
@@ -532,8 +293,8 @@ class Viewport:
             set_camera(self.plotter, "iso", render=False, up=self.up)
             self._camera_is_set()
         if render:
-            if self._progressive_ok():
-                self._start_passes()  # a big surface on a software renderer: in passes
+            if self.frames.applies():
+                self.frames.start()  # a big surface on a software renderer: in passes
             else:
                 self.plotter.render()
         return scene
@@ -571,8 +332,6 @@ class Viewport:
 
     def pick_face(self, x: int, y: int) -> int | None:
         """The face of the surface under the VTK display position ``(x, y)`` (origin bottom left)."""
-        from vtkmodules.vtkRenderingCore import vtkCellPicker  # not ``import vtk``: 2 s on first use
-
         actor = self.plotter.actors.get(SURFACE_NAME)
         if actor is None or self.closed or not actor.GetVisibility():
             return None
@@ -667,8 +426,7 @@ class Viewport:
         if self.closed:
             return
         self.closed = True
-        self._passes = None
-        self._pieces = None
+        self.frames.close()
         self._cache.clear()
         self._sigs.clear()
         self._extra.clear()

@@ -954,7 +954,7 @@ class MainWindow(FileActions, QMainWindow):
     def showEvent(self, event):
         super().showEvent(event)
         # query the OpenGL capabilities (~60 ms) while the window is idle, not inside the first frame
-        QTimer.singleShot(0, lambda: None if self.viewport.closed else self.viewport._choose_antialiasing())
+        QTimer.singleShot(0, lambda: None if self.viewport.closed else self.viewport.init_antialiasing())
 
     # ================================================================== closing
     def closeEvent(self, event):

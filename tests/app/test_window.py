@@ -496,7 +496,7 @@ def _front_pixels(vp) -> np.ndarray:
 
 
 def _progressive_window(qtbot, window, torus_obj, monkeypatch, pass_faces=500, antialiasing="none"):
-    import congviz.app.viewport as vpmod
+    import congviz.app.progressive as progressive
 
     vp = window.viewport
     monkeypatch.setenv("CONGVIZ_ANTIALIASING", antialiasing)  # passes need a frame without MSAA
@@ -504,10 +504,10 @@ def _progressive_window(qtbot, window, torus_obj, monkeypatch, pass_faces=500, a
         vp.plotter.renderer.disable_anti_aliasing()
         vp.fxaa_on = False
     vp.antialiasing = None
-    vp._choose_antialiasing()
+    vp.init_antialiasing()
     assert vp.antialiasing == antialiasing
-    monkeypatch.setattr(vpmod, "PASS_FACES", pass_faces)
-    monkeypatch.setattr(vpmod, "PROGRESSIVE_FACES", 2 * pass_faces)
+    monkeypatch.setattr(progressive, "PASS_FACES", pass_faces)
+    monkeypatch.setattr(progressive, "PROGRESSIVE_FACES", 2 * pass_faces)
     window.open_path(torus_obj)
     wait_analysis(qtbot, window)
     qtbot.waitUntil(lambda: not vp.drawing, timeout=20000)
@@ -535,16 +535,16 @@ def test_big_surface_is_drawn_in_passes_and_looks_the_same(qtbot, window, torus_
     )
     before = _front_pixels(vp)
     for change, undo in steps:
-        renders = vp._renders
+        renders = vp.frames.renders
         change()
         assert vp.drawing  # nothing rendered inside the slot: the passes come in the next turns
-        assert vp._renders == renders
+        assert vp.frames.renders == renders
         while vp.drawing:
             qtbot.wait(1)
-            if vp.drawing and vp._renders > renders:
+            if vp.drawing and vp.frames.renders > renders:
                 # a pass was drawn and it is not the last: the screen still shows the previous frame
                 assert np.array_equal(_front_pixels(vp), before)
-        assert vp._renders - renders == 6  # five pieces and the final pass, one render each
+        assert vp.frames.renders - renders == 6  # five pieces and the final pass, one render each
         # the histogram was updated in a turn of its own, with the range and map on the mesh
         hist = dp.histogram
         assert hist.clim == window.shown_clim and hist.cmap == window.colours.cmap(window.quantity())
@@ -561,7 +561,7 @@ def test_big_surface_is_drawn_in_passes_and_looks_the_same(qtbot, window, torus_
         before = single
     assert vp.visible("edges") and vp.visible("surface")
     # the pieces' renderers draw only in their passes; the one surface actor stays (picking, opacity)
-    assert all(r is not None and not r.GetDraw() for r in vp._pieces["renderers"])
+    assert all(r is not None and not r.GetDraw() for r in vp.frames.piece_renderers)
     assert vp.plotter.actors["surface"].GetVisibility()
 
 
@@ -571,21 +571,21 @@ def test_a_render_during_the_passes_ends_them(qtbot, window, torus_obj, monkeypa
     them over, so no piece is drawn from another viewpoint."""
     vp = _progressive_window(qtbot, window, torus_obj, monkeypatch)
     window.set_quantity("K")
-    qtbot.waitUntil(lambda: vp._passes is not None and vp._passes["next"] >= 2, timeout=20000)
+    qtbot.waitUntil(lambda: (vp.frames.next_pass or 0) >= 2, timeout=20000)
     vp.plotter.render()  # e.g. a rotation: the whole scene at once
     full = _front_pixels(vp)
-    renders = vp._renders
+    renders = vp.frames.renders
     qtbot.waitUntil(lambda: not vp.drawing, timeout=20000)
-    assert vp._renders == renders  # no pass after it
+    assert vp.frames.renders == renders  # no pass after it
     assert np.array_equal(_front_pixels(vp), full)
 
     window.set_quantity("H")
-    qtbot.waitUntil(lambda: vp._passes is not None and vp._passes["next"] >= 2, timeout=20000)
+    qtbot.waitUntil(lambda: (vp.frames.next_pass or 0) >= 2, timeout=20000)
     cam = vp._camera()
     cam.Azimuth(30.0)  # moved, not rendered
-    renders = vp._renders
+    renders = vp.frames.renders
     qtbot.waitUntil(lambda: not vp.drawing, timeout=20000)
-    assert vp._renders - renders == 6  # started over: all five pieces again, then the final pass
+    assert vp.frames.renders - renders == 6  # started over: all five pieces again, then the final pass
     progressive = _front_pixels(vp)
     vp.plotter.render()
     assert np.array_equal(progressive, _front_pixels(vp))
@@ -595,17 +595,17 @@ def test_progressive_passes_are_off_for_small_or_see_through_surfaces(qtbot, win
     """One render (inside the call, as before) for a surface of at most PROGRESSIVE_FACES faces, a
     see-through surface, or CONGVIZ_PROGRESSIVE=0."""
     vp = _progressive_window(qtbot, window, torus_obj, monkeypatch, pass_faces=2304)  # the torus' faces
-    renders = vp._renders
+    renders = vp.frames.renders
     window.set_quantity("K")
-    assert not vp.drawing and vp._renders == renders + 1
-    import congviz.app.viewport as vpmod
+    assert not vp.drawing and vp.frames.renders == renders + 1
+    import congviz.app.progressive as progressive
 
-    monkeypatch.setattr(vpmod, "PASS_FACES", 500)
-    monkeypatch.setattr(vpmod, "PROGRESSIVE_FACES", 1000)
+    monkeypatch.setattr(progressive, "PASS_FACES", 500)
+    monkeypatch.setattr(progressive, "PROGRESSIVE_FACES", 1000)
     vp.set_surface_opacity(0.5, render=False)
     window.set_quantity("H")
-    assert not vp.drawing and vp._renders == renders + 2
+    assert not vp.drawing and vp.frames.renders == renders + 2
     vp.set_surface_opacity(1.0, render=False)
     vp.progressive = False
     window.set_quantity("K")
-    assert not vp.drawing and vp._renders == renders + 3
+    assert not vp.drawing and vp.frames.renders == renders + 3
