@@ -255,20 +255,20 @@ class Monkey:
         win, r = self.win, self.rng
         c = r.randrange(4)
         if c == 0:
-            self._with_fault(self.out / r.choice(["r.npz", "r.ply"]), win.save_results)
+            self._with_fault(self.out / r.choice(["r.npz", "r.ply"]), win.files.save_results)
         elif c == 1:
-            self._with_fault(self.out / "shot.png", lambda p: win.export_screenshot(p, (160, 120)))
+            self._with_fault(self.out / "shot.png", lambda p: win.files.export_screenshot(p, (160, 120)))
         elif c == 2:
-            self._with_fault(self.out / "lines.vtp", win.export_lines)
+            self._with_fault(self.out / "lines.vtp", win.files.export_lines)
         else:
-            self._with_fault(self.out / "window.png", win.save_window_screenshot)
+            self._with_fault(self.out / "window.png", win.files.save_window_screenshot)
 
     def a_session(self):
         p = self.out / "s.congviz.json"
         if p.exists() and self.rng.random() < 0.5:
-            self.win.open_session(p)
+            self.win.files.open_session(p)
         elif self.win.source is not None:
-            self._with_fault(p, self.win.save_session)
+            self._with_fault(p, self.win.files.save_session)
 
     def a_cancel(self):
         self.win.cancel()

@@ -169,3 +169,32 @@ def test_render_session_runs_where_no_qt_binding_is_importable(tmp_path, compare
 
     img = np.asarray(Image.open(tmp_path / "s.png").convert("RGB"))
     assert img.shape[:2] == (320, 480) and len(np.unique(img.reshape(-1, 3), axis=0)) > 50
+
+
+@pytest.mark.parametrize(("suffix", "flag", "expected"),
+                         [(".obj", [], "y"), (".stl", [], "z"), (".obj", ["--up", "x"], "x"), (".npz", [], "y")])
+def test_render_up_axis_from_the_file(torus_obj, tmp_path, monkeypatch, suffix, flag, expected):
+    """``render`` shows a mesh the way its format is usually drawn: +Y up (OBJ), +Z up (STL); a result
+    file as its mesh file; ``--up`` overrides."""
+    import trimesh
+
+    import congviz.scene.render as render_mod
+
+    seen = {}
+    real = render_mod.render_analysis
+
+    def spy(*args, **kwargs):
+        seen["up"] = kwargs["up"]
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(render_mod, "render_analysis", spy)
+    mesh = torus_obj
+    if suffix == ".stl":
+        mesh = tmp_path / "torus.stl"
+        trimesh.load(torus_obj, process=False).export(mesh)
+    elif suffix == ".npz":
+        mesh = tmp_path / "torus.npz"
+        assert main(["analyze", str(torus_obj), "--out", str(mesh), "--quiet"]) == 0
+    out = tmp_path / "up.png"
+    assert main(["render", str(mesh), "--size", f"{W}x{H}", "--out", str(out), "--quiet", *flag]) == 0
+    assert seen["up"] == expected and out.is_file()

@@ -231,7 +231,7 @@ class CompareController:
         self.jobs.cancelled.connect(self._cancelled)
         self.jobs.busyChanged.connect(self._busy_changed)
         self.line_jobs.finished.connect(self._lines_finished)
-        self.line_jobs.failed.connect(win._lines_failed)
+        self.line_jobs.failed.connect(win.lines_failed)
         self.line_jobs.cancelled.connect(self._lines_cancelled)
         self.line_jobs.busyChanged.connect(self._busy_changed)
 

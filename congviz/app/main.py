@@ -133,7 +133,7 @@ def run_app(args) -> int:
                                                             "normality": normality}))
     up = getattr(args, "up", None)
     if up:
-        win.set_up_axis(up)
+        win.forced_up = up  # every mesh of this run opens with it, the file's own axis aside
     session = getattr(args, "session", None)
     if not session:
         win.set_quantity(opts["show"])
@@ -176,7 +176,7 @@ def run_app(args) -> int:
             if status.get("failed"):
                 return
             try:
-                win.save_window_screenshot(screenshot)
+                win.files.save_window_screenshot(screenshot)
             except OutputError as exc:
                 failed(str(exc))
                 return
@@ -193,7 +193,7 @@ def run_app(args) -> int:
     win.show()
     try:
         if session:
-            win.open_session(session)
+            win.files.open_session(session)
         elif getattr(args, "mesh", None):
             win.open_path(args.mesh)
         else:

@@ -13,6 +13,7 @@ from qtpy.QtWidgets import QAction, QActionGroup, QMessageBox
 from congviz.app.sources import sample_sources
 from congviz.app.viewport import VIEWS
 from congviz.scene.mesh import QUANTITIES
+from congviz.scene.up import UP_RULE
 
 
 def build_menus(win) -> None:
@@ -25,16 +26,16 @@ def build_menus(win) -> None:
     for s in sample_sources():
         win.samples_menu.addAction(s.label, lambda s=s: win.open_source(s))
     m.addSeparator()
-    win.act_save = m.addAction("&Save results…", win.save_dialog, "Ctrl+S")
-    win.act_export = m.addAction("&Export screenshot…", win.export_dialog, "Ctrl+E")
-    win.act_export_lines = m.addAction("Export &lines (.vtp)…", win.export_lines_dialog)
-    win.act_export_data = m.addAction("Export &data for ParaView / tables (.vtp, .csv)…", win.export_data_dialog)
+    win.act_save = m.addAction("&Save results…", win.files.save_dialog, "Ctrl+S")
+    win.act_export = m.addAction("&Export screenshot…", win.files.export_dialog, "Ctrl+E")
+    win.act_export_lines = m.addAction("Export &lines (.vtp)…", win.files.export_lines_dialog)
+    win.act_export_data = m.addAction("Export &data for ParaView / tables (.vtp, .csv)…", win.files.export_data_dialog)
     m.addSeparator()
-    m.addAction("Open se&ssion…", win.open_session_dialog, "Ctrl+Shift+O")
-    m.addAction("Save sess&ion…", win.save_session_dialog, "Ctrl+Shift+S")
+    m.addAction("Open se&ssion…", win.files.open_session_dialog, "Ctrl+Shift+O")
+    m.addAction("Save sess&ion…", win.files.save_session_dialog, "Ctrl+Shift+S")
     m.addSeparator()
     m.addAction("&Quit", win.close, "Ctrl+Q")
-    win.update_recent_menu()
+    win.prefs.update_recent_menu()
 
     m = mb.addMenu("&Analysis")
     m.addAction("&Run", win.run, "F5")
@@ -51,9 +52,11 @@ def build_menus(win) -> None:
     up = m.addMenu("&Up axis")
     up_group = QActionGroup(win)  # parented to the window: kept alive by it
     win.up_actions = {}
-    for axis, label in (("z", "+Z up (default)"), ("y", "+Y up (scans, e.g. the bunny)"), ("x", "+X up")):
+    up.setToolTipsVisible(True)
+    for axis, label in (("y", "+Y up (OBJ, PLY, OFF, glTF, scans)"), ("z", "+Z up (STL, CAD)"), ("x", "+X up")):
         act = QAction(label, win, checkable=True)
-        act.setChecked(axis == "z")
+        act.setToolTip(f"remembered for the file open; a file opens by default {UP_RULE}")
+        act.setChecked(axis == win.viewport.up)
         act.triggered.connect(lambda _=False, a=axis: win.set_up_axis(a))
         up_group.addAction(act)
         up.addAction(act)

@@ -16,13 +16,16 @@ class Source:
     """A mesh to open: a file (``path``) or a generated sample (``factory``).
 
     ``key`` identifies the mesh content for the result cache (a file's key includes its
-    modification time and size, so an edited file is analysed again).
+    modification time and size, so an edited file is analysed again). ``up``: the axis the mesh is
+    shown with, when it is the source's own (the generated surfaces are built around +Z); ``None``:
+    the file's (:func:`congviz.scene.up.up_axis_for`).
     """
 
     key: tuple
     label: str
     path: str | None = None
     factory: Callable[[], TriMesh] | None = None
+    up: str | None = None
 
     def load(self) -> tuple[TriMesh, list[str]]:
         """The mesh and the loader's warnings (runs in the worker thread)."""
@@ -77,7 +80,7 @@ def sample_sources() -> list[Source]:
                 seen.add(p.name)
                 out.append(file_source(p))
     for label, factory in _generated().items():
-        out.append(Source(key=("sample", label), label=label, factory=factory))
+        out.append(Source(key=("sample", label), label=label, factory=factory, up="z"))
     return out
 
 

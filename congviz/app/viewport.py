@@ -29,6 +29,7 @@ from vtkmodules.vtkRenderingCore import vtkCellPicker
 
 from congviz.app.progressive import RENDER_DELAY_MS, ProgressiveFrames
 from congviz.scene.mesh import SURFACE_NAME, SceneOptions, build_scene, mesh_polydata, set_camera
+from congviz.scene.up import DEFAULT_UP
 
 VIEWS = (("iso", "Isometric"), ("xy", "+Z (top)"), ("-xy", "−Z (bottom)"), ("xz", "−Y (front)"),
          ("-xz", "+Y (back)"), ("yz", "+X (right)"), ("-yz", "−X (left)"))
@@ -85,8 +86,8 @@ class Viewport:
         self._keepalive: dict[str, tuple] = {}  # name -> (data, style) behind each signature
         self.surface_opacity = 1.0
         self.closed = False
-        #: the axis pointing up in the isometric view (``congviz.scene.mesh.UP_AXES``)
-        self.up = "z"
+        #: the axis pointing up in the isometric view (:data:`congviz.scene.up.UP_AXES`)
+        self.up = DEFAULT_UP
         #: ``"msaa"``, ``"fxaa"`` or ``"none"`` once chosen (before the first frame), else ``None``
         self.antialiasing: str | None = None
         #: whether FXAA is on now (off for big meshes when it was chosen automatically)

@@ -1,12 +1,14 @@
 """The main window: wires user actions to the core (through the worker) and to the viewport.
 
-State kept here: the current mesh :class:`~congviz.app.sources.Source`, the analysis on screen,
-the traced lines on screen and the selected face. The numerics run in
-:class:`~congviz.app.worker.JobQueue` workers; drawing is in :class:`~congviz.app.viewport.Viewport`.
-The rest lives in its own module: the colour ranges and maps (:mod:`congviz.app.colours`, public
-as :attr:`MainWindow.colours`), compare mode (:class:`congviz.app.compare.CompareController`),
-the File-menu actions (:mod:`congviz.app.file_actions`), the menus (:mod:`congviz.app.menus`) and
-the saved settings (:mod:`congviz.app.settings`).
+The window's state (the mesh :class:`~congviz.app.sources.Source`, the analysis and lines on
+screen, the selected face, the job queues) is :class:`~congviz.app.state.WindowState`
+(:attr:`MainWindow.state`); the numerics run in :class:`~congviz.app.worker.JobQueue` workers;
+drawing is in :class:`~congviz.app.viewport.Viewport`. The rest lives in its own module: the colour
+ranges and maps (:mod:`congviz.app.colours`, :attr:`MainWindow.colours`), compare mode
+(:class:`congviz.app.compare.CompareController`), the File-menu actions
+(:class:`congviz.app.file_actions.FileActions`, :attr:`MainWindow.files`), the menus
+(:mod:`congviz.app.menus`) and the saved settings (:class:`congviz.app.settings.WindowPreferences`,
+:attr:`MainWindow.prefs`).
 
 Errors and warnings go to ``error_handler`` / ``warning_handler`` (constructor arguments, or
 :meth:`MainWindow.set_error_handler`); by default a message box.
@@ -15,7 +17,6 @@ Errors and warnings go to ``error_handler`` / ``warning_handler`` (constructor a
 from __future__ import annotations
 
 import gc
-import json
 import sys
 import time
 from dataclasses import replace
@@ -38,12 +39,14 @@ from congviz.app.compare import CompareController
 from congviz.app.file_actions import FileActions
 from congviz.app.inspector import InspectorPanel, face_report, face_view, inspector_scene
 from congviz.app.jobs import analysis_job, lines_job
+from congviz.app.lab import face_from_analysis
+from congviz.app.lab import open_lab as open_lab_window
 from congviz.app.menus import build_menus
 from congviz.app.panels import DisplayPanel, OverlayPanel, SettingsPanel
-from congviz.app.settings import SettingsStore, default_settings_path
+from congviz.app.settings import SettingsStore, WindowPreferences, default_settings_path
 from congviz.app.sources import Source, default_sample, file_source
+from congviz.app.state import WindowState
 from congviz.app.viewport import Viewport
-from congviz.app.worker import JobQueue
 from congviz.core.analysis import AnalysisError, AnalysisSettings, denoise_settings, tradeoff_text
 from congviz.core.io import SUPPORTED_EXTENSIONS
 from congviz.core.optimize import Progress
@@ -59,12 +62,18 @@ from congviz.scene.mesh import (
     quantity_title,
     valid_range,
 )
+from congviz.scene.session import SEE_THROUGH_OPACITY, SessionError, camera_from_text, camera_to_text
+from congviz.scene.up import UP_AXES, UP_RULE, up_axis_for
 
-MAX_RECENT = 10
 MESH_FILTER = "Meshes ({});;All files (*)".format(" ".join("*" + e for e in SUPPORTED_EXTENSIONS))
 
 
-class MainWindow(FileActions, QMainWindow):
+def _state_attribute(name: str, doc: str) -> property:
+    """A read-only window attribute that is :attr:`MainWindow.state`'s ``name``."""
+    return property(lambda self: getattr(self.state, name), doc=doc)
+
+
+class MainWindow(QMainWindow):
     """The congviz viewer. ``persist=False`` neither reads nor writes the user's saved settings.
 
     ``error_handler(message)`` / ``warning_handler(message)`` receive every error and warning
@@ -80,6 +89,17 @@ class MainWindow(FileActions, QMainWindow):
     runFailed = Signal(str)
     idle = Signal()
 
+    source = _state_attribute("source", "the mesh :class:`~congviz.app.sources.Source` open (or opening)")
+    analysis = _state_attribute("analysis", "the :class:`~congviz.core.analysis.Analysis` on screen, or None")
+    lines = _state_attribute("lines", "the traced lines on screen, or None")
+    lines_error = _state_attribute("lines_error", "why the last line tracing failed (empty: it did not)")
+    selected_face = _state_attribute("selected_face", "the selected face, or None")
+    report = _state_attribute("report", "the inspector's FaceReport of the selected face, or None")
+    jobs = _state_attribute("jobs", "the analyses' JobQueue")
+    line_jobs = _state_attribute("line_jobs", "the line tracings' JobQueue")
+    pending_session = _state_attribute("pending_session", "a session being opened, finished once its "
+                                                          "analysis is on screen (else None)")
+
     def __init__(self, qsettings: QSettings | SettingsStore | None = None, persist: bool = True, parent=None,
                  *, error_handler=None, warning_handler=None):
         super().__init__(parent)
@@ -92,23 +112,18 @@ class MainWindow(FileActions, QMainWindow):
         if isinstance(qsettings, QSettings):
             qsettings = SettingsStore.from_qsettings(qsettings)
         self.qsettings = qsettings if qsettings is not None else SettingsStore(default_settings_path())
-        self.source: Source | None = None
-        self.analysis = None
-        self.lines = None
-        self.lines_error = ""
+        #: what the window keeps in :attr:`qsettings` (:class:`~congviz.app.settings.WindowPreferences`)
+        self.prefs = WindowPreferences(self, self.qsettings, persist)
+        #: the source, analysis, lines, selection and jobs (:class:`~congviz.app.state.WindowState`)
+        self.state = WindowState(self)
+        #: the up axis every mesh opens with (``congviz view --up``) instead of the file's
+        self.forced_up: str | None = None
         self.first_frame_seconds: float | None = None
         self._open_t0 = 0.0
         #: the colour maps and ranges of every quantity (the public view state; :mod:`congviz.app.colours`)
         self.colours = ColourState()
         self.shown_clim: tuple[float, float] | None = None
         self.errors: list[str] = []
-        self._meshes: dict = {}  # source key -> (TriMesh, loader warnings), a few recent ones
-        self._shown_key = None  # source key of the mesh on screen
-        self._new_mesh_pending = False
-        self._last = None  # (analysis, source, source key) last shown: restored when a run fails
-        self.selected_face: int | None = None
-        self.report = None  # FaceReport of the selected face (main analysis)
-        self._pending_session: dict | None = None
         self._histogram_pending = None  # histogram data waiting for its own event-loop turn (refresh)
         self.warnings: list[str] = []
 
@@ -118,8 +133,6 @@ class MainWindow(FileActions, QMainWindow):
         self.stack.addWidget(self.viewport.widget)
         self.setCentralWidget(self.stack)
         self.stack.setMinimumWidth(400)  # the 3D view keeps room when the window is small
-        self.jobs = JobQueue(self)
-        self.line_jobs = JobQueue(self)
         #: compare mode: its page, variants, jobs and result (:class:`~congviz.app.compare.CompareController`)
         self.compare = CompareController(self)
 
@@ -150,6 +163,8 @@ class MainWindow(FileActions, QMainWindow):
         self.resizeDocks([self.docks[0], self.docks[1]], [360, 440], Qt.Orientation.Horizontal)
 
         self._build_status_bar()
+        #: the File-menu actions: sessions, saves and exports (:class:`~congviz.app.file_actions.FileActions`)
+        self.files = FileActions(self)
         build_menus(self)
         self._connect()
         self._debounce = QTimer(self)
@@ -157,7 +172,7 @@ class MainWindow(FileActions, QMainWindow):
         self._debounce.setInterval(150)
         self._debounce.timeout.connect(self.run)
         if self.persist:
-            self._restore()
+            self.prefs.restore()
         self.resize(1400, 900)
         if self.persist and self.qsettings.value("geometry") is not None:
             self.restoreGeometry(self.qsettings.value("geometry"))
@@ -165,29 +180,28 @@ class MainWindow(FileActions, QMainWindow):
     # ================================================================== construction
     def _build_status_bar(self) -> None:
         sb = self.statusBar()
-        # shown only when the run found the vertices noisy (issue 12): points at Analysis ▸ Denoise
+        # shown only when the run found the vertices noisy: points at Analysis ▸ Denoise
         self.status_noise = QLabel("")
         self.status_noise.setStyleSheet("color: #b00000; font-weight: bold")
         self.status_noise.setVisible(False)
         sb.addPermanentWidget(self.status_noise)
+        self.status_up = QLabel("")  # the up axis and, as its tooltip, why
         self.status_mesh = QLabel("no mesh")
         self.status_dof = QLabel("")
         self.status_res = QLabel("")
         self.status_time = QLabel("")
-        for w in (self.status_mesh, self.status_dof, self.status_res, self.status_time):
+        for w in (self.status_up, self.status_mesh, self.status_dof, self.status_res, self.status_time):
             w.setTextInteractionFlags(Qt.TextInteractionFlag.TextSelectableByMouse)
             sb.addPermanentWidget(w)
 
     def open_lab(self):
         """Tools ▸ Face lab / the inspector's "Open in lab": a lab window on the selected face (its
         a_i and e_i), or on the generic preset when no face is selected."""
-        from congviz.app.lab import face_from_analysis, open_lab
-
         face = None
         if self.report is not None and self.analysis is not None:
             face = face_from_analysis(self.analysis, self.report.face)
         version = self.analysis.settings.normality if self.analysis is not None else 2
-        win = open_lab(None, face=face, version=version)
+        win = open_lab_window(None, face=face, version=version)
         self.lab_windows = [w for w in getattr(self, "lab_windows", []) if not w.closed] + [win]
         return win
 
@@ -211,7 +225,6 @@ class MainWindow(FileActions, QMainWindow):
         ip.labRequested.connect(self.open_lab)
         ip.diagnosticsChanged.connect(self.update_inspector_view)
         ip.lamChanged.connect(lambda _lam: self.update_inspector_view())
-        self.analysisShown.connect(self._session_shown)
         op.linesChanged.connect(self.compare.request_lines)
 
         self.jobs.started.connect(self._job_started)
@@ -221,7 +234,7 @@ class MainWindow(FileActions, QMainWindow):
         self.jobs.cancelled.connect(self._job_cancelled)
         self.jobs.busyChanged.connect(self._busy_changed)
         self.line_jobs.finished.connect(self._lines_finished)
-        self.line_jobs.failed.connect(self._lines_failed)
+        self.line_jobs.failed.connect(self.lines_failed)
         self.line_jobs.busyChanged.connect(self._lines_busy)
         self.line_jobs.cancelled.connect(self._lines_cancelled)
 
@@ -232,16 +245,31 @@ class MainWindow(FileActions, QMainWindow):
 
     def open_source(self, source: Source) -> None:
         """Open a mesh: shown as soon as it is loaded, coloured when its analysis is done."""
-        if self._pending_session is not None and self._pending_session["source_key"] != source.key:
-            self._pending_session = None  # another mesh was opened before the session's was shown
-        self.source = source
+        self.state.open(source)
         self._open_t0 = time.perf_counter()
         self.first_frame_seconds = None
-        self._new_mesh_pending = True
         self.setWindowTitle(f"congviz — {source.label}")
-        if source.path and source.key in self._meshes:
-            self._add_recent(str(source.path))  # it opened before (unchanged file): to the top of Recent
+        self._set_up_for(source)
+        if source.path and source.key in self.state.meshes:
+            self.prefs.add_recent(str(source.path))  # it opened before (unchanged file): to the top of Recent
         self.run()  # otherwise Recent and last_mesh are recorded once the mesh has loaded (_mesh_loaded)
+
+    def _set_up_for(self, source: Source) -> None:
+        """The up axis ``source`` opens with: ``--up``, else the user's choice for the file, else
+        the sample's own, else the file's (:func:`~congviz.scene.up.up_axis_for`)."""
+        if self.forced_up is not None:
+            axis, why = self.forced_up, "--up"
+        elif self.prefs.up_choice(source.path) is not None:
+            axis, why = self.prefs.up_choice(source.path), "your choice for this file"
+        elif source.up is not None:
+            axis, why = source.up, "the sample's axis"
+        elif source.path:
+            axis, why = up_axis_for(source.path)
+        else:
+            axis, why = self.viewport.up, ""
+        self._apply_up(axis)
+        self.status_up.setText(f"+{axis.upper()} up")
+        self.status_up.setToolTip(f"+{axis.upper()} up: {why} (View ▸ Up axis; by default {UP_RULE})")
 
     def open_dialog(self) -> None:
         start = str(Path(self.source.path).parent) if self.source is not None and self.source.path else ""
@@ -249,43 +277,11 @@ class MainWindow(FileActions, QMainWindow):
         if path:
             self.open_path(path)
 
-    def _add_recent(self, path: str) -> None:
-        recent = [p for p in self._recent() if p != path]
-        recent.insert(0, path)
-        self._recent_list = recent[:MAX_RECENT]
-        if self.persist:
-            self.qsettings.setValue("recent", self._recent_list)
-            self.qsettings.setValue("last_mesh", path)
-            self._sync_settings()  # Recent survives a crash of the app
-        self.update_recent_menu()
-
-    def _sync_settings(self) -> None:
-        """Write the saved settings now (atomically); a failure is a status-bar message, not an error."""
-        try:
-            self.qsettings.sync()
-        except OSError as exc:
-            self.statusBar().showMessage(f"settings not saved: {exc}", 8000)
-
-    def _recent(self) -> list[str]:
-        if not hasattr(self, "_recent_list"):
-            value = self.qsettings.value("recent", []) if self.persist else []
-            if isinstance(value, str):
-                value = [value]
-            self._recent_list = [str(v) for v in (value or [])]
-        return list(self._recent_list)
-
-    def update_recent_menu(self) -> None:
-        self.recent_menu.clear()
-        recent = self._recent()
-        for p in recent:
-            self.recent_menu.addAction(p, lambda p=p: self.open_path(p))
-        self.recent_menu.setEnabled(bool(recent))
-
     def open_initial(self) -> None:
         """What ``congviz`` opens without arguments: the last mesh if it still exists, else a sample."""
-        last = self.qsettings.value("last_mesh", "") if self.persist else ""
-        if last and Path(str(last)).is_file():
-            self.open_path(str(last))
+        last = self.prefs.last_mesh()
+        if last and Path(last).is_file():
+            self.open_path(last)
         else:
             self.open_source(default_sample())
 
@@ -326,7 +322,7 @@ class MainWindow(FileActions, QMainWindow):
         key = (self.source.key, settings)
         if self.jobs.cached(key) is None:
             self.settings_panel.plot.clear(settings.max_iterations)
-        self.jobs.submit(key, analysis_job(self.source, settings, self._meshes.get(self.source.key)))
+        self.jobs.submit(key, analysis_job(self.source, settings, self.state.cached_mesh(self.source.key)))
 
     def denoise(self) -> None:
         """Analysis ▸ Denoise: the Fig. 11 repair in one step. Moves the vertices with the
@@ -353,9 +349,7 @@ class MainWindow(FileActions, QMainWindow):
 
     @property
     def busy(self) -> bool:
-        return (self.jobs.busy or self.line_jobs.busy or self.compare.busy
-                or self._debounce.isActive()
-                or self._pending_session is not None)
+        return self.state.busy or self.compare.busy or self._debounce.isActive()
 
     def _job_started(self, key) -> None:
         self.settings_panel.status.setText("running…")
@@ -377,21 +371,16 @@ class MainWindow(FileActions, QMainWindow):
             self.status_res.setText(f"c = {payload.c:.3e}  n = {payload.n:.3e}")
 
     def _mesh_loaded(self, source, mesh, warnings, preview=None) -> None:
-        if source.path and source.key not in self._meshes:
-            self._add_recent(str(source.path))  # only meshes that opened (a failed open is not remembered)
-        self._meshes[source.key] = (mesh, warnings)
-        while len(self._meshes) > 4:
-            self._meshes.pop(next(iter(self._meshes)))
-        if self.source is not None and source.key == self.source.key and source.key != self._shown_key:
+        if self.state.remember_mesh(source.key, mesh, warnings) and source.path:
+            self.prefs.add_recent(str(source.path))  # only meshes that opened (a failed open is not remembered)
+        if self.source is not None and source.key == self.source.key and source.key != self.state.shown_key:
             self._show_bare_mesh(source.key, mesh, preview)
         self.settings_panel.progress.setFormat("optimising…")
 
     def _show_bare_mesh(self, key, mesh, preview=None) -> None:
         """Show the mesh as soon as it is loaded (first frame), uncoloured until its analysis is
         done; a big mesh as its coarser ``preview`` (built in the worker)."""
-        self._shown_key = key
-        self.analysis = None
-        self.lines = None
+        self.state.show_bare_mesh(key)
         self._clear_selection(render=False)  # one frame only, rendered in the next turn of the loop
         self.viewport.show_mesh(mesh, render=False, preview=preview)
         self.viewport.render_soon()
@@ -404,18 +393,11 @@ class MainWindow(FileActions, QMainWindow):
             self.first_frame_seconds = time.perf_counter() - self._open_t0
 
     def _job_finished(self, key, analysis) -> None:
-        source_key = key[0]
-        reset_camera = source_key != self._shown_key
-        self._shown_key = source_key
-        self._new_mesh_pending = False
         if self.analysis is not analysis:
-            self.lines = None
             self.colours.new_result()  # a user range lasts for one result; a locked one for all
+        reset_camera = self.state.show_result(analysis, key[0])
         if reset_camera:
             self._clear_selection(render=False)  # refresh() below renders the frame
-        self.analysis = analysis
-        if self.source is not None and self.source.key == source_key:
-            self._last = (analysis, self.source, source_key)
         self.overlay_panel.set_t_max(offset_range(analysis.mesh))
         self.settings_panel.plot.set_history(analysis.history, analysis.settings.max_iterations)
         self.settings_panel.status.setText(self._run_text(analysis))
@@ -459,8 +441,8 @@ class MainWindow(FileActions, QMainWindow):
         return text
 
     def _job_failed(self, key, message) -> None:
-        self._new_mesh_pending = False
-        self._pending_session = None
+        self.state.new_mesh_pending = False
+        self.state.pending_session = None
         self._restore_last()
         self.settings_panel.status.setText(f"failed: {message}")
         self.report_error(message)
@@ -468,25 +450,23 @@ class MainWindow(FileActions, QMainWindow):
 
     def _job_cancelled(self, key) -> None:
         if self.jobs.pending_key is None:
-            self._pending_session = None
+            self.state.pending_session = None
             self._restore_last()
             self.settings_panel.status.setText(self._cancelled_text())
         self.maybe_idle()
 
     def _cancelled_text(self) -> str:
-        return "cancelled; the previous result is kept" if self._last is not None else "cancelled"
+        return "cancelled; the previous result is kept" if self.state.last is not None else "cancelled"
 
     def _restore_last(self) -> None:
         """Back to the last result shown (after a failed or cancelled run): nothing the user had is lost."""
-        if self._last is None:
+        if self.state.last is None:
             return
-        analysis, source, key = self._last
-        self.source = source
+        redraw = self.state.back_to_last()
+        analysis = self.state.last[0]
         self.settings_panel.set_settings(analysis.settings)
-        self.setWindowTitle(f"congviz — {source.label}")
-        if self.analysis is None:
-            self.analysis = analysis
-            self._shown_key = key
+        self.setWindowTitle(f"congviz — {self.source.label}")
+        if redraw:
             self._set_mesh_status(analysis.mesh)
             self.status_res.setText(f"c = {analysis.residual_c:.3e}  n = {analysis.residual_n:.3e}")
             self._set_noise_status(analysis)
@@ -542,7 +522,7 @@ class MainWindow(FileActions, QMainWindow):
         if self.analysis is None or not kind:
             self.line_jobs.cancel()
             if self.lines is not None:
-                self.lines = None
+                self.state.lines = None
                 self.refresh()
             self.overlay_panel.lines_status.setText("")
             return
@@ -552,23 +532,22 @@ class MainWindow(FileActions, QMainWindow):
         self.line_jobs.submit(key, lines_job(self.analysis, kind, spacing))
 
     def result_key(self) -> tuple | None:
-        """``(source key, settings)`` of the analysis on screen: what its results (and their lines,
-        with ``(kind, spacing)``) are cached by; ``None`` with no analysis."""
-        if self.analysis is None:
-            return None
-        return (self._shown_key, self.analysis.settings)
+        """``(source key, settings)`` of the analysis on screen (:meth:`WindowState.result_key
+        <congviz.app.state.WindowState.result_key>`)."""
+        return self.state.result_key()
 
     def _lines_finished(self, key, polylines) -> None:
         if self.analysis is None or tuple(key[:2]) != self.result_key():
             return
-        self.lines = polylines
+        self.state.lines = polylines
         self.overlay_panel.lines_status.setText(f"{polylines.n_lines} lines")
         self.refresh()
         self.linesShown.emit(polylines)
         self.maybe_idle()
 
-    def _lines_failed(self, key, message) -> None:
-        self.lines_error = message
+    def lines_failed(self, key, message) -> None:
+        """A line tracing failed (of the main view or of compare mode): the reason in the Overlays panel."""
+        self.state.lines_error = message
         self.overlay_panel.lines_status.setText(f"lines failed: {message}")
         self.maybe_idle()
 
@@ -703,7 +682,7 @@ class MainWindow(FileActions, QMainWindow):
         """Called by the exception hook (:mod:`congviz.app.errors`) after an unexpected error in a
         slot: back to the display state of the last successful redraw; an unfinished session is
         dropped (so nothing waits for it). The analysis, lines and mesh on screen are kept."""
-        self._pending_session = None
+        self.state.pending_session = None
         good = getattr(self, "_good_display", None)
         if good is not None and good != self.colours.snapshot():
             self.colours.restore(good)
@@ -739,11 +718,11 @@ class MainWindow(FileActions, QMainWindow):
             self._clear_selection()
             return face is None
         try:
-            self.report = face_report(self.analysis, int(face))
+            report = face_report(self.analysis, int(face))
         except (IndexError, ValueError) as exc:  # out of range, or FaceReportError
             self.report_error(str(exc))
             return False
-        self.selected_face = int(face)
+        self.state.select(face, report)
         self.inspector_panel.show_report(self.report)
         self.inspector_dock.show()
         self.inspector_dock.raise_()
@@ -757,9 +736,7 @@ class MainWindow(FileActions, QMainWindow):
         return True
 
     def _clear_selection(self, render: bool = True) -> None:
-        had = self.selected_face is not None
-        self.selected_face = None
-        self.report = None
+        had = self.state.clear_selection()
         self.inspector_panel.show_report(None)
         self.viewport.set_surface_opacity(1.0, render=False)
         self.viewport.show_extra({}, render=render)
@@ -777,8 +754,6 @@ class MainWindow(FileActions, QMainWindow):
 
     def update_inspector_view(self) -> None:
         """Redraw the inspector's objects (after a selection, a toggle or a move of the λ slider)."""
-        from congviz.scene.session import SEE_THROUGH_OPACITY
-
         see = self.report is not None and self.inspector_panel.see_through.isChecked()
         opacity = SEE_THROUGH_OPACITY if see else 1.0
         self.viewport.set_surface_opacity(opacity, render=False)
@@ -822,7 +797,7 @@ class MainWindow(FileActions, QMainWindow):
 
     def cached_mesh(self, key):
         """``(TriMesh, loader warnings)`` of a recently loaded mesh source key, or ``None``."""
-        return self._meshes.get(key)
+        return self.state.cached_mesh(key)
 
     # ================================================================== camera
     def current_viewport_widget(self):
@@ -848,21 +823,26 @@ class MainWindow(FileActions, QMainWindow):
         return self.viewport.up
 
     def set_up_axis(self, axis: str) -> None:
-        """The axis pointing up in the isometric view (View ▸ Up axis); resets the camera to it."""
-        from congviz.scene.mesh import UP_AXES
-
+        """The axis pointing up in the isometric view (View ▸ Up axis); resets the camera to it and
+        is remembered for the file open (:meth:`WindowPreferences.remember_up
+        <congviz.app.settings.WindowPreferences.remember_up>`)."""
         if axis not in UP_AXES:
             return
+        self._apply_up(axis)
+        self.status_up.setText(f"+{axis.upper()} up")
+        self.status_up.setToolTip(f"+{axis.upper()} up: your choice for this file (View ▸ Up axis)")
+        if self.source is not None:
+            self.prefs.remember_up(self.source.path, axis)
+        self.reset_camera()
+
+    def _apply_up(self, axis: str) -> None:
+        """``axis`` up in every view and checked in View ▸ Up axis (the camera is not moved)."""
         self.viewport.up = axis
         for vp in self.compare.views():
             vp.up = axis
         act = self.up_actions.get(axis)
         if act is not None and not act.isChecked():
             act.setChecked(True)
-        if self.persist:
-            self.qsettings.setValue("up_axis", axis)
-            self._sync_settings()
-        self.reset_camera()
 
     def standard_view(self, name: str) -> None:
         if self.compare.showing:
@@ -872,16 +852,12 @@ class MainWindow(FileActions, QMainWindow):
             self.viewport.view(name)
 
     def copy_camera(self) -> str:
-        from congviz.scene.session import camera_to_text
-
         text = camera_to_text(self.camera_state())
         QApplication.clipboard().setText(text)
         self.statusBar().showMessage("camera copied", 3000)
         return text
 
     def paste_camera(self, text: str | None = None) -> bool:
-        from congviz.scene.session import SessionError, camera_from_text
-
         if text is None:
             text = QApplication.clipboard().text()
         try:
@@ -893,73 +869,20 @@ class MainWindow(FileActions, QMainWindow):
         return True
 
     # ================================================================== sessions (File ▸ sessions: file_actions)
-    @property
-    def pending_session(self) -> dict | None:
-        """A session being opened, finished once its analysis is on screen (else ``None``)."""
-        return self._pending_session
-
     def defer_session(self, data: dict | None, source_key=None) -> None:
         """Finish applying the validated session ``data`` (ranges, face, λ, camera, compare) once
         the analysis of ``source_key`` is shown; ``None`` drops an unfinished one."""
-        self._pending_session = None if data is None else dict(data, source_key=source_key)
+        self.state.pending_session = None if data is None else dict(data, source_key=source_key)
 
-    # ================================================================== persistence
-    def _restore(self) -> None:
-        q = self.qsettings
-        try:
-            s = AnalysisSettings.from_dict(json.loads(str(q.value("analysis_settings", "{}"))))
-            self.settings_panel.set_settings(replace(s, move_vertices=False))
-        except (AnalysisError, ValueError, TypeError):
-            pass
-        quantity = str(q.value("quantity", "H"))
-        if quantity in QUANTITIES:
-            self.display_panel.set_quantity(quantity)
-        try:
-            self.colours.cmaps = {k: str(v) for k, v in json.loads(str(q.value("cmaps", "{}"))).items()}
-        except (ValueError, AttributeError):
-            self.colours.cmaps = {}
-        op = self.overlay_panel
-        for name in ("edges", "normals", "crosses"):
-            getattr(op, name).setChecked(str(q.value(f"overlay_{name}", "false")).lower() == "true")
-        op.set_lines_kind(str(q.value("lines", "")))
-        up = str(q.value("up_axis", "z"))
-        if up in self.up_actions and up != "z":
-            self.viewport.up = up
-            self.up_actions[up].setChecked(True)
-        if q.value("state") is not None:
-            self.restoreState(q.value("state"))
-
-    def _save(self) -> None:
-        q = self.qsettings
-        try:
-            q.setValue("analysis_settings", json.dumps(self.current_settings().to_dict()))
-        except AnalysisError:
-            pass
-        q.setValue("quantity", self.quantity())
-        q.setValue("cmaps", json.dumps(self.colours.cmaps))
-        op = self.overlay_panel
-        for name in ("edges", "normals", "crosses"):
-            q.setValue(f"overlay_{name}", "true" if getattr(op, name).isChecked() else "false")
-        q.setValue("lines", op.lines_kind())
-        q.setValue("geometry", self.saveGeometry())
-        q.setValue("state", self.saveState())
-        try:
-            q.sync()
-        except OSError as exc:  # closing: no dialog; the old settings file is intact
-            from congviz.app.errors import LOGGER
-
-            print(f"warning: settings not saved: {exc}", file=sys.stderr)
-            LOGGER.warning("settings not saved: %s", exc)
-
+    # ================================================================== showing and closing
     def showEvent(self, event):
         super().showEvent(event)
         # query the OpenGL capabilities (~60 ms) while the window is idle, not inside the first frame
         QTimer.singleShot(0, lambda: None if self.viewport.closed else self.viewport.init_antialiasing())
 
-    # ================================================================== closing
     def closeEvent(self, event):
         if self.persist:
-            self._save()
+            self.prefs.save()
         self._debounce.stop()
         self.jobs.shutdown(15000)
         self.line_jobs.shutdown(15000)

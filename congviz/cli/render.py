@@ -24,6 +24,7 @@ from congviz.cli._common import (
     warn,
 )
 from congviz.core.export import FACE_SCALARS as SHOW
+from congviz.scene.up import UP_RULE, up_axis_for
 
 #: ``--camera`` presets (:func:`congviz.scene.mesh.set_camera` takes these names)
 CAMERA_PRESETS = ("iso", "xy", "xz", "yz", "-xy", "-xz", "-yz")
@@ -111,12 +112,15 @@ def cmd_render(args) -> int:
     from congviz.scene.mesh import SceneOptions
     from congviz.scene.render import render_analysis
 
+    # a result file shows its mesh the way the mesh file would be shown
+    up = args.up or up_axis_for(result.source if Path(args.mesh).suffix.lower() == ".npz" else args.mesh)[0]
+
     options = SceneOptions(show=args.show, edges=args.edges, colorbar=not args.no_colorbar)
     try:
         with progress.for_args(args, label=Path(args.mesh).name) as rep:
             rep.status(f"tracing {args.lines} lines and rendering" if args.lines else "rendering")
             render_analysis(result, show=args.show, out=out, size=size, clim=clim, camera=camera, lines=args.lines,
-                            options=options, axes=not args.no_axes, up=args.up)
+                            options=options, axes=not args.no_axes, up=up)
     except (AttributeError, ValueError) as exc:  # e.g. an unknown camera preset reaching pyvista
         raise CliError(f"render: {exc}") from None
     if not args.quiet:
@@ -141,8 +145,8 @@ def register(subparsers) -> None:
                    help="iso (default), xy, xz, yz (prefix - for the opposite side) or 'x,y,z;fx,fy,fz;ux,uy,uz'")
     p.add_argument("--size", default=None, metavar="WxH",
                    help="image size in pixels (default 1200x900, or the session's viewport size)")
-    p.add_argument("--up", choices=UP_AXES, default="z",
-                   help="axis pointing up in the isometric view (default z; scans such as the bunny: y)")
+    p.add_argument("--up", choices=UP_AXES, default=None,
+                   help=f"axis pointing up in the isometric view (default: from the file: {UP_RULE})")
     p.add_argument("--edges", action="store_true", help="draw the mesh edges")
     p.add_argument("--no-colorbar", action="store_true", help="no colour bar")
     p.add_argument("--no-axes", action="store_true", help="no orientation axes")

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from congviz.cli._common import OVERLAY_LINE_KINDS, UP_AXES, CliError
+from congviz.scene.up import UP_RULE
 
 
 def cmd_view(args) -> int:
@@ -23,7 +24,9 @@ def register(sub) -> None:
     p.add_argument("--lines", choices=OVERLAY_LINE_KINDS, help="overlay traced lines")
     p.add_argument("--size", default="1400x900", metavar="WxH", help="window size for --screenshot")
     p.add_argument("--inspect-face", type=int, metavar="N", help="select face N and zoom to it")
-    p.add_argument("--up", choices=UP_AXES, help="axis pointing up in the isometric view (scans: y)")
+    p.add_argument("--up", choices=UP_AXES,
+                   help=f"axis pointing up in the isometric view (default: the one chosen for the file before, "
+                        f"else {UP_RULE})")
     p.add_argument("--session", metavar="FILE.json", help="open a saved session")
     p.add_argument("--normality", type=int, choices=VERSIONS, default=2)
     p.set_defaults(func=cmd_view)

@@ -19,6 +19,7 @@ import pyvista as pv
 
 from congviz.core.curvature import ROUNDOFF, roundoff_threshold, without_roundoff  # noqa: F401 (re-exported)
 from congviz.core.mesh import TriMesh
+from congviz.scene.up import UP_AXES
 
 #: Quantities shown on the faces, in menu order.
 QUANTITIES = ("H", "K", "k1", "k2", "beta", "residual", "asymmetry")
@@ -482,8 +483,6 @@ def add_scene(plotter: pv.Plotter, scene: dict) -> dict:
     return actors
 
 
-#: Up axes of the isometric view: scans usually have +Y up (the Stanford bunny), our samples +Z.
-UP_AXES = {"z": (0.0, 0.0, 1.0), "y": (0.0, 1.0, 0.0), "x": (1.0, 0.0, 0.0)}
 
 
 def set_camera(plotter: pv.Plotter, camera=None, render: bool = True, up: str = "z") -> None:

@@ -44,7 +44,7 @@ def main(mesh: str, face: int, out: str) -> int:
         for _ in range(20):  # let the inspector and the zoomed view paint
             app.processEvents()
             time.sleep(0.01)
-        shot = bool(inspected) and win.save_window_screenshot(out)
+        shot = bool(inspected) and win.files.save_window_screenshot(out)
         a = win.analysis
         report = {
             "api": qtpy.API_NAME,

@@ -150,7 +150,7 @@ def test_compare_session_renders_tiled(qtbot, window, torus_obj, tmp_path):
     window.act_compare.trigger()
     qtbot.waitUntil(lambda: bool(shown) and not window.busy, timeout=60000)
     path = tmp_path / "cmp.congviz.json"
-    assert window.save_session(path)
+    assert window.files.save_session(path)
     assert read_session(path)["compare"] == {"enabled": True, "variants": ["v1", "v2", "jet"]}
     out = tmp_path / "cmp.png"
     assert render_session(path, out, size=(900, 300)) == []

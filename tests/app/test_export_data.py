@@ -16,7 +16,7 @@ def test_export_data_vtp_and_csv(qtbot, window, torus_obj, tmp_path, monkeypatch
     window.open_path(torus_obj)
     a = wait_analysis(qtbot, window)
     vtp = tmp_path / "t.vtp"
-    assert window.export_data(vtp)
+    assert window.files.export_data(vtp)
     back = pv.read(vtp)
     np.testing.assert_array_equal(back.cell_data["H"], a.H)
     np.testing.assert_array_equal(back.point_data["normals"], a.normals)
@@ -38,14 +38,14 @@ def test_export_data_vtp_and_csv(qtbot, window, torus_obj, tmp_path, monkeypatch
 
 
 def test_export_data_errors_are_dialogs(qtbot, window, torus_obj, tmp_path, dialogs):
-    assert not window.export_data(tmp_path / "early.vtp")  # no analysis yet
+    assert not window.files.export_data(tmp_path / "early.vtp")  # no analysis yet
     assert "no analysis" in dialogs[-1][1]
     window.open_path(torus_obj)
     wait_analysis(qtbot, window)
-    assert not window.export_data(tmp_path / "missing" / "t.vtp")
+    assert not window.files.export_data(tmp_path / "missing" / "t.vtp")
     title, text = dialogs[-1]
     assert "t.vtp" in text and "does not exist" in text and "\n" not in text
-    assert not window.export_data(tmp_path / "t.xlsx")
+    assert not window.files.export_data(tmp_path / "t.xlsx")
     assert "unknown output format" in dialogs[-1][1]
     assert sorted(p.name for p in tmp_path.iterdir() if p.name.startswith(".")) == []
 
@@ -54,6 +54,6 @@ def test_failed_screenshot_and_lines_exports_name_the_file_once(qtbot, window, t
     window.open_path(torus_obj)
     wait_analysis(qtbot, window)
     target = tmp_path / "missing" / "shot.png"
-    assert not window.export_screenshot(target, size=(200, 150))
+    assert not window.files.export_screenshot(target, size=(200, 150))
     text = dialogs[-1][1]
     assert text.count("shot.png") == 1 and "does not exist" in text

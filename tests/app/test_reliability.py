@@ -106,7 +106,7 @@ def test_reported_crashes_are_handled(qtbot, window, tmp_path, dialogs):
 
 # ------------------------------------------------------------------------------------ writers
 def _shot_writer(win, path):
-    return win.save_window_screenshot(path)
+    return win.files.save_window_screenshot(path)
 
 
 @pytest.mark.parametrize("fault", ["ENOSPC", "EACCES"])
@@ -120,8 +120,8 @@ def test_app_writers_keep_the_old_file(qtbot, window, torus_obj, tmp_path, dialo
     out = tmp_path / "out"
     out.mkdir()
     writers = {
-        "r.npz": window.save_results, "r.ply": window.save_results, "l.vtp": window.export_lines,
-        "s.png": lambda p: window.export_screenshot(p, (200, 150)), "s.congviz.json": window.save_session,
+        "r.npz": window.files.save_results, "r.ply": window.files.save_results, "l.vtp": window.files.export_lines,
+        "s.png": lambda p: window.files.export_screenshot(p, (200, 150)), "s.congviz.json": window.files.save_session,
     }
     write_fault.inject(fault)
     for name, write in writers.items():
@@ -136,15 +136,15 @@ def test_app_writers_keep_the_old_file(qtbot, window, torus_obj, tmp_path, dialo
     target = out / "w.png"
     target.write_bytes(OLD)
     with pytest.raises(OutputError, match=fault):
-        window.save_window_screenshot(target)
+        window.files.save_window_screenshot(target)
     assert_untouched(out, target, OLD)
 
 
 def test_app_writers_write(qtbot, window, torus_obj, tmp_path):
     window.open_path(torus_obj)
     wait_analysis(qtbot, window)
-    for name, write in (("r.npz", window.save_results), ("s.png", window.export_screenshot),
-                        ("s.json", window.save_session), ("w.png", window.save_window_screenshot)):
+    for name, write in (("r.npz", window.files.save_results), ("s.png", window.files.export_screenshot),
+                        ("s.json", window.files.save_session), ("w.png", window.files.save_window_screenshot)):
         target = tmp_path / name
         target.write_bytes(OLD)
         assert write(target)
@@ -175,7 +175,7 @@ def _session(tmp_path, mesh, extra) -> Path:
 @pytest.mark.parametrize("extra, where", BAD_SESSIONS)
 def test_bad_session_values_are_one_line_errors(qtbot, window, torus_obj, tmp_path, dialogs, extra, where):
     p = _session(tmp_path, torus_obj, extra)
-    assert not window.open_session(p)
+    assert not window.files.open_session(p)
     assert dialogs and dialogs[-1][1].startswith(f"{p}: {where}") and "\n" not in dialogs[-1][1]
     assert window.source is None and not window.busy
 
@@ -243,25 +243,25 @@ def test_failed_open_is_not_remembered(qtbot, window, qsettings, torus_obj, tmp_
     window.open_path(bad)
     qtbot.waitUntil(lambda: not window.busy and bool(dialogs), timeout=30000)
     assert "garbage.obj" in dialogs[-1][1]
-    assert str(bad) not in window._recent() and window.qsettings.value("last_mesh", "") != str(bad)
+    assert str(bad) not in window.prefs.recent() and window.qsettings.value("last_mesh", "") != str(bad)
     window.open_path(torus_obj)
     wait_analysis(qtbot, window)
-    assert window._recent()[0] == torus_obj and window.qsettings.value("last_mesh") == torus_obj
+    assert window.prefs.recent()[0] == torus_obj and window.qsettings.value("last_mesh") == torus_obj
     from congviz.app.settings import SettingsStore
 
     assert SettingsStore(qsettings.fileName()).value("last_mesh") == torus_obj  # on disk already (a crash keeps it)
     window.open_path(bad)
     qtbot.waitUntil(lambda: not window.busy and len(dialogs) == 2, timeout=30000)
-    assert window.qsettings.value("last_mesh") == torus_obj and str(bad) not in window._recent()
+    assert window.qsettings.value("last_mesh") == torus_obj and str(bad) not in window.prefs.recent()
     assert window.source.path is not None and Path(window.source.path).name == "torus.obj"  # the last good one
     from congviz.core.surfaces import icosphere_mesh
 
     other = write_obj(tmp_path / "other.obj", icosphere_mesh(1))
     window.open_path(other)
     wait_analysis(qtbot, window)
-    assert window._recent()[:2] == [other, torus_obj]
+    assert window.prefs.recent()[:2] == [other, torus_obj]
     window.open_path(torus_obj)  # loaded before: back to the top at once
-    assert window._recent()[:2] == [torus_obj, other]
+    assert window.prefs.recent()[:2] == [torus_obj, other]
 
 
 # ------------------------------------------------------------------------------------ small items
@@ -371,7 +371,7 @@ def test_invalid_panel_settings_do_not_escape(qtbot, window, torus_obj, tmp_path
     wait_analysis(qtbot, window)
     window.settings_panel.regularization.setText("abc")
     target = tmp_path / "s.json"
-    assert window.save_session(target) is False and not target.exists()
+    assert window.files.save_session(target) is False and not target.exists()
     assert "not saved" in dialogs[-1][1] and "not a number" in dialogs[-1][1]
     window.denoise()
     assert "not a number" in dialogs[-1][1]

@@ -53,7 +53,7 @@ def test_session_roundtrip_pixel_for_pixel(qtbot, window, qsettings, torus_obj, 
 
     cam = _prepare(qtbot, window, torus_obj)
     path = tmp_path / "fig.congviz.json"
-    assert window.save_session(path)
+    assert window.files.save_session(path)
     img1 = window.viewport.screenshot()
     lam = window.inspector_panel.lam()
 
@@ -69,7 +69,7 @@ def test_session_roundtrip_pixel_for_pixel(qtbot, window, qsettings, torus_obj, 
     out = tmp_path / "headless.png"
     assert render_session(path, out, size=(500, 400)) == []
     exported = tmp_path / "export.png"
-    assert window.export_screenshot(exported, size=(500, 400))
+    assert window.files.export_screenshot(exported, size=(500, 400))
     import matplotlib.image as mpimg
 
     h = (mpimg.imread(out)[..., :3] * 255).round().astype(np.uint8)
@@ -95,7 +95,7 @@ def test_changed_mesh_opens_with_warning(qtbot, window, qsettings, torus_obj, tm
     window.open_path(torus_obj)
     wait_analysis(qtbot, window)
     path = tmp_path / "s.json"
-    assert window.save_session(path)
+    assert window.files.save_session(path)
     window.close()
     with open(torus_obj, "a") as fh:
         fh.write("# edited\n")
@@ -201,7 +201,7 @@ def test_camera_copy_paste_and_export_lines(qtbot, window, torus_obj, tmp_path, 
 
     window.overlay_panel.set_lines_kind("principal")
     qtbot.waitUntil(lambda: window.lines is not None and not window.busy, timeout=60000)
-    assert window.export_lines(tmp_path / "lines.vtp")
+    assert window.files.export_lines(tmp_path / "lines.vtp")
     import pyvista as pv
 
     back = pv.read(tmp_path / "lines.vtp")
@@ -215,7 +215,7 @@ def test_view_session_cli(tmp_path, qtbot, window, torus_obj):
     wait_analysis(qtbot, window)
     assert window.select_face(5)
     path = tmp_path / "s.json"
-    assert window.save_session(path)
+    assert window.files.save_session(path)
     out = tmp_path / "s.png"
     r = subprocess.run([sys.executable, "-m", "congviz", "view", "--session", str(path), "--screenshot", str(out)],
                        capture_output=True, text=True, timeout=120)

@@ -161,7 +161,7 @@ def test_mutated_session_in_the_app(qtbot, window, dialogs, mesh_file, tmp_path,
         return
     n = len(dialogs)
     t0 = time.perf_counter()
-    ok = window.open_session(p)
+    ok = window.files.open_session(p)
     qtbot.waitUntil(lambda: not window.busy, timeout=int(LIMIT * 1000))
     assert time.perf_counter() - t0 < LIMIT
     if not ok:

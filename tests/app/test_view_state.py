@@ -99,12 +99,12 @@ def test_errors_go_to_the_handler_given_to_the_window(qtbot, qsettings, dialogs)
     win = MainWindow(qsettings=qsettings, persist=False, error_handler=errors.append,
                      warning_handler=warnings.append)
     qtbot.addWidget(win)
-    win.export_lines("x.vtp")  # nothing to export
+    win.files.export_lines("x.vtp")  # nothing to export
     win.report_warning("mesh changed")
     assert errors == ["no lines to export"] and win.errors == errors
     assert warnings == ["mesh changed"] and dialogs == []  # no message box
     win.set_error_handler(None)
-    win.save_results("x.npz")
+    win.files.save_results("x.npz")
     assert dialogs and "nothing to save" in dialogs[-1][1]
     win.close()
 

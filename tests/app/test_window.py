@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 from app_helpers import wait_analysis, write_obj
@@ -99,29 +101,29 @@ def test_overlays_and_export(qtbot, window, torus_obj, tmp_path):
     assert window.viewport.visible("edges") and window.viewport.plotter.actors["edges"] is edges_actor
 
     out = tmp_path / "shot.png"
-    assert window.export_screenshot(out, size=(640, 480))
+    assert window.files.export_screenshot(out, size=(640, 480))
     from qtpy.QtGui import QImage
 
     img = QImage(str(out))
     assert (img.width(), img.height()) == (640, 480)
     assert _png_colors(out) > 200
     out2 = tmp_path / "shot_t.png"
-    assert window.export_screenshot(out2, size=(320, 240), transparent=True)
+    assert window.files.export_screenshot(out2, size=(320, 240), transparent=True)
     assert QImage(str(out2)).hasAlphaChannel()
     whole = tmp_path / "window.png"
-    assert window.save_window_screenshot(whole)
+    assert window.files.save_window_screenshot(whole)
     assert _png_colors(whole) > 200
 
 
 def test_save_results(qtbot, window, torus_obj, tmp_path):
     window.open_path(torus_obj)
     wait_analysis(qtbot, window)
-    assert window.save_results(tmp_path / "r.npz")
+    assert window.files.save_results(tmp_path / "r.npz")
     from congviz.core.analysis import Analysis
 
     back = Analysis.load(tmp_path / "r.npz")
     assert back.mesh.n_faces == window.analysis.mesh.n_faces
-    assert window.save_results(tmp_path / "r.ply")
+    assert window.files.save_results(tmp_path / "r.ply")
 
 
 def test_error_dialog_keeps_previous_result(qtbot, window, torus_obj, tmp_path, dialogs):
@@ -221,7 +223,7 @@ def test_settings_persist(qtbot, qsettings, dialogs, torus_obj):
     assert win2.quantity() == "K"
     assert win2.overlay_panel.edges.isChecked()
     assert win2.current_settings().normals == "angle"
-    assert win2._recent()[0].endswith("torus.obj")
+    assert win2.prefs.recent()[0].endswith("torus.obj")
     win2.open_initial()
     assert win2.source.label == "torus.obj"
     win2.close()
@@ -372,24 +374,70 @@ def test_moving_vertices_with_a_weight_preset(qtbot, window, tmp_path):
     assert window.current_settings() == s
 
 
-def test_up_axis_menu(qtbot, qsettings, dialogs, sphere_obj):
-    """View ▸ Up axis: the isometric view turns the chosen axis up, and the choice is remembered."""
+def _view_up(win) -> np.ndarray:
+    return np.array(win.viewport.camera_state()["view_up"])
+
+
+def test_up_axis_from_the_file_and_remembered_per_file(qtbot, qsettings, dialogs, sphere_obj, tmp_path):
+    """A mesh opens +Y up (the OBJ convention), an STL +Z up, a file declaring its axis in a header
+    comment with that axis; View ▸ Up axis turns the chosen axis up and is remembered for that file only,
+    also by the next window."""
+    import shutil
+
+    import trimesh
+
     from congviz.app.window import MainWindow
 
     win = MainWindow(qsettings=qsettings)
     qtbot.addWidget(win)
     win.show()
-    win.open_path(sphere_obj)
-    wait_analysis(qtbot, win)
-    assert np.array(win.viewport.camera_state()["view_up"])[2] > 0.8
-    win.up_actions["y"].trigger()
-    assert win.up_axis() == "y"
-    assert np.array(win.viewport.camera_state()["view_up"])[1] > 0.8
+
+    def open_and_wait(path):
+        win.open_path(path)
+        wait_analysis(qtbot, win)
+
+    open_and_wait(sphere_obj)
+    assert win.up_axis() == "y" and win.up_actions["y"].isChecked() and _view_up(win)[1] > 0.8
+    assert win.status_up.text() == "+Y up" and "OBJ" in win.status_up.toolTip()
+    win.up_actions["z"].trigger()
+    assert win.up_axis() == "z" and _view_up(win)[2] > 0.8
+    other = tmp_path / "other.obj"
+    shutil.copy(sphere_obj, other)
+    open_and_wait(other)
+    assert win.up_axis() == "y" and _view_up(win)[1] > 0.8  # the choice was for sphere.obj only
+    stl = tmp_path / "sphere.stl"
+    trimesh.load(sphere_obj, process=False).export(stl)
+    open_and_wait(stl)
+    assert win.up_axis() == "z" and win.up_actions["z"].isChecked() and _view_up(win)[2] > 0.8
+    declared = tmp_path / "declared.obj"
+    declared.write_text("# up: x\n" + Path(sphere_obj).read_text())
+    open_and_wait(declared)
+    assert win.up_axis() == "x" and _view_up(win)[0] > 0.8
     win.close()
+
     win2 = MainWindow(qsettings=qsettings)
     qtbot.addWidget(win2)
-    assert win2.up_axis() == "y" and win2.up_actions["y"].isChecked()
+    win2.show()
+    win2.open_path(sphere_obj)
+    wait_analysis(qtbot, win2)
+    assert win2.up_axis() == "z" and win2.up_actions["z"].isChecked() and _view_up(win2)[2] > 0.8
+    assert "your choice" in win2.status_up.toolTip()
     win2.close()
+
+
+def test_forced_up_axis_and_generated_samples(qtbot, window, sphere_obj):
+    """``congviz view --up`` (``forced_up``) wins over the file's axis; the generated samples are +Z up."""
+    from congviz.app.sources import sample_sources
+
+    window.forced_up = "x"
+    window.open_path(sphere_obj)
+    wait_analysis(qtbot, window)
+    assert window.up_axis() == "x" and _view_up(window)[0] > 0.8
+    window.forced_up = None
+    sample = next(s for s in sample_sources() if s.factory is not None and s.label.startswith("sphere"))
+    window.open_source(sample)
+    wait_analysis(qtbot, window)
+    assert window.up_axis() == "z" and _view_up(window)[2] > 0.8
 
 
 def test_denoise_action_repairs_a_noisy_cylinder(qtbot, window, tmp_path):
