@@ -224,7 +224,7 @@ class Monkey:
     def a_camera(self):
         from congviz.app.viewport import VIEWS
 
-        self.win.standard_view(self.rng.choice([n for n, _ in VIEWS]))
+        self.win.camera.standard_view(self.rng.choice([n for n, _ in VIEWS]))
 
     def _with_fault(self, target: Path, write) -> None:
         """Run ``write(target)``; with probability 1/3 under an injected disk-full failure, after

@@ -16,6 +16,7 @@ from qtpy.QtWidgets import QCheckBox, QGridLayout, QHBoxLayout, QLabel, QSizePol
 
 from congviz.app.qtutil import check_only
 from congviz.app.viewport import Viewport
+from congviz.app.worker import JobQueue
 from congviz.scene.compare import (  # noqa: F401 - re-exported for the app's modules
     DEFAULT_VARIANTS,
     MAX_VIEWS,
@@ -28,6 +29,8 @@ from congviz.scene.compare import (  # noqa: F401 - re-exported for the app's mo
     shared_range,
     variant_settings,
 )
+from congviz.scene.inspector import face_report
+from congviz.scene.mesh import default_line_spacing, display_quantity, trace_overlay_lines
 
 
 class CompareView(QWidget):
@@ -190,8 +193,6 @@ class ComparePage(QWidget):
 
 def compare_lines_job(analyses, kind: str, spacing: float):
     """Lines of every compare view's analysis (a tuple, same order); ``None`` when cancelled."""
-    from congviz.scene.mesh import trace_overlay_lines
-
     def run(progress, cancel):
         out = []
         for a in analyses:
@@ -213,8 +214,6 @@ class CompareController:
     """
 
     def __init__(self, win):
-        from congviz.app.worker import JobQueue
-
         self.win = win
         self.enabled = False
         self.page: ComparePage | None = None
@@ -231,7 +230,7 @@ class CompareController:
         self.jobs.cancelled.connect(self._cancelled)
         self.jobs.busyChanged.connect(self._busy_changed)
         self.line_jobs.finished.connect(self._lines_finished)
-        self.line_jobs.failed.connect(win.lines_failed)
+        self.line_jobs.failed.connect(win.line_overlay.failed)
         self.line_jobs.cancelled.connect(self._lines_cancelled)
         self.line_jobs.busyChanged.connect(self._busy_changed)
 
@@ -357,8 +356,6 @@ class CompareController:
     # ------------------------------------------------------------------ lines
     def request_lines(self) -> None:
         """Trace the overlay lines of every compare view (one job for all views, newest wins)."""
-        from congviz.scene.mesh import default_line_spacing
-
         win = self.win
         r = self.result
         kind = win.overlay_panel.lines_kind()
@@ -370,7 +367,7 @@ class CompareController:
                 self.lines = None
                 self.refresh()
             return
-        spacing = win.lines_spacing() or default_line_spacing(win.analysis.mesh)
+        spacing = win.line_overlay.spacing() or default_line_spacing(win.analysis.mesh)
         self.page.status.setText("tracing lines…")
         key = (self._result_key, kind, round(spacing, 12))
         self.line_jobs.submit(key, compare_lines_job(r.analyses, kind, spacing))
@@ -392,8 +389,6 @@ class CompareController:
 
     # ------------------------------------------------------------------ drawing
     def update_reports(self, face: int | None) -> None:
-        from congviz.scene.inspector import face_report
-
         r = self.result
         self.reports = []
         if r is None or face is None:
@@ -410,8 +405,6 @@ class CompareController:
         return self.win.colours.clim(q, lambda sym: None if r is None else shared_range(r.analyses, q, sym))
 
     def refresh(self) -> None:
-        from congviz.scene.mesh import display_quantity
-
         win = self.win
         r = self.result
         if not self.enabled or r is None or self.page is None or not r.analyses:

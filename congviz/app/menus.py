@@ -45,10 +45,10 @@ def build_menus(win) -> None:
     act.setToolTip("sets move vertices, the 'denoise' weight preset and free boundary normals, then runs")
 
     m = mb.addMenu("&View")
-    m.addAction("&Reset camera", win.reset_camera, "R")
+    m.addAction("&Reset camera", win.camera.reset, "R")
     views = m.addMenu("Standard &views")
     for name, label in VIEWS:
-        views.addAction(label, lambda n=name: win.standard_view(n))
+        views.addAction(label, lambda n=name: win.camera.standard_view(n))
     up = m.addMenu("&Up axis")
     up_group = QActionGroup(win)  # parented to the window: kept alive by it
     win.up_actions = {}
@@ -57,13 +57,13 @@ def build_menus(win) -> None:
         act = QAction(label, win, checkable=True)
         act.setToolTip(f"remembered for the file open; a file opens by default {UP_RULE}")
         act.setChecked(axis == win.viewport.up)
-        act.triggered.connect(lambda _=False, a=axis: win.set_up_axis(a))
+        act.triggered.connect(lambda _=False, a=axis: win.camera.set_up_axis(a))
         up_group.addAction(act)
         up.addAction(act)
         win.up_actions[axis] = act
     m.addAction("&Zoom to the selected face", win.zoom_to_face, "Z")
-    m.addAction("&Copy camera", win.copy_camera, "Ctrl+Shift+C")
-    m.addAction("&Paste camera", win.paste_camera, "Ctrl+Shift+V")
+    m.addAction("&Copy camera", win.camera.copy, "Ctrl+Shift+C")
+    m.addAction("&Paste camera", win.camera.paste, "Ctrl+Shift+V")
     m.addSeparator()
     win.act_compare = QAction("Co&mpare mode (linked views)", win, checkable=True)
     win.act_compare.setShortcut("Ctrl+M")

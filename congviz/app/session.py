@@ -17,7 +17,7 @@ def session_from_window(win, session_path) -> dict:
     if win.source is None:
         raise SessionError("nothing to save: no mesh is open")
     op, ip = win.overlay_panel, win.inspector_panel
-    vp = win.current_viewport_widget()
+    vp = win.camera.widget()
     data = {
         "format": FORMAT, "version": VERSION,
         "mesh": mesh_entry(win.source, session_path),
@@ -32,7 +32,7 @@ def session_from_window(win, session_path) -> dict:
                       "diagnostics": sorted(ip.diagnostics()), "extent": float(ip.extent.value()),
                       "see_through": ip.see_through.isChecked()},
         "compare": {"enabled": win.compare_mode, "variants": list(win.compare_variants())},
-        "camera": win.camera_state(),
+        "camera": win.camera.state(),
         "viewport_size": [int(vp.width()), int(vp.height())],
         "window_size": [int(win.width()), int(win.height())],
     }

@@ -24,28 +24,29 @@ from pathlib import Path
 
 from qtpy.QtCore import QSettings, Qt, QTimer, Signal
 from qtpy.QtWidgets import (
-    QApplication,
     QDockWidget,
     QFileDialog,
-    QLabel,
     QMainWindow,
     QMessageBox,
     QScrollArea,
     QStackedWidget,
 )
 
+from congviz.app.camera import CameraControl
 from congviz.app.colours import ColourState
 from congviz.app.compare import CompareController
 from congviz.app.file_actions import FileActions
 from congviz.app.inspector import InspectorPanel, face_report, face_view, inspector_scene
-from congviz.app.jobs import analysis_job, lines_job
+from congviz.app.jobs import analysis_job
 from congviz.app.lab import face_from_analysis
 from congviz.app.lab import open_lab as open_lab_window
+from congviz.app.line_overlay import LineOverlay
 from congviz.app.menus import build_menus
 from congviz.app.panels import DisplayPanel, OverlayPanel, SettingsPanel
 from congviz.app.settings import SettingsStore, WindowPreferences, default_settings_path
 from congviz.app.sources import Source, default_sample, file_source
 from congviz.app.state import WindowState
+from congviz.app.status import StatusBar
 from congviz.app.viewport import Viewport
 from congviz.core.analysis import AnalysisError, AnalysisSettings, denoise_settings, tradeoff_text
 from congviz.core.io import SUPPORTED_EXTENSIONS
@@ -56,14 +57,12 @@ from congviz.scene.mesh import (
     SceneOptions,
     analysis_auto_range,
     analysis_summary,
-    default_line_spacing,
     display_quantity,
     offset_range,
     quantity_title,
     valid_range,
 )
-from congviz.scene.session import SEE_THROUGH_OPACITY, SessionError, camera_from_text, camera_to_text
-from congviz.scene.up import UP_AXES, UP_RULE, up_axis_for
+from congviz.scene.session import SEE_THROUGH_OPACITY
 
 MESH_FILTER = "Meshes ({});;All files (*)".format(" ".join("*" + e for e in SUPPORTED_EXTENSIONS))
 
@@ -133,8 +132,12 @@ class MainWindow(QMainWindow):
         self.stack.addWidget(self.viewport.widget)
         self.setCentralWidget(self.stack)
         self.stack.setMinimumWidth(400)  # the 3D view keeps room when the window is small
+        #: the traced lines over the view (:class:`~congviz.app.line_overlay.LineOverlay`)
+        self.line_overlay = LineOverlay(self)
         #: compare mode: its page, variants, jobs and result (:class:`~congviz.app.compare.CompareController`)
         self.compare = CompareController(self)
+        #: the camera and up axis of the view on screen (:class:`~congviz.app.camera.CameraControl`)
+        self.camera = CameraControl(self)
 
         self.settings_panel = SettingsPanel()
         self.display_panel = DisplayPanel()
@@ -162,7 +165,8 @@ class MainWindow(QMainWindow):
         self.docks[0].raise_()
         self.resizeDocks([self.docks[0], self.docks[1]], [360, 440], Qt.Orientation.Horizontal)
 
-        self._build_status_bar()
+        #: the status bar's labels (:class:`~congviz.app.status.StatusBar`)
+        self.status = StatusBar(self.statusBar())
         #: the File-menu actions: sessions, saves and exports (:class:`~congviz.app.file_actions.FileActions`)
         self.files = FileActions(self)
         build_menus(self)
@@ -178,22 +182,6 @@ class MainWindow(QMainWindow):
             self.restoreGeometry(self.qsettings.value("geometry"))
 
     # ================================================================== construction
-    def _build_status_bar(self) -> None:
-        sb = self.statusBar()
-        # shown only when the run found the vertices noisy: points at Analysis ▸ Denoise
-        self.status_noise = QLabel("")
-        self.status_noise.setStyleSheet("color: #b00000; font-weight: bold")
-        self.status_noise.setVisible(False)
-        sb.addPermanentWidget(self.status_noise)
-        self.status_up = QLabel("")  # the up axis and, as its tooltip, why
-        self.status_mesh = QLabel("no mesh")
-        self.status_dof = QLabel("")
-        self.status_res = QLabel("")
-        self.status_time = QLabel("")
-        for w in (self.status_up, self.status_mesh, self.status_dof, self.status_res, self.status_time):
-            w.setTextInteractionFlags(Qt.TextInteractionFlag.TextSelectableByMouse)
-            sb.addPermanentWidget(w)
-
     def open_lab(self):
         """Tools ▸ Face lab / the inspector's "Open in lab": a lab window on the selected face (its
         a_i and e_i), or on the generic preset when no face is selected."""
@@ -218,7 +206,7 @@ class MainWindow(QMainWindow):
         dp.lockChanged.connect(self.set_lock)
         dp.histogram.rangeEdited.connect(self._range_dragged)
         op.changed.connect(self.refresh)
-        op.linesChanged.connect(self.request_lines)
+        op.linesChanged.connect(self.line_overlay.request)
         ip = self.inspector_panel
         ip.faceRequested.connect(lambda f: self.select_face(f if f >= 0 else None))
         ip.zoomRequested.connect(self.zoom_to_face)
@@ -233,10 +221,6 @@ class MainWindow(QMainWindow):
         self.jobs.failed.connect(self._job_failed)
         self.jobs.cancelled.connect(self._job_cancelled)
         self.jobs.busyChanged.connect(self._busy_changed)
-        self.line_jobs.finished.connect(self._lines_finished)
-        self.line_jobs.failed.connect(self.lines_failed)
-        self.line_jobs.busyChanged.connect(self._lines_busy)
-        self.line_jobs.cancelled.connect(self._lines_cancelled)
 
     # ================================================================== opening
     def open_path(self, path) -> None:
@@ -249,27 +233,10 @@ class MainWindow(QMainWindow):
         self._open_t0 = time.perf_counter()
         self.first_frame_seconds = None
         self.setWindowTitle(f"congviz — {source.label}")
-        self._set_up_for(source)
+        self.camera.open_with_up(source)
         if source.path and source.key in self.state.meshes:
             self.prefs.add_recent(str(source.path))  # it opened before (unchanged file): to the top of Recent
         self.run()  # otherwise Recent and last_mesh are recorded once the mesh has loaded (_mesh_loaded)
-
-    def _set_up_for(self, source: Source) -> None:
-        """The up axis ``source`` opens with: ``--up``, else the user's choice for the file, else
-        the sample's own, else the file's (:func:`~congviz.scene.up.up_axis_for`)."""
-        if self.forced_up is not None:
-            axis, why = self.forced_up, "--up"
-        elif self.prefs.up_choice(source.path) is not None:
-            axis, why = self.prefs.up_choice(source.path), "your choice for this file"
-        elif source.up is not None:
-            axis, why = source.up, "the sample's axis"
-        elif source.path:
-            axis, why = up_axis_for(source.path)
-        else:
-            axis, why = self.viewport.up, ""
-        self._apply_up(axis)
-        self.status_up.setText(f"+{axis.upper()} up")
-        self.status_up.setToolTip(f"+{axis.upper()} up: {why} (View ▸ Up axis; by default {UP_RULE})")
 
     def open_dialog(self) -> None:
         start = str(Path(self.source.path).parent) if self.source is not None and self.source.path else ""
@@ -368,7 +335,7 @@ class MainWindow(QMainWindow):
             return
         if isinstance(payload, Progress):
             self.settings_panel.show_progress(payload.iteration, payload.max_iterations, payload.c, payload.n)
-            self.status_res.setText(f"c = {payload.c:.3e}  n = {payload.n:.3e}")
+            self.status.show_residuals(payload.c, payload.n)
 
     def _mesh_loaded(self, source, mesh, warnings, preview=None) -> None:
         if self.state.remember_mesh(source.key, mesh, warnings) and source.path:
@@ -384,7 +351,7 @@ class MainWindow(QMainWindow):
         self._clear_selection(render=False)  # one frame only, rendered in the next turn of the loop
         self.viewport.show_mesh(mesh, render=False, preview=preview)
         self.viewport.render_soon()
-        self._set_mesh_status(mesh)
+        self.status.show_mesh(mesh)
         self._first_frame()
         self.meshShown.emit(mesh)
 
@@ -401,10 +368,7 @@ class MainWindow(QMainWindow):
         self.overlay_panel.set_t_max(offset_range(analysis.mesh))
         self.settings_panel.plot.set_history(analysis.history, analysis.settings.max_iterations)
         self.settings_panel.status.setText(self._run_text(analysis))
-        self._set_mesh_status(analysis.mesh)
-        self.status_res.setText(f"c = {analysis.residual_c:.3e}  n = {analysis.residual_n:.3e}")
-        self._set_noise_status(analysis)
-        self.status_time.setText(f"last run {analysis.seconds:.2f} s")
+        self.status.show_result(analysis)
         self.refresh(reset_camera=reset_camera, render_soon=True)  # the new colours: their own event
         self._first_frame()
         for w in analysis.warnings:
@@ -412,16 +376,9 @@ class MainWindow(QMainWindow):
         if self.selected_face is not None:
             self.select_face(self.selected_face)  # the same face of the new result
         self.analysisShown.emit(analysis)
-        self.request_lines()
+        self.line_overlay.request()
         self.compare.request()
         self.maybe_idle()
-
-    def _set_noise_status(self, analysis) -> None:
-        """The red status-bar hint when the run found the vertices noisy (the warning as tooltip)."""
-        noisy = bool(analysis_summary(analysis)["noisy"]) and not analysis.settings.move_vertices
-        self.status_noise.setText("noisy vertices: try Analysis ▸ Denoise" if noisy else "")
-        self.status_noise.setToolTip(next((w for w in analysis.warnings if "--denoise" in w), ""))
-        self.status_noise.setVisible(noisy)
 
     @staticmethod
     def _run_text(a) -> str:
@@ -467,9 +424,7 @@ class MainWindow(QMainWindow):
         self.settings_panel.set_settings(analysis.settings)
         self.setWindowTitle(f"congviz — {self.source.label}")
         if redraw:
-            self._set_mesh_status(analysis.mesh)
-            self.status_res.setText(f"c = {analysis.residual_c:.3e}  n = {analysis.residual_n:.3e}")
-            self._set_noise_status(analysis)
+            self.status.show_result(analysis, seconds=False)
             self.settings_panel.plot.set_history(analysis.history, analysis.settings.max_iterations)
             self.refresh(reset_camera=True)
 
@@ -511,55 +466,11 @@ class MainWindow(QMainWindow):
         if not self.busy:
             self.idle.emit()
 
-    # ================================================================== lines
-    def lines_spacing(self) -> float | None:
-        if self.analysis is None:
-            return None
-        return self.analysis.mesh.bounding_box_diagonal / self.overlay_panel.density.value()
-
-    def request_lines(self) -> None:
-        kind = self.overlay_panel.lines_kind()
-        if self.analysis is None or not kind:
-            self.line_jobs.cancel()
-            if self.lines is not None:
-                self.state.lines = None
-                self.refresh()
-            self.overlay_panel.lines_status.setText("")
-            return
-        spacing = self.lines_spacing() or default_line_spacing(self.analysis.mesh)
-        key = (*self.result_key(), kind, round(spacing, 12))
-        self.overlay_panel.lines_status.setText("tracing lines…")
-        self.line_jobs.submit(key, lines_job(self.analysis, kind, spacing))
-
+    # ================================================================== lines (line_overlay)
     def result_key(self) -> tuple | None:
         """``(source key, settings)`` of the analysis on screen (:meth:`WindowState.result_key
         <congviz.app.state.WindowState.result_key>`)."""
         return self.state.result_key()
-
-    def _lines_finished(self, key, polylines) -> None:
-        if self.analysis is None or tuple(key[:2]) != self.result_key():
-            return
-        self.state.lines = polylines
-        self.overlay_panel.lines_status.setText(f"{polylines.n_lines} lines")
-        self.refresh()
-        self.linesShown.emit(polylines)
-        self.maybe_idle()
-
-    def lines_failed(self, key, message) -> None:
-        """A line tracing failed (of the main view or of compare mode): the reason in the Overlays panel."""
-        self.state.lines_error = message
-        self.overlay_panel.lines_status.setText(f"lines failed: {message}")
-        self.maybe_idle()
-
-    def _lines_cancelled(self, key) -> None:
-        if self.line_jobs.pending_key is None:  # not replaced by a newer request
-            self.overlay_panel.lines_status.setText(
-                f"{self.lines.n_lines} lines" if self.lines is not None else "lines cancelled")
-        self.maybe_idle()
-
-    def _lines_busy(self, busy: bool) -> None:
-        if not busy:
-            self.maybe_idle()
 
     # ================================================================== display
     def quantity(self) -> str:
@@ -703,14 +614,6 @@ class MainWindow(QMainWindow):
             combo.setCurrentIndex(i)
             combo.blockSignals(False)
 
-    def _set_mesh_status(self, mesh) -> None:
-        self.status_mesh.setText(f"{mesh.name or 'mesh'}: {mesh.n_faces} faces, {mesh.n_vertices} vertices")
-        try:
-            dof = mesh.degrees_of_freedom
-        except Exception:  # noqa: BLE001 - a status label must never break the window
-            dof = "?"
-        self.status_dof.setText(f"d.o.f. 2χ−b = {dof}")
-
     # ================================================================== face inspector
     def select_face(self, face: int | None, zoom: bool = False) -> bool:
         """Select ``face`` (None clears) in every view: inspector numbers, highlight, diagnostics."""
@@ -793,80 +696,11 @@ class MainWindow(QMainWindow):
             self.act_compare.setChecked(on)  # re-enters through toggled
             return
         if on != self.compare.enabled:
-            self.compare.set_enabled(on, self.camera_state())
+            self.compare.set_enabled(on, self.camera.state())
 
     def cached_mesh(self, key):
         """``(TriMesh, loader warnings)`` of a recently loaded mesh source key, or ``None``."""
         return self.state.cached_mesh(key)
-
-    # ================================================================== camera
-    def current_viewport_widget(self):
-        if self.compare.showing:
-            return self.compare_page.view.views[0].widget
-        return self.viewport.widget
-
-    def camera_state(self) -> dict:
-        if self.compare.showing:
-            return self.compare_page.view.camera_state()
-        return self.viewport.camera_state()
-
-    def set_camera_state(self, state: dict) -> None:
-        if self.compare.showing:
-            self.compare_page.view.set_camera_state(state)
-        else:
-            self.viewport.set_camera_state(state)
-
-    def reset_camera(self) -> None:
-        self.standard_view("iso")
-
-    def up_axis(self) -> str:
-        return self.viewport.up
-
-    def set_up_axis(self, axis: str) -> None:
-        """The axis pointing up in the isometric view (View ▸ Up axis); resets the camera to it and
-        is remembered for the file open (:meth:`WindowPreferences.remember_up
-        <congviz.app.settings.WindowPreferences.remember_up>`)."""
-        if axis not in UP_AXES:
-            return
-        self._apply_up(axis)
-        self.status_up.setText(f"+{axis.upper()} up")
-        self.status_up.setToolTip(f"+{axis.upper()} up: your choice for this file (View ▸ Up axis)")
-        if self.source is not None:
-            self.prefs.remember_up(self.source.path, axis)
-        self.reset_camera()
-
-    def _apply_up(self, axis: str) -> None:
-        """``axis`` up in every view and checked in View ▸ Up axis (the camera is not moved)."""
-        self.viewport.up = axis
-        for vp in self.compare.views():
-            vp.up = axis
-        act = self.up_actions.get(axis)
-        if act is not None and not act.isChecked():
-            act.setChecked(True)
-
-    def standard_view(self, name: str) -> None:
-        if self.compare.showing:
-            self.compare_page.view.views[0].view(name)
-            self.compare_page.view.render_all()
-        else:
-            self.viewport.view(name)
-
-    def copy_camera(self) -> str:
-        text = camera_to_text(self.camera_state())
-        QApplication.clipboard().setText(text)
-        self.statusBar().showMessage("camera copied", 3000)
-        return text
-
-    def paste_camera(self, text: str | None = None) -> bool:
-        if text is None:
-            text = QApplication.clipboard().text()
-        try:
-            state = camera_from_text(text)
-        except SessionError as exc:
-            self.report_error(str(exc))
-            return False
-        self.set_camera_state(state)
-        return True
 
     # ================================================================== sessions (File ▸ sessions: file_actions)
     def defer_session(self, data: dict | None, source_key=None) -> None:

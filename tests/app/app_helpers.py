@@ -9,8 +9,12 @@ def wait_analysis(qtbot, win, timeout=60000):
     return win.analysis
 
 
-def write_obj(path, mesh) -> str:
+def write_obj(path, mesh, up: str | None = "z") -> str:
+    """``mesh`` as an OBJ file; ``up``: the axis its header declares (the generated surfaces are built
+    around +Z, as the bundled samples declare; ``None``: no declaration, the OBJ convention applies)."""
     with open(path, "w") as fh:
+        if up:
+            fh.write(f"# up: {up}\n")
         for v in mesh.vertices:
             fh.write(f"v {v[0]:.17g} {v[1]:.17g} {v[2]:.17g}\n")
         for f in mesh.faces + 1:

@@ -104,7 +104,7 @@ def test_compare_linked_views(qtbot, window, torus_obj):
     assert not page.chooser.boxes["v1"].isEnabled()  # at least two views
 
     # back to the single view, with the compare camera
-    cam = window.camera_state()
+    cam = window.camera.state()
     window.set_compare_mode(False)
     assert not window.compare_mode
     assert np.allclose(window.viewport.camera_state()["position"], cam["position"])

@@ -186,7 +186,7 @@ def test_camera_copy_paste_and_export_lines(qtbot, window, torus_obj, tmp_path, 
 
     window.open_path(torus_obj)
     wait_analysis(qtbot, window)
-    text = window.copy_camera()
+    text = window.camera.copy()
     from qtpy.QtWidgets import QApplication
 
     assert QApplication.clipboard().text() == text
@@ -194,9 +194,9 @@ def test_camera_copy_paste_and_export_lines(qtbot, window, torus_obj, tmp_path, 
     assert np.allclose(camera_from_text(text)["position"], before["position"])
     window.viewport.view("xy")
     assert not np.allclose(window.viewport.camera_state()["position"], before["position"])
-    assert window.paste_camera()
+    assert window.camera.paste()
     assert np.allclose(window.viewport.camera_state()["position"], before["position"])
-    assert not window.paste_camera("print('hello')")
+    assert not window.camera.paste("print('hello')")
     assert "camera" in dialogs[-1][1]
 
     window.overlay_panel.set_lines_kind("principal")

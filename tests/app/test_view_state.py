@@ -78,7 +78,7 @@ def test_line_cache_is_keyed_by_source_settings_kind_spacing(qtbot, window, toru
     qtbot.waitUntil(lambda: window.lines is not None and not window.busy, timeout=120000)
     first = window.lines
     key = window.result_key()
-    spacing = round(window.lines_spacing(), 12)
+    spacing = round(window.line_overlay.spacing(), 12)
     assert key == (window.source.key, window.analysis.settings)
     assert window.line_jobs.cached((*key, "principal", spacing)) is first
     s = window.current_settings()
@@ -131,11 +131,11 @@ def test_reading_the_camera_does_not_move_it(qtbot, window, torus_obj):
     assert window.select_face(10)
     cam = window.viewport.plotter.renderer.GetActiveCamera()
     before = cam.GetPosition()
-    state = window.camera_state()
+    state = window.camera.state()
     assert cam.GetPosition() == before and np.allclose(state["position"], before)
     window.set_compare_variants(("v2", "jet"))
     window.set_compare_mode(True)
     qtbot.waitUntil(lambda: window.compare_result is not None and not window.busy, timeout=120000)
-    assert np.allclose(window.camera_state()["position"], before)  # the compare views look from the same place
+    assert np.allclose(window.camera.state()["position"], before)  # the compare views look from the same place
     window.set_compare_mode(False)
     assert np.allclose(window.viewport.camera_state()["position"], before)

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
 import pytest
 from app_helpers import wait_analysis, write_obj
@@ -30,9 +28,9 @@ def test_open_run_and_status(qtbot, window, sphere_obj, dialogs):
     assert a.mesh.n_faces == 1280
     # paper's sign: outward normals, sphere of radius 2 has H = -1/2
     assert np.nanmedian(a.H) == pytest.approx(-0.5, rel=1e-2)
-    assert "1280 faces" in window.status_mesh.text()
-    assert "2χ−b = 4" in window.status_dof.text()  # sphere: χ = 2, b = 0
-    assert "c = " in window.status_res.text() and "last run" in window.status_time.text()
+    assert "1280 faces" in window.status.mesh.text()
+    assert "2χ−b = 4" in window.status.dof.text()  # sphere: χ = 2, b = 0
+    assert "c = " in window.status.res.text() and "last run" in window.status.time.text()
     assert window.viewport.plotter.actors.get("surface") is not None
     assert window.first_frame_seconds is not None and window.first_frame_seconds < 10
     assert "sphere H = -1/R" in window.display_panel.legend.text()
@@ -378,7 +376,7 @@ def _view_up(win) -> np.ndarray:
     return np.array(win.viewport.camera_state()["view_up"])
 
 
-def test_up_axis_from_the_file_and_remembered_per_file(qtbot, qsettings, dialogs, sphere_obj, tmp_path):
+def test_up_axis_from_the_file_and_remembered_per_file(qtbot, qsettings, dialogs, tmp_path):
     """A mesh opens +Y up (the OBJ convention), an STL +Z up, a file declaring its axis in a header
     comment with that axis; View ▸ Up axis turns the chosen axis up and is remembered for that file only,
     also by the next window."""
@@ -387,7 +385,9 @@ def test_up_axis_from_the_file_and_remembered_per_file(qtbot, qsettings, dialogs
     import trimesh
 
     from congviz.app.window import MainWindow
+    from congviz.core.surfaces import icosphere_mesh
 
+    sphere_obj = write_obj(tmp_path / "sphere.obj", icosphere_mesh(3, radius=2.0), up=None)  # no declaration
     win = MainWindow(qsettings=qsettings)
     qtbot.addWidget(win)
     win.show()
@@ -397,22 +397,22 @@ def test_up_axis_from_the_file_and_remembered_per_file(qtbot, qsettings, dialogs
         wait_analysis(qtbot, win)
 
     open_and_wait(sphere_obj)
-    assert win.up_axis() == "y" and win.up_actions["y"].isChecked() and _view_up(win)[1] > 0.8
-    assert win.status_up.text() == "+Y up" and "OBJ" in win.status_up.toolTip()
+    assert win.camera.up_axis() == "y" and win.up_actions["y"].isChecked() and _view_up(win)[1] > 0.8
+    assert win.status.up.text() == "+Y up" and "OBJ" in win.status.up.toolTip()
     win.up_actions["z"].trigger()
-    assert win.up_axis() == "z" and _view_up(win)[2] > 0.8
+    assert win.camera.up_axis() == "z" and _view_up(win)[2] > 0.8
     other = tmp_path / "other.obj"
     shutil.copy(sphere_obj, other)
     open_and_wait(other)
-    assert win.up_axis() == "y" and _view_up(win)[1] > 0.8  # the choice was for sphere.obj only
+    assert win.camera.up_axis() == "y" and _view_up(win)[1] > 0.8  # the choice was for sphere.obj only
     stl = tmp_path / "sphere.stl"
     trimesh.load(sphere_obj, process=False).export(stl)
     open_and_wait(stl)
-    assert win.up_axis() == "z" and win.up_actions["z"].isChecked() and _view_up(win)[2] > 0.8
+    assert win.camera.up_axis() == "z" and win.up_actions["z"].isChecked() and _view_up(win)[2] > 0.8
     declared = tmp_path / "declared.obj"
-    declared.write_text("# up: x\n" + Path(sphere_obj).read_text())
+    write_obj(declared, icosphere_mesh(3, radius=2.0), up="x")
     open_and_wait(declared)
-    assert win.up_axis() == "x" and _view_up(win)[0] > 0.8
+    assert win.camera.up_axis() == "x" and _view_up(win)[0] > 0.8
     win.close()
 
     win2 = MainWindow(qsettings=qsettings)
@@ -420,8 +420,8 @@ def test_up_axis_from_the_file_and_remembered_per_file(qtbot, qsettings, dialogs
     win2.show()
     win2.open_path(sphere_obj)
     wait_analysis(qtbot, win2)
-    assert win2.up_axis() == "z" and win2.up_actions["z"].isChecked() and _view_up(win2)[2] > 0.8
-    assert "your choice" in win2.status_up.toolTip()
+    assert win2.camera.up_axis() == "z" and win2.up_actions["z"].isChecked() and _view_up(win2)[2] > 0.8
+    assert "your choice" in win2.status.up.toolTip()
     win2.close()
 
 
@@ -432,12 +432,12 @@ def test_forced_up_axis_and_generated_samples(qtbot, window, sphere_obj):
     window.forced_up = "x"
     window.open_path(sphere_obj)
     wait_analysis(qtbot, window)
-    assert window.up_axis() == "x" and _view_up(window)[0] > 0.8
+    assert window.camera.up_axis() == "x" and _view_up(window)[0] > 0.8
     window.forced_up = None
     sample = next(s for s in sample_sources() if s.factory is not None and s.label.startswith("sphere"))
     window.open_source(sample)
     wait_analysis(qtbot, window)
-    assert window.up_axis() == "z" and _view_up(window)[2] > 0.8
+    assert window.camera.up_axis() == "z" and _view_up(window)[2] > 0.8
 
 
 def test_denoise_action_repairs_a_noisy_cylinder(qtbot, window, tmp_path):
@@ -487,7 +487,7 @@ def test_tradeoff_noise_warning_and_exact_normality(qtbot, window, tmp_path):
     a = wait_analysis(qtbot, window)
     text = sp.status.text()
     assert "trade-off: μ 100 (auto), patch vertex" in text and "mean normal turn" in text
-    assert "--denoise" not in text and not window.status_noise.isVisible()
+    assert "--denoise" not in text and not window.status.noise.isVisible()
 
     sp.exact_normality.setChecked(True)  # auto-run: a new analysis
     qtbot.waitUntil(lambda: window.analysis is not a and not window.busy, timeout=60000)
@@ -504,12 +504,12 @@ def test_tradeoff_noise_warning_and_exact_normality(qtbot, window, tmp_path):
                     and not window.busy, timeout=60000)
     text = sp.status.text()
     assert "look noisy" in text and "--denoise" in text and "μ 0.001 (auto), patch ring" in text
-    assert window.status_noise.isVisible() and "Denoise" in window.status_noise.text()
-    assert "--denoise" in window.status_noise.toolTip()
+    assert window.status.noise.isVisible() and "Denoise" in window.status.noise.text()
+    assert "--denoise" in window.status.noise.toolTip()
     window.grab().save(str(tmp_path / "noisy_status.png"))  # looked at: the red status-bar hint
     window.denoise()
     qtbot.waitUntil(lambda: window.analysis.settings.move_vertices and not window.busy, timeout=120000)
-    assert not window.status_noise.isVisible()
+    assert not window.status.noise.isVisible()
 
 
 def test_big_meshes_are_drawn_without_fxaa(qtbot, window, sphere_obj, monkeypatch):
