@@ -21,7 +21,7 @@ def test_export_data_vtp_and_csv(qtbot, window, torus_obj, tmp_path, monkeypatch
     np.testing.assert_array_equal(back.cell_data["H"], a.H)
     np.testing.assert_array_equal(back.point_data["normals"], a.normals)
     # through the menu: the file dialog returns a name without suffix and the CSV filter
-    csv_filter = [f for f in window.DATA_FILTERS if f.startswith("CSV")][0]
+    csv_filter = [f for f in window.files.DATA_FILTERS if f.startswith("CSV")][0]
     monkeypatch.setattr(QFileDialog, "getSaveFileName", staticmethod(lambda *a, **k: (str(tmp_path / "t"), csv_filter)))
     window.act_export_data.trigger()
     d = read_csv(tmp_path / "t.csv")

@@ -78,7 +78,7 @@ def test_session_roundtrip_pixel_for_pixel(qtbot, window, qsettings, torus_obj, 
     window.close()
 
     win2 = _new_window(qtbot, qsettings)
-    assert win2.open_session(path)
+    assert win2.files.open_session(path)
     qtbot.waitUntil(lambda: win2.analysis is not None and not win2.busy, timeout=60000)
     assert win2.quantity() == "K" and win2.shown_clim == (-1.5, 2.0)
     assert win2.selected_face == 321 and win2.inspector_panel.lam() == pytest.approx(lam, rel=1e-2)
@@ -100,14 +100,14 @@ def test_changed_mesh_opens_with_warning(qtbot, window, qsettings, torus_obj, tm
     with open(torus_obj, "a") as fh:
         fh.write("# edited\n")
     win2 = _new_window(qtbot, qsettings)
-    assert win2.open_session(path)
+    assert win2.files.open_session(path)
     qtbot.waitUntil(lambda: win2.analysis is not None and not win2.busy, timeout=60000)
     assert any("changed" in text and "sha256" in text for _, text in dialogs)
     assert win2.warnings and win2.source.label == "torus.obj"
     win2.close()
     os.remove(torus_obj)
     win3 = _new_window(qtbot, qsettings)
-    assert not win3.open_session(path)
+    assert not win3.files.open_session(path)
     assert "no such file" in dialogs[-1][1]
     win3.close()
 
