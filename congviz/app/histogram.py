@@ -13,7 +13,7 @@ from qtpy.QtWidgets import QSizePolicy, QWidget
 
 def cmap_colors(name: str, n: int) -> list[QColor]:
     """``n`` colours sampled from a matplotlib colour map."""
-    import matplotlib
+    import matplotlib  # here, not at the top: the window opens before matplotlib (~0.3 s) has loaded
 
     try:
         cm = matplotlib.colormaps[name]

@@ -9,7 +9,7 @@ import time
 
 from congviz.app.sources import Source
 from congviz.core.analysis import AnalysisSettings, analyze
-from congviz.scene.mesh import trace_overlay_lines
+from congviz.scene.mesh import PREVIEW_FACES, precompute_display, preview_polydata, trace_overlay_lines
 
 #: How long a freshly loaded mesh's analysis waits for the GUI to draw the bare mesh (seconds).
 FIRST_FRAME_WAIT = 3.0
@@ -54,8 +54,6 @@ def _precompute_mesh(mesh) -> None:
 
 def _preview(mesh):
     """The coarser first frame of a big mesh (:func:`congviz.scene.mesh.preview_polydata`), or ``None``."""
-    from congviz.scene.mesh import PREVIEW_FACES, preview_polydata
-
     if mesh.n_faces <= PREVIEW_FACES:
         return None
     try:
@@ -68,8 +66,6 @@ def _precompute_display(result) -> None:
     """What the GUI thread derives from a result to show it, memoised on the result, in the worker:
     the displayed curvatures (round-off set to 0), every quantity's automatic colour range and the
     summary (:func:`congviz.scene.mesh.precompute_display`)."""
-    from congviz.scene.mesh import precompute_display
-
     try:
         _precompute_mesh(result.mesh)
         precompute_display(result)

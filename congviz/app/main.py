@@ -16,6 +16,13 @@ import os
 import sys
 from pathlib import Path
 
+from congviz.core.analysis import AnalysisSettings
+from congviz.core.atomic import OutputError
+from congviz.core.io import SUPPORTED_EXTENSIONS
+
+# Qt, the window and the scene are imported inside run_app and check_args: bad arguments are
+# reported, and ``congviz --help`` answers, without loading Qt and VTK (~1 s).
+
 EXIT_OK, EXIT_USAGE = 0, 2
 #: How long ``--screenshot`` waits for the analysis before giving up (seconds).
 SCREENSHOT_TIMEOUT = float(os.environ.get("CONGVIZ_SCREENSHOT_TIMEOUT", "600"))
@@ -40,7 +47,6 @@ def parse_size(text: str) -> tuple[int, int]:
 
 def check_args(args) -> dict:
     """Validate the ``view`` arguments before any window opens; raises :class:`AppError`."""
-    from congviz.core.io import SUPPORTED_EXTENSIONS
     from congviz.scene.mesh import QUANTITIES
 
     out = {"size": parse_size(getattr(args, "size", None) or "1400x900")}
@@ -106,7 +112,6 @@ def run_app(args) -> int:
     app.setOrganizationName("congviz")
 
     from congviz.app.window import MainWindow
-    from congviz.core.analysis import AnalysisSettings
 
     screenshot = getattr(args, "screenshot", None)
     status = {"code": EXIT_OK}
@@ -171,8 +176,6 @@ def run_app(args) -> int:
             QTimer.singleShot(50, save)
 
         def save():
-            from congviz.core.atomic import OutputError
-
             if status.get("failed"):
                 return
             try:

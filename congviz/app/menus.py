@@ -10,6 +10,7 @@ from __future__ import annotations
 
 from qtpy.QtWidgets import QAction, QActionGroup, QMessageBox
 
+from congviz import __version__
 from congviz.app.sources import sample_sources
 from congviz.app.viewport import VIEWS
 from congviz.scene.mesh import QUANTITIES
@@ -103,8 +104,6 @@ def show_conventions(parent) -> None:
 
 
 def show_about(parent) -> None:
-    from congviz import __version__
-
     QMessageBox.about(parent, "About congviz",
                       f"congviz {__version__}\nDiscrete normal congruences and face curvatures of triangle "
                       "meshes (Sun, Jiang, Wallner, Pottmann).")

@@ -18,12 +18,16 @@ back to pyvistaqt's ``QtInteractor`` elsewhere (Wayland, macOS, Windows, offscre
 from __future__ import annotations
 
 import contextlib
+import importlib
 import os
 import sys
 
 import pyvista as pv
+import qtpy
+import vtkmodules.qt
 from pyvista.plotting.plotter import BasePlotter
 from pyvista.plotting.render_window_interactor import RenderWindowInteractor
+from pyvistaqt import QtInteractor
 from qtpy.QtWidgets import QApplication
 
 
@@ -73,11 +77,6 @@ def _qvtk_module():
     at import: the first of PySide6, PyQt6, PyQt5, ... already in ``sys.modules``. In a process
     where PySide6 has merely been imported (a test's ``importorskip``) while qtpy runs PyQt5, its
     widget would be a PySide6 ``QWidget`` with a PyQt5 parent: a ``TypeError``."""
-    import importlib
-
-    import qtpy
-    import vtkmodules.qt
-
     vtkmodules.qt.PyQtImpl = qtpy.API_NAME
     mod = importlib.import_module("vtkmodules.qt.QVTKRenderWindowInteractor")
     if mod.PyQtImpl != qtpy.API_NAME:  # imported earlier on another binding
@@ -167,8 +166,6 @@ def make_viewport(parent=None, native: bool | None = None):
         native = native_supported()
     if native:
         return _native_class()(parent)
-    from pyvistaqt import QtInteractor
-
     view = QtInteractor(parent, auto_update=False, off_screen=False)
     # no multisampling: on software OpenGL (llvmpipe) it multiplies the cost of every frame
     view.ren_win.SetMultiSamples(0)

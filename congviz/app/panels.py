@@ -22,6 +22,7 @@ from qtpy.QtWidgets import (
 
 from congviz.app.histogram import HistogramWidget, ResidualPlot
 from congviz.core.analysis import AnalysisError, AnalysisSettings, parse_weights
+from congviz.core.moving import WEIGHT_PRESETS
 from congviz.scene.mesh import CMAPS, QUANTITIES
 from congviz.scene.session import OFFSET_STEPS
 
@@ -41,8 +42,6 @@ QUANTITY_LABELS = {"H": "H  mean curvature", "K": "K  Gaussian curvature", "k1":
 def split_weight_preset(weights: dict) -> tuple[str, dict]:
     """``(preset, overrides)`` that reproduce ``weights``: a preset whose full expansion ``weights``
     contains, with the fewest overrides; plain overrides (not all names given) are on the paper's."""
-    from congviz.core.moving import WEIGHT_PRESETS
-
     best = ("paper", dict(weights))
     for name, w in WEIGHT_PRESETS.items():
         if set(w) - set(weights):

@@ -7,7 +7,8 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
-from congviz.core.io import SUPPORTED_EXTENSIONS
+from congviz.core import surfaces
+from congviz.core.io import SUPPORTED_EXTENSIONS, load_mesh
 from congviz.core.mesh import TriMesh
 
 
@@ -32,7 +33,6 @@ class Source:
         if self.factory is not None:
             mesh = self.factory()
             return TriMesh(mesh.vertices, mesh.faces, name=self.label), []
-        from congviz.core.io import load_mesh
 
         return load_mesh(self.path)
 
@@ -49,14 +49,12 @@ def file_source(path) -> Source:
 
 
 def _generated() -> dict[str, Callable[[], TriMesh]]:
-    from congviz.core import surfaces as s
-
     return {
-        "torus (generated)": lambda: s.torus_mesh(96, 48),
-        "sphere (generated)": lambda: s.icosphere_mesh(4),
-        "ellipsoid (generated)": lambda: s.ellipsoid_mesh(4),
-        "cylinder, open (generated)": lambda: s.cylinder_mesh(64, 32),
-        "saddle, open (generated)": lambda: s.saddle_mesh(40),
+        "torus (generated)": lambda: surfaces.torus_mesh(96, 48),
+        "sphere (generated)": lambda: surfaces.icosphere_mesh(4),
+        "ellipsoid (generated)": lambda: surfaces.ellipsoid_mesh(4),
+        "cylinder, open (generated)": lambda: surfaces.cylinder_mesh(64, 32),
+        "saddle, open (generated)": lambda: surfaces.saddle_mesh(40),
     }
 
 

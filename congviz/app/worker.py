@@ -31,14 +31,15 @@ import traceback
 from collections import OrderedDict
 from collections.abc import Callable, Hashable
 
+import numpy as np
 from qtpy.QtCore import QObject, Qt, QThread, QTimer, Signal
+
+from congviz.core.analysis import AnalysisError
+from congviz.core.io import MeshError
 
 
 def error_message(exc: BaseException) -> str:
     """A one-line, user-facing message for an exception raised by a job."""
-    from congviz.core.analysis import AnalysisError
-    from congviz.core.io import MeshError
-
     if isinstance(exc, (MeshError, AnalysisError)):
         return str(exc).splitlines()[0] if str(exc) else type(exc).__name__
     if isinstance(exc, ModuleNotFoundError) and exc.name and exc.name.startswith("congviz"):
@@ -104,7 +105,6 @@ CACHE_BYTES = 256 * 1024 * 1024
 def result_nbytes(obj, _seen=None, _depth: int = 0) -> int:
     """Bytes of the numpy arrays reachable from ``obj`` (attributes, dataclass fields, lists,
     tuples, dicts; each array counted once, views by their base), for bounding the cache."""
-    import numpy as np
 
     seen = set() if _seen is None else _seen
     if _depth > 6 or id(obj) in seen:
