@@ -13,7 +13,7 @@ from dataclasses import replace
 import numpy as np
 
 from congviz.core.analysis import AnalysisSettings, analyze
-from congviz.scene.mesh import auto_range
+from congviz.scene.mesh import auto_range, display_quantity
 
 VARIANTS = (("v1", "version 1 (Eq. 7)"), ("v2", "version 2 (Eq. 7*)"), ("jet", "jet fitting"),
             ("normal-cycles", "normal cycles"))
@@ -83,8 +83,6 @@ def compare_options(options, clim) -> list:
 
 def shared_range(analyses, q: str, symmetric: bool) -> tuple[float, float]:
     """One colour range for ``q`` over all ``analyses`` (Fig. 9: one scale for every method)."""
-    from congviz.scene.mesh import display_quantity
-
     values = [np.asarray(display_quantity(a, q), dtype=float).ravel() for a in analyses]
     values = np.concatenate(values) if values else np.zeros(0)
     return auto_range(values, symmetric=symmetric)

@@ -16,6 +16,7 @@ import numpy as np
 import pyvista as pv
 
 from congviz.core.export import FACE_SCALARS
+from congviz.scene.lines import write_vtp as write_polydata  # VTK writes to memory, then an atomic write
 from congviz.scene.mesh import mesh_polydata
 
 #: Cell arrays of :func:`analysis_to_pyvista`.
@@ -37,6 +38,4 @@ def analysis_to_pyvista(analysis) -> pv.PolyData:
 
 def write_vtp(analysis, path) -> Path:
     """Write :func:`analysis_to_pyvista` as VTK XML poly data (binary), atomically."""
-    from congviz.scene.lines import write_vtp as write_polydata  # VTK writes to memory, then an atomic write
-
     return write_polydata(analysis_to_pyvista(analysis), path)

@@ -3,8 +3,6 @@
 Usable from a notebook::
 
     import pyvista as pv
-    from congviz.core.lab import LabState
-    from congviz.scene.lab import LabScene
     pl = pv.Plotter()
     LabScene(pl).update(LabState.from_preset("v2-normal", visible=("planes_P", "trihedron", "monge_cone")))
     pl.show()
@@ -29,11 +27,13 @@ import pyvista as pv
 
 from congviz.core import focal as fc
 from congviz.core import vec
+from congviz.core.atomic import atomic_write
 from congviz.core.lab import LabState, line_uv, principal_trihedron
 from congviz.scene import focal_samplers as fs
 from congviz.scene.builders import grid_surface, polydata, polylines, triangles
 from congviz.scene.focal import normal_line_segments as normal_segments
 from congviz.scene.focal import plane_normal_lines
+from congviz.scene.render import make_plotter, write_png
 
 PREFIX = "lab:"
 COLORS = {
@@ -693,9 +693,6 @@ class LabScene:
 def render_state(state: LabState, out=None, size=(1200, 900), title: str | None = None) -> np.ndarray:
     """Render ``state`` off-screen (its camera, or :func:`default_camera`); write ``out`` (PNG,
     atomically) when given. Returns the ``H×W×3`` image."""
-    from congviz.core.atomic import atomic_write
-    from congviz.scene.render import make_plotter, write_png
-
     pl = make_plotter(size)
     try:
         LabScene(pl).update(state)

@@ -6,7 +6,10 @@ from pathlib import Path
 
 import numpy as np
 import pyvista as pv
+from vtkmodules.vtkFiltersCore import vtkAppendPolyData
+from vtkmodules.vtkIOXML import vtkXMLPolyDataWriter
 
+from congviz.core.atomic import atomic_write_encoded
 from congviz.core.lines import STOP_CODES, Polylines, TorsalLines
 
 #: Integer codes of the line kinds written as cell data ``"kind_id"`` (for colouring).
@@ -66,8 +69,6 @@ def vtp_bytes(poly: pv.PolyData) -> bytes:
     :func:`congviz.core.atomic.atomic_write_bytes` rather than a crash inside the C++ writer, and
     the writer's own result is checked.
     """
-    from vtkmodules.vtkIOXML import vtkXMLPolyDataWriter
-
     poly = pv.wrap(poly)
     w = vtkXMLPolyDataWriter()
     w.SetInputData(poly)
@@ -84,8 +85,6 @@ def vtp_bytes(poly: pv.PolyData) -> bytes:
 
 def write_vtp(poly: pv.PolyData, path) -> Path:
     """Write a ``PolyData`` as ``.vtp`` atomically (:func:`congviz.core.atomic.atomic_write_bytes`)."""
-    from congviz.core.atomic import atomic_write_encoded
-
     return atomic_write_encoded(path, lambda: vtp_bytes(poly))
 
 
@@ -102,8 +101,6 @@ def torsal_to_pyvista(torsal: TorsalLines) -> pv.PolyData:
     """The torsal lines on A and B (poly-line cells) and their developable strips (triangles) in
     one ``PolyData``: cell data ``"part"`` (:data:`TORSAL_PARTS`) tells them apart, ``"line_id"``
     links a strip to its line; the strips' other line arrays are −1 / NaN (``"kind"`` = ``"strip"``)."""
-    from vtkmodules.vtkFiltersCore import vtkAppendPolyData
-
     lines = polylines_to_pyvista(Polylines.concatenate([torsal.on_a, torsal.on_b]))
     strips = strips_to_pyvista(torsal)
     parts = []

@@ -18,7 +18,9 @@ import numpy as np
 import pyvista as pv
 
 from congviz.core.curvature import ROUNDOFF, roundoff_threshold, without_roundoff  # noqa: F401 (re-exported)
+from congviz.core.lines import default_spacing, trace_kind
 from congviz.core.mesh import TriMesh
+from congviz.scene.lines import polylines_to_pyvista
 from congviz.scene.up import UP_AXES
 
 #: Quantities shown on the faces, in menu order.
@@ -350,8 +352,6 @@ LINE_KINDS = ("principal", "asymptotic")
 
 def default_line_spacing(mesh: TriMesh) -> float:
     """:func:`congviz.core.lines.default_spacing` (bounding-box diagonal / 30)."""
-    from congviz.core.lines import default_spacing
-
     return default_spacing(mesh)
 
 
@@ -362,8 +362,6 @@ def trace_overlay_lines(analysis, kind: str, spacing: float | None = None, cance
     ``congviz lines`` for the same settings. Returns a :class:`congviz.core.lines.Polylines`. Safe
     to call off the GUI thread (no VTK).
     """
-    from congviz.core.lines import trace_kind
-
     if kind not in LINE_KINDS:
         raise ValueError(f"unknown line kind {kind!r} (choose {', '.join(LINE_KINDS)})")
     return trace_kind(analysis.mesh, display_curvatures(analysis), kind, spacing, cancel=cancel)
@@ -374,8 +372,6 @@ def lines_polydata(polylines, mesh: TriMesh | None = None, lift: float = 0.02) -
 
     The lift keeps lines drawn on the surface from z-fighting with it.
     """
-    from congviz.scene.lines import polylines_to_pyvista
-
     poly = polylines_to_pyvista(polylines)
     if mesh is not None and poly.n_points and "face" in poly.point_data:
         f = np.asarray(poly.point_data["face"], dtype=np.int64)

@@ -23,8 +23,12 @@ import os
 import sys
 from pathlib import Path
 
+import numpy as np
 import pyvista as pv
 
+from congviz.core.analysis import Analysis, analyze
+from congviz.core.atomic import atomic_write
+from congviz.core.mesh import TriMesh
 from congviz.scene.mesh import SceneOptions
 from congviz.scene.render import draw_analysis, write_png
 
@@ -34,9 +38,6 @@ DEFAULT_SIZE = (1024, 768)
 def as_analysis(result_or_path, **analysis_options):
     """An :class:`~congviz.core.analysis.Analysis` from an analysis, a ``TriMesh``, a result ``.npz``
     or a mesh file (the last two analysed with ``analysis_options``, the keywords of ``analyze``)."""
-    from congviz.core.analysis import Analysis, analyze
-    from congviz.core.mesh import TriMesh
-
     if isinstance(result_or_path, Analysis):
         if analysis_options:
             raise TypeError(f"analysis options {sorted(analysis_options)} given with a finished analysis")
@@ -136,9 +137,6 @@ def plot(result_or_path, show: str = "H", lines=None, *, plotter: pv.Plotter | N
 
 def save_image(path, img) -> Path:
     """Write an image array as a PNG through :func:`congviz.core.atomic.atomic_write`."""
-    import numpy as np
-
-    from congviz.core.atomic import atomic_write
 
     return atomic_write(path, lambda tmp: write_png(tmp, np.asarray(img)))
 

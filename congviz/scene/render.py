@@ -3,17 +3,18 @@
 Uses the app's scene code (:func:`congviz.scene.mesh.build_scene`) in an off-screen
 ``pyvista.Plotter``, so a scripted figure looks like the viewport::
 
-    from congviz.scene.render import render_analysis
     render_analysis(result, show="H", out="torus_H.png", size=(1200, 900), lines="principal")
 """
 
 from __future__ import annotations
 
+import io
 from pathlib import Path
 
 import numpy as np
 import pyvista as pv
 
+from congviz.core.atomic import atomic_write_encoded
 from congviz.scene.mesh import SURFACE_NAME, SceneOptions, add_scene, build_scene, set_camera, trace_overlay_lines
 
 
@@ -89,9 +90,7 @@ def draw_analysis(plotter: pv.Plotter, analysis, options: SceneOptions, lines=No
 
 def png_bytes(img: np.ndarray) -> bytes:
     """An ``H×W×3|4`` ``uint8`` image array encoded as PNG (in memory)."""
-    import io
-
-    import matplotlib.image as mpimg
+    import matplotlib.image as mpimg  # here: matplotlib (~0.3 s) loads with the first image written
 
     buf = io.BytesIO()
     mpimg.imsave(buf, np.ascontiguousarray(img), format="png")
@@ -100,6 +99,4 @@ def png_bytes(img: np.ndarray) -> bytes:
 
 def write_png(path, img: np.ndarray) -> Path:
     """Write an ``H×W×3|4`` image array as a PNG, atomically (the old file survives any failure)."""
-    from congviz.core.atomic import atomic_write_encoded
-
     return atomic_write_encoded(path, lambda: png_bytes(img))

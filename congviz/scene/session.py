@@ -19,9 +19,37 @@ import hashlib
 import json
 import math
 import os
+import re
+import stat
 from pathlib import Path
 
 import numpy as np
+
+from congviz.app.sources import file_source, sample_sources
+from congviz.core.analysis import CURVATURE_METHODS, PATCH_CHOICES, AnalysisError, AnalysisSettings, analyze
+from congviz.core.atomic import atomic_write_text
+from congviz.core.moving import DEFAULT_WEIGHTS, resolve_weights
+from congviz.core.normals import METHODS as NORMAL_METHODS
+from congviz.scene.compare import VARIANT_LABELS, compare_options, grid_shape, shared_range, variant_settings
+from congviz.scene.inspector import (
+    DEFAULT_DIAGNOSTICS,
+    DIAGNOSTIC_KEYS,
+    MAX_EXTENT,
+    face_report,
+    inspector_scene,
+)
+from congviz.scene.mesh import (
+    CMAPS,
+    LINE_KINDS,
+    MAX_RANGE,
+    QUANTITIES,
+    SceneOptions,
+    default_cmap,
+    is_signed,
+    offset_range,
+    trace_overlay_lines,
+)
+from congviz.scene.render import render_analysis, write_png
 
 FORMAT = "congviz-session"
 VERSION = 1
@@ -84,7 +112,6 @@ def _range(x, where: str) -> tuple[float, float]:
     lo, hi = _number(x[0], where), _number(x[1], where)
     if not hi > lo:
         raise SessionError(f"{where}: high must be above low, got {x!r}")
-    from congviz.scene.mesh import MAX_RANGE
 
     if not hi - lo <= MAX_RANGE:
         raise SessionError(f"{where}: the range is wider than {MAX_RANGE:g}, got {x!r}")
@@ -132,13 +159,6 @@ def session_schema() -> dict:
     ``settings`` (its values are checked by ``AnalysisSettings`` itself). Cross-field rules
     (a range's high above its low, the camera's eye off its focal point, the face index within the
     mesh) are checked by :func:`check_session` and when the mesh is known."""
-    from congviz.core.analysis import CURVATURE_METHODS, PATCH_CHOICES, AnalysisSettings
-    from congviz.core.moving import DEFAULT_WEIGHTS
-    from congviz.core.normals import METHODS as NORMAL_METHODS
-    from congviz.scene.compare import VARIANT_LABELS
-    from congviz.scene.inspector import DIAGNOSTIC_KEYS, MAX_EXTENT
-    from congviz.scene.mesh import CMAPS, LINE_KINDS, QUANTITIES
-
     vec3 = {"type": "array", "items": _num(), "minItems": 3, "maxItems": 3}
     rng = {"type": "array", "items": _num(), "minItems": 2, "maxItems": 2}
     path = {"type": "string", "maxLength": 4096}
@@ -210,7 +230,7 @@ _VALIDATOR = None
 def _validator():
     global _VALIDATOR
     if _VALIDATOR is None:
-        from jsonschema import Draft202012Validator
+        from jsonschema import Draft202012Validator  # here: loaded (~0.2 s) only when a session is checked
 
         schema = session_schema()
         Draft202012Validator.check_schema(schema)
@@ -270,7 +290,6 @@ def validate_schema(d) -> None:
 
 def json_depth(text: str) -> int:
     """The nesting depth of the arrays and objects of a JSON text, without parsing it (vectorised)."""
-    import re
 
     stripped = re.sub(r'"(?:[^"\\]|\\.)*"', "", text)
     b = np.frombuffer(stripped.encode("utf-8", "replace"), dtype=np.uint8)
@@ -333,11 +352,6 @@ def file_sha256(path) -> str:
 
 def check_session(d) -> dict:
     """Validate a parsed session; returns a normalised copy (raises :class:`SessionError`)."""
-    from congviz.core.analysis import AnalysisError, AnalysisSettings
-    from congviz.scene.compare import VARIANT_LABELS
-    from congviz.scene.inspector import DIAGNOSTIC_KEYS
-    from congviz.scene.mesh import CMAPS, LINE_KINDS, QUANTITIES
-
     d = _dict(d, "session")
     if d.get("format") != FORMAT:
         raise SessionError(f"not a congviz session (format {_short(d.get('format'))}, expected {FORMAT!r})")
@@ -373,8 +387,6 @@ def check_session(d) -> dict:
     w = _dict(s.get("weights", {}), "settings.weights")
     clean["weights"] = {_str(k, "settings.weights"): _number(v, f"settings.weights.{k}") for k, v in w.items()}
     try:
-        from congviz.core.moving import resolve_weights
-
         resolve_weights(clean["weights"])
         out["settings"] = AnalysisSettings.from_dict(clean)
     except (AnalysisError, ValueError) as exc:
@@ -451,7 +463,6 @@ def read_session(path) -> dict:
     or a device cannot hang it), UTF-8, JSON nested at most :data:`MAX_DEPTH` deep. Then
     :func:`validate_schema` and :func:`check_session`: nothing is applied before all of it passed.
     """
-    import stat
 
     p = Path(path)
     try:
@@ -498,8 +509,6 @@ def to_json(data: dict) -> dict:
 
 def write_session(data: dict, path) -> Path:
     """Write a validated session as JSON, atomically (raises :class:`~congviz.core.atomic.OutputError`)."""
-    from congviz.core.atomic import atomic_write_text
-
     return atomic_write_text(path, json.dumps(to_json(data), indent=2) + "\n")
 
 
@@ -517,8 +526,6 @@ def mesh_entry(source, session_path) -> dict:
 
 def resolve_source(data: dict, session_path=None):
     """The session's mesh as a :class:`~congviz.app.sources.Source` and warnings (hash mismatch)."""
-    from congviz.app.sources import file_source, sample_sources
-
     m = data["mesh"]
     if "sample" in m:
         for s in sample_sources():
@@ -543,8 +550,6 @@ def resolve_source(data: dict, session_path=None):
 # ----------------------------------------------------------------------------- headless
 def scene_options(data: dict, analysis):
     """The :class:`~congviz.scene.mesh.SceneOptions` of a session for ``analysis`` (resolved)."""
-    from congviz.scene.mesh import SceneOptions, default_cmap, is_signed, offset_range
-
     q = data["quantity"]
     clim = data["locked_ranges"].get(q) or data["user_ranges"].get(q)
     o = data["overlays"]
@@ -559,8 +564,6 @@ def render_view(analysis, options, lines, extra: dict, camera: dict | None, size
                 transparent: bool = False, surface_opacity: float = 1.0):
     """Off-screen render (:func:`congviz.scene.render.render_analysis`) of an analysis with extra
     objects (the inspector's) and a camera state; writes the PNG ``out`` when given; returns the image."""
-    from congviz.scene.render import render_analysis
-
     return render_analysis(analysis, options.show, out, size, camera=camera or "iso", lines=lines, options=options,
                            transparent=transparent, extra=extra, surface_opacity=surface_opacity)
 
@@ -576,8 +579,6 @@ def render_session(path, out, size=None) -> list[str]:
     :class:`congviz.core.io.MeshError` / :class:`congviz.core.analysis.AnalysisError` for a bad mesh.
     For ``congviz render --session FILE --out FILE.png``.
     """
-    from congviz.core.analysis import analyze
-
     data = read_session(path)
     source, warnings = resolve_source(data, path)
     mesh, load_warnings = source.load()
@@ -587,8 +588,6 @@ def render_session(path, out, size=None) -> list[str]:
     if ins["face"] is not None and ins["face"] >= mesh.n_faces:
         raise SessionError(f"inspector.face: {ins['face']} out of range (the mesh has {mesh.n_faces} faces)")
     if data["compare"]["enabled"]:
-        from congviz.scene.compare import grid_shape
-
         cols, rows = grid_shape(len(data["compare"]["variants"]))
         tile = data["viewport_size"] or (600, 450)  # the app saves one compare view's size
         _render_compare(data, mesh, analysis, tuple(size or (tile[0] * cols, tile[1] * rows)), out)
@@ -603,9 +602,6 @@ def render_session(path, out, size=None) -> list[str]:
 
 def _view_objects(data: dict, analysis) -> tuple:
     """A session view's traced lines (or None) and inspector objects (a dict) for ``analysis``."""
-    from congviz.scene.inspector import DEFAULT_DIAGNOSTICS, face_report, inspector_scene
-    from congviz.scene.mesh import trace_overlay_lines
-
     kind = data["overlays"]["lines"]
     lines = None
     if kind:
@@ -625,10 +621,6 @@ def _view_objects(data: dict, analysis) -> tuple:
 
 def _render_compare(data: dict, mesh, analysis, size, out) -> np.ndarray:
     """The compare views of a session, tiled like the app's (:func:`congviz.app.compare.grid_shape`)."""
-    from congviz.core.analysis import analyze
-    from congviz.scene.compare import VARIANT_LABELS, compare_options, grid_shape, shared_range, variant_settings
-    from congviz.scene.render import render_analysis, write_png
-
     variants = data["compare"]["variants"]
     base = data["settings"]
     analyses = [analysis if variant_settings(base, v) == base else analyze(mesh, variant_settings(base, v))
