@@ -16,6 +16,7 @@ import numpy as np
 from congviz.core.mesh import vertex_face_matrix_of
 from congviz.core.normality import face_normality_residuals
 from congviz.core.signatures import mesh_first
+from congviz.core.vec import cross
 
 _EPS = 1e-300
 
@@ -68,18 +69,6 @@ class FaceCurvatures:
         return {f.name: getattr(self, f.name) for f in fields(self) if f.name != "version"}
 
 
-def _cross(x: np.ndarray, y: np.ndarray) -> np.ndarray:
-    """Row-wise cross products of two ``N×3`` arrays, component by component (``np.cross`` moves
-    axes and copies: ~2× slower on the face arrays)."""
-    out = np.empty(np.broadcast_shapes(x.shape, y.shape))
-    x0, x1, x2 = x[..., 0], x[..., 1], x[..., 2]
-    y0, y1, y2 = y[..., 0], y[..., 1], y[..., 2]
-    np.subtract(x1 * y2, x2 * y1, out=out[..., 0])
-    np.subtract(x2 * y0, x0 * y2, out=out[..., 1])
-    np.subtract(x0 * y1, x1 * y0, out=out[..., 2])
-    return out
-
-
 def _dot(x: np.ndarray, y: np.ndarray) -> np.ndarray:
     return np.einsum("ij,ij->i", x, y)
 
@@ -107,7 +96,7 @@ def beta_angles(vertices: np.ndarray, faces: np.ndarray, normals: np.ndarray) ->
     """Angle β (degrees) between the congruence line at the barycenter and the face normal (Fig. 5, 8)."""
     vertices, faces = np.asarray(vertices, dtype=np.float64), np.asarray(faces, dtype=np.int64)
     a0 = vertices[faces[:, 0]]
-    fn = _cross(vertices[faces[:, 1]] - a0, vertices[faces[:, 2]] - a0)
+    fn = cross(vertices[faces[:, 1]] - a0, vertices[faces[:, 2]] - a0)
     return _beta_degrees(fn, _corner_sum(np.asarray(normals, dtype=np.float64), faces))
 
 

@@ -1,5 +1,6 @@
-"""Small batched 3-vector helpers shared by the face geometry (:mod:`congviz.core.focal`) and its
-drawings (:mod:`congviz.scene.focal_samplers`, :mod:`congviz.scene.lab`).
+"""Small batched 3-vector helpers shared by the face geometry (:mod:`congviz.core.focal`), the face
+curvatures (:mod:`congviz.core.curvature`) and the drawings (:mod:`congviz.scene.focal_samplers`,
+:mod:`congviz.scene.lab`).
 
 Every function works over the last axis and broadcasts over leading ones, so one call serves one
 face and all faces. They compute what numpy's ``np.cross`` / ``np.linalg.norm`` compute (the same
@@ -24,7 +25,8 @@ def dot(x, y):
 
 def cross(x, y):
     """``x × y`` over the last axis (3-vectors, broadcast): the same products and differences as
-    ``np.cross`` (bit-identical results) in ~3 µs instead of ~15 µs for a single pair."""
+    ``np.cross`` (bit-identical results), without its axis moves and copies: ~3 µs instead of ~15 µs
+    for a single pair, about half the time on the face arrays of Eq. 13."""
     x = np.asarray(x, dtype=float)
     y = np.asarray(y, dtype=float)
     if x.ndim == 1 and y.ndim == 1:
