@@ -24,11 +24,9 @@ from pathlib import Path
 
 from qtpy.QtCore import QSettings, Qt, QTimer, Signal
 from qtpy.QtWidgets import (
-    QDockWidget,
     QFileDialog,
     QMainWindow,
     QMessageBox,
-    QScrollArea,
     QStackedWidget,
 )
 
@@ -43,6 +41,7 @@ from congviz.app.lab import open_lab as open_lab_window
 from congviz.app.line_overlay import LineOverlay
 from congviz.app.menus import build_menus
 from congviz.app.panels import DisplayPanel, OverlayPanel, SettingsPanel
+from congviz.app.qtutil import add_dock
 from congviz.app.settings import SettingsStore, WindowPreferences, default_settings_path
 from congviz.app.sources import Source, default_sample, file_source
 from congviz.app.state import WindowState
@@ -143,23 +142,12 @@ class MainWindow(QMainWindow):
         self.display_panel = DisplayPanel()
         self.overlay_panel = OverlayPanel()
         self.inspector_panel = InspectorPanel()
-        self.docks = []
-        for title, panel, area in (("Analysis", self.settings_panel, Qt.DockWidgetArea.LeftDockWidgetArea),
-                                   ("Display", self.display_panel, Qt.DockWidgetArea.RightDockWidgetArea),
-                                   ("Overlays", self.overlay_panel, Qt.DockWidgetArea.RightDockWidgetArea),
-                                   ("Inspector", self.inspector_panel, Qt.DockWidgetArea.LeftDockWidgetArea)):
-            dock = QDockWidget(title, self)
-            dock.setObjectName(f"dock_{title}")
-            scroll = QScrollArea()
-            scroll.setWidget(panel)
-            scroll.setWidgetResizable(True)
-            scroll.setFrameShape(QScrollArea.Shape.NoFrame)
-            dock.setWidget(scroll)
-            dock.setFeatures(QDockWidget.DockWidgetFeature.DockWidgetMovable
-                             | QDockWidget.DockWidgetFeature.DockWidgetFloatable
-                             | QDockWidget.DockWidgetFeature.DockWidgetClosable)
-            self.addDockWidget(area, dock)
-            self.docks.append(dock)
+        left, right = Qt.DockWidgetArea.LeftDockWidgetArea, Qt.DockWidgetArea.RightDockWidgetArea
+        self.docks = [add_dock(self, title, panel, area)
+                      for title, panel, area in (("Analysis", self.settings_panel, left),
+                                                 ("Display", self.display_panel, right),
+                                                 ("Overlays", self.overlay_panel, right),
+                                                 ("Inspector", self.inspector_panel, left))]
         self.inspector_dock = self.docks[-1]
         self.tabifyDockWidget(self.docks[0], self.inspector_dock)
         self.docks[0].raise_()
