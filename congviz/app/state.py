@@ -29,8 +29,6 @@ class WindowState:
         self.report = None
         #: source key of the mesh on screen
         self.shown_key = None
-        #: a new mesh is opening (loaded or not), its analysis not yet shown
-        self.new_mesh_pending = False
         #: (analysis, source, source key) last shown: restored when a run fails or is cancelled
         self.last = None
         #: a session being opened, finished once its analysis is on screen (its data and source key)
@@ -45,7 +43,6 @@ class WindowState:
         if self.pending_session is not None and self.pending_session["source_key"] != source.key:
             self.pending_session = None  # another mesh was opened before the session's was shown
         self.source = source
-        self.new_mesh_pending = True
 
     def remember_mesh(self, key, mesh, warnings) -> bool:
         """Keep a loaded mesh for re-runs; ``True`` if it was not kept already."""
@@ -70,7 +67,6 @@ class WindowState:
         one shown (the camera is reset and the selection cleared)."""
         other_mesh = source_key != self.shown_key
         self.shown_key = source_key
-        self.new_mesh_pending = False
         if self.analysis is not analysis:
             self.lines = None
         self.analysis = analysis

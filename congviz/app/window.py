@@ -386,7 +386,6 @@ class MainWindow(QMainWindow):
         return text
 
     def _job_failed(self, key, message) -> None:
-        self.state.new_mesh_pending = False
         self.state.pending_session = None
         self._restore_last()
         self.settings_panel.status.setText(f"failed: {message}")
