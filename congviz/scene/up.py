@@ -22,8 +22,8 @@ FORMAT_UP = {".stl": "z"}
 DECLARING_FORMATS = (".obj", ".off", ".ply")
 HEADER_BYTES = 4096
 #: One line of the rule, for the UI and the CLI's help.
-UP_RULE = ("+Y up (OBJ, PLY, OFF, glTF), +Z up for STL, unless the file declares its axis in a header "
-           "comment ('# up: z')")
+UP_RULE = ("+Y up for OBJ, PLY, OFF and glTF, +Z up for STL, unless the file declares its axis in a "
+           "header comment ('# up: z')")
 
 _DECLARATION = re.compile(rb"^\s*(?:#|comment\b)[^\n]*?\bup\s*[:=]\s*\+?([xyz])\b", re.MULTILINE | re.IGNORECASE)
 
