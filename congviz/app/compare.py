@@ -314,7 +314,8 @@ class CompareController:
             if hit is not None:
                 known[s] = hit
         self.page.status.setText("computing…")
-        self.jobs.submit(self._key(), compare_job(win.source, base, variants, win.cached_mesh(win.source.key), known))
+        mesh = win.state.cached_mesh(win.source.key)
+        self.jobs.submit(self._key(), compare_job(win.source, base, variants, mesh, known))
 
     def _progress(self, key, payload) -> None:
         if self.page is not None and isinstance(payload, tuple) and payload and payload[0] == "variant":

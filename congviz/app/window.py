@@ -453,12 +453,6 @@ class MainWindow(QMainWindow):
         if not self.busy:
             self.idle.emit()
 
-    # ================================================================== lines (line_overlay)
-    def result_key(self) -> tuple | None:
-        """``(source key, settings)`` of the analysis on screen (:meth:`WindowState.result_key
-        <congviz.app.state.WindowState.result_key>`)."""
-        return self.state.result_key()
-
     # ================================================================== display
     def quantity(self) -> str:
         return self.display_panel.current_quantity()
@@ -684,10 +678,6 @@ class MainWindow(QMainWindow):
             return
         if on != self.compare.enabled:
             self.compare.set_enabled(on, self.camera.state())
-
-    def cached_mesh(self, key):
-        """``(TriMesh, loader warnings)`` of a recently loaded mesh source key, or ``None``."""
-        return self.state.cached_mesh(key)
 
     # ================================================================== sessions (File ▸ sessions: file_actions)
     def defer_session(self, data: dict | None, source_key=None) -> None:

@@ -77,7 +77,7 @@ def test_line_cache_is_keyed_by_source_settings_kind_spacing(qtbot, window, toru
     window.open_path(torus_obj)
     qtbot.waitUntil(lambda: window.lines is not None and not window.busy, timeout=120000)
     first = window.lines
-    key = window.result_key()
+    key = window.state.result_key()
     spacing = round(window.line_overlay.spacing(), 12)
     assert key == (window.source.key, window.analysis.settings)
     assert window.line_jobs.cached((*key, "principal", spacing)) is first
