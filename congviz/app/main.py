@@ -16,6 +16,13 @@ import os
 import sys
 from pathlib import Path
 
+from congviz.core.analysis import AnalysisSettings
+from congviz.core.atomic import OutputError
+from congviz.core.io import SUPPORTED_EXTENSIONS
+
+# Qt, the window and the scene are imported inside run_app and check_args: bad arguments are
+# reported, and ``congviz --help`` answers, without loading Qt and VTK (~1 s).
+
 EXIT_OK, EXIT_USAGE = 0, 2
 #: How long ``--screenshot`` waits for the analysis before giving up (seconds).
 SCREENSHOT_TIMEOUT = float(os.environ.get("CONGVIZ_SCREENSHOT_TIMEOUT", "600"))
@@ -40,7 +47,6 @@ def parse_size(text: str) -> tuple[int, int]:
 
 def check_args(args) -> dict:
     """Validate the ``view`` arguments before any window opens; raises :class:`AppError`."""
-    from congviz.core.io import SUPPORTED_EXTENSIONS
     from congviz.scene.mesh import QUANTITIES
 
     out = {"size": parse_size(getattr(args, "size", None) or "1400x900")}
@@ -106,7 +112,6 @@ def run_app(args) -> int:
     app.setOrganizationName("congviz")
 
     from congviz.app.window import MainWindow
-    from congviz.core.analysis import AnalysisSettings
 
     screenshot = getattr(args, "screenshot", None)
     status = {"code": EXIT_OK}
@@ -133,7 +138,7 @@ def run_app(args) -> int:
                                                             "normality": normality}))
     up = getattr(args, "up", None)
     if up:
-        win.set_up_axis(up)
+        win.forced_up = up  # every mesh of this run opens with it, the file's own axis aside
     session = getattr(args, "session", None)
     if not session:
         win.set_quantity(opts["show"])
@@ -171,12 +176,10 @@ def run_app(args) -> int:
             QTimer.singleShot(50, save)
 
         def save():
-            from congviz.core.atomic import OutputError
-
             if status.get("failed"):
                 return
             try:
-                win.save_window_screenshot(screenshot)
+                win.files.save_window_screenshot(screenshot)
             except OutputError as exc:
                 failed(str(exc))
                 return
@@ -193,7 +196,7 @@ def run_app(args) -> int:
     win.show()
     try:
         if session:
-            win.open_session(session)
+            win.files.open_session(session)
         elif getattr(args, "mesh", None):
             win.open_path(args.mesh)
         else:

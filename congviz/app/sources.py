@@ -7,7 +7,8 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
-from congviz.core.io import SUPPORTED_EXTENSIONS
+from congviz.core import surfaces
+from congviz.core.io import SUPPORTED_EXTENSIONS, load_mesh
 from congviz.core.mesh import TriMesh
 
 
@@ -16,20 +17,22 @@ class Source:
     """A mesh to open: a file (``path``) or a generated sample (``factory``).
 
     ``key`` identifies the mesh content for the result cache (a file's key includes its
-    modification time and size, so an edited file is analysed again).
+    modification time and size, so an edited file is analysed again). ``up``: the axis the mesh is
+    shown with, when it is the source's own (the generated surfaces are built around +Z); ``None``:
+    the file's (:func:`congviz.scene.up.up_axis_for`).
     """
 
     key: tuple
     label: str
     path: str | None = None
     factory: Callable[[], TriMesh] | None = None
+    up: str | None = None
 
     def load(self) -> tuple[TriMesh, list[str]]:
         """The mesh and the loader's warnings (runs in the worker thread)."""
         if self.factory is not None:
             mesh = self.factory()
             return TriMesh(mesh.vertices, mesh.faces, name=self.label), []
-        from congviz.core.io import load_mesh
 
         return load_mesh(self.path)
 
@@ -46,14 +49,12 @@ def file_source(path) -> Source:
 
 
 def _generated() -> dict[str, Callable[[], TriMesh]]:
-    from congviz.core import surfaces as s
-
     return {
-        "torus (generated)": lambda: s.torus_mesh(96, 48),
-        "sphere (generated)": lambda: s.icosphere_mesh(4),
-        "ellipsoid (generated)": lambda: s.ellipsoid_mesh(4),
-        "cylinder, open (generated)": lambda: s.cylinder_mesh(64, 32),
-        "saddle, open (generated)": lambda: s.saddle_mesh(40),
+        "torus (generated)": lambda: surfaces.torus_mesh(96, 48),
+        "sphere (generated)": lambda: surfaces.icosphere_mesh(4),
+        "ellipsoid (generated)": lambda: surfaces.ellipsoid_mesh(4),
+        "cylinder, open (generated)": lambda: surfaces.cylinder_mesh(64, 32),
+        "saddle, open (generated)": lambda: surfaces.saddle_mesh(40),
     }
 
 
@@ -77,7 +78,7 @@ def sample_sources() -> list[Source]:
                 seen.add(p.name)
                 out.append(file_source(p))
     for label, factory in _generated().items():
-        out.append(Source(key=("sample", label), label=label, factory=factory))
+        out.append(Source(key=("sample", label), label=label, factory=factory, up="z"))
     return out
 
 

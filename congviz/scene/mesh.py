@@ -19,8 +19,11 @@ import pyvista as pv
 
 from congviz.core.curvature import ROUNDOFF, roundoff_threshold, without_roundoff  # noqa: F401 (re-exported)
 from congviz.core.export import AT_CHOICES as _AT_CHOICES
+from congviz.core.lines import default_spacing, trace_kind
 from congviz.core.mesh import TriMesh
 from congviz.core.result import QUANTITIES  # noqa: F401  (the face quantities, in menu order)
+from congviz.scene.lines import polylines_to_pyvista
+from congviz.scene.up import UP_AXES
 
 #: Quantities with a meaningful sign: shown with a diverging map and a range symmetric about 0.
 SIGNED = frozenset({"H", "K", "k1", "k2", "residual"})
@@ -380,8 +383,6 @@ LINE_KINDS = ("principal", "asymptotic")
 
 def default_line_spacing(mesh: TriMesh) -> float:
     """:func:`congviz.core.lines.default_spacing` (bounding-box diagonal / 30)."""
-    from congviz.core.lines import default_spacing
-
     return default_spacing(mesh)
 
 
@@ -392,8 +393,6 @@ def trace_overlay_lines(analysis, kind: str, spacing: float | None = None, cance
     ``congviz lines`` for the same settings. Returns a :class:`congviz.core.lines.Polylines`. Safe
     to call off the GUI thread (no VTK).
     """
-    from congviz.core.lines import trace_kind
-
     if kind not in LINE_KINDS:
         raise ValueError(f"unknown line kind {kind!r} (choose {', '.join(LINE_KINDS)})")
     return trace_kind(analysis.mesh, display_curvatures(analysis), kind, spacing, cancel=cancel)
@@ -404,8 +403,6 @@ def lines_polydata(polylines, mesh: TriMesh | None = None, lift: float = 0.02) -
 
     The lift keeps lines drawn on the surface from z-fighting with it.
     """
-    from congviz.scene.lines import polylines_to_pyvista
-
     poly = polylines_to_pyvista(polylines)
     if mesh is not None and poly.n_points and "face" in poly.point_data:
         f = np.asarray(poly.point_data["face"], dtype=np.int64)
@@ -520,8 +517,6 @@ def add_scene(plotter: pv.Plotter, scene: dict) -> dict:
     return actors
 
 
-#: Up axes of the isometric view: scans usually have +Y up (the Stanford bunny), our samples +Z.
-UP_AXES = {"z": (0.0, 0.0, 1.0), "y": (0.0, 1.0, 0.0), "x": (1.0, 0.0, 0.0)}
 
 
 def set_camera(plotter: pv.Plotter, camera=None, render: bool = True, up: str = "z") -> None:

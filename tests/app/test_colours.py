@@ -79,8 +79,8 @@ def test_line_cache_is_keyed_by_source_settings_kind_spacing(qtbot, window, toru
     window.open_path(torus_obj)
     qtbot.waitUntil(lambda: window.lines is not None and not window.busy, timeout=120000)
     first = window.lines
-    key = window.result_key()
-    spacing = round(window.lines_spacing(), 12)
+    key = window.state.result_key()
+    spacing = round(window.line_overlay.spacing(), 12)
     assert key == (window.source.key, window.analysis.settings)
     assert window.line_jobs.cached((*key, "principal", spacing)) is first
     s = window.current_settings()
@@ -101,12 +101,12 @@ def test_errors_go_to_the_handler_given_to_the_window(qtbot, qsettings, dialogs)
     win = MainWindow(qsettings=qsettings, persist=False, error_handler=errors.append,
                      warning_handler=warnings.append)
     qtbot.addWidget(win)
-    win.export_lines("x.vtp")  # nothing to export
+    win.files.export_lines("x.vtp")  # nothing to export
     win.report_warning("mesh changed")
     assert errors == ["no lines to export"] and win.errors == errors
     assert warnings == ["mesh changed"] and dialogs == []  # no message box
     win.set_error_handler(None)
-    win.save_results("x.npz")
+    win.files.save_results("x.npz")
     assert dialogs and "nothing to save" in dialogs[-1][1]
     win.close()
 
@@ -133,11 +133,11 @@ def test_reading_the_camera_does_not_move_it(qtbot, window, torus_obj):
     assert window.select_face(10)
     cam = window.viewport.plotter.renderer.GetActiveCamera()
     before = cam.GetPosition()
-    state = window.camera_state()
+    state = window.camera.state()
     assert cam.GetPosition() == before and np.allclose(state["position"], before)
     window.set_compare_variants(("v2", "jet"))
     window.set_compare_mode(True)
     qtbot.waitUntil(lambda: window.compare_result is not None and not window.busy, timeout=120000)
-    assert np.allclose(window.camera_state()["position"], before)  # the compare views look from the same place
+    assert np.allclose(window.camera.state()["position"], before)  # the compare views look from the same place
     window.set_compare_mode(False)
     assert np.allclose(window.viewport.camera_state()["position"], before)

@@ -105,7 +105,7 @@ def test_compare_linked_views(qtbot, window, torus_obj):
     assert not page.chooser.boxes["v1"].isEnabled()  # at least two views
 
     # back to the single view, with the compare camera
-    cam = window.camera_state()
+    cam = window.camera.state()
     window.set_compare_mode(False)
     assert not window.compare_mode
     assert np.allclose(window.viewport.camera_state()["position"], cam["position"])
@@ -152,7 +152,7 @@ def test_compare_session_renders_tiled(qtbot, window, torus_obj, tmp_path):
     window.act_compare.trigger()
     qtbot.waitUntil(lambda: bool(shown) and not window.busy, timeout=60000)
     path = tmp_path / "cmp.congviz.json"
-    assert window.save_session(path)
+    assert window.files.save_session(path)
     assert read_session(path)["compare"] == {"enabled": True, "variants": ["v1", "v2", "jet"]}
     out = tmp_path / "cmp.png"
     assert render_session(path, out, size=(900, 300)) == []

@@ -54,7 +54,7 @@ def test_session_roundtrip_pixel_for_pixel(qtbot, window, qsettings, torus_obj, 
 
     cam = _prepare(qtbot, window, torus_obj)
     path = tmp_path / "fig.congviz.json"
-    assert window.save_session(path)
+    assert window.files.save_session(path)
     img1 = window.viewport.screenshot()
     lam = window.inspector_panel.lam()
 
@@ -70,7 +70,7 @@ def test_session_roundtrip_pixel_for_pixel(qtbot, window, qsettings, torus_obj, 
     out = tmp_path / "headless.png"
     assert render_session(path, out, size=(500, 400)) == []
     exported = tmp_path / "export.png"
-    assert window.export_screenshot(exported, size=(500, 400))
+    assert window.files.export_screenshot(exported, size=(500, 400))
     import matplotlib.image as mpimg
 
     h = (mpimg.imread(out)[..., :3] * 255).round().astype(np.uint8)
@@ -79,7 +79,7 @@ def test_session_roundtrip_pixel_for_pixel(qtbot, window, qsettings, torus_obj, 
     window.close()
 
     win2 = _new_window(qtbot, qsettings)
-    assert win2.open_session(path)
+    assert win2.files.open_session(path)
     qtbot.waitUntil(lambda: win2.analysis is not None and not win2.busy, timeout=60000)
     assert win2.quantity() == "K" and win2.shown_clim == (-1.5, 2.0)
     assert win2.selected_face == 321 and win2.inspector_panel.lam() == pytest.approx(lam, rel=1e-2)
@@ -97,19 +97,19 @@ def test_changed_mesh_opens_with_warning(qtbot, window, qsettings, torus_obj, tm
     window.open_path(torus_obj)
     wait_analysis(qtbot, window)
     path = tmp_path / "s.json"
-    assert window.save_session(path)
+    assert window.files.save_session(path)
     window.close()
     with open(torus_obj, "a") as fh:
         fh.write("# edited\n")
     win2 = _new_window(qtbot, qsettings)
-    assert win2.open_session(path)
+    assert win2.files.open_session(path)
     qtbot.waitUntil(lambda: win2.analysis is not None and not win2.busy, timeout=60000)
     assert any("changed" in text and "sha256" in text for _, text in dialogs)
     assert win2.warnings and win2.source.label == "torus.obj"
     win2.close()
     os.remove(torus_obj)
     win3 = _new_window(qtbot, qsettings)
-    assert not win3.open_session(path)
+    assert not win3.files.open_session(path)
     assert "no such file" in dialogs[-1][1]
     win3.close()
 
@@ -188,7 +188,7 @@ def test_camera_copy_paste_and_export_lines(qtbot, window, torus_obj, tmp_path, 
 
     window.open_path(torus_obj)
     wait_analysis(qtbot, window)
-    text = window.copy_camera()
+    text = window.camera.copy()
     from qtpy.QtWidgets import QApplication
 
     assert QApplication.clipboard().text() == text
@@ -196,14 +196,14 @@ def test_camera_copy_paste_and_export_lines(qtbot, window, torus_obj, tmp_path, 
     assert np.allclose(camera_from_text(text)["position"], before["position"])
     window.viewport.view("xy")
     assert not np.allclose(window.viewport.camera_state()["position"], before["position"])
-    assert window.paste_camera()
+    assert window.camera.paste()
     assert np.allclose(window.viewport.camera_state()["position"], before["position"])
-    assert not window.paste_camera("print('hello')")
+    assert not window.camera.paste("print('hello')")
     assert "camera" in dialogs[-1][1]
 
     window.overlay_panel.set_lines_kind("principal")
     qtbot.waitUntil(lambda: window.lines is not None and not window.busy, timeout=60000)
-    assert window.export_lines(tmp_path / "lines.vtp")
+    assert window.files.export_lines(tmp_path / "lines.vtp")
     import pyvista as pv
 
     back = pv.read(tmp_path / "lines.vtp")
@@ -218,7 +218,7 @@ def test_view_session_cli(tmp_path, qtbot, window, torus_obj):
     wait_analysis(qtbot, window)
     assert window.select_face(5)
     path = tmp_path / "s.json"
-    assert window.save_session(path)
+    assert window.files.save_session(path)
     out = tmp_path / "s.png"
     r = subprocess.run([sys.executable, "-m", "congviz", "view", "--session", str(path), "--screenshot", str(out)],
                        capture_output=True, text=True, timeout=120)

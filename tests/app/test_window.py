@@ -28,9 +28,9 @@ def test_open_run_and_status(qtbot, window, sphere_obj, dialogs):
     assert a.mesh.n_faces == 1280
     # paper's sign: outward normals, sphere of radius 2 has H = -1/2
     assert np.nanmedian(a.H) == pytest.approx(-0.5, rel=1e-2)
-    assert "1280 faces" in window.status_mesh.text()
-    assert "2χ−b = 4" in window.status_dof.text()  # sphere: χ = 2, b = 0
-    assert "c = " in window.status_res.text() and "last run" in window.status_time.text()
+    assert "1280 faces" in window.status.mesh.text()
+    assert "2χ−b = 4" in window.status.dof.text()  # sphere: χ = 2, b = 0
+    assert "c = " in window.status.res.text() and "last run" in window.status.time.text()
     assert window.viewport.plotter.actors.get("surface") is not None
     assert window.first_frame_seconds is not None and window.first_frame_seconds < 10
     assert "sphere H = -1/R" in window.display_panel.legend.text()
@@ -100,29 +100,29 @@ def test_overlays_and_export(qtbot, window, torus_obj, tmp_path):
     assert window.viewport.visible("edges") and window.viewport.plotter.actors["edges"] is edges_actor
 
     out = tmp_path / "shot.png"
-    assert window.export_screenshot(out, size=(640, 480))
+    assert window.files.export_screenshot(out, size=(640, 480))
     from qtpy.QtGui import QImage
 
     img = QImage(str(out))
     assert (img.width(), img.height()) == (640, 480)
     assert _png_colors(out) > 200
     out2 = tmp_path / "shot_t.png"
-    assert window.export_screenshot(out2, size=(320, 240), transparent=True)
+    assert window.files.export_screenshot(out2, size=(320, 240), transparent=True)
     assert QImage(str(out2)).hasAlphaChannel()
     whole = tmp_path / "window.png"
-    assert window.save_window_screenshot(whole)
+    assert window.files.save_window_screenshot(whole)
     assert _png_colors(whole) > 200
 
 
 def test_save_results(qtbot, window, torus_obj, tmp_path):
     window.open_path(torus_obj)
     wait_analysis(qtbot, window)
-    assert window.save_results(tmp_path / "r.npz")
+    assert window.files.save_results(tmp_path / "r.npz")
     from congviz.core.analysis import Analysis
 
     back = Analysis.load(tmp_path / "r.npz")
     assert back.mesh.n_faces == window.analysis.mesh.n_faces
-    assert window.save_results(tmp_path / "r.ply")
+    assert window.files.save_results(tmp_path / "r.ply")
 
 
 def test_error_dialog_keeps_previous_result(qtbot, window, torus_obj, tmp_path, dialogs):
@@ -225,7 +225,7 @@ def test_settings_persist(qtbot, qsettings, dialogs, torus_obj):
     assert win2.quantity() == "K"
     assert win2.overlay_panel.edges.isChecked()
     assert win2.current_settings().normals == "angle"
-    assert win2._recent()[0].endswith("torus.obj")
+    assert win2.prefs.recent()[0].endswith("torus.obj")
     win2.open_initial()
     assert win2.source.label == "torus.obj"
     win2.close()
@@ -377,25 +377,73 @@ def test_moving_vertices_with_a_weight_preset(qtbot, window, tmp_path):
     assert window.current_settings() == s
 
 
-@pytest.mark.slow
-def test_up_axis_menu(qtbot, qsettings, dialogs, sphere_obj):
-    """View ▸ Up axis: the isometric view turns the chosen axis up, and the choice is remembered."""
-    from congviz.app.window import MainWindow
+def _view_up(win) -> np.ndarray:
+    return np.array(win.viewport.camera_state()["view_up"])
 
+
+@pytest.mark.slow
+def test_up_axis_from_the_file_and_remembered_per_file(qtbot, qsettings, dialogs, tmp_path):
+    """A mesh opens +Y up (the OBJ convention), an STL +Z up, a file declaring its axis in a header
+    comment with that axis; View ▸ Up axis turns the chosen axis up and is remembered for that file only,
+    also by the next window."""
+    import shutil
+
+    import trimesh
+
+    from congviz.app.window import MainWindow
+    from congviz.core.surfaces import icosphere_mesh
+
+    sphere_obj = write_obj(tmp_path / "sphere.obj", icosphere_mesh(3, radius=2.0), up=None)  # no declaration
     win = MainWindow(qsettings=qsettings)
     qtbot.addWidget(win)
     win.show()
-    win.open_path(sphere_obj)
-    wait_analysis(qtbot, win)
-    assert np.array(win.viewport.camera_state()["view_up"])[2] > 0.8
-    win.up_actions["y"].trigger()
-    assert win.up_axis() == "y"
-    assert np.array(win.viewport.camera_state()["view_up"])[1] > 0.8
+
+    def open_and_wait(path):
+        win.open_path(path)
+        wait_analysis(qtbot, win)
+
+    open_and_wait(sphere_obj)
+    assert win.camera.up_axis() == "y" and win.up_actions["y"].isChecked() and _view_up(win)[1] > 0.8
+    assert win.status.up.text() == "+Y up" and "OBJ" in win.status.up.toolTip()
+    win.up_actions["z"].trigger()
+    assert win.camera.up_axis() == "z" and _view_up(win)[2] > 0.8
+    other = tmp_path / "other.obj"
+    shutil.copy(sphere_obj, other)
+    open_and_wait(other)
+    assert win.camera.up_axis() == "y" and _view_up(win)[1] > 0.8  # the choice was for sphere.obj only
+    stl = tmp_path / "sphere.stl"
+    trimesh.load(sphere_obj, process=False).export(stl)
+    open_and_wait(stl)
+    assert win.camera.up_axis() == "z" and win.up_actions["z"].isChecked() and _view_up(win)[2] > 0.8
+    declared = tmp_path / "declared.obj"
+    write_obj(declared, icosphere_mesh(3, radius=2.0), up="x")
+    open_and_wait(declared)
+    assert win.camera.up_axis() == "x" and _view_up(win)[0] > 0.8
     win.close()
+
     win2 = MainWindow(qsettings=qsettings)
     qtbot.addWidget(win2)
-    assert win2.up_axis() == "y" and win2.up_actions["y"].isChecked()
+    win2.show()
+    win2.open_path(sphere_obj)
+    wait_analysis(qtbot, win2)
+    assert win2.camera.up_axis() == "z" and win2.up_actions["z"].isChecked() and _view_up(win2)[2] > 0.8
+    assert "your choice" in win2.status.up.toolTip()
     win2.close()
+
+
+def test_forced_up_axis_and_generated_samples(qtbot, window, sphere_obj):
+    """``congviz view --up`` (``forced_up``) wins over the file's axis; the generated samples are +Z up."""
+    from congviz.app.sources import sample_sources
+
+    window.forced_up = "x"
+    window.open_path(sphere_obj)
+    wait_analysis(qtbot, window)
+    assert window.camera.up_axis() == "x" and _view_up(window)[0] > 0.8
+    window.forced_up = None
+    sample = next(s for s in sample_sources() if s.factory is not None and s.label.startswith("sphere"))
+    window.open_source(sample)
+    wait_analysis(qtbot, window)
+    assert window.camera.up_axis() == "z" and _view_up(window)[2] > 0.8
 
 
 @pytest.mark.slow
@@ -447,7 +495,7 @@ def test_tradeoff_noise_warning_and_exact_normality(qtbot, window, tmp_path):
     a = wait_analysis(qtbot, window)
     text = sp.status.text()
     assert "trade-off: μ 100 (auto), patch vertex" in text and "mean normal turn" in text
-    assert "--denoise" not in text and not window.status_noise.isVisible()
+    assert "--denoise" not in text and not window.status.noise.isVisible()
 
     sp.exact_normality.setChecked(True)  # auto-run: a new analysis
     qtbot.waitUntil(lambda: window.analysis is not a and not window.busy, timeout=60000)
@@ -465,12 +513,12 @@ def test_tradeoff_noise_warning_and_exact_normality(qtbot, window, tmp_path):
     text = sp.status.text()
     assert "look noisy" in text and "--denoise" in text and "(auto), patch ring" in text
     assert a.regularization == 100.0 and window.analysis.regularization < 0.005  # the inverse-variance μ
-    assert window.status_noise.isVisible() and "Denoise" in window.status_noise.text()
-    assert "--denoise" in window.status_noise.toolTip()
+    assert window.status.noise.isVisible() and "Denoise" in window.status.noise.text()
+    assert "--denoise" in window.status.noise.toolTip()
     window.grab().save(str(tmp_path / "noisy_status.png"))  # looked at: the red status-bar hint
     window.denoise()
     qtbot.waitUntil(lambda: window.analysis.settings.move_vertices and not window.busy, timeout=120000)
-    assert not window.status_noise.isVisible()
+    assert not window.status.noise.isVisible()
 
 
 def test_big_meshes_are_drawn_without_fxaa(qtbot, window, sphere_obj, monkeypatch):
@@ -505,7 +553,7 @@ def _front_pixels(vp) -> np.ndarray:
 
 
 def _progressive_window(qtbot, window, torus_obj, monkeypatch, pass_faces=500, antialiasing="none"):
-    import congviz.app.viewport as vpmod
+    import congviz.app.progressive as progressive
 
     vp = window.viewport
     monkeypatch.setenv("CONGVIZ_ANTIALIASING", antialiasing)  # passes need a frame without MSAA
@@ -513,10 +561,10 @@ def _progressive_window(qtbot, window, torus_obj, monkeypatch, pass_faces=500, a
         vp.plotter.renderer.disable_anti_aliasing()
         vp.fxaa_on = False
     vp.antialiasing = None
-    vp._choose_antialiasing()
+    vp.init_antialiasing()
     assert vp.antialiasing == antialiasing
-    monkeypatch.setattr(vpmod, "PASS_FACES", pass_faces)
-    monkeypatch.setattr(vpmod, "PROGRESSIVE_FACES", 2 * pass_faces)
+    monkeypatch.setattr(progressive, "PASS_FACES", pass_faces)
+    monkeypatch.setattr(progressive, "PROGRESSIVE_FACES", 2 * pass_faces)
     window.open_path(torus_obj)
     wait_analysis(qtbot, window)
     qtbot.waitUntil(lambda: not vp.drawing, timeout=20000)
@@ -544,16 +592,16 @@ def test_big_surface_is_drawn_in_passes_and_looks_the_same(qtbot, window, torus_
     )
     before = _front_pixels(vp)
     for change, undo in steps:
-        renders = vp._renders
+        renders = vp.frames.renders
         change()
         assert vp.drawing  # nothing rendered inside the slot: the passes come in the next turns
-        assert vp._renders == renders
+        assert vp.frames.renders == renders
         while vp.drawing:
             qtbot.wait(1)
-            if vp.drawing and vp._renders > renders:
+            if vp.drawing and vp.frames.renders > renders:
                 # a pass was drawn and it is not the last: the screen still shows the previous frame
                 assert np.array_equal(_front_pixels(vp), before)
-        assert vp._renders - renders == 6  # five pieces and the final pass, one render each
+        assert vp.frames.renders - renders == 6  # five pieces and the final pass, one render each
         # the histogram was updated in a turn of its own, with the range and map on the mesh
         hist = dp.histogram
         assert hist.clim == window.shown_clim and hist.cmap == window.colours.cmap(window.quantity())
@@ -570,7 +618,7 @@ def test_big_surface_is_drawn_in_passes_and_looks_the_same(qtbot, window, torus_
         before = single
     assert vp.visible("edges") and vp.visible("surface")
     # the pieces' renderers draw only in their passes; the one surface actor stays (picking, opacity)
-    assert all(r is not None and not r.GetDraw() for r in vp._pieces["renderers"])
+    assert all(r is not None and not r.GetDraw() for r in vp.frames.piece_renderers)
     assert vp.plotter.actors["surface"].GetVisibility()
 
 
@@ -580,21 +628,21 @@ def test_a_render_during_the_passes_ends_them(qtbot, window, torus_obj, monkeypa
     them over, so no piece is drawn from another viewpoint."""
     vp = _progressive_window(qtbot, window, torus_obj, monkeypatch)
     window.set_quantity("K")
-    qtbot.waitUntil(lambda: vp._passes is not None and vp._passes["next"] >= 2, timeout=20000)
+    qtbot.waitUntil(lambda: (vp.frames.next_pass or 0) >= 2, timeout=20000)
     vp.plotter.render()  # e.g. a rotation: the whole scene at once
     full = _front_pixels(vp)
-    renders = vp._renders
+    renders = vp.frames.renders
     qtbot.waitUntil(lambda: not vp.drawing, timeout=20000)
-    assert vp._renders == renders  # no pass after it
+    assert vp.frames.renders == renders  # no pass after it
     assert np.array_equal(_front_pixels(vp), full)
 
     window.set_quantity("H")
-    qtbot.waitUntil(lambda: vp._passes is not None and vp._passes["next"] >= 2, timeout=20000)
+    qtbot.waitUntil(lambda: (vp.frames.next_pass or 0) >= 2, timeout=20000)
     cam = vp._camera()
     cam.Azimuth(30.0)  # moved, not rendered
-    renders = vp._renders
+    renders = vp.frames.renders
     qtbot.waitUntil(lambda: not vp.drawing, timeout=20000)
-    assert vp._renders - renders == 6  # started over: all five pieces again, then the final pass
+    assert vp.frames.renders - renders == 6  # started over: all five pieces again, then the final pass
     progressive = _front_pixels(vp)
     vp.plotter.render()
     assert np.array_equal(progressive, _front_pixels(vp))
@@ -604,17 +652,17 @@ def test_progressive_passes_are_off_for_small_or_see_through_surfaces(qtbot, win
     """One render (inside the call, as before) for a surface of at most PROGRESSIVE_FACES faces, a
     see-through surface, or CONGVIZ_PROGRESSIVE=0."""
     vp = _progressive_window(qtbot, window, torus_obj, monkeypatch, pass_faces=2304)  # the torus' faces
-    renders = vp._renders
+    renders = vp.frames.renders
     window.set_quantity("K")
-    assert not vp.drawing and vp._renders == renders + 1
-    import congviz.app.viewport as vpmod
+    assert not vp.drawing and vp.frames.renders == renders + 1
+    import congviz.app.progressive as progressive
 
-    monkeypatch.setattr(vpmod, "PASS_FACES", 500)
-    monkeypatch.setattr(vpmod, "PROGRESSIVE_FACES", 1000)
+    monkeypatch.setattr(progressive, "PASS_FACES", 500)
+    monkeypatch.setattr(progressive, "PROGRESSIVE_FACES", 1000)
     vp.set_surface_opacity(0.5, render=False)
     window.set_quantity("H")
-    assert not vp.drawing and vp._renders == renders + 2
+    assert not vp.drawing and vp.frames.renders == renders + 2
     vp.set_surface_opacity(1.0, render=False)
     vp.progressive = False
     window.set_quantity("K")
-    assert not vp.drawing and vp._renders == renders + 3
+    assert not vp.drawing and vp.frames.renders == renders + 3
