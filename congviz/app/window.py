@@ -543,7 +543,7 @@ class MainWindow(QMainWindow):
         hist = (shown_values(a, opt.show, opt.at), opt.clim, opt.cmap, bool(opt.symmetric))
         if self.viewport.drawing:
             # a big surface, drawn in passes from the next turn on: the histogram (~25 ms at 225k
-            # faces) gets a turn of its own too, not this slot's (issue 13, point 7)
+            # faces) gets a turn of its own too, not this slot's
             if self._histogram_pending is None:
                 QTimer.singleShot(0, self._update_histogram)
             self._histogram_pending = hist
