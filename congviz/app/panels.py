@@ -21,16 +21,31 @@ from qtpy.QtWidgets import (
 )
 
 from congviz.app.histogram import HistogramWidget, ResidualPlot
-from congviz.core.analysis import AnalysisError, AnalysisSettings, parse_weights
+from congviz.core.analysis import SETTINGS, AnalysisError, AnalysisSettings, parse_weights
 from congviz.core.moving import WEIGHT_PRESETS
 from congviz.scene.mesh import CMAPS, QUANTITIES
 from congviz.scene.session import OFFSET_STEPS
 
-NORMALS = (("jet", "jet fit (default)"),
-           ("area", "area-weighted"), ("angle", "angle-weighted"), ("uniform", "uniform"), ("max", "Max (1999)"),
-           ("file", "from the file"))
-NORMALITY = ((2, "2 (Eq. 7*, linear)"), (1, "1 (Eq. 7, projected)"), (3, "3 (Eq. 11, per edge)"))
-METHODS = (("congruence", "congruence (paper)"), ("jet", "jet fitting"), ("normal-cycles", "normal cycles"))
+#: The choices' labels; the choices themselves, their order and the ranges are the settings' own
+#: (congviz.core.settings.SETTINGS), the default first.
+_LABELS = {
+    "normals": {"jet": "jet fit (default)", "area": "area-weighted", "angle": "angle-weighted",
+                "uniform": "uniform", "max": "Max (1999)", "file": "from the file"},
+    "normality": {2: "2 (Eq. 7*, linear)", 1: "1 (Eq. 7, projected)", 3: "3 (Eq. 11, per edge)"},
+    "method": {"congruence": "congruence (paper)", "jet": "jet fitting", "normal-cycles": "normal cycles"},
+}
+
+
+def _choices(name: str) -> tuple:
+    """``(value, label)`` pairs of a setting's choices, the default first."""
+    default = getattr(AnalysisSettings(), name)
+    values = sorted(SETTINGS[name].choices, key=lambda c: c != default)
+    return tuple((c, _LABELS.get(name, {}).get(c, str(c))) for c in values)
+
+
+NORMALS = _choices("normals")
+NORMALITY = _choices("normality")
+METHODS = _choices("method")
 #: Weight presets of the moving-vertex functional (congviz.core.moving.WEIGHT_PRESETS), menu order.
 WEIGHT_PRESET_ITEMS = (("paper", "paper (Fig. 11)"), ("denoise", "denoise (noisy data)"),
                        ("weak-proximity", "weak proximity (Table 1)"))
@@ -82,8 +97,8 @@ class SettingsPanel(QWidget):
         v = QDoubleValidator(0.0, 1e12, 12)
         v.setNotation(QDoubleValidator.Notation.ScientificNotation)
         self.regularization.setValidator(v)
-        self.regularization.setToolTip("proximity weight μ to the initial normals, at unit average edge length; "
-                                       "empty = auto (100 on clean meshes, 1e-3 on noisy ones)")
+        self.regularization.setToolTip(f"{SETTINGS['regularization'].help}; empty = auto: 100 on clean meshes, "
+                                       "down to 1e-3 by the white noise the vertices carry")
         self.exact_normality = QCheckBox("exact normality (paper)")
         self.exact_normality.setToolTip("μ = 1e-4, then a projection onto exact normality (every face's relative "
                                         "residual ≤ 1e-7, so the inspector's trihedra are orthogonal; boundary "
@@ -91,8 +106,10 @@ class SettingsPanel(QWidget):
                                         "with a warning) and per-face curvatures (Eq. 13 on each face); less "
                                         "accurate curvatures on irregular meshes")
         self.max_iterations = QSpinBox()
-        self.max_iterations.setRange(1, 1000)
-        self.max_iterations.setValue(30)
+        spec = SETTINGS["max_iterations"]
+        self.max_iterations.setRange(int(spec.minimum), int(spec.maximum))
+        self.max_iterations.setValue(AnalysisSettings().max_iterations)
+        self.max_iterations.setToolTip(spec.help)
         self.free_boundary = QCheckBox("free boundary normals")
         self.move_vertices = QCheckBox("move vertices too (Sect. 5)")
         self.weight_preset = _combo(WEIGHT_PRESET_ITEMS)
