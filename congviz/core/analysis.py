@@ -20,14 +20,15 @@ from os import PathLike
 
 import numpy as np
 
-from congviz.core import estimators, policy
+from congviz.core import estimators, moving, policy
 from congviz.core.curvature import beta_angles
 from congviz.core.facewise import blockwise_beta_angles, blockwise_face_curvatures
+from congviz.core.io import load_mesh
 from congviz.core.linalg import Cancelled, dot, is_cancelled
 from congviz.core.mesh import TriMesh
 from congviz.core.normality import normality_residuals, unit_residuals
 from congviz.core.normals import _normalize, neighbour_agreement, right_inverted_normals, vertex_normals
-from congviz.core.optimize import Progress, optimize_normals
+from congviz.core.optimize import Progress, exact_normal_congruence, optimize_normals
 from congviz.core.policy import (  # noqa: F401  (CLEAN_/NOISY_/EXACT_REGULARIZATION: the rule's constants)
     CLEAN_REGULARIZATION,
     EXACT_REGULARIZATION,
@@ -207,9 +208,7 @@ class _Run:
 def _moving_vertices(mesh, e0, settings, treatment, name, warnings, progress, cancel) -> _Run:
     """``move_vertices``: the joint optimisation of Sect. 5 (:mod:`congviz.core.moving`); where the faired
     normals left the moved surface, the congruence re-estimated from the moved vertices."""
-    from congviz.core.moving import optimize_mesh_and_normals
-
-    rep = optimize_mesh_and_normals(mesh, e0, version=settings.normality, weights=dict(settings.weights),
+    rep = moving.optimize_mesh_and_normals(mesh, e0, version=settings.normality, weights=dict(settings.weights),
                                     free_boundary=settings.free_boundary,
                                     max_iterations=settings.max_iterations, progress=progress, cancel=cancel)
     moved = mesh.with_vertices(rep.vertices)
@@ -235,8 +234,6 @@ def _moving_vertices(mesh, e0, settings, treatment, name, warnings, progress, ca
 
 def _exact_normality(run: _Run, e0, settings, treatment, name, warnings, cancel) -> None:
     """μ → 0: project the proximity solution onto r = 0 (moving the vertices where the normals can't)."""
-    from congviz.core.optimize import exact_normal_congruence
-
     rep, mesh = run.report, run.mesh
     ex = exact_normal_congruence(mesh.vertices, mesh.faces, rep.normals, version=settings.normality,
                                  free_boundary=treatment.free_boundary, boundary_mask=mesh.boundary_vertex_mask,
@@ -289,8 +286,6 @@ def _source_mesh(source):
         return source, source.name, []
     if not isinstance(source, (str, PathLike)):
         raise AnalysisError(f"source must be a mesh file path or a TriMesh, got {type(source).__name__}")
-    from congviz.core.io import load_mesh
-
     mesh, warnings = load_mesh(source)
     return mesh, str(source), list(warnings)
 

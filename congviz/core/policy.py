@@ -29,6 +29,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from congviz.core.estimators import jet_fit_curvatures, jet_residuals_at
+
 #: μ where the initial normals are trusted (clean meshes): the optimisation only nudges them.
 CLEAN_REGULARIZATION = 100.0
 #: The smallest μ of the noise rule (white noise of 0.1 mean edge lengths and more).
@@ -120,8 +122,6 @@ def noise_estimate(mesh, fit_residual=None) -> NoiseEstimate:
     if mesh.n_vertices == 0 or mesh.n_faces == 0:
         return NoiseEstimate(0.0, 0.0, float("nan"))
     if fit_residual is None:
-        from congviz.core.estimators import jet_fit_curvatures
-
         _, fit_residual = jet_fit_curvatures(mesh, with_residual=True)
     res, spread = fit_residual[:, 0], fit_residual[:, 1]
     ratio = np.median(res / np.maximum(spread, 1e-300 + 1e-12 * mesh.mean_edge_length))
@@ -134,8 +134,6 @@ def noise_estimate(mesh, fit_residual=None) -> NoiseEstimate:
             corr = float(np.corrcoef(d, nb)[0, 1])
     q = float("nan")
     if np.isfinite(corr) and corr < 0:  # it may be noise: the scale test (a second fit, on a sample)
-        from congviz.core.estimators import jet_residuals_at
-
         V = mesh.n_vertices
         sample = np.sort(np.random.default_rng(0).choice(V, size=min(V, SCALE_TEST_SAMPLE), replace=False))
         r48 = jet_residuals_at(mesh, sample, k_neighbors=48)[:, 0]

@@ -12,9 +12,12 @@ import numpy as np
 
 from congviz.core.atomic import atomic_write_encoded, npz_bytes
 from congviz.core.curvature import FaceCurvatures, face_curvatures
+from congviz.core.focal import NORMAL_TOL
 from congviz.core.mesh import TriMesh
+from congviz.core.normality import relative_residuals
 from congviz.core.policy import NoiseEstimate, is_noisy
 from congviz.core.settings import AnalysisError, AnalysisSettings, resolved_weights
+from congviz.core.vertex_curvature import rings_of_patch, vertex_curvatures
 
 #: Keys every saved ``.npz`` has (the CLI contract), besides the extra diagnostics.
 NPZ_KEYS = ("vertices", "faces", "normals", "normals_initial", "H", "K", "k1", "k2", "dir1", "dir2", "beta",
@@ -139,8 +142,6 @@ class Analysis:
         """The congruence's H, K, k1, k2, principal directions and shape operator at the vertices
         (:class:`~congviz.core.vertex_curvature.VertexQuantities`, V rows, read-only): Steiner ratios
         over each vertex's star, or its k-ring neighbourhood when the faces used ``ringN``."""
-        from congviz.core.vertex_curvature import rings_of_patch, vertex_curvatures
-
         return vertex_curvatures(self.mesh, self.normals, rings=rings_of_patch(self.patch))
 
     @property
@@ -190,9 +191,6 @@ class Analysis:
     def normality_stats(self) -> dict:
         """Max and median relative normality residual per face (:func:`congviz.core.normality.relative_residuals`
         of the version) and the fraction of faces at most ``NORMAL_TOL`` (the inspector's normal faces)."""
-        from congviz.core.focal import NORMAL_TOL
-        from congviz.core.normality import relative_residuals
-
         rel = relative_residuals(self.mesh.vertices / self.mesh.mean_edge_length, self.mesh.faces, self.normals,
                                  self.settings.normality)
         rel = rel[np.isfinite(rel)]
@@ -342,7 +340,7 @@ class Analysis:
 
     def export(self, path) -> Path:
         """Write ``.npz``, ``.ply``, ``.vtp`` or ``.csv`` by suffix (:func:`congviz.core.export.write_result`)."""
-        from congviz.core.export import write_result
+        from congviz.core.export import write_result  # late: export reads results (a cycle)
 
         return write_result(self, path)
 
