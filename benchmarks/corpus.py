@@ -18,9 +18,13 @@ named is one row. Each row comes from whole processes, as a user would run them:
   ρ, the Spearman rank correlation of the default's face H with it;
 - libigl in a separate process on the same file: ``igl.read_triangle_mesh`` + ``igl.principal_curvature``
   timed inside the process (the anchor of the speed targets), and ``ratio`` = whole congviz process /
-  that time; ``CPU ratio`` the same with CPU time (user + system; it moves less on a busy machine,
-  and counts the CPU of all the threads). ``--repeat N`` runs the timed congviz process and the libigl
-  process alternately N times and reports the medians (the ratios: the medians of the N ratios).
+  that time; ``process ratio`` = whole congviz process / whole libigl process (both with their
+  interpreter start and imports: the time a user waits for either tool on a fresh command line);
+  ``in-process ratio`` = congviz's own ``analyze`` time (load included) / libigl's load + curvature
+  (neither with its start-up); ``cpu_ratio`` (``--json``) the first with CPU time (user + system; it
+  moves less on a busy machine, and counts the CPU of all the threads). ``--repeat N`` runs the timed
+  congviz process and the libigl process alternately N times and reports the medians (the ratios: the
+  medians of the N ratios).
 
 A mesh with an analytic truth has a sidecar ``NAME.truth.json`` (``{"surface": {"name", "kind",
 "params"}}``, written by ``benchmarks/make_corpus.py``): its rows add the relative RMS error (%) of
@@ -198,7 +202,7 @@ def measure(path: Path, *, repeat: int = 1, timeout: float = 900.0, single_run: 
         arrays_npz, jet_npz, igl_npz = tmp / "default.npz", tmp / "jet.npz", tmp / "igl.npz"
         default_cmd = cz + ["analyze", str(path), "--json", "--quiet"]
         igl_cmd = [sys.executable, "-c", _IGL_SNIPPET, str(path), ""]
-        times, cpus, igl_times, ratios, cpu_ratios = [], [], [], [], []
+        times, cpus, igl_times, ratios, cpu_ratios, proc_ratios, inproc_ratios = [], [], [], [], [], [], []
         summary = None
         for _ in range(max(1, repeat)):
             wall, out = _run(default_cmd + (["--out", str(arrays_npz)] if single_run else []), timeout, cpus)
@@ -206,10 +210,12 @@ def measure(path: Path, *, repeat: int = 1, timeout: float = 900.0, single_run: 
             times.append(wall)
             if libigl:
                 try:
-                    _, iout = _run(igl_cmd, timeout)
+                    iwall, iout = _run(igl_cmd, timeout)
                     anchor = _json_line(iout)
                     igl_times.append(anchor["seconds"])
                     ratios.append(wall / max(anchor["seconds"], 1e-9))
+                    proc_ratios.append(wall / max(iwall, 1e-9))  # both whole processes (start-up, imports)
+                    inproc_ratios.append(summary["seconds"] / max(anchor["seconds"], 1e-9))  # neither
                     cpu_ratios.append(cpus[-1] / max(anchor["cpu_seconds"], 1e-9))
                 except (_Failed, KeyError) as e:
                     row["libigl_error"] = str(e)
@@ -222,6 +228,8 @@ def measure(path: Path, *, repeat: int = 1, timeout: float = 900.0, single_run: 
             row["libigl_seconds"] = statistics.median(igl_times)
             row["ratio"] = statistics.median(ratios)
             row["cpu_ratio"] = statistics.median(cpu_ratios)
+            row["process_ratio"] = statistics.median(proc_ratios)
+            row["in_process_ratio"] = statistics.median(inproc_ratios)
         row["faces"] = summary.get("faces")
         row["vertices"] = summary.get("vertices")
         row["noise"] = noise_fields(summary)
@@ -297,6 +305,10 @@ def summarize(rows: list[dict]) -> dict:
         "ratio_median": statistics.median(x for x, _ in ratios) if ratios else None,
         "ratio_worst_large": max(large)[0] if large else None,
         "ratio_worst_large_mesh": max(large)[1] if large else None,
+        "process_ratio_worst_large": max((r["process_ratio"] for r in ok if r.get("process_ratio") is not None
+                                          and (r.get("faces") or 0) >= LARGE_FACES), default=None),
+        "in_process_ratio_worst_large": max((r["in_process_ratio"] for r in ok if r.get("in_process_ratio")
+                                             is not None and (r.get("faces") or 0) >= LARGE_FACES), default=None),
     }
 
 
@@ -332,7 +344,7 @@ def _err_text(r: dict, key: str) -> str:
 
 
 COLUMNS = ["mesh", "faces", "comp", "noise decision", "turn mean/max °", ">90°", "conv/it", "ρ(H, jet)",
-           "non-finite", "time s", "libigl s", "ratio", "CPU ratio"]
+           "non-finite", "time s", "libigl s", "ratio", "process ratio", "in-process ratio"]
 TRUTH_COLUMNS = ["mesh", "truth", "H / K % default", "H / K % jet", "H / K % libigl", "ρ(H, true H) default / jet"]
 
 
@@ -343,7 +355,7 @@ def _cells(r: dict) -> list[str]:
             f"{_g(r['turn_mean'], '.2f')} / {_g(r['turn_max'], '.1f')}", str(r["turned_over_90"]),
             f"{'yes' if r['converged'] else 'NO'} / {r['iterations']}", _g(r.get("rho_jet"), ".3f"),
             str(r["nonfinite_faces"]), _g(r["seconds"], ".2f"), _g(r.get("libigl_seconds"), ".2f"),
-            _g(r.get("ratio"), ".2f"), _g(r.get("cpu_ratio"), ".2f")]
+            _g(r.get("ratio"), ".2f"), _g(r.get("process_ratio"), ".2f"), _g(r.get("in_process_ratio"), ".2f")]
 
 
 def _summary_lines(s: dict) -> list[str]:
@@ -362,6 +374,8 @@ def _summary_lines(s: dict) -> list[str]:
         + (f" ({s['ratio_worst_mesh']})" if s["ratio_worst_mesh"] else "")
         + f"; worst at ≥ {LARGE_FACES // 1000}k faces {_g(s['ratio_worst_large'], '.2f')}"
         + (f" ({s['ratio_worst_large_mesh']})" if s["ratio_worst_large_mesh"] else ""),
+        f"at ≥ {LARGE_FACES // 1000}k faces, worst process ratio {_g(s.get('process_ratio_worst_large'), '.2f')}, "
+        f"worst in-process ratio {_g(s.get('in_process_ratio_worst_large'), '.2f')}",
     ]
 
 
