@@ -7,6 +7,11 @@ import json
 from congviz.cli._common import add_analysis_options, check_out, run_analysis
 
 
+def _g(x, spec: str) -> str:
+    """``x`` formatted, or ``–`` for a quantity the result does not have (``None``: no finite value)."""
+    return "–" if x is None else format(x, spec)
+
+
 def cmd_analyze(args) -> int:
     from congviz.core.analysis import tradeoff_text
     from congviz.core.export import OUTPUT_SUFFIXES, write_result
@@ -31,10 +36,11 @@ def cmd_analyze(args) -> int:
         if d is not None:
             print(f"vertices moved: max {d['max']:.4g}, RMS {d['rms']:.4g} (file units; "
                   f"{d['max_edge']:.3f} / {d['rms_edge']:.3f} mean edge lengths)")
-        print(f"beta: max {s['beta_max']:.3f}°, mean {s['beta_mean']:.3f}°, median {s['beta_median']:.3f}°")
+        print(f"beta: max {_g(s['beta_max'], '.3f')}°, mean {_g(s['beta_mean'], '.3f')}°, "
+              f"median {_g(s['beta_median'], '.3f')}°")
         for q in ("H", "K"):
             st = s[q]
-            print(f"{q}: min {st['min']:.6g}, max {st['max']:.6g}, mean {st['mean']:.6g}")
+            print(f"{q}: min {_g(st['min'], '.6g')}, max {_g(st['max'], '.6g')}, mean {_g(st['mean'], '.6g')}")
         if out is not None:
             print(f"wrote {out}")
     return 0

@@ -29,6 +29,7 @@ from congviz.core.normality import normality_residuals, unit_residuals
 from congviz.core.normals import METHODS as NORMAL_METHODS
 from congviz.core.normals import vertex_normals
 from congviz.core.optimize import OptimizeReport, Progress, optimize_normals
+from congviz.core.scale import in_file_units, mean_edge_length, size_problem, unit_scale
 from congviz.core.signatures import mesh_first
 
 CURVATURE_METHODS = ("congruence", "jet", "normal-cycles")
@@ -728,13 +729,28 @@ def analyze(
     warnings: list[str] = []
     if isinstance(source, TriMesh):
         mesh, src = source, source.name
+    elif hasattr(source, "vertices") and hasattr(source, "faces"):  # another mesh type (a trimesh.Trimesh): validated and repaired like a file
+        from congviz.core.io import repair_mesh
+
+        mesh, warnings = repair_mesh(source.vertices, source.faces, name=getattr(source, "name", "") or "")
+        src = mesh.name
     elif not isinstance(source, (str, PathLike)):
-        raise AnalysisError(f"source must be a mesh file path or a TriMesh, got {type(source).__name__}")
+        raise AnalysisError(f"source must be a mesh file path, a TriMesh or a trimesh.Trimesh, got "
+                            f"{type(source).__name__}")
     else:
         from congviz.core.io import load_mesh
 
         mesh, warnings = load_mesh(source)
         src = str(source)
+    s = unit_scale(mesh)  # a huge or tiny mesh: analysed at unit mean edge length, exactly (core/scale.py)
+    if s != 1.0:
+        problem = size_problem(mesh.vertices, mean_edge_length(mesh))
+        if problem:
+            from congviz.core.io import MeshError
+
+            raise MeshError(mesh.name or src or "mesh", problem)
+        inner = analyze(mesh.transformed(1.0 / s), settings, progress=progress, cancel=cancel)
+        return in_file_units(inner, mesh, s).with_source(src, warnings)
     if settings.normals == "file" and mesh.vertex_normals_file is None:
         raise AnalysisError(f"{mesh.name or src}: the file has no vertex normals (use --normals jet)")
     needs_noise = settings.method == "congruence" and not settings.exact_normality and (

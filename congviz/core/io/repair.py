@@ -21,6 +21,7 @@ from scipy.spatial import cKDTree
 from congviz.core.io.common import DEGENERATE_TOLERANCE, MERGE_TOLERANCE, Flat, MeshError, fmt_point
 from congviz.core.io.triangulation import triangulate
 from congviz.core.mesh import TriMesh, half_edges_of
+from congviz.core.scale import coordinate_scale, size_problem
 
 
 def repair_mesh(vertices, polygons, *, name: str = "", vertex_normals=None) -> tuple[TriMesh, list[str]]:
@@ -45,13 +46,15 @@ class _Work:
     normals: np.ndarray | None = None
     tri: np.ndarray | None = None
     warnings: list[str] = field(default_factory=list)
+    #: ``V`` is the input divided by this power of two (:func:`congviz.core.scale.coordinate_scale`)
+    scale: float = 1.0
 
     def warn(self, msg: str) -> None:
         self.warnings.append(f"{self.label}: {msg}")
 
     def vertex(self, i: int) -> str:
         """``vertex N (x, y, z)`` with the input's index (for messages)."""
-        return f"vertex {int(self.orig[i]) + self.index_base} {fmt_point(self.V[i])}"
+        return f"vertex {int(self.orig[i]) + self.index_base} {fmt_point(self.V[i] * self.scale)}"
 
     def drop_unreferenced(self) -> int:
         used = np.zeros(len(self.V), dtype=bool)
@@ -68,7 +71,13 @@ class _Work:
 def repair(vertices, polygons, *, label: str, name: str, normals, index_base: int) -> tuple[TriMesh, list[str]]:
     """The repair pipeline (see the module docstring); ``index_base`` is 1 for OBJ messages."""
     V = _checked_vertices(vertices, label, index_base)
-    w = _Work(label, index_base, V, np.arange(len(V)))
+    problem = size_problem(V)
+    if problem:
+        raise MeshError(label, problem)
+    # the geometric tests (merging, areas, volumes) on coordinates of magnitude ~1: dividing by a
+    # power of two is exact, and squares and cubes of huge or tiny coordinates stay representable
+    s = coordinate_scale(V)
+    w = _Work(label, index_base, V / s, np.arange(len(V)), scale=s)
     w.normals = _checked_normals(normals, w)
     idx, sizes = _checked_polygons(polygons, len(V), label)
     n_short = _triangulate_polygons(w, idx, sizes)
@@ -83,7 +92,11 @@ def repair(vertices, polygons, *, label: str, name: str, normals, index_base: in
     _split_bowties(w, pairs)
     comp, n_comp = _fix_winding(w, pairs)
     _orient_outward(w, pairs, comp, n_comp)
-    return TriMesh(w.V, w.tri, name=name, vertex_normals_file=w.normals), w.warnings
+    problem = size_problem(np.zeros(0), _mean_half_edge_length(w.V, w.tri) * s)
+    if problem:
+        raise MeshError(label, problem)
+    # the input's own coordinates (every vertex of w.V is an input vertex, w.orig says which)
+    return TriMesh(V[w.orig], w.tri, name=name, vertex_normals_file=w.normals), w.warnings
 
 
 # ---------------------------------------------------------------------------------- input checks
@@ -332,7 +345,7 @@ def _fix_winding(w: _Work, pairs: _EdgePairs) -> tuple[np.ndarray, int]:
         raise MeshError(
             w.label,
             f"not orientable: {nbad} component{'s are' if nbad != 1 else ' is'} one-sided (like a Möbius "
-            f"strip), e.g. the one with the face at {fmt_point(w.V[tri[f]].mean(axis=0))}",
+            f"strip), e.g. the one with the face at {fmt_point(w.V[tri[f]].mean(axis=0) * w.scale)}",
         )
     ref = np.full(n_comp, F, dtype=np.int64)
     np.minimum.at(ref, comp, np.arange(F))
@@ -377,6 +390,12 @@ def _orient_outward(w: _Work, pairs: _EdgePairs, comp: np.ndarray, n_comp: int) 
 
 
 # ---------------------------------------------------------------------------------- helpers
+def _mean_half_edge_length(V: np.ndarray, tri: np.ndarray) -> float:
+    """The mean length of the faces' sides (interior edges counted twice): the size check's scale."""
+    c = V[tri]
+    return float(np.mean(np.linalg.norm(c - np.roll(c, 1, axis=1), axis=2))) if len(tri) else 0.0
+
+
 def _unique_rows(A: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Group equal rows of ``A`` (``N×k``): group of each row, numbered by first occurrence, and the
     first row of each group (ascending)."""
