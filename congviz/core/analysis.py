@@ -735,7 +735,7 @@ def analyze(
         mesh, warnings = repair_mesh(source.vertices, source.faces, name=getattr(source, "name", "") or "")
         src = mesh.name
     elif not isinstance(source, (str, PathLike)):
-        raise AnalysisError(f"source must be a mesh file path, a TriMesh or a trimesh.Trimesh, got "
+        raise AnalysisError(f"source must be a mesh file path or a TriMesh (or a trimesh.Trimesh), got "
                             f"{type(source).__name__}")
     else:
         from congviz.core.io import load_mesh
