@@ -16,6 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from congviz.core.io.common import SUPPORTED_EXTENSIONS, Flat, MeshError
+from congviz.core.io.headers import check_head, read_head
 from congviz.core.io.repair import repair
 from congviz.core.mesh import TriMesh
 
@@ -30,10 +31,13 @@ def load_mesh(path) -> tuple[TriMesh, list[str]]:
     label = os.fspath(path)
     p = Path(label)
     _check_path(p, label)
-    data = _read_bytes(p, label)
+    ext = p.suffix.lower()
+    if ext not in SUPPORTED_EXTENSIONS:
+        what = f"'{p.suffix}'" if p.suffix else "(the file name has no extension)"
+        raise MeshError(label, f"unknown mesh format {what}; supported: {', '.join(SUPPORTED_EXTENSIONS)}")
+    data = _read_bytes(p, label, ext)
     if not data.strip():
         raise MeshError(label, "file is empty" if not data else "file is empty (only whitespace)")
-    ext = p.suffix.lower()
     index_base = 0
     if ext == ".obj":
         vertices, polygons, normals, warnings = _parse_obj(data, label)
@@ -85,14 +89,23 @@ def _file_ancestor(p: Path) -> Path | None:
     return None
 
 
-def _read_bytes(p: Path, label: str) -> bytes:
+def _read_bytes(p: Path, label: str, ext: str) -> bytes:
+    """The bytes the parser of ``ext`` needs, after the file's head and size agree
+    (:func:`congviz.core.io.headers.check_head`): garbage is rejected before it is read."""
     try:
         with open(p, "rb") as fh:
-            return fh.read()
+            size = os.fstat(fh.fileno()).st_size
+            head = read_head(fh)
+            if size == 0 or (not head.strip() and size <= len(head)):
+                return head
+            limit = check_head(head, size, ext, label)
+            return fh.read(limit)
     except PermissionError:
         raise MeshError(label, "permission denied (cannot read the file)") from None
     except IsADirectoryError:
         raise MeshError(label, "is a directory, not a mesh file") from None
+    except MemoryError:
+        raise MeshError(label, "too large to read into memory") from None
     except OSError as e:
         raise MeshError(label, f"cannot read the file ({e.strerror or e})") from None
 
@@ -491,9 +504,16 @@ def _load_with_trimesh(data: bytes, ext: str, p: Path, label: str):
         for g in loaded:
             if isinstance(g, trimesh.Trimesh):
                 parts.append(_trimesh_part(g, None))
+    warnings: list[str] = []
+    if not parts and ftype == "ply":
+        strips = _ply_strips_part(loaded, label)
+        if strips is not None:
+            part, n_strips = strips
+            parts.append(part)
+            warnings.append(f"{label}: read {n_strips} triangle strip{'s' * (n_strips != 1)} as "
+                            f"{len(part[1][1])} triangles")
     if not parts:
         raise MeshError(label, f"no faces: no triangle mesh found (not a valid {fmt} mesh file?)")
-    warnings: list[str] = []
     if len(parts) == 1:
         vertices, polygons, normals = parts[0]
     else:
@@ -582,6 +602,47 @@ def _from_ply_raw(raw, vertices, polygons):
     except (KeyError, TypeError, ValueError, StopIteration, AttributeError):
         pass
     return vertices, polygons, normals
+
+
+def _ply_strips_part(loaded, label: str):
+    """A PLY with a ``tristrips`` element (Cyberware scans; trimesh reads it as points): its strips
+    as triangles, ``((vertices, polygons, None), n_strips)``, or ``None`` without strips."""
+    meta = getattr(loaded, "metadata", None)
+    raw = meta.get("_ply_raw") if isinstance(meta, dict) else None
+    if not isinstance(raw, dict) or "tristrips" not in raw:
+        return None
+    try:
+        vd = raw["vertex"]["data"]
+        vertices = np.stack([np.asarray(vd[c], dtype=np.float64).reshape(-1) for c in ("x", "y", "z")], axis=1)
+        lists = raw["tristrips"]["data"]["vertex_indices"]
+        if isinstance(lists, np.ndarray) and lists.dtype.names:
+            lists = lists[lists.dtype.names[-1]]
+        rows = [np.asarray(q, dtype=np.int64).reshape(-1) for q in lists]
+    except (KeyError, TypeError, ValueError, AttributeError):
+        raise MeshError(label, "triangle strips ('tristrips') that cannot be read") from None
+    tri = strips_to_triangles(rows)
+    return (vertices, Flat(tri.reshape(-1), np.full(len(tri), 3, dtype=np.int64)), None), len(rows)
+
+
+def strips_to_triangles(strips) -> np.ndarray:
+    """Triangles ``T×3`` of triangle strips (each a vertex sequence, ``-1`` restarting a strip):
+    triangle ``i`` of a run is ``(s[i], s[i+1], s[i+2])``, its first two corners swapped when ``i``
+    is odd so that all keep the run's winding; triangles with a repeated vertex (the strips' turns)
+    are dropped."""
+    seqs = [np.r_[np.asarray(q, dtype=np.int64).reshape(-1), -1] for q in strips]
+    if not seqs:
+        return np.zeros((0, 3), dtype=np.int64)
+    s = np.concatenate(seqs)
+    if len(s) < 3:
+        return np.zeros((0, 3), dtype=np.int64)
+    pos = np.arange(len(s))
+    run_start = np.maximum.accumulate(np.where(s < 0, pos + 1, 0))  # first index of each run
+    a, b, c = s[:-2], s[1:-1], s[2:]
+    ok = (a >= 0) & (b >= 0) & (c >= 0)
+    odd = ((pos[:-2] - run_start[:-2]) % 2) == 1
+    t = np.stack([np.where(odd, b, a), np.where(odd, a, b), c], axis=1)[ok]
+    keep = (t[:, 0] != t[:, 1]) & (t[:, 1] != t[:, 2]) & (t[:, 0] != t[:, 2])
+    return t[keep]
 
 
 def _reverse_polygons(idx: np.ndarray, sizes: np.ndarray):
