@@ -522,20 +522,10 @@ class Analysis:
     @classmethod
     def load(cls, path) -> Analysis:
         """Read an ``.npz`` written by :meth:`save` (data only: never unpickles)."""
+        from congviz.core.result_file import read_result_file
+
         path = Path(path)
-        try:
-            with np.load(path, allow_pickle=False) as z:
-                d = {k: z[k] for k in z.files}
-        except FileNotFoundError:
-            raise AnalysisError(f"{path}: no such file") from None
-        except (OSError, ValueError) as exc:
-            raise AnalysisError(f"{path}: not a congviz result file ({exc})") from None
-        missing = [k for k in NPZ_KEYS if k not in d]
-        if missing:
-            raise AnalysisError(f"{path}: not a congviz result file (missing {', '.join(missing)})")
-        settings = AnalysisSettings.from_dict(json.loads(str(d["settings_json"]))) if "settings_json" in d else (
-            AnalysisSettings())
-        summary = json.loads(str(d["summary_json"])) if "summary_json" in d else {}
+        d, settings, summary = read_result_file(path)  # arrays, settings and summary validated (AnalysisError)
         diag = {"shape_operator": "shape_operator", "frame": "frame", "projection_normal": "normal",
                 "asymmetry": "asymmetry", "complex_eigen": "complex_eigen"}
         if any(k not in d for k in diag):  # an older or trimmed file: recompute them (Eq. 13), never zeros
