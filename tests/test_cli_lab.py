@@ -26,7 +26,7 @@ def test_lab_renders_a_state(tmp_path, capsys):
 
 
 @pytest.mark.parametrize("args, message", [
-    (["--state", "{missing}"], "cannot read"),
+    (["--state", "{missing}"], "no such file"),
     (["--preset", "generic", "--size", "big"], "--size must be WxH"),
     (["--preset", "generic", "--out", "x.jpg"], "unknown output format"),
 ])

@@ -9,6 +9,7 @@ option in the core is a new choice here. Nothing in this module imports Qt, VTK 
 from __future__ import annotations
 
 import argparse
+import math
 import re
 import sys
 from collections.abc import Sequence
@@ -33,21 +34,28 @@ def warn(lines) -> None:
 
 
 def float_or_error(text: str) -> float:
-    """An argparse ``type``: a float, else a one-line usage error."""
+    """An argparse ``type``: a finite float, else a one-line usage error."""
     try:
-        return float(text)
+        x = float(text)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+        raise argparse.ArgumentTypeError(f"not a number: {text[:40]!r}") from None
+    if not math.isfinite(x):
+        raise argparse.ArgumentTypeError(f"not a finite number: {text[:40]!r}")
+    return x
 
 
 def parse_size(text: str) -> tuple[int, int]:
-    """``"WxH"`` → ``(W, H)``; both between 16 and 8192 (``render --size``, ``lab --size``)."""
-    m = re.fullmatch(r"\s*(\d+)\s*[xX×]\s*(\d+)\s*", text or "")
+    """``"WxH"`` → ``(W, H)`` within :func:`congviz.core.limits.image_size_problem`'s limits
+    (``render --size``, ``lab --size``)."""
+    from congviz.core.limits import image_size_problem
+
+    m = re.fullmatch(r"\s*(\d{1,9})\s*[xX×]\s*(\d{1,9})\s*", text or "")
     if not m:
-        raise CliError(f"--size must be WxH (e.g. 1200x900), got {text!r}")
+        raise CliError(f"--size must be WxH (e.g. 1200x900), got {text[:40]!r}")
     w, h = int(m.group(1)), int(m.group(2))
-    if not (16 <= w <= 8192 and 16 <= h <= 8192):
-        raise CliError(f"--size: width and height must be between 16 and 8192, got {w}x{h}")
+    problem = image_size_problem(w, h)
+    if problem:
+        raise CliError(f"--size: {problem}")
     return w, h
 
 

@@ -2,22 +2,27 @@
 
 from __future__ import annotations
 
-from congviz.cli._common import CliError, check_out, parse_size
+from congviz.cli._common import CliError, check_out, float_or_error, parse_size
 
 
 def cmd_lab(args) -> int:
-    from congviz.core.lab import LabState, LabStateError, load_state
+    from congviz.core.lab import LabState, LabStateError, check_lambda, check_seed, load_state
 
     size = parse_size(args.size)
+    try:
+        lam = None if args.lam is None else check_lambda(args.lam)
+        seed = check_seed(args.seed)
+    except ValueError as exc:
+        raise CliError(f"--{'lambda' if 'lambda' in str(exc) else 'seed'}: {exc}") from None
     try:
         if args.state:
             state = load_state(args.state)
         else:
-            state = LabState.from_preset(args.preset, seed=args.seed)
+            state = LabState.from_preset(args.preset, seed=seed)
     except LabStateError as exc:
         raise CliError(str(exc)) from None
-    if args.lam is not None:
-        state.lam = float(args.lam)
+    if lam is not None:
+        state.lam = lam
     if args.out:
         out = check_out(args.out, (".png",))
         from congviz.core.atomic import OutputError
@@ -46,7 +51,7 @@ def register(sub) -> None:
     p.add_argument("--preset", choices=PRESET_NAMES, default="generic", help="start from this face (default generic)")
     p.add_argument("--seed", type=int, default=0, help="seed of the 'random' preset")
     p.add_argument("--state", metavar="FILE.json", help="a saved lab state (File ▸ Save state)")
-    p.add_argument("--lambda", dest="lam", type=float, default=None, help="λ of the plane P_λ")
+    p.add_argument("--lambda", dest="lam", type=float_or_error, default=None, help="λ of the plane P_λ")
     p.add_argument("--out", metavar="FILE.png", help="render off-screen to this PNG and exit (no window)")
     p.add_argument("--size", default="1400x900", metavar="WxH", help="image or window size (default 1400x900)")
     p.add_argument("--screenshot", metavar="FILE.png", help="open the window, save a screenshot of it, quit")

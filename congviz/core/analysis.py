@@ -719,7 +719,7 @@ def analyze(
     warnings: list[str] = []
     if isinstance(source, TriMesh):
         mesh, src = source, source.name
-    elif hasattr(source, "vertices") and hasattr(source, "faces"):  # another mesh type (a trimesh.Trimesh): validated and repaired like a file
+    elif hasattr(source, "vertices") and hasattr(source, "faces"):  # a trimesh.Trimesh: repaired like a file
         from congviz.core.io import repair_mesh
 
         mesh, warnings = repair_mesh(source.vertices, source.faces, name=getattr(source, "name", "") or "")

@@ -127,10 +127,33 @@ PRESETS = {
 PRESET_NAMES = tuple(PRESETS)
 
 
+#: Seeds of the random preset: what numpy's generator takes (a non-negative integer), in 63 bits.
+MAX_SEED = 2 ** 63 - 1
+#: The largest coordinate of a face, its vectors and the camera (a face of size ~1 drawn with
+#: coordinates of 1e308 overflows the renderer: an all-white picture).
+MAX_COORDINATE = 1e6
+
+
+def check_seed(seed) -> int:
+    """``seed`` as an int in ``[0, MAX_SEED]``; ``ValueError`` (one line) otherwise."""
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or not 0 <= int(seed) <= MAX_SEED:
+        raise ValueError(f"seed must be an integer from 0 to {MAX_SEED}, got {str(seed)[:40]}")
+    return int(seed)
+
+
+def check_lambda(lam) -> float:
+    """``λ`` of ``P_λ`` as a finite float within ``±MAX_COORDINATE``; ``ValueError`` otherwise."""
+    lam = float(lam)
+    if not (math.isfinite(lam) and abs(lam) <= MAX_COORDINATE):
+        raise ValueError(f"lambda must be a finite number within ±{MAX_COORDINATE:g}, got {lam}")
+    return lam
+
+
 def preset_face(name: str, seed: int = 0):
     """``(a, e)`` (3×3 each) of preset ``name``; raises ``ValueError`` for an unknown name."""
     if name not in PRESETS:
         raise ValueError(f"unknown preset {name!r} (choose from {', '.join(PRESET_NAMES)})")
+    check_seed(seed)
     if name == "random":
         return random_face(seed)
     return PRESETS[name][1]()
@@ -199,9 +222,9 @@ class LabState:
             raise bad(f"unsupported format {d.get('format')!r} (expected {STATE_FORMAT})")
         preset = d.get("preset")
         try:
-            seed = int(d.get("seed", 0))
-        except (TypeError, ValueError):
-            raise bad(f"seed must be an integer, got {d.get('seed')!r}") from None
+            seed = check_seed(d.get("seed", 0))
+        except ValueError as exc:
+            raise bad(str(exc)) from None
         if "a" in d or "e" in d:
             if "a" not in d or "e" not in d:
                 raise bad("give both 'a' and 'e' (3 points and 3 vectors) or neither")
@@ -214,6 +237,8 @@ class LabState:
                 raise bad(f"'a' and 'e' must be 3×3, got {a.shape} and {e.shape}")
             if not (np.all(np.isfinite(a)) and np.all(np.isfinite(e))):
                 raise bad("'a' and 'e' must be finite numbers")
+            if max(np.abs(a).max(), np.abs(e).max()) > MAX_COORDINATE:
+                raise bad(f"'a' and 'e' must be within ±{MAX_COORDINATE:g}")
         elif preset is not None:
             try:
                 a, e = preset_face(str(preset), seed)
@@ -226,8 +251,10 @@ class LabState:
             lam = float(d.get("lambda", 0.5))
         except (TypeError, ValueError):
             raise bad(f"lambda must be a number, got {d.get('lambda')!r}") from None
-        if not math.isfinite(lam):
-            raise bad("lambda must be finite")
+        try:
+            lam = check_lambda(lam)
+        except ValueError as exc:
+            raise bad(str(exc)) from None
         version = d.get("normality", 2)
         if version not in (1, 2, 3):
             raise bad(f"normality must be 1, 2 or 3, got {version!r}")
@@ -246,6 +273,10 @@ class LabState:
                 raise bad("camera must have 'position', 'focal_point' and 'view_up' (3 numbers each)") from None
             if any(len(v) != 3 for v in camera.values()):
                 raise bad("camera vectors must have 3 numbers each")
+            if not all(math.isfinite(x) and abs(x) <= MAX_COORDINATE for v in camera.values() for x in v):
+                raise bad(f"camera coordinates must be finite and within ±{MAX_COORDINATE:g}")
+            if camera["position"] == camera["focal_point"] or not any(camera["view_up"]):
+                raise bad("camera: position and focal_point coincide, or view_up is zero")
         try:
             extent = float(d.get("extent", 4.0))
         except (TypeError, ValueError):
@@ -268,17 +299,22 @@ def check_face(a, e, source="face"):
         raise LabStateError(f"{source}: a vector e_i is zero")
 
 
+#: Limits of a lab state file (the writer's is under 2 KB, nested 3 deep).
+STATE_MAX_BYTES = 1 << 20
+STATE_MAX_DEPTH = 8
+
+
 def load_state(path) -> LabState:
-    """Read a lab state JSON; :class:`LabStateError` (one line naming the file) on any problem."""
+    """Read a lab state JSON; :class:`LabStateError` (one line naming the file) on any problem.
+
+    Read as every JSON file congviz reads (:func:`congviz.core.jsonfile.read_json_file`: a regular
+    file, bounded size and depth, finite numbers only), then checked by :meth:`LabState.from_dict`."""
+    from congviz.core.jsonfile import JsonFileError, read_json_file
+
     try:
-        with open(path, encoding="utf-8") as fh:
-            text = fh.read()
-    except OSError as exc:
-        raise LabStateError(f"{path}: cannot read: {exc.strerror or exc}") from None
-    try:
-        d = json.loads(text)
-    except json.JSONDecodeError as exc:
-        raise LabStateError(f"{path}: not valid JSON (line {exc.lineno}: {exc.msg})") from None
+        d = read_json_file(path, what="lab state", max_bytes=STATE_MAX_BYTES, max_depth=STATE_MAX_DEPTH)
+    except JsonFileError as exc:
+        raise LabStateError(str(exc)) from None
     return LabState.from_dict(d, str(path))
 
 

@@ -23,6 +23,9 @@ from pathlib import Path
 
 import numpy as np
 
+from congviz.core.jsonfile import JsonFileError, read_json_file
+from congviz.core.limits import MAX_IMAGE_SIDE, MIN_IMAGE_SIDE, image_size_problem
+
 FORMAT = "congviz-session"
 VERSION = 1
 #: Limits checked before a session file is parsed: its size and the nesting depth of its JSON.
@@ -97,8 +100,9 @@ def _size(x, where: str) -> tuple[int, int] | None:
     if not isinstance(x, list) or len(x) != 2:
         raise SessionError(f"{where}: expected [width, height], got {x!r}")
     w, h = _int(x[0], where), _int(x[1], where)
-    if not (16 <= w <= 16384 and 16 <= h <= 16384):
-        raise SessionError(f"{where}: width and height must be between 16 and 16384, got {x!r}")
+    problem = image_size_problem(w, h)
+    if problem:
+        raise SessionError(f"{where}: {problem}")
     return w, h
 
 
@@ -120,7 +124,7 @@ def _obj(props: dict, *, values=None, names=None, max_props: int = 64, required=
 
 
 def _size_schema() -> dict:
-    side = {"type": "integer", "minimum": 16, "maximum": 16384}
+    side = {"type": "integer", "minimum": MIN_IMAGE_SIDE, "maximum": MAX_IMAGE_SIDE}
     return {"type": ["array", "null"], "items": side, "minItems": 2, "maxItems": 2}
 
 
@@ -266,22 +270,6 @@ def validate_schema(d) -> None:
     else:
         msg = err.message.splitlines()[0][:200]
     raise SessionError(f"{where}: {msg}")
-
-
-def json_depth(text: str) -> int:
-    """The nesting depth of the arrays and objects of a JSON text, without parsing it (vectorised)."""
-    import re
-
-    stripped = re.sub(r'"(?:[^"\\]|\\.)*"', "", text)
-    b = np.frombuffer(stripped.encode("utf-8", "replace"), dtype=np.uint8)
-    if b.size == 0:
-        return 0
-    step = np.isin(b, (ord("["), ord("{"))).astype(np.int64) - np.isin(b, (ord("]"), ord("}")))
-    return int(np.cumsum(step).max(initial=0))
-
-
-def _no_constants(name: str):
-    raise ValueError(f"{name} is not a number in a session")
 
 
 # ----------------------------------------------------------------------------- camera as text
@@ -447,38 +435,16 @@ def check_session(d) -> dict:
 def read_session(path) -> dict:
     """Read and validate a session file (raises :class:`SessionError` with the file name).
 
-    Before parsing: a regular file of at most :data:`MAX_BYTES` (read at most that far, so a pipe
+    Before parsing (:func:`congviz.core.jsonfile.read_json_file`, the path of every JSON file
+    congviz reads): a regular file of at most :data:`MAX_BYTES` (read at most that far, so a pipe
     or a device cannot hang it), UTF-8, JSON nested at most :data:`MAX_DEPTH` deep. Then
     :func:`validate_schema` and :func:`check_session`: nothing is applied before all of it passed.
     """
-    import stat
-
     p = Path(path)
     try:
-        st = p.stat()
-        if not stat.S_ISREG(st.st_mode):
-            raise SessionError(f"{p}: not a regular file")
-        if st.st_size > MAX_BYTES:
-            raise SessionError(f"{p}: too big for a session file ({st.st_size} bytes; at most {MAX_BYTES})")
-        with open(p, "rb") as fh:
-            raw = fh.read(MAX_BYTES + 1)
-        if len(raw) > MAX_BYTES:
-            raise SessionError(f"{p}: too big for a session file (more than {MAX_BYTES} bytes)")
-        text = raw.decode("utf-8")
-    except FileNotFoundError:
-        raise SessionError(f"{p}: no such file") from None
-    except UnicodeDecodeError:
-        raise SessionError(f"{p}: cannot read: not UTF-8 text") from None
-    except OSError as exc:
-        raise SessionError(f"{p}: cannot read: {exc.strerror or exc}") from None
-    depth = json_depth(text)
-    if depth > MAX_DEPTH:
-        raise SessionError(f"{p}: not a session file (JSON nested {depth} deep; at most {MAX_DEPTH})")
-    try:
-        data = json.loads(text, parse_constant=_no_constants)
-    except (ValueError, RecursionError) as exc:
-        first = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
-        raise SessionError(f"{p}: not a JSON file ({first[:200]})") from None
+        data = read_json_file(p, what="session file", max_bytes=MAX_BYTES, max_depth=MAX_DEPTH)
+    except JsonFileError as exc:
+        raise SessionError(str(exc)) from None
     try:
         return check_session(data)
     except SessionError as exc:
@@ -579,6 +545,15 @@ def render_session(path, out, size=None) -> list[str]:
     from congviz.core.analysis import analyze
 
     data = read_session(path)
+    if data["compare"]["enabled"] and size is None and data["viewport_size"]:
+        from congviz.scene.compare import grid_shape
+
+        cols, rows = grid_shape(len(data["compare"]["variants"]))
+        tile = data["viewport_size"]  # one compare view's size: the image is the grid of them
+        problem = image_size_problem(tile[0] * cols, tile[1] * rows)
+        if problem:
+            raise SessionError(f"{path}: viewport_size: {cols}×{rows} compare views of {tile[0]}x{tile[1]} "
+                               f"need a {tile[0] * cols}x{tile[1] * rows} image, refused: {problem}")
     source, warnings = resolve_source(data, path)
     mesh, load_warnings = source.load()
     warnings = [*warnings, *load_warnings]

@@ -83,7 +83,7 @@ def test_state_roundtrip(tmp_path):
 
 
 @pytest.mark.parametrize("content, message", [
-    ("{", "not valid JSON"),
+    ("{", "not a JSON file"),
     ('{"preset": "nope"}', "unknown preset"),
     ('{"a": [[0,0,0],[1,0,0],[2,0,0]], "e": [[0,0,1],[0,0,1],[0,0,1]]}', "degenerate"),
     ('{"preset": "generic", "visible": ["planes_P", "x"]}', "unknown visible"),
