@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+import warnings
 from collections.abc import Sequence
 
 from congviz import __version__
@@ -64,7 +65,12 @@ def _main(argv: Sequence[str] | None) -> int:
     from congviz.core.io import MeshError
 
     try:
-        return int(args.func(args) or 0)
+        with warnings.catch_warnings():
+            # numpy's floating-point RuntimeWarnings (a NaN face, a 0/0 in a degenerate corner) are
+            # not the user's business: results carry NaN where a quantity is undefined, and congviz
+            # says what went wrong in its own warning: lines
+            warnings.simplefilter("ignore", RuntimeWarning)
+            return int(args.func(args) or 0)
     except (MeshError, AnalysisError, CliError, OutputError) as exc:
         from congviz import progress
 

@@ -481,6 +481,31 @@ def mesh_entry(source, session_path) -> dict:
     return {"path": str(p), "relative": rel, "sha256": file_sha256(p)}
 
 
+def _not_a_mesh_file(p: Path) -> str | None:
+    """Why ``p`` cannot be opened as a mesh file (one phrase), or ``None`` for a regular file."""
+    import errno
+    import stat
+
+    try:
+        st = os.stat(p)
+    except OSError as exc:
+        if exc.errno == errno.ELOOP:
+            return "a loop of symbolic links, not a mesh file"
+        if exc.errno in (errno.ENOENT, errno.ENOTDIR):
+            return "no such file"
+        return f"cannot access ({exc.strerror or exc})"
+    mode = st.st_mode
+    if stat.S_ISREG(mode):
+        return None
+    if stat.S_ISDIR(mode):
+        return "is a directory, not a mesh file"
+    if stat.S_ISFIFO(mode):
+        return "is a named pipe, not a mesh file"
+    if stat.S_ISCHR(mode) or stat.S_ISBLK(mode):
+        return "is a device, not a mesh file"
+    return "not a regular file"
+
+
 def resolve_source(data: dict, session_path=None):
     """The session's mesh as a :class:`~congviz.app.sources.Source` and warnings (hash mismatch)."""
     from congviz.app.sources import file_source, sample_sources
@@ -494,11 +519,16 @@ def resolve_source(data: dict, session_path=None):
     candidates = [Path(m["path"])]
     if m.get("relative") and session_path is not None:
         candidates.insert(0, Path(session_path).resolve().parent / m["relative"])
+    problems = []
     for p in candidates:
-        if p.is_file():
+        problem = _not_a_mesh_file(p)
+        if problem is None:
             break
+        problems.append(problem)
     else:
-        raise SessionError(f"mesh {m['path']}: no such file")
+        # the most telling reason: something that exists but is not a file beats "no such file"
+        why = next((q for q in problems if q != "no such file"), "no such file")
+        raise SessionError(f"mesh {m['path']}: {why}")
     warnings = []
     if m.get("sha256") and file_sha256(p) != m["sha256"]:
         warnings.append(f"{p.name}: the mesh changed since the session was saved (its sha256 differs); "
@@ -542,9 +572,18 @@ def render_session(path, out, size=None) -> list[str]:
     :class:`congviz.core.io.MeshError` / :class:`congviz.core.analysis.AnalysisError` for a bad mesh.
     For ``congviz render --session FILE --out FILE.png``.
     """
+    data = read_session(path)
+    try:
+        return _render_session_data(data, path, out, size)
+    except SessionError as exc:  # what only the mesh could tell (the inspected face): name the session too
+        if str(exc).startswith(f"{path}:"):
+            raise
+        raise SessionError(f"{path}: {exc}") from None
+
+
+def _render_session_data(data: dict, path, out, size) -> list[str]:
     from congviz.core.analysis import analyze
 
-    data = read_session(path)
     if data["compare"]["enabled"] and size is None and data["viewport_size"]:
         from congviz.scene.compare import grid_shape
 
@@ -552,7 +591,7 @@ def render_session(path, out, size=None) -> list[str]:
         tile = data["viewport_size"]  # one compare view's size: the image is the grid of them
         problem = image_size_problem(tile[0] * cols, tile[1] * rows)
         if problem:
-            raise SessionError(f"{path}: viewport_size: {cols}×{rows} compare views of {tile[0]}x{tile[1]} "
+            raise SessionError(f"viewport_size: {cols}×{rows} compare views of {tile[0]}x{tile[1]} "
                                f"need a {tile[0] * cols}x{tile[1] * rows} image, refused: {problem}")
     source, warnings = resolve_source(data, path)
     mesh, load_warnings = source.load()
