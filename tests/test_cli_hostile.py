@@ -202,3 +202,39 @@ def test_an_inspected_face_out_of_range_names_the_session(capsys, tmp_path):
     code, err = run(capsys, "render", "--session", p, "--out", tmp_path / "o.png")
     one_line(code, err, "inspector.face")
     assert str(p) in err
+
+
+def _ico(path, factor):
+    m = trimesh.creation.icosphere(1)
+    path.write_text("".join(f"v {x * factor!r} {y * factor!r} {z * factor!r}\n" for x, y, z in m.vertices.tolist())
+                    + "".join(f"f {a + 1} {b + 1} {c + 1}\n" for a, b, c in m.faces.tolist()))
+    return path
+
+
+@pytest.mark.parametrize("factor", [1e-30, 1e100])
+def test_render_refuses_a_mesh_the_renderer_cannot_draw(capsys, tmp_path, factor):
+    """It used to write an empty (white) picture and exit 0."""
+    p = _ico(tmp_path / "ico.obj", factor)
+    one_line(*run(capsys, "render", p, "--out", tmp_path / "o.png", "--size", "64x48"), "cannot draw a mesh")
+    assert not (tmp_path / "o.png").exists()
+
+
+def test_render_draws_a_mesh_at_1e30(capsys, tmp_path):
+    import matplotlib.image as mpimg
+
+    p = _ico(tmp_path / "ico.obj", 1e30)
+    assert main(["render", str(p), "--out", str(tmp_path / "o.png"), "--size", "160x120", "--no-colorbar",
+                 "--no-axes"]) == 0
+    img = mpimg.imread(tmp_path / "o.png")[..., :3]
+    assert (img.sum(axis=2) < 2.9).mean() > 0.1  # the sphere covers a good part of the picture
+
+
+def test_render_keeps_vtk_log_lines_off_stderr(tmp_path):
+    """Without a usable X display VTK logs "bad X server connection" (in colour codes) before it
+    falls back to off-screen rendering; stderr carries congviz's lines only."""
+    p = _ico(tmp_path / "ico.obj", 1.0)
+    env = {**os.environ, "DISPLAY": ":97"}
+    r = subprocess.run([sys.executable, "-m", "congviz", "render", str(p), "--out", str(tmp_path / "o.png"),
+                        "--size", "64x48", "--quiet"], capture_output=True, text=True, timeout=300, env=env)
+    assert r.returncode == 0, r.stderr
+    assert all(line.startswith(("warning:", "congviz:")) for line in r.stderr.splitlines()), r.stderr

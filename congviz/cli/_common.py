@@ -33,6 +33,18 @@ def warn(lines) -> None:
         print(f"warning: {w}", file=sys.stderr)
 
 
+def quiet_vtk() -> None:
+    """Keep VTK's own log lines (e.g. "bad X server connection" before it falls back to off-screen
+    rendering, in terminal colour codes) off stderr: the commands that draw say what went wrong in
+    congviz's own lines."""
+    try:
+        from vtkmodules.vtkCommonCore import vtkLogger, vtkObject
+    except ImportError:  # pragma: no cover - VTK without its logger
+        return
+    vtkLogger.SetStderrVerbosity(vtkLogger.VERBOSITY_OFF)
+    vtkObject.GlobalWarningDisplayOff()
+
+
 def float_or_error(text: str) -> float:
     """An argparse ``type``: a finite float, else a one-line usage error."""
     try:
@@ -125,16 +137,24 @@ def settings_from_args(args):
     return settings
 
 
-def run_analysis(args):
+def run_analysis(args, check_mesh=None):
     """Analyse ``args.mesh``; optimiser progress on stderr when it is a terminal (not with ``--quiet``);
-    the core's warnings as ``warning:`` lines."""
+    the core's warnings as ``warning:`` lines. ``check_mesh(mesh)`` (e.g. whether it can be drawn)
+    runs on the loaded mesh before the analysis and raises to refuse it."""
     from congviz import progress
     from congviz.core.analysis import analyze
 
     settings = settings_from_args(args)
     with progress.for_args(args, label=Path(args.mesh).name) as rep:
         rep.status("loading and estimating normals")
-        result = analyze(args.mesh, settings, progress=rep.optimiser)
+        if check_mesh is None:
+            result = analyze(args.mesh, settings, progress=rep.optimiser)
+        else:
+            from congviz.core.io import load_mesh
+
+            mesh, load_warnings = load_mesh(args.mesh)
+            check_mesh(mesh)
+            result = analyze(mesh, settings, progress=rep.optimiser).with_source(args.mesh, load_warnings)
     warn(result.warnings)
     return result
 

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from congviz.cli._common import CliError, check_out, float_or_error, parse_size
+from congviz.cli._common import CliError, check_out, float_or_error, parse_size, quiet_vtk
 
 
 def cmd_lab(args) -> int:
@@ -28,6 +28,7 @@ def cmd_lab(args) -> int:
         from congviz.core.atomic import OutputError
         from congviz.scene.lab import render_state
 
+        quiet_vtk()
         try:
             render_state(state, out, size=size)
         except OutputError as exc:

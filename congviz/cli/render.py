@@ -20,6 +20,7 @@ from congviz.cli._common import (
     check_out,
     float_or_error,
     parse_size,
+    quiet_vtk,
     run_analysis,
     warn,
 )
@@ -62,14 +63,25 @@ def parse_camera(text: str | None):
     return [eye, focus, up]
 
 
+def _check_drawable(mesh, label) -> None:
+    from congviz.core.scale import drawing_problem
+
+    problem = drawing_problem(mesh)
+    if problem:
+        raise CliError(f"{label}: {problem}")
+
+
 def _load(args):
-    """An :class:`~congviz.core.analysis.Analysis` from a result ``.npz`` or by analysing a mesh."""
+    """An :class:`~congviz.core.analysis.Analysis` from a result ``.npz`` or by analysing a mesh
+    (a mesh the renderer cannot draw is refused before it is analysed)."""
     p = Path(args.mesh)
     if p.suffix.lower() == ".npz":
         from congviz.core.analysis import Analysis
 
-        return Analysis.load(p)
-    return run_analysis(args)
+        result = Analysis.load(p)
+        _check_drawable(result.mesh, args.mesh)
+        return result
+    return run_analysis(args, check_mesh=lambda mesh: _check_drawable(mesh, args.mesh))
 
 
 def _render_session(args, out) -> int:
@@ -88,6 +100,7 @@ def _render_session(args, out) -> int:
 
 def cmd_render(args) -> int:
     out = check_out(args.out, (".png",))
+    quiet_vtk()
     if args.session:
         if args.mesh:
             raise CliError("give either MESH or --session, not both")

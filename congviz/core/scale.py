@@ -93,3 +93,18 @@ def in_file_units(result, mesh, s: float):
     out_mesh = mesh.with_vertices(np.asarray(result.mesh.vertices) * s) if moved else mesh
     return replace(result, mesh=out_mesh, curvatures=curv,
                    vertices_initial=None if not moved else np.asarray(result.vertices_initial) * s)
+
+
+#: Mean edge lengths the renderer draws (VTK/OpenGL work in single precision: a mesh at 1e-30 or
+#: 1e100 is drawn as an empty picture). The analysis itself has no such limit (:func:`unit_scale`).
+DRAWABLE_EDGE_LENGTH = (2.0 ** -64, 2.0 ** 100)
+
+
+def drawing_problem(mesh) -> str | None:
+    """Why the renderer cannot draw ``mesh`` at its size (one line), or ``None``."""
+    h = mean_edge_length(mesh)
+    lo, hi = DRAWABLE_EDGE_LENGTH
+    if h > 0 and not lo <= h <= hi:
+        return (f"cannot draw a mesh of mean edge length {h:.3g} (the renderer works in single precision: "
+                f"{lo:.2g} to {hi:.2g}); its analysis is fine (congviz analyze), rescale the mesh to draw it")
+    return None

@@ -596,6 +596,11 @@ def _render_session_data(data: dict, path, out, size) -> list[str]:
     source, warnings = resolve_source(data, path)
     mesh, load_warnings = source.load()
     warnings = [*warnings, *load_warnings]
+    from congviz.core.scale import drawing_problem
+
+    problem = drawing_problem(mesh)
+    if problem:
+        raise SessionError(f"mesh {source.label}: {problem}")
     analysis = analyze(mesh, data["settings"])
     ins = data["inspector"]
     if ins["face"] is not None and ins["face"] >= mesh.n_faces:
