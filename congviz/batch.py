@@ -88,16 +88,19 @@ def expand_inputs(inputs: Iterable[str]) -> list[Path]:
     for item in inputs:
         p = Path(item)
         if p.is_dir():
-            hits = sorted(q for q in p.rglob("*") if q.is_file() and q.suffix.lower() in SUPPORTED_EXTENSIONS
-                          and not any(part.startswith(".") for part in q.relative_to(p).parts))
+            hits = _walk_meshes(p, SUPPORTED_EXTENSIONS)
             if not hits:
                 raise BatchError(f"{p}: no mesh files ({', '.join(SUPPORTED_EXTENSIONS)}) in this folder")
             found += hits
         elif p.exists():
             found.append(p)
         elif glob.has_magic(item):
-            hits = sorted(Path(q) for q in glob.glob(item, recursive=True)
-                          if Path(q).is_file() and Path(q).suffix.lower() in SUPPORTED_EXTENSIONS)
+            # a pattern through a symlink loop matches one file under many spellings (up to the
+            # kernel's 40 links deep): keep the shortest spelling of each file
+            hits = sorted((Path(q) for q in glob.glob(item, recursive=True)
+                           if Path(q).is_file() and Path(q).suffix.lower() in SUPPORTED_EXTENSIONS),
+                          key=lambda q: (len(q.parts), str(q)))
+            hits = sorted(_first_of_each_file(hits))
             if not hits:
                 raise BatchError(f"{item}: the pattern matches no mesh files")
             found += hits
@@ -112,6 +115,39 @@ def expand_inputs(inputs: Iterable[str]) -> list[Path]:
     if not out:
         raise BatchError("no input meshes")
     return out
+
+
+def _walk_meshes(folder: Path, suffixes) -> list[Path]:
+    """Mesh files below ``folder`` (sorted), following symbolic links to folders but entering each
+    folder once (a link back up, a loop, is not followed again); hidden files and folders skipped."""
+    hits: list[Path] = []
+    seen: set[tuple[int, int]] = set()
+    for root, dirs, files in os.walk(folder, followlinks=True):
+        try:
+            st = os.stat(root)
+        except OSError:
+            dirs[:] = []
+            continue
+        key = (st.st_dev, st.st_ino)
+        if key in seen:
+            dirs[:] = []
+            continue
+        seen.add(key)
+        dirs[:] = sorted(d for d in dirs if not d.startswith("."))
+        r = Path(root)
+        hits += [r / f for f in files if not f.startswith(".") and Path(f).suffix.lower() in suffixes
+                 and (r / f).is_file()]
+    return sorted(_first_of_each_file(sorted(hits, key=lambda q: (len(q.parts), str(q)))))
+
+
+def _first_of_each_file(paths):
+    """``paths`` without later spellings of a file already listed."""
+    seen = set()
+    for q in paths:
+        key = os.path.realpath(q)
+        if key not in seen:
+            seen.add(key)
+            yield q
 
 
 def result_names(paths: list[Path]) -> list[str]:
@@ -202,10 +238,13 @@ def is_up_to_date(task: Task) -> dict | None:
             stored = json.load(fh)
     except (OSError, ValueError):
         return None
-    if stored.get("settings") != task.settings or stored.get("row", {}).get("output") != task.output:
+    row = stored.get("row") if isinstance(stored, dict) else None
+    if not isinstance(row, dict) or stored.get("settings") != task.settings:
         return None
-    row = stored.get("row")
-    return row if isinstance(row, dict) and row.get("status") == "ok" else None
+    # the same file under another spelling of the folder (out/, ./out, a symlink to it) is the same result
+    if not isinstance(row.get("output"), str) or os.path.realpath(row["output"]) != os.path.realpath(task.output):
+        return None
+    return {**row, "output": task.output} if row.get("status") == "ok" else None
 
 
 #: Set in pool workers by :func:`_init_worker`: the batch's cancellation flag.
@@ -254,15 +293,46 @@ def _finite(row: dict) -> dict:
 THREAD_VARIABLES = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "CONGVIZ_JET_THREADS")
 
 
-def _init_worker(cancel_event) -> None:
+#: How often a pool worker checks that the batch that started it is still there (seconds).
+PARENT_POLL = 1.0
+
+
+def _init_worker(cancel_event, parent_pid: int | None = None) -> None:
     """Pool worker start-up: Ctrl-C is the parent's business; share its cancellation flag; one
     BLAS/OpenMP thread and one jet-fit thread (set before numpy and congviz.core are imported: this
-    module imports neither at the top)."""
+    module imports neither at the top); exit when the parent dies (:func:`exit_with_parent`)."""
     global _CANCEL
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     for name in THREAD_VARIABLES:
         os.environ.setdefault(name, "1")
     _CANCEL = cancel_event
+    if parent_pid is not None:
+        exit_with_parent(parent_pid)
+
+
+def exit_with_parent(parent_pid: int, interval: float = PARENT_POLL) -> None:
+    """End this process when ``parent_pid`` dies (``kill -9`` of a batch must not leave its workers
+    analysing, writing and then blocking forever on a result pipe nobody reads): on Linux the
+    kernel's parent-death signal, and everywhere a daemon thread that sees the process re-parented."""
+    import threading
+
+    try:  # Linux: SIGKILL as soon as the parent thread group exits
+        import ctypes
+
+        libc = ctypes.CDLL(None, use_errno=True)
+        libc.prctl(1, int(signal.SIGKILL), 0, 0, 0)  # PR_SET_PDEATHSIG
+    except (OSError, AttributeError, TypeError):
+        pass
+
+    def watch() -> None:
+        while True:
+            if os.getppid() != parent_pid:
+                os._exit(1)
+            time.sleep(interval)
+
+    if os.getppid() != parent_pid:  # died before we were watching
+        os._exit(1)
+    threading.Thread(target=watch, name="congviz-parent-watch", daemon=True).start()
 
 
 # ------------------------------------------------------------------------------ executors
@@ -278,7 +348,8 @@ def _run_local(tasks: list[Task], workers: int, on_row: Callable[[int, dict], No
     ctx = mp.get_context("spawn")
     cancel = ctx.Event()
     broken: list[int] = []
-    pool = ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_init_worker, initargs=(cancel,))
+    pool = ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_init_worker,
+                               initargs=(cancel, os.getpid()))
     futures = {}
     try:
         futures = {pool.submit(fn, t): i for i, t in enumerate(tasks)}
@@ -292,15 +363,16 @@ def _run_local(tasks: list[Task], workers: int, on_row: Callable[[int, dict], No
         cancel.set()
         for f in futures:
             f.cancel()
+        pids = list(getattr(pool, "_processes", {}))
         _shutdown(pool, grace=5.0)
-        _remove_temporaries(tasks)
+        _remove_temporaries(tasks, pids)
         raise
     pool.shutdown(wait=True)
     # a worker died (e.g. a crash in a native library): retry those meshes one per fresh worker,
     # so the mesh that kills its worker is the only one recorded as failed
     for i in sorted(broken):
         with ProcessPoolExecutor(max_workers=1, mp_context=ctx, initializer=_init_worker,
-                                 initargs=(cancel,)) as solo:
+                                 initargs=(cancel, os.getpid())) as solo:
             try:
                 row = solo.submit(fn, tasks[i]).result()
             except BrokenProcessPool:
@@ -321,16 +393,67 @@ def _shutdown(pool, grace: float) -> None:
             p.join(2.0)
 
 
-def _remove_temporaries(tasks: list[Task]) -> None:
-    """Remove the atomic writers' temporary files a terminated worker may have left."""
+def _temporaries(tasks: list[Task]):
+    """``(path, owner pid or None)`` of the atomic writers' temporary files of ``tasks``' targets."""
+    from congviz.core.atomic import temporary_owner
+
     for t in tasks:
         for target in (t.output, t.row_path):
             p = Path(target)
             for tmp in p.parent.glob(f".{glob.escape(p.name)}.*"):
-                try:
-                    tmp.unlink()
-                except OSError:
-                    pass
+                owner = temporary_owner(tmp.name, p.name)
+                if owner is not False:
+                    yield tmp, owner
+
+
+def _remove_temporaries(tasks: list[Task], pids) -> None:
+    """Remove the temporary files the processes ``pids`` (this batch's workers, terminated) left;
+    another batch writing into the same folder keeps its own."""
+    pids = set(pids)
+    for tmp, owner in _temporaries(tasks):
+        if owner in pids:
+            _unlink(tmp)
+
+
+#: A temporary file of the old form (no writer id) older than this is debris of a killed run.
+STALE_SECONDS = 600.0
+
+
+def remove_debris(tasks: list[Task]) -> int:
+    """Remove temporary files of ``tasks``' targets whose writer is gone (a killed run): their
+    process no longer exists (or, for the old form without an id, they are older than
+    :data:`STALE_SECONDS`). Returns how many were removed."""
+    n = 0
+    now = time.time()
+    for tmp, owner in _temporaries(tasks):
+        if owner is None:
+            try:
+                dead = now - tmp.stat().st_mtime > STALE_SECONDS
+            except OSError:
+                continue
+        else:
+            dead = not _process_exists(owner)
+        if dead and _unlink(tmp):
+            n += 1
+    return n
+
+
+def _process_exists(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except (PermissionError, OverflowError, ValueError):
+        return True  # someone else's process (or an id we cannot ask about): not ours to judge
+    return True
+
+
+def _unlink(p: Path) -> bool:
+    try:
+        p.unlink()
+        return True
+    except OSError:
+        return False
 
 
 class ClusterCancel:
@@ -367,12 +490,40 @@ class ClusterCancel:
         return self._set
 
 
+#: Seconds to wait for the scheduler's port to accept a connection before giving up.
+SCHEDULER_CONNECT_TIMEOUT = 5.0
+
+
+def _check_scheduler_address(address: str) -> None:
+    """Refuse a malformed address, or a TCP scheduler that does not accept connections, before a
+    ``distributed.Client`` exists: a client that failed to connect blocks 20 s in its finaliser
+    and prints a traceback at exit."""
+    import socket
+
+    from distributed.comm import parse_address
+    from distributed.comm.addressing import parse_host_port
+    from distributed.comm.registry import get_backend
+
+    try:
+        scheme, loc = parse_address(address)
+        get_backend(scheme)
+        host_port = parse_host_port(loc) if scheme in ("tcp", "tls", "ws", "wss") else None
+    except (ValueError, TypeError) as exc:
+        raise BatchError(f"--scheduler {address}: not a scheduler address ({exc}; e.g. tcp://host:8786)") from None
+    if host_port is not None:
+        try:
+            socket.create_connection(host_port, timeout=SCHEDULER_CONNECT_TIMEOUT).close()
+        except OSError as exc:
+            raise BatchError(f"cannot reach the Dask scheduler at {address}: {exc.strerror or exc}") from None
+
+
 def _run_dask(tasks: list[Task], address: str, on_row: Callable[[int, dict], None]) -> None:
     """Run ``tasks`` on the Dask distributed cluster whose scheduler is at ``address``."""
     try:
         from distributed import Client, as_completed
     except ImportError:
         raise BatchError("--scheduler needs Dask distributed: pip install 'congviz[dask]'") from None
+    _check_scheduler_address(address)
     try:
         client = Client(address, timeout="10s", set_as_default=False)
     except (OSError, TimeoutError, ValueError) as exc:
@@ -433,6 +584,20 @@ def write_summary(rows: list[dict], out_dir) -> list[Path]:
     return paths
 
 
+def _check_writable(out_dir: Path) -> None:
+    """Write and remove a probe file: a folder congviz cannot write into is refused before any mesh
+    is analysed (not after all of them)."""
+    from congviz.core.atomic import OutputError
+
+    probe = out_dir / f".congviz-probe-{os.getpid()}"
+    try:
+        atomic_write_text(probe, "probe\n")
+    except OutputError as exc:
+        reason = str(exc).split("cannot write: ", 1)[-1]
+        raise BatchError(f"{out_dir}: cannot write into the folder: {reason}") from None
+    _unlink(probe)
+
+
 def run_batch(inputs, out_dir, settings=None, *, fmt: str = "npz", workers: int | None = None,
               scheduler: str | None = None, resume: bool = True,
               on_progress: Callable[[int, int, dict], None] | None = None) -> BatchReport:
@@ -453,6 +618,8 @@ def run_batch(inputs, out_dir, settings=None, *, fmt: str = "npz", workers: int 
         out_dir.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise BatchError(f"{out_dir}: cannot create the folder: {exc.strerror or exc}") from None
+    _check_writable(out_dir)
+    remove_debris(tasks)  # temporary files of a killed run (never those of a batch still writing)
     rows: list[dict | None] = [None] * len(tasks)
     done = 0
 

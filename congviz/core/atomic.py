@@ -81,6 +81,26 @@ def _new_mode(path: Path) -> int:
         return 0o666 & ~_umask()
 
 
+def temporary_prefix(path) -> str:
+    """The name prefix of ``path``'s temporary files: ``.NAME.PID-`` (the writing process's id, so
+    a clean-up removes only what its own processes made, and a resume knows a dead writer's debris)."""
+    return f".{Path(path).name}.{os.getpid()}-"
+
+
+def temporary_owner(tmp_name: str, target_name: str) -> int | None | bool:
+    """The process id that made the temporary file ``tmp_name`` of the target ``target_name``;
+    ``None`` for a temporary of the old form (``.NAME.RANDOM``, no id); ``False`` when ``tmp_name``
+    is not a temporary of that target."""
+    head = f".{target_name}."
+    if not tmp_name.startswith(head):
+        return False
+    rest = tmp_name[len(head):]
+    pid, dash, _ = rest.partition("-")
+    if dash and pid.isdigit():
+        return int(pid)
+    return None
+
+
 def atomic_write(path, write: Callable[[str], None]) -> Path:
     """Call ``write(tmp_path)`` to produce the file, then rename it over ``path``.
 
@@ -93,7 +113,7 @@ def atomic_write(path, write: Callable[[str], None]) -> Path:
     path = check_target(path)
     parent = path.parent if str(path.parent) else Path(".")
     try:
-        fd, tmp = _mkstemp(prefix=f".{path.name}.", suffix=path.suffix, dir=parent)
+        fd, tmp = _mkstemp(prefix=temporary_prefix(path), suffix=path.suffix, dir=parent)
     except OSError as exc:
         raise output_error(path, exc) from None
     os.close(fd)
