@@ -113,6 +113,10 @@ def _check_stl(head: bytes, size: int, label: str) -> int:
     if head.lstrip().lower().startswith(b"solid") and (expected != size or b"facet" in head[:1024].lower()):
         if b"\x00" in head:
             raise MeshError(label, "contains binary data after an ASCII 'solid' line; not a valid STL file")
+        if b"facet" not in head.lower() and size > len(head):
+            raise MeshError(label, f"not a valid STL file: neither ASCII (no 'facet' in its first "
+                                   f"{HEAD_BYTES // 1024} KB) nor binary (its count announces {n} triangles, "
+                                   f"{expected} bytes, but the file has {size})")
         return size  # ASCII STL (a binary one may begin with "solid" too: then its count matches)
     if n == 0:
         raise MeshError(label, f"binary STL with 0 triangles in its header ({size} bytes of data ignored)"

@@ -35,20 +35,27 @@ def load_mesh(path) -> tuple[TriMesh, list[str]]:
     if ext not in SUPPORTED_EXTENSIONS:
         what = f"'{p.suffix}'" if p.suffix else "(the file name has no extension)"
         raise MeshError(label, f"unknown mesh format {what}; supported: {', '.join(SUPPORTED_EXTENSIONS)}")
+    try:
+        return _load(p, label, ext)
+    except MemoryError:  # a valid header over a body too large for this machine
+        raise MeshError(label, "too large to load into memory") from None
+
+
+def _load(p: Path, label: str, ext: str) -> tuple[TriMesh, list[str]]:
     data = _read_bytes(p, label, ext)
     if not data.strip():
         raise MeshError(label, "file is empty" if not data else "file is empty (only whitespace)")
     index_base = 0
-    if ext == ".obj":
-        vertices, polygons, normals, warnings = _parse_obj(data, label)
-        index_base = 1
-    elif ext == ".off":
-        vertices, polygons, normals, warnings = _parse_off(data, label)
-    elif ext in (".ply", ".stl", ".glb", ".gltf"):
+    if ext in (".obj", ".off"):
+        text = _decode_text(data, label, ext[1:].upper())
+        del data  # the text alone from here: a rejected file costs its size twice at most, not three times
+        if ext == ".obj":
+            vertices, polygons, normals, warnings = _parse_obj(text, label)
+            index_base = 1
+        else:
+            vertices, polygons, normals, warnings = _parse_off(text, label)
+    else:  # .ply, .stl, .glb, .gltf
         vertices, polygons, normals, warnings = _load_with_trimesh(data, ext, p, label)
-    else:
-        what = f"'{p.suffix}'" if p.suffix else "(the file name has no extension)"
-        raise MeshError(label, f"unknown mesh format {what}; supported: {', '.join(SUPPORTED_EXTENSIONS)}")
     mesh, more = repair(vertices, polygons, label=label, name=p.name, normals=normals, index_base=index_base)
     return mesh, warnings + more
 
@@ -189,10 +196,37 @@ def _obj_tables_fast(text: str):
     return vertices.reshape(-1, 3), vn.reshape(-1, 3), fields, np.full(nf, 3), zeros, zeros, zeros, slashed
 
 
-def _parse_obj(data: bytes, label: str):
-    text = _decode_text(data, label, "OBJ")
+_OBJ_FACE_LINE = re.compile(r"^[ \t]*fo?[ \t]", re.M)
+_OBJ_VERTEX_LINE = re.compile(r"^[ \t]*v[ \t]", re.M)
+_FIRST_TOKEN = re.compile(r"^[ \t]*([^\s#]\S*|#)", re.M)
+
+
+def _check_obj_has_faces(text: str, label: str) -> None:
+    """Reject a text without face lines before its lines are tabulated (a 200 MB file of vertices
+    or of prose would cost gigabytes of Python rows), with the line loop's messages."""
+    if _OBJ_FACE_LINE.search(text):
+        return
+    if _OBJ_VERTEX_LINE.search(text):
+        n_v = sum(1 for _ in _OBJ_VERTEX_LINE.finditer(text))
+        raise MeshError(label, f"no faces (the file has {n_v} vertices but no 'f' lines)")
+    n_comment = 0
+    for m in _FIRST_TOKEN.finditer(text):
+        kw = m.group(1)
+        if kw == "#":
+            n_comment += 1
+        elif kw not in _OBJ_IGNORED and kw not in ("v", "vn", "f", "fo"):
+            ln = text.count("\n", 0, m.start()) + 1
+            kw = kw if len(kw) <= 20 else kw[:20] + "..."
+            raise MeshError(label, f"not an OBJ mesh: no 'v' or 'f' lines (line {ln} starts with {kw!r})")
+    if n_comment:
+        raise MeshError(label, "no mesh data: the file contains only comments")
+    raise MeshError(label, "no vertices and no faces")
+
+
+def _parse_obj(text: str, label: str):
     if "\\\n" in text:  # line continuation
         text = text.replace("\\\n", " ")
+    _check_obj_has_faces(text, label)
     fast = _obj_tables_fast(text)
     if fast is not None:
         vertices, vn, fields, f_sizes, f_lines, f_nv, f_nvn, slashed = fast
@@ -397,8 +431,54 @@ def _corner_normals_to_vertex(corner_n: np.ndarray, corner_v: np.ndarray, nV: in
 _OFF_HEADER = re.compile(r"^(ST)?(C)?(N)?(4)?(n)?OFF$")
 
 
-def _parse_off(data: bytes, label: str):
-    text = _decode_text(data, label, "OFF")
+def _off_lines(text: str):
+    """``(line number, tokens)`` of the non-empty lines of an OFF text, comments removed, lazily."""
+    start, lineno = 0, 0
+    while start <= len(text):
+        end = text.find("\n", start)
+        end = len(text) if end < 0 else end
+        lineno += 1
+        line = text[start:end]
+        if "#" in line:
+            line = line.split("#", 1)[0]
+        toks = line.split()
+        if toks:
+            yield lineno, toks
+        start = end + 1
+
+
+def _check_off_header(text: str, label: str) -> None:
+    """The header and counts of an OFF text judged from its first lines, before all its lines are
+    split (a 200 MB text that is not OFF would cost gigabytes of Python lists): the messages of
+    :func:`_parse_off`, and counts the text is too short to hold."""
+    head = _off_lines(text)
+    first = next(head, None)
+    if first is None:
+        raise MeshError(label, "no mesh data: the file contains only comments")
+    lineno, s = first
+    m = _OFF_HEADER.match(s[0])
+    counts = s
+    if m:
+        counts = s[1:]
+        if not counts and not (m.group(4) or m.group(5)) and not (len(s) > 1 and s[1].upper() == "BINARY"):
+            nxt = next(head, None)
+            if nxt is None:
+                return  # _parse_off says what is missing
+            lineno, counts = nxt
+    try:
+        nv, nf = int(counts[0]), int(counts[1])
+    except (ValueError, IndexError):
+        if not m:
+            raise MeshError(label, "not an OFF file (no 'OFF' header)") from None
+        return
+    # the least text a vertex ("0 0 0\n") and a triangle ("3 0 1 2\n") take
+    if nv >= 0 and nf >= 0 and 6 * nv + 8 * nf > len(text):
+        raise MeshError(label, f"line {lineno}: the header announces {nv} vertices and {nf} faces, more than "
+                               f"the file's {len(text)} characters can hold")
+
+
+def _parse_off(text: str, label: str):
+    _check_off_header(text, label)
     lines = []
     for lineno, line in enumerate(text.split("\n"), 1):
         if "#" in line:
