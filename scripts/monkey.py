@@ -3,7 +3,8 @@
     xvfb-run -a -s "-screen 0 1920x1200x24" python scripts/monkey.py --minutes 5 [--seed N]
 
 Actions (weighted at random from ``--seed``): open a mesh (good ones, a garbage file, a missing
-file), change analysis settings (normality, normals, method, iterations, μ, free boundary),
+file, the hostile files of ``tests/monkey_files.py``: zeros, lying headers, huge coordinates, pipes,
+folders, symlink loops), change analysis settings (normality, normals, method, iterations, μ, free boundary),
 switch quantity / colour map / symmetric, type colour ranges (also absurd ones), auto range and
 lock, overlays (edges, normals, crosses, offset, t), principal/asymptotic lines and their
 density, select faces (also out of range), move λ, toggle diagnostics, zoom, standard views,
@@ -75,7 +76,25 @@ def make_meshes(folder: Path) -> list[str]:
     ]
     (folder / "garbage.obj").write_text("this is not a mesh\n")
     out += [str(folder / "garbage.obj"), str(folder / "missing.obj")]
+    out += [str(p) for p in hostile_meshes(folder / "hostile")]
     return out
+
+
+#: The hostile files of ``tests/monkey_files.py`` the app opens too (each must give one error dialog,
+#: or open with a warning: the strips).
+HOSTILE = ("zeros.ply", "zeros.stl", "claims.ply", "short.stl", "prose.off", "scaled_1e155.obj", "max.obj",
+           "nan.obj", "pipe.obj", "folder.obj", "loop.obj", "strips.ply", "empty.obj")
+
+
+def hostile_meshes(folder: Path) -> list[Path]:
+    """:data:`HOSTILE` made by ``monkey_files.hostile_files``."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("congviz_monkey_files", ROOT / "tests" / "monkey_files.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    files = mod.hostile_files(folder)
+    return [files[n] for n in HOSTILE]
 
 
 class Monkey:

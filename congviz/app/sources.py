@@ -40,7 +40,8 @@ def file_source(path) -> Source:
         p = p.resolve()
         st = p.stat()
         stamp = (st.st_mtime_ns, st.st_size)
-    except OSError:
+    except (OSError, RuntimeError):  # missing, unreadable, a symlink loop: the loader says which
+        p = Path(os.path.abspath(p))
         stamp = (0, 0)
     return Source(key=("file", str(p), *stamp), label=p.name, path=str(p))
 
