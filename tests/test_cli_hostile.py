@@ -238,3 +238,12 @@ def test_render_keeps_vtk_log_lines_off_stderr(tmp_path):
                         "--size", "64x48", "--quiet"], capture_output=True, text=True, timeout=300, env=env)
     assert r.returncode == 0, r.stderr
     assert all(line.startswith(("warning:", "congviz:")) for line in r.stderr.splitlines()), r.stderr
+
+
+def test_plot_with_nothing_or_a_reversed_range_is_one_clear_error():
+    import congviz
+
+    with pytest.raises(TypeError, match="expected an Analysis, a mesh"):
+        congviz.plot(None)
+    with pytest.raises(ValueError, match="low < high"):
+        congviz.plot(trimesh.creation.icosphere(1), clim=(1, 0), off_screen=True)

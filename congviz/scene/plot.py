@@ -19,6 +19,7 @@ looks like the app's viewport and ``congviz render``. Where it goes:
 from __future__ import annotations
 
 import importlib.util
+import math
 import os
 import sys
 from pathlib import Path
@@ -41,12 +42,29 @@ def as_analysis(result_or_path, **analysis_options):
         if analysis_options:
             raise TypeError(f"analysis options {sorted(analysis_options)} given with a finished analysis")
         return result_or_path
-    if isinstance(result_or_path, TriMesh):
+    if isinstance(result_or_path, TriMesh) or (hasattr(result_or_path, "vertices")
+                                                and hasattr(result_or_path, "faces")):
         return analyze(result_or_path, **analysis_options)
+    if not isinstance(result_or_path, (str, os.PathLike)):
+        raise TypeError(f"expected an Analysis, a mesh (TriMesh, trimesh.Trimesh) or the path of a mesh or "
+                        f"result file, got {type(result_or_path).__name__}")
     path = Path(result_or_path)
     if path.suffix.lower() == ".npz" and not analysis_options:
         return Analysis.load(path)
     return analyze(path, **analysis_options)
+
+
+def _checked_clim(clim):
+    """``clim`` as ``(low, high)`` floats, finite, low below high; ``ValueError`` (one line) otherwise."""
+    if clim is None:
+        return None
+    try:
+        lo, hi = (float(x) for x in clim)
+    except (TypeError, ValueError):
+        raise ValueError(f"clim must be (low, high), got {clim!r}") from None
+    if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
+        raise ValueError(f"clim must be two finite numbers with low < high, got {clim!r}")
+    return lo, hi
 
 
 def in_notebook() -> bool:
@@ -94,8 +112,9 @@ def plot(result_or_path, show: str = "H", lines=None, *, plotter: pv.Plotter | N
     notebook what PyVista's backend returns (a trame widget, or a PIL image for ``"static"``);
     off screen the image (``H×W×3`` array); after an interactive window closes, ``None``.
     """
+    clim = _checked_clim(clim)
     analysis = as_analysis(result_or_path, **analysis_options)
-    opt = SceneOptions(show=show, clim=None if clim is None else (float(clim[0]), float(clim[1])), cmap=cmap,
+    opt = SceneOptions(show=show, clim=clim, cmap=cmap,
                        edges=edges, normals=normals, crosses=crosses, colorbar=colorbar,
                        colorbar_title=colorbar_title)
     if plotter is not None:
