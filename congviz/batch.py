@@ -456,22 +456,34 @@ def _unlink(p: Path) -> bool:
         return False
 
 
+#: How often a batch's client tells the cluster it is alive, and how long its silence may last
+#: before the running meshes count it as gone (seconds).
+HEARTBEAT = 2.0
+CLIENT_SILENCE = 15.0
+
+
 class ClusterCancel:
     """A batch's cancellation flag on a Dask cluster: a ``distributed.Event`` polled at most every
     ``interval`` seconds (the optimiser asks after every CG iteration; each poll is a round trip
-    to the scheduler). Picklable: it is sent to the workers with the tasks."""
+    to the scheduler). With ``alive`` (the name of a ``distributed.Variable`` the batch's client
+    bumps every :data:`HEARTBEAT` seconds) the flag is also set when the client has been silent for
+    :data:`CLIENT_SILENCE` seconds: a killed batch's meshes stop instead of running on for nobody.
+    Picklable: it is sent to the workers with the tasks."""
 
-    def __init__(self, name: str, interval: float = 0.5):
-        self.name, self.interval = name, float(interval)
+    def __init__(self, name: str, interval: float = 0.5, alive: str | None = None):
+        self.name, self.interval, self.alive = name, float(interval), alive
         self._event = None
+        self._variable = None
         self._next = 0.0
         self._set = False
+        self._beat = None  # the last heartbeat value seen, and when (local monotonic clock)
+        self._beat_seen = time.monotonic()
 
     def __getstate__(self):
-        return {"name": self.name, "interval": self.interval}
+        return {"name": self.name, "interval": self.interval, "alive": self.alive}
 
     def __setstate__(self, state):
-        self.__init__(state["name"], state["interval"])
+        self.__init__(state["name"], state["interval"], state.get("alive"))
 
     def is_set(self) -> bool:
         if self._set:
@@ -487,7 +499,27 @@ class ClusterCancel:
                 self._set = bool(self._event.is_set())
             except Exception:  # no scheduler to ask (e.g. run outside a worker): never cancelled
                 self._set = False
+            if not self._set and self.alive is not None:
+                self._set = self.client_gone(self._heartbeat(), now)
         return self._set
+
+    def _heartbeat(self):
+        try:
+            if self._variable is None:
+                from distributed import Variable
+
+                self._variable = Variable(self.alive)
+            return self._variable.get(timeout=1)
+        except Exception:  # no scheduler to ask, or no beat yet: nothing new
+            return self._beat
+
+    def client_gone(self, beat, now: float) -> bool:
+        """Whether the client is silent: its heartbeat ``beat`` unchanged for :data:`CLIENT_SILENCE`
+        seconds of this worker's clock at ``now`` (clocks of different machines are not compared)."""
+        if beat != self._beat:
+            self._beat, self._beat_seen = beat, now
+            return False
+        return now - self._beat_seen > CLIENT_SILENCE
 
 
 #: Seconds to wait for the scheduler's port to accept a connection before giving up.
@@ -529,12 +561,29 @@ def _run_dask(tasks: list[Task], address: str, on_row: Callable[[int, dict], Non
     except (OSError, TimeoutError, ValueError) as exc:
         raise BatchError(f"cannot reach the Dask scheduler at {address}: {exc}") from None
     try:
-        from distributed import Event
+        import threading
+
+        from distributed import Event, Variable
 
         tag = f"{os.getpid()}-{time.time_ns()}"
         cancel = Event(f"congviz-cancel-{tag}", client=client)
+        alive = Variable(f"congviz-alive-{tag}", client=client)
+        stop = threading.Event()
+
+        def heartbeat() -> None:  # the running meshes stop when this falls silent (a killed batch)
+            beat = 0
+            while not stop.is_set():
+                beat += 1
+                try:
+                    alive.set(beat)
+                except Exception:  # the scheduler went away: the main loop reports it
+                    return
+                stop.wait(HEARTBEAT)
+
+        beats = threading.Thread(target=heartbeat, name="congviz-heartbeat", daemon=True)
+        beats.start()
         futures = client.map(run_task, tasks, pure=False, key=[f"congviz-{t.name}-{tag}" for t in tasks],
-                             cancel=ClusterCancel(cancel.name))
+                             cancel=ClusterCancel(cancel.name, alive=alive.name))
         index = {f.key: i for i, f in enumerate(futures)}
         try:
             for fut in as_completed(futures, loop=client.loop):
@@ -548,6 +597,9 @@ def _run_dask(tasks: list[Task], address: str, on_row: Callable[[int, dict], Non
             cancel.set()
             client.cancel(futures)
             raise
+        finally:
+            stop.set()
+            beats.join(5.0)
     finally:
         client.close()
 
