@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from congviz.core.io.common import SUPPORTED_EXTENSIONS, Flat, MeshError
-from congviz.core.io.headers import check_head, read_head
+from congviz.core.io.headers import HEAD_BYTES, check_head, read_head
 from congviz.core.io.repair import repair
 from congviz.core.mesh import TriMesh
 
@@ -43,10 +43,16 @@ def load_mesh(path) -> tuple[TriMesh, list[str]]:
 
 def _load(p: Path, label: str, ext: str) -> tuple[TriMesh, list[str]]:
     data = _read_bytes(p, label, ext)
-    if not data.strip():
+    if not data or data.isspace():  # (no stripped copy of a big file)
         raise MeshError(label, "file is empty" if not data else "file is empty (only whitespace)")
     index_base = 0
     if ext in (".obj", ".off"):
+        if b"\x00" not in data and b"\r" not in data:  # judged on the bytes: no decoded copy yet
+            body = memoryview(data)[3:] if data.startswith(b"\xef\xbb\xbf") else data
+            if ext == ".obj":
+                _check_obj_has_faces(body, label)
+            else:
+                _check_off_header(bytes(body[:HEAD_BYTES]).decode("utf-8", "replace"), label, len(body))
         text = _decode_text(data, label, ext[1:].upper())
         del data  # the text alone from here: a rejected file costs its size twice at most, not three times
         if ext == ".obj":
@@ -196,26 +202,30 @@ def _obj_tables_fast(text: str):
     return vertices.reshape(-1, 3), vn.reshape(-1, 3), fields, np.full(nf, 3), zeros, zeros, zeros, slashed
 
 
-_OBJ_FACE_LINE = re.compile(r"^[ \t]*fo?[ \t]", re.M)
-_OBJ_VERTEX_LINE = re.compile(r"^[ \t]*v[ \t]", re.M)
-_FIRST_TOKEN = re.compile(r"^[ \t]*([^\s#]\S*|#)", re.M)
+#: (face line, vertex line, first token of a line) for str and for bytes texts
+_OBJ_SCAN = {kind: (re.compile(t(r"^[ \t]*fo?[ \t]"), re.M), re.compile(t(r"^[ \t]*v[ \t]"), re.M),
+                    re.compile(t(r"^[ \t]*([^\s#]\S*|#)"), re.M))
+             for kind, t in ((str, str), (bytes, str.encode))}
 
 
-def _check_obj_has_faces(text: str, label: str) -> None:
-    """Reject a text without face lines before its lines are tabulated (a 200 MB file of vertices
-    or of prose would cost gigabytes of Python rows), with the line loop's messages."""
-    if _OBJ_FACE_LINE.search(text):
+def _check_obj_has_faces(text, label: str) -> None:
+    """Reject a text without face lines before it is decoded and its lines are tabulated (a 200 MB
+    file of vertices or of prose would cost gigabytes of Python rows), with the line loop's
+    messages. ``text``: the file's bytes (or a view of them), lines ending in ``\\n``."""
+    is_str = isinstance(text, str)
+    face_line, vertex_line, first_token = _OBJ_SCAN[str if is_str else bytes]
+    if face_line.search(text):
         return
-    if _OBJ_VERTEX_LINE.search(text):
-        n_v = sum(1 for _ in _OBJ_VERTEX_LINE.finditer(text))
+    if vertex_line.search(text):
+        n_v = sum(1 for _ in vertex_line.finditer(text))
         raise MeshError(label, f"no faces (the file has {n_v} vertices but no 'f' lines)")
     n_comment = 0
-    for m in _FIRST_TOKEN.finditer(text):
-        kw = m.group(1)
+    for m in first_token.finditer(text):
+        kw = m.group(1) if is_str else bytes(m.group(1)).decode("utf-8", "replace")
         if kw == "#":
             n_comment += 1
         elif kw not in _OBJ_IGNORED and kw not in ("v", "vn", "f", "fo"):
-            ln = text.count("\n", 0, m.start()) + 1
+            ln = (text.count("\n", 0, m.start()) if is_str else bytes(text[: m.start()]).count(b"\n")) + 1
             kw = kw if len(kw) <= 20 else kw[:20] + "..."
             raise MeshError(label, f"not an OBJ mesh: no 'v' or 'f' lines (line {ln} starts with {kw!r})")
     if n_comment:
@@ -447,13 +457,15 @@ def _off_lines(text: str):
         start = end + 1
 
 
-def _check_off_header(text: str, label: str) -> None:
+def _check_off_header(text: str, label: str, length: int | None = None) -> None:
     """The header and counts of an OFF text judged from its first lines, before all its lines are
     split (a 200 MB text that is not OFF would cost gigabytes of Python lists): the messages of
     :func:`_parse_off`, and counts the text is too short to hold."""
     head = _off_lines(text)
     first = next(head, None)
     if first is None:
+        if length is not None and length > len(text):
+            return  # only comments in the head of a longer file: the parser reads on
         raise MeshError(label, "no mesh data: the file contains only comments")
     lineno, s = first
     m = _OFF_HEADER.match(s[0])
@@ -472,9 +484,10 @@ def _check_off_header(text: str, label: str) -> None:
             raise MeshError(label, "not an OFF file (no 'OFF' header)") from None
         return
     # the least text a vertex ("0 0 0\n") and a triangle ("3 0 1 2\n") take
-    if nv >= 0 and nf >= 0 and 6 * nv + 8 * nf > len(text):
+    length = len(text) if length is None else length  # ``text`` may be the head of a longer file
+    if nv >= 0 and nf >= 0 and 6 * nv + 8 * nf > length:
         raise MeshError(label, f"line {lineno}: the header announces {nv} vertices and {nf} faces, more than "
-                               f"the file's {len(text)} characters can hold")
+                               f"the file's {length} characters can hold")
 
 
 def _parse_off(text: str, label: str):
