@@ -119,3 +119,29 @@ def test_strips_to_triangles_alternates_and_drops_turns():
     t = strips_to_triangles([[0, 1, 2, 3, 3, 4]])
     np.testing.assert_array_equal(t, [[0, 1, 2], [2, 1, 3]])  # (3,3,x) turns dropped
     assert strips_to_triangles([]).shape == (0, 3)
+
+
+@pytest.mark.parametrize("name, line, fragment", [
+    ("vertices.obj", b"v 0.5 1.5 2.5\n", "no faces (the file has"),
+    ("prose.obj", b"lorem ipsum dolor\n", "not an OBJ mesh"),
+    ("prose.off", b"lorem ipsum dolor\n", "not an OFF file"),
+    ("prose.stl", b"solid lorem ipsum\n", "neither ASCII"),
+])
+def test_a_rejected_text_file_costs_its_size_once(tmp_path, name, line, fragment):
+    """A 200 MB OBJ of vertices only took 3.9 GB, prose named .off 5.8 GB and a MemoryError
+    traceback: judged before its lines are tabulated now (here 16 MB: at most its size again)."""
+    path = tmp_path / name
+    path.write_bytes(line * ((16 << 20) // len(line)))
+
+    def load():
+        with pytest.raises(MeshError, match=fragment.replace("(", r"\(")):
+            load_mesh(path)
+
+    assert peak_bytes_of(load) < 1.2 * path.stat().st_size
+
+
+def test_an_off_header_announcing_more_than_the_text_holds(tmp_path):
+    path = tmp_path / "claims.off"
+    path.write_text("OFF\n1000000 2000000 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n")
+    with pytest.raises(MeshError, match="announces 1000000 vertices and 2000000 faces"):
+        load_mesh(path)
