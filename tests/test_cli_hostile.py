@@ -47,7 +47,7 @@ def test_lab_state_on_dev_zero(capsys, tmp_path):
 
 @pytest.mark.parametrize("text, fragment", [
     ('{"preset": "random", "seed": Infinity}', "Infinity is not a number here"),
-    ('{"preset": "random", "seed": ' + "7" * 5000 + "}", "an integer of 5000 digits"),
+    ('{"preset": "random", "seed": ' + "7" * 5000 + "}", "seed must be an integer from 0"),
     ('{"a": ' + "[" * 100000 + "]" * 100000 + "}", "JSON nested"),
     ('{"preset": "random", "seed": -1}', "seed must be an integer from 0"),
     ('{"preset": "generic", "camera": {"position": [NaN, 0, 0], "focal_point": [0, 0, 0], "view_up": [0, 0, 1]}}',

@@ -3,8 +3,9 @@
 Before parsing: a regular file (a pipe or a device is refused without opening it, so it cannot
 hang the reader), at most ``max_bytes`` (read at most that far), UTF-8 (a byte-order mark is
 accepted), nested at most ``max_depth`` deep (counted without parsing). The parser accepts only
-plain JSON numbers: ``NaN``/``Infinity`` and integers of more than :data:`MAX_INT_DIGITS` digits
-are refused with one line, as is anything else that is not JSON.
+plain JSON numbers: ``NaN``/``Infinity`` are refused with one line, as is anything else that is
+not JSON; integers of more than :data:`MAX_INT_DIGITS` digits are read as floats (so the checks
+of their field refuse them, by name).
 """
 
 from __future__ import annotations
@@ -17,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-#: Longest integer literal accepted (every integer congviz stores fits in 64 bits).
+#: Longest integer literal read as an integer (every integer congviz stores fits in 64 bits).
 MAX_INT_DIGITS = 20
 
 
@@ -39,9 +40,11 @@ def _no_constants(name: str):
     raise ValueError(f"{name} is not a number here (only finite numbers are)")
 
 
-def _int(text: str) -> int:
+def _int(text: str):
+    """An integer literal; a longer one than :data:`MAX_INT_DIGITS` as a float (possibly ``inf``),
+    so that the field's own check refuses it by name (Python refuses to convert past 4300 digits)."""
     if len(text.lstrip("-")) > MAX_INT_DIGITS:
-        raise ValueError(f"an integer of {len(text.lstrip('-'))} digits (at most {MAX_INT_DIGITS})")
+        return float(text)
     return int(text)
 
 
