@@ -38,11 +38,6 @@ SCHEMA: dict[str, tuple[str, tuple]] = {
     "flipped": ("b", ("V",)), "vertices_initial": ("f", _V3),
     "settings_json": ("U", ()), "summary_json": ("U", ()), "source": ("U", ()),
 }
-#: Keys every result file has (the CLI contract).
-REQUIRED = ("vertices", "faces", "normals", "normals_initial", "H", "K", "k1", "k2", "dir1", "dir2", "beta",
-            "residual")
-
-
 _NUMBER = (int, float, type(None))
 #: The summary fields :meth:`~congviz.core.analysis.Analysis.load` reads, and the JSON types each may have.
 SUMMARY_TYPES = {
@@ -109,7 +104,9 @@ def _read(path: Path):
             key = info.filename[:-4]
             with zf.open(info) as fh:
                 headers[key] = _npy_header(fh, key, info.file_size)
-        missing = [k for k in REQUIRED if k not in headers]
+        from congviz.core.analysis import NPZ_KEYS  # the keys every result file has (the CLI contract)
+
+        missing = [k for k in NPZ_KEYS if k not in headers]
         if missing:
             raise ResultFileError(f"not a congviz result file (missing {', '.join(missing)})")
         dims = _dims(headers)
