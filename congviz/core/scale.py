@@ -7,7 +7,7 @@ moment matrices), which overflow at 1e80 and underflow at 1e-80. :func:`unit_sca
 of two ``s`` near the mean edge length; dividing by it is exact (no digit of a coordinate changes),
 so the analysis of ``mesh / s`` scaled back (:func:`in_file_units`) is the analysis of the mesh.
 
-Representable meshes (:func:`check_representable`): every coordinate within ``±MAX_COORDINATE``
+Representable meshes: every coordinate within ``±MAX_COORDINATE``
 and the mean edge length at least ``MIN_EDGE_LENGTH``, so that squared lengths and areas in file
 units, ``1/length`` and ``1/length²`` are all normal floating-point numbers; anything else is
 rejected with one line (:func:`size_problem`, raised by the loader's repair and by
