@@ -28,7 +28,7 @@ def _alive(pid: int) -> bool:
 
 
 def test_workers_exit_when_the_batch_is_killed(tmp_path):
-    """``kill -9`` of a batch used to orphan its workers: they went on, wrote, then blocked forever."""
+    """After ``kill -9`` of a batch its workers must not analyse, write and block on for nobody."""
     script = tmp_path / "parent.py"
     script.write_text(textwrap.dedent(f"""
         import os, time
@@ -76,7 +76,7 @@ def test_temporary_names_carry_their_writer():
 
 
 def test_clean_up_removes_only_this_runs_temporaries(tmp_path):
-    """Ctrl-C in one batch deleted the other batch's temporary file (which then failed, ENOENT)."""
+    """Two batches write into one folder: Ctrl-C in one must not delete the other's temporary files."""
     task = _task(tmp_path)
     mine = tmp_path / ".bunny.npz.4242-aaaa.npz"
     other = tmp_path / f".bunny.npz.{os.getpid()}-bbbb.npz"  # a live process: another batch writing
@@ -144,7 +144,7 @@ def test_another_spelling_of_the_out_folder_resumes(tmp_path, monkeypatch):
 
 
 def test_an_unwritable_out_folder_is_refused_before_any_work(tmp_path, monkeypatch):
-    """Found only after every mesh was analysed before; checked by writing a probe first."""
+    """A probe file is written before any mesh is analysed, not the summary after all of them."""
     import congviz.core.atomic as atomic
 
     out = tmp_path / "out"
@@ -167,7 +167,8 @@ def test_an_unwritable_out_folder_is_refused_before_any_work(tmp_path, monkeypat
     ("tcp://127.0.0.1:9", "cannot reach the Dask scheduler"),
 ])
 def test_bad_scheduler_addresses_are_one_line_in_a_real_process(tmp_path, address, fragment):
-    """The error line used to be followed by a 10-line ``Client.__del__`` traceback after a 20 s stall."""
+    """One line, before any ``distributed.Client`` exists (a failed client blocks 20 s in its finaliser
+    and prints a traceback at exit)."""
     r = subprocess.run([sys.executable, "-m", "congviz", "batch", str(ASSETS / "torus.obj"), "--out",
                         str(tmp_path / "o"), "--scheduler", address], capture_output=True, text=True, timeout=120)
     err = r.stderr.strip()

@@ -213,7 +213,7 @@ def _ico(path, factor):
 
 @pytest.mark.parametrize("factor", [1e-30, 1e100])
 def test_render_refuses_a_mesh_the_renderer_cannot_draw(capsys, tmp_path, factor):
-    """It used to write an empty (white) picture and exit 0."""
+    """The renderer works in single precision: a mesh beyond its range would be an empty picture."""
     p = _ico(tmp_path / "ico.obj", factor)
     one_line(*run(capsys, "render", p, "--out", tmp_path / "o.png", "--size", "64x48"), "cannot draw a mesh")
     assert not (tmp_path / "o.png").exists()

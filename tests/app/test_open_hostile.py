@@ -50,7 +50,7 @@ def _huge(tmp_path):
     (_huge, "too large to compute with"),
 ])
 def test_opening_a_hostile_file_is_one_dialog(qtbot, window, tmp_path, dialogs, make, fragment):
-    """A symlink loop used to raise RuntimeError out of the File ▸ Open path (a crash dialog)."""
+    """Each is one dialog naming the file (a symlink loop makes ``Path.resolve`` raise RuntimeError)."""
     path = make(tmp_path)
     window.open_path(path)
     qtbot.waitUntil(lambda: not window.busy and bool(dialogs), timeout=60000)

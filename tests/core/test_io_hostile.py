@@ -96,7 +96,7 @@ def test_unknown_extension_is_rejected_before_reading(tmp_path):
 
 
 def test_tristrip_ply_is_read_as_triangles(tmp_path):
-    """Cyberware-style scans store ``tristrips``: read them (they were 'no faces')."""
+    """Cyberware-style scans store ``tristrips``: valid PLY, read as triangles."""
     grid = np.array([[x, y, 0.1 * x * y] for y in range(3) for x in range(4)], dtype=float)
     # two strips over a 4×3 grid of vertices, joined by -1
     strip = [0, 4, 1, 5, 2, 6, 3, 7, -1, 4, 8, 5, 9, 6, 10, 7, 11]
@@ -128,8 +128,8 @@ def test_strips_to_triangles_alternates_and_drops_turns():
     ("prose.stl", b"solid lorem ipsum\n", "neither ASCII"),
 ])
 def test_a_rejected_text_file_costs_its_size_once(tmp_path, name, line, fragment):
-    """A 200 MB OBJ of vertices only took 3.9 GB, prose named .off 5.8 GB and a MemoryError
-    traceback: judged before its lines are tabulated now (here 16 MB: at most its size again)."""
+    """Judged before its lines are tabulated (Python rows of a 200 MB text cost gigabytes): a
+    rejected file costs at most its size again (here 16 MB)."""
     path = tmp_path / name
     path.write_bytes(line * ((16 << 20) // len(line)))
 

@@ -54,10 +54,10 @@ def test_power_of_two_scales_give_the_unit_result_scaled(unit_result, k):
 
 @pytest.mark.parametrize("factor", [1e-140, 1e-100, 1e80, 1e100, 1e150])
 def test_decimal_scales_in_a_file_give_curvature_over_length(tmp_path, unit_result, factor):
-    """The issue's cases: an icosphere ×1e80-1e150 gave NaN H/K and β 90°, ×1e-100 'all faces
-    degenerate'. Now a sphere of radius ``factor`` has H = −1/factor and K = 1/factor², as well as
-    the unit sphere does (the regular icosphere's neighbourhoods tie, so its decimal rounding moves
-    the estimates within their error)."""
+    """An icosphere of radius ``factor`` written in decimal (cubes of its coordinates overflow or
+    underflow at these sizes) has H = −1/factor and K = 1/factor², as well as the unit sphere does
+    (the regular icosphere's neighbourhoods tie, so its decimal rounding moves the estimates within
+    their error)."""
     path = _obj(tmp_path / "ico.obj", SPHERE.vertices * factor, SPHERE.faces)
     r = analyze(path)
     assert np.isfinite(r.H).all() and np.isfinite(r.K).all()
@@ -103,8 +103,8 @@ def test_a_mesh_too_small_for_its_gaussian_curvature_is_one_line(tmp_path):
 
 
 def test_repair_decisions_do_not_depend_on_the_scale():
-    """Merging, degenerate faces and orientation at 1e-140 and 1e140 as at 1 (the tests ran on
-    cubes and products of coordinates that underflowed or overflowed)."""
+    """Merging, degenerate faces and orientation at 1e-140 and 1e140 as at 1 (the tests form
+    products and cubes of coordinates, which would underflow or overflow there)."""
     V = np.r_[SPHERE.vertices, SPHERE.vertices[:5]]  # 5 duplicates
     F = np.r_[SPHERE.faces[:, ::-1], [[0, 0, 1]]]  # inward, one degenerate face
     m1, w1 = repair_mesh(V, F)
