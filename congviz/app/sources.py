@@ -29,9 +29,14 @@ class Source:
         if self.factory is not None:
             mesh = self.factory()
             return TriMesh(mesh.vertices, mesh.faces, name=self.label), []
-        from congviz.core.io import load_mesh
+        from congviz.core.io import MeshError, load_mesh
+        from congviz.core.scale import drawing_problem
 
-        return load_mesh(self.path)
+        mesh, warnings = load_mesh(self.path)
+        problem = drawing_problem(mesh)  # the viewport would stay empty: say why instead
+        if problem:
+            raise MeshError(self.path, problem)
+        return mesh, warnings
 
 
 def file_source(path) -> Source:

@@ -42,7 +42,14 @@ def _huge(tmp_path):
     return p
 
 
+def _beyond_the_renderer(tmp_path):
+    p = tmp_path / "far.obj"
+    p.write_text("v 0 0 0\nv 1e100 0 0\nv 0 1e100 0\nv 0 0 1e100\nf 1 3 2\nf 1 2 4\nf 2 3 4\nf 1 4 3\n")
+    return p
+
+
 @pytest.mark.parametrize("make, fragment", [
+    (_beyond_the_renderer, "cannot draw a mesh"),
     (_loop, "symbolic links"),
     (_pipe, "not a regular file"),
     (_zeros, "not a PLY file (starts with zero bytes)"),
