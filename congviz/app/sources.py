@@ -33,8 +33,14 @@ class Source:
         if self.factory is not None:
             mesh = self.factory()
             return TriMesh(mesh.vertices, mesh.faces, name=self.label), []
+        from congviz.core.io import MeshError
+        from congviz.core.scale import drawing_problem
 
-        return load_mesh(self.path)
+        mesh, warnings = load_mesh(self.path)
+        problem = drawing_problem(mesh)  # the viewport would stay empty: say why instead
+        if problem:
+            raise MeshError(self.path, problem)
+        return mesh, warnings
 
 
 def file_source(path) -> Source:
@@ -43,7 +49,8 @@ def file_source(path) -> Source:
         p = p.resolve()
         st = p.stat()
         stamp = (st.st_mtime_ns, st.st_size)
-    except OSError:
+    except (OSError, RuntimeError):  # missing, unreadable, a symlink loop: the loader says which
+        p = Path(os.path.abspath(p))
         stamp = (0, 0)
     return Source(key=("file", str(p), *stamp), label=p.name, path=str(p))
 

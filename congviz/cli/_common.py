@@ -9,6 +9,7 @@ option in the core is a new choice here. Nothing in this module imports Qt, VTK 
 from __future__ import annotations
 
 import argparse
+import math
 import re
 import sys
 from collections.abc import Sequence
@@ -32,22 +33,41 @@ def warn(lines) -> None:
         print(f"warning: {w}", file=sys.stderr)
 
 
-def float_or_error(text: str) -> float:
-    """An argparse ``type``: a float, else a one-line usage error."""
+def quiet_vtk() -> None:
+    """Keep VTK's own log lines (e.g. "bad X server connection" before it falls back to off-screen
+    rendering, in terminal colour codes) off stderr: the commands that draw say what went wrong in
+    congviz's own lines."""
     try:
-        return float(text)
+        from vtkmodules.vtkCommonCore import vtkLogger, vtkObject
+    except ImportError:  # pragma: no cover - VTK without its logger
+        return
+    vtkLogger.SetStderrVerbosity(vtkLogger.VERBOSITY_OFF)
+    vtkObject.GlobalWarningDisplayOff()
+
+
+def float_or_error(text: str) -> float:
+    """An argparse ``type``: a finite float, else a one-line usage error."""
+    try:
+        x = float(text)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+        raise argparse.ArgumentTypeError(f"not a number: {text[:40]!r}") from None
+    if not math.isfinite(x):
+        raise argparse.ArgumentTypeError(f"not a finite number: {text[:40]!r}")
+    return x
 
 
 def parse_size(text: str) -> tuple[int, int]:
-    """``"WxH"`` → ``(W, H)``; both between 16 and 8192 (``render --size``, ``lab --size``)."""
-    m = re.fullmatch(r"\s*(\d+)\s*[xX×]\s*(\d+)\s*", text or "")
+    """``"WxH"`` → ``(W, H)`` within :func:`congviz.core.limits.image_size_problem`'s limits
+    (``render --size``, ``lab --size``)."""
+    from congviz.core.limits import image_size_problem
+
+    m = re.fullmatch(r"\s*(\d{1,9})\s*[xX×]\s*(\d{1,9})\s*", text or "")
     if not m:
-        raise CliError(f"--size must be WxH (e.g. 1200x900), got {text!r}")
+        raise CliError(f"--size must be WxH (e.g. 1200x900), got {text[:40]!r}")
     w, h = int(m.group(1)), int(m.group(2))
-    if not (16 <= w <= 8192 and 16 <= h <= 8192):
-        raise CliError(f"--size: width and height must be between 16 and 8192, got {w}x{h}")
+    problem = image_size_problem(w, h)
+    if problem:
+        raise CliError(f"--size: {problem}")
     return w, h
 
 
@@ -117,16 +137,24 @@ def settings_from_args(args):
     return settings
 
 
-def run_analysis(args):
+def run_analysis(args, check_mesh=None):
     """Analyse ``args.mesh``; optimiser progress on stderr when it is a terminal (not with ``--quiet``);
-    the core's warnings as ``warning:`` lines."""
+    the core's warnings as ``warning:`` lines. ``check_mesh(mesh)`` (e.g. whether it can be drawn)
+    runs on the loaded mesh before the analysis and raises to refuse it."""
     from congviz import progress
     from congviz.core.analysis import analyze
 
     settings = settings_from_args(args)
     with progress.for_args(args, label=Path(args.mesh).name) as rep:
         rep.status("loading and estimating normals")
-        result = analyze(args.mesh, settings, progress=rep.optimiser)
+        if check_mesh is None:
+            result = analyze(args.mesh, settings, progress=rep.optimiser)
+        else:
+            from congviz.core.io import load_mesh
+
+            mesh, load_warnings = load_mesh(args.mesh)
+            check_mesh(mesh)
+            result = analyze(mesh, settings, progress=rep.optimiser).with_source(args.mesh, load_warnings)
     warn(result.warnings)
     return result
 

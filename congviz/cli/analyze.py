@@ -25,6 +25,11 @@ def vertex_summary(result) -> dict:
             **{q: _stats(getattr(vq, q)) for q in ("H", "K", "k1", "k2")}}
 
 
+def _g(x, spec: str) -> str:
+    """``x`` formatted, or ``–`` for a quantity the result does not have (``None``: no finite value)."""
+    return "–" if x is None else format(x, spec)
+
+
 def cmd_analyze(args) -> int:
     from congviz.core.export import OUTPUT_SUFFIXES, write_result
     from congviz.core.report import report_lines

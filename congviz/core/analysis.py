@@ -23,7 +23,7 @@ import numpy as np
 from congviz.core import estimators, moving, policy
 from congviz.core.curvature import beta_angles
 from congviz.core.facewise import blockwise_beta_angles, blockwise_face_curvatures
-from congviz.core.io import load_mesh
+from congviz.core.io import MeshError, load_mesh, repair_mesh
 from congviz.core.linalg import Cancelled, dot, is_cancelled
 from congviz.core.mesh import TriMesh
 from congviz.core.normality import normality_residuals, unit_residuals
@@ -41,6 +41,7 @@ from congviz.core.policy import (  # noqa: F401  (CLEAN_/NOISY_/EXACT_REGULARIZA
 )
 from congviz.core.report import tradeoff_text  # noqa: F401
 from congviz.core.result import NPZ_KEYS, QUANTITIES, Analysis  # noqa: F401
+from congviz.core.scale import in_file_units, mean_edge_length, size_problem, unit_scale
 from congviz.core.settings import (  # noqa: F401
     CURVATURE_METHODS,
     PATCH_CHOICES,
@@ -281,11 +282,16 @@ def _nonfinite_faces(mesh: TriMesh, curv) -> int:
 
 
 def _source_mesh(source):
-    """``(mesh, source label, loader warnings)`` of a path or a :class:`TriMesh`."""
+    """``(mesh, source label, loader warnings)`` of a path, a :class:`TriMesh` or a ``trimesh.Trimesh``
+    (repaired like a file)."""
     if isinstance(source, TriMesh):
         return source, source.name, []
+    if hasattr(source, "vertices") and hasattr(source, "faces") and not isinstance(source, (str, PathLike)):
+        mesh, warnings = repair_mesh(source.vertices, source.faces, name=getattr(source, "name", "") or "")
+        return mesh, mesh.name, list(warnings)
     if not isinstance(source, (str, PathLike)):
-        raise AnalysisError(f"source must be a mesh file path or a TriMesh, got {type(source).__name__}")
+        raise AnalysisError(f"source must be a mesh file path or a TriMesh (or a trimesh.Trimesh), got "
+                            f"{type(source).__name__}")
     mesh, warnings = load_mesh(source)
     return mesh, str(source), list(warnings)
 
@@ -329,6 +335,13 @@ def analyze(
     t0 = time.perf_counter()
     mesh, src, warnings = _source_mesh(source)
     name = mesh.name or src
+    s = unit_scale(mesh)  # a huge or tiny mesh: analysed at unit mean edge length, exactly (core/scale.py)
+    if s != 1.0:
+        problem = size_problem(mesh.vertices, mean_edge_length(mesh))
+        if problem:
+            raise MeshError(name or "mesh", problem)
+        inner = analyze(mesh.transformed(1.0 / s), settings, progress=progress, cancel=cancel)
+        return in_file_units(inner, mesh, s).with_source(src, warnings)
     if settings.normals == "file" and mesh.vertex_normals_file is None:
         raise AnalysisError(f"{name}: the file has no vertex normals (use --normals jet)")
     start = _initial_congruence(mesh, settings, cancel)

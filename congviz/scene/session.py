@@ -19,7 +19,6 @@ import hashlib
 import json
 import math
 import os
-import re
 import stat
 from pathlib import Path
 
@@ -28,6 +27,8 @@ import numpy as np
 from congviz.app.sources import file_source, sample_sources
 from congviz.core.analysis import CURVATURE_METHODS, PATCH_CHOICES, AnalysisError, AnalysisSettings, analyze
 from congviz.core.atomic import atomic_write_text
+from congviz.core.jsonfile import JsonFileError, read_json_file
+from congviz.core.limits import MAX_IMAGE_SIDE, MIN_IMAGE_SIDE, image_size_problem
 from congviz.core.moving import DEFAULT_WEIGHTS, resolve_weights
 from congviz.core.normals import METHODS as NORMAL_METHODS
 from congviz.scene.compare import VARIANT_LABELS, compare_options, grid_shape, shared_range, variant_settings
@@ -124,8 +125,9 @@ def _size(x, where: str) -> tuple[int, int] | None:
     if not isinstance(x, list) or len(x) != 2:
         raise SessionError(f"{where}: expected [width, height], got {x!r}")
     w, h = _int(x[0], where), _int(x[1], where)
-    if not (16 <= w <= 16384 and 16 <= h <= 16384):
-        raise SessionError(f"{where}: width and height must be between 16 and 16384, got {x!r}")
+    problem = image_size_problem(w, h)
+    if problem:
+        raise SessionError(f"{where}: {problem}")
     return w, h
 
 
@@ -147,7 +149,7 @@ def _obj(props: dict, *, values=None, names=None, max_props: int = 64, required=
 
 
 def _size_schema() -> dict:
-    side = {"type": "integer", "minimum": 16, "maximum": 16384}
+    side = {"type": "integer", "minimum": MIN_IMAGE_SIDE, "maximum": MAX_IMAGE_SIDE}
     return {"type": ["array", "null"], "items": side, "minItems": 2, "maxItems": 2}
 
 
@@ -286,21 +288,6 @@ def validate_schema(d) -> None:
     else:
         msg = err.message.splitlines()[0][:200]
     raise SessionError(f"{where}: {msg}")
-
-
-def json_depth(text: str) -> int:
-    """The nesting depth of the arrays and objects of a JSON text, without parsing it (vectorised)."""
-
-    stripped = re.sub(r'"(?:[^"\\]|\\.)*"', "", text)
-    b = np.frombuffer(stripped.encode("utf-8", "replace"), dtype=np.uint8)
-    if b.size == 0:
-        return 0
-    step = np.isin(b, (ord("["), ord("{"))).astype(np.int64) - np.isin(b, (ord("]"), ord("}")))
-    return int(np.cumsum(step).max(initial=0))
-
-
-def _no_constants(name: str):
-    raise ValueError(f"{name} is not a number in a session")
 
 
 # ----------------------------------------------------------------------------- camera as text
@@ -459,37 +446,16 @@ def check_session(d) -> dict:
 def read_session(path) -> dict:
     """Read and validate a session file (raises :class:`SessionError` with the file name).
 
-    Before parsing: a regular file of at most :data:`MAX_BYTES` (read at most that far, so a pipe
+    Before parsing (:func:`congviz.core.jsonfile.read_json_file`, the path of every JSON file
+    congviz reads): a regular file of at most :data:`MAX_BYTES` (read at most that far, so a pipe
     or a device cannot hang it), UTF-8, JSON nested at most :data:`MAX_DEPTH` deep. Then
     :func:`validate_schema` and :func:`check_session`: nothing is applied before all of it passed.
     """
-
     p = Path(path)
     try:
-        st = p.stat()
-        if not stat.S_ISREG(st.st_mode):
-            raise SessionError(f"{p}: not a regular file")
-        if st.st_size > MAX_BYTES:
-            raise SessionError(f"{p}: too big for a session file ({st.st_size} bytes; at most {MAX_BYTES})")
-        with open(p, "rb") as fh:
-            raw = fh.read(MAX_BYTES + 1)
-        if len(raw) > MAX_BYTES:
-            raise SessionError(f"{p}: too big for a session file (more than {MAX_BYTES} bytes)")
-        text = raw.decode("utf-8")
-    except FileNotFoundError:
-        raise SessionError(f"{p}: no such file") from None
-    except UnicodeDecodeError:
-        raise SessionError(f"{p}: cannot read: not UTF-8 text") from None
-    except OSError as exc:
-        raise SessionError(f"{p}: cannot read: {exc.strerror or exc}") from None
-    depth = json_depth(text)
-    if depth > MAX_DEPTH:
-        raise SessionError(f"{p}: not a session file (JSON nested {depth} deep; at most {MAX_DEPTH})")
-    try:
-        data = json.loads(text, parse_constant=_no_constants)
-    except (ValueError, RecursionError) as exc:
-        first = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
-        raise SessionError(f"{p}: not a JSON file ({first[:200]})") from None
+        data = read_json_file(p, what="session file", max_bytes=MAX_BYTES, max_depth=MAX_DEPTH)
+    except JsonFileError as exc:
+        raise SessionError(str(exc)) from None
     try:
         return check_session(data)
     except SessionError as exc:
@@ -524,6 +490,30 @@ def mesh_entry(source, session_path) -> dict:
     return {"path": str(p), "relative": rel, "sha256": file_sha256(p)}
 
 
+def _not_a_mesh_file(p: Path) -> str | None:
+    """Why ``p`` cannot be opened as a mesh file (one phrase), or ``None`` for a regular file."""
+    import errno
+
+    try:
+        st = os.stat(p)
+    except OSError as exc:
+        if exc.errno == errno.ELOOP:
+            return "a loop of symbolic links, not a mesh file"
+        if exc.errno in (errno.ENOENT, errno.ENOTDIR):
+            return "no such file"
+        return f"cannot access ({exc.strerror or exc})"
+    mode = st.st_mode
+    if stat.S_ISREG(mode):
+        return None
+    if stat.S_ISDIR(mode):
+        return "is a directory, not a mesh file"
+    if stat.S_ISFIFO(mode):
+        return "is a named pipe, not a mesh file"
+    if stat.S_ISCHR(mode) or stat.S_ISBLK(mode):
+        return "is a device, not a mesh file"
+    return "not a regular file"
+
+
 def resolve_source(data: dict, session_path=None):
     """The session's mesh as a :class:`~congviz.app.sources.Source` and warnings (hash mismatch)."""
     m = data["mesh"]
@@ -535,11 +525,16 @@ def resolve_source(data: dict, session_path=None):
     candidates = [Path(m["path"])]
     if m.get("relative") and session_path is not None:
         candidates.insert(0, Path(session_path).resolve().parent / m["relative"])
+    problems = []
     for p in candidates:
-        if p.is_file():
+        problem = _not_a_mesh_file(p)
+        if problem is None:
             break
+        problems.append(problem)
     else:
-        raise SessionError(f"mesh {m['path']}: no such file")
+        # the most telling reason: something that exists but is not a file beats "no such file"
+        why = next((q for q in problems if q != "no such file"), "no such file")
+        raise SessionError(f"mesh {m['path']}: {why}")
     warnings = []
     if m.get("sha256") and file_sha256(p) != m["sha256"]:
         warnings.append(f"{p.name}: the mesh changed since the session was saved (its sha256 differs); "
@@ -580,9 +575,34 @@ def render_session(path, out, size=None) -> list[str]:
     For ``congviz render --session FILE --out FILE.png``.
     """
     data = read_session(path)
+    try:
+        return _render_session_data(data, path, out, size)
+    except SessionError as exc:  # what only the mesh could tell (the inspected face): name the session too
+        if str(exc).startswith(f"{path}:"):
+            raise
+        raise SessionError(f"{path}: {exc}") from None
+
+
+def _render_session_data(data: dict, path, out, size) -> list[str]:
+    from congviz.core.analysis import analyze
+
+    if data["compare"]["enabled"] and size is None and data["viewport_size"]:
+        from congviz.scene.compare import grid_shape
+
+        cols, rows = grid_shape(len(data["compare"]["variants"]))
+        tile = data["viewport_size"]  # one compare view's size: the image is the grid of them
+        problem = image_size_problem(tile[0] * cols, tile[1] * rows)
+        if problem:
+            raise SessionError(f"viewport_size: {cols}×{rows} compare views of {tile[0]}x{tile[1]} "
+                               f"need a {tile[0] * cols}x{tile[1] * rows} image, refused: {problem}")
     source, warnings = resolve_source(data, path)
     mesh, load_warnings = source.load()
     warnings = [*warnings, *load_warnings]
+    from congviz.core.scale import drawing_problem
+
+    problem = drawing_problem(mesh)
+    if problem:
+        raise SessionError(f"mesh {source.label}: {problem}")
     analysis = analyze(mesh, data["settings"])
     ins = data["inspector"]
     if ins["face"] is not None and ins["face"] >= mesh.n_faces:

@@ -16,6 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from congviz.core.io.common import SUPPORTED_EXTENSIONS, Flat, MeshError
+from congviz.core.io.headers import HEAD_BYTES, check_head, read_head
 from congviz.core.io.repair import repair
 from congviz.core.mesh import TriMesh
 
@@ -30,21 +31,37 @@ def load_mesh(path) -> tuple[TriMesh, list[str]]:
     label = os.fspath(path)
     p = Path(label)
     _check_path(p, label)
-    data = _read_bytes(p, label)
-    if not data.strip():
-        raise MeshError(label, "file is empty" if not data else "file is empty (only whitespace)")
     ext = p.suffix.lower()
-    index_base = 0
-    if ext == ".obj":
-        vertices, polygons, normals, warnings = _parse_obj(data, label)
-        index_base = 1
-    elif ext == ".off":
-        vertices, polygons, normals, warnings = _parse_off(data, label)
-    elif ext in (".ply", ".stl", ".glb", ".gltf"):
-        vertices, polygons, normals, warnings = _load_with_trimesh(data, ext, p, label)
-    else:
+    if ext not in SUPPORTED_EXTENSIONS:
         what = f"'{p.suffix}'" if p.suffix else "(the file name has no extension)"
         raise MeshError(label, f"unknown mesh format {what}; supported: {', '.join(SUPPORTED_EXTENSIONS)}")
+    try:
+        return _load(p, label, ext)
+    except MemoryError:  # a valid header over a body too large for this machine
+        raise MeshError(label, "too large to load into memory") from None
+
+
+def _load(p: Path, label: str, ext: str) -> tuple[TriMesh, list[str]]:
+    data = _read_bytes(p, label, ext)
+    if not data or data.isspace():  # (no stripped copy of a big file)
+        raise MeshError(label, "file is empty" if not data else "file is empty (only whitespace)")
+    index_base = 0
+    if ext in (".obj", ".off"):
+        if b"\x00" not in data and b"\r" not in data:  # judged on the bytes: no decoded copy yet
+            body = memoryview(data)[3:] if data.startswith(b"\xef\xbb\xbf") else data
+            if ext == ".obj":
+                _check_obj_has_faces(body, label)
+            else:
+                _check_off_header(bytes(body[:HEAD_BYTES]).decode("utf-8", "replace"), label, len(body))
+        text = _decode_text(data, label, ext[1:].upper())
+        del data  # the text alone from here: a rejected file costs its size twice at most, not three times
+        if ext == ".obj":
+            vertices, polygons, normals, warnings = _parse_obj(text, label)
+            index_base = 1
+        else:
+            vertices, polygons, normals, warnings = _parse_off(text, label)
+    else:  # .ply, .stl, .glb, .gltf
+        vertices, polygons, normals, warnings = _load_with_trimesh(data, ext, p, label)
     mesh, more = repair(vertices, polygons, label=label, name=p.name, normals=normals, index_base=index_base)
     return mesh, warnings + more
 
@@ -85,14 +102,23 @@ def _file_ancestor(p: Path) -> Path | None:
     return None
 
 
-def _read_bytes(p: Path, label: str) -> bytes:
+def _read_bytes(p: Path, label: str, ext: str) -> bytes:
+    """The bytes the parser of ``ext`` needs, after the file's head and size agree
+    (:func:`congviz.core.io.headers.check_head`): garbage is rejected before it is read."""
     try:
         with open(p, "rb") as fh:
-            return fh.read()
+            size = os.fstat(fh.fileno()).st_size
+            head = read_head(fh)
+            if size == 0 or (not head.strip() and size <= len(head)):
+                return head
+            limit = check_head(head, size, ext, label)
+            return fh.read(limit)
     except PermissionError:
         raise MeshError(label, "permission denied (cannot read the file)") from None
     except IsADirectoryError:
         raise MeshError(label, "is a directory, not a mesh file") from None
+    except MemoryError:
+        raise MeshError(label, "too large to read into memory") from None
     except OSError as e:
         raise MeshError(label, f"cannot read the file ({e.strerror or e})") from None
 
@@ -176,10 +202,41 @@ def _obj_tables_fast(text: str):
     return vertices.reshape(-1, 3), vn.reshape(-1, 3), fields, np.full(nf, 3), zeros, zeros, zeros, slashed
 
 
-def _parse_obj(data: bytes, label: str):
-    text = _decode_text(data, label, "OBJ")
+#: (face line, vertex line, first token of a line) for str and for bytes texts
+_OBJ_SCAN = {kind: (re.compile(t(r"^[ \t]*fo?[ \t]"), re.M), re.compile(t(r"^[ \t]*v[ \t]"), re.M),
+                    re.compile(t(r"^[ \t]*([^\s#]\S*|#)"), re.M))
+             for kind, t in ((str, str), (bytes, str.encode))}
+
+
+def _check_obj_has_faces(text, label: str) -> None:
+    """Reject a text without face lines before it is decoded and its lines are tabulated (a 200 MB
+    file of vertices or of prose would cost gigabytes of Python rows), with the line loop's
+    messages. ``text``: the file's bytes (or a view of them), lines ending in ``\\n``."""
+    is_str = isinstance(text, str)
+    face_line, vertex_line, first_token = _OBJ_SCAN[str if is_str else bytes]
+    if face_line.search(text):
+        return
+    if vertex_line.search(text):
+        n_v = sum(1 for _ in vertex_line.finditer(text))
+        raise MeshError(label, f"no faces (the file has {n_v} vertices but no 'f' lines)")
+    n_comment = 0
+    for m in first_token.finditer(text):
+        kw = m.group(1) if is_str else bytes(m.group(1)).decode("utf-8", "replace")
+        if kw == "#":
+            n_comment += 1
+        elif kw not in _OBJ_IGNORED and kw not in ("v", "vn", "f", "fo"):
+            ln = (text.count("\n", 0, m.start()) if is_str else bytes(text[: m.start()]).count(b"\n")) + 1
+            kw = kw if len(kw) <= 20 else kw[:20] + "..."
+            raise MeshError(label, f"not an OBJ mesh: no 'v' or 'f' lines (line {ln} starts with {kw!r})")
+    if n_comment:
+        raise MeshError(label, "no mesh data: the file contains only comments")
+    raise MeshError(label, "no vertices and no faces")
+
+
+def _parse_obj(text: str, label: str):
     if "\\\n" in text:  # line continuation
         text = text.replace("\\\n", " ")
+    _check_obj_has_faces(text, label)
     fast = _obj_tables_fast(text)
     if fast is not None:
         vertices, vn, fields, f_sizes, f_lines, f_nv, f_nvn, slashed = fast
@@ -384,8 +441,57 @@ def _corner_normals_to_vertex(corner_n: np.ndarray, corner_v: np.ndarray, nV: in
 _OFF_HEADER = re.compile(r"^(ST)?(C)?(N)?(4)?(n)?OFF$")
 
 
-def _parse_off(data: bytes, label: str):
-    text = _decode_text(data, label, "OFF")
+def _off_lines(text: str):
+    """``(line number, tokens)`` of the non-empty lines of an OFF text, comments removed, lazily."""
+    start, lineno = 0, 0
+    while start <= len(text):
+        end = text.find("\n", start)
+        end = len(text) if end < 0 else end
+        lineno += 1
+        line = text[start:end]
+        if "#" in line:
+            line = line.split("#", 1)[0]
+        toks = line.split()
+        if toks:
+            yield lineno, toks
+        start = end + 1
+
+
+def _check_off_header(text: str, label: str, length: int | None = None) -> None:
+    """The header and counts of an OFF text judged from its first lines, before all its lines are
+    split (a 200 MB text that is not OFF would cost gigabytes of Python lists): the messages of
+    :func:`_parse_off`, and counts the text is too short to hold."""
+    head = _off_lines(text)
+    first = next(head, None)
+    if first is None:
+        if length is not None and length > len(text):
+            return  # only comments in the head of a longer file: the parser reads on
+        raise MeshError(label, "no mesh data: the file contains only comments")
+    lineno, s = first
+    m = _OFF_HEADER.match(s[0])
+    counts = s
+    if m:
+        counts = s[1:]
+        if not counts and not (m.group(4) or m.group(5)) and not (len(s) > 1 and s[1].upper() == "BINARY"):
+            nxt = next(head, None)
+            if nxt is None:
+                return  # _parse_off says what is missing
+            lineno, counts = nxt
+    try:
+        nv, nf = int(counts[0]), int(counts[1])
+    except (ValueError, IndexError):
+        if not m:
+            raise MeshError(label, "not an OFF file (no 'OFF' header)") from None
+        return
+    # the least text a vertex ("0 0 0\n") and a triangle ("3 0 1 2\n") take
+    length = len(text) if length is None else length  # ``text`` may be the head of a longer file
+    if nv >= 0 and nf >= 0 and 6 * nv + 8 * nf > length:
+        raise MeshError(label, f"line {lineno}: the header announces {nv} vertices and {nf} faces, more than "
+                               f"the file's {length} characters can hold")
+
+
+def _parse_off(text: str, label: str):
+    _check_off_header(text, label)
     lines = []
     for lineno, line in enumerate(text.split("\n"), 1):
         if "#" in line:
@@ -491,9 +597,16 @@ def _load_with_trimesh(data: bytes, ext: str, p: Path, label: str):
         for g in loaded:
             if isinstance(g, trimesh.Trimesh):
                 parts.append(_trimesh_part(g, None))
+    warnings: list[str] = []
+    if not parts and ftype == "ply":
+        strips = _ply_strips_part(loaded, label)
+        if strips is not None:
+            part, n_strips = strips
+            parts.append(part)
+            warnings.append(f"{label}: read {n_strips} triangle strip{'s' * (n_strips != 1)} as "
+                            f"{len(part[1][1])} triangles")
     if not parts:
         raise MeshError(label, f"no faces: no triangle mesh found (not a valid {fmt} mesh file?)")
-    warnings: list[str] = []
     if len(parts) == 1:
         vertices, polygons, normals = parts[0]
     else:
@@ -582,6 +695,47 @@ def _from_ply_raw(raw, vertices, polygons):
     except (KeyError, TypeError, ValueError, StopIteration, AttributeError):
         pass
     return vertices, polygons, normals
+
+
+def _ply_strips_part(loaded, label: str):
+    """A PLY with a ``tristrips`` element (Cyberware scans; trimesh reads it as points): its strips
+    as triangles, ``((vertices, polygons, None), n_strips)``, or ``None`` without strips."""
+    meta = getattr(loaded, "metadata", None)
+    raw = meta.get("_ply_raw") if isinstance(meta, dict) else None
+    if not isinstance(raw, dict) or "tristrips" not in raw:
+        return None
+    try:
+        vd = raw["vertex"]["data"]
+        vertices = np.stack([np.asarray(vd[c], dtype=np.float64).reshape(-1) for c in ("x", "y", "z")], axis=1)
+        lists = raw["tristrips"]["data"]["vertex_indices"]
+        if isinstance(lists, np.ndarray) and lists.dtype.names:
+            lists = lists[lists.dtype.names[-1]]
+        rows = [np.asarray(q, dtype=np.int64).reshape(-1) for q in lists]
+    except (KeyError, TypeError, ValueError, AttributeError):
+        raise MeshError(label, "triangle strips ('tristrips') that cannot be read") from None
+    tri = strips_to_triangles(rows)
+    return (vertices, Flat(tri.reshape(-1), np.full(len(tri), 3, dtype=np.int64)), None), len(rows)
+
+
+def strips_to_triangles(strips) -> np.ndarray:
+    """Triangles ``T×3`` of triangle strips (each a vertex sequence, ``-1`` restarting a strip):
+    triangle ``i`` of a run is ``(s[i], s[i+1], s[i+2])``, its first two corners swapped when ``i``
+    is odd so that all keep the run's winding; triangles with a repeated vertex (the strips' turns)
+    are dropped."""
+    seqs = [np.r_[np.asarray(q, dtype=np.int64).reshape(-1), -1] for q in strips]
+    if not seqs:
+        return np.zeros((0, 3), dtype=np.int64)
+    s = np.concatenate(seqs)
+    if len(s) < 3:
+        return np.zeros((0, 3), dtype=np.int64)
+    pos = np.arange(len(s))
+    run_start = np.maximum.accumulate(np.where(s < 0, pos + 1, 0))  # first index of each run
+    a, b, c = s[:-2], s[1:-1], s[2:]
+    ok = (a >= 0) & (b >= 0) & (c >= 0)
+    odd = ((pos[:-2] - run_start[:-2]) % 2) == 1
+    t = np.stack([np.where(odd, b, a), np.where(odd, a, b), c], axis=1)[ok]
+    keep = (t[:, 0] != t[:, 1]) & (t[:, 1] != t[:, 2]) & (t[:, 0] != t[:, 2])
+    return t[keep]
 
 
 def _reverse_polygons(idx: np.ndarray, sizes: np.ndarray):
