@@ -22,7 +22,7 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from congviz.core.linalg import Cancelled, conjugate_gradients, dot, is_cancelled, tangent_bases
+from congviz.core.linalg import Cancelled, SparseCholesky, conjugate_gradients, dot, is_cancelled, tangent_bases
 from congviz.core.mesh import TriMesh, edges_of
 from congviz.core.normality import (
     VERSIONS,
@@ -77,6 +77,12 @@ _PERTURBATION = 1e-6
 #: The Gauss-Newton engine stops when the gradient (local unknowns) has dropped by this factor.
 _GRADIENT_TOLERANCE = 1e-9
 _PERTURBATION_SEED = 0
+#: ``solver="auto"`` preconditions the normals' unknowns by a sparse Cholesky factor of their own
+#: normal matrix (:class:`_NormalFactor`) up to this many vertices, by the 6×6 blocks above.
+NORMAL_FACTOR_MAX_VERTICES = 600_000
+#: Share of the normal fairing's diagonal kept in :class:`_NormalFactor` (its 2-ring coupling is
+#: dropped so that the factor keeps the 1-ring pattern of the normality term).
+_FAIRING_DIAGONAL_SHARE = 0.5
 
 
 @dataclass
@@ -260,12 +266,15 @@ class _Problem:
         t = self.terms(x)
         return np.concatenate([self.sw[k] * t[k] for k in self.active])
 
-    def jacobian(self, x) -> sp.csr_matrix:
+    def jacobian(self, x, skip=()) -> sp.csr_matrix:
+        """``∂(residual)/∂x``, rows of the terms in ``skip`` left out."""
         a, e = self.split(x)
         V, f = self.V, self.faces
         I3 = sp.identity(3, format="csr")
         blocks = []
         for k in self.active:
+            if k in skip:
+                continue
             if k == "normality":
                 Ja = vertex_jacobian(a, f, e, self.version, edges=self.edges)
                 if self.version == 1:
@@ -315,14 +324,16 @@ class _BlockPattern:
     def matches(self, J: sp.csr_matrix) -> bool:
         return np.array_equal(J.indptr, self.indptr) and np.array_equal(J.indices, self.indices)
 
-    def blocks(self, data: np.ndarray, B: np.ndarray) -> np.ndarray:
-        """``V×6×6`` diagonal blocks of ``Ĵᵀ Ĵ`` with ``Ĵ = J diag(I, B_v)`` (``B``: ``V×3×3``)."""
+    def blocks(self, data: np.ndarray, B: np.ndarray, n: int = 6) -> np.ndarray:
+        """``V×n×n`` diagonal blocks of ``Ĵᵀ Ĵ`` with ``Ĵ = J diag(I, B_v)`` (``B``: ``V×3×3``); ``n = 3``:
+        the vertices' blocks only."""
         G = np.zeros((self.n_groups, 6))
         G[self.inv, self.slot] = data
-        G[:, 3:] = np.einsum("kj,kjl->kl", G[:, 3:], B[self.group_vertex])
-        out = np.empty((self.V, 6, 6))
-        for s in range(6):
-            for t in range(s, 6):
+        if n == 6:
+            G[:, 3:] = np.einsum("kj,kjl->kl", G[:, 3:], B[self.group_vertex])
+        out = np.empty((self.V, n, n))
+        for s in range(n):
+            for t in range(s, n):
                 out[:, s, t] = out[:, t, s] = np.bincount(self.group_vertex, G[:, s] * G[:, t], minlength=self.V)
         return out
 
@@ -386,6 +397,57 @@ def _block_preconditioner(blocks: np.ndarray, free: np.ndarray, lam: float):
     return apply
 
 
+class _NormalFactor:
+    """Preconditioner of :func:`_gauss_newton`'s steps: the normals' turns by a sparse Cholesky factor.
+
+    The slow modes of the joint system are tangential turns of the normals (the normality residual
+    barely sees a tilt shared by a face's corners; only the weak orthogonality and fairing terms
+    hold it), which the 6×6 per-vertex blocks cannot resolve. The factor is that of the tangential
+    block of ``ĴᵀĴ`` (unknowns ``δt_v``, two per vertex) built from the terms with the 1-ring pattern
+    of the mesh (normality, unit length, orthogonality, normal proximity) plus
+    :data:`_FAIRING_DIAGONAL_SHARE` of the diagonal of the normal fairing ``w LᵀL`` (its 2-ring
+    coupling would double the factor's cost for little gain); the lengths ``δρ_v`` and the vertices
+    are preconditioned by their diagonal (3×3 for the vertices) blocks.
+    """
+
+    def __init__(self, prob, x, J: sp.csr_matrix, blocks: np.ndarray, B: np.ndarray, free: np.ndarray, lam: float,
+                 cancel=None):
+        V = self.V = prob.V
+        fa, fe = free[: 3 * V].reshape(V, 3), free[3 * V:].reshape(V, 3)
+        # the normals' Jacobian in the local unknowns (δt1, δt2, δρ) of every vertex
+        Je = prob.jacobian(x, skip=("proximity", "mesh_fairing", "normal_fairing"))[:, 3 * V:]
+        vi, i, k = np.arange(V)[:, None, None], np.arange(3)[None, :, None], np.arange(3)[None, None, :]
+        Bd = sp.csr_matrix((B.reshape(-1), ((3 * vi + i + 0 * k).reshape(-1), (3 * vi + k + 0 * i).reshape(-1))),
+                           shape=(3 * V, 3 * V))
+        Jl = (Je @ Bd).tocsc()
+        rho2 = np.einsum("vi,vi->v", B[:, :, 0], B[:, :, 0])  # ρ² (|ρ t1|²)
+        fairing = prob.w["normal_fairing"] * np.asarray(prob.L.multiply(prob.L).sum(axis=0)).reshape(-1)
+        tangential = np.arange(3 * V).reshape(V, 3)[:, :2].reshape(-1)
+        Jt = Jl[:, tangential]
+        lower = sp.tril(Jt.T @ Jt).tocoo()
+        shift = (np.repeat(_FAIRING_DIAGONAL_SHARE * fairing * rho2, 2) + lam
+                 + (1.0 - fe[:, :2].reshape(-1)))
+        diag = np.arange(2 * V)
+        lower = sp.coo_matrix((np.r_[lower.data, shift], (np.r_[lower.row, diag], np.r_[lower.col, diag])),
+                              shape=(2 * V, 2 * V))
+        self.factor = SparseCholesky(lower, cancel=cancel)
+        self.ft = fe[:, :2].reshape(-1)
+        Jr = Jl[:, 3 * np.arange(V) + 2]
+        d_rho = np.asarray(Jr.multiply(Jr).sum(axis=0)).reshape(-1) + fairing + lam
+        self.rho_inv = fe[:, 2] / d_rho
+        Ba = blocks[:, :3, :3] * fa[:, :, None] * fa[:, None, :] + np.eye(3)[None] * (lam + (1.0 - fa))[:, :, None]
+        Ba += np.eye(3)[None] * (1e-12 * np.abs(Ba).max(axis=(1, 2)) + 1e-300)[:, None, None]
+        self.Ba_inv = np.linalg.inv(Ba) * fa[:, :, None] * fa[:, None, :]
+
+    def __call__(self, y: np.ndarray) -> np.ndarray:
+        V = self.V
+        za = np.matmul(self.Ba_inv, y[: 3 * V].reshape(V, 3, 1))[:, :, 0]
+        ye = y[3 * V:].reshape(V, 3)
+        zt = self.factor(np.ascontiguousarray(ye[:, :2]).reshape(-1) * self.ft) * self.ft
+        ze = np.concatenate([zt.reshape(V, 2), (ye[:, 2] * self.rho_inv)[:, None]], axis=1)
+        return np.concatenate([za.reshape(-1), ze.reshape(-1)])
+
+
 def _polar(e: np.ndarray):
     rho = np.linalg.norm(e, axis=1)
     u = e / np.where(rho > 0, rho, 1.0)[:, None]
@@ -432,13 +494,20 @@ def _gauss_newton(prob, x, free, *, use, rtol, max_iterations, tolerance, progre
         if gnorm <= _GRADIENT_TOLERANCE * g_first or gnorm == 0.0:
             converged = True
             break
-        blocks = pattern.blocks(J.data, B)
+        blocks = pattern.blocks(J.data, B, 3 if use == "cg-factor" else 6)
         accepted = False
         while not accepted:
             op.lam = lam
             stats["solves"] += 1
             if use == "direct":
                 step = spla.spsolve(op.assembled().tocsc(), -g) * free
+            elif use == "cg-factor":
+                # a new factor for every solve: one reused over steps (or only over a change of λ) lost
+                # its edge within a step or two (docs/moving-vertices.md "Scan scale")
+                precondition = _NormalFactor(prob, x, J, blocks, B, free, lam, cancel)
+                eta = rtol * min(100.0, max(1.0, 100.0 * gnorm / g_first)) if rtol >= 1e-6 else rtol
+                step = conjugate_gradients(op, -g, precondition, rtol=eta, atol=1e-3 * rtol * g_first,
+                                           maxiter=5000, callback=lambda _x: cb()).x
             else:
                 # inexact Newton (Eisenstat-Walker-like forcing): loose solves while far away
                 # (only for the default-like tolerances: a tight solver_rtol is honoured as given)
@@ -452,6 +521,8 @@ def _gauss_newton(prob, x, free, *, use, rtol, max_iterations, tolerance, progre
                 if phi_new < phi:
                     accepted = True
                     break
+            if np.all(np.isfinite(step)) and -_dot(g, step) < tolerance * phi:
+                break  # the model promises less than the objective tolerance: converged
             lam *= 8.0
             if lam > 1e8:
                 break
@@ -523,8 +594,8 @@ def optimize_mesh_and_normals(
         raise ValueError(f"normality version must be 1, 2 or 3, got {version!r}")
     if hessian not in ("auto", "gauss-newton"):
         raise ValueError(f"hessian must be 'auto' or 'gauss-newton' (the same engine), got {hessian!r}")
-    if solver not in ("auto", "direct", "cg"):
-        raise ValueError(f"solver must be 'auto', 'direct' or 'cg', got {solver!r}")
+    if solver not in ("auto", "direct", "cg", "cg-factor"):
+        raise ValueError(f"solver must be 'auto', 'direct', 'cg' or 'cg-factor', got {solver!r}")
     w = resolve_weights(None, preset=weights) if isinstance(weights, str) else resolve_weights(weights)
     t0 = time.perf_counter()
     faces = np.asarray(mesh.faces, dtype=np.int64)
@@ -558,7 +629,8 @@ def optimize_mesh_and_normals(
     n_unknowns = int(free.sum())
     use = solver
     if use == "auto":
-        use = "direct" if n_unknowns <= DIRECT_SOLVER_MAX_UNKNOWNS else "cg"
+        use = "direct" if n_unknowns <= DIRECT_SOLVER_MAX_UNKNOWNS else (
+            "cg-factor" if V <= NORMAL_FACTOR_MAX_VERTICES else "cg")
 
     x = np.concatenate([a0.reshape(-1), e_init.reshape(-1)])
     r = prob.residual(x)

@@ -1,6 +1,6 @@
 """Benchmark: moving-vertex optimisation (congviz.core.moving) at ~10k and ~100k faces.
 
-Usage: python scripts/bench_moving.py [--sizes 10000,100000] [--iterations 10] [--solvers cg,direct]
+Usage: python benchmarks/bench_moving.py [--sizes 10000,100000] [--iterations 10] [--solvers cg,direct]
        [--rtol 1e-3] [--weights paper|denoise|NAME=VALUE,...]
 
 Meshes are regular tori (R = 1, r = 0.4) with 0.1-edge-length vertex noise and 0.05 rad normal
@@ -16,15 +16,11 @@ from __future__ import annotations
 
 import argparse
 import resource
-import sys
 import time
-from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-
-from congviz.core.moving import optimize_mesh_and_normals  # noqa: E402
-from congviz.core.noise import add_noise  # noqa: E402
-from congviz.core.surfaces import torus_mesh  # noqa: E402
+from congviz.core.moving import optimize_mesh_and_normals
+from congviz.core.noise import add_noise
+from congviz.core.surfaces import torus_mesh
 
 
 def torus_with_faces(n_faces: int):

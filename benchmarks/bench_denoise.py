@@ -1,0 +1,168 @@
+"""Scaling of ``--denoise`` against the default run: whole-process time, peak memory, iterations, H error.
+
+    python benchmarks/bench_denoise.py [--sizes 10000,30000,100000,300000,1000000]
+        [--kinds torus,ellipsoid,irregular torus] [--modes default,denoise] [--sigma 0.1]
+        [--workdir DIR] [--pythonpath DIR] [--markdown]
+
+Each mesh (:func:`make`: marching cubes (``skimage.measure.marching_cubes``) on an implicit torus
+or ellipsoid, vertices projected onto the surface, or the irregular torus; Gaussian vertex noise of
+``--sigma`` mean edge lengths, seed 0) is written once to an OBJ file in ``--workdir``; every run is
+a fresh ``congviz analyze`` process (``--denoise`` or not, ``--out`` a CSV of the face curvatures),
+timed from start to exit, its peak resident memory read from ``wait4``. The H error is the relative
+RMS over faces (docs/accuracy.md) at the face barycenters projected onto the exact surface.
+``--pythonpath`` runs another checkout of
+congviz (A/B comparisons: interleave the runs). ``--real`` adds real models (OBJ files, noise added
+as above), for which only time, memory and iterations are reported.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from congviz.core import surfaces as S
+from congviz.core.export import read_csv
+from congviz.core.mesh import TriMesh
+
+# ------------------------------------------------------------------ the noisy test meshes
+#: Exact surfaces of the generated meshes (for the H errors).
+SURFACES = {"torus": S.torus(), "ellipsoid": S.ellipsoid(), "irregular torus": S.torus()}
+
+
+def _implicit(kind: str, x, y, z):
+    if kind == "torus":
+        return (np.sqrt(x * x + y * y) - 1.0) ** 2 + z * z - 0.4**2
+    return x * x + (y / 0.75) ** 2 + (z / 0.5) ** 2 - 1.0
+
+
+def marching_cubes_mesh(kind: str, n_faces: int) -> TriMesh:
+    """A marching-cubes mesh of ``kind`` (``"torus"`` or ``"ellipsoid"``) with about ``n_faces`` faces."""
+    area = 4 * np.pi**2 * 0.4 if kind == "torus" else 6.78
+    mesh = _marching_cubes(kind, float(np.sqrt(area / (0.59 * n_faces))))
+    # faces ∝ step⁻²: one correction of the step hits the requested count within a few percent
+    return _marching_cubes(kind, float(np.sqrt(area / (0.59 * n_faces)) * np.sqrt(mesh.n_faces / n_faces)))
+
+
+def _marching_cubes(kind: str, step: float) -> TriMesh:
+    from skimage.measure import marching_cubes
+
+    lo, hi = (np.array([-1.5, -1.5, -0.5]), np.array([1.5, 1.5, 0.5])) if kind == "torus" else (
+        np.array([-1.1, -0.85, -0.6]), np.array([1.1, 0.85, 0.6]))
+    axes = [np.arange(lo[d] - step, hi[d] + 2 * step, step) for d in range(3)]
+    X, Y, Z = np.meshgrid(*axes, indexing="ij")
+    vol = _implicit(kind, X, Y, Z)
+    del X, Y, Z
+    verts, faces, _, _ = marching_cubes(vol, 0.0, spacing=(step, step, step))
+    del vol
+    verts = verts + np.array([a[0] for a in axes])
+    verts = SURFACES[kind].project(verts)
+    mesh = TriMesh(verts, faces.astype(np.int64), name=f"marching-cubes {kind}")
+    return S._orient_like(mesh, SURFACES[kind])
+
+
+def irregular_torus(n_faces: int) -> TriMesh:
+    return S.irregular_torus_mesh(max(100, n_faces // 2))
+
+
+def noisy(mesh: TriMesh, sigma: float = 0.1, seed: int = 0) -> TriMesh:
+    """``mesh`` with Gaussian vertex noise of ``sigma`` mean edge lengths."""
+    rng = np.random.default_rng(seed)
+    v = mesh.vertices + sigma * mesh.mean_edge_length * rng.standard_normal(mesh.vertices.shape)
+    return TriMesh(v, mesh.faces, name=mesh.name)
+
+
+def make(kind: str, n_faces: int, sigma: float = 0.1, seed: int = 0) -> tuple[TriMesh, S.Surface]:
+    """A noisy mesh of ``kind`` (``torus``, ``ellipsoid``: marching cubes; ``irregular torus``) and its surface."""
+    base = irregular_torus(n_faces) if kind == "irregular torus" else marching_cubes_mesh(kind, n_faces)
+    return noisy(base, sigma, seed), SURFACES[kind]
+
+
+# ------------------------------------------------------------------ the runs
+
+
+def _write_obj(mesh, path: Path) -> None:
+    with open(path, "w", encoding="ascii") as fh:
+        np.savetxt(fh, mesh.vertices, fmt="v %.9g %.9g %.9g")
+        np.savetxt(fh, mesh.faces + 1, fmt="f %d %d %d")
+
+
+def run_analyze(path: Path, denoise: bool, out: Path, pythonpath: str = "") -> dict:
+    """One ``congviz analyze`` process: seconds, peak RSS (MiB) and its JSON summary."""
+    cmd = [sys.executable, "-m", "congviz", "analyze", str(path), "--json", "--quiet", "--out", str(out)]
+    if denoise:
+        cmd.append("--denoise")
+    env = dict(os.environ)
+    if pythonpath:
+        env["PYTHONPATH"] = pythonpath
+    with tempfile.TemporaryFile() as out_fh, tempfile.TemporaryFile() as err_fh:
+        t0 = time.perf_counter()
+        proc = subprocess.Popen(cmd, stdout=out_fh, stderr=err_fh, env=env, cwd=tempfile.gettempdir())
+        _, status, usage = os.wait4(proc.pid, 0)  # the child's own peak memory (not the benchmark's)
+        seconds = time.perf_counter() - t0
+        proc.returncode = os.waitstatus_to_exitcode(status)
+        out_fh.seek(0), err_fh.seek(0)
+        stdout, stderr = out_fh.read(), err_fh.read()
+    if proc.returncode != 0:
+        raise RuntimeError(f"{path}: congviz analyze failed: {stderr.decode(errors='replace').strip()[-400:]}")
+    summary = json.loads(stdout.decode())
+    return {"seconds": seconds, "peak_mib": usage.ru_maxrss / 1024, "summary": summary}
+
+
+def h_error(csv: Path, surf: S.Surface) -> float:
+    t = read_csv(csv)
+    b = np.stack([t["bx"], t["by"], t["bz"]], axis=1)
+    Ht, _ = surf.curvature(surf.project(b))
+    return 100 * S.relative_rms_error(t["H"], Ht)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--sizes", default="10000,30000,100000,300000,1000000")
+    ap.add_argument("--kinds", default="torus")
+    ap.add_argument("--modes", default="default,denoise")
+    ap.add_argument("--sigma", type=float, default=0.1)
+    ap.add_argument("--workdir", default=str(Path(tempfile.gettempdir()) / "congviz-bench-denoise"))
+    ap.add_argument("--pythonpath", default="", help="PYTHONPATH of the runs (another checkout of congviz)")
+    ap.add_argument("--real", default="", help="comma-separated OBJ files of real models (noise added)")
+    args = ap.parse_args(argv)
+    work = Path(args.workdir)
+    work.mkdir(parents=True, exist_ok=True)
+    cases = []
+    for kind in (k.strip() for k in args.kinds.split(",") if k.strip()):
+        for size in (int(s) for s in args.sizes.split(",") if s.strip()):
+            path = work / f"{kind.replace(' ', '-')}-{size}-s{args.sigma:g}.obj"
+            if not path.exists():
+                mesh, _ = make(kind, size, args.sigma)
+                _write_obj(mesh, path)
+            cases.append((path, SURFACES[kind]))
+    for real in (r.strip() for r in args.real.split(",") if r.strip()):
+        from congviz.core.io import load_mesh
+
+        path = work / f"{Path(real).stem}-s{args.sigma:g}.obj"
+        if not path.exists():
+            mesh, _ = load_mesh(real)
+            _write_obj(noisy(mesh, args.sigma), path)
+        cases.append((path, None))
+    print("| mesh | faces | mode | time (s) | peak (MiB) | iterations | H error (%) | load |")
+    print("|---|---|---|---|---|---|---|---|", flush=True)
+    for path, surf in cases:
+        for mode in args.modes.split(","):
+            out = work / f"{path.stem}-{mode}.csv"
+            r = run_analyze(path, mode == "denoise", out, args.pythonpath)
+            s = r["summary"]
+            err = f"{h_error(out, surf):.2f}" if surf is not None else "-"
+            print(f"| {path.stem} | {s['faces']} | {mode} | {r['seconds']:.1f} | {r['peak_mib']:.0f} | "
+                  f"{s['iterations']} | {err} | {os.getloadavg()[0]:.1f} |", flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
