@@ -22,6 +22,7 @@ from congviz.core.surfaces import (
     ellipsoid,
     ellipsoid_mesh,
     icosphere_mesh,
+    irregular_torus_mesh,
     relative_rms_error,
     sphere,
     torus_mesh,
@@ -415,3 +416,34 @@ def test_noise_tool():
     assert np.array_equal(same.vertices, m.vertices) and np.allclose(nn3, n0)
     with pytest.raises(ValueError):
         add_noise(m, -1.0, 0.0)
+
+
+def test_normal_factor_solver_agrees_and_needs_fewer_cg_iterations():
+    """``cg-factor`` (the normals' turns preconditioned by their sparse Cholesky factor) reaches the
+    same minimum as the direct solver and the block-Jacobi CG, in a fraction of the CG iterations."""
+    m = irregular_torus_mesh(600)
+    noisy, _ = add_noise(m, 0.1, 0.0, seed=3)
+    kw = dict(weights="denoise", free_boundary=True, max_iterations=40)
+    d = M.optimize_mesh_and_normals(noisy, solver="direct", **kw)
+    b = M.optimize_mesh_and_normals(noisy, solver="cg", **kw)
+    f = M.optimize_mesh_and_normals(noisy, solver="cg-factor", **kw)
+    assert f.solver == "cg-factor" and f.converged
+    assert f.objective == pytest.approx(d.objective, rel=1e-6)
+    assert np.abs(f.vertices - d.vertices).max() < 1e-3 * noisy.mean_edge_length
+    H = [face_curvatures(r.vertices, noisy.faces, r.normals).H for r in (d, f)]
+    assert np.sqrt(np.mean((H[1] - H[0]) ** 2)) < 1e-3 * np.sqrt(np.mean(H[0] ** 2))
+    assert f.cg_iterations < 0.5 * b.cg_iterations
+
+
+def test_normal_factor_solver_keeps_fixed_normals_and_cancels():
+    m = disk_with_holes()
+    noisy, _ = add_noise(m, 0.05, 0.0, seed=1)
+    e0 = vertex_normals(noisy)
+    r = M.optimize_mesh_and_normals(noisy, e0, weights="denoise", solver="cg-factor", max_iterations=10)
+    bnd = noisy.boundary_vertex_mask
+    assert bnd.any() and np.allclose(r.normals[bnd], e0[bnd], rtol=0, atol=1e-12)
+    assert r.c < 0.5 * r.c_initial
+    calls = []
+    r2 = M.optimize_mesh_and_normals(noisy, e0, weights="denoise", solver="cg-factor", progress=calls.append,
+                                     cancel=lambda: len(calls) >= 1)
+    assert r2.cancelled and r2.iterations == 1
