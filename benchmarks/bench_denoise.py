@@ -8,7 +8,7 @@ Each mesh (:func:`make`: marching cubes (``skimage.measure.marching_cubes``) on 
 or ellipsoid, vertices projected onto the surface, or the irregular torus; Gaussian vertex noise of
 ``--sigma`` mean edge lengths, seed 0) is written once to an OBJ file in ``--workdir``; every run is
 a fresh ``congviz analyze`` process (``--denoise`` or not, ``--out`` a CSV of the face curvatures),
-timed from start to exit, its peak resident memory read from ``wait4``. The H error is the relative
+timed from start to exit (with a small wrapper process that reads its peak resident memory). The H error is the relative
 RMS over faces (docs/accuracy.md) at the face barycenters projected onto the exact surface.
 ``--pythonpath`` runs another checkout of
 congviz (A/B comparisons: interleave the runs). ``--real`` adds real models (OBJ files, noise added
@@ -94,6 +94,13 @@ def _write_obj(mesh, path: Path) -> None:
         np.savetxt(fh, mesh.faces + 1, fmt="f %d %d %d")
 
 
+#: Runs the command in argv[1:] and prints its peak resident memory (KiB) on stderr's last line. A small
+#: parent of its own: a child's peak (``ru_maxrss``) starts at its parent's size at fork, and the benchmark
+#: process holds the meshes.
+_PEAK_WRAPPER = ("import resource, subprocess, sys; rc = subprocess.call(sys.argv[1:]); "
+                 "print(resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss, file=sys.stderr); sys.exit(rc)")
+
+
 def run_analyze(path: Path, denoise: bool, out: Path, pythonpath: str = "") -> dict:
     """One ``congviz analyze`` process: seconds, peak RSS (MiB) and its JSON summary."""
     cmd = [sys.executable, "-m", "congviz", "analyze", str(path), "--json", "--quiet", "--out", str(out)]
@@ -102,18 +109,15 @@ def run_analyze(path: Path, denoise: bool, out: Path, pythonpath: str = "") -> d
     env = dict(os.environ)
     if pythonpath:
         env["PYTHONPATH"] = pythonpath
-    with tempfile.TemporaryFile() as out_fh, tempfile.TemporaryFile() as err_fh:
-        t0 = time.perf_counter()
-        proc = subprocess.Popen(cmd, stdout=out_fh, stderr=err_fh, env=env, cwd=tempfile.gettempdir())
-        _, status, usage = os.wait4(proc.pid, 0)  # the child's own peak memory (not the benchmark's)
-        seconds = time.perf_counter() - t0
-        proc.returncode = os.waitstatus_to_exitcode(status)
-        out_fh.seek(0), err_fh.seek(0)
-        stdout, stderr = out_fh.read(), err_fh.read()
+    t0 = time.perf_counter()
+    proc = subprocess.run([sys.executable, "-c", _PEAK_WRAPPER, *cmd], capture_output=True, env=env,
+                          cwd=tempfile.gettempdir())
+    seconds = time.perf_counter() - t0
+    err = proc.stderr.decode(errors="replace").strip().splitlines()
     if proc.returncode != 0:
-        raise RuntimeError(f"{path}: congviz analyze failed: {stderr.decode(errors='replace').strip()[-400:]}")
-    summary = json.loads(stdout.decode())
-    return {"seconds": seconds, "peak_mib": usage.ru_maxrss / 1024, "summary": summary}
+        raise RuntimeError(f"{path}: congviz analyze failed: {' '.join(err[-3:])[-400:]}")
+    summary = json.loads(proc.stdout.decode())
+    return {"seconds": seconds, "peak_mib": int(err[-1]) / 1024, "summary": summary}
 
 
 def h_error(csv: Path, surf: S.Surface) -> float:

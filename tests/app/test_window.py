@@ -424,6 +424,36 @@ def test_denoise_action_repairs_a_noisy_cylinder(qtbot, window, tmp_path):
     assert h_err(a) < 0.7 * h_err(before) and h_err(a) < 0.12
 
 
+def test_denoise_shows_progress_and_cancels(qtbot, window, torus_obj, tmp_path):
+    """Analysis ▸ Denoise on a mesh solved with the factor-preconditioned CG (above the direct solver's
+    size): the plot receives the Gauss-Newton steps, and Cancel stops the run mid-way."""
+    import time
+
+    from congviz.core import moving
+    from congviz.core.noise import add_noise
+    from congviz.core.surfaces import irregular_torus_mesh
+
+    window.open_path(torus_obj)
+    a = wait_analysis(qtbot, window)
+    noisy, _ = add_noise(irregular_torus_mesh(6000), vertex_sigma=0.1, normal_sigma=0.0, seed=2)
+    assert 6 * noisy.n_vertices > moving.DIRECT_SOLVER_MAX_UNKNOWNS
+    assert noisy.n_vertices <= moving.NORMAL_FACTOR_MAX_VERTICES
+    sp = window.settings_panel
+    sp.auto_run.setChecked(False)
+    window.open_path(write_obj(tmp_path / "noisy.obj", noisy))
+    before = wait_analysis(qtbot, window)
+    window.denoise()
+    qtbot.waitUntil(lambda: len(sp.plot.history) >= 2, timeout=120000)
+    assert window.busy and sp.cancel_button.isEnabled() and sp.settings().move_vertices
+    t0 = time.perf_counter()
+    sp.cancel_button.click()
+    qtbot.waitUntil(lambda: not window.busy, timeout=60000)
+    print(f"\nDenoise cancelled {1000 * (time.perf_counter() - t0):.0f} ms after the click "
+          f"({noisy.n_faces} faces)")
+    assert window.analysis is before and window.analysis is not a
+    assert "cancelled" in sp.status.text()
+
+
 def test_tradeoff_noise_warning_and_exact_normality(qtbot, window, tmp_path):
     """Issue 12: the status shows what the optimisation did, warns about noise naming --denoise,
     and exact normality (the paper's normal congruence) is one check box away."""
