@@ -2,17 +2,17 @@
 
     python benchmarks/bench_denoise.py [--sizes 10000,30000,100000,300000,1000000]
         [--kinds torus,ellipsoid,irregular torus] [--modes default,denoise] [--sigma 0.1]
-        [--workdir DIR] [--pythonpath DIR] [--markdown]
+        [--workdir DIR] [--pythonpath DIR] [--real a.obj,b.obj]
 
 Each mesh (:func:`make`: marching cubes (``skimage.measure.marching_cubes``) on an implicit torus
 or ellipsoid, vertices projected onto the surface, or the irregular torus; Gaussian vertex noise of
 ``--sigma`` mean edge lengths, seed 0) is written once to an OBJ file in ``--workdir``; every run is
 a fresh ``congviz analyze`` process (``--denoise`` or not, ``--out`` a CSV of the face curvatures),
-timed from start to exit (with a small wrapper process that reads its peak resident memory). The H error is the relative
-RMS over faces (docs/accuracy.md) at the face barycenters projected onto the exact surface.
-``--pythonpath`` runs another checkout of
-congviz (A/B comparisons: interleave the runs). ``--real`` adds real models (OBJ files, noise added
-as above), for which only time, memory and iterations are reported.
+timed from start to exit, its peak resident memory read by a small wrapper process. The H error is
+the relative RMS over faces (docs/accuracy.md) at the face barycenters projected onto the exact
+surface. ``--pythonpath`` runs another checkout of congviz (A/B comparisons: interleave the runs).
+``--real`` adds real models (OBJ files, noise added as above), for which only time, memory and
+iterations are reported. Prints a Markdown table (docs/moving-vertices.md "Scan scale").
 """
 
 from __future__ import annotations

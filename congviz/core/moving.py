@@ -6,8 +6,9 @@ normals), umbrella fairing of the mesh and of the normals, and orthogonality of 
 line to the face (weights :data:`DEFAULT_WEIGHTS`, the paper's Fig. 11 values; presets
 :data:`WEIGHT_PRESETS`), by Levenberg-Marquardt / Gauss-Newton on local unknowns
 ``(δa_v, δt_v, δρ_v)`` with ``e_v = ρ_v u_v`` (unit directions retracted), ``JᵀJ`` matrix-free and
-CG with 6×6 block-Jacobi; ``bregman_steps`` (weights) more solves with the normal fairing taken
-relative to the last solution, ``|L (e − e_k)|²`` (Bregman iteration; the ``denoise`` preset has one).
+CG preconditioned by a sparse Cholesky factor of the normals' tangential block (or 6×6
+block-Jacobi); ``bregman_steps`` (weights) more solves with the normal fairing taken relative to
+the last solution, ``|L (e − e_k)|²`` (Bregman iteration; the ``denoise`` preset has one).
 The functional, the method, the measurements (Table 1, the disk with holes, denoising, the Bregman
 step) and what did not work are in docs/moving-vertices.md.
 """
@@ -77,9 +78,13 @@ _PERTURBATION = 1e-6
 #: The Gauss-Newton engine stops when the gradient (local unknowns) has dropped by this factor.
 _GRADIENT_TOLERANCE = 1e-9
 _PERTURBATION_SEED = 0
-#: ``solver="auto"`` preconditions the normals' unknowns by a sparse Cholesky factor of their own
-#: normal matrix (:class:`_NormalFactor`) up to this many vertices, by the 6×6 blocks above.
+#: ``solver="auto"`` preconditions the normals' turns by a sparse Cholesky factor (:class:`_NormalFactor`,
+#: ``"cg-factor"``) up to this many vertices, by the 6×6 blocks above (``"cg"``).
 NORMAL_FACTOR_MAX_VERTICES = 600_000
+#: ... and up to this many only when the caller can cancel (the app): the factorisation holds the
+#: interpreter lock (measured: 4 s of a 5 s build at 50k vertices on a busy machine), so a cancel waits
+#: for it; at this size it takes about 0.1 s.
+CANCELLABLE_NORMAL_FACTOR_MAX_VERTICES = 5_000
 #: Share of the normal fairing's diagonal kept in :class:`_NormalFactor` (its 2-ring coupling is
 #: dropped so that the factor keeps the 1-ring pattern of the normality term).
 _FAIRING_DIAGONAL_SHARE = 0.5
@@ -584,7 +589,10 @@ def optimize_mesh_and_normals(
     (1: Eq. 7, 2: Eq. 7*, 3: Eq. 11). Boundary normals (``boundary_mask``, default the mesh's
     boundary vertices) stay fixed unless ``free_boundary``. ``target_normals`` is the anchor of the
     ``normal_proximity`` term (default: the initial normals). ``solver`` is ``"direct"``, ``"cg"``
-    or ``"auto"``; ``hessian`` (``"auto"`` or ``"gauss-newton"``) names the one engine (the older
+    (6×6 block-Jacobi), ``"cg-factor"`` (the normals' turns by a sparse Cholesky factor,
+    :class:`_NormalFactor`) or ``"auto"`` (direct on tiny meshes, then ``"cg-factor"`` up to
+    :data:`NORMAL_FACTOR_MAX_VERTICES`, or :data:`CANCELLABLE_NORMAL_FACTOR_MAX_VERTICES` when
+    ``cancel`` is given, then ``"cg"``); ``hessian`` (``"auto"`` or ``"gauss-newton"``) names the one engine (the older
     exact-Hessian engine is gone, docs/moving-vertices.md). ``progress`` receives a
     :class:`congviz.core.optimize.Progress` after every accepted step; ``cancel``
     (``threading.Event`` or callable) stops early with ``cancelled=True`` and the last accepted
@@ -630,7 +638,8 @@ def optimize_mesh_and_normals(
     use = solver
     if use == "auto":
         use = "direct" if n_unknowns <= DIRECT_SOLVER_MAX_UNKNOWNS else (
-            "cg-factor" if V <= NORMAL_FACTOR_MAX_VERTICES else "cg")
+            "cg-factor" if V <= (NORMAL_FACTOR_MAX_VERTICES if cancel is None else
+                                 CANCELLABLE_NORMAL_FACTOR_MAX_VERTICES) else "cg")
 
     x = np.concatenate([a0.reshape(-1), e_init.reshape(-1)])
     r = prob.residual(x)

@@ -435,9 +435,9 @@ def test_denoise_shows_progress_and_cancels(qtbot, window, torus_obj, tmp_path):
 
     window.open_path(torus_obj)
     a = wait_analysis(qtbot, window)
-    noisy, _ = add_noise(irregular_torus_mesh(6000), vertex_sigma=0.1, normal_sigma=0.0, seed=2)
+    noisy, _ = add_noise(irregular_torus_mesh(4000), vertex_sigma=0.1, normal_sigma=0.0, seed=2)
     assert 6 * noisy.n_vertices > moving.DIRECT_SOLVER_MAX_UNKNOWNS
-    assert noisy.n_vertices <= moving.NORMAL_FACTOR_MAX_VERTICES
+    assert noisy.n_vertices <= moving.CANCELLABLE_NORMAL_FACTOR_MAX_VERTICES
     sp = window.settings_panel
     sp.auto_run.setChecked(False)
     window.open_path(write_obj(tmp_path / "noisy.obj", noisy))
