@@ -79,8 +79,10 @@ _PERTURBATION = 1e-6
 _GRADIENT_TOLERANCE = 1e-9
 _PERTURBATION_SEED = 0
 #: ``solver="auto"`` preconditions the normals' turns by a sparse Cholesky factor (:class:`_NormalFactor`,
-#: ``"cg-factor"``) up to this many vertices, by the 6×6 blocks above (``"cg"``).
-NORMAL_FACTOR_MAX_VERTICES = 600_000
+#: ``"cg-factor"``) up to this many vertices, by the 6×6 blocks above (``"cg"``): measured up to 150k
+#: vertices (15 s and ~3 GB of peak memory per factorisation there, docs/moving-vertices.md), so the
+#: 1M-face meshes keep the block-Jacobi CG and its memory.
+NORMAL_FACTOR_MAX_VERTICES = 200_000
 #: ... and up to this many only when the caller can cancel (the app): the factorisation holds the
 #: interpreter lock (measured: 4 s of a 5 s build at 50k vertices on a busy machine), so a cancel waits
 #: for it; at this size it takes about 0.1 s.
