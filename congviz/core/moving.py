@@ -237,6 +237,12 @@ class _Problem:
         self.active = [k for k in ("normality", "unit", "proximity", "normal_proximity", "mesh_fairing",
                                    "normal_fairing", "orthogonality") if weights[k] > 0 or k in ("normality", "unit")]
 
+    def row_counts(self) -> dict[str, int]:
+        """Number of residuals of every active term, in the order of :meth:`residual`'s blocks."""
+        V, F = self.V, self.faces.shape[0]
+        n = {"normality": F if self.version != 3 else self.edges.shape[0], "unit": V, "orthogonality": 3 * F}
+        return {k: n.get(k, 3 * V) for k in self.active}
+
     def split(self, x):
         V = self.V
         return x[: 3 * V].reshape(V, 3), x[3 * V:].reshape(V, 3)
@@ -273,15 +279,12 @@ class _Problem:
         t = self.terms(x)
         return np.concatenate([self.sw[k] * t[k] for k in self.active])
 
-    def jacobian(self, x, skip=()) -> sp.csr_matrix:
-        """``∂(residual)/∂x``, rows of the terms in ``skip`` left out."""
+    def jacobian(self, x) -> sp.csr_matrix:
         a, e = self.split(x)
         V, f = self.V, self.faces
         I3 = sp.identity(3, format="csr")
         blocks = []
         for k in self.active:
-            if k in skip:
-                continue
             if k == "normality":
                 Ja = vertex_jacobian(a, f, e, self.version, edges=self.edges)
                 if self.version == 1:
@@ -421,12 +424,17 @@ class _NormalFactor:
                  cancel=None):
         V = self.V = prob.V
         fa, fe = free[: 3 * V].reshape(V, 3), free[3 * V:].reshape(V, 3)
-        # the normals' Jacobian in the local unknowns (δt1, δt2, δρ) of every vertex
-        Je = prob.jacobian(x, skip=("proximity", "mesh_fairing", "normal_fairing"))[:, 3 * V:]
+        # the normals' Jacobian in the local unknowns (δt1, δt2, δρ) of every vertex, from the rows of
+        # J's 1-ring terms (J's row blocks follow prob.active)
+        rows, start = [], 0
+        for k, n in prob.row_counts().items():
+            if k not in ("proximity", "mesh_fairing", "normal_fairing"):
+                rows.append(np.arange(start, start + n))
+            start += n
         vi, i, k = np.arange(V)[:, None, None], np.arange(3)[None, :, None], np.arange(3)[None, None, :]
-        Bd = sp.csr_matrix((B.reshape(-1), ((3 * vi + i + 0 * k).reshape(-1), (3 * vi + k + 0 * i).reshape(-1))),
-                           shape=(3 * V, 3 * V))
-        Jl = (Je @ Bd).tocsc()
+        Be = sp.csr_matrix((B.reshape(-1), ((3 * V + 3 * vi + i + 0 * k).reshape(-1),
+                                            (3 * vi + k + 0 * i).reshape(-1))), shape=(6 * V, 3 * V))
+        Jl = (J[np.concatenate(rows)] @ Be).tocsc()
         rho2 = np.einsum("vi,vi->v", B[:, :, 0], B[:, :, 0])  # ρ² (|ρ t1|²)
         fairing = prob.w["normal_fairing"] * np.asarray(prob.L.multiply(prob.L).sum(axis=0)).reshape(-1)
         tangential = np.arange(3 * V).reshape(V, 3)[:, :2].reshape(-1)
