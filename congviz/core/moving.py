@@ -519,7 +519,11 @@ def _gauss_newton(prob, x, free, *, use, rtol, max_iterations, tolerance, progre
             elif use == "cg-factor":
                 # a new factor for every solve: one reused over steps (or only over a change of λ) lost
                 # its edge within a step or two (docs/moving-vertices.md "Scan scale")
-                precondition = _NormalFactor(prob, x, J, blocks, B, free, lam, cancel)
+                try:
+                    precondition = _NormalFactor(prob, x, J, blocks, B, free, lam, cancel)
+                except ValueError:  # not positive definite in floating point: the 6×6 blocks instead
+                    full = pattern.blocks(J.data, B)
+                    precondition = _block_preconditioner(full, free, lam)
                 eta = rtol * min(100.0, max(1.0, 100.0 * gnorm / g_first)) if rtol >= 1e-6 else rtol
                 step = conjugate_gradients(op, -g, precondition, rtol=eta, atol=1e-3 * rtol * g_first,
                                            maxiter=5000, callback=lambda _x: cb()).x

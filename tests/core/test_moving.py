@@ -447,3 +447,16 @@ def test_normal_factor_solver_keeps_fixed_normals_and_cancels():
     r2 = M.optimize_mesh_and_normals(noisy, e0, weights="denoise", solver="cg-factor", progress=calls.append,
                                      cancel=lambda: len(calls) >= 1)
     assert r2.cancelled and r2.iterations == 1
+
+
+def test_normal_factor_falls_back_to_the_blocks_when_not_positive_definite(monkeypatch):
+    m = irregular_torus_mesh(200)
+    noisy, _ = add_noise(m, 0.1, 0.0, seed=0)
+    ref = M.optimize_mesh_and_normals(noisy, weights="denoise", solver="cg", max_iterations=5)
+
+    def refuse(*args, **kwargs):
+        raise ValueError("Matrix is not positive definite!")
+
+    monkeypatch.setattr(M, "_NormalFactor", refuse)
+    r = M.optimize_mesh_and_normals(noisy, weights="denoise", solver="cg-factor", max_iterations=5)
+    assert r.iterations == ref.iterations and r.objective == pytest.approx(ref.objective, rel=1e-12)
