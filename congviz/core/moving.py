@@ -511,19 +511,20 @@ def _gauss_newton(prob, x, free, *, use, rtol, max_iterations, tolerance, progre
             break
         blocks = pattern.blocks(J.data, B, 3 if use == "cg-factor" else 6)
         accepted = False
+        precondition = None
         while not accepted:
             op.lam = lam
             stats["solves"] += 1
             if use == "direct":
                 step = spla.spsolve(op.assembled().tocsc(), -g) * free
             elif use == "cg-factor":
-                # a new factor for every solve: one reused over steps (or only over a change of λ) lost
-                # its edge within a step or two (docs/moving-vertices.md "Scan scale")
-                try:
-                    precondition = _NormalFactor(prob, x, J, blocks, B, free, lam, cancel)
-                except ValueError:  # not positive definite in floating point: the 6×6 blocks instead
-                    full = pattern.blocks(J.data, B)
-                    precondition = _block_preconditioner(full, free, lam)
+                # a new factor for every step: one reused over steps lost its edge within a step or two
+                # (docs/moving-vertices.md "Scan scale"); a rejected step's retry (a larger λ) keeps it
+                if precondition is None:
+                    try:
+                        precondition = _NormalFactor(prob, x, J, blocks, B, free, lam, cancel)
+                    except ValueError:  # not positive definite in floating point: the 6×6 blocks instead
+                        precondition = _block_preconditioner(pattern.blocks(J.data, B), free, lam)
                 eta = rtol * min(100.0, max(1.0, 100.0 * gnorm / g_first)) if rtol >= 1e-6 else rtol
                 step = conjugate_gradients(op, -g, precondition, rtol=eta, atol=1e-3 * rtol * g_first,
                                            maxiter=5000, callback=lambda _x: cb()).x
