@@ -84,9 +84,9 @@ _PERTURBATION_SEED = 0
 #: 1M-face meshes keep the block-Jacobi CG and its memory.
 NORMAL_FACTOR_MAX_VERTICES = 200_000
 #: ... and up to this many only when the caller can cancel (the app): the factorisation holds the
-#: interpreter lock (measured: 4 s of a 5 s build at 50k vertices on a busy machine), so a cancel waits
-#: for it; at this size it takes about 0.1 s.
-CANCELLABLE_NORMAL_FACTOR_MAX_VERTICES = 5_000
+#: interpreter lock (measured: 0.68 s of a 0.81 s build at 50k vertices, 0.14 s of 0.18 s at 15k), so
+#: a cancel waits for it.
+CANCELLABLE_NORMAL_FACTOR_MAX_VERTICES = 15_000
 #: Share of the normal fairing's diagonal kept in :class:`_NormalFactor` (its 2-ring coupling is
 #: dropped so that the factor keeps the 1-ring pattern of the normality term).
 _FAIRING_DIAGONAL_SHARE = 0.5
