@@ -427,8 +427,8 @@ class _NormalFactor:
         # the normals' Jacobian in the local unknowns (δt1, δt2, δρ) of every vertex, from the rows of
         # J's 1-ring terms (J's row blocks follow prob.active)
         rows, start = [], 0
-        for k, n in prob.row_counts().items():
-            if k not in ("proximity", "mesh_fairing", "normal_fairing"):
+        for term, n in prob.row_counts().items():
+            if term not in ("proximity", "mesh_fairing", "normal_fairing"):
                 rows.append(np.arange(start, start + n))
             start += n
         vi, i, k = np.arange(V)[:, None, None], np.arange(3)[None, :, None], np.arange(3)[None, None, :]
@@ -607,8 +607,8 @@ def optimize_mesh_and_normals(
     (6×6 block-Jacobi), ``"cg-factor"`` (the normals' turns by a sparse Cholesky factor,
     :class:`_NormalFactor`) or ``"auto"`` (direct on tiny meshes, then ``"cg-factor"`` up to
     :data:`NORMAL_FACTOR_MAX_VERTICES`, or :data:`CANCELLABLE_NORMAL_FACTOR_MAX_VERTICES` when
-    ``cancel`` is given, then ``"cg"``); ``hessian`` (``"auto"`` or ``"gauss-newton"``) names the one engine (the older
-    exact-Hessian engine is gone, docs/moving-vertices.md). ``progress`` receives a
+    ``cancel`` is given, then ``"cg"``); ``hessian`` (``"auto"`` or ``"gauss-newton"``) names the
+    one engine (the older exact-Hessian engine is gone, docs/moving-vertices.md). ``progress`` receives a
     :class:`congviz.core.optimize.Progress` after every accepted step; ``cancel``
     (``threading.Event`` or callable) stops early with ``cancelled=True`` and the last accepted
     state. Returns a :class:`MovingReport`.
