@@ -6,8 +6,9 @@ normals), umbrella fairing of the mesh and of the normals, and orthogonality of 
 line to the face (weights :data:`DEFAULT_WEIGHTS`, the paper's Fig. 11 values; presets
 :data:`WEIGHT_PRESETS`), by Levenberg-Marquardt / Gauss-Newton on local unknowns
 ``(δa_v, δt_v, δρ_v)`` with ``e_v = ρ_v u_v`` (unit directions retracted), ``JᵀJ`` matrix-free and
-CG with 6×6 block-Jacobi; ``bregman_steps`` (weights) more solves with the normal fairing taken
-relative to the last solution, ``|L (e − e_k)|²`` (Bregman iteration; the ``denoise`` preset has one).
+CG preconditioned by a sparse Cholesky factor of the normals' tangential block (or 6×6
+block-Jacobi); ``bregman_steps`` (weights) more solves with the normal fairing taken relative to
+the last solution, ``|L (e − e_k)|²`` (Bregman iteration; the ``denoise`` preset has one).
 The functional, the method, the measurements (Table 1, the disk with holes, denoising, the Bregman
 step) and what did not work are in docs/moving-vertices.md.
 """
@@ -22,7 +23,7 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from congviz.core.linalg import Cancelled, conjugate_gradients, dot, is_cancelled, tangent_bases
+from congviz.core.linalg import Cancelled, SparseCholesky, conjugate_gradients, dot, is_cancelled, tangent_bases
 from congviz.core.mesh import TriMesh, edges_of
 from congviz.core.normality import (
     VERSIONS,
@@ -77,6 +78,18 @@ _PERTURBATION = 1e-6
 #: The Gauss-Newton engine stops when the gradient (local unknowns) has dropped by this factor.
 _GRADIENT_TOLERANCE = 1e-9
 _PERTURBATION_SEED = 0
+#: ``solver="auto"`` preconditions the normals' turns by a sparse Cholesky factor (:class:`_NormalFactor`,
+#: ``"cg-factor"``) up to this many vertices, by the 6×6 blocks above (``"cg"``): measured up to 150k
+#: vertices (15 s and ~3 GB of peak memory per factorisation there, docs/moving-vertices.md), so the
+#: 1M-face meshes keep the block-Jacobi CG and its memory.
+NORMAL_FACTOR_MAX_VERTICES = 200_000
+#: ... and up to this many only when the caller can cancel (the app): the factorisation holds the
+#: interpreter lock (measured: 0.68 s of a 0.81 s build at 50k vertices, 0.14 s of 0.18 s at 15k), so
+#: a cancel waits for it.
+CANCELLABLE_NORMAL_FACTOR_MAX_VERTICES = 15_000
+#: Share of the normal fairing's diagonal kept in :class:`_NormalFactor` (its 2-ring coupling is
+#: dropped so that the factor keeps the 1-ring pattern of the normality term).
+_FAIRING_DIAGONAL_SHARE = 0.5
 
 
 @dataclass
@@ -224,6 +237,12 @@ class _Problem:
         self.active = [k for k in ("normality", "unit", "proximity", "normal_proximity", "mesh_fairing",
                                    "normal_fairing", "orthogonality") if weights[k] > 0 or k in ("normality", "unit")]
 
+    def row_counts(self) -> dict[str, int]:
+        """Number of residuals of every active term, in the order of :meth:`residual`'s blocks."""
+        V, F = self.V, self.faces.shape[0]
+        n = {"normality": F if self.version != 3 else self.edges.shape[0], "unit": V, "orthogonality": 3 * F}
+        return {k: n.get(k, 3 * V) for k in self.active}
+
     def split(self, x):
         V = self.V
         return x[: 3 * V].reshape(V, 3), x[3 * V:].reshape(V, 3)
@@ -315,14 +334,16 @@ class _BlockPattern:
     def matches(self, J: sp.csr_matrix) -> bool:
         return np.array_equal(J.indptr, self.indptr) and np.array_equal(J.indices, self.indices)
 
-    def blocks(self, data: np.ndarray, B: np.ndarray) -> np.ndarray:
-        """``V×6×6`` diagonal blocks of ``Ĵᵀ Ĵ`` with ``Ĵ = J diag(I, B_v)`` (``B``: ``V×3×3``)."""
+    def blocks(self, data: np.ndarray, B: np.ndarray, n: int = 6) -> np.ndarray:
+        """``V×n×n`` diagonal blocks of ``Ĵᵀ Ĵ`` with ``Ĵ = J diag(I, B_v)`` (``B``: ``V×3×3``); ``n = 3``:
+        the vertices' blocks only."""
         G = np.zeros((self.n_groups, 6))
         G[self.inv, self.slot] = data
-        G[:, 3:] = np.einsum("kj,kjl->kl", G[:, 3:], B[self.group_vertex])
-        out = np.empty((self.V, 6, 6))
-        for s in range(6):
-            for t in range(s, 6):
+        if n == 6:
+            G[:, 3:] = np.einsum("kj,kjl->kl", G[:, 3:], B[self.group_vertex])
+        out = np.empty((self.V, n, n))
+        for s in range(n):
+            for t in range(s, n):
                 out[:, s, t] = out[:, t, s] = np.bincount(self.group_vertex, G[:, s] * G[:, t], minlength=self.V)
         return out
 
@@ -386,6 +407,62 @@ def _block_preconditioner(blocks: np.ndarray, free: np.ndarray, lam: float):
     return apply
 
 
+class _NormalFactor:
+    """Preconditioner of :func:`_gauss_newton`'s steps: the normals' turns by a sparse Cholesky factor.
+
+    The slow modes of the joint system are tangential turns of the normals (the normality residual
+    barely sees a tilt shared by a face's corners; only the weak orthogonality and fairing terms
+    hold it), which the 6×6 per-vertex blocks cannot resolve. The factor is that of the tangential
+    block of ``ĴᵀĴ`` (unknowns ``δt_v``, two per vertex) built from the terms with the 1-ring pattern
+    of the mesh (normality, unit length, orthogonality, normal proximity) plus
+    :data:`_FAIRING_DIAGONAL_SHARE` of the diagonal of the normal fairing ``w LᵀL`` (its 2-ring
+    coupling would double the factor's cost for little gain); the lengths ``δρ_v`` and the vertices
+    are preconditioned by their diagonal (3×3 for the vertices) blocks.
+    """
+
+    def __init__(self, prob, x, J: sp.csr_matrix, blocks: np.ndarray, B: np.ndarray, free: np.ndarray, lam: float,
+                 cancel=None):
+        V = self.V = prob.V
+        fa, fe = free[: 3 * V].reshape(V, 3), free[3 * V:].reshape(V, 3)
+        # the normals' Jacobian in the local unknowns (δt1, δt2, δρ) of every vertex, from the rows of
+        # J's 1-ring terms (J's row blocks follow prob.active)
+        rows, start = [], 0
+        for term, n in prob.row_counts().items():
+            if term not in ("proximity", "mesh_fairing", "normal_fairing"):
+                rows.append(np.arange(start, start + n))
+            start += n
+        vi, i, k = np.arange(V)[:, None, None], np.arange(3)[None, :, None], np.arange(3)[None, None, :]
+        Be = sp.csr_matrix((B.reshape(-1), ((3 * V + 3 * vi + i + 0 * k).reshape(-1),
+                                            (3 * vi + k + 0 * i).reshape(-1))), shape=(6 * V, 3 * V))
+        Jl = (J[np.concatenate(rows)] @ Be).tocsc()
+        rho2 = np.einsum("vi,vi->v", B[:, :, 0], B[:, :, 0])  # ρ² (|ρ t1|²)
+        fairing = prob.w["normal_fairing"] * np.asarray(prob.L.multiply(prob.L).sum(axis=0)).reshape(-1)
+        tangential = np.arange(3 * V).reshape(V, 3)[:, :2].reshape(-1)
+        Jt = Jl[:, tangential]
+        lower = sp.tril(Jt.T @ Jt).tocoo()
+        shift = (np.repeat(_FAIRING_DIAGONAL_SHARE * fairing * rho2, 2) + lam
+                 + (1.0 - fe[:, :2].reshape(-1)))
+        diag = np.arange(2 * V)
+        lower = sp.coo_matrix((np.r_[lower.data, shift], (np.r_[lower.row, diag], np.r_[lower.col, diag])),
+                              shape=(2 * V, 2 * V))
+        self.factor = SparseCholesky(lower, cancel=cancel)
+        self.ft = fe[:, :2].reshape(-1)
+        Jr = Jl[:, 3 * np.arange(V) + 2]
+        d_rho = np.asarray(Jr.multiply(Jr).sum(axis=0)).reshape(-1) + fairing + lam
+        self.rho_inv = fe[:, 2] / d_rho
+        Ba = blocks[:, :3, :3] * fa[:, :, None] * fa[:, None, :] + np.eye(3)[None] * (lam + (1.0 - fa))[:, :, None]
+        Ba += np.eye(3)[None] * (1e-12 * np.abs(Ba).max(axis=(1, 2)) + 1e-300)[:, None, None]
+        self.Ba_inv = np.linalg.inv(Ba) * fa[:, :, None] * fa[:, None, :]
+
+    def __call__(self, y: np.ndarray) -> np.ndarray:
+        V = self.V
+        za = np.matmul(self.Ba_inv, y[: 3 * V].reshape(V, 3, 1))[:, :, 0]
+        ye = y[3 * V:].reshape(V, 3)
+        zt = self.factor(np.ascontiguousarray(ye[:, :2]).reshape(-1) * self.ft) * self.ft
+        ze = np.concatenate([zt.reshape(V, 2), (ye[:, 2] * self.rho_inv)[:, None]], axis=1)
+        return np.concatenate([za.reshape(-1), ze.reshape(-1)])
+
+
 def _polar(e: np.ndarray):
     rho = np.linalg.norm(e, axis=1)
     u = e / np.where(rho > 0, rho, 1.0)[:, None]
@@ -432,13 +509,25 @@ def _gauss_newton(prob, x, free, *, use, rtol, max_iterations, tolerance, progre
         if gnorm <= _GRADIENT_TOLERANCE * g_first or gnorm == 0.0:
             converged = True
             break
-        blocks = pattern.blocks(J.data, B)
+        blocks = pattern.blocks(J.data, B, 3 if use == "cg-factor" else 6)
         accepted = False
+        precondition = None
         while not accepted:
             op.lam = lam
             stats["solves"] += 1
             if use == "direct":
                 step = spla.spsolve(op.assembled().tocsc(), -g) * free
+            elif use == "cg-factor":
+                # a new factor for every step: one reused over steps lost its edge within a step or two
+                # (docs/moving-vertices.md "Scan scale"); a rejected step's retry (a larger λ) keeps it
+                if precondition is None:
+                    try:
+                        precondition = _NormalFactor(prob, x, J, blocks, B, free, lam, cancel)
+                    except ValueError:  # not positive definite in floating point: the 6×6 blocks instead
+                        precondition = _block_preconditioner(pattern.blocks(J.data, B), free, lam)
+                eta = rtol * min(100.0, max(1.0, 100.0 * gnorm / g_first)) if rtol >= 1e-6 else rtol
+                step = conjugate_gradients(op, -g, precondition, rtol=eta, atol=1e-3 * rtol * g_first,
+                                           maxiter=5000, callback=lambda _x: cb()).x
             else:
                 # inexact Newton (Eisenstat-Walker-like forcing): loose solves while far away
                 # (only for the default-like tolerances: a tight solver_rtol is honoured as given)
@@ -452,6 +541,8 @@ def _gauss_newton(prob, x, free, *, use, rtol, max_iterations, tolerance, progre
                 if phi_new < phi:
                     accepted = True
                     break
+            if np.all(np.isfinite(step)) and -_dot(g, step) < tolerance * phi:
+                break  # the model promises less than the objective tolerance: converged
             lam *= 8.0
             if lam > 1e8:
                 break
@@ -513,8 +604,11 @@ def optimize_mesh_and_normals(
     (1: Eq. 7, 2: Eq. 7*, 3: Eq. 11). Boundary normals (``boundary_mask``, default the mesh's
     boundary vertices) stay fixed unless ``free_boundary``. ``target_normals`` is the anchor of the
     ``normal_proximity`` term (default: the initial normals). ``solver`` is ``"direct"``, ``"cg"``
-    or ``"auto"``; ``hessian`` (``"auto"`` or ``"gauss-newton"``) names the one engine (the older
-    exact-Hessian engine is gone, docs/moving-vertices.md). ``progress`` receives a
+    (6×6 block-Jacobi), ``"cg-factor"`` (the normals' turns by a sparse Cholesky factor,
+    :class:`_NormalFactor`) or ``"auto"`` (direct on tiny meshes, then ``"cg-factor"`` up to
+    :data:`NORMAL_FACTOR_MAX_VERTICES`, or :data:`CANCELLABLE_NORMAL_FACTOR_MAX_VERTICES` when
+    ``cancel`` is given, then ``"cg"``); ``hessian`` (``"auto"`` or ``"gauss-newton"``) names the
+    one engine (the older exact-Hessian engine is gone, docs/moving-vertices.md). ``progress`` receives a
     :class:`congviz.core.optimize.Progress` after every accepted step; ``cancel``
     (``threading.Event`` or callable) stops early with ``cancelled=True`` and the last accepted
     state. Returns a :class:`MovingReport`.
@@ -523,8 +617,8 @@ def optimize_mesh_and_normals(
         raise ValueError(f"normality version must be 1, 2 or 3, got {version!r}")
     if hessian not in ("auto", "gauss-newton"):
         raise ValueError(f"hessian must be 'auto' or 'gauss-newton' (the same engine), got {hessian!r}")
-    if solver not in ("auto", "direct", "cg"):
-        raise ValueError(f"solver must be 'auto', 'direct' or 'cg', got {solver!r}")
+    if solver not in ("auto", "direct", "cg", "cg-factor"):
+        raise ValueError(f"solver must be 'auto', 'direct', 'cg' or 'cg-factor', got {solver!r}")
     w = resolve_weights(None, preset=weights) if isinstance(weights, str) else resolve_weights(weights)
     t0 = time.perf_counter()
     faces = np.asarray(mesh.faces, dtype=np.int64)
@@ -558,7 +652,9 @@ def optimize_mesh_and_normals(
     n_unknowns = int(free.sum())
     use = solver
     if use == "auto":
-        use = "direct" if n_unknowns <= DIRECT_SOLVER_MAX_UNKNOWNS else "cg"
+        use = "direct" if n_unknowns <= DIRECT_SOLVER_MAX_UNKNOWNS else (
+            "cg-factor" if V <= (NORMAL_FACTOR_MAX_VERTICES if cancel is None else
+                                 CANCELLABLE_NORMAL_FACTOR_MAX_VERTICES) else "cg")
 
     x = np.concatenate([a0.reshape(-1), e_init.reshape(-1)])
     r = prob.residual(x)
