@@ -9,7 +9,9 @@ PLY), as congviz's generated sample meshes do. No PyVista here: the rule serves 
 
 from __future__ import annotations
 
+import os
 import re
+import stat
 from pathlib import Path
 
 #: The up axes of the isometric view and their directions.
@@ -35,9 +37,11 @@ def declared_up(path) -> str | None:
     if p.suffix.lower() not in DECLARING_FORMATS:
         return None
     try:
+        if not stat.S_ISREG(os.stat(p).st_mode):  # a pipe or a device would block the read (the loader says why)
+            return None
         with open(p, "rb") as fh:
             head = fh.read(HEADER_BYTES)
-    except OSError:
+    except (OSError, RuntimeError, ValueError):  # a symbolic-link loop, an unreadable or odd path
         return None
     if p.suffix.lower() == ".ply":
         head = head.split(b"end_header", 1)[0]

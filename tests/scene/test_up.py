@@ -57,3 +57,17 @@ def test_the_bundled_generated_samples_declare_z(tmp_path):
     assert up_axis_for(torus)[0] == "z"  # built around the z axis
     assert up_axis_for(bunny)[0] == "y"  # a scan: the OBJ convention
     assert set(UP_AXES) == {"x", "y", "z"}
+
+
+def test_a_pipe_or_a_link_loop_is_not_read_for_its_declaration(tmp_path):
+    import os
+
+    from congviz.scene.up import declared_up, up_axis_for
+
+    fifo = tmp_path / "pipe.obj"
+    os.mkfifo(fifo)  # reading it would block until a writer comes
+    assert declared_up(fifo) is None and up_axis_for(fifo)[0] == "y"
+    a, b = tmp_path / "a.obj", tmp_path / "b.obj"
+    os.symlink(b, a)
+    os.symlink(a, b)
+    assert declared_up(a) is None
