@@ -92,11 +92,8 @@ def session_to(path: Path, mesh: Path) -> Path:
 def run_case(argv, pythonpath: str | None, limit: int) -> dict:
     env = dict(os.environ)
     cmd = [sys.executable, "-m", "congviz"]
-    if pythonpath:  # another checkout first, ahead of an editable install's import hook
-        cmd = [sys.executable, "-c",
-               "import sys; sys.meta_path[:] = [f for f in sys.meta_path if 'editable' not in "
-               f"type(f).__module__.lower()]; sys.path.insert(0, {pythonpath!r}); sys.argv[0] = 'congviz'; "
-               "from congviz.cli import main; sys.exit(main())"]
+    if pythonpath:  # another checkout first: PYTHONPATH entries come before an editable install's finder
+        env["PYTHONPATH"] = os.pathsep.join(p for p in (pythonpath, env.get("PYTHONPATH")) if p)
 
     def limits():
         resource.setrlimit(resource.RLIMIT_AS, (limit, limit))

@@ -6,7 +6,6 @@ import argparse
 from pathlib import Path
 
 from congviz.cli._common import check_out, float_or_error, warn
-from congviz.core.io import write_obj
 
 
 def _sigma(text: str) -> float:
@@ -17,7 +16,7 @@ def _sigma(text: str) -> float:
 
 
 def cmd_noise(args) -> int:
-    from congviz.core.io import load_mesh
+    from congviz.core.io import load_mesh, write_obj  # the commands import the core when they run (start-up)
     from congviz.core.noise import add_noise
 
     out = check_out(args.out, (".obj",))
