@@ -74,40 +74,52 @@ def parse_size(text: str) -> tuple[int, int]:
 def add_analysis_options(p: argparse.ArgumentParser, *, methods: bool = True, mesh_optional: bool = False,
                          mesh: bool = True) -> None:
     """The options of ``analyze`` (shared by inspect, lines, render and batch)."""
-    from congviz.core.analysis import CURVATURE_METHODS, PATCH_CHOICES
     from congviz.core.moving import WEIGHT_PRESETS
-    from congviz.core.normality import VERSIONS
-    from congviz.core.normals import METHODS as NORMAL_METHODS
+    from congviz.core.settings import SETTINGS, AnalysisSettings
+
+    default = AnalysisSettings()
+    spec_it = SETTINGS["max_iterations"]
+
+    def iterations(text: str) -> int:  # the range of SETTINGS, as argparse's one-line usage error
+        try:
+            n = int(text)
+        except ValueError:
+            n = None
+        if n is None or not spec_it.minimum <= n <= spec_it.maximum:
+            raise argparse.ArgumentTypeError(f"must be an integer from {spec_it.minimum:g} to {spec_it.maximum:g}")
+        return n
 
     if mesh:
         p.add_argument("mesh", nargs="?" if mesh_optional else None, help="mesh file (OBJ, PLY, STL, OFF, GLB/GLTF)")
-    p.add_argument("--normality", type=int, choices=VERSIONS, default=2,
+    p.add_argument("--normality", type=int, choices=SETTINGS["normality"].choices, default=default.normality,
                    help="normality version: 1 (Eq. 7), 2 (Eq. 7*, default), 3 (Eq. 11)")
-    p.add_argument("--normals", choices=NORMAL_METHODS, default="jet",
+    p.add_argument("--normals", choices=SETTINGS["normals"].choices, default=default.normals,
                    help="initial vertex normals (default: jet-fit normals; area = the paper's area-weighted)")
     p.add_argument("--regularization", type=float_or_error, default=None, metavar="MU",
-                   help="proximity weight to the initial normals at unit edge length (default: 100 on clean "
-                        "meshes, 1e-3 on meshes that look noisy; 1e-4 with --exact-normality)")
+                   help="proximity weight to the initial normals at unit edge length (default: the noise rule, "
+                        "100 on clean meshes down to 1e-3 by the white noise the vertices carry; 1e-4 with "
+                        "--exact-normality)")
     p.add_argument("--exact-normality", action="store_true",
                    help="the paper's normal congruence: every face's normality residual below 1e-7 (relative), "
                         "so the inspector's principal trihedra are orthogonal: mu 1e-4, then a projection onto "
                         "r = 0 that frees the boundary normals and moves the vertices slightly where the normals "
                         "alone cannot (tori, open meshes; a warning says so); per-face curvatures (Eq. 13; less "
                         "accurate on irregular meshes)")
-    p.add_argument("--patch", choices=PATCH_CHOICES, default="auto",
+    p.add_argument("--patch", choices=SETTINGS["patch"].choices, default=default.patch,
                    help="face curvatures over a Steiner patch: the face, with its edge neighbours, with every face "
                         "sharing a vertex, or the Steiner ratios of its vertex stars (vertex) or of their 2-4-ring "
-                        "neighbourhoods, interpolated to the face (default auto: vertex; ring3/ring4 on noisy "
-                        "meshes; face with --exact-normality)")
+                        "neighbourhoods, interpolated to the face (default auto: vertex; ring2-ring4 by the noise "
+                        "level; face with --exact-normality)")
     p.add_argument("--denoise", action="store_true",
                    help="noisy data: move the vertices with the 'denoise' weights and free the boundary normals "
                         "(the same as Analysis > Denoise in the app)")
     p.add_argument("--free-boundary", action="store_true",
                    help="optimise boundary normals too (default: fixed, the paper's convention; free them on "
                         "noisy data, whose boundary normals are noisy too)")
-    p.add_argument("--max-iterations", type=int, default=30, help="Gauss-Newton iterations (default 30)")
+    p.add_argument("--max-iterations", type=iterations, default=default.max_iterations,
+                   help=f"{spec_it.help} (default {default.max_iterations})")
     if methods:
-        p.add_argument("--method", choices=CURVATURE_METHODS, default="congruence",
+        p.add_argument("--method", choices=SETTINGS["method"].choices, default=default.method,
                        help="curvature estimator (default: the paper's congruence curvatures)")
     p.add_argument("--move-vertices", action="store_true",
                    help="optimise vertices and normals jointly (Sect. 5, Fig. 11)")

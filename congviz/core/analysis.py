@@ -27,7 +27,7 @@ from congviz.core.io import MeshError, load_mesh, repair_mesh
 from congviz.core.linalg import Cancelled, dot, is_cancelled
 from congviz.core.mesh import TriMesh
 from congviz.core.normality import normality_residuals, unit_residuals
-from congviz.core.normals import _normalize, neighbour_agreement, right_inverted_normals, vertex_normals
+from congviz.core.normals import neighbour_agreement, right_inverted_normals, unit_rows, vertex_normals
 from congviz.core.optimize import Progress, exact_normal_congruence, optimize_normals
 from congviz.core.policy import (  # noqa: F401  (CLEAN_/NOISY_/EXACT_REGULARIZATION: the rule's constants)
     CLEAN_REGULARIZATION,
@@ -135,7 +135,7 @@ def _initial_jet_normals(mesh: TriMesh, cancel) -> _Start:
     of the same fit."""
     jet, fit = estimators.jet_fit_curvatures(mesh, with_residual=True, cancel=cancel)
     area = vertex_normals(mesh, "area")
-    e0 = _normalize(np.array(jet.normal), area)
+    e0 = unit_rows(np.array(jet.normal), area)
     tilted = np.einsum("ij,ij->i", e0, area) < JET_NORMAL_MIN_COS
     e0[tilted] = area[tilted]
     e0, righted = right_inverted_normals(mesh.faces, e0)

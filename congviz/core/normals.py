@@ -42,7 +42,7 @@ def vertex_normals(mesh: TriMesh, method: str = "area") -> np.ndarray:
     if method == "jet":
         from congviz.core.estimators import jet_fit_curvatures
 
-        return _normalize(np.array(jet_fit_curvatures(mesh).normal), lambda: vertex_normals(mesh, "area"))
+        return unit_rows(np.array(jet_fit_curvatures(mesh).normal), lambda: vertex_normals(mesh, "area"))
     if method == "file":
         if mesh.vertex_normals_file is None:
             raise ValueError(f"{mesh.name or 'mesh'}: the file has no vertex normals")
@@ -50,7 +50,7 @@ def vertex_normals(mesh: TriMesh, method: str = "area") -> np.ndarray:
         ref = vertex_normals(mesh, "area")
         flip = np.einsum("ij,ij->i", n, ref) < 0
         n[flip] *= -1.0
-        return _normalize(n, ref)
+        return unit_rows(n, ref)
     if method == "area":
         return np.array(mesh.area_weighted_normals)  # the one implementation, cached on the mesh
     fn = mesh.face_normals
@@ -70,10 +70,10 @@ def vertex_normals(mesh: TriMesh, method: str = "area") -> np.ndarray:
             ) * np.linalg.norm(np.cross(u, v), axis=1)
     W = sp.csr_matrix((w.reshape(-1), (mesh.faces.reshape(-1), np.repeat(np.arange(F), 3))), shape=(mesh.n_vertices, F))
     n = W @ fn
-    return _normalize(n, None)
+    return unit_rows(n, None)
 
 
-def _normalize(n: np.ndarray, fallback) -> np.ndarray:
+def unit_rows(n: np.ndarray, fallback) -> np.ndarray:
     """Unit rows of ``n``; zero rows from ``fallback`` (an array, or a callable returning one, called
     only when there are zero rows; ``None``: +z)."""
     norm = np.linalg.norm(n, axis=1, keepdims=True)

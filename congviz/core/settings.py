@@ -107,6 +107,20 @@ class SettingSpec:
                 raise AnalysisError(f"{label} must be a finite number >= {self.minimum:g}, got {value!r}")
         return value  # weights: checked by _weight_pairs
 
+    def json_schema(self) -> dict:
+        """The JSON-schema fragment of the setting (session files; ``weights`` are the caller's)."""
+        if self.kind == "bool":
+            schema = {"type": "boolean"}
+        elif self.kind == "choice":
+            schema = {"enum": list(self.choices)}
+        elif self.kind == "int":
+            schema = {"type": "integer", "minimum": self.minimum, "maximum": self.maximum}
+        elif self.kind == "float":
+            schema = {"type": "number", "minimum": self.minimum}
+        else:
+            schema = {"type": "object"}
+        return {"anyOf": [schema, {"type": "null"}]} if self.nullable else schema
+
 
 #: Every setting's kind, range or choices and one line of help, in field order.
 SETTINGS = {

@@ -25,12 +25,11 @@ from pathlib import Path
 import numpy as np
 
 from congviz.app.sources import file_source, sample_sources
-from congviz.core.analysis import CURVATURE_METHODS, PATCH_CHOICES, AnalysisError, AnalysisSettings, analyze
+from congviz.core.analysis import SETTINGS, AnalysisError, AnalysisSettings, analyze
 from congviz.core.atomic import atomic_write_text
 from congviz.core.jsonfile import JsonFileError, read_json_file
 from congviz.core.limits import MAX_IMAGE_SIDE, MIN_IMAGE_SIDE, image_size_problem
 from congviz.core.moving import DEFAULT_WEIGHTS, resolve_weights
-from congviz.core.normals import METHODS as NORMAL_METHODS
 from congviz.scene.compare import VARIANT_LABELS, compare_options, grid_shape, shared_range, variant_settings
 from congviz.scene.inspector import (
     DEFAULT_DIAGNOSTICS,
@@ -165,20 +164,9 @@ def session_schema() -> dict:
     rng = {"type": "array", "items": _num(), "minItems": 2, "maxItems": 2}
     path = {"type": "string", "maxLength": 4096}
     slider = OFFSET_STEPS
-    settings = {
-        "normality": {"enum": [1, 2, 3]},
-        "normals": {"enum": list(NORMAL_METHODS)},
-        "regularization": {"anyOf": [_num(0.0, 1e12), {"type": "null"}]},  # null: the automatic rule
-        "free_boundary": {"type": "boolean"},
-        "patch": {"enum": list(PATCH_CHOICES)},
-        "exact_normality": {"type": "boolean"},
-        "method": {"enum": list(CURVATURE_METHODS)},
-        "max_iterations": {"type": "integer", "minimum": 1, "maximum": 1000},
-        "move_vertices": {"type": "boolean"},
-        "weights": _obj({}, values=_num(0.0, 1e12), names=DEFAULT_WEIGHTS, max_props=len(DEFAULT_WEIGHTS)),
-    }
-    for name in AnalysisSettings.__dataclass_fields__:  # a field added later is known (checked by AnalysisSettings)
-        settings.setdefault(name, {"type": ["boolean", "number", "string", "null"]})
+    # each setting as the settings declare it (congviz.core.settings.SETTINGS; null μ: the noise rule)
+    settings = {name: spec.json_schema() for name, spec in SETTINGS.items()}
+    settings["weights"] = _obj({}, values=_num(0.0, 1e12), names=DEFAULT_WEIGHTS, max_props=len(DEFAULT_WEIGHTS))
     return {
         "$schema": "https://json-schema.org/draft/2020-12/schema",
         "title": "congviz session",
@@ -364,15 +352,10 @@ def check_session(d) -> dict:
         m["sha256"] = sha
     out["mesh"] = m
 
-    s = _dict(d.get("settings", {}), "settings")
-    typed = {"normality": _int, "normals": _str, "free_boundary": _bool,
-             "method": _str, "max_iterations": _int, "move_vertices": _bool, "patch": _str, "exact_normality": _bool}
-    clean = {k: f(s[k], f"settings.{k}") for k, f in typed.items() if k in s}
-    clean.update({k: v for k, v in s.items() if k not in typed and k not in ("regularization", "weights")})
-    if s.get("regularization") is not None:  # None (or absent): the automatic rule
-        clean["regularization"] = _number(s["regularization"], "settings.regularization")
-    w = _dict(s.get("weights", {}), "settings.weights")
-    clean["weights"] = {_str(k, "settings.weights"): _number(v, f"settings.weights.{k}") for k, v in w.items()}
+    # the schema checked each setting's type and range (from SETTINGS); AnalysisSettings checks them again
+    # as it is built, with the same declaration
+    clean = dict(_dict(d.get("settings", {}), "settings"))
+    clean["weights"] = dict(_dict(clean.get("weights") or {}, "settings.weights"))
     try:
         resolve_weights(clean["weights"])
         out["settings"] = AnalysisSettings.from_dict(clean)

@@ -96,3 +96,28 @@ def test_one_size_parser_for_render_and_lab(text):
     with pytest.raises(_common.CliError, match="--size"):
         _common.parse_size(text)
     assert _common.parse_size(" 640 x 480 ") == (640, 480) == _common.parse_size("640×480")
+
+
+def test_the_analysis_options_and_the_session_schema_follow_the_settings_declaration(capsys):
+    import argparse
+
+    import pytest
+
+    from congviz.cli._common import add_analysis_options
+    from congviz.core.settings import SETTINGS
+    from congviz.scene.session import session_schema
+
+    p = argparse.ArgumentParser()
+    add_analysis_options(p)
+    choices = {a.dest: a.choices for a in p._actions if a.choices}
+    for name in ("normality", "normals", "patch", "method"):
+        assert tuple(choices[name]) == tuple(SETTINGS[name].choices), name
+    spec = SETTINGS["max_iterations"]
+    assert p.parse_args(["m.obj", "--max-iterations", str(int(spec.minimum))]).max_iterations == spec.minimum
+    with pytest.raises(SystemExit):
+        p.parse_args(["m.obj", "--max-iterations", str(int(spec.maximum) + 1)])
+    assert "must be an integer from 0 to 1000" in capsys.readouterr().err
+    settings = session_schema()["properties"]["settings"]["properties"]
+    for name, s in SETTINGS.items():
+        if name != "weights":
+            assert settings[name] == s.json_schema(), name
