@@ -379,6 +379,23 @@ def _summary_lines(s: dict) -> list[str]:
     ]
 
 
+#: ``--brief accuracy`` / ``--brief speed``: the columns of the README's two short tables.
+BRIEF = {
+    "accuracy": ["mesh", "faces", "noise decision", "turn mean/max °", ">90°", "conv/it", "ρ(H, jet)", "non-finite"],
+    "speed": ["mesh", "faces", "time s", "libigl s", "ratio", "process ratio", "in-process ratio"],
+}
+
+
+def brief(rows: list[dict], which: str) -> str:
+    """A short Markdown table of the rows: the columns of :data:`BRIEF` ``[which]``, no summary."""
+    keep = [COLUMNS.index(c) for c in BRIEF[which]]
+    out = ["| " + " | ".join(BRIEF[which]) + " |", "|" + "---|" * len(keep)]
+    for r in rows:
+        cells = _cells(r)
+        out.append("| " + " | ".join(cells[i].replace("|", "\\|") for i in keep) + " |")
+    return "\n".join(out)
+
+
 def markdown(rows: list[dict], s: dict) -> str:
     out = ["| " + " | ".join(COLUMNS) + " |", "|" + "---|" * len(COLUMNS)]
     out += ["| " + " | ".join(c.replace("|", "\\|") for c in _cells(r)) + " |" for r in rows]
@@ -426,6 +443,7 @@ def main(argv=None) -> int:
     fmt = ap.add_mutually_exclusive_group()
     fmt.add_argument("--markdown", action="store_true", help="a Markdown table (and summary) on stdout")
     fmt.add_argument("--json", action="store_true", help="one JSON object {rows, summary, load} on stdout")
+    fmt.add_argument("--brief", choices=sorted(BRIEF), help="a short Markdown table of those columns (the README's)")
     ap.add_argument("--repeat", type=int, default=1, help="timed runs per mesh, congviz and libigl alternating")
     ap.add_argument("--timeout", type=float, default=900.0, help="seconds per process")
     ap.add_argument("--single-run", action="store_true",
@@ -449,6 +467,8 @@ def main(argv=None) -> int:
     s = summarize(rows)
     if args.json:
         print(json.dumps({"rows": rows, "summary": s, "load_average_1min": load}, indent=1))
+    elif args.brief:
+        print(brief(rows, args.brief))
     elif args.markdown:
         print(markdown(rows, s))
         print(f"- 1-minute load average {load['before']:.2f} before, {load['after']:.2f} after")
