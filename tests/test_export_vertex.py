@@ -98,3 +98,12 @@ def test_the_cli_vertex_choices_are_the_scenes():
 
     assert scene_mesh.AT_CHOICES == AT_CHOICES
     assert VERTEX_SHOW == tuple(q for q in scene_mesh.VERTEX_QUANTITIES if q in FACE_SCALARS)
+
+
+def test_analysis_save_ply_carries_the_vertex_curvatures_too(tmp_path):
+    """The app's Save results (``Analysis.save(".ply")``) writes what ``write_result`` writes."""
+    r = analyze(ROOT / "assets" / "icosphere.obj")
+    path = r.save(tmp_path / "r.ply")
+    data = trimesh.load(path, process=False).metadata["_ply_raw"]["vertex"]["data"]
+    for q in ("H", "K", "k1", "k2"):
+        assert np.allclose(data[q], getattr(r.vertex, q), equal_nan=True)

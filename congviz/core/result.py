@@ -297,7 +297,11 @@ class Analysis:
         parent = path.parent if str(path.parent) else Path(".")
         if not parent.is_dir():
             raise AnalysisError(f"{path}: folder {parent} does not exist")
-        return atomic_write_encoded(path, self.to_npz_bytes if suffix == ".npz" else self.to_ply_bytes)
+        if suffix == ".ply":  # with the vertex curvatures as vertex properties, as write_result writes it
+            from congviz.core.export import ply_bytes  # late: export reads results (a cycle)
+
+            return atomic_write_encoded(path, lambda: ply_bytes(self))
+        return atomic_write_encoded(path, self.to_npz_bytes)
 
     def to_npz_bytes(self) -> bytes:
         """The ``.npz`` file of :meth:`save` as bytes (compressed; every array of :meth:`to_arrays`)."""
