@@ -134,13 +134,23 @@ def _initial_jet_normals(mesh: TriMesh, cancel) -> _Start:
     more than 60° from them (:data:`JET_NORMAL_MIN_COS`), inverted ones righted; and the noise estimate
     of the same fit."""
     jet, fit = estimators.jet_fit_curvatures(mesh, with_residual=True, cancel=cancel)
+    _poll(cancel)  # each step below is a pass over all faces or vertices (~0.1-0.3 s at 1M faces)
     area = vertex_normals(mesh, "area")
     e0 = unit_rows(np.array(jet.normal), area)
     tilted = np.einsum("ij,ij->i", e0, area) < JET_NORMAL_MIN_COS
     e0[tilted] = area[tilted]
+    _poll(cancel)
     e0, righted = right_inverted_normals(mesh.faces, e0)
     n_tilted = int(np.count_nonzero(tilted))
+    _poll(cancel)
+    _ = mesh.vertex_adjacency  # the edge graph of the noise estimate, built here between two polls (cached)
+    _poll(cancel)
     return _Start(e0, jet, noise_estimate(mesh, fit), righted + n_tilted, n_tilted)
+
+
+def _poll(cancel) -> None:
+    if is_cancelled(cancel):
+        raise Cancelled("analysis cancelled")
 
 
 def _initial_congruence(mesh: TriMesh, settings: AnalysisSettings, cancel) -> _Start:
@@ -335,6 +345,8 @@ def analyze(
     t0 = time.perf_counter()
     mesh, src, warnings = _source_mesh(source)
     name = mesh.name or src
+    mesh.compute_edges(cancel)  # the edge list: a sort in buckets, polling cancel between them
+    _poll(cancel)
     s = unit_scale(mesh)  # a huge or tiny mesh: analysed at unit mean edge length, exactly (core/scale.py)
     if s != 1.0:
         problem = size_problem(mesh.vertices, mean_edge_length(mesh))
@@ -347,9 +359,6 @@ def analyze(
     start = _initial_congruence(mesh, settings, cancel)
     if start.repair_warning(name):
         warnings.append(start.repair_warning(name))
-    mesh.compute_edges(cancel)  # the edge list: a sort in buckets, polling cancel between them
-    if is_cancelled(cancel):
-        raise Cancelled("analysis cancelled")
     treatment = default_treatment(start.noise, regularization=settings.regularization, patch=settings.patch,
                                   free_boundary=settings.free_boundary, exact_normality=settings.exact_normality,
                                   move_vertices=settings.move_vertices, method=settings.method)
