@@ -30,6 +30,7 @@ from congviz.core.atomic import atomic_write_text
 from congviz.core.jsonfile import JsonFileError, read_json_file
 from congviz.core.limits import MAX_IMAGE_SIDE, MIN_IMAGE_SIDE, image_size_problem
 from congviz.core.moving import DEFAULT_WEIGHTS, resolve_weights
+from congviz.core.scale import drawing_problem
 from congviz.scene.compare import VARIANT_LABELS, compare_options, grid_shape, shared_range, variant_settings
 from congviz.scene.inspector import (
     DEFAULT_DIAGNOSTICS,
@@ -570,8 +571,6 @@ def _render_session_data(data: dict, path, out, size) -> list[str]:
     from congviz.core.analysis import analyze
 
     if data["compare"]["enabled"] and size is None and data["viewport_size"]:
-        from congviz.scene.compare import grid_shape
-
         cols, rows = grid_shape(len(data["compare"]["variants"]))
         tile = data["viewport_size"]  # one compare view's size: the image is the grid of them
         problem = image_size_problem(tile[0] * cols, tile[1] * rows)
@@ -581,8 +580,6 @@ def _render_session_data(data: dict, path, out, size) -> list[str]:
     source, warnings = resolve_source(data, path)
     mesh, load_warnings = source.load()
     warnings = [*warnings, *load_warnings]
-    from congviz.core.scale import drawing_problem
-
     problem = drawing_problem(mesh)
     if problem:
         raise SessionError(f"mesh {source.label}: {problem}")
