@@ -60,9 +60,9 @@ def check_versions(out):
 
 def check_noise(out):
     noisy, optimised, repaired = _numbers(r"H RMS error\s+([\d.]+) %", out)
-    # the repair is what makes it usable (Fig. 11); the default with fixed vertices (3-ring Steiner
-    # patch on noisy data) already helps a lot, moving the vertices still removes most of the rest
-    assert repaired < 5 and repaired < 0.5 * optimised and optimised < 0.1 * noisy
+    # the repair is what makes it usable (Fig. 11); the default with fixed vertices (the noise rule's
+    # 4-ring Steiner patch and weak pull) already helps a lot, moving the vertices removes a third more
+    assert repaired < 5 and repaired < 0.8 * optimised and optimised < 0.05 * noisy
 
 
 def check_face(out):
