@@ -256,6 +256,9 @@ def check_run(argv, timeout: float, max_rss_mb: float, program=None) -> str | No
 
 def run(seconds: float, seed: int, folder: Path, timeout: float = 120.0, max_rss_mb: float = 1024.0) -> dict:
     rng = random.Random(seed)
+    # RUSAGE_CHILDREN's peak is over every child this process ever waited for (a test run's earlier
+    # tests too): only a run that raises it counts, so it starts from where it is now
+    _PEAK[0] = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024
     files = hostile_files(folder / "files")
     valid = [n for n in files if n.startswith("good.")]
     out = folder / "out"

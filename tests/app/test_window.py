@@ -472,11 +472,11 @@ def test_denoise_action_repairs_a_noisy_cylinder(qtbot, window, tmp_path):
         return float(np.sqrt(np.nanmean((x.H + 0.5 / r) ** 2)) * 2 * r)
 
     print(f"\nnoisy cylinder H error: fixed vertices {h_err(before):.3f}, denoised {h_err(a):.3f}")
-    # the default run already notices the noise (weak proximity, 3-ring patch, free boundary normals:
-    # 0.146); Denoise removes over a third of the remaining error (0.092: its Bregman step costs a
-    # little accuracy where H is constant, docs/accuracy.md)
+    # the default run already notices the noise (weak proximity, 4-ring patch, free boundary normals:
+    # 0.108); Denoise removes a seventh more (0.092: its Bregman step costs a little accuracy where H is
+    # constant, docs/accuracy.md)
     assert before.summary()["noisy"] and any("--denoise" in w for w in before.warnings)
-    assert h_err(a) < 0.7 * h_err(before) and h_err(a) < 0.12
+    assert h_err(a) < 0.9 * h_err(before) and h_err(a) < 0.12
 
 
 def test_denoise_shows_progress_and_cancels(qtbot, window, torus_obj, tmp_path):
