@@ -175,17 +175,18 @@ def _optimise_default(mesh: TriMesh, e0, settings: AnalysisSettings, treatment: 
     """The fixed-vertex optimisation (Eqs. 7, 7*, 11 with the proximity term), under the turn guard
     (:func:`congviz.core.policy.turn_guard`) unless the user gave μ. Returns ``(report, vertices held)``."""
 
+    given = settings.regularization is not None or settings.exact_normality  # the user's μ, or the paper's r = 0
+    guard = {} if given else dict(max_turn=policy.TURN_GUARD_DEGREES, held_regularization=policy.HELD_REGULARIZATION,
+                                  adjacency=mesh.vertex_adjacency)
+
     def optimise(mu, start):
         return optimize_normals(mesh.vertices, mesh.faces, e0, version=settings.normality, regularization=mu,
                                 free_boundary=treatment.free_boundary, boundary_mask=mesh.boundary_vertex_mask,
                                 max_iterations=settings.max_iterations, progress=progress, cancel=cancel,
                                 edges=mesh.edges, start=start, solver_rtol=treatment.solver_rtol, **guard)
 
-    if settings.regularization is not None or settings.exact_normality:  # the user's μ, or the paper's r = 0
-        guard = {}
+    if given:
         return optimise(treatment.regularization, None), 0
-    guard = dict(max_turn=policy.TURN_GUARD_DEGREES, held_regularization=policy.HELD_REGULARIZATION,
-                 adjacency=mesh.vertex_adjacency)
     rep, _, held = turn_guard(optimise, e0, treatment.regularization, mesh.vertex_adjacency)
     return rep, held
 
@@ -357,8 +358,8 @@ def analyze(
     if settings.normals == "file" and mesh.vertex_normals_file is None:
         raise AnalysisError(f"{name}: the file has no vertex normals (use --normals jet)")
     start = _initial_congruence(mesh, settings, cancel)
-    if start.repair_warning(name):
-        warnings.append(start.repair_warning(name))
+    if repaired := start.repair_warning(name):
+        warnings.append(repaired)
     treatment = default_treatment(start.noise, regularization=settings.regularization, patch=settings.patch,
                                   free_boundary=settings.free_boundary, exact_normality=settings.exact_normality,
                                   move_vertices=settings.move_vertices, method=settings.method)
