@@ -22,4 +22,4 @@ poly = result.to_pyvista()  # a pyvista.PolyData with H, K, k1, k2, beta, residu
 print(poly.cell_data.keys())
 
 out = os.environ.get("CONGVIZ_EXAMPLES_OUT")  # the tests and docs/examples set this
-congviz.plot(result, show="H", up="y", camera="iso", screenshot=out and f"{out}/curvature_of_a_mesh.png")
+congviz.plot(result, show="H", camera="iso", screenshot=out and f"{out}/curvature_of_a_mesh.png")

@@ -37,10 +37,10 @@ def main(argv=None) -> int:
     for name in SAMPLE_NAMES:
         s = minimal_sample(name, args.n)
         write_obj(out / f"{name}.obj", s.mesh.vertices, s.mesh.faces, s.normals,
-                  comment=f"{name}: smooth minimal surface sample, exact unit normals (congviz)")
+                  comment=f"{name}: smooth minimal surface sample, exact unit normals (congviz); up: z")
         pp, steps = pinkall_polthier(s.mesh, iterations=PP_STEPS)
         write_obj(out / f"{name}-pp.obj", pp.vertices, pp.faces,
-                  comment=f"{name}: Pinkall-Polthier discrete minimal surface, boundary of {name}.obj (congviz)")
+                  comment=f"{name}: Pinkall-Polthier discrete minimal surface, boundary of {name}.obj (congviz); up: z")
         print(f"{name}: {s.mesh.n_faces} faces; |H n| h: smooth {discrete_mean_curvature(s.mesh):.2e}, "
               f"Pinkall-Polthier {discrete_mean_curvature(pp):.2e} after {steps} steps")
     return 0

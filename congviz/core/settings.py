@@ -225,10 +225,6 @@ def settings_with(settings: AnalysisSettings | None = None, **overrides) -> Anal
     return replace(settings, **overrides) if overrides else settings
 
 
-#: The per-face quantities of a result by name (:meth:`Analysis.quantity`; the app's and the
-#: inspector's choices): each is also the attribute of that name, ``result.H``.
-
-
 def denoise_settings(settings: AnalysisSettings | None = None, weights: str = "") -> AnalysisSettings:
     """``--denoise`` / Analysis ▸ Denoise: move the vertices with the ``denoise`` weights (items of
     ``weights`` override them) and free the boundary normals (they are noisy data too)."""

@@ -94,7 +94,7 @@ def _has_display() -> bool:
 
 
 def plot(result_or_path, show: str = "H", lines=None, *, plotter: pv.Plotter | None = None,
-         size=DEFAULT_SIZE, clim=None, camera=None, up: str = "z", edges: bool = False, normals: bool = False,
+         size=DEFAULT_SIZE, clim=None, camera=None, up: str | None = None, edges: bool = False, normals: bool = False,
          crosses: bool = False, cmap: str | None = None, colorbar: bool = True, colorbar_title: str | None = None,
          axes: bool = True, title: str | None = None, extra: dict | None = None, surface_opacity: float = 1.0,
          screenshot=None, notebook: bool | None = None, jupyter_backend: str | None = None,
@@ -103,7 +103,8 @@ def plot(result_or_path, show: str = "H", lines=None, *, plotter: pv.Plotter | N
 
     ``result_or_path``: see :func:`as_analysis` (``analysis_options`` such as ``normality=1`` go to
     ``analyze``). ``lines``: ``"principal"``, ``"asymptotic"`` or traced ``Polylines``. ``clim``,
-    ``camera`` (``"iso"``, ``"xy"``, ``"-yz"``, ... or a camera position), ``up``, ``edges``,
+    ``camera`` (``"iso"``, ``"xy"``, ``"-yz"``, ... or a camera position), ``up`` (``None``: the
+    mesh file's axis, +Y for a mesh made in memory), ``edges``,
     ``normals``, ``crosses``, ``cmap``, ``colorbar``, ``axes``, ``title`` as in ``congviz render``;
     ``extra``: further ``{name: (dataset, add_mesh kwargs)}`` objects (e.g.
     :func:`congviz.scene.focal.face_geometry_scene`), ``surface_opacity`` the surface's opacity.

@@ -16,6 +16,7 @@ import pyvista as pv
 
 from congviz.core.atomic import atomic_write_encoded
 from congviz.scene.mesh import SURFACE_NAME, SceneOptions, add_scene, build_scene, set_camera, trace_overlay_lines
+from congviz.scene.up import analysis_up
 
 
 def make_plotter(size=(1200, 900), background: str = "white") -> pv.Plotter:
@@ -41,7 +42,7 @@ def render_analysis(
     surface_opacity: float = 1.0,
     title: str | None = None,
     title_size: int = 12,
-    up: str = "z",
+    up: str | None = None,
 ) -> np.ndarray:
     """Render ``analysis`` showing quantity ``show``; write ``out`` (PNG) when given.
 
@@ -52,7 +53,8 @@ def render_analysis(
     ``clim`` are overridden by the arguments. ``extra`` are further objects (name → (dataset,
     style), e.g. the app's inspector objects) and ``surface_opacity`` the opacity of the surface;
     ``title`` is written at the top of the image; ``up`` is the axis pointing up in the isometric
-    view. Returns the image as an ``H×W×3`` (or ``×4``) array.
+    view (``None``: the mesh file's, :func:`congviz.scene.up.analysis_up`). Returns the image as an
+    ``H×W×3`` (or ``×4``) array.
     """
     opt = options or SceneOptions()
     opt = SceneOptions(**{**opt.__dict__, "show": show, "clim": opt.clim if clim is None else tuple(clim)})
@@ -70,7 +72,7 @@ def render_analysis(
 
 def draw_analysis(plotter: pv.Plotter, analysis, options: SceneOptions, lines=None, *, extra: dict | None = None,
                   surface_opacity: float = 1.0, axes: bool = True, title: str | None = None, title_size: int = 12,
-                  camera=None, up: str = "z", render: bool = True) -> dict:
+                  camera=None, up: str | None = None, render: bool = True) -> dict:
     """Draw ``analysis`` into ``plotter`` (its active subplot): the scene of :func:`build_scene`, then
     ``extra`` objects, axes, a title and the camera (see :func:`render_analysis`). Returns the actors."""
     if isinstance(lines, str):
@@ -84,7 +86,7 @@ def draw_analysis(plotter: pv.Plotter, analysis, options: SceneOptions, lines=No
         plotter.add_axes()
     if title:
         plotter.add_text(title, position="upper_edge", font_size=title_size, color="black", name="title")
-    set_camera(plotter, camera, up=up, render=render)
+    set_camera(plotter, camera, up=analysis_up(analysis) if up is None else up, render=render)
     return actors
 
 

@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import hashlib
 import json
-import math
 import os
 import stat
 from pathlib import Path
@@ -51,6 +50,7 @@ from congviz.scene.mesh import (
     trace_overlay_lines,
 )
 from congviz.scene.render import render_analysis, write_png
+from congviz.scene.up import up_axis_for
 
 FORMAT = "congviz-session"
 VERSION = 1
@@ -70,50 +70,12 @@ class SessionError(Exception):
     """A session file that cannot be used (one line, user-facing)."""
 
 
-# ----------------------------------------------------------------------------- small checks
-def _number(x, where: str) -> float:
-    if isinstance(x, bool) or not isinstance(x, (int, float)) or not math.isfinite(float(x)):
-        raise SessionError(f"{where}: expected a finite number, got {x!r}")
-    return float(x)
-
-
-def _int(x, where: str) -> int:
-    if isinstance(x, bool) or not isinstance(x, int):
-        raise SessionError(f"{where}: expected an integer, got {x!r}")
-    return int(x)
-
-
-def _bool(x, where: str) -> bool:
-    if not isinstance(x, bool):
-        raise SessionError(f"{where}: expected true or false, got {x!r}")
-    return x
-
-
-def _str(x, where: str) -> str:
-    if not isinstance(x, str):
-        raise SessionError(f"{where}: expected a string, got {x!r}")
-    return x
-
-
-def _dict(x, where: str) -> dict:
-    if not isinstance(x, dict):
-        raise SessionError(f"{where}: expected an object, got {type(x).__name__}")
-    return x
-
-
-def _vec3(x, where: str) -> list[float]:
-    if not isinstance(x, list) or len(x) != 3:
-        raise SessionError(f"{where}: expected 3 numbers, got {x!r}")
-    return [_number(v, where) for v in x]
-
-
+# ----------------------------------------------------------------------------- rules across fields
+# (the types, ranges and names were the schema's, checked before these run)
 def _range(x, where: str) -> tuple[float, float]:
-    if not isinstance(x, list) or len(x) != 2:
-        raise SessionError(f"{where}: expected [low, high], got {x!r}")
-    lo, hi = _number(x[0], where), _number(x[1], where)
+    lo, hi = float(x[0]), float(x[1])
     if not hi > lo:
         raise SessionError(f"{where}: high must be above low, got {x!r}")
-
     if not hi - lo <= MAX_RANGE:
         raise SessionError(f"{where}: the range is wider than {MAX_RANGE:g}, got {x!r}")
     return lo, hi
@@ -122,13 +84,25 @@ def _range(x, where: str) -> tuple[float, float]:
 def _size(x, where: str) -> tuple[int, int] | None:
     if x is None:
         return None
-    if not isinstance(x, list) or len(x) != 2:
-        raise SessionError(f"{where}: expected [width, height], got {x!r}")
-    w, h = _int(x[0], where), _int(x[1], where)
-    problem = image_size_problem(w, h)
+    problem = image_size_problem(int(x[0]), int(x[1]))
     if problem:
         raise SessionError(f"{where}: {problem}")
-    return w, h
+    return int(x[0]), int(x[1])
+
+
+def _camera_rules(d, where: str = "camera") -> dict:
+    out = {k: [float(v) for v in d[k]] for k in CAMERA_KEYS}
+    if sum(v * v for v in out["view_up"]) == 0:
+        raise SessionError(f"{where}.view_up: must not be zero")
+    if out["position"] == out["focal_point"]:
+        raise SessionError(f"{where}: position and focal_point coincide")
+    if "view_angle" in d:
+        out["view_angle"] = float(d["view_angle"])
+    if "parallel_projection" in d:
+        out["parallel_projection"] = d["parallel_projection"]
+    if "parallel_scale" in d:
+        out["parallel_scale"] = float(d["parallel_scale"])
+    return out
 
 
 # ----------------------------------------------------------------------------- the declared schema
@@ -153,6 +127,17 @@ def _size_schema() -> dict:
     return {"type": ["array", "null"], "items": side, "minItems": 2, "maxItems": 2}
 
 
+def camera_schema() -> dict:
+    """The schema of a camera (a session's ``camera``, View ▸ Paste camera's text)."""
+    vec3 = {"type": "array", "items": _num(), "minItems": 3, "maxItems": 3}
+    return _obj({
+        "position": vec3, "focal_point": vec3, "view_up": vec3,
+        "view_angle": _num(0.0, 180.0, exclusiveMinimum=0.0, exclusiveMaximum=180.0),
+        "parallel_projection": {"type": "boolean"},
+        "parallel_scale": _num(0.0, MAX_ABS, exclusiveMinimum=0.0),
+    }, max_props=16, required=CAMERA_KEYS)
+
+
 def session_schema() -> dict:
     """The JSON Schema (draft 2020-12) every session file is validated against before anything is
     applied: types, ranges (the app's widget ranges, e.g. ``t_slider`` ±1000, ``density`` 5–200),
@@ -161,7 +146,6 @@ def session_schema() -> dict:
     ``settings`` (its values are checked by ``AnalysisSettings`` itself). Cross-field rules
     (a range's high above its low, the camera's eye off its focal point, the face index within the
     mesh) are checked by :func:`check_session` and when the mesh is known."""
-    vec3 = {"type": "array", "items": _num(), "minItems": 3, "maxItems": 3}
     rng = {"type": "array", "items": _num(), "minItems": 2, "maxItems": 2}
     path = {"type": "string", "maxLength": 4096}
     slider = OFFSET_STEPS
@@ -203,30 +187,24 @@ def session_schema() -> dict:
                 "variants": {"type": "array", "items": {"enum": list(VARIANT_LABELS)}, "minItems": 2,
                              "maxItems": 4, "uniqueItems": True},
             }, max_props=8),
-            "camera": {"anyOf": [{"type": "null"}, _obj({
-                "position": vec3, "focal_point": vec3, "view_up": vec3,
-                "view_angle": _num(0.0, 180.0, exclusiveMinimum=0.0, exclusiveMaximum=180.0),
-                "parallel_projection": {"type": "boolean"},
-                "parallel_scale": _num(0.0, MAX_ABS, exclusiveMinimum=0.0),
-            }, max_props=16, required=("position", "focal_point", "view_up"))]},
+            "camera": {"anyOf": [{"type": "null"}, camera_schema()]},
             "viewport_size": _size_schema(),
             "window_size": _size_schema(),
         }, required=("format", "version", "mesh")),
     }
 
 
-_VALIDATOR = None
+_VALIDATORS: dict = {}
 
 
-def _validator():
-    global _VALIDATOR
-    if _VALIDATOR is None:
+def _validator(name: str = "session"):
+    if name not in _VALIDATORS:
         from jsonschema import Draft202012Validator  # here: loaded (~0.2 s) only when a session is checked
 
-        schema = session_schema()
+        schema = session_schema() if name == "session" else camera_schema()
         Draft202012Validator.check_schema(schema)
-        _VALIDATOR = Draft202012Validator(schema)
-    return _VALIDATOR
+        _VALIDATORS[name] = Draft202012Validator(schema)
+    return _VALIDATORS[name]
 
 
 def _short(x, n: int = 60) -> str:
@@ -240,14 +218,17 @@ def _path_part(p) -> str:
     return text if (text.isidentifier() or text.isdigit()) and len(text) <= 40 else _short(text, 30)
 
 
-def validate_schema(d) -> None:
-    """Check ``d`` against :func:`session_schema`; raises :class:`SessionError` (the first problem, one line)."""
-    err = next(iter(_validator().iter_errors(d)), None)
+def validate_schema(d, schema: str = "session") -> None:
+    """Check ``d`` against :func:`session_schema` (or ``schema="camera"``: :func:`camera_schema`);
+    raises :class:`SessionError` (the first problem, one line)."""
+    err = next(iter(_validator(schema).iter_errors(d)), None)
     if err is None:
         return
     while err.validator in ("anyOf", "oneOf") and err.context:  # the branch that got furthest
         err = max(err.context, key=lambda e: (len(e.absolute_path), e.validator != "type"))
     where = ".".join(_path_part(p) for p in err.absolute_path) or "session"
+    if schema != "session":
+        where = ".".join((schema, *map(_path_part, err.absolute_path)))
     v = err.validator
     if v in ("minimum", "maximum", "exclusiveMinimum", "exclusiveMaximum"):
         lo = err.schema.get("exclusiveMinimum", err.schema.get("minimum"))
@@ -280,22 +261,10 @@ def validate_schema(d) -> None:
 
 
 # ----------------------------------------------------------------------------- camera as text
-def check_camera(d, where: str = "camera") -> dict:
-    d = _dict(d, where)
-    out = {k: _vec3(d.get(k), f"{where}.{k}") for k in CAMERA_KEYS}
-    if sum(v * v for v in out["view_up"]) == 0:
-        raise SessionError(f"{where}.view_up: must not be zero")
-    if all(a == b for a, b in zip(out["position"], out["focal_point"], strict=True)):
-        raise SessionError(f"{where}: position and focal_point coincide")
-    if "view_angle" in d:
-        out["view_angle"] = _number(d["view_angle"], f"{where}.view_angle")
-        if not 0 < out["view_angle"] < 180:
-            raise SessionError(f"{where}.view_angle: expected degrees in (0, 180), got {d['view_angle']!r}")
-    if "parallel_projection" in d:
-        out["parallel_projection"] = _bool(d["parallel_projection"], f"{where}.parallel_projection")
-    if "parallel_scale" in d:
-        out["parallel_scale"] = _number(d["parallel_scale"], f"{where}.parallel_scale")
-    return out
+def check_camera(d) -> dict:
+    """A camera as the schema and the rules allow it (raises :class:`SessionError`)."""
+    validate_schema(d, "camera")
+    return _camera_rules(d)
 
 
 def camera_to_text(state: dict) -> str:
@@ -327,101 +296,59 @@ def file_sha256(path) -> str:
 
 
 def check_session(d) -> dict:
-    """Validate a parsed session; returns a normalised copy (raises :class:`SessionError`)."""
-    d = _dict(d, "session")
-    if d.get("format") != FORMAT:
-        raise SessionError(f"not a congviz session (format {_short(d.get('format'))}, expected {FORMAT!r})")
-    version = _int(d.get("version"), "version")
-    if version > VERSION:
+    """Validate a parsed session; returns a normalised copy with the defaults filled in (raises
+    :class:`SessionError`). Types, ranges and names are the schema's (:func:`validate_schema`);
+    what is left here are the rules across fields: a path or a sample, a range's high above its
+    low, the settings together (:class:`AnalysisSettings`), the camera's geometry, the image sizes."""
+    if not isinstance(d, dict) or d.get("format") != FORMAT:
+        found = d.get("format") if isinstance(d, dict) else d
+        raise SessionError(f"not a congviz session (format {_short(found)}, expected {FORMAT!r})")
+    version = d.get("version")
+    if isinstance(version, int) and not isinstance(version, bool) and version > VERSION:
         raise SessionError(f"session version {version} is newer than this congviz understands ({VERSION})")
     validate_schema(d)
     out: dict = {"format": FORMAT, "version": VERSION}
 
-    mesh = _dict(d.get("mesh"), "mesh")
-    m: dict = {}
+    mesh = d["mesh"]
     if "sample" in mesh:
-        m["sample"] = _str(mesh["sample"], "mesh.sample")
-    else:
-        m["path"] = _str(mesh.get("path"), "mesh.path")
-        if mesh.get("relative") is not None:
-            m["relative"] = _str(mesh["relative"], "mesh.relative")
+        out["mesh"] = {"sample": mesh["sample"]}
+    elif "path" in mesh:
         sha = mesh.get("sha256")
-        if sha is not None:
-            sha = _str(sha, "mesh.sha256").lower()
-            if len(sha) != 64 or any(c not in "0123456789abcdef" for c in sha):
-                raise SessionError("mesh.sha256: expected 64 hexadecimal digits")
-        m["sha256"] = sha
-    out["mesh"] = m
+        out["mesh"] = {"path": mesh["path"], **({"relative": mesh["relative"]} if mesh.get("relative") else {}),
+                       "sha256": None if sha is None else sha.lower()}
+    else:
+        raise SessionError("mesh: expected a path or a sample")
 
-    # the schema checked each setting's type and range (from SETTINGS); AnalysisSettings checks them again
-    # as it is built, with the same declaration
-    clean = dict(_dict(d.get("settings", {}), "settings"))
-    clean["weights"] = dict(_dict(clean.get("weights") or {}, "settings.weights"))
+    # each setting's type and range were the schema's (from SETTINGS); AnalysisSettings checks the
+    # settings together as it is built, with the same declaration
+    clean = {**d.get("settings", {})}
+    clean["weights"] = dict(clean.get("weights") or {})
     try:
         resolve_weights(clean["weights"])
         out["settings"] = AnalysisSettings.from_dict(clean)
     except (AnalysisError, ValueError) as exc:
         raise SessionError(f"settings: {str(exc).splitlines()[0]}") from None
 
-    q = _str(d.get("quantity", "H"), "quantity")
-    if q not in QUANTITIES:
-        raise SessionError(f"quantity: unknown {q!r} (choose {', '.join(QUANTITIES)})")
-    out["quantity"] = q
+    out["quantity"] = d.get("quantity", "H")
+    out["cmaps"] = dict(d.get("cmaps", {}))
+    out["symmetric"] = dict(d.get("symmetric", {}))
+    for key in ("user_ranges", "locked_ranges"):
+        out[key] = {name: _range(v, f"{key}.{name}") for name, v in d.get(key, {}).items()}
 
-    def per_quantity(key, check):
-        table = _dict(d.get(key, {}), key)
-        res = {}
-        for name, v in table.items():
-            if name not in QUANTITIES:
-                raise SessionError(f"{key}: unknown quantity {name!r}")
-            res[name] = check(v, f"{key}.{name}")
-        return res
-
-    def cmap(v, where):
-        v = _str(v, where)
-        if v not in CMAPS:
-            raise SessionError(f"{where}: unknown colour map {v!r}")
-        return v
-
-    out["cmaps"] = per_quantity("cmaps", cmap)
-    out["symmetric"] = per_quantity("symmetric", _bool)
-    out["user_ranges"] = per_quantity("user_ranges", _range)
-    out["locked_ranges"] = per_quantity("locked_ranges", _range)
-
-    ov = _dict(d.get("overlays", {}), "overlays")
-    o = {k: _bool(ov.get(k, False), f"overlays.{k}") for k in ("edges", "normals", "crosses", "offset")}
-    o["t_slider"] = _int(ov.get("t_slider", 100), "overlays.t_slider")
-    lines = _str(ov.get("lines", ""), "overlays.lines")
-    if lines and lines not in LINE_KINDS:
-        raise SessionError(f"overlays.lines: unknown kind {lines!r} (choose {', '.join(LINE_KINDS)})")
-    o["lines"] = lines
-    o["density"] = _int(ov.get("density", 30), "overlays.density")
-    out["overlays"] = o
-
-    ins = _dict(d.get("inspector", {}), "inspector")
-    face = ins.get("face")
-    i: dict = {"face": None if face is None else _int(face, "inspector.face")}
-    if i["face"] is not None and i["face"] < 0:
-        raise SessionError("inspector.face: must be >= 0")
-    i["lambda"] = _number(ins.get("lambda", 0.0), "inspector.lambda")
+    ov = d.get("overlays", {})
+    out["overlays"] = {**{k: ov.get(k, False) for k in ("edges", "normals", "crosses", "offset")},
+                       "t_slider": ov.get("t_slider", 100), "lines": ov.get("lines", ""),
+                       "density": ov.get("density", 30)}
+    ins = d.get("inspector", {})
     diag = ins.get("diagnostics")
-    if diag is not None:
-        if not isinstance(diag, list) or any(k not in DIAGNOSTIC_KEYS for k in diag):
-            raise SessionError(f"inspector.diagnostics: expected a list of {', '.join(DIAGNOSTIC_KEYS)}")
-        diag = [str(k) for k in diag]
-    i["diagnostics"] = diag
-    i["extent"] = _number(ins.get("extent", 0.0), "inspector.extent")
-    i["see_through"] = _bool(ins.get("see_through", False), "inspector.see_through")
-    out["inspector"] = i
+    out["inspector"] = {"face": ins.get("face"), "lambda": float(ins.get("lambda", 0.0)),
+                        "diagnostics": None if diag is None else list(diag),
+                        "extent": float(ins.get("extent", 0.0)), "see_through": ins.get("see_through", False)}
+    cmp_ = d.get("compare", {})
+    out["compare"] = {"enabled": cmp_.get("enabled", False),
+                      "variants": list(cmp_.get("variants", ["v1", "v2", "jet", "normal-cycles"]))}
 
-    cmp_ = _dict(d.get("compare", {}), "compare")
-    variants = cmp_.get("variants", ["v1", "v2", "jet", "normal-cycles"])
-    if (not isinstance(variants, list) or not 2 <= len(variants) <= 4
-            or any(v not in VARIANT_LABELS for v in variants) or len(set(variants)) != len(variants)):
-        raise SessionError(f"compare.variants: expected 2 to 4 of {', '.join(VARIANT_LABELS)}")
-    out["compare"] = {"enabled": _bool(cmp_.get("enabled", False), "compare.enabled"), "variants": list(variants)}
-
-    out["camera"] = None if d.get("camera") is None else check_camera(d["camera"])
+    out["camera"] = None if d.get("camera") is None else _camera_rules(d["camera"])
     out["viewport_size"] = _size(d.get("viewport_size"), "viewport_size")
     out["window_size"] = _size(d.get("window_size"), "window_size")
     return out
@@ -540,11 +467,12 @@ def scene_options(data: dict, analysis):
 
 
 def render_view(analysis, options, lines, extra: dict, camera: dict | None, size, out=None, *,
-                transparent: bool = False, surface_opacity: float = 1.0):
+                transparent: bool = False, surface_opacity: float = 1.0, up: str | None = None):
     """Off-screen render (:func:`congviz.scene.render.render_analysis`) of an analysis with extra
-    objects (the inspector's) and a camera state; writes the PNG ``out`` when given; returns the image."""
+    objects (the inspector's) and a camera state (``None``: the isometric view, ``up`` as in
+    :func:`~congviz.scene.render.render_analysis`); writes the PNG ``out`` when given; returns the image."""
     return render_analysis(analysis, options.show, out, size, camera=camera or "iso", lines=lines, options=options,
-                           transparent=transparent, extra=extra, surface_opacity=surface_opacity)
+                           transparent=transparent, extra=extra, surface_opacity=surface_opacity, up=up)
 
 
 def render_session(path, out, size=None) -> list[str]:
@@ -584,19 +512,21 @@ def _render_session_data(data: dict, path, out, size) -> list[str]:
     if problem:
         raise SessionError(f"mesh {source.label}: {problem}")
     analysis = analyze(mesh, data["settings"])
+    # the axis the app opens the mesh with: a sample's own, a file's by its rule (declared, by format)
+    up = source.up or (up_axis_for(source.path)[0] if source.path else None)
     ins = data["inspector"]
     if ins["face"] is not None and ins["face"] >= mesh.n_faces:
         raise SessionError(f"inspector.face: {ins['face']} out of range (the mesh has {mesh.n_faces} faces)")
     if data["compare"]["enabled"]:
         cols, rows = grid_shape(len(data["compare"]["variants"]))
         tile = data["viewport_size"] or (600, 450)  # the app saves one compare view's size
-        _render_compare(data, mesh, analysis, tuple(size or (tile[0] * cols, tile[1] * rows)), out)
+        _render_compare(data, mesh, analysis, tuple(size or (tile[0] * cols, tile[1] * rows)), out, up)
         return warnings
     size = tuple(size or data["viewport_size"] or (1200, 900))
     lines, extra = _view_objects(data, analysis)
     opacity = SEE_THROUGH_OPACITY if ins["face"] is not None and ins["see_through"] else 1.0
     render_view(analysis, scene_options(data, analysis), lines, extra, data["camera"], size, out,
-                surface_opacity=opacity)
+                surface_opacity=opacity, up=up)
     return warnings
 
 
@@ -619,7 +549,7 @@ def _view_objects(data: dict, analysis) -> tuple:
     return lines, extra
 
 
-def _render_compare(data: dict, mesh, analysis, size, out) -> np.ndarray:
+def _render_compare(data: dict, mesh, analysis, size, out, up: str | None = None) -> np.ndarray:
     """The compare views of a session, tiled like the app's (:func:`congviz.app.compare.grid_shape`)."""
     variants = data["compare"]["variants"]
     base = data["settings"]
@@ -637,7 +567,7 @@ def _render_compare(data: dict, mesh, analysis, size, out) -> np.ndarray:
     for v, a, opt in zip(variants, analyses, compare_options(opts, clim), strict=True):
         lines, extra = _view_objects(data, a)
         images.append(render_analysis(a, q, None, tile, camera=data["camera"] or "iso", lines=lines, options=opt,
-                                      extra=extra, title=VARIANT_LABELS.get(v, v), title_size=font)[..., :3])
+                                      extra=extra, title=VARIANT_LABELS.get(v, v), title_size=font, up=up)[..., :3])
     blank = np.full_like(images[0], 255)
     grid = [np.hstack([images[r * cols + c] if r * cols + c < n else blank for c in range(cols)]) for r in range(rows)]
     img = np.vstack(grid)

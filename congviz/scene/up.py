@@ -60,4 +60,11 @@ def up_axis_for(path) -> tuple[str, str]:
     return DEFAULT_UP, f"the {suffix[1:].upper()} convention" if suffix else "the default"
 
 
-__all__ = ["DEFAULT_UP", "FORMAT_UP", "UP_AXES", "UP_RULE", "declared_up", "up_axis_for"]
+def analysis_up(analysis) -> str:
+    """The up axis of an analysis's mesh: its file's (:func:`up_axis_for` on ``analysis.source``),
+    :data:`DEFAULT_UP` for a mesh made in memory (the Python API's ``up=None``)."""
+    source = str(getattr(analysis, "source", "") or "")
+    return up_axis_for(source)[0] if Path(source).suffix else DEFAULT_UP
+
+
+__all__ = ["DEFAULT_UP", "FORMAT_UP", "UP_AXES", "UP_RULE", "analysis_up", "declared_up", "up_axis_for"]

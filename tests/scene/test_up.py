@@ -71,3 +71,31 @@ def test_a_pipe_or_a_link_loop_is_not_read_for_its_declaration(tmp_path):
     os.symlink(b, a)
     os.symlink(a, b)
     assert declared_up(a) is None
+
+
+def test_the_python_api_draws_with_the_files_axis(tmp_path):
+    """``plot``/``render_analysis`` with ``up=None`` look at a mesh as the app first shows it: the
+    file's axis (declared or by format), +Y for a mesh made in memory; ``up=`` overrides."""
+    import numpy as np
+    import pyvista as pv
+
+    import congviz
+    from congviz.core.surfaces import torus_mesh
+    from congviz.scene.up import analysis_up
+
+    mesh = torus_mesh(16, 12)
+    z_file, y_file = tmp_path / "z.obj", tmp_path / "y.obj"
+    for p, head in ((z_file, "# up: z\n"), (y_file, "")):
+        p.write_text(head + "".join(f"v {x} {y} {z}\n" for x, y, z in mesh.vertices)
+                     + "".join(f"f {a + 1} {b + 1} {c + 1}\n" for a, b, c in mesh.faces))
+    cases = [(congviz.analyze(z_file), None, "z"), (congviz.analyze(y_file), None, "y"),
+             (congviz.analyze(mesh), None, DEFAULT_UP), (congviz.analyze(y_file), "x", "x")]
+    for result, up, axis in cases:
+        assert up is not None or analysis_up(result) == axis
+        pl = pv.Plotter(off_screen=True, window_size=[64, 48])
+        try:
+            congviz.plot(result, plotter=pl, up=up, camera="iso")
+            view_up = np.asarray(pl.camera.up)
+        finally:
+            pl.close()
+        assert np.argmax(np.abs(view_up)) == "xyz".index(axis), (result.source, view_up)
