@@ -907,3 +907,55 @@ def test_write_obj_round_trips_bit_for_bit(tmp_path):
 
     with pytest.raises(OutputError, match="nope"):
         write_obj(tmp_path / "nope" / "x.obj", m.vertices, m.faces)
+
+
+@pytest.mark.parametrize("text", [
+    "# plain\nv 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 1\ng part\ns off\nf 1 2 3\nf 1 3 4\n",
+    "v 0 0 0\nvn 0 0 1\nv 1 0 0\nvn 0 0 1\nv 0 1 0\nvn 0 0 1\nf 1//1 2//2 3//3\n",
+    "mtllib m.mtl\nv 0 0 0\nv 1 0 0\nv 0 1 0\nvt 0 0\nvt 1 0\nvt 0 1\nusemtl a\nf 1/1 2/2 3/3\n",
+    "v 0 0 0\nv 1 0\nv 0 1 0 0\nv 0 0 1\nf 1 2 3\n",     # the counts add up, the rows do not: the loop
+    "v 0 0 0\nv 1  0 0\nv 0 1 0\nf 1 2 3\n",             # a double space: the loop
+    "v 0 0 0\r\nv 1 0 0\r\nv 0 1 0\r\nf 1 2 3\r\n",      # CRLF: the loop
+    "v 0 0 0\nv 1 0 0\nv 0 1 0\nf -3 -2 -1\n",           # negative indices: the loop
+    "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 1 1 0\nf 1 2 3 4\n",   # a quad: the loop
+    "v 0 0 0\nv 1 0 0\nv 0 1 0\nfoo bar\nf 1 2 3\n",     # an unknown keyword: the loop
+])
+def test_the_fast_obj_path_reads_what_the_line_loop_reads(text):
+    """Plain files take the tabulated path; anything else falls back to the line loop, and either
+    way the mesh (or the error) is the loop's."""
+    from congviz.core.io import readers
+
+    def outcome(disable_fast):
+        orig = readers._obj_tables_fast
+        if disable_fast:
+            readers._obj_tables_fast = lambda _text: None
+        try:
+            return readers._parse_obj(text, "m.obj")
+        except MeshError as exc:
+            return str(exc)
+        finally:
+            readers._obj_tables_fast = orig
+
+    fast, loop = outcome(False), outcome(True)
+    if isinstance(loop, str):
+        assert fast == loop
+    else:
+        def same(a, b):
+            if isinstance(a, tuple | list) and not isinstance(a, str):
+                assert len(a) == len(b)
+                for x, y in zip(a, b, strict=True):
+                    same(x, y)
+            elif isinstance(a, np.ndarray) or isinstance(b, np.ndarray):
+                np.testing.assert_array_equal(a, b)
+            else:
+                assert a == b
+
+        same(fast, loop)
+
+
+def test_plain_obj_files_take_the_tabulated_path():
+    from congviz.core.io import readers
+
+    assert readers._obj_tables_fast("# c\nv 0 0 0\nv 1 0 0\nv 0 1 0\ng a\nf 1 2 3\n") is not None
+    assert readers._obj_tables_fast("v 0 0 0\nv 1 0\nv 0 1 0 0\nf 1 2 3\n") is None
+    assert readers._obj_tables_fast(Path(__file__).parents[2].joinpath("assets", "torus.obj").read_text()) is not None

@@ -153,32 +153,46 @@ def _numbers(text: str, count: int, dtype) -> np.ndarray | None:
     return out if out.size == count else None
 
 
-_OBJ_PLAIN_LINE = re.compile(
-    r"^(?!$|#|(?:v|vn|f) \S+ \S+ \S+$|(?:" + "|".join(sorted(_OBJ_IGNORED, key=len, reverse=True)) + r")(?: |$))",
-    re.M)
+def _three_fields(rows: list[str]) -> str | None:
+    """``rows`` joined by newlines when every row is three fields split by single spaces, else ``None``."""
+    txt = "\n".join(rows)
+    if (not txt or txt[0] == " " or txt[-1] == " " or "  " in txt or "\n " in txt or " \n" in txt
+            or "\t" in txt or "\r" in txt):
+        return None
+    b = np.frombuffer(txt.encode(), dtype=np.uint8)
+    spaces = np.cumsum(b == 32)
+    ends = np.append(np.flatnonzero(b == 10), b.size - 1)  # a newline is not a space: its count is its row's
+    per_row = np.diff(spaces[ends], prepend=0)
+    return txt if per_row.size == len(rows) and bool((per_row == 2).all()) else None
 
 
 def _obj_tables_fast(text: str):
     """The tables of :func:`_parse_obj`'s line loop for plain files, or ``None`` (then the loop
     runs): every line empty, a comment (``#`` first), an ignored keyword line, or ``v``, ``vn`` or
     a triangle ``f`` with three single-space separated fields of one corner form, and every face
-    index positive. The lines are sorted by regular expressions and each table's numbers parsed
+    index positive. The lines are sorted by their first characters and each table's numbers parsed
     in C in one call (the loop costs ~3 µs per line, ~0.3 s for a 56k-face scan); the numbers are
     those of the loop (``float``/``int`` of each token; anything else falls back to the loop, which
     also names the line of an error)."""
-    if _OBJ_PLAIN_LINE.search(text):
+    lines = text.split("\n")
+    v_rows = [ln[2:] for ln in lines if ln[:2] == "v "]
+    vn_rows = [ln[3:] for ln in lines if ln[:3] == "vn "]
+    f_rows = [ln[2:] for ln in lines if ln[:2] == "f "]
+    if len(v_rows) + len(vn_rows) + len(f_rows) < len(lines):
+        rest = (ln for ln in lines if ln and ln[0] != "#" and ln[:2] not in ("v ", "f ") and ln[:3] != "vn ")
+        if any(ln.split(" ", 1)[0] not in _OBJ_IGNORED for ln in rest):
+            return None
+    if not v_rows or not f_rows:
         return None
-    v_txt = "\n".join(re.findall(r"^v (.*)$", text, re.M))
-    vn_txt = "\n".join(re.findall(r"^vn (.*)$", text, re.M))
-    f_rows = re.findall(r"^f (.*)$", text, re.M)
-    if not v_txt or not f_rows or any(c in t for t in (v_txt, vn_txt) for c in "#/"):
+    v_txt, vn_txt = _three_fields(v_rows), _three_fields(vn_rows) if vn_rows else ""
+    f_txt = _three_fields(f_rows)
+    if v_txt is None or vn_txt is None or f_txt is None or any(c in t for t in (v_txt, vn_txt) for c in "#/"):
         return None
-    n_v, n_vn = v_txt.count("\n") + 1, (vn_txt.count("\n") + 1 if vn_txt else 0)
+    n_v, n_vn = len(v_rows), len(vn_rows)
     vertices = _numbers(v_txt, 3 * n_v, np.float64)
     vn = _numbers(vn_txt, 3 * n_vn, np.float64) if n_vn else np.zeros(0)
     if vertices is None or vn is None:
         return None
-    f_txt = "\n".join(f_rows)
     if "#" in f_txt:
         return None
     n = 3 * len(f_rows)
