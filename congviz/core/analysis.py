@@ -24,7 +24,7 @@ from congviz.core import estimators, moving, policy
 from congviz.core.curvature import beta_angles
 from congviz.core.facewise import blockwise_beta_angles, blockwise_face_curvatures
 from congviz.core.io import MeshError, load_mesh, repair_mesh
-from congviz.core.linalg import Cancelled, dot, is_cancelled
+from congviz.core.linalg import Cancelled, dot, is_cancelled, polling
 from congviz.core.mesh import TriMesh
 from congviz.core.normality import normality_residuals, unit_residuals
 from congviz.core.normals import neighbour_agreement, right_inverted_normals, unit_rows, vertex_normals
@@ -140,12 +140,11 @@ def _initial_jet_normals(mesh: TriMesh, cancel) -> _Start:
     tilted = np.einsum("ij,ij->i", e0, area) < JET_NORMAL_MIN_COS
     e0[tilted] = area[tilted]
     _poll(cancel)
-    e0, righted = right_inverted_normals(mesh.faces, e0)
+    e0, righted = polling(lambda: right_inverted_normals(mesh.faces, e0), cancel, "analysis")
     n_tilted = int(np.count_nonzero(tilted))
-    _poll(cancel)
-    _ = mesh.vertex_adjacency  # the edge graph of the noise estimate, built here between two polls (cached)
-    _poll(cancel)
-    return _Start(e0, jet, noise_estimate(mesh, fit), righted + n_tilted, n_tilted)
+    polling(lambda: mesh.vertex_adjacency, cancel, "analysis")  # the noise estimate's edge graph (cached)
+    noise = polling(lambda: noise_estimate(mesh, fit), cancel, "analysis")
+    return _Start(e0, jet, noise, righted + n_tilted, n_tilted)
 
 
 def _poll(cancel) -> None:

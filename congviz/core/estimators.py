@@ -38,7 +38,7 @@ import scipy.sparse as sp
 from scipy.spatial import cKDTree
 
 from congviz.core.curvature import FaceCurvatures
-from congviz.core.linalg import Cancelled, is_cancelled
+from congviz.core.linalg import Cancelled, is_cancelled, polling
 from congviz.core.mesh import TriMesh
 
 _EPS = 1e-300
@@ -506,11 +506,9 @@ def jet_fit_curvatures(
     pts = mesh.vertices
     pts_t = np.ascontiguousarray(np.asarray(pts, dtype=np.float64).T)  # 3×V: one contiguous row per coordinate
     V = mesh.n_vertices
-    vn = area_weighted_vertex_normals(mesh)
-    if is_cancelled(cancel):
-        raise Cancelled("jet fit cancelled")
+    vn = polling(lambda: area_weighted_vertex_normals(mesh), cancel, "jet fit")
     if ring is None:  # k nearest neighbours, queried block by block below
-        tree, k = cKDTree(pts), min(max(int(k_neighbors) + 1, n_coef), V)
+        tree, k = polling(lambda: cKDTree(pts), cancel, "jet fit"), min(max(int(k_neighbors) + 1, n_coef), V)
     else:
         idx_all, mask_all = _jet_neighbourhoods(mesh, k_neighbors, ring, n_coef)
 

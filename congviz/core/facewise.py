@@ -18,7 +18,7 @@ from dataclasses import fields, replace
 import numpy as np
 
 from congviz.core.curvature import FaceCurvatures, beta_angles, face_curvatures, patch_curvatures
-from congviz.core.linalg import Cancelled, is_cancelled
+from congviz.core.linalg import Cancelled, is_cancelled, polling
 from congviz.core.mesh import vertex_face_matrix_of
 
 #: Faces per block (Eq. 13: ~0.1 s per block at 1M faces on the 2-core test machine).
@@ -123,12 +123,12 @@ def blockwise_face_curvatures(vertices, faces, normals, version: int = 2, patch:
     if F <= one_piece:
         return patch_curvatures(a, faces, curv, patch, normals=normals)
     # vertex → incident faces (CSR rows), for the halo of each block
-    VF = vertex_face_matrix_of(faces, a.shape[0], dtype=np.int8)
-    _poll(cancel, "patch curvatures")
+    VF = polling(lambda: vertex_face_matrix_of(faces, a.shape[0], dtype=np.int8), cancel, "patch curvatures")
     # how far a face's patch reaches: its edge/vertex neighbours (1), or the k-ring neighbourhoods of
     # its vertices' stars ("vertex" = 1 ring, "ringk" = k rings)
     rings = int(patch[4:]) if patch.startswith("ring") else 1
-    order = morton_order(a[faces[:, 0]])  # blocks of nearby faces: small halos on any face order
+    # blocks of nearby faces: small halos on any face order
+    order = polling(lambda: morton_order(a[faces[:, 0]]), cancel, "patch curvatures")
     out = None
     for s in range(0, F, patch_block):
         _poll(cancel, "patch curvatures")

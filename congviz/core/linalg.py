@@ -18,6 +18,7 @@ module holds what they share:
 
 from __future__ import annotations
 
+import threading
 from collections.abc import Callable
 from typing import NamedTuple
 
@@ -36,6 +37,41 @@ def is_cancelled(cancel) -> bool:
     if hasattr(cancel, "is_set"):
         return bool(cancel.is_set())
     return bool(cancel())
+
+
+#: Seconds between the polls of :func:`polling` while its step runs.
+POLL_INTERVAL = 0.02
+
+
+def polling(fn: Callable, cancel, what: str = "computation"):
+    """``fn()``, with ``cancel`` polled every :data:`POLL_INTERVAL` while it runs (raises
+    :class:`Cancelled`). For the single passes over a big mesh that cannot poll inside (a k-d tree
+    build, a sparse matrix assembly, a sort: each several tenths of a second at 1M faces): ``fn``
+    runs in a helper thread — NumPy, SciPy's k-d tree and sparse tools release the interpreter lock
+    in those loops — and on a cancel its result is dropped (it is a pure computation). Without a
+    ``cancel``, simply ``fn()``."""
+    if cancel is None:
+        return fn()
+    if is_cancelled(cancel):
+        raise Cancelled(f"{what} cancelled")
+    done = threading.Event()
+    result: dict = {}
+
+    def run():
+        try:
+            result["value"] = fn()
+        except BaseException as exc:  # handed to the caller
+            result["error"] = exc
+        finally:
+            done.set()
+
+    threading.Thread(target=run, name="congviz-step", daemon=True).start()
+    while not done.wait(POLL_INTERVAL):
+        if is_cancelled(cancel):
+            raise Cancelled(f"{what} cancelled")
+    if "error" in result:
+        raise result["error"]
+    return result["value"]
 
 
 def dot(x: np.ndarray, y: np.ndarray) -> float:

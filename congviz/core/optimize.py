@@ -399,6 +399,7 @@ class _TangentNormalMatrix(_NormalMatrix):
     def __init__(self, D: sp.csr_matrix, F: np.ndarray, sel, moments, shift):
         self.D, self.DT, self.F, self.sel = D, D.T, F, sel
         self.V = D.shape[1] // 3
+        self.cancel = None  # polled inside every product (set by the optimiser)
         n = F.shape[2]
         xx, yy, zz, xy, xz, yz = moments
 
@@ -447,7 +448,10 @@ class _TangentNormalMatrix(_NormalMatrix):
             for d in range(3):
                 self._full[d][self.sel] = X[d]
             X = self._full
-        G = (self.DT @ (self.D @ X.reshape(-1))).reshape(3, -1)
+        y = self.D @ X.reshape(-1)
+        if _is_cancelled(self.cancel):  # a poll inside the product (~0.1 s at 1M faces)
+            raise Cancelled
+        G = (self.DT @ y).reshape(3, -1)
         out = _planar_tangent(self.F, G if self.sel is None else np.take(G, self.sel, axis=1))
         out += self.shift * p
         return out
@@ -710,6 +714,7 @@ def optimize_normals(
                 if version == 1 and it > 0:
                     moments = _vertex_moments(jac_cache["idx"], jac_cache["coeff"], V, cancel)
                 A = _TangentNormalMatrix(D, Fs, sel, tuple(at_slots(m) for m in moments), mu)
+                A.cancel = cancel
                 if not uniform:
                     A.shift = A.vertex_shift(mus)
             else:  # assembled: the unknowns interleaved (x_1, x_2 of a vertex side by side)

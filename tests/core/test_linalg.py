@@ -351,3 +351,30 @@ def test_tangent_bases_keep_their_helper_axis_and_scale_free_input():
     ref /= np.linalg.norm(ref, axis=1, keepdims=True)
     np.testing.assert_allclose(T[:, 0], ref, rtol=0, atol=1e-15)
     np.testing.assert_allclose(T[:, 1], np.cross(u, ref), rtol=0, atol=1e-15)
+
+
+def test_polling_runs_the_step_and_stops_on_a_cancel_while_it_runs():
+    """``polling`` returns the step's value or its exception; a cancel set while the step is still
+    running raises ``Cancelled`` before the step ends (the step is then left to finish)."""
+    import threading
+
+    from congviz.core.linalg import Cancelled, polling
+
+    assert polling(lambda: 41 + 1, None) == 42
+    assert polling(lambda: 41 + 1, threading.Event()) == 42
+    with pytest.raises(ZeroDivisionError):
+        polling(lambda: 1 / 0, threading.Event())
+    release, polls = threading.Event(), []
+
+    def cancel():
+        polls.append(release.is_set())
+        return len(polls) >= 3
+
+    with pytest.raises(Cancelled):
+        polling(lambda: release.wait(30), cancel, "step")
+    assert not any(polls)  # every poll came while the step was still running
+    release.set()
+    stopped = threading.Event()
+    stopped.set()
+    with pytest.raises(Cancelled):  # a cancel set before the step: it does not start
+        polling(lambda: pytest.fail("ran"), stopped)
