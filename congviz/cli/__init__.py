@@ -26,7 +26,11 @@ COMMANDS = (analyze, view, inspect, lines, render, noise, lab, batch, minimal)
 __all__ = ["COMMANDS", "EXIT_USAGE", "CliError", "build_parser", "main"]
 
 
-def build_parser() -> argparse.ArgumentParser:
+def build_parser(command: str | None = None) -> argparse.ArgumentParser:
+    """The command line's parser: every command with its options, or (``command``) only that one's
+    options and the others by name and help line. Registering a command imports what its options
+    list (weight presets, line kinds, ... with NumPy and SciPy behind them), so ``congviz --help``
+    and each command's start-up register only what they show."""
     parser = argparse.ArgumentParser(
         prog="congviz",
         description="Vertex normals, discrete normal congruences and face curvatures of triangle meshes "
@@ -34,8 +38,11 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument("--version", action="version", version=f"congviz {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
-    for command in COMMANDS:
-        command.register(sub)
+    for module in COMMANDS:
+        if command is None or module.NAME == command:
+            module.register(sub)
+        else:
+            sub.add_parser(module.NAME, help=module.HELP)
     return parser
 
 
@@ -52,10 +59,11 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 
 def _main(argv: Sequence[str] | None) -> int:
-    parser = build_parser()
     argv = list(sys.argv[1:] if argv is None else argv)
     if not argv:
         argv = ["view"]
+    named = next((a for a in argv if not a.startswith("-")), "")
+    parser = build_parser(named if named in {m.NAME for m in COMMANDS} else "")
     args = parser.parse_args(argv)
     if args.command is None:
         parser.print_help()

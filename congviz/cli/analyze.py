@@ -76,8 +76,13 @@ def cmd_analyze(args) -> int:
     return 0
 
 
+#: The command's name and its line in ``congviz --help`` (also when only its name is registered).
+NAME = "analyze"
+HELP = "optimise the normals into a normal congruence and compute face curvatures"
+
+
 def register(sub) -> None:
-    p = sub.add_parser("analyze", help="optimise the normals into a normal congruence and compute face curvatures",
+    p = sub.add_parser(NAME, help=HELP,
                        description="Load a mesh, estimate vertex normals, optimise them into a discrete normal "
                                    "congruence (Sect. 5) and compute face curvatures (Eq. 13).")
     add_analysis_options(p)

@@ -51,11 +51,16 @@ def cmd_batch(args) -> int:
     return 1 if report.n_failed else 0
 
 
+#: The command's name and its line in ``congviz --help`` (also when only its name is registered).
+NAME = "batch"
+HELP = "analyse many meshes (files, folders, globs) into a folder, with a summary table"
+
+
 def register(subparsers) -> None:
     from congviz.batch import FORMATS
 
     p = subparsers.add_parser(
-        "batch", help="analyse many meshes (files, folders, globs) into a folder, with a summary table",
+        NAME, help=HELP,
         description="Analyse every mesh named by INPUT (files, folders searched recursively, glob patterns) with "
                     "the options of `analyze`; write one result per mesh into --out and summary.csv (and "
                     "summary.parquet when pyarrow is installed). A failed mesh is a row of the summary, not the "

@@ -63,8 +63,13 @@ def cmd_inspect(args) -> int:
     return 0
 
 
+#: The command's name and its line in ``congviz --help`` (also when only its name is registered).
+NAME = "inspect"
+HELP = "congruence geometry of one face (focal points, trihedra, Prop. 4.2)"
+
+
 def register(sub) -> None:
-    p = sub.add_parser("inspect", help="congruence geometry of one face (focal points, trihedra, Prop. 4.2)",
+    p = sub.add_parser(NAME, help=HELP,
                        description="Run the same analysis as `analyze`, then print the face's curvatures, "
                                    "focal points, torsal directions, principal trihedron and apex line.")
     add_analysis_options(p, methods=False)

@@ -42,10 +42,15 @@ def cmd_lab(args) -> int:
     return run_lab(state, screenshot=args.screenshot, size=size)
 
 
+#: The command's name and its line in ``congviz --help`` (also when only its name is registered).
+NAME = "lab"
+HELP = "the face lab: one face's congruence geometry under your hand (Sect. 2-3)"
+
+
 def register(sub) -> None:
     from congviz.core.lab import PRESET_NAMES
 
-    p = sub.add_parser("lab", help="the face lab: one face's congruence geometry under your hand (Sect. 2-3)",
+    p = sub.add_parser(NAME, help=HELP,
                        description="Open the face lab (drag the tips b_i = a_i + e_i and watch P_λ, focal points, "
                                    "torsal planes, the focal surface, principal trihedra and the Monge cone), or "
                                    "render a saved lab state off-screen with --out.")

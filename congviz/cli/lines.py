@@ -36,10 +36,15 @@ def cmd_lines(args) -> int:
     return 0
 
 
+#: The command's name and its line in ``congviz --help`` (also when only its name is registered).
+NAME = "lines"
+HELP = "trace principal, asymptotic or torsal lines"
+
+
 def register(sub) -> None:
     from congviz.core.lines import LINE_KINDS
 
-    p = sub.add_parser("lines", help="trace principal, asymptotic or torsal lines",
+    p = sub.add_parser(NAME, help=HELP,
                        description="Trace evenly spaced lines of the face shape operators (Fig. 10) or the "
                                    "torsal lines of the congruence (Fig. 3).")
     add_analysis_options(p)

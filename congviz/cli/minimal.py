@@ -76,11 +76,16 @@ def cmd_minimal(args) -> int:
     return run_minimal(args, check_out(args.out, MINIMAL_SUFFIXES))
 
 
+#: The command's name and its line in ``congviz --help`` (also when only its name is registered).
+NAME = "minimal"
+HELP = "look for a normal congruence with H = 0 on every face (minimal surfaces)"
+
+
 def register(sub) -> None:
     from congviz.core.minimal import DEFAULT_MU, DEFAULT_WEIGHT_H
     from congviz.core.normals import METHODS
 
-    p = sub.add_parser("minimal", help="look for a normal congruence with H = 0 on every face (minimal surfaces)",
+    p = sub.add_parser(NAME, help=HELP,
                        description="The paper's open question on minimal surfaces: on the fixed mesh, least squares "
                                    "of the normality residuals (Eq. 7*), the face mean curvatures (Eq. 13) and the "
                                    "proximity to the starting normals; reports whether an H = 0 normal congruence "

@@ -31,9 +31,14 @@ def cmd_noise(args) -> int:
     return 0
 
 
+#: The command's name and its line in ``congviz --help`` (also when only its name is registered).
+NAME = "noise"
+HELP = "add Gaussian noise to vertices and normals, write an OBJ with normals"
+
+
 def register(subparsers) -> None:
     p = subparsers.add_parser(
-        "noise", help="add Gaussian noise to vertices and normals, write an OBJ with normals",
+        NAME, help=HELP,
         description="Add Gaussian noise to the vertices (sigma in units of the average edge length, per "
                     "coordinate) and rotate the normals (the file's, else area-weighted) by random tangent "
                     "vectors (sigma in radians, per component); write an OBJ with vn lines.")

@@ -149,9 +149,14 @@ def cmd_render(args) -> int:
     return 0
 
 
+#: The command's name and its line in ``congviz --help`` (also when only its name is registered).
+NAME = "render"
+HELP = "render a quantity (and traced lines) to a PNG, off-screen"
+
+
 def register(subparsers) -> None:
     p = subparsers.add_parser(
-        "render", help="render a quantity (and traced lines) to a PNG, off-screen",
+        NAME, help=HELP,
         description="Analyse a mesh (or load an analyze --out .npz) and render one face quantity with the app's "
                     "scene code to a PNG, without opening a window.",
     )

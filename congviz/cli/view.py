@@ -14,10 +14,15 @@ def cmd_view(args) -> int:
     return run_app(args)
 
 
+#: The command's name and its line in ``congviz --help`` (also when only its name is registered).
+NAME = "view"
+HELP = "open the desktop app"
+
+
 def register(sub) -> None:
     from congviz.core.normality import VERSIONS
 
-    p = sub.add_parser("view", help="open the desktop app", description="Open the congviz desktop app.")
+    p = sub.add_parser(NAME, help=HELP, description="Open the congviz desktop app.")
     p.add_argument("mesh", nargs="?", help="mesh file to open (default: a bundled sample)")
     p.add_argument("--screenshot", metavar="FILE.png", help="save a screenshot of the window when done, then exit")
     p.add_argument("--show", default="H", help="quantity to display: H, K, k1, k2, beta, residual")

@@ -121,3 +121,25 @@ def test_the_analysis_options_and_the_session_schema_follow_the_settings_declara
     for name, s in SETTINGS.items():
         if name != "weights":
             assert settings[name] == s.json_schema(), name
+
+
+def test_each_command_parses_alone_as_in_the_full_parser():
+    """A command's own parser (what ``main`` builds for it) reads a command line as the full one
+    does, and ``congviz --help`` lists every command by the help line its module declares."""
+    full = _subparsers(cli.build_parser())
+    for module in cli.COMMANDS:
+        alone = _subparsers(cli.build_parser(module.NAME))
+        assert alone[module.NAME].format_help() == full[module.NAME].format_help()
+        assert module.NAME in cli.build_parser("").format_help()
+        assert " ".join(module.HELP.split()[:3]) in " ".join(cli.build_parser("").format_help().split())
+    argv = ["analyze", "m.obj", "--normality", "1", "--json"]
+    assert vars(cli.build_parser("analyze").parse_args(argv)) == vars(cli.build_parser().parse_args(argv))
+
+
+def test_top_level_help_imports_no_numerics():
+    code = ("import sys; from congviz.cli import main\n"
+            "try:\n    main(['--help'])\nexcept SystemExit:\n    pass\n"
+            "print(sorted(m for m in sys.modules if m.split('.')[0] in ('scipy', 'congviz') and "
+            "m.startswith(('scipy', 'congviz.core.moving', 'congviz.core.lines'))))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    assert out.strip().splitlines()[-1] == "[]"
