@@ -24,7 +24,8 @@ from congviz.core.mesh import vertex_face_matrix_of
 #: Faces per block (Eq. 13: ~0.1 s per block at 1M faces on the 2-core test machine).
 FACE_BLOCK = 65536
 #: Faces per block of the patch means (each block also touches its halo of neighbouring faces, so
-#: blocks cost ~30 % more than one piece: meshes up to PATCH_ONE_PIECE faces take one piece, ~0.2 s).
+#: blocks cost ~30 % more than one piece: meshes up to PATCH_ONE_PIECE faces take one piece, ~0.2 s);
+#: halved for every ring beyond two of the "ring3"/"ring4" patches, whose halos are wider.
 PATCH_BLOCK = 32768
 PATCH_ONE_PIECE = 131072
 
@@ -104,6 +105,7 @@ def blockwise_face_curvatures(vertices, faces, normals, version: int = 2, patch:
     polling ``cancel`` (a ``threading.Event`` or a callable) before every block; raises
     :class:`congviz.core.linalg.Cancelled` when it is set."""
     one_piece = patch_block or PATCH_ONE_PIECE  # faces for one-piece patch means
+    given_patch_block = patch_block
     block, patch_block = block or FACE_BLOCK, patch_block or PATCH_BLOCK
     a = np.asarray(vertices, dtype=np.float64)
     faces = np.asarray(faces, dtype=np.int64)
@@ -127,6 +129,8 @@ def blockwise_face_curvatures(vertices, faces, normals, version: int = 2, patch:
     # how far a face's patch reaches: its edge/vertex neighbours (1), or the k-ring neighbourhoods of
     # its vertices' stars ("vertex" = 1 ring, "ringk" = k rings)
     rings = int(patch[4:]) if patch.startswith("ring") else 1
+    if given_patch_block is None and rings > 2:  # a block's work grows with its halo: ~2x per ring beyond 2
+        patch_block = max(PATCH_BLOCK >> (rings - 2), 1024)
     # blocks of nearby faces: small halos on any face order
     order = polling(lambda: morton_order(a[faces[:, 0]]), cancel, "patch curvatures")
     out = None

@@ -47,6 +47,7 @@ from congviz.core.linalg import (
     dot,
     is_cancelled,
     normal_matrix_lower,
+    polling,
     tangent_bases,
     tangent_frames,
 )
@@ -198,7 +199,7 @@ def _bandwidth_order(faces, free, V, cancel=None) -> np.ndarray:
     _setup_poll(cancel)
     G = (G + G.T).tocsr()
     _setup_poll(cancel)
-    perm = reverse_cuthill_mckee(G, symmetric_mode=True)
+    perm = polling(lambda: reverse_cuthill_mckee(G, symmetric_mode=True), cancel, "optimisation")
     is_free = np.zeros(V, dtype=bool)
     is_free[free] = True
     return perm[is_free[perm]].astype(np.int64)
@@ -591,9 +592,9 @@ def optimize_normals(
             _setup_poll(cancel)
             free_index = np.full(V, -1, dtype=np.int64)
             free_index[slots] = np.arange(slots.size)
-            row_order = _residual_order(idx0, free_index)
-            _setup_poll(cancel)
-            jac_cache["idx"], jac_cache["coeff"] = np.take(idx0, row_order, axis=0), np.take(coeff0, row_order, axis=0)
+            row_order = polling(lambda: _residual_order(idx0, free_index), cancel, "optimisation")
+            jac_cache["idx"], jac_cache["coeff"] = polling(
+                lambda: (np.take(idx0, row_order, axis=0), np.take(coeff0, row_order, axis=0)), cancel, "optimisation")
         else:
             slots, row_order = free, None
             free_index = np.full(V, -1, dtype=np.int64)
