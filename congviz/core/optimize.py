@@ -34,6 +34,7 @@ from __future__ import annotations
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from functools import partial
 
 import numpy as np
 import scipy.sparse as sp
@@ -194,11 +195,13 @@ def _bandwidth_order(faces, free, V, cancel=None) -> np.ndarray:
 
     if free.size < 3:
         return free
-    he = half_edges_of(faces)
-    G = sp.csr_matrix((np.ones(len(he)), (he[:, 0], he[:, 1])), shape=(V, V))
-    _setup_poll(cancel)
-    G = (G + G.T).tocsr()
-    _setup_poll(cancel)
+
+    def graph():
+        he = half_edges_of(faces)
+        G = sp.csr_matrix((np.ones(len(he)), (he[:, 0], he[:, 1])), shape=(V, V))
+        return (G + G.T).tocsr()
+
+    G = polling(graph, cancel, "optimisation")
     perm = polling(lambda: reverse_cuthill_mckee(G, symmetric_mode=True), cancel, "optimisation")
     is_free = np.zeros(V, dtype=bool)
     is_free[free] = True
@@ -720,11 +723,11 @@ def optimize_normals(
                     A.shift = A.vertex_shift(mus)
             else:  # assembled: the unknowns interleaved (x_1, x_2 of a vertex side by side)
                 g = g.reshape(2, n_free).T.reshape(-1)
-                JT = _reduced_jacobian(a, faces, eT.T, version, edges, None, free_index, row_order, jac_cache,
-                                       cancel, coefficients=(jac_cache["idx"], jac_cache["coeff"]), frames=F)
-                if _is_cancelled(cancel):  # building J is the longest stretch between CG iterations
-                    raise Cancelled
-                A = _NormalMatrix(JT, mu)
+                # building J and its blocks is the longest stretch between CG iterations: polled while it runs
+                JT = polling(partial(_reduced_jacobian, a, faces, eT.T, version, edges, None, free_index, row_order,
+                                     jac_cache, cancel, coefficients=(jac_cache["idx"], jac_cache["coeff"]), frames=F),
+                             cancel, "optimisation")
+                A = polling(partial(_NormalMatrix, JT, mu), cancel, "optimisation")
                 if not uniform:
                     A.shift = A.vertex_shift(mus)
             if _is_cancelled(cancel):
