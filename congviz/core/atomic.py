@@ -19,11 +19,14 @@ Tests inject failures by replacing :data:`_os_write` / :data:`_os_replace` (see
 from __future__ import annotations
 
 import errno
+import io
 import os
 import stat
 import tempfile
 from collections.abc import Callable
 from pathlib import Path
+
+import numpy as np
 
 #: Indirections used for every low-level write and rename (tests replace them to inject ENOSPC, EACCES, ...).
 _os_write = os.write
@@ -170,10 +173,6 @@ def atomic_write_text(path, text: str) -> Path:
 
 def npz_bytes(arrays: dict) -> bytes:
     """A compressed ``.npz`` of ``arrays`` in memory (for :func:`atomic_write_bytes`)."""
-    import io
-
-    import numpy as np
-
     buf = io.BytesIO()
     np.savez_compressed(buf, **arrays)
     return buf.getvalue()

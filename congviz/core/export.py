@@ -22,7 +22,10 @@ from pathlib import Path
 
 import numpy as np
 
-from congviz.core.atomic import atomic_write
+from congviz.core.atomic import atomic_write, atomic_write_encoded, npz_bytes
+
+# The CLI's command modules read this module's constants when they load, before they know the
+# command: what needs the mesh modules (and SciPy behind them) is imported inside the functions.
 
 #: Suffixes :func:`write_result` understands.
 OUTPUT_SUFFIXES = (".npz", ".ply", ".vtp", ".csv")
@@ -50,9 +53,9 @@ def face_table(analysis) -> dict[str, np.ndarray]:
 
 def vertex_table(analysis) -> dict[str, np.ndarray]:
     """The per-vertex ``.csv`` columns (:data:`VERTEX_CSV_COLUMNS`) as arrays of length V."""
-    from congviz.core.vertex_curvature import vertex_table as table
+    from congviz.core.vertex_curvature import vertex_table as vertex_columns
 
-    return table(analysis.vertex, analysis.mesh.vertices)
+    return vertex_columns(analysis.vertex, analysis.mesh.vertices)
 
 
 def _write_table(path, columns, cols) -> Path:
@@ -115,8 +118,7 @@ def read_csv(path) -> dict[str, np.ndarray]:
 def write_result(analysis, path, at: str = "faces") -> Path:
     """Write ``analysis`` to ``path`` in the format of its suffix (:data:`OUTPUT_SUFFIXES`);
     ``at`` (:data:`AT_CHOICES`) picks the rows of a ``.csv`` (the other formats carry both)."""
-    from congviz.core.analysis import AnalysisError
-    from congviz.core.atomic import atomic_write_encoded
+    from congviz.core.settings import AnalysisError
 
     if at not in AT_CHOICES:
         raise AnalysisError(f"at must be one of {', '.join(AT_CHOICES)}, got {at!r}")
@@ -144,8 +146,7 @@ MINIMAL_SUFFIXES = (".npz", ".csv", ".vtp")
 def write_minimal(result, path) -> Path:
     """Write a :class:`congviz.core.minimal.MinimalAnalysis`: ``.npz`` (every array), ``.csv`` (one
     row per face, :data:`MINIMAL_CSV_COLUMNS`) or ``.vtp`` (cell and point data for ParaView)."""
-    from congviz.core.analysis import AnalysisError
-    from congviz.core.atomic import atomic_write_encoded, npz_bytes
+    from congviz.core.settings import AnalysisError
 
     path = Path(path)
     suffix = path.suffix.lower()
@@ -154,7 +155,7 @@ def write_minimal(result, path) -> Path:
     if suffix == ".csv":
         return _write_table(path, MINIMAL_CSV_COLUMNS, result.face_table())
     if suffix == ".vtp":
-        from congviz.scene.export import write_minimal_vtp
+        from congviz.scene.export import write_minimal_vtp  # VTK only for this format
 
         return write_minimal_vtp(result, path)
     raise AnalysisError(f"{path}: unknown output format (use {', '.join(MINIMAL_SUFFIXES)})")

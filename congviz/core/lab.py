@@ -23,8 +23,10 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from congviz.core import focal as fc
+from congviz.core.atomic import atomic_write_text
 from congviz.core.curvature import face_curvatures
-from congviz.core.normality import jacobian_v1, residuals_v1, residuals_v2
+from congviz.core.jsonfile import JsonFileError, read_json_file
+from congviz.core.normality import jacobian_v1, jacobian_v2, residuals_v1, residuals_v2
 
 ONE = np.array([[0, 1, 2]])
 #: the three edges of the face, in the order of Eq. 11's residuals
@@ -309,7 +311,6 @@ def load_state(path) -> LabState:
 
     Read as every JSON file congviz reads (:func:`congviz.core.jsonfile.read_json_file`: a regular
     file, bounded size and depth, finite numbers only), then checked by :meth:`LabState.from_dict`."""
-    from congviz.core.jsonfile import JsonFileError, read_json_file
 
     try:
         d = read_json_file(path, what="lab state", max_bytes=STATE_MAX_BYTES, max_depth=STATE_MAX_DEPTH)
@@ -320,7 +321,6 @@ def load_state(path) -> LabState:
 
 def save_state(state: LabState, path):
     """Write ``state`` as JSON through :func:`congviz.core.atomic.atomic_write_text`."""
-    from congviz.core.atomic import atomic_write_text
 
     return atomic_write_text(path, state.to_json() + "\n")
 
@@ -444,7 +444,6 @@ def _constraints(a, x, version):
     e = x.reshape(3, 3)
     if version == 2:
         g_n = residuals_v2(a, ONE, e)
-        from congviz.core.normality import jacobian_v2
 
         J_n = jacobian_v2(a, ONE).toarray()
     elif version == 1:

@@ -34,6 +34,7 @@ closer than it to another line (``"separation"``).
 from __future__ import annotations
 
 import json
+import time
 from dataclasses import dataclass, field
 from enum import IntEnum
 from pathlib import Path
@@ -41,6 +42,9 @@ from pathlib import Path
 import numpy as np
 from scipy.spatial import cKDTree
 
+from congviz.core.atomic import atomic_write_npz
+from congviz.core.curvature import face_curvatures, without_roundoff
+from congviz.core.focal import ELLIPTIC, HYPERBOLIC, torsal_parameters
 from congviz.core.linalg import is_cancelled
 from congviz.core.mesh import TriMesh
 
@@ -223,9 +227,6 @@ def torsal_fields(
     :data:`~congviz.core.focal.PARABOLIC` and :data:`~congviz.core.focal.DEGENERATE` ones (the two
     directions coincide within ``umbilic_tol``, or every direction is torsal) are ``"umbilic"``.
     """
-    from congviz.core.curvature import face_curvatures
-    from congviz.core.focal import ELLIPTIC, HYPERBOLIC, torsal_parameters
-
     e = np.asarray(normals, dtype=np.float64)
     if curv is None:
         curv = face_curvatures(mesh.vertices, mesh.faces, e, version=2)
@@ -481,8 +482,6 @@ class Polylines:
 
     def to_npz(self, path) -> Path:
         """Save as ``.npz`` (keys ``points, faces, bary, offsets, kind, stop_start, stop_end, seed, info``)."""
-        from congviz.core.atomic import atomic_write_npz
-
         return atomic_write_npz(path, self.arrays())
 
     @classmethod
@@ -812,8 +811,6 @@ def trace_lines(
     their own batch in seed order. ``cancel`` is checked before every batch; when it is set the
     lines of the batches traced so far are returned (``info["cancelled"]`` True).
     """
-    import time
-
     t0 = time.perf_counter()
     geom = _Geometry(mesh)
     dirs = _face_dirs(geom, fld)
@@ -1023,8 +1020,6 @@ class TorsalLines:
         return np.where((nn > 1e-14) & (dn > 1e-14), s, 0.0)
 
     def to_npz(self, path) -> Path:
-        from congviz.core.atomic import atomic_write_npz
-
         return atomic_write_npz(path, {**self.on_a.arrays(), **self.on_b.arrays("b_"),
                                        "strip_vertices": self.strip_vertices, "strip_faces": self.strip_faces,
                                        "strip_line": self.strip_line})
@@ -1119,8 +1114,6 @@ def trace_kind(mesh: TriMesh, curv, kind: str, spacing: float | None = None, nor
     :func:`default_spacing`. ``cancel`` (a ``threading.Event``-like object) is checked between
     families and between seed batches; when it is set the lines traced so far are returned.
     """
-    from congviz.core.curvature import without_roundoff
-
     if kind not in LINE_KINDS:
         raise ValueError(f"unknown line kind {kind!r} (choose {', '.join(LINE_KINDS)})")
     spacing = default_spacing(mesh) if spacing is None else float(spacing)

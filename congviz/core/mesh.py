@@ -12,6 +12,8 @@ from functools import cached_property
 import numpy as np
 import scipy.sparse as sp
 
+from congviz.core.linalg import Cancelled, is_cancelled
+
 
 def half_edges_of(faces) -> np.ndarray:
     """``3F×2`` directed edges ``(f[:,0],f[:,1]), (f[:,1],f[:,2]), (f[:,2],f[:,0])`` of an ``F×3`` array.
@@ -46,8 +48,6 @@ def edges_of(faces, n_vertices: int | None = None, *, cancel=None) -> tuple[np.n
     then one ``np.unique`` per bucket: the same result as one ``np.unique``), polling ``cancel``
     (a ``threading.Event`` or a callable) between buckets; raises :class:`~congviz.core.linalg.Cancelled`.
     """
-    from congviz.core.linalg import Cancelled, is_cancelled
-
     he = half_edges_of(np.asarray(faces, dtype=np.int64))
     lo, hi = he.min(axis=1), he.max(axis=1)
     n = max(int(n_vertices) if n_vertices is not None else (int(hi.max()) + 1 if hi.size else 1), 1)

@@ -32,16 +32,23 @@ stays near the surface normals exists only where the mesh is special.
 
 from __future__ import annotations
 
+import json
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
 import scipy.sparse as sp
+from scipy.sparse.linalg import splu, spsolve
 
+from congviz.core.estimators import jet_fit_curvatures
 from congviz.core.focal import NORMAL_TOL
+from congviz.core.io import load_mesh
 from congviz.core.linalg import Cancelled, is_cancelled
 from congviz.core.mesh import TriMesh
 from congviz.core.normality import jacobian_v2, relative_residuals, residuals_v2
+from congviz.core.normals import METHODS, vertex_normals
+from congviz.core.settings import AnalysisError
+from congviz.core.surfaces import grid_faces
 
 _EPS = 1e-300
 #: A congruence counts as found when every face has ``|H_f| · h`` at most this (at unit mean edge
@@ -75,9 +82,7 @@ class MinimalSample:
 
 
 def _grid(nu: int, nv: int, wrap_u: bool):
-    from congviz.core.surfaces import _grid_faces
-
-    return _grid_faces(nu, nv, wrap_u, False)
+    return grid_faces(nu, nv, wrap_u, False)
 
 
 def _parametric(name: str, n: int):
@@ -183,8 +188,6 @@ def pinkall_polthier(mesh: TriMesh, iterations: int = 200, tol: float = 1e-9, pa
     tangentially (triangles degenerate), which raises the mean curvature normal again. Needs
     boundary vertices (a closed mesh has none to hold it).
     """
-    from scipy.sparse.linalg import spsolve
-
     boundary = mesh.boundary_vertex_mask
     if not boundary.any():
         raise ValueError(f"{mesh.name or 'mesh'}: area minimisation needs a boundary to keep fixed")
@@ -371,8 +374,6 @@ def minimal_congruence(mesh: TriMesh, normals, *, mu: float = DEFAULT_MU, weight
     -------
     MinimalReport
     """
-    from scipy.sparse.linalg import splu
-
     for name, w in (("mu", mu), ("weight_h", weight_h), ("weight_unit", weight_unit)):
         if not (np.isfinite(w) and w >= 0):
             raise ValueError(f"{name} must be a finite number >= 0, got {w!r}")
@@ -471,8 +472,6 @@ class MinimalAnalysis:
 
     def to_arrays(self) -> dict[str, np.ndarray]:
         """Everything for an ``.npz``: the mesh, both congruences, the per-face and per-vertex results."""
-        import json
-
         rep = self.report
         return {"vertices": self.mesh.vertices, "faces": self.mesh.faces, "normals": rep.normals,
                 "normals_initial": rep.normals_initial, "H": rep.H, "h_H": rep.h_H,
@@ -488,15 +487,11 @@ def analyze_minimal(source, *, normals: str = "auto", mu: float = DEFAULT_MU, we
     normals: ``normals="auto"`` takes the file's vertex normals when it has them (the samples of
     ``assets/minimal`` carry their exact normals), else the jet fit; ``"file"``, ``"jet"``,
     ``"area"`` force one."""
-    from congviz.core.analysis import AnalysisError
-    from congviz.core.normals import METHODS, vertex_normals
 
     warnings: list[str] = []
     if isinstance(source, TriMesh):
         mesh, src = source, source.name
     else:
-        from congviz.core.io import load_mesh
-
         mesh, warnings = load_mesh(source)
         src = str(source)
     if normals == "auto":
@@ -508,8 +503,6 @@ def analyze_minimal(source, *, normals: str = "auto", mu: float = DEFAULT_MU, we
     if mesh.n_faces == 0:
         raise AnalysisError(f"{mesh.name or src}: the mesh has no faces")
     if normals == "jet":  # the default analysis' estimate, with its cancel polls
-        from congviz.core.estimators import jet_fit_curvatures
-
         e0 = np.array(jet_fit_curvatures(mesh, cancel=cancel).normal)
         bad = ~np.isfinite(e0).all(axis=1)
         e0[bad] = vertex_normals(mesh, "area")[bad]

@@ -18,6 +18,7 @@ from __future__ import annotations
 import numpy as np
 
 from congviz.core.mesh import TriMesh
+from congviz.core.normals import vertex_normals
 from congviz.core.optimize import tangent_bases
 
 
@@ -54,8 +55,6 @@ def add_noise(mesh: TriMesh, vertex_sigma: float = 0.0, normal_sigma: float = 0.
         if mesh.vertex_normals_file is not None:
             normals = mesh.vertex_normals_file
         else:
-            from congviz.core.normals import vertex_normals
-
             normals = vertex_normals(mesh, "area")
     normals = np.asarray(normals, dtype=np.float64)
     if normals.shape != mesh.vertices.shape:

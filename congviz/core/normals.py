@@ -40,6 +40,7 @@ def vertex_normals(mesh: TriMesh, method: str = "area") -> np.ndarray:
     if method not in METHODS:
         raise ValueError(f"unknown normal estimator {method!r}; choose one of {', '.join(METHODS)}")
     if method == "jet":
+        # here: the k-d tree (SciPy's spatial, ~0.2 s) loads for "jet" only
         from congviz.core.estimators import jet_fit_curvatures
 
         return unit_rows(np.array(jet_fit_curvatures(mesh).normal), lambda: vertex_normals(mesh, "area"))

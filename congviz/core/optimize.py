@@ -38,6 +38,7 @@ from functools import partial
 
 import numpy as np
 import scipy.sparse as sp
+from scipy.sparse.csgraph import reverse_cuthill_mckee
 
 from congviz.core.linalg import (
     Cancelled,
@@ -52,11 +53,14 @@ from congviz.core.linalg import (
     tangent_bases,
     tangent_frames,
 )
-from congviz.core.mesh import half_edges_of
+from congviz.core.mesh import TriMesh, half_edges_of
 from congviz.core.normality import (
+    normality_residuals,
+    relative_residuals,
     residual_coefficients,
     residuals_v1,
     unique_edges,
+    vertex_jacobian,
 )
 from congviz.core.signatures import mesh_first
 
@@ -191,8 +195,6 @@ def _setup_poll(cancel) -> None:
 
 def _bandwidth_order(faces, free, V, cancel=None) -> np.ndarray:
     """The free vertices in reverse Cuthill-McKee order of the mesh graph."""
-    from scipy.sparse.csgraph import reverse_cuthill_mckee
-
     if free.size < 3:
         return free
 
@@ -549,8 +551,6 @@ def optimize_normals(
     fixed = np.zeros(V, dtype=bool)
     if not free_boundary:
         if boundary_mask is None:  # the boundary of ``faces`` (never silently free)
-            from congviz.core.mesh import TriMesh
-
             boundary_mask = TriMesh(vertices, faces).boundary_vertex_mask
         fixed |= np.asarray(boundary_mask, dtype=bool)
     referenced = np.zeros(V, dtype=bool)
@@ -642,8 +642,6 @@ def optimize_normals(
     if max_turn is not None:
         cos_max = float(np.cos(np.radians(max_turn)))
         if adjacency is None:
-            from congviz.core.mesh import TriMesh
-
             adjacency = TriMesh(vertices, faces).vertex_adjacency
         adj_s = adjacency if sel is None else adjacency[sel][:, sel]
     r = residual(eT)
@@ -876,8 +874,6 @@ def _projection_jacobian(a, faces, e, version, edges, free, free_index, move, we
     vertex part :func:`~congviz.core.normality.vertex_jacobian` divided by ``weight``. Both are
     finite-difference checked in tests/core/test_optimize.py.
     """
-    from congviz.core.normality import vertex_jacobian
-
     T = tangent_bases(e)
     idx, coeff = residual_coefficients(a, faces, e, version, edges)
     R, C = idx.shape
@@ -969,8 +965,6 @@ def project_to_normality(
     ``max_iterations`` steps; ``reason`` says which. ``cancel`` is polled between steps. Returns a
     :class:`ProjectionReport`.
     """
-    from congviz.core.normality import normality_residuals, relative_residuals
-
     if version not in (1, 2, 3):
         raise ValueError(f"normality version must be 1, 2 or 3, got {version!r}")
     if not vertex_weight > 0:
@@ -992,8 +986,6 @@ def project_to_normality(
     fixed = np.zeros(V, dtype=bool)
     if not free_boundary:
         if boundary_mask is None:
-            from congviz.core.mesh import TriMesh
-
             boundary_mask = TriMesh(vertices, faces).boundary_vertex_mask
         fixed |= np.asarray(boundary_mask, dtype=bool)
     referenced = np.zeros(V, dtype=bool)

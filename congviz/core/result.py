@@ -338,7 +338,7 @@ class Analysis:
         Delegates to :func:`congviz.scene.export.analysis_to_pyvista` (PyVista is imported only here,
         the core stays VTK-free).
         """
-        from congviz.scene.export import analysis_to_pyvista
+        from congviz.scene.export import analysis_to_pyvista  # here: VTK loads only for this (the core stays VTK-free)
 
         return analysis_to_pyvista(self)
 
@@ -352,7 +352,7 @@ class Analysis:
     def load(cls, path) -> Analysis:
         """Read an ``.npz`` written by :meth:`save` (data only: never unpickles; validated before anything is
         decompressed: :func:`congviz.core.result_file.read_result_file`)."""
-        from congviz.core.result_file import read_result_file  # late: it checks against this module's NPZ_KEYS
+        from congviz.core.result_file import read_result_file  # late: it imports this module (NPZ_KEYS)
         path = Path(path)
         d, settings, summary = read_result_file(path)  # arrays, settings and summary validated (AnalysisError)
         diag = {"shape_operator": "shape_operator", "frame": "frame", "projection_normal": "normal",

@@ -14,10 +14,15 @@ from __future__ import annotations
 
 import json
 import math
+import os
+import stat
 import zipfile
 from pathlib import Path
 
 import numpy as np
+
+from congviz.core.result import NPZ_KEYS
+from congviz.core.settings import AnalysisError, AnalysisSettings
 
 #: The most an archive may expand (sum of the arrays' bytes / file size). Saved results compress
 #: their float arrays little (~1-3×); only constant arrays compress far, and they are a small part.
@@ -58,8 +63,6 @@ def read_result_file(path):
     :data:`SUMMARY_TYPES` checked).
 
     Raises :class:`congviz.core.analysis.AnalysisError` (``"<path>: <problem>"``, one line)."""
-    from congviz.core.settings import AnalysisError
-
     path = Path(path)
     try:
         return _read(path)
@@ -80,9 +83,6 @@ def read_result_file(path):
 
 
 def _read(path: Path):
-    import os
-    import stat
-
     st = os.stat(path)
     if stat.S_ISDIR(st.st_mode):
         raise IsADirectoryError(path)
@@ -104,8 +104,7 @@ def _read(path: Path):
             key = info.filename[:-4]
             with zf.open(info) as fh:
                 headers[key] = _npy_header(fh, key, info.file_size)
-        from congviz.core.result import NPZ_KEYS  # the keys every result file has (the CLI contract)
-
+        # the keys every result file has (the CLI contract)
         missing = [k for k in NPZ_KEYS if k not in headers]
         if missing:
             raise ResultFileError(f"not a congviz result file (missing {', '.join(missing)})")
@@ -124,8 +123,6 @@ def _read(path: Path):
                 with zf.open(key + ".npy") as fh:
                     d[key] = np.lib.format.read_array(fh, allow_pickle=False)
     _check_values(d, dims)
-    from congviz.core.analysis import AnalysisError, AnalysisSettings
-
     settings_dict = _json_mapping(d, "settings_json")
     try:
         settings = AnalysisSettings.from_dict(settings_dict) if settings_dict else AnalysisSettings()

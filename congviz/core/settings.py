@@ -3,6 +3,7 @@ declaration the API, the session schema, the app and the CLI use) and their chec
 
 from __future__ import annotations
 
+import difflib
 from collections.abc import Mapping
 from dataclasses import asdict, dataclass, replace
 
@@ -21,6 +22,8 @@ class AnalysisError(Exception):
 
 def resolved_weights(settings) -> dict[str, float]:
     """The joint optimisation's weights of ``settings``, every weight named (the presets' defaults filled in)."""
+    # moving (SciPy's sparse solvers) loads where weights are read, here and below: the settings
+    # themselves stay light, the CLI builds its options from SETTINGS before it knows the command's needs
     from congviz.core.moving import resolve_weights
 
     return resolve_weights(dict(settings.weights))
@@ -209,8 +212,6 @@ def settings_with(settings: AnalysisSettings | None = None, **overrides) -> Anal
     defaults) with keyword overrides: the one place ``analyze``'s arguments are checked. An unknown
     name is an :class:`AnalysisError` that names the closest setting (``normalty`` → ``normality``);
     values are checked by :class:`AnalysisSettings` itself."""
-    import difflib
-
     known = list(AnalysisSettings.__dataclass_fields__)
     if isinstance(settings, Mapping):  # {"normality": 1, ...}: checked like keyword overrides
         settings, overrides = None, {**settings, **overrides}

@@ -16,6 +16,8 @@ import functools
 
 import numpy as np
 
+from congviz.core.mesh import TriMesh
+
 
 def _is_mesh(x) -> bool:
     return not isinstance(x, np.ndarray) and hasattr(x, "vertices") and hasattr(x, "faces")
@@ -33,8 +35,6 @@ def mesh_first(fn=None, *, fill: dict[str, str] | None = None):
         @functools.wraps(f)
         def wrapper(*args, **kwargs):
             if args and _is_mesh(args[0]):
-                from congviz.core.mesh import TriMesh
-
                 mesh, rest = args[0], args[1:]
                 if isinstance(mesh, TriMesh):
                     for name, attr in (fill or {}).items():

@@ -17,7 +17,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.spatial import ConvexHull, Delaunay
 
+from congviz.core.io.repair import repair_mesh
 from congviz.core.mesh import TriMesh, edges_of
 
 
@@ -214,7 +216,7 @@ def ellipsoid_mesh(subdivisions: int = 4, axes=(1.0, 0.75, 0.5)) -> TriMesh:
     return TriMesh(v, m.faces, name=f"ellipsoid{subdivisions}")
 
 
-def _grid_faces(nu: int, nv: int, wrap_u: bool, wrap_v: bool) -> np.ndarray:
+def grid_faces(nu: int, nv: int, wrap_u: bool, wrap_v: bool) -> np.ndarray:
     """Triangulated (u, v) grid with alternating diagonals; vertex index ``i*nv_pts + j``."""
     nv_pts = nv if wrap_v else nv + 1
     nu_cells, nv_cells = nu, nv
@@ -236,7 +238,7 @@ def torus_mesh(nu: int = 96, nv: int = 48, R: float = 1.0, r: float = 0.4) -> Tr
     th = np.arange(nv) * 2 * np.pi / nv
     P, T = np.meshgrid(phi, th, indexing="ij")
     v = np.stack([(R + r * np.cos(T)) * np.cos(P), (R + r * np.cos(T)) * np.sin(P), r * np.sin(T)], -1)
-    f = _grid_faces(nu, nv, True, True)
+    f = grid_faces(nu, nv, True, True)
     return _orient_like(TriMesh(v.reshape(-1, 3), f, name=f"torus{nu}x{nv}"), torus(R, r))
 
 
@@ -246,7 +248,7 @@ def cylinder_mesh(nu: int = 64, nv: int = 32, r: float = 1.0, height: float = 2.
     z = np.linspace(-height / 2, height / 2, nv + 1)
     P, Z = np.meshgrid(phi, z, indexing="ij")
     v = np.stack([r * np.cos(P), r * np.sin(P), Z], -1).reshape(-1, 3)
-    f = _grid_faces(nu, nv, True, False)
+    f = grid_faces(nu, nv, True, False)
     return _orient_like(TriMesh(v, f, name=f"cylinder{nu}x{nv}"), cylinder(r))
 
 
@@ -255,7 +257,7 @@ def saddle_mesh(n: int = 40, half_width: float = 1.0, c: float = 1.0) -> TriMesh
     x = np.linspace(-half_width, half_width, n + 1)
     X, Y = np.meshgrid(x, x, indexing="ij")
     v = np.stack([X, Y, 0.5 * c * (X**2 - Y**2)], -1).reshape(-1, 3)
-    f = _grid_faces(n, n, False, False)
+    f = grid_faces(n, n, False, False)
     return _orient_like(TriMesh(v, f, name=f"saddle{n}"), saddle(c))
 
 
@@ -294,9 +296,7 @@ def marching_cubes_mesh(surf: Surface, resolution: int = 48, *, project: bool = 
     repairs : list of str
         The loader's announcements of those repairs.
     """
-    from skimage.measure import marching_cubes
-
-    from congviz.core.io.repair import repair_mesh
+    from skimage.measure import marching_cubes  # here: scikit-image (~0.5 s) loads for marching cubes only
 
     lo, hi = surf.bounds()
     h = float(np.max(hi - lo)) / int(resolution)
@@ -347,8 +347,6 @@ def irregular_ellipsoid_mesh(n_points: int = 2500, axes=(1.0, 0.75, 0.5), seed: 
     ellipsoid, so triangle sizes vary with the stretch and a Poisson point set gives slivers
     (about 10 % of faces with :func:`face_quality` below 0.3). Outward winding.
     """
-    from scipy.spatial import ConvexHull
-
     rng = np.random.default_rng(seed)
     p = rng.standard_normal((int(n_points), 3))
     p /= np.linalg.norm(p, axis=1, keepdims=True)
@@ -366,8 +364,6 @@ def irregular_torus_mesh(n_points: int = 3000, R: float = 1.0, r: float = 0.4, s
     periodic domain, and each periodic triangle is kept once (the copy whose barycenter lies in
     the central tile). ``2 n_points`` faces, outward winding, slivers as for a Poisson point set.
     """
-    from scipy.spatial import Delaunay
-
     rng = np.random.default_rng(seed)
     n = int(n_points)
     uv = rng.random((n, 2)) * 2 * np.pi
@@ -390,8 +386,6 @@ def disk_with_holes_mesh(n_boundary: int = 160, spacing: float = 0.035, seed: in
     The open mesh with holes of the paper's Fig. 10 and Table 1 (``assets/disk_holes.obj`` is the
     default size); normals towards +z.
     """
-    from scipy.spatial import Delaunay
-
     rng = np.random.default_rng(seed)
     holes = [((0.45, 0.1), 0.18), ((-0.35, 0.35), 0.15), ((-0.2, -0.45), 0.16)]
     pts = [np.stack([np.cos(t), np.sin(t)], 1) for t in [np.linspace(0, 2 * np.pi, n_boundary, endpoint=False)]]
@@ -465,7 +459,7 @@ def rounded_box(half=(1.0, 0.7, 0.5), radius: float = 0.2, n: int = 12) -> TriMe
 
 def capped_cylinder(sections: int = 24, radius: float = 0.5, height: float = 1.6) -> TriMesh:
     """trimesh's cylinder: fan-triangulated caps, one strip of long thin triangles, 90° creases."""
-    import trimesh
+    import trimesh  # here: trimesh (~0.3 s) loads for its primitives only
 
     m = trimesh.creation.cylinder(radius=radius, height=height, sections=sections)
     return TriMesh(m.vertices, m.faces, name="cad-capped-cylinder")
@@ -496,9 +490,7 @@ def voxel_union(cells, n: int = 2) -> TriMesh:
 
 def box_cylinder_level_set(resolution: int = 40) -> TriMesh:
     """Marching cubes of ``min(box, cylinder)`` distances: a union with sharp creases, vertices where the grid cuts."""
-    from skimage.measure import marching_cubes
-
-    from congviz.core.io.repair import repair_mesh
+    from skimage.measure import marching_cubes  # here: scikit-image (~0.5 s) loads for marching cubes only
 
     h = 2.4 / resolution
     axes = [np.arange(-1.2 - 0.37 * h, 1.2 + h, h)] * 3
@@ -521,7 +513,7 @@ def _inward(v, f) -> bool:
 
 def small_parts(count: int = 15) -> TriMesh:
     """``count`` small separate parts (icospheres, cylinders, capsules) in a row: ~60 faces each."""
-    import trimesh
+    import trimesh  # here: trimesh (~0.3 s) loads for its primitives only
 
     parts = []
     for k in range(count):

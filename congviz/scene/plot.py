@@ -104,7 +104,7 @@ def plot(result_or_path, show: str = "H", lines=None, *, plotter: pv.Plotter | N
     ``result_or_path``: see :func:`as_analysis` (``analysis_options`` such as ``normality=1`` go to
     ``analyze``). ``lines``: ``"principal"``, ``"asymptotic"`` or traced ``Polylines``. ``clim``,
     ``camera`` (``"iso"``, ``"xy"``, ``"-yz"``, ... or a camera position), ``up`` (``None``: the
-    mesh file's axis, +Y for a mesh made in memory), ``edges``,
+    mesh file's axis, +Z for a mesh made in memory), ``edges``,
     ``normals``, ``crosses``, ``cmap``, ``colorbar``, ``axes``, ``title`` as in ``congviz render``;
     ``extra``: further ``{name: (dataset, add_mesh kwargs)}`` objects (e.g.
     :func:`congviz.scene.focal.face_geometry_scene`), ``surface_opacity`` the surface's opacity.

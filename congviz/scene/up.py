@@ -60,11 +60,16 @@ def up_axis_for(path) -> tuple[str, str]:
     return DEFAULT_UP, f"the {suffix[1:].upper()} convention" if suffix else "the default"
 
 
+#: The up axis of a mesh made in memory (no file, no convention): PyVista's own isometric view,
+#: and the axis of congviz's generated surfaces (:mod:`congviz.core.surfaces`).
+MEMORY_UP = "z"
+
+
 def analysis_up(analysis) -> str:
     """The up axis of an analysis's mesh: its file's (:func:`up_axis_for` on ``analysis.source``),
-    :data:`DEFAULT_UP` for a mesh made in memory (the Python API's ``up=None``)."""
+    :data:`MEMORY_UP` for a mesh made in memory (the Python API's ``up=None``)."""
     source = str(getattr(analysis, "source", "") or "")
-    return up_axis_for(source)[0] if Path(source).suffix else DEFAULT_UP
+    return up_axis_for(source)[0] if Path(source).suffix else MEMORY_UP
 
 
-__all__ = ["DEFAULT_UP", "FORMAT_UP", "UP_AXES", "UP_RULE", "analysis_up", "declared_up", "up_axis_for"]
+__all__ = ["DEFAULT_UP", "FORMAT_UP", "MEMORY_UP", "UP_AXES", "UP_RULE", "analysis_up", "declared_up", "up_axis_for"]

@@ -17,10 +17,10 @@ from congviz.core.noise import add_noise
 from congviz.core.normals import vertex_normals
 from congviz.core.optimize import optimize_normals
 from congviz.core.surfaces import (
-    _grid_faces,
     cylinder_mesh,
     ellipsoid,
     ellipsoid_mesh,
+    grid_faces,
     icosphere_mesh,
     irregular_torus_mesh,
     relative_rms_error,
@@ -40,7 +40,7 @@ def disk_with_holes(n: int = 16, bump: float = 0.3) -> TriMesh:
     x = np.linspace(-1, 1, n + 1)
     X, Y = np.meshgrid(x, x, indexing="ij")
     v = np.stack([X.ravel(), Y.ravel(), bump * (1 - X.ravel() ** 2 - Y.ravel() ** 2)], 1)
-    f = _grid_faces(n, n, False, False)
+    f = grid_faces(n, n, False, False)
     b = v[f].mean(axis=1)
     keep = b[:, 0] ** 2 + b[:, 1] ** 2 < 0.95**2
     for cx, cy, r in [(0.4, 0.1, 0.2), (-0.35, 0.3, 0.18), (-0.1, -0.45, 0.2)]:

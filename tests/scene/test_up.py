@@ -75,13 +75,14 @@ def test_a_pipe_or_a_link_loop_is_not_read_for_its_declaration(tmp_path):
 
 def test_the_python_api_draws_with_the_files_axis(tmp_path):
     """``plot``/``render_analysis`` with ``up=None`` look at a mesh as the app first shows it: the
-    file's axis (declared or by format), +Y for a mesh made in memory; ``up=`` overrides."""
+    file's axis (declared or by format), +Z for a mesh made in memory (PyVista's own view); ``up=``
+    overrides."""
     import numpy as np
     import pyvista as pv
 
     import congviz
     from congviz.core.surfaces import torus_mesh
-    from congviz.scene.up import analysis_up
+    from congviz.scene.up import MEMORY_UP, analysis_up
 
     mesh = torus_mesh(16, 12)
     z_file, y_file = tmp_path / "z.obj", tmp_path / "y.obj"
@@ -89,7 +90,7 @@ def test_the_python_api_draws_with_the_files_axis(tmp_path):
         p.write_text(head + "".join(f"v {x} {y} {z}\n" for x, y, z in mesh.vertices)
                      + "".join(f"f {a + 1} {b + 1} {c + 1}\n" for a, b, c in mesh.faces))
     cases = [(congviz.analyze(z_file), None, "z"), (congviz.analyze(y_file), None, "y"),
-             (congviz.analyze(mesh), None, DEFAULT_UP), (congviz.analyze(y_file), "x", "x")]
+             (congviz.analyze(mesh), None, MEMORY_UP), (congviz.analyze(y_file), "x", "x")]
     for result, up, axis in cases:
         assert up is not None or analysis_up(result) == axis
         pl = pv.Plotter(off_screen=True, window_size=[64, 48])

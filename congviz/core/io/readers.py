@@ -11,6 +11,7 @@ import io as _io
 import os
 import re
 import stat
+import warnings as _warnings
 from pathlib import Path
 
 import numpy as np
@@ -142,10 +143,8 @@ _OBJ_IGNORED = frozenset(
 def _numbers(text: str, count: int, dtype) -> np.ndarray | None:
     """The ``count`` whitespace-separated numbers of ``text`` parsed in C (``np.fromstring``), or
     ``None`` when the text holds anything else (then the count does not match)."""
-    import warnings as _w
-
-    with _w.catch_warnings():
-        _w.simplefilter("ignore")  # "string ... could not be read to its end": a mismatch, handled
+    with _warnings.catch_warnings():  # (the module's functions name their lists of messages "warnings")
+        _warnings.simplefilter("ignore")  # "string ... could not be read to its end": a mismatch, handled
         try:
             out = np.fromstring(text, dtype=dtype, sep=" ")
         except (ValueError, OverflowError):
@@ -585,7 +584,7 @@ def _parse_off(text: str, label: str):
 
 # ====================================================================== trimesh formats
 def _load_with_trimesh(data: bytes, ext: str, p: Path, label: str):
-    import trimesh
+    import trimesh  # here: trimesh (~0.3 s to import) loads only for the formats congviz does not parse itself
 
     ftype = ext[1:]
     fmt = ftype.upper()
@@ -643,7 +642,7 @@ _FILE_NORMALS = "congviz_vertex_normals"
 def _load_gltf_scene(trimesh, data: bytes, ftype: str, p: Path):
     """A GLB/GLTF file as a ``trimesh.Scene`` through trimesh's public loaders, each geometry's
     ``NORMAL`` attribute (if any) kept in its ``metadata[_FILE_NORMALS]``."""
-    from trimesh.exchange import gltf
+    from trimesh.exchange import gltf  # (trimesh is imported by the caller, late)
 
     if ftype == "gltf":
         kw = gltf.load_gltf(_io.BytesIO(data), resolver=trimesh.resolvers.FilePathResolver(str(p)), process=False)
