@@ -20,16 +20,26 @@ mesh, in input order: :data:`SUMMARY_COLUMNS`.
 
 from __future__ import annotations
 
+import csv
+import ctypes
 import glob
+import io
 import json
+import math
 import os
 import signal
+import socket
+import threading
 import time
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from congviz.core.atomic import atomic_write, atomic_write_text
+from congviz.core.atomic import OutputError, atomic_write, atomic_write_text, temporary_owner
+
+# NumPy, SciPy and the analysis are imported inside the functions: a pool worker sets its thread
+# counts (THREAD_VARIABLES) before they load; multiprocessing, Dask (``distributed``, optional) and
+# pyarrow (optional) load only for the batches that use them.
 
 #: Result formats of a batch (the suffix of each per-mesh result).
 FORMATS = ("npz", "vtp", "csv", "ply")
@@ -284,7 +294,6 @@ def run_task(task: Task, cancel=None) -> dict:
 
 def _finite(row: dict) -> dict:
     """NaN/inf numbers as ``None`` (JSON has no NaN; an empty cell in the summary)."""
-    import math
 
     return {k: (None if isinstance(v, float) and not math.isfinite(v) else v) for k, v in row.items()}
 
@@ -314,10 +323,8 @@ def exit_with_parent(parent_pid: int, interval: float = PARENT_POLL) -> None:
     """End this process when ``parent_pid`` dies (``kill -9`` of a batch must not leave its workers
     analysing, writing and then blocking forever on a result pipe nobody reads): on Linux the
     kernel's parent-death signal, and everywhere a daemon thread that sees the process re-parented."""
-    import threading
 
     try:  # Linux: SIGKILL as soon as the parent thread group exits
-        import ctypes
 
         libc = ctypes.CDLL(None, use_errno=True)
         libc.prctl(1, int(signal.SIGKILL), 0, 0, 0)  # PR_SET_PDEATHSIG
@@ -395,7 +402,6 @@ def _shutdown(pool, grace: float) -> None:
 
 def _temporaries(tasks: list[Task]):
     """``(path, owner pid or None)`` of the atomic writers' temporary files of ``tasks``' targets."""
-    from congviz.core.atomic import temporary_owner
 
     for t in tasks:
         for target in (t.output, t.row_path):
@@ -530,7 +536,6 @@ def _check_scheduler_address(address: str) -> None:
     """Refuse a malformed address, or a TCP scheduler that does not accept connections, before a
     ``distributed.Client`` exists: a client that failed to connect blocks 20 s in its finaliser
     and prints a traceback at exit."""
-    import socket
 
     from distributed.comm import parse_address
     from distributed.comm.addressing import parse_host_port
@@ -552,7 +557,8 @@ def _check_scheduler_address(address: str) -> None:
 def _run_dask(tasks: list[Task], address: str, on_row: Callable[[int, dict], None]) -> None:
     """Run ``tasks`` on the Dask distributed cluster whose scheduler is at ``address``."""
     try:
-        from distributed import Client, as_completed
+        from distributed import Client
+        from distributed import as_completed as dask_completed
     except ImportError:
         raise BatchError("--scheduler needs Dask distributed: pip install 'congviz[dask]'") from None
     _check_scheduler_address(address)
@@ -561,7 +567,6 @@ def _run_dask(tasks: list[Task], address: str, on_row: Callable[[int, dict], Non
     except (OSError, TimeoutError, ValueError) as exc:
         raise BatchError(f"cannot reach the Dask scheduler at {address}: {exc}") from None
     try:
-        import threading
 
         from distributed import Event, Variable
 
@@ -586,7 +591,7 @@ def _run_dask(tasks: list[Task], address: str, on_row: Callable[[int, dict], Non
                              cancel=ClusterCancel(cancel.name, alive=alive.name))
         index = {f.key: i for i, f in enumerate(futures)}
         try:
-            for fut in as_completed(futures, loop=client.loop):
+            for fut in dask_completed(futures, loop=client.loop):
                 i = index[fut.key]
                 try:
                     row = fut.result()
@@ -607,8 +612,6 @@ def _run_dask(tasks: list[Task], address: str, on_row: Callable[[int, dict], Non
 # ------------------------------------------------------------------------------ the batch
 def write_summary(rows: list[dict], out_dir) -> list[Path]:
     """``summary.csv`` (always) and ``summary.parquet`` (when pyarrow is installed), atomically."""
-    import csv
-    import io
 
     out_dir = Path(out_dir)
     buf = io.StringIO()
@@ -639,7 +642,6 @@ def write_summary(rows: list[dict], out_dir) -> list[Path]:
 def _check_writable(out_dir: Path) -> None:
     """Write and remove a probe file: a folder congviz cannot write into is refused before any mesh
     is analysed (not after all of them)."""
-    from congviz.core.atomic import OutputError
 
     probe = out_dir / f".congviz-probe-{os.getpid()}"
     try:

@@ -11,12 +11,11 @@ from __future__ import annotations
 from qtpy.QtWidgets import QMessageBox
 
 from congviz.app.worker import JobQueue
+from congviz.core.minimal import analyze_minimal, minimal_text
 
 
 def minimal_job(mesh):
     """The worker's callable (numpy only): the search from the file's normals or the jet fit."""
-    from congviz.core.minimal import analyze_minimal
-
     def run(progress, cancel):
         return analyze_minimal(mesh, cancel=cancel)
 
@@ -49,8 +48,6 @@ class MinimalSearch:
         return self.jobs.submit(("minimal", id(a.mesh)), minimal_job(a.mesh))
 
     def _finished(self, _key, result) -> None:
-        from congviz.core.minimal import minimal_text
-
         if result is None:
             return
         self.result = result

@@ -8,8 +8,9 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from congviz.core import surfaces
-from congviz.core.io import SUPPORTED_EXTENSIONS, load_mesh
+from congviz.core.io import SUPPORTED_EXTENSIONS, MeshError, load_mesh
 from congviz.core.mesh import TriMesh
+from congviz.core.scale import drawing_problem
 
 
 @dataclass(frozen=True)
@@ -33,9 +34,6 @@ class Source:
         if self.factory is not None:
             mesh = self.factory()
             return TriMesh(mesh.vertices, mesh.faces, name=self.label), []
-        from congviz.core.io import MeshError
-        from congviz.core.scale import drawing_problem
-
         mesh, warnings = load_mesh(self.path)
         problem = drawing_problem(mesh)  # the viewport would stay empty: say why instead
         if problem:

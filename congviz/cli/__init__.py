@@ -5,8 +5,10 @@ One module per command (:mod:`~congviz.cli.analyze`, :mod:`~congviz.cli.view`,
 :mod:`~congviz.cli.noise`, :mod:`~congviz.cli.lab`, :mod:`~congviz.cli.batch`,
 :mod:`~congviz.cli.minimal`), each with a ``register(subparsers)``; what they share is in
 :mod:`congviz.cli._common`. Every user error is one line on stderr naming the file and the problem,
-exit status 2; repairs are announced as ``warning:`` lines. The import path of the headless
-commands is free of Qt/VTK (modules import what they draw with only inside their command function).
+exit status 2; repairs are announced as ``warning:`` lines. Each command module imports the core
+inside its functions, and :func:`build_parser` registers only the command that runs: ``congviz
+--help`` and every command's start-up load only what that command needs, and the import path of
+the headless commands is free of Qt/VTK.
 """
 
 from __future__ import annotations

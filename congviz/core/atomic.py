@@ -26,8 +26,6 @@ import tempfile
 from collections.abc import Callable
 from pathlib import Path
 
-import numpy as np
-
 #: Indirections used for every low-level write and rename (tests replace them to inject ENOSPC, EACCES, ...).
 _os_write = os.write
 _os_replace = os.replace
@@ -173,6 +171,8 @@ def atomic_write_text(path, text: str) -> Path:
 
 def npz_bytes(arrays: dict) -> bytes:
     """A compressed ``.npz`` of ``arrays`` in memory (for :func:`atomic_write_bytes`)."""
+    import numpy as np  # here: a batch's pool workers import this module before they set NumPy's threads
+
     buf = io.BytesIO()
     np.savez_compressed(buf, **arrays)
     return buf.getvalue()

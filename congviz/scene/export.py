@@ -64,6 +64,4 @@ def minimal_to_pyvista(result) -> pv.PolyData:
 
 def write_minimal_vtp(result, path) -> Path:
     """Write :func:`minimal_to_pyvista` as VTK XML poly data, atomically."""
-    from congviz.scene.lines import write_vtp as write_polydata
-
     return write_polydata(minimal_to_pyvista(result), path)

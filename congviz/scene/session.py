@@ -15,6 +15,7 @@ was saved opens with a warning; a missing mesh is an error.
 
 from __future__ import annotations
 
+import errno
 import hashlib
 import json
 import os
@@ -403,8 +404,6 @@ def mesh_entry(source, session_path) -> dict:
 
 def _not_a_mesh_file(p: Path) -> str | None:
     """Why ``p`` cannot be opened as a mesh file (one phrase), or ``None`` for a regular file."""
-    import errno
-
     try:
         st = os.stat(p)
     except OSError as exc:
@@ -496,8 +495,6 @@ def render_session(path, out, size=None) -> list[str]:
 
 
 def _render_session_data(data: dict, path, out, size) -> list[str]:
-    from congviz.core.analysis import analyze
-
     if data["compare"]["enabled"] and size is None and data["viewport_size"]:
         cols, rows = grid_shape(len(data["compare"]["variants"]))
         tile = data["viewport_size"]  # one compare view's size: the image is the grid of them
