@@ -23,6 +23,7 @@ def session_from_window(win, session_path) -> dict:
         "mesh": mesh_entry(win.source, session_path),
         "settings": win.current_settings().to_dict(),
         "quantity": win.quantity(),
+        "at": win.display_panel.colour_at(),
         **win.colours.to_session(),
         "overlays": {"edges": op.edges.isChecked(), "normals": op.normals.isChecked(),
                      "crosses": op.crosses.isChecked(), "offset": op.offset.isChecked(),
@@ -73,5 +74,6 @@ def apply_to_window(win, data: dict, session_path=None) -> list[str]:
         win.resize(*data["window_size"])
     win.defer_session(data, source.key)
     win.display_panel.set_quantity(data["quantity"])
+    win.display_panel.at_vertices.setChecked(data["at"] == "vertices")
     win.open_source(source)
     return warnings

@@ -23,12 +23,7 @@ from dataclasses import replace
 from pathlib import Path
 
 from qtpy.QtCore import QSettings, Qt, QTimer, Signal
-from qtpy.QtWidgets import (
-    QFileDialog,
-    QMainWindow,
-    QMessageBox,
-    QStackedWidget,
-)
+from qtpy.QtWidgets import QFileDialog, QMainWindow, QMessageBox, QStackedWidget
 
 from congviz.app.camera import CameraControl
 from congviz.app.colours import ColourState
@@ -46,6 +41,7 @@ from congviz.app.settings import SettingsStore, WindowPreferences, default_setti
 from congviz.app.sources import Source, default_sample, file_source
 from congviz.app.state import WindowState
 from congviz.app.status import StatusBar
+from congviz.app.vertex_values import vertex_values_for
 from congviz.app.viewport import Viewport
 from congviz.core.analysis import AnalysisError, AnalysisSettings, denoise_settings
 from congviz.core.io import SUPPORTED_EXTENSIONS
@@ -306,7 +302,8 @@ class MainWindow(QMainWindow):
 
     @property
     def busy(self) -> bool:
-        return self.state.busy or self.compare.busy or self._debounce.isActive()
+        helpers = self.compare, getattr(self, "vertex_values", None)  # app/compare.py, app/vertex_values.py
+        return self.state.busy or self._debounce.isActive() or any(h is not None and h.busy for h in helpers)
 
     def _job_started(self, key) -> None:
         self.settings_panel.status.setText("running…")
@@ -478,7 +475,7 @@ class MainWindow(QMainWindow):
         a = self.analysis
 
         def automatic(symmetric: bool):
-            return None if a is None else analysis_auto_range(a, q, symmetric, self.display_panel.colour_at())
+            return None if a is None else analysis_auto_range(a, q, symmetric, self.colour_at())
 
         return self.colours.clim(q, automatic)
 
@@ -517,6 +514,10 @@ class MainWindow(QMainWindow):
         self.display_panel.set_lock(locked)
         self.refresh()
 
+    def colour_at(self) -> str:
+        """Where the view colours: the panel's choice once the values are there (app/vertex_values.py)."""
+        return vertex_values_for(self).at(self.display_panel.colour_at())
+
     def scene_options(self, clim=None) -> SceneOptions:
         q = self.quantity()
         op = self.overlay_panel
@@ -524,7 +525,7 @@ class MainWindow(QMainWindow):
             show=q, cmap=self.colours.cmap(q), clim=clim or self.clim_for(q),
             symmetric=self.colours.is_symmetric(q), edges=op.edges.isChecked(),
             normals=op.normals.isChecked(), crosses=op.crosses.isChecked(), offset=op.offset.isChecked(),
-            t=op.t(), at=self.display_panel.colour_at(),
+            t=op.t(), at=self.colour_at(),
         )
 
     def refresh(self, reset_camera: bool = False, render_soon: bool = False) -> None:
@@ -690,8 +691,9 @@ class MainWindow(QMainWindow):
         self.jobs.shutdown(15000)
         self.line_jobs.shutdown(15000)
         self.compare.shutdown(15000)
-        if getattr(self, "minimal_search", None) is not None:  # Analysis ▸ H = 0 congruence (app/minimal.py)
-            self.minimal_search.shutdown()
+        for helper in ("minimal_search", "vertex_values"):  # app/minimal.py, app/vertex_values.py
+            if getattr(self, helper, None) is not None:
+                getattr(self, helper).shutdown()
         self.viewport.close()
         for lab_window in getattr(self, "lab_windows", []):
             lab_window.close()

@@ -1,8 +1,8 @@
 """Session files ("figure recipes"): one JSON file that reopens or re-renders a view exactly.
 
 A session holds the mesh (its path, also relative to the session file, and the sha256 of its
-content; or the name of a generated sample), all analysis settings, the displayed quantity, colour
-maps and ranges, overlays, the inspected face with its λ and diagnostics, compare mode, the camera
+content; or the name of a generated sample), all analysis settings, the displayed quantity (per
+face or at the vertices), colour maps and ranges, overlays, the inspected face with its λ and diagnostics, compare mode, the camera
 and the viewport size. ``congviz view --session FILE`` reopens it (:func:`congviz.app.session.apply_to_window`);
 :func:`render_session` re-renders it headless, without Qt (``congviz render --session FILE --out FILE.png``).
 
@@ -27,6 +27,7 @@ import numpy as np
 from congviz.app.sources import file_source, sample_sources
 from congviz.core.analysis import SETTINGS, AnalysisError, AnalysisSettings, analyze
 from congviz.core.atomic import atomic_write_text
+from congviz.core.export import AT_CHOICES
 from congviz.core.jsonfile import JsonFileError, read_json_file
 from congviz.core.limits import MAX_IMAGE_SIDE, MIN_IMAGE_SIDE, image_size_problem
 from congviz.core.moving import DEFAULT_WEIGHTS, resolve_weights
@@ -165,6 +166,7 @@ def session_schema() -> dict:
                          max_props=8),
             "settings": _obj(settings, max_props=32),
             "quantity": {"enum": list(QUANTITIES)},
+            "at": {"enum": list(AT_CHOICES)},
             "cmaps": _obj({}, values={"enum": list(CMAPS)}, names=QUANTITIES),
             "symmetric": _obj({}, values={"type": "boolean"}, names=QUANTITIES),
             "user_ranges": _obj({}, values=rng, names=QUANTITIES),
@@ -331,6 +333,7 @@ def check_session(d) -> dict:
         raise SessionError(f"settings: {str(exc).splitlines()[0]}") from None
 
     out["quantity"] = d.get("quantity", "H")
+    out["at"] = d.get("at", "faces")
     out["cmaps"] = dict(d.get("cmaps", {}))
     out["symmetric"] = dict(d.get("symmetric", {}))
     for key in ("user_ranges", "locked_ranges"):
@@ -462,7 +465,7 @@ def scene_options(data: dict, analysis):
     t = o["t_slider"] / OFFSET_STEPS * offset_range(analysis.mesh)
     return SceneOptions(show=q, cmap=data["cmaps"].get(q) or default_cmap(q), clim=clim,
                         symmetric=data["symmetric"].get(q, is_signed(q)), edges=o["edges"], normals=o["normals"],
-                        crosses=o["crosses"], offset=o["offset"], t=t).resolved(analysis)
+                        crosses=o["crosses"], offset=o["offset"], t=t, at=data["at"]).resolved(analysis)
 
 
 def render_view(analysis, options, lines, extra: dict, camera: dict | None, size, out=None, *,
