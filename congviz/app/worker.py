@@ -36,6 +36,7 @@ from qtpy.QtCore import QObject, Qt, QThread, QTimer, Signal
 
 from congviz.core.analysis import AnalysisError
 from congviz.core.io import MeshError
+from congviz.core.linalg import wait_for_steps
 
 
 def error_message(exc: BaseException) -> str:
@@ -156,6 +157,8 @@ class _Thread(QThread):
             self.errored.emit(error_message(exc), traceback.format_exc())
         else:
             self.succeeded.emit(result)
+        finally:  # a cancelled step's helper thread ends before this thread does (GcGuard)
+            wait_for_steps()
 
 
 class JobQueue(QObject):

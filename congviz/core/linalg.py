@@ -41,6 +41,9 @@ def is_cancelled(cancel) -> bool:
 
 #: Seconds between the polls of :func:`polling` while its step runs.
 POLL_INTERVAL = 0.02
+#: The helper threads of :func:`polling` still running (a cancelled step finishes on its own).
+_STEPS: set = set()
+_STEPS_LOCK = threading.Lock()
 
 
 def polling(fn: Callable, cancel, what: str = "computation"):
@@ -64,14 +67,29 @@ def polling(fn: Callable, cancel, what: str = "computation"):
             result["error"] = exc
         finally:
             done.set()
+            with _STEPS_LOCK:
+                _STEPS.discard(threading.current_thread())
 
-    threading.Thread(target=run, name="congviz-step", daemon=True).start()
+    step = threading.Thread(target=run, name="congviz-step", daemon=True)
+    with _STEPS_LOCK:
+        _STEPS.add(step)
+    step.start()
     while not done.wait(POLL_INTERVAL):
         if is_cancelled(cancel):
             raise Cancelled(f"{what} cancelled")
     if "error" in result:
         raise result["error"]
     return result["value"]
+
+
+def wait_for_steps(timeout: float | None = None) -> None:
+    """Wait until the helper threads of cancelled :func:`polling` steps have ended (the app's worker
+    does, after it has reported the cancel: Python's cyclic collector must not run in a thread of
+    its own while the GUI thread owns it)."""
+    with _STEPS_LOCK:
+        steps = list(_STEPS)
+    for step in steps:
+        step.join(timeout)
 
 
 def dot(x: np.ndarray, y: np.ndarray) -> float:

@@ -2,9 +2,10 @@
 
 A session holds the mesh (its path, also relative to the session file, and the sha256 of its
 content; or the name of a generated sample), all analysis settings, the displayed quantity (per
-face or at the vertices), colour maps and ranges, overlays, the inspected face with its λ and diagnostics, compare mode, the camera
-and the viewport size. ``congviz view --session FILE`` reopens it (:func:`congviz.app.session.apply_to_window`);
-:func:`render_session` re-renders it headless, without Qt (``congviz render --session FILE --out FILE.png``).
+face or at the vertices), colour maps and ranges, overlays, the inspected face with its λ and
+diagnostics, compare mode, the camera and the viewport size. ``congviz view --session FILE``
+reopens it (:func:`congviz.app.session.apply_to_window`); :func:`render_session` re-renders it
+headless, without Qt (``congviz render --session FILE --out FILE.png``).
 
 Session files are data only: they are read with :func:`json.loads` and every field is checked
 (type, range, known names) before use; nothing in them is evaluated, and no pickles are read

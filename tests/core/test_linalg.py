@@ -378,3 +378,25 @@ def test_polling_runs_the_step_and_stops_on_a_cancel_while_it_runs():
     stopped.set()
     with pytest.raises(Cancelled):  # a cancel set before the step: it does not start
         polling(lambda: pytest.fail("ran"), stopped)
+
+
+def test_a_cancelled_steps_thread_can_be_waited_for():
+    """After a cancel the step's helper thread runs on; ``wait_for_steps`` returns once it ended."""
+    import threading
+
+    from congviz.core import linalg
+    from congviz.core.linalg import Cancelled, polling, wait_for_steps
+
+    started, release, ended = threading.Event(), threading.Event(), threading.Event()
+
+    def step():
+        started.set()
+        release.wait(30)
+        ended.set()
+
+    with pytest.raises(Cancelled):
+        polling(step, started.is_set)
+    assert not ended.is_set() and linalg._STEPS
+    release.set()
+    wait_for_steps(30)
+    assert ended.is_set() and not linalg._STEPS
