@@ -222,9 +222,19 @@ def face_curvatures(vertices, faces, normals, version: int = 2) -> FaceCurvature
 
 #: Patches for :func:`patch_curvatures`: the face alone (Eq. 13 as in the paper), the face and its
 #: (up to) three edge neighbours, all faces sharing a vertex with it, or the Steiner ratios of its
-#: three vertex stars ("vertex") or of their 2-4-ring neighbourhoods ("ringN", for noisy meshes)
+#: three vertex stars ("vertex"), of the same stars with curved edges ("curved",
+#: :func:`curved_edge_terms`) or of their 2-4-ring neighbourhoods ("ringN", for noisy meshes)
 #: interpolated to the face (:func:`vertex_star_curvatures`).
-PATCHES = ("face", "edges", "star", "vertex", "ring2", "ring3", "ring4")
+PATCHES = ("face", "edges", "star", "vertex", "curved", "ring2", "ring3", "ring4")
+
+
+def patch_reach(patch: str) -> int:
+    """How many face rings around a face its patch value reads (1: the faces sharing a vertex with
+    it). ``"curved"`` reads 3: its stars' edges use the shape operators of the stars' vertices'
+    neighbours (:func:`curved_edge_terms`)."""
+    if patch.startswith("ring"):
+        return int(patch[4:])
+    return 3 if patch == "curved" else 1
 
 
 def face_patch_matrix(faces: np.ndarray, n_vertices: int, patch: str):
@@ -282,11 +292,14 @@ class _FaceDiffs:
             self.g1, self.g2 = np.take(et, i1, axis=1) - e0, np.take(et, i2, axis=1) - e0
 
 
-def _star_sums(P, fd: _FaceDiffs, extra=None):
+def _star_sums(P, fd: _FaceDiffs, extra=None, curved=None):
     """``P @ [a12 × a13, e12 × e13, a12 × e13 + e12 × a13, |f| · barycenter, |f|, extra]`` in one
-    sparse product (``P``: vertex × face; ``extra``: further ``F×k`` columns)."""
+    sparse product (``P``: vertex × face; ``extra``: further ``F×k`` columns; ``curved``: the three
+    ``3×F`` terms of :func:`curved_edge_terms` added to the first three columns)."""
     mixed = np.add(_rows_cross(fd.d1, fd.g2), _rows_cross(fd.g1, fd.d2))
     cols = [fd.fn, np.array(_rows_cross(fd.g1, fd.g2)), mixed, fd.area * fd.barycenter, fd.area[None]]
+    if curved is not None:
+        cols[0], cols[1], cols[2] = cols[0] + curved[0], cols[1] + curved[1], cols[2] + curved[2]
     X = np.concatenate(cols, axis=0).T  # F×13
     if extra is not None:
         X = np.concatenate([X, extra], axis=1)
@@ -302,6 +315,46 @@ def _star_ratios(S):
     safe = np.where(ok, area, np.nan)
     centroid = S[:, 9:12] / np.maximum(S[:, 12], _EPS)[:, None]
     return -0.5 * mixed / safe, gauss / safe, centroid, ok
+
+
+def curved_edge_terms(a: np.ndarray, faces: np.ndarray, e: np.ndarray, S: np.ndarray):
+    """The corrections ``(ΔA, ΔG, ΔM)`` (three ``3×F`` arrays) of the area, Gauss and mixed columns of
+    :func:`_star_sums` when every edge of the mesh is a curve of second order instead of a segment.
+
+    Over a patch the Steiner sums telescope to its boundary polygon and to the polygon of the normals
+    at its vertices (:func:`vertex_star_curvatures`). On the surface, the normals along an edge
+    ``a_i a_j`` do not run along the segment ``e_i e_j`` but along a curve that bows out of it by
+    ``b = (S_j − S_i) d / 8`` in the tangent plane (``d = a_j − a_i``, ``S`` the shape operators as
+    3×3 tensors, ``de = −S da``: the midpoint of the cubic Hermite curve with the end derivatives
+    ``−S_i d``, ``−S_j d``) and by ``|e_j − e_i|² / 8`` along the mean normal ``m`` (unit normals);
+    the surface curve itself bows out of the segment by ``p = ((e_j − e_i) · d / 8) m``. A parabolic
+    bow adds ``4/3 · bow × chord`` to a polygon's doubled area (``Σ x_i × y_j``): the Gauss sum gets
+    ``4/3 b × (e_j − e_i)``, the mixed one ``4/3 (b × d + p × (e_j − e_i))``, the area ``4/3 p × d``.
+    Summed over the three edges of each face, the interior edges of any patch cancel (each is
+    traversed once either way) and only its boundary's remain. Without them a star's Steiner ratio
+    is first-order accurate on an irregular star (the straight chords of the normal polygon), with
+    them second-order; on a sphere (``S_i = S_j``, ``e = a / R``) the normal and the position bows
+    are in the ratio of the parallel surfaces and leave the ratios as they are.
+    """
+    at, et = np.ascontiguousarray(a.T), np.ascontiguousarray(e.T)
+    St = np.ascontiguousarray(S.T)  # 9×V, entry 3r + c
+    F = faces.shape[0]
+    dA, dG, dM = np.zeros((3, F)), np.zeros((3, F)), np.zeros((3, F))
+    for k in range(3):
+        i, j = np.ascontiguousarray(faces[:, k]), np.ascontiguousarray(faces[:, (k + 1) % 3])
+        d = np.take(at, j, axis=1) - np.take(at, i, axis=1)
+        ei, ej = np.take(et, i, axis=1), np.take(et, j, axis=1)
+        l, m = ej - ei, ei + ej
+        m = m / np.maximum(np.sqrt(_rows_dot(m, m)), _EPS)
+        dS = np.take(St, j, axis=1) - np.take(St, i, axis=1)
+        b = np.array([dS[3 * r] * d[0] + dS[3 * r + 1] * d[1] + dS[3 * r + 2] * d[2] for r in range(3)]) / 8.0
+        b -= _rows_dot(b, m) * m  # the tangential bow; the normal one from the unit length
+        b += (_rows_dot(l, l) / 8.0) * m
+        p = (_rows_dot(l, d) / 8.0) * m
+        dA += _rows_cross(p, d)
+        dG += _rows_cross(b, l)
+        dM += np.add(_rows_cross(b, d), _rows_cross(p, l))
+    return tuple(np.nan_to_num(x * (4.0 / 3.0)) for x in (dA, dG, dM))
 
 
 def _ring_matrix(faces: np.ndarray, V: int, rings: int, incidence=None):
@@ -361,6 +414,24 @@ def _vertex_patch_weights(a: np.ndarray, faces: np.ndarray, centroid: np.ndarray
     return np.stack([np.where(big, x / den, np.nan) for x in lam], axis=1)
 
 
+def _smoothed_tensors(VF, faces: np.ndarray, means: np.ndarray) -> np.ndarray:
+    """``V×9`` shape operators for the edges' bows (:func:`curved_edge_terms`): the stars' area-weighted
+    means of the faces' ``Tᵀ Λ T`` (``means``: their sums and the star areas, ``V×10``) averaged once
+    more over the stars (every face carries the mean of its three vertices'). Only their differences
+    along an edge enter, and a face's Eq. 13 operator carries O(h) errors that depend on its shape:
+    the second mean keeps those from reading as a gradient. Zero where undefined (no bow)."""
+    Sv = means[:, :9] / np.where(means[:, 9] > 0, means[:, 9], np.nan)[:, None]
+    good = np.all(np.isfinite(Sv), axis=1)
+    Sv = np.where(good[:, None], Sv, 0.0)
+    g = good.astype(np.float64)
+    Sf = Sv[faces[:, 0]] + Sv[faces[:, 1]] + Sv[faces[:, 2]]
+    nf = g[faces[:, 0]] + g[faces[:, 1]] + g[faces[:, 2]]
+    Sf = np.where(nf[:, None] > 0, Sf / np.maximum(nf, 1.0)[:, None], 0.0)
+    cnt = np.asarray(VF @ (nf > 0).astype(np.float64))
+    out = np.asarray(VF @ Sf) / np.maximum(cnt, 1.0)[:, None]
+    return np.where(cnt[:, None] > 0, out, 0.0)
+
+
 def _frame_to_3d_rows(L00, L01, L10, L11, t1, t2) -> np.ndarray:
     """``Tᵀ Λ T`` as nine rows (``9×F``, entry ``3i + j``), ``Λ`` given by its entries and the
     frames component-major."""
@@ -394,7 +465,9 @@ def patch_curvatures(vertices, faces, curv: FaceCurvatures, patch: str = "edges"
     ``"ring4"``: of their 2-4-ring neighbourhoods, which average out vertex noise) and
     interpolates them linearly from the stars' centroids to the face's barycenter: one plane per
     star makes the sums telescope to the star's boundary, which cancels the per-face O(h) errors
-    on irregular triangles that the area-weighted means keep (docs/accuracy.md).
+    on irregular triangles that the area-weighted means keep (docs/accuracy.md). ``patch="curved"``:
+    the vertex stars with every edge a curve of second order (:func:`curved_edge_terms`), which
+    removes the stars' own first-order error (the straight chords of the normal polygon).
     ``k1, k2 = H ± √(H² − K)``; the principal directions are those of the patch mean of the faces'
     shape operators (as 3×3 tensors ``Tᵀ Λ T``, area-weighted, for "vertex" over each star and
     interpolated alike) projected back into the face's frame (``shape_operator`` is that mean).
@@ -410,7 +483,7 @@ def patch_curvatures(vertices, faces, curv: FaceCurvatures, patch: str = "edges"
     a = np.asarray(vertices, dtype=np.float64)
     faces = np.asarray(faces, dtype=np.int64)
     F, V = len(faces), a.shape[0]
-    star = patch == "vertex" or patch.startswith("ring")
+    star = patch in ("vertex", "curved") or patch.startswith("ring")
     if star and normals is None:
         raise ValueError(f"patch {patch!r} needs the congruence normals")
     # the faces' frames and shape operators component-major; the operators as 3×3 tensors Tᵀ Λ T
@@ -422,11 +495,15 @@ def patch_curvatures(vertices, faces, curv: FaceCurvatures, patch: str = "edges"
     if star:
         fd = _FaceDiffs(a, faces, np.asarray(normals, dtype=np.float64))
         w = np.where(ok, fd.area, 0.0)
-        rings = 1 if patch == "vertex" else int(patch[4:])
+        rings = int(patch[4:]) if patch.startswith("ring") else 1
         VF = vertex_face_matrix_of(faces, V)  # one incidence for the stars and the tensor means
         tensors = np.concatenate([w[None] * S3, w[None]], axis=0).T  # F×10: |f| Tᵀ Λ T and |f|
         with np.errstate(invalid="ignore", over="ignore", divide="ignore"):  # overflow / no area: NaN
-            if rings == 1:  # the stars' Steiner sums and the tensor means in one product
+            if patch == "curved":  # the stars' tensors first: the edges' bows need them
+                means = np.asarray(VF @ np.ascontiguousarray(tensors))
+                sums = _star_sums(VF, fd, curved=curved_edge_terms(
+                    a, faces, np.asarray(normals, dtype=np.float64), _smoothed_tensors(VF, faces, means)))
+            elif rings == 1:  # the stars' Steiner sums and the tensor means in one product
                 sums = _star_sums(VF, fd, extra=tensors)
                 means = sums[:, 13:]
             else:

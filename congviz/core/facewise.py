@@ -17,7 +17,7 @@ from dataclasses import fields, replace
 
 import numpy as np
 
-from congviz.core.curvature import FaceCurvatures, beta_angles, face_curvatures, patch_curvatures
+from congviz.core.curvature import FaceCurvatures, beta_angles, face_curvatures, patch_curvatures, patch_reach
 from congviz.core.linalg import Cancelled, is_cancelled
 from congviz.core.mesh import vertex_face_matrix_of
 
@@ -126,8 +126,8 @@ def blockwise_face_curvatures(vertices, faces, normals, version: int = 2, patch:
     VF = vertex_face_matrix_of(faces, a.shape[0], dtype=np.int8)
     _poll(cancel, "patch curvatures")
     # how far a face's patch reaches: its edge/vertex neighbours (1), or the k-ring neighbourhoods of
-    # its vertices' stars ("vertex" = 1 ring, "ringk" = k rings)
-    rings = int(patch[4:]) if patch.startswith("ring") else 1
+    # its vertices' stars ("vertex" = 1 ring, "ringk" = k rings, "curved" 3: curvature.patch_reach)
+    rings = patch_reach(patch)
     order = morton_order(a[faces[:, 0]])  # blocks of nearby faces: small halos on any face order
     out = None
     for s in range(0, F, patch_block):

@@ -16,8 +16,8 @@ The decision rests on a noise model, not on a yes/no switch (docs/noise-rule.md)
 * The jet-fit normals' error grows like σ_w, so they are weighted by their inverse variance:
   ``μ = 1e-5 / σ_w²``, clipped to ``[1e-3, 100]`` (μ = 100 on clean meshes, μ = 1e-3 at σ_w ≥ 0.1).
 * The Steiner patch grows with σ_w, where the measured error curves of the patches cross
-  (vertex stars below 0.001 edge lengths, 2-rings to 0.008, 3-rings to 0.07, 4-rings above; measured
-  on irregular, regular and marching-cubes triangulations, docs/noise-rule.md).
+  (vertex stars with curved edges below 0.001 edge lengths, 2-rings to 0.008, 3-rings to 0.07,
+  4-rings above; measured on irregular, regular and marching-cubes triangulations, docs/noise-rule.md).
 
 A misjudged mesh costs little: nothing switches at once, and :func:`turn_guard` keeps every optimised
 normal within :data:`TURN_GUARD_DEGREES` of its initial estimate whatever μ is.
@@ -53,7 +53,7 @@ SCALE_TEST_SAMPLE = 4000
 #: σ_w = 0.1 mean edge lengths (a stronger floor, 1e-2, costs 10-30 % more H error at noise 0.3).
 NOISE_MU_SCALE = 1e-5
 #: ``(σ_w upper bound, patch)``: the Steiner patch of ``patch="auto"`` by the white-noise level.
-PATCH_BY_NOISE = ((0.001, "vertex"), (0.008, "ring2"), (0.07, "ring3"), (float("inf"), "ring4"))
+PATCH_BY_NOISE = ((0.001, "curved"), (0.008, "ring2"), (0.07, "ring3"), (float("inf"), "ring4"))
 #: From this white-noise level on the run warns that the vertices look noisy (3-ring patches and
 #: weaker proximity: the curvatures stay rough, ``--denoise`` moves the vertices).
 NOISY_LEVEL = 0.015
