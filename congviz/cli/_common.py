@@ -107,8 +107,9 @@ def add_analysis_options(p: argparse.ArgumentParser, *, methods: bool = True, me
                         "accurate on irregular meshes)")
     p.add_argument("--patch", choices=SETTINGS["patch"].choices, default=default.patch,
                    help="face curvatures over a Steiner patch: the face, with its edge neighbours, with every face "
-                        "sharing a vertex, or the Steiner ratios of its vertex stars (vertex) or of their 2-4-ring "
-                        "neighbourhoods, interpolated to the face (default auto: vertex; ring2-ring4 by the noise "
+                        "sharing a vertex, or the Steiner ratios of its vertex stars (vertex; curved: with every "
+                        "edge a second-order curve) or of their 2-4-ring neighbourhoods, interpolated to the face "
+                        "(default auto: curved; ring2-ring4 by the noise "
                         "level; face with --exact-normality)")
     p.add_argument("--denoise", action="store_true",
                    help="noisy data: move the vertices with the 'denoise' weights and free the boundary normals "

@@ -154,7 +154,7 @@ class AnalysisSettings:
     max_iterations: int = 30
     move_vertices: bool = False
     weights: tuple[tuple[str, float], ...] = ()
-    #: Steiner patch of the face curvatures: "face" (Eq. 13 per face), "edges", "star", "vertex", or
+    #: Steiner patch of the face curvatures: "face" (Eq. 13 per face), "edges", "star", "vertex", "curved", or
     #: "ring2"-"ring4", or "auto" (:func:`congviz.core.policy.default_treatment`: by the noise level,
     #: "ring3" with moving vertices, "face" with exact_normality)
     patch: str = "auto"

@@ -58,7 +58,7 @@ def test_click_selects_face_with_core_numbers(qtbot, window, torus_obj):
     fg = face_geometry(a.mesh.vertices, a.mesh.faces, a.normals, f, version=2)
     own = face_curvatures(a.mesh.vertices, a.mesh.faces, a.normals, 2)  # the face alone (Eq. 13)
     ip = window.inspector_panel
-    assert a.patch == "vertex"  # the default: the panel's numbers are Steiner-patch means
+    assert a.patch == "curved"  # the default: the panel's numbers are Steiner-patch means
     for q in ("H", "K", "k1", "k2", "beta", "residual"):
         assert getattr(fg, q) == pytest.approx(float(getattr(own, q)[f]), rel=1e-12, abs=1e-15)
         assert ip.values[q] == pytest.approx(float(a.quantity(q)[f]), rel=1e-12, abs=1e-15)

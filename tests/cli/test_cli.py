@@ -234,7 +234,7 @@ def test_analyze_reports_the_tradeoff_and_the_switches(tmp_path, capsys):
     code, out, err = run(["analyze", SPHERE, "--json"], capsys)
     d = json.loads(out)
     assert code == 0 and d["normals"] == "jet" and d["regularization_rule"] == "auto"
-    assert d["regularization"] == 100.0 and d["patch"] == "vertex" and not d["noisy"]
+    assert d["regularization"] == 100.0 and d["patch"] == "curved" and not d["noisy"]
     for key in ("residual_c_initial", "beta_mean_initial", "normal_turn_mean", "normal_turn_max", "noise_ratio"):
         assert isinstance(d[key], float), key
     code, out, err = run(["analyze", SPHERE], capsys)

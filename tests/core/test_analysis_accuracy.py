@@ -77,7 +77,7 @@ def test_default_is_at_least_as_accurate_as_jet_fit_on_clean_irregular_meshes(na
     m = make()
     r = analyze(m)
     s = r.summary()
-    assert not s["noisy"] and s["regularization"] == CLEAN_REGULARIZATION and s["patch"] == "vertex"
+    assert not s["noisy"] and s["regularization"] == CLEAN_REGULARIZATION and s["patch"] == "curved"
     assert not r.warnings and r.converged
     h, k = _err(m, surf, r.H, r.K)
     j = estimate_face_curvatures(m, "jet")
@@ -148,7 +148,7 @@ def test_tradeoff_is_reported_in_summary_and_npz(tmp_path):
     back = Analysis.load(tmp_path / "r.npz")
     assert back.summary()["normal_turn_mean"] == pytest.approx(s["normal_turn_mean"])
     assert back.summary()["residual_c_initial"] == pytest.approx(s["residual_c_initial"])
-    assert back.patch == "vertex" and back.regularization == CLEAN_REGULARIZATION
+    assert back.patch == "curved" and back.regularization == CLEAN_REGULARIZATION
 
 
 @pytest.mark.slow
@@ -221,7 +221,8 @@ def test_mild_noise_is_seen_by_the_offset_correlation(sigma, flagged):
     s = r.summary()
     assert s["noise_ratio"] < 0.45 and s["noise_correlation"] < -0.3
     assert 0.5 * sigma < s["noise_white_level"] < 1.5 * sigma
-    assert r.patch == noise_patch(s["noise_white_level"]) and r.patch != "vertex" and s["noisy"] == flagged
+    assert r.patch == noise_patch(s["noise_white_level"]) and r.patch.startswith("ring")
+    assert s["noisy"] == flagged
     assert any("--denoise" in w for w in r.warnings) == flagged
     assert s["regularization"] == pytest.approx(min(100.0, max(1e-3, 1e-5 / s["noise_white_level"] ** 2)))
     clean = analyze(S.irregular_ellipsoid_mesh(1500, seed=1)).summary()
@@ -230,7 +231,7 @@ def test_mild_noise_is_seen_by_the_offset_correlation(sigma, flagged):
     # noise that matters: μ stays at the clean value
     q = TriMesh(np.round(S.irregular_ellipsoid_mesh(1500, seed=1).vertices, 4), m.faces)
     sq = analyze(q).summary()
-    assert not sq["noisy"] and sq["patch"] == "vertex" and sq["regularization"] == CLEAN_REGULARIZATION
+    assert not sq["noisy"] and sq["patch"] == "curved" and sq["regularization"] == CLEAN_REGULARIZATION
 
 
 def test_the_noise_rule_is_continuous_in_the_white_noise_level():
@@ -241,13 +242,13 @@ def test_the_noise_rule_is_continuous_in_the_white_noise_level():
     assert np.all(np.diff(mu) <= 0) and mu[0] == CLEAN_REGULARIZATION and mu[-1] == NOISY_REGULARIZATION
     # no jump: neighbouring levels (1.05x apart) give μ within 1.1² of each other
     assert np.all(mu[:-1] / mu[1:] <= 1.05**2 * 1.0001)
-    order = ["vertex", "ring2", "ring3", "ring4"]
+    order = ["curved", "ring2", "ring3", "ring4"]
     ranks = [order.index(noise_patch(w)) for w in levels]
     assert ranks == sorted(ranks) and ranks[0] == 0 and ranks[-1] == 3
     # correlated residuals (detail, creases, coarse triangles) are no noise, however large
     assert NoiseEstimate(level=0.3, ratio=1.0, correlation=0.5).white_level == 0.0
     t = default_treatment(NoiseEstimate(level=0.3, ratio=1.0, correlation=0.5))
-    assert t.regularization == CLEAN_REGULARIZATION and t.patch == "vertex" and not t.noisy
+    assert t.regularization == CLEAN_REGULARIZATION and t.patch == "curved" and not t.noisy
     # anti-correlated ones are, in proportion to their share of the correlation
     assert NoiseEstimate(0.1, 0.6, -0.55).white_level == pytest.approx(0.1)
     assert NoiseEstimate(0.1, 0.6, -0.1375).white_level == pytest.approx(0.05)
@@ -258,7 +259,7 @@ def test_a_real_model_is_not_flagged():
 
     m, _ = load_mesh(ASSETS / "real" / "spot.obj")
     s = analyze(m).summary()
-    assert not s["noisy"] and s["noise_correlation"] > 0.3 and s["patch"] == "vertex"
+    assert not s["noisy"] and s["noise_correlation"] > 0.3 and s["patch"] == "curved"
 
 
 def test_noise_detector_separates_noise_from_coarse_clean_meshes():
@@ -318,7 +319,7 @@ def test_a_coarse_lattice_whose_residuals_alternate_is_not_noise():
     r = analyze(S.icosphere_mesh(2))
     s = r.summary()
     assert s["noise_correlation"] < -0.1 and s["noise_scale_ratio"] > 3.0
-    assert s["noise_white_level"] == 0.0 and s["patch"] == "vertex" and s["regularization"] == CLEAN_REGULARIZATION
+    assert s["noise_white_level"] == 0.0 and s["patch"] == "curved" and s["regularization"] == CLEAN_REGULARIZATION
     # white noise keeps its residual at both scales
     noisy = analyze(_noisy(S.icosphere_mesh(4), 0.05, seed=2)).summary()
     assert noisy["noise_scale_ratio"] < 1.3 and noisy["noise_white_level"] > 0.03

@@ -200,3 +200,94 @@ def test_vertex_patch_survives_degenerate_faces_and_bad_normals():
     # a face at the bad vertex is either NaN or interpolated from its two good vertices (exact here)
     at5 = (f == 5).any(axis=1) & good
     np.testing.assert_allclose(c.H[at5], -1.0, rtol=1e-9)
+
+
+def _curved_and_vertex(m, e):
+    from congviz.core.curvature import patch_curvatures
+
+    fc = face_curvatures(m.vertices, m.faces, e, 2)
+    return (patch_curvatures(m.vertices, m.faces, fc, "curved", normals=e),
+            patch_curvatures(m.vertices, m.faces, fc, "vertex", normals=e))
+
+
+def test_curved_patch_is_second_order_on_the_sphere_with_any_triangulation():
+    # e_i = a_i / R: the normal and position bows are in the ratio of the parallel surfaces, so only
+    # the estimated tangential bow (from the stars' Eq. 13 operators) is left: O(h²), halving h quarters
+    # its RMS
+    from congviz.core.surfaces import irregular_ellipsoid_mesh
+
+    R = 2.5
+    errs = []
+    for n in (600, 2400):
+        m = irregular_ellipsoid_mesh(n, axes=(R, R, R), seed=3)
+        c, _ = _curved_and_vertex(m, m.vertices / R)
+        assert np.all(np.isfinite(c.H)) and np.all(np.isfinite(c.K))
+        assert np.abs(c.H * R + 1).max() < 1e-2 and np.abs(c.K * R * R - 1).max() < 2e-2
+        errs.append((np.sqrt(np.mean((c.H * R + 1) ** 2)), np.sqrt(np.mean((c.K * R * R - 1) ** 2))))
+    assert errs[0][0] < 1e-3 and errs[0][1] < 2e-3, errs
+    assert errs[1][0] < errs[0][0] / 3 and errs[1][1] < errs[0][1] / 3, errs
+
+
+@pytest.mark.parametrize("surface", ["torus", "ellipsoid"])
+def test_curved_patch_removes_the_first_order_error_of_irregular_stars(surface):
+    # exact surface normals, so only the patch's own error is measured: on random points the straight
+    # chords of a star's normal polygon leave an O(h) error (the vertex patch converges like h), the
+    # curved edges remove it; below the vertex patch at both sizes and falling faster under refinement
+    from congviz.core import surfaces as S
+
+    surf = S.torus() if surface == "torus" else S.ellipsoid()
+    make = S.irregular_torus_mesh if surface == "torus" else S.irregular_ellipsoid_mesh
+    err = {}
+    for n in (2000, 8000):
+        m = make(n, seed=1)
+        e = surf.normal(m.vertices)
+        Ht, Kt = surf.curvature(surf.project(m.face_barycenters))
+        c, v = _curved_and_vertex(m, e)
+        err[n] = [(S.relative_rms_error(x.H, Ht), S.relative_rms_error(x.K, Kt)) for x in (c, v)]
+        (hc, kc), (hv, kv) = err[n]
+        assert hc < hv and kc < kv, (n, err[n])
+    for q in (0, 1):  # H, K: the curved patch's error falls by more than the vertex patch's
+        assert err[2000][0][q] / err[8000][0][q] > err[2000][1][q] / err[8000][1][q], err
+
+
+def test_curved_patch_is_rigid_invariant_and_scale_covariant():
+    from congviz.core.curvature import patch_curvatures
+    from congviz.core.surfaces import irregular_torus_mesh
+
+    m = irregular_torus_mesh(500, seed=2)
+    rng = np.random.default_rng(0)
+    e = m.vertices - np.c_[m.vertices[:, :2] / np.linalg.norm(m.vertices[:, :2], axis=1, keepdims=True), np.zeros(
+        m.n_vertices)]
+    e = e / np.linalg.norm(e, axis=1, keepdims=True) + 0.02 * rng.standard_normal(e.shape)
+    Q, _ = np.linalg.qr(rng.standard_normal((3, 3)))
+    s = 3.0
+
+    def run(a, n):
+        return patch_curvatures(a, m.faces, face_curvatures(a, m.faces, n, 2), "curved", normals=n)
+
+    c0 = run(m.vertices, e)
+    c1 = run(s * m.vertices @ Q.T + 1.0, e @ Q.T)
+    np.testing.assert_allclose(c1.H, c0.H / s, rtol=1e-8, atol=1e-10)
+    np.testing.assert_allclose(c1.K, c0.K / s**2, rtol=1e-8, atol=1e-10)
+    # the bows change the values (they are not the vertex patch's)
+    v = patch_curvatures(m.vertices, m.faces, face_curvatures(m.vertices, m.faces, e, 2), "vertex", normals=e)
+    assert np.max(np.abs(c0.H - v.H)) > 1e-3 * np.max(np.abs(v.H))
+
+
+def test_curved_patch_survives_degenerate_faces_and_bad_normals():
+    from congviz.core.curvature import patch_curvatures
+    from congviz.core.surfaces import icosphere_mesh
+
+    m = icosphere_mesh(2)
+    a = m.vertices.copy()
+    e = a / np.linalg.norm(a, axis=1, keepdims=True)
+    f = m.faces.copy()
+    f[0] = [f[0, 0], f[0, 1], f[0, 1]]  # zero area
+    e[5] = np.nan
+    with np.errstate(all="ignore"):
+        c = patch_curvatures(a, f, face_curvatures(a, f, e, 2), "curved", normals=e)
+    far = ~(f == 5).any(axis=1) & ~(f == f[0, 0]).any(axis=1) & ~(f == f[0, 1]).any(axis=1)
+    assert np.isfinite(c.H[far]).mean() > 0.9
+    good = far & np.isfinite(c.H)
+    np.testing.assert_allclose(c.H[good], -1.0, rtol=0.05)
+    np.testing.assert_allclose(c.K[good], 1.0, rtol=0.1)
