@@ -336,17 +336,17 @@ def curved_edge_terms(a: np.ndarray, faces: np.ndarray, e: np.ndarray, S: np.nda
     them second-order; on a sphere (``S_i = S_j``, ``e = a / R``) the normal and the position bows
     are in the ratio of the parallel surfaces and leave the ratios as they are.
     """
-    at, et = np.ascontiguousarray(a.T), np.ascontiguousarray(e.T)
-    St = np.ascontiguousarray(S.T)  # 9×V, entry 3r + c
+    # the corners' positions, normals and operators, gathered once per corner (15 rows each)
+    X = np.ascontiguousarray(np.concatenate([a.T, e.T, S.T], axis=0))
+    corner = [np.take(X, np.ascontiguousarray(faces[:, k]), axis=1) for k in range(3)]
     F = faces.shape[0]
     dA, dG, dM = np.zeros((3, F)), np.zeros((3, F)), np.zeros((3, F))
-    for k in range(3):
-        i, j = np.ascontiguousarray(faces[:, k]), np.ascontiguousarray(faces[:, (k + 1) % 3])
-        d = np.take(at, j, axis=1) - np.take(at, i, axis=1)
-        ei, ej = np.take(et, i, axis=1), np.take(et, j, axis=1)
+    for k in range(3):  # the edge from corner k to corner k + 1
+        ci, cj = corner[k], corner[(k + 1) % 3]
+        d, ei, ej = cj[0:3] - ci[0:3], ci[3:6], cj[3:6]
+        dS = cj[6:15] - ci[6:15]
         l, m = ej - ei, ei + ej
         m = m / np.maximum(np.sqrt(_rows_dot(m, m)), _EPS)
-        dS = np.take(St, j, axis=1) - np.take(St, i, axis=1)
         b = np.array([dS[3 * r] * d[0] + dS[3 * r + 1] * d[1] + dS[3 * r + 2] * d[2] for r in range(3)]) / 8.0
         b -= _rows_dot(b, m) * m  # the tangential bow; the normal one from the unit length
         b += (_rows_dot(l, l) / 8.0) * m
@@ -432,6 +432,27 @@ def _smoothed_tensors(VF, faces: np.ndarray, means: np.ndarray) -> np.ndarray:
     return np.where(cnt[:, None] > 0, out, 0.0)
 
 
+def _face_tensor_columns(curv: FaceCurvatures, area: np.ndarray) -> np.ndarray:
+    """``F×10``: ``|f| Tᵀ Λ T`` (the face's shape operator as a 3×3 tensor, nine entries) and ``|f|``,
+    zero on faces without finite curvatures."""
+    t1 = [np.ascontiguousarray(curv.frame[:, 0, k]) for k in range(3)]
+    t2 = [np.ascontiguousarray(curv.frame[:, 1, k]) for k in range(3)]
+    ok = np.isfinite(curv.H) & np.isfinite(curv.K) & np.all(np.isfinite(curv.shape_operator), axis=(1, 2))
+    Lm = [np.where(ok, curv.shape_operator[:, i, j], 0.0) for i in (0, 1) for j in (0, 1)]
+    w = np.where(ok, area, 0.0)
+    return np.concatenate([w[None] * _frame_to_3d_rows(*Lm, t1, t2), w[None]], axis=0).T
+
+
+def bow_tensors(vertices, faces, curv: FaceCurvatures) -> np.ndarray:
+    """The ``V×9`` shape operators that bow the edges of the ``"curved"`` patch (:func:`_smoothed_tensors`)."""
+    a = np.asarray(vertices, dtype=np.float64)
+    faces = np.asarray(faces, dtype=np.int64)
+    VF = vertex_face_matrix_of(faces, a.shape[0])
+    with np.errstate(invalid="ignore", divide="ignore"):
+        means = np.asarray(VF @ np.ascontiguousarray(_face_tensor_columns(curv, _FaceDiffs(a, faces).area)))
+        return _smoothed_tensors(VF, faces, means)
+
+
 def _frame_to_3d_rows(L00, L01, L10, L11, t1, t2) -> np.ndarray:
     """``Tᵀ Λ T`` as nine rows (``9×F``, entry ``3i + j``), ``Λ`` given by its entries and the
     frames component-major."""
@@ -453,7 +474,8 @@ def _frame_from_3d_rows(S, t1, t2):
 
 
 @mesh_first
-def patch_curvatures(vertices, faces, curv: FaceCurvatures, patch: str = "edges", normals=None) -> FaceCurvatures:
+def patch_curvatures(vertices, faces, curv: FaceCurvatures, patch: str = "edges", normals=None, *,
+                     bow_tensors=None) -> FaceCurvatures:
     """Face curvatures of the congruence over a small patch around each face (Steiner formula).
 
     By the Steiner formula (Eq. 12) the parallel-surface area of a union of faces is the sum of
@@ -472,7 +494,8 @@ def patch_curvatures(vertices, faces, curv: FaceCurvatures, patch: str = "edges"
     shape operators (as 3×3 tensors ``Tᵀ Λ T``, area-weighted, for "vertex" over each star and
     interpolated alike) projected back into the face's frame (``shape_operator`` is that mean).
     Per-face data (``beta``, ``residual``, ``asymmetry``, ``frame``, ``normal``) are kept.
-    ``patch="face"`` returns ``curv`` unchanged.
+    ``patch="face"`` returns ``curv`` unchanged. ``bow_tensors``: the ``V×9`` operators of the curved
+    edges (:func:`bow_tensors`), if the caller has them (a block of a big mesh takes them from the whole).
     """
     if patch == "face":
         return curv
@@ -501,8 +524,10 @@ def patch_curvatures(vertices, faces, curv: FaceCurvatures, patch: str = "edges"
         with np.errstate(invalid="ignore", over="ignore", divide="ignore"):  # overflow / no area: NaN
             if patch == "curved":  # the stars' tensors first: the edges' bows need them
                 means = np.asarray(VF @ np.ascontiguousarray(tensors))
-                sums = _star_sums(VF, fd, curved=curved_edge_terms(
-                    a, faces, np.asarray(normals, dtype=np.float64), _smoothed_tensors(VF, faces, means)))
+                if bow_tensors is None:
+                    bow_tensors = _smoothed_tensors(VF, faces, means)
+                sums = _star_sums(VF, fd, curved=curved_edge_terms(a, faces, np.asarray(normals, dtype=np.float64),
+                                                                   np.asarray(bow_tensors, dtype=np.float64)))
             elif rings == 1:  # the stars' Steiner sums and the tensor means in one product
                 sums = _star_sums(VF, fd, extra=tensors)
                 means = sums[:, 13:]

@@ -17,7 +17,14 @@ from dataclasses import fields, replace
 
 import numpy as np
 
-from congviz.core.curvature import FaceCurvatures, beta_angles, face_curvatures, patch_curvatures, patch_reach
+from congviz.core.curvature import (
+    FaceCurvatures,
+    beta_angles,
+    bow_tensors,
+    face_curvatures,
+    patch_curvatures,
+    patch_reach,
+)
 from congviz.core.linalg import Cancelled, is_cancelled
 from congviz.core.mesh import vertex_face_matrix_of
 
@@ -128,6 +135,9 @@ def blockwise_face_curvatures(vertices, faces, normals, version: int = 2, patch:
     # how far a face's patch reaches: its edge/vertex neighbours (1), or the k-ring neighbourhoods of
     # its vertices' stars ("vertex" = 1 ring, "ringk" = k rings, "curved" 3: curvature.patch_reach)
     rings = patch_reach(patch)
+    bows = None
+    if patch == "curved":  # the edges' operators from the whole mesh: the blocks then read 1 ring
+        bows, rings = bow_tensors(a, faces, curv), 1
     order = morton_order(a[faces[:, 0]])  # blocks of nearby faces: small halos on any face order
     out = None
     for s in range(0, F, patch_block):
@@ -138,6 +148,7 @@ def blockwise_face_curvatures(vertices, faces, normals, version: int = 2, patch:
         # O(block), not O(V) for the sparse vertex matrices of the whole mesh
         vids, local = np.unique(faces[halo], return_inverse=True)
         sub = patch_curvatures(a[vids], local.reshape(-1, 3), take(curv, halo), patch,
-                               normals=None if normals is None else np.asarray(normals)[vids])
+                               normals=None if normals is None else np.asarray(normals)[vids],
+                               bow_tensors=None if bows is None else bows[vids])
         out = _scatter(out, rows, take(sub, np.searchsorted(halo, rows)), F)
     return FaceCurvatures(**out, version=curv.version)
