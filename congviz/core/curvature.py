@@ -343,18 +343,19 @@ def curved_edge_terms(a: np.ndarray, faces: np.ndarray, e: np.ndarray, S: np.nda
     dA, dG, dM = np.zeros((3, F)), np.zeros((3, F)), np.zeros((3, F))
     for k in range(3):  # the edge from corner k to corner k + 1
         ci, cj = corner[k], corner[(k + 1) % 3]
-        d, ei, ej = cj[0:3] - ci[0:3], ci[3:6], cj[3:6]
-        dS = cj[6:15] - ci[6:15]
-        l, m = ej - ei, ei + ej
-        m = m / np.maximum(np.sqrt(_rows_dot(m, m)), _EPS)
-        b = np.array([dS[3 * r] * d[0] + dS[3 * r + 1] * d[1] + dS[3 * r + 2] * d[2] for r in range(3)]) / 8.0
-        b -= _rows_dot(b, m) * m  # the tangential bow; the normal one from the unit length
-        b += (_rows_dot(l, l) / 8.0) * m
-        p = (_rows_dot(l, d) / 8.0) * m
-        dA += _rows_cross(p, d)
-        dG += _rows_cross(b, l)
-        dM += np.add(_rows_cross(b, d), _rows_cross(p, l))
-    return tuple(np.nan_to_num(x * (4.0 / 3.0)) for x in (dA, dG, dM))
+        d, l, dS = cj[0:3] - ci[0:3], cj[3:6] - ci[3:6], cj[6:15] - ci[6:15]
+        m = ci[3:6] + cj[3:6]
+        m /= np.maximum(np.sqrt(_rows_dot(m, m)), _EPS)
+        b = np.array([dS[3 * r] * d[0] + dS[3 * r + 1] * d[1] + dS[3 * r + 2] * d[2] for r in range(3)])
+        b -= _rows_dot(b, m) * m  # 8 × the tangential bow; the normal bows are along m:
+        s_b, s_p = _rows_dot(l, l), _rows_dot(l, d)  # 8 × those of the normals and of the positions
+        md, ml = _rows_cross(m, d), _rows_cross(m, l)
+        bl, bd = _rows_cross(b, l), _rows_cross(b, d)
+        for c in range(3):
+            dA[c] += s_p * md[c]
+            dG[c] += bl[c] + s_b * ml[c]
+            dM[c] += bd[c] + s_b * md[c] + s_p * ml[c]
+    return tuple(np.nan_to_num(x * (4.0 / 3.0 / 8.0)) for x in (dA, dG, dM))
 
 
 def _ring_matrix(faces: np.ndarray, V: int, rings: int, incidence=None):
