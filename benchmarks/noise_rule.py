@@ -27,7 +27,7 @@ from congviz.core.policy import noise_estimate, noise_patch, noise_regularizatio
 
 ASSETS = Path(__file__).resolve().parents[1] / "assets"
 SIGMAS = (0.0, 0.002, 0.005, 0.01, 0.03, 0.1, 0.3)
-PATCHES = ("vertex", "ring2", "ring3", "ring4")
+PATCHES = ("vertex", "curved", "ring2", "ring3", "ring4")
 
 
 def analytic_meshes(quick: bool):
