@@ -328,3 +328,34 @@ def test_a_coarse_lattice_whose_residuals_alternate_is_not_noise():
 
     spot = analyze(load_mesh(ASSETS / "real" / "spot.obj")[0]).summary()
     assert spot["noise_scale_ratio"] is None and spot["noise_white_level"] == 0.0
+
+
+MARCHING_CUBES = {"sphere": S.sphere(), "ellipsoid": S.ellipsoid(), "torus": S.torus(), "blobby": S.blobby()}
+
+
+def _marching_cubes_errors(surf, faces):
+    m = S.marching_cubes_mesh(surf, S.marching_cubes_resolution(surf, faces))[0]
+    r = analyze(m)
+    j = estimate_face_curvatures(m, "jet")
+    return r, _err(m, surf, r.H, r.K), _err(m, surf, j.H, j.K)
+
+
+@pytest.mark.parametrize("name", sorted(MARCHING_CUBES))
+def test_default_beats_the_jet_fit_on_clean_marching_cubes_meshes(name):
+    # slivers, valence 3-9, tiny stars beside big ones, vertices on the surface: the default (curved
+    # vertex stars) is below the jet fit in H and K (docs/accuracy.md, the marching-cubes table)
+    r, (h, k), (hj, kj) = _marching_cubes_errors(MARCHING_CUBES[name], 5000)
+    assert r.patch == "curved" and r.converged and not r.warnings
+    assert h < hj and k < kj, (name, h, k, hj, kj)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", ["torus", "blobby"])
+def test_default_on_marching_cubes_meshes_converges_under_refinement(name):
+    # the two surfaces whose 80k-face meshes had K above the jet fit with straight star edges
+    # (torus 0.200 against 0.165 %, blobby 0.092 against 0.088 %)
+    errs = [_marching_cubes_errors(MARCHING_CUBES[name], n)[1:] for n in (5000, 20000, 80000)]
+    for (coarse, _), (fine, _) in zip(errs[:-1], errs[1:], strict=True):
+        assert fine[0] < 0.6 * coarse[0] and fine[1] < 0.6 * coarse[1], errs
+    (h, k), (hj, kj) = errs[-1]
+    assert h < 0.8 * hj and k < 0.9 * kj, errs
