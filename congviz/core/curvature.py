@@ -321,20 +321,21 @@ def curved_edge_terms(a: np.ndarray, faces: np.ndarray, e: np.ndarray, S: np.nda
     """The corrections ``(ΔA, ΔG, ΔM)`` (three ``3×F`` arrays) of the area, Gauss and mixed columns of
     :func:`_star_sums` when every edge of the mesh is a curve of second order instead of a segment.
 
-    Over a patch the Steiner sums telescope to its boundary polygon and to the polygon of the normals
-    at its vertices (:func:`vertex_star_curvatures`). On the surface, the normals along an edge
-    ``a_i a_j`` do not run along the segment ``e_i e_j`` but along a curve that bows out of it by
-    ``b = (S_j − S_i) d / 8`` in the tangent plane (``d = a_j − a_i``, ``S`` the shape operators as
-    3×3 tensors, ``de = −S da``: the midpoint of the cubic Hermite curve with the end derivatives
-    ``−S_i d``, ``−S_j d``) and by ``|e_j − e_i|² / 8`` along the mean normal ``m`` (unit normals);
-    the surface curve itself bows out of the segment by ``p = ((e_j − e_i) · d / 8) m``. A parabolic
-    bow adds ``4/3 · bow × chord`` to a polygon's doubled area (``Σ x_i × y_j``): the Gauss sum gets
-    ``4/3 b × (e_j − e_i)``, the mixed one ``4/3 (b × d + p × (e_j − e_i))``, the area ``4/3 p × d``.
-    Summed over the three edges of each face, the interior edges of any patch cancel (each is
-    traversed once either way) and only its boundary's remain. Without them a star's Steiner ratio
-    is first-order accurate on an irregular star (the straight chords of the normal polygon), with
-    them second-order; on a sphere (``S_i = S_j``, ``e = a / R``) the normal and the position bows
-    are in the ratio of the parallel surfaces and leave the ratios as they are.
+    Over a patch the Steiner sums (Eq. 12, 13 in one projection plane) telescope to its boundary
+    polygon and to the polygon of the normals at its vertices (:func:`vertex_star_curvatures`). On
+    the surface, the normals along an edge ``a_i a_j`` do not run along the segment ``e_i e_j`` but
+    along a curve that bows out of it by ``b = (S_j − S_i) d / 8`` in the tangent plane
+    (``d = a_j − a_i``, ``S`` the shape operators as 3×3 tensors, ``de = −S da``: the midpoint of the
+    cubic Hermite curve with the end derivatives ``−S_i d``, ``−S_j d``) and by ``|e_j − e_i|² / 8``
+    along the mean normal ``m`` (unit normals); the surface curve itself bows out of the segment by
+    ``p = ((e_j − e_i) · d / 8) m``. A parabolic bow adds ``4/3 · bow × chord`` to a polygon's doubled
+    area (``Σ x_i × y_j``): the Gauss sum gets ``4/3 b × (e_j − e_i)``, the mixed one
+    ``4/3 (b × d + p × (e_j − e_i))``, the area ``4/3 p × d``. Summed over the three edges of each
+    face, the interior edges of any patch cancel (each is traversed once either way) and only its
+    boundary's remain. Without them a star's Steiner ratio is first-order accurate on an irregular
+    star (the straight chords of the normal polygon), with exact bows second-order (docs/accuracy.md
+    measures both); on a sphere (``S_i = S_j``, ``e = a / R``) the normal and the position bows are
+    in the ratio of the parallel surfaces and leave the ratios as they are.
     """
     # the corners' positions, normals and operators, gathered once per corner (15 rows each)
     X = np.ascontiguousarray(np.concatenate([a.T, e.T, S.T], axis=0))
@@ -476,7 +477,7 @@ def _frame_from_3d_rows(S, t1, t2):
 
 @mesh_first
 def patch_curvatures(vertices, faces, curv: FaceCurvatures, patch: str = "edges", normals=None, *,
-                     bow_tensors=None) -> FaceCurvatures:
+                     bows=None) -> FaceCurvatures:
     """Face curvatures of the congruence over a small patch around each face (Steiner formula).
 
     By the Steiner formula (Eq. 12) the parallel-surface area of a union of faces is the sum of
@@ -495,8 +496,8 @@ def patch_curvatures(vertices, faces, curv: FaceCurvatures, patch: str = "edges"
     shape operators (as 3×3 tensors ``Tᵀ Λ T``, area-weighted, for "vertex" over each star and
     interpolated alike) projected back into the face's frame (``shape_operator`` is that mean).
     Per-face data (``beta``, ``residual``, ``asymmetry``, ``frame``, ``normal``) are kept.
-    ``patch="face"`` returns ``curv`` unchanged. ``bow_tensors``: the ``V×9`` operators of the curved
-    edges (:func:`bow_tensors`), if the caller has them (a block of a big mesh takes them from the whole).
+    ``patch="face"`` returns ``curv`` unchanged. ``bows``: the ``V×9`` operators of the curved edges
+    (:func:`bow_tensors`), if the caller has them (a block of a big mesh takes them from the whole).
     """
     if patch == "face":
         return curv
@@ -525,10 +526,10 @@ def patch_curvatures(vertices, faces, curv: FaceCurvatures, patch: str = "edges"
         with np.errstate(invalid="ignore", over="ignore", divide="ignore"):  # overflow / no area: NaN
             if patch == "curved":  # the stars' tensors first: the edges' bows need them
                 means = np.asarray(VF @ np.ascontiguousarray(tensors))
-                if bow_tensors is None:
-                    bow_tensors = _smoothed_tensors(VF, faces, means)
+                if bows is None:
+                    bows = _smoothed_tensors(VF, faces, means)
                 sums = _star_sums(VF, fd, curved=curved_edge_terms(a, faces, np.asarray(normals, dtype=np.float64),
-                                                                   np.asarray(bow_tensors, dtype=np.float64)))
+                                                                   np.asarray(bows, dtype=np.float64)))
             elif rings == 1:  # the stars' Steiner sums and the tensor means in one product
                 sums = _star_sums(VF, fd, extra=tensors)
                 means = sums[:, 13:]

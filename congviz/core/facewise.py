@@ -149,6 +149,6 @@ def blockwise_face_curvatures(vertices, faces, normals, version: int = 2, patch:
         vids, local = np.unique(faces[halo], return_inverse=True)
         sub = patch_curvatures(a[vids], local.reshape(-1, 3), take(curv, halo), patch,
                                normals=None if normals is None else np.asarray(normals)[vids],
-                               bow_tensors=None if bows is None else bows[vids])
+                               bows=None if bows is None else bows[vids])
         out = _scatter(out, rows, take(sub, np.searchsorted(halo, rows)), F)
     return FaceCurvatures(**out, version=curv.version)
