@@ -524,7 +524,7 @@ def test_tradeoff_noise_warning_and_exact_normality(qtbot, window, tmp_path):
     window.open_path(write_obj(tmp_path / "clean.obj", clean))
     a = wait_analysis(qtbot, window)
     text = sp.status.text()
-    assert "trade-off: μ 100 (auto), patch vertex" in text and "mean normal turn" in text
+    assert "trade-off: μ 100 (auto), patch curved" in text and "mean normal turn" in text
     assert "--denoise" not in text and not window.status.noise.isVisible()
 
     sp.exact_normality.setChecked(True)  # auto-run: a new analysis

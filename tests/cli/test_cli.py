@@ -238,7 +238,7 @@ def test_analyze_reports_the_tradeoff_and_the_switches(tmp_path, capsys):
     for key in ("residual_c_initial", "beta_mean_initial", "normal_turn_mean", "normal_turn_max", "noise_ratio"):
         assert isinstance(d[key], float), key
     code, out, err = run(["analyze", SPHERE], capsys)
-    assert code == 0 and "trade-off: μ 100 (auto), patch vertex: c " in out and "mean normal turn" in out
+    assert code == 0 and "trade-off: μ 100 (auto), patch curved: c " in out and "mean normal turn" in out
     code, out, err = run(["analyze", SPHERE, "--exact-normality", "--json"], capsys)
     x = json.loads(out)
     assert x["exact_normality"] and x["regularization"] == 1e-4 and x["patch"] == "face"
