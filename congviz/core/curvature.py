@@ -231,7 +231,8 @@ PATCHES = ("face", "edges", "star", "vertex", "curved", "ring2", "ring3", "ring4
 def patch_reach(patch: str) -> int:
     """How many face rings around a face its patch value reads (1: the faces sharing a vertex with
     it). ``"curved"`` reads 3: its stars' edges use the shape operators of the stars' vertices'
-    neighbours (:func:`curved_edge_terms`)."""
+    neighbours (:func:`curved_edge_terms`); 1 where those are given (``bows`` of
+    :func:`patch_curvatures`)."""
     if patch.startswith("ring"):
         return int(patch[4:])
     return 3 if patch == "curved" else 1
