@@ -17,7 +17,14 @@ from dataclasses import fields, replace
 
 import numpy as np
 
-from congviz.core.curvature import FaceCurvatures, beta_angles, face_curvatures, patch_curvatures
+from congviz.core.curvature import (
+    FaceCurvatures,
+    beta_angles,
+    bow_tensors,
+    face_curvatures,
+    patch_curvatures,
+    patch_reach,
+)
 from congviz.core.linalg import Cancelled, is_cancelled, polling
 from congviz.core.mesh import vertex_face_matrix_of
 
@@ -127,8 +134,12 @@ def blockwise_face_curvatures(vertices, faces, normals, version: int = 2, patch:
     # vertex → incident faces (CSR rows), for the halo of each block
     VF = polling(lambda: vertex_face_matrix_of(faces, a.shape[0], dtype=np.int8), cancel, "patch curvatures")
     # how far a face's patch reaches: its edge/vertex neighbours (1), or the k-ring neighbourhoods of
-    # its vertices' stars ("vertex" = 1 ring, "ringk" = k rings)
-    rings = int(patch[4:]) if patch.startswith("ring") else 1
+    # its vertices' stars ("vertex" = 1 ring, "ringk" = k rings, "curved" 3: curvature.patch_reach)
+    rings = patch_reach(patch)
+    bows = None
+    if patch == "curved":  # the edges' operators from the whole mesh: the blocks then read 1 ring
+        bows = polling(lambda: bow_tensors(a, faces, curv), cancel, "patch curvatures")
+        rings = 1
     if given_patch_block is None and rings > 2:  # a block's work grows with its halo: ~2x per ring beyond 2
         patch_block = max(PATCH_BLOCK >> (rings - 2), 1024)
     # blocks of nearby faces: small halos on any face order
@@ -142,6 +153,7 @@ def blockwise_face_curvatures(vertices, faces, normals, version: int = 2, patch:
         # O(block), not O(V) for the sparse vertex matrices of the whole mesh
         vids, local = np.unique(faces[halo], return_inverse=True)
         sub = patch_curvatures(a[vids], local.reshape(-1, 3), take(curv, halo), patch,
-                               normals=None if normals is None else np.asarray(normals)[vids])
+                               normals=None if normals is None else np.asarray(normals)[vids],
+                               bows=None if bows is None else bows[vids])
         out = _scatter(out, rows, take(sub, np.searchsorted(halo, rows)), F)
     return FaceCurvatures(**out, version=curv.version)
