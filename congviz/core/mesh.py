@@ -12,7 +12,7 @@ from functools import cached_property
 import numpy as np
 import scipy.sparse as sp
 
-from congviz.core.linalg import Cancelled, is_cancelled
+from congviz.core.linalg import Cancelled, is_cancelled, polling
 
 
 def half_edges_of(faces) -> np.ndarray:
@@ -48,17 +48,23 @@ def edges_of(faces, n_vertices: int | None = None, *, cancel=None) -> tuple[np.n
     then one ``np.unique`` per bucket: the same result as one ``np.unique``), polling ``cancel``
     (a ``threading.Event`` or a callable) between buckets; raises :class:`~congviz.core.linalg.Cancelled`.
     """
-    he = half_edges_of(np.asarray(faces, dtype=np.int64))
-    lo, hi = he.min(axis=1), he.max(axis=1)
-    n = max(int(n_vertices) if n_vertices is not None else (int(hi.max()) + 1 if hi.size else 1), 1)
-    key = lo * n + hi  # 1-D keys, ordered by the lower vertex first
+    def keys_of_half_edges():
+        he = half_edges_of(np.asarray(faces, dtype=np.int64))
+        lo, hi = he.min(axis=1), he.max(axis=1)
+        n = max(int(n_vertices) if n_vertices is not None else (int(hi.max()) + 1 if hi.size else 1), 1)
+        return lo, n, lo * n + hi  # 1-D keys, ordered by the lower vertex first
+
+    lo, n, key = polling(keys_of_half_edges, cancel, "edge list")
     n_buckets = min(-(-len(key) // EDGE_BUCKET), 1 << 15)
     if n_buckets <= 1:
         keys, inverse = np.unique(key, return_inverse=True)
     else:
-        bucket = (lo * n_buckets // n).astype(np.int16)  # monotone in lo: buckets are key ranges
-        order = np.argsort(bucket, kind="stable")  # radix sort of 16-bit ids
-        ends = np.searchsorted(bucket[order], np.arange(1, n_buckets + 1), side="left")
+        def buckets():
+            bucket = (lo * n_buckets // n).astype(np.int16)  # monotone in lo: buckets are key ranges
+            order = np.argsort(bucket, kind="stable")  # radix sort of 16-bit ids
+            return order, np.searchsorted(bucket[order], np.arange(1, n_buckets + 1), side="left")
+
+        order, ends = polling(buckets, cancel, "edge list")
         parts, inverse, start, offset = [], np.empty(len(key), dtype=np.int64), 0, 0
         for end in ends:
             if is_cancelled(cancel):

@@ -708,14 +708,15 @@ def optimize_normals(
                 break
             if _is_cancelled(cancel):
                 raise Cancelled
-            F = tangent_frames(eT)
+            F = polling(partial(tangent_frames, eT), cancel, "optimisation")
             Fs = at_slots(F)
             g = _planar_tangent(Fs, Hs)  # [x_1 | x_2] per free vertex
             n_free = Fs.shape[2]
             if matrix_free:
                 if version == 1 and it > 0:
                     moments = _vertex_moments(jac_cache["idx"], jac_cache["coeff"], V, cancel)
-                A = _TangentNormalMatrix(D, Fs, sel, tuple(at_slots(m) for m in moments), mu)
+                A = polling(partial(_TangentNormalMatrix, D, Fs, sel, tuple(at_slots(m) for m in moments), mu),
+                            cancel, "optimisation")
                 A.cancel = cancel
                 if not uniform:
                     A.shift = A.vertex_shift(mus)
