@@ -54,7 +54,8 @@ def edges_of(faces, n_vertices: int | None = None, *, cancel=None) -> tuple[np.n
         n = max(int(n_vertices) if n_vertices is not None else (int(hi.max()) + 1 if hi.size else 1), 1)
         return lo, n, lo * n + hi  # 1-D keys, ordered by the lower vertex first
 
-    lo, n, key = polling(keys_of_half_edges, cancel, "edge list")
+    big = cancel if 3 * len(faces) > EDGE_BUCKET else None  # one bucket: no polls, as in the sort below
+    lo, n, key = polling(keys_of_half_edges, big, "edge list")
     n_buckets = min(-(-len(key) // EDGE_BUCKET), 1 << 15)
     if n_buckets <= 1:
         keys, inverse = np.unique(key, return_inverse=True)
@@ -64,7 +65,7 @@ def edges_of(faces, n_vertices: int | None = None, *, cancel=None) -> tuple[np.n
             order = np.argsort(bucket, kind="stable")  # radix sort of 16-bit ids
             return order, np.searchsorted(bucket[order], np.arange(1, n_buckets + 1), side="left")
 
-        order, ends = polling(buckets, cancel, "edge list")
+        order, ends = polling(buckets, big, "edge list")
         parts, inverse, start, offset = [], np.empty(len(key), dtype=np.int64), 0, 0
         for end in ends:
             if is_cancelled(cancel):

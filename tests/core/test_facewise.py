@@ -12,7 +12,7 @@ from dataclasses import fields
 import numpy as np
 import pytest
 
-from congviz.core import estimators, facewise, optimize
+from congviz.core import estimators, facewise, linalg, optimize
 from congviz.core import surfaces as S
 from congviz.core.analysis import analyze
 from congviz.core.curvature import PATCHES, beta_angles, face_curvatures, patch_curvatures
@@ -87,6 +87,7 @@ def tiny_blocks(monkeypatch):
     monkeypatch.setattr(facewise, "FACE_BLOCK", 256)
     monkeypatch.setattr(facewise, "PATCH_BLOCK", 128)
     monkeypatch.setattr(facewise, "PATCH_ONE_PIECE", 0)
+    monkeypatch.setattr(linalg, "POLL_INTERVAL", 600.0)  # no polls by the clock: their count is the blocks'
 
 
 def test_every_stage_of_analyze_polls_cancel_per_block(tiny_blocks):
