@@ -27,9 +27,11 @@ from congviz.core.linalg import Cancelled, SparseCholesky, conjugate_gradients, 
 from congviz.core.mesh import TriMesh, edges_of
 from congviz.core.normality import (
     VERSIONS,
+    _opposite_edges,
     jacobian_v1,
     jacobian_v2,
     jacobian_v3,
+    residual_coefficients,
     residuals_v1,
     residuals_v2,
     residuals_v3,
@@ -87,6 +89,15 @@ NORMAL_FACTOR_MAX_VERTICES = 200_000
 #: interpreter lock (measured: 0.68 s of a 0.81 s build at 50k vertices, 0.14 s of 0.18 s at 15k), so
 #: a cancel waits for it.
 CANCELLABLE_NORMAL_FACTOR_MAX_VERTICES = 15_000
+#: Reuse the normals' factor over Gauss-Newton steps and solves (mapped to each step's tangent frames)
+#: until a step needs more than ``FACTOR_REBUILD_GROWTH ×`` the CG iterations of the step it was built
+#: for, plus ``FACTOR_REBUILD_SLACK`` (docs/moving-vertices.md "Scan scale").
+FACTOR_REUSE = True
+FACTOR_REBUILD_GROWTH = 2.0
+FACTOR_REBUILD_SLACK = 10
+#: ... and only after a step whose RMS turn of the normals (radians) was below this: while the state
+#: moves far (the first steps from noisy data) an old factor costs more CG iterations than a new one.
+FACTOR_REUSE_TURN = 0.05
 #: Share of the normal fairing's diagonal kept in :class:`_NormalFactor` (its 2-ring coupling is
 #: dropped so that the factor keeps the 1-ring pattern of the normality term).
 _FAIRING_DIAGONAL_SHARE = 0.5
@@ -315,6 +326,102 @@ class _Problem:
         return dot(r, r)
 
 
+# ------------------------------------------------------------------------------ compact blocks of ĴᵀĴ
+def _scatter_blocks(idx: np.ndarray, C: np.ndarray, V: int) -> np.ndarray:
+    """``V×3×3``: ``Σ C_qc C_qcᵀ`` over the rows ``q`` and corners ``c`` with ``idx[q, c] = v``
+    (``C``: ``Q×k×3``, ``idx``: ``Q×k``)."""
+    flat, Cf = idx.reshape(-1), C.reshape(-1, 3)
+    out = np.empty((V, 3, 3))
+    for s in range(3):
+        for t in range(s, 3):
+            out[:, s, t] = out[:, t, s] = np.bincount(flat, Cf[:, s] * Cf[:, t], minlength=V)
+    return out
+
+
+def _fairing_column_sums(prob) -> np.ndarray:
+    """``Σ_r L_rv²`` per vertex (the diagonal of ``LᵀL``)."""
+    if getattr(prob, "_l2", None) is None:
+        prob._l2 = np.asarray(prob.L.multiply(prob.L).sum(axis=0)).reshape(-1)
+    return prob._l2
+
+
+def compact_blocks(prob, x: np.ndarray, B: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The vertices' ``V×3×3`` diagonal blocks of ``ĴᵀĴ`` and the diagonal of the lengths ``ρ_v``
+    (``Ĵ = J diag(I, B_v)``), from the per-face coefficients of the terms (no Jacobian, no pattern):
+    for version 2 the same numbers as :meth:`_BlockPattern.blocks` (``n = 3``) and its
+    ``rho_diagonal``, in a fraction of the time and memory (docs/moving-vertices.md "Scan scale")."""
+    a, e = prob.split(x)
+    V, faces, w = prob.V, prob.faces, prob.w
+    u = B[:, :, 2]
+    l2 = _fairing_column_sums(prob)
+    blocks = np.zeros((V, 3, 3))
+    rho = np.zeros(V)
+    # normality (Eq. 7*): ∂r/∂a_c = −(opposite edges of e)_c, ∂r/∂e_c = (opposite edges of a)_c
+    blocks += w["normality"] * _scatter_blocks(faces, _opposite_edges(e, faces), V)
+    Ge = _opposite_edges(a, faces)
+    rho += w["normality"] * np.bincount(faces.reshape(-1), np.einsum("fcd,fcd->fc", Ge, u[faces]).reshape(-1) ** 2,
+                                        minlength=V)
+    # unit length: ∂/∂e_v = 2 e_v, so ⟨2 e_v, u_v⟩² = 4 ρ_v²
+    rho += w["unit"] * 4.0 * np.einsum("vd,vd->v", e, u) ** 2
+    blocks += (w["proximity"] + w["mesh_fairing"] * l2)[:, None, None] * np.eye(3)[None]
+    rho += w["normal_proximity"] + w["normal_fairing"] * l2
+    if w["orthogonality"] > 0:
+        # ∂o_q/∂a: ±√(2/3) m_f at the ends of edge q (each corner: two rows), ∂o_q/∂e_c = √(2/3) d_q / 3
+        m = e[faces].mean(axis=1)
+        mm = (2.0 * _ORTH_SCALE**2) * np.einsum("fi,fj->fij", m, m)
+        flat = faces.reshape(-1)
+        for s_ in range(3):
+            for t in range(s_, 3):
+                blocks[:, s_, t] += w["orthogonality"] * np.bincount(flat, np.repeat(mm[:, s_, t], 3), minlength=V)
+                if t != s_:
+                    blocks[:, t, s_] = blocks[:, s_, t]
+        c = a[faces]
+        d = np.roll(c, -1, axis=1) - c  # F×3 (q)×3
+        du = np.einsum("fqd,fcd->fcq", d, u[faces])  # ⟨d_q, u_c⟩
+        rho += w["orthogonality"] * (_ORTH_SCALE / 3.0) ** 2 * np.bincount(flat, (du**2).sum(axis=2).reshape(-1),
+                                                                          minlength=V)
+    return blocks, rho
+
+
+def _tangential_lower(prob, x: np.ndarray, B: np.ndarray, shift: np.ndarray) -> sp.coo_matrix:
+    """Lower triangle of the tangential ``2V×2V`` block of ``ĴᵀĴ`` from the 1-ring terms (normality,
+    orthogonality, normal proximity; unit length has no tangential part) plus ``diag(shift)``,
+    assembled from per-face ``6×6`` (version 3: per-edge ``4×4``) outer products of the compact
+    coefficients: what :class:`_NormalFactor` factors."""
+    a, e = prob.split(x)
+    V, faces, w = prob.V, prob.faces, prob.w
+    Tt = B[:, :, :2]  # V×3×2: ρ t1, ρ t2
+    idx, coeff = residual_coefficients(a, faces, e, prob.version, edges=prob.edges)
+    rows_all, cols_all, vals_all = [], [], []
+
+    def add(idx, Ct, weight):  # Ct: Q×k×2 coefficients of the tangential unknowns
+        Q, k = idx.shape
+        Cf = Ct.reshape(Q, 2 * k)
+        ids = (2 * idx[:, :, None] + np.arange(2)[None, None, :]).reshape(Q, 2 * k)
+        vals = weight * np.einsum("qi,qj->qij", Cf, Cf)
+        r = np.broadcast_to(ids[:, :, None], vals.shape)
+        c = np.broadcast_to(ids[:, None, :], vals.shape)
+        keep = r >= c
+        rows_all.append(r[keep])
+        cols_all.append(c[keep])
+        vals_all.append(vals[keep])
+
+    add(idx, np.einsum("qcd,qcdt->qct", coeff, Tt[idx]), w["normality"])
+    if w["orthogonality"] > 0:
+        cf = a[faces]
+        d = np.roll(cf, -1, axis=1) - cf
+        for q in range(3):
+            add(faces, (_ORTH_SCALE / 3.0) * np.einsum("fd,fcdt->fct", d[:, q], Tt[faces]), w["orthogonality"])
+    diag = np.arange(2 * V)
+    rho2 = np.einsum("vi,vi->v", Tt[:, :, 0], Tt[:, :, 0])
+    rows_all.append(diag)
+    cols_all.append(diag)
+    vals_all.append(shift + w["normal_proximity"] * np.repeat(rho2, 2))
+    A = sp.coo_matrix((np.concatenate(vals_all), (np.concatenate(rows_all), np.concatenate(cols_all))),
+                      shape=(2 * V, 2 * V)).tocsr().tocoo()  # duplicates summed
+    return A
+
+
 # ------------------------------------------------------------------------------ Gauss-Newton engine
 class _BlockPattern:
     """Groups the nonzeros of ``J`` (columns ``[a (3V), e (3V)]``) by (row, vertex), for the 6×6 blocks of JᵀJ."""
@@ -345,6 +452,10 @@ class _BlockPattern:
         for s in range(n):
             for t in range(s, n):
                 out[:, s, t] = out[:, t, s] = np.bincount(self.group_vertex, G[:, s] * G[:, t], minlength=self.V)
+        if n == 3:
+            # the diagonal of the lengths ρ_v (their column of Ĵ is J's e_v columns times u_v = B_v[:, 2])
+            g_rho = np.einsum("kj,kj->k", G[:, 3:], B[self.group_vertex, :, 2])
+            self.rho_diagonal = np.bincount(self.group_vertex, g_rho * g_rho, minlength=self.V)
         return out
 
 
@@ -420,47 +531,90 @@ class _NormalFactor:
     are preconditioned by their diagonal (3×3 for the vertices) blocks.
     """
 
-    def __init__(self, prob, x, J: sp.csr_matrix, blocks: np.ndarray, B: np.ndarray, free: np.ndarray, lam: float,
-                 cancel=None):
+    def __init__(self, prob, x, blocks: np.ndarray, rho_diagonal: np.ndarray, B: np.ndarray, free: np.ndarray,
+                 lam: float, cancel=None):
         V = self.V = prob.V
         fa, fe = free[: 3 * V].reshape(V, 3), free[3 * V:].reshape(V, 3)
-        # the normals' Jacobian in the local unknowns (δt1, δt2, δρ) of every vertex, from the rows of
-        # J's 1-ring terms (J's row blocks follow prob.active)
-        rows, start = [], 0
-        for term, n in prob.row_counts().items():
-            if term not in ("proximity", "mesh_fairing", "normal_fairing"):
-                rows.append(np.arange(start, start + n))
-            start += n
-        vi, i, k = np.arange(V)[:, None, None], np.arange(3)[None, :, None], np.arange(3)[None, None, :]
-        Be = sp.csr_matrix((B.reshape(-1), ((3 * V + 3 * vi + i + 0 * k).reshape(-1),
-                                            (3 * vi + k + 0 * i).reshape(-1))), shape=(6 * V, 3 * V))
-        Jl = (J[np.concatenate(rows)] @ Be).tocsc()
         rho2 = np.einsum("vi,vi->v", B[:, :, 0], B[:, :, 0])  # ρ² (|ρ t1|²)
-        fairing = prob.w["normal_fairing"] * np.asarray(prob.L.multiply(prob.L).sum(axis=0)).reshape(-1)
-        tangential = np.arange(3 * V).reshape(V, 3)[:, :2].reshape(-1)
-        Jt = Jl[:, tangential]
-        lower = sp.tril(Jt.T @ Jt).tocoo()
+        fairing = prob.w["normal_fairing"] * _fairing_column_sums(prob)
         shift = (np.repeat(_FAIRING_DIAGONAL_SHARE * fairing * rho2, 2) + lam
                  + (1.0 - fe[:, :2].reshape(-1)))
-        diag = np.arange(2 * V)
-        lower = sp.coo_matrix((np.r_[lower.data, shift], (np.r_[lower.row, diag], np.r_[lower.col, diag])),
-                              shape=(2 * V, 2 * V))
+        lower = _tangential_lower(prob, x, B, shift)
+        if is_cancelled(cancel):
+            raise Cancelled
         self.factor = SparseCholesky(lower, cancel=cancel)
+        del lower
         self.ft = fe[:, :2].reshape(-1)
-        Jr = Jl[:, 3 * np.arange(V) + 2]
-        d_rho = np.asarray(Jr.multiply(Jr).sum(axis=0)).reshape(-1) + fairing + lam
-        self.rho_inv = fe[:, 2] / d_rho
+        #: the tangent frames (columns, V×3×2) of the factor's unknowns ``δt_v``
+        self.frames = B[:, :, :2] / np.maximum(np.linalg.norm(B[:, :, 0], axis=1), _EPS)[:, None, None]
+        self.map = None
+        self.rho_inv = fe[:, 2] / (rho_diagonal + lam)
+        self._vertex_blocks(blocks, fa, lam)
+
+    def _vertex_blocks(self, blocks, fa, lam):
         Ba = blocks[:, :3, :3] * fa[:, :, None] * fa[:, None, :] + np.eye(3)[None] * (lam + (1.0 - fa))[:, :, None]
         Ba += np.eye(3)[None] * (1e-12 * np.abs(Ba).max(axis=(1, 2)) + 1e-300)[:, None, None]
         self.Ba_inv = np.linalg.inv(Ba) * fa[:, :, None] * fa[:, None, :]
+
+    def refresh(self, blocks: np.ndarray, rho_diagonal: np.ndarray, B: np.ndarray, free: np.ndarray,
+                lam: float) -> None:
+        """Reuse the factor at a later state: the vertices' 3×3 blocks ``blocks`` and the lengths'
+        diagonal ``rho_diagonal`` of this step, and the map of this step's tangent frames (``B``) onto the
+        factor's: ``C_v = T_fᵀ T_v`` (2×2), so the factor acts on ``C δt`` and its answer goes back by
+        ``Cᵀ`` (the frames of :func:`tangent_bases` jump where the helper axis switches; a state that
+        moved a little keeps the factor's turns wherever the frames are mapped)."""
+        V = self.V
+        fa, fe = free[: 3 * V].reshape(V, 3), free[3 * V:].reshape(V, 3)
+        self._vertex_blocks(blocks, fa, lam)
+        self.rho_inv = fe[:, 2] / (rho_diagonal + lam)
+        T = B[:, :, :2] / np.maximum(np.linalg.norm(B[:, :, 0], axis=1), _EPS)[:, None, None]
+        self.map = np.einsum("vdi,vdj->vij", self.frames, T)  # C_v = T_fᵀ T_v
 
     def __call__(self, y: np.ndarray) -> np.ndarray:
         V = self.V
         za = np.matmul(self.Ba_inv, y[: 3 * V].reshape(V, 3, 1))[:, :, 0]
         ye = y[3 * V:].reshape(V, 3)
-        zt = self.factor(np.ascontiguousarray(ye[:, :2]).reshape(-1) * self.ft) * self.ft
-        ze = np.concatenate([zt.reshape(V, 2), (ye[:, 2] * self.rho_inv)[:, None]], axis=1)
+        yt = ye[:, :2] if self.map is None else np.einsum("vij,vj->vi", self.map, ye[:, :2])
+        zt = (self.factor(np.ascontiguousarray(yt).reshape(-1) * self.ft) * self.ft).reshape(V, 2)
+        if self.map is not None:
+            zt = np.einsum("vji,vj->vi", self.map, zt)
+        ze = np.concatenate([zt, (ye[:, 2] * self.rho_inv)[:, None]], axis=1)
         return np.concatenate([za.reshape(-1), ze.reshape(-1)])
+
+
+def _factor_preconditioner(prob, x, J, blocks, rho_diagonal, B, free, lam, cancel, stats):
+    """The step's preconditioner for ``solver="cg-factor"``: the last :class:`_NormalFactor` (kept in
+    ``stats["factor"]``) mapped to this step's frames, or a new one when there is none, when
+    :data:`FACTOR_REUSE` is off, after a step that turned the normals by :data:`FACTOR_REUSE_TURN`
+    or more, or when the reused factor's last CG count exceeded
+    :data:`FACTOR_REBUILD_GROWTH` times that of the step it was built for (plus
+    :data:`FACTOR_REBUILD_SLACK`)."""
+    old = stats.get("factor")
+    if (FACTOR_REUSE and old is not None and isinstance(old[0], _NormalFactor)
+            and stats.get("turn", np.inf) < FACTOR_REUSE_TURN
+            and stats.get("factor_last", 0) <= FACTOR_REBUILD_GROWTH * old[1] + FACTOR_REBUILD_SLACK):
+        old[0].refresh(blocks, rho_diagonal, B, free, lam)
+        stats["factor_new"] = False
+        return old[0]
+    try:
+        f = _NormalFactor(prob, x, blocks, rho_diagonal, B, free, lam, cancel)
+    except ValueError:  # not positive definite in floating point: the 6×6 blocks instead
+        stats.pop("factor", None)
+        return _block_preconditioner(_BlockPattern(J, prob.V).blocks(J.data, B), free, lam)
+    stats["factor"] = [f, None]
+    stats["factor_new"] = True
+    stats["factorizations"] = stats.get("factorizations", 0) + 1
+    return f
+
+
+def _count_factor_iterations(stats, n: int) -> None:
+    """Records the CG count of a step preconditioned by the kept factor (the first one after a build
+    is the factor's reference count)."""
+    if "factor" not in stats:
+        return
+    if stats["factor"][1] is None:
+        stats["factor"][1] = max(n, 1)
+    stats["factor_last"] = n
 
 
 def _polar(e: np.ndarray):
@@ -499,7 +653,8 @@ def _gauss_newton(prob, x, free, *, use, rtol, max_iterations, tolerance, progre
         T = tangent_bases(u).transpose(0, 2, 1)  # V×3×2: the tangent basis as columns
         B = np.concatenate([T * rho[:, None, None], u[:, :, None]], axis=2)  # V×3×3: [ρ t1, ρ t2, u]
         J = prob.jacobian(x)
-        if pattern is None or not pattern.matches(J):
+        compact = use == "cg-factor" and prob.version == 2
+        if not compact and (pattern is None or not pattern.matches(J)):
             pattern = _BlockPattern(J, V)
         op = _GNOperator(J, B, free, V)
         g = op.reduce(J.T @ r)
@@ -509,7 +664,11 @@ def _gauss_newton(prob, x, free, *, use, rtol, max_iterations, tolerance, progre
         if gnorm <= _GRADIENT_TOLERANCE * g_first or gnorm == 0.0:
             converged = True
             break
-        blocks = pattern.blocks(J.data, B, 3 if use == "cg-factor" else 6)
+        if compact:
+            blocks, rho_diagonal = compact_blocks(prob, x, B)
+        else:
+            blocks = pattern.blocks(J.data, B, 3 if use == "cg-factor" else 6)
+            rho_diagonal = getattr(pattern, "rho_diagonal", None)
         accepted = False
         precondition = None
         while not accepted:
@@ -518,16 +677,17 @@ def _gauss_newton(prob, x, free, *, use, rtol, max_iterations, tolerance, progre
             if use == "direct":
                 step = spla.spsolve(op.assembled().tocsc(), -g) * free
             elif use == "cg-factor":
-                # a new factor for every step: one reused over steps lost its edge within a step or two
-                # (docs/moving-vertices.md "Scan scale"); a rejected step's retry (a larger λ) keeps it
+                # the factor is reused over steps (and solves) while its CG counts stay near those of
+                # the step it was built for (docs/moving-vertices.md "Scan scale"); a rejected step's
+                # retry (a larger λ) keeps it
                 if precondition is None:
-                    try:
-                        precondition = _NormalFactor(prob, x, J, blocks, B, free, lam, cancel)
-                    except ValueError:  # not positive definite in floating point: the 6×6 blocks instead
-                        precondition = _block_preconditioner(pattern.blocks(J.data, B), free, lam)
+                    precondition = _factor_preconditioner(prob, x, J, blocks, rho_diagonal, B, free, lam, cancel,
+                                                          stats)
                 eta = rtol * min(100.0, max(1.0, 100.0 * gnorm / g_first)) if rtol >= 1e-6 else rtol
-                step = conjugate_gradients(op, -g, precondition, rtol=eta, atol=1e-3 * rtol * g_first,
-                                           maxiter=5000, callback=lambda _x: cb()).x
+                res = conjugate_gradients(op, -g, precondition, rtol=eta, atol=1e-3 * rtol * g_first,
+                                          maxiter=5000, callback=lambda _x: cb())
+                step = res.x
+                _count_factor_iterations(stats, res.iterations)
             else:
                 # inexact Newton (Eisenstat-Walker-like forcing): loose solves while far away
                 # (only for the default-like tolerances: a tight solver_rtol is honoured as given)
@@ -555,6 +715,8 @@ def _gauss_newton(prob, x, free, *, use, rtol, max_iterations, tolerance, progre
             break
         lam = max(lam / 3.0, 1e-10)
         rel = (phi - phi_new) / max(phi, _EPS)
+        turn = step[3 * V:].reshape(V, 3)[:, :2]
+        stats["turn"] = float(np.sqrt(_dot(turn.reshape(-1), turn.reshape(-1)) / max(V, 1)))
         x, r, phi = x_new, r_new, phi_new
         stats["x"], stats["phi"], stats["iterations"] = x, phi, it_offset + it
         cn = c_n(x)
