@@ -1,6 +1,7 @@
 """Benchmark the whole ``congviz analyze`` against load + libigl's ``principal_curvature``.
 
     python benchmarks/bench.py [--rows real,standin,10k,100k,1M] [--repeat 3] [--set key=value ...] [--json]
+    python benchmarks/bench.py --rows denoise-scaling [--denoise-sizes 10000,30000,100000,300000,1000000]
 
 Rows:
 
@@ -23,6 +24,12 @@ Gauss-Newton steps, CG iterations, converged, peak memory (RSS), and
 the longest stretch of ``analyze`` without a cancel check (the app's worker can stop a run only at
 those checks): its CPU time (this thread's: what the wall time is on an idle machine), its wall
 time, and the two checks it lies between; plus the 1-minute load average when the row finished.
+
+``--rows denoise-scaling``: the scaling table of ``--denoise`` against the default run
+(docs/moving-vertices.md "Scan scale"): bench_denoise.py's whole-process runs on noisy
+marching-cubes tori of ``--denoise-sizes`` faces (time, peak memory, Gauss-Newton steps, H error
+against the exact torus), then the longest stretch between cancel checks of the app's cancellable
+``--denoise`` at the largest size (``--denoise-cancel-size``, 0: not measured).
 
 ``--with estimators,lines,moving,app`` also runs the other benchmark scripts (bench_estimators.py:
 jet fit and normal cycles at 100k faces beside libigl; bench_lines.py: a full seeding traced on a
@@ -260,7 +267,16 @@ def main(argv=None) -> int:
     ap.add_argument("--json", action="store_true")
     ap.add_argument("--markdown", action="store_true", help="end with a Markdown table")
     ap.add_argument("--with", dest="extra", default="", help="also run: estimators,lines,moving,app,batch")
+    ap.add_argument("--denoise-sizes", default="10000,30000,100000,300000,1000000",
+                    help="faces of the noisy tori of --rows denoise-scaling")
+    ap.add_argument("--denoise-cancel-size", type=int, default=1000000,
+                    help="faces of the cancel-gap run of --rows denoise-scaling (0: none)")
     args = ap.parse_args(argv)
+    if (args.sizes or args.rows) == "denoise-scaling":
+        import bench_denoise
+
+        cancel = ["--cancel-probe", str(args.denoise_cancel_size)] if args.denoise_cancel_size else []
+        return bench_denoise.main(["--sizes", args.denoise_sizes, *cancel])
     overrides = _parse_set(args.overrides)
     ctx = mp.get_context("spawn")
     rows = []

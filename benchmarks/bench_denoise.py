@@ -2,7 +2,7 @@
 
     python benchmarks/bench_denoise.py [--sizes 10000,30000,100000,300000,1000000]
         [--kinds torus,ellipsoid,irregular torus] [--modes default,denoise] [--sigma 0.1]
-        [--workdir DIR] [--pythonpath DIR] [--real a.obj,b.obj]
+        [--workdir DIR] [--pythonpath DIR] [--real a.obj,b.obj] [--cancel-probe FACES]
 
 Each mesh (:func:`make`: marching cubes (``skimage.measure.marching_cubes``) on an implicit torus
 or ellipsoid, vertices projected onto the surface, or the irregular torus; Gaussian vertex noise of
@@ -13,6 +13,10 @@ the relative RMS over faces (docs/accuracy.md) at the face barycenters projected
 surface. ``--pythonpath`` runs another checkout of congviz (A/B comparisons: interleave the runs).
 ``--real`` adds real models (OBJ files, noise added as above), for which only time, memory and
 iterations are reported. Prints a Markdown table (docs/moving-vertices.md "Scan scale").
+``--cancel-probe FACES`` then runs ``--denoise`` on the noisy torus of that size in this process with
+a cancel handle (the app's Analysis ▸ Denoise path) that never cancels and records when it is asked
+(bench.py's ``_CancelProbe``): the longest stretch between two checks (this thread's CPU time and the
+wall time) and the places it lies between.
 """
 
 from __future__ import annotations
@@ -136,6 +140,9 @@ def main(argv=None) -> int:
     ap.add_argument("--workdir", default=str(Path(tempfile.gettempdir()) / "congviz-bench-denoise"))
     ap.add_argument("--pythonpath", default="", help="PYTHONPATH of the runs (another checkout of congviz)")
     ap.add_argument("--real", default="", help="comma-separated OBJ files of real models (noise added)")
+    ap.add_argument("--cancel-probe", type=int, default=0, help="faces of the cancel-gap run (0: none)")
+    ap.add_argument("--probe-max-iterations", type=int, default=30,
+                    help="Gauss-Newton steps per solve of the cancel-gap run")
     args = ap.parse_args(argv)
     work = Path(args.workdir)
     work.mkdir(parents=True, exist_ok=True)
@@ -165,7 +172,34 @@ def main(argv=None) -> int:
             err = f"{h_error(out, surf):.2f}" if surf is not None else "-"
             print(f"| {path.stem} | {s['faces']} | {mode} | {r['seconds']:.1f} | {r['peak_mib']:.0f} | "
                   f"{s['iterations']} | {err} | {os.getloadavg()[0]:.1f} |", flush=True)
+    if args.cancel_probe:
+        cancel_probe(work, args.cancel_probe, args.sigma, args.probe_max_iterations)
     return 0
+
+
+def cancel_probe(work: Path, size: int, sigma: float, max_iterations: int = 30) -> dict:
+    """The longest stretch between cancel checks of a cancellable ``--denoise`` on the noisy torus."""
+    from bench import _CancelProbe
+
+    from congviz.core.analysis import analyze
+    from congviz.core.io import load_mesh
+    from congviz.core.settings import denoise_settings
+
+    path = work / f"torus-{size}-s{sigma:g}.obj"
+    if not path.exists():
+        mesh, _ = make("torus", size, sigma)
+        _write_obj(mesh, path)
+    mesh, _ = load_mesh(path)
+    probe = _CancelProbe()
+    t0, c0 = time.perf_counter(), time.thread_time()
+    res = analyze(mesh, denoise_settings(), cancel=probe, max_iterations=max_iterations)
+    t1, c1 = time.perf_counter(), time.thread_time()
+    g = probe.gaps(t0, t1, c0, c1)
+    print(f"cancel checks of --denoise at {mesh.n_faces} faces ({res.iterations} steps, {t1 - t0:.0f} s): "
+          f"{g['polls']} checks, longest stretch {1e3 * g['longest_cpu']:.0f} ms CPU "
+          f"({1e3 * g['longest_wall']:.0f} ms wall) between {g['longest_between']}; longest wall stretch "
+          f"{1e3 * g['longest_wall_any']:.0f} ms; load {os.getloadavg()[0]:.1f}", flush=True)
+    return g
 
 
 if __name__ == "__main__":

@@ -211,10 +211,10 @@ def orthogonality_residuals(a, faces, e) -> np.ndarray:
     return _ORTH_SCALE * np.einsum("fqd,fd->fq", d, m)
 
 
-def orthogonality_jacobians(a, faces, e) -> tuple[sp.csr_matrix, sp.csr_matrix]:
-    """``(∂o/∂a, ∂o/∂e)`` of :func:`orthogonality_residuals` (rows ``3 f + q``)."""
+def _orthogonality_coefficients(a, faces, e):
+    """``(rf, ca, ce)``: the corners ``rf`` (``3F×3``) of the rows ``3 f + q`` of
+    :func:`orthogonality_residuals` and their coefficient vectors in ``a`` and ``e`` (``3F×3×3``)."""
     a = np.asarray(a, dtype=np.float64)
-    V = a.shape[0]
     F = faces.shape[0]
     c = a[faces]
     m = np.asarray(e, dtype=np.float64)[faces].mean(axis=1)
@@ -227,7 +227,99 @@ def orthogonality_jacobians(a, faces, e) -> tuple[sp.csr_matrix, sp.csr_matrix]:
     # ∂o_q/∂e_c = sqrt(2/3) d_q / 3 for every corner c
     ce = np.repeat((_ORTH_SCALE / 3.0) * d[:, :, None, :], 3, axis=2)
     rf = np.repeat(faces[:, None, :], 3, axis=1).reshape(-1, 3)  # rows 3f+q: corners of face f
-    return (_face_coeff_matrix(rf, ca.reshape(-1, 3, 3), V), _face_coeff_matrix(rf, ce.reshape(-1, 3, 3), V))
+    return rf, ca.reshape(-1, 3, 3), ce.reshape(-1, 3, 3)
+
+
+def orthogonality_jacobians(a, faces, e) -> tuple[sp.csr_matrix, sp.csr_matrix]:
+    """``(∂o/∂a, ∂o/∂e)`` of :func:`orthogonality_residuals` (rows ``3 f + q``)."""
+    V = np.asarray(a).shape[0]
+    rf, ca, ce = _orthogonality_coefficients(a, faces, e)
+    return _face_coeff_matrix(rf, ca, V), _face_coeff_matrix(rf, ce, V)
+
+
+class _JacobianLayout:
+    """The constant sparsity pattern of the version-2 Jacobian, filled from the terms' coefficients.
+
+    Every block of ``J`` (rows: the active terms, columns ``[a, e]``) is built once from its
+    coefficient array filled with running numbers; the assembled matrix's data then says where
+    every coefficient goes (``perm``), and each later Jacobian is the concatenated coefficients
+    taken in that order: no sparse assembly per step (which cost as much as the CG's products).
+    """
+
+    def __init__(self, prob, x):
+        self.prob = prob
+        raw, builders = self._raw(prob, x), self._builders(prob)
+        sizes = [r.size for r in raw]
+        ids = np.arange(1, sum(sizes) + 1, dtype=np.float64)
+        parts = np.split(ids, np.cumsum(sizes)[:-1])
+        blocks = [build(part) for build, part in zip(builders, parts, strict=True)]
+        V = prob.V
+        grid = [[blocks[2 * i], blocks[2 * i + 1]] for i in range(len(blocks) // 2)]
+        Jid = sp.bmat(grid, format="csr")
+        perm = Jid.data - 1.0
+        self.ok = perm.size == ids.size and np.array_equal(np.sort(perm), ids - 1.0)
+        dtype = np.int32 if ids.size < 2**31 else np.int64
+        self.perm = perm.astype(dtype)
+        self.indices, self.indptr, self.shape = Jid.indices, Jid.indptr, (Jid.shape[0], 6 * V)
+
+    @staticmethod
+    def _builders(prob):
+        V, f = prob.V, prob.faces
+        rf = np.repeat(f[:, None, :], 3, axis=1).reshape(-1, 3)
+        unit_rows, unit_cols = np.repeat(np.arange(V), 3), np.arange(3 * V)
+        kron = sp.kron(prob.L, sp.identity(3, format="csr"), format="csr")
+        eye = sp.identity(3 * V, format="csr")
+
+        def empty(rows):
+            return lambda d: sp.csr_matrix((rows, 3 * V))
+
+        def like(M):
+            return lambda d: sp.csr_matrix((d, M.indices, M.indptr), shape=M.shape)
+
+        out = []
+        for k in prob.active:
+            if k == "normality":
+                out += [lambda d: _face_coeff_matrix(f, d.reshape(-1, 3, 3), V)] * 2
+            elif k == "unit":
+                out += [empty(V), lambda d: sp.csr_matrix((d, (unit_rows, unit_cols)), shape=(V, 3 * V))]
+            elif k == "proximity":
+                out += [like(eye), empty(3 * V)]
+            elif k == "normal_proximity":
+                out += [empty(3 * V), like(eye)]
+            elif k == "mesh_fairing":
+                out += [like(kron), empty(3 * V)]
+            elif k == "normal_fairing":
+                out += [empty(3 * V), like(kron)]
+            else:  # orthogonality
+                out += [lambda d: _face_coeff_matrix(rf, d.reshape(-1, 3, 3), V)] * 2
+        return out
+
+    @staticmethod
+    def _raw(prob, x):
+        """The coefficient arrays of every block (weighted), in the builders' order."""
+        a, e = prob.split(x)
+        V, f, sw = prob.V, prob.faces, prob.sw
+        out = []
+        for k in prob.active:
+            w = sw[k]
+            if k == "normality":
+                out += [(-w * _opposite_edges(e, f)).reshape(-1), (w * _opposite_edges(a, f)).reshape(-1)]
+            elif k == "unit":
+                out += [np.empty(0), (2.0 * w) * e.reshape(-1)]
+            elif k in ("proximity", "normal_proximity"):
+                one = np.full(3 * V, w)
+                out += [one, np.empty(0)] if k == "proximity" else [np.empty(0), one]
+            elif k in ("mesh_fairing", "normal_fairing"):
+                kd = w * sp.kron(prob.L, sp.identity(3, format="csr"), format="csr").data
+                out += [kd, np.empty(0)] if k == "mesh_fairing" else [np.empty(0), kd]
+            else:
+                _, ca, ce = _orthogonality_coefficients(a, f, e)
+                out += [w * ca.reshape(-1), w * ce.reshape(-1)]
+        return out
+
+    def jacobian(self, x) -> sp.csr_matrix:
+        data = np.concatenate(self._raw(self.prob, x))[self.perm]
+        return sp.csr_matrix((data, self.indices, self.indptr), shape=self.shape)
 
 
 class _Problem:
@@ -245,6 +337,7 @@ class _Problem:
         self.edges = unique_edges(faces) if version == 3 else None
         self.L = umbrella_laplacian(faces, self.V)
         self.e_target = e_target
+        self._layout = None
         self.active = [k for k in ("normality", "unit", "proximity", "normal_proximity", "mesh_fairing",
                                    "normal_fairing", "orthogonality") if weights[k] > 0 or k in ("normality", "unit")]
 
@@ -291,6 +384,17 @@ class _Problem:
         return np.concatenate([self.sw[k] * t[k] for k in self.active])
 
     def jacobian(self, x) -> sp.csr_matrix:
+        """``J`` at ``x``; for version 2 from :class:`_JacobianLayout` (the pattern built once)."""
+        if self.version == 2:
+            if self._layout is None:
+                layout = _JacobianLayout(self, x)
+                self._layout = layout if layout.ok else False
+            if self._layout:
+                return self._layout.jacobian(x)
+        return self.assembled_jacobian(x)
+
+    def assembled_jacobian(self, x) -> sp.csr_matrix:
+        """``J`` at ``x`` assembled block by block."""
         a, e = self.split(x)
         V, f = self.V, self.faces
         I3 = sp.identity(3, format="csr")
@@ -590,7 +694,7 @@ def _factor_preconditioner(prob, x, J, blocks, rho_diagonal, B, free, lam, cance
     :data:`FACTOR_REBUILD_GROWTH` times that of the step it was built for (plus
     :data:`FACTOR_REBUILD_SLACK`)."""
     old = stats.get("factor")
-    if (FACTOR_REUSE and old is not None and isinstance(old[0], _NormalFactor)
+    if (FACTOR_REUSE and old is not None and hasattr(old[0], "refresh")
             and stats.get("turn", np.inf) < FACTOR_REUSE_TURN
             and stats.get("factor_last", 0) <= FACTOR_REBUILD_GROWTH * old[1] + FACTOR_REBUILD_SLACK):
         old[0].refresh(blocks, rho_diagonal, B, free, lam)

@@ -466,3 +466,130 @@ def test_normal_factor_falls_back_to_the_blocks_when_not_positive_definite(monke
     monkeypatch.setattr(M, "_NormalFactor", refuse)
     r = M.optimize_mesh_and_normals(noisy, weights="denoise", solver="cg-factor", max_iterations=5)
     assert r.iterations == ref.iterations and r.objective == pytest.approx(ref.objective, rel=1e-12)
+
+
+def _state(mesh, version, seed=1, weights=None):
+    """A perturbed state ``x``, its problem and local frames ``B`` on ``mesh`` (unit edge length)."""
+    from congviz.core.linalg import tangent_bases
+
+    rng = np.random.default_rng(seed)
+    V = mesh.n_vertices
+    w = M.resolve_weights(weights or {"mesh_fairing": 3.0, "normal_fairing": 0.03, "orthogonality": 0.01,
+                                      "normal_proximity": 0.2})
+    a0 = mesh.vertices / mesh.mean_edge_length
+    e = vertex_normals(mesh) + 0.1 * rng.standard_normal((V, 3))
+    prob = M._Problem(a0, mesh.faces, e, version, w)
+    x = np.concatenate([(a0 + 0.05 * rng.standard_normal(a0.shape)).ravel(), e.ravel()])
+    rho, u = M._polar(e)
+    T = tangent_bases(u).transpose(0, 2, 1)
+    B = np.concatenate([T * rho[:, None, None], u[:, :, None]], axis=2)
+    return prob, x, B
+
+
+@pytest.mark.parametrize("version", [1, 2, 3])
+def test_compact_blocks_equal_those_of_the_assembled_jacobian(version):
+    """The vertices' 3×3 blocks, the lengths' diagonal and the tangential block of ``ĴᵀĴ`` from the
+    per-face coefficients equal those of the assembled Jacobian (version 2 for the blocks; the
+    tangential block for every version)."""
+    import scipy.sparse as sp
+
+    mesh = irregular_torus_mesh(300)
+    prob, x, B = _state(mesh, version)
+    V = prob.V
+    J = prob.jacobian(x)
+    pattern = M._BlockPattern(J, V)
+    ref = pattern.blocks(J.data, B, 3)
+    if version == 2:
+        blocks, rho = M.compact_blocks(prob, x, B)
+        assert np.abs(blocks - ref).max() < 1e-12 * np.abs(ref).max()
+        assert np.abs(rho - pattern.rho_diagonal).max() < 1e-12 * pattern.rho_diagonal.max()
+        assert np.allclose(pattern.blocks(J.data, B, 6)[:, 5, 5], rho, rtol=1e-12, atol=0)
+    # reference: the tangential columns of J diag(I, B) restricted to the 1-ring terms' rows
+    rows, start = [], 0
+    for term, n in prob.row_counts().items():
+        if term not in ("proximity", "mesh_fairing", "normal_fairing"):
+            rows.append(np.arange(start, start + n))
+        start += n
+    op = M._GNOperator(J, B, np.ones(6 * V), V)
+    cols = []
+    for v in range(V):
+        for t in range(2):
+            p = np.zeros(6 * V)
+            p[3 * V + 3 * v + t] = 1.0
+            cols.append((J @ op.expand(p))[np.concatenate(rows)])
+    Jt = np.array(cols).T
+    lower = M._tangential_lower(prob, x, B, np.zeros(2 * V)).toarray()
+    assert np.abs(lower - np.tril(Jt.T @ Jt)).max() < 1e-12 * np.abs(lower).max()
+    assert sp.isspmatrix_coo(M._tangential_lower(prob, x, B, np.ones(2 * V)))
+
+
+def test_reused_normal_factor_maps_the_tangent_frames_exactly():
+    """At one state, a factor built in the frames ``T`` and mapped to frames turned by any angle per
+    vertex (``refresh``) applies the same preconditioner as a factor built in the turned frames:
+    the map ``C_v = T_fᵀ T_v`` is exact for a change of frames."""
+    mesh = irregular_torus_mesh(300)
+    prob, x, B = _state(mesh, 2)
+    V = prob.V
+    free = np.ones(6 * V)
+    blocks, rho = M.compact_blocks(prob, x, B)
+    phi = np.random.default_rng(4).uniform(0, 2 * np.pi, V)
+    c, s = np.cos(phi), np.sin(phi)
+    R = np.stack([np.stack([c, -s], -1), np.stack([s, c], -1)], -2)  # V×2×2
+    B2 = B.copy()
+    B2[:, :, :2] = np.einsum("vdi,vij->vdj", B[:, :, :2], R)
+    old = M._NormalFactor(prob, x, blocks, rho, B, free, 1e-4)
+    old.refresh(blocks, rho, B2, free, 1e-4)
+    new = M._NormalFactor(prob, x, blocks, rho, B2, free, 1e-4)
+    y = np.random.default_rng(5).standard_normal(6 * V)
+    assert np.allclose(old(y), new(y), rtol=1e-9, atol=1e-12 * np.abs(new(y)).max())
+    # a second refresh in the factor's own frames gives back the unmapped preconditioner
+    old.refresh(blocks, rho, B, free, 1e-4)
+    base = M._NormalFactor(prob, x, blocks, rho, B, free, 1e-4)
+    assert np.allclose(old(y), base(y), rtol=1e-9, atol=1e-12 * np.abs(base(y)).max())
+
+
+def test_factor_reuse_reaches_the_same_denoised_surface_with_fewer_factorizations(monkeypatch):
+    """With the factor reused over steps and solves (``FACTOR_REUSE``) the denoise preset ends at the
+    same minimum as with a new factor every step, and the H error against the exact ellipsoid is
+    the same; fewer factorisations are built."""
+    surf = ellipsoid()
+    clean = ellipsoid_mesh(3)
+    noisy, _ = add_noise(clean, 0.1, 0.0, seed=2)
+    built = []
+    real = M._NormalFactor
+
+    def counting(*a, **k):
+        built.append(1)
+        return real(*a, **k)
+
+    monkeypatch.setattr(M, "_NormalFactor", counting)
+    runs = {}
+    for reuse in (False, True):
+        monkeypatch.setattr(M, "FACTOR_REUSE", reuse)
+        built.clear()
+        r = M.optimize_mesh_and_normals(noisy, weights="denoise", free_boundary=True, solver="cg-factor",
+                                        solver_rtol=1e-5, tolerance=1e-12)
+        H = face_curvatures(r.vertices, noisy.faces, r.normals).H
+        b = r.vertices[noisy.faces].mean(axis=1)
+        runs[reuse] = (r, relative_rms_error(H, surf.curvature(surf.project(b))[0]), len(built))
+    (r0, e0, n0), (r1, e1, n1) = runs[False], runs[True]
+    print(f"factor reuse: H error {e0:.4f} → {e1:.4f}, factorisations {n0} → {n1}, "
+          f"steps {r0.iterations} → {r1.iterations}")
+    assert r1.objective == pytest.approx(r0.objective, rel=1e-7)
+    assert np.abs(r1.vertices - r0.vertices).max() < 1e-3 * noisy.mean_edge_length
+    assert abs(e1 - e0) < 1e-3 * e0
+    assert n1 < n0
+
+
+@pytest.mark.parametrize("weights", [None, {"orthogonality": 0.0}, {"normal_proximity": 0.0, "mesh_fairing": 0.0}])
+def test_jacobian_from_its_layout_equals_the_assembled_one(weights):
+    """Version 2: the Jacobian filled into the pattern built at the first state equals the one
+    assembled block by block at another state, entry for entry."""
+    mesh = irregular_torus_mesh(500)
+    prob, x, _ = _state(mesh, 2, weights=weights)
+    prob.jacobian(x)
+    assert prob._layout and prob._layout.ok
+    x2 = x + 0.01 * np.random.default_rng(3).standard_normal(x.size)
+    J, R = prob.jacobian(x2), prob.assembled_jacobian(x2)
+    assert J.shape == R.shape and J.nnz == R.nnz
+    assert abs(J - R).max() == 0.0
