@@ -85,10 +85,12 @@ _PERTURBATION_SEED = 0
 #: vertices (15 s and ~3 GB of peak memory per factorisation there, docs/moving-vertices.md), so the
 #: 1M-face meshes keep the block-Jacobi CG and its memory.
 NORMAL_FACTOR_MAX_VERTICES = 200_000
-#: ... and up to this many only when the caller can cancel (the app): the factorisation holds the
-#: interpreter lock (measured: 0.68 s of a 0.81 s build at 50k vertices, 0.14 s of 0.18 s at 15k), so
-#: a cancel waits for it.
+#: ... and up to this many in this process when the caller can cancel (the app): the factorisation
+#: holds the interpreter lock (measured: 0.68 s of a 0.81 s build at 50k vertices, 0.14 s of 0.18 s at
+#: 15k), so a cancel waits for it. Above, with :data:`WORKER_PROCESS`, the optimisation runs in a child
+#: process that a cancel kills (:mod:`congviz.core.moving_worker`); without, the 6×6 block-Jacobi CG.
 CANCELLABLE_NORMAL_FACTOR_MAX_VERTICES = 15_000
+WORKER_PROCESS = True
 #: Reuse the normals' factor over Gauss-Newton steps and solves (mapped to each step's tangent frames)
 #: until a step needs more than ``FACTOR_REBUILD_GROWTH ×`` the CG iterations of the step it was built
 #: for, plus ``FACTOR_REBUILD_SLACK`` (docs/moving-vertices.md "Scan scale").
@@ -823,6 +825,8 @@ def _gauss_newton(prob, x, free, *, use, rtol, max_iterations, tolerance, progre
         stats["turn"] = float(np.sqrt(_dot(turn.reshape(-1), turn.reshape(-1)) / max(V, 1)))
         x, r, phi = x_new, r_new, phi_new
         stats["x"], stats["phi"], stats["iterations"] = x, phi, it_offset + it
+        if "on_step" in stats:
+            stats["on_step"](x)
         cn = c_n(x)
         history.append(cn)
         if progress is not None:
@@ -861,6 +865,7 @@ def optimize_mesh_and_normals(
     solver_rtol: float = 1e-3,
     progress: Callable[[Progress], None] | None = None,
     cancel=None,
+    _on_step: Callable[[np.ndarray, np.ndarray], None] | None = None,
 ) -> MovingReport:
     """Optimise the vertices and the normals of ``mesh`` jointly (docs/moving-vertices.md: the functional).
 
@@ -877,7 +882,10 @@ def optimize_mesh_and_normals(
     one engine (the older exact-Hessian engine is gone, docs/moving-vertices.md). ``progress`` receives a
     :class:`congviz.core.optimize.Progress` after every accepted step; ``cancel``
     (``threading.Event`` or callable) stops early with ``cancelled=True`` and the last accepted
-    state. Returns a :class:`MovingReport`.
+    state. With ``cancel`` and more than :data:`CANCELLABLE_NORMAL_FACTOR_MAX_VERTICES` vertices
+    (``solver="auto"``, :data:`WORKER_PROCESS`) the optimisation runs in a child process
+    (:mod:`congviz.core.moving_worker`) with the factor, and a cancel stops it at once. Returns a
+    :class:`MovingReport`.
     """
     if version not in VERSIONS:
         raise ValueError(f"normality version must be 1, 2 or 3, got {version!r}")
@@ -916,6 +924,14 @@ def optimize_mesh_and_normals(
         e_fixed = e_fixed | bm
     free = np.concatenate([np.repeat(referenced, 3), np.repeat(~e_fixed, 3)]).astype(float)
     n_unknowns = int(free.sum())
+    if cancel is not None and solver == "auto" and WORKER_PROCESS and V > CANCELLABLE_NORMAL_FACTOR_MAX_VERTICES:
+        from congviz.core.moving_worker import optimize_in_worker
+
+        options = dict(version=int(version), weights=w, free_boundary=bool(free_boundary),
+                       boundary_mask=None if boundary_mask is None else np.asarray(boundary_mask, dtype=bool),
+                       target_normals=None if target_normals is None else e_tgt, max_iterations=int(max_iterations),
+                       tolerance=float(tolerance), solver_rtol=float(solver_rtol))
+        return optimize_in_worker(mesh, e_init, options, progress=progress, cancel=cancel)
     use = solver
     if use == "auto":
         use = "direct" if n_unknowns <= DIRECT_SOLVER_MAX_UNKNOWNS else (
@@ -935,6 +951,8 @@ def optimize_mesh_and_normals(
     c_initial, n_initial = c_n(x)
     history = [(c_initial, n_initial)]
     stats = {"solves": 0, "cg_iterations": 0}
+    if _on_step is not None:
+        stats["on_step"] = lambda xv: _on_step(prob.split(xv)[0] * scale, prob.split(xv)[1])
     it = 0
     converged = cancelled = False
     if n_unknowns == 0:

@@ -40,8 +40,6 @@ def optimize_in_worker(mesh, initial_normals, options: dict, progress=None, canc
     (``threading.Event`` or callable) is polled every :data:`POLL_SECONDS`. Raises ``RuntimeError``
     (with the child's last error line) if the child fails.
     """
-    from congviz.core import moving
-
     with tempfile.TemporaryDirectory(prefix="congviz-denoise-") as tmp:
         d = Path(tmp)
         arrays = {"vertices": np.asarray(mesh.vertices, dtype=np.float64),
@@ -55,8 +53,11 @@ def optimize_in_worker(mesh, initial_normals, options: dict, progress=None, canc
         (d / "options.json").write_text(json.dumps(scalars))
         env = dict(os.environ)
         env.setdefault("OMP_NUM_THREADS", "1")
-        proc = subprocess.Popen([sys.executable, "-m", "congviz.core.moving_worker", str(d)],
-                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env)
+        try:
+            proc = subprocess.Popen([sys.executable, "-m", "congviz.core.moving_worker", str(d)],
+                                    stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env)
+        except OSError as exc:
+            raise RuntimeError(f"the optimisation's worker process did not start: {exc}") from exc
         lines: queue.Queue = queue.Queue()
         reader = threading.Thread(target=_read_lines, args=(proc.stdout, lines), daemon=True)
         reader.start()
@@ -88,8 +89,6 @@ def optimize_in_worker(mesh, initial_normals, options: dict, progress=None, canc
             raise RuntimeError(f"the optimisation's worker process failed: {detail}")
         with open(d / "result.pkl", "rb") as fh:
             report = pickle.load(fh)
-        report.seconds = report.seconds  # the child's own optimisation time
-        moving.MovingReport  # the class the pickle names (imported above)
         return report
 
 
@@ -100,23 +99,29 @@ def _read_lines(stream, out: queue.Queue) -> None:
 
 
 def _cancelled_report(mesh, initial_normals, options, d: Path, iterations: int):
-    """The report of a run the caller cancelled: the child's last saved state, else the input."""
+    """The report of a run the caller cancelled: the child's last saved state (else the input), with
+    no residuals computed (``nan``: a cancelled analysis discards the result, and at a million faces
+    they would take a second)."""
     from congviz.core import moving
 
+    vertices, normals = np.array(mesh.vertices, dtype=np.float64), np.array(initial_normals, dtype=np.float64)
     state = d / "state.npz"
     if state.exists():
         try:
             with np.load(state) as z:
                 vertices, normals = z["vertices"], z["normals"]
         except (OSError, ValueError, KeyError):  # a save the kill interrupted: the input state
-            vertices, normals = None, None
-    else:
-        vertices, normals = None, None
-    rep = moving.optimize_mesh_and_normals(mesh, initial_normals, **{**options, "max_iterations": 0})
-    if vertices is not None:
-        rep.vertices, rep.normals = vertices, normals
-    rep.iterations, rep.cancelled, rep.converged = iterations, True, False
-    return rep
+            pass
+    disp = np.linalg.norm(vertices - np.asarray(mesh.vertices), axis=1)
+    nan = float("nan")
+    return moving.MovingReport(
+        vertices=vertices, normals=normals, vertices_initial=np.array(mesh.vertices, dtype=np.float64),
+        normals_initial=np.array(initial_normals, dtype=np.float64), version=int(options["version"]), c=nan, n=nan,
+        c_initial=nan, n_initial=nan, objective=nan, terms={}, iterations=iterations, seconds=0.0, converged=False,
+        cancelled=True, flipped=np.einsum("ij,ij->i", normals, initial_normals) < 0.0, weights=dict(options["weights"]),
+        free_boundary=bool(options["free_boundary"]), displacement_max=float(disp.max()) if disp.size else 0.0,
+        displacement_rms=float(np.sqrt(np.mean(disp**2))) if disp.size else 0.0,
+        edge_length=float(mesh.mean_edge_length), solver="worker")
 
 
 def _child(directory: str) -> int:
@@ -130,20 +135,18 @@ def _child(directory: str) -> int:
     mesh = TriMesh(arrays.pop("vertices"), arrays.pop("faces"))
     e0 = arrays.pop("initial_normals")
     options.update(arrays)
-    holder = {}
+
+    def on_step(vertices, normals) -> None:  # the last accepted state, for a cancel (written, then renamed)
+        np.savez(d / "state.tmp.npz", vertices=vertices, normals=normals)
+        os.replace(d / "state.tmp.npz", d / "state.npz")
 
     def progress(p: Progress) -> None:
-        state = holder.get("state")
-        if state is not None:  # the last accepted state, for a cancel (written, then renamed)
-            np.savez(d / "state.tmp.npz", vertices=state[0], normals=state[1])
-            os.replace(d / "state.tmp.npz", d / "state.npz")
         fields = {k: float(v) if isinstance(v, (float, np.floating)) else int(v) for k, v in vars(p).items()}
         sys.stdout.write(_PROGRESS + json.dumps(fields) + "\n")
         sys.stdout.flush()
 
-    options["_state_sink"] = holder
     t0 = time.perf_counter()
-    report = optimize_mesh_and_normals(mesh, e0, progress=progress, **options)
+    report = optimize_mesh_and_normals(mesh, e0, progress=progress, _on_step=on_step, **options)
     report.seconds = time.perf_counter() - t0
     with open(d / "result.tmp.pkl", "wb") as fh:
         pickle.dump(report, fh, protocol=pickle.HIGHEST_PROTOCOL)

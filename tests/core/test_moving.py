@@ -593,3 +593,42 @@ def test_jacobian_from_its_layout_equals_the_assembled_one(weights):
     J, R = prob.jacobian(x2), prob.assembled_jacobian(x2)
     assert J.shape == R.shape and J.nnz == R.nnz
     assert abs(J - R).max() == 0.0
+
+
+def test_cancellable_run_in_a_worker_process_matches_and_cancels(monkeypatch):
+    """Above ``CANCELLABLE_NORMAL_FACTOR_MAX_VERTICES`` a cancellable run goes to a child process
+    (congviz.core.moving_worker): the same result as the run in this process, the progress reports
+    forwarded; a cancel after the first step kills the child and returns its last accepted state."""
+    m = irregular_torus_mesh(400)
+    noisy, _ = add_noise(m, 0.1, 0.0, seed=4)
+    kw = dict(weights="denoise", free_boundary=True, max_iterations=8)
+    here = M.optimize_mesh_and_normals(noisy, **kw)
+    monkeypatch.setattr(M, "CANCELLABLE_NORMAL_FACTOR_MAX_VERTICES", 10)
+    calls = []
+    there = M.optimize_mesh_and_normals(noisy, progress=calls.append, cancel=threading.Event(), **kw)
+    assert there.solver == here.solver and there.iterations == here.iterations == len(calls)
+    assert there.objective == pytest.approx(here.objective, rel=1e-10)
+    assert np.allclose(there.vertices, here.vertices, rtol=0, atol=1e-9 * noisy.mean_edge_length)
+    assert [p.iteration for p in calls] == list(range(1, len(calls) + 1))
+    stop = threading.Event()
+    seen = []
+
+    def progress(p):
+        seen.append(p)
+        stop.set()
+
+    cut = M.optimize_mesh_and_normals(noisy, progress=progress, cancel=stop, **kw)
+    assert cut.cancelled and not cut.converged and cut.iterations >= 1
+    assert cut.iterations < here.iterations
+    # the state of an accepted step: moved vertices, not the input
+    assert np.abs(cut.vertices - noisy.vertices).max() > 1e-3 * noisy.mean_edge_length
+
+
+def test_worker_process_failure_is_a_clear_error(monkeypatch, tmp_path):
+    from congviz.core import moving_worker
+
+    m = irregular_torus_mesh(200)
+    monkeypatch.setattr(M, "CANCELLABLE_NORMAL_FACTOR_MAX_VERTICES", 10)
+    monkeypatch.setattr(moving_worker.sys, "executable", str(tmp_path / "no-python"))
+    with pytest.raises(RuntimeError, match="worker process"):
+        M.optimize_mesh_and_normals(m, weights="denoise", cancel=threading.Event(), max_iterations=2)
