@@ -509,6 +509,33 @@ def test_denoise_shows_progress_and_cancels(qtbot, window, torus_obj, tmp_path):
     assert "cancelled" in sp.status.text()
 
 
+def test_denoise_in_the_worker_process_shows_progress_and_cancels(qtbot, window, tmp_path, monkeypatch):
+    """Analysis ▸ Denoise on a mesh above the in-process factor's size (lowered here) runs in the
+    worker process (congviz.core.moving_worker): its steps reach the plot and Cancel stops it (the
+    worker's result against the in-process engine: tests/core/test_moving.py)."""
+    import time
+
+    from congviz.core import moving
+    from congviz.core.noise import add_noise
+    from congviz.core.surfaces import irregular_torus_mesh
+
+    noisy, _ = add_noise(irregular_torus_mesh(4000), vertex_sigma=0.1, normal_sigma=0.0, seed=2)
+    monkeypatch.setattr(moving, "CANCELLABLE_NORMAL_FACTOR_MAX_VERTICES", 1000)
+    sp = window.settings_panel
+    sp.auto_run.setChecked(False)
+    window.open_path(write_obj(tmp_path / "noisy.obj", noisy))
+    before = wait_analysis(qtbot, window)
+    window.denoise()
+    qtbot.waitUntil(lambda: len(sp.plot.history) >= 2, timeout=120000)
+    assert window.busy and sp.cancel_button.isEnabled()
+    t0 = time.perf_counter()
+    sp.cancel_button.click()
+    qtbot.waitUntil(lambda: not window.busy, timeout=60000)
+    print(f"\nDenoise (worker process) cancelled {1000 * (time.perf_counter() - t0):.0f} ms after the click "
+          f"({noisy.n_faces} faces)")
+    assert window.analysis is before and "cancelled" in sp.status.text()
+
+
 @pytest.mark.slow
 def test_tradeoff_noise_warning_and_exact_normality(qtbot, window, tmp_path):
     """The status shows what the optimisation did, warns about noise naming --denoise,
