@@ -492,41 +492,46 @@ def compact_blocks(prob, x: np.ndarray, B: np.ndarray) -> tuple[np.ndarray, np.n
 def _tangential_lower(prob, x: np.ndarray, B: np.ndarray, shift: np.ndarray) -> sp.coo_matrix:
     """Lower triangle of the tangential ``2V×2V`` block of ``ĴᵀĴ`` from the 1-ring terms (normality,
     orthogonality, normal proximity; unit length has no tangential part) plus ``diag(shift)``,
-    assembled from per-face ``6×6`` (version 3: per-edge ``4×4``) outer products of the compact
-    coefficients: what :class:`_NormalFactor` factors."""
+    assembled from one ``6×6`` matrix per face (the normality row and the three orthogonality rows
+    summed first; version 3: ``4×4`` per edge) of outer products of the compact coefficients, of
+    which only the lower 21 (10) entries are scattered: what :class:`_NormalFactor` factors."""
     a, e = prob.split(x)
     V, faces, w = prob.V, prob.faces, prob.w
     Tt = B[:, :, :2]  # V×3×2: ρ t1, ρ t2
     idx, coeff = residual_coefficients(a, faces, e, prob.version, edges=prob.edges)
-    rows_all, cols_all, vals_all = [], [], []
+    parts = []
 
-    def add(idx, Ct, weight):  # Ct: Q×k×2 coefficients of the tangential unknowns
+    def outer(Ct, weight):  # Ct: Q×k×2 coefficients of the tangential unknowns → Q×2k×2k
+        Cf = Ct.reshape(Ct.shape[0], -1)
+        return weight * np.einsum("qi,qj->qij", Cf, Cf)
+
+    def scatter(idx, M):
         Q, k = idx.shape
-        Cf = Ct.reshape(Q, 2 * k)
         ids = (2 * idx[:, :, None] + np.arange(2)[None, None, :]).reshape(Q, 2 * k)
-        vals = weight * np.einsum("qi,qj->qij", Cf, Cf)
-        r = np.broadcast_to(ids[:, :, None], vals.shape)
-        c = np.broadcast_to(ids[:, None, :], vals.shape)
-        keep = r >= c
-        rows_all.append(r[keep])
-        cols_all.append(c[keep])
-        vals_all.append(vals[keep])
+        il, jl = np.tril_indices(2 * k)
+        r, c = ids[:, il], ids[:, jl]
+        parts.append((M[:, il, jl].reshape(-1), np.maximum(r, c).reshape(-1), np.minimum(r, c).reshape(-1)))
 
-    add(idx, np.einsum("qcd,qcdt->qct", coeff, Tt[idx]), w["normality"])
+    M = outer(np.einsum("qcd,qcdt->qct", coeff, Tt[idx]), w["normality"])
     if w["orthogonality"] > 0:
         cf = a[faces]
         d = np.roll(cf, -1, axis=1) - cf
-        for q in range(3):
-            add(faces, (_ORTH_SCALE / 3.0) * np.einsum("fd,fcdt->fct", d[:, q], Tt[faces]), w["orthogonality"])
+        Tf = Tt[faces]
+        orth = sum(outer((_ORTH_SCALE / 3.0) * np.einsum("fd,fcdt->fct", d[:, q], Tf), w["orthogonality"])
+                   for q in range(3))
+        if prob.version != 3:  # the normality rows are per face too
+            M = M + orth
+        else:
+            scatter(faces, orth)
+        del orth
+    scatter(idx, M)
+    del M
     diag = np.arange(2 * V)
     rho2 = np.einsum("vi,vi->v", Tt[:, :, 0], Tt[:, :, 0])
-    rows_all.append(diag)
-    cols_all.append(diag)
-    vals_all.append(shift + w["normal_proximity"] * np.repeat(rho2, 2))
-    A = sp.coo_matrix((np.concatenate(vals_all), (np.concatenate(rows_all), np.concatenate(cols_all))),
-                      shape=(2 * V, 2 * V)).tocsr().tocoo()  # duplicates summed
-    return A
-
+    parts.append((shift + w["normal_proximity"] * np.repeat(rho2, 2), diag, diag))
+    vals, rows, cols = (np.concatenate(z) for z in zip(*parts, strict=True))
+    parts.clear()
+    return sp.coo_matrix((vals, (rows, cols)), shape=(2 * V, 2 * V)).tocsr().tocoo()  # duplicates summed
 
 # ------------------------------------------------------------------------------ Gauss-Newton engine
 class _BlockPattern:
