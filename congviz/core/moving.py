@@ -250,19 +250,29 @@ class _JacobianLayout:
 
     def __init__(self, prob, x):
         self.prob = prob
-        raw, builders = self._raw(prob, x), self._builders(prob)
-        sizes = [r.size for r in raw]
-        ids = np.arange(1, sum(sizes) + 1, dtype=np.float64)
-        parts = np.split(ids, np.cumsum(sizes)[:-1])
-        blocks = [build(part) for build, part in zip(builders, parts, strict=True)]
         V = prob.V
-        grid = [[blocks[2 * i], blocks[2 * i + 1]] for i in range(len(blocks) // 2)]
-        Jid = sp.bmat(grid, format="csr")
-        perm = Jid.data - 1.0
-        self.ok = perm.size == ids.size and np.array_equal(np.sort(perm), ids - 1.0)
-        dtype = np.int32 if ids.size < 2**31 else np.int64
-        self.perm = perm.astype(dtype)
+        total, blocks = 0, []
+        for build, size in zip(self._builders(prob), self._sizes(prob), strict=True):
+            blocks.append(build(np.arange(total + 1, total + size + 1, dtype=np.float64)))
+            total += size
+        Jid = sp.bmat([[blocks[2 * i], blocks[2 * i + 1]] for i in range(len(blocks) // 2)], format="csr")
+        del blocks
+        dtype = np.int32 if total < 2**31 else np.int64
+        self.perm = (Jid.data - 1.0).astype(dtype)
+        seen = np.zeros(total, dtype=bool)
+        seen[self.perm] = True
+        #: every coefficient lands in one entry of J (no entries summed, e.g. on a face with a repeated vertex)
+        self.ok = self.perm.size == total and bool(seen.all())
         self.indices, self.indptr, self.shape = Jid.indices, Jid.indptr, (Jid.shape[0], 6 * V)
+
+    @staticmethod
+    def _sizes(prob):
+        """Lengths of :meth:`_raw`'s arrays."""
+        V, F = prob.V, prob.faces.shape[0]
+        n = {"normality": (9 * F, 9 * F), "unit": (0, 3 * V), "proximity": (3 * V, 0),
+             "normal_proximity": (0, 3 * V), "mesh_fairing": (3 * prob.L.nnz, 0),
+             "normal_fairing": (0, 3 * prob.L.nnz), "orthogonality": (27 * F, 27 * F)}
+        return [m for k in prob.active for m in n[k]]
 
     @staticmethod
     def _builders(prob):
@@ -296,11 +306,12 @@ class _JacobianLayout:
                 out += [lambda d: _face_coeff_matrix(rf, d.reshape(-1, 3, 3), V)] * 2
         return out
 
-    @staticmethod
-    def _raw(prob, x):
-        """The coefficient arrays of every block (weighted), in the builders' order."""
+    def _raw(self, prob, x):
+        """The coefficient arrays of every block (weighted), in the builders' order (the constant
+        blocks' arrays kept from the first call)."""
         a, e = prob.split(x)
         V, f, sw = prob.V, prob.faces, prob.sw
+        const = self.__dict__.setdefault("_const", {})
         out = []
         for k in prob.active:
             w = sw[k]
@@ -308,12 +319,11 @@ class _JacobianLayout:
                 out += [(-w * _opposite_edges(e, f)).reshape(-1), (w * _opposite_edges(a, f)).reshape(-1)]
             elif k == "unit":
                 out += [np.empty(0), (2.0 * w) * e.reshape(-1)]
-            elif k in ("proximity", "normal_proximity"):
-                one = np.full(3 * V, w)
-                out += [one, np.empty(0)] if k == "proximity" else [np.empty(0), one]
-            elif k in ("mesh_fairing", "normal_fairing"):
-                kd = w * sp.kron(prob.L, sp.identity(3, format="csr"), format="csr").data
-                out += [kd, np.empty(0)] if k == "mesh_fairing" else [np.empty(0), kd]
+            elif k in ("proximity", "normal_proximity", "mesh_fairing", "normal_fairing"):
+                if k not in const:
+                    const[k] = (np.full(3 * V, w) if "proximity" in k else
+                                w * sp.kron(prob.L, sp.identity(3, format="csr"), format="csr").data)
+                out += [const[k], np.empty(0)] if k in ("proximity", "mesh_fairing") else [np.empty(0), const[k]]
             else:
                 _, ca, ce = _orthogonality_coefficients(a, f, e)
                 out += [w * ca.reshape(-1), w * ce.reshape(-1)]
