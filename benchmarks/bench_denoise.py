@@ -199,7 +199,43 @@ def cancel_probe(work: Path, size: int, sigma: float, max_iterations: int = 30) 
           f"{g['polls']} checks, longest stretch {1e3 * g['longest_cpu']:.0f} ms CPU "
           f"({1e3 * g['longest_wall']:.0f} ms wall) between {g['longest_between']}; longest wall stretch "
           f"{1e3 * g['longest_wall_any']:.0f} ms; load {os.getloadavg()[0]:.1f}", flush=True)
+    g["latency"] = cancel_latency(mesh, max_iterations)
     return g
+
+
+def cancel_latency(mesh, max_iterations: int = 30, after_steps: int = 1) -> float:
+    """Seconds from a cancel (an Event set right after the ``after_steps``-th Gauss-Newton step is
+    reported, as the app's Cancel button would) to ``analyze`` raising ``Cancelled``."""
+    import threading
+
+    from congviz.core.analysis import analyze
+    from congviz.core.linalg import Cancelled
+    from congviz.core.settings import denoise_settings
+
+    stop, steps, done = threading.Event(), [], {}
+
+    def progress(p):
+        steps.append(p)
+
+    def work():
+        try:
+            analyze(mesh, denoise_settings(), progress=progress, cancel=stop, max_iterations=max_iterations)
+            done["result"] = "finished"
+        except Cancelled:
+            done["result"] = "cancelled"
+        done["t"] = time.perf_counter()
+
+    th = threading.Thread(target=work)
+    th.start()
+    while len(steps) < after_steps and th.is_alive():
+        time.sleep(0.005)
+    t_cancel = time.perf_counter()
+    stop.set()
+    th.join()
+    latency = done["t"] - t_cancel
+    print(f"cancel of --denoise at {mesh.n_faces} faces after step {len(steps)}: {done['result']} "
+          f"{1e3 * latency:.0f} ms after the cancel; load {os.getloadavg()[0]:.1f}", flush=True)
+    return latency
 
 
 if __name__ == "__main__":
