@@ -632,3 +632,20 @@ def test_worker_process_failure_is_a_clear_error(monkeypatch, tmp_path):
     monkeypatch.setattr(moving_worker.sys, "executable", str(tmp_path / "no-python"))
     with pytest.raises(RuntimeError, match="worker process"):
         M.optimize_mesh_and_normals(m, weights="denoise", cancel=threading.Event(), max_iterations=2)
+
+
+def test_jacobian_from_its_layout_matches_finite_differences():
+    """The version-2 Jacobian filled into its pattern is the derivative of the residual vector
+    (central differences along random directions)."""
+    mesh = irregular_torus_mesh(300)
+    prob, x, _ = _state(mesh, 2)
+    prob.jacobian(x)  # builds the layout at x
+    rng = np.random.default_rng(7)
+    x2 = x + 0.02 * rng.standard_normal(x.size)
+    J = prob.jacobian(x2)
+    assert prob._layout
+    for _ in range(3):
+        d = rng.standard_normal(x.size)
+        h = 1e-6
+        fd = (prob.residual(x2 + h * d) - prob.residual(x2 - h * d)) / (2 * h)
+        assert np.abs(J @ d - fd).max() < 1e-6 * np.abs(fd).max()
