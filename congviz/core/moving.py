@@ -5,10 +5,12 @@ normality (Eq. 7 / 7* / 11), a unit-length penalty, proximity to the input verti
 normals), umbrella fairing of the mesh and of the normals, and orthogonality of the congruence
 line to the face (weights :data:`DEFAULT_WEIGHTS`, the paper's Fig. 11 values; presets
 :data:`WEIGHT_PRESETS`), by Levenberg-Marquardt / Gauss-Newton on local unknowns
-``(δa_v, δt_v, δρ_v)`` with ``e_v = ρ_v u_v`` (unit directions retracted), ``JᵀJ`` matrix-free and
-CG preconditioned by a sparse Cholesky factor of the normals' tangential block (or 6×6
-block-Jacobi); ``bregman_steps`` (weights) more solves with the normal fairing taken relative to
-the last solution, ``|L (e − e_k)|²`` (Bregman iteration; the ``denoise`` preset has one).
+``(δa_v, δt_v, δρ_v)`` with ``e_v = ρ_v u_v`` (unit directions retracted), ``JᵀJ`` matrix-free (for
+version 2 ``J`` filled into its pattern, built once) and CG preconditioned by a sparse Cholesky
+factor of the normals' tangential block, reused over steps and solves (or 6×6 block-Jacobi);
+``bregman_steps`` (weights) more solves with the normal fairing taken relative to the last
+solution, ``|L (e − e_k)|²`` (Bregman iteration; the ``denoise`` preset has one). A cancellable run
+on a large mesh goes to a child process (:mod:`congviz.core.moving_worker`).
 The functional, the method, the measurements (Table 1, the disk with holes, denoising, the Bregman
 step) and what did not work are in docs/moving-vertices.md.
 """
@@ -258,7 +260,9 @@ class _JacobianLayout:
         Jid = sp.bmat([[blocks[2 * i], blocks[2 * i + 1]] for i in range(len(blocks) // 2)], format="csr")
         del blocks
         dtype = np.int32 if total < 2**31 else np.int64
-        self.perm = (Jid.data - 1.0).astype(dtype)
+        Jid.data -= 1.0  # in place: at a million faces every copy of the data is ~0.8 GB
+        self.perm = Jid.data.astype(dtype)
+        Jid.data = np.empty(0)
         seen = np.zeros(total, dtype=bool)
         seen[self.perm] = True
         #: every coefficient lands in one entry of J (no entries summed, e.g. on a face with a repeated vertex)
