@@ -261,12 +261,18 @@ class _JacobianLayout:
         del blocks
         dtype = np.int32 if total < 2**31 else np.int64
         Jid.data -= 1.0  # in place: at a million faces every copy of the data is ~0.8 GB
-        self.perm = Jid.data.astype(dtype)
+        perm = Jid.data.astype(dtype)  # entry i of J is coefficient perm[i]
         Jid.data = np.empty(0)
         seen = np.zeros(total, dtype=bool)
-        seen[self.perm] = True
+        seen[perm] = True
         #: every coefficient lands in one entry of J (no entries summed, e.g. on a face with a repeated vertex)
-        self.ok = self.perm.size == total and bool(seen.all())
+        self.ok = perm.size == total and bool(seen.all())
+        del seen
+        #: where every coefficient goes: the coefficient arrays are scattered one by one (no concatenation)
+        self.target = np.empty(total, dtype=dtype)
+        if self.ok:
+            self.target[perm] = np.arange(total, dtype=dtype)
+        del perm
         self.indices, self.indptr, self.shape = Jid.indices, Jid.indptr, (Jid.shape[0], 6 * V)
 
     @staticmethod
@@ -311,30 +317,42 @@ class _JacobianLayout:
         return out
 
     def _raw(self, prob, x):
-        """The coefficient arrays of every block (weighted), in the builders' order (the constant
-        blocks' arrays kept from the first call)."""
+        """The coefficient arrays of every block (weighted), one at a time in the builders' order
+        (the constant blocks' arrays kept from the first call)."""
         a, e = prob.split(x)
         V, f, sw = prob.V, prob.faces, prob.sw
         const = self.__dict__.setdefault("_const", {})
-        out = []
+        none = np.empty(0)
         for k in prob.active:
             w = sw[k]
             if k == "normality":
-                out += [(-w * _opposite_edges(e, f)).reshape(-1), (w * _opposite_edges(a, f)).reshape(-1)]
+                yield (-w * _opposite_edges(e, f)).reshape(-1)
+                yield (w * _opposite_edges(a, f)).reshape(-1)
             elif k == "unit":
-                out += [np.empty(0), (2.0 * w) * e.reshape(-1)]
+                yield none
+                yield (2.0 * w) * e.reshape(-1)
             elif k in ("proximity", "normal_proximity", "mesh_fairing", "normal_fairing"):
                 if k not in const:
                     const[k] = (np.full(3 * V, w) if "proximity" in k else
                                 w * sp.kron(prob.L, sp.identity(3, format="csr"), format="csr").data)
-                out += [const[k], np.empty(0)] if k in ("proximity", "mesh_fairing") else [np.empty(0), const[k]]
+                first = k in ("proximity", "mesh_fairing")
+                yield const[k] if first else none
+                yield none if first else const[k]
             else:
                 _, ca, ce = _orthogonality_coefficients(a, f, e)
-                out += [w * ca.reshape(-1), w * ce.reshape(-1)]
-        return out
+                del ce
+                yield w * ca.reshape(-1)
+                del ca
+                c = a[f]
+                yield w * np.repeat((_ORTH_SCALE / 3.0) * (np.roll(c, -1, axis=1) - c)[:, :, None, :], 3,
+                                    axis=2).reshape(-1)
 
     def jacobian(self, x) -> sp.csr_matrix:
-        data = np.concatenate(self._raw(self.prob, x))[self.perm]
+        data = np.empty(self.target.size)
+        start = 0
+        for piece in self._raw(self.prob, x):
+            data[self.target[start:start + piece.size]] = piece
+            start += piece.size
         return sp.csr_matrix((data, self.indices, self.indptr), shape=self.shape)
 
 
@@ -777,6 +795,7 @@ def _gauss_newton(prob, x, free, *, use, rtol, max_iterations, tolerance, progre
         rho, u = _polar(e)
         T = tangent_bases(u).transpose(0, 2, 1)  # V×3×2: the tangent basis as columns
         B = np.concatenate([T * rho[:, None, None], u[:, :, None]], axis=2)  # V×3×3: [ρ t1, ρ t2, u]
+        J = op = None  # the last step's Jacobian goes before the new one is made (~2 GB at 1M faces)
         J = prob.jacobian(x)
         compact = use == "cg-factor" and prob.version == 2
         if not compact and (pattern is None or not pattern.matches(J)):
