@@ -246,11 +246,12 @@ class _JacobianLayout:
 
     Every block of ``J`` (rows: the active terms, columns ``[a, e]``) is built once from its
     coefficient array filled with running numbers; the assembled matrix's data then says where
-    every coefficient goes (``perm``), and each later Jacobian is the concatenated coefficients
-    taken in that order: no sparse assembly per step (which cost as much as the CG's products).
+    every coefficient goes (``target``), and each later Jacobian is the coefficient arrays
+    scattered there one by one: no sparse assembly per step (which cost as much as the CG's
+    products).
     """
 
-    def __init__(self, prob, x):
+    def __init__(self, prob):
         self.prob = prob
         V = prob.V
         total, blocks = 0, []
@@ -421,7 +422,7 @@ class _Problem:
         """``J`` at ``x``; for version 2 from :class:`_JacobianLayout` (the pattern built once)."""
         if self.version == 2:
             if self._layout is None:
-                layout = _JacobianLayout(self, x)
+                layout = _JacobianLayout(self)
                 self._layout = layout if layout.ok else False
             if self._layout:
                 return self._layout.jacobian(x)
