@@ -949,6 +949,15 @@ def optimize_mesh_and_normals(
     e_tgt = e_init if target_normals is None else np.asarray(target_normals, dtype=np.float64)
     if e_tgt.shape != (V, 3):
         raise ValueError("target_normals must be V×3")
+    # before any set-up of the problem: the child does its own, and this process stays responsive
+    if cancel is not None and solver == "auto" and WORKER_PROCESS and V > CANCELLABLE_NORMAL_FACTOR_MAX_VERTICES:
+        from congviz.core.moving_worker import optimize_in_worker
+
+        options = dict(version=int(version), weights=w, free_boundary=bool(free_boundary),
+                       boundary_mask=None if boundary_mask is None else np.asarray(boundary_mask, dtype=bool),
+                       target_normals=None if target_normals is None else e_tgt, max_iterations=int(max_iterations),
+                       tolerance=float(tolerance), solver_rtol=float(solver_rtol))
+        return optimize_in_worker(mesh, e_init, options, progress=progress, cancel=cancel)
 
     scale = float(mesh.mean_edge_length) or 1.0
     a0 = verts / scale
@@ -963,14 +972,6 @@ def optimize_mesh_and_normals(
         e_fixed = e_fixed | bm
     free = np.concatenate([np.repeat(referenced, 3), np.repeat(~e_fixed, 3)]).astype(float)
     n_unknowns = int(free.sum())
-    if cancel is not None and solver == "auto" and WORKER_PROCESS and V > CANCELLABLE_NORMAL_FACTOR_MAX_VERTICES:
-        from congviz.core.moving_worker import optimize_in_worker
-
-        options = dict(version=int(version), weights=w, free_boundary=bool(free_boundary),
-                       boundary_mask=None if boundary_mask is None else np.asarray(boundary_mask, dtype=bool),
-                       target_normals=None if target_normals is None else e_tgt, max_iterations=int(max_iterations),
-                       tolerance=float(tolerance), solver_rtol=float(solver_rtol))
-        return optimize_in_worker(mesh, e_init, options, progress=progress, cancel=cancel)
     use = solver
     if use == "auto":
         use = "direct" if n_unknowns <= DIRECT_SOLVER_MAX_UNKNOWNS else (

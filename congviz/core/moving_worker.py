@@ -48,8 +48,12 @@ def optimize_in_worker(mesh, initial_normals, options: dict, progress=None, canc
         for key in ("boundary_mask", "target_normals"):
             if options.get(key) is not None:
                 arrays[key] = np.asarray(options[key])
-        np.savez(d / "input.npz", **arrays)
+        for key, value in arrays.items():  # one file each, a cancel check between (~50 ms each at 1M faces)
+            np.save(d / f"{key}.npy", value)
+            if is_cancelled(cancel):
+                return _cancelled_report(mesh, initial_normals, options, d, 0)
         scalars = {k: v for k, v in options.items() if k not in ("boundary_mask", "target_normals")}
+        scalars["_arrays"] = list(arrays)
         (d / "options.json").write_text(json.dumps(scalars))
         env = dict(os.environ)
         env.setdefault("OMP_NUM_THREADS", "1")
@@ -130,8 +134,7 @@ def _child(directory: str) -> int:
 
     d = Path(directory)
     options = json.loads((d / "options.json").read_text())
-    with np.load(d / "input.npz") as z:
-        arrays = {k: z[k] for k in z.files}
+    arrays = {k: np.load(d / f"{k}.npy") for k in options.pop("_arrays")}
     mesh = TriMesh(arrays.pop("vertices"), arrays.pop("faces"))
     e0 = arrays.pop("initial_normals")
     options.update(arrays)
