@@ -78,15 +78,15 @@ def optimize_in_worker(mesh, initial_normals, options: dict, progress=None, canc
                     if progress is not None:
                         progress(p)
                 if is_cancelled(cancel):
-                    proc.kill()
-                    proc.wait()
+                    proc.kill()  # reaped in the background: a child of gigabytes takes a while to go
+                    threading.Thread(target=proc.wait, daemon=True).start()
                     return _cancelled_report(mesh, initial_normals, options, d, last_iteration)
                 if line is None and proc.poll() is not None and lines.empty():
                     break
         finally:
             if proc.poll() is None:
                 proc.kill()
-                proc.wait()
+                threading.Thread(target=proc.wait, daemon=True).start()
         err = proc.stderr.read().decode(errors="replace").strip().splitlines()
         if proc.returncode != 0 or not (d / "result.pkl").exists():
             detail = err[-1] if err else f"exit status {proc.returncode}"
