@@ -84,8 +84,8 @@ _GRADIENT_TOLERANCE = 1e-9
 _PERTURBATION_SEED = 0
 #: ``solver="auto"`` preconditions the normals' turns by a sparse Cholesky factor (:class:`_NormalFactor`,
 #: ``"cg-factor"``) up to this many vertices, by the 6×6 blocks above (``"cg"``): with the factor
-#: reused over steps (three or four factorisations a run) it covers the million-face meshes
-#: (docs/moving-vertices.md "Scan scale"; the 6×6 blocks were 4.6× slower at 300k faces).
+#: reused over steps (three factorisations a run at 30k-100k faces) it covers the million-face
+#: meshes (docs/moving-vertices.md "Scan scale"; the 6×6 blocks were 4.6× slower at 300k faces).
 NORMAL_FACTOR_MAX_VERTICES = 600_000
 #: ... and up to this many in this process when the caller can cancel (the app): the factorisation
 #: holds the interpreter lock (measured: 0.68 s of a 0.81 s build at 50k vertices, 0.14 s of 0.18 s at
