@@ -5,10 +5,12 @@ normality (Eq. 7 / 7* / 11), a unit-length penalty, proximity to the input verti
 normals), umbrella fairing of the mesh and of the normals, and orthogonality of the congruence
 line to the face (weights :data:`DEFAULT_WEIGHTS`, the paper's Fig. 11 values; presets
 :data:`WEIGHT_PRESETS`), by Levenberg-Marquardt / Gauss-Newton on local unknowns
-``(δa_v, δt_v, δρ_v)`` with ``e_v = ρ_v u_v`` (unit directions retracted), ``JᵀJ`` matrix-free and
-CG preconditioned by a sparse Cholesky factor of the normals' tangential block (or 6×6
-block-Jacobi); ``bregman_steps`` (weights) more solves with the normal fairing taken relative to
-the last solution, ``|L (e − e_k)|²`` (Bregman iteration; the ``denoise`` preset has one).
+``(δa_v, δt_v, δρ_v)`` with ``e_v = ρ_v u_v`` (unit directions retracted), ``JᵀJ`` matrix-free (for
+version 2 ``J`` filled into its pattern, built once) and CG preconditioned by a sparse Cholesky
+factor of the normals' tangential block, reused over steps and solves (or 6×6 block-Jacobi);
+``bregman_steps`` (weights) more solves with the normal fairing taken relative to the last
+solution, ``|L (e − e_k)|²`` (Bregman iteration; the ``denoise`` preset has one). A cancellable run
+on a large mesh goes to a child process (:mod:`congviz.core.moving_worker`).
 The functional, the method, the measurements (Table 1, the disk with holes, denoising, the Bregman
 step) and what did not work are in docs/moving-vertices.md.
 """
@@ -27,9 +29,11 @@ from congviz.core.linalg import Cancelled, SparseCholesky, conjugate_gradients, 
 from congviz.core.mesh import TriMesh, edges_of
 from congviz.core.normality import (
     VERSIONS,
+    _opposite_edges,
     jacobian_v1,
     jacobian_v2,
     jacobian_v3,
+    residual_coefficients,
     residuals_v1,
     residuals_v2,
     residuals_v3,
@@ -79,14 +83,25 @@ _PERTURBATION = 1e-6
 _GRADIENT_TOLERANCE = 1e-9
 _PERTURBATION_SEED = 0
 #: ``solver="auto"`` preconditions the normals' turns by a sparse Cholesky factor (:class:`_NormalFactor`,
-#: ``"cg-factor"``) up to this many vertices, by the 6×6 blocks above (``"cg"``): measured up to 150k
-#: vertices (15 s and ~3 GB of peak memory per factorisation there, docs/moving-vertices.md), so the
-#: 1M-face meshes keep the block-Jacobi CG and its memory.
-NORMAL_FACTOR_MAX_VERTICES = 200_000
-#: ... and up to this many only when the caller can cancel (the app): the factorisation holds the
-#: interpreter lock (measured: 0.68 s of a 0.81 s build at 50k vertices, 0.14 s of 0.18 s at 15k), so
-#: a cancel waits for it.
+#: ``"cg-factor"``) up to this many vertices, by the 6×6 blocks above (``"cg"``): with the factor
+#: reused over steps (three factorisations a run at 30k-100k faces) it covers the million-face
+#: meshes (docs/moving-vertices.md "Scan scale"; the 6×6 blocks were 4.6× slower at 300k faces).
+NORMAL_FACTOR_MAX_VERTICES = 600_000
+#: ... and up to this many in this process when the caller can cancel (the app): the factorisation
+#: holds the interpreter lock (measured: 0.68 s of a 0.81 s build at 50k vertices, 0.14 s of 0.18 s at
+#: 15k), so a cancel waits for it. Above, with :data:`WORKER_PROCESS`, the optimisation runs in a child
+#: process that a cancel kills (:mod:`congviz.core.moving_worker`); without, the 6×6 block-Jacobi CG.
 CANCELLABLE_NORMAL_FACTOR_MAX_VERTICES = 15_000
+WORKER_PROCESS = True
+#: Reuse the normals' factor over Gauss-Newton steps and solves (mapped to each step's tangent frames)
+#: until a step needs more than ``FACTOR_REBUILD_GROWTH ×`` the CG iterations of the step it was built
+#: for, plus ``FACTOR_REBUILD_SLACK`` (docs/moving-vertices.md "Scan scale").
+FACTOR_REUSE = True
+FACTOR_REBUILD_GROWTH = 2.0
+FACTOR_REBUILD_SLACK = 10
+#: ... and only after a step whose RMS turn of the normals (radians) was below this: while the state
+#: moves far (the first steps from noisy data) an old factor costs more CG iterations than a new one.
+FACTOR_REUSE_TURN = 0.05
 #: Share of the normal fairing's diagonal kept in :class:`_NormalFactor` (its 2-ring coupling is
 #: dropped so that the factor keeps the 1-ring pattern of the normality term).
 _FAIRING_DIAGONAL_SHARE = 0.5
@@ -200,10 +215,10 @@ def orthogonality_residuals(a, faces, e) -> np.ndarray:
     return _ORTH_SCALE * np.einsum("fqd,fd->fq", d, m)
 
 
-def orthogonality_jacobians(a, faces, e) -> tuple[sp.csr_matrix, sp.csr_matrix]:
-    """``(∂o/∂a, ∂o/∂e)`` of :func:`orthogonality_residuals` (rows ``3 f + q``)."""
+def _orthogonality_coefficients(a, faces, e):
+    """``(rf, ca, ce)``: the corners ``rf`` (``3F×3``) of the rows ``3 f + q`` of
+    :func:`orthogonality_residuals` and their coefficient vectors in ``a`` and ``e`` (``3F×3×3``)."""
     a = np.asarray(a, dtype=np.float64)
-    V = a.shape[0]
     F = faces.shape[0]
     c = a[faces]
     m = np.asarray(e, dtype=np.float64)[faces].mean(axis=1)
@@ -216,7 +231,130 @@ def orthogonality_jacobians(a, faces, e) -> tuple[sp.csr_matrix, sp.csr_matrix]:
     # ∂o_q/∂e_c = sqrt(2/3) d_q / 3 for every corner c
     ce = np.repeat((_ORTH_SCALE / 3.0) * d[:, :, None, :], 3, axis=2)
     rf = np.repeat(faces[:, None, :], 3, axis=1).reshape(-1, 3)  # rows 3f+q: corners of face f
-    return (_face_coeff_matrix(rf, ca.reshape(-1, 3, 3), V), _face_coeff_matrix(rf, ce.reshape(-1, 3, 3), V))
+    return rf, ca.reshape(-1, 3, 3), ce.reshape(-1, 3, 3)
+
+
+def orthogonality_jacobians(a, faces, e) -> tuple[sp.csr_matrix, sp.csr_matrix]:
+    """``(∂o/∂a, ∂o/∂e)`` of :func:`orthogonality_residuals` (rows ``3 f + q``)."""
+    V = np.asarray(a).shape[0]
+    rf, ca, ce = _orthogonality_coefficients(a, faces, e)
+    return _face_coeff_matrix(rf, ca, V), _face_coeff_matrix(rf, ce, V)
+
+
+class _JacobianLayout:
+    """The constant sparsity pattern of the version-2 Jacobian, filled from the terms' coefficients.
+
+    Every block of ``J`` (rows: the active terms, columns ``[a, e]``) is built once from its
+    coefficient array filled with running numbers; the assembled matrix's data then says where
+    every coefficient goes (``target``), and each later Jacobian is the coefficient arrays
+    scattered there one by one: no sparse assembly per step (which cost as much as the CG's
+    products).
+    """
+
+    def __init__(self, prob):
+        self.prob = prob
+        V = prob.V
+        total, blocks = 0, []
+        for build, size in zip(self._builders(prob), self._sizes(prob), strict=True):
+            blocks.append(build(np.arange(total + 1, total + size + 1, dtype=np.float64)))
+            total += size
+        Jid = sp.bmat([[blocks[2 * i], blocks[2 * i + 1]] for i in range(len(blocks) // 2)], format="csr")
+        del blocks
+        dtype = np.int32 if total < 2**31 else np.int64
+        Jid.data -= 1.0  # in place: at a million faces every copy of the data is ~0.8 GB
+        perm = Jid.data.astype(dtype)  # entry i of J is coefficient perm[i]
+        Jid.data = np.empty(0)
+        seen = np.zeros(total, dtype=bool)
+        seen[perm] = True
+        #: every coefficient lands in one entry of J (no entries summed, e.g. on a face with a repeated vertex)
+        self.ok = perm.size == total and bool(seen.all())
+        del seen
+        #: where every coefficient goes: the coefficient arrays are scattered one by one (no concatenation)
+        self.target = np.empty(total, dtype=dtype)
+        if self.ok:
+            self.target[perm] = np.arange(total, dtype=dtype)
+        del perm
+        self.indices, self.indptr, self.shape = Jid.indices, Jid.indptr, (Jid.shape[0], 6 * V)
+
+    @staticmethod
+    def _sizes(prob):
+        """Lengths of :meth:`_raw`'s arrays."""
+        V, F = prob.V, prob.faces.shape[0]
+        n = {"normality": (9 * F, 9 * F), "unit": (0, 3 * V), "proximity": (3 * V, 0),
+             "normal_proximity": (0, 3 * V), "mesh_fairing": (3 * prob.L.nnz, 0),
+             "normal_fairing": (0, 3 * prob.L.nnz), "orthogonality": (27 * F, 27 * F)}
+        return [m for k in prob.active for m in n[k]]
+
+    @staticmethod
+    def _builders(prob):
+        V, f = prob.V, prob.faces
+        rf = np.repeat(f[:, None, :], 3, axis=1).reshape(-1, 3)
+        unit_rows, unit_cols = np.repeat(np.arange(V), 3), np.arange(3 * V)
+        kron = sp.kron(prob.L, sp.identity(3, format="csr"), format="csr")
+        eye = sp.identity(3 * V, format="csr")
+
+        def empty(rows):
+            return lambda d: sp.csr_matrix((rows, 3 * V))
+
+        def like(M):
+            return lambda d: sp.csr_matrix((d, M.indices, M.indptr), shape=M.shape)
+
+        out = []
+        for k in prob.active:
+            if k == "normality":
+                out += [lambda d: _face_coeff_matrix(f, d.reshape(-1, 3, 3), V)] * 2
+            elif k == "unit":
+                out += [empty(V), lambda d: sp.csr_matrix((d, (unit_rows, unit_cols)), shape=(V, 3 * V))]
+            elif k == "proximity":
+                out += [like(eye), empty(3 * V)]
+            elif k == "normal_proximity":
+                out += [empty(3 * V), like(eye)]
+            elif k == "mesh_fairing":
+                out += [like(kron), empty(3 * V)]
+            elif k == "normal_fairing":
+                out += [empty(3 * V), like(kron)]
+            else:  # orthogonality
+                out += [lambda d: _face_coeff_matrix(rf, d.reshape(-1, 3, 3), V)] * 2
+        return out
+
+    def _raw(self, prob, x):
+        """The coefficient arrays of every block (weighted), one at a time in the builders' order
+        (the constant blocks' arrays kept from the first call)."""
+        a, e = prob.split(x)
+        V, f, sw = prob.V, prob.faces, prob.sw
+        const = self.__dict__.setdefault("_const", {})
+        none = np.empty(0)
+        for k in prob.active:
+            w = sw[k]
+            if k == "normality":
+                yield (-w * _opposite_edges(e, f)).reshape(-1)
+                yield (w * _opposite_edges(a, f)).reshape(-1)
+            elif k == "unit":
+                yield none
+                yield (2.0 * w) * e.reshape(-1)
+            elif k in ("proximity", "normal_proximity", "mesh_fairing", "normal_fairing"):
+                if k not in const:
+                    const[k] = (np.full(3 * V, w) if "proximity" in k else
+                                w * sp.kron(prob.L, sp.identity(3, format="csr"), format="csr").data)
+                first = k in ("proximity", "mesh_fairing")
+                yield const[k] if first else none
+                yield none if first else const[k]
+            else:
+                _, ca, ce = _orthogonality_coefficients(a, f, e)
+                del ce
+                yield w * ca.reshape(-1)
+                del ca
+                c = a[f]
+                yield w * np.repeat((_ORTH_SCALE / 3.0) * (np.roll(c, -1, axis=1) - c)[:, :, None, :], 3,
+                                    axis=2).reshape(-1)
+
+    def jacobian(self, x) -> sp.csr_matrix:
+        data = np.empty(self.target.size)
+        start = 0
+        for piece in self._raw(self.prob, x):
+            data[self.target[start:start + piece.size]] = piece
+            start += piece.size
+        return sp.csr_matrix((data, self.indices, self.indptr), shape=self.shape)
 
 
 class _Problem:
@@ -234,6 +372,7 @@ class _Problem:
         self.edges = unique_edges(faces) if version == 3 else None
         self.L = umbrella_laplacian(faces, self.V)
         self.e_target = e_target
+        self._layout = None
         self.active = [k for k in ("normality", "unit", "proximity", "normal_proximity", "mesh_fairing",
                                    "normal_fairing", "orthogonality") if weights[k] > 0 or k in ("normality", "unit")]
 
@@ -280,6 +419,17 @@ class _Problem:
         return np.concatenate([self.sw[k] * t[k] for k in self.active])
 
     def jacobian(self, x) -> sp.csr_matrix:
+        """``J`` at ``x``; for version 2 from :class:`_JacobianLayout` (the pattern built once)."""
+        if self.version == 2:
+            if self._layout is None:
+                layout = _JacobianLayout(self)
+                self._layout = layout if layout.ok else False
+            if self._layout:
+                return self._layout.jacobian(x)
+        return self.assembled_jacobian(x)
+
+    def assembled_jacobian(self, x) -> sp.csr_matrix:
+        """``J`` at ``x`` assembled block by block."""
         a, e = self.split(x)
         V, f = self.V, self.faces
         I3 = sp.identity(3, format="csr")
@@ -315,6 +465,107 @@ class _Problem:
         return dot(r, r)
 
 
+# ------------------------------------------------------------------------------ compact blocks of ĴᵀĴ
+def _scatter_blocks(idx: np.ndarray, C: np.ndarray, V: int) -> np.ndarray:
+    """``V×3×3``: ``Σ C_qc C_qcᵀ`` over the rows ``q`` and corners ``c`` with ``idx[q, c] = v``
+    (``C``: ``Q×k×3``, ``idx``: ``Q×k``)."""
+    flat, Cf = idx.reshape(-1), C.reshape(-1, 3)
+    out = np.empty((V, 3, 3))
+    for s in range(3):
+        for t in range(s, 3):
+            out[:, s, t] = out[:, t, s] = np.bincount(flat, Cf[:, s] * Cf[:, t], minlength=V)
+    return out
+
+
+def _fairing_column_sums(prob) -> np.ndarray:
+    """``Σ_r L_rv²`` per vertex (the diagonal of ``LᵀL``)."""
+    if getattr(prob, "_l2", None) is None:
+        prob._l2 = np.asarray(prob.L.multiply(prob.L).sum(axis=0)).reshape(-1)
+    return prob._l2
+
+
+def compact_blocks(prob, x: np.ndarray, B: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The vertices' ``V×3×3`` diagonal blocks of ``ĴᵀĴ`` and the diagonal of the lengths ``ρ_v``
+    (``Ĵ = J diag(I, B_v)``), from the per-face coefficients of the terms (no Jacobian, no pattern):
+    for version 2 the same numbers as :meth:`_BlockPattern.blocks` (``n = 3``) and its
+    ``rho_diagonal``, in a fraction of the time and memory (docs/moving-vertices.md "Scan scale")."""
+    a, e = prob.split(x)
+    V, faces, w = prob.V, prob.faces, prob.w
+    u = B[:, :, 2]
+    l2 = _fairing_column_sums(prob)
+    blocks = np.zeros((V, 3, 3))
+    rho = np.zeros(V)
+    # normality (Eq. 7*): ∂r/∂a_c = −(opposite edges of e)_c, ∂r/∂e_c = (opposite edges of a)_c
+    blocks += w["normality"] * _scatter_blocks(faces, _opposite_edges(e, faces), V)
+    Ge = _opposite_edges(a, faces)
+    rho += w["normality"] * np.bincount(faces.reshape(-1), np.einsum("fcd,fcd->fc", Ge, u[faces]).reshape(-1) ** 2,
+                                        minlength=V)
+    # unit length: ∂/∂e_v = 2 e_v, so ⟨2 e_v, u_v⟩² = 4 ρ_v²
+    rho += w["unit"] * 4.0 * np.einsum("vd,vd->v", e, u) ** 2
+    blocks += (w["proximity"] + w["mesh_fairing"] * l2)[:, None, None] * np.eye(3)[None]
+    rho += w["normal_proximity"] + w["normal_fairing"] * l2
+    if w["orthogonality"] > 0:
+        # ∂o_q/∂a: ±√(2/3) m_f at the ends of edge q (each corner: two rows), ∂o_q/∂e_c = √(2/3) d_q / 3
+        m = e[faces].mean(axis=1)
+        mm = (2.0 * _ORTH_SCALE**2) * np.einsum("fi,fj->fij", m, m)
+        flat = faces.reshape(-1)
+        for s_ in range(3):
+            for t in range(s_, 3):
+                blocks[:, s_, t] += w["orthogonality"] * np.bincount(flat, np.repeat(mm[:, s_, t], 3), minlength=V)
+                if t != s_:
+                    blocks[:, t, s_] = blocks[:, s_, t]
+        c = a[faces]
+        d = np.roll(c, -1, axis=1) - c  # F×3 (q)×3
+        du = np.einsum("fqd,fcd->fcq", d, u[faces])  # ⟨d_q, u_c⟩
+        rho += w["orthogonality"] * (_ORTH_SCALE / 3.0) ** 2 * np.bincount(flat, (du**2).sum(axis=2).reshape(-1),
+                                                                          minlength=V)
+    return blocks, rho
+
+
+def _tangential_lower(prob, x: np.ndarray, B: np.ndarray, shift: np.ndarray) -> sp.coo_matrix:
+    """Lower triangle of the tangential ``2V×2V`` block of ``ĴᵀĴ`` from the 1-ring terms (normality,
+    orthogonality, normal proximity; unit length has no tangential part) plus ``diag(shift)``,
+    assembled from one ``6×6`` matrix per face (the normality row and the three orthogonality rows
+    summed first; version 3: ``4×4`` per edge) of outer products of the compact coefficients, of
+    which only the lower 21 (10) entries are scattered: what :class:`_NormalFactor` factors."""
+    a, e = prob.split(x)
+    V, faces, w = prob.V, prob.faces, prob.w
+    Tt = B[:, :, :2]  # V×3×2: ρ t1, ρ t2
+    idx, coeff = residual_coefficients(a, faces, e, prob.version, edges=prob.edges)
+    parts = []
+
+    def outer(Ct, weight):  # Ct: Q×k×2 coefficients of the tangential unknowns → Q×2k×2k
+        Cf = Ct.reshape(Ct.shape[0], -1)
+        return weight * np.einsum("qi,qj->qij", Cf, Cf)
+
+    def scatter(idx, M):
+        Q, k = idx.shape
+        ids = (2 * idx[:, :, None] + np.arange(2)[None, None, :]).reshape(Q, 2 * k)
+        il, jl = np.tril_indices(2 * k)
+        r, c = ids[:, il], ids[:, jl]
+        parts.append((M[:, il, jl].reshape(-1), np.maximum(r, c).reshape(-1), np.minimum(r, c).reshape(-1)))
+
+    M = outer(np.einsum("qcd,qcdt->qct", coeff, Tt[idx]), w["normality"])
+    if w["orthogonality"] > 0:
+        cf = a[faces]
+        d = np.roll(cf, -1, axis=1) - cf
+        Tf = Tt[faces]
+        orth = sum(outer((_ORTH_SCALE / 3.0) * np.einsum("fd,fcdt->fct", d[:, q], Tf), w["orthogonality"])
+                   for q in range(3))
+        if prob.version != 3:  # the normality rows are per face too
+            M = M + orth
+        else:
+            scatter(faces, orth)
+        del orth
+    scatter(idx, M)
+    del M
+    diag = np.arange(2 * V)
+    rho2 = np.einsum("vi,vi->v", Tt[:, :, 0], Tt[:, :, 0])
+    parts.append((shift + w["normal_proximity"] * np.repeat(rho2, 2), diag, diag))
+    vals, rows, cols = (np.concatenate(z) for z in zip(*parts, strict=True))
+    parts.clear()
+    return sp.coo_matrix((vals, (rows, cols)), shape=(2 * V, 2 * V)).tocsr().tocoo()  # duplicates summed
+
 # ------------------------------------------------------------------------------ Gauss-Newton engine
 class _BlockPattern:
     """Groups the nonzeros of ``J`` (columns ``[a (3V), e (3V)]``) by (row, vertex), for the 6×6 blocks of JᵀJ."""
@@ -345,6 +596,10 @@ class _BlockPattern:
         for s in range(n):
             for t in range(s, n):
                 out[:, s, t] = out[:, t, s] = np.bincount(self.group_vertex, G[:, s] * G[:, t], minlength=self.V)
+        if n == 3:
+            # the diagonal of the lengths ρ_v (their column of Ĵ is J's e_v columns times u_v = B_v[:, 2])
+            g_rho = np.einsum("kj,kj->k", G[:, 3:], B[self.group_vertex, :, 2])
+            self.rho_diagonal = np.bincount(self.group_vertex, g_rho * g_rho, minlength=self.V)
         return out
 
 
@@ -420,47 +675,90 @@ class _NormalFactor:
     are preconditioned by their diagonal (3×3 for the vertices) blocks.
     """
 
-    def __init__(self, prob, x, J: sp.csr_matrix, blocks: np.ndarray, B: np.ndarray, free: np.ndarray, lam: float,
-                 cancel=None):
+    def __init__(self, prob, x, blocks: np.ndarray, rho_diagonal: np.ndarray, B: np.ndarray, free: np.ndarray,
+                 lam: float, cancel=None):
         V = self.V = prob.V
         fa, fe = free[: 3 * V].reshape(V, 3), free[3 * V:].reshape(V, 3)
-        # the normals' Jacobian in the local unknowns (δt1, δt2, δρ) of every vertex, from the rows of
-        # J's 1-ring terms (J's row blocks follow prob.active)
-        rows, start = [], 0
-        for term, n in prob.row_counts().items():
-            if term not in ("proximity", "mesh_fairing", "normal_fairing"):
-                rows.append(np.arange(start, start + n))
-            start += n
-        vi, i, k = np.arange(V)[:, None, None], np.arange(3)[None, :, None], np.arange(3)[None, None, :]
-        Be = sp.csr_matrix((B.reshape(-1), ((3 * V + 3 * vi + i + 0 * k).reshape(-1),
-                                            (3 * vi + k + 0 * i).reshape(-1))), shape=(6 * V, 3 * V))
-        Jl = (J[np.concatenate(rows)] @ Be).tocsc()
         rho2 = np.einsum("vi,vi->v", B[:, :, 0], B[:, :, 0])  # ρ² (|ρ t1|²)
-        fairing = prob.w["normal_fairing"] * np.asarray(prob.L.multiply(prob.L).sum(axis=0)).reshape(-1)
-        tangential = np.arange(3 * V).reshape(V, 3)[:, :2].reshape(-1)
-        Jt = Jl[:, tangential]
-        lower = sp.tril(Jt.T @ Jt).tocoo()
+        fairing = prob.w["normal_fairing"] * _fairing_column_sums(prob)
         shift = (np.repeat(_FAIRING_DIAGONAL_SHARE * fairing * rho2, 2) + lam
                  + (1.0 - fe[:, :2].reshape(-1)))
-        diag = np.arange(2 * V)
-        lower = sp.coo_matrix((np.r_[lower.data, shift], (np.r_[lower.row, diag], np.r_[lower.col, diag])),
-                              shape=(2 * V, 2 * V))
+        lower = _tangential_lower(prob, x, B, shift)
+        if is_cancelled(cancel):
+            raise Cancelled
         self.factor = SparseCholesky(lower, cancel=cancel)
+        del lower
         self.ft = fe[:, :2].reshape(-1)
-        Jr = Jl[:, 3 * np.arange(V) + 2]
-        d_rho = np.asarray(Jr.multiply(Jr).sum(axis=0)).reshape(-1) + fairing + lam
-        self.rho_inv = fe[:, 2] / d_rho
+        #: the tangent frames (columns, V×3×2) of the factor's unknowns ``δt_v``
+        self.frames = B[:, :, :2] / np.maximum(np.linalg.norm(B[:, :, 0], axis=1), _EPS)[:, None, None]
+        self.map = None
+        self.rho_inv = fe[:, 2] / (rho_diagonal + lam)
+        self._vertex_blocks(blocks, fa, lam)
+
+    def _vertex_blocks(self, blocks, fa, lam):
         Ba = blocks[:, :3, :3] * fa[:, :, None] * fa[:, None, :] + np.eye(3)[None] * (lam + (1.0 - fa))[:, :, None]
         Ba += np.eye(3)[None] * (1e-12 * np.abs(Ba).max(axis=(1, 2)) + 1e-300)[:, None, None]
         self.Ba_inv = np.linalg.inv(Ba) * fa[:, :, None] * fa[:, None, :]
+
+    def refresh(self, blocks: np.ndarray, rho_diagonal: np.ndarray, B: np.ndarray, free: np.ndarray,
+                lam: float) -> None:
+        """Reuse the factor at a later state: the vertices' 3×3 blocks ``blocks`` and the lengths'
+        diagonal ``rho_diagonal`` of this step, and the map of this step's tangent frames (``B``) onto the
+        factor's: ``C_v = T_fᵀ T_v`` (2×2), so the factor acts on ``C δt`` and its answer goes back by
+        ``Cᵀ`` (the frames of :func:`tangent_bases` jump where the helper axis switches; a state that
+        moved a little keeps the factor's turns wherever the frames are mapped)."""
+        V = self.V
+        fa, fe = free[: 3 * V].reshape(V, 3), free[3 * V:].reshape(V, 3)
+        self._vertex_blocks(blocks, fa, lam)
+        self.rho_inv = fe[:, 2] / (rho_diagonal + lam)
+        T = B[:, :, :2] / np.maximum(np.linalg.norm(B[:, :, 0], axis=1), _EPS)[:, None, None]
+        self.map = np.einsum("vdi,vdj->vij", self.frames, T)  # C_v = T_fᵀ T_v
 
     def __call__(self, y: np.ndarray) -> np.ndarray:
         V = self.V
         za = np.matmul(self.Ba_inv, y[: 3 * V].reshape(V, 3, 1))[:, :, 0]
         ye = y[3 * V:].reshape(V, 3)
-        zt = self.factor(np.ascontiguousarray(ye[:, :2]).reshape(-1) * self.ft) * self.ft
-        ze = np.concatenate([zt.reshape(V, 2), (ye[:, 2] * self.rho_inv)[:, None]], axis=1)
+        yt = ye[:, :2] if self.map is None else np.einsum("vij,vj->vi", self.map, ye[:, :2])
+        zt = (self.factor(np.ascontiguousarray(yt).reshape(-1) * self.ft) * self.ft).reshape(V, 2)
+        if self.map is not None:
+            zt = np.einsum("vji,vj->vi", self.map, zt)
+        ze = np.concatenate([zt, (ye[:, 2] * self.rho_inv)[:, None]], axis=1)
         return np.concatenate([za.reshape(-1), ze.reshape(-1)])
+
+
+def _factor_preconditioner(prob, x, J, blocks, rho_diagonal, B, free, lam, cancel, stats):
+    """The step's preconditioner for ``solver="cg-factor"``: the last :class:`_NormalFactor` (kept in
+    ``stats["factor"]``) mapped to this step's frames, or a new one when there is none, when
+    :data:`FACTOR_REUSE` is off, after a step that turned the normals by :data:`FACTOR_REUSE_TURN`
+    or more, or when the reused factor's last CG count exceeded
+    :data:`FACTOR_REBUILD_GROWTH` times that of the step it was built for (plus
+    :data:`FACTOR_REBUILD_SLACK`)."""
+    old = stats.get("factor")
+    if (FACTOR_REUSE and old is not None and hasattr(old[0], "refresh")
+            and stats.get("turn", np.inf) < FACTOR_REUSE_TURN
+            and stats.get("factor_last", 0) <= FACTOR_REBUILD_GROWTH * old[1] + FACTOR_REBUILD_SLACK):
+        old[0].refresh(blocks, rho_diagonal, B, free, lam)
+        stats["factor_new"] = False
+        return old[0]
+    try:
+        f = _NormalFactor(prob, x, blocks, rho_diagonal, B, free, lam, cancel)
+    except ValueError:  # not positive definite in floating point: the 6×6 blocks instead
+        stats.pop("factor", None)
+        return _block_preconditioner(_BlockPattern(J, prob.V).blocks(J.data, B), free, lam)
+    stats["factor"] = [f, None]
+    stats["factor_new"] = True
+    stats["factorizations"] = stats.get("factorizations", 0) + 1
+    return f
+
+
+def _count_factor_iterations(stats, n: int) -> None:
+    """Records the CG count of a step preconditioned by the kept factor (the first one after a build
+    is the factor's reference count)."""
+    if "factor" not in stats:
+        return
+    if stats["factor"][1] is None:
+        stats["factor"][1] = max(n, 1)
+    stats["factor_last"] = n
 
 
 def _polar(e: np.ndarray):
@@ -498,8 +796,10 @@ def _gauss_newton(prob, x, free, *, use, rtol, max_iterations, tolerance, progre
         rho, u = _polar(e)
         T = tangent_bases(u).transpose(0, 2, 1)  # V×3×2: the tangent basis as columns
         B = np.concatenate([T * rho[:, None, None], u[:, :, None]], axis=2)  # V×3×3: [ρ t1, ρ t2, u]
+        J = op = None  # the last step's Jacobian goes before the new one is made (~2 GB at 1M faces)
         J = prob.jacobian(x)
-        if pattern is None or not pattern.matches(J):
+        compact = use == "cg-factor" and prob.version == 2
+        if not compact and (pattern is None or not pattern.matches(J)):
             pattern = _BlockPattern(J, V)
         op = _GNOperator(J, B, free, V)
         g = op.reduce(J.T @ r)
@@ -509,7 +809,11 @@ def _gauss_newton(prob, x, free, *, use, rtol, max_iterations, tolerance, progre
         if gnorm <= _GRADIENT_TOLERANCE * g_first or gnorm == 0.0:
             converged = True
             break
-        blocks = pattern.blocks(J.data, B, 3 if use == "cg-factor" else 6)
+        if compact:
+            blocks, rho_diagonal = compact_blocks(prob, x, B)
+        else:
+            blocks = pattern.blocks(J.data, B, 3 if use == "cg-factor" else 6)
+            rho_diagonal = getattr(pattern, "rho_diagonal", None)
         accepted = False
         precondition = None
         while not accepted:
@@ -518,16 +822,17 @@ def _gauss_newton(prob, x, free, *, use, rtol, max_iterations, tolerance, progre
             if use == "direct":
                 step = spla.spsolve(op.assembled().tocsc(), -g) * free
             elif use == "cg-factor":
-                # a new factor for every step: one reused over steps lost its edge within a step or two
-                # (docs/moving-vertices.md "Scan scale"); a rejected step's retry (a larger λ) keeps it
+                # the factor is reused over steps (and solves) while its CG counts stay near those of
+                # the step it was built for (docs/moving-vertices.md "Scan scale"); a rejected step's
+                # retry (a larger λ) keeps it
                 if precondition is None:
-                    try:
-                        precondition = _NormalFactor(prob, x, J, blocks, B, free, lam, cancel)
-                    except ValueError:  # not positive definite in floating point: the 6×6 blocks instead
-                        precondition = _block_preconditioner(pattern.blocks(J.data, B), free, lam)
+                    precondition = _factor_preconditioner(prob, x, J, blocks, rho_diagonal, B, free, lam, cancel,
+                                                          stats)
                 eta = rtol * min(100.0, max(1.0, 100.0 * gnorm / g_first)) if rtol >= 1e-6 else rtol
-                step = conjugate_gradients(op, -g, precondition, rtol=eta, atol=1e-3 * rtol * g_first,
-                                           maxiter=5000, callback=lambda _x: cb()).x
+                res = conjugate_gradients(op, -g, precondition, rtol=eta, atol=1e-3 * rtol * g_first,
+                                          maxiter=5000, callback=lambda _x: cb())
+                step = res.x
+                _count_factor_iterations(stats, res.iterations)
             else:
                 # inexact Newton (Eisenstat-Walker-like forcing): loose solves while far away
                 # (only for the default-like tolerances: a tight solver_rtol is honoured as given)
@@ -555,8 +860,12 @@ def _gauss_newton(prob, x, free, *, use, rtol, max_iterations, tolerance, progre
             break
         lam = max(lam / 3.0, 1e-10)
         rel = (phi - phi_new) / max(phi, _EPS)
+        turn = step[3 * V:].reshape(V, 3)[:, :2]
+        stats["turn"] = float(np.sqrt(_dot(turn.reshape(-1), turn.reshape(-1)) / max(V, 1)))
         x, r, phi = x_new, r_new, phi_new
         stats["x"], stats["phi"], stats["iterations"] = x, phi, it_offset + it
+        if "on_step" in stats:
+            stats["on_step"](x)
         cn = c_n(x)
         history.append(cn)
         if progress is not None:
@@ -595,6 +904,7 @@ def optimize_mesh_and_normals(
     solver_rtol: float = 1e-3,
     progress: Callable[[Progress], None] | None = None,
     cancel=None,
+    _on_step: Callable[[np.ndarray, np.ndarray], None] | None = None,
 ) -> MovingReport:
     """Optimise the vertices and the normals of ``mesh`` jointly (docs/moving-vertices.md: the functional).
 
@@ -611,7 +921,10 @@ def optimize_mesh_and_normals(
     one engine (the older exact-Hessian engine is gone, docs/moving-vertices.md). ``progress`` receives a
     :class:`congviz.core.optimize.Progress` after every accepted step; ``cancel``
     (``threading.Event`` or callable) stops early with ``cancelled=True`` and the last accepted
-    state. Returns a :class:`MovingReport`.
+    state. With ``cancel`` and more than :data:`CANCELLABLE_NORMAL_FACTOR_MAX_VERTICES` vertices
+    (``solver="auto"``, :data:`WORKER_PROCESS`) the optimisation runs in a child process
+    (:mod:`congviz.core.moving_worker`) with the factor, and a cancel stops it at once. Returns a
+    :class:`MovingReport`.
     """
     if version not in VERSIONS:
         raise ValueError(f"normality version must be 1, 2 or 3, got {version!r}")
@@ -636,6 +949,15 @@ def optimize_mesh_and_normals(
     e_tgt = e_init if target_normals is None else np.asarray(target_normals, dtype=np.float64)
     if e_tgt.shape != (V, 3):
         raise ValueError("target_normals must be V×3")
+    # before any set-up of the problem: the child does its own, and this process stays responsive
+    if cancel is not None and solver == "auto" and WORKER_PROCESS and V > CANCELLABLE_NORMAL_FACTOR_MAX_VERTICES:
+        from congviz.core.moving_worker import optimize_in_worker
+
+        options = dict(version=int(version), weights=w, free_boundary=bool(free_boundary),
+                       boundary_mask=None if boundary_mask is None else np.asarray(boundary_mask, dtype=bool),
+                       target_normals=None if target_normals is None else e_tgt, max_iterations=int(max_iterations),
+                       tolerance=float(tolerance), solver_rtol=float(solver_rtol))
+        return optimize_in_worker(mesh, e_init, options, progress=progress, cancel=cancel)
 
     scale = float(mesh.mean_edge_length) or 1.0
     a0 = verts / scale
@@ -669,6 +991,8 @@ def optimize_mesh_and_normals(
     c_initial, n_initial = c_n(x)
     history = [(c_initial, n_initial)]
     stats = {"solves": 0, "cg_iterations": 0}
+    if _on_step is not None:
+        stats["on_step"] = lambda xv: _on_step(prob.split(xv)[0] * scale, prob.split(xv)[1])
     it = 0
     converged = cancelled = False
     if n_unknowns == 0:
