@@ -222,10 +222,11 @@ def _moving_vertices(mesh, e0, settings, treatment, name, warnings, progress, ca
     rep = moving.optimize_mesh_and_normals(mesh, e0, version=settings.normality, weights=dict(settings.weights),
                                     free_boundary=settings.free_boundary,
                                     max_iterations=settings.max_iterations, progress=progress, cancel=cancel)
-    moved = mesh.with_vertices(rep.vertices)
+    moved = polling(lambda: mesh.with_vertices(rep.vertices), cancel, "analysis")
     run = _Run(rep, moved, np.array(mesh.vertices), e0, float("nan"), treatment.patch)
     faired = dict(settings.weights).get("normal_fairing", 0.0) > 0.0  # the --denoise recipe
-    deviation = faired_normals_deviation(moved, rep.normals) if faired and not rep.cancelled else 0.0
+    deviation = (polling(lambda: faired_normals_deviation(moved, rep.normals), cancel, "analysis")
+                 if faired and not rep.cancelled else 0.0)
     if deviation > FAIRED_NORMALS_MAX_DEVIATION:
         # the fairing smoothed the normals across features a few edges wide (real models): the
         # moved vertices are good, their normals are not; the congruence comes from the moved mesh
