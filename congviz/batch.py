@@ -21,7 +21,6 @@ mesh, in input order: :data:`SUMMARY_COLUMNS`.
 from __future__ import annotations
 
 import csv
-import ctypes
 import glob
 import io
 import json
@@ -36,6 +35,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from congviz.core.atomic import OutputError, atomic_write, atomic_write_text, temporary_owner
+from congviz.core.process import exit_with_parent
 
 # NumPy, SciPy and the analysis are imported inside the functions: a pool worker sets its thread
 # counts (THREAD_VARIABLES) before they load; multiprocessing, Dask (``distributed``, optional) and
@@ -303,7 +303,6 @@ THREAD_VARIABLES = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"
 
 
 #: How often a pool worker checks that the batch that started it is still there (seconds).
-PARENT_POLL = 1.0
 
 
 def _init_worker(cancel_event, parent_pid: int | None = None) -> None:
@@ -317,29 +316,6 @@ def _init_worker(cancel_event, parent_pid: int | None = None) -> None:
     _CANCEL = cancel_event
     if parent_pid is not None:
         exit_with_parent(parent_pid)
-
-
-def exit_with_parent(parent_pid: int, interval: float = PARENT_POLL) -> None:
-    """End this process when ``parent_pid`` dies (``kill -9`` of a batch must not leave its workers
-    analysing, writing and then blocking forever on a result pipe nobody reads): on Linux the
-    kernel's parent-death signal, and everywhere a daemon thread that sees the process re-parented."""
-
-    try:  # Linux: SIGKILL as soon as the parent thread group exits
-
-        libc = ctypes.CDLL(None, use_errno=True)
-        libc.prctl(1, int(signal.SIGKILL), 0, 0, 0)  # PR_SET_PDEATHSIG
-    except (OSError, AttributeError, TypeError):
-        pass
-
-    def watch() -> None:
-        while True:
-            if os.getppid() != parent_pid:
-                os._exit(1)
-            time.sleep(interval)
-
-    if os.getppid() != parent_pid:  # died before we were watching
-        os._exit(1)
-    threading.Thread(target=watch, name="congviz-parent-watch", daemon=True).start()
 
 
 # ------------------------------------------------------------------------------ executors

@@ -27,6 +27,7 @@ import numpy as np
 
 from congviz.core.linalg import is_cancelled
 from congviz.core.optimize import Progress
+from congviz.core.process import exit_with_parent
 
 #: How often the parent checks ``cancel`` while the child works (seconds).
 POLL_SECONDS = 0.02
@@ -57,10 +58,13 @@ def optimize_in_worker(mesh, initial_normals, options: dict, progress=None, canc
         (d / "options.json").write_text(json.dumps(scalars))
         env = dict(os.environ)
         env.setdefault("OMP_NUM_THREADS", "1")
+        # the child's stderr goes to a file: a pipe read only at the end would block a talkative child
+        errors = open(d / "stderr.txt", "wb")  # noqa: SIM115 (closed below, after the child)
         try:
             proc = subprocess.Popen([sys.executable, "-m", "congviz.core.moving_worker", str(d)],
-                                    stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env)
+                                    stdout=subprocess.PIPE, stderr=errors, env=env)
         except OSError as exc:
+            errors.close()
             raise RuntimeError(f"the optimisation's worker process did not start: {exc}") from exc
         lines: queue.Queue = queue.Queue()
         reader = threading.Thread(target=_read_lines, args=(proc.stdout, lines), daemon=True)
@@ -87,7 +91,8 @@ def optimize_in_worker(mesh, initial_normals, options: dict, progress=None, canc
             if proc.poll() is None:
                 proc.kill()
                 threading.Thread(target=proc.wait, daemon=True).start()
-        err = proc.stderr.read().decode(errors="replace").strip().splitlines()
+            errors.close()
+        err = (d / "stderr.txt").read_text(errors="replace").strip().splitlines()
         if proc.returncode != 0 or not (d / "result.pkl").exists():
             detail = err[-1] if err else f"exit status {proc.returncode}"
             raise RuntimeError(f"the optimisation's worker process failed: {detail}")
@@ -132,6 +137,7 @@ def _child(directory: str) -> int:
     from congviz.core.mesh import TriMesh
     from congviz.core.moving import optimize_mesh_and_normals
 
+    exit_with_parent(os.getppid())  # a killed app must not leave gigabytes of work running
     d = Path(directory)
     options = json.loads((d / "options.json").read_text())
     arrays = {k: np.load(d / f"{k}.npy") for k in options.pop("_arrays")}
