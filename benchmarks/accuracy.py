@@ -169,15 +169,21 @@ def marching_cubes_main(args) -> int:
         print("Marching-cubes meshes (vertices projected onto the surface; `raw`: where marching cubes puts them): "
               "H / K relative RMS error (%), vertex noise in mean edge lengths in brackets; best = the better of jet "
               "and libigl.\n")
+    print_table(head, table, args.markdown)
+    return 0
+
+
+def print_table(head: list[str], rows: list[list[str]], markdown: bool) -> None:
+    """``rows`` of strings under ``head``: a Markdown table, or columns aligned for a terminal."""
+    if markdown:
         print("| " + " | ".join(head) + " |")
         print("|" + "---|" * len(head))
-        for cells in table:
+        for cells in rows:
             print("| " + " | ".join(cells) + " |")
-    else:
-        width = [max(len(c[i]) for c in [head] + table) for i in range(len(head))]
-        for cells in [head] + table:
-            print("  ".join(c.ljust(w) for c, w in zip(cells, width, strict=True)))
-    return 0
+        return
+    width = [max(len(c[i]) for c in [head] + rows) for i in range(len(head))]
+    for cells in [head] + rows:
+        print("  ".join(c.ljust(w) for c, w in zip(cells, width, strict=True)))
 
 
 def main(argv=None) -> int:

@@ -23,6 +23,7 @@ import argparse
 import sys
 
 import numpy as np
+from accuracy import print_table  # benchmarks/accuracy.py (this folder is on the path of a script)
 
 from congviz.core.analysis import analyze
 from congviz.core.io import load_mesh
@@ -91,15 +92,7 @@ def main(argv=None) -> int:
     head = ["mesh", "faces", "Loop level", "fine ρ default/jet; default/libigl; jet/libigl", "coarse estimator",
             "ρ vs fine default", "ρ vs fine jet", "ρ vs fine libigl", "ρ vs coarse jet"]
     rows = [r for p in args.meshes for r in study(p, levels)]
-    if args.markdown:
-        print("| " + " | ".join(head) + " |")
-        print("|" + "---|" * len(head))
-        for r in rows:
-            print("| " + " | ".join(r) + " |")
-    else:
-        width = [max(len(c[i]) for c in [head] + rows) for i in range(len(head))]
-        for r in [head] + rows:
-            print("  ".join(c.ljust(w) for c, w in zip(r, width, strict=True)))
+    print_table(head, rows, args.markdown)
     return 0
 
 

@@ -479,20 +479,15 @@ def test_denoise_action_repairs_a_noisy_cylinder(qtbot, window, tmp_path):
     assert h_err(a) < 0.9 * h_err(before) and h_err(a) < 0.12
 
 
-def test_denoise_shows_progress_and_cancels(qtbot, window, torus_obj, tmp_path):
-    """Analysis ▸ Denoise on a mesh solved with the factor-preconditioned CG (above the direct solver's
-    size): the plot receives the Gauss-Newton steps, and Cancel stops the run mid-way."""
+def _denoise_then_cancel(qtbot, window, tmp_path):
+    """Open a noisy torus (4k points), start Analysis ▸ Denoise, wait for two Gauss-Newton steps in
+    the plot and click Cancel. Returns the analysis before, the mesh and the milliseconds to idle."""
     import time
 
-    from congviz.core import moving
     from congviz.core.noise import add_noise
     from congviz.core.surfaces import irregular_torus_mesh
 
-    window.open_path(torus_obj)
-    a = wait_analysis(qtbot, window)
     noisy, _ = add_noise(irregular_torus_mesh(4000), vertex_sigma=0.1, normal_sigma=0.0, seed=2)
-    assert 6 * noisy.n_vertices > moving.DIRECT_SOLVER_MAX_UNKNOWNS
-    assert noisy.n_vertices <= moving.CANCELLABLE_NORMAL_FACTOR_MAX_VERTICES
     sp = window.settings_panel
     sp.auto_run.setChecked(False)
     window.open_path(write_obj(tmp_path / "noisy.obj", noisy))
@@ -503,37 +498,34 @@ def test_denoise_shows_progress_and_cancels(qtbot, window, torus_obj, tmp_path):
     t0 = time.perf_counter()
     sp.cancel_button.click()
     qtbot.waitUntil(lambda: not window.busy, timeout=60000)
-    print(f"\nDenoise cancelled {1000 * (time.perf_counter() - t0):.0f} ms after the click "
-          f"({noisy.n_faces} faces)")
+    return before, noisy, 1000 * (time.perf_counter() - t0)
+
+
+def test_denoise_shows_progress_and_cancels(qtbot, window, torus_obj, tmp_path):
+    """Analysis ▸ Denoise on a mesh solved with the factor-preconditioned CG (above the direct solver's
+    size): the plot receives the Gauss-Newton steps, and Cancel stops the run mid-way."""
+    from congviz.core import moving
+
+    window.open_path(torus_obj)
+    a = wait_analysis(qtbot, window)
+    before, noisy, ms = _denoise_then_cancel(qtbot, window, tmp_path)
+    assert 6 * noisy.n_vertices > moving.DIRECT_SOLVER_MAX_UNKNOWNS
+    assert noisy.n_vertices <= moving.CANCELLABLE_NORMAL_FACTOR_MAX_VERTICES  # in this process
+    print(f"\nDenoise cancelled {ms:.0f} ms after the click ({noisy.n_faces} faces)")
     assert window.analysis is before and window.analysis is not a
-    assert "cancelled" in sp.status.text()
+    assert "cancelled" in window.settings_panel.status.text()
 
 
 def test_denoise_in_the_worker_process_shows_progress_and_cancels(qtbot, window, tmp_path, monkeypatch):
     """Analysis ▸ Denoise on a mesh above the in-process factor's size (lowered here) runs in the
     worker process (congviz.core.moving_worker): its steps reach the plot and Cancel stops it (the
     worker's result against the in-process engine: tests/core/test_moving.py)."""
-    import time
-
     from congviz.core import moving
-    from congviz.core.noise import add_noise
-    from congviz.core.surfaces import irregular_torus_mesh
 
-    noisy, _ = add_noise(irregular_torus_mesh(4000), vertex_sigma=0.1, normal_sigma=0.0, seed=2)
     monkeypatch.setattr(moving, "CANCELLABLE_NORMAL_FACTOR_MAX_VERTICES", 1000)
-    sp = window.settings_panel
-    sp.auto_run.setChecked(False)
-    window.open_path(write_obj(tmp_path / "noisy.obj", noisy))
-    before = wait_analysis(qtbot, window)
-    window.denoise()
-    qtbot.waitUntil(lambda: len(sp.plot.history) >= 2, timeout=120000)
-    assert window.busy and sp.cancel_button.isEnabled()
-    t0 = time.perf_counter()
-    sp.cancel_button.click()
-    qtbot.waitUntil(lambda: not window.busy, timeout=60000)
-    print(f"\nDenoise (worker process) cancelled {1000 * (time.perf_counter() - t0):.0f} ms after the click "
-          f"({noisy.n_faces} faces)")
-    assert window.analysis is before and "cancelled" in sp.status.text()
+    before, noisy, ms = _denoise_then_cancel(qtbot, window, tmp_path)
+    print(f"\nDenoise (worker process) cancelled {ms:.0f} ms after the click ({noisy.n_faces} faces)")
+    assert window.analysis is before and "cancelled" in window.settings_panel.status.text()
 
 
 @pytest.mark.slow

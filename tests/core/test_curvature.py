@@ -156,20 +156,25 @@ def test_patch_weights_call_a_centroid_triangle_with_coinciding_corners_degenera
     np.testing.assert_allclose(w, [[1 / 3, 1 / 3, 1 / 3]])
 
 
-def test_vertex_patch_is_rigid_invariant_and_scale_covariant():
+def _perturbed_torus_normals(m):
+    rng = np.random.default_rng(0)
+    e = m.vertices - np.c_[m.vertices[:, :2] / np.linalg.norm(m.vertices[:, :2], axis=1, keepdims=True), np.zeros(
+        m.n_vertices)]
+    return e / np.linalg.norm(e, axis=1, keepdims=True) + 0.02 * rng.standard_normal(e.shape)
+
+
+@pytest.mark.parametrize("patch", ["vertex", "curved"])
+def test_star_patches_are_rigid_invariant_and_scale_covariant(patch):
     from congviz.core.curvature import patch_curvatures
     from congviz.core.surfaces import irregular_torus_mesh
 
     m = irregular_torus_mesh(500, seed=2)
-    rng = np.random.default_rng(0)
-    e = m.vertices - np.c_[m.vertices[:, :2] / np.linalg.norm(m.vertices[:, :2], axis=1, keepdims=True), np.zeros(
-        m.n_vertices)]
-    e = e / np.linalg.norm(e, axis=1, keepdims=True) + 0.02 * rng.standard_normal(e.shape)
-    Q, _ = np.linalg.qr(rng.standard_normal((3, 3)))
+    e = _perturbed_torus_normals(m)
+    Q, _ = np.linalg.qr(np.random.default_rng(1).standard_normal((3, 3)))
     s = 3.0
 
     def run(a, n):
-        return patch_curvatures(a, m.faces, face_curvatures(a, m.faces, n, 2), "vertex", normals=n)
+        return patch_curvatures(a, m.faces, face_curvatures(a, m.faces, n, 2), patch, normals=n)
 
     c0 = run(m.vertices, e)
     c1 = run(s * m.vertices @ Q.T + 1.0, e @ Q.T)
@@ -250,28 +255,16 @@ def test_curved_patch_removes_the_first_order_error_of_irregular_stars(surface):
         assert err[2000][0][q] / err[8000][0][q] > err[2000][1][q] / err[8000][1][q], err
 
 
-def test_curved_patch_is_rigid_invariant_and_scale_covariant():
+def test_curved_patch_is_not_the_vertex_patch():
+    """The bows change the values (on an irregular torus with perturbed normals)."""
     from congviz.core.curvature import patch_curvatures
     from congviz.core.surfaces import irregular_torus_mesh
 
     m = irregular_torus_mesh(500, seed=2)
-    rng = np.random.default_rng(0)
-    e = m.vertices - np.c_[m.vertices[:, :2] / np.linalg.norm(m.vertices[:, :2], axis=1, keepdims=True), np.zeros(
-        m.n_vertices)]
-    e = e / np.linalg.norm(e, axis=1, keepdims=True) + 0.02 * rng.standard_normal(e.shape)
-    Q, _ = np.linalg.qr(rng.standard_normal((3, 3)))
-    s = 3.0
-
-    def run(a, n):
-        return patch_curvatures(a, m.faces, face_curvatures(a, m.faces, n, 2), "curved", normals=n)
-
-    c0 = run(m.vertices, e)
-    c1 = run(s * m.vertices @ Q.T + 1.0, e @ Q.T)
-    np.testing.assert_allclose(c1.H, c0.H / s, rtol=1e-8, atol=1e-10)
-    np.testing.assert_allclose(c1.K, c0.K / s**2, rtol=1e-8, atol=1e-10)
-    # the bows change the values (they are not the vertex patch's)
-    v = patch_curvatures(m.vertices, m.faces, face_curvatures(m.vertices, m.faces, e, 2), "vertex", normals=e)
-    assert np.max(np.abs(c0.H - v.H)) > 1e-3 * np.max(np.abs(v.H))
+    e = _perturbed_torus_normals(m)
+    c, v = (patch_curvatures(m.vertices, m.faces, face_curvatures(m.vertices, m.faces, e, 2), patch, normals=e)
+            for patch in ("curved", "vertex"))
+    assert np.max(np.abs(c.H - v.H)) > 1e-3 * np.max(np.abs(v.H))
 
 
 def test_curved_patch_survives_degenerate_faces_and_bad_normals():
