@@ -183,9 +183,8 @@ def test_star_patches_are_rigid_invariant_and_scale_covariant(patch):
     np.testing.assert_allclose(np.abs(np.einsum("ij,ij->i", c1.dir1, c0.dir1 @ Q.T)), 1.0, atol=1e-6)
 
 
-def test_vertex_patch_survives_degenerate_faces_and_bad_normals():
-    # a zero-area face and a vertex with a NaN normal: the faces around them get values from the
-    # other vertices' stars or NaN, never a silent 0 or an exception
+def _damaged_sphere_patch(patch: str):
+    """An icosphere with a zero-area face and a NaN normal at vertex 5, and its ``patch`` curvatures."""
     from congviz.core.curvature import patch_curvatures
     from congviz.core.surfaces import icosphere_mesh
 
@@ -196,7 +195,13 @@ def test_vertex_patch_survives_degenerate_faces_and_bad_normals():
     f[0] = [f[0, 0], f[0, 1], f[0, 1]]  # zero area
     e[5] = np.nan
     with np.errstate(all="ignore"):
-        c = patch_curvatures(a, f, face_curvatures(a, f, e, 2), "vertex", normals=e)
+        return a, f, patch_curvatures(a, f, face_curvatures(a, f, e, 2), patch, normals=e)
+
+
+def test_vertex_patch_survives_degenerate_faces_and_bad_normals():
+    # a zero-area face and a vertex with a NaN normal: the faces around them get values from the
+    # other vertices' stars or NaN, never a silent 0 or an exception
+    a, f, c = _damaged_sphere_patch("vertex")
     fine = ~(f == 5).any(axis=1)
     good = np.isfinite(c.H)
     assert good[fine].mean() > 0.9
@@ -268,17 +273,7 @@ def test_curved_patch_is_not_the_vertex_patch():
 
 
 def test_curved_patch_survives_degenerate_faces_and_bad_normals():
-    from congviz.core.curvature import patch_curvatures
-    from congviz.core.surfaces import icosphere_mesh
-
-    m = icosphere_mesh(2)
-    a = m.vertices.copy()
-    e = a / np.linalg.norm(a, axis=1, keepdims=True)
-    f = m.faces.copy()
-    f[0] = [f[0, 0], f[0, 1], f[0, 1]]  # zero area
-    e[5] = np.nan
-    with np.errstate(all="ignore"):
-        c = patch_curvatures(a, f, face_curvatures(a, f, e, 2), "curved", normals=e)
+    a, f, c = _damaged_sphere_patch("curved")
     far = ~(f == 5).any(axis=1) & ~(f == f[0, 0]).any(axis=1) & ~(f == f[0, 1]).any(axis=1)
     assert np.isfinite(c.H[far]).mean() > 0.9
     good = far & np.isfinite(c.H)
