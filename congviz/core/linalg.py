@@ -71,9 +71,10 @@ def polling(fn: Callable, cancel, what: str = "computation"):
                 _STEPS.discard(threading.current_thread())
 
     step = threading.Thread(target=run, name="congviz-step", daemon=True)
-    with _STEPS_LOCK:
-        _STEPS.add(step)
     step.start()
+    with _STEPS_LOCK:  # only started steps are listed (another thread may wait for them at once)
+        if not done.is_set():  # (a step that already ended has taken itself off, or never will be on)
+            _STEPS.add(step)
     while not done.wait(POLL_INTERVAL):
         if is_cancelled(cancel):
             raise Cancelled(f"{what} cancelled")

@@ -400,3 +400,38 @@ def test_a_cancelled_steps_thread_can_be_waited_for():
     release.set()
     wait_for_steps(30)
     assert ended.is_set() and not linalg._STEPS
+
+
+def test_waiting_for_steps_while_other_threads_start_theirs():
+    """``wait_for_steps`` never meets a listed step that has not started (a race the app's monkey hit:
+    one worker ending while another starts a step)."""
+    import threading
+
+    from congviz.core.linalg import polling, wait_for_steps
+
+    errors, stop = [], threading.Event()
+
+    def starter():
+        try:
+            for _ in range(200):
+                polling(lambda: sum(range(200)), threading.Event())
+        except BaseException as exc:  # noqa: BLE001
+            errors.append(exc)
+
+    def waiter():
+        try:
+            while not stop.is_set():
+                wait_for_steps(5)
+        except BaseException as exc:  # noqa: BLE001
+            errors.append(exc)
+
+    threads = [threading.Thread(target=starter) for _ in range(3)]
+    w = threading.Thread(target=waiter)
+    w.start()
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join(60)
+    stop.set()
+    w.join(60)
+    assert not errors, errors
