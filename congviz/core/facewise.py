@@ -112,8 +112,7 @@ def blockwise_face_curvatures(vertices, faces, normals, version: int = 2, patch:
     polling ``cancel`` (a ``threading.Event`` or a callable) before every block; raises
     :class:`congviz.core.linalg.Cancelled` when it is set."""
     one_piece = patch_block or PATCH_ONE_PIECE  # faces for one-piece patch means
-    given_patch_block = patch_block
-    block, patch_block = block or FACE_BLOCK, patch_block or PATCH_BLOCK
+    block = block or FACE_BLOCK
     a = np.asarray(vertices, dtype=np.float64)
     faces = np.asarray(faces, dtype=np.int64)
     F = len(faces)
@@ -140,8 +139,8 @@ def blockwise_face_curvatures(vertices, faces, normals, version: int = 2, patch:
     if patch == "curved":  # the edges' operators from the whole mesh: the blocks then read 1 ring
         bows = polling(lambda: bow_tensors(a, faces, curv), cancel, "patch curvatures")
         rings = 1
-    if given_patch_block is None and rings > 2:  # a block's work grows with its halo: ~2x per ring beyond 2
-        patch_block = max(PATCH_BLOCK >> (rings - 2), 1024)
+    if not patch_block:  # a block's work grows with its halo: ~2x per ring beyond 2
+        patch_block = PATCH_BLOCK if rings <= 2 else max(PATCH_BLOCK >> (rings - 2), 1024)
     # blocks of nearby faces: small halos on any face order
     order = polling(lambda: morton_order(a[faces[:, 0]]), cancel, "patch curvatures")
     out = None
