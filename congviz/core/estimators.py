@@ -21,7 +21,7 @@ are taken with respect to that normal in the Steiner-formula sense, so an outwar
 of radius R has ``H = −1/R`` and ``K = 1/R²``. libigl, VTK, MeshLab and CGAL report the opposite
 sign of ``H`` (and of ``k1``, ``k2``, with ``k1``/``k2`` swapped).
 
-Everything is vectorised (NumPy batched linear algebra, SciPy sparse matrices and ``cKDTree``);
+Everything is vectorised (NumPy batched linear algebra, SciPy sparse matrices, a k-d tree);
 there is no Python loop over vertices or faces. Pure NumPy/SciPy: no Qt or VTK imports.
 """
 
@@ -35,11 +35,11 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 import scipy.sparse as sp
-from scipy.spatial import cKDTree
 
 from congviz.core.curvature import FaceCurvatures
 from congviz.core.linalg import Cancelled, is_cancelled, polling
 from congviz.core.mesh import TriMesh
+from congviz.core.nearest import NeighbourTree, k_nearest
 
 _EPS = 1e-300
 METHODS = ("jet", "normal-cycles")
@@ -152,8 +152,7 @@ def _jet_neighbourhoods(mesh: TriMesh, k_neighbors: int | None, ring: int, n_min
             idx = np.concatenate([idx, np.repeat(idx[:, :1], pad, axis=1)], axis=1)
             mask = np.concatenate([mask, np.zeros((V, pad), dtype=bool)], axis=1)
         kk = min(n_min, V)
-        _, nn = cKDTree(pts).query(pts[short], k=kk, workers=-1)
-        nn = np.asarray(nn, dtype=np.int64).reshape(len(short), kk)
+        nn = k_nearest(pts, kk, pts[short])
         idx[short] = short[:, None]
         mask[short] = False
         idx[short, :kk] = nn
@@ -507,8 +506,10 @@ def jet_fit_curvatures(
     pts_t = np.ascontiguousarray(np.asarray(pts, dtype=np.float64).T)  # 3×V: one contiguous row per coordinate
     V = mesh.n_vertices
     vn = polling(lambda: area_weighted_vertex_normals(mesh), cancel, "jet fit")
-    if ring is None:  # k nearest neighbours, queried block by block below
-        tree, k = polling(lambda: cKDTree(pts), cancel, "jet fit"), min(max(int(k_neighbors) + 1, n_coef), V)
+    if ring is None:  # k nearest neighbours
+        k = min(max(int(k_neighbors) + 1, n_coef), V)
+        # one query over all vertices (the tree's own threads) before the blocks
+        knn = polling(lambda: NeighbourTree(pts).query(pts, k, np.uint32), cancel, "jet fit")
     else:
         idx_all, mask_all = _jet_neighbourhoods(mesh, k_neighbors, ring, n_coef)
 
@@ -517,7 +518,7 @@ def jet_fit_curvatures(
     def fit(s: int):
         e = min(s + size, V)
         if ring is None:
-            idx = np.asarray(tree.query(pts[s:e], k=k, workers=1)[1], dtype=np.int64).reshape(e - s, k)
+            idx = knn[s:e].astype(np.int64)
             mask = np.ones_like(idx, dtype=bool)
         else:
             idx, mask = idx_all[s:e], mask_all[s:e]
@@ -543,7 +544,7 @@ def jet_residuals_at(mesh, vertices, k_neighbors: int = 48, degree: int = 3) -> 
     if sub.size == 0 or k < len(expo):
         return np.full((sub.size, 3), np.nan)
     pts = np.asarray(mesh.vertices, dtype=np.float64)
-    idx = np.asarray(cKDTree(pts).query(pts[sub], k=k, workers=1)[1], dtype=np.int64).reshape(sub.size, k)
+    idx = k_nearest(pts, k, pts[sub])
     # the sample first, so that the fit's block of centres is 0..n-1 (the kernel takes a contiguous block)
     rest = np.ones(V, dtype=bool)
     rest[sub] = False

@@ -23,7 +23,6 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import scipy.sparse as sp
-import scipy.sparse.linalg as spla
 
 from congviz.core.linalg import Cancelled, SparseCholesky, conjugate_gradients, dot, is_cancelled, tangent_bases
 from congviz.core.mesh import TriMesh, edges_of
@@ -820,6 +819,8 @@ def _gauss_newton(prob, x, free, *, use, rtol, max_iterations, tolerance, progre
             op.lam = lam
             stats["solves"] += 1
             if use == "direct":
+                import scipy.sparse.linalg as spla  # here: it loads scipy.linalg, a tenth of every start-up
+
                 step = spla.spsolve(op.assembled().tocsc(), -g) * free
             elif use == "cg-factor":
                 # the factor is reused over steps (and solves) while its CG counts stay near those of

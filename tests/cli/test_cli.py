@@ -230,6 +230,16 @@ def test_headless_commands_do_not_import_qt_or_vtk():
     assert r.stdout.strip().splitlines()[-1] == "[]"
 
 
+def test_analyze_does_not_import_scipy_spatial():
+    """The default run's k-d trees are pykdtree's: scipy.spatial (Qhull, distances, rotations,
+    scipy.special) would add about a fifth of a second to every start-up."""
+    code = (f"import sys; from congviz.cli import main; main(['analyze', {SPHERE!r}, '--quiet']); "
+            "print(sorted(m for m in sys.modules if m.startswith(('scipy.spatial', 'scipy.special'))))")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.strip().splitlines()[-1] == "[]"
+
+
 def test_analyze_reports_the_tradeoff_and_the_switches(tmp_path, capsys):
     code, out, err = run(["analyze", SPHERE, "--json"], capsys)
     d = json.loads(out)

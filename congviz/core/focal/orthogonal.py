@@ -7,7 +7,6 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import scipy.sparse as sp
-import scipy.sparse.linalg as spla
 
 from congviz.core.curvature import beta_angles
 from congviz.core.signatures import mesh_first
@@ -67,6 +66,8 @@ def orthogonal_mesh(vertices, faces, normals, regularization=1e-3, fixed=None) -
         free[np.asarray(fixed)] = False
     idx = np.flatnonzero(free)
     Nf = N[idx][:, idx]
+    import scipy.sparse.linalg as spla  # here: it loads scipy.linalg, a tenth of every command's start-up
+
     lam = np.zeros(V)
     if fixed is not None and len(fixed):
         lam[idx] = spla.spsolve(Nf.tocsc(), g[idx])

@@ -16,11 +16,11 @@ from dataclasses import dataclass, field
 import numpy as np
 import scipy.sparse as sp
 from scipy.sparse.csgraph import connected_components
-from scipy.spatial import cKDTree
 
 from congviz.core.io.common import DEGENERATE_TOLERANCE, MERGE_TOLERANCE, Flat, MeshError, fmt_point
 from congviz.core.io.triangulation import triangulate
 from congviz.core.mesh import TriMesh, half_edges_of
+from congviz.core.nearest import close_pairs
 from congviz.core.scale import coordinate_scale, size_problem
 
 
@@ -420,7 +420,7 @@ def _merge_map(V: np.ndarray, tol: float) -> tuple[np.ndarray, int]:
     remap, first = _unique_rows(V + 0.0)  # exact duplicates (+0.0 turns -0.0 into 0.0)
     U = V[first]
     if tol > 0 and len(U) > 1:
-        pairs = cKDTree(U).query_pairs(tol, output_type="ndarray")
+        pairs = close_pairs(U, tol)
         if len(pairs):
             m = len(U)
             G = sp.coo_matrix((np.ones(len(pairs), dtype=np.int8), (pairs[:, 0], pairs[:, 1])), shape=(m, m))

@@ -1,0 +1,74 @@
+"""Nearest neighbours of points in space: the jet fit's neighbourhoods, the loader's duplicate vertices.
+
+A k-d tree from ``pykdtree`` (its queries run on OpenMP threads and release the interpreter lock, so a
+polled pass (:func:`congviz.core.linalg.polling`) can wrap them). Not ``scipy.spatial``: importing that
+package loads Qhull, the distance metrics, the rotations and ``scipy.special``, about a fifth of a
+second of every command's start-up for one k-d tree.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from pykdtree.kdtree import KDTree
+
+#: Neighbours asked for first when looking for close pairs; doubled while a point has that many
+#: within the distance (a cluster of near-duplicates larger than the query).
+_PAIR_NEIGHBOURS = 8
+
+
+class NeighbourTree:
+    """A k-d tree over ``points`` (``N×3``): :meth:`query` gives the ``k`` nearest of each query point."""
+
+    def __init__(self, points):
+        self.points = np.ascontiguousarray(points, dtype=np.float64)
+        self._tree = KDTree(self.points)
+
+    def query(self, queries, k: int, dtype=np.int64) -> np.ndarray:
+        """Indices (``M×k``, nearest first; a query point in the tree is its own first neighbour) of
+        the ``k ≤ N`` nearest points of the tree to each row of ``queries``; ``dtype`` of the indices
+        (``np.uint32`` halves a big query's memory)."""
+        q = np.ascontiguousarray(queries, dtype=np.float64).reshape(-1, 3)
+        k = int(k)
+        if not 1 <= k <= len(self.points):
+            raise ValueError(f"k = {k} neighbours of {len(self.points)} points")
+        _, idx = self._tree.query(q, k=k)
+        return np.asarray(idx, dtype=dtype).reshape(len(q), k)
+
+    def query_within(self, queries, k: int, distance: float) -> tuple[np.ndarray, np.ndarray]:
+        """``(distances, indices)`` (``M×k``) of up to ``k`` nearest tree points within ``distance``
+        (inclusive) of each query point; missing neighbours have distance ``inf`` and index ``N``."""
+        q = np.ascontiguousarray(queries, dtype=np.float64).reshape(-1, 3)
+        k = int(k)
+        # the tree's bound is exclusive: widen it by a rounding, then keep d ≤ distance exactly
+        d, idx = self._tree.query(q, k=k, distance_upper_bound=float(np.nextafter(distance, np.inf)))
+        d, idx = np.asarray(d, dtype=np.float64).reshape(len(q), k), np.asarray(idx, dtype=np.int64).reshape(len(q), k)
+        far = ~(d <= distance)
+        d[far], idx[far] = np.inf, len(self.points)
+        return d, idx
+
+
+def k_nearest(points, k: int, queries=None) -> np.ndarray:
+    """The ``k`` nearest of ``points`` to each of ``queries`` (default: the points themselves, each
+    then its own first neighbour), as ``M×k`` int64 indices."""
+    tree = NeighbourTree(points)
+    return tree.query(tree.points if queries is None else queries, k)
+
+
+def close_pairs(points, distance: float) -> np.ndarray:
+    """All pairs ``(i, j)``, ``i < j``, of distinct rows of ``points`` at most ``distance`` apart
+    (``P×2`` int64, sorted), as ``scipy.spatial.cKDTree.query_pairs`` would give them."""
+    tree = NeighbourTree(points)
+    n = len(tree.points)
+    if n < 2 or not distance >= 0:
+        return np.zeros((0, 2), dtype=np.int64)
+    k = min(_PAIR_NEIGHBOURS, n)
+    while True:
+        d, idx = tree.query_within(tree.points, k, distance)
+        if k == n or not np.isfinite(d[:, -1]).any():
+            break  # no point has all k neighbours within the distance: none was cut off
+        k = min(2 * k, n)
+    i = np.repeat(np.arange(n, dtype=np.int64), k).reshape(n, k)
+    keep = np.isfinite(d) & (idx != i)
+    a, b = i[keep], idx[keep]
+    pairs = np.stack([np.minimum(a, b), np.maximum(a, b)], axis=1)
+    return np.unique(pairs, axis=0) if len(pairs) else np.zeros((0, 2), dtype=np.int64)
