@@ -675,7 +675,12 @@ def test_a_render_during_the_passes_ends_them(qtbot, window, torus_obj, monkeypa
     """A render that is not a pass (the user turning the view, a screenshot) draws the whole scene,
     so the remaining passes are dropped; a camera moved between passes (without a render) starts
     them over, so no piece is drawn from another viewpoint."""
+    import congviz.app.progressive as progressive
+
     vp = _progressive_window(qtbot, window, torus_obj, monkeypatch)
+    # passes 100 ms apart: the waits below (polling every few ms) see the frame between two passes,
+    # however fast the passes themselves draw
+    monkeypatch.setattr(progressive, "RENDER_DELAY_MS", 100)
     window.set_quantity("K")
     qtbot.waitUntil(lambda: (vp.frames.next_pass or 0) >= 2, timeout=20000)
     vp.plotter.render()  # e.g. a rotation: the whole scene at once
