@@ -61,13 +61,16 @@ def close_pairs(points, distance: float) -> np.ndarray:
     n = len(tree.points)
     if n < 2 or not distance >= 0:
         return np.zeros((0, 2), dtype=np.int64)
-    k = min(_PAIR_NEIGHBOURS, n)
-    while True:
-        d, idx = tree.query_within(tree.points, k, distance)
-        if k == n or not np.isfinite(d[:, -1]).any():
-            break  # no point has all k neighbours within the distance: none was cut off
-        k = min(2 * k, n)
-    i = np.repeat(np.arange(n, dtype=np.int64), k).reshape(n, k)
+    # the nearest other point of every point first (the usual answer: none that close), then more
+    # neighbours of the few points that have one, until no point has all of them that close
+    d, idx = tree.query_within(tree.points, 2, distance)
+    near = np.flatnonzero(np.isfinite(d[:, 1]))
+    k = 2
+    while near.size and k < n and np.isfinite(d[:, -1]).any():
+        k = min(max(_PAIR_NEIGHBOURS, 2 * k), n)
+        d, idx = tree.query_within(tree.points[near], k, distance)
+    rows = near if k > 2 else np.arange(n, dtype=np.int64)
+    i = np.repeat(rows, k).reshape(len(rows), k)
     keep = np.isfinite(d) & (idx != i)
     a, b = i[keep], idx[keep]
     pairs = np.stack([np.minimum(a, b), np.maximum(a, b)], axis=1)
