@@ -9,6 +9,7 @@ import time
 
 from congviz.app.sources import Source
 from congviz.core.analysis import AnalysisSettings, analyze
+from congviz.core.linalg import polling
 from congviz.scene.mesh import PREVIEW_FACES, precompute_display, preview_polydata, trace_overlay_lines
 
 #: How long a freshly loaded mesh's analysis waits for the GUI to draw the bare mesh (seconds).
@@ -24,7 +25,8 @@ def analysis_job(source: Source, settings: AnalysisSettings, loaded=None):
     """
 
     def run(progress, cancel):
-        mesh, warnings = loaded if loaded is not None else source.load()
+        # the load polled too: opening another file, or Cancel, stops a big file's parse at once
+        mesh, warnings = loaded if loaded is not None else polling(source.load, cancel, "loading")
         _precompute_mesh(mesh)
         drawn = threading.Event()
         progress(("mesh", source, mesh, list(warnings), drawn, _preview(mesh)))

@@ -316,6 +316,43 @@ def test_analysis_waits_for_the_first_frame(sphere_obj):
     assert out["c"] is None and time.perf_counter() - t0 < FIRST_FRAME_WAIT / 2
 
 
+def test_a_cancel_stops_the_load_of_a_big_file():
+    """The worker's load is polled: a cancel while a file is still being parsed ends the job within
+    a few polls, not after the parse."""
+    import threading
+    import time
+
+    from congviz.app.jobs import analysis_job
+    from congviz.app.sources import Source
+    from congviz.core.analysis import AnalysisSettings
+    from congviz.core.linalg import Cancelled
+    from congviz.core.surfaces import icosphere_mesh
+
+    parsing, parsed = threading.Event(), threading.Event()
+
+    def slow_parse():  # a parse of several seconds (a big file)
+        parsing.set()
+        time.sleep(3.0)
+        parsed.set()
+        return icosphere_mesh(1)
+
+    job = analysis_job(Source(key=("slow",), label="slow", factory=slow_parse), AnalysisSettings())
+    cancel, out = threading.Event(), {}
+
+    def run():
+        try:
+            out["r"] = job(lambda *_: None, cancel)
+        except Cancelled:
+            out["cancelled"] = parsed.is_set()
+
+    t = threading.Thread(target=run)
+    t.start()
+    assert parsing.wait(10)
+    cancel.set()
+    t.join(10)
+    assert out == {"cancelled": False}  # cancelled while the parse was still running
+
+
 def test_worker_thread_runs_at_lower_priority(qtbot):
     """The GUI thread keeps the cores first: jobs run niced (Linux) below the GUI thread."""
     import os
