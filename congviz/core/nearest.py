@@ -20,14 +20,16 @@ class NeighbourTree:
     """A k-d tree over ``points`` (``N×3``): :meth:`query` gives the ``k`` nearest of each query point."""
 
     def __init__(self, points):
-        self.points = np.ascontiguousarray(points, dtype=np.float64)
+        self.points = np.ascontiguousarray(points, dtype=np.float64).reshape(-1, 3)
+        if not np.isfinite(self.points).all():
+            raise ValueError("the points of a k-d tree must be finite")
         self._tree = KDTree(self.points)
 
     def query(self, queries, k: int, dtype=np.int64) -> np.ndarray:
         """Indices (``M×k``, nearest first; a query point in the tree is its own first neighbour) of
         the ``k ≤ N`` nearest points of the tree to each row of ``queries``; ``dtype`` of the indices
         (``np.uint32`` halves a big query's memory)."""
-        q = np.ascontiguousarray(queries, dtype=np.float64).reshape(-1, 3)
+        q = _finite_queries(queries)
         k = int(k)
         if not 1 <= k <= len(self.points):
             raise ValueError(f"k = {k} neighbours of {len(self.points)} points")
@@ -37,14 +39,21 @@ class NeighbourTree:
     def query_within(self, queries, k: int, distance: float) -> tuple[np.ndarray, np.ndarray]:
         """``(distances, indices)`` (``M×k``) of up to ``k`` nearest tree points within ``distance``
         (inclusive) of each query point; missing neighbours have distance ``inf`` and index ``N``."""
-        q = np.ascontiguousarray(queries, dtype=np.float64).reshape(-1, 3)
+        q = _finite_queries(queries)
         k = int(k)
         # the tree's bound is exclusive: widen it by a rounding, then keep d ≤ distance exactly
         d, idx = self._tree.query(q, k=k, distance_upper_bound=float(np.nextafter(distance, np.inf)))
         d, idx = np.asarray(d, dtype=np.float64).reshape(len(q), k), np.asarray(idx, dtype=np.int64).reshape(len(q), k)
-        far = ~(d <= distance)
+        far = (idx >= len(self.points)) | ~(d <= distance)  # (the tree marks a missing one by its index)
         d[far], idx[far] = np.inf, len(self.points)
         return d, idx
+
+
+def _finite_queries(queries) -> np.ndarray:
+    q = np.ascontiguousarray(queries, dtype=np.float64).reshape(-1, 3)
+    if not np.isfinite(q).all():
+        raise ValueError("the query points of a k-d tree must be finite")
+    return q
 
 
 def k_nearest(points, k: int, queries=None) -> np.ndarray:

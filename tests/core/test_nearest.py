@@ -57,3 +57,20 @@ def test_close_pairs_distance_is_inclusive():
     assert close_pairs(pts, 0.5).tolist() == [[0, 1]]
     assert close_pairs(pts, 0.4999).shape == (0, 2)
     assert close_pairs(pts[:1], 1.0).shape == (0, 2)
+
+
+def test_non_finite_points_are_refused():
+    pts = _points(20)
+    bad = pts.copy()
+    bad[3, 1] = np.nan
+    with pytest.raises(ValueError, match="finite"):
+        NeighbourTree(bad)
+    with pytest.raises(ValueError, match="finite"):
+        NeighbourTree(pts).query(bad, 2)
+
+
+def test_missing_neighbours_are_marked_whatever_the_scale():
+    # far beyond the tree's own marker distance (~1.3e154): a missing neighbour is still missing
+    pts = 1e200 * _points(10)
+    d, idx = NeighbourTree(pts).query_within(pts, 3, 1e190)
+    assert np.array_equal(idx[:, 0], np.arange(10)) and (idx[:, 1:] == 10).all() and np.isinf(d[:, 1:]).all()
