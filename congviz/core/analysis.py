@@ -272,7 +272,8 @@ def _optimised_congruence(mesh, start: _Start, settings, treatment, name, warnin
     rep = run.report
     if settings.exact_normality and not settings.move_vertices and not rep.cancelled:
         _exact_normality(run, start.normals, settings, treatment, name, warnings, cancel)
-    n_wrong = _unexplained_flips(run.mesh.faces, run.flip_reference, rep.normals, rep.flipped) if rep.n_flipped else 0
+    n_wrong = polling(lambda: _unexplained_flips(run.mesh.faces, run.flip_reference, rep.normals, rep.flipped),
+                      cancel, "analysis") if rep.n_flipped else 0  # two passes over the faces
     if n_wrong:
         warnings.append(f"{name}: {n_wrong} optimised normals flipped (turned more than 90° "
                         f"from the initial normals); version {settings.normality} is unreliable on this mesh")
