@@ -472,9 +472,10 @@ def jet_fit_curvatures(
     """Per-vertex curvatures by osculating-jet fitting (Cazals-Pouget, CGAL "Monge via jet fitting").
 
     Neighbourhood of each vertex: the vertex and its ``k_neighbors`` nearest vertices (default 24,
-    as in docs/accuracy.md), or, when ``ring`` is given, the vertices at most ``ring`` edges away (vertices
-    whose ring holds fewer points than the polynomial has coefficients fall back to nearest
-    neighbours). ``frame="pca"`` takes the fitting direction ``z`` as the eigenvector of the
+    as in docs/accuracy.md; with every further vertex as near as the last, so that on grids the fit
+    does not depend on the order of the vertices), or, when ``ring`` is given, the vertices at most
+    ``ring`` edges away (vertices whose ring holds fewer points than the polynomial has coefficients
+    fall back to nearest neighbours). ``frame="pca"`` takes the fitting direction ``z`` as the eigenvector of the
     smallest eigenvalue of the neighbourhood covariance (CGAL); ``frame="normal"`` uses the
     area-weighted vertex normal. Either way ``z`` is flipped to the winding side.
 
@@ -509,7 +510,7 @@ def jet_fit_curvatures(
     if ring is None:  # k nearest neighbours
         k = min(max(int(k_neighbors) + 1, n_coef), V)
         # one query over all vertices (the tree's own threads) before the blocks
-        knn = polling(lambda: NeighbourTree(pts).query(pts, k, np.uint32), cancel, "jet fit")
+        knn, knn_mask = polling(lambda: NeighbourTree(pts).query_with_ties(pts, k, np.uint32), cancel, "jet fit")
     else:
         idx_all, mask_all = _jet_neighbourhoods(mesh, k_neighbors, ring, n_coef)
 
@@ -519,7 +520,7 @@ def jet_fit_curvatures(
         e = min(s + size, V)
         if ring is None:
             idx = knn[s:e].astype(np.int64)
-            mask = np.ones_like(idx, dtype=bool)
+            mask = np.ones_like(idx, dtype=bool) if knn_mask is None else knn_mask[s:e]
         else:
             idx, mask = idx_all[s:e], mask_all[s:e]
         return _jet_curvatures(*_jet_block(pts_t, vn, idx, mask, s, expo, frame))
@@ -544,7 +545,7 @@ def jet_residuals_at(mesh, vertices, k_neighbors: int = 48, degree: int = 3) -> 
     if sub.size == 0 or k < len(expo):
         return np.full((sub.size, 3), np.nan)
     pts = np.asarray(mesh.vertices, dtype=np.float64)
-    idx = k_nearest(pts, k, pts[sub])
+    idx, mask = NeighbourTree(pts).query_with_ties(pts[sub], k)
     # the sample first, so that the fit's block of centres is 0..n-1 (the kernel takes a contiguous block)
     rest = np.ones(V, dtype=bool)
     rest[sub] = False
@@ -553,7 +554,8 @@ def jet_residuals_at(mesh, vertices, k_neighbors: int = 48, degree: int = 3) -> 
     inv[perm] = np.arange(V)
     pts_t = np.ascontiguousarray(pts[perm].T)
     vn = area_weighted_vertex_normals(mesh)[perm]
-    return _jet_block(pts_t, vn, inv[idx], np.ones_like(idx, dtype=bool), 0, expo, "pca")[4]
+    return _jet_block(pts_t, vn, inv[idx], np.ones_like(idx, dtype=bool) if mask is None else mask, 0, expo,
+                      "pca")[4]
 
 
 # ---------------------------------------------------------------------------------------- normal cycles

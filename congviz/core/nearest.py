@@ -11,6 +11,10 @@ from __future__ import annotations
 import numpy as np
 from pykdtree.kdtree import KDTree
 
+#: Relative distance under which two neighbours count as equally near (:meth:`NeighbourTree.query_with_ties`):
+#: far above the rounding of distances, far below any spacing a mesh resolves.
+TIE_RTOL = 1e-9
+
 #: Neighbours asked for first when looking for close pairs; doubled while a point has that many
 #: within the distance (a cluster of near-duplicates larger than the query).
 _PAIR_NEIGHBOURS = 8
@@ -35,6 +39,43 @@ class NeighbourTree:
             raise ValueError(f"k = {k} neighbours of {len(self.points)} points")
         _, idx = self._tree.query(q, k=k)
         return np.asarray(idx, dtype=dtype).reshape(len(q), k)
+
+    def query_with_ties(self, queries, k: int, dtype=np.int64) -> tuple[np.ndarray, np.ndarray | None]:
+        """``(indices, mask)``: the ``k`` nearest points to each query point and every further one as
+        near as the ``k``-th (within :data:`TIE_RTOL`), padded to the widest row (``mask`` False on
+        the padding; ``None`` when no row has such ties). On a grid (voxel models, regular meshes) many
+        points are equally near, and which of them make the ``k`` would otherwise depend on the order
+        of the points and on the tree: closed under ties, the neighbourhood is the same for any order
+        and under rigid motions."""
+        q = _finite_queries(queries)
+        n, k = len(self.points), int(k)
+        if not 1 <= k <= n:
+            raise ValueError(f"k = {k} neighbours of {n} points")
+        if k == n:
+            return self.query(q, k, dtype), None
+        d, idx = self._tree.query(q, k=k + 1)
+        d, idx = np.asarray(d, dtype=np.float64).reshape(len(q), k + 1), np.asarray(idx).reshape(len(q), k + 1)
+        cut = d[:, k - 1] * (1.0 + TIE_RTOL)
+        tied = np.flatnonzero(d[:, k] <= cut)
+        if tied.size == 0:
+            return np.asarray(idx[:, :k], dtype=dtype), None
+        m = k + 1
+        while True:  # widen the tied rows until each one's last neighbour is beyond its cut
+            m = min(m + max(8, m // 2), n)
+            dt, it = self._tree.query(q[tied], k=m)
+            dt, it = np.asarray(dt, dtype=np.float64).reshape(len(tied), m), np.asarray(it).reshape(len(tied), m)
+            if m == n or not (dt[:, -1] <= cut[tied]).any():
+                break
+        inside = dt <= cut[tied, None]
+        width = int(inside.sum(axis=1).max())
+        out = np.empty((len(q), width), dtype=dtype)
+        out[:, :k] = idx[:, :k]
+        out[:, k:] = idx[:, :1]  # padding: a valid index, masked off
+        mask = np.zeros((len(q), width), dtype=bool)
+        mask[:, :k] = True
+        out[tied] = np.where(inside[:, :width], it[:, :width], it[:, :1])
+        mask[tied] = inside[:, :width]
+        return out, mask
 
     def query_within(self, queries, k: int, distance: float) -> tuple[np.ndarray, np.ndarray]:
         """``(distances, indices)`` (``M×k``) of up to ``k`` nearest tree points within ``distance``

@@ -314,11 +314,11 @@ def test_noisy_open_mesh_frees_the_boundary_normals():
 
 
 def test_a_coarse_lattice_whose_residuals_alternate_is_not_noise():
-    # a 320-face icosphere: the jet residuals alternate between neighbouring vertices like white noise
-    # (negative correlation), but they grow with the fit's scale like a smooth surface's
+    # a 320-face icosphere: the jet residuals anti-correlate between neighbouring vertices like white
+    # noise (so the second fit runs), but they grow with the fit's scale like a smooth surface's
     r = analyze(S.icosphere_mesh(2))
     s = r.summary()
-    assert s["noise_correlation"] < -0.1 and s["noise_scale_ratio"] > 3.0
+    assert s["noise_correlation"] < 0.0 and s["noise_scale_ratio"] > 3.0
     assert s["noise_white_level"] == 0.0 and s["patch"] == "curved" and s["regularization"] == CLEAN_REGULARIZATION
     # white noise keeps its residual at both scales
     noisy = analyze(_noisy(S.icosphere_mesh(4), 0.05, seed=2)).summary()

@@ -95,3 +95,20 @@ def test_every_face_of_nonzero_area_has_finite_curvatures_or_a_warning_counts_th
         said = [w for w in r.warnings if re.search(rf"(?<![\d.]){bad}(?![\d.])", w)
                 and re.search(r"finite|NaN|undefined", w, re.IGNORECASE)]
         assert said, f"{case}: {bad} faces of non-zero area without finite H, K, k1, k2, and no warning counts them"
+
+
+@pytest.mark.parametrize("name, build", [("regular torus grid", lambda: S.torus_mesh(48, 24)),
+                                         ("icosphere", lambda: S.icosphere_mesh(3))])
+def test_the_default_run_does_not_depend_on_the_order_of_the_vertices(name, build):
+    """On grids many vertices are equally near a vertex; the jet fit takes all that are as near as its
+    24th neighbour, so the same mesh stored in another vertex order has the same curvatures (to the
+    solver's tolerance; a k-d tree's choice among the tied ones moved H by 5e-4 - 2e-3 of its range)."""
+    from congviz.core.mesh import TriMesh
+
+    mesh = build()
+    perm = np.random.default_rng(0).permutation(mesh.n_vertices)
+    shuffled = TriMesh(mesh.vertices[perm], np.argsort(perm)[mesh.faces])
+    a, b = analyze(mesh).curvatures, analyze(shuffled).curvatures
+    scale = np.nanmax(np.abs(a.H))
+    np.testing.assert_allclose(b.H, a.H, rtol=0, atol=1e-6 * scale)
+    np.testing.assert_allclose(b.K, a.K, rtol=0, atol=1e-6 * scale**2)

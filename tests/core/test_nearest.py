@@ -74,3 +74,36 @@ def test_missing_neighbours_are_marked_whatever_the_scale():
     pts = 1e200 * _points(10)
     d, idx = NeighbourTree(pts).query_within(pts, 3, 1e190)
     assert np.array_equal(idx[:, 0], np.arange(10)) and (idx[:, 1:] == 10).all() and np.isinf(d[:, 1:]).all()
+
+
+def _grid(n=12):
+    g = np.arange(n, dtype=np.float64)
+    return np.stack(np.meshgrid(g, g, g, indexing="ij"), axis=-1).reshape(-1, 3)
+
+
+def test_ties_at_the_kth_neighbour_are_all_taken():
+    pts = _grid()
+    centre = np.flatnonzero((pts == 5.0).all(axis=1))
+    idx, mask = NeighbourTree(pts).query_with_ties(pts[centre], 10)
+    # the lattice shells of 1 + 6 + 12 points: the 10th nearest lies in the √2 shell, so all 12 are taken
+    got = idx[0][mask[0]]
+    d = np.linalg.norm(pts[got] - pts[centre[0]], axis=1)
+    assert len(got) == 19 and len(set(got.tolist())) == 19 and d.max() == pytest.approx(np.sqrt(2.0))
+
+
+def test_neighbourhoods_with_ties_do_not_depend_on_the_order_of_the_points():
+    pts = _grid(8)
+    perm = np.random.default_rng(3).permutation(len(pts))
+    a_idx, a_mask = NeighbourTree(pts).query_with_ties(pts, 25)
+    b_idx, b_mask = NeighbourTree(pts[perm]).query_with_ties(pts[perm], 25)
+    inv = np.argsort(perm)
+    for v in range(0, len(pts), 7):
+        mine = set(a_idx[v][a_mask[v]].tolist())
+        theirs = set(perm[b_idx[inv[v]][b_mask[inv[v]]]].tolist())
+        assert mine == theirs
+
+
+def test_no_ties_no_mask():
+    pts = _points(400)
+    idx, mask = NeighbourTree(pts).query_with_ties(pts, 25)
+    assert mask is None and np.array_equal(idx, k_nearest(pts, 25))
