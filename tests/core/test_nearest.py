@@ -81,21 +81,27 @@ def _grid(n=12):
     return np.stack(np.meshgrid(g, g, g, indexing="ij"), axis=-1).reshape(-1, 3)
 
 
-def test_ties_at_the_kth_neighbour_are_all_taken():
+def test_a_group_of_equally_near_points_is_never_split():
     pts = _grid()
     centre = np.flatnonzero((pts == 5.0).all(axis=1))
-    idx, mask = NeighbourTree(pts).query_with_ties(pts[centre], 10)
-    # the lattice shells of 1 + 6 + 12 points: the 10th nearest lies in the √2 shell, so all 12 are taken
+    tree = NeighbourTree(pts)
+    # lattice shells of 1 + 6 + 12 points around a point: the 10th nearest lies in the √2 shell
+    idx, mask = tree.query_whole_groups(pts[centre], 10)
+    got = idx[0][mask[0]]
+    assert sorted(np.linalg.norm(pts[got] - pts[centre[0]], axis=1).round(9).tolist()) == [0.0] + [1.0] * 6
+    # too few left without it (fewer than min_points): the shell is taken whole
+    idx, mask = tree.query_whole_groups(pts[centre], 10, min_points=10)
     got = idx[0][mask[0]]
     d = np.linalg.norm(pts[got] - pts[centre[0]], axis=1)
     assert len(got) == 19 and len(set(got.tolist())) == 19 and d.max() == pytest.approx(np.sqrt(2.0))
+    assert (idx[0][~mask[0]] < len(pts)).all()  # the padding is a valid index
 
 
 def test_neighbourhoods_with_ties_do_not_depend_on_the_order_of_the_points():
     pts = _grid(8)
     perm = np.random.default_rng(3).permutation(len(pts))
-    a_idx, a_mask = NeighbourTree(pts).query_with_ties(pts, 25)
-    b_idx, b_mask = NeighbourTree(pts[perm]).query_with_ties(pts[perm], 25)
+    a_idx, a_mask = NeighbourTree(pts).query_whole_groups(pts, 25)
+    b_idx, b_mask = NeighbourTree(pts[perm]).query_whole_groups(pts[perm], 25)
     inv = np.argsort(perm)
     for v in range(0, len(pts), 7):
         mine = set(a_idx[v][a_mask[v]].tolist())
@@ -105,5 +111,5 @@ def test_neighbourhoods_with_ties_do_not_depend_on_the_order_of_the_points():
 
 def test_no_ties_no_mask():
     pts = _points(400)
-    idx, mask = NeighbourTree(pts).query_with_ties(pts, 25)
+    idx, mask = NeighbourTree(pts).query_whole_groups(pts, 25)
     assert mask is None and np.array_equal(idx, k_nearest(pts, 25))
