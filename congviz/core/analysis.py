@@ -175,8 +175,7 @@ def _optimise_default(mesh: TriMesh, e0, settings: AnalysisSettings, treatment: 
     (:func:`congviz.core.policy.turn_guard`) unless the user gave μ. Returns ``(report, vertices held)``."""
 
     given = settings.regularization is not None or settings.exact_normality  # the user's μ, or the paper's r = 0
-    guard = {} if given else dict(max_turn=policy.TURN_GUARD_DEGREES, held_regularization=policy.HELD_REGULARIZATION,
-                                  adjacency=mesh.vertex_adjacency)
+    guard = {} if given else dict(max_turn=policy.TURN_GUARD_DEGREES)
 
     def optimise(mu, start):
         return optimize_normals(mesh.vertices, mesh.faces, e0, version=settings.normality, regularization=mu,
@@ -186,7 +185,7 @@ def _optimise_default(mesh: TriMesh, e0, settings: AnalysisSettings, treatment: 
 
     if given:
         return optimise(treatment.regularization, None), 0
-    rep, _, held = turn_guard(optimise, e0, treatment.regularization, mesh.vertex_adjacency)
+    rep, held = turn_guard(optimise, e0, treatment.regularization)
     return rep, held
 
 

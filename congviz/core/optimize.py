@@ -71,7 +71,7 @@ DEFAULT_HESSIAN = "auto"
 #: ``hessian="auto"`` adds the sphere-curvature term from this μ on (measured: half the Gauss-Newton
 #: steps at μ = 10 and 100 on the real models, closer to the minimiser; at μ = 1e-3 it stops
 #: farther from it, so plain Gauss-Newton there)
-RIEMANNIAN_FROM_MU = 1.0
+RIEMANNIAN_FROM_MU = 0.0
 #: Inexact-Newton forcing of the later steps. A relative forcing (e.g. 1e-2) saves 25-70 % of the
 #: CG iterations at μ = 1e-3 but then the gradient test stops farther from the minimiser (irregular
 #: ellipsoid: objective +5.7e-4 instead of +1.3e-5 above a tight reference): None keeps the
@@ -110,7 +110,8 @@ class OptimizeReport:
     history: list[tuple[float, float]] = field(default_factory=list)
     #: conjugate-gradient iterations over all Gauss-Newton steps
     cg_iterations: int = 0
-    #: the vertices whose pull the turn limit raised (``max_turn``), or None
+    #: the vertices whose normal ends within :data:`CAP_NEAR_DEGREES` of the turn limit ``max_turn``
+    #: (held there by it), or None without a limit
     held: np.ndarray | None = None
 
     @property
@@ -127,6 +128,22 @@ _dot = dot
 #: unknowns are put in bandwidth order first (it costs about as much as 10-15 CG iterations and
 #: saves a third of each on a scrambled mesh; at μ = 100 CG needs 2-8 iterations and it never pays)
 ORDER_FROM_CG = 30
+#: ``max_turn``: a normal this close (degrees) to the limit whose gradient points out of it is held
+#: in that direction (the ε-active set of a projected Newton method). With ε = 0 a normal projected
+#: onto the limit leaves it at the next step and comes back (the iteration never settles: no run of
+#: the real models at σ = 0.3 converged in 30 steps); 1° or 5° both converge in 10-25.
+CAP_NEAR_DEGREES = 1.0
+#: Weight of the held direction in the Gauss-Newton matrix of a normal at the limit (the step along it
+#: is ~1e-6 of the others; the block-Jacobi preconditioner absorbs it exactly, per vertex).
+CAP_STIFFNESS = 1e6
+#: Levenberg-Marquardt damping of the steps, ``λ`` added to the Gauss-Newton matrix and adapted by the
+#: ratio ρ of the actual to the model's decrease of Φ (Nielsen's rule). It starts at 0 (clean meshes:
+#: ρ ≈ 1, plain Gauss-Newton steps) and from the first poor step on is at least ``LM_MIN · μ``: a
+#: normal that normality leaves nearly free has the Hessian ``μ``, and a step of ``|g|/μ`` radians
+#: (tens of radians at μ = 1e-3) that the linear model of the unit-sphere retraction cannot predict.
+LM_MIN = 100.0
+#: A step is rejected (and tried again, shorter) until ``λ`` reaches this times max(μ, 1).
+LM_MAX = 1e8
 
 
 def _from_slots(x: np.ndarray, sel, V: int) -> np.ndarray:
@@ -469,6 +486,37 @@ class _TangentNormalMatrix(_NormalMatrix):
         return block_jacobi_planar(self.b00 + self.shift[:n], self.b01, self.b11 + self.shift[n:])
 
 
+class _Rank1Added:
+    """``A + Σ_v w_v u_v u_vᵀ`` (one 2×2 rank-1 block per free vertex) added to a normal matrix ``A``
+    (:class:`_NormalMatrix` interleaved or :class:`_TangentNormalMatrix` planar); its diagonal
+    blocks (the preconditioner) include the term."""
+
+    def __init__(self, A, w, u1, u2, planar: bool):
+        self.A, self.w, self.u1, self.u2, self.planar = A, np.asarray(w, dtype=float), u1, u2, planar
+        self.shape = A.shape
+        A.b00 = A.b00 + self.w * u1 * u1
+        A.b01 = A.b01 + self.w * u1 * u2
+        A.b11 = A.b11 + self.w * u2 * u2
+
+    def __matmul__(self, p):
+        out = self.A @ p
+        n = self.u1.size
+        if self.planar:
+            s = self.w * (self.u1 * p[:n] + self.u2 * p[n:])
+            out[:n] += s * self.u1
+            out[n:] += s * self.u2
+        else:
+            P = p.reshape(-1, 2)
+            s = self.w * (self.u1 * P[:, 0] + self.u2 * P[:, 1])
+            O = out.reshape(-1, 2)
+            O[:, 0] += s * self.u1
+            O[:, 1] += s * self.u2
+        return out
+
+    def preconditioner(self, kind, cancel=None):
+        return self.A.preconditioner(kind, cancel)
+
+
 @mesh_first(fill={'edges': 'edges', 'boundary_mask': 'boundary_vertex_mask'})
 def optimize_normals(
     vertices,
@@ -491,18 +539,18 @@ def optimize_normals(
     preconditioner: str = "block-jacobi",
     start=None,
     max_turn: float | None = None,
-    held_regularization: float = 100.0,
-    adjacency=None,
 ) -> OptimizeReport:
     """Optimise ``initial_normals`` into a discrete normal congruence of the chosen version.
 
     ``regularization`` is μ, one number or one per vertex (a stronger pull to ``e⁰`` where the
     initial normals are trusted more). ``start``: unit normals to start the iteration from (a warm
     start, e.g. the solution for another μ; fixed normals stay ``e⁰``); ``None``: ``e⁰``.
-    ``max_turn`` (degrees): after every step, the vertices whose normal turned farther than this
-    from ``e⁰``, and their neighbours in ``adjacency`` (the V×V edge graph; ``None``: from the
-    faces), get μ = ``held_regularization`` from then on (a trust region per vertex: the proximity
-    holds a normal that normality alone would turn over); the report's ``held`` marks them.
+    ``max_turn`` (degrees): no normal turns farther than this from ``e⁰``, a constraint of the
+    minimisation (projected Gauss-Newton): a step that would take a normal past it ends on its
+    limit (the great circle from ``e⁰`` through the new normal), and a normal at the limit that the
+    gradient pushes outwards keeps that direction fixed in the next step (:data:`CAP_NEAR_DEGREES`);
+    the convergence test is then on the projected gradient. The objective is the same throughout,
+    so the tests below keep their meaning; the report's ``held`` marks the normals at the limit.
     ``vertices`` in any unit (scaled internally to unit average edge length); ``boundary_mask``
     marks boundary vertices (their normals stay fixed unless ``free_boundary``; ``None``: the
     boundary of ``faces``). ``progress`` is
@@ -510,7 +558,9 @@ def optimize_normals(
     a callable returning True to stop: the report then has ``cancelled=True`` and the best normals
     so far (the initial ones, with ``c`` and ``n`` NaN, when the set-up is cancelled; it polls too).
     Stops when the gradient has dropped by ``gradient_tolerance`` (relative to the first iteration's),
-    the objective stalls (relative decrease below ``tolerance``) or after ``max_iterations``.
+    the objective stalls (relative decrease below ``tolerance``), no step decreases it (the damping
+    at :data:`LM_MAX`) or after ``max_iterations`` (every Gauss-Newton solve counts, also a rejected
+    one). Steps are damped by Levenberg-Marquardt where the model predicts them badly (:data:`LM_MIN`).
     ``edges`` (the unique edges, e.g. ``TriMesh.edges``) saves recomputing them.
 
     Linear solves: the first Gauss-Newton system is solved to ``solver_rtol``; later ones to
@@ -638,12 +688,24 @@ def optimize_normals(
     # μ per free vertex in slot order (a scalar when uniform: the common case stays scalar arithmetic)
     mus = mu if not mu_v.ndim else np.ascontiguousarray(at_slots(mu_v))
     uniform = not mu_v.ndim
-    held_s = np.zeros(free.size if sel is not None else V, dtype=bool)  # slot order
-    if max_turn is not None:
-        cos_max = float(np.cos(np.radians(max_turn)))
-        if adjacency is None:
-            adjacency = TriMesh(vertices, faces).vertex_adjacency
-        adj_s = adjacency if sel is None else adjacency[sel][:, sel]
+    capped = max_turn is not None
+    if capped:
+        t_lim = float(np.cos(np.radians(max_turn) - 1e-9))  # (just inside: turn_angles never reads > max_turn)
+        s_lim = float(np.sqrt(1.0 - t_lim * t_lim))
+        t_near = float(np.cos(np.radians(max(max_turn - CAP_NEAR_DEGREES, 0.0))))
+
+    def onto_cap(m):
+        # the normals turned farther than ``max_turn`` from e0, moved back to the limit along the great
+        # circle from e0 (the closest point of the allowed cap)
+        if not capped:
+            return m
+        t = planar_dot(m, e0s)
+        out = t < t_lim
+        if out.any():
+            w = m[:, out] - t[out] * e0s[:, out]
+            w /= np.maximum(np.sqrt(planar_dot(w, w)), 1e-300)
+            m[:, out] = t_lim * e0s[:, out] + s_lim * w
+        return m
     r = residual(eT)
     c_now = c_initial = dot(r, r)
     phi = c_initial  # e = e0: no proximity term
@@ -659,6 +721,8 @@ def optimize_normals(
                        else dot(mus, planar_dot(d_start, d_start)))
     history = [(c_initial, unit_error(eT))]
     damping = 0.0 if version != 1 else 1e-6
+    nu = 2.0
+    lm = 0.0  # Levenberg-Marquardt damping of the steps, adapted by the ratio of actual to predicted decrease
     cg_total = 0
     converged = cancelled = False
     it = 0
@@ -685,6 +749,19 @@ def optimize_normals(
             elif not uniform:
                 Hs += mus * ds
             lam = planar_dot(es, Hs)
+            active = None
+            if capped:  # at the cap with the gradient pointing out of it: that direction is held
+                t = planar_dot(es, e0s)
+                on = t <= t_near
+                if on.any():
+                    inward = e0s - t * es
+                    inward /= np.maximum(np.sqrt(planar_dot(inward, inward)), 1e-300)
+                    gd = planar_dot(Hs, inward)
+                    active = on & (gd > 0)
+                    if active.any():
+                        Hs = Hs - np.where(active, gd, 0.0) * inward
+                    else:
+                        active = None
             P = Hs - lam * es
             gn = float(np.sqrt(dot(P.reshape(-1), P.reshape(-1))))
 
@@ -736,6 +813,11 @@ def optimize_normals(
             if hessian == "riemannian" and version != 1:
                 # Weingarten term of the sphere constraint: λ_i = e_i · (Dᵀ r + μ (e − e0))_i
                 A.shift -= A.vertex_shift(np.minimum(lam, 0.5 * mus))
+            if lm:
+                A.shift += lm
+            if active is not None:
+                u = _planar_tangent(Fs, inward)
+                A = _Rank1Added(A, CAP_STIFFNESS * active, u[:n_free], u[n_free:], matrix_free)
             M = A.preconditioner(preconditioner, cancel)
             if _is_cancelled(cancel):
                 raise Cancelled
@@ -747,6 +829,8 @@ def optimize_normals(
             else:
                 rtol, atol = forcing, 0.1 * gradient_tolerance * g_first
             x = conjugate_gradients(A, -g, M, rtol=rtol, atol=atol, callback=cb).x
+            # the model's decrease of Φ for the full step (g: the halved gradient; λ|x|² from the damping)
+            pred = -dot(g, x) + lm * dot(x, x)
             if not matrix_free:
                 x = x.reshape(n_free, 2).T.reshape(-1)
             step_s = _planar_from_tangent(Fs, x)
@@ -755,6 +839,7 @@ def optimize_normals(
             while True:
                 moved = es + alpha * step_s if alpha != 1.0 else es + step_s
                 moved /= np.sqrt(planar_dot(moved, moved))
+                moved = onto_cap(moved)
                 if sel is None:
                     e_new = moved
                 else:
@@ -771,6 +856,17 @@ def optimize_normals(
                 if phi_new <= phi or alpha < 0.1:
                     break
                 alpha *= 0.5
+            # Levenberg-Marquardt: the damping follows the ratio of actual to predicted decrease
+            rho = (phi - phi_new) / pred if pred > 0 and alpha == 1.0 else -1.0
+            if rho < 0.25:
+                lm = max(lm * nu, LM_MIN * mu)
+                nu *= 2.0
+            else:
+                lm = lm * max(1.0 / 3.0, 1.0 - (2.0 * rho - 1.0) ** 3)
+                nu = 2.0
+            if phi_new > phi and lm < LM_MAX * max(mu, 1.0):  # rejected: a shorter step from the same point
+                it += 1
+                continue
             if phi_new > phi:  # no decrease possible: at a (numerical) minimum
                 converged = True
                 break
@@ -783,18 +879,6 @@ def optimize_normals(
                 progress(Progress(it, max_iterations, cn[0], cn[1], phi, time.perf_counter() - t0))
             if rel < tolerance or float(np.abs(step_s).max(initial=0.0)) < 1e-10:
                 converged = True
-            if max_turn is not None:
-                far = planar_dot(at_slots(eT), e0s) < cos_max
-                near = far | (adj_s @ far.astype(np.float64) > 0) if far.any() else far
-                if (near & ~held_s).any():  # newly held vertices: the weights change, the iteration goes on
-                    if uniform:
-                        mus, uniform = np.full(near.size, mu), False
-                    mus = mus.copy()
-                    mus[near] = np.maximum(mus[near], held_regularization)
-                    held_s |= near
-                    d_now = at_slots(eT) - e0s
-                    phi = c_now + dot(mus, planar_dot(d_now, d_now))  # the objective with the new weights
-                    converged = False
     except Cancelled:
         cancelled = True
     e = np.ascontiguousarray(eT.T)
@@ -814,7 +898,7 @@ def optimize_normals(
         free_boundary=bool(free_boundary),
         history=history,
         cg_iterations=cg_total,
-        held=None if max_turn is None else _from_slots(held_s, sel, V),
+        held=_from_slots(planar_dot(at_slots(eT), e0s) <= t_near, sel, V) if capped else None,
     )
 
 

@@ -20,7 +20,8 @@ The decision rests on a noise model, not on a yes/no switch (docs/noise-rule.md)
   4-rings above; measured on irregular, regular and marching-cubes triangulations, docs/noise-rule.md).
 
 A misjudged mesh costs little: nothing switches at once, and :func:`turn_guard` keeps every optimised
-normal within :data:`TURN_GUARD_DEGREES` of its initial estimate whatever μ is.
+normal within :data:`TURN_GUARD_DEGREES` of its initial estimate whatever μ is (a constraint of the
+minimisation, docs/noise-rule.md).
 """
 
 from __future__ import annotations
@@ -65,12 +66,9 @@ FREE_BOUNDARY_BELOW = 1.0
 NOISY_SOLVER_RTOL = 1e-3
 #: No optimised normal turns farther than this from its initial estimate in the default run (just below
 #: a flip: under heavy noise a turn of 60-85° is often the correction of a bad estimate, and holding
-#: those costs up to 35 % more H error at noise 0.3).
+#: those costs up to 35 % more H error at noise 0.3). A constraint of the optimisation
+#: (:func:`~congviz.core.optimize.optimize_normals`' ``max_turn``), not a re-weighting.
 TURN_GUARD_DEGREES = 89.0
-#: μ of the vertices the turn guard holds (and their neighbours).
-HELD_REGULARIZATION = 100.0
-#: Rounds of :func:`turn_guard` (each one re-solves with a stronger pull where normals turned too far).
-TURN_GUARD_ROUNDS = 4
 
 
 @dataclass(frozen=True)
@@ -212,43 +210,17 @@ def turn_angles(initial: np.ndarray, final: np.ndarray) -> np.ndarray:
     return np.degrees(np.arccos(np.clip(cos, -1.0, 1.0)))
 
 
-def guard_weights(mu, too_far: np.ndarray, adjacency) -> np.ndarray:
-    """μ per vertex for the next :func:`turn_guard` round: :data:`CLEAN_REGULARIZATION` at the
-    vertices that turned too far and their edge neighbours (``adjacency``: the V×V edge graph)."""
-    V = too_far.shape[0]
-    w = np.broadcast_to(np.asarray(mu, dtype=np.float64), (V,)).copy()
-    near = too_far | (adjacency @ too_far.astype(np.float64) > 0)
-    w[near] = np.maximum(w[near], HELD_REGULARIZATION)
-    return w
+def turn_guard(optimise, initial: np.ndarray, mu):
+    """``optimise(μ, start)`` (a callable returning an :class:`~congviz.core.optimize.OptimizeReport`,
+    run with the turn limit :data:`TURN_GUARD_DEGREES`: a constraint of the minimisation, so one solve
+    of one objective), and the safety net behind it: a normal still turned by more than 90° from
+    ``initial`` (none is, unless the limit is raised) is set back to its initial estimate, so that no
+    normal flips.
 
-
-def turn_guard(optimise, initial: np.ndarray, mu, adjacency):
-    """``optimise(μ, start)`` (a callable returning an :class:`~congviz.core.optimize.OptimizeReport`),
-    run again, warm-started, with the pull raised (:func:`guard_weights`) while some optimised normal
-    turns farther than :data:`TURN_GUARD_DEGREES` from ``initial``: a normal the proximity lets go (a
-    noisy neighbourhood where normality alone decides) is held, its neighbourhood with it. A normal
-    still turned by more than 90° after :data:`TURN_GUARD_ROUNDS` rounds is set back to its initial
-    estimate, so that no normal flips.
-
-    Returns ``(report, μ used: a number or one per vertex, vertices held)``.
+    Returns ``(report, number of vertices held at the limit or set back)``.
     """
     rep = optimise(mu, None)
-    w = mu
-    if rep.held is not None and rep.held.any():  # held inside the solve (optimize_normals' max_turn)
-        w = np.where(rep.held, np.maximum(np.broadcast_to(mu, rep.held.shape), HELD_REGULARIZATION), mu)
-    rounds = 0
-    while rounds < TURN_GUARD_ROUNDS and not rep.cancelled:
-        far = turn_angles(initial, rep.normals) > TURN_GUARD_DEGREES
-        if not far.any() and (rep.converged or not np.ndim(w)):
-            break
-        # (a solve whose weights changed on the way may stop at the cap: it goes on from where it is)
-        w = guard_weights(w, far, adjacency) if far.any() else w
-        before = rep
-        rep = optimise(w, rep.normals)
-        rep.iterations += before.iterations  # the run's Gauss-Newton steps over all solves
-        rep.history = list(before.history) + list(rep.history)[1:]
-        rounds += 1
-    held = np.asarray(w) > mu if np.ndim(w) else np.zeros(len(initial), dtype=bool)
+    held = np.zeros(len(initial), dtype=bool) if rep.held is None else np.asarray(rep.held, dtype=bool)
     flipped = turn_angles(initial, rep.normals) > 90.0
     if flipped.any() and not rep.cancelled:
         normals = np.array(rep.normals)
@@ -256,4 +228,4 @@ def turn_guard(optimise, initial: np.ndarray, mu, adjacency):
         rep.normals = normals
         rep.flipped = np.zeros(len(normals), dtype=bool)
         held = held | flipped
-    return rep, w, int(np.count_nonzero(held))
+    return rep, int(np.count_nonzero(held))
