@@ -144,6 +144,10 @@ CAP_STIFFNESS = 1e6
 LM_MIN = 100.0
 #: A step is rejected (and tried again, shorter) until ``λ`` reaches this times max(μ, 1).
 LM_MAX = 1e8
+#: A full step that decreases Φ by more than this times the model's prediction is tried at twice,
+#: four times ... (up to ``EXTEND_MAX``) its length while Φ keeps decreasing.
+EXTEND_FROM_RHO = 1.2
+EXTEND_MAX = 8.0
 
 
 def _from_slots(x: np.ndarray, sel, V: int) -> np.ndarray:
@@ -834,9 +838,7 @@ def optimize_normals(
             if not matrix_free:
                 x = x.reshape(n_free, 2).T.reshape(-1)
             step_s = _planar_from_tangent(Fs, x)
-            # Backtracking on the retracted step (rarely needed: versions 2/3 are nearly quadratic).
-            alpha = 1.0
-            while True:
+            def trial(alpha, es=es, step_s=step_s, eT=eT):  # the retracted, limited step of length alpha: Φ
                 moved = es + alpha * step_s if alpha != 1.0 else es + step_s
                 moved /= np.sqrt(planar_dot(moved, moved))
                 moved = onto_cap(moved)
@@ -853,6 +855,12 @@ def optimize_normals(
                     phi_new = c_new + mu * dot(d_new.reshape(-1), d_new.reshape(-1))
                 else:
                     phi_new = c_new + dot(mus, planar_dot(d_new, d_new))
+                return e_new, r_new, c_new, phi_new
+
+            # Backtracking on the retracted step (rarely needed: versions 2/3 are nearly quadratic).
+            alpha = 1.0
+            while True:
+                e_new, r_new, c_new, phi_new = trial(alpha)
                 if phi_new <= phi or alpha < 0.1:
                     break
                 alpha *= 0.5
@@ -864,6 +872,15 @@ def optimize_normals(
             else:
                 lm = lm * max(1.0 / 3.0, 1.0 - (2.0 * rho - 1.0) ** 3)
                 nu = 2.0
+            if rho > EXTEND_FROM_RHO:
+                # the model underestimates the decrease (a nearly free normal drifting along a valley whose
+                # curvature on the sphere is below the model's): longer steps along the same direction
+                while alpha < EXTEND_MAX:
+                    longer = trial(2.0 * alpha)
+                    if not longer[3] < phi_new:
+                        break
+                    alpha *= 2.0
+                    e_new, r_new, c_new, phi_new = longer
             if phi_new > phi and lm < LM_MAX * max(mu, 1.0):  # rejected: a shorter step from the same point
                 it += 1
                 continue
