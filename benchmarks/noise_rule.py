@@ -1,6 +1,7 @@
 """Measure what the default run's noise rule rests on (docs/noise-rule.md).
 
     python benchmarks/noise_rule.py [--markdown] [--quick]
+    python benchmarks/noise_rule.py --heavy [--markdown] [--seeds 1,2,3] [--cap 30]
 
 1. **The white-noise signature**: the neighbour correlation of the jet-fit offsets, and the white level
    σ_w the rule derives from it, for clean and noisy meshes of three triangulation types (irregular,
@@ -60,11 +61,39 @@ def table(rows, header, markdown: bool) -> str:
     return "\n".join(out)
 
 
+def heavy(markdown: bool, seeds, cap: int) -> str:
+    """The ``--heavy`` table (item 3 of the module docstring)."""
+    paths = [ASSETS / "bunny.obj", *sorted((ASSETS / "real").glob("*.obj")), *sorted((ASSETS / "corpus").glob("*.obj"))]
+    rows = []
+    for path in paths:
+        clean = load_mesh(path)[0]
+        Hc = analyze(clean).H
+        for seed in seeds:
+            mesh = add_noise(clean, vertex_sigma=0.3, seed=seed)[0]
+            r = analyze(mesh, max_iterations=cap)
+            ok = np.isfinite(r.H) & np.isfinite(Hc)
+            dh = float(np.sqrt(np.mean((r.H[ok] - Hc[ok]) ** 2)) / np.sqrt(np.mean(Hc[ok] ** 2)))
+            turn = r.normal_turn
+            rows.append([path.stem, str(seed), f"{r.regularization:.3g}", str(r.iterations),
+                         "yes" if r.converged else "no", str(r.guarded_vertices), str(int((turn > 90.0).sum())),
+                         f"{turn.max():.1f}", f"{dh:.4f}"])
+            if not markdown:
+                print("  ".join(rows[-1]), flush=True)
+    return table(rows, ["model", "seed", "μ", "steps", "converged", "held", "flips", "max turn °", "H vs clean"],
+                 markdown)
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--markdown", action="store_true")
     ap.add_argument("--quick", action="store_true", help="smaller marching-cubes meshes, fewer noise levels")
+    ap.add_argument("--heavy", action="store_true", help="only the σ = 0.3 convergence table of the real models")
+    ap.add_argument("--seeds", default="1", help="--heavy: noise seeds")
+    ap.add_argument("--cap", type=int, default=30, help="--heavy: Gauss-Newton steps per solve")
     args = ap.parse_args(argv)
+    if args.heavy:
+        print(heavy(args.markdown, [int(x) for x in args.seeds.split(",")], args.cap))
+        return 0
     sigmas = SIGMAS[::2] if args.quick else SIGMAS
     sig_rows, patch_rows = [], []
     meshes = list(analytic_meshes(args.quick))

@@ -69,9 +69,11 @@ DEFAULT_REGULARIZATION = 1e-3
 #: Gauss-Newton matrix of the steps (docs/performance.md; benchmarks/bench.py).
 DEFAULT_HESSIAN = "auto"
 #: ``hessian="auto"`` adds the sphere-curvature term from this μ on (measured: half the Gauss-Newton
-#: steps at μ = 10 and 100 on the real models, closer to the minimiser; at μ = 1e-3 it stops
-#: farther from it, so plain Gauss-Newton there)
-RIEMANNIAN_FROM_MU = 0.0
+#: steps at μ = 10 and 100 on the real models, closer to the minimiser; at μ = 1e-3 on clean meshes it
+#: stops farther from it, so plain Gauss-Newton there), and at every μ under a turn limit
+#: (``max_turn``): the normals then turn by up to the limit, where the term ``e·∇Φ`` is large (at
+#: σ = 0.3 on the real models: 10-24 steps instead of 9-27, H closer to the clean model's on spot)
+RIEMANNIAN_FROM_MU = 1.0
 #: Inexact-Newton forcing of the later steps. A relative forcing (e.g. 1e-2) saves 25-70 % of the
 #: CG iterations at μ = 1e-3 but then the gradient test stops farther from the minimiser (irregular
 #: ellipsoid: objective +5.7e-4 instead of +1.3e-5 above a tight reference): None keeps the
@@ -573,8 +575,8 @@ def optimize_normals(
     tighter and slower). ``hessian="riemannian"`` (versions 2, 3) adds the curvature term of
     the unit-sphere constraint to the Gauss-Newton matrix, ``−(e_i·∇_i Φ/2) I`` in the tangent
     plane of ``e_i``, clipped to ``μ/2`` so the matrix stays positive definite (``≥ μ/2 I``); it
-    cuts the Gauss-Newton steps when ``μ`` is large (``"auto"``: from ``μ ≥ RIEMANNIAN_FROM_MU``,
-    else ``"gauss-newton"``). ``preconditioner``: ``"block-jacobi"`` or
+    cuts the Gauss-Newton steps when ``μ`` is large (``"auto"``: from ``μ ≥ RIEMANNIAN_FROM_MU`` and
+    under a turn limit, else ``"gauss-newton"``). ``preconditioner``: ``"block-jacobi"`` or
     ``"cholesky"`` (exact factor, for reference solves; holds the interpreter while it factorises).
     Returns an :class:`OptimizeReport`.
     """
@@ -587,7 +589,7 @@ def optimize_normals(
     if hessian not in ("auto", "gauss-newton", "riemannian"):
         raise ValueError(f"hessian must be 'auto', 'gauss-newton' or 'riemannian', got {hessian!r}")
     if hessian == "auto":
-        hessian = "riemannian" if mu_base >= RIEMANNIAN_FROM_MU else "gauss-newton"
+        hessian = "riemannian" if mu_base >= RIEMANNIAN_FROM_MU or max_turn is not None else "gauss-newton"
     if preconditioner not in ("block-jacobi", "cholesky"):
         raise ValueError(f"preconditioner must be 'block-jacobi' or 'cholesky', got {preconditioner!r}")
     t0 = time.perf_counter()

@@ -419,7 +419,7 @@ def test_a_warm_start_at_the_minimiser_stops_at_once():
     assert b.c_initial == pytest.approx(a.c_initial)  # c of e0, not of the start
 
 
-def test_max_turn_holds_the_normals_that_would_turn_over():
+def test_max_turn_stops_the_normals_that_would_turn_over_at_the_limit():
     from congviz.core.noise import add_noise
     from congviz.core.normals import vertex_normals
 
@@ -432,7 +432,9 @@ def test_max_turn_holds_the_normals_that_would_turn_over():
         return np.degrees(np.arccos(np.clip(np.einsum("ij,ij->i", r.normals, e0), -1, 1)))
 
     assert turn(free).max() > 90.0  # weak proximity: normality alone turns some normals over
-    assert turn(held).max() < 90.0 and held.held.any() and not held.flipped.any()
+    assert turn(held).max() <= 60.0 + 1e-6 and held.held.any() and not held.flipped.any()
+    assert held.converged
     assert free.held is None
-    # the held vertices are the ones (and their neighbours) that turned: most normals move as before
+    # the held normals are the ones that would turn past the limit, and they end on it
     assert np.count_nonzero(held.held) < 0.5 * m.n_vertices
+    assert np.all(turn(held)[held.held] > 58.0)
