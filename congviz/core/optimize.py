@@ -140,9 +140,10 @@ CAP_NEAR_DEGREES = 1.0
 CAP_STIFFNESS = 1e6
 #: Levenberg-Marquardt damping of the steps, ``λ`` added to the Gauss-Newton matrix and adapted by the
 #: ratio ρ of the actual to the model's decrease of Φ (Nielsen's rule). It starts at 0 (clean meshes:
-#: ρ ≈ 1, plain Gauss-Newton steps) and from the first poor step on is at least ``LM_MIN · μ``: a
-#: normal that normality leaves nearly free has the Hessian ``μ``, and a step of ``|g|/μ`` radians
-#: (tens of radians at μ = 1e-3) that the linear model of the unit-sphere retraction cannot predict.
+#: ρ ≈ 1, plain Gauss-Newton steps) and from the first poor step on is at least ``LM_MIN · min(μ, 1)``:
+#: a normal that normality leaves nearly free has the Hessian ``μ``, and a step of ``|g|/μ`` radians
+#: (tens of radians at μ = 1e-3) that the linear model of the unit-sphere retraction cannot predict
+#: (where μ ≥ 1 dominates the Hessian the steps are short anyway, and 100 damps enough).
 LM_MIN = 100.0
 #: A step is rejected (and tried again, shorter) until ``λ`` reaches this times max(μ, 1).
 LM_MAX = 1e8
@@ -869,7 +870,7 @@ def optimize_normals(
             # Levenberg-Marquardt: the damping follows the ratio of actual to predicted decrease
             rho = (phi - phi_new) / pred if pred > 0 and alpha == 1.0 else -1.0
             if rho < 0.25:
-                lm = max(lm * nu, LM_MIN * mu)
+                lm = max(lm * nu, LM_MIN * min(mu, 1.0))
                 nu *= 2.0
             else:
                 lm = lm * max(1.0 / 3.0, 1.0 - (2.0 * rho - 1.0) ** 3)
