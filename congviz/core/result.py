@@ -89,7 +89,8 @@ class Analysis:
     noise_scale_ratio: float = float("nan")
     #: whether the boundary normals were optimised (the setting, or freed by the noise rule)
     free_boundary: bool = False
-    #: vertices whose pull to the initial normals the turn guard raised (:func:`congviz.core.policy.turn_guard`)
+    #: normals the optimisation ends on the turn limit with (within 1° of 89° from their initial normals, the
+    #: limit holding them there: :func:`congviz.core.policy.turn_guard`)
     guarded_vertices: int = 0
     #: initial jet normals repaired before the optimisation: replaced where they lie more than 60° from the
     #: area-weighted normal (the fit crossed a gap), turned over where they point against their 1-ring

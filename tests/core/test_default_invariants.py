@@ -81,9 +81,8 @@ def test_the_default_run_converges_before_the_cap(case):
     r = _default_run(case)
     assert r.converged, f"{case}: not converged after {r.iterations} iterations (cap {r.settings.max_iterations})"
     assert not any("iteration cap" in w for w in r.warnings), f"{case}: {r.warnings}"
-    # one solve, or (where the turn guard held normals on the way) one more from where it stopped
-    cap = r.settings.max_iterations * (2 if r.guarded_vertices else 1)
-    assert r.iterations < cap, f"{case}: {r.iterations} iterations, at the cap"
+    # one solve (the turn limit is a constraint of that solve, not a second one)
+    assert r.iterations < r.settings.max_iterations, f"{case}: {r.iterations} iterations, at the cap"
 
 
 @pytest.mark.parametrize("case", CASES)
