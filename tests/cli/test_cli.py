@@ -188,8 +188,15 @@ def test_inspect_prints_the_face_geometry(capsys):
 def test_inspect_explains_an_approximately_normal_face_like_the_app(capsys):
     """Under the default μ the congruence is only approximately normal: `inspect` says so in the app
     inspector's words (the trade-off and the switch), not a bare "Eq. 6* fails"."""
-    code, out, err = run(["inspect", SPHERE, "--face", "7", "--json"], capsys)
+    from congviz.core.analysis import analyze
+    from congviz.core.normality import relative_residuals
+
+    an = analyze(SPHERE)  # the face farthest from normal (Eq. 6*) under the default μ
+    face = int(np.argmax(relative_residuals(an.mesh.vertices / an.mesh.mean_edge_length, an.mesh.faces,
+                                            an.normals, an.settings.normality)))
+    code, out, err = run(["inspect", SPHERE, "--face", str(face), "--json"], capsys)
     assert code == 0, err
+    assert json.loads(out)["eq6_relative"] > 1e-6
     notes = " ".join(json.loads(out)["notes"])
     assert "Eq. 6* fails" not in notes
     assert "only approximately" in notes and "--exact-normality" in notes
