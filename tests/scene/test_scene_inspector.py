@@ -20,7 +20,9 @@ def sphere_reports():
     m = icosphere_mesh(3, radius=2.0)
     out = {}
     for exact in (False, True):
-        an = analyze(m, AnalysisSettings(exact_normality=exact))
+        # angle-weighted initial normals: under the default μ they leave umbilic faces short of Eq. 6*
+        # (the jet fit's, symmetric on the icosphere, make those faces exactly normal)
+        an = analyze(m, AnalysisSettings(exact_normality=exact, normals="angle"))
         out[exact] = [face_report(an, f) for f in range(0, m.n_faces, 5)]
     return out
 
