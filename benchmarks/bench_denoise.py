@@ -11,8 +11,8 @@ a fresh ``congviz analyze`` process (``--denoise`` or not, ``--out`` a CSV of th
 timed from start to exit, its peak resident memory read by a small wrapper process. The H error is
 the relative RMS over faces (docs/accuracy.md) at the face barycenters projected onto the exact
 surface. ``--pythonpath`` runs another checkout of congviz (A/B comparisons: interleave the runs).
-``--real`` adds real models (OBJ files, noise added as above), for which only time, memory and
-iterations are reported. Prints a Markdown table (docs/moving-vertices.md "Scan scale").
+``--real`` adds real models (OBJ files, noise added as above), whose H error is the relative RMS
+of the face H against the default run's on the clean model (relative to that H's RMS). Prints a Markdown table (docs/moving-vertices.md "Scan scale").
 ``--cancel-probe FACES`` then runs ``--denoise`` on the noisy torus of that size in this process with
 a cancel handle (the app's Analysis ▸ Denoise path) that never cancels and records when it is asked
 (bench.py's ``_CancelProbe``): the longest stretch between two checks (this thread's CPU time and the
@@ -131,6 +131,15 @@ def h_error(csv: Path, surf: S.Surface) -> float:
     return 100 * S.relative_rms_error(t["H"], Ht)
 
 
+def h_against(csv: Path, reference: Path) -> float:
+    """Relative RMS (%) of the face H in ``csv`` against those of ``reference`` (the same faces: a real
+    model's default run on the clean file), relative to the RMS of the reference (a real model's
+    largest |H| sits on a crease or a tip)."""
+    h, t = read_csv(csv)["H"], read_csv(reference)["H"]
+    ok = np.isfinite(h) & np.isfinite(t)
+    return 100 * float(np.sqrt(np.mean((h[ok] - t[ok]) ** 2) / np.mean(t[ok] ** 2)))
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--sizes", default="10000,30000,100000,300000,1000000")
@@ -158,10 +167,15 @@ def main(argv=None) -> int:
         from congviz.core.io import load_mesh
 
         path = work / f"{Path(real).stem}-s{args.sigma:g}.obj"
-        if not path.exists():
+        clean = work / f"{Path(real).stem}-clean.obj"
+        if not path.exists() or not clean.exists():
             mesh, _ = load_mesh(real)
             _write_obj(noisy(mesh, args.sigma), path)
-        cases.append((path, None))
+            _write_obj(mesh, clean)
+        reference = work / f"{Path(real).stem}-clean-default.csv"
+        if not reference.exists():
+            run_analyze(clean, False, reference, args.pythonpath)
+        cases.append((path, reference))
     print("| mesh | faces | mode | time (s) | peak (MiB) | iterations | H error (%) | load |")
     print("|---|---|---|---|---|---|---|---|", flush=True)
     for path, surf in cases:
@@ -169,7 +183,7 @@ def main(argv=None) -> int:
             out = work / f"{path.stem}-{mode}.csv"
             r = run_analyze(path, mode == "denoise", out, args.pythonpath)
             s = r["summary"]
-            err = f"{h_error(out, surf):.2f}" if surf is not None else "-"
+            err = f"{h_error(out, surf):.2f}" if isinstance(surf, S.Surface) else f"{h_against(out, surf):.2f}"
             print(f"| {path.stem} | {s['faces']} | {mode} | {r['seconds']:.1f} | {r['peak_mib']:.0f} | "
                   f"{s['iterations']} | {err} | {os.getloadavg()[0]:.1f} |", flush=True)
     if args.cancel_probe:

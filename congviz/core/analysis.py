@@ -93,12 +93,7 @@ def _unexplained_flips(faces, initial, final, flipped) -> int:
     return int(len(fl) - np.count_nonzero(righted))
 
 
-def faired_normals_deviation(mesh: TriMesh, normals) -> float:
-    """Median angle (degrees) between ``normals`` and the area-weighted vertex normals of ``mesh``."""
-    n = np.asarray(normals, dtype=np.float64)
-    length = np.linalg.norm(n, axis=1)
-    cos = np.einsum("ij,ij->i", n, mesh.area_weighted_normals) / np.where(length > 0, length, np.nan)
-    return float(np.nanmedian(np.degrees(np.arccos(np.clip(cos, -1.0, 1.0))))) if len(n) else 0.0
+faired_normals_deviation = moving.faired_normals_deviation
 
 
 @dataclass
@@ -219,12 +214,14 @@ class _Run:
 def _moving_vertices(mesh, e0, settings, treatment, name, warnings, progress, cancel) -> _Run:
     """``move_vertices``: the joint optimisation of Sect. 5 (:mod:`congviz.core.moving`); where the faired
     normals left the moved surface, the congruence re-estimated from the moved vertices."""
+    faired = dict(settings.weights).get("normal_fairing", 0.0) > 0.0  # the --denoise recipe
     rep = moving.optimize_mesh_and_normals(mesh, e0, version=settings.normality, weights=dict(settings.weights),
                                     free_boundary=settings.free_boundary,
-                                    max_iterations=settings.max_iterations, progress=progress, cancel=cancel)
+                                    max_iterations=settings.max_iterations, progress=progress, cancel=cancel,
+                                    normals_deviation_stop=FAIRED_NORMALS_MAX_DEVIATION if faired else None,
+                                    step_tolerance=moving.DENOISE_STEP_TOLERANCE if faired else 0.0)
     moved = polling(lambda: mesh.with_vertices(rep.vertices), cancel, "analysis")
     run = _Run(rep, moved, np.array(mesh.vertices), e0, float("nan"), treatment.patch)
-    faired = dict(settings.weights).get("normal_fairing", 0.0) > 0.0  # the --denoise recipe
     deviation = (polling(lambda: faired_normals_deviation(moved, rep.normals), cancel, "analysis")
                  if faired and not rep.cancelled else 0.0)
     if deviation > FAIRED_NORMALS_MAX_DEVIATION:

@@ -105,6 +105,18 @@ FACTOR_REUSE_TURN = 0.05
 #: Share of the normal fairing's diagonal kept in :class:`_NormalFactor` (its 2-ring coupling is
 #: dropped so that the factor keeps the 1-ring pattern of the normality term).
 _FAIRING_DIAGONAL_SHARE = 0.5
+#: ``normals_deviation_stop``: the vertices count as settled after a step that moved none of them by
+#: this many mean edge lengths (docs/moving-vertices.md "Real models").
+VERTICES_SETTLED = 1e-2
+#: ``step_tolerance`` of ``--denoise`` (the analysis passes it): a solve ends after a step that moved no
+#: vertex by this many mean edge lengths and turned no normal by this many radians (docs/moving-vertices.md
+#: "Real models": the steps contract, so the rest would change the face H by a small fraction of a percent).
+DENOISE_STEP_TOLERANCE = 1e-2
+#: A list to receive one dict per accepted Gauss-Newton step (λ, decrease, CG counts), or None.
+_TRACE = None
+_CURVE_TERM = False
+_CURVE_MODE = 'exact'
+_CURVE_GATE = np.inf
 
 
 @dataclass
@@ -142,6 +154,8 @@ class MovingReport:
     solves: int = 0
     cg_iterations: int = 0
     history: list[tuple[float, float]] = field(default_factory=list)
+    #: ended by ``normals_deviation_stop`` (the vertices settled, the normals off the moved surface)
+    settled: bool = False
 
     @property
     def n_flipped(self) -> int:
@@ -566,6 +580,14 @@ def _tangential_lower(prob, x: np.ndarray, B: np.ndarray, shift: np.ndarray) -> 
     parts.clear()
     return sp.coo_matrix((vals, (rows, cols)), shape=(2 * V, 2 * V)).tocsr().tocoo()  # duplicates summed
 
+def faired_normals_deviation(mesh: TriMesh, normals) -> float:
+    """Median angle (degrees) between ``normals`` and the area-weighted vertex normals of ``mesh``."""
+    n = np.asarray(normals, dtype=np.float64)
+    length = np.linalg.norm(n, axis=1)
+    cos = np.einsum("ij,ij->i", n, mesh.area_weighted_normals) / np.where(length > 0, length, np.nan)
+    return float(np.nanmedian(np.degrees(np.arccos(np.clip(cos, -1.0, 1.0))))) if len(n) else 0.0
+
+
 # ------------------------------------------------------------------------------ Gauss-Newton engine
 class _BlockPattern:
     """Groups the nonzeros of ``J`` (columns ``[a (3V), e (3V)]``) by (row, vertex), for the 6×6 blocks of JᵀJ."""
@@ -614,6 +636,7 @@ class _GNOperator:
         self.J, self.JT = J, J.T  # J.T is a CSC view: its matvec needs no conversion
         self.B, self.free, self.V = B, free, V
         self.lam = 0.0
+        self.tdiag = None
 
     def expand(self, p: np.ndarray) -> np.ndarray:
         """Local unknowns → ``dx = [da, de]``."""
@@ -629,7 +652,11 @@ class _GNOperator:
         return np.concatenate([g[: 3 * V], ge]) * self.free
 
     def __matmul__(self, p: np.ndarray) -> np.ndarray:
-        return self.reduce(self.JT @ (self.J @ self.expand(p))) + self.lam * p
+        out = self.reduce(self.JT @ (self.J @ self.expand(p))) + self.lam * p
+        if self.tdiag is not None:
+            V = self.V
+            out[3 * V:].reshape(V, 3)[:, :2] += self.tdiag[:, None] * p[3 * V:].reshape(V, 3)[:, :2]
+        return out
 
     def assembled(self) -> sp.csr_matrix:
         """``Ĵᵀ Ĵ + λ I`` as a sparse matrix (for the direct solver; small meshes only)."""
@@ -769,7 +796,7 @@ def _polar(e: np.ndarray):
 
 
 def _gauss_newton(prob, x, free, *, use, rtol, max_iterations, tolerance, progress, cancel, t0, c_n, stats,
-                  history, it_offset=0, it_total=None):
+                  history, it_offset=0, it_total=None, step_tolerance=0.0):
     """Levenberg-Marquardt / Gauss-Newton on ``(a, ρ, u)`` with the unit vectors ``u_v`` retracted.
 
     Returns ``(x, phi, iterations, converged)``; on :class:`Cancelled` the last accepted state is in
@@ -809,6 +836,12 @@ def _gauss_newton(prob, x, free, *, use, rtol, max_iterations, tolerance, progre
         if gnorm <= _GRADIENT_TOLERANCE * g_first or gnorm == 0.0:
             converged = True
             break
+        if _CURVE_TERM and stats.get("turn", np.inf) < _CURVE_GATE:
+            g_rho = g[3 * V + 2::3] - 2.0 * prob.w["unit"] * rho * (rho * rho - 1.0) * free[3 * V + 2::3]
+            td = -rho * g_rho
+            if _CURVE_MODE == "balance":
+                td = 2.0 * prob.w["unit"] * rho**2 * (rho * rho - 1.0) * free[3 * V + 2::3]
+            op.tdiag = td
         if compact:
             blocks, rho_diagonal = compact_blocks(prob, x, B)
         else:
@@ -858,8 +891,14 @@ def _gauss_newton(prob, x, free, *, use, rtol, max_iterations, tolerance, progre
             converged = True
             it -= 1
             break
-        lam = max(lam / 3.0, 1e-10)
         rel = (phi - phi_new) / max(phi, _EPS)
+        if "trace" in stats:
+            stats["trace"].append(dict(lam=lam, rel=rel, predicted=-_dot(g, step) / max(phi, _EPS),
+                                       solves=stats["solves"], cg=stats["cg_iterations"], phi=phi_new,
+                                       gnorm=gnorm / g_first, step_max=float(np.abs(step).max())))
+            if stats.get("trace_steps"):
+                stats["trace"][-1]["step"] = step.copy()
+        lam = max(lam / 3.0, 1e-10)
         turn = step[3 * V:].reshape(V, 3)[:, :2]
         stats["turn"] = float(np.sqrt(_dot(turn.reshape(-1), turn.reshape(-1)) / max(V, 1)))
         x, r, phi = x_new, r_new, phi_new
@@ -873,7 +912,20 @@ def _gauss_newton(prob, x, free, *, use, rtol, max_iterations, tolerance, progre
         if rel < tolerance or float(np.abs(step).max()) < 1e-12:
             converged = True
             break
+        if step_tolerance > 0.0 and _largest_change(step, V) < step_tolerance:
+            converged = True
+            break
+        if "settled" in stats and float(np.abs(step[: 3 * V]).max()) < VERTICES_SETTLED and stats["settled"](x):
+            stats["stopped"] = True  # the caller discards the normals and the vertices have settled
+            converged = True
+            break
     return x, phi, it, converged
+
+
+def _largest_change(step: np.ndarray, V: int) -> float:
+    """The largest vertex motion (edge lengths) and normal turn (radians) of a step in local unknowns."""
+    turn = step[3 * V:].reshape(V, 3)[:, :2]
+    return max(float(np.abs(step[: 3 * V]).max(initial=0.0)), float(np.sqrt(np.einsum("vi,vi->v", turn, turn)).max(initial=0.0)))
 
 
 def _retract(x, step, T, rho, u, V, free):
@@ -904,6 +956,8 @@ def optimize_mesh_and_normals(
     solver_rtol: float = 1e-3,
     progress: Callable[[Progress], None] | None = None,
     cancel=None,
+    normals_deviation_stop: float | None = None,
+    step_tolerance: float = 0.0,
     _on_step: Callable[[np.ndarray, np.ndarray], None] | None = None,
 ) -> MovingReport:
     """Optimise the vertices and the normals of ``mesh`` jointly (docs/moving-vertices.md: the functional).
@@ -923,7 +977,14 @@ def optimize_mesh_and_normals(
     (``threading.Event`` or callable) stops early with ``cancelled=True`` and the last accepted
     state. With ``cancel`` and more than :data:`CANCELLABLE_NORMAL_FACTOR_MAX_VERTICES` vertices
     (``solver="auto"``, :data:`WORKER_PROCESS`) the optimisation runs in a child process
-    (:mod:`congviz.core.moving_worker`) with the factor, and a cancel stops it at once. Returns a
+    (:mod:`congviz.core.moving_worker`) with the factor, and a cancel stops it at once.
+    ``normals_deviation_stop`` (degrees; the analysis passes it for ``--denoise``, which then
+    re-estimates normals that left the moved surface from the vertices): the optimisation ends, with
+    ``settled=True`` and no further solve, after the first step that moved no vertex by
+    :data:`VERTICES_SETTLED` edge lengths while :func:`faired_normals_deviation` of the normals exceeds
+    it, because the later steps would only turn normals that the caller discards. ``step_tolerance``
+    (0: off; ``--denoise``: :data:`DENOISE_STEP_TOLERANCE`) ends a solve after a step that moved no
+    vertex by that many edge lengths and turned no normal by that many radians. Returns a
     :class:`MovingReport`.
     """
     if version not in VERSIONS:
@@ -956,7 +1017,9 @@ def optimize_mesh_and_normals(
         options = dict(version=int(version), weights=w, free_boundary=bool(free_boundary),
                        boundary_mask=None if boundary_mask is None else np.asarray(boundary_mask, dtype=bool),
                        target_normals=None if target_normals is None else e_tgt, max_iterations=int(max_iterations),
-                       tolerance=float(tolerance), solver_rtol=float(solver_rtol))
+                       tolerance=float(tolerance), solver_rtol=float(solver_rtol),
+                       normals_deviation_stop=None if normals_deviation_stop is None else float(normals_deviation_stop),
+                       step_tolerance=float(step_tolerance))
         return optimize_in_worker(mesh, e_init, options, progress=progress, cancel=cancel)
 
     scale = float(mesh.mean_edge_length) or 1.0
@@ -991,8 +1054,16 @@ def optimize_mesh_and_normals(
     c_initial, n_initial = c_n(x)
     history = [(c_initial, n_initial)]
     stats = {"solves": 0, "cg_iterations": 0}
+    if _TRACE is not None:
+        stats["trace"] = _TRACE
     if _on_step is not None:
         stats["on_step"] = lambda xv: _on_step(prob.split(xv)[0] * scale, prob.split(xv)[1])
+    if normals_deviation_stop is not None:
+        def settled(xv):  # the deviation is scale-invariant: the unit-length vertices will do
+            a_, e_ = prob.split(xv)
+            return faired_normals_deviation(mesh.with_vertices(a_), e_) > normals_deviation_stop
+
+        stats["settled"] = settled
     it = 0
     converged = cancelled = False
     if n_unknowns == 0:
@@ -1013,10 +1084,10 @@ def optimize_mesh_and_normals(
                 return _gauss_newton(
                     prob, x, free, use=use, rtol=solver_rtol, max_iterations=max_iterations, tolerance=tolerance,
                     progress=progress, cancel=cancel, t0=t0, c_n=c_n, stats=stats, history=history,
-                    it_offset=it_offset, it_total=total)
+                    it_offset=it_offset, it_total=total, step_tolerance=step_tolerance)
 
             x, phi, it, converged = solve(x)
-            for _ in range(steps):
+            for _ in range(0 if stats.get("stopped") else steps):
                 # Bregman step (iterated Tikhonov, docs/moving-vertices.md "Bregman step"): the fairing
                 # penalises only the change of L e from the last solution, |L (e − e_k)|², so the
                 # curvature variation it flattened (L e ∝ ∇H tangentially) is given back
@@ -1060,4 +1131,5 @@ def optimize_mesh_and_normals(
         solves=stats["solves"],
         cg_iterations=stats["cg_iterations"],
         history=history,
+        settled=bool(stats.get("stopped", False)),
     )
