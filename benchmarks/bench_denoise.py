@@ -12,7 +12,8 @@ timed from start to exit, its peak resident memory read by a small wrapper proce
 the relative RMS over faces (docs/accuracy.md) at the face barycenters projected onto the exact
 surface. ``--pythonpath`` runs another checkout of congviz (A/B comparisons: interleave the runs).
 ``--real`` adds real models (OBJ files, noise added as above), whose H error is the relative RMS
-of the face H against the default run's on the clean model (relative to that H's RMS). Prints a Markdown table (docs/moving-vertices.md "Scan scale").
+of the face H against the default run's on the clean model (relative to that H's RMS). Prints a
+Markdown table (docs/moving-vertices.md "Scan scale").
 ``--cancel-probe FACES`` then runs ``--denoise`` on the noisy torus of that size in this process with
 a cancel handle (the app's Analysis ▸ Denoise path) that never cancels and records when it is asked
 (bench.py's ``_CancelProbe``): the longest stretch between two checks (this thread's CPU time and the

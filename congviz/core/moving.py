@@ -108,15 +108,11 @@ _FAIRING_DIAGONAL_SHARE = 0.5
 #: ``normals_deviation_stop``: the vertices count as settled after a step that moved none of them by
 #: this many mean edge lengths (docs/moving-vertices.md "Real models").
 VERTICES_SETTLED = 1e-2
-#: ``step_tolerance`` of ``--denoise`` (the analysis passes it): a solve ends after a step that moved no
-#: vertex by this many mean edge lengths and turned no normal by this many radians (docs/moving-vertices.md
-#: "Real models": the steps contract, so the rest would change the face H by a small fraction of a percent).
+#: ``step_tolerance`` of ``--denoise`` (the analysis passes it): a solve that a Bregman solve follows
+#: ends after a step that moved no vertex by this many mean edge lengths and turned no normal by this
+#: many radians; its result only sets the next solve's start and fairing target (docs/moving-vertices.md
+#: "Real models").
 DENOISE_STEP_TOLERANCE = 1e-2
-#: A list to receive one dict per accepted Gauss-Newton step (λ, decrease, CG counts), or None.
-_TRACE = None
-_CURVE_TERM = False
-_CURVE_MODE = 'exact'
-_CURVE_GATE = np.inf
 
 
 @dataclass
@@ -580,6 +576,7 @@ def _tangential_lower(prob, x: np.ndarray, B: np.ndarray, shift: np.ndarray) -> 
     parts.clear()
     return sp.coo_matrix((vals, (rows, cols)), shape=(2 * V, 2 * V)).tocsr().tocoo()  # duplicates summed
 
+
 def faired_normals_deviation(mesh: TriMesh, normals) -> float:
     """Median angle (degrees) between ``normals`` and the area-weighted vertex normals of ``mesh``."""
     n = np.asarray(normals, dtype=np.float64)
@@ -636,7 +633,6 @@ class _GNOperator:
         self.J, self.JT = J, J.T  # J.T is a CSC view: its matvec needs no conversion
         self.B, self.free, self.V = B, free, V
         self.lam = 0.0
-        self.tdiag = None
 
     def expand(self, p: np.ndarray) -> np.ndarray:
         """Local unknowns → ``dx = [da, de]``."""
@@ -652,11 +648,7 @@ class _GNOperator:
         return np.concatenate([g[: 3 * V], ge]) * self.free
 
     def __matmul__(self, p: np.ndarray) -> np.ndarray:
-        out = self.reduce(self.JT @ (self.J @ self.expand(p))) + self.lam * p
-        if self.tdiag is not None:
-            V = self.V
-            out[3 * V:].reshape(V, 3)[:, :2] += self.tdiag[:, None] * p[3 * V:].reshape(V, 3)[:, :2]
-        return out
+        return self.reduce(self.JT @ (self.J @ self.expand(p))) + self.lam * p
 
     def assembled(self) -> sp.csr_matrix:
         """``Ĵᵀ Ĵ + λ I`` as a sparse matrix (for the direct solver; small meshes only)."""
@@ -836,12 +828,6 @@ def _gauss_newton(prob, x, free, *, use, rtol, max_iterations, tolerance, progre
         if gnorm <= _GRADIENT_TOLERANCE * g_first or gnorm == 0.0:
             converged = True
             break
-        if _CURVE_TERM and stats.get("turn", np.inf) < _CURVE_GATE:
-            g_rho = g[3 * V + 2::3] - 2.0 * prob.w["unit"] * rho * (rho * rho - 1.0) * free[3 * V + 2::3]
-            td = -rho * g_rho
-            if _CURVE_MODE == "balance":
-                td = 2.0 * prob.w["unit"] * rho**2 * (rho * rho - 1.0) * free[3 * V + 2::3]
-            op.tdiag = td
         if compact:
             blocks, rho_diagonal = compact_blocks(prob, x, B)
         else:
@@ -891,14 +877,8 @@ def _gauss_newton(prob, x, free, *, use, rtol, max_iterations, tolerance, progre
             converged = True
             it -= 1
             break
-        rel = (phi - phi_new) / max(phi, _EPS)
-        if "trace" in stats:
-            stats["trace"].append(dict(lam=lam, rel=rel, predicted=-_dot(g, step) / max(phi, _EPS),
-                                       solves=stats["solves"], cg=stats["cg_iterations"], phi=phi_new,
-                                       gnorm=gnorm / g_first, step_max=float(np.abs(step).max())))
-            if stats.get("trace_steps"):
-                stats["trace"][-1]["step"] = step.copy()
         lam = max(lam / 3.0, 1e-10)
+        rel = (phi - phi_new) / max(phi, _EPS)
         turn = step[3 * V:].reshape(V, 3)[:, :2]
         stats["turn"] = float(np.sqrt(_dot(turn.reshape(-1), turn.reshape(-1)) / max(V, 1)))
         x, r, phi = x_new, r_new, phi_new
@@ -925,7 +905,8 @@ def _gauss_newton(prob, x, free, *, use, rtol, max_iterations, tolerance, progre
 def _largest_change(step: np.ndarray, V: int) -> float:
     """The largest vertex motion (edge lengths) and normal turn (radians) of a step in local unknowns."""
     turn = step[3 * V:].reshape(V, 3)[:, :2]
-    return max(float(np.abs(step[: 3 * V]).max(initial=0.0)), float(np.sqrt(np.einsum("vi,vi->v", turn, turn)).max(initial=0.0)))
+    moved = float(np.abs(step[: 3 * V]).max(initial=0.0))
+    return max(moved, float(np.sqrt(np.einsum("vi,vi->v", turn, turn).max(initial=0.0))))
 
 
 def _retract(x, step, T, rho, u, V, free):
@@ -983,8 +964,9 @@ def optimize_mesh_and_normals(
     ``settled=True`` and no further solve, after the first step that moved no vertex by
     :data:`VERTICES_SETTLED` edge lengths while :func:`faired_normals_deviation` of the normals exceeds
     it, because the later steps would only turn normals that the caller discards. ``step_tolerance``
-    (0: off; ``--denoise``: :data:`DENOISE_STEP_TOLERANCE`) ends a solve after a step that moved no
-    vertex by that many edge lengths and turned no normal by that many radians. Returns a
+    (0: off; ``--denoise``: :data:`DENOISE_STEP_TOLERANCE`) ends a solve that a Bregman solve
+    follows after a step that moved no vertex by that many edge lengths and turned no normal by that
+    many radians (the last solve keeps ``tolerance``). Returns a
     :class:`MovingReport`.
     """
     if version not in VERSIONS:
@@ -1054,8 +1036,6 @@ def optimize_mesh_and_normals(
     c_initial, n_initial = c_n(x)
     history = [(c_initial, n_initial)]
     stats = {"solves": 0, "cg_iterations": 0}
-    if _TRACE is not None:
-        stats["trace"] = _TRACE
     if _on_step is not None:
         stats["on_step"] = lambda xv: _on_step(prob.split(xv)[0] * scale, prob.split(xv)[1])
     if normals_deviation_stop is not None:
@@ -1080,13 +1060,14 @@ def optimize_mesh_and_normals(
             stats.update(x=x_start, phi=phi, iterations=0)
             steps = int(w["bregman_steps"]) if w["normal_fairing"] > 0 else 0
             total = max_iterations * (1 + steps)
-            def solve(x, it_offset=0):
+            def solve(x, it_offset=0, last=True):
                 return _gauss_newton(
                     prob, x, free, use=use, rtol=solver_rtol, max_iterations=max_iterations, tolerance=tolerance,
                     progress=progress, cancel=cancel, t0=t0, c_n=c_n, stats=stats, history=history,
-                    it_offset=it_offset, it_total=total, step_tolerance=step_tolerance)
+                    it_offset=it_offset, it_total=total,
+                    step_tolerance=0.0 if last else step_tolerance)
 
-            x, phi, it, converged = solve(x)
+            x, phi, it, converged = solve(x, last=steps == 0)
             for _ in range(0 if stats.get("stopped") else steps):
                 # Bregman step (iterated Tikhonov, docs/moving-vertices.md "Bregman step"): the fairing
                 # penalises only the change of L e from the last solution, |L (e − e_k)|², so the
