@@ -82,3 +82,25 @@ def test_denoise_on_a_noisy_real_model_tracks_the_clean_model():
     assert rho_dn >= 0.93 and rho_dn > rho_d
     assert faired_normals_deviation(dn.mesh, dn.normals) < 5.0
     assert not any("unreliable" in w for w in dn.warnings)
+
+
+@pytest.mark.parametrize("denoise", [True, False])
+def test_denoise_passes_its_stops_to_the_optimiser(monkeypatch, denoise):
+    """``--denoise`` (faired normals) ends the optimisation once the vertices settled with the normals
+    beyond the deviation it re-estimates, and ends its first solve by the step tolerance; a
+    moving-vertex run with the paper's weights keeps every step."""
+    seen = {}
+    real = moving.optimize_mesh_and_normals
+
+    def spy(m, e0, **kw):
+        seen.update(kw)
+        return real(m, e0, **kw)
+
+    monkeypatch.setattr(moving, "optimize_mesh_and_normals", spy)
+    mesh = S.icosphere_mesh(2)
+    analyze(mesh, denoise_settings() if denoise else None, **({} if denoise else {"move_vertices": True}))
+    if denoise:
+        assert seen["normals_deviation_stop"] == FAIRED_NORMALS_MAX_DEVIATION
+        assert seen["step_tolerance"] == moving.DENOISE_STEP_TOLERANCE > 0.0
+    else:
+        assert seen["normals_deviation_stop"] is None and seen["step_tolerance"] == 0.0

@@ -610,6 +610,11 @@ def test_cancellable_run_in_a_worker_process_matches_and_cancels(monkeypatch):
     assert there.objective == pytest.approx(here.objective, rel=1e-10)
     assert np.allclose(there.vertices, here.vertices, rtol=0, atol=1e-9 * noisy.mean_edge_length)
     assert [p.iteration for p in calls] == list(range(1, len(calls) + 1))
+    # the stops of --denoise reach the child
+    stops = dict(kw, normals_deviation_stop=0.0, step_tolerance=M.DENOISE_STEP_TOLERANCE)
+    here_s = M.optimize_mesh_and_normals(noisy, **stops)
+    there_s = M.optimize_mesh_and_normals(noisy, cancel=threading.Event(), **stops)
+    assert here_s.settled and there_s.settled and there_s.iterations == here_s.iterations < here.iterations
     stop = threading.Event()
     seen = []
 
@@ -649,3 +654,95 @@ def test_jacobian_from_its_layout_matches_finite_differences():
         h = 1e-6
         fd = (prob.residual(x2 + h * d) - prob.residual(x2 - h * d)) / (2 * h)
         assert np.abs(J @ d - fd).max() < 1e-6 * np.abs(fd).max()
+
+
+# ----------------------------------------------------------------------------- the denoise stops
+def _noisy_ellipsoid():
+    noisy, _ = add_noise(ellipsoid_mesh(3), 0.1, 0.0, seed=2)
+    return noisy, ellipsoid()
+
+
+def _surface_distance(surf, points) -> float:
+    """RMS distance of ``points`` to the exact surface."""
+    return float(np.sqrt(np.mean(np.sum((points - surf.project(points)) ** 2, axis=1))))
+
+
+def test_normals_deviation_stop_ends_once_the_vertices_settle():
+    """``normals_deviation_stop``: a threshold the normals never exceed changes nothing (bit for bit);
+    one they always exceed ends the run at the first step that moves no vertex by
+    ``VERTICES_SETTLED`` edge lengths, without the Bregman solve, with vertices as close to the exact
+    ellipsoid as the full run's (the caller re-estimates the normals from them)."""
+    noisy, surf = _noisy_ellipsoid()
+    kw = dict(weights="denoise", free_boundary=True)
+    full = M.optimize_mesh_and_normals(noisy, **kw)
+    never = M.optimize_mesh_and_normals(noisy, normals_deviation_stop=180.0, **kw)
+    early = M.optimize_mesh_and_normals(noisy, normals_deviation_stop=0.0, **kw)
+    h = noisy.mean_edge_length
+    d_full, d_early = _surface_distance(surf, full.vertices), _surface_distance(surf, early.vertices)
+    print(f"\nnormals_deviation_stop: steps {full.iterations} → {early.iterations}, distance to the ellipsoid "
+          f"{d_full / h:.4f} → {d_early / h:.4f} h (noisy {_surface_distance(surf, noisy.vertices) / h:.4f} h)")
+    assert never.iterations == full.iterations and not never.settled and not full.settled
+    np.testing.assert_array_equal(never.vertices, full.vertices)
+    assert early.settled and early.converged and early.iterations < full.iterations
+    assert np.abs(early.vertices - full.vertices).max() < 0.05 * h
+    assert d_early < 1.05 * d_full
+
+
+def _solve_lengths(monkeypatch):
+    """Records the Gauss-Newton steps of every solve of the next runs."""
+    lengths, real = [], M._gauss_newton
+
+    def counting(*a, **k):
+        out = real(*a, **k)
+        lengths.append(out[2])
+        return out
+
+    monkeypatch.setattr(M, "_gauss_newton", counting)
+    return lengths
+
+
+def test_step_tolerance_ends_the_first_solve_only(monkeypatch):
+    """``step_tolerance`` ends a solve that a Bregman solve follows after a step below it (a huge
+    tolerance: after one step), never the last solve (without a Bregman step: the same run bit for
+    bit); ``--denoise``'s value leaves the H error against the exact ellipsoid within 1 % of the
+    run without it."""
+    noisy, surf = _noisy_ellipsoid()
+    lengths = _solve_lengths(monkeypatch)
+    kw = dict(weights="denoise", free_boundary=True)
+
+    def h_error(r):
+        b = r.vertices[noisy.faces].mean(axis=1)
+        return relative_rms_error(face_curvatures(r.vertices, noisy.faces, r.normals).H,
+                                  surf.curvature(surf.project(b))[0])
+
+    full = M.optimize_mesh_and_normals(noisy, **kw)
+    full_lengths = list(lengths)
+    lengths.clear()
+    loose = M.optimize_mesh_and_normals(noisy, step_tolerance=M.DENOISE_STEP_TOLERANCE, **kw)
+    loose_lengths = list(lengths)
+    lengths.clear()
+    M.optimize_mesh_and_normals(noisy, step_tolerance=10.0, **kw)
+    assert lengths[0] == 1 and len(lengths) == 2
+    print(f"\nstep tolerance: steps per solve {full_lengths} → {loose_lengths}, H error "
+          f"{100 * h_error(full):.3f} → {100 * h_error(loose):.3f} %")
+    assert loose_lengths[0] <= full_lengths[0] and loose.converged
+    assert abs(h_error(loose) - h_error(full)) < 0.01 * h_error(full)
+    one = {"weights": {**M.WEIGHT_PRESETS["denoise"], "bregman_steps": 0}, "free_boundary": True}
+    a = M.optimize_mesh_and_normals(noisy, **one)
+    b = M.optimize_mesh_and_normals(noisy, step_tolerance=10.0, **one)
+    assert a.iterations == b.iterations > 1
+    np.testing.assert_array_equal(a.vertices, b.vertices)
+
+
+def test_faired_normals_deviation_is_the_median_angle():
+    """The median angle to the area-weighted normals: 0 for those normals (any length), the tilt for
+    normals all tilted by it, 180° for the flipped ones."""
+    mesh = icosphere_mesh(2)
+    n = mesh.area_weighted_normals
+    assert M.faired_normals_deviation(mesh, 3.0 * n) == pytest.approx(0.0, abs=1e-5)
+    helper = np.where(np.abs(n[:, :1]) < 0.9, [[1.0, 0.0, 0.0]], [[0.0, 1.0, 0.0]])
+    t = np.cross(n, helper)
+    t /= np.linalg.norm(t, axis=1, keepdims=True)
+    tilt = np.radians(12.0)
+    assert M.faired_normals_deviation(mesh, np.cos(tilt) * n + np.sin(tilt) * t) == pytest.approx(12.0, abs=1e-6)
+    assert M.faired_normals_deviation(mesh, -n) == pytest.approx(180.0, abs=1e-5)
