@@ -108,6 +108,9 @@ _FAIRING_DIAGONAL_SHARE = 0.5
 #: ``normals_deviation_stop``: the vertices count as settled after a step that moved none of them by
 #: this many mean edge lengths (docs/moving-vertices.md "Real models").
 VERTICES_SETTLED = 1e-2
+#: ... and the normals' deviation exceeds the threshold by more than this many times its fall in the
+#: last step (a tail of steps contracting by 3/4 or faster takes off at most three times the last one).
+DEVIATION_MARGIN = 3.0
 #: ``step_tolerance`` of ``--denoise`` (the analysis passes it): a solve that a Bregman solve follows
 #: ends after a step that moved no vertex by this many mean edge lengths and turned no normal by this
 #: many radians; its result only sets the next solve's start and fairing target (docs/moving-vertices.md
@@ -788,7 +791,7 @@ def _polar(e: np.ndarray):
 
 
 def _gauss_newton(prob, x, free, *, use, rtol, max_iterations, tolerance, progress, cancel, t0, c_n, stats,
-                  history, it_offset=0, it_total=None, step_tolerance=0.0):
+                  history, it_offset=0, it_total=None, step_tolerance=0.0, last=True):
     """Levenberg-Marquardt / Gauss-Newton on ``(a, ρ, u)`` with the unit vectors ``u_v`` retracted.
 
     Returns ``(x, phi, iterations, converged)``; on :class:`Cancelled` the last accepted state is in
@@ -895,11 +898,22 @@ def _gauss_newton(prob, x, free, *, use, rtol, max_iterations, tolerance, progre
         if step_tolerance > 0.0 and _largest_change(step, V) < step_tolerance:
             converged = True
             break
-        if "settled" in stats and float(np.abs(step[: 3 * V]).max()) < VERTICES_SETTLED and stats["settled"](x):
-            stats["stopped"] = True  # the caller discards the normals and the vertices have settled
+        if "deviation" in stats and _settled(stats, stats["deviation"](x), float(np.abs(step[: 3 * V]).max())):
+            # the caller will discard these normals and the vertices have settled: the last solve ends
+            # the run; an earlier one ends, and the next solve's first step decides again
+            stats["stopped"] = last
             converged = True
             break
     return x, phi, it, converged
+
+
+def _settled(stats, deviation: float, moved: float) -> bool:
+    """``normals_deviation_stop``: the vertices moved by less than :data:`VERTICES_SETTLED` and the
+    normals' deviation exceeds the threshold by more than :data:`DEVIATION_MARGIN` times its fall over
+    the last step (the most a contracting tail of steps could still take off)."""
+    last, stats["deviation_last"] = stats.get("deviation_last"), deviation
+    return (last is not None and moved < VERTICES_SETTLED
+            and deviation - stats["deviation_stop"] > DEVIATION_MARGIN * max(last - deviation, 0.0))
 
 
 def _largest_change(step: np.ndarray, V: int) -> float:
@@ -1039,11 +1053,12 @@ def optimize_mesh_and_normals(
     if _on_step is not None:
         stats["on_step"] = lambda xv: _on_step(prob.split(xv)[0] * scale, prob.split(xv)[1])
     if normals_deviation_stop is not None:
-        def settled(xv):  # the deviation is scale-invariant: the unit-length vertices will do
+        def deviation(xv):  # scale-invariant: the unit-length vertices will do
             a_, e_ = prob.split(xv)
-            return faired_normals_deviation(mesh.with_vertices(a_), e_) > normals_deviation_stop
+            return faired_normals_deviation(mesh.with_vertices(a_), e_)
 
-        stats["settled"] = settled
+        stats["deviation"], stats["deviation_stop"] = deviation, float(normals_deviation_stop)
+        stats["deviation_last"] = deviation(x)
     it = 0
     converged = cancelled = False
     if n_unknowns == 0:
@@ -1065,15 +1080,15 @@ def optimize_mesh_and_normals(
                     prob, x, free, use=use, rtol=solver_rtol, max_iterations=max_iterations, tolerance=tolerance,
                     progress=progress, cancel=cancel, t0=t0, c_n=c_n, stats=stats, history=history,
                     it_offset=it_offset, it_total=total,
-                    step_tolerance=0.0 if last else step_tolerance)
+                    step_tolerance=0.0 if last else step_tolerance, last=last)
 
             x, phi, it, converged = solve(x, last=steps == 0)
-            for _ in range(0 if stats.get("stopped") else steps):
+            for k in range(0 if stats.get("stopped") else steps):
                 # Bregman step (iterated Tikhonov, docs/moving-vertices.md "Bregman step"): the fairing
                 # penalises only the change of L e from the last solution, |L (e − e_k)|², so the
                 # curvature variation it flattened (L e ∝ ∇H tangentially) is given back
                 prob.normal_fairing_target = prob.L @ prob.split(x)[1]
-                x, phi, it_k, conv_k = solve(x, it_offset=it)
+                x, phi, it_k, conv_k = solve(x, it_offset=it, last=k == steps - 1)
                 it += it_k
                 converged = converged and conv_k
     except Cancelled:
