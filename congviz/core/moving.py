@@ -25,7 +25,15 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from congviz.core.linalg import Cancelled, SparseCholesky, conjugate_gradients, dot, is_cancelled, tangent_bases
+from congviz.core.linalg import (
+    Cancelled,
+    SparseCholesky,
+    block_jacobi,
+    conjugate_gradients,
+    dot,
+    is_cancelled,
+    tangent_bases,
+)
 from congviz.core.mesh import TriMesh, edges_of
 from congviz.core.normality import (
     VERSIONS,
@@ -102,6 +110,12 @@ FACTOR_REBUILD_SLACK = 10
 #: ... and only after a step whose RMS turn of the normals (radians) was below this: while the state
 #: moves far (the first steps from noisy data) an old factor costs more CG iterations than a new one.
 FACTOR_REUSE_TURN = 0.05
+#: Without a factor yet (a run's first steps), :class:`_NormalFactor` first preconditions the turns by
+#: its matrix's 2×2 diagonal blocks and factorises only when CG needs more than this many iterations
+#: (the first step from the noisy data, λ large and the forcing loose, needs a few: a factorisation
+#: then costs more than the whole step; docs/moving-vertices.md "Scan scale").
+DEFER_FACTOR = True
+DEFERRED_FACTOR_ITERATIONS = 10
 #: Share of the normal fairing's diagonal kept in :class:`_NormalFactor` (its 2-ring coupling is
 #: dropped so that the factor keeps the 1-ring pattern of the normality term).
 _FAIRING_DIAGONAL_SHARE = 0.5
@@ -698,7 +712,7 @@ class _NormalFactor:
     """
 
     def __init__(self, prob, x, blocks: np.ndarray, rho_diagonal: np.ndarray, B: np.ndarray, free: np.ndarray,
-                 lam: float, cancel=None):
+                 lam: float, cancel=None, deferred: bool = False):
         V = self.V = prob.V
         fa, fe = free[: 3 * V].reshape(V, 3), free[3 * V:].reshape(V, 3)
         rho2 = np.einsum("vi,vi->v", B[:, :, 0], B[:, :, 0])  # ρ² (|ρ t1|²)
@@ -708,7 +722,13 @@ class _NormalFactor:
         lower = _tangential_lower(prob, x, B, shift)
         if is_cancelled(cancel):
             raise Cancelled
-        self.factor = SparseCholesky(lower, cancel=cancel)
+        #: ``deferred``: the turns by the 2×2 diagonal blocks of the matrix until :meth:`factorize`
+        self.deferred = deferred
+        if deferred:
+            self.lower = lower
+            self.factor = _diagonal_blocks_inverse(lower, V)
+        else:
+            self.factor = SparseCholesky(lower, cancel=cancel)
         del lower
         self.ft = fe[:, :2].reshape(-1)
         #: the tangent frames (columns, V×3×2) of the factor's unknowns ``δt_v``
@@ -716,6 +736,13 @@ class _NormalFactor:
         self.map = None
         self.rho_inv = fe[:, 2] / (rho_diagonal + lam)
         self._vertex_blocks(blocks, fa, lam)
+
+    def factorize(self, cancel=None) -> None:
+        """The sparse Cholesky factor of a deferred preconditioner's matrix (``ValueError`` if it is not
+        positive definite in floating point: the diagonal blocks stay)."""
+        self.factor = SparseCholesky(self.lower, cancel=cancel)
+        self.deferred = False
+        del self.lower
 
     def _vertex_blocks(self, blocks, fa, lam):
         Ba = blocks[:, :3, :3] * fa[:, :, None] * fa[:, None, :] + np.eye(3)[None] * (lam + (1.0 - fa))[:, :, None]
@@ -748,6 +775,22 @@ class _NormalFactor:
         return np.concatenate([za.reshape(-1), ze.reshape(-1)])
 
 
+def _diagonal_blocks_inverse(lower: sp.coo_matrix, V: int):
+    """``y ↦ D⁻¹ y`` with ``D`` the 2×2 diagonal blocks of the symmetric matrix whose lower triangle
+    (duplicates summed) is ``lower``."""
+    r, c, d = lower.row, lower.col, lower.data
+    diag = r == c
+    a = np.zeros(2 * V)
+    np.add.at(a, r[diag], d[diag])
+    off = (r // 2 == c // 2) & ~diag
+    b = np.zeros(V)
+    np.add.at(b, r[off] // 2, d[off])
+    blocks = np.empty((V, 2, 2))
+    blocks[:, 0, 0], blocks[:, 1, 1] = a[0::2], a[1::2]
+    blocks[:, 0, 1] = blocks[:, 1, 0] = b
+    return block_jacobi(blocks)
+
+
 def _factor_preconditioner(prob, x, J, blocks, rho_diagonal, B, free, lam, cancel, stats):
     """The step's preconditioner for ``solver="cg-factor"``: the last :class:`_NormalFactor` (kept in
     ``stats["factor"]``) mapped to this step's frames, or a new one when there is none, when
@@ -763,10 +806,14 @@ def _factor_preconditioner(prob, x, J, blocks, rho_diagonal, B, free, lam, cance
         stats["factor_new"] = False
         return old[0]
     try:
-        f = _NormalFactor(prob, x, blocks, rho_diagonal, B, free, lam, cancel)
+        # no factor yet (the first steps): the diagonal blocks first, the factor only if CG needs more
+        # than DEFERRED_FACTOR_ITERATIONS iterations with them (the first step of a run needs a few)
+        f = _NormalFactor(prob, x, blocks, rho_diagonal, B, free, lam, cancel, deferred=DEFER_FACTOR and old is None)
     except ValueError:  # not positive definite in floating point: the 6×6 blocks instead
         stats.pop("factor", None)
         return _block_preconditioner(_BlockPattern(J, prob.V).blocks(J.data, B), free, lam)
+    if f.deferred:
+        return f
     stats["factor"] = [f, None]
     stats["factor_new"] = True
     stats["factorizations"] = stats.get("factorizations", 0) + 1
@@ -851,8 +898,19 @@ def _gauss_newton(prob, x, free, *, use, rtol, max_iterations, tolerance, progre
                     precondition = _factor_preconditioner(prob, x, J, blocks, rho_diagonal, B, free, lam, cancel,
                                                           stats)
                 eta = rtol * min(100.0, max(1.0, 100.0 * gnorm / g_first)) if rtol >= 1e-6 else rtol
+                trial = getattr(precondition, "deferred", False)
                 res = conjugate_gradients(op, -g, precondition, rtol=eta, atol=1e-3 * rtol * g_first,
-                                          maxiter=5000, callback=lambda _x: cb())
+                                          maxiter=DEFERRED_FACTOR_ITERATIONS if trial else 5000,
+                                          callback=lambda _x: cb())
+                if trial and not res.converged and not res.indefinite:
+                    try:
+                        precondition.factorize(cancel)
+                        stats["factor"] = [precondition, None]
+                        stats["factorizations"] = stats.get("factorizations", 0) + 1
+                    except ValueError:  # not positive definite: the diagonal blocks go on
+                        pass
+                    res = conjugate_gradients(op, -g, precondition, rtol=eta, atol=1e-3 * rtol * g_first,
+                                              maxiter=5000, callback=lambda _x: cb(), x0=res.x)
                 step = res.x
                 _count_factor_iterations(stats, res.iterations)
             else:

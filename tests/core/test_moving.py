@@ -746,3 +746,40 @@ def test_faired_normals_deviation_is_the_median_angle():
     tilt = np.radians(12.0)
     assert M.faired_normals_deviation(mesh, np.cos(tilt) * n + np.sin(tilt) * t) == pytest.approx(12.0, abs=1e-6)
     assert M.faired_normals_deviation(mesh, -n) == pytest.approx(180.0, abs=1e-5)
+
+
+def test_deferred_factor_uses_the_diagonal_blocks_of_its_matrix_and_reaches_the_same_minimum(monkeypatch):
+    """Before the first factor the turns are preconditioned by the 2×2 diagonal blocks of the factor's
+    matrix (equal to those of the dense matrix); factorising only when CG needs more iterations
+    reaches the same minimum with no more factorisations."""
+    from congviz.core.linalg import block_jacobi
+
+    mesh = irregular_torus_mesh(300)
+    prob, x, B = _state(mesh, 2)
+    V = prob.V
+    lower = M._tangential_lower(prob, x, B, np.ones(2 * V))
+    dense = lower.toarray()
+    dense = dense + np.tril(dense, -1).T
+    blocks = np.stack([dense[2 * v:2 * v + 2, 2 * v:2 * v + 2] for v in range(V)])
+    y = np.random.default_rng(0).standard_normal(2 * V)
+    np.testing.assert_allclose(M._diagonal_blocks_inverse(lower, V)(y), block_jacobi(blocks)(y), rtol=1e-12)
+
+    noisy, _ = add_noise(ellipsoid_mesh(3), 0.1, 0.0, seed=2)
+    built, real = [], M.SparseCholesky
+
+    def counting(*a, **k):
+        built.append(1)
+        return real(*a, **k)
+
+    monkeypatch.setattr(M, "SparseCholesky", counting)
+    runs = {}
+    for defer in (False, True):
+        monkeypatch.setattr(M, "DEFER_FACTOR", defer)
+        built.clear()
+        r = M.optimize_mesh_and_normals(noisy, weights="denoise", free_boundary=True, solver="cg-factor")
+        runs[defer] = (r, len(built))
+    (r0, n0), (r1, n1) = runs[False], runs[True]
+    print(f"\ndeferred factor: factorisations {n0} → {n1}, steps {r0.iterations} → {r1.iterations}")
+    assert r1.objective == pytest.approx(r0.objective, rel=1e-7)
+    assert np.abs(r1.vertices - r0.vertices).max() < 1e-3 * noisy.mean_edge_length
+    assert n1 <= n0
