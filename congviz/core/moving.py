@@ -956,7 +956,7 @@ def _gauss_newton(prob, x, free, *, use, rtol, max_iterations, tolerance, progre
         if step_tolerance > 0.0 and _largest_change(step, V) < step_tolerance:
             converged = True
             break
-        if "deviation" in stats and _settled(stats, stats["deviation"](x), float(np.abs(step[: 3 * V]).max())):
+        if "deviation" in stats and _settled(stats, x, float(np.abs(step[: 3 * V]).max())):
             # the caller will discard these normals and the vertices have settled: the last solve ends
             # the run; an earlier one ends, and the next solve's first step decides again
             stats["stopped"] = last
@@ -965,11 +965,17 @@ def _gauss_newton(prob, x, free, *, use, rtol, max_iterations, tolerance, progre
     return x, phi, it, converged
 
 
-def _settled(stats, deviation: float, moved: float) -> bool:
-    """``normals_deviation_stop``: the vertices moved by less than :data:`VERTICES_SETTLED` and the
-    normals' deviation exceeds the threshold by more than :data:`DEVIATION_MARGIN` times its fall over
-    the last step (the most a contracting tail of steps could still take off)."""
-    last, stats["deviation_last"] = stats.get("deviation_last"), deviation
+def _settled(stats, x: np.ndarray, moved: float) -> bool:
+    """``normals_deviation_stop`` after a step that moved the vertices by at most ``moved``: they moved
+    by less than :data:`VERTICES_SETTLED` and the normals' deviation exceeds the threshold by more
+    than :data:`DEVIATION_MARGIN` times its fall over the step (the most a contracting tail of steps
+    could still take off). The deviation (a pass over the faces) is computed only once the vertices
+    move by less than ten times the bound, and a step without the last one's never stops."""
+    if moved >= 10.0 * VERTICES_SETTLED:
+        stats["deviation_last"] = None
+        return False
+    last, deviation = stats.get("deviation_last"), stats["deviation"](x)
+    stats["deviation_last"] = deviation
     return (last is not None and moved < VERTICES_SETTLED
             and deviation - stats["deviation_stop"] > DEVIATION_MARGIN * max(last - deviation, 0.0))
 
@@ -1032,10 +1038,11 @@ def optimize_mesh_and_normals(
     (``solver="auto"``, :data:`WORKER_PROCESS`) the optimisation runs in a child process
     (:mod:`congviz.core.moving_worker`) with the factor, and a cancel stops it at once.
     ``normals_deviation_stop`` (degrees; the analysis passes it for ``--denoise``, which then
-    re-estimates normals that left the moved surface from the vertices): the optimisation ends, with
-    ``settled=True`` and no further solve, after the first step that moved no vertex by
-    :data:`VERTICES_SETTLED` edge lengths while :func:`faired_normals_deviation` of the normals exceeds
-    it, because the later steps would only turn normals that the caller discards. ``step_tolerance``
+    re-estimates normals that left the moved surface from the vertices): a solve ends after a step
+    that moved no vertex by :data:`VERTICES_SETTLED` edge lengths while :func:`faired_normals_deviation`
+    of the normals exceeds it by more than :data:`DEVIATION_MARGIN` times its fall in that step; the
+    last solve's stop ends the run with ``settled=True``, because the later steps would only turn
+    normals that the caller discards. ``step_tolerance``
     (0: off; ``--denoise``: :data:`DENOISE_STEP_TOLERANCE`) ends a solve that a Bregman solve
     follows after a step that moved no vertex by that many edge lengths and turned no normal by that
     many radians (the last solve keeps ``tolerance``). Returns a
@@ -1116,7 +1123,6 @@ def optimize_mesh_and_normals(
             return faired_normals_deviation(mesh.with_vertices(a_), e_)
 
         stats["deviation"], stats["deviation_stop"] = deviation, float(normals_deviation_stop)
-        stats["deviation_last"] = deviation(x)
     it = 0
     converged = cancelled = False
     if n_unknowns == 0:
