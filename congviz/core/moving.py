@@ -24,7 +24,15 @@ from dataclasses import dataclass, field
 import numpy as np
 import scipy.sparse as sp
 
-from congviz.core.linalg import Cancelled, SparseCholesky, conjugate_gradients, dot, is_cancelled, tangent_bases
+from congviz.core.linalg import (
+    Cancelled,
+    SparseCholesky,
+    block_jacobi,
+    conjugate_gradients,
+    dot,
+    is_cancelled,
+    tangent_bases,
+)
 from congviz.core.mesh import TriMesh, edges_of
 from congviz.core.normality import (
     VERSIONS,
@@ -101,9 +109,26 @@ FACTOR_REBUILD_SLACK = 10
 #: ... and only after a step whose RMS turn of the normals (radians) was below this: while the state
 #: moves far (the first steps from noisy data) an old factor costs more CG iterations than a new one.
 FACTOR_REUSE_TURN = 0.05
+#: Without a factor yet (a run's first steps), :class:`_NormalFactor` first preconditions the turns by
+#: its matrix's 2×2 diagonal blocks and factorises only when CG needs more than this many iterations
+#: (the first step from the noisy data, λ large and the forcing loose, needs a few: a factorisation
+#: then costs more than the whole step; docs/moving-vertices.md "Scan scale").
+DEFER_FACTOR = True
+DEFERRED_FACTOR_ITERATIONS = 10
 #: Share of the normal fairing's diagonal kept in :class:`_NormalFactor` (its 2-ring coupling is
 #: dropped so that the factor keeps the 1-ring pattern of the normality term).
 _FAIRING_DIAGONAL_SHARE = 0.5
+#: ``normals_deviation_stop``: the vertices count as settled after a step that moved none of them by
+#: this many mean edge lengths (docs/moving-vertices.md "Real models").
+VERTICES_SETTLED = 1e-2
+#: ... and the normals' deviation exceeds the threshold by more than this many times its fall in the
+#: last step (a tail of steps contracting by 3/4 or faster takes off at most three times the last one).
+DEVIATION_MARGIN = 3.0
+#: ``step_tolerance`` of ``--denoise`` (the analysis passes it): a solve that a Bregman solve follows
+#: ends after a step that moved no vertex by this many mean edge lengths and turned no normal by this
+#: many radians; its result only sets the next solve's start and fairing target (docs/moving-vertices.md
+#: "Real models").
+DENOISE_STEP_TOLERANCE = 1e-2
 
 
 @dataclass
@@ -141,6 +166,8 @@ class MovingReport:
     solves: int = 0
     cg_iterations: int = 0
     history: list[tuple[float, float]] = field(default_factory=list)
+    #: ended by ``normals_deviation_stop`` (the vertices settled, the normals off the moved surface)
+    settled: bool = False
 
     @property
     def n_flipped(self) -> int:
@@ -565,6 +592,15 @@ def _tangential_lower(prob, x: np.ndarray, B: np.ndarray, shift: np.ndarray) -> 
     parts.clear()
     return sp.coo_matrix((vals, (rows, cols)), shape=(2 * V, 2 * V)).tocsr().tocoo()  # duplicates summed
 
+
+def faired_normals_deviation(mesh: TriMesh, normals) -> float:
+    """Median angle (degrees) between ``normals`` and the area-weighted vertex normals of ``mesh``."""
+    n = np.asarray(normals, dtype=np.float64)
+    length = np.linalg.norm(n, axis=1)
+    cos = np.einsum("ij,ij->i", n, mesh.area_weighted_normals) / np.where(length > 0, length, np.nan)
+    return float(np.nanmedian(np.degrees(np.arccos(np.clip(cos, -1.0, 1.0))))) if len(n) else 0.0
+
+
 # ------------------------------------------------------------------------------ Gauss-Newton engine
 class _BlockPattern:
     """Groups the nonzeros of ``J`` (columns ``[a (3V), e (3V)]``) by (row, vertex), for the 6×6 blocks of JᵀJ."""
@@ -675,7 +711,7 @@ class _NormalFactor:
     """
 
     def __init__(self, prob, x, blocks: np.ndarray, rho_diagonal: np.ndarray, B: np.ndarray, free: np.ndarray,
-                 lam: float, cancel=None):
+                 lam: float, cancel=None, deferred: bool = False):
         V = self.V = prob.V
         fa, fe = free[: 3 * V].reshape(V, 3), free[3 * V:].reshape(V, 3)
         rho2 = np.einsum("vi,vi->v", B[:, :, 0], B[:, :, 0])  # ρ² (|ρ t1|²)
@@ -685,7 +721,13 @@ class _NormalFactor:
         lower = _tangential_lower(prob, x, B, shift)
         if is_cancelled(cancel):
             raise Cancelled
-        self.factor = SparseCholesky(lower, cancel=cancel)
+        #: ``deferred``: the turns by the 2×2 diagonal blocks of the matrix until :meth:`factorize`
+        self.deferred = deferred
+        if deferred:
+            self.lower = lower
+            self.factor = _diagonal_blocks_inverse(lower, V)
+        else:
+            self.factor = SparseCholesky(lower, cancel=cancel)
         del lower
         self.ft = fe[:, :2].reshape(-1)
         #: the tangent frames (columns, V×3×2) of the factor's unknowns ``δt_v``
@@ -693,6 +735,13 @@ class _NormalFactor:
         self.map = None
         self.rho_inv = fe[:, 2] / (rho_diagonal + lam)
         self._vertex_blocks(blocks, fa, lam)
+
+    def factorize(self, cancel=None) -> None:
+        """The sparse Cholesky factor of a deferred preconditioner's matrix (``ValueError`` if it is not
+        positive definite in floating point: the diagonal blocks stay)."""
+        self.factor = SparseCholesky(self.lower, cancel=cancel)
+        self.deferred = False
+        del self.lower
 
     def _vertex_blocks(self, blocks, fa, lam):
         Ba = blocks[:, :3, :3] * fa[:, :, None] * fa[:, None, :] + np.eye(3)[None] * (lam + (1.0 - fa))[:, :, None]
@@ -725,6 +774,22 @@ class _NormalFactor:
         return np.concatenate([za.reshape(-1), ze.reshape(-1)])
 
 
+def _diagonal_blocks_inverse(lower: sp.coo_matrix, V: int):
+    """``y ↦ D⁻¹ y`` with ``D`` the 2×2 diagonal blocks of the symmetric matrix whose lower triangle
+    (duplicates summed) is ``lower``."""
+    r, c, d = lower.row, lower.col, lower.data
+    diag = r == c
+    a = np.zeros(2 * V)
+    np.add.at(a, r[diag], d[diag])
+    off = (r // 2 == c // 2) & ~diag
+    b = np.zeros(V)
+    np.add.at(b, r[off] // 2, d[off])
+    blocks = np.empty((V, 2, 2))
+    blocks[:, 0, 0], blocks[:, 1, 1] = a[0::2], a[1::2]
+    blocks[:, 0, 1] = blocks[:, 1, 0] = b
+    return block_jacobi(blocks)
+
+
 def _factor_preconditioner(prob, x, J, blocks, rho_diagonal, B, free, lam, cancel, stats):
     """The step's preconditioner for ``solver="cg-factor"``: the last :class:`_NormalFactor` (kept in
     ``stats["factor"]``) mapped to this step's frames, or a new one when there is none, when
@@ -740,10 +805,14 @@ def _factor_preconditioner(prob, x, J, blocks, rho_diagonal, B, free, lam, cance
         stats["factor_new"] = False
         return old[0]
     try:
-        f = _NormalFactor(prob, x, blocks, rho_diagonal, B, free, lam, cancel)
+        # no factor yet (the first steps): the diagonal blocks first, the factor only if CG needs more
+        # than DEFERRED_FACTOR_ITERATIONS iterations with them (the first step of a run needs a few)
+        f = _NormalFactor(prob, x, blocks, rho_diagonal, B, free, lam, cancel, deferred=DEFER_FACTOR and old is None)
     except ValueError:  # not positive definite in floating point: the 6×6 blocks instead
         stats.pop("factor", None)
         return _block_preconditioner(_BlockPattern(J, prob.V).blocks(J.data, B), free, lam)
+    if f.deferred:
+        return f
     stats["factor"] = [f, None]
     stats["factor_new"] = True
     stats["factorizations"] = stats.get("factorizations", 0) + 1
@@ -768,7 +837,7 @@ def _polar(e: np.ndarray):
 
 
 def _gauss_newton(prob, x, free, *, use, rtol, max_iterations, tolerance, progress, cancel, t0, c_n, stats,
-                  history, it_offset=0, it_total=None):
+                  history, it_offset=0, it_total=None, step_tolerance=0.0, last=True):
     """Levenberg-Marquardt / Gauss-Newton on ``(a, ρ, u)`` with the unit vectors ``u_v`` retracted.
 
     Returns ``(x, phi, iterations, converged)``; on :class:`Cancelled` the last accepted state is in
@@ -830,8 +899,19 @@ def _gauss_newton(prob, x, free, *, use, rtol, max_iterations, tolerance, progre
                     precondition = _factor_preconditioner(prob, x, J, blocks, rho_diagonal, B, free, lam, cancel,
                                                           stats)
                 eta = rtol * min(100.0, max(1.0, 100.0 * gnorm / g_first)) if rtol >= 1e-6 else rtol
+                trial = getattr(precondition, "deferred", False)
                 res = conjugate_gradients(op, -g, precondition, rtol=eta, atol=1e-3 * rtol * g_first,
-                                          maxiter=5000, callback=lambda _x: cb())
+                                          maxiter=DEFERRED_FACTOR_ITERATIONS if trial else 5000,
+                                          callback=lambda _x: cb())
+                if trial and not res.converged and not res.indefinite:
+                    try:
+                        precondition.factorize(cancel)
+                        stats["factor"] = [precondition, None]
+                        stats["factorizations"] = stats.get("factorizations", 0) + 1
+                    except ValueError:  # not positive definite: the diagonal blocks go on
+                        pass
+                    res = conjugate_gradients(op, -g, precondition, rtol=eta, atol=1e-3 * rtol * g_first,
+                                              maxiter=5000, callback=lambda _x: cb(), x0=res.x)
                 step = res.x
                 _count_factor_iterations(stats, res.iterations)
             else:
@@ -874,7 +954,38 @@ def _gauss_newton(prob, x, free, *, use, rtol, max_iterations, tolerance, progre
         if rel < tolerance or float(np.abs(step).max()) < 1e-12:
             converged = True
             break
+        if step_tolerance > 0.0 and _largest_change(step, V) < step_tolerance:
+            converged = True
+            break
+        if "deviation" in stats and _settled(stats, x, float(np.abs(step[: 3 * V]).max())):
+            # the caller will discard these normals and the vertices have settled: the last solve ends
+            # the run; an earlier one ends, and the next solve's first step decides again
+            stats["stopped"] = last
+            converged = True
+            break
     return x, phi, it, converged
+
+
+def _settled(stats, x: np.ndarray, moved: float) -> bool:
+    """``normals_deviation_stop`` after a step that moved the vertices by at most ``moved``: they moved
+    by less than :data:`VERTICES_SETTLED` and the normals' deviation exceeds the threshold by more
+    than :data:`DEVIATION_MARGIN` times its fall over the step (the most a contracting tail of steps
+    could still take off). The deviation (a pass over the faces) is computed only once the vertices
+    move by less than ten times the bound, and a step without the last one's never stops."""
+    if moved >= 10.0 * VERTICES_SETTLED:
+        stats["deviation_last"] = None
+        return False
+    last, deviation = stats.get("deviation_last"), stats["deviation"](x)
+    stats["deviation_last"] = deviation
+    return (last is not None and moved < VERTICES_SETTLED
+            and deviation - stats["deviation_stop"] > DEVIATION_MARGIN * max(last - deviation, 0.0))
+
+
+def _largest_change(step: np.ndarray, V: int) -> float:
+    """The largest vertex motion (edge lengths) and normal turn (radians) of a step in local unknowns."""
+    turn = step[3 * V:].reshape(V, 3)[:, :2]
+    moved = float(np.abs(step[: 3 * V]).max(initial=0.0))
+    return max(moved, float(np.sqrt(np.einsum("vi,vi->v", turn, turn).max(initial=0.0))))
 
 
 def _retract(x, step, T, rho, u, V, free):
@@ -905,6 +1016,8 @@ def optimize_mesh_and_normals(
     solver_rtol: float = 1e-3,
     progress: Callable[[Progress], None] | None = None,
     cancel=None,
+    normals_deviation_stop: float | None = None,
+    step_tolerance: float = 0.0,
     _on_step: Callable[[np.ndarray, np.ndarray], None] | None = None,
 ) -> MovingReport:
     """Optimise the vertices and the normals of ``mesh`` jointly (docs/moving-vertices.md: the functional).
@@ -924,7 +1037,16 @@ def optimize_mesh_and_normals(
     (``threading.Event`` or callable) stops early with ``cancelled=True`` and the last accepted
     state. With ``cancel`` and more than :data:`CANCELLABLE_NORMAL_FACTOR_MAX_VERTICES` vertices
     (``solver="auto"``, :data:`WORKER_PROCESS`) the optimisation runs in a child process
-    (:mod:`congviz.core.moving_worker`) with the factor, and a cancel stops it at once. Returns a
+    (:mod:`congviz.core.moving_worker`) with the factor, and a cancel stops it at once.
+    ``normals_deviation_stop`` (degrees; the analysis passes it for ``--denoise``, which then
+    re-estimates normals that left the moved surface from the vertices): a solve ends after a step
+    that moved no vertex by :data:`VERTICES_SETTLED` edge lengths while :func:`faired_normals_deviation`
+    of the normals exceeds it by more than :data:`DEVIATION_MARGIN` times its fall in that step; the
+    last solve's stop ends the run with ``settled=True``, because the later steps would only turn
+    normals that the caller discards. ``step_tolerance``
+    (0: off; ``--denoise``: :data:`DENOISE_STEP_TOLERANCE`) ends a solve that a Bregman solve
+    follows after a step that moved no vertex by that many edge lengths and turned no normal by that
+    many radians (the last solve keeps ``tolerance``). Returns a
     :class:`MovingReport`.
     """
     if version not in VERSIONS:
@@ -957,7 +1079,9 @@ def optimize_mesh_and_normals(
         options = dict(version=int(version), weights=w, free_boundary=bool(free_boundary),
                        boundary_mask=None if boundary_mask is None else np.asarray(boundary_mask, dtype=bool),
                        target_normals=None if target_normals is None else e_tgt, max_iterations=int(max_iterations),
-                       tolerance=float(tolerance), solver_rtol=float(solver_rtol))
+                       tolerance=float(tolerance), solver_rtol=float(solver_rtol),
+                       normals_deviation_stop=None if normals_deviation_stop is None else float(normals_deviation_stop),
+                       step_tolerance=float(step_tolerance))
         return optimize_in_worker(mesh, e_init, options, progress=progress, cancel=cancel)
 
     scale = float(mesh.mean_edge_length) or 1.0
@@ -994,6 +1118,12 @@ def optimize_mesh_and_normals(
     stats = {"solves": 0, "cg_iterations": 0}
     if _on_step is not None:
         stats["on_step"] = lambda xv: _on_step(prob.split(xv)[0] * scale, prob.split(xv)[1])
+    if normals_deviation_stop is not None:
+        def deviation(xv):  # scale-invariant: the unit-length vertices will do
+            a_, e_ = prob.split(xv)
+            return faired_normals_deviation(mesh.with_vertices(a_), e_)
+
+        stats["deviation"], stats["deviation_stop"] = deviation, float(normals_deviation_stop)
     it = 0
     converged = cancelled = False
     if n_unknowns == 0:
@@ -1010,19 +1140,20 @@ def optimize_mesh_and_normals(
             stats.update(x=x_start, phi=phi, iterations=0)
             steps = int(w["bregman_steps"]) if w["normal_fairing"] > 0 else 0
             total = max_iterations * (1 + steps)
-            def solve(x, it_offset=0):
+            def solve(x, it_offset=0, last=True):
                 return _gauss_newton(
                     prob, x, free, use=use, rtol=solver_rtol, max_iterations=max_iterations, tolerance=tolerance,
                     progress=progress, cancel=cancel, t0=t0, c_n=c_n, stats=stats, history=history,
-                    it_offset=it_offset, it_total=total)
+                    it_offset=it_offset, it_total=total,
+                    step_tolerance=0.0 if last else step_tolerance, last=last)
 
-            x, phi, it, converged = solve(x)
-            for _ in range(steps):
+            x, phi, it, converged = solve(x, last=steps == 0)
+            for k in range(0 if stats.get("stopped") else steps):
                 # Bregman step (iterated Tikhonov, docs/moving-vertices.md "Bregman step"): the fairing
                 # penalises only the change of L e from the last solution, |L (e − e_k)|², so the
                 # curvature variation it flattened (L e ∝ ∇H tangentially) is given back
                 prob.normal_fairing_target = prob.L @ prob.split(x)[1]
-                x, phi, it_k, conv_k = solve(x, it_offset=it)
+                x, phi, it_k, conv_k = solve(x, it_offset=it, last=k == steps - 1)
                 it += it_k
                 converged = converged and conv_k
     except Cancelled:
@@ -1061,4 +1192,5 @@ def optimize_mesh_and_normals(
         solves=stats["solves"],
         cg_iterations=stats["cg_iterations"],
         history=history,
+        settled=bool(stats.get("stopped", False)),
     )
