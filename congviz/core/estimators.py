@@ -535,16 +535,18 @@ def jet_fit_curvatures(
     return (vc, fit_rms) if with_residual else vc
 
 
-def jet_residuals_at(mesh, vertices, k_neighbors: int = 48, degree: int = 3) -> np.ndarray:
+def jet_residuals_at(mesh, vertices, k_neighbors: int = 48, degree: int = 3, *, with_curvatures: bool = False):
     """The jet fit's residuals (the ``V×3`` array of :func:`jet_fit_curvatures` with ``with_residual``)
     at the given ``vertices`` only, each fitted through its ``k_neighbors`` nearest neighbours: a fit
-    at another scale on a sample of the mesh (the noise rule's scale test, :mod:`congviz.core.policy`)."""
+    at another scale on a sample of the mesh (the noise rule's scale test, :mod:`congviz.core.policy`).
+    ``with_curvatures``: also the fitted jets' principal curvatures, ``(residuals, k1, k2)``."""
     sub = np.asarray(vertices, dtype=np.int64).reshape(-1)
     expo = _monomial_exponents(int(degree))
     V = mesh.n_vertices
     k = min(int(k_neighbors) + 1, V)
     if sub.size == 0 or k < len(expo):
-        return np.full((sub.size, 3), np.nan)
+        res = np.full((sub.size, 3), np.nan)
+        return (res, res[:, 0].copy(), res[:, 0].copy()) if with_curvatures else res
     pts = np.asarray(mesh.vertices, dtype=np.float64)
     idx, mask = NeighbourTree(pts).query_whole_groups(pts[sub], k, min_points=len(expo))
     # the sample first, so that the fit's block of centres is 0..n-1 (the kernel takes a contiguous block)
@@ -555,8 +557,11 @@ def jet_residuals_at(mesh, vertices, k_neighbors: int = 48, degree: int = 3) -> 
     inv[perm] = np.arange(V)
     pts_t = np.ascontiguousarray(pts[perm].T)
     vn = area_weighted_vertex_normals(mesh)[perm]
-    return _jet_block(pts_t, vn, inv[idx], np.ones_like(idx, dtype=bool) if mask is None else mask, 0, expo,
-                      "pca")[4]
+    fitted = _jet_block(pts_t, vn, inv[idx], np.ones_like(idx, dtype=bool) if mask is None else mask, 0, expo, "pca")
+    if not with_curvatures:
+        return fitted[4]
+    _, _, k1, k2, *_ = _jet_curvatures(*fitted)
+    return fitted[4], k1, k2
 
 
 # ---------------------------------------------------------------------------------------- normal cycles

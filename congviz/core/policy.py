@@ -17,7 +17,13 @@ The decision rests on a noise model, not on a yes/no switch (docs/noise-rule.md)
   ``μ = 1e-5 / σ_w²``, clipped to ``[1e-3, 100]`` (μ = 100 on clean meshes, μ = 1e-3 at σ_w ≥ 0.1).
 * The Steiner patch grows with σ_w, where the measured error curves of the patches cross
   (vertex stars with curved edges below 0.001 edge lengths, 2-rings to 0.008, 3-rings to 0.07,
-  4-rings above; measured on irregular, regular and marching-cubes triangulations, docs/noise-rule.md).
+  4-rings above; measured on irregular, regular and marching-cubes triangulations, docs/noise-rule.md),
+  and with the resolution: a vertex offset δ costs ~δ / r² in the curvature of a patch of radius r,
+  the patch's smoothing bias grows like r² κ³, so the best radius is ``r / h ≈ (σ_w / (h κ)³)^(1/4)``
+  and the thresholds, which hold at the resolution ``h κ ≈ 0.07`` where they were measured, are
+  compared with ``σ_w · (0.07 / (h κ))³`` on finer meshes (κ the RMS principal curvature of the
+  48-neighbour fit of the scale test, which noise does not inflate much). Never a smaller patch than
+  σ_w alone gives: on coarse meshes the measured thresholds stand.
 
 A misjudged mesh costs little: nothing switches at once, and :func:`turn_guard` keeps every optimised
 normal within :data:`TURN_GUARD_DEGREES` of its initial estimate whatever μ is (a constraint of the
@@ -55,6 +61,11 @@ SCALE_TEST_SAMPLE = 4000
 NOISE_MU_SCALE = 1e-5
 #: ``(σ_w upper bound, patch)``: the Steiner patch of ``patch="auto"`` by the white-noise level.
 PATCH_BY_NOISE = ((0.001, "curved"), (0.008, "ring2"), (0.07, "ring3"), (float("inf"), "ring4"))
+#: ``h κ`` (mean edge length × RMS principal curvature) at which :data:`PATCH_BY_NOISE` holds: the
+#: patch radius ``(σ_w / (h κ)³)^(1/4)`` edge lengths reproduces its thresholds there (1.3, 2.2 and
+#: 3.8 rings at σ_w = 0.001, 0.008 and 0.07). On a finer mesh (smaller ``h κ``) the same σ_w calls for
+#: a larger patch: the thresholds are compared with ``σ_w · (REFERENCE_CURVATURE_SCALE / (h κ))³``.
+REFERENCE_CURVATURE_SCALE = 0.07
 #: From this white-noise level on the run warns that the vertices look noisy (3-ring patches and
 #: weaker proximity: the curvatures stay rough, ``--denoise`` moves the vertices).
 NOISY_LEVEL = 0.015
@@ -86,6 +97,9 @@ class NoiseEstimate:
     #: median residual of fits through 48 neighbours over that of fits through 24, on a sample of the
     #: vertices (NaN where the correlation already says "no noise", so the second fit never ran)
     scale_ratio: float = float("nan")
+    #: ``h κ``: the mean edge length times the RMS principal curvature of the 48-neighbour fits of the
+    #: scale test (NaN where it did not run): the resolution against the surface's curvature
+    curvature_scale: float = float("nan")
 
     @property
     def white_fraction(self) -> float:
@@ -103,6 +117,18 @@ class NoiseEstimate:
     def white_level(self) -> float:
         """σ_w: the white part of the residual, in mean edge lengths (0 when clean)."""
         return float(self.level * np.sqrt(self.white_fraction)) if np.isfinite(self.level) else 0.0
+
+    @property
+    def patch_level(self) -> float:
+        """σ_w at the resolution :data:`PATCH_BY_NOISE` was measured at: ``σ_w · (h κ₀ / (h κ))³``
+        (``h κ₀`` = :data:`REFERENCE_CURVATURE_SCALE`), never below σ_w. The best patch radius balances
+        the cost ~δ / r² of a vertex offset δ = σ_w h against the smoothing bias ~r² κ³, which gives
+        ``r / h ≈ (σ_w / (h κ)³)^(1/4)``: at a given σ_w it grows as the mesh refines against κ."""
+        w = self.white_level
+        s = self.curvature_scale
+        if not (w > 0 and np.isfinite(s) and s > 0):
+            return w
+        return float(w * max(1.0, (REFERENCE_CURVATURE_SCALE / s) ** 3))
 
 
 def noise_estimate(mesh, fit_residual=None) -> NoiseEstimate:
@@ -130,16 +156,33 @@ def noise_estimate(mesh, fit_residual=None) -> NoiseEstimate:
         nb = (A @ d) / np.maximum(np.asarray(mesh.vertex_valence, dtype=float), 1.0)
         if np.std(d) > 1e-12 * mesh.mean_edge_length and np.std(nb) > 0:
             corr = float(np.corrcoef(d, nb)[0, 1])
-    q = float("nan")
+    q = kappa_h = float("nan")
     if np.isfinite(corr) and corr < 0:  # it may be noise: the scale test (a second fit, on a sample)
         V = mesh.n_vertices
         sample = np.sort(np.random.default_rng(0).choice(V, size=min(V, SCALE_TEST_SAMPLE), replace=False))
-        r48 = jet_residuals_at(mesh, sample, k_neighbors=48)[:, 0]
+        fit48, k1, k2 = jet_residuals_at(mesh, sample, k_neighbors=48, with_curvatures=True)
+        r48 = fit48[:, 0]
         r24 = res[sample]
         ok = np.isfinite(r48) & np.isfinite(r24)
         if ok.any() and np.median(r24[ok]) > 0:
             q = float(np.median(r48[ok]) / np.median(r24[ok]))
-    return NoiseEstimate(float(np.median(res) / mesh.mean_edge_length), float(ratio), corr, q)
+        kappa_h = curvature_scale(k1, k2, mesh.mean_edge_length)
+    return NoiseEstimate(float(np.median(res) / mesh.mean_edge_length), float(ratio), corr, q, kappa_h)
+
+
+def curvature_scale(k1, k2, h: float) -> float:
+    """``h κ``: the edge length ``h`` times the RMS principal curvature ``√(mean (k1² + k2²) / 2)`` of
+    fitted jets (NaN without finite ones). From the scale test's fits through 48 neighbours: twice the
+    area of the 24-neighbour fit's, so vertex noise inflates their curvatures far less (white noise of
+    0.3 edge lengths: 0-25 % on analytic meshes, against 60-200 % for the 24-neighbour fit). An
+    inflated κ only makes the patch smaller (:attr:`NoiseEstimate.patch_level`), never below the
+    patch of σ_w alone."""
+    k1 = np.asarray(k1, dtype=np.float64)
+    k2 = np.asarray(k2, dtype=np.float64)
+    ok = np.isfinite(k1) & np.isfinite(k2)
+    if not ok.any():
+        return float("nan")
+    return float(h * np.sqrt(np.mean((k1[ok] ** 2 + k2[ok] ** 2) / 2.0)))
 
 
 @dataclass(frozen=True)
@@ -163,7 +206,8 @@ def noise_regularization(white_level: float) -> float:
 
 
 def noise_patch(white_level: float) -> str:
-    """The Steiner patch for a white-noise level (:data:`PATCH_BY_NOISE`)."""
+    """The Steiner patch for a white-noise level at the reference resolution (:data:`PATCH_BY_NOISE`;
+    the default run passes :attr:`NoiseEstimate.patch_level`)."""
     w = white_level if np.isfinite(white_level) else 0.0
     return next(p for bound, p in PATCH_BY_NOISE if w < bound)
 
@@ -191,7 +235,7 @@ def default_treatment(noise: NoiseEstimate, *, regularization=None, patch: str =
         elif move_vertices:
             patch = "ring3"  # the moved mesh is smooth at the scale of a few edges, not at one
         else:
-            patch = noise_patch(noise.white_level)
+            patch = noise_patch(noise.patch_level)
     free = bool(free_boundary)
     if regularization is None and not exact_normality and not move_vertices:
         free = free or mu < FREE_BOUNDARY_BELOW

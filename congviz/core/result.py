@@ -87,6 +87,8 @@ class Analysis:
     noise_ratio: float = float("nan")
     noise_correlation: float = float("nan")
     noise_scale_ratio: float = float("nan")
+    #: h κ of the noise estimate (:attr:`congviz.core.policy.NoiseEstimate.curvature_scale`)
+    noise_curvature_scale: float = float("nan")
     #: whether the boundary normals were optimised (the setting, or freed by the noise rule)
     free_boundary: bool = False
     #: normals the optimisation ends on the turn limit with (within 1° of 89° from their initial normals, the
@@ -113,7 +115,8 @@ class Analysis:
     @property
     def noise(self) -> NoiseEstimate:
         """The noise estimate that chose μ and the patch (:mod:`congviz.core.policy`)."""
-        return NoiseEstimate(self.noise_level, self.noise_ratio, self.noise_correlation, self.noise_scale_ratio)
+        return NoiseEstimate(self.noise_level, self.noise_ratio, self.noise_correlation, self.noise_scale_ratio,
+                             self.noise_curvature_scale)
 
     def __repr__(self) -> str:
         m = self.mesh
@@ -234,6 +237,7 @@ class Analysis:
             "noise_ratio": _finite_or_none(self.noise_ratio),
             "noise_correlation": _finite_or_none(self.noise_correlation),
             "noise_scale_ratio": _finite_or_none(self.noise_scale_ratio),
+            "noise_curvature_scale": _finite_or_none(self.noise_curvature_scale),
             "noise_white_level": self.noise.white_level if np.isfinite(self.noise_level) else None,
             "noisy": is_noisy(self.noise),
             "free_boundary": self.free_boundary,
@@ -387,6 +391,7 @@ class Analysis:
             noise_ratio=_float_or_nan(summary.get("noise_ratio")),
             noise_correlation=_float_or_nan(summary.get("noise_correlation")),
             noise_scale_ratio=_float_or_nan(summary.get("noise_scale_ratio")),
+            noise_curvature_scale=_float_or_nan(summary.get("noise_curvature_scale")),
             free_boundary=bool(summary.get("free_boundary", settings.free_boundary)),
             guarded_vertices=int(summary.get("guarded_vertices", 0)),
             repaired_normals=int(summary.get("repaired_normals", 0)),
