@@ -1,0 +1,97 @@
+"""The Steiner patch follows the resolution (docs/noise-rule.md, "The patch follows the resolution").
+
+A vertex offset δ costs ~δ / r² in the curvature of a patch of radius r, the patch's smoothing bias
+grows like r² κ³: the best radius is ``(σ_w / (h κ)³)^(1/4)`` edge lengths, so at a given white-noise
+level σ_w the patch grows as the mesh refines against its curvature. Raw marching-cubes vertices (off
+the surface by O(h²)) are the case that matters: their σ_w falls like h, h κ falls like h too.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from congviz.core import surfaces as S
+from congviz.core.mesh import TriMesh
+from congviz.core.noise import add_noise
+from congviz.core.policy import (
+    PATCH_BY_NOISE,
+    REFERENCE_CURVATURE_SCALE,
+    NoiseEstimate,
+    default_treatment,
+    noise_estimate,
+    noise_patch,
+)
+
+ORDER = [p for _, p in PATCH_BY_NOISE]
+
+
+def _rank(patch: str) -> int:
+    return ORDER.index(patch)
+
+
+def test_the_patch_level_grows_as_the_mesh_refines_and_never_shrinks():
+    base = NoiseEstimate(0.004, 0.5, -0.55, 1.05)  # white noise of 0.004 edge lengths
+    scales = np.geomspace(0.5, 0.005, 60)  # h κ: coarse to fine
+    levels = np.array([NoiseEstimate(0.004, 0.5, -0.55, 1.05, curvature_scale=s).patch_level for s in scales])
+    assert np.all(np.diff(levels) >= 0)  # monotone in the resolution
+    assert np.all(levels >= base.white_level)  # never a smaller patch than σ_w alone gives
+    assert levels[0] == pytest.approx(base.white_level)  # coarse meshes: the measured thresholds stand
+    # (σ_w / (h κ)³) scaling: halving h κ below the reference multiplies the level by 8
+    half = NoiseEstimate(0.004, 0.5, -0.55, 1.05, curvature_scale=REFERENCE_CURVATURE_SCALE / 2).patch_level
+    assert half == pytest.approx(8 * base.white_level)
+    ranks = [_rank(noise_patch(w)) for w in levels]
+    assert ranks == sorted(ranks) and ranks[0] == _rank("ring2") and ranks[-1] == _rank("ring4")
+    # a clean mesh stays clean at any resolution, and without a scale the rule is σ_w's alone
+    assert NoiseEstimate(0.01, 0.5, 0.6, float("nan"), curvature_scale=0.001).patch_level == 0.0
+    assert NoiseEstimate(0.004, 0.5, -0.55, 1.05).patch_level == pytest.approx(base.white_level)
+    t = default_treatment(NoiseEstimate(0.004, 0.5, -0.55, 1.05, curvature_scale=0.01))
+    assert t.patch == "ring4"
+
+
+def test_the_curvature_scale_is_invariant_under_rigid_motion_and_scaling():
+    m, _ = S.marching_cubes_mesh(S.ellipsoid(), S.marching_cubes_resolution(S.ellipsoid(), 5000), project=False)
+    n = noise_estimate(m)
+    R = np.linalg.qr(np.random.default_rng(3).standard_normal((3, 3)))[0]
+    moved = TriMesh(3.0 * m.vertices @ R.T + np.array([1.0, -2.0, 5.0]), m.faces)
+    n2 = noise_estimate(moved)
+    assert np.isfinite(n.curvature_scale) and n.curvature_scale > 0
+    assert n2.curvature_scale == pytest.approx(n.curvature_scale, rel=1e-6)
+    assert n2.patch_level == pytest.approx(n.patch_level, rel=1e-6)
+
+
+def test_the_chosen_ring_grows_under_refinement_on_a_raw_marching_cubes_mesh():
+    """The raw marching-cubes sphere: σ_w halves with h, yet the 2-ring of the coarse mesh grows to the
+    3-ring on the fine one, whose H error is then below libigl's (docs/accuracy.md)."""
+    surf = S.sphere()
+    out = []
+    for faces in (5000, 80000):
+        m, _ = S.marching_cubes_mesh(surf, S.marching_cubes_resolution(surf, faces), project=False)
+        n = noise_estimate(m)
+        out.append((n, default_treatment(n).patch, m.mean_edge_length))
+    (coarse, p_coarse, _), (fine, p_fine, h_fine) = out
+    assert fine.white_level < coarse.white_level  # σ_w alone would give the fine mesh a smaller patch
+    assert noise_patch(fine.white_level) == "curved"
+    assert fine.curvature_scale < 0.3 * coarse.curvature_scale  # h κ falls with h (κ = 1)
+    assert fine.curvature_scale == pytest.approx(h_fine, rel=0.02)  # the unit sphere: h κ = h
+    assert p_coarse == "ring2" and _rank(p_fine) > _rank(p_coarse)
+
+
+@pytest.mark.parametrize("sigma", [0.1, 0.3])
+@pytest.mark.parametrize("name", ["icosphere", "irregular torus", "marching-cubes ellipsoid"])
+def test_a_noisy_mesh_keeps_its_ring_and_its_curvature_scale(name, sigma):
+    """Noise does not inflate the 48-neighbour fit's κ much (at most 50 % here, where the 24-neighbour
+    fit's grows 1.5-2.5×), and whatever it does, white noise keeps the patch σ_w gives it."""
+    make = {"icosphere": lambda: S.icosphere_mesh(4), "irregular torus": lambda: S.irregular_torus_mesh(3000),
+            "marching-cubes ellipsoid": lambda: S.marching_cubes_mesh(
+                S.ellipsoid(), S.marching_cubes_resolution(S.ellipsoid(), 20000))[0]}[name]
+    clean = make()
+    m, _ = add_noise(clean, vertex_sigma=sigma, seed=1)
+    n = noise_estimate(m)
+    assert noise_patch(n.patch_level) == noise_patch(n.white_level) == "ring4"
+    assert default_treatment(n).patch == "ring4"
+    # κ of the noisy mesh against the clean one's at the same (noisy) edge length
+    kappa = n.curvature_scale / m.mean_edge_length
+    clean_fit = noise_estimate(add_noise(clean, vertex_sigma=0.01, seed=1)[0])
+    kappa0 = clean_fit.curvature_scale / clean.mean_edge_length
+    assert 0.95 < kappa / kappa0 < 1.5
