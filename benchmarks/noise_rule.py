@@ -2,6 +2,7 @@
 
     python benchmarks/noise_rule.py [--markdown] [--quick]
     python benchmarks/noise_rule.py --heavy [--markdown] [--seeds 1,2,3] [--cap 30]
+    python benchmarks/noise_rule.py --resolution [--markdown] [--sizes 5000,20000,80000]
 
 1. **The white-noise signature**: the neighbour correlation of the jet-fit offsets, and the white level
    σ_w the rule derives from it, for clean and noisy meshes of three triangulation types (irregular,
@@ -10,6 +11,11 @@
 2. **The patch curves**: relative RMS error of face H (percent, against the exact surface) of the
    default run with each Steiner patch forced, beside the jet fit, by σ: where the curves cross is
    where :data:`congviz.core.policy.PATCH_BY_NOISE` switches.
+3. ``--resolution``: the same curves under refinement, on marching-cubes meshes of the sphere, the
+   ellipsoid, the torus and the blobby surface at ``--sizes`` faces: raw vertices (where marching
+   cubes puts them, off the surface by O(h²)) and projected ones under vertex noise of 0.002-0.03
+   edge lengths; with ``h κ`` and the patch level ``σ_w · (h κ₀ / (h κ))³`` that chooses the patch
+   (:attr:`congviz.core.policy.NoiseEstimate.patch_level`), and the patch σ_w alone would give.
 """
 
 from __future__ import annotations
@@ -22,6 +28,7 @@ import numpy as np
 from congviz.core import surfaces as S
 from congviz.core.analysis import analyze
 from congviz.core.estimators import face_curvatures_of, jet_fit_curvatures
+from congviz.core.facewise import blockwise_face_curvatures
 from congviz.core.io import load_mesh
 from congviz.core.noise import add_noise
 from congviz.core.policy import noise_estimate, noise_patch, noise_regularization
@@ -83,6 +90,32 @@ def heavy(markdown: bool, seeds, cap: int) -> str:
                  markdown)
 
 
+def resolution(markdown: bool, sizes) -> str:
+    """The ``--resolution`` table (item 3 of the module docstring)."""
+    rows = []
+    cases = [(False, 0.0)] + [(True, s) for s in (0.002, 0.005, 0.01, 0.03)]
+    for surf in (S.sphere(), S.ellipsoid(), S.torus(), S.blobby()):
+        for project, sigma in cases:
+            for n in sizes:
+                base, _ = S.marching_cubes_mesh(surf, S.marching_cubes_resolution(surf, n), project=project)
+                mesh = add_noise(base, vertex_sigma=sigma, seed=1)[0] if sigma else base
+                jet, fit = jet_fit_curvatures(mesh, with_residual=True)
+                ne = noise_estimate(mesh, fit)
+                r = analyze(mesh)  # μ does not depend on the patch: one solve, every patch from its normals
+                errs = [h_error(mesh, surf, blockwise_face_curvatures(mesh.vertices, mesh.faces, r.normals,
+                                                                      r.settings.normality, p).H)
+                        for p in PATCHES[1:]]
+                best = PATCHES[1 + int(np.argmin(errs))]
+                rows.append([f"{surf.name}{'' if project else ' raw'}", str(mesh.n_faces), f"{sigma:g}",
+                             f"{ne.white_level:.4f}", f"{ne.curvature_scale:.4f}", f"{ne.patch_level:.4f}",
+                             *(f"{e:.3g}" for e in errs), f"{h_error(mesh, surf, face_curvatures_of(jet, mesh).H):.3g}",
+                             best, noise_patch(ne.white_level), r.patch])
+                if not markdown:
+                    print("  ".join(rows[-1]), flush=True)
+    return table(rows, ["mesh", "faces", "σ", "σ_w", "h κ", "patch level", *PATCHES[1:], "jet fit", "best patch",
+                        "σ_w's patch", "rule's patch"], markdown)
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--markdown", action="store_true")
@@ -90,7 +123,12 @@ def main(argv=None) -> int:
     ap.add_argument("--heavy", action="store_true", help="only the σ = 0.3 convergence table of the real models")
     ap.add_argument("--seeds", default="1", help="--heavy: noise seeds")
     ap.add_argument("--cap", type=int, default=30, help="--heavy: Gauss-Newton steps per solve")
+    ap.add_argument("--resolution", action="store_true", help="only the patch curves under refinement")
+    ap.add_argument("--sizes", default="5000,20000,80000", help="--resolution: approximate face counts")
     args = ap.parse_args(argv)
+    if args.resolution:
+        print(resolution(args.markdown, [int(float(x)) for x in args.sizes.split(",")]))
+        return 0
     if args.heavy:
         print(heavy(args.markdown, [int(x) for x in args.seeds.split(",")], args.cap))
         return 0
@@ -105,15 +143,17 @@ def main(argv=None) -> int:
             ne = noise_estimate(mesh, fit)
             w = ne.white_level
             sig_rows.append([name, f"{sigma:g}", f"{ne.level:.4f}", f"{ne.correlation:+.2f}", f"{w:.4f}",
-                             f"{noise_regularization(w):.3g}", noise_patch(w)])
+                             f"{ne.curvature_scale:.3f}" if np.isfinite(ne.curvature_scale) else "-",
+                             f"{noise_regularization(w):.3g}", noise_patch(ne.patch_level)])
             if surf is None:
                 continue
             errs = [h_error(mesh, surf, analyze(mesh, patch=p).H) for p in PATCHES]
             best = PATCHES[int(np.argmin(errs))]
             patch_rows.append([name, f"{sigma:g}", f"{w:.4f}", *(f"{e:.3g}" for e in errs),
-                               f"{h_error(mesh, surf, face_curvatures_of(jet, mesh).H):.3g}", best, noise_patch(w)])
+                               f"{h_error(mesh, surf, face_curvatures_of(jet, mesh).H):.3g}", best,
+                               noise_patch(ne.patch_level)])
         print(f"# {name}", flush=True) if not args.markdown else None
-    print(table(sig_rows, ["mesh", "σ", "residual level", "neighbour correlation", "σ_w", "μ", "patch"],
+    print(table(sig_rows, ["mesh", "σ", "residual level", "neighbour correlation", "σ_w", "h κ", "μ", "patch"],
                 args.markdown))
     print()
     print(table(patch_rows, ["mesh", "σ", "σ_w", *PATCHES, "jet fit", "best patch", "rule's patch"], args.markdown))
