@@ -162,7 +162,7 @@ def test_noisy_irregular_meshes_default_and_denoise(name):
     s = r.summary()
     # white noise of 0.1 edge lengths: μ near the rule's floor (inverse-variance weighting), 3-ring patches
     assert s["noisy"] and NOISY_REGULARIZATION <= s["regularization"] < 0.005
-    assert s["patch"] == noise_patch(s["noise_white_level"]) and s["patch"] in ("ring3", "ring4")
+    assert s["patch"] == noise_patch(r.noise.patch_level) and s["patch"] in ("ring3", "ring4")
     assert any("--denoise" in w for w in r.warnings)
     h = _err(m, surf, r.H, r.K)[0]
     dn = analyze(m, denoise_settings())
@@ -200,7 +200,7 @@ def test_noisy_default_is_within_twice_the_better_anchor(case):
     m = _noisy(clean, float(case.split()[-1]))
     r = analyze(m)
     assert r.summary()["noisy"] and any("--denoise" in w for w in r.warnings)
-    assert r.patch == noise_patch(r.summary()["noise_white_level"]) and r.patch in ("ring3", "ring4")
+    assert r.patch == noise_patch(r.noise.patch_level) and r.patch in ("ring3", "ring4")
     j = estimate_face_curvatures(m, "jet")
     Ht, _ = surf.curvature(surf.project(m.face_barycenters))  # H only: the cylinder's K is 0
     h, hj, hl = (100 * S.relative_rms_error(x[0], Ht) for x in ((r.H, r.K), (j.H, j.K), _igl(m)))
@@ -221,7 +221,7 @@ def test_mild_noise_is_seen_by_the_offset_correlation(sigma, flagged):
     s = r.summary()
     assert s["noise_ratio"] < 0.45 and s["noise_correlation"] < -0.3
     assert 0.5 * sigma < s["noise_white_level"] < 1.5 * sigma
-    assert r.patch == noise_patch(s["noise_white_level"]) and r.patch.startswith("ring")
+    assert r.patch == noise_patch(r.noise.patch_level) and r.patch.startswith("ring")
     assert s["noisy"] == flagged
     assert any("--denoise" in w for w in r.warnings) == flagged
     assert s["regularization"] == pytest.approx(min(100.0, max(1e-3, 1e-5 / s["noise_white_level"] ** 2)))
