@@ -107,7 +107,9 @@ def resolution(markdown: bool, sizes) -> str:
                         for p in PATCHES[1:]]
                 best = PATCHES[1 + int(np.argmin(errs))]
                 rows.append([f"{surf.name}{'' if project else ' raw'}", str(mesh.n_faces), f"{sigma:g}",
-                             f"{ne.white_level:.4f}", f"{ne.curvature_scale:.4f}", f"{ne.patch_level:.4f}",
+                             f"{ne.white_level:.4f}",
+                             f"{ne.curvature_scale:.4f}" if np.isfinite(ne.curvature_scale) else "-",
+                             f"{ne.patch_level:.4f}",
                              *(f"{e:.3g}" for e in errs), f"{h_error(mesh, surf, face_curvatures_of(jet, mesh).H):.3g}",
                              best, noise_patch(ne.white_level), r.patch])
                 if not markdown:
