@@ -367,7 +367,8 @@ def analyze(
         warnings.append(noise_warning(name, start.noise, treatment))
     common = dict(source=src, noise_level=start.noise.level, noise_ratio=start.noise.ratio,
                   noise_correlation=start.noise.correlation, noise_scale_ratio=start.noise.scale_ratio,
-                  noise_curvature_scale=start.noise.curvature_scale, repaired_normals=start.repaired)
+                  noise_curvature_scale=start.noise.curvature_scale,
+                  noise_curvature_variation=start.noise.curvature_variation, repaired_normals=start.repaired)
     if settings.method != "congruence":
         return _estimator_result(mesh, start, settings, warnings, t0, common, cancel)
 

@@ -19,11 +19,13 @@ The decision rests on a noise model, not on a yes/no switch (docs/noise-rule.md)
   (vertex stars with curved edges below 0.001 edge lengths, 2-rings to 0.008, 3-rings to 0.07,
   4-rings above; measured on irregular, regular and marching-cubes triangulations, docs/noise-rule.md),
   and with the resolution: a vertex offset δ costs ~δ / r² in the curvature of a patch of radius r,
-  the patch's smoothing bias grows like r² κ³, so the best radius is ``r / h ≈ (σ_w / (h κ)³)^(1/4)``
-  and the thresholds, which hold at the resolution ``h κ ≈ 0.07`` where they were measured, are
-  compared with ``σ_w · (0.07 / (h κ))³`` on finer meshes (κ the RMS principal curvature of the
-  48-neighbour fit of the scale test, which noise does not inflate much). Never a smaller patch than
-  σ_w alone gives: on coarse meshes the measured thresholds stand.
+  the patch's smoothing bias grows like r² |∇²H| ≈ r² κ² ΔH (H varying by ΔH on the length scale
+  1/κ), so the best radius is ``r / h ≈ (σ_w / b)^(1/4)`` with the bias scale ``b = (h κ)² h ΔH``,
+  and the thresholds, which hold at the bias scale ``b₀ = 0.05³`` where they were measured, are
+  compared with ``σ_w · b₀ / b`` on finer or smoother meshes (κ the RMS principal curvature, ΔH the
+  standard deviation of H, both of the 48-neighbour fits of the scale test, which noise does not
+  inflate much). Never a smaller patch than σ_w alone gives: on coarse meshes the measured
+  thresholds stand.
 
 A misjudged mesh costs little: nothing switches at once, and :func:`turn_guard` keeps every optimised
 normal within :data:`TURN_GUARD_DEGREES` of its initial estimate whatever μ is (a constraint of the
@@ -61,11 +63,12 @@ SCALE_TEST_SAMPLE = 4000
 NOISE_MU_SCALE = 1e-5
 #: ``(σ_w upper bound, patch)``: the Steiner patch of ``patch="auto"`` by the white-noise level.
 PATCH_BY_NOISE = ((0.001, "curved"), (0.008, "ring2"), (0.07, "ring3"), (float("inf"), "ring4"))
-#: ``h κ`` (mean edge length × RMS principal curvature) at which :data:`PATCH_BY_NOISE` holds: the
-#: patch radius ``(σ_w / (h κ)³)^(1/4)`` edge lengths reproduces its thresholds there (1.3, 2.2 and
-#: 3.8 rings at σ_w = 0.001, 0.008 and 0.07). On a finer mesh (smaller ``h κ``) the same σ_w calls for
-#: a larger patch: the thresholds are compared with ``σ_w · (REFERENCE_CURVATURE_SCALE / (h κ))³``.
-REFERENCE_CURVATURE_SCALE = 0.07
+#: The bias scale ``b^(1/3)`` (``b = (h κ)² · h ΔH``, :attr:`NoiseEstimate.bias_scale`) at which
+#: :data:`PATCH_BY_NOISE` holds: the thresholds are compared with ``σ_w · max(1, REFERENCE_BIAS_SCALE³ / b)``.
+#: The largest value that moves no cell of the noise rule's patch curves (docs/noise-rule.md) to a
+#: worse patch; on a finer mesh, or one whose curvature varies less, the same σ_w calls for a larger
+#: patch.
+REFERENCE_BIAS_SCALE = 0.05
 #: From this white-noise level on the run warns that the vertices look noisy (3-ring patches and
 #: weaker proximity: the curvatures stay rough, ``--denoise`` moves the vertices).
 NOISY_LEVEL = 0.015
@@ -100,6 +103,9 @@ class NoiseEstimate:
     #: ``h κ``: the mean edge length times the RMS principal curvature of the 48-neighbour fits of the
     #: scale test (NaN where it did not run): the resolution against the surface's curvature
     curvature_scale: float = float("nan")
+    #: ``h ΔH``: the mean edge length times the standard deviation of those fits' mean curvature H
+    #: (NaN where the scale test did not run): how much the curvature varies
+    curvature_variation: float = float("nan")
 
     @property
     def white_fraction(self) -> float:
@@ -119,16 +125,25 @@ class NoiseEstimate:
         return float(self.level * np.sqrt(self.white_fraction)) if np.isfinite(self.level) else 0.0
 
     @property
+    def bias_scale(self) -> float:
+        """``b = (h κ)² · h ΔH``: a Steiner patch of k edge lengths is biased by ~k² b (relative to h⁻¹)
+        (Eq. 13's mean over a patch of radius r differs from the centre's value by ~r² |∇²H|, and H
+        varies by ΔH on the length scale 1/κ); NaN without the scale test's fits."""
+        return float(self.curvature_scale**2 * self.curvature_variation)
+
+    @property
     def patch_level(self) -> float:
-        """σ_w at the resolution :data:`PATCH_BY_NOISE` was measured at: ``σ_w · (h κ₀ / (h κ))³``
-        (``h κ₀`` = :data:`REFERENCE_CURVATURE_SCALE`), never below σ_w. The best patch radius balances
-        the cost ~δ / r² of a vertex offset δ = σ_w h against the smoothing bias ~r² κ³, which gives
-        ``r / h ≈ (σ_w / (h κ)³)^(1/4)``: at a given σ_w it grows as the mesh refines against κ."""
+        """σ_w at the bias scale :data:`PATCH_BY_NOISE` was measured at:
+        ``σ_w · max(1, b₀ / b)`` (``b₀`` = :data:`REFERENCE_BIAS_SCALE`³, ``b`` = :attr:`bias_scale`).
+        The best patch radius balances the cost ~δ / r² of a vertex offset δ = σ_w h against the
+        smoothing bias ~r² b / h³, which gives ``r / h ≈ (σ_w / b)^(1/4)``: at a given σ_w it grows
+        as the mesh refines (b falls like h³) and where the curvature varies little (none on a
+        sphere)."""
         w = self.white_level
-        s = self.curvature_scale
-        if not (w > 0 and np.isfinite(s) and s > 0):
+        b = self.bias_scale
+        if not (w > 0 and np.isfinite(b)):
             return w
-        return float(w * max(1.0, (REFERENCE_CURVATURE_SCALE / s) ** 3))
+        return float(w * max(1.0, REFERENCE_BIAS_SCALE**3 / max(b, 1e-300)))
 
 
 def noise_estimate(mesh, fit_residual=None) -> NoiseEstimate:
@@ -156,7 +171,7 @@ def noise_estimate(mesh, fit_residual=None) -> NoiseEstimate:
         nb = (A @ d) / np.maximum(np.asarray(mesh.vertex_valence, dtype=float), 1.0)
         if np.std(d) > 1e-12 * mesh.mean_edge_length and np.std(nb) > 0:
             corr = float(np.corrcoef(d, nb)[0, 1])
-    q = kappa_h = float("nan")
+    q = kappa_h = variation_h = float("nan")
     if np.isfinite(corr) and corr < 0:  # it may be noise: the scale test (a second fit, on a sample)
         V = mesh.n_vertices
         sample = np.sort(np.random.default_rng(0).choice(V, size=min(V, SCALE_TEST_SAMPLE), replace=False))
@@ -166,23 +181,24 @@ def noise_estimate(mesh, fit_residual=None) -> NoiseEstimate:
         ok = np.isfinite(r48) & np.isfinite(r24)
         if ok.any() and np.median(r24[ok]) > 0:
             q = float(np.median(r48[ok]) / np.median(r24[ok]))
-        kappa_h = curvature_scale(k1, k2, mesh.mean_edge_length)
-    return NoiseEstimate(float(np.median(res) / mesh.mean_edge_length), float(ratio), corr, q, kappa_h)
+        kappa_h, variation_h = curvature_scales(k1, k2, mesh.mean_edge_length)
+    return NoiseEstimate(float(np.median(res) / mesh.mean_edge_length), float(ratio), corr, q, kappa_h, variation_h)
 
 
-def curvature_scale(k1, k2, h: float) -> float:
-    """``h κ``: the edge length ``h`` times the RMS principal curvature ``√(mean (k1² + k2²) / 2)`` of
-    fitted jets (NaN without finite ones). From the scale test's fits through 48 neighbours: twice the
-    area of the 24-neighbour fit's, so vertex noise inflates their curvatures far less (white noise of
-    0.3 edge lengths: 0-25 % on analytic meshes, against 60-200 % for the 24-neighbour fit). An
-    inflated κ only makes the patch smaller (:attr:`NoiseEstimate.patch_level`), never below the
-    patch of σ_w alone."""
+def curvature_scales(k1, k2, h: float) -> tuple[float, float]:
+    """``(h κ, h ΔH)``: the edge length ``h`` times the RMS principal curvature ``√(mean (k1² + k2²) / 2)``
+    and times the standard deviation of ``H = (k1 + k2) / 2`` of fitted jets (NaN without finite
+    ones). From the scale test's fits through 48 neighbours: twice the area of the 24-neighbour
+    fit's, so vertex noise inflates their curvatures far less (white noise of 0.3 edge lengths: κ by
+    0-25 % on analytic meshes, against 60-160 % for the 24-neighbour fit). Inflated values only make
+    the patch smaller (:attr:`NoiseEstimate.patch_level`), never below the patch of σ_w alone."""
     k1 = np.asarray(k1, dtype=np.float64)
     k2 = np.asarray(k2, dtype=np.float64)
     ok = np.isfinite(k1) & np.isfinite(k2)
     if not ok.any():
-        return float("nan")
-    return float(h * np.sqrt(np.mean((k1[ok] ** 2 + k2[ok] ** 2) / 2.0)))
+        return float("nan"), float("nan")
+    k1, k2 = k1[ok], k2[ok]
+    return float(h * np.sqrt(np.mean((k1**2 + k2**2) / 2.0))), float(h * np.std((k1 + k2) / 2.0))
 
 
 @dataclass(frozen=True)

@@ -89,6 +89,8 @@ class Analysis:
     noise_scale_ratio: float = float("nan")
     #: h κ of the noise estimate (:attr:`congviz.core.policy.NoiseEstimate.curvature_scale`)
     noise_curvature_scale: float = float("nan")
+    #: h ΔH of the noise estimate (:attr:`congviz.core.policy.NoiseEstimate.curvature_variation`)
+    noise_curvature_variation: float = float("nan")
     #: whether the boundary normals were optimised (the setting, or freed by the noise rule)
     free_boundary: bool = False
     #: normals the optimisation ends on the turn limit with (within 1° of 89° from their initial normals, the
@@ -116,7 +118,7 @@ class Analysis:
     def noise(self) -> NoiseEstimate:
         """The noise estimate that chose μ and the patch (:mod:`congviz.core.policy`)."""
         return NoiseEstimate(self.noise_level, self.noise_ratio, self.noise_correlation, self.noise_scale_ratio,
-                             self.noise_curvature_scale)
+                             self.noise_curvature_scale, self.noise_curvature_variation)
 
     def __repr__(self) -> str:
         m = self.mesh
@@ -238,6 +240,7 @@ class Analysis:
             "noise_correlation": _finite_or_none(self.noise_correlation),
             "noise_scale_ratio": _finite_or_none(self.noise_scale_ratio),
             "noise_curvature_scale": _finite_or_none(self.noise_curvature_scale),
+            "noise_curvature_variation": _finite_or_none(self.noise_curvature_variation),
             "noise_white_level": self.noise.white_level if np.isfinite(self.noise_level) else None,
             "noisy": is_noisy(self.noise),
             "free_boundary": self.free_boundary,
@@ -392,6 +395,7 @@ class Analysis:
             noise_correlation=_float_or_nan(summary.get("noise_correlation")),
             noise_scale_ratio=_float_or_nan(summary.get("noise_scale_ratio")),
             noise_curvature_scale=_float_or_nan(summary.get("noise_curvature_scale")),
+            noise_curvature_variation=_float_or_nan(summary.get("noise_curvature_variation")),
             free_boundary=bool(summary.get("free_boundary", settings.free_boundary)),
             guarded_vertices=int(summary.get("guarded_vertices", 0)),
             repaired_normals=int(summary.get("repaired_normals", 0)),
