@@ -14,7 +14,7 @@
 3. ``--resolution``: the same curves under refinement, on marching-cubes meshes of the sphere, the
    ellipsoid, the torus and the blobby surface at ``--sizes`` faces: raw vertices (where marching
    cubes puts them, off the surface by O(h²)) and projected ones under vertex noise of 0.002-0.03
-   edge lengths; with ``h κ`` and the patch level ``σ_w · (h κ₀ / (h κ))³`` that chooses the patch
+   edge lengths; with ``h κ``, ``h ΔH`` and the patch level ``σ_w · max(1, b₀ / ((h κ)² h ΔH))`` that chooses the patch
    (:attr:`congviz.core.policy.NoiseEstimate.patch_level`), and the patch σ_w alone would give.
 """
 
@@ -109,13 +109,14 @@ def resolution(markdown: bool, sizes) -> str:
                 rows.append([f"{surf.name}{'' if project else ' raw'}", str(mesh.n_faces), f"{sigma:g}",
                              f"{ne.white_level:.4f}",
                              f"{ne.curvature_scale:.4f}" if np.isfinite(ne.curvature_scale) else "-",
+                             f"{ne.curvature_variation:.5f}" if np.isfinite(ne.curvature_variation) else "-",
                              f"{ne.patch_level:.4f}",
                              *(f"{e:.3g}" for e in errs), f"{h_error(mesh, surf, face_curvatures_of(jet, mesh).H):.3g}",
                              best, noise_patch(ne.white_level), r.patch])
                 if not markdown:
                     print("  ".join(rows[-1]), flush=True)
-    return table(rows, ["mesh", "faces", "σ", "σ_w", "h κ", "patch level", *PATCHES[1:], "jet fit", "best patch",
-                        "σ_w's patch", "rule's patch"], markdown)
+    return table(rows, ["mesh", "faces", "σ", "σ_w", "h κ", "h ΔH", "patch level", *PATCHES[1:], "jet fit",
+                        "best patch", "σ_w's patch", "rule's patch"], markdown)
 
 
 def main(argv=None) -> int:
