@@ -1,9 +1,10 @@
 """The Steiner patch follows the resolution (docs/noise-rule.md, "The patch follows the resolution").
 
 A vertex offset δ costs ~δ / r² in the curvature of a patch of radius r, the patch's smoothing bias
-grows like r² κ³: the best radius is ``(σ_w / (h κ)³)^(1/4)`` edge lengths, so at a given white-noise
-level σ_w the patch grows as the mesh refines against its curvature. Raw marching-cubes vertices (off
-the surface by O(h²)) are the case that matters: their σ_w falls like h, h κ falls like h too.
+grows like r² κ² ΔH (H varying by ΔH on the length scale 1/κ): the best radius is ``(σ_w / b)^(1/4)``
+edge lengths with ``b = (h κ)² h ΔH``, so at a given white-noise level σ_w the patch grows as the mesh
+refines (b falls like h³). Raw marching-cubes vertices (off the surface by O(h²)) are the case that
+matters: their σ_w falls like h, b like h³.
 """
 
 from __future__ import annotations
@@ -16,7 +17,7 @@ from congviz.core.mesh import TriMesh
 from congviz.core.noise import add_noise
 from congviz.core.policy import (
     PATCH_BY_NOISE,
-    REFERENCE_CURVATURE_SCALE,
+    REFERENCE_BIAS_SCALE,
     NoiseEstimate,
     default_treatment,
     noise_estimate,
@@ -30,23 +31,32 @@ def _rank(patch: str) -> int:
     return ORDER.index(patch)
 
 
+def _estimate(scale: float, variation: float | None = None) -> NoiseEstimate:
+    """White noise of 0.004 edge lengths on a mesh of ``h κ`` = ``scale`` (``h ΔH`` = ``variation``,
+    default ``scale``: H varying as much as κ)."""
+    return NoiseEstimate(0.004, 0.5, -0.55, 1.05, curvature_scale=scale,
+                         curvature_variation=scale if variation is None else variation)
+
+
 def test_the_patch_level_grows_as_the_mesh_refines_and_never_shrinks():
     base = NoiseEstimate(0.004, 0.5, -0.55, 1.05)  # white noise of 0.004 edge lengths
     scales = np.geomspace(0.5, 0.005, 60)  # h κ: coarse to fine
-    levels = np.array([NoiseEstimate(0.004, 0.5, -0.55, 1.05, curvature_scale=s).patch_level for s in scales])
+    levels = np.array([_estimate(s).patch_level for s in scales])
     assert np.all(np.diff(levels) >= 0)  # monotone in the resolution
     assert np.all(levels >= base.white_level)  # never a smaller patch than σ_w alone gives
     assert levels[0] == pytest.approx(base.white_level)  # coarse meshes: the measured thresholds stand
-    # (σ_w / (h κ)³) scaling: halving h κ below the reference multiplies the level by 8
-    half = NoiseEstimate(0.004, 0.5, -0.55, 1.05, curvature_scale=REFERENCE_CURVATURE_SCALE / 2).patch_level
+    # σ_w / b scaling: halving h (b = (h κ)² h ΔH) below the reference multiplies the level by 8
+    half = _estimate(REFERENCE_BIAS_SCALE / 2).patch_level
     assert half == pytest.approx(8 * base.white_level)
+    # a curvature that varies less (ΔH smaller at the same κ) is smoothed less by a patch: larger patch
+    assert _estimate(0.04, 0.004).patch_level == pytest.approx(10 * _estimate(0.04).patch_level)
+    assert noise_patch(_estimate(0.1, 0.0).patch_level) == "ring4"  # constant H: no bias at all
     ranks = [_rank(noise_patch(w)) for w in levels]
     assert ranks == sorted(ranks) and ranks[0] == _rank("ring2") and ranks[-1] == _rank("ring4")
     # a clean mesh stays clean at any resolution, and without a scale the rule is σ_w's alone
-    assert NoiseEstimate(0.01, 0.5, 0.6, float("nan"), curvature_scale=0.001).patch_level == 0.0
+    assert NoiseEstimate(0.01, 0.5, 0.6, float("nan"), 0.001, 0.001).patch_level == 0.0
     assert NoiseEstimate(0.004, 0.5, -0.55, 1.05).patch_level == pytest.approx(base.white_level)
-    t = default_treatment(NoiseEstimate(0.004, 0.5, -0.55, 1.05, curvature_scale=0.01))
-    assert t.patch == "ring4"
+    assert default_treatment(_estimate(0.01)).patch == "ring4"
 
 
 def test_the_curvature_scale_is_invariant_under_rigid_motion_and_scaling():
@@ -57,24 +67,34 @@ def test_the_curvature_scale_is_invariant_under_rigid_motion_and_scaling():
     n2 = noise_estimate(moved)
     assert np.isfinite(n.curvature_scale) and n.curvature_scale > 0
     assert n2.curvature_scale == pytest.approx(n.curvature_scale, rel=1e-6)
+    assert n2.curvature_variation == pytest.approx(n.curvature_variation, rel=1e-6)
     assert n2.patch_level == pytest.approx(n.patch_level, rel=1e-6)
 
 
 def test_the_chosen_ring_grows_under_refinement_on_a_raw_marching_cubes_mesh():
-    """The raw marching-cubes sphere: σ_w halves with h, yet the 2-ring of the coarse mesh grows to the
-    3-ring on the fine one, whose H error is then below libigl's (docs/accuracy.md)."""
-    surf = S.sphere()
+    """The raw marching-cubes torus: σ_w halves with h, yet the 2-ring of the coarse mesh grows to the
+    3-ring on the fine one, where the 2-ring's H error is twice the 3-ring's (docs/noise-rule.md)."""
+    surf = S.torus()
     out = []
     for faces in (5000, 80000):
         m, _ = S.marching_cubes_mesh(surf, S.marching_cubes_resolution(surf, faces), project=False)
         n = noise_estimate(m)
-        out.append((n, default_treatment(n).patch, m.mean_edge_length))
-    (coarse, p_coarse, _), (fine, p_fine, h_fine) = out
+        out.append((n, default_treatment(n).patch))
+    (coarse, p_coarse), (fine, p_fine) = out
     assert fine.white_level < coarse.white_level  # σ_w alone would give the fine mesh a smaller patch
-    assert noise_patch(fine.white_level) == "curved"
-    assert fine.curvature_scale < 0.3 * coarse.curvature_scale  # h κ falls with h (κ = 1)
-    assert fine.curvature_scale == pytest.approx(h_fine, rel=0.02)  # the unit sphere: h κ = h
+    assert noise_patch(fine.white_level) == "ring2"
+    assert fine.curvature_scale < 0.3 * coarse.curvature_scale  # h κ falls with h
+    assert fine.bias_scale < 0.03 * coarse.bias_scale  # b like h³
     assert p_coarse == "ring2" and _rank(p_fine) > _rank(p_coarse)
+
+
+def test_a_sphere_has_no_curvature_variation():
+    """Constant H: a patch of any size is unbiased, so white noise gets the largest patch at once."""
+    m, _ = S.marching_cubes_mesh(S.sphere(), S.marching_cubes_resolution(S.sphere(), 5000), project=False)
+    n = noise_estimate(m)
+    assert n.curvature_scale == pytest.approx(m.mean_edge_length, rel=0.05)  # the unit sphere: h κ = h
+    assert n.curvature_variation < 0.02 * n.curvature_scale
+    assert noise_patch(n.white_level) == "ring2" and default_treatment(n).patch == "ring4"
 
 
 @pytest.mark.parametrize("sigma", [0.1, 0.3])
