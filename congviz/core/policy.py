@@ -189,9 +189,10 @@ def curvature_scales(k1, k2, h: float) -> tuple[float, float]:
     """``(h κ, h ΔH)``: the edge length ``h`` times the RMS principal curvature ``√(mean (k1² + k2²) / 2)``
     and times the standard deviation of ``H = (k1 + k2) / 2`` of fitted jets (NaN without finite
     ones). From the scale test's fits through 48 neighbours: twice the area of the 24-neighbour
-    fit's, so vertex noise inflates their curvatures far less (white noise of 0.3 edge lengths: κ by
-    0-25 % on analytic meshes, against 60-160 % for the 24-neighbour fit). Inflated values only make
-    the patch smaller (:attr:`NoiseEstimate.patch_level`), never below the patch of σ_w alone."""
+    fit's, so vertex noise inflates their curvatures far less (white noise of 0.1 edge lengths: h κ by
+    2-6 %, h ΔH by 7-18 % on analytic meshes; of 0.3: κ by 0-25 %, against 60-160 % for the
+    24-neighbour fit). Inflated values only make the patch smaller
+    (:attr:`NoiseEstimate.patch_level`), never below the patch of σ_w alone."""
     k1 = np.asarray(k1, dtype=np.float64)
     k2 = np.asarray(k2, dtype=np.float64)
     ok = np.isfinite(k1) & np.isfinite(k2)
