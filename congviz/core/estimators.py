@@ -472,12 +472,13 @@ def jet_fit_curvatures(
     """Per-vertex curvatures by osculating-jet fitting (Cazals-Pouget, CGAL "Monge via jet fitting").
 
     Neighbourhood of each vertex: the vertex and its ``k_neighbors`` nearest vertices (default 24,
-    as in docs/accuracy.md; less a group of equally near vertices that the 24th would split, so that
-    on grids the fit does not depend on the order of the vertices), or, when ``ring`` is given, the vertices at most
-    ``ring`` edges away (vertices whose ring holds fewer points than the polynomial has coefficients
-    fall back to nearest neighbours). ``frame="pca"`` takes the fitting direction ``z`` as the eigenvector of the
-    smallest eigenvalue of the neighbourhood covariance (CGAL); ``frame="normal"`` uses the
-    area-weighted vertex normal. Either way ``z`` is flipped to the winding side.
+    as in docs/accuracy.md; with the whole group of equally near vertices that the 24th would split,
+    so that on grids the fit does not depend on the order of the vertices), or, when ``ring`` is
+    given, the vertices at most ``ring`` edges away (vertices whose ring holds fewer points than the
+    polynomial has coefficients fall back to nearest neighbours). ``frame="pca"`` takes the fitting
+    direction ``z`` as the eigenvector of the smallest eigenvalue of the neighbourhood covariance
+    (CGAL); ``frame="normal"`` uses the area-weighted vertex normal. Either way ``z`` is flipped to
+    the winding side.
 
     In the local frame centred at the vertex (coordinates pre-scaled by the RMS neighbour distance)
     the polynomial ``z = Σ_{a+b<=degree} c_ab x^a y^b`` (constant term included, as in CGAL) is fitted
@@ -510,8 +511,8 @@ def jet_fit_curvatures(
     if ring is None:  # k nearest neighbours
         k = min(max(int(k_neighbors) + 1, n_coef), V)
         # one query over all vertices (the tree's own threads) before the blocks
-        knn, knn_mask = polling(lambda: NeighbourTree(pts).query_whole_groups(pts, k, np.uint32, n_coef), cancel,
-                                "jet fit")
+        knn, knn_mask = polling(lambda: NeighbourTree(pts).query_whole_groups(pts, k, np.uint32, min_points=k),
+                                cancel, "jet fit")
     else:
         idx_all, mask_all = _jet_neighbourhoods(mesh, k_neighbors, ring, n_coef)
 
@@ -548,7 +549,7 @@ def jet_residuals_at(mesh, vertices, k_neighbors: int = 48, degree: int = 3, *, 
         res = np.full((sub.size, 3), np.nan)
         return (res, res[:, 0].copy(), res[:, 0].copy()) if with_curvatures else res
     pts = np.asarray(mesh.vertices, dtype=np.float64)
-    idx, mask = NeighbourTree(pts).query_whole_groups(pts[sub], k, min_points=len(expo))
+    idx, mask = NeighbourTree(pts).query_whole_groups(pts[sub], k, min_points=k)
     # the sample first, so that the fit's block of centres is 0..n-1 (the kernel takes a contiguous block)
     rest = np.ones(V, dtype=bool)
     rest[sub] = False
