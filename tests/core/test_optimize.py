@@ -294,7 +294,7 @@ def test_exact_normality_on_the_torus_moves_the_vertices_and_says_so(version):
     assert rel.max() <= 1e-7
     assert an.vertices_initial is not None
     d = an.displacement_stats()
-    # Eq. 11: E = 3V rows, more to move (from the grid's symmetric jet normals up to ~0.4 edge lengths)
+    # Eq. 11: E = 3V rows, more to move (from the grid's symmetric jet normals ~0.4 edge lengths)
     assert 0 < d["max_edge"] < (0.5 if version == 3 else 0.1)
     notes = [w for w in an.warnings if "exact normality" in w]
     assert len(notes) == 1 and "normals alone cannot" in notes[0] and "vertices moved" in notes[0]
