@@ -68,6 +68,19 @@ def _numeric_jacobian(fun, x, h=1e-6):
 
 
 @pytest.mark.parametrize("version", [1, 2, 3])
+def _count_calls(monkeypatch, name: str) -> list:
+    """Wraps ``congviz.core.moving.<name>`` so that every call appends to the returned list."""
+    real = getattr(M, name)
+    calls: list = []
+
+    def counting(*a, **k):
+        calls.append(1)
+        return real(*a, **k)
+
+    monkeypatch.setattr(M, name, counting)
+    return calls
+
+
 def test_jacobian_finite_differences(version):
     m = torus_mesh(8, 6)
     rng = np.random.default_rng(0)
@@ -555,14 +568,7 @@ def test_factor_reuse_reaches_the_same_denoised_surface_with_fewer_factorization
     surf = ellipsoid()
     clean = ellipsoid_mesh(3)
     noisy, _ = add_noise(clean, 0.1, 0.0, seed=2)
-    built = []
-    real = M._NormalFactor
-
-    def counting(*a, **k):
-        built.append(1)
-        return real(*a, **k)
-
-    monkeypatch.setattr(M, "_NormalFactor", counting)
+    built = _count_calls(monkeypatch, "_NormalFactor")
     runs = {}
     for reuse in (False, True):
         monkeypatch.setattr(M, "FACTOR_REUSE", reuse)
@@ -765,13 +771,7 @@ def test_deferred_factor_uses_the_diagonal_blocks_of_its_matrix_and_reaches_the_
     np.testing.assert_allclose(M._diagonal_blocks_inverse(lower, V)(y), block_jacobi(blocks)(y), rtol=1e-12)
 
     noisy, _ = add_noise(ellipsoid_mesh(3), 0.1, 0.0, seed=2)
-    built, real = [], M.SparseCholesky
-
-    def counting(*a, **k):
-        built.append(1)
-        return real(*a, **k)
-
-    monkeypatch.setattr(M, "SparseCholesky", counting)
+    built = _count_calls(monkeypatch, "SparseCholesky")
     runs = {}
     for defer in (False, True):
         monkeypatch.setattr(M, "DEFER_FACTOR", defer)
