@@ -67,7 +67,6 @@ def _numeric_jacobian(fun, x, h=1e-6):
     return np.stack(cols, axis=1)
 
 
-@pytest.mark.parametrize("version", [1, 2, 3])
 def _count_calls(monkeypatch, name: str) -> list:
     """Wraps ``congviz.core.moving.<name>`` so that every call appends to the returned list."""
     real = getattr(M, name)
@@ -81,6 +80,7 @@ def _count_calls(monkeypatch, name: str) -> list:
     return calls
 
 
+@pytest.mark.parametrize("version", [1, 2, 3])
 def test_jacobian_finite_differences(version):
     m = torus_mesh(8, 6)
     rng = np.random.default_rng(0)
