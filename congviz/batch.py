@@ -294,15 +294,11 @@ def run_task(task: Task, cancel=None) -> dict:
 
 def _finite(row: dict) -> dict:
     """NaN/inf numbers as ``None`` (JSON has no NaN; an empty cell in the summary)."""
-
     return {k: (None if isinstance(v, float) and not math.isfinite(v) else v) for k, v in row.items()}
 
 
 #: Thread pools limited to one thread per worker process (N workers share N cores), unless set.
 THREAD_VARIABLES = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "CONGVIZ_JET_THREADS")
-
-
-#: How often a pool worker checks that the batch that started it is still there (seconds).
 
 
 def _init_worker(cancel_event, parent_pid: int | None = None) -> None:
@@ -378,7 +374,6 @@ def _shutdown(pool, grace: float) -> None:
 
 def _temporaries(tasks: list[Task]):
     """``(path, owner pid or None)`` of the atomic writers' temporary files of ``tasks``' targets."""
-
     for t in tasks:
         for target in (t.output, t.row_path):
             p = Path(target)
@@ -512,7 +507,6 @@ def _check_scheduler_address(address: str) -> None:
     """Refuse a malformed address, or a TCP scheduler that does not accept connections, before a
     ``distributed.Client`` exists: a client that failed to connect blocks 20 s in its finaliser
     and prints a traceback at exit."""
-
     from distributed.comm import parse_address
     from distributed.comm.addressing import parse_host_port
     from distributed.comm.registry import get_backend

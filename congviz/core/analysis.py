@@ -172,16 +172,12 @@ def _optimise_default(mesh: TriMesh, e0, settings: AnalysisSettings, treatment: 
     given = settings.regularization is not None or settings.exact_normality  # the user's μ, or the paper's r = 0
     guard = {} if given else dict(max_turn=policy.TURN_GUARD_DEGREES)
 
-    def optimise(mu, start):
-        return optimize_normals(mesh.vertices, mesh.faces, e0, version=settings.normality, regularization=mu,
-                                free_boundary=treatment.free_boundary, boundary_mask=mesh.boundary_vertex_mask,
-                                max_iterations=settings.max_iterations, progress=progress, cancel=cancel,
-                                edges=mesh.edges, start=start, solver_rtol=treatment.solver_rtol, **guard)
-
-    if given:
-        return optimise(treatment.regularization, None), 0
-    rep, held = turn_guard(optimise, e0, treatment.regularization)
-    return rep, held
+    rep = optimize_normals(mesh.vertices, mesh.faces, e0, version=settings.normality,
+                           regularization=treatment.regularization, free_boundary=treatment.free_boundary,
+                           boundary_mask=mesh.boundary_vertex_mask, max_iterations=settings.max_iterations,
+                           progress=progress, cancel=cancel, edges=mesh.edges, solver_rtol=treatment.solver_rtol,
+                           **guard)
+    return (rep, 0) if given else turn_guard(rep, e0)
 
 
 def _congruence_of_moved_mesh(mesh: TriMesh, settings: AnalysisSettings, progress, cancel):

@@ -511,7 +511,7 @@ def jet_fit_curvatures(
     if ring is None:  # k nearest neighbours
         k = min(max(int(k_neighbors) + 1, n_coef), V)
         # one query over all vertices (the tree's own threads) before the blocks
-        knn, knn_mask = polling(lambda: NeighbourTree(pts).query_whole_groups(pts, k, np.uint32, min_points=k),
+        knn, knn_mask = polling(lambda: NeighbourTree(pts).query_whole_groups(pts, k, np.uint32),
                                 cancel, "jet fit")
     else:
         idx_all, mask_all = _jet_neighbourhoods(mesh, k_neighbors, ring, n_coef)
@@ -549,7 +549,7 @@ def jet_residuals_at(mesh, vertices, k_neighbors: int = 48, degree: int = 3, *, 
         res = np.full((sub.size, 3), np.nan)
         return (res, res[:, 0].copy(), res[:, 0].copy()) if with_curvatures else res
     pts = np.asarray(mesh.vertices, dtype=np.float64)
-    idx, mask = NeighbourTree(pts).query_whole_groups(pts[sub], k, min_points=k)
+    idx, mask = NeighbourTree(pts).query_whole_groups(pts[sub], k)
     # the sample first, so that the fit's block of centres is 0..n-1 (the kernel takes a contiguous block)
     rest = np.ones(V, dtype=bool)
     rest[sub] = False

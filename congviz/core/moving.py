@@ -367,7 +367,7 @@ class _JacobianLayout:
                 yield none if first else const[k]
             else:
                 _, ca, ce = _orthogonality_coefficients(a, f, e)
-                del ce
+                del ce  # rebuilt below once ca is consumed: one 3F×9 array fewer alive at the peak
                 yield w * ca.reshape(-1)
                 del ca
                 c = a[f]
@@ -593,6 +593,12 @@ def _tangential_lower(prob, x: np.ndarray, B: np.ndarray, shift: np.ndarray) -> 
     return sp.coo_matrix((vals, (rows, cols)), shape=(2 * V, 2 * V)).tocsr().tocoo()  # duplicates summed
 
 
+def displacement_stats(vertices, vertices_initial) -> tuple[float, float]:
+    """Largest and RMS distance of the moved ``vertices`` from ``vertices_initial`` (0 without vertices)."""
+    disp = np.linalg.norm(np.asarray(vertices) - np.asarray(vertices_initial), axis=1)
+    return (float(disp.max()), float(np.sqrt(np.mean(disp**2)))) if disp.size else (0.0, 0.0)
+
+
 def faired_normals_deviation(mesh: TriMesh, normals) -> float:
     """Median angle (degrees) between ``normals`` and the area-weighted vertex normals of ``mesh``."""
     n = np.asarray(normals, dtype=np.float64)
@@ -777,13 +783,8 @@ class _NormalFactor:
 def _diagonal_blocks_inverse(lower: sp.coo_matrix, V: int):
     """``y ↦ D⁻¹ y`` with ``D`` the 2×2 diagonal blocks of the symmetric matrix whose lower triangle
     (duplicates summed) is ``lower``."""
-    r, c, d = lower.row, lower.col, lower.data
-    diag = r == c
-    a = np.zeros(2 * V)
-    np.add.at(a, r[diag], d[diag])
-    off = (r // 2 == c // 2) & ~diag
-    b = np.zeros(V)
-    np.add.at(b, r[off] // 2, d[off])
+    L = sp.csr_matrix(lower, shape=(2 * V, 2 * V))  # (duplicates summed)
+    a, b = L.diagonal(), L.diagonal(-1)[0::2]  # b: the entries (2v + 1, 2v)
     blocks = np.empty((V, 2, 2))
     blocks[:, 0, 0], blocks[:, 1, 1] = a[0::2], a[1::2]
     blocks[:, 0, 1] = blocks[:, 1, 0] = b
@@ -798,11 +799,10 @@ def _factor_preconditioner(prob, x, J, blocks, rho_diagonal, B, free, lam, cance
     :data:`FACTOR_REBUILD_GROWTH` times that of the step it was built for (plus
     :data:`FACTOR_REBUILD_SLACK`)."""
     old = stats.get("factor")
-    if (FACTOR_REUSE and old is not None and hasattr(old[0], "refresh")
+    if (FACTOR_REUSE and old is not None
             and stats.get("turn", np.inf) < FACTOR_REUSE_TURN
             and stats.get("factor_last", 0) <= FACTOR_REBUILD_GROWTH * old[1] + FACTOR_REBUILD_SLACK):
         old[0].refresh(blocks, rho_diagonal, B, free, lam)
-        stats["factor_new"] = False
         return old[0]
     try:
         # no factor yet (the first steps): the diagonal blocks first, the factor only if CG needs more
@@ -814,8 +814,6 @@ def _factor_preconditioner(prob, x, J, blocks, rho_diagonal, B, free, lam, cance
     if f.deferred:
         return f
     stats["factor"] = [f, None]
-    stats["factor_new"] = True
-    stats["factorizations"] = stats.get("factorizations", 0) + 1
     return f
 
 
@@ -907,7 +905,6 @@ def _gauss_newton(prob, x, free, *, use, rtol, max_iterations, tolerance, progre
                     try:
                         precondition.factorize(cancel)
                         stats["factor"] = [precondition, None]
-                        stats["factorizations"] = stats.get("factorizations", 0) + 1
                     except ValueError:  # not positive definite: the diagonal blocks go on
                         pass
                     res = conjugate_gradients(op, -g, precondition, rtol=eta, atol=1e-3 * rtol * g_first,
@@ -1164,7 +1161,7 @@ def optimize_mesh_and_normals(
     a, e = prob.split(x)
     c, n = c_n(x)
     terms = {k: float(v @ v) for k, v in prob.terms(x).items()}
-    disp = np.linalg.norm(a - a0, axis=1) * scale
+    disp_max, disp_rms = displacement_stats(a * scale, verts)
     flipped = np.einsum("ij,ij->i", e, e_init) < 0.0
     return MovingReport(
         vertices=a * scale,
@@ -1185,8 +1182,8 @@ def optimize_mesh_and_normals(
         flipped=flipped,
         weights=w,
         free_boundary=bool(free_boundary),
-        displacement_max=float(disp.max()) if V else 0.0,
-        displacement_rms=float(np.sqrt(np.mean(disp**2))) if V else 0.0,
+        displacement_max=disp_max,
+        displacement_rms=disp_rms,
         edge_length=scale,
         solver=use,
         solves=stats["solves"],

@@ -25,12 +25,12 @@ from pathlib import Path
 
 import numpy as np
 
-from congviz.core.linalg import is_cancelled
+from congviz.core.linalg import POLL_INTERVAL, is_cancelled
 from congviz.core.optimize import Progress
 from congviz.core.process import exit_with_parent
 
-#: How often the parent checks ``cancel`` while the child works (seconds).
-POLL_SECONDS = 0.02
+#: How often the parent checks ``cancel`` while the child works (seconds): as a polled pass does.
+POLL_SECONDS = POLL_INTERVAL
 _PROGRESS = "progress "
 
 
@@ -121,15 +121,14 @@ def _cancelled_report(mesh, initial_normals, options, d: Path, iterations: int):
                 vertices, normals = z["vertices"], z["normals"]
         except (OSError, ValueError, KeyError):  # a save the kill interrupted: the input state
             pass
-    disp = np.linalg.norm(vertices - np.asarray(mesh.vertices), axis=1)
+    disp_max, disp_rms = moving.displacement_stats(vertices, mesh.vertices)
     nan = float("nan")
     return moving.MovingReport(
         vertices=vertices, normals=normals, vertices_initial=np.array(mesh.vertices, dtype=np.float64),
         normals_initial=np.array(initial_normals, dtype=np.float64), version=int(options["version"]), c=nan, n=nan,
         c_initial=nan, n_initial=nan, objective=nan, terms={}, iterations=iterations, seconds=0.0, converged=False,
         cancelled=True, flipped=np.einsum("ij,ij->i", normals, initial_normals) < 0.0, weights=dict(options["weights"]),
-        free_boundary=bool(options["free_boundary"]), displacement_max=float(disp.max()) if disp.size else 0.0,
-        displacement_rms=float(np.sqrt(np.mean(disp**2))) if disp.size else 0.0,
+        free_boundary=bool(options["free_boundary"]), displacement_max=disp_max, displacement_rms=disp_rms,
         edge_length=float(mesh.mean_edge_length), solver="worker")
 
 

@@ -40,15 +40,14 @@ class NeighbourTree:
         _, idx = self._tree.query(q, k=k)
         return np.asarray(idx, dtype=dtype).reshape(len(q), k)
 
-    def query_whole_groups(self, queries, k: int, dtype=np.int64, min_points: int = 1
-                           ) -> tuple[np.ndarray, np.ndarray | None]:
-        """``(indices, mask)``: the ``k`` nearest points to each query point, except that a group of
-        equally near points (within :data:`TIE_RTOL`) that the ``k``-th would split is left out
-        whole — or taken whole where fewer than ``min_points`` would remain. ``mask`` is False on the
-        padding (``None`` when no row splits a group). On a grid (voxel models, regular meshes, an
-        icosphere) many points are equally near, and which of them make the ``k`` would otherwise
-        be the tree's pick, depending on the order of the points: this neighbourhood is the same for
-        any order and under rigid motions."""
+    def query_whole_groups(self, queries, k: int, dtype=np.int64) -> tuple[np.ndarray, np.ndarray | None]:
+        """``(indices, mask)``: the ``k`` nearest points to each query point and, where the ``k``-th
+        lies inside a group of equally near points (within :data:`TIE_RTOL`), the whole group; rows
+        padded to the widest (``mask`` False on the padding, a valid index there; ``None`` when no row
+        has such a group). On a grid (voxel models, regular meshes, an icosphere) many points are
+        equally near, and which of them make the ``k`` would otherwise be the tree's pick, depending
+        on the order of the points: this neighbourhood is the same for any order and under rigid
+        motions."""
         q = _finite_queries(queries)
         n, k = len(self.points), int(k)
         if not 1 <= k <= n:
@@ -57,33 +56,26 @@ class NeighbourTree:
             return self.query(q, k, dtype), None
         d, idx = self._tree.query(q, k=k + 1)
         d, idx = np.asarray(d, dtype=np.float64).reshape(len(q), k + 1), np.asarray(idx).reshape(len(q), k + 1)
-        split = np.flatnonzero(d[:, k] <= d[:, k - 1] * (1.0 + TIE_RTOL))
-        if split.size == 0:
+        cut = d[:, k - 1] * (1.0 + TIE_RTOL)
+        rows = np.flatnonzero(d[:, k] <= cut)  # the (k + 1)-th as near as the k-th: a group split
+        if rows.size == 0:
             return np.asarray(idx[:, :k], dtype=dtype), None
-        below = d[split, k - 1] * (1.0 - TIE_RTOL)  # the group of the k-th starts above this distance
-        keep = d[split, :k] < below[:, None]
-        whole = keep.sum(axis=1) < min_points
-        out = np.asarray(idx[:, :k], dtype=dtype)
-        mask = np.ones((len(q), k), dtype=bool)
-        mask[split] = keep
-        if whole.any():  # too few left: the k-th's group taken whole instead, the rows widened to it
-            rows, cut = split[whole], d[split[whole], k - 1] * (1.0 + TIE_RTOL)
-            m = k + 1
-            while True:
-                m = min(m + max(8, m // 2), n)
-                dt, it = self._tree.query(q[rows], k=m)
-                dt, it = np.asarray(dt, dtype=np.float64).reshape(len(rows), m), np.asarray(it).reshape(len(rows), m)
-                if m == n or not (dt[:, -1] <= cut).any():
-                    break
-            inside = dt <= cut[:, None]
-            width = max(int(inside.sum(axis=1).max()), k)
-            out = np.concatenate([out, np.repeat(out[:, :1], width - k, axis=1)], axis=1)
-            mask = np.concatenate([mask, np.zeros((len(q), width - k), dtype=bool)], axis=1)
-            w = min(width, m)
-            out[rows, :w] = np.where(inside[:, :w], it[:, :w], it[:, :1])
-            mask[rows, :w] = inside[:, :w]
-            mask[rows, w:] = False
-        out[~mask] = np.broadcast_to(out[:, :1], out.shape)[~mask]  # padding: a valid index, masked off
+        m = k + 1
+        while True:  # widen those rows until each one's last neighbour is beyond its group
+            m = min(m + max(8, m // 2), n)
+            dt, it = self._tree.query(q[rows], k=m)
+            dt, it = np.asarray(dt, dtype=np.float64).reshape(len(rows), m), np.asarray(it).reshape(len(rows), m)
+            if m == n or not (dt[:, -1] <= cut[rows]).any():
+                break
+        inside = dt <= cut[rows, None]  # a prefix of each row (sorted by distance)
+        width = int(inside.sum(axis=1).max())
+        out = np.empty((len(q), width), dtype=dtype)
+        out[:, :k] = idx[:, :k]
+        out[:, k:] = idx[:, :1]
+        mask = np.zeros((len(q), width), dtype=bool)
+        mask[:, :k] = True
+        out[rows] = np.where(inside[:, :width], it[:, :width], it[:, :1])
+        mask[rows] = inside[:, :width]
         return out, mask
 
     def query_within(self, queries, k: int, distance: float) -> tuple[np.ndarray, np.ndarray]:

@@ -271,16 +271,15 @@ def turn_angles(initial: np.ndarray, final: np.ndarray) -> np.ndarray:
     return np.degrees(np.arccos(np.clip(cos, -1.0, 1.0)))
 
 
-def turn_guard(optimise, initial: np.ndarray, mu):
-    """``optimise(μ, start)`` (a callable returning an :class:`~congviz.core.optimize.OptimizeReport`,
-    run with the turn limit :data:`TURN_GUARD_DEGREES`: a constraint of the minimisation, so one solve
-    of one objective), and the safety net behind it: a normal still turned by more than 90° from
+def turn_guard(rep, initial: np.ndarray):
+    """The safety net behind the turn limit :data:`TURN_GUARD_DEGREES` of a solved
+    :class:`~congviz.core.optimize.OptimizeReport` ``rep`` (the limit is a constraint of that
+    minimisation, so one solve of one objective): a normal still turned by more than 90° from
     ``initial`` (none is, unless the limit is raised) is set back to its initial estimate, so that no
     normal flips.
 
     Returns ``(report, number of vertices held at the limit or set back)``.
     """
-    rep = optimise(mu, None)
     held = np.zeros(len(initial), dtype=bool) if rep.held is None else np.asarray(rep.held, dtype=bool)
     flipped = turn_angles(initial, rep.normals) > 90.0
     if flipped.any() and not rep.cancelled:

@@ -85,12 +85,9 @@ def test_a_group_of_equally_near_points_is_never_split():
     pts = _grid()
     centre = np.flatnonzero((pts == 5.0).all(axis=1))
     tree = NeighbourTree(pts)
-    # lattice shells of 1 + 6 + 12 points around a point: the 10th nearest lies in the √2 shell
+    # lattice shells of 1 + 6 + 12 points around a point: the 10th nearest lies in the √2 shell,
+    # which is taken whole
     idx, mask = tree.query_whole_groups(pts[centre], 10)
-    got = idx[0][mask[0]]
-    assert sorted(np.linalg.norm(pts[got] - pts[centre[0]], axis=1).round(9).tolist()) == [0.0] + [1.0] * 6
-    # too few left without it (fewer than min_points): the shell is taken whole
-    idx, mask = tree.query_whole_groups(pts[centre], 10, min_points=10)
     got = idx[0][mask[0]]
     d = np.linalg.norm(pts[got] - pts[centre[0]], axis=1)
     assert len(got) == 19 and len(set(got.tolist())) == 19 and d.max() == pytest.approx(np.sqrt(2.0))
