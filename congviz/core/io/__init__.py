@@ -6,6 +6,8 @@ By concern:
   (trimesh silently mangles awkward files: BOM, CR-only line ends, tabs, OBJ index 0, two-number
   ``v`` lines, OFF faces with more than four vertices), PLY/STL/GLB/GLTF through trimesh's public
   loaders (``process=False``);
+- :mod:`~congviz.core.io.fast`: the common PLY layouts and binary STL read with numpy alone (no
+  trimesh import, ~0.3 s of a command's start-up); everything else goes to trimesh;
 - :mod:`~congviz.core.io.repair`: :func:`repair_mesh` — validation and the repairs (polygons
   triangulated, duplicate vertices merged, degenerate and duplicate faces removed, unreferenced
   vertices dropped, bow-ties split, winding fixed per component, closed components oriented

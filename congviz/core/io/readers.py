@@ -16,6 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
+from congviz.core.io import fast
 from congviz.core.io.common import SUPPORTED_EXTENSIONS, Flat, MeshError
 from congviz.core.io.headers import HEAD_BYTES, check_head, read_head
 from congviz.core.io.repair import repair
@@ -61,8 +62,12 @@ def _load(p: Path, label: str, ext: str) -> tuple[TriMesh, list[str]]:
             index_base = 1
         else:
             vertices, polygons, normals, warnings = _parse_off(text, label)
-    else:  # .ply, .stl, .glb, .gltf
-        vertices, polygons, normals, warnings = _load_with_trimesh(data, ext, p, label)
+    else:  # .ply, .stl, .glb, .gltf: the common layouts without trimesh, the rest with it
+        simple = fast.read_ply(data) if ext == ".ply" else fast.read_binary_stl(data) if ext == ".stl" else None
+        if simple is not None:
+            (vertices, polygons, normals), warnings = simple, []
+        else:
+            vertices, polygons, normals, warnings = _load_with_trimesh(data, ext, p, label)
     mesh, more = repair(vertices, polygons, label=label, name=p.name, normals=normals, index_base=index_base)
     return mesh, warnings + more
 
