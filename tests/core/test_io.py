@@ -959,3 +959,22 @@ def test_plain_obj_files_take_the_tabulated_path():
     assert readers._obj_tables_fast("# c\nv 0 0 0\nv 1 0 0\nv 0 1 0\ng a\nf 1 2 3\n") is not None
     assert readers._obj_tables_fast("v 0 0 0\nv 1 0\nv 0 1 0 0\nf 1 2 3\n") is None
     assert readers._obj_tables_fast(Path(__file__).parents[2].joinpath("assets", "torus.obj").read_text()) is not None
+
+
+def test_unique_rows_fast_answer_matches_the_sort():
+    """The hash test that skips the lexsort ('all rows distinct') agrees with comparing the rows."""
+    from congviz.core.io import repair as rp
+
+    rng = np.random.default_rng(3)
+    for A in (rng.normal(size=(500, 3)), rng.integers(0, 40, size=(800, 3)), np.zeros((5, 3)),
+              np.r_[rng.normal(size=(300, 3)), rng.normal(size=(1, 3))]):
+        distinct = len(np.unique(A, axis=0)) == len(A)
+        assert rp._all_rows_distinct(A) == distinct  # (no hash collision among these few rows)
+        group, first = rp._unique_rows(A)
+        _, ref_first, ref_inv = np.unique(A, axis=0, return_index=True, return_inverse=True)
+        assert len(first) == len(ref_first) and np.array_equal(np.sort(ref_first), first)
+        # rows of one group are equal, groups numbered by first occurrence
+        assert np.array_equal(A[first][group], A)
+        assert np.array_equal(group[first], np.arange(len(first)))
+    dup = rng.normal(size=(100, 3))
+    assert not rp._all_rows_distinct(np.r_[dup, dup[:1]])

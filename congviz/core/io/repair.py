@@ -272,7 +272,11 @@ def _interior_edge_pairs(w: _Work) -> _EdgePairs:
     lo = np.minimum(he[:, 0], he[:, 1])
     hi = np.maximum(he[:, 0], he[:, 1])
     ekey = lo * nV + hi
-    order = np.argsort(ekey, kind="stable")
+    n_he = len(ekey)
+    if nV * nV * max(n_he, 1) < 2**62:  # keys made unique by the half-edge: a plain sort is then stable
+        order = np.argsort(ekey * n_he + np.arange(n_he))
+    else:
+        order = np.argsort(ekey, kind="stable")
     sk = ekey[order]
     start = np.r_[True, sk[1:] != sk[:-1]]
     counts = np.bincount(np.cumsum(start) - 1)
@@ -402,6 +406,8 @@ def _unique_rows(A: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     n = len(A)
     if n == 0:
         return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64)
+    if _all_rows_distinct(A):  # the usual answer, from one sort of 64-bit keys instead of a lexsort
+        return np.arange(n, dtype=np.int64), np.arange(n, dtype=np.int64)
     order = np.lexsort(A.T[::-1])  # stable: equal rows stay in file order
     S = A[order]
     start = np.r_[True, (S[1:] != S[:-1]).any(axis=1)]
@@ -412,6 +418,23 @@ def _unique_rows(A: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     group = np.empty(n, dtype=np.int64)
     group[order] = rank[run]
     return group, np.sort(first_of_run)
+
+
+def _all_rows_distinct(A: np.ndarray) -> bool:
+    """True when no two rows of ``A`` (``N×k``, 8-byte entries) are equal, judged by a 64-bit hash of
+    each row's bits: equal rows have equal hashes, so distinct hashes prove distinct rows (``False``
+    says only "maybe equal"; the caller then compares the rows themselves)."""
+    A = np.ascontiguousarray(A)
+    if A.ndim != 2 or A.dtype.itemsize != 8:
+        return False
+    bits = A.view(np.uint64)
+    h = np.zeros(len(A), dtype=np.uint64)
+    with np.errstate(over="ignore"):
+        for j in range(bits.shape[1]):  # multiply-xorshift mixing of each column into the row's key
+            h = (h ^ bits[:, j]) * np.uint64(0x9E3779B97F4A7C15)
+            h ^= h >> np.uint64(29)
+    h.sort()
+    return not bool((h[1:] == h[:-1]).any())
 
 
 def _merge_map(V: np.ndarray, tol: float) -> tuple[np.ndarray, int]:
