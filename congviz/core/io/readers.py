@@ -48,17 +48,26 @@ def _load(p: Path, label: str, ext: str) -> tuple[TriMesh, list[str]]:
     if not data or data.isspace():  # (no stripped copy of a big file)
         raise MeshError(label, "file is empty" if not data else "file is empty (only whitespace)")
     index_base = 0
+    tables, tried = None, False
     if ext in (".obj", ".off"):
         if b"\x00" not in data and b"\r" not in data:  # judged on the bytes: no decoded copy yet
             body = memoryview(data)[3:] if data.startswith(b"\xef\xbb\xbf") else data
             if ext == ".obj":
                 _check_obj_has_faces(body, label)
+                if b"\\\n" not in data:  # (no line continuations) a plain file: its tables from the bytes
+                    tables, tried = _obj_tables_fast(body), True
             else:
                 _check_off_header(bytes(body[:HEAD_BYTES]).decode("utf-8", "replace"), label, len(body))
+    if tables is not None:
+        vertices, vn, fields, f_sizes, f_lines, f_nv, f_nvn, slashed = tables
+        vertices, polygons, normals, warnings = _obj_from_tables(vertices, vn, None, f_sizes, f_lines, f_nv, f_nvn,
+                                                                 slashed, None, label, fields)
+        index_base = 1
+    elif ext in (".obj", ".off"):
         text = _decode_text(data, label, ext[1:].upper())
         del data  # the text alone from here: a rejected file costs its size twice at most, not three times
         if ext == ".obj":
-            vertices, polygons, normals, warnings = _parse_obj(text, label)
+            vertices, polygons, normals, warnings = _parse_obj(text, label, try_tables=not tried)
             index_base = 1
         else:
             vertices, polygons, normals, warnings = _parse_off(text, label)
@@ -157,49 +166,75 @@ def _numbers(text: str, count: int, dtype) -> np.ndarray | None:
     return out if out.size == count else None
 
 
-def _three_fields(rows: list[str]) -> str | None:
-    """``rows`` joined by newlines when every row is three fields split by single spaces, else ``None``."""
-    txt = "\n".join(rows)
-    if (not txt or txt[0] == " " or txt[-1] == " " or "  " in txt or "\n " in txt or " \n" in txt
-            or "\t" in txt or "\r" in txt):
+def _rows_of(b: np.ndarray, starts: np.ndarray, ends: np.ndarray, skip: int) -> np.ndarray:
+    """The bytes of the lines ``[start + skip, end]`` (each line's text after its keyword and its
+    newline, if it has one), concatenated."""
+    mark = np.zeros(b.size + 1, dtype=np.int32)
+    mark[starts + skip] += 1  # (distinct lines: no index twice in one assignment)
+    mark[np.minimum(ends + 1, b.size)] -= 1
+    return b[np.cumsum(mark[:-1]) > 0]
+
+
+def _three_fields(rows: np.ndarray, n_rows: int) -> str | None:
+    """``rows`` (the bytes of ``n_rows`` lines, each ending in a newline but perhaps the last) as text
+    when every row is three fields split by single spaces, else ``None``."""
+    if rows.size == 0 or n_rows == 0:
         return None
-    b = np.frombuffer(txt.encode(), dtype=np.uint8)
-    spaces = np.cumsum(b == 32)
-    ends = np.append(np.flatnonzero(b == 10), b.size - 1)  # a newline is not a space: its count is its row's
+    body = rows[:-1] if rows[-1] == 10 else rows
+    sp, nl = body == 32, body == 10
+    if body.size == 0 or sp[0] or sp[-1] or bool(((body == 9) | (body == 13)).any()):
+        return None
+    if bool((sp[1:] & (sp[:-1] | nl[:-1])).any()) or bool((sp[:-1] & nl[1:]).any()):
+        return None  # two spaces, or a space next to a line end
+    spaces = np.cumsum(sp)
+    ends = np.append(np.flatnonzero(nl), body.size - 1)  # a newline is not a space: its count is its row's
     per_row = np.diff(spaces[ends], prepend=0)
-    return txt if per_row.size == len(rows) and bool((per_row == 2).all()) else None
+    if per_row.size != n_rows or not bool((per_row == 2).all()):
+        return None
+    try:
+        return body.tobytes().decode("ascii")
+    except UnicodeDecodeError:
+        return None
 
 
-def _obj_tables_fast(text: str):
+def _obj_tables_fast(text: str | bytes):
     """The tables of :func:`_parse_obj`'s line loop for plain files, or ``None`` (then the loop
     runs): every line empty, a comment (``#`` first), an ignored keyword line, or ``v``, ``vn`` or
     a triangle ``f`` with three single-space separated fields of one corner form, and every face
-    index positive. The lines are sorted by their first characters and each table's numbers parsed
-    in C in one call (the loop costs ~3 µs per line, ~0.3 s for a 56k-face scan); the numbers are
-    those of the loop (``float``/``int`` of each token; anything else falls back to the loop, which
-    also names the line of an error)."""
-    lines = text.split("\n")
-    v_rows = [ln[2:] for ln in lines if ln[:2] == "v "]
-    vn_rows = [ln[3:] for ln in lines if ln[:3] == "vn "]
-    f_rows = [ln[2:] for ln in lines if ln[:2] == "f "]
-    if len(v_rows) + len(vn_rows) + len(f_rows) < len(lines):
-        rest = (ln for ln in lines if ln and ln[0] != "#" and ln[:2] not in ("v ", "f ") and ln[:3] != "vn ")
-        if any(ln.split(" ", 1)[0] not in _OBJ_IGNORED for ln in rest):
+    index positive. The lines are told apart by their first bytes and each table's numbers parsed
+    in C in one call, all on the file's bytes (the loop costs ~3 µs per line, ~0.3 s for a
+    56k-face scan); the numbers are those of the loop (``float``/``int`` of each token; anything
+    else falls back to the loop, which also names the line of an error)."""
+    data = text.encode("utf-8") if isinstance(text, str) else bytes(text)
+    b = np.frombuffer(data, dtype=np.uint8)
+    nl = np.flatnonzero(b == 10)
+    starts, ends = np.r_[0, nl + 1], np.r_[nl, b.size]  # a line is [start, end), its newline at end
+    lens = ends - starts
+    pad = np.r_[b, np.zeros(3, dtype=np.uint8)]
+    c0, c1, c2 = (np.where(lens > k, pad[np.minimum(starts + k, b.size)], 0) for k in range(3))
+    is_v = (c0 == ord("v")) & (c1 == 32)
+    is_vn = (c0 == ord("v")) & (c1 == ord("n")) & (c2 == 32)
+    is_f = (c0 == ord("f")) & (c1 == 32)
+    is_vt = (c0 == ord("v")) & (c1 == ord("t")) & (c2 == 32)  # (ignored, and as many as the vertices)
+    rest = np.flatnonzero(~(is_v | is_vn | is_f | is_vt) & (lens > 0) & (c0 != ord("#")))
+    for r in rest:
+        if bytes(b[starts[r]:ends[r]]).split(b" ", 1)[0].decode("utf-8", "replace") not in _OBJ_IGNORED:
             return None
-    if not v_rows or not f_rows:
+    n_v, n_vn, n_f = int(is_v.sum()), int(is_vn.sum()), int(is_f.sum())
+    if not n_v or not n_f:
         return None
-    v_txt, vn_txt = _three_fields(v_rows), _three_fields(vn_rows) if vn_rows else ""
-    f_txt = _three_fields(f_rows)
+    v_txt = _three_fields(_rows_of(b, starts[is_v], ends[is_v], 2), n_v)
+    vn_txt = _three_fields(_rows_of(b, starts[is_vn], ends[is_vn], 3), n_vn) if n_vn else ""
+    f_txt = _three_fields(_rows_of(b, starts[is_f], ends[is_f], 2), n_f)
     if v_txt is None or vn_txt is None or f_txt is None or any(c in t for t in (v_txt, vn_txt) for c in "#/"):
         return None
-    n_v, n_vn = len(v_rows), len(vn_rows)
     vertices = _numbers(v_txt, 3 * n_v, np.float64)
     vn = _numbers(vn_txt, 3 * n_vn, np.float64) if n_vn else np.zeros(0)
     if vertices is None or vn is None:
         return None
     if "#" in f_txt:
         return None
-    n = 3 * len(f_rows)
+    n = 3 * n_f
     n_slash = f_txt.count("/")
     slashed = n_slash > 0
     if not slashed:
@@ -214,10 +249,9 @@ def _obj_tables_fast(text: str):
     if fields is None or not ((fields.reshape(n, k)[:, 0] > 0) & (fields.reshape(n, k)[:, 0] <= n_v)).all():
         return None  # negative or bad indices: the loop knows the lines (to count back, to name them)
     fields = fields.reshape(n, k) if slashed else fields
-    nf = len(f_rows)
     # f_lines/f_nv/f_nvn only serve error messages and negative indices: not needed here
-    zeros = np.zeros(nf, dtype=np.int64)
-    return vertices.reshape(-1, 3), vn.reshape(-1, 3), fields, np.full(nf, 3), zeros, zeros, zeros, slashed
+    zeros = np.zeros(n_f, dtype=np.int64)
+    return vertices.reshape(-1, 3), vn.reshape(-1, 3), fields, np.full(n_f, 3), zeros, zeros, zeros, slashed
 
 
 #: (face line, vertex line, first token of a line) for str and for bytes texts
@@ -251,11 +285,11 @@ def _check_obj_has_faces(text, label: str) -> None:
     raise MeshError(label, "no vertices and no faces")
 
 
-def _parse_obj(text: str, label: str):
+def _parse_obj(text: str, label: str, try_tables: bool = True):
     if "\\\n" in text:  # line continuation
         text = text.replace("\\\n", " ")
     _check_obj_has_faces(text, label)
-    fast = _obj_tables_fast(text)
+    fast = _obj_tables_fast(text) if try_tables else None  # (False: the same text's bytes had no tables)
     if fast is not None:
         vertices, vn, fields, f_sizes, f_lines, f_nv, f_nvn, slashed = fast
         return _obj_from_tables(vertices, vn, None, f_sizes, f_lines, f_nv, f_nvn, slashed, None, label, fields)
