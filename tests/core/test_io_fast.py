@@ -122,6 +122,9 @@ def test_ply_layouts_left_to_trimesh():
     ok = ply_bytes("binary_little_endian", vprops, vrows, tri, frows)
     assert fast.read_ply(ok) is not None
     mixed = frows[:-1] + [((0, 1, 2, 3),)]
+    wide = ply_bytes("binary_little_endian", vprops, vrows, [("vertex_indices", "list", "int", "int")], frows)
+    at = wide.index(b"end_header\n") + len(b"end_header\n") + 12 * len(vrows)  # the first face's count
+    huge_count = wide[:at] + np.array(2**30, dtype="<i4").tobytes() + wide[at + 4:]
     cases = {
         "mixed polygon sizes": ply_bytes("binary_little_endian", vprops, vrows, tri, mixed),
         "mixed polygon sizes, ascii": ply_bytes("ascii", vprops, vrows, tri, mixed),
@@ -133,6 +136,9 @@ def test_ply_layouts_left_to_trimesh():
         "not a ply": b"solid x\n" + ok[3:],
         "ascii with words": ply_bytes("ascii", vprops, vrows, tri, frows) + b"junk\n",
         "fractional index": ply_bytes("ascii", vprops, vrows, tri, frows).replace(b"\n3 0 ", b"\n3 0.5 ", 1),
+        "nan corner count": ply_bytes("ascii", vprops, vrows, tri, frows).replace(b"\n3 0 ", b"\nnan 0 ", 1),
+        "huge corner count": ply_bytes("ascii", vprops, vrows, tri, frows).replace(b"\n3 0 ", b"\n1e300 0 ", 1),
+        "binary huge corner count": huge_count,
     }
     for what, data in cases.items():
         assert fast.read_ply(data) is None, what

@@ -20,6 +20,8 @@ _PLY_TYPES = {"char": "i1", "uchar": "u1", "int8": "i1", "uint8": "u1", "short":
               "int16": "i2", "uint16": "u2", "int": "i4", "uint": "u4", "int32": "i4", "uint32": "u4",
               "float": "f4", "float32": "f4", "double": "f8", "float64": "f8"}
 _INDEX_NAMES = ("vertex_indices", "vertex_index")
+#: Polygons with more corners than this go to trimesh (whose errors then name the file's problem).
+_MAX_CORNERS = 1024
 
 
 def read_ply(data: bytes):
@@ -99,7 +101,7 @@ def _ply_binary(data: bytes, start: int, order: str, nv: int, vprops, nf: int, f
     if len(data) < fstart + before + np.dtype(count_t).itemsize:
         return None
     k = int(np.frombuffer(data, dtype=order + count_t, count=1, offset=fstart + before)[0])
-    if k < 3:
+    if not 3 <= k <= _MAX_CORNERS:
         return None
     fields = [(p[0], order + p[1]) for p in fprops[:li]] + [("_count", order + count_t), (name, order + item_t, (k,))]
     fields += [(p[0], order + p[1]) for p in fprops[li + 1:]]
@@ -129,8 +131,10 @@ def _ply_ascii(body: bytes, nv: int, vprops, nf: int, fprops, li: int):
     v = numbers[:nv * nvp].reshape(nv, nvp)
     rest = numbers[nv * nvp:]
     k = rest[li]
-    width = len(fprops) + (int(k) if k == int(k) else 0)
-    if k < 3 or k != int(k) or rest.size != nf * width:
+    if not (3 <= k <= _MAX_CORNERS) or k != int(k):
+        return None
+    width = len(fprops) + int(k)
+    if rest.size != nf * width:
         return None
     rows = rest.reshape(nf, width)
     corners = rows[:, li + 1:li + 1 + int(k)]
