@@ -96,11 +96,27 @@ def _scatter(out: dict | None, rows, part: FaceCurvatures, F: int) -> dict:
 
 def _halo(VF, faces: np.ndarray, rows: np.ndarray, rings: int) -> np.ndarray:
     """Sorted indices of the faces within ``rings`` face rings of the faces ``rows`` (ring 1: every
-    face sharing a vertex with them): all that the patches of ``rows`` read."""
-    verts = np.unique(faces[rows])
-    for _ in range(rings - 1):
-        verts = np.unique(faces[np.unique(VF[verts].indices)])
-    return np.unique(VF[verts].indices)
+    face sharing a vertex with them): all that the patches of ``rows`` read. Marks instead of sorts:
+    the gathers are the block's size, the scans of the marks one byte per vertex and face."""
+    vmark = np.zeros(VF.shape[0], dtype=bool)
+    fmark = np.zeros(VF.shape[1], dtype=bool)
+    vmark[faces[rows]] = True
+    for ring in range(rings):
+        fmark[VF[np.flatnonzero(vmark)].indices] = True
+        if ring + 1 < rings:
+            vmark[faces[fmark]] = True
+    return np.flatnonzero(fmark)
+
+
+def _compact(faces: np.ndarray, n_vertices: int) -> tuple[np.ndarray, np.ndarray]:
+    """``(vertices, local faces)``: the sorted vertices the ``faces`` use and the faces renumbered
+    into them (``np.unique(faces, return_inverse=True)`` by marks instead of a sort)."""
+    used = np.zeros(n_vertices, dtype=bool)
+    used[faces] = True
+    vids = np.flatnonzero(used)
+    lut = np.empty(n_vertices, dtype=np.int64)
+    lut[vids] = np.arange(len(vids))
+    return vids, lut[faces]
 
 
 def blockwise_face_curvatures(vertices, faces, normals, version: int = 2, patch: str = "face", *,
@@ -148,10 +164,10 @@ def blockwise_face_curvatures(vertices, faces, normals, version: int = 2, patch:
         _poll(cancel, "patch curvatures")
         rows = np.sort(order[s : s + patch_block])
         halo = _halo(VF, faces, rows, rings)  # the block and every face its patches reach
-        # the halo's own vertices only (numbered in the same order): the work per block is then
-        # O(block), not O(V) for the sparse vertex matrices of the whole mesh
-        vids, local = np.unique(faces[halo], return_inverse=True)
-        sub = patch_curvatures(a[vids], local.reshape(-1, 3), take(curv, halo), patch,
+        # the halo's own vertices only (numbered in the same order): the sparse vertex matrices of
+        # a block are then the block's size, not the whole mesh's
+        vids, local = _compact(faces[halo], a.shape[0])
+        sub = patch_curvatures(a[vids], local, take(curv, halo), patch,
                                normals=None if normals is None else np.asarray(normals)[vids],
                                bows=None if bows is None else bows[vids])
         out = _scatter(out, rows, take(sub, np.searchsorted(halo, rows)), F)
