@@ -1,6 +1,6 @@
 """Start-up of congviz's commands: the imports, ``congviz --help`` and ``congviz analyze --json`` as fresh processes.
 
-    python benchmarks/bench_startup.py [--repeat 7] [--mesh assets/bunny.obj] [--pythonpath OTHER_CHECKOUT]
+    python benchmarks/bench_startup.py [--repeat 7] [--mesh assets/bunny.obj ...] [--pythonpath OTHER_CHECKOUT]
 
 Each measurement is a new interpreter (``python -c`` / ``python -m congviz``), timed from start to exit; the
 table gives the median and the minimum wall time of ``--repeat`` runs, and, for reference, the floor of the
@@ -45,11 +45,13 @@ def _run(argv, pythonpath: str) -> float:
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeat", type=int, default=7)
-    ap.add_argument("--mesh", default=str(ROOT / "assets" / "bunny.obj"))
+    ap.add_argument("--mesh", action="append", help="a mesh to analyse (repeatable; default assets/bunny.obj)")
     ap.add_argument("--pythonpath", default="", help="another checkout to run alternately (A/B)")
     args = ap.parse_args(argv)
     cases = dict(CASES)
-    cases[f"congviz analyze {Path(args.mesh).name} --json"] = ["-m", "congviz", "analyze", args.mesh, "--json"]
+    for mesh in args.mesh or [str(ROOT / "assets" / "bunny.obj")]:
+        cases[f"congviz analyze {Path(mesh).name} --json"] = ["-m", "congviz", "analyze", str(Path(mesh).resolve()),
+                                                             "--json"]
     sides = {"this": ""} | ({"other": args.pythonpath} if args.pythonpath else {})
     print(f"| case | {' | '.join(f'{s}: median / min s' for s in sides)} |")
     print(f"|---|{'---|' * len(sides)}")
