@@ -38,7 +38,6 @@ from functools import partial
 
 import numpy as np
 import scipy.sparse as sp
-from scipy.sparse.csgraph import reverse_cuthill_mckee
 
 from congviz.core.linalg import (
     Cancelled,
@@ -221,6 +220,7 @@ def _bandwidth_order(faces, free, V, cancel=None) -> np.ndarray:
     """The free vertices in reverse Cuthill-McKee order of the mesh graph."""
     if free.size < 3:
         return free
+    from scipy.sparse.csgraph import reverse_cuthill_mckee  # here: it loads scipy.linalg (a long-CG run only)
 
     def graph():
         he = half_edges_of(faces)

@@ -237,11 +237,13 @@ def test_headless_commands_do_not_import_qt_or_vtk():
     assert r.stdout.strip().splitlines()[-1] == "[]"
 
 
-def test_analyze_does_not_import_scipy_spatial():
-    """The default run's k-d trees are pykdtree's: scipy.spatial (Qhull, distances, rotations,
-    scipy.special) would add about a fifth of a second to every start-up."""
+def test_analyze_does_not_import_scipy_spatial_nor_linalg():
+    """The default run's k-d trees are pykdtree's and its connected components numpy's:
+    scipy.spatial (Qhull, distances, rotations, scipy.special) would add about a fifth of a second
+    to every start-up, scipy.sparse.csgraph (which loads scipy.sparse.linalg and scipy.linalg) a tenth."""
+    heavy = ("scipy.spatial", "scipy.special", "scipy.linalg", "scipy.sparse.linalg", "scipy.sparse.csgraph")
     code = (f"import sys; from congviz.cli import main; main(['analyze', {SPHERE!r}, '--quiet']); "
-            "print(sorted(m for m in sys.modules if m.startswith(('scipy.spatial', 'scipy.special'))))")
+            f"print(sorted(m for m in sys.modules if m.startswith({heavy!r})))")
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert r.returncode == 0, r.stderr
     assert r.stdout.strip().splitlines()[-1] == "[]"

@@ -14,9 +14,8 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
-import scipy.sparse as sp
-from scipy.sparse.csgraph import connected_components
 
+from congviz.core.graph import connected_components
 from congviz.core.io.common import DEGENERATE_TOLERANCE, MERGE_TOLERANCE, Flat, MeshError, fmt_point
 from congviz.core.io.triangulation import triangulate
 from congviz.core.mesh import TriMesh, half_edges_of
@@ -310,8 +309,7 @@ def _split_bowties(w: _Work, pairs: _EdgePairs) -> None:
     rows = np.r_[h1, corner_end(h1)]
     cols = np.r_[ca, cb]
     n_corner = 3 * F
-    G = sp.coo_matrix((np.ones(len(rows), dtype=np.int8), (rows, cols)), shape=(n_corner, n_corner))
-    n_fans, fan = connected_components(G, directed=False)
+    n_fans, fan = connected_components(n_corner, rows, cols)
     if n_fans <= nV:
         return
     corner_v = tri.T.reshape(-1)  # corner c*F+f -> vertex tri[f, c]
@@ -336,13 +334,11 @@ def _fix_winding(w: _Work, pairs: _EdgePairs) -> tuple[np.ndarray, int]:
     tri = w.tri
     F = len(tri)
     f1, f2, same_dir = pairs.f1, pairs.f2, pairs.same_dir
-    ones = np.ones(len(f1), dtype=np.int8)
-    n_comp, comp = connected_components(sp.coo_matrix((ones, (f1, f2)), shape=(F, F)), directed=False)
+    n_comp, comp = connected_components(F, f1, f2)
     # orientation double cover: node f = face as given, f+F = face flipped
     a_ = np.where(same_dir, f2 + F, f2)
     b_ = np.where(same_dir, f2, f2 + F)
-    D = sp.coo_matrix((np.r_[ones, ones], (np.r_[f1, f1 + F], np.r_[a_, b_])), shape=(2 * F, 2 * F))
-    _, lab = connected_components(D, directed=False)
+    _, lab = connected_components(2 * F, np.r_[f1, f1 + F], np.r_[a_, b_])
     if (lab[:F] == lab[F:]).any():
         f = int(np.flatnonzero(lab[:F] == lab[F:])[0])
         nbad = int(np.unique(comp[lab[:F] == lab[F:]]).size)
@@ -446,8 +442,7 @@ def _merge_map(V: np.ndarray, tol: float) -> tuple[np.ndarray, int]:
         pairs = close_pairs(U, tol)
         if len(pairs):
             m = len(U)
-            G = sp.coo_matrix((np.ones(len(pairs), dtype=np.int8), (pairs[:, 0], pairs[:, 1])), shape=(m, m))
-            _, lab = connected_components(G, directed=False)
+            _, lab = connected_components(m, pairs[:, 0], pairs[:, 1])
             fst = np.full(lab.max() + 1, m, dtype=np.int64)
             np.minimum.at(fst, lab, np.arange(m))
             r2 = np.empty(len(fst), dtype=np.int64)
