@@ -4,7 +4,7 @@
 
 Each measurement is a new interpreter (``python -c`` / ``python -m congviz``), timed from start to exit; the
 table gives the median and the minimum wall time of ``--repeat`` runs, and, for reference, the floor of the
-stack (``import numpy, scipy.sparse, scipy.sparse.csgraph``) and ``import igl``. ``--pythonpath`` runs another
+stack (``import numpy, scipy.sparse``) and ``import igl``. ``--pythonpath`` runs another
 checkout the same way, alternately with this one (A/B: the two columns come from the same minutes). Compile the
 bytecode first (``python -m compileall -q congviz``) where ``PYTHONDONTWRITEBYTECODE`` is set.
 """
@@ -24,7 +24,7 @@ ROOT = Path(__file__).resolve().parents[1]
 
 #: name → argv after the interpreter
 CASES = {
-    "import numpy, scipy.sparse, scipy.sparse.csgraph": ["-c", "import numpy, scipy.sparse, scipy.sparse.csgraph"],
+    "import numpy, scipy.sparse": ["-c", "import numpy, scipy.sparse"],
     "import igl": ["-c", "import igl"],
     "import congviz.core.analysis, congviz.cli.analyze": ["-c", "import congviz.core.analysis, congviz.cli.analyze"],
     "congviz --help": ["-m", "congviz", "--help"],
