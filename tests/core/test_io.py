@@ -978,3 +978,34 @@ def test_unique_rows_fast_answer_matches_the_sort():
         assert np.array_equal(group[first], np.arange(len(first)))
     dup = rng.normal(size=(100, 3))
     assert not rp._all_rows_distinct(np.r_[dup, dup[:1]])
+
+
+@pytest.mark.parametrize("text", [
+    "OFF\n4 4 0\n0 0 0\n1 0 0\n0 1 0\n0 0 1\n3 0 2 1\n3 0 1 3\n3 1 2 3\n3 0 3 2\n",
+    "OFF\n\n4 4 6\n0 0 0\n1 0 0\n\n0 1 0\n0 0 1\n3 0 2 1\n3 0 1 3\n3 1 2 3\n3 0 3 2",  # blank lines, no last newline
+    "OFF\n4 4 0\n0 0 0 9\n1 0 0\n0 1 0\n0 0 1\n3 0 2 1\n3 0 1 3\n3 1 2 3\n3 0 3 2\n",  # an extra column: the loop
+    "OFF\n4 4 0\n0 0 0\n1 0 0\n0 1 0\n0 0 1\n3 0 2 1\n3 0 1 3\n3 1 2 3\n3 0 3 9\n",  # out of range: the loop's error
+    "OFF\n4 1 0\n0 0 0\n1 0 0\n0 1 0\n0 0 1\n4 0 1 2 3\n",  # a quad: the loop
+    "OFF\n4 4 0\n0 0 0\n1 0 0\n0 1 0\n0 0 1\n3 0 2 1\n3 0 1 3\n3 1 2 3\n3 0 3 2\n# the end\n",  # a comment
+])
+def test_the_fast_off_path_reads_what_the_line_loop_reads(text):
+    from congviz.core.io import readers
+
+    def outcome(fast):
+        try:
+            got = readers._off_tables_fast(text.encode()) if fast else None
+            if got is not None:
+                return got[0], got[1].indices, got[1].sizes
+            v, polys, _, _ = readers._parse_off(text, "m.off")
+            return v, polys.indices, polys.sizes
+        except MeshError as exc:
+            return str(exc)
+
+    fast, loop = outcome(True), outcome(False)
+    if isinstance(loop, str):
+        assert fast == loop
+    else:
+        for a, b in zip(fast, loop, strict=True):
+            np.testing.assert_array_equal(a, b)
+    if text.startswith("OFF\n4 4 0\n0 0 0\n1") and text.endswith("3 0 3 2\n"):
+        assert readers._off_tables_fast(text.encode()) is not None  # the plain file takes the fast path

@@ -70,7 +70,11 @@ def _load(p: Path, label: str, ext: str) -> tuple[TriMesh, list[str]]:
             vertices, polygons, normals, warnings = _parse_obj(text, label, try_tables=not tried)
             index_base = 1
         else:
-            vertices, polygons, normals, warnings = _parse_off(text, label)
+            simple = _off_tables_fast(text.encode("utf-8"))
+            if simple is not None:
+                (vertices, polygons), normals, warnings = simple, None, []
+            else:
+                vertices, polygons, normals, warnings = _parse_off(text, label)
     else:  # .ply, .stl, .glb, .gltf: the common layouts without trimesh, the rest with it
         simple = fast.read_ply(data) if ext == ".ply" else fast.read_binary_stl(data) if ext == ".stl" else None
         if simple is not None:
@@ -540,6 +544,45 @@ def _check_off_header(text: str, label: str, length: int | None = None) -> None:
     if nv >= 0 and nf >= 0 and 6 * nv + 8 * nf > length:
         raise MeshError(label, f"line {lineno}: the header announces {nv} vertices and {nf} faces, more than "
                                f"the file's {length} characters can hold")
+
+
+def _off_tables_fast(data: bytes):
+    """``(vertices, polygons)`` of a plain OFF file, or ``None`` (then the line loop runs): no
+    comments, an ``OFF`` line, a counts line, then exactly the announced vertex lines of three numbers
+    and triangle lines ``3 i j k`` with indices in range, each table parsed in C in one call."""
+    if b"#" in data or b"\r" in data:
+        return None
+    b = np.frombuffer(data, dtype=np.uint8)
+    ws = (b == 32) | (b == 9) | (b == 10)
+    first = ~ws & np.r_[True, ws[:-1]]  # the first byte of every token
+    nl = np.flatnonzero(b == 10)
+    starts, ends = np.r_[0, nl + 1], np.r_[nl, b.size]
+    cs = np.r_[0, np.cumsum(first)]
+    tokens = cs[ends] - cs[starts]
+    lines = np.flatnonzero(tokens > 0)
+    if len(lines) < 4 or bytes(b[starts[lines[0]]:ends[lines[0]]]).split() != [b"OFF"]:
+        return None
+    counts = bytes(b[starts[lines[1]]:ends[lines[1]]]).split()
+    if len(counts) != 3 or not all(c.isdigit() for c in counts):
+        return None
+    nv, nf = int(counts[0]), int(counts[1])
+    if nv < 3 or nf < 1 or len(lines) != 2 + nv + nf:
+        return None
+    vl, fl = lines[2:2 + nv], lines[2 + nv:]
+    if not (bool((tokens[vl] == 3).all()) and bool((tokens[fl] == 4).all())):
+        return None
+    try:
+        v_txt = bytes(b[starts[vl[0]]:ends[vl[-1]]]).decode("ascii")
+        f_txt = bytes(b[starts[fl[0]]:ends[fl[-1]]]).decode("ascii")
+    except UnicodeDecodeError:
+        return None
+    vertices, f = _numbers(v_txt, 3 * nv, np.float64), _numbers(f_txt, 4 * nf, np.int64)
+    if vertices is None or f is None:
+        return None
+    f = f.reshape(nf, 4)
+    if not bool((f[:, 0] == 3).all()) or not bool(((f[:, 1:] >= 0) & (f[:, 1:] < nv)).all()):
+        return None
+    return vertices.reshape(nv, 3), Flat(np.ascontiguousarray(f[:, 1:]).reshape(-1), np.full(nf, 3, dtype=np.int64))
 
 
 def _parse_off(text: str, label: str):
