@@ -919,6 +919,8 @@ def test_write_obj_round_trips_bit_for_bit(tmp_path):
     "v 0 0 0\nv 1 0 0\nv 0 1 0\nf -3 -2 -1\n",           # negative indices: the loop
     "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 1 1 0\nf 1 2 3 4\n",   # a quad: the loop
     "v 0 0 0\nv 1 0 0\nv 0 1 0\nfoo bar\nf 1 2 3\n",     # an unknown keyword: the loop
+    "v 0 0 0\nv 1 0 0\nv \nf 1 2 3\n",                  # an empty vertex line last: the loop's error
+    "v 0 0 0\nvt 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n",     # vertex lines in two runs
 ])
 def test_the_fast_obj_path_reads_what_the_line_loop_reads(text):
     """Plain files take the tabulated path; anything else falls back to the line loop, and either

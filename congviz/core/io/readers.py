@@ -173,6 +173,11 @@ def _numbers(text: str, count: int, dtype) -> np.ndarray | None:
 def _rows_of(b: np.ndarray, starts: np.ndarray, ends: np.ndarray, skip: int) -> np.ndarray:
     """The bytes of the lines ``[start + skip, end]`` (each line's text after its keyword and its
     newline, if it has one), concatenated."""
+    if len(starts) and bool((starts[1:] == ends[:-1] + 1).all()):  # one run of lines (the usual file)
+        run = b[starts[0]:ends[-1] + 1]
+        keep = np.ones(run.size, dtype=bool)
+        keep[(starts - starts[0])[:, None] + np.arange(skip)] = False  # the keywords
+        return run[keep]
     mark = np.zeros(b.size + 1, dtype=np.int32)
     mark[starts + skip] += 1  # (distinct lines: no index twice in one assignment)
     mark[np.minimum(ends + 1, b.size)] -= 1
@@ -186,13 +191,12 @@ def _three_fields(rows: np.ndarray, n_rows: int) -> str | None:
         return None
     body = rows[:-1] if rows[-1] == 10 else rows
     sp, nl = body == 32, body == 10
-    if body.size == 0 or sp[0] or sp[-1] or bool(((body == 9) | (body == 13)).any()):
+    if body.size == 0 or sp[0] or sp[-1] or nl[-1] or bool(((body == 9) | (body == 13)).any()):
         return None
     if bool((sp[1:] & (sp[:-1] | nl[:-1])).any()) or bool((sp[:-1] & nl[1:]).any()):
         return None  # two spaces, or a space next to a line end
-    spaces = np.cumsum(sp)
-    ends = np.append(np.flatnonzero(nl), body.size - 1)  # a newline is not a space: its count is its row's
-    per_row = np.diff(spaces[ends], prepend=0)
+    row_starts = np.r_[0, np.flatnonzero(nl) + 1]  # (the last byte is no newline: every start is inside)
+    per_row = np.add.reduceat(sp, row_starts, dtype=np.int32)  # a newline is not a space: the row's count
     if per_row.size != n_rows or not bool((per_row == 2).all()):
         return None
     try:
