@@ -277,11 +277,13 @@ class _JacobianLayout:
     products).
     """
 
-    def __init__(self, prob):
+    def __init__(self, prob, terms=None):
         self.prob = prob
+        #: the terms whose rows the pattern holds (default: every active term)
+        self.terms = list(prob.active if terms is None else terms)
         V = prob.V
         total, blocks = 0, []
-        for build, size in zip(self._builders(prob), self._sizes(prob), strict=True):
+        for build, size in zip(self._builders(prob, self.terms), self._sizes(prob, self.terms), strict=True):
             blocks.append(build(np.arange(total + 1, total + size + 1, dtype=np.float64)))
             total += size
         Jid = sp.bmat([[blocks[2 * i], blocks[2 * i + 1]] for i in range(len(blocks) // 2)], format="csr")
@@ -303,16 +305,16 @@ class _JacobianLayout:
         self.indices, self.indptr, self.shape = Jid.indices, Jid.indptr, (Jid.shape[0], 6 * V)
 
     @staticmethod
-    def _sizes(prob):
+    def _sizes(prob, terms):
         """Lengths of :meth:`_raw`'s arrays."""
         V, F = prob.V, prob.faces.shape[0]
         n = {"normality": (9 * F, 9 * F), "unit": (0, 3 * V), "proximity": (3 * V, 0),
              "normal_proximity": (0, 3 * V), "mesh_fairing": (3 * prob.L.nnz, 0),
              "normal_fairing": (0, 3 * prob.L.nnz), "orthogonality": (27 * F, 27 * F)}
-        return [m for k in prob.active for m in n[k]]
+        return [m for k in terms for m in n[k]]
 
     @staticmethod
-    def _builders(prob):
+    def _builders(prob, terms):
         V, f = prob.V, prob.faces
         rf = np.repeat(f[:, None, :], 3, axis=1).reshape(-1, 3)
         unit_rows, unit_cols = np.repeat(np.arange(V), 3), np.arange(3 * V)
@@ -326,7 +328,7 @@ class _JacobianLayout:
             return lambda d: sp.csr_matrix((d, M.indices, M.indptr), shape=M.shape)
 
         out = []
-        for k in prob.active:
+        for k in terms:
             if k == "normality":
                 out += [lambda d: _face_coeff_matrix(f, d.reshape(-1, 3, 3), V)] * 2
             elif k == "unit":
@@ -350,7 +352,7 @@ class _JacobianLayout:
         V, f, sw = prob.V, prob.faces, prob.sw
         const = self.__dict__.setdefault("_const", {})
         none = np.empty(0)
-        for k in prob.active:
+        for k in self.terms:
             w = sw[k]
             if k == "normality":
                 yield (-w * _opposite_edges(e, f)).reshape(-1)
@@ -383,6 +385,88 @@ class _JacobianLayout:
         return sp.csr_matrix((data, self.indices, self.indptr), shape=self.shape)
 
 
+class _OrthogonalityRows:
+    """The orthogonality rows of ``J`` (weighted, ``3 f + q``) applied without storing them.
+
+    ``o_fq = √(2/3) <d_q, m_f>`` with ``d_q = a_{q+1} − a_q`` and ``m_f`` the mean of the face's
+    ``e``: ``J_o dx = k (<δd_q, m_f> + <d_q, δm_f>)`` and ``J_oᵀ y`` gives corner ``c`` the vertex
+    part ``k m_f (y_{c−1} − y_c)`` and the normal part ``(k/3) Σ_q y_q d_q`` (``k = √w √(2/3)``). As
+    entries of ``J`` these rows are 54 per face, three quarters of the whole at a million faces
+    (docs/moving-vertices.md "Memory"); applied from ``d`` and ``m`` they are 12 numbers per face.
+    """
+
+    def __init__(self, a, e, faces, weight: float):
+        self.faces, self.V, self.k = faces, a.shape[0], float(np.sqrt(weight)) * _ORTH_SCALE
+        c = a[faces]
+        self.d = np.roll(c, -1, axis=1) - c  # F×3 (q)×3
+        self.m = e[faces].mean(axis=1)  # F×3
+        self.shape = (3 * faces.shape[0], 6 * self.V)
+
+    def matvec(self, dx: np.ndarray) -> np.ndarray:
+        V, f = self.V, self.faces
+        da = dx[: 3 * V].reshape(V, 3)[f]
+        dm = dx[3 * V:].reshape(V, 3)[f].mean(axis=1)
+        out = np.einsum("fqd,fd->fq", np.roll(da, -1, axis=1) - da, self.m)
+        out += np.einsum("fqd,fd->fq", self.d, dm)
+        out *= self.k
+        return out.reshape(-1)
+
+    def rmatvec(self, y: np.ndarray) -> np.ndarray:
+        V, f = self.V, self.faces
+        y = y.reshape(-1, 3)
+        ya = self.k * (np.roll(y, 1, axis=1) - y)  # corner c: y_{c−1} − y_c
+        ge = (self.k / 3.0) * np.einsum("fq,fqd->fd", y, self.d)
+        flat = f.reshape(-1)
+        out = np.empty(6 * V)
+        for t in range(3):
+            out[t: 3 * V: 3] = np.bincount(flat, (ya * self.m[:, t, None]).reshape(-1), minlength=V)
+            out[3 * V + t:: 3] = np.bincount(flat, np.repeat(ge[:, t], 3), minlength=V)
+        return out
+
+    def tocsr(self) -> sp.csr_matrix:
+        """The rows as a sparse matrix (what :func:`orthogonality_jacobians` gives, weighted)."""
+        rf = np.repeat(self.faces[:, None, :], 3, axis=1).reshape(-1, 3)
+        F = self.faces.shape[0]
+        ca = np.zeros((F, 3, 3, 3))
+        for q in range(3):
+            ca[:, q, (q + 1) % 3] += self.k * self.m
+            ca[:, q, q] -= self.k * self.m
+        ce = np.repeat((self.k / 3.0) * self.d[:, :, None, :], 3, axis=2)
+        return sp.hstack([_face_coeff_matrix(rf, ca.reshape(-1, 3, 3), self.V),
+                          _face_coeff_matrix(rf, ce.reshape(-1, 3, 3), self.V)], format="csr")
+
+
+class _StackedJacobian:
+    """``J`` as ``[J_rest; J_o]``: the rows of every term but orthogonality filled into their pattern
+    (:class:`_JacobianLayout`), the orthogonality rows (the last block) by :class:`_OrthogonalityRows`.
+    Supports ``J @ dx``, ``J.T @ y`` and :meth:`tocsr` (tests, the rare fallbacks)."""
+
+    def __init__(self, rest: sp.csr_matrix, orth: _OrthogonalityRows):
+        self.rest, self.rest_T, self.orth = rest, rest.T, orth
+        self.shape = (rest.shape[0] + orth.shape[0], rest.shape[1])
+        self.T = _TransposedStack(self)
+
+    def __matmul__(self, dx: np.ndarray) -> np.ndarray:
+        return np.concatenate([self.rest @ dx, self.orth.matvec(dx)])
+
+    def tocsr(self) -> sp.csr_matrix:
+        return sp.vstack([self.rest, self.orth.tocsr()], format="csr")
+
+    def toarray(self) -> np.ndarray:
+        return self.tocsr().toarray()
+
+
+class _TransposedStack:
+    def __init__(self, J: _StackedJacobian):
+        self.J = J
+
+    def __matmul__(self, y: np.ndarray) -> np.ndarray:
+        n = self.J.rest.shape[0]
+        out = self.J.rest_T @ y[:n]
+        out += self.J.orth.rmatvec(y[n:])
+        return out
+
+
 class _Problem:
     """Residual blocks and Jacobians at unit edge length; variables ``x = [a (3V), e (3V)]``."""
 
@@ -398,7 +482,7 @@ class _Problem:
         self.edges = unique_edges(faces) if version == 3 else None
         self.L = umbrella_laplacian(faces, self.V)
         self.e_target = e_target
-        self._layout = None
+        self._layout = self._layout_rest = None
         self.active = [k for k in ("normality", "unit", "proximity", "normal_proximity", "mesh_fairing",
                                    "normal_fairing", "orthogonality") if weights[k] > 0 or k in ("normality", "unit")]
 
@@ -444,9 +528,18 @@ class _Problem:
         t = self.terms(x)
         return np.concatenate([self.sw[k] * t[k] for k in self.active])
 
-    def jacobian(self, x) -> sp.csr_matrix:
-        """``J`` at ``x``; for version 2 from :class:`_JacobianLayout` (the pattern built once)."""
+    def jacobian(self, x, stacked: bool = False):
+        """``J`` at ``x``; for version 2 from :class:`_JacobianLayout` (the pattern built once), with
+        ``stacked`` (and orthogonality on) as a :class:`_StackedJacobian` (its orthogonality rows not stored)."""
         if self.version == 2:
+            if stacked and self.active[-1] == "orthogonality":
+                if self._layout_rest is None:
+                    layout = _JacobianLayout(self, self.active[:-1])
+                    self._layout_rest = layout if layout.ok else False
+                if self._layout_rest:
+                    a, e = self.split(x)
+                    return _StackedJacobian(self._layout_rest.jacobian(x),
+                                            _OrthogonalityRows(a, e, self.faces, self.w["orthogonality"]))
             if self._layout is None:
                 layout = _JacobianLayout(self)
                 self._layout = layout if layout.ok else False
@@ -804,13 +897,18 @@ def _factor_preconditioner(prob, x, J, blocks, rho_diagonal, B, free, lam, cance
             and stats.get("factor_last", 0) <= FACTOR_REBUILD_GROWTH * old[1] + FACTOR_REBUILD_SLACK):
         old[0].refresh(blocks, rho_diagonal, B, free, lam)
         return old[0]
+    first = old is None
+    # the old factor goes before the new one is built: two factors and the new one's matrix at once
+    # were the peak of the memory (docs/moving-vertices.md "Memory")
+    old = stats.pop("factor", None)
+    del old
     try:
         # no factor yet (the first steps): the diagonal blocks first, the factor only if CG needs more
         # than DEFERRED_FACTOR_ITERATIONS iterations with them (the first step of a run needs a few)
-        f = _NormalFactor(prob, x, blocks, rho_diagonal, B, free, lam, cancel, deferred=DEFER_FACTOR and old is None)
+        f = _NormalFactor(prob, x, blocks, rho_diagonal, B, free, lam, cancel, deferred=DEFER_FACTOR and first)
     except ValueError:  # not positive definite in floating point: the 6×6 blocks instead
-        stats.pop("factor", None)
-        return _block_preconditioner(_BlockPattern(J, prob.V).blocks(J.data, B), free, lam)
+        Jc = J.tocsr() if isinstance(J, _StackedJacobian) else J
+        return _block_preconditioner(_BlockPattern(Jc, prob.V).blocks(Jc.data, B), free, lam)
     if f.deferred:
         return f
     stats["factor"] = [f, None]
@@ -863,8 +961,8 @@ def _gauss_newton(prob, x, free, *, use, rtol, max_iterations, tolerance, progre
         T = tangent_bases(u).transpose(0, 2, 1)  # V×3×2: the tangent basis as columns
         B = np.concatenate([T * rho[:, None, None], u[:, :, None]], axis=2)  # V×3×3: [ρ t1, ρ t2, u]
         J = op = None  # the last step's Jacobian goes before the new one is made (~2 GB at 1M faces)
-        J = prob.jacobian(x)
         compact = use == "cg-factor" and prob.version == 2
+        J = prob.jacobian(x, stacked=compact)
         if not compact and (pattern is None or not pattern.matches(J)):
             pattern = _BlockPattern(J, V)
         op = _GNOperator(J, B, free, V)

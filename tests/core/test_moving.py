@@ -478,7 +478,8 @@ def test_normal_factor_falls_back_to_the_blocks_when_not_positive_definite(monke
 
     monkeypatch.setattr(M, "_NormalFactor", refuse)
     r = M.optimize_mesh_and_normals(noisy, weights="denoise", solver="cg-factor", max_iterations=5)
-    assert r.iterations == ref.iterations and r.objective == pytest.approx(ref.objective, rel=1e-12)
+    # the same preconditioner; "cg-factor" applies the orthogonality rows unstored (other rounding)
+    assert r.iterations == ref.iterations and r.objective == pytest.approx(ref.objective, rel=1e-7)
 
 
 def _state(mesh, version, seed=1, weights=None):
@@ -599,6 +600,57 @@ def test_jacobian_from_its_layout_equals_the_assembled_one(weights):
     J, R = prob.jacobian(x2), prob.assembled_jacobian(x2)
     assert J.shape == R.shape and J.nnz == R.nnz
     assert abs(J - R).max() == 0.0
+
+
+def test_stacked_jacobian_applies_the_assembled_one():
+    """Version 2 with ``stacked``: the Jacobian whose orthogonality rows are applied from the faces'
+    edges and mean normals (not stored) gives the products ``J dx`` and ``Jᵀ y`` of the one assembled
+    block by block, its rows are that matrix entry for entry, and ``J dx`` is the derivative of the
+    residual vector (central differences)."""
+    mesh = irregular_torus_mesh(400)
+    prob, x, _ = _state(mesh, 2, weights={"mesh_fairing": 3.0, "normal_fairing": 0.03})
+    rng = np.random.default_rng(11)
+    x2 = x + 0.02 * rng.standard_normal(x.size)
+    J, R = prob.jacobian(x2, stacked=True), prob.assembled_jacobian(x2)
+    assert isinstance(J, M._StackedJacobian) and J.shape == R.shape
+    # the stored part holds no orthogonality rows: a quarter of the entries of the whole
+    assert J.rest.nnz < 0.5 * R.nnz
+    assert abs(J.tocsr() - R).max() < 1e-15 * abs(R).max()
+    for _ in range(3):
+        dx, y = rng.standard_normal(R.shape[1]), rng.standard_normal(R.shape[0])
+        assert np.abs(J @ dx - R @ dx).max() < 1e-12 * np.abs(R @ dx).max()
+        assert np.abs(J.T @ y - R.T @ y).max() < 1e-12 * np.abs(R.T @ y).max()
+        h = 1e-6
+        fd = (prob.residual(x2 + h * dx) - prob.residual(x2 - h * dx)) / (2 * h)
+        assert np.abs(J @ dx - fd).max() < 1e-6 * np.abs(fd).max()
+    # without the orthogonality term there is nothing to stack: the pattern-filled matrix
+    prob0, x0, _ = _state(mesh, 2, weights={"orthogonality": 0.0})
+    assert isinstance(prob0.jacobian(x0, stacked=True), M.sp.csr_matrix)
+
+
+def test_a_new_factor_is_built_after_the_old_one_is_released(monkeypatch):
+    """When a step builds a new normals' factor, the old one is no longer held (two factors and the
+    new one's matrix at once were the memory's peak)."""
+    import gc
+    import weakref
+
+    noisy, _ = add_noise(irregular_torus_mesh(600), 0.1, 0.0, seed=3)
+    alive_at_build = []
+    refs = []
+    original = M._NormalFactor.__init__
+
+    def init(self, *args, **kw):
+        gc.collect()
+        alive_at_build.append(sum(r() is not None for r in refs))
+        original(self, *args, **kw)
+        refs.append(weakref.ref(self))
+
+    monkeypatch.setattr(M._NormalFactor, "__init__", init)
+    monkeypatch.setattr(M, "DEFER_FACTOR", False)
+    monkeypatch.setattr(M, "FACTOR_REUSE", False)  # a new factor every step
+    M.optimize_mesh_and_normals(noisy, weights="denoise", free_boundary=True, solver="cg-factor", max_iterations=4)
+    assert len(alive_at_build) >= 3
+    assert max(alive_at_build) == 0
 
 
 def test_cancellable_run_in_a_worker_process_matches_and_cancels(monkeypatch):
