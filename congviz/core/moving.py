@@ -389,38 +389,60 @@ class _OrthogonalityRows:
     """The orthogonality rows of ``J`` (weighted, ``3 f + q``) applied without storing them.
 
     ``o_fq = √(2/3) <d_q, m_f>`` with ``d_q = a_{q+1} − a_q`` and ``m_f`` the mean of the face's
-    ``e``: ``J_o dx = k (<δd_q, m_f> + <d_q, δm_f>)`` and ``J_oᵀ y`` gives corner ``c`` the vertex
-    part ``k m_f (y_{c−1} − y_c)`` and the normal part ``(k/3) Σ_q y_q d_q`` (``k = √w √(2/3)``). As
-    entries of ``J`` these rows are 54 per face, three quarters of the whole at a million faces
-    (docs/moving-vertices.md "Memory"); applied from ``d`` and ``m`` they are 12 numbers per face.
+    ``e``: ``J_o dx = k (p_{q+1} − p_q + <d_q, δm_f>)`` with ``p_c = <δa_c, m_f>`` (``k = √w √(2/3)``),
+    and ``J_oᵀ y`` gives corner ``c`` the vertex part ``k m_f (y_{c−1} − y_c)`` and the normal part
+    ``(k/3) Σ_q y_q d_q``. ``p`` is a sparse product with 3 entries per corner (``m_f``), ``δm`` one
+    with the constant averaging matrix of the corners: 18 stored numbers per face instead of the 54
+    entries of the rows, three quarters of ``J`` (docs/moving-vertices.md "Memory").
     """
 
-    def __init__(self, a, e, faces, weight: float):
+    def __init__(self, a, e, faces, weight: float, pattern=None):
         self.faces, self.V, self.k = faces, a.shape[0], float(np.sqrt(weight)) * _ORTH_SCALE
+        F, V = faces.shape[0], self.V
         c = a[faces]
         self.d = np.roll(c, -1, axis=1) - c  # F×3 (q)×3
         self.m = e[faces].mean(axis=1)  # F×3
-        self.shape = (3 * faces.shape[0], 6 * self.V)
+        self.pattern = pattern if pattern is not None else self.constant_pattern(faces, V)
+        corner_cols, face_cols, indptr, self.A = self.pattern
+        #: row 3 f + c: ⟨·, m_f⟩ on the coordinates of corner c
+        self.P = sp.csr_matrix((np.repeat(self.m, 3, axis=0).reshape(-1), corner_cols, indptr), shape=(3 * F, 3 * V))
+        #: row 3 f + q: ⟨d_q, ·⟩ on the face's three numbers (block-diagonal)
+        self.D = sp.csr_matrix((self.d.reshape(-1), face_cols, indptr), shape=(3 * F, 3 * F))
+        self.shape = (3 * F, 6 * V)
+
+    @staticmethod
+    def constant_pattern(faces, V: int):
+        """``(columns of P, columns of D, their row pointer, A)``: what stays the same at every step.
+        ``A`` (``3F×3V``) averages the face's corners, row ``3 f + t`` for coordinate ``t``."""
+        F = faces.shape[0]
+        dtype = np.int32 if 3 * V < 2**31 and 9 * F < 2**31 else np.int64
+        t = np.arange(3)
+        corner_cols = (3 * faces[:, :, None] + t[None, None, :]).reshape(-1).astype(dtype)
+        face_cols = np.repeat(3 * np.arange(F, dtype=dtype)[:, None] + t.astype(dtype)[None, :], 3, axis=0).reshape(-1)
+        indptr = np.arange(0, 9 * F + 1, 3, dtype=dtype)
+        mean_cols = (3 * faces[:, None, :] + t[None, :, None]).reshape(-1).astype(dtype)
+        A = sp.csr_matrix((np.full(9 * F, 1.0 / 3.0), mean_cols, indptr), shape=(3 * F, 3 * V))
+        return corner_cols, face_cols, indptr, A
 
     def matvec(self, dx: np.ndarray) -> np.ndarray:
-        V, f = self.V, self.faces
-        da = dx[: 3 * V].reshape(V, 3)[f]
-        dm = dx[3 * V:].reshape(V, 3)[f].mean(axis=1)
-        out = np.einsum("fqd,fd->fq", np.roll(da, -1, axis=1) - da, self.m)
-        out += np.einsum("fqd,fd->fq", self.d, dm)
+        V = self.V
+        p = (self.P @ dx[: 3 * V]).reshape(-1, 3)
+        out = np.roll(p, -1, axis=1)
+        out -= p
+        out = out.reshape(-1)
+        out += self.D @ (self.A @ dx[3 * V:])
         out *= self.k
-        return out.reshape(-1)
+        return out
 
     def rmatvec(self, y: np.ndarray) -> np.ndarray:
-        V, f = self.V, self.faces
-        y = y.reshape(-1, 3)
-        ya = self.k * (np.roll(y, 1, axis=1) - y)  # corner c: y_{c−1} − y_c
-        ge = (self.k / 3.0) * np.einsum("fq,fqd->fd", y, self.d)
-        flat = f.reshape(-1)
+        V = self.V
+        y3 = y.reshape(-1, 3)
+        z = np.roll(y3, 1, axis=1)  # corner c: y_{c−1} − y_c
+        z -= y3
         out = np.empty(6 * V)
-        for t in range(3):
-            out[t: 3 * V: 3] = np.bincount(flat, (ya * self.m[:, t, None]).reshape(-1), minlength=V)
-            out[3 * V + t:: 3] = np.bincount(flat, np.repeat(ge[:, t], 3), minlength=V)
+        out[: 3 * V] = self.P.T @ z.reshape(-1)
+        out[3 * V:] = self.A.T @ (self.D.T @ y)
+        out *= self.k
         return out
 
     def tocsr(self) -> sp.csr_matrix:
@@ -442,9 +464,10 @@ class _StackedJacobian:
     Supports ``J @ dx``, ``J.T @ y`` and :meth:`tocsr` (tests, the rare fallbacks)."""
 
     def __init__(self, rest: sp.csr_matrix, orth: _OrthogonalityRows):
-        self.rest, self.rest_T, self.orth = rest, rest.T, orth
+        self.rest, self.orth = rest, orth
         self.shape = (rest.shape[0] + orth.shape[0], rest.shape[1])
-        self.T = _TransposedStack(self)
+        # no reference back to self: a cycle would keep every step's Jacobian until the garbage collector ran
+        self.T = _TransposedStack(rest.T, orth)
 
     def __matmul__(self, dx: np.ndarray) -> np.ndarray:
         return np.concatenate([self.rest @ dx, self.orth.matvec(dx)])
@@ -457,13 +480,15 @@ class _StackedJacobian:
 
 
 class _TransposedStack:
-    def __init__(self, J: _StackedJacobian):
-        self.J = J
+    """``Jᵀ`` of a :class:`_StackedJacobian` (``rest_T``: the CSC view of the stored rows)."""
+
+    def __init__(self, rest_T, orth: _OrthogonalityRows):
+        self.rest_T, self.orth = rest_T, orth
 
     def __matmul__(self, y: np.ndarray) -> np.ndarray:
-        n = self.J.rest.shape[0]
-        out = self.J.rest_T @ y[:n]
-        out += self.J.orth.rmatvec(y[n:])
+        n = self.rest_T.shape[1]
+        out = self.rest_T @ y[:n]
+        out += self.orth.rmatvec(y[n:])
         return out
 
 
@@ -482,7 +507,7 @@ class _Problem:
         self.edges = unique_edges(faces) if version == 3 else None
         self.L = umbrella_laplacian(faces, self.V)
         self.e_target = e_target
-        self._layout = self._layout_rest = None
+        self._layout = self._layout_rest = self._orth_pattern = None
         self.active = [k for k in ("normality", "unit", "proximity", "normal_proximity", "mesh_fairing",
                                    "normal_fairing", "orthogonality") if weights[k] > 0 or k in ("normality", "unit")]
 
@@ -538,8 +563,9 @@ class _Problem:
                     self._layout_rest = layout if layout.ok else False
                 if self._layout_rest:
                     a, e = self.split(x)
-                    return _StackedJacobian(self._layout_rest.jacobian(x),
-                                            _OrthogonalityRows(a, e, self.faces, self.w["orthogonality"]))
+                    orth = _OrthogonalityRows(a, e, self.faces, self.w["orthogonality"], self._orth_pattern)
+                    self._orth_pattern = orth.pattern
+                    return _StackedJacobian(self._layout_rest.jacobian(x), orth)
             if self._layout is None:
                 layout = _JacobianLayout(self)
                 self._layout = layout if layout.ok else False

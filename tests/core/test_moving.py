@@ -623,6 +623,12 @@ def test_stacked_jacobian_applies_the_assembled_one():
         h = 1e-6
         fd = (prob.residual(x2 + h * dx) - prob.residual(x2 - h * dx)) / (2 * h)
         assert np.abs(J @ dx - fd).max() < 1e-6 * np.abs(fd).max()
+    # no reference cycle: a step's Jacobian is freed as soon as it is dropped (not by the collector)
+    import weakref
+
+    ref = weakref.ref(J)
+    del J
+    assert ref() is None
     # without the orthogonality term there is nothing to stack: the pattern-filled matrix
     prob0, x0, _ = _state(mesh, 2, weights={"orthogonality": 0.0})
     assert isinstance(prob0.jacobian(x0, stacked=True), M.sp.csr_matrix)
