@@ -434,16 +434,15 @@ class _OrthogonalityRows:
         out *= self.k
         return out
 
-    def rmatvec(self, y: np.ndarray) -> np.ndarray:
+    def rmatvec_add(self, y: np.ndarray, out: np.ndarray) -> None:
+        """``out += J_oᵀ y``."""
         V = self.V
         y3 = y.reshape(-1, 3)
         z = np.roll(y3, 1, axis=1)  # corner c: y_{c−1} − y_c
         z -= y3
-        out = np.empty(6 * V)
-        out[: 3 * V] = self.P.T @ z.reshape(-1)
-        out[3 * V:] = self.A.T @ (self.D.T @ y)
-        out *= self.k
-        return out
+        z *= self.k
+        out[: 3 * V] += self.P.T @ z.reshape(-1)
+        out[3 * V:] += self.A.T @ (self.D.T @ (self.k * y))
 
     def tocsr(self) -> sp.csr_matrix:
         """The rows as a sparse matrix (what :func:`orthogonality_jacobians` gives, weighted)."""
@@ -458,37 +457,90 @@ class _OrthogonalityRows:
                           _face_coeff_matrix(rf, ce.reshape(-1, 3, 3), self.V)], format="csr")
 
 
-class _StackedJacobian:
-    """``J`` as ``[J_rest; J_o]``: the rows of every term but orthogonality filled into their pattern
-    (:class:`_JacobianLayout`), the orthogonality rows (the last block) by :class:`_OrthogonalityRows`.
-    Supports ``J @ dx``, ``J.T @ y`` and :meth:`tocsr` (tests, the rare fallbacks)."""
+class _StoredRows:
+    """Rows of ``J`` held as a sparse matrix (the terms filled into :class:`_JacobianLayout`)."""
 
-    def __init__(self, rest: sp.csr_matrix, orth: _OrthogonalityRows):
-        self.rest, self.orth = rest, orth
-        self.shape = (rest.shape[0] + orth.shape[0], rest.shape[1])
-        # no reference back to self: a cycle would keep every step's Jacobian until the garbage collector ran
-        self.T = _TransposedStack(rest.T, orth)
+    def __init__(self, J: sp.csr_matrix):
+        self.J, self.JT, self.shape = J, J.T, J.shape  # J.T: a CSC view, its product needs no conversion
 
-    def __matmul__(self, dx: np.ndarray) -> np.ndarray:
-        return np.concatenate([self.rest @ dx, self.orth.matvec(dx)])
+    def matvec(self, dx: np.ndarray) -> np.ndarray:
+        return self.J @ dx
+
+    def rmatvec_add(self, y: np.ndarray, out: np.ndarray) -> None:
+        out += self.JT @ y
 
     def tocsr(self) -> sp.csr_matrix:
-        return sp.vstack([self.rest, self.orth.tocsr()], format="csr")
+        return self.J
+
+
+class _ConstantRows:
+    """The rows ``√w M x`` of a quadratic term, ``M`` the identity (proximity) or the umbrella
+    Laplacian ``L`` (fairing), on the vertices (``part`` 0) or the normals (1), applied to the
+    ``V×3`` coordinates: ``L`` once instead of the ``3·nnz(L)`` entries of ``L ⊗ I₃`` in ``J``."""
+
+    def __init__(self, sw: float, L: sp.csr_matrix | None, part: int, V: int):
+        self.sw, self.L, self.V = float(sw), L, V
+        self.cols = slice(3 * V * part, 3 * V * (part + 1))
+        self.LT = None if L is None else L.T
+        self.shape = (3 * V, 6 * V)
+
+    def matvec(self, dx: np.ndarray) -> np.ndarray:
+        x = dx[self.cols]
+        out = x * self.sw if self.L is None else (self.L @ x.reshape(self.V, 3)).reshape(-1)
+        if self.L is not None:
+            out *= self.sw
+        return out
+
+    def rmatvec_add(self, y: np.ndarray, out: np.ndarray) -> None:
+        if self.L is None:
+            out[self.cols] += self.sw * y
+        else:
+            out[self.cols] += self.sw * (self.LT @ y.reshape(self.V, 3)).reshape(-1)
+
+    def tocsr(self) -> sp.csr_matrix:
+        M = sp.identity(3 * self.V, format="csr") if self.L is None else sp.kron(self.L, sp.identity(3), format="csr")
+        empty = sp.csr_matrix((3 * self.V, 3 * self.V))
+        return sp.hstack([self.sw * M, empty] if self.cols.start == 0 else [empty, self.sw * M], format="csr")
+
+
+class _StackedJacobian:
+    """``J`` as a stack of row blocks in the order of the terms: the normality and unit-length rows
+    filled into their pattern (:class:`_StoredRows`), the quadratic terms' rows by
+    :class:`_ConstantRows`, the orthogonality rows by :class:`_OrthogonalityRows`: a fifth of the
+    entries of ``J`` stored (docs/moving-vertices.md "Memory"). Supports ``J @ dx``, ``J.T @ y`` and
+    :meth:`tocsr` (tests, the rare fallbacks)."""
+
+    def __init__(self, blocks: list):
+        self.blocks = blocks
+        self.shape = (sum(b.shape[0] for b in blocks), blocks[0].shape[1])
+        self.T = _TransposedStack(blocks, self.shape[1])  # no reference back to self (a cycle)
+
+    @property
+    def stored_entries(self) -> int:
+        return sum(b.J.nnz for b in self.blocks if isinstance(b, _StoredRows))
+
+    def __matmul__(self, dx: np.ndarray) -> np.ndarray:
+        return np.concatenate([b.matvec(dx) for b in self.blocks])
+
+    def tocsr(self) -> sp.csr_matrix:
+        return sp.vstack([b.tocsr() for b in self.blocks], format="csr")
 
     def toarray(self) -> np.ndarray:
         return self.tocsr().toarray()
 
 
 class _TransposedStack:
-    """``Jᵀ`` of a :class:`_StackedJacobian` (``rest_T``: the CSC view of the stored rows)."""
+    """``Jᵀ`` of a :class:`_StackedJacobian`."""
 
-    def __init__(self, rest_T, orth: _OrthogonalityRows):
-        self.rest_T, self.orth = rest_T, orth
+    def __init__(self, blocks: list, n: int):
+        self.blocks, self.n = blocks, n
 
     def __matmul__(self, y: np.ndarray) -> np.ndarray:
-        n = self.rest_T.shape[1]
-        out = self.rest_T @ y[:n]
-        out += self.orth.rmatvec(y[n:])
+        out = np.zeros(self.n)
+        start = 0
+        for b in self.blocks:
+            b.rmatvec_add(y[start:start + b.shape[0]], out)
+            start += b.shape[0]
         return out
 
 
@@ -557,21 +609,33 @@ class _Problem:
         """``J`` at ``x``; for version 2 from :class:`_JacobianLayout` (the pattern built once), with
         ``stacked`` (and orthogonality on) as a :class:`_StackedJacobian` (its orthogonality rows not stored)."""
         if self.version == 2:
-            if stacked and self.active[-1] == "orthogonality":
+            if stacked:
                 if self._layout_rest is None:
-                    layout = _JacobianLayout(self, self.active[:-1])
+                    layout = _JacobianLayout(self, ["normality", "unit"])
                     self._layout_rest = layout if layout.ok else False
                 if self._layout_rest:
-                    a, e = self.split(x)
-                    orth = _OrthogonalityRows(a, e, self.faces, self.w["orthogonality"], self._orth_pattern)
-                    self._orth_pattern = orth.pattern
-                    return _StackedJacobian(self._layout_rest.jacobian(x), orth)
+                    return self._stacked_jacobian(x)
             if self._layout is None:
                 layout = _JacobianLayout(self)
                 self._layout = layout if layout.ok else False
             if self._layout:
                 return self._layout.jacobian(x)
         return self.assembled_jacobian(x)
+
+    def _stacked_jacobian(self, x) -> _StackedJacobian:
+        """The blocks of :class:`_StackedJacobian` in the order of :attr:`active` (normality and unit
+        length first, orthogonality last)."""
+        blocks = [_StoredRows(self._layout_rest.jacobian(x))]
+        for k in self.active[2:]:
+            if k == "orthogonality":
+                a, e = self.split(x)
+                orth = _OrthogonalityRows(a, e, self.faces, self.w[k], self._orth_pattern)
+                self._orth_pattern = orth.pattern
+                blocks.append(orth)
+            else:
+                blocks.append(_ConstantRows(self.sw[k], self.L if "fairing" in k else None,
+                                            int(k in ("normal_proximity", "normal_fairing")), self.V))
+        return _StackedJacobian(blocks)
 
     def assembled_jacobian(self, x) -> sp.csr_matrix:
         """``J`` at ``x`` assembled block by block."""
@@ -669,47 +733,77 @@ def compact_blocks(prob, x: np.ndarray, B: np.ndarray) -> tuple[np.ndarray, np.n
 
 def _tangential_lower(prob, x: np.ndarray, B: np.ndarray, shift: np.ndarray) -> sp.coo_matrix:
     """Lower triangle of the tangential ``2V×2V`` block of ``ĴᵀĴ`` from the 1-ring terms (normality,
-    orthogonality, normal proximity; unit length has no tangential part) plus ``diag(shift)``,
-    assembled from one ``6×6`` matrix per face (the normality row and the three orthogonality rows
-    summed first; version 3: ``4×4`` per edge) of outer products of the compact coefficients, of
-    which only the lower 21 (10) entries are scattered: what :class:`_NormalFactor` factors."""
+    orthogonality, normal proximity; unit length has no tangential part) plus ``diag(shift)``: per face
+    (version 3: per edge for normality) the lower entries of the outer products of the compact
+    coefficients of the tangential unknowns, the normality row and the three orthogonality rows summed
+    column by column, then summed into the pattern of :func:`_lower_pattern` (built once): what
+    :class:`_NormalFactor` factors. No ``6×6`` matrix per face and no sort per build."""
     a, e = prob.split(x)
     V, faces, w = prob.V, prob.faces, prob.w
     Tt = B[:, :, :2]  # V×3×2: ρ t1, ρ t2
     idx, coeff = residual_coefficients(a, faces, e, prob.version, edges=prob.edges)
-    parts = []
-
-    def outer(Ct, weight):  # Ct: Q×k×2 coefficients of the tangential unknowns → Q×2k×2k
-        Cf = Ct.reshape(Ct.shape[0], -1)
-        return weight * np.einsum("qi,qj->qij", Cf, Cf)
-
-    def scatter(idx, M):
-        Q, k = idx.shape
-        ids = (2 * idx[:, :, None] + np.arange(2)[None, None, :]).reshape(Q, 2 * k)
-        il, jl = np.tril_indices(2 * k)
-        r, c = ids[:, il], ids[:, jl]
-        parts.append((M[:, il, jl].reshape(-1), np.maximum(r, c).reshape(-1), np.minimum(r, c).reshape(-1)))
-
-    M = outer(np.einsum("qcd,qcdt->qct", coeff, Tt[idx]), w["normality"])
+    groups = [(idx, [(np.einsum("qcd,qcdt->qct", coeff, Tt[idx]), w["normality"])])]
+    del coeff
     if w["orthogonality"] > 0:
         cf = a[faces]
         d = np.roll(cf, -1, axis=1) - cf
         Tf = Tt[faces]
-        orth = sum(outer((_ORTH_SCALE / 3.0) * np.einsum("fd,fcdt->fct", d[:, q], Tf), w["orthogonality"])
-                   for q in range(3))
+        orth = [((_ORTH_SCALE / 3.0) * np.einsum("fd,fcdt->fct", d[:, q], Tf), w["orthogonality"]) for q in range(3)]
+        del Tf
         if prob.version != 3:  # the normality rows are per face too
-            M = M + orth
+            groups[0][1].extend(orth)
         else:
-            scatter(faces, orth)
+            groups.append((faces, orth))
         del orth
-    scatter(idx, M)
-    del M
-    diag = np.arange(2 * V)
+    rows, cols, targets = _lower_pattern(prob, [g[0] for g in groups])
+    data = np.zeros(rows.size)
+    for (gidx, terms), target in zip(groups, targets, strict=False):
+        Cs = [(C.reshape(C.shape[0], -1), wt) for C, wt in terms]
+        il, jl = np.tril_indices(2 * gidx.shape[1])
+        vals = np.empty((gidx.shape[0], il.size))
+        for n, (i, j) in enumerate(zip(il, jl, strict=True)):
+            C0, w0 = Cs[0]
+            col = vals[:, n]
+            np.multiply(C0[:, i], C0[:, j], out=col)
+            col *= w0
+            for C, wt in Cs[1:]:
+                col += wt * C[:, i] * C[:, j]
+        del Cs, terms
+        data += np.bincount(target, vals.reshape(-1), minlength=rows.size)
+        del vals
+    groups.clear()
     rho2 = np.einsum("vi,vi->v", Tt[:, :, 0], Tt[:, :, 0])
-    parts.append((shift + w["normal_proximity"] * np.repeat(rho2, 2), diag, diag))
-    vals, rows, cols = (np.concatenate(z) for z in zip(*parts, strict=True))
-    parts.clear()
-    return sp.coo_matrix((vals, (rows, cols)), shape=(2 * V, 2 * V)).tocsr().tocoo()  # duplicates summed
+    data += np.bincount(targets[-1], shift + w["normal_proximity"] * np.repeat(rho2, 2), minlength=rows.size)
+    return sp.coo_matrix((data, (rows, cols)), shape=(2 * V, 2 * V))
+
+
+def _lower_pattern(prob, groups: list[np.ndarray]):
+    """``(rows, cols, targets)`` of :func:`_tangential_lower`, built once per problem: the distinct
+    lower-triangle entries (row-major) of the ``2V×2V`` tangential block that the corner sets
+    ``groups`` (``Q×k`` vertex indices, one per group) and the diagonal touch, and for every group
+    (and last the diagonal) where each of its lower ``2k×2k`` entries per row lands."""
+    cached = getattr(prob, "_lower", None)
+    if cached is not None:
+        return cached
+    n = 2 * prob.V
+    keys, sizes = [], []
+    for gidx in groups:
+        Q, k = gidx.shape
+        ids = (2 * gidx[:, :, None] + np.arange(2)[None, None, :]).reshape(Q, 2 * k)
+        il, jl = np.tril_indices(2 * k)
+        r, c = ids[:, il], ids[:, jl]
+        keys.append((np.maximum(r, c) * n + np.minimum(r, c)).reshape(-1))
+        del r, c
+    diag = np.arange(n, dtype=np.int64)
+    keys.append(diag * n + diag)
+    sizes = np.cumsum([k.size for k in keys])[:-1]
+    uniq, inverse = np.unique(np.concatenate(keys), return_inverse=True)
+    del keys
+    dtype = np.int32 if n < 2**31 and uniq.size < 2**31 else np.int64
+    targets = [t.astype(dtype) for t in np.split(inverse, sizes)]
+    del inverse
+    prob._lower = ((uniq // n).astype(dtype), (uniq % n).astype(dtype), targets)
+    return prob._lower
 
 
 def displacement_stats(vertices, vertices_initial) -> tuple[float, float]:

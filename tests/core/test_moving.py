@@ -602,19 +602,24 @@ def test_jacobian_from_its_layout_equals_the_assembled_one(weights):
     assert abs(J - R).max() == 0.0
 
 
-def test_stacked_jacobian_applies_the_assembled_one():
-    """Version 2 with ``stacked``: the Jacobian whose orthogonality rows are applied from the faces'
-    edges and mean normals (not stored) gives the products ``J dx`` and ``Jᵀ y`` of the one assembled
-    block by block, its rows are that matrix entry for entry, and ``J dx`` is the derivative of the
-    residual vector (central differences)."""
+@pytest.mark.parametrize("weights", [None, {"mesh_fairing": 3.0, "normal_fairing": 0.03},
+                                     {"orthogonality": 0.0}, {"normal_proximity": 0.0, "mesh_fairing": 0.0}])
+def test_stacked_jacobian_applies_the_assembled_one(weights):
+    """Version 2 with ``stacked``: the Jacobian whose quadratic terms' rows are applied from ``L`` and
+    whose orthogonality rows from the faces' edges and mean normals (not stored) gives the products
+    ``J dx`` and ``Jᵀ y`` of the one assembled block by block, its rows are that matrix entry for
+    entry, and ``J dx`` is the derivative of the residual vector (central differences)."""
+    import weakref
+
     mesh = irregular_torus_mesh(400)
-    prob, x, _ = _state(mesh, 2, weights={"mesh_fairing": 3.0, "normal_fairing": 0.03})
+    prob, x, _ = _state(mesh, 2, weights=weights)
     rng = np.random.default_rng(11)
     x2 = x + 0.02 * rng.standard_normal(x.size)
     J, R = prob.jacobian(x2, stacked=True), prob.assembled_jacobian(x2)
     assert isinstance(J, M._StackedJacobian) and J.shape == R.shape
-    # the stored part holds no orthogonality rows: a quarter of the entries of the whole
-    assert J.rest.nnz < 0.5 * R.nnz
+    # stored: the normality and unit-length rows only
+    F, V = mesh.n_faces, mesh.n_vertices
+    assert J.stored_entries == 18 * F + 3 * V < 0.5 * R.nnz
     assert abs(J.tocsr() - R).max() < 1e-15 * abs(R).max()
     for _ in range(3):
         dx, y = rng.standard_normal(R.shape[1]), rng.standard_normal(R.shape[0])
@@ -624,14 +629,9 @@ def test_stacked_jacobian_applies_the_assembled_one():
         fd = (prob.residual(x2 + h * dx) - prob.residual(x2 - h * dx)) / (2 * h)
         assert np.abs(J @ dx - fd).max() < 1e-6 * np.abs(fd).max()
     # no reference cycle: a step's Jacobian is freed as soon as it is dropped (not by the collector)
-    import weakref
-
     ref = weakref.ref(J)
     del J
     assert ref() is None
-    # without the orthogonality term there is nothing to stack: the pattern-filled matrix
-    prob0, x0, _ = _state(mesh, 2, weights={"orthogonality": 0.0})
-    assert isinstance(prob0.jacobian(x0, stacked=True), M.sp.csr_matrix)
 
 
 def test_a_new_factor_is_built_after_the_old_one_is_released(monkeypatch):
