@@ -24,7 +24,7 @@ from congviz.core import estimators, moving, policy
 from congviz.core.curvature import beta_angles
 from congviz.core.facewise import blockwise_beta_angles, blockwise_face_curvatures
 from congviz.core.io import MeshError, load_mesh, repair_mesh
-from congviz.core.linalg import Cancelled, dot, is_cancelled, polling
+from congviz.core.linalg import Cancelled, dot, is_cancelled, polling, release_free_memory
 from congviz.core.mesh import TriMesh
 from congviz.core.normality import normality_residuals, unit_residuals
 from congviz.core.normals import neighbour_agreement, right_inverted_normals, unit_rows, vertex_normals
@@ -210,6 +210,7 @@ def _moving_vertices(mesh, e0, settings, treatment, name, warnings, progress, ca
     """``move_vertices``: the joint optimisation of Sect. 5 (:mod:`congviz.core.moving`); where the faired
     normals left the moved surface, the congruence re-estimated from the moved vertices."""
     faired = dict(settings.weights).get("normal_fairing", 0.0) > 0.0  # the --denoise recipe
+    release_free_memory()  # the freed arrays of the start (the jet fit) still count in the resident memory
     rep = moving.optimize_mesh_and_normals(mesh, e0, version=settings.normality, weights=dict(settings.weights),
                                     free_boundary=settings.free_boundary,
                                     max_iterations=settings.max_iterations, progress=progress, cancel=cancel,

@@ -307,3 +307,24 @@ class SparseCholesky:
         x = np.empty_like(b, dtype=float)
         self._solver.solve(np.ascontiguousarray(b, dtype=float), x)
         return x
+
+
+def release_free_memory() -> bool:
+    """Give the allocator's free pages back to the system (glibc ``malloc_trim``; a no-op elsewhere).
+
+    Arrays below glibc's mmap threshold (which grows to 32 MB after the first large frees) live on the
+    heap; an optimiser that makes and drops such arrays every step leaves free holes there that count
+    in the resident memory until trimmed. Returns whether anything was released.
+    """
+    global _MALLOC_TRIM
+    if _MALLOC_TRIM is None:
+        try:
+            import ctypes
+
+            _MALLOC_TRIM = ctypes.CDLL("libc.so.6").malloc_trim
+        except (OSError, AttributeError):
+            _MALLOC_TRIM = False
+    return bool(_MALLOC_TRIM(0)) if _MALLOC_TRIM else False
+
+
+_MALLOC_TRIM = None

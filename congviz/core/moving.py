@@ -31,6 +31,7 @@ from congviz.core.linalg import (
     conjugate_gradients,
     dot,
     is_cancelled,
+    release_free_memory,
     tangent_bases,
 )
 from congviz.core.mesh import TriMesh, edges_of
@@ -1022,6 +1023,7 @@ def _factor_preconditioner(prob, x, J, blocks, rho_diagonal, B, free, lam, cance
     # were the peak of the memory (docs/moving-vertices.md "Memory")
     old = stats.pop("factor", None)
     del old
+    release_free_memory()
     try:
         # no factor yet (the first steps): the diagonal blocks first, the factor only if CG needs more
         # than DEFERRED_FACTOR_ITERATIONS iterations with them (the first step of a run needs a few)
@@ -1080,7 +1082,8 @@ def _gauss_newton(prob, x, free, *, use, rtol, max_iterations, tolerance, progre
         rho, u = _polar(e)
         T = tangent_bases(u).transpose(0, 2, 1)  # V×3×2: the tangent basis as columns
         B = np.concatenate([T * rho[:, None, None], u[:, :, None]], axis=2)  # V×3×3: [ρ t1, ρ t2, u]
-        J = op = None  # the last step's Jacobian goes before the new one is made (~2 GB at 1M faces)
+        J = op = None  # the last step's Jacobian goes before the new one is made
+        release_free_memory()  # and the heap's holes of the last step with it (docs/moving-vertices.md "Memory")
         compact = use == "cg-factor" and prob.version == 2
         J = prob.jacobian(x, stacked=compact)
         if not compact and (pattern is None or not pattern.matches(J)):

@@ -435,3 +435,28 @@ def test_waiting_for_steps_while_other_threads_start_theirs():
     stop.set()
     w.join(60)
     assert not errors, errors
+
+
+def test_release_free_memory_returns_the_heap_holes():
+    """After many small arrays are freed with one still alive above them, trimming the allocator's
+    free pages lowers the resident memory (Linux/glibc; elsewhere a no-op that says so)."""
+    import sys
+
+    from congviz.core.linalg import release_free_memory
+
+    def rss():
+        with open("/proc/self/statm") as fh:
+            return int(fh.read().split()[1]) * 4096
+
+    if not sys.platform.startswith("linux"):
+        assert release_free_memory() is False
+        return
+    release_free_memory()
+    big = np.ones(4_000_000)
+    del big  # a freed 32 MB block raises glibc's mmap threshold to its size
+    arrays = [np.ones(100_000) for _ in range(400)]  # 0.8 MB each: below that threshold, on the heap
+    keep = np.ones(100_000)  # noqa: F841  (allocated above them: the heap cannot shrink from its top)
+    del arrays
+    before = rss()
+    release_free_memory()
+    assert rss() < before - 100 * 2**20
