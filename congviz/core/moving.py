@@ -6,7 +6,8 @@ normals), umbrella fairing of the mesh and of the normals, and orthogonality of 
 line to the face (weights :data:`DEFAULT_WEIGHTS`, the paper's Fig. 11 values; presets
 :data:`WEIGHT_PRESETS`), by Levenberg-Marquardt / Gauss-Newton on local unknowns
 ``(δa_v, δt_v, δρ_v)`` with ``e_v = ρ_v u_v`` (unit directions retracted), ``JᵀJ`` matrix-free (for
-version 2 ``J`` filled into its pattern, built once) and CG preconditioned by a sparse Cholesky
+version 2 ``J`` filled into its pattern, built once; with the factor only its normality and unit
+rows stored, the rest applied from coefficients, :class:`_StackedJacobian`) and CG preconditioned by a sparse Cholesky
 factor of the normals' tangential block, reused over steps and solves (or 6×6 block-Jacobi);
 ``bregman_steps`` (weights) more solves with the normal fairing taken relative to the last
 solution, ``|L (e − e_k)|²`` (Bregman iteration; the ``denoise`` preset has one). A cancellable run
