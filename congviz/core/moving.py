@@ -393,9 +393,10 @@ class _OrthogonalityRows:
     ``o_fq = √(2/3) <d_q, m_f>`` with ``d_q = a_{q+1} − a_q`` and ``m_f`` the mean of the face's
     ``e``: ``J_o dx = k (p_{q+1} − p_q + <d_q, δm_f>)`` with ``p_c = <δa_c, m_f>`` (``k = √w √(2/3)``),
     and ``J_oᵀ y`` gives corner ``c`` the vertex part ``k m_f (y_{c−1} − y_c)`` and the normal part
-    ``(k/3) Σ_q y_q d_q``. ``p`` is a sparse product with 3 entries per corner (``m_f``), ``δm`` one
-    with the constant averaging matrix of the corners: 18 stored numbers per face instead of the 54
-    entries of the rows, three quarters of ``J`` (docs/moving-vertices.md "Memory").
+    ``(k/3) Σ_q y_q d_q``. ``p`` is a sparse product ``P`` with 3 entries per corner (``m_f``), ``δm``
+    one with the constant averaging matrix ``A`` of the corners, ``<d_q, ·>`` a block-diagonal ``D``:
+    18 numbers per face change per step instead of the 54 entries of these rows, more than half of
+    ``J`` (docs/moving-vertices.md "Memory").
     """
 
     def __init__(self, a, e, faces, weight: float, pattern=None):
