@@ -6,7 +6,8 @@ normals), umbrella fairing of the mesh and of the normals, and orthogonality of 
 line to the face (weights :data:`DEFAULT_WEIGHTS`, the paper's Fig. 11 values; presets
 :data:`WEIGHT_PRESETS`), by Levenberg-Marquardt / Gauss-Newton on local unknowns
 ``(δa_v, δt_v, δρ_v)`` with ``e_v = ρ_v u_v`` (unit directions retracted), ``JᵀJ`` matrix-free (for
-version 2 ``J`` filled into its pattern, built once) and CG preconditioned by a sparse Cholesky
+version 2 ``J`` filled into its pattern, built once; with the factor only its normality and unit
+rows stored, the rest applied from coefficients, :class:`_StackedJacobian`) and CG preconditioned by a sparse Cholesky
 factor of the normals' tangential block, reused over steps and solves (or 6×6 block-Jacobi);
 ``bregman_steps`` (weights) more solves with the normal fairing taken relative to the last
 solution, ``|L (e − e_k)|²`` (Bregman iteration; the ``denoise`` preset has one). A cancellable run
@@ -31,6 +32,7 @@ from congviz.core.linalg import (
     conjugate_gradients,
     dot,
     is_cancelled,
+    release_free_memory,
     tangent_bases,
 )
 from congviz.core.mesh import TriMesh, edges_of
@@ -277,11 +279,13 @@ class _JacobianLayout:
     products).
     """
 
-    def __init__(self, prob):
+    def __init__(self, prob, terms=None):
         self.prob = prob
+        #: the terms whose rows the pattern holds (default: every active term)
+        self.terms = list(prob.active if terms is None else terms)
         V = prob.V
         total, blocks = 0, []
-        for build, size in zip(self._builders(prob), self._sizes(prob), strict=True):
+        for build, size in zip(self._builders(prob, self.terms), self._sizes(prob, self.terms), strict=True):
             blocks.append(build(np.arange(total + 1, total + size + 1, dtype=np.float64)))
             total += size
         Jid = sp.bmat([[blocks[2 * i], blocks[2 * i + 1]] for i in range(len(blocks) // 2)], format="csr")
@@ -303,16 +307,16 @@ class _JacobianLayout:
         self.indices, self.indptr, self.shape = Jid.indices, Jid.indptr, (Jid.shape[0], 6 * V)
 
     @staticmethod
-    def _sizes(prob):
+    def _sizes(prob, terms):
         """Lengths of :meth:`_raw`'s arrays."""
         V, F = prob.V, prob.faces.shape[0]
         n = {"normality": (9 * F, 9 * F), "unit": (0, 3 * V), "proximity": (3 * V, 0),
              "normal_proximity": (0, 3 * V), "mesh_fairing": (3 * prob.L.nnz, 0),
              "normal_fairing": (0, 3 * prob.L.nnz), "orthogonality": (27 * F, 27 * F)}
-        return [m for k in prob.active for m in n[k]]
+        return [m for k in terms for m in n[k]]
 
     @staticmethod
-    def _builders(prob):
+    def _builders(prob, terms):
         V, f = prob.V, prob.faces
         rf = np.repeat(f[:, None, :], 3, axis=1).reshape(-1, 3)
         unit_rows, unit_cols = np.repeat(np.arange(V), 3), np.arange(3 * V)
@@ -326,7 +330,7 @@ class _JacobianLayout:
             return lambda d: sp.csr_matrix((d, M.indices, M.indptr), shape=M.shape)
 
         out = []
-        for k in prob.active:
+        for k in terms:
             if k == "normality":
                 out += [lambda d: _face_coeff_matrix(f, d.reshape(-1, 3, 3), V)] * 2
             elif k == "unit":
@@ -350,7 +354,7 @@ class _JacobianLayout:
         V, f, sw = prob.V, prob.faces, prob.sw
         const = self.__dict__.setdefault("_const", {})
         none = np.empty(0)
-        for k in prob.active:
+        for k in self.terms:
             w = sw[k]
             if k == "normality":
                 yield (-w * _opposite_edges(e, f)).reshape(-1)
@@ -383,6 +387,166 @@ class _JacobianLayout:
         return sp.csr_matrix((data, self.indices, self.indptr), shape=self.shape)
 
 
+class _OrthogonalityRows:
+    """The orthogonality rows of ``J`` (weighted, ``3 f + q``) applied without storing them.
+
+    ``o_fq = √(2/3) <d_q, m_f>`` with ``d_q = a_{q+1} − a_q`` and ``m_f`` the mean of the face's
+    ``e``: ``J_o dx = k (p_{q+1} − p_q + <d_q, δm_f>)`` with ``p_c = <δa_c, m_f>`` (``k = √w √(2/3)``),
+    and ``J_oᵀ y`` gives corner ``c`` the vertex part ``k m_f (y_{c−1} − y_c)`` and the normal part
+    ``(k/3) Σ_q y_q d_q``. ``p`` is a sparse product ``P`` with 3 entries per corner (``m_f``), ``δm``
+    one with the constant averaging matrix ``A`` of the corners, ``<d_q, ·>`` a block-diagonal ``D``:
+    18 numbers per face change per step instead of the 54 entries of these rows, more than half of
+    ``J`` (docs/moving-vertices.md "Memory").
+    """
+
+    def __init__(self, a, e, faces, weight: float, pattern=None):
+        self.faces, self.V, self.k = faces, a.shape[0], float(np.sqrt(weight)) * _ORTH_SCALE
+        F, V = faces.shape[0], self.V
+        c = a[faces]
+        self.d = np.roll(c, -1, axis=1) - c  # F×3 (q)×3
+        self.m = e[faces].mean(axis=1)  # F×3
+        self.pattern = pattern if pattern is not None else self.constant_pattern(faces, V)
+        corner_cols, face_cols, indptr, self.A = self.pattern
+        #: row 3 f + c: ⟨·, m_f⟩ on the coordinates of corner c
+        self.P = sp.csr_matrix((np.repeat(self.m, 3, axis=0).reshape(-1), corner_cols, indptr), shape=(3 * F, 3 * V))
+        #: row 3 f + q: ⟨d_q, ·⟩ on the face's three numbers (block-diagonal)
+        self.D = sp.csr_matrix((self.d.reshape(-1), face_cols, indptr), shape=(3 * F, 3 * F))
+        self.shape = (3 * F, 6 * V)
+
+    @staticmethod
+    def constant_pattern(faces, V: int):
+        """``(columns of P, columns of D, their row pointer, A)``: what stays the same at every step.
+        ``A`` (``3F×3V``) averages the face's corners, row ``3 f + t`` for coordinate ``t``."""
+        F = faces.shape[0]
+        dtype = np.int32 if 3 * V < 2**31 and 9 * F < 2**31 else np.int64
+        t = np.arange(3)
+        corner_cols = (3 * faces[:, :, None] + t[None, None, :]).reshape(-1).astype(dtype)
+        face_cols = np.repeat(3 * np.arange(F, dtype=dtype)[:, None] + t.astype(dtype)[None, :], 3, axis=0).reshape(-1)
+        indptr = np.arange(0, 9 * F + 1, 3, dtype=dtype)
+        mean_cols = (3 * faces[:, None, :] + t[None, :, None]).reshape(-1).astype(dtype)
+        A = sp.csr_matrix((np.full(9 * F, 1.0 / 3.0), mean_cols, indptr), shape=(3 * F, 3 * V))
+        return corner_cols, face_cols, indptr, A
+
+    def matvec(self, dx: np.ndarray) -> np.ndarray:
+        V = self.V
+        p = (self.P @ dx[: 3 * V]).reshape(-1, 3)
+        out = np.roll(p, -1, axis=1)
+        out -= p
+        out = out.reshape(-1)
+        out += self.D @ (self.A @ dx[3 * V:])
+        out *= self.k
+        return out
+
+    def rmatvec_add(self, y: np.ndarray, out: np.ndarray) -> None:
+        """``out += J_oᵀ y``."""
+        V = self.V
+        y3 = y.reshape(-1, 3)
+        z = np.roll(y3, 1, axis=1)  # corner c: y_{c−1} − y_c
+        z -= y3
+        z *= self.k
+        out[: 3 * V] += self.P.T @ z.reshape(-1)
+        out[3 * V:] += self.A.T @ (self.D.T @ (self.k * y))
+
+    def tocsr(self) -> sp.csr_matrix:
+        """The rows as a sparse matrix (what :func:`orthogonality_jacobians` gives, weighted)."""
+        rf = np.repeat(self.faces[:, None, :], 3, axis=1).reshape(-1, 3)
+        F = self.faces.shape[0]
+        ca = np.zeros((F, 3, 3, 3))
+        for q in range(3):
+            ca[:, q, (q + 1) % 3] += self.k * self.m
+            ca[:, q, q] -= self.k * self.m
+        ce = np.repeat((self.k / 3.0) * self.d[:, :, None, :], 3, axis=2)
+        return sp.hstack([_face_coeff_matrix(rf, ca.reshape(-1, 3, 3), self.V),
+                          _face_coeff_matrix(rf, ce.reshape(-1, 3, 3), self.V)], format="csr")
+
+
+class _StoredRows:
+    """Rows of ``J`` held as a sparse matrix (the terms filled into :class:`_JacobianLayout`)."""
+
+    def __init__(self, J: sp.csr_matrix):
+        self.J, self.JT, self.shape = J, J.T, J.shape  # J.T: a CSC view, its product needs no conversion
+
+    def matvec(self, dx: np.ndarray) -> np.ndarray:
+        return self.J @ dx
+
+    def rmatvec_add(self, y: np.ndarray, out: np.ndarray) -> None:
+        out += self.JT @ y
+
+    def tocsr(self) -> sp.csr_matrix:
+        return self.J
+
+
+class _ConstantRows:
+    """The rows ``√w M x`` of a quadratic term, ``M`` the identity (proximity) or the umbrella
+    Laplacian ``L`` (fairing), on the vertices (``part`` 0) or the normals (1), applied to the
+    ``V×3`` coordinates: ``L`` once instead of the ``3·nnz(L)`` entries of ``L ⊗ I₃`` in ``J``."""
+
+    def __init__(self, sw: float, L: sp.csr_matrix | None, part: int, V: int):
+        self.sw, self.L, self.V = float(sw), L, V
+        self.cols = slice(3 * V * part, 3 * V * (part + 1))
+        self.LT = None if L is None else L.T
+        self.shape = (3 * V, 6 * V)
+
+    def matvec(self, dx: np.ndarray) -> np.ndarray:
+        x = dx[self.cols]
+        out = x * self.sw if self.L is None else (self.L @ x.reshape(self.V, 3)).reshape(-1)
+        if self.L is not None:
+            out *= self.sw
+        return out
+
+    def rmatvec_add(self, y: np.ndarray, out: np.ndarray) -> None:
+        if self.L is None:
+            out[self.cols] += self.sw * y
+        else:
+            out[self.cols] += self.sw * (self.LT @ y.reshape(self.V, 3)).reshape(-1)
+
+    def tocsr(self) -> sp.csr_matrix:
+        M = sp.identity(3 * self.V, format="csr") if self.L is None else sp.kron(self.L, sp.identity(3), format="csr")
+        empty = sp.csr_matrix((3 * self.V, 3 * self.V))
+        return sp.hstack([self.sw * M, empty] if self.cols.start == 0 else [empty, self.sw * M], format="csr")
+
+
+class _StackedJacobian:
+    """``J`` as a stack of row blocks in the order of the terms: the normality and unit-length rows
+    filled into their pattern (:class:`_StoredRows`), the quadratic terms' rows by
+    :class:`_ConstantRows`, the orthogonality rows by :class:`_OrthogonalityRows`: a fifth of the
+    entries of ``J`` stored (docs/moving-vertices.md "Memory"). Supports ``J @ dx``, ``J.T @ y`` and
+    :meth:`tocsr` (tests, the rare fallbacks)."""
+
+    def __init__(self, blocks: list):
+        self.blocks = blocks
+        self.shape = (sum(b.shape[0] for b in blocks), blocks[0].shape[1])
+        self.T = _TransposedStack(blocks, self.shape[1])  # no reference back to self (a cycle)
+
+    @property
+    def stored_entries(self) -> int:
+        return sum(b.J.nnz for b in self.blocks if isinstance(b, _StoredRows))
+
+    def __matmul__(self, dx: np.ndarray) -> np.ndarray:
+        return np.concatenate([b.matvec(dx) for b in self.blocks])
+
+    def tocsr(self) -> sp.csr_matrix:
+        return sp.vstack([b.tocsr() for b in self.blocks], format="csr")
+
+    def toarray(self) -> np.ndarray:
+        return self.tocsr().toarray()
+
+
+class _TransposedStack:
+    """``Jᵀ`` of a :class:`_StackedJacobian`."""
+
+    def __init__(self, blocks: list, n: int):
+        self.blocks, self.n = blocks, n
+
+    def __matmul__(self, y: np.ndarray) -> np.ndarray:
+        out = np.zeros(self.n)
+        start = 0
+        for b in self.blocks:
+            b.rmatvec_add(y[start:start + b.shape[0]], out)
+            start += b.shape[0]
+        return out
+
+
 class _Problem:
     """Residual blocks and Jacobians at unit edge length; variables ``x = [a (3V), e (3V)]``."""
 
@@ -398,7 +562,7 @@ class _Problem:
         self.edges = unique_edges(faces) if version == 3 else None
         self.L = umbrella_laplacian(faces, self.V)
         self.e_target = e_target
-        self._layout = None
+        self._layout = self._layout_rest = self._orth_pattern = None
         self.active = [k for k in ("normality", "unit", "proximity", "normal_proximity", "mesh_fairing",
                                    "normal_fairing", "orthogonality") if weights[k] > 0 or k in ("normality", "unit")]
 
@@ -444,15 +608,37 @@ class _Problem:
         t = self.terms(x)
         return np.concatenate([self.sw[k] * t[k] for k in self.active])
 
-    def jacobian(self, x) -> sp.csr_matrix:
-        """``J`` at ``x``; for version 2 from :class:`_JacobianLayout` (the pattern built once)."""
+    def jacobian(self, x, stacked: bool = False):
+        """``J`` at ``x``; for version 2 from :class:`_JacobianLayout` (the pattern built once), with
+        ``stacked`` (and orthogonality on) as a :class:`_StackedJacobian` (its orthogonality rows not stored)."""
         if self.version == 2:
+            if stacked:
+                if self._layout_rest is None:
+                    layout = _JacobianLayout(self, ["normality", "unit"])
+                    self._layout_rest = layout if layout.ok else False
+                if self._layout_rest:
+                    return self._stacked_jacobian(x)
             if self._layout is None:
                 layout = _JacobianLayout(self)
                 self._layout = layout if layout.ok else False
             if self._layout:
                 return self._layout.jacobian(x)
         return self.assembled_jacobian(x)
+
+    def _stacked_jacobian(self, x) -> _StackedJacobian:
+        """The blocks of :class:`_StackedJacobian` in the order of :attr:`active` (normality and unit
+        length first, orthogonality last)."""
+        blocks = [_StoredRows(self._layout_rest.jacobian(x))]
+        for k in self.active[2:]:
+            if k == "orthogonality":
+                a, e = self.split(x)
+                orth = _OrthogonalityRows(a, e, self.faces, self.w[k], self._orth_pattern)
+                self._orth_pattern = orth.pattern
+                blocks.append(orth)
+            else:
+                blocks.append(_ConstantRows(self.sw[k], self.L if "fairing" in k else None,
+                                            int(k in ("normal_proximity", "normal_fairing")), self.V))
+        return _StackedJacobian(blocks)
 
     def assembled_jacobian(self, x) -> sp.csr_matrix:
         """``J`` at ``x`` assembled block by block."""
@@ -550,47 +736,77 @@ def compact_blocks(prob, x: np.ndarray, B: np.ndarray) -> tuple[np.ndarray, np.n
 
 def _tangential_lower(prob, x: np.ndarray, B: np.ndarray, shift: np.ndarray) -> sp.coo_matrix:
     """Lower triangle of the tangential ``2V×2V`` block of ``ĴᵀĴ`` from the 1-ring terms (normality,
-    orthogonality, normal proximity; unit length has no tangential part) plus ``diag(shift)``,
-    assembled from one ``6×6`` matrix per face (the normality row and the three orthogonality rows
-    summed first; version 3: ``4×4`` per edge) of outer products of the compact coefficients, of
-    which only the lower 21 (10) entries are scattered: what :class:`_NormalFactor` factors."""
+    orthogonality, normal proximity; unit length has no tangential part) plus ``diag(shift)``: per face
+    (version 3: per edge for normality) the lower entries of the outer products of the compact
+    coefficients of the tangential unknowns, the normality row and the three orthogonality rows summed
+    column by column, then summed into the pattern of :func:`_lower_pattern` (built once): what
+    :class:`_NormalFactor` factors. No ``6×6`` matrix per face and no sort per build."""
     a, e = prob.split(x)
     V, faces, w = prob.V, prob.faces, prob.w
     Tt = B[:, :, :2]  # V×3×2: ρ t1, ρ t2
     idx, coeff = residual_coefficients(a, faces, e, prob.version, edges=prob.edges)
-    parts = []
-
-    def outer(Ct, weight):  # Ct: Q×k×2 coefficients of the tangential unknowns → Q×2k×2k
-        Cf = Ct.reshape(Ct.shape[0], -1)
-        return weight * np.einsum("qi,qj->qij", Cf, Cf)
-
-    def scatter(idx, M):
-        Q, k = idx.shape
-        ids = (2 * idx[:, :, None] + np.arange(2)[None, None, :]).reshape(Q, 2 * k)
-        il, jl = np.tril_indices(2 * k)
-        r, c = ids[:, il], ids[:, jl]
-        parts.append((M[:, il, jl].reshape(-1), np.maximum(r, c).reshape(-1), np.minimum(r, c).reshape(-1)))
-
-    M = outer(np.einsum("qcd,qcdt->qct", coeff, Tt[idx]), w["normality"])
+    groups = [(idx, [(np.einsum("qcd,qcdt->qct", coeff, Tt[idx]), w["normality"])])]
+    del coeff
     if w["orthogonality"] > 0:
         cf = a[faces]
         d = np.roll(cf, -1, axis=1) - cf
         Tf = Tt[faces]
-        orth = sum(outer((_ORTH_SCALE / 3.0) * np.einsum("fd,fcdt->fct", d[:, q], Tf), w["orthogonality"])
-                   for q in range(3))
+        orth = [((_ORTH_SCALE / 3.0) * np.einsum("fd,fcdt->fct", d[:, q], Tf), w["orthogonality"]) for q in range(3)]
+        del Tf
         if prob.version != 3:  # the normality rows are per face too
-            M = M + orth
+            groups[0][1].extend(orth)
         else:
-            scatter(faces, orth)
+            groups.append((faces, orth))
         del orth
-    scatter(idx, M)
-    del M
-    diag = np.arange(2 * V)
+    rows, cols, targets = _lower_pattern(prob, [g[0] for g in groups])
+    data = np.zeros(rows.size)
+    for (gidx, terms), target in zip(groups, targets, strict=False):
+        Cs = [(C.reshape(C.shape[0], -1), wt) for C, wt in terms]
+        il, jl = np.tril_indices(2 * gidx.shape[1])
+        vals = np.empty((gidx.shape[0], il.size))
+        for n, (i, j) in enumerate(zip(il, jl, strict=True)):
+            C0, w0 = Cs[0]
+            col = vals[:, n]
+            np.multiply(C0[:, i], C0[:, j], out=col)
+            col *= w0
+            for C, wt in Cs[1:]:
+                col += wt * C[:, i] * C[:, j]
+        del Cs, terms
+        data += np.bincount(target, vals.reshape(-1), minlength=rows.size)
+        del vals
+    groups.clear()
     rho2 = np.einsum("vi,vi->v", Tt[:, :, 0], Tt[:, :, 0])
-    parts.append((shift + w["normal_proximity"] * np.repeat(rho2, 2), diag, diag))
-    vals, rows, cols = (np.concatenate(z) for z in zip(*parts, strict=True))
-    parts.clear()
-    return sp.coo_matrix((vals, (rows, cols)), shape=(2 * V, 2 * V)).tocsr().tocoo()  # duplicates summed
+    data += np.bincount(targets[-1], shift + w["normal_proximity"] * np.repeat(rho2, 2), minlength=rows.size)
+    return sp.coo_matrix((data, (rows, cols)), shape=(2 * V, 2 * V))
+
+
+def _lower_pattern(prob, groups: list[np.ndarray]):
+    """``(rows, cols, targets)`` of :func:`_tangential_lower`, built once per problem: the distinct
+    lower-triangle entries (row-major) of the ``2V×2V`` tangential block that the corner sets
+    ``groups`` (``Q×k`` vertex indices, one per group) and the diagonal touch, and for every group
+    (and last the diagonal) where each of its lower ``2k×2k`` entries per row lands."""
+    cached = getattr(prob, "_lower", None)
+    if cached is not None:
+        return cached
+    n = 2 * prob.V
+    keys, sizes = [], []
+    for gidx in groups:
+        Q, k = gidx.shape
+        ids = (2 * gidx[:, :, None] + np.arange(2)[None, None, :]).reshape(Q, 2 * k)
+        il, jl = np.tril_indices(2 * k)
+        r, c = ids[:, il], ids[:, jl]
+        keys.append((np.maximum(r, c) * n + np.minimum(r, c)).reshape(-1))
+        del r, c
+    diag = np.arange(n, dtype=np.int64)
+    keys.append(diag * n + diag)
+    sizes = np.cumsum([k.size for k in keys])[:-1]
+    uniq, inverse = np.unique(np.concatenate(keys), return_inverse=True)
+    del keys
+    dtype = np.int32 if n < 2**31 and uniq.size < 2**31 else np.int64
+    targets = [t.astype(dtype) for t in np.split(inverse, sizes)]
+    del inverse
+    prob._lower = ((uniq // n).astype(dtype), (uniq % n).astype(dtype), targets)
+    return prob._lower
 
 
 def displacement_stats(vertices, vertices_initial) -> tuple[float, float]:
@@ -804,13 +1020,19 @@ def _factor_preconditioner(prob, x, J, blocks, rho_diagonal, B, free, lam, cance
             and stats.get("factor_last", 0) <= FACTOR_REBUILD_GROWTH * old[1] + FACTOR_REBUILD_SLACK):
         old[0].refresh(blocks, rho_diagonal, B, free, lam)
         return old[0]
+    first = old is None
+    # the old factor goes before the new one is built: two factors and the new one's matrix at once
+    # were the peak of the memory (docs/moving-vertices.md "Memory")
+    old = stats.pop("factor", None)
+    del old
+    release_free_memory()
     try:
         # no factor yet (the first steps): the diagonal blocks first, the factor only if CG needs more
         # than DEFERRED_FACTOR_ITERATIONS iterations with them (the first step of a run needs a few)
-        f = _NormalFactor(prob, x, blocks, rho_diagonal, B, free, lam, cancel, deferred=DEFER_FACTOR and old is None)
+        f = _NormalFactor(prob, x, blocks, rho_diagonal, B, free, lam, cancel, deferred=DEFER_FACTOR and first)
     except ValueError:  # not positive definite in floating point: the 6×6 blocks instead
-        stats.pop("factor", None)
-        return _block_preconditioner(_BlockPattern(J, prob.V).blocks(J.data, B), free, lam)
+        Jc = J.tocsr() if isinstance(J, _StackedJacobian) else J
+        return _block_preconditioner(_BlockPattern(Jc, prob.V).blocks(Jc.data, B), free, lam)
     if f.deferred:
         return f
     stats["factor"] = [f, None]
@@ -862,9 +1084,10 @@ def _gauss_newton(prob, x, free, *, use, rtol, max_iterations, tolerance, progre
         rho, u = _polar(e)
         T = tangent_bases(u).transpose(0, 2, 1)  # V×3×2: the tangent basis as columns
         B = np.concatenate([T * rho[:, None, None], u[:, :, None]], axis=2)  # V×3×3: [ρ t1, ρ t2, u]
-        J = op = None  # the last step's Jacobian goes before the new one is made (~2 GB at 1M faces)
-        J = prob.jacobian(x)
+        J = op = None  # the last step's Jacobian goes before the new one is made
+        release_free_memory()  # and the heap's holes of the last step with it (docs/moving-vertices.md "Memory")
         compact = use == "cg-factor" and prob.version == 2
+        J = prob.jacobian(x, stacked=compact)
         if not compact and (pattern is None or not pattern.matches(J)):
             pattern = _BlockPattern(J, V)
         op = _GNOperator(J, B, free, V)
