@@ -176,6 +176,7 @@ def _optimise_default(mesh: TriMesh, e0, settings: AnalysisSettings, treatment: 
                            regularization=treatment.regularization, free_boundary=treatment.free_boundary,
                            boundary_mask=mesh.boundary_vertex_mask, max_iterations=settings.max_iterations,
                            progress=progress, cancel=cancel, edges=mesh.edges, solver_rtol=treatment.solver_rtol,
+                           forcing=treatment.forcing,
                            **guard)
     return (rep, 0) if given else turn_guard(rep, e0)
 

@@ -78,6 +78,13 @@ FREE_BOUNDARY_BELOW = 1.0
 #: normals then carry noise of degrees, and solving to 1e-3 instead of 1e-5 changes them by ~0.001°
 #: on average (a noisy 56k-face scan) for ~25 % less CG work.
 NOISY_SOLVER_RTOL = 1e-3
+#: Inexact-Newton forcing of the later Gauss-Newton steps where μ < 1: each CG solve stops at a tenth
+#: of its own gradient (never looser than a tenth of the stopping threshold). The outer iteration
+#: converges only linearly there (the sphere-curvature term of the Hessian is clipped to μ/2 at the
+#: normals that normality leaves nearly free), so solving each step to 1e-5 of the first gradient buys
+#: nothing: on the noisy real models (σ = 0.1) the CG iterations fall by 25-60 % and face H ends as
+#: close to a tightly converged reference as before (docs/noise-rule.md, "The solve under noise").
+NOISY_FORCING = 0.1
 #: No optimised normal turns farther than this from its initial estimate in the default run (just below
 #: a flip: under heavy noise a turn of 60-85° is often the correction of a bad estimate, and holding
 #: those costs up to 35 % more H error at noise 0.3). A constraint of the optimisation
@@ -213,6 +220,8 @@ class Treatment:
     noisy: bool
     #: the first CG solve's relative tolerance (:func:`~congviz.core.optimize.optimize_normals`)
     solver_rtol: float = 1e-5
+    #: the later CG solves' forcing (:func:`~congviz.core.optimize.optimize_normals`; None: absolute)
+    forcing: float | None = None
 
 
 def noise_regularization(white_level: float) -> float:
@@ -259,8 +268,10 @@ def default_treatment(noise: NoiseEstimate, *, regularization=None, patch: str =
     # exact normality: fixed boundary normals leave 2χ − b < 0 d.o.f. (Sect. 5), so the vertices would
     # have to move ~0.25 edge lengths; freed, they reach r = 0 with far less (docs/method.md)
     free = free or (exact_normality and method == "congruence" and not move_vertices)
-    rtol = NOISY_SOLVER_RTOL if regularization is None and not exact_normality and mu < 1.0 else 1e-5
-    return Treatment(regularization=mu, patch=patch, free_boundary=free, noisy=noisy, solver_rtol=rtol)
+    noisy_solve = regularization is None and not exact_normality and mu < 1.0
+    return Treatment(regularization=mu, patch=patch, free_boundary=free, noisy=noisy,
+                     solver_rtol=NOISY_SOLVER_RTOL if noisy_solve else 1e-5,
+                     forcing=NOISY_FORCING if noisy_solve else None)
 
 
 def turn_angles(initial: np.ndarray, final: np.ndarray) -> np.ndarray:
