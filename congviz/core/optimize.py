@@ -570,15 +570,17 @@ def optimize_normals(
     one). Steps are damped by Levenberg-Marquardt where the model predicts them badly (:data:`LM_MIN`).
     ``edges`` (the unique edges, e.g. ``TriMesh.edges``) saves recomputing them.
 
-    Linear solves: the first Gauss-Newton system is solved to ``solver_rtol``; later ones to
-    ``forcing`` relative to their own gradient (inexact Newton), but never looser than a tenth of the
-    stopping threshold (``forcing=None``: an absolute ``min(solver_rtol, gradient_tolerance/10)·|g₀|``,
-    tighter and slower). ``hessian="riemannian"`` (versions 2, 3) adds the curvature term of
-    the unit-sphere constraint to the Gauss-Newton matrix, ``−(e_i·∇_i Φ/2) I`` in the tangent
-    plane of ``e_i``, clipped to ``μ/2`` so the matrix stays positive definite (``≥ μ/2 I``); it
-    cuts the Gauss-Newton steps when ``μ`` is large (``"auto"``: from ``μ ≥ RIEMANNIAN_FROM_MU`` and
-    under a turn limit, else ``"gauss-newton"``). ``preconditioner``: ``"block-jacobi"`` or
-    ``"cholesky"`` (exact factor, for reference solves; holds the interpreter while it factorises).
+    Linear solves: the first Gauss-Newton system is solved to ``solver_rtol``; later ones to ``forcing``
+    relative to their own gradient (inexact Newton), but never looser than a tenth of the stopping
+    threshold, until a step is predicted badly (the Levenberg-Marquardt damping is on: the iteration has
+    left Newton's regime, and what is left are the flat directions that a truncated CG resolves last),
+    then, as with ``forcing=None``, to an absolute ``min(solver_rtol, gradient_tolerance/10)·|g₀|``
+    (tighter and slower). ``hessian="riemannian"`` (versions 2, 3) adds the curvature term of the
+    unit-sphere constraint to the Gauss-Newton matrix, ``−(e_i·∇_i Φ/2) I`` in the tangent plane of
+    ``e_i``, clipped to ``μ/2`` so the matrix stays positive definite (``≥ μ/2 I``); it cuts the
+    Gauss-Newton steps when ``μ`` is large (``"auto"``: from ``μ ≥ RIEMANNIAN_FROM_MU`` and under a turn
+    limit, else ``"gauss-newton"``). ``preconditioner``: ``"block-jacobi"`` or ``"cholesky"`` (exact
+    factor, for reference solves; holds the interpreter while it factorises).
     Returns an :class:`OptimizeReport`.
     """
     if version not in (1, 2, 3):
@@ -830,8 +832,8 @@ def optimize_normals(
                 raise Cancelled
             if it == 0:
                 rtol, atol = solver_rtol, solver_rtol * 1e-3 * g_first
-            elif forcing is None:
-                # an absolute 1/10 of the stopping threshold
+            elif forcing is None or lm:
+                # an absolute 1/10 of the stopping threshold (also once the damping is on: see the docstring)
                 rtol, atol = solver_rtol, min(solver_rtol, 0.1 * gradient_tolerance) * g_first
             else:
                 rtol, atol = forcing, 0.1 * gradient_tolerance * g_first

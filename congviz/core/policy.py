@@ -79,11 +79,12 @@ FREE_BOUNDARY_BELOW = 1.0
 #: on average (a noisy 56k-face scan) for ~25 % less CG work.
 NOISY_SOLVER_RTOL = 1e-3
 #: Inexact-Newton forcing of the later Gauss-Newton steps where μ < 1: each CG solve stops at a tenth
-#: of its own gradient (never looser than a tenth of the stopping threshold). The outer iteration
-#: converges only linearly there (the sphere-curvature term of the Hessian is clipped to μ/2 at the
-#: normals that normality leaves nearly free), so solving each step to 1e-5 of the first gradient buys
-#: nothing: on the noisy real models (σ = 0.1) the CG iterations fall by 25-60 % and face H ends as
-#: close to a tightly converged reference as before (docs/noise-rule.md, "The solve under noise").
+#: of its own gradient (never looser than a tenth of the stopping threshold) until a step is predicted
+#: badly (:func:`~congviz.core.optimize.optimize_normals`). The outer iteration converges only
+#: linearly there (the sphere-curvature term of the Hessian is clipped to μ/2 where it would make the
+#: matrix indefinite), so solving each step to 1e-5 of the first gradient buys nothing: on the noisy
+#: real models (σ = 0.1) the CG iterations fall by 24-61 % and face H ends as close to a tightly
+#: converged reference as before (docs/noise-rule.md, "The solve under noise").
 NOISY_FORCING = 0.1
 #: No optimised normal turns farther than this from its initial estimate in the default run (just below
 #: a flip: under heavy noise a turn of 60-85° is often the correction of a bad estimate, and holding
