@@ -1,7 +1,7 @@
 """Measure what the default run's noise rule rests on (docs/noise-rule.md).
 
     python benchmarks/noise_rule.py [--markdown] [--quick]
-    python benchmarks/noise_rule.py --heavy [--markdown] [--seeds 1,2,3] [--cap 30]
+    python benchmarks/noise_rule.py --heavy [--markdown] [--seeds 1,2,3] [--cap 30] [--sigma 0.3]
     python benchmarks/noise_rule.py --resolution [--markdown] [--sizes 5000,20000,80000]
 
 1. **The white-noise signature**: the neighbour correlation of the jet-fit offsets, and the white level
@@ -68,15 +68,16 @@ def table(rows, header, markdown: bool) -> str:
     return "\n".join(out)
 
 
-def heavy(markdown: bool, seeds, cap: int) -> str:
-    """The ``--heavy`` table (item 3 of the module docstring)."""
+def heavy(markdown: bool, seeds, cap: int, sigma: float = 0.3) -> str:
+    """The ``--heavy`` table (item 3 of the module docstring): steps, convergence, held normals, flips and
+    H against the clean model's under vertex noise of ``sigma`` mean edge lengths."""
     paths = [ASSETS / "bunny.obj", *sorted((ASSETS / "real").glob("*.obj")), *sorted((ASSETS / "corpus").glob("*.obj"))]
     rows = []
     for path in paths:
         clean = load_mesh(path)[0]
         Hc = analyze(clean).H
         for seed in seeds:
-            mesh = add_noise(clean, vertex_sigma=0.3, seed=seed)[0]
+            mesh = add_noise(clean, vertex_sigma=sigma, seed=seed)[0]
             r = analyze(mesh, max_iterations=cap)
             ok = np.isfinite(r.H) & np.isfinite(Hc)
             dh = float(np.sqrt(np.mean((r.H[ok] - Hc[ok]) ** 2)) / np.sqrt(np.mean(Hc[ok] ** 2)))
@@ -123,7 +124,8 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--markdown", action="store_true")
     ap.add_argument("--quick", action="store_true", help="smaller marching-cubes meshes, fewer noise levels")
-    ap.add_argument("--heavy", action="store_true", help="only the σ = 0.3 convergence table of the real models")
+    ap.add_argument("--heavy", action="store_true", help="only the heavy-noise convergence table of the real models")
+    ap.add_argument("--sigma", type=float, default=0.3, help="--heavy: vertex noise in mean edge lengths")
     ap.add_argument("--seeds", default="1", help="--heavy: noise seeds")
     ap.add_argument("--cap", type=int, default=30, help="--heavy: Gauss-Newton steps per solve")
     ap.add_argument("--resolution", action="store_true", help="only the patch curves under refinement")
@@ -133,7 +135,7 @@ def main(argv=None) -> int:
         print(resolution(args.markdown, [int(float(x)) for x in args.sizes.split(",")]))
         return 0
     if args.heavy:
-        print(heavy(args.markdown, [int(x) for x in args.seeds.split(",")], args.cap))
+        print(heavy(args.markdown, [int(x) for x in args.seeds.split(",")], args.cap, args.sigma))
         return 0
     sigmas = SIGMAS[::2] if args.quick else SIGMAS
     sig_rows, patch_rows = [], []
