@@ -75,3 +75,42 @@ def test_the_forcing_ends_next_to_the_minimiser(noisy_torus_solves):
         assert np.sqrt(np.mean(d**2)) < 0.1 and d.max() < 1.0
         # and Φ within 3e-4 (relative) of its minimum
         assert 0.0 <= _phi(rep, e0) - _phi(tight, e0) < 3e-4 * _phi(tight, e0)
+
+
+def _solve_tolerances(monkeypatch, mesh, e0, **kw):
+    """The ``rtol`` of every CG solve of :func:`optimize_normals`, in order."""
+    import congviz.core.optimize as O
+
+    seen = []
+    cg = O.conjugate_gradients
+
+    def recording(*args, **kwargs):
+        seen.append(kwargs["rtol"])
+        return cg(*args, **kwargs)
+
+    monkeypatch.setattr(O, "conjugate_gradients", recording)
+    rep = optimize_normals(mesh.vertices, mesh.faces, e0, **kw)
+    return rep, seen
+
+
+def test_the_forcing_ends_at_the_first_badly_predicted_step(monkeypatch):
+    # heavy noise: the first steps turn normals far, the model mispredicts one and the damping turns on;
+    # from then on the solves are absolute again (the flat directions left are what CG resolves last)
+    m = add_noise(S.irregular_torus_mesh(1500, seed=2), vertex_sigma=0.3, seed=4)[0]
+    e0 = vertex_normals(m, "jet")
+    rep, rtols = _solve_tolerances(monkeypatch, m, e0, regularization=1e-3, max_turn=TURN_GUARD_DEGREES,
+                                   free_boundary=True, solver_rtol=NOISY_SOLVER_RTOL, forcing=NOISY_FORCING)
+    assert rtols[0] == NOISY_SOLVER_RTOL
+    later = rtols[1:]
+    assert NOISY_FORCING in later and NOISY_SOLVER_RTOL in later
+    first_absolute = later.index(NOISY_SOLVER_RTOL)
+    assert all(r == NOISY_FORCING for r in later[:first_absolute])
+    assert all(r == NOISY_SOLVER_RTOL for r in later[first_absolute:])
+
+
+def test_without_damping_every_later_solve_is_forced(monkeypatch, noisy_torus_solves):
+    e0 = noisy_torus_solves[0]
+    m = add_noise(S.irregular_torus_mesh(1500, seed=2), vertex_sigma=0.1, seed=4)[0]
+    _, rtols = _solve_tolerances(monkeypatch, m, e0, regularization=1e-3, max_turn=TURN_GUARD_DEGREES,
+                                 free_boundary=True, solver_rtol=NOISY_SOLVER_RTOL, forcing=NOISY_FORCING)
+    assert len(rtols) > 2 and all(r == NOISY_FORCING for r in rtols[1:])
