@@ -77,7 +77,8 @@ RIEMANNIAN_FROM_MU = 1.0
 #: Inexact-Newton forcing of the later steps. A relative forcing (e.g. 1e-2) saves 25-70 % of the
 #: CG iterations at μ = 1e-3 but then the gradient test stops farther from the minimiser (irregular
 #: ellipsoid: objective +5.7e-4 instead of +1.3e-5 above a tight reference): None keeps the
-#: absolute rule.
+#: absolute rule. The default run's noisy treatment passes its own
+#: (:data:`congviz.core.policy.NOISY_FORCING`, docs/noise-rule.md "The solve under noise").
 DEFAULT_FORCING: float | None = None
 
 
