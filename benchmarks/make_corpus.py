@@ -1,8 +1,8 @@
 """Write the generated corpus for ``benchmarks/corpus.py``: meshes of the kinds users open, made here.
 
-    python benchmarks/make_corpus.py OUT_DIR [--only mc,coarse,cad] [--large]
+    python benchmarks/make_corpus.py OUT_DIR [--only mc,coarse,cad,real] [--large]
 
-Three families, each mesh an OBJ file; a mesh with an analytic truth also gets ``NAME.truth.json``
+Four families, each mesh an OBJ file; a mesh with an analytic truth also gets ``NAME.truth.json``
 (``{"surface": {"name", "kind", "params"}}``: the :class:`congviz.core.surfaces.Surface` to compare with):
 
 - ``mc``: marching-cubes meshes (:func:`congviz.core.surfaces.marching_cubes_mesh`, vertices projected
@@ -18,7 +18,11 @@ Three families, each mesh an OBJ file; a mesh with an analytic truth also gets `
   (flat faces, cylinder edges, sphere corners, on a coarse grid), a capped cylinder (fan-triangulated
   caps, 90° creases, long thin triangles), a blocky union of boxes (an L-bracket with a step: flat
   faces and convex and concave 90° creases), a marching-cubes mesh of a box ∪ cylinder level set
-  (creases cut by the grid, as a CT scan of a part), and 15 small separate parts (~900 faces).
+  (creases cut by the grid, as a CT scan of a part), and 15 small separate parts (~900 faces);
+- ``real``: the real models of ``assets/`` with Gaussian vertex noise of 0.1 mean edge lengths
+  (:func:`congviz.core.noise.add_noise`, seed 0: what a scan's noise looks like on a model the rule
+  judged clean), and stand-ins for larger scans, three of them Loop-subdivided by trimesh
+  (spot×16, homer×16, bunny×4: 94k-225k faces, as ``benchmarks/bench.py``'s ``standin`` rows).
 
 All deterministic (fixed seeds). The folder is generated on demand, not kept in the repository.
 """
@@ -35,7 +39,10 @@ from congviz.core import surfaces as S
 from congviz.core.io.writers import write_obj
 from congviz.core.mesh import TriMesh
 
-FAMILIES = ("mc", "coarse", "cad")
+FAMILIES = ("mc", "coarse", "cad", "real")
+ASSETS = Path(__file__).resolve().parents[1] / "assets"
+#: (model, Loop subdivisions) of the ``real`` family's stand-ins
+STANDIN = [("spot", 2), ("homer", 2), ("bunny", 1)]
 
 
 def _noisy(mesh: TriMesh, sigma: float, seed: int = 1) -> TriMesh:
@@ -74,9 +81,28 @@ def cad_family():
     yield "cad-small-parts", S.small_parts(), None
 
 
+def real_family():
+    """The real models with noise, then the Loop stand-ins (no truth)."""
+    import trimesh
+
+    from congviz.core.io import load_mesh
+    from congviz.core.noise import add_noise
+
+    models = [ASSETS / "bunny.obj", *sorted((ASSETS / "real").glob("*.obj")),
+              *sorted((ASSETS / "corpus").glob("*.obj"))]
+    for path in models:
+        noisy, _ = add_noise(load_mesh(path)[0], 0.1, 0.0, seed=0)
+        yield f"{path.stem}-noise0.1", TriMesh(noisy.vertices, noisy.faces, name=path.stem), None
+    for name, k in STANDIN:
+        path = ASSETS / "bunny.obj" if name == "bunny" else ASSETS / "real" / f"{name}.obj"
+        m = trimesh.load(str(path), process=False, force="mesh")
+        v, f = trimesh.remesh.subdivide_loop(m.vertices, m.faces, iterations=k)
+        yield f"{name}x{4 ** k}", TriMesh(v, f, name=name), None
+
+
 def write(out: Path, families=FAMILIES, large: bool = False) -> list[Path]:
     out.mkdir(parents=True, exist_ok=True)
-    makers = {"mc": lambda: mc_family(large), "coarse": coarse_family, "cad": cad_family}
+    makers = {"mc": lambda: mc_family(large), "coarse": coarse_family, "cad": cad_family, "real": real_family}
     written = []
     for fam in families:
         for name, mesh, surf in makers[fam]():

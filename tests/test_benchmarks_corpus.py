@@ -41,6 +41,26 @@ def test_generated_cad_shapes_load_as_closed_manifolds(make_corpus, tmp_path):
         assert not (tmp_path / f"{p.stem}.truth.json").exists()
 
 
+def test_real_family_adds_noise_to_the_models_and_subdivides_stand_ins(make_corpus, tmp_path, monkeypatch):
+    """The ``real`` family: every model of assets/ with 0.1 mean edge lengths of vertex noise (the
+    same faces, the vertices moved by about that much), and the Loop stand-ins with 4^k faces."""
+    import numpy as np
+
+    from congviz.core.io import load_mesh
+
+    monkeypatch.setattr(make_corpus, "STANDIN", [("spot", 1)])  # one level: the test stays fast
+    paths = {p.stem: p for p in make_corpus.write(tmp_path, ["real"])}
+    assert {"bunny-noise0.1", "spot-noise0.1", "teapot-noise0.1", "spotx4"} <= set(paths)
+    clean, _ = load_mesh(make_corpus.ASSETS / "real" / "spot.obj")
+    noisy, _ = load_mesh(paths["spot-noise0.1"])
+    assert np.array_equal(noisy.faces, clean.faces)
+    rms = np.sqrt(((noisy.vertices - clean.vertices) ** 2).sum(axis=1).mean()) / clean.mean_edge_length
+    assert 0.1 < rms < 0.25  # three coordinates of σ = 0.1 each: √3·0.1
+    fine, _ = load_mesh(paths["spotx4"])
+    assert fine.n_faces == 4 * clean.n_faces
+    assert not any(tmp_path.glob("*.truth.json"))
+
+
 def test_corpus_rows_with_truth_and_a_failed_file(corpus, make_corpus, tmp_path):
     from congviz.core import surfaces as S
     from congviz.core.io.writers import write_obj
