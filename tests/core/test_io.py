@@ -1011,3 +1011,65 @@ def test_the_fast_off_path_reads_what_the_line_loop_reads(text):
             np.testing.assert_array_equal(a, b)
     if text.startswith("OFF\n4 4 0\n0 0 0\n1") and text.endswith("3 0 3 2\n"):
         assert readers._off_tables_fast(text.encode()) is not None  # the plain file takes the fast path
+
+
+_CUBE_OBJ = ("v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nv 0 0 1\nv 1 0 1\nv 1 1 1\nv 0 1 1\nvn 0 0 1\nvt 0 0\ns off\n"
+             "f 1 3 2\nf 1 4 3\nf 5 6 7\nf 5 7 8\nf 1 2 6\nf 1 6 5\nf 2 3 7\nf 2 7 6\nf 3 4 8\nf 3 8 7\n"
+             "f 4 1 5\nf 4 5 8\n")
+_CUBE_OFF = "OFF\n8 12 0\n" + "".join(line[2:] + "\n" for line in _CUBE_OBJ.splitlines() if line.startswith("v ")) + \
+    "".join("3 " + " ".join(str(int(t) - 1) for t in line.split()[1:]) + "\n"
+            for line in _CUBE_OBJ.splitlines() if line.startswith("f "))
+#: what a mutated field becomes: numbers in other notations, out-of-range and negative indices, corner forms
+_FIELDS = ["1e3", "-0", "+1", ".5", "1.", "nan", "inf", "1e400", "0x1", "1_0", "9", "-1", "0", "12", "1E-2",
+           "2.5e+1", "1d0", "1/1", "1//1", "1/1/1", "-1/-1/-1", "4294967297", "x", "", "#", "vn", "f"]
+
+
+def _mutated(text: str, rng) -> str:
+    lines = text.splitlines()
+    for _ in range(rng.randint(1, 3)):
+        i = rng.randrange(len(lines))
+        op = rng.random()
+        if op < 0.6:  # one field of a line
+            parts = lines[i].split(" ")
+            parts[rng.randrange(len(parts))] = rng.choice(_FIELDS)
+            lines[i] = " ".join(parts)
+        elif op < 0.8:
+            del lines[i]
+        else:
+            lines.insert(i, " ".join(rng.choice(_FIELDS) for _ in range(rng.randint(1, 4))))
+    return "\n".join(lines) + rng.choice(["\n", "", " \n"])
+
+
+@pytest.mark.parametrize("ext", ["obj", "off"])
+def test_the_fast_tables_read_mutated_files_as_the_line_loop_does(ext, tmp_path, monkeypatch):
+    """300 small files with a field, a line or a new line of other tokens changed: where the byte-level
+    tables of OBJ or OFF accept a file, the loader gives exactly what the line-by-line parser gives
+    (vertices, faces, file normals, warnings); where either refuses, both refuse with a MeshError."""
+    import random
+
+    from congviz.core.io import readers
+
+    rng = random.Random(ext)
+    name = "_obj_tables_fast" if ext == "obj" else "_off_tables_fast"
+    fast_taken = 0
+    for k in range(300):
+        p = tmp_path / f"m{k}.{ext}"
+        p.write_text(_mutated(_CUBE_OBJ if ext == "obj" else _CUBE_OFF, rng))
+        outcomes = []
+        for disable in (False, True):
+            with monkeypatch.context() as m:
+                if disable:
+                    m.setattr(readers, name, lambda *_a, **_k: None)
+                try:
+                    mesh, warnings = load_mesh(p)
+                    outcomes.append((mesh.vertices, mesh.faces, mesh.vertex_normals_file, warnings))
+                except MeshError:
+                    outcomes.append(None)
+        fast, loop = outcomes
+        fast_taken += getattr(readers, name)(p.read_bytes()) is not None
+        assert (fast is None) == (loop is None), p.read_text()
+        if fast is not None:
+            for a, b in zip(fast[:3], loop[:3], strict=True):
+                assert (a is None and b is None) or np.array_equal(a, b, equal_nan=True), p.read_text()
+            assert fast[3] == loop[3]
+    assert fast_taken >= 10  # the mutations reach the fast path, not only the loop
