@@ -56,7 +56,7 @@ def test_a_ply_header_announcing_more_than_the_file_holds(tmp_path):
               b"property float y\nproperty float z\nelement face 5\nproperty list uchar int vertex_indices\n"
               b"end_header\n")
     path = sparse(tmp_path / "claims.ply", 4096, header)
-    with pytest.raises(MeshError, match="announces 1000000000000 vertexs|announces 1000000000000 vertex"):
+    with pytest.raises(MeshError, match="announces 1000000000000 vertices"):
         load_mesh(path)
     ascii_header = header.replace(b"binary_little_endian", b"ascii")
     path = tmp_path / "claims_ascii.ply"

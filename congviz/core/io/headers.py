@@ -97,7 +97,7 @@ def _check_ply(head: bytes, size: int, label: str) -> None:
     else:
         need = sum(count * (fixed + lists) for _, count, fixed, lists, _ in elements)
     if need > body:
-        counts = ", ".join(f"{count} {name}{'s' if count != 1 else ''}" for name, count, *_ in elements[:3])
+        counts = ", ".join(f"{count} {_plural(name) if count != 1 else name}" for name, count, *_ in elements[:3])
         raise MeshError(label, f"truncated or damaged PLY file: the header announces {counts} (at least "
                                f"{need} bytes of data) but the file has {max(body, 0)} bytes after its header")
 
@@ -145,3 +145,8 @@ def _check_glb(head: bytes, size: int, label: str) -> None:
             json.loads(head[20:20 + chunk_len].decode("utf-8"))
         except (UnicodeDecodeError, ValueError, RecursionError):
             raise MeshError(label, "damaged GLB file (its JSON chunk is not valid JSON)") from None
+
+
+def _plural(name: str) -> str:
+    """The PLY element names' plurals (vertex → vertices, face → faces, edge → edges)."""
+    return name[:-2] + "ices" if name.endswith("ex") else name + "s"
