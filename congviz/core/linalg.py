@@ -102,6 +102,27 @@ def dot(x: np.ndarray, y: np.ndarray) -> float:
     return float(np.einsum("i,i->", x, y))
 
 
+try:  # the kernel behind ``csr_matrix @ vector`` (scipy's own call), without the dispatch around it
+    from scipy.sparse._sparsetools import csr_matvec as _csr_matvec_kernel
+except ImportError:  # pragma: no cover - another scipy layout: the public product
+    _csr_matvec_kernel = None
+
+
+def csr_matvec(A: sp.csr_matrix, x: np.ndarray) -> np.ndarray:
+    """``A @ x`` for a float64 CSR matrix and a contiguous float64 vector: the same kernel and the same
+    numbers as scipy's product, without its type dispatch (~15 µs a call, a few percent of a CG
+    iteration at 50k unknowns)."""
+    if (_csr_matvec_kernel is None or A.data.dtype != np.float64 or x.dtype != np.float64 or x.ndim != 1
+            or not x.flags.c_contiguous or A.indices.dtype != A.indptr.dtype):
+        return A @ x
+    m, n = A.shape
+    if x.shape[0] != n:
+        raise ValueError(f"dimension mismatch: {A.shape} @ {x.shape}")
+    out = np.zeros(m)
+    _csr_matvec_kernel(m, n, A.indptr, A.indices, A.data, x, out)
+    return out
+
+
 def tangent_components(x, y, z):
     """``(t1x, t1y, t1z, t2x, t2y, t2z)`` of :func:`tangent_bases` for the vectors ``(x, y, z)``."""
     inv = 1.0 / np.sqrt(x * x + y * y + z * z)
@@ -172,14 +193,15 @@ def conjugate_gradients(A, b, precondition: Callable[[np.ndarray], np.ndarray] |
     z = r.copy() if precondition is None else precondition(r)
     p = z.copy()
     rz = dot(r, z)
+    tmp = np.empty_like(p)  # alpha·p and alpha·Ap, formed in place (the same numbers)
     for k in range(1, maxiter + 1):
         Ap = A @ p
         pAp = dot(p, Ap)
         if not pAp > 0.0:  # not SPD along p (e.g. an exact Hessian): stop with what we have
             return CGResult(x, k, False, True)
         alpha = rz / pAp
-        x += alpha * p
-        r -= alpha * Ap
+        x += np.multiply(alpha, p, out=tmp)
+        r -= np.multiply(alpha, Ap, out=tmp)
         if callback is not None:
             callback(x)
         if np.sqrt(dot(r, r)) <= bound:
@@ -202,15 +224,20 @@ def block_jacobi(blocks: np.ndarray) -> Callable[[np.ndarray], np.ndarray]:
     V, k, _ = blocks.shape
     if k == 2:  # closed form, the hot case (tangent coordinates of the normals)
         ia, ib, ic = _inverse_2x2(blocks[:, 0, 0], 0.5 * (blocks[:, 0, 1] + blocks[:, 1, 0]), blocks[:, 1, 1])
+        # y = diag · x + off · (x with the two entries of each block swapped): contiguous products
+        # instead of strided ones on the interleaved unknowns (the same sums: ia x0 + ib x1, ic x1 + ib x0)
+        diag = np.empty(2 * V)
+        diag[0::2], diag[1::2] = ia, ic
+        off = np.repeat(ib, 2)
 
         def apply2(x):
             X = x.reshape(-1, 2)
-            y = np.empty_like(X)
-            np.multiply(ia, X[:, 0], out=y[:, 0])
-            y[:, 0] += ib * X[:, 1]
-            np.multiply(ib, X[:, 0], out=y[:, 1])
-            y[:, 1] += ic * X[:, 1]
-            return y.reshape(-1)
+            y = np.empty_like(x)
+            swapped = y.reshape(-1, 2)
+            swapped[:, 0], swapped[:, 1] = X[:, 1], X[:, 0]
+            y *= off
+            y += np.multiply(diag, x, out=np.empty_like(x))
+            return y
 
         return apply2
     reg = blocks + np.eye(k)[None] * (1e-12 * np.abs(blocks).max(axis=(1, 2)) + 1e-300)[:, None, None]

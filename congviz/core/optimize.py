@@ -45,6 +45,7 @@ from congviz.core.linalg import (
     block_jacobi,
     block_jacobi_planar,
     conjugate_gradients,
+    csr_matvec,
     dot,
     is_cancelled,
     normal_matrix_lower,
@@ -361,7 +362,10 @@ class _NormalMatrix:
     """
 
     def __init__(self, J: sp.csr_matrix, shift):
-        self.J, self.JT = J, J.T  # J.T is a CSC view: its matvec needs no conversion
+        # Jᵀ stored as CSR (one transposition, ~1 ms at 50k unknowns, against the CSC view's slower
+        # scattering product in every CG iteration; built only for the long solves, :data:`ORDER_FROM_CG`):
+        # the same sums in the same order, so the same numbers
+        self.J, self.JT = J, J.T.tocsr()
         n = J.shape[1] // 2
         rows = J.indices.reshape(-1) // 2
         pair = J.data.reshape(-1, 2)  # entries come in (x, y) pairs per residual and vertex
@@ -381,7 +385,9 @@ class _NormalMatrix:
         return np.repeat(w, 2)
 
     def __matmul__(self, p: np.ndarray) -> np.ndarray:
-        return self.JT @ (self.J @ p) + self.shift * p
+        out = csr_matvec(self.JT, csr_matvec(self.J, p))
+        out += self.shift * p
+        return out
 
     def blocks(self) -> np.ndarray:
         """``n×2×2`` diagonal blocks of the matrix."""

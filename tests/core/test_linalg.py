@@ -460,3 +460,77 @@ def test_release_free_memory_returns_the_heap_holes():
     before = rss()
     release_free_memory()
     assert rss() < before - 100 * 2**20
+
+
+def _cg_with_scipy_products(A, b, precondition, rtol, atol=0.0, maxiter=5000):
+    """The textbook preconditioned CG with fresh temporaries (the reference of the in-place loop)."""
+    x = np.zeros_like(b)
+    r = b.copy()
+    bound = max(rtol * float(np.sqrt(L.dot(b, b))), atol)
+    z = precondition(r)
+    p = z.copy()
+    rz = L.dot(r, z)
+    for k in range(1, maxiter + 1):
+        Ap = A @ p
+        alpha = rz / L.dot(p, Ap)
+        x += alpha * p
+        r -= alpha * Ap
+        if np.sqrt(L.dot(r, r)) <= bound:
+            return x, k
+        z = precondition(r)
+        rz_new = L.dot(r, z)
+        p *= rz_new / rz
+        p += z
+        rz = rz_new
+    return x, maxiter
+
+
+def _strided_block_jacobi(blocks):
+    """The 2×2 block-Jacobi preconditioner as strided products on the interleaved unknowns."""
+    ia, ib, ic = L._inverse_2x2(blocks[:, 0, 0], 0.5 * (blocks[:, 0, 1] + blocks[:, 1, 0]), blocks[:, 1, 1])
+
+    def apply(x):
+        X = x.reshape(-1, 2)
+        y = np.empty_like(X)
+        np.multiply(ia, X[:, 0], out=y[:, 0])
+        y[:, 0] += ib * X[:, 1]
+        np.multiply(ib, X[:, 0], out=y[:, 1])
+        y[:, 1] += ic * X[:, 1]
+        return y.reshape(-1)
+
+    return apply
+
+
+@given(seed=st.integers(0, 10_000))
+@settings(max_examples=20, deadline=None)
+def test_csr_matvec_and_the_2x2_preconditioner_give_scipys_numbers_bit_for_bit(seed):
+    rng = np.random.default_rng(seed)
+    m, n = int(rng.integers(1, 40)), int(rng.integers(1, 40))
+    A = sp.random(m, n, density=0.3, random_state=seed, format="csr")
+    x = rng.standard_normal(n)
+    assert np.array_equal(L.csr_matvec(A, x), A @ x)
+    assert np.array_equal(L.csr_matvec(A.T.tocsr(), A @ x), A.T @ (A @ x))  # the CSC view's product too
+    # inputs the kernel does not take go through scipy's product
+    assert np.array_equal(L.csr_matvec(A, np.repeat(x, 2)[::2]), A @ x)
+    assert np.array_equal(L.csr_matvec(A.astype(np.float32), x), A.astype(np.float32) @ x)
+    with pytest.raises(ValueError):
+        L.csr_matvec(A, np.ones(n + 1))
+    V = int(rng.integers(1, 30))
+    G = rng.standard_normal((V, 2, 2))
+    blocks = np.einsum("vij,vkj->vik", G, G) + 0.1 * np.eye(2)
+    y = rng.standard_normal(2 * V)
+    assert np.array_equal(L.block_jacobi(blocks)(y), _strided_block_jacobi(blocks)(y))
+
+
+@pytest.mark.parametrize("mu", [1e-3, 100.0])
+def test_the_normal_matrix_and_cg_give_the_textbook_numbers_bit_for_bit(mu):
+    # the CSR transpose, the direct kernel, the in-place CG updates and the contiguous preconditioner
+    # change how the numbers are formed, not which: the same sums in the same order
+    mesh = _irregular_ellipsoid(300)
+    J, A = _system(mesh, mu)
+    p = np.random.default_rng(1).standard_normal(J.shape[1])
+    assert np.array_equal(A @ p, J.T @ (J @ p) + A.shift * p)
+    b = np.random.default_rng(2).standard_normal(J.shape[1])
+    x_ref, k_ref = _cg_with_scipy_products(A, b, _strided_block_jacobi(A.blocks()), rtol=1e-8)
+    res = L.conjugate_gradients(A, b, A.preconditioner("block-jacobi"), rtol=1e-8)
+    assert res.iterations == k_ref > 5 and np.array_equal(res.x, x_ref)
