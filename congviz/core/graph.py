@@ -53,3 +53,77 @@ def _scipy_components(n: int, u: np.ndarray, v: np.ndarray, parent: np.ndarray) 
     rank = np.empty(len(first), dtype=np.int64)
     rank[np.argsort(first)] = np.arange(len(first))  # numbered by their smallest node
     return len(first), rank[inv.reshape(-1)]
+
+
+#: Breadth-first searches (components of more than one node) before the order is left to
+#: ``scipy.sparse.csgraph``: each is a Python loop over its levels.
+MAX_SEARCHES = 64
+
+
+def reverse_cuthill_mckee(indptr, indices) -> np.ndarray:
+    """The reverse Cuthill-McKee order of the symmetric graph with the CSR structure ``(indptr,
+    indices)``, the same permutation as ``scipy.sparse.csgraph.reverse_cuthill_mckee(G,
+    symmetric_mode=True)``: breadth-first searches from the unvisited node of lowest degree (the
+    nodes taken in ``np.argsort`` order of their degrees: a row's entries, one more with a diagonal
+    entry), every node's unvisited neighbours appended in the order of its row and then stably
+    sorted by degree, the whole order reversed. Here one level of a search at a time, in numpy
+    (the optimiser's long solves need the order, and ``scipy.sparse.csgraph`` would load
+    ``scipy.linalg`` with it, ~40 ms of a command); a graph of more than :data:`MAX_SEARCHES`
+    components with edges is handed to SciPy."""
+    indptr = np.asarray(indptr, dtype=np.int64)
+    indices = np.asarray(indices, dtype=np.int64)
+    n = len(indptr) - 1
+    rows = np.repeat(np.arange(n), np.diff(indptr))
+    diagonal = np.zeros(n, dtype=bool)
+    diagonal[rows[indices == rows]] = True
+    # SciPy's degrees are its index type (int32), sorted as such
+    degree = (np.diff(indptr) + diagonal).astype(np.int32)
+    seeds = np.argsort(degree)
+    order = np.empty(n, dtype=np.int64)
+    visited = np.zeros(n, dtype=bool)
+    isolated = int(np.count_nonzero(degree == 0))  # the first seeds: each its own search
+    order[:isolated] = seeds[:isolated]
+    visited[seeds[:isolated]] = True
+    count = isolated
+    searches = 0
+    for seed in seeds[isolated:]:
+        if visited[seed]:
+            continue
+        searches += 1
+        if searches > MAX_SEARCHES:
+            return _scipy_rcm(indptr, indices)
+        order[count] = seed
+        visited[seed] = True
+        start, count = count, count + 1
+        while start < count:  # one level: the nodes order[start:count]
+            level = order[start:count]
+            lo, hi = indptr[level], indptr[level + 1]
+            lengths = hi - lo
+            total = int(lengths.sum())
+            if total == 0:
+                break
+            # the neighbours of the level's nodes, in the level's order and each row's
+            parent = np.repeat(np.arange(len(level)), lengths)
+            pos = np.arange(total) - np.repeat(np.cumsum(lengths) - lengths, lengths)
+            nb = indices[np.repeat(lo, lengths) + pos]
+            new = ~visited[nb]
+            nb, parent = nb[new], parent[new]
+            # a node reached from several of the level's nodes belongs to the first of them
+            _, first = np.unique(nb, return_index=True)
+            first.sort()
+            nb, parent = nb[first], parent[first]
+            # per parent, stably by degree (SciPy's insertion sort)
+            nb = nb[np.lexsort((degree[nb], parent))]
+            visited[nb] = True
+            order[count : count + len(nb)] = nb
+            start, count = count, count + len(nb)
+    return order[::-1].copy()
+
+
+def _scipy_rcm(indptr, indices) -> np.ndarray:
+    import scipy.sparse as sp
+    from scipy.sparse.csgraph import reverse_cuthill_mckee as rcm
+
+    n = len(indptr) - 1
+    G = sp.csr_matrix((np.ones(len(indices)), indices, indptr), shape=(n, n))
+    return np.asarray(rcm(G, symmetric_mode=True), dtype=np.int64)

@@ -39,6 +39,7 @@ from functools import partial
 import numpy as np
 import scipy.sparse as sp
 
+from congviz.core.graph import reverse_cuthill_mckee
 from congviz.core.linalg import (
     Cancelled,
     SparseCholesky,
@@ -219,10 +220,10 @@ def _setup_poll(cancel) -> None:
 
 
 def _bandwidth_order(faces, free, V, cancel=None) -> np.ndarray:
-    """The free vertices in reverse Cuthill-McKee order of the mesh graph."""
+    """The free vertices in reverse Cuthill-McKee order of the mesh graph (SciPy's order, without
+    loading ``scipy.sparse.csgraph``: :func:`congviz.core.graph.reverse_cuthill_mckee`)."""
     if free.size < 3:
         return free
-    from scipy.sparse.csgraph import reverse_cuthill_mckee  # here: it loads scipy.linalg (a long-CG run only)
 
     def graph():
         he = half_edges_of(faces)
@@ -230,7 +231,7 @@ def _bandwidth_order(faces, free, V, cancel=None) -> np.ndarray:
         return (G + G.T).tocsr()
 
     G = polling(graph, cancel, "optimisation")
-    perm = polling(lambda: reverse_cuthill_mckee(G, symmetric_mode=True), cancel, "optimisation")
+    perm = polling(lambda: reverse_cuthill_mckee(G.indptr, G.indices), cancel, "optimisation")
     is_free = np.zeros(V, dtype=bool)
     is_free[free] = True
     return perm[is_free[perm]].astype(np.int64)

@@ -237,12 +237,24 @@ def test_headless_commands_do_not_import_qt_or_vtk():
     assert r.stdout.strip().splitlines()[-1] == "[]"
 
 
-def test_analyze_does_not_import_scipy_spatial_nor_linalg():
-    """The default run's k-d trees are pykdtree's and its connected components numpy's:
-    scipy.spatial (Qhull, distances, rotations, scipy.special) would add about a fifth of a second
-    to every start-up, scipy.sparse.csgraph (which loads scipy.sparse.linalg and scipy.linalg) a tenth."""
+@pytest.mark.parametrize("noisy", [False, True], ids=["clean", "noisy"])
+def test_analyze_does_not_import_scipy_spatial_nor_linalg(noisy, tmp_path):
+    """The default run's k-d trees are pykdtree's, its connected components and the noisy solve's
+    bandwidth order numpy's: scipy.spatial (Qhull, distances, rotations, scipy.special) would add
+    about a fifth of a second to every start-up, scipy.sparse.csgraph (which loads
+    scipy.sparse.linalg and scipy.linalg) a tenth."""
+    path = SPHERE
+    if noisy:  # judged noisy: μ < 1, the long CG solves in bandwidth order
+        from congviz.core import surfaces as S
+        from congviz.core.noise import add_noise
+
+        m = add_noise(S.icosphere_mesh(4), vertex_sigma=0.1, seed=1)[0]
+        path = str(tmp_path / "noisy.obj")
+        with open(path, "w") as f:
+            f.writelines(f"v {x:.17g} {y:.17g} {z:.17g}\n" for x, y, z in np.asarray(m.vertices))
+            f.writelines(f"f {a + 1} {b + 1} {c + 1}\n" for a, b, c in np.asarray(m.faces))
     heavy = ("scipy.spatial", "scipy.special", "scipy.linalg", "scipy.sparse.linalg", "scipy.sparse.csgraph")
-    code = (f"import sys; from congviz.cli import main; main(['analyze', {SPHERE!r}, '--quiet']); "
+    code = (f"import sys; from congviz.cli import main; assert main(['analyze', {path!r}, '--quiet']) == 0; "
             f"print(sorted(m for m in sys.modules if m.startswith({heavy!r})))")
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert r.returncode == 0, r.stderr

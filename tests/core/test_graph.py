@@ -1,4 +1,4 @@
-"""The numpy connected components equal SciPy's, labels included."""
+"""The numpy connected components and reverse Cuthill-McKee order equal SciPy's, labels included."""
 
 import numpy as np
 import pytest
@@ -46,3 +46,42 @@ def test_the_scipy_fallback_gives_the_same(monkeypatch):
     ref_count, ref_labels = reference(n, u, v)
     assert count == ref_count
     np.testing.assert_array_equal(labels, ref_labels)
+
+
+def _symmetric(n, u, v):
+    G = sp.coo_matrix((np.ones(len(u)), (u, v)), shape=(n, n)).tocsr()
+    return (G + G.T).tocsr()
+
+
+@pytest.mark.parametrize("case", list(graphs()), ids=lambda c: f"n{c[0]}-m{len(c[1])}")
+def test_reverse_cuthill_mckee_equals_scipys(case, monkeypatch):
+    from scipy.sparse.csgraph import reverse_cuthill_mckee
+
+    G = _symmetric(*case)  # random graphs: many components, isolated nodes, diagonal entries
+    ref = reverse_cuthill_mckee(G, symmetric_mode=True)
+    monkeypatch.setattr(graph, "MAX_SEARCHES", 10**9)  # the numpy searches throughout
+    assert np.array_equal(graph.reverse_cuthill_mckee(G.indptr, G.indices), ref)
+    # rows in another order than ascending: the searches follow the rows as SciPy does
+    H = G.copy()
+    rng = np.random.default_rng(1)
+    for i in range(H.shape[0]):
+        s = slice(H.indptr[i], H.indptr[i + 1])
+        H.indices[s] = rng.permutation(H.indices[s])
+    H.has_sorted_indices = False
+    assert np.array_equal(graph.reverse_cuthill_mckee(H.indptr, H.indices),
+                          reverse_cuthill_mckee(H, symmetric_mode=True))
+    # past MAX_SEARCHES the order is SciPy's own
+    monkeypatch.setattr(graph, "MAX_SEARCHES", 0)
+    assert np.array_equal(graph.reverse_cuthill_mckee(G.indptr, G.indices), ref)
+
+
+def test_reverse_cuthill_mckee_of_meshes_equals_scipys():
+    from scipy.sparse.csgraph import reverse_cuthill_mckee
+
+    from congviz.core.mesh import half_edges_of
+
+    for mesh in (S.irregular_ellipsoid_mesh(800), S.torus_mesh(24, 12), S.icosphere_mesh(3)):
+        he = half_edges_of(np.asarray(mesh.faces))
+        G = _symmetric(mesh.n_vertices, he[:, 0], he[:, 1])
+        assert np.array_equal(graph.reverse_cuthill_mckee(G.indptr, G.indices),
+                              reverse_cuthill_mckee(G, symmetric_mode=True))
