@@ -279,3 +279,35 @@ def test_curved_patch_survives_degenerate_faces_and_bad_normals():
     good = far & np.isfinite(c.H)
     np.testing.assert_allclose(c.H[good], -1.0, rtol=0.05)
     np.testing.assert_allclose(c.K[good], 1.0, rtol=0.1)
+
+
+def _float_ring_matrix(faces, V, rings):
+    """The k-ring vertex × face matrix by float32 products (the reference of the int8 one)."""
+    from congviz.core.mesh import vertex_face_matrix_of
+
+    P = vertex_face_matrix_of(faces, V).astype(np.float32)
+    VV = (P @ P.T).tocsr()
+    for _ in range(rings - 1):
+        P = (VV @ P).tocsr()
+        P.data[:] = 1.0
+    return P
+
+
+@pytest.mark.parametrize("rings", [2, 3, 4])
+def test_the_int8_ring_matrices_are_the_float_ones_and_give_the_same_sums(rings):
+    from congviz.core.curvature import _ring_matrix
+    from congviz.core.surfaces import irregular_torus_mesh
+
+    # a fan of 300 triangles around one vertex (more faces than an int8 counts) next to a torus
+    n = 300
+    fan_f = np.c_[np.full(n, n), np.arange(n), (np.arange(n) + 1) % n]
+    torus = irregular_torus_mesh(800, seed=3)
+    faces = np.r_[np.asarray(torus.faces), fan_f + torus.n_vertices]
+    V = torus.n_vertices + n + 1
+    ref = _float_ring_matrix(faces, V, rings)
+    R = _ring_matrix(faces, V, rings)
+    assert R.dtype == np.int8 and np.all(R.data == 1)
+    assert np.array_equal(R.indptr, ref.indptr) and np.array_equal(R.indices, ref.indices)
+    X = np.random.default_rng(rings).standard_normal((len(faces), 13))
+    assert np.array_equal(R @ X, ref @ X)
+    assert R[torus.n_vertices + n].nnz == n  # the fan's centre: all its faces, whatever the ring
