@@ -86,6 +86,7 @@ def reverse_cuthill_mckee(indptr, indices) -> np.ndarray:
     visited[seeds[:isolated]] = True
     count = isolated
     searches = 0
+    wide = int(degree.max(initial=0)) + 1  # parent · wide + degree orders by parent, then degree
     for seed in seeds[isolated:]:
         if visited[seed]:
             continue
@@ -97,23 +98,24 @@ def reverse_cuthill_mckee(indptr, indices) -> np.ndarray:
         start, count = count, count + 1
         while start < count:  # one level: the nodes order[start:count]
             level = order[start:count]
-            lo, hi = indptr[level], indptr[level + 1]
-            lengths = hi - lo
-            total = int(lengths.sum())
+            lo = indptr[level]
+            lengths = indptr[level + 1] - lo
+            ends = np.cumsum(lengths)
+            total = int(ends[-1])
             if total == 0:
                 break
-            # the neighbours of the level's nodes, in the level's order and each row's
-            parent = np.repeat(np.arange(len(level)), lengths)
-            pos = np.arange(total) - np.repeat(np.cumsum(lengths) - lengths, lengths)
-            nb = indices[np.repeat(lo, lengths) + pos]
+            # the neighbours of the level's nodes, in the level's order and each row's; the sort key
+            # of each: its parent's place in the level, then its degree
+            nb = indices[np.arange(total) + np.repeat(lo - ends + lengths, lengths)]
+            key = np.repeat(np.arange(len(level)) * wide, lengths)
             new = ~visited[nb]
-            nb, parent = nb[new], parent[new]
+            nb, key = nb[new], key[new]
             # a node reached from several of the level's nodes belongs to the first of them
             _, first = np.unique(nb, return_index=True)
             first.sort()
-            nb, parent = nb[first], parent[first]
+            nb = nb[first]
             # per parent, stably by degree (SciPy's insertion sort)
-            nb = nb[np.lexsort((degree[nb], parent))]
+            nb = nb[np.argsort(key[first] + degree[nb], kind="stable")]
             visited[nb] = True
             order[count : count + len(nb)] = nb
             start, count = count, count + len(nb)
