@@ -512,20 +512,19 @@ class _Rank1Added:
         A.b00 = A.b00 + self.w * u1 * u1
         A.b01 = A.b01 + self.w * u1 * u2
         A.b11 = A.b11 + self.w * u2 * u2
+        # the term lives at the vertices with w ≠ 0 (those on the turn limit): gathered there, the same
+        # sums as over all vertices (where w = 0 they add nothing)
+        at = np.flatnonzero(self.w)
+        n = u1.size
+        self._at = (at, n + at) if planar else (2 * at, 2 * at + 1)
+        self._w, self._u1, self._u2 = self.w[at], np.asarray(u1)[at], np.asarray(u2)[at]
 
     def __matmul__(self, p):
         out = self.A @ p
-        n = self.u1.size
-        if self.planar:
-            s = self.w * (self.u1 * p[:n] + self.u2 * p[n:])
-            out[:n] += s * self.u1
-            out[n:] += s * self.u2
-        else:
-            P = p.reshape(-1, 2)
-            s = self.w * (self.u1 * P[:, 0] + self.u2 * P[:, 1])
-            O = out.reshape(-1, 2)
-            O[:, 0] += s * self.u1
-            O[:, 1] += s * self.u2
+        i1, i2 = self._at
+        s = self._w * (self._u1 * p[i1] + self._u2 * p[i2])
+        out[i1] += s * self._u1
+        out[i2] += s * self._u2
         return out
 
     def preconditioner(self, kind, cancel=None):

@@ -439,3 +439,36 @@ def test_max_turn_stops_the_normals_that_would_turn_over_at_the_limit():
     # the held normals are the ones that would turn past the limit, and they end on it
     assert np.count_nonzero(held.held) < 0.5 * m.n_vertices
     assert np.all(turn(held)[held.held] > 58.0)
+
+
+@pytest.mark.parametrize("planar", [True, False], ids=["planar", "interleaved"])
+def test_the_cap_term_gathered_at_its_vertices_gives_the_full_sums(planar):
+    # the rank-1 blocks of the normals on the turn limit, applied where w ≠ 0 only: the numbers of the
+    # same term formed over every vertex
+    from congviz.core.optimize import _Rank1Added
+
+    rng = np.random.default_rng(3)
+    n = 500
+
+    class Diagonal:
+        shape = (2 * n, 2 * n)
+        b00, b01, b11 = np.ones(n), np.zeros(n), np.ones(n)
+
+        def __matmul__(self, p):
+            return 2.0 * p
+
+    w = np.where(rng.random(n) < 0.1, 1e3, 0.0)
+    u1, u2 = rng.standard_normal(n), rng.standard_normal(n)
+    A = _Rank1Added(Diagonal(), w, u1, u2, planar)
+    p = rng.standard_normal(2 * n)
+    ref = 2.0 * p
+    if planar:
+        s = w * (u1 * p[:n] + u2 * p[n:])
+        ref[:n] += s * u1
+        ref[n:] += s * u2
+    else:
+        s = w * (u1 * p[0::2] + u2 * p[1::2])
+        ref[0::2] += s * u1
+        ref[1::2] += s * u2
+    assert np.array_equal(A @ p, ref)
+    assert np.array_equal(A.A.b00, 1.0 + w * u1 * u1) and np.array_equal(A.A.b01, w * u1 * u2)
