@@ -83,7 +83,7 @@ def _timed(cmd, env) -> tuple[float, float, str]:
 
 def processes(checkouts, files, rounds: int) -> int:
     """The ``--process`` table (see the module docstring)."""
-    from corpus import _IGL_SNIPPET
+    from corpus import _IGL_SNIPPET  # benchmarks/corpus.py (this folder is on the path of a script)
 
     for path in files:
         res: dict[str, list[tuple[float, float, float]]] = {d: [] for d in checkouts}
@@ -122,7 +122,6 @@ def main(argv=None) -> int:
             print(f"bench_versions.py: {d} has no congviz/ package", file=sys.stderr)
             return 2
     if args.process:
-        sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
         return processes(args.checkouts, [os.path.abspath(m) for m in args.meshes.split(",")], args.rounds)
     for name in args.meshes.split(","):
         kind, param = MESHES.get(name, ("file", os.path.abspath(name)))

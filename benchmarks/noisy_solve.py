@@ -26,7 +26,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import sys
 import time
 from contextlib import contextmanager
 from pathlib import Path
@@ -89,7 +88,7 @@ def _run(path: Path, tolerance: float | None):
 
 def analytic(tols, markdown: bool) -> None:
     """The ``--analytic`` table."""
-    import accuracy as A
+    import accuracy as A  # benchmarks/accuracy.py (this folder is on the path of a script)
 
     head = ["surface"] + [f"H / K % (σ {s:g}, threshold {t:g})" for s in (0.1, 0.3) for t in tols]
     rows = []
@@ -123,7 +122,6 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     tols = [float(x) for x in args.tolerances.split(",")]
     if args.analytic:
-        sys.path.insert(0, str(Path(__file__).resolve().parent))
         analytic(tols, args.markdown)
         return 0
     header = ["mesh", "faces", "μ", "threshold", "steps", "converged", "CG iterations", "optimisation CPU s",
