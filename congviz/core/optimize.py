@@ -39,12 +39,14 @@ from functools import partial
 import numpy as np
 import scipy.sparse as sp
 
+from congviz.core.graph import reverse_cuthill_mckee
 from congviz.core.linalg import (
     Cancelled,
     SparseCholesky,
     block_jacobi,
     block_jacobi_planar,
     conjugate_gradients,
+    csr_matvec,
     dot,
     is_cancelled,
     normal_matrix_lower,
@@ -218,10 +220,10 @@ def _setup_poll(cancel) -> None:
 
 
 def _bandwidth_order(faces, free, V, cancel=None) -> np.ndarray:
-    """The free vertices in reverse Cuthill-McKee order of the mesh graph."""
+    """The free vertices in reverse Cuthill-McKee order of the mesh graph (SciPy's order, without
+    loading ``scipy.sparse.csgraph``: :func:`congviz.core.graph.reverse_cuthill_mckee`)."""
     if free.size < 3:
         return free
-    from scipy.sparse.csgraph import reverse_cuthill_mckee  # here: it loads scipy.linalg (a long-CG run only)
 
     def graph():
         he = half_edges_of(faces)
@@ -229,7 +231,7 @@ def _bandwidth_order(faces, free, V, cancel=None) -> np.ndarray:
         return (G + G.T).tocsr()
 
     G = polling(graph, cancel, "optimisation")
-    perm = polling(lambda: reverse_cuthill_mckee(G, symmetric_mode=True), cancel, "optimisation")
+    perm = polling(lambda: reverse_cuthill_mckee(G.indptr, G.indices), cancel, "optimisation")
     is_free = np.zeros(V, dtype=bool)
     is_free[free] = True
     return perm[is_free[perm]].astype(np.int64)
@@ -361,7 +363,10 @@ class _NormalMatrix:
     """
 
     def __init__(self, J: sp.csr_matrix, shift):
-        self.J, self.JT = J, J.T  # J.T is a CSC view: its matvec needs no conversion
+        # Jᵀ stored as CSR (one transposition, ~1 ms at 50k unknowns, against the CSC view's slower
+        # scattering product in every CG iteration; built only for the long solves, :data:`ORDER_FROM_CG`):
+        # the same sums in the same order, so the same numbers
+        self.J, self.JT = J, J.T.tocsr()
         n = J.shape[1] // 2
         rows = J.indices.reshape(-1) // 2
         pair = J.data.reshape(-1, 2)  # entries come in (x, y) pairs per residual and vertex
@@ -381,7 +386,9 @@ class _NormalMatrix:
         return np.repeat(w, 2)
 
     def __matmul__(self, p: np.ndarray) -> np.ndarray:
-        return self.JT @ (self.J @ p) + self.shift * p
+        out = csr_matvec(self.JT, csr_matvec(self.J, p))
+        out += self.shift * p
+        return out
 
     def blocks(self) -> np.ndarray:
         """``n×2×2`` diagonal blocks of the matrix."""
@@ -505,20 +512,19 @@ class _Rank1Added:
         A.b00 = A.b00 + self.w * u1 * u1
         A.b01 = A.b01 + self.w * u1 * u2
         A.b11 = A.b11 + self.w * u2 * u2
+        # the term lives at the vertices with w ≠ 0 (those on the turn limit): gathered there, the same
+        # sums as over all vertices (where w = 0 they add nothing)
+        at = np.flatnonzero(self.w)
+        n = u1.size
+        self._at = (at, n + at) if planar else (2 * at, 2 * at + 1)
+        self._w, self._u1, self._u2 = self.w[at], np.asarray(u1)[at], np.asarray(u2)[at]
 
     def __matmul__(self, p):
         out = self.A @ p
-        n = self.u1.size
-        if self.planar:
-            s = self.w * (self.u1 * p[:n] + self.u2 * p[n:])
-            out[:n] += s * self.u1
-            out[n:] += s * self.u2
-        else:
-            P = p.reshape(-1, 2)
-            s = self.w * (self.u1 * P[:, 0] + self.u2 * P[:, 1])
-            O = out.reshape(-1, 2)
-            O[:, 0] += s * self.u1
-            O[:, 1] += s * self.u2
+        i1, i2 = self._at
+        s = self._w * (self._u1 * p[i1] + self._u2 * p[i2])
+        out[i1] += s * self._u1
+        out[i2] += s * self._u2
         return out
 
     def preconditioner(self, kind, cancel=None):
