@@ -99,15 +99,16 @@ def _write_obj(mesh, path: Path) -> None:
         np.savetxt(fh, mesh.faces + 1, fmt="f %d %d %d")
 
 
-#: Runs the command in argv[1:] and prints its peak resident memory (KiB) on stderr's last line. A small
-#: parent of its own: a child's peak (``ru_maxrss``) starts at its parent's size at fork, and the benchmark
-#: process holds the meshes.
+#: Runs the command in argv[1:] and prints its peak resident memory (KiB) and its CPU seconds (user +
+#: system) on stderr's last line. A small parent of its own: a child's peak (``ru_maxrss``) starts at its
+#: parent's size at fork, and the benchmark process holds the meshes.
 _PEAK_WRAPPER = ("import resource, subprocess, sys; rc = subprocess.call(sys.argv[1:]); "
-                 "print(resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss, file=sys.stderr); sys.exit(rc)")
+                 "u = resource.getrusage(resource.RUSAGE_CHILDREN); "
+                 "print(u.ru_maxrss, u.ru_utime + u.ru_stime, file=sys.stderr); sys.exit(rc)")
 
 
 def run_analyze(path: Path, denoise: bool, out: Path, pythonpath: str = "") -> dict:
-    """One ``congviz analyze`` process: seconds, peak RSS (MiB) and its JSON summary."""
+    """One ``congviz analyze`` process: seconds, CPU seconds, peak RSS (MiB) and its JSON summary."""
     cmd = [sys.executable, "-m", "congviz", "analyze", str(path), "--json", "--quiet", "--out", str(out)]
     if denoise:
         cmd.append("--denoise")
@@ -122,7 +123,8 @@ def run_analyze(path: Path, denoise: bool, out: Path, pythonpath: str = "") -> d
     if proc.returncode != 0:
         raise RuntimeError(f"{path}: congviz analyze failed: {' '.join(err[-3:])[-400:]}")
     summary = json.loads(proc.stdout.decode())
-    return {"seconds": seconds, "peak_mib": int(err[-1]) / 1024, "summary": summary}
+    peak, cpu = err[-1].split()
+    return {"seconds": seconds, "cpu": float(cpu), "peak_mib": int(peak) / 1024, "summary": summary}
 
 
 def h_error(csv: Path, surf: S.Surface) -> float:
@@ -177,15 +179,16 @@ def main(argv=None) -> int:
         if not reference.exists():
             run_analyze(clean, False, reference, args.pythonpath)
         cases.append((path, reference))
-    print("| mesh | faces | mode | time (s) | peak (MiB) | iterations | H error (%) | load |")
-    print("|---|---|---|---|---|---|---|---|", flush=True)
+    print("| mesh | faces | mode | time (s) | CPU (s) | peak (MiB) | iterations | H error (%) | load |")
+    print("|---|---|---|---|---|---|---|---|---|", flush=True)
     for path, surf in cases:
         for mode in args.modes.split(","):
             out = work / f"{path.stem}-{mode}.csv"
             r = run_analyze(path, mode == "denoise", out, args.pythonpath)
             s = r["summary"]
             err = f"{h_error(out, surf):.2f}" if isinstance(surf, S.Surface) else f"{h_against(out, surf):.2f}"
-            print(f"| {path.stem} | {s['faces']} | {mode} | {r['seconds']:.1f} | {r['peak_mib']:.0f} | "
+            print(f"| {path.stem} | {s['faces']} | {mode} | {r['seconds']:.1f} | {r['cpu']:.1f} | "
+                  f"{r['peak_mib']:.0f} | "
                   f"{s['iterations']} | {err} | {os.getloadavg()[0]:.1f} |", flush=True)
     if args.cancel_probe:
         cancel_probe(work, args.cancel_probe, args.sigma, args.probe_max_iterations)

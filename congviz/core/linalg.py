@@ -290,23 +290,179 @@ class SparseCholesky:
     Calling it applies ``A⁻¹`` (a preconditioner, or an exact solve). ``cancel`` is checked before
     and after the factorisation; the factorisation itself holds the interpreter lock (measured:
     0.85 s at 56k faces, 70 s at 0.9M faces on 2 cores), so it is not the default solver.
+    ``supernodal``: CHOLMOD's supernodal factorisation (:class:`_SupernodalCholmod`) instead of
+    ``cholespy``'s simplicial one, the same factor to rounding (``ValueError`` likewise when ``A`` is not
+    positive definite), where the binding is available (:func:`supernodal_available`).
     """
 
-    def __init__(self, lower: sp.coo_matrix, *, cancel=None):
-        from cholespy import CholeskySolverD, MatrixType
-
+    def __init__(self, lower: sp.coo_matrix, *, cancel=None, supernodal: bool = False):
         if is_cancelled(cancel):
             raise Cancelled
         self.n = lower.shape[0]
-        self._solver = CholeskySolverD(self.n, lower.row.astype(np.int32), lower.col.astype(np.int32),
-                                       np.ascontiguousarray(lower.data, dtype=float), MatrixType.COO)
+        self.supernodal = bool(supernodal) and self.n > 0 and supernodal_available()
+        if self.supernodal:
+            self._solver = _SupernodalCholmod(lower)
+        else:
+            from cholespy import CholeskySolverD, MatrixType
+
+            self._solver = CholeskySolverD(self.n, lower.row.astype(np.int32), lower.col.astype(np.int32),
+                                           np.ascontiguousarray(lower.data, dtype=float), MatrixType.COO)
         if is_cancelled(cancel):
             raise Cancelled
 
     def __call__(self, b: np.ndarray) -> np.ndarray:
+        if self.supernodal:
+            return self._solver.solve(b)
         x = np.empty_like(b, dtype=float)
         self._solver.solve(np.ascontiguousarray(b, dtype=float), x)
         return x
+
+
+# ---------------------------------------------------------------- CHOLMOD's supernodal factor (ctypes)
+# ``cholespy`` factorises with CHOLMOD's simplicial (column-by-column) method; its extension module
+# exports the whole of CHOLMOD (the supernodal module included), whose supernodal method does the
+# same factorisation in dense blocks (BLAS-3). The binding below calls those functions directly. The
+# offsets are those of CHOLMOD's (int) structs before SuiteSparse 7.2; they are checked against the
+# defaults that ``cholmod_start`` writes and the fields ``cholmod_allocate_*`` fill, and any mismatch
+# (another CHOLMOD in a later ``cholespy``) leaves ``cholespy``'s own path in use.
+_CHOLMOD_SUPERNODAL = 2  # Common->supernodal: CHOLMOD_SIMPLICIAL 0, CHOLMOD_AUTO 1, CHOLMOD_SUPERNODAL 2
+_COMMON_BYTES = 1 << 16  # more than the struct's size (about 2.5 kB in CHOLMOD 3-4)
+_OFF_SUPERNODAL, _OFF_PRINT = 48, 144
+_CHOLMOD = None
+
+
+def _cholmod():
+    """The CHOLMOD functions of ``cholespy``'s extension module (``False`` if unavailable)."""
+    global _CHOLMOD
+    if _CHOLMOD is not None:
+        return _CHOLMOD
+    _CHOLMOD = False
+    try:
+        import ctypes
+
+        import cholespy._cholespy_core as core
+
+        lib = ctypes.CDLL(core.__file__)
+        vp, i, sz = ctypes.c_void_p, ctypes.c_int, ctypes.c_size_t
+        for name, res, args in (
+                ("cholmod_start", i, [vp]), ("cholmod_finish", i, [vp]),
+                ("cholmod_allocate_sparse", vp, [sz, sz, sz, i, i, i, i, vp]), ("cholmod_free_sparse", i, [vp, vp]),
+                ("cholmod_allocate_dense", vp, [sz, sz, sz, i, vp]), ("cholmod_free_dense", i, [vp, vp]),
+                ("cholmod_analyze", vp, [vp, vp]), ("cholmod_factorize", i, [vp, vp, vp]),
+                ("cholmod_free_factor", i, [vp, vp]), ("cholmod_solve2", i, [i, vp, vp, vp, vp, vp, vp, vp, vp])):
+            fn = getattr(lib, name)
+            fn.restype, fn.argtypes = res, args
+        common = ctypes.create_string_buffer(_COMMON_BYTES)
+        lib.cholmod_start(common)
+        try:
+            f64 = np.frombuffer(common, np.float64, 6, 0)  # dbound, grow0, grow1, (grow2, maxrank), switch
+            sizes = np.frombuffer(common, np.uint64, 2, 24)  # grow2, maxrank
+            ints = np.frombuffer(common, np.int32, 2, _OFF_SUPERNODAL)  # supernodal, final_asis
+            relax = np.frombuffer(common, np.float64, 3, 80), np.frombuffer(common, np.uint64, 3, 104)
+            print_level = int(np.frombuffer(common, np.int32, 1, _OFF_PRINT)[0])
+            ok = (f64[1] == 1.2 and f64[2] == 1.2 and f64[5] == 40.0 and tuple(sizes) == (5, 8)
+                  and tuple(ints) == (1, 1) and tuple(relax[0]) == (0.8, 0.1, 0.05)
+                  and tuple(relax[1]) == (4, 16, 48) and print_level == 3)
+            if ok:  # the structs that the binding fills
+                A = lib.cholmod_allocate_sparse(3, 3, 5, 1, 1, -1, 1, common)
+                D = lib.cholmod_allocate_dense(3, 1, 3, 1, common)
+                ok = (A is not None and D is not None
+                      and tuple((ctypes.c_size_t * 3).from_address(A)) == (3, 3, 5)
+                      and tuple((ctypes.c_int * 6).from_address(A + 64)) == (-1, 0, 1, 0, 1, 1)
+                      and tuple((ctypes.c_size_t * 4).from_address(D)) == (3, 1, 3, 3)
+                      and tuple((ctypes.c_int * 2).from_address(D + 48)) == (1, 0))
+                for free, ptr in ((lib.cholmod_free_sparse, A), (lib.cholmod_free_dense, D)):
+                    if ptr is not None:
+                        free(ctypes.byref(ctypes.c_void_p(ptr)), common)
+        finally:
+            lib.cholmod_finish(common)
+        if ok:
+            _CHOLMOD = lib
+    except (ImportError, OSError, AttributeError):  # pragma: no cover - cholespy is a dependency
+        pass
+    return _CHOLMOD
+
+
+def supernodal_available() -> bool:
+    """Whether :class:`SparseCholesky` can use CHOLMOD's supernodal factorisation."""
+    return bool(_cholmod())
+
+
+class _SupernodalCholmod:
+    """CHOLMOD's supernodal ``L Lᵀ`` (its ordering as chosen by ``cholmod_analyze``) of the symmetric
+    matrix with lower triangle ``lower`` and its solves, through :func:`_cholmod`'s functions. The
+    factor lives in CHOLMOD's memory until this object goes."""
+
+    def __init__(self, lower: sp.coo_matrix):
+        import ctypes
+
+        lib = self._lib = _cholmod()
+        n = self.n = lower.shape[0]
+        A = sp.csc_matrix(lower)  # duplicates summed
+        A.sum_duplicates()
+        A.sort_indices()
+        indptr = np.ascontiguousarray(A.indptr, dtype=np.int32)
+        indices = np.ascontiguousarray(A.indices, dtype=np.int32)
+        data = np.ascontiguousarray(A.data, dtype=np.float64)
+        nnz = data.size
+        del A
+        self._common = ctypes.create_string_buffer(_COMMON_BYTES)
+        self._L = self._B = None
+        self._X, self._Y, self._E = ctypes.c_void_p(), ctypes.c_void_p(), ctypes.c_void_p()
+        lib.cholmod_start(self._common)
+        ctypes.c_int.from_buffer(self._common, _OFF_SUPERNODAL).value = _CHOLMOD_SUPERNODAL
+        ctypes.c_int.from_buffer(self._common, _OFF_PRINT).value = 0  # no warnings on the standard output
+        Ap = lib.cholmod_allocate_sparse(n, n, nnz, 1, 1, -1, 1, self._common)  # sorted, packed, lower, real
+        if Ap is None:
+            raise MemoryError("CHOLMOD could not allocate the matrix")
+        try:
+            p, i, _nz, x = (ctypes.c_void_p * 4).from_address(Ap + 24)
+            ctypes.memmove(p, indptr.ctypes.data, indptr.nbytes)
+            ctypes.memmove(i, indices.ctypes.data, indices.nbytes)
+            ctypes.memmove(x, data.ctypes.data, data.nbytes)
+            del indptr, indices, data
+            self._L = lib.cholmod_analyze(Ap, self._common)
+            if self._L is None:
+                raise MemoryError("CHOLMOD's analysis failed")
+            done = lib.cholmod_factorize(Ap, self._L, self._common)
+        finally:
+            lib.cholmod_free_sparse(ctypes.byref(ctypes.c_void_p(Ap)), self._common)
+        if not done:
+            raise MemoryError("CHOLMOD's factorisation failed")
+        if (ctypes.c_size_t * 2).from_address(self._L)[1] < n:  # L->minor: the first failed pivot
+            raise ValueError("the matrix is not positive definite")
+        self._B = lib.cholmod_allocate_dense(n, 1, n, 1, self._common)
+        if self._B is None:
+            raise MemoryError("CHOLMOD could not allocate a vector")
+
+    def solve(self, b: np.ndarray) -> np.ndarray:
+        import ctypes
+
+        b = np.ascontiguousarray(b, dtype=np.float64)
+        ctypes.memmove(ctypes.c_void_p.from_address(self._B + 32).value, b.ctypes.data, 8 * self.n)
+        ok = self._lib.cholmod_solve2(0, self._L, self._B, None, ctypes.byref(self._X), None,
+                                      ctypes.byref(self._Y), ctypes.byref(self._E), self._common)
+        if not ok:
+            raise MemoryError("CHOLMOD's solve failed")
+        x = np.empty(self.n)
+        ctypes.memmove(x.ctypes.data, ctypes.c_void_p.from_address(self._X.value + 32).value, 8 * self.n)
+        return x
+
+    def __del__(self):
+        import ctypes
+
+        lib = getattr(self, "_lib", None)
+        if not lib or getattr(self, "_common", None) is None:
+            return
+        if self._L is not None:
+            lib.cholmod_free_factor(ctypes.byref(ctypes.c_void_p(self._L)), self._common)
+        if self._B is not None:
+            lib.cholmod_free_dense(ctypes.byref(ctypes.c_void_p(self._B)), self._common)
+        for handle in (self._X, self._Y, self._E):
+            if handle.value:
+                lib.cholmod_free_dense(ctypes.byref(handle), self._common)
+        lib.cholmod_finish(self._common)
+        self._common = None
 
 
 def release_free_memory() -> bool:

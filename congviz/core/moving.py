@@ -117,6 +117,10 @@ FACTOR_REUSE_TURN = 0.05
 #: then costs more than the whole step; docs/moving-vertices.md "Scan scale").
 DEFER_FACTOR = True
 DEFERRED_FACTOR_ITERATIONS = 10
+#: :class:`_NormalFactor` factorises with CHOLMOD's supernodal method (``SparseCholesky(supernodal=True)``)
+#: instead of ``cholespy``'s simplicial one: the same factor, in dense blocks (docs/moving-vertices.md
+#: "Scan scale": 7.5 → 4.1 s at 150k vertices, 50 → 22 s at 500k).
+SUPERNODAL_FACTOR = True
 #: Share of the normal fairing's diagonal kept in :class:`_NormalFactor` (its 2-ring coupling is
 #: dropped so that the factor keeps the 1-ring pattern of the normality term).
 _FAIRING_DIAGONAL_SHARE = 0.5
@@ -949,7 +953,7 @@ class _NormalFactor:
             self.lower = lower
             self.factor = _diagonal_blocks_inverse(lower, V)
         else:
-            self.factor = SparseCholesky(lower, cancel=cancel)
+            self.factor = SparseCholesky(lower, cancel=cancel, supernodal=SUPERNODAL_FACTOR)
         del lower
         self.ft = fe[:, :2].reshape(-1)
         #: the tangent frames (columns, V×3×2) of the factor's unknowns ``δt_v``
@@ -961,7 +965,7 @@ class _NormalFactor:
     def factorize(self, cancel=None) -> None:
         """The sparse Cholesky factor of a deferred preconditioner's matrix (``ValueError`` if it is not
         positive definite in floating point: the diagonal blocks stay)."""
-        self.factor = SparseCholesky(self.lower, cancel=cancel)
+        self.factor = SparseCholesky(self.lower, cancel=cancel, supernodal=SUPERNODAL_FACTOR)
         self.deferred = False
         del self.lower
 

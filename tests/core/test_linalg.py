@@ -168,6 +168,43 @@ def test_cholesky_honours_a_cancel_request():
         L.SparseCholesky(L.normal_matrix_lower(J, A.shift), cancel=lambda: True)
 
 
+def test_supernodal_cholesky_solves_like_cholespys_factor():
+    """CHOLMOD's supernodal factor (through the binding of cholespy's own CHOLMOD) solves the same
+    systems as cholespy's simplicial one, to rounding, with duplicate COO entries summed; the structs'
+    layout checks pass on the cholespy this project installs."""
+    assert L.supernodal_available()
+    J, A = _system(_irregular_ellipsoid(400), 1e-3)
+    lower = L.normal_matrix_lower(J, A.shift)  # duplicates not summed
+    n = J.shape[1]
+    dense = (J.T @ J).toarray() + 1e-3 * np.eye(n)
+    simplicial, supernodal = L.SparseCholesky(lower), L.SparseCholesky(lower, supernodal=True)
+    assert supernodal.supernodal and not simplicial.supernodal
+    rng = np.random.default_rng(7)
+    for _ in range(3):  # the solves reuse CHOLMOD's vectors: every call gives its own answer
+        b = rng.standard_normal(n)
+        x = supernodal(b)
+        np.testing.assert_allclose(dense @ x, b, rtol=0, atol=1e-9 * np.abs(b).max())
+        np.testing.assert_allclose(x, simplicial(b), rtol=0, atol=1e-10 * np.abs(x).max())
+    with pytest.raises(L.Cancelled):
+        L.SparseCholesky(lower, cancel=lambda: True, supernodal=True)
+
+
+def test_supernodal_cholesky_refuses_an_indefinite_matrix_and_frees_its_factors():
+    import gc
+    import weakref
+
+    low = sp.coo_matrix((np.array([1.0, 2.0, 1.0]), (np.array([0, 1, 1]), np.array([0, 0, 1]))), shape=(2, 2))
+    with pytest.raises(ValueError, match="positive definite"):
+        L.SparseCholesky(low, supernodal=True)
+    M = sp.random(300, 300, density=0.02, random_state=np.random.default_rng(1))
+    spd = sp.tril(M @ M.T + sp.identity(300)).tocoo()
+    f = L.SparseCholesky(spd, supernodal=True)
+    gone = weakref.ref(f._solver)
+    del f
+    gc.collect()
+    assert gone() is None
+
+
 def _reference(mesh, e0, mu, version=2):
     """The minimiser to a far tighter tolerance, with exact (Cholesky) Gauss-Newton solves."""
     return optimize_normals(mesh.vertices, mesh.faces, e0, version=version, regularization=mu,

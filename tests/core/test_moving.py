@@ -562,6 +562,39 @@ def test_reused_normal_factor_maps_the_tangent_frames_exactly():
     assert np.allclose(old(y), base(y), rtol=1e-9, atol=1e-12 * np.abs(base(y)).max())
 
 
+def test_supernodal_normal_factor_applies_the_same_preconditioner_and_reaches_the_same_minimum(monkeypatch):
+    """:data:`SUPERNODAL_FACTOR`: the normals' factor by CHOLMOD's supernodal method applies the same
+    preconditioner as cholespy's simplicial factor (to rounding), also deferred and then factorised,
+    and the denoise preset ends at the same minimum in the same steps."""
+    mesh = irregular_torus_mesh(300)
+    prob, x, B = _state(mesh, 2)
+    V = prob.V
+    free = np.ones(6 * V)
+    blocks, rho = M.compact_blocks(prob, x, B)
+    y = np.random.default_rng(6).standard_normal(6 * V)
+    applied = {}
+    for supernodal in (False, True):
+        monkeypatch.setattr(M, "SUPERNODAL_FACTOR", supernodal)
+        f = M._NormalFactor(prob, x, blocks, rho, B, free, 1e-4)
+        deferred = M._NormalFactor(prob, x, blocks, rho, B, free, 1e-4, deferred=True)
+        deferred.factorize()
+        assert f.factor.supernodal == supernodal and deferred.factor.supernodal == supernodal
+        applied[supernodal] = f(y), deferred(y)
+    for a, b in zip(applied[False], applied[True], strict=True):
+        np.testing.assert_allclose(b, a, rtol=0, atol=1e-10 * np.abs(a).max())
+
+    noisy, _ = add_noise(ellipsoid_mesh(3), 0.1, 0.0, seed=2)
+    runs = {}
+    for supernodal in (False, True):
+        monkeypatch.setattr(M, "SUPERNODAL_FACTOR", supernodal)
+        runs[supernodal] = M.optimize_mesh_and_normals(noisy, weights="denoise", free_boundary=True,
+                                                       solver="cg-factor")
+    r0, r1 = runs[False], runs[True]
+    assert r1.iterations == r0.iterations
+    assert r1.objective == pytest.approx(r0.objective, rel=1e-7)
+    assert np.abs(r1.vertices - r0.vertices).max() < 1e-6 * noisy.mean_edge_length
+
+
 def test_factor_reuse_reaches_the_same_denoised_surface_with_fewer_factorizations(monkeypatch):
     """With the factor reused over steps and solves (``FACTOR_REUSE``) the denoise preset ends at the
     same minimum as with a new factor every step, and the H error against the exact ellipsoid is
