@@ -327,7 +327,7 @@ class SparseCholesky:
 # (another CHOLMOD in a later ``cholespy``) leaves ``cholespy``'s own path in use.
 _CHOLMOD_SUPERNODAL = 2  # Common->supernodal: CHOLMOD_SIMPLICIAL 0, CHOLMOD_AUTO 1, CHOLMOD_SUPERNODAL 2
 _COMMON_BYTES = 1 << 16  # more than the struct's size (about 2.5 kB in CHOLMOD 3-4)
-_OFF_SUPERNODAL, _OFF_PRINT = 48, 144
+_OFF_SUPERNODAL, _OFF_ZRELAX, _OFF_NRELAX, _OFF_PRINT = 48, 80, 104, 144
 _CHOLMOD = None
 
 
@@ -349,7 +349,8 @@ def _cholmod():
                 ("cholmod_allocate_sparse", vp, [sz, sz, sz, i, i, i, i, vp]), ("cholmod_free_sparse", i, [vp, vp]),
                 ("cholmod_allocate_dense", vp, [sz, sz, sz, i, vp]), ("cholmod_free_dense", i, [vp, vp]),
                 ("cholmod_analyze", vp, [vp, vp]), ("cholmod_factorize", i, [vp, vp, vp]),
-                ("cholmod_free_factor", i, [vp, vp]), ("cholmod_solve2", i, [i, vp, vp, vp, vp, vp, vp, vp, vp])):
+                ("cholmod_free_factor", i, [vp, vp]), ("cholmod_change_factor", i, [i, i, i, i, i, vp, vp]),
+                ("cholmod_solve2", i, [i, vp, vp, vp, vp, vp, vp, vp, vp])):
             fn = getattr(lib, name)
             fn.restype, fn.argtypes = res, args
         common = ctypes.create_string_buffer(_COMMON_BYTES)
@@ -358,7 +359,7 @@ def _cholmod():
             f64 = np.frombuffer(common, np.float64, 6, 0)  # dbound, grow0, grow1, (grow2, maxrank), switch
             sizes = np.frombuffer(common, np.uint64, 2, 24)  # grow2, maxrank
             ints = np.frombuffer(common, np.int32, 2, _OFF_SUPERNODAL)  # supernodal, final_asis
-            relax = np.frombuffer(common, np.float64, 3, 80), np.frombuffer(common, np.uint64, 3, 104)
+            relax = np.frombuffer(common, np.float64, 3, _OFF_ZRELAX), np.frombuffer(common, np.uint64, 3, _OFF_NRELAX)
             print_level = int(np.frombuffer(common, np.int32, 1, _OFF_PRINT)[0])
             ok = (f64[1] == 1.2 and f64[2] == 1.2 and f64[5] == 40.0 and tuple(sizes) == (5, 8)
                   and tuple(ints) == (1, 1) and tuple(relax[0]) == (0.8, 0.1, 0.05)
@@ -391,7 +392,12 @@ def supernodal_available() -> bool:
 class _SupernodalCholmod:
     """CHOLMOD's supernodal ``L Lᵀ`` (its ordering as chosen by ``cholmod_analyze``) of the symmetric
     matrix with lower triangle ``lower`` and its solves, through :func:`_cholmod`'s functions. The
-    factor lives in CHOLMOD's memory until this object goes."""
+    factor lives in CHOLMOD's memory until this object goes.
+
+    The supernodes are not amalgamated (no explicit zeros in ``L``) and the factor is converted to
+    the simplicial form once it is computed: CHOLMOD's supernodal solve makes a BLAS call per
+    supernode, and the supernodes of a mesh's matrix are small, so it solves 20-60 % slower than
+    the simplicial one (docs/moving-vertices.md "Scan scale")."""
 
     def __init__(self, lower: sp.coo_matrix):
         import ctypes
@@ -412,6 +418,9 @@ class _SupernodalCholmod:
         lib.cholmod_start(self._common)
         ctypes.c_int.from_buffer(self._common, _OFF_SUPERNODAL).value = _CHOLMOD_SUPERNODAL
         ctypes.c_int.from_buffer(self._common, _OFF_PRINT).value = 0  # no warnings on the standard output
+        for k in range(3):  # Common->zrelax, nrelax: only fundamental supernodes
+            ctypes.c_double.from_buffer(self._common, _OFF_ZRELAX + 8 * k).value = 0.0
+            ctypes.c_size_t.from_buffer(self._common, _OFF_NRELAX + 8 * k).value = 0
         Ap = lib.cholmod_allocate_sparse(n, n, nnz, 1, 1, -1, 1, self._common)  # sorted, packed, lower, real
         if Ap is None:
             raise MemoryError("CHOLMOD could not allocate the matrix")
@@ -431,6 +440,9 @@ class _SupernodalCholmod:
             raise MemoryError("CHOLMOD's factorisation failed")
         if (ctypes.c_size_t * 2).from_address(self._L)[1] < n:  # L->minor: the first failed pivot
             raise ValueError("the matrix is not positive definite")
+        # to the simplicial, packed L Lᵀ (CHOLMOD_REAL, to_ll, not super, packed, monotonic)
+        if not lib.cholmod_change_factor(1, 1, 0, 1, 1, self._L, self._common):
+            raise MemoryError("CHOLMOD could not convert the factor")
         self._B = lib.cholmod_allocate_dense(n, 1, n, 1, self._common)
         if self._B is None:
             raise MemoryError("CHOLMOD could not allocate a vector")

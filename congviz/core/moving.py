@@ -118,9 +118,10 @@ FACTOR_REUSE_TURN = 0.05
 DEFER_FACTOR = True
 DEFERRED_FACTOR_ITERATIONS = 10
 #: :class:`_NormalFactor` factorises with CHOLMOD's supernodal method (``SparseCholesky(supernodal=True)``)
-#: instead of ``cholespy``'s simplicial one: the same factor, in dense blocks (docs/moving-vertices.md
-#: "Scan scale": 7.5 → 4.1 s at 150k vertices, 50 → 22 s at 500k).
-SUPERNODAL_FACTOR = True
+#: instead of ``cholespy``'s simplicial one when its matrix has at least this many rows (two per
+#: vertex): the same factor, in dense blocks, and the same solves (docs/moving-vertices.md "Scan scale":
+#: 7.5 → 4.4 s at 150k vertices, 62 → 22 s at 500k; at 50k vertices both take 1.2 s). ``None``: never.
+SUPERNODAL_FACTOR_MIN_ROWS: int | None = 200_000
 #: Share of the normal fairing's diagonal kept in :class:`_NormalFactor` (its 2-ring coupling is
 #: dropped so that the factor keeps the 1-ring pattern of the normality term).
 _FAIRING_DIAGONAL_SHARE = 0.5
@@ -953,7 +954,7 @@ class _NormalFactor:
             self.lower = lower
             self.factor = _diagonal_blocks_inverse(lower, V)
         else:
-            self.factor = SparseCholesky(lower, cancel=cancel, supernodal=SUPERNODAL_FACTOR)
+            self.factor = SparseCholesky(lower, cancel=cancel, supernodal=_supernodal(V))
         del lower
         self.ft = fe[:, :2].reshape(-1)
         #: the tangent frames (columns, V×3×2) of the factor's unknowns ``δt_v``
@@ -965,7 +966,7 @@ class _NormalFactor:
     def factorize(self, cancel=None) -> None:
         """The sparse Cholesky factor of a deferred preconditioner's matrix (``ValueError`` if it is not
         positive definite in floating point: the diagonal blocks stay)."""
-        self.factor = SparseCholesky(self.lower, cancel=cancel, supernodal=SUPERNODAL_FACTOR)
+        self.factor = SparseCholesky(self.lower, cancel=cancel, supernodal=_supernodal(self.V))
         self.deferred = False
         del self.lower
 
@@ -998,6 +999,12 @@ class _NormalFactor:
             zt = np.einsum("vji,vj->vi", self.map, zt)
         ze = np.concatenate([zt, (ye[:, 2] * self.rho_inv)[:, None]], axis=1)
         return np.concatenate([za.reshape(-1), ze.reshape(-1)])
+
+
+def _supernodal(V: int) -> bool:
+    """Whether the normals' factor of ``V`` vertices is CHOLMOD's supernodal one
+    (:data:`SUPERNODAL_FACTOR_MIN_ROWS`)."""
+    return SUPERNODAL_FACTOR_MIN_ROWS is not None and 2 * V >= SUPERNODAL_FACTOR_MIN_ROWS
 
 
 def _diagonal_blocks_inverse(lower: sp.coo_matrix, V: int):

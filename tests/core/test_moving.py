@@ -563,7 +563,7 @@ def test_reused_normal_factor_maps_the_tangent_frames_exactly():
 
 
 def test_supernodal_normal_factor_applies_the_same_preconditioner_and_reaches_the_same_minimum(monkeypatch):
-    """:data:`SUPERNODAL_FACTOR`: the normals' factor by CHOLMOD's supernodal method applies the same
+    """:data:`SUPERNODAL_FACTOR_MIN_ROWS`: the normals' factor by CHOLMOD's supernodal method applies the same
     preconditioner as cholespy's simplicial factor (to rounding), also deferred and then factorised,
     and the denoise preset ends at the same minimum in the same steps."""
     mesh = irregular_torus_mesh(300)
@@ -574,7 +574,7 @@ def test_supernodal_normal_factor_applies_the_same_preconditioner_and_reaches_th
     y = np.random.default_rng(6).standard_normal(6 * V)
     applied = {}
     for supernodal in (False, True):
-        monkeypatch.setattr(M, "SUPERNODAL_FACTOR", supernodal)
+        monkeypatch.setattr(M, "SUPERNODAL_FACTOR_MIN_ROWS", 0 if supernodal else None)
         f = M._NormalFactor(prob, x, blocks, rho, B, free, 1e-4)
         deferred = M._NormalFactor(prob, x, blocks, rho, B, free, 1e-4, deferred=True)
         deferred.factorize()
@@ -586,13 +586,18 @@ def test_supernodal_normal_factor_applies_the_same_preconditioner_and_reaches_th
     noisy, _ = add_noise(ellipsoid_mesh(3), 0.1, 0.0, seed=2)
     runs = {}
     for supernodal in (False, True):
-        monkeypatch.setattr(M, "SUPERNODAL_FACTOR", supernodal)
+        monkeypatch.setattr(M, "SUPERNODAL_FACTOR_MIN_ROWS", 0 if supernodal else None)
         runs[supernodal] = M.optimize_mesh_and_normals(noisy, weights="denoise", free_boundary=True,
                                                        solver="cg-factor")
     r0, r1 = runs[False], runs[True]
     assert r1.iterations == r0.iterations
     assert r1.objective == pytest.approx(r0.objective, rel=1e-7)
     assert np.abs(r1.vertices - r0.vertices).max() < 1e-6 * noisy.mean_edge_length
+    # the size rule: cholespy's factor below the threshold of rows, the supernodal one from it on
+    monkeypatch.setattr(M, "SUPERNODAL_FACTOR_MIN_ROWS", 2 * V + 2)
+    assert not M._NormalFactor(prob, x, blocks, rho, B, free, 1e-4).factor.supernodal
+    monkeypatch.setattr(M, "SUPERNODAL_FACTOR_MIN_ROWS", 2 * V)
+    assert M._NormalFactor(prob, x, blocks, rho, B, free, 1e-4).factor.supernodal
 
 
 def test_factor_reuse_reaches_the_same_denoised_surface_with_fewer_factorizations(monkeypatch):
