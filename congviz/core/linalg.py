@@ -10,7 +10,8 @@ module holds what they share:
   vertex) as a preconditioner;
 - :class:`SparseCholesky`: an exact factorisation (``cholespy``, CHOLMOD) of the assembled normal
   matrix, as a CG preconditioner for reference solves (it holds the interpreter lock while it
-  factorises, so the app cannot cancel it: not the default);
+  factorises, so the app cannot cancel it: not the default); with ``supernodal=True`` CHOLMOD's
+  supernodal method, called through ``ctypes`` in cholespy's own library (:class:`_SupernodalCholmod`);
 - :func:`normal_matrix_lower`: ``Jᵀ J + shift`` assembled (lower triangle) straight from the
   compact row form of ``J`` (a fixed number of nonzeros per row), with no sparse-sparse product;
 - :func:`tangent_bases`: orthonormal bases of the tangent planes of unit vectors.
