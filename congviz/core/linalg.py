@@ -289,11 +289,11 @@ class SparseCholesky:
     """``A = L Lᵀ`` of a sparse SPD matrix (``cholespy``, CHOLMOD), given its lower triangle (COO).
 
     Calling it applies ``A⁻¹`` (a preconditioner, or an exact solve). ``cancel`` is checked before
-    and after the factorisation; the factorisation itself holds the interpreter lock (measured:
+    and after the factorisation; cholespy's factorisation holds the interpreter lock (measured:
     0.85 s at 56k faces, 70 s at 0.9M faces on 2 cores), so it is not the default solver.
-    ``supernodal``: CHOLMOD's supernodal factorisation (:class:`_SupernodalCholmod`) instead of
-    ``cholespy``'s simplicial one, the same factor to rounding (``ValueError`` likewise when ``A`` is not
-    positive definite), where the binding is available (:func:`supernodal_available`).
+    ``supernodal``: CHOLMOD's supernodal factorisation (:class:`_SupernodalCholmod`, which releases the
+    lock) instead of ``cholespy``'s simplicial one, the same factor to rounding (``ValueError`` likewise
+    when ``A`` is not positive definite), where the binding is available (:func:`supernodal_available`).
     """
 
     def __init__(self, lower: sp.coo_matrix, *, cancel=None, supernodal: bool = False):

@@ -119,8 +119,9 @@ DEFER_FACTOR = True
 DEFERRED_FACTOR_ITERATIONS = 10
 #: :class:`_NormalFactor` factorises with CHOLMOD's supernodal method (``SparseCholesky(supernodal=True)``)
 #: instead of ``cholespy``'s simplicial one when its matrix has at least this many rows (two per
-#: vertex): the same factor, in dense blocks, and the same solves (docs/moving-vertices.md "Scan scale":
-#: 7.5 → 4.4 s at 150k vertices, 62 → 22 s at 500k; at 50k vertices both take 1.2 s). ``None``: never.
+#: vertex): the same factor, in dense blocks, and the same solves (docs/moving-vertices.md "The factor by
+#: CHOLMOD's supernodal method": 7.5 → 4.0-4.4 s at 150k vertices, 62 → 22 s at 500k; at 50k vertices
+#: both take 1.2 s and the supernodal solves were slower). ``None``: never.
 SUPERNODAL_FACTOR_MIN_ROWS: int | None = 200_000
 #: Share of the normal fairing's diagonal kept in :class:`_NormalFactor` (its 2-ring coupling is
 #: dropped so that the factor keeps the 1-ring pattern of the normality term).
