@@ -117,6 +117,12 @@ FACTOR_REUSE_TURN = 0.05
 #: then costs more than the whole step; docs/moving-vertices.md "Scan scale").
 DEFER_FACTOR = True
 DEFERRED_FACTOR_ITERATIONS = 10
+#: :class:`_NormalFactor` factorises with CHOLMOD's supernodal method (``SparseCholesky(supernodal=True)``)
+#: instead of ``cholespy``'s simplicial one when its matrix has at least this many rows (two per
+#: vertex): the same factor, in dense blocks, and the same solves (docs/moving-vertices.md "The factor by
+#: CHOLMOD's supernodal method": 7.5 → 4.0-4.4 s at 150k vertices, 62 → 22 s at 500k; at 50k vertices
+#: both take 1.2 s and the supernodal solves were slower). ``None``: never.
+SUPERNODAL_FACTOR_MIN_ROWS: int | None = 200_000
 #: Share of the normal fairing's diagonal kept in :class:`_NormalFactor` (its 2-ring coupling is
 #: dropped so that the factor keeps the 1-ring pattern of the normality term).
 _FAIRING_DIAGONAL_SHARE = 0.5
@@ -949,7 +955,7 @@ class _NormalFactor:
             self.lower = lower
             self.factor = _diagonal_blocks_inverse(lower, V)
         else:
-            self.factor = SparseCholesky(lower, cancel=cancel)
+            self.factor = SparseCholesky(lower, cancel=cancel, supernodal=_supernodal(V))
         del lower
         self.ft = fe[:, :2].reshape(-1)
         #: the tangent frames (columns, V×3×2) of the factor's unknowns ``δt_v``
@@ -961,7 +967,7 @@ class _NormalFactor:
     def factorize(self, cancel=None) -> None:
         """The sparse Cholesky factor of a deferred preconditioner's matrix (``ValueError`` if it is not
         positive definite in floating point: the diagonal blocks stay)."""
-        self.factor = SparseCholesky(self.lower, cancel=cancel)
+        self.factor = SparseCholesky(self.lower, cancel=cancel, supernodal=_supernodal(self.V))
         self.deferred = False
         del self.lower
 
@@ -994,6 +1000,12 @@ class _NormalFactor:
             zt = np.einsum("vji,vj->vi", self.map, zt)
         ze = np.concatenate([zt, (ye[:, 2] * self.rho_inv)[:, None]], axis=1)
         return np.concatenate([za.reshape(-1), ze.reshape(-1)])
+
+
+def _supernodal(V: int) -> bool:
+    """Whether the normals' factor of ``V`` vertices is CHOLMOD's supernodal one
+    (:data:`SUPERNODAL_FACTOR_MIN_ROWS`)."""
+    return SUPERNODAL_FACTOR_MIN_ROWS is not None and 2 * V >= SUPERNODAL_FACTOR_MIN_ROWS
 
 
 def _diagonal_blocks_inverse(lower: sp.coo_matrix, V: int):
