@@ -56,7 +56,8 @@ WHITE_NOISE_CORRELATION = -0.55
 #: alternate like noise, e.g. a 320-face icosphere, 3.4). In between, the share of white noise.
 WHITE_SCALE_RATIO = 1.05
 SMOOTH_SCALE_RATIO = 3.0
-#: Vertices of the scale test's sample (seeded: the same mesh gives the same decision).
+#: Vertices of the scale test's sample (:func:`scale_test_sample`: the same mesh, in any vertex order,
+#: gives the same decision).
 SCALE_TEST_SAMPLE = 4000
 #: ``μ = NOISE_MU_SCALE / σ_w²``: inverse-variance weighting of the initial normals; μ = 1e-3 at
 #: σ_w = 0.1 mean edge lengths (a stronger floor, 1e-2, costs 10-30 % more H error at noise 0.3).
@@ -181,8 +182,7 @@ def noise_estimate(mesh, fit_residual=None) -> NoiseEstimate:
             corr = float(np.corrcoef(d, nb)[0, 1])
     q = kappa_h = variation_h = float("nan")
     if np.isfinite(corr) and corr < 0:  # it may be noise: the scale test (a second fit, on a sample)
-        V = mesh.n_vertices
-        sample = np.sort(np.random.default_rng(0).choice(V, size=min(V, SCALE_TEST_SAMPLE), replace=False))
+        sample = scale_test_sample(mesh.vertices, SCALE_TEST_SAMPLE)
         fit48, k1, k2 = jet_residuals_at(mesh, sample, k_neighbors=48, with_curvatures=True)
         r48 = fit48[:, 0]
         r24 = res[sample]
@@ -191,6 +191,25 @@ def noise_estimate(mesh, fit_residual=None) -> NoiseEstimate:
             q = float(np.median(r48[ok]) / np.median(r24[ok]))
         kappa_h, variation_h = curvature_scales(k1, k2, mesh.mean_edge_length)
     return NoiseEstimate(float(np.median(res) / mesh.mean_edge_length), float(ratio), corr, q, kappa_h, variation_h)
+
+
+def scale_test_sample(vertices: np.ndarray, size: int) -> np.ndarray:
+    """The sorted indices of ``size`` vertices (all of them if there are fewer) picked by a hash of
+    their coordinates' bits: a pseudo-random sample that does not depend on the order in which the
+    file lists the vertices (the loader merges coincident vertices, so no two hash alike but by
+    chance), so a mesh and its reordered copy get the same noise decision."""
+    V = vertices.shape[0]
+    if size >= V:
+        return np.arange(V)
+    bits = np.ascontiguousarray(vertices, dtype=np.float64).view(np.uint64)
+    with np.errstate(over="ignore"):  # wrapping multiplications: the hash's mixing
+        h = bits[:, 0] * np.uint64(0x9E3779B97F4A7C15)
+        h ^= bits[:, 1] * np.uint64(0xC2B2AE3D27D4EB4F)
+        h ^= bits[:, 2] * np.uint64(0x165667B19E3779F9)
+        h ^= h >> np.uint64(29)  # a finaliser (splitmix64's): every input bit moves the low bits too
+        h *= np.uint64(0xBF58476D1CE4E5B9)
+        h ^= h >> np.uint64(32)
+    return np.sort(np.argpartition(h, size - 1)[:size])
 
 
 def curvature_scales(k1, k2, h: float) -> tuple[float, float]:

@@ -115,3 +115,25 @@ def test_a_noisy_mesh_keeps_its_ring_and_its_curvature_scale(name, sigma):
     clean_fit = noise_estimate(add_noise(clean, vertex_sigma=0.01, seed=1)[0])
     kappa0 = clean_fit.curvature_scale / clean.mean_edge_length
     assert 0.95 < kappa / kappa0 < 1.5
+
+
+def test_the_noise_decision_does_not_depend_on_the_order_of_the_vertices():
+    """The scale test's sample is picked by the vertices' coordinates, not their indices: a noisy mesh
+    and its reordered copy get the same estimate to round-off (with a sample by index the scale ratio
+    moved by ~0.5 %), and the sample is a spread-out part of the mesh, not a block of it."""
+    from congviz.core.policy import SCALE_TEST_SAMPLE, scale_test_sample
+
+    mesh, _ = add_noise(S.irregular_ellipsoid_mesh(12000, seed=3), 0.1, 0.0, seed=4)
+    perm = np.random.default_rng(5).permutation(mesh.n_vertices)
+    shuffled = TriMesh(mesh.vertices[perm], np.argsort(perm)[mesh.faces])
+    a, b = noise_estimate(mesh), noise_estimate(shuffled)
+    assert mesh.n_vertices > SCALE_TEST_SAMPLE and np.isfinite(a.scale_ratio)
+    for field in ("level", "ratio", "correlation", "scale_ratio", "curvature_scale", "curvature_variation"):
+        assert getattr(b, field) == pytest.approx(getattr(a, field), rel=1e-9, abs=1e-12), field
+    sample = scale_test_sample(mesh.vertices, SCALE_TEST_SAMPLE)
+    assert sample.size == SCALE_TEST_SAMPLE and np.all(np.diff(sample) > 0)
+    assert np.array_equal(np.sort(perm[scale_test_sample(shuffled.vertices, SCALE_TEST_SAMPLE)]), sample)
+    # spread over the surface: every octant around the centre holds about its share
+    octant = ((mesh.vertices[sample] - mesh.vertices.mean(axis=0)) > 0) @ np.array([1, 2, 4])
+    assert np.bincount(octant, minlength=8).min() > 0.6 * SCALE_TEST_SAMPLE / 8
+    assert np.array_equal(scale_test_sample(mesh.vertices[:100], SCALE_TEST_SAMPLE), np.arange(100))
