@@ -39,6 +39,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from congviz.core.estimators import jet_fit_curvatures, jet_residuals_at
+from congviz.core.hashing import row_hashes
 
 #: μ where the initial normals are trusted (clean meshes): the optimisation only nudges them.
 CLEAN_REGULARIZATION = 100.0
@@ -201,14 +202,7 @@ def scale_test_sample(vertices: np.ndarray, size: int) -> np.ndarray:
     V = vertices.shape[0]
     if size >= V:
         return np.arange(V)
-    bits = np.ascontiguousarray(vertices, dtype=np.float64).view(np.uint64)
-    with np.errstate(over="ignore"):  # wrapping multiplications: the hash's mixing
-        h = bits[:, 0] * np.uint64(0x9E3779B97F4A7C15)
-        h ^= bits[:, 1] * np.uint64(0xC2B2AE3D27D4EB4F)
-        h ^= bits[:, 2] * np.uint64(0x165667B19E3779F9)
-        h ^= h >> np.uint64(29)  # a finaliser (splitmix64's): every input bit moves the low bits too
-        h *= np.uint64(0xBF58476D1CE4E5B9)
-        h ^= h >> np.uint64(32)
+    h = row_hashes(np.asarray(vertices, dtype=np.float64))
     return np.sort(np.argpartition(h, size - 1)[:size])
 
 

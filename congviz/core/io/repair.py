@@ -16,6 +16,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from congviz.core.graph import connected_components
+from congviz.core.hashing import row_hashes
 from congviz.core.io.common import DEGENERATE_TOLERANCE, MERGE_TOLERANCE, Flat, MeshError, fmt_point
 from congviz.core.io.triangulation import triangulate
 from congviz.core.mesh import TriMesh, half_edges_of
@@ -423,12 +424,7 @@ def _all_rows_distinct(A: np.ndarray) -> bool:
     A = np.ascontiguousarray(A)
     if A.ndim != 2 or A.dtype.itemsize != 8:
         return False
-    bits = A.view(np.uint64)
-    h = np.zeros(len(A), dtype=np.uint64)
-    with np.errstate(over="ignore"):
-        for j in range(bits.shape[1]):  # multiply-xorshift mixing of each column into the row's key
-            h = (h ^ bits[:, j]) * np.uint64(0x9E3779B97F4A7C15)
-            h ^= h >> np.uint64(29)
+    h = row_hashes(A)
     h.sort()
     return not bool((h[1:] == h[:-1]).any())
 
