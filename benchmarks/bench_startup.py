@@ -3,8 +3,8 @@
     python benchmarks/bench_startup.py [--repeat 7] [--mesh assets/bunny.obj ...] [--pythonpath OTHER_CHECKOUT]
 
 Each measurement is a new interpreter (``python -c`` / ``python -m congviz``), timed from start to exit; the
-table gives the median and the minimum wall time of ``--repeat`` runs, and, for reference, the floor of the
-stack (``import numpy, scipy.sparse``) and ``import igl``. ``--pythonpath`` runs another
+table gives the median and the minimum wall time of ``--repeat`` runs, and, for reference, the stack's plain import
+(``import numpy, scipy.sparse``) beside the core's lean one (``congviz.core.scipy_sparse``) and ``import igl``. ``--pythonpath`` runs another
 checkout the same way, alternately with this one (A/B: the two columns come from the same minutes). Compile the
 bytecode first (``python -m compileall -q congviz``) where ``PYTHONDONTWRITEBYTECODE`` is set.
 """
@@ -25,6 +25,7 @@ ROOT = Path(__file__).resolve().parents[1]
 #: name → argv after the interpreter
 CASES = {
     "import numpy, scipy.sparse": ["-c", "import numpy, scipy.sparse"],
+    "import congviz.core.scipy_sparse": ["-c", "import congviz.core.scipy_sparse"],
     "import igl": ["-c", "import igl"],
     "import congviz.core.analysis, congviz.cli.analyze": ["-c", "import congviz.core.analysis, congviz.cli.analyze"],
     "congviz --help": ["-m", "congviz", "--help"],

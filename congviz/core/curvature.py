@@ -240,7 +240,7 @@ def patch_reach(patch: str) -> int:
 
 def face_patch_matrix(faces: np.ndarray, n_vertices: int, patch: str):
     """Sparse ``F×F`` 0/1 matrix: row ``f`` marks the faces of ``f``'s patch (``f`` included)."""
-    import scipy.sparse as sp
+    from congviz.core.scipy_sparse import sp
 
     faces = np.asarray(faces, dtype=np.int64)
     F = faces.shape[0]
@@ -364,7 +364,7 @@ def _ring_matrix(faces: np.ndarray, V: int, rings: int, incidence=None):
     """Vertex × face 0/1 matrix of the faces within ``rings`` rings of every vertex (1: its star)."""
     if rings <= 1:
         return incidence if incidence is not None else vertex_face_matrix_of(faces, V)
-    import scipy.sparse as sp
+    from congviz.core.scipy_sparse import sp
 
     def ones(M):  # M's structure, entries 1 in int8, its indices in their order (astype would sort them)
         return sp.csr_matrix((np.ones(M.nnz, dtype=np.int8), M.indices, M.indptr), shape=M.shape)
@@ -512,7 +512,7 @@ def patch_curvatures(vertices, faces, curv: FaceCurvatures, patch: str = "edges"
         return curv
     if patch not in PATCHES:
         raise ValueError(f"unknown patch {patch!r}; choose one of {', '.join(PATCHES)}")
-    import scipy.sparse as sp
+    from congviz.core.scipy_sparse import sp
 
     a = np.asarray(vertices, dtype=np.float64)
     faces = np.asarray(faces, dtype=np.int64)

@@ -34,12 +34,12 @@ from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, fields
 
 import numpy as np
-import scipy.sparse as sp
 
 from congviz.core.curvature import FaceCurvatures
 from congviz.core.linalg import Cancelled, is_cancelled, polling
 from congviz.core.mesh import TriMesh
 from congviz.core.nearest import NeighbourTree, k_nearest
+from congviz.core.scipy_sparse import sp
 
 _EPS = 1e-300
 METHODS = ("jet", "normal-cycles")

@@ -44,8 +44,9 @@ def connected_components(n: int, rows, cols) -> tuple[int, np.ndarray]:
 
 def _scipy_components(n: int, u: np.ndarray, v: np.ndarray, parent: np.ndarray) -> tuple[int, np.ndarray]:
     """The components of the trees so far joined by the edges still between them, by SciPy."""
-    import scipy.sparse as sp
     from scipy.sparse.csgraph import connected_components as cc
+
+    from congviz.core.scipy_sparse import sp
 
     G = sp.coo_matrix((np.ones(len(u), dtype=np.int8), (parent[u], parent[v])), shape=(n, n))
     _, lab = cc(G, directed=False)
@@ -123,8 +124,9 @@ def reverse_cuthill_mckee(indptr, indices) -> np.ndarray:
 
 
 def _scipy_rcm(indptr, indices) -> np.ndarray:
-    import scipy.sparse as sp
     from scipy.sparse.csgraph import reverse_cuthill_mckee as rcm
+
+    from congviz.core.scipy_sparse import sp
 
     n = len(indptr) - 1
     G = sp.csr_matrix((np.ones(len(indices)), indices, indptr), shape=(n, n))

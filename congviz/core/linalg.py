@@ -24,7 +24,8 @@ from collections.abc import Callable
 from typing import NamedTuple
 
 import numpy as np
-import scipy.sparse as sp
+
+from congviz.core.scipy_sparse import sp
 
 
 class Cancelled(Exception):

@@ -10,9 +10,9 @@ from __future__ import annotations
 from functools import cached_property
 
 import numpy as np
-import scipy.sparse as sp
 
 from congviz.core.linalg import Cancelled, is_cancelled, polling
+from congviz.core.scipy_sparse import sp
 
 
 def half_edges_of(faces) -> np.ndarray:

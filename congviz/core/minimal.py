@@ -37,7 +37,6 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
-import scipy.sparse as sp
 from scipy.sparse.linalg import splu, spsolve
 
 from congviz.core.estimators import jet_fit_curvatures
@@ -47,6 +46,7 @@ from congviz.core.linalg import Cancelled, is_cancelled
 from congviz.core.mesh import TriMesh
 from congviz.core.normality import jacobian_v2, relative_residuals, residuals_v2
 from congviz.core.normals import METHODS, vertex_normals
+from congviz.core.scipy_sparse import sp
 from congviz.core.settings import AnalysisError
 from congviz.core.surfaces import grid_faces
 

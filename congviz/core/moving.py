@@ -23,7 +23,6 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 
 import numpy as np
-import scipy.sparse as sp
 
 from congviz.core.linalg import (
     Cancelled,
@@ -50,6 +49,7 @@ from congviz.core.normality import (
     vertex_jacobian,
 )
 from congviz.core.optimize import Progress
+from congviz.core.scipy_sparse import sp
 
 _dot, _is_cancelled = dot, is_cancelled
 

@@ -17,9 +17,9 @@ with respect to the vertices ``a``.
 from __future__ import annotations
 
 import numpy as np
-import scipy.sparse as sp
 
 from congviz.core.mesh import edges_of
+from congviz.core.scipy_sparse import sp
 
 VERSIONS = (1, 2, 3)
 _EPS = 1e-300

@@ -7,9 +7,9 @@ point to the side of the face winding (outward on a closed, outward-oriented mes
 from __future__ import annotations
 
 import numpy as np
-import scipy.sparse as sp
 
 from congviz.core.mesh import TriMesh
+from congviz.core.scipy_sparse import sp
 
 METHODS = ("jet", "area", "angle", "uniform", "max", "file")
 

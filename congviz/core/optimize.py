@@ -37,7 +37,6 @@ from dataclasses import dataclass, field
 from functools import partial
 
 import numpy as np
-import scipy.sparse as sp
 
 from congviz.core.graph import reverse_cuthill_mckee
 from congviz.core.linalg import (
@@ -63,6 +62,7 @@ from congviz.core.normality import (
     unique_edges,
     vertex_jacobian,
 )
+from congviz.core.scipy_sparse import sp
 from congviz.core.signatures import mesh_first
 
 #: Default proximity weight μ at unit average edge length (docs/method.md, "The proximity weight").

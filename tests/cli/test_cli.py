@@ -261,6 +261,19 @@ def test_analyze_does_not_import_scipy_spatial_nor_linalg(noisy, tmp_path):
     assert r.stdout.strip().splitlines()[-1] == "[]"
 
 
+def test_analyze_does_not_import_the_numpy_submodules_scipy_copies():
+    """SciPy's array-API view of NumPy would import numpy.testing, f2py, ma and polynomial at start-up
+    (a third of the imports' time); the core imports scipy.sparse with them hidden
+    (:mod:`congviz.core.scipy_sparse`), and NumPy's own namespace is whole again afterwards."""
+    lazy = ("numpy.testing", "numpy.f2py", "numpy.polynomial", "importlib.metadata")
+    code = (f"import sys; from congviz.cli import main; assert main(['analyze', {SPHERE!r}, '--quiet']) == 0; "
+            "import numpy as np; assert 'testing' in np.__all__ and 'f2py' in dir(np); "
+            f"print(sorted(m for m in sys.modules if m.startswith({lazy!r})))")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.strip().splitlines()[-1] == "[]"
+
+
 def test_analyze_reports_the_tradeoff_and_the_switches(tmp_path, capsys):
     code, out, err = run(["analyze", SPHERE, "--json"], capsys)
     d = json.loads(out)

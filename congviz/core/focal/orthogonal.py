@@ -6,9 +6,9 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
-import scipy.sparse as sp
 
 from congviz.core.curvature import beta_angles
+from congviz.core.scipy_sparse import sp
 from congviz.core.signatures import mesh_first
 from congviz.core.vec import dot, unit
 
