@@ -8,7 +8,7 @@ SciPy (1.15 and later) builds an array-API view of NumPy when ``scipy.sparse`` i
 and ``getattr`` over ``dir(numpy)``), and so imports the submodules NumPy otherwise loads on first
 use: ``numpy.testing`` (with ``importlib.metadata`` and ``email``), ``numpy.f2py``, ``numpy.ma``,
 ``numpy.random``, ``numpy.polynomial``. That is 60-80 ms of every command's start-up, a third of
-the interpreter's imports, for modules no command uses. :func:`import_scipy_sparse` makes that first
+the interpreter's imports, most of it for modules no command uses. :func:`import_scipy_sparse` makes that first
 import with those submodules hidden from ``numpy.__all__`` and ``dir(numpy)`` and restores both
 at once; the submodules stay importable (``numpy.random`` loads when it is first used), only SciPy's
 array-API view of NumPy goes without them (SciPy uses them there for its own tests' assertions).
