@@ -3,10 +3,11 @@
     python benchmarks/bench_startup.py [--repeat 7] [--mesh assets/bunny.obj ...] [--pythonpath OTHER_CHECKOUT]
 
 Each measurement is a new interpreter (``python -c`` / ``python -m congviz``), timed from start to exit; the
-table gives the median and the minimum wall time of ``--repeat`` runs, and, for reference, the stack's plain import
-(``import numpy, scipy.sparse``) beside the core's lean one (``congviz.core.scipy_sparse``) and ``import igl``. ``--pythonpath`` runs another
-checkout the same way, alternately with this one (A/B: the two columns come from the same minutes). Compile the
-bytecode first (``python -m compileall -q congviz``) where ``PYTHONDONTWRITEBYTECODE`` is set.
+table gives the median and the minimum wall time of ``--repeat`` runs, and, for reference, the stack's plain
+import (``import numpy, scipy.sparse``) beside the core's lean one (``congviz.core.scipy_sparse``) and
+``import igl``. ``--pythonpath`` runs another checkout the same way, alternately with this one (A/B: the two
+columns come from the same minutes). Compile the bytecode first (``python -m compileall -q congviz``) where
+``PYTHONDONTWRITEBYTECODE`` is set.
 """
 
 from __future__ import annotations

@@ -30,5 +30,6 @@ def test_the_lean_scipy_sparse_import_does_nothing_once_scipy_is_imported():
 def test_the_lean_scipy_sparse_import_restores_numpy_when_the_import_fails():
     out = _fresh(
         "import sys, numpy as np; before = list(np.__all__); sys.modules['scipy.sparse'] = None\n"
-        "try:\n    import congviz.core.mesh\nexcept ImportError:\n    print(np.__all__ == before and 'f2py' in dir(np))")
+        "try:\n    import congviz.core.mesh\n"
+        "except ImportError:\n    print(np.__all__ == before and 'f2py' in dir(np))")
     assert out == "True"
