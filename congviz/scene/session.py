@@ -222,6 +222,13 @@ def _path_part(p) -> str:
     return text if (text.isidentifier() or text.isdigit()) and len(text) <= 40 else _short(text, 30)
 
 
+def _bounds(schema: dict) -> str:
+    """A number schema's bounds in words: ``> 0``, ``0 ≤ x ≤ 1`` (either side may be missing)."""
+    lo = [f"{schema[k]:g} {op} " for k, op in (("exclusiveMinimum", "<"), ("minimum", "≤")) if k in schema][:1]
+    hi = [f" {op} {schema[k]:g}" for k, op in (("exclusiveMaximum", "<"), ("maximum", "≤")) if k in schema][:1]
+    return f"expected {''.join(lo)}x{''.join(hi)}"
+
+
 def validate_schema(d, schema: str = "session") -> None:
     """Check ``d`` against :func:`session_schema` (or ``schema="camera"``: :func:`camera_schema`);
     raises :class:`SessionError` (the first problem, one line)."""
@@ -235,9 +242,7 @@ def validate_schema(d, schema: str = "session") -> None:
         where = ".".join((schema, *map(_path_part, err.absolute_path)))
     v = err.validator
     if v in ("minimum", "maximum", "exclusiveMinimum", "exclusiveMaximum"):
-        lo = err.schema.get("exclusiveMinimum", err.schema.get("minimum"))
-        hi = err.schema.get("exclusiveMaximum", err.schema.get("maximum"))
-        msg = f"{_short(err.instance)} is out of range [{lo:g}, {hi:g}]"
+        msg = f"{_short(err.instance)} is out of range ({_bounds(err.schema)})"
     elif v == "enum" and "propertyNames" in err.relative_schema_path:
         msg = f"unknown name {_short(err.instance)} (choose {', '.join(str(c) for c in err.validator_value)[:200]})"
     elif v in ("enum", "const"):

@@ -125,6 +125,8 @@ def test_changed_mesh_opens_with_warning(qtbot, window, qsettings, torus_obj, tm
      "camera.position"),
     ('{"format": "congviz-session", "version": 1, "mesh": {"path": "x.obj"}, '
      '"user_ranges": {"K": [2, 1]}}', "high must be above low"),
+    ('{"format": "congviz-session", "version": 1, "mesh": {"path": "x.obj"}, "settings": {"regularization": -1}}',
+     "settings.regularization: -1 is out of range (expected 0 ≤ x)"),  # a bound on one side only
 ])
 def test_bad_session_files(tmp_path, text, words):
     from congviz.scene.session import SessionError, read_session
