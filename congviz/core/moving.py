@@ -123,9 +123,9 @@ DEFERRED_FACTOR_ITERATIONS = 10
 #: CHOLMOD's supernodal method": 7.5 → 4.0-4.4 s at 150k vertices, 62 → 22 s at 500k; at 50k vertices
 #: both take 1.2 s and the supernodal solves were slower). ``None``: never.
 SUPERNODAL_FACTOR_MIN_ROWS: int | None = 200_000
-#: Share of the normal fairing's diagonal kept in :class:`_NormalFactor` (its 2-ring coupling is
-#: dropped so that the factor keeps the 1-ring pattern of the normality term).
-_FAIRING_DIAGONAL_SHARE = 0.5
+#: Share of the normal fairing's 1-ring matrix (:func:`_fairing_ring`: ``LᵀL`` with its 2-ring entries
+#: moved onto the diagonal) in :class:`_NormalFactor` (docs/moving-vertices.md "Scan scale").
+_FAIRING_SHARE = 0.5
 #: ``normals_deviation_stop``: the vertices count as settled after a step that moved none of them by
 #: this many mean edge lengths (docs/moving-vertices.md "Real models").
 VERTICES_SETTLED = 1e-2
@@ -702,6 +702,25 @@ def _fairing_column_sums(prob) -> np.ndarray:
     return prob._l2
 
 
+def _fairing_ring(prob) -> tuple[np.ndarray, np.ndarray]:
+    """``(edges, c)``: the normal fairing's ``LᵀL`` restricted to the 1-ring pattern, with the row sums
+    of its dropped 2-ring entries added to the diagonal, as the weighted graph Laplacian
+    ``Σ_e c_e (δ_v − δ_w)(δ_v − δ_w)ᵀ`` over the edges ``e = (v, w)``, ``c_e = −(LᵀL)_vw`` (the rows of
+    ``LᵀL`` sum to 0, so the diagonal is ``Σ_e c_e``). It is ``LᵀL + (D − E)`` with ``E ≥ 0`` the dropped
+    entries and ``D`` their row sums, hence positive semidefinite, and it vanishes on constant fields
+    like ``LᵀL`` (a diagonally compensated drop)."""
+    cached = getattr(prob, "_ring", None)
+    if cached is None:
+        edges = unique_edges(prob.faces)
+        LtL = (prob.L.T @ prob.L).tocsr()
+        LtL.sort_indices()
+        # (LᵀL)_vw of every edge by one search in the sorted (row, column) keys (edges are entries of LᵀL)
+        keys = np.repeat(np.arange(prob.V, dtype=np.int64), np.diff(LtL.indptr)) * prob.V + LtL.indices
+        at = np.searchsorted(keys, edges[:, 0].astype(np.int64) * prob.V + edges[:, 1])
+        cached = prob._ring = (edges, -LtL.data[at])
+    return cached
+
+
 def compact_blocks(prob, x: np.ndarray, B: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """The vertices' ``V×3×3`` diagonal blocks of ``ĴᵀĴ`` and the diagonal of the lengths ``ρ_v``
     (``Ĵ = J diag(I, B_v)``), from the per-face coefficients of the terms (no Jacobian, no pattern):
@@ -740,9 +759,11 @@ def compact_blocks(prob, x: np.ndarray, B: np.ndarray) -> tuple[np.ndarray, np.n
     return blocks, rho
 
 
-def _tangential_lower(prob, x: np.ndarray, B: np.ndarray, shift: np.ndarray) -> sp.coo_matrix:
+def _tangential_lower(prob, x: np.ndarray, B: np.ndarray, shift: np.ndarray, fairing: float = 0.0) -> sp.coo_matrix:
     """Lower triangle of the tangential ``2V×2V`` block of ``ĴᵀĴ`` from the 1-ring terms (normality,
-    orthogonality, normal proximity; unit length has no tangential part) plus ``diag(shift)``: per face
+    orthogonality, normal proximity; unit length has no tangential part), plus ``fairing`` times the
+    normal fairing's 1-ring matrix :func:`_fairing_ring` in the tangent frames (``⊗ I₃`` projected:
+    ``c_e |ρ_v T_vᵀ δ − ρ_w T_wᵀ δ|``-rows, three per edge), plus ``diag(shift)``: per face
     (version 3: per edge for normality) the lower entries of the outer products of the compact
     coefficients of the tangential unknowns, the normality row and the three orthogonality rows summed
     column by column, then summed into the pattern of :func:`_lower_pattern` (built once): what
@@ -764,7 +785,13 @@ def _tangential_lower(prob, x: np.ndarray, B: np.ndarray, shift: np.ndarray) -> 
         else:
             groups.append((faces, orth))
         del orth
-    rows, cols, targets = _lower_pattern(prob, [g[0] for g in groups])
+    edges, c = _fairing_ring(prob)
+    if fairing > 0.0:
+        # Πᵀ (c_e (δ_v − δ_w)(δ_v − δ_w)ᵀ ⊗ I₃) Π with Π = diag(ρ_v T_v): one row per edge and coordinate d
+        ring = [(np.stack([Tt[edges[:, 0], d], -Tt[edges[:, 1], d]], axis=1), fairing * c) for d in range(3)]
+        groups.append((edges, ring))
+        del ring
+    rows, cols, targets = _lower_pattern(prob, [g[0] for g in groups] + [edges] * (fairing <= 0.0))
     data = np.zeros(rows.size)
     for (gidx, terms), target in zip(groups, targets, strict=False):
         Cs = [(C.reshape(C.shape[0], -1), wt) for C, wt in terms]
@@ -932,21 +959,20 @@ class _NormalFactor:
     barely sees a tilt shared by a face's corners; only the weak orthogonality and fairing terms
     hold it), which the 6×6 per-vertex blocks cannot resolve. The factor is that of the tangential
     block of ``ĴᵀĴ`` (unknowns ``δt_v``, two per vertex) built from the terms with the 1-ring pattern
-    of the mesh (normality, unit length, orthogonality, normal proximity) plus
-    :data:`_FAIRING_DIAGONAL_SHARE` of the diagonal of the normal fairing ``w LᵀL`` (its 2-ring
-    coupling would double the factor's cost for little gain); the lengths ``δρ_v`` and the vertices
-    are preconditioned by their diagonal (3×3 for the vertices) blocks.
+    of the mesh (normality, unit length, orthogonality, normal proximity) plus :data:`_FAIRING_SHARE`
+    of the normal fairing ``w LᵀL`` with its 2-ring entries moved onto the diagonal
+    (:func:`_fairing_ring`; the 2-ring coupling would double the factor's cost): it keeps the
+    fairing's coupling of neighbouring turns, which is what holds the smooth turn fields, the slowest
+    modes; the lengths ``δρ_v`` and the vertices are preconditioned by their diagonal (3×3 for the
+    vertices) blocks.
     """
 
     def __init__(self, prob, x, blocks: np.ndarray, rho_diagonal: np.ndarray, B: np.ndarray, free: np.ndarray,
                  lam: float, cancel=None, deferred: bool = False):
         V = self.V = prob.V
         fa, fe = free[: 3 * V].reshape(V, 3), free[3 * V:].reshape(V, 3)
-        rho2 = np.einsum("vi,vi->v", B[:, :, 0], B[:, :, 0])  # ρ² (|ρ t1|²)
-        fairing = prob.w["normal_fairing"] * _fairing_column_sums(prob)
-        shift = (np.repeat(_FAIRING_DIAGONAL_SHARE * fairing * rho2, 2) + lam
-                 + (1.0 - fe[:, :2].reshape(-1)))
-        lower = _tangential_lower(prob, x, B, shift)
+        shift = lam + (1.0 - fe[:, :2].reshape(-1))
+        lower = _tangential_lower(prob, x, B, shift, _FAIRING_SHARE * prob.w["normal_fairing"])
         if is_cancelled(cancel):
             raise Cancelled
         #: ``deferred``: the turns by the 2×2 diagonal blocks of the matrix until :meth:`factorize`
