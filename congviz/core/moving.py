@@ -786,12 +786,11 @@ def _tangential_lower(prob, x: np.ndarray, B: np.ndarray, shift: np.ndarray, fai
             groups.append((faces, orth))
         del orth
     edges, c = _fairing_ring(prob)
+    rows, cols, targets = _lower_pattern(prob, [g[0] for g in groups], edges)
     if fairing > 0.0:
         # Πᵀ (c_e (δ_v − δ_w)(δ_v − δ_w)ᵀ ⊗ I₃) Π with Π = diag(ρ_v T_v): one row per edge and coordinate d
-        ring = [(np.stack([Tt[edges[:, 0], d], -Tt[edges[:, 1], d]], axis=1), fairing * c) for d in range(3)]
-        groups.append((edges, ring))
-        del ring
-    rows, cols, targets = _lower_pattern(prob, [g[0] for g in groups] + [edges] * (fairing <= 0.0))
+        groups.append((edges, [(np.stack([Tt[edges[:, 0], d], -Tt[edges[:, 1], d]], axis=1), fairing * c)
+                               for d in range(3)]))
     data = np.zeros(rows.size)
     for (gidx, terms), target in zip(groups, targets, strict=False):
         Cs = [(C.reshape(C.shape[0], -1), wt) for C, wt in terms]
@@ -813,23 +812,25 @@ def _tangential_lower(prob, x: np.ndarray, B: np.ndarray, shift: np.ndarray, fai
     return sp.coo_matrix((data, (rows, cols)), shape=(2 * V, 2 * V))
 
 
-def _lower_pattern(prob, groups: list[np.ndarray]):
+def _lower_pattern(prob, groups: list[np.ndarray], edges: np.ndarray):
     """``(rows, cols, targets)`` of :func:`_tangential_lower`, built once per problem: the distinct
     lower-triangle entries (row-major) of the ``2V×2V`` tangential block that the corner sets
-    ``groups`` (``Q×k`` vertex indices, one per group) and the diagonal touch, and for every group
-    (and last the diagonal) where each of its lower ``2k×2k`` entries per row lands."""
+    ``groups`` (``Q×k`` vertex indices, one per group) and the diagonal touch, and for every group,
+    then the ``E×2`` ``edges`` (pairs of corners of a group: found in the entries, which they do not
+    add to), and last the diagonal, where each of its lower ``2k×2k`` entries per row lands."""
     cached = getattr(prob, "_lower", None)
     if cached is not None:
         return cached
     n = 2 * prob.V
-    keys, sizes = [], []
-    for gidx in groups:
+
+    def lower_keys(gidx):
         Q, k = gidx.shape
         ids = (2 * gidx[:, :, None] + np.arange(2)[None, None, :]).reshape(Q, 2 * k)
         il, jl = np.tril_indices(2 * k)
         r, c = ids[:, il], ids[:, jl]
-        keys.append((np.maximum(r, c) * n + np.minimum(r, c)).reshape(-1))
-        del r, c
+        return (np.maximum(r, c) * n + np.minimum(r, c)).reshape(-1)
+
+    keys = [lower_keys(gidx) for gidx in groups]
     diag = np.arange(n, dtype=np.int64)
     keys.append(diag * n + diag)
     sizes = np.cumsum([k.size for k in keys])[:-1]
@@ -838,6 +839,7 @@ def _lower_pattern(prob, groups: list[np.ndarray]):
     dtype = np.int32 if n < 2**31 and uniq.size < 2**31 else np.int64
     targets = [t.astype(dtype) for t in np.split(inverse, sizes)]
     del inverse
+    targets.insert(-1, np.searchsorted(uniq, lower_keys(np.asarray(edges, dtype=np.int64))).astype(dtype))
     prob._lower = ((uniq // n).astype(dtype), (uniq % n).astype(dtype), targets)
     return prob._lower
 
