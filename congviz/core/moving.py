@@ -702,22 +702,24 @@ def _fairing_column_sums(prob) -> np.ndarray:
     return prob._l2
 
 
-def _fairing_ring(prob) -> tuple[np.ndarray, np.ndarray]:
-    """``(edges, c)``: the normal fairing's ``LᵀL`` restricted to the 1-ring pattern, with the row sums
-    of its dropped 2-ring entries added to the diagonal, as the weighted graph Laplacian
-    ``Σ_e c_e (δ_v − δ_w)(δ_v − δ_w)ᵀ`` over the edges ``e = (v, w)``, ``c_e = −(LᵀL)_vw`` (the rows of
-    ``LᵀL`` sum to 0, so the diagonal is ``Σ_e c_e``). It is ``LᵀL + (D − E)`` with ``E ≥ 0`` the dropped
-    entries and ``D`` their row sums, hence positive semidefinite, and it vanishes on constant fields
-    like ``LᵀL`` (a diagonally compensated drop)."""
+def _fairing_ring(prob) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(edges, c, diagonal)``: the normal fairing's ``LᵀL`` restricted to the 1-ring pattern, with the
+    row sums of its dropped 2-ring entries added to the diagonal, as the weighted graph Laplacian
+    ``Σ_e c_e (δ_v − δ_w)(δ_v − δ_w)ᵀ`` over the ``E×2`` ``edges`` ``e = (v, w)`` (``v > w``),
+    ``c_e = −(LᵀL)_vw``, whose diagonal is ``Σ_{e∋v} c_e`` (the rows of ``LᵀL`` sum to 0). It is
+    ``LᵀL + (D − E)`` with ``E ≥ 0`` the dropped entries and ``D`` their row sums (a diagonally
+    compensated drop), hence positive semidefinite, and it vanishes on constant fields like ``LᵀL``."""
     cached = getattr(prob, "_ring", None)
     if cached is None:
         edges = unique_edges(prob.faces)
+        edges = np.stack([edges.max(axis=1), edges.min(axis=1)], axis=1)
         LtL = (prob.L.T @ prob.L).tocsr()
         LtL.sort_indices()
         # (LᵀL)_vw of every edge by one search in the sorted (row, column) keys (edges are entries of LᵀL)
         keys = np.repeat(np.arange(prob.V, dtype=np.int64), np.diff(LtL.indptr)) * prob.V + LtL.indices
-        at = np.searchsorted(keys, edges[:, 0].astype(np.int64) * prob.V + edges[:, 1])
-        cached = prob._ring = (edges, -LtL.data[at])
+        c = -LtL.data[np.searchsorted(keys, edges[:, 0].astype(np.int64) * prob.V + edges[:, 1])]
+        del LtL, keys
+        cached = prob._ring = (edges, c, np.bincount(edges.reshape(-1), np.repeat(c, 2), minlength=prob.V))
     return cached
 
 
@@ -762,8 +764,8 @@ def compact_blocks(prob, x: np.ndarray, B: np.ndarray) -> tuple[np.ndarray, np.n
 def _tangential_lower(prob, x: np.ndarray, B: np.ndarray, shift: np.ndarray, fairing: float = 0.0) -> sp.coo_matrix:
     """Lower triangle of the tangential ``2V×2V`` block of ``ĴᵀĴ`` from the 1-ring terms (normality,
     orthogonality, normal proximity; unit length has no tangential part), plus ``fairing`` times the
-    normal fairing's 1-ring matrix :func:`_fairing_ring` in the tangent frames (``⊗ I₃`` projected:
-    ``c_e |ρ_v T_vᵀ δ − ρ_w T_wᵀ δ|``-rows, three per edge), plus ``diag(shift)``: per face
+    normal fairing's 1-ring matrix :func:`_fairing_ring` (``⊗ I₃``) in the tangent frames, plus
+    ``diag(shift)``: per face
     (version 3: per edge for normality) the lower entries of the outer products of the compact
     coefficients of the tangential unknowns, the normality row and the three orthogonality rows summed
     column by column, then summed into the pattern of :func:`_lower_pattern` (built once): what
@@ -785,13 +787,17 @@ def _tangential_lower(prob, x: np.ndarray, B: np.ndarray, shift: np.ndarray, fai
         else:
             groups.append((faces, orth))
         del orth
-    edges, c = _fairing_ring(prob)
+    edges, c, ring_diagonal = _fairing_ring(prob)
     rows, cols, targets = _lower_pattern(prob, [g[0] for g in groups], edges)
-    if fairing > 0.0:
-        # Πᵀ (c_e (δ_v − δ_w)(δ_v − δ_w)ᵀ ⊗ I₃) Π with Π = diag(ρ_v T_v): one row per edge and coordinate d
-        groups.append((edges, [(np.stack([Tt[edges[:, 0], d], -Tt[edges[:, 1], d]], axis=1), fairing * c)
-                               for d in range(3)]))
     data = np.zeros(rows.size)
+    rho2 = np.einsum("vi,vi->v", Tt[:, :, 0], Tt[:, :, 0])
+    if fairing > 0.0:
+        # Πᵀ (the ring ⊗ I₃) Π with Π = diag(ρ_v T_v): −c_e (ρ_v T_v)ᵀ (ρ_w T_w) per edge, ρ_v² Σ c_e on the diagonal
+        blocks = np.einsum("edi,edj->eij", Tt[edges[:, 0]], Tt[edges[:, 1]])
+        blocks *= -fairing * c[:, None, None]
+        data += np.bincount(targets[-2], blocks.reshape(-1), minlength=rows.size)
+        del blocks
+        shift = shift + fairing * np.repeat(ring_diagonal * rho2, 2)
     for (gidx, terms), target in zip(groups, targets, strict=False):
         Cs = [(C.reshape(C.shape[0], -1), wt) for C, wt in terms]
         il, jl = np.tril_indices(2 * gidx.shape[1])
@@ -807,7 +813,6 @@ def _tangential_lower(prob, x: np.ndarray, B: np.ndarray, shift: np.ndarray, fai
         data += np.bincount(target, vals.reshape(-1), minlength=rows.size)
         del vals
     groups.clear()
-    rho2 = np.einsum("vi,vi->v", Tt[:, :, 0], Tt[:, :, 0])
     data += np.bincount(targets[-1], shift + w["normal_proximity"] * np.repeat(rho2, 2), minlength=rows.size)
     return sp.coo_matrix((data, (rows, cols)), shape=(2 * V, 2 * V))
 
@@ -815,9 +820,10 @@ def _tangential_lower(prob, x: np.ndarray, B: np.ndarray, shift: np.ndarray, fai
 def _lower_pattern(prob, groups: list[np.ndarray], edges: np.ndarray):
     """``(rows, cols, targets)`` of :func:`_tangential_lower`, built once per problem: the distinct
     lower-triangle entries (row-major) of the ``2V×2V`` tangential block that the corner sets
-    ``groups`` (``Q×k`` vertex indices, one per group) and the diagonal touch, and for every group,
-    then the ``E×2`` ``edges`` (pairs of corners of a group: found in the entries, which they do not
-    add to), and last the diagonal, where each of its lower ``2k×2k`` entries per row lands."""
+    ``groups`` (``Q×k`` vertex indices, one per group) and the diagonal touch, and for every group
+    (then the ``2×2`` blocks ``(v, w)`` of the ``E×2`` ``edges``, ``v > w``: corners of one face, so
+    found among the entries, not added to them; last the diagonal) where each of its lower ``2k×2k``
+    entries per row lands."""
     cached = getattr(prob, "_lower", None)
     if cached is not None:
         return cached
@@ -839,7 +845,8 @@ def _lower_pattern(prob, groups: list[np.ndarray], edges: np.ndarray):
     dtype = np.int32 if n < 2**31 and uniq.size < 2**31 else np.int64
     targets = [t.astype(dtype) for t in np.split(inverse, sizes)]
     del inverse
-    targets.insert(-1, np.searchsorted(uniq, lower_keys(np.asarray(edges, dtype=np.int64))).astype(dtype))
+    v, w = (2 * np.asarray(edges, dtype=np.int64).T)[:, :, None, None] + np.arange(2)[:, None]
+    targets.insert(-1, np.searchsorted(uniq, (v * n + w.swapaxes(1, 2)).reshape(-1)).astype(dtype))
     prob._lower = ((uniq // n).astype(dtype), (uniq % n).astype(dtype), targets)
     return prob._lower
 
