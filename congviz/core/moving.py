@@ -715,10 +715,13 @@ def _fairing_ring(prob) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         edges = np.stack([edges.max(axis=1), edges.min(axis=1)], axis=1)
         LtL = (prob.L.T @ prob.L).tocsr()
         LtL.sort_indices()
-        # (LᵀL)_vw of every edge by one search in the sorted (row, column) keys (edges are entries of LᵀL)
+        # (LᵀL)_vw of every edge by one search in the sorted (row, column) keys; 0 where it is no entry
+        # (an edge between two boundary vertices that is not a boundary edge, with no common neighbour)
         keys = np.repeat(np.arange(prob.V, dtype=np.int64), np.diff(LtL.indptr)) * prob.V + LtL.indices
-        c = -LtL.data[np.searchsorted(keys, edges[:, 0].astype(np.int64) * prob.V + edges[:, 1])]
-        del LtL, keys
+        wanted = edges[:, 0].astype(np.int64) * prob.V + edges[:, 1]
+        at = np.minimum(np.searchsorted(keys, wanted), max(keys.size - 1, 0))
+        c = -np.where(keys[at] == wanted, LtL.data[at], 0.0) if keys.size else np.zeros(len(edges))
+        del LtL, keys, wanted, at
         cached = prob._ring = (edges, c, np.bincount(edges.reshape(-1), np.repeat(c, 2), minlength=prob.V))
     return cached
 

@@ -879,3 +879,59 @@ def test_deferred_factor_uses_the_diagonal_blocks_of_its_matrix_and_reaches_the_
     assert r1.objective == pytest.approx(r0.objective, rel=1e-7)
     assert np.abs(r1.vertices - r0.vertices).max() < 1e-3 * noisy.mean_edge_length
     assert n1 <= n0
+
+
+@pytest.mark.parametrize("boundary", [False, True])
+def test_fairing_ring_is_the_compensated_one_ring_of_the_normal_fairing(boundary):
+    """:func:`_fairing_ring` is ``LᵀL`` on the diagonal and the edges with the row sums of its dropped
+    (non-negative) 2-ring entries added to the diagonal: positive semidefinite and zero on constant
+    fields; :func:`_tangential_lower` adds it, ``⊗ I₃`` projected into the frames ``ρ_v T_v``, to the
+    1-ring terms, and the factor's matrix stays positive definite."""
+    mesh = disk_with_holes(8) if boundary else irregular_torus_mesh(300)
+    prob, x, B = _state(mesh, 2)
+    V = prob.V
+    edges, c, diagonal = M._fairing_ring(prob)
+    G = np.zeros((V, V))
+    G[edges[:, 0], edges[:, 1]] = G[edges[:, 1], edges[:, 0]] = -c
+    G[np.arange(V), np.arange(V)] = diagonal
+    LtL = (prob.L.T @ prob.L).toarray()
+    ring = np.eye(V, dtype=bool)
+    ring[edges[:, 0], edges[:, 1]] = ring[edges[:, 1], edges[:, 0]] = True
+    dropped = np.where(ring, 0.0, LtL)
+    assert dropped.min() >= 0.0 and dropped.max() > 0.0
+    expected = np.where(ring, LtL, 0.0) + np.diag(dropped.sum(axis=1))
+    np.testing.assert_allclose(G, expected, rtol=0, atol=1e-14)
+    assert np.abs(G @ np.ones(V)).max() < 1e-13 and np.linalg.eigvalsh(G).min() > -1e-12
+    Pi = np.zeros((3 * V, 2 * V))
+    for v in range(V):
+        Pi[3 * v:3 * v + 3, 2 * v:2 * v + 2] = B[v, :, :2]
+    base = M._tangential_lower(prob, x, B, np.zeros(2 * V)).toarray()
+    with_ring = M._tangential_lower(prob, x, B, np.zeros(2 * V), 0.7).toarray()
+    ref = np.tril(0.7 * Pi.T @ np.kron(G, np.eye(3)) @ Pi)
+    assert np.abs(with_ring - base - ref).max() < 1e-12 * np.abs(ref).max()
+    lower = M._tangential_lower(prob, x, B, np.full(2 * V, 1e-6), M._FAIRING_SHARE * prob.w["normal_fairing"])
+    full = lower.toarray()
+    assert np.linalg.eigvalsh(full + np.tril(full, -1).T).min() > 0.0
+
+
+def test_fairing_ring_in_the_factor_saves_cg_iterations_and_reaches_the_same_minimum(monkeypatch):
+    """The normals' factor with the fairing's 1-ring matrix against the factor with only a share of the
+    fairing's diagonal (what it replaced): the same minimum of a small ``denoise`` run, fewer CG
+    iterations (docs/moving-vertices.md "Scan scale")."""
+    noisy, _ = add_noise(torus_mesh(40, 20), 0.1, 0.0, seed=3)
+    runs = {}
+    real = M._tangential_lower
+    for ring in (True, False):
+        if not ring:
+            def diagonal_share(prob, x, B, shift, fairing=0.0):
+                rho2 = np.einsum("vi,vi->v", B[:, :, 0], B[:, :, 0])
+                return real(prob, x, B, shift + np.repeat(fairing * M._fairing_column_sums(prob) * rho2, 2))
+
+            monkeypatch.setattr(M, "_tangential_lower", diagonal_share)
+        runs[ring] = M.optimize_mesh_and_normals(noisy, weights="denoise", free_boundary=True, solver="cg-factor")
+    new, old = runs[True], runs[False]
+    print(f"\nfairing ring in the factor: CG iterations {old.cg_iterations} → {new.cg_iterations}, "
+          f"steps {old.iterations} → {new.iterations}")
+    assert new.objective == pytest.approx(old.objective, rel=1e-5)
+    assert np.abs(new.vertices - old.vertices).max() < 1e-2 * noisy.mean_edge_length
+    assert new.cg_iterations < old.cg_iterations
