@@ -768,11 +768,11 @@ def _tangential_lower(prob, x: np.ndarray, B: np.ndarray, shift: np.ndarray, fai
     """Lower triangle of the tangential ``2V×2V`` block of ``ĴᵀĴ`` from the 1-ring terms (normality,
     orthogonality, normal proximity; unit length has no tangential part), plus ``fairing`` times the
     normal fairing's 1-ring matrix :func:`_fairing_ring` (``⊗ I₃``) in the tangent frames, plus
-    ``diag(shift)``: per face
-    (version 3: per edge for normality) the lower entries of the outer products of the compact
-    coefficients of the tangential unknowns, the normality row and the three orthogonality rows summed
-    column by column, then summed into the pattern of :func:`_lower_pattern` (built once): what
-    :class:`_NormalFactor` factors. No ``6×6`` matrix per face and no sort per build."""
+    ``diag(shift)``: per face (version 3: per edge for normality) the lower entries of the outer
+    products of the compact coefficients of the tangential unknowns, the normality row and the three
+    orthogonality rows summed column by column, and one ``2×2`` block per edge of the fairing, summed
+    into the pattern of :func:`_lower_pattern` (built once): what :class:`_NormalFactor` factors. No
+    ``6×6`` matrix per face and no sort per build."""
     a, e = prob.split(x)
     V, faces, w = prob.V, prob.faces, prob.w
     Tt = B[:, :, :2]  # V×3×2: ρ t1, ρ t2
