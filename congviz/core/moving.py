@@ -123,9 +123,9 @@ DEFERRED_FACTOR_ITERATIONS = 10
 #: CHOLMOD's supernodal method": 7.5 → 4.0-4.4 s at 150k vertices, 62 → 22 s at 500k; at 50k vertices
 #: both take 1.2 s and the supernodal solves were slower). ``None``: never.
 SUPERNODAL_FACTOR_MIN_ROWS: int | None = 200_000
-#: Share of the normal fairing's diagonal kept in :class:`_NormalFactor` (its 2-ring coupling is
-#: dropped so that the factor keeps the 1-ring pattern of the normality term).
-_FAIRING_DIAGONAL_SHARE = 0.5
+#: Share of the normal fairing's 1-ring matrix (:func:`_fairing_ring`: ``LᵀL`` with its 2-ring entries
+#: moved onto the diagonal) in :class:`_NormalFactor` (docs/moving-vertices.md "Scan scale").
+_FAIRING_SHARE = 0.5
 #: ``normals_deviation_stop``: the vertices count as settled after a step that moved none of them by
 #: this many mean edge lengths (docs/moving-vertices.md "Real models").
 VERTICES_SETTLED = 1e-2
@@ -702,6 +702,30 @@ def _fairing_column_sums(prob) -> np.ndarray:
     return prob._l2
 
 
+def _fairing_ring(prob) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(edges, c, diagonal)``: the normal fairing's ``LᵀL`` restricted to the 1-ring pattern, with the
+    row sums of its dropped 2-ring entries added to the diagonal, as the weighted graph Laplacian
+    ``Σ_e c_e (δ_v − δ_w)(δ_v − δ_w)ᵀ`` over the ``E×2`` ``edges`` ``e = (v, w)`` (``v > w``),
+    ``c_e = −(LᵀL)_vw``, whose diagonal is ``Σ_{e∋v} c_e`` (the rows of ``LᵀL`` sum to 0). It is
+    ``LᵀL + (D − E)`` with ``E ≥ 0`` the dropped entries and ``D`` their row sums (a diagonally
+    compensated drop), hence positive semidefinite, and it vanishes on constant fields like ``LᵀL``."""
+    cached = getattr(prob, "_ring", None)
+    if cached is None:
+        edges = unique_edges(prob.faces)
+        edges = np.stack([edges.max(axis=1), edges.min(axis=1)], axis=1)
+        LtL = (prob.L.T @ prob.L).tocsr()
+        LtL.sort_indices()
+        # (LᵀL)_vw of every edge by one search in the sorted (row, column) keys; 0 where it is no entry
+        # (an edge between two boundary vertices that is not a boundary edge, with no common neighbour)
+        keys = np.repeat(np.arange(prob.V, dtype=np.int64), np.diff(LtL.indptr)) * prob.V + LtL.indices
+        wanted = edges[:, 0].astype(np.int64) * prob.V + edges[:, 1]
+        at = np.minimum(np.searchsorted(keys, wanted), max(keys.size - 1, 0))
+        c = -np.where(keys[at] == wanted, LtL.data[at], 0.0) if keys.size else np.zeros(len(edges))
+        del LtL, keys, wanted, at
+        cached = prob._ring = (edges, c, np.bincount(edges.reshape(-1), np.repeat(c, 2), minlength=prob.V))
+    return cached
+
+
 def compact_blocks(prob, x: np.ndarray, B: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """The vertices' ``V×3×3`` diagonal blocks of ``ĴᵀĴ`` and the diagonal of the lengths ``ρ_v``
     (``Ĵ = J diag(I, B_v)``), from the per-face coefficients of the terms (no Jacobian, no pattern):
@@ -740,13 +764,15 @@ def compact_blocks(prob, x: np.ndarray, B: np.ndarray) -> tuple[np.ndarray, np.n
     return blocks, rho
 
 
-def _tangential_lower(prob, x: np.ndarray, B: np.ndarray, shift: np.ndarray) -> sp.coo_matrix:
+def _tangential_lower(prob, x: np.ndarray, B: np.ndarray, shift: np.ndarray, fairing: float = 0.0) -> sp.coo_matrix:
     """Lower triangle of the tangential ``2V×2V`` block of ``ĴᵀĴ`` from the 1-ring terms (normality,
-    orthogonality, normal proximity; unit length has no tangential part) plus ``diag(shift)``: per face
-    (version 3: per edge for normality) the lower entries of the outer products of the compact
-    coefficients of the tangential unknowns, the normality row and the three orthogonality rows summed
-    column by column, then summed into the pattern of :func:`_lower_pattern` (built once): what
-    :class:`_NormalFactor` factors. No ``6×6`` matrix per face and no sort per build."""
+    orthogonality, normal proximity; unit length has no tangential part), plus ``fairing`` times the
+    normal fairing's 1-ring matrix :func:`_fairing_ring` (``⊗ I₃``) in the tangent frames, plus
+    ``diag(shift)``: per face (version 3: per edge for normality) the lower entries of the outer
+    products of the compact coefficients of the tangential unknowns, the normality row and the three
+    orthogonality rows summed column by column, and one ``2×2`` block per edge of the fairing, summed
+    into the pattern of :func:`_lower_pattern` (built once): what :class:`_NormalFactor` factors. No
+    ``6×6`` matrix per face and no sort per build."""
     a, e = prob.split(x)
     V, faces, w = prob.V, prob.faces, prob.w
     Tt = B[:, :, :2]  # V×3×2: ρ t1, ρ t2
@@ -764,8 +790,17 @@ def _tangential_lower(prob, x: np.ndarray, B: np.ndarray, shift: np.ndarray) -> 
         else:
             groups.append((faces, orth))
         del orth
-    rows, cols, targets = _lower_pattern(prob, [g[0] for g in groups])
+    edges, c, ring_diagonal = _fairing_ring(prob)
+    rows, cols, targets = _lower_pattern(prob, [g[0] for g in groups], edges)
     data = np.zeros(rows.size)
+    rho2 = np.einsum("vi,vi->v", Tt[:, :, 0], Tt[:, :, 0])
+    if fairing > 0.0:
+        # Πᵀ (the ring ⊗ I₃) Π with Π = diag(ρ_v T_v): −c_e (ρ_v T_v)ᵀ (ρ_w T_w) per edge, ρ_v² Σ c_e on the diagonal
+        blocks = np.einsum("edi,edj->eij", Tt[edges[:, 0]], Tt[edges[:, 1]])
+        blocks *= -fairing * c[:, None, None]
+        data += np.bincount(targets[-2], blocks.reshape(-1), minlength=rows.size)
+        del blocks
+        shift = shift + fairing * np.repeat(ring_diagonal * rho2, 2)
     for (gidx, terms), target in zip(groups, targets, strict=False):
         Cs = [(C.reshape(C.shape[0], -1), wt) for C, wt in terms]
         il, jl = np.tril_indices(2 * gidx.shape[1])
@@ -781,28 +816,30 @@ def _tangential_lower(prob, x: np.ndarray, B: np.ndarray, shift: np.ndarray) -> 
         data += np.bincount(target, vals.reshape(-1), minlength=rows.size)
         del vals
     groups.clear()
-    rho2 = np.einsum("vi,vi->v", Tt[:, :, 0], Tt[:, :, 0])
     data += np.bincount(targets[-1], shift + w["normal_proximity"] * np.repeat(rho2, 2), minlength=rows.size)
     return sp.coo_matrix((data, (rows, cols)), shape=(2 * V, 2 * V))
 
 
-def _lower_pattern(prob, groups: list[np.ndarray]):
+def _lower_pattern(prob, groups: list[np.ndarray], edges: np.ndarray):
     """``(rows, cols, targets)`` of :func:`_tangential_lower`, built once per problem: the distinct
     lower-triangle entries (row-major) of the ``2V×2V`` tangential block that the corner sets
     ``groups`` (``Q×k`` vertex indices, one per group) and the diagonal touch, and for every group
-    (and last the diagonal) where each of its lower ``2k×2k`` entries per row lands."""
+    (then the ``2×2`` blocks ``(v, w)`` of the ``E×2`` ``edges``, ``v > w``: corners of one face, so
+    found among the entries, not added to them; last the diagonal) where each of its lower ``2k×2k``
+    entries per row lands."""
     cached = getattr(prob, "_lower", None)
     if cached is not None:
         return cached
     n = 2 * prob.V
-    keys, sizes = [], []
-    for gidx in groups:
+
+    def lower_keys(gidx):
         Q, k = gidx.shape
         ids = (2 * gidx[:, :, None] + np.arange(2)[None, None, :]).reshape(Q, 2 * k)
         il, jl = np.tril_indices(2 * k)
         r, c = ids[:, il], ids[:, jl]
-        keys.append((np.maximum(r, c) * n + np.minimum(r, c)).reshape(-1))
-        del r, c
+        return (np.maximum(r, c) * n + np.minimum(r, c)).reshape(-1)
+
+    keys = [lower_keys(gidx) for gidx in groups]
     diag = np.arange(n, dtype=np.int64)
     keys.append(diag * n + diag)
     sizes = np.cumsum([k.size for k in keys])[:-1]
@@ -811,6 +848,8 @@ def _lower_pattern(prob, groups: list[np.ndarray]):
     dtype = np.int32 if n < 2**31 and uniq.size < 2**31 else np.int64
     targets = [t.astype(dtype) for t in np.split(inverse, sizes)]
     del inverse
+    v, w = (2 * np.asarray(edges, dtype=np.int64).T)[:, :, None, None] + np.arange(2)[:, None]
+    targets.insert(-1, np.searchsorted(uniq, (v * n + w.swapaxes(1, 2)).reshape(-1)).astype(dtype))
     prob._lower = ((uniq // n).astype(dtype), (uniq % n).astype(dtype), targets)
     return prob._lower
 
@@ -932,21 +971,20 @@ class _NormalFactor:
     barely sees a tilt shared by a face's corners; only the weak orthogonality and fairing terms
     hold it), which the 6×6 per-vertex blocks cannot resolve. The factor is that of the tangential
     block of ``ĴᵀĴ`` (unknowns ``δt_v``, two per vertex) built from the terms with the 1-ring pattern
-    of the mesh (normality, unit length, orthogonality, normal proximity) plus
-    :data:`_FAIRING_DIAGONAL_SHARE` of the diagonal of the normal fairing ``w LᵀL`` (its 2-ring
-    coupling would double the factor's cost for little gain); the lengths ``δρ_v`` and the vertices
-    are preconditioned by their diagonal (3×3 for the vertices) blocks.
+    of the mesh (normality, unit length, orthogonality, normal proximity) plus :data:`_FAIRING_SHARE`
+    of the normal fairing ``w LᵀL`` with its 2-ring entries moved onto the diagonal
+    (:func:`_fairing_ring`; the 2-ring coupling would double the factor's cost): it keeps the
+    fairing's coupling of neighbouring turns, which is what holds the smooth turn fields, the slowest
+    modes; the lengths ``δρ_v`` and the vertices are preconditioned by their diagonal (3×3 for the
+    vertices) blocks.
     """
 
     def __init__(self, prob, x, blocks: np.ndarray, rho_diagonal: np.ndarray, B: np.ndarray, free: np.ndarray,
                  lam: float, cancel=None, deferred: bool = False):
         V = self.V = prob.V
         fa, fe = free[: 3 * V].reshape(V, 3), free[3 * V:].reshape(V, 3)
-        rho2 = np.einsum("vi,vi->v", B[:, :, 0], B[:, :, 0])  # ρ² (|ρ t1|²)
-        fairing = prob.w["normal_fairing"] * _fairing_column_sums(prob)
-        shift = (np.repeat(_FAIRING_DIAGONAL_SHARE * fairing * rho2, 2) + lam
-                 + (1.0 - fe[:, :2].reshape(-1)))
-        lower = _tangential_lower(prob, x, B, shift)
+        shift = lam + (1.0 - fe[:, :2].reshape(-1))
+        lower = _tangential_lower(prob, x, B, shift, _FAIRING_SHARE * prob.w["normal_fairing"])
         if is_cancelled(cancel):
             raise Cancelled
         #: ``deferred``: the turns by the 2×2 diagonal blocks of the matrix until :meth:`factorize`
