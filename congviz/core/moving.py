@@ -702,6 +702,14 @@ def _fairing_column_sums(prob) -> np.ndarray:
     return prob._l2
 
 
+def _fairing_edges(prob) -> np.ndarray:
+    """The mesh's ``E×2`` edges ``(v, w)`` with ``v > w`` (cached): the 2×2 blocks of the normal fairing's
+    1-ring in the factor's pattern (:func:`_lower_pattern`, :func:`_fairing_ring`)."""
+    if getattr(prob, "_edges_vw", None) is None:
+        prob._edges_vw = np.ascontiguousarray(unique_edges(prob.faces)[:, ::-1])  # sorted pairs, reversed
+    return prob._edges_vw
+
+
 def _fairing_ring(prob) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """``(edges, c, diagonal)``: the normal fairing's ``LᵀL`` restricted to the 1-ring pattern, with the
     row sums of its dropped 2-ring entries added to the diagonal, as the weighted graph Laplacian
@@ -711,8 +719,7 @@ def _fairing_ring(prob) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     compensated drop), hence positive semidefinite, and it vanishes on constant fields like ``LᵀL``."""
     cached = getattr(prob, "_ring", None)
     if cached is None:
-        edges = unique_edges(prob.faces)
-        edges = np.stack([edges.max(axis=1), edges.min(axis=1)], axis=1)
+        edges = _fairing_edges(prob)
         LtL = (prob.L.T @ prob.L).tocsr()
         LtL.sort_indices()
         # (LᵀL)_vw of every edge by one search in the sorted (row, column) keys; 0 where it is no entry
@@ -790,11 +797,11 @@ def _tangential_lower(prob, x: np.ndarray, B: np.ndarray, shift: np.ndarray, fai
         else:
             groups.append((faces, orth))
         del orth
-    edges, c, ring_diagonal = _fairing_ring(prob)
-    rows, cols, targets = _lower_pattern(prob, [g[0] for g in groups], edges)
+    rows, cols, targets = _lower_pattern(prob, [g[0] for g in groups], _fairing_edges(prob))
     data = np.zeros(rows.size)
     rho2 = np.einsum("vi,vi->v", Tt[:, :, 0], Tt[:, :, 0])
     if fairing > 0.0:
+        edges, c, ring_diagonal = _fairing_ring(prob)
         # Πᵀ (the ring ⊗ I₃) Π with Π = diag(ρ_v T_v): −c_e (ρ_v T_v)ᵀ (ρ_w T_w) per edge, ρ_v² Σ c_e on the diagonal
         blocks = np.einsum("edi,edj->eij", Tt[edges[:, 0]], Tt[edges[:, 1]])
         blocks *= -fairing * c[:, None, None]
