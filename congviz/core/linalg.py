@@ -307,7 +307,7 @@ def normal_matrix_lower(J: sp.csr_matrix, shift) -> sp.coo_matrix:
 
 def cholesky_available() -> bool:
     try:
-        import cholespy  # noqa: F401
+        _cholespy()
     except ImportError:  # pragma: no cover - cholespy is a dependency
         return False
     return True
@@ -321,19 +321,24 @@ class SparseCholesky:
     0.85 s at 56k faces, 70 s at 0.9M faces on 2 cores), so it is not the default solver.
     ``supernodal``: CHOLMOD's supernodal factorisation (:class:`_SupernodalCholmod`, which releases the
     lock) instead of ``cholespy``'s simplicial one, the same factor to rounding (``ValueError`` likewise
-    when ``A`` is not positive definite), where the binding is available (:func:`supernodal_available`).
+    when ``A`` is not positive definite), where the binding is available (:func:`supernodal_available`);
+    ``analysis``: the :class:`SupernodalAnalysis` of an earlier factor, reused when ``A`` has its pattern.
     """
 
-    def __init__(self, lower: sp.coo_matrix, *, cancel=None, supernodal: bool = False):
+    def __init__(self, lower: sp.coo_matrix, *, cancel=None, supernodal: bool = False,
+                 analysis: SupernodalAnalysis | None = None):
         if is_cancelled(cancel):
             raise Cancelled
         self.n = lower.shape[0]
         self.supernodal = bool(supernodal) and self.n > 0 and supernodal_available()
+        #: the supernodal factor's :class:`SupernodalAnalysis` (``analysis`` when it has this pattern), else None
+        self.analysis = None
         if self.supernodal:
-            self._solver = _SupernodalCholmod(lower)
+            self._solver = _SupernodalCholmod(lower, analysis)
+            self.analysis = self._solver.analysis
         else:
-            from cholespy import CholeskySolverD, MatrixType
-
+            cholespy = _cholespy()
+            CholeskySolverD, MatrixType = cholespy.CholeskySolverD, cholespy.MatrixType
             self._solver = CholeskySolverD(self.n, lower.row.astype(np.int32), lower.col.astype(np.int32),
                                            np.ascontiguousarray(lower.data, dtype=float), MatrixType.COO)
         if is_cancelled(cancel):
@@ -360,6 +365,70 @@ _OFF_SUPERNODAL, _OFF_ZRELAX, _OFF_NRELAX, _OFF_PRINT = 48, 80, 104, 144
 _CHOLMOD = None
 
 
+# ------------------------------------------------------------------ an optimised BLAS under CHOLMOD
+# ``cholespy``'s wheel links the reference BLAS and LAPACK, on which the dense blocks of the supernodal
+# factorisation run about five times slower than on OpenBLAS (docs/moving-vertices.md "An optimised BLAS
+# under the factor"). An LP64 BLAS of the system loaded into the global symbol scope before cholespy's
+# module takes the place of those libraries for it: the dynamic linker looks up CHOLMOD's ``dgemm_``,
+# ``dsyrk_``, ``dtrsm_``, ``dpotrf_`` there first. NumPy's and SciPy's own OpenBLAS (prefixed names) are
+# untouched, and so are the simplicial factor (no BLAS) and every result but the last digits of the
+# supernodal one.
+#: Optimised BLAS libraries (sonames, in this order) that :func:`optimised_blas` loads when found: OpenBLAS
+#: (Debian's ``libopenblas0``), Intel's MKL (``libmkl_rt``, also in the ``mkl`` wheel's ``lib``).
+OPTIMISED_BLAS = ("libopenblas.so.0", "libmkl_rt.so.2", "libmkl_rt.so")
+#: The environment variable naming the BLAS to load instead (a path or a soname; ``none``: none).
+BLAS_VARIABLE = "CONGVIZ_BLAS"
+_BLAS: str | None | bool = False  # False: not looked for yet
+
+
+def optimised_blas() -> str | None:
+    """The optimised BLAS that CHOLMOD's supernodal factorisation runs on (its path or soname), or ``None``
+    (the reference BLAS of cholespy's wheel): :data:`OPTIMISED_BLAS` or ``$CONGVIZ_BLAS``, loaded
+    globally at the first call, which must come before cholespy's module is imported (:func:`_cholespy`;
+    afterwards ``None``). It runs on one thread unless ``OPENBLAS_NUM_THREADS``, ``MKL_NUM_THREADS`` or
+    ``OMP_NUM_THREADS`` is set: a mesh's supernodes are small, and the optimiser's other work is
+    single-threaded. A ``$CONGVIZ_BLAS`` that does not load is a warning, and the reference BLAS stays."""
+    global _BLAS
+    if _BLAS is not False:
+        return _BLAS
+    _BLAS = None
+    import os
+    import sys
+
+    wanted = os.environ.get(BLAS_VARIABLE, "").strip()
+    if wanted.lower() == "none" or "cholespy._cholespy_core" in sys.modules or not sys.platform.startswith("linux"):
+        return None
+    import ctypes
+
+    for name in (wanted,) if wanted else OPTIMISED_BLAS:
+        try:
+            lib = ctypes.CDLL(name, mode=ctypes.RTLD_GLOBAL)
+            lib.dgemm_, lib.dpotrf_  # noqa: B018 - the Fortran BLAS and LAPACK that CHOLMOD calls
+        except (OSError, AttributeError) as err:
+            if wanted:
+                import warnings
+
+                warnings.warn(f"{BLAS_VARIABLE}={wanted}: not an LP64 BLAS with LAPACK ({err}); "
+                              "the reference BLAS stays", RuntimeWarning, stacklevel=2)
+            continue
+        if not any(os.environ.get(v) for v in ("OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "OMP_NUM_THREADS")):
+            for setter in ("openblas_set_num_threads", "MKL_Set_Num_Threads"):
+                if hasattr(lib, setter):
+                    getattr(lib, setter)(1)
+        _BLAS = name
+        break
+    return _BLAS
+
+
+def _cholespy():
+    """``cholespy`` with its extension module, imported after :func:`optimised_blas` had its chance."""
+    optimised_blas()
+    import cholespy
+    import cholespy._cholespy_core  # noqa: F401
+
+    return cholespy
+
+
 def _cholmod():
     """The CHOLMOD functions of ``cholespy``'s extension module (``False`` if unavailable)."""
     global _CHOLMOD
@@ -369,7 +438,7 @@ def _cholmod():
     try:
         import ctypes
 
-        import cholespy._cholespy_core as core
+        core = _cholespy()._cholespy_core
 
         lib = ctypes.CDLL(core.__file__)
         vp, i, sz = ctypes.c_void_p, ctypes.c_int, ctypes.c_size_t
@@ -378,7 +447,8 @@ def _cholmod():
                 ("cholmod_allocate_sparse", vp, [sz, sz, sz, i, i, i, i, vp]), ("cholmod_free_sparse", i, [vp, vp]),
                 ("cholmod_allocate_dense", vp, [sz, sz, sz, i, vp]), ("cholmod_free_dense", i, [vp, vp]),
                 ("cholmod_analyze", vp, [vp, vp]), ("cholmod_factorize", i, [vp, vp, vp]),
-                ("cholmod_free_factor", i, [vp, vp]), ("cholmod_change_factor", i, [i, i, i, i, i, vp, vp]),
+                ("cholmod_free_factor", i, [vp, vp]), ("cholmod_copy_factor", vp, [vp, vp]),
+                ("cholmod_change_factor", i, [i, i, i, i, i, vp, vp]),
                 ("cholmod_solve2", i, [i, vp, vp, vp, vp, vp, vp, vp, vp])):
             fn = getattr(lib, name)
             fn.restype, fn.argtypes = res, args
@@ -423,12 +493,13 @@ class _SupernodalCholmod:
     matrix with lower triangle ``lower`` and its solves, through :func:`_cholmod`'s functions. The
     factor lives in CHOLMOD's memory until this object goes.
 
-    The supernodes are not amalgamated (no explicit zeros in ``L``) and the factor is converted to
-    the simplicial form once it is computed: CHOLMOD's supernodal solve makes a BLAS call per
-    supernode, and the supernodes of a mesh's matrix are small, so it solves 20-60 % slower than
-    the simplicial one (docs/moving-vertices.md "Scan scale")."""
+    The supernodes are not amalgamated (no explicit zeros in ``L``). On the reference BLAS the factor
+    is converted to the simplicial form once it is computed: CHOLMOD's supernodal solve makes a BLAS
+    call per supernode, and the supernodes of a mesh's matrix are small, so there it solves 12-60 %
+    slower than the simplicial one (docs/moving-vertices.md "Scan scale"); on an optimised BLAS
+    (:func:`optimised_blas`) it solves 10 % faster and stays supernodal."""
 
-    def __init__(self, lower: sp.coo_matrix):
+    def __init__(self, lower: sp.coo_matrix, analysis: SupernodalAnalysis | None = None):
         import ctypes
 
         lib = self._lib = _cholmod()
@@ -458,10 +529,17 @@ class _SupernodalCholmod:
             ctypes.memmove(p, indptr.ctypes.data, indptr.nbytes)
             ctypes.memmove(i, indices.ctypes.data, indices.nbytes)
             ctypes.memmove(x, data.ctypes.data, data.nbytes)
-            del indptr, indices, data
-            self._L = lib.cholmod_analyze(Ap, self._common)
+            del data
+            if analysis is not None and analysis.matches(indptr, indices):
+                self._L = lib.cholmod_copy_factor(analysis.symbolic, self._common)
+            else:
+                analysis = None
+                self._L = lib.cholmod_analyze(Ap, self._common)
             if self._L is None:
                 raise MemoryError("CHOLMOD's analysis failed")
+            #: the analysis (kept or new) for the next matrix of this pattern
+            self.analysis = analysis or SupernodalAnalysis(self._L, indptr, indices)
+            del indptr, indices
             done = lib.cholmod_factorize(Ap, self._L, self._common)
         finally:
             lib.cholmod_free_sparse(ctypes.byref(ctypes.c_void_p(Ap)), self._common)
@@ -470,7 +548,7 @@ class _SupernodalCholmod:
         if (ctypes.c_size_t * 2).from_address(self._L)[1] < n:  # L->minor: the first failed pivot
             raise ValueError("the matrix is not positive definite")
         # to the simplicial, packed L Lᵀ (CHOLMOD_REAL, to_ll, not super, packed, monotonic)
-        if not lib.cholmod_change_factor(1, 1, 0, 1, 1, self._L, self._common):
+        if optimised_blas() is None and not lib.cholmod_change_factor(1, 1, 0, 1, 1, self._L, self._common):
             raise MemoryError("CHOLMOD could not convert the factor")
         self._B = lib.cholmod_allocate_dense(n, 1, n, 1, self._common)
         if self._B is None:
@@ -503,6 +581,40 @@ class _SupernodalCholmod:
             if handle.value:
                 lib.cholmod_free_dense(ctypes.byref(handle), self._common)
         lib.cholmod_finish(self._common)
+        self._common = None
+
+
+class SupernodalAnalysis:
+    """CHOLMOD's analysis of a sparsity pattern: its fill-reducing ordering (the better of AMD and METIS)
+    and the supernodes, as a symbolic factor, kept for the factorisations of later matrices with the same
+    pattern (``SparseCholesky(..., analysis=)``): at a million rows the analysis takes 7 s and a
+    factorisation on OpenBLAS 3 s (docs/moving-vertices.md "An optimised BLAS under the factor")."""
+
+    def __init__(self, symbolic, indptr: np.ndarray, indices: np.ndarray):
+        import ctypes
+
+        lib = self._lib = _cholmod()
+        self._common = ctypes.create_string_buffer(_COMMON_BYTES)
+        lib.cholmod_start(self._common)
+        ctypes.c_int.from_buffer(self._common, _OFF_PRINT).value = 0
+        self.symbolic = lib.cholmod_copy_factor(symbolic, self._common)
+        if self.symbolic is None:
+            lib.cholmod_finish(self._common)
+            self._common = None
+            raise MemoryError("CHOLMOD could not copy its analysis")
+        self._indptr, self._indices = indptr, indices
+
+    def matches(self, indptr: np.ndarray, indices: np.ndarray) -> bool:
+        """Whether a matrix (CSC, lower triangle, sorted, duplicates summed) has this pattern."""
+        return np.array_equal(indptr, self._indptr) and np.array_equal(indices, self._indices)
+
+    def __del__(self):
+        import ctypes
+
+        if getattr(self, "_common", None) is None:
+            return
+        self._lib.cholmod_free_factor(ctypes.byref(ctypes.c_void_p(self.symbolic)), self._common)
+        self._lib.cholmod_finish(self._common)
         self._common = None
 
 

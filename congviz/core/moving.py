@@ -830,34 +830,81 @@ def _tangential_lower(prob, x: np.ndarray, B: np.ndarray, shift: np.ndarray, fai
 def _lower_pattern(prob, groups: list[np.ndarray], edges: np.ndarray):
     """``(rows, cols, targets)`` of :func:`_tangential_lower`, built once per problem: the distinct
     lower-triangle entries (row-major) of the ``2V×2V`` tangential block that the corner sets
-    ``groups`` (``Q×k`` vertex indices, one per group) and the diagonal touch, and for every group
-    (then the ``2×2`` blocks ``(v, w)`` of the ``E×2`` ``edges``, ``v > w``: corners of one face, so
-    found among the entries, not added to them; last the diagonal) where each of its lower ``2k×2k``
-    entries per row lands."""
+    ``groups`` (``Q×k`` vertex indices, one per group), the ``E×2`` ``edges`` (``v > w``) and the
+    diagonal touch, and for every group (then the ``2×2`` blocks ``(v, w)`` of the edges; last the
+    diagonal) where each of its lower ``2k×2k`` entries per row lands.
+
+    The pattern is made of ``2×2`` blocks: one per distinct vertex pair ``v > w`` (sorted) and the
+    diagonal blocks' lower triangles. Row ``2v + i`` holds the pairs of ``v`` in order (columns
+    ``2w, 2w + 1``), then ``2v .. 2v + i``, so an entry's place follows from its pair's index: only
+    the vertex pairs are sorted, not the entries (a seventh as many keys)."""
     cached = getattr(prob, "_lower", None)
     if cached is not None:
         return cached
-    n = 2 * prob.V
+    V, n = prob.V, 2 * prob.V
+    slots = [np.triu_indices(gidx.shape[1], 1) for gidx in groups]
+    pair_keys = [(np.maximum(g[:, s], g[:, t]) * V + np.minimum(g[:, s], g[:, t])).reshape(-1)
+                 for g, (s, t) in zip((np.asarray(g, dtype=np.int64) for g in groups), slots, strict=True)]
+    edges = np.asarray(edges, dtype=np.int64)
+    pair_keys.append(edges[:, 0] * V + edges[:, 1])
+    sizes = np.cumsum([k.size for k in pair_keys])[:-1]
+    keys, inverse = np.unique(np.concatenate(pair_keys), return_inverse=True)
+    del pair_keys
+    same = keys // V == keys % V  # a group with a repeated vertex: that "pair" is a diagonal block
+    pv, pw = keys // V, keys % V
+    off = ~same
+    low_count = np.bincount(pv[off], minlength=V)  # off-diagonal pairs per vertex
+    first = np.concatenate([[0], np.cumsum(low_count)[:-1]])  # index (among those pairs) of v's first
+    rank = np.full(keys.size, -1, dtype=np.int64)
+    rank[off] = np.arange(int(off.sum())) - first[pv[off]]
+    row_len = (2 * low_count[:, None] + np.arange(1, 3)[None, :]).reshape(-1)  # rows 2v, 2v + 1
+    indptr = np.concatenate([[0], np.cumsum(row_len)])
+    dtype = np.int32 if n < 2**31 and indptr[-1] < 2**31 else np.int64
 
-    def lower_keys(gidx):
-        Q, k = gidx.shape
-        ids = (2 * gidx[:, :, None] + np.arange(2)[None, None, :]).reshape(Q, 2 * k)
-        il, jl = np.tril_indices(2 * k)
-        r, c = ids[:, il], ids[:, jl]
-        return (np.maximum(r, c) * n + np.minimum(r, c)).reshape(-1)
+    def place(vh, i, vl, j, pair):
+        """Positions of the lower entries (2 vh + i, 2 vl + j) (vh ≥ vl; ``pair``: index in ``keys``)."""
+        diagonal = vh == vl
+        col = np.where(diagonal, 2 * low_count[vh], 2 * rank[pair]) + j
+        return (indptr[2 * vh + i] + col).astype(dtype)
 
-    keys = [lower_keys(gidx) for gidx in groups]
-    diag = np.arange(n, dtype=np.int64)
-    keys.append(diag * n + diag)
-    sizes = np.cumsum([k.size for k in keys])[:-1]
-    uniq, inverse = np.unique(np.concatenate(keys), return_inverse=True)
-    del keys
-    dtype = np.int32 if n < 2**31 and uniq.size < 2**31 else np.int64
-    targets = [t.astype(dtype) for t in np.split(inverse, sizes)]
-    del inverse
-    v, w = (2 * np.asarray(edges, dtype=np.int64).T)[:, :, None, None] + np.arange(2)[:, None]
-    targets.insert(-1, np.searchsorted(uniq, (v * n + w.swapaxes(1, 2)).reshape(-1)).astype(dtype))
-    prob._lower = ((uniq // n).astype(dtype), (uniq % n).astype(dtype), targets)
+    targets = []
+    for g, (s, t), inv in zip(groups, slots, np.split(inverse, sizes)[:-1], strict=False):
+        g = np.asarray(g, dtype=np.int64)
+        k = g.shape[1]
+        pair_of = np.full((g.shape[0], k, k), -1, dtype=np.int64)  # pair index of the slots (s, t)
+        pair_of[:, s, t] = pair_of[:, t, s] = inv.reshape(g.shape[0], -1)
+        il, jl = np.tril_indices(2 * k)  # the group's lower entries in its 2k unknowns
+        r_slot, c_slot = il // 2, jl // 2
+        vr, vc = g[:, r_slot], g[:, c_slot]  # Q × entries
+        ir, jc = il % 2, jl % 2
+        swap = vr < vc  # the entry lies above the diagonal: its mirror is stored
+        vh, vl = np.where(swap, vc, vr), np.where(swap, vr, vc)
+        i, j = np.where(swap, jc, ir), np.where(swap, ir, jc)
+        pair = np.where(r_slot == c_slot, 0, pair_of[:, r_slot, c_slot])
+        # a diagonal entry (same vertex) with i < j (the slot pair's mirror) is stored as (j, i)
+        lo_first = (vh == vl) & (i < j)
+        i, j = np.where(lo_first, j, i), np.where(lo_first, i, j)
+        targets.append(place(vh, i, vl, j, pair).reshape(-1))
+        del pair_of, vr, vc, vh, vl, i, j, pair, swap, lo_first
+    edge_pair = np.split(inverse, sizes)[-1]
+    ev, ew = edges[:, 0][:, None, None], edges[:, 1][:, None, None]
+    ii, jj = np.arange(2)[None, :, None], np.arange(2)[None, None, :]
+    targets.append(place(np.broadcast_to(ev, (len(edges), 2, 2)), np.broadcast_to(ii, (len(edges), 2, 2)),
+                         np.broadcast_to(ew, (len(edges), 2, 2)), np.broadcast_to(jj, (len(edges), 2, 2)),
+                         np.broadcast_to(edge_pair[:, None, None], (len(edges), 2, 2))).reshape(-1))
+    diag = np.arange(n)
+    targets.append((indptr[diag] + 2 * low_count[diag // 2] + diag % 2).astype(dtype))
+    # the pattern itself: every pair's 2×2 block and every diagonal block's lower triangle
+    cols = np.empty(int(indptr[-1]), dtype=dtype)
+    po = np.flatnonzero(off)
+    for i in range(2):
+        for j in range(2):
+            cols[indptr[2 * pv[po] + i] + 2 * rank[po] + j] = 2 * pw[po] + j
+    for i, j in ((0, 0), (1, 0), (1, 1)):
+        v = np.arange(V)
+        cols[indptr[2 * v + i] + 2 * low_count[v] + j] = 2 * v + j
+    rows = np.repeat(np.arange(n, dtype=dtype), row_len)
+    prob._lower = (rows, cols, targets)
     return prob._lower
 
 
@@ -1000,7 +1047,8 @@ class _NormalFactor:
             self.lower = lower
             self.factor = _diagonal_blocks_inverse(lower, V)
         else:
-            self.factor = SparseCholesky(lower, cancel=cancel, supernodal=_supernodal(V))
+            self.factor = _factorize(prob, lower, cancel)
+        self.prob = prob
         del lower
         self.ft = fe[:, :2].reshape(-1)
         #: the tangent frames (columns, V×3×2) of the factor's unknowns ``δt_v``
@@ -1012,7 +1060,7 @@ class _NormalFactor:
     def factorize(self, cancel=None) -> None:
         """The sparse Cholesky factor of a deferred preconditioner's matrix (``ValueError`` if it is not
         positive definite in floating point: the diagonal blocks stay)."""
-        self.factor = SparseCholesky(self.lower, cancel=cancel, supernodal=_supernodal(self.V))
+        self.factor = _factorize(self.prob, self.lower, cancel)
         self.deferred = False
         del self.lower
 
@@ -1045,6 +1093,15 @@ class _NormalFactor:
             zt = np.einsum("vji,vj->vi", self.map, zt)
         ze = np.concatenate([zt, (ye[:, 2] * self.rho_inv)[:, None]], axis=1)
         return np.concatenate([za.reshape(-1), ze.reshape(-1)])
+
+
+def _factorize(prob, lower: sp.coo_matrix, cancel) -> SparseCholesky:
+    """The normals' factor of ``lower``; a supernodal one reuses the analysis (ordering, supernodes) of
+    the run's earlier factors, whose pattern (:func:`_lower_pattern`) is the same."""
+    factor = SparseCholesky(lower, cancel=cancel, supernodal=_supernodal(prob.V),
+                            analysis=getattr(prob, "_factor_analysis", None))
+    prob._factor_analysis = factor.analysis
+    return factor
 
 
 def _supernodal(V: int) -> bool:

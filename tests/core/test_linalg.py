@@ -205,6 +205,102 @@ def test_supernodal_cholesky_refuses_an_indefinite_matrix_and_frees_its_factors(
     assert gone() is None
 
 
+def test_supernodal_analysis_is_reused_for_the_same_pattern_only():
+    """:class:`SupernodalAnalysis`: a factor of a matrix with the analysed pattern reuses the ordering and
+    the supernodes (the same object) and is the factor of its own values; another pattern gets its own
+    analysis; the analysis outlives the factor it came from."""
+    import gc
+
+    J, A = _system(_irregular_ellipsoid(400), 1e-3)
+    n = J.shape[1]
+    first = L.SparseCholesky(L.normal_matrix_lower(J, A.shift), supernodal=True)
+    assert isinstance(first.analysis, L.SupernodalAnalysis)
+    J2 = J.copy()
+    J2.data *= np.random.default_rng(2).uniform(0.5, 2.0, J2.data.size)
+    second = L.SparseCholesky(L.normal_matrix_lower(J2, A.shift), supernodal=True, analysis=first.analysis)
+    assert second.analysis is first.analysis
+    dense2 = (J2.T @ J2).toarray() + 1e-3 * np.eye(n)
+    b = np.random.default_rng(3).standard_normal(n)
+    np.testing.assert_allclose(dense2 @ second(b), b, rtol=0, atol=1e-9 * np.abs(b).max())
+    M = sp.random(n, n, density=0.01, random_state=np.random.default_rng(4))
+    other = M @ M.T + sp.identity(n)
+    third = L.SparseCholesky(sp.tril(other).tocoo(), supernodal=True, analysis=first.analysis)
+    assert third.analysis is not first.analysis
+    np.testing.assert_allclose(other @ third(b), b, rtol=0, atol=1e-9 * np.abs(b).max())
+    analysis = first.analysis
+    del first, second
+    gc.collect()
+    again = L.SparseCholesky(L.normal_matrix_lower(J2, A.shift), supernodal=True, analysis=analysis)
+    assert again.analysis is analysis
+    np.testing.assert_allclose(dense2 @ again(b), b, rtol=0, atol=1e-9 * np.abs(b).max())
+    assert L.SparseCholesky(L.normal_matrix_lower(J, A.shift)).analysis is None  # simplicial: none
+
+
+_BLAS_PROBE = """
+import ctypes, json, sys
+import numpy as np, scipy.sparse as sp
+if sys.argv[1] == "cholespy-first":
+    import cholespy._cholespy_core  # noqa: F401
+from congviz.core import linalg as L
+found = L.optimised_blas()
+loadable = []
+for name in L.OPTIMISED_BLAS:
+    try:
+        ctypes.CDLL(name)
+        loadable.append(name)
+    except OSError:
+        pass
+bound = None
+if found:  # CHOLMOD's symbol lookup (the global scope first) finds the loaded library's dgemm_
+    address = lambda lib: ctypes.cast(lib.dgemm_, ctypes.c_void_p).value
+    bound = address(ctypes.CDLL(None)) == address(ctypes.CDLL(found))
+M = sp.random(1500, 1500, density=0.004, random_state=np.random.default_rng(3))
+A = (M @ M.T + sp.identity(1500)).tocsr()
+f = L.SparseCholesky(sp.tril(A).tocoo(), supernodal=True)
+b = np.linspace(-1.0, 1.0, 1500)
+x = f(b)
+print(json.dumps({"found": found, "loadable": loadable, "bound": bound, "x": x.tolist(),
+                  "residual": float(np.abs(A @ x - b).max())}))
+"""
+
+
+def _blas_probe(blas=None, mode="plain"):
+    import json
+    import os
+    import subprocess
+    import sys
+
+    env = {k: v for k, v in os.environ.items() if k != L.BLAS_VARIABLE}
+    if blas is not None:
+        env[L.BLAS_VARIABLE] = blas
+    out = subprocess.run([sys.executable, "-c", _BLAS_PROBE, mode], capture_output=True, text=True, env=env,
+                         timeout=120, check=True)
+    return json.loads(out.stdout.strip().splitlines()[-1]), out.stderr
+
+
+def test_an_optimised_blas_runs_under_the_supernodal_factor_with_the_same_solves():
+    """:func:`optimised_blas`: a system OpenBLAS / MKL, where one loads, is loaded globally before cholespy's
+    module and CHOLMOD's BLAS calls bind to it; ``CONGVIZ_BLAS=none`` keeps the reference BLAS; both
+    factors solve the same system to rounding; a ``CONGVIZ_BLAS`` that does not load is one warning and the
+    reference BLAS; with cholespy imported first nothing is loaded."""
+    plain, _ = _blas_probe()
+    reference, _ = _blas_probe("none")
+    assert reference["found"] is None
+    if plain["loadable"]:
+        assert plain["found"] == plain["loadable"][0] and plain["bound"] is True
+    else:
+        assert plain["found"] is None
+    for run in (plain, reference):
+        assert run["residual"] < 1e-10
+    np.testing.assert_allclose(plain["x"], reference["x"], rtol=1e-10, atol=1e-12)
+    bad, err = _blas_probe("/no/such/libblas.so")
+    assert bad["found"] is None and bad["residual"] < 1e-10
+    lines = [ln for ln in err.splitlines() if "CONGVIZ_BLAS=/no/such/libblas.so" in ln]
+    assert len(lines) == 1 and "reference BLAS" in lines[0]
+    late, _ = _blas_probe(mode="cholespy-first")
+    assert late["found"] is None and late["residual"] < 1e-10
+
+
 def _reference(mesh, e0, mu, version=2):
     """The minimiser to a far tighter tolerance, with exact (Cholesky) Gauss-Newton solves."""
     return optimize_normals(mesh.vertices, mesh.faces, e0, version=version, regularization=mu,

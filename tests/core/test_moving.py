@@ -935,3 +935,43 @@ def test_fairing_ring_in_the_factor_saves_cg_iterations_and_reaches_the_same_min
     assert new.objective == pytest.approx(old.objective, rel=1e-5)
     assert np.abs(new.vertices - old.vertices).max() < 1e-2 * noisy.mean_edge_length
     assert new.cg_iterations < old.cg_iterations
+
+
+def test_lower_pattern_places_every_group_entry_in_the_lower_triangle():
+    """:func:`_lower_pattern` (built from the sorted vertex pairs, not the entries): sorted row-major
+    entries without repeats, and values summed into its targets give the dense lower triangle of the
+    same sums, for groups of 3 and 4 corners, a group with a repeated vertex, the fairing's edges, an
+    unreferenced vertex and the diagonal."""
+    V = 9  # vertex 8 is in no group
+    groups = [np.array([[0, 1, 2], [2, 1, 3], [3, 4, 2], [5, 5, 6]]), np.array([[6, 7, 0, 2], [1, 4, 7, 3]])]
+    edges = np.array([[1, 0], [2, 0], [2, 1], [7, 6], [6, 5], [8, 3]])
+
+    class _Prob:
+        pass
+
+    prob = _Prob()
+    prob.V = V
+    rows, cols, targets = M._lower_pattern(prob, groups, edges)
+    n = 2 * V
+    keys = rows.astype(np.int64) * n + cols
+    assert np.all(rows >= cols) and np.all(np.diff(keys) > 0)
+    rng = np.random.default_rng(0)
+    dense, data = np.zeros((n, n)), np.zeros(rows.size)
+    for g, target in zip(groups, targets, strict=False):
+        ids = (2 * g[:, :, None] + np.arange(2)).reshape(len(g), -1)
+        il, jl = np.tril_indices(ids.shape[1])
+        vals = rng.standard_normal((len(g), il.size))
+        data += np.bincount(target, vals.reshape(-1), minlength=rows.size)
+        r, c = ids[:, il], ids[:, jl]
+        np.add.at(dense, (np.maximum(r, c), np.minimum(r, c)), vals)
+    blocks = rng.standard_normal((len(edges), 2, 2))
+    data += np.bincount(targets[-2], blocks.reshape(-1), minlength=rows.size)
+    for (v, w), b in zip(edges, blocks, strict=True):
+        dense[2 * v:2 * v + 2, 2 * w:2 * w + 2] += b
+    diagonal = rng.standard_normal(n)
+    data += np.bincount(targets[-1], diagonal, minlength=rows.size)
+    dense[np.arange(n), np.arange(n)] += diagonal
+    built = np.zeros((n, n))
+    built[rows, cols] = data
+    np.testing.assert_allclose(built, dense, rtol=0, atol=1e-14)
+    assert M._lower_pattern(prob, groups, edges) is prob._lower  # built once
