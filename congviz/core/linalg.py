@@ -602,11 +602,20 @@ class SupernodalAnalysis:
             lib.cholmod_finish(self._common)
             self._common = None
             raise MemoryError("CHOLMOD could not copy its analysis")
-        self._indptr, self._indices = indptr, indices
+        self._pattern = self._digest(indptr, indices)
+
+    @staticmethod
+    def _digest(indptr: np.ndarray, indices: np.ndarray) -> tuple:
+        import hashlib
+
+        h = hashlib.blake2b(np.ascontiguousarray(indptr, dtype=np.int32), digest_size=32)
+        h.update(np.ascontiguousarray(indices, dtype=np.int32))
+        return indptr.size, indices.size, h.digest()
 
     def matches(self, indptr: np.ndarray, indices: np.ndarray) -> bool:
-        """Whether a matrix (CSC, lower triangle, sorted, duplicates summed) has this pattern."""
-        return np.array_equal(indptr, self._indptr) and np.array_equal(indices, self._indices)
+        """Whether a matrix (CSC, lower triangle, sorted, duplicates summed) has this pattern (by a
+        BLAKE2 digest of its index arrays: the arrays themselves are 4 bytes an entry)."""
+        return self._digest(indptr, indices) == self._pattern
 
     def __del__(self):
         import ctypes

@@ -123,6 +123,8 @@ DEFERRED_FACTOR_ITERATIONS = 10
 #: CHOLMOD's supernodal method": 7.5 → 4.0-4.4 s at 150k vertices, 62 → 22 s at 500k; at 50k vertices
 #: both take 1.2 s and the supernodal solves were slower). ``None``: never.
 SUPERNODAL_FACTOR_MIN_ROWS: int | None = 200_000
+#: Groups per block in :func:`_lower_pattern` (its int64 temporaries: 21 entries a face).
+_PATTERN_CHUNK = 1 << 16
 #: Share of the normal fairing's 1-ring matrix (:func:`_fairing_ring`: ``LᵀL`` with its 2-ring entries
 #: moved onto the diagonal) in :class:`_NormalFactor` (docs/moving-vertices.md "Scan scale").
 _FAIRING_SHARE = 0.5
@@ -870,22 +872,24 @@ def _lower_pattern(prob, groups: list[np.ndarray], edges: np.ndarray):
     targets = []
     for g, (s, t), inv in zip(groups, slots, np.split(inverse, sizes)[:-1], strict=False):
         g = np.asarray(g, dtype=np.int64)
-        k = g.shape[1]
-        pair_of = np.full((g.shape[0], k, k), -1, dtype=np.int64)  # pair index of the slots (s, t)
-        pair_of[:, s, t] = pair_of[:, t, s] = inv.reshape(g.shape[0], -1)
+        Q, k = g.shape
+        inv = inv.reshape(Q, -1)
         il, jl = np.tril_indices(2 * k)  # the group's lower entries in its 2k unknowns
-        r_slot, c_slot = il // 2, jl // 2
-        vr, vc = g[:, r_slot], g[:, c_slot]  # Q × entries
-        ir, jc = il % 2, jl % 2
-        swap = vr < vc  # the entry lies above the diagonal: its mirror is stored
-        vh, vl = np.where(swap, vc, vr), np.where(swap, vr, vc)
-        i, j = np.where(swap, jc, ir), np.where(swap, ir, jc)
-        pair = np.where(r_slot == c_slot, 0, pair_of[:, r_slot, c_slot])
-        # a diagonal entry (same vertex) with i < j (the slot pair's mirror) is stored as (j, i)
-        lo_first = (vh == vl) & (i < j)
-        i, j = np.where(lo_first, j, i), np.where(lo_first, i, j)
-        targets.append(place(vh, i, vl, j, pair).reshape(-1))
-        del pair_of, vr, vc, vh, vl, i, j, pair, swap, lo_first
+        r_slot, c_slot, ir, jc = il // 2, jl // 2, il % 2, jl % 2
+        out = np.empty((Q, il.size), dtype=dtype)
+        for lo in range(0, Q, _PATTERN_CHUNK):  # a block of groups at a time: int64 temporaries stay small
+            gq, hi = g[lo:lo + _PATTERN_CHUNK], min(Q, lo + _PATTERN_CHUNK)
+            pair_of = np.zeros((hi - lo, k, k), dtype=np.int64)  # pair index of the slots (s, t)
+            pair_of[:, s, t] = pair_of[:, t, s] = inv[lo:hi]
+            vr, vc = gq[:, r_slot], gq[:, c_slot]  # groups × entries
+            swap = vr < vc  # the entry lies above the diagonal: its mirror is stored
+            vh, vl = np.where(swap, vc, vr), np.where(swap, vr, vc)
+            i, j = np.where(swap, jc, ir), np.where(swap, ir, jc)
+            # a diagonal entry (same vertex) with i < j (the slot pair's mirror) is stored as (j, i)
+            lo_first = (vh == vl) & (i < j)
+            i, j = np.where(lo_first, j, i), np.where(lo_first, i, j)
+            out[lo:hi] = place(vh, i, vl, j, pair_of[:, r_slot, c_slot])
+        targets.append(out.reshape(-1))
     edge_pair = np.split(inverse, sizes)[-1]
     ev, ew = edges[:, 0][:, None, None], edges[:, 1][:, None, None]
     ii, jj = np.arange(2)[None, :, None], np.arange(2)[None, None, :]

@@ -937,11 +937,13 @@ def test_fairing_ring_in_the_factor_saves_cg_iterations_and_reaches_the_same_min
     assert new.cg_iterations < old.cg_iterations
 
 
-def test_lower_pattern_places_every_group_entry_in_the_lower_triangle():
-    """:func:`_lower_pattern` (built from the sorted vertex pairs, not the entries): sorted row-major
-    entries without repeats, and values summed into its targets give the dense lower triangle of the
-    same sums, for groups of 3 and 4 corners, a group with a repeated vertex, the fairing's edges, an
-    unreferenced vertex and the diagonal."""
+@pytest.mark.parametrize("chunk", [1, 3, 1 << 16])
+def test_lower_pattern_places_every_group_entry_in_the_lower_triangle(chunk, monkeypatch):
+    """:func:`_lower_pattern` (built from the sorted vertex pairs, not the entries, a block of groups at a
+    time): sorted row-major entries without repeats, and values summed into its targets give the dense
+    lower triangle of the same sums, for groups of 3 and 4 corners, a group with a repeated vertex, the
+    fairing's edges, an unreferenced vertex and the diagonal."""
+    monkeypatch.setattr(M, "_PATTERN_CHUNK", chunk)
     V = 9  # vertex 8 is in no group
     groups = [np.array([[0, 1, 2], [2, 1, 3], [3, 4, 2], [5, 5, 6]]), np.array([[6, 7, 0, 2], [1, 4, 7, 3]])]
     edges = np.array([[1, 0], [2, 0], [2, 1], [7, 6], [6, 5], [8, 3]])
