@@ -757,7 +757,7 @@ def compact_blocks(prob, x: np.ndarray, B: np.ndarray) -> tuple[np.ndarray, np.n
     rho += w["normal_proximity"] + w["normal_fairing"] * l2
     if w["orthogonality"] > 0:
         # ∂o_q/∂a: ±√(2/3) m_f at the ends of edge q (each corner: two rows), ∂o_q/∂e_c = √(2/3) d_q / 3
-        m = e[faces].mean(axis=1)
+        m = (e[faces[:, 0]] + e[faces[:, 1]] + e[faces[:, 2]]) / 3.0
         mm = (2.0 * _ORTH_SCALE**2) * np.einsum("fi,fj->fij", m, m)
         flat = faces.reshape(-1)
         for s_ in range(3):
@@ -767,7 +767,7 @@ def compact_blocks(prob, x: np.ndarray, B: np.ndarray) -> tuple[np.ndarray, np.n
                     blocks[:, t, s_] = blocks[:, s_, t]
         c = a[faces]
         d = np.roll(c, -1, axis=1) - c  # F×3 (q)×3
-        du = np.einsum("fqd,fcd->fcq", d, u[faces])  # ⟨d_q, u_c⟩
+        du = np.matmul(u[faces], d.transpose(0, 2, 1))  # ⟨d_q, u_c⟩ (F×c×q)
         rho += w["orthogonality"] * (_ORTH_SCALE / 3.0) ** 2 * np.bincount(flat, (du**2).sum(axis=2).reshape(-1),
                                                                           minlength=V)
     return blocks, rho
@@ -805,23 +805,21 @@ def _tangential_lower(prob, x: np.ndarray, B: np.ndarray, shift: np.ndarray, fai
     if fairing > 0.0:
         edges, c, ring_diagonal = _fairing_ring(prob)
         # Πᵀ (the ring ⊗ I₃) Π with Π = diag(ρ_v T_v): −c_e (ρ_v T_v)ᵀ (ρ_w T_w) per edge, ρ_v² Σ c_e on the diagonal
-        blocks = np.einsum("edi,edj->eij", Tt[edges[:, 0]], Tt[edges[:, 1]])
+        blocks = np.matmul(Tt[edges[:, 0]].transpose(0, 2, 1), Tt[edges[:, 1]])
         blocks *= -fairing * c[:, None, None]
         data += np.bincount(targets[-2], blocks.reshape(-1), minlength=rows.size)
         del blocks
         shift = shift + fairing * np.repeat(ring_diagonal * rho2, 2)
     for (gidx, terms), target in zip(groups, targets, strict=False):
-        Cs = [(C.reshape(C.shape[0], -1), wt) for C, wt in terms]
-        il, jl = np.tril_indices(2 * gidx.shape[1])
-        vals = np.empty((gidx.shape[0], il.size))
-        for n, (i, j) in enumerate(zip(il, jl, strict=True)):
-            C0, w0 = Cs[0]
-            col = vals[:, n]
-            np.multiply(C0[:, i], C0[:, j], out=col)
-            col *= w0
-            for C, wt in Cs[1:]:
-                col += wt * C[:, i] * C[:, j]
-        del Cs, terms
+        # per group the Gram matrix Σ_t w_t c_t c_tᵀ of its rows' coefficients (2k×2k), a block of groups
+        # at a time (its temporaries), and its lower entries in the order of the targets
+        Q, il, jl = gidx.shape[0], *np.tril_indices(2 * gidx.shape[1])
+        vals = np.empty((Q, il.size))
+        for lo in range(0, Q, _PATTERN_CHUNK):
+            Cw = np.stack([np.sqrt(wt) * C[lo:lo + _PATTERN_CHUNK].reshape(-1, 2 * gidx.shape[1])
+                           for C, wt in terms], axis=1)
+            vals[lo:lo + _PATTERN_CHUNK] = np.einsum("qti,qtj->qij", Cw, Cw)[:, il, jl]
+        del terms
         data += np.bincount(target, vals.reshape(-1), minlength=rows.size)
         del vals
     groups.clear()
