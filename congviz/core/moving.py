@@ -31,6 +31,7 @@ from congviz.core.linalg import (
     conjugate_gradients,
     dot,
     is_cancelled,
+    optimised_blas,
     release_free_memory,
     tangent_bases,
 )
@@ -123,6 +124,10 @@ DEFERRED_FACTOR_ITERATIONS = 10
 #: CHOLMOD's supernodal method": 7.5 → 4.0-4.4 s at 150k vertices, 62 → 22 s at 500k; at 50k vertices
 #: both take 1.2 s and the supernodal solves were slower). ``None``: never.
 SUPERNODAL_FACTOR_MIN_ROWS: int | None = 200_000
+#: ... and from this many rows on an optimised BLAS (:func:`congviz.core.linalg.optimised_blas`), where the
+#: supernodal factorisation is 5× faster and its solves are as fast (docs/moving-vertices.md "An optimised
+#: BLAS under the factor": the noisy bunny 9.4-10.4 → 7.1-7.7 s, 100k faces 11.2-12.3 → 8.6-8.9 s).
+SUPERNODAL_FACTOR_MIN_ROWS_OPTIMISED_BLAS = 0
 #: Groups per block in :func:`_lower_pattern` (its int64 temporaries: 21 entries a face).
 _PATTERN_CHUNK = 1 << 16
 #: Share of the normal fairing's 1-ring matrix (:func:`_fairing_ring`: ``LᵀL`` with its 2-ring entries
@@ -1108,8 +1113,14 @@ def _factorize(prob, lower: sp.coo_matrix, cancel) -> SparseCholesky:
 
 def _supernodal(V: int) -> bool:
     """Whether the normals' factor of ``V`` vertices is CHOLMOD's supernodal one
-    (:data:`SUPERNODAL_FACTOR_MIN_ROWS`)."""
-    return SUPERNODAL_FACTOR_MIN_ROWS is not None and 2 * V >= SUPERNODAL_FACTOR_MIN_ROWS
+    (:data:`SUPERNODAL_FACTOR_MIN_ROWS`, or :data:`SUPERNODAL_FACTOR_MIN_ROWS_OPTIMISED_BLAS` on an
+    optimised BLAS; ``None``: never)."""
+    rows = SUPERNODAL_FACTOR_MIN_ROWS
+    if rows is None:
+        return False
+    if optimised_blas() is not None:
+        rows = min(rows, SUPERNODAL_FACTOR_MIN_ROWS_OPTIMISED_BLAS)
+    return 2 * V >= rows
 
 
 def _diagonal_blocks_inverse(lower: sp.coo_matrix, V: int):

@@ -593,11 +593,17 @@ def test_supernodal_normal_factor_applies_the_same_preconditioner_and_reaches_th
     assert r1.iterations == r0.iterations
     assert r1.objective == pytest.approx(r0.objective, rel=1e-7)
     assert np.abs(r1.vertices - r0.vertices).max() < 1e-6 * noisy.mean_edge_length
-    # the size rule: cholespy's factor below the threshold of rows, the supernodal one from it on
+    # the size rule: cholespy's factor below the threshold of rows, the supernodal one from it on (on an
+    # optimised BLAS the lower of the two thresholds)
+    monkeypatch.setattr(M, "SUPERNODAL_FACTOR_MIN_ROWS_OPTIMISED_BLAS", 10**9)
     monkeypatch.setattr(M, "SUPERNODAL_FACTOR_MIN_ROWS", 2 * V + 2)
     assert not M._NormalFactor(prob, x, blocks, rho, B, free, 1e-4).factor.supernodal
     monkeypatch.setattr(M, "SUPERNODAL_FACTOR_MIN_ROWS", 2 * V)
     assert M._NormalFactor(prob, x, blocks, rho, B, free, 1e-4).factor.supernodal
+    monkeypatch.setattr(M, "SUPERNODAL_FACTOR_MIN_ROWS", 2 * V + 2)
+    monkeypatch.setattr(M, "SUPERNODAL_FACTOR_MIN_ROWS_OPTIMISED_BLAS", 2 * V)
+    on_optimised = M._NormalFactor(prob, x, blocks, rho, B, free, 1e-4).factor.supernodal
+    assert on_optimised == (M.optimised_blas() is not None)
 
 
 def test_factor_reuse_reaches_the_same_denoised_surface_with_fewer_factorizations(monkeypatch):
