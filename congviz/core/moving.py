@@ -86,6 +86,8 @@ WEIGHT_PRESETS: dict[str, dict[str, float]] = {
 DIRECT_SOLVER_MAX_UNKNOWNS = 3_000
 
 _ORTH_SCALE = np.sqrt(2.0 / 3.0)
+#: A face's next and previous corner (``np.take`` along the corners: a third of ``np.roll``'s time)
+_NEXT, _PREVIOUS = np.array([1, 2, 0]), np.array([2, 0, 1])
 _EPS = 1e-300
 #: Size and seed of the symmetry-breaking perturbation of the initial free normals (see the docstring).
 _PERTURBATION = 1e-6
@@ -252,7 +254,7 @@ def orthogonality_residuals(a, faces, e) -> np.ndarray:
     """``F×3`` residuals ``sqrt(2/3) <a_{q+1} − a_q, (e_i + e_j + e_k)/3>`` (edge q from corner q to q+1)."""
     c = np.asarray(a, dtype=np.float64)[faces]
     m = np.asarray(e, dtype=np.float64)[faces].mean(axis=1)
-    d = np.roll(c, -1, axis=1) - c  # d[:, q] = a_{q+1} − a_q
+    d = np.take(c, _NEXT, axis=1) - c  # d[:, q] = a_{q+1} − a_q
     return _ORTH_SCALE * np.einsum("fqd,fd->fq", d, m)
 
 
@@ -263,7 +265,7 @@ def _orthogonality_coefficients(a, faces, e):
     F = faces.shape[0]
     c = a[faces]
     m = np.asarray(e, dtype=np.float64)[faces].mean(axis=1)
-    d = np.roll(c, -1, axis=1) - c
+    d = np.take(c, _NEXT, axis=1) - c
     # ∂o_q/∂a: +m at corner q+1, −m at corner q
     ca = np.zeros((F, 3, 3, 3))  # face, row q, corner, xyz
     for q in range(3):
@@ -388,7 +390,7 @@ class _JacobianLayout:
                 yield w * ca.reshape(-1)
                 del ca
                 c = a[f]
-                yield w * np.repeat((_ORTH_SCALE / 3.0) * (np.roll(c, -1, axis=1) - c)[:, :, None, :], 3,
+                yield w * np.repeat((_ORTH_SCALE / 3.0) * (np.take(c, _NEXT, axis=1) - c)[:, :, None, :], 3,
                                     axis=2).reshape(-1)
 
     def jacobian(self, x) -> sp.csr_matrix:
@@ -416,8 +418,8 @@ class _OrthogonalityRows:
         self.faces, self.V, self.k = faces, a.shape[0], float(np.sqrt(weight)) * _ORTH_SCALE
         F, V = faces.shape[0], self.V
         c = a[faces]
-        self.d = np.roll(c, -1, axis=1) - c  # F×3 (q)×3
-        self.m = e[faces].mean(axis=1)  # F×3
+        self.d = np.take(c, _NEXT, axis=1) - c  # F×3 (q)×3
+        self.m = (e[faces[:, 0]] + e[faces[:, 1]] + e[faces[:, 2]]) / 3.0  # F×3: the mean of the corners
         self.pattern = pattern if pattern is not None else self.constant_pattern(faces, V)
         corner_cols, face_cols, indptr, self.A = self.pattern
         #: row 3 f + c: ⟨·, m_f⟩ on the coordinates of corner c
@@ -443,7 +445,7 @@ class _OrthogonalityRows:
     def matvec(self, dx: np.ndarray) -> np.ndarray:
         V = self.V
         p = (self.P @ dx[: 3 * V]).reshape(-1, 3)
-        out = np.roll(p, -1, axis=1)
+        out = np.take(p, _NEXT, axis=1)
         out -= p
         out = out.reshape(-1)
         out += self.D @ (self.A @ dx[3 * V:])
@@ -454,7 +456,7 @@ class _OrthogonalityRows:
         """``out += J_oᵀ y``."""
         V = self.V
         y3 = y.reshape(-1, 3)
-        z = np.roll(y3, 1, axis=1)  # corner c: y_{c−1} − y_c
+        z = np.take(y3, _PREVIOUS, axis=1)  # corner c: y_{c−1} − y_c
         z -= y3
         z *= self.k
         out[: 3 * V] += self.P.T @ z.reshape(-1)
@@ -771,7 +773,7 @@ def compact_blocks(prob, x: np.ndarray, B: np.ndarray) -> tuple[np.ndarray, np.n
                 if t != s_:
                     blocks[:, t, s_] = blocks[:, s_, t]
         c = a[faces]
-        d = np.roll(c, -1, axis=1) - c  # F×3 (q)×3
+        d = np.take(c, _NEXT, axis=1) - c  # F×3 (q)×3
         du = np.matmul(u[faces], d.transpose(0, 2, 1))  # ⟨d_q, u_c⟩ (F×c×q)
         rho += w["orthogonality"] * (_ORTH_SCALE / 3.0) ** 2 * np.bincount(flat, (du**2).sum(axis=2).reshape(-1),
                                                                           minlength=V)
@@ -795,7 +797,7 @@ def _tangential_lower(prob, x: np.ndarray, B: np.ndarray, shift: np.ndarray, fai
     del coeff
     if w["orthogonality"] > 0:
         cf = a[faces]
-        d = np.roll(cf, -1, axis=1) - cf
+        d = np.take(cf, _NEXT, axis=1) - cf
         Tf = Tt[faces]
         orth = [((_ORTH_SCALE / 3.0) * np.einsum("fd,fcdt->fct", d[:, q], Tf), w["orthogonality"]) for q in range(3)]
         del Tf
