@@ -11,7 +11,9 @@ module holds what they share:
 - :class:`SparseCholesky`: an exact factorisation (``cholespy``, CHOLMOD) of the assembled normal
   matrix, as a CG preconditioner for reference solves (it holds the interpreter lock while it
   factorises, so the app cannot cancel it: not the default); with ``supernodal=True`` CHOLMOD's
-  supernodal method, called through ``ctypes`` in cholespy's own library (:class:`_SupernodalCholmod`);
+  supernodal method, called through ``ctypes`` in cholespy's own library (:class:`_SupernodalCholmod`),
+  on a system OpenBLAS or MKL where one is found (:func:`optimised_blas`), its analysis kept for the
+  later factors of a pattern (:class:`SupernodalAnalysis`);
 - :func:`normal_matrix_lower`: ``Jᵀ J + shift`` assembled (lower triangle) straight from the
   compact row form of ``J`` (a fixed number of nonzeros per row), with no sparse-sparse product;
 - :func:`tangent_bases`: orthonormal bases of the tangent planes of unit vectors.
