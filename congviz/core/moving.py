@@ -88,6 +88,17 @@ DIRECT_SOLVER_MAX_UNKNOWNS = 3_000
 _ORTH_SCALE = np.sqrt(2.0 / 3.0)
 #: A face's next and previous corner (``np.take`` along the corners: a third of ``np.roll``'s time)
 _NEXT, _PREVIOUS = np.array([1, 2, 0]), np.array([2, 0, 1])
+
+
+def _edge_vectors(c: np.ndarray) -> np.ndarray:
+    """``d[:, q] = c_{q+1} − c_q`` of per-face corner values ``c`` (``F×3×…``): edge ``q`` from corner ``q``."""
+    return np.take(c, _NEXT, axis=1) - c
+
+
+def _face_means(x: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """``F×3``: the mean of the vertex vectors ``x`` over each face's corners."""
+    faces = np.asarray(faces)
+    return (x[faces[:, 0]] + x[faces[:, 1]] + x[faces[:, 2]]) / 3.0
 _EPS = 1e-300
 #: Size and seed of the symmetry-breaking perturbation of the initial free normals (see the docstring).
 _PERTURBATION = 1e-6
@@ -130,7 +141,8 @@ SUPERNODAL_FACTOR_MIN_ROWS: int | None = 200_000
 #: supernodal factorisation is 5× faster and its solves are as fast (docs/moving-vertices.md "An optimised
 #: BLAS under the factor": the noisy bunny 9.4-10.4 → 7.1-7.7 s, 100k faces 11.2-12.3 → 8.6-8.9 s).
 SUPERNODAL_FACTOR_MIN_ROWS_OPTIMISED_BLAS = 0
-#: Groups per block in :func:`_lower_pattern` (its int64 temporaries: 21 entries a face).
+#: Groups (faces) per block in :func:`_lower_pattern` and :func:`_tangential_lower`: their temporaries
+#: (21 int64 or float64 entries a face) stay small at a million faces.
 _PATTERN_CHUNK = 1 << 16
 #: Share of the normal fairing's 1-ring matrix (:func:`_fairing_ring`: ``LᵀL`` with its 2-ring entries
 #: moved onto the diagonal) in :class:`_NormalFactor` (docs/moving-vertices.md "Scan scale").
@@ -253,8 +265,8 @@ def _face_coeff_matrix(faces: np.ndarray, coeff: np.ndarray, n_vertices: int) ->
 def orthogonality_residuals(a, faces, e) -> np.ndarray:
     """``F×3`` residuals ``sqrt(2/3) <a_{q+1} − a_q, (e_i + e_j + e_k)/3>`` (edge q from corner q to q+1)."""
     c = np.asarray(a, dtype=np.float64)[faces]
-    m = np.asarray(e, dtype=np.float64)[faces].mean(axis=1)
-    d = np.take(c, _NEXT, axis=1) - c  # d[:, q] = a_{q+1} − a_q
+    m = _face_means(np.asarray(e, dtype=np.float64), faces)
+    d = _edge_vectors(c)  # d[:, q] = a_{q+1} − a_q
     return _ORTH_SCALE * np.einsum("fqd,fd->fq", d, m)
 
 
@@ -264,8 +276,8 @@ def _orthogonality_coefficients(a, faces, e):
     a = np.asarray(a, dtype=np.float64)
     F = faces.shape[0]
     c = a[faces]
-    m = np.asarray(e, dtype=np.float64)[faces].mean(axis=1)
-    d = np.take(c, _NEXT, axis=1) - c
+    m = _face_means(np.asarray(e, dtype=np.float64), faces)
+    d = _edge_vectors(c)
     # ∂o_q/∂a: +m at corner q+1, −m at corner q
     ca = np.zeros((F, 3, 3, 3))  # face, row q, corner, xyz
     for q in range(3):
@@ -390,7 +402,7 @@ class _JacobianLayout:
                 yield w * ca.reshape(-1)
                 del ca
                 c = a[f]
-                yield w * np.repeat((_ORTH_SCALE / 3.0) * (np.take(c, _NEXT, axis=1) - c)[:, :, None, :], 3,
+                yield w * np.repeat((_ORTH_SCALE / 3.0) * _edge_vectors(c)[:, :, None, :], 3,
                                     axis=2).reshape(-1)
 
     def jacobian(self, x) -> sp.csr_matrix:
@@ -418,8 +430,8 @@ class _OrthogonalityRows:
         self.faces, self.V, self.k = faces, a.shape[0], float(np.sqrt(weight)) * _ORTH_SCALE
         F, V = faces.shape[0], self.V
         c = a[faces]
-        self.d = np.take(c, _NEXT, axis=1) - c  # F×3 (q)×3
-        self.m = (e[faces[:, 0]] + e[faces[:, 1]] + e[faces[:, 2]]) / 3.0  # F×3: the mean of the corners
+        self.d = _edge_vectors(c)  # F×3 (q)×3
+        self.m = _face_means(e, faces)
         self.pattern = pattern if pattern is not None else self.constant_pattern(faces, V)
         corner_cols, face_cols, indptr, self.A = self.pattern
         #: row 3 f + c: ⟨·, m_f⟩ on the coordinates of corner c
@@ -764,7 +776,7 @@ def compact_blocks(prob, x: np.ndarray, B: np.ndarray) -> tuple[np.ndarray, np.n
     rho += w["normal_proximity"] + w["normal_fairing"] * l2
     if w["orthogonality"] > 0:
         # ∂o_q/∂a: ±√(2/3) m_f at the ends of edge q (each corner: two rows), ∂o_q/∂e_c = √(2/3) d_q / 3
-        m = (e[faces[:, 0]] + e[faces[:, 1]] + e[faces[:, 2]]) / 3.0
+        m = _face_means(e, faces)
         mm = (2.0 * _ORTH_SCALE**2) * np.einsum("fi,fj->fij", m, m)
         flat = faces.reshape(-1)
         for s_ in range(3):
@@ -773,7 +785,7 @@ def compact_blocks(prob, x: np.ndarray, B: np.ndarray) -> tuple[np.ndarray, np.n
                 if t != s_:
                     blocks[:, t, s_] = blocks[:, s_, t]
         c = a[faces]
-        d = np.take(c, _NEXT, axis=1) - c  # F×3 (q)×3
+        d = _edge_vectors(c)  # F×3 (q)×3
         du = np.matmul(u[faces], d.transpose(0, 2, 1))  # ⟨d_q, u_c⟩ (F×c×q)
         rho += w["orthogonality"] * (_ORTH_SCALE / 3.0) ** 2 * np.bincount(flat, (du**2).sum(axis=2).reshape(-1),
                                                                           minlength=V)
@@ -797,7 +809,7 @@ def _tangential_lower(prob, x: np.ndarray, B: np.ndarray, shift: np.ndarray, fai
     del coeff
     if w["orthogonality"] > 0:
         cf = a[faces]
-        d = np.take(cf, _NEXT, axis=1) - cf
+        d = _edge_vectors(cf)
         Tf = Tt[faces]
         orth = [((_ORTH_SCALE / 3.0) * np.einsum("fd,fcdt->fct", d[:, q], Tf), w["orthogonality"]) for q in range(3)]
         del Tf
@@ -857,9 +869,8 @@ def _lower_pattern(prob, groups: list[np.ndarray], edges: np.ndarray):
     sizes = np.cumsum([k.size for k in pair_keys])[:-1]
     keys, inverse = np.unique(np.concatenate(pair_keys), return_inverse=True)
     del pair_keys
-    same = keys // V == keys % V  # a group with a repeated vertex: that "pair" is a diagonal block
     pv, pw = keys // V, keys % V
-    off = ~same
+    off = pv != pw  # a group with a repeated vertex: that "pair" is a diagonal block
     low_count = np.bincount(pv[off], minlength=V)  # off-diagonal pairs per vertex
     first = np.concatenate([[0], np.cumsum(low_count)[:-1]])  # index (among those pairs) of v's first
     rank = np.full(keys.size, -1, dtype=np.int64)
@@ -896,11 +907,10 @@ def _lower_pattern(prob, groups: list[np.ndarray], edges: np.ndarray):
             out[lo:hi] = place(vh, i, vl, j, pair_of[:, r_slot, c_slot])
         targets.append(out.reshape(-1))
     edge_pair = np.split(inverse, sizes)[-1]
-    ev, ew = edges[:, 0][:, None, None], edges[:, 1][:, None, None]
-    ii, jj = np.arange(2)[None, :, None], np.arange(2)[None, None, :]
-    targets.append(place(np.broadcast_to(ev, (len(edges), 2, 2)), np.broadcast_to(ii, (len(edges), 2, 2)),
-                         np.broadcast_to(ew, (len(edges), 2, 2)), np.broadcast_to(jj, (len(edges), 2, 2)),
-                         np.broadcast_to(edge_pair[:, None, None], (len(edges), 2, 2))).reshape(-1))
+    # entry (e, i, j) of the edges' blocks: (2v + i, 2w + j)
+    targets.append(place(*np.broadcast_arrays(edges[:, 0, None, None], np.arange(2)[None, :, None],
+                                              edges[:, 1, None, None], np.arange(2)[None, None, :],
+                                              edge_pair[:, None, None])).reshape(-1))
     diag = np.arange(n)
     targets.append((indptr[diag] + 2 * low_count[diag // 2] + diag % 2).astype(dtype))
     # the pattern itself: every pair's 2×2 block and every diagonal block's lower triangle
@@ -909,8 +919,8 @@ def _lower_pattern(prob, groups: list[np.ndarray], edges: np.ndarray):
     for i in range(2):
         for j in range(2):
             cols[indptr[2 * pv[po] + i] + 2 * rank[po] + j] = 2 * pw[po] + j
+    v = np.arange(V)
     for i, j in ((0, 0), (1, 0), (1, 1)):
-        v = np.arange(V)
         cols[indptr[2 * v + i] + 2 * low_count[v] + j] = 2 * v + j
     rows = np.repeat(np.arange(n, dtype=dtype), row_len)
     prob._lower = (rows, cols, targets)
